@@ -1,0 +1,16 @@
+//! ehas-hil: a real-time hardware-in-the-loop plant server for the fuel-actuated
+//! electro-hydraulic actuation system (EHAS) of a gas-turbine engine.
+//!
+//! The module list is the architecture map:
+//! * [`model`]: the two plant models (pure, deterministic, allocation-free `step`).
+//! * [`config`]: strict loading and validation of `hil-config/*.toml`.
+//! * [`scenario`]: validation scenarios and the offline runner.
+//! * [`validate`]: metrics and plots of simplified against reference.
+//! * [`table`]: piecewise-linear tables.
+#![deny(missing_docs)]
+
+pub mod config;
+pub mod model;
+pub mod scenario;
+pub mod table;
+pub mod validate;

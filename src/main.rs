@@ -1,0 +1,339 @@
+//! The `ehas-hil` command: offline simulation and validation (and, later, the real-time server).
+
+use std::fs::File;
+use std::io::{BufWriter, IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, Parser, Subcommand};
+
+use ehas_hil::config::HilConfig;
+use ehas_hil::model::{AnyPlant, FrictionCompensation, ModelKind};
+use ehas_hil::scenario::{self, Scenario, Trace};
+use ehas_hil::validate;
+
+/// Real-time hardware-in-the-loop plant server for a fuel-actuated electro-hydraulic actuator.
+#[derive(Parser, Debug)]
+#[command(name = "ehas-hil", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// Options shared by every command that loads a configuration.
+#[derive(Args, Debug, Clone)]
+struct ConfigArgs {
+    /// Parameter set (TOML).
+    #[arg(long, short = 'c', default_value = "hil-config/gt-fuel.toml")]
+    config: PathBuf,
+    /// Override a configuration key, e.g. `--set valve.zeta=0.5` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run one model, or both, on a scenario and write a CSV trace (one row per tick).
+    Simulate {
+        #[command(flatten)]
+        cfg: ConfigArgs,
+        /// Scenario file (TOML).
+        #[arg(
+            long,
+            short = 's',
+            default_value = "hil-config/scenarios/open-step.toml"
+        )]
+        scenario: PathBuf,
+        /// Which model: simplified, reference or both.
+        #[arg(long, short = 'm', default_value = "simplified")]
+        model: ModelChoice,
+        /// Output CSV. With `--model both`, `NAME.simplified.csv` and `NAME.reference.csv`.
+        #[arg(long, short = 'o', default_value = "out/trace.csv")]
+        out: PathBuf,
+    },
+    /// Run both models on a scenario, print the metrics table and write the SVG plot; exits
+    /// non-zero when a metric exceeds its threshold.
+    Validate {
+        #[command(flatten)]
+        cfg: ConfigArgs,
+        /// Scenario file (TOML).
+        #[arg(
+            long,
+            short = 's',
+            default_value = "hil-config/scenarios/closed-step.toml"
+        )]
+        scenario: PathBuf,
+        /// Output SVG plot.
+        #[arg(long, default_value = "out/validate.svg")]
+        plot: PathBuf,
+        /// Override or add a threshold, e.g. `--threshold position_rms_pct=0.5` (repeatable).
+        #[arg(long = "threshold", value_name = "NAME=VALUE")]
+        thresholds: Vec<String>,
+        /// Also write both traces as CSV next to the plot.
+        #[arg(long)]
+        csv: bool,
+    },
+    /// Print the fully resolved configuration (after `--set`) as TOML.
+    Config {
+        #[command(flatten)]
+        cfg: ConfigArgs,
+    },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum ModelChoice {
+    Simplified,
+    Reference,
+    Both,
+}
+
+fn main() {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(code) => std::process::exit(code),
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::exit(2);
+        }
+    }
+}
+
+fn load(cfg: &ConfigArgs) -> Result<HilConfig> {
+    Ok(HilConfig::load(&cfg.config, &cfg.sets)?)
+}
+
+/// A progress line on stderr, at most twice a second, for runs longer than a second.
+struct Progress {
+    label: String,
+    start: Instant,
+    last: Instant,
+    tty: bool,
+    shown: bool,
+}
+
+impl Progress {
+    fn new(label: &str) -> Self {
+        let now = Instant::now();
+        Progress {
+            label: label.to_string(),
+            start: now,
+            last: now,
+            tty: std::io::stderr().is_terminal(),
+            shown: false,
+        }
+    }
+    fn update(&mut self, done: u64, total: u64, tick_s: f64) {
+        let now = Instant::now();
+        let finished = done >= total;
+        if now.duration_since(self.start).as_secs_f64() < 1.0 && !self.shown {
+            return;
+        }
+        if !finished
+            && now.duration_since(self.last).as_secs_f64() < if self.tty { 0.5 } else { 5.0 }
+        {
+            return;
+        }
+        if finished && !self.shown {
+            return;
+        }
+        self.last = now;
+        self.shown = true;
+        let wall = now.duration_since(self.start).as_secs_f64();
+        let sim = done as f64 * tick_s;
+        let line = format!(
+            "{}: {:5.1}%  {:.2} of {:.2} s simulated, {:.1} s wall ({:.1}x real time)",
+            self.label,
+            100.0 * done as f64 / total.max(1) as f64,
+            sim,
+            total as f64 * tick_s,
+            wall,
+            if wall > 0.0 { sim / wall } else { 0.0 }
+        );
+        if self.tty {
+            eprint!("\r{line}");
+            if finished {
+                eprintln!();
+            }
+        } else {
+            eprintln!("{line}");
+        }
+    }
+}
+
+fn simulate_one(kind: ModelKind, cfg: &HilConfig, sc: &Scenario) -> Trace {
+    let mut plant = AnyPlant::new(kind, &cfg.params);
+    let mut progress = Progress::new(&format!("{} {}", kind.as_str(), sc.name));
+    let tick = cfg.params.tick_s;
+    scenario::run(&mut plant, kind.as_str(), cfg, sc, &mut |d, t| {
+        progress.update(d, t, tick)
+    })
+}
+
+fn write_csv(path: &Path, trace: &Trace) -> Result<()> {
+    if let Some(dir) = path.parent() {
+        if !dir.as_os_str().is_empty() {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
+    }
+    let f = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    let mut w = BufWriter::new(f);
+    trace
+        .write_csv(&mut w)
+        .with_context(|| format!("writing {}", path.display()))?;
+    w.flush()
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
+fn with_suffix(path: &Path, suffix: &str) -> PathBuf {
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_else(|| "trace".into());
+    path.with_file_name(format!("{stem}.{suffix}.csv"))
+}
+
+fn run(cli: Cli) -> Result<i32> {
+    match cli.command {
+        Command::Simulate {
+            cfg,
+            scenario,
+            model,
+            out,
+        } => {
+            let cfg = load(&cfg)?;
+            let sc = Scenario::load(&scenario, &cfg)?;
+            let kinds: &[ModelKind] = match model {
+                ModelChoice::Simplified => &[ModelKind::Simplified],
+                ModelChoice::Reference => &[ModelKind::Reference],
+                ModelChoice::Both => &[ModelKind::Simplified, ModelKind::Reference],
+            };
+            for kind in kinds {
+                let trace = simulate_one(*kind, &cfg, &sc);
+                let path = if kinds.len() > 1 {
+                    with_suffix(&out, kind.as_str())
+                } else {
+                    out.clone()
+                };
+                write_csv(&path, &trace)?;
+                println!(
+                    "{}: {} rows -> {}",
+                    kind.as_str(),
+                    trace.rows.len(),
+                    path.display()
+                );
+            }
+            Ok(0)
+        }
+        Command::Validate {
+            cfg,
+            scenario,
+            plot,
+            thresholds,
+            csv,
+        } => {
+            let cfg = load(&cfg)?;
+            let sc = Scenario::load(&scenario, &cfg)?;
+            let mut limits = sc.thresholds.clone();
+            for t in &thresholds {
+                let Some((name, value)) = t.split_once('=') else {
+                    bail!("--threshold {t}: expected NAME=VALUE");
+                };
+                let v: f64 = value
+                    .trim()
+                    .parse()
+                    .ok()
+                    .filter(|v: &f64| v.is_finite() && *v >= 0.0)
+                    .with_context(|| format!("--threshold {t}: {value:?} is not a number >= 0"))?;
+                limits
+                    .set(name.trim(), v)
+                    .map_err(|e| anyhow::anyhow!("--threshold {t}: {e}"))?;
+            }
+            let reference = simulate_one(ModelKind::Reference, &cfg, &sc);
+            let mut simp = simulate_one(ModelKind::Simplified, &cfg, &sc);
+            let configured = cfg.params.friction_compensation;
+            let other = match configured {
+                FrictionCompensation::PreviousVelocity => FrictionCompensation::Paper,
+                FrictionCompensation::Paper => FrictionCompensation::PreviousVelocity,
+            };
+            let mut alt_cfg = cfg.clone();
+            alt_cfg.params.friction_compensation = other;
+            let mut alt = simulate_one(ModelKind::Simplified, &alt_cfg, &sc);
+            let name_of = |f: FrictionCompensation| match f {
+                FrictionCompensation::PreviousVelocity => "simplified (comp.)",
+                FrictionCompensation::Paper => "simplified (paper)",
+            };
+            simp.model = name_of(configured);
+            alt.model = name_of(other);
+            let m = validate::metrics(&sc, &simp, &reference);
+            let m_alt = validate::metrics(&sc, &alt, &reference);
+            println!(
+                "scenario {} ({}), config {}, reference {} at {} s, {} ticks of {} s",
+                sc.name,
+                sc.description,
+                cfg.source,
+                cfg.params.integrator.as_str(),
+                cfg.params.reference_dt_s,
+                sc.ticks(cfg.params.tick_s),
+                cfg.params.tick_s
+            );
+            print!(
+                "{}",
+                validate::table(
+                    &[(&format!("{} *", simp.model), m), (alt.model, m_alt)],
+                    &limits
+                )
+            );
+            println!("(* is the configured form; thresholds apply to it)");
+            if let Some(dir) = plot.parent() {
+                if !dir.as_os_str().is_empty() {
+                    std::fs::create_dir_all(dir)
+                        .with_context(|| format!("creating {}", dir.display()))?;
+                }
+            }
+            let title = format!(
+                "{}: simplified over reference ({})",
+                sc.name, cfg.params.name
+            );
+            validate::plot(&plot, &title, &[&reference, &simp, &alt])?;
+            println!("plot -> {}", plot.display());
+            if csv {
+                for t in [&reference, &simp] {
+                    let p = with_suffix(
+                        &plot,
+                        if t.model == "reference" {
+                            "reference"
+                        } else {
+                            "simplified"
+                        },
+                    );
+                    write_csv(&p, t)?;
+                    println!("csv -> {}", p.display());
+                }
+            }
+            let failures = validate::check(&m, &limits);
+            if failures.is_empty() {
+                println!("PASS: every threshold met");
+                Ok(0)
+            } else {
+                for f in &failures {
+                    println!("FAIL: {} = {:.4} exceeds {}", f.name, f.value, f.limit);
+                }
+                Ok(1)
+            }
+        }
+        Command::Config { cfg } => {
+            let cfg = load(&cfg)?;
+            print!("{}", cfg.to_toml());
+            Ok(0)
+        }
+    }
+}

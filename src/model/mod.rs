@@ -1,0 +1,204 @@
+//! The plant models. PURE: no clock, files, threads, locks, IPC or allocation in `step()`.
+//!
+//! Both models implement [`Plant`] and return the same [`PlantOutputs`], so every caller (the
+//! offline tools, the real-time loop, replay) drives them the same way.
+
+pub mod orifice;
+pub mod params;
+pub mod reference;
+pub mod servovalve;
+pub mod simplified;
+
+pub use params::{FrictionCompensation, Integrator, Params, PumpCurve};
+pub use reference::ReferenceModel;
+pub use servovalve::{LagDiscretisation, ValveParams};
+pub use simplified::SimplifiedModel;
+
+use serde::{Deserialize, Serialize};
+
+/// The inputs of one step: held constant over it (zero-order hold).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct PlantInputs {
+    /// Commanded torque-motor current Ic, mA (positive extends).
+    pub current_ma: f64,
+    /// External load L, N (positive opposes extension).
+    pub load_n: f64,
+    /// Supply (servo) pressure Ps, Pa absolute.
+    pub supply_pa: f64,
+    /// Return (low-pressure line) pressure PL, Pa absolute.
+    pub return_pa: f64,
+}
+
+/// Plant-side faults, applied inside the physics (sensor faults live outside the models).
+///
+/// The default is a healthy plant. Every field is an offset or factor on the configured value.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PlantFaults {
+    /// Extra cross-piston leakage, m^3/(s Pa), added to `leak_internal_m3_s_pa`.
+    pub extra_leak_internal_m3_s_pa: f64,
+    /// Extra external leakage per chamber, m^3/(s Pa), added to `leak_external_m3_s_pa`.
+    pub extra_leak_external_m3_s_pa: f64,
+    /// Valve gain factor, `1 - k_clog` (1 = healthy).
+    pub valve_gain_factor: f64,
+    /// Extra null bias, mA, added to the configured bias.
+    pub extra_null_bias_ma: f64,
+    /// Friction factor on viscous, Coulomb and breakaway friction (1 = healthy).
+    pub friction_factor: f64,
+    /// Supply pressure drop, Pa, subtracted from the supply input (never below return).
+    pub supply_drop_pa: f64,
+}
+
+impl Default for PlantFaults {
+    fn default() -> Self {
+        PlantFaults {
+            extra_leak_internal_m3_s_pa: 0.0,
+            extra_leak_external_m3_s_pa: 0.0,
+            valve_gain_factor: 1.0,
+            extra_null_bias_ma: 0.0,
+            friction_factor: 1.0,
+            supply_drop_pa: 0.0,
+        }
+    }
+}
+
+/// Everything a step produces. The same type for both models.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct PlantOutputs {
+    /// Piston position Xa, m (0 = fully retracted).
+    pub position_m: f64,
+    /// Piston velocity Va, m/s (positive extends).
+    pub velocity_m_s: f64,
+    /// Head-end pressure PH, Pa absolute.
+    pub p_head_pa: f64,
+    /// Rod-end pressure PR, Pa absolute.
+    pub p_rod_pa: f64,
+    /// Supply pressure Ps used in the step (after any supply fault), Pa absolute.
+    pub supply_pa: f64,
+    /// Return pressure PL used in the step, Pa absolute.
+    pub return_pa: f64,
+    /// External load applied, N.
+    pub load_n: f64,
+    /// Valve flow into the head end, m^3/s.
+    pub q_head_m3_s: f64,
+    /// Valve flow out of the rod end, m^3/s.
+    pub q_rod_m3_s: f64,
+    /// Cross-piston leakage from head to rod, m^3/s.
+    pub q_leak_internal_m3_s: f64,
+    /// Commanded current (plus null bias) fed to the lag, mA.
+    pub current_cmd_ma: f64,
+    /// Lagged current Il (before dead band and saturation), mA.
+    pub lagged_current_ma: f64,
+    /// Flow number Fn, m^3/s/sqrt(Pa).
+    pub flow_number: f64,
+    /// At the retracted stop (Xa = 0).
+    pub at_retract_stop: bool,
+    /// At the extended stop (Xa = Xmax).
+    pub at_extend_stop: bool,
+}
+
+/// Initial state of a plant.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct InitialState {
+    /// Initial position, m.
+    pub position_m: f64,
+    /// Initial head pressure, Pa (reference model only; `None`: the simplified model's
+    /// pressure at zero velocity).
+    pub p_head_pa: Option<f64>,
+    /// Initial rod pressure, Pa (as `p_head_pa`).
+    pub p_rod_pa: Option<f64>,
+}
+
+/// One plant model: `step(inputs, dt) -> outputs`.
+///
+/// Implementations allocate nothing, read no clock and do no I/O in `step`; the same
+/// parameters, initial state and inputs give the same bits.
+pub trait Plant {
+    /// Puts the plant at rest in `init`, with the valve lag at zero current. `inputs` are the
+    /// first step's inputs (they set the default initial pressures).
+    fn reset(&mut self, init: &InitialState, inputs: &PlantInputs);
+    /// Advances the plant by `dt_s` seconds with `inputs` held constant.
+    fn step(&mut self, inputs: &PlantInputs, dt_s: f64) -> PlantOutputs;
+    /// The outputs of the last step (or of the reset state).
+    fn outputs(&self) -> PlantOutputs;
+    /// Sets the active plant faults from the next step on.
+    fn set_faults(&mut self, faults: &PlantFaults);
+}
+
+/// Which model a caller wants.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum ModelKind {
+    /// The simplified algebraic-pressure model (real-time default).
+    Simplified,
+    /// The stiff reference model (chamber pressure ODEs).
+    Reference,
+}
+
+impl ModelKind {
+    /// Lower-case name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ModelKind::Simplified => "simplified",
+            ModelKind::Reference => "reference",
+        }
+    }
+}
+
+/// Either model behind one static type, for callers that choose at run time.
+#[derive(Debug, Clone)]
+pub enum AnyPlant {
+    /// The simplified model.
+    Simplified(SimplifiedModel),
+    /// The reference model.
+    Reference(Box<ReferenceModel>),
+}
+
+impl AnyPlant {
+    /// Builds the chosen model from validated parameters.
+    pub fn new(kind: ModelKind, params: &Params) -> Self {
+        match kind {
+            ModelKind::Simplified => AnyPlant::Simplified(SimplifiedModel::new(params)),
+            ModelKind::Reference => AnyPlant::Reference(Box::new(ReferenceModel::new(params))),
+        }
+    }
+}
+
+impl Plant for AnyPlant {
+    fn reset(&mut self, init: &InitialState, inputs: &PlantInputs) {
+        match self {
+            AnyPlant::Simplified(m) => m.reset(init, inputs),
+            AnyPlant::Reference(m) => m.reset(init, inputs),
+        }
+    }
+    #[inline]
+    fn step(&mut self, inputs: &PlantInputs, dt_s: f64) -> PlantOutputs {
+        match self {
+            AnyPlant::Simplified(m) => m.step(inputs, dt_s),
+            AnyPlant::Reference(m) => m.step(inputs, dt_s),
+        }
+    }
+    fn outputs(&self) -> PlantOutputs {
+        match self {
+            AnyPlant::Simplified(m) => m.outputs(),
+            AnyPlant::Reference(m) => m.outputs(),
+        }
+    }
+    fn set_faults(&mut self, faults: &PlantFaults) {
+        match self {
+            AnyPlant::Simplified(m) => m.set_faults(faults),
+            AnyPlant::Reference(m) => m.set_faults(faults),
+        }
+    }
+}
+
+/// Sign with zero at zero (unlike `f64::signum`, which gives 1 for +0).
+#[inline(always)]
+pub(crate) fn sign0(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}

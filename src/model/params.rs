@@ -1,0 +1,134 @@
+//! Physical parameters of the actuator, shared by both models.
+//!
+//! These are the validated, typed values: [`crate::config`] builds them from a TOML file and
+//! checks every rule before a model ever sees them. Field names carry their units.
+
+use serde::{Deserialize, Serialize};
+
+/// Which fixed-step integrator the reference model uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Integrator {
+    /// Classic fourth-order Runge-Kutta (the default).
+    Rk4,
+    /// Forward (explicit) Euler: the form of the paper's Simulink reference.
+    Euler,
+}
+
+impl Integrator {
+    /// The name used in configuration files and on the command line.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Integrator::Rk4 => "rk4",
+            Integrator::Euler => "euler",
+        }
+    }
+}
+
+/// How the simplified model accounts for friction in its force balance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FrictionCompensation {
+    /// `L_eff = L + B*Va_prev + Fc*sign(Va_prev)` (the default, beyond the paper).
+    PreviousVelocity,
+    /// The paper's form: friction neglected, `L_eff = L`.
+    Paper,
+}
+
+impl FrictionCompensation {
+    /// The name used in configuration files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FrictionCompensation::PreviousVelocity => "previous_velocity",
+            FrictionCompensation::Paper => "paper",
+        }
+    }
+}
+
+/// Supply and return pressures: constant, or looked up from the pump speed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PumpCurve {
+    /// Pump speed breakpoints, percent of rated speed, strictly increasing.
+    pub speed_pct: Vec<f64>,
+    /// Supply (servo) pressure at each breakpoint, Pa absolute.
+    pub supply_pa: Vec<f64>,
+    /// Return (low-pressure line) pressure at each breakpoint, Pa absolute.
+    pub return_pa: Vec<f64>,
+}
+
+impl PumpCurve {
+    /// Supply and return pressure at a pump speed (linear interpolation, held at the ends).
+    pub fn pressures_at(&self, speed_pct: f64) -> (f64, f64) {
+        (
+            crate::table::interp(&self.speed_pct, &self.supply_pa, speed_pct),
+            crate::table::interp(&self.speed_pct, &self.return_pa, speed_pct),
+        )
+    }
+}
+
+/// Every physical and numerical parameter of the plant (spec section 5).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Params {
+    /// Name of the parameter set (informative).
+    pub name: String,
+    /// Servo (supply) pressure at rated pump speed, Pa absolute.
+    pub supply_pa: f64,
+    /// Low-pressure return line, Pa absolute.
+    pub return_pa: f64,
+    /// Where external leakage goes, Pa absolute.
+    pub ambient_pa: f64,
+    /// Chamber pressures never fall below this, Pa absolute.
+    pub pressure_floor_pa: f64,
+    /// Optional pump-speed curve for supply and return pressures.
+    pub pump: Option<PumpCurve>,
+    /// Head-end piston area AH, m^2.
+    pub area_head_m2: f64,
+    /// Rod-end annulus area AR, m^2.
+    pub area_rod_m2: f64,
+    /// Full stroke Xmax, m.
+    pub stroke_m: f64,
+    /// Dead volume per side Vpw, m^3.
+    pub pipe_volume_m3: f64,
+    /// Moving mass M (piston, rod and linkage), kg.
+    pub mass_kg: f64,
+    /// Combined bulk modulus of fluid and pipework Kb, Pa.
+    pub bulk_modulus_pa: f64,
+    /// Fluid name (informative).
+    pub fluid: String,
+    /// Fluid density, kg/m^3 (informative: the models do not use it).
+    pub density_kg_m3: f64,
+    /// Viscous friction B, N s/m.
+    pub viscous_n_s_per_m: f64,
+    /// Kinetic Coulomb friction Fc, N.
+    pub coulomb_n: f64,
+    /// Breakaway (static) friction, N.
+    pub static_n: f64,
+    /// Servovalve natural frequency wn, rad/s.
+    pub valve_wn_rad_s: f64,
+    /// Servovalve damping ratio zeta.
+    pub valve_zeta: f64,
+    /// Current at full opening, mA.
+    pub valve_i_max_ma: f64,
+    /// Dead band half-width, mA.
+    pub valve_deadband_ma: f64,
+    /// Flow number gain, m^3/s/sqrt(Pa) per mA.
+    pub valve_fn_per_ma: f64,
+    /// Laminar transition pressure of `flow_sqrt`, Pa.
+    pub valve_p_tr_pa: f64,
+    /// Null bias added to the commanded current, mA.
+    pub valve_null_bias_ma: f64,
+    /// Cross-piston internal leakage coefficient c_il, m^3/(s Pa).
+    pub leak_internal_m3_s_pa: f64,
+    /// External leakage coefficient per chamber c_el, m^3/(s Pa).
+    pub leak_external_m3_s_pa: f64,
+    /// Stiff model step, s.
+    pub reference_dt_s: f64,
+    /// Real-time period and the simplified model's step, s.
+    pub tick_s: f64,
+    /// Integrator of the reference model.
+    pub integrator: Integrator,
+    /// Friction handling of the simplified model.
+    pub friction_compensation: FrictionCompensation,
+    /// Whether the simplified model solves the pressures with leakage (when leakage is non-zero).
+    pub simplified_leakage: bool,
+}

@@ -1,0 +1,486 @@
+//! Validation scenarios (spec section 7): duration, initial state and the inputs at the 1 ms
+//! command rate, either open loop (a current profile) or closed loop (a position reference
+//! closed by a built-in P/PI controller standing in for the engine controller).
+//!
+//! Both models see the same inputs at the same instants; in closed loop each model closes its
+//! own loop.
+
+pub mod profile;
+
+use std::collections::BTreeSet;
+use std::io::Write;
+use std::path::Path;
+
+pub use profile::Profile;
+
+use crate::config::{read_toml, ConfigError, HilConfig, Reader};
+use crate::model::{InitialState, Plant, PlantInputs, PlantOutputs};
+
+/// How the valve current is produced.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Drive {
+    /// The current follows a profile.
+    OpenLoop {
+        /// Commanded current, mA.
+        current_ma: Profile,
+    },
+    /// A P or PI controller closes the loop on the position, sampled every tick, its output
+    /// held over the tick and saturated at the valve's `i_max_ma`.
+    ClosedLoop {
+        /// Position reference, m.
+        reference_m: Profile,
+        /// Proportional gain, mA/m.
+        kp_ma_per_m: f64,
+        /// Integral gain, mA/(m s) (0 for a P controller).
+        ki_ma_per_m_s: f64,
+    },
+}
+
+/// Where the supply and return pressures come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PressureSource {
+    /// Profiles (or the configuration's constants).
+    Direct {
+        /// Supply pressure, Pa.
+        supply_pa: Profile,
+        /// Return pressure, Pa.
+        return_pa: Profile,
+    },
+    /// Pump speed through the configuration's pump curve.
+    PumpSpeed(Profile),
+}
+
+/// Thresholds a validation run must meet (any may be absent).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Thresholds {
+    /// Position RMS error, % of the step.
+    pub position_rms_pct: Option<f64>,
+    /// Position max error, % of the step.
+    pub position_max_pct: Option<f64>,
+    /// Peak-velocity error, % of the reference model's peak.
+    pub peak_velocity_pct: Option<f64>,
+    /// Steady-state pressure error, % of the supply pressure.
+    pub steady_pressure_pct: Option<f64>,
+    /// Settling-time difference, s.
+    pub settling_time_s: Option<f64>,
+}
+
+impl Thresholds {
+    /// The names accepted by `--threshold NAME=VALUE`.
+    pub const NAMES: [&'static str; 5] = [
+        "position_rms_pct",
+        "position_max_pct",
+        "peak_velocity_pct",
+        "steady_pressure_pct",
+        "settling_time_s",
+    ];
+
+    /// Sets one threshold by name; `Err` names the accepted ones.
+    pub fn set(&mut self, name: &str, value: f64) -> Result<(), String> {
+        let slot = match name {
+            "position_rms_pct" => &mut self.position_rms_pct,
+            "position_max_pct" => &mut self.position_max_pct,
+            "peak_velocity_pct" => &mut self.peak_velocity_pct,
+            "steady_pressure_pct" => &mut self.steady_pressure_pct,
+            "settling_time_s" => &mut self.settling_time_s,
+            _ => {
+                return Err(format!(
+                    "unknown threshold {name:?} (known: {})",
+                    Self::NAMES.join(", ")
+                ))
+            }
+        };
+        *slot = Some(value);
+        Ok(())
+    }
+}
+
+/// A loaded scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    /// Name.
+    pub name: String,
+    /// What it exercises.
+    pub description: String,
+    /// Duration, s.
+    pub duration_s: f64,
+    /// Initial state (position at rest; optional reference-model chamber pressures).
+    pub initial: InitialState,
+    /// Current source.
+    pub drive: Drive,
+    /// External load, N.
+    pub load_n: Profile,
+    /// Supply and return pressures.
+    pub pressures: PressureSource,
+    /// The step size the errors are expressed against, m (`None`: derived from the run).
+    pub step_m: Option<f64>,
+    /// When the steady-state pressures are compared, s (`None`: the end of the run).
+    pub steady_at_s: Option<f64>,
+    /// Settling band, % of the step.
+    pub settle_band_pct: f64,
+    /// Pass/fail thresholds for `validate`.
+    pub thresholds: Thresholds,
+}
+
+impl Scenario {
+    /// Loads and validates a scenario file against a configuration (for the stroke, the pump
+    /// curve and the default pressures).
+    pub fn load(path: &Path, cfg: &HilConfig) -> Result<Scenario, ConfigError> {
+        let table = read_toml(path)?;
+        let file = path.display().to_string();
+        let base = path.parent().unwrap_or(Path::new("."));
+        let none = BTreeSet::new();
+        let mut r = Reader::root(&file, &table, &none);
+        let name = r.str("name")?.to_string();
+        let description = r.opt_str("description")?.unwrap_or("").to_string();
+        let duration_s = r.positive("duration_s")?;
+        if duration_s > 86_400.0 {
+            return Err(r.invalid(
+                "duration_s",
+                duration_s,
+                "must be at most one day (86400 s)",
+            ));
+        }
+
+        let p = &cfg.params;
+        let initial = match r.opt_section("initial")? {
+            Some(mut ini) => {
+                let position_m = ini.opt_f64("position_m")?.unwrap_or(cfg.initial_position_m);
+                if !(0.0..=p.stroke_m).contains(&position_m) {
+                    return Err(ini.invalid(
+                        "position_m",
+                        position_m,
+                        format!("must be within the stroke [0, {}]", p.stroke_m),
+                    ));
+                }
+                let p_head_pa = ini.opt_f64("p_head_pa")?;
+                let p_rod_pa = ini.opt_f64("p_rod_pa")?;
+                for (k, v) in [("p_head_pa", p_head_pa), ("p_rod_pa", p_rod_pa)] {
+                    if let Some(v) = v {
+                        if v < p.pressure_floor_pa {
+                            return Err(ini.invalid(
+                                k,
+                                v,
+                                format!("must be >= pressure_floor_pa ({})", p.pressure_floor_pa),
+                            ));
+                        }
+                    }
+                }
+                ini.finish()?;
+                InitialState {
+                    position_m,
+                    p_head_pa,
+                    p_rod_pa,
+                }
+            }
+            None => InitialState {
+                position_m: cfg.initial_position_m,
+                p_head_pa: None,
+                p_rod_pa: None,
+            },
+        };
+
+        let mut d = r.section("drive")?;
+        let drive = match d.choice("mode", &["open_loop", "closed_loop"])? {
+            "open_loop" => {
+                let current_ma = Profile::read(&mut d, "current_ma", base)?.ok_or_else(|| {
+                    d.invalid(
+                        "current_ma",
+                        "(absent)",
+                        "open_loop needs a current_ma profile",
+                    )
+                })?;
+                Drive::OpenLoop { current_ma }
+            }
+            _ => {
+                let reference_m = Profile::read(&mut d, "reference_m", base)?.ok_or_else(|| {
+                    d.invalid(
+                        "reference_m",
+                        "(absent)",
+                        "closed_loop needs a reference_m profile",
+                    )
+                })?;
+                let kp_ma_per_m = d.positive("kp_ma_per_m")?;
+                let ki_ma_per_m_s = d.opt_f64("ki_ma_per_m_s")?.unwrap_or(0.0);
+                if ki_ma_per_m_s < 0.0 {
+                    return Err(d.invalid("ki_ma_per_m_s", ki_ma_per_m_s, "must be >= 0"));
+                }
+                Drive::ClosedLoop {
+                    reference_m,
+                    kp_ma_per_m,
+                    ki_ma_per_m_s,
+                }
+            }
+        };
+        d.finish()?;
+
+        let (load_n, pressures) = match r.opt_section("inputs")? {
+            Some(mut i) => {
+                let load = Profile::read(&mut i, "load_n", base)?.unwrap_or(Profile::Constant(0.0));
+                let pump = Profile::read(&mut i, "pump_speed_pct", base)?;
+                let sup = Profile::read(&mut i, "supply_pa", base)?;
+                let ret = Profile::read(&mut i, "return_pa", base)?;
+                let pressures = match pump {
+                    Some(pump) => {
+                        if sup.is_some() || ret.is_some() {
+                            return Err(i.invalid(
+                                "pump_speed_pct",
+                                "(set)",
+                                "give either pump_speed_pct or supply_pa/return_pa, not both",
+                            ));
+                        }
+                        if p.pump.is_none() {
+                            return Err(i.invalid(
+                                "pump_speed_pct",
+                                "(set)",
+                                format!("the configuration {} has no [pump] curve", cfg.source),
+                            ));
+                        }
+                        PressureSource::PumpSpeed(pump)
+                    }
+                    None => PressureSource::Direct {
+                        supply_pa: sup.unwrap_or(Profile::Constant(p.supply_pa)),
+                        return_pa: ret.unwrap_or(Profile::Constant(p.return_pa)),
+                    },
+                };
+                i.finish()?;
+                (load, pressures)
+            }
+            None => (
+                Profile::Constant(0.0),
+                PressureSource::Direct {
+                    supply_pa: Profile::Constant(p.supply_pa),
+                    return_pa: Profile::Constant(p.return_pa),
+                },
+            ),
+        };
+
+        let (mut step_m, mut steady_at_s, mut settle_band_pct) = (None, None, 2.0);
+        if let Some(mut m) = r.opt_section("metrics")? {
+            step_m = m.opt_f64("step_m")?;
+            if let Some(s) = step_m {
+                if s <= 0.0 {
+                    return Err(m.invalid("step_m", s, "must be > 0"));
+                }
+            }
+            steady_at_s = m.opt_f64("steady_at_s")?;
+            if let Some(s) = steady_at_s {
+                if !(0.0..=duration_s).contains(&s) {
+                    return Err(m.invalid(
+                        "steady_at_s",
+                        s,
+                        format!("must be within [0, duration_s = {duration_s}]"),
+                    ));
+                }
+            }
+            if let Some(b) = m.opt_f64("settle_band_pct")? {
+                if b <= 0.0 {
+                    return Err(m.invalid("settle_band_pct", b, "must be > 0"));
+                }
+                settle_band_pct = b;
+            }
+            m.finish()?;
+        }
+
+        let mut thresholds = Thresholds::default();
+        if let Some(mut t) = r.opt_section("thresholds")? {
+            for name in Thresholds::NAMES {
+                if let Some(v) = t.opt_f64(name)? {
+                    if v < 0.0 {
+                        return Err(t.invalid(name, v, "must be >= 0"));
+                    }
+                    let _ = thresholds.set(name, v);
+                }
+            }
+            t.finish()?;
+        }
+        r.finish()?;
+
+        Ok(Scenario {
+            name,
+            description,
+            duration_s,
+            initial,
+            drive,
+            load_n,
+            pressures,
+            step_m,
+            steady_at_s,
+            settle_band_pct,
+            thresholds,
+        })
+    }
+
+    /// Number of ticks the scenario runs for at `tick_s`.
+    pub fn ticks(&self, tick_s: f64) -> u64 {
+        (self.duration_s / tick_s).round() as u64
+    }
+
+    /// The inputs other than the current at time `t_s`.
+    pub fn environment_at(&self, cfg: &HilConfig, t_s: f64) -> PlantInputs {
+        let (supply_pa, return_pa) = match &self.pressures {
+            PressureSource::Direct {
+                supply_pa,
+                return_pa,
+            } => (supply_pa.value_at(t_s), return_pa.value_at(t_s)),
+            PressureSource::PumpSpeed(speed) => match &cfg.params.pump {
+                Some(curve) => curve.pressures_at(speed.value_at(t_s)),
+                None => (cfg.params.supply_pa, cfg.params.return_pa),
+            },
+        };
+        PlantInputs {
+            current_ma: 0.0,
+            load_n: self.load_n.value_at(t_s),
+            supply_pa,
+            return_pa,
+        }
+    }
+
+    /// The position reference at `t_s` (closed loop only).
+    pub fn reference_at(&self, t_s: f64) -> Option<f64> {
+        match &self.drive {
+            Drive::ClosedLoop { reference_m, .. } => Some(reference_m.value_at(t_s)),
+            Drive::OpenLoop { .. } => None,
+        }
+    }
+}
+
+/// One row of a trace: the state at `t_s` and the inputs applied from `t_s` on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TraceRow {
+    /// Time, s.
+    pub t_s: f64,
+    /// Commanded current applied from this instant, mA.
+    pub current_ma: f64,
+    /// Position reference, m (NaN in open loop).
+    pub reference_m: f64,
+    /// The plant state at this instant.
+    pub out: PlantOutputs,
+}
+
+/// A simulated run: one row per tick, plus the initial row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trace {
+    /// Which model produced it.
+    pub model: &'static str,
+    /// The rows, at `t = k * tick_s`.
+    pub rows: Vec<TraceRow>,
+}
+
+/// The CSV header of [`Trace::write_csv`]: units in every name.
+pub const CSV_HEADER: &str = "t_s,current_ma,reference_m,position_m,velocity_m_s,p_head_pa,p_rod_pa,supply_pa,return_pa,load_n,q_head_m3_s,q_rod_m3_s,q_leak_internal_m3_s,lagged_current_ma,flow_number_m3_s_sqrt_pa,at_retract_stop,at_extend_stop";
+
+impl Trace {
+    /// Writes the trace as CSV (header [`CSV_HEADER`]); floats in shortest round-trip form.
+    pub fn write_csv(&self, w: &mut dyn Write) -> std::io::Result<()> {
+        writeln!(w, "{CSV_HEADER}")?;
+        for r in &self.rows {
+            let o = &r.out;
+            writeln!(
+                w,
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                r.t_s,
+                r.current_ma,
+                r.reference_m,
+                o.position_m,
+                o.velocity_m_s,
+                o.p_head_pa,
+                o.p_rod_pa,
+                o.supply_pa,
+                o.return_pa,
+                o.load_n,
+                o.q_head_m3_s,
+                o.q_rod_m3_s,
+                o.q_leak_internal_m3_s,
+                o.lagged_current_ma,
+                o.flow_number,
+                o.at_retract_stop as u8,
+                o.at_extend_stop as u8
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// A P/PI position controller sampled every tick (the scenario's stand-in for the engine
+/// controller), with its output saturated at `i_max_ma` and integral anti-windup.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PiController {
+    /// Proportional gain, mA/m.
+    pub kp_ma_per_m: f64,
+    /// Integral gain, mA/(m s).
+    pub ki_ma_per_m_s: f64,
+    /// Output saturation, mA.
+    pub i_max_ma: f64,
+    /// Integral state, mA.
+    pub integral_ma: f64,
+}
+
+impl PiController {
+    /// The current for a reference and a measured position; `dt_s` advances the integral.
+    pub fn update(&mut self, reference_m: f64, position_m: f64, dt_s: f64) -> f64 {
+        let e = reference_m - position_m;
+        let unsat = self.kp_ma_per_m * e + self.integral_ma;
+        let out = unsat.clamp(-self.i_max_ma, self.i_max_ma);
+        // conditional integration: do not wind up while saturated in the same direction
+        if self.ki_ma_per_m_s != 0.0 && (out == unsat || e.signum() != unsat.signum()) {
+            self.integral_ma += self.ki_ma_per_m_s * e * dt_s;
+        }
+        out
+    }
+}
+
+/// Runs `plant` through `scenario` at the configuration's tick. `progress(done, total)` is
+/// called every 1000 ticks.
+pub fn run(
+    plant: &mut dyn Plant,
+    model: &'static str,
+    cfg: &HilConfig,
+    scenario: &Scenario,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Trace {
+    let dt = cfg.params.tick_s;
+    let n = scenario.ticks(dt);
+    let env0 = scenario.environment_at(cfg, 0.0);
+    plant.reset(&scenario.initial, &env0);
+    let mut ctl = match &scenario.drive {
+        Drive::ClosedLoop {
+            kp_ma_per_m,
+            ki_ma_per_m_s,
+            ..
+        } => Some(PiController {
+            kp_ma_per_m: *kp_ma_per_m,
+            ki_ma_per_m_s: *ki_ma_per_m_s,
+            i_max_ma: cfg.params.valve_i_max_ma,
+            integral_ma: 0.0,
+        }),
+        Drive::OpenLoop { .. } => None,
+    };
+    let mut rows = Vec::with_capacity(n as usize + 1);
+    let mut out = plant.outputs();
+    for k in 0..=n {
+        let t = k as f64 * dt;
+        let mut inputs = scenario.environment_at(cfg, t);
+        let reference_m = scenario.reference_at(t).unwrap_or(f64::NAN);
+        inputs.current_ma = match (&scenario.drive, ctl.as_mut()) {
+            (Drive::OpenLoop { current_ma }, _) => current_ma.value_at(t),
+            (Drive::ClosedLoop { .. }, Some(c)) => c.update(reference_m, out.position_m, dt),
+            (Drive::ClosedLoop { .. }, None) => 0.0,
+        };
+        rows.push(TraceRow {
+            t_s: t,
+            current_ma: inputs.current_ma,
+            reference_m,
+            out,
+        });
+        if k == n {
+            break;
+        }
+        out = plant.step(&inputs, dt);
+        if (k + 1) % 1000 == 0 {
+            progress(k + 1, n);
+        }
+    }
+    progress(n, n);
+    Trace { model, rows }
+}

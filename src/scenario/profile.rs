@@ -1,0 +1,399 @@
+//! Input profiles: constant, step, steps, ramp, sine, chirp and CSV table.
+
+use std::path::Path;
+
+use crate::config::{ConfigError, Reader};
+use crate::table::interp;
+
+/// A scalar signal of time.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Profile {
+    /// The same value at every instant.
+    Constant(f64),
+    /// `initial` before `at_s`, `final_value` from then on.
+    Step {
+        /// Value before the step.
+        initial: f64,
+        /// Value from the step on.
+        final_value: f64,
+        /// Time of the step, s.
+        at_s: f64,
+    },
+    /// `initial`, then `values[i]` from `at_s[i]` on (a step sequence).
+    Steps {
+        /// Value before the first step.
+        initial: f64,
+        /// Times of the steps, s, strictly increasing.
+        at_s: Vec<f64>,
+        /// Value after each step.
+        values: Vec<f64>,
+    },
+    /// `initial` until `start_s`, linear to `final_value` at `end_s`, held after.
+    Ramp {
+        /// Value before the ramp.
+        initial: f64,
+        /// Value after the ramp.
+        final_value: f64,
+        /// Start of the ramp, s.
+        start_s: f64,
+        /// End of the ramp, s.
+        end_s: f64,
+    },
+    /// `offset + amplitude sin(2 pi f (t - start_s) + phase)` from `start_s`, `offset` before.
+    Sine {
+        /// Mean value.
+        offset: f64,
+        /// Amplitude.
+        amplitude: f64,
+        /// Frequency, Hz.
+        freq_hz: f64,
+        /// Phase at `start_s`, degrees.
+        phase_deg: f64,
+        /// Start time, s.
+        start_s: f64,
+    },
+    /// Linear chirp from `f0_hz` at `start_s` to `f1_hz` at `end_s`; `offset` outside.
+    Chirp {
+        /// Mean value.
+        offset: f64,
+        /// Amplitude.
+        amplitude: f64,
+        /// Start frequency, Hz.
+        f0_hz: f64,
+        /// End frequency, Hz.
+        f1_hz: f64,
+        /// Start time, s.
+        start_s: f64,
+        /// End time, s.
+        end_s: f64,
+    },
+    /// Piecewise-linear table (from a CSV file), held at the ends.
+    Table {
+        /// Times, s, strictly increasing.
+        t_s: Vec<f64>,
+        /// Values.
+        values: Vec<f64>,
+    },
+}
+
+impl Profile {
+    /// The value at time `t_s`.
+    pub fn value_at(&self, t_s: f64) -> f64 {
+        use std::f64::consts::PI;
+        match self {
+            Profile::Constant(v) => *v,
+            Profile::Step {
+                initial,
+                final_value,
+                at_s,
+            } => {
+                if t_s >= *at_s {
+                    *final_value
+                } else {
+                    *initial
+                }
+            }
+            Profile::Steps {
+                initial,
+                at_s,
+                values,
+            } => {
+                let mut v = *initial;
+                for (t, x) in at_s.iter().zip(values) {
+                    if t_s >= *t {
+                        v = *x;
+                    }
+                }
+                v
+            }
+            Profile::Ramp {
+                initial,
+                final_value,
+                start_s,
+                end_s,
+            } => {
+                if t_s <= *start_s {
+                    *initial
+                } else if t_s >= *end_s {
+                    *final_value
+                } else {
+                    initial + (final_value - initial) * (t_s - start_s) / (end_s - start_s)
+                }
+            }
+            Profile::Sine {
+                offset,
+                amplitude,
+                freq_hz,
+                phase_deg,
+                start_s,
+            } => {
+                if t_s < *start_s {
+                    *offset
+                } else {
+                    offset
+                        + amplitude
+                            * (2.0 * PI * freq_hz * (t_s - start_s) + phase_deg.to_radians()).sin()
+                }
+            }
+            Profile::Chirp {
+                offset,
+                amplitude,
+                f0_hz,
+                f1_hz,
+                start_s,
+                end_s,
+            } => {
+                if t_s < *start_s || t_s > *end_s {
+                    *offset
+                } else {
+                    let tau = t_s - start_s;
+                    let k = (f1_hz - f0_hz) / (end_s - start_s);
+                    offset + amplitude * (2.0 * PI * (f0_hz * tau + 0.5 * k * tau * tau)).sin()
+                }
+            }
+            Profile::Table { t_s: ts, values } => interp(ts, values, t_s),
+        }
+    }
+
+    /// Reads a profile from `key` of `r`: a bare number (constant) or an inline table with a
+    /// `kind`. `base_dir` resolves the CSV file of a table profile.
+    pub fn read(
+        r: &mut Reader<'_>,
+        key: &str,
+        base_dir: &Path,
+    ) -> Result<Option<Profile>, ConfigError> {
+        let Some(raw) = r.raw(key) else {
+            return Ok(None);
+        };
+        let t = match raw {
+            toml::Value::Float(_) | toml::Value::Integer(_) => {
+                let x = match raw {
+                    toml::Value::Float(f) => *f,
+                    toml::Value::Integer(i) => *i as f64,
+                    _ => 0.0,
+                };
+                if !x.is_finite() {
+                    return Err(r.invalid(key, x, "must be a finite number (no nan or inf)"));
+                }
+                return Ok(Some(Profile::Constant(x)));
+            }
+            toml::Value::Table(t) => t,
+            other => {
+                return Err(r.invalid(
+                    key,
+                    other,
+                    "a profile is a number or a table with kind = constant|step|steps|ramp|sine|chirp|table",
+                ))
+            }
+        };
+        let mut p = r.sub_reader(key, t);
+        let kind = p.choice(
+            "kind",
+            &[
+                "constant", "step", "steps", "ramp", "sine", "chirp", "table",
+            ],
+        )?;
+        let profile = match kind {
+            "constant" => Profile::Constant(p.f64("value")?),
+            "step" => Profile::Step {
+                initial: p.f64("initial")?,
+                final_value: p.f64("final")?,
+                at_s: p.non_negative("at_s")?,
+            },
+            "steps" => {
+                let initial = p.f64("initial")?;
+                let at_s = p.f64_array("at_s")?;
+                let values = p.f64_array("values")?;
+                if at_s.len() != values.len() {
+                    return Err(p.invalid(
+                        "values",
+                        format!("{} values", values.len()),
+                        format!("needs one value per at_s entry ({})", at_s.len()),
+                    ));
+                }
+                if at_s.windows(2).any(|w| w[1] <= w[0]) {
+                    return Err(p.invalid(
+                        "at_s",
+                        format!("{at_s:?}"),
+                        "must be strictly increasing",
+                    ));
+                }
+                Profile::Steps {
+                    initial,
+                    at_s,
+                    values,
+                }
+            }
+            "ramp" => {
+                let initial = p.f64("initial")?;
+                let final_value = p.f64("final")?;
+                let start_s = p.non_negative("start_s")?;
+                let end_s = p.f64("end_s")?;
+                if end_s <= start_s {
+                    return Err(p.invalid(
+                        "end_s",
+                        end_s,
+                        format!("must be > start_s ({start_s})"),
+                    ));
+                }
+                Profile::Ramp {
+                    initial,
+                    final_value,
+                    start_s,
+                    end_s,
+                }
+            }
+            "sine" => Profile::Sine {
+                offset: p.f64("offset")?,
+                amplitude: p.f64("amplitude")?,
+                freq_hz: p.positive("freq_hz")?,
+                phase_deg: p.opt_f64("phase_deg")?.unwrap_or(0.0),
+                start_s: p.opt_f64("start_s")?.unwrap_or(0.0),
+            },
+            "chirp" => {
+                let offset = p.f64("offset")?;
+                let amplitude = p.f64("amplitude")?;
+                let f0_hz = p.positive("f0_hz")?;
+                let f1_hz = p.positive("f1_hz")?;
+                let start_s = p.non_negative("start_s")?;
+                let end_s = p.f64("end_s")?;
+                if end_s <= start_s {
+                    return Err(p.invalid(
+                        "end_s",
+                        end_s,
+                        format!("must be > start_s ({start_s})"),
+                    ));
+                }
+                Profile::Chirp {
+                    offset,
+                    amplitude,
+                    f0_hz,
+                    f1_hz,
+                    start_s,
+                    end_s,
+                }
+            }
+            _ => {
+                let file = p.str("file")?;
+                let column = p.str("column")?;
+                let path = base_dir.join(file);
+                let (t_s, values) =
+                    read_csv_column(&path, column).map_err(|why| p.invalid("file", file, why))?;
+                Profile::Table { t_s, values }
+            }
+        };
+        p.finish()?;
+        Ok(Some(profile))
+    }
+}
+
+/// Reads the `t_s` column and `column` of a CSV file with a header row. Returns a one-line
+/// reason on failure.
+pub fn read_csv_column(path: &Path, column: &str) -> Result<(Vec<f64>, Vec<f64>), String> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let mut lines = text
+        .lines()
+        .filter(|l| !l.trim().is_empty() && !l.starts_with('#'));
+    let header: Vec<&str> = lines
+        .next()
+        .ok_or_else(|| format!("{} is empty", path.display()))?
+        .split(',')
+        .map(str::trim)
+        .collect();
+    let ti = header
+        .iter()
+        .position(|h| *h == "t_s")
+        .ok_or_else(|| format!("{} has no t_s column", path.display()))?;
+    let vi = header.iter().position(|h| *h == column).ok_or_else(|| {
+        format!(
+            "{} has no column {column:?} (has {})",
+            path.display(),
+            header.join(", ")
+        )
+    })?;
+    let (mut ts, mut vs) = (Vec::new(), Vec::new());
+    for (n, line) in lines.enumerate() {
+        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+        let get = |i: usize| -> Result<f64, String> {
+            let cell = cells.get(i).copied().unwrap_or("");
+            cell.parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| {
+                    format!(
+                        "{} data row {}: {cell:?} is not a finite number",
+                        path.display(),
+                        n + 1
+                    )
+                })
+        };
+        let t = get(ti)?;
+        if let Some(last) = ts.last() {
+            if t <= *last {
+                return Err(format!(
+                    "{} data row {}: t_s {t} is not after {last}",
+                    path.display(),
+                    n + 1
+                ));
+            }
+        }
+        ts.push(t);
+        vs.push(get(vi)?);
+    }
+    if ts.is_empty() {
+        return Err(format!("{} has no data rows", path.display()));
+    }
+    Ok((ts, vs))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Profile;
+
+    #[test]
+    fn profile_values() {
+        let s = Profile::Step {
+            initial: 0.0,
+            final_value: 5.0,
+            at_s: 0.01,
+        };
+        assert_eq!(s.value_at(0.0099), 0.0);
+        assert_eq!(s.value_at(0.01), 5.0);
+        let r = Profile::Ramp {
+            initial: 1.0,
+            final_value: 3.0,
+            start_s: 1.0,
+            end_s: 2.0,
+        };
+        assert_eq!(r.value_at(1.5), 2.0);
+        assert_eq!(r.value_at(5.0), 3.0);
+        let st = Profile::Steps {
+            initial: 0.0,
+            at_s: vec![1.0, 2.0],
+            values: vec![10.0, 20.0],
+        };
+        assert_eq!(
+            (st.value_at(0.5), st.value_at(1.5), st.value_at(2.5)),
+            (0.0, 10.0, 20.0)
+        );
+        let c = Profile::Chirp {
+            offset: 1.0,
+            amplitude: 2.0,
+            f0_hz: 1.0,
+            f1_hz: 10.0,
+            start_s: 0.0,
+            end_s: 1.0,
+        };
+        assert_eq!(c.value_at(0.0), 1.0);
+        assert_eq!(c.value_at(2.0), 1.0);
+        let sn = Profile::Sine {
+            offset: 0.0,
+            amplitude: 1.0,
+            freq_hz: 1.0,
+            phase_deg: 0.0,
+            start_s: 0.0,
+        };
+        assert!((sn.value_at(0.25) - 1.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,392 @@
+//! Offline validation: simplified against reference on a scenario (spec section 7 metrics),
+//! and the SVG plot of the paper's Figs. 5-7 (simplified over reference).
+
+use std::path::Path;
+
+use plotters::prelude::*;
+
+use crate::scenario::{Scenario, Thresholds, Trace};
+
+/// Metrics of one model against the reference (spec section 7).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Metrics {
+    /// The step the errors are expressed against, m.
+    pub step_m: f64,
+    /// Position RMS error, m.
+    pub position_rms_m: f64,
+    /// Position max absolute error, m.
+    pub position_max_m: f64,
+    /// Position RMS error, % of the step.
+    pub position_rms_pct: f64,
+    /// Position max error, % of the step.
+    pub position_max_pct: f64,
+    /// Peak |velocity| of the model under test, m/s.
+    pub peak_velocity_m_s: f64,
+    /// Peak |velocity| of the reference, m/s.
+    pub reference_peak_velocity_m_s: f64,
+    /// Peak-velocity error, % of the reference's peak (signed: positive = faster).
+    pub peak_velocity_pct: f64,
+    /// The instant the steady-state pressures are compared, s.
+    pub steady_at_s: f64,
+    /// Head pressure difference at `steady_at_s`, Pa.
+    pub steady_p_head_err_pa: f64,
+    /// Rod pressure difference at `steady_at_s`, Pa.
+    pub steady_p_rod_err_pa: f64,
+    /// Larger of the two, % of the supply pressure.
+    pub steady_pressure_pct: f64,
+    /// Settling time of the model under test, s (`NaN`: did not settle).
+    pub settling_time_s: f64,
+    /// Settling time of the reference, s.
+    pub reference_settling_time_s: f64,
+    /// Absolute settling-time difference, s.
+    pub settling_diff_s: f64,
+}
+
+/// The time after which the position stays within `band_m` of its final value (NaN if the
+/// trace ends outside the band, which cannot happen, or is empty).
+fn settling_time(trace: &Trace, band_m: f64) -> f64 {
+    let Some(last) = trace.rows.last() else {
+        return f64::NAN;
+    };
+    let fin = last.out.position_m;
+    let mut t_settle = trace.rows[0].t_s;
+    for r in &trace.rows {
+        if (r.out.position_m - fin).abs() > band_m {
+            t_settle = r.t_s;
+        }
+    }
+    t_settle
+}
+
+/// Computes the metrics of `test` against `reference` (same scenario, same tick).
+pub fn metrics(scenario: &Scenario, test: &Trace, reference: &Trace) -> Metrics {
+    let n = test.rows.len().min(reference.rows.len());
+    let step_m = scenario.step_m.unwrap_or_else(|| {
+        let refs: Vec<f64> = reference
+            .rows
+            .iter()
+            .map(|r| r.reference_m)
+            .filter(|x| x.is_finite())
+            .collect();
+        let span = |xs: &mut dyn Iterator<Item = f64>| {
+            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+            for x in xs {
+                lo = lo.min(x);
+                hi = hi.max(x);
+            }
+            hi - lo
+        };
+        let s = if refs.is_empty() {
+            span(&mut reference.rows.iter().map(|r| r.out.position_m))
+        } else {
+            span(&mut refs.into_iter())
+        };
+        if s > 0.0 {
+            s
+        } else {
+            1.0
+        }
+    });
+    let (mut se, mut emax) = (0.0_f64, 0.0_f64);
+    let (mut vpk, mut vpk_ref) = (0.0_f64, 0.0_f64);
+    for i in 0..n {
+        let e = test.rows[i].out.position_m - reference.rows[i].out.position_m;
+        se += e * e;
+        emax = emax.max(e.abs());
+        vpk = vpk.max(test.rows[i].out.velocity_m_s.abs());
+        vpk_ref = vpk_ref.max(reference.rows[i].out.velocity_m_s.abs());
+    }
+    let rms = if n > 0 { (se / n as f64).sqrt() } else { 0.0 };
+    let steady_at_s = scenario.steady_at_s.unwrap_or(scenario.duration_s);
+    let dt = if n > 1 {
+        reference.rows[1].t_s - reference.rows[0].t_s
+    } else {
+        1.0
+    };
+    let k = ((steady_at_s / dt).round() as usize).min(n.saturating_sub(1));
+    let (a, b) = (&test.rows[k].out, &reference.rows[k].out);
+    let eh = a.p_head_pa - b.p_head_pa;
+    let er = a.p_rod_pa - b.p_rod_pa;
+    let band = scenario.settle_band_pct / 100.0 * step_m;
+    let ts = settling_time(test, band);
+    let tr = settling_time(reference, band);
+    Metrics {
+        step_m,
+        position_rms_m: rms,
+        position_max_m: emax,
+        position_rms_pct: 100.0 * rms / step_m,
+        position_max_pct: 100.0 * emax / step_m,
+        peak_velocity_m_s: vpk,
+        reference_peak_velocity_m_s: vpk_ref,
+        peak_velocity_pct: if vpk_ref > 0.0 {
+            100.0 * (vpk - vpk_ref) / vpk_ref
+        } else {
+            0.0
+        },
+        steady_at_s,
+        steady_p_head_err_pa: eh,
+        steady_p_rod_err_pa: er,
+        steady_pressure_pct: 100.0 * eh.abs().max(er.abs()) / b.supply_pa.max(1.0),
+        settling_time_s: ts,
+        reference_settling_time_s: tr,
+        settling_diff_s: (ts - tr).abs(),
+    }
+}
+
+/// One threshold exceeded.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Failure {
+    /// Threshold name.
+    pub name: &'static str,
+    /// Measured value.
+    pub value: f64,
+    /// The limit.
+    pub limit: f64,
+}
+
+/// The thresholds `m` exceeds.
+pub fn check(m: &Metrics, t: &Thresholds) -> Vec<Failure> {
+    let mut f = Vec::new();
+    let mut test = |name: &'static str, value: f64, limit: Option<f64>| {
+        if let Some(limit) = limit {
+            if value.is_nan() || value > limit {
+                f.push(Failure { name, value, limit });
+            }
+        }
+    };
+    test("position_rms_pct", m.position_rms_pct, t.position_rms_pct);
+    test("position_max_pct", m.position_max_pct, t.position_max_pct);
+    test(
+        "peak_velocity_pct",
+        m.peak_velocity_pct.abs(),
+        t.peak_velocity_pct,
+    );
+    test(
+        "steady_pressure_pct",
+        m.steady_pressure_pct,
+        t.steady_pressure_pct,
+    );
+    test("settling_time_s", m.settling_diff_s, t.settling_time_s);
+    f
+}
+
+/// The metrics table: one column per simplified variant, with the thresholds.
+pub fn table(columns: &[(&str, Metrics)], t: &Thresholds) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let lim = |x: Option<f64>| x.map(|v| format!("{v}")).unwrap_or_else(|| "-".into());
+    let _ = write!(s, "{:<34}", "metric (simplified vs reference)");
+    for (name, _) in columns {
+        let _ = write!(s, " {name:>22}");
+    }
+    let _ = writeln!(s, " {:>10}", "threshold");
+    type Row = (&'static str, fn(&Metrics) -> String, Option<f64>);
+    let rows: [Row; 10] = [
+        ("step (mm)", |m| format!("{:.3}", m.step_m * 1e3), None),
+        (
+            "position RMS error (mm)",
+            |m| format!("{:.4}", m.position_rms_m * 1e3),
+            None,
+        ),
+        (
+            "position RMS error (% of step)",
+            |m| format!("{:.3}", m.position_rms_pct),
+            t.position_rms_pct,
+        ),
+        (
+            "position max error (mm)",
+            |m| format!("{:.4}", m.position_max_m * 1e3),
+            None,
+        ),
+        (
+            "position max error (% of step)",
+            |m| format!("{:.3}", m.position_max_pct),
+            t.position_max_pct,
+        ),
+        (
+            "peak velocity (mm/s) [ref]",
+            |m| {
+                format!(
+                    "{:.2} [{:.2}]",
+                    m.peak_velocity_m_s * 1e3,
+                    m.reference_peak_velocity_m_s * 1e3
+                )
+            },
+            None,
+        ),
+        (
+            "peak-velocity error (%)",
+            |m| format!("{:+.3}", m.peak_velocity_pct),
+            t.peak_velocity_pct,
+        ),
+        (
+            "steady dPH / dPR (bar)",
+            |m| {
+                format!(
+                    "{:+.3} / {:+.3}",
+                    m.steady_p_head_err_pa * 1e-5,
+                    m.steady_p_rod_err_pa * 1e-5
+                )
+            },
+            None,
+        ),
+        (
+            "steady pressure error (% of Ps)",
+            |m| format!("{:.3}", m.steady_pressure_pct),
+            t.steady_pressure_pct,
+        ),
+        (
+            "settling time (ms) [ref] diff",
+            |m| {
+                format!(
+                    "{:.0} [{:.0}] {:.0}",
+                    m.settling_time_s * 1e3,
+                    m.reference_settling_time_s * 1e3,
+                    m.settling_diff_s * 1e3
+                )
+            },
+            t.settling_time_s.map(|x| x * 1e3),
+        ),
+    ];
+    for (label, f, limit) in rows {
+        let _ = write!(s, "{label:<34}");
+        for (_, m) in columns {
+            let _ = write!(s, " {:>22}", f(m));
+        }
+        let _ = writeln!(s, " {:>10}", lim(limit));
+    }
+    s
+}
+
+/// Errors writing the plot.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot write plot {path}: {reason}")]
+pub struct PlotError {
+    /// The output file.
+    pub path: String,
+    /// Why.
+    pub reason: String,
+}
+
+/// Writes an SVG of position, position error, velocity, both chamber pressures and current,
+/// each trace in `traces` overlaid (the first is drawn as the reference).
+pub fn plot(path: &Path, title: &str, traces: &[&Trace]) -> Result<(), PlotError> {
+    let err = |e: &dyn std::fmt::Display| PlotError {
+        path: path.display().to_string(),
+        reason: e.to_string(),
+    };
+    let root = SVGBackend::new(path, (1100, 1500)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let root = root
+        .titled(title, ("sans-serif", 22))
+        .map_err(|e| err(&e))?;
+    let panels = root.split_evenly((6, 1));
+    type Get = fn(&crate::scenario::TraceRow) -> f64;
+    let specs: [(&str, Get); 5] = [
+        ("position (mm)", |r| r.out.position_m * 1e3),
+        ("velocity (mm/s)", |r| r.out.velocity_m_s * 1e3),
+        ("head pressure PH (bar)", |r| r.out.p_head_pa * 1e-5),
+        ("rod pressure PR (bar)", |r| r.out.p_rod_pa * 1e-5),
+        ("lagged current (mA)", |r| r.out.lagged_current_ma),
+    ];
+    let colours = [
+        RGBColor(31, 119, 180),
+        RGBColor(255, 127, 14),
+        RGBColor(44, 160, 44),
+        RGBColor(214, 39, 40),
+    ];
+    let t_end = traces
+        .iter()
+        .filter_map(|t| t.rows.last())
+        .map(|r| r.t_s)
+        .fold(0.0, f64::max)
+        .max(1e-3);
+
+    let draw_panel = |area: &DrawingArea<SVGBackend, plotters::coord::Shift>,
+                      label: &str,
+                      series: &[(String, Vec<(f64, f64)>)]|
+     -> Result<(), PlotError> {
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for (_, pts) in series {
+            for (_, y) in pts {
+                if y.is_finite() {
+                    lo = lo.min(*y);
+                    hi = hi.max(*y);
+                }
+            }
+        }
+        if !lo.is_finite() {
+            (lo, hi) = (0.0, 1.0);
+        }
+        let pad = ((hi - lo) * 0.08).max(1e-9 + hi.abs() * 1e-6);
+        let mut chart = ChartBuilder::on(area)
+            .margin(8)
+            .x_label_area_size(28)
+            .y_label_area_size(70)
+            .caption(label, ("sans-serif", 16))
+            .build_cartesian_2d(0.0..t_end, (lo - pad)..(hi + pad))
+            .map_err(|e| err(&e))?;
+        chart
+            .configure_mesh()
+            .x_desc("t (s)")
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(|e| err(&e))?;
+        for (i, (name, pts)) in series.iter().enumerate() {
+            let c = colours[i % colours.len()];
+            let width = if i == 0 { 3 } else { 1 };
+            chart
+                .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(width)))
+                .map_err(|e| err(&e))?
+                .label(name.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(|e| err(&e))?;
+        Ok(())
+    };
+
+    // Panel 1: position; panel 2: position error against the first trace.
+    let mut idx = 0;
+    for (pi, (label, get)) in specs.iter().enumerate() {
+        let area = &panels[idx];
+        idx += 1;
+        let series: Vec<(String, Vec<(f64, f64)>)> = traces
+            .iter()
+            .map(|t| {
+                (
+                    t.model.to_string(),
+                    t.rows.iter().map(|r| (r.t_s, get(r))).collect(),
+                )
+            })
+            .collect();
+        draw_panel(area, label, &series)?;
+        if pi == 0 {
+            let base = traces[0];
+            let series: Vec<(String, Vec<(f64, f64)>)> = traces[1..]
+                .iter()
+                .map(|t| {
+                    (
+                        format!("{} - {}", t.model, base.model),
+                        t.rows
+                            .iter()
+                            .zip(&base.rows)
+                            .map(|(a, b)| (a.t_s, (a.out.position_m - b.out.position_m) * 1e3))
+                            .collect(),
+                    )
+                })
+                .collect();
+            draw_panel(&panels[idx], "position error (mm)", &series)?;
+            idx += 1;
+        }
+    }
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
