@@ -14,3 +14,4 @@ pub mod model;
 pub mod scenario;
 pub mod table;
 pub mod validate;
+pub mod wire;
