@@ -10,8 +10,12 @@
 #![deny(missing_docs)]
 
 pub mod config;
+pub mod ipc;
 pub mod model;
+pub mod rt;
 pub mod scenario;
+pub mod server;
 pub mod table;
+pub mod telemetry;
 pub mod validate;
 pub mod wire;

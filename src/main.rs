@@ -3,14 +3,16 @@
 use std::fs::File;
 use std::io::{BufWriter, IsTerminal, Write};
 use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
 
 use ehas_hil::config::HilConfig;
 use ehas_hil::model::{AnyPlant, FrictionCompensation, ModelKind};
+use ehas_hil::rt::engine::PlantMode;
 use ehas_hil::scenario::{self, Scenario, Trace};
+use ehas_hil::server;
 use ehas_hil::validate;
 
 /// Real-time hardware-in-the-loop plant server for a fuel-actuated electro-hydraulic actuator.
@@ -74,6 +76,20 @@ enum Command {
         #[arg(long)]
         csv: bool,
     },
+    /// Serve the plant in real time over iceoryx2 until SIGINT/SIGTERM (or --duration).
+    Run {
+        #[command(flatten)]
+        cfg: ConfigArgs,
+        /// Which model is the plant: simplified, reference (stiff, substeps) or shadow (both).
+        #[arg(long, short = 'm', default_value = "simplified")]
+        model: PlantMode,
+        /// Stop after this long (e.g. 30s, 10m, 1h); default: run until stopped.
+        #[arg(long, value_parser = parse_duration)]
+        duration: Option<Duration>,
+        /// Directory for the final report (summary.json and one .hgrm per histogram).
+        #[arg(long, default_value = "out/run")]
+        out: PathBuf,
+    },
     /// Print the fully resolved configuration (after `--set`) as TOML.
     Config {
         #[command(flatten)]
@@ -95,6 +111,7 @@ fn main() {
                 .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
         )
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
         .init();
     let cli = Cli::parse();
     match run(cli) {
@@ -330,10 +347,54 @@ fn run(cli: Cli) -> Result<i32> {
                 Ok(1)
             }
         }
+        Command::Run {
+            cfg,
+            model,
+            duration,
+            out,
+        } => {
+            let cfg = load(&cfg)?;
+            let opts = server::RunOptions {
+                mode: model,
+                duration,
+                out_dir: Some(out.clone()),
+            };
+            let report = server::run(&cfg, &opts, &mut |_| {})?;
+            print!("{}", server::report_text(&report));
+            println!(
+                "report -> {}/summary.json (+ .hgrm histograms)",
+                out.display()
+            );
+            Ok(0)
+        }
         Command::Config { cfg } => {
             let cfg = load(&cfg)?;
             print!("{}", cfg.to_toml());
             Ok(0)
         }
     }
+}
+
+/// Parses `500ms`, `30s`, `10m`, `2h` or a bare number of seconds.
+fn parse_duration(s: &str) -> Result<Duration, String> {
+    let s = s.trim();
+    let (num, mult) = if let Some(n) = s.strip_suffix("ms") {
+        (n, 1e-3)
+    } else if let Some(n) = s.strip_suffix('s') {
+        (n, 1.0)
+    } else if let Some(n) = s.strip_suffix('m') {
+        (n, 60.0)
+    } else if let Some(n) = s.strip_suffix('h') {
+        (n, 3600.0)
+    } else {
+        (s, 1.0)
+    };
+    let v: f64 = num
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a duration (examples: 500ms, 30s, 10m, 1h)"))?;
+    if !v.is_finite() || v <= 0.0 || v * mult > 30.0 * 86400.0 {
+        return Err(format!("{s:?}: a duration must be > 0 and at most 30 days"));
+    }
+    Ok(Duration::from_secs_f64(v * mult))
 }

@@ -5,11 +5,16 @@
 //! (`--set valve.zeta=0.5`) and goes through the same checks.
 
 pub mod reader;
+pub mod server;
 
 use std::collections::BTreeSet;
 use std::path::Path;
 
 pub use reader::{apply_overrides, Reader};
+pub use server::{
+    IpcSettings, LimitSettings, OverrunPolicy, RtSettings, ServerSettings, TelemetrySettings,
+    WatchdogAction, WatchdogSettings,
+};
 
 use crate::model::{FrictionCompensation, Integrator, Params, PumpCurve};
 
@@ -124,9 +129,23 @@ pub struct HilConfig {
     pub params: Params,
     /// Initial piston position, m.
     pub initial_position_m: f64,
+    /// Real-time server settings (optional sections, defaults documented per key).
+    pub server: ServerSettings,
+    /// Directory of the parameter file (relative paths in it resolve from here).
+    pub base_dir: std::path::PathBuf,
 }
 
 impl HilConfig {
+    /// The iceoryx2 configuration file to use, if any (resolved against the parameter file).
+    pub fn iceoryx2_config_path(&self) -> Option<std::path::PathBuf> {
+        let p = &self.server.ipc.iceoryx2_config;
+        if p.is_empty() {
+            None
+        } else {
+            Some(self.base_dir.join(p))
+        }
+    }
+
     /// Loads `path`, applies `--set` overrides and validates everything.
     pub fn load(path: &Path, sets: &[String]) -> Result<HilConfig, ConfigError> {
         let mut table = read_toml(path)?;
@@ -291,6 +310,7 @@ impl HilConfig {
             ));
         }
         ini.finish()?;
+        let server = ServerSettings::read(&mut root, &name, tick_s)?;
         root.finish()?;
 
         Ok(HilConfig {
@@ -329,6 +349,11 @@ impl HilConfig {
                 simplified_leakage,
             },
             initial_position_m,
+            server,
+            base_dir: Path::new(file)
+                .parent()
+                .map(|p| p.to_path_buf())
+                .unwrap_or_default(),
         })
     }
 
@@ -423,6 +448,9 @@ impl HilConfig {
             ],
         );
         sec("initial", vec![("position_m", f(self.initial_position_m))]);
+        for (name, table) in self.server.to_tables() {
+            root.insert(name.into(), V::Table(table));
+        }
         toml::to_string(&root).unwrap_or_default()
     }
 }

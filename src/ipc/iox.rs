@@ -1,0 +1,430 @@
+//! iceoryx2 0.10 implementation of the plant's IPC, and the controller-side client used by the
+//! example controller, the soak test and the integration tests.
+//!
+//! Services under the configured prefix:
+//! * `<prefix>/command`: [`Command`], latest value wins (subscriber buffer 1, safe overflow);
+//! * `<prefix>/feedback`: [`Feedback`], one publisher (the plant), every tick;
+//! * `<prefix>/feedback-ready`: event notified after each feedback;
+//! * `<prefix>/status`: [`Status`], about once a second, from the non-real-time side;
+//! * `<prefix>/shadow`: [`Shadow`], shadow mode only.
+//!
+//! Ports of `ipc::Service` are not `Send`: each thread creates its own node and ports.
+
+use std::fs::File;
+use std::os::fd::AsRawFd;
+use std::time::{Duration, Instant};
+
+use iceoryx2::config::Config;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+
+use super::{CommandSource, FeedbackSink, IpcError};
+use crate::config::HilConfig;
+use crate::wire::{Command, Feedback, Shadow, Status};
+
+/// The full service names for a prefix.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ServiceNames {
+    /// Commands to the plant.
+    pub command: String,
+    /// Feedback from the plant.
+    pub feedback: String,
+    /// Event notified after each feedback.
+    pub feedback_ready: String,
+    /// Plant status.
+    pub status: String,
+    /// Shadow comparison.
+    pub shadow: String,
+}
+
+impl ServiceNames {
+    /// Names under `prefix`.
+    pub fn new(prefix: &str) -> Self {
+        ServiceNames {
+            command: format!("{prefix}/command"),
+            feedback: format!("{prefix}/feedback"),
+            feedback_ready: format!("{prefix}/feedback-ready"),
+            status: format!("{prefix}/status"),
+            shadow: format!("{prefix}/shadow"),
+        }
+    }
+}
+
+fn setup_err(what: impl Into<String>, e: impl std::fmt::Debug) -> IpcError {
+    IpcError::Setup {
+        what: what.into(),
+        detail: format!("{e:?}"),
+    }
+}
+
+fn service_name(name: &str) -> Result<ServiceName, IpcError> {
+    ServiceName::new(name).map_err(|e| setup_err(format!("service name {name:?}"), e))
+}
+
+/// Loads the iceoryx2 configuration named by the parameter file (or iceoryx2's defaults).
+pub fn iceoryx2_config(cfg: &HilConfig) -> Result<Config, IpcError> {
+    match cfg.iceoryx2_config_path() {
+        None => Ok(Config::default()),
+        Some(path) => {
+            let text = path.display().to_string();
+            let fp = FilePath::new(text.as_bytes())
+                .map_err(|e| setup_err(format!("iceoryx2 config path {text}"), e))?;
+            Config::from_file(&fp).map_err(|e| setup_err(format!("iceoryx2 config {text}"), e))
+        }
+    }
+}
+
+/// Creates a node with the rig's iceoryx2 configuration and signal handling left to us.
+pub fn create_node(cfg: &HilConfig, name: &str) -> Result<Node<ipc::Service>, IpcError> {
+    let iox = iceoryx2_config(cfg)?;
+    let node_name = NodeName::new(name).map_err(|e| setup_err(format!("node name {name:?}"), e))?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .config(&iox)
+        .create::<ipc::Service>()
+        .map_err(|e| setup_err("iceoryx2 node", e))
+}
+
+/// Removes the resources of dead nodes (processes killed without cleaning up). Returns how
+/// many dead nodes were cleaned.
+pub fn cleanup_dead_nodes(cfg: &HilConfig) -> Result<u64, IpcError> {
+    let iox = iceoryx2_config(cfg)?;
+    let mut cleaned = 0;
+    Node::<ipc::Service>::list(&iox, |state| {
+        if let NodeState::Dead(view) = state {
+            if view.try_remove_stale_resources().is_ok() {
+                cleaned += 1;
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| setup_err("listing iceoryx2 nodes", e))?;
+    Ok(cleaned)
+}
+
+/// An exclusive lock that only one plant per service prefix can hold. The kernel releases it
+/// when the process dies, however it dies, so a killed plant never blocks its successor.
+#[derive(Debug)]
+pub struct PlantLock {
+    _file: File,
+    /// The lock file.
+    pub path: std::path::PathBuf,
+}
+
+impl PlantLock {
+    /// Takes the lock for `prefix` under `dir`.
+    pub fn acquire(dir: &std::path::Path, prefix: &str) -> Result<PlantLock, IpcError> {
+        let safe: String = prefix
+            .chars()
+            .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+            .collect();
+        std::fs::create_dir_all(dir)
+            .map_err(|e| setup_err(format!("creating {}", dir.display()), e))?;
+        let path = dir.join(format!("ehas_plant_{safe}.lock"));
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&path)
+            .map_err(|e| setup_err(format!("opening {}", path.display()), e))?;
+        // SAFETY: flock on a valid open descriptor.
+        let rc = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
+        if rc != 0 {
+            return Err(IpcError::PlantAlreadyRunning {
+                prefix: prefix.to_string(),
+                detail: format!("{} is locked by another process", path.display()),
+            });
+        }
+        Ok(PlantLock { _file: file, path })
+    }
+}
+
+/// The plant's ports: command subscriber, feedback publisher, ready notifier, shadow publisher.
+pub struct IoxPlant {
+    // field order = drop order: ports before the node
+    sub: Subscriber<ipc::Service, Command, ()>,
+    feedback: Publisher<ipc::Service, Feedback, ()>,
+    ready: Notifier<ipc::Service>,
+    shadow: Option<Publisher<ipc::Service, Shadow, ()>>,
+    _node: Node<ipc::Service>,
+    _lock: PlantLock,
+}
+
+impl IoxPlant {
+    /// Creates the plant's node and ports (call on the thread that will use them). Fails
+    /// clearly when another plant serves the same prefix.
+    pub fn create(cfg: &HilConfig, shadow: bool) -> Result<IoxPlant, IpcError> {
+        let prefix = &cfg.server.ipc.service_prefix;
+        let iox = iceoryx2_config(cfg)?;
+        let lock_dir = std::path::PathBuf::from(iox.global.root_path().to_string());
+        let lock = PlantLock::acquire(&lock_dir, prefix)?;
+        let node = create_node(cfg, "ehas-hil-plant")?;
+        let names = ServiceNames::new(prefix);
+        let cmd_svc = node
+            .service_builder(&service_name(&names.command)?)
+            .publish_subscribe::<Command>()
+            .subscriber_max_buffer_size(1)
+            .history_size(0)
+            .enable_safe_overflow(true)
+            .max_publishers(8)
+            .open_or_create()
+            .map_err(|e| setup_err(format!("service {}", names.command), e))?;
+        let sub = cmd_svc
+            .subscriber_builder()
+            .buffer_size(1)
+            .create()
+            .map_err(|e| setup_err(format!("subscriber {}", names.command), e))?;
+        let fb_svc = node
+            .service_builder(&service_name(&names.feedback)?)
+            .publish_subscribe::<Feedback>()
+            .max_publishers(1)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| setup_err(format!("service {}", names.feedback), e))?;
+        let feedback = fb_svc.publisher_builder().create().map_err(|e| match e {
+            iceoryx2::port::publisher::PublisherCreateError::ExceedsMaxSupportedPublishers => {
+                IpcError::PlantAlreadyRunning {
+                    prefix: prefix.clone(),
+                    detail: format!("{} already has its one publisher", names.feedback),
+                }
+            }
+            other => setup_err(format!("publisher {}", names.feedback), other),
+        })?;
+        let ev = node
+            .service_builder(&service_name(&names.feedback_ready)?)
+            .event()
+            .open_or_create()
+            .map_err(|e| setup_err(format!("event {}", names.feedback_ready), e))?;
+        let ready = ev
+            .notifier_builder()
+            .create()
+            .map_err(|e| setup_err(format!("notifier {}", names.feedback_ready), e))?;
+        let shadow = if shadow {
+            let svc = node
+                .service_builder(&service_name(&names.shadow)?)
+                .publish_subscribe::<Shadow>()
+                .max_publishers(1)
+                .open_or_create()
+                .map_err(|e| setup_err(format!("service {}", names.shadow), e))?;
+            Some(
+                svc.publisher_builder()
+                    .create()
+                    .map_err(|e| setup_err(format!("publisher {}", names.shadow), e))?,
+            )
+        } else {
+            None
+        };
+        Ok(IoxPlant {
+            sub,
+            feedback,
+            ready,
+            shadow,
+            _node: node,
+            _lock: lock,
+        })
+    }
+}
+
+impl CommandSource for IoxPlant {
+    fn take_newest(&mut self) -> Result<(Option<Command>, u32), IpcError> {
+        let mut newest = None;
+        let mut n = 0;
+        loop {
+            match self.sub.receive() {
+                Ok(Some(s)) => {
+                    newest = Some(*s.payload());
+                    n += 1;
+                }
+                Ok(None) => break,
+                Err(_) => return Err(IpcError::Receive("command subscriber".into())),
+            }
+        }
+        Ok((newest, n))
+    }
+}
+
+impl FeedbackSink for IoxPlant {
+    fn publish(&mut self, feedback: &Feedback) -> Result<(), IpcError> {
+        self.feedback
+            .send_copy(*feedback)
+            .map_err(|_| IpcError::Publish("feedback".into()))?;
+        self.ready
+            .notify()
+            .map_err(|_| IpcError::Publish("feedback-ready".into()))?;
+        Ok(())
+    }
+
+    fn publish_shadow(&mut self, shadow: &Shadow) -> Result<(), IpcError> {
+        if let Some(p) = &self.shadow {
+            p.send_copy(*shadow)
+                .map_err(|_| IpcError::Publish("shadow".into()))?;
+        }
+        Ok(())
+    }
+}
+
+/// Publishes [`Status`] from the non-real-time side.
+pub struct IoxStatusPublisher {
+    publisher: Publisher<ipc::Service, Status, ()>,
+    _node: Node<ipc::Service>,
+}
+
+impl IoxStatusPublisher {
+    /// Creates its own node and the status publisher.
+    pub fn create(cfg: &HilConfig) -> Result<Self, IpcError> {
+        let node = create_node(cfg, "ehas-hil-status")?;
+        let name = ServiceNames::new(&cfg.server.ipc.service_prefix).status;
+        let svc = node
+            .service_builder(&service_name(&name)?)
+            .publish_subscribe::<Status>()
+            .max_publishers(1)
+            .history_size(1)
+            .subscriber_max_buffer_size(1)
+            .open_or_create()
+            .map_err(|e| setup_err(format!("service {name}"), e))?;
+        let publisher = svc
+            .publisher_builder()
+            .create()
+            .map_err(|e| setup_err(format!("publisher {name}"), e))?;
+        Ok(IoxStatusPublisher {
+            publisher,
+            _node: node,
+        })
+    }
+
+    /// Publishes one status sample.
+    pub fn publish(&self, s: &Status) -> Result<(), IpcError> {
+        self.publisher
+            .send_copy(*s)
+            .map_err(|_| IpcError::Publish("status".into()))?;
+        Ok(())
+    }
+}
+
+/// A controller's connection to a running plant: command publisher, feedback subscriber and
+/// the feedback-ready listener to block on.
+pub struct IoxController {
+    cmd: Publisher<ipc::Service, Command, ()>,
+    fb: Subscriber<ipc::Service, Feedback, ()>,
+    listener: Listener<ipc::Service>,
+    node: Node<ipc::Service>,
+}
+
+impl IoxController {
+    /// Opens the plant's services, retrying until `wait` has passed (the plant may still be
+    /// starting).
+    pub fn connect(
+        cfg: &HilConfig,
+        node_name: &str,
+        wait: Duration,
+    ) -> Result<IoxController, IpcError> {
+        let node = create_node(cfg, node_name)?;
+        let names = ServiceNames::new(&cfg.server.ipc.service_prefix);
+        let start = Instant::now();
+        loop {
+            match Self::open(&node, &names) {
+                Ok((cmd, fb, listener)) => {
+                    return Ok(IoxController {
+                        cmd,
+                        fb,
+                        listener,
+                        node,
+                    })
+                }
+                Err(e) if start.elapsed() >= wait => return Err(e),
+                Err(_) => std::thread::sleep(Duration::from_millis(20)),
+            }
+        }
+    }
+
+    #[allow(clippy::type_complexity)]
+    fn open(
+        node: &Node<ipc::Service>,
+        names: &ServiceNames,
+    ) -> Result<
+        (
+            Publisher<ipc::Service, Command, ()>,
+            Subscriber<ipc::Service, Feedback, ()>,
+            Listener<ipc::Service>,
+        ),
+        IpcError,
+    > {
+        // Open (never create) the plant's feedback service, so a controller can never give a
+        // second plant room to publish.
+        let fb_svc = node
+            .service_builder(&service_name(&names.feedback)?)
+            .publish_subscribe::<Feedback>()
+            .open()
+            .map_err(|e| {
+                setup_err(
+                    format!("service {} (is the plant running?)", names.feedback),
+                    e,
+                )
+            })?;
+        let ev = node
+            .service_builder(&service_name(&names.feedback_ready)?)
+            .event()
+            .open()
+            .map_err(|e| setup_err(format!("event {}", names.feedback_ready), e))?;
+        let cmd_svc = node
+            .service_builder(&service_name(&names.command)?)
+            .publish_subscribe::<Command>()
+            .open()
+            .map_err(|e| setup_err(format!("service {}", names.command), e))?;
+        let cmd = cmd_svc
+            .publisher_builder()
+            .create()
+            .map_err(|e| setup_err(format!("publisher {}", names.command), e))?;
+        let fb = fb_svc
+            .subscriber_builder()
+            .create()
+            .map_err(|e| setup_err(format!("subscriber {}", names.feedback), e))?;
+        let listener = ev
+            .listener_builder()
+            .create()
+            .map_err(|e| setup_err(format!("listener {}", names.feedback_ready), e))?;
+        Ok((cmd, fb, listener))
+    }
+
+    /// Sends a command.
+    pub fn send(&self, c: &Command) -> Result<(), IpcError> {
+        self.cmd
+            .send_copy(*c)
+            .map_err(|_| IpcError::Publish("command".into()))?;
+        Ok(())
+    }
+
+    /// Blocks until the plant signals new feedback or `timeout` passes, then returns the newest
+    /// feedback received (if any).
+    pub fn wait_feedback(&self, timeout: Duration) -> Result<Option<Feedback>, IpcError> {
+        if let Some(f) = self.newest_feedback()? {
+            return Ok(Some(f));
+        }
+        self.listener
+            .timed_wait(|_| {}, timeout)
+            .map_err(|e| IpcError::Receive(format!("feedback-ready: {e:?}")))?;
+        self.newest_feedback()
+    }
+
+    /// Drains the feedback subscriber and returns the newest sample.
+    pub fn newest_feedback(&self) -> Result<Option<Feedback>, IpcError> {
+        let mut newest = None;
+        loop {
+            match self.fb.receive() {
+                Ok(Some(s)) => newest = Some(*s.payload()),
+                Ok(None) => break,
+                Err(e) => return Err(IpcError::Receive(format!("feedback: {e:?}"))),
+            }
+        }
+        Ok(newest)
+    }
+
+    /// Cleans up after dead nodes (a plant that was killed), so the plant's restart is seen.
+    pub fn cleanup_dead_nodes(&self) {
+        let _ = self.node.try_cleanup_dead_nodes();
+    }
+}

@@ -1,0 +1,345 @@
+//! The tick engine: everything one tick does except waiting and IPC. Pure given its inputs
+//! (the wake-up time and the command received), so the real-time loop, the tests and replay
+//! drive the very same code and get the same bits.
+//!
+//! Per tick: validate the newest command (reject NaN, infinity, out-of-range values, unknown
+//! flags and wrong versions, and count them), run the stale-command watchdog, step the plant
+//! (and the shadow reference model), and assemble the feedback.
+
+use crate::config::{HilConfig, LimitSettings, WatchdogAction};
+use crate::model::{AnyPlant, ModelKind, Plant, PlantInputs, PlantOutputs, ReferenceModel};
+use crate::wire::{self, Command, Feedback, Shadow};
+
+/// How the plant runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlantMode {
+    /// The simplified model is the plant (real-time default).
+    Simplified,
+    /// The stiff reference model is the plant (substeps of `reference_dt_s` per tick).
+    Reference,
+    /// The simplified model is the plant; the reference runs beside it and both are published.
+    Shadow,
+}
+
+impl PlantMode {
+    /// Lower-case name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PlantMode::Simplified => "simplified",
+            PlantMode::Reference => "reference",
+            PlantMode::Shadow => "shadow",
+        }
+    }
+}
+
+/// Why a command was rejected.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Rejection {
+    /// `version` is not [`wire::ABI_VERSION`].
+    Version,
+    /// Flags outside [`wire::CMD_KNOWN_FLAGS`].
+    Flags,
+    /// A NaN or infinite field.
+    NotFinite,
+    /// |current| above the limit.
+    Current,
+    /// |load| above the limit.
+    Load,
+    /// A pressure override out of range, or return >= supply.
+    Pressure,
+}
+
+/// What happened to the command of a tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Received {
+    /// No new command this tick.
+    Nothing,
+    /// A valid command, now applied.
+    Applied,
+    /// A command was rejected (not applied).
+    Rejected(Rejection),
+}
+
+/// The result of one tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TickOutcome {
+    /// The inputs the plant was stepped with.
+    pub inputs: PlantInputs,
+    /// The plant's true outputs (before sensors).
+    pub truth: PlantOutputs,
+    /// The feedback (publish time still 0: the loop stamps it).
+    pub feedback: Feedback,
+    /// The shadow comparison (shadow mode only).
+    pub shadow: Option<Shadow>,
+    /// What happened to the command of this tick.
+    pub received: Received,
+}
+
+/// Counters kept by the engine.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct EngineCounters {
+    /// Valid commands applied.
+    pub commands_applied: u64,
+    /// Commands rejected.
+    pub commands_rejected: u64,
+    /// Transitions into the stale state.
+    pub watchdog_trips: u64,
+}
+
+/// The tick engine.
+#[derive(Debug, Clone)]
+pub struct Engine {
+    plant: AnyPlant,
+    shadow: Option<Box<ReferenceModel>>,
+    mode: PlantMode,
+    tick_s: f64,
+    tick_ns: u64,
+    supply_pa: f64,
+    return_pa: f64,
+    limits: LimitSettings,
+    watchdog_timeout_ns: u64,
+    watchdog_action: WatchdogAction,
+    last_valid: Option<Command>,
+    last_valid_rx_ns: u64,
+    stale: bool,
+    tick: u64,
+    /// Missed cycles so far (set by the loop; echoed in the feedback).
+    pub deadline_misses: u64,
+    counters: EngineCounters,
+}
+
+impl Engine {
+    /// Builds the engine for a configuration and mode, with the plant at its initial state.
+    pub fn new(cfg: &HilConfig, mode: PlantMode) -> Self {
+        let p = &cfg.params;
+        let kind = match mode {
+            PlantMode::Reference => ModelKind::Reference,
+            _ => ModelKind::Simplified,
+        };
+        let mut plant = AnyPlant::new(kind, p);
+        let init = crate::model::InitialState {
+            position_m: cfg.initial_position_m,
+            p_head_pa: None,
+            p_rod_pa: None,
+        };
+        let inputs0 = PlantInputs {
+            current_ma: 0.0,
+            load_n: 0.0,
+            supply_pa: p.supply_pa,
+            return_pa: p.return_pa,
+        };
+        plant.reset(&init, &inputs0);
+        let shadow = if mode == PlantMode::Shadow {
+            let mut r = Box::new(ReferenceModel::new(p));
+            r.reset(&init, &inputs0);
+            Some(r)
+        } else {
+            None
+        };
+        let tick_ns = (p.tick_s * 1e9).round() as u64;
+        Engine {
+            plant,
+            shadow,
+            mode,
+            tick_s: p.tick_s,
+            tick_ns,
+            supply_pa: p.supply_pa,
+            return_pa: p.return_pa,
+            limits: cfg.server.limits.clone(),
+            watchdog_timeout_ns: (cfg.server.watchdog.timeout_s * 1e9).round() as u64,
+            watchdog_action: cfg.server.watchdog.action,
+            last_valid: None,
+            last_valid_rx_ns: 0,
+            stale: false,
+            tick: 0,
+            deadline_misses: 0,
+            counters: EngineCounters::default(),
+        }
+    }
+
+    /// The mode.
+    pub fn mode(&self) -> PlantMode {
+        self.mode
+    }
+
+    /// The tick period, ns.
+    pub fn tick_ns(&self) -> u64 {
+        self.tick_ns
+    }
+
+    /// Ticks executed so far (the index of the next tick).
+    pub fn ticks(&self) -> u64 {
+        self.tick
+    }
+
+    /// The counters.
+    pub fn counters(&self) -> EngineCounters {
+        self.counters
+    }
+
+    /// Whether the watchdog is tripped.
+    pub fn stale(&self) -> bool {
+        self.stale
+    }
+
+    /// Checks a command against the ABI and the limits.
+    pub fn validate(&self, c: &Command) -> Result<(), Rejection> {
+        if c.version != wire::ABI_VERSION {
+            return Err(Rejection::Version);
+        }
+        if c.flags & !wire::CMD_KNOWN_FLAGS != 0 {
+            return Err(Rejection::Flags);
+        }
+        let sup = c.flags & wire::CMD_SUPPLY_OVERRIDE != 0;
+        let ret = c.flags & wire::CMD_RETURN_OVERRIDE != 0;
+        if !c.current_ma.is_finite()
+            || !c.load_n.is_finite()
+            || (sup && !c.supply_pa.is_finite())
+            || (ret && !c.return_pa.is_finite())
+        {
+            return Err(Rejection::NotFinite);
+        }
+        if c.current_ma.abs() > self.limits.max_current_ma {
+            return Err(Rejection::Current);
+        }
+        if c.load_n.abs() > self.limits.max_load_n {
+            return Err(Rejection::Load);
+        }
+        let ps = if sup { c.supply_pa } else { self.supply_pa };
+        let pl = if ret { c.return_pa } else { self.return_pa };
+        if ps <= 0.0
+            || ps > self.limits.max_pressure_pa
+            || pl < 0.0
+            || pl > self.limits.max_pressure_pa
+            || pl >= ps
+        {
+            return Err(Rejection::Pressure);
+        }
+        Ok(())
+    }
+
+    /// Runs one tick at wake-up time `now_ns` with the newest command received this tick
+    /// (if any). `overrun`: this tick follows missed deadlines (flagged in the feedback).
+    pub fn tick(&mut self, now_ns: u64, command: Option<&Command>, overrun: bool) -> TickOutcome {
+        let mut received = Received::Nothing;
+        if let Some(c) = command {
+            match self.validate(c) {
+                Ok(()) => {
+                    self.last_valid = Some(*c);
+                    self.last_valid_rx_ns = now_ns;
+                    self.counters.commands_applied += 1;
+                    received = Received::Applied;
+                }
+                Err(r) => {
+                    self.counters.commands_rejected += 1;
+                    received = Received::Rejected(r);
+                }
+            }
+        }
+        // watchdog: armed by the first valid command
+        if let Some(_) = self.last_valid {
+            let age = now_ns.saturating_sub(self.last_valid_rx_ns);
+            let stale = age > self.watchdog_timeout_ns;
+            if stale && !self.stale {
+                self.counters.watchdog_trips += 1;
+            }
+            self.stale = stale;
+        }
+
+        let mut inputs = PlantInputs {
+            current_ma: 0.0,
+            load_n: 0.0,
+            supply_pa: self.supply_pa,
+            return_pa: self.return_pa,
+        };
+        let (mut seq, mut sent) = (0, 0);
+        if let Some(c) = &self.last_valid {
+            inputs.current_ma = c.current_ma;
+            inputs.load_n = c.load_n;
+            if c.flags & wire::CMD_SUPPLY_OVERRIDE != 0 {
+                inputs.supply_pa = c.supply_pa;
+            }
+            if c.flags & wire::CMD_RETURN_OVERRIDE != 0 {
+                inputs.return_pa = c.return_pa;
+            }
+            seq = c.sequence;
+            sent = c.send_time_ns;
+            if self.stale {
+                inputs.current_ma = match self.watchdog_action {
+                    WatchdogAction::Hold => c.current_ma,
+                    WatchdogAction::Null => 0.0,
+                    WatchdogAction::FailSafe(i) => i,
+                };
+            }
+        }
+
+        let truth = self.plant.step(&inputs, self.tick_s);
+        let shadow = self.shadow.as_mut().map(|r| {
+            let o = r.step(&inputs, self.tick_s);
+            Shadow {
+                version: wire::ABI_VERSION,
+                reserved: 0,
+                tick: self.tick,
+                simplified_position_m: truth.position_m,
+                simplified_velocity_m_s: truth.velocity_m_s,
+                simplified_p_head_pa: truth.p_head_pa,
+                simplified_p_rod_pa: truth.p_rod_pa,
+                reference_position_m: o.position_m,
+                reference_velocity_m_s: o.velocity_m_s,
+                reference_p_head_pa: o.p_head_pa,
+                reference_p_rod_pa: o.p_rod_pa,
+                position_diff_m: truth.position_m - o.position_m,
+            }
+        });
+
+        let mut status = 0;
+        if self.stale {
+            status |= wire::FB_STALE_COMMAND;
+        }
+        if self.last_valid.is_none() {
+            status |= wire::FB_NO_COMMAND_YET;
+        }
+        if truth.at_retract_stop {
+            status |= wire::FB_AT_RETRACT_STOP;
+        }
+        if truth.at_extend_stop {
+            status |= wire::FB_AT_EXTEND_STOP;
+        }
+        if overrun {
+            status |= wire::FB_OVERRUN;
+        }
+        if matches!(received, Received::Rejected(_)) {
+            status |= wire::FB_COMMAND_REJECTED;
+        }
+        let feedback = Feedback {
+            version: wire::ABI_VERSION,
+            status,
+            tick: self.tick,
+            sim_time_ns: (self.tick + 1) * self.tick_ns,
+            publish_time_ns: 0,
+            command_sequence: seq,
+            command_send_time_ns: sent,
+            position_m: truth.position_m,
+            velocity_m_s: truth.velocity_m_s,
+            p_head_pa: truth.p_head_pa,
+            p_rod_pa: truth.p_rod_pa,
+            supply_pa: truth.supply_pa,
+            return_pa: truth.return_pa,
+            lagged_current_ma: truth.lagged_current_ma,
+            current_applied_ma: inputs.current_ma,
+            load_n: inputs.load_n,
+            fault_mask: 0,
+            commands_rejected: self.counters.commands_rejected,
+            deadline_misses: self.deadline_misses,
+        };
+        self.tick += 1;
+        TickOutcome {
+            inputs,
+            truth,
+            feedback,
+            shadow,
+            received,
+        }
+    }
+}

@@ -1,0 +1,6 @@
+//! The only code with deadlines: the clock, the real-time set-up, the tick engine and the loop.
+
+pub mod clock;
+pub mod engine;
+pub mod looper;
+pub mod setup;

@@ -1,0 +1,449 @@
+//! `ehas-hil run`: the plant server. A dedicated real-time thread runs the loop; the
+//! non-real-time side (tokio, current thread) handles signals, drains the record ring, merges
+//! the histograms, logs periodic reports, publishes the status and writes the final report.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+
+use crate::config::{HilConfig, OverrunPolicy};
+use crate::ipc::iox::{cleanup_dead_nodes, IoxPlant, IoxStatusPublisher};
+use crate::ipc::IpcError;
+use crate::rt::engine::{Engine, PlantMode};
+use crate::rt::looper::{LoopChannels, LoopExit, LoopSettings, RtLoop, SharedCounters};
+use crate::rt::setup::{self, SetupReport};
+use crate::telemetry::tick::TickRecord;
+use crate::telemetry::{
+    percentile_distribution, ring, summary, Consumer, HistSet, Producer, Summary,
+};
+use crate::wire::{Status, ABI_VERSION};
+
+/// Server errors.
+#[derive(Debug, thiserror::Error)]
+pub enum ServerError {
+    /// IPC set-up failed (includes "another plant is running").
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    /// Strict real-time set-up failed.
+    #[error(transparent)]
+    Setup(#[from] setup::SetupError),
+    /// Writing a report failed.
+    #[error("writing {path}: {reason}")]
+    Write {
+        /// The file.
+        path: String,
+        /// Why.
+        reason: String,
+    },
+    /// The real-time thread could not be started or died.
+    #[error("real-time thread: {0}")]
+    Thread(String),
+    /// The async runtime could not start.
+    #[error("tokio runtime: {0}")]
+    Runtime(String),
+}
+
+/// How to run.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Which model is the plant.
+    pub mode: PlantMode,
+    /// Stop after this long (`None`: until SIGINT/SIGTERM).
+    pub duration: Option<Duration>,
+    /// Where the final report (`summary.json`, `*.hgrm`) goes (`None`: not written).
+    pub out_dir: Option<PathBuf>,
+}
+
+/// The final report of a run.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunReport {
+    /// Configuration file.
+    pub config: String,
+    /// Plant mode.
+    pub mode: PlantMode,
+    /// Period, ns.
+    pub period_ns: u64,
+    /// Overrun policy.
+    pub overrun: OverrunPolicy,
+    /// Wall-clock duration, s.
+    pub wall_s: f64,
+    /// Why the loop ended.
+    pub exit: String,
+    /// Model steps executed.
+    pub ticks: u64,
+    /// Wake-ups.
+    pub wakeups: u64,
+    /// Missed cycles from late wake-ups (the OS).
+    pub misses_late_wakeup: u64,
+    /// Missed cycles from compute overruns (ours).
+    pub misses_compute_overrun: u64,
+    /// Valid commands applied.
+    pub commands_applied: u64,
+    /// Commands rejected.
+    pub commands_rejected: u64,
+    /// Watchdog trips.
+    pub watchdog_trips: u64,
+    /// Tick records dropped (ring full).
+    pub records_dropped: u64,
+    /// IPC errors.
+    pub ipc_errors: u64,
+    /// Dead iceoryx2 nodes cleaned at start-up.
+    pub dead_nodes_cleaned: u64,
+    /// SCHED_FIFO in force.
+    pub sched_fifo: bool,
+    /// Memory locked.
+    pub memory_locked: bool,
+    /// /dev/cpu_dma_latency held.
+    pub cpu_dma_latency: bool,
+    /// Set-up warnings.
+    pub warnings: Vec<String>,
+    /// Histogram summaries by name (us).
+    pub histograms: Vec<(String, Summary)>,
+}
+
+/// A sink for every tick record (the recorder plugs in here).
+pub type RecordSink<'a> = &'a mut dyn FnMut(&TickRecord);
+
+/// Runs the plant server until the duration passes or a signal arrives.
+pub fn run(
+    cfg: &HilConfig,
+    opts: &RunOptions,
+    on_record: RecordSink<'_>,
+) -> Result<RunReport, ServerError> {
+    let dead = cleanup_dead_nodes(cfg)?;
+    if dead > 0 {
+        tracing::info!(dead, "removed the resources of dead iceoryx2 nodes");
+    }
+    let t = &cfg.server.telemetry;
+    let rt = cfg.server.rt.clone();
+    let period_ns = (cfg.params.tick_s * 1e9).round() as u64;
+
+    let (rec_tx, mut rec_rx) = ring::<TickRecord>(t.ring_capacity);
+    let (hist_full_tx, mut hist_full_rx) = ring::<Box<HistSet>>(4);
+    let (mut hist_empty_tx, hist_empty_rx) = ring::<Box<HistSet>>(4);
+    for _ in 0..3 {
+        let _ = hist_empty_tx.push(Box::new(HistSet::new(t.histogram_max_ns)));
+    }
+    let first = Box::new(HistSet::new(t.histogram_max_ns));
+    let mut cumulative = HistSet::new(t.histogram_max_ns);
+    let mut interval = HistSet::new(t.histogram_max_ns);
+
+    let stop = Arc::new(AtomicBool::new(false));
+    let counters = Arc::new(SharedCounters::default());
+
+    let dma_guard = if rt.cpu_dma_latency {
+        match setup::hold_cpu_dma_latency() {
+            Ok(g) => Some(g),
+            Err(m) => {
+                if rt.strict {
+                    return Err(setup::SetupError(m).into());
+                }
+                tracing::warn!("{m}");
+                None
+            }
+        }
+    } else {
+        None
+    };
+
+    let settings = LoopSettings {
+        period_ns,
+        overrun: rt.overrun,
+        max_catch_up_ticks: rt.max_catch_up_ticks,
+        halt_after_misses: rt.halt_after_misses,
+        swap_every_wakeups: (1e9 / period_ns as f64).round().max(1.0) as u64,
+        max_ticks: None,
+    };
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel::<Result<SetupReport, ServerError>>();
+    let thread_cfg = cfg.clone();
+    let thread_stop = Arc::clone(&stop);
+    let thread_counters = Arc::clone(&counters);
+    let mode = opts.mode;
+    let stack = rt.prefault_stack_bytes + 2 * 1024 * 1024;
+    let handle = std::thread::Builder::new()
+        .name("ehas-rt".into())
+        .stack_size(stack)
+        .spawn(move || -> Option<LoopExit> {
+            let report = match setup::apply_to_current_thread(&thread_cfg.server.rt) {
+                Ok(r) => r,
+                Err(e) => {
+                    let _ = ready_tx.send(Err(e.into()));
+                    return None;
+                }
+            };
+            let mut io = match IoxPlant::create(&thread_cfg, mode == PlantMode::Shadow) {
+                Ok(io) => io,
+                Err(e) => {
+                    let _ = ready_tx.send(Err(e.into()));
+                    return None;
+                }
+            };
+            let mut engine = Engine::new(&thread_cfg, mode);
+            let mut lp = RtLoop::new(settings, first);
+            let mut ch = LoopChannels {
+                records: rec_tx,
+                hist_full: hist_full_tx,
+                hist_empty: hist_empty_rx,
+            };
+            let _ = ready_tx.send(Ok(report));
+            Some(lp.run(
+                &mut engine,
+                &mut io,
+                &mut ch,
+                &thread_counters,
+                &thread_stop,
+            ))
+        })
+        .map_err(|e| ServerError::Thread(e.to_string()))?;
+
+    let setup_report = match ready_rx.recv() {
+        Ok(Ok(r)) => r,
+        Ok(Err(e)) => {
+            let _ = handle.join();
+            return Err(e);
+        }
+        Err(_) => {
+            let _ = handle.join();
+            return Err(ServerError::Thread(
+                "exited before reporting its set-up".into(),
+            ));
+        }
+    };
+    for w in &setup_report.warnings {
+        tracing::warn!("{w}");
+    }
+    tracing::info!(
+        mode = mode.as_str(),
+        period_us = period_ns as f64 / 1000.0,
+        prefix = %cfg.server.ipc.service_prefix,
+        sched_fifo = setup_report.sched_fifo,
+        memory_locked = setup_report.memory_locked,
+        "plant running"
+    );
+
+    let started = Instant::now();
+    let status_pub = IoxStatusPublisher::create(cfg)?;
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| ServerError::Runtime(e.to_string()))?;
+    let report_every = Duration::from_secs_f64(cfg.server.telemetry.report_interval_s);
+    let duration = opts.duration;
+    let counters_nrt = Arc::clone(&counters);
+    let stop_nrt = Arc::clone(&stop);
+
+    runtime.block_on(async {
+        let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
+        let mut drain = tokio::time::interval(Duration::from_millis(20));
+        let mut report = tokio::time::interval(report_every);
+        let mut status = tokio::time::interval(Duration::from_secs(1));
+        report.tick().await;
+        let deadline = duration.map(|d| tokio::time::Instant::now() + d);
+        loop {
+            let until_deadline = async {
+                match deadline {
+                    Some(d) => tokio::time::sleep_until(d).await,
+                    None => std::future::pending::<()>().await,
+                }
+            };
+            let term = async {
+                match sigterm.as_mut() {
+                    Some(s) => {
+                        s.recv().await;
+                    }
+                    None => std::future::pending::<()>().await,
+                }
+            };
+            tokio::select! {
+                _ = tokio::signal::ctrl_c() => { tracing::info!("SIGINT: stopping"); break; }
+                _ = term => { tracing::info!("SIGTERM: stopping"); break; }
+                _ = until_deadline => { break; }
+                _ = drain.tick() => {
+                    drain_all(&mut rec_rx, &mut hist_full_rx, &mut hist_empty_tx, &mut cumulative, &mut interval, on_record);
+                    if handle.is_finished() { break; }
+                }
+                _ = status.tick() => {
+                    let _ = status_pub.publish(&status_of(&counters_nrt, &cumulative, 1));
+                }
+                _ = report.tick() => {
+                    log_interval(&counters_nrt, &interval);
+                    interval.reset();
+                }
+            }
+        }
+    });
+    stop_nrt.store(true, Ordering::Relaxed);
+    let exit = handle
+        .join()
+        .map_err(|_| ServerError::Thread("panicked".into()))?;
+    drain_all(
+        &mut rec_rx,
+        &mut hist_full_rx,
+        &mut hist_empty_tx,
+        &mut cumulative,
+        &mut interval,
+        on_record,
+    );
+    let _ = status_pub.publish(&status_of(&counters, &cumulative, 2));
+    drop(dma_guard);
+
+    let c = &counters;
+    let ld = |a: &std::sync::atomic::AtomicU64| a.load(Ordering::Relaxed);
+    let report = RunReport {
+        config: cfg.source.clone(),
+        mode,
+        period_ns,
+        overrun: rt.overrun,
+        wall_s: started.elapsed().as_secs_f64(),
+        exit: format!("{:?}", exit.unwrap_or(LoopExit::Stopped)),
+        ticks: ld(&c.ticks),
+        wakeups: ld(&c.wakeups),
+        misses_late_wakeup: ld(&c.misses_late_wakeup),
+        misses_compute_overrun: ld(&c.misses_compute_overrun),
+        commands_applied: ld(&c.commands_applied),
+        commands_rejected: ld(&c.commands_rejected),
+        watchdog_trips: ld(&c.watchdog_trips),
+        records_dropped: ld(&c.records_dropped),
+        ipc_errors: ld(&c.ipc_errors),
+        dead_nodes_cleaned: dead,
+        sched_fifo: setup_report.sched_fifo,
+        memory_locked: setup_report.memory_locked,
+        cpu_dma_latency: rt.cpu_dma_latency
+            && setup_report
+                .warnings
+                .iter()
+                .all(|w| !w.contains("cpu_dma_latency")),
+        warnings: setup_report.warnings.clone(),
+        histograms: cumulative
+            .all()
+            .iter()
+            .map(|(n, h)| (n.to_string(), summary(h)))
+            .collect(),
+    };
+    if let Some(dir) = &opts.out_dir {
+        write_report(dir, &report, &cumulative)?;
+    }
+    Ok(report)
+}
+
+fn drain_all(
+    rec_rx: &mut Consumer<TickRecord>,
+    hist_full_rx: &mut Consumer<Box<HistSet>>,
+    hist_empty_tx: &mut Producer<Box<HistSet>>,
+    cumulative: &mut HistSet,
+    interval: &mut HistSet,
+    on_record: RecordSink<'_>,
+) {
+    while let Some(r) = rec_rx.pop() {
+        on_record(&r);
+    }
+    while let Some(mut h) = hist_full_rx.pop() {
+        cumulative.add(&h);
+        interval.add(&h);
+        h.reset();
+        let _ = hist_empty_tx.push(h);
+    }
+}
+
+fn status_of(c: &SharedCounters, h: &HistSet, state: u32) -> Status {
+    let ld = |a: &std::sync::atomic::AtomicU64| a.load(Ordering::Relaxed);
+    let q = |h: &hdrhistogram::Histogram<u64>, p: f64| {
+        if h.is_empty() {
+            0
+        } else {
+            h.value_at_quantile(p)
+        }
+    };
+    Status {
+        version: ABI_VERSION,
+        state,
+        ticks: ld(&c.ticks),
+        misses_late_wakeup: ld(&c.misses_late_wakeup),
+        misses_compute_overrun: ld(&c.misses_compute_overrun),
+        commands_received: ld(&c.commands_applied),
+        commands_rejected: ld(&c.commands_rejected),
+        watchdog_trips: ld(&c.watchdog_trips),
+        wakeup_p99_ns: q(&h.wakeup, 0.99),
+        wakeup_max_ns: h.wakeup.max(),
+        compute_p99_ns: q(&h.compute, 0.99),
+        compute_max_ns: h.compute.max(),
+        records_dropped: ld(&c.records_dropped),
+    }
+}
+
+fn log_interval(c: &SharedCounters, h: &HistSet) {
+    let w = summary(&h.wakeup);
+    let k = summary(&h.compute);
+    let ld = |a: &std::sync::atomic::AtomicU64| a.load(Ordering::Relaxed);
+    tracing::info!(
+        "ticks {} | wake-up late us p50 {:.1} p99 {:.1} p99.9 {:.1} max {:.1} | compute us p50 {:.1} p99 {:.1} p99.9 {:.1} max {:.1} | misses os {} ours {} | commands {} rejected {} | watchdog {}{}",
+        ld(&c.ticks),
+        w.p50_us,
+        w.p99_us,
+        w.p999_us,
+        w.max_us,
+        k.p50_us,
+        k.p99_us,
+        k.p999_us,
+        k.max_us,
+        ld(&c.misses_late_wakeup),
+        ld(&c.misses_compute_overrun),
+        ld(&c.commands_applied),
+        ld(&c.commands_rejected),
+        ld(&c.watchdog_trips),
+        if ld(&c.stale) == 1 { " (STALE)" } else { "" }
+    );
+}
+
+/// Writes `summary.json` and one `.hgrm` per histogram into `dir`.
+pub fn write_report(dir: &Path, report: &RunReport, h: &HistSet) -> Result<(), ServerError> {
+    let werr = |p: &Path, e: &dyn std::fmt::Display| ServerError::Write {
+        path: p.display().to_string(),
+        reason: e.to_string(),
+    };
+    std::fs::create_dir_all(dir).map_err(|e| werr(dir, &e))?;
+    let json = serde_json::to_string_pretty(report).map_err(|e| werr(dir, &e))?;
+    let p = dir.join("summary.json");
+    std::fs::write(&p, json).map_err(|e| werr(&p, &e))?;
+    for (name, hist) in h.all() {
+        let p = dir.join(format!("{name}.hgrm"));
+        std::fs::write(&p, percentile_distribution(hist)).map_err(|e| werr(&p, &e))?;
+    }
+    Ok(())
+}
+
+/// The final report as text.
+pub fn report_text(r: &RunReport) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "ehas-hil run: {} mode, {} ticks in {:.1} s ({} wake-ups), exit {}",
+        r.mode.as_str(),
+        r.ticks,
+        r.wall_s,
+        r.wakeups,
+        r.exit
+    );
+    let _ = writeln!(
+        s,
+        "missed cycles: {} late wake-up (OS), {} compute overrun (ours); commands applied {}, rejected {}; watchdog trips {}; records dropped {}",
+        r.misses_late_wakeup, r.misses_compute_overrun, r.commands_applied, r.commands_rejected, r.watchdog_trips, r.records_dropped
+    );
+    let _ = writeln!(
+        s,
+        "{:<16} {:>10} {:>10} {:>10} {:>10} {:>10}",
+        "histogram (us)", "p50", "p99", "p99.9", "max", "count"
+    );
+    for (n, h) in &r.histograms {
+        let _ = writeln!(
+            s,
+            "{:<16} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>10}",
+            n, h.p50_us, h.p99_us, h.p999_us, h.max_us, h.count
+        );
+    }
+    s
+}

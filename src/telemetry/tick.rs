@@ -1,0 +1,64 @@
+//! The fixed-size record of one tick, pushed by the real-time thread for the recorder and the
+//! non-real-time reports.
+
+use crate::model::PlantInputs;
+use crate::wire::{Command, Feedback};
+
+/// Why cycles were missed before a tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[repr(u8)]
+pub enum MissCause {
+    /// No cycle missed.
+    #[default]
+    None = 0,
+    /// The OS woke the thread late (it was asleep when the deadline passed).
+    LateWakeup = 1,
+    /// Our own previous tick was still computing when the deadline passed.
+    ComputeOverrun = 2,
+}
+
+/// What arrived on the command service in a tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[repr(u8)]
+pub enum RxKind {
+    /// Nothing new.
+    #[default]
+    None = 0,
+    /// A valid command, applied.
+    Applied = 1,
+    /// A command that was rejected.
+    Rejected = 2,
+}
+
+/// One tick, as the real-time thread saw it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TickRecord {
+    /// The deadline this tick was scheduled for, CLOCK_MONOTONIC ns.
+    pub deadline_ns: u64,
+    /// When the thread woke up, ns.
+    pub wake_ns: u64,
+    /// When the tick's work ended (after publishing), ns.
+    pub end_ns: u64,
+    /// Receive phase, ns.
+    pub receive_ns: u32,
+    /// Step phase, ns.
+    pub step_ns: u32,
+    /// Publish phase, ns.
+    pub publish_ns: u32,
+    /// Cycles missed just before this tick.
+    pub missed_before: u32,
+    /// Why they were missed.
+    pub miss_cause: MissCause,
+    /// What arrived on the command service.
+    pub rx: RxKind,
+    /// Whether this step's feedback was published (catch-up steps are not).
+    pub published: bool,
+    /// Samples drained from the command service this tick.
+    pub commands_drained: u32,
+    /// The newest command as received (all zero when none arrived).
+    pub command_rx: Command,
+    /// The inputs the plant was stepped with (after validation and the watchdog).
+    pub applied: PlantInputs,
+    /// The feedback of this tick (as published).
+    pub feedback: Feedback,
+}
