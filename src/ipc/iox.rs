@@ -311,7 +311,28 @@ pub struct IoxController {
     cmd: Publisher<ipc::Service, Command, ()>,
     fb: Subscriber<ipc::Service, Feedback, ()>,
     listener: Listener<ipc::Service>,
+    names: ServiceNames,
     node: Node<ipc::Service>,
+}
+
+/// Reads the shadow comparison.
+pub struct ShadowSubscriber {
+    sub: Subscriber<ipc::Service, Shadow, ()>,
+}
+
+impl ShadowSubscriber {
+    /// Drains and returns the newest shadow sample.
+    pub fn newest(&self) -> Result<Option<Shadow>, IpcError> {
+        let mut newest = None;
+        loop {
+            match self.sub.receive() {
+                Ok(Some(s)) => newest = Some(*s.payload()),
+                Ok(None) => break,
+                Err(e) => return Err(IpcError::Receive(format!("shadow: {e:?}"))),
+            }
+        }
+        Ok(newest)
+    }
 }
 
 impl IoxController {
@@ -332,6 +353,7 @@ impl IoxController {
                         cmd,
                         fb,
                         listener,
+                        names,
                         node,
                     })
                 }
@@ -421,6 +443,22 @@ impl IoxController {
             }
         }
         Ok(newest)
+    }
+
+    /// Opens the shadow service (shadow mode) for reading.
+    pub fn shadow_subscriber(&self) -> Result<ShadowSubscriber, IpcError> {
+        let name = &self.names.shadow;
+        let svc = self
+            .node
+            .service_builder(&service_name(name)?)
+            .publish_subscribe::<Shadow>()
+            .open()
+            .map_err(|e| setup_err(format!("service {name} (is the plant in shadow mode?)"), e))?;
+        let sub = svc
+            .subscriber_builder()
+            .create()
+            .map_err(|e| setup_err(format!("subscriber {name}"), e))?;
+        Ok(ShadowSubscriber { sub })
     }
 
     /// Cleans up after dead nodes (a plant that was killed), so the plant's restart is seen.

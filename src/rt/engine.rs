@@ -98,10 +98,10 @@ pub struct Engine {
     supply_pa: f64,
     return_pa: f64,
     limits: LimitSettings,
-    watchdog_timeout_ns: u64,
+    watchdog_timeout_ticks: u64,
     watchdog_action: WatchdogAction,
     last_valid: Option<Command>,
-    last_valid_rx_ns: u64,
+    last_valid_tick: u64,
     stale: bool,
     tick: u64,
     /// Missed cycles so far (set by the loop; echoed in the feedback).
@@ -147,10 +147,11 @@ impl Engine {
             supply_pa: p.supply_pa,
             return_pa: p.return_pa,
             limits: cfg.server.limits.clone(),
-            watchdog_timeout_ns: (cfg.server.watchdog.timeout_s * 1e9).round() as u64,
+            watchdog_timeout_ticks: (cfg.server.watchdog.timeout_s / p.tick_s).ceil().max(1.0)
+                as u64,
             watchdog_action: cfg.server.watchdog.action,
             last_valid: None,
-            last_valid_rx_ns: 0,
+            last_valid_tick: 0,
             stale: false,
             tick: 0,
             deadline_misses: 0,
@@ -219,15 +220,24 @@ impl Engine {
         Ok(())
     }
 
-    /// Runs one tick at wake-up time `now_ns` with the newest command received this tick
-    /// (if any). `overrun`: this tick follows missed deadlines (flagged in the feedback).
-    pub fn tick(&mut self, now_ns: u64, command: Option<&Command>, overrun: bool) -> TickOutcome {
+    /// The watchdog timeout in plant ticks.
+    pub fn watchdog_timeout_ticks(&self) -> u64 {
+        self.watchdog_timeout_ticks
+    }
+
+    /// Runs one tick with the newest command received since the last one (if any).
+    /// `overrun`: this tick follows missed deadlines (flagged in the feedback).
+    ///
+    /// The watchdog counts plant ticks, not wall time: it trips when no valid command arrived
+    /// for `ceil(timeout_s / tick_s)` ticks, so a stall of the plant itself (the OS not
+    /// waking it) never blames the controller, and replay reproduces it without clocks.
+    pub fn tick(&mut self, command: Option<&Command>, overrun: bool) -> TickOutcome {
         let mut received = Received::Nothing;
         if let Some(c) = command {
             match self.validate(c) {
                 Ok(()) => {
                     self.last_valid = Some(*c);
-                    self.last_valid_rx_ns = now_ns;
+                    self.last_valid_tick = self.tick;
                     self.counters.commands_applied += 1;
                     received = Received::Applied;
                 }
@@ -238,9 +248,9 @@ impl Engine {
             }
         }
         // watchdog: armed by the first valid command
-        if let Some(_) = self.last_valid {
-            let age = now_ns.saturating_sub(self.last_valid_rx_ns);
-            let stale = age > self.watchdog_timeout_ns;
+        if self.last_valid.is_some() {
+            let age = self.tick - self.last_valid_tick;
+            let stale = age >= self.watchdog_timeout_ticks;
             if stale && !self.stale {
                 self.counters.watchdog_trips += 1;
             }

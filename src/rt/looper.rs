@@ -165,7 +165,7 @@ impl RtLoop {
                 OverrunPolicy::CatchUp => missed.min(s.max_catch_up_ticks as u64),
                 OverrunPolicy::Skip => 0,
             };
-            let mut out = engine.tick(wake, cmd.as_ref(), missed > 0);
+            let mut out = engine.tick(cmd.as_ref(), missed > 0);
             for _ in 1..steps {
                 let mut rec = TickRecord {
                     deadline_ns: deadline,
@@ -184,7 +184,7 @@ impl RtLoop {
                 if !ch.records.push(rec) {
                     counters.records_dropped.fetch_add(1, Ordering::Relaxed);
                 }
-                out = engine.tick(wake, None, true);
+                out = engine.tick(None, true);
             }
             let t_step = monotonic_ns();
 

@@ -1,0 +1,88 @@
+//! The C header and the Python ctypes mirror agree with the Rust payload layouts.
+
+use std::process::Command;
+
+use ehas_hil::wire::layouts;
+
+/// `Struct type_name size field offset ctype` lines from the Rust definitions.
+fn rust_lines() -> Vec<String> {
+    let mut v = Vec::new();
+    for (name, type_name, size, fields) in layouts() {
+        for f in fields {
+            v.push(format!(
+                "{name} {type_name} {size} {} {} {}",
+                f.name, f.offset, f.c_type
+            ));
+        }
+    }
+    v
+}
+
+#[test]
+fn python_ctypes_mirror_matches() {
+    let out = Command::new("python3")
+        .arg("tools/ehas_hil_abi.py")
+        .output()
+        .expect("python3 runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let py: Vec<String> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(str::to_string)
+        .collect();
+    assert_eq!(py, rust_lines());
+}
+
+#[test]
+fn c_header_matches() {
+    // generate a C program that prints the same lines from the header
+    let mut src = String::from(
+        "#include <stdio.h>\n#include <stddef.h>\n#include \"ehas_hil_abi.h\"\nint main(void){\n",
+    );
+    for (name, type_name, _size, fields) in layouts() {
+        let c = format!("ehas_{}", name.to_lowercase());
+        let tn_macro = format!("EHAS_{}_TYPE_NAME", name.to_uppercase());
+        for f in fields {
+            src.push_str(&format!(
+                "printf(\"{name} %s %zu {} %zu {}\\n\", {tn_macro}, sizeof({c}), offsetof({c}, {}));\n",
+                f.name, f.c_type, f.name
+            ));
+            // the field's C type must be the documented one
+            src.push_str(&format!(
+                "{{ {c} x; {} *p = &x.{}; (void)p; }}\n",
+                f.c_type, f.name
+            ));
+        }
+        let _ = type_name;
+    }
+    src.push_str("return 0;}\n");
+    let dir = std::env::temp_dir().join(format!("ehas-abi-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let c_path = dir.join("abi.c");
+    let exe = dir.join("abi");
+    std::fs::write(&c_path, src).expect("write");
+    let cc = Command::new("cc")
+        .args(["-std=c11", "-Wall", "-Werror", "-Itools", "-o"])
+        .arg(&exe)
+        .arg(&c_path)
+        .output()
+        .expect("a C compiler (cc) runs");
+    assert!(
+        cc.status.success(),
+        "{}",
+        String::from_utf8_lossy(&cc.stderr)
+    );
+    let out = Command::new(&exe).output().expect("run");
+    let c: Vec<String> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| {
+            // reorder "Name tn size field offset ctype" from printf's "Name tn size field offset ctype"
+            l.to_string()
+        })
+        .collect();
+    let _ = std::fs::remove_dir_all(&dir);
+    assert_eq!(c, rust_lines());
+}

@@ -1,0 +1,186 @@
+//! Helpers for the integration tests that run the plant as a separate process.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use ehas_hil::config::HilConfig;
+use ehas_hil::ipc::iox::IoxController;
+use ehas_hil::wire::Feedback;
+
+/// The plant binary.
+pub const PLANT: &str = env!("CARGO_BIN_EXE_ehas-hil");
+/// The example controller binary.
+pub const CONTROLLER: &str = env!("CARGO_BIN_EXE_ehas-hil-controller");
+
+/// A unique service prefix and scratch directory for one test.
+pub struct TestRig {
+    pub name: String,
+    pub prefix: String,
+    pub dir: PathBuf,
+}
+
+impl TestRig {
+    pub fn new(name: &str) -> TestRig {
+        let prefix = format!("test/{name}-{}", std::process::id());
+        let dir = std::env::temp_dir().join(format!("ehas-hil-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("scratch dir");
+        TestRig {
+            name: name.into(),
+            prefix,
+            dir,
+        }
+    }
+
+    /// The `--set` arguments every process of this rig gets.
+    pub fn sets(&self) -> Vec<String> {
+        vec![format!("ipc.service_prefix=\"{}\"", self.prefix)]
+    }
+
+    pub fn config(&self, extra: &[&str]) -> HilConfig {
+        let mut sets = self.sets();
+        sets.extend(extra.iter().map(|s| s.to_string()));
+        HilConfig::load(Path::new("hil-config/gt-fuel.toml"), &sets).expect("config")
+    }
+
+    fn set_args(&self, extra: &[&str]) -> Vec<String> {
+        let mut v = Vec::new();
+        for s in self
+            .sets()
+            .iter()
+            .map(String::as_str)
+            .chain(extra.iter().copied())
+        {
+            v.push("--set".to_string());
+            v.push(s.to_string());
+        }
+        v
+    }
+
+    /// Starts the plant (`run`) with extra `--set`s and arguments; output goes to files.
+    pub fn spawn_plant(&self, tag: &str, extra_sets: &[&str], args: &[&str]) -> Proc {
+        let out = self.dir.join(tag);
+        let mut cmd = Command::new(PLANT);
+        cmd.arg("run")
+            .args(self.set_args(extra_sets))
+            .arg("--out")
+            .arg(&out)
+            .args(args);
+        Proc::spawn(cmd, &self.dir, tag)
+    }
+
+    /// Starts the example controller.
+    pub fn spawn_controller(&self, tag: &str, args: &[&str]) -> Proc {
+        let mut cmd = Command::new(CONTROLLER);
+        cmd.args(self.set_args(&[]))
+            .arg("--node-name")
+            .arg(format!("ctl-{tag}"))
+            .arg("--out")
+            .arg(self.dir.join(tag))
+            .args(args);
+        Proc::spawn(cmd, &self.dir, tag)
+    }
+
+    /// A controller-side connection from the test itself (to watch feedback, send commands).
+    pub fn connect(&self, who: &str) -> IoxController {
+        IoxController::connect(&self.config(&[]), who, Duration::from_secs(20))
+            .expect("connect to plant")
+    }
+}
+
+impl Drop for TestRig {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.dir);
+        }
+    }
+}
+
+/// A child process that is killed when dropped.
+pub struct Proc {
+    pub child: Option<Child>,
+    pub stdout: PathBuf,
+    pub stderr: PathBuf,
+}
+
+impl Proc {
+    fn spawn(mut cmd: Command, dir: &Path, tag: &str) -> Proc {
+        let stdout = dir.join(format!("{tag}.stdout"));
+        let stderr = dir.join(format!("{tag}.stderr"));
+        cmd.stdin(Stdio::null())
+            .stdout(std::fs::File::create(&stdout).expect("stdout file"))
+            .stderr(std::fs::File::create(&stderr).expect("stderr file"));
+        let child = cmd.spawn().expect("spawn");
+        Proc {
+            child: Some(child),
+            stdout,
+            stderr,
+        }
+    }
+
+    pub fn pid(&self) -> i32 {
+        self.child.as_ref().map(|c| c.id() as i32).unwrap_or(0)
+    }
+
+    pub fn signal(&self, sig: i32) {
+        // SAFETY: kill(2) on our own child's pid.
+        unsafe {
+            libc::kill(self.pid(), sig);
+        }
+    }
+
+    /// Waits for exit (bounded); returns the exit status code, or None on a signal death.
+    pub fn wait(&mut self, timeout: Duration) -> Option<i32> {
+        let start = Instant::now();
+        let child = self.child.as_mut().expect("child");
+        loop {
+            if let Some(st) = child.try_wait().expect("try_wait") {
+                self.child = None;
+                return st.code();
+            }
+            if start.elapsed() > timeout {
+                panic!(
+                    "process did not exit within {timeout:?}; stderr:\n{}",
+                    self.stderr_text()
+                );
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    pub fn stdout_text(&self) -> String {
+        std::fs::read_to_string(&self.stdout).unwrap_or_default()
+    }
+
+    pub fn stderr_text(&self) -> String {
+        std::fs::read_to_string(&self.stderr).unwrap_or_default()
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// Reads feedback until `pred` holds or `timeout` passes; returns the matching sample.
+pub fn wait_for(
+    ctl: &IoxController,
+    timeout: Duration,
+    mut pred: impl FnMut(&Feedback) -> bool,
+) -> Option<Feedback> {
+    let start = Instant::now();
+    while start.elapsed() < timeout {
+        if let Ok(Some(fb)) = ctl.wait_feedback(Duration::from_millis(100)) {
+            if pred(&fb) {
+                return Some(fb);
+            }
+        }
+    }
+    None
+}

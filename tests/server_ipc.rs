@@ -1,0 +1,245 @@
+//! The plant as a separate process over real iceoryx2 shared memory.
+
+mod common;
+
+use std::time::Duration;
+
+use common::{wait_for, TestRig};
+use ehas_hil::wire::{self, Command, ABI_VERSION};
+
+const T: Duration = Duration::from_secs(20);
+
+fn cmd(seq: u64, current_ma: f64) -> Command {
+    Command {
+        version: ABI_VERSION,
+        flags: 0,
+        sequence: seq,
+        send_time_ns: ehas_hil::rt::clock::monotonic_ns(),
+        current_ma,
+        load_n: 0.0,
+        supply_pa: 0.0,
+        return_pa: 0.0,
+    }
+}
+
+#[test]
+fn closed_loop_reaches_the_reference_and_shutdown_writes_the_report() {
+    let rig = TestRig::new("closedloop");
+    let mut plant = rig.spawn_plant("plant", &[], &[]);
+    // the example controller follows closed-step (10 -> 40 mm), 1500 feedback samples
+    let mut ctl = rig.spawn_controller("ctl", &["--max-feedback", "1500"]);
+    assert_eq!(
+        ctl.wait(Duration::from_secs(60)),
+        Some(0),
+        "controller failed: {}",
+        ctl.stderr_text()
+    );
+    let report: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(rig.dir.join("ctl/controller.json")).expect("controller.json"),
+    )
+    .expect("json");
+    let pos = report["final_position_m"].as_f64().expect("final position");
+    assert!(
+        (pos - 0.040).abs() < 0.0005,
+        "closed loop settled at {pos} m, not 0.040 m"
+    );
+    assert!(
+        report["round_trip"]["count"].as_u64().unwrap_or(0) > 1000,
+        "{report}"
+    );
+
+    plant.signal(libc::SIGTERM);
+    assert_eq!(
+        plant.wait(T),
+        Some(0),
+        "plant exit: {}",
+        plant.stderr_text()
+    );
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(rig.dir.join("plant/summary.json")).expect("summary.json"),
+    )
+    .expect("json");
+    assert!(summary["ticks"].as_u64().unwrap_or(0) >= 1500, "{summary}");
+    assert!(
+        summary["commands_applied"].as_u64().unwrap_or(0) >= 1000,
+        "{summary}"
+    );
+    let hgrm = std::fs::read_to_string(rig.dir.join("plant/wakeup_latency.hgrm")).expect("hgrm");
+    assert!(
+        hgrm.contains("Percentile") && hgrm.contains("#[Max"),
+        "{hgrm}"
+    );
+    assert!(
+        plant.stdout_text().contains("missed cycles:"),
+        "final report printed"
+    );
+}
+
+#[test]
+fn feedback_echoes_the_applied_command_and_rejects_invalid_ones() {
+    let rig = TestRig::new("echo");
+    let _plant = rig.spawn_plant("plant", &[], &[]);
+    let ctl = rig.connect("echo-test");
+    let first = wait_for(&ctl, T, |_| true).expect("feedback");
+    assert_ne!(
+        first.status & wire::FB_NO_COMMAND_YET,
+        0,
+        "no command yet: {first:?}"
+    );
+
+    let c = cmd(41, 2.0);
+    ctl.send(&c).expect("send");
+    let fb = wait_for(&ctl, T, |f| f.command_sequence == 41).expect("echo of 41");
+    assert_eq!(fb.command_send_time_ns, c.send_time_ns, "send time echoed");
+    assert_eq!(fb.current_applied_ma, 2.0);
+    assert_eq!(fb.status & wire::FB_NO_COMMAND_YET, 0);
+    assert_eq!(fb.version, ABI_VERSION);
+    let base_rejected = fb.commands_rejected;
+
+    // invalid commands: never applied, counted, flagged; the plant keeps its tick
+    let mut bad_version = cmd(42, 3.0);
+    bad_version.version = 99;
+    let mut bad_flags = cmd(46, 3.0);
+    bad_flags.flags = 1 << 7;
+    let mut bad_pressure = cmd(47, 3.0);
+    bad_pressure.flags = wire::CMD_RETURN_OVERRIDE;
+    bad_pressure.return_pa = 8.0e6; // above the supply
+    for (i, bad) in [
+        cmd(43, f64::NAN),
+        cmd(44, f64::INFINITY),
+        cmd(45, 1.0e6),
+        bad_version,
+        bad_flags,
+        bad_pressure,
+    ]
+    .iter()
+    .enumerate()
+    {
+        let before = wait_for(&ctl, T, |_| true).expect("feedback").tick;
+        ctl.send(bad).expect("send");
+        let fb = wait_for(&ctl, T, |f| f.commands_rejected > base_rejected + i as u64)
+            .expect("rejection counted");
+        assert_eq!(
+            fb.command_sequence, 41,
+            "bad command {i} was applied: {fb:?}"
+        );
+        assert_eq!(fb.current_applied_ma, 2.0);
+        assert!(fb.tick > before, "the plant kept its tick");
+        // the rejecting tick carries the flag; later ticks do not
+        let later = wait_for(&ctl, T, |f| f.tick > fb.tick).expect("next tick");
+        assert_eq!(later.status & wire::FB_COMMAND_REJECTED, 0);
+    }
+    // pressure overrides that are valid are applied
+    let mut ok = cmd(50, 1.0);
+    ok.flags = wire::CMD_SUPPLY_OVERRIDE;
+    ok.supply_pa = 5.0e6;
+    ctl.send(&ok).expect("send");
+    let fb = wait_for(&ctl, T, |f| f.command_sequence == 50).expect("echo 50");
+    assert_eq!(fb.supply_pa, 5.0e6);
+}
+
+#[test]
+fn watchdog_trips_when_the_controller_is_killed_and_clears_for_a_new_one() {
+    let rig = TestRig::new("watchdog");
+    let _plant = rig.spawn_plant(
+        "plant",
+        &["watchdog.timeout_s=0.05", "watchdog.action=\"null\""],
+        &[],
+    );
+    let watch = rig.connect("watchdog-watch");
+    let mut ctl1 = rig.spawn_controller("ctl1", &["--repeat"]);
+    let live =
+        wait_for(&watch, T, |f| f.command_sequence > 50).expect("controller 1 drives the plant");
+    assert_eq!(live.status & wire::FB_STALE_COMMAND, 0);
+    ctl1.signal(libc::SIGKILL);
+    assert_eq!(ctl1.wait(T), None, "killed by a signal");
+    let stale =
+        wait_for(&watch, T, |f| f.status & wire::FB_STALE_COMMAND != 0).expect("watchdog trips");
+    assert_eq!(stale.current_applied_ma, 0.0, "null action applies 0 mA");
+    let _ctl2 = rig.spawn_controller("ctl2", &["--repeat"]);
+    // controller 2 numbers its commands from 1 again: recovery is a fresh command, not a bigger number
+    let back = wait_for(&watch, T, |f| {
+        f.status & wire::FB_STALE_COMMAND == 0 && f.tick > stale.tick
+    })
+    .expect("watchdog clears when a new controller starts");
+    assert!(back.command_sequence >= 1);
+}
+
+#[test]
+fn a_second_plant_on_the_same_services_fails_clearly() {
+    let rig = TestRig::new("second");
+    let _plant = rig.spawn_plant("plant1", &[], &[]);
+    let watch = rig.connect("second-watch");
+    wait_for(&watch, T, |_| true).expect("first plant is up");
+    let mut second = rig.spawn_plant("plant2", &[], &[]);
+    let code = second.wait(T);
+    assert_ne!(code, Some(0), "a second plant must not run");
+    let err = second.stderr_text();
+    assert!(err.contains("another plant is already serving"), "{err}");
+    // the first one is still serving
+    let a = wait_for(&watch, T, |_| true).expect("feedback").tick;
+    assert!(wait_for(&watch, T, |f| f.tick > a).is_some());
+}
+
+#[test]
+fn a_killed_plant_is_replaced_without_restarting_the_controller() {
+    let rig = TestRig::new("restart");
+    let mut p1 = rig.spawn_plant("plant1", &[], &[]);
+    let watch = rig.connect("restart-watch");
+    wait_for(&watch, T, |f| f.tick > 300).expect("plant 1 up for a while");
+    p1.signal(libc::SIGKILL);
+    assert_eq!(p1.wait(T), None);
+    // a new plant cleans up the dead one's resources and takes over the services
+    let _p2 = rig.spawn_plant("plant2", &[], &[]);
+    watch.cleanup_dead_nodes();
+    // plant 1 never published a tick below 300 after we started watching: a low tick is plant 2
+    let fb = wait_for(&watch, Duration::from_secs(30), |f| f.tick < 200)
+        .expect("feedback from the new plant");
+    assert!(fb.tick < 200, "tick counter restarted with the new plant");
+}
+
+#[test]
+fn shadow_mode_publishes_both_models() {
+    let rig = TestRig::new("shadow");
+    let mut plant = rig.spawn_plant("plant", &[], &["--model", "shadow", "--duration", "4s"]);
+    let watch = rig.connect("shadow-watch");
+    let shadow = watch.shadow_subscriber().expect("shadow service");
+    let mut ctl = rig.spawn_controller("ctl", &["--max-feedback", "800"]);
+    // mid-transient of the closed-step (10 -> 40 mm): both models move, and differ a little
+    let fb = wait_for(&watch, T, |f| f.position_m > 0.025).expect("moving");
+    let sh = (0..200)
+        .find_map(|_| {
+            let _ = watch.wait_feedback(Duration::from_millis(50));
+            shadow.newest().ok().flatten().filter(|s| s.tick >= fb.tick)
+        })
+        .expect("shadow samples");
+    assert_eq!(sh.version, ABI_VERSION);
+    assert!(
+        sh.reference_position_m > 0.015,
+        "the reference model moves too: {sh:?}"
+    );
+    assert_eq!(
+        sh.position_diff_m,
+        sh.simplified_position_m - sh.reference_position_m
+    );
+    assert!(
+        sh.position_diff_m.abs() < 0.002,
+        "models agree to 2 mm: {sh:?}"
+    );
+    assert_ne!(
+        sh.reference_p_head_pa, sh.simplified_p_head_pa,
+        "two different models"
+    );
+    assert_eq!(
+        ctl.wait(Duration::from_secs(60)),
+        Some(0),
+        "{}",
+        ctl.stderr_text()
+    );
+    assert_eq!(plant.wait(T), Some(0), "{}", plant.stderr_text());
+    let s: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(rig.dir.join("plant/summary.json")).expect("summary"),
+    )
+    .expect("json");
+    assert_eq!(s["mode"], "shadow");
+}

@@ -1,0 +1,236 @@
+//! Example external controller for ehas-hil: a P/PI position loop over iceoryx2.
+//!
+//! Written to be copied. It is the smallest complete controller a rig engineer needs:
+//!
+//! 1. connect to the plant's services (`IoxController::connect`);
+//! 2. block on the `feedback-ready` event, take the newest feedback;
+//! 3. compute the current from a position reference (a scenario file's `reference_m`
+//!    profile, evaluated on the plant's simulated time);
+//! 4. publish a `Command` with an increasing sequence number and the CLOCK_MONOTONIC send
+//!    time, which the plant echoes back so the round trip can be measured.
+//!
+//! It prints (and with `--out` writes as JSON and `.hgrm`) the round trip from command send
+//! to the first feedback that echoes it, and the tracking error.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use clap::Parser;
+use hdrhistogram::Histogram;
+
+use ehas_hil::config::HilConfig;
+use ehas_hil::ipc::iox::IoxController;
+use ehas_hil::rt::clock::monotonic_ns;
+use ehas_hil::scenario::{Drive, PiController, Scenario};
+use ehas_hil::telemetry::{percentile_distribution, summary};
+use ehas_hil::wire::{Command, ABI_VERSION};
+
+/// Example P/PI position controller for the ehas-hil plant.
+#[derive(Parser, Debug)]
+#[command(name = "ehas-hil-controller", version, about)]
+struct Args {
+    /// Parameter set of the plant (for the service prefix, the valve limit and iceoryx2 config).
+    #[arg(long, short = 'c', default_value = "hil-config/gt-fuel.toml")]
+    config: PathBuf,
+    /// Override a configuration key (as for the plant).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+    /// Closed-loop scenario whose `reference_m` profile and gains to follow.
+    #[arg(
+        long,
+        short = 's',
+        default_value = "hil-config/scenarios/closed-step.toml"
+    )]
+    scenario: PathBuf,
+    /// Repeat the reference profile every scenario duration (for soaks).
+    #[arg(long)]
+    repeat: bool,
+    /// Stop after this many seconds of wall time (default: until SIGINT/SIGTERM).
+    #[arg(long)]
+    duration_s: Option<f64>,
+    /// Stop after this many feedback samples.
+    #[arg(long)]
+    max_feedback: Option<u64>,
+    /// How long to wait for the plant to appear, s.
+    #[arg(long, default_value_t = 10.0)]
+    connect_timeout_s: f64,
+    /// iceoryx2 node name (unique per controller instance helps when reading node lists).
+    #[arg(long, default_value = "ehas-hil-controller")]
+    node_name: String,
+    /// Write `controller.json` and `round_trip.hgrm` into this directory.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    STOP.store(true, Ordering::Relaxed);
+}
+
+#[derive(serde::Serialize)]
+struct ControllerReport {
+    feedback_received: u64,
+    commands_sent: u64,
+    feedback_ticks_skipped: u64,
+    stale_feedback: u64,
+    round_trip: ehas_hil::telemetry::Summary,
+    tracking_rms_m: f64,
+    tracking_max_m: f64,
+    final_reference_m: f64,
+    final_position_m: f64,
+    wall_s: f64,
+}
+
+fn main() -> Result<()> {
+    let args = Args::parse();
+    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+    unsafe {
+        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+    }
+    let cfg = HilConfig::load(&args.config, &args.sets)?;
+    let sc = Scenario::load(&args.scenario, &cfg)?;
+    let Drive::ClosedLoop {
+        reference_m,
+        kp_ma_per_m,
+        ki_ma_per_m_s,
+    } = &sc.drive
+    else {
+        bail!(
+            "{}: the controller follows a closed_loop scenario (drive.mode = \"closed_loop\")",
+            args.scenario.display()
+        );
+    };
+    let mut pi = PiController {
+        kp_ma_per_m: *kp_ma_per_m,
+        ki_ma_per_m_s: *ki_ma_per_m_s,
+        i_max_ma: cfg.params.valve_i_max_ma,
+        integral_ma: 0.0,
+    };
+    let ctl = IoxController::connect(
+        &cfg,
+        &args.node_name,
+        Duration::from_secs_f64(args.connect_timeout_s),
+    )
+    .context("connecting to the plant")?;
+    eprintln!("controller: connected to {}", cfg.server.ipc.service_prefix);
+
+    let mut rtt = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3)?;
+    let start = Instant::now();
+    let mut seq = 0u64;
+    let mut last_measured_seq = 0u64;
+    let mut t0_ns: Option<u64> = None;
+    let mut last_tick: Option<u64> = None;
+    let (mut n_fb, mut skipped, mut stale, mut se, mut emax, mut n_err) =
+        (0u64, 0u64, 0u64, 0.0f64, 0.0f64, 0u64);
+    let (mut last_ref, mut last_pos) = (f64::NAN, f64::NAN);
+    let mut last_cleanup = Instant::now();
+    while !STOP.load(Ordering::Relaxed) {
+        if let Some(d) = args.duration_s {
+            if start.elapsed().as_secs_f64() >= d {
+                break;
+            }
+        }
+        if args.max_feedback.is_some_and(|m| n_fb >= m) {
+            break;
+        }
+        if last_cleanup.elapsed() > Duration::from_millis(200) {
+            // notice a plant that was killed and restarted
+            ctl.cleanup_dead_nodes();
+            last_cleanup = Instant::now();
+        }
+        let Some(fb) = ctl.wait_feedback(Duration::from_millis(100))? else {
+            continue;
+        };
+        let now = monotonic_ns();
+        if last_tick == Some(fb.tick) {
+            continue; // already answered this tick
+        }
+        n_fb += 1;
+        if let Some(lt) = last_tick {
+            if fb.tick > lt + 1 {
+                skipped += fb.tick - lt - 1;
+            }
+        }
+        last_tick = Some(fb.tick);
+        if fb.status & ehas_hil::wire::FB_STALE_COMMAND != 0 {
+            stale += 1;
+        }
+        // round trip: first feedback that echoes a command we sent
+        if fb.command_sequence > last_measured_seq
+            && fb.command_sequence <= seq
+            && fb.command_send_time_ns > 0
+        {
+            rtt.saturating_record(now.saturating_sub(fb.command_send_time_ns).max(1));
+            last_measured_seq = fb.command_sequence;
+        }
+        // the reference runs on the plant's simulated time, from the first feedback seen
+        let t0 = *t0_ns.get_or_insert(fb.sim_time_ns);
+        let mut t = (fb.sim_time_ns - t0) as f64 * 1e-9;
+        if args.repeat {
+            t %= sc.duration_s;
+        }
+        let r = reference_m.value_at(t);
+        let e = r - fb.position_m;
+        se += e * e;
+        emax = emax.max(e.abs());
+        n_err += 1;
+        last_ref = r;
+        last_pos = fb.position_m;
+        let current = pi.update(r, fb.position_m, cfg.params.tick_s);
+        seq += 1;
+        let cmd = Command {
+            version: ABI_VERSION,
+            flags: 0,
+            sequence: seq,
+            send_time_ns: monotonic_ns(),
+            current_ma: current,
+            load_n: 0.0,
+            supply_pa: 0.0,
+            return_pa: 0.0,
+        };
+        ctl.send(&cmd)?;
+    }
+    let report = ControllerReport {
+        feedback_received: n_fb,
+        commands_sent: seq,
+        feedback_ticks_skipped: skipped,
+        stale_feedback: stale,
+        round_trip: summary(&rtt),
+        tracking_rms_m: if n_err > 0 {
+            (se / n_err as f64).sqrt()
+        } else {
+            0.0
+        },
+        tracking_max_m: emax,
+        final_reference_m: last_ref,
+        final_position_m: last_pos,
+        wall_s: start.elapsed().as_secs_f64(),
+    };
+    println!(
+        "controller: {} feedback, {} commands, {} ticks skipped | round trip us p50 {:.1} p99 {:.1} p99.9 {:.1} max {:.1} | tracking RMS {:.3} mm max {:.3} mm | final ref {:.3} mm pos {:.3} mm",
+        report.feedback_received,
+        report.commands_sent,
+        report.feedback_ticks_skipped,
+        report.round_trip.p50_us,
+        report.round_trip.p99_us,
+        report.round_trip.p999_us,
+        report.round_trip.max_us,
+        report.tracking_rms_m * 1e3,
+        report.tracking_max_m * 1e3,
+        report.final_reference_m * 1e3,
+        report.final_position_m * 1e3
+    );
+    if let Some(dir) = &args.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        std::fs::write(
+            dir.join("controller.json"),
+            serde_json::to_string_pretty(&report)?,
+        )?;
+        std::fs::write(dir.join("round_trip.hgrm"), percentile_distribution(&rtt))?;
+    }
+    Ok(())
+}
