@@ -1,0 +1,629 @@
+//! Physics evidence for the two plant models (issue 2, "Evidence").
+//!
+//! Every test here compares a model against an independent statement of what it must do (a
+//! closed-form formula, an algebraic steady state solved here from scratch, the other model,
+//! or a much finer run) and can fail. The scenarios are kept short where the reference model
+//! runs, so the whole file stays fast in a debug build.
+
+use std::path::PathBuf;
+
+use ehas_hil::config::HilConfig;
+use ehas_hil::model::orifice::flow_sqrt;
+use ehas_hil::model::simplified::Branch;
+use ehas_hil::model::{
+    AnyPlant, FrictionCompensation, InitialState, Integrator, ModelKind, Plant, PlantInputs,
+    PlantOutputs, ReferenceModel, SimplifiedModel,
+};
+use ehas_hil::scenario::{self, Drive, Profile, Scenario, Trace};
+use ehas_hil::validate;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The default parameter set with `--set` style overrides.
+fn cfg(sets: &[&str]) -> HilConfig {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    HilConfig::load(&root().join("hil-config/gt-fuel.toml"), &sets).unwrap()
+}
+
+fn scenario(name: &str, cfg: &HilConfig) -> Scenario {
+    Scenario::load(
+        &root().join(format!("hil-config/scenarios/{name}.toml")),
+        cfg,
+    )
+    .unwrap()
+}
+
+fn run(kind: ModelKind, cfg: &HilConfig, sc: &Scenario) -> Trace {
+    let mut plant = AnyPlant::new(kind, &cfg.params);
+    scenario::run(&mut plant, kind.as_str(), cfg, sc, &mut |_, _| {})
+}
+
+/// The row at time `t_s` (rows are at `k * tick_s`).
+fn at(trace: &Trace, t_s: f64) -> PlantOutputs {
+    let dt = trace.rows[1].t_s - trace.rows[0].t_s;
+    trace.rows[(t_s / dt).round() as usize].out
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs()
+}
+
+/// Inputs at the configured pressures.
+fn inputs(cfg: &HilConfig, current_ma: f64, load_n: f64) -> PlantInputs {
+    PlantInputs {
+        current_ma,
+        load_n,
+        supply_pa: cfg.params.supply_pa,
+        return_pa: cfg.params.return_pa,
+    }
+}
+
+/// Runs the simplified model `ticks` ticks with constant inputs and returns the last outputs.
+fn hold(m: &mut SimplifiedModel, inp: &PlantInputs, ticks: usize, dt: f64) -> PlantOutputs {
+    let mut o = m.outputs();
+    for _ in 0..ticks {
+        o = m.step(inp, dt);
+    }
+    o
+}
+
+/// A simplified model in the paper's form (friction neglected, so `L_eff = L` exactly).
+fn paper_model(c: &HilConfig) -> SimplifiedModel {
+    let mut p = c.params.clone();
+    p.friction_compensation = FrictionCompensation::Paper;
+    SimplifiedModel::new(&p)
+}
+
+// ---------------------------------------------------------------------------------------------
+// Simplified model: closed forms
+
+#[test]
+fn symmetric_areas_no_load_give_mean_pressure() {
+    let c = cfg(&["cylinder.area_rod_m2=1.0e-3"]);
+    let (ps, pl) = (c.params.supply_pa, c.params.return_pa);
+    for current in [5.0, -5.0] {
+        let mut m = paper_model(&c);
+        let o = hold(&mut m, &inputs(&c, current, 0.0), 50, c.params.tick_s);
+        let mean = 0.5 * (ps + pl);
+        assert!(
+            rel(o.p_head_pa, mean) < 1e-12,
+            "PH {} vs {mean}",
+            o.p_head_pa
+        );
+        assert!(rel(o.p_rod_pa, mean) < 1e-12, "PR {} vs {mean}", o.p_rod_pa);
+        assert!(o.velocity_m_s * current > 0.0, "moves with the current");
+    }
+}
+
+#[test]
+fn retract_branch_matches_closed_form() {
+    let c = cfg(&[]);
+    let p = &c.params;
+    let (ah, ar, ps, pl) = (p.area_head_m2, p.area_rod_m2, p.supply_pa, p.return_pa);
+    let r2 = (ah / ar) * (ah / ar);
+    let k2 = r2 * ps + pl;
+    for load in [0.0, 800.0, -1500.0] {
+        let mut m = paper_model(&c);
+        let o = hold(&mut m, &inputs(&c, -6.0, load), 50, p.tick_s);
+        assert_eq!(m.branch(), Branch::Retract);
+        let ph = (ar * k2 + r2 * load) / (ar + r2 * ah);
+        let pr = (ah * k2 - load) / (ar + r2 * ah);
+        assert!(
+            rel(o.p_head_pa, ph) < 1e-12,
+            "L={load}: PH {} vs {ph}",
+            o.p_head_pa
+        );
+        assert!(
+            rel(o.p_rod_pa, pr) < 1e-12,
+            "L={load}: PR {} vs {pr}",
+            o.p_rod_pa
+        );
+        // Eq. 25: Va = Fn * flow_sqrt(PH - PL) / AH, negative (retracting)
+        let fnum = p.valve_fn_per_ma * (-6.0 + p.valve_deadband_ma);
+        let va = fnum * flow_sqrt(ph - pl, p.valve_p_tr_pa) / ah;
+        assert!(o.velocity_m_s < 0.0);
+        assert!(
+            rel(o.velocity_m_s, va) < 1e-9,
+            "Va {} vs {va}",
+            o.velocity_m_s
+        );
+        // the two relations of Eq. 22 hold
+        assert!((o.p_head_pa + r2 * o.p_rod_pa - k2).abs() < 1e-6 * ps);
+        assert!((o.p_head_pa * ah - o.p_rod_pa * ar - load).abs() < 1e-6);
+    }
+}
+
+#[test]
+fn stall_load_stops_and_beyond_stall_back_drives() {
+    let c = cfg(&[]);
+    let p = &c.params;
+    let (ah, ar, ps, pl) = (p.area_head_m2, p.area_rod_m2, p.supply_pa, p.return_pa);
+    // Extending: Va = 0 when PH = Ps; with PH = (AR K1 + r^2 L)/(AR + r^2 AH) and
+    // K1 = Ps + r^2 PL this gives L_stall = Ps AH - PL AR (and then PR = PL).
+    let stall_extend = ps * ah - pl * ar;
+    // Retracting: Va = 0 when PH = PL; with K2 = r^2 Ps + PL: L_stall = PL AH - Ps AR.
+    let stall_retract = pl * ah - ps * ar;
+    for (current, stall) in [(5.0, stall_extend), (-5.0, stall_retract)] {
+        let mut m = paper_model(&c);
+        let o = hold(&mut m, &inputs(&c, current, stall), 50, p.tick_s);
+        assert!(
+            o.velocity_m_s.abs() < 1e-9,
+            "at stall ({stall} N) Va = {}",
+            o.velocity_m_s
+        );
+        let mut m = paper_model(&c);
+        let below = hold(&mut m, &inputs(&c, current, 0.5 * stall), 50, p.tick_s);
+        assert!(
+            below.velocity_m_s * current > 0.0,
+            "below stall it follows the valve"
+        );
+        let mut m = paper_model(&c);
+        let beyond = hold(&mut m, &inputs(&c, current, 1.2 * stall), 50, p.tick_s);
+        assert!(
+            beyond.velocity_m_s * current < 0.0 && beyond.flow_number * current > 0.0,
+            "beyond stall the load back-drives against the valve: Va = {}, Fn = {}",
+            beyond.velocity_m_s,
+            beyond.flow_number
+        );
+    }
+    // The stiff model agrees on the sign beyond stall (it has no algebraic shortcut).
+    let mut r = ReferenceModel::new(p);
+    let inp = inputs(&c, 5.0, 1.2 * stall_extend);
+    r.reset(
+        &InitialState {
+            position_m: 0.025,
+            p_head_pa: None,
+            p_rod_pa: None,
+        },
+        &inp,
+    );
+    let mut o = r.outputs();
+    for _ in 0..60 {
+        o = r.step(&inp, p.tick_s);
+    }
+    assert!(
+        o.velocity_m_s < 0.0,
+        "reference back-driven: {}",
+        o.velocity_m_s
+    );
+}
+
+#[test]
+fn branch_is_kept_when_flow_number_is_zero() {
+    let c = cfg(&[]);
+    let p = &c.params;
+    let load = 1200.0;
+    let (ps, pl) = (p.supply_pa, p.return_pa);
+    // 1 mA: the lag's 4.6 % overshoot (zeta 0.7) on the way back to 0 stays inside the
+    // 0.1 mA dead band (from 5 mA it would not, and the branch would rightly flip)
+    for (current, branch) in [(-1.0, Branch::Retract), (1.0, Branch::Extend)] {
+        let mut m = paper_model(&c);
+        hold(&mut m, &inputs(&c, current, load), 50, p.tick_s);
+        assert_eq!(m.branch(), branch);
+        // current back to 0: after 100 ms the lagged current is inside the dead band
+        let o = hold(&mut m, &inputs(&c, 0.0, load), 100, p.tick_s);
+        assert_eq!(o.flow_number, 0.0, "inside the dead band");
+        assert!(o.lagged_current_ma.abs() < p.valve_deadband_ma);
+        assert_eq!(m.branch(), branch, "branch kept at Fn = 0");
+        assert_eq!(o.velocity_m_s, 0.0);
+        let (ph, pr) = m.solver().solve(branch, ps, pl, load);
+        assert_eq!((o.p_head_pa, o.p_rod_pa), (ph, pr));
+        let other = match branch {
+            Branch::Extend => Branch::Retract,
+            Branch::Retract => Branch::Extend,
+        };
+        let (ph_other, _) = m.solver().solve(other, ps, pl, load);
+        assert!(
+            (ph - ph_other).abs() > 1e5,
+            "the branches are distinguishable"
+        );
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Reference model: the algebraic steady state with friction in the load
+
+/// Inverse of `flow_sqrt` (monotone) by bisection: the dP with `flow_sqrt(dP) = y`.
+fn inv_flow_sqrt(y: f64, p_tr: f64) -> f64 {
+    let (mut lo, mut hi) = (-1e9, 1e9);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if flow_sqrt(mid, p_tr) < y {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// Steady extension without compressibility, friction in the load: the three equations
+/// `Fn fs(Ps - PH) = AH v`, `Fn fs(PR - PL) = AR v`, `PH AH - PR AR = L + B v + Fc`, solved
+/// by bisection on `v`. Returns `(v, PH, PR)`.
+fn steady_extension(c: &HilConfig, fnum: f64, load: f64) -> (f64, f64, f64) {
+    let p = &c.params;
+    let (ah, ar) = (p.area_head_m2, p.area_rod_m2);
+    let pr_ph = |v: f64| {
+        let ph = p.supply_pa - inv_flow_sqrt(ah * v / fnum, p.valve_p_tr_pa);
+        let pr = p.return_pa + inv_flow_sqrt(ar * v / fnum, p.valve_p_tr_pa);
+        (ph, pr)
+    };
+    let g = |v: f64| {
+        let (ph, pr) = pr_ph(v);
+        ph * ah - pr * ar - load - p.viscous_n_s_per_m * v - p.coulomb_n
+    };
+    let (mut lo, mut hi) = (0.0, 10.0);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if g(mid) > 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let v = 0.5 * (lo + hi);
+    let (ph, pr) = pr_ph(v);
+    (v, ph, pr)
+}
+
+#[test]
+fn reference_steady_extension_matches_algebra_with_friction() {
+    let c = cfg(&[]);
+    let mut sc = scenario("open-step", &c);
+    sc.duration_s = 0.1;
+    let tr = run(ModelKind::Reference, &c, &sc);
+    let o = at(&tr, 0.1);
+    let fnum = c.params.valve_fn_per_ma * (5.0 - c.params.valve_deadband_ma);
+    let (v, ph, pr) = steady_extension(&c, fnum, 0.0);
+    eprintln!(
+        "algebra: v = {v:.6} m/s, PH = {:.4} bar, PR = {:.4} bar; reference: {:.6}, {:.4}, {:.4}",
+        ph * 1e-5,
+        pr * 1e-5,
+        o.velocity_m_s,
+        o.p_head_pa * 1e-5,
+        o.p_rod_pa * 1e-5
+    );
+    // spec section 7 figures
+    assert!((v - 0.0991).abs() < 0.00006 && (ph * 1e-5 - 18.34).abs() < 0.006);
+    assert!((pr * 1e-5 - 25.60).abs() < 0.006);
+    assert!(rel(o.velocity_m_s, v) < 1e-3, "velocity");
+    assert!(rel(o.p_head_pa, ph) < 1e-3, "PH");
+    assert!(rel(o.p_rod_pa, pr) < 1e-3, "PR");
+    // and the friction-compensated simplified model lands on the same point
+    let s = at(&run(ModelKind::Simplified, &c, &sc), 0.1);
+    assert!(rel(s.velocity_m_s, v) < 1e-3 && rel(s.p_head_pa, ph) < 1e-3);
+}
+
+// ---------------------------------------------------------------------------------------------
+// End stops
+
+/// Dead-head tolerance at a stop, relative to Ps. With no leakage, the only flow left at a
+/// stop runs through the laminar region of `flow_sqrt`, a first-order decay with time constant
+/// `tau = V sqrt(p_tr) / (Kb Fn)`: 11 us on the short side, 0.13 ms on the long side at the
+/// default parameters. Both models reach the stop ~0.25 s before the end of the run (e^-1900
+/// of the long time constant), so what remains is rounding: 1e-9 Ps (7 mPa) is generous
+/// for a value that is 1e-15 in practice and still 10^6 times below a visible error.
+const DEAD_HEAD_TOL: f64 = 1e-9;
+
+#[test]
+fn both_models_dead_head_at_the_extend_stop() {
+    let c = cfg(&[]);
+    let sc = scenario("open-step", &c);
+    let (ps, pl) = (c.params.supply_pa, c.params.return_pa);
+    for kind in [ModelKind::Simplified, ModelKind::Reference] {
+        let tr = run(kind, &c, &sc);
+        let o = tr.rows.last().unwrap().out;
+        let name = kind.as_str();
+        assert!(o.at_extend_stop, "{name} reaches the 50 mm stop");
+        assert_eq!(o.position_m, c.params.stroke_m);
+        assert_eq!(o.velocity_m_s, 0.0, "{name}");
+        assert!(
+            (o.p_head_pa - ps).abs() < DEAD_HEAD_TOL * ps,
+            "{name}: PH {}",
+            o.p_head_pa
+        );
+        assert!(
+            (o.p_rod_pa - pl).abs() < DEAD_HEAD_TOL * ps,
+            "{name}: PR {}",
+            o.p_rod_pa
+        );
+        let reached = tr.rows.iter().position(|r| r.out.at_extend_stop).unwrap();
+        assert!(
+            tr.rows[reached].t_s < 0.3,
+            "{name} reaches the stop before 0.3 s"
+        );
+    }
+}
+
+#[test]
+fn both_models_dead_head_at_the_retract_stop() {
+    let c = cfg(&[]);
+    let mut sc = scenario("open-step", &c);
+    sc.drive = Drive::OpenLoop {
+        current_ma: Profile::Step {
+            initial: 0.0,
+            final_value: -5.0,
+            at_s: 0.01,
+        },
+    };
+    let (ps, pl) = (c.params.supply_pa, c.params.return_pa);
+    for kind in [ModelKind::Simplified, ModelKind::Reference] {
+        let tr = run(kind, &c, &sc);
+        let o = tr.rows.last().unwrap().out;
+        let name = kind.as_str();
+        assert!(o.at_retract_stop, "{name} reaches the 0 stop");
+        assert_eq!(o.position_m, 0.0);
+        assert_eq!(o.velocity_m_s, 0.0);
+        assert!(
+            (o.p_head_pa - pl).abs() < DEAD_HEAD_TOL * ps,
+            "{name}: PH {}",
+            o.p_head_pa
+        );
+        assert!(
+            (o.p_rod_pa - ps).abs() < DEAD_HEAD_TOL * ps,
+            "{name}: PR {}",
+            o.p_rod_pa
+        );
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Convergence of the reference integrator
+
+/// Maximum position error (m) and pressure error (Pa) of `a` against `b`, row by row.
+fn max_err(a: &Trace, b: &Trace) -> (f64, f64) {
+    let (mut ex, mut ep) = (0.0_f64, 0.0_f64);
+    for (ra, rb) in a.rows.iter().zip(&b.rows) {
+        ex = ex.max((ra.out.position_m - rb.out.position_m).abs());
+        ep = ep
+            .max((ra.out.p_head_pa - rb.out.p_head_pa).abs())
+            .max((ra.out.p_rod_pa - rb.out.p_rod_pa).abs());
+    }
+    (ex, ep)
+}
+
+fn reference_at_dt(c: &HilConfig, sc: &Scenario, dt: f64, integrator: Integrator) -> Trace {
+    let mut c = c.clone();
+    c.params.reference_dt_s = dt;
+    c.params.integrator = integrator;
+    run(ModelKind::Reference, &c, sc)
+}
+
+#[test]
+fn reference_error_shrinks_as_the_step_halves() {
+    // Smooth dynamics (viscous friction only, no Coulomb/breakaway event): on the transient of
+    // closed-step (valve saturation, acceleration, the liquid spring, the approach to the new
+    // position; 0.15 s keeps the 1 us run short in debug builds) every halving of the step
+    // shrinks both the position and the pressure error against a 1 us run.
+    let c = cfg(&["friction.coulomb_n=0", "friction.static_n=0"]);
+    let mut sc = scenario("closed-step", &c);
+    sc.duration_s = 0.15;
+    let fine = reference_at_dt(&c, &sc, 1e-6, Integrator::Rk4);
+    let mut last = (f64::INFINITY, f64::INFINITY);
+    for dt in [40e-6, 20e-6, 10e-6, 5e-6] {
+        let e = max_err(&reference_at_dt(&c, &sc, dt, Integrator::Rk4), &fine);
+        eprintln!(
+            "smooth, rk4 dt = {:>4.0} us: max position error {:.3e} m, max pressure error {:.3e} Pa",
+            dt * 1e6,
+            e.0,
+            e.1
+        );
+        assert!(e.0 < last.0 && e.1 < last.1, "error shrinks as dt halves");
+        last = e;
+    }
+}
+
+#[test]
+fn reference_error_with_breakaway_shrinks_with_the_step() {
+    // With Coulomb friction and breakaway, the stick -> slip event is located at a substep
+    // boundary, so near it the error is first order and depends on where the threshold
+    // crossing falls in the substep grid: it need not shrink at every halving (measured:
+    // open-step 10 us and 5 us give the same 9.7e-9 m), but it does over a factor of four.
+    let c = cfg(&[]);
+    for name in ["closed-step", "open-step"] {
+        let mut sc = scenario(name, &c);
+        sc.duration_s = 0.15;
+        let fine = reference_at_dt(&c, &sc, 1e-6, Integrator::Rk4);
+        let mut last = (f64::INFINITY, f64::INFINITY);
+        for dt in [40e-6, 10e-6, 2.5e-6] {
+            let e = max_err(&reference_at_dt(&c, &sc, dt, Integrator::Rk4), &fine);
+            eprintln!(
+                "{name}, rk4 dt = {:>4.1} us: max position error {:.3e} m, max pressure error {:.3e} Pa",
+                dt * 1e6,
+                e.0,
+                e.1
+            );
+            assert!(
+                e.0 < last.0 && e.1 < last.1,
+                "{name}: error shrinks with dt"
+            );
+            last = e;
+        }
+        // at 2.5 us the reference is far inside any validation tolerance
+        assert!(last.0 < 1e-8 && last.1 < 1e-4 * c.params.supply_pa);
+    }
+}
+
+#[test]
+fn forward_euler_diverges_where_rk4_does_not() {
+    let c = cfg(&[]);
+    let mut sc = scenario("open-step", &c);
+    sc.duration_s = 0.15;
+    let ps = c.params.supply_pa;
+    let blown = |t: &Trace| {
+        t.rows.iter().any(|r| {
+            let o = &r.out;
+            !(o.p_head_pa.is_finite() && o.p_rod_pa.is_finite() && o.velocity_m_s.is_finite())
+                || o.p_head_pa > 10.0 * ps
+                || o.p_rod_pa > 10.0 * ps
+        })
+    };
+    let fnum = c.params.valve_fn_per_ma * (5.0 - c.params.valve_deadband_ma);
+    let (v, ph, _) = steady_extension(&c, fnum, 0.0);
+    // 100 us (10 substeps per tick): Euler blows up, RK4 still holds the steady state
+    let euler = reference_at_dt(&c, &sc, 100e-6, Integrator::Euler);
+    let rk4 = reference_at_dt(&c, &sc, 100e-6, Integrator::Rk4);
+    assert!(blown(&euler), "forward Euler at 100 us diverges");
+    assert!(!blown(&rk4), "RK4 at 100 us stays bounded");
+    let o = at(&rk4, 0.1);
+    assert!(rel(o.velocity_m_s, v) < 1e-3 && rel(o.p_head_pa, ph) < 1e-3);
+    // 50 us: Euler is still bounded but already wrong (a limit cycle, velocity 16 % low at
+    // 0.1 s), where RK4 is exact to 1e-3
+    let euler50 = reference_at_dt(&c, &sc, 50e-6, Integrator::Euler);
+    assert!(!blown(&euler50));
+    assert!(rel(at(&euler50, 0.1).velocity_m_s, v) > 0.05);
+    let o = at(&reference_at_dt(&c, &sc, 50e-6, Integrator::Rk4), 0.1);
+    assert!(rel(o.velocity_m_s, v) < 1e-3);
+    // at the default 10 us both integrators hold the steady state
+    let euler10 = reference_at_dt(&c, &sc, 10e-6, Integrator::Euler);
+    assert!(!blown(&euler10));
+    let o = at(&euler10, 0.1);
+    assert!(rel(o.velocity_m_s, v) < 1e-3 && rel(o.p_head_pa, ph) < 1e-3);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Simplified against reference on closed-step
+
+#[test]
+fn compensated_simplified_tracks_reference_on_closed_step() {
+    let c = cfg(&[]);
+    let sc = scenario("closed-step", &c);
+    let reference = run(ModelKind::Reference, &c, &sc);
+    let comp = run(ModelKind::Simplified, &c, &sc);
+    let mut paper_cfg = c.clone();
+    paper_cfg.params.friction_compensation = FrictionCompensation::Paper;
+    let paper = run(ModelKind::Simplified, &paper_cfg, &sc);
+    let m = validate::metrics(&sc, &comp, &reference);
+    let mp = validate::metrics(&sc, &paper, &reference);
+    eprint!(
+        "{}",
+        validate::table(&[("compensated", m), ("paper", mp)], &sc.thresholds.clone())
+    );
+    assert_eq!(m.step_m, 0.030);
+    assert!(
+        m.position_rms_pct <= 0.5,
+        "RMS {} % of step",
+        m.position_rms_pct
+    );
+    assert!(
+        m.peak_velocity_pct.abs() <= 2.0,
+        "peak v {} %",
+        m.peak_velocity_pct
+    );
+    // the paper's form is reported beside it; it is measurably worse on both counts
+    assert!(mp.position_rms_pct > m.position_rms_pct);
+    assert!(mp.peak_velocity_pct.abs() > m.peak_velocity_pct.abs());
+}
+
+// ---------------------------------------------------------------------------------------------
+// Determinism
+
+fn bits(o: &PlantOutputs) -> [u64; 15] {
+    [
+        o.position_m.to_bits(),
+        o.velocity_m_s.to_bits(),
+        o.p_head_pa.to_bits(),
+        o.p_rod_pa.to_bits(),
+        o.supply_pa.to_bits(),
+        o.return_pa.to_bits(),
+        o.load_n.to_bits(),
+        o.q_head_m3_s.to_bits(),
+        o.q_rod_m3_s.to_bits(),
+        o.q_leak_internal_m3_s.to_bits(),
+        o.current_cmd_ma.to_bits(),
+        o.lagged_current_ma.to_bits(),
+        o.flow_number.to_bits(),
+        o.at_retract_stop as u64,
+        o.at_extend_stop as u64,
+    ]
+}
+
+#[test]
+fn two_runs_give_identical_bits() {
+    // leakage on, so the simplified model's Newton solve is covered too
+    let c = cfg(&["leak.internal_m3_s_pa=3e-12", "leak.external_m3_s_pa=1e-13"]);
+    for name in ["closed-step", "open-step"] {
+        let mut sc = scenario(name, &c);
+        sc.duration_s = 0.3;
+        for kind in [ModelKind::Simplified, ModelKind::Reference] {
+            let a = run(kind, &c, &sc);
+            let b = run(kind, &c, &sc);
+            assert_eq!(a.rows.len(), b.rows.len());
+            for (ra, rb) in a.rows.iter().zip(&b.rows) {
+                assert_eq!(ra.t_s.to_bits(), rb.t_s.to_bits());
+                assert_eq!(ra.current_ma.to_bits(), rb.current_ma.to_bits());
+                assert_eq!(
+                    bits(&ra.out),
+                    bits(&rb.out),
+                    "{name} {} at t = {}",
+                    kind.as_str(),
+                    ra.t_s
+                );
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Leakage
+
+#[test]
+fn internal_leakage_slows_the_piston_and_breaks_the_pressure_relation() {
+    let load = 3000.0; // so that PH > PR and the leak runs head -> rod
+    let healthy = cfg(&[]);
+    let leaky = cfg(&["leak.internal_m3_s_pa=3e-12"]);
+    let mut sc = scenario("open-step", &healthy);
+    sc.duration_s = 0.1;
+    sc.load_n = Profile::Constant(load);
+    let p = &healthy.params;
+    let r2 = (p.area_head_m2 / p.area_rod_m2).powi(2);
+    let k1 = p.supply_pa + r2 * p.return_pa;
+
+    let h = at(&run(ModelKind::Simplified, &healthy, &sc), 0.1);
+    let l = at(&run(ModelKind::Simplified, &leaky, &sc), 0.1);
+    let residual = |o: &PlantOutputs| o.p_head_pa + r2 * o.p_rod_pa - k1;
+    eprintln!(
+        "simplified: healthy v = {:.5} m/s residual {:.1} Pa; leaky v = {:.5} m/s residual {:.1} Pa, Qil = {:.3e} m^3/s",
+        h.velocity_m_s,
+        residual(&h),
+        l.velocity_m_s,
+        residual(&l),
+        l.q_leak_internal_m3_s
+    );
+    assert!(
+        residual(&h).abs() < 1e-6 * p.supply_pa,
+        "healthy: PH + r^2 PR = K1"
+    );
+    assert!(l.q_leak_internal_m3_s > 0.0);
+    assert!(
+        l.velocity_m_s < 0.95 * h.velocity_m_s,
+        "leak slows the piston: {} vs {}",
+        l.velocity_m_s,
+        h.velocity_m_s
+    );
+    assert!(
+        residual(&l).abs() > 0.01 * p.supply_pa,
+        "leak breaks PH + r^2 PR = K1 (residual {} Pa)",
+        residual(&l)
+    );
+
+    // the stiff model's steady state with the same leak agrees
+    let rl = at(&run(ModelKind::Reference, &leaky, &sc), 0.1);
+    eprintln!(
+        "reference leaky: v = {:.5} m/s, PH {:.3} bar (simplified {:.3}), PR {:.3} bar (simplified {:.3})",
+        rl.velocity_m_s,
+        rl.p_head_pa * 1e-5,
+        l.p_head_pa * 1e-5,
+        rl.p_rod_pa * 1e-5,
+        l.p_rod_pa * 1e-5
+    );
+    assert!(rel(l.velocity_m_s, rl.velocity_m_s) < 5e-3, "velocity");
+    assert!(
+        (l.p_head_pa - rl.p_head_pa).abs() < 5e-3 * p.supply_pa,
+        "PH"
+    );
+    assert!((l.p_rod_pa - rl.p_rod_pa).abs() < 5e-3 * p.supply_pa, "PR");
+    assert!((residual(&rl) - residual(&l)).abs() < 0.1 * residual(&l).abs());
+}

@@ -1,0 +1,150 @@
+//! Zero heap allocations inside `step()` for both models.
+//!
+//! A counting global allocator, in its own test binary so it affects no other test. It counts
+//! per thread (a thread-local counter) and only while the current thread has armed it, so
+//! tests running in parallel on the harness's other threads cannot disturb each other's
+//! count. The first test proves the counter sees a `Vec` allocation, so a `step` that
+//! allocated would fail the others.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::path::PathBuf;
+
+use ehas_hil::config::HilConfig;
+use ehas_hil::model::{
+    AnyPlant, InitialState, ModelKind, Plant, PlantFaults, PlantInputs, ReferenceModel,
+    SimplifiedModel,
+};
+
+struct Counting;
+
+thread_local! {
+    // const-initialised `Cell`s: reading them never allocates (no lazy init, no destructor)
+    static ARMED: Cell<bool> = const { Cell::new(false) };
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+fn note() {
+    // `try_with`: the allocator may run while thread-locals are torn down
+    if ARMED.try_with(|a| a.get()).unwrap_or(false) {
+        let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
+    }
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        note();
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        note();
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        note();
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Allocations made by this thread while running `f`.
+fn count<R>(f: impl FnOnce() -> R) -> (u64, R) {
+    let before = ALLOCATIONS.with(|n| n.get());
+    ARMED.with(|a| a.set(true));
+    let r = f();
+    ARMED.with(|a| a.set(false));
+    (ALLOCATIONS.with(|n| n.get()) - before, r)
+}
+
+fn cfg(sets: &[&str]) -> HilConfig {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("hil-config/gt-fuel.toml");
+    HilConfig::load(&path, &sets).unwrap()
+}
+
+/// A varied input sequence: both valve branches, the dead band, a load and a pump-speed-like
+/// pressure change, so every code path of `step` runs during the count.
+fn inputs(k: usize, c: &HilConfig) -> PlantInputs {
+    let phase = (k / 500) % 4;
+    let current_ma = [6.0, 0.0, -6.0, 0.05][phase];
+    let load_n = if k % 700 < 350 { 0.0 } else { 1500.0 };
+    let ps = c.params.supply_pa * if k % 3000 < 1500 { 1.0 } else { 0.8 };
+    PlantInputs {
+        current_ma,
+        load_n,
+        supply_pa: ps,
+        return_pa: c.params.return_pa,
+    }
+}
+
+fn assert_step_allocates_nothing(plant: &mut dyn Plant, c: &HilConfig, name: &str, ticks: usize) {
+    let dt = c.params.tick_s;
+    plant.reset(
+        &InitialState {
+            position_m: 0.025,
+            p_head_pa: None,
+            p_rod_pa: None,
+        },
+        &inputs(0, c),
+    );
+    // warm up (first-step set-up such as the substep discretisation)
+    for k in 0..10 {
+        plant.step(&inputs(k, c), dt);
+    }
+    let (n, checksum) = count(|| {
+        let mut acc = 0.0;
+        for k in 0..ticks {
+            let o = plant.step(&inputs(k, c), dt);
+            acc += o.position_m + o.p_head_pa;
+        }
+        acc
+    });
+    assert!(checksum.is_finite());
+    assert_eq!(n, 0, "{name}: {n} heap allocations in {ticks} steps");
+}
+
+#[test]
+fn the_counter_counts() {
+    let (n, v) = count(|| vec![1.0_f64; 16]);
+    assert_eq!(v.len(), 16);
+    assert!(n >= 1, "a Vec allocation must be counted");
+    let (n, b) = count(|| Box::new(PlantFaults::default()));
+    assert!(n >= 1 && b.valve_gain_factor == 1.0);
+    let (n, _) = count(|| 1 + 1);
+    assert_eq!(n, 0);
+}
+
+#[test]
+fn simplified_step_allocates_nothing() {
+    let c = cfg(&[]);
+    let mut m = SimplifiedModel::new(&c.params);
+    assert_step_allocates_nothing(&mut m, &c, "simplified", 10_000);
+    // with leakage the Newton pressure solve runs too
+    let c = cfg(&["leak.internal_m3_s_pa=3e-12", "leak.external_m3_s_pa=1e-13"]);
+    let mut m = SimplifiedModel::new(&c.params);
+    assert_step_allocates_nothing(&mut m, &c, "simplified (leaky)", 10_000);
+}
+
+#[test]
+fn reference_step_allocates_nothing() {
+    let c = cfg(&["leak.internal_m3_s_pa=3e-12"]);
+    let mut m = ReferenceModel::new(&c.params);
+    assert_step_allocates_nothing(&mut m, &c, "reference", 10_000);
+    let c = cfg(&["simulation.integrator=\"euler\""]);
+    let mut m = ReferenceModel::new(&c.params);
+    assert_step_allocates_nothing(&mut m, &c, "reference (euler)", 2_000);
+}
+
+#[test]
+fn any_plant_step_allocates_nothing() {
+    let c = cfg(&[]);
+    for kind in [ModelKind::Simplified, ModelKind::Reference] {
+        let mut p = AnyPlant::new(kind, &c.params);
+        assert_step_allocates_nothing(&mut p, &c, kind.as_str(), 2_000);
+    }
+}
