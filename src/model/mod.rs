@@ -145,6 +145,10 @@ impl ModelKind {
 }
 
 /// Either model behind one static type, for callers that choose at run time.
+// Built once per run and stepped in place, never moved in a loop, so the size difference
+// between the variants (the simplified model holds its `Params` inline) costs nothing; boxing
+// it would add a pointer chase to every real-time tick.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub enum AnyPlant {
     /// The simplified model.
