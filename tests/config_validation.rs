@@ -213,7 +213,10 @@ fn unknown_key() {
     );
     let line = rejects(&p, &[], &["unknown.toml", "cylinder.mas_kg", "unknown key"]);
     assert!(line.contains("mass_kg"), "lists the known keys: {line}");
-    assert!(matches!(lib_rejects(&p, &[]), ConfigError::UnknownKey { .. }));
+    assert!(matches!(
+        lib_rejects(&p, &[]),
+        ConfigError::UnknownKey { .. }
+    ));
     // an unknown section too
     let p = write_temp(
         "unknown-section.toml",
@@ -225,8 +228,15 @@ fn unknown_key() {
 #[test]
 fn missing_key() {
     let p = write_temp("missing.toml", &edit("cylinder", "stroke_m", ""));
-    rejects(&p, &[], &["missing.toml", "cylinder.stroke_m", "missing key"]);
-    assert!(matches!(lib_rejects(&p, &[]), ConfigError::MissingKey { .. }));
+    rejects(
+        &p,
+        &[],
+        &["missing.toml", "cylinder.stroke_m", "missing key"],
+    );
+    assert!(matches!(
+        lib_rejects(&p, &[]),
+        ConfigError::MissingKey { .. }
+    ));
     let p = write_temp("missing2.toml", &edit("valve", "zeta", ""));
     rejects(&p, &[], &["valve.zeta", "missing key"]);
 }
@@ -286,7 +296,11 @@ fn return_pressure_at_or_above_supply() {
     rejects(
         &gt_fuel_path(),
         &["--set", "pressure.return_pa=9e6"],
-        &["--set pressure.return_pa", "pressure.return_pa = 9000000", "must be <"],
+        &[
+            "--set pressure.return_pa",
+            "pressure.return_pa = 9000000",
+            "must be <",
+        ],
     );
 }
 
@@ -331,8 +345,16 @@ fn bad_set_arguments() {
     );
     assert!(line.contains("gt-fuel.toml"));
     // malformed: no '=', empty key segment, a key under a value
-    rejects(&gt, &["--set", "valve.zeta"], &["--set valve.zeta", "KEY=VALUE"]);
-    rejects(&gt, &["--set", "valve..zeta=0.5"], &["--set valve..zeta=0.5", "empty key"]);
+    rejects(
+        &gt,
+        &["--set", "valve.zeta"],
+        &["--set valve.zeta", "KEY=VALUE"],
+    );
+    rejects(
+        &gt,
+        &["--set", "valve..zeta=0.5"],
+        &["--set valve..zeta=0.5", "empty key"],
+    );
     rejects(&gt, &["--set", "=0.5"], &["--set =0.5", "empty key"]);
     rejects(
         &gt,
@@ -353,7 +375,11 @@ fn bad_set_arguments() {
     rejects(
         &gt,
         &["--set", "simulation.integrator=\"midpoint\""],
-        &["simulation.integrator", "midpoint", "must be one of rk4, euler"],
+        &[
+            "simulation.integrator",
+            "midpoint",
+            "must be one of rk4, euler",
+        ],
     );
     // and a good --set is applied
     let sets = vec!["valve.zeta=0.5".to_string()];
