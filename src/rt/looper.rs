@@ -103,7 +103,7 @@ impl RtLoop {
         let start = monotonic_ns();
         let mut deadline = start + period;
         let mut prev_wake = start;
-        let mut prev_end = start;
+        let mut prev_compute = 0u64;
         let mut misses_total = 0u64;
         let mut wakeups = 0u64;
         let exit = loop {
@@ -120,9 +120,11 @@ impl RtLoop {
             wakeups += 1;
             let lateness = wake.saturating_sub(deadline);
             let missed = lateness / period;
+            // Ours when the previous tick's own work (wake-up to end of publish) took a whole
+            // period or more; otherwise the OS woke us late.
             let cause = if missed == 0 {
                 MissCause::None
-            } else if prev_end > deadline {
+            } else if prev_compute >= period {
                 MissCause::ComputeOverrun
             } else {
                 MissCause::LateWakeup
@@ -256,10 +258,10 @@ impl RtLoop {
             counters
                 .stale
                 .store(engine.stale() as u64, Ordering::Relaxed);
-            if s.swap_every_wakeups > 0 && wakeups % s.swap_every_wakeups == 0 {
+            if s.swap_every_wakeups > 0 && wakeups.is_multiple_of(s.swap_every_wakeups) {
                 self.swap_histograms(ch);
             }
-            prev_end = end;
+            prev_compute = end.saturating_sub(wake);
             // next deadline: keep the phase, skipping the cycles already missed
             deadline += period * (missed + 1);
             if s.halt_after_misses > 0 && misses_total >= s.halt_after_misses {

@@ -11,9 +11,10 @@ pub enum MissCause {
     /// No cycle missed.
     #[default]
     None = 0,
-    /// The OS woke the thread late (it was asleep when the deadline passed).
+    /// The OS woke the thread late: the previous tick's work took less than a period.
     LateWakeup = 1,
-    /// Our own previous tick was still computing when the deadline passed.
+    /// The previous tick's work (wake-up to end of publish, wall time, so including any
+    /// preemption while computing) took a period or more.
     ComputeOverrun = 2,
 }
 
