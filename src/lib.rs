@@ -4,12 +4,14 @@
 //! The module list is the architecture map:
 //! * [`model`]: the two plant models (pure, deterministic, allocation-free `step`).
 //! * [`config`]: strict loading and validation of `hil-config/*.toml`.
+//! * [`faults`]: fault schedules and the per-tick fault injector (plant and sensor faults).
 //! * [`scenario`]: validation scenarios and the offline runner.
 //! * [`validate`]: metrics and plots of simplified against reference.
 //! * [`table`]: piecewise-linear tables.
 #![deny(missing_docs)]
 
 pub mod config;
+pub mod faults;
 pub mod ipc;
 pub mod model;
 pub mod rt;
