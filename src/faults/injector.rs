@@ -108,8 +108,7 @@ impl FaultInjector {
 
     /// The schedule it applies (allocates: not for the real-time thread).
     pub fn schedule(&self) -> FaultSchedule {
-        FaultSchedule::new(self.seed, self.slots.iter().map(|s| s.ev).collect())
-            .unwrap_or_default()
+        FaultSchedule::new(self.seed, self.slots.iter().map(|s| s.ev).collect()).unwrap_or_default()
     }
 
     /// The bits of every event active at `tick` (pure; does not update [`active_mask`]).

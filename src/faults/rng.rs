@@ -31,8 +31,9 @@ pub fn ln_positive(x: f64) -> f64 {
     if !(x.is_normal() && x > 0.0) {
         return f64::NAN;
     }
-    const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-01; // upper bits of ln 2, exact in f64
-    const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10; // ln 2 - LN2_HI
+    // ln 2 split as in fdlibm: LN2_HI has 21 trailing zero bits, so `e * LN2_HI` is exact.
+    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000); // 6.93147180369123816490e-01
+    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76); // 1.90821492927058770002e-10
     const SQRT2: f64 = std::f64::consts::SQRT_2;
     let bits = x.to_bits();
     let mut e = ((bits >> 52) & 0x7ff) as i64 - 1023;
@@ -89,7 +90,14 @@ mod tests {
             assert!((a - b).abs() <= tol, "ln({x}) = {a}, std {b}");
             x *= 1.37;
         }
-        for x in [1.0, 0.5, 2.0, std::f64::consts::SQRT_2, 0.999_999, 1.000_001] {
+        for x in [
+            1.0,
+            0.5,
+            2.0,
+            std::f64::consts::SQRT_2,
+            0.999_999,
+            1.000_001,
+        ] {
             assert!((ln_positive(x) - x.ln()).abs() <= 2.0 * f64::EPSILON, "{x}");
         }
         assert_eq!(ln_positive(1.0), 0.0);

@@ -101,7 +101,11 @@ impl FaultEvent {
                 ));
             }
             if e > MAX_TICK {
-                return Err(("until_tick", e.to_string(), format!("must be <= {MAX_TICK}")));
+                return Err((
+                    "until_tick",
+                    e.to_string(),
+                    format!("must be <= {MAX_TICK}"),
+                ));
             }
         }
         if self.ramp_ticks > MAX_TICK {
@@ -518,7 +522,10 @@ fn parse_event(mut r: Reader<'_>, tick_s: f64) -> Result<FaultEvent, ConfigError
     let given = r.opt_f64("magnitude")?;
     let (magnitude, hold_at_onset) = match given {
         Some(m) => (m, false),
-        None => (0.0, matches!(kind, FaultKind::Sensor(_, SensorFault::StuckAt))),
+        None => (
+            0.0,
+            matches!(kind, FaultKind::Sensor(_, SensorFault::StuckAt)),
+        ),
     };
     let ev = FaultEvent {
         start_tick,
