@@ -825,11 +825,11 @@ fn bad_schedules_give_one_line_errors_naming_file_key_and_value() {
         ),
         (
             &format!("{head}at_tick = 3\nmagnitude = 1\n"),
-            &["fault[0].at_tick", "only one of at_s, at_tick"],
+            &["fault[0].at_tick = 3", "only one of at_s, at_tick"],
         ),
         (
             &format!("{head}until_s = 0.5\nmagnitude = 1\n"),
-            &["fault[0].until_s", "500", "after the start (tick 1000)"],
+            &["fault[0].until_s = 0.5 (tick 500)", "after the start (tick 1000)"],
         ),
         (
             &format!("{head}duration_s = 1\nuntil_s = 3\nmagnitude = 1\n"),
@@ -837,7 +837,7 @@ fn bad_schedules_give_one_line_errors_naming_file_key_and_value() {
         ),
         (
             &format!("{head}duration_s = 0.0001\nmagnitude = 1\n"),
-            &["fault[0].duration_s", "at least one tick"],
+            &["fault[0].duration_s = 0.0001 (0 ticks)", "at least one tick"],
         ),
         (&format!("{head}\n"), &["fault[0].magnitude", "missing"]),
         (
@@ -846,7 +846,7 @@ fn bad_schedules_give_one_line_errors_naming_file_key_and_value() {
         ),
         (
             "[[fault]]\nkind = \"stuck_at\"\ntarget = \"lvdt\"\nat_s = 0\nramp_s = 1\n",
-            &["fault[0].ramp_s", "stuck_at"],
+            &["fault[0].ramp_s = 1", "stuck_at"],
         ),
         ("seed = -1\n", &["seed", "-1", ">= 0"]),
         ("fault = 3\n", &["fault", "3", "[[fault]]"]),

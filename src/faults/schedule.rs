@@ -219,6 +219,15 @@ fn opt_u64(r: &mut Reader<'_>, key: &str) -> Result<Option<u64>, ConfigError> {
 
 /// An optional time in seconds converted to ticks (rounded to the nearest tick).
 fn opt_seconds(r: &mut Reader<'_>, key: &str, tick_s: f64) -> Result<Option<u64>, ConfigError> {
+    Ok(opt_seconds_given(r, key, tick_s)?.map(|(t, _)| t))
+}
+
+/// As [`opt_seconds`], also returning the seconds as written.
+fn opt_seconds_given(
+    r: &mut Reader<'_>,
+    key: &str,
+    tick_s: f64,
+) -> Result<Option<(u64, f64)>, ConfigError> {
     let Some(s) = r.opt_f64(key)? else {
         return Ok(None);
     };
@@ -229,16 +238,17 @@ fn opt_seconds(r: &mut Reader<'_>, key: &str, tick_s: f64) -> Result<Option<u64>
     if ticks > MAX_TICK as f64 {
         return Err(r.invalid(key, s, format!("must be <= {MAX_TICK} ticks")));
     }
-    Ok(Some(ticks as u64))
+    Ok(Some((ticks as u64, s)))
 }
 
 /// At most one of `keys` may be present; returns its name.
-fn one_of<'k>(r: &Reader<'_>, keys: &[&'k str]) -> Result<Option<&'k str>, ConfigError> {
-    let present: Vec<&str> = keys.iter().copied().filter(|k| r.has(k)).collect();
-    if present.len() > 1 {
+fn one_of<'k>(r: &mut Reader<'_>, keys: &[&'k str]) -> Result<Option<&'k str>, ConfigError> {
+    let present: Vec<&'k str> = keys.iter().copied().filter(|k| r.has(k)).collect();
+    if let Some(second) = present.get(1) {
+        let shown = r.raw(second).map(|v| v.to_string()).unwrap_or_default();
         return Err(r.invalid(
-            present[1],
-            "(set)",
+            second,
+            shown,
             format!("give only one of {}", keys.join(", ")),
         ));
     }
@@ -453,7 +463,7 @@ fn parse_event(mut r: Reader<'_>, tick_s: f64) -> Result<FaultEvent, ConfigError
     };
     let _ = r.opt_str("description")?;
 
-    let start_tick = match one_of(&r, &["at_s", "at_tick"])? {
+    let start_tick = match one_of(&mut r, &["at_s", "at_tick"])? {
         Some("at_s") => opt_seconds(&mut r, "at_s", tick_s)?,
         Some(_) => opt_u64(&mut r, "at_tick")?,
         None => {
@@ -467,29 +477,37 @@ fn parse_event(mut r: Reader<'_>, tick_s: f64) -> Result<FaultEvent, ConfigError
     .unwrap_or(0);
 
     let end_key = one_of(
-        &r,
+        &mut r,
         &["duration_s", "until_s", "duration_ticks", "until_tick"],
     )?;
     let end_tick = match end_key {
         None => None,
         Some(key) => {
-            let (n, relative) = match key {
-                "duration_s" => (opt_seconds(&mut r, key, tick_s)?, true),
-                "until_s" => (opt_seconds(&mut r, key, tick_s)?, false),
-                "duration_ticks" => (opt_u64(&mut r, key)?, true),
-                _ => (opt_u64(&mut r, key)?, false),
+            let (n, relative, shown) = match key {
+                "duration_s" | "until_s" => {
+                    let (n, given) = opt_seconds_given(&mut r, key, tick_s)?.unwrap_or((0, 0.0));
+                    let shown = if key == "duration_s" {
+                        format!("{given} ({n} ticks)")
+                    } else {
+                        format!("{given} (tick {n})")
+                    };
+                    (n, key == "duration_s", shown)
+                }
+                _ => {
+                    let n = opt_u64(&mut r, key)?.unwrap_or(0);
+                    (n, key == "duration_ticks", n.to_string())
+                }
             };
-            let n = n.unwrap_or(0);
             let end = if relative {
                 if n == 0 {
-                    return Err(r.invalid(key, n, "must last at least one tick"));
+                    return Err(r.invalid(key, shown, "must last at least one tick"));
                 }
                 start_tick.saturating_add(n)
             } else {
                 if n <= start_tick {
                     return Err(r.invalid(
                         key,
-                        n,
+                        shown,
                         format!("must be after the start (tick {start_tick})"),
                     ));
                 }
@@ -502,7 +520,15 @@ fn parse_event(mut r: Reader<'_>, tick_s: f64) -> Result<FaultEvent, ConfigError
         }
     };
 
-    let ramp_key = one_of(&r, &["ramp_s", "ramp_ticks"])?;
+    let latching = matches!(
+        kind,
+        FaultKind::Sensor(_, SensorFault::StuckAt | SensorFault::DropOut)
+    );
+    let ramp_key = one_of(&mut r, &["ramp_s", "ramp_ticks"])?;
+    if let (true, Some(k)) = (latching, ramp_key) {
+        let shown = r.raw(k).map(|v| v.to_string()).unwrap_or_default();
+        return Err(r.invalid(k, shown, format!("a ramp does not apply to {kind_name}")));
+    }
     let ramp_ticks = match ramp_key {
         Some("ramp_s") => opt_seconds(&mut r, "ramp_s", tick_s)?,
         Some(_) => opt_u64(&mut r, "ramp_ticks")?,
@@ -510,15 +536,6 @@ fn parse_event(mut r: Reader<'_>, tick_s: f64) -> Result<FaultEvent, ConfigError
     }
     .unwrap_or(0);
 
-    let latching = matches!(
-        kind,
-        FaultKind::Sensor(_, SensorFault::StuckAt | SensorFault::DropOut)
-    );
-    if latching {
-        if let Some(k) = ramp_key {
-            return Err(r.invalid(k, "(set)", format!("a ramp does not apply to {kind_name}")));
-        }
-    }
     let given = r.opt_f64("magnitude")?;
     let (magnitude, hold_at_onset) = match given {
         Some(m) => (m, false),
