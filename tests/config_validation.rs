@@ -181,6 +181,18 @@ fn every_file_under_hil_config_loads() {
                 }
                 n_scenarios += 1;
             }
+            (2, "faults", "toml") => {
+                // fault schedules (tests/faults.rs runs them; here: they load and round-trip)
+                let s = ehas_hil::faults::FaultSchedule::load(path, gt.params.tick_s)
+                    .unwrap_or_else(|e| panic!("{e}"));
+                let again = ehas_hil::faults::FaultSchedule::from_toml_str(
+                    "roundtrip.toml",
+                    &s.to_toml(),
+                    gt.params.tick_s,
+                )
+                .unwrap_or_else(|e| panic!("{e}"));
+                assert_eq!(s, again, "{}", rel.display());
+            }
             (3, "scenarios/profiles", "csv") => {
                 let text = std::fs::read_to_string(path).unwrap();
                 let header = text
