@@ -214,7 +214,7 @@ mod tests {
         let last_data = text
             .lines()
             .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
-            .last()
+            .next_back()
             .unwrap_or("");
         assert!(last_data.contains("1.000000000000"), "{last_data}");
         let mut other = HistSet::new(1_000_000);
