@@ -213,8 +213,7 @@ mod tests {
         assert_eq!(counts.last(), Some(&1001));
         let last_data = text
             .lines()
-            .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
-            .next_back()
+            .rfind(|l| !l.starts_with('#') && !l.trim().is_empty())
             .unwrap_or("");
         assert!(last_data.contains("1.000000000000"), "{last_data}");
         let mut other = HistSet::new(1_000_000);
