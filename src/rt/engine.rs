@@ -7,6 +7,7 @@
 //! (and the shadow reference model), and assemble the feedback.
 
 use crate::config::{HilConfig, LimitSettings, WatchdogAction};
+use crate::faults::{FaultInjector, FaultSchedule};
 use crate::model::{AnyPlant, ModelKind, Plant, PlantInputs, PlantOutputs, ReferenceModel};
 use crate::wire::{self, Command, Feedback, Shadow};
 
@@ -66,7 +67,7 @@ pub enum Received {
 pub struct TickOutcome {
     /// The inputs the plant was stepped with.
     pub inputs: PlantInputs,
-    /// The plant's true outputs (before sensors).
+    /// The plant's true outputs (before sensor faults).
     pub truth: PlantOutputs,
     /// The feedback (publish time still 0: the loop stamps it).
     pub feedback: Feedback,
@@ -107,11 +108,18 @@ pub struct Engine {
     /// Missed cycles so far (set by the loop; echoed in the feedback).
     pub deadline_misses: u64,
     counters: EngineCounters,
+    faults: FaultInjector,
 }
 
 impl Engine {
-    /// Builds the engine for a configuration and mode, with the plant at its initial state.
+    /// Builds the engine for a configuration and mode, with the plant at its initial state and
+    /// no faults.
     pub fn new(cfg: &HilConfig, mode: PlantMode) -> Self {
+        Self::with_faults(cfg, mode, &FaultSchedule::empty())
+    }
+
+    /// Builds the engine with a fault schedule (ticks counted from this engine's tick 0).
+    pub fn with_faults(cfg: &HilConfig, mode: PlantMode, schedule: &FaultSchedule) -> Self {
         let p = &cfg.params;
         let kind = match mode {
             PlantMode::Reference => ModelKind::Reference,
@@ -156,7 +164,19 @@ impl Engine {
             tick: 0,
             deadline_misses: 0,
             counters: EngineCounters::default(),
+            faults: FaultInjector::new(schedule, p.tick_s),
         }
+    }
+
+    /// Swaps in a new fault injector at this tick boundary (built off the real-time thread);
+    /// afterwards `next` holds the old one, to be dropped off the real-time thread too.
+    pub fn swap_faults(&mut self, next: &mut FaultInjector) {
+        self.faults.swap_in(next);
+    }
+
+    /// The fault injector in force.
+    pub fn faults(&self) -> &FaultInjector {
+        &self.faults
     }
 
     /// The mode.
@@ -284,8 +304,13 @@ impl Engine {
             }
         }
 
+        let plant_faults = self.faults.plant_faults(self.tick);
+        self.plant.set_faults(&plant_faults);
         let truth = self.plant.step(&inputs, self.tick_s);
+        let readings = self.faults.sensors(self.tick, &truth);
+        let fault_mask = self.faults.active_mask();
         let shadow = self.shadow.as_mut().map(|r| {
+            r.set_faults(&plant_faults);
             let o = r.step(&inputs, self.tick_s);
             Shadow {
                 version: wire::ABI_VERSION,
@@ -319,6 +344,9 @@ impl Engine {
         if overrun {
             status |= wire::FB_OVERRUN;
         }
+        if fault_mask != 0 {
+            status |= wire::FB_FAULT_ACTIVE;
+        }
         if matches!(received, Received::Rejected(_)) {
             status |= wire::FB_COMMAND_REJECTED;
         }
@@ -330,16 +358,16 @@ impl Engine {
             publish_time_ns: 0,
             command_sequence: seq,
             command_send_time_ns: sent,
-            position_m: truth.position_m,
+            position_m: readings.position_m,
             velocity_m_s: truth.velocity_m_s,
-            p_head_pa: truth.p_head_pa,
-            p_rod_pa: truth.p_rod_pa,
+            p_head_pa: readings.p_head_pa,
+            p_rod_pa: readings.p_rod_pa,
             supply_pa: truth.supply_pa,
             return_pa: truth.return_pa,
             lagged_current_ma: truth.lagged_current_ma,
             current_applied_ma: inputs.current_ma,
             load_n: inputs.load_n,
-            fault_mask: 0,
+            fault_mask,
             commands_rejected: self.counters.commands_rejected,
             deadline_misses: self.deadline_misses,
         };
