@@ -17,6 +17,7 @@ pub mod model;
 pub mod rt;
 pub mod scenario;
 pub mod server;
+pub mod soak;
 pub mod table;
 pub mod telemetry;
 pub mod validate;

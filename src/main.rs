@@ -13,6 +13,7 @@ use ehas_hil::model::{AnyPlant, FrictionCompensation, ModelKind};
 use ehas_hil::rt::engine::PlantMode;
 use ehas_hil::scenario::{self, Scenario, Trace};
 use ehas_hil::server;
+use ehas_hil::soak;
 use ehas_hil::validate;
 
 /// Real-time hardware-in-the-loop plant server for a fuel-actuated electro-hydraulic actuator.
@@ -88,6 +89,48 @@ enum Command {
         duration: Option<Duration>,
         /// Directory for the final report (summary.json and one .hgrm per histogram).
         #[arg(long, default_value = "out/run")]
+        out: PathBuf,
+    },
+    /// Soak test: the plant and the example controller as separate processes over real shared
+    /// memory, closed loop on a repeating reference profile; prints and writes the report
+    /// (JSON, .hgrm, SVG latency plot) and exits non-zero past the `[soak]` thresholds.
+    Soak {
+        #[command(flatten)]
+        cfg: ConfigArgs,
+        /// How long (e.g. 60s, 10m, 1h).
+        #[arg(long, value_parser = parse_duration, default_value = "60s")]
+        duration: Duration,
+        /// Closed-loop scenario the controller follows, repeated.
+        #[arg(
+            long,
+            short = 's',
+            default_value = "hil-config/scenarios/closed-step.toml"
+        )]
+        scenario: PathBuf,
+        /// Which model is the plant.
+        #[arg(long, short = 'm', default_value = "simplified")]
+        model: PlantMode,
+        /// Output directory.
+        #[arg(long, default_value = "out/soak")]
+        out: PathBuf,
+    },
+    /// Demo: start the plant and the example controller, run a step sequence for a few
+    /// seconds, show the response (table and SVG) and the latency summary.
+    Demo {
+        #[command(flatten)]
+        cfg: ConfigArgs,
+        /// How long.
+        #[arg(long, value_parser = parse_duration, default_value = "5s")]
+        duration: Duration,
+        /// Closed-loop scenario (a step sequence).
+        #[arg(
+            long,
+            short = 's',
+            default_value = "hil-config/scenarios/demo-steps.toml"
+        )]
+        scenario: PathBuf,
+        /// Output directory.
+        #[arg(long, default_value = "out/demo")]
         out: PathBuf,
     },
     /// Print the fully resolved configuration (after `--set`) as TOML.
@@ -363,6 +406,88 @@ fn run(cli: Cli) -> Result<i32> {
             print!("{}", server::report_text(&report));
             println!(
                 "report -> {}/summary.json (+ .hgrm histograms)",
+                out.display()
+            );
+            Ok(0)
+        }
+        Command::Soak {
+            cfg: cargs,
+            duration,
+            scenario,
+            model,
+            out,
+        } => {
+            let cfg = load(&cargs)?;
+            let opts = soak::SoakOptions {
+                config: cargs.config.clone(),
+                sets: cargs.sets.clone(),
+                scenario,
+                duration,
+                mode: model,
+                out: out.clone(),
+                plant_args: Vec::new(),
+                trace: false,
+            };
+            let report = soak::run(&cfg, &opts)?;
+            print!("{}", soak::report_text(&report));
+            println!(
+                "report -> {}/soak.json, latency plot -> {}/latency.svg",
+                out.display(),
+                out.display()
+            );
+            Ok(if report.pass { 0 } else { 1 })
+        }
+        Command::Demo {
+            cfg: cargs,
+            duration,
+            scenario,
+            out,
+        } => {
+            let cfg = load(&cargs)?;
+            let sc = Scenario::load(&scenario, &cfg)?;
+            println!(
+                "demo: plant (simplified model, 1 kHz) and example controller as two processes over iceoryx2, {} for {:.0} s",
+                sc.description,
+                duration.as_secs_f64()
+            );
+            let opts = soak::SoakOptions {
+                config: cargs.config.clone(),
+                sets: cargs.sets.clone(),
+                scenario: scenario.clone(),
+                duration,
+                mode: PlantMode::Simplified,
+                out: out.clone(),
+                plant_args: Vec::new(),
+                trace: true,
+            };
+            let report = soak::run(&cfg, &opts)?;
+            let rows = soak::plot_response(
+                &out.join("controller/trace.csv"),
+                &out.join("response.svg"),
+                &format!("ehas-hil demo: {}", sc.description),
+            )
+            .map_err(|e| anyhow::anyhow!(e))?;
+            println!(
+                "{:>8} {:>14} {:>14} {:>12}",
+                "t (s)", "reference (mm)", "position (mm)", "current (mA)"
+            );
+            let mut next = 0.0;
+            for r in &rows {
+                if r[0] + 1e-9 >= next {
+                    println!(
+                        "{:>8.2} {:>14.2} {:>14.2} {:>12.2}",
+                        r[0],
+                        r[1] * 1e3,
+                        r[2] * 1e3,
+                        r[4]
+                    );
+                    next += 0.25;
+                }
+            }
+            print!("{}", soak::report_text(&report));
+            println!(
+                "response plot -> {}/response.svg, latency plot -> {}/latency.svg",
+                out.display(),
                 out.display()
             );
             Ok(0)

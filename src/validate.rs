@@ -304,7 +304,8 @@ pub fn plot(path: &Path, title: &str, traces: &[&Trace]) -> Result<(), PlotError
 
     let draw_panel = |area: &DrawingArea<SVGBackend, plotters::coord::Shift>,
                       label: &str,
-                      series: &[(String, Vec<(f64, f64)>)]|
+                      series: &[(String, Vec<(f64, f64)>)],
+                      colour_offset: usize|
      -> Result<(), PlotError> {
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
         for (_, pts) in series {
@@ -333,8 +334,8 @@ pub fn plot(path: &Path, title: &str, traces: &[&Trace]) -> Result<(), PlotError
             .draw()
             .map_err(|e| err(&e))?;
         for (i, (name, pts)) in series.iter().enumerate() {
-            let c = colours[i % colours.len()];
-            let width = if i == 0 { 3 } else { 1 };
+            let c = colours[(i + colour_offset) % colours.len()];
+            let width = if i + colour_offset == 0 { 3 } else { 1 };
             chart
                 .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(width)))
                 .map_err(|e| err(&e))?
@@ -367,7 +368,7 @@ pub fn plot(path: &Path, title: &str, traces: &[&Trace]) -> Result<(), PlotError
                 )
             })
             .collect();
-        draw_panel(area, label, &series)?;
+        draw_panel(area, label, &series, 0)?;
         if pi == 0 {
             let base = traces[0];
             let series: Vec<(String, Vec<(f64, f64)>)> = traces[1..]
@@ -383,7 +384,7 @@ pub fn plot(path: &Path, title: &str, traces: &[&Trace]) -> Result<(), PlotError
                     )
                 })
                 .collect();
-            draw_panel(&panels[idx], "position error (mm)", &series)?;
+            draw_panel(&panels[idx], "position error (mm)", &series, 1)?;
             idx += 1;
         }
     }

@@ -62,6 +62,9 @@ struct Args {
     /// Write `controller.json` and `round_trip.hgrm` into this directory.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Write a CSV trace (one row per feedback: time, reference, position, current) here.
+    #[arg(long)]
+    trace: Option<PathBuf>,
 }
 
 static STOP: AtomicBool = AtomicBool::new(false);
@@ -128,6 +131,7 @@ fn main() -> Result<()> {
         (0u64, 0u64, 0u64, 0.0f64, 0.0f64, 0u64);
     let (mut last_ref, mut last_pos) = (f64::NAN, f64::NAN);
     let mut last_cleanup = Instant::now();
+    let mut trace: Vec<(f64, f64, f64, f64, f64)> = Vec::new();
     while !STOP.load(Ordering::Relaxed) {
         if let Some(d) = args.duration_s {
             if start.elapsed().as_secs_f64() >= d {
@@ -181,6 +185,9 @@ fn main() -> Result<()> {
         last_ref = r;
         last_pos = fb.position_m;
         let current = pi.update(r, fb.position_m, cfg.params.tick_s);
+        if args.trace.is_some() {
+            trace.push((t, r, fb.position_m, fb.velocity_m_s, current));
+        }
         seq += 1;
         let cmd = Command {
             version: ABI_VERSION,
@@ -224,6 +231,17 @@ fn main() -> Result<()> {
         report.final_reference_m * 1e3,
         report.final_position_m * 1e3
     );
+    if let Some(path) = &args.trace {
+        use std::io::Write as _;
+        let mut w = std::io::BufWriter::new(
+            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?,
+        );
+        writeln!(w, "t_s,reference_m,position_m,velocity_m_s,current_ma")?;
+        for (t, r, x, v, i) in &trace {
+            writeln!(w, "{t},{r},{x},{v},{i}")?;
+        }
+        w.flush()?;
+    }
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         std::fs::write(

@@ -94,6 +94,21 @@ pub struct TelemetrySettings {
     pub histogram_max_ns: u64,
 }
 
+/// Soak pass/fail thresholds (`[soak]`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SoakSettings {
+    /// Most missed cycles from compute overruns (ours) allowed (default 0).
+    pub max_compute_overruns: u64,
+    /// Most missed cycles from late wake-ups (the OS), % of ticks (default 2).
+    pub max_late_wakeup_pct: f64,
+    /// Largest wake-up lateness p99 allowed, us (default 500).
+    pub max_wakeup_p99_us: f64,
+    /// Largest controller round trip p99 allowed, us (default 3000).
+    pub max_round_trip_p99_us: f64,
+    /// Largest tracking RMS error allowed, mm (default 5).
+    pub max_tracking_rms_mm: f64,
+}
+
 /// Every server section.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ServerSettings {
@@ -107,6 +122,8 @@ pub struct ServerSettings {
     pub limits: LimitSettings,
     /// `[telemetry]`.
     pub telemetry: TelemetrySettings,
+    /// `[soak]`.
+    pub soak: SoakSettings,
 }
 
 impl ServerSettings {
@@ -141,6 +158,13 @@ impl ServerSettings {
                 report_interval_s: 5.0,
                 ring_capacity: 16384,
                 histogram_max_ns: 10_000_000_000,
+            },
+            soak: SoakSettings {
+                max_compute_overruns: 0,
+                max_late_wakeup_pct: 2.0,
+                max_wakeup_p99_us: 500.0,
+                max_round_trip_p99_us: 3000.0,
+                max_tracking_rms_mm: 5.0,
             },
         }
     }
@@ -310,6 +334,32 @@ impl ServerSettings {
                     return Err(r.invalid("histogram_max_ns", v, "must be in 1e6..=1e12 ns"));
                 }
                 s.telemetry.histogram_max_ns = v as u64;
+            }
+            r.finish()?;
+        }
+        if let Some(mut r) = root.opt_section("soak")? {
+            if let Some(n) = r.opt_f64("max_compute_overruns")? {
+                if n < 0.0 || n.fract() != 0.0 {
+                    return Err(r.invalid(
+                        "max_compute_overruns",
+                        n,
+                        "must be a whole number >= 0",
+                    ));
+                }
+                s.soak.max_compute_overruns = n as u64;
+            }
+            for (key, slot) in [
+                ("max_late_wakeup_pct", &mut s.soak.max_late_wakeup_pct),
+                ("max_wakeup_p99_us", &mut s.soak.max_wakeup_p99_us),
+                ("max_round_trip_p99_us", &mut s.soak.max_round_trip_p99_us),
+                ("max_tracking_rms_mm", &mut s.soak.max_tracking_rms_mm),
+            ] {
+                if let Some(v) = r.opt_f64(key)? {
+                    if v < 0.0 {
+                        return Err(r.invalid(key, v, "must be >= 0"));
+                    }
+                    *slot = v;
+                }
             }
             r.finish()?;
         }

@@ -315,23 +315,67 @@ pub struct IoxController {
     node: Node<ipc::Service>,
 }
 
-/// Reads the shadow comparison.
-pub struct ShadowSubscriber {
-    sub: Subscriber<ipc::Service, Shadow, ()>,
+/// Reads the newest sample of a plant service (shadow comparison, status).
+pub struct LatestSubscriber<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> {
+    sub: Subscriber<ipc::Service, T, ()>,
 }
 
-impl ShadowSubscriber {
-    /// Drains and returns the newest shadow sample.
-    pub fn newest(&self) -> Result<Option<Shadow>, IpcError> {
+/// Reads the shadow comparison.
+pub type ShadowSubscriber = LatestSubscriber<Shadow>;
+
+impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> LatestSubscriber<T> {
+    /// Opens `name` (which must exist) for reading.
+    pub fn open(node: &Node<ipc::Service>, name: &str) -> Result<Self, IpcError> {
+        let svc = node
+            .service_builder(&service_name(name)?)
+            .publish_subscribe::<T>()
+            .open()
+            .map_err(|e| setup_err(format!("service {name}"), e))?;
+        let sub = svc
+            .subscriber_builder()
+            .create()
+            .map_err(|e| setup_err(format!("subscriber {name}"), e))?;
+        Ok(LatestSubscriber { sub })
+    }
+
+    /// Drains and returns the newest sample.
+    pub fn newest(&self) -> Result<Option<T>, IpcError> {
         let mut newest = None;
         loop {
             match self.sub.receive() {
                 Ok(Some(s)) => newest = Some(*s.payload()),
                 Ok(None) => break,
-                Err(e) => return Err(IpcError::Receive(format!("shadow: {e:?}"))),
+                Err(e) => return Err(IpcError::Receive(format!("{e:?}"))),
             }
         }
         Ok(newest)
+    }
+}
+
+/// Watches the plant's status service from another process (soak progress, monitoring).
+pub struct StatusWatcher {
+    sub: LatestSubscriber<Status>,
+    _node: Node<ipc::Service>,
+}
+
+impl StatusWatcher {
+    /// Opens the status service, retrying until `wait` has passed.
+    pub fn connect(cfg: &HilConfig, node_name: &str, wait: Duration) -> Result<Self, IpcError> {
+        let node = create_node(cfg, node_name)?;
+        let name = ServiceNames::new(&cfg.server.ipc.service_prefix).status;
+        let start = Instant::now();
+        loop {
+            match LatestSubscriber::<Status>::open(&node, &name) {
+                Ok(sub) => return Ok(StatusWatcher { sub, _node: node }),
+                Err(e) if start.elapsed() >= wait => return Err(e),
+                Err(_) => std::thread::sleep(Duration::from_millis(50)),
+            }
+        }
+    }
+
+    /// The newest status, if one arrived since the last call.
+    pub fn newest(&self) -> Result<Option<Status>, IpcError> {
+        self.sub.newest()
     }
 }
 
@@ -447,18 +491,7 @@ impl IoxController {
 
     /// Opens the shadow service (shadow mode) for reading.
     pub fn shadow_subscriber(&self) -> Result<ShadowSubscriber, IpcError> {
-        let name = &self.names.shadow;
-        let svc = self
-            .node
-            .service_builder(&service_name(name)?)
-            .publish_subscribe::<Shadow>()
-            .open()
-            .map_err(|e| setup_err(format!("service {name} (is the plant in shadow mode?)"), e))?;
-        let sub = svc
-            .subscriber_builder()
-            .create()
-            .map_err(|e| setup_err(format!("subscriber {name}"), e))?;
-        Ok(ShadowSubscriber { sub })
+        LatestSubscriber::open(&self.node, &self.names.shadow)
     }
 
     /// Cleans up after dead nodes (a plant that was killed), so the plant's restart is seen.

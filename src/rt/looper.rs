@@ -6,7 +6,7 @@
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
-use super::clock::{monotonic_ns, sleep_until_ns};
+use super::clock::{monotonic_ns, sleep_until_ns, thread_cpu_ns};
 use super::engine::{Engine, Received};
 use crate::config::OverrunPolicy;
 use crate::ipc::{CommandSource, FeedbackSink};
@@ -120,8 +120,10 @@ impl RtLoop {
             wakeups += 1;
             let lateness = wake.saturating_sub(deadline);
             let missed = lateness / period;
-            // Ours when the previous tick's own work (wake-up to end of publish) took a whole
-            // period or more; otherwise the OS woke us late.
+            let cpu_start = thread_cpu_ns();
+            // Ours when the previous tick's own work took a whole period of CPU time or more
+            // (thread CPU time, so preemption and steal while computing are not counted as
+            // ours); otherwise the OS woke us late or took the CPU away.
             let cause = if missed == 0 {
                 MissCause::None
             } else if prev_compute >= period {
@@ -261,7 +263,7 @@ impl RtLoop {
             if s.swap_every_wakeups > 0 && wakeups.is_multiple_of(s.swap_every_wakeups) {
                 self.swap_histograms(ch);
             }
-            prev_compute = end.saturating_sub(wake);
+            prev_compute = thread_cpu_ns().saturating_sub(cpu_start);
             // next deadline: keep the phase, skipping the cycles already missed
             deadline += period * (missed + 1);
             if s.halt_after_misses > 0 && misses_total >= s.halt_after_misses {

@@ -11,10 +11,10 @@ pub enum MissCause {
     /// No cycle missed.
     #[default]
     None = 0,
-    /// The OS woke the thread late: the previous tick's work took less than a period.
+    /// The OS woke the thread late, or took the CPU away while it computed: the previous
+    /// tick's work used less than a period of thread CPU time.
     LateWakeup = 1,
-    /// The previous tick's work (wake-up to end of publish, wall time, so including any
-    /// preemption while computing) took a period or more.
+    /// The previous tick's work used a period or more of thread CPU time (ours).
     ComputeOverrun = 2,
 }
 

@@ -1,0 +1,579 @@
+//! `ehas-hil soak` and `ehas-hil demo`: the plant and the example controller as separate
+//! processes over real shared memory, closing the loop on a position-reference profile, then
+//! one report (text, JSON, `.hgrm`, SVG) with pass/fail thresholds.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use plotters::prelude::*;
+use serde::Serialize;
+
+use crate::config::{HilConfig, SoakSettings};
+use crate::ipc::iox::StatusWatcher;
+use crate::rt::engine::PlantMode;
+
+/// Soak errors.
+#[derive(Debug, thiserror::Error)]
+pub enum SoakError {
+    /// A process could not be started or failed.
+    #[error("{0}")]
+    Process(String),
+    /// A report file is missing or unreadable.
+    #[error("{path}: {reason}")]
+    Report {
+        /// The file.
+        path: String,
+        /// Why.
+        reason: String,
+    },
+}
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct SoakOptions {
+    /// Parameter file.
+    pub config: PathBuf,
+    /// `--set` overrides, passed to both processes.
+    pub sets: Vec<String>,
+    /// Closed-loop scenario the controller follows (repeated).
+    pub scenario: PathBuf,
+    /// How long the controller runs.
+    pub duration: Duration,
+    /// Plant mode.
+    pub mode: PlantMode,
+    /// Output directory.
+    pub out: PathBuf,
+    /// Extra arguments for the plant's `run` (e.g. `--record FILE`).
+    pub plant_args: Vec<String>,
+    /// Ask the controller for a CSV trace (`controller/trace.csv`).
+    pub trace: bool,
+}
+
+/// One threshold check.
+#[derive(Debug, Clone, Serialize)]
+pub struct Check {
+    /// What is checked.
+    pub name: &'static str,
+    /// Measured value.
+    pub value: f64,
+    /// Limit.
+    pub limit: f64,
+    /// Whether it passed.
+    pub pass: bool,
+}
+
+/// The soak report (also written as `soak.json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct SoakReport {
+    /// Requested duration, s.
+    pub duration_s: f64,
+    /// Plant summary (`plant/summary.json`).
+    pub plant: serde_json::Value,
+    /// Controller summary (`controller/controller.json`).
+    pub controller: serde_json::Value,
+    /// Threshold checks.
+    pub checks: Vec<Check>,
+    /// Whether every check passed.
+    pub pass: bool,
+}
+
+struct Guard(Option<Child>);
+impl Drop for Guard {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.0.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+fn sibling(name: &str) -> Result<PathBuf, SoakError> {
+    let exe =
+        std::env::current_exe().map_err(|e| SoakError::Process(format!("current_exe: {e}")))?;
+    let p = exe.with_file_name(name);
+    if p.exists() {
+        Ok(p)
+    } else {
+        Err(SoakError::Process(format!(
+            "{} not found next to {} (build every binary: cargo build --release --bins)",
+            name,
+            exe.display()
+        )))
+    }
+}
+
+fn log_file(path: &Path) -> Result<std::fs::File, SoakError> {
+    std::fs::File::create(path).map_err(|e| SoakError::Report {
+        path: path.display().to_string(),
+        reason: e.to_string(),
+    })
+}
+
+fn read_json(path: &Path) -> Result<serde_json::Value, SoakError> {
+    let text = std::fs::read_to_string(path).map_err(|e| SoakError::Report {
+        path: path.display().to_string(),
+        reason: e.to_string(),
+    })?;
+    serde_json::from_str(&text).map_err(|e| SoakError::Report {
+        path: path.display().to_string(),
+        reason: e.to_string(),
+    })
+}
+
+fn hist_field(plant: &serde_json::Value, name: &str, field: &str) -> f64 {
+    plant["histograms"]
+        .as_array()
+        .and_then(|a| a.iter().find(|e| e[0] == name))
+        .and_then(|e| e[1][field].as_f64())
+        .unwrap_or(f64::NAN)
+}
+
+/// Runs the soak; returns the report (the caller decides the exit code from `pass`).
+pub fn run(cfg: &HilConfig, opts: &SoakOptions) -> Result<SoakReport, SoakError> {
+    let plant_exe =
+        std::env::current_exe().map_err(|e| SoakError::Process(format!("current_exe: {e}")))?;
+    let ctl_exe = sibling("ehas-hil-controller")?;
+    std::fs::create_dir_all(&opts.out).map_err(|e| SoakError::Report {
+        path: opts.out.display().to_string(),
+        reason: e.to_string(),
+    })?;
+    let sets: Vec<String> = opts
+        .sets
+        .iter()
+        .flat_map(|s| ["--set".to_string(), s.clone()])
+        .collect();
+
+    let mut plant = Command::new(&plant_exe);
+    plant
+        .arg("run")
+        .arg("--config")
+        .arg(&opts.config)
+        .args(&sets)
+        .arg("--model")
+        .arg(opts.mode.as_str())
+        .arg("--out")
+        .arg(opts.out.join("plant"))
+        .args(&opts.plant_args)
+        .stdin(Stdio::null())
+        .stdout(log_file(&opts.out.join("plant.log"))?)
+        .stderr(log_file(&opts.out.join("plant.err"))?);
+    let mut plant =
+        Guard(Some(plant.spawn().map_err(|e| {
+            SoakError::Process(format!("starting the plant: {e}"))
+        })?));
+
+    let mut ctl = Command::new(&ctl_exe);
+    ctl.arg("--config")
+        .arg(&opts.config)
+        .args(&sets)
+        .arg("--scenario")
+        .arg(&opts.scenario)
+        .arg("--repeat")
+        .arg("--duration-s")
+        .arg(format!("{}", opts.duration.as_secs_f64()))
+        .arg("--out")
+        .arg(opts.out.join("controller"));
+    if opts.trace {
+        ctl.arg("--trace")
+            .arg(opts.out.join("controller/trace.csv"));
+        let _ = std::fs::create_dir_all(opts.out.join("controller"));
+    }
+    ctl.stdin(Stdio::null())
+        .stdout(log_file(&opts.out.join("controller.log"))?)
+        .stderr(log_file(&opts.out.join("controller.err"))?);
+    let mut ctl =
+        Guard(Some(ctl.spawn().map_err(|e| {
+            SoakError::Process(format!("starting the controller: {e}"))
+        })?));
+
+    // progress from the plant's status service
+    let watcher = StatusWatcher::connect(cfg, "ehas-hil-soak", Duration::from_secs(10)).ok();
+    let start = Instant::now();
+    let tty = std::io::stderr().is_terminal();
+    let every = if tty {
+        Duration::from_secs(1)
+    } else {
+        Duration::from_secs(10)
+    };
+    let mut last = Instant::now();
+    let ctl_status = loop {
+        if let Some(c) = ctl.0.as_mut() {
+            if let Some(st) = c
+                .try_wait()
+                .map_err(|e| SoakError::Process(format!("controller: {e}")))?
+            {
+                ctl.0 = None;
+                break st;
+            }
+        }
+        if let Some(p) = plant.0.as_mut() {
+            if let Some(st) = p
+                .try_wait()
+                .map_err(|e| SoakError::Process(format!("plant: {e}")))?
+            {
+                let err = std::fs::read_to_string(opts.out.join("plant.err")).unwrap_or_default();
+                return Err(SoakError::Process(format!(
+                    "the plant exited early ({st}): {}",
+                    err.lines().last().unwrap_or("")
+                )));
+            }
+        }
+        if last.elapsed() >= every {
+            last = Instant::now();
+            let el = start.elapsed().as_secs_f64();
+            let total = opts.duration.as_secs_f64();
+            let s = watcher.as_ref().and_then(|w| w.newest().ok().flatten());
+            let line = match s {
+                Some(s) => format!(
+                    "soak: {:5.1}% {:.0}/{:.0} s | ticks {} | misses os {} ours {} | wake-up p99 {:.1} us max {:.1} us | commands {} rejected {}",
+                    100.0 * el / total,
+                    el,
+                    total,
+                    s.ticks,
+                    s.misses_late_wakeup,
+                    s.misses_compute_overrun,
+                    s.wakeup_p99_ns as f64 / 1e3,
+                    s.wakeup_max_ns as f64 / 1e3,
+                    s.commands_received,
+                    s.commands_rejected
+                ),
+                None => format!("soak: {:5.1}% {el:.0}/{total:.0} s", 100.0 * el / total),
+            };
+            if tty {
+                eprint!("\r{line}");
+            } else {
+                eprintln!("{line}");
+            }
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    if tty {
+        eprintln!();
+    }
+    // stop the plant the way an operator would, and let it write its final report
+    if let Some(p) = plant.0.as_mut() {
+        // SAFETY: kill(2) on our own child.
+        unsafe {
+            libc::kill(p.id() as i32, libc::SIGTERM);
+        }
+        let t = Instant::now();
+        loop {
+            if let Some(st) = p
+                .try_wait()
+                .map_err(|e| SoakError::Process(format!("plant: {e}")))?
+            {
+                if !st.success() {
+                    return Err(SoakError::Process(format!("the plant exited with {st}")));
+                }
+                break;
+            }
+            if t.elapsed() > Duration::from_secs(30) {
+                return Err(SoakError::Process(
+                    "the plant did not stop within 30 s of SIGTERM".into(),
+                ));
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        plant.0 = None;
+    }
+    if !ctl_status.success() {
+        let err = std::fs::read_to_string(opts.out.join("controller.err")).unwrap_or_default();
+        return Err(SoakError::Process(format!(
+            "the controller exited with {ctl_status}: {}",
+            err.lines().last().unwrap_or("")
+        )));
+    }
+
+    let plant = read_json(&opts.out.join("plant/summary.json"))?;
+    let controller = read_json(&opts.out.join("controller/controller.json"))?;
+    let checks = checks(&cfg.server.soak, &plant, &controller);
+    let pass = checks.iter().all(|c| c.pass);
+    let report = SoakReport {
+        duration_s: opts.duration.as_secs_f64(),
+        plant,
+        controller,
+        checks,
+        pass,
+    };
+    let json = serde_json::to_string_pretty(&report).map_err(|e| SoakError::Report {
+        path: "soak.json".into(),
+        reason: e.to_string(),
+    })?;
+    let jp = opts.out.join("soak.json");
+    std::fs::write(&jp, json).map_err(|e| SoakError::Report {
+        path: jp.display().to_string(),
+        reason: e.to_string(),
+    })?;
+    let _ = plot_latency(&opts.out);
+    Ok(report)
+}
+
+fn checks(t: &SoakSettings, plant: &serde_json::Value, ctl: &serde_json::Value) -> Vec<Check> {
+    let ticks = plant["ticks"].as_f64().unwrap_or(0.0).max(1.0);
+    let late = plant["misses_late_wakeup"].as_f64().unwrap_or(f64::NAN);
+    let ours = plant["misses_compute_overrun"].as_f64().unwrap_or(f64::NAN);
+    let c = |name, value: f64, limit: f64| Check {
+        name,
+        value,
+        limit,
+        pass: value <= limit,
+    };
+    vec![
+        c(
+            "compute overruns (ours)",
+            ours,
+            t.max_compute_overruns as f64,
+        ),
+        c(
+            "late wake-up misses (% of ticks)",
+            100.0 * late / ticks,
+            t.max_late_wakeup_pct,
+        ),
+        c(
+            "wake-up lateness p99 (us)",
+            hist_field(plant, "wakeup_latency", "p99_us"),
+            t.max_wakeup_p99_us,
+        ),
+        c(
+            "controller round trip p99 (us)",
+            ctl["round_trip"]["p99_us"].as_f64().unwrap_or(f64::NAN),
+            t.max_round_trip_p99_us,
+        ),
+        c(
+            "tracking RMS (mm)",
+            ctl["tracking_rms_m"].as_f64().unwrap_or(f64::NAN) * 1e3,
+            t.max_tracking_rms_mm,
+        ),
+    ]
+}
+
+/// The report as text.
+pub fn report_text(r: &SoakReport) -> String {
+    use std::fmt::Write as _;
+    let p = &r.plant;
+    let c = &r.controller;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "soak: {:.0} s, {} ticks ({} wake-ups), missed cycles {} late wake-up (OS) + {} compute overrun (ours), commands {} rejected {}, watchdog trips {}, records dropped {}",
+        r.duration_s,
+        p["ticks"],
+        p["wakeups"],
+        p["misses_late_wakeup"],
+        p["misses_compute_overrun"],
+        p["commands_applied"],
+        p["commands_rejected"],
+        p["watchdog_trips"],
+        p["records_dropped"]
+    );
+    let _ = writeln!(
+        s,
+        "{:<26} {:>10} {:>10} {:>10} {:>10} {:>10}",
+        "latency (us)", "p50", "p99", "p99.9", "max", "count"
+    );
+    let row = |s: &mut String, name: &str, v: &serde_json::Value| {
+        let f = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+        let _ = writeln!(
+            s,
+            "{name:<26} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>10}",
+            f("p50_us"),
+            f("p99_us"),
+            f("p999_us"),
+            f("max_us"),
+            v["count"]
+        );
+    };
+    if let Some(hs) = p["histograms"].as_array() {
+        for h in hs {
+            row(&mut s, h[0].as_str().unwrap_or("?"), &h[1]);
+        }
+    }
+    row(&mut s, "controller round trip", &c["round_trip"]);
+    let _ = writeln!(
+        s,
+        "tracking error: RMS {:.3} mm, max {:.3} mm; controller skipped {} feedback ticks",
+        c["tracking_rms_m"].as_f64().unwrap_or(f64::NAN) * 1e3,
+        c["tracking_max_m"].as_f64().unwrap_or(f64::NAN) * 1e3,
+        c["feedback_ticks_skipped"]
+    );
+    for k in &r.checks {
+        let _ = writeln!(
+            s,
+            "{} {:<36} {:>12.3} (limit {})",
+            if k.pass { "PASS" } else { "FAIL" },
+            k.name,
+            k.value,
+            k.limit
+        );
+    }
+    s
+}
+
+/// Reads `(percentile, value_us)` points from a `.hgrm` percentile distribution.
+pub fn read_hgrm(path: &Path) -> Vec<(f64, f64)> {
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    text.lines()
+        .filter(|l| !l.starts_with('#'))
+        .filter_map(|l| {
+            let mut it = l.split_whitespace();
+            let v: f64 = it.next()?.parse().ok()?;
+            let p: f64 = it.next()?.parse().ok()?;
+            Some((p, v))
+        })
+        .collect()
+}
+
+/// Writes `latency.svg`: latency against percentile (log scale of 1/(1-p)), as the usual
+/// HdrHistogram plotters draw it, for wake-up, compute, command age and the round trip.
+pub fn plot_latency(out: &Path) -> Result<(), String> {
+    let series = [
+        ("wake-up lateness", out.join("plant/wakeup_latency.hgrm")),
+        ("compute", out.join("plant/compute.hgrm")),
+        ("command age", out.join("plant/command_age.hgrm")),
+        (
+            "controller round trip",
+            out.join("controller/round_trip.hgrm"),
+        ),
+    ];
+    let data: Vec<(&str, Vec<(f64, f64)>)> = series
+        .iter()
+        .map(|(n, p)| {
+            (
+                *n,
+                read_hgrm(p)
+                    .into_iter()
+                    .filter(|(q, _)| *q < 1.0)
+                    .map(|(q, v)| (1.0 / (1.0 - q), v.max(0.1)))
+                    .collect(),
+            )
+        })
+        .collect();
+    let xmax = data
+        .iter()
+        .flat_map(|(_, d)| d.iter().map(|p| p.0))
+        .fold(10.0, f64::max);
+    let ymax = data
+        .iter()
+        .flat_map(|(_, d)| d.iter().map(|p| p.1))
+        .fold(10.0, f64::max);
+    let path = out.join("latency.svg");
+    let root = SVGBackend::new(&path, (1000, 650)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption("ehas-hil soak: latency by percentile", ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d((1.0..xmax * 1.5).log_scale(), (0.1..ymax * 2.0).log_scale())
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc("percentile, as 1/(1-p): 10 = 90 %, 100 = 99 %, 1000 = 99.9 %")
+        .y_desc("latency (us)")
+        .draw()
+        .map_err(|e| e.to_string())?;
+    let colours = [
+        RGBColor(31, 119, 180),
+        RGBColor(255, 127, 14),
+        RGBColor(44, 160, 44),
+        RGBColor(214, 39, 40),
+    ];
+    for (i, (name, pts)) in data.iter().enumerate() {
+        let col = colours[i % colours.len()];
+        chart
+            .draw_series(LineSeries::new(pts.iter().copied(), col.stroke_width(2)))
+            .map_err(|e| e.to_string())?
+            .label(*name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()
+        .map_err(|e| e.to_string())?;
+    root.present().map_err(|e| e.to_string())?;
+    Ok(())
+}
+
+/// Writes `response.svg` from the controller's trace: reference and position, and current.
+pub fn plot_response(
+    trace_csv: &Path,
+    out_svg: &Path,
+    title: &str,
+) -> Result<Vec<[f64; 5]>, String> {
+    let text =
+        std::fs::read_to_string(trace_csv).map_err(|e| format!("{}: {e}", trace_csv.display()))?;
+    let rows: Vec<[f64; 5]> = text
+        .lines()
+        .skip(1)
+        .filter_map(|l| {
+            let v: Vec<f64> = l.split(',').filter_map(|c| c.parse().ok()).collect();
+            (v.len() == 5).then(|| [v[0], v[1], v[2], v[3], v[4]])
+        })
+        .collect();
+    let t_end = rows.last().map(|r| r[0]).unwrap_or(1.0).max(1e-3);
+    let root = SVGBackend::new(out_svg, (1000, 700)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let root = root
+        .titled(title, ("sans-serif", 20))
+        .map_err(|e| e.to_string())?;
+    let (top, bottom) = root.split_vertically(450);
+    let ymax = rows.iter().map(|r| r[1].max(r[2])).fold(0.0, f64::max) * 1e3 * 1.1 + 1.0;
+    let mut c1 = ChartBuilder::on(&top)
+        .margin(10)
+        .x_label_area_size(30)
+        .y_label_area_size(60)
+        .caption("position (mm)", ("sans-serif", 16))
+        .build_cartesian_2d(0.0..t_end, 0.0..ymax)
+        .map_err(|e| e.to_string())?;
+    c1.configure_mesh()
+        .x_desc("plant time (s)")
+        .draw()
+        .map_err(|e| e.to_string())?;
+    let blue = RGBColor(31, 119, 180);
+    let orange = RGBColor(255, 127, 14);
+    c1.draw_series(LineSeries::new(
+        rows.iter().map(|r| (r[0], r[1] * 1e3)),
+        orange.stroke_width(2),
+    ))
+    .map_err(|e| e.to_string())?
+    .label("reference")
+    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], orange.stroke_width(2)));
+    c1.draw_series(LineSeries::new(
+        rows.iter().map(|r| (r[0], r[2] * 1e3)),
+        blue.stroke_width(2),
+    ))
+    .map_err(|e| e.to_string())?
+    .label("LVDT position")
+    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], blue.stroke_width(2)));
+    c1.configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| e.to_string())?;
+    let (imin, imax) = rows
+        .iter()
+        .fold((0.0f64, 0.0f64), |(a, b), r| (a.min(r[4]), b.max(r[4])));
+    let mut c2 = ChartBuilder::on(&bottom)
+        .margin(10)
+        .x_label_area_size(30)
+        .y_label_area_size(60)
+        .caption("controller current (mA)", ("sans-serif", 16))
+        .build_cartesian_2d(0.0..t_end, (imin - 1.0)..(imax + 1.0))
+        .map_err(|e| e.to_string())?;
+    c2.configure_mesh()
+        .x_desc("plant time (s)")
+        .draw()
+        .map_err(|e| e.to_string())?;
+    c2.draw_series(LineSeries::new(
+        rows.iter().map(|r| (r[0], r[4])),
+        RGBColor(44, 160, 44).stroke_width(2),
+    ))
+    .map_err(|e| e.to_string())?;
+    root.present().map_err(|e| e.to_string())?;
+    Ok(rows)
+}
