@@ -16,6 +16,11 @@ use ehas_hil::server;
 use ehas_hil::soak;
 use ehas_hil::validate;
 
+/// The example controller of tools/, also reachable as `ehas-hil controller` so that soak and
+/// demo always find it next to the plant.
+#[path = "../tools/controller.rs"]
+mod controller;
+
 /// Real-time hardware-in-the-loop plant server for a fuel-actuated electro-hydraulic actuator.
 #[derive(Parser, Debug)]
 #[command(name = "ehas-hil", version, about)]
@@ -133,6 +138,8 @@ enum Command {
         #[arg(long, default_value = "out/demo")]
         out: PathBuf,
     },
+    /// The example controller (the same program as the `ehas-hil-controller` binary).
+    Controller(controller::Args),
     /// Print the fully resolved configuration (after `--set`) as TOML.
     Config {
         #[command(flatten)]
@@ -490,6 +497,10 @@ fn run(cli: Cli) -> Result<i32> {
                 out.display(),
                 out.display()
             );
+            Ok(0)
+        }
+        Command::Controller(args) => {
+            controller::run(args)?;
             Ok(0)
         }
         Command::Config { cfg } => {

@@ -89,21 +89,6 @@ impl Drop for Guard {
     }
 }
 
-fn sibling(name: &str) -> Result<PathBuf, SoakError> {
-    let exe =
-        std::env::current_exe().map_err(|e| SoakError::Process(format!("current_exe: {e}")))?;
-    let p = exe.with_file_name(name);
-    if p.exists() {
-        Ok(p)
-    } else {
-        Err(SoakError::Process(format!(
-            "{} not found next to {} (build every binary: cargo build --release --bins)",
-            name,
-            exe.display()
-        )))
-    }
-}
-
 fn log_file(path: &Path) -> Result<std::fs::File, SoakError> {
     std::fs::File::create(path).map_err(|e| SoakError::Report {
         path: path.display().to_string(),
@@ -134,7 +119,7 @@ fn hist_field(plant: &serde_json::Value, name: &str, field: &str) -> f64 {
 pub fn run(cfg: &HilConfig, opts: &SoakOptions) -> Result<SoakReport, SoakError> {
     let plant_exe =
         std::env::current_exe().map_err(|e| SoakError::Process(format!("current_exe: {e}")))?;
-    let ctl_exe = sibling("ehas-hil-controller")?;
+    let ctl_exe = plant_exe.clone(); // `ehas-hil controller`: always next to the plant
     std::fs::create_dir_all(&opts.out).map_err(|e| SoakError::Report {
         path: opts.out.display().to_string(),
         reason: e.to_string(),
@@ -165,7 +150,8 @@ pub fn run(cfg: &HilConfig, opts: &SoakOptions) -> Result<SoakReport, SoakError>
         })?));
 
     let mut ctl = Command::new(&ctl_exe);
-    ctl.arg("--config")
+    ctl.arg("controller")
+        .arg("--config")
         .arg(&opts.config)
         .args(&sets)
         .arg("--scenario")

@@ -30,7 +30,7 @@ use ehas_hil::wire::{Command, ABI_VERSION};
 /// Example P/PI position controller for the ehas-hil plant.
 #[derive(Parser, Debug)]
 #[command(name = "ehas-hil-controller", version, about)]
-struct Args {
+pub struct Args {
     /// Parameter set of the plant (for the service prefix, the valve limit and iceoryx2 config).
     #[arg(long, short = 'c', default_value = "hil-config/gt-fuel.toml")]
     config: PathBuf,
@@ -87,8 +87,13 @@ struct ControllerReport {
     wall_s: f64,
 }
 
+#[allow(dead_code)] // also compiled into `ehas-hil controller`, which calls `run`
 fn main() -> Result<()> {
-    let args = Args::parse();
+    run(Args::parse())
+}
+
+/// Runs the controller until its duration, feedback count or a signal ends it.
+pub fn run(args: Args) -> Result<()> {
     // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
     unsafe {
         libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
