@@ -17,7 +17,9 @@ pub use simplified::SimplifiedModel;
 use serde::{Deserialize, Serialize};
 
 /// The inputs of one step: held constant over it (zero-order hold).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, bincode::Encode, bincode::Decode,
+)]
 pub struct PlantInputs {
     /// Commanded torque-motor current Ic, mA (positive extends).
     pub current_ma: f64,

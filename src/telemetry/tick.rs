@@ -5,7 +5,18 @@ use crate::model::PlantInputs;
 use crate::wire::{Command, Feedback};
 
 /// Why cycles were missed before a tick.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    serde::Serialize,
+    serde::Deserialize,
+    bincode::Encode,
+    bincode::Decode,
+)]
 #[repr(u8)]
 pub enum MissCause {
     /// No cycle missed.
@@ -19,7 +30,18 @@ pub enum MissCause {
 }
 
 /// What arrived on the command service in a tick.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    serde::Serialize,
+    serde::Deserialize,
+    bincode::Encode,
+    bincode::Decode,
+)]
 #[repr(u8)]
 pub enum RxKind {
     /// Nothing new.
@@ -32,7 +54,7 @@ pub enum RxKind {
 }
 
 /// One tick, as the real-time thread saw it.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, bincode::Encode, bincode::Decode)]
 pub struct TickRecord {
     /// The deadline this tick was scheduled for, CLOCK_MONOTONIC ns.
     pub deadline_ns: u64,

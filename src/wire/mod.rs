@@ -35,7 +35,9 @@ pub const CMD_KNOWN_FLAGS: u32 = CMD_SUPPLY_OVERRIDE | CMD_RETURN_OVERRIDE;
 /// | 32 | f64 | load_n | N | external load, positive opposes extension |
 /// | 40 | f64 | supply_pa | Pa | supply pressure (absolute), used with its flag |
 /// | 48 | f64 | return_pa | Pa | return pressure (absolute), used with its flag |
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bincode::Encode, bincode::Decode,
+)]
 #[repr(C)]
 #[type_name("ehas_hil::Command_v1")]
 pub struct Command {
@@ -98,7 +100,9 @@ pub const FB_PLAYBACK: u32 = 1 << 7;
 /// | 120 | u64 | fault_mask | - | active fault kinds (bit per kind, see the fault docs) |
 /// | 128 | u64 | commands_rejected | - | commands rejected since start |
 /// | 136 | u64 | deadline_misses | - | missed cycles since start |
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bincode::Encode, bincode::Decode,
+)]
 #[repr(C)]
 #[type_name("ehas_hil::Feedback_v1")]
 pub struct Feedback {
