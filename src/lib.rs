@@ -8,12 +8,14 @@
 //! * [`scenario`]: validation scenarios and the offline runner.
 //! * [`validate`]: metrics and plots of simplified against reference.
 //! * [`table`]: piecewise-linear tables.
+//! * [`record`]: recordings (file format, writer, reader, `inspect` summary, CSV export).
 #![deny(missing_docs)]
 
 pub mod config;
 pub mod faults;
 pub mod ipc;
 pub mod model;
+pub mod record;
 pub mod rt;
 pub mod scenario;
 pub mod server;

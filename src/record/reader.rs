@@ -1,0 +1,323 @@
+//! The reader: validates the header, then yields frames until the end, a cut or a bad frame.
+
+use std::fs::File;
+use std::io::{self, BufReader, Read};
+use std::path::Path;
+
+use super::checksum::crc32;
+use super::format::{
+    decoding, FrameBody, RecordingHeader, Trailer, FORMAT_VERSION, FRAME_PREFIX_BYTES,
+    HEADER_PREFIX_BYTES, MAGIC, MAX_FRAME_LEN, MAX_HEADER_LEN,
+};
+use super::RecordError;
+use crate::telemetry::tick::TickRecord;
+
+/// Where and why reading stopped early on a damaged frame.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct CorruptFrame {
+    /// Frame index (0-based, every frame counted).
+    pub index: u64,
+    /// Byte offset of the frame in the file.
+    pub offset: u64,
+    /// What is wrong.
+    pub reason: String,
+}
+
+/// How far reading got. Final once the frame iterator has ended.
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize)]
+pub struct ReadStatus {
+    /// Tick frames read so far.
+    pub frames: u64,
+    /// Bytes of the header and of the good frames.
+    pub bytes_read: u64,
+    /// The file ends inside a frame (the partial frame is ignored).
+    pub truncated: bool,
+    /// Bytes after the last good frame that were not used (a partial frame, or everything
+    /// from a corrupt frame on).
+    pub bytes_ignored: u64,
+    /// The frame that stopped reading, if one was damaged.
+    pub corrupt: Option<CorruptFrame>,
+    /// The trailer, if the writer finished cleanly.
+    pub trailer: Option<Trailer>,
+    /// Whether the end was reached (cleanly, at a cut or at a bad frame).
+    pub done: bool,
+}
+
+/// An open recording: the header, then frames on demand.
+pub struct Recording {
+    header: RecordingHeader,
+    src: Box<dyn Read + Send>,
+    next_index: u64,
+    status: ReadStatus,
+    buf: Vec<u8>,
+}
+
+/// Reads until `buf` is full or the source ends; returns the bytes read.
+fn read_full(src: &mut dyn Read, buf: &mut [u8]) -> io::Result<usize> {
+    let mut n = 0;
+    while n < buf.len() {
+        match src.read(&mut buf[n..]) {
+            Ok(0) => break,
+            Ok(k) => n += k,
+            Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(n)
+}
+
+fn u32_at(b: &[u8], at: usize) -> u32 {
+    u32::from_le_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]])
+}
+
+fn escape(bytes: &[u8]) -> String {
+    format!("\"{}\"", bytes.escape_ascii())
+}
+
+impl Recording {
+    /// Opens a file and reads its header.
+    pub fn open(path: &Path) -> Result<Recording, RecordError> {
+        let name = path.display().to_string();
+        let file = File::open(path).map_err(|e| RecordError::io(format!("opening {name}"), e))?;
+        Recording::from_reader(Box::new(BufReader::with_capacity(64 << 10, file))).map_err(|e| {
+            match e {
+                RecordError::Io { context, source } => RecordError::Io {
+                    context: format!("{context} in {name}"),
+                    source,
+                },
+                e => e,
+            }
+        })
+    }
+
+    /// Reads the header from any source.
+    pub fn from_reader(mut src: Box<dyn Read + Send>) -> Result<Recording, RecordError> {
+        let mut pre = [0u8; HEADER_PREFIX_BYTES];
+        let n = read_full(&mut *src, &mut pre)
+            .map_err(|e| RecordError::io("reading the recording header", e))?;
+        let m = n.min(MAGIC.len());
+        if pre[..m] != MAGIC[..m] || n == 0 {
+            return Err(if n == 0 {
+                RecordError::TruncatedHeader {
+                    len: 0,
+                    need: HEADER_PREFIX_BYTES as u64,
+                }
+            } else {
+                RecordError::BadMagic {
+                    found: escape(&pre[..m]),
+                }
+            });
+        }
+        if n >= 12 {
+            let version = u32_at(&pre, 8);
+            if version != FORMAT_VERSION {
+                return Err(RecordError::UnsupportedVersion {
+                    found: version,
+                    supported: FORMAT_VERSION,
+                });
+            }
+        }
+        if n < HEADER_PREFIX_BYTES {
+            return Err(RecordError::TruncatedHeader {
+                len: n as u64,
+                need: HEADER_PREFIX_BYTES as u64,
+            });
+        }
+        let len = u32_at(&pre, 12) as usize;
+        let crc = u32_at(&pre, 16);
+        if len > MAX_HEADER_LEN {
+            return Err(RecordError::CorruptHeader {
+                reason: format!("header length {len} exceeds the {MAX_HEADER_LEN}-byte limit"),
+            });
+        }
+        // read_to_end on a bounded `take` grows with the data, so a corrupt length on a short
+        // file allocates no more than the file holds.
+        let mut block = Vec::new();
+        (&mut src)
+            .take(len as u64)
+            .read_to_end(&mut block)
+            .map_err(|e| RecordError::io("reading the recording header", e))?;
+        if block.len() < len {
+            return Err(RecordError::TruncatedHeader {
+                len: (HEADER_PREFIX_BYTES + block.len()) as u64,
+                need: (HEADER_PREFIX_BYTES + len) as u64,
+            });
+        }
+        let actual = crc32(&block);
+        if actual != crc {
+            return Err(RecordError::CorruptHeader {
+                reason: format!("checksum mismatch (stored {crc:#010x}, computed {actual:#010x})"),
+            });
+        }
+        let header: RecordingHeader =
+            match bincode::decode_from_slice(&block, decoding::<MAX_HEADER_LEN>()) {
+                Ok((h, used)) if used == len => h,
+                Ok((_, used)) => {
+                    return Err(RecordError::CorruptHeader {
+                        reason: format!("{} unused bytes at the end of the block", len - used),
+                    })
+                }
+                Err(e) => {
+                    return Err(RecordError::CorruptHeader {
+                        reason: format!("undecodable: {e}"),
+                    })
+                }
+            };
+        Ok(Recording {
+            header,
+            src,
+            next_index: 0,
+            status: ReadStatus {
+                bytes_read: (HEADER_PREFIX_BYTES + len) as u64,
+                ..ReadStatus::default()
+            },
+            buf: Vec::with_capacity(1024),
+        })
+    }
+
+    /// The header.
+    pub fn header(&self) -> &RecordingHeader {
+        &self.header
+    }
+
+    /// How far reading got (final once [`Recording::frames`] has ended).
+    pub fn status(&self) -> &ReadStatus {
+        &self.status
+    }
+
+    /// The tick frames from where reading is. Ends at the end of the file, silently at a cut
+    /// (see [`ReadStatus::truncated`]), or after yielding one error (I/O or a corrupt frame).
+    pub fn frames(&mut self) -> Frames<'_> {
+        Frames { rec: self }
+    }
+
+    /// All remaining tick frames; an error if a frame is corrupt or the source fails.
+    pub fn read_all(&mut self) -> Result<Vec<TickRecord>, RecordError> {
+        self.frames().collect()
+    }
+
+    /// Counts what is left after a stop (bounded memory: streamed into a sink).
+    fn ignore_rest(&mut self, already: u64) {
+        let rest = io::copy(&mut self.src, &mut io::sink()).unwrap_or(0);
+        self.status.bytes_ignored = already + rest;
+        self.status.done = true;
+    }
+
+    fn corrupt(&mut self, already: u64, reason: String) -> RecordError {
+        let c = CorruptFrame {
+            index: self.next_index,
+            offset: self.status.bytes_read,
+            reason,
+        };
+        self.ignore_rest(already);
+        let err = RecordError::CorruptFrame {
+            index: c.index,
+            offset: c.offset,
+            reason: c.reason.clone(),
+        };
+        self.status.corrupt = Some(c);
+        err
+    }
+
+    fn next_frame(&mut self) -> Option<Result<TickRecord, RecordError>> {
+        loop {
+            if self.status.done {
+                return None;
+            }
+            let mut pre = [0u8; FRAME_PREFIX_BYTES];
+            let n = match read_full(&mut *self.src, &mut pre) {
+                Ok(n) => n,
+                Err(e) => return Some(Err(self.io_error(e))),
+            };
+            if n == 0 {
+                self.status.done = true;
+                return None;
+            }
+            if n < FRAME_PREFIX_BYTES {
+                self.status.truncated = true;
+                self.status.bytes_ignored = n as u64;
+                self.status.done = true;
+                return None;
+            }
+            let len = u32_at(&pre, 0) as usize;
+            let crc = u32_at(&pre, 4);
+            if len == 0 || len > MAX_FRAME_LEN {
+                let reason = format!("payload length {len} outside 1..={MAX_FRAME_LEN}");
+                return Some(Err(self.corrupt(n as u64, reason)));
+            }
+            self.buf.resize(len, 0);
+            let got = match read_full(&mut *self.src, &mut self.buf) {
+                Ok(g) => g,
+                Err(e) => return Some(Err(self.io_error(e))),
+            };
+            if got < len {
+                self.status.truncated = true;
+                self.status.bytes_ignored = (n + got) as u64;
+                self.status.done = true;
+                return None;
+            }
+            let frame_bytes = (FRAME_PREFIX_BYTES + len) as u64;
+            let actual = crc32(&self.buf);
+            if actual != crc {
+                let reason =
+                    format!("checksum mismatch (stored {crc:#010x}, computed {actual:#010x})");
+                return Some(Err(self.corrupt(frame_bytes, reason)));
+            }
+            let decoded =
+                bincode::decode_from_slice::<FrameBody, _>(&self.buf, decoding::<MAX_FRAME_LEN>());
+            let body = match decoded {
+                Ok((b, used)) if used == len => b,
+                Ok((_, used)) => {
+                    let reason = format!("{} unused payload bytes", len - used);
+                    return Some(Err(self.corrupt(frame_bytes, reason)));
+                }
+                Err(e) => {
+                    let reason = format!("undecodable payload: {e}");
+                    return Some(Err(self.corrupt(frame_bytes, reason)));
+                }
+            };
+            self.next_index += 1;
+            self.status.bytes_read += frame_bytes;
+            match body {
+                FrameBody::Tick(r) => {
+                    self.status.frames += 1;
+                    return Some(Ok(r));
+                }
+                FrameBody::End(t) => self.status.trailer = Some(t),
+            }
+        }
+    }
+
+    fn io_error(&mut self, e: io::Error) -> RecordError {
+        self.status.done = true;
+        RecordError::io(
+            format!(
+                "reading frame {} at byte offset {}",
+                self.next_index, self.status.bytes_read
+            ),
+            e,
+        )
+    }
+}
+
+impl std::fmt::Debug for Recording {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Recording")
+            .field("header", &self.header)
+            .field("status", &self.status)
+            .finish()
+    }
+}
+
+/// Iterator over the tick frames of a [`Recording`].
+pub struct Frames<'a> {
+    rec: &'a mut Recording,
+}
+
+impl Iterator for Frames<'_> {
+    type Item = Result<TickRecord, RecordError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        self.rec.next_frame()
+    }
+}

@@ -1,0 +1,288 @@
+//! The writer: buffered, append-only, never damages more than the tail frame.
+
+use std::fs::File;
+use std::io::{self, Write};
+use std::path::Path;
+
+use super::checksum::crc32;
+use super::format::{
+    encoding, FrameBody, RecordingHeader, Trailer, FORMAT_VERSION, FRAME_PREFIX_BYTES, MAGIC,
+    MAX_FRAME_LEN, MAX_HEADER_LEN,
+};
+use super::RecordError;
+use crate::telemetry::tick::TickRecord;
+
+/// Bytes buffered before a write to the OS (about 220 tick frames).
+const BUF_CAPACITY: usize = 64 << 10;
+
+/// What a recorder wrote.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub struct RecorderStats {
+    /// Tick frames written completely (accepted by the OS).
+    pub frames_written: u64,
+    /// Tick frames lost after a write error (every frame from the failed write on).
+    pub frames_dropped: u64,
+    /// Tick records dropped upstream by the real-time ring, as reported by
+    /// [`Recorder::dropped_upstream`].
+    pub dropped_upstream: u64,
+    /// Bytes written (header, frames and trailer), as accepted by the OS.
+    pub bytes: u64,
+    /// Whether the trailer frame was written.
+    pub trailer_written: bool,
+}
+
+/// Writes a recording. Runs on the non-real-time drain thread: [`Recorder::write`] encodes
+/// into a reused 64 KiB buffer (no allocation per frame after warm-up) and writes it to the OS
+/// when full.
+///
+/// On the first write error (disk full, EIO) the recorder fails for good: that write and every
+/// later frame count as dropped ([`Recorder::dropped`]), nothing more is written (so the file
+/// holds a prefix of the stream: complete frames and at most one partial frame at the tail,
+/// which readers skip), and [`Recorder::finish`] returns the error with the counts.
+pub struct Recorder {
+    out: Box<dyn Write + Send>,
+    sync: Option<File>,
+    path: String,
+    buf: Vec<u8>,
+    /// End offsets in `buf` of the tick frames it holds.
+    ends: Vec<usize>,
+    stats: RecorderStats,
+    error: Option<String>,
+    finished: bool,
+}
+
+impl Recorder {
+    /// Creates (truncates) `path` and writes the header to it. Fails if the header cannot be
+    /// written (e.g. `/dev/full`).
+    pub fn create(path: &Path, header: &RecordingHeader) -> Result<Recorder, RecordError> {
+        let name = path.display().to_string();
+        let file = File::create(path)
+            .map_err(|e| RecordError::io(format!("creating recording {name}"), e))?;
+        let sync = file.try_clone().ok();
+        let mut r = Recorder::with_writer(Box::new(file), name);
+        r.sync = sync;
+        r.write_header(header)?;
+        Ok(r)
+    }
+
+    /// A recorder on any writer (tests, pipes). The writer should not buffer by itself: the
+    /// counts of frames written are the bytes it accepts.
+    pub fn from_writer(
+        out: Box<dyn Write + Send>,
+        header: &RecordingHeader,
+    ) -> Result<Recorder, RecordError> {
+        let mut r = Recorder::with_writer(out, "<writer>".into());
+        r.write_header(header)?;
+        Ok(r)
+    }
+
+    fn with_writer(out: Box<dyn Write + Send>, path: String) -> Recorder {
+        Recorder {
+            out,
+            sync: None,
+            path,
+            buf: Vec::with_capacity(BUF_CAPACITY + MAX_FRAME_LEN),
+            ends: Vec::with_capacity(BUF_CAPACITY / 64),
+            stats: RecorderStats::default(),
+            error: None,
+            finished: false,
+        }
+    }
+
+    fn write_header(&mut self, header: &RecordingHeader) -> Result<(), RecordError> {
+        let block = bincode::encode_to_vec(header, encoding())
+            .map_err(|e| RecordError::Encode(e.to_string()))?;
+        if block.len() > MAX_HEADER_LEN {
+            return Err(RecordError::Encode(format!(
+                "the header is {} bytes, over the {MAX_HEADER_LEN}-byte limit",
+                block.len()
+            )));
+        }
+        self.buf.extend_from_slice(&MAGIC);
+        self.buf.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+        self.buf
+            .extend_from_slice(&(block.len() as u32).to_le_bytes());
+        self.buf.extend_from_slice(&crc32(&block).to_le_bytes());
+        self.buf.extend_from_slice(&block);
+        self.flush_buf();
+        match &self.error {
+            Some(e) => Err(RecordError::Io {
+                context: format!("writing the recording header to {}", self.path),
+                source: io::Error::other(e.clone()),
+            }),
+            None => Ok(()),
+        }
+    }
+
+    /// Appends one tick frame. After a write error this only counts the frame as dropped.
+    pub fn write(&mut self, rec: &TickRecord) {
+        if self.error.is_some() {
+            self.stats.frames_dropped += 1;
+            return;
+        }
+        if let Err(e) = self.append(&FrameBody::Tick(*rec)) {
+            self.fail(e.to_string());
+            self.stats.frames_dropped += 1;
+            return;
+        }
+        self.ends.push(self.buf.len());
+        if self.buf.len() >= BUF_CAPACITY {
+            self.flush_buf();
+        }
+    }
+
+    /// Encodes a frame at the end of the buffer (length and crc patched in afterwards).
+    fn append(&mut self, body: &FrameBody) -> Result<(), RecordError> {
+        let start = self.buf.len();
+        self.buf.extend_from_slice(&[0u8; FRAME_PREFIX_BYTES]);
+        let res = bincode::encode_into_std_write(body, &mut self.buf, encoding());
+        let len = self.buf.len() - start - FRAME_PREFIX_BYTES;
+        let res = res
+            .map_err(|e| RecordError::Encode(e.to_string()))
+            .and_then(|_| {
+                if len > MAX_FRAME_LEN {
+                    Err(RecordError::Encode(format!("frame of {len} bytes")))
+                } else {
+                    Ok(())
+                }
+            });
+        if res.is_err() {
+            self.buf.truncate(start);
+            return res;
+        }
+        let crc = crc32(&self.buf[start + FRAME_PREFIX_BYTES..]);
+        self.buf[start..start + 4].copy_from_slice(&(len as u32).to_le_bytes());
+        self.buf[start + 4..start + 8].copy_from_slice(&crc.to_le_bytes());
+        Ok(())
+    }
+
+    /// Writes the buffer to the OS. On error, counts the frames that made it completely and
+    /// drops the rest.
+    fn flush_buf(&mut self) {
+        if self.buf.is_empty() || self.error.is_some() {
+            return;
+        }
+        let mut done = 0usize;
+        let mut err = None;
+        while done < self.buf.len() {
+            match self.out.write(&self.buf[done..]) {
+                Ok(0) => {
+                    err = Some(io::Error::from(io::ErrorKind::WriteZero));
+                    break;
+                }
+                Ok(n) => done += n,
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+                Err(e) => {
+                    err = Some(e);
+                    break;
+                }
+            }
+        }
+        if err.is_none() {
+            if let Err(e) = self.out.flush() {
+                err = Some(e);
+            }
+        }
+        self.stats.bytes += done as u64;
+        let complete = self.ends.iter().filter(|&&end| end <= done).count();
+        self.stats.frames_written += complete as u64;
+        self.stats.frames_dropped += (self.ends.len() - complete) as u64;
+        self.buf.clear();
+        self.ends.clear();
+        if let Some(e) = err {
+            self.fail(format!("writing {}: {e}", self.path));
+        }
+    }
+
+    fn fail(&mut self, reason: String) {
+        if self.error.is_none() {
+            tracing::error!(%reason, "recording failed; later frames are counted as dropped");
+            self.error = Some(reason);
+        }
+    }
+
+    /// Writes buffered frames to the OS now (e.g. once a second, so a crash loses little).
+    pub fn flush(&mut self) {
+        self.flush_buf();
+    }
+
+    /// Records how many tick records the real-time ring dropped (the server's
+    /// `records_dropped`); written in the trailer by [`Recorder::finish`].
+    pub fn dropped_upstream(&mut self, n: u64) {
+        self.stats.dropped_upstream = n;
+    }
+
+    /// Tick frames dropped so far because of a write error.
+    pub fn dropped(&self) -> u64 {
+        self.stats.frames_dropped
+    }
+
+    /// The first write error, if any.
+    pub fn error(&self) -> Option<&str> {
+        self.error.as_deref()
+    }
+
+    /// Counts so far (frames still in the buffer are not counted yet).
+    pub fn stats(&self) -> RecorderStats {
+        self.stats
+    }
+
+    /// Writes the trailer, flushes and syncs. `Err(WriteFailed)` (with the counts) if any
+    /// write failed; the file is then readable up to its last complete frame.
+    pub fn finish(mut self) -> Result<RecorderStats, RecordError> {
+        self.finished = true;
+        self.flush_buf();
+        if self.error.is_none() {
+            let trailer = Trailer {
+                frames: self.stats.frames_written,
+                dropped_upstream: self.stats.dropped_upstream,
+                end_monotonic_ns: crate::rt::clock::monotonic_ns(),
+            };
+            match self.append(&FrameBody::End(trailer)) {
+                Ok(()) => {
+                    self.flush_buf();
+                    self.stats.trailer_written = self.error.is_none();
+                }
+                Err(e) => self.fail(e.to_string()),
+            }
+        }
+        if self.error.is_none() {
+            if let Some(f) = &self.sync {
+                // EINVAL: a file that cannot be synced (a pipe, a character device)
+                match f.sync_data() {
+                    Err(e) if e.raw_os_error() != Some(libc::EINVAL) => {
+                        self.fail(format!("syncing {}: {e}", self.path))
+                    }
+                    _ => {}
+                }
+            }
+        }
+        match self.error.take() {
+            None => Ok(self.stats),
+            Some(reason) => Err(RecordError::WriteFailed {
+                reason,
+                stats: self.stats,
+            }),
+        }
+    }
+}
+
+impl Drop for Recorder {
+    /// A recorder dropped without [`Recorder::finish`] still writes its buffered frames (no
+    /// trailer), so the file stays readable.
+    fn drop(&mut self) {
+        if !self.finished {
+            self.flush_buf();
+        }
+    }
+}
+
+impl std::fmt::Debug for Recorder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Recorder")
+            .field("path", &self.path)
+            .field("stats", &self.stats)
+            .field("error", &self.error)
+            .finish()
+    }
+}
