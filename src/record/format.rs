@@ -118,6 +118,9 @@ pub struct Trailer {
 }
 
 /// The payload of one frame.
+// A short-lived value (encoded or decoded, then unpacked); boxing the tick would allocate per
+// frame.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq, bincode::Encode, bincode::Decode)]
 pub enum FrameBody {
     /// One tick (variant 0).

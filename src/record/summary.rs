@@ -68,6 +68,8 @@ pub struct RecordingSummary {
     pub fault_mask_union: u64,
     /// The bits of `fault_mask_union`.
     pub fault_bits: Vec<u32>,
+    /// Their fault kind names (`faults::fault_kind_name`).
+    pub fault_names: Vec<String>,
     /// Ticks with any fault active.
     pub fault_ticks: u64,
     /// The file ends inside a frame.
@@ -159,6 +161,9 @@ impl Recording {
         s.fault_bits = (0..64)
             .filter(|b| s.fault_mask_union >> b & 1 == 1)
             .collect();
+        s.fault_names = crate::faults::fault_mask_names(s.fault_mask_union)
+            .map(str::to_string)
+            .collect();
         let st = self.status();
         s.truncated = st.truncated;
         s.bytes_read = st.bytes_read;
@@ -223,10 +228,15 @@ pub fn summary_text(s: &RecordingSummary) -> String {
         "commands       {} applied, {} rejected; watchdog stale in {} ticks",
         s.commands_applied, s.commands_rejected, s.watchdog_stale_ticks
     );
-    let bits: Vec<String> = s.fault_bits.iter().map(|b| b.to_string()).collect();
+    let bits: Vec<String> = s
+        .fault_bits
+        .iter()
+        .zip(&s.fault_names)
+        .map(|(b, n)| format!("{b} {n}"))
+        .collect();
     let _ = writeln!(
         o,
-        "faults         mask union {:#x} (bits [{}]), active in {} ticks",
+        "faults         mask union {:#x} [{}], active in {} ticks",
         s.fault_mask_union,
         bits.join(", "),
         s.fault_ticks

@@ -1,0 +1,645 @@
+//! Recording format: round trips (NaN bit patterns included), the header and its hashes,
+//! truncation at every byte, single-byte corruption, wrong magic and version, a fuzz loop over
+//! the reader, a disk filling mid-run, /dev/full, and the size of a 1 kHz minute.
+
+use std::io::{self, Cursor, Write};
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+
+use ehas_hil::config::{parse_toml, HilConfig};
+use ehas_hil::model::PlantInputs;
+use ehas_hil::record::{
+    encoding, export_csv, summary_text, RecordError, Recorder, Recording, RecordingHeader,
+    CSV_COLUMNS, FRAME_PREFIX_BYTES, HEADER_PREFIX_BYTES, TICK_FRAME_BYTES,
+};
+use ehas_hil::telemetry::tick::{MissCause, RxKind, TickRecord};
+use ehas_hil::wire::{Command, Feedback, FB_FAULT_ACTIVE, FB_STALE_COMMAND};
+
+/// splitmix64: small, deterministic.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    fn below(&mut self, n: u64) -> u64 {
+        self.next() % n
+    }
+    /// Any f64 bit pattern now and then (NaNs with payloads, infinities, subnormals, -0).
+    fn f64(&mut self) -> f64 {
+        match self.below(8) {
+            0 => f64::from_bits(self.next()),
+            1 => f64::from_bits(0x7FF0_0000_0000_0000 | (self.next() & 0x000F_FFFF_FFFF_FFFF) | 1),
+            2 => -0.0,
+            _ => (self.next() as i64) as f64 * 1e-12,
+        }
+    }
+}
+
+/// A record with every field varied.
+fn synth(rng: &mut Rng, i: u64) -> TickRecord {
+    let deadline = 1_000_000_000 + i * 1_000_000;
+    TickRecord {
+        deadline_ns: deadline,
+        wake_ns: deadline + rng.below(200_000),
+        end_ns: deadline + 200_000 + rng.below(100_000),
+        receive_ns: rng.next() as u32,
+        step_ns: rng.next() as u32,
+        publish_ns: rng.next() as u32,
+        missed_before: rng.below(4) as u32,
+        miss_cause: [
+            MissCause::None,
+            MissCause::LateWakeup,
+            MissCause::ComputeOverrun,
+        ][rng.below(3) as usize],
+        rx: [RxKind::None, RxKind::Applied, RxKind::Rejected][rng.below(3) as usize],
+        published: rng.below(2) == 1,
+        commands_drained: rng.next() as u32,
+        command_rx: Command {
+            version: rng.next() as u32,
+            flags: rng.next() as u32,
+            sequence: rng.next(),
+            send_time_ns: rng.next(),
+            current_ma: f64::from_bits(0x7FF8_0000_0000_0000 | (i + 1)), // NaN, payload i+1
+            load_n: rng.f64(),
+            supply_pa: f64::from_bits(0xFFF0_0000_0000_0001 + i), // signalling NaNs, negative
+            return_pa: rng.f64(),
+        },
+        applied: PlantInputs {
+            current_ma: rng.f64(),
+            load_n: rng.f64(),
+            supply_pa: rng.f64(),
+            return_pa: rng.f64(),
+        },
+        feedback: Feedback {
+            version: rng.next() as u32,
+            status: rng.next() as u32,
+            tick: i,
+            sim_time_ns: (i + 1) * 1_000_000,
+            publish_time_ns: rng.next(),
+            command_sequence: rng.next(),
+            command_send_time_ns: rng.next(),
+            position_m: rng.f64(),
+            velocity_m_s: rng.f64(),
+            p_head_pa: rng.f64(),
+            p_rod_pa: rng.f64(),
+            supply_pa: rng.f64(),
+            return_pa: rng.f64(),
+            lagged_current_ma: rng.f64(),
+            current_applied_ma: rng.f64(),
+            load_n: rng.f64(),
+            fault_mask: rng.next(),
+            commands_rejected: rng.next(),
+            deadline_misses: rng.next(),
+        },
+    }
+}
+
+fn records(n: u64, seed: u64) -> Vec<TickRecord> {
+    let mut rng = Rng(seed);
+    (0..n).map(|i| synth(&mut rng, i)).collect()
+}
+
+/// Bit-exact comparison (PartialEq fails on NaN): the encodings must be the same bytes.
+fn same_bits(a: &TickRecord, b: &TickRecord) -> bool {
+    bincode::encode_to_vec(a, encoding()).unwrap() == bincode::encode_to_vec(b, encoding()).unwrap()
+}
+
+fn small_header() -> RecordingHeader {
+    RecordingHeader::new(
+        "simplified",
+        1_000_000,
+        "name = \"t\"\n".into(),
+        String::new(),
+        "test".into(),
+    )
+}
+
+/// A writer into shared memory that fails with ENOSPC once `limit` bytes are in (accepting
+/// the part of a write that still fits, as a filling disk does).
+#[derive(Clone)]
+struct Disk {
+    data: Arc<Mutex<Vec<u8>>>,
+    limit: usize,
+}
+
+impl Disk {
+    fn new(limit: usize) -> Disk {
+        Disk {
+            data: Arc::new(Mutex::new(Vec::new())),
+            limit,
+        }
+    }
+    fn bytes(&self) -> Vec<u8> {
+        self.data.lock().unwrap().clone()
+    }
+}
+
+impl Write for Disk {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        let mut d = self.data.lock().unwrap();
+        let room = self.limit.saturating_sub(d.len());
+        if room == 0 {
+            return Err(io::Error::from_raw_os_error(libc::ENOSPC));
+        }
+        let n = room.min(buf.len());
+        d.extend_from_slice(&buf[..n]);
+        Ok(n)
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        Ok(())
+    }
+}
+
+fn write_file(header: &RecordingHeader, recs: &[TickRecord]) -> Vec<u8> {
+    let disk = Disk::new(usize::MAX);
+    let mut w = Recorder::from_writer(Box::new(disk.clone()), header).unwrap();
+    for r in recs {
+        w.write(r);
+    }
+    w.dropped_upstream(7);
+    let stats = w.finish().unwrap();
+    assert_eq!(stats.frames_written, recs.len() as u64);
+    assert!(stats.trailer_written);
+    let bytes = disk.bytes();
+    assert_eq!(stats.bytes, bytes.len() as u64);
+    bytes
+}
+
+fn open_bytes(bytes: &[u8]) -> Result<Recording, RecordError> {
+    Recording::from_reader(Box::new(Cursor::new(bytes.to_vec())))
+}
+
+fn header_len(bytes: &[u8]) -> usize {
+    HEADER_PREFIX_BYTES + u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize
+}
+
+#[test]
+fn frames_round_trip_bit_exact() {
+    let recs = records(500, 1);
+    let bytes = write_file(&small_header(), &recs);
+    let mut rec = open_bytes(&bytes).unwrap();
+    let back = rec.read_all().unwrap();
+    assert_eq!(back.len(), recs.len());
+    for (i, (a, b)) in recs.iter().zip(&back).enumerate() {
+        assert!(same_bits(a, b), "frame {i} differs");
+        assert_eq!(
+            a.command_rx.current_ma.to_bits(),
+            b.command_rx.current_ma.to_bits()
+        );
+        assert_eq!(
+            a.command_rx.supply_pa.to_bits(),
+            b.command_rx.supply_pa.to_bits()
+        );
+        assert!(b.command_rx.current_ma.is_nan());
+    }
+    let st = rec.status();
+    assert!(!st.truncated && st.corrupt.is_none() && st.bytes_ignored == 0);
+    assert_eq!(st.trailer.unwrap().frames, 500);
+    assert_eq!(st.trailer.unwrap().dropped_upstream, 7);
+    assert_eq!(st.bytes_read, bytes.len() as u64);
+    // constant-size frames: header + n frames + trailer
+    let trailer = bytes.len() - header_len(&bytes) - 500 * TICK_FRAME_BYTES;
+    assert_eq!(trailer, FRAME_PREFIX_BYTES + 4 + 24);
+}
+
+#[test]
+fn header_round_trip_with_the_resolved_config() {
+    let cfg = HilConfig::load(Path::new("hil-config/gt-fuel.toml"), &[]).unwrap();
+    let toml = cfg.to_toml();
+    let faults = "[[event]]\nkind = \"internal_leak\"\n".to_string();
+    let h = RecordingHeader::new("shadow", 1_000_000, toml.clone(), faults, "notes: ü".into());
+    let bytes = write_file(&h, &records(3, 2));
+    let mut rec = open_bytes(&bytes).unwrap();
+    assert_eq!(rec.header(), &h);
+    assert!(rec.header().config_hash_ok() && rec.header().faults_hash_ok());
+    assert_eq!(
+        rec.header().config_hash,
+        ehas_hil::record::fnv1a64(toml.as_bytes())
+    );
+    // the embedded configuration loads again and resolves to the same text
+    let again = rec.header().config().unwrap();
+    assert_eq!(again.to_toml(), toml);
+    parse_toml("x", &rec.header().config_toml).unwrap();
+    let s = rec.summary();
+    assert!(s.config_hash_ok && s.has_fault_schedule && s.ticks == 3);
+
+    // a header whose stored hash does not match its text is reported, not trusted
+    let mut bad = h.clone();
+    bad.config_hash ^= 1;
+    let bytes = write_file(&bad, &[]);
+    let mut rec = open_bytes(&bytes).unwrap();
+    assert!(!rec.header().config_hash_ok());
+    let s = rec.summary();
+    assert!(!s.config_hash_ok);
+    assert!(summary_text(&s).contains("MISMATCH"));
+}
+
+#[test]
+fn truncation_at_every_byte() {
+    let recs = records(5, 3);
+    let bytes = write_file(&small_header(), &recs);
+    let hl = header_len(&bytes);
+    for cut in 0..bytes.len() {
+        let res = open_bytes(&bytes[..cut]);
+        if cut < hl {
+            match res {
+                Err(RecordError::TruncatedHeader { len, .. }) => assert_eq!(len, cut as u64),
+                other => panic!("cut {cut}: expected a truncated-header error, got {other:?}"),
+            }
+            continue;
+        }
+        let mut rec = res.unwrap_or_else(|e| panic!("cut {cut}: {e}"));
+        let back = rec.read_all().unwrap_or_else(|e| panic!("cut {cut}: {e}"));
+        let complete = ((cut - hl) / TICK_FRAME_BYTES).min(5);
+        assert_eq!(back.len(), complete, "cut {cut}");
+        for (a, b) in recs.iter().zip(&back) {
+            assert!(same_bits(a, b));
+        }
+        let st = rec.status();
+        let boundary = hl + complete * TICK_FRAME_BYTES;
+        assert_eq!(st.truncated, cut != boundary, "cut {cut}");
+        assert_eq!(st.bytes_ignored, (cut - boundary) as u64, "cut {cut}");
+        assert!(st.trailer.is_none());
+        assert!(st.corrupt.is_none());
+    }
+}
+
+#[test]
+fn a_flipped_byte_in_a_frame_is_caught_at_that_frame() {
+    let recs = records(5, 4);
+    let bytes = write_file(&small_header(), &recs);
+    let hl = header_len(&bytes);
+    for k in 0..5 {
+        let start = hl + k * TICK_FRAME_BYTES;
+        for pos in start..start + TICK_FRAME_BYTES {
+            let mut b = bytes.clone();
+            b[pos] ^= 0x40;
+            let mut rec = open_bytes(&b).unwrap();
+            let mut good = 0;
+            let mut err = None;
+            for r in rec.frames() {
+                match r {
+                    Ok(r) => {
+                        assert!(same_bits(&r, &recs[good]));
+                        good += 1;
+                    }
+                    Err(e) => err = Some(e),
+                }
+            }
+            assert_eq!(good, k, "flip at {pos}");
+            let st = rec.status();
+            if pos >= start + FRAME_PREFIX_BYTES {
+                // payload or stored crc: a checksum error at frame k, offset of frame k
+                let e = err.expect("an error");
+                let msg = e.to_string();
+                assert!(
+                    msg.starts_with(&format!("corrupt frame {k} at byte offset {start}:")),
+                    "{msg}"
+                );
+                assert!(msg.contains("checksum mismatch"), "{msg}");
+                assert_eq!(st.bytes_ignored as usize, b.len() - start);
+            } else if pos < start + 4 {
+                // the length field: too long runs into later bytes (crc error or a cut)
+                assert!(err.is_some() || st.truncated, "flip at {pos}");
+            } else {
+                // the crc field
+                assert!(err.unwrap().to_string().contains("checksum mismatch"));
+            }
+        }
+    }
+}
+
+#[test]
+fn a_flipped_byte_in_the_header_is_an_error() {
+    let bytes = write_file(&small_header(), &records(2, 5));
+    for pos in 0..header_len(&bytes) {
+        let mut b = bytes.clone();
+        b[pos] ^= 0x01;
+        assert!(open_bytes(&b).is_err(), "flip at {pos} accepted");
+    }
+}
+
+#[test]
+fn wrong_magic_and_version_are_clear_errors() {
+    let bytes = write_file(&small_header(), &records(1, 6));
+    let mut b = bytes.clone();
+    b[..8].copy_from_slice(b"PK\x03\x04abcd");
+    let e = open_bytes(&b).unwrap_err();
+    assert!(matches!(e, RecordError::BadMagic { .. }));
+    let msg = e.to_string();
+    assert!(msg.starts_with("not an ehas-hil recording"), "{msg}");
+    assert!(!msg.contains('\n'));
+
+    let mut b = bytes.clone();
+    b[8..12].copy_from_slice(&2u32.to_le_bytes());
+    let e = open_bytes(&b).unwrap_err();
+    assert!(matches!(
+        e,
+        RecordError::UnsupportedVersion {
+            found: 2,
+            supported: 1
+        }
+    ));
+    let msg = e.to_string();
+    assert!(
+        msg.contains("unsupported recording format version 2"),
+        "{msg}"
+    );
+    assert!(msg.contains("reads version 1 only"), "{msg}");
+
+    let e = open_bytes(b"").unwrap_err();
+    assert!(e.to_string().contains("truncated recording"), "{e}");
+    let e = open_bytes(b"# a toml file\n").unwrap_err();
+    assert!(matches!(e, RecordError::BadMagic { .. }));
+
+    let e = Recording::open(Path::new("/nonexistent/x.ehasrec")).unwrap_err();
+    assert!(e.to_string().contains("/nonexistent/x.ehasrec"), "{e}");
+}
+
+/// Reads everything a reader can be asked for; must not panic.
+fn exercise(bytes: &[u8]) -> usize {
+    let Ok(mut rec) = open_bytes(bytes) else {
+        return 0;
+    };
+    let mut n = 0;
+    for r in rec.frames() {
+        if r.is_err() {
+            break;
+        }
+        n += 1;
+    }
+    let _ = summary_text(&rec.summary());
+    let mut again = open_bytes(bytes).unwrap();
+    let _ = export_csv(&mut again, &mut io::sink());
+    n
+}
+
+#[test]
+fn fuzz_the_reader() {
+    let valid = write_file(&small_header(), &records(4, 7));
+    let hl = header_len(&valid);
+    let mut rng = Rng(0xF022);
+    let mut opened = 0;
+    for case in 0..20_000u32 {
+        let bytes: Vec<u8> = match case % 4 {
+            // random bytes, with a valid magic and version half the time
+            0 => {
+                let n = rng.below(600) as usize;
+                let mut b: Vec<u8> = (0..n).map(|_| rng.next() as u8).collect();
+                if rng.below(2) == 0 && n >= 12 {
+                    b[..12].copy_from_slice(&valid[..12]);
+                }
+                b
+            }
+            // a valid header followed by random frames (random lengths, some with valid crcs)
+            1 => {
+                let mut b = valid[..hl].to_vec();
+                for _ in 0..rng.below(4) {
+                    let len = match rng.below(3) {
+                        0 => rng.next() as u32,
+                        1 => rng.below(400) as u32,
+                        _ => (TICK_FRAME_BYTES - FRAME_PREFIX_BYTES) as u32,
+                    };
+                    let body: Vec<u8> = (0..len.min(400)).map(|_| rng.next() as u8).collect();
+                    b.extend_from_slice(&len.to_le_bytes());
+                    b.extend_from_slice(&ehas_hil::record::crc32(&body).to_le_bytes());
+                    b.extend_from_slice(&body);
+                }
+                b
+            }
+            // mutations of a valid file
+            _ => {
+                let mut b = valid.clone();
+                for _ in 0..1 + rng.below(6) {
+                    let at = rng.below(b.len() as u64 + 1) as usize;
+                    match rng.below(4) {
+                        0 if at < b.len() => b[at] = rng.next() as u8,
+                        1 if at < b.len() => {
+                            b.remove(at);
+                        }
+                        2 => b.insert(at, rng.next() as u8),
+                        _ => b.truncate(at),
+                    }
+                }
+                b
+            }
+        };
+        if exercise(&bytes) > 0 {
+            opened += 1;
+        }
+    }
+    assert!(
+        opened > 1000,
+        "the fuzz loop should also reach the frames ({opened})"
+    );
+}
+
+#[test]
+fn disk_full_mid_run_keeps_the_good_frames() {
+    let recs = records(1000, 8);
+    let header = small_header();
+    // fill the disk in the middle of frame ~700 (the buffer is flushed every ~220 frames)
+    let hl = {
+        let probe = write_file(&header, &[]);
+        header_len(&probe)
+    };
+    let limit = hl + 700 * TICK_FRAME_BYTES + 123;
+    let disk = Disk::new(limit);
+    let mut w = Recorder::from_writer(Box::new(disk.clone()), &header).unwrap();
+    for r in &recs {
+        w.write(r);
+    }
+    assert!(w.error().unwrap().contains("No space left on device"));
+    w.dropped_upstream(3);
+    let dropped_before_finish = w.dropped();
+    assert!(dropped_before_finish > 0);
+    let e = w.finish().unwrap_err();
+    let RecordError::WriteFailed { reason, stats } = &e else {
+        panic!("{e}")
+    };
+    assert!(reason.contains("No space left on device"), "{reason}");
+    assert!(
+        e.to_string().contains("700 frames written, 300 dropped"),
+        "{e}"
+    );
+    assert_eq!(stats.frames_written, 700);
+    assert_eq!(stats.frames_dropped, 300);
+    assert_eq!(stats.bytes, limit as u64);
+    assert!(!stats.trailer_written);
+
+    let bytes = disk.bytes();
+    assert_eq!(bytes.len(), limit);
+    let mut rec = open_bytes(&bytes).unwrap();
+    let back = rec.read_all().unwrap();
+    assert_eq!(back.len(), 700);
+    for (a, b) in recs.iter().zip(&back) {
+        assert!(same_bits(a, b));
+    }
+    assert!(rec.status().truncated);
+    assert_eq!(rec.status().bytes_ignored, 123);
+    let s = open_bytes(&bytes).unwrap().summary();
+    assert!(s.truncated && s.ticks == 700 && s.frames_dropped_upstream.is_none());
+}
+
+#[test]
+fn dev_full_fails_at_create() {
+    if !Path::new("/dev/full").exists() {
+        return;
+    }
+    let e = Recorder::create(Path::new("/dev/full"), &small_header()).unwrap_err();
+    let msg = e.to_string();
+    assert!(
+        msg.contains("/dev/full") && msg.contains("No space left"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn file_round_trip_summary_and_csv() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let path = dir.join("record_format_summary.ehasrec");
+    let mut recs = Vec::new();
+    for i in 0..2000u64 {
+        let mut r = TickRecord::default();
+        r.deadline_ns = 5_000_000_000 + i * 1_000_000;
+        r.wake_ns = r.deadline_ns + 20_000;
+        r.end_ns = r.wake_ns + 50_000;
+        r.published = i % 10 != 3;
+        r.feedback.tick = if i < 1000 { i } else { i + 5 }; // 5 ticks lost
+        r.feedback.sim_time_ns = (r.feedback.tick + 1) * 1_000_000;
+        if i % 100 == 0 {
+            r.missed_before = 2;
+            r.miss_cause = MissCause::LateWakeup;
+        }
+        if i == 1550 {
+            r.missed_before = 1;
+            r.miss_cause = MissCause::ComputeOverrun;
+        }
+        r.rx = match i % 4 {
+            0 => RxKind::Applied,
+            1 if i < 40 => RxKind::Rejected,
+            _ => RxKind::None,
+        };
+        if i < 25 {
+            r.feedback.status |= FB_STALE_COMMAND;
+        }
+        if (1200..1300).contains(&i) {
+            r.feedback.fault_mask = 1 << 3 | if i > 1250 { 1 << 9 } else { 0 };
+            r.feedback.status |= FB_FAULT_ACTIVE;
+        }
+        r.command_rx.current_ma = f64::NAN;
+        r.feedback.position_m = 0.001 * i as f64;
+        recs.push(r);
+    }
+    let cfg = HilConfig::load(Path::new("hil-config/gt-fuel.toml"), &[]).unwrap();
+    let h = RecordingHeader::new(
+        "simplified",
+        1_000_000,
+        cfg.to_toml(),
+        String::new(),
+        "".into(),
+    );
+    let mut w = Recorder::create(&path, &h).unwrap();
+    for r in &recs {
+        w.write(r);
+    }
+    w.dropped_upstream(5);
+    let stats = w.finish().unwrap();
+    assert_eq!(stats.bytes, std::fs::metadata(&path).unwrap().len());
+
+    let mut rec = Recording::open(&path).unwrap();
+    let s = rec.summary();
+    assert_eq!(s.ticks, 2000);
+    assert_eq!((s.first_tick, s.last_tick), (Some(0), Some(2004)));
+    assert_eq!(s.tick_gaps, 5);
+    assert!((s.duration_s - 2.005).abs() < 1e-12);
+    assert_eq!(s.published, 1800);
+    assert_eq!(s.missed_late_wakeup, 40);
+    assert_eq!(s.missed_compute_overrun, 1);
+    assert_eq!(s.commands_applied, 500);
+    assert_eq!(s.commands_rejected, 10);
+    assert_eq!(s.watchdog_stale_ticks, 25);
+    assert_eq!(s.fault_mask_union, 1 << 3 | 1 << 9);
+    assert_eq!(s.fault_bits, vec![3, 9]);
+    assert_eq!(s.fault_names.len(), 2);
+    assert_eq!(s.fault_ticks, 100);
+    assert_eq!(s.frames_dropped_upstream, Some(5));
+    assert!(s.config_hash_ok && !s.truncated && s.corrupt.is_none());
+    assert!((s.max_wake_late_us - 20.0).abs() < 1e-9);
+    let text = summary_text(&s);
+    println!("{text}");
+    assert!(
+        text.contains("40 late wake-up (OS), 1 compute overrun (ours)"),
+        "{text}"
+    );
+    assert!(text.contains("complete (trailer present)"), "{text}");
+    let json = serde_json::to_string(&s).unwrap();
+    assert!(json.contains("\"fault_ticks\":100"), "{json}");
+
+    let mut rec = Recording::open(&path).unwrap();
+    let mut csv = Vec::new();
+    assert_eq!(export_csv(&mut rec, &mut csv).unwrap(), 2000);
+    let csv = String::from_utf8(csv).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines.len(), 2001);
+    assert_eq!(lines[0], CSV_COLUMNS.join(","));
+    for l in &lines {
+        assert_eq!(l.split(',').count(), CSV_COLUMNS.len(), "{l}");
+    }
+    let row1: Vec<&str> = lines[2].split(',').collect();
+    let col = |name: &str| CSV_COLUMNS.iter().position(|c| *c == name).unwrap();
+    assert_eq!(row1[col("tick")], "1");
+    assert_eq!(row1[col("t_s")], "0.002");
+    assert_eq!(row1[col("wake_late_us")], "20.0");
+    assert_eq!(row1[col("cmd_current_ma")], "NaN");
+    assert_eq!(row1[col("rx")], "rejected");
+    assert_eq!(row1[col("stale")], "1");
+    let _ = std::fs::remove_file(&path);
+}
+
+#[test]
+fn size_of_a_1khz_minute() {
+    // 60 000 frames through the real writer into a counting sink
+    struct Count(Arc<Mutex<u64>>);
+    impl Write for Count {
+        fn write(&mut self, b: &[u8]) -> io::Result<usize> {
+            *self.0.lock().unwrap() += b.len() as u64;
+            Ok(b.len())
+        }
+        fn flush(&mut self) -> io::Result<()> {
+            Ok(())
+        }
+    }
+    let cfg = HilConfig::load(Path::new("hil-config/gt-fuel.toml"), &[]).unwrap();
+    let h = RecordingHeader::new(
+        "simplified",
+        1_000_000,
+        cfg.to_toml(),
+        String::new(),
+        "".into(),
+    );
+    let total = Arc::new(Mutex::new(0u64));
+    let mut w = Recorder::from_writer(Box::new(Count(total.clone())), &h).unwrap();
+    let header_bytes = *total.lock().unwrap();
+    let mut rng = Rng(9);
+    let r = synth(&mut rng, 0);
+    for i in 0..60_000u64 {
+        let mut r = r;
+        r.feedback.tick = i;
+        w.write(&r);
+    }
+    let stats = w.finish().unwrap();
+    let bytes = *total.lock().unwrap();
+    assert_eq!(stats.bytes, bytes);
+    assert_eq!(bytes - header_bytes, 60_000 * TICK_FRAME_BYTES as u64 + 36);
+    println!(
+        "header {header_bytes} B, {TICK_FRAME_BYTES} B/frame, 1 kHz minute {bytes} B = {:.3} MB ({:.3} MiB)",
+        bytes as f64 / 1e6,
+        bytes as f64 / (1u64 << 20) as f64
+    );
+}
