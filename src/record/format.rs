@@ -146,6 +146,38 @@ mod tests {
         assert!(a.len() <= MAX_FRAME_LEN);
     }
 
+    /// The payload offsets documented in docs/recording.md.
+    #[test]
+    fn documented_payload_offsets() {
+        let mut r = TickRecord {
+            deadline_ns: 0x0102_0304_0506_0708,
+            published: true,
+            commands_drained: 0xAABB_CCDD,
+            ..TickRecord::default()
+        };
+        r.rx = crate::telemetry::tick::RxKind::Rejected;
+        r.command_rx.current_ma = 1.5;
+        r.applied.current_ma = -2.5;
+        r.feedback.tick = 77;
+        r.feedback.deadline_misses = 99;
+        let b = bincode::encode_to_vec(FrameBody::Tick(r), encoding()).unwrap();
+        let u64_at = |o: usize| u64::from_le_bytes(b[o..o + 8].try_into().unwrap());
+        let f64_at = |o: usize| f64::from_le_bytes(b[o..o + 8].try_into().unwrap());
+        assert_eq!(&b[0..4], &[0, 0, 0, 0]);
+        assert_eq!(u64_at(4), r.deadline_ns);
+        assert_eq!(&b[48..52], &2u32.to_le_bytes());
+        assert_eq!(b[52], 1);
+        assert_eq!(&b[53..57], &0xAABB_CCDDu32.to_le_bytes());
+        assert_eq!(f64_at(81), 1.5);
+        assert_eq!(f64_at(113), -2.5);
+        assert_eq!(u64_at(145 + 8), 77);
+        assert_eq!(u64_at(145 + 136), 99);
+        assert_eq!(b.len(), 289);
+        let t = bincode::encode_to_vec(FrameBody::End(Trailer::default()), encoding()).unwrap();
+        assert_eq!(t.len(), 28);
+        assert_eq!(&t[0..4], &1u32.to_le_bytes());
+    }
+
     #[test]
     fn header_hashes() {
         let h = RecordingHeader::new(
