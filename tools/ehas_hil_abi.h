@@ -103,4 +103,13 @@ typedef struct ehas_status {
     uint64_t records_dropped;
 } ehas_status;
 
+#define EHAS_ACK_TYPE_NAME "ehas_hil::Ack_v1"
+
+/* <prefix>/ack: client -> `replay --playback --lockstep`. 16 bytes. */
+typedef struct ehas_ack {
+    uint32_t version;
+    uint32_t reserved;
+    uint64_t tick;                 /* Feedback.tick processed */
+} ehas_ack;
+
 #endif /* EHAS_HIL_ABI_H */

@@ -120,7 +120,17 @@ class Status(ctypes.Structure):
         return "ehas_hil::Status_v1"
 
 
-PAYLOADS = [Command, Feedback, Shadow, Status]
+class Ack(ctypes.Structure):
+    """<prefix>/ack: client -> `replay --playback --lockstep` (16 bytes)."""
+
+    _fields_ = [("version", u32), ("reserved", u32), ("tick", u64)]
+
+    @staticmethod
+    def type_name() -> str:
+        return "ehas_hil::Ack_v1"
+
+
+PAYLOADS = [Command, Feedback, Shadow, Status, Ack]
 
 
 def layout_lines():

@@ -25,6 +25,10 @@ use super::{CommandSource, FeedbackSink, IpcError};
 use crate::config::HilConfig;
 use crate::wire::{Command, Feedback, Shadow, Status};
 
+/// Most feedback samples a subscriber may buffer: a monitor (a fault detector) that must see
+/// every tick subscribes with this buffer and survives 64 ms of its own scheduling delay.
+pub const FEEDBACK_BUFFER: usize = 64;
+
 /// The full service names for a prefix.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ServiceNames {
@@ -38,6 +42,10 @@ pub struct ServiceNames {
     pub status: String,
     /// Shadow comparison.
     pub shadow: String,
+    /// Client acknowledgements (lockstep playback).
+    pub ack: String,
+    /// Fault schedule changes for a running plant.
+    pub fault_control: String,
 }
 
 impl ServiceNames {
@@ -49,6 +57,8 @@ impl ServiceNames {
             feedback_ready: format!("{prefix}/feedback-ready"),
             status: format!("{prefix}/status"),
             shadow: format!("{prefix}/shadow"),
+            ack: format!("{prefix}/ack"),
+            fault_control: format!("{prefix}/fault-control"),
         }
     }
 }
@@ -182,6 +192,7 @@ impl IoxPlant {
             .service_builder(&service_name(&names.feedback)?)
             .publish_subscribe::<Feedback>()
             .max_publishers(1)
+            .subscriber_max_buffer_size(FEEDBACK_BUFFER)
             .enable_safe_overflow(true)
             .open_or_create()
             .map_err(|e| setup_err(format!("service {}", names.feedback), e))?;

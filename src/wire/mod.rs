@@ -243,6 +243,91 @@ pub struct Status {
     pub records_dropped: u64,
 }
 
+/// A client's acknowledgement of a feedback sample (service `<prefix>/ack`), used by
+/// `replay --playback --lockstep`: the player publishes the next recorded sample only after the
+/// client under test acknowledged the previous one. A live plant ignores it. 16 bytes.
+///
+/// | offset | type | field | unit | meaning |
+/// |---|---|---|---|---|
+/// | 0 | u32 | version | - | [`ABI_VERSION`] |
+/// | 4 | u32 | reserved | - | 0 |
+/// | 8 | u64 | tick | - | the `Feedback.tick` processed |
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("ehas_hil::Ack_v1")]
+pub struct Ack {
+    /// Layout version, [`ABI_VERSION`].
+    pub version: u32,
+    /// Reserved, 0.
+    pub reserved: u32,
+    /// The feedback tick processed.
+    pub tick: u64,
+}
+
+/// Largest fault schedule text a [`FaultControl`] carries, bytes.
+pub const FAULT_CONTROL_TEXT_BYTES: usize = 8192;
+
+/// Fault-control operation: replace the schedule with `text`.
+pub const FAULT_OP_REPLACE: u32 = 1;
+/// Fault-control operation: clear every fault.
+pub const FAULT_OP_CLEAR: u32 = 2;
+
+/// A request to change the fault schedule of a running plant (service
+/// `<prefix>/fault-control`, non-real-time side). The text is a fault schedule TOML (the
+/// format of `hil-config/faults/`), UTF-8, `text_len` bytes; its times count from the plant's
+/// start, and events already due start at the next tick boundary. 8208 bytes.
+///
+/// | offset | type | field | unit | meaning |
+/// |---|---|---|---|---|
+/// | 0 | u32 | version | - | [`ABI_VERSION`] |
+/// | 4 | u32 | op | - | [`FAULT_OP_REPLACE`] or [`FAULT_OP_CLEAR`] |
+/// | 8 | u32 | text_len | bytes | length of the schedule text |
+/// | 12 | u32 | reserved | - | 0 |
+/// | 16 | u8[8192] | text | - | fault schedule TOML |
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[repr(C)]
+#[type_name("ehas_hil::FaultControl_v1")]
+pub struct FaultControl {
+    /// Layout version, [`ABI_VERSION`].
+    pub version: u32,
+    /// [`FAULT_OP_REPLACE`] or [`FAULT_OP_CLEAR`].
+    pub op: u32,
+    /// Bytes of `text` used.
+    pub text_len: u32,
+    /// Reserved, 0.
+    pub reserved: u32,
+    /// Fault schedule TOML, UTF-8.
+    pub text: [u8; FAULT_CONTROL_TEXT_BYTES],
+}
+
+impl FaultControl {
+    /// A request with `op` and `text` (`None` when the text is longer than the payload holds).
+    pub fn new(op: u32, text: &str) -> Option<FaultControl> {
+        let bytes = text.as_bytes();
+        if bytes.len() > FAULT_CONTROL_TEXT_BYTES {
+            return None;
+        }
+        let mut c = FaultControl {
+            version: ABI_VERSION,
+            op,
+            text_len: bytes.len() as u32,
+            reserved: 0,
+            text: [0; FAULT_CONTROL_TEXT_BYTES],
+        };
+        c.text[..bytes.len()].copy_from_slice(bytes);
+        Some(c)
+    }
+
+    /// The schedule text, if it is valid UTF-8 within bounds.
+    pub fn text(&self) -> Option<&str> {
+        let n = self.text_len as usize;
+        if n > FAULT_CONTROL_TEXT_BYTES {
+            return None;
+        }
+        std::str::from_utf8(&self.text[..n]).ok()
+    }
+}
+
 /// One field of a payload layout, for the documentation tables and the mirror checks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct FieldLayout {
@@ -261,7 +346,7 @@ macro_rules! layout {
 }
 
 /// Name, iceoryx2 type name, size and field layout of every payload (for tests and docs).
-pub fn layouts() -> [(&'static str, &'static str, usize, &'static [FieldLayout]); 4] {
+pub fn layouts() -> [(&'static str, &'static str, usize, &'static [FieldLayout]); 5] {
     [
         (
             "Command",
@@ -303,6 +388,12 @@ pub fn layouts() -> [(&'static str, &'static str, usize, &'static [FieldLayout])
                 watchdog_trips: "uint64_t", wakeup_p99_ns: "uint64_t", wakeup_max_ns: "uint64_t",
                 compute_p99_ns: "uint64_t", compute_max_ns: "uint64_t", records_dropped: "uint64_t"),
         ),
+        (
+            "Ack",
+            "ehas_hil::Ack_v1",
+            std::mem::size_of::<Ack>(),
+            layout!(Ack, version: "uint32_t", reserved: "uint32_t", tick: "uint64_t"),
+        ),
     ]
 }
 
@@ -316,6 +407,18 @@ mod tests {
         assert_eq!(std::mem::size_of::<Feedback>(), 144);
         assert_eq!(std::mem::size_of::<Shadow>(), 88);
         assert_eq!(std::mem::size_of::<Status>(), 96);
+        assert_eq!(std::mem::size_of::<Ack>(), 16);
+        assert_eq!(
+            std::mem::size_of::<FaultControl>(),
+            16 + FAULT_CONTROL_TEXT_BYTES
+        );
+        assert_eq!(std::mem::offset_of!(FaultControl, text), 16);
+        let c = FaultControl::new(FAULT_OP_REPLACE, "[[fault]]").expect("fits");
+        assert_eq!(c.text(), Some("[[fault]]"));
+        assert!(
+            FaultControl::new(FAULT_OP_REPLACE, &"x".repeat(FAULT_CONTROL_TEXT_BYTES + 1))
+                .is_none()
+        );
         assert_eq!(std::mem::align_of::<Command>(), 8);
         assert_eq!(std::mem::align_of::<Feedback>(), 8);
         for (name, _, size, fields) in layouts() {
