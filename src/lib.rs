@@ -16,6 +16,7 @@ pub mod faults;
 pub mod ipc;
 pub mod model;
 pub mod record;
+pub mod replay;
 pub mod rt;
 pub mod scenario;
 pub mod server;

@@ -9,12 +9,29 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
 
 use ehas_hil::config::HilConfig;
+use ehas_hil::faults::FaultSchedule;
 use ehas_hil::model::{AnyPlant, FrictionCompensation, ModelKind};
+use ehas_hil::record::{RecordError, Recorder, Recording, RecordingHeader};
+use ehas_hil::replay;
 use ehas_hil::rt::engine::PlantMode;
 use ehas_hil::scenario::{self, Scenario, Trace};
 use ehas_hil::server;
 use ehas_hil::soak;
+use ehas_hil::telemetry::tick::TickRecord;
 use ehas_hil::validate;
+use ehas_hil::wire::FaultControl;
+
+/// Writes what the server drains into a recording.
+struct RecorderSink(Recorder);
+
+impl server::RunSink for RecorderSink {
+    fn record(&mut self, r: &TickRecord) {
+        self.0.write(r);
+    }
+    fn fault_change(&mut self, at_tick: u64, faults_toml: &str) {
+        self.0.write_fault_change(at_tick, faults_toml);
+    }
+}
 
 /// The example controller of tools/, also reachable as `ehas-hil controller` so that soak and
 /// demo always find it next to the plant.
@@ -95,6 +112,74 @@ enum Command {
         /// Directory for the final report (summary.json and one .hgrm per histogram).
         #[arg(long, default_value = "out/run")]
         out: PathBuf,
+        /// Record every tick to this file (see README "Recording").
+        #[arg(long)]
+        record: Option<PathBuf>,
+        /// Fault schedule in force from the start (TOML, see hil-config/faults/).
+        #[arg(long)]
+        faults: Option<PathBuf>,
+    },
+    /// Summarise a recording (duration, ticks, misses, faults, config hash); optionally export
+    /// it as CSV or the summary as JSON.
+    Inspect {
+        /// The recording.
+        file: PathBuf,
+        /// Print the summary as JSON.
+        #[arg(long)]
+        json: bool,
+        /// Export every frame as CSV to this file.
+        #[arg(long)]
+        csv: Option<PathBuf>,
+    },
+    /// Change the fault schedule of a running plant (applied at the next tick boundary).
+    Faults {
+        #[command(flatten)]
+        cfg: ConfigArgs,
+        /// `apply FILE` replaces the schedule; `clear` removes every fault.
+        #[arg(value_parser = ["apply", "clear"])]
+        action: String,
+        /// The schedule for `apply`.
+        file: Option<PathBuf>,
+    },
+    /// Replay a recording: `--resimulate` feeds its commands to the model again (bit-for-bit
+    /// check, or a what-if with `--set`/`--faults`); `--playback` publishes its feedback on
+    /// the plant's services.
+    Replay {
+        /// The recording.
+        file: PathBuf,
+        /// Re-simulate from the recorded commands.
+        #[arg(long, conflicts_with = "playback")]
+        resimulate: bool,
+        /// Publish the recorded feedback.
+        #[arg(long)]
+        playback: bool,
+        /// Override a key of the recorded configuration (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Re-simulate with this fault schedule instead of the recorded one.
+        #[arg(long, requires = "resimulate")]
+        faults: Option<PathBuf>,
+        /// Re-simulation: pace at the recorded period instead of as fast as possible.
+        #[arg(long)]
+        realtime: bool,
+        /// Playback speed factor (1 = recorded rate; 0 = as fast as possible).
+        #[arg(long, default_value_t = 1.0)]
+        speed: f64,
+        /// Playback: publish each sample only after the client acknowledged the previous one.
+        #[arg(long)]
+        lockstep: bool,
+        /// Lockstep: how long to wait for an acknowledgement, s.
+        #[arg(long, default_value_t = 5.0)]
+        ack_timeout_s: f64,
+        /// Playback: mark the feedback with FB_PLAYBACK (off: indistinguishable from live).
+        #[arg(long)]
+        mark: bool,
+        /// Re-simulation: write the re-simulated run as a new recording.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Re-simulation: write the re-simulated run as CSV.
+        #[arg(long)]
+        csv: Option<PathBuf>,
     },
     /// Soak test: the plant and the example controller as separate processes over real shared
     /// memory, closed loop on a repeating reference profile; prints and writes the report
@@ -402,20 +487,267 @@ fn run(cli: Cli) -> Result<i32> {
             model,
             duration,
             out,
+            record,
+            faults,
         } => {
             let cfg = load(&cfg)?;
+            let schedule = match &faults {
+                Some(p) => FaultSchedule::load(p, cfg.params.tick_s)?,
+                None => FaultSchedule::empty(),
+            };
             let opts = server::RunOptions {
                 mode: model,
                 duration,
                 out_dir: Some(out.clone()),
+                faults: schedule.clone(),
             };
-            let report = server::run(&cfg, &opts, &mut |_| {})?;
-            print!("{}", server::report_text(&report));
+            let code = match &record {
+                None => {
+                    let report = server::run(&cfg, &opts, &mut server::NoSink)?;
+                    print!("{}", server::report_text(&report));
+                    0
+                }
+                Some(path) => {
+                    let header = RecordingHeader::new(
+                        model.as_str(),
+                        (cfg.params.tick_s * 1e9).round() as u64,
+                        cfg.to_toml(),
+                        if schedule.is_empty() {
+                            String::new()
+                        } else {
+                            schedule.to_toml()
+                        },
+                        std::env::args().collect::<Vec<_>>().join(" "),
+                    );
+                    let mut sink = RecorderSink(Recorder::create(path, &header)?);
+                    let report = server::run(&cfg, &opts, &mut sink)?;
+                    print!("{}", server::report_text(&report));
+                    let mut rec = sink.0;
+                    rec.dropped_upstream(report.records_dropped);
+                    match rec.finish() {
+                        Ok(s) => {
+                            println!(
+                                "recorded {} frames ({} bytes, {} dropped) -> {}",
+                                s.frames_written,
+                                s.bytes,
+                                s.frames_dropped + s.dropped_upstream,
+                                path.display()
+                            );
+                            if s.dropped_upstream > 0 {
+                                1
+                            } else {
+                                0
+                            }
+                        }
+                        Err(RecordError::WriteFailed { reason, stats }) => {
+                            eprintln!(
+                                "error: recording incomplete: {reason}; {} frames written (readable), {} dropped",
+                                stats.frames_written, stats.frames_dropped
+                            );
+                            1
+                        }
+                        Err(e) => return Err(e.into()),
+                    }
+                }
+            };
             println!(
                 "report -> {}/summary.json (+ .hgrm histograms)",
                 out.display()
             );
+            Ok(code)
+        }
+        Command::Inspect { file, json, csv } => {
+            let mut rec = Recording::open(&file)?;
+            let summary = rec.summary();
+            if json {
+                println!("{}", serde_json::to_string_pretty(&summary)?);
+            } else {
+                print!("{}", ehas_hil::record::summary_text(&summary));
+            }
+            if let Some(out) = csv {
+                let mut rec = Recording::open(&file)?;
+                let f =
+                    File::create(&out).with_context(|| format!("creating {}", out.display()))?;
+                let mut w = BufWriter::new(f);
+                let n = ehas_hil::record::export_csv(&mut rec, &mut w)?;
+                w.flush()?;
+                println!("csv: {n} rows -> {}", out.display());
+            }
             Ok(0)
+        }
+        Command::Faults {
+            cfg: cargs,
+            action,
+            file,
+        } => {
+            let cfg = load(&cargs)?;
+            let req = if action == "clear" {
+                FaultControl::new(ehas_hil::wire::FAULT_OP_CLEAR, "")
+            } else {
+                let Some(path) = file else {
+                    bail!("faults apply needs a schedule file");
+                };
+                // validate here first, so a bad file is reported to the operator, not only logged
+                FaultSchedule::load(&path, cfg.params.tick_s)?;
+                let text = std::fs::read_to_string(&path)
+                    .with_context(|| format!("reading {}", path.display()))?;
+                FaultControl::new(ehas_hil::wire::FAULT_OP_REPLACE, &text)
+            };
+            let Some(req) = req else {
+                bail!(
+                    "the schedule is longer than {} bytes",
+                    ehas_hil::wire::FAULT_CONTROL_TEXT_BYTES
+                );
+            };
+            ehas_hil::ipc::iox::send_fault_control(&cfg, &req, Duration::from_secs(5))?;
+            println!(
+                "sent to {}: applies at the plant's next tick boundary",
+                cfg.server.ipc.service_prefix
+            );
+            Ok(0)
+        }
+        Command::Replay {
+            file,
+            resimulate,
+            playback,
+            sets,
+            faults,
+            realtime,
+            speed,
+            lockstep,
+            ack_timeout_s,
+            mark,
+            out,
+            csv,
+        } => {
+            let mut rec = Recording::open(&file)?;
+            if !rec.header().config_hash_ok() {
+                bail!(
+                    "{}: the embedded configuration does not match its hash",
+                    file.display()
+                );
+            }
+            if playback {
+                if !speed.is_finite() || speed < 0.0 {
+                    bail!("--speed {speed}: must be >= 0 (0: as fast as possible)");
+                }
+                let pace = if lockstep {
+                    replay::Pace::Lockstep(Duration::from_secs_f64(ack_timeout_s.max(0.001)))
+                } else if speed == 0.0 {
+                    replay::Pace::Unpaced
+                } else {
+                    replay::Pace::Speed(speed)
+                };
+                let r = replay::playback(&mut rec, &replay::PlaybackOptions { sets, pace, mark })?;
+                println!(
+                    "playback: {} samples published in {:.2} s{}",
+                    r.published,
+                    r.wall_s,
+                    if r.truncated {
+                        " (file cut short: played up to its last complete frame)"
+                    } else {
+                        ""
+                    }
+                );
+                return Ok(0);
+            }
+            if !resimulate {
+                bail!("say --resimulate or --playback");
+            }
+            let tick_s = rec.header().tick_ns as f64 * 1e-9;
+            let what_if = match &faults {
+                Some(p) => Some(FaultSchedule::load(p, tick_s)?),
+                None => None,
+            };
+            let opts = replay::ResimOptions {
+                sets: sets.clone(),
+                faults: what_if.clone(),
+                realtime,
+            };
+            let mut new_rec = match &out {
+                Some(p) => {
+                    let h = rec.header();
+                    let cfg =
+                        HilConfig::from_text("<recorded configuration>", &h.config_toml, &sets)?;
+                    let faults_toml = match &what_if {
+                        Some(s) => s.to_toml(),
+                        None => h.faults_toml.clone(),
+                    };
+                    let header = RecordingHeader::new(
+                        &h.plant_mode,
+                        h.tick_ns,
+                        cfg.to_toml(),
+                        faults_toml,
+                        format!("re-simulation of {}", file.display()),
+                    );
+                    Some(Recorder::create(p, &header)?)
+                }
+                None => None,
+            };
+            let mut csv_w = match &csv {
+                Some(p) => {
+                    let mut w = BufWriter::new(
+                        File::create(p).with_context(|| format!("creating {}", p.display()))?,
+                    );
+                    writeln!(w, "{}", ehas_hil::record::CSV_COLUMNS.join(","))?;
+                    Some(w)
+                }
+                None => None,
+            };
+            let mut csv_err = None;
+            let report = replay::resimulate(&mut rec, &opts, &mut |r| {
+                if let Some(n) = new_rec.as_mut() {
+                    n.write(r);
+                }
+                if let Some(w) = csv_w.as_mut() {
+                    if let Err(e) = ehas_hil::record::write_csv_row(w, r) {
+                        csv_err.get_or_insert(e);
+                    }
+                }
+            })?;
+            if let Some(e) = csv_err {
+                return Err(e.into());
+            }
+            if let Some(mut w) = csv_w {
+                w.flush()?;
+            }
+            if let Some(n) = new_rec {
+                n.finish()?;
+            }
+            println!(
+                "re-simulated {} ticks{}",
+                report.ticks,
+                if report.truncated {
+                    " (file cut short: up to its last complete frame)"
+                } else {
+                    ""
+                }
+            );
+            match (&report.first_diff, report.as_recorded) {
+                (None, true) => println!("IDENTICAL: every feedback field of every tick matches the recording bit for bit"),
+                (None, false) => println!("identical to the recording despite the what-if"),
+                (Some(d), _) => println!(
+                    "{}: first difference at tick {} in {}: recorded {} re-simulated {}",
+                    if report.as_recorded { "DIFFERENT" } else { "what-if" },
+                    d.tick,
+                    d.field,
+                    d.recorded,
+                    d.resimulated
+                ),
+            }
+            if report.first_diff.is_some() {
+                println!(
+                    "largest differences: position {:.6} mm, PH {:.4} bar, PR {:.4} bar",
+                    report.max_position_diff_m * 1e3,
+                    report.max_p_head_diff_pa * 1e-5,
+                    report.max_p_rod_diff_pa * 1e-5
+                );
+            }
+            Ok(if report.as_recorded && !report.identical {
+                1
+            } else {
+                0
+            })
         }
         Command::Soak {
             cfg: cargs,

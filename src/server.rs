@@ -10,7 +10,8 @@ use std::time::{Duration, Instant};
 use serde::Serialize;
 
 use crate::config::{HilConfig, OverrunPolicy};
-use crate::ipc::iox::{cleanup_dead_nodes, IoxPlant, IoxStatusPublisher};
+use crate::faults::{FaultInjector, FaultSchedule};
+use crate::ipc::iox::{cleanup_dead_nodes, IoxFaultControl, IoxPlant, IoxStatusPublisher};
 use crate::ipc::IpcError;
 use crate::rt::engine::{Engine, PlantMode};
 use crate::rt::looper::{LoopChannels, LoopExit, LoopSettings, RtLoop, SharedCounters};
@@ -55,6 +56,9 @@ pub struct RunOptions {
     pub duration: Option<Duration>,
     /// Where the final report (`summary.json`, `*.hgrm`) goes (`None`: not written).
     pub out_dir: Option<PathBuf>,
+    /// The fault schedule in force from tick 0 (replaceable while running over
+    /// `<prefix>/fault-control`).
+    pub faults: FaultSchedule,
 }
 
 /// The final report of a run.
@@ -104,14 +108,28 @@ pub struct RunReport {
     pub histograms: Vec<(String, Summary)>,
 }
 
-/// A sink for every tick record (the recorder plugs in here).
-pub type RecordSink<'a> = &'a mut dyn FnMut(&TickRecord);
+/// Where the non-real-time side delivers what the loop produced (the recorder plugs in here).
+pub trait RunSink {
+    /// One tick record, in tick order.
+    fn record(&mut self, r: &TickRecord);
+    /// The fault schedule changed from tick `at_tick` on (called just before that tick's
+    /// record); `faults_toml` is empty when every fault was cleared.
+    fn fault_change(&mut self, at_tick: u64, faults_toml: &str);
+}
+
+/// A sink that keeps nothing.
+pub struct NoSink;
+
+impl RunSink for NoSink {
+    fn record(&mut self, _: &TickRecord) {}
+    fn fault_change(&mut self, _: u64, _: &str) {}
+}
 
 /// Runs the plant server until the duration passes or a signal arrives.
 pub fn run(
     cfg: &HilConfig,
     opts: &RunOptions,
-    on_record: RecordSink<'_>,
+    sink: &mut dyn RunSink,
 ) -> Result<RunReport, ServerError> {
     let dead = cleanup_dead_nodes(cfg)?;
     if dead > 0 {
@@ -128,6 +146,9 @@ pub fn run(
         let _ = hist_empty_tx.push(Box::new(HistSet::new(t.histogram_max_ns)));
     }
     let first = Box::new(HistSet::new(t.histogram_max_ns));
+    let (mut faults_tx, faults_rx) = ring::<Box<FaultInjector>>(4);
+    let (faults_old_tx, mut faults_old_rx) = ring::<Box<FaultInjector>>(8);
+    let initial_faults = opts.faults.clone();
     let mut cumulative = HistSet::new(t.histogram_max_ns);
     let mut interval = HistSet::new(t.histogram_max_ns);
 
@@ -181,12 +202,14 @@ pub fn run(
                     return None;
                 }
             };
-            let mut engine = Engine::new(&thread_cfg, mode);
+            let mut engine = Engine::with_faults(&thread_cfg, mode, &initial_faults);
             let mut lp = RtLoop::new(settings, first);
             let mut ch = LoopChannels {
                 records: rec_tx,
                 hist_full: hist_full_tx,
                 hist_empty: hist_empty_rx,
+                faults_in: Some(faults_rx),
+                faults_out: Some(faults_old_tx),
             };
             let _ = ready_tx.send(Ok(report));
             Some(lp.run(
@@ -226,6 +249,9 @@ pub fn run(
 
     let started = Instant::now();
     let status_pub = IoxStatusPublisher::create(cfg)?;
+    let fault_control = IoxFaultControl::create(cfg)?;
+    let mut pending_faults: std::collections::VecDeque<String> = std::collections::VecDeque::new();
+    let tick_s = cfg.params.tick_s;
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
@@ -262,7 +288,23 @@ pub fn run(
                 _ = term => { tracing::info!("SIGTERM: stopping"); break; }
                 _ = until_deadline => { break; }
                 _ = drain.tick() => {
-                    drain_all(&mut rec_rx, &mut hist_full_rx, &mut hist_empty_tx, &mut cumulative, &mut interval, on_record);
+                    drain_all(&mut rec_rx, &mut hist_full_rx, &mut hist_empty_tx, &mut cumulative, &mut interval, &mut pending_faults, sink);
+                    while faults_old_rx.pop().is_some() {} // old injectors are dropped here, not on the RT thread
+                    if let Some(req) = fault_control.take() {
+                        match req {
+                            Ok(schedule) => {
+                                let toml = schedule.to_toml();
+                                let next = Box::new(FaultInjector::new(&schedule, tick_s));
+                                if faults_tx.try_push(next).is_ok() {
+                                    tracing::info!(events = schedule.events().len(), "fault schedule accepted; applies at the next tick boundary");
+                                    pending_faults.push_back(if schedule.is_empty() { String::new() } else { toml });
+                                } else {
+                                    tracing::warn!("fault schedule dropped: previous changes not yet applied");
+                                }
+                            }
+                            Err(e) => tracing::warn!("fault schedule rejected: {e}"),
+                        }
+                    }
                     if handle.is_finished() { break; }
                 }
                 _ = status.tick() => {
@@ -285,7 +327,8 @@ pub fn run(
         &mut hist_empty_tx,
         &mut cumulative,
         &mut interval,
-        on_record,
+        &mut pending_faults,
+        sink,
     );
     let _ = status_pub.publish(&status_of(&counters, &cumulative, 2));
     drop(dma_guard);
@@ -335,10 +378,15 @@ fn drain_all(
     hist_empty_tx: &mut Producer<Box<HistSet>>,
     cumulative: &mut HistSet,
     interval: &mut HistSet,
-    on_record: RecordSink<'_>,
+    pending_faults: &mut std::collections::VecDeque<String>,
+    sink: &mut dyn RunSink,
 ) {
     while let Some(r) = rec_rx.pop() {
-        on_record(&r);
+        if r.fault_swap {
+            let toml = pending_faults.pop_front().unwrap_or_default();
+            sink.fault_change(r.feedback.tick, &toml);
+        }
+        sink.record(&r);
     }
     while let Some(mut h) = hist_full_rx.pop() {
         cumulative.add(&h);

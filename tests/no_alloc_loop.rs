@@ -90,6 +90,8 @@ fn channels() -> (
             records: rec_tx,
             hist_full: full_tx,
             hist_empty: empty_rx,
+            faults_in: None,
+            faults_out: None,
         },
         vec![full_rx],
     )

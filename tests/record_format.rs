@@ -96,6 +96,8 @@ fn synth(rng: &mut Rng, i: u64) -> TickRecord {
             commands_rejected: rng.next(),
             deadline_misses: rng.next(),
         },
+        cpu_ns: rng.next() as u32,
+        fault_swap: rng.below(2) == 1,
     }
 }
 

@@ -136,13 +136,14 @@ pub struct HilConfig {
 }
 
 impl HilConfig {
-    /// The iceoryx2 configuration file to use, if any (resolved against the parameter file).
+    /// The iceoryx2 configuration file to use, if any (absolute: resolved against the
+    /// parameter file's directory when loaded).
     pub fn iceoryx2_config_path(&self) -> Option<std::path::PathBuf> {
         let p = &self.server.ipc.iceoryx2_config;
         if p.is_empty() {
             None
         } else {
-            Some(self.base_dir.join(p))
+            Some(std::path::PathBuf::from(p))
         }
     }
 
@@ -151,6 +152,14 @@ impl HilConfig {
         let mut table = read_toml(path)?;
         let overridden = apply_overrides(&mut table, sets)?;
         Self::from_table(&path.display().to_string(), &table, &overridden)
+    }
+
+    /// Loads configuration TOML text (named `label` in errors, e.g. a recording's embedded
+    /// configuration), applies `--set` overrides and validates everything.
+    pub fn from_text(label: &str, text: &str, sets: &[String]) -> Result<HilConfig, ConfigError> {
+        let mut table = parse_toml(label, text)?;
+        let overridden = apply_overrides(&mut table, sets)?;
+        Self::from_table(label, &table, &overridden)
     }
 
     /// Validates a parsed table (named `file` in errors).
@@ -310,8 +319,23 @@ impl HilConfig {
             ));
         }
         ini.finish()?;
-        let server = ServerSettings::read(&mut root, &name, tick_s)?;
+        let mut server = ServerSettings::read(&mut root, &name, tick_s)?;
         root.finish()?;
+        // Resolve the iceoryx2 file against this file's directory once, as an absolute path,
+        // so a configuration snapshot (recordings, `ehas-hil config`) finds it from anywhere.
+        let base_dir = Path::new(file)
+            .parent()
+            .map(|p| p.to_path_buf())
+            .unwrap_or_default();
+        if !server.ipc.iceoryx2_config.is_empty() {
+            let joined = base_dir.join(&server.ipc.iceoryx2_config);
+            let abs = std::fs::canonicalize(&joined).unwrap_or_else(|_| {
+                std::env::current_dir()
+                    .map(|d| d.join(&joined))
+                    .unwrap_or(joined.clone())
+            });
+            server.ipc.iceoryx2_config = abs.display().to_string();
+        }
 
         Ok(HilConfig {
             source: file.to_string(),

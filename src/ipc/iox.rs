@@ -23,7 +23,8 @@ use iceoryx2::prelude::*;
 
 use super::{CommandSource, FeedbackSink, IpcError};
 use crate::config::HilConfig;
-use crate::wire::{Command, Feedback, Shadow, Status};
+use crate::faults::FaultSchedule;
+use crate::wire::{Command, FaultControl, Feedback, Shadow, Status};
 
 /// Most feedback samples a subscriber may buffer: a monitor (a fault detector) that must see
 /// every tick subscribes with this buffer and survives 64 ms of its own scheduling delay.
@@ -312,6 +313,228 @@ impl IoxStatusPublisher {
         self.publisher
             .send_copy(*s)
             .map_err(|_| IpcError::Publish("status".into()))?;
+        Ok(())
+    }
+}
+
+/// The plant's fault-control subscriber (non-real-time side): schedule changes sent by
+/// `ehas-hil faults` (or any client) over `<prefix>/fault-control`.
+pub struct IoxFaultControl {
+    sub: Subscriber<ipc::Service, FaultControl, ()>,
+    tick_s: f64,
+    _node: Node<ipc::Service>,
+}
+
+impl IoxFaultControl {
+    /// Creates its own node and the subscriber.
+    pub fn create(cfg: &HilConfig) -> Result<Self, IpcError> {
+        let node = create_node(cfg, "ehas-hil-fault-control")?;
+        let name = ServiceNames::new(&cfg.server.ipc.service_prefix).fault_control;
+        let svc = node
+            .service_builder(&service_name(&name)?)
+            .publish_subscribe::<FaultControl>()
+            .max_publishers(4)
+            .subscriber_max_buffer_size(4)
+            .open_or_create()
+            .map_err(|e| setup_err(format!("service {name}"), e))?;
+        let sub = svc
+            .subscriber_builder()
+            .create()
+            .map_err(|e| setup_err(format!("subscriber {name}"), e))?;
+        Ok(IoxFaultControl {
+            sub,
+            tick_s: cfg.params.tick_s,
+            _node: node,
+        })
+    }
+
+    /// The next request, parsed and validated (oldest first), if one arrived.
+    pub fn take(&self) -> Option<Result<FaultSchedule, String>> {
+        let sample = match self.sub.receive() {
+            Ok(Some(s)) => *s.payload(),
+            Ok(None) => return None,
+            Err(e) => return Some(Err(format!("receive: {e:?}"))),
+        };
+        Some(parse_fault_control(&sample, self.tick_s))
+    }
+}
+
+/// Validates a [`FaultControl`] request into a schedule.
+pub fn parse_fault_control(c: &FaultControl, tick_s: f64) -> Result<FaultSchedule, String> {
+    if c.version != crate::wire::ABI_VERSION {
+        return Err(format!(
+            "version {} (expected {})",
+            c.version,
+            crate::wire::ABI_VERSION
+        ));
+    }
+    match c.op {
+        crate::wire::FAULT_OP_CLEAR => Ok(FaultSchedule::empty()),
+        crate::wire::FAULT_OP_REPLACE => {
+            let text = c.text().ok_or("schedule text is not UTF-8 or too long")?;
+            FaultSchedule::from_toml_str("fault-control", text, tick_s).map_err(|e| e.to_string())
+        }
+        op => Err(format!("unknown op {op}")),
+    }
+}
+
+/// Sends a fault-control request to a running plant (waits up to `wait` for its service).
+pub fn send_fault_control(
+    cfg: &HilConfig,
+    c: &FaultControl,
+    wait: Duration,
+) -> Result<(), IpcError> {
+    let node = create_node(cfg, "ehas-hil-faults")?;
+    let name = ServiceNames::new(&cfg.server.ipc.service_prefix).fault_control;
+    let start = Instant::now();
+    let svc = loop {
+        match node
+            .service_builder(&service_name(&name)?)
+            .publish_subscribe::<FaultControl>()
+            .open()
+        {
+            Ok(s) => break s,
+            Err(e) if start.elapsed() >= wait => {
+                return Err(setup_err(
+                    format!("service {name} (is the plant running?)"),
+                    e,
+                ))
+            }
+            Err(_) => std::thread::sleep(Duration::from_millis(50)),
+        }
+    };
+    let publisher = svc
+        .publisher_builder()
+        .create()
+        .map_err(|e| setup_err(format!("publisher {name}"), e))?;
+    let n = publisher
+        .send_copy(*c)
+        .map_err(|e| IpcError::Publish(format!("fault-control: {e:?}")))?;
+    if n == 0 {
+        return Err(IpcError::Publish(
+            "fault-control: the plant is not subscribed".into(),
+        ));
+    }
+    Ok(())
+}
+
+/// Acknowledgements from a client under test (`<prefix>/ack`), for lockstep playback.
+pub struct AckSubscriber {
+    sub: Subscriber<ipc::Service, crate::wire::Ack, ()>,
+    listener: Listener<ipc::Service>,
+    _node: Node<ipc::Service>,
+}
+
+impl AckSubscriber {
+    /// Creates (or opens) the ack service and its event, and subscribes.
+    pub fn create(cfg: &HilConfig) -> Result<Self, IpcError> {
+        let node = create_node(cfg, "ehas-hil-playback-ack")?;
+        let name = ServiceNames::new(&cfg.server.ipc.service_prefix).ack;
+        let svc = node
+            .service_builder(&service_name(&name)?)
+            .publish_subscribe::<crate::wire::Ack>()
+            .max_publishers(4)
+            .subscriber_max_buffer_size(FEEDBACK_BUFFER)
+            .open_or_create()
+            .map_err(|e| setup_err(format!("service {name}"), e))?;
+        let sub = svc
+            .subscriber_builder()
+            .buffer_size(FEEDBACK_BUFFER)
+            .create()
+            .map_err(|e| setup_err(format!("subscriber {name}"), e))?;
+        let ev_name = format!("{name}-ready");
+        let ev = node
+            .service_builder(&service_name(&ev_name)?)
+            .event()
+            .open_or_create()
+            .map_err(|e| setup_err(format!("event {ev_name}"), e))?;
+        let listener = ev
+            .listener_builder()
+            .create()
+            .map_err(|e| setup_err(format!("listener {ev_name}"), e))?;
+        Ok(AckSubscriber {
+            sub,
+            listener,
+            _node: node,
+        })
+    }
+
+    /// Waits until an acknowledgement of `tick` (or later) arrives; `false` on timeout.
+    pub fn wait_for(&self, tick: u64, timeout: Duration) -> Result<bool, IpcError> {
+        let start = Instant::now();
+        loop {
+            loop {
+                match self.sub.receive() {
+                    Ok(Some(s)) if s.payload().tick >= tick => return Ok(true),
+                    Ok(Some(_)) => {}
+                    Ok(None) => break,
+                    Err(e) => return Err(IpcError::Receive(format!("ack: {e:?}"))),
+                }
+            }
+            let left = timeout.saturating_sub(start.elapsed());
+            if left.is_zero() {
+                return Ok(false);
+            }
+            self.listener
+                .timed_wait(|_| {}, left.min(Duration::from_millis(20)))
+                .map_err(|e| IpcError::Receive(format!("ack-ready: {e:?}")))?;
+        }
+    }
+}
+
+/// A client's acknowledgement publisher (`<prefix>/ack` and its `-ready` event).
+pub struct AckPublisher {
+    publisher: Publisher<ipc::Service, crate::wire::Ack, ()>,
+    notifier: Notifier<ipc::Service>,
+    _node: Node<ipc::Service>,
+}
+
+impl AckPublisher {
+    /// Creates (or opens) the ack service.
+    pub fn create(cfg: &HilConfig, node_name: &str) -> Result<Self, IpcError> {
+        let node = create_node(cfg, node_name)?;
+        let name = ServiceNames::new(&cfg.server.ipc.service_prefix).ack;
+        let svc = node
+            .service_builder(&service_name(&name)?)
+            .publish_subscribe::<crate::wire::Ack>()
+            .max_publishers(4)
+            .subscriber_max_buffer_size(FEEDBACK_BUFFER)
+            .open_or_create()
+            .map_err(|e| setup_err(format!("service {name}"), e))?;
+        let publisher = svc
+            .publisher_builder()
+            .create()
+            .map_err(|e| setup_err(format!("publisher {name}"), e))?;
+        let ev_name = format!("{name}-ready");
+        let ev = node
+            .service_builder(&service_name(&ev_name)?)
+            .event()
+            .open_or_create()
+            .map_err(|e| setup_err(format!("event {ev_name}"), e))?;
+        let notifier = ev
+            .notifier_builder()
+            .create()
+            .map_err(|e| setup_err(format!("notifier {ev_name}"), e))?;
+        Ok(AckPublisher {
+            publisher,
+            notifier,
+            _node: node,
+        })
+    }
+
+    /// Acknowledges `tick`.
+    pub fn ack(&self, tick: u64) -> Result<(), IpcError> {
+        let a = crate::wire::Ack {
+            version: crate::wire::ABI_VERSION,
+            reserved: 0,
+            tick,
+        };
+        self.publisher
+            .send_copy(a)
+            .map_err(|e| IpcError::Publish(format!("ack: {e:?}")))?;
+        self.notifier
+            .notify()
+            .map_err(|e| IpcError::Publish(format!("ack-ready: {e:?}")))?;
         Ok(())
     }
 }

@@ -18,8 +18,8 @@ pub const MAX_HEADER_LEN: usize = 4 << 20;
 /// Largest frame payload accepted; a larger length field is corruption, never an allocation.
 pub const MAX_FRAME_LEN: usize = 64 << 10;
 /// Size of one tick frame on disk, prefix included (fixed-width encoding makes it constant):
-/// 8 + 4 (variant) + 285 (the record).
-pub const TICK_FRAME_BYTES: usize = 297;
+/// 8 + 4 (variant) + 290 (the record).
+pub const TICK_FRAME_BYTES: usize = 302;
 
 /// The bincode configuration of the format: standard, little-endian, fixed-width integers
 /// (enum variant indices are u32, lengths u64, `bool` one byte, `f64` its IEEE bits).
@@ -121,12 +121,20 @@ pub struct Trailer {
 // A short-lived value (encoded or decoded, then unpacked); boxing the tick would allocate per
 // frame.
 #[allow(clippy::large_enum_variant)]
-#[derive(Debug, Clone, Copy, PartialEq, bincode::Encode, bincode::Decode)]
+#[derive(Debug, Clone, PartialEq, bincode::Encode, bincode::Decode)]
 pub enum FrameBody {
     /// One tick (variant 0).
     Tick(TickRecord),
     /// The end-of-recording counters (variant 1).
     End(Trailer),
+    /// The fault schedule changed while running (variant 2): from tick `at_tick` on, the
+    /// schedule is `faults_toml` (empty: no faults). Written just before that tick's frame.
+    FaultChange {
+        /// First tick the new schedule applies to.
+        at_tick: u64,
+        /// The new schedule, as `FaultSchedule::to_toml` writes it.
+        faults_toml: String,
+    },
 }
 
 #[cfg(test)]
@@ -160,6 +168,8 @@ mod tests {
         r.applied.current_ma = -2.5;
         r.feedback.tick = 77;
         r.feedback.deadline_misses = 99;
+        r.cpu_ns = 0x1122_3344;
+        r.fault_swap = true;
         let b = bincode::encode_to_vec(FrameBody::Tick(r), encoding()).unwrap();
         let u64_at = |o: usize| u64::from_le_bytes(b[o..o + 8].try_into().unwrap());
         let f64_at = |o: usize| f64::from_le_bytes(b[o..o + 8].try_into().unwrap());
@@ -172,7 +182,9 @@ mod tests {
         assert_eq!(f64_at(113), -2.5);
         assert_eq!(u64_at(145 + 8), 77);
         assert_eq!(u64_at(145 + 136), 99);
-        assert_eq!(b.len(), 289);
+        assert_eq!(&b[289..293], &0x1122_3344u32.to_le_bytes());
+        assert_eq!(b[293], 1);
+        assert_eq!(b.len(), 294);
         let t = bincode::encode_to_vec(FrameBody::End(Trailer::default()), encoding()).unwrap();
         assert_eq!(t.len(), 28);
         assert_eq!(&t[0..4], &1u32.to_le_bytes());

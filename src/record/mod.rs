@@ -26,7 +26,7 @@ pub use format::{
     HEADER_PREFIX_BYTES, MAGIC, MAX_FRAME_LEN, MAX_HEADER_LEN, TICK_FRAME_BYTES,
 };
 pub use reader::{CorruptFrame, Frames, ReadStatus, Recording};
-pub use summary::{export_csv, summary_text, RecordingSummary, CSV_COLUMNS};
+pub use summary::{export_csv, summary_text, write_csv_row, RecordingSummary, CSV_COLUMNS};
 pub use writer::{Recorder, RecorderStats};
 
 /// Errors of the recording writer and reader. Every message is one line.

@@ -39,6 +39,10 @@ pub struct ReadStatus {
     pub corrupt: Option<CorruptFrame>,
     /// The trailer, if the writer finished cleanly.
     pub trailer: Option<Trailer>,
+    /// Fault schedule changes read so far and not yet taken: `(at_tick, schedule TOML)`.
+    pub fault_changes: Vec<(u64, String)>,
+    /// Every fault schedule change read so far (kept for summaries).
+    pub fault_changes_seen: u64,
     /// Whether the end was reached (cleanly, at a cut or at a bad frame).
     pub done: bool,
 }
@@ -185,6 +189,17 @@ impl Recording {
         &self.status
     }
 
+    /// Takes the fault schedule changes read so far (each was written just before the frame of
+    /// its `at_tick`, so after reading frame `k` every change with `at_tick <= k` is here).
+    pub fn take_fault_changes(&mut self) -> Vec<(u64, String)> {
+        std::mem::take(&mut self.status.fault_changes)
+    }
+
+    /// The next tick frame (`None` at the end); fault changes before it are collected.
+    pub fn next_tick(&mut self) -> Option<Result<TickRecord, RecordError>> {
+        self.next_frame()
+    }
+
     /// The tick frames from where reading is. Ends at the end of the file, silently at a cut
     /// (see [`ReadStatus::truncated`]), or after yielding one error (I/O or a corrupt frame).
     pub fn frames(&mut self) -> Frames<'_> {
@@ -284,6 +299,13 @@ impl Recording {
                     return Some(Ok(r));
                 }
                 FrameBody::End(t) => self.status.trailer = Some(t),
+                FrameBody::FaultChange {
+                    at_tick,
+                    faults_toml,
+                } => {
+                    self.status.fault_changes.push((at_tick, faults_toml));
+                    self.status.fault_changes_seen += 1;
+                }
             }
         }
     }

@@ -369,6 +369,14 @@ fn csv_row(o: &mut String, r: &TickRecord) {
     );
 }
 
+/// Writes one frame as a CSV row (columns [`CSV_COLUMNS`], newline included).
+pub fn write_csv_row(w: &mut dyn Write, r: &TickRecord) -> Result<(), RecordError> {
+    let mut line = String::with_capacity(512);
+    csv_row(&mut line, r);
+    w.write_all(line.as_bytes())
+        .map_err(|e| RecordError::io("writing CSV", e))
+}
+
 /// Writes the remaining frames as CSV (a header line of [`CSV_COLUMNS`], one row per tick
 /// frame) and returns the rows written. A cut file exports its complete frames; a corrupt
 /// frame ends the export with its error after the good rows.

@@ -131,6 +131,28 @@ impl Recorder {
         }
     }
 
+    /// Appends a fault schedule change that applies from `at_tick` (write it just before that
+    /// tick's frame). After a write error this only counts it as dropped.
+    pub fn write_fault_change(&mut self, at_tick: u64, faults_toml: &str) {
+        if self.error.is_some() {
+            self.stats.frames_dropped += 1;
+            return;
+        }
+        let body = FrameBody::FaultChange {
+            at_tick,
+            faults_toml: faults_toml.to_string(),
+        };
+        if let Err(e) = self.append(&body) {
+            self.fail(e.to_string());
+            self.stats.frames_dropped += 1;
+            return;
+        }
+        self.ends.push(self.buf.len());
+        if self.buf.len() >= BUF_CAPACITY {
+            self.flush_buf();
+        }
+    }
+
     /// Encodes a frame at the end of the buffer (length and crc patched in afterwards).
     fn append(&mut self, body: &FrameBody) -> Result<(), RecordError> {
         let start = self.buf.len();

@@ -9,6 +9,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use super::clock::{monotonic_ns, sleep_until_ns, thread_cpu_ns};
 use super::engine::{Engine, Received};
 use crate::config::OverrunPolicy;
+use crate::faults::FaultInjector;
 use crate::ipc::{CommandSource, FeedbackSink};
 use crate::telemetry::tick::{MissCause, RxKind, TickRecord};
 use crate::telemetry::{Consumer, HistSet, Producer};
@@ -75,6 +76,10 @@ pub struct LoopChannels {
     pub hist_full: Producer<Box<HistSet>>,
     /// Empty histogram sets back in.
     pub hist_empty: Consumer<Box<HistSet>>,
+    /// New fault injectors in (built off the real-time thread), swapped in at a tick boundary.
+    pub faults_in: Option<Consumer<Box<FaultInjector>>>,
+    /// Replaced injectors out, to be dropped off the real-time thread.
+    pub faults_out: Option<Producer<Box<FaultInjector>>>,
 }
 
 /// The loop's state, created before the thread goes real-time.
@@ -164,6 +169,19 @@ impl RtLoop {
             };
             let t_rx = monotonic_ns();
 
+            // a new fault schedule takes effect at this tick boundary
+            let mut fault_swap = false;
+            if let (Some(fin), Some(fout)) = (ch.faults_in.as_mut(), ch.faults_out.as_mut()) {
+                // only swap when the old injector can be handed back (never freed here)
+                if !fout.is_full() {
+                    if let Some(mut next) = fin.pop() {
+                        engine.swap_faults(&mut next);
+                        let _ = fout.push(next);
+                        fault_swap = true;
+                    }
+                }
+            }
+
             // 2. step (catch-up: extra steps for the missed cycles)
             let steps = 1 + match s.overrun {
                 OverrunPolicy::CatchUp => missed.min(s.max_catch_up_ticks as u64),
@@ -185,6 +203,7 @@ impl RtLoop {
                     rec.command_rx = cmd.unwrap_or_default();
                     rec.commands_drained = drained;
                 }
+                rec.fault_swap = std::mem::take(&mut fault_swap);
                 if !ch.records.push(rec) {
                     counters.records_dropped.fetch_add(1, Ordering::Relaxed);
                 }
@@ -241,6 +260,8 @@ impl RtLoop {
                 },
                 applied: out.inputs,
                 feedback: fb,
+                cpu_ns: sat32(thread_cpu_ns().saturating_sub(cpu_start)),
+                fault_swap,
             };
             if !ch.records.push(rec) {
                 counters.records_dropped.fetch_add(1, Ordering::Relaxed);

@@ -84,4 +84,10 @@ pub struct TickRecord {
     pub applied: PlantInputs,
     /// The feedback of this tick (as published).
     pub feedback: Feedback,
+    /// Thread CPU time of the tick's work (receive to publish), ns: what the loop used to
+    /// tell its own overruns from the OS's.
+    pub cpu_ns: u32,
+    /// A new fault injector was swapped in at the start of this tick (the recorder writes the
+    /// schedule just before this frame).
+    pub fault_swap: bool,
 }
