@@ -599,12 +599,21 @@ fn run(cli: Cli) -> Result<i32> {
                     ehas_hil::wire::FAULT_CONTROL_TEXT_BYTES
                 );
             };
-            ehas_hil::ipc::iox::send_fault_control(&cfg, &req, Duration::from_secs(5))?;
-            println!(
-                "sent to {}: applies at the plant's next tick boundary",
-                cfg.server.ipc.service_prefix
-            );
-            Ok(0)
+            if ehas_hil::ipc::iox::send_fault_control(&cfg, &req, Duration::from_secs(10))? {
+                let what = if action == "clear" {
+                    "cleared"
+                } else {
+                    "applied"
+                };
+                println!(
+                    "{}: fault schedule {what} at a tick boundary",
+                    cfg.server.ipc.service_prefix
+                );
+                Ok(0)
+            } else {
+                eprintln!("error: the plant rejected the schedule (see its log)");
+                Ok(1)
+            }
         }
         Command::Replay {
             file,

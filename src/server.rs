@@ -251,6 +251,7 @@ pub fn run(
     let status_pub = IoxStatusPublisher::create(cfg)?;
     let fault_control = IoxFaultControl::create(cfg)?;
     let mut pending_faults: std::collections::VecDeque<String> = std::collections::VecDeque::new();
+    let mut fault_counts = FaultCounts::default();
     let tick_s = cfg.params.tick_s;
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
@@ -288,7 +289,7 @@ pub fn run(
                 _ = term => { tracing::info!("SIGTERM: stopping"); break; }
                 _ = until_deadline => { break; }
                 _ = drain.tick() => {
-                    drain_all(&mut rec_rx, &mut hist_full_rx, &mut hist_empty_tx, &mut cumulative, &mut interval, &mut pending_faults, sink);
+                    drain_all(&mut rec_rx, &mut hist_full_rx, &mut hist_empty_tx, &mut cumulative, &mut interval, &mut pending_faults, &mut fault_counts, sink);
                     while faults_old_rx.pop().is_some() {} // old injectors are dropped here, not on the RT thread
                     if let Some(req) = fault_control.take() {
                         match req {
@@ -302,13 +303,16 @@ pub fn run(
                                     tracing::warn!("fault schedule dropped: previous changes not yet applied");
                                 }
                             }
-                            Err(e) => tracing::warn!("fault schedule rejected: {e}"),
+                            Err(e) => {
+                                fault_counts.rejected += 1;
+                                tracing::warn!("fault schedule rejected: {e}");
+                            }
                         }
                     }
                     if handle.is_finished() { break; }
                 }
                 _ = status.tick() => {
-                    let _ = status_pub.publish(&status_of(&counters_nrt, &cumulative, 1));
+                    let _ = status_pub.publish(&status_of(&counters_nrt, &cumulative, 1, fault_counts));
                 }
                 _ = report.tick() => {
                     log_interval(&counters_nrt, &interval);
@@ -328,9 +332,10 @@ pub fn run(
         &mut cumulative,
         &mut interval,
         &mut pending_faults,
+        &mut fault_counts,
         sink,
     );
-    let _ = status_pub.publish(&status_of(&counters, &cumulative, 2));
+    let _ = status_pub.publish(&status_of(&counters, &cumulative, 2, fault_counts));
     drop(dma_guard);
 
     let c = &counters;
@@ -379,10 +384,12 @@ fn drain_all(
     cumulative: &mut HistSet,
     interval: &mut HistSet,
     pending_faults: &mut std::collections::VecDeque<String>,
+    fault_counts: &mut FaultCounts,
     sink: &mut dyn RunSink,
 ) {
     while let Some(r) = rec_rx.pop() {
         if r.fault_swap {
+            fault_counts.applied += 1;
             let toml = pending_faults.pop_front().unwrap_or_default();
             sink.fault_change(r.feedback.tick, &toml);
         }
@@ -396,7 +403,14 @@ fn drain_all(
     }
 }
 
-fn status_of(c: &SharedCounters, h: &HistSet, state: u32) -> Status {
+/// Fault schedule changes seen by the non-real-time side.
+#[derive(Debug, Default, Clone, Copy)]
+struct FaultCounts {
+    applied: u64,
+    rejected: u64,
+}
+
+fn status_of(c: &SharedCounters, h: &HistSet, state: u32, f: FaultCounts) -> Status {
     let ld = |a: &std::sync::atomic::AtomicU64| a.load(Ordering::Relaxed);
     let q = |h: &hdrhistogram::Histogram<u64>, p: f64| {
         if h.is_empty() {
@@ -419,6 +433,8 @@ fn status_of(c: &SharedCounters, h: &HistSet, state: u32) -> Status {
         compute_p99_ns: q(&h.compute, 0.99),
         compute_max_ns: h.compute.max(),
         records_dropped: ld(&c.records_dropped),
+        fault_changes_applied: f.applied,
+        fault_changes_rejected: f.rejected,
     }
 }
 

@@ -86,7 +86,7 @@ typedef struct ehas_shadow {
     double position_diff_m;
 } ehas_shadow;
 
-/* <prefix>/status: about once a second. 96 bytes. */
+/* <prefix>/status: about once a second. 112 bytes. */
 typedef struct ehas_status {
     uint32_t version;
     uint32_t state;                /* 1 running, 2 stopping */
@@ -101,6 +101,8 @@ typedef struct ehas_status {
     uint64_t compute_p99_ns;
     uint64_t compute_max_ns;
     uint64_t records_dropped;
+    uint64_t fault_changes_applied;
+    uint64_t fault_changes_rejected;
 } ehas_status;
 
 #define EHAS_ACK_TYPE_NAME "ehas_hil::Ack_v1"

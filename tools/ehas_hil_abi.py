@@ -97,7 +97,7 @@ class Shadow(ctypes.Structure):
 
 
 class Status(ctypes.Structure):
-    """<prefix>/status: about once a second (96 bytes)."""
+    """<prefix>/status: about once a second (112 bytes)."""
 
     _fields_ = [
         ("version", u32),
@@ -113,6 +113,8 @@ class Status(ctypes.Structure):
         ("compute_p99_ns", u64),
         ("compute_max_ns", u64),
         ("records_dropped", u64),
+        ("fault_changes_applied", u64),
+        ("fault_changes_rejected", u64),
     ]
 
     @staticmethod

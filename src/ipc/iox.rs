@@ -378,31 +378,37 @@ pub fn parse_fault_control(c: &FaultControl, tick_s: f64) -> Result<FaultSchedul
     }
 }
 
-/// Sends a fault-control request to a running plant (waits up to `wait` for its service).
+/// Sends a fault-control request to a running plant and waits (up to `wait`) until the plant
+/// reports it applied or rejected it in its status. Returns `Ok(true)` when applied,
+/// `Ok(false)` when rejected.
+///
+/// The publisher stays alive until then: a sample whose publisher is gone before the plant's
+/// subscriber connected to it is never delivered.
 pub fn send_fault_control(
     cfg: &HilConfig,
     c: &FaultControl,
     wait: Duration,
-) -> Result<(), IpcError> {
+) -> Result<bool, IpcError> {
+    let status = StatusWatcher::connect(cfg, "ehas-hil-faults-status", wait)?;
+    let start = Instant::now();
+    let before = loop {
+        if let Some(s) = status.newest()? {
+            break s;
+        }
+        if start.elapsed() >= wait {
+            return Err(IpcError::Receive(
+                "no status from the plant (is it running?)".into(),
+            ));
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
     let node = create_node(cfg, "ehas-hil-faults")?;
     let name = ServiceNames::new(&cfg.server.ipc.service_prefix).fault_control;
-    let start = Instant::now();
-    let svc = loop {
-        match node
-            .service_builder(&service_name(&name)?)
-            .publish_subscribe::<FaultControl>()
-            .open()
-        {
-            Ok(s) => break s,
-            Err(e) if start.elapsed() >= wait => {
-                return Err(setup_err(
-                    format!("service {name} (is the plant running?)"),
-                    e,
-                ))
-            }
-            Err(_) => std::thread::sleep(Duration::from_millis(50)),
-        }
-    };
+    let svc = node
+        .service_builder(&service_name(&name)?)
+        .publish_subscribe::<FaultControl>()
+        .open()
+        .map_err(|e| setup_err(format!("service {name} (is the plant running?)"), e))?;
     let publisher = svc
         .publisher_builder()
         .create()
@@ -415,7 +421,24 @@ pub fn send_fault_control(
             "fault-control: the plant is not subscribed".into(),
         ));
     }
-    Ok(())
+    let start = Instant::now();
+    loop {
+        if let Some(s) = status.newest()? {
+            if s.fault_changes_applied > before.fault_changes_applied {
+                return Ok(true);
+            }
+            if s.fault_changes_rejected > before.fault_changes_rejected {
+                return Ok(false);
+            }
+        }
+        if start.elapsed() >= wait {
+            return Err(IpcError::Receive(format!(
+                "the plant did not confirm the change within {:.1} s",
+                wait.as_secs_f64()
+            )));
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
 }
 
 /// Acknowledgements from a client under test (`<prefix>/ack`), for lockstep playback.

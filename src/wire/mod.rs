@@ -194,7 +194,7 @@ pub struct Shadow {
 }
 
 /// Plant status, published about once a second by the non-real-time side (service
-/// `<prefix>/status`). 96 bytes.
+/// `<prefix>/status`). 112 bytes.
 ///
 /// | offset | type | field | unit | meaning |
 /// |---|---|---|---|---|
@@ -211,6 +211,8 @@ pub struct Shadow {
 /// | 72 | u64 | compute_p99_ns | ns | compute time p99 since start |
 /// | 80 | u64 | compute_max_ns | ns | compute time max since start |
 /// | 88 | u64 | records_dropped | - | telemetry records dropped (ring full) |
+/// | 96 | u64 | fault_changes_applied | - | fault schedule changes applied while running |
+/// | 104 | u64 | fault_changes_rejected | - | fault schedule changes rejected (invalid) |
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]
 #[type_name("ehas_hil::Status_v1")]
@@ -241,6 +243,10 @@ pub struct Status {
     pub compute_max_ns: u64,
     /// Telemetry records dropped.
     pub records_dropped: u64,
+    /// Fault schedule changes applied while running.
+    pub fault_changes_applied: u64,
+    /// Fault schedule changes rejected.
+    pub fault_changes_rejected: u64,
 }
 
 /// A client's acknowledgement of a feedback sample (service `<prefix>/ack`), used by
@@ -386,7 +392,8 @@ pub fn layouts() -> [(&'static str, &'static str, usize, &'static [FieldLayout])
                 misses_late_wakeup: "uint64_t", misses_compute_overrun: "uint64_t",
                 commands_received: "uint64_t", commands_rejected: "uint64_t",
                 watchdog_trips: "uint64_t", wakeup_p99_ns: "uint64_t", wakeup_max_ns: "uint64_t",
-                compute_p99_ns: "uint64_t", compute_max_ns: "uint64_t", records_dropped: "uint64_t"),
+                compute_p99_ns: "uint64_t", compute_max_ns: "uint64_t", records_dropped: "uint64_t",
+                fault_changes_applied: "uint64_t", fault_changes_rejected: "uint64_t"),
         ),
         (
             "Ack",
@@ -406,7 +413,7 @@ mod tests {
         assert_eq!(std::mem::size_of::<Command>(), 56);
         assert_eq!(std::mem::size_of::<Feedback>(), 144);
         assert_eq!(std::mem::size_of::<Shadow>(), 88);
-        assert_eq!(std::mem::size_of::<Status>(), 96);
+        assert_eq!(std::mem::size_of::<Status>(), 112);
         assert_eq!(std::mem::size_of::<Ack>(), 16);
         assert_eq!(
             std::mem::size_of::<FaultControl>(),
