@@ -139,18 +139,21 @@ pub fn run(
     let rt = cfg.server.rt.clone();
     let period_ns = (cfg.params.tick_s * 1e9).round() as u64;
 
-    let (rec_tx, mut rec_rx) = ring::<TickRecord>(t.ring_capacity);
-    let (hist_full_tx, mut hist_full_rx) = ring::<Box<HistSet>>(4);
+    let (rec_tx, rec_rx) = ring::<TickRecord>(t.ring_capacity);
+    let (hist_full_tx, hist_full_rx) = ring::<Box<HistSet>>(4);
     let (mut hist_empty_tx, hist_empty_rx) = ring::<Box<HistSet>>(4);
     for _ in 0..3 {
         let _ = hist_empty_tx.push(Box::new(HistSet::new(t.histogram_max_ns)));
     }
     let first = Box::new(HistSet::new(t.histogram_max_ns));
+    let mut rings = (rec_rx, hist_full_rx, hist_empty_tx);
     let (mut faults_tx, faults_rx) = ring::<Box<FaultInjector>>(4);
     let (faults_old_tx, mut faults_old_rx) = ring::<Box<FaultInjector>>(8);
     let initial_faults = opts.faults.clone();
-    let mut cumulative = HistSet::new(t.histogram_max_ns);
-    let mut interval = HistSet::new(t.histogram_max_ns);
+    let mut merged = Merged {
+        cumulative: HistSet::new(t.histogram_max_ns),
+        interval: HistSet::new(t.histogram_max_ns),
+    };
 
     let stop = Arc::new(AtomicBool::new(false));
     let counters = Arc::new(SharedCounters::default());
@@ -289,7 +292,7 @@ pub fn run(
                 _ = term => { tracing::info!("SIGTERM: stopping"); break; }
                 _ = until_deadline => { break; }
                 _ = drain.tick() => {
-                    drain_all(&mut rec_rx, &mut hist_full_rx, &mut hist_empty_tx, &mut cumulative, &mut interval, &mut pending_faults, &mut fault_counts, sink);
+                    drain_all(&mut rings, &mut merged, &mut pending_faults, &mut fault_counts, sink);
                     while faults_old_rx.pop().is_some() {} // old injectors are dropped here, not on the RT thread
                     if let Some(req) = fault_control.take() {
                         match req {
@@ -312,11 +315,11 @@ pub fn run(
                     if handle.is_finished() { break; }
                 }
                 _ = status.tick() => {
-                    let _ = status_pub.publish(&status_of(&counters_nrt, &cumulative, 1, fault_counts));
+                    let _ = status_pub.publish(&status_of(&counters_nrt, &merged.cumulative, 1, fault_counts));
                 }
                 _ = report.tick() => {
-                    log_interval(&counters_nrt, &interval);
-                    interval.reset();
+                    log_interval(&counters_nrt, &merged.interval);
+                    merged.interval.reset();
                 }
             }
         }
@@ -326,16 +329,13 @@ pub fn run(
         .join()
         .map_err(|_| ServerError::Thread("panicked".into()))?;
     drain_all(
-        &mut rec_rx,
-        &mut hist_full_rx,
-        &mut hist_empty_tx,
-        &mut cumulative,
-        &mut interval,
+        &mut rings,
+        &mut merged,
         &mut pending_faults,
         &mut fault_counts,
         sink,
     );
-    let _ = status_pub.publish(&status_of(&counters, &cumulative, 2, fault_counts));
+    let _ = status_pub.publish(&status_of(&counters, &merged.cumulative, 2, fault_counts));
     drop(dma_guard);
 
     let c = &counters;
@@ -365,28 +365,39 @@ pub fn run(
                 .iter()
                 .all(|w| !w.contains("cpu_dma_latency")),
         warnings: setup_report.warnings.clone(),
-        histograms: cumulative
+        histograms: merged
+            .cumulative
             .all()
             .iter()
             .map(|(n, h)| (n.to_string(), summary(h)))
             .collect(),
     };
     if let Some(dir) = &opts.out_dir {
-        write_report(dir, &report, &cumulative)?;
+        write_report(dir, &report, &merged.cumulative)?;
     }
     Ok(report)
 }
 
+/// The histograms merged on the non-real-time side.
+struct Merged {
+    cumulative: HistSet,
+    interval: HistSet,
+}
+
+/// Drains the record ring into the sink (fault changes first where a tick swapped) and merges
+/// the histogram sets that came back, returning them emptied.
 fn drain_all(
-    rec_rx: &mut Consumer<TickRecord>,
-    hist_full_rx: &mut Consumer<Box<HistSet>>,
-    hist_empty_tx: &mut Producer<Box<HistSet>>,
-    cumulative: &mut HistSet,
-    interval: &mut HistSet,
+    rings: &mut (
+        Consumer<TickRecord>,
+        Consumer<Box<HistSet>>,
+        Producer<Box<HistSet>>,
+    ),
+    merged: &mut Merged,
     pending_faults: &mut std::collections::VecDeque<String>,
     fault_counts: &mut FaultCounts,
     sink: &mut dyn RunSink,
 ) {
+    let (rec_rx, hist_full_rx, hist_empty_tx) = rings;
     while let Some(r) = rec_rx.pop() {
         if r.fault_swap {
             fault_counts.applied += 1;
@@ -396,8 +407,8 @@ fn drain_all(
         sink.record(&r);
     }
     while let Some(mut h) = hist_full_rx.pop() {
-        cumulative.add(&h);
-        interval.add(&h);
+        merged.cumulative.add(&h);
+        merged.interval.add(&h);
         h.reset();
         let _ = hist_empty_tx.push(h);
     }
