@@ -203,6 +203,12 @@ enum Command {
         /// Output directory.
         #[arg(long, default_value = "out/soak")]
         out: PathBuf,
+        /// Also record every tick of the plant to this file.
+        #[arg(long)]
+        record: Option<PathBuf>,
+        /// Fault schedule for the plant (TOML).
+        #[arg(long)]
+        faults: Option<PathBuf>,
     },
     /// Demo: start the plant and the example controller, run a step sequence for a few
     /// seconds, show the response (table and SVG) and the latency summary.
@@ -764,8 +770,18 @@ fn run(cli: Cli) -> Result<i32> {
             scenario,
             model,
             out,
+            record,
+            faults,
         } => {
             let cfg = load(&cargs)?;
+            let mut plant_args = Vec::new();
+            if let Some(r) = &record {
+                plant_args.extend(["--record".to_string(), r.display().to_string()]);
+            }
+            if let Some(f) = &faults {
+                FaultSchedule::load(f, cfg.params.tick_s)?; // report a bad file here, not in the plant's log
+                plant_args.extend(["--faults".to_string(), f.display().to_string()]);
+            }
             let opts = soak::SoakOptions {
                 config: cargs.config.clone(),
                 sets: cargs.sets.clone(),
@@ -773,7 +789,7 @@ fn run(cli: Cli) -> Result<i32> {
                 duration,
                 mode: model,
                 out: out.clone(),
-                plant_args: Vec::new(),
+                plant_args,
                 trace: false,
             };
             let report = soak::run(&cfg, &opts)?;
