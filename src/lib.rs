@@ -5,6 +5,7 @@
 //! * [`model`]: the two plant models (pure, deterministic, allocation-free `step`).
 //! * [`config`]: strict loading and validation of `hil-config/*.toml`.
 //! * [`faults`]: fault schedules and the per-tick fault injector (plant and sensor faults).
+//! * [`fdl`]: an example fault detector over the feedback stream (pressure relation, supply).
 //! * [`scenario`]: validation scenarios and the offline runner.
 //! * [`validate`]: metrics and plots of simplified against reference.
 //! * [`table`]: piecewise-linear tables.
@@ -13,6 +14,7 @@
 
 pub mod config;
 pub mod faults;
+pub mod fdl;
 pub mod ipc;
 pub mod model;
 pub mod record;
