@@ -180,6 +180,10 @@ enum Command {
         /// Re-simulation: write the re-simulated run as CSV.
         #[arg(long)]
         csv: Option<PathBuf>,
+        /// Re-simulation: run the example fault detector (src/fdl.rs, default settings) on the
+        /// re-simulated feedback and print its detections; with a path, also write them as JSON.
+        #[arg(long, num_args = 0..=1, default_missing_value = "")]
+        fdl: Option<String>,
     },
     /// Soak test: the plant and the example controller as separate processes over real shared
     /// memory, closed loop on a repeating reference profile; prints and writes the report
@@ -634,6 +638,7 @@ fn run(cli: Cli) -> Result<i32> {
             mark,
             out,
             csv,
+            fdl,
         } => {
             let mut rec = Recording::open(&file)?;
             if !rec.header().config_hash_ok() {
@@ -710,7 +715,31 @@ fn run(cli: Cli) -> Result<i32> {
                 None => None,
             };
             let mut csv_err = None;
+            let mut detector = match &fdl {
+                Some(_) => {
+                    let h = rec.header();
+                    let cfg =
+                        HilConfig::from_text("<recorded configuration>", &h.config_toml, &sets)?;
+                    Some(ehas_hil::fdl::Detector::new(
+                        &cfg.params,
+                        ehas_hil::fdl::FdlSettings::default(),
+                        cfg.params.tick_s,
+                    ))
+                }
+                None => None,
+            };
+            let mut detections = Vec::new();
             let report = replay::resimulate(&mut rec, &opts, &mut |r| {
+                if let Some(d) = detector.as_mut() {
+                    if let Some(hit) = d.update(&r.feedback) {
+                        detections.push(serde_json::json!({
+                            "kind": hit.kind.as_str(),
+                            "tick": hit.tick,
+                            "onset_tick": hit.onset_tick,
+                            "residual_pa": hit.residual_pa,
+                        }));
+                    }
+                }
                 if let Some(n) = new_rec.as_mut() {
                     n.write(r);
                 }
@@ -749,6 +778,26 @@ fn run(cli: Cli) -> Result<i32> {
                     d.recorded,
                     d.resimulated
                 ),
+            }
+            if let Some(path) = &fdl {
+                for d in &detections {
+                    println!(
+                        "fdl: {} confirmed at tick {} (onset tick {}), residual {:.3} bar",
+                        d["kind"].as_str().unwrap_or("?"),
+                        d["tick"],
+                        d["onset_tick"],
+                        d["residual_pa"].as_f64().unwrap_or(f64::NAN) * 1e-5
+                    );
+                }
+                if detections.is_empty() {
+                    println!("fdl: no detection");
+                }
+                if !path.is_empty() {
+                    let json =
+                        serde_json::json!({ "detections": detections, "samples": report.ticks });
+                    std::fs::write(path, serde_json::to_string_pretty(&json)?)
+                        .with_context(|| format!("writing {path}"))?;
+                }
             }
             if report.first_diff.is_some() {
                 println!(

@@ -289,6 +289,17 @@ pub fn playback(
         Pace::Lockstep(_) => Some(crate::ipc::iox::AckSubscriber::create(&cfg)?),
         _ => None,
     };
+    if let (Pace::Lockstep(timeout), Some(a)) = (opts.pace, acks.as_ref()) {
+        // lockstep: nothing is published before the client under test listens
+        let wait = timeout.max(Duration::from_secs(30));
+        if !a.wait_for_client(wait) {
+            return Err(ReplayError::Unsupported(format!(
+                "lockstep: no client acknowledging on {}/ack within {:.0} s",
+                cfg.server.ipc.service_prefix,
+                wait.as_secs_f64()
+            )));
+        }
+    }
     let tick_ns = h.tick_ns.max(1);
     let start = monotonic_ns();
     let mut n = 0u64;

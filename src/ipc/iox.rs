@@ -445,6 +445,11 @@ pub fn send_fault_control(
 pub struct AckSubscriber {
     sub: Subscriber<ipc::Service, crate::wire::Ack, ()>,
     listener: Listener<ipc::Service>,
+    svc: iceoryx2::service::port_factory::publish_subscribe::PortFactory<
+        ipc::Service,
+        crate::wire::Ack,
+        (),
+    >,
     _node: Node<ipc::Service>,
 }
 
@@ -478,8 +483,22 @@ impl AckSubscriber {
         Ok(AckSubscriber {
             sub,
             listener,
+            svc,
             _node: node,
         })
+    }
+
+    /// Waits until a client has an ack publisher (it subscribes to the feedback first, so its
+    /// subscriber exists too); `false` on timeout.
+    pub fn wait_for_client(&self, timeout: Duration) -> bool {
+        let start = Instant::now();
+        while start.elapsed() < timeout {
+            if self.svc.dynamic_config().number_of_publishers() > 0 {
+                return true;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        false
     }
 
     /// Waits until an acknowledgement of `tick` (or later) arrives; `false` on timeout.
