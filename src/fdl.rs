@@ -13,7 +13,7 @@
 //! transducers, `Feedback::p_head_pa` / `p_rod_pa`) and the measured supply and return
 //! pressures (`Feedback::supply_pa` / `return_pa`, the rig's supply and return sensors). A
 //! cross-piston (internal) leak adds a flow the relation does not account for and moves the
-//! residual (negative at no load, positive against a large opposing load: docs/faults.md). The
+//! residual (negative at no load, positive against a large opposing load: README "Fault injection"). The
 //! force balance `PH AH - PR AR = L + friction` is not moved by a leak (the pressures still
 //! carry the load); its residual is reported alongside, as a consistency hint (a pressure
 //! transducer fault moves both, a leak only the first).
@@ -67,7 +67,7 @@ pub struct FdlSettings {
 }
 
 impl Default for FdlSettings {
-    /// Defaults for gt-fuel-like actuators (docs/fdl.md gives the measurements behind them).
+    /// Defaults for gt-fuel-like actuators (README "Example fault detector" gives the measurements behind them).
     fn default() -> Self {
         FdlSettings {
             residual_threshold_pa: 0.5e5,
@@ -87,7 +87,7 @@ impl Default for FdlSettings {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum DetectedFault {
     /// The pressure relation is violated while the valve is open: internal (cross-piston)
-    /// leakage (or anything else that breaks the flow continuity: see docs/fdl.md).
+    /// leakage (or anything else that breaks the flow continuity: see README "Example fault detector").
     InternalLeakage,
     /// The measured supply pressure is below the expected supply.
     SupplyLoss,
