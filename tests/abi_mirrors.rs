@@ -92,16 +92,28 @@ fn readme_tables_match() {
     let readme = std::fs::read_to_string("README.md").expect("README.md");
     for (name, type_name, size, fields) in layouts() {
         let heading = format!("#### {name} (`{type_name}`)");
-        let at = readme.find(&heading).unwrap_or_else(|| panic!("README has no section {heading}"));
+        let at = readme
+            .find(&heading)
+            .unwrap_or_else(|| panic!("README has no section {heading}"));
         let section = &readme[at + heading.len()..];
-        let section = &section[..section.find("\n#### ").or_else(|| section.find("\n### ")).unwrap_or(section.len())];
-        assert!(section.contains(&format!("{size} bytes")), "{name}: size {size} not stated");
+        let section = &section[..section
+            .find("\n#### ")
+            .or_else(|| section.find("\n### "))
+            .unwrap_or(section.len())];
+        assert!(
+            section.contains(&format!("{size} bytes")),
+            "{name}: size {size} not stated"
+        );
         let rows: Vec<(usize, String, String)> = section
             .lines()
             .filter(|l| l.starts_with("| ") && !l.starts_with("| offset"))
             .filter_map(|l| {
                 let c: Vec<&str> = l.split('|').map(str::trim).collect();
-                Some((c.get(1)?.parse().ok()?, c.get(2)?.to_string(), c.get(3)?.to_string()))
+                Some((
+                    c.get(1)?.parse().ok()?,
+                    c.get(2)?.to_string(),
+                    c.get(3)?.to_string(),
+                ))
             })
             .collect();
         let expect: Vec<(usize, String, String)> = fields

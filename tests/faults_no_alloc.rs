@@ -3,56 +3,16 @@
 //! `plant_faults` + `sensors` + `active_mask` on a schedule with every fault kind, and during
 //! `swap_in`.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicU64, Ordering};
-
 use ehas_hil::faults::*;
 use ehas_hil::model::PlantOutputs;
 
-struct Counting;
-
-static EVENTS: AtomicU64 = AtomicU64::new(0);
-
-thread_local! {
-    static ARMED: Cell<bool> = const { Cell::new(false) };
-}
-
-fn note() {
-    if ARMED.with(|a| a.get()) {
-        EVENTS.fetch_add(1, Ordering::Relaxed);
-    }
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        note();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        note();
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        note();
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        note();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+#[path = "support/counting_alloc.rs"]
+mod counting_alloc;
 
 /// Heap events (allocations, reallocations, frees) made by `f` on this thread.
 fn heap_events<R>(f: impl FnOnce() -> R) -> (u64, R) {
-    let before = EVENTS.load(Ordering::Relaxed);
-    ARMED.with(|a| a.set(true));
-    let r = f();
-    ARMED.with(|a| a.set(false));
-    (EVENTS.load(Ordering::Relaxed) - before, r)
+    let (r, heap) = counting_alloc::count(f);
+    (heap.events(), r)
 }
 
 fn every_kind() -> FaultSchedule {

@@ -4,10 +4,7 @@
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
 use ehas_hil::config::HilConfig;
@@ -436,41 +433,8 @@ fn same_samples_same_detections_and_gaps_move_the_tick_by_at_most_the_gap() {
 
 // ---------------------------------------------------------------- no allocation per sample
 
-struct Counting;
-
-static HEAP_EVENTS: AtomicU64 = AtomicU64::new(0);
-
-thread_local! {
-    static ARMED: Cell<bool> = const { Cell::new(false) };
-}
-
-fn note() {
-    if ARMED.with(|a| a.get()) {
-        HEAP_EVENTS.fetch_add(1, Ordering::Relaxed);
-    }
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        note();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        note();
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        note();
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        note();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+#[path = "support/counting_alloc.rs"]
+mod counting_alloc;
 
 #[test]
 fn update_allocates_nothing() {
@@ -485,15 +449,15 @@ fn update_allocates_nothing() {
         1.0,
     );
     let mut d = Detector::new(&cfg.params, FdlSettings::default(), cfg.params.tick_s);
-    let before = HEAP_EVENTS.load(Ordering::Relaxed);
-    ARMED.with(|a| a.set(true));
-    let mut n = 0;
-    for fb in run.feedback.iter().chain(&healthy.feedback) {
-        n += d.update(fb).is_some() as u32;
-        let _ = d.detections().len();
-    }
-    ARMED.with(|a| a.set(false));
-    assert_eq!(HEAP_EVENTS.load(Ordering::Relaxed) - before, 0);
+    let (n, heap) = counting_alloc::count(|| {
+        let mut n = 0;
+        for fb in run.feedback.iter().chain(&healthy.feedback) {
+            n += d.update(fb).is_some() as u32;
+            let _ = d.detections().len();
+        }
+        n
+    });
+    assert_eq!(heap.events(), 0, "{heap:?}");
     assert!(n >= 1);
 }
 

@@ -2,8 +2,6 @@
 //! exactly zero, with iceoryx2 exactly one per published sample (iceoryx2 0.10's own
 //! reference-counted sample state, see README "Real-time rules").
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
@@ -15,43 +13,12 @@ use ehas_hil::rt::looper::{LoopChannels, LoopSettings, RtLoop, SharedCounters};
 use ehas_hil::telemetry::{ring, HistSet};
 use ehas_hil::wire::{Command, ABI_VERSION};
 
-struct Counting;
-thread_local! {
-    // per thread, so tests running in parallel never see each other's allocations
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-    static ALLOCS: Cell<u64> = const { Cell::new(0) };
-}
-
-fn bump() {
-    if COUNTING.with(|c| c.get()) {
-        ALLOCS.with(|a| a.set(a.get() + 1));
-    }
-}
-
-// SAFETY: forwards to the system allocator; only counts.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        bump();
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        bump();
-        unsafe { System.realloc(p, l, n) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+#[path = "support/counting_alloc.rs"]
+mod counting_alloc;
 
 fn count<R>(f: impl FnOnce() -> R) -> (R, u64) {
-    let before = ALLOCS.with(|a| a.get());
-    COUNTING.with(|c| c.set(true));
-    let r = f();
-    COUNTING.with(|c| c.set(false));
-    (r, ALLOCS.with(|a| a.get()) - before)
+    let (r, heap) = counting_alloc::count(f);
+    (r, heap.allocs)
 }
 
 fn config(prefix: &str) -> HilConfig {

@@ -6,8 +6,6 @@
 //! count. The first test proves the counter sees a `Vec` allocation, so a `step` that
 //! allocated would fail the others.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::path::PathBuf;
 
 use ehas_hil::config::HilConfig;
@@ -16,49 +14,13 @@ use ehas_hil::model::{
     SimplifiedModel,
 };
 
-struct Counting;
-
-thread_local! {
-    // const-initialised `Cell`s: reading them never allocates (no lazy init, no destructor)
-    static ARMED: Cell<bool> = const { Cell::new(false) };
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-fn note() {
-    // `try_with`: the allocator may run while thread-locals are torn down
-    if ARMED.try_with(|a| a.get()).unwrap_or(false) {
-        let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
-    }
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        note();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        note();
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        note();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+#[path = "support/counting_alloc.rs"]
+mod counting_alloc;
 
 /// Allocations made by this thread while running `f`.
 fn count<R>(f: impl FnOnce() -> R) -> (u64, R) {
-    let before = ALLOCATIONS.with(|n| n.get());
-    ARMED.with(|a| a.set(true));
-    let r = f();
-    ARMED.with(|a| a.set(false));
-    (ALLOCATIONS.with(|n| n.get()) - before, r)
+    let (r, heap) = counting_alloc::count(f);
+    (heap.allocs, r)
 }
 
 fn cfg(sets: &[&str]) -> HilConfig {

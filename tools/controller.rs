@@ -53,6 +53,10 @@ pub struct Args {
     /// Stop after this many feedback samples.
     #[arg(long)]
     max_feedback: Option<u64>,
+    /// Stop (with an error) when no feedback arrives for this many seconds; a warning is
+    /// printed every 5 s of silence either way.
+    #[arg(long)]
+    idle_exit_s: Option<f64>,
     /// How long to wait for the plant to appear, s.
     #[arg(long, default_value_t = 10.0)]
     connect_timeout_s: f64,
@@ -137,6 +141,8 @@ pub fn run(args: Args) -> Result<()> {
     let (mut last_ref, mut last_pos) = (f64::NAN, f64::NAN);
     let mut last_cleanup = Instant::now();
     let mut trace: Vec<(f64, f64, f64, f64, f64)> = Vec::new();
+    let mut last_feedback = Instant::now();
+    let mut next_warning = 5.0;
     while !STOP.load(Ordering::Relaxed) {
         if let Some(d) = args.duration_s {
             if start.elapsed().as_secs_f64() >= d {
@@ -152,8 +158,18 @@ pub fn run(args: Args) -> Result<()> {
             last_cleanup = Instant::now();
         }
         let Some(fb) = ctl.wait_feedback(Duration::from_millis(100))? else {
+            let silent = last_feedback.elapsed().as_secs_f64();
+            if args.idle_exit_s.is_some_and(|t| silent >= t) {
+                bail!("no feedback from the plant for {silent:.1} s");
+            }
+            if silent >= next_warning {
+                eprintln!("controller: no feedback for {silent:.0} s (is the plant running? same user and iceoryx2 config?)");
+                next_warning += 5.0;
+            }
             continue;
         };
+        last_feedback = Instant::now();
+        next_warning = 5.0;
         let now = monotonic_ns();
         if last_tick == Some(fb.tick) {
             continue; // already answered this tick
