@@ -31,6 +31,18 @@ pub struct PlantInputs {
     pub return_pa: f64,
 }
 
+impl PlantInputs {
+    /// No current, no load, the configured supply and return pressures.
+    pub fn at_rest(p: &Params) -> Self {
+        PlantInputs {
+            current_ma: 0.0,
+            load_n: 0.0,
+            supply_pa: p.supply_pa,
+            return_pa: p.return_pa,
+        }
+    }
+}
+
 /// Plant-side faults, applied inside the physics (sensor faults live outside the models).
 ///
 /// The default is a healthy plant. Every field is an offset or factor on the configured value.
@@ -108,6 +120,17 @@ pub struct InitialState {
     pub p_head_pa: Option<f64>,
     /// Initial rod pressure, Pa (as `p_head_pa`).
     pub p_rod_pa: Option<f64>,
+}
+
+impl InitialState {
+    /// At rest at `position_m`, with the default (zero-velocity) chamber pressures.
+    pub fn at(position_m: f64) -> Self {
+        InitialState {
+            position_m,
+            p_head_pa: None,
+            p_rod_pa: None,
+        }
+    }
 }
 
 /// One plant model: `step(inputs, dt) -> outputs`.

@@ -159,19 +159,9 @@ impl ReferenceModel {
             mode: Mode::Stuck,
             last: PlantOutputs::default(),
         };
-        let inputs = PlantInputs {
-            current_ma: 0.0,
-            load_n: 0.0,
-            supply_pa: params.supply_pa,
-            return_pa: params.return_pa,
-        };
         m.reset(
-            &InitialState {
-                position_m: 0.5 * params.stroke_m,
-                p_head_pa: None,
-                p_rod_pa: None,
-            },
-            &inputs,
+            &InitialState::at(0.5 * params.stroke_m),
+            &PlantInputs::at_rest(params),
         );
         m
     }

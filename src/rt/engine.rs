@@ -126,17 +126,8 @@ impl Engine {
             _ => ModelKind::Simplified,
         };
         let mut plant = AnyPlant::new(kind, p);
-        let init = crate::model::InitialState {
-            position_m: cfg.initial_position_m,
-            p_head_pa: None,
-            p_rod_pa: None,
-        };
-        let inputs0 = PlantInputs {
-            current_ma: 0.0,
-            load_n: 0.0,
-            supply_pa: p.supply_pa,
-            return_pa: p.return_pa,
-        };
+        let init = crate::model::InitialState::at(cfg.initial_position_m);
+        let inputs0 = PlantInputs::at_rest(p);
         plant.reset(&init, &inputs0);
         let shadow = if mode == PlantMode::Shadow {
             let mut r = Box::new(ReferenceModel::new(p));
