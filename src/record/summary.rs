@@ -54,6 +54,9 @@ pub struct RecordingSummary {
     pub missed_late_wakeup: u64,
     /// Missed cycles caused by compute overruns (ours).
     pub missed_compute_overrun: u64,
+    /// Of those, the cycles whose overrunning tick spent longest in each phase:
+    /// `[receive (iceoryx2), step (the model), publish (iceoryx2)]`.
+    pub overrun_by_phase: [u64; 3],
     /// Largest wake-up lateness, us.
     pub max_wake_late_us: f64,
     /// Largest tick compute time (wake-up to end), us.
@@ -114,6 +117,7 @@ impl Recording {
         };
         let mut first_deadline = None;
         let mut last_end = 0u64;
+        let mut prev_phases = [0u32; 3];
         for r in self.frames() {
             let r = match r {
                 Ok(r) => r,
@@ -137,8 +141,14 @@ impl Recording {
             match r.miss_cause {
                 MissCause::None => {}
                 MissCause::LateWakeup => s.missed_late_wakeup += r.missed_before as u64,
-                MissCause::ComputeOverrun => s.missed_compute_overrun += r.missed_before as u64,
+                MissCause::ComputeOverrun => {
+                    s.missed_compute_overrun += r.missed_before as u64;
+                    // the previous frame is the tick that overran
+                    let longest = (0..3).max_by_key(|&i| prev_phases[i]).unwrap_or(1);
+                    s.overrun_by_phase[longest] += r.missed_before as u64;
+                }
             }
+            prev_phases = [r.receive_ns, r.step_ns, r.publish_ns];
             s.max_wake_late_us = s.max_wake_late_us.max(wake_late_us(&r));
             s.max_compute_us = s
                 .max_compute_us
@@ -220,8 +230,14 @@ pub fn summary_text(s: &RecordingSummary) -> String {
     );
     let _ = writeln!(
         o,
-        "missed cycles  {} late wake-up (OS), {} compute overrun (ours); max lateness {:.1} us, max compute {:.1} us",
-        s.missed_late_wakeup, s.missed_compute_overrun, s.max_wake_late_us, s.max_compute_us
+        "missed cycles  {} late wake-up (OS), {} compute overrun (ours: {} in receive, {} in the model step, {} in publish); max lateness {:.1} us, max compute {:.1} us",
+        s.missed_late_wakeup,
+        s.missed_compute_overrun,
+        s.overrun_by_phase[0],
+        s.overrun_by_phase[1],
+        s.overrun_by_phase[2],
+        s.max_wake_late_us,
+        s.max_compute_us
     );
     let _ = writeln!(
         o,

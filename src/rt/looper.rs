@@ -126,9 +126,10 @@ impl RtLoop {
             let lateness = wake.saturating_sub(deadline);
             let missed = lateness / period;
             let cpu_start = thread_cpu_ns();
-            // Ours when the previous tick's own work took a whole period of CPU time or more
-            // (thread CPU time, so preemption and steal while computing are not counted as
-            // ours); otherwise the OS woke us late or took the CPU away.
+            // Ours when the previous tick's own work took a whole period or more both in thread
+            // CPU time and in wall time: CPU time below a period means we were preempted (the
+            // OS's), and on a VM a host stall can be booked as CPU time larger than the wall
+            // time it spanned, which is not ours either. Otherwise the OS woke us late.
             let cause = if missed == 0 {
                 MissCause::None
             } else if prev_compute >= period {
@@ -284,7 +285,9 @@ impl RtLoop {
             if s.swap_every_wakeups > 0 && wakeups.is_multiple_of(s.swap_every_wakeups) {
                 self.swap_histograms(ch);
             }
-            prev_compute = thread_cpu_ns().saturating_sub(cpu_start);
+            prev_compute = thread_cpu_ns()
+                .saturating_sub(cpu_start)
+                .min(monotonic_ns().saturating_sub(wake));
             // next deadline: keep the phase, skipping the cycles already missed
             deadline += period * (missed + 1);
             if s.halt_after_misses > 0 && misses_total >= s.halt_after_misses {

@@ -23,9 +23,11 @@ pub enum MissCause {
     #[default]
     None = 0,
     /// The OS woke the thread late, or took the CPU away while it computed: the previous
-    /// tick's work used less than a period of thread CPU time.
+    /// tick's work used less than a period of thread CPU time (or of wall time).
     LateWakeup = 1,
-    /// The previous tick's work used a period or more of thread CPU time (ours).
+    /// The previous tick's work took a period or more, in thread CPU time and in wall time
+    /// (ours: our code, or iceoryx2's on our thread; `receive_ns`/`step_ns`/`publish_ns` of
+    /// that tick say which phase).
     ComputeOverrun = 2,
 }
 
