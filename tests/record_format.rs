@@ -576,7 +576,7 @@ fn file_round_trip_summary_and_csv() {
     let text = summary_text(&s);
     println!("{text}");
     assert!(
-        text.contains("40 late wake-up (OS), 1 compute overrun (ours)"),
+        text.contains("40 late wake-up (OS), 1 compute overrun (ours: 0 in receive, 0 in the model step, 1 in publish)"),
         "{text}"
     );
     assert!(text.contains("complete (trailer present)"), "{text}");
