@@ -2,6 +2,7 @@
 
 use std::fs::File;
 use std::io::{BufWriter, IsTerminal, Write};
+use std::os::unix::fs::FileTypeExt;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -21,15 +22,27 @@ use ehas_hil::telemetry::tick::TickRecord;
 use ehas_hil::validate;
 use ehas_hil::wire::FaultControl;
 
-/// Writes what the server drains into a recording.
-struct RecorderSink(Recorder);
+/// Writes what the server drains into a recording, created once the plant owns its services.
+struct RecorderSink {
+    path: PathBuf,
+    header: RecordingHeader,
+    rec: Option<Recorder>,
+}
 
 impl server::RunSink for RecorderSink {
+    fn start(&mut self) -> Result<(), String> {
+        self.rec = Some(Recorder::create(&self.path, &self.header).map_err(|e| e.to_string())?);
+        Ok(())
+    }
     fn record(&mut self, r: &TickRecord) {
-        self.0.write(r);
+        if let Some(rec) = self.rec.as_mut() {
+            rec.write(r);
+        }
     }
     fn fault_change(&mut self, at_tick: u64, faults_toml: &str) {
-        self.0.write_fault_change(at_tick, faults_toml);
+        if let Some(rec) = self.rec.as_mut() {
+            rec.write_fault_change(at_tick, faults_toml);
+        }
     }
 }
 
@@ -529,10 +542,24 @@ fn run(cli: Cli) -> Result<i32> {
                         },
                         std::env::args().collect::<Vec<_>>().join(" "),
                     );
-                    let mut sink = RecorderSink(Recorder::create(path, &header)?);
+                    if path.exists()
+                        && !path
+                            .metadata()
+                            .map(|m| m.file_type().is_char_device())
+                            .unwrap_or(false)
+                    {
+                        bail!("{}: exists already (a recording is never overwritten; remove it or choose another name)", path.display());
+                    }
+                    let mut sink = RecorderSink {
+                        path: path.clone(),
+                        header,
+                        rec: None,
+                    };
                     let report = server::run(&cfg, &opts, &mut sink)?;
                     print!("{}", server::report_text(&report));
-                    let mut rec = sink.0;
+                    let Some(mut rec) = sink.rec else {
+                        bail!("the recording was never started");
+                    };
                     rec.dropped_upstream(report.records_dropped);
                     match rec.finish() {
                         Ok(s) => {

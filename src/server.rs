@@ -28,6 +28,9 @@ pub enum ServerError {
     /// IPC set-up failed (includes "another plant is running").
     #[error(transparent)]
     Ipc(#[from] IpcError),
+    /// The record sink could not start (e.g. the recording file).
+    #[error("{0}")]
+    Sink(String),
     /// Strict real-time set-up failed.
     #[error(transparent)]
     Setup(#[from] setup::SetupError),
@@ -110,6 +113,12 @@ pub struct RunReport {
 
 /// Where the non-real-time side delivers what the loop produced (the recorder plugs in here).
 pub trait RunSink {
+    /// Called once the plant owns its services (the plant lock is held, the RT thread is
+    /// ready) and before the first record: open files here, so a second plant that is about
+    /// to be refused never touches the first one's output. An error stops the plant.
+    fn start(&mut self) -> Result<(), String> {
+        Ok(())
+    }
     /// One tick record, in tick order.
     fn record(&mut self, r: &TickRecord);
     /// The fault schedule changed from tick `at_tick` on (called just before that tick's
@@ -238,6 +247,11 @@ pub fn run(
             ));
         }
     };
+    if let Err(e) = sink.start() {
+        stop.store(true, Ordering::Relaxed);
+        let _ = handle.join();
+        return Err(ServerError::Sink(e));
+    }
     for w in &setup_report.warnings {
         tracing::warn!("{w}");
     }

@@ -168,17 +168,42 @@ fn watchdog_trips_when_the_controller_is_killed_and_clears_for_a_new_one() {
 #[test]
 fn a_second_plant_on_the_same_services_fails_clearly() {
     let rig = TestRig::new("second");
-    let _plant = rig.spawn_plant("plant1", &[], &[]);
+    let rec = rig.dir.join("first.ehr");
+    let rec_s = rec.display().to_string();
+    let other = rig.dir.join("second.ehr");
+    let mut first = rig.spawn_plant("plant1", &[], &["--record", &rec_s]);
     let watch = rig.connect("second-watch");
     wait_for(&watch, T, |_| true).expect("first plant is up");
-    let mut second = rig.spawn_plant("plant2", &[], &[]);
+    // same services, another recording file: refused by the plant lock, creates no file
+    let mut second = rig.spawn_plant("plant2", &[], &["--record", &other.display().to_string()]);
     let code = second.wait(T);
     assert_ne!(code, Some(0), "a second plant must not run");
     let err = second.stderr_text();
     assert!(err.contains("another plant is already serving"), "{err}");
+    assert!(
+        !other.exists(),
+        "a refused plant leaves no recording behind"
+    );
+    // same recording file: refused too, and the first plant's recording is not touched
+    let mut third = rig.spawn_plant("plant3", &[], &["--record", &rec_s]);
+    assert_ne!(third.wait(T), Some(0));
+    assert!(
+        third.stderr_text().contains("exists already"),
+        "{}",
+        third.stderr_text()
+    );
     // the first one is still serving
     let a = wait_for(&watch, T, |_| true).expect("feedback").tick;
     assert!(wait_for(&watch, T, |f| f.tick > a).is_some());
+    first.signal(libc::SIGTERM);
+    assert_eq!(first.wait(T), Some(0), "{}", first.stderr_text());
+    let mut r = ehas_hil::record::Recording::open(&rec).expect("the first recording opens");
+    let frames = r.read_all().expect("every frame reads");
+    assert!(
+        frames.len() > 10 && !r.status().truncated,
+        "{} frames",
+        frames.len()
+    );
 }
 
 #[test]

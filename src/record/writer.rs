@@ -52,12 +52,31 @@ pub struct Recorder {
 }
 
 impl Recorder {
-    /// Creates (truncates) `path` and writes the header to it. Fails if the header cannot be
+    /// Creates `path` and writes the header to it. Refuses to overwrite an existing file
+    /// (a recording is evidence: nothing is lost by accident). Fails if the header cannot be
     /// written (e.g. `/dev/full`).
     pub fn create(path: &Path, header: &RecordingHeader) -> Result<Recorder, RecordError> {
         let name = path.display().to_string();
-        let file = File::create(path)
-            .map_err(|e| RecordError::io(format!("creating recording {name}"), e))?;
+        // character devices (/dev/full, /dev/null) are opened as they are
+        let is_device = std::fs::metadata(path)
+            .map(|m| {
+                use std::os::unix::fs::FileTypeExt;
+                m.file_type().is_char_device()
+            })
+            .unwrap_or(false);
+        let file = if is_device {
+            std::fs::OpenOptions::new().write(true).open(path)
+        } else {
+            std::fs::OpenOptions::new().write(true).create_new(true).open(path)
+        }
+        .map_err(|e| {
+            let what = if e.kind() == std::io::ErrorKind::AlreadyExists {
+                format!("creating recording {name}: it exists already (not overwritten; remove it or choose another name)")
+            } else {
+                format!("creating recording {name}")
+            };
+            RecordError::io(what, e)
+        })?;
         let sync = file.try_clone().ok();
         let mut r = Recorder::with_writer(Box::new(file), name);
         r.sync = sync;
