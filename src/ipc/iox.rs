@@ -441,6 +441,42 @@ pub fn send_fault_control(
     }
 }
 
+type AckPortFactory = iceoryx2::service::port_factory::publish_subscribe::PortFactory<
+    ipc::Service,
+    crate::wire::Ack,
+    (),
+>;
+
+/// The ack service and its `-ready` event, created or opened with the one set of attributes
+/// both sides use (4 publishers, a subscriber buffer of [`FEEDBACK_BUFFER`]).
+fn ack_services(
+    cfg: &HilConfig,
+    node: &Node<ipc::Service>,
+) -> Result<
+    (
+        AckPortFactory,
+        iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
+        String,
+    ),
+    IpcError,
+> {
+    let name = ServiceNames::new(&cfg.server.ipc.service_prefix).ack;
+    let svc = node
+        .service_builder(&service_name(&name)?)
+        .publish_subscribe::<crate::wire::Ack>()
+        .max_publishers(4)
+        .subscriber_max_buffer_size(FEEDBACK_BUFFER)
+        .open_or_create()
+        .map_err(|e| setup_err(format!("service {name}"), e))?;
+    let ev_name = format!("{name}-ready");
+    let ev = node
+        .service_builder(&service_name(&ev_name)?)
+        .event()
+        .open_or_create()
+        .map_err(|e| setup_err(format!("event {ev_name}"), e))?;
+    Ok((svc, ev, name))
+}
+
 /// Acknowledgements from a client under test (`<prefix>/ack`), for lockstep playback.
 pub struct AckSubscriber {
     sub: Subscriber<ipc::Service, crate::wire::Ack, ()>,
@@ -457,29 +493,16 @@ impl AckSubscriber {
     /// Creates (or opens) the ack service and its event, and subscribes.
     pub fn create(cfg: &HilConfig) -> Result<Self, IpcError> {
         let node = create_node(cfg, "ehas-hil-playback-ack")?;
-        let name = ServiceNames::new(&cfg.server.ipc.service_prefix).ack;
-        let svc = node
-            .service_builder(&service_name(&name)?)
-            .publish_subscribe::<crate::wire::Ack>()
-            .max_publishers(4)
-            .subscriber_max_buffer_size(FEEDBACK_BUFFER)
-            .open_or_create()
-            .map_err(|e| setup_err(format!("service {name}"), e))?;
+        let (svc, ev, name) = ack_services(cfg, &node)?;
         let sub = svc
             .subscriber_builder()
             .buffer_size(FEEDBACK_BUFFER)
             .create()
             .map_err(|e| setup_err(format!("subscriber {name}"), e))?;
-        let ev_name = format!("{name}-ready");
-        let ev = node
-            .service_builder(&service_name(&ev_name)?)
-            .event()
-            .open_or_create()
-            .map_err(|e| setup_err(format!("event {ev_name}"), e))?;
         let listener = ev
             .listener_builder()
             .create()
-            .map_err(|e| setup_err(format!("listener {ev_name}"), e))?;
+            .map_err(|e| setup_err(format!("listener {name}-ready"), e))?;
         Ok(AckSubscriber {
             sub,
             listener,
@@ -535,28 +558,15 @@ impl AckPublisher {
     /// Creates (or opens) the ack service.
     pub fn create(cfg: &HilConfig, node_name: &str) -> Result<Self, IpcError> {
         let node = create_node(cfg, node_name)?;
-        let name = ServiceNames::new(&cfg.server.ipc.service_prefix).ack;
-        let svc = node
-            .service_builder(&service_name(&name)?)
-            .publish_subscribe::<crate::wire::Ack>()
-            .max_publishers(4)
-            .subscriber_max_buffer_size(FEEDBACK_BUFFER)
-            .open_or_create()
-            .map_err(|e| setup_err(format!("service {name}"), e))?;
+        let (svc, ev, name) = ack_services(cfg, &node)?;
         let publisher = svc
             .publisher_builder()
             .create()
             .map_err(|e| setup_err(format!("publisher {name}"), e))?;
-        let ev_name = format!("{name}-ready");
-        let ev = node
-            .service_builder(&service_name(&ev_name)?)
-            .event()
-            .open_or_create()
-            .map_err(|e| setup_err(format!("event {ev_name}"), e))?;
         let notifier = ev
             .notifier_builder()
             .create()
-            .map_err(|e| setup_err(format!("notifier {ev_name}"), e))?;
+            .map_err(|e| setup_err(format!("notifier {name}-ready"), e))?;
         Ok(AckPublisher {
             publisher,
             notifier,
@@ -585,7 +595,7 @@ impl AckPublisher {
 /// the feedback-ready listener to block on.
 pub struct IoxController {
     cmd: Publisher<ipc::Service, Command, ()>,
-    fb: Subscriber<ipc::Service, Feedback, ()>,
+    fb: LatestSubscriber<Feedback>,
     listener: Listener<ipc::Service>,
     names: ServiceNames,
     node: Node<ipc::Service>,
@@ -671,7 +681,7 @@ impl IoxController {
                 Ok((cmd, fb, listener)) => {
                     return Ok(IoxController {
                         cmd,
-                        fb,
+                        fb: LatestSubscriber { sub: fb },
                         listener,
                         names,
                         node,
@@ -754,15 +764,7 @@ impl IoxController {
 
     /// Drains the feedback subscriber and returns the newest sample.
     pub fn newest_feedback(&self) -> Result<Option<Feedback>, IpcError> {
-        let mut newest = None;
-        loop {
-            match self.fb.receive() {
-                Ok(Some(s)) => newest = Some(*s.payload()),
-                Ok(None) => break,
-                Err(e) => return Err(IpcError::Receive(format!("feedback: {e:?}"))),
-            }
-        }
-        Ok(newest)
+        self.fb.newest()
     }
 
     /// Opens the shadow service (shadow mode) for reading.
