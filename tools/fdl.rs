@@ -28,8 +28,8 @@ use iceoryx2::prelude::*;
 use ehas_hil::config::HilConfig;
 use ehas_hil::faults::fault_mask_names;
 use ehas_hil::fdl::{Detection, Detector, FdlSettings};
-use ehas_hil::ipc::iox::{create_node, ServiceNames, FEEDBACK_BUFFER};
-use ehas_hil::wire::{Ack, Feedback, ABI_VERSION};
+use ehas_hil::ipc::iox::{create_node, AckPublisher, ServiceNames, FEEDBACK_BUFFER};
+use ehas_hil::wire::Feedback;
 
 /// Example fault detector: flags internal leakage (pressure relation) and supply loss.
 #[derive(Parser, Debug)]
@@ -185,33 +185,13 @@ fn main() -> Result<()> {
         .create()
         .map_err(|e| anyhow!("listener {}: {e:?}", names.feedback_ready))?;
 
-    // Optional acknowledgements: `<prefix>/ack` (and its `-ready` event, which the player
-    // blocks on). The service may not exist on a live plant: open it or create it, with the
-    // same attributes the player uses (4 publishers, a 64-sample subscriber buffer).
-    let ack_ports = if args.ack {
-        let ack_name = ServiceName::new(&names.ack).map_err(|e| anyhow!("{e:?}"))?;
-        let svc = node
-            .service_builder(&ack_name)
-            .publish_subscribe::<Ack>()
-            .max_publishers(4)
-            .subscriber_max_buffer_size(FEEDBACK_BUFFER)
-            .open_or_create()
-            .map_err(|e| anyhow!("service {}: {e:?}", names.ack))?;
-        let publisher = svc
-            .publisher_builder()
-            .create()
-            .map_err(|e| anyhow!("publisher {}: {e:?}", names.ack))?;
-        let ev_text = format!("{}-ready", names.ack);
-        let ev_name = ServiceName::new(&ev_text).map_err(|e| anyhow!("{e:?}"))?;
-        let notifier = node
-            .service_builder(&ev_name)
-            .event()
-            .open_or_create()
-            .map_err(|e| anyhow!("event {ev_text}: {e:?}"))?
-            .notifier_builder()
-            .create()
-            .map_err(|e| anyhow!("notifier {ev_text}: {e:?}"))?;
-        Some((publisher, notifier))
+    // Optional acknowledgements on `<prefix>/ack` (and its `-ready` event, which the player
+    // blocks on), created or opened with the attributes the player uses.
+    let acks = if args.ack {
+        Some(AckPublisher::create(
+            &cfg,
+            &format!("{}-ack", args.node_name),
+        )?)
     } else {
         None
     };
@@ -300,18 +280,8 @@ fn main() -> Result<()> {
                 report.detections.push(r);
             }
             // Acknowledge after processing, so lockstep playback never runs ahead of us.
-            if let Some((publisher, notifier)) = &ack_ports {
-                let ack = Ack {
-                    version: ABI_VERSION,
-                    reserved: 0,
-                    tick: fb.tick,
-                };
-                publisher
-                    .send_copy(ack)
-                    .map_err(|e| anyhow!("publishing ack: {e:?}"))?;
-                notifier
-                    .notify()
-                    .map_err(|e| anyhow!("notifying ack: {e:?}"))?;
+            if let Some(a) = &acks {
+                a.ack(fb.tick)?;
                 report.acks_sent += 1;
             }
             if args
