@@ -224,6 +224,7 @@ impl RtLoop {
                 }
             }
             let end = monotonic_ns();
+            let cpu_ns = thread_cpu_ns().saturating_sub(cpu_start);
 
             // 4. timings and hand-off
             let h = &mut self.hist;
@@ -261,7 +262,7 @@ impl RtLoop {
                 },
                 applied: out.inputs,
                 feedback: fb,
-                cpu_ns: sat32(thread_cpu_ns().saturating_sub(cpu_start)),
+                cpu_ns: sat32(cpu_ns),
                 fault_swap,
             };
             if !ch.records.push(rec) {
@@ -285,9 +286,7 @@ impl RtLoop {
             if s.swap_every_wakeups > 0 && wakeups.is_multiple_of(s.swap_every_wakeups) {
                 self.swap_histograms(ch);
             }
-            prev_compute = thread_cpu_ns()
-                .saturating_sub(cpu_start)
-                .min(monotonic_ns().saturating_sub(wake));
+            prev_compute = cpu_ns.min(end.saturating_sub(wake));
             // next deadline: keep the phase, skipping the cycles already missed
             deadline += period * (missed + 1);
             if s.halt_after_misses > 0 && misses_total >= s.halt_after_misses {
