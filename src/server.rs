@@ -265,15 +265,27 @@ pub fn run(
     );
 
     let started = Instant::now();
-    let status_pub = IoxStatusPublisher::create(cfg)?;
-    let fault_control = IoxFaultControl::create(cfg)?;
+    // The non-real-time side's ports and runtime; if any fails, stop the RT thread first.
+    let nrt = (|| -> Result<_, ServerError> {
+        let status_pub = IoxStatusPublisher::create(cfg)?;
+        let fault_control = IoxFaultControl::create(cfg)?;
+        let runtime = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .map_err(|e| ServerError::Runtime(e.to_string()))?;
+        Ok((status_pub, fault_control, runtime))
+    })();
+    let (status_pub, fault_control, runtime) = match nrt {
+        Ok(x) => x,
+        Err(e) => {
+            stop.store(true, Ordering::Relaxed);
+            let _ = handle.join();
+            return Err(e);
+        }
+    };
     let mut pending_faults: std::collections::VecDeque<String> = std::collections::VecDeque::new();
     let mut fault_counts = FaultCounts::default();
     let tick_s = cfg.params.tick_s;
-    let runtime = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .map_err(|e| ServerError::Runtime(e.to_string()))?;
     let report_every = Duration::from_secs_f64(cfg.server.telemetry.report_interval_s);
     let duration = opts.duration;
     let counters_nrt = Arc::clone(&counters);
