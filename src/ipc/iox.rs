@@ -75,6 +75,34 @@ fn service_name(name: &str) -> Result<ServiceName, IpcError> {
     ServiceName::new(name).map_err(|e| setup_err(format!("service name {name:?}"), e))
 }
 
+type PubSubFactory<T> =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
+
+/// A publisher on `svc` (named `name` in errors).
+fn publisher_of<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    svc: &PubSubFactory<T>,
+    name: &str,
+) -> Result<Publisher<ipc::Service, T, ()>, IpcError> {
+    svc.publisher_builder()
+        .create()
+        .map_err(|e| setup_err(format!("publisher {name}"), e))
+}
+
+/// A subscriber on `svc`, with a buffer of `buffer` samples if given.
+fn subscriber_of<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    svc: &PubSubFactory<T>,
+    name: &str,
+    buffer: Option<usize>,
+) -> Result<Subscriber<ipc::Service, T, ()>, IpcError> {
+    let b = svc.subscriber_builder();
+    let b = match buffer {
+        Some(n) => b.buffer_size(n),
+        None => b,
+    };
+    b.create()
+        .map_err(|e| setup_err(format!("subscriber {name}"), e))
+}
+
 /// Loads the iceoryx2 configuration named by the parameter file (or iceoryx2's defaults).
 pub fn iceoryx2_config(cfg: &HilConfig) -> Result<Config, IpcError> {
     match cfg.iceoryx2_config_path() {
@@ -184,11 +212,7 @@ impl IoxPlant {
             .max_publishers(8)
             .open_or_create()
             .map_err(|e| setup_err(format!("service {}", names.command), e))?;
-        let sub = cmd_svc
-            .subscriber_builder()
-            .buffer_size(1)
-            .create()
-            .map_err(|e| setup_err(format!("subscriber {}", names.command), e))?;
+        let sub = subscriber_of(&cmd_svc, &names.command, Some(1))?;
         let fb_svc = node
             .service_builder(&service_name(&names.feedback)?)
             .publish_subscribe::<Feedback>()
@@ -222,11 +246,7 @@ impl IoxPlant {
                 .max_publishers(1)
                 .open_or_create()
                 .map_err(|e| setup_err(format!("service {}", names.shadow), e))?;
-            Some(
-                svc.publisher_builder()
-                    .create()
-                    .map_err(|e| setup_err(format!("publisher {}", names.shadow), e))?,
-            )
+            Some(publisher_of(&svc, &names.shadow)?)
         } else {
             None
         };
@@ -298,10 +318,7 @@ impl IoxStatusPublisher {
             .subscriber_max_buffer_size(1)
             .open_or_create()
             .map_err(|e| setup_err(format!("service {name}"), e))?;
-        let publisher = svc
-            .publisher_builder()
-            .create()
-            .map_err(|e| setup_err(format!("publisher {name}"), e))?;
+        let publisher = publisher_of(&svc, &name)?;
         Ok(IoxStatusPublisher {
             publisher,
             _node: node,
@@ -337,10 +354,7 @@ impl IoxFaultControl {
             .subscriber_max_buffer_size(4)
             .open_or_create()
             .map_err(|e| setup_err(format!("service {name}"), e))?;
-        let sub = svc
-            .subscriber_builder()
-            .create()
-            .map_err(|e| setup_err(format!("subscriber {name}"), e))?;
+        let sub = subscriber_of(&svc, &name, None)?;
         Ok(IoxFaultControl {
             sub,
             tick_s: cfg.params.tick_s,
@@ -409,10 +423,7 @@ pub fn send_fault_control(
         .publish_subscribe::<FaultControl>()
         .open()
         .map_err(|e| setup_err(format!("service {name} (is the plant running?)"), e))?;
-    let publisher = svc
-        .publisher_builder()
-        .create()
-        .map_err(|e| setup_err(format!("publisher {name}"), e))?;
+    let publisher = publisher_of(&svc, &name)?;
     let n = publisher
         .send_copy(*c)
         .map_err(|e| IpcError::Publish(format!("fault-control: {e:?}")))?;
@@ -494,11 +505,7 @@ impl AckSubscriber {
     pub fn create(cfg: &HilConfig) -> Result<Self, IpcError> {
         let node = create_node(cfg, "ehas-hil-playback-ack")?;
         let (svc, ev, name) = ack_services(cfg, &node)?;
-        let sub = svc
-            .subscriber_builder()
-            .buffer_size(FEEDBACK_BUFFER)
-            .create()
-            .map_err(|e| setup_err(format!("subscriber {name}"), e))?;
+        let sub = subscriber_of(&svc, &name, Some(FEEDBACK_BUFFER))?;
         let listener = ev
             .listener_builder()
             .create()
@@ -559,10 +566,7 @@ impl AckPublisher {
     pub fn create(cfg: &HilConfig, node_name: &str) -> Result<Self, IpcError> {
         let node = create_node(cfg, node_name)?;
         let (svc, ev, name) = ack_services(cfg, &node)?;
-        let publisher = svc
-            .publisher_builder()
-            .create()
-            .map_err(|e| setup_err(format!("publisher {name}"), e))?;
+        let publisher = publisher_of(&svc, &name)?;
         let notifier = ev
             .notifier_builder()
             .create()
@@ -617,10 +621,7 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> LatestSubscriber<T> {
             .publish_subscribe::<T>()
             .open()
             .map_err(|e| setup_err(format!("service {name}"), e))?;
-        let sub = svc
-            .subscriber_builder()
-            .create()
-            .map_err(|e| setup_err(format!("subscriber {name}"), e))?;
+        let sub = subscriber_of(&svc, name, None)?;
         Ok(LatestSubscriber { sub })
     }
 
@@ -727,14 +728,8 @@ impl IoxController {
             .publish_subscribe::<Command>()
             .open()
             .map_err(|e| setup_err(format!("service {}", names.command), e))?;
-        let cmd = cmd_svc
-            .publisher_builder()
-            .create()
-            .map_err(|e| setup_err(format!("publisher {}", names.command), e))?;
-        let fb = fb_svc
-            .subscriber_builder()
-            .create()
-            .map_err(|e| setup_err(format!("subscriber {}", names.feedback), e))?;
+        let cmd = publisher_of(&cmd_svc, &names.command)?;
+        let fb = subscriber_of(&fb_svc, &names.feedback, None)?;
         let listener = ev
             .listener_builder()
             .create()
