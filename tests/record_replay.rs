@@ -100,8 +100,23 @@ fn record_live(rig: &TestRig) -> std::path::PathBuf {
 fn record_then_replay() {
     let rig = TestRig::new("replay");
     let rec = record_live(&rig);
-    let live = frames(&rec);
+    let mut opened = Recording::open(&rec).expect("open");
+    let live = opened.read_all().expect("frames");
     assert!(live.len() > 2500, "{} frames", live.len());
+    let trailer = opened
+        .status()
+        .trailer
+        .expect("a complete recording has its trailer");
+    assert_eq!(
+        trailer.frames,
+        live.len() as u64,
+        "the trailer counts tick frames only"
+    );
+    assert_eq!(
+        opened.status().fault_changes_seen,
+        1,
+        "one schedule change recorded"
+    );
     assert!(
         live.iter().any(|r| r.fault_swap),
         "the change is marked in the recording"

@@ -135,40 +135,38 @@ impl Recorder {
 
     /// Appends one tick frame. After a write error this only counts the frame as dropped.
     pub fn write(&mut self, rec: &TickRecord) {
-        if self.error.is_some() {
-            self.stats.frames_dropped += 1;
-            return;
-        }
-        if let Err(e) = self.append(&FrameBody::Tick(*rec)) {
-            self.fail(e.to_string());
-            self.stats.frames_dropped += 1;
-            return;
-        }
-        self.ends.push(self.buf.len());
-        if self.buf.len() >= BUF_CAPACITY {
-            self.flush_buf();
-        }
+        self.push(&FrameBody::Tick(*rec), true);
     }
 
     /// Appends a fault schedule change that applies from `at_tick` (write it just before that
-    /// tick's frame). After a write error this only counts it as dropped.
+    /// tick's frame). It is not a tick frame: the counts of frames written and dropped are of
+    /// tick frames only.
     pub fn write_fault_change(&mut self, at_tick: u64, faults_toml: &str) {
-        if self.error.is_some() {
-            self.stats.frames_dropped += 1;
-            return;
-        }
         let body = FrameBody::FaultChange {
             at_tick,
             faults_toml: faults_toml.to_string(),
         };
-        if let Err(e) = self.append(&body) {
-            self.fail(e.to_string());
-            self.stats.frames_dropped += 1;
-            return;
+        self.push(&body, false);
+    }
+
+    /// Buffers one frame; after a write error it only counts dropped tick frames.
+    fn push(&mut self, body: &FrameBody, is_tick: bool) {
+        if self.error.is_none() {
+            match self.append(body) {
+                Ok(()) => {
+                    if is_tick {
+                        self.ends.push(self.buf.len());
+                    }
+                    if self.buf.len() >= BUF_CAPACITY {
+                        self.flush_buf();
+                    }
+                    return;
+                }
+                Err(e) => self.fail(e.to_string()),
+            }
         }
-        self.ends.push(self.buf.len());
-        if self.buf.len() >= BUF_CAPACITY {
-            self.flush_buf();
+        if is_tick {
+            self.stats.frames_dropped += 1;
         }
     }
 
