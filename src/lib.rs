@@ -17,6 +17,7 @@ pub mod faults;
 pub mod fdl;
 pub mod ipc;
 pub mod model;
+pub mod notify;
 pub mod record;
 pub mod replay;
 pub mod rt;

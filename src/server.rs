@@ -290,12 +290,27 @@ pub fn run(
     let duration = opts.duration;
     let counters_nrt = Arc::clone(&counters);
     let stop_nrt = Arc::clone(&stop);
+    let notifier = crate::notify::Notifier::from_env();
+    if let Some(n) = &notifier {
+        let msg = format!("READY=1\nSTATUS=serving {}", cfg.server.ipc.service_prefix);
+        if let Err(e) = n.send(&msg) {
+            tracing::warn!("sd_notify READY: {e}");
+        }
+    }
+    // keep-alive at half systemd's watchdog period, only while the loop makes progress
+    let keepalive_every = notifier
+        .as_ref()
+        .and_then(|n| n.watchdog())
+        .map(|w| w / 2)
+        .unwrap_or(Duration::from_secs(3600));
+    let mut last_ticks = 0u64;
 
     runtime.block_on(async {
         let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
         let mut drain = tokio::time::interval(Duration::from_millis(20));
         let mut report = tokio::time::interval(report_every);
         let mut status = tokio::time::interval(Duration::from_secs(1));
+        let mut keepalive = tokio::time::interval(keepalive_every);
         report.tick().await;
         let deadline = duration.map(|d| tokio::time::Instant::now() + d);
         loop {
@@ -347,9 +362,25 @@ pub fn run(
                     log_interval(&counters_nrt, &merged.interval);
                     merged.interval.reset();
                 }
+                _ = keepalive.tick() => {
+                    if let Some(n) = notifier.as_ref().filter(|n| n.watchdog().is_some()) {
+                        let ticks = counters_nrt.ticks.load(Ordering::Relaxed);
+                        if ticks > last_ticks {
+                            if let Err(e) = n.send("WATCHDOG=1") {
+                                tracing::warn!("sd_notify WATCHDOG: {e}");
+                            }
+                        } else {
+                            tracing::warn!(ticks, "the real-time loop made no progress: watchdog keep-alive withheld");
+                        }
+                        last_ticks = ticks;
+                    }
+                }
             }
         }
     });
+    if let Some(n) = &notifier {
+        let _ = n.send("STOPPING=1");
+    }
     stop_nrt.store(true, Ordering::Relaxed);
     let exit = handle
         .join()
