@@ -289,7 +289,7 @@ pub const FAULT_OP_CLEAR: u32 = 2;
 /// | 4 | u32 | op | - | [`FAULT_OP_REPLACE`] or [`FAULT_OP_CLEAR`] |
 /// | 8 | u32 | text_len | bytes | length of the schedule text |
 /// | 12 | u32 | reserved | - | 0 |
-/// | 16 | u8[8192] | text | - | fault schedule TOML |
+/// | 16 | `u8[8192]` | text | - | fault schedule TOML |
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
 #[type_name("ehas_hil::FaultControl_v1")]
