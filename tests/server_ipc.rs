@@ -268,3 +268,32 @@ fn shadow_mode_publishes_both_models() {
     .expect("json");
     assert_eq!(s["mode"], "shadow");
 }
+
+#[test]
+fn real_time_set_up_failures_warn_or_fail_when_strict() {
+    let rig = TestRig::new("rtsetup");
+    // CPU 4000 does not exist here: pinning fails
+    let mut warn = rig.spawn_plant("warn", &["rt.cpu_affinity=[4000]"], &["--duration", "1s"]);
+    assert_eq!(
+        warn.wait(T),
+        Some(0),
+        "a warning, not an error: {}",
+        warn.stderr_text()
+    );
+    let err = warn.stderr_text();
+    assert!(
+        err.contains("CPU affinity [4000]") && err.contains("WARN"),
+        "{err}"
+    );
+    let mut strict = rig.spawn_plant(
+        "strict",
+        &["rt.cpu_affinity=[4000]", "rt.strict=true"],
+        &["--duration", "1s"],
+    );
+    assert_ne!(strict.wait(T), Some(0));
+    let err = strict.stderr_text();
+    assert!(
+        err.contains("real-time set-up failed (rt.strict = true): CPU affinity [4000]"),
+        "{err}"
+    );
+}
