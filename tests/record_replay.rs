@@ -200,3 +200,42 @@ fn record_then_replay() {
         "{text}"
     );
 }
+
+#[test]
+fn a_writer_that_falls_behind_drops_counted_frames_and_the_loop_keeps_its_tick() {
+    let rig = TestRig::new("droprec");
+    // a 16-record ring drained every 20 ms cannot hold 20 ticks: records are dropped, counted
+    let rec = rig.dir.join("drops.ehr");
+    let mut plant = rig.spawn_plant(
+        "plant",
+        &["telemetry.ring_capacity=16"],
+        &["--record", &rec.display().to_string(), "--duration", "1s"],
+    );
+    let code = plant.wait(T);
+    let out = plant.stdout_text();
+    assert_eq!(code, Some(1), "dropped frames make the run exit 1: {out}");
+    assert!(
+        out.contains("dropped") && !out.contains(" 0 dropped"),
+        "{out}"
+    );
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(rig.dir.join("plant/summary.json")).expect("summary"),
+    )
+    .expect("json");
+    let dropped = summary["records_dropped"].as_u64().unwrap_or(0);
+    let ticks = summary["ticks"].as_u64().unwrap_or(0);
+    assert!(
+        dropped > 0 && ticks > 800,
+        "the loop kept its tick: {summary}"
+    );
+    // the file reads to its end; the missing ticks are visible; re-simulation says why it stops
+    let (code, text) = run(&["inspect", &rec.display().to_string()]);
+    assert_eq!(code, 0, "{text}");
+    assert!(
+        text.contains(&format!("{dropped} records upstream")),
+        "{text}"
+    );
+    let (code, text) = run(&["replay", &rec.display().to_string(), "--resimulate"]);
+    assert_ne!(code, 0);
+    assert!(text.contains("frames dropped while recording"), "{text}");
+}
