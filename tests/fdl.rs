@@ -51,19 +51,7 @@ fn drive(
     let dt = cfg.params.tick_s;
     let n = sc.ticks(dt).min((max_s / dt).round() as u64);
     let mut e = Engine::with_faults(&cfg, mode, faults);
-    let mut pi = match &sc.drive {
-        Drive::ClosedLoop {
-            kp_ma_per_m,
-            ki_ma_per_m_s,
-            ..
-        } => Some(PiController {
-            kp_ma_per_m: *kp_ma_per_m,
-            ki_ma_per_m_s: *ki_ma_per_m_s,
-            i_max_ma: cfg.params.valve_i_max_ma,
-            integral_ma: 0.0,
-        }),
-        Drive::OpenLoop { .. } => None,
-    };
+    let mut pi = PiController::for_drive(&sc.drive, cfg.params.valve_i_max_ma);
     let mut pos = sc.initial.position_m;
     let mut run = Run {
         feedback: Vec::with_capacity(n as usize),

@@ -105,22 +105,18 @@ pub fn run(args: Args) -> Result<()> {
     }
     let cfg = HilConfig::load(&args.config, &args.sets)?;
     let sc = Scenario::load(&args.scenario, &cfg)?;
-    let Drive::ClosedLoop {
-        reference_m,
-        kp_ma_per_m,
-        ki_ma_per_m_s,
-    } = &sc.drive
-    else {
+    let Drive::ClosedLoop { reference_m, .. } = &sc.drive else {
         bail!(
             "{}: the controller follows a closed_loop scenario (drive.mode = \"closed_loop\")",
             args.scenario.display()
         );
     };
-    let mut pi = PiController {
-        kp_ma_per_m: *kp_ma_per_m,
-        ki_ma_per_m_s: *ki_ma_per_m_s,
-        i_max_ma: cfg.params.valve_i_max_ma,
-        integral_ma: 0.0,
+    // P or PI with the scenario's gains, saturated at the valve's full opening
+    let Some(mut pi) = PiController::for_drive(&sc.drive, cfg.params.valve_i_max_ma) else {
+        bail!(
+            "{}: no controller in this scenario",
+            args.scenario.display()
+        );
     };
     let ctl = IoxController::connect(
         &cfg,

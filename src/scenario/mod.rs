@@ -417,6 +417,24 @@ pub struct PiController {
 }
 
 impl PiController {
+    /// The controller a scenario's drive asks for (`None` in open loop), saturated at
+    /// `i_max_ma`, with its integral at zero.
+    pub fn for_drive(drive: &Drive, i_max_ma: f64) -> Option<PiController> {
+        match drive {
+            Drive::ClosedLoop {
+                kp_ma_per_m,
+                ki_ma_per_m_s,
+                ..
+            } => Some(PiController {
+                kp_ma_per_m: *kp_ma_per_m,
+                ki_ma_per_m_s: *ki_ma_per_m_s,
+                i_max_ma,
+                integral_ma: 0.0,
+            }),
+            Drive::OpenLoop { .. } => None,
+        }
+    }
+
     /// The current for a reference and a measured position; `dt_s` advances the integral.
     pub fn update(&mut self, reference_m: f64, position_m: f64, dt_s: f64) -> f64 {
         let e = reference_m - position_m;
@@ -443,19 +461,7 @@ pub fn run(
     let n = scenario.ticks(dt);
     let env0 = scenario.environment_at(cfg, 0.0);
     plant.reset(&scenario.initial, &env0);
-    let mut ctl = match &scenario.drive {
-        Drive::ClosedLoop {
-            kp_ma_per_m,
-            ki_ma_per_m_s,
-            ..
-        } => Some(PiController {
-            kp_ma_per_m: *kp_ma_per_m,
-            ki_ma_per_m_s: *ki_ma_per_m_s,
-            i_max_ma: cfg.params.valve_i_max_ma,
-            integral_ma: 0.0,
-        }),
-        Drive::OpenLoop { .. } => None,
-    };
+    let mut ctl = PiController::for_drive(&scenario.drive, cfg.params.valve_i_max_ma);
     let mut rows = Vec::with_capacity(n as usize + 1);
     let mut out = plant.outputs();
     for k in 0..=n {
