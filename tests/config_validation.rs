@@ -168,6 +168,7 @@ fn every_file_under_hil_config_loads() {
                 let again = write_temp("roundtrip.toml", &cfg.to_toml());
                 let cfg2 = HilConfig::load(&again, &[]).unwrap_or_else(|e| panic!("{e}"));
                 assert_eq!(cfg.params, cfg2.params, "{}", rel.display());
+                assert_eq!(cfg.server, cfg2.server, "{}", rel.display());
                 n_params += 1;
             }
             (2, "scenarios", "toml") => {
@@ -453,4 +454,250 @@ fn bad_scenario_is_rejected_by_validate() {
     assert!(!out.status.success() && out.status.code() != Some(101));
     assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
     assert!(stderr.contains("bad-scenario.toml") && stderr.contains("duraton_s"));
+}
+
+// ---------------------------------------------------------------------------------------------
+// The resolved configuration written back (`config`, recordings)
+
+/// The resolved parts of a configuration (not where it was loaded from).
+fn resolved(
+    c: &HilConfig,
+) -> (
+    &ehas_hil::model::Params,
+    f64,
+    &ehas_hil::config::ServerSettings,
+) {
+    (&c.params, c.initial_position_m, &c.server)
+}
+
+/// Writes `cfg.to_toml()` to a file beside an iceoryx2.toml and loads it again.
+fn round_trip(cfg: &HilConfig) -> HilConfig {
+    let dir = temp_dir();
+    std::fs::copy(
+        root().join("hil-config/iceoryx2.toml"),
+        dir.join("iceoryx2.toml"),
+    )
+    .unwrap();
+    let path = dir.join("again.toml");
+    std::fs::write(&path, cfg.to_toml()).unwrap();
+    HilConfig::load(&path, &[]).unwrap_or_else(|e| panic!("{e}\n{}", cfg.to_toml()))
+}
+
+#[test]
+fn to_toml_round_trips_every_shipped_parameter_set_and_every_section() {
+    for path in parameter_sets() {
+        let cfg = HilConfig::load(&path, &[]).unwrap();
+        let again = round_trip(&cfg);
+        assert_eq!(resolved(&cfg), resolved(&again), "{}", path.display());
+        // and writing is stable: the second text is the first
+        assert_eq!(cfg.to_toml(), again.to_toml(), "{}", path.display());
+        // every section of the file is written
+        let table = ehas_hil::config::parse_toml("x", &cfg.to_toml()).unwrap();
+        for section in [
+            "pressure",
+            "cylinder",
+            "fluid",
+            "friction",
+            "valve",
+            "leak",
+            "simulation",
+            "initial",
+            "rt",
+            "ipc",
+            "watchdog",
+            "limits",
+            "telemetry",
+            "soak",
+        ] {
+            assert!(
+                table.get(section).is_some_and(|v| v.is_table()),
+                "{}: [{section}] missing from to_toml:\n{}",
+                path.display(),
+                cfg.to_toml()
+            );
+        }
+    }
+}
+
+#[test]
+fn to_toml_keeps_a_non_default_value_in_every_server_section() {
+    // one key away from its default in each optional section; each must survive the round trip
+    let sets = [
+        "rt.priority=42",
+        "rt.cpu_affinity=[0, 1]",
+        "rt.overrun=\"catch_up\"",
+        "rt.max_catch_up_ticks=7",
+        "rt.halt_after_misses=3",
+        "rt.strict=true",
+        "ipc.service_prefix=\"test/roundtrip\"",
+        "watchdog.timeout_s=0.2",
+        "watchdog.action=\"fail_safe\"",
+        "watchdog.fail_safe_current_ma=-3.5",
+        "limits.max_current_ma=40.0",
+        "limits.max_load_n=2.5e5",
+        "limits.max_pressure_pa=5e7",
+        "telemetry.report_interval_s=0.5",
+        "telemetry.ring_capacity=4096",
+        "telemetry.histogram_max_ns=2e9",
+        "soak.max_compute_overruns=2",
+        "soak.max_late_wakeup_pct=0.5",
+        "soak.max_wakeup_p99_us=250.0",
+        "soak.max_round_trip_p99_us=1500.0",
+        "soak.max_tracking_rms_mm=7.5",
+    ];
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    let cfg = HilConfig::load(&gt_fuel_path(), &sets).unwrap();
+    let defaults = HilConfig::load(&gt_fuel_path(), &[]).unwrap();
+    let s = &cfg.server;
+    let d = &defaults.server;
+    // every section really differs from the defaults
+    assert!(s.rt != d.rt && s.ipc != d.ipc && s.watchdog != d.watchdog);
+    assert!(s.limits != d.limits && s.telemetry != d.telemetry && s.soak != d.soak);
+    let again = round_trip(&cfg);
+    assert_eq!(again.server.rt, s.rt);
+    assert_eq!(again.server.ipc, s.ipc);
+    assert_eq!(again.server.watchdog, s.watchdog);
+    assert_eq!(again.server.limits, s.limits);
+    assert_eq!(again.server.telemetry, s.telemetry);
+    assert_eq!(again.server.soak, s.soak, "[soak] survives to_toml");
+    assert_eq!(resolved(&cfg), resolved(&again));
+    // the same through the binary: `config` prints what loads back to the same thing
+    let out = Command::new(env!("CARGO_BIN_EXE_ehas-hil"))
+        .arg("config")
+        .arg("-c")
+        .arg(gt_fuel_path())
+        .args(sets.iter().flat_map(|s| ["--set", s.as_str()]))
+        .env("RUST_LOG", "off")
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let printed = String::from_utf8(out.stdout).unwrap();
+    let dir = temp_dir();
+    std::fs::copy(
+        root().join("hil-config/iceoryx2.toml"),
+        dir.join("iceoryx2.toml"),
+    )
+    .unwrap();
+    std::fs::write(dir.join("printed.toml"), &printed).unwrap();
+    let loaded = HilConfig::load(&dir.join("printed.toml"), &[]).unwrap();
+    assert_eq!(resolved(&loaded), resolved(&cfg));
+}
+
+/// Copies every file of `from` into `to` (recursively).
+fn copy_tree(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let p = e.unwrap().path();
+        let dest = to.join(p.file_name().unwrap());
+        if p.is_dir() {
+            copy_tree(&p, &dest);
+        } else {
+            std::fs::copy(&p, &dest).unwrap();
+        }
+    }
+}
+
+#[test]
+fn the_recorded_configuration_and_its_hash_do_not_depend_on_the_checkout_path() {
+    // two checkouts at different absolute paths (one nested deeper)
+    let a = temp_dir().join("checkout-a");
+    let b = temp_dir().join("elsewhere/deeper/checkout-b");
+    copy_tree(&root().join("hil-config"), &a.join("hil-config"));
+    copy_tree(&root().join("hil-config"), &b.join("hil-config"));
+    for name in ["gt-fuel.toml", "rudder-skydrol-ld4.toml"] {
+        let pa = a.join("hil-config").join(name);
+        let pb = b.join("hil-config").join(name);
+        let ca = HilConfig::load(&pa, &[]).unwrap();
+        let cb = HilConfig::load(&pb, &[]).unwrap();
+        // the same recorded text, and so the same hash in a recording's header
+        assert_eq!(ca.to_toml(), cb.to_toml(), "{name}");
+        let ha = ehas_hil::record::RecordingHeader::new(
+            "simplified",
+            1_000_000,
+            ca.to_toml(),
+            String::new(),
+            String::new(),
+        );
+        let hb = ehas_hil::record::RecordingHeader::new(
+            "simplified",
+            1_000_000,
+            cb.to_toml(),
+            String::new(),
+            String::new(),
+        );
+        assert_eq!(ha.config_hash, hb.config_hash, "{name}");
+        for dir in [&a, &b] {
+            assert!(
+                !ca.to_toml().contains(&*dir.to_string_lossy()),
+                "{name}: the recorded configuration names the checkout {}",
+                dir.display()
+            );
+        }
+        // while each still finds its own iceoryx2 settings
+        assert_eq!(
+            ca.iceoryx2_config_path().unwrap(),
+            a.join("hil-config/iceoryx2.toml")
+        );
+        assert_eq!(
+            cb.iceoryx2_config_path().unwrap(),
+            b.join("hil-config/iceoryx2.toml")
+        );
+        ehas_hil::ipc::iox::iceoryx2_config(&ca).unwrap();
+        ehas_hil::ipc::iox::iceoryx2_config(&cb).unwrap();
+        // `config` through the binary, run from inside each checkout with a relative path
+        // and from outside with the absolute one: one text
+        let printed = |cwd: &Path, cfg: &Path| {
+            let out = Command::new(env!("CARGO_BIN_EXE_ehas-hil"))
+                .current_dir(cwd)
+                .arg("config")
+                .arg("-c")
+                .arg(cfg)
+                .env("RUST_LOG", "off")
+                .output()
+                .unwrap();
+            assert!(
+                out.status.success(),
+                "{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            String::from_utf8(out.stdout).unwrap()
+        };
+        let rel = Path::new("hil-config").join(name);
+        let texts = [
+            printed(&a, &rel),
+            printed(&b, &rel),
+            printed(&std::env::temp_dir(), &pa),
+            printed(&b.join("hil-config"), Path::new(name)),
+        ];
+        for t in &texts {
+            assert_eq!(t, &ca.to_toml(), "{name}");
+        }
+    }
+}
+
+#[test]
+fn a_recorded_configuration_finds_the_shipped_iceoryx2_settings() {
+    // a recording carries no parameter file: its relative iceoryx2 name resolves against the
+    // current directory, then hil-config/ (tests run from the package root)
+    let cfg = HilConfig::load(&gt_fuel_path(), &[]).unwrap();
+    let rec = HilConfig::from_text("<recorded configuration>", &cfg.to_toml(), &[]).unwrap();
+    assert_eq!(
+        rec.iceoryx2_config_path().unwrap(),
+        Path::new("hil-config/iceoryx2.toml")
+    );
+    ehas_hil::ipc::iox::iceoryx2_config(&rec).unwrap();
+    // an explicit --set of a recorded configuration wins
+    let dir = temp_dir();
+    std::fs::copy(root().join("hil-config/iceoryx2.toml"), dir.join("x.toml")).unwrap();
+    let set = format!("ipc.iceoryx2_config=\"{}\"", dir.join("x.toml").display());
+    let rec = HilConfig::from_text("<recorded configuration>", &cfg.to_toml(), &[set]).unwrap();
+    assert_eq!(rec.iceoryx2_config_path().unwrap(), dir.join("x.toml"));
+    // and "" means iceoryx2's own defaults
+    let rec = HilConfig::from_text(
+        "<recorded configuration>",
+        &cfg.to_toml(),
+        &["ipc.iceoryx2_config=\"\"".to_string()],
+    )
+    .unwrap();
+    assert!(rec.iceoryx2_config_path().is_none());
 }

@@ -1,12 +1,13 @@
 //! Settings of the real-time plant server: optional sections of the parameter file, each key
 //! with a documented default, validated as strictly as the physics.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize, Serializer};
 
-use super::{ConfigError, Reader};
+use super::de::{Check, Ctx};
+use super::ConfigError;
 
 /// What the plant does with missed cycles.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum OverrunPolicy {
     /// Skip to the next deadline still in the future, keeping the phase; one model step per
@@ -168,294 +169,431 @@ impl ServerSettings {
             },
         }
     }
+}
 
-    /// Reads the optional server sections from `root` (defaults where absent).
-    pub fn read(
-        root: &mut Reader<'_>,
-        name: &str,
-        tick_s: f64,
-    ) -> Result<ServerSettings, ConfigError> {
-        let mut s = ServerSettings::defaults(name);
-        if let Some(mut r) = root.opt_section("rt")? {
-            if let Some(p) = r.opt_f64("priority")? {
-                if !(1.0..=99.0).contains(&p) || p.fract() != 0.0 {
-                    return Err(r.invalid("priority", p, "must be a whole number in 1..=99"));
-                }
-                s.rt.priority = p as u8;
-            }
-            if r.has("cpu_affinity") {
-                let cpus = r.f64_array("cpu_affinity")?;
-                let mut out = Vec::new();
-                for (i, c) in cpus.iter().enumerate() {
-                    if *c < 0.0 || c.fract() != 0.0 || *c > 4095.0 {
-                        return Err(r.invalid(
-                            &format!("cpu_affinity[{i}]"),
-                            c,
-                            "must be a CPU number 0..=4095",
-                        ));
-                    }
-                    out.push(*c as usize);
-                }
-                s.rt.cpu_affinity = out;
-            }
-            if let Some(b) = r.opt_bool("lock_memory")? {
-                s.rt.lock_memory = b;
-            }
-            if let Some(n) = r.opt_f64("prefault_stack_bytes")? {
-                if !(0.0..=64.0 * 1024.0 * 1024.0).contains(&n) || n.fract() != 0.0 {
-                    return Err(r.invalid(
-                        "prefault_stack_bytes",
-                        n,
-                        "must be a whole number of bytes, at most 64 MiB",
-                    ));
-                }
-                s.rt.prefault_stack_bytes = n as usize;
-            }
-            if let Some(b) = r.opt_bool("cpu_dma_latency")? {
-                s.rt.cpu_dma_latency = b;
-            }
-            if let Some(b) = r.opt_bool("strict")? {
-                s.rt.strict = b;
-            }
-            if r.has("overrun") {
-                s.rt.overrun = match r.choice("overrun", &["skip", "catch_up"])? {
-                    "catch_up" => OverrunPolicy::CatchUp,
-                    _ => OverrunPolicy::Skip,
-                };
-            }
-            if let Some(n) = r.opt_f64("max_catch_up_ticks")? {
-                if !(1.0..=10_000.0).contains(&n) || n.fract() != 0.0 {
-                    return Err(r.invalid(
-                        "max_catch_up_ticks",
-                        n,
-                        "must be a whole number in 1..=10000",
-                    ));
-                }
-                s.rt.max_catch_up_ticks = n as u32;
-            }
-            if let Some(n) = r.opt_f64("halt_after_misses")? {
-                if n < 0.0 || n.fract() != 0.0 {
-                    return Err(r.invalid(
-                        "halt_after_misses",
-                        n,
-                        "must be a whole number >= 0 (0: never)",
-                    ));
-                }
-                s.rt.halt_after_misses = n as u64;
-            }
-            r.finish()?;
+// ---------------------------------------------------------------------------------------------
+// The sections as written in the file: every key optional (absent: the default). They are the
+// schema of these sections, read with `deny_unknown_fields` and written back by
+// `HilConfig::to_toml` from the resolved settings, so reading and writing cannot drift apart.
+// To add a key: a field in the section struct, in the settings struct and its default, and one
+// line in each of `resolve` and `of`.
+
+/// Serializes a whole number held as `f64` (counts, bytes, priorities) as a TOML integer.
+fn whole<S: Serializer>(v: &Option<f64>, s: S) -> Result<S::Ok, S::Error> {
+    match v {
+        Some(x) => s.serialize_i64(*x as i64),
+        None => s.serialize_none(),
+    }
+}
+
+/// Serializes a list of whole numbers held as `f64` as TOML integers.
+fn whole_list<S: Serializer>(v: &Option<Vec<f64>>, s: S) -> Result<S::Ok, S::Error> {
+    match v {
+        Some(xs) => s.collect_seq(xs.iter().map(|x| *x as i64)),
+        None => s.serialize_none(),
+    }
+}
+
+/// `[rt]` as written.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RtSection {
+    /// See [`RtSettings::priority`].
+    #[serde(serialize_with = "whole")]
+    pub priority: Option<f64>,
+    /// See [`RtSettings::cpu_affinity`].
+    #[serde(serialize_with = "whole_list")]
+    pub cpu_affinity: Option<Vec<f64>>,
+    /// See [`RtSettings::lock_memory`].
+    pub lock_memory: Option<bool>,
+    /// See [`RtSettings::prefault_stack_bytes`].
+    #[serde(serialize_with = "whole")]
+    pub prefault_stack_bytes: Option<f64>,
+    /// See [`RtSettings::cpu_dma_latency`].
+    pub cpu_dma_latency: Option<bool>,
+    /// See [`RtSettings::strict`].
+    pub strict: Option<bool>,
+    /// See [`RtSettings::overrun`].
+    pub overrun: Option<OverrunPolicy>,
+    /// See [`RtSettings::max_catch_up_ticks`].
+    #[serde(serialize_with = "whole")]
+    pub max_catch_up_ticks: Option<f64>,
+    /// See [`RtSettings::halt_after_misses`].
+    #[serde(serialize_with = "whole")]
+    pub halt_after_misses: Option<f64>,
+}
+
+impl RtSection {
+    /// Validates the keys present over `d` (the defaults).
+    pub fn resolve(&self, c: Check<'_>, d: RtSettings) -> Result<RtSettings, ConfigError> {
+        let mut s = d;
+        if let Some(p) = self.priority {
+            s.priority =
+                c.whole("priority", p, 1.0, 99.0, "must be a whole number in 1..=99")? as u8;
         }
-        if let Some(mut r) = root.opt_section("ipc")? {
-            if let Some(p) = r.opt_str("service_prefix")? {
-                let ok = !p.is_empty()
-                    && p.len() <= 200
-                    && p.chars()
-                        .all(|c| c.is_ascii_alphanumeric() || "/-_.".contains(c))
-                    && !p.starts_with('/')
-                    && !p.ends_with('/');
-                if !ok {
-                    return Err(r.invalid(
-                        "service_prefix",
-                        format!("{p:?}"),
-                        "must be 1-200 characters of [A-Za-z0-9/-_.], not starting or ending with /",
-                    ));
-                }
-                s.ipc.service_prefix = p.to_string();
+        if let Some(cpus) = &self.cpu_affinity {
+            let mut out = Vec::with_capacity(cpus.len());
+            for (i, cpu) in cpus.iter().enumerate() {
+                let n = c.whole(
+                    &format!("cpu_affinity[{i}]"),
+                    *cpu,
+                    0.0,
+                    4095.0,
+                    "must be a CPU number 0..=4095",
+                )?;
+                out.push(n as usize);
             }
-            if let Some(p) = r.opt_str("iceoryx2_config")? {
-                s.ipc.iceoryx2_config = p.to_string();
-            }
-            r.finish()?;
+            s.cpu_affinity = out;
         }
-        if let Some(mut r) = root.opt_section("watchdog")? {
-            if let Some(t) = r.opt_f64("timeout_s")? {
-                if t < tick_s {
-                    return Err(r.invalid(
-                        "timeout_s",
-                        t,
-                        format!("must be >= simulation.tick_s ({tick_s})"),
-                    ));
-                }
-                s.watchdog.timeout_s = t;
-            }
-            let fail_safe = r.opt_f64("fail_safe_current_ma")?;
-            if r.has("action") {
-                s.watchdog.action = match r.choice("action", &["hold", "null", "fail_safe"])? {
-                    "hold" => WatchdogAction::Hold,
-                    "fail_safe" => match fail_safe {
-                        Some(i) => WatchdogAction::FailSafe(i),
-                        None => {
-                            return Err(r.invalid(
-                                "action",
-                                "\"fail_safe\"",
-                                "needs watchdog.fail_safe_current_ma",
-                            ))
-                        }
-                    },
-                    _ => WatchdogAction::Null,
-                };
-            }
-            r.finish()?;
+        if let Some(b) = self.lock_memory {
+            s.lock_memory = b;
         }
-        if let Some(mut r) = root.opt_section("limits")? {
-            for (key, slot) in [
-                ("max_current_ma", &mut s.limits.max_current_ma),
-                ("max_load_n", &mut s.limits.max_load_n),
-                ("max_pressure_pa", &mut s.limits.max_pressure_pa),
-            ] {
-                if let Some(v) = r.opt_f64(key)? {
-                    if v <= 0.0 {
-                        return Err(r.invalid(key, v, "must be > 0"));
-                    }
-                    *slot = v;
-                }
-            }
-            r.finish()?;
+        if let Some(n) = self.prefault_stack_bytes {
+            s.prefault_stack_bytes = c.whole(
+                "prefault_stack_bytes",
+                n,
+                0.0,
+                64.0 * 1024.0 * 1024.0,
+                "must be a whole number of bytes, at most 64 MiB",
+            )? as usize;
         }
-        if let Some(mut r) = root.opt_section("telemetry")? {
-            if let Some(v) = r.opt_f64("report_interval_s")? {
-                if v <= 0.0 {
-                    return Err(r.invalid("report_interval_s", v, "must be > 0"));
-                }
-                s.telemetry.report_interval_s = v;
-            }
-            if let Some(v) = r.opt_f64("ring_capacity")? {
-                if !(16.0..=16_777_216.0).contains(&v) || v.fract() != 0.0 {
-                    return Err(r.invalid(
-                        "ring_capacity",
-                        v,
-                        "must be a whole number in 16..=16777216",
-                    ));
-                }
-                s.telemetry.ring_capacity = v as usize;
-            }
-            if let Some(v) = r.opt_f64("histogram_max_ns")? {
-                if !(1e6..=1e12).contains(&v) {
-                    return Err(r.invalid("histogram_max_ns", v, "must be in 1e6..=1e12 ns"));
-                }
-                s.telemetry.histogram_max_ns = v as u64;
-            }
-            r.finish()?;
+        if let Some(b) = self.cpu_dma_latency {
+            s.cpu_dma_latency = b;
         }
-        if let Some(mut r) = root.opt_section("soak")? {
-            if let Some(n) = r.opt_f64("max_compute_overruns")? {
-                if n < 0.0 || n.fract() != 0.0 {
-                    return Err(r.invalid(
-                        "max_compute_overruns",
-                        n,
-                        "must be a whole number >= 0",
-                    ));
-                }
-                s.soak.max_compute_overruns = n as u64;
-            }
-            for (key, slot) in [
-                ("max_late_wakeup_pct", &mut s.soak.max_late_wakeup_pct),
-                ("max_wakeup_p99_us", &mut s.soak.max_wakeup_p99_us),
-                ("max_round_trip_p99_us", &mut s.soak.max_round_trip_p99_us),
-                ("max_tracking_rms_mm", &mut s.soak.max_tracking_rms_mm),
-            ] {
-                if let Some(v) = r.opt_f64(key)? {
-                    if v < 0.0 {
-                        return Err(r.invalid(key, v, "must be >= 0"));
-                    }
-                    *slot = v;
-                }
-            }
-            r.finish()?;
+        if let Some(b) = self.strict {
+            s.strict = b;
+        }
+        if let Some(o) = self.overrun {
+            s.overrun = o;
+        }
+        if let Some(n) = self.max_catch_up_ticks {
+            s.max_catch_up_ticks = c.whole(
+                "max_catch_up_ticks",
+                n,
+                1.0,
+                10_000.0,
+                "must be a whole number in 1..=10000",
+            )? as u32;
+        }
+        if let Some(n) = self.halt_after_misses {
+            s.halt_after_misses = c.whole(
+                "halt_after_misses",
+                n,
+                0.0,
+                f64::MAX,
+                "must be a whole number >= 0 (0: never)",
+            )?;
         }
         Ok(s)
     }
 
-    /// The sections as TOML tables, for [`super::HilConfig::to_toml`].
-    pub fn to_tables(&self) -> Vec<(&'static str, toml::Table)> {
-        use toml::Value as V;
-        let t = |items: Vec<(&str, V)>| -> toml::Table {
-            items.into_iter().map(|(k, v)| (k.to_string(), v)).collect()
-        };
-        let rt = &self.rt;
-        let (action, fail_safe) = match self.watchdog.action {
-            WatchdogAction::Hold => ("hold", None),
-            WatchdogAction::Null => ("null", None),
-            WatchdogAction::FailSafe(i) => ("fail_safe", Some(i)),
-        };
-        let mut wd = t(vec![
-            ("timeout_s", V::Float(self.watchdog.timeout_s)),
-            ("action", V::String(action.into())),
-        ]);
-        if let Some(i) = fail_safe {
-            wd.insert("fail_safe_current_ma".into(), V::Float(i));
+    /// The section that resolves to `s` (every key written).
+    pub fn of(s: &RtSettings) -> Self {
+        RtSection {
+            priority: Some(s.priority as f64),
+            cpu_affinity: Some(s.cpu_affinity.iter().map(|c| *c as f64).collect()),
+            lock_memory: Some(s.lock_memory),
+            prefault_stack_bytes: Some(s.prefault_stack_bytes as f64),
+            cpu_dma_latency: Some(s.cpu_dma_latency),
+            strict: Some(s.strict),
+            overrun: Some(s.overrun),
+            max_catch_up_ticks: Some(s.max_catch_up_ticks as f64),
+            halt_after_misses: Some(s.halt_after_misses as f64),
         }
-        vec![
-            (
-                "rt",
-                t(vec![
-                    ("priority", V::Integer(rt.priority as i64)),
-                    (
-                        "cpu_affinity",
-                        V::Array(
-                            rt.cpu_affinity
-                                .iter()
-                                .map(|c| V::Integer(*c as i64))
-                                .collect(),
-                        ),
-                    ),
-                    ("lock_memory", V::Boolean(rt.lock_memory)),
-                    (
-                        "prefault_stack_bytes",
-                        V::Integer(rt.prefault_stack_bytes as i64),
-                    ),
-                    ("cpu_dma_latency", V::Boolean(rt.cpu_dma_latency)),
-                    ("strict", V::Boolean(rt.strict)),
-                    (
-                        "overrun",
-                        V::String(match rt.overrun {
-                            OverrunPolicy::Skip => "skip".into(),
-                            OverrunPolicy::CatchUp => "catch_up".into(),
-                        }),
-                    ),
-                    (
-                        "max_catch_up_ticks",
-                        V::Integer(rt.max_catch_up_ticks as i64),
-                    ),
-                    ("halt_after_misses", V::Integer(rt.halt_after_misses as i64)),
-                ]),
-            ),
-            (
-                "ipc",
-                t(vec![
-                    ("service_prefix", V::String(self.ipc.service_prefix.clone())),
-                    (
-                        "iceoryx2_config",
-                        V::String(self.ipc.iceoryx2_config.clone()),
-                    ),
-                ]),
-            ),
-            ("watchdog", wd),
-            (
-                "limits",
-                t(vec![
-                    ("max_current_ma", V::Float(self.limits.max_current_ma)),
-                    ("max_load_n", V::Float(self.limits.max_load_n)),
-                    ("max_pressure_pa", V::Float(self.limits.max_pressure_pa)),
-                ]),
-            ),
-            (
-                "telemetry",
-                t(vec![
-                    (
-                        "report_interval_s",
-                        V::Float(self.telemetry.report_interval_s),
-                    ),
-                    (
-                        "ring_capacity",
-                        V::Integer(self.telemetry.ring_capacity as i64),
-                    ),
-                    (
-                        "histogram_max_ns",
-                        V::Integer(self.telemetry.histogram_max_ns as i64),
-                    ),
-                ]),
-            ),
-        ]
+    }
+}
+
+/// `[ipc]` as written.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IpcSection {
+    /// See [`IpcSettings::service_prefix`].
+    pub service_prefix: Option<String>,
+    /// See [`IpcSettings::iceoryx2_config`].
+    pub iceoryx2_config: Option<String>,
+}
+
+impl IpcSection {
+    /// Validates the keys present over `d` (the defaults).
+    pub fn resolve(&self, c: Check<'_>, d: IpcSettings) -> Result<IpcSettings, ConfigError> {
+        let mut s = d;
+        if let Some(p) = &self.service_prefix {
+            let ok = !p.is_empty()
+                && p.len() <= 200
+                && p.chars()
+                    .all(|c| c.is_ascii_alphanumeric() || "/-_.".contains(c))
+                && !p.starts_with('/')
+                && !p.ends_with('/');
+            if !ok {
+                return Err(c.invalid(
+                    "service_prefix",
+                    format!("{p:?}"),
+                    "must be 1-200 characters of [A-Za-z0-9/-_.], not starting or ending with /",
+                ));
+            }
+            s.service_prefix = p.clone();
+        }
+        if let Some(p) = &self.iceoryx2_config {
+            s.iceoryx2_config = p.clone();
+        }
+        Ok(s)
+    }
+
+    /// The section that resolves to `s` (every key written).
+    pub fn of(s: &IpcSettings) -> Self {
+        IpcSection {
+            service_prefix: Some(s.service_prefix.clone()),
+            iceoryx2_config: Some(s.iceoryx2_config.clone()),
+        }
+    }
+}
+
+/// The `watchdog.action` names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WatchdogActionName {
+    /// [`WatchdogAction::Hold`].
+    Hold,
+    /// [`WatchdogAction::Null`].
+    Null,
+    /// [`WatchdogAction::FailSafe`] with `fail_safe_current_ma`.
+    FailSafe,
+}
+
+/// `[watchdog]` as written.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WatchdogSection {
+    /// See [`WatchdogSettings::timeout_s`].
+    pub timeout_s: Option<f64>,
+    /// See [`WatchdogSettings::action`].
+    pub action: Option<WatchdogActionName>,
+    /// The current of `action = "fail_safe"`, mA.
+    pub fail_safe_current_ma: Option<f64>,
+}
+
+impl WatchdogSection {
+    /// Validates the keys present over `d` (the defaults); `tick_s` bounds the timeout.
+    pub fn resolve(
+        &self,
+        c: Check<'_>,
+        d: WatchdogSettings,
+        tick_s: f64,
+    ) -> Result<WatchdogSettings, ConfigError> {
+        let mut s = d;
+        if let Some(t) = self.timeout_s {
+            if t < tick_s {
+                return Err(c.invalid(
+                    "timeout_s",
+                    t,
+                    format!("must be >= simulation.tick_s ({tick_s})"),
+                ));
+            }
+            s.timeout_s = t;
+        }
+        if let Some(a) = self.action {
+            s.action = match a {
+                WatchdogActionName::Hold => WatchdogAction::Hold,
+                WatchdogActionName::Null => WatchdogAction::Null,
+                WatchdogActionName::FailSafe => match self.fail_safe_current_ma {
+                    Some(i) => WatchdogAction::FailSafe(i),
+                    None => {
+                        return Err(c.invalid(
+                            "action",
+                            "\"fail_safe\"",
+                            "needs watchdog.fail_safe_current_ma",
+                        ))
+                    }
+                },
+            };
+        }
+        Ok(s)
+    }
+
+    /// The section that resolves to `s` (every key that matters written).
+    pub fn of(s: &WatchdogSettings) -> Self {
+        let (action, fail_safe_current_ma) = match s.action {
+            WatchdogAction::Hold => (WatchdogActionName::Hold, None),
+            WatchdogAction::Null => (WatchdogActionName::Null, None),
+            WatchdogAction::FailSafe(i) => (WatchdogActionName::FailSafe, Some(i)),
+        };
+        WatchdogSection {
+            timeout_s: Some(s.timeout_s),
+            action: Some(action),
+            fail_safe_current_ma,
+        }
+    }
+}
+
+/// `[limits]` as written.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LimitSection {
+    /// See [`LimitSettings::max_current_ma`].
+    pub max_current_ma: Option<f64>,
+    /// See [`LimitSettings::max_load_n`].
+    pub max_load_n: Option<f64>,
+    /// See [`LimitSettings::max_pressure_pa`].
+    pub max_pressure_pa: Option<f64>,
+}
+
+impl LimitSection {
+    /// Validates the keys present over `d` (the defaults).
+    pub fn resolve(&self, c: Check<'_>, d: LimitSettings) -> Result<LimitSettings, ConfigError> {
+        let pos = |key: &str, v: Option<f64>, default: f64| match v {
+            Some(x) => c.positive(key, x),
+            None => Ok(default),
+        };
+        Ok(LimitSettings {
+            max_current_ma: pos("max_current_ma", self.max_current_ma, d.max_current_ma)?,
+            max_load_n: pos("max_load_n", self.max_load_n, d.max_load_n)?,
+            max_pressure_pa: pos("max_pressure_pa", self.max_pressure_pa, d.max_pressure_pa)?,
+        })
+    }
+
+    /// The section that resolves to `s` (every key written).
+    pub fn of(s: &LimitSettings) -> Self {
+        LimitSection {
+            max_current_ma: Some(s.max_current_ma),
+            max_load_n: Some(s.max_load_n),
+            max_pressure_pa: Some(s.max_pressure_pa),
+        }
+    }
+}
+
+/// `[telemetry]` as written.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TelemetrySection {
+    /// See [`TelemetrySettings::report_interval_s`].
+    pub report_interval_s: Option<f64>,
+    /// See [`TelemetrySettings::ring_capacity`].
+    #[serde(serialize_with = "whole")]
+    pub ring_capacity: Option<f64>,
+    /// See [`TelemetrySettings::histogram_max_ns`].
+    #[serde(serialize_with = "whole")]
+    pub histogram_max_ns: Option<f64>,
+}
+
+impl TelemetrySection {
+    /// Validates the keys present over `d` (the defaults).
+    pub fn resolve(
+        &self,
+        c: Check<'_>,
+        d: TelemetrySettings,
+    ) -> Result<TelemetrySettings, ConfigError> {
+        let mut s = d;
+        if let Some(v) = self.report_interval_s {
+            s.report_interval_s = c.positive("report_interval_s", v)?;
+        }
+        if let Some(v) = self.ring_capacity {
+            s.ring_capacity = c.whole(
+                "ring_capacity",
+                v,
+                16.0,
+                16_777_216.0,
+                "must be a whole number in 16..=16777216",
+            )? as usize;
+        }
+        if let Some(v) = self.histogram_max_ns {
+            if !(1e6..=1e12).contains(&v) {
+                return Err(c.invalid("histogram_max_ns", v, "must be in 1e6..=1e12 ns"));
+            }
+            s.histogram_max_ns = v as u64;
+        }
+        Ok(s)
+    }
+
+    /// The section that resolves to `s` (every key written).
+    pub fn of(s: &TelemetrySettings) -> Self {
+        TelemetrySection {
+            report_interval_s: Some(s.report_interval_s),
+            ring_capacity: Some(s.ring_capacity as f64),
+            histogram_max_ns: Some(s.histogram_max_ns as f64),
+        }
+    }
+}
+
+/// `[soak]` as written.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SoakSection {
+    /// See [`SoakSettings::max_compute_overruns`].
+    #[serde(serialize_with = "whole")]
+    pub max_compute_overruns: Option<f64>,
+    /// See [`SoakSettings::max_late_wakeup_pct`].
+    pub max_late_wakeup_pct: Option<f64>,
+    /// See [`SoakSettings::max_wakeup_p99_us`].
+    pub max_wakeup_p99_us: Option<f64>,
+    /// See [`SoakSettings::max_round_trip_p99_us`].
+    pub max_round_trip_p99_us: Option<f64>,
+    /// See [`SoakSettings::max_tracking_rms_mm`].
+    pub max_tracking_rms_mm: Option<f64>,
+}
+
+impl SoakSection {
+    /// Validates the keys present over `d` (the defaults).
+    pub fn resolve(&self, c: Check<'_>, d: SoakSettings) -> Result<SoakSettings, ConfigError> {
+        let nn = |key: &str, v: Option<f64>, default: f64| match v {
+            Some(x) => c.non_negative(key, x),
+            None => Ok(default),
+        };
+        Ok(SoakSettings {
+            max_compute_overruns: match self.max_compute_overruns {
+                Some(n) => c.whole(
+                    "max_compute_overruns",
+                    n,
+                    0.0,
+                    f64::MAX,
+                    "must be a whole number >= 0",
+                )?,
+                None => d.max_compute_overruns,
+            },
+            max_late_wakeup_pct: nn(
+                "max_late_wakeup_pct",
+                self.max_late_wakeup_pct,
+                d.max_late_wakeup_pct,
+            )?,
+            max_wakeup_p99_us: nn(
+                "max_wakeup_p99_us",
+                self.max_wakeup_p99_us,
+                d.max_wakeup_p99_us,
+            )?,
+            max_round_trip_p99_us: nn(
+                "max_round_trip_p99_us",
+                self.max_round_trip_p99_us,
+                d.max_round_trip_p99_us,
+            )?,
+            max_tracking_rms_mm: nn(
+                "max_tracking_rms_mm",
+                self.max_tracking_rms_mm,
+                d.max_tracking_rms_mm,
+            )?,
+        })
+    }
+
+    /// The section that resolves to `s` (every key written).
+    pub fn of(s: &SoakSettings) -> Self {
+        SoakSection {
+            max_compute_overruns: Some(s.max_compute_overruns as f64),
+            max_late_wakeup_pct: Some(s.max_late_wakeup_pct),
+            max_wakeup_p99_us: Some(s.max_wakeup_p99_us),
+            max_round_trip_p99_us: Some(s.max_round_trip_p99_us),
+            max_tracking_rms_mm: Some(s.max_tracking_rms_mm),
+        }
+    }
+}
+
+/// Resolves an optional section: absent, the defaults; present, its keys over them.
+pub(super) fn resolve_opt<S, T>(
+    ctx: &Ctx<'_>,
+    name: &'static str,
+    section: &Option<S>,
+    default: T,
+    resolve: impl FnOnce(&S, Check<'_>, T) -> Result<T, ConfigError>,
+) -> Result<T, ConfigError> {
+    match section {
+        None => Ok(default),
+        Some(s) => resolve(s, ctx.section(name), default),
     }
 }

@@ -1,0 +1,442 @@
+//! The parameter file, section by section: the one schema of `hil-config/*.toml`.
+//!
+//! [`ConfigFile`] is what a file holds, key for key. Loading deserializes it (unknown keys
+//! rejected, see [`super::de`]) and validates it into [`super::HilConfig`];
+//! [`super::HilConfig::to_toml`] builds it back from the resolved configuration and
+//! serializes it. The plant sections are required and every key in them; the server sections
+//! (in [`super::server`]) are optional, each key with a default.
+
+use serde::{Deserialize, Serialize};
+
+use super::de::{Check, Ctx};
+use super::server::{
+    resolve_opt, IpcSection, LimitSection, RtSection, SoakSection, TelemetrySection,
+    WatchdogSection,
+};
+use super::{ConfigError, ServerSettings};
+use crate::model::{FrictionCompensation, Integrator, Params, PumpCurve};
+
+/// A whole parameter file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConfigFile {
+    /// Name of the parameter set.
+    pub name: String,
+    /// `[pressure]`.
+    pub pressure: PressureSection,
+    /// `[pump]` (optional).
+    pub pump: Option<PumpSection>,
+    /// `[cylinder]`.
+    pub cylinder: CylinderSection,
+    /// `[fluid]`.
+    pub fluid: FluidSection,
+    /// `[friction]`.
+    pub friction: FrictionSection,
+    /// `[valve]`.
+    pub valve: ValveSection,
+    /// `[leak]`.
+    pub leak: LeakSection,
+    /// `[simulation]`.
+    pub simulation: SimulationSection,
+    /// `[initial]`.
+    pub initial: InitialSection,
+    /// `[rt]` (optional).
+    pub rt: Option<RtSection>,
+    /// `[ipc]` (optional).
+    pub ipc: Option<IpcSection>,
+    /// `[watchdog]` (optional).
+    pub watchdog: Option<WatchdogSection>,
+    /// `[limits]` (optional).
+    pub limits: Option<LimitSection>,
+    /// `[telemetry]` (optional).
+    pub telemetry: Option<TelemetrySection>,
+    /// `[soak]` (optional).
+    pub soak: Option<SoakSection>,
+}
+
+/// `[pressure]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PressureSection {
+    /// Supply pressure at rated pump speed, Pa absolute.
+    pub supply_pa: f64,
+    /// Return line pressure, Pa absolute.
+    pub return_pa: f64,
+    /// Ambient pressure, Pa absolute.
+    pub ambient_pa: f64,
+    /// Lowest chamber pressure, Pa absolute.
+    pub pressure_floor_pa: f64,
+}
+
+/// `[pump]`: supply and return pressure against pump speed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PumpSection {
+    /// Pump speed breakpoints, % of rated, strictly increasing.
+    pub speed_pct: Vec<f64>,
+    /// Supply pressure at each breakpoint, Pa.
+    pub supply_pa: Vec<f64>,
+    /// Return pressure at each breakpoint, Pa.
+    pub return_pa: Vec<f64>,
+}
+
+/// `[cylinder]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CylinderSection {
+    /// Head-end piston area, m^2.
+    pub area_head_m2: f64,
+    /// Rod-end annulus area, m^2.
+    pub area_rod_m2: f64,
+    /// Full stroke, m.
+    pub stroke_m: f64,
+    /// Dead volume per side, m^3.
+    pub pipe_volume_m3: f64,
+    /// Moving mass, kg.
+    pub mass_kg: f64,
+}
+
+/// `[fluid]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FluidSection {
+    /// Fluid name (informative).
+    pub name: String,
+    /// Density, kg/m^3 (informative).
+    pub density_kg_m3: f64,
+    /// Bulk modulus of fluid and pipework, Pa.
+    pub bulk_modulus_pa: f64,
+}
+
+/// `[friction]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FrictionSection {
+    /// Viscous friction, N s/m.
+    pub viscous_n_s_per_m: f64,
+    /// Kinetic Coulomb friction, N.
+    pub coulomb_n: f64,
+    /// Breakaway friction, N.
+    pub static_n: f64,
+}
+
+/// `[valve]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ValveSection {
+    /// Natural frequency, rad/s.
+    pub wn_rad_s: f64,
+    /// Damping ratio.
+    pub zeta: f64,
+    /// Current at full opening, mA.
+    pub i_max_ma: f64,
+    /// Dead band half-width, mA.
+    pub deadband_ma: f64,
+    /// Flow number gain, m^3/s/sqrt(Pa) per mA.
+    pub fn_per_ma: f64,
+    /// Laminar transition pressure, Pa.
+    pub p_tr_pa: f64,
+    /// Null bias, mA.
+    pub null_bias_ma: f64,
+}
+
+/// `[leak]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LeakSection {
+    /// Cross-piston leakage, m^3/(s Pa).
+    pub internal_m3_s_pa: f64,
+    /// External leakage per chamber, m^3/(s Pa).
+    pub external_m3_s_pa: f64,
+}
+
+/// `[simulation]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimulationSection {
+    /// Real-time period, s.
+    pub tick_s: f64,
+    /// Reference model step, s.
+    pub reference_dt_s: f64,
+    /// Reference model integrator.
+    pub integrator: Integrator,
+    /// Friction handling of the simplified model.
+    pub friction_compensation: FrictionCompensation,
+    /// Whether the simplified model solves pressures with leakage.
+    pub simplified_leakage: bool,
+}
+
+/// `[initial]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialSection {
+    /// Initial piston position, m.
+    pub position_m: f64,
+}
+
+/// What a parameter file resolves to (before paths are placed).
+pub struct Resolved {
+    /// The plant parameters.
+    pub params: Params,
+    /// Initial piston position, m.
+    pub initial_position_m: f64,
+    /// The server settings.
+    pub server: ServerSettings,
+}
+
+impl PumpSection {
+    fn resolve(&self, c: Check<'_>) -> Result<PumpCurve, ConfigError> {
+        let (speed_pct, supply, ret) = (&self.speed_pct, &self.supply_pa, &self.return_pa);
+        if speed_pct.is_empty() {
+            return Err(c.invalid("speed_pct", "[]", "needs at least one point"));
+        }
+        if supply.len() != speed_pct.len() || ret.len() != speed_pct.len() {
+            return Err(c.invalid(
+                "supply_pa",
+                format!("{} / {} points", supply.len(), ret.len()),
+                format!(
+                    "supply_pa and return_pa need {} points, like speed_pct",
+                    speed_pct.len()
+                ),
+            ));
+        }
+        for w in speed_pct.windows(2) {
+            if w[1] <= w[0] {
+                return Err(c.invalid(
+                    "speed_pct",
+                    format!("{:?}", speed_pct),
+                    "must be strictly increasing",
+                ));
+            }
+        }
+        for (i, (s, r)) in supply.iter().zip(ret).enumerate() {
+            if *r < 0.0 || *r >= *s {
+                return Err(c.invalid(
+                    &format!("return_pa[{i}]"),
+                    r,
+                    format!("must be >= 0 and < supply_pa[{i}] ({s})"),
+                ));
+            }
+        }
+        Ok(PumpCurve {
+            speed_pct: speed_pct.clone(),
+            supply_pa: supply.clone(),
+            return_pa: ret.clone(),
+        })
+    }
+}
+
+impl ConfigFile {
+    /// Checks every rule and builds the typed configuration.
+    pub fn resolve(&self, ctx: &Ctx<'_>) -> Result<Resolved, ConfigError> {
+        let name = self.name.clone();
+
+        let (pr, c) = (&self.pressure, ctx.section("pressure"));
+        let supply_pa = c.positive("supply_pa", pr.supply_pa)?;
+        let return_pa = c.non_negative("return_pa", pr.return_pa)?;
+        if return_pa >= supply_pa {
+            return Err(c.invalid(
+                "return_pa",
+                return_pa,
+                format!("must be < pressure.supply_pa ({supply_pa})"),
+            ));
+        }
+        let ambient_pa = c.non_negative("ambient_pa", pr.ambient_pa)?;
+        let pressure_floor_pa = c.non_negative("pressure_floor_pa", pr.pressure_floor_pa)?;
+        if pressure_floor_pa > return_pa {
+            return Err(c.invalid(
+                "pressure_floor_pa",
+                pressure_floor_pa,
+                format!("must be <= pressure.return_pa ({return_pa})"),
+            ));
+        }
+
+        let pump = match &self.pump {
+            None => None,
+            Some(p) => Some(p.resolve(ctx.section("pump"))?),
+        };
+
+        let (cy, c) = (&self.cylinder, ctx.section("cylinder"));
+        let area_head_m2 = c.positive("area_head_m2", cy.area_head_m2)?;
+        let area_rod_m2 = c.positive("area_rod_m2", cy.area_rod_m2)?;
+        let stroke_m = c.positive("stroke_m", cy.stroke_m)?;
+        let pipe_volume_m3 = c.positive("pipe_volume_m3", cy.pipe_volume_m3)?;
+        let mass_kg = c.positive("mass_kg", cy.mass_kg)?;
+
+        let (fl, c) = (&self.fluid, ctx.section("fluid"));
+        let density_kg_m3 = c.positive("density_kg_m3", fl.density_kg_m3)?;
+        let bulk_modulus_pa = c.positive("bulk_modulus_pa", fl.bulk_modulus_pa)?;
+
+        let (fr, c) = (&self.friction, ctx.section("friction"));
+        let viscous_n_s_per_m = c.non_negative("viscous_n_s_per_m", fr.viscous_n_s_per_m)?;
+        let coulomb_n = c.non_negative("coulomb_n", fr.coulomb_n)?;
+        let static_n = c.non_negative("static_n", fr.static_n)?;
+        if static_n < coulomb_n {
+            return Err(c.invalid(
+                "static_n",
+                static_n,
+                format!("breakaway friction must be >= friction.coulomb_n ({coulomb_n})"),
+            ));
+        }
+
+        let (va, c) = (&self.valve, ctx.section("valve"));
+        let valve_wn_rad_s = c.positive("wn_rad_s", va.wn_rad_s)?;
+        let valve_zeta = c.positive("zeta", va.zeta)?;
+        let valve_i_max_ma = c.positive("i_max_ma", va.i_max_ma)?;
+        let valve_deadband_ma = c.non_negative("deadband_ma", va.deadband_ma)?;
+        if valve_deadband_ma >= valve_i_max_ma {
+            return Err(c.invalid(
+                "deadband_ma",
+                valve_deadband_ma,
+                format!("must be < valve.i_max_ma ({valve_i_max_ma})"),
+            ));
+        }
+        let valve_fn_per_ma = c.positive("fn_per_ma", va.fn_per_ma)?;
+        let valve_p_tr_pa = c.positive("p_tr_pa", va.p_tr_pa)?;
+
+        let (lk, c) = (&self.leak, ctx.section("leak"));
+        let leak_internal_m3_s_pa = c.non_negative("internal_m3_s_pa", lk.internal_m3_s_pa)?;
+        let leak_external_m3_s_pa = c.non_negative("external_m3_s_pa", lk.external_m3_s_pa)?;
+
+        let (si, c) = (&self.simulation, ctx.section("simulation"));
+        let tick_s = c.positive("tick_s", si.tick_s)?;
+        let reference_dt_s = c.positive("reference_dt_s", si.reference_dt_s)?;
+        if reference_dt_s > tick_s {
+            return Err(c.invalid(
+                "reference_dt_s",
+                reference_dt_s,
+                format!("must be <= simulation.tick_s ({tick_s})"),
+            ));
+        }
+
+        let c = ctx.section("initial");
+        let initial_position_m = c.non_negative("position_m", self.initial.position_m)?;
+        if initial_position_m > stroke_m {
+            return Err(c.invalid(
+                "position_m",
+                initial_position_m,
+                format!("must be within the stroke [0, {stroke_m}]"),
+            ));
+        }
+
+        let d = ServerSettings::defaults(&name);
+        let server = ServerSettings {
+            rt: resolve_opt(ctx, "rt", &self.rt, d.rt, RtSection::resolve)?,
+            ipc: resolve_opt(ctx, "ipc", &self.ipc, d.ipc, IpcSection::resolve)?,
+            watchdog: resolve_opt(ctx, "watchdog", &self.watchdog, d.watchdog, |s, c, d| {
+                s.resolve(c, d, tick_s)
+            })?,
+            limits: resolve_opt(ctx, "limits", &self.limits, d.limits, LimitSection::resolve)?,
+            telemetry: resolve_opt(
+                ctx,
+                "telemetry",
+                &self.telemetry,
+                d.telemetry,
+                TelemetrySection::resolve,
+            )?,
+            soak: resolve_opt(ctx, "soak", &self.soak, d.soak, SoakSection::resolve)?,
+        };
+
+        Ok(Resolved {
+            params: Params {
+                name,
+                supply_pa,
+                return_pa,
+                ambient_pa,
+                pressure_floor_pa,
+                pump,
+                area_head_m2,
+                area_rod_m2,
+                stroke_m,
+                pipe_volume_m3,
+                mass_kg,
+                bulk_modulus_pa,
+                fluid: fl.name.clone(),
+                density_kg_m3,
+                viscous_n_s_per_m,
+                coulomb_n,
+                static_n,
+                valve_wn_rad_s,
+                valve_zeta,
+                valve_i_max_ma,
+                valve_deadband_ma,
+                valve_fn_per_ma,
+                valve_p_tr_pa,
+                valve_null_bias_ma: va.null_bias_ma,
+                leak_internal_m3_s_pa,
+                leak_external_m3_s_pa,
+                reference_dt_s,
+                tick_s,
+                integrator: si.integrator,
+                friction_compensation: si.friction_compensation,
+                simplified_leakage: si.simplified_leakage,
+            },
+            initial_position_m,
+            server,
+        })
+    }
+
+    /// The file that resolves to these values: every section, every key.
+    pub fn of(p: &Params, initial_position_m: f64, server: &ServerSettings) -> ConfigFile {
+        ConfigFile {
+            name: p.name.clone(),
+            pressure: PressureSection {
+                supply_pa: p.supply_pa,
+                return_pa: p.return_pa,
+                ambient_pa: p.ambient_pa,
+                pressure_floor_pa: p.pressure_floor_pa,
+            },
+            pump: p.pump.as_ref().map(|c| PumpSection {
+                speed_pct: c.speed_pct.clone(),
+                supply_pa: c.supply_pa.clone(),
+                return_pa: c.return_pa.clone(),
+            }),
+            cylinder: CylinderSection {
+                area_head_m2: p.area_head_m2,
+                area_rod_m2: p.area_rod_m2,
+                stroke_m: p.stroke_m,
+                pipe_volume_m3: p.pipe_volume_m3,
+                mass_kg: p.mass_kg,
+            },
+            fluid: FluidSection {
+                name: p.fluid.clone(),
+                density_kg_m3: p.density_kg_m3,
+                bulk_modulus_pa: p.bulk_modulus_pa,
+            },
+            friction: FrictionSection {
+                viscous_n_s_per_m: p.viscous_n_s_per_m,
+                coulomb_n: p.coulomb_n,
+                static_n: p.static_n,
+            },
+            valve: ValveSection {
+                wn_rad_s: p.valve_wn_rad_s,
+                zeta: p.valve_zeta,
+                i_max_ma: p.valve_i_max_ma,
+                deadband_ma: p.valve_deadband_ma,
+                fn_per_ma: p.valve_fn_per_ma,
+                p_tr_pa: p.valve_p_tr_pa,
+                null_bias_ma: p.valve_null_bias_ma,
+            },
+            leak: LeakSection {
+                internal_m3_s_pa: p.leak_internal_m3_s_pa,
+                external_m3_s_pa: p.leak_external_m3_s_pa,
+            },
+            simulation: SimulationSection {
+                tick_s: p.tick_s,
+                reference_dt_s: p.reference_dt_s,
+                integrator: p.integrator,
+                friction_compensation: p.friction_compensation,
+                simplified_leakage: p.simplified_leakage,
+            },
+            initial: InitialSection {
+                position_m: initial_position_m,
+            },
+            rt: Some(RtSection::of(&server.rt)),
+            ipc: Some(IpcSection::of(&server.ipc)),
+            watchdog: Some(WatchdogSection::of(&server.watchdog)),
+            limits: Some(LimitSection::of(&server.limits)),
+            telemetry: Some(TelemetrySection::of(&server.telemetry)),
+            soak: Some(SoakSection::of(&server.soak)),
+        }
+    }
+}
