@@ -485,6 +485,15 @@ pub fn plot_latency(out: &Path) -> Result<(), String> {
     Ok(())
 }
 
+/// The time axis of `response.svg`, s: up to the latest time in the trace (not its last row,
+/// which need not be the latest), at least 1 ms.
+pub fn response_span_s(rows: &[[f64; 5]]) -> f64 {
+    rows.iter()
+        .map(|r| r[0])
+        .filter(|t| t.is_finite())
+        .fold(1e-3, f64::max)
+}
+
 /// Writes `response.svg` from the controller's trace: reference and position, and current.
 pub fn plot_response(
     trace_csv: &Path,
@@ -501,7 +510,7 @@ pub fn plot_response(
             (v.len() == 5).then(|| [v[0], v[1], v[2], v[3], v[4]])
         })
         .collect();
-    let t_end = rows.last().map(|r| r[0]).unwrap_or(1.0).max(1e-3);
+    let t_end = response_span_s(&rows);
     let root = SVGBackend::new(out_svg, (1000, 700)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let root = root

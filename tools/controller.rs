@@ -190,6 +190,9 @@ pub fn run(args: Args) -> Result<()> {
         }
         // the reference runs on the plant's simulated time, from the first feedback seen
         let t0 = *t0_ns.get_or_insert(fb.sim_time_ns);
+        // the trace keeps the plant time since the first feedback (it never wraps, so a plot
+        // of it spans the whole run); the reference repeats on it with --repeat
+        let t_plant = fb.sim_time_ns.saturating_sub(t0) as f64 / 1e9;
         let mut t = (fb.sim_time_ns - t0) as f64 * 1e-9;
         if args.repeat {
             t %= sc.duration_s;
@@ -203,7 +206,7 @@ pub fn run(args: Args) -> Result<()> {
         last_pos = fb.position_m;
         let current = pi.update(r, fb.position_m, cfg.params.tick_s);
         if args.trace.is_some() {
-            trace.push((t, r, fb.position_m, fb.velocity_m_s, current));
+            trace.push((t_plant, r, fb.position_m, fb.velocity_m_s, current));
         }
         seq += 1;
         let cmd = Command {
@@ -255,6 +258,7 @@ pub fn run(args: Args) -> Result<()> {
         );
         writeln!(w, "t_s,reference_m,position_m,velocity_m_s,current_ma")?;
         for (t, r, x, v, i) in &trace {
+            let t = ehas_hil::scenario::csv_time_s(*t);
             writeln!(w, "{t},{r},{x},{v},{i}")?;
         }
         w.flush()?;

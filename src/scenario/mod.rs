@@ -367,6 +367,17 @@ pub struct Trace {
     pub rows: Vec<TraceRow>,
 }
 
+/// A time for a CSV column, s: rounded to the nanosecond, so that `k * tick_s` prints as
+/// `0.009`, not `0.009000000000000001` (every time a trace holds is a whole number of
+/// nanoseconds; the rounding only removes the binary noise of the product).
+pub fn csv_time_s(t_s: f64) -> f64 {
+    if t_s.is_finite() && t_s.abs() < 9.0e6 {
+        (t_s * 1e9).round() / 1e9
+    } else {
+        t_s
+    }
+}
+
 /// The CSV header of [`Trace::write_csv`]: units in every name.
 pub const CSV_HEADER: &str = "t_s,current_ma,reference_m,position_m,velocity_m_s,p_head_pa,p_rod_pa,supply_pa,return_pa,load_n,q_head_m3_s,q_rod_m3_s,q_leak_internal_m3_s,lagged_current_ma,flow_number_m3_s_sqrt_pa,at_retract_stop,at_extend_stop";
 
@@ -379,7 +390,7 @@ impl Trace {
             writeln!(
                 w,
                 "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-                r.t_s,
+                csv_time_s(r.t_s),
                 r.current_ma,
                 r.reference_m,
                 o.position_m,
