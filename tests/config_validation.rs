@@ -561,6 +561,20 @@ fn to_toml_keeps_a_non_default_value_in_every_server_section() {
     assert_eq!(again.server.telemetry, s.telemetry);
     assert_eq!(again.server.soak, s.soak, "[soak] survives to_toml");
     assert_eq!(resolved(&cfg), resolved(&again));
+    // a fail-safe current configured beside another action is kept too (gt-fuel has -2.0
+    // with action "null"), so a what-if switching the action still finds it
+    let gt = HilConfig::load(&gt_fuel_path(), &[]).unwrap();
+    let text = round_trip(&gt).to_toml();
+    let what_if = HilConfig::from_text(
+        "<recorded configuration>",
+        &text,
+        &["watchdog.action=\"fail_safe\"".to_string()],
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        what_if.server.watchdog.action,
+        ehas_hil::config::WatchdogAction::FailSafe(-2.0)
+    );
     // the same through the binary: `config` prints what loads back to the same thing
     let out = Command::new(env!("CARGO_BIN_EXE_ehas-hil"))
         .arg("config")

@@ -71,6 +71,9 @@ pub struct WatchdogSettings {
     pub timeout_s: f64,
     /// What to apply when tripped (default null).
     pub action: WatchdogAction,
+    /// `fail_safe_current_ma` as configured, mA (kept with any action, so that the written
+    /// configuration keeps it; `action` holds the value in force).
+    pub fail_safe_current_ma: Option<f64>,
 }
 
 /// Command validation limits (`[limits]`).
@@ -149,6 +152,7 @@ impl ServerSettings {
             watchdog: WatchdogSettings {
                 timeout_s: 0.05,
                 action: WatchdogAction::Null,
+                fail_safe_current_ma: None,
             },
             limits: LimitSettings {
                 max_current_ma: 100.0,
@@ -391,6 +395,9 @@ impl WatchdogSection {
             }
             s.timeout_s = t;
         }
+        if self.fail_safe_current_ma.is_some() {
+            s.fail_safe_current_ma = self.fail_safe_current_ma;
+        }
         if let Some(a) = self.action {
             s.action = match a {
                 WatchdogActionName::Hold => WatchdogAction::Hold,
@@ -410,11 +417,12 @@ impl WatchdogSection {
         Ok(s)
     }
 
-    /// The section that resolves to `s` (every key that matters written).
+    /// The section that resolves to `s` (every key written; the fail-safe current when one
+    /// is configured).
     pub fn of(s: &WatchdogSettings) -> Self {
         let (action, fail_safe_current_ma) = match s.action {
-            WatchdogAction::Hold => (WatchdogActionName::Hold, None),
-            WatchdogAction::Null => (WatchdogActionName::Null, None),
+            WatchdogAction::Hold => (WatchdogActionName::Hold, s.fail_safe_current_ma),
+            WatchdogAction::Null => (WatchdogActionName::Null, s.fail_safe_current_ma),
             WatchdogAction::FailSafe(i) => (WatchdogActionName::FailSafe, Some(i)),
         };
         WatchdogSection {
