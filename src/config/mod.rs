@@ -151,7 +151,8 @@ impl HilConfig {
             return None;
         }
         let here = self.base_dir.join(p);
-        if self.base_dir.as_os_str().is_empty() && !here.exists() && p.is_relative() {
+        let has_file = Path::new(&self.source).is_file();
+        if !has_file && self.base_dir.as_os_str().is_empty() && !here.exists() && p.is_relative() {
             let shipped = Path::new("hil-config").join(p);
             if shipped.exists() {
                 return Some(shipped);
