@@ -130,3 +130,56 @@ fn readme_tables_match() {
         assert_eq!(rows, expect, "README table of {name}");
     }
 }
+
+/// `(name, value)` of every feedback flag a mirror text defines, found by `parse`.
+fn flags_in(text: &str, parse: impl Fn(&str) -> Option<(String, u32)>) -> Vec<(String, u32)> {
+    let mut v: Vec<(String, u32)> = text.lines().filter_map(parse).collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn feedback_flags_match_in_every_mirror() {
+    let mut rust: Vec<(String, u32)> = ehas_hil::wire::FEEDBACK_FLAGS
+        .iter()
+        .map(|(n, v)| (n.to_string(), *v))
+        .collect();
+    rust.sort();
+    let shift = |s: &str| -> Option<u32> { s.trim().parse::<u32>().ok().map(|b| 1u32 << b) };
+    let py = std::fs::read_to_string("tools/ehas_hil_abi.py").expect("python mirror");
+    let py = flags_in(&py, |l| {
+        let (name, rest) = l.split_once(" = 1 << ")?;
+        if !name.starts_with("FB_") {
+            return None;
+        }
+        Some((name.to_string(), shift(rest.split('#').next()?)?))
+    });
+    assert_eq!(py, rust, "tools/ehas_hil_abi.py");
+    let h = std::fs::read_to_string("tools/ehas_hil_abi.h").expect("C header");
+    let h = flags_in(&h, |l| {
+        let rest = l.strip_prefix("#define EHAS_FB_")?;
+        let (name, value) = rest.split_once(char::is_whitespace)?;
+        let bit = value.trim().strip_prefix("(1u << ")?.split(')').next()?;
+        Some((format!("FB_{name}"), shift(bit)?))
+    });
+    assert_eq!(h, rust, "tools/ehas_hil_abi.h");
+    // README: "Feedback status flags: `FB_STALE_COMMAND` 1, ..." up to "Command flags"
+    let readme = std::fs::read_to_string("README.md").expect("README.md");
+    let at = readme
+        .find("Feedback status flags:")
+        .expect("README lists the feedback flags");
+    let para = &readme[at..];
+    let para = &para[..para.find("Command flags").unwrap_or(para.len())];
+    let mut md: Vec<(String, u32)> = para
+        .split('`')
+        .collect::<Vec<_>>()
+        .windows(2)
+        .filter(|w| w[0].starts_with("FB_"))
+        .filter_map(|w| {
+            let value = w[1].trim_start().split(|c: char| !c.is_ascii_digit()).next()?;
+            Some((w[0].to_string(), value.parse().ok()?))
+        })
+        .collect();
+    md.sort();
+    assert_eq!(md, rust, "README's feedback flag list");
+}

@@ -12,7 +12,7 @@ use std::path::Path;
 
 pub use reader::{apply_overrides, Reader};
 pub use server::{
-    IpcSettings, LimitSettings, OverrunPolicy, RtSettings, ServerSettings, SoakSettings,
+    IpcSettings, LimitSettings, ModelInvalidAction, OverrunPolicy, RtSettings, ServerSettings, SoakSettings,
     TelemetrySettings, WatchdogAction, WatchdogSettings,
 };
 
@@ -94,6 +94,10 @@ pub enum ConfigError {
         why: String,
     },
 }
+
+/// Most reference-model substeps per tick (`simulation.reference_dt_s` >= `tick_s` / this): a
+/// smaller step is far below any useful accuracy and would take seconds per simulated tick.
+pub const MAX_REFERENCE_SUBSTEPS: f64 = 100_000.0;
 
 /// Reads and parses a TOML file into a table.
 pub fn read_toml(path: &Path) -> Result<toml::Table, ConfigError> {
@@ -295,6 +299,16 @@ impl HilConfig {
                 "reference_dt_s",
                 reference_dt_s,
                 format!("must be <= simulation.tick_s ({tick_s})"),
+            ));
+        }
+        if (tick_s / reference_dt_s).round() > MAX_REFERENCE_SUBSTEPS {
+            return Err(si.invalid(
+                "reference_dt_s",
+                reference_dt_s,
+                format!(
+                    "must be >= simulation.tick_s / {MAX_REFERENCE_SUBSTEPS} ({:e}): at most {MAX_REFERENCE_SUBSTEPS} reference substeps per tick",
+                    tick_s / MAX_REFERENCE_SUBSTEPS
+                ),
             ));
         }
         let integrator = match si.choice("integrator", &["rk4", "euler"])? {

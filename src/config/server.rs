@@ -29,6 +29,17 @@ pub enum WatchdogAction {
     FailSafe(f64),
 }
 
+/// What the plant does when its model goes non-finite or leaves its physical bounds
+/// (see [`crate::model::validity`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ModelInvalidAction {
+    /// Keep running: publish the last valid state, flagged `FB_MODEL_INVALID`, from then on.
+    Hold,
+    /// Publish the last valid state flagged once, then stop the plant (exit non-zero).
+    Halt,
+}
+
 /// Real-time thread settings (`[rt]`).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RtSettings {
@@ -50,6 +61,8 @@ pub struct RtSettings {
     pub max_catch_up_ticks: u32,
     /// Stop after this many missed cycles (0: never; default 0).
     pub halt_after_misses: u64,
+    /// What to do when the model goes invalid (default halt).
+    pub on_model_invalid: ModelInvalidAction,
 }
 
 /// IPC settings (`[ipc]`).
@@ -140,6 +153,7 @@ impl ServerSettings {
                 overrun: OverrunPolicy::Skip,
                 max_catch_up_ticks: 10,
                 halt_after_misses: 0,
+                on_model_invalid: ModelInvalidAction::Halt,
             },
             ipc: IpcSettings {
                 service_prefix: format!("ehas/{name}"),
@@ -242,6 +256,12 @@ impl ServerSettings {
                     ));
                 }
                 s.rt.halt_after_misses = n as u64;
+            }
+            if r.has("on_model_invalid") {
+                s.rt.on_model_invalid = match r.choice("on_model_invalid", &["hold", "halt"])? {
+                    "hold" => ModelInvalidAction::Hold,
+                    _ => ModelInvalidAction::Halt,
+                };
             }
             r.finish()?;
         }
@@ -418,6 +438,13 @@ impl ServerSettings {
                         V::Integer(rt.max_catch_up_ticks as i64),
                     ),
                     ("halt_after_misses", V::Integer(rt.halt_after_misses as i64)),
+                    (
+                        "on_model_invalid",
+                        V::String(match rt.on_model_invalid {
+                            ModelInvalidAction::Hold => "hold".into(),
+                            ModelInvalidAction::Halt => "halt".into(),
+                        }),
+                    ),
                 ]),
             ),
             (

@@ -8,11 +8,13 @@ pub mod params;
 pub mod reference;
 pub mod servovalve;
 pub mod simplified;
+pub mod validity;
 
 pub use params::{FrictionCompensation, Integrator, Params, PumpCurve};
 pub use reference::ReferenceModel;
 pub use servovalve::{LagDiscretisation, ValveParams};
 pub use simplified::SimplifiedModel;
+pub use validity::{ModelInvalid, StateVar, ValidityCheck};
 
 use serde::{Deserialize, Serialize};
 

@@ -75,6 +75,22 @@ pub const FB_COMMAND_REJECTED: u32 = 1 << 5;
 pub const FB_NO_COMMAND_YET: u32 = 1 << 6;
 /// Feedback status: this feedback is played back from a recording, not live.
 pub const FB_PLAYBACK: u32 = 1 << 7;
+/// Feedback status (latched): a model went non-finite or left its physical bounds; the state
+/// published is the last valid one (see `rt.on_model_invalid`).
+pub const FB_MODEL_INVALID: u32 = 1 << 8;
+
+/// Every feedback status flag by name, for the ABI mirrors' check.
+pub const FEEDBACK_FLAGS: &[(&str, u32)] = &[
+    ("FB_STALE_COMMAND", FB_STALE_COMMAND),
+    ("FB_AT_RETRACT_STOP", FB_AT_RETRACT_STOP),
+    ("FB_AT_EXTEND_STOP", FB_AT_EXTEND_STOP),
+    ("FB_FAULT_ACTIVE", FB_FAULT_ACTIVE),
+    ("FB_OVERRUN", FB_OVERRUN),
+    ("FB_COMMAND_REJECTED", FB_COMMAND_REJECTED),
+    ("FB_NO_COMMAND_YET", FB_NO_COMMAND_YET),
+    ("FB_PLAYBACK", FB_PLAYBACK),
+    ("FB_MODEL_INVALID", FB_MODEL_INVALID),
+];
 
 /// The plant's feedback (service `<prefix>/feedback`), published every tick, then the event
 /// `<prefix>/feedback-ready` is notified. 144 bytes.
