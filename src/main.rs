@@ -343,12 +343,21 @@ impl Progress {
     }
 }
 
-fn simulate_one(kind: ModelKind, cfg: &HilConfig, sc: &Scenario) -> Trace {
+fn simulate_one(kind: ModelKind, cfg: &HilConfig, sc: &Scenario) -> Result<Trace> {
     let mut plant = AnyPlant::new(kind, &cfg.params);
     let mut progress = Progress::new(&format!("{} {}", kind.as_str(), sc.name));
     let tick = cfg.params.tick_s;
-    scenario::run(&mut plant, kind.as_str(), cfg, sc, &mut |d, t| {
+    scenario::run(&mut plant, kind, kind.as_str(), cfg, sc, &mut |d, t| {
         progress.update(d, t, tick)
+    })
+    .map_err(|e| {
+        anyhow::anyhow!(
+            "scenario {}: {e} (t = {} s; simulation.integrator = {}, reference_dt_s = {})",
+            sc.name,
+            (e.tick + 1) as f64 * tick,
+            cfg.params.integrator.as_str(),
+            cfg.params.reference_dt_s
+        )
     })
 }
 
@@ -392,7 +401,7 @@ fn run(cli: Cli) -> Result<i32> {
                 ModelChoice::Both => &[ModelKind::Simplified, ModelKind::Reference],
             };
             for kind in kinds {
-                let trace = simulate_one(*kind, &cfg, &sc);
+                let trace = simulate_one(*kind, &cfg, &sc)?;
                 let path = if kinds.len() > 1 {
                     with_suffix(&out, kind.as_str())
                 } else {
@@ -432,8 +441,8 @@ fn run(cli: Cli) -> Result<i32> {
                     .set(name.trim(), v)
                     .map_err(|e| anyhow::anyhow!("--threshold {t}: {e}"))?;
             }
-            let reference = simulate_one(ModelKind::Reference, &cfg, &sc);
-            let mut simp = simulate_one(ModelKind::Simplified, &cfg, &sc);
+            let reference = simulate_one(ModelKind::Reference, &cfg, &sc)?;
+            let mut simp = simulate_one(ModelKind::Simplified, &cfg, &sc)?;
             let configured = cfg.params.friction_compensation;
             let other = match configured {
                 FrictionCompensation::PreviousVelocity => FrictionCompensation::Paper,
@@ -441,7 +450,7 @@ fn run(cli: Cli) -> Result<i32> {
             };
             let mut alt_cfg = cfg.clone();
             alt_cfg.params.friction_compensation = other;
-            let mut alt = simulate_one(ModelKind::Simplified, &alt_cfg, &sc);
+            let mut alt = simulate_one(ModelKind::Simplified, &alt_cfg, &sc)?;
             let name_of = |f: FrictionCompensation| match f {
                 FrictionCompensation::PreviousVelocity => "simplified (comp.)",
                 FrictionCompensation::Paper => "simplified (paper)",
@@ -524,10 +533,13 @@ fn run(cli: Cli) -> Result<i32> {
                 out_dir: Some(out.clone()),
                 faults: schedule.clone(),
             };
+            // a run whose model went invalid exits 1 (halted or held: its physics is not trustworthy)
+            let mut model_invalid = false;
             let code = match &record {
                 None => {
                     let report = server::run(&cfg, &opts, &mut server::NoSink)?;
                     print!("{}", server::report_text(&report));
+                    model_invalid |= report.model_invalid.is_some();
                     0
                 }
                 Some(path) => {
@@ -557,6 +569,7 @@ fn run(cli: Cli) -> Result<i32> {
                     };
                     let report = server::run(&cfg, &opts, &mut sink)?;
                     print!("{}", server::report_text(&report));
+                    model_invalid |= report.model_invalid.is_some();
                     let Some(mut rec) = sink.rec else {
                         bail!("the recording was never started");
                     };
@@ -591,7 +604,7 @@ fn run(cli: Cli) -> Result<i32> {
                 "report -> {}/summary.json (+ .hgrm histograms)",
                 out.display()
             );
-            Ok(code)
+            Ok(if model_invalid { code.max(1) } else { code })
         }
         Command::Inspect { file, json, csv } => {
             let mut rec = Recording::open(&file)?;

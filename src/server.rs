@@ -48,6 +48,14 @@ pub enum ServerError {
     /// The async runtime could not start.
     #[error("tokio runtime: {0}")]
     Runtime(String),
+    /// The reference model cannot step one tick within its budget.
+    #[error("{file}: {err}")]
+    Budget {
+        /// The configuration file.
+        file: String,
+        /// The measurement.
+        err: crate::rt::engine::StepBudgetError,
+    },
 }
 
 /// How to run.
@@ -97,6 +105,12 @@ pub struct RunReport {
     pub records_dropped: u64,
     /// IPC errors.
     pub ipc_errors: u64,
+    /// Models that went non-finite or out of bounds (0 in a healthy run).
+    pub models_invalid: u64,
+    /// The first invalid model value: tick, model, variable, value and bounds.
+    pub model_invalid: Option<crate::model::ModelInvalid>,
+    /// What the plant did about it (`rt.on_model_invalid`).
+    pub on_model_invalid: crate::config::ModelInvalidAction,
     /// Dead iceoryx2 nodes cleaned at start-up.
     pub dead_nodes_cleaned: u64,
     /// SCHED_FIFO in force.
@@ -140,6 +154,11 @@ pub fn run(
     opts: &RunOptions,
     sink: &mut dyn RunSink,
 ) -> Result<RunReport, ServerError> {
+    // before anything is opened: a reference model that cannot keep up is a configuration error
+    crate::rt::engine::check_step_budget(cfg, opts.mode).map_err(|err| ServerError::Budget {
+        file: cfg.source.clone(),
+        err,
+    })?;
     let dead = cleanup_dead_nodes(cfg)?;
     if dead > 0 {
         tracing::info!(dead, "removed the resources of dead iceoryx2 nodes");
@@ -304,6 +323,7 @@ pub fn run(
         .map(|w| w / 2)
         .unwrap_or(Duration::from_secs(3600));
     let mut last_ticks = 0u64;
+    let mut invalid_logged = false;
 
     runtime.block_on(async {
         let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
@@ -350,6 +370,15 @@ pub fn run(
                             Err(e) => {
                                 fault_counts.rejected += 1;
                                 tracing::warn!("fault schedule rejected: {e}");
+                            }
+                        }
+                    }
+                    if !invalid_logged {
+                        if let Some(e) = counters_nrt.model_invalid() {
+                            invalid_logged = true;
+                            match rt.on_model_invalid {
+                                crate::config::ModelInvalidAction::Halt => tracing::error!("{e}: stopping the plant (rt.on_model_invalid = \"halt\")"),
+                                crate::config::ModelInvalidAction::Hold => tracing::error!("{e}: holding the last valid state, flagged FB_MODEL_INVALID (rt.on_model_invalid = \"hold\")"),
                             }
                         }
                     }
@@ -413,6 +442,9 @@ pub fn run(
         watchdog_trips: ld(&c.watchdog_trips),
         records_dropped: ld(&c.records_dropped),
         ipc_errors: ld(&c.ipc_errors),
+        models_invalid: ld(&c.models_invalid),
+        model_invalid: c.model_invalid(),
+        on_model_invalid: rt.on_model_invalid,
         dead_nodes_cleaned: dead,
         sched_fifo: setup_report.sched_fifo,
         memory_locked: setup_report.memory_locked,
@@ -565,6 +597,18 @@ pub fn report_text(r: &RunReport) -> String {
         "missed cycles: {} late wake-up (OS), {} compute overrun (ours); commands applied {}, rejected {}; watchdog trips {}; records dropped {}",
         r.misses_late_wakeup, r.misses_compute_overrun, r.commands_applied, r.commands_rejected, r.watchdog_trips, r.records_dropped
     );
+    if let Some(e) = &r.model_invalid {
+        let _ = writeln!(
+            s,
+            "MODEL INVALID: {e}; {} (rt.on_model_invalid = \"{}\"); models invalid {}",
+            match r.on_model_invalid {
+                crate::config::ModelInvalidAction::Halt => "the plant stopped after publishing it",
+                crate::config::ModelInvalidAction::Hold => "the last valid state was held",
+            },
+            r.on_model_invalid.as_str(),
+            r.models_invalid
+        );
+    }
     let _ = writeln!(
         s,
         "{:<16} {:>10} {:>10} {:>10} {:>10} {:>10}",

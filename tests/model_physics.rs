@@ -37,7 +37,8 @@ fn scenario(name: &str, cfg: &HilConfig) -> Scenario {
 
 fn run(kind: ModelKind, cfg: &HilConfig, sc: &Scenario) -> Trace {
     let mut plant = AnyPlant::new(kind, &cfg.params);
-    scenario::run(&mut plant, kind.as_str(), cfg, sc, &mut |_, _| {})
+    scenario::run(&mut plant, kind, kind.as_str(), cfg, sc, &mut |_, _| {})
+        .unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// The row at time `t_s` (rows are at `k * tick_s`).

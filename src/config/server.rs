@@ -40,6 +40,16 @@ pub enum ModelInvalidAction {
     Halt,
 }
 
+impl ModelInvalidAction {
+    /// The name used in configuration files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ModelInvalidAction::Hold => "hold",
+            ModelInvalidAction::Halt => "halt",
+        }
+    }
+}
+
 /// Real-time thread settings (`[rt]`).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RtSettings {
@@ -440,10 +450,7 @@ impl ServerSettings {
                     ("halt_after_misses", V::Integer(rt.halt_after_misses as i64)),
                     (
                         "on_model_invalid",
-                        V::String(match rt.on_model_invalid {
-                            ModelInvalidAction::Hold => "hold".into(),
-                            ModelInvalidAction::Halt => "halt".into(),
-                        }),
+                        V::String(rt.on_model_invalid.as_str().into()),
                     ),
                 ]),
             ),

@@ -4,11 +4,23 @@
 //!
 //! Per tick: validate the newest command (reject NaN, infinity, out-of-range values, unknown
 //! flags and wrong versions, and count them), run the stale-command watchdog, step the plant
-//! (and the shadow reference model), and assemble the feedback.
+//! (and the shadow reference model), check every model's state for validity, and assemble the
+//! feedback.
+//!
+//! Model validity: after each step the state of every model (the plant, and the shadow
+//! reference in shadow mode) is checked against [`crate::model::validity`]. The first invalid
+//! value is latched ([`Engine::model_invalid`]), counted, and from then on that model is no
+//! longer stepped: its last valid state is what the tick reports, and every feedback carries
+//! [`wire::FB_MODEL_INVALID`]. With `rt.on_model_invalid = "halt"` (the default)
+//! [`Engine::halt_requested`] tells the loop to stop after publishing that tick; with `"hold"`
+//! the plant keeps serving the held state.
 
-use crate::config::{HilConfig, LimitSettings, WatchdogAction};
+use crate::config::{HilConfig, LimitSettings, ModelInvalidAction, WatchdogAction};
 use crate::faults::{FaultInjector, FaultSchedule};
-use crate::model::{AnyPlant, ModelKind, Plant, PlantInputs, PlantOutputs, ReferenceModel};
+use crate::model::{
+    AnyPlant, ModelInvalid, ModelKind, Plant, PlantInputs, PlantOutputs, ReferenceModel,
+    ValidityCheck,
+};
 use crate::wire::{self, Command, Feedback, Shadow};
 
 /// How the plant runs.
@@ -86,6 +98,8 @@ pub struct EngineCounters {
     pub commands_rejected: u64,
     /// Transitions into the stale state.
     pub watchdog_trips: u64,
+    /// Models that went invalid (non-finite or out of bounds): 0, 1, or 2 in shadow mode.
+    pub models_invalid: u64,
 }
 
 /// The tick engine.
@@ -109,6 +123,16 @@ pub struct Engine {
     pub deadline_misses: u64,
     counters: EngineCounters,
     faults: FaultInjector,
+    validity: ValidityCheck,
+    on_model_invalid: ModelInvalidAction,
+    /// The first invalid value (latched).
+    invalid: Option<ModelInvalid>,
+    /// The plant's last valid state, and whether it is held (the plant went invalid).
+    plant_good: PlantOutputs,
+    plant_held: bool,
+    /// The same for the shadow reference model.
+    shadow_good: PlantOutputs,
+    shadow_held: bool,
 }
 
 impl Engine {
@@ -137,6 +161,10 @@ impl Engine {
             None
         };
         let tick_ns = (p.tick_s * 1e9).round() as u64;
+        let mut validity = ValidityCheck::new(p);
+        validity.reset(&init, &inputs0);
+        let plant_good = plant.outputs();
+        let shadow_good = shadow.as_ref().map(|r| r.outputs()).unwrap_or_default();
         Engine {
             plant,
             shadow,
@@ -156,6 +184,39 @@ impl Engine {
             deadline_misses: 0,
             counters: EngineCounters::default(),
             faults: FaultInjector::new(schedule, p.tick_s),
+            validity,
+            on_model_invalid: cfg.server.rt.on_model_invalid,
+            invalid: None,
+            plant_good,
+            plant_held: false,
+            shadow_good,
+            shadow_held: false,
+        }
+    }
+
+    /// The first invalid model state of the run (latched), if any.
+    pub fn model_invalid(&self) -> Option<ModelInvalid> {
+        self.invalid
+    }
+
+    /// Whether the loop must stop: a model went invalid and `rt.on_model_invalid` is `halt`.
+    pub fn halt_requested(&self) -> bool {
+        self.invalid.is_some() && self.on_model_invalid == ModelInvalidAction::Halt
+    }
+
+    /// The model kind of the plant (not the shadow).
+    fn plant_kind(&self) -> ModelKind {
+        match self.mode {
+            PlantMode::Reference => ModelKind::Reference,
+            _ => ModelKind::Simplified,
+        }
+    }
+
+    /// Notes an invalid state of one model: latched (first one kept) and counted.
+    fn note_invalid(&mut self, e: ModelInvalid) {
+        self.counters.models_invalid += 1;
+        if self.invalid.is_none() {
+            self.invalid = Some(e);
         }
     }
 
@@ -296,13 +357,39 @@ impl Engine {
         }
 
         let plant_faults = self.faults.plant_faults(self.tick);
-        self.plant.set_faults(&plant_faults);
-        let truth = self.plant.step(&inputs, self.tick_s);
-        let readings = self.faults.sensors(self.tick, &truth);
-        let fault_mask = self.faults.active_mask();
-        let shadow = self.shadow.as_mut().map(|r| {
+        self.validity.observe(&inputs, &plant_faults);
+        // a model that went invalid is no longer stepped: its last valid state is held
+        if !self.plant_held {
+            self.plant.set_faults(&plant_faults);
+            let o = self.plant.step(&inputs, self.tick_s);
+            match self.validity.check_tick(self.tick, self.plant_kind(), &o) {
+                Ok(()) => self.plant_good = o,
+                Err(e) => {
+                    self.plant_held = true;
+                    self.note_invalid(e);
+                }
+            }
+        }
+        let truth = self.plant_good;
+        if let Some(r) = self.shadow.as_mut().filter(|_| !self.shadow_held) {
             r.set_faults(&plant_faults);
             let o = r.step(&inputs, self.tick_s);
+            match self
+                .validity
+                .check_tick(self.tick, ModelKind::Reference, &o)
+            {
+                Ok(()) => self.shadow_good = o,
+                Err(e) => {
+                    self.shadow_held = true;
+                    self.note_invalid(e);
+                }
+            }
+        }
+        let readings = self.faults.sensors(self.tick, &truth);
+        let fault_mask = self.faults.active_mask();
+        let shadow_good = self.shadow_good;
+        let shadow = self.shadow.as_ref().map(|_| {
+            let o = shadow_good;
             Shadow {
                 version: wire::ABI_VERSION,
                 reserved: 0,
@@ -341,6 +428,9 @@ impl Engine {
         if matches!(received, Received::Rejected(_)) {
             status |= wire::FB_COMMAND_REJECTED;
         }
+        if self.invalid.is_some() {
+            status |= wire::FB_MODEL_INVALID;
+        }
         let feedback = Feedback {
             version: wire::ABI_VERSION,
             status,
@@ -371,4 +461,76 @@ impl Engine {
             received,
         }
     }
+}
+
+/// Share of the period the model step may take ([`check_step_budget`]); the rest is for
+/// receiving, publishing and wake-up jitter.
+pub const STEP_BUDGET_FRACTION: f64 = 0.5;
+
+/// A configuration whose models cannot step one tick within their budget.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error(
+    "simulation.reference_dt_s = {reference_dt_s:e}: one {mode} tick takes {tick_us:.0} us ({substeps} reference substeps, measured at start-up), more than its budget of {budget_us:.0} us ({pct:.0}% of simulation.tick_s = {tick_s:e}); raise simulation.reference_dt_s to at least {suggest:.1e}",
+    mode = mode.as_str(),
+    pct = STEP_BUDGET_FRACTION * 100.0
+)]
+pub struct StepBudgetError {
+    /// The plant mode.
+    pub mode: PlantMode,
+    /// The configured reference step, s.
+    pub reference_dt_s: f64,
+    /// The configured tick, s.
+    pub tick_s: f64,
+    /// Reference substeps per tick.
+    pub substeps: u64,
+    /// Measured cost of one tick (the fastest of the ticks measured), us.
+    pub tick_us: f64,
+    /// The budget, us.
+    pub budget_us: f64,
+    /// A reference step that would fit (with the same per-substep cost), s.
+    pub suggest: f64,
+}
+
+/// Start-up check for the modes that run the reference model (`reference`, `shadow`):
+/// measures a few ticks of a scratch engine (off the real-time thread, before anything is
+/// opened) and refuses the configuration when even the fastest of them takes more than
+/// [`STEP_BUDGET_FRACTION`] of the period. Returns the fastest tick, ns. The simplified mode
+/// is not measured (a tick costs well under a microsecond).
+pub fn check_step_budget(cfg: &HilConfig, mode: PlantMode) -> Result<u64, StepBudgetError> {
+    use super::clock::monotonic_ns;
+    if mode == PlantMode::Simplified {
+        return Ok(0);
+    }
+    const WARM_UP: usize = 2;
+    const MEASURED: usize = 8;
+    let p = &cfg.params;
+    let mut engine = Engine::new(cfg, mode);
+    let cmd = Command {
+        version: wire::ABI_VERSION,
+        current_ma: 0.5 * p.valve_i_max_ma,
+        ..Command::default()
+    };
+    let mut fastest = u64::MAX;
+    for k in 0..WARM_UP + MEASURED {
+        let t0 = monotonic_ns();
+        std::hint::black_box(engine.tick(Some(&cmd), false));
+        let dt = monotonic_ns().saturating_sub(t0);
+        if k >= WARM_UP {
+            fastest = fastest.min(dt);
+        }
+    }
+    let budget_ns = STEP_BUDGET_FRACTION * p.tick_s * 1e9;
+    if fastest as f64 <= budget_ns {
+        return Ok(fastest);
+    }
+    let substeps = (p.tick_s / p.reference_dt_s).round().max(1.0) as u64;
+    Err(StepBudgetError {
+        mode,
+        reference_dt_s: p.reference_dt_s,
+        tick_s: p.tick_s,
+        substeps,
+        tick_us: fastest as f64 / 1e3,
+        budget_us: budget_ns / 1e3,
+        suggest: p.reference_dt_s * fastest as f64 / budget_ns,
+    })
 }

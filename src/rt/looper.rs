@@ -11,6 +11,7 @@ use super::engine::{Engine, Received};
 use crate::config::OverrunPolicy;
 use crate::faults::FaultInjector;
 use crate::ipc::{CommandSource, FeedbackSink};
+use crate::model::ModelInvalid;
 use crate::telemetry::tick::{MissCause, RxKind, TickRecord};
 use crate::telemetry::{Consumer, HistSet, Producer};
 use crate::wire::Command;
@@ -55,6 +56,37 @@ pub struct SharedCounters {
     pub records_dropped: AtomicU64,
     /// IPC errors (publish or receive failures).
     pub ipc_errors: AtomicU64,
+    /// Models that went invalid (non-finite or out of bounds).
+    pub models_invalid: AtomicU64,
+    /// The first invalid value, [`ModelInvalid::to_words`] (valid once `models_invalid` > 0).
+    pub model_invalid_words: [AtomicU64; 5],
+}
+
+impl SharedCounters {
+    /// Publishes the engine's model-validity state (the first invalid value once, then the
+    /// count): a few relaxed loads per tick, a handful of stores once.
+    #[inline]
+    pub fn note_model_invalid(&self, first: &ModelInvalid, models_invalid: u64) {
+        if self.models_invalid.load(Ordering::Relaxed) == models_invalid {
+            return;
+        }
+        if self.models_invalid.load(Ordering::Relaxed) == 0 {
+            for (slot, w) in self.model_invalid_words.iter().zip(first.to_words()) {
+                slot.store(w, Ordering::Relaxed);
+            }
+        }
+        self.models_invalid.store(models_invalid, Ordering::Release);
+    }
+
+    /// The first invalid value published, if any.
+    pub fn model_invalid(&self) -> Option<ModelInvalid> {
+        if self.models_invalid.load(Ordering::Acquire) == 0 {
+            return None;
+        }
+        let w = &self.model_invalid_words;
+        let ld = |i: usize| w[i].load(Ordering::Relaxed);
+        Some(ModelInvalid::from_words([ld(0), ld(1), ld(2), ld(3), ld(4)]))
+    }
 }
 
 /// Why the loop ended.
@@ -66,6 +98,8 @@ pub enum LoopExit {
     TickLimit,
     /// `halt_after_misses` was reached.
     HaltedOnMisses,
+    /// A model went invalid and `rt.on_model_invalid` is `halt` (that tick was published).
+    ModelInvalid,
 }
 
 /// The non-real-time ends the loop talks to.
@@ -289,6 +323,12 @@ impl RtLoop {
             prev_compute = cpu_ns.min(end.saturating_sub(wake));
             // next deadline: keep the phase, skipping the cycles already missed
             deadline += period * (missed + 1);
+            if let Some(first) = engine.model_invalid() {
+                counters.note_model_invalid(&first, c.models_invalid);
+                if engine.halt_requested() {
+                    break LoopExit::ModelInvalid;
+                }
+            }
             if s.halt_after_misses > 0 && misses_total >= s.halt_after_misses {
                 break LoopExit::HaltedOnMisses;
             }

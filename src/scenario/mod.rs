@@ -14,7 +14,10 @@ use std::path::Path;
 pub use profile::Profile;
 
 use crate::config::{read_toml, ConfigError, HilConfig, Reader};
-use crate::model::{InitialState, Plant, PlantInputs, PlantOutputs};
+use crate::model::{
+    InitialState, ModelInvalid, ModelKind, Plant, PlantFaults, PlantInputs, PlantOutputs,
+    ValidityCheck,
+};
 
 /// How the valve current is produced.
 #[derive(Debug, Clone, PartialEq)]
@@ -448,19 +451,27 @@ impl PiController {
     }
 }
 
-/// Runs `plant` through `scenario` at the configuration's tick. `progress(done, total)` is
-/// called every 1000 ticks.
+/// Runs `plant` (a model of kind `kind`, named `model` in the trace) through `scenario` at the
+/// configuration's tick. `progress(done, total)` is called every 1000 ticks.
+///
+/// Every step's state is checked like the real-time loop checks it
+/// ([`crate::model::validity`]): the run stops at the first non-finite or out-of-bounds value
+/// with an error naming the tick, the model and the variable.
 pub fn run(
     plant: &mut dyn Plant,
+    kind: ModelKind,
     model: &'static str,
     cfg: &HilConfig,
     scenario: &Scenario,
     progress: &mut dyn FnMut(u64, u64),
-) -> Trace {
+) -> Result<Trace, ModelInvalid> {
     let dt = cfg.params.tick_s;
     let n = scenario.ticks(dt);
     let env0 = scenario.environment_at(cfg, 0.0);
     plant.reset(&scenario.initial, &env0);
+    let mut validity = ValidityCheck::new(&cfg.params);
+    validity.reset(&scenario.initial, &env0);
+    let no_faults = PlantFaults::default();
     let mut ctl = PiController::for_drive(&scenario.drive, cfg.params.valve_i_max_ma);
     let mut rows = Vec::with_capacity(n as usize + 1);
     let mut out = plant.outputs();
@@ -483,10 +494,12 @@ pub fn run(
             break;
         }
         out = plant.step(&inputs, dt);
+        validity.observe(&inputs, &no_faults);
+        validity.check_tick(k, kind, &out)?;
         if (k + 1) % 1000 == 0 {
             progress(k + 1, n);
         }
     }
     progress(n, n);
-    Trace { model, rows }
+    Ok(Trace { model, rows })
 }
