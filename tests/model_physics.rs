@@ -386,10 +386,21 @@ fn max_err(a: &Trace, b: &Trace) -> (f64, f64) {
 }
 
 fn reference_at_dt(c: &HilConfig, sc: &Scenario, dt: f64, integrator: Integrator) -> Trace {
+    try_reference_at_dt(c, sc, dt, integrator).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn try_reference_at_dt(
+    c: &HilConfig,
+    sc: &Scenario,
+    dt: f64,
+    integrator: Integrator,
+) -> Result<Trace, ehas_hil::model::ModelInvalid> {
     let mut c = c.clone();
     c.params.reference_dt_s = dt;
     c.params.integrator = integrator;
-    run(ModelKind::Reference, &c, sc)
+    let mut plant = AnyPlant::new(ModelKind::Reference, &c.params);
+    let kind = ModelKind::Reference;
+    scenario::run(&mut plant, kind, kind.as_str(), &c, sc, &mut |_, _| {})
 }
 
 #[test]
@@ -463,10 +474,13 @@ fn forward_euler_diverges_where_rk4_does_not() {
     };
     let fnum = c.params.valve_fn_per_ma * (5.0 - c.params.valve_deadband_ma);
     let (v, ph, _) = steady_extension(&c, fnum, 0.0);
-    // 100 us (10 substeps per tick): Euler blows up, RK4 still holds the steady state
-    let euler = reference_at_dt(&c, &sc, 100e-6, Integrator::Euler);
+    // 100 us (10 substeps per tick): Euler blows up (and the run stops there with an error
+    // naming the tick and the variable), RK4 still holds the steady state
+    let euler = try_reference_at_dt(&c, &sc, 100e-6, Integrator::Euler)
+        .expect_err("forward Euler at 100 us diverges and is caught");
+    assert_eq!(euler.model, ModelKind::Reference);
+    assert!(euler.tick < sc.ticks(c.params.tick_s), "{euler}");
     let rk4 = reference_at_dt(&c, &sc, 100e-6, Integrator::Rk4);
-    assert!(blown(&euler), "forward Euler at 100 us diverges");
     assert!(!blown(&rk4), "RK4 at 100 us stays bounded");
     let o = at(&rk4, 0.1);
     assert!(rel(o.velocity_m_s, v) < 1e-3 && rel(o.p_head_pa, ph) < 1e-3);
