@@ -112,7 +112,8 @@ fn every_shipped_scenario_stays_valid_on_every_shipped_configuration() {
     }
     eprintln!("{runs} runs; largest share of a bound used: {:.3} ({})", worst.0, worst.1);
     assert!(runs >= 20, "only {runs} scenario runs");
-    assert!(worst.0 < 1.0);
+    // a healthy run stays far inside (the module docs quote this margin)
+    assert!(worst.0 < 0.3, "{worst:?}");
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -13,9 +13,11 @@
 //! v_valve  = Fn_max * sqrt(p_ref) / A_min                            (valve-limited speed)
 //! F_env    = |load|_max + friction factor * (max(static_n, coulomb_n) + B * v_valve)
 //! p_static = (p_ref * A_max + F_env) / A_min                         (area intensification)
-//! v_bound  = (Fn_max * sqrt(p_static) + (c_il + c_el) * p_static) / A_min
-//! p_dyn    = v_bound * sqrt(Kb * M / Vpw)                            (liquid spring stopping
-//!                                                                     the mass at v_bound)
+//! q(p)     = (Fn_max * sqrt(p) + (c_il + c_el) * p) / A_min           (speed through a fully
+//!                                                                     open valve and the leaks)
+//! k_ls     = sqrt(Kb * M / Vpw)       (pressure peak per m/s of the liquid spring stopping M)
+//! v_bound  = q(p_static + k_ls * q(p_static))
+//! p_dyn    = k_ls * v_bound
 //! pressure: floor - p_max <= p <= p_max,  p_max = BOUND_FACTOR * (p_static + p_dyn)
 //! velocity: |v| <= BOUND_FACTOR * v_bound
 //! position: 0 <= x <= stroke_m   (both models clamp at the stops)
@@ -23,13 +25,16 @@
 //!
 //! `p_static` is the highest pressure a chamber reaches in a force balance (the head at the
 //! highest supply, the load and friction pressing on the smaller area); `v_bound` is the
-//! fastest the piston can push fluid through a fully open valve and the leaks at that
-//! pressure; `p_dyn` is the pressure peak of the liquid spring stopping the moving mass at that
-//! speed in the smallest chamber volume. Each term is already an upper bound;
-//! [`BOUND_FACTOR`] = 2 on top makes "outside the bounds" mean "far beyond anything a healthy
-//! actuator can do". For `gt-fuel` at rated supply and no load: `p_max` = 453 bar (supply
-//! 70 bar) and `|v|` <= 1.3 m/s (no-load speed 0.27 m/s extending, 0.44 m/s retracting); a
-//! forward-Euler reference model at 100 us exceeds that within a few ticks.
+//! fastest the piston can push fluid through a fully open valve and the leaks when the outflow
+//! chamber is at that pressure plus the liquid-spring peak of the moving mass; `p_dyn` is the
+//! pressure peak of the liquid spring stopping the mass at that speed in the smallest chamber
+//! volume. Each term is already an upper bound; [`BOUND_FACTOR`] = 3 on top makes "outside the
+//! bounds" mean "far beyond anything a healthy actuator can do". For `gt-fuel` at rated supply
+//! and no load: `p_max` = 761 bar (supply 70 bar) and `|v|` <= 2.5 m/s (no-load speed
+//! 0.27 m/s extending, 0.44 m/s retracting). Every shipped scenario on every shipped parameter
+//! set stays below 25 % of its bounds with both models (the worst: the 48.5 kg rudder's
+//! liquid-spring overshoot, `tests/model_validity.rs`); a forward-Euler reference model at
+//! 100 us exceeds them within a few ticks of starting to diverge.
 //!
 //! Pressures just below the floor (the simplified model under a large aiding load) are not a
 //! validity matter: the lower bound is as far below the floor as the upper one is above zero.
@@ -42,7 +47,7 @@ use super::{InitialState, ModelKind, Params, PlantFaults, PlantInputs, PlantOutp
 
 /// Safety factor on the derived bounds: a value beyond `BOUND_FACTOR` times what the parameters
 /// allow is invalid.
-pub const BOUND_FACTOR: f64 = 2.0;
+pub const BOUND_FACTOR: f64 = 3.0;
 
 /// A checked state variable.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -282,7 +287,11 @@ impl ValidityCheck {
                 * (self.friction_hold_n + self.viscous_n_s_per_m * v_valve);
         let p_static = (self.p_ref_pa.max(0.0) * self.a_max_m2 + f_env) / self.a_min_m2;
         let leak = self.leak_m3_s_pa + self.extra_leak_m3_s_pa;
-        let v_bound = (fn_max * p_static.sqrt() + leak * p_static) / self.a_min_m2;
+        let flow_speed = |p: f64| (fn_max * p.sqrt() + leak * p) / self.a_min_m2;
+        // the moving mass compresses the outflow chamber by up to the liquid-spring peak of the
+        // valve-limited speed, which drives the outflow harder
+        let p_drive = p_static + flow_speed(p_static) * self.spring;
+        let v_bound = flow_speed(p_drive);
         let p_max = BOUND_FACTOR * (p_static + v_bound * self.spring);
         self.bounds = Bounds {
             velocity_max_m_s: BOUND_FACTOR * v_bound,
@@ -361,8 +370,8 @@ mod tests {
         let c = cfg();
         let b = ValidityCheck::new(&c.params).bounds();
         // the module docs quote these
-        assert!((b.pressure_max_pa / 1e5 - 453.0).abs() < 1.0, "{b:?}");
-        assert!((b.velocity_max_m_s - 1.3).abs() < 0.01, "{b:?}");
+        assert!((b.pressure_max_pa / 1e5 - 761.0).abs() < 1.0, "{b:?}");
+        assert!((b.velocity_max_m_s - 2.52).abs() < 0.01, "{b:?}");
         assert_eq!(b.pressure_min_pa, c.params.pressure_floor_pa - b.pressure_max_pa);
     }
 
