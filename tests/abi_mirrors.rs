@@ -176,7 +176,10 @@ fn feedback_flags_match_in_every_mirror() {
         .windows(2)
         .filter(|w| w[0].starts_with("FB_"))
         .filter_map(|w| {
-            let value = w[1].trim_start().split(|c: char| !c.is_ascii_digit()).next()?;
+            let value = w[1]
+                .trim_start()
+                .split(|c: char| !c.is_ascii_digit())
+                .next()?;
             Some((w[0].to_string(), value.parse().ok()?))
         })
         .collect();

@@ -17,9 +17,7 @@ use std::time::Duration;
 use common::{wait_for, TestRig, PLANT};
 use ehas_hil::config::{HilConfig, ModelInvalidAction};
 use ehas_hil::ipc::{CommandSource, FeedbackSink, IpcError};
-use ehas_hil::model::{
-    AnyPlant, ModelKind, PlantFaults, PlantInputs, PlantOutputs, ValidityCheck,
-};
+use ehas_hil::model::{AnyPlant, ModelKind, PlantFaults, PlantInputs, PlantOutputs, ValidityCheck};
 use ehas_hil::rt::engine::{check_step_budget, Engine, PlantMode};
 use ehas_hil::rt::looper::{LoopChannels, LoopExit, LoopSettings, RtLoop, SharedCounters};
 use ehas_hil::scenario::{self, Scenario};
@@ -92,8 +90,9 @@ fn every_shipped_scenario_stays_valid_on_every_shipped_configuration() {
             };
             for kind in [ModelKind::Simplified, ModelKind::Reference] {
                 let mut plant = AnyPlant::new(kind, &cfg.params);
-                let trace = scenario::run(&mut plant, kind, kind.as_str(), &cfg, &sc, &mut |_, _| {})
-                    .unwrap_or_else(|e| panic!("{} on {}: {e}", sc.name, c.display()));
+                let trace =
+                    scenario::run(&mut plant, kind, kind.as_str(), &cfg, &sc, &mut |_, _| {})
+                        .unwrap_or_else(|e| panic!("{} on {}: {e}", sc.name, c.display()));
                 // the share of the bounds used (against the configured envelope, a lower bound of
                 // the one in force)
                 let b = ValidityCheck::new(&cfg.params).bounds();
@@ -103,14 +102,20 @@ fn every_shipped_scenario_stays_valid_on_every_shipped_configuration() {
                         .max(o.p_head_pa.abs() / b.pressure_max_pa)
                         .max(o.p_rod_pa.abs() / b.pressure_max_pa);
                     if share > worst.0 {
-                        worst = (share, format!("{} {} on {}", kind.as_str(), sc.name, c.display()));
+                        worst = (
+                            share,
+                            format!("{} {} on {}", kind.as_str(), sc.name, c.display()),
+                        );
                     }
                 }
                 runs += 1;
             }
         }
     }
-    eprintln!("{runs} runs; largest share of a bound used: {:.3} ({})", worst.0, worst.1);
+    eprintln!(
+        "{runs} runs; largest share of a bound used: {:.3} ({})",
+        worst.0, worst.1
+    );
     assert!(runs >= 20, "only {runs} scenario runs");
     // a healthy run stays far inside (the module docs quote this margin)
     assert!(worst.0 < 0.3, "{worst:?}");
@@ -124,8 +129,15 @@ fn scenario_run_stops_at_forward_euler_divergence() {
     let c = cfg(&EULER_100US);
     let sc = Scenario::load(Path::new("hil-config/scenarios/open-step.toml"), &c).expect("sc");
     let mut plant = AnyPlant::new(ModelKind::Reference, &c.params);
-    let e = scenario::run(&mut plant, ModelKind::Reference, "reference", &c, &sc, &mut |_, _| {})
-        .expect_err("forward Euler at 100 us is caught");
+    let e = scenario::run(
+        &mut plant,
+        ModelKind::Reference,
+        "reference",
+        &c,
+        &sc,
+        &mut |_, _| {},
+    )
+    .expect_err("forward Euler at 100 us is caught");
     assert_eq!(e.model, ModelKind::Reference);
     assert!(e.tick < sc.ticks(c.params.tick_s));
     assert!(
@@ -135,14 +147,22 @@ fn scenario_run_stops_at_forward_euler_divergence() {
     // the same scenario with RK4 at the same step is valid to the end
     let c = cfg(&["simulation.reference_dt_s=1e-4"]);
     let mut plant = AnyPlant::new(ModelKind::Reference, &c.params);
-    assert!(
-        scenario::run(&mut plant, ModelKind::Reference, "reference", &c, &sc, &mut |_, _| {})
-            .is_ok()
-    );
+    assert!(scenario::run(
+        &mut plant,
+        ModelKind::Reference,
+        "reference",
+        &c,
+        &sc,
+        &mut |_, _| {}
+    )
+    .is_ok());
 }
 
 fn cli(args: &[&str]) -> (Option<i32>, String, String) {
-    let out = Process::new(PLANT).args(args).output().expect("run ehas-hil");
+    let out = Process::new(PLANT)
+        .args(args)
+        .output()
+        .expect("run ehas-hil");
     (
         out.status.code(),
         String::from_utf8_lossy(&out.stdout).into_owned(),
@@ -169,12 +189,7 @@ fn simulate_and_validate_refuse_a_diverging_model_with_one_line() {
     let dir = std::env::temp_dir().join(format!("ehas-validity-cli-{}", std::process::id()));
     let out = dir.join("trace.csv");
     let plot = dir.join("plot.svg");
-    let sets = [
-        "--set",
-        EULER_100US[0],
-        "--set",
-        EULER_100US[1],
-    ];
+    let sets = ["--set", EULER_100US[0], "--set", EULER_100US[1]];
     let mut args = vec!["simulate", "-m", "reference", "-o", out.to_str().unwrap()];
     args.extend(sets);
     let (code, _, stderr) = cli(&args);
@@ -210,13 +225,24 @@ fn tick_until_flag(e: &mut Engine, limit: u64) -> Vec<(PlantOutputs, Feedback)> 
 #[test]
 fn engine_catches_forward_euler_latches_counts_and_halts_by_default() {
     let c = cfg(&EULER_100US);
-    assert_eq!(c.server.rt.on_model_invalid, ModelInvalidAction::Halt, "default");
+    assert_eq!(
+        c.server.rt.on_model_invalid,
+        ModelInvalidAction::Halt,
+        "default"
+    );
     let mut e = Engine::new(&c, PlantMode::Reference);
     let seen = tick_until_flag(&mut e, 2000);
     let (last_truth, last_fb) = seen[seen.len() - 1];
-    assert_ne!(last_fb.status & wire::FB_MODEL_INVALID, 0, "caught within 2 s");
+    assert_ne!(
+        last_fb.status & wire::FB_MODEL_INVALID,
+        0,
+        "caught within 2 s"
+    );
     let first = e.model_invalid().expect("latched");
-    assert_eq!(first.tick, last_fb.tick, "the tick that went invalid is the one flagged");
+    assert_eq!(
+        first.tick, last_fb.tick,
+        "the tick that went invalid is the one flagged"
+    );
     assert_eq!(first.model, ModelKind::Reference);
     assert_eq!(e.counters().models_invalid, 1);
     assert!(e.halt_requested());
@@ -230,7 +256,9 @@ fn engine_catches_forward_euler_latches_counts_and_halts_by_default() {
     assert_eq!(last_fb.p_head_pa, before.p_head_pa);
     assert_eq!(last_fb.position_m, before.position_m);
     let b = ValidityCheck::new(&c.params).bounds();
-    assert!(last_fb.p_head_pa.abs() <= b.pressure_max_pa && last_fb.p_rod_pa.abs() <= b.pressure_max_pa);
+    assert!(
+        last_fb.p_head_pa.abs() <= b.pressure_max_pa && last_fb.p_rod_pa.abs() <= b.pressure_max_pa
+    );
 
     // the same run with RK4: never flagged
     let c = cfg(&["simulation.reference_dt_s=1e-4"]);
@@ -257,7 +285,11 @@ fn hold_keeps_serving_the_last_valid_state_with_the_flag_latched() {
         assert_eq!(o.truth, held);
         assert_eq!(o.feedback.current_applied_ma, -5.0);
     }
-    assert_eq!(e.model_invalid(), Some(first), "the first value stays latched");
+    assert_eq!(
+        e.model_invalid(),
+        Some(first),
+        "the first value stays latched"
+    );
     assert_eq!(e.counters().models_invalid, 1, "counted once");
 }
 
@@ -275,10 +307,18 @@ fn shadow_mode_checks_the_reference_beside_the_plant() {
     }
     let sh = flagged_shadow.expect("the shadow reference's divergence is caught");
     let first = e.model_invalid().expect("latched");
-    assert_eq!(first.model, ModelKind::Reference, "it is the shadow that diverged");
-    assert!([sh.reference_p_head_pa, sh.reference_p_rod_pa, sh.reference_velocity_m_s]
-        .iter()
-        .all(|x| x.is_finite()));
+    assert_eq!(
+        first.model,
+        ModelKind::Reference,
+        "it is the shadow that diverged"
+    );
+    assert!([
+        sh.reference_p_head_pa,
+        sh.reference_p_rod_pa,
+        sh.reference_velocity_m_s
+    ]
+    .iter()
+    .all(|x| x.is_finite()));
     // the simplified plant keeps running (it is healthy); the shadow stays held
     let mut positions = Vec::new();
     for k in 0..20 {
@@ -288,7 +328,10 @@ fn shadow_mode_checks_the_reference_beside_the_plant() {
         assert_ne!(o.feedback.status & wire::FB_MODEL_INVALID, 0);
         positions.push(o.truth.position_m);
     }
-    assert!(positions[19] < positions[0], "the simplified plant still moves");
+    assert!(
+        positions[19] < positions[0],
+        "the simplified plant still moves"
+    );
     assert_eq!(e.counters().models_invalid, 1);
 }
 
@@ -353,9 +396,16 @@ fn the_loop_halts_after_publishing_the_flagged_tick_or_holds() {
     let (exit, engine, counters, io) = run_loop(&cfg(&EULER_100US), 3000);
     assert_eq!(exit, LoopExit::ModelInvalid);
     let first = engine.model_invalid().expect("caught");
-    assert_eq!(counters.model_invalid(), Some(first), "handed to the non-real-time side");
+    assert_eq!(
+        counters.model_invalid(),
+        Some(first),
+        "handed to the non-real-time side"
+    );
     let last = io.published.last().expect("published");
-    assert_eq!(last.tick, first.tick, "stopped right after the flagged tick");
+    assert_eq!(
+        last.tick, first.tick,
+        "stopped right after the flagged tick"
+    );
     assert_ne!(last.status & wire::FB_MODEL_INVALID, 0);
     assert!(last.p_head_pa.is_finite() && last.p_rod_pa.is_finite());
     assert_eq!(engine.ticks(), first.tick + 1);
@@ -418,8 +468,14 @@ fn the_plant_halts_on_a_diverging_model_reports_tick_and_variable_and_exits_1() 
     let mi = &summary["model_invalid"];
     let tick = mi["tick"].as_u64().expect("tick");
     let var = mi["variable"].as_str().expect("variable");
-    assert!(["position_m", "velocity_m_s", "p_head_pa", "p_rod_pa"].contains(&var), "{mi}");
-    assert!(line.contains(&format!("tick {tick}: {var} = ")), "{line} vs {mi}");
+    assert!(
+        ["position_m", "velocity_m_s", "p_head_pa", "p_rod_pa"].contains(&var),
+        "{mi}"
+    );
+    assert!(
+        line.contains(&format!("tick {tick}: {var} = ")),
+        "{line} vs {mi}"
+    );
     if let Some(fb) = flagged {
         assert_eq!(fb.tick, tick, "the flagged feedback is the invalid tick's");
         assert!(fb.p_head_pa.is_finite());
@@ -431,7 +487,11 @@ fn the_plant_holds_on_request_and_keeps_publishing_the_flagged_state() {
     let rig = TestRig::new("invalid-hold");
     let mut plant = rig.spawn_plant(
         "plant",
-        &[EULER_100US[0], EULER_100US[1], "rt.on_model_invalid=\"hold\""],
+        &[
+            EULER_100US[0],
+            EULER_100US[1],
+            "rt.on_model_invalid=\"hold\"",
+        ],
         // stops on its own (a SIGTERM this early could beat the plant's signal handler, item 6)
         &["--model", "reference", "--duration", "4s"],
     );
@@ -444,12 +504,19 @@ fn the_plant_holds_on_request_and_keeps_publishing_the_flagged_state() {
     })
     .expect("the flag is published");
     // 100 ticks later: still running, still flagged, still the same finite state
-    let later = wait_for(&ctl, Duration::from_secs(10), |fb| fb.tick >= first.tick + 100)
-        .expect("the plant keeps publishing");
+    let later = wait_for(&ctl, Duration::from_secs(10), |fb| {
+        fb.tick >= first.tick + 100
+    })
+    .expect("the plant keeps publishing");
     assert_ne!(later.status & wire::FB_MODEL_INVALID, 0, "latched");
     assert_eq!(later.p_head_pa, first.p_head_pa);
     assert!(later.p_head_pa.is_finite());
-    assert_eq!(plant.wait(Duration::from_secs(30)), Some(1), "{}", plant.stderr_text());
+    assert_eq!(
+        plant.wait(Duration::from_secs(30)),
+        Some(1),
+        "{}",
+        plant.stderr_text()
+    );
     let stdout = plant.stdout_text();
     assert!(
         stdout.contains("MODEL INVALID: ") && stdout.contains("the last valid state was held"),
@@ -468,8 +535,14 @@ fn reference_dt_s_below_the_bound_is_refused() {
     )
     .expect_err("1e6 substeps per tick are refused");
     let text = err.to_string();
-    assert!(text.contains("simulation.reference_dt_s = 0.000000001"), "{text}");
-    assert!(text.contains("at most 100000 reference substeps per tick"), "{text}");
+    assert!(
+        text.contains("simulation.reference_dt_s = 0.000000001"),
+        "{text}"
+    );
+    assert!(
+        text.contains("at most 100000 reference substeps per tick"),
+        "{text}"
+    );
     // the bound itself is accepted
     assert!(HilConfig::load(
         Path::new("hil-config/gt-fuel.toml"),
@@ -500,10 +573,16 @@ fn start_up_refuses_a_reference_model_that_cannot_step_a_tick_in_its_budget() {
         let e = check_step_budget(&slow, mode).expect_err("refused");
         assert_eq!(e.substeps, 50_000);
         let text = e.to_string();
-        assert!(text.starts_with("simulation.reference_dt_s = 2e-8: "), "{text}");
+        assert!(
+            text.starts_with("simulation.reference_dt_s = 2e-8: "),
+            "{text}"
+        );
         assert!(e.suggest > 2e-8, "{text}");
     }
-    assert!(check_step_budget(&slow, PlantMode::Simplified).is_ok(), "not measured");
+    assert!(
+        check_step_budget(&slow, PlantMode::Simplified).is_ok(),
+        "not measured"
+    );
     // the default 10 us fits (a hundred substeps)
     assert!(check_step_budget(&cfg(&[]), PlantMode::Reference).is_ok());
 
@@ -522,7 +601,10 @@ fn start_up_refuses_a_reference_model_that_cannot_step_a_tick_in_its_budget() {
     assert_eq!(code, Some(2), "{stderr}");
     let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
     assert_eq!(lines.len(), 1, "{stderr}");
-    assert!(lines[0].contains("simulation.reference_dt_s = 2e-8"), "{stderr}");
+    assert!(
+        lines[0].contains("simulation.reference_dt_s = 2e-8"),
+        "{stderr}"
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -531,8 +613,22 @@ fn start_up_refuses_a_reference_model_that_cannot_step_a_tick_in_its_budget() {
 #[test]
 fn the_check_allocates_nothing_through_divergence_hold_and_shadow() {
     for (mode, sets) in [
-        (PlantMode::Reference, vec![EULER_100US[0], EULER_100US[1], "rt.on_model_invalid=\"hold\""]),
-        (PlantMode::Shadow, vec![EULER_100US[0], EULER_100US[1], "rt.on_model_invalid=\"hold\""]),
+        (
+            PlantMode::Reference,
+            vec![
+                EULER_100US[0],
+                EULER_100US[1],
+                "rt.on_model_invalid=\"hold\"",
+            ],
+        ),
+        (
+            PlantMode::Shadow,
+            vec![
+                EULER_100US[0],
+                EULER_100US[1],
+                "rt.on_model_invalid=\"hold\"",
+            ],
+        ),
         (PlantMode::Simplified, vec![]),
     ] {
         let c = cfg(&sets);
@@ -549,7 +645,10 @@ fn the_check_allocates_nothing_through_divergence_hold_and_shadow() {
         });
         assert_eq!(heap.events(), 0, "{mode:?}: {heap:?}");
         if mode != PlantMode::Simplified {
-            assert!(flagged > 0, "{mode:?}: the divergence happened inside the count");
+            assert!(
+                flagged > 0,
+                "{mode:?}: the divergence happened inside the count"
+            );
         }
     }
     // the check alone

@@ -12,8 +12,8 @@ use std::path::Path;
 
 pub use reader::{apply_overrides, Reader};
 pub use server::{
-    IpcSettings, LimitSettings, ModelInvalidAction, OverrunPolicy, RtSettings, ServerSettings, SoakSettings,
-    TelemetrySettings, WatchdogAction, WatchdogSettings,
+    IpcSettings, LimitSettings, ModelInvalidAction, OverrunPolicy, RtSettings, ServerSettings,
+    SoakSettings, TelemetrySettings, WatchdogAction, WatchdogSettings,
 };
 
 use crate::model::{FrictionCompensation, Integrator, Params, PumpCurve};

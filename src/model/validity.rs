@@ -272,9 +272,9 @@ impl ValidityCheck {
             self.load_n = self.load_n.max(load);
             self.friction_factor = self.friction_factor.max(faults.friction_factor);
             self.gain_factor = self.gain_factor.max(faults.valve_gain_factor);
-            self.extra_leak_m3_s_pa = self.extra_leak_m3_s_pa.max(
-                faults.extra_leak_internal_m3_s_pa + faults.extra_leak_external_m3_s_pa,
-            );
+            self.extra_leak_m3_s_pa = self
+                .extra_leak_m3_s_pa
+                .max(faults.extra_leak_internal_m3_s_pa + faults.extra_leak_external_m3_s_pa);
             self.recompute();
         }
     }
@@ -283,8 +283,7 @@ impl ValidityCheck {
         let fn_max = self.fn_full * self.gain_factor;
         let v_valve = fn_max * self.p_ref_pa.max(0.0).sqrt() / self.a_min_m2;
         let f_env = self.load_n
-            + self.friction_factor
-                * (self.friction_hold_n + self.viscous_n_s_per_m * v_valve);
+            + self.friction_factor * (self.friction_hold_n + self.viscous_n_s_per_m * v_valve);
         let p_static = (self.p_ref_pa.max(0.0) * self.a_max_m2 + f_env) / self.a_min_m2;
         let leak = self.leak_m3_s_pa + self.extra_leak_m3_s_pa;
         let flow_speed = |p: f64| (fn_max * p.sqrt() + leak * p) / self.a_min_m2;
@@ -344,14 +343,15 @@ impl ValidityCheck {
         model: ModelKind,
         o: &PlantOutputs,
     ) -> Result<(), ModelInvalid> {
-        self.check(o).map_err(|(variable, value, low, high)| ModelInvalid {
-            tick,
-            model,
-            variable,
-            value,
-            low,
-            high,
-        })
+        self.check(o)
+            .map_err(|(variable, value, low, high)| ModelInvalid {
+                tick,
+                model,
+                variable,
+                value,
+                low,
+                high,
+            })
     }
 }
 
@@ -372,7 +372,10 @@ mod tests {
         // the module docs quote these
         assert!((b.pressure_max_pa / 1e5 - 761.0).abs() < 1.0, "{b:?}");
         assert!((b.velocity_max_m_s - 2.52).abs() < 0.01, "{b:?}");
-        assert_eq!(b.pressure_min_pa, c.params.pressure_floor_pa - b.pressure_max_pa);
+        assert_eq!(
+            b.pressure_min_pa,
+            c.params.pressure_floor_pa - b.pressure_max_pa
+        );
     }
 
     #[test]
@@ -390,15 +393,24 @@ mod tests {
         assert!(v.check(&ok).is_ok());
         ok.position_m = c.params.stroke_m;
         assert!(v.check(&ok).is_ok(), "at the stop is valid");
-        let cases: [(fn(&mut PlantOutputs, f64), f64, StateVar); 8] = [
+        type Set = fn(&mut PlantOutputs, f64);
+        let cases: [(Set, f64, StateVar); 8] = [
             (|o, x| o.position_m = x, f64::NAN, StateVar::PositionM),
             (|o, x| o.position_m = x, -1e-6, StateVar::PositionM),
-            (|o, x| o.velocity_m_s = x, f64::INFINITY, StateVar::VelocityMS),
+            (
+                |o, x| o.velocity_m_s = x,
+                f64::INFINITY,
+                StateVar::VelocityMS,
+            ),
             (|o, x| o.velocity_m_s = x, -3.0, StateVar::VelocityMS),
             (|o, x| o.p_head_pa = x, 1.7e9, StateVar::PHeadPa),
             (|o, x| o.p_head_pa = x, f64::NAN, StateVar::PHeadPa),
             (|o, x| o.p_rod_pa = x, -1e9, StateVar::PRodPa),
-            (|o, x| o.p_rod_pa = x, b.pressure_max_pa * 1.01, StateVar::PRodPa),
+            (
+                |o, x| o.p_rod_pa = x,
+                b.pressure_max_pa * 1.01,
+                StateVar::PRodPa,
+            ),
         ];
         for (set, x, var) in cases {
             let mut o = ok;
@@ -407,7 +419,10 @@ mod tests {
             assert_eq!(e.variable, var, "{x}");
             assert_eq!(e.tick, 7);
             let text = e.to_string();
-            assert!(text.contains("tick 7") && text.contains(var.name()), "{text}");
+            assert!(
+                text.contains("tick 7") && text.contains(var.name()),
+                "{text}"
+            );
             assert_eq!(ModelInvalid::from_words(e.to_words()).to_string(), text);
         }
     }
@@ -433,6 +448,9 @@ mod tests {
         assert!(v.bounds().velocity_max_m_s > b1.velocity_max_m_s);
         inputs.supply_pa = f64::NAN;
         v.observe(&inputs, &faults);
-        assert!(v.bounds().pressure_max_pa.is_finite(), "NaN inputs never widen");
+        assert!(
+            v.bounds().pressure_max_pa.is_finite(),
+            "NaN inputs never widen"
+        );
     }
 }

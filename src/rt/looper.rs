@@ -85,7 +85,13 @@ impl SharedCounters {
         }
         let w = &self.model_invalid_words;
         let ld = |i: usize| w[i].load(Ordering::Relaxed);
-        Some(ModelInvalid::from_words([ld(0), ld(1), ld(2), ld(3), ld(4)]))
+        Some(ModelInvalid::from_words([
+            ld(0),
+            ld(1),
+            ld(2),
+            ld(3),
+            ld(4),
+        ]))
     }
 }
 
