@@ -152,24 +152,32 @@ impl ModelInvalid {
     }
 }
 
+/// A value for a message: plain with four decimals from 1e-3 to 1e6, else scientific.
+fn num(x: f64) -> String {
+    if x == 0.0 || (x.abs() >= 1e-3 && x.abs() < 1e6) {
+        format!("{x:.4}")
+    } else {
+        format!("{x:.4e}")
+    }
+}
+
 impl std::fmt::Display for ModelInvalid {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let unit = self.variable.unit();
         write!(
             f,
-            "{} model invalid at tick {}: {} = {:e} {}",
+            "{} model invalid at tick {}: {} = {} {unit}",
             self.model.as_str(),
             self.tick,
             self.variable.name(),
-            self.value,
-            self.variable.unit()
+            num(self.value),
         )?;
         if self.value.is_finite() {
             write!(
                 f,
-                " is outside [{:e}, {:e}] {}, the range a healthy actuator can reach with these parameters",
-                self.low,
-                self.high,
-                self.variable.unit()
+                " is outside [{}, {}] {unit}, the range a healthy actuator can reach with these parameters",
+                num(self.low),
+                num(self.high),
             )
         } else {
             write!(f, " is not finite")
