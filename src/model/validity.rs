@@ -436,6 +436,20 @@ mod tests {
     }
 
     #[test]
+    fn serialised_names_are_the_variable_names() {
+        for v in [
+            StateVar::PositionM,
+            StateVar::VelocityMS,
+            StateVar::PHeadPa,
+            StateVar::PRodPa,
+        ] {
+            let json = serde_json::to_string(&v).expect("serialises");
+            assert_eq!(json, format!("\"{}\"", v.name()));
+            assert_eq!(StateVar::from_code(v.code()), v);
+        }
+    }
+
+    #[test]
     fn the_envelope_widens_with_supply_load_and_faults_only() {
         let c = cfg();
         let mut v = ValidityCheck::new(&c.params);
