@@ -6,6 +6,7 @@ use std::process::Command;
 
 use ehas_hil::config::HilConfig;
 use ehas_hil::model::simplified::SimplifiedModel;
+use ehas_hil::model::ModelKind;
 use ehas_hil::scenario::{self, Scenario};
 
 const PLANT: &str = env!("CARGO_BIN_EXE_ehas-hil");
@@ -23,7 +24,15 @@ fn a_simulated_trace_prints_each_tick_time_as_written() {
     let cfg = HilConfig::load(Path::new("hil-config/gt-fuel.toml"), &[]).unwrap();
     let sc = Scenario::load(Path::new("hil-config/scenarios/open-step.toml"), &cfg).unwrap();
     let mut plant = SimplifiedModel::new(&cfg.params);
-    let trace = scenario::run(&mut plant, "simplified", &cfg, &sc, &mut |_, _| {});
+    let trace = scenario::run(
+        &mut plant,
+        ModelKind::Simplified,
+        "simplified",
+        &cfg,
+        &sc,
+        &mut |_, _| {},
+    )
+    .expect("open-step stays valid");
     let mut csv = Vec::new();
     trace.write_csv(&mut csv).unwrap();
     let t = times(&String::from_utf8(csv).unwrap());

@@ -15,11 +15,15 @@ use std::path::Path;
 pub use reader::{apply_overrides, Reader};
 pub use schema::ConfigFile;
 pub use server::{
-    IpcSettings, LimitSettings, OverrunPolicy, RtSettings, ServerSettings, SoakSettings,
-    TelemetrySettings, WatchdogAction, WatchdogSettings,
+    IpcSettings, LimitSettings, ModelInvalidAction, OverrunPolicy, RtSettings, ServerSettings,
+    SoakSettings, TelemetrySettings, WatchdogAction, WatchdogSettings,
 };
 
 use crate::model::Params;
+
+/// Most reference-model substeps per tick (`simulation.reference_dt_s` >= `tick_s` / this): a
+/// smaller step is far below any useful accuracy and would take seconds per simulated tick.
+pub const MAX_REFERENCE_SUBSTEPS: f64 = 100_000.0;
 
 /// A configuration or scenario error: one line, naming the file, the key, the value and the rule.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

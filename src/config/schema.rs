@@ -308,6 +308,18 @@ impl ConfigFile {
                 format!("must be <= simulation.tick_s ({tick_s})"),
             ));
         }
+        if (tick_s / reference_dt_s).round() > super::MAX_REFERENCE_SUBSTEPS {
+            return Err(c.invalid(
+                "reference_dt_s",
+                reference_dt_s,
+                format!(
+                    "must be >= simulation.tick_s / {} ({:e}): at most {} reference substeps per tick",
+                    super::MAX_REFERENCE_SUBSTEPS,
+                    tick_s / super::MAX_REFERENCE_SUBSTEPS,
+                    super::MAX_REFERENCE_SUBSTEPS
+                ),
+            ));
+        }
 
         let c = ctx.section("initial");
         let initial_position_m = c.non_negative("position_m", self.initial.position_m)?;

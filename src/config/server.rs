@@ -30,6 +30,27 @@ pub enum WatchdogAction {
     FailSafe(f64),
 }
 
+/// What the plant does when its model goes non-finite or leaves its physical bounds
+/// (see [`crate::model::validity`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ModelInvalidAction {
+    /// Keep running: publish the last valid state, flagged `FB_MODEL_INVALID`, from then on.
+    Hold,
+    /// Publish the last valid state flagged once, then stop the plant (exit non-zero).
+    Halt,
+}
+
+impl ModelInvalidAction {
+    /// The name used in configuration files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ModelInvalidAction::Hold => "hold",
+            ModelInvalidAction::Halt => "halt",
+        }
+    }
+}
+
 /// Real-time thread settings (`[rt]`).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RtSettings {
@@ -51,6 +72,8 @@ pub struct RtSettings {
     pub max_catch_up_ticks: u32,
     /// Stop after this many missed cycles (0: never; default 0).
     pub halt_after_misses: u64,
+    /// What to do when the model goes invalid (default halt).
+    pub on_model_invalid: ModelInvalidAction,
 }
 
 /// IPC settings (`[ipc]`).
@@ -144,6 +167,7 @@ impl ServerSettings {
                 overrun: OverrunPolicy::Skip,
                 max_catch_up_ticks: 10,
                 halt_after_misses: 0,
+                on_model_invalid: ModelInvalidAction::Halt,
             },
             ipc: IpcSettings {
                 service_prefix: format!("ehas/{name}"),
@@ -225,6 +249,8 @@ pub struct RtSection {
     /// See [`RtSettings::halt_after_misses`].
     #[serde(serialize_with = "whole")]
     pub halt_after_misses: Option<f64>,
+    /// See [`RtSettings::on_model_invalid`].
+    pub on_model_invalid: Option<ModelInvalidAction>,
 }
 
 impl RtSection {
@@ -288,6 +314,9 @@ impl RtSection {
                 "must be a whole number >= 0 (0: never)",
             )?;
         }
+        if let Some(a) = self.on_model_invalid {
+            s.on_model_invalid = a;
+        }
         Ok(s)
     }
 
@@ -303,6 +332,7 @@ impl RtSection {
             overrun: Some(s.overrun),
             max_catch_up_ticks: Some(s.max_catch_up_ticks as f64),
             halt_after_misses: Some(s.halt_after_misses as f64),
+            on_model_invalid: Some(s.on_model_invalid),
         }
     }
 }
