@@ -189,10 +189,14 @@ pub fn run(args: Args) -> Result<()> {
             last_measured_seq = fb.command_sequence;
         }
         // the reference runs on the plant's simulated time, from the first feedback seen
-        let t0 = *t0_ns.get_or_insert(fb.sim_time_ns);
+        // (a restarted plant counts its time from 0 again: the reference then starts over)
+        let t0 = match t0_ns {
+            Some(t0) if t0 <= fb.sim_time_ns => t0,
+            _ => *t0_ns.insert(fb.sim_time_ns),
+        };
         // the trace keeps the plant time since the first feedback (it never wraps, so a plot
         // of it spans the whole run); the reference repeats on it with --repeat
-        let t_plant = fb.sim_time_ns.saturating_sub(t0) as f64 / 1e9;
+        let t_plant = (fb.sim_time_ns - t0) as f64 / 1e9;
         let mut t = (fb.sim_time_ns - t0) as f64 * 1e-9;
         if args.repeat {
             t %= sc.duration_s;
