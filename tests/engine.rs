@@ -182,3 +182,29 @@ fn shadow_mode_steps_both_models_on_the_same_inputs() {
         .shadow
         .is_none());
 }
+
+#[test]
+fn a_return_pressure_override_of_zero_or_negative_zero_is_rejected() {
+    let mut e = Engine::new(&cfg(&[]), PlantMode::Simplified);
+    e.tick(Some(&cmd(1, 2.0)), false);
+    for (i, pa) in [0.0, -0.0, -1.0].into_iter().enumerate() {
+        let mut c = cmd(2 + i as u64, 1.0);
+        c.flags = wire::CMD_RETURN_OVERRIDE;
+        c.return_pa = pa;
+        let o = e.tick(Some(&c), false);
+        assert_eq!(
+            o.received,
+            Received::Rejected(Rejection::Pressure),
+            "return override {pa:?} Pa"
+        );
+        assert_eq!(o.feedback.command_sequence, 1, "never applied");
+        assert_ne!(o.inputs.return_pa, pa);
+    }
+    // the smallest positive override is a pressure and is applied
+    let mut c = cmd(9, 1.0);
+    c.flags = wire::CMD_RETURN_OVERRIDE;
+    c.return_pa = 1.0;
+    let o = e.tick(Some(&c), false);
+    assert_eq!(o.received, Received::Applied);
+    assert_eq!(o.inputs.return_pa, 1.0);
+}

@@ -218,6 +218,13 @@ impl Engine {
         if c.load_n.abs() > self.limits.max_load_n {
             return Err(Rejection::Load);
         }
+        // An override is an absolute pressure: 0 Pa (or -0.0, which compares equal) is no
+        // pressure a rig can supply, so it is rejected like any other value <= 0. The
+        // configured return pressure may be 0 (config validation allows it) and is not
+        // re-checked here.
+        if ret && c.return_pa <= 0.0 {
+            return Err(Rejection::Pressure);
+        }
         let ps = if sup { c.supply_pa } else { self.supply_pa };
         let pl = if ret { c.return_pa } else { self.return_pa };
         if ps <= 0.0
