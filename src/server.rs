@@ -140,6 +140,24 @@ pub fn run(
     opts: &RunOptions,
     sink: &mut dyn RunSink,
 ) -> Result<RunReport, ServerError> {
+    // The runtime, and with it the SIGTERM and SIGINT handlers, come first: from here on a
+    // stop is caught, whenever it arrives (during set-up, or the moment READY=1 is sent), and
+    // ends in the orderly shutdown that writes the report. A signal that arrives before the
+    // loop below polls these streams is kept and seen at its first poll. The real-time thread,
+    // started later, blocks every signal, so the handlers run on this thread.
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| ServerError::Runtime(e.to_string()))?;
+    let (mut sigterm, mut sigint) = {
+        let _in_runtime = runtime.enter();
+        use tokio::signal::unix::{signal, SignalKind};
+        let term = signal(SignalKind::terminate())
+            .map_err(|e| ServerError::Runtime(format!("SIGTERM handler: {e}")))?;
+        let int = signal(SignalKind::interrupt())
+            .map_err(|e| ServerError::Runtime(format!("SIGINT handler: {e}")))?;
+        (term, int)
+    };
     let dead = cleanup_dead_nodes(cfg)?;
     if dead > 0 {
         tracing::info!(dead, "removed the resources of dead iceoryx2 nodes");
@@ -269,13 +287,9 @@ pub fn run(
     let nrt = (|| -> Result<_, ServerError> {
         let status_pub = IoxStatusPublisher::create(cfg)?;
         let fault_control = IoxFaultControl::create(cfg)?;
-        let runtime = tokio::runtime::Builder::new_current_thread()
-            .enable_all()
-            .build()
-            .map_err(|e| ServerError::Runtime(e.to_string()))?;
-        Ok((status_pub, fault_control, runtime))
+        Ok((status_pub, fault_control))
     })();
-    let (status_pub, fault_control, runtime) = match nrt {
+    let (status_pub, fault_control) = match nrt {
         Ok(x) => x,
         Err(e) => {
             stop.store(true, Ordering::Relaxed);
@@ -306,7 +320,6 @@ pub fn run(
     let mut last_ticks = 0u64;
 
     runtime.block_on(async {
-        let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
         let mut drain = tokio::time::interval(Duration::from_millis(20));
         let mut report = tokio::time::interval(report_every);
         let mut status = tokio::time::interval(Duration::from_secs(1));
@@ -320,17 +333,9 @@ pub fn run(
                     None => std::future::pending::<()>().await,
                 }
             };
-            let term = async {
-                match sigterm.as_mut() {
-                    Some(s) => {
-                        s.recv().await;
-                    }
-                    None => std::future::pending::<()>().await,
-                }
-            };
             tokio::select! {
-                _ = tokio::signal::ctrl_c() => { tracing::info!("SIGINT: stopping"); break; }
-                _ = term => { tracing::info!("SIGTERM: stopping"); break; }
+                _ = sigint.recv() => { tracing::info!("SIGINT: stopping"); break; }
+                _ = sigterm.recv() => { tracing::info!("SIGTERM: stopping"); break; }
                 _ = until_deadline => { break; }
                 _ = drain.tick() => {
                     drain_all(&mut rings, &mut merged, &mut pending_faults, &mut fault_counts, sink);

@@ -297,3 +297,65 @@ fn real_time_set_up_failures_warn_or_fail_when_strict() {
         "{err}"
     );
 }
+
+/// The signal mask of thread `tid` of process `pid` (`SigBlk` in /proc).
+fn blocked_signals(pid: i32, tid: &str) -> u64 {
+    let status =
+        std::fs::read_to_string(format!("/proc/{pid}/task/{tid}/status")).expect("thread status");
+    let hex = status
+        .lines()
+        .find_map(|l| l.strip_prefix("SigBlk:"))
+        .expect("SigBlk line")
+        .trim();
+    u64::from_str_radix(hex, 16).expect("hex mask")
+}
+
+#[test]
+fn the_real_time_thread_blocks_every_asynchronous_signal() {
+    let rig = TestRig::new("sigmask");
+    let mut plant = rig.spawn_plant("plant", &[], &[]);
+    let watch = rig.connect("sigmask-watch");
+    wait_for(&watch, T, |_| true).expect("plant up");
+    let pid = plant.pid();
+    let rt_tid = std::fs::read_dir(format!("/proc/{pid}/task"))
+        .expect("tasks")
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().to_string())
+        .find(|tid| {
+            std::fs::read_to_string(format!("/proc/{pid}/task/{tid}/comm"))
+                .is_ok_and(|c| c.trim() == "ehas-rt")
+        })
+        .expect("a thread named ehas-rt");
+    let bit = |sig: i32| 1u64 << (sig - 1);
+    let rt = blocked_signals(pid, &rt_tid);
+    for (name, sig) in [
+        ("SIGHUP", libc::SIGHUP),
+        ("SIGINT", libc::SIGINT),
+        ("SIGQUIT", libc::SIGQUIT),
+        ("SIGUSR1", libc::SIGUSR1),
+        ("SIGPIPE", libc::SIGPIPE),
+        ("SIGALRM", libc::SIGALRM),
+        ("SIGTERM", libc::SIGTERM),
+        ("SIGCHLD", libc::SIGCHLD),
+        ("SIGWINCH", libc::SIGWINCH),
+        ("SIGRTMIN", libc::SIGRTMIN()),
+        ("SIGRTMAX", libc::SIGRTMAX()),
+    ] {
+        assert_ne!(
+            rt & bit(sig),
+            0,
+            "{name} is not blocked on ehas-rt: {rt:#x}"
+        );
+    }
+    // the fault signals stay deliverable (the kernel raises them on the faulting thread)
+    assert_eq!(rt & bit(libc::SIGSEGV), 0, "{rt:#x}");
+    // and the main thread, which handles SIGTERM/SIGINT, does not block them
+    let main = blocked_signals(pid, &pid.to_string());
+    assert_eq!(
+        main & (bit(libc::SIGTERM) | bit(libc::SIGINT)),
+        0,
+        "{main:#x}"
+    );
+    plant.signal(libc::SIGTERM);
+    assert_eq!(plant.wait(T), Some(0), "{}", plant.stderr_text());
+}

@@ -23,6 +23,8 @@ pub struct SetupReport {
     pub memory_locked: bool,
     /// /dev/cpu_dma_latency is held at 0 (or was not asked for).
     pub dma_latency: bool,
+    /// Every asynchronous signal is blocked on the thread ([`block_signals`]).
+    pub signals_blocked: bool,
     /// One line per step that failed: what, why, and how to grant it.
     pub warnings: Vec<String>,
 }
@@ -82,8 +84,47 @@ pub fn prefault_stack(bytes: usize) {
     }
 }
 
+/// Signals that stay unblocked on the real-time thread: the synchronous fault signals, which
+/// the kernel raises on the faulting thread itself. Blocking them would not keep them away
+/// (Linux kills the process when one arrives blocked) but would lose Rust's stack-overflow
+/// message, which runs from the SIGSEGV handler.
+pub const SYNCHRONOUS_SIGNALS: [libc::c_int; 5] = [
+    libc::SIGSEGV,
+    libc::SIGBUS,
+    libc::SIGFPE,
+    libc::SIGILL,
+    libc::SIGTRAP,
+];
+
+/// Blocks every asynchronous signal on the calling thread (all but [`SYNCHRONOUS_SIGNALS`]),
+/// so that SIGTERM, SIGINT, SIGCHLD, SIGPIPE, the real-time signals and the rest are delivered
+/// to another thread of the process: a handler never runs on the loop's thread and never
+/// interrupts its sleep. Threads it spawns afterwards inherit the mask.
+pub fn block_signals() -> Result<(), String> {
+    // SAFETY: sigset_t is plain data initialised by sigfillset before use; pthread_sigmask
+    // only reads it, and a null old-set pointer is allowed.
+    let rc = unsafe {
+        let mut set: libc::sigset_t = std::mem::zeroed();
+        libc::sigfillset(&mut set);
+        for sig in SYNCHRONOUS_SIGNALS {
+            libc::sigdelset(&mut set, sig);
+        }
+        libc::pthread_sigmask(libc::SIG_BLOCK, &set, std::ptr::null_mut())
+    };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(format!(
+            "blocking signals on the real-time thread: {}",
+            std::io::Error::from_raw_os_error(rc)
+        ))
+    }
+}
+
 /// Applies the settings to the calling thread. Returns what worked; with `strict`, the first
 /// failure is an error instead of a warning.
+///
+/// First of all it blocks every asynchronous signal on the thread ([`block_signals`]).
 pub fn apply_to_current_thread(s: &RtSettings) -> Result<SetupReport, SetupError> {
     let mut rep = SetupReport::default();
     let fail = |rep: &mut SetupReport, msg: String| -> Result<(), SetupError> {
@@ -94,6 +135,11 @@ pub fn apply_to_current_thread(s: &RtSettings) -> Result<SetupReport, SetupError
             Ok(())
         }
     };
+
+    match block_signals() {
+        Ok(()) => rep.signals_blocked = true,
+        Err(m) => fail(&mut rep, m)?,
+    }
 
     let prio = ThreadPriority::from_posix(ScheduleParams {
         sched_priority: s.priority as libc::c_int,
