@@ -390,6 +390,13 @@ pub fn run(
     let exit = handle
         .join()
         .map_err(|_| ServerError::Thread("panicked".into()))?;
+    let suppressed = crate::ipc::log::suppressed_on_real_time();
+    if suppressed > 0 {
+        tracing::warn!(
+            suppressed,
+            "iceoryx2 logged on the real-time thread; its messages were counted, not written (see ipc_errors)"
+        );
+    }
     drain_all(
         &mut rings,
         &mut merged,

@@ -2,7 +2,9 @@
 //! example controller, the soak test and the integration tests.
 //!
 //! Services under the configured prefix:
-//! * `<prefix>/command`: [`Command`], latest value wins (subscriber buffer 1, safe overflow);
+//! * `<prefix>/command`: [`Command`], latest value wins (subscriber buffer 1, safe overflow,
+//!   up to 8 publishers; the plant takes at most [`MAX_COMMANDS_PER_TICK`] samples a tick and
+//!   keeps the newest by send time and sequence);
 //! * `<prefix>/feedback`: [`Feedback`], one publisher (the plant), every tick;
 //! * `<prefix>/feedback-ready`: event notified after each feedback;
 //! * `<prefix>/status`: [`Status`], about once a second, from the non-real-time side;
@@ -21,7 +23,10 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 
-use super::{CommandSource, FeedbackSink, IpcError};
+use super::{
+    drain_newest, CommandSource, FeedbackSink, IpcError, Port, PortError, COMMAND_BUFFER,
+    COMMAND_MAX_PUBLISHERS, MAX_COMMANDS_PER_TICK,
+};
 use crate::config::HilConfig;
 use crate::faults::FaultSchedule;
 use crate::wire::{Command, FaultControl, Feedback, Shadow, Status};
@@ -104,7 +109,11 @@ fn subscriber_of<T: std::fmt::Debug + ZeroCopySend + 'static>(
 }
 
 /// Loads the iceoryx2 configuration named by the parameter file (or iceoryx2's defaults).
+///
+/// It also installs the plant's iceoryx2 logger ([`super::log::install`]) first, so that
+/// iceoryx2 never writes to stderr from the real-time thread.
 pub fn iceoryx2_config(cfg: &HilConfig) -> Result<Config, IpcError> {
+    super::log::install();
     match cfg.iceoryx2_config_path() {
         None => Ok(Config::default()),
         Some(path) => {
@@ -189,6 +198,7 @@ pub struct IoxPlant {
     feedback: Publisher<ipc::Service, Feedback, ()>,
     ready: Notifier<ipc::Service>,
     shadow: Option<Publisher<ipc::Service, Shadow, ()>>,
+    max_commands_per_tick: u32,
     _node: Node<ipc::Service>,
     _lock: PlantLock,
 }
@@ -206,13 +216,13 @@ impl IoxPlant {
         let cmd_svc = node
             .service_builder(&service_name(&names.command)?)
             .publish_subscribe::<Command>()
-            .subscriber_max_buffer_size(1)
+            .subscriber_max_buffer_size(COMMAND_BUFFER)
             .history_size(0)
             .enable_safe_overflow(true)
-            .max_publishers(8)
+            .max_publishers(COMMAND_MAX_PUBLISHERS)
             .open_or_create()
             .map_err(|e| setup_err(format!("service {}", names.command), e))?;
-        let sub = subscriber_of(&cmd_svc, &names.command, Some(1))?;
+        let sub = subscriber_of(&cmd_svc, &names.command, Some(COMMAND_BUFFER))?;
         let fb_svc = node
             .service_builder(&service_name(&names.feedback)?)
             .publish_subscribe::<Feedback>()
@@ -255,27 +265,37 @@ impl IoxPlant {
             feedback,
             ready,
             shadow,
+            max_commands_per_tick: MAX_COMMANDS_PER_TICK,
             _node: node,
             _lock: lock,
         })
     }
+
+    /// Most command samples [`CommandSource::take_newest`] takes per call (per tick).
+    pub fn max_commands_per_tick(&self) -> u32 {
+        self.max_commands_per_tick
+    }
+
+    /// Sets that limit (at least 1; default [`MAX_COMMANDS_PER_TICK`], which covers every
+    /// publisher's buffer: a smaller one only delays samples by a tick).
+    pub fn set_max_commands_per_tick(&mut self, n: u32) {
+        self.max_commands_per_tick = n.max(1);
+    }
 }
 
 impl CommandSource for IoxPlant {
+    /// At most [`IoxPlant::max_commands_per_tick`] samples (by default
+    /// [`MAX_COMMANDS_PER_TICK`]), the newest by send time and sequence: the
+    /// subscriber visits its publishers in connection order, and a publisher that keeps
+    /// sending would otherwise keep this loop going.
     fn take_newest(&mut self) -> Result<(Option<Command>, u32), IpcError> {
-        let mut newest = None;
-        let mut n = 0;
-        loop {
-            match self.sub.receive() {
-                Ok(Some(s)) => {
-                    newest = Some(*s.payload());
-                    n += 1;
-                }
-                Ok(None) => break,
-                Err(_) => return Err(IpcError::Receive("command subscriber".into())),
-            }
-        }
-        Ok((newest, n))
+        let sub = &self.sub;
+        drain_newest(self.max_commands_per_tick, || match sub.receive() {
+            Ok(Some(s)) => Ok(Some(*s.payload())),
+            Ok(None) => Ok(None),
+            Err(e) => Err(PortError::receive(Port::Command, e)),
+        })
+        .map_err(IpcError::Port)
     }
 }
 
@@ -283,17 +303,17 @@ impl FeedbackSink for IoxPlant {
     fn publish(&mut self, feedback: &Feedback) -> Result<(), IpcError> {
         self.feedback
             .send_copy(*feedback)
-            .map_err(|_| IpcError::Publish("feedback".into()))?;
+            .map_err(|e| PortError::send(Port::Feedback, e))?;
         self.ready
             .notify()
-            .map_err(|_| IpcError::Publish("feedback-ready".into()))?;
+            .map_err(|e| PortError::notify(Port::FeedbackReady, e))?;
         Ok(())
     }
 
     fn publish_shadow(&mut self, shadow: &Shadow) -> Result<(), IpcError> {
         if let Some(p) = &self.shadow {
             p.send_copy(*shadow)
-                .map_err(|_| IpcError::Publish("shadow".into()))?;
+                .map_err(|e| PortError::send(Port::Shadow, e))?;
         }
         Ok(())
     }
@@ -329,7 +349,7 @@ impl IoxStatusPublisher {
     pub fn publish(&self, s: &Status) -> Result<(), IpcError> {
         self.publisher
             .send_copy(*s)
-            .map_err(|_| IpcError::Publish("status".into()))?;
+            .map_err(|e| PortError::send(Port::Status, e))?;
         Ok(())
     }
 }
@@ -426,7 +446,7 @@ pub fn send_fault_control(
     let publisher = publisher_of(&svc, &name)?;
     let n = publisher
         .send_copy(*c)
-        .map_err(|e| IpcError::Publish(format!("fault-control: {e:?}")))?;
+        .map_err(|e| PortError::send(Port::FaultControl, e))?;
     if n == 0 {
         return Err(IpcError::Publish(
             "fault-control: the plant is not subscribed".into(),
@@ -540,7 +560,7 @@ impl AckSubscriber {
                     Ok(Some(s)) if s.payload().tick >= tick => return Ok(true),
                     Ok(Some(_)) => {}
                     Ok(None) => break,
-                    Err(e) => return Err(IpcError::Receive(format!("ack: {e:?}"))),
+                    Err(e) => return Err(PortError::receive(Port::Ack, e).into()),
                 }
             }
             let left = timeout.saturating_sub(start.elapsed());
@@ -549,7 +569,7 @@ impl AckSubscriber {
             }
             self.listener
                 .timed_wait(|_| {}, left.min(Duration::from_millis(20)))
-                .map_err(|e| IpcError::Receive(format!("ack-ready: {e:?}")))?;
+                .map_err(|e| PortError::wait(Port::AckReady, e))?;
         }
     }
 }
@@ -587,10 +607,10 @@ impl AckPublisher {
         };
         self.publisher
             .send_copy(a)
-            .map_err(|e| IpcError::Publish(format!("ack: {e:?}")))?;
+            .map_err(|e| PortError::send(Port::Ack, e))?;
         self.notifier
             .notify()
-            .map_err(|e| IpcError::Publish(format!("ack-ready: {e:?}")))?;
+            .map_err(|e| PortError::notify(Port::AckReady, e))?;
         Ok(())
     }
 }
@@ -608,21 +628,22 @@ pub struct IoxController {
 /// Reads the newest sample of a plant service (shadow comparison, status).
 pub struct LatestSubscriber<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> {
     sub: Subscriber<ipc::Service, T, ()>,
+    port: Port,
 }
 
 /// Reads the shadow comparison.
 pub type ShadowSubscriber = LatestSubscriber<Shadow>;
 
 impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> LatestSubscriber<T> {
-    /// Opens `name` (which must exist) for reading.
-    pub fn open(node: &Node<ipc::Service>, name: &str) -> Result<Self, IpcError> {
+    /// Opens `name` (which must exist, the service of `port`) for reading.
+    pub fn open(node: &Node<ipc::Service>, name: &str, port: Port) -> Result<Self, IpcError> {
         let svc = node
             .service_builder(&service_name(name)?)
             .publish_subscribe::<T>()
             .open()
             .map_err(|e| setup_err(format!("service {name}"), e))?;
         let sub = subscriber_of(&svc, name, None)?;
-        Ok(LatestSubscriber { sub })
+        Ok(LatestSubscriber { sub, port })
     }
 
     /// Drains and returns the newest sample.
@@ -632,7 +653,7 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> LatestSubscriber<T> {
             match self.sub.receive() {
                 Ok(Some(s)) => newest = Some(*s.payload()),
                 Ok(None) => break,
-                Err(e) => return Err(IpcError::Receive(format!("{e:?}"))),
+                Err(e) => return Err(PortError::receive(self.port, e).into()),
             }
         }
         Ok(newest)
@@ -652,7 +673,7 @@ impl StatusWatcher {
         let name = ServiceNames::new(&cfg.server.ipc.service_prefix).status;
         let start = Instant::now();
         loop {
-            match LatestSubscriber::<Status>::open(&node, &name) {
+            match LatestSubscriber::<Status>::open(&node, &name, Port::Status) {
                 Ok(sub) => return Ok(StatusWatcher { sub, _node: node }),
                 Err(e) if start.elapsed() >= wait => return Err(e),
                 Err(_) => std::thread::sleep(Duration::from_millis(50)),
@@ -682,7 +703,10 @@ impl IoxController {
                 Ok((cmd, fb, listener)) => {
                     return Ok(IoxController {
                         cmd,
-                        fb: LatestSubscriber { sub: fb },
+                        fb: LatestSubscriber {
+                            sub: fb,
+                            port: Port::Feedback,
+                        },
                         listener,
                         names,
                         node,
@@ -741,7 +765,7 @@ impl IoxController {
     pub fn send(&self, c: &Command) -> Result<(), IpcError> {
         self.cmd
             .send_copy(*c)
-            .map_err(|_| IpcError::Publish("command".into()))?;
+            .map_err(|e| PortError::send(Port::Command, e))?;
         Ok(())
     }
 
@@ -753,7 +777,7 @@ impl IoxController {
         }
         self.listener
             .timed_wait(|_| {}, timeout)
-            .map_err(|e| IpcError::Receive(format!("feedback-ready: {e:?}")))?;
+            .map_err(|e| PortError::wait(Port::FeedbackReady, e))?;
         self.newest_feedback()
     }
 
@@ -764,7 +788,7 @@ impl IoxController {
 
     /// Opens the shadow service (shadow mode) for reading.
     pub fn shadow_subscriber(&self) -> Result<ShadowSubscriber, IpcError> {
-        LatestSubscriber::open(&self.node, &self.names.shadow)
+        LatestSubscriber::open(&self.node, &self.names.shadow, Port::Shadow)
     }
 
     /// Cleans up after dead nodes (a plant that was killed), so the plant's restart is seen.

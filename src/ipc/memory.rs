@@ -1,12 +1,13 @@
 //! In-memory IPC over the SPSC ring: no shared memory, no allocation per sample.
 
-use super::{CommandSource, FeedbackSink, IpcError};
+use super::{drain_newest, CommandSource, FeedbackSink, IpcError};
 use crate::telemetry::{ring, Consumer, Producer};
 use crate::wire::{Command, Feedback, Shadow};
 
 /// The plant's end of an in-memory command channel.
 pub struct MemoryCommandSource {
     rx: Consumer<Command>,
+    capacity: u32,
 }
 
 /// The plant's end of an in-memory feedback channel.
@@ -33,7 +34,10 @@ pub fn channel(capacity: usize) -> (MemoryCommandSource, MemoryFeedbackSink, Mem
     let (ftx, frx) = ring::<Feedback>(capacity);
     let (stx, srx) = ring::<Shadow>(capacity);
     (
-        MemoryCommandSource { rx: crx },
+        MemoryCommandSource {
+            rx: crx,
+            capacity: capacity.clamp(1, u32::MAX as usize) as u32,
+        },
         MemoryFeedbackSink {
             tx: ftx,
             shadow_tx: stx,
@@ -48,14 +52,11 @@ pub fn channel(capacity: usize) -> (MemoryCommandSource, MemoryFeedbackSink, Mem
 }
 
 impl CommandSource for MemoryCommandSource {
+    /// At most the channel's capacity per call (a producer that keeps pushing cannot keep
+    /// the loop here), the newest by send time and sequence.
     fn take_newest(&mut self) -> Result<(Option<Command>, u32), IpcError> {
-        let mut newest = None;
-        let mut n = 0;
-        while let Some(c) = self.rx.pop() {
-            newest = Some(c);
-            n += 1;
-        }
-        Ok((newest, n))
+        let rx = &mut self.rx;
+        drain_newest::<IpcError>(self.capacity, || Ok(rx.pop()))
     }
 }
 

@@ -104,6 +104,8 @@ impl RtLoop {
         stop: &AtomicBool,
     ) -> LoopExit {
         let s = self.settings;
+        // iceoryx2 messages logged on this thread while the loop runs are counted, not written
+        let _rt_log = crate::ipc::log::RealTimeSection::enter();
         let period = s.period_ns.max(1);
         let start = monotonic_ns();
         let mut deadline = start + period;
@@ -215,7 +217,9 @@ impl RtLoop {
             // 3. publish
             let mut fb = out.feedback;
             fb.publish_time_ns = monotonic_ns();
-            if io.publish(&fb).is_err() {
+            // a failed publish is recorded as not published (the error is Copy: nothing to free)
+            let published = io.publish(&fb).is_ok();
+            if !published {
                 counters.ipc_errors.fetch_add(1, Ordering::Relaxed);
             }
             if let Some(sh) = &out.shadow {
@@ -253,7 +257,7 @@ impl RtLoop {
                 } else {
                     RxKind::None
                 },
-                published: true,
+                published,
                 commands_drained: if steps == 1 { drained } else { 0 },
                 command_rx: if steps == 1 {
                     cmd.unwrap_or(Command::default())
