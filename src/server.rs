@@ -394,7 +394,7 @@ pub fn run(
     if suppressed > 0 {
         tracing::warn!(
             suppressed,
-            "iceoryx2 logged on the real-time thread; its messages were counted, not written (see ipc_errors)"
+            "iceoryx2 logged messages on the real-time thread; they were counted, not written"
         );
     }
     drain_all(

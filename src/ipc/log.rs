@@ -3,7 +3,8 @@
 //! iceoryx2 logs through one process-wide logger; its default writes to stderr from whichever
 //! thread logs, the real-time thread included (a failed connection update inside `receive` or
 //! `send` logs there). [`install`] replaces it, before iceoryx2 logs anything, with one that
-//! forwards to `tracing` on every other thread and, inside a [`RealTimeSection`], only counts
+//! forwards to `tracing` on every other thread (to stderr where no `tracing` subscriber is set,
+//! as iceoryx2's console logger did) and, inside a [`RealTimeSection`], only counts
 //! the message: no formatting, no allocation, no I/O. The count is reported at shutdown
 //! ([`suppressed_on_real_time`]).
 
@@ -30,6 +31,12 @@ impl Log for PlantLogger {
     ) {
         if ON_REAL_TIME_THREAD.with(Cell::get) {
             SUPPRESSED.fetch_add(1, Ordering::Relaxed);
+            return;
+        }
+        if !tracing::dispatcher::has_been_set() {
+            // a program without a tracing subscriber (a tool) still sees iceoryx2's messages,
+            // as it did with iceoryx2's console logger
+            eprintln!("iceoryx2 {level:?}: {origin} {message}");
             return;
         }
         match level {
