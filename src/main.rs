@@ -140,9 +140,13 @@ enum Command {
         /// Print the summary as JSON.
         #[arg(long)]
         json: bool,
-        /// Export every frame as CSV to this file.
+        /// Export every frame as CSV to this file (never over an existing file unless `--force`,
+        /// never over the recording).
         #[arg(long)]
         csv: Option<PathBuf>,
+        /// Overwrite an existing `--csv` file.
+        #[arg(long)]
+        force: bool,
     },
     /// Change the fault schedule of a running plant (applied at the next tick boundary).
     Faults {
@@ -190,13 +194,19 @@ enum Command {
         /// Re-simulation: write the re-simulated run as a new recording.
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Re-simulation: write the re-simulated run as CSV.
+        /// Re-simulation: write the re-simulated run as CSV (never over an existing file unless
+        /// `--force`, never over the recording).
         #[arg(long)]
         csv: Option<PathBuf>,
         /// Re-simulation: run the example fault detector (src/fdl.rs, default settings) on the
-        /// re-simulated feedback and print its detections; with a path, also write them as JSON.
+        /// re-simulated feedback and print its detections; with a path, also write them as JSON
+        /// (never over an existing file unless `--force`, never over the recording).
         #[arg(long, num_args = 0..=1, default_missing_value = "")]
         fdl: Option<String>,
+        /// Overwrite an existing `--csv` or `--fdl` file (a recording given to `--out` is never
+        /// overwritten).
+        #[arg(long)]
+        force: bool,
     },
     /// Soak test: the plant and the example controller as separate processes over real shared
     /// memory, closed loop on a repeating reference profile; prints and writes the report
@@ -593,7 +603,15 @@ fn run(cli: Cli) -> Result<i32> {
             );
             Ok(code)
         }
-        Command::Inspect { file, json, csv } => {
+        Command::Inspect {
+            file,
+            json,
+            csv,
+            force,
+        } => {
+            if let Some(out) = &csv {
+                check_output(out, &file, force)?;
+            }
             let mut rec = Recording::open(&file)?;
             let summary = rec.summary();
             if json {
@@ -603,12 +621,29 @@ fn run(cli: Cli) -> Result<i32> {
             }
             if let Some(out) = csv {
                 let mut rec = Recording::open(&file)?;
-                let f =
-                    File::create(&out).with_context(|| format!("creating {}", out.display()))?;
-                let mut w = BufWriter::new(f);
+                let mut w = BufWriter::new(create_output(&out, &file, force)?);
                 let n = ehas_hil::record::export_csv(&mut rec, &mut w)?;
                 w.flush()?;
                 println!("csv: {n} rows -> {}", out.display());
+            }
+            // a damaged file is an error for scripts too (a cut one is not: a crash cuts files)
+            if let Some(c) = &summary.corrupt {
+                eprintln!(
+                    "error: {}: corrupt frame {} at byte offset {}: {}",
+                    file.display(),
+                    c.index,
+                    c.offset,
+                    c.reason
+                );
+                return Ok(1);
+            }
+            if let Some(e) = &summary.io_error {
+                eprintln!(
+                    "error: {}: {}",
+                    file.display(),
+                    ehas_hil::record::printable(e)
+                );
+                return Ok(1);
             }
             Ok(0)
         }
@@ -666,11 +701,28 @@ fn run(cli: Cli) -> Result<i32> {
             out,
             csv,
             fdl,
+            force,
         } => {
+            // refuse an output that would be lost or would destroy the input, before any work
+            if let Some(p) = &csv {
+                check_output(p, &file, force)?;
+            }
+            if let Some(p) = fdl.as_deref().filter(|p| !p.is_empty()) {
+                check_output(Path::new(p), &file, force)?;
+            }
+            if let Some(p) = &out {
+                check_output(p, &file, false)?;
+            }
             let mut rec = Recording::open(&file)?;
             if !rec.header().config_hash_ok() {
                 bail!(
                     "{}: the embedded configuration does not match its hash",
+                    file.display()
+                );
+            }
+            if !rec.header().faults_hash_ok() {
+                bail!(
+                    "{}: the embedded fault schedule does not match its hash",
                     file.display()
                 );
             }
@@ -733,9 +785,7 @@ fn run(cli: Cli) -> Result<i32> {
             };
             let mut csv_w = match &csv {
                 Some(p) => {
-                    let mut w = BufWriter::new(
-                        File::create(p).with_context(|| format!("creating {}", p.display()))?,
-                    );
+                    let mut w = BufWriter::new(create_output(p, &file, force)?);
                     writeln!(w, "{}", ehas_hil::record::CSV_COLUMNS.join(","))?;
                     Some(w)
                 }
@@ -822,7 +872,8 @@ fn run(cli: Cli) -> Result<i32> {
                 if !path.is_empty() {
                     let json =
                         serde_json::json!({ "detections": detections, "samples": report.ticks });
-                    std::fs::write(path, serde_json::to_string_pretty(&json)?)
+                    let mut f = create_output(Path::new(path), &file, force)?;
+                    f.write_all(serde_json::to_string_pretty(&json)?.as_bytes())
                         .with_context(|| format!("writing {path}"))?;
                 }
             }
@@ -945,6 +996,54 @@ fn run(cli: Cli) -> Result<i32> {
 }
 
 /// Parses `500ms`, `30s`, `10m`, `2h` or a bare number of seconds.
+/// Whether `a` and `b` name the same file (same device and inode, links followed).
+fn same_file(a: &Path, b: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    match (std::fs::metadata(a), std::fs::metadata(b)) {
+        (Ok(x), Ok(y)) => x.dev() == y.dev() && x.ino() == y.ino(),
+        _ => false,
+    }
+}
+
+/// Refuses an output file that is the input, or that exists already (unless `force`). A
+/// character device (`/dev/stdout`, `/dev/null`) is always accepted.
+fn check_output(out: &Path, input: &Path, force: bool) -> Result<()> {
+    if same_file(out, input) {
+        bail!(
+            "{}: that is the input recording {}; it is never overwritten",
+            out.display(),
+            input.display()
+        );
+    }
+    match std::fs::metadata(out) {
+        Ok(m) if m.file_type().is_char_device() => Ok(()),
+        Ok(_) if !force => bail!(
+            "{}: exists already (not overwritten; remove it, choose another name or pass --force)",
+            out.display()
+        ),
+        _ => Ok(()),
+    }
+}
+
+/// Opens an output file after [`check_output`]: created new, or truncated with `force`.
+fn create_output(out: &Path, input: &Path, force: bool) -> Result<File> {
+    check_output(out, input, force)?;
+    let is_device = std::fs::metadata(out)
+        .map(|m| m.file_type().is_char_device())
+        .unwrap_or(false);
+    let mut o = std::fs::OpenOptions::new();
+    o.write(true);
+    if is_device {
+        // as it is
+    } else if force {
+        o.create(true).truncate(true);
+    } else {
+        o.create_new(true);
+    }
+    o.open(out)
+        .with_context(|| format!("creating {}", out.display()))
+}
+
 fn parse_duration(s: &str) -> Result<Duration, String> {
     let s = s.trim();
     let (num, mult) = if let Some(n) = s.strip_suffix("ms") {

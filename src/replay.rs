@@ -179,6 +179,13 @@ pub fn resimulate(
     while let Some(frame) = rec.next_tick() {
         let r = frame?;
         let k = r.feedback.tick;
+        if k < engine.ticks() {
+            return Err(ReplayError::Unsupported(format!(
+                "the recording goes back from tick {} to tick {k} ({}); re-simulation needs every tick once, in order",
+                engine.ticks().saturating_sub(1),
+                if k + 1 == engine.ticks() { "a duplicated frame" } else { "ticks out of order" }
+            )));
+        }
         if k != engine.ticks() {
             return Err(ReplayError::Unsupported(format!(
                 "the recording skips from tick {} to tick {k} (frames dropped while recording); re-simulation needs every tick",

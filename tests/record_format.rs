@@ -306,14 +306,179 @@ fn a_flipped_byte_in_a_frame_is_caught_at_that_frame() {
                 assert!(msg.contains("checksum mismatch"), "{msg}");
                 assert_eq!(st.bytes_ignored as usize, b.len() - start);
             } else if pos < start + 4 {
-                // the length field: too long runs into later bytes (crc error or a cut)
-                assert!(err.is_some() || st.truncated, "flip at {pos}");
+                // the length field: too short or too long is corruption at frame k, never a
+                // cut (a length running past the end is not a legal one: issue 7 item 12)
+                let msg = err.expect("an error").to_string();
+                assert!(
+                    msg.starts_with(&format!("corrupt frame {k} at byte offset {start}:")),
+                    "flip at {pos}: {msg}"
+                );
+                assert!(!st.truncated, "flip at {pos}");
             } else {
                 // the crc field
                 assert!(err.unwrap().to_string().contains("checksum mismatch"));
             }
         }
     }
+}
+
+/// Issue 7 item 12: every single-bit flip in the length field of the last frames (the last
+/// tick frames and the trailer) reads as corruption naming that frame, never as a harmless cut.
+#[test]
+fn a_flipped_length_bit_near_the_end_is_corruption_naming_the_frame() {
+    let recs = records(5, 11);
+    let bytes = write_file(&small_header(), &recs);
+    let hl = header_len(&bytes);
+    // frames 3 and 4 (ticks), 5 (the trailer)
+    for k in 3..=5usize {
+        let start = hl + k * TICK_FRAME_BYTES;
+        for bit in 0..32 {
+            let mut b = bytes.clone();
+            b[start + bit / 8] ^= 1 << (bit % 8);
+            let mut rec = open_bytes(&b).unwrap();
+            let good = rec.frames().filter(|r| r.is_ok()).count();
+            let st = rec.status();
+            assert_eq!(good, k.min(5), "bit {bit} of frame {k}");
+            assert!(!st.truncated, "bit {bit} of frame {k}: read as a cut");
+            let c = st
+                .corrupt
+                .as_ref()
+                .unwrap_or_else(|| panic!("bit {bit} of frame {k}: no corruption reported"));
+            assert_eq!((c.index, c.offset), (k as u64, start as u64), "{c:?}");
+            assert_eq!(st.bytes_ignored as usize, b.len() - start);
+        }
+    }
+    // a real cut inside the last tick frame or inside the trailer is still a cut
+    for cut in [hl + 4 * TICK_FRAME_BYTES + 100, bytes.len() - 3] {
+        let mut rec = open_bytes(&bytes[..cut]).unwrap();
+        rec.read_all().unwrap();
+        assert!(rec.status().truncated && rec.status().corrupt.is_none());
+    }
+}
+
+/// Issue 7 item 14: a FIFO (and any other non-regular file) is refused at once with a
+/// one-line error instead of blocking until someone writes to it.
+#[test]
+fn non_regular_inputs_are_refused() {
+    let dir = std::env::temp_dir().join(format!("ehas-hil-fifo-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let fifo = dir.join("rec.fifo");
+    let c = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+    // a writer offering a valid recording: a reader that accepts FIFOs opens and reads it
+    let valid = write_file(&small_header(), &records(2, 12));
+    let writer = {
+        let fifo = fifo.clone();
+        std::thread::spawn(move || {
+            if let Ok(mut f) = std::fs::OpenOptions::new().write(true).open(&fifo) {
+                let _ = f.write_all(&valid);
+            }
+        })
+    };
+    let e = Recording::open(&fifo).unwrap_err();
+    assert!(
+        matches!(e, RecordError::NotRegular { kind: "a FIFO", .. }),
+        "{e:?}"
+    );
+    let msg = e.to_string();
+    assert!(
+        msg.contains("rec.fifo is a FIFO, not a regular file"),
+        "{msg}"
+    );
+    assert!(!msg.contains('\n'));
+    // release the writer thread (it waits for a reader)
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        let _r = std::fs::OpenOptions::new()
+            .read(true)
+            .custom_flags(libc::O_NONBLOCK)
+            .open(&fifo)
+            .unwrap();
+        writer.join().unwrap();
+    }
+    let e = Recording::open(&dir).unwrap_err();
+    assert!(e.to_string().contains("is a directory"), "{e}");
+    let e = Recording::open(Path::new("/dev/null")).unwrap_err();
+    assert!(e.to_string().contains("is a character device"), "{e}");
+    // a symbolic link to a regular file is fine
+    let file = dir.join("rec.ehr");
+    std::fs::write(&file, write_file(&small_header(), &records(2, 12))).unwrap();
+    let link = dir.join("link.ehr");
+    std::os::unix::fs::symlink(&file, &link).unwrap();
+    assert_eq!(Recording::open(&link).unwrap().read_all().unwrap().len(), 2);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Issue 7 item 15: fault changes listed (text and JSON), ticks repeated or going back
+/// reported, control characters in the header escaped.
+#[test]
+fn inspect_lists_fault_changes_order_problems_and_escapes_the_header() {
+    let leak = std::fs::read_to_string("hil-config/faults/internal-leak.toml").unwrap();
+    let mut h = small_header();
+    h.notes = "run \u{1b}[2J\u{1b}]0;pwned\u{7} by\nsomeone".into();
+    h.plant_mode = "simplified\r".into();
+    let disk = Disk::new(usize::MAX);
+    let mut w = Recorder::from_writer(Box::new(disk.clone()), &h).unwrap();
+    let mut rng = Rng(13);
+    // ticks 0 1 2 | change at 3 | 3 4 4 2 5 | cleared at 6 | 6
+    for (i, t) in [0u64, 1, 2, 3, 4, 4, 2, 5, 6].into_iter().enumerate() {
+        if t == 3 && i == 3 {
+            w.write_fault_change(3, &leak);
+        }
+        if t == 6 {
+            w.write_fault_change(6, "");
+        }
+        let mut r = synth(&mut rng, i as u64);
+        r.feedback.tick = t;
+        w.write(&r);
+    }
+    w.write_fault_change(40, &leak); // after the last tick frame (its record was lost)
+    w.finish().unwrap();
+    let mut rec = open_bytes(&disk.bytes()).unwrap();
+    let s = rec.summary();
+    assert_eq!(s.ticks, 9);
+    assert_eq!((s.ticks_duplicated, s.ticks_backwards), (1, 1));
+    let first = s.first_out_of_order.clone().expect("out of order");
+    assert_eq!((first.frame, first.tick, first.after_tick), (5, 4, 4));
+    let at: Vec<u64> = s.fault_changes.iter().map(|c| c.at_tick).collect();
+    assert_eq!(at, [3, 6, 40]);
+    assert!(!s.fault_changes[0].cleared && s.fault_changes[0].events == 1);
+    assert!(
+        s.fault_changes[0].what[0].starts_with("internal_leakage from tick 200"),
+        "{:?}",
+        s.fault_changes[0]
+    );
+    assert!(s.fault_changes[1].cleared);
+    let text = summary_text(&s);
+    assert!(
+        text.contains("fault change   at tick 3: 1 event: internal_leakage from tick 200"),
+        "{text}"
+    );
+    assert!(
+        text.contains("fault change   at tick 6: every fault cleared"),
+        "{text}"
+    );
+    assert!(
+        text.contains(
+            "OUT OF ORDER: 1 duplicated, 1 backwards (first: frame 5 has tick 4 after tick 4)"
+        ),
+        "{text}"
+    );
+    assert!(
+        !text.chars().any(|c| c.is_control() && c != '\n'),
+        "control characters reach the terminal: {text:?}"
+    );
+    assert!(
+        text.contains("notes          run \\u{1b}[2J\\u{1b}]0;pwned\\u{7} by\\nsomeone\n"),
+        "{text}"
+    );
+    assert!(text.contains("plant mode simplified\\r,"), "{text}");
+    let json = serde_json::to_value(&s).unwrap();
+    assert_eq!(json["fault_changes"][0]["at_tick"], 3);
+    assert_eq!(json["fault_changes"][1]["cleared"], true);
+    assert_eq!(json["ticks_backwards"], 1);
+    assert_eq!(json["notes"], h.notes.as_str());
 }
 
 #[test]

@@ -20,6 +20,13 @@ pub const MAX_FRAME_LEN: usize = 64 << 10;
 /// Size of one tick frame on disk, prefix included (fixed-width encoding makes it constant):
 /// 8 + 4 (variant) + 290 (the record).
 pub const TICK_FRAME_BYTES: usize = 302;
+/// Payload bytes of a tick frame (variant 0): the only legal length for it.
+pub(crate) const TICK_PAYLOAD_BYTES: usize = TICK_FRAME_BYTES - FRAME_PREFIX_BYTES;
+/// Payload bytes of a trailer frame (variant 1): the only legal length for it.
+pub(crate) const TRAILER_PAYLOAD_BYTES: usize = 28;
+/// Payload bytes of a fault change frame (variant 2) before its text: variant (4), tick (8),
+/// text length (8).
+pub(crate) const FAULT_CHANGE_FIXED_BYTES: usize = 20;
 
 /// The bincode configuration of the format: standard, little-endian, fixed-width integers
 /// (enum variant indices are u32, lengths u64, `bool` one byte, `f64` its IEEE bits).

@@ -26,7 +26,10 @@ pub use format::{
     HEADER_PREFIX_BYTES, MAGIC, MAX_FRAME_LEN, MAX_HEADER_LEN, TICK_FRAME_BYTES,
 };
 pub use reader::{CorruptFrame, Frames, ReadStatus, Recording};
-pub use summary::{export_csv, summary_text, write_csv_row, RecordingSummary, CSV_COLUMNS};
+pub use summary::{
+    export_csv, printable, summary_text, write_csv_row, FaultChangeInfo, OutOfOrder,
+    RecordingSummary, CSV_COLUMNS,
+};
 pub use writer::{Recorder, RecorderStats};
 
 /// Errors of the recording writer and reader. Every message is one line.
@@ -40,6 +43,14 @@ pub enum RecordError {
         /// The OS error.
         #[source]
         source: std::io::Error,
+    },
+    /// The input is not a regular file (a FIFO, socket, device or directory).
+    #[error("{path} is {kind}, not a regular file: a recording is read from a regular file")]
+    NotRegular {
+        /// The path given.
+        path: String,
+        /// What it is (`a FIFO`, `a directory`, ...).
+        kind: &'static str,
     },
     /// The file does not start with [`MAGIC`].
     #[error(

@@ -6,8 +6,9 @@ use std::path::Path;
 
 use super::checksum::crc32;
 use super::format::{
-    decoding, FrameBody, RecordingHeader, Trailer, FORMAT_VERSION, FRAME_PREFIX_BYTES,
-    HEADER_PREFIX_BYTES, MAGIC, MAX_FRAME_LEN, MAX_HEADER_LEN,
+    decoding, FrameBody, RecordingHeader, Trailer, FAULT_CHANGE_FIXED_BYTES, FORMAT_VERSION,
+    FRAME_PREFIX_BYTES, HEADER_PREFIX_BYTES, MAGIC, MAX_FRAME_LEN, MAX_HEADER_LEN,
+    TICK_PAYLOAD_BYTES, TRAILER_PAYLOAD_BYTES,
 };
 use super::RecordError;
 use crate::telemetry::tick::TickRecord;
@@ -78,11 +79,105 @@ fn escape(bytes: &[u8]) -> String {
     format!("\"{}\"", bytes.escape_ascii())
 }
 
+/// Whether a frame the file ends inside could be a real one cut short: tick and trailer
+/// frames have one fixed length each, a fault change `FAULT_CHANGE_FIXED_BYTES` plus its text.
+/// `head` is the part of the payload that is there. `Some(reason)` when the declared length
+/// cannot be right (a damaged length field, not a cut).
+fn illegal_partial(len: usize, head: &[u8]) -> Option<String> {
+    if head.len() < 4 {
+        // the kind is not known yet: any length some kind can have
+        return (len != TICK_PAYLOAD_BYTES
+            && len != TRAILER_PAYLOAD_BYTES
+            && len < FAULT_CHANGE_FIXED_BYTES)
+            .then(|| format!("declared payload length {len} is not the length of any frame kind"));
+    }
+    let fixed = |kind: &str, want: usize| {
+        (len != want).then(|| {
+            format!(
+                "declared payload length {len} for a {kind} frame, which is always {want} bytes"
+            )
+        })
+    };
+    match u32_at(head, 0) {
+        0 => fixed("tick", TICK_PAYLOAD_BYTES),
+        1 => fixed("trailer", TRAILER_PAYLOAD_BYTES),
+        2 if len < FAULT_CHANGE_FIXED_BYTES => Some(format!(
+            "declared payload length {len} for a fault change frame, which needs at least {FAULT_CHANGE_FIXED_BYTES} bytes"
+        )),
+        2 if head.len() >= FAULT_CHANGE_FIXED_BYTES => {
+            let text = u64::from_le_bytes(head[12..20].try_into().unwrap_or([0xFF; 8]));
+            let want = (FAULT_CHANGE_FIXED_BYTES as u64).saturating_add(text);
+            (want != len as u64).then(|| {
+                format!("declared payload length {len} for a fault change frame whose text needs {want} bytes")
+            })
+        }
+        2 => None,
+        v => Some(format!("unknown frame kind {v} (declared payload length {len})")),
+    }
+}
+
+/// What a file type is, for an error message.
+pub(crate) fn file_kind(t: std::fs::FileType) -> &'static str {
+    use std::os::unix::fs::FileTypeExt;
+    if t.is_dir() {
+        "a directory"
+    } else if t.is_fifo() {
+        "a FIFO"
+    } else if t.is_socket() {
+        "a socket"
+    } else if t.is_char_device() {
+        "a character device"
+    } else if t.is_block_device() {
+        "a block device"
+    } else if t.is_file() {
+        "a regular file"
+    } else {
+        "not a regular file"
+    }
+}
+
+/// Opens `path` for reading if it is a regular file. Opened non-blocking (so a FIFO does not
+/// block the open), checked on the open descriptor (no race with a rename), then switched back
+/// to blocking reads.
+fn open_regular(path: &Path) -> Result<File, RecordError> {
+    use std::os::fd::AsRawFd;
+    use std::os::unix::fs::OpenOptionsExt;
+    let name = path.display().to_string();
+    let file = std::fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_NONBLOCK)
+        .open(path)
+        .map_err(|e| RecordError::io(format!("opening {name}"), e))?;
+    let t = file
+        .metadata()
+        .map_err(|e| RecordError::io(format!("opening {name}"), e))?
+        .file_type();
+    if !t.is_file() {
+        return Err(RecordError::NotRegular {
+            path: name,
+            kind: file_kind(t),
+        });
+    }
+    // SAFETY: fcntl on a descriptor this function owns; no memory is passed.
+    let fd = file.as_raw_fd();
+    let flags = unsafe { libc::fcntl(fd, libc::F_GETFL) };
+    if flags < 0 || unsafe { libc::fcntl(fd, libc::F_SETFL, flags & !libc::O_NONBLOCK) } < 0 {
+        return Err(RecordError::io(
+            format!("opening {name}"),
+            io::Error::last_os_error(),
+        ));
+    }
+    Ok(file)
+}
+
 impl Recording {
     /// Opens a file and reads its header.
+    ///
+    /// Only a regular file is read: a FIFO, socket, device or directory is refused with
+    /// [`RecordError::NotRegular`] (a FIFO would block the reader until someone writes to it).
     pub fn open(path: &Path) -> Result<Recording, RecordError> {
         let name = path.display().to_string();
-        let file = File::open(path).map_err(|e| RecordError::io(format!("opening {name}"), e))?;
+        let file = open_regular(path)?;
         Recording::from_reader(Box::new(BufReader::with_capacity(64 << 10, file))).map_err(|e| {
             match e {
                 RecordError::Io { context, source } => RecordError::Io {
@@ -266,6 +361,11 @@ impl Recording {
                 Err(e) => return Some(Err(self.io_error(e))),
             };
             if got < len {
+                // a cut, unless the length field cannot be right: then it is the damage
+                if let Some(reason) = illegal_partial(len, &self.buf[..got]) {
+                    let reason = format!("{reason}; the file ends {got} bytes into the payload");
+                    return Some(Err(self.corrupt((n + got) as u64, reason)));
+                }
                 self.status.truncated = true;
                 self.status.bytes_ignored = (n + got) as u64;
                 self.status.done = true;

@@ -9,6 +9,34 @@ use super::RecordError;
 use crate::telemetry::tick::{MissCause, RxKind, TickRecord};
 use crate::wire::FB_STALE_COMMAND;
 
+/// One fault schedule change recorded while running (a `FaultChange` frame).
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize)]
+pub struct FaultChangeInfo {
+    /// First tick the new schedule applies to.
+    pub at_tick: u64,
+    /// Whether every fault was cleared (an empty schedule).
+    pub cleared: bool,
+    /// Number of events in the new schedule.
+    pub events: u64,
+    /// The events: `kind from tick N` (`until tick M` when it ends).
+    pub what: Vec<String>,
+    /// FNV-1a 64 of the schedule text, `0x` + 16 hex digits.
+    pub faults_hash: String,
+    /// Why the recorded text does not load as a schedule, if it does not.
+    pub error: Option<String>,
+}
+
+/// The first tick frame out of order (a tick repeated or lower than the one before it).
+#[derive(Debug, Clone, PartialEq, Eq, Default, serde::Serialize)]
+pub struct OutOfOrder {
+    /// Tick frame number (0-based, tick frames only).
+    pub frame: u64,
+    /// Its tick.
+    pub tick: u64,
+    /// The tick of the frame before it.
+    pub after_tick: u64,
+}
+
 /// What a recording holds (the `inspect` report). Serializes to JSON.
 #[derive(Debug, Clone, PartialEq, Default, serde::Serialize)]
 pub struct RecordingSummary {
@@ -44,6 +72,14 @@ pub struct RecordingSummary {
     pub last_tick: Option<u64>,
     /// Tick indices missing between consecutive frames (records lost before the file).
     pub tick_gaps: u64,
+    /// Frames whose tick equals the one before it.
+    pub ticks_duplicated: u64,
+    /// Frames whose tick is lower than the one before it.
+    pub ticks_backwards: u64,
+    /// The first frame out of order, if any.
+    pub first_out_of_order: Option<OutOfOrder>,
+    /// The fault schedule changes, in file order.
+    pub fault_changes: Vec<FaultChangeInfo>,
     /// Simulated duration covered, s: (last - first + 1) ticks.
     pub duration_s: f64,
     /// Wall time covered, s: first deadline to last end of tick.
@@ -95,6 +131,57 @@ fn hex(h: u64) -> String {
     format!("{h:#018x}")
 }
 
+/// `text` with every control character escaped (`\n`, `\u{1b}`, ...): what a recording's
+/// header holds is shown as text, never as terminal control sequences.
+pub fn printable(text: &str) -> String {
+    let mut o = String::with_capacity(text.len());
+    for c in text.chars() {
+        if c.is_control() {
+            o.extend(c.escape_default());
+        } else {
+            o.push(c);
+        }
+    }
+    o
+}
+
+/// Describes a recorded fault schedule change.
+fn fault_change_info(at_tick: u64, toml: &str, tick_s: f64) -> FaultChangeInfo {
+    let mut info = FaultChangeInfo {
+        at_tick,
+        faults_hash: hex(super::checksum::fnv1a64(toml.as_bytes())),
+        ..FaultChangeInfo::default()
+    };
+    if toml.trim().is_empty() {
+        info.cleared = true;
+        return info;
+    }
+    match crate::faults::FaultSchedule::from_toml_str(
+        &format!("<fault change at tick {at_tick}>"),
+        toml,
+        tick_s,
+    ) {
+        Ok(sched) => {
+            info.cleared = sched.is_empty();
+            info.events = sched.events().len() as u64;
+            info.what = sched
+                .events()
+                .iter()
+                .map(|e| match e.end_tick {
+                    Some(end) => format!(
+                        "{} from tick {} until tick {end}",
+                        e.kind.name(),
+                        e.start_tick
+                    ),
+                    None => format!("{} from tick {}", e.kind.name(), e.start_tick),
+                })
+                .collect();
+        }
+        Err(e) => info.error = Some(e.to_string()),
+    }
+    info
+}
+
 impl Recording {
     /// Reads the remaining frames and summarizes the recording. A damaged or cut file gives a
     /// summary of its good part, with the reason in `corrupt`, `truncated` or `io_error`.
@@ -118,7 +205,11 @@ impl Recording {
         let mut first_deadline = None;
         let mut last_end = 0u64;
         let mut prev_phases = [0u32; 3];
-        for r in self.frames() {
+        let tick_s = h.tick_ns as f64 * 1e-9;
+        while let Some(r) = self.next_tick() {
+            for (at, toml) in self.take_fault_changes() {
+                s.fault_changes.push(fault_change_info(at, &toml, tick_s));
+            }
             let r = match r {
                 Ok(r) => r,
                 Err(RecordError::CorruptFrame { .. }) => break,
@@ -129,6 +220,18 @@ impl Recording {
             };
             let tick = r.feedback.tick;
             if let Some(prev) = s.last_tick {
+                if tick <= prev {
+                    if tick == prev {
+                        s.ticks_duplicated += 1;
+                    } else {
+                        s.ticks_backwards += 1;
+                    }
+                    s.first_out_of_order.get_or_insert(OutOfOrder {
+                        frame: s.ticks,
+                        tick,
+                        after_tick: prev,
+                    });
+                }
                 s.tick_gaps += tick.saturating_sub(prev).saturating_sub(1);
             } else {
                 s.first_tick = Some(tick);
@@ -161,6 +264,10 @@ impl Recording {
             s.watchdog_stale_ticks += (r.feedback.status & FB_STALE_COMMAND != 0) as u64;
             s.fault_mask_union |= r.feedback.fault_mask;
             s.fault_ticks += (r.feedback.fault_mask != 0) as u64;
+        }
+        // changes after the last tick frame (its record was lost, or the file ends there)
+        for (at, toml) in self.take_fault_changes() {
+            s.fault_changes.push(fault_change_info(at, &toml, tick_s));
         }
         if let (Some(a), Some(b)) = (s.first_tick, s.last_tick) {
             s.duration_s = (b.saturating_sub(a) + 1) as f64 * h.tick_ns as f64 / 1e9;
@@ -196,7 +303,10 @@ pub fn summary_text(s: &RecordingSummary) -> String {
     let _ = writeln!(
         o,
         "recording format v{}, written by ehas-hil {}, plant mode {}, tick {} ns",
-        s.format_version, s.ehas_hil_version, s.plant_mode, s.tick_ns
+        s.format_version,
+        printable(&s.ehas_hil_version),
+        printable(&s.plant_mode),
+        s.tick_ns
     );
     let _ = writeln!(o, "started        {:.3} (unix s)", s.start_unix_s);
     let _ = writeln!(
@@ -217,7 +327,7 @@ pub fn summary_text(s: &RecordingSummary) -> String {
         let _ = writeln!(o, "fault schedule none");
     }
     if !s.notes.is_empty() {
-        let _ = writeln!(o, "notes          {}", s.notes);
+        let _ = writeln!(o, "notes          {}", printable(&s.notes));
     }
     let ticks = match (s.first_tick, s.last_tick) {
         (Some(a), Some(b)) => format!("{} ticks ({a}..={b})", s.ticks),
@@ -228,6 +338,18 @@ pub fn summary_text(s: &RecordingSummary) -> String {
         "duration       {:.3} s simulated, {:.3} s wall, {ticks}, {} published, {} missing",
         s.duration_s, s.wall_s, s.published, s.tick_gaps
     );
+    match &s.first_out_of_order {
+        None => {
+            let _ = writeln!(o, "tick order     increasing");
+        }
+        Some(f) => {
+            let _ = writeln!(
+                o,
+                "tick order     OUT OF ORDER: {} duplicated, {} backwards (first: frame {} has tick {} after tick {})",
+                s.ticks_duplicated, s.ticks_backwards, f.frame, f.tick, f.after_tick
+            );
+        }
+    }
     let _ = writeln!(
         o,
         "missed cycles  {} late wake-up (OS), {} compute overrun (ours: {} in receive, {} in the model step, {} in publish); max lateness {:.1} us, max compute {:.1} us",
@@ -257,13 +379,35 @@ pub fn summary_text(s: &RecordingSummary) -> String {
         bits.join(", "),
         s.fault_ticks
     );
+    if s.fault_changes.is_empty() {
+        let _ = writeln!(o, "fault changes  none");
+    }
+    for c in &s.fault_changes {
+        let what = if let Some(e) = &c.error {
+            format!("unreadable schedule: {}", printable(e))
+        } else if c.cleared {
+            "every fault cleared".to_string()
+        } else {
+            format!(
+                "{} event{}: {}",
+                c.events,
+                if c.events == 1 { "" } else { "s" },
+                c.what.join(", ")
+            )
+        };
+        let _ = writeln!(
+            o,
+            "fault change   at tick {}: {what} (hash {})",
+            c.at_tick, c.faults_hash
+        );
+    }
     let end = if let Some(c) = &s.corrupt {
         format!(
             "CORRUPT at frame {} (byte offset {}): {}; {} bytes ignored",
             c.index, c.offset, c.reason, s.bytes_ignored
         )
     } else if let Some(e) = &s.io_error {
-        format!("read error: {e}")
+        format!("read error: {}", printable(e))
     } else if s.truncated {
         format!(
             "TRUNCATED: last frame incomplete, {} bytes ignored",
