@@ -239,3 +239,215 @@ fn a_writer_that_falls_behind_drops_counted_frames_and_the_loop_keeps_its_tick()
     assert_ne!(code, 0);
     assert!(text.contains("frames dropped while recording"), "{text}");
 }
+
+/// A recording made without a plant: the engine stepped `ticks` times with no command, in the
+/// format the live recorder writes (re-simulates bit for bit). `order` rewrites the ticks of
+/// the frames written (e.g. to repeat one); `header` edits the header.
+fn synthetic(
+    path: &std::path::Path,
+    ticks: u64,
+    order: &dyn Fn(u64) -> Vec<u64>,
+    header: &dyn Fn(&mut ehas_hil::record::RecordingHeader),
+) {
+    use ehas_hil::config::HilConfig;
+    use ehas_hil::faults::FaultSchedule;
+    use ehas_hil::record::{Recorder, RecordingHeader};
+    use ehas_hil::rt::engine::{Engine, PlantMode};
+    let cfg = HilConfig::load(std::path::Path::new("hil-config/gt-fuel.toml"), &[]).expect("cfg");
+    let faults_toml =
+        std::fs::read_to_string("hil-config/faults/internal-leak.toml").expect("faults");
+    let sched = FaultSchedule::from_toml_str("f", &faults_toml, cfg.params.tick_s).expect("f");
+    let mut h = RecordingHeader::new(
+        "simplified",
+        (cfg.params.tick_s * 1e9).round() as u64,
+        cfg.to_toml(),
+        faults_toml,
+        "synthetic".into(),
+    );
+    header(&mut h);
+    let mut engine = Engine::with_faults(&cfg, PlantMode::Simplified, &sched);
+    let mut frames = Vec::new();
+    for _ in 0..ticks {
+        let out = engine.tick(None, false);
+        frames.push(TickRecord {
+            applied: out.inputs,
+            feedback: out.feedback,
+            published: true,
+            ..TickRecord::default()
+        });
+    }
+    let mut w = Recorder::create(path, &h).expect("create");
+    for k in 0..ticks {
+        for t in order(k) {
+            w.write(&frames[t as usize]);
+        }
+    }
+    w.finish().expect("finish");
+}
+
+fn in_order(k: u64) -> Vec<u64> {
+    vec![k]
+}
+
+/// Issue 7 item 12: `inspect` of a corrupt file names the frame and exits non-zero (a cut
+/// file still exits 0).
+#[test]
+fn inspect_exits_non_zero_on_a_corrupt_file() {
+    let rig = TestRig::new("inspect-corrupt");
+    let rec = rig.dir.join("r.ehr");
+    synthetic(&rec, 50, &in_order, &|_| {});
+    let bytes = std::fs::read(&rec).expect("read");
+    // the length field of the last tick frame (before the 36-byte trailer), one bit flipped
+    let last = bytes.len() - 36 - ehas_hil::record::TICK_FRAME_BYTES;
+    let mut bad = bytes.clone();
+    bad[last + 1] ^= 0x02;
+    let bad_p = rig.dir.join("bad.ehr");
+    std::fs::write(&bad_p, &bad).expect("write");
+    let (code, text) = run(&["inspect", &bad_p.display().to_string()]);
+    assert_ne!(code, 0, "{text}");
+    assert!(
+        text.contains(&format!("corrupt frame 49 at byte offset {last}")),
+        "{text}"
+    );
+    assert!(!text.contains("TRUNCATED"), "{text}");
+    let (code, text) = run(&["inspect", &rec.display().to_string(), "--json"]);
+    assert_eq!(code, 0, "{text}");
+    let cut = rig.dir.join("cut.ehr");
+    std::fs::write(&cut, &bytes[..last + 100]).expect("write");
+    let (code, text) = run(&["inspect", &cut.display().to_string()]);
+    assert_eq!(code, 0, "a cut is not corruption: {text}");
+    assert!(text.contains("TRUNCATED"), "{text}");
+}
+
+/// Issue 7 item 13: `inspect --csv`, `replay --csv` and `replay --fdl FILE` refuse an existing
+/// file unless `--force`, and never write over the input.
+#[test]
+fn outputs_are_not_overwritten_without_force_and_never_the_input() {
+    let rig = TestRig::new("no-overwrite");
+    let rec = rig.dir.join("r.ehr");
+    synthetic(&rec, 300, &in_order, &|_| {});
+    let original = std::fs::read(&rec).expect("read");
+    let r = rec.display().to_string();
+    let keep = rig.dir.join("keep.txt");
+    let k = keep.display().to_string();
+    let link = rig.dir.join("link.ehr");
+    std::os::unix::fs::symlink(&rec, &link).expect("symlink");
+    let l = link.display().to_string();
+    let cases: [&[&str]; 3] = [
+        &["inspect", &r, "--csv"],
+        &["replay", &r, "--resimulate", "--csv"],
+        &["replay", &r, "--resimulate", "--fdl"],
+    ];
+    for case in cases {
+        std::fs::write(&keep, "keep me").expect("write");
+        let mut args = case.to_vec();
+        args.push(&k);
+        let (code, text) = run(&args);
+        assert_ne!(code, 0, "{args:?}: {text}");
+        assert!(text.contains("exists already"), "{args:?}: {text}");
+        assert!(text.contains("--force"), "{args:?}: {text}");
+        assert!(
+            !text.contains("re-simulated"),
+            "refused before any work: {text}"
+        );
+        assert_eq!(std::fs::read_to_string(&keep).expect("keep"), "keep me");
+        args.push("--force");
+        let (code, text) = run(&args);
+        assert_eq!(code, 0, "{args:?}: {text}");
+        assert_ne!(std::fs::read_to_string(&keep).expect("keep"), "keep me");
+        // the input, by its name or through a link, even with --force
+        for input in [&r, &l] {
+            let mut args = case.to_vec();
+            args.extend([input.as_str(), "--force"]);
+            let (code, text) = run(&args);
+            assert_ne!(code, 0, "{args:?}: {text}");
+            assert!(text.contains("that is the input recording"), "{text}");
+            assert_eq!(std::fs::read(&rec).expect("read"), original);
+        }
+    }
+    // a new file is simply created; a character device is written as it is
+    let fresh = rig.dir.join("fresh.csv");
+    let (code, text) = run(&["inspect", &r, "--csv", &fresh.display().to_string()]);
+    assert_eq!(code, 0, "{text}");
+    assert!(fresh.exists());
+    let (code, text) = run(&["inspect", &r, "--csv", "/dev/null"]);
+    assert_eq!(code, 0, "{text}");
+}
+
+/// Issue 7 item 14: a FIFO given as the recording is refused with one line, not waited on.
+#[test]
+fn a_fifo_input_is_refused_with_one_line() {
+    let rig = TestRig::new("fifo-in");
+    let fifo = rig.dir.join("in.fifo");
+    let c = std::ffi::CString::new(fifo.to_str().expect("utf-8")).expect("c");
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+    for cmd in [
+        vec!["inspect", fifo.to_str().expect("utf-8")],
+        vec!["replay", fifo.to_str().expect("utf-8"), "--resimulate"],
+    ] {
+        let mut child = Command::new(PLANT)
+            .args(&cmd)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("spawn");
+        // a reader that blocks on the FIFO never exits: give up (and fail) after T
+        let start = std::time::Instant::now();
+        while child.try_wait().expect("wait").is_none() && start.elapsed() < T {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        if child.try_wait().expect("wait").is_none() {
+            let _ = child.kill();
+            panic!("{cmd:?} blocked on a FIFO");
+        }
+        let out = child.wait_with_output().expect("output");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{cmd:?}");
+        assert!(err.contains("is a FIFO, not a regular file"), "{err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
+    }
+}
+
+/// Issue 7 item 15: replay refuses a fault schedule that does not match its hash, as it does
+/// a configuration; a repeated tick is reported as such.
+#[test]
+fn replay_refuses_a_fault_hash_mismatch_and_names_a_repeated_tick() {
+    let rig = TestRig::new("faults-hash");
+    let good = rig.dir.join("good.ehr");
+    synthetic(&good, 300, &in_order, &|_| {});
+    let (code, text) = run(&["replay", &good.display().to_string(), "--resimulate"]);
+    assert_eq!(code, 0, "{text}");
+    assert!(text.contains("IDENTICAL"), "{text}");
+
+    let bad = rig.dir.join("bad.ehr");
+    synthetic(&bad, 300, &in_order, &|h| h.faults_hash ^= 1);
+    let (code, text) = run(&["replay", &bad.display().to_string(), "--resimulate"]);
+    assert_ne!(code, 0, "{text}");
+    assert!(
+        text.contains("the embedded fault schedule does not match its hash"),
+        "{text}"
+    );
+    let (code, text) = run(&["inspect", &bad.display().to_string()]);
+    assert_eq!(code, 0, "{text}");
+    assert!(
+        text.contains("fault schedule hash") && text.contains("MISMATCH"),
+        "{text}"
+    );
+
+    let dup = rig.dir.join("dup.ehr");
+    synthetic(
+        &dup,
+        300,
+        &|k| if k == 100 { vec![k, k] } else { vec![k] },
+        &|_| {},
+    );
+    let (code, text) = run(&["replay", &dup.display().to_string(), "--resimulate"]);
+    assert_ne!(code, 0, "{text}");
+    assert!(
+        text.contains("goes back from tick 100 to tick 100 (a duplicated frame)"),
+        "{text}"
+    );
+    let (code, text) = run(&["inspect", &dup.display().to_string()]);
+    assert_eq!(code, 0, "{text}");
+    assert!(text.contains("1 duplicated, 0 backwards"), "{text}");
+}
