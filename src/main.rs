@@ -12,7 +12,7 @@ use clap::{Args, Parser, Subcommand};
 use ehas_hil::config::HilConfig;
 use ehas_hil::faults::FaultSchedule;
 use ehas_hil::model::{AnyPlant, FrictionCompensation, ModelKind};
-use ehas_hil::record::{RecordError, Recorder, Recording, RecordingHeader};
+use ehas_hil::record::{Recorder, RecorderThread, Recording, RecordingHeader, RecordingOutcome};
 use ehas_hil::replay;
 use ehas_hil::rt::engine::PlantMode;
 use ehas_hil::scenario::{self, Scenario, Trace};
@@ -23,26 +23,35 @@ use ehas_hil::validate;
 use ehas_hil::wire::FaultControl;
 
 /// Writes what the server drains into a recording, created once the plant owns its services.
+/// The writes happen on the recorder's own thread: a stalled disk never holds up the server's
+/// non-real-time loop (keep-alive, status, ring drain).
 struct RecorderSink {
     path: PathBuf,
     header: RecordingHeader,
-    rec: Option<Recorder>,
+    rec: Option<RecorderThread>,
 }
 
 impl server::RunSink for RecorderSink {
     fn start(&mut self) -> Result<(), String> {
-        self.rec = Some(Recorder::create(&self.path, &self.header).map_err(|e| e.to_string())?);
+        let rec = Recorder::create(&self.path, &self.header).map_err(|e| e.to_string())?;
+        self.rec = Some(
+            RecorderThread::spawn(rec, ehas_hil::record::DEFAULT_QUEUE_RECORDS)
+                .map_err(|e| e.to_string())?,
+        );
         Ok(())
     }
     fn record(&mut self, r: &TickRecord) {
         if let Some(rec) = self.rec.as_mut() {
-            rec.write(r);
+            rec.record(r);
         }
     }
     fn fault_change(&mut self, at_tick: u64, faults_toml: &str) {
         if let Some(rec) = self.rec.as_mut() {
-            rec.write_fault_change(at_tick, faults_toml);
+            rec.fault_change(at_tick, faults_toml);
         }
+    }
+    fn finish(&mut self, records_dropped: u64) -> Option<RecordingOutcome> {
+        self.rec.take().map(|r| r.finish(records_dropped))
     }
 }
 
@@ -566,34 +575,16 @@ fn run(cli: Cli) -> Result<i32> {
                         rec: None,
                     };
                     let report = server::run(&cfg, &opts, &mut sink)?;
+                    // the report's last line says how the recording ended
                     print!("{}", server::report_text(&report));
-                    let Some(mut rec) = sink.rec else {
-                        bail!("the recording was never started");
-                    };
-                    rec.dropped_upstream(report.records_dropped);
-                    match rec.finish() {
-                        Ok(s) => {
-                            println!(
-                                "recorded {} frames ({} bytes, {} dropped) -> {}",
-                                s.frames_written,
-                                s.bytes,
-                                s.frames_dropped + s.dropped_upstream,
-                                path.display()
-                            );
-                            if s.dropped_upstream > 0 {
-                                1
-                            } else {
-                                0
-                            }
-                        }
-                        Err(RecordError::WriteFailed { reason, stats }) => {
-                            eprintln!(
-                                "error: recording incomplete: {reason}; {} frames written (readable), {} dropped",
-                                stats.frames_written, stats.frames_dropped
-                            );
+                    match &report.recording {
+                        Some(r) if !r.ok => {
+                            eprintln!("error: {}", r.line());
                             1
                         }
-                        Err(e) => return Err(e.into()),
+                        Some(r) if r.dropped_total() > 0 => 1,
+                        Some(_) => 0,
+                        None => bail!("the recording was never started"),
                     }
                 }
             };

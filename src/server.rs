@@ -109,6 +109,8 @@ pub struct RunReport {
     pub warnings: Vec<String>,
     /// Histogram summaries by name (us).
     pub histograms: Vec<(String, Summary)>,
+    /// How the recording ended (`--record`; `None`: no recording).
+    pub recording: Option<crate::record::RecordingOutcome>,
 }
 
 /// Where the non-real-time side delivers what the loop produced (the recorder plugs in here).
@@ -119,11 +121,19 @@ pub trait RunSink {
     fn start(&mut self) -> Result<(), String> {
         Ok(())
     }
-    /// One tick record, in tick order.
+    /// One tick record, in tick order. Must not wait for I/O: it is called on the thread that
+    /// also sends the sd_notify keep-alive and the status (a recorder writes on a thread of its
+    /// own, see [`crate::record::RecorderThread`]).
     fn record(&mut self, r: &TickRecord);
     /// The fault schedule changed from tick `at_tick` on (called just before that tick's
-    /// record); `faults_toml` is empty when every fault was cleared.
+    /// record); `faults_toml` is empty when every fault was cleared. Must not wait for I/O.
     fn fault_change(&mut self, at_tick: u64, faults_toml: &str);
+    /// Called once after the last record, before the final report is written:
+    /// `records_dropped` is the real-time ring's count. What it returns goes into the report
+    /// (`recording` in `summary.json`).
+    fn finish(&mut self, _records_dropped: u64) -> Option<crate::record::RecordingOutcome> {
+        None
+    }
 }
 
 /// A sink that keeps nothing.
@@ -394,6 +404,7 @@ pub fn run(
     );
     let _ = status_pub.publish(&status_of(&counters, &merged.cumulative, 2, fault_counts));
     drop(dma_guard);
+    let recording = sink.finish(counters.records_dropped.load(Ordering::Relaxed));
 
     let c = &counters;
     let ld = |a: &std::sync::atomic::AtomicU64| a.load(Ordering::Relaxed);
@@ -428,6 +439,7 @@ pub fn run(
             .iter()
             .map(|(n, h)| (n.to_string(), summary(h)))
             .collect(),
+        recording,
     };
     if let Some(dir) = &opts.out_dir {
         write_report(dir, &report, &merged.cumulative)?;
@@ -576,6 +588,9 @@ pub fn report_text(r: &RunReport) -> String {
             "{:<16} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>10}",
             n, h.p50_us, h.p99_us, h.p999_us, h.max_us, h.count
         );
+    }
+    if let Some(rec) = &r.recording {
+        let _ = writeln!(s, "{}", rec.line());
     }
     s
 }

@@ -306,7 +306,7 @@ fn checks(t: &SoakSettings, plant: &serde_json::Value, ctl: &serde_json::Value) 
         limit,
         pass: value <= limit,
     };
-    vec![
+    let mut v = vec![
         c(
             "compute overruns (ours)",
             ours,
@@ -332,7 +332,34 @@ fn checks(t: &SoakSettings, plant: &serde_json::Value, ctl: &serde_json::Value) 
             ctl["tracking_rms_m"].as_f64().unwrap_or(f64::NAN) * 1e3,
             t.max_tracking_rms_mm,
         ),
-    ]
+    ];
+    // a recording that failed (disk full) fails the soak: its evidence is incomplete
+    if plant["recording"].is_object() {
+        let failed = plant["recording"]["ok"].as_bool() != Some(true);
+        v.push(c("recording write failures", failed as u8 as f64, 0.0));
+    }
+    v
+}
+
+/// The recording line of the soak report, from the plant's `summary.json`.
+fn recording_line(rec: &serde_json::Value) -> Option<String> {
+    let n = |k: &str| rec[k].as_u64().unwrap_or(0);
+    let path = rec["path"].as_str().unwrap_or("?");
+    let dropped = n("dropped_write") + n("dropped_queue") + n("dropped_ring");
+    if !rec.is_object() {
+        None
+    } else if rec["ok"].as_bool() == Some(true) {
+        Some(format!(
+            "recording: {} frames, {dropped} dropped -> {path}",
+            n("frames_written")
+        ))
+    } else {
+        Some(format!(
+            "recording FAILED: {}; {} frames written (readable), {dropped} dropped -> {path}",
+            rec["error"].as_str().unwrap_or("unknown error"),
+            n("frames_written")
+        ))
+    }
 }
 
 /// The report as text.
@@ -384,6 +411,9 @@ pub fn report_text(r: &SoakReport) -> String {
         c["tracking_max_m"].as_f64().unwrap_or(f64::NAN) * 1e3,
         c["feedback_ticks_skipped"]
     );
+    if let Some(line) = recording_line(&p["recording"]) {
+        let _ = writeln!(s, "{line}");
+    }
     for k in &r.checks {
         let _ = writeln!(
             s,

@@ -810,3 +810,157 @@ fn size_of_a_1khz_minute() {
         bytes as f64 / (1u64 << 20) as f64
     );
 }
+
+/// A disk that takes the header, then blocks every write until it is opened (a stalled disk).
+#[derive(Clone)]
+struct StalledDisk {
+    inner: Disk,
+    open: Arc<(Mutex<bool>, std::sync::Condvar)>,
+    writes: Arc<std::sync::atomic::AtomicU64>,
+}
+
+impl StalledDisk {
+    fn new() -> StalledDisk {
+        StalledDisk {
+            inner: Disk::new(usize::MAX),
+            open: Arc::new((Mutex::new(false), std::sync::Condvar::new())),
+            writes: Arc::default(),
+        }
+    }
+    fn release(&self) {
+        *self.open.0.lock().unwrap() = true;
+        self.open.1.notify_all();
+    }
+}
+
+impl Write for StalledDisk {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        use std::sync::atomic::Ordering;
+        if self.writes.fetch_add(1, Ordering::SeqCst) > 0 {
+            let (m, cv) = &*self.open;
+            let mut open = m.lock().unwrap();
+            while !*open {
+                open = cv.wait(open).unwrap();
+            }
+        }
+        self.inner.write(buf)
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        Ok(())
+    }
+}
+
+/// Issue 7 items 11 and 17: the recorder writes on its own thread. While its disk stalls,
+/// handing records over never waits (they are dropped and counted once the queue is full),
+/// and a fault change whose own tick record was dropped is still recorded at its tick with
+/// its schedule.
+#[test]
+fn a_stalled_disk_never_blocks_the_caller_and_fault_changes_survive_drops() {
+    use ehas_hil::record::RecorderThread;
+    let disk = StalledDisk::new();
+    let rec = Recorder::from_writer(Box::new(disk.clone()), &small_header()).unwrap();
+    let mut t = RecorderThread::spawn(rec, 8).unwrap();
+    // a failed assertion must not leave the writer stuck (dropping `t` waits for it)
+    struct Release(StalledDisk);
+    impl Drop for Release {
+        fn drop(&mut self) {
+            self.0.release();
+        }
+    }
+    let _release = Release(disk.clone());
+    let leak = std::fs::read_to_string("hil-config/faults/internal-leak.toml").unwrap();
+    let recs = records(3000, 21);
+    let with_tick = |i: usize| {
+        let mut r = recs[i];
+        r.feedback.tick = i as u64;
+        r
+    };
+    // until the writer is stuck in its first write of frames, hand records over one by one
+    // (a record refused while the writer catches up is offered again and not counted)
+    let mut i = 0;
+    let mut refused = 0;
+    while disk.writes.load(std::sync::atomic::Ordering::SeqCst) < 2 {
+        let before = t.dropped();
+        t.record(&with_tick(i));
+        if t.dropped() == before {
+            i += 1;
+        } else {
+            refused += 1;
+            std::thread::yield_now();
+        }
+    }
+    let stuck_at = i;
+    assert!(stuck_at < 1000, "{stuck_at}");
+    // the writer is stuck: 8 more fit in the queue, every other record is dropped
+    for i in stuck_at..3000 {
+        if i == 2000 {
+            t.fault_change(2000, &leak); // its tick record is dropped
+        }
+        if i == 2500 {
+            t.fault_change(2500, "");
+        }
+        t.record(&with_tick(i));
+    }
+    // (the queue may already hold a few of the records offered before)
+    let dropped = t.dropped() - refused;
+    assert!(
+        dropped >= (3000 - stuck_at - 8) as u64 && dropped <= (3000 - stuck_at) as u64,
+        "{dropped} dropped, stuck at {stuck_at}"
+    );
+    disk.release();
+    let out = t.finish(5);
+    assert!(out.ok && out.trailer_written, "{out:?}");
+    assert_eq!(out.dropped_queue, dropped + refused);
+    assert_eq!(out.dropped_ring, 5);
+    assert_eq!(out.frames_written + dropped, 3000);
+    assert!(
+        out.line()
+            .contains(&format!("{} dropped", out.dropped_queue + 5)),
+        "{}",
+        out.line()
+    );
+
+    let mut back = open_bytes(&disk.inner.bytes()).unwrap();
+    let frames = back.read_all().unwrap();
+    assert_eq!(frames.len() as u64, out.frames_written);
+    let ticks: Vec<u64> = frames.iter().map(|f| f.feedback.tick).collect();
+    assert_eq!(ticks, (0..out.frames_written).collect::<Vec<_>>());
+    let st = back.status();
+    assert_eq!(st.trailer.unwrap().dropped_upstream, out.dropped_queue + 5);
+    // both changes kept, in order, each with its own tick and text (after the last frame:
+    // their records were dropped)
+    assert_eq!(
+        st.fault_changes,
+        vec![(2000, leak.clone()), (2500, String::new())]
+    );
+}
+
+/// Fault changes are written just before the first record at or after their tick, also when
+/// their own record is missing.
+#[test]
+fn fault_changes_are_placed_by_tick() {
+    use ehas_hil::record::RecorderThread;
+    let disk = Disk::new(usize::MAX);
+    let rec = Recorder::from_writer(Box::new(disk.clone()), &small_header()).unwrap();
+    let mut t = RecorderThread::spawn(rec, 1024).unwrap();
+    for (i, r) in records(10, 22).iter().enumerate() {
+        let mut r = *r;
+        r.feedback.tick = i as u64;
+        if i == 4 {
+            t.fault_change(4, "seed = 1\n");
+            continue; // the record of the change's own tick is lost
+        }
+        t.record(&r);
+    }
+    let out = t.finish(1);
+    assert!(out.ok, "{out:?}");
+    let mut back = open_bytes(&disk.bytes()).unwrap();
+    let mut seen = Vec::new();
+    while let Some(f) = back.next_tick() {
+        let f = f.unwrap();
+        for (at, _) in back.take_fault_changes() {
+            seen.push((at, f.feedback.tick));
+        }
+    }
+    assert_eq!(seen, [(4, 5)], "(change tick, first frame after it)");
+}

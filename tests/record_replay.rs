@@ -89,7 +89,7 @@ fn record_live(rig: &TestRig) -> std::path::PathBuf {
     plant.signal(libc::SIGTERM);
     assert_eq!(plant.wait(T), Some(0), "{}", plant.stderr_text());
     assert!(
-        plant.stdout_text().contains("recorded "),
+        plant.stdout_text().contains("recording: "),
         "{}",
         plant.stdout_text()
     );

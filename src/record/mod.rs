@@ -18,6 +18,7 @@ mod checksum;
 mod format;
 mod reader;
 mod summary;
+mod threaded;
 mod writer;
 
 pub use checksum::{crc32, fnv1a64};
@@ -30,6 +31,7 @@ pub use summary::{
     export_csv, printable, summary_text, write_csv_row, FaultChangeInfo, OutOfOrder,
     RecordingSummary, CSV_COLUMNS,
 };
+pub use threaded::{RecorderThread, RecordingOutcome, DEFAULT_QUEUE_RECORDS};
 pub use writer::{Recorder, RecorderStats};
 
 /// Errors of the recording writer and reader. Every message is one line.

@@ -54,14 +54,17 @@ pub struct Recorder {
 impl Recorder {
     /// Creates `path` and writes the header to it. Refuses to overwrite an existing file
     /// (a recording is evidence: nothing is lost by accident). Fails if the header cannot be
-    /// written (e.g. `/dev/full`).
+    /// written (e.g. `/dev/full`, a full disk); a file it created is then removed, so a
+    /// recording that could not start leaves no empty file behind.
+    ///
+    /// An existing character device (`/dev/null`, `/dev/full`) or FIFO (a pipe to another
+    /// program) is opened as it is; opening a FIFO waits for its reader.
     pub fn create(path: &Path, header: &RecordingHeader) -> Result<Recorder, RecordError> {
         let name = path.display().to_string();
-        // character devices (/dev/full, /dev/null) are opened as they are
         let is_device = std::fs::metadata(path)
             .map(|m| {
                 use std::os::unix::fs::FileTypeExt;
-                m.file_type().is_char_device()
+                m.file_type().is_char_device() || m.file_type().is_fifo()
             })
             .unwrap_or(false);
         let file = if is_device {
@@ -80,8 +83,20 @@ impl Recorder {
         let sync = file.try_clone().ok();
         let mut r = Recorder::with_writer(Box::new(file), name);
         r.sync = sync;
-        r.write_header(header)?;
+        if let Err(e) = r.write_header(header) {
+            if !is_device {
+                r.finished = true; // nothing more to write on drop
+                drop(r);
+                let _ = std::fs::remove_file(path);
+            }
+            return Err(e);
+        }
         Ok(r)
+    }
+
+    /// The path given to [`Recorder::create`] (`<writer>` for [`Recorder::from_writer`]).
+    pub fn path(&self) -> &str {
+        &self.path
     }
 
     /// A recorder on any writer (tests, pipes). The writer should not buffer by itself: the

@@ -173,8 +173,10 @@ impl RtLoop {
             // a new fault schedule takes effect at this tick boundary
             let mut fault_swap = false;
             if let (Some(fin), Some(fout)) = (ch.faults_in.as_mut(), ch.faults_out.as_mut()) {
-                // only swap when the old injector can be handed back (never freed here)
-                if !fout.is_full() {
+                // only swap when the old injector can be handed back (never freed here) and
+                // the record marking the swap can be handed off (only this thread pushes, so
+                // room now is room at push): a swap never lands on a dropped record
+                if !fout.is_full() && !ch.records.is_full() {
                     if let Some(mut next) = fin.pop() {
                         engine.swap_faults(&mut next);
                         let _ = fout.push(next);
