@@ -451,3 +451,118 @@ fn replay_refuses_a_fault_hash_mismatch_and_names_a_repeated_tick() {
     assert_eq!(code, 0, "{text}");
     assert!(text.contains("1 duplicated, 0 backwards"), "{text}");
 }
+
+/// IPC for the loop that does nothing but, on one chosen receive, drains the record ring (the
+/// non-real-time side catching up).
+struct DrainOnce {
+    calls: u64,
+    drain_at: u64,
+    ring: ehas_hil::telemetry::Consumer<TickRecord>,
+    drained: Vec<TickRecord>,
+}
+
+impl ehas_hil::ipc::CommandSource for DrainOnce {
+    fn take_newest(
+        &mut self,
+    ) -> Result<(Option<ehas_hil::wire::Command>, u32), ehas_hil::ipc::IpcError> {
+        self.calls += 1;
+        if self.calls == self.drain_at {
+            while let Some(r) = self.ring.pop() {
+                self.drained.push(r);
+            }
+        }
+        Ok((None, 0))
+    }
+}
+
+impl ehas_hil::ipc::FeedbackSink for DrainOnce {
+    fn publish(&mut self, _: &ehas_hil::wire::Feedback) -> Result<(), ehas_hil::ipc::IpcError> {
+        Ok(())
+    }
+    fn publish_shadow(
+        &mut self,
+        _: &ehas_hil::wire::Shadow,
+    ) -> Result<(), ehas_hil::ipc::IpcError> {
+        Ok(())
+    }
+}
+
+/// Issue 7 item 17 (real-time side): a fault schedule swap never lands on a record the ring
+/// drops, so the record marking it always reaches the recorder (and the schedule text queued
+/// for it is never paired with a later swap). The ring starts full; the swap waits for room.
+#[test]
+fn a_fault_swap_never_lands_on_a_dropped_record() {
+    use ehas_hil::config::OverrunPolicy;
+    use ehas_hil::faults::{FaultInjector, FaultSchedule};
+    use ehas_hil::rt::engine::{Engine, PlantMode};
+    use ehas_hil::rt::looper::{LoopChannels, LoopSettings, RtLoop, SharedCounters};
+    use ehas_hil::telemetry::{ring, HistSet};
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    let cfg =
+        ehas_hil::config::HilConfig::load(std::path::Path::new("hil-config/gt-fuel.toml"), &[])
+            .expect("config");
+    let mut engine = Engine::new(&cfg, PlantMode::Simplified);
+    let (mut rec_tx, rec_rx) = ring::<TickRecord>(4);
+    while rec_tx.push(TickRecord::default()) {} // full: the non-real-time side is behind
+    let (full_tx, _full_rx) = ring::<Box<HistSet>>(4);
+    let (_empty_tx, empty_rx) = ring::<Box<HistSet>>(4);
+    let (mut faults_tx, faults_rx) = ring::<Box<FaultInjector>>(4);
+    let (faults_old_tx, mut faults_old_rx) = ring::<Box<FaultInjector>>(4);
+    let leak = FaultSchedule::load(
+        std::path::Path::new("hil-config/faults/internal-leak.toml"),
+        cfg.params.tick_s,
+    )
+    .expect("faults");
+    assert!(faults_tx.push(Box::new(FaultInjector::new(&leak, cfg.params.tick_s))));
+    let mut ch = LoopChannels {
+        records: rec_tx,
+        hist_full: full_tx,
+        hist_empty: empty_rx,
+        faults_in: Some(faults_rx),
+        faults_out: Some(faults_old_tx),
+    };
+    let settings = LoopSettings {
+        period_ns: 1_000_000,
+        overrun: OverrunPolicy::Skip,
+        max_catch_up_ticks: 0,
+        halt_after_misses: 0,
+        swap_every_wakeups: 0,
+        max_ticks: Some(20),
+    };
+    let counters = SharedCounters::default();
+    let mut io = DrainOnce {
+        calls: 0,
+        drain_at: 6, // the receive of tick 5 empties the ring
+        ring: rec_rx,
+        drained: Vec::new(),
+    };
+    let mut lp = RtLoop::new(settings, Box::new(HistSet::new(1_000_000_000)));
+    lp.run(
+        &mut engine,
+        &mut io,
+        &mut ch,
+        &counters,
+        &AtomicBool::new(false),
+    );
+    while let Some(r) = io.ring.pop() {
+        io.drained.push(r);
+    }
+    let mut swaps = 0;
+    while faults_old_rx.pop().is_some() {
+        swaps += 1;
+    }
+    let marked: Vec<u64> = io
+        .drained
+        .iter()
+        .filter(|r| r.fault_swap)
+        .map(|r| r.feedback.tick)
+        .collect();
+    assert!(counters.records_dropped.load(Ordering::Relaxed) > 0);
+    assert_eq!(swaps, 1, "the schedule was swapped in");
+    assert_eq!(
+        marked,
+        [5],
+        "the swap's record reached the ring: at the first tick with room"
+    );
+}
