@@ -564,7 +564,7 @@ fn run(cli: Cli) -> Result<i32> {
                     if path.exists()
                         && !path
                             .metadata()
-                            .map(|m| m.file_type().is_char_device())
+                            .map(|m| m.file_type().is_char_device() || m.file_type().is_fifo())
                             .unwrap_or(false)
                     {
                         bail!("{}: exists already (a recording is never overwritten; remove it or choose another name)", path.display());

@@ -250,7 +250,13 @@ pub fn run(cfg: &HilConfig, opts: &SoakOptions) -> Result<SoakReport, SoakError>
                 .try_wait()
                 .map_err(|e| SoakError::Process(format!("plant: {e}")))?
             {
-                if !st.success() {
+                // exit 1 with a report whose recording failed or dropped records: the
+                // checks below report it (the soak fails on a failed recording)
+                let recording_trouble = st.code() == Some(1)
+                    && read_json(&opts.out.join("plant/summary.json"))
+                        .map(|p| recording_trouble(&p["recording"]))
+                        .unwrap_or(false);
+                if !st.success() && !recording_trouble {
                     return Err(SoakError::Process(format!("the plant exited with {st}")));
                 }
                 break;
@@ -339,6 +345,14 @@ fn checks(t: &SoakSettings, plant: &serde_json::Value, ctl: &serde_json::Value) 
         v.push(c("recording write failures", failed as u8 as f64, 0.0));
     }
     v
+}
+
+/// Whether the plant's `recording` report says it failed or lost records.
+fn recording_trouble(rec: &serde_json::Value) -> bool {
+    let n = |k: &str| rec[k].as_u64().unwrap_or(0);
+    rec.is_object()
+        && (rec["ok"].as_bool() != Some(true)
+            || n("dropped_write") + n("dropped_queue") + n("dropped_ring") > 0)
 }
 
 /// The recording line of the soak report, from the plant's `summary.json`.

@@ -566,3 +566,231 @@ fn a_fault_swap_never_lands_on_a_dropped_record() {
         "the swap's record reached the ring: at the first tick with room"
     );
 }
+
+/// A command whose files may not grow past `bytes` (RLIMIT_FSIZE: a write past it fails with
+/// EFBIG, as on a full disk; SIGXFSZ ignored so the write returns the error).
+fn with_file_limit(cmd: &mut Command, bytes: u64) -> &mut Command {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: setrlimit and signal are async-signal-safe; nothing is allocated after fork.
+    unsafe {
+        cmd.pre_exec(move || {
+            let lim = libc::rlimit {
+                rlim_cur: bytes,
+                rlim_max: bytes,
+            };
+            if libc::setrlimit(libc::RLIMIT_FSIZE, &lim) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+            Ok(())
+        })
+    }
+}
+
+fn output_text(out: &std::process::Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    )
+}
+
+/// Issue 7 item 16: a recording that fails (the disk fills) is reported in `summary.json`,
+/// in the final report line and by the exit code; the file reads up to its last frame.
+#[test]
+fn a_failed_recording_is_reported_in_the_summary_and_the_final_line() {
+    let rig = TestRig::new("rec-full");
+    let rec = rig.dir.join("full.ehr");
+    let mut cmd = Command::new(PLANT);
+    cmd.arg("run")
+        .args(["--set", &rig.sets()[0], "--duration", "3s", "--out"])
+        .arg(rig.dir.join("plant"))
+        .arg("--record")
+        .arg(&rec);
+    // 3 s at 1 kHz is about 900 KB of frames: the "disk" is full at 512 KiB
+    let out = with_file_limit(&mut cmd, 512 << 10).output().expect("run");
+    let text = output_text(&out);
+    assert_eq!(out.status.code(), Some(1), "{text}");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let report_line = stdout
+        .lines()
+        .find(|l| l.starts_with("recording"))
+        .unwrap_or_else(|| panic!("no recording line: {stdout}"));
+    assert!(
+        report_line.starts_with("recording FAILED: writing")
+            && report_line.contains("File too large"),
+        "{report_line}"
+    );
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(rig.dir.join("plant/summary.json")).expect("summary"),
+    )
+    .expect("json");
+    let r = &summary["recording"];
+    assert_eq!(r["ok"], false, "{summary}");
+    assert!(
+        r["error"].as_str().unwrap_or("").contains("File too large"),
+        "{r}"
+    );
+    let written = r["frames_written"].as_u64().expect("frames_written");
+    assert!(
+        written > 0 && r["dropped_write"].as_u64().unwrap_or(0) > 0,
+        "{r}"
+    );
+    assert_eq!(r["trailer_written"], false);
+    assert_eq!(
+        frames(&rec).len() as u64,
+        written,
+        "readable up to the failure"
+    );
+}
+
+/// Issue 7 item 16: a recording that cannot even write its header leaves no file behind.
+#[test]
+fn a_recording_that_cannot_start_leaves_no_file() {
+    let rig = TestRig::new("rec-nostart");
+    let src = rig.dir.join("src.ehr");
+    synthetic(&src, 100, &in_order, &|_| {});
+    let out_p = rig.dir.join("new.ehr");
+    let mut cmd = Command::new(PLANT);
+    cmd.args([
+        "replay",
+        &src.display().to_string(),
+        "--resimulate",
+        "--out",
+    ])
+    .arg(&out_p);
+    // the header holds the whole configuration: more than 1 KiB
+    let out = with_file_limit(&mut cmd, 1024).output().expect("replay");
+    let text = output_text(&out);
+    assert!(!out.status.success(), "{text}");
+    assert!(text.contains("writing the recording header"), "{text}");
+    assert!(!out_p.exists(), "an unusable partial file was left behind");
+}
+
+/// Issue 7 item 16: the soak report says when its recording failed, and fails the soak.
+#[test]
+fn a_soak_reports_its_failed_recording() {
+    let rig = TestRig::new("soak-rec");
+    let rec = rig.dir.join("soak.ehr");
+    let mut cmd = Command::new(PLANT);
+    cmd.args(["soak", "--duration", "3s", "--out"])
+        .arg(rig.dir.join("soak"))
+        .args(["--set", &rig.sets()[0], "--record"])
+        .arg(&rec);
+    let out = with_file_limit(&mut cmd, 512 << 10).output().expect("soak");
+    let text = output_text(&out);
+    assert!(!out.status.success(), "{text}");
+    assert!(text.contains("recording FAILED: writing"), "{text}");
+    assert!(text.contains("FAIL recording write failures"), "{text}");
+    let soak: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(rig.dir.join("soak/soak.json")).expect("soak.json"),
+    )
+    .expect("json");
+    assert_eq!(soak["plant"]["recording"]["ok"], false, "{soak}");
+    assert_eq!(soak["pass"], false);
+}
+
+/// Issue 7 item 11: a recording disk that stalls (here a pipe nobody reads) does not stop the
+/// sd_notify keep-alive: the recorder writes on its own thread. Once the pipe is drained the
+/// plant stops cleanly and the recording is complete.
+#[test]
+fn a_stalled_recording_disk_does_not_stop_the_keepalive() {
+    use std::io::Read;
+    use std::os::fd::AsRawFd;
+    use std::os::unix::fs::OpenOptionsExt;
+    use std::os::unix::net::UnixDatagram;
+    let rig = TestRig::new("rec-stall");
+    let fifo = rig.dir.join("rec.fifo");
+    let c = std::ffi::CString::new(fifo.to_str().expect("utf-8")).expect("c");
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+    // the read end, held open and not read: the plant's writes block once the pipe is full
+    let mut reader = std::fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_NONBLOCK)
+        .open(&fifo)
+        .expect("open the fifo");
+    let fd = reader.as_raw_fd();
+    let pipe_bytes = unsafe { libc::fcntl(fd, libc::F_GETPIPE_SZ) };
+    assert!(pipe_bytes > 0);
+    let sock_path = rig.dir.join("notify.sock");
+    let sock = UnixDatagram::bind(&sock_path).expect("bind");
+    sock.set_read_timeout(Some(Duration::from_millis(100)))
+        .expect("timeout");
+
+    struct Kill(std::process::Child);
+    impl Drop for Kill {
+        fn drop(&mut self) {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+    let mut plant = Kill(
+        Command::new(PLANT)
+            .arg("run")
+            .args(["--set", &rig.sets()[0], "--out"])
+            .arg(rig.dir.join("plant"))
+            .arg("--record")
+            .arg(&fifo)
+            .env("NOTIFY_SOCKET", &sock_path)
+            .env("WATCHDOG_USEC", "200000")
+            .stdin(std::process::Stdio::null())
+            .stdout(std::fs::File::create(rig.dir.join("plant.stdout")).expect("stdout"))
+            .stderr(std::fs::File::create(rig.dir.join("plant.stderr")).expect("stderr"))
+            .spawn()
+            .expect("spawn"),
+    );
+    let mut buf = [0u8; 512];
+    let mut recv = || -> Option<String> {
+        sock.recv(&mut buf)
+            .ok()
+            .map(|n| String::from_utf8_lossy(&buf[..n]).to_string())
+    };
+    let start = std::time::Instant::now();
+    let mut ready = false;
+    while !ready && start.elapsed() < T {
+        ready = recv().is_some_and(|m| m.starts_with("READY=1"));
+    }
+    assert!(ready, "no READY=1");
+    // wait until the pipe is full: from here on the recorder's writes block
+    let queued = || {
+        let mut n: libc::c_int = 0;
+        unsafe { libc::ioctl(fd, libc::FIONREAD, &mut n) };
+        n
+    };
+    // (within a page of full: the recorder writes 64 KiB or more at a time, so a write
+    // cannot complete any more and the writer is stuck)
+    let full = pipe_bytes - 4096;
+    while queued() < full && start.elapsed() < T {
+        let _ = recv();
+    }
+    assert!(queued() >= full, "the pipe never filled");
+    // the keep-alive goes on while the recording is stuck
+    let mut keepalives = 0;
+    let stuck = std::time::Instant::now();
+    while keepalives < 5 && stuck.elapsed() < T {
+        if recv().is_some_and(|m| m == "WATCHDOG=1") {
+            keepalives += 1;
+        }
+    }
+    assert!(queued() >= full, "the pipe stayed full meanwhile");
+    assert_eq!(
+        keepalives, 5,
+        "keep-alive withheld while the recording disk stalls"
+    );
+
+    // stop, then let the "disk" recover: the plant finishes its recording and exits
+    unsafe { libc::kill(plant.0.id() as i32, libc::SIGTERM) };
+    unsafe { libc::fcntl(fd, libc::F_SETFL, 0) }; // blocking reads now
+    let mut bytes = Vec::new();
+    reader.read_to_end(&mut bytes).expect("read the recording");
+    let status = plant.0.wait().expect("wait");
+    let stdout = std::fs::read_to_string(rig.dir.join("plant.stdout")).unwrap_or_default();
+    assert!(
+        stdout.contains("recording: ") && !stdout.contains("FAILED"),
+        "{status:?}: {stdout}"
+    );
+    let mut rec = Recording::from_reader(Box::new(std::io::Cursor::new(bytes))).expect("header");
+    let n = rec.read_all().expect("frames").len() as u64;
+    let trailer = rec.status().trailer.expect("complete, trailer included");
+    assert_eq!(trailer.frames, n);
+}
