@@ -794,3 +794,64 @@ fn a_stalled_recording_disk_does_not_stop_the_keepalive() {
     let trailer = rec.status().trailer.expect("complete, trailer included");
     assert_eq!(trailer.frames, n);
 }
+
+/// Issue 7 item 17, end to end: with a record ring too small for its drain (many records are
+/// dropped), two fault changes while running are both recorded, each at its own tick with its
+/// own schedule, and the recorded fault masks agree with them.
+#[test]
+fn fault_changes_are_recorded_right_when_most_records_are_dropped() {
+    let rig = TestRig::new("rec-faults-drops");
+    let rec = rig.dir.join("drops.ehr");
+    let mut plant = rig.spawn_plant(
+        "plant",
+        &["telemetry.ring_capacity=16"],
+        &["--record", &rec.display().to_string()],
+    );
+    let watch = rig.connect("drops-watch");
+    wait_for(&watch, T, |f| f.tick > 300).expect("running");
+    let leak_path = "hil-config/faults/internal-leak.toml";
+    let prefix_set = rig.sets()[0].clone();
+    let (code, text) = run(&["faults", "--set", &prefix_set, "apply", leak_path]);
+    assert_eq!(code, 0, "{text}");
+    wait_for(&watch, T, |f| {
+        f.fault_mask & ehas_hil::faults::FAULT_INTERNAL_LEAKAGE != 0
+    })
+    .expect("the leak took effect");
+    let (code, text) = run(&["faults", "--set", &prefix_set, "clear"]);
+    assert_eq!(code, 0, "{text}");
+    let cleared = wait_for(&watch, T, |f| f.fault_mask == 0).expect("cleared");
+    wait_for(&watch, T, |f| f.tick > cleared.tick + 100).expect("running on");
+    plant.signal(libc::SIGTERM);
+    plant.wait(T);
+
+    let mut r = Recording::open(&rec).expect("open");
+    let mut changes = Vec::new();
+    let mut masks = Vec::new();
+    while let Some(f) = r.next_tick() {
+        let f = f.expect("frame");
+        changes.extend(r.take_fault_changes());
+        masks.push((f.feedback.tick, f.feedback.fault_mask));
+    }
+    changes.extend(r.take_fault_changes());
+    let dropped = r.status().trailer.expect("trailer").dropped_upstream;
+    assert!(
+        dropped > 100,
+        "records were dropped: {dropped} ({} kept)",
+        masks.len()
+    );
+    let leak = ehas_hil::faults::FaultSchedule::load(std::path::Path::new(leak_path), 0.001)
+        .expect("leak");
+    assert_eq!(changes.len(), 2, "{changes:?}");
+    assert_eq!(changes[0].1, leak.to_toml(), "the first change is the leak");
+    assert_eq!(changes[1].1, "", "the second clears every fault");
+    let (on, off) = (changes[0].0, changes[1].0);
+    assert!(on < off);
+    for (tick, mask) in masks {
+        let leaking = mask & ehas_hil::faults::FAULT_INTERNAL_LEAKAGE != 0;
+        assert_eq!(
+            leaking,
+            (on..off).contains(&tick),
+            "tick {tick}: mask {mask:#x}, leak recorded from {on} to {off}"
+        );
+    }
+}
