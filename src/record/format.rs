@@ -118,7 +118,8 @@ impl RecordingHeader {
 pub struct Trailer {
     /// Tick frames written before the trailer.
     pub frames: u64,
-    /// Tick records the real-time ring dropped before the recorder saw them.
+    /// Tick records lost before the recorder saw them: dropped by the real-time ring, or by
+    /// the writer queue of [`super::RecorderThread`] when the disk was too slow.
     pub dropped_upstream: u64,
     /// CLOCK_MONOTONIC at the end, ns.
     pub end_monotonic_ns: u64,
