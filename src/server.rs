@@ -468,6 +468,9 @@ fn drain_all(
 ) {
     let (rec_rx, hist_full_rx, hist_empty_tx) = rings;
     while let Some(r) = rec_rx.pop() {
+        // every swap's record reaches the ring (the loop only swaps when it has room), so the
+        // accepted schedules pair with the marked records in order; the sink gets each change
+        // with its tick and places it by tick even if it must drop the record itself
         if r.fault_swap {
             fault_counts.applied += 1;
             let toml = pending_faults.pop_front().unwrap_or_default();
