@@ -701,8 +701,12 @@ fn run(cli: Cli) -> Result<i32> {
             if let Some(p) = fdl.as_deref().filter(|p| !p.is_empty()) {
                 check_output(Path::new(p), &file, force)?;
             }
-            if let Some(p) = &out {
-                check_output(p, &file, false)?;
+            if let Some(p) = out.as_ref().filter(|p| same_file(p, &file)) {
+                // (any other existing file is refused by Recorder::create: never overwritten)
+                bail!(
+                    "{}: that is the input recording; it is never overwritten",
+                    p.display()
+                );
             }
             let mut rec = Recording::open(&file)?;
             if !rec.header().config_hash_ok() {

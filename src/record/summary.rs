@@ -421,7 +421,10 @@ pub fn summary_text(s: &RecordingSummary) -> String {
     let _ = writeln!(o, "file           {} bytes read; {end}", s.bytes_read);
     match s.frames_dropped_upstream {
         Some(d) => {
-            let _ = writeln!(o, "dropped        {d} records upstream (real-time ring or writer queue full)");
+            let _ = writeln!(
+                o,
+                "dropped        {d} records upstream (real-time ring or writer queue full)"
+            );
         }
         None => {
             let _ = writeln!(o, "dropped        unknown (no trailer)");
