@@ -339,10 +339,14 @@ fn checks(t: &SoakSettings, plant: &serde_json::Value, ctl: &serde_json::Value) 
             t.max_tracking_rms_mm,
         ),
     ];
-    // a recording that failed (disk full) fails the soak: its evidence is incomplete
-    if plant["recording"].is_object() {
-        let failed = plant["recording"]["ok"].as_bool() != Some(true);
-        v.push(c("recording write failures", failed as u8 as f64, 0.0));
+    // a recording that failed (disk full) or lost records fails the soak: its evidence is
+    // incomplete (value: records lost, plus one for a failed write)
+    let rec = &plant["recording"];
+    if rec.is_object() {
+        let n = |k: &str| rec[k].as_u64().unwrap_or(0);
+        let failed = rec["ok"].as_bool() != Some(true);
+        let lost = n("dropped_write") + n("dropped_queue") + n("dropped_ring") + failed as u64;
+        v.push(c("recording failures and drops", lost as f64, 0.0));
     }
     v
 }

@@ -681,7 +681,7 @@ fn a_soak_reports_its_failed_recording() {
     let text = output_text(&out);
     assert!(!out.status.success(), "{text}");
     assert!(text.contains("recording FAILED: writing"), "{text}");
-    assert!(text.contains("FAIL recording write failures"), "{text}");
+    assert!(text.contains("FAIL recording failures and drops"), "{text}");
     let soak: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(rig.dir.join("soak/soak.json")).expect("soak.json"),
     )
