@@ -250,7 +250,13 @@ pub fn run(cfg: &HilConfig, opts: &SoakOptions) -> Result<SoakReport, SoakError>
                 .try_wait()
                 .map_err(|e| SoakError::Process(format!("plant: {e}")))?
             {
-                if !st.success() {
+                // exit 1 with a report whose recording failed or dropped records: the
+                // checks below report it (the soak fails on a failed recording)
+                let recording_trouble = st.code() == Some(1)
+                    && read_json(&opts.out.join("plant/summary.json"))
+                        .map(|p| recording_trouble(&p["recording"]))
+                        .unwrap_or(false);
+                if !st.success() && !recording_trouble {
                     return Err(SoakError::Process(format!("the plant exited with {st}")));
                 }
                 break;
@@ -306,7 +312,7 @@ fn checks(t: &SoakSettings, plant: &serde_json::Value, ctl: &serde_json::Value) 
         limit,
         pass: value <= limit,
     };
-    vec![
+    let mut v = vec![
         c(
             "compute overruns (ours)",
             ours,
@@ -332,7 +338,46 @@ fn checks(t: &SoakSettings, plant: &serde_json::Value, ctl: &serde_json::Value) 
             ctl["tracking_rms_m"].as_f64().unwrap_or(f64::NAN) * 1e3,
             t.max_tracking_rms_mm,
         ),
-    ]
+    ];
+    // a recording that failed (disk full) or lost records fails the soak: its evidence is
+    // incomplete (value: records lost, plus one for a failed write)
+    let rec = &plant["recording"];
+    if rec.is_object() {
+        let n = |k: &str| rec[k].as_u64().unwrap_or(0);
+        let failed = rec["ok"].as_bool() != Some(true);
+        let lost = n("dropped_write") + n("dropped_queue") + n("dropped_ring") + failed as u64;
+        v.push(c("recording failures and drops", lost as f64, 0.0));
+    }
+    v
+}
+
+/// Whether the plant's `recording` report says it failed or lost records.
+fn recording_trouble(rec: &serde_json::Value) -> bool {
+    let n = |k: &str| rec[k].as_u64().unwrap_or(0);
+    rec.is_object()
+        && (rec["ok"].as_bool() != Some(true)
+            || n("dropped_write") + n("dropped_queue") + n("dropped_ring") > 0)
+}
+
+/// The recording line of the soak report, from the plant's `summary.json`.
+fn recording_line(rec: &serde_json::Value) -> Option<String> {
+    let n = |k: &str| rec[k].as_u64().unwrap_or(0);
+    let path = rec["path"].as_str().unwrap_or("?");
+    let dropped = n("dropped_write") + n("dropped_queue") + n("dropped_ring");
+    if !rec.is_object() {
+        None
+    } else if rec["ok"].as_bool() == Some(true) {
+        Some(format!(
+            "recording: {} frames, {dropped} dropped -> {path}",
+            n("frames_written")
+        ))
+    } else {
+        Some(format!(
+            "recording FAILED: {}; {} frames written (readable), {dropped} dropped -> {path}",
+            rec["error"].as_str().unwrap_or("unknown error"),
+            n("frames_written")
+        ))
+    }
 }
 
 /// The report as text.
@@ -384,6 +429,9 @@ pub fn report_text(r: &SoakReport) -> String {
         c["tracking_max_m"].as_f64().unwrap_or(f64::NAN) * 1e3,
         c["feedback_ticks_skipped"]
     );
+    if let Some(line) = recording_line(&p["recording"]) {
+        let _ = writeln!(s, "{line}");
+    }
     for k in &r.checks {
         let _ = writeln!(
             s,

@@ -306,14 +306,179 @@ fn a_flipped_byte_in_a_frame_is_caught_at_that_frame() {
                 assert!(msg.contains("checksum mismatch"), "{msg}");
                 assert_eq!(st.bytes_ignored as usize, b.len() - start);
             } else if pos < start + 4 {
-                // the length field: too long runs into later bytes (crc error or a cut)
-                assert!(err.is_some() || st.truncated, "flip at {pos}");
+                // the length field: too short or too long is corruption at frame k, never a
+                // cut (a length running past the end is not a legal one: issue 7 item 12)
+                let msg = err.expect("an error").to_string();
+                assert!(
+                    msg.starts_with(&format!("corrupt frame {k} at byte offset {start}:")),
+                    "flip at {pos}: {msg}"
+                );
+                assert!(!st.truncated, "flip at {pos}");
             } else {
                 // the crc field
                 assert!(err.unwrap().to_string().contains("checksum mismatch"));
             }
         }
     }
+}
+
+/// Issue 7 item 12: every single-bit flip in the length field of the last frames (the last
+/// tick frames and the trailer) reads as corruption naming that frame, never as a harmless cut.
+#[test]
+fn a_flipped_length_bit_near_the_end_is_corruption_naming_the_frame() {
+    let recs = records(5, 11);
+    let bytes = write_file(&small_header(), &recs);
+    let hl = header_len(&bytes);
+    // frames 3 and 4 (ticks), 5 (the trailer)
+    for k in 3..=5usize {
+        let start = hl + k * TICK_FRAME_BYTES;
+        for bit in 0..32 {
+            let mut b = bytes.clone();
+            b[start + bit / 8] ^= 1 << (bit % 8);
+            let mut rec = open_bytes(&b).unwrap();
+            let good = rec.frames().filter(|r| r.is_ok()).count();
+            let st = rec.status();
+            assert_eq!(good, k.min(5), "bit {bit} of frame {k}");
+            assert!(!st.truncated, "bit {bit} of frame {k}: read as a cut");
+            let c = st
+                .corrupt
+                .as_ref()
+                .unwrap_or_else(|| panic!("bit {bit} of frame {k}: no corruption reported"));
+            assert_eq!((c.index, c.offset), (k as u64, start as u64), "{c:?}");
+            assert_eq!(st.bytes_ignored as usize, b.len() - start);
+        }
+    }
+    // a real cut inside the last tick frame or inside the trailer is still a cut
+    for cut in [hl + 4 * TICK_FRAME_BYTES + 100, bytes.len() - 3] {
+        let mut rec = open_bytes(&bytes[..cut]).unwrap();
+        rec.read_all().unwrap();
+        assert!(rec.status().truncated && rec.status().corrupt.is_none());
+    }
+}
+
+/// Issue 7 item 14: a FIFO (and any other non-regular file) is refused at once with a
+/// one-line error instead of blocking until someone writes to it.
+#[test]
+fn non_regular_inputs_are_refused() {
+    let dir = std::env::temp_dir().join(format!("ehas-hil-fifo-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let fifo = dir.join("rec.fifo");
+    let c = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+    // a writer offering a valid recording: a reader that accepts FIFOs opens and reads it
+    let valid = write_file(&small_header(), &records(2, 12));
+    let writer = {
+        let fifo = fifo.clone();
+        std::thread::spawn(move || {
+            if let Ok(mut f) = std::fs::OpenOptions::new().write(true).open(&fifo) {
+                let _ = f.write_all(&valid);
+            }
+        })
+    };
+    let e = Recording::open(&fifo).unwrap_err();
+    assert!(
+        matches!(e, RecordError::NotRegular { kind: "a FIFO", .. }),
+        "{e:?}"
+    );
+    let msg = e.to_string();
+    assert!(
+        msg.contains("rec.fifo is a FIFO, not a regular file"),
+        "{msg}"
+    );
+    assert!(!msg.contains('\n'));
+    // release the writer thread (it waits for a reader)
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        let _r = std::fs::OpenOptions::new()
+            .read(true)
+            .custom_flags(libc::O_NONBLOCK)
+            .open(&fifo)
+            .unwrap();
+        writer.join().unwrap();
+    }
+    let e = Recording::open(&dir).unwrap_err();
+    assert!(e.to_string().contains("is a directory"), "{e}");
+    let e = Recording::open(Path::new("/dev/null")).unwrap_err();
+    assert!(e.to_string().contains("is a character device"), "{e}");
+    // a symbolic link to a regular file is fine
+    let file = dir.join("rec.ehr");
+    std::fs::write(&file, write_file(&small_header(), &records(2, 12))).unwrap();
+    let link = dir.join("link.ehr");
+    std::os::unix::fs::symlink(&file, &link).unwrap();
+    assert_eq!(Recording::open(&link).unwrap().read_all().unwrap().len(), 2);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Issue 7 item 15: fault changes listed (text and JSON), ticks repeated or going back
+/// reported, control characters in the header escaped.
+#[test]
+fn inspect_lists_fault_changes_order_problems_and_escapes_the_header() {
+    let leak = std::fs::read_to_string("hil-config/faults/internal-leak.toml").unwrap();
+    let mut h = small_header();
+    h.notes = "run \u{1b}[2J\u{1b}]0;pwned\u{7} by\nsomeone".into();
+    h.plant_mode = "simplified\r".into();
+    let disk = Disk::new(usize::MAX);
+    let mut w = Recorder::from_writer(Box::new(disk.clone()), &h).unwrap();
+    let mut rng = Rng(13);
+    // ticks 0 1 2 | change at 3 | 3 4 4 2 5 | cleared at 6 | 6
+    for (i, t) in [0u64, 1, 2, 3, 4, 4, 2, 5, 6].into_iter().enumerate() {
+        if t == 3 && i == 3 {
+            w.write_fault_change(3, &leak);
+        }
+        if t == 6 {
+            w.write_fault_change(6, "");
+        }
+        let mut r = synth(&mut rng, i as u64);
+        r.feedback.tick = t;
+        w.write(&r);
+    }
+    w.write_fault_change(40, &leak); // after the last tick frame (its record was lost)
+    w.finish().unwrap();
+    let mut rec = open_bytes(&disk.bytes()).unwrap();
+    let s = rec.summary();
+    assert_eq!(s.ticks, 9);
+    assert_eq!((s.ticks_duplicated, s.ticks_backwards), (1, 1));
+    let first = s.first_out_of_order.clone().expect("out of order");
+    assert_eq!((first.frame, first.tick, first.after_tick), (5, 4, 4));
+    let at: Vec<u64> = s.fault_changes.iter().map(|c| c.at_tick).collect();
+    assert_eq!(at, [3, 6, 40]);
+    assert!(!s.fault_changes[0].cleared && s.fault_changes[0].events == 1);
+    assert!(
+        s.fault_changes[0].what[0].starts_with("internal_leakage from tick 200"),
+        "{:?}",
+        s.fault_changes[0]
+    );
+    assert!(s.fault_changes[1].cleared);
+    let text = summary_text(&s);
+    assert!(
+        text.contains("fault change   at tick 3: 1 event: internal_leakage from tick 200"),
+        "{text}"
+    );
+    assert!(
+        text.contains("fault change   at tick 6: every fault cleared"),
+        "{text}"
+    );
+    assert!(
+        text.contains(
+            "OUT OF ORDER: 1 duplicated, 1 backwards (first: frame 5 has tick 4 after tick 4)"
+        ),
+        "{text}"
+    );
+    assert!(
+        !text.chars().any(|c| c.is_control() && c != '\n'),
+        "control characters reach the terminal: {text:?}"
+    );
+    assert!(
+        text.contains("notes          run \\u{1b}[2J\\u{1b}]0;pwned\\u{7} by\\nsomeone\n"),
+        "{text}"
+    );
+    assert!(text.contains("plant mode simplified\\r,"), "{text}");
+    let json = serde_json::to_value(&s).unwrap();
+    assert_eq!(json["fault_changes"][0]["at_tick"], 3);
+    assert_eq!(json["fault_changes"][1]["cleared"], true);
+    assert_eq!(json["ticks_backwards"], 1);
+    assert_eq!(json["notes"], h.notes.as_str());
 }
 
 #[test]
@@ -644,4 +809,158 @@ fn size_of_a_1khz_minute() {
         bytes as f64 / 1e6,
         bytes as f64 / (1u64 << 20) as f64
     );
+}
+
+/// A disk that takes the header, then blocks every write until it is opened (a stalled disk).
+#[derive(Clone)]
+struct StalledDisk {
+    inner: Disk,
+    open: Arc<(Mutex<bool>, std::sync::Condvar)>,
+    writes: Arc<std::sync::atomic::AtomicU64>,
+}
+
+impl StalledDisk {
+    fn new() -> StalledDisk {
+        StalledDisk {
+            inner: Disk::new(usize::MAX),
+            open: Arc::new((Mutex::new(false), std::sync::Condvar::new())),
+            writes: Arc::default(),
+        }
+    }
+    fn release(&self) {
+        *self.open.0.lock().unwrap() = true;
+        self.open.1.notify_all();
+    }
+}
+
+impl Write for StalledDisk {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        use std::sync::atomic::Ordering;
+        if self.writes.fetch_add(1, Ordering::SeqCst) > 0 {
+            let (m, cv) = &*self.open;
+            let mut open = m.lock().unwrap();
+            while !*open {
+                open = cv.wait(open).unwrap();
+            }
+        }
+        self.inner.write(buf)
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        Ok(())
+    }
+}
+
+/// Issue 7 items 11 and 17: the recorder writes on its own thread. While its disk stalls,
+/// handing records over never waits (they are dropped and counted once the queue is full),
+/// and a fault change whose own tick record was dropped is still recorded at its tick with
+/// its schedule.
+#[test]
+fn a_stalled_disk_never_blocks_the_caller_and_fault_changes_survive_drops() {
+    use ehas_hil::record::RecorderThread;
+    let disk = StalledDisk::new();
+    let rec = Recorder::from_writer(Box::new(disk.clone()), &small_header()).unwrap();
+    let mut t = RecorderThread::spawn(rec, 8).unwrap();
+    // a failed assertion must not leave the writer stuck (dropping `t` waits for it)
+    struct Release(StalledDisk);
+    impl Drop for Release {
+        fn drop(&mut self) {
+            self.0.release();
+        }
+    }
+    let _release = Release(disk.clone());
+    let leak = std::fs::read_to_string("hil-config/faults/internal-leak.toml").unwrap();
+    let recs = records(3000, 21);
+    let with_tick = |i: usize| {
+        let mut r = recs[i];
+        r.feedback.tick = i as u64;
+        r
+    };
+    // until the writer is stuck in its first write of frames, hand records over one by one
+    // (a record refused while the writer catches up is offered again and not counted)
+    let mut i = 0;
+    let mut refused = 0;
+    while disk.writes.load(std::sync::atomic::Ordering::SeqCst) < 2 {
+        let before = t.dropped();
+        t.record(&with_tick(i));
+        if t.dropped() == before {
+            i += 1;
+        } else {
+            refused += 1;
+            std::thread::yield_now();
+        }
+    }
+    let stuck_at = i;
+    assert!(stuck_at < 1000, "{stuck_at}");
+    // the writer is stuck: 8 more fit in the queue, every other record is dropped
+    for i in stuck_at..3000 {
+        if i == 2000 {
+            t.fault_change(2000, &leak); // its tick record is dropped
+        }
+        if i == 2500 {
+            t.fault_change(2500, "");
+        }
+        t.record(&with_tick(i));
+    }
+    // (the queue may already hold a few of the records offered before)
+    let dropped = t.dropped() - refused;
+    assert!(
+        dropped >= (3000 - stuck_at - 8) as u64 && dropped <= (3000 - stuck_at) as u64,
+        "{dropped} dropped, stuck at {stuck_at}"
+    );
+    disk.release();
+    let out = t.finish(5);
+    assert!(out.ok && out.trailer_written, "{out:?}");
+    assert_eq!(out.dropped_queue, dropped + refused);
+    assert_eq!(out.dropped_ring, 5);
+    assert_eq!(out.frames_written + dropped, 3000);
+    assert!(
+        out.line()
+            .contains(&format!("{} dropped", out.dropped_queue + 5)),
+        "{}",
+        out.line()
+    );
+
+    let mut back = open_bytes(&disk.inner.bytes()).unwrap();
+    let frames = back.read_all().unwrap();
+    assert_eq!(frames.len() as u64, out.frames_written);
+    let ticks: Vec<u64> = frames.iter().map(|f| f.feedback.tick).collect();
+    assert_eq!(ticks, (0..out.frames_written).collect::<Vec<_>>());
+    let st = back.status();
+    assert_eq!(st.trailer.unwrap().dropped_upstream, out.dropped_queue + 5);
+    // both changes kept, in order, each with its own tick and text (after the last frame:
+    // their records were dropped)
+    assert_eq!(
+        st.fault_changes,
+        vec![(2000, leak.clone()), (2500, String::new())]
+    );
+}
+
+/// Fault changes are written just before the first record at or after their tick, also when
+/// their own record is missing.
+#[test]
+fn fault_changes_are_placed_by_tick() {
+    use ehas_hil::record::RecorderThread;
+    let disk = Disk::new(usize::MAX);
+    let rec = Recorder::from_writer(Box::new(disk.clone()), &small_header()).unwrap();
+    let mut t = RecorderThread::spawn(rec, 1024).unwrap();
+    for (i, r) in records(10, 22).iter().enumerate() {
+        let mut r = *r;
+        r.feedback.tick = i as u64;
+        if i == 4 {
+            t.fault_change(4, "seed = 1\n");
+            continue; // the record of the change's own tick is lost
+        }
+        t.record(&r);
+    }
+    let out = t.finish(1);
+    assert!(out.ok, "{out:?}");
+    let mut back = open_bytes(&disk.bytes()).unwrap();
+    let mut seen = Vec::new();
+    while let Some(f) = back.next_tick() {
+        let f = f.unwrap();
+        for (at, _) in back.take_fault_changes() {
+            seen.push((at, f.feedback.tick));
+        }
+    }
+    assert_eq!(seen, [(4, 5)], "(change tick, first frame after it)");
 }

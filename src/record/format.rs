@@ -20,6 +20,13 @@ pub const MAX_FRAME_LEN: usize = 64 << 10;
 /// Size of one tick frame on disk, prefix included (fixed-width encoding makes it constant):
 /// 8 + 4 (variant) + 290 (the record).
 pub const TICK_FRAME_BYTES: usize = 302;
+/// Payload bytes of a tick frame (variant 0): the only legal length for it.
+pub(crate) const TICK_PAYLOAD_BYTES: usize = TICK_FRAME_BYTES - FRAME_PREFIX_BYTES;
+/// Payload bytes of a trailer frame (variant 1): the only legal length for it.
+pub(crate) const TRAILER_PAYLOAD_BYTES: usize = 28;
+/// Payload bytes of a fault change frame (variant 2) before its text: variant (4), tick (8),
+/// text length (8).
+pub(crate) const FAULT_CHANGE_FIXED_BYTES: usize = 20;
 
 /// The bincode configuration of the format: standard, little-endian, fixed-width integers
 /// (enum variant indices are u32, lengths u64, `bool` one byte, `f64` its IEEE bits).
@@ -111,7 +118,8 @@ impl RecordingHeader {
 pub struct Trailer {
     /// Tick frames written before the trailer.
     pub frames: u64,
-    /// Tick records the real-time ring dropped before the recorder saw them.
+    /// Tick records lost before the recorder saw them: dropped by the real-time ring, or by
+    /// the writer queue of [`super::RecorderThread`] when the disk was too slow.
     pub dropped_upstream: u64,
     /// CLOCK_MONOTONIC at the end, ns.
     pub end_monotonic_ns: u64,
