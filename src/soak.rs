@@ -89,6 +89,36 @@ impl Drop for Guard {
     }
 }
 
+/// How much longer than the soak the controller may run on its own, should the soak fail to
+/// stop it (the soak normally stops it right after the plant).
+const CONTROLLER_GRACE: Duration = Duration::from_secs(60);
+
+/// How long the soak waits for the controller's first command before it times the run anyway.
+const WINDOW_START_WAIT: Duration = Duration::from_secs(30);
+
+/// Sends SIGTERM to `child` and waits (up to 30 s) for it to exit.
+fn stop_child(child: &mut Child, what: &str) -> Result<std::process::ExitStatus, SoakError> {
+    // SAFETY: kill(2) on our own child, which has not been reaped yet.
+    unsafe {
+        libc::kill(child.id() as i32, libc::SIGTERM);
+    }
+    let t = Instant::now();
+    loop {
+        if let Some(st) = child
+            .try_wait()
+            .map_err(|e| SoakError::Process(format!("{what}: {e}")))?
+        {
+            return Ok(st);
+        }
+        if t.elapsed() > Duration::from_secs(30) {
+            return Err(SoakError::Process(format!(
+                "the {what} did not stop within 30 s of SIGTERM"
+            )));
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
 fn log_file(path: &Path) -> Result<std::fs::File, SoakError> {
     std::fs::File::create(path).map_err(|e| SoakError::Report {
         path: path.display().to_string(),
@@ -157,8 +187,12 @@ pub fn run(cfg: &HilConfig, opts: &SoakOptions) -> Result<SoakReport, SoakError>
         .arg("--scenario")
         .arg(&opts.scenario)
         .arg("--repeat")
+        // a safety net only: the soak stops the controller itself, after the plant (see below)
         .arg("--duration-s")
-        .arg(format!("{}", opts.duration.as_secs_f64()))
+        .arg(format!(
+            "{}",
+            opts.duration.as_secs_f64() + CONTROLLER_GRACE.as_secs_f64()
+        ))
         .arg("--out")
         .arg(opts.out.join("controller"));
     if opts.trace {
@@ -184,15 +218,37 @@ pub fn run(cfg: &HilConfig, opts: &SoakOptions) -> Result<SoakReport, SoakError>
         Duration::from_secs(10)
     };
     let mut last = Instant::now();
-    let ctl_status = loop {
+    let mut latest: Option<crate::wire::Status> = None;
+    // when the controller's first command reached the plant (as the status service reports it)
+    let mut window_start: Option<Instant> = None;
+    // The measured window is the plant's run while the controller commands it. It closes by
+    // stopping the plant while the controller still runs, so the plant never sees the
+    // silence after the controller's end (which its watchdog would count as a trip); a
+    // controller that stops early is still seen, and every trip up to then counts.
+    let ctl_ended_early = loop {
         if let Some(c) = ctl.0.as_mut() {
             if let Some(st) = c
                 .try_wait()
                 .map_err(|e| SoakError::Process(format!("controller: {e}")))?
             {
                 ctl.0 = None;
-                break st;
+                break Some(st);
             }
+        }
+        if let Some(s) = watcher.as_ref().and_then(|w| w.newest().ok().flatten()) {
+            latest = Some(s);
+        }
+        if window_start.is_none()
+            && (latest.is_some_and(|s| s.commands_received > 0)
+                || watcher.is_none()
+                || start.elapsed() >= WINDOW_START_WAIT)
+        {
+            // no status, or no command for that long: time the run from here, the controller's
+            // silence shows in the report
+            window_start = Some(Instant::now());
+        }
+        if window_start.is_some_and(|w| w.elapsed() >= opts.duration) {
+            break None;
         }
         if let Some(p) = plant.0.as_mut() {
             if let Some(st) = p
@@ -210,8 +266,7 @@ pub fn run(cfg: &HilConfig, opts: &SoakOptions) -> Result<SoakReport, SoakError>
             last = Instant::now();
             let el = start.elapsed().as_secs_f64();
             let total = opts.duration.as_secs_f64();
-            let s = watcher.as_ref().and_then(|w| w.newest().ok().flatten());
-            let line = match s {
+            let line = match latest {
                 Some(s) => format!(
                     "soak: {:5.1}% {:.0}/{:.0} s | ticks {} | misses os {} ours {} | wake-up p99 {:.1} us max {:.1} us | commands {} rejected {}",
                     100.0 * el / total,
@@ -233,37 +288,30 @@ pub fn run(cfg: &HilConfig, opts: &SoakOptions) -> Result<SoakReport, SoakError>
                 eprintln!("{line}");
             }
         }
-        std::thread::sleep(Duration::from_millis(100));
+        std::thread::sleep(Duration::from_millis(50));
     };
     if tty {
         eprintln!();
     }
     // stop the plant the way an operator would, and let it write its final report
     if let Some(p) = plant.0.as_mut() {
-        // SAFETY: kill(2) on our own child.
-        unsafe {
-            libc::kill(p.id() as i32, libc::SIGTERM);
-        }
-        let t = Instant::now();
-        loop {
-            if let Some(st) = p
-                .try_wait()
-                .map_err(|e| SoakError::Process(format!("plant: {e}")))?
-            {
-                if !st.success() {
-                    return Err(SoakError::Process(format!("the plant exited with {st}")));
-                }
-                break;
-            }
-            if t.elapsed() > Duration::from_secs(30) {
-                return Err(SoakError::Process(
-                    "the plant did not stop within 30 s of SIGTERM".into(),
-                ));
-            }
-            std::thread::sleep(Duration::from_millis(50));
-        }
+        let st = stop_child(p, "plant")?;
         plant.0 = None;
+        if !st.success() {
+            return Err(SoakError::Process(format!("the plant exited with {st}")));
+        }
     }
+    // then the controller, which writes its report on SIGTERM
+    let ctl_status = match (ctl_ended_early, ctl.0.as_mut()) {
+        (Some(st), _) => st,
+        (None, Some(c)) => stop_child(c, "controller")?,
+        (None, None) => {
+            return Err(SoakError::Process(
+                "the controller disappeared before it was stopped".into(),
+            ))
+        }
+    };
+    ctl.0 = None;
     if !ctl_status.success() {
         let err = std::fs::read_to_string(opts.out.join("controller.err")).unwrap_or_default();
         return Err(SoakError::Process(format!(

@@ -1,6 +1,13 @@
 //! `soak` and `demo` run the plant and the controller as two processes and report.
 
 use std::process::Command;
+use std::time::{Duration, Instant};
+
+use ehas_hil::config::HilConfig;
+use ehas_hil::ipc::iox::StatusWatcher;
+use ehas_hil::record::Recording;
+use ehas_hil::telemetry::tick::RxKind;
+use ehas_hil::wire::FB_STALE_COMMAND;
 
 const PLANT: &str = env!("CARGO_BIN_EXE_ehas-hil");
 
@@ -107,5 +114,133 @@ fn demo_shows_the_step_response() {
     assert!(std::fs::read_to_string(dir.join("response.svg"))
         .expect("svg")
         .contains("LVDT position"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The pid of the `ehas-hil controller` child of `parent`, once it exists.
+fn controller_child(parent: u32, timeout: Duration) -> Option<i32> {
+    let start = Instant::now();
+    while start.elapsed() < timeout {
+        for e in std::fs::read_dir("/proc").ok()?.flatten() {
+            let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
+                continue;
+            };
+            let stat = std::fs::read_to_string(e.path().join("stat")).unwrap_or_default();
+            // "pid (comm) state ppid ...": the comm may hold spaces, so split after ')'
+            let ppid = stat
+                .rsplit_once(')')
+                .and_then(|(_, rest)| rest.split_whitespace().nth(1))
+                .and_then(|p| p.parse::<u32>().ok());
+            let cmdline = std::fs::read(e.path().join("cmdline")).unwrap_or_default();
+            let is_ctl = cmdline.split(|b| *b == 0).any(|a| a == b"controller");
+            if ppid == Some(parent) && is_ctl {
+                return Some(pid);
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    None
+}
+
+/// Waits until a status sample satisfies `pred`; returns it.
+fn status_until(
+    w: &StatusWatcher,
+    timeout: Duration,
+    pred: impl Fn(&ehas_hil::wire::Status) -> bool,
+) -> Option<ehas_hil::wire::Status> {
+    let start = Instant::now();
+    while start.elapsed() < timeout {
+        if let Ok(Some(s)) = w.newest() {
+            if pred(&s) {
+                return Some(s);
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    None
+}
+
+#[test]
+fn soak_counts_a_real_watchdog_trip_and_none_after_the_controller_ends() {
+    let dir = std::env::temp_dir().join(format!("ehas-soak-stall-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let pfx = prefix("soak-stall");
+    let loose = [
+        "soak.max_compute_overruns=1000000",
+        "soak.max_late_wakeup_pct=100",
+        "soak.max_wakeup_p99_us=1e9",
+        "soak.max_round_trip_p99_us=1e9",
+        "soak.max_tracking_rms_mm=1000",
+    ];
+    let mut cmd = Command::new(PLANT);
+    let rec = dir.join("run.ehr");
+    cmd.args(["soak", "--duration", "6s", "--out"])
+        .arg(&dir)
+        .arg("--record")
+        .arg(&rec)
+        .args(["--set", &pfx]);
+    for l in loose {
+        cmd.args(["--set", l]);
+    }
+    let soak = cmd
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("soak starts");
+    let cfg = HilConfig::load(
+        std::path::Path::new("hil-config/gt-fuel.toml"),
+        std::slice::from_ref(&pfx),
+    )
+    .expect("config");
+    let w = StatusWatcher::connect(&cfg, "soak-stall-test", Duration::from_secs(20))
+        .expect("plant status");
+    let ctl = controller_child(soak.id(), Duration::from_secs(20)).expect("controller process");
+    status_until(&w, Duration::from_secs(20), |s| s.commands_received > 0)
+        .expect("the controller commands the plant");
+    // freeze the controller inside the measured window until the plant reports the trip
+    // SAFETY: kill(2) on a process of this test's soak.
+    unsafe { libc::kill(ctl, libc::SIGSTOP) };
+    let tripped = status_until(&w, Duration::from_secs(20), |s| s.watchdog_trips >= 1);
+    // SAFETY: as above.
+    unsafe { libc::kill(ctl, libc::SIGCONT) };
+    assert!(tripped.is_some(), "the plant never reported the stall");
+    let out = soak.wait_with_output().expect("soak ends");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("soak.json")).expect("soak.json"))
+            .expect("json");
+    // Tick by tick from the recording: the trips (entries into the stale state) and the last
+    // tick a command arrived. On this shared machine the controller may also stall on its
+    // own, so the count is not known in advance; what is known: the stall is counted, the
+    // plant's count is the recording's, and no trip follows the controller's last command
+    // (the end of the run is inside the window, not silence after it).
+    let mut recording = Recording::open(&rec).expect("recording");
+    let (mut trips, mut last_trip, mut last_cmd, mut stale) = (0u64, None, None, false);
+    for f in recording.frames() {
+        let f = f.expect("frame");
+        let now_stale = f.feedback.status & FB_STALE_COMMAND != 0;
+        if now_stale && !stale {
+            trips += 1;
+            last_trip = Some(f.feedback.tick);
+        }
+        stale = now_stale;
+        if f.rx == RxKind::Applied {
+            last_cmd = Some(f.feedback.tick);
+        }
+    }
+    let plant_trips = r["plant"]["watchdog_trips"].as_u64().expect("trips");
+    assert!(plant_trips >= 1, "the stall was not counted: {r}");
+    assert_eq!(plant_trips, trips, "plant count vs the recording");
+    assert!(
+        last_trip < last_cmd,
+        "a trip at tick {last_trip:?} after the last command at {last_cmd:?}"
+    );
+    assert!(!stale, "the run ended with the watchdog tripped");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -751,9 +751,11 @@ impl IoxController {
         if let Some(f) = self.newest_feedback()? {
             return Ok(Some(f));
         }
-        self.listener
-            .timed_wait(|_| {}, timeout)
-            .map_err(|e| IpcError::Receive(format!("feedback-ready: {e:?}")))?;
+        match self.listener.timed_wait(|_| {}, timeout) {
+            // a signal (SIGTERM to stop the controller) ends the wait early, and is no error
+            Ok(_) | Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {}
+            Err(e) => return Err(IpcError::Receive(format!("feedback-ready: {e:?}"))),
+        }
         self.newest_feedback()
     }
 
