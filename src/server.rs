@@ -187,7 +187,7 @@ pub fn run(
         overrun: rt.overrun,
         max_catch_up_ticks: rt.max_catch_up_ticks,
         halt_after_misses: rt.halt_after_misses,
-        swap_every_wakeups: (1e9 / period_ns as f64).round().max(1.0) as u64,
+        swap_every_wakeups: histogram_swap_wakeups(period_ns, t.report_interval_s),
         max_ticks: None,
     };
     let (ready_tx, ready_rx) = std::sync::mpsc::channel::<Result<SetupReport, ServerError>>();
@@ -506,28 +506,48 @@ fn status_of(c: &SharedCounters, h: &HistSet, state: u32, f: FaultCounts) -> Sta
     }
 }
 
-fn log_interval(c: &SharedCounters, h: &HistSet) {
-    let w = summary(&h.wakeup);
-    let k = summary(&h.compute);
+/// How many wake-ups the real-time thread records into one histogram set before it hands it
+/// to the non-real-time side: a quarter of the report interval, at most a second, at least
+/// one wake-up. So every periodic log line has several sets merged into it, whatever
+/// `telemetry.report_interval_s` is (a swap once a second left every other line of a
+/// half-second interval without samples).
+pub fn histogram_swap_wakeups(period_ns: u64, report_interval_s: f64) -> u64 {
+    let every_ns = (report_interval_s * 1e9 / 4.0).min(1e9);
+    (every_ns / period_ns.max(1) as f64).floor().max(1.0) as u64
+}
+
+/// The text of a periodic log line for the interval histograms `h` and the counters: the
+/// percentiles of wake-up lateness and compute time, or "no samples" for a histogram that
+/// received none in the interval (never a line of zeros that reads like a perfect tick).
+pub fn interval_line(c: &SharedCounters, h: &HistSet) -> String {
+    let pct = |name: &str, hist: &hdrhistogram::Histogram<u64>| {
+        if hist.is_empty() {
+            format!("{name} us: no samples")
+        } else {
+            let s = summary(hist);
+            format!(
+                "{name} us p50 {:.1} p99 {:.1} p99.9 {:.1} max {:.1}",
+                s.p50_us, s.p99_us, s.p999_us, s.max_us
+            )
+        }
+    };
     let ld = |a: &std::sync::atomic::AtomicU64| a.load(Ordering::Relaxed);
-    tracing::info!(
-        "ticks {} | wake-up late us p50 {:.1} p99 {:.1} p99.9 {:.1} max {:.1} | compute us p50 {:.1} p99 {:.1} p99.9 {:.1} max {:.1} | misses os {} ours {} | commands {} rejected {} | watchdog {}{}",
+    format!(
+        "ticks {} | {} | {} | misses os {} ours {} | commands {} rejected {} | watchdog {}{}",
         ld(&c.ticks),
-        w.p50_us,
-        w.p99_us,
-        w.p999_us,
-        w.max_us,
-        k.p50_us,
-        k.p99_us,
-        k.p999_us,
-        k.max_us,
+        pct("wake-up late", &h.wakeup),
+        pct("compute", &h.compute),
         ld(&c.misses_late_wakeup),
         ld(&c.misses_compute_overrun),
         ld(&c.commands_applied),
         ld(&c.commands_rejected),
         ld(&c.watchdog_trips),
         if ld(&c.stale) == 1 { " (STALE)" } else { "" }
-    );
+    )
+}
+
+fn log_interval(c: &SharedCounters, h: &HistSet) {
+    tracing::info!("{}", interval_line(c, h));
 }
 
 /// Writes `summary.json` and one `.hgrm` per histogram into `dir`.
