@@ -636,20 +636,28 @@ fn run(cli: Cli) -> Result<i32> {
                     ehas_hil::wire::FAULT_CONTROL_TEXT_BYTES
                 );
             };
-            if ehas_hil::ipc::iox::send_fault_control(&cfg, &req, Duration::from_secs(10))? {
-                let what = if action == "clear" {
-                    "cleared"
-                } else {
-                    "applied"
-                };
-                println!(
-                    "{}: fault schedule {what} at a tick boundary",
-                    cfg.server.ipc.service_prefix
-                );
-                Ok(0)
-            } else {
-                eprintln!("error: the plant rejected the schedule (see its log)");
-                Ok(1)
+            let ack = ehas_hil::ipc::iox::send_fault_control(&cfg, &req, Duration::from_secs(10))?;
+            match ack.result {
+                ehas_hil::wire::FAULT_ACK_APPLIED => {
+                    let what = if action == "clear" {
+                        "cleared"
+                    } else {
+                        "applied"
+                    };
+                    println!(
+                        "{}: fault schedule {what} from tick {}",
+                        cfg.server.ipc.service_prefix, ack.tick
+                    );
+                    Ok(0)
+                }
+                ehas_hil::wire::FAULT_ACK_BUSY => {
+                    eprintln!("error: the plant is still applying an earlier change; nothing changed, try again");
+                    Ok(1)
+                }
+                _ => {
+                    eprintln!("error: the plant rejected the schedule (see its log)");
+                    Ok(1)
+                }
             }
         }
         Command::Replay {

@@ -20,7 +20,7 @@ use crate::telemetry::tick::TickRecord;
 use crate::telemetry::{
     percentile_distribution, ring, summary, Consumer, HistSet, Producer, Summary,
 };
-use crate::wire::{Status, ABI_VERSION};
+use crate::wire::{Status, ABI_VERSION, FAULT_ACK_APPLIED, FAULT_ACK_BUSY, FAULT_ACK_REJECTED};
 
 /// Server errors.
 #[derive(Debug, thiserror::Error)]
@@ -308,6 +308,10 @@ pub fn run(
     runtime.block_on(async {
         let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
         let mut drain = tokio::time::interval(Duration::from_millis(20));
+        // fault-control requests and their answers: a change is answered within a few ms
+        let mut fault_poll = tokio::time::interval(Duration::from_millis(2));
+        fault_poll.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        let mut awaiting_ack: std::collections::VecDeque<u32> = std::collections::VecDeque::new();
         let mut report = tokio::time::interval(report_every);
         let mut status = tokio::time::interval(Duration::from_secs(1));
         let mut keepalive = tokio::time::interval(keepalive_every);
@@ -334,26 +338,46 @@ pub fn run(
                 _ = until_deadline => { break; }
                 _ = drain.tick() => {
                     drain_all(&mut rings, &mut merged, &mut pending_faults, &mut fault_counts, sink);
-                    while faults_old_rx.pop().is_some() {} // old injectors are dropped here, not on the RT thread
-                    if let Some(req) = fault_control.take() {
-                        match req {
+                    if handle.is_finished() { break; }
+                }
+                _ = fault_poll.tick() => {
+                    // old injectors come back (and are dropped here, not on the RT thread) once
+                    // the RT thread swapped the new one in: answer the request that asked for it
+                    while let Some(old) = faults_old_rx.pop() {
+                        let id = awaiting_ack.pop_front().unwrap_or(0);
+                        let at = old.replaced_at_tick().unwrap_or(0);
+                        if let Err(e) = fault_control.ack(FAULT_ACK_APPLIED, id, at) {
+                            tracing::warn!("fault-ack: {e}");
+                        }
+                    }
+                    if let Some((id, req)) = fault_control.take() {
+                        let now = counters_nrt.ticks.load(Ordering::Relaxed);
+                        let result = match req {
                             Ok(schedule) => {
                                 let toml = schedule.to_toml();
                                 let next = Box::new(FaultInjector::new(&schedule, tick_s));
                                 if faults_tx.try_push(next).is_ok() {
                                     tracing::info!(events = schedule.events().len(), "fault schedule accepted; applies at the next tick boundary");
                                     pending_faults.push_back(if schedule.is_empty() { String::new() } else { toml });
+                                    awaiting_ack.push_back(id);
+                                    None
                                 } else {
                                     tracing::warn!("fault schedule dropped: previous changes not yet applied");
+                                    Some(FAULT_ACK_BUSY)
                                 }
                             }
                             Err(e) => {
                                 fault_counts.rejected += 1;
                                 tracing::warn!("fault schedule rejected: {e}");
+                                Some(FAULT_ACK_REJECTED)
+                            }
+                        };
+                        if let Some(r) = result {
+                            if let Err(e) = fault_control.ack(r, id, now) {
+                                tracing::warn!("fault-ack: {e}");
                             }
                         }
                     }
-                    if handle.is_finished() { break; }
                 }
                 _ = status.tick() => {
                     let _ = status_pub.publish(&status_of(&counters_nrt, &merged.cumulative, 1, fault_counts));

@@ -61,6 +61,11 @@ pub struct FaultInjector {
     /// Backlash: the linkage output (the position the LVDT sees), when backlash is active.
     backlash_out: Option<f64>,
     mask: u64,
+    /// The last tick evaluated (by `plant_faults` or `sensors`).
+    last_tick: Option<u64>,
+    /// Set when [`FaultInjector::swap_in`] replaced this injector: the first tick of its
+    /// successor.
+    replaced_at_tick: Option<u64>,
 }
 
 impl FaultInjector {
@@ -83,6 +88,8 @@ impl FaultInjector {
             seed,
             backlash_out: None,
             mask: 0,
+            last_tick: None,
+            replaced_at_tick: None,
         }
     }
 
@@ -153,6 +160,7 @@ impl FaultInjector {
         f.valve_gain_factor = (1.0 - clog).max(0.0);
         f.friction_factor = 1.0 + friction;
         self.mask = self.mask_at(tick);
+        self.last_tick = Some(tick);
         f
     }
 
@@ -215,6 +223,7 @@ impl FaultInjector {
             }
         }
         self.mask = self.mask_at(tick);
+        self.last_tick = Some(tick);
         SensorReadings {
             position_m: out[SensorTarget::Lvdt.index()],
             p_head_pa: out[SensorTarget::PressureHead.index()],
@@ -270,7 +279,10 @@ impl FaultInjector {
     /// those are functions of the tick). State carried over from the old injector: the
     /// backlash linkage position (if backlash is active in both, the reading does not jump),
     /// and the held value of every stuck-at event of `next` identical to a latched event of
-    /// the old one. Anything else starts fresh at the next evaluated tick.
+    /// the old one. Anything else starts fresh at the next evaluated tick. The returned
+    /// injector knows the tick it was replaced at ([`replaced_at_tick`]).
+    ///
+    /// [`replaced_at_tick`]: FaultInjector::replaced_at_tick
     pub fn swap_in(&mut self, next: &mut FaultInjector) {
         if next.backlash_out.is_none() {
             next.backlash_out = self.backlash_out;
@@ -288,7 +300,18 @@ impl FaultInjector {
             }
         }
         next.mask = self.mask;
+        next.last_tick = self.last_tick;
+        next.replaced_at_tick = None;
+        self.replaced_at_tick = Some(self.last_tick.map_or(0, |t| t + 1));
         std::mem::swap(self, next);
+    }
+
+    /// For an injector handed back by [`swap_in`](FaultInjector::swap_in): the first tick its
+    /// successor evaluated, i.e. the tick the new schedule applied from (the tick after the
+    /// last one this injector evaluated; 0 if it evaluated none). `None` for an injector that
+    /// was never replaced.
+    pub fn replaced_at_tick(&self) -> Option<u64> {
+        self.replaced_at_tick
     }
 }
 

@@ -6,7 +6,9 @@
 //! * `<prefix>/feedback`: [`Feedback`], one publisher (the plant), every tick;
 //! * `<prefix>/feedback-ready`: event notified after each feedback;
 //! * `<prefix>/status`: [`Status`], about once a second, from the non-real-time side;
-//! * `<prefix>/shadow`: [`Shadow`], shadow mode only.
+//! * `<prefix>/shadow`: [`Shadow`], shadow mode only;
+//! * `<prefix>/fault-control`: [`FaultControl`] requests in, and `<prefix>/fault-ack` (+
+//!   `-ready` event): the plant's [`FaultAck`] to each, from the non-real-time side.
 //!
 //! Ports of `ipc::Service` are not `Send`: each thread creates its own node and ports.
 
@@ -24,7 +26,7 @@ use iceoryx2::prelude::*;
 use super::{CommandSource, FeedbackSink, IpcError};
 use crate::config::HilConfig;
 use crate::faults::FaultSchedule;
-use crate::wire::{Command, FaultControl, Feedback, Shadow, Status};
+use crate::wire::{Command, FaultAck, FaultControl, Feedback, Shadow, Status};
 
 /// Most feedback samples a subscriber may buffer: a monitor (a fault detector) that must see
 /// every tick subscribes with this buffer and survives 64 ms of its own scheduling delay.
@@ -47,6 +49,8 @@ pub struct ServiceNames {
     pub ack: String,
     /// Fault schedule changes for a running plant.
     pub fault_control: String,
+    /// The plant's answers to them (and `<fault_ack>-ready`, the event after each).
+    pub fault_ack: String,
 }
 
 impl ServiceNames {
@@ -60,6 +64,7 @@ impl ServiceNames {
             shadow: format!("{prefix}/shadow"),
             ack: format!("{prefix}/ack"),
             fault_control: format!("{prefix}/fault-control"),
+            fault_ack: format!("{prefix}/fault-ack"),
         }
     }
 }
@@ -334,12 +339,50 @@ impl IoxStatusPublisher {
     }
 }
 
-/// The plant's fault-control subscriber (non-real-time side): schedule changes sent by
-/// `ehas-hil faults` (or any client) over `<prefix>/fault-control`.
+/// The plant's fault-control ports (non-real-time side): schedule changes sent by
+/// `ehas-hil faults` (or any client) over `<prefix>/fault-control`, and the answers to them
+/// over `<prefix>/fault-ack` (+ the `-ready` event).
 pub struct IoxFaultControl {
     sub: Subscriber<ipc::Service, FaultControl, ()>,
+    ack: Publisher<ipc::Service, FaultAck, ()>,
+    ack_ready: Notifier<ipc::Service>,
     tick_s: f64,
     _node: Node<ipc::Service>,
+}
+
+type FaultAckPortFactory =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, FaultAck, ()>;
+
+/// The fault-ack service and its `-ready` event, created or opened with the one set of
+/// attributes both sides use.
+fn fault_ack_services(
+    cfg: &HilConfig,
+    node: &Node<ipc::Service>,
+) -> Result<
+    (
+        FaultAckPortFactory,
+        iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
+        String,
+    ),
+    IpcError,
+> {
+    let name = ServiceNames::new(&cfg.server.ipc.service_prefix).fault_ack;
+    let svc = node
+        .service_builder(&service_name(&name)?)
+        .publish_subscribe::<FaultAck>()
+        .max_publishers(2)
+        .max_subscribers(16)
+        .subscriber_max_buffer_size(16)
+        .history_size(0)
+        .open_or_create()
+        .map_err(|e| setup_err(format!("service {name}"), e))?;
+    let ev_name = format!("{name}-ready");
+    let ev = node
+        .service_builder(&service_name(&ev_name)?)
+        .event()
+        .open_or_create()
+        .map_err(|e| setup_err(format!("event {ev_name}"), e))?;
+    Ok((svc, ev, name))
 }
 
 impl IoxFaultControl {
@@ -355,21 +398,49 @@ impl IoxFaultControl {
             .open_or_create()
             .map_err(|e| setup_err(format!("service {name}"), e))?;
         let sub = subscriber_of(&svc, &name, None)?;
+        let (ack_svc, ack_ev, ack_name) = fault_ack_services(cfg, &node)?;
+        let ack = publisher_of(&ack_svc, &ack_name)?;
+        let ack_ready = ack_ev
+            .notifier_builder()
+            .create()
+            .map_err(|e| setup_err(format!("notifier {ack_name}-ready"), e))?;
         Ok(IoxFaultControl {
             sub,
+            ack,
+            ack_ready,
             tick_s: cfg.params.tick_s,
             _node: node,
         })
     }
 
-    /// The next request, parsed and validated (oldest first), if one arrived.
-    pub fn take(&self) -> Option<Result<FaultSchedule, String>> {
+    /// The next request (oldest first), if one arrived: its `request_id`, and the schedule
+    /// parsed and validated.
+    pub fn take(&self) -> Option<(u32, Result<FaultSchedule, String>)> {
         let sample = match self.sub.receive() {
             Ok(Some(s)) => *s.payload(),
             Ok(None) => return None,
-            Err(e) => return Some(Err(format!("receive: {e:?}"))),
+            Err(e) => return Some((0, Err(format!("receive: {e:?}")))),
         };
-        Some(parse_fault_control(&sample, self.tick_s))
+        Some((sample.request_id, parse_fault_control(&sample, self.tick_s)))
+    }
+
+    /// Answers request `request_id` (`FAULT_ACK_*`; `tick`: see [`FaultAck::tick`]) and wakes
+    /// the clients waiting on `<prefix>/fault-ack-ready`.
+    pub fn ack(&self, result: u32, request_id: u32, tick: u64) -> Result<(), IpcError> {
+        let a = FaultAck {
+            version: crate::wire::ABI_VERSION,
+            result,
+            request_id,
+            reserved: 0,
+            tick,
+        };
+        self.ack
+            .send_copy(a)
+            .map_err(|e| IpcError::Publish(format!("fault-ack: {e:?}")))?;
+        self.ack_ready
+            .notify()
+            .map_err(|e| IpcError::Publish(format!("fault-ack-ready: {e:?}")))?;
+        Ok(())
     }
 }
 
@@ -392,31 +463,30 @@ pub fn parse_fault_control(c: &FaultControl, tick_s: f64) -> Result<FaultSchedul
     }
 }
 
-/// Sends a fault-control request to a running plant and waits (up to `wait`) until the plant
-/// reports it applied or rejected it in its status. Returns `Ok(true)` when applied,
-/// `Ok(false)` when rejected.
+/// Sends a fault-control request to a running plant and waits (up to `wait`) for the
+/// plant's [`FaultAck`] to it: `result` [`FAULT_ACK_APPLIED`](crate::wire::FAULT_ACK_APPLIED)
+/// with the first tick run with the new schedule, or rejected / busy.
 ///
-/// The publisher stays alive until then: a sample whose publisher is gone before the plant's
-/// subscriber connected to it is never delivered.
+/// It blocks on the `<prefix>/fault-ack-ready` event, so it returns as soon as the plant's
+/// non-real-time side answers (a few milliseconds after the tick boundary the change applied
+/// at), not on the once-a-second status sample. The request carries a fresh `request_id`
+/// (whatever `c.request_id` holds is replaced), so answers to other clients are ignored.
+///
+/// The publisher stays alive until the answer: a sample whose publisher is gone before the
+/// plant's subscriber connected to it is never delivered.
 pub fn send_fault_control(
     cfg: &HilConfig,
     c: &FaultControl,
     wait: Duration,
-) -> Result<bool, IpcError> {
-    let status = StatusWatcher::connect(cfg, "ehas-hil-faults-status", wait)?;
-    let start = Instant::now();
-    let before = loop {
-        if let Some(s) = status.newest()? {
-            break s;
-        }
-        if start.elapsed() >= wait {
-            return Err(IpcError::Receive(
-                "no status from the plant (is it running?)".into(),
-            ));
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    };
+) -> Result<FaultAck, IpcError> {
     let node = create_node(cfg, "ehas-hil-faults")?;
+    // subscribe to the answers before asking, so the answer cannot be missed
+    let (ack_svc, ack_ev, ack_name) = fault_ack_services(cfg, &node)?;
+    let acks = subscriber_of(&ack_svc, &ack_name, Some(16))?;
+    let ready = ack_ev
+        .listener_builder()
+        .create()
+        .map_err(|e| setup_err(format!("listener {ack_name}-ready"), e))?;
     let name = ServiceNames::new(&cfg.server.ipc.service_prefix).fault_control;
     let svc = node
         .service_builder(&service_name(&name)?)
@@ -424,8 +494,10 @@ pub fn send_fault_control(
         .open()
         .map_err(|e| setup_err(format!("service {name} (is the plant running?)"), e))?;
     let publisher = publisher_of(&svc, &name)?;
+    let mut req = *c;
+    req.request_id = fresh_request_id();
     let n = publisher
-        .send_copy(*c)
+        .send_copy(req)
         .map_err(|e| IpcError::Publish(format!("fault-control: {e:?}")))?;
     if n == 0 {
         return Err(IpcError::Publish(
@@ -434,22 +506,35 @@ pub fn send_fault_control(
     }
     let start = Instant::now();
     loop {
-        if let Some(s) = status.newest()? {
-            if s.fault_changes_applied > before.fault_changes_applied {
-                return Ok(true);
-            }
-            if s.fault_changes_rejected > before.fault_changes_rejected {
-                return Ok(false);
+        loop {
+            match acks.receive() {
+                Ok(Some(s)) if s.payload().request_id == req.request_id => {
+                    return Ok(*s.payload());
+                }
+                Ok(Some(_)) => {} // another client's answer
+                Ok(None) => break,
+                Err(e) => return Err(IpcError::Receive(format!("fault-ack: {e:?}"))),
             }
         }
-        if start.elapsed() >= wait {
+        let left = wait.saturating_sub(start.elapsed());
+        if left.is_zero() {
             return Err(IpcError::Receive(format!(
-                "the plant did not confirm the change within {:.1} s",
+                "the plant did not answer the change within {:.1} s",
                 wait.as_secs_f64()
             )));
         }
-        std::thread::sleep(Duration::from_millis(50));
+        match ready.timed_wait(|_| {}, left) {
+            Ok(_) | Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {}
+            Err(e) => return Err(IpcError::Receive(format!("fault-ack-ready: {e:?}"))),
+        }
     }
+}
+
+/// A non-zero request id unlikely to be another client's: the process id and the time.
+fn fresh_request_id() -> u32 {
+    let t = crate::rt::clock::monotonic_ns();
+    let x = crate::faults::splitmix64(t ^ ((std::process::id() as u64) << 32));
+    (x as u32).max(1)
 }
 
 type AckPortFactory = iceoryx2::service::port_factory::publish_subscribe::PortFactory<

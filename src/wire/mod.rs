@@ -288,7 +288,7 @@ pub const FAULT_OP_CLEAR: u32 = 2;
 /// | 0 | u32 | version | - | [`ABI_VERSION`] |
 /// | 4 | u32 | op | - | [`FAULT_OP_REPLACE`] or [`FAULT_OP_CLEAR`] |
 /// | 8 | u32 | text_len | bytes | length of the schedule text |
-/// | 12 | u32 | reserved | - | 0 |
+/// | 12 | u32 | request_id | - | echoed in the [`FaultAck`] (0: the client wants no ack) |
 /// | 16 | `u8[8192]` | text | - | fault schedule TOML |
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
@@ -300,8 +300,9 @@ pub struct FaultControl {
     pub op: u32,
     /// Bytes of `text` used.
     pub text_len: u32,
-    /// Reserved, 0.
-    pub reserved: u32,
+    /// Chosen by the client, echoed in the plant's [`FaultAck`] (was `reserved`, always 0:
+    /// same offset and size).
+    pub request_id: u32,
     /// Fault schedule TOML, UTF-8.
     pub text: [u8; FAULT_CONTROL_TEXT_BYTES],
 }
@@ -317,7 +318,7 @@ impl FaultControl {
             version: ABI_VERSION,
             op,
             text_len: bytes.len() as u32,
-            reserved: 0,
+            request_id: 0,
             text: [0; FAULT_CONTROL_TEXT_BYTES],
         };
         c.text[..bytes.len()].copy_from_slice(bytes);
@@ -332,6 +333,43 @@ impl FaultControl {
         }
         std::str::from_utf8(&self.text[..n]).ok()
     }
+}
+
+/// [`FaultAck::result`]: the schedule is in force from `tick` on.
+pub const FAULT_ACK_APPLIED: u32 = 1;
+/// [`FaultAck::result`]: the request was invalid (the plant logs why); nothing changed.
+pub const FAULT_ACK_REJECTED: u32 = 2;
+/// [`FaultAck::result`]: earlier changes are still waiting for a tick boundary; nothing
+/// changed, try again.
+pub const FAULT_ACK_BUSY: u32 = 3;
+
+/// The plant's answer to a [`FaultControl`] request (service `<prefix>/fault-ack`, with the
+/// event `<prefix>/fault-ack-ready` notified after each), published by its non-real-time side
+/// as soon as the real-time thread has swapped the new schedule in (or the request was
+/// refused). 24 bytes.
+///
+/// | offset | type | field | unit | meaning |
+/// |---|---|---|---|---|
+/// | 0 | u32 | version | - | [`ABI_VERSION`] |
+/// | 4 | u32 | result | - | [`FAULT_ACK_APPLIED`], [`FAULT_ACK_REJECTED`] or [`FAULT_ACK_BUSY`] |
+/// | 8 | u32 | request_id | - | the request's `request_id` |
+/// | 12 | u32 | reserved | - | 0 |
+/// | 16 | u64 | tick | - | applied: the first tick run with the new schedule; otherwise the ticks run so far |
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("ehas_hil::FaultAck_v1")]
+pub struct FaultAck {
+    /// Layout version, [`ABI_VERSION`].
+    pub version: u32,
+    /// `FAULT_ACK_*`.
+    pub result: u32,
+    /// The request's `request_id`.
+    pub request_id: u32,
+    /// Reserved, 0.
+    pub reserved: u32,
+    /// Applied: the first tick run with the new schedule (`Feedback.tick` of the first
+    /// feedback that shows it). Otherwise: ticks run so far.
+    pub tick: u64,
 }
 
 /// One field of a payload layout, for the documentation tables and the mirror checks.
