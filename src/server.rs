@@ -140,6 +140,12 @@ pub fn run(
     opts: &RunOptions,
     sink: &mut dyn RunSink,
 ) -> Result<RunReport, ServerError> {
+    // before any thread starts: only the loop thread may run at the loop's priority
+    match setup::keep_non_rt_thread_below(cfg.server.rt.priority) {
+        Ok(Some(m)) => tracing::info!("{m}"),
+        Ok(None) => {}
+        Err(m) => tracing::warn!("{m}"),
+    }
     let dead = cleanup_dead_nodes(cfg)?;
     if dead > 0 {
         tracing::info!(dead, "removed the resources of dead iceoryx2 nodes");

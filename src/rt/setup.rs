@@ -151,3 +151,45 @@ pub fn apply_to_current_thread(s: &RtSettings) -> Result<SetupReport, SetupError
     prefault_stack(s.prefault_stack_bytes);
     Ok(rep)
 }
+
+/// Keeps the calling (non-real-time) thread below the loop: when it runs SCHED_FIFO or
+/// SCHED_RR at `rt_priority` or above (a unit's `CPUSchedulingPolicy=fifo`, `chrt -f`), it is
+/// switched to SCHED_OTHER, so the tokio side (signals, telemetry drain, reports) and every
+/// thread it starts later never compete with the loop thread at the loop's own priority.
+/// Call on the main thread before any other thread is started. Returns what it did (`Ok(None)`:
+/// nothing to do), or a message when the switch was refused.
+pub fn keep_non_rt_thread_below(rt_priority: u8) -> Result<Option<String>, String> {
+    // SAFETY: sched_getscheduler/sched_getparam on the calling thread (pid 0), with a valid
+    // out-pointer.
+    let (policy, prio) = unsafe {
+        let policy = libc::sched_getscheduler(0);
+        let mut p: libc::sched_param = std::mem::zeroed();
+        let rc = libc::sched_getparam(0, &mut p);
+        (policy, if rc == 0 { p.sched_priority } else { 0 })
+    };
+    let realtime = policy == libc::SCHED_FIFO || policy == libc::SCHED_RR;
+    if !realtime || prio < rt_priority as libc::c_int {
+        return Ok(None);
+    }
+    let name = if policy == libc::SCHED_FIFO {
+        "SCHED_FIFO"
+    } else {
+        "SCHED_RR"
+    };
+    // SAFETY: sched_setscheduler on the calling thread with a valid parameter (priority 0, as
+    // SCHED_OTHER requires).
+    let rc = unsafe {
+        let p = libc::sched_param { sched_priority: 0 };
+        libc::sched_setscheduler(0, libc::SCHED_OTHER, &p)
+    };
+    if rc == 0 {
+        Ok(Some(format!(
+            "the non-real-time thread was started at {name} {prio} (the loop's priority is {rt_priority}): switched to SCHED_OTHER; only the loop thread runs real-time"
+        )))
+    } else {
+        Err(format!(
+            "the non-real-time thread runs at {name} {prio}, not below the loop's {rt_priority}, and could not be switched to SCHED_OTHER: {}",
+            std::io::Error::last_os_error()
+        ))
+    }
+}
