@@ -911,3 +911,172 @@ fn overlapping_plant_faults_add_up() {
     assert_eq!(f.supply_drop_pa, 3e5);
     assert_eq!(f.friction_factor, 2.5);
 }
+
+// ---------------------------------------------------------------- swap and tick cost (item 8)
+
+/// `n` stuck-at holds on the three sensors, active from tick 5, the i-th ending at `end0 + i`.
+fn holds(n: usize, end0: u64) -> FaultSchedule {
+    let targets = [
+        SensorTarget::Lvdt,
+        SensorTarget::PressureHead,
+        SensorTarget::PressureRod,
+    ];
+    let events = (0..n)
+        .map(|i| {
+            let mut ev = FaultEvent::new(sensor(targets[i % 3], SensorFault::StuckAt), 5, 0.0);
+            ev.hold_at_onset = true;
+            ev.end_tick = Some(end0 + i as u64);
+            ev
+        })
+        .collect();
+    FaultSchedule::new(1, events).expect("valid")
+}
+
+fn moving(x: f64) -> PlantOutputs {
+    PlantOutputs {
+        position_m: x,
+        p_head_pa: 2e6 + x,
+        p_rod_pa: 3e6 + x,
+        ..PlantOutputs::default()
+    }
+}
+
+#[test]
+fn swap_in_at_max_events_is_linear_not_quadratic() {
+    // The old swap searched the old injector's events for each new hold: 1024 x 1024 event
+    // comparisons on the real-time thread. Now one merge of two sorted lists.
+    let n = MAX_EVENTS;
+    let mut live = FaultInjector::new(&holds(n, 1 << 30), 1e-3);
+    for t in 0..10 {
+        live.sensors(t, &moving(t as f64));
+    }
+    // no hold in common: nothing carries over
+    let mut other = FaultInjector::new(&holds(n, (1 << 30) + 5_000), 1e-3);
+    live.swap_in(&mut other);
+    let bound = 2 * (2 * n as u32);
+    assert!(
+        live.swap_work() <= bound,
+        "{} entries examined for {n} + {n} holds",
+        live.swap_work()
+    );
+    let r = live.sensors(10, &moving(10.0));
+    assert_eq!(
+        r.position_m, 10.0,
+        "a fresh hold latches the current reading"
+    );
+
+    // the same schedule again: every hold carries its value over, in linear work too
+    let mut same = FaultInjector::new(&holds(n, (1 << 30) + 5_000), 1e-3);
+    live.swap_in(&mut same);
+    assert!(live.swap_work() <= bound, "{}", live.swap_work());
+    let r = live.sensors(11, &moving(11.0));
+    assert_eq!(
+        (r.position_m, r.p_head_pa, r.p_rod_pa),
+        (10.0, 2e6 + 10.0, 3e6 + 10.0),
+        "held values carried over"
+    );
+}
+
+#[test]
+fn swap_in_carries_runs_of_identical_holds_and_only_identical_ones() {
+    let hold = |t: SensorTarget, start: u64, m: f64| {
+        let mut ev = FaultEvent::new(sensor(t, SensorFault::StuckAt), start, m);
+        ev.hold_at_onset = true;
+        ev
+    };
+    let a = hold(SensorTarget::Lvdt, 3, 0.0);
+    let b = hold(SensorTarget::PressureHead, 3, 0.0);
+    let late = hold(SensorTarget::PressureRod, 50, 0.0);
+    let old = FaultSchedule::new(0, vec![a, a, b, late, a]).expect("valid");
+    let mut live = FaultInjector::new(&old, 1e-3);
+    for t in 0..10 {
+        live.sensors(t, &moving(t as f64));
+    }
+    // new: `a` twice (one with -0.0, identical to 0.0), `b` on another start (not identical),
+    // and `late` (identical but never latched: nothing to carry)
+    let a_neg = hold(SensorTarget::Lvdt, 3, -0.0);
+    let b_other = hold(SensorTarget::PressureHead, 4, 0.0);
+    let new = FaultSchedule::new(0, vec![b_other, a_neg, late, a]).expect("valid");
+    let mut next = FaultInjector::new(&new, 1e-3);
+    live.swap_in(&mut next);
+    let r = live.sensors(10, &moving(10.0));
+    assert_eq!(
+        r.position_m, 3.0,
+        "a's value held since its onset at tick 3"
+    );
+    assert_eq!(r.p_head_pa, 2e6 + 10.0, "b moved: latches afresh");
+    assert_eq!(r.p_rod_pa, 3e6 + 10.0, "late is not active yet");
+    let mut r = live.sensors(11, &moving(11.0));
+    for t in 12..=60 {
+        r = live.sensors(t, &moving(t as f64));
+    }
+    assert_eq!(r.p_rod_pa, 3e6 + 50.0, "late latches at its own onset");
+    assert_eq!(r.position_m, 3.0, "a still held");
+}
+
+#[test]
+fn active_mask_is_the_mask_of_the_tick_across_swaps() {
+    // a pseudo-random schedule of every kind, overlapping, swapped twice while running
+    let random = |seed: u64, n: usize| {
+        let kinds: Vec<FaultKind> = FaultKind::all().collect();
+        let mut x = seed;
+        let mut next = || {
+            x = splitmix64(x);
+            x
+        };
+        let events = (0..n)
+            .map(|i| {
+                let k = kinds[(next() as usize) % kinds.len()];
+                let start = next() % 3000;
+                let m = match k {
+                    FaultKind::Plant(PlantFault::InternalLeakage | PlantFault::ExternalLeakage) => {
+                        1e-13
+                    }
+                    _ => 1e-4,
+                };
+                let mut ev = FaultEvent::new(k, start, m);
+                if i % 3 != 0 {
+                    ev.end_tick = Some(start + 1 + next() % 800);
+                }
+                if let FaultKind::Sensor(_, SensorFault::StuckAt) = k {
+                    ev.hold_at_onset = i % 2 == 0;
+                }
+                ev
+            })
+            .collect();
+        FaultSchedule::new(seed, events).expect("valid")
+    };
+    let mut live = FaultInjector::new(&random(1, 300), 1e-3);
+    let mut swaps = [
+        (1000u64, FaultInjector::new(&random(2, 200), 1e-3)),
+        (2000, FaultInjector::new(&random(3, 400), 1e-3)),
+    ];
+    let mut seen = 0u64;
+    for t in 0..3000u64 {
+        for (at, next) in swaps.iter_mut() {
+            if *at == t {
+                let before = live.active_mask();
+                live.swap_in(next);
+                assert_eq!(
+                    live.active_mask(),
+                    before,
+                    "until the first tick of the new one"
+                );
+            }
+        }
+        live.plant_faults(t);
+        assert_eq!(
+            live.active_mask(),
+            live.mask_at(t),
+            "after plant_faults, tick {t}"
+        );
+        live.sensors(t, &moving(t as f64 * 1e-6));
+        assert_eq!(
+            live.active_mask(),
+            live.mask_at(t),
+            "after sensors, tick {t}"
+        );
+        seen |= live.active_mask();
+    }
+    assert!(seen.count_ones() > 20, "the schedules exercise most kinds");
+}

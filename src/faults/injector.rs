@@ -37,12 +37,45 @@ struct Slot {
     latched: Option<f64>,
 }
 
+/// Slot indices of each role, in schedule order.
+#[derive(Debug, Clone, Default)]
+struct Groups {
+    /// Plant faults applied in the physics (all but backlash).
+    plant: Vec<u16>,
+    /// Backlash (a plant fault applied to the position reading).
+    backlash: Vec<u16>,
+    /// Sensor bias, gain error, drift and noise.
+    analog: Vec<u16>,
+    /// Stuck-at (of two overlapping on one sensor, the later in the schedule wins).
+    stuck: Vec<u16>,
+    /// Drop-out.
+    drop: Vec<u16>,
+}
+
+/// Total order of stuck-at holds: equal keys exactly when the events are identical (a hold's
+/// ramp is always 0 and its magnitude unused but compared, -0.0 as 0.0).
+fn hold_key(ev: &FaultEvent) -> (u32, u64, u64, u64) {
+    let m = if ev.magnitude == 0.0 {
+        0
+    } else {
+        ev.magnitude.to_bits()
+    };
+    (
+        ev.kind.bit_index(),
+        ev.start_tick,
+        ev.end_tick.unwrap_or(u64::MAX),
+        m,
+    )
+}
+
 /// Applies a [`FaultSchedule`] tick by tick.
 ///
-/// Built on the non-real-time side ([`FaultInjector::new`] allocates once); every per-tick
-/// method ([`plant_faults`], [`sensors`], [`active_mask`], [`swap_in`]) allocates nothing,
-/// takes no lock and reads no clock. Its cost is linear in the number of events (at most
-/// [`MAX_EVENTS`](super::MAX_EVENTS)).
+/// Built on the non-real-time side ([`FaultInjector::new`] allocates and sorts, once); every
+/// per-tick method ([`plant_faults`], [`sensors`], [`active_mask`], [`swap_in`]) allocates
+/// nothing, takes no lock and reads no clock. A tick visits each event once (backlash twice)
+/// and a swap is one merge of the two injectors' sorted stuck-at holds, so both are linear in
+/// the number of events, at most [`MAX_EVENTS`](super::MAX_EVENTS) (`benches/faults.rs`
+/// measures both at that size).
 ///
 /// Call [`plant_faults`] then [`sensors`] once per tick, with non-decreasing ticks. Everything
 /// but backlash and stuck-at holds is a pure function of the tick (ramps, drift and noise are
@@ -56,11 +89,26 @@ struct Slot {
 #[derive(Debug, Clone)]
 pub struct FaultInjector {
     slots: Vec<Slot>,
+    /// Slot indices by role, each in schedule order, fixed at construction so that each
+    /// per-tick pass visits only the events it applies (every event is visited once a tick,
+    /// backlash twice).
+    groups: Groups,
+    /// The stuck-at holds (`hold_at_onset`), sorted by [`hold_key`]: `swap_in` carries their
+    /// held values over by one merge of two sorted lists, linear in the events.
+    holds_sorted: Vec<u16>,
+    /// Bits of the plant faults active at `plant_mask.0` (from `plant_faults`).
+    plant_mask: (Option<u64>, u64),
+    /// Bits of the sensor faults active at `sensor_mask.0` (from `sensors`).
+    sensor_mask: (Option<u64>, u64),
     tick_s: f64,
     seed: u64,
     /// Backlash: the linkage output (the position the LVDT sees), when backlash is active.
     backlash_out: Option<f64>,
-    mask: u64,
+    /// The old injector's mask, reported by a freshly swapped-in injector until it evaluates
+    /// its first tick.
+    carried_mask: Option<u64>,
+    /// Hold entries examined by the last `swap_in` that installed this injector.
+    swap_work: u32,
     /// The last tick evaluated (by `plant_faults` or `sensors`).
     last_tick: Option<u64>,
     /// Set when [`FaultInjector::swap_in`] replaced this injector: the first tick of its
@@ -72,7 +120,7 @@ impl FaultInjector {
     /// An injector for `schedule` with ticks of `tick_s` seconds (the drift rate's time base).
     pub fn new(schedule: &FaultSchedule, tick_s: f64) -> Self {
         let seed = schedule.seed();
-        let slots = schedule
+        let slots: Vec<Slot> = schedule
             .events()
             .iter()
             .enumerate()
@@ -82,12 +130,36 @@ impl FaultInjector {
                 latched: None,
             })
             .collect();
+        // MAX_EVENTS (1024) fits in u16 with room to spare
+        let mut groups = Groups::default();
+        let mut holds_sorted = Vec::new();
+        for (i, s) in slots.iter().enumerate() {
+            let i = i as u16;
+            match s.ev.kind {
+                FaultKind::Plant(PlantFault::Backlash) => groups.backlash.push(i),
+                FaultKind::Plant(_) => groups.plant.push(i),
+                FaultKind::Sensor(_, SensorFault::StuckAt) => {
+                    groups.stuck.push(i);
+                    if s.ev.hold_at_onset {
+                        holds_sorted.push(i);
+                    }
+                }
+                FaultKind::Sensor(_, SensorFault::DropOut) => groups.drop.push(i),
+                FaultKind::Sensor(..) => groups.analog.push(i),
+            }
+        }
+        holds_sorted.sort_by_key(|&i| hold_key(&slots[i as usize].ev));
         FaultInjector {
             slots,
+            groups,
+            holds_sorted,
+            plant_mask: (None, 0),
+            sensor_mask: (None, 0),
             tick_s,
             seed,
             backlash_out: None,
-            mask: 0,
+            carried_mask: None,
+            swap_work: 0,
             last_tick: None,
             replaced_at_tick: None,
         }
@@ -131,6 +203,35 @@ impl FaultInjector {
         m
     }
 
+    /// Bits of the plant faults active at `tick`: cached by `plant_faults` for its tick.
+    fn plant_mask_at(&self, tick: u64) -> u64 {
+        if self.plant_mask.0 == Some(tick) {
+            return self.plant_mask.1;
+        }
+        self.group_mask(&self.groups.plant, tick) | self.group_mask(&self.groups.backlash, tick)
+    }
+
+    /// Bits of the sensor faults active at `tick`: cached by `sensors` for its tick.
+    fn sensor_mask_at(&self, tick: u64) -> u64 {
+        if self.sensor_mask.0 == Some(tick) {
+            return self.sensor_mask.1;
+        }
+        self.group_mask(&self.groups.analog, tick)
+            | self.group_mask(&self.groups.stuck, tick)
+            | self.group_mask(&self.groups.drop, tick)
+    }
+
+    fn group_mask(&self, group: &[u16], tick: u64) -> u64 {
+        let mut m = 0;
+        for &i in group {
+            let ev = &self.slots[i as usize].ev;
+            if ev.is_active(tick) {
+                m |= ev.kind.bit();
+            }
+        }
+        m
+    }
+
     /// The plant faults in force during tick `tick`: call once per tick, before stepping the
     /// plant, and pass the result to `Plant::set_faults`.
     ///
@@ -140,13 +241,16 @@ impl FaultInjector {
     pub fn plant_faults(&mut self, tick: u64) -> PlantFaults {
         let mut f = PlantFaults::default();
         let (mut clog, mut friction) = (0.0, 0.0);
-        for s in &self.slots {
+        let mut bits = 0u64;
+        for &i in &self.groups.plant {
+            let s = &self.slots[i as usize];
             let FaultKind::Plant(k) = s.ev.kind else {
                 continue;
             };
             let Some(m) = s.ev.magnitude_at(tick) else {
                 continue;
             };
+            bits |= s.ev.kind.bit();
             match k {
                 PlantFault::InternalLeakage => f.extra_leak_internal_m3_s_pa += m,
                 PlantFault::ExternalLeakage => f.extra_leak_external_m3_s_pa += m,
@@ -157,9 +261,16 @@ impl FaultInjector {
                 PlantFault::Backlash => {} // in the position feedback: see `sensors`
             }
         }
+        for &i in &self.groups.backlash {
+            let ev = &self.slots[i as usize].ev;
+            if ev.is_active(tick) {
+                bits |= ev.kind.bit();
+            }
+        }
         f.valve_gain_factor = (1.0 - clog).max(0.0);
         f.friction_factor = 1.0 + friction;
-        self.mask = self.mask_at(tick);
+        self.plant_mask = (Some(tick), bits);
+        self.carried_mask = None;
         self.last_tick = Some(tick);
         f
     }
@@ -175,13 +286,16 @@ impl FaultInjector {
         let base = [x, truth.p_head_pa, truth.p_rod_pa];
         let mut gain = [0.0f64; 3];
         let mut offset = [0.0f64; 3];
-        for s in &self.slots {
+        let mut bits = 0u64;
+        for &i in &self.groups.analog {
+            let s = &self.slots[i as usize];
             let FaultKind::Sensor(target, k) = s.ev.kind else {
                 continue;
             };
             let Some(r) = s.ev.ramp_factor(tick) else {
                 continue;
             };
+            bits |= s.ev.kind.bit();
             let c = target.index();
             let m = r * s.ev.magnitude;
             match k {
@@ -197,17 +311,16 @@ impl FaultInjector {
             out[c] = base[c] * (1.0 + gain[c]) + offset[c];
         }
         let analog = out;
-        for s in &mut self.slots {
-            let FaultKind::Sensor(target, k) = s.ev.kind else {
+        for &i in &self.groups.stuck {
+            let s = &mut self.slots[i as usize];
+            let FaultKind::Sensor(target, _) = s.ev.kind else {
                 continue;
             };
-            if k != SensorFault::StuckAt {
-                continue;
-            }
             if !s.ev.is_active(tick) {
                 s.latched = None;
                 continue;
             }
+            bits |= s.ev.kind.bit();
             let c = target.index();
             out[c] = if s.ev.hold_at_onset {
                 *s.latched.get_or_insert(analog[c])
@@ -215,14 +328,17 @@ impl FaultInjector {
                 s.ev.magnitude
             };
         }
-        for s in &self.slots {
-            if let FaultKind::Sensor(target, SensorFault::DropOut) = s.ev.kind {
+        for &i in &self.groups.drop {
+            let s = &self.slots[i as usize];
+            if let FaultKind::Sensor(target, _) = s.ev.kind {
                 if s.ev.is_active(tick) {
+                    bits |= s.ev.kind.bit();
                     out[target.index()] = s.ev.magnitude;
                 }
             }
         }
-        self.mask = self.mask_at(tick);
+        self.sensor_mask = (Some(tick), bits);
+        self.carried_mask = None;
         self.last_tick = Some(tick);
         SensorReadings {
             position_m: out[SensorTarget::Lvdt.index()],
@@ -238,12 +354,10 @@ impl FaultInjector {
     fn backlash(&mut self, tick: u64, x: f64) -> f64 {
         let mut width = 0.0;
         let mut any = false;
-        for s in &self.slots {
-            if s.ev.kind == FaultKind::Plant(PlantFault::Backlash) {
-                if let Some(m) = s.ev.magnitude_at(tick) {
-                    width += m;
-                    any = true;
-                }
+        for &i in &self.groups.backlash {
+            if let Some(m) = self.slots[i as usize].ev.magnitude_at(tick) {
+                width += m;
+                any = true;
             }
         }
         if !any {
@@ -267,7 +381,15 @@ impl FaultInjector {
     /// [`plant_faults`](FaultInjector::plant_faults) or [`sensors`](FaultInjector::sensors)
     /// (0 before the first call). Goes into `Feedback::fault_mask`.
     pub fn active_mask(&self) -> u64 {
-        self.mask
+        if let Some(m) = self.carried_mask {
+            return m;
+        }
+        match self.last_tick {
+            // cached by plant_faults and sensors for their tick; computed for a part not
+            // evaluated at the last tick
+            Some(t) => self.plant_mask_at(t) | self.sensor_mask_at(t),
+            None => 0,
+        }
     }
 
     /// Hands over to `next` at a tick boundary, on the real-time thread, without allocating
@@ -287,23 +409,68 @@ impl FaultInjector {
         if next.backlash_out.is_none() {
             next.backlash_out = self.backlash_out;
         }
-        for n in next.slots.iter_mut() {
-            if n.latched.is_some() || !n.ev.hold_at_onset {
-                continue;
-            }
-            if let Some(old) = self
-                .slots
-                .iter()
-                .find(|o| o.ev == n.ev && o.latched.is_some())
-            {
-                n.latched = old.latched;
-            }
-        }
-        next.mask = self.mask;
+        self.carry_holds_into(next);
+        next.carried_mask = Some(self.active_mask());
+        next.plant_mask = (None, 0);
+        next.sensor_mask = (None, 0);
         next.last_tick = self.last_tick;
         next.replaced_at_tick = None;
         self.replaced_at_tick = Some(self.last_tick.map_or(0, |t| t + 1));
         std::mem::swap(self, next);
+    }
+
+    /// Gives every stuck-at hold of `next` that is not latched the held value of an identical,
+    /// latched hold of `self`: one merge of the two key-sorted hold lists, linear in the
+    /// events (runs of identical holds are looked up once per run).
+    fn carry_holds_into(&self, next: &mut FaultInjector) {
+        let old = &self.holds_sorted;
+        let mut j = 0;
+        let mut k = 0;
+        let mut work = 0u32;
+        while k < next.holds_sorted.len() {
+            let key = hold_key(&next.slots[next.holds_sorted[k] as usize].ev);
+            while j < old.len() && hold_key(&self.slots[old[j] as usize].ev) < key {
+                j += 1;
+                work += 1;
+            }
+            // the run of identical holds in the old injector, and its first latched value
+            let mut value = None;
+            let mut e = j;
+            while e < old.len() {
+                let o = &self.slots[old[e] as usize];
+                if hold_key(&o.ev) != key {
+                    break;
+                }
+                if value.is_none() && o.ev == next.slots[next.holds_sorted[k] as usize].ev {
+                    value = o.latched;
+                }
+                e += 1;
+                work += 1;
+            }
+            j = e;
+            // every hold of `next` with this key
+            while k < next.holds_sorted.len() {
+                let n = &mut next.slots[next.holds_sorted[k] as usize];
+                if hold_key(&n.ev) != key {
+                    break;
+                }
+                if n.latched.is_none() {
+                    n.latched = value;
+                }
+                k += 1;
+                work += 1;
+            }
+        }
+        next.swap_work = work;
+    }
+
+    /// How many stuck-at hold entries (of both injectors) the [`swap_in`] that installed this
+    /// injector examined: at most the two injectors' holds together plus one per distinct
+    /// hold, never their product. 0 for an injector not installed by a swap.
+    ///
+    /// [`swap_in`]: FaultInjector::swap_in
+    pub fn swap_work(&self) -> u32 {
+        self.swap_work
     }
 
     /// For an injector handed back by [`swap_in`](FaultInjector::swap_in): the first tick its
