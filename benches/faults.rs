@@ -3,17 +3,18 @@
 //! * `tick_1024_active`: one tick of `plant_faults` + `sensors` + `active_mask` with every
 //!   event active at once, every kind present (the most work a tick can be asked to do);
 //! * `tick_1024_mostly_idle`: the same count of events spread over a long run, a few active;
-//! * `swap_in_1024_stuck_holds`: `swap_in` between two injectors of 1024 stuck-at holds, all
-//!   latched, none identical between the two (the most carry-over work a swap can be asked to
-//!   do), and `swap_in_1024_same`: the same schedule swapped in again (every hold carries over).
+//! * `swap_in_1024_stuck_holds`: `swap_in` of a freshly built injector of 1024 stuck-at holds
+//!   (as the server builds them: nothing latched) into a live one of 1024 latched holds, none
+//!   identical between the two (the old search scanned every old event for every new hold),
+//!   and `swap_in_1024_same`: the same schedule swapped in again (every hold carries over).
 //!
-//! After the criterion figures it prints the per-tick and per-swap worst case measured
-//! directly (max over many calls), against the 1 ms tick.
+//! After the criterion figures it prints the per-tick and per-swap median, p99.9 and max
+//! measured directly over many calls, against the 1 ms tick.
 
 use std::hint::black_box;
 use std::time::Instant;
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use ehas_hil::faults::*;
 use ehas_hil::model::PlantOutputs;
 
@@ -121,45 +122,64 @@ fn bench(c: &mut Criterion) {
         })
     });
 
-    // swaps: two sets of latched holds, no event in common
+    // swaps as the server does them: a freshly built injector (nothing latched) replaces a
+    // live one whose 1024 holds are all latched; none in common, or all identical
     let a = holds(10, 1 << 30);
     let b_ = holds(10, (1 << 30) + 5000);
-    let mut live = warmed(&a, 100);
-    let mut other = warmed(&b_, 100);
+    let live_a = warmed(&a, 100);
+    let fresh_b = FaultInjector::new(&b_, 1e-3);
+    let fresh_a = FaultInjector::new(&a, 1e-3);
     g.bench_function("swap_in_1024_stuck_holds", |b| {
-        b.iter(|| {
-            live.swap_in(black_box(&mut other));
-        })
+        b.iter_batched(
+            || (live_a.clone(), fresh_b.clone()),
+            |(mut live, mut next)| {
+                live.swap_in(black_box(&mut next));
+                (live, next) // dropped outside the timing
+            },
+            BatchSize::SmallInput,
+        )
     });
-    let mut live = warmed(&a, 100);
-    let mut same = FaultInjector::new(&a, 1e-3);
     g.bench_function("swap_in_1024_same", |b| {
-        b.iter(|| {
-            live.swap_in(black_box(&mut same));
-        })
+        b.iter_batched(
+            || (live_a.clone(), fresh_a.clone()),
+            |(mut live, mut next)| {
+                live.swap_in(black_box(&mut next));
+                (live, next)
+            },
+            BatchSize::SmallInput,
+        )
     });
     g.finish();
 
-    // worst case over many calls, measured directly
+    // distribution over many calls, measured directly (the max includes the machine's own
+    // preemptions; the median and p99.9 are the injector's)
+    let pct = |v: &mut Vec<u128>, q: f64| {
+        v.sort_unstable();
+        v[((v.len() - 1) as f64 * q) as usize] as f64 / 1e3
+    };
     let mut inj = warmed(&active, 2000);
-    let mut worst_tick = 0u128;
+    let mut ticks = Vec::with_capacity(20_000);
     for t in 2000..22_000u64 {
         let t0 = Instant::now();
         black_box(one_tick(&mut inj, t));
-        worst_tick = worst_tick.max(t0.elapsed().as_nanos());
+        ticks.push(t0.elapsed().as_nanos());
     }
-    let mut live = warmed(&a, 100);
-    let mut other = warmed(&b_, 100);
-    let mut worst_swap = 0u128;
-    for _ in 0..200 {
+    let mut swaps = Vec::with_capacity(500);
+    for _ in 0..500 {
+        let (mut live, mut next) = (live_a.clone(), fresh_b.clone());
         let t0 = Instant::now();
-        live.swap_in(black_box(&mut other));
-        worst_swap = worst_swap.max(t0.elapsed().as_nanos());
+        live.swap_in(black_box(&mut next));
+        swaps.push(t0.elapsed().as_nanos());
+        drop((live, next));
     }
     println!(
-        "fault injector, {MAX_EVENTS} events: worst tick {:.1} us (all active), worst swap_in {:.1} us (all held), of a 1000 us tick",
-        worst_tick as f64 / 1e3,
-        worst_swap as f64 / 1e3
+        "fault injector, {MAX_EVENTS} events, us: tick (all active) median {:.1} p99.9 {:.1} max {:.1}; swap_in (all held) median {:.1} p99.9 {:.1} max {:.1}; the tick is 1000 us",
+        pct(&mut ticks, 0.5),
+        pct(&mut ticks, 0.999),
+        pct(&mut ticks, 1.0),
+        pct(&mut swaps, 0.5),
+        pct(&mut swaps, 0.999),
+        pct(&mut swaps, 1.0),
     );
 }
 

@@ -52,9 +52,12 @@ struct Groups {
     drop: Vec<u16>,
 }
 
+/// The sort key of a stuck-at hold (see [`hold_key`]).
+type HoldKey = (u32, u64, u64, u64);
+
 /// Total order of stuck-at holds: equal keys exactly when the events are identical (a hold's
 /// ramp is always 0 and its magnitude unused but compared, -0.0 as 0.0).
-fn hold_key(ev: &FaultEvent) -> (u32, u64, u64, u64) {
+fn hold_key(ev: &FaultEvent) -> HoldKey {
     let m = if ev.magnitude == 0.0 {
         0
     } else {
@@ -95,7 +98,7 @@ pub struct FaultInjector {
     groups: Groups,
     /// The stuck-at holds (`hold_at_onset`), sorted by [`hold_key`]: `swap_in` carries their
     /// held values over by one merge of two sorted lists, linear in the events.
-    holds_sorted: Vec<u16>,
+    holds_sorted: Vec<(HoldKey, u16)>,
     /// Bits of the plant faults active at `plant_mask.0` (from `plant_faults`).
     plant_mask: (Option<u64>, u64),
     /// Bits of the sensor faults active at `sensor_mask.0` (from `sensors`).
@@ -141,14 +144,14 @@ impl FaultInjector {
                 FaultKind::Sensor(_, SensorFault::StuckAt) => {
                     groups.stuck.push(i);
                     if s.ev.hold_at_onset {
-                        holds_sorted.push(i);
+                        holds_sorted.push((hold_key(&s.ev), i));
                     }
                 }
                 FaultKind::Sensor(_, SensorFault::DropOut) => groups.drop.push(i),
                 FaultKind::Sensor(..) => groups.analog.push(i),
             }
         }
-        holds_sorted.sort_by_key(|&i| hold_key(&slots[i as usize].ev));
+        holds_sorted.sort_unstable();
         FaultInjector {
             slots,
             groups,
@@ -424,36 +427,26 @@ impl FaultInjector {
     /// events (runs of identical holds are looked up once per run).
     fn carry_holds_into(&self, next: &mut FaultInjector) {
         let old = &self.holds_sorted;
-        let mut j = 0;
-        let mut k = 0;
-        let mut work = 0u32;
-        while k < next.holds_sorted.len() {
-            let key = hold_key(&next.slots[next.holds_sorted[k] as usize].ev);
-            while j < old.len() && hold_key(&self.slots[old[j] as usize].ev) < key {
+        let new = &next.holds_sorted;
+        let (mut j, mut k, mut work) = (0usize, 0usize, 0u32);
+        while k < new.len() {
+            let key = new[k].0;
+            while j < old.len() && old[j].0 < key {
                 j += 1;
                 work += 1;
             }
             // the run of identical holds in the old injector, and its first latched value
             let mut value = None;
-            let mut e = j;
-            while e < old.len() {
-                let o = &self.slots[old[e] as usize];
-                if hold_key(&o.ev) != key {
-                    break;
+            while j < old.len() && old[j].0 == key {
+                if value.is_none() {
+                    value = self.slots[old[j].1 as usize].latched;
                 }
-                if value.is_none() && o.ev == next.slots[next.holds_sorted[k] as usize].ev {
-                    value = o.latched;
-                }
-                e += 1;
+                j += 1;
                 work += 1;
             }
-            j = e;
             // every hold of `next` with this key
-            while k < next.holds_sorted.len() {
-                let n = &mut next.slots[next.holds_sorted[k] as usize];
-                if hold_key(&n.ev) != key {
-                    break;
-                }
+            while k < new.len() && new[k].0 == key {
+                let n = &mut next.slots[new[k].1 as usize];
                 if n.latched.is_none() {
                     n.latched = value;
                 }
