@@ -238,7 +238,7 @@ fn started_real_time_at_the_loops_priority_only_the_loop_thread_stays_real_time(
     let out_dir =
         PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("sched-{}", std::process::id()));
     // as a unit with CPUSchedulingPolicy=fifo, CPUSchedulingPriority=<loop's> would start it
-    let mut child = Command::new("chrt")
+    let child = Command::new("chrt")
         .args(["-f", &prio.to_string()])
         .arg(built_bin())
         .args(["run", "--duration", "4s", "--set", &set, "--out"])
