@@ -20,7 +20,7 @@ use crate::telemetry::tick::TickRecord;
 use crate::telemetry::{
     percentile_distribution, ring, summary, Consumer, HistSet, Producer, Summary,
 };
-use crate::wire::{Status, ABI_VERSION};
+use crate::wire::{Status, ABI_VERSION, FAULT_ACK_APPLIED, FAULT_ACK_BUSY, FAULT_ACK_REJECTED};
 
 /// Server errors.
 #[derive(Debug, thiserror::Error)]
@@ -164,11 +164,12 @@ pub fn run(
     opts: &RunOptions,
     sink: &mut dyn RunSink,
 ) -> Result<RunReport, ServerError> {
-    // before anything is opened: a reference model that cannot keep up is a configuration error
-    crate::rt::engine::check_step_budget(cfg, opts.mode).map_err(|err| ServerError::Budget {
-        file: cfg.source.clone(),
-        err,
-    })?;
+    // before any thread starts: only the loop thread may run at the loop's priority
+    match setup::keep_non_rt_thread_below(cfg.server.rt.priority) {
+        Ok(Some(m)) => tracing::info!("{m}"),
+        Ok(None) => {}
+        Err(m) => tracing::warn!("{m}"),
+    }
     // The runtime, and with it the SIGTERM and SIGINT handlers, come first: from here on a
     // stop is caught, whenever it arrives (during set-up, or the moment READY=1 is sent), and
     // ends in the orderly shutdown that writes the report. A signal that arrives before the
@@ -187,6 +188,11 @@ pub fn run(
             .map_err(|e| ServerError::Runtime(format!("SIGINT handler: {e}")))?;
         (term, int)
     };
+    // before any service is opened: a reference model that cannot keep up is a configuration error
+    crate::rt::engine::check_step_budget(cfg, opts.mode).map_err(|err| ServerError::Budget {
+        file: cfg.source.clone(),
+        err,
+    })?;
     let dead = cleanup_dead_nodes(cfg)?;
     if dead > 0 {
         tracing::info!(dead, "removed the resources of dead iceoryx2 nodes");
@@ -234,7 +240,7 @@ pub fn run(
         overrun: rt.overrun,
         max_catch_up_ticks: rt.max_catch_up_ticks,
         halt_after_misses: rt.halt_after_misses,
-        swap_every_wakeups: (1e9 / period_ns as f64).round().max(1.0) as u64,
+        swap_every_wakeups: histogram_swap_wakeups(period_ns, t.report_interval_s),
         max_ticks: None,
     };
     let (ready_tx, ready_rx) = std::sync::mpsc::channel::<Result<SetupReport, ServerError>>();
@@ -351,6 +357,10 @@ pub fn run(
 
     runtime.block_on(async {
         let mut drain = tokio::time::interval(Duration::from_millis(20));
+        // fault-control requests and their answers: a change is answered within a few ms
+        let mut fault_poll = tokio::time::interval(Duration::from_millis(2));
+        fault_poll.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        let mut awaiting_ack: std::collections::VecDeque<u32> = std::collections::VecDeque::new();
         let mut report = tokio::time::interval(report_every);
         let mut status = tokio::time::interval(Duration::from_secs(1));
         let mut keepalive = tokio::time::interval(keepalive_every);
@@ -369,25 +379,6 @@ pub fn run(
                 _ = until_deadline => { break; }
                 _ = drain.tick() => {
                     drain_all(&mut rings, &mut merged, &mut pending_faults, &mut fault_counts, sink);
-                    while faults_old_rx.pop().is_some() {} // old injectors are dropped here, not on the RT thread
-                    if let Some(req) = fault_control.take() {
-                        match req {
-                            Ok(schedule) => {
-                                let toml = schedule.to_toml();
-                                let next = Box::new(FaultInjector::new(&schedule, tick_s));
-                                if faults_tx.try_push(next).is_ok() {
-                                    tracing::info!(events = schedule.events().len(), "fault schedule accepted; applies at the next tick boundary");
-                                    pending_faults.push_back(if schedule.is_empty() { String::new() } else { toml });
-                                } else {
-                                    tracing::warn!("fault schedule dropped: previous changes not yet applied");
-                                }
-                            }
-                            Err(e) => {
-                                fault_counts.rejected += 1;
-                                tracing::warn!("fault schedule rejected: {e}");
-                            }
-                        }
-                    }
                     if !invalid_logged {
                         if let Some(e) = counters_nrt.model_invalid() {
                             invalid_logged = true;
@@ -398,6 +389,45 @@ pub fn run(
                         }
                     }
                     if handle.is_finished() { break; }
+                }
+                _ = fault_poll.tick() => {
+                    // old injectors come back (and are dropped here, not on the RT thread) once
+                    // the RT thread swapped the new one in: answer the request that asked for it
+                    while let Some(old) = faults_old_rx.pop() {
+                        let id = awaiting_ack.pop_front().unwrap_or(0);
+                        let at = old.replaced_at_tick().unwrap_or(0);
+                        if let Err(e) = fault_control.ack(FAULT_ACK_APPLIED, id, at) {
+                            tracing::warn!("fault-ack: {e}");
+                        }
+                    }
+                    if let Some((id, req)) = fault_control.take() {
+                        let now = counters_nrt.ticks.load(Ordering::Relaxed);
+                        let result = match req {
+                            Ok(schedule) => {
+                                let toml = schedule.to_toml();
+                                let next = Box::new(FaultInjector::new(&schedule, tick_s));
+                                if faults_tx.try_push(next).is_ok() {
+                                    tracing::info!(events = schedule.events().len(), "fault schedule accepted; applies at the next tick boundary");
+                                    pending_faults.push_back(if schedule.is_empty() { String::new() } else { toml });
+                                    awaiting_ack.push_back(id);
+                                    None
+                                } else {
+                                    tracing::warn!("fault schedule dropped: previous changes not yet applied");
+                                    Some(FAULT_ACK_BUSY)
+                                }
+                            }
+                            Err(e) => {
+                                fault_counts.rejected += 1;
+                                tracing::warn!("fault schedule rejected: {e}");
+                                Some(FAULT_ACK_REJECTED)
+                            }
+                        };
+                        if let Some(r) = result {
+                            if let Err(e) = fault_control.ack(r, id, now) {
+                                tracing::warn!("fault-ack: {e}");
+                            }
+                        }
+                    }
                 }
                 _ = status.tick() => {
                     let _ = status_pub.publish(&status_of(&counters_nrt, &merged.cumulative, 1, fault_counts));
@@ -565,28 +595,48 @@ fn status_of(c: &SharedCounters, h: &HistSet, state: u32, f: FaultCounts) -> Sta
     }
 }
 
-fn log_interval(c: &SharedCounters, h: &HistSet) {
-    let w = summary(&h.wakeup);
-    let k = summary(&h.compute);
+/// How many wake-ups the real-time thread records into one histogram set before it hands it
+/// to the non-real-time side: a quarter of the report interval, at most a second, at least
+/// one wake-up. So every periodic log line has several sets merged into it, whatever
+/// `telemetry.report_interval_s` is (a swap once a second left every other line of a
+/// half-second interval without samples).
+pub fn histogram_swap_wakeups(period_ns: u64, report_interval_s: f64) -> u64 {
+    let every_ns = (report_interval_s * 1e9 / 4.0).min(1e9);
+    (every_ns / period_ns.max(1) as f64).floor().max(1.0) as u64
+}
+
+/// The text of a periodic log line for the interval histograms `h` and the counters: the
+/// percentiles of wake-up lateness and compute time, or "no samples" for a histogram that
+/// received none in the interval (never a line of zeros that reads like a perfect tick).
+pub fn interval_line(c: &SharedCounters, h: &HistSet) -> String {
+    let pct = |name: &str, hist: &hdrhistogram::Histogram<u64>| {
+        if hist.is_empty() {
+            format!("{name} us: no samples")
+        } else {
+            let s = summary(hist);
+            format!(
+                "{name} us p50 {:.1} p99 {:.1} p99.9 {:.1} max {:.1}",
+                s.p50_us, s.p99_us, s.p999_us, s.max_us
+            )
+        }
+    };
     let ld = |a: &std::sync::atomic::AtomicU64| a.load(Ordering::Relaxed);
-    tracing::info!(
-        "ticks {} | wake-up late us p50 {:.1} p99 {:.1} p99.9 {:.1} max {:.1} | compute us p50 {:.1} p99 {:.1} p99.9 {:.1} max {:.1} | misses os {} ours {} | commands {} rejected {} | watchdog {}{}",
+    format!(
+        "ticks {} | {} | {} | misses os {} ours {} | commands {} rejected {} | watchdog {}{}",
         ld(&c.ticks),
-        w.p50_us,
-        w.p99_us,
-        w.p999_us,
-        w.max_us,
-        k.p50_us,
-        k.p99_us,
-        k.p999_us,
-        k.max_us,
+        pct("wake-up late", &h.wakeup),
+        pct("compute", &h.compute),
         ld(&c.misses_late_wakeup),
         ld(&c.misses_compute_overrun),
         ld(&c.commands_applied),
         ld(&c.commands_rejected),
         ld(&c.watchdog_trips),
         if ld(&c.stale) == 1 { " (STALE)" } else { "" }
-    );
+    )
+}
+
+fn log_interval(c: &SharedCounters, h: &HistSet) {
+    tracing::info!("{}", interval_line(c, h));
 }
 
 /// Writes `summary.json` and one `.hgrm` per histogram into `dir`.
