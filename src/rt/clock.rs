@@ -30,6 +30,57 @@ pub fn thread_cpu_ns() -> u64 {
     clock_ns(libc::CLOCK_THREAD_CPUTIME_ID)
 }
 
+/// The calling thread's resource counters that tell blocking from preemption
+/// (`getrusage(RUSAGE_THREAD)`): one system call, read once per wake-up by the loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ThreadUsage {
+    /// Voluntary context switches (`ru_nvcsw`): the thread blocked (a sleep, a futex, I/O).
+    pub voluntary_switches: u64,
+    /// Involuntary context switches (`ru_nivcsw`): the scheduler took the CPU away.
+    pub involuntary_switches: u64,
+    /// Minor page faults (`ru_minflt`): pages mapped in without I/O.
+    pub minor_faults: u64,
+    /// Major page faults (`ru_majflt`): pages read from disk.
+    pub major_faults: u64,
+}
+
+impl ThreadUsage {
+    /// What changed from `earlier` to `self` (saturating: counters only grow).
+    #[inline]
+    pub fn since(&self, earlier: &ThreadUsage) -> ThreadUsage {
+        ThreadUsage {
+            voluntary_switches: self
+                .voluntary_switches
+                .saturating_sub(earlier.voluntary_switches),
+            involuntary_switches: self
+                .involuntary_switches
+                .saturating_sub(earlier.involuntary_switches),
+            minor_faults: self.minor_faults.saturating_sub(earlier.minor_faults),
+            major_faults: self.major_faults.saturating_sub(earlier.major_faults),
+        }
+    }
+}
+
+/// The calling thread's [`ThreadUsage`] now (all zero if the kernel refuses, which Linux
+/// does not for `RUSAGE_THREAD`).
+#[inline]
+pub fn thread_usage() -> ThreadUsage {
+    // SAFETY: an all-zero rusage is a valid value of this plain C struct.
+    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: `ru` is a valid, writable rusage; RUSAGE_THREAD reports on the calling thread.
+    let rc = unsafe { libc::getrusage(libc::RUSAGE_THREAD, &mut ru) };
+    if rc != 0 {
+        return ThreadUsage::default();
+    }
+    let n = |v: libc::c_long| v.max(0) as u64;
+    ThreadUsage {
+        voluntary_switches: n(ru.ru_nvcsw),
+        involuntary_switches: n(ru.ru_nivcsw),
+        minor_faults: n(ru.ru_minflt),
+        major_faults: n(ru.ru_majflt),
+    }
+}
+
 /// Sleeps until CLOCK_MONOTONIC reaches `deadline_ns` (returns at once if it has). Retries
 /// when a signal interrupts the sleep, so it never returns early.
 #[inline]
@@ -66,5 +117,18 @@ mod tests {
         assert!(monotonic_ns() >= deadline);
         // a deadline in the past returns at once without error
         sleep_until_ns(start);
+    }
+
+    #[test]
+    fn a_blocking_sleep_is_a_voluntary_switch() {
+        let before = thread_usage();
+        sleep_until_ns(monotonic_ns() + 2_000_000);
+        let d = thread_usage().since(&before);
+        assert!(d.voluntary_switches >= 1, "{d:?}");
+        // a deadline in the past does not block
+        let before = thread_usage();
+        sleep_until_ns(monotonic_ns().saturating_sub(1_000_000));
+        let d = thread_usage().since(&before);
+        assert_eq!(d.voluntary_switches, 0, "{d:?}");
     }
 }

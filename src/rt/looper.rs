@@ -6,7 +6,7 @@
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
-use super::clock::{monotonic_ns, sleep_until_ns, thread_cpu_ns};
+use super::clock::{monotonic_ns, sleep_until_ns, thread_cpu_ns, thread_usage, ThreadUsage};
 use super::engine::{Engine, Received};
 use crate::config::OverrunPolicy;
 use crate::faults::FaultInjector;
@@ -43,6 +43,9 @@ pub struct SharedCounters {
     pub misses_late_wakeup: AtomicU64,
     /// Missed cycles from compute overruns (ours).
     pub misses_compute_overrun: AtomicU64,
+    /// Of the missed cycles above, those where the feedback went out after the next deadline
+    /// (counted in the OS's or our column by the same rule).
+    pub misses_late_response: AtomicU64,
     /// Valid commands applied.
     pub commands_applied: AtomicU64,
     /// Commands rejected.
@@ -108,7 +111,10 @@ impl RtLoop {
         let start = monotonic_ns();
         let mut deadline = start + period;
         let mut prev_wake = start;
-        let mut prev_compute = 0u64;
+        let mut prev_usage = thread_usage();
+        // the previous tick's work, judged at the next wake-up (its context switches are
+        // known only then)
+        let mut prev: Option<PrevTick> = None;
         let mut misses_total = 0u64;
         let mut wakeups = 0u64;
         let exit = loop {
@@ -122,35 +128,34 @@ impl RtLoop {
             }
             sleep_until_ns(deadline);
             let wake = monotonic_ns();
+            // the one getrusage per tick: switches since the last wake-up
+            let usage = thread_usage();
+            let switched = usage.since(&prev_usage);
+            prev_usage = usage;
             wakeups += 1;
             let lateness = wake.saturating_sub(deadline);
             let missed = lateness / period;
             let cpu_start = thread_cpu_ns();
-            // Ours when the previous tick's own work took a whole period or more both in thread
-            // CPU time and in wall time: CPU time below a period means we were preempted (the
-            // OS's), and on a VM a host stall can be booked as CPU time larger than the wall
-            // time it spanned, which is not ours either. Otherwise the OS woke us late.
-            let cause = if missed == 0 {
-                MissCause::None
-            } else if prev_compute >= period {
-                MissCause::ComputeOverrun
-            } else {
-                MissCause::LateWakeup
-            };
+            let late_response = prev.is_some_and(|p| p.late_response);
+            let cause = blame(missed, late_response, prev.as_ref(), deadline, switched, period);
+            let misses_now = missed + late_response as u64;
             match cause {
                 MissCause::LateWakeup => {
                     counters
                         .misses_late_wakeup
-                        .fetch_add(missed, Ordering::Relaxed);
+                        .fetch_add(misses_now, Ordering::Relaxed);
                 }
                 MissCause::ComputeOverrun => {
                     counters
                         .misses_compute_overrun
-                        .fetch_add(missed, Ordering::Relaxed);
+                        .fetch_add(misses_now, Ordering::Relaxed);
                 }
                 MissCause::None => {}
             }
-            misses_total += missed;
+            if late_response {
+                counters.misses_late_response.fetch_add(1, Ordering::Relaxed);
+            }
+            misses_total += misses_now;
             engine.deadline_misses = misses_total;
             self.hist.wakeup.saturating_record(lateness.max(1));
             if wakeups > 1 {
@@ -183,13 +188,22 @@ impl RtLoop {
                 }
             }
 
-            // 2. step (catch-up: extra steps for the missed cycles)
+            // 2. step (catch-up: extra steps for the missed cycles). The deadline this wake-up
+            // serves is the latest one passed; step i of n stands for deadline
+            // `served - (n - 1 - i) * period`, and the command goes in at the step whose
+            // deadline is the first at or after its arrival (its send time), as if it had been
+            // received on time; the steps before it keep the previous command.
+            let served = deadline + missed * period;
             let steps = 1 + match s.overrun {
                 OverrunPolicy::CatchUp => missed.min(s.max_catch_up_ticks as u64),
                 OverrunPolicy::Skip => 0,
             };
-            let mut out = engine.tick(cmd.as_ref(), missed > 0);
-            for _ in 1..steps {
+            let apply_at = cmd
+                .as_ref()
+                .map_or(0, |c| catch_up_step(c.send_time_ns, wake, served, steps, period));
+            let overrun = misses_now > 0;
+            let mut out = engine.tick(if apply_at == 0 { cmd.as_ref() } else { None }, overrun);
+            for i in 1..steps {
                 let mut rec = TickRecord {
                     deadline_ns: deadline,
                     wake_ns: wake,
@@ -208,8 +222,9 @@ impl RtLoop {
                 if !ch.records.push(rec) {
                     counters.records_dropped.fetch_add(1, Ordering::Relaxed);
                 }
-                out = engine.tick(None, true);
+                out = engine.tick(if apply_at == i { cmd.as_ref() } else { None }, true);
             }
+            let last_has_cmd = apply_at + 1 == steps;
             let t_step = monotonic_ns();
 
             // 3. publish
@@ -218,6 +233,9 @@ impl RtLoop {
             if io.publish(&fb).is_err() {
                 counters.ipc_errors.fetch_add(1, Ordering::Relaxed);
             }
+            // the response the device under test sees: feedback out, minus the deadline served
+            let t_fb = monotonic_ns();
+            let response = t_fb.saturating_sub(served);
             if let Some(sh) = &out.shadow {
                 if io.publish_shadow(sh).is_err() {
                     counters.ipc_errors.fetch_add(1, Ordering::Relaxed);
@@ -235,6 +253,7 @@ impl RtLoop {
             h.phase_publish
                 .saturating_record(end.saturating_sub(t_step).max(1));
             h.compute.saturating_record(end.saturating_sub(wake).max(1));
+            h.response.saturating_record(response.max(1));
             if fb.command_send_time_ns != 0 && out.received == Received::Applied {
                 h.command_age
                     .saturating_record(wake.saturating_sub(fb.command_send_time_ns).max(1));
@@ -248,14 +267,14 @@ impl RtLoop {
                 publish_ns: sat32(end - t_step),
                 missed_before: sat32(missed),
                 miss_cause: cause,
-                rx: if steps == 1 {
+                rx: if last_has_cmd {
                     rx_kind(out.received)
                 } else {
                     RxKind::None
                 },
                 published: true,
-                commands_drained: if steps == 1 { drained } else { 0 },
-                command_rx: if steps == 1 {
+                commands_drained: if last_has_cmd { drained } else { 0 },
+                command_rx: if last_has_cmd {
                     cmd.unwrap_or(Command::default())
                 } else {
                     Command::default()
@@ -286,13 +305,35 @@ impl RtLoop {
             if s.swap_every_wakeups > 0 && wakeups.is_multiple_of(s.swap_every_wakeups) {
                 self.swap_histograms(ch);
             }
-            prev_compute = cpu_ns.min(end.saturating_sub(wake));
             // next deadline: keep the phase, skipping the cycles already missed
-            deadline += period * (missed + 1);
+            deadline = served + period;
+            prev = Some(PrevTick {
+                wall_ns: end.saturating_sub(wake),
+                cpu_ns,
+                end_ns: end,
+                // published after the deadline it had to meet (the next one)
+                late_response: t_fb > deadline,
+            });
             if s.halt_after_misses > 0 && misses_total >= s.halt_after_misses {
                 break LoopExit::HaltedOnMisses;
             }
         };
+        // the last tick's late response, if any, is judged now (no sleep since its work)
+        if let Some(p) = prev.filter(|p| p.late_response) {
+            let switched = thread_usage().since(&prev_usage);
+            match blame(0, true, Some(&p), deadline, switched, period) {
+                MissCause::ComputeOverrun => {
+                    counters
+                        .misses_compute_overrun
+                        .fetch_add(1, Ordering::Relaxed);
+                }
+                _ => {
+                    counters.misses_late_wakeup.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+            counters.misses_late_response.fetch_add(1, Ordering::Relaxed);
+            engine.deadline_misses = misses_total + 1;
+        }
         // hand over what is left
         self.swap_histograms(ch);
         exit
@@ -310,6 +351,114 @@ impl RtLoop {
             debug_assert!(pushed);
         }
     }
+}
+
+/// The previous tick's work, as the next wake-up judges it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PrevTick {
+    /// Wall time of its work, wake-up to the end of publishing, ns.
+    pub wall_ns: u64,
+    /// Thread CPU time of its work, ns.
+    pub cpu_ns: u64,
+    /// When its work ended, CLOCK_MONOTONIC ns.
+    pub end_ns: u64,
+    /// Its feedback went out after the deadline it had to meet (the next one).
+    pub late_response: bool,
+}
+
+/// Whose fault the misses found at a wake-up are: `missed` whole cycles slept through, plus
+/// one if the previous tick's feedback went out late (`late_response`).
+///
+/// `deadline_ns` is the deadline this wake-up was for, `switched` what `getrusage` counted on
+/// this thread since the previous wake-up, `prev` the previous tick's work.
+///
+/// - When the previous tick's work ended before this deadline, the thread then slept (one
+///   voluntary switch) and the wake-up came late: the OS's ([`MissCause::LateWakeup`]).
+/// - Otherwise the work itself ran into this deadline, so the sleep returned at once and every
+///   voluntary switch since the last wake-up happened inside our work: if there was one, the
+///   thread blocked in our code (a futex, a page fault, an iceoryx2 retry, a sleep) and the
+///   miss is ours ([`MissCause::ComputeOverrun`]). Ours too when the work ran a whole period
+///   both in thread CPU time and in wall time (CPU-bound). What remains is a tick that was
+///   only preempted (involuntary switches, or a VM stall): the OS's.
+pub fn blame(
+    missed: u64,
+    late_response: bool,
+    prev: Option<&PrevTick>,
+    deadline_ns: u64,
+    switched: ThreadUsage,
+    period_ns: u64,
+) -> MissCause {
+    if missed == 0 && !late_response {
+        return MissCause::None;
+    }
+    let Some(p) = prev else {
+        return MissCause::LateWakeup; // before the first tick: only the OS ran
+    };
+    if p.end_ns < deadline_ns {
+        return MissCause::LateWakeup;
+    }
+    if switched.voluntary_switches > 0 || p.cpu_ns.min(p.wall_ns) >= period_ns {
+        MissCause::ComputeOverrun
+    } else {
+        MissCause::LateWakeup
+    }
+}
+
+/// Which of `steps` model steps run at one wake-up gets a command sent at `send_time_ns`:
+/// step `i` stands for deadline `served_ns - (steps - 1 - i) * period_ns`, and the command
+/// goes in at the first step whose deadline is at or after its arrival, as if it had been
+/// received on time. A send time of 0, or one after the wake-up (a clock the plant cannot
+/// trust), counts as arriving at the wake-up: the last step.
+pub fn catch_up_step(
+    send_time_ns: u64,
+    wake_ns: u64,
+    served_ns: u64,
+    steps: u64,
+    period_ns: u64,
+) -> u64 {
+    let last = steps.saturating_sub(1);
+    let arrival = if send_time_ns == 0 || send_time_ns > wake_ns {
+        wake_ns
+    } else {
+        send_time_ns
+    };
+    let first_deadline = served_ns.saturating_sub(last * period_ns);
+    if arrival <= first_deadline {
+        return 0;
+    }
+    (arrival - first_deadline).div_ceil(period_ns.max(1)).min(last)
+}
+
+/// The most catch-up steps that fit in one period for a model whose step takes `step_ns`
+/// (measured): all `1 + n` steps of a wake-up must fit in `budget_pct` percent of the period,
+/// so `n = floor(period * budget_pct / 100 / step_ns) - 1`, never above `requested`.
+pub fn catch_up_bound(requested: u32, period_ns: u64, step_ns: u64, budget_pct: u64) -> u32 {
+    let budget = period_ns.saturating_mul(budget_pct) / 100;
+    let fit = budget / step_ns.max(1);
+    (fit.saturating_sub(1).min(u32::MAX as u64) as u32).min(requested)
+}
+
+/// Share of the period the steps of one wake-up may use, percent (the rest is left for a
+/// late wake-up, receiving and publishing).
+pub const CATCH_UP_BUDGET_PCT: u64 = 50;
+
+/// Measures one model step of `engine`'s model (on a copy, off the real-time thread): the
+/// median of `samples` timed ticks after as many warm-up ticks, ns (at least 1).
+pub fn measure_step_ns(engine: &Engine, samples: usize) -> u64 {
+    let mut e = engine.clone();
+    let n = samples.max(1);
+    for _ in 0..n {
+        e.tick(None, false);
+    }
+    let mut t: Vec<u64> = (0..n)
+        .map(|_| {
+            let t0 = monotonic_ns();
+            std::hint::black_box(e.tick(None, false));
+            monotonic_ns().saturating_sub(t0)
+        })
+        .collect();
+    t.sort_unstable();
+    t[n / 2].max(1)
 }
 
 #[inline]

@@ -23,10 +23,14 @@ pub struct HistSet {
     pub phase_publish: Histogram<u64>,
     /// Age of the command applied: wake-up time - the command's send time.
     pub command_age: Histogram<u64>,
+    /// Response time: when the feedback was out (its publish returned) minus the deadline
+    /// of the tick it answers: what the device under test sees. Above one period, the
+    /// feedback missed the next deadline.
+    pub response: Histogram<u64>,
 }
 
 /// Names of the histograms, in [`HistSet::all`] order.
-pub const HIST_NAMES: [&str; 7] = [
+pub const HIST_NAMES: [&str; 8] = [
     "wakeup_latency",
     "period",
     "compute",
@@ -34,6 +38,7 @@ pub const HIST_NAMES: [&str; 7] = [
     "phase_step",
     "phase_publish",
     "command_age",
+    "response",
 ];
 
 impl HistSet {
@@ -51,11 +56,12 @@ impl HistSet {
             phase_step: h(),
             phase_publish: h(),
             command_age: h(),
+            response: h(),
         }
     }
 
     /// All histograms with their names.
-    pub fn all(&self) -> [(&'static str, &Histogram<u64>); 7] {
+    pub fn all(&self) -> [(&'static str, &Histogram<u64>); 8] {
         [
             (HIST_NAMES[0], &self.wakeup),
             (HIST_NAMES[1], &self.period),
@@ -64,10 +70,11 @@ impl HistSet {
             (HIST_NAMES[4], &self.phase_step),
             (HIST_NAMES[5], &self.phase_publish),
             (HIST_NAMES[6], &self.command_age),
+            (HIST_NAMES[7], &self.response),
         ]
     }
 
-    fn all_mut(&mut self) -> [&mut Histogram<u64>; 7] {
+    fn all_mut(&mut self) -> [&mut Histogram<u64>; 8] {
         [
             &mut self.wakeup,
             &mut self.period,
@@ -76,6 +83,7 @@ impl HistSet {
             &mut self.phase_step,
             &mut self.phase_publish,
             &mut self.command_age,
+            &mut self.response,
         ]
     }
 
