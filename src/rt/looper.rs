@@ -474,3 +474,122 @@ fn rx_kind(r: Received) -> RxKind {
         Received::Rejected(_) => RxKind::Rejected,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const P: u64 = 1_000_000;
+
+    fn switches(voluntary: u64, involuntary: u64) -> ThreadUsage {
+        ThreadUsage {
+            voluntary_switches: voluntary,
+            involuntary_switches: involuntary,
+            ..ThreadUsage::default()
+        }
+    }
+
+    #[test]
+    fn blame_tells_blocking_from_preemption() {
+        let d = 10 * P; // the deadline of this wake-up
+        let quick = PrevTick {
+            wall_ns: 50_000,
+            cpu_ns: 40_000,
+            end_ns: d - P + 50_000,
+            late_response: false,
+        };
+        // a genuinely late wake-up: the work ended in time, the thread slept (one voluntary
+        // switch, or more if it was woken spuriously), the OS woke it two periods late
+        for v in [1, 2] {
+            assert_eq!(
+                blame(2, false, Some(&quick), d, switches(v, 3), P),
+                MissCause::LateWakeup
+            );
+        }
+        // nothing missed: no cause
+        assert_eq!(
+            blame(0, false, Some(&quick), d, switches(1, 0), P),
+            MissCause::None
+        );
+        // the work ran into the deadline and blocked inside (the sleep did not block)
+        let blocked = PrevTick {
+            wall_ns: 5 * P,
+            cpu_ns: 30_000,
+            end_ns: d + 4 * P,
+            late_response: true,
+        };
+        assert_eq!(
+            blame(4, true, Some(&blocked), d, switches(1, 0), P),
+            MissCause::ComputeOverrun
+        );
+        // the same wall time without a voluntary switch and little CPU: only preempted
+        assert_eq!(
+            blame(4, true, Some(&blocked), d, switches(0, 5), P),
+            MissCause::LateWakeup
+        );
+        // CPU-bound for a period: ours even when also preempted
+        let burning = PrevTick {
+            cpu_ns: 5 * P,
+            ..blocked
+        };
+        assert_eq!(
+            blame(4, true, Some(&burning), d, switches(0, 5), P),
+            MissCause::ComputeOverrun
+        );
+        // a late response alone (the next wake-up missed no whole cycle) is blamed the same way
+        let late = PrevTick {
+            wall_ns: 1_300_000,
+            cpu_ns: 20_000,
+            end_ns: d + 300_000,
+            late_response: true,
+        };
+        assert_eq!(
+            blame(0, true, Some(&late), d, switches(1, 0), P),
+            MissCause::ComputeOverrun
+        );
+        assert_eq!(
+            blame(0, true, Some(&late), d, switches(0, 2), P),
+            MissCause::LateWakeup
+        );
+        // before any tick only the OS ran
+        assert_eq!(blame(3, false, None, d, switches(0, 0), P), MissCause::LateWakeup);
+    }
+
+    #[test]
+    fn a_late_command_goes_in_where_it_arrived() {
+        let served = 100 * P; // deadlines 96..=100 ms, 5 steps
+        let wake = served + 300_000;
+        assert_eq!(catch_up_step(96 * P - 1, wake, served, 5, P), 0);
+        assert_eq!(catch_up_step(96 * P, wake, served, 5, P), 0);
+        assert_eq!(catch_up_step(96 * P + 1, wake, served, 5, P), 1);
+        assert_eq!(catch_up_step(98 * P + 500_000, wake, served, 5, P), 3);
+        assert_eq!(catch_up_step(served + 1, wake, served, 5, P), 4);
+        // no send time, or one from a clock ahead of ours: arrived at the wake-up
+        assert_eq!(catch_up_step(0, wake, served, 5, P), 4);
+        assert_eq!(catch_up_step(wake + 1, wake, served, 5, P), 4);
+        // one step: always that one
+        assert_eq!(catch_up_step(1, wake, served, 1, P), 0);
+    }
+
+    #[test]
+    fn catch_up_is_bounded_by_what_fits_in_a_period() {
+        // 0.2 us steps: the requested 10 fit
+        assert_eq!(catch_up_bound(10, P, 200, 50), 10);
+        // 150 us steps: 500 us hold 3 steps, so 2 extra
+        assert_eq!(catch_up_bound(10, P, 150_000, 50), 2);
+        // a step longer than the budget: no catch-up
+        assert_eq!(catch_up_bound(10, P, 600_000, 50), 0);
+        // the reference model at its substeps: whatever the request, the steps fit
+        let cfg = crate::config::HilConfig::load(
+            std::path::Path::new("hil-config/gt-fuel.toml"),
+            &[],
+        )
+        .expect("config");
+        let engine = Engine::new(&cfg, crate::rt::engine::PlantMode::Reference);
+        let step = measure_step_ns(&engine, 5);
+        let n = catch_up_bound(1_000_000, P, step, CATCH_UP_BUDGET_PCT);
+        assert!(n < 1_000_000);
+        assert!((n as u64 + 1) * step <= P * CATCH_UP_BUDGET_PCT / 100, "{n} x {step} ns");
+        assert_eq!(engine.ticks(), 0, "measured on a copy");
+    }
+}
