@@ -87,6 +87,9 @@ pub struct RunReport {
     pub misses_late_wakeup: u64,
     /// Missed cycles from compute overruns (ours).
     pub misses_compute_overrun: u64,
+    /// Of the missed cycles, those where the feedback went out after the next deadline
+    /// (counted in the two above by the same blame rule).
+    pub misses_late_response: u64,
     /// Valid commands applied.
     pub commands_applied: u64,
     /// Commands rejected.
@@ -182,10 +185,33 @@ pub fn run(
         None
     };
 
+    // catch-up may run only as many extra steps as fit in a period for this model
+    let mut catch_up_warning = None;
+    let mut max_catch_up_ticks = rt.max_catch_up_ticks;
+    if rt.overrun == OverrunPolicy::CatchUp {
+        let probe = Engine::with_faults(cfg, opts.mode, &opts.faults);
+        let step_ns = crate::rt::looper::measure_step_ns(&probe, 20);
+        let bound = crate::rt::looper::catch_up_bound(
+            max_catch_up_ticks,
+            period_ns,
+            step_ns,
+            crate::rt::looper::CATCH_UP_BUDGET_PCT,
+        );
+        if bound < max_catch_up_ticks {
+            catch_up_warning = Some(format!(
+                "rt.max_catch_up_ticks = {max_catch_up_ticks} lowered to {bound}: a {} model step takes {:.1} us, and a wake-up's steps must fit in {}% of the {:.0} us period",
+                opts.mode.as_str(),
+                step_ns as f64 / 1e3,
+                crate::rt::looper::CATCH_UP_BUDGET_PCT,
+                period_ns as f64 / 1e3
+            ));
+            max_catch_up_ticks = bound;
+        }
+    }
     let settings = LoopSettings {
         period_ns,
         overrun: rt.overrun,
-        max_catch_up_ticks: rt.max_catch_up_ticks,
+        max_catch_up_ticks,
         halt_after_misses: rt.halt_after_misses,
         swap_every_wakeups: (1e9 / period_ns as f64).round().max(1.0) as u64,
         max_ticks: None,
@@ -252,6 +278,8 @@ pub fn run(
         let _ = handle.join();
         return Err(ServerError::Sink(e));
     }
+    let mut setup_report = setup_report;
+    setup_report.warnings.extend(catch_up_warning);
     for w in &setup_report.warnings {
         tracing::warn!("{w}");
     }
@@ -408,6 +436,7 @@ pub fn run(
         wakeups: ld(&c.wakeups),
         misses_late_wakeup: ld(&c.misses_late_wakeup),
         misses_compute_overrun: ld(&c.misses_compute_overrun),
+        misses_late_response: ld(&c.misses_late_response),
         commands_applied: ld(&c.commands_applied),
         commands_rejected: ld(&c.commands_rejected),
         watchdog_trips: ld(&c.watchdog_trips),
@@ -503,6 +532,9 @@ fn status_of(c: &SharedCounters, h: &HistSet, state: u32, f: FaultCounts) -> Sta
         records_dropped: ld(&c.records_dropped),
         fault_changes_applied: f.applied,
         fault_changes_rejected: f.rejected,
+        misses_late_response: ld(&c.misses_late_response),
+        response_p99_ns: q(&h.response, 0.99),
+        response_max_ns: h.response.max(),
     }
 }
 
@@ -562,8 +594,8 @@ pub fn report_text(r: &RunReport) -> String {
     );
     let _ = writeln!(
         s,
-        "missed cycles: {} late wake-up (OS), {} compute overrun (ours); commands applied {}, rejected {}; watchdog trips {}; records dropped {}",
-        r.misses_late_wakeup, r.misses_compute_overrun, r.commands_applied, r.commands_rejected, r.watchdog_trips, r.records_dropped
+        "missed cycles: {} late wake-up (OS), {} compute overrun (ours), of which {} late responses; commands applied {}, rejected {}; watchdog trips {}; records dropped {}",
+        r.misses_late_wakeup, r.misses_compute_overrun, r.misses_late_response, r.commands_applied, r.commands_rejected, r.watchdog_trips, r.records_dropped
     );
     let _ = writeln!(
         s,

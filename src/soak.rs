@@ -213,15 +213,18 @@ pub fn run(cfg: &HilConfig, opts: &SoakOptions) -> Result<SoakReport, SoakError>
             let s = watcher.as_ref().and_then(|w| w.newest().ok().flatten());
             let line = match s {
                 Some(s) => format!(
-                    "soak: {:5.1}% {:.0}/{:.0} s | ticks {} | misses os {} ours {} | wake-up p99 {:.1} us max {:.1} us | commands {} rejected {}",
+                    "soak: {:5.1}% {:.0}/{:.0} s | ticks {} | misses os {} ours {} (late responses {}) | wake-up p99 {:.1} us max {:.1} us | response p99 {:.1} us max {:.1} us | commands {} rejected {}",
                     100.0 * el / total,
                     el,
                     total,
                     s.ticks,
                     s.misses_late_wakeup,
                     s.misses_compute_overrun,
+                    s.misses_late_response,
                     s.wakeup_p99_ns as f64 / 1e3,
                     s.wakeup_max_ns as f64 / 1e3,
+                    s.response_p99_ns as f64 / 1e3,
+                    s.response_max_ns as f64 / 1e3,
                     s.commands_received,
                     s.commands_rejected
                 ),
@@ -298,6 +301,7 @@ pub fn run(cfg: &HilConfig, opts: &SoakOptions) -> Result<SoakReport, SoakError>
 
 fn checks(t: &SoakSettings, plant: &serde_json::Value, ctl: &serde_json::Value) -> Vec<Check> {
     let ticks = plant["ticks"].as_f64().unwrap_or(0.0).max(1.0);
+    let period_us = plant["period_ns"].as_f64().unwrap_or(f64::NAN) / 1e3;
     let late = plant["misses_late_wakeup"].as_f64().unwrap_or(f64::NAN);
     let ours = plant["misses_compute_overrun"].as_f64().unwrap_or(f64::NAN);
     let c = |name, value: f64, limit: f64| Check {
@@ -322,6 +326,14 @@ fn checks(t: &SoakSettings, plant: &serde_json::Value, ctl: &serde_json::Value) 
             hist_field(plant, "wakeup_latency", "p99_us"),
             t.max_wakeup_p99_us,
         ),
+        // the feedback must be out before the next deadline: a response above one period
+        // is a late response (counted as a miss above as well). The response includes the
+        // wake-up lateness, so the limit is never stricter than the wake-up one.
+        c(
+            "response time p99 (us)",
+            hist_field(plant, "response", "p99_us"),
+            period_us.max(t.max_wakeup_p99_us),
+        ),
         c(
             "controller round trip p99 (us)",
             ctl["round_trip"]["p99_us"].as_f64().unwrap_or(f64::NAN),
@@ -343,12 +355,13 @@ pub fn report_text(r: &SoakReport) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "soak: {:.0} s, {} ticks ({} wake-ups), missed cycles {} late wake-up (OS) + {} compute overrun (ours), commands {} rejected {}, watchdog trips {}, records dropped {}",
+        "soak: {:.0} s, {} ticks ({} wake-ups), missed cycles {} late wake-up (OS) + {} compute overrun (ours), of which {} late responses, commands {} rejected {}, watchdog trips {}, records dropped {}",
         r.duration_s,
         p["ticks"],
         p["wakeups"],
         p["misses_late_wakeup"],
         p["misses_compute_overrun"],
+        p["misses_late_response"],
         p["commands_applied"],
         p["commands_rejected"],
         p["watchdog_trips"],
@@ -412,11 +425,13 @@ pub fn read_hgrm(path: &Path) -> Vec<(f64, f64)> {
 }
 
 /// Writes `latency.svg`: latency against percentile (log scale of 1/(1-p)), as the usual
-/// HdrHistogram plotters draw it, for wake-up, compute, command age and the round trip.
+/// HdrHistogram plotters draw it, for wake-up, compute, response, command age and the round
+/// trip.
 pub fn plot_latency(out: &Path) -> Result<(), String> {
     let series = [
         ("wake-up lateness", out.join("plant/wakeup_latency.hgrm")),
         ("compute", out.join("plant/compute.hgrm")),
+        ("response", out.join("plant/response.hgrm")),
         ("command age", out.join("plant/command_age.hgrm")),
         (
             "controller round trip",
@@ -562,4 +577,35 @@ pub fn plot_response(
     .map_err(|e| e.to_string())?;
     root.present().map_err(|e| e.to_string())?;
     Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plant(response_p99_us: f64) -> serde_json::Value {
+        let h = |p99: f64| serde_json::json!({"count": 1000, "p50_us": 1.0, "p99_us": p99,
+            "p999_us": p99, "max_us": p99, "mean_us": 1.0});
+        serde_json::json!({
+            "period_ns": 1_000_000u64, "ticks": 1000, "misses_late_wakeup": 0,
+            "misses_compute_overrun": 0, "misses_late_response": 0,
+            "histograms": [["wakeup_latency", h(50.0)], ["response", h(response_p99_us)]],
+        })
+    }
+
+    #[test]
+    fn a_response_beyond_the_period_fails_the_soak() {
+        let t = crate::config::ServerSettings::defaults("x").soak;
+        let ctl = serde_json::json!({"round_trip": {"p99_us": 10.0}, "tracking_rms_m": 0.0});
+        let find = |cs: &[Check]| {
+            cs.iter()
+                .find(|c| c.name == "response time p99 (us)")
+                .cloned()
+                .expect("a response check")
+        };
+        let ok = find(&checks(&t, &plant(300.0), &ctl));
+        assert!(ok.pass && ok.limit == 1000.0, "{ok:?}");
+        let late = find(&checks(&t, &plant(1200.0), &ctl));
+        assert!(!late.pass, "{late:?}");
+    }
 }

@@ -86,7 +86,7 @@ typedef struct ehas_shadow {
     double position_diff_m;
 } ehas_shadow;
 
-/* <prefix>/status: about once a second. 112 bytes. */
+/* <prefix>/status: about once a second. 136 bytes. */
 typedef struct ehas_status {
     uint32_t version;
     uint32_t state;                /* 1 running, 2 stopping */
@@ -103,6 +103,9 @@ typedef struct ehas_status {
     uint64_t records_dropped;
     uint64_t fault_changes_applied;
     uint64_t fault_changes_rejected;
+    uint64_t misses_late_response;  /* of the misses: feedback after the next deadline */
+    uint64_t response_p99_ns;       /* feedback out - tick deadline */
+    uint64_t response_max_ns;
 } ehas_status;
 
 #define EHAS_ACK_TYPE_NAME "ehas_hil::Ack_v1"

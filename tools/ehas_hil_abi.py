@@ -97,7 +97,7 @@ class Shadow(ctypes.Structure):
 
 
 class Status(ctypes.Structure):
-    """<prefix>/status: about once a second (112 bytes)."""
+    """<prefix>/status: about once a second (136 bytes)."""
 
     _fields_ = [
         ("version", u32),
@@ -115,6 +115,9 @@ class Status(ctypes.Structure):
         ("records_dropped", u64),
         ("fault_changes_applied", u64),
         ("fault_changes_rejected", u64),
+        ("misses_late_response", u64),
+        ("response_p99_ns", u64),
+        ("response_max_ns", u64),
     ]
 
     @staticmethod

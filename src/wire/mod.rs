@@ -194,7 +194,7 @@ pub struct Shadow {
 }
 
 /// Plant status, published about once a second by the non-real-time side (service
-/// `<prefix>/status`). 112 bytes.
+/// `<prefix>/status`). 136 bytes.
 ///
 /// | offset | type | field | unit | meaning |
 /// |---|---|---|---|---|
@@ -213,6 +213,9 @@ pub struct Shadow {
 /// | 88 | u64 | records_dropped | - | telemetry records dropped (ring full) |
 /// | 96 | u64 | fault_changes_applied | - | fault schedule changes applied while running |
 /// | 104 | u64 | fault_changes_rejected | - | fault schedule changes rejected (invalid) |
+/// | 112 | u64 | misses_late_response | - | of the missed cycles, feedback published after the next deadline |
+/// | 120 | u64 | response_p99_ns | ns | response time (feedback out - tick deadline) p99 since start |
+/// | 128 | u64 | response_max_ns | ns | response time max since start |
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]
 #[type_name("ehas_hil::Status_v1")]
@@ -247,6 +250,12 @@ pub struct Status {
     pub fault_changes_applied: u64,
     /// Fault schedule changes rejected.
     pub fault_changes_rejected: u64,
+    /// Of the missed cycles, those where the feedback went out after the next deadline.
+    pub misses_late_response: u64,
+    /// Response time (feedback published minus the tick's deadline) p99, ns.
+    pub response_p99_ns: u64,
+    /// Response time max, ns.
+    pub response_max_ns: u64,
 }
 
 /// A client's acknowledgement of a feedback sample (service `<prefix>/ack`), used by
@@ -393,7 +402,9 @@ pub fn layouts() -> [(&'static str, &'static str, usize, &'static [FieldLayout])
                 commands_received: "uint64_t", commands_rejected: "uint64_t",
                 watchdog_trips: "uint64_t", wakeup_p99_ns: "uint64_t", wakeup_max_ns: "uint64_t",
                 compute_p99_ns: "uint64_t", compute_max_ns: "uint64_t", records_dropped: "uint64_t",
-                fault_changes_applied: "uint64_t", fault_changes_rejected: "uint64_t"),
+                fault_changes_applied: "uint64_t", fault_changes_rejected: "uint64_t",
+                misses_late_response: "uint64_t", response_p99_ns: "uint64_t",
+                response_max_ns: "uint64_t"),
         ),
         (
             "Ack",
@@ -413,7 +424,7 @@ mod tests {
         assert_eq!(std::mem::size_of::<Command>(), 56);
         assert_eq!(std::mem::size_of::<Feedback>(), 144);
         assert_eq!(std::mem::size_of::<Shadow>(), 88);
-        assert_eq!(std::mem::size_of::<Status>(), 112);
+        assert_eq!(std::mem::size_of::<Status>(), 136);
         assert_eq!(std::mem::size_of::<Ack>(), 16);
         assert_eq!(
             std::mem::size_of::<FaultControl>(),
