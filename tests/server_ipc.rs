@@ -28,6 +28,8 @@ fn closed_loop_reaches_the_reference_and_shutdown_writes_the_report() {
     let mut plant = rig.spawn_plant("plant", &[], &[]);
     // the example controller follows closed-step (10 -> 40 mm), 1500 feedback samples
     let mut ctl = rig.spawn_controller("ctl", &["--max-feedback", "1500"]);
+    let watch = ehas_hil::ipc::iox::StatusWatcher::connect(&rig.config(&[]), "status-watch", T)
+        .expect("status service");
     assert_eq!(
         ctl.wait(Duration::from_secs(60)),
         Some(0),
@@ -48,6 +50,16 @@ fn closed_loop_reaches_the_reference_and_shutdown_writes_the_report() {
         "{report}"
     );
 
+    // a status sample from the run (published about once a second)
+    let mut status = None;
+    let t0 = std::time::Instant::now();
+    while status.is_none() && t0.elapsed() < T {
+        status = watch.newest().expect("status");
+        if status.is_none() {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+    let status = status.expect("a status sample");
     plant.signal(libc::SIGTERM);
     assert_eq!(
         plant.wait(T),
@@ -72,6 +84,20 @@ fn closed_loop_reaches_the_reference_and_shutdown_writes_the_report() {
     assert!(
         plant.stdout_text().contains("missed cycles:"),
         "final report printed"
+    );
+    // the response time (feedback out - tick deadline): one sample per published feedback,
+    // in summary.json and its own .hgrm, and the status service carried it
+    let response = summary["histograms"]
+        .as_array()
+        .and_then(|hs| hs.iter().find(|h| h[0] == "response"))
+        .expect("a response histogram");
+    assert_eq!(response[1]["count"], summary["wakeups"], "{summary}");
+    assert!(summary["misses_late_response"].is_u64(), "{summary}");
+    let hgrm = std::fs::read_to_string(rig.dir.join("plant/response.hgrm")).expect("hgrm");
+    assert!(hgrm.contains("#[Max"), "{hgrm}");
+    assert!(
+        status.response_max_ns > 0 && status.response_p99_ns <= status.response_max_ns,
+        "{status:?}"
     );
 }
 
