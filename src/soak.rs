@@ -584,8 +584,10 @@ mod tests {
     use super::*;
 
     fn plant(response_p99_us: f64) -> serde_json::Value {
-        let h = |p99: f64| serde_json::json!({"count": 1000, "p50_us": 1.0, "p99_us": p99,
-            "p999_us": p99, "max_us": p99, "mean_us": 1.0});
+        let h = |p99: f64| {
+            serde_json::json!({"count": 1000, "p50_us": 1.0, "p99_us": p99,
+            "p999_us": p99, "max_us": p99, "mean_us": 1.0})
+        };
         serde_json::json!({
             "period_ns": 1_000_000u64, "ticks": 1000, "misses_late_wakeup": 0,
             "misses_compute_overrun": 0, "misses_late_response": 0,

@@ -1,37 +1,45 @@
-//! The real-time loop body allocates nothing per tick after warm-up: with the in-memory IPC
-//! exactly zero, with iceoryx2 exactly one per published sample (iceoryx2 0.10's own
-//! reference-counted sample state, see README "Real-time rules").
+//! The real-time loop body allocates and frees nothing per tick after warm-up: with the
+//! in-memory IPC exactly zero, with iceoryx2 exactly one allocation and one free per loaned
+//! sample (iceoryx2 0.10's own reference-counted sample state, see README "Real-time rules").
+//!
+//! The measured window is the loop as it runs on the rig: a command arrives every tick (every
+//! fifth one invalid, so the reject path runs too), a new fault schedule is swapped in half
+//! way, and shadow mode publishes both models. Over the window `getrusage(RUSAGE_THREAD)` must
+//! show no minor page fault and no voluntary context switch beyond the one sleep per wake-up.
+//!
+//! Memory the loop writes is touched before the window (rings cycled once, histograms reset),
+//! as `mlockall` does on the rig: a first touch is the page fault the window must not see.
 
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
-use std::time::Duration;
 
 use ehas_hil::config::HilConfig;
-use ehas_hil::ipc::memory;
+use ehas_hil::faults::{FaultInjector, FaultSchedule};
+use ehas_hil::ipc::{memory, CommandSource, FeedbackSink, IpcError};
+use ehas_hil::rt::clock::{monotonic_ns, thread_usage, ThreadUsage};
 use ehas_hil::rt::engine::{Engine, PlantMode};
 use ehas_hil::rt::looper::{LoopChannels, LoopSettings, RtLoop, SharedCounters};
-use ehas_hil::telemetry::{ring, HistSet};
-use ehas_hil::wire::{Command, ABI_VERSION};
+use ehas_hil::telemetry::tick::TickRecord;
+use ehas_hil::telemetry::{ring, Consumer, HistSet, Producer};
+use ehas_hil::wire::{Command, Feedback, Shadow, ABI_VERSION};
 
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
+use counting_alloc::Heap;
 
-fn count<R>(f: impl FnOnce() -> R) -> (R, u64) {
-    let (r, heap) = counting_alloc::count(f);
-    (r, heap.allocs)
-}
+const PERIOD_NS: u64 = 1_000_000;
+const WARMUP: u64 = 200;
+const WINDOW: u64 = 1000;
+/// The wake-up (counted from the window's start) at which the new fault schedule is offered.
+const SWAP_AT: u64 = WINDOW / 2;
 
 fn config(prefix: &str) -> HilConfig {
-    let sets = vec![
-        format!("ipc.service_prefix=\"{prefix}\""),
-        "telemetry.ring_capacity=100000".to_string(),
-    ];
+    let sets = vec![format!("ipc.service_prefix=\"{prefix}\"")];
     HilConfig::load(std::path::Path::new("hil-config/gt-fuel.toml"), &sets).expect("config")
 }
 
 fn settings(ticks: u64) -> LoopSettings {
     LoopSettings {
-        period_ns: 1_000_000,
+        period_ns: PERIOD_NS,
         overrun: ehas_hil::config::OverrunPolicy::CatchUp,
         max_catch_up_ticks: 3,
         halt_after_misses: 0,
@@ -40,34 +48,275 @@ fn settings(ticks: u64) -> LoopSettings {
     }
 }
 
-fn channels() -> (
-    LoopChannels,
-    Vec<ehas_hil::telemetry::Consumer<Box<HistSet>>>,
-) {
-    let (rec_tx, _rec_rx) = ring(100_000);
-    let (full_tx, full_rx) = ring::<Box<HistSet>>(8);
-    let (mut empty_tx, empty_rx) = ring::<Box<HistSet>>(8);
-    for _ in 0..8 {
-        let _ = empty_tx.push(Box::new(HistSet::new(1_000_000_000)));
+/// A histogram set whose buckets have all been written once (no first touch in the window).
+fn touched_hist() -> Box<HistSet> {
+    let mut h = Box::new(HistSet::new(1_000_000_000));
+    h.reset();
+    h
+}
+
+/// Pushes and pops `n` values through a ring, so every slot has been written once.
+fn cycle<T: Send + Default>(tx: &mut Producer<T>, rx: &mut Consumer<T>, n: usize) {
+    for _ in 0..n {
+        assert!(tx.push(T::default()));
     }
-    std::mem::forget(_rec_rx); // keep the consumer alive; the ring is sized for the run
-    std::mem::forget(empty_tx);
-    (
-        LoopChannels {
+    while rx.pop().is_some() {}
+}
+
+/// The loop's channels, pre-touched, and the ends the test keeps.
+struct Rig {
+    ch: LoopChannels,
+    records: Consumer<TickRecord>,
+    _hist_full: Consumer<Box<HistSet>>,
+    _hist_empty: Producer<Box<HistSet>>,
+    faults_tx: Producer<Box<FaultInjector>>,
+    _faults_old: Consumer<Box<FaultInjector>>,
+}
+
+fn rig() -> Rig {
+    let cap = (WARMUP + WINDOW) as usize * 5; // every step of both runs, catch-up included
+    let (mut rec_tx, mut rec_rx) = ring::<TickRecord>(cap);
+    cycle(&mut rec_tx, &mut rec_rx, cap);
+    let (full_tx, full_rx) = ring::<Box<HistSet>>(32);
+    let (mut empty_tx, empty_rx) = ring::<Box<HistSet>>(32);
+    for _ in 0..32 {
+        let _ = empty_tx.push(touched_hist());
+    }
+    let (faults_tx, faults_rx) = ring::<Box<FaultInjector>>(4);
+    let (faults_old_tx, faults_old_rx) = ring::<Box<FaultInjector>>(4);
+    Rig {
+        ch: LoopChannels {
             records: rec_tx,
             hist_full: full_tx,
             hist_empty: empty_rx,
-            faults_in: None,
-            faults_out: None,
+            faults_in: Some(faults_rx),
+            faults_out: Some(faults_old_tx),
         },
-        vec![full_rx],
-    )
+        records: rec_rx,
+        _hist_full: full_rx,
+        _hist_empty: empty_tx,
+        faults_tx,
+        _faults_old: faults_old_rx,
+    }
+}
+
+/// A fault injector built off the real-time thread: sensor faults active from tick 0.
+fn injector(cfg: &HilConfig) -> Box<FaultInjector> {
+    let text = "seed = 3\n[[fault]]\nkind = \"noise\"\ntarget = \"lvdt\"\nat_tick = 0\nmagnitude = 2.0e-5\n\
+                [[fault]]\nkind = \"bias\"\ntarget = \"pressure_head\"\nat_tick = 0\nmagnitude = 1.0e4\n";
+    let s = FaultSchedule::from_toml_str("test", text, cfg.params.tick_s).expect("schedule");
+    Box::new(FaultInjector::new(&s, cfg.params.tick_s))
+}
+
+/// How commands reach the plant's command source.
+trait Send1 {
+    fn send1(&mut self, c: &Command);
+}
+
+impl Send1 for Producer<Command> {
+    fn send1(&mut self, c: &Command) {
+        assert!(self.push(*c), "command ring full");
+    }
+}
+
+impl Send1 for ehas_hil::ipc::iox::IoxController {
+    fn send1(&mut self, c: &Command) {
+        self.send(c).expect("send");
+    }
+}
+
+/// The plant's IO with a controller driving it: before every receive a new command is sent
+/// (every fifth one with a NaN current, to be rejected), and at one chosen receive a new
+/// fault injector is handed to the loop (a box moved through a ring: no allocation).
+struct Driven<'a, Io, S> {
+    io: Io,
+    sender: S,
+    seq: u64,
+    calls: u64,
+    swap_at: u64,
+    faults: Option<(&'a mut Producer<Box<FaultInjector>>, Box<FaultInjector>)>,
+}
+
+impl<Io: CommandSource, S: Send1> CommandSource for Driven<'_, Io, S> {
+    fn take_newest(&mut self) -> Result<(Option<Command>, u32), IpcError> {
+        self.calls += 1;
+        self.seq += 1;
+        let c = Command {
+            version: ABI_VERSION,
+            sequence: self.seq,
+            send_time_ns: monotonic_ns(),
+            current_ma: if self.seq.is_multiple_of(5) {
+                f64::NAN
+            } else {
+                (self.seq % 7) as f64 - 3.0
+            },
+            ..Command::default()
+        };
+        self.sender.send1(&c);
+        if self.calls == self.swap_at {
+            if let Some((tx, inj)) = self.faults.take() {
+                assert!(tx.push(inj), "fault ring full");
+            }
+        }
+        self.io.take_newest()
+    }
+}
+
+impl<Io: FeedbackSink, S> FeedbackSink for Driven<'_, Io, S> {
+    fn publish(&mut self, f: &Feedback) -> Result<(), IpcError> {
+        self.io.publish(f)
+    }
+    fn publish_shadow(&mut self, s: &Shadow) -> Result<(), IpcError> {
+        self.io.publish_shadow(s)
+    }
+}
+
+/// What one measured window showed.
+struct Window {
+    heap: Heap,
+    usage: ThreadUsage,
+    wakeups: u64,
+    applied: u64,
+    rejected: u64,
+    ticks: u64,
+    fault_swaps: u64,
+    /// Wake-ups whose preceding sleep may not have blocked: the previous tick's work ended
+    /// within 50 us of (or after) the deadline it slept for.
+    sleeps_maybe_not_blocking: u64,
+    records: Vec<TickRecord>,
+}
+
+/// Runs the warm-up and the measured window with the same driver (so the window takes no
+/// path, and touches no stack page, the warm-up did not), and measures the window.
+fn measure<Io, S>(engine: &mut Engine, rig: &mut Rig, io: Io, sender: S, cfg: &HilConfig) -> Window
+where
+    Io: CommandSource + FeedbackSink,
+    S: Send1,
+{
+    let counters = SharedCounters::default();
+    let stop = AtomicBool::new(false);
+    let (warm_inj, window_inj) = (injector(cfg), injector(cfg));
+    // the warm-up swaps a schedule too, half way
+    let mut drv = Driven {
+        io,
+        sender,
+        seq: 0,
+        calls: 0,
+        swap_at: WARMUP / 2,
+        faults: Some((&mut rig.faults_tx, warm_inj)),
+    };
+    let mut lp = RtLoop::new(settings(WARMUP), touched_hist());
+    lp.run(engine, &mut drv, &mut rig.ch, &counters, &stop);
+    while rig.records.pop().is_some() {}
+    let before = engine.counters();
+    let ticks0 = engine.ticks();
+    let Driven {
+        io, sender, seq, ..
+    } = drv;
+    let mut drv = Driven {
+        io,
+        sender,
+        seq,
+        calls: 0,
+        swap_at: SWAP_AT,
+        faults: Some((&mut rig.faults_tx, window_inj)),
+    };
+    let counters = SharedCounters::default();
+    let mut lp = RtLoop::new(settings(ticks0 + WINDOW), touched_hist());
+    let u0 = thread_usage();
+    let ((), heap) = counting_alloc::count(|| {
+        lp.run(engine, &mut drv, &mut rig.ch, &counters, &stop);
+    });
+    let usage = thread_usage().since(&u0);
+    let after = engine.counters();
+    let mut records = Vec::new();
+    while let Some(r) = rig.records.pop() {
+        records.push(r);
+    }
+    let sleeps_maybe_not_blocking = records
+        .iter()
+        .filter(|r| r.published)
+        .filter(|r| {
+            let served = r.deadline_ns + r.missed_before as u64 * PERIOD_NS;
+            r.end_ns + 50_000 >= served + PERIOD_NS
+        })
+        .count() as u64;
+    Window {
+        heap,
+        usage,
+        wakeups: counters.wakeups.load(Ordering::Relaxed),
+        applied: after.commands_applied - before.commands_applied,
+        rejected: after.commands_rejected - before.commands_rejected,
+        ticks: engine.ticks() - ticks0,
+        fault_swaps: records.iter().filter(|r| r.fault_swap).count() as u64,
+        sleeps_maybe_not_blocking,
+        records,
+    }
+}
+
+/// The checks every window must pass, whatever the IPC.
+fn check_window(w: &Window, what: &str) {
+    assert!(w.ticks >= WINDOW, "{what}: ran {} ticks", w.ticks);
+    // a command arrived at every wake-up, and each was either applied or rejected
+    assert_eq!(
+        w.applied + w.rejected,
+        w.wakeups,
+        "{what}: a command per wake-up"
+    );
+    assert!(
+        w.rejected >= w.wakeups / 5 - 1,
+        "{what}: the reject path ran ({} rejected)",
+        w.rejected
+    );
+    assert!(
+        w.records
+            .iter()
+            .filter(|r| r.published)
+            .all(|r| r.commands_drained == 1 || r.rx == ehas_hil::telemetry::tick::RxKind::None),
+        "{what}: one command drained per tick"
+    );
+    assert_eq!(
+        w.fault_swaps, 1,
+        "{what}: the fault schedule was swapped in the window"
+    );
+    assert!(
+        w.records.last().is_some_and(|r| r.feedback.fault_mask != 0),
+        "{what}: the swapped-in faults are active"
+    );
+    assert_eq!(
+        w.usage.minor_faults, 0,
+        "{what}: minor page faults in the window: {:?}",
+        w.usage
+    );
+    assert_eq!(w.usage.major_faults, 0, "{what}: {:?}", w.usage);
+    // one voluntary switch per wake-up (its sleep), none inside the work; a sleep whose
+    // deadline had already passed (this machine ran the tick late) returns without one
+    assert!(
+        w.usage.voluntary_switches <= w.wakeups,
+        "{what}: {} voluntary context switches for {} wake-ups: the loop blocked in its work",
+        w.usage.voluntary_switches,
+        w.wakeups
+    );
+    assert!(
+        w.usage.voluntary_switches >= w.wakeups - w.sleeps_maybe_not_blocking,
+        "{what}: {} voluntary context switches for {} wake-ups ({} late)",
+        w.usage.voluntary_switches,
+        w.wakeups,
+        w.sleeps_maybe_not_blocking
+    );
 }
 
 #[test]
-fn counting_allocator_counts() {
-    let (_, n) = count(|| std::hint::black_box(vec![1u8; 64]));
-    assert_eq!(n, 1, "the counter must see a Vec allocation");
+fn counting_allocator_counts_allocations_and_frees() {
+    let ((), heap) = counting_alloc::count(|| drop(std::hint::black_box(vec![1u8; 64])));
+    assert_eq!(
+        heap,
+        Heap {
+            allocs: 1,
+            frees: 1
+        },
+        "the counter must see a Vec come and go"
+    );
 }
 
 #[test]
@@ -79,96 +328,104 @@ fn loop_with_memory_ipc_allocates_nothing_per_tick() {
         PlantMode::Shadow,
     ] {
         let mut engine = Engine::new(&cfg, mode);
-        let (mut io_src, mut io_sink, mut ctl) = memory::channel(4096);
+        let n = 4096;
+        let (mut src, mut sink, mut ctl) = memory::channel(n);
+        // touch every slot of the three memory rings once
+        for _ in 0..n {
+            assert!(ctl.commands.push(Command::default()));
+            sink.publish(&Feedback::default()).expect("memory");
+            sink.publish_shadow(&Shadow::default()).expect("memory");
+        }
+        let _ = src.take_newest();
+        while ctl.feedback.pop().is_some() {}
+        while ctl.shadow.pop().is_some() {}
         struct Io<'a>(
             &'a mut memory::MemoryCommandSource,
             &'a mut memory::MemoryFeedbackSink,
         );
-        impl ehas_hil::ipc::CommandSource for Io<'_> {
-            fn take_newest(&mut self) -> Result<(Option<Command>, u32), ehas_hil::ipc::IpcError> {
+        impl CommandSource for Io<'_> {
+            fn take_newest(&mut self) -> Result<(Option<Command>, u32), IpcError> {
                 self.0.take_newest()
             }
         }
-        impl ehas_hil::ipc::FeedbackSink for Io<'_> {
-            fn publish(
-                &mut self,
-                f: &ehas_hil::wire::Feedback,
-            ) -> Result<(), ehas_hil::ipc::IpcError> {
+        impl FeedbackSink for Io<'_> {
+            fn publish(&mut self, f: &Feedback) -> Result<(), IpcError> {
                 self.1.publish(f)
             }
-            fn publish_shadow(
-                &mut self,
-                s: &ehas_hil::wire::Shadow,
-            ) -> Result<(), ehas_hil::ipc::IpcError> {
+            fn publish_shadow(&mut self, s: &Shadow) -> Result<(), IpcError> {
                 self.1.publish_shadow(s)
             }
         }
-        // commands queued up front: the loop drains one batch per tick
-        for i in 0..200u64 {
-            let _ = ctl.commands.push(Command {
-                version: ABI_VERSION,
-                sequence: i + 1,
-                current_ma: 2.0,
-                ..Command::default()
-            });
+        let mut rig = rig();
+        let w = measure(
+            &mut engine,
+            &mut rig,
+            Io(&mut src, &mut sink),
+            &mut ctl.commands,
+            &cfg,
+        );
+        let what = format!("{mode:?} over memory");
+        check_window(&w, &what);
+        assert_eq!(
+            w.heap,
+            Heap::default(),
+            "{what}: heap events over {} ticks",
+            w.ticks
+        );
+        // the feedback went out, one per wake-up (popped here, off the loop's thread)
+        let mut published = 0;
+        while ctl.feedback.pop().is_some() {
+            published += 1;
         }
-        let (mut ch, _keep) = channels();
-        let counters = SharedCounters::default();
-        let stop = AtomicBool::new(false);
-        let mut lp = RtLoop::new(settings(100), Box::new(HistSet::new(1_000_000_000)));
-        let mut io = Io(&mut io_src, &mut io_sink);
-        lp.run(&mut engine, &mut io, &mut ch, &counters, &stop); // warm-up
-        let mut lp = RtLoop::new(settings(1100), Box::new(HistSet::new(1_000_000_000)));
-        let ((), n) = count(|| {
-            lp.run(&mut engine, &mut io, &mut ch, &counters, &stop);
-        });
-        let ticks = engine.ticks() - 100;
-        assert!(ticks >= 1000, "ran {ticks} ticks");
-        assert_eq!(n, 0, "{mode:?}: {n} allocations over {ticks} ticks");
-        drop(ctl);
+        assert!(
+            published >= w.wakeups,
+            "{what}: {published} feedback samples"
+        );
+    }
+}
+
+impl Send1 for &mut Producer<Command> {
+    fn send1(&mut self, c: &Command) {
+        (**self).send1(c)
     }
 }
 
 #[test]
-fn loop_with_iceoryx2_allocates_one_per_published_sample() {
-    let prefix = format!("test/noalloc-{}", std::process::id());
-    let cfg = config(&prefix);
-    let stop = Arc::new(AtomicBool::new(false));
-    let cfg_rt = cfg.clone();
-    let rt = std::thread::spawn(move || {
-        let mut io = ehas_hil::ipc::iox::IoxPlant::create(&cfg_rt, false).expect("plant ports");
-        let mut engine = Engine::new(&cfg_rt, PlantMode::Simplified);
-        let (mut ch, _keep) = channels();
-        let counters = SharedCounters::default();
-        let stop = AtomicBool::new(false);
-        let mut lp = RtLoop::new(settings(300), Box::new(HistSet::new(1_000_000_000)));
-        lp.run(&mut engine, &mut io, &mut ch, &counters, &stop); // warm-up (controller connects)
-        let mut lp = RtLoop::new(settings(1300), Box::new(HistSet::new(1_000_000_000)));
-        let ((), n) = count(|| {
-            lp.run(&mut engine, &mut io, &mut ch, &counters, &stop);
-        });
-        let wakeups = counters.wakeups.load(Ordering::Relaxed);
-        (n, wakeups, engine.counters().commands_applied)
-    });
-    // a controller in another thread sends commands while the loop runs
-    let ctl =
-        ehas_hil::ipc::iox::IoxController::connect(&cfg, "noalloc-ctl", Duration::from_secs(10))
-            .expect("connect");
-    let mut seq = 0;
-    while !rt.is_finished() {
-        if let Ok(Some(_fb)) = ctl.wait_feedback(Duration::from_millis(50)) {
-            seq += 1;
-            let _ = ctl.send(&Command {
-                version: ABI_VERSION,
-                sequence: seq,
-                current_ma: 1.0,
-                ..Command::default()
-            });
-        }
+fn loop_with_iceoryx2_allocates_one_per_loaned_sample() {
+    for (mode, samples_per_tick) in [(PlantMode::Simplified, 2), (PlantMode::Shadow, 3)] {
+        let prefix = format!("test/noalloc-{}-{}", std::process::id(), mode.as_str());
+        let cfg = config(&prefix);
+        let shadow = mode == PlantMode::Shadow;
+        // the plant's ports, and the controller's, on the loop's own thread: the controller
+        // sends one command per tick from inside the receive (see `Driven`)
+        let io = ehas_hil::ipc::iox::IoxPlant::create(&cfg, shadow).expect("plant ports");
+        let ctl = ehas_hil::ipc::iox::IoxController::connect(
+            &cfg,
+            "noalloc-ctl",
+            std::time::Duration::from_secs(10),
+        )
+        .expect("connect");
+        let shadow_sub = if shadow {
+            Some(ctl.shadow_subscriber().expect("shadow subscriber"))
+        } else {
+            None
+        };
+        let mut engine = Engine::new(&cfg, mode);
+        let mut rig = rig();
+        let w = measure(&mut engine, &mut rig, io, ctl, &cfg);
+        let what = format!("{mode:?} over iceoryx2");
+        check_window(&w, &what);
+        // per wake-up: the command loaned by the controller, the feedback, (the shadow)
+        let samples = w.wakeups * samples_per_tick;
+        assert_eq!(
+            w.heap,
+            Heap {
+                allocs: samples,
+                frees: samples
+            },
+            "{what}: one allocation and one free per loaned sample ({} wake-ups)",
+            w.wakeups
+        );
+        drop(shadow_sub);
     }
-    stop.store(true, Ordering::Relaxed);
-    let (n, wakeups, applied) = rt.join().expect("rt thread");
-    assert!(applied > 100, "the loop received commands ({applied})");
-    // one publish per wake-up; the second run counted wakeups from its own start
-    assert_eq!(n, wakeups, "allocations {n} != published samples {wakeups}");
 }

@@ -185,13 +185,7 @@ fn skip_catch_up_and_halt() {
 #[test]
 fn a_tick_that_blocks_in_receive_is_ours() {
     // 5 ms asleep inside receive: almost no CPU time, but the thread blocked in our code
-    let ((_, _, c, recs), _) = run_with(
-        OverrunPolicy::Skip,
-        0,
-        60,
-        Stall::Block(5_000_000),
-        None,
-    );
+    let ((_, _, c, recs), _) = run_with(OverrunPolicy::Skip, 0, 60, Stall::Block(5_000_000), None);
     let after = &recs[20];
     assert!(after.missed_before >= 3, "{after:?}");
     assert!(
@@ -215,13 +209,8 @@ fn a_tick_that_blocks_in_receive_is_ours() {
 fn feedback_after_the_next_deadline_is_a_miss() {
     // 1.3 ms asleep inside receive: the wake-up was on time, the feedback went out after the
     // next deadline, and the next wake-up (0.3 ms late) misses no whole cycle
-    let ((_, engine, c, recs), hist) = run_with(
-        OverrunPolicy::Skip,
-        0,
-        60,
-        Stall::Block(1_300_000),
-        None,
-    );
+    let ((_, engine, c, recs), hist) =
+        run_with(OverrunPolicy::Skip, 0, 60, Stall::Block(1_300_000), None);
     let slow = &recs[19];
     let response = slow.feedback.publish_time_ns - slow.deadline_ns;
     assert!(response > 1_000_000, "response {response} ns");
@@ -255,7 +244,11 @@ fn applied_and_expected(recs: &[TickRecord], send_time_ns: Option<u64>) -> (usiz
     let group: Vec<&TickRecord> = recs.iter().filter(|r| r.wake_ns == wake).collect();
     let start = recs.iter().position(|r| r.wake_ns == wake).unwrap_or(0);
     let main = group.last().expect("a published step");
-    assert!(main.published && group.len() >= 4, "catch-up steps: {}", group.len());
+    assert!(
+        main.published && group.len() >= 4,
+        "catch-up steps: {}",
+        group.len()
+    );
     let period = 1_000_000u64;
     let steps = group.len() as u64;
     let served = main.deadline_ns + main.missed_before as u64 * period;

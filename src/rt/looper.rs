@@ -137,7 +137,14 @@ impl RtLoop {
             let missed = lateness / period;
             let cpu_start = thread_cpu_ns();
             let late_response = prev.is_some_and(|p| p.late_response);
-            let cause = blame(missed, late_response, prev.as_ref(), deadline, switched, period);
+            let cause = blame(
+                missed,
+                late_response,
+                prev.as_ref(),
+                deadline,
+                switched,
+                period,
+            );
             let misses_now = missed + late_response as u64;
             match cause {
                 MissCause::LateWakeup => {
@@ -153,7 +160,9 @@ impl RtLoop {
                 MissCause::None => {}
             }
             if late_response {
-                counters.misses_late_response.fetch_add(1, Ordering::Relaxed);
+                counters
+                    .misses_late_response
+                    .fetch_add(1, Ordering::Relaxed);
             }
             misses_total += misses_now;
             engine.deadline_misses = misses_total;
@@ -198,9 +207,9 @@ impl RtLoop {
                 OverrunPolicy::CatchUp => missed.min(s.max_catch_up_ticks as u64),
                 OverrunPolicy::Skip => 0,
             };
-            let apply_at = cmd
-                .as_ref()
-                .map_or(0, |c| catch_up_step(c.send_time_ns, wake, served, steps, period));
+            let apply_at = cmd.as_ref().map_or(0, |c| {
+                catch_up_step(c.send_time_ns, wake, served, steps, period)
+            });
             let overrun = misses_now > 0;
             let mut out = engine.tick(if apply_at == 0 { cmd.as_ref() } else { None }, overrun);
             for i in 1..steps {
@@ -331,7 +340,9 @@ impl RtLoop {
                     counters.misses_late_wakeup.fetch_add(1, Ordering::Relaxed);
                 }
             }
-            counters.misses_late_response.fetch_add(1, Ordering::Relaxed);
+            counters
+                .misses_late_response
+                .fetch_add(1, Ordering::Relaxed);
             engine.deadline_misses = misses_total + 1;
         }
         // hand over what is left
@@ -426,7 +437,9 @@ pub fn catch_up_step(
     if arrival <= first_deadline {
         return 0;
     }
-    (arrival - first_deadline).div_ceil(period_ns.max(1)).min(last)
+    (arrival - first_deadline)
+        .div_ceil(period_ns.max(1))
+        .min(last)
 }
 
 /// The most catch-up steps that fit in one period for a model whose step takes `step_ns`
@@ -552,7 +565,10 @@ mod tests {
             MissCause::LateWakeup
         );
         // before any tick only the OS ran
-        assert_eq!(blame(3, false, None, d, switches(0, 0), P), MissCause::LateWakeup);
+        assert_eq!(
+            blame(3, false, None, d, switches(0, 0), P),
+            MissCause::LateWakeup
+        );
     }
 
     #[test]
@@ -580,16 +596,17 @@ mod tests {
         // a step longer than the budget: no catch-up
         assert_eq!(catch_up_bound(10, P, 600_000, 50), 0);
         // the reference model at its substeps: whatever the request, the steps fit
-        let cfg = crate::config::HilConfig::load(
-            std::path::Path::new("hil-config/gt-fuel.toml"),
-            &[],
-        )
-        .expect("config");
+        let cfg =
+            crate::config::HilConfig::load(std::path::Path::new("hil-config/gt-fuel.toml"), &[])
+                .expect("config");
         let engine = Engine::new(&cfg, crate::rt::engine::PlantMode::Reference);
         let step = measure_step_ns(&engine, 5);
         let n = catch_up_bound(1_000_000, P, step, CATCH_UP_BUDGET_PCT);
         assert!(n < 1_000_000);
-        assert!((n as u64 + 1) * step <= P * CATCH_UP_BUDGET_PCT / 100, "{n} x {step} ns");
+        assert!(
+            (n as u64 + 1) * step <= P * CATCH_UP_BUDGET_PCT / 100,
+            "{n} x {step} ns"
+        );
         assert_eq!(engine.ticks(), 0, "measured on a copy");
     }
 }
