@@ -4,6 +4,9 @@
 //! Each iteration is one `step(inputs, 1 ms)` in steady extension on gt-fuel (the simplified
 //! model: one tick; the reference model: 100 RK4 substeps of 10 us). The model is reset
 //! periodically so the piston never sits at a stop (a dead-headed state is cheaper).
+//!
+//! The `clock` group measures the loop's per-tick reads: `getrusage(RUSAGE_THREAD)`, the
+//! thread CPU clock and CLOCK_MONOTONIC.
 
 use std::hint::black_box;
 use std::path::PathBuf;
@@ -98,5 +101,16 @@ fn bench(c: &mut Criterion) {
     );
 }
 
-criterion_group!(benches, bench);
+/// The per-tick clock and accounting reads of the loop: `getrusage(RUSAGE_THREAD)` (once per
+/// wake-up, to tell blocking from preemption), the thread CPU clock and CLOCK_MONOTONIC.
+fn bench_clocks(c: &mut Criterion) {
+    use ehas_hil::rt::clock::{monotonic_ns, thread_cpu_ns, thread_usage};
+    let mut g = c.benchmark_group("clock");
+    g.bench_function("getrusage_thread", |b| b.iter(|| black_box(thread_usage())));
+    g.bench_function("thread_cpu_ns", |b| b.iter(|| black_box(thread_cpu_ns())));
+    g.bench_function("monotonic_ns", |b| b.iter(|| black_box(monotonic_ns())));
+    g.finish();
+}
+
+criterion_group!(benches, bench, bench_clocks);
 criterion_main!(benches);

@@ -323,3 +323,31 @@ fn real_time_set_up_failures_warn_or_fail_when_strict() {
         "{err}"
     );
 }
+
+#[test]
+fn catch_up_is_bounded_by_what_fits_in_a_period_for_the_model() {
+    // 1000 extra reference-model steps (100 substeps each) cannot fit in 1 ms: the plant
+    // lowers the setting at start-up and says so in the log and the report
+    let rig = TestRig::new("catchupbound");
+    let mut plant = rig.spawn_plant(
+        "plant",
+        &["rt.overrun=\"catch_up\"", "rt.max_catch_up_ticks=1000"],
+        &["--model", "reference", "--duration", "1s"],
+    );
+    assert_eq!(plant.wait(T), Some(0), "plant: {}", plant.stderr_text());
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(rig.dir.join("plant/summary.json")).expect("summary.json"),
+    )
+    .expect("json");
+    let warning = summary["warnings"]
+        .as_array()
+        .and_then(|w| {
+            w.iter()
+                .filter_map(|w| w.as_str())
+                .find(|w| w.contains("rt.max_catch_up_ticks = 1000 lowered to"))
+        })
+        .unwrap_or_else(|| panic!("no catch-up warning: {summary}"))
+        .to_string();
+    assert!(warning.contains("reference model step"), "{warning}");
+    assert!(plant.stderr_text().contains("lowered to"), "logged");
+}

@@ -50,9 +50,14 @@ fn soak_reports_and_exits_by_its_thresholds() {
     );
     let svg = std::fs::read_to_string(dir.join("latency.svg")).expect("latency.svg");
     assert!(svg.contains("<svg") && svg.contains("wake-up lateness"));
+    assert!(
+        stdout.contains("response time p99 (us)") && stdout.contains("late responses"),
+        "{stdout}"
+    );
     for f in [
         "plant/wakeup_latency.hgrm",
         "plant/compute.hgrm",
+        "plant/response.hgrm",
         "controller/round_trip.hgrm",
     ] {
         assert!(dir.join(f).exists(), "{f}");

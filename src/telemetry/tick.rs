@@ -22,12 +22,14 @@ pub enum MissCause {
     /// No cycle missed.
     #[default]
     None = 0,
-    /// The OS woke the thread late, or took the CPU away while it computed: the previous
-    /// tick's work used less than a period of thread CPU time (or of wall time).
+    /// The OS's: the previous tick's work ended before this deadline and the wake-up came
+    /// late, or the work ran into the deadline only because the CPU was taken away from it
+    /// (no voluntary context switch inside it, less than a period of thread CPU time).
     LateWakeup = 1,
-    /// The previous tick's work took a period or more, in thread CPU time and in wall time
-    /// (ours: our code, or iceoryx2's on our thread; `receive_ns`/`step_ns`/`publish_ns` of
-    /// that tick say which phase).
+    /// Ours: the previous tick's work ran into this deadline and blocked inside (a voluntary
+    /// context switch: a futex, a page fault, an iceoryx2 retry), or took a period or more
+    /// in thread CPU time and in wall time (our code, or iceoryx2's on our thread;
+    /// `receive_ns`/`step_ns`/`publish_ns` of that tick say which phase).
     ComputeOverrun = 2,
 }
 
@@ -72,7 +74,8 @@ pub struct TickRecord {
     pub publish_ns: u32,
     /// Cycles missed just before this tick.
     pub missed_before: u32,
-    /// Why they were missed.
+    /// Why they were missed (and why the previous tick's feedback was late, if it was: a late
+    /// response is a missed cycle too, judged at this wake-up).
     pub miss_cause: MissCause,
     /// What arrived on the command service.
     pub rx: RxKind,
