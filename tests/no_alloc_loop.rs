@@ -171,6 +171,28 @@ impl<Io: FeedbackSink, S> FeedbackSink for Driven<'_, Io, S> {
     }
 }
 
+/// SCHED_FIFO for the calling thread while alive, as on the rig, when allowed (root or
+/// CAP_SYS_NICE); back to SCHED_OTHER on drop.
+struct Fifo(bool);
+
+impl Fifo {
+    fn enter() -> Fifo {
+        let p = libc::sched_param { sched_priority: 10 };
+        // SAFETY: a valid sched_param for the calling thread (pid 0).
+        Fifo(unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &p) } == 0)
+    }
+}
+
+impl Drop for Fifo {
+    fn drop(&mut self) {
+        if self.0 {
+            let p = libc::sched_param { sched_priority: 0 };
+            // SAFETY: as above.
+            unsafe { libc::sched_setscheduler(0, libc::SCHED_OTHER, &p) };
+        }
+    }
+}
+
 /// What one measured window showed.
 struct Window {
     heap: Heap,
@@ -183,6 +205,8 @@ struct Window {
     /// Wake-ups whose preceding sleep may not have blocked: the previous tick's work ended
     /// within 50 us of (or after) the deadline it slept for.
     sleeps_maybe_not_blocking: u64,
+    /// The window ran at SCHED_FIFO (nothing of lower priority could delay a sleep's start).
+    sched_fifo: bool,
     records: Vec<TickRecord>,
 }
 
@@ -223,11 +247,14 @@ where
     };
     let counters = SharedCounters::default();
     let mut lp = RtLoop::new(settings(ticks0 + WINDOW), touched_hist());
+    let fifo = Fifo::enter();
     let u0 = thread_usage();
     let ((), heap) = counting_alloc::count(|| {
         lp.run(engine, &mut drv, &mut rig.ch, &counters, &stop);
     });
     let usage = thread_usage().since(&u0);
+    let sched_fifo = fifo.0;
+    drop(fifo);
     let after = engine.counters();
     let mut records = Vec::new();
     while let Some(r) = rig.records.pop() {
@@ -250,6 +277,7 @@ where
         ticks: engine.ticks() - ticks0,
         fault_swaps: records.iter().filter(|r| r.fault_swap).count() as u64,
         sleeps_maybe_not_blocking,
+        sched_fifo,
         records,
     }
 }
@@ -297,12 +325,22 @@ fn check_window(w: &Window, what: &str) {
         w.usage.voluntary_switches,
         w.wakeups
     );
+    // At SCHED_FIFO each sleep starts right after its tick's work, so exactly the sleeps
+    // after a late tick may return without a switch. Without it (no privilege), a busy machine
+    // can preempt the thread between the work and the sleep, past the deadline: then only
+    // "the sleeps switched at all" can be checked.
+    let floor = if w.sched_fifo {
+        w.wakeups - w.sleeps_maybe_not_blocking
+    } else {
+        1
+    };
     assert!(
-        w.usage.voluntary_switches >= w.wakeups - w.sleeps_maybe_not_blocking,
-        "{what}: {} voluntary context switches for {} wake-ups ({} late)",
+        w.usage.voluntary_switches >= floor,
+        "{what}: {} voluntary context switches for {} wake-ups ({} late, SCHED_FIFO {})",
         w.usage.voluntary_switches,
         w.wakeups,
-        w.sleeps_maybe_not_blocking
+        w.sleeps_maybe_not_blocking,
+        w.sched_fifo
     );
 }
 

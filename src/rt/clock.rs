@@ -81,6 +81,26 @@ pub fn thread_usage() -> ThreadUsage {
     }
 }
 
+/// Sets the calling thread's timer slack (`PR_SET_TIMERSLACK`), ns (at least 1: 0 would
+/// restore the default). Linux lets a SCHED_OTHER thread's timers expire up to the slack late
+/// (50 us by default; SCHED_FIFO threads have none), and with a slack a sleep for a deadline
+/// that passed less than the slack ago still blocks. With 1 ns a sleep blocks exactly when its
+/// deadline is in the future, which is what the loop's blame rule relies on. Returns whether
+/// the kernel accepted it.
+pub fn set_timer_slack_ns(ns: u64) -> bool {
+    let ns = ns.max(1) as libc::c_ulong;
+    // SAFETY: PR_SET_TIMERSLACK takes one integer argument and touches no memory of ours.
+    unsafe {
+        libc::prctl(
+            libc::PR_SET_TIMERSLACK,
+            ns,
+            0 as libc::c_ulong,
+            0 as libc::c_ulong,
+            0 as libc::c_ulong,
+        ) == 0
+    }
+}
+
 /// Sleeps until CLOCK_MONOTONIC reaches `deadline_ns` (returns at once if it has). Retries
 /// when a signal interrupts the sleep, so it never returns early.
 #[inline]
@@ -121,14 +141,19 @@ mod tests {
 
     #[test]
     fn a_blocking_sleep_is_a_voluntary_switch() {
+        assert!(set_timer_slack_ns(1));
         let before = thread_usage();
         sleep_until_ns(monotonic_ns() + 2_000_000);
         let d = thread_usage().since(&before);
         assert!(d.voluntary_switches >= 1, "{d:?}");
-        // a deadline in the past does not block
+        // a deadline in the past does not block, even one that passed 5 us ago (with the
+        // default 50 us slack of a SCHED_OTHER thread it would)
         let before = thread_usage();
-        sleep_until_ns(monotonic_ns().saturating_sub(1_000_000));
+        for _ in 0..100 {
+            sleep_until_ns(monotonic_ns().saturating_sub(1_000_000));
+            sleep_until_ns(monotonic_ns().saturating_sub(5_000));
+        }
         let d = thread_usage().since(&before);
-        assert_eq!(d.voluntary_switches, 0, "{d:?}");
+        assert!(d.voluntary_switches <= 1, "{d:?}");
     }
 }

@@ -6,7 +6,9 @@
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
-use super::clock::{monotonic_ns, sleep_until_ns, thread_cpu_ns, thread_usage, ThreadUsage};
+use super::clock::{
+    monotonic_ns, set_timer_slack_ns, sleep_until_ns, thread_cpu_ns, thread_usage, ThreadUsage,
+};
 use super::engine::{Engine, Received};
 use crate::config::OverrunPolicy;
 use crate::faults::FaultInjector;
@@ -108,6 +110,8 @@ impl RtLoop {
     ) -> LoopExit {
         let s = self.settings;
         let period = s.period_ns.max(1);
+        // a sleep must block exactly when its deadline is ahead (see `blame`)
+        set_timer_slack_ns(1);
         let start = monotonic_ns();
         let mut deadline = start + period;
         let mut prev_wake = start;
@@ -385,8 +389,10 @@ pub struct PrevTick {
 ///
 /// - When the previous tick's work ended before this deadline, the thread then slept (one
 ///   voluntary switch) and the wake-up came late: the OS's ([`MissCause::LateWakeup`]).
-/// - Otherwise the work itself ran into this deadline, so the sleep returned at once and every
-///   voluntary switch since the last wake-up happened inside our work: if there was one, the
+/// - Otherwise the work itself ran into this deadline, so the sleep returned at once (the
+///   loop sets its thread's timer slack to 1 ns: with Linux's default 50 us slack a sleep for
+///   a deadline just passed still blocks) and every voluntary switch since the last wake-up
+///   happened inside our work: if there was one, the
 ///   thread blocked in our code (a futex, a page fault, an iceoryx2 retry, a sleep) and the
 ///   miss is ours ([`MissCause::ComputeOverrun`]). Ours too when the work ran a whole period
 ///   both in thread CPU time and in wall time (CPU-bound). What remains is a tick that was
