@@ -325,21 +325,24 @@ fn check_window(w: &Window, what: &str) {
         w.usage.voluntary_switches,
         w.wakeups
     );
-    // At SCHED_FIFO each sleep starts right after its tick's work, so exactly the sleeps
-    // after a late tick may return without a switch. Without it (no privilege), a busy machine
-    // can preempt the thread between the work and the sleep, past the deadline: then only
-    // "the sleeps switched at all" can be checked.
-    let floor = if w.sched_fifo {
-        w.wakeups - w.sleeps_maybe_not_blocking
-    } else {
-        1
-    };
+    // A sleep returns without a switch only when it starts at or past its deadline: after a
+    // tick that ended late (from the records), or when the thread was preempted between its
+    // work and the sleep (each such preemption is an involuntary switch). At SCHED_FIFO (when
+    // allowed) the latter is rare; on a quiet machine the count is exactly the wake-ups. A
+    // VM's host can also stall the thread there without any switch the guest sees: 1 % is
+    // allowed for that. (The upper bound above, the one that catches blocking, is exact.)
+    let floor = w
+        .wakeups
+        .saturating_sub(w.sleeps_maybe_not_blocking)
+        .saturating_sub(w.usage.involuntary_switches)
+        .saturating_sub(w.wakeups / 100);
     assert!(
         w.usage.voluntary_switches >= floor,
-        "{what}: {} voluntary context switches for {} wake-ups ({} late, SCHED_FIFO {})",
+        "{what}: {} voluntary context switches for {} wake-ups ({} late, {:?}, SCHED_FIFO {})",
         w.usage.voluntary_switches,
         w.wakeups,
         w.sleeps_maybe_not_blocking,
+        w.usage,
         w.sched_fifo
     );
 }
