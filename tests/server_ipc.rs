@@ -28,6 +28,8 @@ fn closed_loop_reaches_the_reference_and_shutdown_writes_the_report() {
     let mut plant = rig.spawn_plant("plant", &[], &[]);
     // the example controller follows closed-step (10 -> 40 mm), 1500 feedback samples
     let mut ctl = rig.spawn_controller("ctl", &["--max-feedback", "1500"]);
+    let watch = ehas_hil::ipc::iox::StatusWatcher::connect(&rig.config(&[]), "status-watch", T)
+        .expect("status service");
     assert_eq!(
         ctl.wait(Duration::from_secs(60)),
         Some(0),
@@ -48,6 +50,16 @@ fn closed_loop_reaches_the_reference_and_shutdown_writes_the_report() {
         "{report}"
     );
 
+    // a status sample from the run (published about once a second)
+    let mut status = None;
+    let t0 = std::time::Instant::now();
+    while status.is_none() && t0.elapsed() < T {
+        status = watch.newest().expect("status");
+        if status.is_none() {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+    let status = status.expect("a status sample");
     plant.signal(libc::SIGTERM);
     assert_eq!(
         plant.wait(T),
@@ -72,6 +84,20 @@ fn closed_loop_reaches_the_reference_and_shutdown_writes_the_report() {
     assert!(
         plant.stdout_text().contains("missed cycles:"),
         "final report printed"
+    );
+    // the response time (feedback out - tick deadline): one sample per published feedback,
+    // in summary.json and its own .hgrm, and the status service carried it
+    let response = summary["histograms"]
+        .as_array()
+        .and_then(|hs| hs.iter().find(|h| h[0] == "response"))
+        .expect("a response histogram");
+    assert_eq!(response[1]["count"], summary["wakeups"], "{summary}");
+    assert!(summary["misses_late_response"].is_u64(), "{summary}");
+    let hgrm = std::fs::read_to_string(rig.dir.join("plant/response.hgrm")).expect("hgrm");
+    assert!(hgrm.contains("#[Max"), "{hgrm}");
+    assert!(
+        status.response_max_ns > 0 && status.response_p99_ns <= status.response_max_ns,
+        "{status:?}"
     );
 }
 
@@ -358,4 +384,32 @@ fn the_real_time_thread_blocks_every_asynchronous_signal() {
     );
     plant.signal(libc::SIGTERM);
     assert_eq!(plant.wait(T), Some(0), "{}", plant.stderr_text());
+}
+
+#[test]
+fn catch_up_is_bounded_by_what_fits_in_a_period_for_the_model() {
+    // 1000 extra reference-model steps (100 substeps each) cannot fit in 1 ms: the plant
+    // lowers the setting at start-up and says so in the log and the report
+    let rig = TestRig::new("catchupbound");
+    let mut plant = rig.spawn_plant(
+        "plant",
+        &["rt.overrun=\"catch_up\"", "rt.max_catch_up_ticks=1000"],
+        &["--model", "reference", "--duration", "1s"],
+    );
+    assert_eq!(plant.wait(T), Some(0), "plant: {}", plant.stderr_text());
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(rig.dir.join("plant/summary.json")).expect("summary.json"),
+    )
+    .expect("json");
+    let warning = summary["warnings"]
+        .as_array()
+        .and_then(|w| {
+            w.iter()
+                .filter_map(|w| w.as_str())
+                .find(|w| w.contains("rt.max_catch_up_ticks = 1000 lowered to"))
+        })
+        .unwrap_or_else(|| panic!("no catch-up warning: {summary}"))
+        .to_string();
+    assert!(warning.contains("reference model step"), "{warning}");
+    assert!(plant.stderr_text().contains("lowered to"), "logged");
 }
