@@ -69,7 +69,14 @@ fn hold(m: &mut SimplifiedModel, inp: &PlantInputs, ticks: usize, dt: f64) -> Pl
     o
 }
 
-/// A simplified model in the paper's form (friction neglected, so `L_eff = L` exactly).
+/// The ambient pressure's force on the rod's cross-section, `p_amb (AH - AR)`, N (spec section
+/// 3: pressures are absolute, so it joins the load of every force balance).
+fn ambient_force(c: &HilConfig) -> f64 {
+    c.params.ambient_pa * (c.params.area_head_m2 - c.params.area_rod_m2)
+}
+
+/// A simplified model in the paper's form (friction neglected, so `L_eff = L + p_amb (AH - AR)`
+/// exactly).
 fn paper_model(c: &HilConfig) -> SimplifiedModel {
     let mut p = c.params.clone();
     p.friction_compensation = FrictionCompensation::Paper;
@@ -108,8 +115,9 @@ fn retract_branch_matches_closed_form() {
         let mut m = paper_model(&c);
         let o = hold(&mut m, &inputs(&c, -6.0, load), 50, p.tick_s);
         assert_eq!(m.branch(), Branch::Retract);
-        let ph = (ar * k2 + r2 * load) / (ar + r2 * ah);
-        let pr = (ah * k2 - load) / (ar + r2 * ah);
+        let l_eff = load + ambient_force(&c);
+        let ph = (ar * k2 + r2 * l_eff) / (ar + r2 * ah);
+        let pr = (ah * k2 - l_eff) / (ar + r2 * ah);
         assert!(
             rel(o.p_head_pa, ph) < 1e-12,
             "L={load}: PH {} vs {ph}",
@@ -131,7 +139,7 @@ fn retract_branch_matches_closed_form() {
         );
         // the two relations of Eq. 22 hold
         assert!((o.p_head_pa + r2 * o.p_rod_pa - k2).abs() < 1e-6 * ps);
-        assert!((o.p_head_pa * ah - o.p_rod_pa * ar - load).abs() < 1e-6);
+        assert!((o.p_head_pa * ah - o.p_rod_pa * ar - l_eff).abs() < 1e-6);
     }
 }
 
@@ -140,11 +148,14 @@ fn stall_load_stops_and_beyond_stall_back_drives() {
     let c = cfg(&[]);
     let p = &c.params;
     let (ah, ar, ps, pl) = (p.area_head_m2, p.area_rod_m2, p.supply_pa, p.return_pa);
-    // Extending: Va = 0 when PH = Ps; with PH = (AR K1 + r^2 L)/(AR + r^2 AH) and
-    // K1 = Ps + r^2 PL this gives L_stall = Ps AH - PL AR (and then PR = PL).
-    let stall_extend = ps * ah - pl * ar;
-    // Retracting: Va = 0 when PH = PL; with K2 = r^2 Ps + PL: L_stall = PL AH - Ps AR.
-    let stall_retract = pl * ah - ps * ar;
+    // Extending: Va = 0 when PH = Ps; with PH = (AR K1 + r^2 L_eff)/(AR + r^2 AH),
+    // K1 = Ps + r^2 PL and L_eff = L + p_amb (AH - AR) this gives
+    // L_stall = Ps AH - PL AR - p_amb (AH - AR) (and then PR = PL).
+    let f_amb = ambient_force(&c);
+    let stall_extend = ps * ah - pl * ar - f_amb;
+    // Retracting: Va = 0 when PH = PL; with K2 = r^2 Ps + PL:
+    // L_stall = PL AH - Ps AR - p_amb (AH - AR).
+    let stall_retract = pl * ah - ps * ar - f_amb;
     for (current, stall) in [(5.0, stall_extend), (-5.0, stall_retract)] {
         let mut m = paper_model(&c);
         let o = hold(&mut m, &inputs(&c, current, stall), 50, p.tick_s);
@@ -208,13 +219,13 @@ fn branch_is_kept_when_flow_number_is_zero() {
         assert!(o.lagged_current_ma.abs() < p.valve_deadband_ma);
         assert_eq!(m.branch(), branch, "branch kept at Fn = 0");
         assert_eq!(o.velocity_m_s, 0.0);
-        let (ph, pr) = m.solver().solve(branch, ps, pl, load);
+        let (ph, pr) = m.solver().solve(branch, ps, pl, load + ambient_force(&c));
         assert_eq!((o.p_head_pa, o.p_rod_pa), (ph, pr));
         let other = match branch {
             Branch::Extend => Branch::Retract,
             Branch::Retract => Branch::Extend,
         };
-        let (ph_other, _) = m.solver().solve(other, ps, pl, load);
+        let (ph_other, _) = m.solver().solve(other, ps, pl, load + ambient_force(&c));
         assert!(
             (ph - ph_other).abs() > 1e5,
             "the branches are distinguishable"
@@ -239,9 +250,10 @@ fn inv_flow_sqrt(y: f64, p_tr: f64) -> f64 {
     0.5 * (lo + hi)
 }
 
-/// Steady extension without compressibility, friction in the load: the three equations
-/// `Fn fs(Ps - PH) = AH v`, `Fn fs(PR - PL) = AR v`, `PH AH - PR AR = L + B v + Fc`, solved
-/// by bisection on `v`. Returns `(v, PH, PR)`.
+/// Steady extension without compressibility, friction and the ambient force on the rod in the
+/// load: the three equations `Fn fs(Ps - PH) = AH v`, `Fn fs(PR - PL) = AR v`,
+/// `PH AH - PR AR = L + p_amb (AH - AR) + B v + Fc`, solved by bisection on `v`. Returns
+/// `(v, PH, PR)`.
 fn steady_extension(c: &HilConfig, fnum: f64, load: f64) -> (f64, f64, f64) {
     let p = &c.params;
     let (ah, ar) = (p.area_head_m2, p.area_rod_m2);
@@ -252,7 +264,7 @@ fn steady_extension(c: &HilConfig, fnum: f64, load: f64) -> (f64, f64, f64) {
     };
     let g = |v: f64| {
         let (ph, pr) = pr_ph(v);
-        ph * ah - pr * ar - load - p.viscous_n_s_per_m * v - p.coulomb_n
+        ph * ah - pr * ar - p.ambient_pa * (ah - ar) - load - p.viscous_n_s_per_m * v - p.coulomb_n
     };
     let (mut lo, mut hi) = (0.0, 10.0);
     for _ in 0..200 {
@@ -285,9 +297,10 @@ fn reference_steady_extension_matches_algebra_with_friction() {
         o.p_head_pa * 1e-5,
         o.p_rod_pa * 1e-5
     );
-    // spec section 7 figures
-    assert!((v - 0.0991).abs() < 0.00006 && (ph * 1e-5 - 18.34).abs() < 0.006);
-    assert!((pr * 1e-5 - 25.60).abs() < 0.006);
+    // spec section 7 figures (2026-12-15, with the ambient force on the rod)
+    assert!((v - 0.09880).abs() < 0.000006, "v {v}");
+    assert!((ph * 1e-5 - 18.67).abs() < 0.006, "PH {ph}");
+    assert!((pr * 1e-5 - 25.48).abs() < 0.006, "PR {pr}");
     assert!(rel(o.velocity_m_s, v) < 1e-3, "velocity");
     assert!(rel(o.p_head_pa, ph) < 1e-3, "PH");
     assert!(rel(o.p_rod_pa, pr) < 1e-3, "PR");
@@ -419,30 +432,38 @@ fn reference_error_shrinks_as_the_step_halves() {
 fn reference_error_with_breakaway_shrinks_with_the_step() {
     // With Coulomb friction and breakaway, the stick -> slip event is located at a substep
     // boundary, so near it the error is first order and depends on where the threshold
-    // crossing falls in the substep grid: it need not shrink at every halving (measured:
-    // open-step 10 us and 5 us give the same 9.7e-9 m), but it does over a factor of four.
+    // crossing falls in the substep grid: it need not shrink at every halving. Measured
+    // (with the ambient force on the rod): open-step gives 6.4e-9 m at 10, 5 and 2.5 us alike
+    // (the breakaway falls where those grids detect it at the same instant, the 1 us run
+    // earlier), closed-step 3.2e-8 m at 40 and 20 us. Over a factor of 16 it shrinks.
     let c = cfg(&[]);
     for name in ["closed-step", "open-step"] {
         let mut sc = scenario(name, &c);
         sc.duration_s = 0.15;
         let fine = reference_at_dt(&c, &sc, 1e-6, Integrator::Rk4);
-        let mut last = (f64::INFINITY, f64::INFINITY);
-        for dt in [40e-6, 10e-6, 2.5e-6] {
-            let e = max_err(&reference_at_dt(&c, &sc, dt, Integrator::Rk4), &fine);
-            eprintln!(
-                "{name}, rk4 dt = {:>4.1} us: max position error {:.3e} m, max pressure error {:.3e} Pa",
-                dt * 1e6,
-                e.0,
-                e.1
-            );
-            assert!(
-                e.0 < last.0 && e.1 < last.1,
-                "{name}: error shrinks with dt"
-            );
-            last = e;
-        }
+        let e: Vec<(f64, f64)> = [40e-6, 10e-6, 2.5e-6]
+            .iter()
+            .map(|&dt| {
+                let e = max_err(&reference_at_dt(&c, &sc, dt, Integrator::Rk4), &fine);
+                eprintln!(
+                    "{name}, rk4 dt = {:>4.1} us: max position error {:.3e} m, max pressure error {:.3e} Pa",
+                    dt * 1e6,
+                    e.0,
+                    e.1
+                );
+                e
+            })
+            .collect();
+        assert!(
+            e[1].0 < e[0].0 && e[1].1 < e[0].1,
+            "{name}: error shrinks from 40 to 10 us"
+        );
+        assert!(
+            e[2].0 < 0.25 * e[0].0 && e[2].1 < 0.25 * e[0].1,
+            "{name}: error shrinks by more than 4 from 40 to 2.5 us"
+        );
         // at 2.5 us the reference is far inside any validation tolerance
-        assert!(last.0 < 1e-8 && last.1 < 1e-4 * c.params.supply_pa);
+        assert!(e[2].0 < 1e-8 && e[2].1 < 1e-4 * c.params.supply_pa);
     }
 }
 

@@ -29,6 +29,7 @@
 #define EHAS_FB_COMMAND_REJECTED (1u << 5)
 #define EHAS_FB_NO_COMMAND_YET   (1u << 6)
 #define EHAS_FB_PLAYBACK         (1u << 7)
+#define EHAS_FB_CAVITATION       (1u << 9)
 
 #define EHAS_COMMAND_TYPE_NAME  "ehas_hil::Command_v1"
 #define EHAS_FEEDBACK_TYPE_NAME "ehas_hil::Feedback_v1"

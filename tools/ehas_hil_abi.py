@@ -20,6 +20,7 @@ FB_OVERRUN = 1 << 4
 FB_COMMAND_REJECTED = 1 << 5
 FB_NO_COMMAND_YET = 1 << 6
 FB_PLAYBACK = 1 << 7
+FB_CAVITATION = 1 << 9
 
 u32, u64, f64 = ctypes.c_uint32, ctypes.c_uint64, ctypes.c_double
 

@@ -108,6 +108,9 @@ pub struct PlantOutputs {
     pub at_retract_stop: bool,
     /// At the extended stop (Xa = Xmax).
     pub at_extend_stop: bool,
+    /// A chamber pressure was held at `pressure_floor_pa` in this step (cavitation: the load
+    /// pulls harder than the fluid can hold; feedback flag `FB_CAVITATION`).
+    pub at_pressure_floor: bool,
 }
 
 /// Initial state of a plant.

@@ -20,7 +20,7 @@
 
 use super::orifice::flow_sqrt;
 use super::servovalve::{LagDiscretisation, ValveParams};
-use super::simplified::{valve_params, Branch, PressureSolver};
+use super::simplified::{ambient_force_n, valve_params, Branch, PressureSolver};
 use super::{InitialState, Integrator, Params, Plant, PlantFaults, PlantInputs, PlantOutputs};
 
 /// Motion mode of the piston's friction model.
@@ -58,6 +58,7 @@ struct Rhs {
     pamb: f64,
     c_il: f64,
     c_el: f64,
+    /// External load plus the ambient force on the rod, `L + p_amb (AH - AR)`, N.
     load: f64,
 }
 
@@ -203,15 +204,19 @@ impl ReferenceModel {
             pamb: p.ambient_pa,
             c_il: p.leak_internal_m3_s_pa + f.extra_leak_internal_m3_s_pa,
             c_el: p.leak_external_m3_s_pa + f.extra_leak_external_m3_s_pa,
-            load: inputs.load_n,
+            load: inputs.load_n + ambient_force_n(p),
         }
     }
 
-    /// Stops, zero crossings and breakaway, at a step boundary.
+    /// Stops, zero crossings and breakaway, at a step boundary. Returns whether a chamber
+    /// pressure is at the floor.
     #[inline(always)]
-    fn events(&mut self, static_n: f64, rhs: &Rhs) {
+    fn events(&mut self, static_n: f64, rhs: &Rhs) -> bool {
         let p = &self.params;
         let floor = p.pressure_floor_pa;
+        // Friction that can hold the piston at rest: with viscous friction only, a velocity
+        // zero crossing is an ordinary point of a smooth trajectory, not a stick event.
+        let can_stick = rhs.fc > 0.0 || static_n > 0.0;
         let s = &mut self.s;
         if s.ph < floor {
             s.ph = floor;
@@ -219,6 +224,7 @@ impl ReferenceModel {
         if s.pr < floor {
             s.pr = floor;
         }
+        let at_floor = s.ph <= floor || s.pr <= floor;
         if s.xa >= p.stroke_m {
             s.xa = p.stroke_m;
             if s.va > 0.0 {
@@ -234,8 +240,13 @@ impl ReferenceModel {
         }
         if let Mode::Sliding(dir) = self.mode {
             if s.va * dir <= 0.0 {
-                s.va = 0.0;
-                self.mode = Mode::Stuck;
+                if can_stick {
+                    s.va = 0.0;
+                    self.mode = Mode::Stuck;
+                } else if s.va != 0.0 {
+                    // the direction only scales the (zero) Coulomb force: keep it current
+                    self.mode = Mode::Sliding(-dir);
+                }
             }
         }
         if self.mode == Mode::Stuck {
@@ -244,19 +255,32 @@ impl ReferenceModel {
                 self.mode = Mode::Sliding(1.0);
             } else if f < -static_n && s.xa > 0.0 {
                 self.mode = Mode::Sliding(-1.0);
+            } else if !can_stick && s.xa > 0.0 && s.xa < p.stroke_m {
+                // nothing holds a piston off the stops: it moves with whatever force builds
+                // up inside the next step (Coulomb force zero, so the direction is moot)
+                self.mode = Mode::Sliding(1.0);
             }
         }
+        at_floor
     }
 }
 
 impl Plant for ReferenceModel {
     fn reset(&mut self, init: &InitialState, inputs: &PlantInputs) {
+        let rhs = self.rhs(inputs);
+        // Default initial pressures: the simplified model's at zero velocity, for the load with
+        // the ambient force on the rod, with the pressure floor applied the same way (a
+        // chamber the load would pull below the floor is at the floor, the other carries the
+        // load): an equilibrium, so a closed valve leaves the piston where it is.
         let (ph0, pr0) = self.solver.solve(
             Branch::Extend,
             inputs.supply_pa,
             inputs.return_pa,
-            inputs.load_n,
+            rhs.load,
         );
+        let (ph0, pr0, _) =
+            self.solver
+                .apply_floor(ph0, pr0, rhs.load, self.params.pressure_floor_pa);
         self.lag_x = [0.0; 2];
         self.s = State {
             ph: init.p_head_pa.unwrap_or(ph0),
@@ -265,8 +289,7 @@ impl Plant for ReferenceModel {
             xa: init.position_m.clamp(0.0, self.params.stroke_m),
         };
         self.mode = Mode::Stuck;
-        let rhs = self.rhs(inputs);
-        self.events(self.params.static_n * self.faults.friction_factor, &rhs);
+        let at_floor = self.events(self.params.static_n * self.faults.friction_factor, &rhs);
         self.last = PlantOutputs {
             position_m: self.s.xa,
             p_head_pa: self.s.ph,
@@ -276,6 +299,7 @@ impl Plant for ReferenceModel {
             load_n: inputs.load_n,
             at_retract_stop: self.s.xa <= 0.0,
             at_extend_stop: self.s.xa >= self.params.stroke_m,
+            at_pressure_floor: at_floor,
             ..PlantOutputs::default()
         };
     }
@@ -288,6 +312,7 @@ impl Plant for ReferenceModel {
         let ic = inputs.current_ma + self.valve.null_bias_ma + self.faults.extra_null_bias_ma;
         let h = self.h_s;
         let integrator = self.params.integrator;
+        let mut at_floor = false;
         for _ in 0..self.substeps_per_dt {
             let x_full = self.lag_full.advance(self.lag_x, ic);
             let fn0 = self.valve.flow_number(self.lag_x[0], gain);
@@ -313,7 +338,7 @@ impl Plant for ReferenceModel {
                 }
             };
             self.lag_x = x_full;
-            self.events(static_n, &rhs);
+            at_floor |= self.events(static_n, &rhs);
         }
         let fnum = self.valve.flow_number(self.lag_x[0], gain);
         let (qh, qr) = rhs.valve_flows(fnum, self.s.ph, self.s.pr);
@@ -334,6 +359,7 @@ impl Plant for ReferenceModel {
             flow_number: fnum,
             at_retract_stop: self.s.xa <= 0.0,
             at_extend_stop: self.s.xa >= p.stroke_m,
+            at_pressure_floor: at_floor,
         };
         self.last
     }

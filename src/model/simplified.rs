@@ -33,6 +33,15 @@ pub enum Branch {
     Retract,
 }
 
+/// A cylinder chamber.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Chamber {
+    /// The head end (area `AH`).
+    Head,
+    /// The rod end (annulus area `AR`).
+    Rod,
+}
+
 /// The precomputed algebraic pressure relation: everything that does not change per tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PressureSolver {
@@ -82,8 +91,38 @@ impl PressureSolver {
         )
     }
 
+    /// Applies the pressure floor to a solved pair `(PH, PR)` for the load `load_n` (the load
+    /// the pair was solved for, ambient force on the rod included), keeping the force balance
+    /// `PH AH - PR AR = L`: a chamber solved below `floor_pa` is held at the floor (it
+    /// cavitates) and the other chamber carries the load alone. Returns the pressures and the
+    /// chamber at the floor, if any.
+    ///
+    /// With `p_floor <= PL < Ps` at most one chamber can be below the floor while the other
+    /// carries a finite load; if the load asks for both (a floor above the solved pressures on
+    /// both sides), both are held at the floor.
+    #[inline(always)]
+    pub fn apply_floor(
+        &self,
+        p_head_pa: f64,
+        p_rod_pa: f64,
+        load_n: f64,
+        floor_pa: f64,
+    ) -> (f64, f64, Option<Chamber>) {
+        let (ah, ar) = (self.area_head_m2, self.area_rod_m2);
+        if p_head_pa < floor_pa {
+            let pr = ((ah * floor_pa - load_n) / ar).max(floor_pa);
+            (floor_pa, pr, Some(Chamber::Head))
+        } else if p_rod_pa < floor_pa {
+            let ph = ((ar * floor_pa + load_n) / ah).max(floor_pa);
+            (ph, floor_pa, Some(Chamber::Rod))
+        } else {
+            (p_head_pa, p_rod_pa, None)
+        }
+    }
+
     /// Residuals of the two relations for measured pressures: `PH + r^2 PR - K` (Pa) and
-    /// `PH AH - PR AR - L` (N). Both are zero for a healthy plant in steady motion.
+    /// `PH AH - PR AR - L` (N). The first is zero for a healthy plant in steady motion; the
+    /// second is then the friction plus the ambient force on the rod, `p_amb (AH - AR)`.
     pub fn residuals(
         &self,
         branch: Branch,
@@ -111,6 +150,9 @@ pub struct SimplifiedModel {
     solver: PressureSolver,
     lag: LagDiscretisation,
     faults: PlantFaults,
+    /// The ambient pressure's force on the rod's cross-section, `p_amb (AH - AR)`, N: part of
+    /// the load in every force balance (pressures are absolute).
+    ambient_force_n: f64,
     // state
     lag_x: [f64; 2],
     position_m: f64,
@@ -129,6 +171,7 @@ impl SimplifiedModel {
             solver: PressureSolver::new(params.area_head_m2, params.area_rod_m2),
             lag: LagDiscretisation::new(valve.wn_rad_s, valve.zeta, params.tick_s),
             faults: PlantFaults::default(),
+            ambient_force_n: ambient_force_n(params),
             lag_x: [0.0; 2],
             position_m: 0.0,
             velocity_m_s: 0.0,
@@ -201,6 +244,13 @@ impl SimplifiedModel {
     }
 }
 
+/// The ambient pressure's force on the rod's cross-section, `p_amb (AH - AR)`, N (spec
+/// section 3): with absolute chamber pressures, the outside of the rod end sees ambient over
+/// the rod's cross-section `AH - AR`, which pushes the rod in. It joins the external load.
+pub(crate) fn ambient_force_n(p: &Params) -> f64 {
+    p.ambient_pa * (p.area_head_m2 - p.area_rod_m2)
+}
+
 /// The valve part of the parameters.
 pub(crate) fn valve_params(p: &Params) -> ValveParams {
     ValveParams {
@@ -219,12 +269,13 @@ impl Plant for SimplifiedModel {
         self.position_m = init.position_m.clamp(0.0, self.params.stroke_m);
         self.velocity_m_s = 0.0;
         self.branch = Branch::Extend;
-        let (ph, pr) = self.solver.solve(
-            Branch::Extend,
-            inputs.supply_pa,
-            inputs.return_pa,
-            inputs.load_n,
-        );
+        let load_eff = inputs.load_n + self.ambient_force_n;
+        let (ph, pr) = self
+            .solver
+            .solve(Branch::Extend, inputs.supply_pa, inputs.return_pa, load_eff);
+        let (ph, pr, floored) =
+            self.solver
+                .apply_floor(ph, pr, load_eff, self.params.pressure_floor_pa);
         self.last = PlantOutputs {
             position_m: self.position_m,
             p_head_pa: ph,
@@ -234,6 +285,7 @@ impl Plant for SimplifiedModel {
             load_n: inputs.load_n,
             at_retract_stop: self.position_m <= 0.0,
             at_extend_stop: self.position_m >= self.params.stroke_m,
+            at_pressure_floor: floored.is_some(),
             ..PlantOutputs::default()
         };
     }
@@ -256,14 +308,15 @@ impl Plant for SimplifiedModel {
             self.branch = Branch::Retract;
         }
 
-        let load_eff = match p.friction_compensation {
-            FrictionCompensation::PreviousVelocity => {
-                let v = self.velocity_m_s;
-                inputs.load_n
-                    + f.friction_factor * (p.viscous_n_s_per_m * v + p.coulomb_n * sign0(v))
-            }
-            FrictionCompensation::Paper => inputs.load_n,
-        };
+        let load_eff = inputs.load_n
+            + self.ambient_force_n
+            + match p.friction_compensation {
+                FrictionCompensation::PreviousVelocity => {
+                    let v = self.velocity_m_s;
+                    f.friction_factor * (p.viscous_n_s_per_m * v + p.coulomb_n * sign0(v))
+                }
+                FrictionCompensation::Paper => 0.0,
+            };
         let (mut ph, mut pr) = self.solver.solve(self.branch, ps, pl, load_eff);
 
         let c_il = p.leak_internal_m3_s_pa + f.extra_leak_internal_m3_s_pa;
@@ -272,20 +325,39 @@ impl Plant for SimplifiedModel {
         if leaky && fnum != 0.0 {
             (ph, pr) = self.solve_with_leakage(fnum, ps, pl, load_eff, c_il, c_el, ph);
         }
+        // An aiding load beyond what the fluid can hold: the chamber it pulls on cavitates at
+        // the floor, the other chamber carries the load, and the speed is set by the valve
+        // land of the chamber that still holds pressure (meter-out), as in the stiff model.
+        let floored;
+        (ph, pr, floored) = self
+            .solver
+            .apply_floor(ph, pr, load_eff, p.pressure_floor_pa);
 
-        let (ah, ptr) = (p.area_head_m2, p.valve_p_tr_pa);
+        let (ah, ar, ptr) = (p.area_head_m2, p.area_rod_m2, p.valve_p_tr_pa);
         let q_valve_head = match self.branch {
             _ if fnum == 0.0 => 0.0,
             Branch::Extend => fnum * flow_sqrt(ps - ph, ptr),
             Branch::Retract => fnum * flow_sqrt(ph - pl, ptr),
         };
-        let (q_il, q_el_head) = if leaky {
-            (c_il * (ph - pr), c_el * (ph - p.ambient_pa))
+        let (q_il, q_el_head, q_el_rod) = if leaky {
+            (
+                c_il * (ph - pr),
+                c_el * (ph - p.ambient_pa),
+                c_el * (pr - p.ambient_pa),
+            )
         } else {
-            (0.0, 0.0)
+            (0.0, 0.0, 0.0)
+        };
+        let q_valve_rod = match self.branch {
+            _ if fnum == 0.0 => 0.0,
+            Branch::Extend => fnum * flow_sqrt(pr - pl, ptr),
+            Branch::Retract => fnum * flow_sqrt(ps - pr, ptr),
         };
         let mut va = if fnum == 0.0 {
             0.0
+        } else if floored == Some(Chamber::Head) {
+            // rod continuity: valve outflow = AR*Va + Qil - Qel_rod
+            (q_valve_rod - q_il + q_el_rod) / ar
         } else {
             (q_valve_head - q_il - q_el_head) / ah
         };
@@ -301,6 +373,7 @@ impl Plant for SimplifiedModel {
             at_retract = true;
         }
         let (mut q_head, mut q_rod) = (q_valve_head, 0.0);
+        let mut at_floor = floored.is_some();
         if (at_extend && va > 0.0) || (at_retract && va < 0.0) {
             // Driven into a stop: no motion, dead-headed pressures of the valve branch.
             va = 0.0;
@@ -309,13 +382,12 @@ impl Plant for SimplifiedModel {
                 Branch::Retract => (pl, ps),
             };
             q_head = 0.0;
+            at_floor = false;
+        } else if floored == Some(Chamber::Rod) {
+            // the rod end cavitates: its land passes what the valve gives, not AR*Va
+            q_rod = q_valve_rod;
         } else {
-            q_rod = p.area_rod_m2 * va + q_il
-                - if leaky {
-                    c_el * (pr - p.ambient_pa)
-                } else {
-                    0.0
-                };
+            q_rod = ar * va + q_il - q_el_rod;
         }
         self.position_m = x;
         self.velocity_m_s = va;
@@ -335,6 +407,7 @@ impl Plant for SimplifiedModel {
             flow_number: fnum,
             at_retract_stop: at_retract,
             at_extend_stop: at_extend,
+            at_pressure_floor: at_floor,
         };
         self.last
     }

@@ -341,6 +341,9 @@ impl Engine {
         if matches!(received, Received::Rejected(_)) {
             status |= wire::FB_COMMAND_REJECTED;
         }
+        if truth.at_pressure_floor {
+            status |= wire::FB_CAVITATION;
+        }
         let feedback = Feedback {
             version: wire::ABI_VERSION,
             status,

@@ -75,6 +75,9 @@ pub const FB_COMMAND_REJECTED: u32 = 1 << 5;
 pub const FB_NO_COMMAND_YET: u32 = 1 << 6;
 /// Feedback status: this feedback is played back from a recording, not live.
 pub const FB_PLAYBACK: u32 = 1 << 7;
+/// Feedback status: a chamber pressure is held at the pressure floor (cavitation: an aiding
+/// load beyond what the fluid can hold), in either model.
+pub const FB_CAVITATION: u32 = 1 << 9;
 
 /// The plant's feedback (service `<prefix>/feedback`), published every tick, then the event
 /// `<prefix>/feedback-ready` is notified. 144 bytes.
