@@ -130,3 +130,48 @@ fn readme_tables_match() {
         assert_eq!(rows, expect, "README table of {name}");
     }
 }
+
+/// Every feedback status flag, from the Rust constants.
+fn status_flags() -> Vec<(&'static str, u32)> {
+    use ehas_hil::wire::*;
+    vec![
+        ("FB_STALE_COMMAND", FB_STALE_COMMAND),
+        ("FB_AT_RETRACT_STOP", FB_AT_RETRACT_STOP),
+        ("FB_AT_EXTEND_STOP", FB_AT_EXTEND_STOP),
+        ("FB_FAULT_ACTIVE", FB_FAULT_ACTIVE),
+        ("FB_OVERRUN", FB_OVERRUN),
+        ("FB_COMMAND_REJECTED", FB_COMMAND_REJECTED),
+        ("FB_NO_COMMAND_YET", FB_NO_COMMAND_YET),
+        ("FB_PLAYBACK", FB_PLAYBACK),
+        ("FB_CAVITATION", FB_CAVITATION),
+    ]
+}
+
+#[test]
+fn status_flags_match_in_the_header_the_python_mirror_and_the_readme() {
+    let header = std::fs::read_to_string("tools/ehas_hil_abi.h").expect("header");
+    let py = std::fs::read_to_string("tools/ehas_hil_abi.py").expect("python mirror");
+    let readme = std::fs::read_to_string("README.md").expect("README.md");
+    let readme = readme.split_whitespace().collect::<Vec<_>>().join(" ");
+    for (name, value) in status_flags() {
+        assert!(value.is_power_of_two(), "{name}");
+        let bit = value.trailing_zeros();
+        let c_line = header
+            .lines()
+            .find(|l| l.split_whitespace().nth(1) == Some(&format!("EHAS_{name}")))
+            .unwrap_or_else(|| panic!("header has no EHAS_{name}"));
+        assert!(
+            c_line.contains(&format!("(1u << {bit})")),
+            "header: {c_line} is not bit {bit}"
+        );
+        assert!(
+            py.lines()
+                .any(|l| l.trim() == format!("{name} = 1 << {bit}")),
+            "python mirror: no `{name} = 1 << {bit}`"
+        );
+        assert!(
+            readme.contains(&format!("`{name}` {value}")),
+            "README flag list: no `{name}` {value}"
+        );
+    }
+}

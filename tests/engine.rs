@@ -182,3 +182,29 @@ fn shadow_mode_steps_both_models_on_the_same_inputs() {
         .shadow
         .is_none());
 }
+
+#[test]
+fn an_aiding_load_beyond_the_floor_sets_the_cavitation_flag_in_either_model() {
+    // -3000 N pulls the extending piston harder than the head chamber can hold on gt-fuel:
+    // the head chamber sits at the pressure floor (issue 7, item 24). With no load, never.
+    for mode in [PlantMode::Simplified, PlantMode::Reference] {
+        for (load, expect) in [(-3000.0, true), (0.0, false)] {
+            let mut e = Engine::new(&cfg(&[]), mode);
+            let mut flagged = 0;
+            for k in 0..100u64 {
+                // a command every tick, so the watchdog never nulls the valve
+                let mut c = cmd(k + 1, 5.0);
+                c.load_n = load;
+                let o = e.tick(Some(&c), false);
+                let cav = o.feedback.status & wire::FB_CAVITATION != 0;
+                assert_eq!(cav, o.truth.at_pressure_floor);
+                flagged += cav as u32;
+            }
+            if expect {
+                assert!(flagged >= 90, "{mode:?}, {load} N: {flagged} ticks of 100");
+            } else {
+                assert_eq!(flagged, 0, "{mode:?}, {load} N");
+            }
+        }
+    }
+}

@@ -648,3 +648,342 @@ fn internal_leakage_slows_the_piston_and_breaks_the_pressure_relation() {
     assert!((l.p_rod_pa - rl.p_rod_pa).abs() < 5e-3 * p.supply_pa, "PR");
     assert!((residual(&rl) - residual(&l)).abs() < 0.1 * residual(&l).abs());
 }
+
+// ---------------------------------------------------------------------------------------------
+// Ambient pressure on the rod (issue 7, item 23)
+
+#[test]
+fn ambient_pressure_in_both_chambers_exerts_no_force() {
+    // Both chambers at ambient (zero gauge), valve closed, no load, no friction to hide a
+    // force: the outside of the rod end sees ambient over the rod's cross-section, so the net
+    // force is zero and the piston stays put. Without the p_amb (AH - AR) term the model sees
+    // 40.5 N extending and the piston runs off.
+    let c = cfg(&["friction.coulomb_n=0", "friction.static_n=0"]);
+    let p = &c.params;
+    assert!((ambient_force(&c) - 40.53).abs() < 0.01);
+    let mut r = ReferenceModel::new(p);
+    let inp = inputs(&c, 0.0, 0.0);
+    r.reset(
+        &InitialState {
+            position_m: 0.025,
+            p_head_pa: Some(p.ambient_pa),
+            p_rod_pa: Some(p.ambient_pa),
+        },
+        &inp,
+    );
+    let mut max_dx = 0.0_f64;
+    for _ in 0..200 {
+        let o = r.step(&inp, p.tick_s);
+        max_dx = max_dx.max((o.position_m - 0.025).abs());
+        assert_eq!(o.p_head_pa, p.ambient_pa);
+        assert_eq!(o.p_rod_pa, p.ambient_pa);
+    }
+    assert!(max_dx < 1e-12, "the piston moved {max_dx} m");
+    // and the simplified model's zero-velocity pressures carry the ambient force
+    let mut s = paper_model(&c);
+    s.reset(&InitialState::at(0.025), &inp);
+    let o = s.outputs();
+    let force = o.p_head_pa * p.area_head_m2 - o.p_rod_pa * p.area_rod_m2;
+    assert!(
+        (force - ambient_force(&c)).abs() < 1e-9,
+        "PH AH - PR AR = {force} N"
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// Aiding load beyond the pressure floor (issue 7, item 24)
+
+/// An aiding load (negative: it pulls the piston out) that the extending valve's algebraic
+/// head pressure cannot hold: PH would be about -8 bar on gt-fuel, PR stays below Ps.
+const AIDING_LOAD_N: f64 = -3000.0;
+
+/// Steady extension with the head chamber at the floor (cavitating): the rod chamber carries
+/// the load, `PR AR = p_floor AH - L - p_amb (AH - AR) - B v - Fc`, and meters the speed,
+/// `Fn fs(PR - PL) = AR v`; solved by bisection on `v`. Returns `(v, PR)`.
+fn cavitating_extension(c: &HilConfig, fnum: f64, load: f64) -> (f64, f64) {
+    let p = &c.params;
+    let (ah, ar) = (p.area_head_m2, p.area_rod_m2);
+    let pr_of = |v: f64| {
+        (p.pressure_floor_pa * ah - load - ambient_force(c) - p.viscous_n_s_per_m * v - p.coulomb_n)
+            / ar
+    };
+    // g(v) = metered flow - AR v, decreasing in v
+    let g = |v: f64| fnum * flow_sqrt(pr_of(v) - p.return_pa, p.valve_p_tr_pa) - ar * v;
+    let (mut lo, mut hi) = (0.0, 10.0);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if g(mid) > 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let v = 0.5 * (lo + hi);
+    (v, pr_of(v))
+}
+
+#[test]
+fn aiding_load_beyond_the_floor_cavitates_both_models_alike() {
+    let c = cfg(&[]);
+    let p = &c.params;
+    let floor = p.pressure_floor_pa;
+    // the load is beyond what the algebraic head pressure can hold
+    let (ph_alg, _) = SimplifiedModel::new(p).solver().solve(
+        Branch::Extend,
+        p.supply_pa,
+        p.return_pa,
+        AIDING_LOAD_N + ambient_force(&c),
+    );
+    assert!(ph_alg < floor - 1e5, "PH would be {ph_alg} Pa");
+    let mut sc = scenario("open-step", &c);
+    sc.duration_s = 0.1;
+    sc.load_n = Profile::Constant(AIDING_LOAD_N);
+    let fnum = p.valve_fn_per_ma * (5.0 - p.valve_deadband_ma);
+    let (v, pr) = cavitating_extension(&c, fnum, AIDING_LOAD_N);
+    let s = at(&run(ModelKind::Simplified, &c, &sc), 0.1);
+    let r = at(&run(ModelKind::Reference, &c, &sc), 0.1);
+    eprintln!(
+        "cavitating extension, L = {AIDING_LOAD_N} N: algebra v = {v:.6} m/s, PR = {:.4} bar; \
+         simplified {:.6} m/s, PH {:.4} bar, PR {:.4} bar; reference {:.6} m/s, PH {:.4} bar, PR {:.4} bar",
+        pr * 1e-5,
+        s.velocity_m_s,
+        s.p_head_pa * 1e-5,
+        s.p_rod_pa * 1e-5,
+        r.velocity_m_s,
+        r.p_head_pa * 1e-5,
+        r.p_rod_pa * 1e-5
+    );
+    assert!(pr < p.supply_pa && v > 0.0);
+    for (name, o) in [("simplified", &s), ("reference", &r)] {
+        assert!(o.at_pressure_floor, "{name}: cavitation flagged");
+        assert_eq!(o.p_head_pa, floor, "{name}: head chamber at the floor");
+        assert!(o.p_rod_pa >= floor);
+        assert!(
+            rel(o.velocity_m_s, v) < 1e-4,
+            "{name}: v {}",
+            o.velocity_m_s
+        );
+        assert!(rel(o.p_rod_pa, pr) < 1e-4, "{name}: PR {}", o.p_rod_pa);
+    }
+    // with no load nothing is at the floor, in any row of either model
+    let mut sc0 = scenario("open-step", &c);
+    sc0.duration_s = 0.1;
+    for kind in [ModelKind::Simplified, ModelKind::Reference] {
+        let tr = run(kind, &c, &sc0);
+        assert!(tr.rows.iter().all(|row| !row.out.at_pressure_floor));
+    }
+}
+
+#[test]
+fn retracting_against_an_aiding_load_floors_the_rod_chamber_in_the_simplified_model() {
+    // Retracting with a large positive load (it pushes the piston in, aiding the retraction):
+    // the algebraic rod pressure goes below zero; the rod chamber is held at the floor and the
+    // head chamber carries the load, PH AH = p_floor AR + L_eff, with the speed from the head
+    // land (Eq. 25). The rod side's r^2 leverage makes that a large load on gt-fuel (beyond
+    // AH K2 = 20.1 kN, PH then 3.6 Ps): a closed-form check of the model, not a rig case.
+    let c = cfg(&[]);
+    let p = &c.params;
+    let load = 25_000.0;
+    let mut m = paper_model(&c);
+    let o = hold(&mut m, &inputs(&c, -5.0, load), 50, p.tick_s);
+    assert_eq!(m.branch(), Branch::Retract);
+    let l_eff = load + ambient_force(&c);
+    let (_, pr_alg) = m
+        .solver()
+        .solve(Branch::Retract, p.supply_pa, p.return_pa, l_eff);
+    assert!(pr_alg < 0.0, "PR would be {pr_alg} Pa");
+    assert!(o.at_pressure_floor);
+    assert_eq!(o.p_rod_pa, p.pressure_floor_pa);
+    let ph = (p.area_rod_m2 * p.pressure_floor_pa + l_eff) / p.area_head_m2;
+    assert!(rel(o.p_head_pa, ph) < 1e-12, "PH {} vs {ph}", o.p_head_pa);
+    let fnum = p.valve_fn_per_ma * (-5.0 + p.valve_deadband_ma);
+    let va = fnum * flow_sqrt(ph - p.return_pa, p.valve_p_tr_pa) / p.area_head_m2;
+    assert!(
+        rel(o.velocity_m_s, va) < 1e-9,
+        "Va {} vs {va}",
+        o.velocity_m_s
+    );
+}
+
+#[test]
+fn closed_valve_and_a_large_aiding_load_leave_the_piston_where_it_is() {
+    // Default initial pressures with an aiding load the head chamber cannot hold: they must be
+    // an equilibrium that respects the floor (head at the floor, rod carrying the load), so a
+    // closed valve holds the piston. Clamping the solved head pressure at reset instead
+    // leaves ~850 N unbalanced, and the piston lurches by tens of micrometres.
+    for sets in [
+        &[][..],
+        &["friction.coulomb_n=0", "friction.static_n=0"][..],
+    ] {
+        let c = cfg(sets);
+        let p = &c.params;
+        let inp = inputs(&c, 0.0, AIDING_LOAD_N);
+        let x0 = 0.025;
+        let mut r = ReferenceModel::new(p);
+        r.reset(&InitialState::at(x0), &inp);
+        let o0 = r.outputs();
+        assert_eq!(
+            o0.p_head_pa, p.pressure_floor_pa,
+            "{sets:?}: head at the floor"
+        );
+        assert!(o0.at_pressure_floor);
+        let mut max_dx = 0.0_f64;
+        for _ in 0..200 {
+            let o = r.step(&inp, p.tick_s);
+            max_dx = max_dx.max((o.position_m - x0).abs());
+            assert!(o.at_pressure_floor, "{sets:?}: still at the floor");
+        }
+        assert!(
+            max_dx < 1e-9,
+            "{sets:?}: the piston moved {max_dx} m in 200 ms"
+        );
+        // the simplified model starts on the same pressures and keeps them with Fn = 0
+        let mut s = SimplifiedModel::new(p);
+        s.reset(&InitialState::at(x0), &inp);
+        let so = s.outputs();
+        assert_eq!((so.p_head_pa, so.p_rod_pa), (o0.p_head_pa, o0.p_rod_pa));
+        let so = hold(&mut s, &inp, 200, p.tick_s);
+        assert!(so.at_pressure_floor && so.position_m == x0);
+        assert_eq!((so.p_head_pa, so.p_rod_pa), (o0.p_head_pa, o0.p_rod_pa));
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Smooth friction: zero crossings are not events (issue 7, item 25)
+
+/// The liquid spring ringing down with the valve closed, from unequal initial chamber
+/// pressures at mid-stroke: 10 ms sampled every 0.1 ms, substep `h`.
+fn ring_down(c: &HilConfig, h: f64, integrator: Integrator) -> Vec<PlantOutputs> {
+    let mut p = c.params.clone();
+    p.reference_dt_s = h;
+    p.integrator = integrator;
+    let mut m = ReferenceModel::new(&p);
+    let inp = PlantInputs::at_rest(&p);
+    m.reset(
+        &InitialState {
+            position_m: 0.025,
+            p_head_pa: Some(30e5),
+            p_rod_pa: Some(30e5),
+        },
+        &inp,
+    );
+    (0..100).map(|_| m.step(&inp, 1e-4)).collect()
+}
+
+fn max_position_err(a: &[PlantOutputs], b: &[PlantOutputs]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x.position_m - y.position_m).abs())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn smooth_friction_converges_at_the_integrators_order_through_zero_crossings() {
+    // Viscous friction only: the piston rings on the liquid spring (about 1.1 kHz, damping
+    // ratio 0.14), so its velocity crosses zero about 20 times in 10 ms. Nothing can hold it,
+    // so a crossing is an ordinary point of a smooth trajectory, and halving the step must
+    // divide RK4's error by about 2^4 and forward Euler's by about 2. Treating each crossing
+    // as a stick event (velocity zeroed, breakaway at the next substep boundary) makes it a
+    // first-order event: measured before the fix, RK4's ratios were 1.4, 2.4, 3.7, 1.0.
+    let c = cfg(&["friction.coulomb_n=0", "friction.static_n=0"]);
+    let fine = ring_down(&c, 0.3125e-6, Integrator::Rk4);
+    let crossings = fine
+        .windows(2)
+        .filter(|w| w[0].velocity_m_s * w[1].velocity_m_s < 0.0)
+        .count();
+    assert!(crossings >= 15, "{crossings} zero crossings");
+    let steps = [40e-6, 20e-6, 10e-6, 5e-6, 2.5e-6];
+    let rk4: Vec<f64> = steps
+        .iter()
+        .map(|&h| max_position_err(&ring_down(&c, h, Integrator::Rk4), &fine))
+        .collect();
+    for (i, h) in steps.iter().enumerate() {
+        eprintln!(
+            "ring-down rk4 h = {:>4.1} us: max position error {:.3e} m",
+            h * 1e6,
+            rk4[i]
+        );
+    }
+    // 40 -> 20 us is not yet asymptotic (wn h = 0.29 at 40 us); every halving below is
+    for w in rk4[1..].windows(2) {
+        let ratio = w[0] / w[1];
+        assert!(
+            (12.0..20.0).contains(&ratio),
+            "RK4 halving ratio {ratio:.2} (4th order: 16)"
+        );
+    }
+    let euler: Vec<f64> = [10e-6, 5e-6, 2.5e-6]
+        .iter()
+        .map(|&h| max_position_err(&ring_down(&c, h, Integrator::Euler), &fine))
+        .collect();
+    eprintln!("ring-down euler h = 10, 5, 2.5 us: {euler:?} m");
+    for w in euler.windows(2) {
+        let ratio = w[0] / w[1];
+        assert!(
+            (1.7..2.5).contains(&ratio),
+            "Euler halving ratio {ratio:.2} (1st order: 2)"
+        );
+    }
+}
+
+/// `B / k_hyd`, s: forward Euler's stability limit for the liquid spring with the valve
+/// closed and viscous friction only (`|1 + h lambda| < 1` for `M s^2 + B s + k_hyd`), with
+/// `k_hyd = Kb (AH^2/VH + AR^2/VR)` at position `x`.
+fn euler_limit_s(c: &HilConfig, x: f64) -> f64 {
+    let p = &c.params;
+    let vh = p.area_head_m2 * x + p.pipe_volume_m3;
+    let vr = p.area_rod_m2 * (p.stroke_m - x) + p.pipe_volume_m3;
+    let k = p.bulk_modulus_pa * (p.area_head_m2.powi(2) / vh + p.area_rod_m2.powi(2) / vr);
+    p.viscous_n_s_per_m / k
+}
+
+#[test]
+fn forward_euler_diverges_at_valve_null_with_viscous_friction_only() {
+    let c = cfg(&["friction.coulomb_n=0", "friction.static_n=0"]);
+    let p = &c.params;
+    // The limit is 25 us at 10 mm, 39 us at mid-stroke, 36 us at 40 mm, 11 us at 1 mm.
+    let lim = euler_limit_s(&c, 0.040);
+    assert!((35e-6..37e-6).contains(&lim), "{lim}");
+    // Closed valve at 40 mm after a 1 ms kick of 0.5 mA: below the limit the ringing decays,
+    // above it grows.
+    let ring = |h: f64| {
+        let mut q = p.clone();
+        q.reference_dt_s = h;
+        q.integrator = Integrator::Euler;
+        let mut m = ReferenceModel::new(&q);
+        let inp = inputs(&c, 0.0, 0.0);
+        m.reset(&InitialState::at(0.040), &inp);
+        m.step(&inputs(&c, 0.5, 0.0), 1e-3);
+        let v: Vec<f64> = (0..200)
+            .map(|_| m.step(&inp, 1e-3).velocity_m_s.abs())
+            .collect();
+        let max = |s: &[f64]| s.iter().copied().fold(0.0, f64::max);
+        (max(&v[..20]), max(&v[180..]))
+    };
+    let (e, l) = ring(0.9 * lim);
+    assert!(l < 1e-3 * e, "below the limit: {e:.3e} -> {l:.3e} m/s");
+    let (e, l) = ring(1.1 * lim);
+    assert!(l > 1e3 * e, "above the limit: {e:.3e} -> {l:.3e} m/s");
+    // closed-step at 40 us: fine while the valve is open, then the settled piston (valve in its
+    // dead band at 40 mm) rings up to several times Ps by 0.5 s; RK4 at 40 us does not
+    let sc = scenario("closed-step", &c);
+    let peak = |t: &Trace| {
+        t.rows
+            .iter()
+            .map(|r| r.out.p_head_pa.max(r.out.p_rod_pa))
+            .fold(0.0, f64::max)
+    };
+    let euler = reference_at_dt(&c, &sc, 40e-6, Integrator::Euler);
+    let rk4 = reference_at_dt(&c, &sc, 40e-6, Integrator::Rk4);
+    eprintln!(
+        "closed-step, viscous friction only, 40 us: Euler peak {:.1} bar, RK4 peak {:.2} bar",
+        peak(&euler) * 1e-5,
+        peak(&rk4) * 1e-5
+    );
+    assert!(peak(&euler) > 2.0 * p.supply_pa);
+    assert!(peak(&rk4) < 0.5 * p.supply_pa);
+    // with the default Coulomb and breakaway friction, sticking damps the ringing: 40 us holds
+    let d = cfg(&[]);
+    let euler = reference_at_dt(&d, &scenario("closed-step", &d), 40e-6, Integrator::Euler);
+    assert!(peak(&euler) < 0.5 * p.supply_pa);
+}

@@ -60,6 +60,8 @@ struct Rhs {
     c_el: f64,
     /// External load plus the ambient force on the rod, `L + p_amb (AH - AR)`, N.
     load: f64,
+    /// Pressure floor, Pa.
+    floor: f64,
 }
 
 impl Rhs {
@@ -81,19 +83,31 @@ impl Rhs {
         }
     }
 
+    /// The right-hand side. The pressure floor is a constraint of the ODE itself, not only a
+    /// clamp between steps: a chamber at (or, in an RK stage, below) the floor acts with the
+    /// floor pressure and its pressure does not fall further (the fluid cavitates), so the
+    /// stages of a step see the same force as the step boundaries.
     #[inline(always)]
     fn deriv(&self, s: &State, fnum: f64, mode: Mode) -> State {
         let x = s.xa.clamp(0.0, self.xmax);
         let vh = self.ah * x + self.vpw;
         let vr = self.ar * (self.xmax - x) + self.vpw;
-        let (qh, qr) = self.valve_flows(fnum, s.ph, s.pr);
-        let qil = self.c_il * (s.ph - s.pr);
-        let dph = self.kb / vh * (qh - self.ah * s.va - qil - self.c_el * (s.ph - self.pamb));
-        let dpr = self.kb / vr * (self.ar * s.va - qr + qil - self.c_el * (s.pr - self.pamb));
+        let ph = s.ph.max(self.floor);
+        let pr = s.pr.max(self.floor);
+        let (qh, qr) = self.valve_flows(fnum, ph, pr);
+        let qil = self.c_il * (ph - pr);
+        let mut dph = self.kb / vh * (qh - self.ah * s.va - qil - self.c_el * (ph - self.pamb));
+        let mut dpr = self.kb / vr * (self.ar * s.va - qr + qil - self.c_el * (pr - self.pamb));
+        if s.ph <= self.floor && dph < 0.0 {
+            dph = 0.0;
+        }
+        if s.pr <= self.floor && dpr < 0.0 {
+            dpr = 0.0;
+        }
         let (dva, dxa) = match mode {
             Mode::Stuck => (0.0, 0.0),
             Mode::Sliding(dir) => {
-                let f = s.ph * self.ah - s.pr * self.ar - self.load - self.b * s.va;
+                let f = ph * self.ah - pr * self.ar - self.load - self.b * s.va;
                 ((f - self.fc * dir) * self.inv_m, s.va)
             }
         };
@@ -205,6 +219,7 @@ impl ReferenceModel {
             c_il: p.leak_internal_m3_s_pa + f.extra_leak_internal_m3_s_pa,
             c_el: p.leak_external_m3_s_pa + f.extra_leak_external_m3_s_pa,
             load: inputs.load_n + ambient_force_n(p),
+            floor: p.pressure_floor_pa,
         }
     }
 
@@ -272,12 +287,9 @@ impl Plant for ReferenceModel {
         // the ambient force on the rod, with the pressure floor applied the same way (a
         // chamber the load would pull below the floor is at the floor, the other carries the
         // load): an equilibrium, so a closed valve leaves the piston where it is.
-        let (ph0, pr0) = self.solver.solve(
-            Branch::Extend,
-            inputs.supply_pa,
-            inputs.return_pa,
-            rhs.load,
-        );
+        let (ph0, pr0) =
+            self.solver
+                .solve(Branch::Extend, inputs.supply_pa, inputs.return_pa, rhs.load);
         let (ph0, pr0, _) =
             self.solver
                 .apply_floor(ph0, pr0, rhs.load, self.params.pressure_floor_pa);

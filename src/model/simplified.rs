@@ -270,9 +270,9 @@ impl Plant for SimplifiedModel {
         self.velocity_m_s = 0.0;
         self.branch = Branch::Extend;
         let load_eff = inputs.load_n + self.ambient_force_n;
-        let (ph, pr) = self
-            .solver
-            .solve(Branch::Extend, inputs.supply_pa, inputs.return_pa, load_eff);
+        let (ph, pr) =
+            self.solver
+                .solve(Branch::Extend, inputs.supply_pa, inputs.return_pa, load_eff);
         let (ph, pr, floored) =
             self.solver
                 .apply_floor(ph, pr, load_eff, self.params.pressure_floor_pa);
