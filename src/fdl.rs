@@ -70,7 +70,7 @@ impl Default for FdlSettings {
     /// Defaults for gt-fuel-like actuators (README "Example fault detector" gives the measurements behind them).
     fn default() -> Self {
         FdlSettings {
-            residual_threshold_pa: 0.5e5,
+            residual_threshold_pa: 0.45e5,
             persistence_s: 0.02,
             supply_drop_threshold_pa: 1.0e6,
             min_current_beyond_deadband_ma: 0.2,

@@ -135,8 +135,8 @@ fn internal_leak_file_is_visible_in_the_simplified_pressure_relation() {
     let after = residual(&p, &r.truth[290]);
     assert!(before.abs() < 1.0, "healthy residual {before}");
     assert!(
-        (after - -2.37e5).abs() < 0.1e5,
-        "leaky residual {after} Pa, documented as -2.4 bar"
+        (after - -2.22e5).abs() < 0.1e5,
+        "leaky residual {after} Pa, documented as -2.2 bar"
     );
     assert_eq!(r.mask[199], 0);
     assert_eq!(r.mask[200], FAULT_INTERNAL_LEAKAGE);
