@@ -490,7 +490,7 @@ fn forward_euler_diverges_where_rk4_does_not() {
     assert!(!blown(&rk4), "RK4 at 100 us stays bounded");
     let o = at(&rk4, 0.1);
     assert!(rel(o.velocity_m_s, v) < 1e-3 && rel(o.p_head_pa, ph) < 1e-3);
-    // 50 us: Euler is still bounded but already wrong (a limit cycle, velocity 16 % low at
+    // 50 us: Euler is still bounded but already wrong (a limit cycle, velocity 15 % low at
     // 0.1 s), where RK4 is exact to 1e-3
     let euler50 = reference_at_dt(&c, &sc, 50e-6, Integrator::Euler);
     assert!(!blown(&euler50));

@@ -119,7 +119,7 @@ pub struct InitialState {
     /// Initial position, m.
     pub position_m: f64,
     /// Initial head pressure, Pa (reference model only; `None`: the simplified model's
-    /// pressure at zero velocity).
+    /// pressure at zero velocity, ambient force on the rod in the load, pressure floor applied).
     pub p_head_pa: Option<f64>,
     /// Initial rod pressure, Pa (as `p_head_pa`).
     pub p_rod_pa: Option<f64>,

@@ -7,15 +7,24 @@
 //!   the closed-form matrix exponential: the RK4 stages see the exact lagged current at `t`,
 //!   `t + h/2` and `t + h`. Everything is plain IEEE arithmetic and `sqrt`, so the same inputs
 //!   give the same bits.
+//! * Force balance: `F = PH AH - PR AR - p_amb (AH - AR) - L - B Va` (pressures are absolute:
+//!   the ambient pressure on the rod's cross-section pushes the rod in).
 //! * Friction: viscous plus Coulomb with breakaway, as a hybrid stick-slip model (Karnopp in
 //!   spirit, with a zero-width velocity band). The motion mode (stuck, or sliding in a
 //!   direction) is held over a step, so the Coulomb force is `Fc * direction` inside it; at the
 //!   step boundary a velocity that reaches or crosses zero sticks, and a stuck piston breaks
 //!   away when the net force exceeds `static_n`. Mode changes are thus located to within one
 //!   step, which is why the error is first order near stick events and fourth order between.
+//!   Sticking needs friction that can hold: with `Fc = 0` and `static_n = 0` (viscous only) a
+//!   zero crossing is no event, the piston is never stuck off the stops, and the error is of
+//!   the integrator's order throughout (fourth for RK4).
 //! * End stops: inelastic. At `Xa = 0` or `Xa = Xmax` a velocity into the stop is set to zero;
 //!   the volumes use the clamped position.
-//! * Pressures are clamped to `pressure_floor_pa` after every step.
+//! * Pressure floor: a chamber at `pressure_floor_pa` acts with the floor pressure and its
+//!   pressure does not fall further (cavitation), inside the right-hand side (so every RK stage
+//!   sees it) and by a clamp after every step; `PlantOutputs::at_pressure_floor` reports it.
+//! * Default initial pressures: the simplified model's at zero velocity for the load (ambient
+//!   force included), with the floor applied the same way: an equilibrium.
 //! * Substeps: `step(inputs, dt)` runs `n = round(dt / reference_dt_s)` substeps of `dt / n`.
 
 use super::orifice::flow_sqrt;

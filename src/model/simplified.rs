@@ -13,6 +13,12 @@
 //! does one 2x2 matrix-vector product. The piston speed comes from the adaptive velocity gain
 //! `flow_sqrt(dP)/AH` recomputed from the solved pressures (Eq. 24, 25).
 //!
+//! `L` is the effective load: the external load, the ambient pressure's force on the rod's
+//! cross-section `p_amb (AH - AR)` (pressures are absolute) and, by default, the previous
+//! tick's friction. A load that would pull a chamber below `pressure_floor_pa` leaves that
+//! chamber at the floor (cavitation, [`PressureSolver::apply_floor`]); the other carries the
+//! load and its valve land meters the speed.
+//!
 //! What this model cannot show, by construction: pressure transients and oscillation (the
 //! liquid spring), engage shocks from arbitrary initial pressures, and stiction at low speed.
 //! The reference model exists for those.
