@@ -95,24 +95,42 @@ impl Rhs {
     /// The right-hand side. The pressure floor is a constraint of the ODE itself, not only a
     /// clamp between steps: a chamber at (or, in an RK stage, below) the floor acts with the
     /// floor pressure and its pressure does not fall further (the fluid cavitates), so the
-    /// stages of a step see the same force as the step boundaries.
+    /// stages of a step see the same force as the step boundaries. Away from the floor (the
+    /// normal case) this costs one predictable branch: the floor handling is out of line.
     #[inline(always)]
     fn deriv(&self, s: &State, fnum: f64, mode: Mode) -> State {
+        if s.ph > self.floor && s.pr > self.floor {
+            self.deriv_at(s, s.ph, s.pr, fnum, mode)
+        } else {
+            self.deriv_floored(s, fnum, mode)
+        }
+    }
+
+    /// [`Rhs::deriv`] with a chamber at or below the floor.
+    #[cold]
+    #[inline(never)]
+    fn deriv_floored(&self, s: &State, fnum: f64, mode: Mode) -> State {
+        let mut d = self.deriv_at(s, s.ph.max(self.floor), s.pr.max(self.floor), fnum, mode);
+        if s.ph <= self.floor && d.ph < 0.0 {
+            d.ph = 0.0;
+        }
+        if s.pr <= self.floor && d.pr < 0.0 {
+            d.pr = 0.0;
+        }
+        d
+    }
+
+    /// The right-hand side with the chamber pressures `ph`, `pr` acting (the state's, or the
+    /// floor), Pa.
+    #[inline(always)]
+    fn deriv_at(&self, s: &State, ph: f64, pr: f64, fnum: f64, mode: Mode) -> State {
         let x = s.xa.clamp(0.0, self.xmax);
         let vh = self.ah * x + self.vpw;
         let vr = self.ar * (self.xmax - x) + self.vpw;
-        let ph = s.ph.max(self.floor);
-        let pr = s.pr.max(self.floor);
         let (qh, qr) = self.valve_flows(fnum, ph, pr);
         let qil = self.c_il * (ph - pr);
-        let mut dph = self.kb / vh * (qh - self.ah * s.va - qil - self.c_el * (ph - self.pamb));
-        let mut dpr = self.kb / vr * (self.ar * s.va - qr + qil - self.c_el * (pr - self.pamb));
-        if s.ph <= self.floor && dph < 0.0 {
-            dph = 0.0;
-        }
-        if s.pr <= self.floor && dpr < 0.0 {
-            dpr = 0.0;
-        }
+        let dph = self.kb / vh * (qh - self.ah * s.va - qil - self.c_el * (ph - self.pamb));
+        let dpr = self.kb / vr * (self.ar * s.va - qr + qil - self.c_el * (pr - self.pamb));
         let (dva, dxa) = match mode {
             Mode::Stuck => (0.0, 0.0),
             Mode::Sliding(dir) => {
