@@ -110,6 +110,9 @@ pub struct PlantOutputs {
     pub at_retract_stop: bool,
     /// At the extended stop (Xa = Xmax).
     pub at_extend_stop: bool,
+    /// A chamber pressure was held at `pressure_floor_pa` in this step (cavitation: the load
+    /// pulls harder than the fluid can hold; feedback flag `FB_CAVITATION`).
+    pub at_pressure_floor: bool,
 }
 
 /// Initial state of a plant.
@@ -118,7 +121,7 @@ pub struct InitialState {
     /// Initial position, m.
     pub position_m: f64,
     /// Initial head pressure, Pa (reference model only; `None`: the simplified model's
-    /// pressure at zero velocity).
+    /// pressure at zero velocity, ambient force on the rod in the load, pressure floor applied).
     pub p_head_pa: Option<f64>,
     /// Initial rod pressure, Pa (as `p_head_pa`).
     pub p_rod_pa: Option<f64>,

@@ -7,20 +7,29 @@
 //!   the closed-form matrix exponential: the RK4 stages see the exact lagged current at `t`,
 //!   `t + h/2` and `t + h`. Everything is plain IEEE arithmetic and `sqrt`, so the same inputs
 //!   give the same bits.
+//! * Force balance: `F = PH AH - PR AR - p_amb (AH - AR) - L - B Va` (pressures are absolute:
+//!   the ambient pressure on the rod's cross-section pushes the rod in).
 //! * Friction: viscous plus Coulomb with breakaway, as a hybrid stick-slip model (Karnopp in
 //!   spirit, with a zero-width velocity band). The motion mode (stuck, or sliding in a
 //!   direction) is held over a step, so the Coulomb force is `Fc * direction` inside it; at the
 //!   step boundary a velocity that reaches or crosses zero sticks, and a stuck piston breaks
 //!   away when the net force exceeds `static_n`. Mode changes are thus located to within one
 //!   step, which is why the error is first order near stick events and fourth order between.
+//!   Sticking needs friction that can hold: with `Fc = 0` and `static_n = 0` (viscous only) a
+//!   zero crossing is no event, the piston is never stuck off the stops, and the error is of
+//!   the integrator's order throughout (fourth for RK4).
 //! * End stops: inelastic. At `Xa = 0` or `Xa = Xmax` a velocity into the stop is set to zero;
 //!   the volumes use the clamped position.
-//! * Pressures are clamped to `pressure_floor_pa` after every step.
+//! * Pressure floor: a chamber at `pressure_floor_pa` acts with the floor pressure and its
+//!   pressure does not fall further (cavitation), inside the right-hand side (so every RK stage
+//!   sees it) and by a clamp after every step; `PlantOutputs::at_pressure_floor` reports it.
+//! * Default initial pressures: the simplified model's at zero velocity for the load (ambient
+//!   force included), with the floor applied the same way: an equilibrium.
 //! * Substeps: `step(inputs, dt)` runs `n = round(dt / reference_dt_s)` substeps of `dt / n`.
 
 use super::orifice::flow_sqrt;
 use super::servovalve::{LagDiscretisation, ValveParams};
-use super::simplified::{valve_params, Branch, PressureSolver};
+use super::simplified::{ambient_force_n, valve_params, Branch, PressureSolver};
 use super::{InitialState, Integrator, Params, Plant, PlantFaults, PlantInputs, PlantOutputs};
 
 /// Motion mode of the piston's friction model.
@@ -58,7 +67,10 @@ struct Rhs {
     pamb: f64,
     c_il: f64,
     c_el: f64,
+    /// External load plus the ambient force on the rod, `L + p_amb (AH - AR)`, N.
     load: f64,
+    /// Pressure floor, Pa.
+    floor: f64,
 }
 
 impl Rhs {
@@ -80,19 +92,49 @@ impl Rhs {
         }
     }
 
+    /// The right-hand side. The pressure floor is a constraint of the ODE itself, not only a
+    /// clamp between steps: a chamber at (or, in an RK stage, below) the floor acts with the
+    /// floor pressure and its pressure does not fall further (the fluid cavitates), so the
+    /// stages of a step see the same force as the step boundaries. Away from the floor (the
+    /// normal case) this costs one predictable branch: the floor handling is out of line.
     #[inline(always)]
     fn deriv(&self, s: &State, fnum: f64, mode: Mode) -> State {
+        if s.ph > self.floor && s.pr > self.floor {
+            self.deriv_at(s, s.ph, s.pr, fnum, mode)
+        } else {
+            self.deriv_floored(s, fnum, mode)
+        }
+    }
+
+    /// [`Rhs::deriv`] with a chamber at or below the floor.
+    #[cold]
+    #[inline(never)]
+    fn deriv_floored(&self, s: &State, fnum: f64, mode: Mode) -> State {
+        let mut d = self.deriv_at(s, s.ph.max(self.floor), s.pr.max(self.floor), fnum, mode);
+        if s.ph <= self.floor && d.ph < 0.0 {
+            d.ph = 0.0;
+        }
+        if s.pr <= self.floor && d.pr < 0.0 {
+            d.pr = 0.0;
+        }
+        d
+    }
+
+    /// The right-hand side with the chamber pressures `ph`, `pr` acting (the state's, or the
+    /// floor), Pa.
+    #[inline(always)]
+    fn deriv_at(&self, s: &State, ph: f64, pr: f64, fnum: f64, mode: Mode) -> State {
         let x = s.xa.clamp(0.0, self.xmax);
         let vh = self.ah * x + self.vpw;
         let vr = self.ar * (self.xmax - x) + self.vpw;
-        let (qh, qr) = self.valve_flows(fnum, s.ph, s.pr);
-        let qil = self.c_il * (s.ph - s.pr);
-        let dph = self.kb / vh * (qh - self.ah * s.va - qil - self.c_el * (s.ph - self.pamb));
-        let dpr = self.kb / vr * (self.ar * s.va - qr + qil - self.c_el * (s.pr - self.pamb));
+        let (qh, qr) = self.valve_flows(fnum, ph, pr);
+        let qil = self.c_il * (ph - pr);
+        let dph = self.kb / vh * (qh - self.ah * s.va - qil - self.c_el * (ph - self.pamb));
+        let dpr = self.kb / vr * (self.ar * s.va - qr + qil - self.c_el * (pr - self.pamb));
         let (dva, dxa) = match mode {
             Mode::Stuck => (0.0, 0.0),
             Mode::Sliding(dir) => {
-                let f = s.ph * self.ah - s.pr * self.ar - self.load - self.b * s.va;
+                let f = ph * self.ah - pr * self.ar - self.load - self.b * s.va;
                 ((f - self.fc * dir) * self.inv_m, s.va)
             }
         };
@@ -203,15 +245,20 @@ impl ReferenceModel {
             pamb: p.ambient_pa,
             c_il: p.leak_internal_m3_s_pa + f.extra_leak_internal_m3_s_pa,
             c_el: p.leak_external_m3_s_pa + f.extra_leak_external_m3_s_pa,
-            load: inputs.load_n,
+            load: inputs.load_n + ambient_force_n(p),
+            floor: p.pressure_floor_pa,
         }
     }
 
-    /// Stops, zero crossings and breakaway, at a step boundary.
+    /// Stops, zero crossings and breakaway, at a step boundary. Returns whether a chamber
+    /// pressure is at the floor.
     #[inline(always)]
-    fn events(&mut self, static_n: f64, rhs: &Rhs) {
+    fn events(&mut self, static_n: f64, rhs: &Rhs) -> bool {
         let p = &self.params;
         let floor = p.pressure_floor_pa;
+        // Friction that can hold the piston at rest: with viscous friction only, a velocity
+        // zero crossing is an ordinary point of a smooth trajectory, not a stick event.
+        let can_stick = rhs.fc > 0.0 || static_n > 0.0;
         let s = &mut self.s;
         if s.ph < floor {
             s.ph = floor;
@@ -219,6 +266,7 @@ impl ReferenceModel {
         if s.pr < floor {
             s.pr = floor;
         }
+        let at_floor = s.ph <= floor || s.pr <= floor;
         if s.xa >= p.stroke_m {
             s.xa = p.stroke_m;
             if s.va > 0.0 {
@@ -234,8 +282,13 @@ impl ReferenceModel {
         }
         if let Mode::Sliding(dir) = self.mode {
             if s.va * dir <= 0.0 {
-                s.va = 0.0;
-                self.mode = Mode::Stuck;
+                if can_stick {
+                    s.va = 0.0;
+                    self.mode = Mode::Stuck;
+                } else if s.va != 0.0 {
+                    // the direction only scales the (zero) Coulomb force: keep it current
+                    self.mode = Mode::Sliding(-dir);
+                }
             }
         }
         if self.mode == Mode::Stuck {
@@ -244,19 +297,29 @@ impl ReferenceModel {
                 self.mode = Mode::Sliding(1.0);
             } else if f < -static_n && s.xa > 0.0 {
                 self.mode = Mode::Sliding(-1.0);
+            } else if !can_stick && s.xa > 0.0 && s.xa < p.stroke_m {
+                // nothing holds a piston off the stops: it moves with whatever force builds
+                // up inside the next step (Coulomb force zero, so the direction is moot)
+                self.mode = Mode::Sliding(1.0);
             }
         }
+        at_floor
     }
 }
 
 impl Plant for ReferenceModel {
     fn reset(&mut self, init: &InitialState, inputs: &PlantInputs) {
-        let (ph0, pr0) = self.solver.solve(
-            Branch::Extend,
-            inputs.supply_pa,
-            inputs.return_pa,
-            inputs.load_n,
-        );
+        let rhs = self.rhs(inputs);
+        // Default initial pressures: the simplified model's at zero velocity, for the load with
+        // the ambient force on the rod, with the pressure floor applied the same way (a
+        // chamber the load would pull below the floor is at the floor, the other carries the
+        // load): an equilibrium, so a closed valve leaves the piston where it is.
+        let (ph0, pr0) =
+            self.solver
+                .solve(Branch::Extend, inputs.supply_pa, inputs.return_pa, rhs.load);
+        let (ph0, pr0, _) =
+            self.solver
+                .apply_floor(ph0, pr0, rhs.load, self.params.pressure_floor_pa);
         self.lag_x = [0.0; 2];
         self.s = State {
             ph: init.p_head_pa.unwrap_or(ph0),
@@ -265,8 +328,7 @@ impl Plant for ReferenceModel {
             xa: init.position_m.clamp(0.0, self.params.stroke_m),
         };
         self.mode = Mode::Stuck;
-        let rhs = self.rhs(inputs);
-        self.events(self.params.static_n * self.faults.friction_factor, &rhs);
+        let at_floor = self.events(self.params.static_n * self.faults.friction_factor, &rhs);
         self.last = PlantOutputs {
             position_m: self.s.xa,
             p_head_pa: self.s.ph,
@@ -276,6 +338,7 @@ impl Plant for ReferenceModel {
             load_n: inputs.load_n,
             at_retract_stop: self.s.xa <= 0.0,
             at_extend_stop: self.s.xa >= self.params.stroke_m,
+            at_pressure_floor: at_floor,
             ..PlantOutputs::default()
         };
     }
@@ -288,6 +351,7 @@ impl Plant for ReferenceModel {
         let ic = inputs.current_ma + self.valve.null_bias_ma + self.faults.extra_null_bias_ma;
         let h = self.h_s;
         let integrator = self.params.integrator;
+        let mut at_floor = false;
         for _ in 0..self.substeps_per_dt {
             let x_full = self.lag_full.advance(self.lag_x, ic);
             let fn0 = self.valve.flow_number(self.lag_x[0], gain);
@@ -313,7 +377,7 @@ impl Plant for ReferenceModel {
                 }
             };
             self.lag_x = x_full;
-            self.events(static_n, &rhs);
+            at_floor |= self.events(static_n, &rhs);
         }
         let fnum = self.valve.flow_number(self.lag_x[0], gain);
         let (qh, qr) = rhs.valve_flows(fnum, self.s.ph, self.s.pr);
@@ -334,6 +398,7 @@ impl Plant for ReferenceModel {
             flow_number: fnum,
             at_retract_stop: self.s.xa <= 0.0,
             at_extend_stop: self.s.xa >= p.stroke_m,
+            at_pressure_floor: at_floor,
         };
         self.last
     }

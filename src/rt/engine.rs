@@ -438,6 +438,9 @@ impl Engine {
         if self.invalid.is_some() {
             status |= wire::FB_MODEL_INVALID;
         }
+        if truth.at_pressure_floor {
+            status |= wire::FB_CAVITATION;
+        }
         let feedback = Feedback {
             version: wire::ABI_VERSION,
             status,

@@ -78,6 +78,9 @@ pub const FB_PLAYBACK: u32 = 1 << 7;
 /// Feedback status (latched): a model went non-finite or left its physical bounds; the state
 /// published is the last valid one (see `rt.on_model_invalid`).
 pub const FB_MODEL_INVALID: u32 = 1 << 8;
+/// Feedback status: a chamber pressure is held at the pressure floor (cavitation: an aiding
+/// load beyond what the fluid can hold), in either model.
+pub const FB_CAVITATION: u32 = 1 << 9;
 
 /// Every feedback status flag by name, for the ABI mirrors' check.
 pub const FEEDBACK_FLAGS: &[(&str, u32)] = &[
@@ -90,6 +93,7 @@ pub const FEEDBACK_FLAGS: &[(&str, u32)] = &[
     ("FB_NO_COMMAND_YET", FB_NO_COMMAND_YET),
     ("FB_PLAYBACK", FB_PLAYBACK),
     ("FB_MODEL_INVALID", FB_MODEL_INVALID),
+    ("FB_CAVITATION", FB_CAVITATION),
 ];
 
 /// The plant's feedback (service `<prefix>/feedback`), published every tick, then the event
