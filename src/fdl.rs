@@ -24,7 +24,9 @@
 //! supply, a pure supply drop does not move it (tests/fdl.rs checks that).
 //!
 //! Gating: a sample is judged only when the valve is clearly open (`|lagged current|` beyond
-//! the dead band by a margin; its sign is the branch), the piston is not at a stop, and the
+//! the dead band by a margin; its sign is the branch), the piston is not at a stop, no chamber
+//! is held at the pressure floor (`FB_CAVITATION`: the pressure relation does not hold there,
+//! an aiding load beyond what the fluid can hold is no leak), and the
 //! gate has been open, on the same branch, for a settling time (the stiff plant's pressure
 //! transient after the valve opens, reverses or leaves a stop). A violation must then persist
 //! for `persistence_s`, measured in plant ticks (`Feedback::tick`), not in samples: a client
@@ -35,7 +37,7 @@
 
 use crate::model::simplified::{Branch, PressureSolver};
 use crate::model::Params;
-use crate::wire::{Feedback, FB_AT_EXTEND_STOP, FB_AT_RETRACT_STOP};
+use crate::wire::{Feedback, FB_AT_EXTEND_STOP, FB_AT_RETRACT_STOP, FB_CAVITATION};
 
 /// Thresholds, persistence and gating of the [`Detector`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -281,10 +283,10 @@ impl Detector {
         self.expected_supply_pa = pa;
     }
 
-    /// The residuals of a sample if the gate would judge it (dead band, stops; the settling
+    /// The residuals of a sample if the gate would judge it (dead band, stops, cavitation; the settling
     /// time is not applied here). Stateless.
     pub fn judge(&self, fb: &Feedback) -> Option<Judged> {
-        if fb.status & (FB_AT_EXTEND_STOP | FB_AT_RETRACT_STOP) != 0 {
+        if fb.status & (FB_AT_EXTEND_STOP | FB_AT_RETRACT_STOP | FB_CAVITATION) != 0 {
             return None;
         }
         let margin = self.deadband_ma + self.settings.min_current_beyond_deadband_ma;

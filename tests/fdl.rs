@@ -531,3 +531,33 @@ fn the_fdl_client_flags_a_live_leak_and_reports_json() {
         report["samples"], report["gaps"]
     );
 }
+
+#[test]
+fn a_healthy_plant_held_at_the_pressure_floor_is_not_a_leak() {
+    // an aiding load beyond what the head chamber can hold (gt-fuel: -3000 N, issue 7 item 24)
+    // puts that chamber at the pressure floor; the pressure relation the detector checks does
+    // not hold there, so such samples (FB_CAVITATION) are not judged: no false leak
+    let cfg = cfg();
+    for mode in MODES {
+        let mut e = Engine::new(&cfg, mode);
+        let mut d = Detector::new(&cfg.params, FdlSettings::default(), cfg.params.tick_s);
+        let mut cavitating = 0;
+        for k in 0..150u64 {
+            let cmd = Command {
+                version: ABI_VERSION,
+                flags: 0,
+                sequence: k + 1,
+                send_time_ns: 0,
+                current_ma: 5.0,
+                load_n: -3000.0,
+                supply_pa: 0.0,
+                return_pa: 0.0,
+            };
+            let fb = e.tick(Some(&cmd), false).feedback;
+            cavitating += (fb.status & ehas_hil::wire::FB_CAVITATION != 0) as u32;
+            d.update(&fb);
+        }
+        assert!(cavitating > 100, "{mode:?}: {cavitating} cavitating ticks");
+        assert!(d.detections().is_empty(), "{mode:?}: {:?}", d.detections());
+    }
+}
