@@ -11,10 +11,12 @@ use ehas_hil::config::HilConfig;
 use ehas_hil::ipc::iox::{IoxController, IoxPlant};
 use ehas_hil::ipc::{CommandSource, MAX_COMMANDS_PER_TICK};
 use ehas_hil::rt::engine::{Engine, PlantMode};
-use ehas_hil::rt::looper::{LoopChannels, LoopSettings, RtLoop, SharedCounters};
-use ehas_hil::telemetry::tick::TickRecord;
-use ehas_hil::telemetry::{ring, HistSet};
+use ehas_hil::rt::looper::{RtLoop, SharedCounters};
+use ehas_hil::telemetry::HistSet;
 use ehas_hil::wire::{Command, ABI_VERSION};
+
+#[path = "support/loop_rig.rs"]
+mod loop_rig;
 
 fn config(prefix: &str) -> HilConfig {
     let sets = vec![format!("ipc.service_prefix=\"{prefix}\"")];
@@ -170,24 +172,9 @@ fn a_controller_flooding_the_command_service_cannot_stall_the_tick() {
         // the loop starts once every flooder is connected and sending
         go_rx.recv().expect("go");
         let mut engine = Engine::new(&cfg_rt, PlantMode::Simplified);
-        let (rec_tx, mut rec_rx) = ring::<TickRecord>(10_000);
-        let (full_tx, _full_rx) = ring::<Box<HistSet>>(4);
-        let (_empty_tx, empty_rx) = ring::<Box<HistSet>>(4);
-        let mut ch = LoopChannels {
-            records: rec_tx,
-            hist_full: full_tx,
-            hist_empty: empty_rx,
-            faults_in: None,
-            faults_out: None,
-        };
-        let settings = LoopSettings {
-            period_ns: 1_000_000,
-            overrun: ehas_hil::config::OverrunPolicy::Skip,
-            max_catch_up_ticks: 0,
-            halt_after_misses: 0,
-            swap_every_wakeups: 0,
-            max_ticks: Some(1000),
-        };
+        let (mut ch, mut ends) = loop_rig::channels(10_000);
+        let rec_rx = &mut ends.records;
+        let settings = loop_rig::settings(1_000_000, 1000);
         let counters = SharedCounters::default();
         let stop = AtomicBool::new(false);
         let mut lp = RtLoop::new(settings, Box::new(HistSet::new(1_000_000_000)));

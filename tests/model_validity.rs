@@ -19,11 +19,13 @@ use ehas_hil::config::{HilConfig, ModelInvalidAction};
 use ehas_hil::ipc::{CommandSource, FeedbackSink, IpcError};
 use ehas_hil::model::{AnyPlant, ModelKind, PlantFaults, PlantInputs, PlantOutputs, ValidityCheck};
 use ehas_hil::rt::engine::{check_step_budget, Engine, PlantMode};
-use ehas_hil::rt::looper::{LoopChannels, LoopExit, LoopSettings, RtLoop, SharedCounters};
+use ehas_hil::rt::looper::{LoopExit, LoopSettings, RtLoop, SharedCounters};
 use ehas_hil::scenario::{self, Scenario};
-use ehas_hil::telemetry::tick::TickRecord;
-use ehas_hil::telemetry::{ring, HistSet};
+use ehas_hil::telemetry::HistSet;
 use ehas_hil::wire::{self, Command, Feedback, Shadow, ABI_VERSION};
+
+#[path = "support/loop_rig.rs"]
+mod loop_rig;
 
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
@@ -362,23 +364,10 @@ impl FeedbackSink for OpenValve {
 
 fn run_loop(c: &HilConfig, max_ticks: u64) -> (LoopExit, Engine, SharedCounters, OpenValve) {
     let mut engine = Engine::new(c, PlantMode::Reference);
-    let (rec_tx, _rec_rx) = ring::<TickRecord>(4096);
-    let (full_tx, _full_rx) = ring::<Box<HistSet>>(4);
-    let (_empty_tx, empty_rx) = ring::<Box<HistSet>>(4);
-    let mut ch = LoopChannels {
-        records: rec_tx,
-        hist_full: full_tx,
-        hist_empty: empty_rx,
-        faults_in: None,
-        faults_out: None,
-    };
+    let (mut ch, _ends) = loop_rig::channels(4096);
     let settings = LoopSettings {
-        period_ns: 200_000,
-        overrun: ehas_hil::config::OverrunPolicy::Skip,
         max_catch_up_ticks: 10,
-        halt_after_misses: 0,
-        swap_every_wakeups: 0,
-        max_ticks: Some(max_ticks),
+        ..loop_rig::settings(200_000, max_ticks)
     };
     let counters = SharedCounters::default();
     let stop = AtomicBool::new(false);

@@ -11,10 +11,13 @@ use ehas_hil::config::{HilConfig, OverrunPolicy};
 use ehas_hil::ipc::{CommandSource, FeedbackSink, IpcError};
 use ehas_hil::rt::clock::{monotonic_ns, thread_cpu_ns};
 use ehas_hil::rt::engine::{Engine, PlantMode};
-use ehas_hil::rt::looper::{LoopChannels, LoopExit, LoopSettings, RtLoop, SharedCounters};
+use ehas_hil::rt::looper::{LoopExit, LoopSettings, RtLoop, SharedCounters};
 use ehas_hil::telemetry::tick::{MissCause, TickRecord};
-use ehas_hil::telemetry::{ring, Consumer, HistSet};
+use ehas_hil::telemetry::HistSet;
 use ehas_hil::wire::{Command, Feedback, Shadow};
+
+#[path = "support/loop_rig.rs"]
+mod loop_rig;
 
 /// What the receive of the chosen wake-up does.
 #[derive(Clone, Copy)]
@@ -96,24 +99,14 @@ fn run_with(
 ) -> (Run, HistSet) {
     let cfg = HilConfig::load(Path::new("hil-config/gt-fuel.toml"), &[]).expect("config");
     let mut engine = Engine::new(&cfg, PlantMode::Simplified);
-    let (rec_tx, mut rec_rx) = ring::<TickRecord>(10_000);
-    let (full_tx, mut full_rx) = ring::<Box<HistSet>>(4);
-    let (mut empty_tx, empty_rx): (_, Consumer<Box<HistSet>>) = ring::<Box<HistSet>>(4);
-    let _ = empty_tx.push(Box::new(HistSet::new(1_000_000_000)));
-    let mut ch = LoopChannels {
-        records: rec_tx,
-        hist_full: full_tx,
-        hist_empty: empty_rx,
-        faults_in: None,
-        faults_out: None,
-    };
+    let (mut ch, mut ends) = loop_rig::channels(10_000);
+    let _ = ends.hist_empty.push(Box::new(HistSet::new(1_000_000_000)));
+    let (rec_rx, full_rx) = (&mut ends.records, &mut ends.hist_full);
     let settings = LoopSettings {
-        period_ns: 1_000_000,
         overrun: policy,
         max_catch_up_ticks: 10,
         halt_after_misses: halt_after,
-        swap_every_wakeups: 0,
-        max_ticks: Some(max_ticks),
+        ..loop_rig::settings(1_000_000, max_ticks)
     };
     let counters = SharedCounters::default();
     let stop = AtomicBool::new(false);

@@ -8,10 +8,13 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use ehas_hil::config::HilConfig;
 use ehas_hil::ipc::{CommandSource, FeedbackSink, IpcError, Port, PortError};
 use ehas_hil::rt::engine::{Engine, PlantMode};
-use ehas_hil::rt::looper::{LoopChannels, LoopSettings, RtLoop, SharedCounters};
+use ehas_hil::rt::looper::{LoopSettings, RtLoop, SharedCounters};
 use ehas_hil::telemetry::tick::TickRecord;
-use ehas_hil::telemetry::{ring, Consumer, HistSet};
+use ehas_hil::telemetry::HistSet;
 use ehas_hil::wire::{Command, Feedback, Shadow, ABI_VERSION};
+
+#[path = "support/loop_rig.rs"]
+mod loop_rig;
 
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
@@ -68,24 +71,9 @@ impl FeedbackSink for Failing {
 fn run(io: &mut Failing, ticks: u64) -> (Vec<TickRecord>, SharedCounters, counting_alloc::Heap) {
     let cfg = HilConfig::load(Path::new("hil-config/gt-fuel.toml"), &[]).expect("config");
     let mut engine = Engine::new(&cfg, PlantMode::Simplified);
-    let (rec_tx, mut rec_rx) = ring::<TickRecord>(10_000);
-    let (full_tx, _full_rx) = ring::<Box<HistSet>>(4);
-    let (_empty_tx, empty_rx): (_, Consumer<Box<HistSet>>) = ring::<Box<HistSet>>(4);
-    let mut ch = LoopChannels {
-        records: rec_tx,
-        hist_full: full_tx,
-        hist_empty: empty_rx,
-        faults_in: None,
-        faults_out: None,
-    };
-    let settings = LoopSettings {
-        period_ns: 1_000_000,
-        overrun: ehas_hil::config::OverrunPolicy::Skip,
-        max_catch_up_ticks: 0,
-        halt_after_misses: 0,
-        swap_every_wakeups: 0,
-        max_ticks: Some(ticks),
-    };
+    let (mut ch, mut ends) = loop_rig::channels(10_000);
+    let rec_rx = &mut ends.records;
+    let settings = loop_rig::settings(1_000_000, ticks);
     let counters = SharedCounters::default();
     let stop = AtomicBool::new(false);
     let mut warm = RtLoop::new(
