@@ -35,7 +35,7 @@
 #define EHAS_COMMAND_TYPE_NAME  "ehas_hil::Command_v1"
 #define EHAS_FEEDBACK_TYPE_NAME "ehas_hil::Feedback_v1"
 #define EHAS_SHADOW_TYPE_NAME   "ehas_hil::Shadow_v1"
-#define EHAS_STATUS_TYPE_NAME   "ehas_hil::Status_v2"
+#define EHAS_STATUS_TYPE_NAME   "ehas_hil::Status_v1"
 
 /* <prefix>/command: controller -> plant, latest value wins. 56 bytes. */
 typedef struct ehas_command {

@@ -124,7 +124,7 @@ class Status(ctypes.Structure):
 
     @staticmethod
     def type_name() -> str:
-        return "ehas_hil::Status_v2"
+        return "ehas_hil::Status_v1"
 
 
 class Ack(ctypes.Structure):

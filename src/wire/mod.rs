@@ -238,7 +238,7 @@ pub struct Shadow {
 /// | 128 | u64 | response_max_ns | ns | response time max since start |
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]
-#[type_name("ehas_hil::Status_v2")]
+#[type_name("ehas_hil::Status_v1")]
 pub struct Status {
     /// Layout version, [`ABI_VERSION`].
     pub version: u32,
@@ -453,7 +453,7 @@ pub fn layouts() -> [(&'static str, &'static str, usize, &'static [FieldLayout])
         ),
         (
             "Status",
-            "ehas_hil::Status_v2",
+            "ehas_hil::Status_v1",
             std::mem::size_of::<Status>(),
             layout!(Status, version: "uint32_t", state: "uint32_t", ticks: "uint64_t",
                 misses_late_wakeup: "uint64_t", misses_compute_overrun: "uint64_t",
