@@ -64,17 +64,23 @@ def main() -> int:
         lambda: node.service_builder(iox2.ServiceName.new(a.prefix + "/command")).publish_subscribe(Command).open(),
         a.timeout_s,
     )
-    sub = fb_svc.subscriber_builder().create()
+    # a buffer of 64 (the service's most, see README) so that no tick's flags are lost when
+    # this process is scheduled late: every sample received is looked at, the newest answered
+    sub = fb_svc.subscriber_builder().buffer_size(64).create()
     listener = ev.listener_builder().create()
     pub = cmd_svc.publisher_builder().create()
 
+    seen_status = 0
+
     def newest():
+        nonlocal seen_status
         fb = None
         while True:
             s = sub.receive()
             if s is None:
                 return fb
             fb = Feedback.from_buffer_copy(s.payload().contents)
+            seen_status |= fb.status
 
     seq = 0
     first = None
@@ -97,7 +103,7 @@ def main() -> int:
         if fb.command_sequence > seq:
             echoes_ok = False  # the plant echoed a sequence we never sent
         max_echo = max(max_echo, fb.command_sequence)
-        if fb.status & FB_COMMAND_REJECTED:
+        if seen_status & FB_COMMAND_REJECTED:
             rejected_flag_seen = True
         seq += 1
         c = Command(version=ABI_VERSION, flags=0, sequence=seq, send_time_ns=now_ns(),
