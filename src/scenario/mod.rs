@@ -9,7 +9,7 @@ pub mod profile;
 
 use std::collections::BTreeSet;
 use std::io::Write;
-use std::path::Path;
+use std::path::{Component, Path, PathBuf};
 
 pub use profile::Profile;
 
@@ -54,7 +54,7 @@ pub enum PressureSource {
 }
 
 /// Thresholds a validation run must meet (any may be absent).
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct Thresholds {
     /// Position RMS error, % of the step.
     pub position_rms_pct: Option<f64>,
@@ -123,6 +123,9 @@ pub struct Scenario {
     pub settle_band_pct: f64,
     /// Pass/fail thresholds for `validate`.
     pub thresholds: Thresholds,
+    /// The parameter set the scenario names (`parameter_set`, resolved against the scenario
+    /// file's folder), if it names one.
+    pub parameter_set: Option<PathBuf>,
 }
 
 impl Scenario {
@@ -135,6 +138,9 @@ impl Scenario {
         let none = BTreeSet::new();
         let mut r = Reader::root(&file, &table, &none);
         let name = r.str("name")?.to_string();
+        let parameter_set = r
+            .opt_str(PARAMETER_SET_KEY)?
+            .map(|v| normalize(&base.join(v)));
         let description = r.opt_str("description")?.unwrap_or("").to_string();
         let duration_s = r.positive("duration_s")?;
         if duration_s > 86_400.0 {
@@ -311,6 +317,7 @@ impl Scenario {
             steady_at_s,
             settle_band_pct,
             thresholds,
+            parameter_set,
         })
     }
 
@@ -346,6 +353,198 @@ impl Scenario {
             Drive::OpenLoop { .. } => None,
         }
     }
+}
+
+/// The scenario key that names the parameter set a scenario was written for.
+pub const PARAMETER_SET_KEY: &str = "parameter_set";
+
+/// The parameter set used when neither `-c` nor the scenario names one.
+pub const DEFAULT_PARAMETER_SET: &str = "hil-config/gt-fuel.toml";
+
+/// `path` with `.` and `name/..` removed lexically (no file-system access), so that a set
+/// named `../gt-fuel.toml` from `hil-config/scenarios/x.toml` reads `hil-config/gt-fuel.toml`.
+fn normalize(path: &Path) -> PathBuf {
+    let mut out = PathBuf::new();
+    for c in path.components() {
+        match c {
+            Component::CurDir => {}
+            Component::ParentDir => {
+                let last_is_name = matches!(out.components().next_back(), Some(Component::Normal(_)));
+                if last_is_name {
+                    out.pop();
+                } else {
+                    out.push("..");
+                }
+            }
+            other => out.push(other.as_os_str()),
+        }
+    }
+    if out.as_os_str().is_empty() {
+        out.push(".");
+    }
+    out
+}
+
+/// Where the parameter set of a scenario run came from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SetOrigin {
+    /// Given with `-c` (it wins over the scenario's `parameter_set`).
+    Explicit,
+    /// The scenario's `parameter_set` key.
+    Scenario,
+    /// Neither: the default set.
+    Default,
+}
+
+/// A parameter set chosen for a scenario, with where the choice came from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChosenSet {
+    /// The parameter set file.
+    pub path: PathBuf,
+    /// Why this one.
+    pub origin: SetOrigin,
+    /// The set the scenario names, when `-c` overrode it.
+    pub overridden: Option<PathBuf>,
+}
+
+impl ChosenSet {
+    /// One line saying which set is used and why (for the start of a run's output).
+    pub fn describe(&self) -> String {
+        match (&self.origin, &self.overridden) {
+            (SetOrigin::Explicit, Some(named)) => format!(
+                "parameter set {} (-c, overriding the scenario's {PARAMETER_SET_KEY} {})",
+                self.path.display(),
+                named.display()
+            ),
+            (SetOrigin::Explicit, None) => format!("parameter set {} (-c)", self.path.display()),
+            (SetOrigin::Scenario, _) => format!(
+                "parameter set {} (the scenario's {PARAMETER_SET_KEY})",
+                self.path.display()
+            ),
+            (SetOrigin::Default, _) => format!(
+                "parameter set {} (default: the scenario names none)",
+                self.path.display()
+            ),
+        }
+    }
+}
+
+/// Errors choosing or loading a scenario's parameter set.
+#[derive(Debug, thiserror::Error)]
+pub enum ParameterSetError {
+    /// The scenario file itself could not be read or its `parameter_set` key is not a string.
+    #[error(transparent)]
+    Scenario(ConfigError),
+    /// The set the scenario names cannot be read.
+    #[error("{scenario}: {key} = {value:?}: cannot read {resolved}: {reason}")]
+    Unreadable {
+        /// The scenario file.
+        scenario: String,
+        /// The key (`parameter_set`).
+        key: &'static str,
+        /// The value as written.
+        value: String,
+        /// The path it resolves to (relative to the scenario file's folder).
+        resolved: String,
+        /// The operating system's reason.
+        reason: String,
+    },
+    /// The set the scenario names was read but is not a valid parameter set.
+    #[error("{scenario}: {key} = {value:?} ({resolved}): {error}")]
+    Invalid {
+        /// The scenario file.
+        scenario: String,
+        /// The key (`parameter_set`).
+        key: &'static str,
+        /// The value as written.
+        value: String,
+        /// The resolved path.
+        resolved: String,
+        /// What is wrong with it.
+        error: ConfigError,
+    },
+    /// The set given with `-c` (or the default) failed to load.
+    #[error(transparent)]
+    Config(ConfigError),
+}
+
+/// The parameter set a scenario file names (`parameter_set`, resolved against the file's
+/// folder), with the value as written; `None` if it names none.
+pub fn named_parameter_set(scenario: &Path) -> Result<Option<(String, PathBuf)>, ConfigError> {
+    let table = read_toml(scenario)?;
+    let file = scenario.display().to_string();
+    let none = BTreeSet::new();
+    let mut r = Reader::root(&file, &table, &none);
+    let base = scenario.parent().unwrap_or(Path::new("."));
+    Ok(r
+        .opt_str(PARAMETER_SET_KEY)?
+        .map(|v| (v.to_string(), normalize(&base.join(v)))))
+}
+
+/// Chooses and loads the parameter set for `scenario`: `explicit` (`-c`) if given, else the
+/// set the scenario names, else [`DEFAULT_PARAMETER_SET`]; `sets` (`--set KEY=VALUE`) apply
+/// to whichever is chosen. A set the scenario names that cannot be read or is invalid is an
+/// error naming the scenario file, the key and the resolved path.
+pub fn load_parameter_set(
+    scenario: &Path,
+    explicit: Option<&Path>,
+    sets: &[String],
+) -> Result<(HilConfig, ChosenSet), ParameterSetError> {
+    let named = named_parameter_set(scenario).map_err(ParameterSetError::Scenario)?;
+    if let Some(path) = explicit {
+        let cfg = HilConfig::load(path, sets).map_err(ParameterSetError::Config)?;
+        let chosen = ChosenSet {
+            path: path.to_path_buf(),
+            origin: SetOrigin::Explicit,
+            overridden: named.map(|(_, p)| p),
+        };
+        return Ok((cfg, chosen));
+    }
+    let Some((value, resolved)) = named else {
+        let path = PathBuf::from(DEFAULT_PARAMETER_SET);
+        let cfg = HilConfig::load(&path, sets).map_err(ParameterSetError::Config)?;
+        let chosen = ChosenSet {
+            path,
+            origin: SetOrigin::Default,
+            overridden: None,
+        };
+        return Ok((cfg, chosen));
+    };
+    let scenario_name = scenario.display().to_string();
+    let shown = resolved.display().to_string();
+    if let Err(e) = std::fs::read(&resolved) {
+        return Err(ParameterSetError::Unreadable {
+            scenario: scenario_name,
+            key: PARAMETER_SET_KEY,
+            value,
+            resolved: shown,
+            reason: e.to_string(),
+        });
+    }
+    let cfg = HilConfig::load(&resolved, sets).map_err(|error| ParameterSetError::Invalid {
+        scenario: scenario_name,
+        key: PARAMETER_SET_KEY,
+        value,
+        resolved: shown,
+        error,
+    })?;
+    let chosen = ChosenSet {
+        path: resolved,
+        origin: SetOrigin::Scenario,
+        overridden: None,
+    };
+    Ok((cfg, chosen))
+}
+
+/// The shipped scenarios of a folder: its `*.toml` files (not subfolders), sorted by name.
+pub fn scenario_files(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)?
+        .filter_map(|e| e.ok())
+        .map(|e| e.path())
+        .filter(|p| p.is_file() && p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    Ok(files)
 }
 
 /// One row of a trace: the state at `t_s` and the inputs applied from `t_s` on.
