@@ -79,12 +79,33 @@ struct ConfigArgs {
     sets: Vec<String>,
 }
 
+/// The configuration options of `simulate` and `validate`: the parameter set defaults to the
+/// one the scenario names (`parameter_set`); an explicit `-c` wins.
+#[derive(Args, Debug, Clone)]
+struct ScenarioConfigArgs {
+    /// Parameter set (TOML). Default: the scenario's `parameter_set`, else
+    /// hil-config/gt-fuel.toml. An explicit -c wins over the scenario's set.
+    #[arg(long, short = 'c')]
+    config: Option<PathBuf>,
+    /// Override a configuration key, e.g. `--set valve.zeta=0.5` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+}
+
+/// Loads the parameter set for a scenario (`-c` if given, else the scenario's own) and says
+/// on stdout which one and why.
+fn load_for_scenario(cfg: &ScenarioConfigArgs, scenario: &Path) -> Result<HilConfig> {
+    let (c, chosen) = scenario::load_parameter_set(scenario, cfg.config.as_deref(), &cfg.sets)?;
+    println!("{}", chosen.describe());
+    Ok(c)
+}
+
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Run one model, or both, on a scenario and write a CSV trace (one row per tick).
     Simulate {
         #[command(flatten)]
-        cfg: ConfigArgs,
+        cfg: ScenarioConfigArgs,
         /// Scenario file (TOML).
         #[arg(
             long,
@@ -100,17 +121,29 @@ enum Command {
         out: PathBuf,
     },
     /// Run both models on a scenario, print the metrics table and write the SVG plot; exits
-    /// non-zero when a metric exceeds its threshold.
+    /// non-zero when a metric exceeds its threshold. With --all: every scenario of a folder,
+    /// each against its own parameter set, in one table.
     Validate {
         #[command(flatten)]
-        cfg: ConfigArgs,
+        cfg: ScenarioConfigArgs,
         /// Scenario file (TOML).
         #[arg(
             long,
             short = 's',
-            default_value = "hil-config/scenarios/closed-step.toml"
+            default_value = "hil-config/scenarios/closed-step.toml",
+            conflicts_with = "all"
         )]
         scenario: PathBuf,
+        /// Run every scenario (*.toml) of --dir, each against its own parameter set, and print
+        /// one table; exits 1 if any fails, 2 if any model goes invalid.
+        #[arg(long)]
+        all: bool,
+        /// The folder of --all.
+        #[arg(long, default_value = "hil-config/scenarios", requires = "all")]
+        dir: PathBuf,
+        /// With --all: print the results as JSON instead of the table.
+        #[arg(long, requires = "all")]
+        json: bool,
         /// Output SVG plot.
         #[arg(long, default_value = "out/validate.svg")]
         plot: PathBuf,
@@ -118,7 +151,7 @@ enum Command {
         #[arg(long = "threshold", value_name = "NAME=VALUE")]
         thresholds: Vec<String>,
         /// Also write both traces as CSV next to the plot.
-        #[arg(long)]
+        #[arg(long, conflicts_with = "all")]
         csv: bool,
     },
     /// Serve the plant in real time over iceoryx2 until SIGINT/SIGTERM (or --duration).
@@ -412,7 +445,7 @@ fn run(cli: Cli) -> Result<i32> {
             model,
             out,
         } => {
-            let cfg = load(&cfg)?;
+            let cfg = load_for_scenario(&cfg, &scenario)?;
             let sc = Scenario::load(&scenario, &cfg)?;
             let kinds: &[ModelKind] = match model {
                 ModelChoice::Simplified => &[ModelKind::Simplified],
@@ -439,27 +472,35 @@ fn run(cli: Cli) -> Result<i32> {
         Command::Validate {
             cfg,
             scenario,
+            all,
+            dir,
+            json,
             plot,
             thresholds,
             csv,
         } => {
-            let cfg = load(&cfg)?;
-            let sc = Scenario::load(&scenario, &cfg)?;
-            let mut limits = sc.thresholds.clone();
-            for t in &thresholds {
-                let Some((name, value)) = t.split_once('=') else {
-                    bail!("--threshold {t}: expected NAME=VALUE");
-                };
-                let v: f64 = value
-                    .trim()
-                    .parse()
-                    .ok()
-                    .filter(|v: &f64| v.is_finite() && *v >= 0.0)
-                    .with_context(|| format!("--threshold {t}: {value:?} is not a number >= 0"))?;
-                limits
-                    .set(name.trim(), v)
-                    .map_err(|e| anyhow::anyhow!("--threshold {t}: {e}"))?;
+            let overrides =
+                scenario::Thresholds::parse_overrides(&thresholds).map_err(anyhow::Error::msg)?;
+            if all {
+                let results = validate::validate_all(
+                    &dir,
+                    cfg.config.as_deref(),
+                    &cfg.sets,
+                    &overrides,
+                    &mut |i, n, file, set| {
+                        eprintln!("[{}/{n}] {} on {}", i + 1, file.display(), set.describe())
+                    },
+                )?;
+                if json {
+                    println!("{}", serde_json::to_string_pretty(&results)?);
+                } else {
+                    print!("{}", validate::all_table(&results));
+                }
+                return Ok(results.exit_code());
             }
+            let cfg = load_for_scenario(&cfg, &scenario)?;
+            let sc = Scenario::load(&scenario, &cfg)?;
+            let limits = sc.thresholds.with_overrides(&overrides);
             let reference = simulate_one(ModelKind::Reference, &cfg, &sc)?;
             let mut simp = simulate_one(ModelKind::Simplified, &cfg, &sc)?;
             let configured = cfg.params.friction_compensation;

@@ -5,7 +5,9 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use crate::scenario::{Scenario, Thresholds, Trace};
+use crate::config::ConfigError;
+use crate::model::{AnyPlant, ModelKind};
+use crate::scenario::{self, ChosenSet, ParameterSetError, Scenario, SetOrigin, Thresholds, Trace};
 
 /// Metrics of one model against the reference (spec section 7).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -134,7 +136,7 @@ pub fn metrics(scenario: &Scenario, test: &Trace, reference: &Trace) -> Metrics 
 }
 
 /// One threshold exceeded.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Failure {
     /// Threshold name.
     pub name: &'static str,
@@ -255,6 +257,310 @@ pub fn table(columns: &[(&str, Metrics)], t: &Thresholds) -> String {
         }
         let _ = writeln!(s, " {:>10}", lim(limit));
     }
+    s
+}
+
+/// How one scenario of [`validate_all`] ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Outcome {
+    /// Every threshold met.
+    Pass,
+    /// A threshold exceeded.
+    Fail,
+    /// A model went invalid (non-finite or out-of-bounds state): no metrics.
+    Invalid,
+}
+
+impl Outcome {
+    /// Upper-case label for the table.
+    pub fn label(self) -> &'static str {
+        match self {
+            Outcome::Pass => "PASS",
+            Outcome::Fail => "FAIL",
+            Outcome::Invalid => "INVALID",
+        }
+    }
+}
+
+/// One scenario of [`validate_all`]: the configured simplified model against the reference.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ScenarioResult {
+    /// The scenario's name.
+    pub scenario: String,
+    /// The scenario file.
+    pub file: String,
+    /// The parameter set it ran against.
+    pub parameter_set: String,
+    /// Where that set came from: `scenario` (its `parameter_set`), `-c` or `default`.
+    pub parameter_set_from: &'static str,
+    /// Pass, fail or invalid.
+    pub outcome: Outcome,
+    /// The thresholds applied (the scenario's, with `--threshold` overrides).
+    pub thresholds: Thresholds,
+    /// The metrics (absent when a model went invalid).
+    pub metrics: Option<Metrics>,
+    /// The thresholds exceeded.
+    pub failures: Vec<Failure>,
+    /// Why a model went invalid.
+    pub error: Option<String>,
+}
+
+/// Every scenario of a folder, each against its own parameter set.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct AllResults {
+    /// One entry per scenario, in file-name order.
+    pub scenarios: Vec<ScenarioResult>,
+    /// How many passed.
+    pub passed: usize,
+    /// How many exceeded a threshold.
+    pub failed: usize,
+    /// How many had a model go invalid.
+    pub invalid: usize,
+}
+
+impl AllResults {
+    /// The process exit code: 2 if any model went invalid, else 1 if any threshold was
+    /// exceeded, else 0.
+    pub fn exit_code(&self) -> i32 {
+        if self.invalid > 0 {
+            2
+        } else if self.failed > 0 {
+            1
+        } else {
+            0
+        }
+    }
+}
+
+/// Errors of [`validate_all`] before any simulation (a bad folder, scenario or set).
+#[derive(Debug, thiserror::Error)]
+pub enum AllError {
+    /// The folder cannot be listed.
+    #[error("{dir}: cannot list scenarios: {reason}")]
+    Dir {
+        /// The folder.
+        dir: String,
+        /// The operating system's reason.
+        reason: String,
+    },
+    /// The folder holds no `*.toml` scenario.
+    #[error("{dir}: no scenario (*.toml) in this folder")]
+    Empty {
+        /// The folder.
+        dir: String,
+    },
+    /// A scenario's parameter set cannot be chosen or loaded.
+    #[error(transparent)]
+    Set(#[from] ParameterSetError),
+    /// A scenario file is invalid.
+    #[error(transparent)]
+    Scenario(#[from] ConfigError),
+}
+
+/// Runs every scenario (`*.toml`) of `dir` against its own parameter set (or `explicit`, the
+/// `-c` set, for all of them), `sets` applied to each set and `overrides` to each scenario's
+/// thresholds. `on_start(index, count, file, set)` is called before each scenario. Every
+/// scenario and set is loaded first, so a bad file fails before any simulation.
+pub fn validate_all(
+    dir: &Path,
+    explicit: Option<&Path>,
+    sets: &[String],
+    overrides: &[(String, f64)],
+    on_start: &mut dyn FnMut(usize, usize, &Path, &ChosenSet),
+) -> Result<AllResults, AllError> {
+    let files = scenario::scenario_files(dir).map_err(|e| AllError::Dir {
+        dir: dir.display().to_string(),
+        reason: e.to_string(),
+    })?;
+    if files.is_empty() {
+        return Err(AllError::Empty {
+            dir: dir.display().to_string(),
+        });
+    }
+    let mut loaded = Vec::with_capacity(files.len());
+    for f in &files {
+        let (cfg, chosen) = scenario::load_parameter_set(f, explicit, sets)?;
+        let sc = Scenario::load(f, &cfg)?;
+        loaded.push((f.clone(), cfg, chosen, sc));
+    }
+    let n = loaded.len();
+    let mut results = AllResults {
+        scenarios: Vec::with_capacity(n),
+        passed: 0,
+        failed: 0,
+        invalid: 0,
+    };
+    for (i, (file, cfg, chosen, sc)) in loaded.into_iter().enumerate() {
+        on_start(i, n, &file, &chosen);
+        let thresholds = sc.thresholds.with_overrides(overrides);
+        let run = |kind: ModelKind| {
+            let mut plant = AnyPlant::new(kind, &cfg.params);
+            scenario::run(&mut plant, kind, kind.as_str(), &cfg, &sc, &mut |_, _| {}).map_err(
+                |e| {
+                    format!(
+                        "{e} (t = {} s; simulation.integrator = {}, reference_dt_s = {})",
+                        (e.tick + 1) as f64 * cfg.params.tick_s,
+                        cfg.params.integrator.as_str(),
+                        cfg.params.reference_dt_s
+                    )
+                },
+            )
+        };
+        let traces = run(ModelKind::Reference)
+            .and_then(|r| run(ModelKind::Simplified).map(|s| (r, s)));
+        let (outcome, m, failures, error) = match traces {
+            Ok((reference, simplified)) => {
+                let m = metrics(&sc, &simplified, &reference);
+                let failures = check(&m, &thresholds);
+                let outcome = if failures.is_empty() {
+                    Outcome::Pass
+                } else {
+                    Outcome::Fail
+                };
+                (outcome, Some(m), failures, None)
+            }
+            Err(e) => (Outcome::Invalid, None, Vec::new(), Some(e)),
+        };
+        match outcome {
+            Outcome::Pass => results.passed += 1,
+            Outcome::Fail => results.failed += 1,
+            Outcome::Invalid => results.invalid += 1,
+        }
+        results.scenarios.push(ScenarioResult {
+            scenario: sc.name.clone(),
+            file: file.display().to_string(),
+            parameter_set: chosen.path.display().to_string(),
+            parameter_set_from: match chosen.origin {
+                SetOrigin::Explicit => "-c",
+                SetOrigin::Scenario => "scenario",
+                SetOrigin::Default => "default",
+            },
+            outcome,
+            thresholds,
+            metrics: m,
+            failures,
+            error,
+        });
+    }
+    Ok(results)
+}
+
+/// The table of [`validate_all`]: one row per scenario (its parameter set, each thresholded
+/// metric as `value <= limit` when met, `value > limit` when exceeded, the value alone when
+/// the scenario sets no limit), then the failures, the invalid runs and a summary line.
+pub fn all_table(results: &AllResults) -> String {
+    use std::fmt::Write as _;
+    type Col = (&'static str, fn(&Metrics) -> f64, fn(&Thresholds) -> Option<f64>, f64);
+    let cols: [Col; 5] = [
+        (
+            "position RMS %",
+            |m| m.position_rms_pct,
+            |t| t.position_rms_pct,
+            1.0,
+        ),
+        (
+            "position max %",
+            |m| m.position_max_pct,
+            |t| t.position_max_pct,
+            1.0,
+        ),
+        (
+            "peak velocity %",
+            |m| m.peak_velocity_pct.abs(),
+            |t| t.peak_velocity_pct,
+            1.0,
+        ),
+        (
+            "steady pressure %",
+            |m| m.steady_pressure_pct,
+            |t| t.steady_pressure_pct,
+            1.0,
+        ),
+        (
+            "settling diff ms",
+            |m| m.settling_diff_s,
+            |t| t.settling_time_s,
+            1e3,
+        ),
+    ];
+    let cell = |r: &ScenarioResult, c: &Col| -> String {
+        let Some(m) = &r.metrics else {
+            return "-".into();
+        };
+        let v = (c.1)(m);
+        let shown = format!("{:.3}", v * c.3);
+        match (c.2)(&r.thresholds) {
+            None => shown,
+            Some(limit) => {
+                let l = limit * c.3;
+                if v.is_nan() || v > limit {
+                    format!("{shown} > {l}")
+                } else {
+                    format!("{shown} <= {l}")
+                }
+            }
+        }
+    };
+    let w_sc = results
+        .scenarios
+        .iter()
+        .map(|r| r.scenario.len())
+        .max()
+        .unwrap_or(0)
+        .max("scenario".len());
+    let w_set = results
+        .scenarios
+        .iter()
+        .map(|r| r.parameter_set.len())
+        .max()
+        .unwrap_or(0)
+        .max("parameter set".len());
+    let widths: Vec<usize> = cols
+        .iter()
+        .map(|c| {
+            results
+                .scenarios
+                .iter()
+                .map(|r| cell(r, c).len())
+                .max()
+                .unwrap_or(0)
+                .max(c.0.len())
+        })
+        .collect();
+    let mut s = String::new();
+    let _ = write!(s, "{:<w_sc$}  {:<w_set$}", "scenario", "parameter set");
+    for (c, w) in cols.iter().zip(&widths) {
+        let _ = write!(s, "  {:>w$}", c.0);
+    }
+    let _ = writeln!(s, "  result");
+    for r in &results.scenarios {
+        let _ = write!(s, "{:<w_sc$}  {:<w_set$}", r.scenario, r.parameter_set);
+        for (c, w) in cols.iter().zip(&widths) {
+            let _ = write!(s, "  {:>w$}", cell(r, c));
+        }
+        let _ = writeln!(s, "  {}", r.outcome.label());
+    }
+    for r in &results.scenarios {
+        for f in &r.failures {
+            let _ = writeln!(
+                s,
+                "FAIL {}: {} = {:.4} exceeds {}",
+                r.scenario, f.name, f.value, f.limit
+            );
+        }
+        if let Some(e) = &r.error {
+            let _ = writeln!(s, "INVALID {}: {e}", r.scenario);
+        }
+    }
+    let _ = writeln!(
+        s,
+        "{} scenarios: {} pass, {} fail, {} invalid (simplified model in its configured form against the reference)",
+        results.scenarios.len(),
+        results.passed,
+        results.failed,
+        results.invalid
+    );
     s
 }
 

@@ -96,6 +96,42 @@ impl Thresholds {
         *slot = Some(value);
         Ok(())
     }
+
+    /// Parses `--threshold NAME=VALUE` arguments (VALUE a finite number >= 0, NAME one of
+    /// [`Thresholds::NAMES`]); `Err` is a one-line message naming the argument.
+    pub fn parse_overrides(args: &[String]) -> Result<Vec<(String, f64)>, String> {
+        let mut out = Vec::with_capacity(args.len());
+        for t in args {
+            let Some((name, value)) = t.split_once('=') else {
+                return Err(format!("--threshold {t}: expected NAME=VALUE"));
+            };
+            let v = value
+                .trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite() && *v >= 0.0)
+                .ok_or_else(|| format!("--threshold {t}: {value:?} is not a number >= 0"))?;
+            let name = name.trim();
+            if !Self::NAMES.contains(&name) {
+                return Err(format!(
+                    "--threshold {t}: unknown threshold {name:?} (known: {})",
+                    Self::NAMES.join(", ")
+                ));
+            }
+            out.push((name.to_string(), v));
+        }
+        Ok(out)
+    }
+
+    /// These thresholds with `overrides` (from [`Thresholds::parse_overrides`]) applied.
+    pub fn with_overrides(&self, overrides: &[(String, f64)]) -> Thresholds {
+        let mut t = self.clone();
+        for (name, v) in overrides {
+            // names were checked by parse_overrides; an unknown one is ignored here
+            let _ = t.set(name, *v);
+        }
+        t
+    }
 }
 
 /// A loaded scenario.
