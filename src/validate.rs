@@ -396,19 +396,17 @@ pub fn validate_all(
         let thresholds = sc.thresholds.with_overrides(overrides);
         let run = |kind: ModelKind| {
             let mut plant = AnyPlant::new(kind, &cfg.params);
-            scenario::run(&mut plant, kind, kind.as_str(), &cfg, &sc, &mut |_, _| {}).map_err(
-                |e| {
-                    format!(
-                        "{e} (t = {} s; simulation.integrator = {}, reference_dt_s = {})",
-                        (e.tick + 1) as f64 * cfg.params.tick_s,
-                        cfg.params.integrator.as_str(),
-                        cfg.params.reference_dt_s
-                    )
-                },
-            )
+            scenario::run(&mut plant, kind, kind.as_str(), &cfg, &sc, &mut |_, _| {}).map_err(|e| {
+                format!(
+                    "{e} (t = {} s; simulation.integrator = {}, reference_dt_s = {})",
+                    (e.tick + 1) as f64 * cfg.params.tick_s,
+                    cfg.params.integrator.as_str(),
+                    cfg.params.reference_dt_s
+                )
+            })
         };
-        let traces = run(ModelKind::Reference)
-            .and_then(|r| run(ModelKind::Simplified).map(|s| (r, s)));
+        let traces =
+            run(ModelKind::Reference).and_then(|r| run(ModelKind::Simplified).map(|s| (r, s)));
         let (outcome, m, failures, error) = match traces {
             Ok((reference, simplified)) => {
                 let m = metrics(&sc, &simplified, &reference);
@@ -451,7 +449,12 @@ pub fn validate_all(
 /// the scenario sets no limit), then the failures, the invalid runs and a summary line.
 pub fn all_table(results: &AllResults) -> String {
     use std::fmt::Write as _;
-    type Col = (&'static str, fn(&Metrics) -> f64, fn(&Thresholds) -> Option<f64>, f64);
+    type Col = (
+        &'static str,
+        fn(&Metrics) -> f64,
+        fn(&Thresholds) -> Option<f64>,
+        f64,
+    );
     let cols: [Col; 5] = [
         (
             "position RMS %",

@@ -405,7 +405,8 @@ fn normalize(path: &Path) -> PathBuf {
         match c {
             Component::CurDir => {}
             Component::ParentDir => {
-                let last_is_name = matches!(out.components().next_back(), Some(Component::Normal(_)));
+                let last_is_name =
+                    matches!(out.components().next_back(), Some(Component::Normal(_)));
                 if last_is_name {
                     out.pop();
                 } else {
@@ -512,8 +513,7 @@ pub fn named_parameter_set(scenario: &Path) -> Result<Option<(String, PathBuf)>,
     let none = BTreeSet::new();
     let mut r = Reader::root(&file, &table, &none);
     let base = scenario.parent().unwrap_or(Path::new("."));
-    Ok(r
-        .opt_str(PARAMETER_SET_KEY)?
+    Ok(r.opt_str(PARAMETER_SET_KEY)?
         .map(|v| (v.to_string(), normalize(&base.join(v)))))
 }
 
