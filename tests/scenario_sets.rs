@@ -57,7 +57,11 @@ fn validate_rudder(extra: &[&str]) -> (Option<i32>, String) {
 #[test]
 fn validate_s_alone_runs_the_rudder_scenario_against_the_rudder_set_and_c_overrides() {
     let (code, alone) = validate_rudder(&[]);
-    assert_eq!(code, Some(0), "meets its thresholds on its own set: {alone}");
+    assert_eq!(
+        code,
+        Some(0),
+        "meets its thresholds on its own set: {alone}"
+    );
     let (_, explicit_ld4) = validate_rudder(&["-c", LD4]);
     let (code, explicit_gt) = validate_rudder(&["-c", GT_FUEL]);
     // the rudder thresholds are set for the rudder sets: gt-fuel's steady pressures miss them

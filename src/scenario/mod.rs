@@ -498,7 +498,7 @@ pub enum ParameterSetError {
         /// The resolved path.
         resolved: String,
         /// What is wrong with it.
-        error: ConfigError,
+        error: Box<ConfigError>,
     },
     /// The set given with `-c` (or the default) failed to load.
     #[error(transparent)]
@@ -562,7 +562,7 @@ pub fn load_parameter_set(
         key: PARAMETER_SET_KEY,
         value,
         resolved: shown,
-        error,
+        error: Box::new(error),
     })?;
     let chosen = ChosenSet {
         path: resolved,
@@ -748,4 +748,23 @@ pub fn run(
     }
     progress(n, n);
     Ok(Trace { model, rows })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::normalize;
+    use std::path::Path;
+
+    #[test]
+    fn a_set_named_relative_to_the_scenario_reads_without_dot_dot() {
+        let n = |p: &str| normalize(Path::new(p)).display().to_string();
+        assert_eq!(
+            n("hil-config/scenarios/../gt-fuel.toml"),
+            "hil-config/gt-fuel.toml"
+        );
+        assert_eq!(n("./a/./b.toml"), "a/b.toml");
+        assert_eq!(n("../x.toml"), "../x.toml");
+        assert_eq!(n("a/../../x.toml"), "../x.toml");
+        assert_eq!(n("/a/../b.toml"), "/b.toml");
+    }
 }
