@@ -195,6 +195,23 @@ fn validate_all_fails_when_a_threshold_is_tightened() {
 }
 
 #[test]
+fn validate_all_with_c_runs_every_scenario_against_that_set() {
+    let (code, v, _) = all_json(&["-c", GT_FUEL]);
+    // rudder-step's thresholds are set for the rudder sets: on gt-fuel it fails
+    assert_eq!(code, Some(1), "{v:#}");
+    for r in v["scenarios"].as_array().unwrap() {
+        assert_eq!(r["parameter_set_from"], "-c");
+        assert_eq!(r["parameter_set"], GT_FUEL);
+        let want = if r["scenario"] == "rudder-step" {
+            "fail"
+        } else {
+            "pass"
+        };
+        assert_eq!(r["outcome"], want, "{r:#}");
+    }
+}
+
+#[test]
 fn validate_all_exits_2_when_a_model_goes_invalid() {
     // forward Euler at 100 us diverges in the stiff reference (tests/model_validity.rs)
     let (code, v, _) = all_json(&[
