@@ -6,9 +6,13 @@
 //! errors of set-up and of the client helpers, which run off the real-time thread, may carry
 //! text ([`IpcError`]).
 
+pub mod client;
+pub mod fault_control;
 pub mod iox;
 pub mod log;
 pub mod memory;
+pub mod plant;
+pub mod services;
 
 use crate::wire::{Command, Feedback, Shadow};
 

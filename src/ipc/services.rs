@@ -1,0 +1,193 @@
+//! The plant's iceoryx2 services and what both of their sides need to open them: the service
+//! names under the configured prefix, the rig's iceoryx2 configuration and node, and the port
+//! builders. The plant's ends are in [`super::plant`], a client's in [`super::client`], and
+//! both ends of the fault-control exchange in [`super::fault_control`].
+//!
+//! Services under the configured prefix:
+//! * `<prefix>/command`: [`Command`](crate::wire::Command), latest value wins (subscriber
+//!   buffer 1, safe overflow, up to 8 publishers; the plant takes at most
+//!   [`MAX_COMMANDS_PER_TICK`](super::MAX_COMMANDS_PER_TICK) samples a tick and keeps the
+//!   newest by send time and sequence);
+//! * `<prefix>/feedback`: [`Feedback`](crate::wire::Feedback), one publisher (the plant),
+//!   every tick;
+//! * `<prefix>/feedback-ready`: event notified after each feedback;
+//! * `<prefix>/status`: [`Status`](crate::wire::Status), about once a second, from the
+//!   non-real-time side;
+//! * `<prefix>/shadow`: [`Shadow`](crate::wire::Shadow), shadow mode only;
+//! * `<prefix>/ack` (+ `-ready` event): a client's [`Ack`](crate::wire::Ack) of each tick it
+//!   handled, for lockstep playback;
+//! * `<prefix>/fault-control`: [`FaultControl`](crate::wire::FaultControl) requests in, and
+//!   `<prefix>/fault-ack` (+ `-ready` event): the plant's [`FaultAck`](crate::wire::FaultAck)
+//!   to each, from the non-real-time side.
+//!
+//! Ports of `ipc::Service` are not `Send`: each thread creates its own node and ports.
+
+use iceoryx2::config::Config;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+
+use super::IpcError;
+use crate::config::HilConfig;
+
+/// Most feedback samples a subscriber may buffer: a monitor (a fault detector) that must see
+/// every tick subscribes with this buffer and survives 64 ms of its own scheduling delay.
+pub const FEEDBACK_BUFFER: usize = 64;
+
+/// The full service names for a prefix.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ServiceNames {
+    /// Commands to the plant.
+    pub command: String,
+    /// Feedback from the plant.
+    pub feedback: String,
+    /// Event notified after each feedback.
+    pub feedback_ready: String,
+    /// Plant status.
+    pub status: String,
+    /// Shadow comparison.
+    pub shadow: String,
+    /// Client acknowledgements (lockstep playback).
+    pub ack: String,
+    /// Fault schedule changes for a running plant.
+    pub fault_control: String,
+    /// The plant's answers to them (and `<fault_ack>-ready`, the event after each).
+    pub fault_ack: String,
+}
+
+impl ServiceNames {
+    /// Names under `prefix`.
+    pub fn new(prefix: &str) -> Self {
+        ServiceNames {
+            command: format!("{prefix}/command"),
+            feedback: format!("{prefix}/feedback"),
+            feedback_ready: format!("{prefix}/feedback-ready"),
+            status: format!("{prefix}/status"),
+            shadow: format!("{prefix}/shadow"),
+            ack: format!("{prefix}/ack"),
+            fault_control: format!("{prefix}/fault-control"),
+            fault_ack: format!("{prefix}/fault-ack"),
+        }
+    }
+}
+
+pub(super) fn setup_err(what: impl Into<String>, e: impl std::fmt::Debug) -> IpcError {
+    IpcError::Setup {
+        what: what.into(),
+        detail: format!("{e:?}"),
+    }
+}
+
+pub(super) fn service_name(name: &str) -> Result<ServiceName, IpcError> {
+    ServiceName::new(name).map_err(|e| setup_err(format!("service name {name:?}"), e))
+}
+
+pub(super) type PubSubFactory<T> =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
+
+/// A publisher on `svc` (named `name` in errors).
+pub(super) fn publisher_of<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    svc: &PubSubFactory<T>,
+    name: &str,
+) -> Result<Publisher<ipc::Service, T, ()>, IpcError> {
+    svc.publisher_builder()
+        .create()
+        .map_err(|e| setup_err(format!("publisher {name}"), e))
+}
+
+/// A subscriber on `svc`, with a buffer of `buffer` samples if given.
+pub(super) fn subscriber_of<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    svc: &PubSubFactory<T>,
+    name: &str,
+    buffer: Option<usize>,
+) -> Result<Subscriber<ipc::Service, T, ()>, IpcError> {
+    let b = svc.subscriber_builder();
+    let b = match buffer {
+        Some(n) => b.buffer_size(n),
+        None => b,
+    };
+    b.create()
+        .map_err(|e| setup_err(format!("subscriber {name}"), e))
+}
+
+/// Loads the iceoryx2 configuration named by the parameter file (or iceoryx2's defaults).
+///
+/// It also installs the plant's iceoryx2 logger ([`super::log::install`]) first, so that
+/// iceoryx2 never writes to stderr from the real-time thread.
+pub fn iceoryx2_config(cfg: &HilConfig) -> Result<Config, IpcError> {
+    super::log::install();
+    match cfg.iceoryx2_config_path() {
+        None => Ok(Config::default()),
+        Some(path) => {
+            let text = path.display().to_string();
+            let fp = FilePath::new(text.as_bytes())
+                .map_err(|e| setup_err(format!("iceoryx2 config path {text}"), e))?;
+            Config::from_file(&fp).map_err(|e| setup_err(format!("iceoryx2 config {text}"), e))
+        }
+    }
+}
+
+/// Creates a node with the rig's iceoryx2 configuration and signal handling left to us.
+pub fn create_node(cfg: &HilConfig, name: &str) -> Result<Node<ipc::Service>, IpcError> {
+    let iox = iceoryx2_config(cfg)?;
+    let node_name = NodeName::new(name).map_err(|e| setup_err(format!("node name {name:?}"), e))?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .config(&iox)
+        .create::<ipc::Service>()
+        .map_err(|e| setup_err("iceoryx2 node", e))
+}
+
+/// Removes the resources of dead nodes (processes killed without cleaning up). Returns how
+/// many dead nodes were cleaned.
+pub fn cleanup_dead_nodes(cfg: &HilConfig) -> Result<u64, IpcError> {
+    let iox = iceoryx2_config(cfg)?;
+    let mut cleaned = 0;
+    Node::<ipc::Service>::list(&iox, |state| {
+        if let NodeState::Dead(view) = state {
+            if view.try_remove_stale_resources().is_ok() {
+                cleaned += 1;
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| setup_err("listing iceoryx2 nodes", e))?;
+    Ok(cleaned)
+}
+
+pub(super) type AckPortFactory = iceoryx2::service::port_factory::publish_subscribe::PortFactory<
+    ipc::Service,
+    crate::wire::Ack,
+    (),
+>;
+
+/// The ack service and its `-ready` event, created or opened with the one set of attributes
+/// both sides use (4 publishers, a subscriber buffer of [`FEEDBACK_BUFFER`]).
+pub(super) fn ack_services(
+    cfg: &HilConfig,
+    node: &Node<ipc::Service>,
+) -> Result<
+    (
+        AckPortFactory,
+        iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
+        String,
+    ),
+    IpcError,
+> {
+    let name = ServiceNames::new(&cfg.server.ipc.service_prefix).ack;
+    let svc = node
+        .service_builder(&service_name(&name)?)
+        .publish_subscribe::<crate::wire::Ack>()
+        .max_publishers(4)
+        .subscriber_max_buffer_size(FEEDBACK_BUFFER)
+        .open_or_create()
+        .map_err(|e| setup_err(format!("service {name}"), e))?;
+    let ev_name = format!("{name}-ready");
+    let ev = node
+        .service_builder(&service_name(&ev_name)?)
+        .event()
+        .open_or_create()
+        .map_err(|e| setup_err(format!("event {ev_name}"), e))?;
+    Ok((svc, ev, name))
+}
