@@ -1,15 +1,27 @@
 //! ehas-hil: a real-time hardware-in-the-loop plant server for the fuel-actuated
 //! electro-hydraulic actuation system (EHAS) of a gas-turbine engine.
 //!
-//! The module list is the architecture map:
+//! The module list is the architecture map (one entry each; `tests/module_docs.rs` checks that
+//! every module is here):
 //! * [`model`]: the two plant models (pure, deterministic, allocation-free `step`).
 //! * [`config`]: strict loading and validation of `hil-config/*.toml`.
 //! * [`faults`]: fault schedules and the per-tick fault injector (plant and sensor faults).
+//! * [`rt`]: the only code with deadlines: clock, real-time set-up, tick engine and loop.
+//! * [`wire`]: the frozen IPC ABI, the `#[repr(C)]` payloads exchanged over shared memory.
+//! * [`ipc`]: the plant's ports, the client library and fault control over iceoryx2 (and in
+//!   memory for tests).
+//! * [`telemetry`]: the per-tick record, the ring that carries it off the real-time thread,
+//!   and the timing histograms.
+//! * [`server`]: `ehas-hil run`, the plant server (real-time thread and non-real-time side).
+//! * [`notify`]: systemd's readiness and watchdog notifications.
+//! * [`record`]: recordings (file format, writer, reader, `inspect` summary, CSV export).
+//! * [`replay`]: re-simulation and playback of recordings.
+//! * [`soak`]: `ehas-hil soak` and `demo`, the plant and the example controller as separate
+//!   processes, and their report.
 //! * [`fdl`]: an example fault detector over the feedback stream (pressure relation, supply).
 //! * [`scenario`]: validation scenarios and the offline runner.
 //! * [`validate`]: metrics and plots of simplified against reference.
 //! * [`table`]: piecewise-linear tables.
-//! * [`record`]: recordings (file format, writer, reader, `inspect` summary, CSV export).
 #![deny(missing_docs)]
 
 pub mod config;

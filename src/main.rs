@@ -1,4 +1,6 @@
-//! The `ehas-hil` command: offline simulation and validation (and, later, the real-time server).
+//! The `ehas-hil` command: the real-time plant server (`run`) and the tools around it:
+//! offline simulation and validation, soak and demo, replay, `inspect`, live fault control
+//! (`faults`), the example controller and the resolved configuration (`config`).
 
 use std::fs::File;
 use std::io::{BufWriter, IsTerminal, Write};

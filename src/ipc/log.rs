@@ -54,7 +54,8 @@ impl Log for PlantLogger {
 static LOGGER: PlantLogger = PlantLogger;
 
 /// Makes iceoryx2 log through the plant's logger. Call before iceoryx2 is used (every node
-/// and configuration of [`super::iox`] does); later calls do nothing. Returns whether the
+/// and configuration made by [`super::services::create_node`] and
+/// [`super::services::iceoryx2_config`] does); later calls do nothing. Returns whether the
 /// plant's logger is in force (`false`: iceoryx2 had logged, or another logger was set,
 /// before the first call).
 pub fn install() -> bool {

@@ -1,5 +1,17 @@
-//! The plant's two IPC needs as small traits, with an iceoryx2 implementation ([`iox`]) for
-//! the rig and an in-memory one ([`memory`]) for tests and offline runs.
+//! The plant's two IPC needs as small traits ([`CommandSource`], [`FeedbackSink`]), with an
+//! iceoryx2 implementation for the rig and an in-memory one ([`memory`]) for tests and offline
+//! runs.
+//!
+//! The iceoryx2 side, by job:
+//! * [`services`]: the service names under the prefix, the rig's iceoryx2 configuration and
+//!   node, and the port builders both sides share;
+//! * [`plant`]: the plant's ports ([`plant::IoxPlant`] on the real-time thread, the status
+//!   publisher, the lockstep-playback acknowledgements, the one-plant-per-prefix lock);
+//! * [`client`]: the client library (controller connection, status watcher, newest-sample
+//!   subscriber, acknowledgement publisher);
+//! * [`fault_control`]: the fault-control request and its acknowledgement, both ends;
+//! * [`log`]: iceoryx2's log messages, kept off the real-time thread;
+//! * [`iox`]: the paths of before the split, re-exported.
 //!
 //! Errors on the real-time path are [`PortError`]s: `Copy` values built from iceoryx2's own
 //! `Copy` error enums, so that a failing receive or publish neither allocates nor frees. The
