@@ -1,9 +1,9 @@
-//! The plant's ends of its iceoryx2 services ([`super::services`]): [`IoxPlant`], the
-//! real-time thread's ports (command subscriber, feedback publisher and its ready notifier,
-//! shadow publisher); [`IoxStatusPublisher`], the status from the non-real-time side;
-//! [`AckSubscriber`], the acknowledgements lockstep playback waits for; and [`PlantLock`], one
-//! plant per service prefix. The plant's end of the fault-control exchange is
-//! [`super::fault_control::IoxFaultControl`].
+//! The plant's ends of its iceoryx2 services ([`super::services`]): [`IoxPlant`], the ports
+//! of the real-time loop and of replay's playback (command subscriber, feedback publisher and
+//! its ready notifier, shadow publisher); [`IoxStatusPublisher`], the status from the
+//! non-real-time side; [`AckSubscriber`], the acknowledgements lockstep playback waits for;
+//! and [`PlantLock`], one plant per service prefix. The plant's end of the fault-control
+//! exchange is [`super::fault_control::IoxFaultControl`].
 
 use std::fs::File;
 use std::os::fd::AsRawFd;
