@@ -89,12 +89,12 @@ fn c_header_matches() {
 
 #[test]
 fn readme_tables_match() {
-    let readme = std::fs::read_to_string("README.md").expect("README.md");
+    let readme = std::fs::read_to_string("docs/abi.md").expect("docs/abi.md");
     for (name, type_name, size, fields) in layouts() {
         let heading = format!("#### {name} (`{type_name}`)");
         let at = readme
             .find(&heading)
-            .unwrap_or_else(|| panic!("README has no section {heading}"));
+            .unwrap_or_else(|| panic!("docs/abi.md has no section {heading}"));
         let section = &readme[at + heading.len()..];
         let section = &section[..section
             .find("\n#### ")
@@ -127,7 +127,7 @@ fn readme_tables_match() {
                 (f.offset, t.to_string(), f.name.to_string())
             })
             .collect();
-        assert_eq!(rows, expect, "README table of {name}");
+        assert_eq!(rows, expect, "docs/abi.md table of {name}");
     }
 }
 
@@ -163,11 +163,11 @@ fn feedback_flags_match_in_every_mirror() {
         Some((format!("FB_{name}"), shift(bit)?))
     });
     assert_eq!(h, rust, "tools/ehas_hil_abi.h");
-    // README: "Feedback status flags: `FB_STALE_COMMAND` 1, ..." up to "Command flags"
-    let readme = std::fs::read_to_string("README.md").expect("README.md");
+    // docs/abi.md: "Feedback status flags: `FB_STALE_COMMAND` 1, ..." up to "Command flags"
+    let readme = std::fs::read_to_string("docs/abi.md").expect("docs/abi.md");
     let at = readme
         .find("Feedback status flags:")
-        .expect("README lists the feedback flags");
+        .expect("docs/abi.md lists the feedback flags");
     let para = &readme[at..];
     let para = &para[..para.find("Command flags").unwrap_or(para.len())];
     let mut md: Vec<(String, u32)> = para
@@ -184,5 +184,5 @@ fn feedback_flags_match_in_every_mirror() {
         })
         .collect();
     md.sort();
-    assert_eq!(md, rust, "README's feedback flag list");
+    assert_eq!(md, rust, "docs/abi.md's feedback flag list");
 }
