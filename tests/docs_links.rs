@@ -101,7 +101,11 @@ fn broken_links(files: &[PathBuf]) -> Vec<String> {
                 dir.join(path)
             };
             if !resolved.exists() {
-                broken.push(format!("{}: {target} (no file {})", file.display(), resolved.display()));
+                broken.push(format!(
+                    "{}: {target} (no file {})",
+                    file.display(),
+                    resolved.display()
+                ));
                 continue;
             }
             if let Some(fragment) = fragment {
