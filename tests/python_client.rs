@@ -9,6 +9,14 @@ use std::process::Command;
 
 use common::TestRig;
 
+/// The tests of this file run one at a time: one provisions the venv while the other waits,
+/// and two plants and two Python clients at once on a 2-core machine make the clients miss
+/// ticks (py_client.py then misses the one feedback that carries `FB_COMMAND_REJECTED`).
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn python() -> PathBuf {
     let venv = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("py-venv");
     let py = venv.join("bin/python3");
@@ -55,6 +63,7 @@ fn python() -> PathBuf {
 
 #[test]
 fn python_client_commands_the_plant_and_reads_feedback() {
+    let _serial = one_at_a_time();
     let py = python();
     let rig = TestRig::new("python");
     let _plant = rig.spawn_plant("plant", &[], &[]);
@@ -91,4 +100,51 @@ fn python_client_commands_the_plant_and_reads_feedback() {
     assert_eq!(r["rejected_after"].as_u64(), Some(before + 1), "{r}");
     assert_eq!(r["rejected_flag_seen"], true, "{r}");
     assert_eq!(r["last_current_applied_ma"], 3.0);
+}
+
+/// The Python snippet of docs/abi.md ("A Python client") as written there: its code block,
+/// run against a live plant with the rig's prefix, closes its P loop to 40 mm.
+#[test]
+fn the_python_snippet_of_the_abi_doc_runs() {
+    let doc = std::fs::read_to_string("docs/abi.md").expect("docs/abi.md");
+    let at = doc
+        .find("### A Python client")
+        .expect("docs/abi.md has the section \"A Python client\"");
+    let block = &doc[at..];
+    let start = block.find("```python\n").expect("a python block") + "```python\n".len();
+    let code = &block[start..start + block[start..].find("\n```").expect("block end")];
+    let _serial = one_at_a_time();
+    let py = python();
+    let rig = TestRig::new("python-doc");
+    let script = rig.dir.join("client.py");
+    std::fs::write(&script, code).expect("write the snippet");
+    let _plant = rig.spawn_plant("plant", &[], &[]);
+    let out = Command::new(&py)
+        .arg(&script)
+        .arg(&rig.prefix)
+        .env("PYTHONPATH", "tools")
+        .output()
+        .expect("run the snippet");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "the snippet failed:\n{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // "tick N: position 39.95 mm, status 0x0, echoed sequence 499"
+    let field = |name: &str| -> f64 {
+        let rest = &stdout[stdout
+            .find(name)
+            .unwrap_or_else(|| panic!("{name} in {stdout}"))
+            + name.len()..];
+        let num: String = rest
+            .trim_start()
+            .chars()
+            .take_while(|c| c.is_ascii_digit() || *c == '.')
+            .collect();
+        num.parse()
+            .unwrap_or_else(|_| panic!("{name} value in {stdout}"))
+    };
+    assert!((field("position") - 40.0).abs() < 1.0, "{stdout}");
+    assert!(field("echoed sequence") >= 400.0, "{stdout}");
 }
