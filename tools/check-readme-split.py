@@ -7,7 +7,8 @@ Every non-empty line of the old README.md must appear as often in the new README
 moved docs/*.md files (evidence-notes.md excluded: it existed before) as it did in the old one.
 Lines in docs/ are compared after the link rewrite the move needed (`](docs/x` -> `](x`). The
 lines rewritten on purpose are listed in REWRITTEN and printed; lines the new files add (titles,
-introductions, link lines, the new ABI client section) are allowed and counted.
+introductions, link lines, the new ABI client section) are allowed and counted, and so are
+extra code-fence and table-rule lines (they repeat by nature).
 """
 import collections
 import re
@@ -49,7 +50,7 @@ for line, n in want.items():
     if have < n:
         bad += 1
         print(f"LOST ({n - have} of {n}): {line}")
-    elif have > n and not re.fullmatch(r"[\s`|:-]*", line):
+    elif have > n and not re.fullmatch(r"[\s`|:-]*|```\w*", line):
         bad += 1
         print(f"DOUBLED ({have} for {n}): {line}")
 added = sum(new.values()) - sum(min(new[l], want[l]) for l in new)
