@@ -163,7 +163,7 @@ fn healthy_runs_of_every_scenario_are_never_flagged() {
 
 /// (scenario, leak onset tick (None: as in internal-leak.toml), most ticks from onset to
 /// detection). Onsets moved where the file's 0.2 s finds the piston at rest (the leak is
-/// invisible there: README "Example fault detector").
+/// invisible there: docs/recording.md "Example fault detector").
 const LEAK_CASES: [(&str, Option<u64>, u64); 9] = [
     ("open-step", None, 25),
     ("load-step", None, 25),
@@ -220,7 +220,7 @@ fn internal_leak_is_detected_shortly_after_onset_in_both_models() {
     }
 }
 
-/// Prints the detection latency of every case (for README "Example fault detector"):
+/// Prints the detection latency of every case (for docs/recording.md "Example fault detector"):
 /// `cargo test --test fdl -- --ignored --nocapture latency_table`.
 #[test]
 #[ignore]
@@ -384,7 +384,7 @@ fn same_samples_same_detections_and_gaps_move_the_tick_by_at_most_the_gap() {
                 // Persistence counts ticks, so gaps shift it by at most the gap. The settling
                 // gate restarts on the operating point seen, so with heavy loss (half the
                 // samples and more) in continuously varying motion it can settle in a later
-                // window: bounded loosely there (README "Example fault detector"). The sine is
+                // window: bounded loosely there (docs/recording.md "Example fault detector"). The sine is
                 // such motion throughout: with 20 % loss its simplified run settles 18 ticks
                 // earlier than with every sample (measured since the ambient force on the rod,
                 // issue 7 item 23, moved its operating points).

@@ -1,6 +1,6 @@
 //! The real-time loop body allocates and frees nothing per tick after warm-up: with the
 //! in-memory IPC exactly zero, with iceoryx2 exactly one allocation and one free per loaned
-//! sample (iceoryx2 0.10's own reference-counted sample state, see README "Real-time rules").
+//! sample (iceoryx2 0.10's own reference-counted sample state, see docs/realtime.md "Real-time rules").
 //!
 //! The measured window is the loop as it runs on the rig: a command arrives every tick (every
 //! fifth one invalid, so the reject path runs too), a new fault schedule is swapped in half

@@ -2,7 +2,7 @@
 # Runs cyclictest (rt-tests) side by side with an ehas-hil soak at the same period and
 # SCHED_FIFO priority, and prints ehas-hil's wake-up lateness over cyclictest's at p50, p99,
 # p99.9 and max. On a noisy machine the OS sets the floor; a ratio near 1 means the plant
-# sits on it. See README "Deployment", "Comparing with cyclictest".
+# sits on it. See docs/realtime.md, "Comparing with cyclictest".
 #
 #   tools/cyclictest-compare.sh --duration 10m --out out/compare
 #   tools/cyclictest-compare.sh --duration 20s --out out/compare \
