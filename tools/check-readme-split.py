@@ -24,6 +24,14 @@ REWRITTEN = {
         "README: 'tables below' now links docs/abi.md",
     "`cargo bench` and by the `soak` command, whose figures are below.":
         "README: 'figures are below' now links docs/realtime.md and docs/validation.md",
+    "docs/              evidence notes (all measured figures and how they were measured), images":
+        "README, repository layout: the docs/ line lists the new files",
+    "**Model validity** under the real-time server) and stop at the first non-finite or":
+        "validation.md: the cross-reference links realtime.md",
+    "`WatchdogSec` loses (counted) records, never the plant (see \"Recording\", Writer). A plant":
+        "realtime.md: the cross-reference links recording.md",
+    "| 120 | u64 | fault_mask | - | active fault kinds (bit per kind, see the fault docs) |":
+        "abi.md: the Feedback table's fault_mask row links the fault mask bits",
 }
 
 
