@@ -2,12 +2,10 @@
 //! non-real-time side (tokio, current thread) handles signals, drains the record ring, merges
 //! the histograms, logs periodic reports, publishes the status and writes the final report.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-
-use serde::Serialize;
 
 use crate::config::{HilConfig, OverrunPolicy};
 use crate::faults::{FaultInjector, FaultSchedule};
@@ -17,10 +15,15 @@ use crate::rt::engine::{Engine, PlantMode};
 use crate::rt::looper::{LoopChannels, LoopExit, LoopSettings, RtLoop, SharedCounters};
 use crate::rt::setup::{self, SetupReport};
 use crate::telemetry::tick::TickRecord;
-use crate::telemetry::{
-    percentile_distribution, ring, summary, Consumer, HistSet, Producer, Summary,
-};
-use crate::wire::{Status, ABI_VERSION, FAULT_ACK_APPLIED, FAULT_ACK_BUSY, FAULT_ACK_REJECTED};
+use crate::telemetry::{ring, summary, HistSet};
+use crate::wire::{FAULT_ACK_APPLIED, FAULT_ACK_BUSY, FAULT_ACK_REJECTED};
+
+mod nrt;
+mod report;
+
+use nrt::{drain_all, log_interval, status_of, FaultCounts, Merged};
+pub use nrt::{histogram_swap_wakeups, interval_line};
+pub use report::{report_text, write_report, RunReport};
 
 /// Server errors.
 #[derive(Debug, thiserror::Error)]
@@ -70,64 +73,6 @@ pub struct RunOptions {
     /// The fault schedule in force from tick 0 (replaceable while running over
     /// `<prefix>/fault-control`).
     pub faults: FaultSchedule,
-}
-
-/// The final report of a run.
-#[derive(Debug, Clone, Serialize)]
-pub struct RunReport {
-    /// Configuration file.
-    pub config: String,
-    /// Plant mode.
-    pub mode: PlantMode,
-    /// Period, ns.
-    pub period_ns: u64,
-    /// Overrun policy.
-    pub overrun: OverrunPolicy,
-    /// Wall-clock duration, s.
-    pub wall_s: f64,
-    /// Why the loop ended.
-    pub exit: String,
-    /// Model steps executed.
-    pub ticks: u64,
-    /// Wake-ups.
-    pub wakeups: u64,
-    /// Missed cycles from late wake-ups (the OS).
-    pub misses_late_wakeup: u64,
-    /// Missed cycles from compute overruns (ours).
-    pub misses_compute_overrun: u64,
-    /// Of the missed cycles, those where the feedback went out after the next deadline
-    /// (counted in the two above by the same blame rule).
-    pub misses_late_response: u64,
-    /// Valid commands applied.
-    pub commands_applied: u64,
-    /// Commands rejected.
-    pub commands_rejected: u64,
-    /// Watchdog trips.
-    pub watchdog_trips: u64,
-    /// Tick records dropped (ring full).
-    pub records_dropped: u64,
-    /// IPC errors.
-    pub ipc_errors: u64,
-    /// Models that went non-finite or out of bounds (0 in a healthy run).
-    pub models_invalid: u64,
-    /// The first invalid model value: tick, model, variable, value and bounds.
-    pub model_invalid: Option<crate::model::ModelInvalid>,
-    /// What the plant did about it (`rt.on_model_invalid`).
-    pub on_model_invalid: crate::config::ModelInvalidAction,
-    /// Dead iceoryx2 nodes cleaned at start-up.
-    pub dead_nodes_cleaned: u64,
-    /// SCHED_FIFO in force.
-    pub sched_fifo: bool,
-    /// Memory locked.
-    pub memory_locked: bool,
-    /// /dev/cpu_dma_latency held.
-    pub cpu_dma_latency: bool,
-    /// Set-up warnings.
-    pub warnings: Vec<String>,
-    /// Histogram summaries by name (us).
-    pub histograms: Vec<(String, Summary)>,
-    /// How the recording ended (`--record`; `None`: no recording).
-    pub recording: Option<crate::record::RecordingOutcome>,
 }
 
 /// Where the non-real-time side delivers what the loop produced (the recorder plugs in here).
@@ -548,190 +493,4 @@ pub fn run(
         write_report(dir, &report, &merged.cumulative)?;
     }
     Ok(report)
-}
-
-/// The histograms merged on the non-real-time side.
-struct Merged {
-    cumulative: HistSet,
-    interval: HistSet,
-}
-
-/// Drains the record ring into the sink (fault changes first where a tick swapped) and merges
-/// the histogram sets that came back, returning them emptied.
-fn drain_all(
-    rings: &mut (
-        Consumer<TickRecord>,
-        Consumer<Box<HistSet>>,
-        Producer<Box<HistSet>>,
-    ),
-    merged: &mut Merged,
-    pending_faults: &mut std::collections::VecDeque<String>,
-    fault_counts: &mut FaultCounts,
-    sink: &mut dyn RunSink,
-) {
-    let (rec_rx, hist_full_rx, hist_empty_tx) = rings;
-    while let Some(r) = rec_rx.pop() {
-        // every swap's record reaches the ring (the loop only swaps when it has room), so the
-        // accepted schedules pair with the marked records in order; the sink gets each change
-        // with its tick and places it by tick even if it must drop the record itself
-        if r.fault_swap {
-            fault_counts.applied += 1;
-            let toml = pending_faults.pop_front().unwrap_or_default();
-            sink.fault_change(r.feedback.tick, &toml);
-        }
-        sink.record(&r);
-    }
-    while let Some(mut h) = hist_full_rx.pop() {
-        merged.cumulative.add(&h);
-        merged.interval.add(&h);
-        h.reset();
-        let _ = hist_empty_tx.push(h);
-    }
-}
-
-/// Fault schedule changes seen by the non-real-time side.
-#[derive(Debug, Default, Clone, Copy)]
-struct FaultCounts {
-    applied: u64,
-    rejected: u64,
-}
-
-fn status_of(c: &SharedCounters, h: &HistSet, state: u32, f: FaultCounts) -> Status {
-    let ld = |a: &std::sync::atomic::AtomicU64| a.load(Ordering::Relaxed);
-    let q = |h: &hdrhistogram::Histogram<u64>, p: f64| {
-        if h.is_empty() {
-            0
-        } else {
-            h.value_at_quantile(p)
-        }
-    };
-    Status {
-        version: ABI_VERSION,
-        state,
-        ticks: ld(&c.ticks),
-        misses_late_wakeup: ld(&c.misses_late_wakeup),
-        misses_compute_overrun: ld(&c.misses_compute_overrun),
-        commands_received: ld(&c.commands_applied),
-        commands_rejected: ld(&c.commands_rejected),
-        watchdog_trips: ld(&c.watchdog_trips),
-        wakeup_p99_ns: q(&h.wakeup, 0.99),
-        wakeup_max_ns: h.wakeup.max(),
-        compute_p99_ns: q(&h.compute, 0.99),
-        compute_max_ns: h.compute.max(),
-        records_dropped: ld(&c.records_dropped),
-        fault_changes_applied: f.applied,
-        fault_changes_rejected: f.rejected,
-        misses_late_response: ld(&c.misses_late_response),
-        response_p99_ns: q(&h.response, 0.99),
-        response_max_ns: h.response.max(),
-    }
-}
-
-/// How many wake-ups the real-time thread records into one histogram set before it hands it
-/// to the non-real-time side: a quarter of the report interval, at most a second, at least
-/// one wake-up. So every periodic log line has several sets merged into it, whatever
-/// `telemetry.report_interval_s` is (a swap once a second left every other line of a
-/// half-second interval without samples).
-pub fn histogram_swap_wakeups(period_ns: u64, report_interval_s: f64) -> u64 {
-    let every_ns = (report_interval_s * 1e9 / 4.0).min(1e9);
-    (every_ns / period_ns.max(1) as f64).floor().max(1.0) as u64
-}
-
-/// The text of a periodic log line for the interval histograms `h` and the counters: the
-/// percentiles of wake-up lateness and compute time, or "no samples" for a histogram that
-/// received none in the interval (never a line of zeros that reads like a perfect tick).
-pub fn interval_line(c: &SharedCounters, h: &HistSet) -> String {
-    let pct = |name: &str, hist: &hdrhistogram::Histogram<u64>| {
-        if hist.is_empty() {
-            format!("{name} us: no samples")
-        } else {
-            let s = summary(hist);
-            format!(
-                "{name} us p50 {:.1} p99 {:.1} p99.9 {:.1} max {:.1}",
-                s.p50_us, s.p99_us, s.p999_us, s.max_us
-            )
-        }
-    };
-    let ld = |a: &std::sync::atomic::AtomicU64| a.load(Ordering::Relaxed);
-    format!(
-        "ticks {} | {} | {} | misses os {} ours {} | commands {} rejected {} | watchdog {}{}",
-        ld(&c.ticks),
-        pct("wake-up late", &h.wakeup),
-        pct("compute", &h.compute),
-        ld(&c.misses_late_wakeup),
-        ld(&c.misses_compute_overrun),
-        ld(&c.commands_applied),
-        ld(&c.commands_rejected),
-        ld(&c.watchdog_trips),
-        if ld(&c.stale) == 1 { " (STALE)" } else { "" }
-    )
-}
-
-fn log_interval(c: &SharedCounters, h: &HistSet) {
-    tracing::info!("{}", interval_line(c, h));
-}
-
-/// Writes `summary.json` and one `.hgrm` per histogram into `dir`.
-pub fn write_report(dir: &Path, report: &RunReport, h: &HistSet) -> Result<(), ServerError> {
-    let werr = |p: &Path, e: &dyn std::fmt::Display| ServerError::Write {
-        path: p.display().to_string(),
-        reason: e.to_string(),
-    };
-    std::fs::create_dir_all(dir).map_err(|e| werr(dir, &e))?;
-    let json = serde_json::to_string_pretty(report).map_err(|e| werr(dir, &e))?;
-    let p = dir.join("summary.json");
-    std::fs::write(&p, json).map_err(|e| werr(&p, &e))?;
-    for (name, hist) in h.all() {
-        let p = dir.join(format!("{name}.hgrm"));
-        std::fs::write(&p, percentile_distribution(hist)).map_err(|e| werr(&p, &e))?;
-    }
-    Ok(())
-}
-
-/// The final report as text.
-pub fn report_text(r: &RunReport) -> String {
-    use std::fmt::Write as _;
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "ehas-hil run: {} mode, {} ticks in {:.1} s ({} wake-ups), exit {}",
-        r.mode.as_str(),
-        r.ticks,
-        r.wall_s,
-        r.wakeups,
-        r.exit
-    );
-    let _ = writeln!(
-        s,
-        "missed cycles: {} late wake-up (OS), {} compute overrun (ours), of which {} late responses; commands applied {}, rejected {}; watchdog trips {}; records dropped {}",
-        r.misses_late_wakeup, r.misses_compute_overrun, r.misses_late_response, r.commands_applied, r.commands_rejected, r.watchdog_trips, r.records_dropped
-    );
-    if let Some(e) = &r.model_invalid {
-        let _ = writeln!(
-            s,
-            "MODEL INVALID: {e}; {} (rt.on_model_invalid = \"{}\"); models invalid {}",
-            match r.on_model_invalid {
-                crate::config::ModelInvalidAction::Halt => "the plant stopped after publishing it",
-                crate::config::ModelInvalidAction::Hold => "the last valid state was held",
-            },
-            r.on_model_invalid.as_str(),
-            r.models_invalid
-        );
-    }
-    let _ = writeln!(
-        s,
-        "{:<16} {:>10} {:>10} {:>10} {:>10} {:>10}",
-        "histogram (us)", "p50", "p99", "p99.9", "max", "count"
-    );
-    for (n, h) in &r.histograms {
-        let _ = writeln!(
-            s,
-            "{:<16} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>10}",
-            n, h.p50_us, h.p99_us, h.p999_us, h.max_us, h.count
-        );
-    }
-    if let Some(rec) = &r.recording {
-        let _ = writeln!(s, "{}", rec.line());
-    }
-    s
 }

@@ -1,0 +1,134 @@
+//! The final report of a run: [`RunReport`] (`summary.json`), the `.hgrm` files and the text
+//! printed at the end.
+
+use std::path::Path;
+
+use serde::Serialize;
+
+use super::ServerError;
+use crate::config::OverrunPolicy;
+use crate::rt::engine::PlantMode;
+use crate::telemetry::{percentile_distribution, HistSet, Summary};
+
+/// The final report of a run.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunReport {
+    /// Configuration file.
+    pub config: String,
+    /// Plant mode.
+    pub mode: PlantMode,
+    /// Period, ns.
+    pub period_ns: u64,
+    /// Overrun policy.
+    pub overrun: OverrunPolicy,
+    /// Wall-clock duration, s.
+    pub wall_s: f64,
+    /// Why the loop ended.
+    pub exit: String,
+    /// Model steps executed.
+    pub ticks: u64,
+    /// Wake-ups.
+    pub wakeups: u64,
+    /// Missed cycles from late wake-ups (the OS).
+    pub misses_late_wakeup: u64,
+    /// Missed cycles from compute overruns (ours).
+    pub misses_compute_overrun: u64,
+    /// Of the missed cycles, those where the feedback went out after the next deadline
+    /// (counted in the two above by the same blame rule).
+    pub misses_late_response: u64,
+    /// Valid commands applied.
+    pub commands_applied: u64,
+    /// Commands rejected.
+    pub commands_rejected: u64,
+    /// Watchdog trips.
+    pub watchdog_trips: u64,
+    /// Tick records dropped (ring full).
+    pub records_dropped: u64,
+    /// IPC errors.
+    pub ipc_errors: u64,
+    /// Models that went non-finite or out of bounds (0 in a healthy run).
+    pub models_invalid: u64,
+    /// The first invalid model value: tick, model, variable, value and bounds.
+    pub model_invalid: Option<crate::model::ModelInvalid>,
+    /// What the plant did about it (`rt.on_model_invalid`).
+    pub on_model_invalid: crate::config::ModelInvalidAction,
+    /// Dead iceoryx2 nodes cleaned at start-up.
+    pub dead_nodes_cleaned: u64,
+    /// SCHED_FIFO in force.
+    pub sched_fifo: bool,
+    /// Memory locked.
+    pub memory_locked: bool,
+    /// /dev/cpu_dma_latency held.
+    pub cpu_dma_latency: bool,
+    /// Set-up warnings.
+    pub warnings: Vec<String>,
+    /// Histogram summaries by name (us).
+    pub histograms: Vec<(String, Summary)>,
+    /// How the recording ended (`--record`; `None`: no recording).
+    pub recording: Option<crate::record::RecordingOutcome>,
+}
+
+/// Writes `summary.json` and one `.hgrm` per histogram into `dir`.
+pub fn write_report(dir: &Path, report: &RunReport, h: &HistSet) -> Result<(), ServerError> {
+    let werr = |p: &Path, e: &dyn std::fmt::Display| ServerError::Write {
+        path: p.display().to_string(),
+        reason: e.to_string(),
+    };
+    std::fs::create_dir_all(dir).map_err(|e| werr(dir, &e))?;
+    let json = serde_json::to_string_pretty(report).map_err(|e| werr(dir, &e))?;
+    let p = dir.join("summary.json");
+    std::fs::write(&p, json).map_err(|e| werr(&p, &e))?;
+    for (name, hist) in h.all() {
+        let p = dir.join(format!("{name}.hgrm"));
+        std::fs::write(&p, percentile_distribution(hist)).map_err(|e| werr(&p, &e))?;
+    }
+    Ok(())
+}
+
+/// The final report as text.
+pub fn report_text(r: &RunReport) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "ehas-hil run: {} mode, {} ticks in {:.1} s ({} wake-ups), exit {}",
+        r.mode.as_str(),
+        r.ticks,
+        r.wall_s,
+        r.wakeups,
+        r.exit
+    );
+    let _ = writeln!(
+        s,
+        "missed cycles: {} late wake-up (OS), {} compute overrun (ours), of which {} late responses; commands applied {}, rejected {}; watchdog trips {}; records dropped {}",
+        r.misses_late_wakeup, r.misses_compute_overrun, r.misses_late_response, r.commands_applied, r.commands_rejected, r.watchdog_trips, r.records_dropped
+    );
+    if let Some(e) = &r.model_invalid {
+        let _ = writeln!(
+            s,
+            "MODEL INVALID: {e}; {} (rt.on_model_invalid = \"{}\"); models invalid {}",
+            match r.on_model_invalid {
+                crate::config::ModelInvalidAction::Halt => "the plant stopped after publishing it",
+                crate::config::ModelInvalidAction::Hold => "the last valid state was held",
+            },
+            r.on_model_invalid.as_str(),
+            r.models_invalid
+        );
+    }
+    let _ = writeln!(
+        s,
+        "{:<16} {:>10} {:>10} {:>10} {:>10} {:>10}",
+        "histogram (us)", "p50", "p99", "p99.9", "max", "count"
+    );
+    for (n, h) in &r.histograms {
+        let _ = writeln!(
+            s,
+            "{:<16} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>10}",
+            n, h.p50_us, h.p99_us, h.p999_us, h.max_us, h.count
+        );
+    }
+    if let Some(rec) = &r.recording {
+        let _ = writeln!(s, "{}", rec.line());
+    }
+    s
+}
