@@ -5,10 +5,14 @@ use std::path::Path;
 
 use serde::Serialize;
 
+use std::sync::atomic::{AtomicU64, Ordering};
+
 use super::ServerError;
-use crate::config::OverrunPolicy;
+use crate::config::{HilConfig, OverrunPolicy};
 use crate::rt::engine::PlantMode;
-use crate::telemetry::{percentile_distribution, HistSet, Summary};
+use crate::rt::looper::{LoopExit, SharedCounters};
+use crate::rt::setup::SetupReport;
+use crate::telemetry::{percentile_distribution, summary, HistSet, Summary};
 
 /// The final report of a run.
 #[derive(Debug, Clone, Serialize)]
@@ -66,6 +70,69 @@ pub struct RunReport {
     pub histograms: Vec<(String, Summary)>,
     /// How the recording ended (`--record`; `None`: no recording).
     pub recording: Option<crate::record::RecordingOutcome>,
+}
+
+/// What the run left for its report.
+pub(super) struct RunEnd<'a> {
+    /// Why the loop ended.
+    pub(super) exit: LoopExit,
+    /// Wall-clock duration from the start of serving, s.
+    pub(super) wall_s: f64,
+    /// The loop's counters.
+    pub(super) counters: &'a SharedCounters,
+    /// Dead iceoryx2 nodes cleaned at start-up.
+    pub(super) dead_nodes_cleaned: u64,
+    /// The real-time thread's set-up (with the start-up warnings).
+    pub(super) setup: &'a SetupReport,
+    /// The cumulative histograms.
+    pub(super) histograms: &'a HistSet,
+    /// How the recording ended.
+    pub(super) recording: Option<crate::record::RecordingOutcome>,
+}
+
+/// The final report of a run of `cfg` in `mode`.
+pub(super) fn build(cfg: &HilConfig, mode: PlantMode, end: RunEnd<'_>) -> RunReport {
+    let rt = &cfg.server.rt;
+    let c = end.counters;
+    let ld = |a: &AtomicU64| a.load(Ordering::Relaxed);
+    RunReport {
+        config: cfg.source.clone(),
+        mode,
+        period_ns: super::rt_thread::period_ns(cfg),
+        overrun: rt.overrun,
+        wall_s: end.wall_s,
+        exit: format!("{:?}", end.exit),
+        ticks: ld(&c.ticks),
+        wakeups: ld(&c.wakeups),
+        misses_late_wakeup: ld(&c.misses_late_wakeup),
+        misses_compute_overrun: ld(&c.misses_compute_overrun),
+        misses_late_response: ld(&c.misses_late_response),
+        commands_applied: ld(&c.commands_applied),
+        commands_rejected: ld(&c.commands_rejected),
+        watchdog_trips: ld(&c.watchdog_trips),
+        records_dropped: ld(&c.records_dropped),
+        ipc_errors: ld(&c.ipc_errors),
+        models_invalid: ld(&c.models_invalid),
+        model_invalid: c.model_invalid(),
+        on_model_invalid: rt.on_model_invalid,
+        dead_nodes_cleaned: end.dead_nodes_cleaned,
+        sched_fifo: end.setup.sched_fifo,
+        memory_locked: end.setup.memory_locked,
+        cpu_dma_latency: rt.cpu_dma_latency
+            && end
+                .setup
+                .warnings
+                .iter()
+                .all(|w| !w.contains("cpu_dma_latency")),
+        warnings: end.setup.warnings.clone(),
+        histograms: end
+            .histograms
+            .all()
+            .iter()
+            .map(|(n, h)| (n.to_string(), summary(h)))
+            .collect(),
+        recording: end.recording,
+    }
 }
 
 /// Writes `summary.json` and one `.hgrm` per histogram into `dir`.
