@@ -8,11 +8,14 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use plotters::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::config::{HilConfig, SoakSettings};
 use crate::ipc::iox::StatusWatcher;
+use crate::record::RecordingOutcome;
 use crate::rt::engine::PlantMode;
+use crate::server::RunReport;
+use crate::telemetry::Summary;
 
 /// Soak errors.
 #[derive(Debug, thiserror::Error)]
@@ -64,15 +67,41 @@ pub struct Check {
     pub pass: bool,
 }
 
+/// The controller's report (`controller/controller.json`), written by `ehas-hil controller
+/// --out` and read back by the soak.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ControllerReport {
+    /// Feedback samples received.
+    pub feedback_received: u64,
+    /// Commands sent.
+    pub commands_sent: u64,
+    /// Plant ticks whose feedback the controller never saw (it was overwritten first).
+    pub feedback_ticks_skipped: u64,
+    /// Feedback samples flagged stale.
+    pub stale_feedback: u64,
+    /// Round trip from command send to the first feedback that echoes it.
+    pub round_trip: Summary,
+    /// RMS tracking error, m.
+    pub tracking_rms_m: f64,
+    /// Largest tracking error, m.
+    pub tracking_max_m: f64,
+    /// The last reference, m.
+    pub final_reference_m: f64,
+    /// The last measured position, m.
+    pub final_position_m: f64,
+    /// Wall-clock duration, s.
+    pub wall_s: f64,
+}
+
 /// The soak report (also written as `soak.json`).
 #[derive(Debug, Clone, Serialize)]
 pub struct SoakReport {
     /// Requested duration, s.
     pub duration_s: f64,
     /// Plant summary (`plant/summary.json`).
-    pub plant: serde_json::Value,
+    pub plant: RunReport,
     /// Controller summary (`controller/controller.json`).
-    pub controller: serde_json::Value,
+    pub controller: ControllerReport,
     /// Threshold checks.
     pub checks: Vec<Check>,
     /// Whether every check passed.
@@ -126,23 +155,20 @@ fn log_file(path: &Path) -> Result<std::fs::File, SoakError> {
     })
 }
 
-fn read_json(path: &Path) -> Result<serde_json::Value, SoakError> {
-    let text = std::fs::read_to_string(path).map_err(|e| SoakError::Report {
+/// Reads a JSON report into its type; a missing, unreadable or ill-formed file is an error
+/// naming it.
+pub fn read_report<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, SoakError> {
+    let err = |reason: String| SoakError::Report {
         path: path.display().to_string(),
-        reason: e.to_string(),
-    })?;
-    serde_json::from_str(&text).map_err(|e| SoakError::Report {
-        path: path.display().to_string(),
-        reason: e.to_string(),
-    })
+        reason,
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
+    serde_json::from_str(&text).map_err(|e| err(e.to_string()))
 }
 
-fn hist_field(plant: &serde_json::Value, name: &str, field: &str) -> f64 {
-    plant["histograms"]
-        .as_array()
-        .and_then(|a| a.iter().find(|e| e[0] == name))
-        .and_then(|e| e[1][field].as_f64())
-        .unwrap_or(f64::NAN)
+/// A histogram figure of the plant's report (NaN when the histogram is missing).
+fn hist_field(plant: &RunReport, name: &str, field: fn(&Summary) -> f64) -> f64 {
+    plant.histogram(name).map(field).unwrap_or(f64::NAN)
 }
 
 /// Runs the soak; returns the report (the caller decides the exit code from `pass`).
@@ -303,8 +329,8 @@ pub fn run(cfg: &HilConfig, opts: &SoakOptions) -> Result<SoakReport, SoakError>
         // exit 1 with a report whose recording failed or dropped records: the checks below
         // report it (the soak fails on a failed recording)
         let recording_trouble = st.code() == Some(1)
-            && read_json(&opts.out.join("plant/summary.json"))
-                .map(|p| recording_trouble(&p["recording"]))
+            && read_report::<RunReport>(&opts.out.join("plant/summary.json"))
+                .map(|p| recording_trouble(p.recording.as_ref()))
                 .unwrap_or(false);
         if !st.success() && !recording_trouble {
             return Err(SoakError::Process(format!("the plant exited with {st}")));
@@ -329,8 +355,8 @@ pub fn run(cfg: &HilConfig, opts: &SoakOptions) -> Result<SoakReport, SoakError>
         )));
     }
 
-    let plant = read_json(&opts.out.join("plant/summary.json"))?;
-    let controller = read_json(&opts.out.join("controller/controller.json"))?;
+    let plant: RunReport = read_report(&opts.out.join("plant/summary.json"))?;
+    let controller: ControllerReport = read_report(&opts.out.join("controller/controller.json"))?;
     let checks = checks(&cfg.server.soak, &plant, &controller);
     let pass = checks.iter().all(|c| c.pass);
     let report = SoakReport {
@@ -353,11 +379,11 @@ pub fn run(cfg: &HilConfig, opts: &SoakOptions) -> Result<SoakReport, SoakError>
     Ok(report)
 }
 
-fn checks(t: &SoakSettings, plant: &serde_json::Value, ctl: &serde_json::Value) -> Vec<Check> {
-    let ticks = plant["ticks"].as_f64().unwrap_or(0.0).max(1.0);
-    let period_us = plant["period_ns"].as_f64().unwrap_or(f64::NAN) / 1e3;
-    let late = plant["misses_late_wakeup"].as_f64().unwrap_or(f64::NAN);
-    let ours = plant["misses_compute_overrun"].as_f64().unwrap_or(f64::NAN);
+fn checks(t: &SoakSettings, plant: &RunReport, ctl: &ControllerReport) -> Vec<Check> {
+    let ticks = (plant.ticks as f64).max(1.0);
+    let period_us = plant.period_ns as f64 / 1e3;
+    let late = plant.misses_late_wakeup as f64;
+    let ours = plant.misses_compute_overrun as f64;
     let c = |name, value: f64, limit: f64| Check {
         name,
         value,
@@ -377,7 +403,7 @@ fn checks(t: &SoakSettings, plant: &serde_json::Value, ctl: &serde_json::Value) 
         ),
         c(
             "wake-up lateness p99 (us)",
-            hist_field(plant, "wakeup_latency", "p99_us"),
+            hist_field(plant, "wakeup_latency", |s| s.p99_us),
             t.max_wakeup_p99_us,
         ),
         // the feedback must be out before the next deadline: a response above one period
@@ -385,58 +411,49 @@ fn checks(t: &SoakSettings, plant: &serde_json::Value, ctl: &serde_json::Value) 
         // wake-up lateness, so the limit is never stricter than the wake-up one.
         c(
             "response time p99 (us)",
-            hist_field(plant, "response", "p99_us"),
+            hist_field(plant, "response", |s| s.p99_us),
             period_us.max(t.max_wakeup_p99_us),
         ),
         c(
             "controller round trip p99 (us)",
-            ctl["round_trip"]["p99_us"].as_f64().unwrap_or(f64::NAN),
+            ctl.round_trip.p99_us,
             t.max_round_trip_p99_us,
         ),
         c(
             "tracking RMS (mm)",
-            ctl["tracking_rms_m"].as_f64().unwrap_or(f64::NAN) * 1e3,
+            ctl.tracking_rms_m * 1e3,
             t.max_tracking_rms_mm,
         ),
     ];
     // a recording that failed (disk full) or lost records fails the soak: its evidence is
     // incomplete (value: records lost, plus one for a failed write)
-    let rec = &plant["recording"];
-    if rec.is_object() {
-        let n = |k: &str| rec[k].as_u64().unwrap_or(0);
-        let failed = rec["ok"].as_bool() != Some(true);
-        let lost = n("dropped_write") + n("dropped_queue") + n("dropped_ring") + failed as u64;
+    if let Some(rec) = &plant.recording {
+        let lost = rec.dropped_total() + !rec.ok as u64;
         v.push(c("recording failures and drops", lost as f64, 0.0));
     }
     v
 }
 
 /// Whether the plant's `recording` report says it failed or lost records.
-fn recording_trouble(rec: &serde_json::Value) -> bool {
-    let n = |k: &str| rec[k].as_u64().unwrap_or(0);
-    rec.is_object()
-        && (rec["ok"].as_bool() != Some(true)
-            || n("dropped_write") + n("dropped_queue") + n("dropped_ring") > 0)
+fn recording_trouble(rec: Option<&RecordingOutcome>) -> bool {
+    rec.is_some_and(|r| !r.ok || r.dropped_total() > 0)
 }
 
 /// The recording line of the soak report, from the plant's `summary.json`.
-fn recording_line(rec: &serde_json::Value) -> Option<String> {
-    let n = |k: &str| rec[k].as_u64().unwrap_or(0);
-    let path = rec["path"].as_str().unwrap_or("?");
-    let dropped = n("dropped_write") + n("dropped_queue") + n("dropped_ring");
-    if !rec.is_object() {
-        None
-    } else if rec["ok"].as_bool() == Some(true) {
-        Some(format!(
-            "recording: {} frames, {dropped} dropped -> {path}",
-            n("frames_written")
-        ))
+fn recording_line(rec: &RecordingOutcome) -> String {
+    let dropped = rec.dropped_total();
+    if rec.ok {
+        format!(
+            "recording: {} frames, {dropped} dropped -> {}",
+            rec.frames_written, rec.path
+        )
     } else {
-        Some(format!(
-            "recording FAILED: {}; {} frames written (readable), {dropped} dropped -> {path}",
-            rec["error"].as_str().unwrap_or("unknown error"),
-            n("frames_written")
-        ))
+        format!(
+            "recording FAILED: {}; {} frames written (readable), {dropped} dropped -> {}",
+            rec.error.as_deref().unwrap_or("unknown error"),
+            rec.frames_written,
+            rec.path
+        )
     }
 }
 
@@ -450,48 +467,41 @@ pub fn report_text(r: &SoakReport) -> String {
         s,
         "soak: {:.0} s, {} ticks ({} wake-ups), missed cycles {} late wake-up (OS) + {} compute overrun (ours), of which {} late responses, commands {} rejected {}, watchdog trips {}, records dropped {}",
         r.duration_s,
-        p["ticks"],
-        p["wakeups"],
-        p["misses_late_wakeup"],
-        p["misses_compute_overrun"],
-        p["misses_late_response"],
-        p["commands_applied"],
-        p["commands_rejected"],
-        p["watchdog_trips"],
-        p["records_dropped"]
+        p.ticks,
+        p.wakeups,
+        p.misses_late_wakeup,
+        p.misses_compute_overrun,
+        p.misses_late_response,
+        p.commands_applied,
+        p.commands_rejected,
+        p.watchdog_trips,
+        p.records_dropped
     );
     let _ = writeln!(
         s,
         "{:<26} {:>10} {:>10} {:>10} {:>10} {:>10}",
         "latency (us)", "p50", "p99", "p99.9", "max", "count"
     );
-    let row = |s: &mut String, name: &str, v: &serde_json::Value| {
-        let f = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+    let row = |s: &mut String, name: &str, v: &Summary| {
         let _ = writeln!(
             s,
             "{name:<26} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>10}",
-            f("p50_us"),
-            f("p99_us"),
-            f("p999_us"),
-            f("max_us"),
-            v["count"]
+            v.p50_us, v.p99_us, v.p999_us, v.max_us, v.count
         );
     };
-    if let Some(hs) = p["histograms"].as_array() {
-        for h in hs {
-            row(&mut s, h[0].as_str().unwrap_or("?"), &h[1]);
-        }
+    for (name, h) in &p.histograms {
+        row(&mut s, name, h);
     }
-    row(&mut s, "controller round trip", &c["round_trip"]);
+    row(&mut s, "controller round trip", &c.round_trip);
     let _ = writeln!(
         s,
         "tracking error: RMS {:.3} mm, max {:.3} mm; controller skipped {} feedback ticks",
-        c["tracking_rms_m"].as_f64().unwrap_or(f64::NAN) * 1e3,
-        c["tracking_max_m"].as_f64().unwrap_or(f64::NAN) * 1e3,
-        c["feedback_ticks_skipped"]
+        c.tracking_rms_m * 1e3,
+        c.tracking_max_m * 1e3,
+        c.feedback_ticks_skipped
     );
-    if let Some(line) = recording_line(&p["recording"]) {
-        let _ = writeln!(s, "{line}");
+    if let Some(rec) = &p.recording {
+        let _ = writeln!(s, "{}", recording_line(rec));
     }
     for k in &r.checks {
         let _ = writeln!(
@@ -687,23 +697,79 @@ pub fn plot_response(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::{ModelInvalid, ModelKind, StateVar};
 
-    fn plant(response_p99_us: f64) -> serde_json::Value {
-        let h = |p99: f64| {
-            serde_json::json!({"count": 1000, "p50_us": 1.0, "p99_us": p99,
-            "p999_us": p99, "max_us": p99, "mean_us": 1.0})
-        };
-        serde_json::json!({
-            "period_ns": 1_000_000u64, "ticks": 1000, "misses_late_wakeup": 0,
-            "misses_compute_overrun": 0, "misses_late_response": 0,
-            "histograms": [["wakeup_latency", h(50.0)], ["response", h(response_p99_us)]],
-        })
+    fn summary_us(p99_us: f64) -> Summary {
+        Summary {
+            count: 1000,
+            p50_us: 1.0,
+            p99_us,
+            p999_us: p99_us,
+            max_us: p99_us,
+            mean_us: 1.0,
+        }
+    }
+
+    fn plant(response_p99_us: f64) -> RunReport {
+        RunReport {
+            config: "x.toml".into(),
+            mode: PlantMode::Simplified,
+            period_ns: 1_000_000,
+            overrun: crate::config::OverrunPolicy::Skip,
+            wall_s: 1.0,
+            exit: "Stopped".into(),
+            ticks: 1000,
+            wakeups: 1000,
+            misses_late_wakeup: 0,
+            misses_compute_overrun: 0,
+            misses_late_response: 0,
+            commands_applied: 990,
+            commands_rejected: 0,
+            watchdog_trips: 0,
+            records_dropped: 0,
+            ipc_errors: 0,
+            models_invalid: 0,
+            model_invalid: None,
+            on_model_invalid: crate::config::ModelInvalidAction::Halt,
+            dead_nodes_cleaned: 0,
+            sched_fifo: false,
+            memory_locked: false,
+            cpu_dma_latency: false,
+            warnings: vec![],
+            histograms: vec![
+                ("wakeup_latency".into(), summary_us(50.0)),
+                ("response".into(), summary_us(response_p99_us)),
+            ],
+            recording: None,
+        }
+    }
+
+    fn controller() -> ControllerReport {
+        ControllerReport {
+            feedback_received: 1000,
+            commands_sent: 1000,
+            feedback_ticks_skipped: 0,
+            stale_feedback: 0,
+            round_trip: summary_us(10.0),
+            tracking_rms_m: 0.0,
+            tracking_max_m: 0.0,
+            final_reference_m: 0.01,
+            final_position_m: 0.01,
+            wall_s: 1.0,
+        }
+    }
+
+    fn scratch(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("ehas-soak-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).expect("scratch dir");
+        d
     }
 
     #[test]
     fn a_response_beyond_the_period_fails_the_soak() {
         let t = crate::config::ServerSettings::defaults("x").soak;
-        let ctl = serde_json::json!({"round_trip": {"p99_us": 10.0}, "tracking_rms_m": 0.0});
+        let ctl = controller();
         let find = |cs: &[Check]| {
             cs.iter()
                 .find(|c| c.name == "response time p99 (us)")
@@ -714,5 +780,77 @@ mod tests {
         assert!(ok.pass && ok.limit == 1000.0, "{ok:?}");
         let late = find(&checks(&t, &plant(1200.0), &ctl));
         assert!(!late.pass, "{late:?}");
+    }
+
+    /// The plant's `summary.json`, as `write_report` writes it, reads back into the same
+    /// `RunReport`, recording and invalid-model report included (a non-finite value, written
+    /// as `null`, comes back as NaN).
+    #[test]
+    fn the_plant_summary_reads_back_into_its_report_type() {
+        let dir = scratch("summary");
+        let mut r = plant(300.0);
+        r.model_invalid = Some(ModelInvalid {
+            tick: 7,
+            model: ModelKind::Reference,
+            variable: StateVar::PHeadPa,
+            value: f64::NAN,
+            low: -1.0e5,
+            high: 4.0e7,
+        });
+        r.recording = Some(RecordingOutcome {
+            path: "run.hrec".into(),
+            ok: false,
+            error: Some("disk full".into()),
+            frames_written: 12,
+            dropped_write: 3,
+            dropped_queue: 0,
+            dropped_ring: 1,
+            bytes: 4096,
+            trailer_written: false,
+        });
+        let hist = crate::telemetry::HistSet::new(1_000_000);
+        crate::server::write_report(&dir, &r, &hist).expect("write");
+        let back: RunReport = read_report(&dir.join("summary.json")).expect("typed read");
+        let invalid = back.model_invalid.expect("model_invalid read back");
+        assert!(invalid.value.is_nan(), "{invalid:?}");
+        assert_eq!(
+            (invalid.tick, invalid.low, invalid.high),
+            (7, -1.0e5, 4.0e7)
+        );
+        let (mut a, mut b) = (back.clone(), r.clone());
+        a.model_invalid = None;
+        b.model_invalid = None;
+        assert_eq!(a, b);
+        assert!(recording_trouble(back.recording.as_ref()));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// A report that is not the plant's (a field missing) is an error naming the file, not
+    /// a soak whose checks quietly read NaN.
+    #[test]
+    fn a_plant_summary_without_a_field_is_an_error_naming_the_file() {
+        let dir = scratch("partial");
+        let p = dir.join("summary.json");
+        let mut v = serde_json::to_value(plant(300.0)).expect("json");
+        v.as_object_mut().expect("object").remove("ticks");
+        std::fs::write(&p, v.to_string()).expect("write");
+        let err = read_report::<RunReport>(&p).expect_err("a missing field");
+        let msg = err.to_string();
+        assert!(
+            msg.contains("summary.json") && msg.contains("ticks"),
+            "{msg}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// The controller's report round-trips through its type.
+    #[test]
+    fn the_controller_report_reads_back_into_its_type() {
+        let dir = scratch("controller");
+        let p = dir.join("controller.json");
+        let c = controller();
+        std::fs::write(&p, serde_json::to_string_pretty(&c).expect("json")).expect("write");
+        assert_eq!(read_report::<ControllerReport>(&p).expect("typed read"), c);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

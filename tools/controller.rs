@@ -24,6 +24,7 @@ use ehas_hil::config::HilConfig;
 use ehas_hil::ipc::iox::IoxController;
 use ehas_hil::rt::clock::monotonic_ns;
 use ehas_hil::scenario::{Drive, PiController, Scenario};
+use ehas_hil::soak::ControllerReport;
 use ehas_hil::telemetry::{percentile_distribution, summary};
 use ehas_hil::wire::{Command, ABI_VERSION};
 
@@ -75,20 +76,6 @@ static STOP: AtomicBool = AtomicBool::new(false);
 
 extern "C" fn on_signal(_: libc::c_int) {
     STOP.store(true, Ordering::Relaxed);
-}
-
-#[derive(serde::Serialize)]
-struct ControllerReport {
-    feedback_received: u64,
-    commands_sent: u64,
-    feedback_ticks_skipped: u64,
-    stale_feedback: u64,
-    round_trip: ehas_hil::telemetry::Summary,
-    tracking_rms_m: f64,
-    tracking_max_m: f64,
-    final_reference_m: f64,
-    final_position_m: f64,
-    wall_s: f64,
 }
 
 #[allow(dead_code)] // also compiled into `ehas-hil controller`, which calls `run`

@@ -41,7 +41,7 @@
 //! The check is pure, allocation-free and costs a few comparisons per tick (the bounds are
 //! recomputed only when the input envelope widens).
 
-use serde::Serialize;
+use serde::{Deserialize, Deserializer, Serialize};
 
 use super::{InitialState, ModelKind, Params, PlantFaults, PlantInputs, PlantOutputs};
 
@@ -50,7 +50,7 @@ use super::{InitialState, ModelKind, Params, PlantFaults, PlantInputs, PlantOutp
 pub const BOUND_FACTOR: f64 = 3.0;
 
 /// A checked state variable.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum StateVar {
     /// Piston position, m.
@@ -103,7 +103,10 @@ impl StateVar {
 }
 
 /// The first invalid value of a run: which tick, which model, which variable.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+///
+/// JSON has no NaN or infinity: `serde_json` writes a non-finite `value`, `low` or `high` as
+/// `null`, and reading it back gives NaN.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ModelInvalid {
     /// The tick whose step produced it (0-based; the state at the end of that tick).
     pub tick: u64,
@@ -112,11 +115,19 @@ pub struct ModelInvalid {
     /// The variable.
     pub variable: StateVar,
     /// Its value (NaN or infinite when not finite).
+    #[serde(deserialize_with = "f64_or_nan")]
     pub value: f64,
     /// The lower bound in force.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub low: f64,
     /// The upper bound in force.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub high: f64,
+}
+
+/// An `f64` that may have been written as `null` (a non-finite value in JSON): NaN then.
+fn f64_or_nan<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 impl ModelInvalid {

@@ -27,7 +27,7 @@ enum Control {
 }
 
 /// How a recording ended: the `recording` object of `summary.json` and of the soak report.
-#[derive(Debug, Clone, PartialEq, Eq, Default, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub struct RecordingOutcome {
     /// The recording file.
     pub path: String,

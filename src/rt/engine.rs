@@ -24,7 +24,9 @@ use crate::model::{
 use crate::wire::{self, Command, Feedback, Shadow};
 
 /// How the plant runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum PlantMode {
     /// The simplified model is the plant (real-time default).

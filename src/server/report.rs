@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -14,8 +14,8 @@ use crate::rt::looper::{LoopExit, SharedCounters};
 use crate::rt::setup::SetupReport;
 use crate::telemetry::{percentile_distribution, summary, HistSet, Summary};
 
-/// The final report of a run.
-#[derive(Debug, Clone, Serialize)]
+/// The final report of a run: `summary.json`, read back by `soak` through the same type.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunReport {
     /// Configuration file.
     pub config: String,
@@ -70,6 +70,16 @@ pub struct RunReport {
     pub histograms: Vec<(String, Summary)>,
     /// How the recording ended (`--record`; `None`: no recording).
     pub recording: Option<crate::record::RecordingOutcome>,
+}
+
+impl RunReport {
+    /// The summary of the histogram `name` (as in [`crate::telemetry::HIST_NAMES`]).
+    pub fn histogram(&self, name: &str) -> Option<&Summary> {
+        self.histograms
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, s)| s)
+    }
 }
 
 /// What the run left for its report.

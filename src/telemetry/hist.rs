@@ -4,7 +4,7 @@
 //! recording on the real-time thread never allocates: values beyond the top saturate into it.
 
 use hdrhistogram::Histogram;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// The timing histograms the loop records, all in nanoseconds.
 #[derive(Debug, Clone)]
@@ -104,7 +104,7 @@ impl HistSet {
 }
 
 /// Percentile summary of one histogram, in microseconds.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     /// Samples.
     pub count: u64,
