@@ -112,8 +112,10 @@ impl RunSink for NoSink {
 ///
 /// The order of the start-up steps matters: the non-RT thread's scheduling and the signal
 /// handlers come before anything else, the budget check before any service is opened, the
-/// real-time thread reports its set-up before the sink starts, and READY=1 goes out once
-/// every port is up, just before the non-real-time loop runs.
+/// real-time thread reports its set-up before the sink starts, its loop starts (the first
+/// feedback) only once the non-real-time ports exist too, so a client that sees feedback can
+/// reach status and fault control, and READY=1 goes out then, just before the non-real-time
+/// loop runs.
 pub fn run(
     cfg: &HilConfig,
     opts: &RunOptions,
@@ -145,7 +147,7 @@ pub fn run(
     let counters = Arc::new(SharedCounters::default());
     let dma_guard = rt_thread::hold_cpu_dma_latency(&cfg.server.rt)?;
     let (settings, catch_up_warning) = rt_thread::loop_settings(cfg, opts);
-    let (rt, mut setup_report) = RtThread::start(
+    let (mut rt, mut setup_report) = RtThread::start(
         cfg,
         opts.mode,
         &opts.faults,
@@ -170,6 +172,8 @@ pub fn run(
             return Err(e);
         }
     };
+    // every service exists now: the loop may start publishing, then READY=1
+    rt.release();
     let notifier = nrt::notify_ready(cfg);
     let mut nrt = Nrt::new(cfg, nrt_ends, ports, &counters, notifier, sink);
     let report_every = Duration::from_secs_f64(cfg.server.telemetry.report_interval_s);

@@ -125,6 +125,8 @@ pub(super) fn rings(t: &TelemetrySettings) -> (RtEnds, NrtEnds) {
 pub(super) struct RtThread {
     handle: JoinHandle<Option<LoopExit>>,
     stop: Arc<AtomicBool>,
+    /// Lets the loop start ([`RtThread::release`]); dropped unused, the thread ends instead.
+    go: Option<mpsc::Sender<()>>,
 }
 
 impl RtThread {
@@ -141,6 +143,7 @@ impl RtThread {
         counters: &Arc<SharedCounters>,
     ) -> Result<(RtThread, SetupReport), ServerError> {
         let (ready_tx, ready_rx) = mpsc::channel::<Result<SetupReport, ServerError>>();
+        let (go_tx, go_rx) = mpsc::channel::<()>();
         let thread_cfg = cfg.clone();
         let initial_faults = faults.clone();
         let thread_stop = Arc::clone(stop);
@@ -165,6 +168,11 @@ impl RtThread {
                             return None;
                         }
                     };
+                // the loop starts once every other service of the plant exists, so a client that
+                // sees feedback can also reach status, fault control and its acks
+                if go_rx.recv().is_err() {
+                    return None;
+                }
                 Some(lp.run(
                     &mut engine,
                     &mut io,
@@ -177,6 +185,7 @@ impl RtThread {
         let thread = RtThread {
             handle,
             stop: Arc::clone(stop),
+            go: Some(go_tx),
         };
         match ready_rx.recv() {
             Ok(Ok(report)) => Ok((thread, report)),
@@ -190,6 +199,13 @@ impl RtThread {
                     "exited before reporting its set-up".into(),
                 ))
             }
+        }
+    }
+
+    /// Starts the loop (the thread waits after its set-up until this is called).
+    pub(super) fn release(&mut self) {
+        if let Some(go) = self.go.take() {
+            let _ = go.send(());
         }
     }
 
@@ -211,7 +227,8 @@ impl RtThread {
     }
 
     /// Stops the loop and waits for it, on an error path of the start-up.
-    pub(super) fn abort(self) {
+    pub(super) fn abort(mut self) {
+        self.go = None; // a thread still waiting to start ends here
         self.stop();
         let _ = self.handle.join();
     }
