@@ -1,0 +1,279 @@
+//! `ehas-hil replay`: re-simulate a recording from its commands (bit-for-bit check, or a
+//! what-if), or publish its feedback on the plant's services (playback).
+
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+
+use ehas_hil::config::HilConfig;
+use ehas_hil::faults::FaultSchedule;
+use ehas_hil::record::{Recorder, Recording, RecordingHeader};
+use ehas_hil::replay;
+
+use super::common::{check_output, create_output, same_file};
+
+#[derive(Args, Debug)]
+pub struct ReplayArgs {
+    /// The recording.
+    file: PathBuf,
+    /// Re-simulate from the recorded commands.
+    #[arg(long, conflicts_with = "playback")]
+    resimulate: bool,
+    /// Publish the recorded feedback.
+    #[arg(long)]
+    playback: bool,
+    /// Override a key of the recorded configuration (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+    /// Re-simulate with this fault schedule instead of the recorded one.
+    #[arg(long, requires = "resimulate")]
+    faults: Option<PathBuf>,
+    /// Re-simulation: pace at the recorded period instead of as fast as possible.
+    #[arg(long)]
+    realtime: bool,
+    /// Playback speed factor (1 = recorded rate; 0 = as fast as possible).
+    #[arg(long, default_value_t = 1.0)]
+    speed: f64,
+    /// Playback: publish each sample only after the client acknowledged the previous one.
+    #[arg(long)]
+    lockstep: bool,
+    /// Lockstep: how long to wait for an acknowledgement, s.
+    #[arg(long, default_value_t = 5.0)]
+    ack_timeout_s: f64,
+    /// Playback: mark the feedback with FB_PLAYBACK (off: indistinguishable from live).
+    #[arg(long)]
+    mark: bool,
+    /// Re-simulation: write the re-simulated run as a new recording.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Re-simulation: write the re-simulated run as CSV (never over an existing file unless
+    /// `--force`, never over the recording).
+    #[arg(long)]
+    csv: Option<PathBuf>,
+    /// Re-simulation: run the example fault detector (src/fdl.rs, default settings) on the
+    /// re-simulated feedback and print its detections; with a path, also write them as JSON
+    /// (never over an existing file unless `--force`, never over the recording).
+    #[arg(long, num_args = 0..=1, default_missing_value = "")]
+    fdl: Option<String>,
+    /// Overwrite an existing `--csv` or `--fdl` file (a recording given to `--out` is never
+    /// overwritten).
+    #[arg(long)]
+    force: bool,
+}
+
+/// Runs `replay`.
+pub fn run(a: ReplayArgs) -> Result<i32> {
+    let ReplayArgs {
+        file,
+        resimulate,
+        playback,
+        sets,
+        faults,
+        realtime,
+        speed,
+        lockstep,
+        ack_timeout_s,
+        mark,
+        out,
+        csv,
+        fdl,
+        force,
+    } = a;
+    // refuse an output that would be lost or would destroy the input, before any work
+    if let Some(p) = &csv {
+        check_output(p, &file, force)?;
+    }
+    if let Some(p) = fdl.as_deref().filter(|p| !p.is_empty()) {
+        check_output(Path::new(p), &file, force)?;
+    }
+    if let Some(p) = out.as_ref().filter(|p| same_file(p, &file)) {
+        // (any other existing file is refused by Recorder::create: never overwritten)
+        bail!(
+            "{}: that is the input recording; it is never overwritten",
+            p.display()
+        );
+    }
+    let mut rec = Recording::open(&file)?;
+    if !rec.header().config_hash_ok() {
+        bail!(
+            "{}: the embedded configuration does not match its hash",
+            file.display()
+        );
+    }
+    if !rec.header().faults_hash_ok() {
+        bail!(
+            "{}: the embedded fault schedule does not match its hash",
+            file.display()
+        );
+    }
+    if playback {
+        if !speed.is_finite() || speed < 0.0 {
+            bail!("--speed {speed}: must be >= 0 (0: as fast as possible)");
+        }
+        let pace = if lockstep {
+            replay::Pace::Lockstep(Duration::from_secs_f64(ack_timeout_s.max(0.001)))
+        } else if speed == 0.0 {
+            replay::Pace::Unpaced
+        } else {
+            replay::Pace::Speed(speed)
+        };
+        let r = replay::playback(&mut rec, &replay::PlaybackOptions { sets, pace, mark })?;
+        println!(
+            "playback: {} samples published in {:.2} s{}",
+            r.published,
+            r.wall_s,
+            if r.truncated {
+                " (file cut short: played up to its last complete frame)"
+            } else {
+                ""
+            }
+        );
+        return Ok(0);
+    }
+    if !resimulate {
+        bail!("say --resimulate or --playback");
+    }
+    let tick_s = rec.header().tick_ns as f64 * 1e-9;
+    let what_if = match &faults {
+        Some(p) => Some(FaultSchedule::load(p, tick_s)?),
+        None => None,
+    };
+    let opts = replay::ResimOptions {
+        sets: sets.clone(),
+        faults: what_if.clone(),
+        realtime,
+    };
+    let mut new_rec = match &out {
+        Some(p) => {
+            let h = rec.header();
+            let cfg = HilConfig::from_text("<recorded configuration>", &h.config_toml, &sets)?;
+            let faults_toml = match &what_if {
+                Some(s) => s.to_toml(),
+                None => h.faults_toml.clone(),
+            };
+            let header = RecordingHeader::new(
+                &h.plant_mode,
+                h.tick_ns,
+                cfg.to_toml(),
+                faults_toml,
+                format!("re-simulation of {}", file.display()),
+            );
+            Some(Recorder::create(p, &header)?)
+        }
+        None => None,
+    };
+    let mut csv_w = match &csv {
+        Some(p) => {
+            let mut w = BufWriter::new(create_output(p, &file, force)?);
+            writeln!(w, "{}", ehas_hil::record::CSV_COLUMNS.join(","))?;
+            Some(w)
+        }
+        None => None,
+    };
+    let mut csv_err = None;
+    let mut detector = match &fdl {
+        Some(_) => {
+            let h = rec.header();
+            let cfg = HilConfig::from_text("<recorded configuration>", &h.config_toml, &sets)?;
+            Some(ehas_hil::fdl::Detector::new(
+                &cfg.params,
+                ehas_hil::fdl::FdlSettings::default(),
+                cfg.params.tick_s,
+            ))
+        }
+        None => None,
+    };
+    let mut detections = Vec::new();
+    let report = replay::resimulate(&mut rec, &opts, &mut |r| {
+        if let Some(d) = detector.as_mut() {
+            if let Some(hit) = d.update(&r.feedback) {
+                detections.push(serde_json::json!({
+                    "kind": hit.kind.as_str(),
+                    "tick": hit.tick,
+                    "onset_tick": hit.onset_tick,
+                    "residual_pa": hit.residual_pa,
+                }));
+            }
+        }
+        if let Some(n) = new_rec.as_mut() {
+            n.write(r);
+        }
+        if let Some(w) = csv_w.as_mut() {
+            if let Err(e) = ehas_hil::record::write_csv_row(w, r) {
+                csv_err.get_or_insert(e);
+            }
+        }
+    })?;
+    if let Some(e) = csv_err {
+        return Err(e.into());
+    }
+    if let Some(mut w) = csv_w {
+        w.flush()?;
+    }
+    if let Some(n) = new_rec {
+        n.finish()?;
+    }
+    println!(
+        "re-simulated {} ticks{}",
+        report.ticks,
+        if report.truncated {
+            " (file cut short: up to its last complete frame)"
+        } else {
+            ""
+        }
+    );
+    match (&report.first_diff, report.as_recorded) {
+        (None, true) => println!(
+            "IDENTICAL: every feedback field of every tick matches the recording bit for bit"
+        ),
+        (None, false) => println!("identical to the recording despite the what-if"),
+        (Some(d), _) => println!(
+            "{}: first difference at tick {} in {}: recorded {} re-simulated {}",
+            if report.as_recorded {
+                "DIFFERENT"
+            } else {
+                "what-if"
+            },
+            d.tick,
+            d.field,
+            d.recorded,
+            d.resimulated
+        ),
+    }
+    if let Some(path) = &fdl {
+        for d in &detections {
+            println!(
+                "fdl: {} confirmed at tick {} (onset tick {}), residual {:.3} bar",
+                d["kind"].as_str().unwrap_or("?"),
+                d["tick"],
+                d["onset_tick"],
+                d["residual_pa"].as_f64().unwrap_or(f64::NAN) * 1e-5
+            );
+        }
+        if detections.is_empty() {
+            println!("fdl: no detection");
+        }
+        if !path.is_empty() {
+            let json = serde_json::json!({ "detections": detections, "samples": report.ticks });
+            let mut f = create_output(Path::new(path), &file, force)?;
+            f.write_all(serde_json::to_string_pretty(&json)?.as_bytes())
+                .with_context(|| format!("writing {path}"))?;
+        }
+    }
+    if report.first_diff.is_some() {
+        println!(
+            "largest differences: position {:.6} mm, PH {:.4} bar, PR {:.4} bar",
+            report.max_position_diff_m * 1e3,
+            report.max_p_head_diff_pa * 1e-5,
+            report.max_p_rod_diff_pa * 1e-5
+        );
+    }
+    Ok(if report.as_recorded && !report.identical {
+        1
+    } else {
+        0
+    })
+}

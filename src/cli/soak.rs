@@ -1,0 +1,82 @@
+//! `ehas-hil soak`: the plant and the example controller as two processes over real shared
+//! memory, closed loop on a repeating profile; the report, exit 1 past the `[soak]` thresholds.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::Result;
+use clap::Args;
+
+use ehas_hil::faults::FaultSchedule;
+use ehas_hil::rt::engine::PlantMode;
+use ehas_hil::soak;
+
+use super::common::{load, parse_duration, ConfigArgs};
+
+#[derive(Args, Debug)]
+pub struct SoakArgs {
+    #[command(flatten)]
+    cfg: ConfigArgs,
+    /// How long (e.g. 60s, 10m, 1h).
+    #[arg(long, value_parser = parse_duration, default_value = "60s")]
+    duration: Duration,
+    /// Closed-loop scenario the controller follows, repeated.
+    #[arg(
+        long,
+        short = 's',
+        default_value = "hil-config/scenarios/closed-step.toml"
+    )]
+    scenario: PathBuf,
+    /// Which model is the plant.
+    #[arg(long, short = 'm', default_value = "simplified")]
+    model: PlantMode,
+    /// Output directory.
+    #[arg(long, default_value = "out/soak")]
+    out: PathBuf,
+    /// Also record every tick of the plant to this file.
+    #[arg(long)]
+    record: Option<PathBuf>,
+    /// Fault schedule for the plant (TOML).
+    #[arg(long)]
+    faults: Option<PathBuf>,
+}
+
+/// Runs `soak`.
+pub fn run(a: SoakArgs) -> Result<i32> {
+    let SoakArgs {
+        cfg: cargs,
+        duration,
+        scenario,
+        model,
+        out,
+        record,
+        faults,
+    } = a;
+    let cfg = load(&cargs)?;
+    let mut plant_args = Vec::new();
+    if let Some(r) = &record {
+        plant_args.extend(["--record".to_string(), r.display().to_string()]);
+    }
+    if let Some(f) = &faults {
+        FaultSchedule::load(f, cfg.params.tick_s)?; // report a bad file here, not in the plant's log
+        plant_args.extend(["--faults".to_string(), f.display().to_string()]);
+    }
+    let opts = soak::SoakOptions {
+        config: cargs.config.clone(),
+        sets: cargs.sets.clone(),
+        scenario,
+        duration,
+        mode: model,
+        out: out.clone(),
+        plant_args,
+        trace: false,
+    };
+    let report = soak::run(&cfg, &opts)?;
+    print!("{}", soak::report_text(&report));
+    println!(
+        "report -> {}/soak.json, latency plot -> {}/latency.svg",
+        out.display(),
+        out.display()
+    );
+    Ok(if report.pass { 0 } else { 1 })
+}
