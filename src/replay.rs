@@ -132,14 +132,9 @@ pub fn feedback_diff(a: &Feedback, b: &Feedback) -> Option<(&'static str, String
 
 /// The plant mode named in a recording header.
 pub fn mode_of(name: &str) -> Result<PlantMode, ReplayError> {
-    match name {
-        "simplified" => Ok(PlantMode::Simplified),
-        "reference" => Ok(PlantMode::Reference),
-        "shadow" => Ok(PlantMode::Shadow),
-        other => Err(ReplayError::Unsupported(format!(
-            "unknown plant mode {other:?} in the recording"
-        ))),
-    }
+    PlantMode::from_name(name).ok_or_else(|| {
+        ReplayError::Unsupported(format!("unknown plant mode {name:?} in the recording"))
+    })
 }
 
 /// Feeds the recorded commands into the model tick by tick. `on_tick` receives every

@@ -234,3 +234,49 @@ fn an_aiding_load_beyond_the_floor_sets_the_cavitation_flag_in_either_model() {
         }
     }
 }
+
+/// A recording header's plant mode is read back (replay) through the same table that wrote
+/// it, and the mode names the model that is the plant (in shadow mode the simplified one).
+#[test]
+fn plant_mode_names_round_trip_and_name_the_plant_model() {
+    use ehas_hil::model::ModelKind;
+    for m in [
+        PlantMode::Simplified,
+        PlantMode::Reference,
+        PlantMode::Shadow,
+    ] {
+        assert_eq!(PlantMode::from_name(m.as_str()), Some(m));
+    }
+    for other in ["", "both", "Simplified", "shadow "] {
+        assert_eq!(PlantMode::from_name(other), None, "{other:?}");
+    }
+    assert_eq!(PlantMode::Simplified.plant_kind(), ModelKind::Simplified);
+    assert_eq!(PlantMode::Reference.plant_kind(), ModelKind::Reference);
+    assert_eq!(PlantMode::Shadow.plant_kind(), ModelKind::Simplified);
+}
+
+/// The engine's outcome maps to the recorded form in one place, onto the recorded byte values.
+#[test]
+fn received_maps_onto_the_recorded_rx_kind() {
+    use ehas_hil::telemetry::tick::RxKind;
+    assert_eq!(Received::Nothing.rx_kind(), RxKind::None);
+    assert_eq!(Received::Applied.rx_kind(), RxKind::Applied);
+    for r in [
+        Rejection::Version,
+        Rejection::Flags,
+        Rejection::NotFinite,
+        Rejection::Current,
+        Rejection::Load,
+        Rejection::Pressure,
+    ] {
+        assert_eq!(Received::Rejected(r).rx_kind(), RxKind::Rejected);
+    }
+    assert_eq!(
+        [
+            RxKind::None as u8,
+            RxKind::Applied as u8,
+            RxKind::Rejected as u8
+        ],
+        [0, 1, 2]
+    );
+}

@@ -35,11 +35,26 @@ pub struct SimulateArgs {
     out: PathBuf,
 }
 
+/// `simulate --model`: one model, or both run one after the other, each on its own (not
+/// [`ehas_hil::rt::engine::PlantMode::Shadow`], where the reference runs beside the plant on
+/// the plant's inputs); hence its own enum, mapped onto [`ModelKind`] here only. (No doc
+/// comments on the variants: the help lists the values as before.)
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum ModelChoice {
     Simplified,
     Reference,
     Both,
+}
+
+impl ModelChoice {
+    /// The models to run, in order.
+    fn kinds(self) -> &'static [ModelKind] {
+        match self {
+            ModelChoice::Simplified => &[ModelKind::Simplified],
+            ModelChoice::Reference => &[ModelKind::Reference],
+            ModelChoice::Both => &[ModelKind::Simplified, ModelKind::Reference],
+        }
+    }
 }
 
 /// Runs `simulate`.
@@ -52,11 +67,7 @@ pub fn run(a: SimulateArgs) -> Result<i32> {
     } = a;
     let cfg = load(&cfg)?;
     let sc = Scenario::load(&scenario, &cfg)?;
-    let kinds: &[ModelKind] = match model {
-        ModelChoice::Simplified => &[ModelKind::Simplified],
-        ModelChoice::Reference => &[ModelKind::Reference],
-        ModelChoice::Both => &[ModelKind::Simplified, ModelKind::Reference],
-    };
+    let kinds = model.kinds();
     for kind in kinds {
         let trace = simulate_one(*kind, &cfg, &sc)?;
         let path = if kinds.len() > 1 {

@@ -21,6 +21,7 @@ use crate::model::{
     AnyPlant, ModelInvalid, ModelKind, Plant, PlantInputs, PlantOutputs, ReferenceModel,
     ValidityCheck,
 };
+use crate::telemetry::tick::RxKind;
 use crate::wire::{self, Command, Feedback, Shadow};
 
 /// How the plant runs.
@@ -42,6 +43,27 @@ impl PlantMode {
             PlantMode::Simplified => "simplified",
             PlantMode::Reference => "reference",
             PlantMode::Shadow => "shadow",
+        }
+    }
+
+    /// The mode [`PlantMode::as_str`] names (as recording headers store it), `None` for any
+    /// other name.
+    pub fn from_name(name: &str) -> Option<PlantMode> {
+        [
+            PlantMode::Simplified,
+            PlantMode::Reference,
+            PlantMode::Shadow,
+        ]
+        .into_iter()
+        .find(|m| m.as_str() == name)
+    }
+
+    /// The model that is the plant: the reference in reference mode, else the simplified one
+    /// (in shadow mode the reference runs beside it, on the same inputs).
+    pub fn plant_kind(self) -> ModelKind {
+        match self {
+            PlantMode::Reference => ModelKind::Reference,
+            PlantMode::Simplified | PlantMode::Shadow => ModelKind::Simplified,
         }
     }
 }
@@ -72,6 +94,19 @@ pub enum Received {
     Applied,
     /// A command was rejected (not applied).
     Rejected(Rejection),
+}
+
+impl Received {
+    /// What a recording keeps of it ([`RxKind`], without the reason of a rejection): the one
+    /// place the engine's outcome maps to the recorded form.
+    #[inline]
+    pub fn rx_kind(self) -> RxKind {
+        match self {
+            Received::Nothing => RxKind::None,
+            Received::Applied => RxKind::Applied,
+            Received::Rejected(_) => RxKind::Rejected,
+        }
+    }
 }
 
 /// The result of one tick.
@@ -145,11 +180,7 @@ impl Engine {
     /// Builds the engine with a fault schedule (ticks counted from this engine's tick 0).
     pub fn with_faults(cfg: &HilConfig, mode: PlantMode, schedule: &FaultSchedule) -> Self {
         let p = &cfg.params;
-        let kind = match mode {
-            PlantMode::Reference => ModelKind::Reference,
-            _ => ModelKind::Simplified,
-        };
-        let mut plant = AnyPlant::new(kind, p);
+        let mut plant = AnyPlant::new(mode.plant_kind(), p);
         let init = crate::model::InitialState::at(cfg.initial_position_m);
         let inputs0 = PlantInputs::at_rest(p);
         plant.reset(&init, &inputs0);
@@ -206,10 +237,7 @@ impl Engine {
 
     /// The model kind of the plant (not the shadow).
     fn plant_kind(&self) -> ModelKind {
-        match self.mode {
-            PlantMode::Reference => ModelKind::Reference,
-            _ => ModelKind::Simplified,
-        }
+        self.mode.plant_kind()
     }
 
     /// Notes an invalid state of one model: latched (first one kept) and counted.

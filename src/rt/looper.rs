@@ -271,7 +271,7 @@ impl RtLoop {
                     ..TickRecord::default()
                 };
                 if out.received != Received::Nothing {
-                    rec.rx = rx_kind(out.received);
+                    rec.rx = out.received.rx_kind();
                     rec.command_rx = cmd.unwrap_or_default();
                     rec.commands_drained = drained;
                 }
@@ -327,7 +327,7 @@ impl RtLoop {
                 missed_before: sat32(missed),
                 miss_cause: cause,
                 rx: if last_has_cmd {
-                    rx_kind(out.received)
+                    out.received.rx_kind()
                 } else {
                     RxKind::None
                 },
@@ -535,15 +535,6 @@ pub fn measure_step_ns(engine: &Engine, samples: usize) -> u64 {
 #[inline]
 fn sat32(v: u64) -> u32 {
     v.min(u32::MAX as u64) as u32
-}
-
-#[inline]
-fn rx_kind(r: Received) -> RxKind {
-    match r {
-        Received::Nothing => RxKind::None,
-        Received::Applied => RxKind::Applied,
-        Received::Rejected(_) => RxKind::Rejected,
-    }
 }
 
 #[cfg(test)]
