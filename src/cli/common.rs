@@ -11,6 +11,16 @@ use clap::Args;
 
 use ehas_hil::config::HilConfig;
 
+/// Exit code: success (for `validate`/`soak`: every threshold met; for `replay
+/// --resimulate`: identical, or a what-if).
+pub const EXIT_OK: i32 = 0;
+/// Exit code: the command ran but its result is a failure (a threshold exceeded, a
+/// re-simulation DIFFERENT, a damaged recording, records dropped, the model invalid, the
+/// plant refusing a fault schedule).
+pub const EXIT_FAILED: i32 = 1;
+/// Exit code: an error (bad arguments or configuration, I/O); `main` prints it.
+pub const EXIT_ERROR: i32 = 2;
+
 // Options shared by every command that loads a configuration.
 #[derive(Args, Debug, Clone)]
 pub struct ConfigArgs {

@@ -3,7 +3,7 @@
 use anyhow::Result;
 use clap::Args;
 
-use super::common::{load, ConfigArgs};
+use super::common::{load, ConfigArgs, EXIT_OK};
 
 #[derive(Args, Debug)]
 pub struct ConfigCmdArgs {
@@ -15,5 +15,5 @@ pub struct ConfigCmdArgs {
 pub fn run(a: ConfigCmdArgs) -> Result<i32> {
     let cfg = load(&a.cfg)?;
     print!("{}", cfg.to_toml());
-    Ok(0)
+    Ok(EXIT_OK)
 }

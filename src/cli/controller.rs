@@ -3,6 +3,8 @@
 
 use anyhow::Result;
 
+use super::common::EXIT_OK;
+
 #[path = "../../tools/controller.rs"]
 mod example;
 
@@ -11,5 +13,5 @@ pub use example::Args;
 /// Runs the example controller.
 pub fn run(args: Args) -> Result<i32> {
     example::run(args)?;
-    Ok(0)
+    Ok(EXIT_OK)
 }

@@ -11,7 +11,7 @@ use ehas_hil::rt::engine::PlantMode;
 use ehas_hil::scenario::Scenario;
 use ehas_hil::soak;
 
-use super::common::{load, parse_duration, ConfigArgs};
+use super::common::{load, parse_duration, ConfigArgs, EXIT_OK};
 
 #[derive(Args, Debug)]
 pub struct DemoArgs {
@@ -87,5 +87,5 @@ pub fn run(a: DemoArgs) -> Result<i32> {
         out.display(),
         out.display()
     );
-    Ok(0)
+    Ok(EXIT_OK)
 }

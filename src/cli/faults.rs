@@ -10,7 +10,7 @@ use clap::Args;
 use ehas_hil::faults::FaultSchedule;
 use ehas_hil::wire::FaultControl;
 
-use super::common::{load, ConfigArgs};
+use super::common::{load, ConfigArgs, EXIT_FAILED, EXIT_OK};
 
 #[derive(Args, Debug)]
 pub struct FaultsArgs {
@@ -61,17 +61,17 @@ pub fn run(a: FaultsArgs) -> Result<i32> {
                 "{}: fault schedule {what} from tick {}",
                 cfg.server.ipc.service_prefix, ack.tick
             );
-            Ok(0)
+            Ok(EXIT_OK)
         }
         ehas_hil::wire::FAULT_ACK_BUSY => {
             eprintln!(
                 "error: the plant is still applying an earlier change; nothing changed, try again"
             );
-            Ok(1)
+            Ok(EXIT_FAILED)
         }
         _ => {
             eprintln!("error: the plant rejected the schedule (see its log)");
-            Ok(1)
+            Ok(EXIT_FAILED)
         }
     }
 }

@@ -9,7 +9,7 @@ use clap::Args;
 
 use ehas_hil::record::Recording;
 
-use super::common::{check_output, create_output};
+use super::common::{check_output, create_output, EXIT_FAILED, EXIT_OK};
 
 #[derive(Args, Debug)]
 pub struct InspectArgs {
@@ -61,7 +61,7 @@ pub fn run(a: InspectArgs) -> Result<i32> {
             c.offset,
             c.reason
         );
-        return Ok(1);
+        return Ok(EXIT_FAILED);
     }
     if let Some(e) = &summary.io_error {
         eprintln!(
@@ -69,7 +69,7 @@ pub fn run(a: InspectArgs) -> Result<i32> {
             file.display(),
             ehas_hil::record::printable(e)
         );
-        return Ok(1);
+        return Ok(EXIT_FAILED);
     }
-    Ok(0)
+    Ok(EXIT_OK)
 }

@@ -13,7 +13,7 @@ use ehas_hil::faults::FaultSchedule;
 use ehas_hil::record::{Recorder, Recording, RecordingHeader};
 use ehas_hil::replay;
 
-use super::common::{check_output, create_output, same_file};
+use super::common::{check_output, create_output, same_file, EXIT_FAILED, EXIT_OK};
 
 #[derive(Args, Debug)]
 pub struct ReplayArgs {
@@ -131,7 +131,7 @@ pub fn run(a: ReplayArgs) -> Result<i32> {
                 ""
             }
         );
-        return Ok(0);
+        return Ok(EXIT_OK);
     }
     if !resimulate {
         bail!("say --resimulate or --playback");
@@ -272,8 +272,8 @@ pub fn run(a: ReplayArgs) -> Result<i32> {
         );
     }
     Ok(if report.as_recorded && !report.identical {
-        1
+        EXIT_FAILED
     } else {
-        0
+        EXIT_OK
     })
 }

@@ -14,7 +14,7 @@ use ehas_hil::rt::engine::PlantMode;
 use ehas_hil::server;
 use ehas_hil::telemetry::tick::TickRecord;
 
-use super::common::{load, parse_duration, ConfigArgs};
+use super::common::{load, parse_duration, ConfigArgs, EXIT_FAILED, EXIT_OK};
 
 /// Writes what the server drains into a recording, created once the plant owns its services.
 /// The writes happen on the recorder's own thread: a stalled disk never holds up the server's
@@ -97,7 +97,7 @@ pub fn run(a: RunArgs) -> Result<i32> {
             let report = server::run(&cfg, &opts, &mut server::NoSink)?;
             print!("{}", server::report_text(&report));
             model_invalid |= report.model_invalid.is_some();
-            0
+            EXIT_OK
         }
         Some(path) => {
             let header = RecordingHeader::new(
@@ -131,10 +131,10 @@ pub fn run(a: RunArgs) -> Result<i32> {
             match &report.recording {
                 Some(r) if !r.ok => {
                     eprintln!("error: {}", r.line());
-                    1
+                    EXIT_FAILED
                 }
-                Some(r) if r.dropped_total() > 0 => 1,
-                Some(_) => 0,
+                Some(r) if r.dropped_total() > 0 => EXIT_FAILED,
+                Some(_) => EXIT_OK,
                 None => bail!("the recording was never started"),
             }
         }
@@ -143,5 +143,9 @@ pub fn run(a: RunArgs) -> Result<i32> {
         "report -> {}/summary.json (+ .hgrm histograms)",
         out.display()
     );
-    Ok(if model_invalid { code.max(1) } else { code })
+    Ok(if model_invalid {
+        code.max(EXIT_FAILED)
+    } else {
+        code
+    })
 }

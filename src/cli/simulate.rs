@@ -13,7 +13,7 @@ use ehas_hil::config::HilConfig;
 use ehas_hil::model::{AnyPlant, ModelKind};
 use ehas_hil::scenario::{self, Scenario, Trace};
 
-use super::common::{load, ConfigArgs};
+use super::common::{load, ConfigArgs, EXIT_OK};
 
 // The options of `simulate` (its help text is the doc comment of `Command::Simulate`).
 #[derive(Args, Debug)]
@@ -83,7 +83,7 @@ pub fn run(a: SimulateArgs) -> Result<i32> {
             path.display()
         );
     }
-    Ok(0)
+    Ok(EXIT_OK)
 }
 
 /// A progress line on stderr, at most twice a second, for runs longer than a second.

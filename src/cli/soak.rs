@@ -11,7 +11,7 @@ use ehas_hil::faults::FaultSchedule;
 use ehas_hil::rt::engine::PlantMode;
 use ehas_hil::soak;
 
-use super::common::{load, parse_duration, ConfigArgs};
+use super::common::{load, parse_duration, ConfigArgs, EXIT_FAILED, EXIT_OK};
 
 #[derive(Args, Debug)]
 pub struct SoakArgs {
@@ -78,5 +78,5 @@ pub fn run(a: SoakArgs) -> Result<i32> {
         out.display(),
         out.display()
     );
-    Ok(if report.pass { 0 } else { 1 })
+    Ok(if report.pass { EXIT_OK } else { EXIT_FAILED })
 }

@@ -10,7 +10,7 @@ use ehas_hil::model::{FrictionCompensation, ModelKind};
 use ehas_hil::scenario::Scenario;
 use ehas_hil::validate;
 
-use super::common::{load, ConfigArgs};
+use super::common::{load, ConfigArgs, EXIT_FAILED, EXIT_OK};
 use super::simulate::{simulate_one, with_suffix, write_csv};
 
 #[derive(Args, Debug)]
@@ -125,11 +125,11 @@ pub fn run(a: ValidateArgs) -> Result<i32> {
     let failures = validate::check(&m, &limits);
     if failures.is_empty() {
         println!("PASS: every threshold met");
-        Ok(0)
+        Ok(EXIT_OK)
     } else {
         for f in &failures {
             println!("FAIL: {} = {:.4} exceeds {}", f.name, f.value, f.limit);
         }
-        Ok(1)
+        Ok(EXIT_FAILED)
     }
 }
