@@ -24,6 +24,7 @@ struct RecorderSink {
     header: RecordingHeader,
     rec: Option<RecorderThread>,
 }
+
 impl server::RunSink for RecorderSink {
     fn start(&mut self) -> Result<(), String> {
         let rec = Recorder::create(&self.path, &self.header).map_err(|e| e.to_string())?;
