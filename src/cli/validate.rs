@@ -1,0 +1,155 @@
+//! `ehas-hil validate`: both models on a scenario (on the parameter set it names, or `-c`),
+//! the metrics table against the thresholds, the SVG plot; exit 1 when a metric exceeds its
+//! threshold. `--all`: every scenario of a folder, each on its own set, in one table.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Args;
+
+use ehas_hil::model::{FrictionCompensation, ModelKind};
+use ehas_hil::scenario::{self, Scenario};
+use ehas_hil::validate;
+
+use super::common::{load_for_scenario, ScenarioConfigArgs, EXIT_FAILED, EXIT_OK};
+use super::simulate::{simulate_one, with_suffix, write_csv};
+
+#[derive(Args, Debug)]
+pub struct ValidateArgs {
+    #[command(flatten)]
+    cfg: ScenarioConfigArgs,
+    /// Scenario file (TOML).
+    #[arg(
+        long,
+        short = 's',
+        default_value = "hil-config/scenarios/closed-step.toml",
+        conflicts_with = "all"
+    )]
+    scenario: PathBuf,
+    /// Run every scenario (*.toml) of --dir, each against its own parameter set, and print
+    /// one table; exits 1 if any fails, 2 if any model goes invalid.
+    #[arg(long)]
+    all: bool,
+    /// The folder of --all.
+    #[arg(long, default_value = "hil-config/scenarios", requires = "all")]
+    dir: PathBuf,
+    /// With --all: print the results as JSON instead of the table.
+    #[arg(long, requires = "all")]
+    json: bool,
+    /// Output SVG plot.
+    #[arg(long, default_value = "out/validate.svg")]
+    plot: PathBuf,
+    /// Override or add a threshold, e.g. `--threshold position_rms_pct=0.5` (repeatable).
+    #[arg(long = "threshold", value_name = "NAME=VALUE")]
+    thresholds: Vec<String>,
+    /// Also write both traces as CSV next to the plot.
+    #[arg(long, conflicts_with = "all")]
+    csv: bool,
+}
+
+/// Runs `validate`.
+pub fn run(a: ValidateArgs) -> Result<i32> {
+    let ValidateArgs {
+        cfg,
+        scenario,
+        all,
+        dir,
+        json,
+        plot,
+        thresholds,
+        csv,
+    } = a;
+    let overrides =
+        scenario::Thresholds::parse_overrides(&thresholds).map_err(anyhow::Error::msg)?;
+    if all {
+        let results = validate::validate_all(
+            &dir,
+            cfg.config.as_deref(),
+            &cfg.sets,
+            &overrides,
+            &mut |i, n, file, set| {
+                eprintln!("[{}/{n}] {} on {}", i + 1, file.display(), set.describe())
+            },
+        )?;
+        if json {
+            println!("{}", serde_json::to_string_pretty(&results)?);
+        } else {
+            print!("{}", validate::all_table(&results));
+        }
+        return Ok(results.exit_code());
+    }
+    let cfg = load_for_scenario(&cfg, &scenario)?;
+    let sc = Scenario::load(&scenario, &cfg)?;
+    let limits = sc.thresholds.with_overrides(&overrides);
+    let reference = simulate_one(ModelKind::Reference, &cfg, &sc)?;
+    let mut simp = simulate_one(ModelKind::Simplified, &cfg, &sc)?;
+    let configured = cfg.params.friction_compensation;
+    let other = match configured {
+        FrictionCompensation::PreviousVelocity => FrictionCompensation::Paper,
+        FrictionCompensation::Paper => FrictionCompensation::PreviousVelocity,
+    };
+    let mut alt_cfg = cfg.clone();
+    alt_cfg.params.friction_compensation = other;
+    let mut alt = simulate_one(ModelKind::Simplified, &alt_cfg, &sc)?;
+    let name_of = |f: FrictionCompensation| match f {
+        FrictionCompensation::PreviousVelocity => "simplified (comp.)",
+        FrictionCompensation::Paper => "simplified (paper)",
+    };
+    simp.model = name_of(configured);
+    alt.model = name_of(other);
+    let m = validate::metrics(&sc, &simp, &reference);
+    let m_alt = validate::metrics(&sc, &alt, &reference);
+    println!(
+        "scenario {} ({}), config {}, reference {} at {} s, {} ticks of {} s",
+        sc.name,
+        sc.description,
+        cfg.source,
+        cfg.params.integrator.as_str(),
+        cfg.params.reference_dt_s,
+        sc.ticks(cfg.params.tick_s),
+        cfg.params.tick_s
+    );
+    print!(
+        "{}",
+        validate::table(
+            &[(&format!("{} *", simp.model), m), (alt.model, m_alt)],
+            &limits
+        )
+    );
+    println!("(* is the configured form; thresholds apply to it)");
+    if let Some(dir) = plot.parent() {
+        if !dir.as_os_str().is_empty() {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
+    }
+    let title = format!(
+        "{}: simplified over reference ({})",
+        sc.name, cfg.params.name
+    );
+    validate::plot(&plot, &title, &[&reference, &simp, &alt])?;
+    println!("plot -> {}", plot.display());
+    if csv {
+        for t in [&reference, &simp] {
+            let p = with_suffix(
+                &plot,
+                if t.model == "reference" {
+                    "reference"
+                } else {
+                    "simplified"
+                },
+            );
+            write_csv(&p, t)?;
+            println!("csv -> {}", p.display());
+        }
+    }
+    let failures = validate::check(&m, &limits);
+    if failures.is_empty() {
+        println!("PASS: every threshold met");
+        Ok(EXIT_OK)
+    } else {
+        for f in &failures {
+            println!("FAIL: {} = {:.4} exceeds {}", f.name, f.value, f.limit);
+        }
+        Ok(EXIT_FAILED)
+    }
+}
