@@ -13,7 +13,7 @@
 //! transducers, `Feedback::p_head_pa` / `p_rod_pa`) and the measured supply and return
 //! pressures (`Feedback::supply_pa` / `return_pa`, the rig's supply and return sensors). A
 //! cross-piston (internal) leak adds a flow the relation does not account for and moves the
-//! residual (negative at no load, positive against a large opposing load: README "Fault injection"). The
+//! residual (negative at no load, positive against a large opposing load: docs/recording.md "Fault injection"). The
 //! force balance `PH AH - PR AR = L + friction` is not moved by a leak (the pressures still
 //! carry the load); its residual is reported alongside, as a consistency hint (a pressure
 //! transducer fault moves both, a leak only the first).
@@ -69,7 +69,7 @@ pub struct FdlSettings {
 }
 
 impl Default for FdlSettings {
-    /// Defaults for gt-fuel-like actuators (README "Example fault detector" gives the measurements behind them).
+    /// Defaults for gt-fuel-like actuators (docs/recording.md "Example fault detector" gives the measurements behind them).
     fn default() -> Self {
         FdlSettings {
             residual_threshold_pa: 0.45e5,
@@ -89,7 +89,7 @@ impl Default for FdlSettings {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum DetectedFault {
     /// The pressure relation is violated while the valve is open: internal (cross-piston)
-    /// leakage (or anything else that breaks the flow continuity: see README "Example fault detector").
+    /// leakage (or anything else that breaks the flow continuity: see docs/recording.md "Example fault detector").
     InternalLeakage,
     /// The measured supply pressure is below the expected supply.
     SupplyLoss,

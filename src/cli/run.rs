@@ -62,7 +62,7 @@ pub struct RunArgs {
     /// Directory for the final report (summary.json and one .hgrm per histogram).
     #[arg(long, default_value = "out/run")]
     out: PathBuf,
-    /// Record every tick to this file (see README "Recording").
+    /// Record every tick to this file (see docs/recording.md "Recording").
     #[arg(long)]
     record: Option<PathBuf>,
     /// Fault schedule in force from the start (TOML, see hil-config/faults/).

@@ -15,7 +15,7 @@
 //! only IEEE-exact arithmetic (no libm), so it is the same on every conforming machine and
 //! does not depend on which earlier ticks were evaluated.
 //!
-//! Semantics, units and the TOML format are in README "Fault injection".
+//! Semantics, units and the TOML format are in docs/recording.md "Fault injection".
 //!
 //! [`PlantFaults`]: crate::model::PlantFaults
 

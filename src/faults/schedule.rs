@@ -25,7 +25,7 @@ pub struct FaultEvent {
     pub end_tick: Option<u64>,
     /// What fails.
     pub kind: FaultKind,
-    /// Size of the fault, in the unit of its kind (see README "Fault injection"). For
+    /// Size of the fault, in the unit of its kind (see docs/recording.md "Fault injection"). For
     /// [`SensorFault::StuckAt`] the held value (unless `hold_at_onset`), for
     /// [`SensorFault::DropOut`] the reading while dropped out (0.0 by default).
     pub magnitude: f64,

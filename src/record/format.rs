@@ -162,7 +162,7 @@ mod tests {
         assert!(a.len() <= MAX_FRAME_LEN);
     }
 
-    /// The payload offsets documented in README "Recording".
+    /// The payload offsets documented in docs/recording.md "Recording".
     #[test]
     fn documented_payload_offsets() {
         let mut r = TickRecord {

@@ -1,6 +1,6 @@
 //! Recordings of runs: the file format, the writer (non-real-time drain thread), the reader,
 //! the `inspect` summary and the CSV export. The byte layout is documented in
-//! README "Recording".
+//! docs/recording.md "Recording".
 //!
 //! A file is a header followed by frames:
 //!
