@@ -50,16 +50,21 @@ fn closed_loop_reaches_the_reference_and_shutdown_writes_the_report() {
         "{report}"
     );
 
-    // a status sample from the run (published about once a second)
+    // a status sample from the run (published about once a second) taken after the first
+    // histogram hand-over has surely been merged (the RT thread hands over at most a second
+    // apart, i.e. every 1000 ticks at most: a sample beyond 2000 ticks carries percentiles)
     let mut status = None;
     let t0 = std::time::Instant::now();
-    while status.is_none() && t0.elapsed() < T {
-        status = watch.newest().expect("status");
-        if status.is_none() {
-            std::thread::sleep(Duration::from_millis(50));
+    while t0.elapsed() < T {
+        match watch.newest().expect("status") {
+            Some(s) if s.ticks > 2000 => {
+                status = Some(s);
+                break;
+            }
+            _ => std::thread::sleep(Duration::from_millis(50)),
         }
     }
-    let status = status.expect("a status sample");
+    let status = status.expect("a status sample beyond tick 2000");
     plant.signal(libc::SIGTERM);
     assert_eq!(
         plant.wait(T),
