@@ -122,7 +122,14 @@ pub fn iceoryx2_config(cfg: &HilConfig) -> Result<Config, IpcError> {
             let text = path.display().to_string();
             let fp = FilePath::new(text.as_bytes())
                 .map_err(|e| setup_err(format!("iceoryx2 config path {text}"), e))?;
-            Config::from_file(&fp).map_err(|e| setup_err(format!("iceoryx2 config {text}"), e))
+            let iox = Config::from_file(&fp)
+                .map_err(|e| setup_err(format!("iceoryx2 config {text}"), e))?;
+            // iceoryx2 falls back on its global configuration where it has no node at hand
+            // (removing a dead node whose details cannot be read): make that the rig's file
+            // too, or it looks for a default file, warns "No config file was loaded" and
+            // uses another root path (a no-op once set)
+            let _ = Config::setup_global_config_from_file(&fp);
+            Ok(iox)
         }
     }
 }
