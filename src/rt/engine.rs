@@ -537,28 +537,16 @@ pub struct StepBudgetError {
 /// [`STEP_BUDGET_FRACTION`] of the period. Returns the fastest tick, ns. The simplified mode
 /// is not measured (a tick costs well under a microsecond).
 pub fn check_step_budget(cfg: &HilConfig, mode: PlantMode) -> Result<u64, StepBudgetError> {
-    use super::clock::monotonic_ns;
     if mode == PlantMode::Simplified {
         return Ok(0);
     }
-    const WARM_UP: usize = 2;
-    const MEASURED: usize = 8;
     let p = &cfg.params;
-    let mut engine = Engine::new(cfg, mode);
     let cmd = Command {
         version: wire::ABI_VERSION,
         current_ma: 0.5 * p.valve_i_max_ma,
         ..Command::default()
     };
-    let mut fastest = u64::MAX;
-    for k in 0..WARM_UP + MEASURED {
-        let t0 = monotonic_ns();
-        std::hint::black_box(engine.tick(Some(&cmd), false));
-        let dt = monotonic_ns().saturating_sub(t0);
-        if k >= WARM_UP {
-            fastest = fastest.min(dt);
-        }
-    }
+    let fastest = time_ticks(&Engine::new(cfg, mode), Some(&cmd), 2, 8)[0];
     let budget_ns = STEP_BUDGET_FRACTION * p.tick_s * 1e9;
     if fastest as f64 <= budget_ns {
         return Ok(fastest);
@@ -573,4 +561,30 @@ pub fn check_step_budget(cfg: &HilConfig, mode: PlantMode) -> Result<u64, StepBu
         budget_us: budget_ns / 1e3,
         suggest: p.reference_dt_s * fastest as f64 / budget_ns,
     })
+}
+
+/// Times `samples` ticks of a copy of `engine` (off the real-time thread; `engine` itself is
+/// not advanced), each with `command`, after `warm_up` untimed ticks: the durations sorted
+/// from fastest to slowest, ns (at least one sample, each at least 1 ns). The one timing of
+/// a model step that start-up uses, for the budget check and for the catch-up bound.
+pub fn time_ticks(
+    engine: &Engine,
+    command: Option<&Command>,
+    warm_up: usize,
+    samples: usize,
+) -> Vec<u64> {
+    use super::clock::monotonic_ns;
+    let mut e = engine.clone();
+    for _ in 0..warm_up {
+        e.tick(command, false);
+    }
+    let mut t: Vec<u64> = (0..samples.max(1))
+        .map(|_| {
+            let t0 = monotonic_ns();
+            std::hint::black_box(e.tick(command, false));
+            monotonic_ns().saturating_sub(t0).max(1)
+        })
+        .collect();
+    t.sort_unstable();
+    t
 }

@@ -68,6 +68,21 @@ pub struct SharedCounters {
 }
 
 impl SharedCounters {
+    /// Books `misses` missed cycles under `cause` (nothing for [`MissCause::None`]), and one
+    /// late response among them when `late_response`.
+    #[inline]
+    fn book_misses(&self, cause: MissCause, misses: u64, late_response: bool) {
+        let column = match cause {
+            MissCause::LateWakeup => &self.misses_late_wakeup,
+            MissCause::ComputeOverrun => &self.misses_compute_overrun,
+            MissCause::None => return,
+        };
+        column.fetch_add(misses, Ordering::Relaxed);
+        if late_response {
+            self.misses_late_response.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
     /// Publishes the engine's model-validity state (the first invalid value once, then the
     /// count): a few relaxed loads per tick, a handful of stores once.
     #[inline]
@@ -192,24 +207,7 @@ impl RtLoop {
                 period,
             );
             let misses_now = missed + late_response as u64;
-            match cause {
-                MissCause::LateWakeup => {
-                    counters
-                        .misses_late_wakeup
-                        .fetch_add(misses_now, Ordering::Relaxed);
-                }
-                MissCause::ComputeOverrun => {
-                    counters
-                        .misses_compute_overrun
-                        .fetch_add(misses_now, Ordering::Relaxed);
-                }
-                MissCause::None => {}
-            }
-            if late_response {
-                counters
-                    .misses_late_response
-                    .fetch_add(1, Ordering::Relaxed);
-            }
+            counters.book_misses(cause, misses_now, late_response);
             misses_total += misses_now;
             engine.deadline_misses = misses_total;
             self.hist.wakeup.saturating_record(lateness.max(1));
@@ -386,19 +384,8 @@ impl RtLoop {
         // the last tick's late response, if any, is judged now (no sleep since its work)
         if let Some(p) = prev.filter(|p| p.late_response) {
             let switched = thread_usage().since(&prev_usage);
-            match blame(0, true, Some(&p), deadline, switched, period) {
-                MissCause::ComputeOverrun => {
-                    counters
-                        .misses_compute_overrun
-                        .fetch_add(1, Ordering::Relaxed);
-                }
-                _ => {
-                    counters.misses_late_wakeup.fetch_add(1, Ordering::Relaxed);
-                }
-            }
-            counters
-                .misses_late_response
-                .fetch_add(1, Ordering::Relaxed);
+            let cause = blame(0, true, Some(&p), deadline, switched, period);
+            counters.book_misses(cause, 1, true);
             engine.deadline_misses = misses_total + 1;
         }
         // hand over what is left
@@ -510,26 +497,15 @@ pub fn catch_up_bound(requested: u32, period_ns: u64, step_ns: u64, budget_pct: 
 }
 
 /// Share of the period the steps of one wake-up may use, percent (the rest is left for a
-/// late wake-up, receiving and publishing).
-pub const CATCH_UP_BUDGET_PCT: u64 = 50;
+/// late wake-up, receiving and publishing): the same share as the start-up budget check's,
+/// [`super::engine::STEP_BUDGET_FRACTION`].
+pub const CATCH_UP_BUDGET_PCT: u64 = (super::engine::STEP_BUDGET_FRACTION * 100.0) as u64;
 
 /// Measures one model step of `engine`'s model (on a copy, off the real-time thread): the
 /// median of `samples` timed ticks after as many warm-up ticks, ns (at least 1).
 pub fn measure_step_ns(engine: &Engine, samples: usize) -> u64 {
-    let mut e = engine.clone();
-    let n = samples.max(1);
-    for _ in 0..n {
-        e.tick(None, false);
-    }
-    let mut t: Vec<u64> = (0..n)
-        .map(|_| {
-            let t0 = monotonic_ns();
-            std::hint::black_box(e.tick(None, false));
-            monotonic_ns().saturating_sub(t0)
-        })
-        .collect();
-    t.sort_unstable();
-    t[n / 2].max(1)
+    let t = super::engine::time_ticks(engine, None, samples, samples);
+    t[t.len() / 2]
 }
 
 #[inline]
