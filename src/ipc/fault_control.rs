@@ -16,7 +16,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 
 use super::services::{
-    create_node, publisher_of, service_name, setup_err, subscriber_of, ServiceNames,
+    create_node, publisher_of, ready_event_of, service_name, setup_err, subscriber_of, ServiceNames,
 };
 use super::{IpcError, Port, PortError};
 use crate::config::HilConfig;
@@ -60,12 +60,7 @@ fn fault_ack_services(
         .history_size(0)
         .open_or_create()
         .map_err(|e| setup_err(format!("service {name}"), e))?;
-    let ev_name = format!("{name}-ready");
-    let ev = node
-        .service_builder(&service_name(&ev_name)?)
-        .event()
-        .open_or_create()
-        .map_err(|e| setup_err(format!("event {ev_name}"), e))?;
+    let ev = ready_event_of(node, &name)?;
     Ok((svc, ev, name))
 }
 

@@ -190,11 +190,19 @@ pub(super) fn ack_services(
         .subscriber_max_buffer_size(FEEDBACK_BUFFER)
         .open_or_create()
         .map_err(|e| setup_err(format!("service {name}"), e))?;
+    let ev = ready_event_of(node, &name)?;
+    Ok((svc, ev, name))
+}
+
+/// The `<name>-ready` event that goes with a service both sides open or create (the ack and
+/// fault-ack services).
+pub(super) fn ready_event_of(
+    node: &Node<ipc::Service>,
+    name: &str,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, IpcError> {
     let ev_name = format!("{name}-ready");
-    let ev = node
-        .service_builder(&service_name(&ev_name)?)
+    node.service_builder(&service_name(&ev_name)?)
         .event()
         .open_or_create()
-        .map_err(|e| setup_err(format!("event {ev_name}"), e))?;
-    Ok((svc, ev, name))
+        .map_err(|e| setup_err(format!("event {ev_name}"), e))
 }
