@@ -66,37 +66,38 @@ pub struct ReplayArgs {
 
 /// Runs `replay`.
 pub fn run(a: ReplayArgs) -> Result<i32> {
-    let ReplayArgs {
-        file,
-        resimulate,
-        playback,
-        sets,
-        faults,
-        realtime,
-        speed,
-        lockstep,
-        ack_timeout_s,
-        mark,
-        out,
-        csv,
-        fdl,
-        force,
-    } = a;
-    // refuse an output that would be lost or would destroy the input, before any work
-    if let Some(p) = &csv {
-        check_output(p, &file, force)?;
+    check_outputs(&a)?;
+    let mut rec = open_checked(&a.file)?;
+    if a.playback {
+        return playback(&a, &mut rec);
     }
-    if let Some(p) = fdl.as_deref().filter(|p| !p.is_empty()) {
-        check_output(Path::new(p), &file, force)?;
+    if !a.resimulate {
+        bail!("say --resimulate or --playback");
     }
-    if let Some(p) = out.as_ref().filter(|p| same_file(p, &file)) {
+    resimulate(&a, &mut rec)
+}
+
+/// Refuses an output that would be lost or would destroy the input, before any work.
+fn check_outputs(a: &ReplayArgs) -> Result<()> {
+    if let Some(p) = &a.csv {
+        check_output(p, &a.file, a.force)?;
+    }
+    if let Some(p) = a.fdl.as_deref().filter(|p| !p.is_empty()) {
+        check_output(Path::new(p), &a.file, a.force)?;
+    }
+    if let Some(p) = a.out.as_ref().filter(|p| same_file(p, &a.file)) {
         // (any other existing file is refused by Recorder::create: never overwritten)
         bail!(
             "{}: that is the input recording; it is never overwritten",
             p.display()
         );
     }
-    let mut rec = Recording::open(&file)?;
+    Ok(())
+}
+
+/// Opens the recording and checks the hashes of its configuration and fault schedule.
+fn open_checked(file: &Path) -> Result<Recording> {
+    let rec = Recording::open(file)?;
     if !rec.header().config_hash_ok() {
         bail!(
             "{}: the embedded configuration does not match its hash",
@@ -109,75 +110,71 @@ pub fn run(a: ReplayArgs) -> Result<i32> {
             file.display()
         );
     }
-    if playback {
-        if !speed.is_finite() || speed < 0.0 {
-            bail!("--speed {speed}: must be >= 0 (0: as fast as possible)");
-        }
-        let pace = if lockstep {
-            replay::Pace::Lockstep(Duration::from_secs_f64(ack_timeout_s.max(0.001)))
-        } else if speed == 0.0 {
-            replay::Pace::Unpaced
+    Ok(rec)
+}
+
+/// `--playback`: the recorded feedback on the plant's services, at the chosen pace.
+fn playback(a: &ReplayArgs, rec: &mut Recording) -> Result<i32> {
+    let speed = a.speed;
+    if !speed.is_finite() || speed < 0.0 {
+        bail!("--speed {speed}: must be >= 0 (0: as fast as possible)");
+    }
+    let pace = if a.lockstep {
+        replay::Pace::Lockstep(Duration::from_secs_f64(a.ack_timeout_s.max(0.001)))
+    } else if speed == 0.0 {
+        replay::Pace::Unpaced
+    } else {
+        replay::Pace::Speed(speed)
+    };
+    let opts = replay::PlaybackOptions {
+        sets: a.sets.clone(),
+        pace,
+        mark: a.mark,
+    };
+    let r = replay::playback(rec, &opts)?;
+    println!(
+        "playback: {} samples published in {:.2} s{}",
+        r.published,
+        r.wall_s,
+        if r.truncated {
+            " (file cut short: played up to its last complete frame)"
         } else {
-            replay::Pace::Speed(speed)
-        };
-        let r = replay::playback(&mut rec, &replay::PlaybackOptions { sets, pace, mark })?;
-        println!(
-            "playback: {} samples published in {:.2} s{}",
-            r.published,
-            r.wall_s,
-            if r.truncated {
-                " (file cut short: played up to its last complete frame)"
-            } else {
-                ""
-            }
-        );
-        return Ok(EXIT_OK);
-    }
-    if !resimulate {
-        bail!("say --resimulate or --playback");
-    }
+            ""
+        }
+    );
+    Ok(EXIT_OK)
+}
+
+/// `--resimulate`: the recorded commands through the model again, into the optional outputs
+/// (a new recording, CSV, the example fault detector), then the verdict.
+fn resimulate(a: &ReplayArgs, rec: &mut Recording) -> Result<i32> {
     let tick_s = rec.header().tick_ns as f64 * 1e-9;
-    let what_if = match &faults {
+    let what_if = match &a.faults {
         Some(p) => Some(FaultSchedule::load(p, tick_s)?),
         None => None,
     };
     let opts = replay::ResimOptions {
-        sets: sets.clone(),
+        sets: a.sets.clone(),
         faults: what_if.clone(),
-        realtime,
+        realtime: a.realtime,
     };
-    let mut new_rec = match &out {
-        Some(p) => {
-            let h = rec.header();
-            let cfg = HilConfig::from_text("<recorded configuration>", &h.config_toml, &sets)?;
-            let faults_toml = match &what_if {
-                Some(s) => s.to_toml(),
-                None => h.faults_toml.clone(),
-            };
-            let header = RecordingHeader::new(
-                &h.plant_mode,
-                h.tick_ns,
-                cfg.to_toml(),
-                faults_toml,
-                format!("re-simulation of {}", file.display()),
-            );
-            Some(Recorder::create(p, &header)?)
-        }
+    let mut new_rec = match &a.out {
+        Some(p) => Some(resim_recorder(a, rec, what_if.as_ref(), p)?),
         None => None,
     };
-    let mut csv_w = match &csv {
+    let mut csv_w = match &a.csv {
         Some(p) => {
-            let mut w = BufWriter::new(create_output(p, &file, force)?);
+            let mut w = BufWriter::new(create_output(p, &a.file, a.force)?);
             writeln!(w, "{}", ehas_hil::record::CSV_COLUMNS.join(","))?;
             Some(w)
         }
         None => None,
     };
     let mut csv_err = None;
-    let mut detector = match &fdl {
+    let mut detector = match &a.fdl {
         Some(_) => {
             let h = rec.header();
-            let cfg = HilConfig::from_text("<recorded configuration>", &h.config_toml, &sets)?;
+            let cfg = HilConfig::from_text("<recorded configuration>", &h.config_toml, &a.sets)?;
             Some(ehas_hil::fdl::Detector::new(
                 &cfg.params,
                 ehas_hil::fdl::FdlSettings::default(),
@@ -187,7 +184,7 @@ pub fn run(a: ReplayArgs) -> Result<i32> {
         None => None,
     };
     let mut detections = Vec::new();
-    let report = replay::resimulate(&mut rec, &opts, &mut |r| {
+    let report = replay::resimulate(rec, &opts, &mut |r| {
         if let Some(d) = detector.as_mut() {
             if let Some(hit) = d.update(&r.feedback) {
                 detections.push(serde_json::json!({
@@ -216,6 +213,51 @@ pub fn run(a: ReplayArgs) -> Result<i32> {
     if let Some(n) = new_rec {
         n.finish()?;
     }
+    print_verdict(&report);
+    if let Some(path) = &a.fdl {
+        report_fdl(&detections, report.ticks, path, a)?;
+    }
+    if report.first_diff.is_some() {
+        println!(
+            "largest differences: position {:.6} mm, PH {:.4} bar, PR {:.4} bar",
+            report.max_position_diff_m * 1e3,
+            report.max_p_head_diff_pa * 1e-5,
+            report.max_p_rod_diff_pa * 1e-5
+        );
+    }
+    Ok(if report.as_recorded && !report.identical {
+        EXIT_FAILED
+    } else {
+        EXIT_OK
+    })
+}
+
+/// The `--out` recording of a re-simulation: the recorded configuration (with `--set`) and
+/// fault schedule (or the what-if one).
+fn resim_recorder(
+    a: &ReplayArgs,
+    rec: &Recording,
+    what_if: Option<&FaultSchedule>,
+    path: &Path,
+) -> Result<Recorder> {
+    let h = rec.header();
+    let cfg = HilConfig::from_text("<recorded configuration>", &h.config_toml, &a.sets)?;
+    let faults_toml = match what_if {
+        Some(s) => s.to_toml(),
+        None => h.faults_toml.clone(),
+    };
+    let header = RecordingHeader::new(
+        &h.plant_mode,
+        h.tick_ns,
+        cfg.to_toml(),
+        faults_toml,
+        format!("re-simulation of {}", a.file.display()),
+    );
+    Ok(Recorder::create(path, &header)?)
+}
+
+/// How many ticks were re-simulated, and whether they match the recording.
+fn print_verdict(report: &replay::ResimReport) {
     println!(
         "re-simulated {} ticks{}",
         report.ticks,
@@ -243,37 +285,33 @@ pub fn run(a: ReplayArgs) -> Result<i32> {
             d.resimulated
         ),
     }
-    if let Some(path) = &fdl {
-        for d in &detections {
-            println!(
-                "fdl: {} confirmed at tick {} (onset tick {}), residual {:.3} bar",
-                d["kind"].as_str().unwrap_or("?"),
-                d["tick"],
-                d["onset_tick"],
-                d["residual_pa"].as_f64().unwrap_or(f64::NAN) * 1e-5
-            );
-        }
-        if detections.is_empty() {
-            println!("fdl: no detection");
-        }
-        if !path.is_empty() {
-            let json = serde_json::json!({ "detections": detections, "samples": report.ticks });
-            let mut f = create_output(Path::new(path), &file, force)?;
-            f.write_all(serde_json::to_string_pretty(&json)?.as_bytes())
-                .with_context(|| format!("writing {path}"))?;
-        }
-    }
-    if report.first_diff.is_some() {
+}
+
+/// The fault detector's findings: one line each (or "no detection"), and the JSON file when
+/// `--fdl FILE` named one.
+fn report_fdl(
+    detections: &[serde_json::Value],
+    samples: u64,
+    path: &str,
+    a: &ReplayArgs,
+) -> Result<()> {
+    for d in detections {
         println!(
-            "largest differences: position {:.6} mm, PH {:.4} bar, PR {:.4} bar",
-            report.max_position_diff_m * 1e3,
-            report.max_p_head_diff_pa * 1e-5,
-            report.max_p_rod_diff_pa * 1e-5
+            "fdl: {} confirmed at tick {} (onset tick {}), residual {:.3} bar",
+            d["kind"].as_str().unwrap_or("?"),
+            d["tick"],
+            d["onset_tick"],
+            d["residual_pa"].as_f64().unwrap_or(f64::NAN) * 1e-5
         );
     }
-    Ok(if report.as_recorded && !report.identical {
-        EXIT_FAILED
-    } else {
-        EXIT_OK
-    })
+    if detections.is_empty() {
+        println!("fdl: no detection");
+    }
+    if !path.is_empty() {
+        let json = serde_json::json!({ "detections": detections, "samples": samples });
+        let mut f = create_output(Path::new(path), &a.file, a.force)?;
+        f.write_all(serde_json::to_string_pretty(&json)?.as_bytes())
+            .with_context(|| format!("writing {path}"))?;
+    }
+    Ok(())
 }
