@@ -173,9 +173,8 @@ fn hist_field(plant: &RunReport, name: &str, field: fn(&Summary) -> f64) -> f64 
 
 /// Runs the soak; returns the report (the caller decides the exit code from `pass`).
 pub fn run(cfg: &HilConfig, opts: &SoakOptions) -> Result<SoakReport, SoakError> {
-    let plant_exe =
+    let exe =
         std::env::current_exe().map_err(|e| SoakError::Process(format!("current_exe: {e}")))?;
-    let ctl_exe = plant_exe.clone(); // `ehas-hil controller`: always next to the plant
     std::fs::create_dir_all(&opts.out).map_err(|e| SoakError::Report {
         path: opts.out.display().to_string(),
         reason: e.to_string(),
@@ -185,13 +184,22 @@ pub fn run(cfg: &HilConfig, opts: &SoakOptions) -> Result<SoakReport, SoakError>
         .iter()
         .flat_map(|s| ["--set".to_string(), s.clone()])
         .collect();
+    let mut plant = spawn_plant(opts, &exe, &sets)?;
+    // `ehas-hil controller`: always next to the plant
+    let mut ctl = spawn_controller(opts, &exe, &sets)?;
+    let ctl_ended_early = watch(cfg, opts, &mut plant, &mut ctl)?;
+    stop_both(opts, &mut plant, &mut ctl, ctl_ended_early)?;
+    write_report(cfg, opts)
+}
 
-    let mut plant = Command::new(&plant_exe);
+/// Starts the plant (`ehas-hil run`), its output in `<out>/plant*`.
+fn spawn_plant(opts: &SoakOptions, exe: &Path, sets: &[String]) -> Result<Guard, SoakError> {
+    let mut plant = Command::new(exe);
     plant
         .arg("run")
         .arg("--config")
         .arg(&opts.config)
-        .args(&sets)
+        .args(sets)
         .arg("--model")
         .arg(opts.mode.as_str())
         .arg("--out")
@@ -200,16 +208,18 @@ pub fn run(cfg: &HilConfig, opts: &SoakOptions) -> Result<SoakReport, SoakError>
         .stdin(Stdio::null())
         .stdout(log_file(&opts.out.join("plant.log"))?)
         .stderr(log_file(&opts.out.join("plant.err"))?);
-    let mut plant =
-        Guard(Some(plant.spawn().map_err(|e| {
-            SoakError::Process(format!("starting the plant: {e}"))
-        })?));
+    Ok(Guard(Some(plant.spawn().map_err(|e| {
+        SoakError::Process(format!("starting the plant: {e}"))
+    })?)))
+}
 
-    let mut ctl = Command::new(&ctl_exe);
+/// Starts the example controller on the repeating scenario, its output in `<out>/controller*`.
+fn spawn_controller(opts: &SoakOptions, exe: &Path, sets: &[String]) -> Result<Guard, SoakError> {
+    let mut ctl = Command::new(exe);
     ctl.arg("controller")
         .arg("--config")
         .arg(&opts.config)
-        .args(&sets)
+        .args(sets)
         .arg("--scenario")
         .arg(&opts.scenario)
         .arg("--repeat")
@@ -229,11 +239,19 @@ pub fn run(cfg: &HilConfig, opts: &SoakOptions) -> Result<SoakReport, SoakError>
     ctl.stdin(Stdio::null())
         .stdout(log_file(&opts.out.join("controller.log"))?)
         .stderr(log_file(&opts.out.join("controller.err"))?);
-    let mut ctl =
-        Guard(Some(ctl.spawn().map_err(|e| {
-            SoakError::Process(format!("starting the controller: {e}"))
-        })?));
+    Ok(Guard(Some(ctl.spawn().map_err(|e| {
+        SoakError::Process(format!("starting the controller: {e}"))
+    })?)))
+}
 
+/// Watches the run, with a progress line, until the measured window has passed (`None`) or
+/// the controller ended on its own (its exit status); a plant that exits is an error.
+fn watch(
+    cfg: &HilConfig,
+    opts: &SoakOptions,
+    plant: &mut Guard,
+    ctl: &mut Guard,
+) -> Result<Option<std::process::ExitStatus>, SoakError> {
     // progress from the plant's status service
     let watcher = StatusWatcher::connect(cfg, "ehas-hil-soak", Duration::from_secs(10)).ok();
     let start = Instant::now();
@@ -292,25 +310,7 @@ pub fn run(cfg: &HilConfig, opts: &SoakOptions) -> Result<SoakReport, SoakError>
             last = Instant::now();
             let el = start.elapsed().as_secs_f64();
             let total = opts.duration.as_secs_f64();
-            let line = match latest {
-                Some(s) => format!(
-                    "soak: {:5.1}% {:.0}/{:.0} s | ticks {} | misses os {} ours {} (late responses {}) | wake-up p99 {:.1} us max {:.1} us | response p99 {:.1} us max {:.1} us | commands {} rejected {}",
-                    100.0 * el / total,
-                    el,
-                    total,
-                    s.ticks,
-                    s.misses_late_wakeup,
-                    s.misses_compute_overrun,
-                    s.misses_late_response,
-                    s.wakeup_p99_ns as f64 / 1e3,
-                    s.wakeup_max_ns as f64 / 1e3,
-                    s.response_p99_ns as f64 / 1e3,
-                    s.response_max_ns as f64 / 1e3,
-                    s.commands_received,
-                    s.commands_rejected
-                ),
-                None => format!("soak: {:5.1}% {el:.0}/{total:.0} s", 100.0 * el / total),
-            };
+            let line = progress_line(el, total, latest.as_ref());
             if tty {
                 eprint!("\r{line}");
             } else {
@@ -322,6 +322,17 @@ pub fn run(cfg: &HilConfig, opts: &SoakOptions) -> Result<SoakReport, SoakError>
     if tty {
         eprintln!();
     }
+    Ok(ctl_ended_early)
+}
+
+/// Stops the plant (its final report written), then the controller (which writes its report
+/// on SIGTERM), unless it ended already with `ctl_ended_early`.
+fn stop_both(
+    opts: &SoakOptions,
+    plant: &mut Guard,
+    ctl: &mut Guard,
+    ctl_ended_early: Option<std::process::ExitStatus>,
+) -> Result<(), SoakError> {
     // stop the plant the way an operator would, and let it write its final report
     if let Some(p) = plant.0.as_mut() {
         let st = stop_child(p, "plant")?;
@@ -354,7 +365,11 @@ pub fn run(cfg: &HilConfig, opts: &SoakOptions) -> Result<SoakReport, SoakError>
             err.lines().last().unwrap_or("")
         )));
     }
+    Ok(())
+}
 
+/// Reads both reports, applies the thresholds, writes `soak.json` and the latency plot.
+fn write_report(cfg: &HilConfig, opts: &SoakOptions) -> Result<SoakReport, SoakError> {
     let plant: RunReport = read_report(&opts.out.join("plant/summary.json"))?;
     let controller: ControllerReport = read_report(&opts.out.join("controller/controller.json"))?;
     let checks = checks(&cfg.server.soak, &plant, &controller);
@@ -377,6 +392,29 @@ pub fn run(cfg: &HilConfig, opts: &SoakOptions) -> Result<SoakReport, SoakError>
     })?;
     let _ = plot_latency(&opts.out);
     Ok(report)
+}
+
+/// The progress line of a soak at `el` of `total` seconds.
+fn progress_line(el: f64, total: f64, latest: Option<&crate::wire::Status>) -> String {
+    match latest {
+        Some(s) => format!(
+            "soak: {:5.1}% {:.0}/{:.0} s | ticks {} | misses os {} ours {} (late responses {}) | wake-up p99 {:.1} us max {:.1} us | response p99 {:.1} us max {:.1} us | commands {} rejected {}",
+            100.0 * el / total,
+            el,
+            total,
+            s.ticks,
+            s.misses_late_wakeup,
+            s.misses_compute_overrun,
+            s.misses_late_response,
+            s.wakeup_p99_ns as f64 / 1e3,
+            s.wakeup_max_ns as f64 / 1e3,
+            s.response_p99_ns as f64 / 1e3,
+            s.response_max_ns as f64 / 1e3,
+            s.commands_received,
+            s.commands_rejected
+        ),
+        None => format!("soak: {:5.1}% {el:.0}/{total:.0} s", 100.0 * el / total),
+    }
 }
 
 fn checks(t: &SoakSettings, plant: &RunReport, ctl: &ControllerReport) -> Vec<Check> {
