@@ -96,3 +96,53 @@ pub struct TickRecord {
     /// schedule just before this frame).
     pub fault_swap: bool,
 }
+
+/// One tick of the whole plant as the real-time thread saw it (ABI 2): the timing and the
+/// headers; each actuator's part follows as an [`ActuatorTick`], in the plant's order.
+#[derive(Debug, Clone, Copy, PartialEq, Default, bincode::Encode, bincode::Decode)]
+pub struct PlantTick {
+    /// The deadline this tick was scheduled for, CLOCK_MONOTONIC ns.
+    pub deadline_ns: u64,
+    /// When the thread woke up, ns.
+    pub wake_ns: u64,
+    /// When the tick's work ended (after publishing), ns.
+    pub end_ns: u64,
+    /// Receive phase, ns.
+    pub receive_ns: u32,
+    /// Step phase, ns.
+    pub step_ns: u32,
+    /// Publish phase, ns.
+    pub publish_ns: u32,
+    /// Cycles missed just before this tick.
+    pub missed_before: u32,
+    /// Why they were missed.
+    pub miss_cause: MissCause,
+    /// What arrived on the command service: `Applied` when a sample arrived and every entry
+    /// in it was applied, `Rejected` when the sample or any entry was rejected.
+    pub rx: RxKind,
+    /// Whether this step's feedback was published (catch-up steps are not).
+    pub published: bool,
+    /// Samples drained from the command service this tick.
+    pub commands_drained: u32,
+    /// Thread CPU time of the tick's work (receive to publish), ns.
+    pub cpu_ns: u32,
+    /// A new fault injector was swapped in at the start of this tick.
+    pub fault_swap: bool,
+    /// The header of the newest command sample as received (zero when none arrived).
+    pub command: crate::wire::frame::CommandHeader,
+    /// The feedback header of this tick (as published).
+    pub feedback: crate::wire::frame::FeedbackHeader,
+}
+
+/// One actuator's part of a [`PlantTick`].
+#[derive(Debug, Clone, Copy, PartialEq, Default, bincode::Encode, bincode::Decode)]
+pub struct ActuatorTick {
+    /// What happened to this actuator's command entry this tick.
+    pub rx: RxKind,
+    /// The entry as received (zero when none arrived for this actuator).
+    pub command: crate::wire::frame::CommandEntry,
+    /// The inputs this actuator was stepped with (after validation and the watchdog).
+    pub applied: PlantInputs,
+    /// This actuator's feedback entry (as published).
+    pub feedback: crate::wire::frame::FeedbackEntry,
+}

@@ -11,6 +11,8 @@
 //! open the service (iceoryx2 compares the type name, size and alignment) instead of reading
 //! garbage.
 
+pub mod frame;
+
 use iceoryx2::prelude::*;
 
 /// Layout version of every payload in this module.
