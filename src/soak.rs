@@ -653,22 +653,33 @@ pub fn response_span_s(rows: &[[f64; 5]]) -> f64 {
         .fold(1e-3, f64::max)
 }
 
+/// The rows of the controller's CSV trace (`t_s, reference, position, velocity, current`;
+/// header skipped), read with the `csv` crate. A row that is not five numbers is skipped (a
+/// trace cut short by a stop ends in a partial row).
+pub fn read_trace_rows(trace_csv: &Path) -> Result<Vec<[f64; 5]>, String> {
+    let mut rdr = csv::ReaderBuilder::new()
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .from_path(trace_csv)
+        .map_err(|e| format!("{}: {e}", trace_csv.display()))?;
+    let mut rows = Vec::new();
+    for rec in rdr.records() {
+        let Ok(rec) = rec else { continue };
+        let v: Vec<f64> = rec.iter().filter_map(|c| c.parse().ok()).collect();
+        if let [t, r, x, v, i] = v[..] {
+            rows.push([t, r, x, v, i]);
+        }
+    }
+    Ok(rows)
+}
+
 /// Writes `response.svg` from the controller's trace: reference and position, and current.
 pub fn plot_response(
     trace_csv: &Path,
     out_svg: &Path,
     title: &str,
 ) -> Result<Vec<[f64; 5]>, String> {
-    let text =
-        std::fs::read_to_string(trace_csv).map_err(|e| format!("{}: {e}", trace_csv.display()))?;
-    let rows: Vec<[f64; 5]> = text
-        .lines()
-        .skip(1)
-        .filter_map(|l| {
-            let v: Vec<f64> = l.split(',').filter_map(|c| c.parse().ok()).collect();
-            (v.len() == 5).then(|| [v[0], v[1], v[2], v[3], v[4]])
-        })
-        .collect();
+    let rows = read_trace_rows(trace_csv)?;
     let t_end = response_span_s(&rows);
     let root = SVGBackend::new(out_svg, (1000, 700)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;

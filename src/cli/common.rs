@@ -107,26 +107,70 @@ pub fn create_output(out: &Path, input: &Path, force: bool) -> Result<File> {
         .with_context(|| format!("creating {}", out.display()))
 }
 
-/// Parses `500ms`, `30s`, `10m`, `2h` or a bare number of seconds.
+/// The longest duration any command accepts (30 days).
+const MAX_DURATION: Duration = Duration::from_secs(30 * 86_400);
+
+/// Parses a command-line duration: a bare number of seconds (`90`, `2.5`), as always, or a
+/// humantime duration (`250ms`, `30s`, `10m`, `1h30m`, `1.5h`, `2h 5m`). It must be > 0 and at
+/// most 30 days; an error names the value.
 pub fn parse_duration(s: &str) -> Result<Duration, String> {
-    let s = s.trim();
-    let (num, mult) = if let Some(n) = s.strip_suffix("ms") {
-        (n, 1e-3)
-    } else if let Some(n) = s.strip_suffix('s') {
-        (n, 1.0)
-    } else if let Some(n) = s.strip_suffix('m') {
-        (n, 60.0)
-    } else if let Some(n) = s.strip_suffix('h') {
-        (n, 3600.0)
-    } else {
-        (s, 1.0)
+    let t = s.trim();
+    let d = match t.parse::<f64>() {
+        // a bare number: seconds (what was accepted before units were)
+        Ok(v) if v.is_finite() && v > 0.0 && v <= MAX_DURATION.as_secs_f64() => {
+            Duration::from_secs_f64(v)
+        }
+        Ok(_) => return Err(format!("{s:?}: a duration must be > 0 and at most 30 days")),
+        Err(_) => humantime::parse_duration(t).map_err(|e| {
+            format!("{s:?} is not a duration: {e} (examples: 90, 250ms, 30s, 10m, 1h30m)")
+        })?,
     };
-    let v: f64 = num
-        .trim()
-        .parse()
-        .map_err(|_| format!("{s:?} is not a duration (examples: 500ms, 30s, 10m, 1h)"))?;
-    if !v.is_finite() || v <= 0.0 || v * mult > 30.0 * 86400.0 {
+    if d.is_zero() || d > MAX_DURATION {
         return Err(format!("{s:?}: a duration must be > 0 and at most 30 days"));
     }
-    Ok(Duration::from_secs_f64(v * mult))
+    Ok(d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_duration;
+    use std::time::Duration;
+
+    #[test]
+    fn durations_in_seconds_and_with_units() {
+        let ok = |s: &str| parse_duration(s).unwrap_or_else(|e| panic!("{s}: {e}"));
+        // what was accepted before stays accepted
+        assert_eq!(ok("90"), Duration::from_secs(90));
+        assert_eq!(ok(" 2.5 "), Duration::from_millis(2500));
+        assert_eq!(ok("500ms"), Duration::from_millis(500));
+        assert_eq!(ok("30s"), Duration::from_secs(30));
+        assert_eq!(ok("0.5s"), Duration::from_millis(500));
+        assert_eq!(ok("10m"), Duration::from_secs(600));
+        assert_eq!(ok("2h"), Duration::from_secs(7200));
+        // combined units (humantime)
+        assert_eq!(ok("1h30m"), Duration::from_secs(5400));
+        assert_eq!(ok("1h 30m"), Duration::from_secs(5400));
+        assert_eq!(ok("250ms"), Duration::from_millis(250));
+        assert_eq!(ok("1m30s"), Duration::from_secs(90));
+        assert_eq!(ok("30d"), Duration::from_secs(30 * 86_400));
+    }
+
+    #[test]
+    fn bad_durations_name_the_value() {
+        for bad in [
+            "",
+            "ten",
+            "5 parsecs",
+            "1h30",
+            "-3",
+            "0",
+            "0s",
+            "31d",
+            "NaN",
+            "inf",
+        ] {
+            let e = parse_duration(bad).expect_err(bad);
+            assert!(e.contains(&format!("{bad:?}")), "{bad}: {e}");
+        }
+    }
 }

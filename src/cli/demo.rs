@@ -17,7 +17,7 @@ use super::common::{load, parse_duration, ConfigArgs, EXIT_OK};
 pub struct DemoArgs {
     #[command(flatten)]
     cfg: ConfigArgs,
-    /// How long.
+    /// How long (e.g. 5s, 250ms, 1m, or plain seconds).
     #[arg(long, value_parser = parse_duration, default_value = "5s")]
     duration: Duration,
     /// Closed-loop scenario (a step sequence).

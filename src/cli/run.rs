@@ -56,7 +56,7 @@ pub struct RunArgs {
     /// Which model is the plant: simplified, reference (stiff, substeps) or shadow (both).
     #[arg(long, short = 'm', default_value = "simplified")]
     model: PlantMode,
-    /// Stop after this long (e.g. 30s, 10m, 1h); default: run until stopped.
+    /// Stop after this long (e.g. 30s, 10m, 1h30m, or plain seconds); default: run until stopped.
     #[arg(long, value_parser = parse_duration)]
     duration: Option<Duration>,
     /// Directory for the final report (summary.json and one .hgrm per histogram).

@@ -17,7 +17,7 @@ use super::common::{load, parse_duration, ConfigArgs, EXIT_FAILED, EXIT_OK};
 pub struct SoakArgs {
     #[command(flatten)]
     cfg: ConfigArgs,
-    /// How long (e.g. 60s, 10m, 1h).
+    /// How long (e.g. 60s, 10m, 1h30m, or plain seconds).
     #[arg(long, value_parser = parse_duration, default_value = "60s")]
     duration: Duration,
     /// Closed-loop scenario the controller follows, repeated.

@@ -620,14 +620,18 @@ pub fn csv_time_s(t_s: f64) -> f64 {
 pub const CSV_HEADER: &str = "t_s,current_ma,reference_m,position_m,velocity_m_s,p_head_pa,p_rod_pa,supply_pa,return_pa,load_n,q_head_m3_s,q_rod_m3_s,q_leak_internal_m3_s,lagged_current_ma,flow_number_m3_s_sqrt_pa,at_retract_stop,at_extend_stop";
 
 impl Trace {
-    /// Writes the trace as CSV (header [`CSV_HEADER`]); floats in shortest round-trip form.
+    /// Writes the trace as CSV (header [`CSV_HEADER`]) with the `csv` crate; floats in
+    /// shortest round-trip form (Rust's `Display`, so `NaN` for an open-loop reference), the
+    /// two end-stop flags as 0/1. Every field is a number: nothing needs quoting, and the bytes
+    /// are those the hand-written writer produced before.
     pub fn write_csv(&self, w: &mut dyn Write) -> std::io::Result<()> {
-        writeln!(w, "{CSV_HEADER}")?;
+        use std::fmt::Write as _;
+        let mut out = csv::Writer::from_writer(w);
+        out.write_record(CSV_HEADER.split(','))?;
+        let mut cell = String::new();
         for r in &self.rows {
             let o = &r.out;
-            writeln!(
-                w,
-                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            let numbers = [
                 csv_time_s(r.t_s),
                 r.current_ma,
                 r.reference_m,
@@ -643,11 +647,17 @@ impl Trace {
                 o.q_leak_internal_m3_s,
                 o.lagged_current_ma,
                 o.flow_number,
-                o.at_retract_stop as u8,
-                o.at_extend_stop as u8
-            )?;
+            ];
+            for v in numbers {
+                cell.clear();
+                let _ = write!(cell, "{v}");
+                out.write_field(&cell)?;
+            }
+            out.write_field(if o.at_retract_stop { "1" } else { "0" })?;
+            out.write_field(if o.at_extend_stop { "1" } else { "0" })?;
+            out.write_record(None::<&[u8]>)?;
         }
-        Ok(())
+        out.flush()
     }
 }
 
@@ -752,8 +762,48 @@ pub fn run(
 
 #[cfg(test)]
 mod tests {
-    use super::normalize;
+    use super::{normalize, Trace, TraceRow, CSV_HEADER};
+    use crate::model::PlantOutputs;
     use std::path::Path;
+
+    #[test]
+    fn the_csv_trace_keeps_the_bytes_of_the_hand_written_writer() {
+        let out = |x: f64, stop: bool| PlantOutputs {
+            position_m: x,
+            velocity_m_s: -1.5e-7,
+            p_head_pa: 2.0e6,
+            flow_number: 1e-300,
+            at_retract_stop: stop,
+            ..PlantOutputs::default()
+        };
+        let trace = Trace {
+            model: "simplified",
+            rows: vec![
+                TraceRow {
+                    t_s: 0.0,
+                    current_ma: 0.0,
+                    reference_m: f64::NAN,
+                    out: out(0.025, true),
+                },
+                TraceRow {
+                    t_s: 9.0 * 0.001,
+                    current_ma: -12.5,
+                    reference_m: 0.04,
+                    out: out(f64::INFINITY, false),
+                },
+            ],
+        };
+        let mut bytes = Vec::new();
+        trace.write_csv(&mut bytes).expect("write to memory");
+        // what `writeln!` with `{}` per field wrote before the csv crate
+        let want = format!(
+            "{CSV_HEADER}\n\
+             0,0,NaN,0.025,-0.00000015,2000000,0,0,0,0,0,0,0,0,{},1,0\n\
+             0.009,-12.5,0.04,inf,-0.00000015,2000000,0,0,0,0,0,0,0,0,{},0,0\n",
+            1e-300, 1e-300
+        );
+        assert_eq!(String::from_utf8(bytes).expect("utf-8"), want);
+    }
 
     #[test]
     fn a_set_named_relative_to_the_scenario_reads_without_dot_dot() {

@@ -287,36 +287,39 @@ impl Profile {
     }
 }
 
-/// Reads the `t_s` column and `column` of a CSV file with a header row. Returns a one-line
-/// reason on failure.
+/// Reads the `t_s` column and `column` of a CSV file with a header row, with the `csv` crate:
+/// fields may be quoted (`"load, N"` is one header name), spaces around a field are trimmed,
+/// blank lines and lines starting with `#` are skipped. Returns a one-line reason on failure.
 pub fn read_csv_column(path: &Path, column: &str) -> Result<(Vec<f64>, Vec<f64>), String> {
-    let text = std::fs::read_to_string(path)
+    let mut rdr = csv::ReaderBuilder::new()
+        .comment(Some(b'#'))
+        .trim(csv::Trim::All)
+        .flexible(true)
+        .from_path(path)
         .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    let mut lines = text
-        .lines()
-        .filter(|l| !l.trim().is_empty() && !l.starts_with('#'));
-    let header: Vec<&str> = lines
-        .next()
-        .ok_or_else(|| format!("{} is empty", path.display()))?
-        .split(',')
-        .map(str::trim)
-        .collect();
+    let header = rdr
+        .headers()
+        .map_err(|e| format!("{}: {e}", path.display()))?
+        .clone();
+    if header.is_empty() {
+        return Err(format!("{} is empty", path.display()));
+    }
     let ti = header
         .iter()
-        .position(|h| *h == "t_s")
+        .position(|h| h == "t_s")
         .ok_or_else(|| format!("{} has no t_s column", path.display()))?;
-    let vi = header.iter().position(|h| *h == column).ok_or_else(|| {
+    let vi = header.iter().position(|h| h == column).ok_or_else(|| {
         format!(
             "{} has no column {column:?} (has {})",
             path.display(),
-            header.join(", ")
+            header.iter().collect::<Vec<_>>().join(", ")
         )
     })?;
     let (mut ts, mut vs) = (Vec::new(), Vec::new());
-    for (n, line) in lines.enumerate() {
-        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+    for (n, row) in rdr.records().enumerate() {
+        let row = row.map_err(|e| format!("{} data row {}: {e}", path.display(), n + 1))?;
         let get = |i: usize| -> Result<f64, String> {
-            let cell = cells.get(i).copied().unwrap_or("");
+            let cell = row.get(i).unwrap_or("");
             cell.parse::<f64>()
                 .ok()
                 .filter(|x| x.is_finite())
@@ -349,7 +352,66 @@ pub fn read_csv_column(path: &Path, column: &str) -> Result<(Vec<f64>, Vec<f64>)
 
 #[cfg(test)]
 mod tests {
-    use super::Profile;
+    use super::{read_csv_column, Profile};
+
+    /// A CSV file of `text` in a fresh temporary directory.
+    fn csv_file(name: &str, text: &str) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("ehas-profile-{}-{name}", std::process::id()));
+        let _ = std::fs::create_dir_all(&dir);
+        let p = dir.join(format!("{name}.csv"));
+        std::fs::write(&p, text).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        p
+    }
+
+    #[test]
+    fn table_columns_are_read_as_csv_with_quotes_comments_and_blank_lines() {
+        let p = csv_file(
+            "quoted",
+            "# a comment line\n\n\"t_s\",\"load, N\",\"say \"\"hi\"\"\"\n0.0, 1.5, 7\n\n0.5,\"2.5\",8\n# done\n1.0,-3,9\n",
+        );
+        // a quoted header name holding a comma is one column (splitting on ',' broke it)
+        let (t, v) = read_csv_column(&p, "load, N").unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(t, [0.0, 0.5, 1.0]);
+        assert_eq!(v, [1.5, 2.5, -3.0]);
+        // an escaped quote inside a quoted name
+        let (_, w) = read_csv_column(&p, "say \"hi\"").unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(w, [7.0, 8.0, 9.0]);
+        let e = read_csv_column(&p, "load").expect_err("no such column");
+        assert!(
+            e.contains("has no column \"load\"") && e.contains("load, N"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn bad_tables_give_one_line_reasons() {
+        let cases = [
+            ("empty", "", "is empty"),
+            ("comments", "# only\n\n", "is empty"),
+            ("no-time", "x,y\n1,2\n", "has no t_s column"),
+            ("no-rows", "t_s,y\n", "has no data rows"),
+            (
+                "nan",
+                "t_s,y\n0,1\n1,NaN\n",
+                "data row 2: \"NaN\" is not a finite number",
+            ),
+            (
+                "short",
+                "t_s,y\n0,1\n1\n",
+                "data row 2: \"\" is not a finite number",
+            ),
+            (
+                "back",
+                "t_s,y\n0,1\n0,2\n",
+                "data row 2: t_s 0 is not after 0",
+            ),
+        ];
+        for (name, text, want) in cases {
+            let p = csv_file(name, text);
+            let e = read_csv_column(&p, "y").expect_err(name);
+            assert!(e.contains(want) && !e.contains('\n'), "{name}: {e}");
+        }
+    }
 
     #[test]
     fn profile_values() {
