@@ -47,6 +47,9 @@ enum Command {
     Controller(cli::controller::Args),
     /// Print the fully resolved configuration (after `--set`) as TOML.
     Config(cli::config::ConfigCmdArgs),
+    /// Latency over time from a run's interval log (`latency.hlog`): `latency plot` draws
+    /// p50/p99/max per report interval against time.
+    Latency(cli::latency::LatencyArgs),
 }
 
 fn main() {
@@ -81,5 +84,6 @@ fn run(cli: Cli) -> Result<i32> {
         Command::Demo(a) => cli::demo::run(a),
         Command::Controller(a) => cli::controller::run(a),
         Command::Config(a) => cli::config::run(a),
+        Command::Latency(a) => cli::latency::run(a),
     }
 }

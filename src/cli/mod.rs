@@ -12,6 +12,7 @@
 //! - [`demo`]: a short soak on a step sequence with the response shown.
 //! - [`controller`]: the example controller of `tools/`.
 //! - [`config`]: print the resolved configuration.
+//! - [`latency`]: latency against time from a run's interval log (`latency plot`).
 //! - [`common`]: what several of them share (configuration loading, output-file checks,
 //!   durations).
 
@@ -21,6 +22,7 @@ pub mod controller;
 pub mod demo;
 pub mod faults;
 pub mod inspect;
+pub mod latency;
 pub mod replay;
 pub mod run;
 pub mod simulate;

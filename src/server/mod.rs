@@ -69,7 +69,8 @@ pub struct RunOptions {
     pub mode: PlantMode,
     /// Stop after this long (`None`: until SIGINT/SIGTERM).
     pub duration: Option<Duration>,
-    /// Where the final report (`summary.json`, `*.hgrm`) goes (`None`: not written).
+    /// Where the final report (`summary.json`, `*.hgrm`, `*.hdr`) and the interval log
+    /// (`latency.hlog`) go (`None`: not written).
     pub out_dir: Option<PathBuf>,
     /// The fault schedule in force from tick 0 (replaceable while running over
     /// `<prefix>/fault-control`).
@@ -176,6 +177,11 @@ pub fn run(
     rt.release();
     let notifier = nrt::notify_ready(cfg);
     let mut nrt = Nrt::new(cfg, nrt_ends, ports, &counters, notifier, sink);
+    nrt.interval_log = opts.out_dir.as_deref().and_then(|dir| {
+        crate::telemetry::IntervalLog::create_in(dir)
+            .map_err(|e| tracing::warn!("interval log: {e}; not written"))
+            .ok()
+    });
     let report_every = Duration::from_secs_f64(cfg.server.telemetry.report_interval_s);
     nrt.serve(&runtime, &mut signals, opts.duration, report_every, &rt);
     rt.stop();
@@ -188,6 +194,8 @@ pub fn run(
         );
     }
     nrt.drain();
+    // the last, partial interval: the log's intervals add up to the whole run
+    nrt.write_interval_log();
     nrt.publish_status(2);
     drop(dma_guard);
     let recording = nrt.finish_sink();

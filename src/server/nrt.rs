@@ -18,7 +18,7 @@ use crate::ipc::iox::{IoxFaultControl, IoxStatusPublisher};
 use crate::notify::Notifier;
 use crate::rt::looper::SharedCounters;
 use crate::telemetry::tick::TickRecord;
-use crate::telemetry::{summary, Consumer, HistSet, Producer};
+use crate::telemetry::{summary, Consumer, HistSet, IntervalLog, Producer};
 use crate::wire::{Status, ABI_VERSION, FAULT_ACK_APPLIED, FAULT_ACK_BUSY, FAULT_ACK_REJECTED};
 
 /// SIGTERM and SIGINT, caught from the moment they are created.
@@ -107,6 +107,8 @@ pub(super) struct Nrt<'a> {
     on_model_invalid: ModelInvalidAction,
     tick_s: f64,
     sink: &'a mut dyn RunSink,
+    /// The interval log (`latency.hlog`) of a run with an output directory.
+    pub(super) interval_log: Option<IntervalLog>,
 }
 
 impl<'a> Nrt<'a> {
@@ -137,6 +139,7 @@ impl<'a> Nrt<'a> {
             on_model_invalid: cfg.server.rt.on_model_invalid,
             tick_s: cfg.params.tick_s,
             sink,
+            interval_log: None,
         }
     }
 
@@ -189,6 +192,7 @@ impl<'a> Nrt<'a> {
                     _ = status.tick() => self.publish_status(1),
                     _ = report.tick() => {
                         log_interval(&self.counters, &self.merged.interval);
+                        self.write_interval_log();
                         self.merged.interval.reset();
                     }
                     _ = keepalive.tick() => self.keep_alive(),
@@ -197,6 +201,16 @@ impl<'a> Nrt<'a> {
         });
         if let Some(n) = &self.notifier {
             let _ = n.send("STOPPING=1");
+        }
+    }
+
+    /// Appends the interval histograms to the interval log, if there is one; a write error
+    /// is logged and ends the log (never the run).
+    pub(super) fn write_interval_log(&mut self) {
+        if let Some(log) = self.interval_log.as_mut() {
+            if let Err(e) = log.write_interval(&self.merged.interval) {
+                tracing::warn!("interval log: {e}; no more intervals are written");
+            }
         }
     }
 

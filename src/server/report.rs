@@ -145,7 +145,8 @@ pub(super) fn build(cfg: &HilConfig, mode: PlantMode, end: RunEnd<'_>) -> RunRep
     }
 }
 
-/// Writes `summary.json` and one `.hgrm` per histogram into `dir`.
+/// Writes `summary.json`, one `.hgrm` (percentile text, us) and one `.hdr` (compressed V2,
+/// ns) per histogram into `dir`.
 pub fn write_report(dir: &Path, report: &RunReport, h: &HistSet) -> Result<(), ServerError> {
     let werr = |p: &Path, e: &dyn std::fmt::Display| ServerError::Write {
         path: p.display().to_string(),
@@ -159,6 +160,7 @@ pub fn write_report(dir: &Path, report: &RunReport, h: &HistSet) -> Result<(), S
         let p = dir.join(format!("{name}.hgrm"));
         std::fs::write(&p, percentile_distribution(hist)).map_err(|e| werr(&p, &e))?;
     }
+    crate::telemetry::interval_log::write_v2_files(dir, h).map_err(|e| werr(dir, &e))?;
     Ok(())
 }
 

@@ -1,9 +1,15 @@
 //! Telemetry: the per-tick record, the SPSC ring that carries records and histograms off the
-//! real-time thread, and the histogram reports.
+//! real-time thread, the histogram reports, and HdrHistogram's own serialisation (V2 blobs and
+//! the interval log).
 
 pub mod hist;
+pub mod interval_log;
 pub mod ring;
 pub mod tick;
 
 pub use hist::{percentile_distribution, summary, HistSet, Summary, HIST_NAMES};
+pub use interval_log::{
+    interval_series, read_interval_log_file, HistLogError, IntervalLog, IntervalPoint,
+    LoggedInterval, INTERVAL_LOG_FILE,
+};
 pub use ring::{ring, Consumer, Producer};
