@@ -59,7 +59,8 @@ pub struct RunArgs {
     /// Stop after this long (e.g. 30s, 10m, 1h30m, or plain seconds); default: run until stopped.
     #[arg(long, value_parser = parse_duration)]
     duration: Option<Duration>,
-    /// Directory for the final report (summary.json and one .hgrm per histogram).
+    /// Directory for the final report (summary.json, one .hgrm and one .hdr per histogram)
+    /// and the interval log (latency.hlog, one histogram per metric per report interval).
     #[arg(long, default_value = "out/run")]
     out: PathBuf,
     /// Record every tick to this file (see docs/recording.md "Recording").
@@ -141,7 +142,7 @@ pub fn run(a: RunArgs) -> Result<i32> {
         }
     };
     println!(
-        "report -> {}/summary.json (+ .hgrm histograms)",
+        "report -> {}/summary.json (+ .hgrm and .hdr histograms, latency.hlog interval log)",
         out.display()
     );
     Ok(if model_invalid {
