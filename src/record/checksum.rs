@@ -1,6 +1,14 @@
-//! The two checksums of the recording format, written here to keep the dependency list short:
-//! CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320, as zlib/PNG/gzip) on every frame and
-//! on the header block, and 64-bit FNV-1a on the embedded TOML texts.
+//! The two checksums of the recording format: CRC-32 (IEEE 802.3, reflected polynomial
+//! 0xEDB88320, as zlib/PNG/gzip) on every frame and on the header block, and 64-bit FNV-1a on
+//! the embedded TOML texts.
+//!
+//! Kept hand-written on purpose (issue 8 moved other hand-written code to crates): both are
+//! part of the file format, so their exact definition belongs next to it; they are a few
+//! lines each and tested against the published check values (`crc32(b"123456789") ==
+//! 0xCBF43926`, FNV-1a's reference vectors); and a crate would add nothing a recording needs
+//! (the CRC runs on the recorder thread, far from the loop's budget). `crc32fast` is in the
+//! dependency tree through `flate2` since the V2 histograms; it computes the same CRC, should
+//! this one ever need to be faster.
 
 /// Table for the byte-at-a-time CRC-32, built at compile time.
 const CRC32_TABLE: [u32; 256] = {
