@@ -19,7 +19,11 @@ const SUBCOMMANDS: &[&str] = &[
     "demo",
     "controller",
     "config",
+    "latency",
 ];
+
+/// Nested subcommands whose help is checked too (file `<a>-<b>.txt`).
+const NESTED: &[[&str; 2]] = &[["latency", "plot"]];
 
 fn help(args: &[&str]) -> String {
     let out = Command::new(PLANT)
@@ -38,6 +42,11 @@ fn every_help_text_equals_the_golden_one() {
     let bless = std::env::var_os("EHAS_BLESS_HELP").is_some();
     let mut cases: Vec<(String, Vec<&str>)> = vec![("top".to_string(), vec![])];
     cases.extend(SUBCOMMANDS.iter().map(|s| (s.to_string(), vec![*s])));
+    cases.extend(
+        NESTED
+            .iter()
+            .map(|[a, b]| (format!("{a}-{b}"), vec![*a, *b])),
+    );
     let mut differ = Vec::new();
     for (name, args) in &cases {
         let got = help(args);
