@@ -148,7 +148,8 @@ fn draw(
     let t_end = series
         .iter()
         .flat_map(|(_, p)| p.iter().map(|p| p.end_s))
-        .fold(1e-3, f64::max);
+        .fold(1e-3, f64::max)
+        * 1.12; // room on the right for the legend
     let panels = root.split_evenly((series.len(), 1));
     let colours = [
         ("p50", RGBColor(31, 119, 180)),
