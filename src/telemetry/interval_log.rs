@@ -44,12 +44,20 @@ pub enum HistLogError {
     /// A histogram could not be encoded (V2 with deflate).
     #[error("encoding a V2 histogram: {0}")]
     Encode(String),
-    /// A V2 histogram could not be decoded.
-    #[error("{path}: interval {index}: not a V2 histogram: {reason}")]
+    /// A `.hdr` file (or bytes) is not a V2 histogram.
+    #[error("{path}: not a V2 histogram: {reason}")]
     Decode {
         /// The file.
         path: String,
-        /// Which interval (0 = the first), or 0 for a single `.hdr` file.
+        /// The decoder's reason.
+        reason: String,
+    },
+    /// An interval of an interval log does not hold a V2 histogram.
+    #[error("{path}: interval {index} (0 = the first): not a V2 histogram: {reason}")]
+    DecodeInterval {
+        /// The file.
+        path: String,
+        /// Which interval line, counted from 0.
         index: usize,
         /// The decoder's reason.
         reason: String,
@@ -80,7 +88,6 @@ pub fn decode_v2(bytes: &[u8], path: &Path) -> Result<Histogram<u64>, HistLogErr
         .deserialize(&mut r)
         .map_err(|e| HistLogError::Decode {
             path: path.display().to_string(),
-            index: 0,
             reason: format!("{e:?}"),
         })
 }
@@ -251,7 +258,7 @@ pub fn read_interval_log(bytes: &[u8], path: &Path) -> Result<Vec<LoggedInterval
             continue;
         };
         let index = out.len();
-        let bad = |reason: String| HistLogError::Decode {
+        let bad = |reason: String| HistLogError::DecodeInterval {
             path: path.display().to_string(),
             index,
             reason,
