@@ -2,6 +2,11 @@
 //!
 //! Histograms are created once with fixed bounds (`new_with_bounds`, no auto-resize), so
 //! recording on the real-time thread never allocates: values beyond the top saturate into it.
+//!
+//! Values are recorded in nanoseconds; the text reports here ([`summary`],
+//! [`percentile_distribution`], the `.hgrm` files) are in microseconds. HdrHistogram's binary
+//! forms of the same histograms (`.hdr` V2 files, the `latency.hlog` interval log) keep the
+//! nanoseconds: see [`super::interval_log`].
 
 use hdrhistogram::Histogram;
 use serde::{Deserialize, Serialize};
