@@ -6,13 +6,13 @@
 pub mod orifice;
 pub mod params;
 pub mod reference;
-pub mod servovalve;
+pub mod valve;
 pub mod simplified;
 pub mod validity;
 
 pub use params::{FrictionCompensation, Integrator, Params, PumpCurve};
 pub use reference::ReferenceModel;
-pub use servovalve::{LagDiscretisation, ValveParams};
+pub use valve::proportional::{LagDiscretisation, ValveParams};
 pub use simplified::SimplifiedModel;
 pub use validity::{ModelInvalid, StateVar, ValidityCheck};
 

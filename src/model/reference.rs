@@ -28,7 +28,7 @@
 //! * Substeps: `step(inputs, dt)` runs `n = round(dt / reference_dt_s)` substeps of `dt / n`.
 
 use super::orifice::flow_sqrt;
-use super::servovalve::{LagDiscretisation, ValveParams};
+use super::valve::proportional::{LagDiscretisation, ValveParams};
 use super::simplified::{ambient_force_n, valve_params, Branch, PressureSolver};
 use super::{InitialState, Integrator, Params, Plant, PlantFaults, PlantInputs, PlantOutputs};
 

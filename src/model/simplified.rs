@@ -24,7 +24,7 @@
 //! The reference model exists for those.
 
 use super::orifice::{flow_sqrt, flow_sqrt_slope};
-use super::servovalve::{LagDiscretisation, ValveParams};
+use super::valve::proportional::{LagDiscretisation, ValveParams};
 use super::{
     sign0, FrictionCompensation, InitialState, Params, Plant, PlantFaults, PlantInputs,
     PlantOutputs,

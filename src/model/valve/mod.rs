@@ -1,0 +1,3 @@
+//! The valve stage: turns the actuator's command into metering-land openings.
+
+pub mod proportional;
