@@ -14,6 +14,7 @@ use super::server::{
     WatchdogSection,
 };
 use super::{ConfigError, ServerSettings};
+pub use crate::model::ValveKind;
 use crate::model::{FrictionCompensation, Integrator, Params, PumpCurve};
 
 /// A whole parameter file.
@@ -124,6 +125,8 @@ pub struct FrictionSection {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ValveSection {
+    /// The valve stage's kind ([`ValveKind`]; `"proportional"` when absent).
+    pub kind: Option<ValveKind>,
     /// Natural frequency, rad/s.
     pub wn_rad_s: f64,
     /// Damping ratio.
@@ -368,6 +371,7 @@ impl ConfigFile {
                 viscous_n_s_per_m,
                 coulomb_n,
                 static_n,
+                valve_kind: va.kind.unwrap_or_default(),
                 valve_wn_rad_s,
                 valve_zeta,
                 valve_i_max_ma,
@@ -421,6 +425,7 @@ impl ConfigFile {
                 static_n: p.static_n,
             },
             valve: ValveSection {
+                kind: Some(p.valve_kind),
                 wn_rad_s: p.valve_wn_rad_s,
                 zeta: p.valve_zeta,
                 i_max_ma: p.valve_i_max_ma,

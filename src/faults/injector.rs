@@ -2,30 +2,10 @@
 
 use super::rng::{gaussian, splitmix64};
 use super::schedule::{FaultEvent, FaultSchedule};
-use super::{FaultKind, PlantFault, SensorFault, SensorTarget};
+use super::{FaultKind, PlantFault, SensorFault};
+pub use crate::model::sensors::SensorReadings;
+use crate::model::sensors::{analog_reading, drift_offset, Backlash, CHANNELS};
 use crate::model::{PlantFaults, PlantOutputs};
-
-/// What the sensors report at the end of a tick (the controller's view of the plant).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct SensorReadings {
-    /// LVDT position, m.
-    pub position_m: f64,
-    /// Head-end pressure transducer, Pa absolute.
-    pub p_head_pa: f64,
-    /// Rod-end pressure transducer, Pa absolute.
-    pub p_rod_pa: f64,
-}
-
-impl SensorReadings {
-    /// The true values of `truth`, no fault applied.
-    pub fn truth(truth: &PlantOutputs) -> Self {
-        SensorReadings {
-            position_m: truth.position_m,
-            p_head_pa: truth.p_head_pa,
-            p_rod_pa: truth.p_rod_pa,
-        }
-    }
-}
 
 /// One event and its run-time state.
 #[derive(Debug, Clone, Copy)]
@@ -105,8 +85,8 @@ pub struct FaultInjector {
     sensor_mask: (Option<u64>, u64),
     tick_s: f64,
     seed: u64,
-    /// Backlash: the linkage output (the position the LVDT sees), when backlash is active.
-    backlash_out: Option<f64>,
+    /// Backlash: the linkage of the LVDT (its output is the position the LVDT sees).
+    backlash: Backlash,
     /// The old injector's mask, reported by a freshly swapped-in injector until it evaluates
     /// its first tick.
     carried_mask: Option<u64>,
@@ -160,7 +140,7 @@ impl FaultInjector {
             sensor_mask: (None, 0),
             tick_s,
             seed,
-            backlash_out: None,
+            backlash: Backlash::default(),
             carried_mask: None,
             swap_work: 0,
             last_tick: None,
@@ -287,8 +267,8 @@ impl FaultInjector {
     pub fn sensors(&mut self, tick: u64, truth: &PlantOutputs) -> SensorReadings {
         let x = self.backlash(tick, truth.position_m);
         let base = [x, truth.p_head_pa, truth.p_rod_pa];
-        let mut gain = [0.0f64; 3];
-        let mut offset = [0.0f64; 3];
+        let mut gain = [0.0f64; CHANNELS];
+        let mut offset = [0.0f64; CHANNELS];
         let mut bits = 0u64;
         for &i in &self.groups.analog {
             let s = &self.slots[i as usize];
@@ -304,15 +284,20 @@ impl FaultInjector {
             match k {
                 SensorFault::Bias => offset[c] += m,
                 SensorFault::GainError => gain[c] += m,
-                SensorFault::Drift => offset[c] += drift_offset(&s.ev, tick, self.tick_s),
+                SensorFault::Drift => {
+                    offset[c] += drift_offset(
+                        s.ev.magnitude,
+                        tick - s.ev.start_tick,
+                        s.ev.ramp_ticks,
+                        self.tick_s,
+                    )
+                }
                 SensorFault::Noise => offset[c] += m * gaussian(s.noise_key, tick),
                 SensorFault::StuckAt | SensorFault::DropOut => {}
             }
         }
-        let mut out = [0.0f64; 3];
-        for c in 0..3 {
-            out[c] = base[c] * (1.0 + gain[c]) + offset[c];
-        }
+        let mut out: [f64; CHANNELS] =
+            std::array::from_fn(|c| analog_reading(base[c], gain[c], offset[c]));
         let analog = out;
         for &i in &self.groups.stuck {
             let s = &mut self.slots[i as usize];
@@ -343,41 +328,19 @@ impl FaultInjector {
         self.sensor_mask = (Some(tick), bits);
         self.carried_mask = None;
         self.last_tick = Some(tick);
-        SensorReadings {
-            position_m: out[SensorTarget::Lvdt.index()],
-            p_head_pa: out[SensorTarget::PressureHead.index()],
-            p_rod_pa: out[SensorTarget::PressureRod.index()],
-        }
+        SensorReadings::from_channels(out)
     }
 
-    /// The backlash operator (play of total width `w`): the output stays put while the input
-    /// moves within `w/2` of it, and is dragged along at `w/2` behind it otherwise. It starts
-    /// centred on the true position at the first active tick and is released (output = truth)
-    /// when no backlash is active.
+    /// The LVDT linkage's output for the true position `x`: the play of every active backlash
+    /// event, summed, through [`Backlash`] (released when none is active).
     fn backlash(&mut self, tick: u64, x: f64) -> f64 {
-        let mut width = 0.0;
-        let mut any = false;
+        let mut width = None;
         for &i in &self.groups.backlash {
             if let Some(m) = self.slots[i as usize].ev.magnitude_at(tick) {
-                width += m;
-                any = true;
+                width = Some(width.unwrap_or(0.0) + m);
             }
         }
-        if !any {
-            self.backlash_out = None;
-            return x;
-        }
-        let half = 0.5 * width;
-        let y = self.backlash_out.unwrap_or(x);
-        let y = if x - y > half {
-            x - half
-        } else if y - x > half {
-            x + half
-        } else {
-            y
-        };
-        self.backlash_out = Some(y);
-        y
+        self.backlash.apply(width, x)
     }
 
     /// The bit mask of the faults active at the tick last evaluated by
@@ -409,8 +372,8 @@ impl FaultInjector {
     ///
     /// [`replaced_at_tick`]: FaultInjector::replaced_at_tick
     pub fn swap_in(&mut self, next: &mut FaultInjector) {
-        if next.backlash_out.is_none() {
-            next.backlash_out = self.backlash_out;
+        if next.backlash.is_released() {
+            next.backlash = self.backlash;
         }
         self.carry_holds_into(next);
         next.carried_mask = Some(self.active_mask());
@@ -473,19 +436,4 @@ impl FaultInjector {
     pub fn replaced_at_tick(&self) -> Option<u64> {
         self.replaced_at_tick
     }
-}
-
-/// Closed-form drift offset at `tick`: the integral of the (ramped) rate since the start.
-#[inline]
-fn drift_offset(ev: &FaultEvent, tick: u64, tick_s: f64) -> f64 {
-    let n = (tick - ev.start_tick) as f64;
-    let ramp = ev.ramp_ticks as f64;
-    let ticks = if ev.ramp_ticks == 0 {
-        n
-    } else if n <= ramp {
-        n * n / (2.0 * ramp)
-    } else {
-        n - 0.5 * ramp
-    };
-    ev.magnitude * tick_s * ticks
 }

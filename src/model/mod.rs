@@ -2,19 +2,62 @@
 //!
 //! Both models implement [`Plant`] and return the same [`PlantOutputs`], so every caller (the
 //! offline tools, the real-time loop, replay) drives them the same way.
+//!
+//! An actuator is composed of parts, one folder each, with small interfaces:
+//!
+//! ```text
+//! command -> valve stage -> flow number -> hydraulics -> force -> mechanics -> x, v -> sensors
+//!                                            <-- x, v (volumes, piston flow) --
+//! ```
+//!
+//! * [`valve`]: the valve stage, command to metering-land openings (a flow number); kinds
+//!   selected by `[valve] kind` ([`ValveKind`]): `proportional`.
+//! * [`hydraulics`]: the chambers; `algebraic` (pressures solved at the tick) or `stiff`
+//!   (chamber pressure ODEs at substeps).
+//! * [`mechanics`]: the rigid piston (mass, hybrid stick-slip friction, inelastic end stops,
+//!   external load).
+//! * [`sensors`]: the LVDT and the pressure transducers, and the sensor faults they suffer
+//!   (applied by [`crate::faults::FaultInjector`]).
+//!
+//! [`SimplifiedModel`] is the proportional valve, the algebraic hydraulics and the massless
+//! piston composed at the tick; [`ReferenceModel`] is the proportional valve, the stiff
+//! hydraulics and the rigid piston stepped as one ODE.
+//!
+//! How the parts couple: ONE ODE PER ACTUATOR, assembled from the parts. Each part with
+//! continuous state owns a fixed slice of one fixed-size state vector ([`ode::StateVec`]) and
+//! writes its own derivatives into it; one integrator (RK4, or forward Euler) steps the whole
+//! actuator. Hydraulics and mechanics are coupled both ways (pressure makes force; velocity
+//! and position make piston flow and chamber volume) on the time scale of the liquid spring,
+//! so splitting them across separately stepped components would lose accuracy or need an
+//! iteration; one vector keeps today's stiff model exactly (the same operations in the same
+//! order: `tests/model_parts_golden.rs` checks the bits) with no cost per substep. The valve
+//! lag is linear with a held command, so it is propagated exactly and reports its flow
+//! number at the integrator's stage times. Lines long enough to carry pressure waves (the
+//! method-of-characteristics lines of seed 000) are to join as transmission-line (TLM)
+//! components at the hydraulic ports: their physical delay decouples the two sides, so a line
+//! exchanges pressure and flow with this ODE once per substep without a global iteration.
+//!
+//! The remaining files: [`params`] (the typed parameters), [`orifice`] (the shared orifice
+//! law), [`ode`] (the state vector and integrator steps), [`validity`] (bounds checks),
+//! [`simplified`] and [`reference`] (the two assemblies).
 
+pub mod hydraulics;
+pub mod mechanics;
+pub mod ode;
 pub mod orifice;
 pub mod params;
 pub mod reference;
-pub mod valve;
+pub mod sensors;
 pub mod simplified;
 pub mod validity;
+pub mod valve;
 
 pub use params::{FrictionCompensation, Integrator, Params, PumpCurve};
 pub use reference::ReferenceModel;
-pub use valve::proportional::{LagDiscretisation, ValveParams};
 pub use simplified::SimplifiedModel;
 pub use validity::{ModelInvalid, StateVar, ValidityCheck};
+pub use valve::proportional::{LagDiscretisation, ValveParams};
+pub use valve::{ValveKind, ValveStage};
 
 use serde::{Deserialize, Serialize};
 

@@ -103,6 +103,9 @@ pub struct Params {
     pub coulomb_n: f64,
     /// Breakaway (static) friction, N.
     pub static_n: f64,
+    /// The valve stage's kind (`[valve] kind`; `proportional` when absent).
+    #[serde(default)]
+    pub valve_kind: super::ValveKind,
     /// Servovalve natural frequency wn, rad/s.
     pub valve_wn_rad_s: f64,
     /// Servovalve damping ratio zeta.

@@ -1,3 +1,133 @@
 //! The valve stage: turns the actuator's command into metering-land openings.
+//!
+//! Interface (what the hydraulics sees): a signed flow number `Fn`, m^3/s/sqrt(Pa), of the two
+//! metering lands, `Q = Fn * flow_sqrt(dp)` across each ([`super::orifice`]). `Fn > 0` opens
+//! supply to head and rod to return (extend), `Fn < 0` the reverse, `0` closes both. The
+//! stage owns its own state (for [`proportional`], the current lag) and advances it over one
+//! step of the caller's integrator with the command held; it reports `Fn` at the times the
+//! integrator evaluates the hydraulics (the step's start for forward Euler, start, middle and
+//! end for RK4, the end for the simplified model's tick).
+//!
+//! Kinds: [`ValveKind`] names them in the configuration (`[valve] kind = "..."`, default
+//! `"proportional"`), [`ValveStage`] holds one. Adding a kind touches only this folder (a
+//! file for the kind, a variant in [`ValveKind`] and in [`ValveStage`] with its match arms)
+//! and the docs (docs/configuration.md "Actuator parts"): the models, the engine, IPC, the
+//! recorder and replay hold a [`ValveStage`] and never match on the kind.
 
 pub mod proportional;
+
+use serde::{Deserialize, Serialize};
+
+use self::proportional::ProportionalValve;
+use super::{Params, PlantFaults};
+
+/// A kind of valve stage, as named by `[valve] kind` in a parameter file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ValveKind {
+    /// Proportional servovalve: second-order current lag, dead band, saturation, null bias,
+    /// flow number ([`proportional`]).
+    #[default]
+    Proportional,
+}
+
+impl ValveKind {
+    /// Every kind, in the order of their configuration names.
+    pub const ALL: [ValveKind; 1] = [ValveKind::Proportional];
+
+    /// The name used in configuration files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ValveKind::Proportional => "proportional",
+        }
+    }
+}
+
+/// One valve stage of any kind, stepped in place by the models.
+#[derive(Debug, Clone)]
+pub enum ValveStage {
+    /// A proportional servovalve.
+    Proportional(ProportionalValve),
+}
+
+impl ValveStage {
+    /// The stage of `p.valve_kind` at rest, discretised for steps of `h_s`.
+    pub fn new(p: &Params, h_s: f64) -> Self {
+        match p.valve_kind {
+            ValveKind::Proportional => ValveStage::Proportional(ProportionalValve::new(p, h_s)),
+        }
+    }
+
+    /// Its kind.
+    pub fn kind(&self) -> ValveKind {
+        match self {
+            ValveStage::Proportional(_) => ValveKind::Proportional,
+        }
+    }
+
+    /// Prepares the stage for steps of `h_s` (does nothing if it has that step).
+    #[inline(always)]
+    pub fn set_step(&mut self, h_s: f64) {
+        match self {
+            ValveStage::Proportional(v) => v.set_step(h_s),
+        }
+    }
+
+    /// Back to rest (closed, no lagged current).
+    pub fn reset(&mut self) {
+        match self {
+            ValveStage::Proportional(v) => v.reset(),
+        }
+    }
+
+    /// The command as the stage sees it for a step (faults applied), mA: reported as
+    /// `PlantOutputs::current_cmd_ma`.
+    #[inline(always)]
+    pub fn command_ma(&self, current_ma: f64, faults: &PlantFaults) -> f64 {
+        match self {
+            ValveStage::Proportional(v) => v.command_ma(current_ma, faults),
+        }
+    }
+
+    /// The stage's internal current (the lagged current), mA: reported as
+    /// `PlantOutputs::lagged_current_ma`.
+    #[inline(always)]
+    pub fn lagged_current_ma(&self) -> f64 {
+        match self {
+            ValveStage::Proportional(v) => v.lagged_current_ma(),
+        }
+    }
+
+    /// The flow number now, m^3/s/sqrt(Pa).
+    #[inline(always)]
+    pub fn flow_number(&self, faults: &PlantFaults) -> f64 {
+        match self {
+            ValveStage::Proportional(v) => v.flow_number(faults.valve_gain_factor),
+        }
+    }
+
+    /// One step with the command `cmd` (from [`ValveStage::command_ma`]) held; the flow number
+    /// at its end.
+    #[inline(always)]
+    pub fn advance(&mut self, cmd: f64, faults: &PlantFaults) -> f64 {
+        match self {
+            ValveStage::Proportional(v) => v.advance(cmd, faults.valve_gain_factor),
+        }
+    }
+
+    /// One step with `cmd` held; the flow numbers at its start, middle and end.
+    #[inline(always)]
+    pub fn advance_with_midpoint(&mut self, cmd: f64, faults: &PlantFaults) -> [f64; 3] {
+        match self {
+            ValveStage::Proportional(v) => v.advance_with_midpoint(cmd, faults.valve_gain_factor),
+        }
+    }
+
+    /// One step with `cmd` held; the flow number at its start.
+    #[inline(always)]
+    pub fn advance_from_start(&mut self, cmd: f64, faults: &PlantFaults) -> f64 {
+        match self {
+            ValveStage::Proportional(v) => v.advance_from_start(cmd, faults.valve_gain_factor),
+        }
+    }
+}

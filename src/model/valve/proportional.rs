@@ -1,8 +1,18 @@
-//! Servovalve: second-order current lag, dead band, saturation, null bias and flow number.
+//! The proportional valve stage (`[valve] kind = "proportional"`, Bimal et al., seed 002):
+//! second-order current lag, dead band, saturation, null bias and flow number.
 //!
 //! The lag `Il(s)/Ic(s) = wn^2 / (s^2 + 2 zeta wn s + wn^2)` is discretised exactly for a
 //! zero-order-hold input: `x[k+1] = Phi x[k] + Gamma u[k]` with `Phi = exp(A h)` computed in
-//! closed form once per step size (no forward Euler: `wn*h` is 0.63 at 1 ms).
+//! closed form once per step size (no forward Euler: `wn*h` is 0.63 at 1 ms). Two
+//! discretisations are kept, at the step `h` and at `h/2`: the simplified model uses the first
+//! at the tick, the reference model's RK4 stages see the exact lagged current at `t`, `t + h/2`
+//! and `t + h` from both.
+//!
+//! The lagged current `Il` passes the dead band and the saturation and sets the flow number
+//! `Fn = fn_per_ma * gain * I_eff` of both (critically lapped, matched) metering lands: `Fn > 0`
+//! opens supply to head and rod to return, `Fn < 0` the reverse.
+
+use super::super::{Params, PlantFaults};
 
 /// Static valve parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -91,6 +101,119 @@ impl ValveParams {
     #[inline(always)]
     pub fn flow_number(&self, lagged_ma: f64, gain_factor: f64) -> f64 {
         self.fn_per_ma * gain_factor * self.effective_current_ma(lagged_ma)
+    }
+}
+
+impl ValveParams {
+    /// The valve part of the parameters.
+    pub fn of(p: &Params) -> Self {
+        ValveParams {
+            wn_rad_s: p.valve_wn_rad_s,
+            zeta: p.valve_zeta,
+            i_max_ma: p.valve_i_max_ma,
+            deadband_ma: p.valve_deadband_ma,
+            fn_per_ma: p.valve_fn_per_ma,
+            null_bias_ma: p.valve_null_bias_ma,
+        }
+    }
+}
+
+/// The proportional valve stage: its parameters, the lag discretised at the step and at half
+/// the step, and the lag state `[Il, dIl/dt]`.
+#[derive(Debug, Clone)]
+pub struct ProportionalValve {
+    params: ValveParams,
+    full: LagDiscretisation,
+    half: LagDiscretisation,
+    x: [f64; 2],
+}
+
+impl ProportionalValve {
+    /// The stage at rest (zero lagged current), discretised for steps of `h_s`.
+    pub fn new(p: &Params, h_s: f64) -> Self {
+        let params = ValveParams::of(p);
+        ProportionalValve {
+            params,
+            full: LagDiscretisation::new(params.wn_rad_s, params.zeta, h_s),
+            half: LagDiscretisation::new(params.wn_rad_s, params.zeta, 0.5 * h_s),
+            x: [0.0; 2],
+        }
+    }
+
+    /// The static parameters.
+    pub fn params(&self) -> &ValveParams {
+        &self.params
+    }
+
+    /// Re-discretises the lag for steps of `h_s` if that is not the step it has.
+    #[inline]
+    pub fn set_step(&mut self, h_s: f64) {
+        if h_s.to_bits() != self.full.h_s.to_bits() {
+            self.full = LagDiscretisation::new(self.params.wn_rad_s, self.params.zeta, h_s);
+            self.half = LagDiscretisation::new(self.params.wn_rad_s, self.params.zeta, 0.5 * h_s);
+        }
+    }
+
+    /// The step the lag is discretised for, s.
+    pub fn step_s(&self) -> f64 {
+        self.full.h_s
+    }
+
+    /// Zero lagged current.
+    pub fn reset(&mut self) {
+        self.x = [0.0; 2];
+    }
+
+    /// The current fed to the lag, mA: the command plus the configured and the faulted null
+    /// bias.
+    #[inline(always)]
+    pub fn command_ma(&self, current_ma: f64, faults: &PlantFaults) -> f64 {
+        current_ma + self.params.null_bias_ma + faults.extra_null_bias_ma
+    }
+
+    /// The lagged current `Il`, mA.
+    #[inline(always)]
+    pub fn lagged_current_ma(&self) -> f64 {
+        self.x[0]
+    }
+
+    /// The flow number of the lagged current now, m^3/s/sqrt(Pa).
+    #[inline(always)]
+    pub fn flow_number(&self, gain_factor: f64) -> f64 {
+        self.params.flow_number(self.x[0], gain_factor)
+    }
+
+    /// Advances the lag one step with `ic_ma` held; returns the flow number at the step's
+    /// end.
+    #[inline(always)]
+    pub fn advance(&mut self, ic_ma: f64, gain_factor: f64) -> f64 {
+        self.x = self.full.advance(self.x, ic_ma);
+        self.flow_number(gain_factor)
+    }
+
+    /// Advances the lag one step with `ic_ma` held; returns the flow numbers at the step's
+    /// start, middle and end (the RK4 stage times).
+    #[inline(always)]
+    pub fn advance_with_midpoint(&mut self, ic_ma: f64, gain_factor: f64) -> [f64; 3] {
+        let x_full = self.full.advance(self.x, ic_ma);
+        let x_half = self.half.advance(self.x, ic_ma);
+        let v = &self.params;
+        let out = [
+            v.flow_number(self.x[0], gain_factor),
+            v.flow_number(x_half[0], gain_factor),
+            v.flow_number(x_full[0], gain_factor),
+        ];
+        self.x = x_full;
+        out
+    }
+
+    /// Advances the lag one step with `ic_ma` held; returns the flow number at the step's
+    /// start (forward Euler's only stage).
+    #[inline(always)]
+    pub fn advance_from_start(&mut self, ic_ma: f64, gain_factor: f64) -> f64 {
+        let fn0 = self.flow_number(gain_factor);
+        self.x = self.full.advance(self.x, ic_ma);
+        fn0
     }
 }
 

@@ -1,0 +1,410 @@
+//! Algebraic chamber pressures at the tick (`algebraic`): Bimal et al.'s simplified form.
+//!
+//! Compressibility is neglected, so the chamber pressures follow algebraically from the supply
+//! and return pressures and the load. With `r = AH/AR` and the valve branch's constant `K`
+//! (`K1 = Ps + r^2 PL` extending, `K2 = r^2 Ps + PL` retracting):
+//!
+//! ```text
+//! [ 1   r^2 ] [PH]   [K]
+//! [ AH  -AR ] [PR] = [L]        (Eq. 22, 23)
+//! ```
+//!
+//! The inverse of the constant matrix is computed once in [`PressureSolver::new`]; each tick
+//! does one 2x2 matrix-vector product. The piston speed comes from the adaptive velocity gain
+//! `flow_sqrt(dP)/AH` recomputed from the solved pressures (Eq. 24, 25): with no fluid
+//! compliance the hydraulics set the piston's velocity, and the mechanics
+//! ([`crate::model::mechanics`]) only supply the load and stop the piston at the ends.
+//!
+//! `L` is the effective load the mechanics hand over: the external load, the ambient
+//! pressure's force on the rod's cross-section `p_amb (AH - AR)` (pressures are absolute) and,
+//! by default, the previous tick's friction. A load that would pull a chamber below
+//! `pressure_floor_pa` leaves that chamber at the floor (cavitation,
+//! [`PressureSolver::apply_floor`]); the other carries the load and its valve land meters the
+//! speed.
+
+use super::super::orifice::{flow_sqrt, flow_sqrt_slope};
+use super::super::{Params, PlantFaults};
+
+/// The valve branch the pressures are solved on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Branch {
+    /// `Fn > 0`: supply to head, rod to return.
+    Extend,
+    /// `Fn < 0`: supply to rod, head to return.
+    Retract,
+}
+
+/// A cylinder chamber.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Chamber {
+    /// The head end (area `AH`).
+    Head,
+    /// The rod end (annulus area `AR`).
+    Rod,
+}
+
+/// The precomputed algebraic pressure relation: everything that does not change per tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PressureSolver {
+    /// Area ratio squared, `(AH/AR)^2`.
+    pub r2: f64,
+    /// Inverse of `[[1, r^2], [AH, -AR]]`, row major.
+    pub inverse: [[f64; 2]; 2],
+    area_head_m2: f64,
+    area_rod_m2: f64,
+}
+
+impl PressureSolver {
+    /// Inverts the constant matrix of Eq. 22 once.
+    pub fn new(area_head_m2: f64, area_rod_m2: f64) -> Self {
+        let r = area_head_m2 / area_rod_m2;
+        let r2 = r * r;
+        // det([[1, r2], [AH, -AR]]) = -AR - r2*AH
+        let det = -area_rod_m2 - r2 * area_head_m2;
+        let inverse = [
+            [-area_rod_m2 / det, -r2 / det],
+            [-area_head_m2 / det, 1.0 / det],
+        ];
+        PressureSolver {
+            r2,
+            inverse,
+            area_head_m2,
+            area_rod_m2,
+        }
+    }
+
+    /// The branch constant K: `Ps + r^2 PL` extending, `r^2 Ps + PL` retracting.
+    #[inline(always)]
+    pub fn k(&self, branch: Branch, supply_pa: f64, return_pa: f64) -> f64 {
+        match branch {
+            Branch::Extend => supply_pa + self.r2 * return_pa,
+            Branch::Retract => self.r2 * supply_pa + return_pa,
+        }
+    }
+
+    /// Head and rod pressures `(PH, PR)` from the branch, the pressures and the load.
+    #[inline(always)]
+    pub fn solve(&self, branch: Branch, supply_pa: f64, return_pa: f64, load_n: f64) -> (f64, f64) {
+        let k = self.k(branch, supply_pa, return_pa);
+        (
+            self.inverse[0][0] * k + self.inverse[0][1] * load_n,
+            self.inverse[1][0] * k + self.inverse[1][1] * load_n,
+        )
+    }
+
+    /// Applies the pressure floor to a solved pair `(PH, PR)` for the load `load_n` (the load
+    /// the pair was solved for, ambient force on the rod included), keeping the force balance
+    /// `PH AH - PR AR = L`: a chamber solved below `floor_pa` is held at the floor (it
+    /// cavitates) and the other chamber carries the load alone. Returns the pressures and the
+    /// chamber at the floor, if any.
+    ///
+    /// With `p_floor <= PL < Ps` at most one chamber can be below the floor while the other
+    /// carries a finite load; if the load asks for both (a floor above the solved pressures on
+    /// both sides), both are held at the floor.
+    #[inline(always)]
+    pub fn apply_floor(
+        &self,
+        p_head_pa: f64,
+        p_rod_pa: f64,
+        load_n: f64,
+        floor_pa: f64,
+    ) -> (f64, f64, Option<Chamber>) {
+        let (ah, ar) = (self.area_head_m2, self.area_rod_m2);
+        if p_head_pa < floor_pa {
+            let pr = ((ah * floor_pa - load_n) / ar).max(floor_pa);
+            (floor_pa, pr, Some(Chamber::Head))
+        } else if p_rod_pa < floor_pa {
+            let ph = ((ar * floor_pa + load_n) / ah).max(floor_pa);
+            (ph, floor_pa, Some(Chamber::Rod))
+        } else {
+            (p_head_pa, p_rod_pa, None)
+        }
+    }
+
+    /// Residuals of the two relations for measured pressures: `PH + r^2 PR - K` (Pa) and
+    /// `PH AH - PR AR - L` (N). The first is zero for a healthy plant in steady motion; the
+    /// second is then the friction plus the ambient force on the rod, `p_amb (AH - AR)`.
+    pub fn residuals(
+        &self,
+        branch: Branch,
+        supply_pa: f64,
+        return_pa: f64,
+        load_n: f64,
+        p_head_pa: f64,
+        p_rod_pa: f64,
+    ) -> (f64, f64) {
+        (
+            p_head_pa + self.r2 * p_rod_pa - self.k(branch, supply_pa, return_pa),
+            p_head_pa * self.area_head_m2 - p_rod_pa * self.area_rod_m2 - load_n,
+        )
+    }
+}
+
+/// Newton iterations of the leakage-corrected pressure solve (fixed, for determinism).
+const LEAK_NEWTON_ITERATIONS: usize = 8;
+
+/// The algebraic hydraulics of one actuator: the precomputed pressure relation, the leakage
+/// and orifice constants, and the valve branch last solved on (its only state).
+#[derive(Debug, Clone)]
+pub struct AlgebraicHydraulics {
+    solver: PressureSolver,
+    area_head_m2: f64,
+    area_rod_m2: f64,
+    p_tr_pa: f64,
+    ambient_pa: f64,
+    floor_pa: f64,
+    leak_internal_m3_s_pa: f64,
+    leak_external_m3_s_pa: f64,
+    leakage: bool,
+    branch: Branch,
+}
+
+/// What the algebraic solve of one tick gives, before the mechanics move the piston.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AlgebraicSolution {
+    /// Head pressure, Pa.
+    pub p_head_pa: f64,
+    /// Rod pressure, Pa.
+    pub p_rod_pa: f64,
+    /// The chamber held at the pressure floor, if any.
+    pub floored: Option<Chamber>,
+    /// Valve flow into the head end, m^3/s.
+    pub q_valve_head_m3_s: f64,
+    /// Valve flow out of the rod end, m^3/s.
+    pub q_valve_rod_m3_s: f64,
+    /// Cross-piston leakage, m^3/s.
+    pub q_leak_internal_m3_s: f64,
+    /// External leakage of the head end, m^3/s.
+    pub q_leak_head_m3_s: f64,
+    /// External leakage of the rod end, m^3/s.
+    pub q_leak_rod_m3_s: f64,
+    /// Piston velocity the flows allow, m/s.
+    pub velocity_m_s: f64,
+}
+
+/// The chamber side of a tick after the mechanics: pressures, port flows and the floor flag.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AlgebraicPorts {
+    /// Head pressure, Pa.
+    pub p_head_pa: f64,
+    /// Rod pressure, Pa.
+    pub p_rod_pa: f64,
+    /// Flow into the head end, m^3/s.
+    pub q_head_m3_s: f64,
+    /// Flow out of the rod end, m^3/s.
+    pub q_rod_m3_s: f64,
+    /// A chamber is at the pressure floor.
+    pub at_floor: bool,
+}
+
+impl AlgebraicHydraulics {
+    /// Precomputes the pressure relation of `p`; the branch starts at [`Branch::Extend`].
+    pub fn new(p: &Params) -> Self {
+        AlgebraicHydraulics {
+            solver: PressureSolver::new(p.area_head_m2, p.area_rod_m2),
+            area_head_m2: p.area_head_m2,
+            area_rod_m2: p.area_rod_m2,
+            p_tr_pa: p.valve_p_tr_pa,
+            ambient_pa: p.ambient_pa,
+            floor_pa: p.pressure_floor_pa,
+            leak_internal_m3_s_pa: p.leak_internal_m3_s_pa,
+            leak_external_m3_s_pa: p.leak_external_m3_s_pa,
+            leakage: p.simplified_leakage,
+            branch: Branch::Extend,
+        }
+    }
+
+    /// The precomputed pressure relation.
+    pub fn solver(&self) -> &PressureSolver {
+        &self.solver
+    }
+
+    /// The branch currently solved on.
+    pub fn branch(&self) -> Branch {
+        self.branch
+    }
+
+    /// Back to the extending branch.
+    pub fn reset(&mut self) {
+        self.branch = Branch::Extend;
+    }
+
+    /// The pressures at zero velocity on the extending branch for the effective load
+    /// `load_eff_n`, the floor applied: the default initial pressures of both models.
+    pub fn rest_pressures(
+        &self,
+        supply_pa: f64,
+        return_pa: f64,
+        load_eff_n: f64,
+    ) -> (f64, f64, Option<Chamber>) {
+        let (ph, pr) = self
+            .solver
+            .solve(Branch::Extend, supply_pa, return_pa, load_eff_n);
+        self.solver.apply_floor(ph, pr, load_eff_n, self.floor_pa)
+    }
+
+    /// Solves one tick: the branch from the sign of `fnum`, the pressures for the effective
+    /// load (with leakage if configured and present), the floor, the valve and leakage flows
+    /// and the velocity they allow.
+    #[inline(always)]
+    pub fn solve(
+        &mut self,
+        fnum: f64,
+        ps: f64,
+        pl: f64,
+        load_eff: f64,
+        f: &PlantFaults,
+    ) -> AlgebraicSolution {
+        if fnum > 0.0 {
+            self.branch = Branch::Extend;
+        } else if fnum < 0.0 {
+            self.branch = Branch::Retract;
+        }
+        let (mut ph, mut pr) = self.solver.solve(self.branch, ps, pl, load_eff);
+
+        let c_il = self.leak_internal_m3_s_pa + f.extra_leak_internal_m3_s_pa;
+        let c_el = self.leak_external_m3_s_pa + f.extra_leak_external_m3_s_pa;
+        let leaky = self.leakage && (c_il != 0.0 || c_el != 0.0);
+        if leaky && fnum != 0.0 {
+            (ph, pr) = self.solve_with_leakage(fnum, ps, pl, load_eff, c_il, c_el, ph);
+        }
+        // An aiding load beyond what the fluid can hold: the chamber it pulls on cavitates at
+        // the floor, the other chamber carries the load, and the speed is set by the valve
+        // land of the chamber that still holds pressure (meter-out), as in the stiff model.
+        let floored;
+        (ph, pr, floored) = self.solver.apply_floor(ph, pr, load_eff, self.floor_pa);
+
+        let (ah, ar, ptr) = (self.area_head_m2, self.area_rod_m2, self.p_tr_pa);
+        let q_valve_head = match self.branch {
+            _ if fnum == 0.0 => 0.0,
+            Branch::Extend => fnum * flow_sqrt(ps - ph, ptr),
+            Branch::Retract => fnum * flow_sqrt(ph - pl, ptr),
+        };
+        let (q_il, q_el_head, q_el_rod) = if leaky {
+            (
+                c_il * (ph - pr),
+                c_el * (ph - self.ambient_pa),
+                c_el * (pr - self.ambient_pa),
+            )
+        } else {
+            (0.0, 0.0, 0.0)
+        };
+        let q_valve_rod = match self.branch {
+            _ if fnum == 0.0 => 0.0,
+            Branch::Extend => fnum * flow_sqrt(pr - pl, ptr),
+            Branch::Retract => fnum * flow_sqrt(ps - pr, ptr),
+        };
+        let va = if fnum == 0.0 {
+            0.0
+        } else if floored == Some(Chamber::Head) {
+            // rod continuity: valve outflow = AR*Va + Qil - Qel_rod
+            (q_valve_rod - q_il + q_el_rod) / ar
+        } else {
+            (q_valve_head - q_il - q_el_head) / ah
+        };
+        AlgebraicSolution {
+            p_head_pa: ph,
+            p_rod_pa: pr,
+            floored,
+            q_valve_head_m3_s: q_valve_head,
+            q_valve_rod_m3_s: q_valve_rod,
+            q_leak_internal_m3_s: q_il,
+            q_leak_head_m3_s: q_el_head,
+            q_leak_rod_m3_s: q_el_rod,
+            velocity_m_s: va,
+        }
+    }
+
+    /// The ports after the mechanics moved the piston at `velocity_m_s`: a piston driven into
+    /// a stop (`stopped`) dead-heads the valve branch (supply on one side, return on the
+    /// other, no flow); a cavitating rod end passes what its land gives; otherwise the rod
+    /// flow follows from continuity.
+    #[inline(always)]
+    pub fn ports(
+        &self,
+        sol: &AlgebraicSolution,
+        velocity_m_s: f64,
+        stopped: bool,
+        ps: f64,
+        pl: f64,
+    ) -> AlgebraicPorts {
+        if stopped {
+            let (ph, pr) = match self.branch {
+                Branch::Extend => (ps, pl),
+                Branch::Retract => (pl, ps),
+            };
+            return AlgebraicPorts {
+                p_head_pa: ph,
+                p_rod_pa: pr,
+                q_head_m3_s: 0.0,
+                q_rod_m3_s: 0.0,
+                at_floor: false,
+            };
+        }
+        let q_rod = if sol.floored == Some(Chamber::Rod) {
+            // the rod end cavitates: its land passes what the valve gives, not AR*Va
+            sol.q_valve_rod_m3_s
+        } else {
+            self.area_rod_m2 * velocity_m_s + sol.q_leak_internal_m3_s - sol.q_leak_rod_m3_s
+        };
+        AlgebraicPorts {
+            p_head_pa: sol.p_head_pa,
+            p_rod_pa: sol.p_rod_pa,
+            q_head_m3_s: sol.q_valve_head_m3_s,
+            q_rod_m3_s: q_rod,
+            at_floor: sol.floored.is_some(),
+        }
+    }
+
+    /// Solves the pressures with leakage: a fixed number of Newton steps on PH from the
+    /// leak-free solution, with PR from the force balance. Returns `(PH, PR)`.
+    #[allow(clippy::too_many_arguments)]
+    fn solve_with_leakage(
+        &self,
+        fnum: f64,
+        ps: f64,
+        pl: f64,
+        load: f64,
+        c_il: f64,
+        c_el: f64,
+        ph0: f64,
+    ) -> (f64, f64) {
+        let (ah, ar, ptr, pa) = (
+            self.area_head_m2,
+            self.area_rod_m2,
+            self.p_tr_pa,
+            self.ambient_pa,
+        );
+        let a = ah / ar;
+        let mut ph = ph0;
+        for _ in 0..LEAK_NEWTON_ITERATIONS {
+            let pr = (ah * ph - load) / ar;
+            let (qh, dqh, qr, dqr) = match self.branch {
+                Branch::Extend => (
+                    fnum * flow_sqrt(ps - ph, ptr),
+                    -fnum * flow_sqrt_slope(ps - ph, ptr),
+                    fnum * flow_sqrt(pr - pl, ptr),
+                    a * fnum * flow_sqrt_slope(pr - pl, ptr),
+                ),
+                Branch::Retract => (
+                    fnum * flow_sqrt(ph - pl, ptr),
+                    fnum * flow_sqrt_slope(ph - pl, ptr),
+                    fnum * flow_sqrt(ps - pr, ptr),
+                    -a * fnum * flow_sqrt_slope(ps - pr, ptr),
+                ),
+            };
+            let qil = c_il * (ph - pr);
+            let va = (qh - qil - c_el * (ph - pa)) / ah;
+            // rod continuity: valve outflow = AR*Va + Qil - Qel_rod
+            let g = qr - (ar * va + qil - c_el * (pr - pa));
+            let dqil = c_il * (1.0 - a);
+            let dva = (dqh - dqil - c_el) / ah;
+            let dg = dqr - (ar * dva + dqil - c_el * a);
+            if dg == 0.0 || !dg.is_finite() {
+                break;
+            }
+            ph -= g / dg;
+        }
+        (ph, (ah * ph - load) / ar)
+    }
+}
