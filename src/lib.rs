@@ -3,7 +3,8 @@
 //!
 //! The module list is the architecture map (one entry each; `tests/module_docs.rs` checks that
 //! every module is here):
-//! * [`model`]: the two plant models (pure, deterministic, allocation-free `step`).
+//! * [`model`]: the two plant models, composed of parts (valve stage, hydraulics, mechanics,
+//!   sensors; pure, deterministic, allocation-free `step`).
 //! * [`config`]: strict loading and validation of `hil-config/*.toml`.
 //! * [`faults`]: fault schedules and the per-tick fault injector (plant and sensor faults).
 //! * [`rt`]: the only code with deadlines: clock, real-time set-up, tick engine and loop.
