@@ -10,7 +10,7 @@ use ehas_hil::faults::SensorTarget;
 use ehas_hil::model::hydraulics::algebraic::{AlgebraicHydraulics, Branch, Chamber};
 use ehas_hil::model::hydraulics::stiff::StiffHydraulics;
 use ehas_hil::model::mechanics::rigid_piston::{Mode, RigidPiston};
-use ehas_hil::model::ode::{StateVec, PH, PR, STATE_LEN, VA, XA};
+use ehas_hil::model::ode::{StateVec, PH, VA, XA};
 use ehas_hil::model::orifice::flow_sqrt;
 use ehas_hil::model::sensors::{
     analog_reading, Backlash, SensorReadings, LVDT, PRESSURE_HEAD, PRESSURE_ROD,
@@ -145,11 +145,9 @@ fn valve_stage_bias_dead_band_saturation_and_gain() {
 /// One forward-Euler step of the piston alone under the hydraulic force `force_n`.
 fn piston_step(piston: &mut RigidPiston, s: &mut StateVec, force_n: f64, load_n: f64, h: f64) {
     let k = piston.step(load_n, &PlantFaults::default());
-    let mut d = [0.0; STATE_LEN];
-    k.derivatives(s, force_n, piston.mode(), &mut d);
-    for i in [VA, XA] {
-        s[i] += h * d[i];
-    }
+    let (dva, dxa) = k.derivatives(s, force_n, piston.mode());
+    s[VA] += h * dva;
+    s[XA] += h * dxa;
     piston.events(&k, s, |_| force_n);
 }
 
@@ -206,15 +204,10 @@ fn piston_breaks_away_at_the_static_friction() {
     // sliding: the acceleration of the force balance
     let v = 0.01;
     let s: StateVec = [0.0, 0.0, v, x0];
-    let mut d = [0.0; STATE_LEN];
-    k.derivatives(&s, f, Mode::Sliding(1.0), &mut d);
+    let (dva, dxa) = k.derivatives(&s, f, Mode::Sliding(1.0));
     let want = (f - k.load - p.viscous_n_s_per_m * v - p.coulomb_n) / p.mass_kg;
-    assert!(
-        (d[VA] - want).abs() <= 1e-12 * want.abs(),
-        "{} vs {want}",
-        d[VA]
-    );
-    assert_eq!(d[XA], v);
+    assert!((dva - want).abs() <= 1e-12 * want.abs(), "{dva} vs {want}");
+    assert_eq!(dxa, v);
 }
 
 /// A large scripted force drives the piston into the extend stop: it ends exactly at the
@@ -354,26 +347,25 @@ fn stiff_chamber_pressures_follow_the_flows() {
     let vh = p.area_head_m2 * x + p.pipe_volume_m3;
     let vr = p.area_rod_m2 * (p.stroke_m - x) + p.pipe_volume_m3;
     let kb = p.bulk_modulus_pa;
-    let mut d = [0.0; STATE_LEN];
-    let force = hyd.derivatives(&[ph, pr, 0.0, x], 0.0, &mut d);
-    assert_eq!((d[PH], d[PR]), (0.0, 0.0));
+    let (dph, dpr, force) = hyd.derivatives(&[ph, pr, 0.0, x], 0.0);
+    assert_eq!((dph, dpr), (0.0, 0.0));
     assert_eq!(force, ph * p.area_head_m2 - pr * p.area_rod_m2);
     let v = 0.05;
-    hyd.derivatives(&[ph, pr, v, x], 0.0, &mut d);
-    assert!((d[PH] + kb / vh * p.area_head_m2 * v).abs() <= 1e-12 * d[PH].abs());
-    assert!((d[PR] - kb / vr * p.area_rod_m2 * v).abs() <= 1e-12 * d[PR].abs());
+    let (dph, dpr, _) = hyd.derivatives(&[ph, pr, v, x], 0.0);
+    assert!((dph + kb / vh * p.area_head_m2 * v).abs() <= 1e-12 * dph.abs());
+    assert!((dpr - kb / vr * p.area_rod_m2 * v).abs() <= 1e-12 * dpr.abs());
     let fnum = p.valve_fn_per_ma * 5.0;
-    hyd.derivatives(&[ph, pr, 0.0, x], fnum, &mut d);
+    let (dph, dpr, _) = hyd.derivatives(&[ph, pr, 0.0, x], fnum);
     let (qh, qr) = hyd.valve_flows(fnum, ph, pr);
     assert!(qh > 0.0 && qr > 0.0);
-    assert!((d[PH] - kb / vh * qh).abs() <= 1e-12 * d[PH].abs());
-    assert!((d[PR] + kb / vr * qr).abs() <= 1e-12 * d[PR].abs());
+    assert!((dph - kb / vh * qh).abs() <= 1e-12 * dph.abs());
+    assert!((dpr + kb / vr * qr).abs() <= 1e-12 * dpr.abs());
     // at the floor a chamber does not fall further
     let mut s: StateVec = [p.pressure_floor_pa - 10.0, pr, 0.0, x];
     assert!(hyd.clamp_to_floor(&mut s));
     assert_eq!(s[PH], p.pressure_floor_pa);
-    hyd.derivatives(&s, -fnum, &mut d);
-    assert!(d[PH] >= 0.0);
+    let (dph, _, _) = hyd.derivatives(&s, -fnum);
+    assert!(dph >= 0.0);
 }
 
 // ---------------------------------------------------------------------------------------
@@ -423,8 +415,20 @@ fn valve_kind_in_the_configuration() {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/gt-fuel.toml"),
     )
     .unwrap();
-    let bad = src.replacen("[valve]\n", "[valve]\nkind = \"flapper_nozzle\"\n", 1);
-    assert_ne!(bad, src);
+    // the file without the key: the default kind, the same parameters
+    let without: String = src
+        .lines()
+        .filter(|l| !l.trim_start().starts_with("kind ="))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let absent = dir.join("no-kind.toml");
+    std::fs::write(&absent, &without).unwrap();
+    let cfg_absent = HilConfig::load(&absent, &[]).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(cfg_absent.params.valve_kind, ValveKind::Proportional);
+    assert_eq!(cfg_absent.params, cfg.params);
+    // an unknown kind
+    let bad = without.replacen("[valve]\n", "[valve]\nkind = \"flapper_nozzle\"\n", 1);
+    assert_ne!(bad, without);
     let path = dir.join("bad-kind.toml");
     std::fs::write(&path, bad).unwrap();
     let err = HilConfig::load(&path, &[])

@@ -31,6 +31,7 @@ use super::valve::ValveStage;
 use super::{InitialState, Integrator, Params, Plant, PlantFaults, PlantInputs, PlantOutputs};
 
 /// The right-hand side of one step: the parts' constants with the step's inputs and faults.
+/// Each part gives the derivatives of its own slice of the state vector.
 #[derive(Debug, Clone, Copy)]
 struct Rhs {
     hydraulics: StiffStep,
@@ -42,9 +43,10 @@ impl Rhs {
     /// piston writes its own from that force.
     #[inline(always)]
     fn deriv(&self, s: &StateVec, fnum: f64, mode: Mode) -> StateVec {
+        let (dph, dpr, force_n) = self.hydraulics.derivatives(s, fnum);
+        let (dva, dxa) = self.piston.derivatives(s, force_n, mode);
         let mut d = [0.0; STATE_LEN];
-        let force_n = self.hydraulics.derivatives(s, fnum, &mut d);
-        self.piston.derivatives(s, force_n, mode, &mut d);
+        (d[PH], d[PR], d[VA], d[XA]) = (dph, dpr, dva, dxa);
         d
     }
 }

@@ -121,45 +121,46 @@ impl StiffStep {
         s[PH] * self.ah - s[PR] * self.ar
     }
 
-    /// Writes `dPH/dt` and `dPR/dt` into `d` for the state `s` and the valve's flow number;
-    /// returns the hydraulic force of the pressures acting (the floor where a chamber is at
-    /// or below it), N.
+    /// `(dPH/dt, dPR/dt, force)` for the state `s` and the valve's flow number: the
+    /// derivatives of this part's slice, and the hydraulic force of the pressures acting (the
+    /// floor where a chamber is at or below it), N.
     #[inline(always)]
-    pub fn derivatives(&self, s: &StateVec, fnum: f64, d: &mut StateVec) -> f64 {
+    pub fn derivatives(&self, s: &StateVec, fnum: f64) -> (f64, f64, f64) {
         if s[PH] > self.floor && s[PR] > self.floor {
-            self.derivatives_at(s, s[PH], s[PR], fnum, d)
+            self.derivatives_at(s, s[PH], s[PR], fnum)
         } else {
-            self.derivatives_floored(s, fnum, d)
+            self.derivatives_floored(s, fnum)
         }
     }
 
     /// [`StiffStep::derivatives`] with a chamber at or below the floor.
     #[cold]
     #[inline(never)]
-    fn derivatives_floored(&self, s: &StateVec, fnum: f64, d: &mut StateVec) -> f64 {
-        let f = self.derivatives_at(s, s[PH].max(self.floor), s[PR].max(self.floor), fnum, d);
-        if s[PH] <= self.floor && d[PH] < 0.0 {
-            d[PH] = 0.0;
+    fn derivatives_floored(&self, s: &StateVec, fnum: f64) -> (f64, f64, f64) {
+        let (mut dph, mut dpr, f) =
+            self.derivatives_at(s, s[PH].max(self.floor), s[PR].max(self.floor), fnum);
+        if s[PH] <= self.floor && dph < 0.0 {
+            dph = 0.0;
         }
-        if s[PR] <= self.floor && d[PR] < 0.0 {
-            d[PR] = 0.0;
+        if s[PR] <= self.floor && dpr < 0.0 {
+            dpr = 0.0;
         }
-        f
+        (dph, dpr, f)
     }
 
     /// The pressure derivatives with the chamber pressures `ph`, `pr` acting (the state's,
-    /// or the floor), Pa; returns their force on the piston.
+    /// or the floor), Pa, and their force on the piston.
     #[inline(always)]
-    fn derivatives_at(&self, s: &StateVec, ph: f64, pr: f64, fnum: f64, d: &mut StateVec) -> f64 {
+    fn derivatives_at(&self, s: &StateVec, ph: f64, pr: f64, fnum: f64) -> (f64, f64, f64) {
         let x = s[XA].clamp(0.0, self.xmax);
         let va = s[VA];
         let vh = self.ah * x + self.vpw;
         let vr = self.ar * (self.xmax - x) + self.vpw;
         let (qh, qr) = self.valve_flows(fnum, ph, pr);
         let qil = self.c_il * (ph - pr);
-        d[PH] = self.kb / vh * (qh - self.ah * va - qil - self.c_el * (ph - self.pamb));
-        d[PR] = self.kb / vr * (self.ar * va - qr + qil - self.c_el * (pr - self.pamb));
-        ph * self.ah - pr * self.ar
+        let dph = self.kb / vh * (qh - self.ah * va - qil - self.c_el * (ph - self.pamb));
+        let dpr = self.kb / vr * (self.ar * va - qr + qil - self.c_el * (pr - self.pamb));
+        (dph, dpr, ph * self.ah - pr * self.ar)
     }
 
     /// Holds a chamber below the floor at the floor (after a step); returns whether a chamber

@@ -214,16 +214,16 @@ impl RigidPiston {
 }
 
 impl PistonStep {
-    /// Writes `dVa/dt` and `dXa/dt` into `d` for the state `s`, the hydraulic force
-    /// `force_n` and the friction mode held over the step.
+    /// `(dVa/dt, dXa/dt)`, the derivatives of this part's slice, for the state `s`, the
+    /// hydraulic force `force_n` and the friction mode held over the step.
     #[inline(always)]
-    pub fn derivatives(&self, s: &StateVec, force_n: f64, mode: Mode, d: &mut StateVec) {
-        (d[VA], d[XA]) = match mode {
+    pub fn derivatives(&self, s: &StateVec, force_n: f64, mode: Mode) -> (f64, f64) {
+        match mode {
             Mode::Stuck => (0.0, 0.0),
             Mode::Sliding(dir) => {
                 let f = force_n - self.load - self.b * s[VA];
                 ((f - self.fc * dir) * self.inv_m, s[VA])
             }
-        };
+        }
     }
 }
