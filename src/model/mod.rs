@@ -25,7 +25,7 @@
 //!
 //! How the parts couple: ONE ODE PER ACTUATOR, assembled from the parts. Each part with
 //! continuous state owns a fixed slice of one fixed-size state vector ([`ode::StateVec`]) and
-//! writes its own derivatives into it; one integrator (RK4, or forward Euler) steps the whole
+//! gives the derivatives of that slice; one integrator (RK4, or forward Euler) steps the whole
 //! actuator. Hydraulics and mechanics are coupled both ways (pressure makes force; velocity
 //! and position make piston flow and chamber volume) on the time scale of the liquid spring,
 //! so splitting them across separately stepped components would lose accuracy or need an

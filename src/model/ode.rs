@@ -1,7 +1,7 @@
 //! The state vector of one actuator's ODE, assembled from its parts, and the fixed-step
 //! integrators that step it whole.
 //!
-//! Each part owns a fixed slice of [`StateVec`] and writes its own derivatives into it: the
+//! Each part owns a fixed slice of [`StateVec`] and gives the derivatives of that slice: the
 //! stiff hydraulics the chamber pressures ([`PH`], [`PR`]), the mechanics the piston velocity
 //! and position ([`VA`], [`XA`]). A part reads the other parts' slices where they couple (the
 //! hydraulics read `Va` and `Xa` for the piston flow and the chamber volumes; the mechanics

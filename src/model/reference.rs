@@ -4,8 +4,8 @@
 //! default).
 //!
 //! States: the two valve lag states, `PH`, `PR`, `Va`, `Xa` (Eq. 7-14). The hydraulics and
-//! the piston each own a slice of the fixed-size [`StateVec`] and write their derivatives into
-//! it; one integrator steps the whole (see [`super::ode`] and the coupling note in
+//! the piston each own a slice of the fixed-size [`StateVec`] and give the derivatives of
+//! their slice; one integrator steps the whole (see [`super::ode`] and the coupling note in
 //! [`super`]).
 //!
 //! * Integrator: classic RK4 by default, forward Euler selectable (the paper's Simulink form).
@@ -39,8 +39,8 @@ struct Rhs {
 }
 
 impl Rhs {
-    /// The whole actuator's derivatives: the hydraulics write theirs and give the force, the
-    /// piston writes its own from that force.
+    /// The whole actuator's derivatives: the hydraulics give theirs and the force, the piston
+    /// its own from that force.
     #[inline(always)]
     fn deriv(&self, s: &StateVec, fnum: f64, mode: Mode) -> StateVec {
         let (dph, dpr, force_n) = self.hydraulics.derivatives(s, fnum);
