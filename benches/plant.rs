@@ -47,7 +47,7 @@ fn stepper<'a>(plant: &'a mut dyn Plant, inp: PlantInputs, dt: f64) -> impl FnMu
 
 fn bench(c: &mut Criterion) {
     let cfg = cfg();
-    let p = &cfg.params;
+    let p = &cfg.first().params;
     let inp = PlantInputs {
         current_ma: 5.0,
         load_n: 0.0,

@@ -37,7 +37,8 @@
 
 use crate::model::simplified::{Branch, PressureSolver};
 use crate::model::Params;
-use crate::wire::{Feedback, FB_AT_EXTEND_STOP, FB_AT_RETRACT_STOP, FB_CAVITATION};
+use crate::wire::v1::Feedback;
+use crate::wire::{FB_AT_EXTEND_STOP, FB_AT_RETRACT_STOP, FB_CAVITATION};
 
 /// Thresholds, persistence and gating of the [`Detector`].
 #[derive(Debug, Clone, Copy, PartialEq)]

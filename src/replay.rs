@@ -4,13 +4,14 @@
 use std::time::Duration;
 
 use crate::config::{ConfigError, HilConfig};
-use crate::faults::{FaultInjector, FaultSchedule};
+use crate::faults::{FaultInjectors, FaultSchedule};
 use crate::ipc::FeedbackSink;
 use crate::record::{RecordError, Recording};
 use crate::rt::clock::{monotonic_ns, sleep_until_ns};
 use crate::rt::engine::{Engine, PlantMode};
 use crate::telemetry::tick::{RxKind, TickRecord};
-use crate::wire::{self, Feedback};
+use crate::wire::v1::Feedback;
+use crate::wire::{self};
 
 /// Replay errors.
 #[derive(Debug, thiserror::Error)]
@@ -150,11 +151,7 @@ pub fn resimulate(
     let recorded_faults = if h.faults_toml.trim().is_empty() {
         FaultSchedule::empty()
     } else {
-        FaultSchedule::from_toml_str(
-            "<recorded fault schedule>",
-            &h.faults_toml,
-            cfg.params.tick_s,
-        )?
+        FaultSchedule::from_toml_str("<recorded fault schedule>", &h.faults_toml, cfg.tick_s())?
     };
     let schedule = opts.faults.clone().unwrap_or(recorded_faults);
     let mut engine = Engine::with_faults(&cfg, mode, &schedule);
@@ -198,20 +195,24 @@ pub fn resimulate(
                 FaultSchedule::from_toml_str(
                     &format!("<fault change at tick {at}>"),
                     &toml,
-                    cfg.params.tick_s,
+                    cfg.tick_s(),
                 )?
             };
-            let mut next = FaultInjector::new(&sched, cfg.params.tick_s);
+            // shim until format 2 (helper D): a format-1 recording is one actuator
+            let mut next = FaultInjectors::new(&sched, &cfg.actuator_names(), cfg.tick_s());
             engine.swap_faults(&mut next);
         }
         if opts.realtime {
             sleep_until_ns(start + (k + 1) * tick_ns);
         }
-        let cmd = (r.rx != RxKind::None).then_some(r.command_rx);
+        // shim until format 2 (helper D): the v1 command goes in as a one-entry sample, and
+        // actuator 0's entry comes back as the v1 feedback
+        let cmd = (r.rx != RxKind::None).then(|| r.command_rx.to_frame());
         engine.deadline_misses = r.feedback.deadline_misses;
         let overrun = r.feedback.status & wire::FB_OVERRUN != 0;
         let out = engine.tick(cmd.as_ref(), overrun);
-        let mut fb = out.feedback;
+        let mut fb = Feedback::from_frame(&out.feedback.header, &out.feedback.entries[0]);
+        let applied = out.actuators[0].inputs;
         fb.publish_time_ns = r.feedback.publish_time_ns;
         if let Some((field, a, b)) = feedback_diff(&r.feedback, &fb) {
             if report.identical {
@@ -235,7 +236,7 @@ pub fn resimulate(
             .max((fb.p_rod_pa - r.feedback.p_rod_pa).abs());
         report.ticks += 1;
         let mut nr = r;
-        nr.applied = out.inputs;
+        nr.applied = applied;
         nr.feedback = fb;
         nr.fault_swap = false;
         on_tick(&nr);
@@ -287,6 +288,10 @@ pub fn playback(
     let h = rec.header().clone();
     let cfg = HilConfig::from_text("<recorded configuration>", &h.config_toml, &opts.sets)?;
     let mut io = crate::ipc::iox::IoxPlant::create(&cfg, false)?;
+    // clients resolve actuators from the description, as they do on a live plant
+    let mode = mode_of(&h.plant_mode).unwrap_or(crate::rt::engine::PlantMode::Simplified);
+    let description = Engine::new(&cfg, mode).description();
+    let status = crate::ipc::iox::IoxStatusPublisher::create(&cfg, &description)?;
     let acks = match opts.pace {
         Pace::Lockstep(_) => Some(crate::ipc::iox::AckSubscriber::create(&cfg)?),
         _ => None,
@@ -316,12 +321,20 @@ pub fn playback(
             }
             Pace::Unpaced | Pace::Lockstep(_) => {}
         }
+        // shim until format 2 (helper D): the v1 feedback goes out as a one-entry frame
         let mut fb = r.feedback;
         if opts.mark {
             fb.status |= wire::FB_PLAYBACK;
         }
         fb.publish_time_ns = monotonic_ns();
-        io.publish(&fb)?;
+        let (header, entry) = fb.to_frame();
+        let mut frame = wire::FeedbackFrame {
+            header,
+            ..wire::FeedbackFrame::default()
+        };
+        frame.entries[0] = entry;
+        status.serve_late_subscribers();
+        io.publish(&frame)?;
         n += 1;
         if let (Pace::Lockstep(timeout), Some(a)) = (opts.pace, acks.as_ref()) {
             if !a.wait_for(fb.tick, timeout)? {

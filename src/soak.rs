@@ -91,6 +91,25 @@ pub struct ControllerReport {
     pub final_position_m: f64,
     /// Wall-clock duration, s.
     pub wall_s: f64,
+    /// Per actuator (the fields above are over every actuator; the final values the first
+    /// actuator's).
+    #[serde(default)]
+    pub actuators: Vec<ActuatorTracking>,
+}
+
+/// One actuator's tracking, in the controller's report.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ActuatorTracking {
+    /// The actuator's name.
+    pub name: String,
+    /// RMS tracking error, m.
+    pub tracking_rms_m: f64,
+    /// Largest tracking error, m.
+    pub tracking_max_m: f64,
+    /// The last reference, m.
+    pub final_reference_m: f64,
+    /// The last measured position, m.
+    pub final_position_m: f64,
 }
 
 /// The soak report (also written as `soak.json`).
@@ -794,6 +813,7 @@ mod tests {
             final_reference_m: 0.01,
             final_position_m: 0.01,
             wall_s: 1.0,
+            actuators: Vec::new(),
         }
     }
 

@@ -395,13 +395,13 @@ pub fn validate_all(
         on_start(i, n, &file, &chosen);
         let thresholds = sc.thresholds.with_overrides(overrides);
         let run = |kind: ModelKind| {
-            let mut plant = AnyPlant::new(kind, &cfg.params);
+            let mut plant = AnyPlant::new(kind, &cfg.first().params);
             scenario::run(&mut plant, kind, kind.as_str(), &cfg, &sc, &mut |_, _| {}).map_err(|e| {
                 format!(
                     "{e} (t = {} s; simulation.integrator = {}, reference_dt_s = {})",
-                    (e.tick + 1) as f64 * cfg.params.tick_s,
-                    cfg.params.integrator.as_str(),
-                    cfg.params.reference_dt_s
+                    (e.tick + 1) as f64 * cfg.first().params.tick_s,
+                    cfg.first().params.integrator.as_str(),
+                    cfg.first().params.reference_dt_s
                 )
             })
         };

@@ -13,7 +13,7 @@ use ehas_hil::ipc::{CommandSource, MAX_COMMANDS_PER_TICK};
 use ehas_hil::rt::engine::{Engine, PlantMode};
 use ehas_hil::rt::looper::{RtLoop, SharedCounters};
 use ehas_hil::telemetry::HistSet;
-use ehas_hil::wire::{Command, ABI_VERSION};
+use ehas_hil::wire::CommandFrame as Command;
 
 #[path = "support/loop_rig.rs"]
 mod loop_rig;
@@ -24,13 +24,12 @@ fn config(prefix: &str) -> HilConfig {
 }
 
 fn cmd(seq: u64, send_time_ns: u64, current_ma: f64) -> Command {
-    Command {
-        version: ABI_VERSION,
-        sequence: seq,
-        send_time_ns,
-        current_ma,
-        ..Command::default()
-    }
+    let mut c = Command::default();
+    c.header.count = 1;
+    c.header.sequence = seq;
+    c.header.send_time_ns = send_time_ns;
+    c.entries[0].current_ma = current_ma;
+    c
 }
 
 /// Drains until both publishers' samples have been taken (they are delivered at send, but the
@@ -42,7 +41,7 @@ fn take_both(plant: &mut IoxPlant) -> (Option<Command>, u32) {
         let (c, n) = plant.take_newest().expect("receive");
         total += n;
         if let Some(c) = c {
-            if newest.is_none_or(|b| ehas_hil::ipc::supersedes(&c, &b)) {
+            if newest.is_none_or(|b| ehas_hil::ipc::supersedes(&c.header, &b.header)) {
                 newest = Some(c);
             }
         }
@@ -83,7 +82,7 @@ fn the_newest_command_by_send_time_wins_whichever_publisher_sent_it() {
         assert_eq!(n, 2, "{name}");
         let got = got.expect("a command");
         assert_eq!(
-            (got.sequence, got.current_ma),
+            (got.header.sequence, got.entries[0].current_ma),
             (20, 2.0),
             "{name}: the later send time wins, not the publisher visited last"
         );
@@ -135,7 +134,7 @@ fn the_plant_takes_no_more_than_its_limit_per_tick_and_the_rest_waits() {
 
 fn newest_of(a: Option<Command>, b: Option<Command>) -> Option<Command> {
     match (a, b) {
-        (Some(a), Some(b)) => Some(if ehas_hil::ipc::supersedes(&b, &a) {
+        (Some(a), Some(b)) => Some(if ehas_hil::ipc::supersedes(&b.header, &a.header) {
             b
         } else {
             a
@@ -173,7 +172,7 @@ fn a_controller_flooding_the_command_service_cannot_stall_the_tick() {
         go_rx.recv().expect("go");
         let mut engine = Engine::new(&cfg_rt, PlantMode::Simplified);
         let (mut ch, mut ends) = loop_rig::channels(10_000);
-        let rec_rx = &mut ends.records;
+        let rec_rx = &mut ends;
         let settings = loop_rig::settings(1_000_000, 1000);
         let counters = SharedCounters::default();
         let stop = AtomicBool::new(false);

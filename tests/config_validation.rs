@@ -167,7 +167,12 @@ fn every_file_under_hil_config_loads() {
                 let cfg = HilConfig::load(path, &[]).unwrap();
                 let again = write_temp("roundtrip.toml", &cfg.to_toml());
                 let cfg2 = HilConfig::load(&again, &[]).unwrap_or_else(|e| panic!("{e}"));
-                assert_eq!(cfg.params, cfg2.params, "{}", rel.display());
+                assert_eq!(
+                    cfg.actuators[0].params,
+                    cfg2.actuators[0].params,
+                    "{}",
+                    rel.display()
+                );
                 assert_eq!(cfg.server, cfg2.server, "{}", rel.display());
                 n_params += 1;
             }
@@ -176,20 +181,31 @@ fn every_file_under_hil_config_loads() {
                 Scenario::load(path, &gt).unwrap_or_else(|e| panic!("{e}"));
                 for cfg in &sets {
                     let name = path.file_name().unwrap().to_string_lossy();
-                    if name.starts_with("rudder") && cfg.params.name.starts_with("rudder") {
+                    if name.starts_with("rudder")
+                        && cfg.actuators[0].params.name.starts_with("rudder")
+                    {
                         Scenario::load(path, cfg).unwrap_or_else(|e| panic!("{e}"));
                     }
                 }
                 n_scenarios += 1;
             }
+            (2, "rigs", "toml") => {
+                // rigs: every actuator's set loads, and the self-contained text round-trips
+                let cfg = HilConfig::load(path, &[]).unwrap_or_else(|e| panic!("{e}"));
+                assert!(cfg.actuators.len() > 1, "{}", rel.display());
+                let again = HilConfig::from_text("roundtrip", &cfg.to_toml(), &[])
+                    .unwrap_or_else(|e| panic!("{e}"));
+                assert_eq!(cfg.actuators, again.actuators, "{}", rel.display());
+                assert_eq!(cfg.server, again.server, "{}", rel.display());
+            }
             (2, "faults", "toml") => {
                 // fault schedules (tests/faults.rs runs them; here: they load and round-trip)
-                let s = ehas_hil::faults::FaultSchedule::load(path, gt.params.tick_s)
+                let s = ehas_hil::faults::FaultSchedule::load(path, gt.tick_s())
                     .unwrap_or_else(|e| panic!("{e}"));
                 let again = ehas_hil::faults::FaultSchedule::from_toml_str(
                     "roundtrip.toml",
                     &s.to_toml(),
-                    gt.params.tick_s,
+                    gt.tick_s(),
                 )
                 .unwrap_or_else(|e| panic!("{e}"));
                 assert_eq!(s, again, "{}", rel.display());
@@ -397,7 +413,7 @@ fn bad_set_arguments() {
     // and a good --set is applied
     let sets = vec!["valve.zeta=0.5".to_string()];
     let cfg = HilConfig::load(&gt, &sets).unwrap();
-    assert_eq!(cfg.params.valve_zeta, 0.5);
+    assert_eq!(cfg.actuators[0].params.valve_zeta, 0.5);
 }
 
 #[test]
@@ -467,7 +483,11 @@ fn resolved(
     f64,
     &ehas_hil::config::ServerSettings,
 ) {
-    (&c.params, c.initial_position_m, &c.server)
+    (
+        &c.actuators[0].params,
+        c.actuators[0].initial_position_m,
+        &c.server,
+    )
 }
 
 /// Writes `cfg.to_toml()` to a file beside an iceoryx2.toml and loads it again.

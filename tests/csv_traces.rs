@@ -23,7 +23,7 @@ fn times(csv: &str) -> Vec<String> {
 fn a_simulated_trace_prints_each_tick_time_as_written() {
     let cfg = HilConfig::load(Path::new("hil-config/gt-fuel.toml"), &[]).unwrap();
     let sc = Scenario::load(Path::new("hil-config/scenarios/open-step.toml"), &cfg).unwrap();
-    let mut plant = SimplifiedModel::new(&cfg.params);
+    let mut plant = SimplifiedModel::new(&cfg.actuators[0].params);
     let trace = scenario::run(
         &mut plant,
         ModelKind::Simplified,

@@ -5,7 +5,12 @@ use std::path::Path;
 use ehas_hil::config::HilConfig;
 use ehas_hil::faults::FaultSchedule;
 use ehas_hil::rt::engine::{Engine, PlantMode, Received, Rejection};
-use ehas_hil::wire::{self, Command, ABI_VERSION};
+use ehas_hil::wire::v1::{Command, ABI_VERSION};
+use ehas_hil::wire::{self};
+
+#[path = "support/one_actuator.rs"]
+mod one_actuator;
+use one_actuator::OneActuator;
 
 fn cfg(sets: &[&str]) -> HilConfig {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
@@ -26,7 +31,7 @@ fn cmd(seq: u64, i: f64) -> Command {
 fn before_the_first_command_the_valve_is_null_and_the_watchdog_unarmed() {
     let mut e = Engine::new(&cfg(&[]), PlantMode::Simplified);
     for _ in 0..200 {
-        let o = e.tick(None, false);
+        let o = e.tick1(None, false);
         assert_eq!(o.inputs.current_ma, 0.0);
         assert_ne!(o.feedback.status & wire::FB_NO_COMMAND_YET, 0);
         assert_eq!(o.feedback.status & wire::FB_STALE_COMMAND, 0);
@@ -50,10 +55,10 @@ fn watchdog_counts_plant_ticks_and_applies_each_action() {
         sets.extend(extra);
         let mut e = Engine::new(&cfg(&sets), PlantMode::Simplified);
         assert_eq!(e.watchdog_timeout_ticks(), 10);
-        let o = e.tick(Some(&cmd(1, 4.0)), false);
+        let o = e.tick1(Some(&cmd(1, 4.0)), false);
         assert_eq!(o.received, Received::Applied);
         for k in 1..10 {
-            let o = e.tick(None, false);
+            let o = e.tick1(None, false);
             assert_eq!(
                 o.feedback.status & wire::FB_STALE_COMMAND,
                 0,
@@ -61,7 +66,7 @@ fn watchdog_counts_plant_ticks_and_applies_each_action() {
             );
             assert_eq!(o.inputs.current_ma, 4.0);
         }
-        let o = e.tick(None, false);
+        let o = e.tick1(None, false);
         assert_ne!(
             o.feedback.status & wire::FB_STALE_COMMAND,
             0,
@@ -71,7 +76,7 @@ fn watchdog_counts_plant_ticks_and_applies_each_action() {
         assert_eq!(o.feedback.current_applied_ma, expect);
         assert_eq!(e.counters().watchdog_trips, 1);
         // recovery
-        let o = e.tick(Some(&cmd(2, 1.0)), false);
+        let o = e.tick1(Some(&cmd(2, 1.0)), false);
         assert_eq!(o.feedback.status & wire::FB_STALE_COMMAND, 0);
         assert_eq!(o.inputs.current_ma, 1.0);
         assert_eq!(o.feedback.command_sequence, 2);
@@ -88,7 +93,7 @@ fn every_invalid_command_is_rejected_with_its_reason() {
         ]),
         PlantMode::Simplified,
     );
-    e.tick(Some(&cmd(1, 2.0)), false);
+    e.tick1(Some(&cmd(1, 2.0)), false);
     let mut v = cmd(2, 1.0);
     v.version = 2;
     let mut f = cmd(3, 1.0);
@@ -118,7 +123,7 @@ fn every_invalid_command_is_rejected_with_its_reason() {
         (ret, Rejection::Pressure),
     ];
     for (i, (c, why)) in cases.iter().enumerate() {
-        let o = e.tick(Some(c), false);
+        let o = e.tick1(Some(c), false);
         assert_eq!(o.received, Received::Rejected(*why), "case {i}");
         assert_ne!(o.feedback.status & wire::FB_COMMAND_REJECTED, 0);
         assert_eq!(o.feedback.command_sequence, 1, "never applied");
@@ -136,7 +141,7 @@ fn pressure_overrides_reach_the_plant() {
     c.flags = wire::CMD_SUPPLY_OVERRIDE | wire::CMD_RETURN_OVERRIDE;
     c.supply_pa = 5.0e6;
     c.return_pa = 0.5e6;
-    let o = e.tick(Some(&c), false);
+    let o = e.tick1(Some(&c), false);
     assert_eq!((o.inputs.supply_pa, o.inputs.return_pa), (5.0e6, 0.5e6));
     assert_eq!((o.feedback.supply_pa, o.feedback.return_pa), (5.0e6, 0.5e6));
 }
@@ -145,13 +150,13 @@ fn pressure_overrides_reach_the_plant() {
 fn sensor_faults_change_the_feedback_not_the_truth_and_set_the_mask() {
     let c = cfg(&[]);
     let text = "[[fault]]\nkind = \"bias\"\ntarget = \"lvdt\"\nat_tick = 5\nmagnitude = 0.001\n";
-    let sched = FaultSchedule::from_toml_str("inline", text, c.params.tick_s).expect("schedule");
+    let sched = FaultSchedule::from_toml_str("inline", text, c.tick_s()).expect("schedule");
     let mut healthy = Engine::new(&c, PlantMode::Simplified);
     let mut faulty = Engine::with_faults(&c, PlantMode::Simplified, &sched);
     for k in 0..20u64 {
         let cm = (k == 0).then(|| cmd(1, 2.0));
-        let a = healthy.tick(cm.as_ref(), false);
-        let b = faulty.tick(cm.as_ref(), false);
+        let a = healthy.tick1(cm.as_ref(), false);
+        let b = faulty.tick1(cm.as_ref(), false);
         assert_eq!(a.truth, b.truth, "the plant itself is unchanged");
         if k < 5 {
             assert_eq!(b.feedback.fault_mask, 0);
@@ -170,7 +175,7 @@ fn shadow_mode_steps_both_models_on_the_same_inputs() {
     let mut last = None;
     for k in 0..100 {
         let c = (k == 0).then(|| cmd(1, 5.0));
-        let o = e.tick(c.as_ref(), false);
+        let o = e.tick1(c.as_ref(), false);
         last = o.shadow;
         assert_eq!(o.shadow.map(|s| s.tick), Some(k));
     }
@@ -178,7 +183,7 @@ fn shadow_mode_steps_both_models_on_the_same_inputs() {
     assert!(s.reference_position_m > 0.025 && s.simplified_position_m > 0.025);
     assert!(s.position_diff_m.abs() < 2e-4, "{s:?}");
     assert!(Engine::new(&cfg(&[]), PlantMode::Simplified)
-        .tick(None, false)
+        .tick1(None, false)
         .shadow
         .is_none());
 }
@@ -186,12 +191,12 @@ fn shadow_mode_steps_both_models_on_the_same_inputs() {
 #[test]
 fn a_return_pressure_override_of_zero_or_negative_zero_is_rejected() {
     let mut e = Engine::new(&cfg(&[]), PlantMode::Simplified);
-    e.tick(Some(&cmd(1, 2.0)), false);
+    e.tick1(Some(&cmd(1, 2.0)), false);
     for (i, pa) in [0.0, -0.0, -1.0].into_iter().enumerate() {
         let mut c = cmd(2 + i as u64, 1.0);
         c.flags = wire::CMD_RETURN_OVERRIDE;
         c.return_pa = pa;
-        let o = e.tick(Some(&c), false);
+        let o = e.tick1(Some(&c), false);
         assert_eq!(
             o.received,
             Received::Rejected(Rejection::Pressure),
@@ -204,7 +209,7 @@ fn a_return_pressure_override_of_zero_or_negative_zero_is_rejected() {
     let mut c = cmd(9, 1.0);
     c.flags = wire::CMD_RETURN_OVERRIDE;
     c.return_pa = 1.0;
-    let o = e.tick(Some(&c), false);
+    let o = e.tick1(Some(&c), false);
     assert_eq!(o.received, Received::Applied);
     assert_eq!(o.inputs.return_pa, 1.0);
 }
@@ -221,7 +226,7 @@ fn an_aiding_load_beyond_the_floor_sets_the_cavitation_flag_in_either_model() {
                 // a command every tick, so the watchdog never nulls the valve
                 let mut c = cmd(k + 1, 5.0);
                 c.load_n = load;
-                let o = e.tick(Some(&c), false);
+                let o = e.tick1(Some(&c), false);
                 let cav = o.feedback.status & wire::FB_CAVITATION != 0;
                 assert_eq!(cav, o.truth.at_pressure_floor);
                 flagged += cav as u32;

@@ -14,7 +14,9 @@ const MODELS: [ModelKind; 2] = [ModelKind::Simplified, ModelKind::Reference];
 fn params() -> Params {
     HilConfig::load(Path::new("hil-config/gt-fuel.toml"), &[])
         .expect("gt-fuel loads")
+        .actuators[0]
         .params
+        .clone()
 }
 
 fn inputs(p: &Params, current_ma: f64, load_n: f64) -> PlantInputs {

@@ -12,7 +12,13 @@ use ehas_hil::faults::{FaultEvent, FaultKind, FaultSchedule, PlantFault};
 use ehas_hil::fdl::{DetectedFault, Detection, Detector, FdlSettings};
 use ehas_hil::rt::engine::{Engine, PlantMode};
 use ehas_hil::scenario::{Drive, PiController, Scenario};
-use ehas_hil::wire::{Command, Feedback, ABI_VERSION, CMD_RETURN_OVERRIDE, CMD_SUPPLY_OVERRIDE};
+use ehas_hil::wire::v1::{
+    Command, Feedback, ABI_VERSION, CMD_RETURN_OVERRIDE, CMD_SUPPLY_OVERRIDE,
+};
+
+#[path = "support/one_actuator.rs"]
+mod one_actuator;
+use one_actuator::OneActuator;
 
 const MODES: [PlantMode; 2] = [PlantMode::Simplified, PlantMode::Reference];
 
@@ -47,11 +53,11 @@ fn drive(
     max_s: f64,
 ) -> Run {
     let mut cfg = cfg.clone();
-    cfg.initial_position_m = sc.initial.position_m;
-    let dt = cfg.params.tick_s;
+    cfg.actuators[0].initial_position_m = sc.initial.position_m;
+    let dt = cfg.tick_s();
     let n = sc.ticks(dt).min((max_s / dt).round() as u64);
     let mut e = Engine::with_faults(&cfg, mode, faults);
-    let mut pi = PiController::for_drive(&sc.drive, cfg.params.valve_i_max_ma);
+    let mut pi = PiController::for_drive(&sc.drive, cfg.actuators[0].params.valve_i_max_ma);
     let mut pos = sc.initial.position_m;
     let mut run = Run {
         feedback: Vec::with_capacity(n as usize),
@@ -77,7 +83,7 @@ fn drive(
             supply_pa: env.supply_pa,
             return_pa: env.return_pa,
         };
-        let o = e.tick(Some(&cmd), false);
+        let o = e.tick1(Some(&cmd), false);
         pos = o.feedback.position_m;
         run.feedback.push(o.feedback);
         run.expected_supply.push(env.supply_pa);
@@ -86,7 +92,7 @@ fn drive(
 }
 
 fn detect(cfg: &HilConfig, settings: FdlSettings, run: &Run) -> Vec<Detection> {
-    let mut d = Detector::new(&cfg.params, settings, cfg.params.tick_s);
+    let mut d = Detector::new(&cfg.actuators[0].params, settings, cfg.tick_s());
     for (fb, ps) in run.feedback.iter().zip(&run.expected_supply) {
         d.set_expected_supply_pa(*ps);
         d.update(fb);
@@ -97,7 +103,7 @@ fn detect(cfg: &HilConfig, settings: FdlSettings, run: &Run) -> Vec<Detection> {
 fn load_schedule(cfg: &HilConfig, name: &str) -> FaultSchedule {
     FaultSchedule::load(
         Path::new(&format!("hil-config/faults/{name}.toml")),
-        cfg.params.tick_s,
+        cfg.tick_s(),
     )
     .expect("schedule loads")
 }
@@ -148,7 +154,11 @@ fn healthy_runs_of_every_scenario_are_never_flagged() {
             );
             // with only the nominal supply to compare against, a pump run-down is a supply
             // loss (it is one, seen from the actuator), but never a leak
-            let mut det = Detector::new(&cfg.params, FdlSettings::default(), cfg.params.tick_s);
+            let mut det = Detector::new(
+                &cfg.actuators[0].params,
+                FdlSettings::default(),
+                cfg.tick_s(),
+            );
             for fb in &run.feedback {
                 det.update(fb);
             }
@@ -288,7 +298,7 @@ fn supply_drop_is_a_supply_loss_not_a_leak() {
             let d = detect(&cfg, s, &run);
             assert_eq!(d.len(), 1, "{name} {}: {d:?}", mode.as_str());
             assert_eq!(d[0].kind, DetectedFault::SupplyLoss);
-            let pers = (s.persistence_s / cfg.params.tick_s).round() as u64;
+            let pers = (s.persistence_s / cfg.tick_s()).round() as u64;
             assert!(
                 d[0].tick >= first_violation + pers && d[0].tick <= first_violation + pers + 2,
                 "{name} {}: detected at {} (threshold crossed about {first_violation})",
@@ -315,7 +325,11 @@ fn the_residual_uses_the_measured_supply_so_a_supply_drop_does_not_move_it() {
     )
     .expect("valid");
     let run = drive(&cfg, PlantMode::Simplified, &sc, &drop, 1.0);
-    let d = Detector::new(&cfg.params, FdlSettings::default(), cfg.params.tick_s);
+    let d = Detector::new(
+        &cfg.actuators[0].params,
+        FdlSettings::default(),
+        cfg.tick_s(),
+    );
     let mut judged = 0;
     for fb in &run.feedback[100..] {
         if let Some(j) = d.judge(fb) {
@@ -342,7 +356,11 @@ impl Lcg {
 }
 
 fn feed<'a>(cfg: &HilConfig, samples: impl Iterator<Item = &'a Feedback>) -> Vec<Detection> {
-    let mut d = Detector::new(&cfg.params, FdlSettings::default(), cfg.params.tick_s);
+    let mut d = Detector::new(
+        &cfg.actuators[0].params,
+        FdlSettings::default(),
+        cfg.tick_s(),
+    );
     for fb in samples {
         d.update(fb);
     }
@@ -415,7 +433,11 @@ fn same_samples_same_detections_and_gaps_move_the_tick_by_at_most_the_gap() {
                 "{name}: burst inside the run"
             );
             // repeated and stale samples are ignored
-            let mut d = Detector::new(&cfg.params, FdlSettings::default(), cfg.params.tick_s);
+            let mut d = Detector::new(
+                &cfg.actuators[0].params,
+                FdlSettings::default(),
+                cfg.tick_s(),
+            );
             for fb in &run.feedback {
                 d.update(fb);
                 d.update(fb);
@@ -444,7 +466,11 @@ fn update_allocates_nothing() {
         &FaultSchedule::empty(),
         1.0,
     );
-    let mut d = Detector::new(&cfg.params, FdlSettings::default(), cfg.params.tick_s);
+    let mut d = Detector::new(
+        &cfg.actuators[0].params,
+        FdlSettings::default(),
+        cfg.tick_s(),
+    );
     let (n, heap) = counting_alloc::count(|| {
         let mut n = 0;
         for fb in run.feedback.iter().chain(&healthy.feedback) {
@@ -540,7 +566,11 @@ fn a_healthy_plant_held_at_the_pressure_floor_is_not_a_leak() {
     let cfg = cfg();
     for mode in MODES {
         let mut e = Engine::new(&cfg, mode);
-        let mut d = Detector::new(&cfg.params, FdlSettings::default(), cfg.params.tick_s);
+        let mut d = Detector::new(
+            &cfg.actuators[0].params,
+            FdlSettings::default(),
+            cfg.tick_s(),
+        );
         let mut cavitating = 0;
         for k in 0..150u64 {
             let cmd = Command {
@@ -553,7 +583,7 @@ fn a_healthy_plant_held_at_the_pressure_floor_is_not_a_leak() {
                 supply_pa: 0.0,
                 return_pa: 0.0,
             };
-            let fb = e.tick(Some(&cmd), false).feedback;
+            let fb = e.tick1(Some(&cmd), false).feedback;
             cavitating += (fb.status & ehas_hil::wire::FB_CAVITATION != 0) as u32;
             d.update(&fb);
         }

@@ -36,7 +36,7 @@ fn scenario(name: &str, cfg: &HilConfig) -> Scenario {
 }
 
 fn run(kind: ModelKind, cfg: &HilConfig, sc: &Scenario) -> Trace {
-    let mut plant = AnyPlant::new(kind, &cfg.params);
+    let mut plant = AnyPlant::new(kind, &cfg.actuators[0].params);
     scenario::run(&mut plant, kind, kind.as_str(), cfg, sc, &mut |_, _| {})
         .unwrap_or_else(|e| panic!("{e}"))
 }
@@ -56,8 +56,8 @@ fn inputs(cfg: &HilConfig, current_ma: f64, load_n: f64) -> PlantInputs {
     PlantInputs {
         current_ma,
         load_n,
-        supply_pa: cfg.params.supply_pa,
-        return_pa: cfg.params.return_pa,
+        supply_pa: cfg.actuators[0].params.supply_pa,
+        return_pa: cfg.actuators[0].params.return_pa,
     }
 }
 
@@ -73,13 +73,14 @@ fn hold(m: &mut SimplifiedModel, inp: &PlantInputs, ticks: usize, dt: f64) -> Pl
 /// The ambient pressure's force on the rod's cross-section, `p_amb (AH - AR)`, N (spec section
 /// 3: pressures are absolute, so it joins the load of every force balance).
 fn ambient_force(c: &HilConfig) -> f64 {
-    c.params.ambient_pa * (c.params.area_head_m2 - c.params.area_rod_m2)
+    c.actuators[0].params.ambient_pa
+        * (c.actuators[0].params.area_head_m2 - c.actuators[0].params.area_rod_m2)
 }
 
 /// A simplified model in the paper's form (friction neglected, so `L_eff = L + p_amb (AH - AR)`
 /// exactly).
 fn paper_model(c: &HilConfig) -> SimplifiedModel {
-    let mut p = c.params.clone();
+    let mut p = c.actuators[0].params.clone();
     p.friction_compensation = FrictionCompensation::Paper;
     SimplifiedModel::new(&p)
 }
@@ -90,10 +91,13 @@ fn paper_model(c: &HilConfig) -> SimplifiedModel {
 #[test]
 fn symmetric_areas_no_load_give_mean_pressure() {
     let c = cfg(&["cylinder.area_rod_m2=1.0e-3"]);
-    let (ps, pl) = (c.params.supply_pa, c.params.return_pa);
+    let (ps, pl) = (
+        c.actuators[0].params.supply_pa,
+        c.actuators[0].params.return_pa,
+    );
     for current in [5.0, -5.0] {
         let mut m = paper_model(&c);
-        let o = hold(&mut m, &inputs(&c, current, 0.0), 50, c.params.tick_s);
+        let o = hold(&mut m, &inputs(&c, current, 0.0), 50, c.tick_s());
         let mean = 0.5 * (ps + pl);
         assert!(
             rel(o.p_head_pa, mean) < 1e-12,
@@ -108,7 +112,7 @@ fn symmetric_areas_no_load_give_mean_pressure() {
 #[test]
 fn retract_branch_matches_closed_form() {
     let c = cfg(&[]);
-    let p = &c.params;
+    let p = &c.actuators[0].params;
     let (ah, ar, ps, pl) = (p.area_head_m2, p.area_rod_m2, p.supply_pa, p.return_pa);
     let r2 = (ah / ar) * (ah / ar);
     let k2 = r2 * ps + pl;
@@ -147,7 +151,7 @@ fn retract_branch_matches_closed_form() {
 #[test]
 fn stall_load_stops_and_beyond_stall_back_drives() {
     let c = cfg(&[]);
-    let p = &c.params;
+    let p = &c.actuators[0].params;
     let (ah, ar, ps, pl) = (p.area_head_m2, p.area_rod_m2, p.supply_pa, p.return_pa);
     // Extending: Va = 0 when PH = Ps; with PH = (AR K1 + r^2 L_eff)/(AR + r^2 AH),
     // K1 = Ps + r^2 PL and L_eff = L + p_amb (AH - AR) this gives
@@ -205,7 +209,7 @@ fn stall_load_stops_and_beyond_stall_back_drives() {
 #[test]
 fn branch_is_kept_when_flow_number_is_zero() {
     let c = cfg(&[]);
-    let p = &c.params;
+    let p = &c.actuators[0].params;
     let load = 1200.0;
     let (ps, pl) = (p.supply_pa, p.return_pa);
     // 1 mA: the lag's 4.6 % overshoot (zeta 0.7) on the way back to 0 stays inside the
@@ -256,7 +260,7 @@ fn inv_flow_sqrt(y: f64, p_tr: f64) -> f64 {
 /// `PH AH - PR AR = L + p_amb (AH - AR) + B v + Fc`, solved by bisection on `v`. Returns
 /// `(v, PH, PR)`.
 fn steady_extension(c: &HilConfig, fnum: f64, load: f64) -> (f64, f64, f64) {
-    let p = &c.params;
+    let p = &c.actuators[0].params;
     let (ah, ar) = (p.area_head_m2, p.area_rod_m2);
     let pr_ph = |v: f64| {
         let ph = p.supply_pa - inv_flow_sqrt(ah * v / fnum, p.valve_p_tr_pa);
@@ -288,7 +292,8 @@ fn reference_steady_extension_matches_algebra_with_friction() {
     sc.duration_s = 0.1;
     let tr = run(ModelKind::Reference, &c, &sc);
     let o = at(&tr, 0.1);
-    let fnum = c.params.valve_fn_per_ma * (5.0 - c.params.valve_deadband_ma);
+    let fnum =
+        c.actuators[0].params.valve_fn_per_ma * (5.0 - c.actuators[0].params.valve_deadband_ma);
     let (v, ph, pr) = steady_extension(&c, fnum, 0.0);
     eprintln!(
         "algebra: v = {v:.6} m/s, PH = {:.4} bar, PR = {:.4} bar; reference: {:.6}, {:.4}, {:.4}",
@@ -325,13 +330,16 @@ const DEAD_HEAD_TOL: f64 = 1e-9;
 fn both_models_dead_head_at_the_extend_stop() {
     let c = cfg(&[]);
     let sc = scenario("open-step", &c);
-    let (ps, pl) = (c.params.supply_pa, c.params.return_pa);
+    let (ps, pl) = (
+        c.actuators[0].params.supply_pa,
+        c.actuators[0].params.return_pa,
+    );
     for kind in [ModelKind::Simplified, ModelKind::Reference] {
         let tr = run(kind, &c, &sc);
         let o = tr.rows.last().unwrap().out;
         let name = kind.as_str();
         assert!(o.at_extend_stop, "{name} reaches the 50 mm stop");
-        assert_eq!(o.position_m, c.params.stroke_m);
+        assert_eq!(o.position_m, c.actuators[0].params.stroke_m);
         assert_eq!(o.velocity_m_s, 0.0, "{name}");
         assert!(
             (o.p_head_pa - ps).abs() < DEAD_HEAD_TOL * ps,
@@ -362,7 +370,10 @@ fn both_models_dead_head_at_the_retract_stop() {
             at_s: 0.01,
         },
     };
-    let (ps, pl) = (c.params.supply_pa, c.params.return_pa);
+    let (ps, pl) = (
+        c.actuators[0].params.supply_pa,
+        c.actuators[0].params.return_pa,
+    );
     for kind in [ModelKind::Simplified, ModelKind::Reference] {
         let tr = run(kind, &c, &sc);
         let o = tr.rows.last().unwrap().out;
@@ -409,9 +420,9 @@ fn try_reference_at_dt(
     integrator: Integrator,
 ) -> Result<Trace, ehas_hil::model::ModelInvalid> {
     let mut c = c.clone();
-    c.params.reference_dt_s = dt;
-    c.params.integrator = integrator;
-    let mut plant = AnyPlant::new(ModelKind::Reference, &c.params);
+    c.actuators[0].params.reference_dt_s = dt;
+    c.actuators[0].params.integrator = integrator;
+    let mut plant = AnyPlant::new(ModelKind::Reference, &c.actuators[0].params);
     let kind = ModelKind::Reference;
     scenario::run(&mut plant, kind, kind.as_str(), &c, sc, &mut |_, _| {})
 }
@@ -475,7 +486,7 @@ fn reference_error_with_breakaway_shrinks_with_the_step() {
             "{name}: error shrinks by more than 4 from 40 to 2.5 us"
         );
         // at 2.5 us the reference is far inside any validation tolerance
-        assert!(e[2].0 < 1e-8 && e[2].1 < 1e-4 * c.params.supply_pa);
+        assert!(e[2].0 < 1e-8 && e[2].1 < 1e-4 * c.actuators[0].params.supply_pa);
     }
 }
 
@@ -484,7 +495,7 @@ fn forward_euler_diverges_where_rk4_does_not() {
     let c = cfg(&[]);
     let mut sc = scenario("open-step", &c);
     sc.duration_s = 0.15;
-    let ps = c.params.supply_pa;
+    let ps = c.actuators[0].params.supply_pa;
     let blown = |t: &Trace| {
         t.rows.iter().any(|r| {
             let o = &r.out;
@@ -493,14 +504,15 @@ fn forward_euler_diverges_where_rk4_does_not() {
                 || o.p_rod_pa > 10.0 * ps
         })
     };
-    let fnum = c.params.valve_fn_per_ma * (5.0 - c.params.valve_deadband_ma);
+    let fnum =
+        c.actuators[0].params.valve_fn_per_ma * (5.0 - c.actuators[0].params.valve_deadband_ma);
     let (v, ph, _) = steady_extension(&c, fnum, 0.0);
     // 100 us (10 substeps per tick): Euler blows up (and the run stops there with an error
     // naming the tick and the variable), RK4 still holds the steady state
     let euler = try_reference_at_dt(&c, &sc, 100e-6, Integrator::Euler)
         .expect_err("forward Euler at 100 us diverges and is caught");
     assert_eq!(euler.model, ModelKind::Reference);
-    assert!(euler.tick < sc.ticks(c.params.tick_s), "{euler}");
+    assert!(euler.tick < sc.ticks(c.tick_s()), "{euler}");
     let rk4 = reference_at_dt(&c, &sc, 100e-6, Integrator::Rk4);
     assert!(!blown(&rk4), "RK4 at 100 us stays bounded");
     let o = at(&rk4, 0.1);
@@ -529,7 +541,7 @@ fn compensated_simplified_tracks_reference_on_closed_step() {
     let reference = run(ModelKind::Reference, &c, &sc);
     let comp = run(ModelKind::Simplified, &c, &sc);
     let mut paper_cfg = c.clone();
-    paper_cfg.params.friction_compensation = FrictionCompensation::Paper;
+    paper_cfg.actuators[0].params.friction_compensation = FrictionCompensation::Paper;
     let paper = run(ModelKind::Simplified, &paper_cfg, &sc);
     let m = validate::metrics(&sc, &comp, &reference);
     let mp = validate::metrics(&sc, &paper, &reference);
@@ -613,7 +625,7 @@ fn internal_leakage_slows_the_piston_and_breaks_the_pressure_relation() {
     let mut sc = scenario("open-step", &healthy);
     sc.duration_s = 0.1;
     sc.load_n = Profile::Constant(load);
-    let p = &healthy.params;
+    let p = &healthy.actuators[0].params;
     let r2 = (p.area_head_m2 / p.area_rod_m2).powi(2);
     let k1 = p.supply_pa + r2 * p.return_pa;
 
@@ -674,7 +686,7 @@ fn ambient_pressure_in_both_chambers_exerts_no_force() {
     // force is zero and the piston stays put. Without the p_amb (AH - AR) term the model sees
     // 40.5 N extending and the piston runs off.
     let c = cfg(&["friction.coulomb_n=0", "friction.static_n=0"]);
-    let p = &c.params;
+    let p = &c.actuators[0].params;
     assert!((ambient_force(&c) - 40.53).abs() < 0.01);
     let mut r = ReferenceModel::new(p);
     let inp = inputs(&c, 0.0, 0.0);
@@ -716,7 +728,7 @@ const AIDING_LOAD_N: f64 = -3000.0;
 /// the load, `PR AR = p_floor AH - L - p_amb (AH - AR) - B v - Fc`, and meters the speed,
 /// `Fn fs(PR - PL) = AR v`; solved by bisection on `v`. Returns `(v, PR)`.
 fn cavitating_extension(c: &HilConfig, fnum: f64, load: f64) -> (f64, f64) {
-    let p = &c.params;
+    let p = &c.actuators[0].params;
     let (ah, ar) = (p.area_head_m2, p.area_rod_m2);
     let pr_of = |v: f64| {
         (p.pressure_floor_pa * ah - load - ambient_force(c) - p.viscous_n_s_per_m * v - p.coulomb_n)
@@ -740,7 +752,7 @@ fn cavitating_extension(c: &HilConfig, fnum: f64, load: f64) -> (f64, f64) {
 #[test]
 fn aiding_load_beyond_the_floor_cavitates_both_models_alike() {
     let c = cfg(&[]);
-    let p = &c.params;
+    let p = &c.actuators[0].params;
     let floor = p.pressure_floor_pa;
     // the load is beyond what the algebraic head pressure can hold
     let (ph_alg, _) = SimplifiedModel::new(p).solver().solve(
@@ -797,7 +809,7 @@ fn retracting_against_an_aiding_load_floors_the_rod_chamber_in_the_simplified_mo
     // land (Eq. 25). The rod side's r^2 leverage makes that a large load on gt-fuel (beyond
     // AH K2 = 20.1 kN, PH then 3.6 Ps): a closed-form check of the model, not a rig case.
     let c = cfg(&[]);
-    let p = &c.params;
+    let p = &c.actuators[0].params;
     let load = 25_000.0;
     let mut m = paper_model(&c);
     let o = hold(&mut m, &inputs(&c, -5.0, load), 50, p.tick_s);
@@ -831,7 +843,7 @@ fn closed_valve_and_a_large_aiding_load_leave_the_piston_where_it_is() {
         &["friction.coulomb_n=0", "friction.static_n=0"][..],
     ] {
         let c = cfg(sets);
-        let p = &c.params;
+        let p = &c.actuators[0].params;
         let inp = inputs(&c, 0.0, AIDING_LOAD_N);
         let x0 = 0.025;
         let mut r = ReferenceModel::new(p);
@@ -869,7 +881,7 @@ fn closed_valve_and_a_large_aiding_load_leave_the_piston_where_it_is() {
 /// The liquid spring ringing down with the valve closed, from unequal initial chamber
 /// pressures at mid-stroke: 10 ms sampled every 0.1 ms, substep `h`.
 fn ring_down(c: &HilConfig, h: f64, integrator: Integrator) -> Vec<PlantOutputs> {
-    let mut p = c.params.clone();
+    let mut p = c.actuators[0].params.clone();
     p.reference_dt_s = h;
     p.integrator = integrator;
     let mut m = ReferenceModel::new(&p);
@@ -945,7 +957,7 @@ fn smooth_friction_converges_at_the_integrators_order_through_zero_crossings() {
 /// closed and viscous friction only (`|1 + h lambda| < 1` for `M s^2 + B s + k_hyd`), with
 /// `k_hyd = Kb (AH^2/VH + AR^2/VR)` at position `x`.
 fn euler_limit_s(c: &HilConfig, x: f64) -> f64 {
-    let p = &c.params;
+    let p = &c.actuators[0].params;
     let vh = p.area_head_m2 * x + p.pipe_volume_m3;
     let vr = p.area_rod_m2 * (p.stroke_m - x) + p.pipe_volume_m3;
     let k = p.bulk_modulus_pa * (p.area_head_m2.powi(2) / vh + p.area_rod_m2.powi(2) / vr);
@@ -955,7 +967,7 @@ fn euler_limit_s(c: &HilConfig, x: f64) -> f64 {
 #[test]
 fn forward_euler_diverges_at_valve_null_with_viscous_friction_only() {
     let c = cfg(&["friction.coulomb_n=0", "friction.static_n=0"]);
-    let p = &c.params;
+    let p = &c.actuators[0].params;
     // The limit is 25 us at 10 mm, 39 us at mid-stroke, 36 us at 40 mm, 11 us at 1 mm.
     let lim = euler_limit_s(&c, 0.040);
     assert!((35e-6..37e-6).contains(&lim), "{lim}");

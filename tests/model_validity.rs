@@ -14,7 +14,7 @@ use std::process::Command as Process;
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
-use common::{wait_for, TestRig, PLANT};
+use common::{wait_for, TestRig, V1Client, PLANT};
 use ehas_hil::config::{HilConfig, ModelInvalidAction};
 use ehas_hil::ipc::{CommandSource, FeedbackSink, IpcError};
 use ehas_hil::model::{AnyPlant, ModelKind, PlantFaults, PlantInputs, PlantOutputs, ValidityCheck};
@@ -22,7 +22,12 @@ use ehas_hil::rt::engine::{check_step_budget, Engine, PlantMode};
 use ehas_hil::rt::looper::{LoopExit, LoopSettings, RtLoop, SharedCounters};
 use ehas_hil::scenario::{self, Scenario};
 use ehas_hil::telemetry::HistSet;
-use ehas_hil::wire::{self, Command, Feedback, Shadow, ABI_VERSION};
+use ehas_hil::wire::v1::{Command, Feedback, ABI_VERSION};
+use ehas_hil::wire::{self, CommandFrame, FeedbackFrame, ShadowFrame};
+
+#[path = "support/one_actuator.rs"]
+mod one_actuator;
+use one_actuator::OneActuator;
 
 #[path = "support/loop_rig.rs"]
 mod loop_rig;
@@ -91,13 +96,13 @@ fn every_shipped_scenario_stays_valid_on_every_shipped_configuration() {
                 continue;
             };
             for kind in [ModelKind::Simplified, ModelKind::Reference] {
-                let mut plant = AnyPlant::new(kind, &cfg.params);
+                let mut plant = AnyPlant::new(kind, &cfg.actuators[0].params);
                 let trace =
                     scenario::run(&mut plant, kind, kind.as_str(), &cfg, &sc, &mut |_, _| {})
                         .unwrap_or_else(|e| panic!("{} on {}: {e}", sc.name, c.display()));
                 // the share of the bounds used (against the configured envelope, a lower bound of
                 // the one in force)
-                let b = ValidityCheck::new(&cfg.params).bounds();
+                let b = ValidityCheck::new(&cfg.actuators[0].params).bounds();
                 for r in &trace.rows {
                     let o = &r.out;
                     let share = (o.velocity_m_s.abs() / b.velocity_max_m_s)
@@ -130,7 +135,7 @@ fn every_shipped_scenario_stays_valid_on_every_shipped_configuration() {
 fn scenario_run_stops_at_forward_euler_divergence() {
     let c = cfg(&EULER_100US);
     let sc = Scenario::load(Path::new("hil-config/scenarios/open-step.toml"), &c).expect("sc");
-    let mut plant = AnyPlant::new(ModelKind::Reference, &c.params);
+    let mut plant = AnyPlant::new(ModelKind::Reference, &c.actuators[0].params);
     let e = scenario::run(
         &mut plant,
         ModelKind::Reference,
@@ -141,14 +146,14 @@ fn scenario_run_stops_at_forward_euler_divergence() {
     )
     .expect_err("forward Euler at 100 us is caught");
     assert_eq!(e.model, ModelKind::Reference);
-    assert!(e.tick < sc.ticks(c.params.tick_s));
+    assert!(e.tick < sc.ticks(c.tick_s()));
     assert!(
         e.value.is_nan() || e.value < e.low || e.value > e.high,
         "the value reported breaks its bound: {e}"
     );
     // the same scenario with RK4 at the same step is valid to the end
     let c = cfg(&["simulation.reference_dt_s=1e-4"]);
-    let mut plant = AnyPlant::new(ModelKind::Reference, &c.params);
+    let mut plant = AnyPlant::new(ModelKind::Reference, &c.actuators[0].params);
     assert!(scenario::run(
         &mut plant,
         ModelKind::Reference,
@@ -215,7 +220,7 @@ fn simulate_and_validate_refuse_a_diverging_model_with_one_line() {
 fn tick_until_flag(e: &mut Engine, limit: u64) -> Vec<(PlantOutputs, Feedback)> {
     let mut seen = Vec::new();
     for k in 0..limit {
-        let o = e.tick(Some(&cmd(k + 1, 5.0)), false);
+        let o = e.tick1(Some(&cmd(k + 1, 5.0)), false);
         seen.push((o.truth, o.feedback));
         if o.feedback.status & wire::FB_MODEL_INVALID != 0 {
             break;
@@ -257,7 +262,7 @@ fn engine_catches_forward_euler_latches_counts_and_halts_by_default() {
     assert!(finite(&last_truth));
     assert_eq!(last_fb.p_head_pa, before.p_head_pa);
     assert_eq!(last_fb.position_m, before.position_m);
-    let b = ValidityCheck::new(&c.params).bounds();
+    let b = ValidityCheck::new(&c.actuators[0].params).bounds();
     assert!(
         last_fb.p_head_pa.abs() <= b.pressure_max_pa && last_fb.p_rod_pa.abs() <= b.pressure_max_pa
     );
@@ -282,7 +287,7 @@ fn hold_keeps_serving_the_last_valid_state_with_the_flag_latched() {
     assert!(!e.halt_requested(), "hold never asks the loop to stop");
     for k in 0..100 {
         // commands keep being applied (counted), the state stays held, the flag latched
-        let o = e.tick(Some(&cmd(10_000 + k, -5.0)), false);
+        let o = e.tick1(Some(&cmd(10_000 + k, -5.0)), false);
         assert_ne!(o.feedback.status & wire::FB_MODEL_INVALID, 0);
         assert_eq!(o.truth, held);
         assert_eq!(o.feedback.current_applied_ma, -5.0);
@@ -301,7 +306,7 @@ fn shadow_mode_checks_the_reference_beside_the_plant() {
     let mut e = Engine::new(&c, PlantMode::Shadow);
     let mut flagged_shadow = None;
     for k in 0..2000 {
-        let o = e.tick(Some(&cmd(k + 1, 5.0)), false);
+        let o = e.tick1(Some(&cmd(k + 1, 5.0)), false);
         if o.feedback.status & wire::FB_MODEL_INVALID != 0 {
             flagged_shadow = o.shadow;
             break;
@@ -324,7 +329,7 @@ fn shadow_mode_checks_the_reference_beside_the_plant() {
     // the simplified plant keeps running (it is healthy); the shadow stays held
     let mut positions = Vec::new();
     for k in 0..20 {
-        let o = e.tick(Some(&cmd(5000 + k, -5.0)), false);
+        let o = e.tick1(Some(&cmd(5000 + k, -5.0)), false);
         let s = o.shadow.expect("shadow");
         assert_eq!(s.reference_p_head_pa, sh.reference_p_head_pa);
         assert_ne!(o.feedback.status & wire::FB_MODEL_INVALID, 0);
@@ -346,18 +351,19 @@ struct OpenValve {
 }
 
 impl CommandSource for OpenValve {
-    fn take_newest(&mut self) -> Result<(Option<Command>, u32), IpcError> {
+    fn take_newest(&mut self) -> Result<(Option<CommandFrame>, u32), IpcError> {
         self.seq += 1;
-        Ok((Some(cmd(self.seq, 5.0)), 1))
+        Ok((Some(cmd(self.seq, 5.0).to_frame()), 1))
     }
 }
 
 impl FeedbackSink for OpenValve {
-    fn publish(&mut self, f: &Feedback) -> Result<(), IpcError> {
-        self.published.push(*f);
+    fn publish(&mut self, f: &FeedbackFrame) -> Result<(), IpcError> {
+        self.published
+            .push(Feedback::from_frame(&f.header, &f.entries[0]));
         Ok(())
     }
-    fn publish_shadow(&mut self, _: &Shadow) -> Result<(), IpcError> {
+    fn publish_shadow(&mut self, _: &ShadowFrame) -> Result<(), IpcError> {
         Ok(())
     }
 }
@@ -421,8 +427,8 @@ fn the_plant_halts_on_a_diverging_model_reports_tick_and_variable_and_exits_1() 
     let ctl = rig.connect("ctl-invalid");
     let mut flagged = None;
     for k in 0..20_000u64 {
-        let _ = ctl.send(&cmd(k + 1, 5.0));
-        match ctl.wait_feedback(Duration::from_millis(50)) {
+        let _ = ctl.send1(&cmd(k + 1, 5.0));
+        match ctl.wait1(Duration::from_millis(50)) {
             Ok(Some(fb)) if fb.status & wire::FB_MODEL_INVALID != 0 => {
                 flagged = Some(fb);
                 break;
@@ -488,7 +494,7 @@ fn the_plant_holds_on_request_and_keeps_publishing_the_flagged_state() {
     let mut seq = 0u64;
     let first = wait_for(&ctl, Duration::from_secs(30), |fb| {
         seq += 1;
-        let _ = ctl.send(&cmd(seq, 5.0));
+        let _ = ctl.send1(&cmd(seq, 5.0));
         fb.status & wire::FB_MODEL_INVALID != 0
     })
     .expect("the flag is published");
@@ -622,12 +628,12 @@ fn the_check_allocates_nothing_through_divergence_hold_and_shadow() {
     ] {
         let c = cfg(&sets);
         let mut e = Engine::new(&c, mode);
-        e.tick(Some(&cmd(1, 5.0)), false);
+        e.tick1(Some(&cmd(1, 5.0)), false);
         let cmds: Vec<Command> = (0..1500).map(|k| cmd(k + 2, 5.0)).collect();
         let (flagged, heap) = counting_alloc::count(|| {
             let mut flagged = 0u32;
             for c in &cmds {
-                let o = e.tick(Some(c), false);
+                let o = e.tick1(Some(c), false);
                 flagged += (o.feedback.status & wire::FB_MODEL_INVALID != 0) as u32;
             }
             flagged
@@ -642,8 +648,8 @@ fn the_check_allocates_nothing_through_divergence_hold_and_shadow() {
     }
     // the check alone
     let c = cfg(&[]);
-    let mut v = ValidityCheck::new(&c.params);
-    let mut inputs = PlantInputs::at_rest(&c.params);
+    let mut v = ValidityCheck::new(&c.actuators[0].params);
+    let mut inputs = PlantInputs::at_rest(&c.actuators[0].params);
     let (_, heap) = counting_alloc::count(|| {
         let mut bad = 0;
         for k in 0..1000 {

@@ -2,9 +2,10 @@
 //! in-memory IPC exactly zero, with iceoryx2 exactly one allocation and one free per loaned
 //! sample (iceoryx2 0.10's own reference-counted sample state, see docs/realtime.md "Real-time rules").
 //!
-//! The measured window is the loop as it runs on the rig: a command arrives every tick (every
-//! fifth one invalid, so the reject path runs too), a new fault schedule is swapped in half
-//! way, and shadow mode publishes both models. Over the window `getrusage(RUSAGE_THREAD)` must
+//! The measured window is the loop as it runs on the rig: a command sample arrives every tick
+//! (every fifth one with one invalid entry, so the reject path runs too), a new fault schedule
+//! is swapped in half way, and shadow mode publishes both models. Each is run for a plant of
+//! one actuator and for the three-actuator rig. Over the window `getrusage(RUSAGE_THREAD)` must
 //! show no minor page fault and no voluntary context switch beyond the one sleep per wake-up.
 //!
 //! Memory the loop writes is touched before the window (rings cycled once, histograms reset),
@@ -13,14 +14,14 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use ehas_hil::config::HilConfig;
-use ehas_hil::faults::{FaultInjector, FaultSchedule};
+use ehas_hil::faults::{FaultInjectors, FaultSchedule};
 use ehas_hil::ipc::{memory, CommandSource, FeedbackSink, IpcError};
 use ehas_hil::rt::clock::{monotonic_ns, thread_usage, ThreadUsage};
 use ehas_hil::rt::engine::{Engine, PlantMode};
 use ehas_hil::rt::looper::{LoopChannels, LoopSettings, RtLoop, SharedCounters};
-use ehas_hil::telemetry::tick::TickRecord;
-use ehas_hil::telemetry::{ring, Consumer, HistSet, Producer};
-use ehas_hil::wire::{Command, Feedback, Shadow, ABI_VERSION};
+use ehas_hil::telemetry::tick::{ActuatorTick, PlantTick};
+use ehas_hil::telemetry::{ring, tick_ring, Consumer, HistSet, Producer, TickConsumer};
+use ehas_hil::wire::{CommandFrame as Command, FeedbackFrame as Feedback, ShadowFrame as Shadow};
 
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
@@ -32,9 +33,15 @@ const WINDOW: u64 = 1000;
 /// The wake-up (counted from the window's start) at which the new fault schedule is offered.
 const SWAP_AT: u64 = WINDOW / 2;
 
-fn config(prefix: &str) -> HilConfig {
+/// The plants measured: gt-fuel alone, and the three-actuator rig.
+const PLANTS: [&str; 2] = [
+    "hil-config/gt-fuel.toml",
+    "hil-config/rigs/three-actuators.toml",
+];
+
+fn config(file: &str, prefix: &str) -> HilConfig {
     let sets = vec![format!("ipc.service_prefix=\"{prefix}\"")];
-    HilConfig::load(std::path::Path::new("hil-config/gt-fuel.toml"), &sets).expect("config")
+    HilConfig::load(std::path::Path::new(file), &sets).expect("config")
 }
 
 fn settings(ticks: u64) -> LoopSettings {
@@ -55,35 +62,32 @@ fn touched_hist() -> Box<HistSet> {
     h
 }
 
-/// Pushes and pops `n` values through a ring, so every slot has been written once.
-fn cycle<T: Send + Default>(tx: &mut Producer<T>, rx: &mut Consumer<T>, n: usize) {
-    for _ in 0..n {
-        assert!(tx.push(T::default()));
-    }
-    while rx.pop().is_some() {}
-}
-
 /// The loop's channels, pre-touched, and the ends the test keeps.
 struct Rig {
     ch: LoopChannels,
-    records: Consumer<TickRecord>,
+    records: TickConsumer,
     _hist_full: Consumer<Box<HistSet>>,
     _hist_empty: Producer<Box<HistSet>>,
-    faults_tx: Producer<Box<FaultInjector>>,
-    _faults_old: Consumer<Box<FaultInjector>>,
+    faults_tx: Producer<Box<FaultInjectors>>,
+    _faults_old: Consumer<Box<FaultInjectors>>,
 }
 
-fn rig() -> Rig {
+fn rig(actuators: usize) -> Rig {
     let cap = (WARMUP + WINDOW) as usize * 5; // every step of both runs, catch-up included
-    let (mut rec_tx, mut rec_rx) = ring::<TickRecord>(cap);
-    cycle(&mut rec_tx, &mut rec_rx, cap);
+    let (mut rec_tx, mut rec_rx) = tick_ring(cap, actuators);
+    // every slot written once
+    let mut parts = Vec::with_capacity(actuators);
+    for _ in 0..cap {
+        assert!(rec_tx.push_tick(&PlantTick::default(), std::iter::empty()));
+    }
+    while rec_rx.pop_tick(&mut parts).is_some() {}
     let (full_tx, full_rx) = ring::<Box<HistSet>>(32);
     let (mut empty_tx, empty_rx) = ring::<Box<HistSet>>(32);
     for _ in 0..32 {
         let _ = empty_tx.push(touched_hist());
     }
-    let (faults_tx, faults_rx) = ring::<Box<FaultInjector>>(4);
-    let (faults_old_tx, faults_old_rx) = ring::<Box<FaultInjector>>(4);
+    let (faults_tx, faults_rx) = ring::<Box<FaultInjectors>>(4);
+    let (faults_old_tx, faults_old_rx) = ring::<Box<FaultInjectors>>(4);
     Rig {
         ch: LoopChannels {
             records: rec_tx,
@@ -100,12 +104,20 @@ fn rig() -> Rig {
     }
 }
 
-/// A fault injector built off the real-time thread: sensor faults active from tick 0.
-fn injector(cfg: &HilConfig) -> Box<FaultInjector> {
-    let text = "seed = 3\n[[fault]]\nkind = \"noise\"\ntarget = \"lvdt\"\nat_tick = 0\nmagnitude = 2.0e-5\n\
-                [[fault]]\nkind = \"bias\"\ntarget = \"pressure_head\"\nat_tick = 0\nmagnitude = 1.0e4\n";
-    let s = FaultSchedule::from_toml_str("test", text, cfg.params.tick_s).expect("schedule");
-    Box::new(FaultInjector::new(&s, cfg.params.tick_s))
+/// Fault injectors built off the real-time thread: sensor faults on the last actuator,
+/// active from tick 0.
+fn injector(cfg: &HilConfig) -> Box<FaultInjectors> {
+    let last = cfg
+        .actuators
+        .last()
+        .map(|a| a.name.clone())
+        .unwrap_or_default();
+    let text = format!(
+        "seed = 3\n[[fault]]\nactuator = \"{last}\"\nkind = \"noise\"\ntarget = \"lvdt\"\nat_tick = 0\nmagnitude = 2.0e-5\n\
+         [[fault]]\nactuator = \"{last}\"\nkind = \"bias\"\ntarget = \"pressure_head\"\nat_tick = 0\nmagnitude = 1.0e4\n"
+    );
+    let s = FaultSchedule::from_toml_str("test", &text, cfg.tick_s()).expect("schedule");
+    Box::new(FaultInjectors::new(&s, &cfg.actuator_names(), cfg.tick_s()))
 }
 
 /// How commands reach the plant's command source.
@@ -125,33 +137,35 @@ impl Send1 for ehas_hil::ipc::iox::IoxController {
     }
 }
 
-/// The plant's IO with a controller driving it: before every receive a new command is sent
-/// (every fifth one with a NaN current, to be rejected), and at one chosen receive a new
-/// fault injector is handed to the loop (a box moved through a ring: no allocation).
+/// The plant's IO with a controller driving it: before every receive a new command sample is
+/// sent (every fifth one with a NaN current in one entry, to be rejected for that actuator),
+/// and at one chosen receive new fault injectors are handed to the loop (a box moved through
+/// a ring: no allocation).
 struct Driven<'a, Io, S> {
     io: Io,
     sender: S,
+    actuators: usize,
     seq: u64,
     calls: u64,
     swap_at: u64,
-    faults: Option<(&'a mut Producer<Box<FaultInjector>>, Box<FaultInjector>)>,
+    faults: Option<(&'a mut Producer<Box<FaultInjectors>>, Box<FaultInjectors>)>,
 }
 
 impl<Io: CommandSource, S: Send1> CommandSource for Driven<'_, Io, S> {
     fn take_newest(&mut self) -> Result<(Option<Command>, u32), IpcError> {
         self.calls += 1;
         self.seq += 1;
-        let c = Command {
-            version: ABI_VERSION,
-            sequence: self.seq,
-            send_time_ns: monotonic_ns(),
-            current_ma: if self.seq.is_multiple_of(5) {
-                f64::NAN
-            } else {
-                (self.seq % 7) as f64 - 3.0
-            },
-            ..Command::default()
-        };
+        let mut c = Command::default();
+        c.header.count = self.actuators as u32;
+        c.header.sequence = self.seq;
+        c.header.send_time_ns = monotonic_ns();
+        for (i, e) in c.entries[..self.actuators].iter_mut().enumerate() {
+            e.current_ma = (self.seq % 7) as f64 - 3.0 + i as f64 * 0.5;
+        }
+        if self.seq.is_multiple_of(5) {
+            // the invalid entry: the middle one of three (the only one of one)
+            c.entries[self.actuators / 2].current_ma = f64::NAN;
+        }
         self.sender.send1(&c);
         if self.calls == self.swap_at {
             if let Some((tx, inj)) = self.faults.take() {
@@ -207,7 +221,8 @@ struct Window {
     sleeps_maybe_not_blocking: u64,
     /// The window ran at SCHED_FIFO (nothing of lower priority could delay a sleep's start).
     sched_fifo: bool,
-    records: Vec<TickRecord>,
+    records: Vec<(PlantTick, Vec<ActuatorTick>)>,
+    actuators: usize,
 }
 
 /// Runs the warm-up and the measured window with the same driver (so the window takes no
@@ -221,9 +236,11 @@ where
     let stop = AtomicBool::new(false);
     let (warm_inj, window_inj) = (injector(cfg), injector(cfg));
     // the warm-up swaps a schedule too, half way
+    let n = cfg.actuators.len();
     let mut drv = Driven {
         io,
         sender,
+        actuators: n,
         seq: 0,
         calls: 0,
         swap_at: WARMUP / 2,
@@ -231,7 +248,8 @@ where
     };
     let mut lp = RtLoop::new(settings(WARMUP), touched_hist());
     lp.run(engine, &mut drv, &mut rig.ch, &counters, &stop);
-    while rig.records.pop().is_some() {}
+    let mut parts = Vec::with_capacity(n);
+    while rig.records.pop_tick(&mut parts).is_some() {}
     let before = engine.counters();
     let ticks0 = engine.ticks();
     let Driven {
@@ -240,6 +258,7 @@ where
     let mut drv = Driven {
         io,
         sender,
+        actuators: n,
         seq,
         calls: 0,
         swap_at: SWAP_AT,
@@ -257,11 +276,12 @@ where
     drop(fifo);
     let after = engine.counters();
     let mut records = Vec::new();
-    while let Some(r) = rig.records.pop() {
-        records.push(r);
+    while let Some(r) = rig.records.pop_tick(&mut parts) {
+        records.push((r, parts.clone()));
     }
     let sleeps_maybe_not_blocking = records
         .iter()
+        .map(|(r, _)| r)
         .filter(|r| r.published)
         .filter(|r| {
             let served = r.deadline_ns + r.missed_before as u64 * PERIOD_NS;
@@ -275,40 +295,49 @@ where
         applied: after.commands_applied - before.commands_applied,
         rejected: after.commands_rejected - before.commands_rejected,
         ticks: engine.ticks() - ticks0,
-        fault_swaps: records.iter().filter(|r| r.fault_swap).count() as u64,
+        fault_swaps: records.iter().filter(|(r, _)| r.fault_swap).count() as u64,
         sleeps_maybe_not_blocking,
         sched_fifo,
         records,
+        actuators: n,
     }
 }
 
 /// The checks every window must pass, whatever the IPC.
 fn check_window(w: &Window, what: &str) {
     assert!(w.ticks >= WINDOW, "{what}: ran {} ticks", w.ticks);
-    // a command arrived at every wake-up, and each was either applied or rejected
+    // a sample arrived at every wake-up, and each entry was either applied or rejected
+    let n = w.actuators as u64;
     assert_eq!(
         w.applied + w.rejected,
-        w.wakeups,
-        "{what}: a command per wake-up"
+        w.wakeups * n,
+        "{what}: a command entry per actuator per wake-up"
     );
     assert!(
-        w.rejected >= w.wakeups / 5 - 1,
-        "{what}: the reject path ran ({} rejected)",
+        w.rejected >= w.wakeups / 5 - 1 && w.rejected <= w.wakeups / 5 + 1,
+        "{what}: the reject path ran, one entry of every fifth sample ({} rejected)",
         w.rejected
     );
     assert!(
         w.records
             .iter()
+            .map(|(r, _)| r)
             .filter(|r| r.published)
             .all(|r| r.commands_drained == 1 || r.rx == ehas_hil::telemetry::tick::RxKind::None),
         "{what}: one command drained per tick"
+    );
+    assert!(
+        w.records.iter().all(|(_, a)| a.len() == w.actuators),
+        "{what}: every tick carries every actuator"
     );
     assert_eq!(
         w.fault_swaps, 1,
         "{what}: the fault schedule was swapped in the window"
     );
     assert!(
-        w.records.last().is_some_and(|r| r.feedback.fault_mask != 0),
+        w.records
+            .last()
+            .is_some_and(|(_, a)| a.last().is_some_and(|x| x.feedback.fault_mask != 0)),
         "{what}: the swapped-in faults are active"
     );
     assert_eq!(
@@ -362,12 +391,15 @@ fn counting_allocator_counts_allocations_and_frees() {
 
 #[test]
 fn loop_with_memory_ipc_allocates_nothing_per_tick() {
-    let cfg = config("unused/memory");
-    for mode in [
-        PlantMode::Simplified,
-        PlantMode::Reference,
-        PlantMode::Shadow,
-    ] {
+    for (file, mode) in PLANTS.iter().flat_map(|f| {
+        [
+            PlantMode::Simplified,
+            PlantMode::Reference,
+            PlantMode::Shadow,
+        ]
+        .map(|m| (*f, m))
+    }) {
+        let cfg = config(file, "unused/memory");
         let mut engine = Engine::new(&cfg, mode);
         let n = 4096;
         let (mut src, mut sink, mut ctl) = memory::channel(n);
@@ -397,7 +429,7 @@ fn loop_with_memory_ipc_allocates_nothing_per_tick() {
                 self.1.publish_shadow(s)
             }
         }
-        let mut rig = rig();
+        let mut rig = rig(cfg.actuators.len());
         let w = measure(
             &mut engine,
             &mut rig,
@@ -405,7 +437,7 @@ fn loop_with_memory_ipc_allocates_nothing_per_tick() {
             &mut ctl.commands,
             &cfg,
         );
-        let what = format!("{mode:?} over memory");
+        let what = format!("{file} {mode:?} over memory");
         check_window(&w, &what);
         assert_eq!(
             w.heap,
@@ -433,9 +465,14 @@ impl Send1 for &mut Producer<Command> {
 
 #[test]
 fn loop_with_iceoryx2_allocates_one_per_loaned_sample() {
-    for (mode, samples_per_tick) in [(PlantMode::Simplified, 2), (PlantMode::Shadow, 3)] {
-        let prefix = format!("test/noalloc-{}-{}", std::process::id(), mode.as_str());
-        let cfg = config(&prefix);
+    for (k, file, mode, samples_per_tick) in [
+        (0, PLANTS[0], PlantMode::Simplified, 2),
+        (0, PLANTS[0], PlantMode::Shadow, 3),
+        (1, PLANTS[1], PlantMode::Simplified, 2),
+        (1, PLANTS[1], PlantMode::Shadow, 3),
+    ] {
+        let prefix = format!("test/noalloc-{}-{k}-{}", std::process::id(), mode.as_str());
+        let cfg = config(file, &prefix);
         let shadow = mode == PlantMode::Shadow;
         // the plant's ports, and the controller's, on the loop's own thread: the controller
         // sends one command per tick from inside the receive (see `Driven`)
@@ -452,9 +489,9 @@ fn loop_with_iceoryx2_allocates_one_per_loaned_sample() {
             None
         };
         let mut engine = Engine::new(&cfg, mode);
-        let mut rig = rig();
+        let mut rig = rig(cfg.actuators.len());
         let w = measure(&mut engine, &mut rig, io, ctl, &cfg);
-        let what = format!("{mode:?} over iceoryx2");
+        let what = format!("{file} {mode:?} over iceoryx2");
         check_window(&w, &what);
         // per wake-up: the command loaned by the controller, the feedback, (the shadow)
         let samples = w.wakeups * samples_per_tick;

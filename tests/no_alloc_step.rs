@@ -35,17 +35,17 @@ fn inputs(k: usize, c: &HilConfig) -> PlantInputs {
     let phase = (k / 500) % 4;
     let current_ma = [6.0, 0.0, -6.0, 0.05][phase];
     let load_n = if k % 700 < 350 { 0.0 } else { 1500.0 };
-    let ps = c.params.supply_pa * if k % 3000 < 1500 { 1.0 } else { 0.8 };
+    let ps = c.actuators[0].params.supply_pa * if k % 3000 < 1500 { 1.0 } else { 0.8 };
     PlantInputs {
         current_ma,
         load_n,
         supply_pa: ps,
-        return_pa: c.params.return_pa,
+        return_pa: c.actuators[0].params.return_pa,
     }
 }
 
 fn assert_step_allocates_nothing(plant: &mut dyn Plant, c: &HilConfig, name: &str, ticks: usize) {
-    let dt = c.params.tick_s;
+    let dt = c.tick_s();
     plant.reset(
         &InitialState {
             position_m: 0.025,
@@ -84,21 +84,21 @@ fn the_counter_counts() {
 #[test]
 fn simplified_step_allocates_nothing() {
     let c = cfg(&[]);
-    let mut m = SimplifiedModel::new(&c.params);
+    let mut m = SimplifiedModel::new(&c.actuators[0].params);
     assert_step_allocates_nothing(&mut m, &c, "simplified", 10_000);
     // with leakage the Newton pressure solve runs too
     let c = cfg(&["leak.internal_m3_s_pa=3e-12", "leak.external_m3_s_pa=1e-13"]);
-    let mut m = SimplifiedModel::new(&c.params);
+    let mut m = SimplifiedModel::new(&c.actuators[0].params);
     assert_step_allocates_nothing(&mut m, &c, "simplified (leaky)", 10_000);
 }
 
 #[test]
 fn reference_step_allocates_nothing() {
     let c = cfg(&["leak.internal_m3_s_pa=3e-12"]);
-    let mut m = ReferenceModel::new(&c.params);
+    let mut m = ReferenceModel::new(&c.actuators[0].params);
     assert_step_allocates_nothing(&mut m, &c, "reference", 10_000);
     let c = cfg(&["simulation.integrator=\"euler\""]);
-    let mut m = ReferenceModel::new(&c.params);
+    let mut m = ReferenceModel::new(&c.actuators[0].params);
     assert_step_allocates_nothing(&mut m, &c, "reference (euler)", 2_000);
 }
 
@@ -106,7 +106,7 @@ fn reference_step_allocates_nothing() {
 fn any_plant_step_allocates_nothing() {
     let c = cfg(&[]);
     for kind in [ModelKind::Simplified, ModelKind::Reference] {
-        let mut p = AnyPlant::new(kind, &c.params);
+        let mut p = AnyPlant::new(kind, &c.actuators[0].params);
         assert_step_allocates_nothing(&mut p, &c, kind.as_str(), 2_000);
     }
 }

@@ -14,7 +14,8 @@ use ehas_hil::rt::engine::{Engine, PlantMode};
 use ehas_hil::rt::looper::{LoopExit, LoopSettings, RtLoop, SharedCounters};
 use ehas_hil::telemetry::tick::{MissCause, TickRecord};
 use ehas_hil::telemetry::HistSet;
-use ehas_hil::wire::{Command, Feedback, Shadow};
+use ehas_hil::wire::v1::Command;
+use ehas_hil::wire::{CommandFrame, FeedbackFrame, ShadowFrame};
 
 #[path = "support/loop_rig.rs"]
 mod loop_rig;
@@ -41,7 +42,7 @@ struct SlowOnce {
 const LATE_SEQ: u64 = 77;
 
 impl CommandSource for SlowOnce {
-    fn take_newest(&mut self) -> Result<(Option<Command>, u32), IpcError> {
+    fn take_newest(&mut self) -> Result<(Option<CommandFrame>, u32), IpcError> {
         self.calls += 1;
         if self.calls == self.burn_at {
             match self.stall {
@@ -58,13 +59,13 @@ impl CommandSource for SlowOnce {
             if let Some(ago) = self.command_after {
                 let send_time_ns = ago.map_or(0, |a| monotonic_ns() - a);
                 let c = Command {
-                    version: ehas_hil::wire::ABI_VERSION,
+                    version: ehas_hil::wire::v1::ABI_VERSION,
                     sequence: LATE_SEQ,
                     send_time_ns,
                     current_ma: 1.0,
                     ..Command::default()
                 };
-                return Ok((Some(c), 1));
+                return Ok((Some(c.to_frame()), 1));
             }
         }
         Ok((None, 0))
@@ -72,10 +73,10 @@ impl CommandSource for SlowOnce {
 }
 
 impl FeedbackSink for SlowOnce {
-    fn publish(&mut self, _: &Feedback) -> Result<(), IpcError> {
+    fn publish(&mut self, _: &FeedbackFrame) -> Result<(), IpcError> {
         Ok(())
     }
-    fn publish_shadow(&mut self, _: &Shadow) -> Result<(), IpcError> {
+    fn publish_shadow(&mut self, _: &ShadowFrame) -> Result<(), IpcError> {
         Ok(())
     }
 }
@@ -101,7 +102,6 @@ fn run_with(
     let mut engine = Engine::new(&cfg, PlantMode::Simplified);
     let (mut ch, mut ends) = loop_rig::channels(10_000);
     let _ = ends.hist_empty.push(Box::new(HistSet::new(1_000_000_000)));
-    let (rec_rx, full_rx) = (&mut ends.records, &mut ends.hist_full);
     let settings = LoopSettings {
         overrun: policy,
         max_catch_up_ticks: 10,
@@ -119,11 +119,11 @@ fn run_with(
     let mut lp = RtLoop::new(settings, Box::new(HistSet::new(1_000_000_000)));
     let exit = lp.run(&mut engine, &mut io, &mut ch, &counters, &stop);
     let mut recs = Vec::new();
-    while let Some(r) = rec_rx.pop() {
+    while let Some(r) = ends.pop() {
         recs.push(r);
     }
     let mut hist = HistSet::new(1_000_000_000);
-    while let Some(h) = full_rx.pop() {
+    while let Some(h) = ends.hist_full.pop() {
         hist.add(&h);
     }
     ((exit, engine, counters, recs), hist)

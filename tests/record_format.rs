@@ -13,7 +13,8 @@ use ehas_hil::record::{
     CSV_COLUMNS, FRAME_PREFIX_BYTES, HEADER_PREFIX_BYTES, TICK_FRAME_BYTES,
 };
 use ehas_hil::telemetry::tick::{MissCause, RxKind, TickRecord};
-use ehas_hil::wire::{Command, Feedback, FB_FAULT_ACTIVE, FB_STALE_COMMAND};
+use ehas_hil::wire::v1::{Command, Feedback};
+use ehas_hil::wire::{FB_FAULT_ACTIVE, FB_STALE_COMMAND};
 
 /// splitmix64: small, deterministic.
 struct Rng(u64);
@@ -881,7 +882,7 @@ fn a_stalled_disk_never_blocks_the_caller_and_fault_changes_survive_drops() {
     let mut refused = 0;
     while disk.writes.load(std::sync::atomic::Ordering::SeqCst) < 2 {
         let before = t.dropped();
-        t.record(&with_tick(i));
+        t.record_v1(&with_tick(i));
         if t.dropped() == before {
             i += 1;
         } else {
@@ -899,7 +900,7 @@ fn a_stalled_disk_never_blocks_the_caller_and_fault_changes_survive_drops() {
         if i == 2500 {
             t.fault_change(2500, "");
         }
-        t.record(&with_tick(i));
+        t.record_v1(&with_tick(i));
     }
     // (the queue may already hold a few of the records offered before)
     let dropped = t.dropped() - refused;
@@ -950,7 +951,7 @@ fn fault_changes_are_placed_by_tick() {
             t.fault_change(4, "seed = 1\n");
             continue; // the record of the change's own tick is lost
         }
-        t.record(&r);
+        t.record_v1(&r);
     }
     let out = t.finish(1);
     assert!(out.ok, "{out:?}");

@@ -256,10 +256,10 @@ fn synthetic(
     let cfg = HilConfig::load(std::path::Path::new("hil-config/gt-fuel.toml"), &[]).expect("cfg");
     let faults_toml =
         std::fs::read_to_string("hil-config/faults/internal-leak.toml").expect("faults");
-    let sched = FaultSchedule::from_toml_str("f", &faults_toml, cfg.params.tick_s).expect("f");
+    let sched = FaultSchedule::from_toml_str("f", &faults_toml, cfg.tick_s()).expect("f");
     let mut h = RecordingHeader::new(
         "simplified",
-        (cfg.params.tick_s * 1e9).round() as u64,
+        (cfg.tick_s() * 1e9).round() as u64,
         cfg.to_toml(),
         faults_toml,
         "synthetic".into(),
@@ -270,8 +270,11 @@ fn synthetic(
     for _ in 0..ticks {
         let out = engine.tick(None, false);
         frames.push(TickRecord {
-            applied: out.inputs,
-            feedback: out.feedback,
+            applied: out.actuators[0].inputs,
+            feedback: ehas_hil::wire::v1::Feedback::from_frame(
+                &out.feedback.header,
+                &out.feedback.entries[0],
+            ),
             published: true,
             ..TickRecord::default()
         });
@@ -457,31 +460,42 @@ fn replay_refuses_a_fault_hash_mismatch_and_names_a_repeated_tick() {
 struct DrainOnce {
     calls: u64,
     drain_at: u64,
-    ring: ehas_hil::telemetry::Consumer<TickRecord>,
+    ring: ehas_hil::telemetry::TickConsumer,
+    parts: Vec<ehas_hil::telemetry::tick::ActuatorTick>,
     drained: Vec<TickRecord>,
+}
+
+impl DrainOnce {
+    fn drain(&mut self) {
+        while let Some(p) = self.ring.pop_tick(&mut self.parts) {
+            self.drained
+                .push(ehas_hil::record::v1_record(&p, &self.parts[0]));
+        }
+    }
 }
 
 impl ehas_hil::ipc::CommandSource for DrainOnce {
     fn take_newest(
         &mut self,
-    ) -> Result<(Option<ehas_hil::wire::Command>, u32), ehas_hil::ipc::IpcError> {
+    ) -> Result<(Option<ehas_hil::wire::CommandFrame>, u32), ehas_hil::ipc::IpcError> {
         self.calls += 1;
         if self.calls == self.drain_at {
-            while let Some(r) = self.ring.pop() {
-                self.drained.push(r);
-            }
+            self.drain();
         }
         Ok((None, 0))
     }
 }
 
 impl ehas_hil::ipc::FeedbackSink for DrainOnce {
-    fn publish(&mut self, _: &ehas_hil::wire::Feedback) -> Result<(), ehas_hil::ipc::IpcError> {
+    fn publish(
+        &mut self,
+        _: &ehas_hil::wire::FeedbackFrame,
+    ) -> Result<(), ehas_hil::ipc::IpcError> {
         Ok(())
     }
     fn publish_shadow(
         &mut self,
-        _: &ehas_hil::wire::Shadow,
+        _: &ehas_hil::wire::ShadowFrame,
     ) -> Result<(), ehas_hil::ipc::IpcError> {
         Ok(())
     }
@@ -493,28 +507,34 @@ impl ehas_hil::ipc::FeedbackSink for DrainOnce {
 #[test]
 fn a_fault_swap_never_lands_on_a_dropped_record() {
     use ehas_hil::config::OverrunPolicy;
-    use ehas_hil::faults::{FaultInjector, FaultSchedule};
+    use ehas_hil::faults::{FaultInjectors, FaultSchedule};
     use ehas_hil::rt::engine::{Engine, PlantMode};
     use ehas_hil::rt::looper::{LoopChannels, LoopSettings, RtLoop, SharedCounters};
-    use ehas_hil::telemetry::{ring, HistSet};
+    use ehas_hil::telemetry::tick::PlantTick;
+    use ehas_hil::telemetry::{ring, tick_ring, HistSet};
     use std::sync::atomic::{AtomicBool, Ordering};
 
     let cfg =
         ehas_hil::config::HilConfig::load(std::path::Path::new("hil-config/gt-fuel.toml"), &[])
             .expect("config");
     let mut engine = Engine::new(&cfg, PlantMode::Simplified);
-    let (mut rec_tx, rec_rx) = ring::<TickRecord>(4);
-    while rec_tx.push(TickRecord::default()) {} // full: the non-real-time side is behind
+    let (mut rec_tx, rec_rx) = tick_ring(4, 1);
+    // full: the non-real-time side is behind
+    while rec_tx.push_tick(&PlantTick::default(), std::iter::empty()) {}
     let (full_tx, _full_rx) = ring::<Box<HistSet>>(4);
     let (_empty_tx, empty_rx) = ring::<Box<HistSet>>(4);
-    let (mut faults_tx, faults_rx) = ring::<Box<FaultInjector>>(4);
-    let (faults_old_tx, mut faults_old_rx) = ring::<Box<FaultInjector>>(4);
+    let (mut faults_tx, faults_rx) = ring::<Box<FaultInjectors>>(4);
+    let (faults_old_tx, mut faults_old_rx) = ring::<Box<FaultInjectors>>(4);
     let leak = FaultSchedule::load(
         std::path::Path::new("hil-config/faults/internal-leak.toml"),
-        cfg.params.tick_s,
+        cfg.tick_s(),
     )
     .expect("faults");
-    assert!(faults_tx.push(Box::new(FaultInjector::new(&leak, cfg.params.tick_s))));
+    assert!(faults_tx.push(Box::new(FaultInjectors::new(
+        &leak,
+        &cfg.actuator_names(),
+        cfg.tick_s()
+    ))));
     let mut ch = LoopChannels {
         records: rec_tx,
         hist_full: full_tx,
@@ -535,6 +555,7 @@ fn a_fault_swap_never_lands_on_a_dropped_record() {
         calls: 0,
         drain_at: 6, // the receive of tick 5 empties the ring
         ring: rec_rx,
+        parts: Vec::new(),
         drained: Vec::new(),
     };
     let mut lp = RtLoop::new(settings, Box::new(HistSet::new(1_000_000_000)));
@@ -545,9 +566,7 @@ fn a_fault_swap_never_lands_on_a_dropped_record() {
         &counters,
         &AtomicBool::new(false),
     );
-    while let Some(r) = io.ring.pop() {
-        io.drained.push(r);
-    }
+    io.drain();
     let mut swaps = 0;
     while faults_old_rx.pop().is_some() {
         swaps += 1;
@@ -587,6 +606,69 @@ fn with_file_limit(cmd: &mut Command, bytes: u64) -> &mut Command {
     }
 }
 
+/// A command that ignores SIGXFSZ (so a write past RLIMIT_FSIZE returns EFBIG, as on a full
+/// disk, instead of killing the process); the limit itself is set later with
+/// [`limit_files_of`], once the process has created its shared memory (whose segments count
+/// against the limit: an ABI 2 feedback segment is several MiB).
+fn ignoring_sigxfsz(cmd: &mut Command) -> &mut Command {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: signal is async-signal-safe; nothing is allocated after fork.
+    unsafe {
+        cmd.pre_exec(|| {
+            libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+            Ok(())
+        })
+    }
+}
+
+/// The process `pid`'s files may no longer grow past `bytes` (RLIMIT_FSIZE, set from outside
+/// with prlimit(2)).
+fn limit_files_of(pid: i32, bytes: u64) {
+    let lim = libc::rlimit {
+        rlim_cur: bytes,
+        rlim_max: bytes,
+    };
+    // SAFETY: prlimit on a child of this test with a valid new limit and no old-limit output.
+    let rc = unsafe { libc::prlimit(pid, libc::RLIMIT_FSIZE, &lim, std::ptr::null_mut()) };
+    assert_eq!(rc, 0, "prlimit: {}", std::io::Error::last_os_error());
+}
+
+/// Waits until `path` exists (the recording's header is written once the plant serves).
+fn wait_for_file(path: &std::path::Path) {
+    let start = std::time::Instant::now();
+    while !path.exists() {
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "{} never appeared",
+            path.display()
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// The child of `parent` whose command line has the argument `arg`.
+fn child_with_arg(parent: u32, arg: &str) -> Option<i32> {
+    let start = std::time::Instant::now();
+    while start.elapsed() < Duration::from_secs(30) {
+        for e in std::fs::read_dir("/proc").ok()?.flatten() {
+            let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
+                continue;
+            };
+            let stat = std::fs::read_to_string(e.path().join("stat")).unwrap_or_default();
+            let ppid = stat
+                .rsplit_once(')')
+                .and_then(|(_, rest)| rest.split_whitespace().nth(1))
+                .and_then(|p| p.parse::<u32>().ok());
+            let cmdline = std::fs::read(e.path().join("cmdline")).unwrap_or_default();
+            if ppid == Some(parent) && cmdline.split(|b| *b == 0).any(|a| a == arg.as_bytes()) {
+                return Some(pid);
+            }
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    None
+}
+
 fn output_text(out: &std::process::Output) -> String {
     format!(
         "{}{}",
@@ -608,7 +690,14 @@ fn a_failed_recording_is_reported_in_the_summary_and_the_final_line() {
         .arg("--record")
         .arg(&rec);
     // 3 s at 1 kHz is about 900 KB of frames: the "disk" is full at 512 KiB
-    let out = with_file_limit(&mut cmd, 512 << 10).output().expect("run");
+    let child = ignoring_sigxfsz(&mut cmd)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run");
+    wait_for_file(&rec);
+    limit_files_of(child.id() as i32, 512 << 10);
+    let out = child.wait_with_output().expect("run");
     let text = output_text(&out);
     assert_eq!(out.status.code(), Some(1), "{text}");
     let stdout = String::from_utf8_lossy(&out.stdout);
@@ -677,7 +766,15 @@ fn a_soak_reports_its_failed_recording() {
         .arg(rig.dir.join("soak"))
         .args(["--set", &rig.sets()[0], "--record"])
         .arg(&rec);
-    let out = with_file_limit(&mut cmd, 512 << 10).output().expect("soak");
+    let soak = ignoring_sigxfsz(&mut cmd)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("soak");
+    let plant = child_with_arg(soak.id(), "run").expect("the soak's plant");
+    wait_for_file(&rec);
+    limit_files_of(plant, 512 << 10);
+    let out = soak.wait_with_output().expect("soak");
     let text = output_text(&out);
     assert!(!out.status.success(), "{text}");
     assert!(text.contains("recording FAILED: writing"), "{text}");

@@ -11,7 +11,8 @@ use ehas_hil::rt::engine::{Engine, PlantMode};
 use ehas_hil::rt::looper::{LoopSettings, RtLoop, SharedCounters};
 use ehas_hil::telemetry::tick::TickRecord;
 use ehas_hil::telemetry::HistSet;
-use ehas_hil::wire::{Command, Feedback, Shadow, ABI_VERSION};
+use ehas_hil::wire::v1::{Command, ABI_VERSION};
+use ehas_hil::wire::{CommandFrame, FeedbackFrame, ShadowFrame};
 
 #[path = "support/loop_rig.rs"]
 mod loop_rig;
@@ -28,7 +29,7 @@ struct Failing {
 }
 
 impl CommandSource for Failing {
-    fn take_newest(&mut self) -> Result<(Option<Command>, u32), IpcError> {
+    fn take_newest(&mut self) -> Result<(Option<CommandFrame>, u32), IpcError> {
         self.receives += 1;
         if self.log_from_receive {
             // what iceoryx2 does inside `receive` when a connection update fails
@@ -47,12 +48,12 @@ impl CommandSource for Failing {
             current_ma: 1.0,
             ..Command::default()
         };
-        Ok((Some(c), 1))
+        Ok((Some(c.to_frame()), 1))
     }
 }
 
 impl FeedbackSink for Failing {
-    fn publish(&mut self, _: &Feedback) -> Result<(), IpcError> {
+    fn publish(&mut self, _: &FeedbackFrame) -> Result<(), IpcError> {
         self.publishes += 1;
         if self.publishes.is_multiple_of(3) {
             return Err(PortError::send(
@@ -63,7 +64,7 @@ impl FeedbackSink for Failing {
         }
         Ok(())
     }
-    fn publish_shadow(&mut self, _: &Shadow) -> Result<(), IpcError> {
+    fn publish_shadow(&mut self, _: &ShadowFrame) -> Result<(), IpcError> {
         Ok(())
     }
 }
@@ -72,7 +73,7 @@ fn run(io: &mut Failing, ticks: u64) -> (Vec<TickRecord>, SharedCounters, counti
     let cfg = HilConfig::load(Path::new("hil-config/gt-fuel.toml"), &[]).expect("config");
     let mut engine = Engine::new(&cfg, PlantMode::Simplified);
     let (mut ch, mut ends) = loop_rig::channels(10_000);
-    let rec_rx = &mut ends.records;
+    let rec_rx = &mut ends;
     let settings = loop_rig::settings(1_000_000, ticks);
     let counters = SharedCounters::default();
     let stop = AtomicBool::new(false);

@@ -4,8 +4,9 @@ mod common;
 
 use std::time::Duration;
 
-use common::{wait_for, TestRig};
-use ehas_hil::wire::{self, Command, ABI_VERSION};
+use common::{wait_for, TestRig, V1Client};
+use ehas_hil::wire::v1::{Command, ABI_VERSION};
+use ehas_hil::wire::{self};
 
 const T: Duration = Duration::from_secs(20);
 
@@ -119,7 +120,7 @@ fn feedback_echoes_the_applied_command_and_rejects_invalid_ones() {
     );
 
     let c = cmd(41, 2.0);
-    ctl.send(&c).expect("send");
+    ctl.send1(&c).expect("send");
     let fb = wait_for(&ctl, T, |f| f.command_sequence == 41).expect("echo of 41");
     assert_eq!(fb.command_send_time_ns, c.send_time_ns, "send time echoed");
     assert_eq!(fb.current_applied_ma, 2.0);
@@ -147,7 +148,7 @@ fn feedback_echoes_the_applied_command_and_rejects_invalid_ones() {
     .enumerate()
     {
         let before = wait_for(&ctl, T, |_| true).expect("feedback").tick;
-        ctl.send(bad).expect("send");
+        ctl.send1(bad).expect("send");
         let fb = wait_for(&ctl, T, |f| f.commands_rejected > base_rejected + i as u64)
             .expect("rejection counted");
         assert_eq!(
@@ -164,7 +165,7 @@ fn feedback_echoes_the_applied_command_and_rejects_invalid_ones() {
     let mut ok = cmd(50, 1.0);
     ok.flags = wire::CMD_SUPPLY_OVERRIDE;
     ok.supply_pa = 5.0e6;
-    ctl.send(&ok).expect("send");
+    ctl.send1(&ok).expect("send");
     let fb = wait_for(&ctl, T, |f| f.command_sequence == 50).expect("echo 50");
     assert_eq!(fb.supply_pa, 5.0e6);
 }
@@ -265,11 +266,17 @@ fn shadow_mode_publishes_both_models() {
     let fb = wait_for(&watch, T, |f| f.position_m > 0.025).expect("moving");
     let sh = (0..200)
         .find_map(|_| {
-            let _ = watch.wait_feedback(Duration::from_millis(50));
+            let _ = watch.wait1(Duration::from_millis(50));
             shadow.newest().ok().flatten().filter(|s| s.tick >= fb.tick)
         })
         .expect("shadow samples");
-    assert_eq!(sh.version, ABI_VERSION);
+    assert_eq!(sh.version, wire::ABI_VERSION);
+    assert_eq!(
+        (sh.count, sh.shadow_mask),
+        (1, 1),
+        "one actuator, in shadow mode"
+    );
+    let sh = sh.entries[0];
     assert!(
         sh.reference_position_m > 0.015,
         "the reference model moves too: {sh:?}"

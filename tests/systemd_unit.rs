@@ -254,7 +254,7 @@ fn started_real_time_at_the_loops_priority_only_the_loop_thread_stays_real_time(
     let start = Instant::now();
     while start.elapsed() < Duration::from_secs(20) {
         if let Ok(Some(f)) = ctl.wait_feedback(Duration::from_millis(100)) {
-            if f.tick > 100 {
+            if f.header.tick > 100 {
                 break;
             }
         }

@@ -2,12 +2,15 @@
 //!
 //! Written to be copied. It is the smallest complete controller a rig engineer needs:
 //!
-//! 1. connect to the plant's services (`IoxController::connect`);
-//! 2. block on the `feedback-ready` event, take the newest feedback;
-//! 3. compute the current from a position reference (a scenario file's `reference_m`
-//!    profile, evaluated on the plant's simulated time);
-//! 4. publish a `Command` with an increasing sequence number and the CLOCK_MONOTONIC send
-//!    time, which the plant echoes back so the round trip can be measured.
+//! 1. connect to the plant's services (`IoxController::connect`), which reads the plant's
+//!    description: its actuators' names and entry indices;
+//! 2. block on the `feedback-ready` event, take the newest feedback sample;
+//! 3. for every actuator, compute the current from a position reference (a scenario file's
+//!    `reference_m` profile, evaluated on the plant's simulated time: the same scenario for
+//!    every actuator, or one per actuator with `--actuator-scenario NAME=FILE`);
+//! 4. publish one `CommandFrame` for the whole plant with an increasing sequence number and
+//!    the CLOCK_MONOTONIC send time, which the plant echoes back so the round trip can be
+//!    measured.
 //!
 //! It prints (and with `--out` writes as JSON and `.hgrm`) the round trip from command send
 //! to the first feedback that echoes it, and the tracking error.
@@ -24,15 +27,16 @@ use ehas_hil::config::HilConfig;
 use ehas_hil::ipc::iox::IoxController;
 use ehas_hil::rt::clock::monotonic_ns;
 use ehas_hil::scenario::{Drive, PiController, Scenario};
-use ehas_hil::soak::ControllerReport;
+use ehas_hil::soak::{ActuatorTracking, ControllerReport};
 use ehas_hil::telemetry::{percentile_distribution, summary};
-use ehas_hil::wire::{Command, ABI_VERSION};
+use ehas_hil::wire::FB_STALE_COMMAND;
 
 /// Example P/PI position controller for the ehas-hil plant.
 #[derive(Parser, Debug)]
 #[command(name = "ehas-hil-controller", version, about)]
 pub struct Args {
-    /// Parameter set of the plant (for the service prefix, the valve limit and iceoryx2 config).
+    /// Parameter set or rig of the plant (for the service prefix, the actuators, their valve
+    /// limits and the iceoryx2 config).
     #[arg(long, short = 'c', default_value = "hil-config/gt-fuel.toml")]
     config: PathBuf,
     /// Override a configuration key (as for the plant).
@@ -45,6 +49,10 @@ pub struct Args {
         default_value = "hil-config/scenarios/closed-step.toml"
     )]
     scenario: PathBuf,
+    /// A scenario for one actuator of a multi-actuator plant instead of `--scenario`
+    /// (repeatable): `NAME=FILE`.
+    #[arg(long = "actuator-scenario", value_name = "NAME=FILE")]
+    actuator_scenarios: Vec<String>,
     /// Repeat the reference profile every scenario duration (for soaks).
     #[arg(long)]
     repeat: bool,
@@ -72,6 +80,20 @@ pub struct Args {
     trace: Option<PathBuf>,
 }
 
+/// One actuator's position loop.
+struct Loop {
+    name: String,
+    /// Its entry index in the plant's samples (from the description).
+    index: usize,
+    reference_m: ehas_hil::scenario::Profile,
+    duration_s: f64,
+    pi: PiController,
+    se: f64,
+    emax: f64,
+    last_ref: f64,
+    last_pos: f64,
+}
+
 static STOP: AtomicBool = AtomicBool::new(false);
 
 extern "C" fn on_signal(_: libc::c_int) {
@@ -91,39 +113,87 @@ pub fn run(args: Args) -> Result<()> {
         libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
     }
     let cfg = HilConfig::load(&args.config, &args.sets)?;
-    let sc = Scenario::load(&args.scenario, &cfg)?;
-    let Drive::ClosedLoop { reference_m, .. } = &sc.drive else {
-        bail!(
-            "{}: the controller follows a closed_loop scenario (drive.mode = \"closed_loop\")",
-            args.scenario.display()
-        );
-    };
-    // P or PI with the scenario's gains, saturated at the valve's full opening
-    let Some(mut pi) = PiController::for_drive(&sc.drive, cfg.params.valve_i_max_ma) else {
-        bail!(
-            "{}: no controller in this scenario",
-            args.scenario.display()
-        );
-    };
+    // one loop per actuator, each on its own parameter set and scenario
+    let mut loops: Vec<Loop> = Vec::with_capacity(cfg.actuators.len());
+    for (i, a) in cfg.actuators.iter().enumerate() {
+        let path = match args
+            .actuator_scenarios
+            .iter()
+            .filter_map(|s| s.split_once('='))
+            .find(|(n, _)| *n == a.name)
+        {
+            Some((_, p)) => PathBuf::from(p),
+            None => args.scenario.clone(),
+        };
+        let sc = Scenario::load(&path, &cfg.single(i))?;
+        let Drive::ClosedLoop { reference_m, .. } = &sc.drive else {
+            bail!(
+                "{}: the controller follows a closed_loop scenario (drive.mode = \"closed_loop\")",
+                path.display()
+            );
+        };
+        let reference_m = reference_m.clone();
+        // P or PI with the scenario's gains, saturated at the valve's full opening
+        let Some(pi) = PiController::for_drive(&sc.drive, a.params.valve_i_max_ma) else {
+            bail!("{}: no controller in this scenario", path.display());
+        };
+        loops.push(Loop {
+            name: a.name.clone(),
+            index: i,
+            reference_m,
+            duration_s: sc.duration_s,
+            pi,
+            se: 0.0,
+            emax: 0.0,
+            last_ref: f64::NAN,
+            last_pos: f64::NAN,
+        });
+    }
+    for (n, _) in args
+        .actuator_scenarios
+        .iter()
+        .filter_map(|s| s.split_once('='))
+    {
+        if cfg.actuator(n).is_none() {
+            bail!(
+                "--actuator-scenario {n}=...: the plant has no actuator {n:?} (it has {})",
+                cfg.actuator_names().join(", ")
+            );
+        }
+    }
     let ctl = IoxController::connect(
         &cfg,
         &args.node_name,
         Duration::from_secs_f64(args.connect_timeout_s),
     )
     .context("connecting to the plant")?;
-    eprintln!("controller: connected to {}", cfg.server.ipc.service_prefix);
+    // resolve every actuator's entry index once, from the plant's own description
+    for l in &mut loops {
+        l.index = ctl.index_of(&l.name)?.with_context(|| {
+            format!(
+                "the plant on {} has no actuator {:?} (is it running another configuration?)",
+                cfg.server.ipc.service_prefix, l.name
+            )
+        })?;
+    }
+    eprintln!(
+        "controller: connected to {} ({} actuator{})",
+        cfg.server.ipc.service_prefix,
+        loops.len(),
+        if loops.len() == 1 { "" } else { "s" }
+    );
 
+    let tick_s = cfg.tick_s();
+    let mut cmd = ctl.command_frame()?;
     let mut rtt = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3)?;
     let start = Instant::now();
     let mut seq = 0u64;
     let mut last_measured_seq = 0u64;
     let mut t0_ns: Option<u64> = None;
     let mut last_tick: Option<u64> = None;
-    let (mut n_fb, mut skipped, mut stale, mut se, mut emax, mut n_err) =
-        (0u64, 0u64, 0u64, 0.0f64, 0.0f64, 0u64);
-    let (mut last_ref, mut last_pos) = (f64::NAN, f64::NAN);
+    let (mut n_fb, mut skipped, mut stale, mut n_err) = (0u64, 0u64, 0u64, 0u64);
     let mut last_cleanup = Instant::now();
-    let mut trace: Vec<(f64, f64, f64, f64, f64)> = Vec::new();
+    let mut trace: Vec<(f64, usize, f64, f64, f64, f64)> = Vec::new();
     let mut last_feedback = Instant::now();
     let mut next_warning = 5.0;
     while !STOP.load(Ordering::Relaxed) {
@@ -154,79 +224,101 @@ pub fn run(args: Args) -> Result<()> {
         last_feedback = Instant::now();
         next_warning = 5.0;
         let now = monotonic_ns();
-        if last_tick == Some(fb.tick) {
+        let h = fb.header;
+        if last_tick == Some(h.tick) {
             continue; // already answered this tick
         }
         n_fb += 1;
         if let Some(lt) = last_tick {
-            if fb.tick > lt + 1 {
-                skipped += fb.tick - lt - 1;
+            if h.tick > lt + 1 {
+                skipped += h.tick - lt - 1;
             }
         }
-        last_tick = Some(fb.tick);
-        if fb.status & ehas_hil::wire::FB_STALE_COMMAND != 0 {
+        last_tick = Some(h.tick);
+        if h.status & FB_STALE_COMMAND != 0 {
             stale += 1;
         }
         // round trip: first feedback that echoes a command we sent
-        if fb.command_sequence > last_measured_seq
-            && fb.command_sequence <= seq
-            && fb.command_send_time_ns > 0
+        if h.command_sequence > last_measured_seq
+            && h.command_sequence <= seq
+            && h.command_send_time_ns > 0
         {
-            rtt.saturating_record(now.saturating_sub(fb.command_send_time_ns).max(1));
-            last_measured_seq = fb.command_sequence;
+            rtt.saturating_record(now.saturating_sub(h.command_send_time_ns).max(1));
+            last_measured_seq = h.command_sequence;
         }
         // the reference runs on the plant's simulated time, from the first feedback seen
         // (a restarted plant counts its time from 0 again: the reference then starts over)
         let t0 = match t0_ns {
-            Some(t0) if t0 <= fb.sim_time_ns => t0,
-            _ => *t0_ns.insert(fb.sim_time_ns),
+            Some(t0) if t0 <= h.sim_time_ns => t0,
+            _ => *t0_ns.insert(h.sim_time_ns),
         };
         // the trace keeps the plant time since the first feedback (it never wraps, so a plot
         // of it spans the whole run); the reference repeats on it with --repeat
-        let t_plant = (fb.sim_time_ns - t0) as f64 / 1e9;
-        let mut t = (fb.sim_time_ns - t0) as f64 * 1e-9;
-        if args.repeat {
-            t %= sc.duration_s;
-        }
-        let r = reference_m.value_at(t);
-        let e = r - fb.position_m;
-        se += e * e;
-        emax = emax.max(e.abs());
+        let t_plant = (h.sim_time_ns - t0) as f64 / 1e9;
         n_err += 1;
-        last_ref = r;
-        last_pos = fb.position_m;
-        let current = pi.update(r, fb.position_m, cfg.params.tick_s);
-        if args.trace.is_some() {
-            trace.push((t_plant, r, fb.position_m, fb.velocity_m_s, current));
+        for l in &mut loops {
+            let mut t = (h.sim_time_ns - t0) as f64 * 1e-9;
+            if args.repeat {
+                t %= l.duration_s;
+            }
+            let x = fb.entries[l.index].position_m;
+            let r = l.reference_m.value_at(t);
+            let e = r - x;
+            l.se += e * e;
+            l.emax = l.emax.max(e.abs());
+            l.last_ref = r;
+            l.last_pos = x;
+            let current = l.pi.update(r, x, tick_s);
+            if args.trace.is_some() {
+                trace.push((
+                    t_plant,
+                    l.index,
+                    r,
+                    x,
+                    fb.entries[l.index].velocity_m_s,
+                    current,
+                ));
+            }
+            cmd.entries[l.index].current_ma = current;
         }
         seq += 1;
-        let cmd = Command {
-            version: ABI_VERSION,
-            flags: 0,
-            sequence: seq,
-            send_time_ns: monotonic_ns(),
-            current_ma: current,
-            load_n: 0.0,
-            supply_pa: 0.0,
-            return_pa: 0.0,
-        };
+        cmd.header.sequence = seq;
+        cmd.header.send_time_ns = monotonic_ns();
         ctl.send(&cmd)?;
     }
+    let (se, emax) = loops
+        .iter()
+        .fold((0.0, 0.0f64), |(s, m), l| (s + l.se, m.max(l.emax)));
+    let samples = n_err * loops.len() as u64;
     let report = ControllerReport {
         feedback_received: n_fb,
         commands_sent: seq,
         feedback_ticks_skipped: skipped,
         stale_feedback: stale,
         round_trip: summary(&rtt),
-        tracking_rms_m: if n_err > 0 {
-            (se / n_err as f64).sqrt()
+        tracking_rms_m: if samples > 0 {
+            (se / samples as f64).sqrt()
         } else {
             0.0
         },
         tracking_max_m: emax,
-        final_reference_m: last_ref,
-        final_position_m: last_pos,
+        final_reference_m: loops[0].last_ref,
+        final_position_m: loops[0].last_pos,
         wall_s: start.elapsed().as_secs_f64(),
+        actuators: loops
+            .iter()
+            .map(|l| ActuatorTracking {
+                name: l.name.clone(),
+                tracking_rms_m: if n_err > 0 {
+                    (l.se / n_err as f64).sqrt()
+                } else {
+                    0.0
+                },
+                tracking_max_m: l.emax,
+                final_reference_m: l.last_ref,
+                final_position_m: l.last_pos,
+            })
+            .collect(),
     };
     println!(
         "controller: {} feedback, {} commands, {} ticks skipped | round trip us p50 {:.1} p99 {:.1} p99.9 {:.1} max {:.1} | tracking RMS {:.3} mm max {:.3} mm | final ref {:.3} mm pos {:.3} mm",
@@ -242,15 +334,41 @@ pub fn run(args: Args) -> Result<()> {
         report.final_reference_m * 1e3,
         report.final_position_m * 1e3
     );
+    if report.actuators.len() > 1 {
+        for a in &report.actuators {
+            println!(
+                "controller: {} tracking RMS {:.3} mm max {:.3} mm | final ref {:.3} mm pos {:.3} mm",
+                a.name,
+                a.tracking_rms_m * 1e3,
+                a.tracking_max_m * 1e3,
+                a.final_reference_m * 1e3,
+                a.final_position_m * 1e3
+            );
+        }
+    }
     if let Some(path) = &args.trace {
         use std::io::Write as _;
         let mut w = std::io::BufWriter::new(
             std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?,
         );
-        writeln!(w, "t_s,reference_m,position_m,velocity_m_s,current_ma")?;
-        for (t, r, x, v, i) in &trace {
+        // one actuator: the columns of before; several: one row per actuator and tick
+        if loops.len() == 1 {
+            writeln!(w, "t_s,reference_m,position_m,velocity_m_s,current_ma")?;
+        } else {
+            writeln!(
+                w,
+                "t_s,actuator,reference_m,position_m,velocity_m_s,current_ma"
+            )?;
+        }
+        let names = cfg.actuator_names();
+        for (t, k, r, x, v, i) in &trace {
             let t = ehas_hil::scenario::csv_time_s(*t);
-            writeln!(w, "{t},{r},{x},{v},{i}")?;
+            if loops.len() == 1 {
+                writeln!(w, "{t},{r},{x},{v},{i}")?;
+            } else {
+                let n = names.get(*k).map(String::as_str).unwrap_or("?");
+                writeln!(w, "{t},{n},{r},{x},{v},{i}")?;
+            }
         }
         w.flush()?;
     }

@@ -29,7 +29,7 @@ use ehas_hil::config::HilConfig;
 use ehas_hil::faults::fault_mask_names;
 use ehas_hil::fdl::{Detection, Detector, FdlSettings};
 use ehas_hil::ipc::iox::{create_node, AckPublisher, ServiceNames, FEEDBACK_BUFFER};
-use ehas_hil::wire::Feedback;
+use ehas_hil::wire::v1::Feedback;
 
 /// Example fault detector: flags internal leakage (pressure relation) and supply loss.
 #[derive(Parser, Debug)]
@@ -131,9 +131,9 @@ fn main() -> Result<()> {
     if let Some(v) = args.supply_drop_threshold_pa {
         settings.supply_drop_threshold_pa = v;
     }
-    let tick_s = cfg.params.tick_s;
+    let tick_s = cfg.tick_s();
     let new_detector = || {
-        let mut d = Detector::new(&cfg.params, settings, tick_s);
+        let mut d = Detector::new(&cfg.first().params, settings, tick_s);
         if let Some(ps) = args.expected_supply_pa {
             d.set_expected_supply_pa(ps);
         }
@@ -152,7 +152,7 @@ fn main() -> Result<()> {
     let (fb_service, ready_service) = loop {
         let fb = node
             .service_builder(&fb_name)
-            .publish_subscribe::<Feedback>()
+            .publish_subscribe::<ehas_hil::wire::FeedbackFrame>()
             .open();
         let ev = node.service_builder(&ready_name).event().open();
         match (fb, ev) {
@@ -240,7 +240,10 @@ fn main() -> Result<()> {
                 Ok(None) => break,
                 Err(e) => return Err(anyhow!("receiving feedback: {e:?}")),
             };
-            let fb = *sample.payload();
+            // shim until the FDL runs per actuator (helper D): the first actuator's entry, as
+            // the ABI 1 feedback the detector reads
+            let frame = sample.payload();
+            let fb = Feedback::from_frame(&frame.header, &frame.entries[0]);
             drop(sample); // return the slot to the plant at once
             last_sample_at = Instant::now();
 

@@ -176,9 +176,9 @@ fn resimulate(a: &ReplayArgs, rec: &mut Recording) -> Result<i32> {
             let h = rec.header();
             let cfg = HilConfig::from_text("<recorded configuration>", &h.config_toml, &a.sets)?;
             Some(ehas_hil::fdl::Detector::new(
-                &cfg.params,
+                &cfg.first().params,
                 ehas_hil::fdl::FdlSettings::default(),
-                cfg.params.tick_s,
+                cfg.tick_s(),
             ))
         }
         None => None,

@@ -12,7 +12,7 @@ use ehas_hil::faults::FaultSchedule;
 use ehas_hil::record::{Recorder, RecorderThread, RecordingHeader, RecordingOutcome};
 use ehas_hil::rt::engine::PlantMode;
 use ehas_hil::server;
-use ehas_hil::telemetry::tick::TickRecord;
+use ehas_hil::telemetry::tick::{ActuatorTick, PlantTick};
 
 use super::common::{load, parse_duration, ConfigArgs, EXIT_FAILED, EXIT_OK};
 
@@ -34,9 +34,9 @@ impl server::RunSink for RecorderSink {
         );
         Ok(())
     }
-    fn record(&mut self, r: &TickRecord) {
+    fn record(&mut self, plant: &PlantTick, actuators: &[ActuatorTick]) {
         if let Some(rec) = self.rec.as_mut() {
-            rec.record(r);
+            rec.record(plant, actuators);
         }
     }
     fn fault_change(&mut self, at_tick: u64, faults_toml: &str) {
@@ -82,7 +82,11 @@ pub fn run(a: RunArgs) -> Result<i32> {
     } = a;
     let cfg = load(&cfg)?;
     let schedule = match &faults {
-        Some(p) => FaultSchedule::load(p, cfg.params.tick_s)?,
+        Some(p) => {
+            let s = FaultSchedule::load(p, cfg.tick_s())?;
+            s.check_targets(&p.display().to_string(), &cfg.actuator_names())?;
+            s
+        }
         None => FaultSchedule::empty(),
     };
     let opts = server::RunOptions {
@@ -103,7 +107,7 @@ pub fn run(a: RunArgs) -> Result<i32> {
         Some(path) => {
             let header = RecordingHeader::new(
                 model.as_str(),
-                (cfg.params.tick_s * 1e9).round() as u64,
+                (cfg.tick_s() * 1e9).round() as u64,
                 cfg.to_toml(),
                 if schedule.is_empty() {
                     String::new()

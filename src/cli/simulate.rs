@@ -146,9 +146,9 @@ impl Progress {
 
 /// Runs one model on a scenario offline, with a progress line for long runs.
 pub fn simulate_one(kind: ModelKind, cfg: &HilConfig, sc: &Scenario) -> Result<Trace> {
-    let mut plant = AnyPlant::new(kind, &cfg.params);
+    let mut plant = AnyPlant::new(kind, &cfg.first().params);
     let mut progress = Progress::new(&format!("{} {}", kind.as_str(), sc.name));
-    let tick = cfg.params.tick_s;
+    let tick = cfg.tick_s();
     scenario::run(&mut plant, kind, kind.as_str(), cfg, sc, &mut |d, t| {
         progress.update(d, t, tick)
     })
@@ -157,8 +157,8 @@ pub fn simulate_one(kind: ModelKind, cfg: &HilConfig, sc: &Scenario) -> Result<T
             "scenario {}: {e} (t = {} s; simulation.integrator = {}, reference_dt_s = {})",
             sc.name,
             (e.tick + 1) as f64 * tick,
-            cfg.params.integrator.as_str(),
-            cfg.params.reference_dt_s
+            cfg.first().params.integrator.as_str(),
+            cfg.first().params.reference_dt_s
         )
     })
 }

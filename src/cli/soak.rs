@@ -58,7 +58,7 @@ pub fn run(a: SoakArgs) -> Result<i32> {
         plant_args.extend(["--record".to_string(), r.display().to_string()]);
     }
     if let Some(f) = &faults {
-        FaultSchedule::load(f, cfg.params.tick_s)?; // report a bad file here, not in the plant's log
+        FaultSchedule::load(f, cfg.tick_s())?; // report a bad file here, not in the plant's log
         plant_args.extend(["--faults".to_string(), f.display().to_string()]);
     }
     let opts = soak::SoakOptions {

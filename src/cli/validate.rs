@@ -83,13 +83,13 @@ pub fn run(a: ValidateArgs) -> Result<i32> {
     let limits = sc.thresholds.with_overrides(&overrides);
     let reference = simulate_one(ModelKind::Reference, &cfg, &sc)?;
     let mut simp = simulate_one(ModelKind::Simplified, &cfg, &sc)?;
-    let configured = cfg.params.friction_compensation;
+    let configured = cfg.first().params.friction_compensation;
     let other = match configured {
         FrictionCompensation::PreviousVelocity => FrictionCompensation::Paper,
         FrictionCompensation::Paper => FrictionCompensation::PreviousVelocity,
     };
     let mut alt_cfg = cfg.clone();
-    alt_cfg.params.friction_compensation = other;
+    alt_cfg.actuators[0].params.friction_compensation = other;
     let mut alt = simulate_one(ModelKind::Simplified, &alt_cfg, &sc)?;
     let name_of = |f: FrictionCompensation| match f {
         FrictionCompensation::PreviousVelocity => "simplified (comp.)",
@@ -104,10 +104,10 @@ pub fn run(a: ValidateArgs) -> Result<i32> {
         sc.name,
         sc.description,
         cfg.source,
-        cfg.params.integrator.as_str(),
-        cfg.params.reference_dt_s,
-        sc.ticks(cfg.params.tick_s),
-        cfg.params.tick_s
+        cfg.first().params.integrator.as_str(),
+        cfg.first().params.reference_dt_s,
+        sc.ticks(cfg.tick_s()),
+        cfg.tick_s()
     );
     print!(
         "{}",
@@ -124,7 +124,8 @@ pub fn run(a: ValidateArgs) -> Result<i32> {
     }
     let title = format!(
         "{}: simplified over reference ({})",
-        sc.name, cfg.params.name
+        sc.name,
+        cfg.first().params.name
     );
     validate::plot(&plot, &title, &[&reference, &simp, &alt])?;
     println!("plot -> {}", plot.display());

@@ -6,6 +6,7 @@
 
 pub mod de;
 pub mod reader;
+pub mod rig;
 pub mod schema;
 pub mod server;
 
@@ -20,6 +21,7 @@ pub use server::{
 };
 
 use crate::model::Params;
+use crate::rt::engine::PlantMode;
 
 /// Most reference-model substeps per tick (`simulation.reference_dt_s` >= `tick_s` / this): a
 /// smaller step is far below any useful accuracy and would take seconds per simulated tick.
@@ -127,19 +129,42 @@ pub fn parse_toml(file: &str, text: &str) -> Result<toml::Table, ConfigError> {
     })
 }
 
-/// A fully resolved and validated configuration.
+/// One actuator of the plant: its name, parameter set, initial state and mode.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ActuatorConfig {
+    /// Name (`[A-Za-z0-9_-]`, 1 to 32 bytes, unique in the plant).
+    pub name: String,
+    /// The plant parameters of this actuator.
+    pub params: Params,
+    /// Initial piston position, m.
+    pub initial_position_m: f64,
+    /// The mode of this actuator (`None`: the mode the plant is started with).
+    pub mode: Option<PlantMode>,
+}
+
+impl ActuatorConfig {
+    /// This actuator's mode when the plant is started in `plant_mode`.
+    pub fn mode_or(&self, plant_mode: PlantMode) -> PlantMode {
+        self.mode.unwrap_or(plant_mode)
+    }
+}
+
+/// A fully resolved and validated configuration: a plant of one or more named actuators and
+/// the server settings. A plain parameter set is a plant of one actuator named by its `name`
+/// key; a rig file ([`rig`]) lists its actuators in `[[actuator]]` tables.
 #[derive(Debug, Clone, PartialEq)]
 pub struct HilConfig {
     /// Where it was loaded from (for messages).
     pub source: String,
-    /// The plant parameters.
-    pub params: Params,
-    /// Initial piston position, m.
-    pub initial_position_m: f64,
+    /// The plant's name (a parameter set's `name`, or a rig's).
+    pub name: String,
     /// Real-time server settings (optional sections, defaults documented per key).
     pub server: ServerSettings,
-    /// Directory of the parameter file (relative paths in it resolve from here).
+    /// Directory of the file (relative paths in it resolve from here).
     pub base_dir: std::path::PathBuf,
+    /// The actuators, in the plant's order (at least one, at most
+    /// [`crate::wire::MAX_ACTUATORS`]).
+    pub actuators: Vec<ActuatorConfig>,
 }
 
 impl HilConfig {
@@ -148,7 +173,8 @@ impl HilConfig {
     /// a recording's copy do not depend on where the checkout lies; it resolves here, against
     /// the parameter file's directory. A configuration without a file of its own (a
     /// recording's) resolves a relative name against the current directory, then against
-    /// `hil-config/` (the directory of the default parameter set).
+    /// `hil-config/` (the directory of the default parameter set), then `hil-config/rigs/`
+    /// (the shipped rigs').
     pub fn iceoryx2_config_path(&self) -> Option<std::path::PathBuf> {
         let p = Path::new(&self.server.ipc.iceoryx2_config);
         if p.as_os_str().is_empty() {
@@ -157,30 +183,62 @@ impl HilConfig {
         let here = self.base_dir.join(p);
         let has_file = Path::new(&self.source).is_file();
         if !has_file && self.base_dir.as_os_str().is_empty() && !here.exists() && p.is_relative() {
-            let shipped = Path::new("hil-config").join(p);
-            if shipped.exists() {
-                return Some(shipped);
+            // a parameter set's name is relative to hil-config/, a rig's to hil-config/rigs/
+            for dir in ["hil-config", "hil-config/rigs"] {
+                let shipped = Path::new(dir).join(p);
+                if shipped.exists() {
+                    return Some(shipped);
+                }
             }
         }
         Some(here)
     }
 
-    /// Loads `path`, applies `--set` overrides and validates everything.
+    /// Loads `path` (a parameter set or a rig), applies `--set` overrides and validates
+    /// everything.
     pub fn load(path: &Path, sets: &[String]) -> Result<HilConfig, ConfigError> {
-        let mut table = read_toml(path)?;
-        let overridden = apply_overrides(&mut table, sets)?;
-        Self::from_table(&path.display().to_string(), &table, &overridden)
+        let table = read_toml(path)?;
+        Self::from_parsed(&path.display().to_string(), table, sets)
     }
 
     /// Loads configuration TOML text (named `label` in errors, e.g. a recording's embedded
     /// configuration), applies `--set` overrides and validates everything.
     pub fn from_text(label: &str, text: &str, sets: &[String]) -> Result<HilConfig, ConfigError> {
-        let mut table = parse_toml(label, text)?;
-        let overridden = apply_overrides(&mut table, sets)?;
-        Self::from_table(label, &table, &overridden)
+        let table = parse_toml(label, text)?;
+        Self::from_parsed(label, table, sets)
     }
 
-    /// Validates a parsed table (named `file` in errors).
+    fn from_parsed(
+        file: &str,
+        mut table: toml::Table,
+        sets: &[String],
+    ) -> Result<HilConfig, ConfigError> {
+        let base_dir = Path::new(file)
+            .parent()
+            .map(|p| p.to_path_buf())
+            .unwrap_or_default();
+        if rig::is_rig(&table) {
+            return rig::load_rig(file, &base_dir, &table, sets);
+        }
+        // a plain parameter set: `actuator.<its name>.` reaches it too
+        let name = table
+            .get("name")
+            .and_then(|v| v.as_str())
+            .unwrap_or("")
+            .to_string();
+        let prefix = format!("actuator.{name}.");
+        let sets: Vec<String> = sets
+            .iter()
+            .map(|s| match s.trim_start().strip_prefix(&prefix) {
+                Some(rest) if !name.is_empty() => rest.to_string(),
+                _ => s.clone(),
+            })
+            .collect();
+        let overridden = apply_overrides(&mut table, &sets)?;
+        Self::from_table(file, &table, &overridden)
+    }
+
+    /// Validates a parsed parameter set (named `file` in errors): a plant of one actuator.
     pub fn from_table(
         file: &str,
         table: &toml::Table,
@@ -189,28 +247,89 @@ impl HilConfig {
         let ctx = de::Ctx { file, overridden };
         let parsed: ConfigFile = ctx.read(table)?;
         let resolved = parsed.resolve(&ctx)?;
+        if let Err(rule) = rig::check_actuator_name(&resolved.params.name) {
+            return Err(ctx.invalid("name", format!("{:?}", resolved.params.name), rule));
+        }
         Ok(HilConfig {
             source: file.to_string(),
-            params: resolved.params,
-            initial_position_m: resolved.initial_position_m,
+            name: resolved.params.name.clone(),
             server: resolved.server,
             base_dir: Path::new(file)
                 .parent()
                 .map(|p| p.to_path_buf())
                 .unwrap_or_default(),
+            actuators: vec![ActuatorConfig {
+                name: resolved.params.name.clone(),
+                params: resolved.params,
+                initial_position_m: resolved.initial_position_m,
+                mode: None,
+            }],
         })
     }
 
-    /// The resolved configuration as a [`ConfigFile`]: every section and key.
-    pub fn to_file(&self) -> ConfigFile {
-        ConfigFile::of(&self.params, self.initial_position_m, &self.server)
+    /// Whether this is a plain parameter set (one actuator named like the plant, with no mode
+    /// of its own): what [`HilConfig::to_toml`] writes back as a parameter file.
+    pub fn is_single_set(&self) -> bool {
+        self.actuators.len() == 1
+            && self.actuators[0].mode.is_none()
+            && self.actuators[0].name == self.name
+            && self.actuators[0].params.name == self.name
     }
 
-    /// The resolved configuration as TOML, loadable again by [`HilConfig::load`] (used to
-    /// snapshot the exact configuration of a run).
+    /// The plant tick, s (every actuator's `simulation.tick_s`, which are equal).
+    pub fn tick_s(&self) -> f64 {
+        self.actuators[0].params.tick_s
+    }
+
+    /// The first actuator (the only one of a plain parameter set).
+    pub fn first(&self) -> &ActuatorConfig {
+        &self.actuators[0]
+    }
+
+    /// The actuator called `name`, with its index.
+    pub fn actuator(&self, name: &str) -> Option<(usize, &ActuatorConfig)> {
+        self.actuators
+            .iter()
+            .enumerate()
+            .find(|(_, a)| a.name == name)
+    }
+
+    /// The actuators' names, in the plant's order.
+    pub fn actuator_names(&self) -> Vec<String> {
+        self.actuators.iter().map(|a| a.name.clone()).collect()
+    }
+
+    /// The one-actuator plant of actuator `i` alone, with this plant's server settings (what
+    /// `simulate` and `validate` run per actuator, and what a multi-actuator run must match
+    /// actuator by actuator).
+    pub fn single(&self, i: usize) -> HilConfig {
+        let a = &self.actuators[i];
+        HilConfig {
+            source: self.source.clone(),
+            name: self.name.clone(),
+            server: self.server.clone(),
+            base_dir: self.base_dir.clone(),
+            actuators: vec![a.clone()],
+        }
+    }
+
+    /// The first actuator's resolved configuration as a [`ConfigFile`]: every section and
+    /// key of its parameter set, with the plant's server sections.
+    pub fn to_file(&self) -> ConfigFile {
+        let a = self.first();
+        ConfigFile::of(&a.params, a.initial_position_m, &self.server)
+    }
+
+    /// The resolved configuration as TOML, loadable again by [`HilConfig::from_text`] without
+    /// any other file (used to snapshot the exact configuration of a run): a parameter file
+    /// for a plain parameter set, a rig with every parameter set inlined otherwise.
     pub fn to_toml(&self) -> String {
         // every value is a finite number, a string, a boolean or a table of them: this
         // serializes; an empty string would fail to load and be noticed there
-        toml::to_string(&self.to_file()).unwrap_or_default()
+        if self.is_single_set() {
+            toml::to_string(&self.to_file()).unwrap_or_default()
+        } else {
+            toml::to_string(&rig::rig_table(self)).unwrap_or_default()
+        }
     }
 }

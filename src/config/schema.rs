@@ -16,6 +16,22 @@ use super::server::{
 use super::{ConfigError, ServerSettings};
 use crate::model::{FrictionCompensation, Integrator, Params, PumpCurve};
 
+/// The plant sections of a parameter file (what a rig's `[[actuator]]` may override).
+pub const PLANT_SECTIONS: &[&str] = &[
+    "pressure",
+    "pump",
+    "cylinder",
+    "fluid",
+    "friction",
+    "valve",
+    "leak",
+    "simulation",
+    "initial",
+];
+
+/// The server sections (a plant's, once per plant).
+pub const SERVER_SECTIONS: &[&str] = &["rt", "ipc", "watchdog", "limits", "telemetry", "soak"];
+
 /// A whole parameter file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -184,6 +200,49 @@ pub struct Resolved {
     pub server: ServerSettings,
 }
 
+/// The optional server sections of a file (a parameter set's or a rig's), as written.
+pub struct ServerSections<'s> {
+    /// `[rt]`.
+    pub rt: &'s Option<RtSection>,
+    /// `[ipc]`.
+    pub ipc: &'s Option<IpcSection>,
+    /// `[watchdog]`.
+    pub watchdog: &'s Option<WatchdogSection>,
+    /// `[limits]`.
+    pub limits: &'s Option<LimitSection>,
+    /// `[telemetry]`.
+    pub telemetry: &'s Option<TelemetrySection>,
+    /// `[soak]`.
+    pub soak: &'s Option<SoakSection>,
+}
+
+/// Resolves the server sections of a plant called `name` whose tick is `tick_s` (each absent
+/// section, and each absent key, takes its default).
+pub fn resolve_server(
+    ctx: &Ctx<'_>,
+    name: &str,
+    tick_s: f64,
+    s: ServerSections<'_>,
+) -> Result<ServerSettings, ConfigError> {
+    let d = ServerSettings::defaults(name);
+    Ok(ServerSettings {
+        rt: resolve_opt(ctx, "rt", s.rt, d.rt, RtSection::resolve)?,
+        ipc: resolve_opt(ctx, "ipc", s.ipc, d.ipc, IpcSection::resolve)?,
+        watchdog: resolve_opt(ctx, "watchdog", s.watchdog, d.watchdog, |s, c, d| {
+            s.resolve(c, d, tick_s)
+        })?,
+        limits: resolve_opt(ctx, "limits", s.limits, d.limits, LimitSection::resolve)?,
+        telemetry: resolve_opt(
+            ctx,
+            "telemetry",
+            s.telemetry,
+            d.telemetry,
+            TelemetrySection::resolve,
+        )?,
+        soak: resolve_opt(ctx, "soak", s.soak, d.soak, SoakSection::resolve)?,
+    })
+}
+
 impl PumpSection {
     fn resolve(&self, c: Check<'_>) -> Result<PumpCurve, ConfigError> {
         let (speed_pct, supply, ret) = (&self.speed_pct, &self.supply_pa, &self.return_pa);
@@ -331,23 +390,19 @@ impl ConfigFile {
             ));
         }
 
-        let d = ServerSettings::defaults(&name);
-        let server = ServerSettings {
-            rt: resolve_opt(ctx, "rt", &self.rt, d.rt, RtSection::resolve)?,
-            ipc: resolve_opt(ctx, "ipc", &self.ipc, d.ipc, IpcSection::resolve)?,
-            watchdog: resolve_opt(ctx, "watchdog", &self.watchdog, d.watchdog, |s, c, d| {
-                s.resolve(c, d, tick_s)
-            })?,
-            limits: resolve_opt(ctx, "limits", &self.limits, d.limits, LimitSection::resolve)?,
-            telemetry: resolve_opt(
-                ctx,
-                "telemetry",
-                &self.telemetry,
-                d.telemetry,
-                TelemetrySection::resolve,
-            )?,
-            soak: resolve_opt(ctx, "soak", &self.soak, d.soak, SoakSection::resolve)?,
-        };
+        let server = resolve_server(
+            ctx,
+            &name,
+            tick_s,
+            ServerSections {
+                rt: &self.rt,
+                ipc: &self.ipc,
+                watchdog: &self.watchdog,
+                limits: &self.limits,
+                telemetry: &self.telemetry,
+                soak: &self.soak,
+            },
+        )?;
 
         Ok(Resolved {
             params: Params {

@@ -7,7 +7,9 @@
 //!   there); per tick, [`FaultInjector::plant_faults`] gives the [`PlantFaults`] to set on the
 //!   plant before its step and [`FaultInjector::sensors`] turns the plant's true outputs into
 //!   the readings the controller sees. Neither allocates, locks, reads a clock or does I/O.
-//! * One bit per fault kind and sensor in [`crate::wire::Feedback::fault_mask`]
+//! * [`FaultInjectors`]: one injector per actuator of the plant (a schedule's events target
+//!   an actuator by name, [`FaultSchedule::for_actuator`]), built and swapped as one.
+//! * One bit per fault kind and sensor in [`crate::wire::FeedbackEntry::fault_mask`]
 //!   (`FAULT_*` constants, [`fault_kind_name`]).
 //!
 //! Everything is deterministic: the same schedule (seed included) and the same true outputs
@@ -26,6 +28,38 @@ mod schedule;
 pub use injector::{FaultInjector, SensorReadings};
 pub use rng::{gaussian, ln_positive, splitmix64};
 pub use schedule::{FaultEvent, FaultSchedule, MAX_EVENTS, MAX_TICK};
+
+/// One fault injector per actuator of a plant, in the plant's order: what the non-real-time
+/// side builds from a schedule (allocating there) and hands to the real-time thread, which
+/// swaps it in at a tick boundary ([`crate::rt::engine::Engine::swap_faults`]).
+#[derive(Debug, Clone)]
+pub struct FaultInjectors {
+    /// The injectors, one per actuator.
+    pub per_actuator: Vec<FaultInjector>,
+}
+
+impl FaultInjectors {
+    /// The injectors of `schedule` for the actuators `names` (each gets the events that
+    /// target it, [`FaultSchedule::for_actuator`]).
+    pub fn new(schedule: &FaultSchedule, names: &[String], tick_s: f64) -> Self {
+        FaultInjectors {
+            per_actuator: names
+                .iter()
+                .enumerate()
+                .map(|(i, n)| FaultInjector::new(&schedule.for_actuator(n, i, names.len()), tick_s))
+                .collect(),
+        }
+    }
+
+    /// For injectors handed back by a swap: the first tick the new schedule applied from
+    /// (the first actuator's, [`FaultInjector::replaced_at_tick`]; all are swapped at the
+    /// same boundary).
+    pub fn replaced_at_tick(&self) -> Option<u64> {
+        self.per_actuator
+            .first()
+            .and_then(FaultInjector::replaced_at_tick)
+    }
+}
 
 /// A plant fault (applied inside the physics, or in the position feedback linkage).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

@@ -194,6 +194,9 @@ fn check_magnitude(kind: FaultKind, m: f64) -> Result<(), String> {
 pub struct FaultSchedule {
     events: Vec<FaultEvent>,
     seed: u64,
+    /// The actuator each event targets, by name (`None`: the only actuator of a one-actuator
+    /// plant), one per event.
+    targets: Vec<Option<String>>,
 }
 
 /// Largest seed accepted (TOML integers are signed 64-bit).
@@ -267,6 +270,7 @@ impl FaultSchedule {
         let mut s = FaultSchedule {
             events: Vec::with_capacity(events.len()),
             seed: 0,
+            targets: Vec::with_capacity(events.len()),
         };
         s.set_seed(seed)?;
         for ev in events {
@@ -305,6 +309,70 @@ impl FaultSchedule {
         Ok(())
     }
 
+    /// The actuator each event targets by name (`None`: the only one), one per event.
+    pub fn targets(&self) -> &[Option<String>] {
+        &self.targets
+    }
+
+    /// Appends a checked event for the actuator called `actuator` (`None`: the only actuator
+    /// of a one-actuator plant).
+    pub fn push_for(&mut self, ev: FaultEvent, actuator: Option<&str>) -> Result<(), ConfigError> {
+        self.push(ev)?;
+        if let Some(t) = self.targets.last_mut() {
+            *t = actuator.map(str::to_string);
+        }
+        Ok(())
+    }
+
+    /// The events of actuator `index`, called `name`, of a plant of `count` actuators: those
+    /// that name it, and on a one-actuator plant those that name none. The noise seed is the
+    /// schedule's plus the index (the first actuator's is the schedule's own), so two
+    /// actuators with the same noise fault do not read the same noise.
+    pub fn for_actuator(&self, name: &str, index: usize, count: usize) -> FaultSchedule {
+        let mut out = FaultSchedule {
+            events: Vec::new(),
+            seed: self.seed.wrapping_add(index as u64) & MAX_SEED,
+            targets: Vec::new(),
+        };
+        for (ev, t) in self.events.iter().zip(&self.targets) {
+            let mine = match t {
+                Some(n) => n == name,
+                None => count == 1,
+            };
+            if mine {
+                out.events.push(*ev);
+                out.targets.push(t.clone());
+            }
+        }
+        out
+    }
+
+    /// Checks that every event targets an actuator of the plant (`names`): by name, and on a
+    /// plant of several actuators always by name. `file` names the schedule in errors.
+    pub fn check_targets(&self, file: &str, names: &[String]) -> Result<(), ConfigError> {
+        for (i, t) in self.targets.iter().enumerate() {
+            match t {
+                None if names.len() > 1 => {
+                    return Err(ConfigError::MissingKey {
+                        file: file.to_string(),
+                        key: format!("fault[{i}].actuator"),
+                        expected: "the actuator's name (the plant has several)",
+                    })
+                }
+                Some(n) if !names.iter().any(|x| x == n) => {
+                    return Err(ConfigError::Invalid {
+                        file: file.to_string(),
+                        key: format!("fault[{i}].actuator"),
+                        value: format!("{n:?}"),
+                        rule: format!("no such actuator (the plant has {})", names.join(", ")),
+                    })
+                }
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+
     /// Appends a checked event (for a fault injected while running: set its `start_tick` to the
     /// current tick, build a new injector, hand it over).
     pub fn push(&mut self, ev: FaultEvent) -> Result<(), ConfigError> {
@@ -325,6 +393,7 @@ impl FaultSchedule {
                 rule,
             })?;
         self.events.push(ev);
+        self.targets.push(None);
         Ok(())
     }
 
@@ -361,6 +430,7 @@ impl FaultSchedule {
         }
         let _ = root.opt_str("description")?;
         let mut events = Vec::new();
+        let mut targets = Vec::new();
         match root.raw("fault") {
             None => {}
             Some(toml::Value::Array(items)) => {
@@ -377,8 +447,10 @@ impl FaultSchedule {
                     let toml::Value::Table(t) = item else {
                         return Err(root.invalid(&key, item, "expected a table ([[fault]])"));
                     };
-                    let r = root.sub_reader(&key, t);
+                    let mut r = root.sub_reader(&key, t);
+                    let target = r.opt_str("actuator")?.map(str::to_string);
                     events.push(parse_event(r, tick_s)?);
+                    targets.push(target);
                 }
             }
             Some(v) => {
@@ -386,7 +458,11 @@ impl FaultSchedule {
             }
         }
         root.finish()?;
-        Ok(FaultSchedule { events, seed })
+        Ok(FaultSchedule {
+            events,
+            seed,
+            targets,
+        })
     }
 
     /// The schedule as TOML that [`FaultSchedule::from_toml_str`] reads back to an equal
@@ -398,8 +474,12 @@ impl FaultSchedule {
         let faults: Vec<V> = self
             .events
             .iter()
-            .map(|ev| {
+            .zip(&self.targets)
+            .map(|(ev, target)| {
                 let mut t = toml::Table::new();
+                if let Some(a) = target {
+                    t.insert("actuator".into(), V::String(a.clone()));
+                }
                 let kind = match ev.kind {
                     FaultKind::Plant(p) => p.as_str(),
                     FaultKind::Sensor(target, s) => {

@@ -3,7 +3,9 @@
 //! `demo`, and the integration tests use.
 //!
 //! * [`IoxController`]: command publisher, feedback subscriber and the feedback-ready
-//!   listener to block on (a controller's loop);
+//!   listener to block on (a controller's loop), and the plant's description, read once at
+//!   connection, so a client resolves an actuator's name to its entry index once
+//!   ([`IoxController::index_of`]) and then reads and writes `entries[index]`;
 //! * [`LatestSubscriber`] (and [`ShadowSubscriber`]): the newest sample of a plant service;
 //! * [`StatusWatcher`]: the plant's status from another process;
 //! * [`AckPublisher`]: a client's acknowledgement of each tick, for lockstep playback.
@@ -20,11 +22,15 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 
 use super::services::{
-    ack_services, create_node, publisher_of, service_name, setup_err, subscriber_of, ServiceNames,
+    ack_services, create_node, description_service, publisher_of, service_name, setup_err,
+    subscriber_of, ServiceNames,
 };
 use super::{IpcError, Port, PortError};
 use crate::config::HilConfig;
-use crate::wire::{Command, Feedback, Shadow, Status};
+use crate::wire::{
+    CommandFrame as Command, FeedbackFrame as Feedback, PlantDescription, ShadowFrame as Shadow,
+    Status,
+};
 
 /// A client's acknowledgement publisher (`<prefix>/ack` and its `-ready` event).
 pub struct AckPublisher {
@@ -71,6 +77,9 @@ impl AckPublisher {
 /// the feedback-ready listener to block on.
 pub struct IoxController {
     cmd: Publisher<ipc::Service, Command, ()>,
+    desc_sub: Subscriber<ipc::Service, PlantDescription, ()>,
+    description: std::cell::Cell<Option<PlantDescription>>,
+    wait: Duration,
     fb: LatestSubscriber<Feedback>,
     listener: Listener<ipc::Service>,
     names: ServiceNames,
@@ -151,10 +160,17 @@ impl IoxController {
         let names = ServiceNames::new(&cfg.server.ipc.service_prefix);
         let start = Instant::now();
         loop {
-            match Self::open(&node, &names) {
-                Ok((cmd, fb, listener)) => {
+            match Self::open(&node, &names).and_then(|ports| {
+                let svc = description_service(&node, &names)?;
+                let d = subscriber_of(&svc, &names.description, Some(1))?;
+                Ok((ports, d))
+            }) {
+                Ok(((cmd, fb, listener), desc_sub)) => {
                     return Ok(IoxController {
                         cmd,
+                        desc_sub,
+                        description: std::cell::Cell::new(None),
+                        wait,
                         fb: LatestSubscriber {
                             sub: fb,
                             port: Port::Feedback,
@@ -213,7 +229,52 @@ impl IoxController {
         Ok((cmd, fb, listener))
     }
 
-    /// Sends a command.
+    /// The plant's description, as published at its start-up: read once (waiting up to the
+    /// connection's wait for it), then kept.
+    pub fn description(&self) -> Result<PlantDescription, IpcError> {
+        if let Some(d) = self.description.get() {
+            return Ok(d);
+        }
+        let start = Instant::now();
+        loop {
+            match self.desc_sub.receive() {
+                Ok(Some(s)) => {
+                    let d = *s.payload();
+                    self.description.set(Some(d));
+                    return Ok(d);
+                }
+                Ok(None) if start.elapsed() >= self.wait => {
+                    return Err(IpcError::Receive(format!(
+                        "{}: no plant description within {:?} (is the plant running?)",
+                        self.names.description, self.wait
+                    )))
+                }
+                Ok(None) => std::thread::sleep(Duration::from_millis(5)),
+                Err(e) => return Err(PortError::receive(Port::Description, e).into()),
+            }
+        }
+    }
+
+    /// Actuators in the plant (from its description).
+    pub fn actuator_count(&self) -> Result<usize, IpcError> {
+        Ok(self.description()?.count as usize)
+    }
+
+    /// The entry index of the actuator called `name` (resolve once, then use the index).
+    pub fn index_of(&self, name: &str) -> Result<Option<usize>, IpcError> {
+        Ok(self.description()?.index_of(name))
+    }
+
+    /// An empty command sample for this plant: version set, every actuator covered (`count`
+    /// is the plant's, from its description), every entry zero. Fill the entries, stamp
+    /// `sequence` and `send_time_ns`, send.
+    pub fn command_frame(&self) -> Result<Command, IpcError> {
+        let mut c = Command::default();
+        c.header.count = self.description()?.count;
+        Ok(c)
+    }
+
+    /// Sends a command sample.
     pub fn send(&self, c: &Command) -> Result<(), IpcError> {
         self.cmd
             .send_copy(*c)

@@ -31,6 +31,7 @@ pub struct IoxFaultControl {
     ack: Publisher<ipc::Service, FaultAck, ()>,
     ack_ready: Notifier<ipc::Service>,
     tick_s: f64,
+    names: Vec<String>,
     _node: Node<ipc::Service>,
 }
 
@@ -87,7 +88,8 @@ impl IoxFaultControl {
             sub,
             ack,
             ack_ready,
-            tick_s: cfg.params.tick_s,
+            tick_s: cfg.tick_s(),
+            names: cfg.actuator_names(),
             _node: node,
         })
     }
@@ -100,7 +102,10 @@ impl IoxFaultControl {
             Ok(None) => return None,
             Err(e) => return Some((0, Err(format!("receive: {e:?}")))),
         };
-        Some((sample.request_id, parse_fault_control(&sample, self.tick_s)))
+        Some((
+            sample.request_id,
+            parse_fault_control(&sample, self.tick_s, &self.names),
+        ))
     }
 
     /// Answers request `request_id` (`FAULT_ACK_*`; `tick`: see [`FaultAck::tick`]) and wakes
@@ -123,8 +128,13 @@ impl IoxFaultControl {
     }
 }
 
-/// Validates a [`FaultControl`] request into a schedule.
-pub fn parse_fault_control(c: &FaultControl, tick_s: f64) -> Result<FaultSchedule, String> {
+/// Validates a [`FaultControl`] request into a schedule for a plant of the actuators `names`
+/// (every event must target one of them, by name when there are several).
+pub fn parse_fault_control(
+    c: &FaultControl,
+    tick_s: f64,
+    names: &[String],
+) -> Result<FaultSchedule, String> {
     if c.version != crate::wire::ABI_VERSION {
         return Err(format!(
             "version {} (expected {})",
@@ -136,7 +146,11 @@ pub fn parse_fault_control(c: &FaultControl, tick_s: f64) -> Result<FaultSchedul
         crate::wire::FAULT_OP_CLEAR => Ok(FaultSchedule::empty()),
         crate::wire::FAULT_OP_REPLACE => {
             let text = c.text().ok_or("schedule text is not UTF-8 or too long")?;
-            FaultSchedule::from_toml_str("fault-control", text, tick_s).map_err(|e| e.to_string())
+            let s = FaultSchedule::from_toml_str("fault-control", text, tick_s)
+                .map_err(|e| e.to_string())?;
+            s.check_targets("fault-control", names)
+                .map_err(|e| e.to_string())?;
+            Ok(s)
         }
         op => Err(format!("unknown op {op}")),
     }

@@ -2,7 +2,7 @@
 
 use super::{drain_newest, CommandSource, FeedbackSink, IpcError};
 use crate::telemetry::{ring, Consumer, Producer};
-use crate::wire::{Command, Feedback, Shadow};
+use crate::wire::{CommandFrame as Command, FeedbackFrame as Feedback, ShadowFrame as Shadow};
 
 /// The plant's end of an in-memory command channel.
 pub struct MemoryCommandSource {

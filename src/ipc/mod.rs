@@ -26,7 +26,7 @@ pub mod memory;
 pub mod plant;
 pub mod services;
 
-use crate::wire::{Command, Feedback, Shadow};
+use crate::wire::{CommandFrame, CommandHeader, FeedbackFrame, ShadowFrame};
 
 /// Most publishers the command service admits (controllers, the soak driver, tests).
 pub const COMMAND_MAX_PUBLISHERS: usize = 8;
@@ -60,6 +60,8 @@ pub enum Port {
     AckReady,
     /// `<prefix>/fault-control`.
     FaultControl,
+    /// `<prefix>/description`.
+    Description,
 }
 
 impl Port {
@@ -74,6 +76,7 @@ impl Port {
             Port::Ack => "ack",
             Port::AckReady => "ack-ready",
             Port::FaultControl => "fault-control",
+            Port::Description => "description",
         }
     }
 }
@@ -180,12 +183,12 @@ pub enum IpcError {
     Publish(String),
 }
 
-/// Whether command `a` supersedes command `b`: the later send time (`send_time_ns`,
+/// Whether command sample `a` supersedes sample `b`: the later send time (`send_time_ns`,
 /// CLOCK_MONOTONIC, comparable across controllers on one host) wins; at the same send time
 /// (a client that does not stamp its commands sends 0) the higher sequence number wins; at
 /// both equal, `a`, the one received later.
 #[inline]
-pub fn supersedes(a: &Command, b: &Command) -> bool {
+pub fn supersedes(a: &CommandHeader, b: &CommandHeader) -> bool {
     (a.send_time_ns, a.sequence) >= (b.send_time_ns, b.sequence)
 }
 
@@ -196,15 +199,18 @@ pub fn supersedes(a: &Command, b: &Command) -> bool {
 #[inline]
 pub fn drain_newest<E>(
     max: u32,
-    mut next: impl FnMut() -> Result<Option<Command>, E>,
-) -> Result<(Option<Command>, u32), E> {
-    let mut newest: Option<Command> = None;
+    mut next: impl FnMut() -> Result<Option<CommandFrame>, E>,
+) -> Result<(Option<CommandFrame>, u32), E> {
+    let mut newest: Option<CommandFrame> = None;
     let mut n = 0;
     while n < max {
         match next()? {
             Some(c) => {
                 n += 1;
-                if newest.as_ref().is_none_or(|b| supersedes(&c, b)) {
+                if newest
+                    .as_ref()
+                    .is_none_or(|b| supersedes(&c.header, &b.header))
+                {
                     newest = Some(c);
                 }
             }
@@ -221,28 +227,27 @@ pub trait CommandSource {
     /// time and sequence ([`drain_newest`]), with the number of samples taken (older ones are
     /// superseded: latest value wins). On the real-time path an error is an
     /// [`IpcError::Port`].
-    fn take_newest(&mut self) -> Result<(Option<Command>, u32), IpcError>;
+    fn take_newest(&mut self) -> Result<(Option<CommandFrame>, u32), IpcError>;
 }
 
 /// Where the plant sends its feedback.
 pub trait FeedbackSink {
     /// Publishes one feedback sample and signals that it is ready. An error means the sample
     /// is not (or not entirely) published; on the real-time path it is an [`IpcError::Port`].
-    fn publish(&mut self, feedback: &Feedback) -> Result<(), IpcError>;
-    /// Publishes the shadow comparison (shadow mode).
-    fn publish_shadow(&mut self, shadow: &Shadow) -> Result<(), IpcError>;
+    fn publish(&mut self, feedback: &FeedbackFrame) -> Result<(), IpcError>;
+    /// Publishes the shadow comparison (when any actuator runs in shadow mode).
+    fn publish_shadow(&mut self, shadow: &ShadowFrame) -> Result<(), IpcError>;
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn c(seq: u64, sent: u64) -> Command {
-        Command {
-            sequence: seq,
-            send_time_ns: sent,
-            ..Command::default()
-        }
+    fn c(seq: u64, sent: u64) -> CommandFrame {
+        let mut f = CommandFrame::default();
+        f.header.sequence = seq;
+        f.header.send_time_ns = sent;
+        f
     }
 
     #[test]
@@ -265,14 +270,14 @@ mod tests {
         let (newest, _) = drain_newest::<()>(10, || Ok(it.next())).unwrap();
         assert_eq!(newest, Some(c(9, 0)));
         let mut a = c(4, 10);
-        a.current_ma = 1.0;
+        a.entries[0].current_ma = 1.0;
         let mut b = c(4, 10);
-        b.current_ma = 2.0;
+        b.entries[0].current_ma = 2.0;
         let samples = [a, b];
         let mut it = samples.iter().copied();
         let (newest, _) = drain_newest::<()>(10, || Ok(it.next())).unwrap();
         assert_eq!(
-            newest.map(|x| x.current_ma),
+            newest.map(|x| x.entries[0].current_ma),
             Some(2.0),
             "a tie goes to the later one"
         );
@@ -288,7 +293,7 @@ mod tests {
         .unwrap();
         assert_eq!(n, MAX_COMMANDS_PER_TICK);
         assert_eq!(calls, MAX_COMMANDS_PER_TICK as u64);
-        assert_eq!(newest.map(|x| x.sequence), Some(calls));
+        assert_eq!(newest.map(|x| x.header.sequence), Some(calls));
     }
 
     #[test]

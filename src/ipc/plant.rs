@@ -16,15 +16,18 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 
 use super::services::{
-    ack_services, create_node, iceoryx2_config, publisher_of, service_name, setup_err,
-    subscriber_of, ServiceNames, FEEDBACK_BUFFER,
+    ack_services, create_node, description_service, iceoryx2_config, publisher_of, service_name,
+    setup_err, subscriber_of, ServiceNames, FEEDBACK_BUFFER,
 };
 use super::{
     drain_newest, CommandSource, FeedbackSink, IpcError, Port, PortError, COMMAND_BUFFER,
     COMMAND_MAX_PUBLISHERS, MAX_COMMANDS_PER_TICK,
 };
 use crate::config::HilConfig;
-use crate::wire::{Command, Feedback, Shadow, Status};
+use crate::wire::{
+    CommandFrame as Command, FeedbackFrame as Feedback, PlantDescription, ShadowFrame as Shadow,
+    Status,
+};
 
 /// An exclusive lock that only one plant per service prefix can hold. The kernel releases it
 /// when the process dies, however it dies, so a killed plant never blocks its successor.
@@ -191,15 +194,18 @@ impl FeedbackSink for IoxPlant {
     }
 }
 
-/// Publishes [`Status`] from the non-real-time side.
+/// Publishes [`Status`] and the plant's [`PlantDescription`] from the non-real-time side.
 pub struct IoxStatusPublisher {
     publisher: Publisher<ipc::Service, Status, ()>,
+    description: Publisher<ipc::Service, PlantDescription, ()>,
     _node: Node<ipc::Service>,
 }
 
 impl IoxStatusPublisher {
-    /// Creates its own node and the status publisher.
-    pub fn create(cfg: &HilConfig) -> Result<Self, IpcError> {
+    /// Creates its own node, the status publisher and the description publisher, and
+    /// publishes `description` once (history 1: a client that subscribes later gets it when
+    /// [`IoxStatusPublisher::serve_late_subscribers`] runs).
+    pub fn create(cfg: &HilConfig, description: &PlantDescription) -> Result<Self, IpcError> {
         let node = create_node(cfg, "ehas-hil-status")?;
         let name = ServiceNames::new(&cfg.server.ipc.service_prefix).status;
         let svc = node
@@ -211,10 +217,31 @@ impl IoxStatusPublisher {
             .open_or_create()
             .map_err(|e| setup_err(format!("service {name}"), e))?;
         let publisher = publisher_of(&svc, &name)?;
+        let names = ServiceNames::new(&cfg.server.ipc.service_prefix);
+        let desc_svc = description_service(&node, &names)?;
+        let desc = desc_svc.publisher_builder().create().map_err(|e| match e {
+            iceoryx2::port::publisher::PublisherCreateError::ExceedsMaxSupportedPublishers => {
+                IpcError::PlantAlreadyRunning {
+                    prefix: cfg.server.ipc.service_prefix.clone(),
+                    detail: format!("{} already has its one publisher", names.description),
+                }
+            }
+            other => setup_err(format!("publisher {}", names.description), other),
+        })?;
+        desc.send_copy(*description)
+            .map_err(|e| PortError::send(Port::Description, e))?;
         Ok(IoxStatusPublisher {
             publisher,
+            description: desc,
             _node: node,
         })
+    }
+
+    /// Hands the description's history to subscribers that connected since the last call
+    /// (iceoryx2 delivers history when a publisher updates its connections).
+    pub fn serve_late_subscribers(&self) {
+        use iceoryx2::port::update_connections::UpdateConnections;
+        let _ = self.description.update_connections();
     }
 
     /// Publishes one status sample.

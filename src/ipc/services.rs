@@ -4,16 +4,21 @@
 //! both ends of the fault-control exchange in [`super::fault_control`].
 //!
 //! Services under the configured prefix:
-//! * `<prefix>/command`: [`Command`](crate::wire::Command), latest value wins (subscriber
+//! * `<prefix>/command`: [`CommandFrame`](crate::wire::CommandFrame) (ABI 2: one sample for
+//!   the whole plant, an entry per actuator), latest value wins (subscriber
 //!   buffer 1, safe overflow, up to 8 publishers; the plant takes at most
 //!   [`MAX_COMMANDS_PER_TICK`](super::MAX_COMMANDS_PER_TICK) samples a tick and keeps the
 //!   newest by send time and sequence);
-//! * `<prefix>/feedback`: [`Feedback`](crate::wire::Feedback), one publisher (the plant),
-//!   every tick;
+//! * `<prefix>/feedback`: [`FeedbackFrame`](crate::wire::FeedbackFrame), one publisher (the
+//!   plant), every tick;
+//! * `<prefix>/description`: [`PlantDescription`](crate::wire::PlantDescription), the
+//!   actuators' names, kinds and modes, published once at start-up with history 1 (a client
+//!   that connects later still gets it);
 //! * `<prefix>/feedback-ready`: event notified after each feedback;
 //! * `<prefix>/status`: [`Status`](crate::wire::Status), about once a second, from the
 //!   non-real-time side;
-//! * `<prefix>/shadow`: [`Shadow`](crate::wire::Shadow), shadow mode only;
+//! * `<prefix>/shadow`: [`ShadowFrame`](crate::wire::ShadowFrame), when any actuator runs in
+//!   shadow mode;
 //! * `<prefix>/ack` (+ `-ready` event): a client's [`Ack`](crate::wire::Ack) of each tick it
 //!   handled, for lockstep playback;
 //! * `<prefix>/fault-control`: [`FaultControl`](crate::wire::FaultControl) requests in, and
@@ -51,6 +56,8 @@ pub struct ServiceNames {
     pub ack: String,
     /// Fault schedule changes for a running plant.
     pub fault_control: String,
+    /// The plant's description (history 1).
+    pub description: String,
     /// The plant's answers to them (and `<fault_ack>-ready`, the event after each).
     pub fault_ack: String,
 }
@@ -66,6 +73,7 @@ impl ServiceNames {
             shadow: format!("{prefix}/shadow"),
             ack: format!("{prefix}/ack"),
             fault_control: format!("{prefix}/fault-control"),
+            description: format!("{prefix}/description"),
             fault_ack: format!("{prefix}/fault-ack"),
         }
     }
@@ -161,6 +169,21 @@ pub fn cleanup_dead_nodes(cfg: &HilConfig) -> Result<u64, IpcError> {
     })
     .map_err(|e| setup_err("listing iceoryx2 nodes", e))?;
     Ok(cleaned)
+}
+
+/// The description service, created or opened with the one set of attributes both sides
+/// use (one publisher, history 1, so a late subscriber gets the sample published at start-up).
+pub(super) fn description_service(
+    node: &Node<ipc::Service>,
+    names: &ServiceNames,
+) -> Result<PubSubFactory<crate::wire::PlantDescription>, IpcError> {
+    node.service_builder(&service_name(&names.description)?)
+        .publish_subscribe::<crate::wire::PlantDescription>()
+        .max_publishers(1)
+        .history_size(1)
+        .subscriber_max_buffer_size(1)
+        .open_or_create()
+        .map_err(|e| setup_err(format!("service {}", names.description), e))
 }
 
 pub(super) type AckPortFactory = iceoryx2::service::port_factory::publish_subscribe::PortFactory<

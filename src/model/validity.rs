@@ -387,20 +387,20 @@ mod tests {
     #[test]
     fn gt_fuel_bounds_are_the_documented_ones() {
         let c = cfg();
-        let b = ValidityCheck::new(&c.params).bounds();
+        let b = ValidityCheck::new(&c.actuators[0].params).bounds();
         // the module docs quote these
         assert!((b.pressure_max_pa / 1e5 - 761.0).abs() < 1.0, "{b:?}");
         assert!((b.velocity_max_m_s - 2.52).abs() < 0.01, "{b:?}");
         assert_eq!(
             b.pressure_min_pa,
-            c.params.pressure_floor_pa - b.pressure_max_pa
+            c.actuators[0].params.pressure_floor_pa - b.pressure_max_pa
         );
     }
 
     #[test]
     fn each_variable_is_caught_and_named() {
         let c = cfg();
-        let v = ValidityCheck::new(&c.params);
+        let v = ValidityCheck::new(&c.actuators[0].params);
         let b = v.bounds();
         let mut ok = PlantOutputs {
             position_m: 0.02,
@@ -410,7 +410,7 @@ mod tests {
             ..PlantOutputs::default()
         };
         assert!(v.check(&ok).is_ok());
-        ok.position_m = c.params.stroke_m;
+        ok.position_m = c.actuators[0].params.stroke_m;
         assert!(v.check(&ok).is_ok(), "at the stop is valid");
         type Set = fn(&mut PlantOutputs, f64);
         let cases: [(Set, f64, StateVar); 8] = [
@@ -463,16 +463,18 @@ mod tests {
     #[test]
     fn the_envelope_widens_with_supply_load_and_faults_only() {
         let c = cfg();
-        let mut v = ValidityCheck::new(&c.params);
+        let mut v = ValidityCheck::new(&c.actuators[0].params);
         let b0 = v.bounds();
-        let mut inputs = PlantInputs::at_rest(&c.params);
-        inputs.supply_pa = 0.5 * c.params.supply_pa;
+        let mut inputs = PlantInputs::at_rest(&c.actuators[0].params);
+        inputs.supply_pa = 0.5 * c.actuators[0].params.supply_pa;
         v.observe(&inputs, &PlantFaults::default());
         assert_eq!(v.bounds(), b0, "a lower supply never narrows the bounds");
         inputs.load_n = -20_000.0;
         v.observe(&inputs, &PlantFaults::default());
         let b1 = v.bounds();
-        assert!(b1.pressure_max_pa > b0.pressure_max_pa + 20_000.0 / c.params.area_rod_m2);
+        assert!(
+            b1.pressure_max_pa > b0.pressure_max_pa + 20_000.0 / c.actuators[0].params.area_rod_m2
+        );
         let faults = PlantFaults {
             extra_leak_internal_m3_s_pa: 1e-11,
             ..PlantFaults::default()

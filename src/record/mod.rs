@@ -31,7 +31,7 @@ pub use summary::{
     export_csv, printable, summary_text, write_csv_row, FaultChangeInfo, OutOfOrder,
     RecordingSummary, CSV_COLUMNS,
 };
-pub use threaded::{RecorderThread, RecordingOutcome, DEFAULT_QUEUE_RECORDS};
+pub use threaded::{v1_record, RecorderThread, RecordingOutcome, DEFAULT_QUEUE_RECORDS};
 pub use writer::{Recorder, RecorderStats};
 
 /// Errors of the recording writer and reader. Every message is one line.

@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 
 use super::writer::{Recorder, RecorderStats};
 use super::RecordError;
-use crate::telemetry::tick::TickRecord;
+use crate::telemetry::tick::{ActuatorTick, PlantTick, TickRecord};
 
 /// Records the writer queue holds by default (about 16 s at 1 kHz, 5 MB): a disk may stall
 /// this long before records are dropped.
@@ -24,6 +24,48 @@ enum Control {
     FaultChange(u64, String),
     /// Records lost before the recorder: the real-time ring's and the queue's.
     Dropped { upstream: u64, queue: u64 },
+}
+
+/// The format-1 record of a plant tick and its first actuator (shim until format 2, helper D).
+pub fn v1_record(p: &PlantTick, a: &ActuatorTick) -> TickRecord {
+    let mut feedback = crate::wire::v1::Feedback::from_frame(&p.feedback, &a.feedback);
+    feedback.version = crate::wire::v1::ABI_VERSION;
+    let command_rx = if p.rx == crate::telemetry::tick::RxKind::None {
+        crate::wire::v1::Command::default()
+    } else {
+        crate::wire::v1::Command {
+            version: if p.command.version == crate::wire::ABI_VERSION {
+                crate::wire::v1::ABI_VERSION
+            } else {
+                p.command.version
+            },
+            flags: a.command.flags,
+            sequence: p.command.sequence,
+            send_time_ns: p.command.send_time_ns,
+            current_ma: a.command.current_ma,
+            load_n: a.command.load_n,
+            supply_pa: a.command.supply_pa,
+            return_pa: a.command.return_pa,
+        }
+    };
+    TickRecord {
+        deadline_ns: p.deadline_ns,
+        wake_ns: p.wake_ns,
+        end_ns: p.end_ns,
+        receive_ns: p.receive_ns,
+        step_ns: p.step_ns,
+        publish_ns: p.publish_ns,
+        missed_before: p.missed_before,
+        miss_cause: p.miss_cause,
+        rx: p.rx,
+        published: p.published,
+        commands_drained: p.commands_drained,
+        command_rx,
+        applied: a.applied,
+        feedback,
+        cpu_ns: p.cpu_ns,
+        fault_swap: p.fault_swap,
+    }
 }
 
 /// How a recording ended: the `recording` object of `summary.json` and of the soak report.
@@ -118,8 +160,16 @@ impl RecorderThread {
         })
     }
 
-    /// Hands one tick record to the writer; drops and counts it if the queue is full.
-    pub fn record(&mut self, r: &TickRecord) {
+    /// Hands one tick of the plant to the writer; drops and counts it if the queue is full.
+    // shim until format 2 (helper D): format 1 holds one actuator, so actuator 0 is written as
+    // the v1 record
+    pub fn record(&mut self, plant: &PlantTick, actuators: &[ActuatorTick]) {
+        let a0 = actuators.first().copied().unwrap_or_default();
+        self.record_v1(&v1_record(plant, &a0));
+    }
+
+    /// Hands one v1 tick record to the writer; drops and counts it if the queue is full.
+    pub fn record_v1(&mut self, r: &TickRecord) {
         let sent = match self.records.as_ref() {
             Some(tx) => match tx.try_send(*r) {
                 Ok(()) => true,

@@ -1,28 +1,29 @@
-//! The tick engine: everything one tick does except waiting and IPC. Pure given its inputs
-//! (the wake-up time and the command received), so the real-time loop, the tests and replay
-//! drive the very same code and get the same bits.
+//! The tick engine: everything one tick of the plant does except waiting and IPC. Pure given
+//! its inputs (the wake-up time and the command sample received), so the real-time loop, the
+//! tests and replay drive the very same code and get the same bits.
 //!
-//! Per tick: validate the newest command (reject NaN, infinity, out-of-range values, unknown
-//! flags and wrong versions, and count them), run the stale-command watchdog, step the plant
-//! (and the shadow reference model), check every model's state for validity, and assemble the
-//! feedback.
+//! A plant is a list of actuators ([`super::actuator`]) stepped in one tick in the plant's
+//! order. Per tick: check the command sample as a whole (version, entry count: a bad sample is
+//! refused for every actuator), hand each actuator its entry (each validates its own: NaN,
+//! infinity, out-of-range values, unknown flags or commands its valve kind does not take are
+//! rejected for that actuator only and flagged in its feedback entry), run every actuator's
+//! watchdog, model (and shadow reference), validity check and fault injector, and assemble
+//! one feedback sample for the plant.
 //!
-//! Model validity: after each step the state of every model (the plant, and the shadow
-//! reference in shadow mode) is checked against [`crate::model::validity`]. The first invalid
-//! value is latched ([`Engine::model_invalid`]), counted, and from then on that model is no
-//! longer stepped: its last valid state is what the tick reports, and every feedback carries
+//! Model validity: after each step the state of every model is checked against
+//! [`crate::model::validity`]. The first invalid value of the plant is latched
+//! ([`Engine::model_invalid`]), counted, and from then on that model is no longer stepped: its
+//! last valid state is what the tick reports, and that actuator's feedback entry carries
 //! [`wire::FB_MODEL_INVALID`]. With `rt.on_model_invalid = "halt"` (the default)
 //! [`Engine::halt_requested`] tells the loop to stop after publishing that tick; with `"hold"`
 //! the plant keeps serving the held state.
 
-use crate::config::{HilConfig, LimitSettings, ModelInvalidAction, WatchdogAction};
-use crate::faults::{FaultInjector, FaultSchedule};
-use crate::model::{
-    AnyPlant, ModelInvalid, ModelKind, Plant, PlantInputs, PlantOutputs, ReferenceModel,
-    ValidityCheck,
-};
+use super::actuator::{Actuator, ActuatorCounters, EntryInput};
+use crate::config::{HilConfig, ModelInvalidAction};
+use crate::faults::{FaultInjector, FaultInjectors, FaultSchedule};
+use crate::model::{ModelInvalid, ModelKind, PlantInputs, PlantOutputs};
 use crate::telemetry::tick::RxKind;
-use crate::wire::{self, Command, Feedback, Shadow};
+use crate::wire::{self, CommandEntry, CommandFrame, FeedbackFrame, PlantDescription, ShadowFrame};
 
 /// How the plant runs.
 #[derive(
@@ -70,13 +71,18 @@ impl PlantMode {
     }
 }
 
-/// Why a command was rejected.
+/// Why a command (a whole sample, or one actuator's entry) was rejected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Rejection {
-    /// `version` is not [`wire::ABI_VERSION`].
+    /// The sample's `version` is not [`wire::ABI_VERSION`] (the whole sample).
     Version,
+    /// The sample's `count` is above the plant's actuator count (the whole sample).
+    Count,
     /// Flags outside [`wire::CMD_KNOWN_FLAGS`].
     Flags,
+    /// A command the actuator's valve kind does not take ([`wire::CMD_VALVE_BITS`] or
+    /// [`wire::CMD_PWM`] to a proportional valve).
+    ValveKind,
     /// A NaN or infinite field.
     NotFinite,
     /// |current| above the limit.
@@ -111,125 +117,160 @@ impl Received {
     }
 }
 
-/// The result of one tick.
+/// One actuator's part of a tick's result.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TickOutcome {
-    /// The inputs the plant was stepped with.
-    pub inputs: PlantInputs,
-    /// The plant's true outputs (before sensor faults).
-    pub truth: PlantOutputs,
-    /// The feedback (publish time still 0: the loop stamps it).
-    pub feedback: Feedback,
-    /// The shadow comparison (shadow mode only).
-    pub shadow: Option<Shadow>,
-    /// What happened to the command of this tick.
+pub struct ActuatorOutcome {
+    /// What happened to its command entry this tick.
     pub received: Received,
+    /// The inputs its model was stepped with.
+    pub inputs: PlantInputs,
+    /// Its model's true outputs (before sensor faults).
+    pub truth: PlantOutputs,
 }
 
-/// Counters kept by the engine.
+impl Default for ActuatorOutcome {
+    fn default() -> Self {
+        ActuatorOutcome {
+            received: Received::Nothing,
+            inputs: PlantInputs::default(),
+            truth: PlantOutputs::default(),
+        }
+    }
+}
+
+/// The result of one tick (lives in the engine, overwritten by the next tick).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TickOutcome {
+    /// What happened to the command sample of this tick: `Applied` when a sample arrived and
+    /// every entry in it was applied, `Rejected` (the first reason) when the sample or any
+    /// entry was rejected.
+    pub received: Received,
+    /// The feedback (publish time still 0: the loop stamps it).
+    pub feedback: FeedbackFrame,
+    /// The shadow comparison (when any actuator runs in shadow mode).
+    pub shadow: Option<ShadowFrame>,
+    /// Each actuator's part, in the plant's order.
+    pub actuators: Vec<ActuatorOutcome>,
+}
+
+/// Counters kept by the engine, summed over the actuators.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct EngineCounters {
-    /// Valid commands applied.
+    /// Command entries applied.
     pub commands_applied: u64,
-    /// Commands rejected.
+    /// Command entries rejected (a refused sample counts once per actuator).
     pub commands_rejected: u64,
     /// Transitions into the stale state.
     pub watchdog_trips: u64,
-    /// Models that went invalid (non-finite or out of bounds): 0, 1, or 2 in shadow mode.
+    /// Models that went invalid (non-finite or out of bounds).
     pub models_invalid: u64,
 }
 
 /// The tick engine.
 #[derive(Debug, Clone)]
 pub struct Engine {
-    plant: AnyPlant,
-    shadow: Option<Box<ReferenceModel>>,
+    actuators: Vec<Actuator>,
+    names: Vec<String>,
     mode: PlantMode,
-    tick_s: f64,
     tick_ns: u64,
-    supply_pa: f64,
-    return_pa: f64,
-    limits: LimitSettings,
-    watchdog_timeout_ticks: u64,
-    watchdog_action: WatchdogAction,
-    last_valid: Option<Command>,
-    last_valid_tick: u64,
-    stale: bool,
     tick: u64,
     /// Missed cycles so far (set by the loop; echoed in the feedback).
     pub deadline_misses: u64,
-    counters: EngineCounters,
-    faults: FaultInjector,
-    validity: ValidityCheck,
     on_model_invalid: ModelInvalidAction,
-    /// The first invalid value (latched).
-    invalid: Option<ModelInvalid>,
-    /// The plant's last valid state, and whether it is held (the plant went invalid).
-    plant_good: PlantOutputs,
-    plant_held: bool,
-    /// The same for the shadow reference model.
-    shadow_good: PlantOutputs,
-    shadow_held: bool,
+    /// The first invalid value of the plant (latched), and its actuator.
+    invalid: Option<(usize, ModelInvalid)>,
+    /// `sequence` and `send_time_ns` of the newest sample with an entry applied.
+    last_sequence: (u64, u64),
+    outcome: TickOutcome,
+    description: PlantDescription,
 }
 
 impl Engine {
-    /// Builds the engine for a configuration and mode, with the plant at its initial state and
-    /// no faults.
+    /// Builds the engine for a configuration and mode (the mode of every actuator that has
+    /// none of its own), with the plant at its initial state and no faults.
     pub fn new(cfg: &HilConfig, mode: PlantMode) -> Self {
         Self::with_faults(cfg, mode, &FaultSchedule::empty())
     }
 
-    /// Builds the engine with a fault schedule (ticks counted from this engine's tick 0).
+    /// Builds the engine with a fault schedule (ticks counted from this engine's tick 0; each
+    /// actuator gets the events that target it, [`FaultSchedule::for_actuator`]).
     pub fn with_faults(cfg: &HilConfig, mode: PlantMode, schedule: &FaultSchedule) -> Self {
-        let p = &cfg.params;
-        let mut plant = AnyPlant::new(mode.plant_kind(), p);
-        let init = crate::model::InitialState::at(cfg.initial_position_m);
-        let inputs0 = PlantInputs::at_rest(p);
-        plant.reset(&init, &inputs0);
-        let shadow = if mode == PlantMode::Shadow {
-            let mut r = Box::new(ReferenceModel::new(p));
-            r.reset(&init, &inputs0);
-            Some(r)
-        } else {
-            None
-        };
-        let tick_ns = (p.tick_s * 1e9).round() as u64;
-        let mut validity = ValidityCheck::new(p);
-        validity.reset(&init, &inputs0);
-        let plant_good = plant.outputs();
-        let shadow_good = shadow.as_ref().map(|r| r.outputs()).unwrap_or_default();
-        Engine {
-            plant,
-            shadow,
-            mode,
-            tick_s: p.tick_s,
+        let n = cfg.actuators.len();
+        let actuators: Vec<Actuator> = cfg
+            .actuators
+            .iter()
+            .enumerate()
+            .map(|(i, a)| {
+                Actuator::new(
+                    a,
+                    &cfg.server,
+                    a.mode_or(mode),
+                    &schedule.for_actuator(&a.name, i, n),
+                )
+            })
+            .collect();
+        let tick_s = cfg.tick_s();
+        let tick_ns = (tick_s * 1e9).round() as u64;
+        let any_shadow = actuators.iter().any(|a| a.mode() == PlantMode::Shadow);
+        let mut description = PlantDescription {
+            count: n as u32,
             tick_ns,
-            supply_pa: p.supply_pa,
-            return_pa: p.return_pa,
-            limits: cfg.server.limits.clone(),
-            watchdog_timeout_ticks: (cfg.server.watchdog.timeout_s / p.tick_s).ceil().max(1.0)
-                as u64,
-            watchdog_action: cfg.server.watchdog.action,
-            last_valid: None,
-            last_valid_tick: 0,
-            stale: false,
+            ..PlantDescription::default()
+        };
+        for (d, a) in description.actuators.iter_mut().zip(&actuators) {
+            // names are checked at load (at most ACTUATOR_NAME_BYTES): this always fits
+            let _ = d.set_name(a.name());
+            d.valve_kind = a.valve_kind();
+            d.hydraulics_kind = match a.mode().plant_kind() {
+                ModelKind::Simplified => wire::HYDRAULICS_ALGEBRAIC,
+                ModelKind::Reference => wire::HYDRAULICS_STIFF,
+            };
+            d.mechanics_kind = wire::MECHANICS_RIGID_PISTON;
+            d.mode = match a.mode() {
+                PlantMode::Simplified => wire::MODE_SIMPLIFIED,
+                PlantMode::Reference => wire::MODE_REFERENCE,
+                PlantMode::Shadow => wire::MODE_SHADOW,
+            };
+        }
+        let mut feedback = FeedbackFrame::default();
+        feedback.header.count = n as u32;
+        let shadow = any_shadow.then(|| ShadowFrame {
+            count: n as u32,
+            shadow_mask: actuators
+                .iter()
+                .enumerate()
+                .filter(|(_, a)| a.mode() == PlantMode::Shadow)
+                .fold(0u64, |m, (i, _)| m | (1 << i)),
+            ..ShadowFrame::default()
+        });
+        Engine {
+            names: actuators.iter().map(|a| a.name().to_string()).collect(),
+            actuators,
+            mode,
+            tick_ns,
             tick: 0,
             deadline_misses: 0,
-            counters: EngineCounters::default(),
-            faults: FaultInjector::new(schedule, p.tick_s),
-            validity,
             on_model_invalid: cfg.server.rt.on_model_invalid,
             invalid: None,
-            plant_good,
-            plant_held: false,
-            shadow_good,
-            shadow_held: false,
+            last_sequence: (0, 0),
+            outcome: TickOutcome {
+                received: Received::Nothing,
+                feedback,
+                shadow,
+                actuators: vec![ActuatorOutcome::default(); n],
+            },
+            description,
         }
     }
 
     /// The first invalid model state of the run (latched), if any.
     pub fn model_invalid(&self) -> Option<ModelInvalid> {
-        self.invalid
+        self.invalid.map(|(_, e)| e)
+    }
+
+    /// The actuator whose model went invalid first, if any (its index).
+    pub fn model_invalid_actuator(&self) -> Option<usize> {
+        self.invalid.map(|(i, _)| i)
     }
 
     /// Whether the loop must stop: a model went invalid and `rt.on_model_invalid` is `halt`.
@@ -237,33 +278,28 @@ impl Engine {
         self.invalid.is_some() && self.on_model_invalid == ModelInvalidAction::Halt
     }
 
-    /// The model kind of the plant (not the shadow).
-    fn plant_kind(&self) -> ModelKind {
-        self.mode.plant_kind()
-    }
-
-    /// Notes an invalid state of one model: latched (first one kept) and counted.
-    fn note_invalid(&mut self, e: ModelInvalid) {
-        self.counters.models_invalid += 1;
-        if self.invalid.is_none() {
-            self.invalid = Some(e);
+    /// Swaps in new fault injectors (one per actuator, built off the real-time thread) at this
+    /// tick boundary; afterwards `next` holds the old ones, to be dropped off the real-time
+    /// thread too. Injectors for more actuators than the plant has are left in `next`.
+    pub fn swap_faults(&mut self, next: &mut FaultInjectors) {
+        for (a, n) in self.actuators.iter_mut().zip(next.per_actuator.iter_mut()) {
+            a.swap_faults(n);
         }
     }
 
-    /// Swaps in a new fault injector at this tick boundary (built off the real-time thread);
-    /// afterwards `next` holds the old one, to be dropped off the real-time thread too.
-    pub fn swap_faults(&mut self, next: &mut FaultInjector) {
-        self.faults.swap_in(next);
+    /// The fault injector in force for actuator `i`.
+    pub fn faults(&self, i: usize) -> &FaultInjector {
+        self.actuators[i].faults()
     }
 
-    /// The fault injector in force.
-    pub fn faults(&self) -> &FaultInjector {
-        &self.faults
-    }
-
-    /// The mode.
+    /// The mode the plant was started in (the mode of every actuator without its own).
     pub fn mode(&self) -> PlantMode {
         self.mode
+    }
+
+    /// Whether any actuator runs in shadow mode (the shadow service is published).
+    pub fn has_shadow(&self) -> bool {
+        self.outcome.shadow.is_some()
     }
 
     /// The tick period, ns.
@@ -276,230 +312,155 @@ impl Engine {
         self.tick
     }
 
-    /// The counters.
+    /// Actuators in the plant.
+    pub fn actuator_count(&self) -> usize {
+        self.actuators.len()
+    }
+
+    /// The actuators' names, in the plant's order.
+    pub fn actuator_names(&self) -> &[String] {
+        &self.names
+    }
+
+    /// The plant's description (names, kinds, modes), as published on `<prefix>/description`.
+    pub fn description(&self) -> PlantDescription {
+        self.description
+    }
+
+    /// The counters, summed over the actuators.
     pub fn counters(&self) -> EngineCounters {
-        self.counters
+        let mut c = EngineCounters::default();
+        for a in &self.actuators {
+            let k = a.counters();
+            c.commands_applied += k.commands_applied;
+            c.commands_rejected += k.commands_rejected;
+            c.watchdog_trips += k.watchdog_trips;
+            c.models_invalid += k.models_invalid;
+        }
+        c
     }
 
-    /// Whether the watchdog is tripped.
+    /// The counters of actuator `i`.
+    pub fn actuator_counters(&self, i: usize) -> ActuatorCounters {
+        self.actuators[i].counters()
+    }
+
+    /// Whether any actuator's watchdog is tripped.
     pub fn stale(&self) -> bool {
-        self.stale
+        self.actuators.iter().any(Actuator::stale)
     }
 
-    /// Checks a command against the ABI and the limits.
-    pub fn validate(&self, c: &Command) -> Result<(), Rejection> {
-        if c.version != wire::ABI_VERSION {
+    /// Whether actuator `i`'s watchdog is tripped.
+    pub fn actuator_stale(&self, i: usize) -> bool {
+        self.actuators[i].stale()
+    }
+
+    /// Checks a sample as a whole: its version and its entry count (`Ok(count)`).
+    pub fn validate_sample(&self, c: &CommandFrame) -> Result<usize, Rejection> {
+        if c.header.version != wire::ABI_VERSION {
             return Err(Rejection::Version);
         }
-        if c.flags & !wire::CMD_KNOWN_FLAGS != 0 {
-            return Err(Rejection::Flags);
+        let n = c.header.count as usize;
+        if n > self.actuators.len() {
+            return Err(Rejection::Count);
         }
-        let sup = c.flags & wire::CMD_SUPPLY_OVERRIDE != 0;
-        let ret = c.flags & wire::CMD_RETURN_OVERRIDE != 0;
-        if !c.current_ma.is_finite()
-            || !c.load_n.is_finite()
-            || (sup && !c.supply_pa.is_finite())
-            || (ret && !c.return_pa.is_finite())
-        {
-            return Err(Rejection::NotFinite);
-        }
-        if c.current_ma.abs() > self.limits.max_current_ma {
-            return Err(Rejection::Current);
-        }
-        if c.load_n.abs() > self.limits.max_load_n {
-            return Err(Rejection::Load);
-        }
-        // An override is an absolute pressure: 0 Pa (or -0.0, which compares equal) is no
-        // pressure a rig can supply, so it is rejected like any other value <= 0. The
-        // configured return pressure may be 0 (config validation allows it) and is not
-        // re-checked here.
-        if ret && c.return_pa <= 0.0 {
-            return Err(Rejection::Pressure);
-        }
-        let ps = if sup { c.supply_pa } else { self.supply_pa };
-        let pl = if ret { c.return_pa } else { self.return_pa };
-        if ps <= 0.0
-            || ps > self.limits.max_pressure_pa
-            || pl < 0.0
-            || pl > self.limits.max_pressure_pa
-            || pl >= ps
-        {
-            return Err(Rejection::Pressure);
+        Ok(n)
+    }
+
+    /// Checks one entry against actuator `i`'s valve kind and the limits.
+    pub fn validate_entry(&self, i: usize, e: &CommandEntry) -> Result<(), Rejection> {
+        self.actuators[i].validate(e)
+    }
+
+    /// Checks a sample and every entry in it: the first rejection found, if any.
+    pub fn validate(&self, c: &CommandFrame) -> Result<(), Rejection> {
+        let n = self.validate_sample(c)?;
+        for (i, e) in c.entries[..n].iter().enumerate() {
+            self.validate_entry(i, e)?;
         }
         Ok(())
     }
 
     /// The watchdog timeout in plant ticks.
     pub fn watchdog_timeout_ticks(&self) -> u64 {
-        self.watchdog_timeout_ticks
+        self.actuators[0].watchdog_timeout_ticks()
     }
 
-    /// Runs one tick with the newest command received since the last one (if any).
-    /// `overrun`: this tick follows missed deadlines (flagged in the feedback).
-    ///
-    /// The watchdog counts plant ticks, not wall time: it trips when no valid command arrived
-    /// for `ceil(timeout_s / tick_s)` ticks, so a stall of the plant itself (the OS not
-    /// waking it) never blames the controller, and replay reproduces it without clocks.
-    pub fn tick(&mut self, command: Option<&Command>, overrun: bool) -> TickOutcome {
-        let mut received = Received::Nothing;
-        if let Some(c) = command {
-            match self.validate(c) {
-                Ok(()) => {
-                    self.last_valid = Some(*c);
-                    self.last_valid_tick = self.tick;
-                    self.counters.commands_applied += 1;
-                    received = Received::Applied;
-                }
-                Err(r) => {
-                    self.counters.commands_rejected += 1;
-                    received = Received::Rejected(r);
-                }
-            }
-        }
-        // watchdog: armed by the first valid command
-        if self.last_valid.is_some() {
-            let age = self.tick - self.last_valid_tick;
-            let stale = age >= self.watchdog_timeout_ticks;
-            if stale && !self.stale {
-                self.counters.watchdog_trips += 1;
-            }
-            self.stale = stale;
-        }
-
-        let mut inputs = PlantInputs {
-            current_ma: 0.0,
-            load_n: 0.0,
-            supply_pa: self.supply_pa,
-            return_pa: self.return_pa,
+    /// Runs one tick with the newest command sample received since the last one (if any).
+    /// `overrun`: this tick follows missed deadlines (flagged in the feedback header).
+    /// Allocates nothing: the outcome lives in the engine and is overwritten by the next tick.
+    pub fn tick(&mut self, command: Option<&CommandFrame>, overrun: bool) -> &TickOutcome {
+        let sample = command.map(|c| (c, self.validate_sample(c)));
+        let tick = self.tick;
+        let out = &mut self.outcome;
+        let mut received = match sample {
+            None => Received::Nothing,
+            Some((_, Err(r))) => Received::Rejected(r),
+            Some((_, Ok(_))) => Received::Applied,
         };
-        let (mut seq, mut sent) = (0, 0);
-        if let Some(c) = &self.last_valid {
-            inputs.current_ma = c.current_ma;
-            inputs.load_n = c.load_n;
-            if c.flags & wire::CMD_SUPPLY_OVERRIDE != 0 {
-                inputs.supply_pa = c.supply_pa;
+        let mut any_applied = false;
+        let mut status = 0u32;
+        for (i, a) in self.actuators.iter_mut().enumerate() {
+            let input = match sample {
+                None => EntryInput::Nothing,
+                Some((_, Err(r))) => EntryInput::SampleRejected(r),
+                Some((c, Ok(n))) if i < n => EntryInput::Entry(&c.entries[i]),
+                Some(_) => EntryInput::Nothing,
+            };
+            let shadow = out.shadow.as_mut().map(|s| &mut s.entries[i]);
+            let step = a.tick(tick, input, &mut out.feedback.entries[i], shadow);
+            let r = step.received.unwrap_or(Received::Nothing);
+            match r {
+                Received::Applied => any_applied = true,
+                Received::Rejected(_) if received == Received::Applied => received = r,
+                _ => {}
             }
-            if c.flags & wire::CMD_RETURN_OVERRIDE != 0 {
-                inputs.return_pa = c.return_pa;
-            }
-            seq = c.sequence;
-            sent = c.send_time_ns;
-            if self.stale {
-                inputs.current_ma = match self.watchdog_action {
-                    WatchdogAction::Hold => c.current_ma,
-                    WatchdogAction::Null => 0.0,
-                    WatchdogAction::FailSafe(i) => i,
-                };
-            }
-        }
-
-        let plant_faults = self.faults.plant_faults(self.tick);
-        self.validity.observe(&inputs, &plant_faults);
-        // a model that went invalid is no longer stepped: its last valid state is held
-        if !self.plant_held {
-            self.plant.set_faults(&plant_faults);
-            let o = self.plant.step(&inputs, self.tick_s);
-            match self.validity.check_tick(self.tick, self.plant_kind(), &o) {
-                Ok(()) => self.plant_good = o,
-                Err(e) => {
-                    self.plant_held = true;
-                    self.note_invalid(e);
+            out.actuators[i] = ActuatorOutcome {
+                received: r,
+                inputs: step.inputs,
+                truth: step.truth,
+            };
+            status |= out.feedback.entries[i].status;
+            if self.invalid.is_none() {
+                if let Some(e) = a.model_invalid() {
+                    self.invalid = Some((i, e));
                 }
             }
         }
-        let truth = self.plant_good;
-        if let Some(r) = self.shadow.as_mut().filter(|_| !self.shadow_held) {
-            r.set_faults(&plant_faults);
-            let o = r.step(&inputs, self.tick_s);
-            match self
-                .validity
-                .check_tick(self.tick, ModelKind::Reference, &o)
-            {
-                Ok(()) => self.shadow_good = o,
-                Err(e) => {
-                    self.shadow_held = true;
-                    self.note_invalid(e);
-                }
-            }
-        }
-        let readings = self.faults.sensors(self.tick, &truth);
-        let fault_mask = self.faults.active_mask();
-        let shadow_good = self.shadow_good;
-        let shadow = self.shadow.as_ref().map(|_| {
-            let o = shadow_good;
-            Shadow {
-                version: wire::ABI_VERSION,
-                reserved: 0,
-                tick: self.tick,
-                simplified_position_m: truth.position_m,
-                simplified_velocity_m_s: truth.velocity_m_s,
-                simplified_p_head_pa: truth.p_head_pa,
-                simplified_p_rod_pa: truth.p_rod_pa,
-                reference_position_m: o.position_m,
-                reference_velocity_m_s: o.velocity_m_s,
-                reference_p_head_pa: o.p_head_pa,
-                reference_p_rod_pa: o.p_rod_pa,
-                position_diff_m: truth.position_m - o.position_m,
-            }
-        });
-
-        let mut status = 0;
-        if self.stale {
-            status |= wire::FB_STALE_COMMAND;
-        }
-        if self.last_valid.is_none() {
-            status |= wire::FB_NO_COMMAND_YET;
-        }
-        if truth.at_retract_stop {
-            status |= wire::FB_AT_RETRACT_STOP;
-        }
-        if truth.at_extend_stop {
-            status |= wire::FB_AT_EXTEND_STOP;
+        if let (true, Some((c, _))) = (any_applied, sample) {
+            self.last_sequence = (c.header.sequence, c.header.send_time_ns);
         }
         if overrun {
             status |= wire::FB_OVERRUN;
         }
-        if fault_mask != 0 {
-            status |= wire::FB_FAULT_ACTIVE;
+        let h = &mut out.feedback.header;
+        h.version = wire::ABI_VERSION;
+        h.status = status;
+        h.tick = tick;
+        h.sim_time_ns = (tick + 1) * self.tick_ns;
+        h.publish_time_ns = 0;
+        h.command_sequence = self.last_sequence.0;
+        h.command_send_time_ns = self.last_sequence.1;
+        h.deadline_misses = self.deadline_misses;
+        h.count = self.actuators.len() as u32;
+        if let Some(s) = out.shadow.as_mut() {
+            s.tick = tick;
         }
-        if matches!(received, Received::Rejected(_)) {
-            status |= wire::FB_COMMAND_REJECTED;
-        }
-        if self.invalid.is_some() {
-            status |= wire::FB_MODEL_INVALID;
-        }
-        if truth.at_pressure_floor {
-            status |= wire::FB_CAVITATION;
-        }
-        let feedback = Feedback {
-            version: wire::ABI_VERSION,
-            status,
-            tick: self.tick,
-            sim_time_ns: (self.tick + 1) * self.tick_ns,
-            publish_time_ns: 0,
-            command_sequence: seq,
-            command_send_time_ns: sent,
-            position_m: readings.position_m,
-            velocity_m_s: truth.velocity_m_s,
-            p_head_pa: readings.p_head_pa,
-            p_rod_pa: readings.p_rod_pa,
-            supply_pa: truth.supply_pa,
-            return_pa: truth.return_pa,
-            lagged_current_ma: truth.lagged_current_ma,
-            current_applied_ma: inputs.current_ma,
-            load_n: inputs.load_n,
-            fault_mask,
-            commands_rejected: self.counters.commands_rejected,
-            deadline_misses: self.deadline_misses,
-        };
+        out.received = received;
         self.tick += 1;
-        TickOutcome {
-            inputs,
-            truth,
-            feedback,
-            shadow,
-            received,
-        }
+        &self.outcome
+    }
+
+    /// Stamps the last tick's feedback with its publish time (the loop does, just before
+    /// publishing it from [`Engine::outcome`]).
+    #[inline]
+    pub fn stamp_publish_time(&mut self, t_ns: u64) {
+        self.outcome.feedback.header.publish_time_ns = t_ns;
+    }
+
+    /// The outcome of the last tick (before the first: all zero, nothing received).
+    pub fn outcome(&self) -> &TickOutcome {
+        &self.outcome
     }
 }
 
@@ -507,59 +468,121 @@ impl Engine {
 /// receiving, publishing and wake-up jitter.
 pub const STEP_BUDGET_FRACTION: f64 = 0.5;
 
-/// A configuration whose models cannot step one tick within their budget.
-#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
-#[error(
-    "simulation.reference_dt_s = {reference_dt_s:e}: one {mode} tick takes {tick_us:.0} us ({substeps} reference substeps, measured at start-up), more than its budget of {budget_us:.0} us ({pct:.0}% of simulation.tick_s = {tick_s:e}); raise simulation.reference_dt_s to at least {suggest:.1e}",
-    mode = mode.as_str(),
-    pct = STEP_BUDGET_FRACTION * 100.0
-)]
+/// A plant whose actuators cannot step one tick within the budget.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{}", self.line())]
 pub struct StepBudgetError {
-    /// The plant mode.
+    /// The mode of the costliest actuator.
     pub mode: PlantMode,
-    /// The configured reference step, s.
+    /// The costliest actuator's reference step, s.
     pub reference_dt_s: f64,
     /// The configured tick, s.
     pub tick_s: f64,
-    /// Reference substeps per tick.
+    /// The costliest actuator's reference substeps per tick.
     pub substeps: u64,
-    /// Measured cost of one tick (the fastest of the ticks measured), us.
+    /// Measured cost of one tick of the whole plant (the sum of each actuator's fastest), us.
     pub tick_us: f64,
     /// The budget, us.
     pub budget_us: f64,
-    /// A reference step that would fit (with the same per-substep cost), s.
+    /// A reference step for the costliest actuator that would make the plant fit (with the
+    /// same per-substep cost), s.
     pub suggest: f64,
+    /// Each actuator's name and measured cost, us, in the plant's order.
+    pub costs: Vec<(String, f64)>,
+    /// The index of the costliest actuator in `costs`.
+    pub costliest: usize,
 }
 
-/// Start-up check for the modes that run the reference model (`reference`, `shadow`):
-/// measures a few ticks of a scratch engine (off the real-time thread, before anything is
-/// opened) and refuses the configuration when even the fastest of them takes more than
-/// [`STEP_BUDGET_FRACTION`] of the period. Returns the fastest tick, ns. The simplified mode
-/// is not measured (a tick costs well under a microsecond).
+impl StepBudgetError {
+    fn line(&self) -> String {
+        let pct = STEP_BUDGET_FRACTION * 100.0;
+        if self.costs.len() == 1 {
+            return format!(
+                "simulation.reference_dt_s = {:e}: one {} tick takes {:.0} us ({} reference substeps, measured at start-up), more than its budget of {:.0} us ({pct:.0}% of simulation.tick_s = {:e}); raise simulation.reference_dt_s to at least {:.1e}",
+                self.reference_dt_s,
+                self.mode.as_str(),
+                self.tick_us,
+                self.substeps,
+                self.budget_us,
+                self.tick_s,
+                self.suggest
+            );
+        }
+        let each: Vec<String> = self
+            .costs
+            .iter()
+            .map(|(n, us)| format!("{n} {us:.1} us"))
+            .collect();
+        format!(
+            "actuator.{}.simulation.reference_dt_s = {:e}: one tick of the plant's {} actuators takes {:.0} us ({}; measured at start-up), more than its budget of {:.0} us ({pct:.0}% of simulation.tick_s = {:e}); raise actuator.{}.simulation.reference_dt_s to at least {:.1e}, or split the plant",
+            self.costs[self.costliest].0,
+            self.reference_dt_s,
+            self.costs.len(),
+            self.tick_us,
+            each.join(", "),
+            self.budget_us,
+            self.tick_s,
+            self.costs[self.costliest].0,
+            self.suggest
+        )
+    }
+}
+
+/// Start-up check of the plant's step cost: measures a few ticks of each actuator alone
+/// (a scratch one-actuator engine, off the real-time thread, before anything is opened) and
+/// refuses the plant when the sum of their fastest ticks takes more than
+/// [`STEP_BUDGET_FRACTION`] of the period. Returns that sum, ns. A plant whose actuators all
+/// run the simplified model is not measured (a tick costs well under a microsecond each, and
+/// 64 of them fit many times over).
 pub fn check_step_budget(cfg: &HilConfig, mode: PlantMode) -> Result<u64, StepBudgetError> {
-    if mode == PlantMode::Simplified {
+    if cfg
+        .actuators
+        .iter()
+        .all(|a| a.mode_or(mode) == PlantMode::Simplified)
+    {
         return Ok(0);
     }
-    let p = &cfg.params;
-    let cmd = Command {
-        version: wire::ABI_VERSION,
-        current_ma: 0.5 * p.valve_i_max_ma,
-        ..Command::default()
-    };
-    let fastest = time_ticks(&Engine::new(cfg, mode), Some(&cmd), 2, 8)[0];
-    let budget_ns = STEP_BUDGET_FRACTION * p.tick_s * 1e9;
-    if fastest as f64 <= budget_ns {
-        return Ok(fastest);
+    let mut costs = Vec::with_capacity(cfg.actuators.len());
+    let mut total = 0u64;
+    for (i, a) in cfg.actuators.iter().enumerate() {
+        let one = cfg.single(i);
+        let mut cmd = CommandFrame::default();
+        cmd.header.count = 1;
+        cmd.entries[0].current_ma = 0.5 * a.params.valve_i_max_ma;
+        let fastest = time_ticks(&Engine::new(&one, a.mode_or(mode)), Some(&cmd), 2, 8)[0];
+        total += fastest;
+        costs.push(fastest);
     }
+    let tick_s = cfg.tick_s();
+    let budget_ns = STEP_BUDGET_FRACTION * tick_s * 1e9;
+    if total as f64 <= budget_ns {
+        return Ok(total);
+    }
+    let (costliest, &worst) = costs
+        .iter()
+        .enumerate()
+        .max_by_key(|(_, c)| **c)
+        .unwrap_or((0, &total));
+    let p = &cfg.actuators[costliest].params;
     let substeps = (p.tick_s / p.reference_dt_s).round().max(1.0) as u64;
+    // the costliest actuator must shrink by what the plant is over the budget
+    let others = (total - worst) as f64;
+    let room = (budget_ns - others).max(1.0);
     Err(StepBudgetError {
-        mode,
+        mode: cfg.actuators[costliest].mode_or(mode),
         reference_dt_s: p.reference_dt_s,
-        tick_s: p.tick_s,
+        tick_s,
         substeps,
-        tick_us: fastest as f64 / 1e3,
+        tick_us: total as f64 / 1e3,
         budget_us: budget_ns / 1e3,
-        suggest: p.reference_dt_s * fastest as f64 / budget_ns,
+        suggest: p.reference_dt_s * worst as f64 / room,
+        costs: cfg
+            .actuators
+            .iter()
+            .zip(&costs)
+            .map(|(a, c)| (a.name.clone(), *c as f64 / 1e3))
+            .collect(),
+        costliest,
     })
 }
 
@@ -569,7 +592,7 @@ pub fn check_step_budget(cfg: &HilConfig, mode: PlantMode) -> Result<u64, StepBu
 /// a model step that start-up uses, for the budget check and for the catch-up bound.
 pub fn time_ticks(
     engine: &Engine,
-    command: Option<&Command>,
+    command: Option<&CommandFrame>,
     warm_up: usize,
     samples: usize,
 ) -> Vec<u64> {

@@ -9,14 +9,14 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use super::clock::{
     monotonic_ns, set_timer_slack_ns, sleep_until_ns, thread_cpu_ns, thread_usage, ThreadUsage,
 };
-use super::engine::{Engine, Received};
+use super::engine::{Engine, Received, TickOutcome};
 use crate::config::OverrunPolicy;
-use crate::faults::FaultInjector;
+use crate::faults::FaultInjectors;
 use crate::ipc::{CommandSource, FeedbackSink};
 use crate::model::ModelInvalid;
-use crate::telemetry::tick::{MissCause, RxKind, TickRecord};
-use crate::telemetry::{Consumer, HistSet, Producer};
-use crate::wire::Command;
+use crate::telemetry::tick::{ActuatorTick, MissCause, PlantTick, RxKind};
+use crate::telemetry::{Consumer, HistSet, Producer, TickProducer};
+use crate::wire::{CommandEntry, CommandFrame};
 
 /// Loop settings (from the configuration).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -65,9 +65,66 @@ pub struct SharedCounters {
     pub models_invalid: AtomicU64,
     /// The first invalid value, [`ModelInvalid::to_words`] (valid once `models_invalid` > 0).
     pub model_invalid_words: [AtomicU64; 5],
+    /// The index of the actuator whose model went invalid first (valid once `models_invalid`
+    /// > 0).
+    pub model_invalid_actuator: AtomicU64,
+    /// Per actuator, in the plant's order (empty from `Default`: see
+    /// [`SharedCounters::for_plant`]).
+    pub per_actuator: Box<[ActuatorShared]>,
+}
+
+/// One actuator's counters shared with the non-real-time side.
+#[derive(Debug, Default)]
+pub struct ActuatorShared {
+    /// Command entries applied.
+    pub commands_applied: AtomicU64,
+    /// Command entries rejected.
+    pub commands_rejected: AtomicU64,
+    /// Watchdog trips.
+    pub watchdog_trips: AtomicU64,
+    /// Whether its watchdog is tripped now (0/1).
+    pub stale: AtomicU64,
+    /// Its models that went invalid.
+    pub models_invalid: AtomicU64,
 }
 
 impl SharedCounters {
+    /// Counters for a plant of `actuators` actuators (allocated here, before the loop runs).
+    pub fn for_plant(actuators: usize) -> Self {
+        SharedCounters {
+            per_actuator: (0..actuators).map(|_| ActuatorShared::default()).collect(),
+            ..SharedCounters::default()
+        }
+    }
+
+    /// Stores the engine's counters (plant and per actuator): relaxed stores, no locks.
+    #[inline]
+    pub fn store_engine(&self, engine: &Engine) {
+        let c = engine.counters();
+        self.ticks.store(engine.ticks(), Ordering::Relaxed);
+        self.commands_applied
+            .store(c.commands_applied, Ordering::Relaxed);
+        self.commands_rejected
+            .store(c.commands_rejected, Ordering::Relaxed);
+        self.watchdog_trips
+            .store(c.watchdog_trips, Ordering::Relaxed);
+        self.stale.store(engine.stale() as u64, Ordering::Relaxed);
+        for (i, a) in self.per_actuator.iter().enumerate() {
+            if i >= engine.actuator_count() {
+                break;
+            }
+            let k = engine.actuator_counters(i);
+            a.commands_applied
+                .store(k.commands_applied, Ordering::Relaxed);
+            a.commands_rejected
+                .store(k.commands_rejected, Ordering::Relaxed);
+            a.watchdog_trips.store(k.watchdog_trips, Ordering::Relaxed);
+            a.stale
+                .store(engine.actuator_stale(i) as u64, Ordering::Relaxed);
+            a.models_invalid.store(k.models_invalid, Ordering::Relaxed);
+        }
+    }
+
     /// Books `misses` missed cycles under `cause` (nothing for [`MissCause::None`]), and one
     /// late response among them when `late_response`.
     #[inline]
@@ -86,7 +143,7 @@ impl SharedCounters {
     /// Publishes the engine's model-validity state (the first invalid value once, then the
     /// count): a few relaxed loads per tick, a handful of stores once.
     #[inline]
-    pub fn note_model_invalid(&self, first: &ModelInvalid, models_invalid: u64) {
+    pub fn note_model_invalid(&self, first: &ModelInvalid, actuator: usize, models_invalid: u64) {
         if self.models_invalid.load(Ordering::Relaxed) == models_invalid {
             return;
         }
@@ -94,6 +151,8 @@ impl SharedCounters {
             for (slot, w) in self.model_invalid_words.iter().zip(first.to_words()) {
                 slot.store(w, Ordering::Relaxed);
             }
+            self.model_invalid_actuator
+                .store(actuator as u64, Ordering::Relaxed);
         }
         self.models_invalid.store(models_invalid, Ordering::Release);
     }
@@ -130,16 +189,17 @@ pub enum LoopExit {
 
 /// The non-real-time ends the loop talks to.
 pub struct LoopChannels {
-    /// Tick records out.
-    pub records: Producer<TickRecord>,
+    /// Whole ticks out (one [`PlantTick`] and N [`ActuatorTick`]s each).
+    pub records: TickProducer,
     /// Full histogram sets out.
     pub hist_full: Producer<Box<HistSet>>,
     /// Empty histogram sets back in.
     pub hist_empty: Consumer<Box<HistSet>>,
-    /// New fault injectors in (built off the real-time thread), swapped in at a tick boundary.
-    pub faults_in: Option<Consumer<Box<FaultInjector>>>,
+    /// New fault injectors in (one per actuator, built off the real-time thread), swapped in
+    /// at a tick boundary.
+    pub faults_in: Option<Consumer<Box<FaultInjectors>>>,
     /// Replaced injectors out, to be dropped off the real-time thread.
-    pub faults_out: Option<Producer<Box<FaultInjector>>>,
+    pub faults_out: Option<Producer<Box<FaultInjectors>>>,
 }
 
 /// The loop's state, created before the thread goes real-time.
@@ -231,10 +291,10 @@ impl RtLoop {
             // a new fault schedule takes effect at this tick boundary
             let mut fault_swap = false;
             if let (Some(fin), Some(fout)) = (ch.faults_in.as_mut(), ch.faults_out.as_mut()) {
-                // only swap when the old injector can be handed back (never freed here) and
-                // the record marking the swap can be handed off (only this thread pushes, so
-                // room now is room at push): a swap never lands on a dropped record
-                if !fout.is_full() && !ch.records.is_full() {
+                // only swap when the old injectors can be handed back (never freed here) and
+                // the tick marking the swap can be handed off (only this thread pushes, so
+                // room now is room at push): a swap never lands on a dropped tick
+                if !fout.is_full() && ch.records.has_room() {
                     if let Some(mut next) = fin.pop() {
                         engine.swap_faults(&mut next);
                         let _ = fout.push(next);
@@ -254,39 +314,46 @@ impl RtLoop {
                 OverrunPolicy::Skip => 0,
             };
             let apply_at = cmd.as_ref().map_or(0, |c| {
-                catch_up_step(c.send_time_ns, wake, served, steps, period)
+                catch_up_step(c.header.send_time_ns, wake, served, steps, period)
             });
             let overrun = misses_now > 0;
-            let mut out = engine.tick(if apply_at == 0 { cmd.as_ref() } else { None }, overrun);
+            engine.tick(if apply_at == 0 { cmd.as_ref() } else { None }, overrun);
             for i in 1..steps {
-                let mut rec = TickRecord {
+                let out = engine.outcome();
+                let has_cmd = out.received != Received::Nothing;
+                let plant = PlantTick {
                     deadline_ns: deadline,
                     wake_ns: wake,
                     end_ns: monotonic_ns(),
-                    applied: out.inputs,
-                    feedback: out.feedback,
+                    rx: out.received.rx_kind(),
                     published: false,
-                    ..TickRecord::default()
+                    commands_drained: if has_cmd { drained } else { 0 },
+                    fault_swap: std::mem::take(&mut fault_swap),
+                    command: match (&cmd, has_cmd) {
+                        (Some(c), true) => c.header,
+                        _ => Default::default(),
+                    },
+                    feedback: out.feedback.header,
+                    ..PlantTick::default()
                 };
-                if out.received != Received::Nothing {
-                    rec.rx = out.received.rx_kind();
-                    rec.command_rx = cmd.unwrap_or_default();
-                    rec.commands_drained = drained;
-                }
-                rec.fault_swap = std::mem::take(&mut fault_swap);
-                if !ch.records.push(rec) {
+                if !push_tick(
+                    &mut ch.records,
+                    &plant,
+                    out,
+                    cmd.as_ref().filter(|_| has_cmd),
+                ) {
                     counters.records_dropped.fetch_add(1, Ordering::Relaxed);
                 }
-                out = engine.tick(if apply_at == i { cmd.as_ref() } else { None }, true);
+                engine.tick(if apply_at == i { cmd.as_ref() } else { None }, true);
             }
             let last_has_cmd = apply_at + 1 == steps;
             let t_step = monotonic_ns();
 
             // 3. publish
-            let mut fb = out.feedback;
-            fb.publish_time_ns = monotonic_ns();
+            engine.stamp_publish_time(monotonic_ns());
+            let out = engine.outcome();
             // a failed publish is recorded as not published (the error is Copy: nothing to free)
-            let published = io.publish(&fb).is_ok();
+            let published = io.publish(&out.feedback).is_ok();
             if !published {
                 counters.ipc_errors.fetch_add(1, Ordering::Relaxed);
             }
@@ -311,11 +378,12 @@ impl RtLoop {
                 .saturating_record(end.saturating_sub(t_step).max(1));
             h.compute.saturating_record(end.saturating_sub(wake).max(1));
             h.response.saturating_record(response.max(1));
-            if fb.command_send_time_ns != 0 && out.received == Received::Applied {
+            let fbh = out.feedback.header;
+            if fbh.command_send_time_ns != 0 && out.received == Received::Applied {
                 h.command_age
-                    .saturating_record(wake.saturating_sub(fb.command_send_time_ns).max(1));
+                    .saturating_record(wake.saturating_sub(fbh.command_send_time_ns).max(1));
             }
-            let rec = TickRecord {
+            let plant = PlantTick {
                 deadline_ns: deadline,
                 wake_ns: wake,
                 end_ns: end,
@@ -331,34 +399,20 @@ impl RtLoop {
                 },
                 published,
                 commands_drained: if last_has_cmd { drained } else { 0 },
-                command_rx: if last_has_cmd {
-                    cmd.unwrap_or(Command::default())
-                } else {
-                    Command::default()
-                },
-                applied: out.inputs,
-                feedback: fb,
                 cpu_ns: sat32(cpu_ns),
                 fault_swap,
+                command: match (&cmd, last_has_cmd) {
+                    (Some(c), true) => c.header,
+                    _ => Default::default(),
+                },
+                feedback: fbh,
             };
-            if !ch.records.push(rec) {
+            let cmd_last = cmd.as_ref().filter(|_| last_has_cmd);
+            if !push_tick(&mut ch.records, &plant, out, cmd_last) {
                 counters.records_dropped.fetch_add(1, Ordering::Relaxed);
             }
-            let c = engine.counters();
-            counters.ticks.store(engine.ticks(), Ordering::Relaxed);
+            counters.store_engine(engine);
             counters.wakeups.store(wakeups, Ordering::Relaxed);
-            counters
-                .commands_applied
-                .store(c.commands_applied, Ordering::Relaxed);
-            counters
-                .commands_rejected
-                .store(c.commands_rejected, Ordering::Relaxed);
-            counters
-                .watchdog_trips
-                .store(c.watchdog_trips, Ordering::Relaxed);
-            counters
-                .stale
-                .store(engine.stale() as u64, Ordering::Relaxed);
             if s.swap_every_wakeups > 0 && wakeups.is_multiple_of(s.swap_every_wakeups) {
                 self.swap_histograms(ch);
             }
@@ -372,7 +426,8 @@ impl RtLoop {
                 late_response: t_fb > deadline,
             });
             if let Some(first) = engine.model_invalid() {
-                counters.note_model_invalid(&first, c.models_invalid);
+                let which = engine.model_invalid_actuator().unwrap_or(0);
+                counters.note_model_invalid(&first, which, engine.counters().models_invalid);
                 if engine.halt_requested() {
                     break LoopExit::ModelInvalid;
                 }
@@ -405,6 +460,29 @@ impl RtLoop {
             debug_assert!(pushed);
         }
     }
+}
+
+/// Hands one whole tick to the non-real-time side: `plant`, and each actuator's part from the
+/// engine's outcome (`command`: the sample as received, when this tick took it). `false`
+/// when the ring has no room (the tick is dropped whole; the caller counts it).
+#[inline]
+fn push_tick(
+    ring: &mut TickProducer,
+    plant: &PlantTick,
+    out: &TickOutcome,
+    command: Option<&CommandFrame>,
+) -> bool {
+    let n = command.map_or(0, |c| (c.header.count as usize).min(out.actuators.len()));
+    let parts = out.actuators.iter().enumerate().map(|(i, a)| ActuatorTick {
+        rx: a.received.rx_kind(),
+        command: match command {
+            Some(c) if i < n => c.entries[i],
+            _ => CommandEntry::default(),
+        },
+        applied: a.inputs,
+        feedback: out.feedback.entries[i],
+    });
+    ring.push_tick(plant, parts)
 }
 
 /// The previous tick's work, as the next wake-up judges it.

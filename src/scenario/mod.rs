@@ -187,10 +187,12 @@ impl Scenario {
             ));
         }
 
-        let p = &cfg.params;
+        let p = &cfg.first().params;
         let initial = match r.opt_section("initial")? {
             Some(mut ini) => {
-                let position_m = ini.opt_f64("position_m")?.unwrap_or(cfg.initial_position_m);
+                let position_m = ini
+                    .opt_f64("position_m")?
+                    .unwrap_or(cfg.first().initial_position_m);
                 if !(0.0..=p.stroke_m).contains(&position_m) {
                     return Err(ini.invalid(
                         "position_m",
@@ -219,7 +221,7 @@ impl Scenario {
                 }
             }
             None => InitialState {
-                position_m: cfg.initial_position_m,
+                position_m: cfg.first().initial_position_m,
                 p_head_pa: None,
                 p_rod_pa: None,
             },
@@ -369,9 +371,9 @@ impl Scenario {
                 supply_pa,
                 return_pa,
             } => (supply_pa.value_at(t_s), return_pa.value_at(t_s)),
-            PressureSource::PumpSpeed(speed) => match &cfg.params.pump {
+            PressureSource::PumpSpeed(speed) => match &cfg.first().params.pump {
                 Some(curve) => curve.pressures_at(speed.value_at(t_s)),
-                None => (cfg.params.supply_pa, cfg.params.return_pa),
+                None => (cfg.first().params.supply_pa, cfg.first().params.return_pa),
             },
         };
         PlantInputs {
@@ -711,14 +713,14 @@ pub fn run(
     scenario: &Scenario,
     progress: &mut dyn FnMut(u64, u64),
 ) -> Result<Trace, ModelInvalid> {
-    let dt = cfg.params.tick_s;
+    let dt = cfg.first().params.tick_s;
     let n = scenario.ticks(dt);
     let env0 = scenario.environment_at(cfg, 0.0);
     plant.reset(&scenario.initial, &env0);
-    let mut validity = ValidityCheck::new(&cfg.params);
+    let mut validity = ValidityCheck::new(&cfg.first().params);
     validity.reset(&scenario.initial, &env0);
     let no_faults = PlantFaults::default();
-    let mut ctl = PiController::for_drive(&scenario.drive, cfg.params.valve_i_max_ma);
+    let mut ctl = PiController::for_drive(&scenario.drive, cfg.first().params.valve_i_max_ma);
     let mut rows = Vec::with_capacity(n as usize + 1);
     let mut out = plant.outputs();
     for k in 0..=n {

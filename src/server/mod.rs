@@ -15,7 +15,7 @@ use crate::ipc::IpcError;
 use crate::rt::engine::PlantMode;
 use crate::rt::looper::{LoopExit, SharedCounters};
 use crate::rt::setup;
-use crate::telemetry::tick::TickRecord;
+use crate::telemetry::tick::{ActuatorTick, PlantTick};
 
 mod nrt;
 mod report;
@@ -87,7 +87,7 @@ pub trait RunSink {
     /// One tick record, in tick order. Must not wait for I/O: it is called on the thread that
     /// also sends the sd_notify keep-alive and the status (a recorder writes on a thread of its
     /// own, see [`crate::record::RecorderThread`]).
-    fn record(&mut self, r: &TickRecord);
+    fn record(&mut self, plant: &PlantTick, actuators: &[ActuatorTick]);
     /// The fault schedule changed from tick `at_tick` on (called just before that tick's
     /// record); `faults_toml` is empty when every fault was cleared. Must not wait for I/O.
     fn fault_change(&mut self, at_tick: u64, faults_toml: &str);
@@ -103,7 +103,7 @@ pub trait RunSink {
 pub struct NoSink;
 
 impl RunSink for NoSink {
-    fn record(&mut self, _: &TickRecord) {}
+    fn record(&mut self, _: &PlantTick, _: &[ActuatorTick]) {}
     fn fault_change(&mut self, _: u64, _: &str) {}
 }
 
@@ -142,9 +142,17 @@ pub fn run(
     if dead > 0 {
         tracing::info!(dead, "removed the resources of dead iceoryx2 nodes");
     }
-    let (rt_ends, nrt_ends) = rt_thread::rings(&cfg.server.telemetry);
+    let n = cfg.actuators.len();
+    let (rt_ends, nrt_ends) = rt_thread::rings(&cfg.server.telemetry, n);
+    tracing::info!(
+        actuators = n,
+        ticks = cfg.server.telemetry.ring_capacity,
+        mib = crate::telemetry::tick_ring_bytes(cfg.server.telemetry.ring_capacity, n) as f64
+            / (1024.0 * 1024.0),
+        "tick ring: telemetry.ring_capacity ticks x (1 + actuators) slots"
+    );
     let stop = Arc::new(AtomicBool::new(false));
-    let counters = Arc::new(SharedCounters::default());
+    let counters = Arc::new(SharedCounters::for_plant(n));
     let dma_guard = rt_thread::hold_cpu_dma_latency(&cfg.server.rt)?;
     let (settings, catch_up_warning) = rt_thread::loop_settings(cfg, opts);
     let (mut rt, mut setup_report) = RtThread::start(
@@ -165,7 +173,8 @@ pub fn run(
 
     let started = Instant::now();
     // The non-real-time side's ports; if either fails, stop the RT thread first.
-    let ports = match NrtPorts::create(cfg) {
+    let description = crate::rt::engine::Engine::new(cfg, opts.mode).description();
+    let ports = match NrtPorts::create(cfg, &description) {
         Ok(p) => p,
         Err(e) => {
             rt.abort();
@@ -217,6 +226,7 @@ fn log_running(cfg: &HilConfig, mode: PlantMode, setup_report: &setup::SetupRepo
     }
     tracing::info!(
         mode = mode.as_str(),
+        actuators = %cfg.actuator_names().join(","),
         period_us = rt_thread::period_ns(cfg) as f64 / 1000.0,
         prefix = %cfg.server.ipc.service_prefix,
         sched_fifo = setup_report.sched_fifo,

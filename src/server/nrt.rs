@@ -13,12 +13,12 @@ use tokio::signal::unix::Signal;
 use super::rt_thread::RtThread;
 use super::{RunSink, ServerError};
 use crate::config::{HilConfig, ModelInvalidAction};
-use crate::faults::FaultInjector;
+use crate::faults::FaultInjectors;
 use crate::ipc::iox::{IoxFaultControl, IoxStatusPublisher};
 use crate::notify::Notifier;
 use crate::rt::looper::SharedCounters;
-use crate::telemetry::tick::TickRecord;
-use crate::telemetry::{summary, Consumer, HistSet, Producer};
+use crate::telemetry::tick::ActuatorTick;
+use crate::telemetry::{summary, Consumer, HistSet, Producer, TickConsumer};
 use crate::wire::{Status, ABI_VERSION, FAULT_ACK_APPLIED, FAULT_ACK_BUSY, FAULT_ACK_REJECTED};
 
 /// SIGTERM and SIGINT, caught from the moment they are created.
@@ -48,16 +48,16 @@ pub(super) fn runtime_and_signals() -> Result<(tokio::runtime::Runtime, Signals)
 
 /// The non-real-time side's ends of the rings.
 pub(super) struct NrtEnds {
-    /// Tick records from the loop.
-    pub(super) records: Consumer<TickRecord>,
+    /// Whole ticks from the loop.
+    pub(super) records: TickConsumer,
     /// Full histogram sets from the loop.
     pub(super) hist_full: Consumer<Box<HistSet>>,
     /// Emptied histogram sets back to the loop.
     pub(super) hist_empty: Producer<Box<HistSet>>,
     /// New fault injectors to the loop.
-    pub(super) faults_new: Producer<Box<FaultInjector>>,
+    pub(super) faults_new: Producer<Box<FaultInjectors>>,
     /// Replaced fault injectors back from the loop (dropped here).
-    pub(super) faults_old: Consumer<Box<FaultInjector>>,
+    pub(super) faults_old: Consumer<Box<FaultInjectors>>,
 }
 
 /// The non-real-time side's own iceoryx2 ports: the status publisher and fault control.
@@ -67,10 +67,13 @@ pub(super) struct NrtPorts {
 }
 
 impl NrtPorts {
-    /// Creates both ports.
-    pub(super) fn create(cfg: &HilConfig) -> Result<NrtPorts, ServerError> {
+    /// Creates both ports (the status publisher also publishes the plant's `description`).
+    pub(super) fn create(
+        cfg: &HilConfig,
+        description: &crate::wire::PlantDescription,
+    ) -> Result<NrtPorts, ServerError> {
         Ok(NrtPorts {
-            status: IoxStatusPublisher::create(cfg)?,
+            status: IoxStatusPublisher::create(cfg, description)?,
             fault_control: IoxFaultControl::create(cfg)?,
         })
     }
@@ -106,6 +109,9 @@ pub(super) struct Nrt<'a> {
     invalid_logged: bool,
     on_model_invalid: ModelInvalidAction,
     tick_s: f64,
+    names: Vec<String>,
+    /// The actuator parts of the tick being drained (allocated once).
+    parts: Vec<ActuatorTick>,
     sink: &'a mut dyn RunSink,
 }
 
@@ -135,7 +141,9 @@ impl<'a> Nrt<'a> {
             last_ticks: 0,
             invalid_logged: false,
             on_model_invalid: cfg.server.rt.on_model_invalid,
-            tick_s: cfg.params.tick_s,
+            tick_s: cfg.tick_s(),
+            names: cfg.actuator_names(),
+            parts: Vec::with_capacity(cfg.actuators.len()),
             sink,
         }
     }
@@ -178,6 +186,7 @@ impl<'a> Nrt<'a> {
                     _ = signals.term.recv() => { tracing::info!("SIGTERM: stopping"); break; }
                     _ = until_deadline => { break; }
                     _ = drain.tick() => {
+                        self.ports.status.serve_late_subscribers();
                         self.drain();
                         self.log_model_invalid_once();
                         if rt.is_finished() { break; }
@@ -207,6 +216,7 @@ impl<'a> Nrt<'a> {
             &mut self.merged,
             &mut self.pending_faults,
             &mut self.fault_counts,
+            &mut self.parts,
             self.sink,
         );
     }
@@ -265,7 +275,7 @@ impl<'a> Nrt<'a> {
         let result = match req {
             Ok(schedule) => {
                 let toml = schedule.to_toml();
-                let next = Box::new(FaultInjector::new(&schedule, self.tick_s));
+                let next = Box::new(FaultInjectors::new(&schedule, &self.names, self.tick_s));
                 if self.ends.faults_new.try_push(next).is_ok() {
                     tracing::info!(
                         events = schedule.events().len(),
@@ -328,18 +338,19 @@ fn drain_all(
     merged: &mut Merged,
     pending_faults: &mut VecDeque<String>,
     fault_counts: &mut FaultCounts,
+    parts: &mut Vec<ActuatorTick>,
     sink: &mut dyn RunSink,
 ) {
-    while let Some(r) = ends.records.pop() {
-        // every swap's record reaches the ring (the loop only swaps when it has room), so the
-        // accepted schedules pair with the marked records in order; the sink gets each change
-        // with its tick and places it by tick even if it must drop the record itself
+    while let Some(r) = ends.records.pop_tick(parts) {
+        // every swap's tick reaches the ring (the loop only swaps when it has room), so the
+        // accepted schedules pair with the marked ticks in order; the sink gets each change
+        // with its tick and places it by tick even if it must drop the tick itself
         if r.fault_swap {
             fault_counts.applied += 1;
             let toml = pending_faults.pop_front().unwrap_or_default();
             sink.fault_change(r.feedback.tick, &toml);
         }
-        sink.record(&r);
+        sink.record(&r, parts);
     }
     while let Some(mut h) = ends.hist_full.pop() {
         merged.cumulative.add(&h);

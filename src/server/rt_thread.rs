@@ -10,13 +10,12 @@ use std::thread::JoinHandle;
 use super::nrt::NrtEnds;
 use super::{RunOptions, ServerError};
 use crate::config::{HilConfig, OverrunPolicy, RtSettings, TelemetrySettings};
-use crate::faults::{FaultInjector, FaultSchedule};
+use crate::faults::{FaultInjectors, FaultSchedule};
 use crate::ipc::iox::IoxPlant;
 use crate::rt::engine::{Engine, PlantMode};
 use crate::rt::looper::{self, LoopChannels, LoopExit, LoopSettings, RtLoop, SharedCounters};
 use crate::rt::setup::{self, DmaLatencyGuard, SetupReport};
-use crate::telemetry::tick::TickRecord;
-use crate::telemetry::{ring, HistSet};
+use crate::telemetry::{ring, tick_ring, HistSet};
 
 /// Holds `/dev/cpu_dma_latency` when `rt.cpu_dma_latency` asks for it: a failure stops a
 /// strict plant and is a warning otherwise.
@@ -79,7 +78,7 @@ pub(super) fn loop_settings(cfg: &HilConfig, opts: &RunOptions) -> (LoopSettings
 
 /// The loop period, ns.
 pub(super) fn period_ns(cfg: &HilConfig) -> u64 {
-    (cfg.params.tick_s * 1e9).round() as u64
+    (cfg.tick_s() * 1e9).round() as u64
 }
 
 /// The loop's ends of the rings, with the first histogram set it records into.
@@ -89,18 +88,19 @@ pub(super) struct RtEnds {
 }
 
 /// The rings between the two sides, all allocated here (before the thread goes real-time):
-/// tick records, full and empty histogram sets (three empties in circulation beside the one
-/// the loop holds), new fault injectors and the replaced ones.
-pub(super) fn rings(t: &TelemetrySettings) -> (RtEnds, NrtEnds) {
-    let (rec_tx, rec_rx) = ring::<TickRecord>(t.ring_capacity);
+/// whole ticks of a plant of `actuators` actuators, full and empty histogram sets (three
+/// empties in circulation beside the one the loop holds), new fault injectors and the
+/// replaced ones.
+pub(super) fn rings(t: &TelemetrySettings, actuators: usize) -> (RtEnds, NrtEnds) {
+    let (rec_tx, rec_rx) = tick_ring(t.ring_capacity, actuators);
     let (hist_full_tx, hist_full_rx) = ring::<Box<HistSet>>(4);
     let (mut hist_empty_tx, hist_empty_rx) = ring::<Box<HistSet>>(4);
     for _ in 0..3 {
         let _ = hist_empty_tx.push(Box::new(HistSet::new(t.histogram_max_ns)));
     }
     let first = Box::new(HistSet::new(t.histogram_max_ns));
-    let (faults_tx, faults_rx) = ring::<Box<FaultInjector>>(4);
-    let (faults_old_tx, faults_old_rx) = ring::<Box<FaultInjector>>(8);
+    let (faults_tx, faults_rx) = ring::<Box<FaultInjectors>>(4);
+    let (faults_old_tx, faults_old_rx) = ring::<Box<FaultInjectors>>(8);
     let rt = RtEnds {
         channels: LoopChannels {
             records: rec_tx,
@@ -244,8 +244,8 @@ fn set_up(
     first: Box<HistSet>,
 ) -> Result<(SetupReport, (IoxPlant, Engine, RtLoop)), ServerError> {
     let report = setup::apply_to_current_thread(&cfg.server.rt)?;
-    let io = IoxPlant::create(cfg, mode == PlantMode::Shadow)?;
     let engine = Engine::with_faults(cfg, mode, faults);
+    let io = IoxPlant::create(cfg, engine.has_shadow())?;
     let lp = RtLoop::new(settings, first);
     Ok((report, (io, engine, lp)))
 }

@@ -6,4 +6,4 @@ pub mod ring;
 pub mod tick;
 
 pub use hist::{percentile_distribution, summary, HistSet, Summary, HIST_NAMES};
-pub use ring::{ring, Consumer, Producer};
+pub use ring::{ring, tick_ring, tick_ring_bytes, Consumer, Producer, TickConsumer, TickProducer};

@@ -2,7 +2,7 @@
 //! non-real-time reports.
 
 use crate::model::PlantInputs;
-use crate::wire::{Command, Feedback};
+use crate::wire::v1::{Command, Feedback};
 
 /// Why cycles were missed before a tick.
 #[derive(

@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use ehas_hil::config::HilConfig;
 use ehas_hil::ipc::iox::IoxController;
-use ehas_hil::wire::Feedback;
+use ehas_hil::wire::v1::Feedback;
 
 /// The plant binary.
 pub const PLANT: &str = env!("CARGO_BIN_EXE_ehas-hil");
@@ -168,7 +168,8 @@ impl Drop for Proc {
     }
 }
 
-/// Reads feedback until `pred` holds or `timeout` passes; returns the matching sample.
+/// Reads feedback until `pred` holds or `timeout` passes; returns the matching sample, as
+/// ABI 1's fields of the first actuator (the one-actuator tests' view).
 pub fn wait_for(
     ctl: &IoxController,
     timeout: Duration,
@@ -176,11 +177,32 @@ pub fn wait_for(
 ) -> Option<Feedback> {
     let start = Instant::now();
     while start.elapsed() < timeout {
-        if let Ok(Some(fb)) = ctl.wait_feedback(Duration::from_millis(100)) {
+        if let Ok(Some(frame)) = ctl.wait_feedback(Duration::from_millis(100)) {
+            let fb = Feedback::from_frame(&frame.header, &frame.entries[0]);
             if pred(&fb) {
                 return Some(fb);
             }
         }
     }
     None
+}
+
+/// A one-actuator client in ABI 1's terms over the ABI 2 connection: v1 commands go out as
+/// one-entry samples, the first actuator's feedback comes back as the v1 feedback.
+pub trait V1Client {
+    /// Sends a v1 command.
+    fn send1(&self, c: &ehas_hil::wire::v1::Command) -> Result<(), ehas_hil::ipc::IpcError>;
+    /// [`IoxController::wait_feedback`], seen as the v1 feedback.
+    fn wait1(&self, timeout: Duration) -> Result<Option<Feedback>, ehas_hil::ipc::IpcError>;
+}
+
+impl V1Client for IoxController {
+    fn send1(&self, c: &ehas_hil::wire::v1::Command) -> Result<(), ehas_hil::ipc::IpcError> {
+        self.send(&c.to_frame())
+    }
+    fn wait1(&self, timeout: Duration) -> Result<Option<Feedback>, ehas_hil::ipc::IpcError> {
+        Ok(self
+            .wait_feedback(timeout)?
+            .map(|f| Feedback::from_frame(&f.header, &f.entries[0])))
+    }
 }

@@ -5,22 +5,43 @@
 
 use ehas_hil::config::OverrunPolicy;
 use ehas_hil::rt::looper::{LoopChannels, LoopSettings};
-use ehas_hil::telemetry::tick::TickRecord;
-use ehas_hil::telemetry::{ring, Consumer, HistSet, Producer};
+use ehas_hil::telemetry::tick::{ActuatorTick, PlantTick, TickRecord};
+use ehas_hil::telemetry::{ring, tick_ring, Consumer, HistSet, Producer, TickConsumer};
 
 /// The non-real-time ends of [`channels`].
 pub struct Ends {
-    /// Tick records the loop pushed.
-    pub records: Consumer<TickRecord>,
+    /// Whole ticks the loop pushed.
+    pub records: TickConsumer,
+    /// The actuator parts of the last tick popped.
+    pub parts: Vec<ActuatorTick>,
     /// Histogram sets the loop handed over.
     pub hist_full: Consumer<Box<HistSet>>,
     /// Where empty histogram sets go back to the loop.
     pub hist_empty: Producer<Box<HistSet>>,
 }
 
-/// Loop channels with a record ring of `records` entries and no fault-injector rings.
+impl Ends {
+    /// The oldest whole tick, with its actuator parts in `self.parts`.
+    pub fn pop_tick(&mut self) -> Option<PlantTick> {
+        self.records.pop_tick(&mut self.parts)
+    }
+
+    /// The oldest tick as the one-actuator record of before (its first actuator).
+    pub fn pop(&mut self) -> Option<TickRecord> {
+        let p = self.pop_tick()?;
+        Some(ehas_hil::record::v1_record(&p, &self.parts[0]))
+    }
+}
+
+/// Loop channels with a ring of `records` ticks of a one-actuator plant and no fault-injector
+/// rings.
 pub fn channels(records: usize) -> (LoopChannels, Ends) {
-    let (rec_tx, rec_rx) = ring::<TickRecord>(records);
+    channels_for(records, 1)
+}
+
+/// Loop channels with a ring of `records` ticks of `actuators` actuators.
+pub fn channels_for(records: usize, actuators: usize) -> (LoopChannels, Ends) {
+    let (rec_tx, rec_rx) = tick_ring(records, actuators);
     let (full_tx, full_rx) = ring::<Box<HistSet>>(4);
     let (empty_tx, empty_rx) = ring::<Box<HistSet>>(4);
     let ch = LoopChannels {
@@ -32,6 +53,7 @@ pub fn channels(records: usize) -> (LoopChannels, Ends) {
     };
     let ends = Ends {
         records: rec_rx,
+        parts: Vec::with_capacity(actuators),
         hist_full: full_rx,
         hist_empty: empty_tx,
     };

@@ -1,0 +1,473 @@
+//! Rig files: a plant of several named actuators, each with its own parameter set.
+//!
+//! ```toml
+//! name = "three-actuators"          # the plant (default service prefix ehas/<name>)
+//!
+//! [[actuator]]
+//! name = "fmv"                      # [A-Za-z0-9_-], 1 to 32 bytes, unique
+//! parameters = "../gt-fuel.toml"    # relative to this file, or an inline table
+//! mode = "shadow"                   # optional: simplified, reference or shadow
+//! [actuator.valve]                  # optional overrides, shaped like the parameter file
+//! zeta = 0.8
+//!
+//! [rt]                              # the plant's server sections: [rt], [ipc], [watchdog],
+//! priority = 80                     # [limits], [telemetry], [soak]
+//! ```
+//!
+//! A parameter file included by a rig contributes its plant sections only: its own server
+//! sections, if it has any, are ignored (one plant, one set of server settings, the rig's).
+//! Every actuator's `simulation.tick_s` must be equal (one plant, one clock). `--set
+//! actuator.<name>.<section>.<key>=<value>` reaches one actuator; a plant-section key without
+//! the prefix reaches the only actuator of a one-actuator rig; server keys (`rt.priority`)
+//! reach the rig.
+//!
+//! [`HilConfig::to_toml`] writes a rig with every parameter set inlined (`parameters` as a
+//! table), so the text alone (a recording's header) loads again without the files.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use super::de::Ctx;
+use super::schema::{resolve_server, ConfigFile, ServerSections, PLANT_SECTIONS, SERVER_SECTIONS};
+use super::server::{
+    IpcSection, LimitSection, RtSection, SoakSection, TelemetrySection, WatchdogSection,
+};
+use super::{apply_overrides, read_toml, ActuatorConfig, ConfigError, HilConfig};
+use crate::rt::engine::PlantMode;
+use crate::wire::{ACTUATOR_NAME_BYTES, MAX_ACTUATORS};
+
+/// The root of a rig file without its `[[actuator]]` tables.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RigFile {
+    /// The plant's name.
+    pub name: String,
+    /// Free text (informative).
+    pub description: Option<String>,
+    /// `[rt]` (optional).
+    pub rt: Option<RtSection>,
+    /// `[ipc]` (optional).
+    pub ipc: Option<IpcSection>,
+    /// `[watchdog]` (optional).
+    pub watchdog: Option<WatchdogSection>,
+    /// `[limits]` (optional).
+    pub limits: Option<LimitSection>,
+    /// `[telemetry]` (optional).
+    pub telemetry: Option<TelemetrySection>,
+    /// `[soak]` (optional).
+    pub soak: Option<SoakSection>,
+}
+
+/// Whether a parsed file is a rig (it has `[[actuator]]` tables).
+pub fn is_rig(table: &toml::Table) -> bool {
+    table.contains_key("actuator")
+}
+
+/// The naming rule of an actuator: 1 to [`ACTUATOR_NAME_BYTES`] bytes of `[A-Za-z0-9_-]`
+/// (`Err` says which part is broken).
+pub fn check_actuator_name(name: &str) -> Result<(), String> {
+    if name.is_empty() {
+        return Err("an actuator name must not be empty".into());
+    }
+    if name.len() > ACTUATOR_NAME_BYTES {
+        return Err(format!(
+            "an actuator name is at most {ACTUATOR_NAME_BYTES} bytes ({} here)",
+            name.len()
+        ));
+    }
+    if let Some(c) = name
+        .chars()
+        .find(|c| !(c.is_ascii_alphanumeric() || *c == '_' || *c == '-'))
+    {
+        return Err(format!(
+            "an actuator name has only the characters A-Z a-z 0-9 _ - ({c:?} is not one)"
+        ));
+    }
+    Ok(())
+}
+
+/// The `--set` arguments of a rig, sorted: the rig's own (server keys), and per actuator name
+/// the ones with `actuator.<name>.` taken off.
+struct RigSets {
+    root: Vec<String>,
+    per_actuator: Vec<(String, String)>,
+}
+
+fn split_sets(file: &str, sets: &[String], names: &[String]) -> Result<RigSets, ConfigError> {
+    let mut out = RigSets {
+        root: Vec::new(),
+        per_actuator: Vec::new(),
+    };
+    for arg in sets {
+        let key = arg.split_once('=').map(|(k, _)| k.trim()).unwrap_or("");
+        if let Some(rest) = key.strip_prefix("actuator.") {
+            let Some((name, _)) = rest.split_once('.') else {
+                return Err(ConfigError::BadOverride {
+                    arg: arg.clone(),
+                    why: "expected actuator.<name>.<section>.<key>=<value>".into(),
+                });
+            };
+            if !names.iter().any(|n| n == name) {
+                return Err(ConfigError::BadOverride {
+                    arg: arg.clone(),
+                    why: format!(
+                        "{file} has no actuator {name:?} (it has {})",
+                        names.join(", ")
+                    ),
+                });
+            }
+            let stripped = arg.trim_start()[("actuator.".len() + name.len() + 1)..].to_string();
+            out.per_actuator.push((name.to_string(), stripped));
+            continue;
+        }
+        let section = key.split('.').next().unwrap_or("");
+        if PLANT_SECTIONS.contains(&section) {
+            if names.len() == 1 {
+                out.per_actuator.push((names[0].clone(), arg.clone()));
+                continue;
+            }
+            return Err(ConfigError::BadOverride {
+                arg: arg.clone(),
+                why: format!(
+                    "{file} has {} actuators: name one, e.g. actuator.{}.{key}",
+                    names.len(),
+                    names.first().map(String::as_str).unwrap_or("NAME")
+                ),
+            });
+        }
+        out.root.push(arg.clone());
+    }
+    Ok(out)
+}
+
+/// Loads a rig from its parsed root table (`file` names it in errors, `base_dir` is where
+/// relative parameter paths resolve).
+pub fn load_rig(
+    file: &str,
+    base_dir: &Path,
+    table: &toml::Table,
+    sets: &[String],
+) -> Result<HilConfig, ConfigError> {
+    let mut root = table.clone();
+    let list = root.remove("actuator");
+    let items = match &list {
+        Some(toml::Value::Array(a)) => a.as_slice(),
+        Some(v) => {
+            return Err(ConfigError::Invalid {
+                file: file.into(),
+                key: "actuator".into(),
+                value: v.to_string(),
+                rule: "expected an array of tables ([[actuator]])".into(),
+            })
+        }
+        None => &[],
+    };
+    if items.is_empty() {
+        return Err(ConfigError::Invalid {
+            file: file.into(),
+            key: "actuator".into(),
+            value: "[]".into(),
+            rule: "a rig needs at least one [[actuator]]".into(),
+        });
+    }
+    if items.len() > MAX_ACTUATORS {
+        return Err(ConfigError::Invalid {
+            file: file.into(),
+            key: "actuator".into(),
+            value: format!("{} actuators", items.len()),
+            rule: format!("a plant has at most {MAX_ACTUATORS} actuators (MAX_ACTUATORS)"),
+        });
+    }
+
+    // names first: --set needs them, and duplicates are refused before anything is read
+    let mut names: Vec<String> = Vec::with_capacity(items.len());
+    let mut tables: Vec<&toml::Table> = Vec::with_capacity(items.len());
+    for (i, item) in items.iter().enumerate() {
+        let key = format!("actuator[{i}]");
+        let toml::Value::Table(t) = item else {
+            return Err(ConfigError::Invalid {
+                file: file.into(),
+                key,
+                value: item.to_string(),
+                rule: "expected a table ([[actuator]])".into(),
+            });
+        };
+        let name = match t.get("name") {
+            Some(toml::Value::String(s)) => s.clone(),
+            Some(v) => {
+                return Err(ConfigError::WrongType {
+                    file: file.into(),
+                    key: format!("{key}.name"),
+                    value: v.to_string(),
+                    expected: "a string",
+                    found: "another type",
+                })
+            }
+            None => {
+                return Err(ConfigError::MissingKey {
+                    file: file.into(),
+                    key: format!("{key}.name"),
+                    expected: "a string (the actuator's name)",
+                })
+            }
+        };
+        if let Err(rule) = check_actuator_name(&name) {
+            return Err(ConfigError::Invalid {
+                file: file.into(),
+                key: format!("{key}.name"),
+                value: format!("{name:?}"),
+                rule,
+            });
+        }
+        if let Some(j) = names.iter().position(|n| *n == name) {
+            return Err(ConfigError::Invalid {
+                file: file.into(),
+                key: format!("{key}.name"),
+                value: format!("{name:?}"),
+                rule: format!("duplicate actuator name (actuator[{j}] has it too)"),
+            });
+        }
+        names.push(name);
+        tables.push(t);
+    }
+
+    let sets = split_sets(file, sets, &names)?;
+    let overridden = apply_overrides(&mut root, &sets.root)?;
+    let ctx = Ctx {
+        file,
+        overridden: &overridden,
+    };
+    let rig: RigFile = ctx.read(&root)?;
+
+    let mut actuators: Vec<ActuatorConfig> = Vec::with_capacity(items.len());
+    for (i, (name, t)) in names.iter().zip(&tables).enumerate() {
+        // `actuator.<name>.mode=...` sets the actuator's own key; the rest reach its parameters
+        let (own, mine): (Vec<String>, Vec<String>) = sets
+            .per_actuator
+            .iter()
+            .filter(|(n, _)| n == name)
+            .map(|(_, s)| s.clone())
+            .partition(|s| s.split_once('=').is_some_and(|(k, _)| k.trim() == "mode"));
+        let mut t = (*t).clone();
+        apply_overrides(&mut t, &own)?;
+        actuators.push(actuator(file, base_dir, i, name, &t, &mine)?);
+    }
+    let tick_s = actuators[0].params.tick_s;
+    for a in &actuators[1..] {
+        if a.params.tick_s != tick_s {
+            return Err(ConfigError::Invalid {
+                file: file.into(),
+                key: format!("actuator.{}.simulation.tick_s", a.name),
+                value: a.params.tick_s.to_string(),
+                rule: format!(
+                    "must equal actuator.{}.simulation.tick_s ({tick_s}): one plant runs on one clock",
+                    actuators[0].name
+                ),
+            });
+        }
+    }
+    let server = resolve_server(
+        &ctx,
+        &rig.name,
+        tick_s,
+        ServerSections {
+            rt: &rig.rt,
+            ipc: &rig.ipc,
+            watchdog: &rig.watchdog,
+            limits: &rig.limits,
+            telemetry: &rig.telemetry,
+            soak: &rig.soak,
+        },
+    )?;
+    Ok(HilConfig {
+        source: file.to_string(),
+        name: rig.name,
+        base_dir: base_dir.to_path_buf(),
+        server,
+        actuators,
+    })
+}
+
+/// Deep-merges `over` into `base` (tables key by key, anything else replaced).
+fn merge(base: &mut toml::Table, over: &toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            _ => {
+                base.insert(k.clone(), v.clone());
+            }
+        }
+    }
+}
+
+/// One `[[actuator]]` table resolved.
+fn actuator(
+    file: &str,
+    base_dir: &Path,
+    i: usize,
+    name: &str,
+    t: &toml::Table,
+    sets: &[String],
+) -> Result<ActuatorConfig, ConfigError> {
+    let here = format!("actuator[{i}]");
+    let known = ["name", "parameters", "mode"];
+    for k in t.keys() {
+        if !known.contains(&k.as_str()) && !PLANT_SECTIONS.contains(&k.as_str()) {
+            let mut all: Vec<&str> = known.iter().chain(PLANT_SECTIONS).copied().collect();
+            all.sort_unstable();
+            return Err(ConfigError::UnknownKey {
+                file: file.into(),
+                key: format!("{here}.{k}"),
+                known: all.join(", "),
+            });
+        }
+    }
+    let mode = match t.get("mode") {
+        None => None,
+        Some(toml::Value::String(s)) => {
+            Some(PlantMode::from_name(s).ok_or_else(|| ConfigError::Invalid {
+                file: file.into(),
+                key: format!("{here}.mode"),
+                value: format!("{s:?}"),
+                rule: "must be one of simplified, reference, shadow".into(),
+            })?)
+        }
+        Some(v) => {
+            return Err(ConfigError::Invalid {
+                file: file.into(),
+                key: format!("{here}.mode"),
+                value: v.to_string(),
+                rule: "must be one of simplified, reference, shadow".into(),
+            })
+        }
+    };
+    // the parameter set: a file relative to the rig, or inline
+    let (label, mut params) = match t.get("parameters") {
+        Some(toml::Value::String(p)) => {
+            let path = base_dir.join(p);
+            if !path.is_file() {
+                return Err(ConfigError::Invalid {
+                    file: file.into(),
+                    key: format!("{here}.parameters"),
+                    value: format!("{p:?}"),
+                    rule: format!(
+                        "no such parameter file ({}; paths are relative to the rig file)",
+                        path.display()
+                    ),
+                });
+            }
+            (
+                format!("{file}: actuator {name} ({})", path.display()),
+                read_toml(&path)?,
+            )
+        }
+        Some(toml::Value::Table(inline)) => (
+            format!("{file}: actuator {name} (inline parameters)"),
+            inline.clone(),
+        ),
+        Some(v) => {
+            return Err(ConfigError::Invalid {
+                file: file.into(),
+                key: format!("{here}.parameters"),
+                value: v.to_string(),
+                rule: "expected the path of a parameter file, or a table".into(),
+            })
+        }
+        None => {
+            return Err(ConfigError::MissingKey {
+                file: file.into(),
+                key: format!("{here}.parameters"),
+                expected: "the path of a parameter file (relative to the rig file)",
+            })
+        }
+    };
+    for s in SERVER_SECTIONS {
+        params.remove(*s);
+    }
+    let mut over = toml::Table::new();
+    for s in PLANT_SECTIONS {
+        if let Some(toml::Value::Table(o)) = t.get(*s) {
+            over.insert(s.to_string(), toml::Value::Table(o.clone()));
+        } else if let Some(v) = t.get(*s) {
+            return Err(ConfigError::WrongType {
+                file: file.into(),
+                key: format!("{here}.{s}"),
+                value: v.to_string(),
+                expected: "a table",
+                found: "another type",
+            });
+        }
+    }
+    merge(&mut params, &over);
+    let overridden = apply_overrides(&mut params, sets)?;
+    let ctx = Ctx {
+        file: &label,
+        overridden: &overridden,
+    };
+    let parsed: ConfigFile = ctx.read(&params)?;
+    let resolved = parsed.resolve(&ctx)?;
+    Ok(ActuatorConfig {
+        name: name.to_string(),
+        params: resolved.params,
+        initial_position_m: resolved.initial_position_m,
+        mode,
+    })
+}
+
+/// The rig as a self-contained TOML table: every parameter set inline, the server sections.
+pub fn rig_table(cfg: &HilConfig) -> toml::Table {
+    let mut root = toml::Table::new();
+    root.insert("name".into(), toml::Value::String(cfg.name.clone()));
+    let list: Vec<toml::Value> = cfg
+        .actuators
+        .iter()
+        .map(|a| {
+            let mut t = toml::Table::new();
+            t.insert("name".into(), toml::Value::String(a.name.clone()));
+            if let Some(m) = a.mode {
+                t.insert("mode".into(), toml::Value::String(m.as_str().into()));
+            }
+            let mut file = ConfigFile::of(&a.params, a.initial_position_m, &cfg.server);
+            file.rt = None;
+            file.ipc = None;
+            file.watchdog = None;
+            file.limits = None;
+            file.telemetry = None;
+            file.soak = None;
+            let inline = toml::Value::try_from(&file)
+                .unwrap_or_else(|_| toml::Value::Table(toml::Table::new()));
+            t.insert("parameters".into(), inline);
+            toml::Value::Table(t)
+        })
+        .collect();
+    root.insert("actuator".into(), toml::Value::Array(list));
+    let server = ConfigFile::of(&cfg.actuators[0].params, 0.0, &cfg.server);
+    let mut put = |k: &str, v: Option<toml::Value>| {
+        if let Some(v) = v {
+            root.insert(k.into(), v);
+        }
+    };
+    put("rt", server.rt.and_then(|s| toml::Value::try_from(s).ok()));
+    put(
+        "ipc",
+        server.ipc.and_then(|s| toml::Value::try_from(s).ok()),
+    );
+    put(
+        "watchdog",
+        server.watchdog.and_then(|s| toml::Value::try_from(s).ok()),
+    );
+    put(
+        "limits",
+        server.limits.and_then(|s| toml::Value::try_from(s).ok()),
+    );
+    put(
+        "telemetry",
+        server.telemetry.and_then(|s| toml::Value::try_from(s).ok()),
+    );
+    put(
+        "soak",
+        server.soak.and_then(|s| toml::Value::try_from(s).ok()),
+    );
+    root
+}

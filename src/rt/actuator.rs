@@ -1,0 +1,384 @@
+//! One actuator of the plant, as the tick engine ([`super::engine`]) steps it: its command
+//! entry's validation, its stale-command watchdog, its model (and the shadow reference), the
+//! validity check of every model's state, its fault injector and its feedback entry.
+//!
+//! Every actuator is independent of the others (no shared supply yet): stepped alone with the
+//! same inputs it gives the same bits, which is what makes a one-actuator plant exactly the
+//! product of before ABI 2.
+
+use crate::config::{ActuatorConfig, LimitSettings, ServerSettings, WatchdogAction};
+use crate::faults::{FaultInjector, FaultSchedule};
+use crate::model::{
+    AnyPlant, ModelInvalid, ModelKind, Plant, PlantInputs, PlantOutputs, ReferenceModel,
+    ValidityCheck,
+};
+use crate::wire::{self, CommandEntry, FeedbackEntry, ShadowEntry};
+
+use super::engine::{PlantMode, Received, Rejection};
+
+/// Counters of one actuator.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ActuatorCounters {
+    /// Command entries applied.
+    pub commands_applied: u64,
+    /// Command entries rejected (an entry of its own, or a whole sample refused).
+    pub commands_rejected: u64,
+    /// Transitions into the stale state.
+    pub watchdog_trips: u64,
+    /// Models of this actuator that went invalid: 0, 1, or 2 in shadow mode.
+    pub models_invalid: u64,
+}
+
+/// What reached one actuator in a tick.
+#[derive(Debug, Clone, Copy)]
+pub enum EntryInput<'a> {
+    /// No entry for it (no sample, or a sample whose `count` does not cover it).
+    Nothing,
+    /// Its entry of an accepted sample.
+    Entry(&'a CommandEntry),
+    /// The whole sample was refused (wrong version, too many entries).
+    SampleRejected(Rejection),
+}
+
+/// What one actuator's tick produced.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ActuatorStep {
+    /// What happened to its command entry.
+    pub received: Option<Received>,
+    /// The inputs its model was stepped with.
+    pub inputs: PlantInputs,
+    /// Its model's true outputs (before sensor faults).
+    pub truth: PlantOutputs,
+}
+
+/// One actuator of the plant.
+#[derive(Debug, Clone)]
+pub struct Actuator {
+    name: String,
+    mode: PlantMode,
+    plant: AnyPlant,
+    shadow: Option<Box<ReferenceModel>>,
+    tick_s: f64,
+    supply_pa: f64,
+    return_pa: f64,
+    limits: LimitSettings,
+    watchdog_timeout_ticks: u64,
+    watchdog_action: WatchdogAction,
+    last_valid: Option<CommandEntry>,
+    last_valid_tick: u64,
+    stale: bool,
+    counters: ActuatorCounters,
+    faults: FaultInjector,
+    validity: ValidityCheck,
+    /// The first invalid value of this actuator (latched).
+    invalid: Option<ModelInvalid>,
+    plant_good: PlantOutputs,
+    plant_held: bool,
+    shadow_good: PlantOutputs,
+    shadow_held: bool,
+}
+
+impl Actuator {
+    /// Builds the actuator at its initial state, in `mode`, with the events of `schedule`
+    /// (already the ones that target it).
+    pub fn new(
+        a: &ActuatorConfig,
+        server: &ServerSettings,
+        mode: PlantMode,
+        schedule: &FaultSchedule,
+    ) -> Actuator {
+        let p = &a.params;
+        let mut plant = AnyPlant::new(mode.plant_kind(), p);
+        let init = crate::model::InitialState::at(a.initial_position_m);
+        let inputs0 = PlantInputs::at_rest(p);
+        plant.reset(&init, &inputs0);
+        let shadow = if mode == PlantMode::Shadow {
+            let mut r = Box::new(ReferenceModel::new(p));
+            r.reset(&init, &inputs0);
+            Some(r)
+        } else {
+            None
+        };
+        let mut validity = ValidityCheck::new(p);
+        validity.reset(&init, &inputs0);
+        let plant_good = plant.outputs();
+        let shadow_good = shadow.as_ref().map(|r| r.outputs()).unwrap_or_default();
+        Actuator {
+            name: a.name.clone(),
+            mode,
+            plant,
+            shadow,
+            tick_s: p.tick_s,
+            supply_pa: p.supply_pa,
+            return_pa: p.return_pa,
+            limits: server.limits.clone(),
+            watchdog_timeout_ticks: (server.watchdog.timeout_s / p.tick_s).ceil().max(1.0) as u64,
+            watchdog_action: server.watchdog.action,
+            last_valid: None,
+            last_valid_tick: 0,
+            stale: false,
+            counters: ActuatorCounters::default(),
+            faults: FaultInjector::new(schedule, p.tick_s),
+            validity,
+            invalid: None,
+            plant_good,
+            plant_held: false,
+            shadow_good,
+            shadow_held: false,
+        }
+    }
+
+    /// The name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The mode.
+    pub fn mode(&self) -> PlantMode {
+        self.mode
+    }
+
+    /// The valve stage kind code ([`wire::VALVE_PROPORTIONAL`]: the only kind so far).
+    pub fn valve_kind(&self) -> u32 {
+        wire::VALVE_PROPORTIONAL
+    }
+
+    /// The counters.
+    pub fn counters(&self) -> ActuatorCounters {
+        self.counters
+    }
+
+    /// Whether the watchdog is tripped.
+    pub fn stale(&self) -> bool {
+        self.stale
+    }
+
+    /// The first invalid value of this actuator, if any.
+    pub fn model_invalid(&self) -> Option<ModelInvalid> {
+        self.invalid
+    }
+
+    /// The fault injector in force.
+    pub fn faults(&self) -> &FaultInjector {
+        &self.faults
+    }
+
+    /// Swaps in a new injector (see [`FaultInjector::swap_in`]).
+    pub fn swap_faults(&mut self, next: &mut FaultInjector) {
+        self.faults.swap_in(next);
+    }
+
+    /// The watchdog timeout in plant ticks.
+    pub fn watchdog_timeout_ticks(&self) -> u64 {
+        self.watchdog_timeout_ticks
+    }
+
+    /// Checks one command entry against this actuator's valve kind and the limits.
+    pub fn validate(&self, c: &CommandEntry) -> Result<(), Rejection> {
+        if c.flags & !wire::CMD_KNOWN_FLAGS != 0 {
+            return Err(Rejection::Flags);
+        }
+        // the on/off valve's commands mean nothing to a proportional valve
+        if c.flags & (wire::CMD_VALVE_BITS | wire::CMD_PWM) != 0 {
+            return Err(Rejection::ValveKind);
+        }
+        let sup = c.flags & wire::CMD_SUPPLY_OVERRIDE != 0;
+        let ret = c.flags & wire::CMD_RETURN_OVERRIDE != 0;
+        if !c.current_ma.is_finite()
+            || !c.load_n.is_finite()
+            || (sup && !c.supply_pa.is_finite())
+            || (ret && !c.return_pa.is_finite())
+        {
+            return Err(Rejection::NotFinite);
+        }
+        if c.current_ma.abs() > self.limits.max_current_ma {
+            return Err(Rejection::Current);
+        }
+        if c.load_n.abs() > self.limits.max_load_n {
+            return Err(Rejection::Load);
+        }
+        // An override is an absolute pressure: 0 Pa (or -0.0, which compares equal) is no
+        // pressure a rig can supply, so it is rejected like any other value <= 0. The
+        // configured return pressure may be 0 (config validation allows it) and is not
+        // re-checked here.
+        if ret && c.return_pa <= 0.0 {
+            return Err(Rejection::Pressure);
+        }
+        let ps = if sup { c.supply_pa } else { self.supply_pa };
+        let pl = if ret { c.return_pa } else { self.return_pa };
+        if ps <= 0.0
+            || ps > self.limits.max_pressure_pa
+            || pl < 0.0
+            || pl > self.limits.max_pressure_pa
+            || pl >= ps
+        {
+            return Err(Rejection::Pressure);
+        }
+        Ok(())
+    }
+
+    /// Runs tick `tick` of this actuator with what reached it; writes its feedback entry (and
+    /// its shadow entry in shadow mode). `None` in `received` when nothing reached it.
+    ///
+    /// The watchdog counts plant ticks, not wall time: it trips when no valid entry arrived
+    /// for `ceil(timeout_s / tick_s)` ticks.
+    #[inline]
+    pub fn tick(
+        &mut self,
+        tick: u64,
+        input: EntryInput<'_>,
+        feedback: &mut FeedbackEntry,
+        shadow: Option<&mut ShadowEntry>,
+    ) -> ActuatorStep {
+        let mut received = None;
+        match input {
+            EntryInput::Nothing => {}
+            EntryInput::Entry(c) => match self.validate(c) {
+                Ok(()) => {
+                    self.last_valid = Some(*c);
+                    self.last_valid_tick = tick;
+                    self.counters.commands_applied += 1;
+                    received = Some(Received::Applied);
+                }
+                Err(r) => {
+                    self.counters.commands_rejected += 1;
+                    received = Some(Received::Rejected(r));
+                }
+            },
+            EntryInput::SampleRejected(r) => {
+                self.counters.commands_rejected += 1;
+                received = Some(Received::Rejected(r));
+            }
+        }
+        // watchdog: armed by the first valid entry
+        if self.last_valid.is_some() {
+            let age = tick - self.last_valid_tick;
+            let stale = age >= self.watchdog_timeout_ticks;
+            if stale && !self.stale {
+                self.counters.watchdog_trips += 1;
+            }
+            self.stale = stale;
+        }
+
+        let mut inputs = PlantInputs {
+            current_ma: 0.0,
+            load_n: 0.0,
+            supply_pa: self.supply_pa,
+            return_pa: self.return_pa,
+        };
+        if let Some(c) = &self.last_valid {
+            inputs.current_ma = c.current_ma;
+            inputs.load_n = c.load_n;
+            if c.flags & wire::CMD_SUPPLY_OVERRIDE != 0 {
+                inputs.supply_pa = c.supply_pa;
+            }
+            if c.flags & wire::CMD_RETURN_OVERRIDE != 0 {
+                inputs.return_pa = c.return_pa;
+            }
+            if self.stale {
+                inputs.current_ma = match self.watchdog_action {
+                    WatchdogAction::Hold => c.current_ma,
+                    WatchdogAction::Null => 0.0,
+                    WatchdogAction::FailSafe(i) => i,
+                };
+            }
+        }
+
+        let plant_faults = self.faults.plant_faults(tick);
+        self.validity.observe(&inputs, &plant_faults);
+        // a model that went invalid is no longer stepped: its last valid state is held
+        if !self.plant_held {
+            self.plant.set_faults(&plant_faults);
+            let o = self.plant.step(&inputs, self.tick_s);
+            match self.validity.check_tick(tick, self.mode.plant_kind(), &o) {
+                Ok(()) => self.plant_good = o,
+                Err(e) => {
+                    self.plant_held = true;
+                    self.note_invalid(e);
+                }
+            }
+        }
+        let truth = self.plant_good;
+        if let Some(r) = self.shadow.as_mut().filter(|_| !self.shadow_held) {
+            r.set_faults(&plant_faults);
+            let o = r.step(&inputs, self.tick_s);
+            match self.validity.check_tick(tick, ModelKind::Reference, &o) {
+                Ok(()) => self.shadow_good = o,
+                Err(e) => {
+                    self.shadow_held = true;
+                    self.note_invalid(e);
+                }
+            }
+        }
+        let readings = self.faults.sensors(tick, &truth);
+        let fault_mask = self.faults.active_mask();
+        if let (Some(sh), true) = (shadow, self.shadow.is_some()) {
+            let o = self.shadow_good;
+            *sh = ShadowEntry {
+                simplified_position_m: truth.position_m,
+                simplified_velocity_m_s: truth.velocity_m_s,
+                simplified_p_head_pa: truth.p_head_pa,
+                simplified_p_rod_pa: truth.p_rod_pa,
+                reference_position_m: o.position_m,
+                reference_velocity_m_s: o.velocity_m_s,
+                reference_p_head_pa: o.p_head_pa,
+                reference_p_rod_pa: o.p_rod_pa,
+                position_diff_m: truth.position_m - o.position_m,
+            };
+        }
+
+        let mut status = 0;
+        if self.stale {
+            status |= wire::FB_STALE_COMMAND;
+        }
+        if self.last_valid.is_none() {
+            status |= wire::FB_NO_COMMAND_YET;
+        }
+        if truth.at_retract_stop {
+            status |= wire::FB_AT_RETRACT_STOP;
+        }
+        if truth.at_extend_stop {
+            status |= wire::FB_AT_EXTEND_STOP;
+        }
+        if fault_mask != 0 {
+            status |= wire::FB_FAULT_ACTIVE;
+        }
+        if matches!(received, Some(Received::Rejected(_))) {
+            status |= wire::FB_COMMAND_REJECTED;
+        }
+        if self.invalid.is_some() {
+            status |= wire::FB_MODEL_INVALID;
+        }
+        if truth.at_pressure_floor {
+            status |= wire::FB_CAVITATION;
+        }
+        *feedback = FeedbackEntry {
+            status,
+            reserved: 0,
+            position_m: readings.position_m,
+            velocity_m_s: truth.velocity_m_s,
+            p_head_pa: readings.p_head_pa,
+            p_rod_pa: readings.p_rod_pa,
+            supply_pa: truth.supply_pa,
+            return_pa: truth.return_pa,
+            lagged_current_ma: truth.lagged_current_ma,
+            current_applied_ma: inputs.current_ma,
+            load_n: inputs.load_n,
+            fault_mask,
+            commands_rejected: self.counters.commands_rejected,
+        };
+        ActuatorStep {
+            received,
+            inputs,
+            truth,
+        }
+    }
+
+    /// Notes an invalid state of one model: latched (first one kept) and counted.
+    fn note_invalid(&mut self, e: ModelInvalid) {
+        self.counters.models_invalid += 1;
+        if self.invalid.is_none() {
+            self.invalid = Some(e);
+        }
+    }
+}
