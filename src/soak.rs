@@ -798,6 +798,8 @@ mod tests {
                 ("response".into(), summary_us(response_p99_us)),
             ],
             recording: None,
+            actuators: vec![],
+            model_invalid_actuator: None,
         }
     }
 

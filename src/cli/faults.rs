@@ -38,7 +38,8 @@ pub fn run(a: FaultsArgs) -> Result<i32> {
             bail!("faults apply needs a schedule file");
         };
         // validate here first, so a bad file is reported to the operator, not only logged
-        FaultSchedule::load(&path, cfg.tick_s())?;
+        FaultSchedule::load(&path, cfg.tick_s())?
+            .check_targets(&path.display().to_string(), &cfg.actuator_names())?;
         let text = std::fs::read_to_string(&path)
             .with_context(|| format!("reading {}", path.display()))?;
         FaultControl::new(ehas_hil::wire::FAULT_OP_REPLACE, &text)

@@ -30,9 +30,36 @@ pub struct SimulateArgs {
     /// Which model: simplified, reference or both.
     #[arg(long, short = 'm', default_value = "simplified")]
     model: ModelChoice,
-    /// Output CSV. With `--model both`, `NAME.simplified.csv` and `NAME.reference.csv`.
+    /// Output CSV. With `--model both`, `NAME.simplified.csv` and `NAME.reference.csv`; on a
+    /// plant of several actuators, one file per actuator, `NAME.<actuator>.csv`.
     #[arg(long, short = 'o', default_value = "out/trace.csv")]
     out: PathBuf,
+    /// The actuator to simulate, by name (repeatable; default: every actuator of the plant,
+    /// each alone on its own parameter set).
+    #[arg(long = "actuator", value_name = "NAME")]
+    actuators: Vec<String>,
+}
+
+/// The indices of the actuators `names` of `cfg` (every one when `names` is empty), in the
+/// plant's order; an unknown name is an error that lists the plant's.
+pub fn select_actuators(cfg: &HilConfig, names: &[String]) -> Result<Vec<usize>> {
+    if names.is_empty() {
+        return Ok((0..cfg.actuators.len()).collect());
+    }
+    let mut out = Vec::with_capacity(names.len());
+    for n in names {
+        match cfg.actuator(n) {
+            Some((i, _)) if !out.contains(&i) => out.push(i),
+            Some(_) => {}
+            None => anyhow::bail!(
+                "--actuator {n}: {} has no actuator {n:?} (it has {})",
+                cfg.source,
+                cfg.actuator_names().join(", ")
+            ),
+        }
+    }
+    out.sort_unstable();
+    Ok(out)
 }
 
 /// `simulate --model`: one model, or both run one after the other, each on its own (not
@@ -64,24 +91,37 @@ pub fn run(a: SimulateArgs) -> Result<i32> {
         scenario,
         model,
         out,
+        actuators,
     } = a;
-    let cfg = load_for_scenario(&cfg, &scenario)?;
-    let sc = Scenario::load(&scenario, &cfg)?;
-    let kinds = model.kinds();
-    for kind in kinds {
-        let trace = simulate_one(*kind, &cfg, &sc)?;
-        let path = if kinds.len() > 1 {
-            with_suffix(&out, kind.as_str())
+    let plant = load_for_scenario(&cfg, &scenario)?;
+    let chosen = select_actuators(&plant, &actuators)?;
+    let several = plant.actuators.len() > 1;
+    for i in chosen {
+        // each actuator alone: the one-actuator plant of its parameter set
+        let cfg = plant.single(i);
+        let name = &plant.actuators[i].name;
+        let sc = Scenario::load(&scenario, &cfg)?;
+        let kinds = model.kinds();
+        let base = if several {
+            with_suffix(&out, name)
         } else {
             out.clone()
         };
-        write_csv(&path, &trace)?;
-        println!(
-            "{}: {} rows -> {}",
-            kind.as_str(),
-            trace.rows.len(),
-            path.display()
-        );
+        for kind in kinds {
+            let trace = simulate_one(*kind, &cfg, &sc)?;
+            let path = if kinds.len() > 1 {
+                with_suffix(&base, kind.as_str())
+            } else {
+                base.clone()
+            };
+            write_csv(&path, &trace)?;
+            let label = if several {
+                format!("{name} {}", kind.as_str())
+            } else {
+                kind.as_str().to_string()
+            };
+            println!("{label}: {} rows -> {}", trace.rows.len(), path.display());
+        }
     }
     Ok(EXIT_OK)
 }

@@ -39,6 +39,10 @@ pub struct SoakArgs {
     /// Fault schedule for the plant (TOML).
     #[arg(long)]
     faults: Option<PathBuf>,
+    /// Soak a plant of this many copies of the parameter set's actuator (1 to 64), written
+    /// as a rig to `<out>/rig.toml`; every copy follows the scenario.
+    #[arg(long, value_name = "N")]
+    actuators: Option<usize>,
 }
 
 /// Runs `soak`.
@@ -51,19 +55,46 @@ pub fn run(a: SoakArgs) -> Result<i32> {
         out,
         record,
         faults,
+        actuators,
     } = a;
-    let cfg = load(&cargs)?;
+    let mut cfg = load(&cargs)?;
+    let mut config = cargs.config.clone();
+    let mut sets = cargs.sets.clone();
+    if let Some(n) = actuators {
+        if cfg.actuators.len() > 1 {
+            anyhow::bail!(
+                "--actuators {n}: {} is a rig of {} actuators already (give a parameter set, or the rig alone)",
+                cfg.source,
+                cfg.actuators.len()
+            );
+        }
+        // the --set overrides are in the copy already; the rig is self-contained
+        let rig = cfg.replicated(n)?;
+        std::fs::create_dir_all(&out)?;
+        let path = out.join("rig.toml");
+        std::fs::write(&path, rig.to_toml())?;
+        println!(
+            "soak: {n} actuators ({}), rig -> {}",
+            rig.actuator_names().join(", "),
+            path.display()
+        );
+        cfg = ehas_hil::config::HilConfig::load(&path, &[])?;
+        config = path;
+        sets = Vec::new();
+    }
     let mut plant_args = Vec::new();
     if let Some(r) = &record {
         plant_args.extend(["--record".to_string(), r.display().to_string()]);
     }
     if let Some(f) = &faults {
-        FaultSchedule::load(f, cfg.tick_s())?; // report a bad file here, not in the plant's log
+        // report a bad file here, not in the plant's log
+        FaultSchedule::load(f, cfg.tick_s())?
+            .check_targets(&f.display().to_string(), &cfg.actuator_names())?;
         plant_args.extend(["--faults".to_string(), f.display().to_string()]);
     }
     let opts = soak::SoakOptions {
-        config: cargs.config.clone(),
-        sets: cargs.sets.clone(),
+        config,
+        sets,
         scenario,
         duration,
         mode: model,

@@ -12,7 +12,7 @@ use ehas_hil::scenario::{self, Scenario};
 use ehas_hil::validate;
 
 use super::common::{load_for_scenario, ScenarioConfigArgs, EXIT_FAILED, EXIT_OK};
-use super::simulate::{simulate_one, with_suffix, write_csv};
+use super::simulate::{select_actuators, simulate_one, with_suffix, write_csv};
 
 #[derive(Args, Debug)]
 pub struct ValidateArgs {
@@ -45,6 +45,10 @@ pub struct ValidateArgs {
     /// Also write both traces as CSV next to the plot.
     #[arg(long, conflicts_with = "all")]
     csv: bool,
+    /// The actuator to validate, by name (repeatable; default: every actuator of the plant,
+    /// each alone on its own parameter set; the plot and CSV files get its name).
+    #[arg(long = "actuator", value_name = "NAME", conflicts_with = "all")]
+    actuators: Vec<String>,
 }
 
 /// Runs `validate`.
@@ -58,6 +62,7 @@ pub fn run(a: ValidateArgs) -> Result<i32> {
         plot,
         thresholds,
         csv,
+        actuators,
     } = a;
     let overrides =
         scenario::Thresholds::parse_overrides(&thresholds).map_err(anyhow::Error::msg)?;
@@ -78,11 +83,50 @@ pub fn run(a: ValidateArgs) -> Result<i32> {
         }
         return Ok(results.exit_code());
     }
-    let cfg = load_for_scenario(&cfg, &scenario)?;
-    let sc = Scenario::load(&scenario, &cfg)?;
+    let plant = load_for_scenario(&cfg, &scenario)?;
+    let several = plant.actuators.len() > 1;
+    let mut code = EXIT_OK;
+    for i in select_actuators(&plant, &actuators)? {
+        let cfg = plant.single(i);
+        let plot = if several {
+            plot_for(&plot, &plant.actuators[i].name)
+        } else {
+            plot.clone()
+        };
+        if several {
+            println!("actuator {}:", plant.actuators[i].name);
+        }
+        code = code.max(validate_one(&cfg, &scenario, &overrides, &plot, csv)?);
+    }
+    Ok(code)
+}
+
+/// `out/validate.svg` for actuator `name` -> `out/validate.name.svg`.
+fn plot_for(plot: &std::path::Path, name: &str) -> PathBuf {
+    let stem = plot
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_else(|| "validate".into());
+    let ext = plot
+        .extension()
+        .map(|e| e.to_string_lossy().to_string())
+        .unwrap_or_else(|| "svg".into());
+    plot.with_file_name(format!("{stem}.{name}.{ext}"))
+}
+
+/// Validates one actuator (a one-actuator plant) on a scenario: the table, the plot, the
+/// verdict as an exit code.
+fn validate_one(
+    cfg: &ehas_hil::config::HilConfig,
+    scenario: &std::path::Path,
+    overrides: &[(String, f64)],
+    plot: &std::path::Path,
+    csv: bool,
+) -> Result<i32> {
+    let sc = Scenario::load(scenario, cfg)?;
     let limits = sc.thresholds.with_overrides(&overrides);
-    let reference = simulate_one(ModelKind::Reference, &cfg, &sc)?;
-    let mut simp = simulate_one(ModelKind::Simplified, &cfg, &sc)?;
+    let reference = simulate_one(ModelKind::Reference, cfg, &sc)?;
+    let mut simp = simulate_one(ModelKind::Simplified, cfg, &sc)?;
     let configured = cfg.first().params.friction_compensation;
     let other = match configured {
         FrictionCompensation::PreviousVelocity => FrictionCompensation::Paper,
@@ -127,12 +171,12 @@ pub fn run(a: ValidateArgs) -> Result<i32> {
         sc.name,
         cfg.first().params.name
     );
-    validate::plot(&plot, &title, &[&reference, &simp, &alt])?;
+    validate::plot(plot, &title, &[&reference, &simp, &alt])?;
     println!("plot -> {}", plot.display());
     if csv {
         for t in [&reference, &simp] {
             let p = with_suffix(
-                &plot,
+                plot,
                 if t.model == "reference" {
                     "reference"
                 } else {

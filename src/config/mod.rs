@@ -299,6 +299,45 @@ impl HilConfig {
         self.actuators.iter().map(|a| a.name.clone()).collect()
     }
 
+    /// A plant of `n` copies of this plant's first actuator, named `<its name>-1` to
+    /// `<its name>-n` (or `a1` to `an` when those would be too long), with this plant's
+    /// server settings and `iceoryx2_config` resolved to the file it names here (so the
+    /// copy's [`HilConfig::to_toml`] can be written anywhere). For soaks of many actuators.
+    pub fn replicated(&self, n: usize) -> Result<HilConfig, ConfigError> {
+        if n == 0 || n > crate::wire::MAX_ACTUATORS {
+            return Err(ConfigError::BadOverride {
+                arg: format!("--actuators {n}"),
+                why: format!(
+                    "a plant has 1 to {} actuators (MAX_ACTUATORS)",
+                    crate::wire::MAX_ACTUATORS
+                ),
+            });
+        }
+        let a = self.first();
+        let long = a.name.len() + 1 + n.to_string().len() > crate::wire::ACTUATOR_NAME_BYTES;
+        let mut server = self.server.clone();
+        if let Some(p) = self.iceoryx2_config_path() {
+            let abs = std::path::absolute(&p).unwrap_or(p);
+            server.ipc.iceoryx2_config = abs.display().to_string();
+        }
+        Ok(HilConfig {
+            source: self.source.clone(),
+            name: format!("{}-x{n}", self.name),
+            server,
+            base_dir: self.base_dir.clone(),
+            actuators: (1..=n)
+                .map(|i| ActuatorConfig {
+                    name: if long {
+                        format!("a{i}")
+                    } else {
+                        format!("{}-{i}", a.name)
+                    },
+                    ..a.clone()
+                })
+                .collect(),
+        })
+    }
+
     /// The one-actuator plant of actuator `i` alone, with this plant's server settings (what
     /// `simulate` and `validate` run per actuator, and what a multi-actuator run must match
     /// actuator by actuator).

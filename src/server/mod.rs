@@ -23,7 +23,7 @@ mod rt_thread;
 
 pub use nrt::{histogram_swap_wakeups, interval_line};
 use nrt::{Nrt, NrtPorts};
-pub use report::{report_text, write_report, RunReport};
+pub use report::{report_text, write_report, ActuatorReport, RunReport};
 use rt_thread::RtThread;
 
 /// Server errors.

@@ -70,6 +70,29 @@ pub struct RunReport {
     pub histograms: Vec<(String, Summary)>,
     /// How the recording ended (`--record`; `None`: no recording).
     pub recording: Option<crate::record::RecordingOutcome>,
+    /// Per actuator, in the plant's order (the plant's counters above are their sums).
+    #[serde(default)]
+    pub actuators: Vec<ActuatorReport>,
+    /// The actuator whose model went invalid first (with `model_invalid`).
+    #[serde(default)]
+    pub model_invalid_actuator: Option<String>,
+}
+
+/// One actuator's part of the final report.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ActuatorReport {
+    /// Its name.
+    pub name: String,
+    /// Its mode.
+    pub mode: PlantMode,
+    /// Command entries applied.
+    pub commands_applied: u64,
+    /// Command entries rejected.
+    pub commands_rejected: u64,
+    /// Watchdog trips.
+    pub watchdog_trips: u64,
+    /// Its models that went invalid.
+    pub models_invalid: u64,
 }
 
 impl RunReport {
@@ -142,6 +165,23 @@ pub(super) fn build(cfg: &HilConfig, mode: PlantMode, end: RunEnd<'_>) -> RunRep
             .map(|(n, h)| (n.to_string(), summary(h)))
             .collect(),
         recording: end.recording,
+        actuators: cfg
+            .actuators
+            .iter()
+            .zip(c.per_actuator.iter())
+            .map(|(a, k)| ActuatorReport {
+                name: a.name.clone(),
+                mode: a.mode_or(mode),
+                commands_applied: ld(&k.commands_applied),
+                commands_rejected: ld(&k.commands_rejected),
+                watchdog_trips: ld(&k.watchdog_trips),
+                models_invalid: ld(&k.models_invalid),
+            })
+            .collect(),
+        model_invalid_actuator: c.model_invalid().and_then(|_| {
+            let i = ld(&c.model_invalid_actuator) as usize;
+            cfg.actuators.get(i).map(|a| a.name.clone())
+        }),
     }
 }
 
@@ -180,10 +220,32 @@ pub fn report_text(r: &RunReport) -> String {
         "missed cycles: {} late wake-up (OS), {} compute overrun (ours), of which {} late responses; commands applied {}, rejected {}; watchdog trips {}; records dropped {}",
         r.misses_late_wakeup, r.misses_compute_overrun, r.misses_late_response, r.commands_applied, r.commands_rejected, r.watchdog_trips, r.records_dropped
     );
+    if r.actuators.len() > 1 {
+        for a in &r.actuators {
+            let _ = writeln!(
+                s,
+                "actuator {} ({}): commands applied {}, rejected {}; watchdog trips {}{}",
+                a.name,
+                a.mode.as_str(),
+                a.commands_applied,
+                a.commands_rejected,
+                a.watchdog_trips,
+                if a.models_invalid > 0 {
+                    format!("; MODELS INVALID {}", a.models_invalid)
+                } else {
+                    String::new()
+                }
+            );
+        }
+    }
     if let Some(e) = &r.model_invalid {
+        let which = match (&r.model_invalid_actuator, r.actuators.len() > 1) {
+            (Some(n), true) => format!("actuator {n}: "),
+            _ => String::new(),
+        };
         let _ = writeln!(
             s,
-            "MODEL INVALID: {e}; {} (rt.on_model_invalid = \"{}\"); models invalid {}",
+            "MODEL INVALID: {which}{e}; {} (rt.on_model_invalid = \"{}\"); models invalid {}",
             match r.on_model_invalid {
                 crate::config::ModelInvalidAction::Halt => "the plant stopped after publishing it",
                 crate::config::ModelInvalidAction::Hold => "the last valid state was held",
