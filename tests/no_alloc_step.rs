@@ -110,3 +110,57 @@ fn any_plant_step_allocates_nothing() {
         assert_step_allocates_nothing(&mut p, &c, kind.as_str(), 2_000);
     }
 }
+
+/// The engine's tick of the three-actuator rig, in every mode, with a fault on one actuator,
+/// a rejected entry every fifth sample and a whole rejected sample every seventh: the outcome
+/// lives in the engine, so the tick allocates nothing.
+#[test]
+fn engine_tick_of_three_actuators_allocates_nothing() {
+    use ehas_hil::faults::FaultSchedule;
+    use ehas_hil::rt::engine::{Engine, PlantMode};
+    use ehas_hil::wire::CommandFrame;
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("hil-config/rigs/three-actuators.toml");
+    let c = HilConfig::load(&path, &[]).expect("rig");
+    let faults = FaultSchedule::from_toml_str(
+        "f",
+        "seed = 1\n[[fault]]\nactuator = \"vsv\"\nkind = \"noise\"\ntarget = \"lvdt\"\nat_tick = 5\nmagnitude = 1e-5\n",
+        c.tick_s(),
+    )
+    .expect("faults");
+    for mode in [PlantMode::Simplified, PlantMode::Reference, PlantMode::Shadow] {
+        let mut e = Engine::with_faults(&c, mode, &faults);
+        let samples: Vec<CommandFrame> = (0..35u64)
+            .map(|k| {
+                let mut s = CommandFrame::default();
+                s.header.count = 3;
+                s.header.sequence = k + 1;
+                for (i, en) in s.entries[..3].iter_mut().enumerate() {
+                    en.current_ma = inputs(k as usize * 200, &c).current_ma + i as f64;
+                }
+                if k % 5 == 0 {
+                    s.entries[1].current_ma = f64::NAN;
+                }
+                if k % 7 == 0 {
+                    s.header.count = 4;
+                }
+                s
+            })
+            .collect();
+        for s in &samples[..5] {
+            e.tick(Some(s), false);
+        }
+        let ticks = if mode == PlantMode::Simplified { 3500 } else { 350 };
+        let (n, checksum) = count(|| {
+            let mut acc = 0.0;
+            for k in 0..ticks {
+                let s = (k % 2 == 0).then(|| &samples[(k / 2) % samples.len()]);
+                let o = e.tick(s, k % 11 == 0);
+                acc += o.feedback.entries[2].position_m + o.actuators[1].truth.p_head_pa;
+            }
+            acc
+        });
+        assert!(checksum.is_finite());
+        assert_eq!(n, 0, "{mode:?}: {n} heap allocations in {ticks} ticks");
+        assert!(e.counters().commands_rejected > 0, "the reject paths ran");
+    }
+}
