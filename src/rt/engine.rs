@@ -531,17 +531,10 @@ impl StepBudgetError {
 /// Start-up check of the plant's step cost: measures a few ticks of each actuator alone
 /// (a scratch one-actuator engine, off the real-time thread, before anything is opened) and
 /// refuses the plant when the sum of their fastest ticks takes more than
-/// [`STEP_BUDGET_FRACTION`] of the period. Returns that sum, ns. A plant whose actuators all
-/// run the simplified model is not measured (a tick costs well under a microsecond each, and
-/// 64 of them fit many times over).
+/// [`STEP_BUDGET_FRACTION`] of the period. Returns that sum, ns. Every actuator is measured,
+/// whatever its mode (a simplified one costs well under a microsecond: 64 of them are measured
+/// in about a millisecond).
 pub fn check_step_budget(cfg: &HilConfig, mode: PlantMode) -> Result<u64, StepBudgetError> {
-    if cfg
-        .actuators
-        .iter()
-        .all(|a| a.mode_or(mode) == PlantMode::Simplified)
-    {
-        return Ok(0);
-    }
     let mut costs = Vec::with_capacity(cfg.actuators.len());
     let mut total = 0u64;
     for (i, a) in cfg.actuators.iter().enumerate() {

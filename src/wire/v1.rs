@@ -204,14 +204,14 @@ impl Command {
 }
 
 impl Feedback {
-    /// The ABI 1 feedback of one actuator's entry under an ABI 2 header: the plant's status
-    /// (the header's, which ORs the entries' bits with the plant-wide ones), its timing and
-    /// sequence numbers, and the entry's values. For a one-actuator plant this is exactly
-    /// what ABI 1 published.
+    /// The ABI 1 feedback of one actuator's entry under an ABI 2 header: the entry's status
+    /// with the plant-wide bits of the header ([`super::FB_OVERRUN`], [`super::FB_PLAYBACK`]),
+    /// the header's timing and sequence numbers, and the entry's values. For a one-actuator
+    /// plant this is exactly what ABI 1 published.
     pub fn from_frame(h: &FeedbackHeader, e: &FeedbackEntry) -> Feedback {
         Feedback {
             version: ABI_VERSION,
-            status: h.status,
+            status: e.status | (h.status & (super::FB_OVERRUN | super::FB_PLAYBACK)),
             tick: h.tick,
             sim_time_ns: h.sim_time_ns,
             publish_time_ns: h.publish_time_ns,
