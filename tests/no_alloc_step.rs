@@ -119,7 +119,8 @@ fn engine_tick_of_three_actuators_allocates_nothing() {
     use ehas_hil::faults::FaultSchedule;
     use ehas_hil::rt::engine::{Engine, PlantMode};
     use ehas_hil::wire::CommandFrame;
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("hil-config/rigs/three-actuators.toml");
+    let path =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("hil-config/rigs/three-actuators.toml");
     let c = HilConfig::load(&path, &[]).expect("rig");
     let faults = FaultSchedule::from_toml_str(
         "f",
@@ -127,7 +128,11 @@ fn engine_tick_of_three_actuators_allocates_nothing() {
         c.tick_s(),
     )
     .expect("faults");
-    for mode in [PlantMode::Simplified, PlantMode::Reference, PlantMode::Shadow] {
+    for mode in [
+        PlantMode::Simplified,
+        PlantMode::Reference,
+        PlantMode::Shadow,
+    ] {
         let mut e = Engine::with_faults(&c, mode, &faults);
         let samples: Vec<CommandFrame> = (0..35u64)
             .map(|k| {
@@ -149,7 +154,11 @@ fn engine_tick_of_three_actuators_allocates_nothing() {
         for s in &samples[..5] {
             e.tick(Some(s), false);
         }
-        let ticks = if mode == PlantMode::Simplified { 3500 } else { 350 };
+        let ticks = if mode == PlantMode::Simplified {
+            3500
+        } else {
+            350
+        };
         let (n, checksum) = count(|| {
             let mut acc = 0.0;
             for k in 0..ticks {

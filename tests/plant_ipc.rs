@@ -110,9 +110,21 @@ fn three_actuators_over_iceoryx2_one_sample_each_way() {
         ctl.send(&c).expect("send");
     }
     let fb = wait_frame(&ctl, T, |f| f.header.command_sequence > 1).expect("feedback");
-    assert!(fb.entries[fmv].position_m > x0[0] + 1e-3, "{:?}", fb.entries[fmv]);
-    assert!(fb.entries[vsv].position_m > x0[1] + 1e-3, "{:?}", fb.entries[vsv]);
-    assert!(fb.entries[rudder].position_m < x0[2] - 1e-3, "{:?}", fb.entries[rudder]);
+    assert!(
+        fb.entries[fmv].position_m > x0[0] + 1e-3,
+        "{:?}",
+        fb.entries[fmv]
+    );
+    assert!(
+        fb.entries[vsv].position_m > x0[1] + 1e-3,
+        "{:?}",
+        fb.entries[vsv]
+    );
+    assert!(
+        fb.entries[rudder].position_m < x0[2] - 1e-3,
+        "{:?}",
+        fb.entries[rudder]
+    );
 
     // a client that connects now still gets the description (history 1)
     let late = connect(&cfg, "plant3-late");
@@ -126,7 +138,10 @@ fn three_actuators_over_iceoryx2_one_sample_each_way() {
     let acts = summary["actuators"].as_array().expect("actuators");
     let names: Vec<&str> = acts.iter().filter_map(|a| a["name"].as_str()).collect();
     assert_eq!(names, ["fmv", "vsv", "rudder"]);
-    assert!(acts[1]["commands_rejected"].as_u64() >= Some(1), "{summary}");
+    assert!(
+        acts[1]["commands_rejected"].as_u64() >= Some(1),
+        "{summary}"
+    );
     assert_eq!(acts[0]["commands_rejected"], 0, "{summary}");
     let total: u64 = acts
         .iter()
@@ -140,7 +155,12 @@ fn the_example_controller_drives_every_actuator_of_the_rig() {
     let rig = TestRig::new("plant3-ctl");
     let mut plant = rig.spawn_plant("plant", &[], &["-c", RIG, "--duration", "6s"]);
     let mut ctl = rig.spawn_controller("ctl", &["-c", RIG, "--max-feedback", "1500"]);
-    assert_eq!(ctl.wait(Duration::from_secs(60)), Some(0), "{}", ctl.stderr_text());
+    assert_eq!(
+        ctl.wait(Duration::from_secs(60)),
+        Some(0),
+        "{}",
+        ctl.stderr_text()
+    );
     let report: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(rig.dir.join("ctl/controller.json")).expect("controller.json"),
     )
@@ -161,4 +181,70 @@ fn the_example_controller_drives_every_actuator_of_the_rig() {
         assert!(a["commands_applied"].as_u64() > Some(500), "{a}");
         assert_eq!(a["commands_rejected"], 0, "{a}");
     }
+}
+
+#[test]
+fn fault_control_targets_one_actuator_of_a_running_rig_by_name() {
+    let rig = TestRig::new("plant3-faults");
+    let mut plant = rig.spawn_plant("plant", &[], &["-c", RIG, "--duration", "8s"]);
+    let cfg = rig_cfg(&rig);
+    let ctl = connect(&cfg, "plant3-faults-watch");
+    assert!(wait_frame(&ctl, T, |_| true).is_some(), "the plant runs");
+    let faults = |name: &str, body: &str| {
+        let p = rig.dir.join(name);
+        std::fs::write(&p, body).expect("schedule");
+        let mut args = vec![
+            "faults".to_string(),
+            "apply".into(),
+            p.display().to_string(),
+            "-c".into(),
+            RIG.into(),
+        ];
+        for s in rig.sets() {
+            args.push("--set".into());
+            args.push(s);
+        }
+        let out = std::process::Command::new(common::PLANT)
+            .args(&args)
+            .output()
+            .expect("faults");
+        (
+            out.status.code(),
+            format!(
+                "{}{}",
+                String::from_utf8_lossy(&out.stdout),
+                String::from_utf8_lossy(&out.stderr)
+            ),
+        )
+    };
+    // without an actuator, on a plant of three: refused before it is sent, in one line
+    let (code, text) = faults(
+        "anon.toml",
+        "[[fault]]\nkind = \"bias\"\ntarget = \"lvdt\"\nat_tick = 0\nmagnitude = 0.003\n",
+    );
+    assert_ne!(code, Some(0), "{text}");
+    assert!(text.contains("fault[0].actuator"), "{text}");
+    // the rudder's LVDT reads 3 mm more from now on; the others are untouched
+    let (code, text) = faults(
+        "rudder.toml",
+        "[[fault]]\nactuator = \"rudder\"\nkind = \"bias\"\ntarget = \"lvdt\"\nat_tick = 0\nmagnitude = 0.003\n",
+    );
+    assert_eq!(code, Some(0), "{text}");
+    let fb = wait_frame(&ctl, T, |f| f.entries[2].fault_mask != 0).expect("the fault shows");
+    assert_eq!(fb.entries[0].fault_mask, 0);
+    assert_eq!(fb.entries[1].fault_mask, 0);
+    assert_ne!(fb.entries[2].status & wire::FB_FAULT_ACTIVE, 0);
+    assert_eq!(fb.entries[0].status & wire::FB_FAULT_ACTIVE, 0);
+    // uncommanded, the rudder rests at its initial 17.8 mm: it now reads 20.8 mm
+    assert!(
+        (fb.entries[2].position_m - 0.0208).abs() < 1e-6,
+        "{:?}",
+        fb.entries[2]
+    );
+    assert!(
+        (fb.entries[1].position_m - 0.04).abs() < 1e-6,
+        "{:?}",
+        fb.entries[1]
+    );
+    assert_eq!(plant.wait(T), Some(0), "{}", plant.stderr_text());
 }
