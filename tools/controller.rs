@@ -75,7 +75,8 @@ pub struct Args {
     /// Write `controller.json` and `round_trip.hgrm` into this directory.
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Write a CSV trace (one row per feedback: time, reference, position, current) here.
+    /// Write a CSV trace (one row per feedback: time, reference, position, current) here: the
+    /// first actuator's; on a plant of several, each actuator's also in `NAME.<actuator>.csv`.
     #[arg(long)]
     trace: Option<PathBuf>,
 }
@@ -347,30 +348,35 @@ pub fn run(args: Args) -> Result<()> {
         }
     }
     if let Some(path) = &args.trace {
-        use std::io::Write as _;
-        let mut w = std::io::BufWriter::new(
-            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?,
-        );
-        // one actuator: the columns of before; several: one row per actuator and tick
-        if loops.len() == 1 {
-            writeln!(w, "t_s,reference_m,position_m,velocity_m_s,current_ma")?;
-        } else {
-            writeln!(
-                w,
-                "t_s,actuator,reference_m,position_m,velocity_m_s,current_ma"
-            )?;
-        }
+        // the first actuator's trace at `path` (the columns of before, what `demo` and
+        // `soak` read); on a plant of several, every actuator's also at `path.NAME.csv`
         let names = cfg.actuator_names();
-        for (t, k, r, x, v, i) in &trace {
-            let t = ehas_hil::scenario::csv_time_s(*t);
-            if loops.len() == 1 {
-                writeln!(w, "{t},{r},{x},{v},{i}")?;
-            } else {
-                let n = names.get(*k).map(String::as_str).unwrap_or("?");
-                writeln!(w, "{t},{n},{r},{x},{v},{i}")?;
-            }
+        let mut files = vec![(path.clone(), 0usize)];
+        if loops.len() > 1 {
+            let stem = path
+                .file_stem()
+                .map(|s| s.to_string_lossy().to_string())
+                .unwrap_or_else(|| "trace".into());
+            files.extend(
+                names
+                    .iter()
+                    .enumerate()
+                    .map(|(k, n)| (path.with_file_name(format!("{stem}.{n}.csv")), k)),
+            );
         }
-        w.flush()?;
+        for (file, k) in files {
+            use std::io::Write as _;
+            let mut w = std::io::BufWriter::new(
+                std::fs::File::create(&file)
+                    .with_context(|| format!("creating {}", file.display()))?,
+            );
+            writeln!(w, "t_s,reference_m,position_m,velocity_m_s,current_ma")?;
+            for (t, _, r, x, v, i) in trace.iter().filter(|row| row.1 == k) {
+                let t = ehas_hil::scenario::csv_time_s(*t);
+                writeln!(w, "{t},{r},{x},{v},{i}")?;
+            }
+            w.flush()?;
+        }
     }
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;

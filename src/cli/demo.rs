@@ -64,6 +64,15 @@ pub fn run(a: DemoArgs) -> Result<i32> {
         &format!("ehas-hil demo: {}", sc.description),
     )
     .map_err(|e| anyhow::anyhow!(e))?;
+    if cfg.actuators.len() > 1 {
+        println!(
+            "{} actuators ({}), each following the scenario; the table and the plot are {}'s (every actuator's trace: {}/controller/trace.NAME.csv)",
+            cfg.actuators.len(),
+            cfg.actuator_names().join(", "),
+            cfg.first().name,
+            out.display()
+        );
+    }
     println!(
         "{:>8} {:>14} {:>14} {:>12}",
         "t (s)", "reference (mm)", "position (mm)", "current (mA)"
