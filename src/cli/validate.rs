@@ -124,7 +124,7 @@ fn validate_one(
     csv: bool,
 ) -> Result<i32> {
     let sc = Scenario::load(scenario, cfg)?;
-    let limits = sc.thresholds.with_overrides(&overrides);
+    let limits = sc.thresholds.with_overrides(overrides);
     let reference = simulate_one(ModelKind::Reference, cfg, &sc)?;
     let mut simp = simulate_one(ModelKind::Simplified, cfg, &sc)?;
     let configured = cfg.first().params.friction_compensation;
