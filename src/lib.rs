@@ -4,14 +4,18 @@
 //! The module list is the architecture map (one entry each; `tests/module_docs.rs` checks that
 //! every module is here):
 //! * [`model`]: the two plant models (pure, deterministic, allocation-free `step`).
-//! * [`config`]: strict loading and validation of `hil-config/*.toml`.
+//! * [`config`]: strict loading and validation of `hil-config/*.toml`: parameter sets (a
+//!   plant of one actuator) and rigs (a plant of several named actuators).
 //! * [`faults`]: fault schedules and the per-tick fault injector (plant and sensor faults).
-//! * [`rt`]: the only code with deadlines: clock, real-time set-up, tick engine and loop.
-//! * [`wire`]: the frozen IPC ABI, the `#[repr(C)]` payloads exchanged over shared memory.
+//! * [`rt`]: the only code with deadlines: clock, real-time set-up, tick engine (the plant's
+//!   actuators stepped in order) and loop.
+//! * [`wire`]: the IPC ABI (version 2: one command and one feedback sample per tick for the
+//!   whole plant), the `#[repr(C)]` payloads exchanged over shared memory; ABI 1 for old
+//!   recordings.
 //! * [`ipc`]: the plant's ports, the client library and fault control over iceoryx2 (and in
 //!   memory for tests).
-//! * [`telemetry`]: the per-tick record, the ring that carries it off the real-time thread,
-//!   and the timing histograms.
+//! * [`telemetry`]: the per-tick records (plant and actuators), the rings that carry them off
+//!   the real-time thread, and the timing histograms.
 //! * [`server`]: `ehas-hil run`, the plant server (real-time thread and non-real-time side).
 //! * [`notify`]: systemd's readiness and watchdog notifications.
 //! * [`record`]: recordings (file format, writer, reader, `inspect` summary, CSV export).
