@@ -48,7 +48,7 @@ fn every_report_interval_receives_several_histogram_swaps() {
 fn an_interval_without_samples_says_so_instead_of_printing_zeros() {
     let c = SharedCounters::default();
     let mut h = HistSet::new(1_000_000_000);
-    let line = interval_line(&c, &h);
+    let line = interval_line(&c, &h, &[]);
     assert!(
         line.contains("wake-up late us: no samples") && line.contains("compute us: no samples"),
         "{line}"
@@ -56,9 +56,29 @@ fn an_interval_without_samples_says_so_instead_of_printing_zeros() {
     assert!(!line.contains("p50 0.0"), "{line}");
     h.wakeup.saturating_record(12_000);
     h.compute.saturating_record(5_000);
-    let line = interval_line(&c, &h);
+    let line = interval_line(&c, &h, &[]);
     assert!(line.contains("wake-up late us p50 12.0"), "{line}");
     assert!(line.contains("compute us p50 5.0"), "{line}");
+}
+
+#[test]
+fn on_a_plant_of_several_actuators_the_line_names_the_stale_and_the_rejecting_ones() {
+    use std::sync::atomic::Ordering;
+    let names: Vec<String> = ["fmv", "vsv", "rudder"].map(String::from).to_vec();
+    let c = SharedCounters::for_plant(3);
+    c.per_actuator[1].stale.store(1, Ordering::Relaxed);
+    c.per_actuator[2]
+        .commands_rejected
+        .store(4, Ordering::Relaxed);
+    c.commands_rejected.store(4, Ordering::Relaxed);
+    let line = interval_line(&c, &HistSet::new(1_000_000_000), &names);
+    assert!(line.contains("rejected 4 (rudder 4)"), "{line}");
+    assert!(line.ends_with("(STALE: vsv)"), "{line}");
+    // one actuator: the line of before
+    let one = SharedCounters::for_plant(1);
+    one.stale.store(1, Ordering::Relaxed);
+    let line = interval_line(&one, &HistSet::new(1_000_000_000), &names[..1]);
+    assert!(line.ends_with("watchdog 0 (STALE)"), "{line}");
 }
 
 #[test]

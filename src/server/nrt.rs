@@ -197,7 +197,7 @@ impl<'a> Nrt<'a> {
                     }
                     _ = status.tick() => self.publish_status(1),
                     _ = report.tick() => {
-                        log_interval(&self.counters, &self.merged.interval);
+                        log_interval(&self.counters, &self.merged.interval, &self.names);
                         self.merged.interval.reset();
                     }
                     _ = keepalive.tick() => self.keep_alive(),
@@ -410,8 +410,10 @@ pub fn histogram_swap_wakeups(period_ns: u64, report_interval_s: f64) -> u64 {
 
 /// The text of a periodic log line for the interval histograms `h` and the counters: the
 /// percentiles of wake-up lateness and compute time, or "no samples" for a histogram that
-/// received none in the interval (never a line of zeros that reads like a perfect tick).
-pub fn interval_line(c: &SharedCounters, h: &HistSet) -> String {
+/// received none in the interval (never a line of zeros that reads like a perfect tick). On a
+/// plant of several actuators (`names`, in the plant's order), the ones with rejected entries
+/// and the stale ones by name.
+pub fn interval_line(c: &SharedCounters, h: &HistSet, names: &[String]) -> String {
     let pct = |name: &str, hist: &hdrhistogram::Histogram<u64>| {
         if hist.is_empty() {
             format!("{name} us: no samples")
@@ -424,8 +426,35 @@ pub fn interval_line(c: &SharedCounters, h: &HistSet) -> String {
         }
     };
     let ld = |a: &std::sync::atomic::AtomicU64| a.load(Ordering::Relaxed);
+    // on a plant of several actuators, say which are stale and which had entries rejected
+    let several = c.per_actuator.len() > 1;
+    let stale = if !several {
+        if ld(&c.stale) == 1 { " (STALE)" } else { "" }.to_string()
+    } else {
+        let which: Vec<String> = names
+            .iter()
+            .zip(c.per_actuator.iter())
+            .filter(|(_, a)| ld(&a.stale) == 1)
+            .map(|(n, _)| n.clone())
+            .collect();
+        if which.is_empty() {
+            String::new()
+        } else {
+            format!(" (STALE: {})", which.join(", "))
+        }
+    };
+    let rejected: Vec<String> = if several {
+        names
+            .iter()
+            .zip(c.per_actuator.iter())
+            .filter(|(_, a)| ld(&a.commands_rejected) > 0)
+            .map(|(n, a)| format!("{n} {}", ld(&a.commands_rejected)))
+            .collect()
+    } else {
+        Vec::new()
+    };
     format!(
-        "ticks {} | {} | {} | misses os {} ours {} | commands {} rejected {} | watchdog {}{}",
+        "ticks {} | {} | {} | misses os {} ours {} | commands {} rejected {}{} | watchdog {}{}",
         ld(&c.ticks),
         pct("wake-up late", &h.wakeup),
         pct("compute", &h.compute),
@@ -433,11 +462,16 @@ pub fn interval_line(c: &SharedCounters, h: &HistSet) -> String {
         ld(&c.misses_compute_overrun),
         ld(&c.commands_applied),
         ld(&c.commands_rejected),
+        if rejected.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", rejected.join(", "))
+        },
         ld(&c.watchdog_trips),
-        if ld(&c.stale) == 1 { " (STALE)" } else { "" }
+        stale
     )
 }
 
-fn log_interval(c: &SharedCounters, h: &HistSet) {
-    tracing::info!("{}", interval_line(c, h));
+fn log_interval(c: &SharedCounters, h: &HistSet, names: &[String]) {
+    tracing::info!("{}", interval_line(c, h, names));
 }
