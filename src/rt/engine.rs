@@ -193,12 +193,15 @@ impl Engine {
     }
 
     /// Builds the engine with a fault schedule (ticks counted from this engine's tick 0; each
-    /// actuator gets the events that target it, [`FaultSchedule::for_actuator`]).
+    /// actuator gets the events that target it, [`FaultSchedule::for_actuator`]). A plant has
+    /// at most [`wire::MAX_ACTUATORS`] actuators (loading refuses more); of a configuration
+    /// built in code with more, the first [`wire::MAX_ACTUATORS`] are the plant.
     pub fn with_faults(cfg: &HilConfig, mode: PlantMode, schedule: &FaultSchedule) -> Self {
-        let n = cfg.actuators.len();
+        let n = cfg.actuators.len().min(wire::MAX_ACTUATORS);
         let actuators: Vec<Actuator> = cfg
             .actuators
             .iter()
+            .take(n)
             .enumerate()
             .map(|(i, a)| {
                 Actuator::new(
