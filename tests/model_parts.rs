@@ -27,7 +27,7 @@ fn load(file: &str, sets: &[&str]) -> HilConfig {
 }
 
 fn gt() -> Params {
-    load("gt-fuel.toml", &[]).params
+    load("gt-fuel.toml", &[]).first().params.clone()
 }
 
 // ---------------------------------------------------------------------------------------
@@ -272,7 +272,7 @@ fn piston_stops_at_the_end_stops() {
 #[test]
 fn algebraic_pressures_satisfy_the_force_balance() {
     for file in ["gt-fuel.toml", "rudder-skydrol-ld4.toml"] {
-        let p = load(file, &[]).params;
+        let p = load(file, &[]).first().params.clone();
         let piston = RigidPiston::new(&p);
         let (ps, pl) = (p.supply_pa, p.return_pa);
         let (ah, ar) = (p.area_head_m2, p.area_rod_m2);
@@ -403,11 +403,11 @@ fn sensors_channels_front_end_and_backlash() {
 #[test]
 fn valve_kind_in_the_configuration() {
     let cfg = load("gt-fuel.toml", &[]);
-    assert_eq!(cfg.params.valve_kind, ValveKind::Proportional);
+    assert_eq!(cfg.first().params.valve_kind, ValveKind::Proportional);
     let text = cfg.to_toml();
     assert!(text.contains("kind = \"proportional\""), "{text}");
     let explicit = load("gt-fuel.toml", &["valve.kind=\"proportional\""]);
-    assert_eq!(explicit.params, cfg.params);
+    assert_eq!(explicit.first().params, cfg.first().params);
 
     let dir = std::env::temp_dir().join(format!("ehas-model-parts-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -424,8 +424,8 @@ fn valve_kind_in_the_configuration() {
     let absent = dir.join("no-kind.toml");
     std::fs::write(&absent, &without).unwrap();
     let cfg_absent = HilConfig::load(&absent, &[]).unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(cfg_absent.params.valve_kind, ValveKind::Proportional);
-    assert_eq!(cfg_absent.params, cfg.params);
+    assert_eq!(cfg_absent.first().params.valve_kind, ValveKind::Proportional);
+    assert_eq!(cfg_absent.first().params, cfg.first().params);
     // an unknown kind
     let bad = without.replacen("[valve]\n", "[valve]\nkind = \"flapper_nozzle\"\n", 1);
     assert_ne!(bad, without);

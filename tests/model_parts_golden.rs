@@ -82,7 +82,9 @@ fn load(file: &str) -> Params {
         .join(file);
     HilConfig::load(&path, &[])
         .unwrap_or_else(|e| panic!("{e}"))
+        .first()
         .params
+        .clone()
 }
 
 fn initial_position(file: &str) -> f64 {
@@ -91,6 +93,7 @@ fn initial_position(file: &str) -> f64 {
         .join(file);
     HilConfig::load(&path, &[])
         .unwrap_or_else(|e| panic!("{e}"))
+        .first()
         .initial_position_m
 }
 

@@ -35,17 +35,17 @@ fn inputs(k: usize, c: &HilConfig) -> PlantInputs {
     let phase = (k / 500) % 4;
     let current_ma = [6.0, 0.0, -6.0, 0.05][phase];
     let load_n = if k % 700 < 350 { 0.0 } else { 1500.0 };
-    let ps = c.params.supply_pa * if k % 3000 < 1500 { 1.0 } else { 0.8 };
+    let ps = c.actuators[0].params.supply_pa * if k % 3000 < 1500 { 1.0 } else { 0.8 };
     PlantInputs {
         current_ma,
         load_n,
         supply_pa: ps,
-        return_pa: c.params.return_pa,
+        return_pa: c.actuators[0].params.return_pa,
     }
 }
 
 fn assert_step_allocates_nothing(plant: &mut dyn Plant, c: &HilConfig, name: &str, ticks: usize) {
-    let dt = c.params.tick_s;
+    let dt = c.tick_s();
     plant.reset(
         &InitialState {
             position_m: 0.025,
@@ -84,21 +84,21 @@ fn the_counter_counts() {
 #[test]
 fn simplified_step_allocates_nothing() {
     let c = cfg(&[]);
-    let mut m = SimplifiedModel::new(&c.params);
+    let mut m = SimplifiedModel::new(&c.actuators[0].params);
     assert_step_allocates_nothing(&mut m, &c, "simplified", 10_000);
     // with leakage the Newton pressure solve runs too
     let c = cfg(&["leak.internal_m3_s_pa=3e-12", "leak.external_m3_s_pa=1e-13"]);
-    let mut m = SimplifiedModel::new(&c.params);
+    let mut m = SimplifiedModel::new(&c.actuators[0].params);
     assert_step_allocates_nothing(&mut m, &c, "simplified (leaky)", 10_000);
 }
 
 #[test]
 fn reference_step_allocates_nothing() {
     let c = cfg(&["leak.internal_m3_s_pa=3e-12"]);
-    let mut m = ReferenceModel::new(&c.params);
+    let mut m = ReferenceModel::new(&c.actuators[0].params);
     assert_step_allocates_nothing(&mut m, &c, "reference", 10_000);
     let c = cfg(&["simulation.integrator=\"euler\""]);
-    let mut m = ReferenceModel::new(&c.params);
+    let mut m = ReferenceModel::new(&c.actuators[0].params);
     assert_step_allocates_nothing(&mut m, &c, "reference (euler)", 2_000);
 }
 
@@ -106,7 +106,70 @@ fn reference_step_allocates_nothing() {
 fn any_plant_step_allocates_nothing() {
     let c = cfg(&[]);
     for kind in [ModelKind::Simplified, ModelKind::Reference] {
-        let mut p = AnyPlant::new(kind, &c.params);
+        let mut p = AnyPlant::new(kind, &c.actuators[0].params);
         assert_step_allocates_nothing(&mut p, &c, kind.as_str(), 2_000);
+    }
+}
+
+/// The engine's tick of the three-actuator rig, in every mode, with a fault on one actuator,
+/// a rejected entry every fifth sample and a whole rejected sample every seventh: the outcome
+/// lives in the engine, so the tick allocates nothing.
+#[test]
+fn engine_tick_of_three_actuators_allocates_nothing() {
+    use ehas_hil::faults::FaultSchedule;
+    use ehas_hil::rt::engine::{Engine, PlantMode};
+    use ehas_hil::wire::CommandFrame;
+    let path =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("hil-config/rigs/three-actuators.toml");
+    let c = HilConfig::load(&path, &[]).expect("rig");
+    let faults = FaultSchedule::from_toml_str(
+        "f",
+        "seed = 1\n[[fault]]\nactuator = \"vsv\"\nkind = \"noise\"\ntarget = \"lvdt\"\nat_tick = 5\nmagnitude = 1e-5\n",
+        c.tick_s(),
+    )
+    .expect("faults");
+    for mode in [
+        PlantMode::Simplified,
+        PlantMode::Reference,
+        PlantMode::Shadow,
+    ] {
+        let mut e = Engine::with_faults(&c, mode, &faults);
+        let samples: Vec<CommandFrame> = (0..35u64)
+            .map(|k| {
+                let mut s = CommandFrame::default();
+                s.header.count = 3;
+                s.header.sequence = k + 1;
+                for (i, en) in s.entries[..3].iter_mut().enumerate() {
+                    en.current_ma = inputs(k as usize * 200, &c).current_ma + i as f64;
+                }
+                if k % 5 == 0 {
+                    s.entries[1].current_ma = f64::NAN;
+                }
+                if k % 7 == 0 {
+                    s.header.count = 4;
+                }
+                s
+            })
+            .collect();
+        for s in &samples[..5] {
+            e.tick(Some(s), false);
+        }
+        let ticks = if mode == PlantMode::Simplified {
+            3500
+        } else {
+            350
+        };
+        let (n, checksum) = count(|| {
+            let mut acc = 0.0;
+            for k in 0..ticks {
+                let s = (k % 2 == 0).then(|| &samples[(k / 2) % samples.len()]);
+                let o = e.tick(s, k % 11 == 0);
+                acc += o.feedback.entries[2].position_m + o.actuators[1].truth.p_head_pa;
+            }
+            acc
+        });
+        assert!(checksum.is_finite());
+        assert_eq!(n, 0, "{mode:?}: {n} heap allocations in {ticks} ticks");
+        assert!(e.counters().commands_rejected > 0, "the reject paths ran");
     }
 }

@@ -13,12 +13,12 @@ use tokio::signal::unix::Signal;
 use super::rt_thread::RtThread;
 use super::{RunSink, ServerError};
 use crate::config::{HilConfig, ModelInvalidAction};
-use crate::faults::FaultInjector;
+use crate::faults::FaultInjectors;
 use crate::ipc::iox::{IoxFaultControl, IoxStatusPublisher};
 use crate::notify::Notifier;
 use crate::rt::looper::SharedCounters;
-use crate::telemetry::tick::TickRecord;
-use crate::telemetry::{summary, Consumer, HistSet, IntervalLog, Producer};
+use crate::telemetry::tick::ActuatorTick;
+use crate::telemetry::{summary, Consumer, HistSet, IntervalLog, Producer, TickConsumer};
 use crate::wire::{Status, ABI_VERSION, FAULT_ACK_APPLIED, FAULT_ACK_BUSY, FAULT_ACK_REJECTED};
 
 /// SIGTERM and SIGINT, caught from the moment they are created.
@@ -48,16 +48,16 @@ pub(super) fn runtime_and_signals() -> Result<(tokio::runtime::Runtime, Signals)
 
 /// The non-real-time side's ends of the rings.
 pub(super) struct NrtEnds {
-    /// Tick records from the loop.
-    pub(super) records: Consumer<TickRecord>,
+    /// Whole ticks from the loop.
+    pub(super) records: TickConsumer,
     /// Full histogram sets from the loop.
     pub(super) hist_full: Consumer<Box<HistSet>>,
     /// Emptied histogram sets back to the loop.
     pub(super) hist_empty: Producer<Box<HistSet>>,
     /// New fault injectors to the loop.
-    pub(super) faults_new: Producer<Box<FaultInjector>>,
+    pub(super) faults_new: Producer<Box<FaultInjectors>>,
     /// Replaced fault injectors back from the loop (dropped here).
-    pub(super) faults_old: Consumer<Box<FaultInjector>>,
+    pub(super) faults_old: Consumer<Box<FaultInjectors>>,
 }
 
 /// The non-real-time side's own iceoryx2 ports: the status publisher and fault control.
@@ -67,10 +67,13 @@ pub(super) struct NrtPorts {
 }
 
 impl NrtPorts {
-    /// Creates both ports.
-    pub(super) fn create(cfg: &HilConfig) -> Result<NrtPorts, ServerError> {
+    /// Creates both ports (the status publisher also publishes the plant's `description`).
+    pub(super) fn create(
+        cfg: &HilConfig,
+        description: &crate::wire::PlantDescription,
+    ) -> Result<NrtPorts, ServerError> {
         Ok(NrtPorts {
-            status: IoxStatusPublisher::create(cfg)?,
+            status: IoxStatusPublisher::create(cfg, description)?,
             fault_control: IoxFaultControl::create(cfg)?,
         })
     }
@@ -106,6 +109,9 @@ pub(super) struct Nrt<'a> {
     invalid_logged: bool,
     on_model_invalid: ModelInvalidAction,
     tick_s: f64,
+    names: Vec<String>,
+    /// The actuator parts of the tick being drained (allocated once).
+    parts: Vec<ActuatorTick>,
     sink: &'a mut dyn RunSink,
     /// The interval log (`latency.hlog`) of a run with an output directory.
     pub(super) interval_log: Option<IntervalLog>,
@@ -137,7 +143,9 @@ impl<'a> Nrt<'a> {
             last_ticks: 0,
             invalid_logged: false,
             on_model_invalid: cfg.server.rt.on_model_invalid,
-            tick_s: cfg.params.tick_s,
+            tick_s: cfg.tick_s(),
+            names: cfg.actuator_names(),
+            parts: Vec::with_capacity(cfg.actuators.len()),
             sink,
             interval_log: None,
         }
@@ -181,6 +189,7 @@ impl<'a> Nrt<'a> {
                     _ = signals.term.recv() => { tracing::info!("SIGTERM: stopping"); break; }
                     _ = until_deadline => { break; }
                     _ = drain.tick() => {
+                        self.ports.status.serve_late_subscribers();
                         self.drain();
                         self.log_model_invalid_once();
                         if rt.is_finished() { break; }
@@ -191,7 +200,7 @@ impl<'a> Nrt<'a> {
                     }
                     _ = status.tick() => self.publish_status(1),
                     _ = report.tick() => {
-                        log_interval(&self.counters, &self.merged.interval);
+                        log_interval(&self.counters, &self.merged.interval, &self.names);
                         self.write_interval_log();
                         self.merged.interval.reset();
                     }
@@ -221,6 +230,7 @@ impl<'a> Nrt<'a> {
             &mut self.merged,
             &mut self.pending_faults,
             &mut self.fault_counts,
+            &mut self.parts,
             self.sink,
         );
     }
@@ -279,7 +289,7 @@ impl<'a> Nrt<'a> {
         let result = match req {
             Ok(schedule) => {
                 let toml = schedule.to_toml();
-                let next = Box::new(FaultInjector::new(&schedule, self.tick_s));
+                let next = Box::new(FaultInjectors::new(&schedule, &self.names, self.tick_s));
                 if self.ends.faults_new.try_push(next).is_ok() {
                     tracing::info!(
                         events = schedule.events().len(),
@@ -342,18 +352,19 @@ fn drain_all(
     merged: &mut Merged,
     pending_faults: &mut VecDeque<String>,
     fault_counts: &mut FaultCounts,
+    parts: &mut Vec<ActuatorTick>,
     sink: &mut dyn RunSink,
 ) {
-    while let Some(r) = ends.records.pop() {
-        // every swap's record reaches the ring (the loop only swaps when it has room), so the
-        // accepted schedules pair with the marked records in order; the sink gets each change
-        // with its tick and places it by tick even if it must drop the record itself
+    while let Some(r) = ends.records.pop_tick(parts) {
+        // every swap's tick reaches the ring (the loop only swaps when it has room), so the
+        // accepted schedules pair with the marked ticks in order; the sink gets each change
+        // with its tick and places it by tick even if it must drop the tick itself
         if r.fault_swap {
             fault_counts.applied += 1;
             let toml = pending_faults.pop_front().unwrap_or_default();
             sink.fault_change(r.feedback.tick, &toml);
         }
-        sink.record(&r);
+        sink.record(&r, parts);
     }
     while let Some(mut h) = ends.hist_full.pop() {
         merged.cumulative.add(&h);
@@ -413,8 +424,10 @@ pub fn histogram_swap_wakeups(period_ns: u64, report_interval_s: f64) -> u64 {
 
 /// The text of a periodic log line for the interval histograms `h` and the counters: the
 /// percentiles of wake-up lateness and compute time, or "no samples" for a histogram that
-/// received none in the interval (never a line of zeros that reads like a perfect tick).
-pub fn interval_line(c: &SharedCounters, h: &HistSet) -> String {
+/// received none in the interval (never a line of zeros that reads like a perfect tick). On a
+/// plant of several actuators (`names`, in the plant's order), the ones with rejected entries
+/// and the stale ones by name.
+pub fn interval_line(c: &SharedCounters, h: &HistSet, names: &[String]) -> String {
     let pct = |name: &str, hist: &hdrhistogram::Histogram<u64>| {
         if hist.is_empty() {
             format!("{name} us: no samples")
@@ -427,8 +440,35 @@ pub fn interval_line(c: &SharedCounters, h: &HistSet) -> String {
         }
     };
     let ld = |a: &std::sync::atomic::AtomicU64| a.load(Ordering::Relaxed);
+    // on a plant of several actuators, say which are stale and which had entries rejected
+    let several = c.per_actuator.len() > 1;
+    let stale = if !several {
+        if ld(&c.stale) == 1 { " (STALE)" } else { "" }.to_string()
+    } else {
+        let which: Vec<String> = names
+            .iter()
+            .zip(c.per_actuator.iter())
+            .filter(|(_, a)| ld(&a.stale) == 1)
+            .map(|(n, _)| n.clone())
+            .collect();
+        if which.is_empty() {
+            String::new()
+        } else {
+            format!(" (STALE: {})", which.join(", "))
+        }
+    };
+    let rejected: Vec<String> = if several {
+        names
+            .iter()
+            .zip(c.per_actuator.iter())
+            .filter(|(_, a)| ld(&a.commands_rejected) > 0)
+            .map(|(n, a)| format!("{n} {}", ld(&a.commands_rejected)))
+            .collect()
+    } else {
+        Vec::new()
+    };
     format!(
-        "ticks {} | {} | {} | misses os {} ours {} | commands {} rejected {} | watchdog {}{}",
+        "ticks {} | {} | {} | misses os {} ours {} | commands {} rejected {}{} | watchdog {}{}",
         ld(&c.ticks),
         pct("wake-up late", &h.wakeup),
         pct("compute", &h.compute),
@@ -436,11 +476,16 @@ pub fn interval_line(c: &SharedCounters, h: &HistSet) -> String {
         ld(&c.misses_compute_overrun),
         ld(&c.commands_applied),
         ld(&c.commands_rejected),
+        if rejected.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", rejected.join(", "))
+        },
         ld(&c.watchdog_trips),
-        if ld(&c.stale) == 1 { " (STALE)" } else { "" }
+        stale
     )
 }
 
-fn log_interval(c: &SharedCounters, h: &HistSet) {
-    tracing::info!("{}", interval_line(c, h));
+fn log_interval(c: &SharedCounters, h: &HistSet, names: &[String]) {
+    tracing::info!("{}", interval_line(c, h, names));
 }

@@ -12,4 +12,4 @@ pub use interval_log::{
     interval_series, read_interval_log_file, HistLogError, IntervalLog, IntervalPoint,
     LoggedInterval, INTERVAL_LOG_FILE,
 };
-pub use ring::{ring, Consumer, Producer};
+pub use ring::{ring, tick_ring, tick_ring_bytes, Consumer, Producer, TickConsumer, TickProducer};
