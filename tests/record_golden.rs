@@ -1,0 +1,185 @@
+//! The golden recordings under tests/golden/recordings/ (see the README there) stay readable
+//! forever and re-simulate as they did when they were made: the same frames, field for field
+//! (a digest over every recorded field, pinned when the file was made), and a bit-identical
+//! re-simulation.
+
+use std::path::Path;
+use std::process::Command;
+
+use ehas_hil::record::Recording;
+
+const PLANT: &str = env!("CARGO_BIN_EXE_ehas-hil");
+
+/// FNV-1a 64 over a stream of u64 words (their little-endian bytes).
+struct Digest(u64);
+
+impl Digest {
+    fn new() -> Digest {
+        Digest(0xcbf2_9ce4_8422_2325)
+    }
+    fn u(&mut self, v: u64) {
+        for b in v.to_le_bytes() {
+            self.0 ^= b as u64;
+            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    fn f(&mut self, v: f64) {
+        self.u(v.to_bits());
+    }
+}
+
+/// What a golden file holds, read with the reader of today.
+#[derive(Debug, PartialEq)]
+struct Facts {
+    ticks: u64,
+    first_tick: u64,
+    last_tick: u64,
+    commands_applied: u64,
+    fault_changes: Vec<(u64, u64)>,
+    digest: u64,
+}
+
+fn facts(path: &Path) -> Facts {
+    let mut rec = Recording::open(path).expect("open");
+    let mut d = Digest::new();
+    let mut f = Facts {
+        ticks: 0,
+        first_tick: u64::MAX,
+        last_tick: 0,
+        commands_applied: 0,
+        fault_changes: Vec::new(),
+        digest: 0,
+    };
+    while let Some(r) = rec.next_tick() {
+        let r = r.expect("frame");
+        for (at, toml) in rec.take_fault_changes() {
+            f.fault_changes
+                .push((at, ehas_hil::record::fnv1a64(toml.as_bytes())));
+        }
+        let fb = &r.feedback;
+        let c = &r.command_rx;
+        let a = &r.applied;
+        f.ticks += 1;
+        f.first_tick = f.first_tick.min(fb.tick);
+        f.last_tick = fb.tick;
+        f.commands_applied += (r.rx as u8 == 1) as u64;
+        for v in [
+            r.deadline_ns,
+            r.wake_ns,
+            r.end_ns,
+            r.receive_ns as u64,
+            r.step_ns as u64,
+            r.publish_ns as u64,
+            r.missed_before as u64,
+            r.miss_cause as u64,
+            r.rx as u64,
+            r.published as u64,
+            r.commands_drained as u64,
+            r.cpu_ns as u64,
+            r.fault_swap as u64,
+            c.flags as u64,
+            c.sequence,
+            c.send_time_ns,
+            fb.status as u64,
+            fb.tick,
+            fb.sim_time_ns,
+            fb.publish_time_ns,
+            fb.command_sequence,
+            fb.command_send_time_ns,
+            fb.fault_mask,
+            fb.commands_rejected,
+            fb.deadline_misses,
+        ] {
+            d.u(v);
+        }
+        for v in [
+            c.current_ma,
+            c.load_n,
+            c.supply_pa,
+            c.return_pa,
+            a.current_ma,
+            a.load_n,
+            a.supply_pa,
+            a.return_pa,
+            fb.position_m,
+            fb.velocity_m_s,
+            fb.p_head_pa,
+            fb.p_rod_pa,
+            fb.supply_pa,
+            fb.return_pa,
+            fb.lagged_current_ma,
+            fb.current_applied_ma,
+            fb.load_n,
+        ] {
+            d.f(v);
+        }
+    }
+    assert!(rec.status().corrupt.is_none() && !rec.status().truncated);
+    assert!(rec.status().trailer.is_some(), "the goldens are complete files");
+    f.digest = d.0;
+    f
+}
+
+fn golden(name: &str) -> std::path::PathBuf {
+    Path::new("tests/golden/recordings").join(name)
+}
+
+fn resimulate(path: &Path) -> (i32, String) {
+    let out = Command::new(PLANT)
+        .args(["replay", &path.display().to_string(), "--resimulate"])
+        .output()
+        .expect("runs");
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    (out.status.code().unwrap_or(-1), text)
+}
+
+#[test]
+fn format1_plain_reads_and_resimulates_as_it_did() {
+    let p = golden("format1-plain.ehr");
+    assert_eq!(
+        facts(&p),
+        Facts {
+            ticks: 509,
+            first_tick: 0,
+            last_tick: 508,
+            commands_applied: 464,
+            fault_changes: vec![],
+            digest: DIGEST_FORMAT1_PLAIN,
+        }
+    );
+    let (code, text) = resimulate(&p);
+    assert_eq!(code, 0, "{text}");
+    assert!(
+        text.contains("re-simulated 509 ticks") && text.contains("IDENTICAL"),
+        "{text}"
+    );
+}
+
+#[test]
+fn format1_fault_change_reads_and_resimulates_as_it_did() {
+    let p = golden("format1-fault-change.ehr");
+    assert_eq!(
+        facts(&p),
+        Facts {
+            ticks: 604,
+            first_tick: 0,
+            last_tick: 603,
+            commands_applied: 537,
+            fault_changes: vec![(281, 0xe1d2_0c69_ca74_335a)],
+            digest: DIGEST_FORMAT1_FAULT_CHANGE,
+        }
+    );
+    let (code, text) = resimulate(&p);
+    assert_eq!(code, 0, "{text}");
+    assert!(
+        text.contains("re-simulated 604 ticks") && text.contains("IDENTICAL"),
+        "{text}"
+    );
+}
+
+const DIGEST_FORMAT1_PLAIN: u64 = 0x5493_af46_cdb3_97c9;
+const DIGEST_FORMAT1_FAULT_CHANGE: u64 = 0x0412_16da_89d1_c8c7;
