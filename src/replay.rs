@@ -172,7 +172,10 @@ pub fn resimulate(
     };
     let start = monotonic_ns();
     while let Some(frame) = rec.next_tick() {
-        let r = frame?;
+        // until the engine runs many actuators: the one-actuator frame as a v1 record
+        let r = crate::record::v1::to_v1(&frame?).ok_or_else(|| {
+            ReplayError::Unsupported("re-simulation of more than one actuator".into())
+        })?;
         let k = r.feedback.tick;
         if k < engine.ticks() {
             return Err(ReplayError::Unsupported(format!(
@@ -306,7 +309,8 @@ pub fn playback(
     let start = monotonic_ns();
     let mut n = 0u64;
     while let Some(frame) = rec.next_tick() {
-        let r = frame?;
+        let r = crate::record::v1::to_v1(&frame?)
+            .ok_or_else(|| ReplayError::Unsupported("playback of more than one actuator".into()))?;
         if !r.published {
             continue;
         }

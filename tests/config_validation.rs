@@ -631,6 +631,7 @@ fn the_recorded_configuration_and_its_hash_do_not_depend_on_the_checkout_path() 
             ca.to_toml(),
             String::new(),
             String::new(),
+            Vec::new(),
         );
         let hb = ehas_hil::record::RecordingHeader::new(
             "simplified",
@@ -638,6 +639,7 @@ fn the_recorded_configuration_and_its_hash_do_not_depend_on_the_checkout_path() 
             cb.to_toml(),
             String::new(),
             String::new(),
+            Vec::new(),
         );
         assert_eq!(ha.config_hash, hb.config_hash, "{name}");
         for dir in [&a, &b] {

@@ -132,8 +132,8 @@ fn apply_and_clear_report_the_tick_the_change_applied_from() {
     let mask_at = |tick: u64| {
         frames
             .iter()
-            .find(|f| f.feedback.tick == tick)
-            .map(|f| f.feedback.fault_mask)
+            .find(|f| f.plant.feedback.tick == tick)
+            .map(|f| f.actuators[0].feedback.fault_mask)
             .unwrap_or_else(|| panic!("no frame of tick {tick}"))
     };
     assert_eq!(mask_at(applied - 1), 0, "no fault before tick {applied}");

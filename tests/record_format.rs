@@ -1,6 +1,8 @@
-//! Recording format: round trips (NaN bit patterns included), the header and its hashes,
-//! truncation at every byte, single-byte corruption, wrong magic and version, a fuzz loop over
-//! the reader, a disk filling mid-run, /dev/full, and the size of a 1 kHz minute.
+//! Recording format 2 (three actuators, the feedback of two recorded, unless said otherwise):
+//! round trips (NaN bit patterns included), the header and its hashes, truncation at every
+//! byte, single-byte corruption, wrong magic and version, a fuzz loop over the reader, a disk
+//! filling mid-run, /dev/full, per-actuator summary and CSV, and the size of a 1 kHz minute at
+//! 1, 8 and 64 actuators.
 
 use std::io::{self, Cursor, Write};
 use std::path::Path;
@@ -9,11 +11,13 @@ use std::sync::{Arc, Mutex};
 use ehas_hil::config::{parse_toml, HilConfig};
 use ehas_hil::model::PlantInputs;
 use ehas_hil::record::{
-    encoding, export_csv, summary_text, RecordError, Recorder, Recording, RecordingHeader,
-    CSV_COLUMNS, FRAME_PREFIX_BYTES, HEADER_PREFIX_BYTES, TICK_FRAME_BYTES,
+    csv_header, encoding, export_csv, summary_text, summary_text_for, RecordError,
+    RecordedActuator, Recorder, Recording, RecordingHeader, TickFrame, FRAME_PREFIX_BYTES,
+    HEADER_PREFIX_BYTES,
 };
-use ehas_hil::telemetry::tick::{MissCause, RxKind, TickRecord};
-use ehas_hil::wire::{Command, Feedback, FB_FAULT_ACTIVE, FB_STALE_COMMAND};
+use ehas_hil::telemetry::tick::{ActuatorTick, MissCause, PlantTick, RxKind, TickRecord};
+use ehas_hil::wire::frame::{CommandEntry, CommandHeader, FeedbackEntry, FeedbackHeader};
+use ehas_hil::wire::{FB_FAULT_ACTIVE, FB_STALE_COMMAND};
 
 /// splitmix64: small, deterministic.
 struct Rng(u64);
@@ -40,10 +44,56 @@ impl Rng {
     }
 }
 
-/// A record with every field varied.
-fn synth(rng: &mut Rng, i: u64) -> TickRecord {
+/// One actuator's part with every field varied (the feedback zero when not recorded: what the
+/// reader gives back for it).
+fn synth_actuator(rng: &mut Rng, i: u64, k: usize, recorded: bool) -> ActuatorTick {
+    let feedback = FeedbackEntry {
+        status: rng.next() as u32,
+        reserved: rng.next() as u32,
+        position_m: rng.f64(),
+        velocity_m_s: rng.f64(),
+        p_head_pa: rng.f64(),
+        p_rod_pa: rng.f64(),
+        supply_pa: rng.f64(),
+        return_pa: rng.f64(),
+        lagged_current_ma: rng.f64(),
+        current_applied_ma: rng.f64(),
+        load_n: rng.f64(),
+        fault_mask: rng.next(),
+        commands_rejected: rng.next(),
+    };
+    ActuatorTick {
+        rx: [RxKind::None, RxKind::Applied, RxKind::Rejected][rng.below(3) as usize],
+        command: CommandEntry {
+            flags: rng.next() as u32,
+            valve_bits: rng.next() as u32,
+            current_ma: f64::from_bits(0x7FF8_0000_0000_0000 | (i + 1 + k as u64)), // NaN
+            load_n: rng.f64(),
+            supply_pa: f64::from_bits(0xFFF0_0000_0000_0001 + i), // signalling NaNs, negative
+            return_pa: rng.f64(),
+            pwm_duty: rng.f64(),
+            pwm_hz: rng.f64(),
+            pwm_direction: rng.next() as i32,
+            reserved: rng.next() as u32,
+        },
+        applied: PlantInputs {
+            current_ma: rng.f64(),
+            load_n: rng.f64(),
+            supply_pa: rng.f64(),
+            return_pa: rng.f64(),
+        },
+        feedback: if recorded {
+            feedback
+        } else {
+            FeedbackEntry::default()
+        },
+    }
+}
+
+/// A tick frame of `h`'s actuators with every field varied.
+fn synth(rng: &mut Rng, i: u64, h: &RecordingHeader) -> TickFrame {
     let deadline = 1_000_000_000 + i * 1_000_000;
-    TickRecord {
+    let plant = PlantTick {
         deadline_ns: deadline,
         wake_ns: deadline + rng.below(200_000),
         end_ns: deadline + 200_000 + rng.below(100_000),
@@ -59,23 +109,16 @@ fn synth(rng: &mut Rng, i: u64) -> TickRecord {
         rx: [RxKind::None, RxKind::Applied, RxKind::Rejected][rng.below(3) as usize],
         published: rng.below(2) == 1,
         commands_drained: rng.next() as u32,
-        command_rx: Command {
+        cpu_ns: rng.next() as u32,
+        fault_swap: rng.below(2) == 1,
+        command: CommandHeader {
             version: rng.next() as u32,
-            flags: rng.next() as u32,
+            count: rng.next() as u32,
             sequence: rng.next(),
             send_time_ns: rng.next(),
-            current_ma: f64::from_bits(0x7FF8_0000_0000_0000 | (i + 1)), // NaN, payload i+1
-            load_n: rng.f64(),
-            supply_pa: f64::from_bits(0xFFF0_0000_0000_0001 + i), // signalling NaNs, negative
-            return_pa: rng.f64(),
+            reserved: rng.next(),
         },
-        applied: PlantInputs {
-            current_ma: rng.f64(),
-            load_n: rng.f64(),
-            supply_pa: rng.f64(),
-            return_pa: rng.f64(),
-        },
-        feedback: Feedback {
+        feedback: FeedbackHeader {
             version: rng.next() as u32,
             status: rng.next() as u32,
             tick: i,
@@ -83,34 +126,53 @@ fn synth(rng: &mut Rng, i: u64) -> TickRecord {
             publish_time_ns: rng.next(),
             command_sequence: rng.next(),
             command_send_time_ns: rng.next(),
-            position_m: rng.f64(),
-            velocity_m_s: rng.f64(),
-            p_head_pa: rng.f64(),
-            p_rod_pa: rng.f64(),
-            supply_pa: rng.f64(),
-            return_pa: rng.f64(),
-            lagged_current_ma: rng.f64(),
-            current_applied_ma: rng.f64(),
-            load_n: rng.f64(),
-            fault_mask: rng.next(),
-            commands_rejected: rng.next(),
             deadline_misses: rng.next(),
+            count: rng.next() as u32,
+            reserved: rng.next() as u32,
         },
-        cpu_ns: rng.next() as u32,
-        fault_swap: rng.below(2) == 1,
-    }
+    };
+    let actuators = h
+        .actuators
+        .iter()
+        .enumerate()
+        .map(|(k, a)| synth_actuator(rng, i, k, a.feedback_recorded))
+        .collect();
+    TickFrame { plant, actuators }
 }
 
-fn records(n: u64, seed: u64) -> Vec<TickRecord> {
+fn records(n: u64, seed: u64) -> Vec<TickFrame> {
+    records_for(n, seed, &small_header())
+}
+
+fn records_for(n: u64, seed: u64, h: &RecordingHeader) -> Vec<TickFrame> {
     let mut rng = Rng(seed);
-    (0..n).map(|i| synth(&mut rng, i)).collect()
+    (0..n).map(|i| synth(&mut rng, i, h)).collect()
 }
 
 /// Bit-exact comparison (PartialEq fails on NaN): the encodings must be the same bytes.
-fn same_bits(a: &TickRecord, b: &TickRecord) -> bool {
-    bincode::encode_to_vec(a, encoding()).unwrap() == bincode::encode_to_vec(b, encoding()).unwrap()
+fn same_bits(a: &TickFrame, b: &TickFrame) -> bool {
+    let enc = |f: &TickFrame| {
+        let mut v = bincode::encode_to_vec(f.plant, encoding()).unwrap();
+        for x in &f.actuators {
+            v.extend(bincode::encode_to_vec(x, encoding()).unwrap());
+        }
+        v
+    };
+    enc(a) == enc(b)
 }
 
+fn actuator(name: &str, recorded: bool) -> RecordedActuator {
+    RecordedActuator {
+        name: name.into(),
+        valve_kind: 1,
+        hydraulics_kind: 1,
+        mechanics_kind: 1,
+        mode: 1,
+        feedback_recorded: recorded,
+    }
+}
+
+/// Three actuators, the feedback of `fmv` and `rudder` recorded.
 fn small_header() -> RecordingHeader {
     RecordingHeader::new(
         "simplified",
@@ -118,8 +180,33 @@ fn small_header() -> RecordingHeader {
         "name = \"t\"\n".into(),
         String::new(),
         "test".into(),
+        vec![
+            actuator("fmv", true),
+            actuator("vsv", false),
+            actuator("rudder", true),
+        ],
     )
 }
+
+/// One gt-fuel actuator, its feedback recorded.
+fn gt_fuel_header(
+    mode: &str,
+    config_toml: String,
+    faults: String,
+    notes: String,
+) -> RecordingHeader {
+    RecordingHeader::new(
+        mode,
+        1_000_000,
+        config_toml,
+        faults,
+        notes,
+        vec![actuator("gt-fuel", true)],
+    )
+}
+
+/// Bytes of a tick frame of [`small_header`]: 8 + 4 + 154 + 3 x 100 + 2 x 96.
+const TICK_FRAME_BYTES: usize = 658;
 
 /// A writer into shared memory that fails with ENOSPC once `limit` bytes are in (accepting
 /// the part of a write that still fits, as a filling disk does).
@@ -157,11 +244,11 @@ impl Write for Disk {
     }
 }
 
-fn write_file(header: &RecordingHeader, recs: &[TickRecord]) -> Vec<u8> {
+fn write_file(header: &RecordingHeader, recs: &[TickFrame]) -> Vec<u8> {
     let disk = Disk::new(usize::MAX);
     let mut w = Recorder::from_writer(Box::new(disk.clone()), header).unwrap();
     for r in recs {
-        w.write(r);
+        w.write(&r.plant, &r.actuators);
     }
     w.dropped_upstream(7);
     let stats = w.finish().unwrap();
@@ -182,22 +269,34 @@ fn header_len(bytes: &[u8]) -> usize {
 
 #[test]
 fn frames_round_trip_bit_exact() {
+    assert_eq!(small_header().tick_frame_bytes(), TICK_FRAME_BYTES);
     let recs = records(500, 1);
     let bytes = write_file(&small_header(), &recs);
     let mut rec = open_bytes(&bytes).unwrap();
+    assert_eq!(rec.format_version(), 2);
+    assert_eq!(rec.header().actuators, small_header().actuators);
+    assert_eq!(
+        rec.header().model_version,
+        ehas_hil::model::version::MODEL_VERSION
+    );
     let back = rec.read_all().unwrap();
     assert_eq!(back.len(), recs.len());
     for (i, (a, b)) in recs.iter().zip(&back).enumerate() {
         assert!(same_bits(a, b), "frame {i} differs");
+        assert_eq!(b.actuators.len(), 3);
+        for (x, y) in a.actuators.iter().zip(&b.actuators) {
+            assert_eq!(
+                x.command.current_ma.to_bits(),
+                y.command.current_ma.to_bits()
+            );
+            assert_eq!(x.command.supply_pa.to_bits(), y.command.supply_pa.to_bits());
+            assert!(y.command.current_ma.is_nan());
+        }
         assert_eq!(
-            a.command_rx.current_ma.to_bits(),
-            b.command_rx.current_ma.to_bits()
+            b.actuators[1].feedback,
+            FeedbackEntry::default(),
+            "vsv: not recorded"
         );
-        assert_eq!(
-            a.command_rx.supply_pa.to_bits(),
-            b.command_rx.supply_pa.to_bits()
-        );
-        assert!(b.command_rx.current_ma.is_nan());
     }
     let st = rec.status();
     assert!(!st.truncated && st.corrupt.is_none() && st.bytes_ignored == 0);
@@ -214,8 +313,8 @@ fn header_round_trip_with_the_resolved_config() {
     let cfg = HilConfig::load(Path::new("hil-config/gt-fuel.toml"), &[]).unwrap();
     let toml = cfg.to_toml();
     let faults = "[[event]]\nkind = \"internal_leak\"\n".to_string();
-    let h = RecordingHeader::new("shadow", 1_000_000, toml.clone(), faults, "notes: ü".into());
-    let bytes = write_file(&h, &records(3, 2));
+    let h = gt_fuel_header("shadow", toml.clone(), faults, "notes: ü".into());
+    let bytes = write_file(&h, &records_for(3, 2, &h));
     let mut rec = open_bytes(&bytes).unwrap();
     assert_eq!(rec.header(), &h);
     assert!(rec.header().config_hash_ok() && rec.header().faults_hash_ok());
@@ -429,9 +528,9 @@ fn inspect_lists_fault_changes_order_problems_and_escapes_the_header() {
         if t == 6 {
             w.write_fault_change(6, "");
         }
-        let mut r = synth(&mut rng, i as u64);
-        r.feedback.tick = t;
-        w.write(&r);
+        let mut r = synth(&mut rng, i as u64, &h);
+        r.plant.feedback.tick = t;
+        w.write_frame(&r);
     }
     w.write_fault_change(40, &leak); // after the last tick frame (its record was lost)
     w.finish().unwrap();
@@ -503,21 +602,28 @@ fn wrong_magic_and_version_are_clear_errors() {
     assert!(!msg.contains('\n'));
 
     let mut b = bytes.clone();
-    b[8..12].copy_from_slice(&2u32.to_le_bytes());
+    b[8..12].copy_from_slice(&3u32.to_le_bytes());
     let e = open_bytes(&b).unwrap_err();
     assert!(matches!(
         e,
         RecordError::UnsupportedVersion {
-            found: 2,
-            supported: 1
+            found: 3,
+            supported: 2
         }
     ));
     let msg = e.to_string();
     assert!(
-        msg.contains("unsupported recording format version 2"),
+        msg.contains("unsupported recording format version 3"),
         "{msg}"
     );
-    assert!(msg.contains("reads version 1 only"), "{msg}");
+    assert!(msg.contains("reads versions 1 to 2"), "{msg}");
+    // a format-2 file whose version field says 1 is a header that does not decode as one
+    let mut b = bytes.clone();
+    b[8..12].copy_from_slice(&1u32.to_le_bytes());
+    assert!(matches!(
+        open_bytes(&b).unwrap_err(),
+        RecordError::CorruptHeader { .. }
+    ));
 
     let e = open_bytes(b"").unwrap_err();
     assert!(e.to_string().contains("truncated recording"), "{e}");
@@ -542,7 +648,7 @@ fn exercise(bytes: &[u8]) -> usize {
     }
     let _ = summary_text(&rec.summary());
     let mut again = open_bytes(bytes).unwrap();
-    let _ = export_csv(&mut again, &mut io::sink());
+    let _ = export_csv(&mut again, &mut io::sink(), None);
     n
 }
 
@@ -619,7 +725,7 @@ fn disk_full_mid_run_keeps_the_good_frames() {
     let disk = Disk::new(limit);
     let mut w = Recorder::from_writer(Box::new(disk.clone()), &header).unwrap();
     for r in &recs {
-        w.write(r);
+        w.write_frame(r);
     }
     assert!(w.error().unwrap().contains("No space left on device"));
     w.dropped_upstream(3);
@@ -704,16 +810,10 @@ fn file_round_trip_summary_and_csv() {
         recs.push(r);
     }
     let cfg = HilConfig::load(Path::new("hil-config/gt-fuel.toml"), &[]).unwrap();
-    let h = RecordingHeader::new(
-        "simplified",
-        1_000_000,
-        cfg.to_toml(),
-        String::new(),
-        "".into(),
-    );
+    let h = gt_fuel_header("simplified", cfg.to_toml(), String::new(), "".into());
     let mut w = Recorder::create(&path, &h).unwrap();
     for r in &recs {
-        w.write(r);
+        w.write_frame(&ehas_hil::record::v1::from_v1(r));
     }
     w.dropped_upstream(5);
     let stats = w.finish().unwrap();
@@ -750,25 +850,34 @@ fn file_round_trip_summary_and_csv() {
 
     let mut rec = Recording::open(&path).unwrap();
     let mut csv = Vec::new();
-    assert_eq!(export_csv(&mut rec, &mut csv).unwrap(), 2000);
+    assert_eq!(export_csv(&mut rec, &mut csv, None).unwrap(), 2000);
     let csv = String::from_utf8(csv).unwrap();
     let lines: Vec<&str> = csv.lines().collect();
     assert_eq!(lines.len(), 2001);
-    assert_eq!(lines[0], CSV_COLUMNS.join(","));
+    let columns = csv_header();
+    assert_eq!(lines[0], columns.join(","));
     for l in &lines {
-        assert_eq!(l.split(',').count(), CSV_COLUMNS.len(), "{l}");
+        assert_eq!(l.split(',').count(), columns.len(), "{l}");
     }
     let row1: Vec<&str> = lines[2].split(',').collect();
-    let col = |name: &str| CSV_COLUMNS.iter().position(|c| *c == name).unwrap();
+    let col = |name: &str| columns.iter().position(|c| *c == name).unwrap();
     assert_eq!(row1[col("tick")], "1");
     assert_eq!(row1[col("t_s")], "0.002");
     assert_eq!(row1[col("wake_late_us")], "20.0");
     assert_eq!(row1[col("cmd_current_ma")], "NaN");
     assert_eq!(row1[col("rx")], "rejected");
+    assert_eq!(row1[col("plant_rx")], "rejected");
+    assert_eq!(row1[col("actuator")], "gt-fuel");
     assert_eq!(row1[col("stale")], "1");
     let _ = std::fs::remove_file(&path);
 }
 
+/// Bytes per minute at 1 kHz through the real writer (gt-fuel configuration text in the
+/// header) for 1, 8 and 64 actuators, every feedback recorded and a subset: the figures of
+/// docs/recording.md "Size". `cargo test --test record_format -- --nocapture size_of`.
+/// One actuator writes the whole minute (60 000 frames); the others write 2 000 frames (the
+/// frames of a file all have one size, checked here) and the minute is header + 60 000 frames
+/// + trailer.
 #[test]
 fn size_of_a_1khz_minute() {
     // 60 000 frames through the real writer into a counting sink
@@ -783,32 +892,43 @@ fn size_of_a_1khz_minute() {
         }
     }
     let cfg = HilConfig::load(Path::new("hil-config/gt-fuel.toml"), &[]).unwrap();
-    let h = RecordingHeader::new(
-        "simplified",
-        1_000_000,
-        cfg.to_toml(),
-        String::new(),
-        "".into(),
-    );
-    let total = Arc::new(Mutex::new(0u64));
-    let mut w = Recorder::from_writer(Box::new(Count(total.clone())), &h).unwrap();
-    let header_bytes = *total.lock().unwrap();
-    let mut rng = Rng(9);
-    let r = synth(&mut rng, 0);
-    for i in 0..60_000u64 {
-        let mut r = r;
-        r.feedback.tick = i;
-        w.write(&r);
+    println!("| actuators | feedback recorded | tick frame, B | header, B | one minute at 1 kHz |");
+    println!("|---:|---:|---:|---:|---:|");
+    for (n, recorded) in [(1, 1), (8, 8), (8, 1), (64, 64), (64, 8), (64, 1)] {
+        let acts = (0..n)
+            .map(|i| actuator(&format!("actuator-{i:02}"), i < recorded))
+            .collect();
+        let h = RecordingHeader::new(
+            "simplified",
+            1_000_000,
+            cfg.to_toml(),
+            String::new(),
+            "".into(),
+            acts,
+        );
+        let total = Arc::new(Mutex::new(0u64));
+        let mut w = Recorder::from_writer(Box::new(Count(total.clone())), &h).unwrap();
+        let header_bytes = *total.lock().unwrap();
+        let mut rng = Rng(9);
+        let mut r = synth(&mut rng, 0, &h);
+        let frames = if n == 1 { 60_000u64 } else { 2_000 };
+        for i in 0..frames {
+            r.plant.feedback.tick = i;
+            w.write_frame(&r);
+        }
+        let stats = w.finish().unwrap();
+        let written = *total.lock().unwrap();
+        assert_eq!(stats.bytes, written);
+        let frame = ehas_hil::record::tick_payload_bytes(n, recorded) + FRAME_PREFIX_BYTES;
+        assert_eq!(frame, h.tick_frame_bytes());
+        assert_eq!(written - header_bytes, frames * frame as u64 + 36);
+        let bytes = header_bytes + 60_000 * frame as u64 + 36;
+        println!(
+            "| {n} | {recorded} | {frame} | {header_bytes} | {bytes} B = {:.1} MB ({:.1} MiB) |",
+            bytes as f64 / 1e6,
+            bytes as f64 / (1u64 << 20) as f64
+        );
     }
-    let stats = w.finish().unwrap();
-    let bytes = *total.lock().unwrap();
-    assert_eq!(stats.bytes, bytes);
-    assert_eq!(bytes - header_bytes, 60_000 * TICK_FRAME_BYTES as u64 + 36);
-    println!(
-        "header {header_bytes} B, {TICK_FRAME_BYTES} B/frame, 1 kHz minute {bytes} B = {:.3} MB ({:.3} MiB)",
-        bytes as f64 / 1e6,
-        bytes as f64 / (1u64 << 20) as f64
-    );
 }
 
 /// A disk that takes the header, then blocks every write until it is opened (a stalled disk).
@@ -871,8 +991,8 @@ fn a_stalled_disk_never_blocks_the_caller_and_fault_changes_survive_drops() {
     let leak = std::fs::read_to_string("hil-config/faults/internal-leak.toml").unwrap();
     let recs = records(3000, 21);
     let with_tick = |i: usize| {
-        let mut r = recs[i];
-        r.feedback.tick = i as u64;
+        let mut r = recs[i].clone();
+        r.plant.feedback.tick = i as u64;
         r
     };
     // until the writer is stuck in its first write of frames, hand records over one by one
@@ -881,7 +1001,8 @@ fn a_stalled_disk_never_blocks_the_caller_and_fault_changes_survive_drops() {
     let mut refused = 0;
     while disk.writes.load(std::sync::atomic::Ordering::SeqCst) < 2 {
         let before = t.dropped();
-        t.record(&with_tick(i));
+        let r = with_tick(i);
+        t.record(&r.plant, &r.actuators);
         if t.dropped() == before {
             i += 1;
         } else {
@@ -899,7 +1020,8 @@ fn a_stalled_disk_never_blocks_the_caller_and_fault_changes_survive_drops() {
         if i == 2500 {
             t.fault_change(2500, "");
         }
-        t.record(&with_tick(i));
+        let r = with_tick(i);
+        t.record(&r.plant, &r.actuators);
     }
     // (the queue may already hold a few of the records offered before)
     let dropped = t.dropped() - refused;
@@ -923,7 +1045,7 @@ fn a_stalled_disk_never_blocks_the_caller_and_fault_changes_survive_drops() {
     let mut back = open_bytes(&disk.inner.bytes()).unwrap();
     let frames = back.read_all().unwrap();
     assert_eq!(frames.len() as u64, out.frames_written);
-    let ticks: Vec<u64> = frames.iter().map(|f| f.feedback.tick).collect();
+    let ticks: Vec<u64> = frames.iter().map(|f| f.plant.feedback.tick).collect();
     assert_eq!(ticks, (0..out.frames_written).collect::<Vec<_>>());
     let st = back.status();
     assert_eq!(st.trailer.unwrap().dropped_upstream, out.dropped_queue + 5);
@@ -944,13 +1066,13 @@ fn fault_changes_are_placed_by_tick() {
     let rec = Recorder::from_writer(Box::new(disk.clone()), &small_header()).unwrap();
     let mut t = RecorderThread::spawn(rec, 1024).unwrap();
     for (i, r) in records(10, 22).iter().enumerate() {
-        let mut r = *r;
-        r.feedback.tick = i as u64;
+        let mut r = r.clone();
+        r.plant.feedback.tick = i as u64;
         if i == 4 {
             t.fault_change(4, "seed = 1\n");
             continue; // the record of the change's own tick is lost
         }
-        t.record(&r);
+        t.record(&r.plant, &r.actuators);
     }
     let out = t.finish(1);
     assert!(out.ok, "{out:?}");
@@ -959,8 +1081,94 @@ fn fault_changes_are_placed_by_tick() {
     while let Some(f) = back.next_tick() {
         let f = f.unwrap();
         for (at, _) in back.take_fault_changes() {
-            seen.push((at, f.feedback.tick));
+            seen.push((at, f.plant.feedback.tick));
         }
     }
     assert_eq!(seen, [(4, 5)], "(change tick, first frame after it)");
+}
+
+/// `inspect` per actuator: the summary lists every actuator (kinds, mode, whether its feedback
+/// is recorded, its own counts), one actuator's part alone, and the CSV has one row per tick
+/// and actuator (or of the one chosen), feedback cells empty where it is not recorded.
+#[test]
+fn three_actuators_summary_and_csv_per_actuator() {
+    let h = small_header();
+    let mut recs = records(40, 31);
+    for (i, r) in recs.iter_mut().enumerate() {
+        for (k, a) in r.actuators.iter_mut().enumerate() {
+            a.rx = if i % (k + 2) == 0 {
+                RxKind::Applied
+            } else {
+                RxKind::None
+            };
+            a.feedback.fault_mask = if k == 2 && i >= 30 { 1 } else { 0 };
+            a.feedback.status = 0;
+            a.feedback.position_m = (k as f64 + 1.0) * 1e-3 * i as f64;
+        }
+        r.plant.feedback.tick = i as u64;
+        r.plant.feedback.status = 0;
+    }
+    let bytes = write_file(&h, &recs);
+    let s = open_bytes(&bytes).unwrap().summary();
+    assert_eq!(s.actuators.len(), 3);
+    let applied: Vec<u64> = s.actuators.iter().map(|a| a.commands_applied).collect();
+    assert_eq!(applied, [20, 14, 10]);
+    assert_eq!(s.actuators[2].fault_ticks, 10);
+    assert_eq!(s.actuators[0].fault_ticks, 0);
+    assert_eq!(s.fault_ticks, 10);
+    assert_eq!(s.actuators[1].position_range_m, None, "vsv: not recorded");
+    assert_eq!(s.actuators[2].position_range_m, Some((0.0, 0.117)));
+    let text = summary_text(&s);
+    assert!(
+        text.contains("actuators      3 (2 with feedback recorded): fmv, vsv, rudder"),
+        "{text}"
+    );
+    assert!(text.contains("actuator 1 vsv: proportional valve, algebraic hydraulics, rigid_piston mechanics, mode simplified; feedback not recorded"), "{text}");
+    assert!(text.contains("actuator 2 rudder:"), "{text}");
+    let one = summary_text_for(&s, Some(2));
+    assert!(
+        one.contains("actuator 2 rudder:") && !one.contains("actuator 0 fmv:"),
+        "{one}"
+    );
+    assert!(
+        one.contains("mask union 0x1 [0 internal_leakage], active in 10 ticks"),
+        "{one}"
+    );
+    let json = serde_json::to_value(&s).unwrap();
+    assert_eq!(json["actuators"][1]["name"], "vsv");
+    assert_eq!(json["actuators"][1]["feedback_recorded"], false);
+
+    let columns = csv_header();
+    let col = |name: &str| columns.iter().position(|c| *c == name).unwrap();
+    let mut all = Vec::new();
+    assert_eq!(
+        export_csv(&mut open_bytes(&bytes).unwrap(), &mut all, None).unwrap(),
+        120
+    );
+    let all = String::from_utf8(all).unwrap();
+    let rows: Vec<Vec<&str>> = all
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), 120);
+    assert!(rows.iter().all(|r| r.len() == columns.len()));
+    let names: Vec<&str> = rows[..3].iter().map(|r| r[col("actuator")]).collect();
+    assert_eq!(names, ["fmv", "vsv", "rudder"]);
+    assert_eq!(rows[3 * 7 + 2][col("position_m")], "0.021");
+    assert_eq!(rows[3 * 7 + 1][col("position_m")], "", "vsv: not recorded");
+    assert_eq!(
+        rows[3 * 7 + 1][col("applied_load_n")],
+        format!("{:?}", recs[7].actuators[1].applied.load_n)
+    );
+    let mut vsv = Vec::new();
+    assert_eq!(
+        export_csv(&mut open_bytes(&bytes).unwrap(), &mut vsv, Some(1)).unwrap(),
+        40
+    );
+    let vsv = String::from_utf8(vsv).unwrap();
+    assert!(vsv
+        .lines()
+        .skip(1)
+        .all(|l| l.split(',').nth(col("actuator")) == Some("vsv")));
 }

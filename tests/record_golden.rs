@@ -41,6 +41,13 @@ struct Facts {
 
 fn facts(path: &Path) -> Facts {
     let mut rec = Recording::open(path).expect("open");
+    assert_eq!(rec.format_version(), 1);
+    assert_eq!(
+        rec.header().model_version,
+        0,
+        "format 1 does not name its model"
+    );
+    assert_eq!(rec.header().actuators[0].name, "gt-fuel");
     let mut d = Digest::new();
     let mut f = Facts {
         ticks: 0,
@@ -51,17 +58,22 @@ fn facts(path: &Path) -> Facts {
         digest: 0,
     };
     while let Some(r) = rec.next_tick() {
-        let r = r.expect("frame");
+        let frame = r.expect("frame");
         for (at, toml) in rec.take_fault_changes() {
             f.fault_changes
                 .push((at, ehas_hil::record::fnv1a64(toml.as_bytes())));
         }
-        let fb = &r.feedback;
-        let c = &r.command_rx;
-        let a = &r.applied;
+        assert_eq!(frame.actuators.len(), 1, "format 1 is one actuator");
+        let r = &frame.plant;
+        let act = &frame.actuators[0];
+        let (h, e) = (&r.feedback, &act.feedback);
+        let c = &act.command;
+        let a = &act.applied;
+        assert_eq!(act.rx, r.rx, "one actuator: its rx is the plant's");
+        assert_eq!(h.status, e.status, "one status word in format 1");
         f.ticks += 1;
-        f.first_tick = f.first_tick.min(fb.tick);
-        f.last_tick = fb.tick;
+        f.first_tick = f.first_tick.min(h.tick);
+        f.last_tick = h.tick;
         f.commands_applied += (r.rx as u8 == 1) as u64;
         for v in [
             r.deadline_ns,
@@ -78,17 +90,17 @@ fn facts(path: &Path) -> Facts {
             r.cpu_ns as u64,
             r.fault_swap as u64,
             c.flags as u64,
-            c.sequence,
-            c.send_time_ns,
-            fb.status as u64,
-            fb.tick,
-            fb.sim_time_ns,
-            fb.publish_time_ns,
-            fb.command_sequence,
-            fb.command_send_time_ns,
-            fb.fault_mask,
-            fb.commands_rejected,
-            fb.deadline_misses,
+            r.command.sequence,
+            r.command.send_time_ns,
+            h.status as u64,
+            h.tick,
+            h.sim_time_ns,
+            h.publish_time_ns,
+            h.command_sequence,
+            h.command_send_time_ns,
+            e.fault_mask,
+            e.commands_rejected,
+            h.deadline_misses,
         ] {
             d.u(v);
         }
@@ -101,21 +113,24 @@ fn facts(path: &Path) -> Facts {
             a.load_n,
             a.supply_pa,
             a.return_pa,
-            fb.position_m,
-            fb.velocity_m_s,
-            fb.p_head_pa,
-            fb.p_rod_pa,
-            fb.supply_pa,
-            fb.return_pa,
-            fb.lagged_current_ma,
-            fb.current_applied_ma,
-            fb.load_n,
+            e.position_m,
+            e.velocity_m_s,
+            e.p_head_pa,
+            e.p_rod_pa,
+            e.supply_pa,
+            e.return_pa,
+            e.lagged_current_ma,
+            e.current_applied_ma,
+            e.load_n,
         ] {
             d.f(v);
         }
     }
     assert!(rec.status().corrupt.is_none() && !rec.status().truncated);
-    assert!(rec.status().trailer.is_some(), "the goldens are complete files");
+    assert!(
+        rec.status().trailer.is_some(),
+        "the goldens are complete files"
+    );
     f.digest = d.0;
     f
 }

@@ -12,11 +12,21 @@ use ehas_hil::telemetry::tick::TickRecord;
 
 const T: Duration = Duration::from_secs(30);
 
+/// The frames of a one-actuator recording, as format-1 records (one status word).
 fn frames(path: &std::path::Path) -> Vec<TickRecord> {
-    Recording::open(path)
-        .expect("open")
-        .read_all()
-        .expect("frames")
+    v1_records(
+        Recording::open(path)
+            .expect("open")
+            .read_all()
+            .expect("frames"),
+    )
+}
+
+fn v1_records(frames: Vec<ehas_hil::record::TickFrame>) -> Vec<TickRecord> {
+    frames
+        .iter()
+        .map(|f| ehas_hil::record::v1::to_v1(f).expect("one actuator"))
+        .collect()
 }
 
 /// Everything of a frame except its timings (wall-clock and CPU times, publish time).
@@ -101,7 +111,7 @@ fn record_then_replay() {
     let rig = TestRig::new("replay");
     let rec = record_live(&rig);
     let mut opened = Recording::open(&rec).expect("open");
-    let live = opened.read_all().expect("frames");
+    let live = v1_records(opened.read_all().expect("frames"));
     assert!(live.len() > 2500, "{} frames", live.len());
     let trailer = opened
         .status()
@@ -263,6 +273,14 @@ fn synthetic(
         cfg.to_toml(),
         faults_toml,
         "synthetic".into(),
+        vec![ehas_hil::record::RecordedActuator {
+            name: cfg.params.name.clone(),
+            valve_kind: 1,
+            hydraulics_kind: 1,
+            mechanics_kind: 1,
+            mode: 1,
+            feedback_recorded: true,
+        }],
     );
     header(&mut h);
     let mut engine = Engine::with_faults(&cfg, PlantMode::Simplified, &sched);
@@ -279,7 +297,7 @@ fn synthetic(
     let mut w = Recorder::create(path, &h).expect("create");
     for k in 0..ticks {
         for t in order(k) {
-            w.write(&frames[t as usize]);
+            w.write_frame(&ehas_hil::record::v1::from_v1(&frames[t as usize]));
         }
     }
     w.finish().expect("finish");
@@ -298,7 +316,11 @@ fn inspect_exits_non_zero_on_a_corrupt_file() {
     synthetic(&rec, 50, &in_order, &|_| {});
     let bytes = std::fs::read(&rec).expect("read");
     // the length field of the last tick frame (before the 36-byte trailer), one bit flipped
-    let last = bytes.len() - 36 - ehas_hil::record::TICK_FRAME_BYTES;
+    let frame_bytes = Recording::open(&rec)
+        .expect("open")
+        .header()
+        .tick_frame_bytes();
+    let last = bytes.len() - 36 - frame_bytes;
     let mut bad = bytes.clone();
     bad[last + 1] ^= 0x02;
     let bad_p = rig.dir.join("bad.ehr");
@@ -830,7 +852,7 @@ fn fault_changes_are_recorded_right_when_most_records_are_dropped() {
     while let Some(f) = r.next_tick() {
         let f = f.expect("frame");
         changes.extend(r.take_fault_changes());
-        masks.push((f.feedback.tick, f.feedback.fault_mask));
+        masks.push((f.plant.feedback.tick, f.actuators[0].feedback.fault_mask));
     }
     changes.extend(r.take_fault_changes());
     let dropped = r.status().trailer.expect("trailer").dropped_upstream;

@@ -229,14 +229,14 @@ fn soak_counts_a_real_watchdog_trip_and_none_after_the_controller_ends() {
     let (mut trips, mut last_trip, mut last_cmd, mut stale) = (0u64, None, None, false);
     for f in recording.frames() {
         let f = f.expect("frame");
-        let now_stale = f.feedback.status & FB_STALE_COMMAND != 0;
+        let now_stale = f.plant.feedback.status & FB_STALE_COMMAND != 0;
         if now_stale && !stale {
             trips += 1;
-            last_trip = Some(f.feedback.tick);
+            last_trip = Some(f.plant.feedback.tick);
         }
         stale = now_stale;
-        if f.rx == RxKind::Applied {
-            last_cmd = Some(f.feedback.tick);
+        if f.plant.rx == RxKind::Applied {
+            last_cmd = Some(f.plant.feedback.tick);
         }
     }
     let plant_trips = r["plant"]["watchdog_trips"].as_u64().expect("trips");

@@ -1,10 +1,11 @@
-//! `ehas-hil inspect`: the summary of a recording (text or JSON), optionally every frame as
-//! CSV; exit 1 on a damaged file.
+//! `ehas-hil inspect`: the summary of a recording (text or JSON; the plant and every actuator,
+//! or one with `--actuator`), optionally every frame as CSV (one row per tick and actuator, or
+//! of the one actuator); exit 1 on a damaged file.
 
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 
-use anyhow::Result;
+use anyhow::{bail, Result};
 use clap::Args;
 
 use ehas_hil::record::Recording;
@@ -25,6 +26,9 @@ pub struct InspectArgs {
     /// Overwrite an existing `--csv` file.
     #[arg(long)]
     force: bool,
+    /// Only this actuator (by name): its part of the summary and its CSV rows.
+    #[arg(long, value_name = "NAME")]
+    actuator: Option<String>,
 }
 
 /// Runs `inspect`.
@@ -34,21 +38,41 @@ pub fn run(a: InspectArgs) -> Result<i32> {
         json,
         csv,
         force,
+        actuator,
     } = a;
     if let Some(out) = &csv {
         check_output(out, &file, force)?;
     }
     let mut rec = Recording::open(&file)?;
-    let summary = rec.summary();
+    let only = match &actuator {
+        None => None,
+        Some(name) => match rec.header().actuator_index(name) {
+            Some(i) => Some(i),
+            None => bail!(
+                "{}: no actuator named {name:?} (the recording has {})",
+                file.display(),
+                rec.header()
+                    .actuators
+                    .iter()
+                    .map(|a| ehas_hil::record::printable(&a.name))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        },
+    };
+    let mut summary = rec.summary();
     if json {
+        if let Some(i) = only {
+            summary.actuators.retain(|a| a.index == i);
+        }
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
-        print!("{}", ehas_hil::record::summary_text(&summary));
+        print!("{}", ehas_hil::record::summary_text_for(&summary, only));
     }
     if let Some(out) = csv {
         let mut rec = Recording::open(&file)?;
         let mut w = BufWriter::new(create_output(&out, &file, force)?);
-        let n = ehas_hil::record::export_csv(&mut rec, &mut w)?;
+        let n = ehas_hil::record::export_csv(&mut rec, &mut w, only)?;
         w.flush()?;
         println!("csv: {n} rows -> {}", out.display());
     }

@@ -164,9 +164,8 @@ fn resimulate(a: &ReplayArgs, rec: &mut Recording) -> Result<i32> {
     };
     let mut csv_w = match &a.csv {
         Some(p) => {
-            let mut w = BufWriter::new(create_output(p, &a.file, a.force)?);
-            writeln!(w, "{}", ehas_hil::record::CSV_COLUMNS.join(","))?;
-            Some(w)
+            let w = BufWriter::new(create_output(p, &a.file, a.force)?);
+            Some(ehas_hil::record::CsvExport::new(w, rec.header(), None)?)
         }
         None => None,
     };
@@ -195,11 +194,12 @@ fn resimulate(a: &ReplayArgs, rec: &mut Recording) -> Result<i32> {
                 }));
             }
         }
+        let f = ehas_hil::record::v1::from_v1(r);
         if let Some(n) = new_rec.as_mut() {
-            n.write(r);
+            n.write_frame(&f);
         }
         if let Some(w) = csv_w.as_mut() {
-            if let Err(e) = ehas_hil::record::write_csv_row(w, r) {
+            if let Err(e) = w.write_frame(&f) {
                 csv_err.get_or_insert(e);
             }
         }
@@ -207,8 +207,8 @@ fn resimulate(a: &ReplayArgs, rec: &mut Recording) -> Result<i32> {
     if let Some(e) = csv_err {
         return Err(e.into());
     }
-    if let Some(mut w) = csv_w {
-        w.flush()?;
+    if let Some(w) = csv_w {
+        w.finish()?;
     }
     if let Some(n) = new_rec {
         n.finish()?;
@@ -252,6 +252,7 @@ fn resim_recorder(
         cfg.to_toml(),
         faults_toml,
         format!("re-simulation of {}", a.file.display()),
+        h.actuators.clone(),
     );
     Ok(Recorder::create(path, &header)?)
 }

@@ -36,7 +36,9 @@ impl server::RunSink for RecorderSink {
     }
     fn record(&mut self, r: &TickRecord) {
         if let Some(rec) = self.rec.as_mut() {
-            rec.record(r);
+            // until the server hands over PlantTick + ActuatorTicks (helper C's switch)
+            let f = ehas_hil::record::v1::from_v1(r);
+            rec.record(&f.plant, &f.actuators);
         }
     }
     fn fault_change(&mut self, at_tick: u64, faults_toml: &str) {
@@ -111,6 +113,22 @@ pub fn run(a: RunArgs) -> Result<i32> {
                     schedule.to_toml()
                 },
                 std::env::args().collect::<Vec<_>>().join(" "),
+                // until the engine describes its actuators (helper C's switch): the one
+                // actuator of a parameter set, as a format-1 header names it
+                ehas_hil::record::v1::RecordingHeaderV1 {
+                    ehas_hil_version: String::new(),
+                    plant_mode: model.as_str().into(),
+                    tick_ns: 0,
+                    start_monotonic_ns: 0,
+                    start_unix_s: 0.0,
+                    config_toml: cfg.to_toml(),
+                    config_hash: 0,
+                    faults_toml: String::new(),
+                    faults_hash: 0,
+                    notes: String::new(),
+                }
+                .into_v2()
+                .actuators,
             );
             if path.exists()
                 && !path

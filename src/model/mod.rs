@@ -9,6 +9,7 @@ pub mod reference;
 pub mod servovalve;
 pub mod simplified;
 pub mod validity;
+pub mod version;
 
 pub use params::{FrictionCompensation, Integrator, Params, PumpCurve};
 pub use reference::ReferenceModel;

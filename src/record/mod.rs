@@ -1,35 +1,41 @@
-//! Recordings of runs: the file format, the writer (non-real-time drain thread), the reader,
-//! the `inspect` summary and the CSV export. The byte layout is documented in
-//! docs/recording.md "Recording".
+//! Recordings of runs: the file format (2, and 1 read only), the writer (non-real-time drain
+//! thread), the reader, the `inspect` summary and the CSV export. The byte layout is
+//! documented in docs/recording.md "Recording".
 //!
 //! A file is a header followed by frames:
 //!
 //! ```text
 //! magic "EHASREC\0" | u32 format version | u32 len | u32 crc32 | bincode(RecordingHeader)
-//! frame:  u32 payload_len | u32 crc32(payload) | bincode(FrameBody)      (repeated)
+//! frame:  u32 payload_len | u32 crc32(payload) | payload                 (repeated)
+//! tick payload (format 2): u32 0 | PlantTick | per actuator: rx, command entry, applied
+//!                          inputs, feedback entry (only for actuators whose feedback is recorded)
 //! ```
 //!
 //! Integers are little-endian; bincode 2.0.1 uses the standard configuration with fixed-width
-//! integers ([`encoding`]), so every tick frame has the same size ([`TICK_FRAME_BYTES`]).
-//! The file is append-only and every prefix of a valid file is readable: a reader stops at the
-//! last complete frame and says how many bytes it ignored.
+//! integers ([`encoding`]), so every tick frame of a file has the same size
+//! ([`RecordingHeader::tick_frame_bytes`]). The file is append-only and every prefix of a valid
+//! file is readable: a reader stops at the last complete frame and says how many bytes it
+//! ignored. Every reader sees [`TickFrame`]s, whatever the format ([`v1`] converts format 1).
 
 mod checksum;
 mod format;
 mod reader;
 mod summary;
 mod threaded;
+pub mod v1;
 mod writer;
 
 pub use checksum::{crc32, fnv1a64};
 pub use format::{
-    encoding, FrameBody, RecordingHeader, Trailer, FORMAT_VERSION, FRAME_PREFIX_BYTES,
-    HEADER_PREFIX_BYTES, MAGIC, MAX_FRAME_LEN, MAX_HEADER_LEN, TICK_FRAME_BYTES,
+    encoding, tick_payload_bytes, RecordedActuator, RecordingHeader, TickFrame, Trailer,
+    ACTUATOR_TICK_BYTES, FEEDBACK_ENTRY_BYTES, FORMAT_VERSION, FORMAT_VERSIONS_READ,
+    FRAME_PREFIX_BYTES, HEADER_PREFIX_BYTES, MAGIC, MAX_FRAME_LEN, MAX_HEADER_LEN,
+    PLANT_TICK_BYTES,
 };
 pub use reader::{CorruptFrame, Frames, ReadStatus, Recording};
 pub use summary::{
-    export_csv, printable, summary_text, write_csv_row, FaultChangeInfo, OutOfOrder,
-    RecordingSummary, CSV_COLUMNS,
+    csv_header, export_csv, printable, summary_text, summary_text_for, ActuatorSummary, CsvColumn,
+    CsvExport, CsvRow, FaultChangeInfo, OutOfOrder, RecordingSummary, CSV_COLUMNS,
 };
 pub use threaded::{RecorderThread, RecordingOutcome, DEFAULT_QUEUE_RECORDS};
 pub use writer::{Recorder, RecorderStats};
@@ -64,13 +70,14 @@ pub enum RecordError {
     },
     /// The format version is not one this build reads.
     #[error(
-        "unsupported recording format version {found}: ehas-hil {} reads version {supported} only",
+        "unsupported recording format version {found}: ehas-hil {} reads versions 1 to {supported}",
         env!("CARGO_PKG_VERSION")
     )]
     UnsupportedVersion {
         /// The version in the file.
         found: u32,
-        /// The version this build reads ([`FORMAT_VERSION`]).
+        /// The newest version this build reads ([`FORMAT_VERSION`]; it reads
+        /// [`FORMAT_VERSIONS_READ`]).
         supported: u32,
     },
     /// The file ends inside the header.

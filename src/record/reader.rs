@@ -6,12 +6,13 @@ use std::path::Path;
 
 use super::checksum::crc32;
 use super::format::{
-    decoding, FrameBody, RecordingHeader, Trailer, FAULT_CHANGE_FIXED_BYTES, FORMAT_VERSION,
-    FRAME_PREFIX_BYTES, HEADER_PREFIX_BYTES, MAGIC, MAX_FRAME_LEN, MAX_HEADER_LEN,
-    TICK_PAYLOAD_BYTES, TRAILER_PAYLOAD_BYTES,
+    decode_tick, decoding, tick_payload_bytes, MetaFrame, RecordingHeader, TickFrame, Trailer,
+    FAULT_CHANGE_FIXED_BYTES, FORMAT_VERSION, FORMAT_VERSIONS_READ, FRAME_PREFIX_BYTES,
+    HEADER_PREFIX_BYTES, MAGIC, MAX_FRAME_LEN, MAX_HEADER_LEN, TRAILER_PAYLOAD_BYTES,
 };
+use super::v1::{self, FrameBodyV1, RecordingHeaderV1, TICK_PAYLOAD_BYTES_V1};
 use super::RecordError;
-use crate::telemetry::tick::TickRecord;
+use crate::wire::frame::MAX_ACTUATORS;
 
 /// Where and why reading stopped early on a damaged frame.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
@@ -48,9 +49,13 @@ pub struct ReadStatus {
     pub done: bool,
 }
 
-/// An open recording: the header, then frames on demand.
+/// An open recording of any format this build reads: the header (format 1 converted to the
+/// format-2 shape), then frames on demand, each a [`TickFrame`].
 pub struct Recording {
     header: RecordingHeader,
+    format_version: u32,
+    /// The only legal payload length of a tick frame of this file.
+    tick_payload: usize,
     src: Box<dyn Read + Send>,
     next_index: u64,
     status: ReadStatus,
@@ -83,10 +88,10 @@ fn escape(bytes: &[u8]) -> String {
 /// frames have one fixed length each, a fault change `FAULT_CHANGE_FIXED_BYTES` plus its text.
 /// `head` is the part of the payload that is there. `Some(reason)` when the declared length
 /// cannot be right (a damaged length field, not a cut).
-fn illegal_partial(len: usize, head: &[u8]) -> Option<String> {
+fn illegal_partial(len: usize, head: &[u8], tick_payload: usize) -> Option<String> {
     if head.len() < 4 {
         // the kind is not known yet: any length some kind can have
-        return (len != TICK_PAYLOAD_BYTES
+        return (len != tick_payload
             && len != TRAILER_PAYLOAD_BYTES
             && len < FAULT_CHANGE_FIXED_BYTES)
             .then(|| format!("declared payload length {len} is not the length of any frame kind"));
@@ -99,7 +104,7 @@ fn illegal_partial(len: usize, head: &[u8]) -> Option<String> {
         })
     };
     match u32_at(head, 0) {
-        0 => fixed("tick", TICK_PAYLOAD_BYTES),
+        0 => fixed("tick", tick_payload),
         1 => fixed("trailer", TRAILER_PAYLOAD_BYTES),
         2 if len < FAULT_CHANGE_FIXED_BYTES => Some(format!(
             "declared payload length {len} for a fault change frame, which needs at least {FAULT_CHANGE_FIXED_BYTES} bytes"
@@ -207,14 +212,12 @@ impl Recording {
                 }
             });
         }
-        if n >= 12 {
-            let version = u32_at(&pre, 8);
-            if version != FORMAT_VERSION {
-                return Err(RecordError::UnsupportedVersion {
-                    found: version,
-                    supported: FORMAT_VERSION,
-                });
-            }
+        let version = if n >= 12 { u32_at(&pre, 8) } else { 0 };
+        if n >= 12 && !FORMAT_VERSIONS_READ.contains(&version) {
+            return Err(RecordError::UnsupportedVersion {
+                found: version,
+                supported: FORMAT_VERSION,
+            });
         }
         if n < HEADER_PREFIX_BYTES {
             return Err(RecordError::TruncatedHeader {
@@ -248,22 +251,19 @@ impl Recording {
                 reason: format!("checksum mismatch (stored {crc:#010x}, computed {actual:#010x})"),
             });
         }
-        let header: RecordingHeader =
-            match bincode::decode_from_slice(&block, decoding::<MAX_HEADER_LEN>()) {
-                Ok((h, used)) if used == len => h,
-                Ok((_, used)) => {
-                    return Err(RecordError::CorruptHeader {
-                        reason: format!("{} unused bytes at the end of the block", len - used),
-                    })
-                }
-                Err(e) => {
-                    return Err(RecordError::CorruptHeader {
-                        reason: format!("undecodable: {e}"),
-                    })
-                }
-            };
+        let header = match decode_header(version, &block, len) {
+            Ok(h) => h,
+            Err(reason) => return Err(RecordError::CorruptHeader { reason }),
+        };
+        let tick_payload = if version == 1 {
+            TICK_PAYLOAD_BYTES_V1
+        } else {
+            tick_payload_bytes(header.actuators.len(), header.recorded_count())
+        };
         Ok(Recording {
             header,
+            format_version: version,
+            tick_payload,
             src,
             next_index: 0,
             status: ReadStatus {
@@ -274,9 +274,14 @@ impl Recording {
         })
     }
 
-    /// The header.
+    /// The header (of a format-1 file: converted, see [`super::v1`]).
     pub fn header(&self) -> &RecordingHeader {
         &self.header
+    }
+
+    /// The format version of the file (1 or 2).
+    pub fn format_version(&self) -> u32 {
+        self.format_version
     }
 
     /// How far reading got (final once [`Recording::frames`] has ended).
@@ -291,8 +296,14 @@ impl Recording {
     }
 
     /// The next tick frame (`None` at the end); fault changes before it are collected.
-    pub fn next_tick(&mut self) -> Option<Result<TickRecord, RecordError>> {
-        self.next_frame()
+    pub fn next_tick(&mut self) -> Option<Result<TickFrame, RecordError>> {
+        let mut f = TickFrame::default();
+        self.next_frame(&mut f).map(|r| r.map(|()| f))
+    }
+
+    /// The next tick frame into `frame` (its buffers reused): `None` at the end.
+    pub fn next_tick_into(&mut self, frame: &mut TickFrame) -> Option<Result<(), RecordError>> {
+        self.next_frame(frame)
     }
 
     /// The tick frames from where reading is. Ends at the end of the file, silently at a cut
@@ -302,7 +313,7 @@ impl Recording {
     }
 
     /// All remaining tick frames; an error if a frame is corrupt or the source fails.
-    pub fn read_all(&mut self) -> Result<Vec<TickRecord>, RecordError> {
+    pub fn read_all(&mut self) -> Result<Vec<TickFrame>, RecordError> {
         self.frames().collect()
     }
 
@@ -329,7 +340,7 @@ impl Recording {
         err
     }
 
-    fn next_frame(&mut self) -> Option<Result<TickRecord, RecordError>> {
+    fn next_frame(&mut self, frame: &mut TickFrame) -> Option<Result<(), RecordError>> {
         loop {
             if self.status.done {
                 return None;
@@ -362,7 +373,7 @@ impl Recording {
             };
             if got < len {
                 // a cut, unless the length field cannot be right: then it is the damage
-                if let Some(reason) = illegal_partial(len, &self.buf[..got]) {
+                if let Some(reason) = illegal_partial(len, &self.buf[..got], self.tick_payload) {
                     let reason = format!("{reason}; the file ends {got} bytes into the payload");
                     return Some(Err(self.corrupt((n + got) as u64, reason)));
                 }
@@ -378,35 +389,75 @@ impl Recording {
                     format!("checksum mismatch (stored {crc:#010x}, computed {actual:#010x})");
                 return Some(Err(self.corrupt(frame_bytes, reason)));
             }
-            let decoded =
-                bincode::decode_from_slice::<FrameBody, _>(&self.buf, decoding::<MAX_FRAME_LEN>());
-            let body = match decoded {
-                Ok((b, used)) if used == len => b,
-                Ok((_, used)) => {
-                    let reason = format!("{} unused payload bytes", len - used);
-                    return Some(Err(self.corrupt(frame_bytes, reason)));
-                }
-                Err(e) => {
-                    let reason = format!("undecodable payload: {e}");
-                    return Some(Err(self.corrupt(frame_bytes, reason)));
-                }
+            let body = match self.decode_body(len, frame) {
+                Ok(b) => b,
+                Err(reason) => return Some(Err(self.corrupt(frame_bytes, reason))),
             };
             self.next_index += 1;
             self.status.bytes_read += frame_bytes;
             match body {
-                FrameBody::Tick(r) => {
+                Body::Tick => {
                     self.status.frames += 1;
-                    return Some(Ok(r));
+                    return Some(Ok(()));
                 }
-                FrameBody::End(t) => self.status.trailer = Some(t),
-                FrameBody::FaultChange {
-                    at_tick,
-                    faults_toml,
-                } => {
+                Body::End(t) => self.status.trailer = Some(t),
+                Body::FaultChange(at_tick, faults_toml) => {
                     self.status.fault_changes.push((at_tick, faults_toml));
                     self.status.fault_changes_seen += 1;
                 }
             }
+        }
+    }
+
+    /// Decodes the payload in `self.buf` (`len` bytes, checksum good); a tick into `frame`.
+    fn decode_body(&self, len: usize, frame: &mut TickFrame) -> Result<Body, String> {
+        let b = &self.buf[..len];
+        if self.format_version == 1 {
+            return match bincode::decode_from_slice::<FrameBodyV1, _>(
+                b,
+                decoding::<MAX_FRAME_LEN>(),
+            ) {
+                Ok((_, used)) if used != len => Err(format!("{} unused payload bytes", len - used)),
+                Ok((FrameBodyV1::Tick(r), _)) => {
+                    *frame = v1::from_v1(&r);
+                    Ok(Body::Tick)
+                }
+                Ok((FrameBodyV1::End(t), _)) => Ok(Body::End(t)),
+                Ok((
+                    FrameBodyV1::FaultChange {
+                        at_tick,
+                        faults_toml,
+                    },
+                    _,
+                )) => Ok(Body::FaultChange(at_tick, faults_toml)),
+                Err(e) => Err(format!("undecodable payload: {e}")),
+            };
+        }
+        if len >= 4 && u32_at(b, 0) == 0 {
+            if len != self.tick_payload {
+                return Err(format!(
+                    "a tick frame of {len} payload bytes; this recording's are {} ({} actuators, {} with feedback)",
+                    self.tick_payload,
+                    self.header.actuators.len(),
+                    self.header.recorded_count()
+                ));
+            }
+            return decode_tick(b, &self.header, frame)
+                .map(|()| Body::Tick)
+                .map_err(|e| format!("undecodable payload: {e}"));
+        }
+        match bincode::decode_from_slice::<MetaFrame, _>(b, decoding::<MAX_FRAME_LEN>()) {
+            Ok((_, used)) if used != len => Err(format!("{} unused payload bytes", len - used)),
+            Ok((MetaFrame::End(t), _)) => Ok(Body::End(t)),
+            Ok((
+                MetaFrame::FaultChange {
+                    at_tick,
+                    faults_toml,
+                },
+                _,
+            )) => Ok(Body::FaultChange(at_tick, faults_toml)),
+            Ok((MetaFrame::Tick, _)) => Err("an empty tick frame".to_string()),
+            Err(e) => Err(format!("undecodable payload: {e}")),
         }
     }
 
@@ -437,9 +488,46 @@ pub struct Frames<'a> {
 }
 
 impl Iterator for Frames<'_> {
-    type Item = Result<TickRecord, RecordError>;
+    type Item = Result<TickFrame, RecordError>;
 
     fn next(&mut self) -> Option<Self::Item> {
-        self.rec.next_frame()
+        self.rec.next_tick()
     }
+}
+
+/// A decoded frame (a tick's content goes to the caller's [`TickFrame`]).
+enum Body {
+    Tick,
+    End(Trailer),
+    FaultChange(u64, String),
+}
+
+/// Decodes a header block of format `version` (`len` bytes, checksum good), format 1
+/// converted to the format-2 shape.
+fn decode_header(version: u32, block: &[u8], len: usize) -> Result<RecordingHeader, String> {
+    let unused = |used: usize| format!("{} unused bytes at the end of the block", len - used);
+    let header = if version == 1 {
+        match bincode::decode_from_slice::<RecordingHeaderV1, _>(
+            block,
+            decoding::<MAX_HEADER_LEN>(),
+        ) {
+            Ok((h, used)) if used == len => h.into_v2(),
+            Ok((_, used)) => return Err(unused(used)),
+            Err(e) => return Err(format!("undecodable: {e}")),
+        }
+    } else {
+        match bincode::decode_from_slice::<RecordingHeader, _>(block, decoding::<MAX_HEADER_LEN>())
+        {
+            Ok((h, used)) if used == len => h,
+            Ok((_, used)) => return Err(unused(used)),
+            Err(e) => return Err(format!("undecodable: {e}")),
+        }
+    };
+    if header.actuators.is_empty() || header.actuators.len() > MAX_ACTUATORS {
+        return Err(format!(
+            "{} actuators named (1 to {MAX_ACTUATORS} expected)",
+            header.actuators.len()
+        ));
+    }
+    Ok(header)
 }

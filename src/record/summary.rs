@@ -1,12 +1,14 @@
-//! `inspect`: the summary of a recording, as text or JSON, and the CSV export.
+//! `inspect`: the summary of a recording (the plant and every actuator), as text or JSON, and
+//! the CSV export (one row per tick and actuator, with the `csv` crate; columns from one list,
+//! [`CSV_COLUMNS`]).
 
 use std::fmt::Write as _;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 
-use super::format::{Trailer, FORMAT_VERSION};
+use super::format::{RecordedActuator, RecordingHeader, TickFrame, Trailer};
 use super::reader::{CorruptFrame, Recording};
 use super::RecordError;
-use crate::telemetry::tick::{MissCause, RxKind, TickRecord};
+use crate::telemetry::tick::{ActuatorTick, MissCause, PlantTick, RxKind};
 use crate::wire::FB_STALE_COMMAND;
 
 /// One fault schedule change recorded while running (a `FaultChange` frame).
@@ -37,6 +39,32 @@ pub struct OutOfOrder {
     pub after_tick: u64,
 }
 
+/// One actuator of a recording: what the header says of it and what its frames hold.
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize)]
+pub struct ActuatorSummary {
+    /// Index in the plant (the entry index of every frame).
+    pub index: usize,
+    /// Name, kinds, mode and whether its feedback is recorded, from the header.
+    #[serde(flatten)]
+    pub described: RecordedActuator,
+    /// Ticks whose command entry for this actuator was applied.
+    pub commands_applied: u64,
+    /// Ticks whose command entry for this actuator was rejected.
+    pub commands_rejected: u64,
+    /// Ticks whose feedback has `FB_STALE_COMMAND` (watchdog; feedback recorded only).
+    pub watchdog_stale_ticks: u64,
+    /// Union of every `fault_mask` of this actuator (feedback recorded only).
+    pub fault_mask_union: u64,
+    /// The bits of `fault_mask_union`.
+    pub fault_bits: Vec<u32>,
+    /// Their fault kind names.
+    pub fault_names: Vec<String>,
+    /// Ticks with any fault active on this actuator.
+    pub fault_ticks: u64,
+    /// Smallest and largest position, m (feedback recorded only; `None` before any frame).
+    pub position_range_m: Option<(f64, f64)>,
+}
+
 /// What a recording holds (the `inspect` report). Serializes to JSON.
 #[derive(Debug, Clone, PartialEq, Default, serde::Serialize)]
 pub struct RecordingSummary {
@@ -44,6 +72,10 @@ pub struct RecordingSummary {
     pub format_version: u32,
     /// ehas-hil version that wrote it.
     pub ehas_hil_version: String,
+    /// Model version that made it (0: not recorded, format 1).
+    pub model_version: u32,
+    /// Every actuator, in the plant's order.
+    pub actuators: Vec<ActuatorSummary>,
     /// Plant mode.
     pub plant_mode: String,
     /// Tick period, ns.
@@ -97,19 +129,19 @@ pub struct RecordingSummary {
     pub max_wake_late_us: f64,
     /// Largest tick compute time (wake-up to end), us.
     pub max_compute_us: f64,
-    /// Ticks with a new valid command applied.
+    /// Ticks with a new command sample, every entry applied.
     pub commands_applied: u64,
-    /// Ticks with a rejected command.
+    /// Ticks with a rejected command sample or entry.
     pub commands_rejected: u64,
-    /// Ticks whose feedback has `FB_STALE_COMMAND` (watchdog).
+    /// Ticks whose plant status has `FB_STALE_COMMAND` (the watchdog of any actuator).
     pub watchdog_stale_ticks: u64,
-    /// Union of every `fault_mask` seen.
+    /// Union of every recorded actuator's `fault_mask`.
     pub fault_mask_union: u64,
     /// The bits of `fault_mask_union`.
     pub fault_bits: Vec<u32>,
     /// Their fault kind names (`faults::fault_kind_name`).
     pub fault_names: Vec<String>,
-    /// Ticks with any fault active.
+    /// Ticks with any fault active on a recorded actuator.
     pub fault_ticks: u64,
     /// The file ends inside a frame.
     pub truncated: bool,
@@ -182,14 +214,55 @@ fn fault_change_info(at_tick: u64, toml: &str, tick_s: f64) -> FaultChangeInfo {
     info
 }
 
+fn fault_bits(mask: u64) -> (Vec<u32>, Vec<String>) {
+    (
+        (0..64).filter(|b| mask >> b & 1 == 1).collect(),
+        crate::faults::fault_mask_names(mask)
+            .map(str::to_string)
+            .collect(),
+    )
+}
+
+impl ActuatorSummary {
+    fn add(&mut self, a: &ActuatorTick) {
+        match a.rx {
+            RxKind::None => {}
+            RxKind::Applied => self.commands_applied += 1,
+            RxKind::Rejected => self.commands_rejected += 1,
+        }
+        if !self.described.feedback_recorded {
+            return;
+        }
+        let f = &a.feedback;
+        self.watchdog_stale_ticks += (f.status & FB_STALE_COMMAND != 0) as u64;
+        self.fault_mask_union |= f.fault_mask;
+        self.fault_ticks += (f.fault_mask != 0) as u64;
+        let (lo, hi) = self
+            .position_range_m
+            .unwrap_or((f.position_m, f.position_m));
+        self.position_range_m = Some((lo.min(f.position_m), hi.max(f.position_m)));
+    }
+}
+
 impl Recording {
     /// Reads the remaining frames and summarizes the recording. A damaged or cut file gives a
     /// summary of its good part, with the reason in `corrupt`, `truncated` or `io_error`.
     pub fn summary(&mut self) -> RecordingSummary {
         let h = self.header().clone();
         let mut s = RecordingSummary {
-            format_version: FORMAT_VERSION,
+            format_version: self.format_version(),
             ehas_hil_version: h.ehas_hil_version.clone(),
+            model_version: h.model_version,
+            actuators: h
+                .actuators
+                .iter()
+                .enumerate()
+                .map(|(index, a)| ActuatorSummary {
+                    index,
+                    described: a.clone(),
+                    ..ActuatorSummary::default()
+                })
+                .collect(),
             plant_mode: h.plant_mode.clone(),
             tick_ns: h.tick_ns,
             start_unix_s: h.start_unix_s,
@@ -206,18 +279,20 @@ impl Recording {
         let mut last_end = 0u64;
         let mut prev_phases = [0u32; 3];
         let tick_s = h.tick_ns as f64 * 1e-9;
-        while let Some(r) = self.next_tick() {
+        let mut f = TickFrame::default();
+        while let Some(res) = self.next_tick_into(&mut f) {
             for (at, toml) in self.take_fault_changes() {
                 s.fault_changes.push(fault_change_info(at, &toml, tick_s));
             }
-            let r = match r {
-                Ok(r) => r,
+            match res {
+                Ok(()) => {}
                 Err(RecordError::CorruptFrame { .. }) => break,
                 Err(e) => {
                     s.io_error = Some(e.to_string());
                     break;
                 }
-            };
+            }
+            let r = &f.plant;
             let tick = r.feedback.tick;
             if let Some(prev) = s.last_tick {
                 if tick <= prev {
@@ -252,7 +327,7 @@ impl Recording {
                 }
             }
             prev_phases = [r.receive_ns, r.step_ns, r.publish_ns];
-            s.max_wake_late_us = s.max_wake_late_us.max(wake_late_us(&r));
+            s.max_wake_late_us = s.max_wake_late_us.max(wake_late_us(r));
             s.max_compute_us = s
                 .max_compute_us
                 .max(r.end_ns.saturating_sub(r.wake_ns) as f64 / 1e3);
@@ -262,8 +337,15 @@ impl Recording {
                 RxKind::Rejected => s.commands_rejected += 1,
             }
             s.watchdog_stale_ticks += (r.feedback.status & FB_STALE_COMMAND != 0) as u64;
-            s.fault_mask_union |= r.feedback.fault_mask;
-            s.fault_ticks += (r.feedback.fault_mask != 0) as u64;
+            let mut mask = 0;
+            for (a, sum) in f.actuators.iter().zip(s.actuators.iter_mut()) {
+                sum.add(a);
+                if sum.described.feedback_recorded {
+                    mask |= a.feedback.fault_mask;
+                }
+            }
+            s.fault_mask_union |= mask;
+            s.fault_ticks += (mask != 0) as u64;
         }
         // changes after the last tick frame (its record was lost, or the file ends there)
         for (at, toml) in self.take_fault_changes() {
@@ -275,12 +357,10 @@ impl Recording {
         if let Some(d) = first_deadline {
             s.wall_s = last_end.saturating_sub(d) as f64 / 1e9;
         }
-        s.fault_bits = (0..64)
-            .filter(|b| s.fault_mask_union >> b & 1 == 1)
-            .collect();
-        s.fault_names = crate::faults::fault_mask_names(s.fault_mask_union)
-            .map(str::to_string)
-            .collect();
+        (s.fault_bits, s.fault_names) = fault_bits(s.fault_mask_union);
+        for a in &mut s.actuators {
+            (a.fault_bits, a.fault_names) = fault_bits(a.fault_mask_union);
+        }
         let st = self.status();
         s.truncated = st.truncated;
         s.bytes_read = st.bytes_read;
@@ -292,21 +372,97 @@ impl Recording {
     }
 }
 
-fn wake_late_us(r: &TickRecord) -> f64 {
+fn wake_late_us(r: &PlantTick) -> f64 {
     (r.wake_ns as i128 - r.deadline_ns as i128) as f64 / 1e3
 }
 
-/// The summary for people (the `inspect` output).
-pub fn summary_text(s: &RecordingSummary) -> String {
-    let mut o = String::new();
-    let ok = |b: bool| if b { "ok" } else { "MISMATCH" };
+fn bits_text(bits: &[u32], names: &[String]) -> String {
+    bits.iter()
+        .zip(names)
+        .map(|(b, n)| format!("{b} {n}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// One actuator's line of the summary.
+fn actuator_text(o: &mut String, a: &ActuatorSummary) {
+    let d = &a.described;
     let _ = writeln!(
         o,
-        "recording format v{}, written by ehas-hil {}, plant mode {}, tick {} ns",
+        "actuator {} {}: {} valve, {} hydraulics, {} mechanics, mode {}; feedback {}",
+        a.index,
+        printable(&d.name),
+        printable(&d.valve_kind_name()),
+        printable(&d.hydraulics_kind_name()),
+        printable(&d.mechanics_kind_name()),
+        printable(&d.mode_name()),
+        if d.feedback_recorded {
+            "recorded"
+        } else {
+            "not recorded"
+        }
+    );
+    let _ = writeln!(
+        o,
+        "  commands     {} applied, {} rejected{}",
+        a.commands_applied,
+        a.commands_rejected,
+        if d.feedback_recorded {
+            format!("; watchdog stale in {} ticks", a.watchdog_stale_ticks)
+        } else {
+            String::new()
+        }
+    );
+    if d.feedback_recorded {
+        let _ = writeln!(
+            o,
+            "  faults       mask union {:#x} [{}], active in {} ticks",
+            a.fault_mask_union,
+            bits_text(&a.fault_bits, &a.fault_names),
+            a.fault_ticks
+        );
+        if let Some((lo, hi)) = a.position_range_m {
+            let _ = writeln!(o, "  position     {:.3} to {:.3} mm", lo * 1e3, hi * 1e3);
+        }
+    }
+}
+
+/// The summary for people (the `inspect` output), every actuator listed.
+pub fn summary_text(s: &RecordingSummary) -> String {
+    summary_text_for(s, None)
+}
+
+/// The summary for people; with `only`, of the plant and that actuator (`inspect --actuator`).
+pub fn summary_text_for(s: &RecordingSummary, only: Option<usize>) -> String {
+    let mut o = String::new();
+    let ok = |b: bool| if b { "ok" } else { "MISMATCH" };
+    let model = match s.model_version {
+        0 => "model version not recorded".to_string(),
+        v => format!("model version {v}"),
+    };
+    let _ = writeln!(
+        o,
+        "recording format v{}, written by ehas-hil {}, {model}, plant mode {}, tick {} ns",
         s.format_version,
         printable(&s.ehas_hil_version),
         printable(&s.plant_mode),
         s.tick_ns
+    );
+    let recorded = s
+        .actuators
+        .iter()
+        .filter(|a| a.described.feedback_recorded)
+        .count();
+    let _ = writeln!(
+        o,
+        "actuators      {} ({} with feedback recorded): {}",
+        s.actuators.len(),
+        recorded,
+        s.actuators
+            .iter()
+            .map(|a| printable(&a.described.name))
+            .collect::<Vec<_>>()
+            .join(", ")
     );
     let _ = writeln!(o, "started        {:.3} (unix s)", s.start_unix_s);
     let _ = writeln!(
@@ -366,17 +522,11 @@ pub fn summary_text(s: &RecordingSummary) -> String {
         "commands       {} applied, {} rejected; watchdog stale in {} ticks",
         s.commands_applied, s.commands_rejected, s.watchdog_stale_ticks
     );
-    let bits: Vec<String> = s
-        .fault_bits
-        .iter()
-        .zip(&s.fault_names)
-        .map(|(b, n)| format!("{b} {n}"))
-        .collect();
     let _ = writeln!(
         o,
         "faults         mask union {:#x} [{}], active in {} ticks",
         s.fault_mask_union,
-        bits.join(", "),
+        bits_text(&s.fault_bits, &s.fault_names),
         s.fault_ticks
     );
     if s.fault_changes.is_empty() {
@@ -400,6 +550,11 @@ pub fn summary_text(s: &RecordingSummary) -> String {
             "fault change   at tick {}: {what} (hash {})",
             c.at_tick, c.faults_hash
         );
+    }
+    for a in &s.actuators {
+        if only.is_none_or(|i| i == a.index) {
+            actuator_text(&mut o, a);
+        }
     }
     let end = if let Some(c) = &s.corrupt {
         format!(
@@ -433,134 +588,233 @@ pub fn summary_text(s: &RecordingSummary) -> String {
     o
 }
 
-/// The CSV columns, units in the names.
-pub const CSV_COLUMNS: [&str; 37] = [
-    "t_s",
-    "tick",
-    "wake_late_us",
-    "compute_us",
-    "receive_us",
-    "step_us",
-    "publish_us",
-    "missed_before",
-    "miss_cause",
-    "published",
-    "rx",
-    "commands_drained",
-    "cmd_sequence",
-    "cmd_send_time_ns",
-    "cmd_flags",
-    "cmd_current_ma",
-    "cmd_load_n",
-    "cmd_supply_pa",
-    "cmd_return_pa",
-    "applied_current_ma",
-    "applied_load_n",
-    "applied_supply_pa",
-    "applied_return_pa",
-    "position_m",
-    "velocity_m_s",
-    "p_head_pa",
-    "p_rod_pa",
-    "supply_pa",
-    "return_pa",
-    "lagged_current_ma",
-    "fb_command_sequence",
-    "status",
-    "stale",
-    "fault_mask",
-    "commands_rejected_total",
-    "deadline_misses_total",
-    "deadline_ns",
+/// What one CSV row is made from: a tick's plant part and one actuator's part.
+pub struct CsvRow<'a> {
+    /// The plant's part.
+    pub plant: &'a PlantTick,
+    /// The actuator's part.
+    pub actuator: &'a ActuatorTick,
+    /// The actuator as the header names it.
+    pub described: &'a RecordedActuator,
+}
+
+/// One CSV column: its name (unit in the name) and how its cell is made. Feedback columns are
+/// empty for an actuator whose feedback is not recorded.
+pub struct CsvColumn {
+    /// Header name.
+    pub name: &'static str,
+    /// Whether the value comes from the actuator's feedback entry.
+    pub feedback: bool,
+    /// The cell.
+    pub cell: fn(&CsvRow<'_>) -> String,
+}
+
+/// f64 with `{:?}`: shortest exact round trip, exponent for very small or large values,
+/// `NaN` and `inf` spelled so.
+fn f(v: f64) -> String {
+    format!("{v:?}")
+}
+
+fn us(ns: u32) -> String {
+    f(ns as f64 / 1e3)
+}
+
+const fn col(name: &'static str, cell: fn(&CsvRow<'_>) -> String) -> CsvColumn {
+    CsvColumn {
+        name,
+        feedback: false,
+        cell,
+    }
+}
+
+const fn fb(name: &'static str, cell: fn(&CsvRow<'_>) -> String) -> CsvColumn {
+    CsvColumn {
+        name,
+        feedback: true,
+        cell,
+    }
+}
+
+/// The CSV columns, in order: one row per tick frame and actuator (docs/recording.md "CSV").
+pub const CSV_COLUMNS: &[CsvColumn] = &[
+    col("t_s", |r| f(r.plant.feedback.sim_time_ns as f64 / 1e9)),
+    col("tick", |r| r.plant.feedback.tick.to_string()),
+    col("actuator", |r| r.described.name.clone()),
+    col("wake_late_us", |r| f(wake_late_us(r.plant))),
+    col("compute_us", |r| {
+        f(r.plant.end_ns.saturating_sub(r.plant.wake_ns) as f64 / 1e3)
+    }),
+    col("receive_us", |r| us(r.plant.receive_ns)),
+    col("step_us", |r| us(r.plant.step_ns)),
+    col("publish_us", |r| us(r.plant.publish_ns)),
+    col("missed_before", |r| r.plant.missed_before.to_string()),
+    col("miss_cause", |r| {
+        match r.plant.miss_cause {
+            MissCause::None => "none",
+            MissCause::LateWakeup => "late_wakeup",
+            MissCause::ComputeOverrun => "compute_overrun",
+        }
+        .to_string()
+    }),
+    col("published", |r| (r.plant.published as u8).to_string()),
+    col("plant_rx", |r| rx_name(r.plant.rx)),
+    col("commands_drained", |r| r.plant.commands_drained.to_string()),
+    col("cmd_sequence", |r| r.plant.command.sequence.to_string()),
+    col("cmd_send_time_ns", |r| {
+        r.plant.command.send_time_ns.to_string()
+    }),
+    col("rx", |r| rx_name(r.actuator.rx)),
+    col("cmd_flags", |r| r.actuator.command.flags.to_string()),
+    col("cmd_valve_bits", |r| {
+        r.actuator.command.valve_bits.to_string()
+    }),
+    col("cmd_current_ma", |r| f(r.actuator.command.current_ma)),
+    col("cmd_load_n", |r| f(r.actuator.command.load_n)),
+    col("cmd_supply_pa", |r| f(r.actuator.command.supply_pa)),
+    col("cmd_return_pa", |r| f(r.actuator.command.return_pa)),
+    col("cmd_pwm_duty", |r| f(r.actuator.command.pwm_duty)),
+    col("cmd_pwm_hz", |r| f(r.actuator.command.pwm_hz)),
+    col("cmd_pwm_direction", |r| {
+        r.actuator.command.pwm_direction.to_string()
+    }),
+    col("applied_current_ma", |r| f(r.actuator.applied.current_ma)),
+    col("applied_load_n", |r| f(r.actuator.applied.load_n)),
+    col("applied_supply_pa", |r| f(r.actuator.applied.supply_pa)),
+    col("applied_return_pa", |r| f(r.actuator.applied.return_pa)),
+    fb("position_m", |r| f(r.actuator.feedback.position_m)),
+    fb("velocity_m_s", |r| f(r.actuator.feedback.velocity_m_s)),
+    fb("p_head_pa", |r| f(r.actuator.feedback.p_head_pa)),
+    fb("p_rod_pa", |r| f(r.actuator.feedback.p_rod_pa)),
+    fb("supply_pa", |r| f(r.actuator.feedback.supply_pa)),
+    fb("return_pa", |r| f(r.actuator.feedback.return_pa)),
+    fb("lagged_current_ma", |r| {
+        f(r.actuator.feedback.lagged_current_ma)
+    }),
+    fb("current_applied_ma", |r| {
+        f(r.actuator.feedback.current_applied_ma)
+    }),
+    fb("fb_load_n", |r| f(r.actuator.feedback.load_n)),
+    col("fb_command_sequence", |r| {
+        r.plant.feedback.command_sequence.to_string()
+    }),
+    col("plant_status", |r| r.plant.feedback.status.to_string()),
+    fb("status", |r| r.actuator.feedback.status.to_string()),
+    fb("stale", |r| {
+        ((r.actuator.feedback.status & FB_STALE_COMMAND != 0) as u8).to_string()
+    }),
+    fb("fault_mask", |r| r.actuator.feedback.fault_mask.to_string()),
+    fb("commands_rejected_total", |r| {
+        r.actuator.feedback.commands_rejected.to_string()
+    }),
+    col("deadline_misses_total", |r| {
+        r.plant.feedback.deadline_misses.to_string()
+    }),
+    col("deadline_ns", |r| r.plant.deadline_ns.to_string()),
 ];
 
-fn csv_row(o: &mut String, r: &TickRecord) {
-    let c = &r.command_rx;
-    let a = &r.applied;
-    let f = &r.feedback;
-    let miss = match r.miss_cause {
-        MissCause::None => "none",
-        MissCause::LateWakeup => "late_wakeup",
-        MissCause::ComputeOverrun => "compute_overrun",
-    };
-    let rx = match r.rx {
+fn rx_name(rx: RxKind) -> String {
+    match rx {
         RxKind::None => "none",
         RxKind::Applied => "applied",
         RxKind::Rejected => "rejected",
-    };
-    let us = |ns: u32| ns as f64 / 1e3;
-    o.clear();
-    // f64 with {:?}: shortest exact round trip, exponent for very small or large values.
-    let _ = writeln!(
-        o,
-        "{:?},{},{:?},{:?},{:?},{:?},{:?},{},{miss},{},{rx},{},{},{},{},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{},{},{},{},{},{},{}",
-        f.sim_time_ns as f64 / 1e9,
-        f.tick,
-        wake_late_us(r),
-        r.end_ns.saturating_sub(r.wake_ns) as f64 / 1e3,
-        us(r.receive_ns),
-        us(r.step_ns),
-        us(r.publish_ns),
-        r.missed_before,
-        r.published as u8,
-        r.commands_drained,
-        c.sequence,
-        c.send_time_ns,
-        c.flags,
-        c.current_ma,
-        c.load_n,
-        c.supply_pa,
-        c.return_pa,
-        a.current_ma,
-        a.load_n,
-        a.supply_pa,
-        a.return_pa,
-        f.position_m,
-        f.velocity_m_s,
-        f.p_head_pa,
-        f.p_rod_pa,
-        f.supply_pa,
-        f.return_pa,
-        f.lagged_current_ma,
-        f.command_sequence,
-        f.status,
-        (f.status & FB_STALE_COMMAND != 0) as u8,
-        f.fault_mask,
-        f.commands_rejected,
-        f.deadline_misses,
-        r.deadline_ns,
-    );
+    }
+    .to_string()
 }
 
-/// Writes one frame as a CSV row (columns [`CSV_COLUMNS`], newline included).
-pub fn write_csv_row(w: &mut dyn Write, r: &TickRecord) -> Result<(), RecordError> {
-    let mut line = String::with_capacity(512);
-    csv_row(&mut line, r);
-    w.write_all(line.as_bytes())
-        .map_err(|e| RecordError::io("writing CSV", e))
+/// The CSV header line's names.
+pub fn csv_header() -> Vec<&'static str> {
+    CSV_COLUMNS.iter().map(|c| c.name).collect()
+}
+
+/// A CSV export in progress (the header line is written at creation): rows of every actuator,
+/// or of one.
+pub struct CsvExport<W: Write> {
+    w: csv::Writer<W>,
+    actuators: Vec<RecordedActuator>,
+    only: Option<usize>,
+    cells: Vec<String>,
+    rows: u64,
+}
+
+fn csv_err(e: csv::Error) -> RecordError {
+    match e.into_kind() {
+        csv::ErrorKind::Io(e) => RecordError::io("writing CSV", e),
+        k => RecordError::io("writing CSV", std::io::Error::other(format!("{k:?}"))),
+    }
+}
+
+impl<W: Write> CsvExport<W> {
+    /// Writes the header line to `w`; rows for the actuators of `header`, or only for actuator
+    /// `only`.
+    pub fn new(w: W, header: &RecordingHeader, only: Option<usize>) -> Result<Self, RecordError> {
+        let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(w);
+        w.write_record(csv_header()).map_err(csv_err)?;
+        Ok(CsvExport {
+            w,
+            actuators: header.actuators.clone(),
+            only,
+            cells: Vec::with_capacity(CSV_COLUMNS.len()),
+            rows: 0,
+        })
+    }
+
+    /// One row per actuator (or the chosen one) of `frame`.
+    pub fn write_frame(&mut self, frame: &TickFrame) -> Result<(), RecordError> {
+        for (i, (a, d)) in frame.actuators.iter().zip(&self.actuators).enumerate() {
+            if self.only.is_some_and(|o| o != i) {
+                continue;
+            }
+            let row = CsvRow {
+                plant: &frame.plant,
+                actuator: a,
+                described: d,
+            };
+            self.cells.clear();
+            for c in CSV_COLUMNS {
+                self.cells.push(if c.feedback && !d.feedback_recorded {
+                    String::new()
+                } else {
+                    (c.cell)(&row)
+                });
+            }
+            self.w.write_record(&self.cells).map_err(csv_err)?;
+            self.rows += 1;
+        }
+        Ok(())
+    }
+
+    /// Rows written so far.
+    pub fn rows(&self) -> u64 {
+        self.rows
+    }
+
+    /// Flushes; returns the rows written.
+    pub fn finish(mut self) -> Result<u64, RecordError> {
+        self.w
+            .flush()
+            .map_err(|e| RecordError::io("writing CSV", e))?;
+        Ok(self.rows)
+    }
 }
 
 /// Writes the remaining frames as CSV (a header line of [`CSV_COLUMNS`], one row per tick
-/// frame) and returns the rows written. A cut file exports its complete frames; a corrupt
-/// frame ends the export with its error after the good rows.
-pub fn export_csv(rec: &mut Recording, w: &mut dyn Write) -> Result<u64, RecordError> {
-    let mut w = BufWriter::new(w);
-    let werr = |e| RecordError::io("writing CSV", e);
-    writeln!(w, "{}", CSV_COLUMNS.join(",")).map_err(werr)?;
-    let mut line = String::with_capacity(512);
-    let mut rows = 0u64;
-    for r in rec.frames() {
-        let r = match r {
-            Ok(r) => r,
-            Err(e) => {
-                w.flush().map_err(werr)?;
-                return Err(e);
-            }
-        };
-        csv_row(&mut line, &r);
-        w.write_all(line.as_bytes()).map_err(werr)?;
-        rows += 1;
+/// frame and actuator, or only actuator `only`) and returns the rows written. A cut file
+/// exports its complete frames; a corrupt frame ends the export with its error after the good
+/// rows.
+pub fn export_csv(
+    rec: &mut Recording,
+    w: &mut dyn Write,
+    only: Option<usize>,
+) -> Result<u64, RecordError> {
+    let header = rec.header().clone();
+    let mut out = CsvExport::new(std::io::BufWriter::new(w), &header, only)?;
+    let mut frame = TickFrame::default();
+    while let Some(res) = rec.next_tick_into(&mut frame) {
+        if let Err(e) = res {
+            out.finish()?;
+            return Err(e);
+        }
+        out.write_frame(&frame)?;
     }
-    w.flush().map_err(werr)?;
-    Ok(rows)
+    out.finish()
 }

@@ -7,13 +7,18 @@ use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender, SyncSender, TryS
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use super::format::TickFrame;
 use super::writer::{Recorder, RecorderStats};
 use super::RecordError;
-use crate::telemetry::tick::TickRecord;
+use crate::telemetry::tick::{ActuatorTick, PlantTick};
 
-/// Records the writer queue holds by default (about 16 s at 1 kHz, 5 MB): a disk may stall
-/// this long before records are dropped.
+/// Ticks the writer queue holds by default (about 16 s at 1 kHz): a disk may stall this long
+/// before records are dropped. Bounded further by [`QUEUE_BYTES`].
 pub const DEFAULT_QUEUE_RECORDS: usize = 16 * 1024;
+
+/// Most bytes of tick frames the writer queue holds (64 MiB): at 64 actuators (12.7 kB a
+/// tick) the queue holds 5 284 ticks, about 5 s at 1 kHz.
+pub const QUEUE_BYTES: usize = 64 << 20;
 
 /// How often buffered frames are written to the OS while records keep coming.
 const FLUSH_EVERY: Duration = Duration::from_secs(1);
@@ -92,7 +97,12 @@ impl RecordingOutcome {
 /// before the first record written with a tick at or after its `at_tick`, so a change whose
 /// own tick record was dropped is still recorded at the right tick.
 pub struct RecorderThread {
-    records: Option<SyncSender<TickRecord>>,
+    records: Option<SyncSender<TickFrame>>,
+    /// Actuator vectors the writer has finished with, for reuse (no allocation per tick once
+    /// the queue has cycled).
+    free: Receiver<Vec<ActuatorTick>>,
+    /// How many ticks the queue holds.
+    capacity: usize,
     control: Sender<Control>,
     handle: Option<JoinHandle<Result<RecorderStats, RecordError>>>,
     dropped: u64,
@@ -100,17 +110,23 @@ pub struct RecorderThread {
 }
 
 impl RecorderThread {
-    /// Moves `rec` onto a new thread (`ehas-recorder`) with a queue of `queue_records`.
+    /// Moves `rec` onto a new thread (`ehas-recorder`) with a queue of `queue_records` ticks,
+    /// at most [`QUEUE_BYTES`] of tick frames ([`RecorderThread::capacity`]).
     pub fn spawn(rec: Recorder, queue_records: usize) -> Result<RecorderThread, RecordError> {
         let path = rec.path().to_string();
-        let (tx, rx) = mpsc::sync_channel::<TickRecord>(queue_records.max(1));
+        let per_tick = rec.header().tick_frame_bytes().max(1);
+        let capacity = queue_records.min(QUEUE_BYTES / per_tick).max(1);
+        let (tx, rx) = mpsc::sync_channel::<TickFrame>(capacity);
         let (ctl_tx, ctl_rx) = mpsc::channel::<Control>();
+        let (free_tx, free_rx) = mpsc::channel::<Vec<ActuatorTick>>();
         let handle = std::thread::Builder::new()
             .name("ehas-recorder".into())
-            .spawn(move || writer_loop(rec, rx, ctl_rx))
+            .spawn(move || writer_loop(rec, rx, ctl_rx, free_tx))
             .map_err(|e| RecordError::io("starting the recorder thread", e))?;
         Ok(RecorderThread {
             records: Some(tx),
+            free: free_rx,
+            capacity,
             control: ctl_tx,
             handle: Some(handle),
             dropped: 0,
@@ -118,10 +134,26 @@ impl RecorderThread {
         })
     }
 
-    /// Hands one tick record to the writer; drops and counts it if the queue is full.
-    pub fn record(&mut self, r: &TickRecord) {
+    /// How many ticks the writer queue holds.
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+
+    /// Hands one tick (the plant's part and every actuator's, in the plant's order) to the
+    /// writer; drops and counts it if the queue is full.
+    pub fn record(&mut self, plant: &PlantTick, actuators: &[ActuatorTick]) {
+        let mut v = self
+            .free
+            .try_recv()
+            .unwrap_or_else(|_| Vec::with_capacity(actuators.len()));
+        v.clear();
+        v.extend_from_slice(actuators);
+        let frame = TickFrame {
+            plant: *plant,
+            actuators: v,
+        };
         let sent = match self.records.as_ref() {
-            Some(tx) => match tx.try_send(*r) {
+            Some(tx) => match tx.try_send(frame) {
                 Ok(()) => true,
                 Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => false,
             },
@@ -247,18 +279,20 @@ impl PendingFaults {
 
 fn writer_loop(
     mut rec: Recorder,
-    rx: Receiver<TickRecord>,
+    rx: Receiver<TickFrame>,
     ctl: Receiver<Control>,
+    free: Sender<Vec<ActuatorTick>>,
 ) -> Result<RecorderStats, RecordError> {
     let mut pending = PendingFaults::default();
     let mut last_flush = Instant::now();
     loop {
         match rx.recv_timeout(FLUSH_EVERY) {
-            Ok(r) => {
+            Ok(f) => {
                 // a change is sent before the record of its tick: it is visible here
                 pending.take(&ctl);
-                pending.write_due(&mut rec, r.feedback.tick);
-                rec.write(&r);
+                pending.write_due(&mut rec, f.plant.feedback.tick);
+                rec.write_frame(&f);
+                let _ = free.send(f.actuators); // the caller may have gone: then it is freed
                 if last_flush.elapsed() >= FLUSH_EVERY {
                     rec.flush();
                     last_flush = Instant::now();

@@ -6,11 +6,11 @@ use std::path::Path;
 
 use super::checksum::crc32;
 use super::format::{
-    encoding, FrameBody, RecordingHeader, Trailer, FORMAT_VERSION, FRAME_PREFIX_BYTES, MAGIC,
-    MAX_FRAME_LEN, MAX_HEADER_LEN,
+    encode_tick, encoding, MetaFrame, RecordingHeader, TickFrame, Trailer, FORMAT_VERSION,
+    FRAME_PREFIX_BYTES, MAGIC, MAX_FRAME_LEN, MAX_HEADER_LEN,
 };
 use super::RecordError;
-use crate::telemetry::tick::TickRecord;
+use crate::telemetry::tick::{ActuatorTick, PlantTick};
 
 /// Bytes buffered before a write to the OS (about 220 tick frames).
 const BUF_CAPACITY: usize = 64 << 10;
@@ -40,6 +40,8 @@ pub struct RecorderStats {
 /// holds a prefix of the stream: complete frames and at most one partial frame at the tail,
 /// which readers skip), and [`Recorder::finish`] returns the error with the counts.
 pub struct Recorder {
+    /// The header written (the actuators and which feedback is recorded shape every tick).
+    header: RecordingHeader,
     out: Box<dyn Write + Send>,
     sync: Option<File>,
     path: String,
@@ -81,7 +83,7 @@ impl Recorder {
             RecordError::io(what, e)
         })?;
         let sync = file.try_clone().ok();
-        let mut r = Recorder::with_writer(Box::new(file), name);
+        let mut r = Recorder::with_writer(Box::new(file), name, header);
         r.sync = sync;
         if let Err(e) = r.write_header(header) {
             if !is_device {
@@ -105,13 +107,14 @@ impl Recorder {
         out: Box<dyn Write + Send>,
         header: &RecordingHeader,
     ) -> Result<Recorder, RecordError> {
-        let mut r = Recorder::with_writer(out, "<writer>".into());
+        let mut r = Recorder::with_writer(out, "<writer>".into(), header);
         r.write_header(header)?;
         Ok(r)
     }
 
-    fn with_writer(out: Box<dyn Write + Send>, path: String) -> Recorder {
+    fn with_writer(out: Box<dyn Write + Send>, path: String, header: &RecordingHeader) -> Recorder {
         Recorder {
+            header: header.clone(),
             out,
             sync: None,
             path,
@@ -124,6 +127,7 @@ impl Recorder {
     }
 
     fn write_header(&mut self, header: &RecordingHeader) -> Result<(), RecordError> {
+        header.check().map_err(RecordError::Encode)?;
         let block = bincode::encode_to_vec(header, encoding())
             .map_err(|e| RecordError::Encode(e.to_string()))?;
         if block.len() > MAX_HEADER_LEN {
@@ -148,24 +152,41 @@ impl Recorder {
         }
     }
 
-    /// Appends one tick frame. After a write error this only counts the frame as dropped.
-    pub fn write(&mut self, rec: &TickRecord) {
-        self.push(&FrameBody::Tick(*rec), true);
+    /// The header written.
+    pub fn header(&self) -> &RecordingHeader {
+        &self.header
+    }
+
+    /// Appends one tick frame: the plant's part and one part per actuator, in the header's
+    /// order (the feedback entries of actuators whose feedback is not recorded are left out).
+    /// After a write error this only counts the frame as dropped; a count of actuators other
+    /// than the header's is an encoding error (the recorder fails).
+    pub fn write(&mut self, plant: &PlantTick, actuators: &[ActuatorTick]) {
+        self.push(true, |buf, h| encode_tick(buf, plant, actuators, h));
+    }
+
+    /// [`Recorder::write`] of a [`TickFrame`].
+    pub fn write_frame(&mut self, f: &TickFrame) {
+        self.write(&f.plant, &f.actuators);
     }
 
     /// Appends a fault schedule change that applies from `at_tick` (write it just before that
     /// tick's frame). It is not a tick frame: the counts of frames written and dropped are of
     /// tick frames only.
     pub fn write_fault_change(&mut self, at_tick: u64, faults_toml: &str) {
-        let body = FrameBody::FaultChange {
+        let body = MetaFrame::FaultChange {
             at_tick,
             faults_toml: faults_toml.to_string(),
         };
-        self.push(&body, false);
+        self.push(false, |buf, _| encode_meta(buf, &body));
     }
 
     /// Buffers one frame; after a write error it only counts dropped tick frames.
-    fn push(&mut self, body: &FrameBody, is_tick: bool) {
+    fn push(
+        &mut self,
+        is_tick: bool,
+        body: impl FnOnce(&mut Vec<u8>, &RecordingHeader) -> Result<(), String>,
+    ) {
         if self.error.is_none() {
             match self.append(body) {
                 Ok(()) => {
@@ -186,20 +207,21 @@ impl Recorder {
     }
 
     /// Encodes a frame at the end of the buffer (length and crc patched in afterwards).
-    fn append(&mut self, body: &FrameBody) -> Result<(), RecordError> {
+    fn append(
+        &mut self,
+        body: impl FnOnce(&mut Vec<u8>, &RecordingHeader) -> Result<(), String>,
+    ) -> Result<(), RecordError> {
         let start = self.buf.len();
         self.buf.extend_from_slice(&[0u8; FRAME_PREFIX_BYTES]);
-        let res = bincode::encode_into_std_write(body, &mut self.buf, encoding());
+        let res = body(&mut self.buf, &self.header);
         let len = self.buf.len() - start - FRAME_PREFIX_BYTES;
-        let res = res
-            .map_err(|e| RecordError::Encode(e.to_string()))
-            .and_then(|_| {
-                if len > MAX_FRAME_LEN {
-                    Err(RecordError::Encode(format!("frame of {len} bytes")))
-                } else {
-                    Ok(())
-                }
-            });
+        let res = res.map_err(RecordError::Encode).and_then(|_| {
+            if len > MAX_FRAME_LEN {
+                Err(RecordError::Encode(format!("frame of {len} bytes")))
+            } else {
+                Ok(())
+            }
+        });
         if res.is_err() {
             self.buf.truncate(start);
             return res;
@@ -292,7 +314,7 @@ impl Recorder {
                 dropped_upstream: self.stats.dropped_upstream,
                 end_monotonic_ns: crate::rt::clock::monotonic_ns(),
             };
-            match self.append(&FrameBody::End(trailer)) {
+            match self.append(|buf, _| encode_meta(buf, &MetaFrame::End(trailer))) {
                 Ok(()) => {
                     self.flush_buf();
                     self.stats.trailer_written = self.error.is_none();
@@ -319,6 +341,13 @@ impl Recorder {
             }),
         }
     }
+}
+
+/// Appends a trailer or fault change payload.
+fn encode_meta(buf: &mut Vec<u8>, m: &MetaFrame) -> Result<(), String> {
+    bincode::encode_into_std_write(m, buf, encoding())
+        .map(|_| ())
+        .map_err(|e| e.to_string())
 }
 
 impl Drop for Recorder {
