@@ -458,6 +458,60 @@ mod tests {
         assert_eq!(f.len(), FAULT_CHANGE_FIXED_BYTES + 1);
     }
 
+    /// The payload offsets documented in docs/recording.md "Frames".
+    #[test]
+    fn documented_payload_offsets() {
+        let h = header(3, &[0, 2]);
+        let mut plant = PlantTick {
+            deadline_ns: 0x0102_0304_0506_0708,
+            rx: RxKind::Rejected,
+            published: true,
+            commands_drained: 0xAABB_CCDD,
+            cpu_ns: 0x1122_3344,
+            fault_swap: true,
+            ..PlantTick::default()
+        };
+        plant.command.sequence = 55;
+        plant.feedback.tick = 77;
+        plant.feedback.deadline_misses = 99;
+        plant.feedback.count = 3;
+        let mut acts = [ActuatorTick::default(); 3];
+        for (i, a) in acts.iter_mut().enumerate() {
+            a.rx = RxKind::Applied;
+            a.command.current_ma = 1.5 + i as f64;
+            a.applied.current_ma = -2.5 - i as f64;
+            a.feedback.position_m = 0.25 + i as f64;
+            a.feedback.commands_rejected = 10 + i as u64;
+        }
+        let mut b = Vec::new();
+        encode_tick(&mut b, &plant, &acts, &h).unwrap();
+        let u32_at = |o: usize| u32::from_le_bytes(b[o..o + 4].try_into().unwrap());
+        let u64_at = |o: usize| u64::from_le_bytes(b[o..o + 8].try_into().unwrap());
+        let f64_at = |o: usize| f64::from_le_bytes(b[o..o + 8].try_into().unwrap());
+        assert_eq!(u32_at(0), 0);
+        assert_eq!(u64_at(4), plant.deadline_ns);
+        assert_eq!(u32_at(48), 2);
+        assert_eq!(b[52], 1);
+        assert_eq!(u32_at(53), 0xAABB_CCDD);
+        assert_eq!(u32_at(57), 0x1122_3344);
+        assert_eq!(b[61], 1);
+        assert_eq!(u64_at(62 + 8), 55);
+        assert_eq!(u64_at(94 + 8), 77);
+        assert_eq!(u64_at(94 + 48), 99);
+        assert_eq!(u32_at(94 + 56), 3);
+        // actuator 0 at 158 (recorded: 196 bytes), 1 at 354 (not: 100), 2 at 454
+        for (i, start) in [(0usize, 158usize), (1, 354), (2, 454)] {
+            assert_eq!(u32_at(start), 1, "actuator {i} rx");
+            assert_eq!(f64_at(start + 4 + 8), 1.5 + i as f64);
+            assert_eq!(f64_at(start + 68), -2.5 - i as f64);
+            if i != 1 {
+                assert_eq!(f64_at(start + 100 + 8), 0.25 + i as f64);
+                assert_eq!(u64_at(start + 100 + 88), 10 + i as u64);
+            }
+        }
+        assert_eq!(b.len(), 454 + 196);
+    }
+
     #[test]
     fn a_tick_round_trips_with_a_subset_and_has_the_fixed_length() {
         let h = header(3, &[0, 2]);
