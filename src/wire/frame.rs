@@ -30,8 +30,7 @@ pub const CMD_VALVE_BITS: u32 = 1 << 2;
 /// Command entry flag: drive an on/off valve pair by the PWM descriptor (`pwm_*` fields).
 pub const CMD_PWM: u32 = 1 << 3;
 /// Every command entry flag this version defines (others are rejected).
-pub const CMD_KNOWN_FLAGS: u32 =
-    CMD_SUPPLY_OVERRIDE | CMD_RETURN_OVERRIDE | CMD_VALVE_BITS | CMD_PWM;
+pub const CMD_KNOWN_FLAGS: u32 = CMD_SUPPLY_OVERRIDE | CMD_RETURN_OVERRIDE | CMD_VALVE_BITS | CMD_PWM;
 
 /// `pwm_direction` code: both valves on for the whole period (`pwm_duty` ignored).
 pub const PWM_FLOAT: i32 = 2;
