@@ -37,7 +37,70 @@
 
 use crate::model::simplified::{Branch, PressureSolver};
 use crate::model::Params;
+use crate::wire::frame::{FeedbackEntry, FeedbackHeader};
 use crate::wire::{Feedback, FB_AT_EXTEND_STOP, FB_AT_RETRACT_STOP, FB_CAVITATION};
+
+/// What the detector reads of one actuator's feedback sample: the tick (from the plant's
+/// feedback header) and the actuator's own entry (its status, transducers, supply and return,
+/// lagged current, load).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Sample {
+    /// Plant tick of the sample.
+    pub tick: u64,
+    /// The actuator's `FB_*` bits (stops, cavitation).
+    pub status: u32,
+    /// Head-chamber pressure transducer, Pa.
+    pub p_head_pa: f64,
+    /// Rod-chamber pressure transducer, Pa.
+    pub p_rod_pa: f64,
+    /// Supply pressure, Pa.
+    pub supply_pa: f64,
+    /// Return pressure, Pa.
+    pub return_pa: f64,
+    /// Valve stage state as an equivalent current, mA.
+    pub lagged_current_ma: f64,
+    /// Load applied, N.
+    pub load_n: f64,
+}
+
+impl Sample {
+    /// Actuator `e`'s sample of the plant feedback whose header is `h`.
+    pub fn of(h: &FeedbackHeader, e: &FeedbackEntry) -> Sample {
+        Sample {
+            tick: h.tick,
+            status: e.status,
+            p_head_pa: e.p_head_pa,
+            p_rod_pa: e.p_rod_pa,
+            supply_pa: e.supply_pa,
+            return_pa: e.return_pa,
+            lagged_current_ma: e.lagged_current_ma,
+            load_n: e.load_n,
+        }
+    }
+}
+
+impl From<&Feedback> for Sample {
+    /// The one actuator of an ABI-1 feedback sample (format-1 recordings).
+    fn from(fb: &Feedback) -> Sample {
+        Sample {
+            tick: fb.tick,
+            status: fb.status,
+            p_head_pa: fb.p_head_pa,
+            p_rod_pa: fb.p_rod_pa,
+            supply_pa: fb.supply_pa,
+            return_pa: fb.return_pa,
+            lagged_current_ma: fb.lagged_current_ma,
+            load_n: fb.load_n,
+        }
+    }
+}
+
+impl From<&Sample> for Sample {
+    /// The sample itself.
+    fn from(s: &Sample) -> Sample {
+        *s
+    }
+}
 
 /// Thresholds, persistence and gating of the [`Detector`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -145,7 +208,7 @@ struct Gate {
 }
 
 impl Gate {
-    fn start(branch: Branch, tick: u64, j: &Judged, fb: &Feedback) -> Gate {
+    fn start(branch: Branch, tick: u64, j: &Judged, fb: &Sample) -> Gate {
         Gate {
             branch,
             opened: tick,
@@ -159,7 +222,7 @@ impl Gate {
     }
 
     /// Whether the operating point moved too far from the one at the last (re)start.
-    fn moved(&self, j: &Judged, fb: &Feedback, s: &FdlSettings) -> bool {
+    fn moved(&self, j: &Judged, fb: &Sample, s: &FdlSettings) -> bool {
         (j.effective_current_ma - self.current_ma).abs()
             > s.restart_current_fraction * self.current_ma
             || (fb.load_n - self.load_n).abs() > s.restart_load_n
@@ -285,7 +348,8 @@ impl Detector {
 
     /// The residuals of a sample if the gate would judge it (dead band, stops, cavitation; the settling
     /// time is not applied here). Stateless.
-    pub fn judge(&self, fb: &Feedback) -> Option<Judged> {
+    pub fn judge(&self, fb: impl Into<Sample>) -> Option<Judged> {
+        let fb: Sample = fb.into();
         if fb.status & (FB_AT_EXTEND_STOP | FB_AT_RETRACT_STOP | FB_CAVITATION) != 0 {
             return None;
         }
@@ -327,7 +391,9 @@ impl Detector {
     /// Feeds one feedback sample (in tick order; gaps allowed). Returns a detection the first
     /// time one is confirmed (each kind is reported once; if both are confirmed by the same
     /// sample, supply loss is returned and both are in [`Detector::detections`]).
-    pub fn update(&mut self, fb: &Feedback) -> Option<Detection> {
+    pub fn update(&mut self, fb: impl Into<Sample>) -> Option<Detection> {
+        let fb: Sample = fb.into();
+        let fb = &fb;
         let tick = fb.tick;
         if let Some(last) = self.last_tick {
             if tick <= last {
@@ -358,7 +424,7 @@ impl Detector {
         }
 
         // internal leakage: the pressure relation, gated
-        let judged = self.judge(fb);
+        let judged = self.judge(*fb);
         let settled = match (judged, self.gate.as_mut()) {
             (None, _) => {
                 self.gate = None;
@@ -438,5 +504,64 @@ impl Detector {
     /// The last tick fed.
     pub fn last_tick(&self) -> Option<u64> {
         self.last_tick
+    }
+}
+
+/// The detector on every actuator it is configured for: one [`Detector`] per chosen actuator of
+/// a plant (its own parameters), fed from the plant's feedback (header and entries).
+#[derive(Debug, Clone)]
+pub struct PlantFdl {
+    /// (entry index, name, detector), in the plant's order.
+    detectors: Vec<(usize, String, Detector)>,
+}
+
+impl PlantFdl {
+    /// Detectors for `actuators`: (entry index, name, parameters), ticking every `tick_s`.
+    pub fn new<'a>(
+        actuators: impl IntoIterator<Item = (usize, &'a str, &'a Params)>,
+        settings: FdlSettings,
+        tick_s: f64,
+    ) -> Self {
+        PlantFdl {
+            detectors: actuators
+                .into_iter()
+                .map(|(i, name, p)| (i, name.to_string(), Detector::new(p, settings, tick_s)))
+                .collect(),
+        }
+    }
+
+    /// The actuators watched: (entry index, name).
+    pub fn actuators(&self) -> impl Iterator<Item = (usize, &str)> {
+        self.detectors.iter().map(|(i, n, _)| (*i, n.as_str()))
+    }
+
+    /// Each detector, by entry index and name.
+    pub fn detectors_mut(&mut self) -> impl Iterator<Item = (usize, &str, &mut Detector)> {
+        self.detectors
+            .iter_mut()
+            .map(|(i, n, d)| (*i, n.as_str(), d))
+    }
+
+    /// Each detector, by entry index and name.
+    pub fn detectors(&self) -> impl Iterator<Item = (usize, &str, &Detector)> {
+        self.detectors.iter().map(|(i, n, d)| (*i, n.as_str(), d))
+    }
+
+    /// Feeds the plant's feedback of one tick (the header and the entries in the plant's
+    /// order); `on_detection` gets (entry index, name, detection) for each confirmed now. An
+    /// actuator whose entry is missing (`entries` too short) is skipped. Allocates nothing.
+    pub fn update(
+        &mut self,
+        header: &FeedbackHeader,
+        entries: &[FeedbackEntry],
+        mut on_detection: impl FnMut(usize, &str, &Detection),
+    ) {
+        for (i, name, d) in &mut self.detectors {
+            if let Some(e) = entries.get(*i) {
+                if let Some(hit) = d.update(Sample::of(header, e)) {
+                    on_detection(*i, name, &hit);
+                }
+            }
+        }
     }
 }
