@@ -10,6 +10,7 @@ use crate::record::{RecordError, Recording};
 use crate::rt::clock::{monotonic_ns, sleep_until_ns};
 use crate::rt::engine::{Engine, PlantMode};
 use crate::telemetry::tick::{RxKind, TickRecord};
+use crate::wire::frame::{FeedbackEntry, FeedbackHeader};
 use crate::wire::{self, Feedback};
 
 /// Replay errors.
@@ -128,6 +129,126 @@ pub fn feedback_diff(a: &Feedback, b: &Feedback) -> Option<(&'static str, String
             )
         })
         .or_else(|| u_diff("deadline_misses", a.deadline_misses, b.deadline_misses))
+}
+
+/// The first field (in ABI order) where two feedback headers differ, ignoring the publish time
+/// (and the version when `ignore_version`: a format-1 recording's is 1).
+pub fn header_diff(
+    a: &FeedbackHeader,
+    b: &FeedbackHeader,
+    ignore_version: bool,
+) -> Option<(&'static str, String, String)> {
+    (if ignore_version {
+        None
+    } else {
+        u_diff("version", a.version as u64, b.version as u64)
+    })
+    .or_else(|| u_diff("status", a.status as u64, b.status as u64))
+    .or_else(|| u_diff("tick", a.tick, b.tick))
+    .or_else(|| u_diff("sim_time_ns", a.sim_time_ns, b.sim_time_ns))
+    .or_else(|| u_diff("command_sequence", a.command_sequence, b.command_sequence))
+    .or_else(|| {
+        u_diff(
+            "command_send_time_ns",
+            a.command_send_time_ns,
+            b.command_send_time_ns,
+        )
+    })
+    .or_else(|| u_diff("deadline_misses", a.deadline_misses, b.deadline_misses))
+    .or_else(|| u_diff("count", a.count as u64, b.count as u64))
+}
+
+/// The first field (in ABI order) where two feedback entries of one actuator differ.
+pub fn entry_diff(a: &FeedbackEntry, b: &FeedbackEntry) -> Option<(&'static str, String, String)> {
+    u_diff("status", a.status as u64, b.status as u64)
+        .or_else(|| f64_diff("position_m", a.position_m, b.position_m))
+        .or_else(|| f64_diff("velocity_m_s", a.velocity_m_s, b.velocity_m_s))
+        .or_else(|| f64_diff("p_head_pa", a.p_head_pa, b.p_head_pa))
+        .or_else(|| f64_diff("p_rod_pa", a.p_rod_pa, b.p_rod_pa))
+        .or_else(|| f64_diff("supply_pa", a.supply_pa, b.supply_pa))
+        .or_else(|| f64_diff("return_pa", a.return_pa, b.return_pa))
+        .or_else(|| {
+            f64_diff(
+                "lagged_current_ma",
+                a.lagged_current_ma,
+                b.lagged_current_ma,
+            )
+        })
+        .or_else(|| {
+            f64_diff(
+                "current_applied_ma",
+                a.current_applied_ma,
+                b.current_applied_ma,
+            )
+        })
+        .or_else(|| f64_diff("load_n", a.load_n, b.load_n))
+        .or_else(|| u_diff("fault_mask", a.fault_mask, b.fault_mask))
+        .or_else(|| {
+            u_diff(
+                "commands_rejected",
+                a.commands_rejected,
+                b.commands_rejected,
+            )
+        })
+}
+
+/// What a re-simulation should say about the model versions: `None` when the recording names
+/// this build's model version; otherwise a sentence naming both versions and the changes
+/// between them ([`crate::model::version::MODEL_CHANGES`]) as the likely explanation of a
+/// difference. A format-1 recording (version 0) names no version: the changes made on or
+/// after the day it was recorded are the candidates.
+pub fn model_version_note(recorded: u32, start_unix_s: f64) -> Option<String> {
+    use crate::model::version::{changes_between, MODEL_CHANGES, MODEL_VERSION};
+    if recorded == MODEL_VERSION {
+        return None;
+    }
+    let list = |it: &mut dyn Iterator<Item = &crate::model::version::ModelChange>| {
+        let v: Vec<String> = it
+            .map(|c| format!("v{} ({}): {}", c.version, c.date, c.what))
+            .collect();
+        if v.is_empty() {
+            "none known".to_string()
+        } else {
+            v.join("; ")
+        }
+    };
+    Some(if recorded == 0 {
+        let day = unix_day(start_unix_s);
+        let mut since = MODEL_CHANGES.iter().filter(|c| c.date >= day.as_str());
+        format!(
+            "the recording does not name its model version (format 1); it was made on {day} and this is model version {MODEL_VERSION}: the model changes made on or after that day are {}",
+            list(&mut since)
+        )
+    } else if recorded > MODEL_VERSION {
+        format!(
+            "the recording was made by model version {recorded}, newer than this build's {MODEL_VERSION}: its changes are not known here"
+        )
+    } else {
+        format!(
+            "the recording was made by model version {recorded}, this is model version {MODEL_VERSION}; the model changes between them: {}",
+            list(&mut changes_between(recorded, MODEL_VERSION))
+        )
+    })
+}
+
+/// The UTC date (`YYYY-MM-DD`) of a Unix time.
+fn unix_day(unix_s: f64) -> String {
+    let days = if unix_s.is_finite() && unix_s > 0.0 {
+        (unix_s / 86_400.0).floor() as i64
+    } else {
+        0
+    };
+    // civil from days (H. Hinnant's algorithm)
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + (m <= 2) as i64;
+    format!("{y:04}-{m:02}-{d:02}")
 }
 
 /// The plant mode named in a recording header.
@@ -343,4 +464,38 @@ pub fn playback(
         wall_s: (monotonic_ns() - start) as f64 * 1e-9,
         truncated: rec.status().truncated,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dates_and_model_notes() {
+        assert_eq!(unix_day(0.0), "1970-01-01");
+        assert_eq!(unix_day(1_797_486_845.4), "2026-12-17");
+        assert_eq!(unix_day(951_782_400.0), "2000-02-29");
+        let v = crate::model::version::MODEL_VERSION;
+        assert_eq!(model_version_note(v, 0.0), None);
+        let n = model_version_note(2, 0.0).unwrap();
+        assert!(
+            n.contains("model version 2") && n.contains("ambient pressure on the rod"),
+            "{n}"
+        );
+        assert!(
+            !n.contains("v2 (2026-12-12)"),
+            "only the changes after version 2: {n}"
+        );
+        let n = model_version_note(0, 1_797_486_845.4).unwrap();
+        assert!(
+            n.contains("made on 2026-12-17") && n.ends_with("none known"),
+            "{n}"
+        );
+        let n = model_version_note(0, 1_797_000_000.0).unwrap(); // 2026-12-11
+        assert!(
+            n.contains("v1 (2026-12-12)") && n.contains("v3 (2026-12-15)"),
+            "{n}"
+        );
+        assert!(model_version_note(v + 1, 0.0).unwrap().contains("newer"));
+    }
 }
