@@ -38,7 +38,8 @@
 use crate::model::simplified::{Branch, PressureSolver};
 use crate::model::Params;
 use crate::wire::frame::{FeedbackEntry, FeedbackHeader};
-use crate::wire::{Feedback, FB_AT_EXTEND_STOP, FB_AT_RETRACT_STOP, FB_CAVITATION};
+use crate::wire::v1::Feedback;
+use crate::wire::{FB_AT_EXTEND_STOP, FB_AT_RETRACT_STOP, FB_CAVITATION};
 
 /// What the detector reads of one actuator's feedback sample: the tick (from the plant's
 /// feedback header) and the actuator's own entry (its status, transducers, supply and return,

@@ -1,17 +1,20 @@
-//! Replay of recordings: re-simulation (the recorded commands through the model again) and
-//! playback (the recorded feedback published again on the plant's services).
+//! Replay of recordings: re-simulation (the recorded commands through the model again, every
+//! actuator of the plant, with a bit-for-bit verdict per actuator and for the plant) and
+//! playback (the recorded feedback published again on the plant's services, every actuator or
+//! the chosen ones). Recordings of format 1 (one actuator, ABI 1) replay too.
 
 use std::time::Duration;
 
 use crate::config::{ConfigError, HilConfig};
-use crate::faults::{FaultInjector, FaultSchedule};
+use crate::faults::{FaultInjectors, FaultSchedule};
 use crate::ipc::FeedbackSink;
-use crate::record::{RecordError, Recording};
+use crate::record::{v1, RecordError, Recording, TickFrame};
 use crate::rt::clock::{monotonic_ns, sleep_until_ns};
 use crate::rt::engine::{Engine, PlantMode};
-use crate::telemetry::tick::{RxKind, TickRecord};
-use crate::wire::frame::{FeedbackEntry, FeedbackHeader};
-use crate::wire::{self, Feedback};
+use crate::telemetry::tick::{ActuatorTick, RxKind};
+use crate::wire::frame::{CommandFrame, FeedbackEntry, FeedbackFrame, FeedbackHeader};
+use crate::wire::v1::Feedback;
+use crate::wire::{self};
 
 /// Replay errors.
 #[derive(Debug, thiserror::Error)]
@@ -46,6 +49,8 @@ pub struct ResimOptions {
 pub struct FirstDiff {
     /// Tick.
     pub tick: u64,
+    /// The actuator whose entry differs (`None`: the plant's feedback header).
+    pub actuator: Option<String>,
     /// Feedback field.
     pub field: &'static str,
     /// Recorded value (as text, exact).
@@ -54,18 +59,58 @@ pub struct FirstDiff {
     pub resimulated: String,
 }
 
+/// One actuator's part of the verdict.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ActuatorVerdict {
+    /// Index in the plant.
+    pub index: usize,
+    /// Name.
+    pub name: String,
+    /// Whether its feedback is in the recording (if not, it was re-simulated from its commands
+    /// but there is nothing to compare it with).
+    pub feedback_recorded: bool,
+    /// Its first difference, if any.
+    pub first_diff: Option<FirstDiff>,
+    /// Largest |position difference|, m.
+    pub max_position_diff_m: f64,
+    /// Largest |head pressure difference|, Pa.
+    pub max_p_head_diff_pa: f64,
+    /// Largest |rod pressure difference|, Pa.
+    pub max_p_rod_diff_pa: f64,
+}
+
+impl ActuatorVerdict {
+    fn add(&mut self, rec: &FeedbackEntry, new: &FeedbackEntry) {
+        self.max_position_diff_m = self
+            .max_position_diff_m
+            .max((new.position_m - rec.position_m).abs());
+        self.max_p_head_diff_pa = self
+            .max_p_head_diff_pa
+            .max((new.p_head_pa - rec.p_head_pa).abs());
+        self.max_p_rod_diff_pa = self
+            .max_p_rod_diff_pa
+            .max((new.p_rod_pa - rec.p_rod_pa).abs());
+    }
+}
+
 /// Result of a re-simulation.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct ResimReport {
     /// Ticks re-simulated.
     pub ticks: u64,
+    /// Format version of the recording.
+    pub format_version: u32,
     /// Whether the recorded configuration and faults were used unchanged.
     pub as_recorded: bool,
-    /// Whether every feedback field (but the publish time) matched bit for bit.
+    /// Whether every recorded feedback field (but the publish time) matched bit for bit.
     pub identical: bool,
-    /// The first difference, if any.
+    /// The first difference anywhere (plant header or an actuator), if any.
     pub first_diff: Option<FirstDiff>,
-    /// Largest |position difference|, m.
+    /// The first difference in the plant's feedback header.
+    pub plant_first_diff: Option<FirstDiff>,
+    /// Per actuator, in the plant's order.
+    pub actuators: Vec<ActuatorVerdict>,
+    /// Largest |position difference| over the actuators, m.
     pub max_position_diff_m: f64,
     /// Largest |head pressure difference|, Pa.
     pub max_p_head_diff_pa: f64,
@@ -75,6 +120,13 @@ pub struct ResimReport {
     pub fault_changes: u64,
     /// Whether the file was cut short (re-simulated up to its last complete frame).
     pub truncated: bool,
+    /// The model version the recording names (0: not recorded, format 1).
+    pub recorded_model_version: u32,
+    /// This build's model version.
+    pub model_version: u32,
+    /// When the two differ: both versions and the model changes between them
+    /// ([`model_version_note`]), the likely explanation of a difference.
+    pub model_note: Option<String>,
 }
 
 fn f64_diff(field: &'static str, a: f64, b: f64) -> Option<(&'static str, String, String)> {
@@ -85,10 +137,15 @@ fn u_diff(field: &'static str, a: u64, b: u64) -> Option<(&'static str, String, 
     (a != b).then(|| (field, a.to_string(), b.to_string()))
 }
 
-/// The first field (in ABI order) where two feedback samples differ, ignoring the publish time.
+/// The first field (in ABI-1 order) where two ABI-1 feedback samples differ, ignoring the
+/// publish time.
 pub fn feedback_diff(a: &Feedback, b: &Feedback) -> Option<(&'static str, String, String)> {
-    u_diff("version", a.version as u64, b.version as u64)
-        .or_else(|| u_diff("status", a.status as u64, b.status as u64))
+    u_diff("version", a.version as u64, b.version as u64).or_else(|| feedback_diff_v1_values(a, b))
+}
+
+/// [`feedback_diff`] without the version (a re-simulation's is ABI 2's).
+fn feedback_diff_v1_values(a: &Feedback, b: &Feedback) -> Option<(&'static str, String, String)> {
+    u_diff("status", a.status as u64, b.status as u64)
         .or_else(|| u_diff("tick", a.tick, b.tick))
         .or_else(|| u_diff("sim_time_ns", a.sim_time_ns, b.sim_time_ns))
         .or_else(|| u_diff("command_sequence", a.command_sequence, b.command_sequence))
@@ -258,46 +315,108 @@ pub fn mode_of(name: &str) -> Result<PlantMode, ReplayError> {
     })
 }
 
-/// Feeds the recorded commands into the model tick by tick. `on_tick` receives every
-/// re-simulated record (the recorded one with the new inputs and feedback).
+/// The command sample a recorded tick received (`None` when nothing arrived): the recorded
+/// header and every actuator's entry. A format-1 command's version 1 (ABI 1's) becomes ABI 2's,
+/// any other version one that ABI 2 rejects too, so the same commands are applied or rejected.
+pub fn command_of(f: &TickFrame, format_version: u32) -> Option<CommandFrame> {
+    if f.plant.rx == RxKind::None {
+        return None;
+    }
+    let mut c = CommandFrame {
+        header: f.plant.command,
+        ..CommandFrame::default()
+    };
+    if format_version == 1 {
+        c.header.version = if c.header.version == wire::v1::ABI_VERSION {
+            wire::ABI_VERSION
+        } else {
+            0
+        };
+        c.header.count = 1;
+    }
+    for (e, a) in c.entries.iter_mut().zip(&f.actuators) {
+        *e = a.command;
+    }
+    Some(c)
+}
+
+/// Loads a fault schedule text of a recording (empty: none).
+fn schedule_of(label: &str, toml: &str, tick_s: f64) -> Result<FaultSchedule, ReplayError> {
+    Ok(if toml.trim().is_empty() {
+        FaultSchedule::empty()
+    } else {
+        FaultSchedule::from_toml_str(label, toml, tick_s)?
+    })
+}
+
+/// Feeds the recorded commands of every actuator into the plant tick by tick and compares the
+/// feedback with the recorded one, per actuator (only where it was recorded) and for the plant's
+/// header. `on_tick` receives every re-simulated tick (the recorded one with the new inputs,
+/// rx and feedback).
 pub fn resimulate(
     rec: &mut Recording,
     opts: &ResimOptions,
-    on_tick: &mut dyn FnMut(&TickRecord),
+    on_tick: &mut dyn FnMut(&TickFrame),
 ) -> Result<ResimReport, ReplayError> {
     let h = rec.header().clone();
+    let format = rec.format_version();
     let cfg = HilConfig::from_text("<recorded configuration>", &h.config_toml, &opts.sets)?;
     let mode = mode_of(&h.plant_mode)?;
-    let recorded_faults = if h.faults_toml.trim().is_empty() {
-        FaultSchedule::empty()
-    } else {
-        FaultSchedule::from_toml_str(
-            "<recorded fault schedule>",
-            &h.faults_toml,
-            cfg.params.tick_s,
-        )?
-    };
+    let tick_s = cfg.tick_s();
+    let recorded_faults = schedule_of("<recorded fault schedule>", &h.faults_toml, tick_s)?;
     let schedule = opts.faults.clone().unwrap_or(recorded_faults);
     let mut engine = Engine::with_faults(&cfg, mode, &schedule);
+    let names: Vec<String> = engine.actuator_names().to_vec();
+    let recorded_names: Vec<&str> = h.actuators.iter().map(|a| a.name.as_str()).collect();
+    if names
+        .iter()
+        .map(String::as_str)
+        .ne(recorded_names.iter().copied())
+    {
+        return Err(ReplayError::Unsupported(format!(
+            "the recording names the actuators [{}], its configuration gives [{}]: re-simulation needs the same plant",
+            recorded_names.join(", "),
+            names.join(", ")
+        )));
+    }
     let tick_ns = engine.tick_ns();
+    let model_version = crate::model::version::MODEL_VERSION;
     let mut report = ResimReport {
         ticks: 0,
+        format_version: format,
         as_recorded: opts.sets.is_empty() && opts.faults.is_none(),
         identical: true,
         first_diff: None,
+        plant_first_diff: None,
+        actuators: h
+            .actuators
+            .iter()
+            .enumerate()
+            .map(|(index, a)| ActuatorVerdict {
+                index,
+                name: a.name.clone(),
+                feedback_recorded: a.feedback_recorded,
+                first_diff: None,
+                max_position_diff_m: 0.0,
+                max_p_head_diff_pa: 0.0,
+                max_p_rod_diff_pa: 0.0,
+            })
+            .collect(),
         max_position_diff_m: 0.0,
         max_p_head_diff_pa: 0.0,
         max_p_rod_diff_pa: 0.0,
         fault_changes: 0,
         truncated: false,
+        recorded_model_version: h.model_version,
+        model_version,
+        model_note: model_version_note(h.model_version, h.start_unix_s),
     };
     let start = monotonic_ns();
-    while let Some(frame) = rec.next_tick() {
-        // until the engine runs many actuators: the one-actuator frame as a v1 record
-        let r = crate::record::v1::to_v1(&frame?).ok_or_else(|| {
-            ReplayError::Unsupported("re-simulation of more than one actuator".into())
-        })?;
-        let k = r.feedback.tick;
+    let mut f = TickFrame::default();
+    let mut out_frame = TickFrame::default();
+    while let Some(res) = rec.next_tick_into(&mut f) {
+        res?;
+        let k = f.plant.feedback.tick;
         if k < engine.ticks() {
             return Err(ReplayError::Unsupported(format!(
                 "the recording goes back from tick {} to tick {k} ({}); re-simulation needs every tick once, in order",
@@ -316,56 +435,105 @@ pub fn resimulate(
             if opts.faults.is_some() {
                 continue; // a what-if schedule replaces the recorded ones
             }
-            let sched = if toml.trim().is_empty() {
-                FaultSchedule::empty()
-            } else {
-                FaultSchedule::from_toml_str(
-                    &format!("<fault change at tick {at}>"),
-                    &toml,
-                    cfg.params.tick_s,
-                )?
-            };
-            let mut next = FaultInjector::new(&sched, cfg.params.tick_s);
+            let sched = schedule_of(&format!("<fault change at tick {at}>"), &toml, tick_s)?;
+            let mut next = FaultInjectors::new(&sched, &names, tick_s);
             engine.swap_faults(&mut next);
         }
         if opts.realtime {
             sleep_until_ns(start + (k + 1) * tick_ns);
         }
-        let cmd = (r.rx != RxKind::None).then_some(r.command_rx);
-        engine.deadline_misses = r.feedback.deadline_misses;
-        let overrun = r.feedback.status & wire::FB_OVERRUN != 0;
+        let cmd = command_of(&f, format);
+        engine.deadline_misses = f.plant.feedback.deadline_misses;
+        let overrun = f.plant.feedback.status & wire::FB_OVERRUN != 0;
         let out = engine.tick(cmd.as_ref(), overrun);
-        let mut fb = out.feedback;
-        fb.publish_time_ns = r.feedback.publish_time_ns;
-        if let Some((field, a, b)) = feedback_diff(&r.feedback, &fb) {
-            if report.identical {
-                report.identical = false;
-                report.first_diff = Some(FirstDiff {
-                    tick: k,
-                    field,
-                    recorded: a,
-                    resimulated: b,
-                });
-            }
-        }
-        report.max_position_diff_m = report
-            .max_position_diff_m
-            .max((fb.position_m - r.feedback.position_m).abs());
-        report.max_p_head_diff_pa = report
-            .max_p_head_diff_pa
-            .max((fb.p_head_pa - r.feedback.p_head_pa).abs());
-        report.max_p_rod_diff_pa = report
-            .max_p_rod_diff_pa
-            .max((fb.p_rod_pa - r.feedback.p_rod_pa).abs());
+        let mut fb: FeedbackHeader = out.feedback.header;
+        fb.publish_time_ns = f.plant.feedback.publish_time_ns;
+        compare(&mut report, k, format, &f, &fb, out.feedback.active());
         report.ticks += 1;
-        let mut nr = r;
-        nr.applied = out.inputs;
-        nr.feedback = fb;
-        nr.fault_swap = false;
-        on_tick(&nr);
+        out_frame.plant = f.plant;
+        out_frame.plant.rx = out.received.rx_kind();
+        out_frame.plant.feedback = fb;
+        out_frame.plant.fault_swap = false;
+        out_frame.actuators.clear();
+        for (i, a) in out.actuators.iter().enumerate() {
+            out_frame.actuators.push(ActuatorTick {
+                rx: a.received.rx_kind(),
+                command: f.actuators.get(i).map(|x| x.command).unwrap_or_default(),
+                applied: a.inputs,
+                feedback: out.feedback.entries[i],
+            });
+        }
+        on_tick(&out_frame);
+    }
+    for a in &report.actuators {
+        report.max_position_diff_m = report.max_position_diff_m.max(a.max_position_diff_m);
+        report.max_p_head_diff_pa = report.max_p_head_diff_pa.max(a.max_p_head_diff_pa);
+        report.max_p_rod_diff_pa = report.max_p_rod_diff_pa.max(a.max_p_rod_diff_pa);
     }
     report.truncated = rec.status().truncated;
     Ok(report)
+}
+
+/// Compares one re-simulated tick with the recorded one: a format-1 recording in its ABI-1
+/// view (one feedback, one status word), a format-2 recording header by header and entry by
+/// entry (the entries whose feedback is recorded).
+fn compare(
+    report: &mut ResimReport,
+    tick: u64,
+    format: u32,
+    rec: &TickFrame,
+    new_header: &FeedbackHeader,
+    new_entries: &[FeedbackEntry],
+) {
+    let first = |who: Option<&str>, (field, a, b): (&'static str, String, String)| FirstDiff {
+        tick,
+        actuator: who.map(str::to_string),
+        field,
+        recorded: a,
+        resimulated: b,
+    };
+    let mut diffs: Vec<(Option<usize>, FirstDiff)> = Vec::new();
+    if format == 1 {
+        if let (Some(r), Some(n)) = (rec.actuators.first(), new_entries.first()) {
+            let a = v1::feedback_v1(&rec.plant.feedback, &r.feedback);
+            let b = v1::feedback_v1(new_header, n);
+            if let Some(d) = feedback_diff_v1_values(&a, &b) {
+                diffs.push((Some(0), first(Some(&report.actuators[0].name), d)));
+            }
+            report.actuators[0].add(&r.feedback, n);
+        }
+    } else {
+        if report.plant_first_diff.is_none() {
+            if let Some(d) = header_diff(&rec.plant.feedback, new_header, false) {
+                diffs.push((None, first(None, d)));
+            }
+        }
+        for (i, (r, n)) in rec.actuators.iter().zip(new_entries).enumerate() {
+            let v = &mut report.actuators[i];
+            if !v.feedback_recorded {
+                continue;
+            }
+            v.add(&r.feedback, n);
+            if v.first_diff.is_none() {
+                if let Some(d) = entry_diff(&r.feedback, n) {
+                    let name = v.name.clone();
+                    diffs.push((Some(i), first(Some(&name), d)));
+                }
+            }
+        }
+    }
+    for (who, d) in diffs {
+        report.identical = false;
+        if report.first_diff.is_none() {
+            report.first_diff = Some(d.clone());
+        }
+        match who {
+            None => report.plant_first_diff = Some(d),
+            Some(i) => {
+                report.actuators[i].first_diff.get_or_insert(d);
+            }
+        }
+    }
 }
 
 /// Playback pacing.
@@ -389,6 +557,9 @@ pub struct PlaybackOptions {
     pub pace: Pace,
     /// Set [`wire::FB_PLAYBACK`] in the published status (off: indistinguishable from live).
     pub mark: bool,
+    /// Only these actuators' entries (by name); the others are published as zero entries.
+    /// `None`: every actuator, which needs every actuator's feedback in the recording.
+    pub actuators: Option<Vec<String>>,
 }
 
 /// Result of a playback.
@@ -396,21 +567,72 @@ pub struct PlaybackOptions {
 pub struct PlaybackReport {
     /// Samples published.
     pub published: u64,
+    /// The actuators whose entries were published, in the plant's order.
+    pub actuators: Vec<String>,
     /// Wall time, s.
     pub wall_s: f64,
     /// Whether the file was cut short.
     pub truncated: bool,
 }
 
+/// Which actuators a playback publishes (a mask by index): every one, or the named ones;
+/// each must have its feedback recorded.
+pub fn playback_selection(
+    h: &crate::record::RecordingHeader,
+    names: Option<&[String]>,
+) -> Result<Vec<bool>, ReplayError> {
+    let all: Vec<&str> = h.actuators.iter().map(|a| a.name.as_str()).collect();
+    let mut on = vec![names.is_none(); h.actuators.len()];
+    if let Some(names) = names {
+        for n in names {
+            let i = h.actuator_index(n).ok_or_else(|| {
+                ReplayError::Unsupported(format!(
+                    "--actuator {n:?}: the recording has no such actuator ({})",
+                    all.join(", ")
+                ))
+            })?;
+            on[i] = true;
+        }
+    }
+    let missing: Vec<&str> = h
+        .actuators
+        .iter()
+        .zip(&on)
+        .filter(|(a, on)| **on && !a.feedback_recorded)
+        .map(|(a, _)| a.name.as_str())
+        .collect();
+    if !missing.is_empty() {
+        let recorded: Vec<&str> = h
+            .actuators
+            .iter()
+            .filter(|a| a.feedback_recorded)
+            .map(|a| a.name.as_str())
+            .collect();
+        return Err(ReplayError::Unsupported(format!(
+            "playback publishes recorded feedback, and the feedback of {} is not in the recording: choose actuators with --actuator (recorded: {})",
+            missing.join(", "),
+            if recorded.is_empty() { "none".to_string() } else { recorded.join(",") }
+        )));
+    }
+    Ok(on)
+}
+
 /// Publishes the recorded feedback on the recorded (or overridden) services, as the live plant
-/// did: every published frame, in order, with a fresh publish time.
+/// did: every published frame, in order, with a fresh publish time, the plant's description
+/// published first (so clients resolve the actuators' names as on the live plant). Entries of
+/// actuators not chosen are zero.
 pub fn playback(
     rec: &mut Recording,
     opts: &PlaybackOptions,
 ) -> Result<PlaybackReport, ReplayError> {
     let h = rec.header().clone();
+    let selected = playback_selection(&h, opts.actuators.as_deref())?;
     let cfg = HilConfig::from_text("<recorded configuration>", &h.config_toml, &opts.sets)?;
     let mut io = crate::ipc::iox::IoxPlant::create(&cfg, false)?;
+    // clients resolve actuators from the description, as they do on a live plant
+    let mode = mode_of(&h.plant_mode).unwrap_or(PlantMode::Simplified);
+    let description = Engine::new(&cfg, mode).description();
+    let status = crate::ipc::iox::IoxStatusPublisher::create(&cfg, &description)?;
     let acks = match opts.pace {
         Pace::Lockstep(_) => Some(crate::ipc::iox::AckSubscriber::create(&cfg)?),
         _ => None,
@@ -429,10 +651,11 @@ pub fn playback(
     let tick_ns = h.tick_ns.max(1);
     let start = monotonic_ns();
     let mut n = 0u64;
-    while let Some(frame) = rec.next_tick() {
-        let r = crate::record::v1::to_v1(&frame?)
-            .ok_or_else(|| ReplayError::Unsupported("playback of more than one actuator".into()))?;
-        if !r.published {
+    let mut f = TickFrame::default();
+    let mut frame = FeedbackFrame::default();
+    while let Some(res) = rec.next_tick_into(&mut f) {
+        res?;
+        if !f.plant.published {
             continue;
         }
         match opts.pace {
@@ -441,18 +664,34 @@ pub fn playback(
             }
             Pace::Unpaced | Pace::Lockstep(_) => {}
         }
-        let mut fb = r.feedback;
-        if opts.mark {
-            fb.status |= wire::FB_PLAYBACK;
+        frame.header = f.plant.feedback;
+        // a format-1 recording's feedback goes out as ABI 2 (its entry status without the
+        // plant's bits, as a live plant publishes it)
+        frame.header.version = wire::ABI_VERSION;
+        frame.header.count = f.actuators.len() as u32;
+        for (i, (a, on)) in f.actuators.iter().zip(&selected).enumerate() {
+            frame.entries[i] = if *on {
+                let mut e = a.feedback;
+                if rec.format_version() == 1 {
+                    e.status &= !(wire::FB_OVERRUN | wire::FB_PLAYBACK);
+                }
+                e
+            } else {
+                FeedbackEntry::default()
+            };
         }
-        fb.publish_time_ns = monotonic_ns();
-        io.publish(&fb)?;
+        if opts.mark {
+            frame.header.status |= wire::FB_PLAYBACK;
+        }
+        frame.header.publish_time_ns = monotonic_ns();
+        status.serve_late_subscribers();
+        io.publish(&frame)?;
         n += 1;
         if let (Pace::Lockstep(timeout), Some(a)) = (opts.pace, acks.as_ref()) {
-            if !a.wait_for(fb.tick, timeout)? {
+            let t = frame.header.tick;
+            if !a.wait_for(t, timeout)? {
                 return Err(ReplayError::Unsupported(format!(
-                    "lockstep: no acknowledgement of tick {} within {:.1} s on {}/ack",
-                    fb.tick,
+                    "lockstep: no acknowledgement of tick {t} within {:.1} s on {}/ack",
                     timeout.as_secs_f64(),
                     cfg.server.ipc.service_prefix
                 )));
@@ -461,6 +700,13 @@ pub fn playback(
     }
     Ok(PlaybackReport {
         published: n,
+        actuators: h
+            .actuators
+            .iter()
+            .zip(&selected)
+            .filter(|(_, on)| **on)
+            .map(|(a, _)| a.name.clone())
+            .collect(),
         wall_s: (monotonic_ns() - start) as f64 * 1e-9,
         truncated: rec.status().truncated,
     })

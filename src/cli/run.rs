@@ -12,7 +12,7 @@ use ehas_hil::faults::FaultSchedule;
 use ehas_hil::record::{Recorder, RecorderThread, RecordingHeader, RecordingOutcome};
 use ehas_hil::rt::engine::PlantMode;
 use ehas_hil::server;
-use ehas_hil::telemetry::tick::TickRecord;
+use ehas_hil::telemetry::tick::{ActuatorTick, PlantTick};
 
 use super::common::{load, parse_duration, ConfigArgs, EXIT_FAILED, EXIT_OK};
 
@@ -34,11 +34,9 @@ impl server::RunSink for RecorderSink {
         );
         Ok(())
     }
-    fn record(&mut self, r: &TickRecord) {
+    fn record(&mut self, plant: &PlantTick, actuators: &[ActuatorTick]) {
         if let Some(rec) = self.rec.as_mut() {
-            // until the server hands over PlantTick + ActuatorTicks (helper C's switch)
-            let f = ehas_hil::record::v1::from_v1(r);
-            rec.record(&f.plant, &f.actuators);
+            rec.record(plant, actuators);
         }
     }
     fn fault_change(&mut self, at_tick: u64, faults_toml: &str) {
@@ -70,6 +68,22 @@ pub struct RunArgs {
     /// Fault schedule in force from the start (TOML, see hil-config/faults/).
     #[arg(long)]
     faults: Option<PathBuf>,
+    /// With --record: record the feedback of these actuators only (comma-separated names;
+    /// default all). Every actuator's commands and applied inputs are recorded either way
+    /// (replay needs them).
+    #[arg(long, value_delimiter = ',', value_name = "NAMES", requires = "record")]
+    record_actuators: Option<Vec<String>>,
+}
+
+/// The actuators a recording header names (from the plant's description), the feedback of all
+/// of them recorded or of the `subset` named.
+pub fn recorded_actuators(
+    cfg: &ehas_hil::config::HilConfig,
+    mode: PlantMode,
+    subset: Option<&[String]>,
+) -> Result<Vec<ehas_hil::record::RecordedActuator>> {
+    let description = ehas_hil::rt::engine::Engine::new(cfg, mode).description();
+    ehas_hil::record::RecordedActuator::select(&description, subset).map_err(anyhow::Error::msg)
 }
 
 /// Runs `run`.
@@ -81,10 +95,15 @@ pub fn run(a: RunArgs) -> Result<i32> {
         out,
         record,
         faults,
+        record_actuators,
     } = a;
     let cfg = load(&cfg)?;
     let schedule = match &faults {
-        Some(p) => FaultSchedule::load(p, cfg.params.tick_s)?,
+        Some(p) => {
+            let s = FaultSchedule::load(p, cfg.tick_s())?;
+            s.check_targets(&p.display().to_string(), &cfg.actuator_names())?;
+            s
+        }
         None => FaultSchedule::empty(),
     };
     let opts = server::RunOptions {
@@ -105,7 +124,7 @@ pub fn run(a: RunArgs) -> Result<i32> {
         Some(path) => {
             let header = RecordingHeader::new(
                 model.as_str(),
-                (cfg.params.tick_s * 1e9).round() as u64,
+                (cfg.tick_s() * 1e9).round() as u64,
                 cfg.to_toml(),
                 if schedule.is_empty() {
                     String::new()
@@ -113,22 +132,7 @@ pub fn run(a: RunArgs) -> Result<i32> {
                     schedule.to_toml()
                 },
                 std::env::args().collect::<Vec<_>>().join(" "),
-                // until the engine describes its actuators (helper C's switch): the one
-                // actuator of a parameter set, as a format-1 header names it
-                ehas_hil::record::v1::RecordingHeaderV1 {
-                    ehas_hil_version: String::new(),
-                    plant_mode: model.as_str().into(),
-                    tick_ns: 0,
-                    start_monotonic_ns: 0,
-                    start_unix_s: 0.0,
-                    config_toml: cfg.to_toml(),
-                    config_hash: 0,
-                    faults_toml: String::new(),
-                    faults_hash: 0,
-                    notes: String::new(),
-                }
-                .into_v2()
-                .actuators,
+                recorded_actuators(&cfg, model, record_actuators.as_deref())?,
             );
             if path.exists()
                 && !path

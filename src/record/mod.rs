@@ -37,7 +37,8 @@ pub use summary::{
     csv_header, export_csv, printable, summary_text, summary_text_for, ActuatorSummary, CsvColumn,
     CsvExport, CsvRow, FaultChangeInfo, OutOfOrder, RecordingSummary, CSV_COLUMNS,
 };
-pub use threaded::{RecorderThread, RecordingOutcome, DEFAULT_QUEUE_RECORDS};
+pub use threaded::{RecorderThread, RecordingOutcome, DEFAULT_QUEUE_RECORDS, QUEUE_BYTES};
+pub use v1::v1_record;
 pub use writer::{Recorder, RecorderStats};
 
 /// Errors of the recording writer and reader. Every message is one line.

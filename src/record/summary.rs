@@ -731,7 +731,7 @@ pub fn csv_header() -> Vec<&'static str> {
 pub struct CsvExport<W: Write> {
     w: csv::Writer<W>,
     actuators: Vec<RecordedActuator>,
-    only: Option<usize>,
+    only: Option<Vec<usize>>,
     cells: Vec<String>,
     rows: u64,
 }
@@ -747,6 +747,16 @@ impl<W: Write> CsvExport<W> {
     /// Writes the header line to `w`; rows for the actuators of `header`, or only for actuator
     /// `only`.
     pub fn new(w: W, header: &RecordingHeader, only: Option<usize>) -> Result<Self, RecordError> {
+        Self::for_actuators(w, header, only.map(|i| vec![i]))
+    }
+
+    /// Writes the header line to `w`; rows for the actuators of `header`, or only for those
+    /// of index in `only`.
+    pub fn for_actuators(
+        w: W,
+        header: &RecordingHeader,
+        only: Option<Vec<usize>>,
+    ) -> Result<Self, RecordError> {
         let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(w);
         w.write_record(csv_header()).map_err(csv_err)?;
         Ok(CsvExport {
@@ -761,7 +771,7 @@ impl<W: Write> CsvExport<W> {
     /// One row per actuator (or the chosen one) of `frame`.
     pub fn write_frame(&mut self, frame: &TickFrame) -> Result<(), RecordError> {
         for (i, (a, d)) in frame.actuators.iter().zip(&self.actuators).enumerate() {
-            if self.only.is_some_and(|o| o != i) {
+            if self.only.as_ref().is_some_and(|o| !o.contains(&i)) {
                 continue;
             }
             let row = CsvRow {

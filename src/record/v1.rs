@@ -10,7 +10,7 @@ use crate::wire::frame::{
     HYDRAULICS_STIFF, MECHANICS_RIGID_PISTON, MODE_REFERENCE, MODE_SHADOW, MODE_SIMPLIFIED,
     VALVE_PROPORTIONAL,
 };
-use crate::wire::{Command, Feedback};
+use crate::wire::v1::{Command, Feedback};
 
 /// Size of one format-1 tick frame on disk, prefix included: 8 + 4 (variant) + 290 (the
 /// record).
@@ -246,6 +246,50 @@ pub fn to_v1(f: &TickFrame) -> Option<TickRecord> {
         cpu_ns: p.cpu_ns,
         fault_swap: p.fault_swap,
     })
+}
+
+/// The ABI-1 view of a plant tick and one of its actuators, as a live one-actuator plant of
+/// ABI 1 would have recorded it (versions as ABI 1 numbers them; for tests that compare with
+/// the records of before). Unlike [`to_v1`] this is not the inverse of [`from_v1`].
+pub fn v1_record(p: &PlantTick, a: &ActuatorTick) -> TickRecord {
+    let mut feedback = crate::wire::v1::Feedback::from_frame(&p.feedback, &a.feedback);
+    feedback.version = crate::wire::v1::ABI_VERSION;
+    let command_rx = if p.rx == crate::telemetry::tick::RxKind::None {
+        crate::wire::v1::Command::default()
+    } else {
+        crate::wire::v1::Command {
+            version: if p.command.version == crate::wire::ABI_VERSION {
+                crate::wire::v1::ABI_VERSION
+            } else {
+                p.command.version
+            },
+            flags: a.command.flags,
+            sequence: p.command.sequence,
+            send_time_ns: p.command.send_time_ns,
+            current_ma: a.command.current_ma,
+            load_n: a.command.load_n,
+            supply_pa: a.command.supply_pa,
+            return_pa: a.command.return_pa,
+        }
+    };
+    TickRecord {
+        deadline_ns: p.deadline_ns,
+        wake_ns: p.wake_ns,
+        end_ns: p.end_ns,
+        receive_ns: p.receive_ns,
+        step_ns: p.step_ns,
+        publish_ns: p.publish_ns,
+        missed_before: p.missed_before,
+        miss_cause: p.miss_cause,
+        rx: p.rx,
+        published: p.published,
+        commands_drained: p.commands_drained,
+        command_rx,
+        applied: a.applied,
+        feedback,
+        cpu_ns: p.cpu_ns,
+        fault_swap: p.fault_swap,
+    }
 }
 
 #[cfg(test)]
