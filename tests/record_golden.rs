@@ -198,3 +198,111 @@ fn format1_fault_change_reads_and_resimulates_as_it_did() {
 
 const DIGEST_FORMAT1_PLAIN: u64 = 0x5493_af46_cdb3_97c9;
 const DIGEST_FORMAT1_FAULT_CHANGE: u64 = 0x0412_16da_89d1_c8c7;
+
+/// A digest of every field of every frame of a format-2 file, the unrecorded feedback entries
+/// included (they read as zero).
+fn digest_v2(path: &Path) -> (Vec<String>, Vec<bool>, u64, u64, Vec<(u64, u64)>) {
+    let mut rec = Recording::open(path).expect("open");
+    assert_eq!(rec.format_version(), 2);
+    assert_eq!(rec.header().model_version, 3, "made by model version 3");
+    let names = rec
+        .header()
+        .actuators
+        .iter()
+        .map(|a| a.name.clone())
+        .collect();
+    let recorded = rec
+        .header()
+        .actuators
+        .iter()
+        .map(|a| a.feedback_recorded)
+        .collect();
+    let mut d = Digest::new();
+    let mut ticks = 0;
+    let mut changes = Vec::new();
+    while let Some(f) = rec.next_tick() {
+        let f = f.expect("frame");
+        for (at, toml) in rec.take_fault_changes() {
+            changes.push((at, ehas_hil::record::fnv1a64(toml.as_bytes())));
+        }
+        let enc = |v: &dyn Fn(&mut Vec<u8>)| {
+            let mut b = Vec::new();
+            v(&mut b);
+            b
+        };
+        let bytes = enc(&|b| {
+            bincode::encode_into_std_write(f.plant, b, ehas_hil::record::encoding()).unwrap();
+            for a in &f.actuators {
+                bincode::encode_into_std_write(a, b, ehas_hil::record::encoding()).unwrap();
+            }
+        });
+        for c in bytes.chunks(8) {
+            let mut w = [0u8; 8];
+            w[..c.len()].copy_from_slice(c);
+            d.u(u64::from_le_bytes(w));
+        }
+        ticks += 1;
+    }
+    assert!(rec.status().trailer.is_some() && rec.status().corrupt.is_none());
+    (names, recorded, ticks, d.0, changes)
+}
+
+fn three() -> Vec<String> {
+    ["fmv", "vsv", "rudder"].map(String::from).to_vec()
+}
+
+#[test]
+fn format2_fault_change_reads_and_resimulates_as_it_did() {
+    let p = golden("format2-fault-change.ehr");
+    assert_eq!(
+        digest_v2(&p),
+        (
+            three(),
+            vec![true; 3],
+            252,
+            DIGEST_FORMAT2_FAULT_CHANGE,
+            vec![(109, 0x237d_abb2_a4e4_dc1f)]
+        )
+    );
+    let (code, text) = resimulate(&p);
+    assert_eq!(code, 0, "{text}");
+    for line in [
+        "re-simulated 252 ticks of 3 actuators",
+        "IDENTICAL",
+        "plant           feedback header identical",
+        "actuator fmv: identical",
+        "actuator vsv: identical",
+        "actuator rudder: identical",
+    ] {
+        assert!(text.contains(line), "{line}: {text}");
+    }
+}
+
+#[test]
+fn format2_subset_reads_and_resimulates_as_it_did() {
+    let p = golden("format2-subset.ehr");
+    assert_eq!(
+        digest_v2(&p),
+        (
+            three(),
+            vec![true, false, true],
+            261,
+            DIGEST_FORMAT2_SUBSET,
+            vec![]
+        )
+    );
+    let (code, text) = resimulate(&p);
+    assert_eq!(code, 0, "{text}");
+    for line in [
+        "re-simulated 261 ticks of 3 actuators",
+        "IDENTICAL",
+        "actuator fmv: identical",
+        "actuator vsv: feedback not recorded",
+        "actuator rudder: identical",
+    ] {
+        assert!(text.contains(line), "{line}: {text}");
+    }
+}
+
+const DIGEST_FORMAT2_FAULT_CHANGE: u64 = 0x20d6_0de8_9e7f_34cf;
+const DIGEST_FORMAT2_SUBSET: u64 = 0xb0a0_af11_7566_0837;

@@ -36,6 +36,10 @@ pub struct SoakArgs {
     /// Also record every tick of the plant to this file.
     #[arg(long)]
     record: Option<PathBuf>,
+    /// With --record: record the feedback of these actuators only (comma-separated names;
+    /// default all; every actuator's commands are recorded either way).
+    #[arg(long, value_name = "NAMES", requires = "record")]
+    record_actuators: Option<String>,
     /// Fault schedule for the plant (TOML).
     #[arg(long)]
     faults: Option<PathBuf>,
@@ -50,12 +54,16 @@ pub fn run(a: SoakArgs) -> Result<i32> {
         model,
         out,
         record,
+        record_actuators,
         faults,
     } = a;
     let cfg = load(&cargs)?;
     let mut plant_args = Vec::new();
     if let Some(r) = &record {
         plant_args.extend(["--record".to_string(), r.display().to_string()]);
+    }
+    if let Some(names) = &record_actuators {
+        plant_args.extend(["--record-actuators".to_string(), names.clone()]);
     }
     if let Some(f) = &faults {
         FaultSchedule::load(f, cfg.tick_s())?; // report a bad file here, not in the plant's log
