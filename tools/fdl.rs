@@ -1,10 +1,12 @@
 //! Example fault-detection client (FDL) for ehas-hil: watches the plant's feedback over
-//! iceoryx2 and flags internal leakage and supply loss with `ehas_hil::fdl::Detector`.
+//! iceoryx2 and flags internal leakage and supply loss with `ehas_hil::fdl::Detector`, on
+//! every actuator of the plant it is configured for (`--actuator NAME`, default all), each with
+//! its own parameters (`ehas_hil::fdl::PlantFdl`).
 //!
 //! Written to be copied. The steps a monitor on a rig needs, in order:
 //!
-//! 1. load the parameter set (areas, dead band, nominal supply, tick, service prefix, the
-//!    iceoryx2 settings file) exactly as the plant does;
+//! 1. load the parameter set or rig (each actuator's areas, dead band, nominal supply; the
+//!    tick, service prefix, the iceoryx2 settings file) exactly as the plant does;
 //! 2. open the plant's `<prefix>/feedback` service and subscribe with a buffer of
 //!    `FEEDBACK_BUFFER` (64) samples, so that a monitor delayed by up to 64 ticks still sees
 //!    every tick (the controller, which only wants the newest sample, uses a buffer of 1);
@@ -27,17 +29,21 @@ use iceoryx2::prelude::*;
 
 use ehas_hil::config::HilConfig;
 use ehas_hil::faults::fault_mask_names;
-use ehas_hil::fdl::{Detection, Detector, FdlSettings};
+use ehas_hil::fdl::{Detection, FdlSettings, PlantFdl};
 use ehas_hil::ipc::iox::{create_node, AckPublisher, ServiceNames, FEEDBACK_BUFFER};
-use ehas_hil::wire::v1::Feedback;
+use ehas_hil::wire::frame::{FeedbackEntry, FeedbackHeader};
 
 /// Example fault detector: flags internal leakage (pressure relation) and supply loss.
 #[derive(Parser, Debug)]
 #[command(name = "ehas-hil-fdl", version, about)]
 struct Args {
-    /// Parameter set of the plant (areas, dead band, nominal supply, service prefix, iceoryx2).
+    /// Parameter set or rig of the plant (areas, dead band, nominal supply, service prefix,
+    /// iceoryx2).
     #[arg(long, short = 'c', default_value = "hil-config/gt-fuel.toml")]
     config: PathBuf,
+    /// Watch only these actuators (comma-separated names, or repeated); default: every one.
+    #[arg(long = "actuator", value_delimiter = ',', value_name = "NAME")]
+    actuators: Vec<String>,
     /// Override a configuration key (as for the plant), e.g. `ipc.service_prefix="rig/1"`.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     sets: Vec<String>,
@@ -85,6 +91,8 @@ extern "C" fn on_signal(_: libc::c_int) {
 /// One detection as reported (printed and in the JSON).
 #[derive(serde::Serialize)]
 struct Reported {
+    /// The actuator it was confirmed on.
+    actuator: String,
     kind: &'static str,
     tick: u64,
     onset_tick: u64,
@@ -97,6 +105,8 @@ struct Reported {
 
 #[derive(serde::Serialize)]
 struct Report {
+    /// The actuators watched.
+    actuators: Vec<String>,
     detections: Vec<Reported>,
     samples: u64,
     first_tick: Option<u64>,
@@ -132,14 +142,38 @@ fn main() -> Result<()> {
         settings.supply_drop_threshold_pa = v;
     }
     let tick_s = cfg.tick_s();
+    // the actuators to watch, by their index in the plant (the configuration's order is the
+    // plant's: the entry index of each in the feedback)
+    for n in &args.actuators {
+        if !cfg.actuators.iter().any(|a| &a.name == n) {
+            return Err(anyhow!(
+                "--actuator {n:?}: {} has no such actuator ({})",
+                args.config.display(),
+                cfg.actuator_names().join(", ")
+            ));
+        }
+    }
+    let watched =
+        |name: &str| args.actuators.is_empty() || args.actuators.iter().any(|n| n == name);
     let new_detector = || {
-        let mut d = Detector::new(&cfg.first().params, settings, tick_s);
+        let mut d = PlantFdl::new(
+            cfg.actuators
+                .iter()
+                .enumerate()
+                .filter(|(_, a)| watched(&a.name))
+                .map(|(i, a)| (i, a.name.as_str(), &a.params)),
+            settings,
+            tick_s,
+        );
         if let Some(ps) = args.expected_supply_pa {
-            d.set_expected_supply_pa(ps);
+            for (_, _, det) in d.detectors_mut() {
+                det.set_expected_supply_pa(ps);
+            }
         }
         d
     };
     let mut detector = new_detector();
+    let watched_names: Vec<String> = detector.actuators().map(|(_, n)| n.to_string()).collect();
 
     // 2. An iceoryx2 node with the rig's iceoryx2 settings (the plant's must match), then the
     //    plant's services. `open()`, never `create()`: a monitor must not create the feedback
@@ -196,14 +230,20 @@ fn main() -> Result<()> {
         None
     };
     eprintln!(
-        "fdl: watching {} (threshold {:.2} bar, persistence {} ticks, supply drop {:.1} bar)",
+        "fdl: watching {} on {} (threshold {:.2} bar, persistence {} ticks, supply drop {:.1} bar)",
         names.feedback,
+        detector_names(&detector).join(", "),
         settings.residual_threshold_pa * 1e-5,
-        detector.persistence_ticks(),
+        detector
+            .detectors()
+            .next()
+            .map(|(_, _, d)| d.persistence_ticks())
+            .unwrap_or(0),
         settings.supply_drop_threshold_pa * 1e-5
     );
 
     let mut report = Report {
+        actuators: watched_names,
         detections: Vec::new(),
         samples: 0,
         first_tick: None,
@@ -240,11 +280,17 @@ fn main() -> Result<()> {
                 Ok(None) => break,
                 Err(e) => return Err(anyhow!("receiving feedback: {e:?}")),
             };
-            // shim until the FDL runs per actuator (helper D): the first actuator's entry, as
-            // the ABI 1 feedback the detector reads
-            let frame = sample.payload();
-            let fb = Feedback::from_frame(&frame.header, &frame.entries[0]);
+            let frame = *sample.payload();
             drop(sample); // return the slot to the plant at once
+            let fb = frame.header;
+            if (fb.count as usize) < cfg.actuators.len() {
+                return Err(anyhow!(
+                    "the plant publishes {} actuators, {} configures {}: not the same plant",
+                    fb.count,
+                    args.config.display(),
+                    cfg.actuators.len()
+                ));
+            }
             last_sample_at = Instant::now();
 
             // Bookkeeping: gaps (missed ticks) and restarts (the tick went backwards).
@@ -268,20 +314,23 @@ fn main() -> Result<()> {
             report.last_tick = Some(fb.tick);
             report.samples += 1;
 
-            // 4. The detector (pure, allocation-free); print what it confirms.
-            if let Some(d) = detector.update(&fb) {
-                let r = reported(&d, &fb);
+            // 4. The detectors (pure, allocation-free), one per watched actuator on its own
+            //    entry; print what they confirm.
+            let entries = frame.active();
+            detector.update(&fb, entries, |i, name, d| {
+                let r = reported(name, d, &fb, &entries[i]);
                 println!(
-                    "fdl: tick {} (t = {:.3} s): {} (residual {:+.3} bar, onset tick {}; active faults: [{}])",
+                    "fdl: tick {} (t = {:.3} s): {}: {} (residual {:+.3} bar, onset tick {}; active faults: [{}])",
                     r.tick,
                     r.time_s,
+                    r.actuator,
                     r.kind,
                     r.residual_pa * 1e-5,
                     r.onset_tick,
                     r.active_faults.join(", ")
                 );
                 report.detections.push(r);
-            }
+            });
             // Acknowledge after processing, so lockstep playback never runs ahead of us.
             if let Some(a) = &acks {
                 a.ack(fb.tick)?;
@@ -322,14 +371,21 @@ fn main() -> Result<()> {
     Ok(())
 }
 
-/// A detection confirmed by the sample `fb` (so `d.tick == fb.tick`).
-fn reported(d: &Detection, fb: &Feedback) -> Reported {
+/// A detection confirmed on actuator `name` by the sample of header `fb` and entry `e` (so
+/// `d.tick == fb.tick`).
+fn reported(name: &str, d: &Detection, fb: &FeedbackHeader, e: &FeedbackEntry) -> Reported {
     Reported {
+        actuator: name.to_string(),
         kind: d.kind.as_str(),
         tick: d.tick,
         onset_tick: d.onset_tick,
         time_s: fb.sim_time_ns as f64 * 1e-9,
         residual_pa: d.residual_pa,
-        active_faults: fault_mask_names(fb.fault_mask).collect(),
+        active_faults: fault_mask_names(e.fault_mask).collect(),
     }
+}
+
+/// The names of the actuators a [`PlantFdl`] watches.
+fn detector_names(d: &PlantFdl) -> Vec<&str> {
+    d.actuators().map(|(_, n)| n).collect()
 }
