@@ -974,3 +974,174 @@ fn fault_changes_are_recorded_right_when_most_records_are_dropped() {
         );
     }
 }
+
+/// A copy of a recording with the header edited and the frames passed through `edit` (fault
+/// changes kept where they were).
+fn rewrite(
+    from: &std::path::Path,
+    to: &std::path::Path,
+    header: &dyn Fn(&mut ehas_hil::record::RecordingHeader),
+    edit: &dyn Fn(&mut ehas_hil::record::TickFrame),
+) {
+    let mut r = Recording::open(from).expect("open");
+    let mut h = r.header().clone();
+    header(&mut h);
+    let mut w = ehas_hil::record::Recorder::create(to, &h).expect("create");
+    while let Some(f) = r.next_tick() {
+        let mut f = f.expect("frame");
+        for (at, toml) in r.take_fault_changes() {
+            w.write_fault_change(at, &toml);
+        }
+        edit(&mut f);
+        w.write_frame(&f);
+    }
+    w.finish().expect("finish");
+}
+
+const GOLDEN_F2: &str = "tests/golden/recordings/format2-fault-change.ehr";
+
+/// Issue 8 item 4: replay of a recording made by another model version says so and names the
+/// model changes between the two as the likely explanation of a difference.
+#[test]
+fn replay_of_another_model_version_names_the_changes_between() {
+    let rig = TestRig::new("model-version");
+    let golden = std::path::Path::new(GOLDEN_F2);
+    let old = rig.dir.join("v2.ehr");
+    rewrite(golden, &old, &|h| h.model_version = 2, &|_| {});
+    let (code, text) = run(&["replay", &old.display().to_string(), "--resimulate"]);
+    assert_eq!(code, 0, "{text}");
+    assert!(text.contains("IDENTICAL"), "{text}");
+    assert!(
+        text.contains("model: the recording was made by model version 2, this is model version 3; the model changes between them: v3 (2026-12-15): ambient pressure on the rod in the force balance (ehas-model.md section 3)"),
+        "{text}"
+    );
+    assert!(text.contains("none of them shows in this run"), "{text}");
+    assert!(
+        !text.contains("v2 (2026-12-12)"),
+        "only the changes after v2: {text}"
+    );
+
+    // a difference in one actuator's feedback: DIFFERENT, with the likely explanation
+    let bump = |f: &mut ehas_hil::record::TickFrame| {
+        if f.plant.feedback.tick == 100 {
+            f.actuators[0].feedback.p_head_pa += 1.0;
+        }
+    };
+    let old_diff = rig.dir.join("v2-diff.ehr");
+    rewrite(golden, &old_diff, &|h| h.model_version = 2, &bump);
+    let (code, text) = run(&["replay", &old_diff.display().to_string(), "--resimulate"]);
+    assert_eq!(code, 1, "{text}");
+    assert!(
+        text.contains("DIFFERENT (recorded by another model version, see below): first difference at tick 100 in actuator fmv p_head_pa"),
+        "{text}"
+    );
+    assert!(text.contains("ambient pressure on the rod"), "{text}");
+    assert!(
+        text.contains("the likely explanation of the difference"),
+        "{text}"
+    );
+    assert!(text.contains("actuator vsv: identical"), "{text}");
+    // the same difference in a recording of this model version: only DIFFERENT
+    let same = rig.dir.join("v3-diff.ehr");
+    rewrite(golden, &same, &|_| {}, &bump);
+    let (code, text) = run(&["replay", &same.display().to_string(), "--resimulate"]);
+    assert_eq!(code, 1, "{text}");
+    assert!(
+        text.contains("DIFFERENT: first difference at tick 100 in actuator fmv p_head_pa"),
+        "{text}"
+    );
+    assert!(!text.contains("model:"), "{text}");
+    // a format-1 recording names no version: the changes since the day it was made
+    let (code, text) = run(&[
+        "replay",
+        "tests/golden/recordings/format1-plain.ehr",
+        "--resimulate",
+    ]);
+    assert_eq!(code, 0, "{text}");
+    assert!(
+        text.contains("model: the recording does not name its model version (format 1); it was made on 2026-12-17"),
+        "{text}"
+    );
+}
+
+/// Issue 8 item 4: the re-simulation's verdict is per actuator (a what-if on one actuator
+/// changes only that one), `inspect` and its CSV work per actuator, and playback refuses to
+/// publish feedback that was not recorded.
+#[test]
+fn verdict_inspect_and_playback_per_actuator() {
+    let rig = TestRig::new("per-actuator");
+    let (code, text) = run(&[
+        "replay",
+        GOLDEN_F2,
+        "--resimulate",
+        "--set",
+        "actuator.rudder.valve.zeta=0.3",
+    ]);
+    assert_eq!(code, 0, "a what-if is not a failure: {text}");
+    assert!(
+        text.contains("what-if: first difference at tick") && text.contains("in actuator rudder"),
+        "{text}"
+    );
+    assert!(text.contains("actuator fmv: identical"), "{text}");
+    assert!(text.contains("actuator vsv: identical"), "{text}");
+    assert!(
+        text.contains("actuator rudder: first difference at tick"),
+        "{text}"
+    );
+
+    let sub = "tests/golden/recordings/format2-subset.ehr";
+    let (code, text) = run(&["inspect", sub, "--actuator", "vsv"]);
+    assert_eq!(code, 0, "{text}");
+    assert!(
+        text.contains("actuator 1 vsv:") && text.contains("feedback not recorded"),
+        "{text}"
+    );
+    assert!(!text.contains("actuator 0 fmv:"), "{text}");
+    let (code, text) = run(&["inspect", sub]);
+    assert_eq!(code, 0, "{text}");
+    for a in ["actuator 0 fmv:", "actuator 1 vsv:", "actuator 2 rudder:"] {
+        assert!(text.contains(a), "{a}: {text}");
+    }
+    let (code, text) = run(&["inspect", sub, "--actuator", "elevator"]);
+    assert_ne!(code, 0);
+    assert!(
+        text.contains("no actuator named \"elevator\"") && text.contains("fmv, vsv, rudder"),
+        "{text}"
+    );
+
+    let csv = rig.dir.join("rudder.csv");
+    let (code, text) = run(&[
+        "inspect",
+        sub,
+        "--actuator",
+        "rudder",
+        "--csv",
+        &csv.display().to_string(),
+    ]);
+    assert_eq!(code, 0, "{text}");
+    assert!(text.contains("csv: 261 rows"), "{text}");
+    let all = rig.dir.join("all.csv");
+    let (code, text) = run(&["inspect", sub, "--csv", &all.display().to_string()]);
+    assert_eq!(code, 0, "{text}");
+    assert!(text.contains("csv: 783 rows"), "{text}");
+    let rows = std::fs::read_to_string(&all).expect("csv");
+    let header: Vec<&str> = rows.lines().next().expect("header").split(',').collect();
+    let col = |n: &str| header.iter().position(|c| *c == n).expect(n);
+    let vsv: Vec<Vec<&str>> = rows
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|r| r[col("actuator")] == "vsv")
+        .collect();
+    assert_eq!(vsv.len(), 261);
+    assert!(vsv
+        .iter()
+        .all(|r| r[col("position_m")].is_empty() && !r[col("applied_current_ma")].is_empty()));
+
+    let (code, text) = run(&["replay", sub, "--playback", "--speed", "0"]);
+    assert_ne!(code, 0, "{text}");
+    assert!(
+        text.contains("the feedback of vsv is not in the recording") && text.contains("--actuator"),
+        "{text}"
+    );
+}
