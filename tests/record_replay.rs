@@ -1145,3 +1145,77 @@ fn verdict_inspect_and_playback_per_actuator() {
         "{text}"
     );
 }
+
+/// Issue 8 tests: record and replay of a three-actuator soak, bit for bit (the feedback of
+/// two actuators recorded, every actuator's commands): the re-simulation is identical for the
+/// plant and each recorded actuator, and its own recording has the same feedback frame for
+/// frame.
+#[test]
+fn a_three_actuator_soak_records_and_replays_bit_for_bit() {
+    let rig = TestRig::new("soak3");
+    let rec = rig.dir.join("soak.ehr");
+    let rec_s = rec.display().to_string();
+    let prefix = format!("ipc.service_prefix=\"{}\"", rig.prefix);
+    let (_, text) = run(&[
+        "soak",
+        "-c",
+        "hil-config/rigs/three-actuators.toml",
+        "--set",
+        &prefix,
+        "--duration",
+        "3s",
+        "--out",
+        &rig.dir.join("soak").display().to_string(),
+        "--record",
+        &rec_s,
+        "--record-actuators",
+        "fmv,vsv",
+    ]);
+    // (the soak's latency checks depend on the machine; its recording must be whole)
+    assert!(text.contains("PASS recording failures and drops"), "{text}");
+    let live = Recording::open(&rec)
+        .expect("open")
+        .read_all()
+        .expect("frames");
+    assert!(live.len() > 2000, "{} frames", live.len());
+    assert!(live.iter().all(|f| f.actuators.len() == 3));
+    let resim = rig.dir.join("resim.ehr");
+    let (code, text) = run(&[
+        "replay",
+        &rec_s,
+        "--resimulate",
+        "--out",
+        &resim.display().to_string(),
+    ]);
+    assert_eq!(code, 0, "{text}");
+    for line in [
+        "of 3 actuators",
+        "IDENTICAL",
+        "plant           feedback header identical",
+        "actuator fmv: identical",
+        "actuator vsv: identical",
+        "actuator rudder: feedback not recorded",
+    ] {
+        assert!(text.contains(line), "{line}: {text}");
+    }
+    let again = Recording::open(&resim).expect("open");
+    assert_eq!(
+        again.header().actuators,
+        Recording::open(&rec).expect("open").header().actuators
+    );
+    let again = Recording::open(&resim)
+        .expect("open")
+        .read_all()
+        .expect("frames");
+    assert_eq!(again.len(), live.len());
+    for (a, b) in live.iter().zip(&again) {
+        let mut h = b.plant.feedback;
+        h.publish_time_ns = a.plant.feedback.publish_time_ns;
+        assert_eq!(a.plant.feedback, h);
+        for i in [0, 1] {
+            assert_eq!(a.actuators[i].feedback, b.actuators[i].feedback);
+            assert_eq!(a.actuators[i].applied, b.actuators[i].applied);
+        }
+        assert_eq!(a.actuators[2].applied, b.actuators[2].applied);
+    }
+}
