@@ -4,13 +4,55 @@
 //! actuator whose feedback is recorded. The byte layout is in docs/recording.md "Format 1".
 
 use super::format::{RecordedActuator, RecordingHeader, TickFrame, Trailer};
-use crate::telemetry::tick::{ActuatorTick, PlantTick, TickRecord};
+use crate::model::PlantInputs;
+use crate::telemetry::tick::{ActuatorTick, MissCause, PlantTick, RxKind};
 use crate::wire::frame::{
     CommandEntry, CommandHeader, FeedbackEntry, FeedbackHeader, HYDRAULICS_ALGEBRAIC,
     HYDRAULICS_STIFF, MECHANICS_RIGID_PISTON, MODE_REFERENCE, MODE_SHADOW, MODE_SIMPLIFIED,
     VALVE_PROPORTIONAL,
 };
 use crate::wire::v1::{Command, Feedback};
+
+/// One tick of a one-actuator plant on ABI 1, as format 1 records it (the real-time thread
+/// pushed it before ABI 2).
+#[derive(Debug, Clone, Copy, PartialEq, Default, bincode::Encode, bincode::Decode)]
+pub struct TickRecord {
+    /// The deadline this tick was scheduled for, CLOCK_MONOTONIC ns.
+    pub deadline_ns: u64,
+    /// When the thread woke up, ns.
+    pub wake_ns: u64,
+    /// When the tick's work ended (after publishing), ns.
+    pub end_ns: u64,
+    /// Receive phase, ns.
+    pub receive_ns: u32,
+    /// Step phase, ns.
+    pub step_ns: u32,
+    /// Publish phase, ns.
+    pub publish_ns: u32,
+    /// Cycles missed just before this tick.
+    pub missed_before: u32,
+    /// Why they were missed (and why the previous tick's feedback was late, if it was: a late
+    /// response is a missed cycle too, judged at this wake-up).
+    pub miss_cause: MissCause,
+    /// What arrived on the command service.
+    pub rx: RxKind,
+    /// Whether this step's feedback was published (catch-up steps are not).
+    pub published: bool,
+    /// Samples drained from the command service this tick.
+    pub commands_drained: u32,
+    /// The newest command as received (all zero when none arrived).
+    pub command_rx: Command,
+    /// The inputs the plant was stepped with (after validation and the watchdog).
+    pub applied: PlantInputs,
+    /// The feedback of this tick (as published).
+    pub feedback: Feedback,
+    /// Thread CPU time of the tick's work (receive to publish), ns: what the loop used to
+    /// tell its own overruns from the OS's.
+    pub cpu_ns: u32,
+    /// A new fault injector was swapped in at the start of this tick (the recorder writes the
+    /// schedule just before this frame).
+    pub fault_swap: bool,
+}
 
 /// Size of one format-1 tick frame on disk, prefix included: 8 + 4 (variant) + 290 (the
 /// record).
@@ -135,7 +177,7 @@ pub fn from_v1(r: &TickRecord) -> TickFrame {
         fault_swap: r.fault_swap,
         command: CommandHeader {
             version: c.version,
-            count: (r.rx != crate::telemetry::tick::RxKind::None) as u32,
+            count: (r.rx != RxKind::None) as u32,
             sequence: c.sequence,
             send_time_ns: c.send_time_ns,
             reserved: 0,
@@ -254,7 +296,7 @@ pub fn to_v1(f: &TickFrame) -> Option<TickRecord> {
 pub fn v1_record(p: &PlantTick, a: &ActuatorTick) -> TickRecord {
     let mut feedback = crate::wire::v1::Feedback::from_frame(&p.feedback, &a.feedback);
     feedback.version = crate::wire::v1::ABI_VERSION;
-    let command_rx = if p.rx == crate::telemetry::tick::RxKind::None {
+    let command_rx = if p.rx == RxKind::None {
         crate::wire::v1::Command::default()
     } else {
         crate::wire::v1::Command {
@@ -295,7 +337,6 @@ pub fn v1_record(p: &PlantTick, a: &ActuatorTick) -> TickRecord {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::telemetry::tick::{MissCause, RxKind};
 
     #[test]
     fn conversion_is_exact_both_ways() {

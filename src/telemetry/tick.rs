@@ -1,8 +1,7 @@
 //! The fixed-size record of one tick, pushed by the real-time thread for the recorder and the
-//! non-real-time reports.
+//! non-real-time reports: a [`PlantTick`] and one [`ActuatorTick`] per actuator.
 
 use crate::model::PlantInputs;
-use crate::wire::v1::{Command, Feedback};
 
 /// Why cycles were missed before a tick.
 #[derive(
@@ -57,45 +56,9 @@ pub enum RxKind {
     Rejected = 2,
 }
 
-/// One tick, as the real-time thread saw it.
-#[derive(Debug, Clone, Copy, PartialEq, Default, bincode::Encode, bincode::Decode)]
-pub struct TickRecord {
-    /// The deadline this tick was scheduled for, CLOCK_MONOTONIC ns.
-    pub deadline_ns: u64,
-    /// When the thread woke up, ns.
-    pub wake_ns: u64,
-    /// When the tick's work ended (after publishing), ns.
-    pub end_ns: u64,
-    /// Receive phase, ns.
-    pub receive_ns: u32,
-    /// Step phase, ns.
-    pub step_ns: u32,
-    /// Publish phase, ns.
-    pub publish_ns: u32,
-    /// Cycles missed just before this tick.
-    pub missed_before: u32,
-    /// Why they were missed (and why the previous tick's feedback was late, if it was: a late
-    /// response is a missed cycle too, judged at this wake-up).
-    pub miss_cause: MissCause,
-    /// What arrived on the command service.
-    pub rx: RxKind,
-    /// Whether this step's feedback was published (catch-up steps are not).
-    pub published: bool,
-    /// Samples drained from the command service this tick.
-    pub commands_drained: u32,
-    /// The newest command as received (all zero when none arrived).
-    pub command_rx: Command,
-    /// The inputs the plant was stepped with (after validation and the watchdog).
-    pub applied: PlantInputs,
-    /// The feedback of this tick (as published).
-    pub feedback: Feedback,
-    /// Thread CPU time of the tick's work (receive to publish), ns: what the loop used to
-    /// tell its own overruns from the OS's.
-    pub cpu_ns: u32,
-    /// A new fault injector was swapped in at the start of this tick (the recorder writes the
-    /// schedule just before this frame).
-    pub fault_swap: bool,
-}
+/// The format-1 (ABI 1) record of one tick, kept to read format-1 recordings: it lives with
+/// the format-1 reader in [`crate::record::v1`].
+pub use crate::record::v1::TickRecord;
 
 /// One tick of the whole plant as the real-time thread saw it (ABI 2): the timing and the
 /// headers; each actuator's part follows as an [`ActuatorTick`], in the plant's order.
