@@ -199,9 +199,13 @@ fn format1_fault_change_reads_and_resimulates_as_it_did() {
 const DIGEST_FORMAT1_PLAIN: u64 = 0x5493_af46_cdb3_97c9;
 const DIGEST_FORMAT1_FAULT_CHANGE: u64 = 0x0412_16da_89d1_c8c7;
 
+/// What a format-2 golden holds: actuator names, whether each one's feedback is recorded,
+/// tick frames, the digest, the fault changes (tick, hash of the text).
+type FactsV2 = (Vec<String>, Vec<bool>, u64, u64, Vec<(u64, u64)>);
+
 /// A digest of every field of every frame of a format-2 file, the unrecorded feedback entries
 /// included (they read as zero).
-fn digest_v2(path: &Path) -> (Vec<String>, Vec<bool>, u64, u64, Vec<(u64, u64)>) {
+fn digest_v2(path: &Path) -> FactsV2 {
     let mut rec = Recording::open(path).expect("open");
     assert_eq!(rec.format_version(), 2);
     assert_eq!(rec.header().model_version, 3, "made by model version 3");
