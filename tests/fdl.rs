@@ -481,6 +481,53 @@ fn update_allocates_nothing() {
     });
     assert_eq!(heap.events(), 0, "{heap:?}");
     assert!(n >= 1);
+
+    // the plant's detectors (one per actuator) on the ABI-2 form of the same samples: each
+    // finds what a detector of its own finds on its own entry, and nothing allocates
+    let mut plant = ehas_hil::fdl::PlantFdl::new(
+        [0usize, 1].map(|i| (i, ["leaky", "pump"][i], &cfg.actuators[0].params)),
+        FdlSettings::default(),
+        cfg.tick_s(),
+    );
+    let n = run.feedback.len().min(healthy.feedback.len());
+    let frames: Vec<_> = run.feedback[..n]
+        .iter()
+        .zip(&healthy.feedback[..n])
+        .map(|(a, b)| {
+            let (h, ea) = a.to_frame();
+            let (_, eb) = b.to_frame();
+            (h, [ea, eb])
+        })
+        .collect();
+    let alone = |fbs: &[ehas_hil::wire::v1::Feedback]| {
+        let mut d = Detector::new(
+            &cfg.actuators[0].params,
+            FdlSettings::default(),
+            cfg.tick_s(),
+        );
+        fbs.iter()
+            .filter_map(|fb| d.update(fb).map(|x| (x.kind, x.tick)))
+            .collect::<Vec<_>>()
+    };
+    let expected = [alone(&run.feedback[..n]), alone(&healthy.feedback[..n])];
+    assert!(!expected[0].is_empty(), "the leak is found");
+    let mut found: [[(ehas_hil::fdl::DetectedFault, u64); 2]; 2] =
+        [[(ehas_hil::fdl::DetectedFault::SupplyLoss, 0); 2]; 2];
+    let mut count = [0usize; 2];
+    let (_, heap) = counting_alloc::count(|| {
+        for (h, e) in &frames {
+            plant.update(h, e, |i, _, d| {
+                if count[i] < 2 {
+                    found[i][count[i]] = (d.kind, d.tick);
+                }
+                count[i] += 1;
+            });
+        }
+    });
+    assert_eq!(heap.events(), 0, "{heap:?}");
+    for i in 0..2 {
+        assert_eq!(&found[i][..count[i]], &expected[i][..], "actuator {i}");
+    }
 }
 
 // ---------------------------------------------------------------- live, over iceoryx2
