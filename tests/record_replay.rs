@@ -12,11 +12,21 @@ use ehas_hil::telemetry::tick::TickRecord;
 
 const T: Duration = Duration::from_secs(30);
 
+/// The frames of a one-actuator recording, as format-1 records (one status word).
 fn frames(path: &std::path::Path) -> Vec<TickRecord> {
-    Recording::open(path)
-        .expect("open")
-        .read_all()
-        .expect("frames")
+    v1_records(
+        Recording::open(path)
+            .expect("open")
+            .read_all()
+            .expect("frames"),
+    )
+}
+
+fn v1_records(frames: Vec<ehas_hil::record::TickFrame>) -> Vec<TickRecord> {
+    frames
+        .iter()
+        .map(|f| ehas_hil::record::v1::to_v1(f).expect("one actuator"))
+        .collect()
 }
 
 /// Everything of a frame except its timings (wall-clock and CPU times, publish time).
@@ -101,7 +111,7 @@ fn record_then_replay() {
     let rig = TestRig::new("replay");
     let rec = record_live(&rig);
     let mut opened = Recording::open(&rec).expect("open");
-    let live = opened.read_all().expect("frames");
+    let live = v1_records(opened.read_all().expect("frames"));
     assert!(live.len() > 2500, "{} frames", live.len());
     let trailer = opened
         .status()
@@ -257,32 +267,40 @@ fn synthetic(
     let faults_toml =
         std::fs::read_to_string("hil-config/faults/internal-leak.toml").expect("faults");
     let sched = FaultSchedule::from_toml_str("f", &faults_toml, cfg.tick_s()).expect("f");
+    let mut engine = Engine::with_faults(&cfg, PlantMode::Simplified, &sched);
     let mut h = RecordingHeader::new(
         "simplified",
         (cfg.tick_s() * 1e9).round() as u64,
         cfg.to_toml(),
         faults_toml,
         "synthetic".into(),
+        ehas_hil::record::RecordedActuator::select(&engine.description(), None).expect("all"),
     );
     header(&mut h);
-    let mut engine = Engine::with_faults(&cfg, PlantMode::Simplified, &sched);
     let mut frames = Vec::new();
     for _ in 0..ticks {
         let out = engine.tick(None, false);
-        frames.push(TickRecord {
-            applied: out.actuators[0].inputs,
-            feedback: ehas_hil::wire::v1::Feedback::from_frame(
-                &out.feedback.header,
-                &out.feedback.entries[0],
-            ),
+        let plant = ehas_hil::telemetry::tick::PlantTick {
             published: true,
-            ..TickRecord::default()
-        });
+            feedback: out.feedback.header,
+            ..Default::default()
+        };
+        let actuators = out
+            .actuators
+            .iter()
+            .zip(out.feedback.active())
+            .map(|(a, e)| ehas_hil::telemetry::tick::ActuatorTick {
+                applied: a.inputs,
+                feedback: *e,
+                ..Default::default()
+            })
+            .collect();
+        frames.push(ehas_hil::record::TickFrame { plant, actuators });
     }
     let mut w = Recorder::create(path, &h).expect("create");
     for k in 0..ticks {
         for t in order(k) {
-            w.write(&frames[t as usize]);
+            w.write_frame(&frames[t as usize]);
         }
     }
     w.finish().expect("finish");
@@ -301,7 +319,11 @@ fn inspect_exits_non_zero_on_a_corrupt_file() {
     synthetic(&rec, 50, &in_order, &|_| {});
     let bytes = std::fs::read(&rec).expect("read");
     // the length field of the last tick frame (before the 36-byte trailer), one bit flipped
-    let last = bytes.len() - 36 - ehas_hil::record::TICK_FRAME_BYTES;
+    let frame_bytes = Recording::open(&rec)
+        .expect("open")
+        .header()
+        .tick_frame_bytes();
+    let last = bytes.len() - 36 - frame_bytes;
     let mut bad = bytes.clone();
     bad[last + 1] ^= 0x02;
     let bad_p = rig.dir.join("bad.ehr");
@@ -927,7 +949,7 @@ fn fault_changes_are_recorded_right_when_most_records_are_dropped() {
     while let Some(f) = r.next_tick() {
         let f = f.expect("frame");
         changes.extend(r.take_fault_changes());
-        masks.push((f.feedback.tick, f.feedback.fault_mask));
+        masks.push((f.plant.feedback.tick, f.actuators[0].feedback.fault_mask));
     }
     changes.extend(r.take_fault_changes());
     let dropped = r.status().trailer.expect("trailer").dropped_upstream;
@@ -950,5 +972,250 @@ fn fault_changes_are_recorded_right_when_most_records_are_dropped() {
             (on..off).contains(&tick),
             "tick {tick}: mask {mask:#x}, leak recorded from {on} to {off}"
         );
+    }
+}
+
+/// A copy of a recording with the header edited and the frames passed through `edit` (fault
+/// changes kept where they were).
+fn rewrite(
+    from: &std::path::Path,
+    to: &std::path::Path,
+    header: &dyn Fn(&mut ehas_hil::record::RecordingHeader),
+    edit: &dyn Fn(&mut ehas_hil::record::TickFrame),
+) {
+    let mut r = Recording::open(from).expect("open");
+    let mut h = r.header().clone();
+    header(&mut h);
+    let mut w = ehas_hil::record::Recorder::create(to, &h).expect("create");
+    while let Some(f) = r.next_tick() {
+        let mut f = f.expect("frame");
+        for (at, toml) in r.take_fault_changes() {
+            w.write_fault_change(at, &toml);
+        }
+        edit(&mut f);
+        w.write_frame(&f);
+    }
+    w.finish().expect("finish");
+}
+
+const GOLDEN_F2: &str = "tests/golden/recordings/format2-fault-change.ehr";
+
+/// Issue 8 item 4: replay of a recording made by another model version says so and names the
+/// model changes between the two as the likely explanation of a difference.
+#[test]
+fn replay_of_another_model_version_names_the_changes_between() {
+    let rig = TestRig::new("model-version");
+    let golden = std::path::Path::new(GOLDEN_F2);
+    let old = rig.dir.join("v2.ehr");
+    rewrite(golden, &old, &|h| h.model_version = 2, &|_| {});
+    let (code, text) = run(&["replay", &old.display().to_string(), "--resimulate"]);
+    assert_eq!(code, 0, "{text}");
+    assert!(text.contains("IDENTICAL"), "{text}");
+    assert!(
+        text.contains("model: the recording was made by model version 2, this is model version 3; the model changes between them: v3 (2026-12-15): ambient pressure on the rod in the force balance (ehas-model.md section 3)"),
+        "{text}"
+    );
+    assert!(text.contains("none of them shows in this run"), "{text}");
+    assert!(
+        !text.contains("v2 (2026-12-12)"),
+        "only the changes after v2: {text}"
+    );
+
+    // a difference in one actuator's feedback: DIFFERENT, with the likely explanation
+    let bump = |f: &mut ehas_hil::record::TickFrame| {
+        if f.plant.feedback.tick == 100 {
+            f.actuators[0].feedback.p_head_pa += 1.0;
+        }
+    };
+    let old_diff = rig.dir.join("v2-diff.ehr");
+    rewrite(golden, &old_diff, &|h| h.model_version = 2, &bump);
+    let (code, text) = run(&["replay", &old_diff.display().to_string(), "--resimulate"]);
+    assert_eq!(code, 1, "{text}");
+    assert!(
+        text.contains("DIFFERENT (recorded by another model version, see below): first difference at tick 100 in actuator fmv p_head_pa"),
+        "{text}"
+    );
+    assert!(text.contains("ambient pressure on the rod"), "{text}");
+    assert!(
+        text.contains("the likely explanation of the difference"),
+        "{text}"
+    );
+    assert!(text.contains("actuator vsv: identical"), "{text}");
+    // the same difference in a recording of this model version: only DIFFERENT
+    let same = rig.dir.join("v3-diff.ehr");
+    rewrite(golden, &same, &|_| {}, &bump);
+    let (code, text) = run(&["replay", &same.display().to_string(), "--resimulate"]);
+    assert_eq!(code, 1, "{text}");
+    assert!(
+        text.contains("DIFFERENT: first difference at tick 100 in actuator fmv p_head_pa"),
+        "{text}"
+    );
+    assert!(!text.contains("model:"), "{text}");
+    // a format-1 recording names no version: the changes since the day it was made
+    let (code, text) = run(&[
+        "replay",
+        "tests/golden/recordings/format1-plain.ehr",
+        "--resimulate",
+    ]);
+    assert_eq!(code, 0, "{text}");
+    assert!(
+        text.contains("model: the recording does not name its model version (format 1); it was made on 2026-12-17"),
+        "{text}"
+    );
+}
+
+/// Issue 8 item 4: the re-simulation's verdict is per actuator (a what-if on one actuator
+/// changes only that one), `inspect` and its CSV work per actuator, and playback refuses to
+/// publish feedback that was not recorded.
+#[test]
+fn verdict_inspect_and_playback_per_actuator() {
+    let rig = TestRig::new("per-actuator");
+    let (code, text) = run(&[
+        "replay",
+        GOLDEN_F2,
+        "--resimulate",
+        "--set",
+        "actuator.rudder.valve.zeta=0.3",
+    ]);
+    assert_eq!(code, 0, "a what-if is not a failure: {text}");
+    assert!(
+        text.contains("what-if: first difference at tick") && text.contains("in actuator rudder"),
+        "{text}"
+    );
+    assert!(text.contains("actuator fmv: identical"), "{text}");
+    assert!(text.contains("actuator vsv: identical"), "{text}");
+    assert!(
+        text.contains("actuator rudder: first difference at tick"),
+        "{text}"
+    );
+
+    let sub = "tests/golden/recordings/format2-subset.ehr";
+    let (code, text) = run(&["inspect", sub, "--actuator", "vsv"]);
+    assert_eq!(code, 0, "{text}");
+    assert!(
+        text.contains("actuator 1 vsv:") && text.contains("feedback not recorded"),
+        "{text}"
+    );
+    assert!(!text.contains("actuator 0 fmv:"), "{text}");
+    let (code, text) = run(&["inspect", sub]);
+    assert_eq!(code, 0, "{text}");
+    for a in ["actuator 0 fmv:", "actuator 1 vsv:", "actuator 2 rudder:"] {
+        assert!(text.contains(a), "{a}: {text}");
+    }
+    let (code, text) = run(&["inspect", sub, "--actuator", "elevator"]);
+    assert_ne!(code, 0);
+    assert!(
+        text.contains("no actuator named \"elevator\"") && text.contains("fmv, vsv, rudder"),
+        "{text}"
+    );
+
+    let csv = rig.dir.join("rudder.csv");
+    let (code, text) = run(&[
+        "inspect",
+        sub,
+        "--actuator",
+        "rudder",
+        "--csv",
+        &csv.display().to_string(),
+    ]);
+    assert_eq!(code, 0, "{text}");
+    assert!(text.contains("csv: 261 rows"), "{text}");
+    let all = rig.dir.join("all.csv");
+    let (code, text) = run(&["inspect", sub, "--csv", &all.display().to_string()]);
+    assert_eq!(code, 0, "{text}");
+    assert!(text.contains("csv: 783 rows"), "{text}");
+    let rows = std::fs::read_to_string(&all).expect("csv");
+    let header: Vec<&str> = rows.lines().next().expect("header").split(',').collect();
+    let col = |n: &str| header.iter().position(|c| *c == n).expect(n);
+    let vsv: Vec<Vec<&str>> = rows
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|r| r[col("actuator")] == "vsv")
+        .collect();
+    assert_eq!(vsv.len(), 261);
+    assert!(vsv
+        .iter()
+        .all(|r| r[col("position_m")].is_empty() && !r[col("applied_current_ma")].is_empty()));
+
+    let (code, text) = run(&["replay", sub, "--playback", "--speed", "0"]);
+    assert_ne!(code, 0, "{text}");
+    assert!(
+        text.contains("the feedback of vsv is not in the recording") && text.contains("--actuator"),
+        "{text}"
+    );
+}
+
+/// Issue 8 tests: record and replay of a three-actuator soak, bit for bit (the feedback of
+/// two actuators recorded, every actuator's commands): the re-simulation is identical for the
+/// plant and each recorded actuator, and its own recording has the same feedback frame for
+/// frame.
+#[test]
+fn a_three_actuator_soak_records_and_replays_bit_for_bit() {
+    let rig = TestRig::new("soak3");
+    let rec = rig.dir.join("soak.ehr");
+    let rec_s = rec.display().to_string();
+    let prefix = format!("ipc.service_prefix=\"{}\"", rig.prefix);
+    let (_, text) = run(&[
+        "soak",
+        "-c",
+        "hil-config/rigs/three-actuators.toml",
+        "--set",
+        &prefix,
+        "--duration",
+        "3s",
+        "--out",
+        &rig.dir.join("soak").display().to_string(),
+        "--record",
+        &rec_s,
+        "--record-actuators",
+        "fmv,vsv",
+    ]);
+    // (the soak's latency checks depend on the machine; its recording must be whole)
+    assert!(text.contains("PASS recording failures and drops"), "{text}");
+    let live = Recording::open(&rec)
+        .expect("open")
+        .read_all()
+        .expect("frames");
+    assert!(live.len() > 2000, "{} frames", live.len());
+    assert!(live.iter().all(|f| f.actuators.len() == 3));
+    let resim = rig.dir.join("resim.ehr");
+    let (code, text) = run(&[
+        "replay",
+        &rec_s,
+        "--resimulate",
+        "--out",
+        &resim.display().to_string(),
+    ]);
+    assert_eq!(code, 0, "{text}");
+    for line in [
+        "of 3 actuators",
+        "IDENTICAL",
+        "plant           feedback header identical",
+        "actuator fmv: identical",
+        "actuator vsv: identical",
+        "actuator rudder: feedback not recorded",
+    ] {
+        assert!(text.contains(line), "{line}: {text}");
+    }
+    let again = Recording::open(&resim).expect("open");
+    assert_eq!(
+        again.header().actuators,
+        Recording::open(&rec).expect("open").header().actuators
+    );
+    let again = Recording::open(&resim)
+        .expect("open")
+        .read_all()
+        .expect("frames");
+    assert_eq!(again.len(), live.len());
+    for (a, b) in live.iter().zip(&again) {
+        let mut h = b.plant.feedback;
+        h.publish_time_ns = a.plant.feedback.publish_time_ns;
+        assert_eq!(a.plant.feedback, h);
+        for i in [0, 1] {
+            assert_eq!(a.actuators[i].feedback, b.actuators[i].feedback);
+            assert_eq!(a.actuators[i].applied, b.actuators[i].applied);
+        }
+        assert_eq!(a.actuators[2].applied, b.actuators[2].applied);
     }
 }

@@ -1,5 +1,6 @@
-//! `ehas-hil replay`: re-simulate a recording from its commands (bit-for-bit check, or a
-//! what-if), or publish its feedback on the plant's services (playback).
+//! `ehas-hil replay`: re-simulate a recording from its commands (bit-for-bit check per
+//! actuator and for the plant, or a what-if), or publish its feedback on the plant's services
+//! (playback, every actuator or the chosen ones).
 
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -58,6 +59,11 @@ pub struct ReplayArgs {
     /// (never over an existing file unless `--force`, never over the recording).
     #[arg(long, num_args = 0..=1, default_missing_value = "")]
     fdl: Option<String>,
+    /// Only these actuators (comma-separated names, or repeated): playback publishes their
+    /// entries (the others' are zero), the fault detector watches them, the CSV has their
+    /// rows. Default: every actuator.
+    #[arg(long = "actuator", value_delimiter = ',', value_name = "NAME")]
+    actuators: Vec<String>,
     /// Overwrite an existing `--csv` or `--fdl` file (a recording given to `--out` is never
     /// overwritten).
     #[arg(long)]
@@ -130,12 +136,14 @@ fn playback(a: &ReplayArgs, rec: &mut Recording) -> Result<i32> {
         sets: a.sets.clone(),
         pace,
         mark: a.mark,
+        actuators: (!a.actuators.is_empty()).then(|| a.actuators.clone()),
     };
     let r = replay::playback(rec, &opts)?;
     println!(
-        "playback: {} samples published in {:.2} s{}",
+        "playback: {} samples published in {:.2} s (actuators {}){}",
         r.published,
         r.wall_s,
+        r.actuators.join(", "),
         if r.truncated {
             " (file cut short: played up to its last complete frame)"
         } else {
@@ -149,8 +157,19 @@ fn playback(a: &ReplayArgs, rec: &mut Recording) -> Result<i32> {
 /// (a new recording, CSV, the example fault detector), then the verdict.
 fn resimulate(a: &ReplayArgs, rec: &mut Recording) -> Result<i32> {
     let tick_s = rec.header().tick_ns as f64 * 1e-9;
+    let names: Vec<String> = rec
+        .header()
+        .actuators
+        .iter()
+        .map(|x| x.name.clone())
+        .collect();
+    let chosen = chosen_actuators(a, rec)?;
     let what_if = match &a.faults {
-        Some(p) => Some(FaultSchedule::load(p, tick_s)?),
+        Some(p) => {
+            let s = FaultSchedule::load(p, tick_s)?;
+            s.check_targets(&p.display().to_string(), &names)?;
+            Some(s)
+        }
         None => None,
     };
     let opts = replay::ResimOptions {
@@ -164,42 +183,54 @@ fn resimulate(a: &ReplayArgs, rec: &mut Recording) -> Result<i32> {
     };
     let mut csv_w = match &a.csv {
         Some(p) => {
-            let mut w = BufWriter::new(create_output(p, &a.file, a.force)?);
-            writeln!(w, "{}", ehas_hil::record::CSV_COLUMNS.join(","))?;
-            Some(w)
+            let w = BufWriter::new(create_output(p, &a.file, a.force)?);
+            Some(ehas_hil::record::CsvExport::for_actuators(
+                w,
+                rec.header(),
+                chosen.clone(),
+            )?)
         }
         None => None,
     };
     let mut csv_err = None;
-    let mut detector = match &a.fdl {
+    // the example fault detector on every chosen actuator, each with its own parameters
+    let mut fdl = match &a.fdl {
         Some(_) => {
             let h = rec.header();
             let cfg = HilConfig::from_text("<recorded configuration>", &h.config_toml, &a.sets)?;
-            Some(ehas_hil::fdl::Detector::new(
-                &cfg.first().params,
+            Some(ehas_hil::fdl::PlantFdl::new(
+                cfg.actuators
+                    .iter()
+                    .enumerate()
+                    .filter(|(i, _)| chosen.as_ref().is_none_or(|c| c.contains(i)))
+                    .map(|(i, x)| (i, x.name.as_str(), &x.params)),
                 ehas_hil::fdl::FdlSettings::default(),
                 cfg.tick_s(),
             ))
         }
         None => None,
     };
+    let mut entries = Vec::new();
     let mut detections = Vec::new();
-    let report = replay::resimulate(rec, &opts, &mut |r| {
-        if let Some(d) = detector.as_mut() {
-            if let Some(hit) = d.update(&r.feedback) {
+    let report = replay::resimulate(rec, &opts, &mut |f| {
+        if let Some(d) = fdl.as_mut() {
+            entries.clear();
+            entries.extend(f.actuators.iter().map(|x| x.feedback));
+            d.update(&f.plant.feedback, &entries, |_, name, hit| {
                 detections.push(serde_json::json!({
+                    "actuator": name,
                     "kind": hit.kind.as_str(),
                     "tick": hit.tick,
                     "onset_tick": hit.onset_tick,
                     "residual_pa": hit.residual_pa,
                 }));
-            }
+            });
         }
         if let Some(n) = new_rec.as_mut() {
-            n.write(r);
+            n.write_frame(f);
         }
         if let Some(w) = csv_w.as_mut() {
-            if let Err(e) = ehas_hil::record::write_csv_row(w, r) {
+            if let Err(e) = w.write_frame(f) {
                 csv_err.get_or_insert(e);
             }
         }
@@ -207,29 +238,56 @@ fn resimulate(a: &ReplayArgs, rec: &mut Recording) -> Result<i32> {
     if let Some(e) = csv_err {
         return Err(e.into());
     }
-    if let Some(mut w) = csv_w {
-        w.flush()?;
+    if let Some(w) = csv_w {
+        w.finish()?;
     }
     if let Some(n) = new_rec {
         n.finish()?;
     }
     print_verdict(&report);
     if let Some(path) = &a.fdl {
-        report_fdl(&detections, report.ticks, path, a)?;
-    }
-    if report.first_diff.is_some() {
-        println!(
-            "largest differences: position {:.6} mm, PH {:.4} bar, PR {:.4} bar",
-            report.max_position_diff_m * 1e3,
-            report.max_p_head_diff_pa * 1e-5,
-            report.max_p_rod_diff_pa * 1e-5
-        );
+        let watched = fdl
+            .as_ref()
+            .map(|d| {
+                d.actuators()
+                    .map(|(_, n)| n.to_string())
+                    .collect::<Vec<_>>()
+            })
+            .unwrap_or_default();
+        report_fdl(&detections, &watched, report.ticks, path, a)?;
     }
     Ok(if report.as_recorded && !report.identical {
         EXIT_FAILED
     } else {
         EXIT_OK
     })
+}
+
+/// The indices of the `--actuator` names (`None`: every actuator); an unknown name is an
+/// error listing the recording's actuators.
+fn chosen_actuators(a: &ReplayArgs, rec: &Recording) -> Result<Option<Vec<usize>>> {
+    if a.actuators.is_empty() {
+        return Ok(None);
+    }
+    let h = rec.header();
+    let mut v = Vec::new();
+    for n in &a.actuators {
+        match h.actuator_index(n) {
+            Some(i) => v.push(i),
+            None => bail!(
+                "--actuator {n:?}: {} has no such actuator ({})",
+                a.file.display(),
+                h.actuators
+                    .iter()
+                    .map(|x| ehas_hil::record::printable(&x.name))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        }
+    }
+    v.sort_unstable();
+    v.dedup();
+    Ok(Some(v))
 }
 
 /// The `--out` recording of a re-simulation: the recorded configuration (with `--set`) and
@@ -252,38 +310,83 @@ fn resim_recorder(
         cfg.to_toml(),
         faults_toml,
         format!("re-simulation of {}", a.file.display()),
+        h.actuators.clone(),
     );
     Ok(Recorder::create(path, &header)?)
 }
 
-/// How many ticks were re-simulated, and whether they match the recording.
+/// How many ticks were re-simulated, and whether they match the recording: the plant's
+/// feedback header and every actuator, and the model versions when they differ.
 fn print_verdict(report: &replay::ResimReport) {
     println!(
-        "re-simulated {} ticks{}",
+        "re-simulated {} ticks of {} actuator{}{}",
         report.ticks,
+        report.actuators.len(),
+        if report.actuators.len() == 1 { "" } else { "s" },
         if report.truncated {
             " (file cut short: up to its last complete frame)"
         } else {
             ""
         }
     );
+    let model_changed = report.model_note.is_some();
     match (&report.first_diff, report.as_recorded) {
         (None, true) => println!(
             "IDENTICAL: every feedback field of every tick matches the recording bit for bit"
         ),
         (None, false) => println!("identical to the recording despite the what-if"),
         (Some(d), _) => println!(
-            "{}: first difference at tick {} in {}: recorded {} re-simulated {}",
-            if report.as_recorded {
-                "DIFFERENT"
-            } else {
-                "what-if"
+            "{}: first difference at tick {} in {} {}: recorded {} re-simulated {}",
+            match (report.as_recorded, model_changed) {
+                (false, _) => "what-if",
+                (true, true) => "DIFFERENT (recorded by another model version, see below)",
+                (true, false) => "DIFFERENT",
             },
             d.tick,
+            d.actuator
+                .as_deref()
+                .map(|n| format!("actuator {n}"))
+                .unwrap_or_else(|| "the plant's feedback header".to_string()),
             d.field,
             d.recorded,
             d.resimulated
         ),
+    }
+    if report.format_version >= 2 {
+        match &report.plant_first_diff {
+            None => println!("  plant           feedback header identical"),
+            Some(d) => println!(
+                "  plant           first difference at tick {} in {}: recorded {} re-simulated {}",
+                d.tick, d.field, d.recorded, d.resimulated
+            ),
+        }
+    }
+    for v in &report.actuators {
+        let name = ehas_hil::record::printable(&v.name);
+        if !v.feedback_recorded {
+            println!("  actuator {name}: feedback not recorded (its commands were re-simulated, nothing to compare)");
+            continue;
+        }
+        match &v.first_diff {
+            None => println!("  actuator {name}: identical"),
+            Some(d) => println!(
+                "  actuator {name}: first difference at tick {} in {}: recorded {} re-simulated {}; largest differences: position {:.6} mm, PH {:.4} bar, PR {:.4} bar",
+                d.tick,
+                d.field,
+                d.recorded,
+                d.resimulated,
+                v.max_position_diff_m * 1e3,
+                v.max_p_head_diff_pa * 1e-5,
+                v.max_p_rod_diff_pa * 1e-5
+            ),
+        }
+    }
+    if let Some(note) = &report.model_note {
+        if report.first_diff.is_some() {
+            println!("model: {note}; the likely explanation of the difference");
+        } else {
+            println!("model: {note}; none of them shows in this run");
+        }
     }
 }
 
@@ -291,13 +394,16 @@ fn print_verdict(report: &replay::ResimReport) {
 /// `--fdl FILE` named one.
 fn report_fdl(
     detections: &[serde_json::Value],
+    watched: &[String],
     samples: u64,
     path: &str,
     a: &ReplayArgs,
 ) -> Result<()> {
+    println!("fdl: watching {}", watched.join(", "));
     for d in detections {
         println!(
-            "fdl: {} confirmed at tick {} (onset tick {}), residual {:.3} bar",
+            "fdl: {}: {} confirmed at tick {} (onset tick {}), residual {:.3} bar",
+            d["actuator"].as_str().unwrap_or("?"),
             d["kind"].as_str().unwrap_or("?"),
             d["tick"],
             d["onset_tick"],
@@ -308,7 +414,11 @@ fn report_fdl(
         println!("fdl: no detection");
     }
     if !path.is_empty() {
-        let json = serde_json::json!({ "detections": detections, "samples": samples });
+        let json = serde_json::json!({
+            "actuators": watched,
+            "detections": detections,
+            "samples": samples,
+        });
         let mut f = create_output(Path::new(path), &a.file, a.force)?;
         f.write_all(serde_json::to_string_pretty(&json)?.as_bytes())
             .with_context(|| format!("writing {path}"))?;

@@ -69,6 +69,22 @@ pub struct RunArgs {
     /// Fault schedule in force from the start (TOML, see hil-config/faults/).
     #[arg(long)]
     faults: Option<PathBuf>,
+    /// With --record: record the feedback of these actuators only (comma-separated names;
+    /// default all). Every actuator's commands and applied inputs are recorded either way
+    /// (replay needs them).
+    #[arg(long, value_delimiter = ',', value_name = "NAMES", requires = "record")]
+    record_actuators: Option<Vec<String>>,
+}
+
+/// The actuators a recording header names (from the plant's description), the feedback of all
+/// of them recorded or of the `subset` named.
+pub fn recorded_actuators(
+    cfg: &ehas_hil::config::HilConfig,
+    mode: PlantMode,
+    subset: Option<&[String]>,
+) -> Result<Vec<ehas_hil::record::RecordedActuator>> {
+    let description = ehas_hil::rt::engine::Engine::new(cfg, mode).description();
+    ehas_hil::record::RecordedActuator::select(&description, subset).map_err(anyhow::Error::msg)
 }
 
 /// Runs `run`.
@@ -80,6 +96,7 @@ pub fn run(a: RunArgs) -> Result<i32> {
         out,
         record,
         faults,
+        record_actuators,
     } = a;
     let cfg = load(&cfg)?;
     let schedule = match &faults {
@@ -116,6 +133,7 @@ pub fn run(a: RunArgs) -> Result<i32> {
                     schedule.to_toml()
                 },
                 std::env::args().collect::<Vec<_>>().join(" "),
+                recorded_actuators(&cfg, model, record_actuators.as_deref())?,
             );
             if path.exists()
                 && !path

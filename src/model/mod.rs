@@ -51,6 +51,7 @@ pub mod sensors;
 pub mod simplified;
 pub mod validity;
 pub mod valve;
+pub mod version;
 
 pub use params::{FrictionCompensation, Integrator, Params, PumpCurve};
 pub use reference::ReferenceModel;

@@ -1,0 +1,312 @@
+//! The golden recordings under tests/golden/recordings/ (see the README there) stay readable
+//! forever and re-simulate as they did when they were made: the same frames, field for field
+//! (a digest over every recorded field, pinned when the file was made), and a bit-identical
+//! re-simulation.
+
+use std::path::Path;
+use std::process::Command;
+
+use ehas_hil::record::Recording;
+
+const PLANT: &str = env!("CARGO_BIN_EXE_ehas-hil");
+
+/// FNV-1a 64 over a stream of u64 words (their little-endian bytes).
+struct Digest(u64);
+
+impl Digest {
+    fn new() -> Digest {
+        Digest(0xcbf2_9ce4_8422_2325)
+    }
+    fn u(&mut self, v: u64) {
+        for b in v.to_le_bytes() {
+            self.0 ^= b as u64;
+            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    fn f(&mut self, v: f64) {
+        self.u(v.to_bits());
+    }
+}
+
+/// What a golden file holds, read with the reader of today.
+#[derive(Debug, PartialEq)]
+struct Facts {
+    ticks: u64,
+    first_tick: u64,
+    last_tick: u64,
+    commands_applied: u64,
+    fault_changes: Vec<(u64, u64)>,
+    digest: u64,
+}
+
+fn facts(path: &Path) -> Facts {
+    let mut rec = Recording::open(path).expect("open");
+    assert_eq!(rec.format_version(), 1);
+    assert_eq!(
+        rec.header().model_version,
+        0,
+        "format 1 does not name its model"
+    );
+    assert_eq!(rec.header().actuators[0].name, "gt-fuel");
+    let mut d = Digest::new();
+    let mut f = Facts {
+        ticks: 0,
+        first_tick: u64::MAX,
+        last_tick: 0,
+        commands_applied: 0,
+        fault_changes: Vec::new(),
+        digest: 0,
+    };
+    while let Some(r) = rec.next_tick() {
+        let frame = r.expect("frame");
+        for (at, toml) in rec.take_fault_changes() {
+            f.fault_changes
+                .push((at, ehas_hil::record::fnv1a64(toml.as_bytes())));
+        }
+        assert_eq!(frame.actuators.len(), 1, "format 1 is one actuator");
+        let r = &frame.plant;
+        let act = &frame.actuators[0];
+        let (h, e) = (&r.feedback, &act.feedback);
+        let c = &act.command;
+        let a = &act.applied;
+        assert_eq!(act.rx, r.rx, "one actuator: its rx is the plant's");
+        assert_eq!(h.status, e.status, "one status word in format 1");
+        f.ticks += 1;
+        f.first_tick = f.first_tick.min(h.tick);
+        f.last_tick = h.tick;
+        f.commands_applied += (r.rx as u8 == 1) as u64;
+        for v in [
+            r.deadline_ns,
+            r.wake_ns,
+            r.end_ns,
+            r.receive_ns as u64,
+            r.step_ns as u64,
+            r.publish_ns as u64,
+            r.missed_before as u64,
+            r.miss_cause as u64,
+            r.rx as u64,
+            r.published as u64,
+            r.commands_drained as u64,
+            r.cpu_ns as u64,
+            r.fault_swap as u64,
+            c.flags as u64,
+            r.command.sequence,
+            r.command.send_time_ns,
+            h.status as u64,
+            h.tick,
+            h.sim_time_ns,
+            h.publish_time_ns,
+            h.command_sequence,
+            h.command_send_time_ns,
+            e.fault_mask,
+            e.commands_rejected,
+            h.deadline_misses,
+        ] {
+            d.u(v);
+        }
+        for v in [
+            c.current_ma,
+            c.load_n,
+            c.supply_pa,
+            c.return_pa,
+            a.current_ma,
+            a.load_n,
+            a.supply_pa,
+            a.return_pa,
+            e.position_m,
+            e.velocity_m_s,
+            e.p_head_pa,
+            e.p_rod_pa,
+            e.supply_pa,
+            e.return_pa,
+            e.lagged_current_ma,
+            e.current_applied_ma,
+            e.load_n,
+        ] {
+            d.f(v);
+        }
+    }
+    assert!(rec.status().corrupt.is_none() && !rec.status().truncated);
+    assert!(
+        rec.status().trailer.is_some(),
+        "the goldens are complete files"
+    );
+    f.digest = d.0;
+    f
+}
+
+fn golden(name: &str) -> std::path::PathBuf {
+    Path::new("tests/golden/recordings").join(name)
+}
+
+fn resimulate(path: &Path) -> (i32, String) {
+    let out = Command::new(PLANT)
+        .args(["replay", &path.display().to_string(), "--resimulate"])
+        .output()
+        .expect("runs");
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    (out.status.code().unwrap_or(-1), text)
+}
+
+#[test]
+fn format1_plain_reads_and_resimulates_as_it_did() {
+    let p = golden("format1-plain.ehr");
+    assert_eq!(
+        facts(&p),
+        Facts {
+            ticks: 509,
+            first_tick: 0,
+            last_tick: 508,
+            commands_applied: 464,
+            fault_changes: vec![],
+            digest: DIGEST_FORMAT1_PLAIN,
+        }
+    );
+    let (code, text) = resimulate(&p);
+    assert_eq!(code, 0, "{text}");
+    assert!(
+        text.contains("re-simulated 509 ticks") && text.contains("IDENTICAL"),
+        "{text}"
+    );
+}
+
+#[test]
+fn format1_fault_change_reads_and_resimulates_as_it_did() {
+    let p = golden("format1-fault-change.ehr");
+    assert_eq!(
+        facts(&p),
+        Facts {
+            ticks: 604,
+            first_tick: 0,
+            last_tick: 603,
+            commands_applied: 537,
+            fault_changes: vec![(281, 0xe1d2_0c69_ca74_335a)],
+            digest: DIGEST_FORMAT1_FAULT_CHANGE,
+        }
+    );
+    let (code, text) = resimulate(&p);
+    assert_eq!(code, 0, "{text}");
+    assert!(
+        text.contains("re-simulated 604 ticks") && text.contains("IDENTICAL"),
+        "{text}"
+    );
+}
+
+const DIGEST_FORMAT1_PLAIN: u64 = 0x5493_af46_cdb3_97c9;
+const DIGEST_FORMAT1_FAULT_CHANGE: u64 = 0x0412_16da_89d1_c8c7;
+
+/// What a format-2 golden holds: actuator names, whether each one's feedback is recorded,
+/// tick frames, the digest, the fault changes (tick, hash of the text).
+type FactsV2 = (Vec<String>, Vec<bool>, u64, u64, Vec<(u64, u64)>);
+
+/// A digest of every field of every frame of a format-2 file, the unrecorded feedback entries
+/// included (they read as zero).
+fn digest_v2(path: &Path) -> FactsV2 {
+    let mut rec = Recording::open(path).expect("open");
+    assert_eq!(rec.format_version(), 2);
+    assert_eq!(rec.header().model_version, 3, "made by model version 3");
+    let names = rec
+        .header()
+        .actuators
+        .iter()
+        .map(|a| a.name.clone())
+        .collect();
+    let recorded = rec
+        .header()
+        .actuators
+        .iter()
+        .map(|a| a.feedback_recorded)
+        .collect();
+    let mut d = Digest::new();
+    let mut ticks = 0;
+    let mut changes = Vec::new();
+    while let Some(f) = rec.next_tick() {
+        let f = f.expect("frame");
+        for (at, toml) in rec.take_fault_changes() {
+            changes.push((at, ehas_hil::record::fnv1a64(toml.as_bytes())));
+        }
+        let enc = |v: &dyn Fn(&mut Vec<u8>)| {
+            let mut b = Vec::new();
+            v(&mut b);
+            b
+        };
+        let bytes = enc(&|b| {
+            bincode::encode_into_std_write(f.plant, b, ehas_hil::record::encoding()).unwrap();
+            for a in &f.actuators {
+                bincode::encode_into_std_write(a, b, ehas_hil::record::encoding()).unwrap();
+            }
+        });
+        for c in bytes.chunks(8) {
+            let mut w = [0u8; 8];
+            w[..c.len()].copy_from_slice(c);
+            d.u(u64::from_le_bytes(w));
+        }
+        ticks += 1;
+    }
+    assert!(rec.status().trailer.is_some() && rec.status().corrupt.is_none());
+    (names, recorded, ticks, d.0, changes)
+}
+
+fn three() -> Vec<String> {
+    ["fmv", "vsv", "rudder"].map(String::from).to_vec()
+}
+
+#[test]
+fn format2_fault_change_reads_and_resimulates_as_it_did() {
+    let p = golden("format2-fault-change.ehr");
+    assert_eq!(
+        digest_v2(&p),
+        (
+            three(),
+            vec![true; 3],
+            252,
+            DIGEST_FORMAT2_FAULT_CHANGE,
+            vec![(109, 0x237d_abb2_a4e4_dc1f)]
+        )
+    );
+    let (code, text) = resimulate(&p);
+    assert_eq!(code, 0, "{text}");
+    for line in [
+        "re-simulated 252 ticks of 3 actuators",
+        "IDENTICAL",
+        "plant           feedback header identical",
+        "actuator fmv: identical",
+        "actuator vsv: identical",
+        "actuator rudder: identical",
+    ] {
+        assert!(text.contains(line), "{line}: {text}");
+    }
+}
+
+#[test]
+fn format2_subset_reads_and_resimulates_as_it_did() {
+    let p = golden("format2-subset.ehr");
+    assert_eq!(
+        digest_v2(&p),
+        (
+            three(),
+            vec![true, false, true],
+            261,
+            DIGEST_FORMAT2_SUBSET,
+            vec![]
+        )
+    );
+    let (code, text) = resimulate(&p);
+    assert_eq!(code, 0, "{text}");
+    for line in [
+        "re-simulated 261 ticks of 3 actuators",
+        "IDENTICAL",
+        "actuator fmv: identical",
+        "actuator vsv: feedback not recorded",
+        "actuator rudder: identical",
+    ] {
+        assert!(text.contains(line), "{line}: {text}");
+    }
+}
+
+const DIGEST_FORMAT2_FAULT_CHANGE: u64 = 0x20d6_0de8_9e7f_34cf;
+const DIGEST_FORMAT2_SUBSET: u64 = 0xb0a0_af11_7566_0837;
