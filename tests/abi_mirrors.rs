@@ -1,21 +1,131 @@
-//! The C header and the Python ctypes mirror agree with the Rust payload layouts.
+//! The C header, the Python ctypes mirror and the tables of docs/abi.md are the ones
+//! `ehas_hil::wire::layout` generates from the Rust definitions, and what a C compiler and
+//! ctypes make of them agrees with those definitions.
+//!
+//! `EHAS_BLESS_ABI=1 cargo test --test abi_mirrors` rewrites the three files; without it, any
+//! difference fails.
 
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use ehas_hil::wire::layouts;
+use ehas_hil::wire::layout::{
+    c_header, c_struct_name, constants, layouts, mirror_lines, python_mirror, with_doc_sections,
+    Element,
+};
 
-/// `Struct type_name size field offset ctype` lines from the Rust definitions.
-fn rust_lines() -> Vec<String> {
-    let mut v = Vec::new();
-    for (name, type_name, size, fields) in layouts() {
-        for f in fields {
-            v.push(format!(
-                "{name} {type_name} {size} {} {} {}",
-                f.name, f.offset, f.c_type
-            ));
+fn bless() -> bool {
+    std::env::var_os("EHAS_BLESS_ABI").is_some_and(|v| v == "1")
+}
+
+/// Asserts `path` holds `expected` (or writes it, when blessing), naming the first line that
+/// differs.
+fn check_generated(path: &str, expected: &str) {
+    if bless() {
+        std::fs::write(path, expected).unwrap_or_else(|e| panic!("writing {path}: {e}"));
+        return;
+    }
+    let actual = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("reading {path}: {e}"));
+    if actual == expected {
+        return;
+    }
+    let (n, a, e) = actual
+        .lines()
+        .zip(expected.lines())
+        .enumerate()
+        .find(|(_, (a, e))| a != e)
+        .map(|(i, (a, e))| (i + 1, a.to_string(), e.to_string()))
+        .unwrap_or_else(|| {
+            let n = actual.lines().count().min(expected.lines().count()) + 1;
+            (n, "(end or longer)".into(), "(end or longer)".into())
+        });
+    panic!(
+        "{path} is not what src/wire/layout.rs generates (line {n}):\n  file:      {a}\n  generated: {e}\n\
+         rewrite it with EHAS_BLESS_ABI=1 cargo test --test abi_mirrors"
+    );
+}
+
+#[test]
+fn the_c_header_is_generated_from_the_table() {
+    check_generated("tools/ehas_hil_abi.h", &c_header());
+}
+
+#[test]
+fn the_python_mirror_is_generated_from_the_table() {
+    check_generated("tools/ehas_hil_abi.py", &python_mirror());
+}
+
+#[test]
+fn the_doc_tables_are_generated_from_the_table() {
+    let doc = std::fs::read_to_string("docs/abi.md").expect("docs/abi.md");
+    let new = with_doc_sections(&doc).unwrap_or_else(|e| panic!("docs/abi.md: {e}"));
+    check_generated("docs/abi.md", &new);
+}
+
+#[test]
+fn every_payload_and_constant_is_in_the_table() {
+    let all = layouts();
+    let names: Vec<&str> = all.iter().map(|p| p.name).collect();
+    assert_eq!(
+        names,
+        [
+            "CommandHeader",
+            "CommandEntry",
+            "CommandFrame",
+            "FeedbackHeader",
+            "FeedbackEntry",
+            "FeedbackFrame",
+            "ShadowEntry",
+            "ShadowFrame",
+            "ActuatorDescription",
+            "PlantDescription",
+            "Status",
+            "Ack",
+            "FaultControl",
+            "FaultAck"
+        ]
+    );
+    for p in &all {
+        p.check_contiguous().unwrap_or_else(|e| panic!("{e}"));
+        // a struct used as a field is declared before its user (C and Python need that)
+        for f in &p.fields {
+            if let Element::Struct(n, _, _) = f.ty.element {
+                let at = names.iter().position(|x| *x == n);
+                let me = names.iter().position(|x| *x == p.name);
+                assert!(at < me, "{} uses {n} before it is declared", p.name);
+            }
         }
     }
-    v
+    // every integer `pub const` of the ABI's source files is listed, with its group
+    let mut listed: Vec<String> = constants().iter().map(|c| c.name.to_string()).collect();
+    listed.sort();
+    let mut found = Vec::new();
+    for entry in std::fs::read_dir("src/wire").expect("src/wire") {
+        let path = entry.expect("entry").path();
+        let file = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+        // v1.rs: ABI 1, kept for old recordings only; layout.rs: this table
+        if !file.ends_with(".rs") || file == "v1.rs" || file == "layout.rs" {
+            continue;
+        }
+        let text = std::fs::read_to_string(&path).expect("read");
+        for line in text.lines() {
+            let Some(rest) = line.strip_prefix("pub const ") else {
+                continue;
+            };
+            let Some((name, ty)) = rest.split_once(':') else {
+                continue;
+            };
+            let ty = ty.split('=').next().unwrap_or("").trim();
+            if ["u32", "i32", "u64", "usize"].contains(&ty) {
+                found.push(name.trim().to_string());
+            }
+        }
+    }
+    found.sort();
+    found.dedup();
+    assert_eq!(
+        found, listed,
+        "the integer constants of src/wire/ and those of src/wire/layout.rs constants()"
+    );
 }
 
 #[test]
@@ -33,156 +143,126 @@ fn python_ctypes_mirror_matches() {
         .lines()
         .map(str::to_string)
         .collect();
-    assert_eq!(py, rust_lines());
+    assert_eq!(py, mirror_lines());
+}
+
+fn c_compiler() -> Option<PathBuf> {
+    let cc = PathBuf::from(std::env::var_os("CC").unwrap_or_else(|| "cc".into()));
+    Command::new(&cc)
+        .arg("--version")
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|_| cc)
+}
+
+/// A C program that prints, from the header, the lines [`mirror_lines`] gives: each size,
+/// alignment and offset as the C compiler lays the structs out, each constant's value; and
+/// that does not compile unless every field has the C type the table says.
+fn c_program() -> String {
+    let mut src = String::from(
+        "#include <stdio.h>\n#include <stddef.h>\n#include \"ehas_hil_abi.h\"\nint main(void) {\n",
+    );
+    for p in layouts() {
+        let c = p.c_name();
+        let tn = format!(
+            "EHAS_{}_TYPE_NAME",
+            c.trim_start_matches("ehas_").to_uppercase()
+        );
+        for f in &p.fields {
+            src.push_str(&format!(
+                "    printf(\"%s %s %zu %zu %s %zu %s\\n\", \"{}\", {tn}, sizeof({c}), _Alignof({c}), \"{}\", offsetof({c}, {}), \"{}\");\n",
+                p.name,
+                f.name,
+                f.name,
+                f.ty.key()
+            ));
+            let elem = match f.ty.element {
+                Element::Scalar(s) => s.c().to_string(),
+                Element::Struct(n, _, _) => c_struct_name(n),
+            };
+            // the field's type is the table's: a pointer to it takes the field's address
+            let decl = match f.ty.len {
+                None => format!("{elem} *p = &x.{};", f.name),
+                Some(n) => format!("{elem} (*p)[{n}] = &x.{};", f.name),
+            };
+            src.push_str(&format!("    {{ static {c} x; {decl} (void)p; }}\n"));
+        }
+    }
+    for k in constants() {
+        src.push_str(&format!(
+            "    printf(\"const %s %lld\\n\", \"{0}\", (long long)EHAS_{0});\n",
+            k.name
+        ));
+    }
+    src.push_str("    return 0;\n}\n");
+    src
 }
 
 #[test]
 fn c_header_matches() {
-    // generate a C program that prints the same lines from the header
-    let mut src = String::from(
-        "#include <stdio.h>\n#include <stddef.h>\n#include \"ehas_hil_abi.h\"\nint main(void){\n",
-    );
-    for (name, type_name, _size, fields) in layouts() {
-        let c = format!("ehas_{}", name.to_lowercase());
-        let tn_macro = format!("EHAS_{}_TYPE_NAME", name.to_uppercase());
-        for f in fields {
-            src.push_str(&format!(
-                "printf(\"{name} %s %zu {} %zu {}\\n\", {tn_macro}, sizeof({c}), offsetof({c}, {}));\n",
-                f.name, f.c_type, f.name
-            ));
-            // the field's C type must be the documented one
-            src.push_str(&format!(
-                "{{ {c} x; {} *p = &x.{}; (void)p; }}\n",
-                f.c_type, f.name
-            ));
-        }
-        let _ = type_name;
-    }
-    src.push_str("return 0;}\n");
+    let Some(cc) = c_compiler() else {
+        eprintln!("no C compiler (cc or $CC): the C header's check is skipped");
+        return;
+    };
     let dir = std::env::temp_dir().join(format!("ehas-abi-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("dir");
     let c_path = dir.join("abi.c");
     let exe = dir.join("abi");
-    std::fs::write(&c_path, src).expect("write");
-    let cc = Command::new("cc")
-        .args(["-std=c11", "-Wall", "-Werror", "-Itools", "-o"])
+    std::fs::write(&c_path, c_program()).expect("write");
+    let out = Command::new(&cc)
+        .args([
+            "-std=c11",
+            "-Wall",
+            "-Wextra",
+            "-pedantic",
+            "-Werror",
+            "-Itools",
+            "-o",
+        ])
         .arg(&exe)
         .arg(&c_path)
         .output()
-        .expect("a C compiler (cc) runs");
+        .expect("the C compiler runs");
     assert!(
-        cc.status.success(),
+        out.status.success(),
         "{}",
-        String::from_utf8_lossy(&cc.stderr)
+        String::from_utf8_lossy(&out.stderr)
     );
-    let out = Command::new(&exe).output().expect("run");
-    let c: Vec<String> = String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .map(|l| {
-            // reorder "Name tn size field offset ctype" from printf's "Name tn size field offset ctype"
-            l.to_string()
-        })
-        .collect();
+    let run = Command::new(&exe).output().expect("run");
     let _ = std::fs::remove_dir_all(&dir);
-    assert_eq!(c, rust_lines());
+    let c: Vec<String> = String::from_utf8_lossy(&run.stdout)
+        .lines()
+        .map(str::to_string)
+        .collect();
+    assert_eq!(c, mirror_lines());
 }
 
+/// The header also compiles as C++ (a C++ client includes it as is), if a C++ compiler exists.
 #[test]
-fn readme_tables_match() {
-    let readme = std::fs::read_to_string("docs/abi.md").expect("docs/abi.md");
-    for (name, type_name, size, fields) in layouts() {
-        let heading = format!("#### {name} (`{type_name}`)");
-        let at = readme
-            .find(&heading)
-            .unwrap_or_else(|| panic!("docs/abi.md has no section {heading}"));
-        let section = &readme[at + heading.len()..];
-        let section = &section[..section
-            .find("\n#### ")
-            .or_else(|| section.find("\n### "))
-            .unwrap_or(section.len())];
-        assert!(
-            section.contains(&format!("{size} bytes")),
-            "{name}: size {size} not stated"
-        );
-        let rows: Vec<(usize, String, String)> = section
-            .lines()
-            .filter(|l| l.starts_with("| ") && !l.starts_with("| offset"))
-            .filter_map(|l| {
-                let c: Vec<&str> = l.split('|').map(str::trim).collect();
-                Some((
-                    c.get(1)?.parse().ok()?,
-                    c.get(2)?.to_string(),
-                    c.get(3)?.to_string(),
-                ))
-            })
-            .collect();
-        let expect: Vec<(usize, String, String)> = fields
-            .iter()
-            .map(|f| {
-                let t = match f.c_type {
-                    "uint32_t" => "u32",
-                    "uint64_t" => "u64",
-                    _ => "f64",
-                };
-                (f.offset, t.to_string(), f.name.to_string())
-            })
-            .collect();
-        assert_eq!(rows, expect, "docs/abi.md table of {name}");
+fn c_header_compiles_as_cpp() {
+    let cxx = Path::new("c++");
+    if Command::new(cxx).arg("--version").output().is_err() {
+        eprintln!("no C++ compiler: skipped");
+        return;
     }
-}
-
-/// `(name, value)` of every feedback flag a mirror text defines, found by `parse`.
-fn flags_in(text: &str, parse: impl Fn(&str) -> Option<(String, u32)>) -> Vec<(String, u32)> {
-    let mut v: Vec<(String, u32)> = text.lines().filter_map(parse).collect();
-    v.sort();
-    v
-}
-
-#[test]
-fn feedback_flags_match_in_every_mirror() {
-    let mut rust: Vec<(String, u32)> = ehas_hil::wire::FEEDBACK_FLAGS
-        .iter()
-        .map(|(n, v)| (n.to_string(), *v))
-        .collect();
-    rust.sort();
-    let shift = |s: &str| -> Option<u32> { s.trim().parse::<u32>().ok().map(|b| 1u32 << b) };
-    let py = std::fs::read_to_string("tools/ehas_hil_abi.py").expect("python mirror");
-    let py = flags_in(&py, |l| {
-        let (name, rest) = l.split_once(" = 1 << ")?;
-        if !name.starts_with("FB_") {
-            return None;
-        }
-        Some((name.to_string(), shift(rest.split('#').next()?)?))
-    });
-    assert_eq!(py, rust, "tools/ehas_hil_abi.py");
-    let h = std::fs::read_to_string("tools/ehas_hil_abi.h").expect("C header");
-    let h = flags_in(&h, |l| {
-        let rest = l.strip_prefix("#define EHAS_FB_")?;
-        let (name, value) = rest.split_once(char::is_whitespace)?;
-        let bit = value.trim().strip_prefix("(1u << ")?.split(')').next()?;
-        Some((format!("FB_{name}"), shift(bit)?))
-    });
-    assert_eq!(h, rust, "tools/ehas_hil_abi.h");
-    // docs/abi.md: "Feedback status flags: `FB_STALE_COMMAND` 1, ..." up to "Command flags"
-    let readme = std::fs::read_to_string("docs/abi.md").expect("docs/abi.md");
-    let at = readme
-        .find("Feedback status flags:")
-        .expect("docs/abi.md lists the feedback flags");
-    let para = &readme[at..];
-    let para = &para[..para.find("Command flags").unwrap_or(para.len())];
-    let mut md: Vec<(String, u32)> = para
-        .split('`')
-        .collect::<Vec<_>>()
-        .windows(2)
-        .filter(|w| w[0].starts_with("FB_"))
-        .filter_map(|w| {
-            let value = w[1]
-                .trim_start()
-                .split(|c: char| !c.is_ascii_digit())
-                .next()?;
-            Some((w[0].to_string(), value.parse().ok()?))
-        })
-        .collect();
-    md.sort();
-    assert_eq!(md, rust, "docs/abi.md's feedback flag list");
+    let dir = std::env::temp_dir().join(format!("ehas-abi-cxx-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let src = dir.join("abi.cpp");
+    std::fs::write(
+        &src,
+        "#include \"ehas_hil_abi.h\"\nint main() { ehas_command_frame f{}; return (int)f.header.count; }\n",
+    )
+    .expect("write");
+    let out = Command::new(cxx)
+        .args(["-std=c++17", "-Wall", "-Werror", "-Itools", "-fsyntax-only"])
+        .arg(&src)
+        .output()
+        .expect("c++ runs");
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }

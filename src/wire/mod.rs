@@ -12,6 +12,7 @@
 //! garbage.
 
 pub mod frame;
+pub mod layout;
 
 use iceoryx2::prelude::*;
 
