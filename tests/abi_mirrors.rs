@@ -9,8 +9,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use ehas_hil::wire::layout::{
-    c_header, c_struct_name, constants, layouts, mirror_lines, python_mirror, with_doc_sections,
-    Element,
+    c_header, c_struct_name, constants, layouts, mirror_lines, python_mirror, services,
+    with_doc_sections, Element,
 };
 
 fn bless() -> bool {
@@ -128,6 +128,26 @@ fn every_payload_and_constant_is_in_the_table() {
     );
 }
 
+/// Asserts a mirror printed the Rust lines, naming the first line that differs.
+fn assert_same_lines(mirror: &str, got: &[String]) {
+    let want = mirror_lines();
+    if got == want.as_slice() {
+        return;
+    }
+    let at = got
+        .iter()
+        .zip(&want)
+        .position(|(g, w)| g != w)
+        .unwrap_or(got.len().min(want.len()));
+    panic!(
+        "{mirror} disagrees with the Rust definitions at line {} of {}:\n  {mirror}: {}\n  Rust: {}",
+        at + 1,
+        want.len(),
+        got.get(at).map_or("(none)", String::as_str),
+        want.get(at).map_or("(none)", String::as_str)
+    );
+}
+
 #[test]
 fn python_ctypes_mirror_matches() {
     let out = Command::new("python3")
@@ -143,7 +163,7 @@ fn python_ctypes_mirror_matches() {
         .lines()
         .map(str::to_string)
         .collect();
-    assert_eq!(py, mirror_lines());
+    assert_same_lines("the Python mirror", &py);
 }
 
 fn c_compiler() -> Option<PathBuf> {
@@ -235,7 +255,7 @@ fn c_header_matches() {
         .lines()
         .map(str::to_string)
         .collect();
-    assert_eq!(c, mirror_lines());
+    assert_same_lines("the C header", &c);
 }
 
 /// The header also compiles as C++ (a C++ client includes it as is), if a C++ compiler exists.
@@ -265,4 +285,39 @@ fn c_header_compiles_as_cpp() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+}
+
+/// The services the docs and mirrors list are the ones the plant opens, by name, and each
+/// payload's iceoryx2 type name carries the ABI version.
+#[test]
+fn services_and_type_names_are_the_plants() {
+    use ehas_hil::ipc::services::ServiceNames;
+    let n = ServiceNames::new("p");
+    let mut plant = vec![
+        n.command,
+        n.feedback,
+        n.feedback_ready,
+        n.description,
+        n.shadow,
+        n.status,
+        n.fault_control,
+        format!("{}-ready", n.fault_ack),
+        n.fault_ack,
+        format!("{}-ready", n.ack),
+        n.ack,
+    ];
+    plant.sort();
+    let mut table: Vec<String> = services().iter().map(|s| format!("p/{}", s.name)).collect();
+    table.sort();
+    assert_eq!(table, plant);
+    let suffix = format!("_v{}", ehas_hil::wire::ABI_VERSION);
+    for p in layouts() {
+        assert!(
+            p.type_name.ends_with(&suffix)
+                && p.type_name == format!("ehas_hil::{}{suffix}", p.name),
+            "{}: {}",
+            p.name,
+            p.type_name
+        );
+    }
 }

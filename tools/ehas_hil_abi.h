@@ -1,5 +1,5 @@
 /*
- * ehas-hil IPC ABI, version 1: the C11 mirror of src/wire/.
+ * ehas-hil IPC ABI, version 2: the C11 mirror of src/wire/.
  * GENERATED from src/wire/layout.rs: do not edit; `EHAS_BLESS_ABI=1 cargo test --test abi_mirrors` rewrites it.
  *
  * Payloads exchanged over iceoryx2 0.10 shared memory (services under the plant's
@@ -24,7 +24,7 @@
 #endif
 
 /* version and array lengths */
-#define EHAS_ABI_VERSION 1u /* layout version: the version field of every payload, and the _v<N> of every type name */
+#define EHAS_ABI_VERSION 2u /* layout version: the version field of every payload, and the _v<N> of every type name */
 #define EHAS_MAX_ACTUATORS 64u /* most actuators one plant can have: the length of every entry array */
 #define EHAS_ACTUATOR_NAME_BYTES 32u /* bytes of ActuatorDescription.name */
 #define EHAS_FAULT_CONTROL_TEXT_BYTES 8192u /* bytes of FaultControl.text */
@@ -40,13 +40,13 @@
 #define EHAS_PWM_FLOAT 2 /* both valves on for the whole period (pwm_duty ignored) */
 
 /* FeedbackEntry.status and FeedbackHeader.status bits */
-#define EHAS_FB_STALE_COMMAND 0x1u /* no valid command for longer than the watchdog timeout (or none yet) */
+#define EHAS_FB_STALE_COMMAND 0x1u /* the last valid command is watchdog.timeout_s or more old: the watchdog action applies (before the first command: FB_NO_COMMAND_YET) */
 #define EHAS_FB_AT_RETRACT_STOP 0x2u /* the piston is at the retracted stop */
 #define EHAS_FB_AT_EXTEND_STOP 0x4u /* the piston is at the extended stop */
 #define EHAS_FB_FAULT_ACTIVE 0x8u /* at least one injected fault is active (see fault_mask) */
 #define EHAS_FB_OVERRUN 0x10u /* this tick follows one or more missed deadlines (header) */
-#define EHAS_FB_COMMAND_REJECTED 0x20u /* a command received this tick was rejected (not applied) */
-#define EHAS_FB_NO_COMMAND_YET 0x40u /* no command has been received yet since the plant started */
+#define EHAS_FB_COMMAND_REJECTED 0x20u /* this actuator's command entry received this tick was rejected (not applied), or the whole sample was */
+#define EHAS_FB_NO_COMMAND_YET 0x40u /* this actuator has had no valid command since the plant started (it gets 0 mA) */
 #define EHAS_FB_PLAYBACK 0x80u /* played back from a recording, not live (header; replay --playback --mark) */
 #define EHAS_FB_MODEL_INVALID 0x100u /* latched: the model went non-finite or left its physical bounds; the state published is the last valid one (rt.on_model_invalid) */
 #define EHAS_FB_CAVITATION 0x200u /* a chamber pressure is held at the pressure floor (an aiding load beyond what the fluid can hold) */
@@ -324,7 +324,7 @@ typedef struct ehas_status {
     uint64_t response_p99_ns; /* ns; response time (feedback out - tick deadline) p99 since start */
     uint64_t response_max_ns; /* ns; response time max since start */
 } ehas_status;
-#define EHAS_STATUS_TYPE_NAME "ehas_hil::Status_v1"
+#define EHAS_STATUS_TYPE_NAME "ehas_hil::Status_v2"
 EHAS_STATIC_ASSERT(sizeof(ehas_status) == 136, "Status is 136 bytes");
 EHAS_STATIC_ASSERT(EHAS_ALIGNOF(ehas_status) == 8, "Status is 8-byte aligned");
 EHAS_STATIC_ASSERT(offsetof(ehas_status, version) == 0, "Status.version at 0");
@@ -357,7 +357,7 @@ typedef struct ehas_ack {
     uint32_t reserved; /* 0 */
     uint64_t tick; /* the feedback header's tick processed */
 } ehas_ack;
-#define EHAS_ACK_TYPE_NAME "ehas_hil::Ack_v1"
+#define EHAS_ACK_TYPE_NAME "ehas_hil::Ack_v2"
 EHAS_STATIC_ASSERT(sizeof(ehas_ack) == 16, "Ack is 16 bytes");
 EHAS_STATIC_ASSERT(EHAS_ALIGNOF(ehas_ack) == 8, "Ack is 8-byte aligned");
 EHAS_STATIC_ASSERT(offsetof(ehas_ack, version) == 0, "Ack.version at 0");
@@ -377,7 +377,7 @@ typedef struct ehas_fault_control {
     uint32_t request_id; /* echoed in the FaultAck (0: no answer wanted) */
     uint8_t text[EHAS_FAULT_CONTROL_TEXT_BYTES]; /* fault schedule TOML, UTF-8 */
 } ehas_fault_control;
-#define EHAS_FAULT_CONTROL_TYPE_NAME "ehas_hil::FaultControl_v1"
+#define EHAS_FAULT_CONTROL_TYPE_NAME "ehas_hil::FaultControl_v2"
 EHAS_STATIC_ASSERT(sizeof(ehas_fault_control) == 8208, "FaultControl is 8208 bytes");
 EHAS_STATIC_ASSERT(EHAS_ALIGNOF(ehas_fault_control) == 4, "FaultControl is 4-byte aligned");
 EHAS_STATIC_ASSERT(offsetof(ehas_fault_control, version) == 0, "FaultControl.version at 0");
@@ -398,7 +398,7 @@ typedef struct ehas_fault_ack {
     uint32_t reserved; /* 0 */
     uint64_t tick; /* applied: the first tick run with the new schedule (the feedback header's tick of the first feedback showing it); otherwise the ticks run so far */
 } ehas_fault_ack;
-#define EHAS_FAULT_ACK_TYPE_NAME "ehas_hil::FaultAck_v1"
+#define EHAS_FAULT_ACK_TYPE_NAME "ehas_hil::FaultAck_v2"
 EHAS_STATIC_ASSERT(sizeof(ehas_fault_ack) == 24, "FaultAck is 24 bytes");
 EHAS_STATIC_ASSERT(EHAS_ALIGNOF(ehas_fault_ack) == 8, "FaultAck is 8-byte aligned");
 EHAS_STATIC_ASSERT(offsetof(ehas_fault_ack, version) == 0, "FaultAck.version at 0");

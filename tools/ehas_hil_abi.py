@@ -1,4 +1,4 @@
-"""ehas-hil IPC ABI, version 1: the Python ctypes mirror of src/wire/.
+"""ehas-hil IPC ABI, version 2: the Python ctypes mirror of src/wire/.
 
 GENERATED from src/wire/layout.rs: do not edit; `EHAS_BLESS_ABI=1 cargo test --test abi_mirrors` rewrites it.
 
@@ -11,7 +11,7 @@ tests/abi_mirrors.rs to compare with the Rust definitions.
 import ctypes
 
 # version and array lengths
-ABI_VERSION = 1  # layout version: the version field of every payload, and the _v<N> of every type name
+ABI_VERSION = 2  # layout version: the version field of every payload, and the _v<N> of every type name
 MAX_ACTUATORS = 64  # most actuators one plant can have: the length of every entry array
 ACTUATOR_NAME_BYTES = 32  # bytes of ActuatorDescription.name
 FAULT_CONTROL_TEXT_BYTES = 8192  # bytes of FaultControl.text
@@ -27,13 +27,13 @@ CMD_KNOWN_FLAGS = 0xf  # every flag of this version (others are rejected)
 PWM_FLOAT = 2  # both valves on for the whole period (pwm_duty ignored)
 
 # FeedbackEntry.status and FeedbackHeader.status bits
-FB_STALE_COMMAND = 0x1  # no valid command for longer than the watchdog timeout (or none yet)
+FB_STALE_COMMAND = 0x1  # the last valid command is watchdog.timeout_s or more old: the watchdog action applies (before the first command: FB_NO_COMMAND_YET)
 FB_AT_RETRACT_STOP = 0x2  # the piston is at the retracted stop
 FB_AT_EXTEND_STOP = 0x4  # the piston is at the extended stop
 FB_FAULT_ACTIVE = 0x8  # at least one injected fault is active (see fault_mask)
 FB_OVERRUN = 0x10  # this tick follows one or more missed deadlines (header)
-FB_COMMAND_REJECTED = 0x20  # a command received this tick was rejected (not applied)
-FB_NO_COMMAND_YET = 0x40  # no command has been received yet since the plant started
+FB_COMMAND_REJECTED = 0x20  # this actuator's command entry received this tick was rejected (not applied), or the whole sample was
+FB_NO_COMMAND_YET = 0x40  # this actuator has had no valid command since the plant started (it gets 0 mA)
 FB_PLAYBACK = 0x80  # played back from a recording, not live (header; replay --playback --mark)
 FB_MODEL_INVALID = 0x100  # latched: the model went non-finite or left its physical bounds; the state published is the last valid one (rt.on_model_invalid)
 FB_CAVITATION = 0x200  # a chamber pressure is held at the pressure floor (an aiding load beyond what the fluid can hold)
@@ -284,7 +284,7 @@ class Status(ctypes.Structure):
 
     @staticmethod
     def type_name() -> str:
-        return "ehas_hil::Status_v1"
+        return "ehas_hil::Status_v2"
 
 
 class Ack(ctypes.Structure):
@@ -301,7 +301,7 @@ class Ack(ctypes.Structure):
 
     @staticmethod
     def type_name() -> str:
-        return "ehas_hil::Ack_v1"
+        return "ehas_hil::Ack_v2"
 
 
 class FaultControl(ctypes.Structure):
@@ -320,7 +320,7 @@ class FaultControl(ctypes.Structure):
 
     @staticmethod
     def type_name() -> str:
-        return "ehas_hil::FaultControl_v1"
+        return "ehas_hil::FaultControl_v2"
 
     @staticmethod
     def with_text(op: int, text: str, request_id: int = 0) -> "FaultControl":
@@ -348,7 +348,7 @@ class FaultAck(ctypes.Structure):
 
     @staticmethod
     def type_name() -> str:
-        return "ehas_hil::FaultAck_v1"
+        return "ehas_hil::FaultAck_v2"
 
 
 PAYLOADS = [

@@ -83,7 +83,8 @@ def main() -> int:
     a = ap.parse_args()
 
     iox2.set_log_level(iox2.LogLevel.Warn)
-    cfg = iox2.config.from_file(iox2.FilePath.new(a.iox_config))
+    # the rig's settings, also as iceoryx2's global configuration (docs/abi.md)
+    cfg = iox2.config.setup_global_config_from_file(iox2.FilePath.new(a.iox_config))
     node = (
         iox2.NodeBuilder.new()
         .name(iox2.NodeName.new("py-client"))

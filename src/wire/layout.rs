@@ -743,13 +743,13 @@ pub fn constants() -> Vec<ConstantLayout> {
             f::PWM_FLOAT: "both valves on for the whole period (`pwm_duty` ignored)";
         }
         FeedbackStatus {
-            w::FB_STALE_COMMAND: "no valid command for longer than the watchdog timeout (or none yet)";
+            w::FB_STALE_COMMAND: "the last valid command is `watchdog.timeout_s` or more old: the watchdog action applies (before the first command: `FB_NO_COMMAND_YET`)";
             w::FB_AT_RETRACT_STOP: "the piston is at the retracted stop";
             w::FB_AT_EXTEND_STOP: "the piston is at the extended stop";
             w::FB_FAULT_ACTIVE: "at least one injected fault is active (see `fault_mask`)";
             w::FB_OVERRUN: "this tick follows one or more missed deadlines (header)";
-            w::FB_COMMAND_REJECTED: "a command received this tick was rejected (not applied)";
-            w::FB_NO_COMMAND_YET: "no command has been received yet since the plant started";
+            w::FB_COMMAND_REJECTED: "this actuator's command entry received this tick was rejected (not applied), or the whole sample was";
+            w::FB_NO_COMMAND_YET: "this actuator has had no valid command since the plant started (it gets 0 mA)";
             w::FB_PLAYBACK: "played back from a recording, not live (header; `replay --playback --mark`)";
             w::FB_MODEL_INVALID: "latched: the model went non-finite or left its physical bounds; the state published is the last valid one (`rt.on_model_invalid`)";
             w::FB_CAVITATION: "a chamber pressure is held at the pressure floor (an aiding load beyond what the fluid can hold)";
