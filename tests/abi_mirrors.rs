@@ -5,6 +5,8 @@
 //! `EHAS_BLESS_ABI=1 cargo test --test abi_mirrors` rewrites the three files; without it, any
 //! difference fails.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -318,6 +320,147 @@ fn services_and_type_names_are_the_plants() {
             "{}: {}",
             p.name,
             p.type_name
+        );
+    }
+}
+
+/// The leading number of a cell of the limits table (`8 (COMMAND_MAX_PUBLISHERS)` -> 8).
+fn leading_number(cell: &str) -> Option<usize> {
+    let digits: String = cell
+        .trim()
+        .chars()
+        .skip_while(|c| !c.is_ascii_digit())
+        .take_while(char::is_ascii_digit)
+        .collect();
+    digits.parse().ok()
+}
+
+/// The limits table of docs/abi.md ("### Limits") is what a running plant's services say of
+/// themselves (iceoryx2's static configuration, read by a client that opens them), and so is
+/// the sentence on the events and on the samples a subscriber may hold.
+#[test]
+fn the_limits_table_is_the_running_plants() {
+    use ehas_hil::config::HilConfig;
+    use ehas_hil::ipc::services::create_node;
+    use ehas_hil::wire;
+    use iceoryx2::prelude::*;
+    use std::time::{Duration, Instant};
+
+    let doc = std::fs::read_to_string("docs/abi.md").expect("docs/abi.md");
+    let at = doc.find("### Limits").expect("docs/abi.md has ### Limits");
+    let section = &doc[at..];
+    let section = &section[..section[4..].find("\n### ").map_or(section.len(), |e| e + 4)];
+    // service -> (publishers, subscribers, buffer, history, nodes, safe overflow)
+    let mut rows = std::collections::BTreeMap::new();
+    for line in section.lines().filter(|l| l.starts_with("| `<prefix>/")) {
+        let c: Vec<&str> = line.split('|').map(str::trim).collect();
+        let name = c[1]
+            .trim_matches('`')
+            .trim_start_matches("<prefix>/")
+            .to_string();
+        let n = |i: usize| leading_number(c[i]).unwrap_or_else(|| panic!("{line}: column {i}"));
+        let overflow = c[4].contains("safe overflow");
+        rows.insert(name, (n(2), n(3), n(4), n(5), n(6), overflow));
+    }
+    assert!(rows.len() >= 8, "{rows:?}");
+
+    let rig = common::TestRig::new("abi-limits");
+    let _plant = rig.spawn_plant(
+        "plant",
+        &["actuator.rudder.mode=\"shadow\""],
+        &[
+            "-c",
+            "hil-config/rigs/three-actuators.toml",
+            "--duration",
+            "20s",
+        ],
+    );
+    let cfg = HilConfig::load(
+        std::path::Path::new("hil-config/rigs/three-actuators.toml"),
+        &rig.sets(),
+    )
+    .expect("rig");
+    let node = create_node(&cfg, "abi-limits-probe").expect("node");
+    let name = |s: &str| ServiceName::new(&format!("{}/{s}", rig.prefix)).expect("service name");
+    let retry = |what: &str, f: &mut dyn FnMut() -> bool| {
+        let start = Instant::now();
+        while !f() {
+            assert!(start.elapsed() < Duration::from_secs(20), "{what}: not up");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    };
+    let mut checked = Vec::new();
+    let mut wrong: Vec<String> = Vec::new();
+    macro_rules! pubsub {
+        ($svc:literal, $t:ty) => {{
+            let mut got = None;
+            retry($svc, &mut || {
+                got = node
+                    .service_builder(&name($svc))
+                    .publish_subscribe::<$t>()
+                    .open()
+                    .ok();
+                got.is_some()
+            });
+            let sc = *got.expect("opened").static_config();
+            let doc = rows
+                .get($svc)
+                .unwrap_or_else(|| panic!("docs/abi.md's limits table has no row {}", $svc));
+            let live = (
+                sc.max_publishers(),
+                sc.max_subscribers(),
+                sc.subscriber_max_buffer_size(),
+                sc.history_size(),
+                sc.max_nodes(),
+                sc.has_safe_overflow(),
+            );
+            if *doc != live {
+                wrong.push(format!(
+                    "{}: docs/abi.md {doc:?}, the running plant {live:?}",
+                    $svc
+                ));
+            }
+            checked.push($svc);
+            sc.subscriber_max_borrowed_samples()
+        }};
+    }
+    let borrowed = pubsub!("command", wire::CommandFrame);
+    pubsub!("feedback", wire::FeedbackFrame);
+    pubsub!("description", wire::PlantDescription);
+    pubsub!("shadow", wire::ShadowFrame);
+    pubsub!("status", wire::Status);
+    pubsub!("fault-control", wire::FaultControl);
+    pubsub!("fault-ack", wire::FaultAck);
+    assert!(
+        wrong.is_empty(),
+        "(publishers, subscribers, buffer, history, nodes, safe overflow):\n{}",
+        wrong.join("\n")
+    );
+    // the ack service is created by `replay --playback`, not by a live plant
+    assert_eq!(
+        rows.keys()
+            .filter(|k| !checked.contains(&k.as_str()))
+            .collect::<Vec<_>>(),
+        ["ack"]
+    );
+    let want = format!("at most {borrowed} samples at once");
+    assert!(section.contains(&want), "docs/abi.md's limits: {want:?}");
+    for ev in ["feedback-ready", "fault-ack-ready"] {
+        let mut got = None;
+        retry(ev, &mut || {
+            got = node.service_builder(&name(ev)).event().open().ok();
+            got.is_some()
+        });
+        let sc = *got.expect("opened").static_config();
+        let want = format!(
+            "up to {} listeners, {} notifiers and {} nodes",
+            sc.max_listeners(),
+            sc.max_notifiers(),
+            sc.max_nodes()
+        );
+        assert!(
+            section.contains(&want),
+            "{ev}: docs/abi.md's limits say {want:?}"
         );
     }
 }
