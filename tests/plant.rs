@@ -570,8 +570,16 @@ fn print_the_tick_cost_of_plants_of_several_sizes() {
             ns as f64 / n as f64
         );
     }
-    for mode in [PlantMode::Simplified, PlantMode::Reference, PlantMode::Shadow] {
+    for mode in [
+        PlantMode::Simplified,
+        PlantMode::Reference,
+        PlantMode::Shadow,
+    ] {
         let e = Engine::new(&rig(&[]), mode);
-        println!("three-actuators {:>10}: {:>7} ns per tick", mode.as_str(), median(&e, 3));
+        println!(
+            "three-actuators {:>10}: {:>7} ns per tick",
+            mode.as_str(),
+            median(&e, 3)
+        );
     }
 }
