@@ -424,7 +424,10 @@ fn valve_kind_in_the_configuration() {
     let absent = dir.join("no-kind.toml");
     std::fs::write(&absent, &without).unwrap();
     let cfg_absent = HilConfig::load(&absent, &[]).unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(cfg_absent.first().params.valve_kind, ValveKind::Proportional);
+    assert_eq!(
+        cfg_absent.first().params.valve_kind,
+        ValveKind::Proportional
+    );
     assert_eq!(cfg_absent.first().params, cfg.first().params);
     // an unknown kind
     let bad = without.replacen("[valve]\n", "[valve]\nkind = \"flapper_nozzle\"\n", 1);
