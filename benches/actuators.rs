@@ -1,0 +1,465 @@
+//! Plant benchmarks: one tick of a plant of N gt-fuel actuators, sensors and faults included.
+//!
+//! * `actuators_simplified/N`, N = 1, 8, 64: one [`Engine::tick`] of N simplified actuators
+//!   with a [`CommandFrame`] whose N entries are all valid (5 mA, no load), each actuator with
+//!   its own fault schedule active from tick 0: LVDT noise (a sensor fault, 20 um) and an
+//!   internal leak of 5e-12 m^3/(s Pa) (a plant fault; with `simulation.simplified_leakage`
+//!   the simplified model then solves its leaky pressures, its costlier path). N = 64 is the
+//!   wire's `MAX_ACTUATORS`.
+//! * `actuators_simplified/1000`: a plant of 1000 does not fit the wire, so this is 1000
+//!   [`Actuator::tick`] calls in a row (the per-actuator work the engine does: validation,
+//!   watchdog, model, validity check, fault injector, feedback entry), each with its own valid
+//!   entry and the same faults, **without** the engine's frame handling (sample check, outcome
+//!   and header).
+//! * `actuators_healthy/N`, N = 1, 64 (`Engine::tick`) and 1000 (`Actuator::tick`): the same
+//!   without faults, for comparison (the direct figures below also break 1000 down by fault).
+//! * `actuators_reference/N`, N = 1, 8, 64: one `Engine::tick` of N stiff reference-mode
+//!   actuators (100 RK4 substeps of 10 us each per 1 ms tick), same commands and faults.
+//!
+//! Criterion's throughput is in actuators, so its "elem/s" is actuator-ticks per second.
+//! Every iteration is one tick of the whole plant in steady extension: the plant starts at
+//! 5 mm and is replaced by a fresh copy every 300 ticks (outside the timing) so no piston
+//! reaches its 50 mm stop (a dead-headed actuator is cheaper). Before timing, one such segment
+//! is run and checked (every entry applied, both faults active, pistons moving, no stop, no
+//! invalid model) so the benchmark measures what it says.
+//!
+//! After the criterion figures it prints, measured directly (the median over segments of 300
+//! ticks): ns per tick and per actuator for each N, whether 1000 simplified actuators fit the
+//! goal (<= 50 us a tick, <= 50 ns each), and how many reference actuators fit in the 50 %
+//! step budget of the 1 ms tick ([`STEP_BUDGET_FRACTION`]).
+//!
+//! Run: `cargo bench --bench actuators` (figures in docs/realtime.md "Plant benchmarks").
+
+use std::hint::black_box;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use ehas_hil::config::{ActuatorConfig, HilConfig};
+use ehas_hil::faults::{
+    FaultEvent, FaultKind, FaultSchedule, PlantFault, SensorFault, SensorTarget,
+};
+use ehas_hil::rt::actuator::{Actuator, EntryInput};
+use ehas_hil::rt::engine::{Engine, PlantMode, Received, STEP_BUDGET_FRACTION};
+use ehas_hil::wire::{self, CommandEntry, CommandFrame, FeedbackEntry, MAX_ACTUATORS};
+
+/// Ticks between resets: from 5 mm at about 0.1 m/s the piston stays clear of the 50 mm stop.
+const SEGMENT: u64 = 300;
+/// The actuators' start position, m.
+const START_M: f64 = 0.005;
+/// The commanded current, mA (extends).
+const CURRENT_MA: f64 = 5.0;
+/// The plant fault: internal leakage, m^3/(s Pa) (hil-config/faults/internal-leak.toml's).
+const LEAK_M3_S_PA: f64 = 5e-12;
+/// The sensor fault: LVDT noise, standard deviation, m.
+const LVDT_NOISE_M: f64 = 2e-5;
+
+fn gt_fuel() -> HilConfig {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("hil-config/gt-fuel.toml");
+    match HilConfig::load(&path, &[]) {
+        Ok(c) => c,
+        Err(e) => panic!("{e}"),
+    }
+}
+
+/// The two fault kinds every actuator carries, from tick 0 to the end of the run.
+fn fault_events() -> [FaultEvent; 2] {
+    [sensor_fault(), plant_fault()]
+}
+
+/// The sensor fault: LVDT noise.
+fn sensor_fault() -> FaultEvent {
+    FaultEvent::new(
+        FaultKind::Sensor(SensorTarget::Lvdt, SensorFault::Noise),
+        0,
+        LVDT_NOISE_M,
+    )
+}
+
+/// The plant fault: internal leakage.
+fn plant_fault() -> FaultEvent {
+    FaultEvent::new(
+        FaultKind::Plant(PlantFault::InternalLeakage),
+        0,
+        LEAK_M3_S_PA,
+    )
+}
+
+/// The bits of `events` in a feedback entry's `fault_mask`.
+fn fault_bits(events: &[FaultEvent]) -> u64 {
+    events.iter().fold(0, |m, e| m | e.kind.bit())
+}
+
+/// A plant of `n` (<= 64) copies of gt-fuel's actuator starting at 5 mm, and a schedule
+/// giving each of them both faults (by name).
+fn plant(n: usize) -> (HilConfig, FaultSchedule) {
+    let mut cfg = match gt_fuel().replicated(n) {
+        Ok(c) => c,
+        Err(e) => panic!("{e}"),
+    };
+    for a in &mut cfg.actuators {
+        a.initial_position_m = START_M;
+    }
+    let mut s = FaultSchedule::empty();
+    for a in &cfg.actuators {
+        for ev in fault_events() {
+            if let Err(e) = s.push_for(ev, Some(&a.name)) {
+                panic!("{e}");
+            }
+        }
+    }
+    (cfg, s)
+}
+
+/// One valid entry: 5 mA, no load, no override.
+fn entry() -> CommandEntry {
+    CommandEntry {
+        current_ma: CURRENT_MA,
+        ..CommandEntry::default()
+    }
+}
+
+/// A sample commanding the first `n` actuators.
+fn frame(n: usize) -> CommandFrame {
+    let mut c = CommandFrame::default();
+    c.header.count = n as u32;
+    for e in &mut c.entries[..n] {
+        *e = entry();
+    }
+    c
+}
+
+/// Something stepped one plant tick at a time and restarted from a fresh copy.
+trait Bench: Clone {
+    /// One tick of the whole plant.
+    fn tick(&mut self);
+}
+
+/// An engine and the sample it is given every tick.
+#[derive(Clone)]
+struct EngineBench {
+    faults: bool,
+    engine: Engine,
+    command: Box<CommandFrame>,
+}
+
+impl EngineBench {
+    /// `n` actuators in `mode`, each with both faults (`faults`) or none.
+    fn new(n: usize, mode: PlantMode, faults: bool) -> Self {
+        let (cfg, s) = plant(n);
+        let s = if faults { s } else { FaultSchedule::empty() };
+        EngineBench {
+            faults,
+            engine: Engine::with_faults(&cfg, mode, &s),
+            command: Box::new(frame(n)),
+        }
+    }
+
+    /// Runs one segment and checks it: every entry applied, both faults active on every
+    /// actuator, every piston extending, none at a stop, no model invalid.
+    fn check(&self) {
+        let mut b = self.clone();
+        let n = b.engine.actuator_count();
+        let mut last = vec![START_M; n];
+        for k in 0..SEGMENT {
+            let out = b.engine.tick(Some(&b.command), false);
+            assert_eq!(out.received, Received::Applied, "tick {k}");
+            for (i, (a, fb)) in out.actuators.iter().zip(out.feedback.active()).enumerate() {
+                assert_eq!(a.received, Received::Applied, "tick {k} actuator {i}");
+                assert_eq!(
+                    fb.fault_mask,
+                    fault_bits(&fault_events()),
+                    "tick {k} actuator {i}"
+                );
+                let bad = wire::FB_AT_EXTEND_STOP
+                    | wire::FB_AT_RETRACT_STOP
+                    | wire::FB_MODEL_INVALID
+                    | wire::FB_COMMAND_REJECTED
+                    | wire::FB_STALE_COMMAND;
+                assert_eq!(
+                    fb.status & bad,
+                    0,
+                    "tick {k} actuator {i}: {:#x}",
+                    fb.status
+                );
+                assert_eq!(fb.status & wire::FB_FAULT_ACTIVE != 0, b.faults);
+                if k > 20 {
+                    assert!(
+                        a.truth.position_m > last[i],
+                        "tick {k} actuator {i} not moving"
+                    );
+                }
+                last[i] = a.truth.position_m;
+            }
+        }
+        assert!(last.iter().all(|&x| x > START_M + 0.005), "{last:?}");
+    }
+}
+
+impl Bench for EngineBench {
+    #[inline]
+    fn tick(&mut self) {
+        black_box(self.engine.tick(Some(black_box(&self.command)), false));
+    }
+}
+
+/// `n` actuators stepped one after the other, as the engine does, without the frame.
+#[derive(Clone)]
+struct ActuatorBench {
+    actuators: Vec<Actuator>,
+    faults: Vec<FaultEvent>,
+    entries: Vec<CommandEntry>,
+    feedback: Vec<FeedbackEntry>,
+    tick: u64,
+}
+
+impl ActuatorBench {
+    /// `n` actuators, each with the fault `events` (its own noise seed).
+    fn new(n: usize, events: &[FaultEvent]) -> Self {
+        let cfg = gt_fuel();
+        let a = ActuatorConfig {
+            initial_position_m: START_M,
+            ..cfg.first().clone()
+        };
+        let actuators = (0..n)
+            .map(|i| {
+                // the seed per actuator as FaultSchedule::for_actuator gives it
+                let s = match FaultSchedule::new(i as u64, events.to_vec()) {
+                    Ok(s) => s,
+                    Err(e) => panic!("{e}"),
+                };
+                Actuator::new(&a, &cfg.server, PlantMode::Simplified, &s)
+            })
+            .collect();
+        ActuatorBench {
+            actuators,
+            faults: events.to_vec(),
+            entries: vec![entry(); n],
+            feedback: vec![FeedbackEntry::default(); n],
+            tick: 0,
+        }
+    }
+
+    /// As [`EngineBench::check`].
+    fn check(&self) {
+        let mut b = self.clone();
+        let mut last = vec![START_M; b.actuators.len()];
+        for k in 0..SEGMENT {
+            for (i, ((a, e), fb)) in b
+                .actuators
+                .iter_mut()
+                .zip(&b.entries)
+                .zip(&mut b.feedback)
+                .enumerate()
+            {
+                let step = a.tick(k, EntryInput::Entry(e), fb, None);
+                assert_eq!(
+                    step.received,
+                    Some(Received::Applied),
+                    "tick {k} actuator {i}"
+                );
+                assert_eq!(
+                    fb.fault_mask,
+                    fault_bits(&b.faults),
+                    "tick {k} actuator {i}"
+                );
+                let bad =
+                    wire::FB_AT_EXTEND_STOP | wire::FB_AT_RETRACT_STOP | wire::FB_MODEL_INVALID;
+                assert_eq!(
+                    fb.status & bad,
+                    0,
+                    "tick {k} actuator {i}: {:#x}",
+                    fb.status
+                );
+                if k > 20 {
+                    assert!(
+                        step.truth.position_m > last[i],
+                        "tick {k} actuator {i} not moving"
+                    );
+                }
+                last[i] = step.truth.position_m;
+            }
+        }
+        assert!(last.iter().all(|&x| x > START_M + 0.005), "{last:?}");
+    }
+}
+
+impl Bench for ActuatorBench {
+    #[inline]
+    fn tick(&mut self) {
+        let t = self.tick;
+        for ((a, e), fb) in self
+            .actuators
+            .iter_mut()
+            .zip(&self.entries)
+            .zip(&mut self.feedback)
+        {
+            black_box(a.tick(t, EntryInput::Entry(black_box(e)), fb, None));
+        }
+        self.tick += 1;
+    }
+}
+
+/// Times `iters` plant ticks of copies of `fresh`, a new copy every [`SEGMENT`] ticks (the
+/// copy is made and dropped outside the timing).
+fn timed<B: Bench>(fresh: &B, iters: u64) -> Duration {
+    let mut total = Duration::ZERO;
+    let mut done = 0;
+    while done < iters {
+        let k = SEGMENT.min(iters - done);
+        let mut b = fresh.clone();
+        let t0 = Instant::now();
+        for _ in 0..k {
+            b.tick();
+        }
+        total += t0.elapsed();
+        done += k;
+        drop(b);
+    }
+    total
+}
+
+/// The median over `segments` segments of [`SEGMENT`] ticks of ns per plant tick.
+fn median_tick_ns<B: Bench>(fresh: &B, segments: usize) -> f64 {
+    let mut v: Vec<f64> = (0..segments)
+        .map(|_| timed(fresh, SEGMENT).as_nanos() as f64 / SEGMENT as f64)
+        .collect();
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+const ENGINE_N: [usize; 3] = [1, 8, MAX_ACTUATORS];
+const HEALTHY_N: [usize; 2] = [1, MAX_ACTUATORS];
+const MANY: usize = 1000;
+
+fn bench(c: &mut Criterion) {
+    let simplified: Vec<EngineBench> = ENGINE_N
+        .iter()
+        .map(|&n| EngineBench::new(n, PlantMode::Simplified, true))
+        .collect();
+    let healthy_engines: Vec<EngineBench> = HEALTHY_N
+        .iter()
+        .map(|&n| EngineBench::new(n, PlantMode::Simplified, false))
+        .collect();
+    let many = ActuatorBench::new(MANY, &fault_events());
+    let healthy = ActuatorBench::new(MANY, &[]);
+    let sensor_only = ActuatorBench::new(MANY, &[sensor_fault()]);
+    let plant_only = ActuatorBench::new(MANY, &[plant_fault()]);
+    let reference: Vec<EngineBench> = ENGINE_N
+        .iter()
+        .map(|&n| EngineBench::new(n, PlantMode::Reference, true))
+        .collect();
+    for b in simplified.iter().chain(&reference).chain(&healthy_engines) {
+        b.check();
+    }
+    for b in [&many, &healthy, &sensor_only, &plant_only] {
+        b.check();
+    }
+
+    let mut g = c.benchmark_group("actuators_simplified");
+    for (b, &n) in simplified.iter().zip(&ENGINE_N) {
+        g.throughput(Throughput::Elements(n as u64));
+        g.bench_with_input(BenchmarkId::from_parameter(n), b, |bn, b| {
+            bn.iter_custom(|iters| timed(b, iters))
+        });
+    }
+    g.throughput(Throughput::Elements(MANY as u64));
+    g.bench_with_input(BenchmarkId::from_parameter(MANY), &many, |bn, b| {
+        bn.iter_custom(|iters| timed(b, iters))
+    });
+    g.finish();
+
+    let mut g = c.benchmark_group("actuators_healthy");
+    for (b, &n) in healthy_engines.iter().zip(&HEALTHY_N) {
+        g.throughput(Throughput::Elements(n as u64));
+        g.bench_with_input(BenchmarkId::from_parameter(n), b, |bn, b| {
+            bn.iter_custom(|iters| timed(b, iters))
+        });
+    }
+    g.throughput(Throughput::Elements(MANY as u64));
+    g.bench_with_input(BenchmarkId::from_parameter(MANY), &healthy, |bn, b| {
+        bn.iter_custom(|iters| timed(b, iters))
+    });
+    g.finish();
+
+    let mut g = c.benchmark_group("actuators_reference");
+    for (b, &n) in reference.iter().zip(&ENGINE_N) {
+        g.throughput(Throughput::Elements(n as u64));
+        g.bench_with_input(BenchmarkId::from_parameter(n), b, |bn, b| {
+            bn.iter_custom(|iters| timed(b, iters))
+        });
+    }
+    g.finish();
+
+    // Direct figures, after criterion's.
+    let cfg = gt_fuel();
+    let p = &cfg.first().params;
+    let tick_ns = p.tick_s * 1e9;
+    let budget_ns = STEP_BUDGET_FRACTION * tick_ns;
+    let substeps = (p.tick_s / p.reference_dt_s).round() as u64;
+    println!(
+        "simplified, LVDT noise + internal leak on every actuator, median of segments of {SEGMENT} ticks:"
+    );
+    for (b, &n) in simplified.iter().zip(&ENGINE_N) {
+        let t = median_tick_ns(b, 200);
+        println!(
+            "  Engine::tick, {n:>4} actuators: {:>9.0} ns per tick, {:>5.1} ns per actuator",
+            t,
+            t / n as f64
+        );
+    }
+    let t = median_tick_ns(&many, 40);
+    let each = t / MANY as f64;
+    println!(
+        "  {MANY} x Actuator::tick (no frame):  {:>9.0} ns per tick, {:>5.1} ns per actuator; goal 1000 in <= 50 us (<= 50 ns each): {}",
+        t,
+        each,
+        if t <= 50_000.0 { "met" } else { "NOT met" }
+    );
+    for (b, &n) in healthy_engines.iter().zip(&HEALTHY_N) {
+        let t = median_tick_ns(b, 200);
+        println!(
+            "  Engine::tick, {n:>4} actuators, no faults: {:>9.0} ns per tick, {:>5.1} ns per actuator",
+            t,
+            t / n as f64
+        );
+    }
+    for (b, what) in [
+        (&healthy, "no faults"),
+        (&sensor_only, "LVDT noise only"),
+        (&plant_only, "internal leak only"),
+    ] {
+        let t = median_tick_ns(b, 40);
+        println!(
+            "  {MANY} x Actuator::tick, {what:<18}: {:>9.0} ns per tick, {:>5.1} ns per actuator",
+            t,
+            t / MANY as f64
+        );
+    }
+    println!(
+        "reference mode ({substeps} RK4 substeps of {:e} s per tick), same faults:",
+        p.reference_dt_s
+    );
+    for (b, &n) in reference.iter().zip(&ENGINE_N) {
+        let segments = if n == MAX_ACTUATORS { 15 } else { 40 };
+        let t = median_tick_ns(b, segments);
+        let each = t / n as f64;
+        println!(
+            "  Engine::tick, {n:>4} actuators: {:>9.0} ns per tick, {:>7.0} ns per actuator; {:.0} fit in the {:.0} % step budget ({:.0} us) of the {:.0} us tick{}",
+            t,
+            each,
+            (budget_ns / each).floor(),
+            STEP_BUDGET_FRACTION * 100.0,
+            budget_ns / 1e3,
+            tick_ns / 1e3,
+            if budget_ns / each >= MAX_ACTUATORS as f64 {
+                " (a plant holds at most MAX_ACTUATORS = 64)"
+            } else {
+                ""
+            }
+        );
+    }
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
