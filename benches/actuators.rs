@@ -156,7 +156,8 @@ impl EngineBench {
     }
 
     /// Runs one segment and checks it: every entry applied, both faults active on every
-    /// actuator, every piston extending, none at a stop, no model invalid.
+    /// actuator (none without faults), every piston extending, none at a stop, no model
+    /// invalid.
     fn check(&self) {
         let mut b = self.clone();
         let n = b.engine.actuator_count();
@@ -166,11 +167,12 @@ impl EngineBench {
             assert_eq!(out.received, Received::Applied, "tick {k}");
             for (i, (a, fb)) in out.actuators.iter().zip(out.feedback.active()).enumerate() {
                 assert_eq!(a.received, Received::Applied, "tick {k} actuator {i}");
-                assert_eq!(
-                    fb.fault_mask,
-                    fault_bits(&fault_events()),
-                    "tick {k} actuator {i}"
-                );
+                let mask = if b.faults {
+                    fault_bits(&fault_events())
+                } else {
+                    0
+                };
+                assert_eq!(fb.fault_mask, mask, "tick {k} actuator {i}");
                 let bad = wire::FB_AT_EXTEND_STOP
                     | wire::FB_AT_RETRACT_STOP
                     | wire::FB_MODEL_INVALID
