@@ -310,3 +310,67 @@ fn format2_subset_reads_and_resimulates_as_it_did() {
 
 const DIGEST_FORMAT2_FAULT_CHANGE: u64 = 0x20d6_0de8_9e7f_34cf;
 const DIGEST_FORMAT2_SUBSET: u64 = 0xb0a0_af11_7566_0837;
+
+/// `replay --resimulate --csv` writes the re-simulated feedback of every actuator, also of one
+/// whose feedback the recording left out: re-simulation recomputes it from the recorded
+/// commands (docs/recording.md "Size"), and that is what a subset recording relies on. The
+/// feedback columns of `vsv` (not recorded in `format2-subset.ehr`) are filled; those of `fmv`
+/// (recorded) equal the recording's own CSV cell for cell, as the re-simulation is identical.
+#[test]
+fn resimulated_csv_has_the_feedback_of_an_actuator_the_recording_left_out() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("golden-resim-csv");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = golden("format2-subset.ehr");
+    let resim = dir.join("resim.csv");
+    let rec = dir.join("rec.csv");
+    let out = Command::new(PLANT)
+        .args(["replay", &p.display().to_string(), "--resimulate", "--csv"])
+        .arg(&resim)
+        .output()
+        .expect("runs");
+    assert!(out.status.success(), "{out:?}");
+    let out = Command::new(PLANT)
+        .args(["inspect", &p.display().to_string(), "--csv"])
+        .arg(&rec)
+        .output()
+        .expect("runs");
+    assert!(out.status.success(), "{out:?}");
+    let read = |f: &Path| -> (Vec<String>, Vec<Vec<String>>) {
+        let text = std::fs::read_to_string(f).unwrap();
+        let mut lines = text.lines();
+        let head = lines.next().unwrap().split(',').map(String::from).collect();
+        let rows = lines
+            .map(|l| l.split(',').map(String::from).collect())
+            .collect();
+        (head, rows)
+    };
+    let (head, resim_rows) = read(&resim);
+    let (_, rec_rows) = read(&rec);
+    let col = |name: &str| head.iter().position(|h| h == name).unwrap();
+    let (actuator, position, p_head) = (col("actuator"), col("position_m"), col("p_head_pa"));
+    assert_eq!(resim_rows.len(), 3 * 261);
+    let vsv: Vec<_> = resim_rows.iter().filter(|r| r[actuator] == "vsv").collect();
+    assert_eq!(vsv.len(), 261);
+    for r in &vsv {
+        for c in [position, p_head] {
+            let v: f64 = r[c]
+                .parse()
+                .unwrap_or_else(|_| panic!("vsv {}: {r:?}", head[c]));
+            assert!(v.is_finite(), "{r:?}");
+        }
+    }
+    // the recording's own CSV leaves vsv's feedback empty, and agrees on fmv's
+    assert!(rec_rows
+        .iter()
+        .filter(|r| r[actuator] == "vsv")
+        .all(|r| r[position].is_empty()));
+    let fmv = |rows: &[Vec<String>]| -> Vec<String> {
+        rows.iter()
+            .filter(|r| r[actuator] == "fmv")
+            .map(|r| r[position].clone())
+            .collect()
+    };
+    assert_eq!(fmv(&resim_rows), fmv(&rec_rows));
+    let _ = std::fs::remove_dir_all(&dir);
+}

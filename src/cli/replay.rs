@@ -184,9 +184,15 @@ fn resimulate(a: &ReplayArgs, rec: &mut Recording) -> Result<i32> {
     let mut csv_w = match &a.csv {
         Some(p) => {
             let w = BufWriter::new(create_output(p, &a.file, a.force)?);
+            // re-simulation computes every actuator's feedback, also of those whose feedback
+            // the recording left out: the CSV carries all of it
+            let mut resimulated = rec.header().clone();
+            for x in &mut resimulated.actuators {
+                x.feedback_recorded = true;
+            }
             Some(ehas_hil::record::CsvExport::for_actuators(
                 w,
-                rec.header(),
+                &resimulated,
                 chosen.clone(),
             )?)
         }
