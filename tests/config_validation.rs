@@ -410,6 +410,21 @@ fn bad_set_arguments() {
             "must be one of rk4, euler",
         ],
     );
+    // a parameter set is a plant of one actuator: `actuator.<another name>.` names the one
+    // it has (as on a rig), not "actuator: unknown key"; its own name reaches it
+    rejects(
+        &gt,
+        &["--set", "actuator.vsv.valve.zeta=0.8"],
+        &[
+            "--set actuator.vsv.valve.zeta=0.8",
+            "gt-fuel.toml",
+            "one actuator named \"gt-fuel\"",
+            "not \"vsv\"",
+        ],
+    );
+    let sets = vec!["actuator.gt-fuel.valve.zeta=0.8".to_string()];
+    let cfg = HilConfig::load(&gt, &sets).unwrap();
+    assert_eq!(cfg.actuators[0].params.valve_zeta, 0.8);
     // and a good --set is applied
     let sets = vec!["valve.zeta=0.5".to_string()];
     let cfg = HilConfig::load(&gt, &sets).unwrap();

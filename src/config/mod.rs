@@ -227,13 +227,29 @@ impl HilConfig {
             .unwrap_or("")
             .to_string();
         let prefix = format!("actuator.{name}.");
-        let sets: Vec<String> = sets
-            .iter()
-            .map(|s| match s.trim_start().strip_prefix(&prefix) {
-                Some(rest) if !name.is_empty() => rest.to_string(),
-                _ => s.clone(),
-            })
-            .collect();
+        let mut stripped = Vec::with_capacity(sets.len());
+        for s in sets {
+            match s.trim_start().strip_prefix(&prefix) {
+                Some(rest) if !name.is_empty() => stripped.push(rest.to_string()),
+                // `actuator.<another name>.`: say which actuator the plant has, as a rig does,
+                // instead of "actuator: unknown key"
+                _ if s.trim_start().starts_with("actuator.") => {
+                    let other = s.trim_start()["actuator.".len()..]
+                        .split(['.', '='])
+                        .next()
+                        .unwrap_or("");
+                    return Err(ConfigError::BadOverride {
+                        arg: s.clone(),
+                        why: format!(
+                            "{file} is a parameter set, a plant of one actuator named {name:?}, not {other:?}: \
+                             use actuator.{name}.<section>.<key> or <section>.<key>"
+                        ),
+                    });
+                }
+                _ => stripped.push(s.clone()),
+            }
+        }
+        let sets = stripped;
         let overridden = apply_overrides(&mut table, &sets)?;
         Self::from_table(file, &table, &overridden)
     }
