@@ -752,3 +752,32 @@ fn a_recorded_configuration_finds_the_shipped_iceoryx2_settings() {
     .unwrap();
     assert!(rec.iceoryx2_config_path().is_none());
 }
+
+/// A configuration whose `ipc.iceoryx2_config` names no file (a rig written outside
+/// hil-config/ that keeps the default `iceoryx2.toml`) is refused in one line naming the
+/// configuration file, the key, its value and where it was looked for, not with iceoryx2's
+/// bare `ConfigFileDoesNotExist`.
+#[test]
+fn a_missing_iceoryx2_config_names_the_key_and_the_path() {
+    let gt = gt_fuel_path();
+    let rig = write_temp(
+        "rig.toml",
+        &format!(
+            "name = \"elsewhere\"\n[[actuator]]\nname = \"a\"\nparameters = {:?}\n",
+            gt.display().to_string()
+        ),
+    );
+    let cfg = HilConfig::load(&rig, &[]).unwrap();
+    let e = ehas_hil::ipc::services::iceoryx2_config(&cfg)
+        .unwrap_err()
+        .to_string();
+    assert!(!e.contains('\n'), "one line: {e}");
+    let looked = rig.parent().unwrap().join("iceoryx2.toml");
+    for needle in [
+        rig.display().to_string(),
+        "ipc.iceoryx2_config = \"iceoryx2.toml\"".to_string(),
+        format!("no such file {}", looked.display()),
+    ] {
+        assert!(e.contains(&needle), "{e:?} should contain {needle:?}");
+    }
+}

@@ -128,6 +128,20 @@ pub fn iceoryx2_config(cfg: &HilConfig) -> Result<Config, IpcError> {
         None => Ok(Config::default()),
         Some(path) => {
             let text = path.display().to_string();
+            if !path.is_file() {
+                // say which key names it and where it is looked for, not iceoryx2's
+                // `ConfigFileDoesNotExist`
+                return Err(IpcError::Setup {
+                    what: format!(
+                        "{}: ipc.iceoryx2_config = {:?}",
+                        cfg.source, cfg.server.ipc.iceoryx2_config
+                    ),
+                    detail: format!(
+                        "no such file {text} (a relative path is relative to the configuration file; \
+                         every process of the rig loads the same file, e.g. hil-config/iceoryx2.toml)"
+                    ),
+                });
+            }
             let fp = FilePath::new(text.as_bytes())
                 .map_err(|e| setup_err(format!("iceoryx2 config path {text}"), e))?;
             let iox = Config::from_file(&fp)
