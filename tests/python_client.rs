@@ -212,3 +212,38 @@ fn the_python_snippet_of_the_abi_doc_runs() {
     assert!((field("position") - 30.0).abs() < 1.0, "{stdout}");
     assert!(field("echoed sequence") >= 400.0, "{stdout}");
 }
+
+/// With no plant on its prefix (the default `ehas/gt-fuel` while a rig serves
+/// `ehas/three-actuators`, say), the client says so in one line naming the prefix after its
+/// timeout, instead of a Python traceback ending in `DoesNotExist`.
+#[test]
+fn python_client_without_a_plant_says_so_in_one_line() {
+    let _one = one_at_a_time();
+    let py = python();
+    let prefix = format!("ehas-test/no-plant-{}", std::process::id());
+    let out = Command::new(&py)
+        .args([
+            "tools/py_client.py",
+            "--prefix",
+            &prefix,
+            "--timeout-s",
+            "0.3",
+        ])
+        .args([
+            "--iox-config",
+            "hil-config/iceoryx2.toml",
+            "--actuator",
+            "vsv",
+        ])
+        .output()
+        .expect("run py_client");
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(lines.len(), 1, "{stderr}");
+    assert!(
+        lines[0].contains(&format!("no plant serves {prefix}/description")),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("Traceback"), "{stderr}");
+}

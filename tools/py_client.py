@@ -14,7 +14,10 @@ those actuators are commanded to the null current), the actuators after i are no
 this client at all (their watchdogs run). With --observe-others the summary also records the
 other actuators' last feedback entries, so a test can check exactly that.
 
-    python3 tools/py_client.py --prefix ehas/three --actuator vsv --iox-config hil-config/iceoryx2.toml
+    python3 tools/py_client.py --prefix ehas/three-actuators --actuator vsv --iox-config hil-config/iceoryx2.toml
+
+--prefix is the plant's ipc.service_prefix: ehas/<name> by default, ehas/three-actuators for the
+example rig (the default here, ehas/gt-fuel, is the plain parameter set's).
 """
 import argparse
 import ctypes
@@ -72,7 +75,8 @@ def read_description(node, prefix, timeout_s) -> PlantDescription:
 
 def main() -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--prefix", default="ehas/gt-fuel")
+    ap.add_argument("--prefix", default="ehas/gt-fuel",
+                    help="the plant's ipc.service_prefix (the example rig: ehas/three-actuators)")
     ap.add_argument("--iox-config", default="hil-config/iceoryx2.toml")
     ap.add_argument("--actuator", help="name of the actuator to drive (default: the first)")
     ap.add_argument("--current-ma", type=float, default=3.0)
@@ -94,7 +98,12 @@ def main() -> int:
     )
 
     # once, at start-up: the actuator's name to its index
-    desc = read_description(node, a.prefix, a.timeout_s)
+    try:
+        desc = read_description(node, a.prefix, a.timeout_s)
+    except Exception as e:  # no plant on this prefix within the timeout: one line, not a trace
+        sys.exit(f"py_client: no plant serves {a.prefix}/description after {a.timeout_s} s "
+                 f"({type(e).__name__}: {e}); is it running, and is --prefix its "
+                 f"ipc.service_prefix (a rig's is ehas/<rig name>)?")
     names = desc.names()
     name = a.actuator if a.actuator is not None else (names[0] if names else None)
     index = desc.index_of(name) if name is not None else None
