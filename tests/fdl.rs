@@ -599,6 +599,14 @@ fn the_fdl_client_flags_a_live_leak_and_reports_json() {
     assert!(tick >= 200, "{report}");
     assert!(report["samples"].as_u64().unwrap_or(0) > 1000, "{report}");
     assert!(fdl.stdout_text().contains("internal_leakage"));
+    // the closing line gives the tick range as numbers (it printed `Some(0)..Some(n)`)
+    let (first, last) = (&report["first_tick"], &report["last_tick"]);
+    assert!(
+        fdl.stderr_text()
+            .contains(&format!("samples, ticks {first}..={last}, ")),
+        "{}",
+        fdl.stderr_text()
+    );
     eprintln!(
         "live: detected at tick {tick}; {} samples, {} gaps",
         report["samples"], report["gaps"]

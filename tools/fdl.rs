@@ -353,10 +353,12 @@ fn main() -> Result<()> {
 
     // 5. Summary and report.
     eprintln!(
-        "fdl: {} samples, ticks {:?}..{:?}, {} gaps ({} ticks missed), {} detections",
+        "fdl: {} samples, ticks {}, {} gaps ({} ticks missed), {} detections",
         report.samples,
-        report.first_tick,
-        report.last_tick,
+        match (report.first_tick, report.last_tick) {
+            (Some(a), Some(b)) => format!("{a}..={b}"),
+            _ => "none".to_string(),
+        },
         report.gaps,
         report.missed_ticks,
         report.detections.len()
