@@ -307,3 +307,20 @@ fn a_bad_parameter_set_path_is_a_one_line_error() {
     assert_eq!(code, Some(0), "{stdout}{stderr}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn validate_all_refuses_a_rig_of_several_actuators_in_one_line() {
+    // before: every row ran the rig's first actuator and was labelled with the rig
+    let rig = "hil-config/rigs/three-actuators.toml";
+    let (code, stdout, stderr) = cli(&["validate", "--all", "-c", rig]);
+    assert_eq!(code, Some(2), "{stdout}{stderr}");
+    let line = stderr
+        .lines()
+        .find(|l| l.contains("validate --all"))
+        .unwrap_or_else(|| panic!("{stderr}"));
+    assert!(
+        line.contains(rig) && line.contains("fmv, vsv, rudder"),
+        "{line}"
+    );
+    assert!(stdout.is_empty(), "no table: {stdout}");
+}

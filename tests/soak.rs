@@ -104,16 +104,24 @@ fn demo_shows_the_step_response() {
         "{stdout}\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    // the 40 mm step of demo-steps is reached within 0.5 s
-    let at_1s: Vec<f64> = stdout
+    // the 40 mm step of demo-steps is reached within 0.5 s: the row nearest t = 1.00 s (the
+    // table's rows are the feedback the controller received, so on a loaded machine the row
+    // may be a tick or two away from the round time)
+    let rows: Vec<Vec<f64>> = stdout
         .lines()
-        .find(|l| l.trim_start().starts_with("1.00 "))
         .map(|l| {
             l.split_whitespace()
-                .filter_map(|c| c.parse().ok())
-                .collect()
+                .map_while(|c| c.parse().ok())
+                .collect::<Vec<f64>>()
         })
-        .expect("a row at t = 1.00 s");
+        .filter(|r| r.len() >= 3)
+        .collect();
+    let at_1s = rows
+        .iter()
+        .filter(|r| (r[0] - 1.0).abs() <= 0.05)
+        .min_by(|a, b| (a[0] - 1.0).abs().total_cmp(&(b[0] - 1.0).abs()))
+        .cloned()
+        .unwrap_or_else(|| panic!("a row within 50 ms of t = 1.00 s in\n{stdout}"));
     assert_eq!(at_1s[1], 40.0, "reference");
     assert!((at_1s[2] - 40.0).abs() < 0.5, "position {at_1s:?}");
     assert!(std::fs::read_to_string(dir.join("response.svg"))

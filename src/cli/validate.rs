@@ -67,6 +67,7 @@ pub fn run(a: ValidateArgs) -> Result<i32> {
     let overrides =
         scenario::Thresholds::parse_overrides(&thresholds).map_err(anyhow::Error::msg)?;
     if all {
+        refuse_a_rig_for_all(cfg.config.as_deref(), &cfg.sets)?;
         let results = validate::validate_all(
             &dir,
             cfg.config.as_deref(),
@@ -102,6 +103,25 @@ pub fn run(a: ValidateArgs) -> Result<i32> {
 }
 
 /// `out/validate.svg` for actuator `name` -> `out/validate.name.svg`.
+/// `--all -c FILE` runs every scenario on that one set: a rig of several actuators would
+/// silently be its first actuator, so it is refused in one line naming what to do instead.
+fn refuse_a_rig_for_all(config: Option<&std::path::Path>, sets: &[String]) -> Result<()> {
+    let Some(path) = config else {
+        return Ok(());
+    };
+    let plant = ehas_hil::config::HilConfig::load(path, sets)?;
+    if plant.actuators.len() > 1 {
+        anyhow::bail!(
+            "{}: validate --all runs every scenario on one parameter set, and this rig has {} actuators ({}); give a parameter set with -c, or validate one scenario on the rig with -s SCENARIO -c {} [--actuator NAME]",
+            path.display(),
+            plant.actuators.len(),
+            plant.actuator_names().join(", "),
+            path.display()
+        );
+    }
+    Ok(())
+}
+
 fn plot_for(plot: &std::path::Path, name: &str) -> PathBuf {
     let stem = plot
         .file_stem()
