@@ -781,3 +781,26 @@ fn a_missing_iceoryx2_config_names_the_key_and_the_path() {
         assert!(e.contains(&needle), "{e:?} should contain {needle:?}");
     }
 }
+
+#[test]
+fn a_typo_in_a_rig_override_names_the_rig_and_the_actuator() {
+    // before: the error named the parameter file (gt-fuel.toml), where the key is not
+    let gt = gt_fuel_path();
+    let rig = format!(
+        "name = \"typo-rig\"\n\n[[actuator]]\nname = \"fmv\"\nparameters = {gt:?}\n\n\
+         [[actuator]]\nname = \"vsv\"\nparameters = {gt:?}\n[actuator.valve]\nzetta = 0.8\n"
+    );
+    let path = write_temp("typo-rig.toml", &rig);
+    let shown = path.display().to_string();
+    let line = rejects(
+        &path,
+        &[],
+        &[&shown, "actuator vsv", "valve.zetta", "unknown key"],
+    );
+    assert!(!line.starts_with(&gt.display().to_string()), "{line}");
+    // a bad value set by the override is placed the same way
+    let rig = rig.replace("zetta = 0.8", "zeta = -1.0");
+    let path = write_temp("bad-override-rig.toml", &rig);
+    let e = lib_rejects(&path, &[]).to_string();
+    assert!(e.contains("actuator vsv's override valve.zeta"), "{e}");
+}

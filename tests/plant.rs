@@ -496,11 +496,13 @@ fn set_reaches_one_actuator_and_a_rig_round_trips_self_contained() {
 
 #[test]
 fn a_plant_over_its_budget_is_refused_with_one_line_naming_every_actuator() {
-    // three reference actuators at 1 us substeps: a thousand RK4 substeps each per 1 ms tick
+    // three reference actuators at 0.1 us substeps: ten thousand RK4 substeps each per 1 ms
+    // tick, about 1.6 ms each even in an optimised build on a fast machine (1 us substeps, about
+    // 160 us each optimised, fitted the budget in a release build)
     let sets = [
-        "actuator.fmv.simulation.reference_dt_s=1e-6",
-        "actuator.vsv.simulation.reference_dt_s=1e-6",
-        "actuator.rudder.simulation.reference_dt_s=1e-6",
+        "actuator.fmv.simulation.reference_dt_s=1e-7",
+        "actuator.vsv.simulation.reference_dt_s=1e-7",
+        "actuator.rudder.simulation.reference_dt_s=1e-7",
     ];
     let c = rig(&sets);
     let e = check_step_budget(&c, PlantMode::Reference).expect_err("over budget");
@@ -516,7 +518,7 @@ fn a_plant_over_its_budget_is_refused_with_one_line_naming_every_actuator() {
     for n in ["fmv", "vsv", "rudder"] {
         assert!(t.contains(n), "names {n}: {t}");
     }
-    assert!(t.contains("simulation.reference_dt_s = 1e-6"), "{t}");
+    assert!(t.contains("simulation.reference_dt_s = 1e-7"), "{t}");
     assert!(t.contains("budget of 500 us"), "{t}");
     // the same rig at its default 10 us substeps, simplified: fits
     assert!(check_step_budget(&rig(&[]), PlantMode::Simplified).is_ok());

@@ -21,6 +21,9 @@ pub struct Ctx<'a> {
     pub file: &'a str,
     /// Dotted keys set with `--set`, so their errors say so.
     pub overridden: &'a BTreeSet<String>,
+    /// Keys an override section of a rig file set for this actuator (the rig file and the
+    /// actuator, and the dotted keys), so their errors name the rig, not the parameter file.
+    pub rig_overrides: Option<(&'a str, &'a str, &'a BTreeSet<String>)>,
 }
 
 impl<'a> Ctx<'a> {
@@ -28,6 +31,11 @@ impl<'a> Ctx<'a> {
     pub fn origin(&self, path: &str) -> String {
         if self.overridden.contains(path) {
             format!("{} (--set {})", self.file, path)
+        } else if let Some((rig, actuator, _)) = self
+            .rig_overrides
+            .filter(|(_, _, keys)| keys.contains(path))
+        {
+            format!("{rig} (actuator {actuator}'s override {path})")
         } else {
             self.file.to_string()
         }

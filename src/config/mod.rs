@@ -260,7 +260,11 @@ impl HilConfig {
         table: &toml::Table,
         overridden: &BTreeSet<String>,
     ) -> Result<HilConfig, ConfigError> {
-        let ctx = de::Ctx { file, overridden };
+        let ctx = de::Ctx {
+            file,
+            overridden,
+            rig_overrides: None,
+        };
         let parsed: ConfigFile = ctx.read(table)?;
         let resolved = parsed.resolve(&ctx)?;
         if let Err(rule) = rig::check_actuator_name(&resolved.params.name) {

@@ -24,6 +24,7 @@
 //! [`HilConfig::to_toml`] writes a rig with every parameter set inlined (`parameters` as a
 //! table), so the text alone (a recording's header) loads again without the files.
 
+use std::collections::BTreeSet;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
@@ -237,6 +238,7 @@ pub fn load_rig(
     let ctx = Ctx {
         file,
         overridden: &overridden,
+        rig_overrides: None,
     };
     let rig: RigFile = ctx.read(&root)?;
 
@@ -399,11 +401,17 @@ fn actuator(
             });
         }
     }
+    let override_keys: BTreeSet<String> = over
+        .iter()
+        .filter_map(|(s, v)| v.as_table().map(|t| (s, t)))
+        .flat_map(|(s, t)| t.keys().map(move |k| format!("{s}.{k}")))
+        .collect();
     merge(&mut params, &over);
     let overridden = apply_overrides(&mut params, sets)?;
     let ctx = Ctx {
         file: &label,
         overridden: &overridden,
+        rig_overrides: Some((file, name, &override_keys)),
     };
     let parsed: ConfigFile = ctx.read(&params)?;
     let resolved = parsed.resolve(&ctx)?;
