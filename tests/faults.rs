@@ -594,6 +594,63 @@ fn noise_is_a_function_of_the_tick_not_of_history() {
     }
 }
 
+/// `plant_faults` reuses its last result while no plant event starts, ramps or ends: what it
+/// gives (and the mask) must be what a fresh injector, with nothing to reuse, gives at that
+/// tick, bit for bit, in order, out of order and across every start, ramp and end.
+#[test]
+fn plant_faults_reused_between_changes_are_the_fresh_ones() {
+    let s = every_kind(7);
+    let mut ev = FaultEvent::new(plant(PlantFault::InternalLeakage), 40, 3e-12);
+    ev.end_tick = Some(45);
+    let mut events = s.events().to_vec();
+    events.push(ev);
+    events.push(FaultEvent::new(plant(PlantFault::SupplyDrop), 90, 1e5));
+    let s = FaultSchedule::new(7, events).expect("valid");
+    let plant_bits = || {
+        PlantFault::ALL
+            .iter()
+            .fold(0u64, |m, k| m | FaultKind::Plant(*k).bit())
+    };
+    let fresh = |t: u64| {
+        let mut f = FaultInjector::new(&s, 1e-3);
+        let pf = f.plant_faults(t);
+        (pf, f.active_mask() & plant_bits())
+    };
+    let mut inj = FaultInjector::new(&s, 1e-3);
+    let ticks: Vec<u64> = (0..260).chain([30, 5, 200, 41, 44, 45, 0, 1000]).collect();
+    for t in ticks {
+        let got = inj.plant_faults(t);
+        let (want, mask) = fresh(t);
+        assert_eq!(
+            format!("{got:?}"),
+            format!("{want:?}"),
+            "tick {t}: the same values"
+        );
+        assert_eq!(
+            [
+                got.extra_leak_internal_m3_s_pa,
+                got.extra_leak_external_m3_s_pa,
+                got.valve_gain_factor,
+                got.extra_null_bias_ma,
+                got.friction_factor,
+                got.supply_drop_pa
+            ]
+            .map(f64::to_bits),
+            [
+                want.extra_leak_internal_m3_s_pa,
+                want.extra_leak_external_m3_s_pa,
+                want.valve_gain_factor,
+                want.extra_null_bias_ma,
+                want.friction_factor,
+                want.supply_drop_pa
+            ]
+            .map(f64::to_bits),
+            "tick {t}"
+        );
+        assert_eq!(inj.active_mask() & plant_bits(), mask, "tick {t}");
+    }
+}
+
 #[test]
 fn mask_follows_the_schedule() {
     let s = every_kind(5);

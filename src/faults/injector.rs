@@ -32,6 +32,32 @@ struct Groups {
     drop: Vec<u16>,
 }
 
+/// The last [`FaultInjector::plant_faults`] result and the ticks `[from, until)` over which
+/// it is the same (no plant event starts, ends or ramps in between).
+#[derive(Debug, Clone, Copy)]
+struct PlantCache {
+    from: u64,
+    until: u64,
+    faults: PlantFaults,
+    bits: u64,
+}
+
+/// The first tick after `tick` at which `ev`'s contribution to the plant faults may change:
+/// its start, every tick of its ramp, its end (`u64::MAX`: never again).
+#[inline]
+fn next_change(ev: &FaultEvent, tick: u64) -> u64 {
+    if tick < ev.start_tick {
+        return ev.start_tick;
+    }
+    if tick < ev.start_tick.saturating_add(ev.ramp_ticks) {
+        return tick + 1;
+    }
+    match ev.end_tick {
+        Some(e) if tick < e => e,
+        _ => u64::MAX,
+    }
+}
+
 /// The sort key of a stuck-at hold (see [`hold_key`]).
 type HoldKey = (u32, u64, u64, u64);
 
@@ -81,6 +107,8 @@ pub struct FaultInjector {
     holds_sorted: Vec<(HoldKey, u16)>,
     /// Bits of the plant faults active at `plant_mask.0` (from `plant_faults`).
     plant_mask: (Option<u64>, u64),
+    /// `plant_faults`'s last evaluation, reused while no plant event changes.
+    plant_cache: Option<PlantCache>,
     /// Bits of the sensor faults active at `sensor_mask.0` (from `sensors`).
     sensor_mask: (Option<u64>, u64),
     tick_s: f64,
@@ -137,6 +165,7 @@ impl FaultInjector {
             groups,
             holds_sorted,
             plant_mask: (None, 0),
+            plant_cache: None,
             sensor_mask: (None, 0),
             tick_s,
             seed,
@@ -221,12 +250,35 @@ impl FaultInjector {
     /// Overlapping events of one kind add up: leakages, null biases, supply drops and
     /// friction growths sum; the clogging coefficients sum and the gain factor
     /// `1 - sum k_clog` is held at 0 or above.
+    ///
+    /// The result is a function of the tick only, and it changes only at an event's start,
+    /// during its ramp and at its end: it is computed at such ticks and reused (the same
+    /// value, bit for bit) until the next one.
+    #[inline]
     pub fn plant_faults(&mut self, tick: u64) -> PlantFaults {
+        let c = match self.plant_cache {
+            Some(c) if c.from <= tick && tick < c.until => c,
+            _ => {
+                let c = self.eval_plant_faults(tick);
+                self.plant_cache = Some(c);
+                c
+            }
+        };
+        self.plant_mask = (Some(tick), c.bits);
+        self.carried_mask = None;
+        self.last_tick = Some(tick);
+        c.faults
+    }
+
+    /// [`FaultInjector::plant_faults`] evaluated at `tick`, and until when it holds.
+    fn eval_plant_faults(&self, tick: u64) -> PlantCache {
+        let mut until = u64::MAX;
         let mut f = PlantFaults::default();
         let (mut clog, mut friction) = (0.0, 0.0);
         let mut bits = 0u64;
         for &i in &self.groups.plant {
             let s = &self.slots[i as usize];
+            until = until.min(next_change(&s.ev, tick));
             let FaultKind::Plant(k) = s.ev.kind else {
                 continue;
             };
@@ -246,16 +298,19 @@ impl FaultInjector {
         }
         for &i in &self.groups.backlash {
             let ev = &self.slots[i as usize].ev;
+            until = until.min(next_change(ev, tick));
             if ev.is_active(tick) {
                 bits |= ev.kind.bit();
             }
         }
         f.valve_gain_factor = (1.0 - clog).max(0.0);
         f.friction_factor = 1.0 + friction;
-        self.plant_mask = (Some(tick), bits);
-        self.carried_mask = None;
-        self.last_tick = Some(tick);
-        f
+        PlantCache {
+            from: tick,
+            until,
+            faults: f,
+            bits,
+        }
     }
 
     /// The sensor readings for the plant's true outputs `truth` at the end of tick `tick`.
@@ -346,6 +401,7 @@ impl FaultInjector {
     /// The bit mask of the faults active at the tick last evaluated by
     /// [`plant_faults`](FaultInjector::plant_faults) or [`sensors`](FaultInjector::sensors)
     /// (0 before the first call). Goes into `Feedback::fault_mask`.
+    #[inline]
     pub fn active_mask(&self) -> u64 {
         if let Some(m) = self.carried_mask {
             return m;
