@@ -174,6 +174,7 @@ impl Actuator {
     }
 
     /// Checks one command entry against this actuator's valve kind and the limits.
+    #[inline]
     pub fn validate(&self, c: &CommandEntry) -> Result<(), Rejection> {
         if c.flags & !wire::CMD_KNOWN_FLAGS != 0 {
             return Err(Rejection::Flags);

@@ -418,11 +418,12 @@ impl Engine {
                 Received::Rejected(_) if received == Received::Applied => received = r,
                 _ => {}
             }
-            out.actuators[i] = ActuatorOutcome {
-                received: r,
-                inputs: step.inputs,
-                truth: step.truth,
-            };
+            // field by field: the whole outcome (144 bytes) is copied by a call to memcpy,
+            // its parts inline
+            let o = &mut out.actuators[i];
+            o.received = r;
+            o.inputs = step.inputs;
+            o.truth = step.truth;
             status |= out.feedback.entries[i].status;
             if self.invalid.is_none() {
                 if let Some(e) = a.model_invalid() {
