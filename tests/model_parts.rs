@@ -450,3 +450,20 @@ fn valve_kind_in_the_configuration() {
     let names: Vec<&str> = ValveKind::ALL.iter().map(|k| k.as_str()).collect();
     assert!(err.ends_with(&names.join(", ")), "{err}");
 }
+
+#[test]
+fn every_valve_kind_has_its_own_abi_code() {
+    let mut codes: Vec<u32> = ValveKind::ALL.iter().map(|k| k.code()).collect();
+    for k in ValveKind::ALL {
+        assert_eq!(ValveKind::from_code(k.code()), Some(k), "{}", k.as_str());
+    }
+    codes.sort_unstable();
+    codes.dedup();
+    assert_eq!(codes.len(), ValveKind::ALL.len(), "two kinds share a code");
+    assert_eq!(ValveKind::from_code(0), None, "0 is no kind");
+    assert_eq!(
+        ValveKind::Proportional.code(),
+        ehas_hil::wire::VALVE_PROPORTIONAL
+    );
+    assert_eq!(ValveKind::Proportional.command_flags(), 0, "a current only");
+}

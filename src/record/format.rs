@@ -8,7 +8,7 @@ use crate::telemetry::tick::{ActuatorTick, PlantTick, RxKind};
 use crate::wire::frame::{
     ActuatorDescription, CommandEntry, FeedbackEntry, PlantDescription, HYDRAULICS_ALGEBRAIC,
     HYDRAULICS_STIFF, MAX_ACTUATORS, MECHANICS_RIGID_PISTON, MODE_REFERENCE, MODE_SHADOW,
-    MODE_SIMPLIFIED, VALVE_PROPORTIONAL,
+    MODE_SIMPLIFIED,
 };
 
 /// The first 8 bytes of every recording.
@@ -124,9 +124,9 @@ impl RecordedActuator {
 
     /// `proportional`, ... (`kind N` for a code this build does not know).
     pub fn valve_kind_name(&self) -> String {
-        match self.valve_kind {
-            VALVE_PROPORTIONAL => "proportional".into(),
-            k => format!("kind {k}"),
+        match crate::model::ValveKind::from_code(self.valve_kind) {
+            Some(k) => k.as_str().into(),
+            None => format!("kind {}", self.valve_kind),
         }
     }
 

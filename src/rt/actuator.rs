@@ -56,6 +56,7 @@ pub struct ActuatorStep {
 pub struct Actuator {
     name: String,
     mode: PlantMode,
+    valve_kind: crate::model::ValveKind,
     plant: AnyPlant,
     shadow: Option<Box<ReferenceModel>>,
     tick_s: f64,
@@ -106,6 +107,7 @@ impl Actuator {
         Actuator {
             name: a.name.clone(),
             mode,
+            valve_kind: p.valve_kind,
             plant,
             shadow,
             tick_s: p.tick_s,
@@ -138,9 +140,9 @@ impl Actuator {
         self.mode
     }
 
-    /// The valve stage kind code ([`wire::VALVE_PROPORTIONAL`]: the only kind so far).
+    /// The valve stage kind's ABI code ([`crate::model::ValveKind::code`]).
     pub fn valve_kind(&self) -> u32 {
-        wire::VALVE_PROPORTIONAL
+        self.valve_kind.code()
     }
 
     /// The counters.
@@ -179,8 +181,10 @@ impl Actuator {
         if c.flags & !wire::CMD_KNOWN_FLAGS != 0 {
             return Err(Rejection::Flags);
         }
-        // the on/off valve's commands mean nothing to a proportional valve
-        if c.flags & (wire::CMD_VALVE_BITS | wire::CMD_PWM) != 0 {
+        // valve commands beyond a current are for the kinds that take them (a proportional
+        // valve takes none)
+        let valve_flags = wire::CMD_VALVE_BITS | wire::CMD_PWM;
+        if c.flags & valve_flags & !self.valve_kind.command_flags() != 0 {
             return Err(Rejection::ValveKind);
         }
         let sup = c.flags & wire::CMD_SUPPLY_OVERRIDE != 0;

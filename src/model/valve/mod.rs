@@ -41,6 +41,28 @@ impl ValveKind {
             ValveKind::Proportional => "proportional",
         }
     }
+
+    /// The code of this kind in the ABI (`ActuatorDescription.valve_kind`, recording headers):
+    /// the one place a kind maps to its wire code, so the engine, IPC, recorder and replay
+    /// never match on the kind.
+    pub const fn code(self) -> u32 {
+        match self {
+            ValveKind::Proportional => crate::wire::VALVE_PROPORTIONAL,
+        }
+    }
+
+    /// The command entry flags beyond the pressure overrides that this kind takes
+    /// (`CMD_VALVE_BITS`, `CMD_PWM`); an entry with any other such flag is rejected for it.
+    pub const fn command_flags(self) -> u32 {
+        match self {
+            ValveKind::Proportional => 0,
+        }
+    }
+
+    /// The kind whose [`ValveKind::code`] is `code` (`None`: a code this build does not know).
+    pub fn from_code(code: u32) -> Option<ValveKind> {
+        ValveKind::ALL.into_iter().find(|k| k.code() == code)
+    }
 }
 
 /// One valve stage of any kind, stepped in place by the models.
