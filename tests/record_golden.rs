@@ -374,3 +374,22 @@ fn resimulated_csv_has_the_feedback_of_an_actuator_the_recording_left_out() {
     assert_eq!(fmv(&resim_rows), fmv(&rec_rows));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A what-if that changes only an actuator whose feedback the recording left out has nothing
+/// to be compared with: the verdict says so and names it, instead of only "identical".
+#[test]
+fn a_what_if_on_an_unrecorded_actuator_is_not_called_identical_without_a_word() {
+    let p = golden("format2-subset.ehr");
+    let out = Command::new(PLANT)
+        .args(["replay", &p.display().to_string(), "--resimulate"])
+        .args(["--set", "actuator.vsv.valve.zeta=0.8"])
+        .output()
+        .expect("runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let line = stdout
+        .lines()
+        .find(|l| l.contains("despite the what-if"))
+        .unwrap_or_else(|| panic!("{stdout}{}", String::from_utf8_lossy(&out.stderr)));
+    assert!(line.contains("vsv not recorded"), "{line}");
+    assert!(line.contains("cannot be compared"), "{line}");
+}

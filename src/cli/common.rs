@@ -24,7 +24,7 @@ pub const EXIT_ERROR: i32 = 2;
 // Options shared by every command that loads a configuration.
 #[derive(Args, Debug, Clone)]
 pub struct ConfigArgs {
-    /// Parameter set (TOML).
+    /// Parameter set (a plant of one actuator) or rig (several named actuators), TOML.
     #[arg(long, short = 'c', default_value = "hil-config/gt-fuel.toml")]
     pub config: PathBuf,
     /// Override a configuration key, e.g. `--set valve.zeta=0.5` (repeatable).
@@ -41,7 +41,7 @@ pub fn load(cfg: &ConfigArgs) -> Result<HilConfig> {
 /// one the scenario names (`parameter_set`); an explicit `-c` wins.
 #[derive(Args, Debug, Clone)]
 pub struct ScenarioConfigArgs {
-    /// Parameter set (TOML). Default: the scenario's `parameter_set`, else
+    /// Parameter set or rig (TOML). Default: the scenario's `parameter_set`, else
     /// hil-config/gt-fuel.toml. An explicit -c wins over the scenario's set.
     #[arg(long, short = 'c')]
     pub config: Option<PathBuf>,

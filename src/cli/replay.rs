@@ -340,7 +340,24 @@ fn print_verdict(report: &replay::ResimReport) {
         (None, true) => println!(
             "IDENTICAL: every feedback field of every tick matches the recording bit for bit"
         ),
-        (None, false) => println!("identical to the recording despite the what-if"),
+        (None, false) => {
+            let unseen: Vec<&str> = report
+                .actuators
+                .iter()
+                .filter(|a| !a.feedback_recorded)
+                .map(|a| a.name.as_str())
+                .collect();
+            if unseen.is_empty() {
+                println!("identical to the recording despite the what-if");
+            } else {
+                // a what-if on an actuator whose feedback was not recorded has nothing to
+                // differ from: say so instead of calling it identical
+                println!(
+                    "identical to the recording despite the what-if, for the actuators whose feedback is recorded; {} not recorded, so a change there cannot be compared (--csv writes its re-simulated feedback)",
+                    unseen.join(", ")
+                );
+            }
+        }
         (Some(d), _) => println!(
             "{}: first difference at tick {} in {} {}: recorded {} re-simulated {}",
             match (report.as_recorded, model_changed) {
