@@ -549,39 +549,3 @@ fn a_plant_over_its_budget_is_refused_with_one_line_naming_every_actuator() {
         "{stderr}"
     );
 }
-
-/// Not a check (no wall-clock limits in tests): prints the median cost of one engine tick for
-/// plants of 1, 3, 16 and 64 simplified gt-fuel actuators and for the three-actuator rig in
-/// each mode. Run with `cargo test --release --test plant -- --ignored --nocapture`.
-#[test]
-#[ignore]
-fn print_the_tick_cost_of_plants_of_several_sizes() {
-    use ehas_hil::rt::engine::time_ticks;
-    let gt = HilConfig::load(Path::new("hil-config/gt-fuel.toml"), &[]).expect("gt-fuel");
-    let median = |e: &Engine, n: usize| {
-        let cmd = sample(n, 7);
-        let t = time_ticks(e, Some(&cmd), 200, 2001);
-        t[t.len() / 2]
-    };
-    for n in [1, 3, 16, 64] {
-        let c = gt.replicated(n).expect("copies");
-        let e = Engine::new(&c, PlantMode::Simplified);
-        let ns = median(&e, n);
-        println!(
-            "simplified x{n:>2}: {ns:>7} ns per tick ({:.1} ns per actuator)",
-            ns as f64 / n as f64
-        );
-    }
-    for mode in [
-        PlantMode::Simplified,
-        PlantMode::Reference,
-        PlantMode::Shadow,
-    ] {
-        let e = Engine::new(&rig(&[]), mode);
-        println!(
-            "three-actuators {:>10}: {:>7} ns per tick",
-            mode.as_str(),
-            median(&e, 3)
-        );
-    }
-}
