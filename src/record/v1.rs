@@ -231,26 +231,11 @@ pub fn from_v1(r: &TickRecord) -> TickFrame {
 /// The ABI-1 feedback of actuator `entry` of a plant's feedback header: what a one-actuator
 /// plant published on ABI 1 (the status is the plant's).
 pub fn feedback_v1(h: &FeedbackHeader, e: &FeedbackEntry) -> Feedback {
+    // the wire's conversion, with the header's own version and status kept as recorded
     Feedback {
         version: h.version,
         status: h.status,
-        tick: h.tick,
-        sim_time_ns: h.sim_time_ns,
-        publish_time_ns: h.publish_time_ns,
-        command_sequence: h.command_sequence,
-        command_send_time_ns: h.command_send_time_ns,
-        position_m: e.position_m,
-        velocity_m_s: e.velocity_m_s,
-        p_head_pa: e.p_head_pa,
-        p_rod_pa: e.p_rod_pa,
-        supply_pa: e.supply_pa,
-        return_pa: e.return_pa,
-        lagged_current_ma: e.lagged_current_ma,
-        current_applied_ma: e.current_applied_ma,
-        load_n: e.load_n,
-        fault_mask: e.fault_mask,
-        commands_rejected: e.commands_rejected,
-        deadline_misses: h.deadline_misses,
+        ..Feedback::from_frame(h, e)
     }
 }
 
