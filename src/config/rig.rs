@@ -152,7 +152,61 @@ pub fn load_rig(
 ) -> Result<HilConfig, ConfigError> {
     let mut root = table.clone();
     let list = root.remove("actuator");
-    let items = match &list {
+    let items = actuator_items(file, list.as_ref())?;
+    // names first: --set needs them, and duplicates are refused before anything is read
+    let (names, tables) = actuator_names(file, items)?;
+
+    let sets = split_sets(file, sets, &names)?;
+    let overridden = apply_overrides(&mut root, &sets.root)?;
+    let ctx = Ctx {
+        file,
+        overridden: &overridden,
+        rig_overrides: None,
+    };
+    let rig: RigFile = ctx.read(&root)?;
+
+    let mut actuators: Vec<ActuatorConfig> = Vec::with_capacity(items.len());
+    for (i, (name, t)) in names.iter().zip(&tables).enumerate() {
+        // `actuator.<name>.mode=...` sets the actuator's own key; the rest reach its parameters
+        let (own, mine): (Vec<String>, Vec<String>) = sets
+            .per_actuator
+            .iter()
+            .filter(|(n, _)| n == name)
+            .map(|(_, s)| s.clone())
+            .partition(|s| s.split_once('=').is_some_and(|(k, _)| k.trim() == "mode"));
+        let mut t = (*t).clone();
+        apply_overrides(&mut t, &own)?;
+        actuators.push(actuator(file, base_dir, i, name, &t, &mine)?);
+    }
+    let tick_s = one_clock(file, &actuators)?;
+    let server = resolve_server(
+        &ctx,
+        &rig.name,
+        tick_s,
+        ServerSections {
+            rt: &rig.rt,
+            ipc: &rig.ipc,
+            watchdog: &rig.watchdog,
+            limits: &rig.limits,
+            telemetry: &rig.telemetry,
+            soak: &rig.soak,
+        },
+    )?;
+    Ok(HilConfig {
+        source: file.to_string(),
+        name: rig.name,
+        base_dir: base_dir.to_path_buf(),
+        server,
+        actuators,
+    })
+}
+
+/// The `[[actuator]]` array of a rig: present, not empty, at most [`MAX_ACTUATORS`].
+fn actuator_items<'t>(
+    file: &str,
+    list: Option<&'t toml::Value>,
+) -> Result<&'t [toml::Value], ConfigError> {
+    let items = match list {
         Some(toml::Value::Array(a)) => a.as_slice(),
         Some(v) => {
             return Err(ConfigError::Invalid {
@@ -180,8 +234,14 @@ pub fn load_rig(
             rule: format!("a plant has at most {MAX_ACTUATORS} actuators (MAX_ACTUATORS)"),
         });
     }
+    Ok(items)
+}
 
-    // names first: --set needs them, and duplicates are refused before anything is read
+/// The actuators' names and tables, in file order: each a table with a valid, unique name.
+fn actuator_names<'t>(
+    file: &str,
+    items: &'t [toml::Value],
+) -> Result<(Vec<String>, Vec<&'t toml::Table>), ConfigError> {
     let mut names: Vec<String> = Vec::with_capacity(items.len());
     let mut tables: Vec<&toml::Table> = Vec::with_capacity(items.len());
     for (i, item) in items.iter().enumerate() {
@@ -232,29 +292,11 @@ pub fn load_rig(
         names.push(name);
         tables.push(t);
     }
+    Ok((names, tables))
+}
 
-    let sets = split_sets(file, sets, &names)?;
-    let overridden = apply_overrides(&mut root, &sets.root)?;
-    let ctx = Ctx {
-        file,
-        overridden: &overridden,
-        rig_overrides: None,
-    };
-    let rig: RigFile = ctx.read(&root)?;
-
-    let mut actuators: Vec<ActuatorConfig> = Vec::with_capacity(items.len());
-    for (i, (name, t)) in names.iter().zip(&tables).enumerate() {
-        // `actuator.<name>.mode=...` sets the actuator's own key; the rest reach its parameters
-        let (own, mine): (Vec<String>, Vec<String>) = sets
-            .per_actuator
-            .iter()
-            .filter(|(n, _)| n == name)
-            .map(|(_, s)| s.clone())
-            .partition(|s| s.split_once('=').is_some_and(|(k, _)| k.trim() == "mode"));
-        let mut t = (*t).clone();
-        apply_overrides(&mut t, &own)?;
-        actuators.push(actuator(file, base_dir, i, name, &t, &mine)?);
-    }
+/// The plant's tick: every actuator's `simulation.tick_s`, which must be equal.
+fn one_clock(file: &str, actuators: &[ActuatorConfig]) -> Result<f64, ConfigError> {
     let tick_s = actuators[0].params.tick_s;
     for a in &actuators[1..] {
         if a.params.tick_s != tick_s {
@@ -269,26 +311,7 @@ pub fn load_rig(
             });
         }
     }
-    let server = resolve_server(
-        &ctx,
-        &rig.name,
-        tick_s,
-        ServerSections {
-            rt: &rig.rt,
-            ipc: &rig.ipc,
-            watchdog: &rig.watchdog,
-            limits: &rig.limits,
-            telemetry: &rig.telemetry,
-            soak: &rig.soak,
-        },
-    )?;
-    Ok(HilConfig {
-        source: file.to_string(),
-        name: rig.name,
-        base_dir: base_dir.to_path_buf(),
-        server,
-        actuators,
-    })
+    Ok(tick_s)
 }
 
 /// Deep-merges `over` into `base` (tables key by key, anything else replaced).
