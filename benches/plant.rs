@@ -53,6 +53,7 @@ fn bench(c: &mut Criterion) {
         load_n: 0.0,
         supply_pa: p.supply_pa,
         return_pa: p.return_pa,
+        ..PlantInputs::default()
     };
     let dt = p.tick_s;
     let substeps = (dt / p.reference_dt_s).round() as u64;

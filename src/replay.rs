@@ -459,7 +459,7 @@ pub fn resimulate(
             out_frame.actuators.push(ActuatorTick {
                 rx: a.received.rx_kind(),
                 command: f.actuators.get(i).map(|x| x.command).unwrap_or_default(),
-                applied: a.inputs,
+                applied: (&a.inputs).into(),
                 feedback: out.feedback.entries[i],
             });
         }

@@ -25,6 +25,7 @@ fn inputs(p: &Params, current_ma: f64, load_n: f64) -> PlantInputs {
         load_n,
         supply_pa: p.supply_pa,
         return_pa: p.return_pa,
+        ..PlantInputs::default()
     }
 }
 

@@ -126,6 +126,7 @@ fn inputs(scenario: &str, p: &Params, k: u64) -> PlantInputs {
         load_n,
         supply_pa: p.supply_pa,
         return_pa: p.return_pa,
+        ..PlantInputs::default()
     }
 }
 

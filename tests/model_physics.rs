@@ -58,6 +58,7 @@ fn inputs(cfg: &HilConfig, current_ma: f64, load_n: f64) -> PlantInputs {
         load_n,
         supply_pa: cfg.actuators[0].params.supply_pa,
         return_pa: cfg.actuators[0].params.return_pa,
+        ..PlantInputs::default()
     }
 }
 

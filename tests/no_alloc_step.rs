@@ -41,6 +41,7 @@ fn inputs(k: usize, c: &HilConfig) -> PlantInputs {
         load_n,
         supply_pa: ps,
         return_pa: c.actuators[0].params.return_pa,
+        ..PlantInputs::default()
     }
 }
 

@@ -9,13 +9,14 @@ use std::path::Path;
 use std::sync::{Arc, Mutex};
 
 use ehas_hil::config::{parse_toml, HilConfig};
-use ehas_hil::model::PlantInputs;
 use ehas_hil::record::{
     csv_header, encoding, export_csv, summary_text, summary_text_for, RecordError,
     RecordedActuator, Recorder, Recording, RecordingHeader, TickFrame, FRAME_PREFIX_BYTES,
     HEADER_PREFIX_BYTES,
 };
-use ehas_hil::telemetry::tick::{ActuatorTick, MissCause, PlantTick, RxKind, TickRecord};
+use ehas_hil::telemetry::tick::{
+    ActuatorTick, AppliedInputs, MissCause, PlantTick, RxKind, TickRecord,
+};
 use ehas_hil::wire::frame::{CommandEntry, CommandHeader, FeedbackEntry, FeedbackHeader};
 use ehas_hil::wire::{FB_FAULT_ACTIVE, FB_STALE_COMMAND};
 
@@ -76,7 +77,7 @@ fn synth_actuator(rng: &mut Rng, i: u64, k: usize, recorded: bool) -> ActuatorTi
             pwm_direction: rng.next() as i32,
             reserved: rng.next() as u32,
         },
-        applied: PlantInputs {
+        applied: AppliedInputs {
             current_ma: rng.f64(),
             load_n: rng.f64(),
             supply_pa: rng.f64(),

@@ -290,7 +290,7 @@ fn synthetic(
             .iter()
             .zip(out.feedback.active())
             .map(|(a, e)| ehas_hil::telemetry::tick::ActuatorTick {
-                applied: a.inputs,
+                applied: (&a.inputs).into(),
                 feedback: *e,
                 ..Default::default()
             })

@@ -63,9 +63,13 @@ pub use valve::{ValveKind, ValveStage};
 use serde::{Deserialize, Serialize};
 
 /// The inputs of one step: held constant over it (zero-order hold).
-#[derive(
-    Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, bincode::Encode, bincode::Decode,
-)]
+///
+/// Every valve kind reads the fields it is driven by and ignores the others (a proportional
+/// valve the current, an on/off pair the bits or the PWM descriptor, a lever-closed servo the
+/// lever input). The recorder keeps the four fields every kind has as
+/// [`crate::telemetry::AppliedInputs`]; the rest is re-derived on replay from the recorded
+/// command entries.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct PlantInputs {
     /// Commanded torque-motor current Ic, mA (positive extends).
     pub current_ma: f64,
@@ -75,6 +79,26 @@ pub struct PlantInputs {
     pub supply_pa: f64,
     /// Return (low-pressure line) pressure PL, Pa absolute.
     pub return_pa: f64,
+    /// On/off valve command bits (valve kinds with on/off valves, when `pwm` is `None`):
+    /// bit 0 valve 1, bit 1 valve 2, as `CommandEntry::valve_bits`.
+    pub valve_bits: u32,
+    /// In-plant PWM descriptor (valve kinds with on/off valves); `None`: raw bits.
+    pub pwm: Option<PwmCommand>,
+    /// Input-lever displacement xi, m (actuators whose loop is closed by a lever linkage;
+    /// 0 elsewhere).
+    pub lever_input_m: f64,
+}
+
+/// A PWM descriptor as the plant's valve driver receives it: the plant places the edges
+/// itself, at substep resolution.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct PwmCommand {
+    /// Duty, 0..=1.
+    pub duty: f64,
+    /// PWM frequency, Hz (> 0).
+    pub hz: f64,
+    /// +1 pulses valve 1, -1 valve 2, 0 neither; `crate::wire::PWM_FLOAT` both on.
+    pub direction: i32,
 }
 
 impl PlantInputs {
@@ -85,6 +109,7 @@ impl PlantInputs {
             load_n: 0.0,
             supply_pa: p.supply_pa,
             return_pa: p.return_pa,
+            ..PlantInputs::default()
         }
     }
 }
@@ -157,6 +182,16 @@ pub struct PlantOutputs {
     /// A chamber pressure was held at `pressure_floor_pa` in this step (cavitation: the load
     /// pulls harder than the fluid can hold; feedback flag `FB_CAVITATION`).
     pub at_pressure_floor: bool,
+    /// The valve stage's first opening, a signed fraction of full (-1..=1): the proportional
+    /// valve's effective current over its saturation current; each kind documents its own
+    /// ([`ValveStage::openings`]).
+    pub valve_opening_1: f64,
+    /// The valve stage's second opening (0 for kinds with one): e.g. the second poppet of an
+    /// on/off pair.
+    pub valve_opening_2: f64,
+    /// Rod position relative to the cylinder body, m: equal to `position_m` unless the
+    /// actuator's output is not the rod (a surface on a linkage).
+    pub rod_position_m: f64,
 }
 
 /// Initial state of a plant.

@@ -162,6 +162,7 @@ impl Plant for ReferenceModel {
             at_retract_stop: self.s[XA] <= 0.0,
             at_extend_stop: self.s[XA] >= self.piston.stroke_m(),
             at_pressure_floor: at_floor,
+            rod_position_m: self.s[XA],
             ..PlantOutputs::default()
         };
     }
@@ -194,6 +195,7 @@ impl Plant for ReferenceModel {
         }
         let fnum = self.valve.flow_number(&faults);
         let (qh, qr) = rhs.hydraulics.valve_flows(fnum, self.s[PH], self.s[PR]);
+        let openings = self.valve.openings();
         self.last = PlantOutputs {
             position_m: self.s[XA],
             velocity_m_s: self.s[VA],
@@ -211,6 +213,9 @@ impl Plant for ReferenceModel {
             at_retract_stop: self.s[XA] <= 0.0,
             at_extend_stop: self.s[XA] >= self.piston.stroke_m(),
             at_pressure_floor: at_floor,
+            valve_opening_1: openings[0],
+            valve_opening_2: openings[1],
+            rod_position_m: self.s[XA],
         };
         self.last
     }

@@ -84,6 +84,7 @@ impl Plant for SimplifiedModel {
             at_retract_stop: self.position_m <= 0.0,
             at_extend_stop: self.position_m >= self.piston.stroke_m(),
             at_pressure_floor: floored.is_some(),
+            rod_position_m: self.position_m,
             ..PlantOutputs::default()
         };
     }
@@ -108,6 +109,7 @@ impl Plant for SimplifiedModel {
         let ports = self.hydraulics.ports(&sol, va, stopped, ps, pl);
         self.position_m = x;
         self.velocity_m_s = va;
+        let openings = self.valve.openings();
         self.last = PlantOutputs {
             position_m: x,
             velocity_m_s: va,
@@ -125,6 +127,9 @@ impl Plant for SimplifiedModel {
             at_retract_stop: at_retract,
             at_extend_stop: at_extend,
             at_pressure_floor: ports.at_floor,
+            valve_opening_1: openings[0],
+            valve_opening_2: openings[1],
+            rod_position_m: x,
         };
         self.last
     }

@@ -4,7 +4,6 @@
 //! actuator whose feedback is recorded. The byte layout is in docs/recording.md "Format 1".
 
 use super::format::{RecordedActuator, RecordingHeader, TickFrame, Trailer};
-use crate::model::PlantInputs;
 use crate::telemetry::tick::{ActuatorTick, MissCause, PlantTick, RxKind};
 use crate::wire::frame::{
     CommandEntry, CommandHeader, FeedbackEntry, FeedbackHeader, HYDRAULICS_ALGEBRAIC,
@@ -43,7 +42,7 @@ pub struct TickRecord {
     /// The newest command as received (all zero when none arrived).
     pub command_rx: Command,
     /// The inputs the plant was stepped with (after validation and the watchdog).
-    pub applied: PlantInputs,
+    pub applied: crate::telemetry::AppliedInputs,
     /// The feedback of this tick (as published).
     pub feedback: Feedback,
     /// Thread CPU time of the tick's work (receive to publish), ns: what the loop used to

@@ -270,6 +270,7 @@ impl Actuator {
             load_n: 0.0,
             supply_pa: self.supply_pa,
             return_pa: self.return_pa,
+            ..PlantInputs::default()
         };
         if let Some(c) = &self.last_valid {
             inputs.current_ma = c.current_ma;

@@ -479,7 +479,7 @@ fn push_tick(
             Some(c) if i < n => c.entries[i],
             _ => CommandEntry::default(),
         },
-        applied: a.inputs,
+        applied: (&a.inputs).into(),
         feedback: out.feedback.entries[i],
     });
     ring.push_tick(plant, parts)

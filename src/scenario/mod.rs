@@ -381,6 +381,7 @@ impl Scenario {
             load_n: self.load_n.value_at(t_s),
             supply_pa,
             return_pa,
+            ..PlantInputs::default()
         }
     }
 

@@ -13,3 +13,4 @@ pub use interval_log::{
     LoggedInterval, INTERVAL_LOG_FILE,
 };
 pub use ring::{ring, tick_ring, tick_ring_bytes, Consumer, Producer, TickConsumer, TickProducer};
+pub use tick::AppliedInputs;

@@ -97,6 +97,45 @@ pub struct PlantTick {
     pub feedback: crate::wire::frame::FeedbackHeader,
 }
 
+/// The inputs every valve kind has, as recorded per actuator and tick: the recorded subset of
+/// [`PlantInputs`] (its bincode encoding is that of the recording formats 1 and 2; the
+/// kind-specific inputs, on/off bits, PWM and lever input, are in the recorded command entry).
+#[derive(Debug, Clone, Copy, PartialEq, Default, bincode::Encode, bincode::Decode)]
+pub struct AppliedInputs {
+    /// Current applied, mA.
+    pub current_ma: f64,
+    /// Load applied, N.
+    pub load_n: f64,
+    /// Supply pressure applied, Pa absolute.
+    pub supply_pa: f64,
+    /// Return pressure applied, Pa absolute.
+    pub return_pa: f64,
+}
+
+impl From<&PlantInputs> for AppliedInputs {
+    fn from(i: &PlantInputs) -> Self {
+        AppliedInputs {
+            current_ma: i.current_ma,
+            load_n: i.load_n,
+            supply_pa: i.supply_pa,
+            return_pa: i.return_pa,
+        }
+    }
+}
+
+impl AppliedInputs {
+    /// As plant inputs, the kind-specific fields at their defaults.
+    pub fn to_inputs(&self) -> PlantInputs {
+        PlantInputs {
+            current_ma: self.current_ma,
+            load_n: self.load_n,
+            supply_pa: self.supply_pa,
+            return_pa: self.return_pa,
+            ..PlantInputs::default()
+        }
+    }
+}
+
 /// One actuator's part of a [`PlantTick`].
 #[derive(Debug, Clone, Copy, PartialEq, Default, bincode::Encode, bincode::Decode)]
 pub struct ActuatorTick {
@@ -105,7 +144,7 @@ pub struct ActuatorTick {
     /// The entry as received (zero when none arrived for this actuator).
     pub command: crate::wire::frame::CommandEntry,
     /// The inputs this actuator was stepped with (after validation and the watchdog).
-    pub applied: PlantInputs,
+    pub applied: AppliedInputs,
     /// This actuator's feedback entry (as published).
     pub feedback: crate::wire::frame::FeedbackEntry,
 }

@@ -128,6 +128,16 @@ impl ValveStage {
         }
     }
 
+    /// The stage's openings now, signed fractions of full (`PlantOutputs::valve_opening_1`
+    /// and `_2`): the proportional valve's effective current over its saturation current,
+    /// and 0.
+    #[inline(always)]
+    pub fn openings(&self) -> [f64; 2] {
+        match self {
+            ValveStage::Proportional(v) => [v.opening(), 0.0],
+        }
+    }
+
     /// One step with the command `cmd` (from [`ValveStage::command_ma`]) held; the flow number
     /// at its end.
     #[inline(always)]

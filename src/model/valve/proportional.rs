@@ -177,6 +177,12 @@ impl ProportionalValve {
         self.x[0]
     }
 
+    /// The effective current (dead band and saturation applied) over the saturation current.
+    #[inline(always)]
+    pub fn opening(&self) -> f64 {
+        self.params.effective_current_ma(self.x[0]) / self.params.i_max_ma
+    }
+
     /// The flow number of the lagged current now, m^3/s/sqrt(Pa).
     #[inline(always)]
     pub fn flow_number(&self, gain_factor: f64) -> f64 {
