@@ -99,6 +99,9 @@ pub struct PwmCommand {
     pub hz: f64,
     /// +1 pulses valve 1, -1 valve 2, 0 neither; `crate::wire::PWM_FLOAT` both on.
     pub direction: i32,
+    /// Phase, a fraction of a period in 0..1: the grid's first boundary is delayed by
+    /// `phase / hz` from the tick the descriptor takes effect (0: at once).
+    pub phase: f64,
 }
 
 impl PlantInputs {
