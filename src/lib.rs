@@ -26,6 +26,7 @@
 //! * [`fdl`]: an example fault detector over the feedback stream (pressure relation, supply).
 //! * [`scenario`]: validation scenarios and the offline runner.
 //! * [`validate`]: metrics and plots of simplified against reference.
+//! * [`suite`]: validation suites, a system's specified figures judged against the spec.
 //! * [`table`]: piecewise-linear tables.
 #![deny(missing_docs)]
 
@@ -41,6 +42,7 @@ pub mod rt;
 pub mod scenario;
 pub mod server;
 pub mod soak;
+pub mod suite;
 pub mod table;
 pub mod telemetry;
 pub mod validate;

@@ -27,4 +27,5 @@ pub mod replay;
 pub mod run;
 pub mod simulate;
 pub mod soak;
+pub mod suite;
 pub mod validate;

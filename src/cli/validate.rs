@@ -26,6 +26,17 @@ pub struct ValidateArgs {
         conflicts_with = "all"
     )]
     scenario: PathBuf,
+    /// Run a validation suite instead: a system's specified scenarios, each figure against
+    /// the spec's value and tolerance (`--suite list` names them; `all` runs every one);
+    /// exits 1 if any check fails.
+    #[arg(long, value_name = "NAME", conflicts_with_all = ["all", "csv", "actuators"])]
+    suite: Option<String>,
+    /// With --suite: the folder for the suite's plots.
+    #[arg(long, default_value = "out/suite", requires = "suite")]
+    out: PathBuf,
+    /// With --suite: the shorter runs a suite offers (the checks stay the same).
+    #[arg(long, requires = "suite")]
+    quick: bool,
     /// Run every scenario (*.toml) of --dir, each against its own parameter set, and print
     /// one table; exits 1 if any fails, 2 if any model goes invalid.
     #[arg(long)]
@@ -33,8 +44,8 @@ pub struct ValidateArgs {
     /// The folder of --all.
     #[arg(long, default_value = "hil-config/scenarios", requires = "all")]
     dir: PathBuf,
-    /// With --all: print the results as JSON instead of the table.
-    #[arg(long, requires = "all")]
+    /// With --all or --suite: print the results as JSON instead of the table.
+    #[arg(long)]
     json: bool,
     /// Output SVG plot.
     #[arg(long, default_value = "out/validate.svg")]
@@ -53,6 +64,9 @@ pub struct ValidateArgs {
 
 /// Runs `validate`.
 pub fn run(a: ValidateArgs) -> Result<i32> {
+    if let Some(name) = &a.suite {
+        return super::suite::run(name, &a.out, a.quick, a.json);
+    }
     let ValidateArgs {
         cfg,
         scenario,
@@ -63,6 +77,7 @@ pub fn run(a: ValidateArgs) -> Result<i32> {
         thresholds,
         csv,
         actuators,
+        ..
     } = a;
     let overrides =
         scenario::Thresholds::parse_overrides(&thresholds).map_err(anyhow::Error::msg)?;
