@@ -21,6 +21,8 @@
 //! * [`notify`]: systemd's readiness and watchdog notifications.
 //! * [`record`]: recordings (file format, writer, reader, `inspect` summary, CSV export).
 //! * [`replay`]: re-simulation and playback of recordings.
+//! * [`scope`]: `ehas-hil scope`, the live view of a running plant in a browser and its
+//!   `/metrics`, a read-only process of its own.
 //! * [`soak`]: `ehas-hil soak` and `demo`, the plant and the example controller as separate
 //!   processes, and their report.
 //! * [`fdl`]: an example fault detector over the feedback stream (pressure relation, supply).
@@ -40,6 +42,7 @@ pub mod record;
 pub mod replay;
 pub mod rt;
 pub mod scenario;
+pub mod scope;
 pub mod server;
 pub mod soak;
 pub mod suite;

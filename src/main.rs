@@ -47,6 +47,9 @@ enum Command {
     Controller(cli::controller::Args),
     /// Print the fully resolved configuration (after `--set`) as TOML.
     Config(cli::config::ConfigCmdArgs),
+    /// Live view of a running plant in a browser (traces, counters, latency, faults) and
+    /// `/metrics` for Prometheus, read-only, as a process of its own.
+    Scope(cli::scope::ScopeArgs),
     /// Latency over time from a run's interval log (`latency.hlog`): `latency plot` draws
     /// p50/p99/max per report interval against time.
     Latency(cli::latency::LatencyArgs),
@@ -85,5 +88,6 @@ fn run(cli: Cli) -> Result<i32> {
         Command::Controller(a) => cli::controller::run(a),
         Command::Config(a) => cli::config::run(a),
         Command::Latency(a) => cli::latency::run(a),
+        Command::Scope(a) => cli::scope::run(a),
     }
 }

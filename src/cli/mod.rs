@@ -8,6 +8,7 @@
 //! - [`inspect`]: summary and CSV export of a recording.
 //! - [`faults`]: change the fault schedule of a running plant.
 //! - [`replay`]: re-simulation or playback of a recording.
+//! - [`scope`]: the live view of a running plant in a browser, and `/metrics`.
 //! - [`soak`]: plant and example controller as two processes, closed loop, report.
 //! - [`demo`]: a short soak on a step sequence with the response shown.
 //! - [`controller`]: the example controller of `tools/`.
@@ -25,6 +26,7 @@ pub mod inspect;
 pub mod latency;
 pub mod replay;
 pub mod run;
+pub mod scope;
 pub mod simulate;
 pub mod soak;
 pub mod suite;

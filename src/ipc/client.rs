@@ -311,3 +311,111 @@ impl IoxController {
         let _ = self.node.try_cleanup_dead_nodes();
     }
 }
+
+/// A read-only view of a running plant (the live scope, `ehas-hil scope`): subscribers to the
+/// feedback (with a buffer of [`FEEDBACK_BUFFER`](super::services::FEEDBACK_BUFFER) samples,
+/// so a poll every few tens of milliseconds sees every tick), status, description and, when
+/// the plant has one, shadow services. It opens no publisher: the plant's command and
+/// fault-control services see nothing of it (a fault change from a monitor goes through
+/// [`super::fault_control::send_fault_control`], which makes its own short-lived ports).
+///
+/// Each service counts it as one subscriber and its node as one node (`docs/abi.md`,
+/// "Limits": 16 subscribers and 32 nodes a service).
+pub struct PlantMonitor {
+    fb: Subscriber<ipc::Service, Feedback, ()>,
+    fb_svc: super::services::PubSubFactory<Feedback>,
+    status: LatestSubscriber<Status>,
+    desc: Subscriber<ipc::Service, PlantDescription, ()>,
+    shadow: Option<ShadowSubscriber>,
+    names: ServiceNames,
+    node: Node<ipc::Service>,
+}
+
+impl PlantMonitor {
+    /// Opens the plant's services once (no retry: a plant that is not running is an error
+    /// the caller retries on).
+    pub fn open(cfg: &HilConfig, node_name: &str) -> Result<PlantMonitor, IpcError> {
+        let node = create_node(cfg, node_name)?;
+        let names = ServiceNames::new(&cfg.server.ipc.service_prefix);
+        let fb_svc = node
+            .service_builder(&service_name(&names.feedback)?)
+            .publish_subscribe::<Feedback>()
+            .open()
+            .map_err(|e| {
+                setup_err(
+                    format!("service {} (is the plant running?)", names.feedback),
+                    e,
+                )
+            })?;
+        let fb = subscriber_of(
+            &fb_svc,
+            &names.feedback,
+            Some(super::services::FEEDBACK_BUFFER),
+        )?;
+        let status = LatestSubscriber::open(&node, &names.status, Port::Status)?;
+        let desc_svc = description_service(&node, &names)?;
+        let desc = subscriber_of(&desc_svc, &names.description, Some(1))?;
+        Ok(PlantMonitor {
+            fb,
+            fb_svc,
+            status,
+            desc,
+            shadow: None,
+            names,
+            node,
+        })
+    }
+
+    /// Whether the plant's feedback publisher is there (false once the plant has gone).
+    pub fn plant_present(&self) -> bool {
+        self.fb_svc.dynamic_config().number_of_publishers() > 0
+    }
+
+    /// Hands every feedback sample received since the last call to `f`, oldest first.
+    pub fn drain_feedback(&self, mut f: impl FnMut(&Feedback)) -> Result<usize, IpcError> {
+        let mut n = 0;
+        loop {
+            match self.fb.receive() {
+                Ok(Some(s)) => {
+                    f(s.payload());
+                    n += 1;
+                }
+                Ok(None) => return Ok(n),
+                Err(e) => return Err(PortError::receive(Port::Feedback, e).into()),
+            }
+        }
+    }
+
+    /// The newest status, if one arrived since the last call.
+    pub fn newest_status(&self) -> Result<Option<Status>, IpcError> {
+        self.status.newest()
+    }
+
+    /// The plant's description, if one arrived since the last call (at connection, and again
+    /// when a restarted plant publishes its own).
+    pub fn newest_description(&self) -> Result<Option<PlantDescription>, IpcError> {
+        let mut newest = None;
+        loop {
+            match self.desc.receive() {
+                Ok(Some(s)) => newest = Some(*s.payload()),
+                Ok(None) => return Ok(newest),
+                Err(e) => return Err(PortError::receive(Port::Description, e).into()),
+            }
+        }
+    }
+
+    /// The newest shadow sample; opens the shadow service on first use (it exists only while
+    /// an actuator runs in shadow mode: `Ok(None)` until then).
+    pub fn newest_shadow(&mut self) -> Result<Option<Shadow>, IpcError> {
+        if self.shadow.is_none() {
+            match LatestSubscriber::open(&self.node, &self.names.shadow, Port::Shadow) {
+                Ok(s) => self.shadow = Some(s),
+                Err(_) => return Ok(None),
+            }
+        }
+        match &self.shadow {
+            Some(s) => s.newest(),
+            None => Ok(None),
+        }
+    }
+}
