@@ -71,6 +71,14 @@ impl TestRig {
         Proc::spawn(cmd, &self.dir, tag)
     }
 
+    /// Starts any other command of the plant binary (`scope`, ...) with this rig's prefix
+    /// given as `--prefix`; output goes to files.
+    pub fn spawn_plant_cmd(&self, tag: &str, sub: &str, args: &[&str]) -> Proc {
+        let mut cmd = Command::new(PLANT);
+        cmd.arg(sub).arg("--prefix").arg(&self.prefix).args(args);
+        Proc::spawn(cmd, &self.dir, tag)
+    }
+
     /// Starts the example controller.
     pub fn spawn_controller(&self, tag: &str, args: &[&str]) -> Proc {
         let mut cmd = Command::new(CONTROLLER);
