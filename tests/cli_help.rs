@@ -20,6 +20,7 @@ const SUBCOMMANDS: &[&str] = &[
     "controller",
     "config",
     "latency",
+    "scope",
 ];
 
 /// Nested subcommands whose help is checked too (file `<a>-<b>.txt`).

@@ -421,7 +421,13 @@ fn python() -> PathBuf {
             .expect("python3 -m venv");
         assert!(st.success(), "creating {}", venv.display());
         let out = Command::new(&py)
-            .args(["-m", "pip", "install", "--quiet", "--disable-pip-version-check"])
+            .args([
+                "-m",
+                "pip",
+                "install",
+                "--quiet",
+                "--disable-pip-version-check",
+            ])
             .args(["-r", "tools/requirements-scope.txt"])
             .output()
             .expect("pip");
@@ -483,18 +489,22 @@ fn metrics_parse_as_prometheus_text_and_equal_the_status_service() {
         "[[fault]]\nkind = \"internal_leakage\"\nat_s = 0.0\nduration_s = 3600.0\nmagnitude = 5.0e-12\n",
     )
     .expect("fits");
-    let ack = ehas_hil::ipc::iox::send_fault_control(&rig.config(&[]), &leak, T)
-        .expect("fault change");
+    let ack =
+        ehas_hil::ipc::iox::send_fault_control(&rig.config(&[]), &leak, T).expect("fault change");
     assert_eq!(ack.result, ehas_hil::wire::FAULT_ACK_APPLIED);
-    let (m, s) = wait_until(T, "metrics of a status the test saw, with the fault", || {
-        st.poll();
-        let m = parse_metrics(&http_get(&addr, "/metrics"));
-        let sm = &m["samples"];
-        let mask = sm["ehas_hil_fault_mask{actuator=\"gt-fuel\"}"].as_f64()?;
-        let ticks = sm["ehas_hil_ticks_total"].as_f64()? as u64;
-        let s = *st.seen.get(&ticks)?;
-        (mask != 0.0 && s.fault_changes_applied == 1).then_some((m, s))
-    });
+    let (m, s) = wait_until(
+        T,
+        "metrics of a status the test saw, with the fault",
+        || {
+            st.poll();
+            let m = parse_metrics(&http_get(&addr, "/metrics"));
+            let sm = &m["samples"];
+            let mask = sm["ehas_hil_fault_mask{actuator=\"gt-fuel\"}"].as_f64()?;
+            let ticks = sm["ehas_hil_ticks_total"].as_f64()? as u64;
+            let s = *st.seen.get(&ticks)?;
+            (mask != 0.0 && s.fault_changes_applied == 1).then_some((m, s))
+        },
+    );
     let sm = &m["samples"];
     let get = |k: &str| sm[k].as_f64().unwrap_or_else(|| panic!("no {k} in {sm}"));
     for (k, v) in [
@@ -503,7 +513,10 @@ fn metrics_parse_as_prometheus_text_and_equal_the_status_service() {
         ("ehas_hil_commands_rejected_total", s.commands_rejected),
         ("ehas_hil_watchdog_trips_total", s.watchdog_trips),
         ("ehas_hil_records_dropped_total", s.records_dropped),
-        ("ehas_hil_fault_changes_applied_total", s.fault_changes_applied),
+        (
+            "ehas_hil_fault_changes_applied_total",
+            s.fault_changes_applied,
+        ),
         (
             "ehas_hil_deadline_misses_total{cause=\"late_wakeup\"}",
             s.misses_late_wakeup,
@@ -544,5 +557,9 @@ fn a_non_loopback_address_needs_allow_remote() {
     let rig = TestRig::new("scope-remote");
     let mut p = rig.spawn_plant_cmd("scope", "scope", &["--listen", "0.0.0.0:0"]);
     assert_eq!(p.wait(T), Some(2), "{}", p.stdout_text());
-    assert!(p.stderr_text().contains("--allow-remote"), "{}", p.stderr_text());
+    assert!(
+        p.stderr_text().contains("--allow-remote"),
+        "{}",
+        p.stderr_text()
+    );
 }

@@ -78,7 +78,11 @@ fn format_value(v: f64) -> String {
 /// The counters of the status sample: (metric name, help, value).
 fn status_counters(s: &Status) -> Vec<(&'static str, &'static str, u64)> {
     vec![
-        ("ehas_hil_ticks_total", "Ticks executed by the plant.", s.ticks),
+        (
+            "ehas_hil_ticks_total",
+            "Ticks executed by the plant.",
+            s.ticks,
+        ),
         (
             "ehas_hil_commands_applied_total",
             "Valid command samples applied.",
@@ -128,7 +132,11 @@ pub fn render(s: &Snapshot) -> String {
         "counter",
         "Connections the scope made to a plant (a restarted plant is one more).",
     )
-    .sample("ehas_hil_scope_connections_total", &[], s.connections as f64);
+    .sample(
+        "ehas_hil_scope_connections_total",
+        &[],
+        s.connections as f64,
+    );
     if let Some(st) = &s.status {
         status_metrics(&mut out, st);
     }
@@ -164,8 +172,16 @@ fn status_metrics(out: &mut String, st: &Status) {
         ("compute", st.compute_p99_ns, st.compute_max_ns),
         ("response", st.response_p99_ns, st.response_max_ns),
     ] {
-        f.sample_text(name, &[("metric", metric), ("stat", "p99")], &ns_as_seconds(p99));
-        f.sample_text(name, &[("metric", metric), ("stat", "max")], &ns_as_seconds(max));
+        f.sample_text(
+            name,
+            &[("metric", metric), ("stat", "p99")],
+            &ns_as_seconds(p99),
+        );
+        f.sample_text(
+            name,
+            &[("metric", metric), ("stat", "max")],
+            &ns_as_seconds(max),
+        );
     }
 }
 

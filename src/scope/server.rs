@@ -43,8 +43,14 @@ pub struct AppState {
 pub fn router(state: Arc<AppState>) -> Router {
     Router::new()
         .route("/", get(|| async { Html(PAGE) }))
-        .route("/scope.js", get(|| async { asset("text/javascript", SCRIPT) }))
-        .route("/uPlot.js", get(|| async { asset("text/javascript", UPLOT_JS) }))
+        .route(
+            "/scope.js",
+            get(|| async { asset("text/javascript", SCRIPT) }),
+        )
+        .route(
+            "/uPlot.js",
+            get(|| async { asset("text/javascript", UPLOT_JS) }),
+        )
         .route("/uPlot.css", get(|| async { asset("text/css", UPLOT_CSS) }))
         .route(
             "/uPlot.LICENSE",
