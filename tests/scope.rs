@@ -480,7 +480,7 @@ print(json.dumps({"samples": samples, "types": types}))
 fn metrics_parse_as_prometheus_text_and_equal_the_status_service() {
     let _serial = one_at_a_time();
     let rig = TestRig::new("scope-metrics");
-    let _plant = rig.spawn_plant("plant", &[], &[]);
+    let mut plant = rig.spawn_plant("plant", &[], &[]);
     let _ctl = rig.spawn_controller("ctl", &["--repeat"]);
     let (_scope, addr) = spawn_scope(&rig);
     let mut st = Statuses::new(&rig);
@@ -550,6 +550,16 @@ fn metrics_parse_as_prometheus_text_and_equal_the_status_service() {
     assert_eq!(get("ehas_hil_plant_up"), 1.0);
     assert_eq!(m["types"]["ehas_hil_ticks"], "counter");
     assert_eq!(m["types"]["ehas_hil_latency_seconds"], "gauge");
+
+    // a stopped plant: down, and its last counters no longer exported as if live
+    plant.signal(libc::SIGINT);
+    assert_eq!(plant.wait(T), Some(0), "{}", plant.stderr_text());
+    wait_until(T, "the metrics saying the plant is down", || {
+        let m = parse_metrics(&http_get(&addr, "/metrics"));
+        let sm = &m["samples"];
+        (sm["ehas_hil_plant_up"].as_f64() == Some(0.0) && sm.get("ehas_hil_ticks_total").is_none())
+            .then_some(())
+    });
 }
 
 #[test]

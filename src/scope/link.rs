@@ -119,6 +119,9 @@ impl Link {
     fn set_link(&self, connected: bool, detail: String) {
         let msg = {
             let mut s = self.snapshot();
+            if s.connected != connected || s.detail != detail {
+                tracing::info!("{detail}");
+            }
             if connected && !s.connected {
                 s.connections += 1;
             }
@@ -139,6 +142,13 @@ pub fn run(link: &Link, cfg: &HilConfig, node_name: &str) {
         match PlantMonitor::open(cfg, node_name) {
             Ok(mut m) if m.plant_present() => {
                 let why = follow(link, &mut m, &prefix);
+                {
+                    // a gone plant's counters are not exported as if live (the page keeps
+                    // its last view, under the banner that says the plant is gone)
+                    let mut s = link.snapshot();
+                    s.status = None;
+                    s.feedback = None;
+                }
                 link.set_link(false, why);
             }
             Ok(_) => link.set_link(false, format!("plant not running on {prefix}")),
