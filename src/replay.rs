@@ -215,37 +215,69 @@ pub fn header_diff(
     .or_else(|| u_diff("count", a.count as u64, b.count as u64))
 }
 
-/// The first field (in ABI order) where two feedback entries of one actuator differ.
-pub fn entry_diff(a: &FeedbackEntry, b: &FeedbackEntry) -> Option<(&'static str, String, String)> {
-    u_diff("status", a.status as u64, b.status as u64)
-        .or_else(|| f64_diff("position_m", a.position_m, b.position_m))
-        .or_else(|| f64_diff("velocity_m_s", a.velocity_m_s, b.velocity_m_s))
-        .or_else(|| f64_diff("p_head_pa", a.p_head_pa, b.p_head_pa))
-        .or_else(|| f64_diff("p_rod_pa", a.p_rod_pa, b.p_rod_pa))
-        .or_else(|| f64_diff("supply_pa", a.supply_pa, b.supply_pa))
-        .or_else(|| f64_diff("return_pa", a.return_pa, b.return_pa))
-        .or_else(|| {
-            f64_diff(
-                "lagged_current_ma",
-                a.lagged_current_ma,
-                b.lagged_current_ma,
-            )
-        })
-        .or_else(|| {
-            f64_diff(
-                "current_applied_ma",
-                a.current_applied_ma,
-                b.current_applied_ma,
-            )
-        })
-        .or_else(|| f64_diff("load_n", a.load_n, b.load_n))
-        .or_else(|| u_diff("fault_mask", a.fault_mask, b.fault_mask))
-        .or_else(|| {
-            u_diff(
-                "commands_rejected",
-                a.commands_rejected,
-                b.commands_rejected,
-            )
+/// A feedback entry field's value as a comparison sees it: an integer, or a float compared by
+/// its bits.
+#[derive(Debug, Clone, Copy)]
+enum Value {
+    U(u64),
+    F(f64),
+}
+
+/// One field of [`FeedbackEntry`] for the comparison: its name, the first recording format
+/// that holds it (a format-2 file did not record ABI 3's fields, which read as zero) and how
+/// to read it.
+struct EntryField {
+    name: &'static str,
+    since_format: u32,
+    get: fn(&FeedbackEntry) -> Value,
+}
+
+const fn field(
+    name: &'static str,
+    since_format: u32,
+    get: fn(&FeedbackEntry) -> Value,
+) -> EntryField {
+    EntryField {
+        name,
+        since_format,
+        get,
+    }
+}
+
+/// Every field of [`FeedbackEntry`] a re-simulation compares, in ABI order (the one list: the
+/// reserved words are not compared).
+const ENTRY_FIELDS: &[EntryField] = &[
+    field("status", 1, |e| Value::U(e.status as u64)),
+    field("position_m", 1, |e| Value::F(e.position_m)),
+    field("velocity_m_s", 1, |e| Value::F(e.velocity_m_s)),
+    field("p_head_pa", 1, |e| Value::F(e.p_head_pa)),
+    field("p_rod_pa", 1, |e| Value::F(e.p_rod_pa)),
+    field("supply_pa", 1, |e| Value::F(e.supply_pa)),
+    field("return_pa", 1, |e| Value::F(e.return_pa)),
+    field("lagged_current_ma", 1, |e| Value::F(e.lagged_current_ma)),
+    field("current_applied_ma", 1, |e| Value::F(e.current_applied_ma)),
+    field("load_n", 1, |e| Value::F(e.load_n)),
+    field("fault_mask", 1, |e| Value::U(e.fault_mask)),
+    field("commands_rejected", 1, |e| Value::U(e.commands_rejected)),
+    field("valve_opening_1", 3, |e| Value::F(e.valve_opening_1)),
+    field("valve_opening_2", 3, |e| Value::F(e.valve_opening_2)),
+    field("rod_position_m", 3, |e| Value::F(e.rod_position_m)),
+];
+
+/// The first field (in ABI order) where two feedback entries of one actuator differ, of the
+/// fields a recording of `format` holds.
+pub fn entry_diff(
+    a: &FeedbackEntry,
+    b: &FeedbackEntry,
+    format: u32,
+) -> Option<(&'static str, String, String)> {
+    ENTRY_FIELDS
+        .iter()
+        .filter(|f| f.since_format <= format)
+        .find_map(|f| match ((f.get)(a), (f.get)(b)) {
+            (Value::U(x), Value::U(y)) => u_diff(f.name, x, y),
+            (Value::F(x), Value::F(y)) => f64_diff(f.name, x, y),
+            _ => None,
         })
 }
 
@@ -316,8 +348,9 @@ pub fn mode_of(name: &str) -> Result<PlantMode, ReplayError> {
 }
 
 /// The command sample a recorded tick received (`None` when nothing arrived): the recorded
-/// header and every actuator's entry. A format-1 command's version 1 (ABI 1's) becomes ABI 2's,
-/// any other version one that ABI 2 rejects too, so the same commands are applied or rejected.
+/// header and every actuator's entry. An older format's command version (1 in format 1, 2 in
+/// format 2: the ABI it was recorded on) becomes ABI 3's, any other version one that ABI 3
+/// rejects too (0), so the same commands are applied or rejected.
 pub fn command_of(f: &TickFrame, format_version: u32) -> Option<CommandFrame> {
     if f.plant.rx == RxKind::None {
         return None;
@@ -326,12 +359,19 @@ pub fn command_of(f: &TickFrame, format_version: u32) -> Option<CommandFrame> {
         header: f.plant.command,
         ..CommandFrame::default()
     };
-    if format_version == 1 {
-        c.header.version = if c.header.version == wire::v1::ABI_VERSION {
+    let recorded_abi = match format_version {
+        1 => Some(wire::v1::ABI_VERSION),
+        2 => Some(wire::v2::ABI_VERSION),
+        _ => None,
+    };
+    if let Some(v) = recorded_abi {
+        c.header.version = if c.header.version == v {
             wire::ABI_VERSION
         } else {
             0
         };
+    }
+    if format_version == 1 {
         c.header.count = 1;
     }
     for (e, a) in c.entries.iter_mut().zip(&f.actuators) {
@@ -475,8 +515,8 @@ pub fn resimulate(
 }
 
 /// Compares one re-simulated tick with the recorded one: a format-1 recording in its ABI-1
-/// view (one feedback, one status word), a format-2 recording header by header and entry by
-/// entry (the entries whose feedback is recorded).
+/// view (one feedback, one status word), a format-2 or 3 recording header by header and entry
+/// by entry (the entries whose feedback is recorded, the fields the format holds).
 fn compare(
     report: &mut ResimReport,
     tick: u64,
@@ -504,7 +544,12 @@ fn compare(
         }
     } else {
         if report.plant_first_diff.is_none() {
-            if let Some(d) = header_diff(&rec.plant.feedback, new_header, false) {
+            // a format-2 recording's header says version 2, its re-simulation's 3: the same
+            let mut recorded = rec.plant.feedback;
+            if format == 2 && recorded.version == wire::v2::ABI_VERSION {
+                recorded.version = wire::ABI_VERSION;
+            }
+            if let Some(d) = header_diff(&recorded, new_header, false) {
                 diffs.push((None, first(None, d)));
             }
         }
@@ -515,7 +560,7 @@ fn compare(
             }
             v.add(&r.feedback, n);
             if v.first_diff.is_none() {
-                if let Some(d) = entry_diff(&r.feedback, n) {
+                if let Some(d) = entry_diff(&r.feedback, n, format) {
                     let name = v.name.clone();
                     diffs.push((Some(i), first(Some(&name), d)));
                 }
@@ -715,6 +760,73 @@ pub fn playback(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The one field list covers ABI 3's fields for a format-3 recording, and leaves them out
+    /// for the older formats (which read them as zero); every listed field is compared.
+    #[test]
+    fn entry_diff_covers_the_fields_the_format_holds() {
+        let a = FeedbackEntry {
+            position_m: 0.01,
+            rod_position_m: 0.01,
+            ..FeedbackEntry::default()
+        };
+        for (field, f) in [
+            (
+                "valve_opening_1",
+                (|e| e.valve_opening_1 = 0.5) as fn(&mut FeedbackEntry),
+            ),
+            ("valve_opening_2", |e| e.valve_opening_2 = -0.5),
+            ("rod_position_m", |e| e.rod_position_m = 0.02),
+        ] {
+            let mut b = a;
+            f(&mut b);
+            assert_eq!(entry_diff(&a, &b, 3).map(|d| d.0), Some(field));
+            assert_eq!(entry_diff(&a, &b, 2), None, "not in format 2");
+        }
+        let mut b = a;
+        b.commands_rejected = 1;
+        assert_eq!(
+            entry_diff(&a, &b, 2).map(|d| d.0),
+            Some("commands_rejected")
+        );
+        assert_eq!(entry_diff(&a, &a, 3), None);
+        // the list names every field of the entry but the reserved words, once
+        let names: Vec<&str> = ENTRY_FIELDS.iter().map(|f| f.name).collect();
+        let table = crate::wire::layout::layouts();
+        let entry = table.iter().find(|p| p.name == "FeedbackEntry").unwrap();
+        let abi: Vec<&str> = entry
+            .fields
+            .iter()
+            .map(|f| f.name)
+            .filter(|n| !n.starts_with("reserved"))
+            .collect();
+        assert_eq!(names, abi);
+    }
+
+    /// A format-2 command of ABI 2 (version 2) is applied again on re-simulation; a
+    /// format-3 one of version 2 (an ABI 2 client) stays rejected.
+    #[test]
+    fn recorded_command_versions_map_to_abi_3() {
+        let mut f = TickFrame::default();
+        f.plant.rx = RxKind::Applied;
+        f.plant.command.count = 1;
+        f.actuators.push(ActuatorTick::default());
+        for (format, recorded, replayed) in [
+            (1, 1, wire::ABI_VERSION),
+            (1, 2, 0),
+            (2, 2, wire::ABI_VERSION),
+            (2, 3, 0),
+            (3, 3, 3),
+            (3, 2, 2),
+        ] {
+            f.plant.command.version = recorded;
+            let c = command_of(&f, format).expect("a command");
+            assert_eq!(
+                c.header.version, replayed,
+                "format {format} version {recorded}"
+            );
+        }
+    }
 
     #[test]
     fn dates_and_model_notes() {

@@ -312,16 +312,39 @@ fn services_and_type_names_are_the_plants() {
     let mut table: Vec<String> = services().iter().map(|s| format!("p/{}", s.name)).collect();
     table.sort();
     assert_eq!(table, plant);
-    let suffix = format!("_v{}", ehas_hil::wire::ABI_VERSION);
-    for p in layouts() {
-        assert!(
-            p.type_name.ends_with(&suffix)
-                && p.type_name == format!("ehas_hil::{}{suffix}", p.name),
-            "{}: {}",
-            p.name,
-            p.type_name
-        );
+    // `ehas_hil::<Name>_v<N>`, N the ABI version the layout last changed in: ABI 3 changed
+    // the entries and the frames that hold them, the rest kept ABI 2's layouts and names
+    let abi = ehas_hil::wire::ABI_VERSION;
+    let changed_in_3 = [
+        "CommandEntry",
+        "CommandFrame",
+        "FeedbackEntry",
+        "FeedbackFrame",
+    ];
+    let all = layouts();
+    let version_of = |name: &str| -> u32 {
+        let p = all.iter().find(|p| p.name == name).expect("in the table");
+        let (base, v) = p.type_name.rsplit_once("_v").expect("a _v<N> suffix");
+        assert_eq!(base, format!("ehas_hil::{}", p.name), "{}", p.type_name);
+        v.parse().expect("a number")
+    };
+    for p in &all {
+        let v = version_of(p.name);
+        let want = if changed_in_3.contains(&p.name) { 3 } else { 2 };
+        assert_eq!(v, want, "{}: {}", p.name, p.type_name);
+        assert!(v <= abi, "{}: newer than ABI {abi}", p.type_name);
+        // a payload's name changes with every part it contains
+        for f in &p.fields {
+            if let Element::Struct(part, _, _) = f.ty.element {
+                assert!(
+                    version_of(part) <= v,
+                    "{} contains {part} of a newer layout",
+                    p.type_name
+                );
+            }
+        }
     }
+    assert_eq!(abi, 3);
 }
 
 /// The leading number of a cell of the limits table (`8 (COMMAND_MAX_PUBLISHERS)` -> 8).

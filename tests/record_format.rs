@@ -1,4 +1,4 @@
-//! Recording format 2 (three actuators, the feedback of two recorded, unless said otherwise):
+//! Recording format 3 (three actuators, the feedback of two recorded, unless said otherwise):
 //! round trips (NaN bit patterns included), the header and its hashes, truncation at every
 //! byte, single-byte corruption, wrong magic and version, a fuzz loop over the reader, a disk
 //! filling mid-run, /dev/full, per-actuator summary and CSV, and the size of a 1 kHz minute at
@@ -62,6 +62,10 @@ fn synth_actuator(rng: &mut Rng, i: u64, k: usize, recorded: bool) -> ActuatorTi
         load_n: rng.f64(),
         fault_mask: rng.next(),
         commands_rejected: rng.next(),
+        valve_opening_1: rng.f64(),
+        valve_opening_2: rng.f64(),
+        rod_position_m: rng.f64(),
+        reserved2: rng.next(),
     };
     ActuatorTick {
         rx: [RxKind::None, RxKind::Applied, RxKind::Rejected][rng.below(3) as usize],
@@ -76,6 +80,8 @@ fn synth_actuator(rng: &mut Rng, i: u64, k: usize, recorded: bool) -> ActuatorTi
             pwm_hz: rng.f64(),
             pwm_direction: rng.next() as i32,
             reserved: rng.next() as u32,
+            lever_input_m: rng.f64(),
+            pwm_phase: rng.f64(),
         },
         applied: AppliedInputs {
             current_ma: rng.f64(),
@@ -206,8 +212,8 @@ fn gt_fuel_header(
     )
 }
 
-/// Bytes of a tick frame of [`small_header`]: 8 + 4 + 154 + 3 x 100 + 2 x 96.
-const TICK_FRAME_BYTES: usize = 658;
+/// Bytes of a tick frame of [`small_header`]: 8 + 4 + 154 + 3 x 116 + 2 x 128.
+const TICK_FRAME_BYTES: usize = 770;
 
 /// A writer into shared memory that fails with ENOSPC once `limit` bytes are in (accepting
 /// the part of a write that still fits, as a filling disk does).
@@ -274,7 +280,7 @@ fn frames_round_trip_bit_exact() {
     let recs = records(500, 1);
     let bytes = write_file(&small_header(), &recs);
     let mut rec = open_bytes(&bytes).unwrap();
-    assert_eq!(rec.format_version(), 2);
+    assert_eq!(rec.format_version(), 3);
     assert_eq!(rec.header().actuators, small_header().actuators);
     assert_eq!(
         rec.header().model_version,
@@ -603,22 +609,41 @@ fn wrong_magic_and_version_are_clear_errors() {
     assert!(!msg.contains('\n'));
 
     let mut b = bytes.clone();
-    b[8..12].copy_from_slice(&3u32.to_le_bytes());
+    b[8..12].copy_from_slice(&4u32.to_le_bytes());
     let e = open_bytes(&b).unwrap_err();
     assert!(matches!(
         e,
         RecordError::UnsupportedVersion {
-            found: 3,
-            supported: 2
+            found: 4,
+            supported: 3
         }
     ));
     let msg = e.to_string();
     assert!(
-        msg.contains("unsupported recording format version 3"),
+        msg.contains("unsupported recording format version 4"),
         "{msg}"
     );
-    assert!(msg.contains("reads versions 1 to 2"), "{msg}");
-    // a format-2 file whose version field says 1 is a header that does not decode as one
+    assert!(msg.contains("reads versions 1 to 3"), "{msg}");
+    // a format-3 file whose version field says 2: the header block is of the same type, but
+    // format 3's header checksum covers the version, so the header is refused
+    let mut b = bytes.clone();
+    b[8..12].copy_from_slice(&2u32.to_le_bytes());
+    let e = open_bytes(&b).unwrap_err();
+    assert!(matches!(e, RecordError::CorruptHeader { .. }), "{e}");
+    assert!(e.to_string().contains("checksum mismatch"), "{e}");
+    // with a format-2 checksum it opens, and its first tick frame is refused, not misread
+    // (ABI 2's shorter entries)
+    let len = u32::from_le_bytes(b[12..16].try_into().unwrap()) as usize;
+    let crc = ehas_hil::record::crc32(&b[HEADER_PREFIX_BYTES..HEADER_PREFIX_BYTES + len]);
+    b[16..20].copy_from_slice(&crc.to_le_bytes());
+    let mut rec = open_bytes(&b).expect("the header of formats 2 and 3 is one type");
+    let e = rec.next_tick().expect("a frame").unwrap_err();
+    assert!(
+        e.to_string().contains("a tick frame of 762 payload bytes")
+            && e.to_string().contains("this recording's are 650"),
+        "{e}"
+    );
+    // a format-3 file whose version field says 1 is a header that does not decode as one
     let mut b = bytes.clone();
     b[8..12].copy_from_slice(&1u32.to_le_bytes());
     assert!(matches!(

@@ -204,11 +204,24 @@ const DIGEST_FORMAT1_FAULT_CHANGE: u64 = 0x0412_16da_89d1_c8c7;
 type FactsV2 = (Vec<String>, Vec<bool>, u64, u64, Vec<(u64, u64)>);
 
 /// A digest of every field of every frame of a format-2 file, the unrecorded feedback entries
-/// included (they read as zero).
+/// included (they read as zero). The reader gives ABI 3 entries; the digest is over their ABI
+/// 2 view (the bytes the file holds, as pinned when it was made), and the fields ABI 3 added
+/// must read as zero.
 fn digest_v2(path: &Path) -> FactsV2 {
+    digest_of(path, 2, 3)
+}
+
+/// The digest of a file of format `format` made by model version `model`: of the entries as
+/// that format records them (format 2: ABI 2's, format 3: ABI 3's).
+fn digest_of(path: &Path, format: u32, model: u32) -> FactsV2 {
+    use ehas_hil::wire::v2;
     let mut rec = Recording::open(path).expect("open");
-    assert_eq!(rec.format_version(), 2);
-    assert_eq!(rec.header().model_version, 3, "made by model version 3");
+    assert_eq!(rec.format_version(), format);
+    assert_eq!(
+        rec.header().model_version,
+        model,
+        "made by model version {model}"
+    );
     let names = rec
         .header()
         .actuators
@@ -237,7 +250,23 @@ fn digest_v2(path: &Path) -> FactsV2 {
         let bytes = enc(&|b| {
             bincode::encode_into_std_write(f.plant, b, ehas_hil::record::encoding()).unwrap();
             for a in &f.actuators {
-                bincode::encode_into_std_write(a, b, ehas_hil::record::encoding()).unwrap();
+                if format == 2 {
+                    let (c, e) = (&a.command, &a.feedback);
+                    assert_eq!((c.lever_input_m, c.pwm_phase), (0.0, 0.0));
+                    assert_eq!(
+                        (e.valve_opening_1, e.valve_opening_2, e.rod_position_m),
+                        (0.0, 0.0, 0.0)
+                    );
+                    let v2 = (
+                        a.rx,
+                        v2::CommandEntry::from_v3(c),
+                        a.applied,
+                        v2::FeedbackEntry::from_v3(e),
+                    );
+                    bincode::encode_into_std_write(v2, b, ehas_hil::record::encoding()).unwrap();
+                } else {
+                    bincode::encode_into_std_write(a, b, ehas_hil::record::encoding()).unwrap();
+                }
             }
         });
         for c in bytes.chunks(8) {
@@ -393,3 +422,43 @@ fn a_what_if_on_an_unrecorded_actuator_is_not_called_identical_without_a_word() 
     assert!(line.contains("vsv not recorded"), "{line}");
     assert!(line.contains("cannot be compared"), "{line}");
 }
+
+/// The format-3 golden (ABI 3 entries): read with the same digest as it was made, the fields
+/// ABI 3 added hold what the plant published (the valve openings, the rod position: the
+/// model's, so the LVDT noise on the rudder is in its `position_m` and not in its
+/// `rod_position_m`), and it re-simulates bit for bit, the new fields compared too.
+#[test]
+fn format3_noise_reads_and_resimulates_as_it_did() {
+    let p = golden("format3-noise.ehr");
+    assert_eq!(
+        digest_of(&p, 3, 3),
+        (three(), vec![true; 3], 263, DIGEST_FORMAT3_NOISE, vec![])
+    );
+    let mut rec = Recording::open(&p).expect("open");
+    let (mut opened, mut noisy) = (0u64, 0u64);
+    while let Some(f) = rec.next_tick() {
+        let f = f.expect("frame");
+        let [fmv, _, rudder] = f.actuators.as_slice() else {
+            panic!("three actuators");
+        };
+        assert_eq!(fmv.feedback.rod_position_m, fmv.feedback.position_m);
+        opened += (fmv.feedback.valve_opening_1 != 0.0) as u64;
+        noisy += (rudder.feedback.rod_position_m != rudder.feedback.position_m) as u64;
+        assert_eq!(rudder.feedback.valve_opening_2, 0.0, "one opening");
+    }
+    assert!(opened > 100 && noisy == 263, "{opened} {noisy}");
+    let (code, text) = resimulate(&p);
+    assert_eq!(code, 0, "{text}");
+    for line in [
+        "re-simulated 263 ticks of 3 actuators",
+        "IDENTICAL",
+        "plant           feedback header identical",
+        "actuator fmv: identical",
+        "actuator vsv: identical",
+        "actuator rudder: identical",
+    ] {
+        assert!(text.contains(line), "{line}: {text}");
+    }
+}
+
+const DIGEST_FORMAT3_NOISE: u64 = 0x1521_4509_bf8b_9ab5;

@@ -1,5 +1,5 @@
 /*
- * ehas-hil IPC ABI, version 2: the C11 mirror of src/wire/.
+ * ehas-hil IPC ABI, version 3: the C11 mirror of src/wire/.
  * GENERATED from src/wire/layout.rs: do not edit; `EHAS_BLESS_ABI=1 cargo test --test abi_mirrors` rewrites it.
  *
  * Payloads exchanged over iceoryx2 0.10 shared memory (services under the plant's
@@ -24,7 +24,7 @@
 #endif
 
 /* version and array lengths */
-#define EHAS_ABI_VERSION 2u /* layout version: the version field of every payload, and the _v<N> of every type name */
+#define EHAS_ABI_VERSION 3u /* layout version: the version field of every payload; a type name's _v<N> is the version its layout last changed in (3 for the entries and frames, 2 for the rest) */
 #define EHAS_MAX_ACTUATORS 64u /* most actuators one plant can have: the length of every entry array */
 #define EHAS_ACTUATOR_NAME_BYTES 32u /* bytes of ActuatorDescription.name */
 #define EHAS_FAULT_CONTROL_TEXT_BYTES 8192u /* bytes of FaultControl.text */
@@ -92,7 +92,7 @@ EHAS_STATIC_ASSERT(offsetof(ehas_command_header, reserved) == 24, "CommandHeader
  * One actuator's command, at the actuator's index (its place in the plant description). An
  * entry within count is a command, also when it is all zeros (0 mA, no load); a bad entry (a
  * non-finite number, an unknown flag, a flag the actuator's valve kind does not take) is
- * rejected and flagged FB_COMMAND_REJECTED in that actuator's feedback entry only. 64 bytes.
+ * rejected and flagged FB_COMMAND_REJECTED in that actuator's feedback entry only. 80 bytes.
  */
 typedef struct ehas_command_entry {
     uint32_t flags; /* CMD_* bits */
@@ -105,9 +105,11 @@ typedef struct ehas_command_entry {
     double pwm_hz; /* Hz; with CMD_PWM: PWM frequency (> 0) */
     int32_t pwm_direction; /* with CMD_PWM: +1 pulses valve 1, -1 valve 2, 0 neither, PWM_FLOAT both on */
     uint32_t reserved; /* 0 */
+    double lever_input_m; /* m; input-lever displacement, read by the actuators whose loop is closed by a lever linkage and ignored by the others (no flag: 0 is the lever at neutral); must be finite (ABI 3) */
+    double pwm_phase; /* with CMD_PWM: phase, a fraction of a period in [0, 1): the PWM grid's first boundary is delayed by pwm_phase / pwm_hz from the tick the descriptor takes effect; 0 starts it at once, as ABI 2 did (ABI 3) */
 } ehas_command_entry;
-#define EHAS_COMMAND_ENTRY_TYPE_NAME "ehas_hil::CommandEntry_v2"
-EHAS_STATIC_ASSERT(sizeof(ehas_command_entry) == 64, "CommandEntry is 64 bytes");
+#define EHAS_COMMAND_ENTRY_TYPE_NAME "ehas_hil::CommandEntry_v3"
+EHAS_STATIC_ASSERT(sizeof(ehas_command_entry) == 80, "CommandEntry is 80 bytes");
 EHAS_STATIC_ASSERT(EHAS_ALIGNOF(ehas_command_entry) == 8, "CommandEntry is 8-byte aligned");
 EHAS_STATIC_ASSERT(offsetof(ehas_command_entry, flags) == 0, "CommandEntry.flags at 0");
 EHAS_STATIC_ASSERT(offsetof(ehas_command_entry, valve_bits) == 4, "CommandEntry.valve_bits at 4");
@@ -119,17 +121,19 @@ EHAS_STATIC_ASSERT(offsetof(ehas_command_entry, pwm_duty) == 40, "CommandEntry.p
 EHAS_STATIC_ASSERT(offsetof(ehas_command_entry, pwm_hz) == 48, "CommandEntry.pwm_hz at 48");
 EHAS_STATIC_ASSERT(offsetof(ehas_command_entry, pwm_direction) == 56, "CommandEntry.pwm_direction at 56");
 EHAS_STATIC_ASSERT(offsetof(ehas_command_entry, reserved) == 60, "CommandEntry.reserved at 60");
+EHAS_STATIC_ASSERT(offsetof(ehas_command_entry, lever_input_m) == 64, "CommandEntry.lever_input_m at 64");
+EHAS_STATIC_ASSERT(offsetof(ehas_command_entry, pwm_phase) == 72, "CommandEntry.pwm_phase at 72");
 
 /*
  * Service <prefix>/command. The controller's command for the whole plant, one sample per tick
- * at most (the newest by send_time_ns, then sequence, wins). 4128 bytes.
+ * at most (the newest by send_time_ns, then sequence, wins). 5152 bytes.
  */
 typedef struct ehas_command_frame {
     ehas_command_header header; /* version, count, sequence, send time */
     ehas_command_entry entries[EHAS_MAX_ACTUATORS]; /* one entry per actuator, in the plant's order */
 } ehas_command_frame;
-#define EHAS_COMMAND_FRAME_TYPE_NAME "ehas_hil::CommandFrame_v2"
-EHAS_STATIC_ASSERT(sizeof(ehas_command_frame) == 4128, "CommandFrame is 4128 bytes");
+#define EHAS_COMMAND_FRAME_TYPE_NAME "ehas_hil::CommandFrame_v3"
+EHAS_STATIC_ASSERT(sizeof(ehas_command_frame) == 5152, "CommandFrame is 5152 bytes");
 EHAS_STATIC_ASSERT(EHAS_ALIGNOF(ehas_command_frame) == 8, "CommandFrame is 8-byte aligned");
 EHAS_STATIC_ASSERT(offsetof(ehas_command_frame, header) == 0, "CommandFrame.header at 0");
 EHAS_STATIC_ASSERT(offsetof(ehas_command_frame, entries) == 32, "CommandFrame.entries at 32");
@@ -164,7 +168,7 @@ EHAS_STATIC_ASSERT(offsetof(ehas_feedback_header, count) == 56, "FeedbackHeader.
 EHAS_STATIC_ASSERT(offsetof(ehas_feedback_header, reserved) == 60, "FeedbackHeader.reserved at 60");
 
 /*
- * One actuator's feedback, at the actuator's index. 96 bytes.
+ * One actuator's feedback, at the actuator's index. 128 bytes.
  */
 typedef struct ehas_feedback_entry {
     uint32_t status; /* FB_* bits of this actuator */
@@ -180,9 +184,13 @@ typedef struct ehas_feedback_entry {
     double load_n; /* N; external load applied this tick */
     uint64_t fault_mask; /* active fault bits of this actuator (bit per fault kind, see docs/recording.md) */
     uint64_t commands_rejected; /* command entries of this actuator rejected since start */
+    double valve_opening_1; /* the valve stage's first opening, a signed fraction of full opening, -1 to 1; meaning per valve kind (see the valve openings section of docs/abi.md) (ABI 3) */
+    double valve_opening_2; /* the valve stage's second opening, as valve_opening_1 (0 for kinds with one opening) (ABI 3) */
+    double rod_position_m; /* m; rod position relative to the cylinder body, the model's value (no sensor fault applies): the true position unless the output is not the rod (a surface on a linkage) (ABI 3) */
+    uint64_t reserved2; /* 0 (ABI 3) */
 } ehas_feedback_entry;
-#define EHAS_FEEDBACK_ENTRY_TYPE_NAME "ehas_hil::FeedbackEntry_v2"
-EHAS_STATIC_ASSERT(sizeof(ehas_feedback_entry) == 96, "FeedbackEntry is 96 bytes");
+#define EHAS_FEEDBACK_ENTRY_TYPE_NAME "ehas_hil::FeedbackEntry_v3"
+EHAS_STATIC_ASSERT(sizeof(ehas_feedback_entry) == 128, "FeedbackEntry is 128 bytes");
 EHAS_STATIC_ASSERT(EHAS_ALIGNOF(ehas_feedback_entry) == 8, "FeedbackEntry is 8-byte aligned");
 EHAS_STATIC_ASSERT(offsetof(ehas_feedback_entry, status) == 0, "FeedbackEntry.status at 0");
 EHAS_STATIC_ASSERT(offsetof(ehas_feedback_entry, reserved) == 4, "FeedbackEntry.reserved at 4");
@@ -197,17 +205,21 @@ EHAS_STATIC_ASSERT(offsetof(ehas_feedback_entry, current_applied_ma) == 64, "Fee
 EHAS_STATIC_ASSERT(offsetof(ehas_feedback_entry, load_n) == 72, "FeedbackEntry.load_n at 72");
 EHAS_STATIC_ASSERT(offsetof(ehas_feedback_entry, fault_mask) == 80, "FeedbackEntry.fault_mask at 80");
 EHAS_STATIC_ASSERT(offsetof(ehas_feedback_entry, commands_rejected) == 88, "FeedbackEntry.commands_rejected at 88");
+EHAS_STATIC_ASSERT(offsetof(ehas_feedback_entry, valve_opening_1) == 96, "FeedbackEntry.valve_opening_1 at 96");
+EHAS_STATIC_ASSERT(offsetof(ehas_feedback_entry, valve_opening_2) == 104, "FeedbackEntry.valve_opening_2 at 104");
+EHAS_STATIC_ASSERT(offsetof(ehas_feedback_entry, rod_position_m) == 112, "FeedbackEntry.rod_position_m at 112");
+EHAS_STATIC_ASSERT(offsetof(ehas_feedback_entry, reserved2) == 120, "FeedbackEntry.reserved2 at 120");
 
 /*
  * Service <prefix>/feedback. The plant's feedback for one tick, published every tick; then the
- * event <prefix>/feedback-ready is notified. 6208 bytes.
+ * event <prefix>/feedback-ready is notified. 8256 bytes.
  */
 typedef struct ehas_feedback_frame {
     ehas_feedback_header header; /* tick, times, echoed sequence, plant-wide status */
     ehas_feedback_entry entries[EHAS_MAX_ACTUATORS]; /* one entry per actuator, in the plant's order */
 } ehas_feedback_frame;
-#define EHAS_FEEDBACK_FRAME_TYPE_NAME "ehas_hil::FeedbackFrame_v2"
-EHAS_STATIC_ASSERT(sizeof(ehas_feedback_frame) == 6208, "FeedbackFrame is 6208 bytes");
+#define EHAS_FEEDBACK_FRAME_TYPE_NAME "ehas_hil::FeedbackFrame_v3"
+EHAS_STATIC_ASSERT(sizeof(ehas_feedback_frame) == 8256, "FeedbackFrame is 8256 bytes");
 EHAS_STATIC_ASSERT(EHAS_ALIGNOF(ehas_feedback_frame) == 8, "FeedbackFrame is 8-byte aligned");
 EHAS_STATIC_ASSERT(offsetof(ehas_feedback_frame, header) == 0, "FeedbackFrame.header at 0");
 EHAS_STATIC_ASSERT(offsetof(ehas_feedback_frame, entries) == 64, "FeedbackFrame.entries at 64");

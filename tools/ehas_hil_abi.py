@@ -1,4 +1,4 @@
-"""ehas-hil IPC ABI, version 2: the Python ctypes mirror of src/wire/.
+"""ehas-hil IPC ABI, version 3: the Python ctypes mirror of src/wire/.
 
 GENERATED from src/wire/layout.rs: do not edit; `EHAS_BLESS_ABI=1 cargo test --test abi_mirrors` rewrites it.
 
@@ -11,7 +11,7 @@ tests/abi_mirrors.rs to compare with the Rust definitions.
 import ctypes
 
 # version and array lengths
-ABI_VERSION = 2  # layout version: the version field of every payload, and the _v<N> of every type name
+ABI_VERSION = 3  # layout version: the version field of every payload; a type name's _v<N> is the version its layout last changed in (3 for the entries and frames, 2 for the rest)
 MAX_ACTUATORS = 64  # most actuators one plant can have: the length of every entry array
 ACTUATOR_NAME_BYTES = 32  # bytes of ActuatorDescription.name
 FAULT_CONTROL_TEXT_BYTES = 8192  # bytes of FaultControl.text
@@ -79,7 +79,7 @@ class CommandEntry(ctypes.Structure):
     """One actuator's command, at the actuator's index (its place in the plant description). An
     entry within count is a command, also when it is all zeros (0 mA, no load); a bad entry (a
     non-finite number, an unknown flag, a flag the actuator's valve kind does not take) is
-    rejected and flagged FB_COMMAND_REJECTED in that actuator's feedback entry only. 64 bytes."""
+    rejected and flagged FB_COMMAND_REJECTED in that actuator's feedback entry only. 80 bytes."""
 
     _fields_ = [
         ("flags", u32),  # CMD_* bits
@@ -92,16 +92,18 @@ class CommandEntry(ctypes.Structure):
         ("pwm_hz", f64),  # Hz; with CMD_PWM: PWM frequency (> 0)
         ("pwm_direction", i32),  # with CMD_PWM: +1 pulses valve 1, -1 valve 2, 0 neither, PWM_FLOAT both on
         ("reserved", u32),  # 0
+        ("lever_input_m", f64),  # m; input-lever displacement, read by the actuators whose loop is closed by a lever linkage and ignored by the others (no flag: 0 is the lever at neutral); must be finite (ABI 3)
+        ("pwm_phase", f64),  # with CMD_PWM: phase, a fraction of a period in [0, 1): the PWM grid's first boundary is delayed by pwm_phase / pwm_hz from the tick the descriptor takes effect; 0 starts it at once, as ABI 2 did (ABI 3)
     ]
 
     @staticmethod
     def type_name() -> str:
-        return "ehas_hil::CommandEntry_v2"
+        return "ehas_hil::CommandEntry_v3"
 
 
 class CommandFrame(ctypes.Structure):
     """Service <prefix>/command. The controller's command for the whole plant, one sample per tick
-    at most (the newest by send_time_ns, then sequence, wins). 4128 bytes."""
+    at most (the newest by send_time_ns, then sequence, wins). 5152 bytes."""
 
     _fields_ = [
         ("header", CommandHeader),  # version, count, sequence, send time
@@ -110,7 +112,7 @@ class CommandFrame(ctypes.Structure):
 
     @staticmethod
     def type_name() -> str:
-        return "ehas_hil::CommandFrame_v2"
+        return "ehas_hil::CommandFrame_v3"
 
 
 class FeedbackHeader(ctypes.Structure):
@@ -135,7 +137,7 @@ class FeedbackHeader(ctypes.Structure):
 
 
 class FeedbackEntry(ctypes.Structure):
-    """One actuator's feedback, at the actuator's index. 96 bytes."""
+    """One actuator's feedback, at the actuator's index. 128 bytes."""
 
     _fields_ = [
         ("status", u32),  # FB_* bits of this actuator
@@ -151,16 +153,20 @@ class FeedbackEntry(ctypes.Structure):
         ("load_n", f64),  # N; external load applied this tick
         ("fault_mask", u64),  # active fault bits of this actuator (bit per fault kind, see docs/recording.md)
         ("commands_rejected", u64),  # command entries of this actuator rejected since start
+        ("valve_opening_1", f64),  # the valve stage's first opening, a signed fraction of full opening, -1 to 1; meaning per valve kind (see the valve openings section of docs/abi.md) (ABI 3)
+        ("valve_opening_2", f64),  # the valve stage's second opening, as valve_opening_1 (0 for kinds with one opening) (ABI 3)
+        ("rod_position_m", f64),  # m; rod position relative to the cylinder body, the model's value (no sensor fault applies): the true position unless the output is not the rod (a surface on a linkage) (ABI 3)
+        ("reserved2", u64),  # 0 (ABI 3)
     ]
 
     @staticmethod
     def type_name() -> str:
-        return "ehas_hil::FeedbackEntry_v2"
+        return "ehas_hil::FeedbackEntry_v3"
 
 
 class FeedbackFrame(ctypes.Structure):
     """Service <prefix>/feedback. The plant's feedback for one tick, published every tick; then the
-    event <prefix>/feedback-ready is notified. 6208 bytes."""
+    event <prefix>/feedback-ready is notified. 8256 bytes."""
 
     _fields_ = [
         ("header", FeedbackHeader),  # tick, times, echoed sequence, plant-wide status
@@ -169,7 +175,7 @@ class FeedbackFrame(ctypes.Structure):
 
     @staticmethod
     def type_name() -> str:
-        return "ehas_hil::FeedbackFrame_v2"
+        return "ehas_hil::FeedbackFrame_v3"
 
 
 class ShadowEntry(ctypes.Structure):

@@ -2,7 +2,8 @@
 //! term, a changed default, a different rounding order), so a recording can name the model that
 //! made it and a replay can tell "the model changed since" from "something is wrong".
 //!
-//! Every recording of format 2 stores [`MODEL_VERSION`] in its header; `replay --resimulate`
+//! Every recording of format 2 or 3 stores [`MODEL_VERSION`] in its header (a new recording
+//! format or ABI is not a model change: format 3 was made by model version 3, as format 2); `replay --resimulate`
 //! of a recording made by another version says so and names the [`MODEL_CHANGES`] between the
 //! two ([`changes_between`]) as the likely explanation of a difference. Bump the version and add
 //! an entry (the version, the date, what changed and where it is described) in the commit that

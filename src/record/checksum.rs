@@ -34,11 +34,28 @@ const CRC32_TABLE: [u32; 256] = {
 /// CRC-32 (IEEE) of `data`: init 0xFFFFFFFF, reflected, final XOR 0xFFFFFFFF.
 /// `crc32(b"123456789") == 0xCBF43926`.
 pub fn crc32(data: &[u8]) -> u32 {
+    crc32_of_parts(&[data])
+}
+
+/// CRC-32 (IEEE) of the concatenation of `parts` (no copy made).
+pub fn crc32_of_parts(parts: &[&[u8]]) -> u32 {
     let mut c = 0xFFFF_FFFFu32;
-    for &b in data {
+    for &b in parts.iter().flat_map(|p| p.iter()) {
         c = CRC32_TABLE[((c ^ b as u32) & 0xFF) as usize] ^ (c >> 8);
     }
     c ^ 0xFFFF_FFFF
+}
+
+/// The header checksum of a file of format `version`: from format 3 on, the CRC-32 of the
+/// version field's 4 bytes followed by the block (so a damaged version field is caught: the
+/// header block of formats 2 and 3 is one type, and only the tick frames differ); before, of
+/// the block alone.
+pub fn header_crc32(version: u32, block: &[u8]) -> u32 {
+    if version >= 3 {
+        crc32_of_parts(&[&version.to_le_bytes(), block])
+    } else {
+        crc32(block)
+    }
 }
 
 /// 64-bit FNV-1a of `data` (offset basis 0xcbf29ce484222325, prime 0x100000001b3).
@@ -66,6 +83,17 @@ mod tests {
         );
         assert_eq!(crc32(&[0u8; 32]), 0x190A_55AD);
         assert_eq!(crc32(&[0xFFu8; 32]), 0xFF6C_AB0B);
+    }
+
+    #[test]
+    fn the_header_crc_of_format_3_covers_the_version() {
+        assert_eq!(crc32_of_parts(&[b"1234", b"", b"56789"]), 0xCBF4_3926);
+        let block = b"header block";
+        assert_eq!(header_crc32(2, block), crc32(block));
+        let mut v3 = 3u32.to_le_bytes().to_vec();
+        v3.extend_from_slice(block);
+        assert_eq!(header_crc32(3, block), crc32(&v3));
+        assert_ne!(header_crc32(3, block), header_crc32(2, block));
     }
 
     #[test]

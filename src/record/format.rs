@@ -1,5 +1,5 @@
-//! Byte layout of format 2: magic, version, header block, frames. Format 1 (read only) is in
-//! [`super::v1`].
+//! Byte layout of format 3: magic, version, header block, frames. Formats 1 and 2 (read only)
+//! are in [`super::v1`] and [`super::v2`].
 
 use bincode::config::{Configuration, Fixint, Limit, LittleEndian, NoLimit};
 
@@ -13,10 +13,10 @@ use crate::wire::frame::{
 
 /// The first 8 bytes of every recording.
 pub const MAGIC: [u8; 8] = *b"EHASREC\0";
-/// The format version this build writes.
-pub const FORMAT_VERSION: u32 = 2;
+/// The format version this build writes (3: the ABI 3 entries).
+pub const FORMAT_VERSION: u32 = 3;
 /// Every format version this build reads.
-pub const FORMAT_VERSIONS_READ: [u32; 2] = [1, 2];
+pub const FORMAT_VERSIONS_READ: [u32; 3] = [1, 2, 3];
 /// Bytes before the header block: magic (8), version (4), block length (4), block crc32 (4).
 pub const HEADER_PREFIX_BYTES: usize = 20;
 /// Bytes before each frame payload: payload length (4), payload crc32 (4).
@@ -24,23 +24,24 @@ pub const FRAME_PREFIX_BYTES: usize = 8;
 /// Largest header block accepted (the configuration and fault schedule texts live in it).
 pub const MAX_HEADER_LEN: usize = 4 << 20;
 /// Largest frame payload accepted; a larger length field is corruption, never an allocation.
-/// (A tick of [`MAX_ACTUATORS`] actuators, every feedback recorded, is 12 702 bytes.)
+/// (A tick of [`MAX_ACTUATORS`] actuators, every feedback recorded, is 15 774 bytes.)
 pub const MAX_FRAME_LEN: usize = 64 << 10;
 /// Bytes of the [`PlantTick`] in a tick frame (fixed-width encoding makes it constant).
 pub const PLANT_TICK_BYTES: usize = 154;
 /// Bytes of one actuator's part of a tick frame when its feedback is recorded
-/// ([`ActuatorTick`]: rx 4, command entry 64, applied inputs 32, feedback entry 96).
-pub const ACTUATOR_TICK_BYTES: usize = 196;
+/// ([`ActuatorTick`]: rx 4, command entry 80, applied inputs 32, feedback entry 128).
+pub const ACTUATOR_TICK_BYTES: usize = 244;
 /// Bytes of a feedback entry, left out for an actuator whose feedback is not recorded.
-pub const FEEDBACK_ENTRY_BYTES: usize = 96;
+pub const FEEDBACK_ENTRY_BYTES: usize = 128;
 /// Payload bytes of a trailer frame (variant 1): the only legal length for it.
 pub(crate) const TRAILER_PAYLOAD_BYTES: usize = 28;
 /// Payload bytes of a fault change frame (variant 2) before its text: variant (4), tick (8),
 /// text length (8).
 pub(crate) const FAULT_CHANGE_FIXED_BYTES: usize = 20;
 
-/// Payload bytes of a format-2 tick frame (variant 0) of `actuators` actuators, `recorded` of
-/// them with their feedback: the only legal length for a tick frame of that file.
+/// Payload bytes of a format-3 tick frame (variant 0) of `actuators` actuators, `recorded` of
+/// them with their feedback: the only legal length for a tick frame of that file (format 2:
+/// [`super::v2::tick_payload_bytes_v2`]).
 pub const fn tick_payload_bytes(actuators: usize, recorded: usize) -> usize {
     4 + PLANT_TICK_BYTES
         + actuators * (ACTUATOR_TICK_BYTES - FEEDBACK_ENTRY_BYTES)
@@ -256,7 +257,7 @@ impl RecordingHeader {
             .count()
     }
 
-    /// Bytes of one format-2 tick frame of this recording on disk, prefix included.
+    /// Bytes of one format-3 tick frame of this recording on disk, prefix included.
     pub fn tick_frame_bytes(&self) -> usize {
         FRAME_PREFIX_BYTES + tick_payload_bytes(self.actuators.len(), self.recorded_count())
     }
@@ -319,7 +320,7 @@ pub(crate) enum MetaFrame {
     },
 }
 
-/// Appends the payload of a format-2 tick frame: variant 0, the plant tick, then per actuator
+/// Appends the payload of a format-3 tick frame: variant 0, the plant tick, then per actuator
 /// `rx`, command entry, applied inputs and (when `recorded[i]`) the feedback entry.
 pub(crate) fn encode_tick(
     out: &mut Vec<u8>,
@@ -350,14 +351,14 @@ pub(crate) fn encode_tick(
 }
 
 /// Decodes one value from the front of `b`, advancing it.
-fn take<T: bincode::Decode<()>>(b: &mut &[u8]) -> Result<T, String> {
+pub(crate) fn take<T: bincode::Decode<()>>(b: &mut &[u8]) -> Result<T, String> {
     let (v, used) = bincode::decode_from_slice::<T, _>(b, decoding::<MAX_FRAME_LEN>())
         .map_err(|e| e.to_string())?;
     *b = &b[used..];
     Ok(v)
 }
 
-/// Decodes a format-2 tick payload (variant 0 included) into `frame`.
+/// Decodes a format-3 tick payload (variant 0 included) into `frame`.
 pub(crate) fn decode_tick(
     payload: &[u8],
     header: &RecordingHeader,
@@ -443,7 +444,7 @@ mod tests {
             FEEDBACK_ENTRY_BYTES
         );
         assert!(tick_payload_bytes(MAX_ACTUATORS, MAX_ACTUATORS) <= MAX_FRAME_LEN);
-        assert_eq!(tick_payload_bytes(MAX_ACTUATORS, MAX_ACTUATORS), 12_702);
+        assert_eq!(tick_payload_bytes(MAX_ACTUATORS, MAX_ACTUATORS), 15_774);
         let t = bincode::encode_to_vec(MetaFrame::End(Trailer::default()), encoding()).unwrap();
         assert_eq!(t.len(), TRAILER_PAYLOAD_BYTES);
         assert_eq!(&t[0..4], &1u32.to_le_bytes());
@@ -482,6 +483,11 @@ mod tests {
             a.applied.current_ma = -2.5 - i as f64;
             a.feedback.position_m = 0.25 + i as f64;
             a.feedback.commands_rejected = 10 + i as u64;
+            a.command.lever_input_m = 0.003 * (i + 1) as f64;
+            a.command.pwm_phase = 0.5;
+            a.feedback.valve_opening_1 = -0.75;
+            a.feedback.valve_opening_2 = 0.125;
+            a.feedback.rod_position_m = 0.5 + i as f64;
         }
         let mut b = Vec::new();
         encode_tick(&mut b, &plant, &acts, &h).unwrap();
@@ -499,17 +505,23 @@ mod tests {
         assert_eq!(u64_at(94 + 8), 77);
         assert_eq!(u64_at(94 + 48), 99);
         assert_eq!(u32_at(94 + 56), 3);
-        // actuator 0 at 158 (recorded: 196 bytes), 1 at 354 (not: 100), 2 at 454
-        for (i, start) in [(0usize, 158usize), (1, 354), (2, 454)] {
+        // actuator 0 at 158 (recorded: 244 bytes), 1 at 402 (not: 116), 2 at 518
+        for (i, start) in [(0usize, 158usize), (1, 402), (2, 518)] {
             assert_eq!(u32_at(start), 1, "actuator {i} rx");
             assert_eq!(f64_at(start + 4 + 8), 1.5 + i as f64);
-            assert_eq!(f64_at(start + 68), -2.5 - i as f64);
+            assert_eq!(f64_at(start + 4 + 64), 0.003 * (i + 1) as f64);
+            assert_eq!(f64_at(start + 4 + 72), 0.5);
+            assert_eq!(f64_at(start + 84), -2.5 - i as f64);
             if i != 1 {
-                assert_eq!(f64_at(start + 100 + 8), 0.25 + i as f64);
-                assert_eq!(u64_at(start + 100 + 88), 10 + i as u64);
+                assert_eq!(f64_at(start + 116 + 8), 0.25 + i as f64);
+                assert_eq!(u64_at(start + 116 + 88), 10 + i as u64);
+                assert_eq!(f64_at(start + 116 + 96), -0.75);
+                assert_eq!(f64_at(start + 116 + 104), 0.125);
+                assert_eq!(f64_at(start + 116 + 112), 0.5 + i as f64);
+                assert_eq!(u64_at(start + 116 + 120), 0);
             }
         }
-        assert_eq!(b.len(), 454 + 196);
+        assert_eq!(b.len(), 518 + 244);
     }
 
     #[test]

@@ -1,4 +1,4 @@
-//! Recordings of runs: the file format (2, and 1 read only), the writer (non-real-time drain
+//! Recordings of runs: the file format (3, and 2 and 1 read only), the writer (non-real-time drain
 //! thread), the reader, the `inspect` summary and the CSV export. The byte layout is
 //! documented in docs/recording.md "Recording".
 //!
@@ -6,16 +6,19 @@
 //!
 //! ```text
 //! magic "EHASREC\0" | u32 format version | u32 len | u32 crc32 | bincode(RecordingHeader)
+//!                    (format 3: the crc32 covers the version and the block; 1, 2: the block)
 //! frame:  u32 payload_len | u32 crc32(payload) | payload                 (repeated)
-//! tick payload (format 2): u32 0 | PlantTick | per actuator: rx, command entry, applied
+//! tick payload (format 3): u32 0 | PlantTick | per actuator: rx, command entry, applied
 //!                          inputs, feedback entry (only for actuators whose feedback is recorded)
+//!                          (format 2: the same with ABI 2's shorter entries)
 //! ```
 //!
 //! Integers are little-endian; bincode 2.0.1 uses the standard configuration with fixed-width
 //! integers ([`encoding`]), so every tick frame of a file has the same size
 //! ([`RecordingHeader::tick_frame_bytes`]). The file is append-only and every prefix of a valid
 //! file is readable: a reader stops at the last complete frame and says how many bytes it
-//! ignored. Every reader sees [`TickFrame`]s, whatever the format ([`v1`] converts format 1).
+//! ignored. Every reader sees [`TickFrame`]s of ABI 3 entries, whatever the format ([`v1`]
+//! converts format 1, [`v2`] format 2).
 
 mod checksum;
 mod format;
@@ -23,9 +26,10 @@ mod reader;
 mod summary;
 mod threaded;
 pub mod v1;
+pub mod v2;
 mod writer;
 
-pub use checksum::{crc32, fnv1a64};
+pub use checksum::{crc32, crc32_of_parts, fnv1a64, header_crc32};
 pub use format::{
     encoding, tick_payload_bytes, RecordedActuator, RecordingHeader, TickFrame, Trailer,
     ACTUATOR_TICK_BYTES, FEEDBACK_ENTRY_BYTES, FORMAT_VERSION, FORMAT_VERSIONS_READ,

@@ -4,13 +4,14 @@ use std::fs::File;
 use std::io::{self, BufReader, Read};
 use std::path::Path;
 
-use super::checksum::crc32;
+use super::checksum::{crc32, header_crc32};
 use super::format::{
     decode_tick, decoding, tick_payload_bytes, MetaFrame, RecordingHeader, TickFrame, Trailer,
     FAULT_CHANGE_FIXED_BYTES, FORMAT_VERSION, FORMAT_VERSIONS_READ, FRAME_PREFIX_BYTES,
     HEADER_PREFIX_BYTES, MAGIC, MAX_FRAME_LEN, MAX_HEADER_LEN, TRAILER_PAYLOAD_BYTES,
 };
 use super::v1::{self, FrameBodyV1, RecordingHeaderV1, TICK_PAYLOAD_BYTES_V1};
+use super::v2::{decode_tick_v2, tick_payload_bytes_v2};
 use super::RecordError;
 use crate::wire::frame::MAX_ACTUATORS;
 
@@ -50,7 +51,8 @@ pub struct ReadStatus {
 }
 
 /// An open recording of any format this build reads: the header (format 1 converted to the
-/// format-2 shape), then frames on demand, each a [`TickFrame`].
+/// shape of formats 2 and 3), then frames on demand, each a [`TickFrame`] of ABI 3 entries
+/// (format 1 and 2 converted, see [`super::v1`] and [`super::v2`]).
 pub struct Recording {
     header: RecordingHeader,
     format_version: u32,
@@ -245,7 +247,7 @@ impl Recording {
                 need: (HEADER_PREFIX_BYTES + len) as u64,
             });
         }
-        let actual = crc32(&block);
+        let actual = header_crc32(version, &block);
         if actual != crc {
             return Err(RecordError::CorruptHeader {
                 reason: format!("checksum mismatch (stored {crc:#010x}, computed {actual:#010x})"),
@@ -255,10 +257,11 @@ impl Recording {
             Ok(h) => h,
             Err(reason) => return Err(RecordError::CorruptHeader { reason }),
         };
-        let tick_payload = if version == 1 {
-            TICK_PAYLOAD_BYTES_V1
-        } else {
-            tick_payload_bytes(header.actuators.len(), header.recorded_count())
+        let (n, recorded) = (header.actuators.len(), header.recorded_count());
+        let tick_payload = match version {
+            1 => TICK_PAYLOAD_BYTES_V1,
+            2 => tick_payload_bytes_v2(n, recorded),
+            _ => tick_payload_bytes(n, recorded),
         };
         Ok(Recording {
             header,
@@ -279,7 +282,7 @@ impl Recording {
         &self.header
     }
 
-    /// The format version of the file (1 or 2).
+    /// The format version of the file (1, 2 or 3).
     pub fn format_version(&self) -> u32 {
         self.format_version
     }
@@ -442,7 +445,12 @@ impl Recording {
                     self.header.recorded_count()
                 ));
             }
-            return decode_tick(b, &self.header, frame)
+            let decode = if self.format_version == 2 {
+                decode_tick_v2
+            } else {
+                decode_tick
+            };
+            return decode(b, &self.header, frame)
                 .map(|()| Body::Tick)
                 .map_err(|e| format!("undecodable payload: {e}"));
         }
@@ -503,7 +511,7 @@ enum Body {
 }
 
 /// Decodes a header block of format `version` (`len` bytes, checksum good), format 1
-/// converted to the format-2 shape.
+/// converted to the shape of formats 2 and 3 (one header type).
 fn decode_header(version: u32, block: &[u8], len: usize) -> Result<RecordingHeader, String> {
     let unused = |used: usize| format!("{} unused bytes at the end of the block", len - used);
     let header = if version == 1 {

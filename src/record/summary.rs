@@ -677,6 +677,8 @@ pub const CSV_COLUMNS: &[CsvColumn] = &[
     col("cmd_pwm_direction", |r| {
         r.actuator.command.pwm_direction.to_string()
     }),
+    col("cmd_pwm_phase", |r| f(r.actuator.command.pwm_phase)),
+    col("cmd_lever_input_m", |r| f(r.actuator.command.lever_input_m)),
     col("applied_current_ma", |r| f(r.actuator.applied.current_ma)),
     col("applied_load_n", |r| f(r.actuator.applied.load_n)),
     col("applied_supply_pa", |r| f(r.actuator.applied.supply_pa)),
@@ -694,6 +696,13 @@ pub const CSV_COLUMNS: &[CsvColumn] = &[
         f(r.actuator.feedback.current_applied_ma)
     }),
     fb("fb_load_n", |r| f(r.actuator.feedback.load_n)),
+    fb("valve_opening_1", |r| {
+        f(r.actuator.feedback.valve_opening_1)
+    }),
+    fb("valve_opening_2", |r| {
+        f(r.actuator.feedback.valve_opening_2)
+    }),
+    fb("rod_position_m", |r| f(r.actuator.feedback.rod_position_m)),
     col("fb_command_sequence", |r| {
         r.plant.feedback.command_sequence.to_string()
     }),

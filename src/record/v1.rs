@@ -219,6 +219,8 @@ pub fn from_v1(r: &TickRecord) -> TickFrame {
             load_n: f.load_n,
             fault_mask: f.fault_mask,
             commands_rejected: f.commands_rejected,
+            // not in format 1: zero (docs/recording.md "Format 2 and 1")
+            ..FeedbackEntry::default()
         },
     };
     TickFrame {

@@ -4,7 +4,7 @@ use std::fs::File;
 use std::io::{self, Write};
 use std::path::Path;
 
-use super::checksum::crc32;
+use super::checksum::{crc32, header_crc32};
 use super::format::{
     encode_tick, encoding, MetaFrame, RecordingHeader, TickFrame, Trailer, FORMAT_VERSION,
     FRAME_PREFIX_BYTES, MAGIC, MAX_FRAME_LEN, MAX_HEADER_LEN,
@@ -140,7 +140,8 @@ impl Recorder {
         self.buf.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
         self.buf
             .extend_from_slice(&(block.len() as u32).to_le_bytes());
-        self.buf.extend_from_slice(&crc32(&block).to_le_bytes());
+        self.buf
+            .extend_from_slice(&header_crc32(FORMAT_VERSION, &block).to_le_bytes());
         self.buf.extend_from_slice(&block);
         self.flush_buf();
         match &self.error {

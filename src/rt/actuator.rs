@@ -191,6 +191,7 @@ impl Actuator {
         let ret = c.flags & wire::CMD_RETURN_OVERRIDE != 0;
         if !c.current_ma.is_finite()
             || !c.load_n.is_finite()
+            || !c.lever_input_m.is_finite()
             || (sup && !c.supply_pa.is_finite())
             || (ret && !c.return_pa.is_finite())
         {
@@ -281,6 +282,9 @@ impl Actuator {
             if c.flags & wire::CMD_RETURN_OVERRIDE != 0 {
                 inputs.return_pa = c.return_pa;
             }
+            // ABI 3: the lever input is read by the lever-closed kinds, ignored by the others
+            inputs.lever_input_m = c.lever_input_m;
+            // ABI 3: with CMD_PWM, `c.pwm_phase` goes to `inputs.pwm.phase` (with the PWM mapping)
             if self.stale {
                 inputs.current_ma = match self.watchdog_action {
                     WatchdogAction::Hold => c.current_ma,
@@ -372,6 +376,11 @@ impl Actuator {
             load_n: inputs.load_n,
             fault_mask,
             commands_rejected: self.counters.commands_rejected,
+            // the model's values: the sensor faults (LVDT, pressure) apply to position_m only
+            valve_opening_1: truth.valve_opening_1,
+            valve_opening_2: truth.valve_opening_2,
+            rod_position_m: truth.rod_position_m,
+            reserved2: 0,
         };
         ActuatorStep {
             received,

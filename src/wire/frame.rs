@@ -1,4 +1,4 @@
-//! ABI 2: one command sample and one feedback sample per tick for the whole plant.
+//! ABI 3: one command sample and one feedback sample per tick for the whole plant.
 //!
 //! Each sample is a fixed header followed by a fixed-size array of [`MAX_ACTUATORS`] entries,
 //! one per actuator in the plant's order; `count` in the header says how many are in use (the
@@ -9,8 +9,11 @@
 //! on the description service ([`PlantDescription`]), so a client resolves a name to an index
 //! at start-up and then reads `entries[index]`.
 //!
-//! Rules as for every payload: fixed-width fields, natural alignment, no implicit padding,
-//! type names ending in `_v2`.
+//! Rules as for every payload: fixed-width fields, natural alignment, no implicit padding, type
+//! names ending in `_v<N>` with N the ABI version in which the layout last changed: `_v3` for
+//! the entries ABI 3 grew ([`CommandEntry`], [`FeedbackEntry`]) and the frames that hold them,
+//! `_v2` for the layouts ABI 3 left as they were (headers, shadow, description). ABI 2's
+//! entries are in [`super::v2`], for recordings of format 2.
 
 use iceoryx2::prelude::*;
 
@@ -56,12 +59,12 @@ pub struct CommandHeader {
     pub reserved: u64,
 }
 
-/// One actuator's command. 64 bytes.
+/// One actuator's command. 80 bytes (ABI 2's 64 and `lever_input_m`, `pwm_phase`).
 #[derive(
     Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bincode::Encode, bincode::Decode,
 )]
 #[repr(C)]
-#[type_name("ehas_hil::CommandEntry_v2")]
+#[type_name("ehas_hil::CommandEntry_v3")]
 pub struct CommandEntry {
     /// `CMD_*` flags.
     pub flags: u32,
@@ -85,12 +88,21 @@ pub struct CommandEntry {
     pub pwm_direction: i32,
     /// Zero.
     pub reserved: u32,
+    /// Input-lever displacement, m: read by the actuators whose loop is closed by a lever
+    /// linkage (the command of a lever-closed servo), ignored by every other kind. No flag:
+    /// it is always read by the kinds that take it (0 = lever at its neutral point). Must be
+    /// finite.
+    pub lever_input_m: f64,
+    /// PWM phase with [`CMD_PWM`], a fraction of a period in `[0, 1)`: the PWM grid's first
+    /// boundary is delayed by `pwm_phase / pwm_hz` from the tick the descriptor takes effect
+    /// (0: at once, the semantics of ABI 2).
+    pub pwm_phase: f64,
 }
 
 /// The controller's command for the whole plant (service `<prefix>/command`).
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, bincode::Encode, bincode::Decode)]
 #[repr(C)]
-#[type_name("ehas_hil::CommandFrame_v2")]
+#[type_name("ehas_hil::CommandFrame_v3")]
 pub struct CommandFrame {
     /// Version, count, sequence, send time.
     pub header: CommandHeader,
@@ -147,12 +159,13 @@ pub struct FeedbackHeader {
     pub reserved: u32,
 }
 
-/// One actuator's feedback. 96 bytes.
+/// One actuator's feedback. 128 bytes (ABI 2's 96 and the valve openings, the rod
+/// position and a reserved word).
 #[derive(
     Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bincode::Encode, bincode::Decode,
 )]
 #[repr(C)]
-#[type_name("ehas_hil::FeedbackEntry_v2")]
+#[type_name("ehas_hil::FeedbackEntry_v3")]
 pub struct FeedbackEntry {
     /// `FB_*` bits of this actuator.
     pub status: u32,
@@ -181,12 +194,25 @@ pub struct FeedbackEntry {
     pub fault_mask: u64,
     /// Command entries of this actuator rejected since start.
     pub commands_rejected: u64,
+    /// The valve stage's first opening, a signed fraction of full opening (-1..=1); what it
+    /// is depends on the valve kind (the proportional valve's effective current over its
+    /// saturation current; docs/abi.md lists each kind's).
+    pub valve_opening_1: f64,
+    /// The valve stage's second opening (0 for kinds with one), e.g. the second valve of an
+    /// on/off pair.
+    pub valve_opening_2: f64,
+    /// Rod position relative to the cylinder body, m, the model's value (no sensor fault
+    /// applies to it): equal to the true position unless the actuator's output is not the rod
+    /// (a surface on a linkage).
+    pub rod_position_m: f64,
+    /// Zero.
+    pub reserved2: u64,
 }
 
 /// The plant's feedback for one tick (service `<prefix>/feedback`).
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, bincode::Encode, bincode::Decode)]
 #[repr(C)]
-#[type_name("ehas_hil::FeedbackFrame_v2")]
+#[type_name("ehas_hil::FeedbackFrame_v3")]
 pub struct FeedbackFrame {
     /// Tick, times, echoed sequence, plant status.
     pub header: FeedbackHeader,
@@ -371,11 +397,11 @@ mod tests {
     #[test]
     fn frame_sizes() {
         assert_eq!(size_of::<CommandHeader>(), 32);
-        assert_eq!(size_of::<CommandEntry>(), 64);
-        assert_eq!(size_of::<CommandFrame>(), 32 + 64 * MAX_ACTUATORS);
+        assert_eq!(size_of::<CommandEntry>(), 80);
+        assert_eq!(size_of::<CommandFrame>(), 32 + 80 * MAX_ACTUATORS);
         assert_eq!(size_of::<FeedbackHeader>(), 64);
-        assert_eq!(size_of::<FeedbackEntry>(), 96);
-        assert_eq!(size_of::<FeedbackFrame>(), 64 + 96 * MAX_ACTUATORS);
+        assert_eq!(size_of::<FeedbackEntry>(), 128);
+        assert_eq!(size_of::<FeedbackFrame>(), 64 + 128 * MAX_ACTUATORS);
         assert_eq!(size_of::<ShadowEntry>(), 72);
         assert_eq!(size_of::<ShadowFrame>(), 32 + 72 * MAX_ACTUATORS);
         assert_eq!(size_of::<ActuatorDescription>(), 48);

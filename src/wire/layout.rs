@@ -248,7 +248,7 @@ pub struct PayloadLayout {
     /// Rust name (`CommandFrame`); the C mirror calls it `ehas_command_frame`, the Python
     /// mirror `CommandFrame`.
     pub name: &'static str,
-    /// iceoryx2 type name (`ehas_hil::CommandFrame_v2`).
+    /// iceoryx2 type name (`ehas_hil::CommandFrame_v3`).
     pub type_name: &'static str,
     /// The service it is the payload of, under the prefix (`command`); `None` for a part of
     /// another payload (a header, an entry).
@@ -401,6 +401,8 @@ fn payloads() -> Vec<PayloadLayout> {
             pwm_hz: "Hz", "with `CMD_PWM`: PWM frequency (> 0)";
             pwm_direction: "-", "with `CMD_PWM`: +1 pulses valve 1, -1 valve 2, 0 neither, `PWM_FLOAT` both on";
             reserved: "-", "0";
+            lever_input_m: "m", "input-lever displacement, read by the actuators whose loop is closed by a lever linkage and ignored by the others (no flag: 0 is the lever at neutral); must be finite (ABI 3)";
+            pwm_phase: "-", "with `CMD_PWM`: phase, a fraction of a period in [0, 1): the PWM grid's first boundary is delayed by pwm_phase / pwm_hz from the tick the descriptor takes effect; 0 starts it at once, as ABI 2 did (ABI 3)";
         }),
         payload!(CommandFrame, "The controller's command for the whole plant, one sample per tick at most (the newest by `send_time_ns`, then `sequence`, wins).", {
             header: "-", "version, count, sequence, send time";
@@ -432,6 +434,10 @@ fn payloads() -> Vec<PayloadLayout> {
             load_n: "N", "external load applied this tick";
             fault_mask: "-", "active fault bits of this actuator (bit per fault kind, see docs/recording.md)";
             commands_rejected: "-", "command entries of this actuator rejected since start";
+            valve_opening_1: "-", "the valve stage's first opening, a signed fraction of full opening, -1 to 1; meaning per valve kind (see the valve openings section of docs/abi.md) (ABI 3)";
+            valve_opening_2: "-", "the valve stage's second opening, as `valve_opening_1` (0 for kinds with one opening) (ABI 3)";
+            rod_position_m: "m", "rod position relative to the cylinder body, the model's value (no sensor fault applies): the true position unless the output is not the rod (a surface on a linkage) (ABI 3)";
+            reserved2: "-", "0 (ABI 3)";
         }),
         payload!(FeedbackFrame, "The plant's feedback for one tick, published every tick; then the event `<prefix>/feedback-ready` is notified.", {
             header: "-", "tick, times, echoed sequence, plant-wide status";
@@ -727,7 +733,7 @@ pub fn constants() -> Vec<ConstantLayout> {
     use super::frame as f;
     constants! {
         Abi {
-            w::ABI_VERSION: "layout version: the `version` field of every payload, and the `_v<N>` of every type name";
+            w::ABI_VERSION: "layout version: the `version` field of every payload; a type name's `_v<N>` is the version its layout last changed in (3 for the entries and frames, 2 for the rest)";
             f::MAX_ACTUATORS: "most actuators one plant can have: the length of every entry array";
             f::ACTUATOR_NAME_BYTES: "bytes of `ActuatorDescription.name`";
             w::FAULT_CONTROL_TEXT_BYTES: "bytes of `FaultControl.text`";

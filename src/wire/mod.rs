@@ -7,13 +7,16 @@
 //! checks the mirrors against these definitions. Time stamps are CLOCK_MONOTONIC nanoseconds
 //! on the plant's machine.
 //!
-//! Changing a layout means a new version number and a new type name: old clients then fail to
-//! open the service (iceoryx2 compares the type name, size and alignment) instead of reading
-//! garbage.
+//! Changing a layout means a new version number and a new type name for that payload and every
+//! payload that contains it: old clients then fail to open the service (iceoryx2 compares the
+//! type name, size and alignment) instead of reading garbage. A payload keeps the `_v<N>` of
+//! the version its layout last changed in (ABI 3 changed the entries and frames only), while
+//! its `version` field carries [`ABI_VERSION`].
 
 pub mod frame;
 pub mod layout;
 pub mod v1;
+pub mod v2;
 
 use iceoryx2::prelude::*;
 
@@ -26,10 +29,12 @@ pub use frame::{
 };
 pub use layout::{layouts, FieldLayout};
 
-/// Layout version of every payload on the wire (ABI 2: one command and one feedback sample
-/// per tick for the whole plant, [`frame`]). ABI 1's one-actuator payloads are in [`v1`], for
-/// recordings of format 1.
-pub const ABI_VERSION: u32 = 2;
+/// Layout version of every payload on the wire (ABI 3: one command and one feedback sample
+/// per tick for the whole plant, [`frame`]; ABI 3 grew the command entry by the lever input
+/// and the PWM phase and the feedback entry by the valve openings and the rod position). A
+/// command sample of another version is rejected whole. ABI 2's entries are in [`v2`], for
+/// recordings of format 2; ABI 1's one-actuator payloads in [`v1`], for those of format 1.
+pub const ABI_VERSION: u32 = 3;
 
 /// Feedback status: no valid command for longer than the watchdog timeout (or none yet).
 pub const FB_STALE_COMMAND: u32 = 1 << 0;

@@ -1,6 +1,6 @@
 //! ABI 1: the one-actuator payloads of before ABI 2 (`Command_v1`, `Feedback_v1`,
 //! `Shadow_v1`). No service carries them any more; they are kept so that recordings of format
-//! 1, whose frames hold them, stay readable, and they convert to and from the ABI 2 frames of
+//! 1, whose frames hold them, stay readable, and they convert to and from the ABI 3 frames of
 //! one actuator ([`Command::to_frame`], [`Feedback::from_frame`]).
 
 use iceoryx2::prelude::*;
@@ -171,7 +171,7 @@ pub struct Shadow {
 }
 
 impl Command {
-    /// The ABI 2 command sample of a one-actuator plant that means the same: version 1 maps
+    /// The ABI 3 command sample of a one-actuator plant that means the same: version 1 maps
     /// to [`super::ABI_VERSION`] (any other version to 0, which the engine rejects as this one
     /// was rejected), and the fields go to entry 0. Flags are carried as they are: ABI 2's
     /// extra bits are the on/off valve's, which a proportional valve rejects, as ABI 1 rejected
@@ -204,7 +204,7 @@ impl Command {
 }
 
 impl Feedback {
-    /// The ABI 1 feedback of one actuator's entry under an ABI 2 header: the entry's status
+    /// The ABI 1 feedback of one actuator's entry under an ABI 3 header: the entry's status
     /// with the plant-wide bits of the header ([`super::FB_OVERRUN`], [`super::FB_PLAYBACK`]),
     /// the header's timing and sequence numbers, and the entry's values. For a one-actuator
     /// plant this is exactly what ABI 1 published.
@@ -232,7 +232,7 @@ impl Feedback {
         }
     }
 
-    /// The ABI 2 header and entry this feedback stands for (the inverse of
+    /// The ABI 3 header and entry this feedback stands for (the inverse of
     /// [`Feedback::from_frame`] for a one-actuator plant; the entry's status is the plant's).
     pub fn to_frame(&self) -> (FeedbackHeader, FeedbackEntry) {
         (
@@ -262,6 +262,8 @@ impl Feedback {
                 load_n: self.load_n,
                 fault_mask: self.fault_mask,
                 commands_rejected: self.commands_rejected,
+                // ABI 1 had no valve openings and no rod position: zero, not recorded
+                ..FeedbackEntry::default()
             },
         )
     }
