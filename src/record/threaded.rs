@@ -16,8 +16,8 @@ use crate::telemetry::tick::{ActuatorTick, PlantTick};
 /// before records are dropped. Bounded further by [`QUEUE_BYTES`].
 pub const DEFAULT_QUEUE_RECORDS: usize = 16 * 1024;
 
-/// Most bytes of tick frames the writer queue holds (64 MiB): at 64 actuators (12.7 kB a
-/// tick) the queue holds 5 284 ticks, about 5 s at 1 kHz.
+/// Most bytes of tick frames the writer queue holds (64 MiB): at 64 actuators (15.8 kB a
+/// tick in format 3) the queue holds 4 252 ticks, about 4 s at 1 kHz.
 pub const QUEUE_BYTES: usize = 64 << 20;
 
 /// How often buffered frames are written to the OS while records keep coming.

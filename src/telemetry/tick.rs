@@ -60,7 +60,7 @@ pub enum RxKind {
 /// the format-1 reader in [`crate::record::v1`].
 pub use crate::record::v1::TickRecord;
 
-/// One tick of the whole plant as the real-time thread saw it (ABI 2): the timing and the
+/// One tick of the whole plant as the real-time thread saw it (ABI 3): the timing and the
 /// headers; each actuator's part follows as an [`ActuatorTick`], in the plant's order.
 #[derive(Debug, Clone, Copy, PartialEq, Default, bincode::Encode, bincode::Decode)]
 pub struct PlantTick {
