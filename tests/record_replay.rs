@@ -999,13 +999,16 @@ fn rewrite(
 }
 
 const GOLDEN_F2: &str = "tests/golden/recordings/format2-fault-change.ehr";
+/// The format-3 golden: `rewrite` writes format 3, so it copies a format-3 file (a format-2
+/// file rewritten as format 3 would lack the fields format 3 records and compares).
+const GOLDEN_F3: &str = "tests/golden/recordings/format3-noise.ehr";
 
 /// Issue 8 item 4: replay of a recording made by another model version says so and names the
 /// model changes between the two as the likely explanation of a difference.
 #[test]
 fn replay_of_another_model_version_names_the_changes_between() {
     let rig = TestRig::new("model-version");
-    let golden = std::path::Path::new(GOLDEN_F2);
+    let golden = std::path::Path::new(GOLDEN_F3);
     let old = rig.dir.join("v2.ehr");
     rewrite(golden, &old, &|h| h.model_version = 2, &|_| {});
     let (code, text) = run(&["replay", &old.display().to_string(), "--resimulate"]);
