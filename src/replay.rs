@@ -143,7 +143,7 @@ pub fn feedback_diff(a: &Feedback, b: &Feedback) -> Option<(&'static str, String
     u_diff("version", a.version as u64, b.version as u64).or_else(|| feedback_diff_v1_values(a, b))
 }
 
-/// [`feedback_diff`] without the version (a re-simulation's is ABI 2's).
+/// [`feedback_diff`] without the version (a re-simulation's is ABI 3's).
 fn feedback_diff_v1_values(a: &Feedback, b: &Feedback) -> Option<(&'static str, String, String)> {
     u_diff("status", a.status as u64, b.status as u64)
         .or_else(|| u_diff("tick", a.tick, b.tick))

@@ -202,7 +202,36 @@ fn the_plant_refuses_a_command_service_an_abi_2_client_made() {
         Err(e) => e.to_string(),
     };
     assert!(
-        err.contains(&n.command) && err.contains("IncompatibleTypes"),
+        err.contains(&n.command)
+            && err.contains("IncompatibleTypes")
+            && err.contains("another payload type than this build's ABI 3"),
+        "{err}"
+    );
+}
+
+/// The client library against a plant of ABI 2 (its services made with the `_v2` frames):
+/// connecting fails, saying the service carries another ABI's payload.
+#[test]
+fn the_client_library_names_the_abi_of_an_abi_2_plant() {
+    let rig = TestRig::new("abi3-v2-plant");
+    let cfg = rig.config(&[]);
+    let node = create_node(&cfg, "abi2-plant").expect("node");
+    let n = ServiceNames::new(&rig.prefix);
+    let _fb = node
+        .service_builder(&ServiceName::new(&n.feedback).expect("name"))
+        .publish_subscribe::<FeedbackFrameV2>()
+        .create()
+        .expect("an ABI 2 plant's feedback service");
+    let err = match ehas_hil::ipc::iox::IoxController::connect(
+        &cfg,
+        "abi3-ctl",
+        std::time::Duration::ZERO,
+    ) {
+        Ok(_) => panic!("an ABI 3 client connected to an ABI 2 plant"),
+        Err(e) => e.to_string(),
+    };
+    assert!(
+        err.contains(&n.feedback) && err.contains("another payload type than this build's ABI 3"),
         "{err}"
     );
 }

@@ -1,5 +1,6 @@
-//! A foreign client drives ABI 2: Python with iceoryx2==0.10.0 from PyPI reads the plant's
-//! description, resolves one actuator of three by name, commands it and reads its feedback. The test provisions a virtualenv under target/ from
+//! A foreign client drives ABI 3: Python with iceoryx2==0.10.0 from PyPI reads the plant's
+//! description, resolves one actuator of three by name, commands it (a lever input too, which
+//! its proportional valve ignores) and reads its feedback, ABI 3's fields included. The test provisions a virtualenv under target/ from
 //! tools/requirements.txt when it is missing (PyPI must be reachable the first time).
 
 mod common;
@@ -111,6 +112,8 @@ fn python_client_drives_one_actuator_of_three_by_name() {
             "--observe-others",
             "--current-ma",
             "3.0",
+            "--lever-input-m",
+            "0.002",
             "--ticks",
             "300",
         ],
@@ -126,7 +129,21 @@ fn python_client_drives_one_actuator_of_three_by_name() {
     assert_eq!(r["feedback_received"], 300, "{r}");
     assert_eq!(r["echoes_ok"], true, "{r}");
     assert!(r["max_sequence_echoed"].as_u64().unwrap_or(0) >= 290, "{r}");
-    assert_eq!(r["feedback_version"], 2, "{r}");
+    assert_eq!(r["feedback_version"], ehas_hil::wire::ABI_VERSION, "{r}");
+    assert_eq!(r["abi_version"], 3, "{r}");
+    assert_eq!(
+        r["type_names"],
+        serde_json::json!(["ehas_hil::CommandFrame_v3", "ehas_hil::FeedbackFrame_v3"]),
+        "{r}"
+    );
+    assert_eq!(r["entry_bytes"], serde_json::json!([80, 128]), "{r}");
+    // ABI 3's feedback fields, read through the mirror: no fault on this run, so the rod
+    // position is the LVDT's; 3 mA opens the proportional valve part way, on one opening
+    assert_eq!(r["last_rod_position_m"], r["last_position_m"], "{r}");
+    let opening = r["last_valve_opening_1"].as_f64().unwrap_or(0.0);
+    assert!(opening > 0.0 && opening <= 1.0, "{r}");
+    assert_eq!(r["last_valve_opening_2"], 0.0, "{r}");
+    assert_eq!(r["last_reserved2"], 0, "{r}");
     assert_eq!(r["feedback_count"], 3, "{r}");
     // 3 mA extends vsv from its initial 40 mm (the rig's actuator.initial.position_m)
     let (p0, p1) = (

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""A foreign (Python) client of the ehas-hil plant (ABI 2), using iceoryx2==0.10.0 from PyPI.
+"""A foreign (Python) client of the ehas-hil plant (ABI 3), using iceoryx2==0.10.0 from PyPI.
 
 It reads the plant's description once, resolves ONE actuator by name to its index, and from
 then on commands only that actuator and reads only that actuator's feedback entry: a constant
@@ -7,7 +7,7 @@ current for a number of ticks, with one invalid entry (NaN) halfway, which the p
 for this actuator alone. It prints a JSON summary: what it sent, what the plant echoed, how the
 position moved. tests/python_client.rs runs it against a live plant of three actuators.
 
-The command rule of ABI 2 (docs/abi.md, "Commanding a plant"): a sample commands the entries
+The command rule of ABI 3 (docs/abi.md, "Commanding a plant"): a sample commands the entries
 0 .. count-1, and an entry within count is a command even when it is all zeros. So a client
 that owns actuator i sends count = i + 1: the entries before i go out as zeros (0 mA, no load:
 those actuators are commanded to the null current), the actuators after i are not commanded by
@@ -32,6 +32,7 @@ import iceoryx2 as iox2  # noqa: E402
 from ehas_hil_abi import (  # noqa: E402
     ABI_VERSION,
     FB_COMMAND_REJECTED,
+    CommandEntry,
     CommandFrame,
     FeedbackEntry,
     FeedbackFrame,
@@ -80,6 +81,8 @@ def main() -> int:
     ap.add_argument("--iox-config", default="hil-config/iceoryx2.toml")
     ap.add_argument("--actuator", help="name of the actuator to drive (default: the first)")
     ap.add_argument("--current-ma", type=float, default=3.0)
+    ap.add_argument("--lever-input-m", type=float, default=0.0,
+                    help="the entry's lever_input_m (ABI 3; ignored by kinds without a lever)")
     ap.add_argument("--ticks", type=int, default=300)
     ap.add_argument("--timeout-s", type=float, default=10.0)
     ap.add_argument("--observe-others", action="store_true",
@@ -194,6 +197,7 @@ def main() -> int:
         mine.flags = 0
         mine.current_ma = a.current_ma
         mine.load_n = 0.0
+        mine.lever_input_m = a.lever_input_m
         if seq == a.ticks // 2:
             rejected_before = entry.commands_rejected
             mine.current_ma = math.nan  # an invalid entry: the plant must reject this one alone
@@ -215,6 +219,14 @@ def main() -> int:
         "rejected_flag_seen": rejected_flag_seen,
         "feedback_version": last[0].version if last else None,
         "feedback_count": last[0].count if last else None,
+        # ABI 3's feedback fields, as the mirror reads them
+        "last_valve_opening_1": last[1].valve_opening_1 if last else None,
+        "last_valve_opening_2": last[1].valve_opening_2 if last else None,
+        "last_rod_position_m": last[1].rod_position_m if last else None,
+        "last_reserved2": last[1].reserved2 if last else None,
+        "abi_version": ABI_VERSION,
+        "type_names": [CommandFrame.type_name(), FeedbackFrame.type_name()],
+        "entry_bytes": [ctypes.sizeof(CommandEntry), ctypes.sizeof(FeedbackEntry)],
     }
     if a.observe_others:
         out["others"] = {names[i]: v for i, v in sorted(others.items())}

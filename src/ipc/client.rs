@@ -22,8 +22,8 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 
 use super::services::{
-    ack_services, create_node, description_service, publisher_of, service_name, setup_err,
-    subscriber_of, ServiceNames,
+    ack_services, create_node, description_service, open_err, publisher_of, service_name,
+    setup_err, subscriber_of, ServiceNames,
 };
 use super::{IpcError, Port, PortError};
 use crate::config::HilConfig;
@@ -205,7 +205,7 @@ impl IoxController {
             .publish_subscribe::<Feedback>()
             .open()
             .map_err(|e| {
-                setup_err(
+                open_err(
                     format!("service {} (is the plant running?)", names.feedback),
                     e,
                 )
@@ -219,7 +219,7 @@ impl IoxController {
             .service_builder(&service_name(&names.command)?)
             .publish_subscribe::<Command>()
             .open()
-            .map_err(|e| setup_err(format!("service {}", names.command), e))?;
+            .map_err(|e| open_err(format!("service {}", names.command), e))?;
         let cmd = publisher_of(&cmd_svc, &names.command)?;
         let fb = subscriber_of(&fb_svc, &names.feedback, None)?;
         let listener = ev

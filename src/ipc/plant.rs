@@ -16,8 +16,8 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 
 use super::services::{
-    ack_services, create_node, description_service, iceoryx2_config, publisher_of, service_name,
-    setup_err, subscriber_of, ServiceNames, FEEDBACK_BUFFER,
+    ack_services, create_node, description_service, iceoryx2_config, open_or_create_err,
+    publisher_of, service_name, setup_err, subscriber_of, ServiceNames, FEEDBACK_BUFFER,
 };
 use super::{
     drain_newest, CommandSource, FeedbackSink, IpcError, Port, PortError, COMMAND_BUFFER,
@@ -96,7 +96,7 @@ impl IoxPlant {
             .enable_safe_overflow(true)
             .max_publishers(COMMAND_MAX_PUBLISHERS)
             .open_or_create()
-            .map_err(|e| setup_err(format!("service {}", names.command), e))?;
+            .map_err(|e| open_or_create_err(format!("service {}", names.command), e))?;
         let sub = subscriber_of(&cmd_svc, &names.command, Some(COMMAND_BUFFER))?;
         let fb_svc = node
             .service_builder(&service_name(&names.feedback)?)
@@ -105,7 +105,7 @@ impl IoxPlant {
             .subscriber_max_buffer_size(FEEDBACK_BUFFER)
             .enable_safe_overflow(true)
             .open_or_create()
-            .map_err(|e| setup_err(format!("service {}", names.feedback), e))?;
+            .map_err(|e| open_or_create_err(format!("service {}", names.feedback), e))?;
         let feedback = fb_svc.publisher_builder().create().map_err(|e| match e {
             iceoryx2::port::publisher::PublisherCreateError::ExceedsMaxSupportedPublishers => {
                 IpcError::PlantAlreadyRunning {

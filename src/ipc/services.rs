@@ -86,6 +86,42 @@ pub(super) fn setup_err(what: impl Into<String>, e: impl std::fmt::Debug) -> Ipc
     }
 }
 
+/// A failed open of a publish-subscribe service `what` (e.g. `service <prefix>/feedback`) as an
+/// [`IpcError::Setup`]; when iceoryx2 says `IncompatibleTypes` (the service's payload has
+/// another type name, size or alignment: a peer built for another ABI version, such as an ABI 2
+/// client or plant) the message says so.
+pub(super) fn open_err(
+    what: String,
+    e: iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError,
+) -> IpcError {
+    use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError as E;
+    if matches!(e, E::IncompatibleTypes) {
+        return setup_err(abi_mismatch(what), e);
+    }
+    setup_err(what, e)
+}
+
+/// [`open_err`] for `open_or_create` (the plant's side: a peer of another ABI created it).
+pub(super) fn open_or_create_err(
+    what: String,
+    e: iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateError,
+) -> IpcError {
+    use iceoryx2::service::builder::publish_subscribe::{
+        PublishSubscribeOpenError as O, PublishSubscribeOpenOrCreateError as E,
+    };
+    if matches!(e, E::PublishSubscribeOpenError(O::IncompatibleTypes)) {
+        return setup_err(abi_mismatch(what), e);
+    }
+    setup_err(what, e)
+}
+
+fn abi_mismatch(what: String) -> String {
+    format!(
+        "{what} carries another payload type than this build's ABI {} (another type name, size or alignment: a peer built for another ABI version, docs/abi.md \"ABI version\")",
+        crate::wire::ABI_VERSION
+    )
+}
+
 pub(super) fn service_name(name: &str) -> Result<ServiceName, IpcError> {
     ServiceName::new(name).map_err(|e| setup_err(format!("service name {name:?}"), e))
 }
