@@ -403,7 +403,14 @@ fn the_page_follows_the_plant_applies_faults_and_survives_a_restart() {
     });
 }
 
+/// The virtualenv's interpreter, provisioned once per test process (before any plant starts,
+/// so a slow `pip install` does not eat into a test's waiting time).
 fn python() -> PathBuf {
+    static PY: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    PY.get_or_init(provision_python).clone()
+}
+
+fn provision_python() -> PathBuf {
     let venv = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("py-prom-venv");
     let py = venv.join("bin/python3");
     let ok = |py: &PathBuf| {
@@ -479,6 +486,7 @@ print(json.dumps({"samples": samples, "types": types}))
 #[test]
 fn metrics_parse_as_prometheus_text_and_equal_the_status_service() {
     let _serial = one_at_a_time();
+    python();
     let rig = TestRig::new("scope-metrics");
     let mut plant = rig.spawn_plant("plant", &[], &[]);
     let _ctl = rig.spawn_controller("ctl", &["--repeat"]);
