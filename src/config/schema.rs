@@ -28,6 +28,7 @@ pub const PLANT_SECTIONS: &[&str] = &[
     "leak",
     "simulation",
     "initial",
+    "lines",
 ];
 
 /// The server sections (a plant's, once per plant).
@@ -57,6 +58,8 @@ pub struct ConfigFile {
     pub simulation: SimulationSection,
     /// `[initial]`.
     pub initial: InitialSection,
+    /// `[lines]` (optional: lines that carry pressure waves, seed 000).
+    pub lines: Option<super::lines::LinesSection>,
     /// `[rt]` (optional).
     pub rt: Option<RtSection>,
     /// `[ipc]` (optional).
@@ -407,41 +410,46 @@ impl ConfigFile {
             },
         )?;
 
+        let mut params = Params {
+            name,
+            supply_pa,
+            return_pa,
+            ambient_pa,
+            pressure_floor_pa,
+            pump,
+            area_head_m2,
+            area_rod_m2,
+            stroke_m,
+            pipe_volume_m3,
+            mass_kg,
+            bulk_modulus_pa,
+            fluid: fl.name.clone(),
+            density_kg_m3,
+            viscous_n_s_per_m,
+            coulomb_n,
+            static_n,
+            valve_kind: va.kind.unwrap_or_default(),
+            valve_wn_rad_s,
+            valve_zeta,
+            valve_i_max_ma,
+            valve_deadband_ma,
+            valve_fn_per_ma,
+            valve_p_tr_pa,
+            valve_null_bias_ma: va.null_bias_ma,
+            leak_internal_m3_s_pa,
+            leak_external_m3_s_pa,
+            reference_dt_s,
+            tick_s,
+            integrator: si.integrator,
+            friction_compensation: si.friction_compensation,
+            simplified_leakage: si.simplified_leakage,
+            lines: None,
+        };
+        if let Some(l) = &self.lines {
+            params.lines = l.resolve(ctx, &params)?;
+        }
         Ok(Resolved {
-            params: Params {
-                name,
-                supply_pa,
-                return_pa,
-                ambient_pa,
-                pressure_floor_pa,
-                pump,
-                area_head_m2,
-                area_rod_m2,
-                stroke_m,
-                pipe_volume_m3,
-                mass_kg,
-                bulk_modulus_pa,
-                fluid: fl.name.clone(),
-                density_kg_m3,
-                viscous_n_s_per_m,
-                coulomb_n,
-                static_n,
-                valve_kind: va.kind.unwrap_or_default(),
-                valve_wn_rad_s,
-                valve_zeta,
-                valve_i_max_ma,
-                valve_deadband_ma,
-                valve_fn_per_ma,
-                valve_p_tr_pa,
-                valve_null_bias_ma: va.null_bias_ma,
-                leak_internal_m3_s_pa,
-                leak_external_m3_s_pa,
-                reference_dt_s,
-                tick_s,
-                integrator: si.integrator,
-                friction_compensation: si.friction_compensation,
-                simplified_leakage: si.simplified_leakage,
-            },
+            params,
             initial_position_m,
             server,
         })
@@ -503,6 +511,7 @@ impl ConfigFile {
             initial: InitialSection {
                 position_m: initial_position_m,
             },
+            lines: p.lines.as_ref().map(super::lines::LinesSection::of),
             rt: Some(RtSection::of(&server.rt)),
             ipc: Some(IpcSection::of(&server.ipc)),
             watchdog: Some(WatchdogSection::of(&server.watchdog)),

@@ -42,6 +42,7 @@
 //! [`simplified`] and [`reference`] (the two assemblies).
 
 pub mod hydraulics;
+pub mod lines;
 pub mod mechanics;
 pub mod ode;
 pub mod orifice;
@@ -267,14 +268,28 @@ pub enum AnyPlant {
     Simplified(SimplifiedModel),
     /// The reference model.
     Reference(Box<ReferenceModel>),
+    /// The line model (`[lines]`: the `moc_lines` hydraulics, whatever the mode).
+    Lines(Box<lines::LinesModel>),
 }
 
 impl AnyPlant {
     /// Builds the chosen model from validated parameters.
     pub fn new(kind: ModelKind, params: &Params) -> Self {
+        if let Some(l) = &params.lines {
+            return AnyPlant::Lines(Box::new(lines::LinesModel::new(params, l)));
+        }
         match kind {
             ModelKind::Simplified => AnyPlant::Simplified(SimplifiedModel::new(params)),
             ModelKind::Reference => AnyPlant::Reference(Box::new(ReferenceModel::new(params))),
+        }
+    }
+
+    /// The `HYDRAULICS_*` ABI code of this plant's hydraulics.
+    pub fn hydraulics_code(&self) -> u32 {
+        match self {
+            AnyPlant::Simplified(_) => crate::wire::HYDRAULICS_ALGEBRAIC,
+            AnyPlant::Reference(_) => crate::wire::HYDRAULICS_STIFF,
+            AnyPlant::Lines(_) => crate::wire::HYDRAULICS_MOC_LINES,
         }
     }
 }
@@ -284,6 +299,7 @@ impl Plant for AnyPlant {
         match self {
             AnyPlant::Simplified(m) => m.reset(init, inputs),
             AnyPlant::Reference(m) => m.reset(init, inputs),
+            AnyPlant::Lines(m) => m.reset(init, inputs),
         }
     }
     #[inline]
@@ -291,18 +307,21 @@ impl Plant for AnyPlant {
         match self {
             AnyPlant::Simplified(m) => m.step(inputs, dt_s),
             AnyPlant::Reference(m) => m.step(inputs, dt_s),
+            AnyPlant::Lines(m) => m.step(inputs, dt_s),
         }
     }
     fn outputs(&self) -> PlantOutputs {
         match self {
             AnyPlant::Simplified(m) => m.outputs(),
             AnyPlant::Reference(m) => m.outputs(),
+            AnyPlant::Lines(m) => m.outputs(),
         }
     }
     fn set_faults(&mut self, faults: &PlantFaults) {
         match self {
             AnyPlant::Simplified(m) => m.set_faults(faults),
             AnyPlant::Reference(m) => m.set_faults(faults),
+            AnyPlant::Lines(m) => m.set_faults(faults),
         }
     }
 }

@@ -134,4 +134,8 @@ pub struct Params {
     pub friction_compensation: FrictionCompensation,
     /// Whether the simplified model solves the pressures with leakage (when leakage is non-zero).
     pub simplified_leakage: bool,
+    /// Lines that carry pressure waves (`[lines]`, the `moc_lines` hydraulics, seed 000);
+    /// `None`: no lines.
+    #[serde(default)]
+    pub lines: Option<super::lines::LinesParams>,
 }

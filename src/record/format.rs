@@ -135,6 +135,7 @@ impl RecordedActuator {
         match self.hydraulics_kind {
             HYDRAULICS_ALGEBRAIC => "algebraic".into(),
             HYDRAULICS_STIFF => "stiff".into(),
+            crate::wire::HYDRAULICS_MOC_LINES => "moc_lines".into(),
             k => format!("kind {k}"),
         }
     }

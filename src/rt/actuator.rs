@@ -94,7 +94,10 @@ impl Actuator {
         let inputs0 = PlantInputs::at_rest(p);
         plant.reset(&init, &inputs0);
         let shadow = if mode == PlantMode::Shadow {
-            let mut r = Box::new(ReferenceModel::new(p));
+            // the lumped reference of this actuator (with lines: their volume lumped)
+            let mut r = Box::new(ReferenceModel::new(
+                &crate::model::lines::lumped_reference_params(p),
+            ));
             r.reset(&init, &inputs0);
             Some(r)
         } else {
@@ -143,6 +146,11 @@ impl Actuator {
     /// The valve stage kind's ABI code ([`crate::model::ValveKind::code`]).
     pub fn valve_kind(&self) -> u32 {
         self.valve_kind.code()
+    }
+
+    /// The `HYDRAULICS_*` ABI code of its plant model.
+    pub fn hydraulics_kind(&self) -> u32 {
+        self.plant.hydraulics_code()
     }
 
     /// The counters.

@@ -758,6 +758,7 @@ pub fn constants() -> Vec<ConstantLayout> {
             f::VALVE_PROPORTIONAL: "`valve_kind`: proportional current-lag servovalve";
             f::HYDRAULICS_ALGEBRAIC: "`hydraulics_kind`: algebraic chamber pressures at the tick (simplified model)";
             f::HYDRAULICS_STIFF: "`hydraulics_kind`: chamber pressure ODEs at substeps (stiff reference)";
+            f::HYDRAULICS_MOC_LINES: "`hydraulics_kind`: lines on method-of-characteristics grids between the valve and the chambers, at substeps (`moc_lines`)";
             f::MECHANICS_RIGID_PISTON: "`mechanics_kind`: rigid piston, hybrid stick-slip friction, inelastic stops";
             f::MODE_SIMPLIFIED: "`mode`: the simplified model is the plant";
             f::MODE_REFERENCE: "`mode`: the stiff reference model is the plant";
