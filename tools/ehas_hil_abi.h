@@ -55,6 +55,7 @@
 #define EHAS_VALVE_PROPORTIONAL 1u /* valve_kind: proportional current-lag servovalve */
 #define EHAS_HYDRAULICS_ALGEBRAIC 1u /* hydraulics_kind: algebraic chamber pressures at the tick (simplified model) */
 #define EHAS_HYDRAULICS_STIFF 2u /* hydraulics_kind: chamber pressure ODEs at substeps (stiff reference) */
+#define EHAS_HYDRAULICS_MOC_LINES 3u /* hydraulics_kind: lines on method-of-characteristics grids between the valve and the chambers, at substeps (moc_lines) */
 #define EHAS_MECHANICS_RIGID_PISTON 1u /* mechanics_kind: rigid piston, hybrid stick-slip friction, inelastic stops */
 #define EHAS_MODE_SIMPLIFIED 1u /* mode: the simplified model is the plant */
 #define EHAS_MODE_REFERENCE 2u /* mode: the stiff reference model is the plant */

@@ -42,6 +42,7 @@ FB_CAVITATION = 0x200  # a chamber pressure is held at the pressure floor (an ai
 VALVE_PROPORTIONAL = 1  # valve_kind: proportional current-lag servovalve
 HYDRAULICS_ALGEBRAIC = 1  # hydraulics_kind: algebraic chamber pressures at the tick (simplified model)
 HYDRAULICS_STIFF = 2  # hydraulics_kind: chamber pressure ODEs at substeps (stiff reference)
+HYDRAULICS_MOC_LINES = 3  # hydraulics_kind: lines on method-of-characteristics grids between the valve and the chambers, at substeps (moc_lines)
 MECHANICS_RIGID_PISTON = 1  # mechanics_kind: rigid piston, hybrid stick-slip friction, inelastic stops
 MODE_SIMPLIFIED = 1  # mode: the simplified model is the plant
 MODE_REFERENCE = 2  # mode: the stiff reference model is the plant
@@ -391,6 +392,7 @@ CONSTANTS = [
     "VALVE_PROPORTIONAL",
     "HYDRAULICS_ALGEBRAIC",
     "HYDRAULICS_STIFF",
+    "HYDRAULICS_MOC_LINES",
     "MECHANICS_RIGID_PISTON",
     "MODE_SIMPLIFIED",
     "MODE_REFERENCE",

@@ -23,6 +23,7 @@
 pub mod assembly;
 pub mod boundary;
 pub mod grid;
+pub mod scenarios;
 
 pub use assembly::{LineId, LinesModel};
 
