@@ -9,6 +9,7 @@
 //! spec's but not judged (where the spec or the paper leaves the inputs open).
 
 pub mod gt_fuel;
+pub mod moc;
 
 use std::path::PathBuf;
 
@@ -202,6 +203,10 @@ pub const SUITES: &[SuiteEntry] = &[SuiteEntry {
     name: "gt-fuel",
     title: "the gt-fuel EHAS (ehas-model.md section 7): open-step figures of both models",
     run: gt_fuel::run,
+}, SuiteEntry {
+    name: "moc",
+    title: "lines carrying pressure waves (seed 000): MOC analytic checks, M1-M7, convergence to the lumped reference",
+    run: moc::run,
 }];
 
 /// The suite named `name`.
