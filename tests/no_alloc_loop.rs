@@ -33,14 +33,31 @@ const WINDOW: u64 = 1000;
 /// The wake-up (counted from the window's start) at which the new fault schedule is offered.
 const SWAP_AT: u64 = WINDOW / 2;
 
-/// The plants measured: gt-fuel alone, and the three-actuator rig.
-const PLANTS: [&str; 2] = [
+/// The plants measured: gt-fuel alone, the three-actuator rig, and gt-fuel beside an
+/// actuator with lines (`moc_lines`, on a coarser grid: [`LINES_RIG_SETS`]).
+const PLANTS: [&str; 3] = [
     "hil-config/gt-fuel.toml",
     "hil-config/rigs/three-actuators.toml",
+    LINES_RIG,
+];
+
+/// The rig with a line actuator.
+const LINES_RIG: &str = "hil-config/rigs/gt-fuel-lines.toml";
+
+/// Its line actuator at 50 us substeps with 20 + 10 + 10 reaches (a*dt = 55.9 mm): the same
+/// code paths at a cost that keeps a debug build inside the 1 ms tick.
+const LINES_RIG_SETS: [&str; 4] = [
+    "actuator.fmv-lines.simulation.reference_dt_s=5e-5",
+    "actuator.fmv-lines.lines.supply.length_m=1.118",
+    "actuator.fmv-lines.lines.head.length_m=0.559",
+    "actuator.fmv-lines.lines.rod.length_m=0.559",
 ];
 
 fn config(file: &str, prefix: &str) -> HilConfig {
-    let sets = vec![format!("ipc.service_prefix=\"{prefix}\"")];
+    let mut sets = vec![format!("ipc.service_prefix=\"{prefix}\"")];
+    if file == LINES_RIG {
+        sets.extend(LINES_RIG_SETS.iter().map(|s| s.to_string()));
+    }
     HilConfig::load(std::path::Path::new(file), &sets).expect("config")
 }
 

@@ -174,3 +174,71 @@ fn engine_tick_of_three_actuators_allocates_nothing() {
         assert!(e.counters().commands_rejected > 0, "the reject paths ran");
     }
 }
+
+fn lines_cfg(sets: &[&str]) -> HilConfig {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("hil-config/gt-fuel-lines.toml");
+    HilConfig::load(&path, &sets).unwrap()
+}
+
+/// The line model (`moc_lines`): lossless, laminar and turbulent friction; the input sequence
+/// closes the valve from motion, so the vapour cavities open and collapse during the count.
+#[test]
+fn lines_step_allocates_nothing() {
+    for sets in [
+        &[][..],
+        &[
+            "lines.friction=\"laminar\"",
+            "lines.kinematic_viscosity_m2_s=2e-6",
+        ][..],
+        &[
+            "lines.friction=\"turbulent\"",
+            "lines.darcy_friction_factor=0.03",
+        ][..],
+    ] {
+        let c = lines_cfg(sets);
+        let mut p = AnyPlant::new(ModelKind::Reference, &c.actuators[0].params);
+        assert!(matches!(p, AnyPlant::Lines(_)));
+        assert_step_allocates_nothing(&mut p, &c, "lines", 1_200);
+        if let AnyPlant::Lines(m) = &p {
+            assert!(m.reaches() > 300);
+        }
+    }
+}
+
+/// The engine's tick of the rig with a line actuator, in every mode (shadow: the lumped
+/// reference beside the line model).
+#[test]
+fn engine_tick_with_lines_allocates_nothing() {
+    use ehas_hil::rt::engine::{Engine, PlantMode};
+    use ehas_hil::wire::CommandFrame;
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("hil-config/rigs/gt-fuel-lines.toml");
+    let c = HilConfig::load(&path, &[]).expect("rig");
+    for mode in [
+        PlantMode::Simplified,
+        PlantMode::Reference,
+        PlantMode::Shadow,
+    ] {
+        let mut e = Engine::new(&c, mode);
+        let mut s = CommandFrame::default();
+        s.header.count = 2;
+        for k in 0..5u64 {
+            s.header.sequence = k + 1;
+            e.tick(Some(&s), false);
+        }
+        let (n, checksum) = count(|| {
+            let mut acc = 0.0;
+            for k in 0..300u64 {
+                s.header.sequence = k + 10;
+                for en in s.entries[..2].iter_mut() {
+                    en.current_ma = inputs(k as usize * 20, &c).current_ma;
+                }
+                let o = e.tick(Some(&s), false);
+                acc += o.feedback.entries[1].position_m;
+            }
+            acc
+        });
+        assert!(checksum.is_finite());
+        assert_eq!(n, 0, "{mode:?}: {n} heap allocations");
+    }
+}

@@ -1,0 +1,148 @@
+//! An actuator with lines (`moc_lines`, seed 000) in the real-time server: the engine steps
+//! the line model as the plant and, in shadow mode, the lumped reference beside it; `soak`
+//! runs it with a recording, and `replay --resimulate` reproduces it bit for bit.
+
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+
+use common::PLANT;
+use ehas_hil::config::HilConfig;
+use ehas_hil::model::lines::{lumped_reference_params, LinesModel};
+use ehas_hil::model::{InitialState, Plant, PlantInputs, ReferenceModel};
+use ehas_hil::rt::engine::{Engine, PlantMode};
+use ehas_hil::wire::{CommandFrame, HYDRAULICS_MOC_LINES};
+
+/// The line actuator on a coarser grid (50 us, 20 + 10 + 10 reaches) so that a debug build
+/// keeps up with the 1 ms tick; the code paths are those of the default grid.
+const COARSE: [&str; 4] = [
+    "simulation.reference_dt_s=5e-5",
+    "lines.supply.length_m=1.118",
+    "lines.head.length_m=0.559",
+    "lines.rod.length_m=0.559",
+];
+
+#[test]
+fn shadow_mode_steps_the_lumped_reference_beside_the_line_model() {
+    let cfg = HilConfig::load(Path::new("hil-config/gt-fuel-lines.toml"), &[]).expect("loads");
+    let p = &cfg.actuators[0].params;
+    let mut e = Engine::new(&cfg, PlantMode::Shadow);
+    assert_eq!(
+        e.description().actuators[0].hydraulics_kind,
+        HYDRAULICS_MOC_LINES
+    );
+    let mut lines = LinesModel::new(p, p.lines.as_ref().expect("lines"));
+    let lumped_p = lumped_reference_params(p);
+    let mut lumped = ReferenceModel::new(&lumped_p);
+    let init = InitialState::at(cfg.actuators[0].initial_position_m);
+    lines.reset(&init, &PlantInputs::at_rest(p));
+    lumped.reset(&init, &PlantInputs::at_rest(p));
+    let mut s = CommandFrame::default();
+    s.header.count = 1;
+    let mut differs = false;
+    for k in 0..60u64 {
+        s.header.sequence = k + 1;
+        s.entries[0].current_ma = if k >= 10 { 5.0 } else { 0.0 };
+        let o = e.tick(Some(&s), false);
+        let inputs = PlantInputs {
+            current_ma: s.entries[0].current_ma,
+            ..PlantInputs::at_rest(p)
+        };
+        let a = lines.step(&inputs, p.tick_s);
+        let b = lumped.step(&inputs, p.tick_s);
+        assert_eq!(
+            o.actuators[0].truth, a,
+            "tick {k}: the plant is the line model"
+        );
+        let sh = o.shadow.as_ref().expect("shadow").entries[0];
+        assert_eq!(
+            sh.reference_position_m.to_bits(),
+            b.position_m.to_bits(),
+            "tick {k}"
+        );
+        assert_eq!(
+            sh.reference_p_head_pa.to_bits(),
+            b.p_head_pa.to_bits(),
+            "tick {k}"
+        );
+        assert_eq!(sh.simplified_position_m.to_bits(), a.position_m.to_bits());
+        differs |= a.p_head_pa != b.p_head_pa;
+    }
+    assert!(
+        differs,
+        "the lines add something the lumped model does not show"
+    );
+}
+
+#[test]
+fn soak_with_lines_in_shadow_mode_replays_bit_for_bit() {
+    let dir = std::env::temp_dir().join(format!("ehas-moc-soak-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("dir");
+    let rec = dir.join("soak.ehr");
+    // generous limits: this checks the plumbing, not this machine's timing
+    let loose = [
+        "soak.max_compute_overruns=1000000",
+        "soak.max_late_wakeup_pct=100",
+        "soak.max_wakeup_p99_us=1e9",
+        "soak.max_round_trip_p99_us=1e9",
+        "soak.max_tracking_rms_mm=1000",
+    ];
+    let prefix = format!(
+        "ipc.service_prefix=\"test/moc-soak-{}\"",
+        std::process::id()
+    );
+    let mut cmd = Command::new(PLANT);
+    cmd.args([
+        "soak",
+        "-c",
+        "hil-config/gt-fuel-lines.toml",
+        "--model",
+        "shadow",
+    ])
+    .args(["--duration", "3s", "--out"])
+    .arg(&dir)
+    .arg("--record")
+    .arg(&rec)
+    .args(["--set", &prefix]);
+    for s in loose.iter().chain(&COARSE) {
+        cmd.args(["--set", s]);
+    }
+    let out = cmd.output().expect("soak runs");
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(out.status.code(), Some(0), "{text}");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("soak.json")).expect("soak.json"))
+            .expect("json");
+    assert_eq!(r["pass"], true, "{r}");
+    assert!(r["plant"]["ticks"].as_u64().unwrap_or(0) > 1000, "{r}");
+    let resim = Command::new(PLANT)
+        .args(["replay"])
+        .arg(&rec)
+        .arg("--resimulate")
+        .output()
+        .expect("replay runs");
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&resim.stdout),
+        String::from_utf8_lossy(&resim.stderr)
+    );
+    assert_eq!(resim.status.code(), Some(0), "{text}");
+    assert!(text.contains("IDENTICAL"), "{text}");
+    // a what-if on the lines: another wave speed changes what the plant does
+    let whatif = Command::new(PLANT)
+        .args(["replay"])
+        .arg(&rec)
+        .args(["--resimulate", "--set", "lines.head.diameter_m=8e-3"])
+        .output()
+        .expect("replay runs");
+    let text = String::from_utf8_lossy(&whatif.stdout).to_string()
+        + &String::from_utf8_lossy(&whatif.stderr);
+    assert!(text.contains("what-if: first difference at tick"), "{text}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
