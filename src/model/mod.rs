@@ -14,6 +14,10 @@
 //!   selected by `[valve] kind` ([`ValveKind`]): `proportional`.
 //! * [`hydraulics`]: the chambers; `algebraic` (pressures solved at the tick) or `stiff`
 //!   (chamber pressure ODEs at substeps).
+//! * [`lines`]: the `moc_lines` hydraulics (seed 000): supply, head and rod lines on
+//!   method-of-characteristics grids between the valve stage and lumped chambers, stepped with
+//!   the piston at substeps ([`lines::LinesModel`], chosen by [`AnyPlant::new`] whenever the
+//!   parameters have `[lines]`).
 //! * [`mechanics`]: the rigid piston (mass, hybrid stick-slip friction, inelastic end stops,
 //!   external load).
 //! * [`sensors`]: the LVDT and the pressure transducers, and the sensor faults they suffer

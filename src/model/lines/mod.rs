@@ -86,9 +86,10 @@ pub struct LinesParams {
     pub lumped_volume_m3: f64,
 }
 
-/// Node updates (nodes times substeps) a tick may take: the lines' budget. Measured by
-/// `cargo bench --bench moc` (docs/seed-moc.md): about 2 ns per node update on the
-/// reference machine, so the budget keeps the lines under about half of a 1 ms tick.
+/// Node updates (nodes times substeps) a tick may take: the lines' budget, chosen for about
+/// 2 ns per node update on an idle core (half of a 1 ms tick). `cargo bench --bench moc`
+/// measures the cost per reach per substep (docs/seed-moc.md); re-check it on the rig's
+/// machine.
 pub const MAX_NODE_UPDATES_PER_TICK: f64 = 2.5e5;
 
 /// One planned line grid: reaches and adjusted wave speed.
