@@ -146,3 +146,74 @@ fn soak_with_lines_in_shadow_mode_replays_bit_for_bit() {
     assert!(text.contains("what-if: first difference at tick"), "{text}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// ABI 3 for the line kind: the feedback's first valve opening is the proportional stage's
+/// effective current over its saturation current (signed, following the command), the second
+/// is 0 (one valve), and the rod position is the piston's, also under an LVDT bias that moves
+/// the published position; the lever input reaches the inputs and changes nothing.
+#[test]
+fn abi_3_feedback_of_the_line_kind_carries_its_opening_and_rod_position() {
+    let sets: Vec<String> = COARSE.iter().map(|s| s.to_string()).collect();
+    let cfg = HilConfig::load(Path::new("hil-config/gt-fuel-lines.toml"), &sets).expect("loads");
+    let p = cfg.actuators[0].params.clone();
+    let faults = ehas_hil::faults::FaultSchedule::from_toml_str(
+        "<test>",
+        "[[fault]]\nkind = \"bias\"\ntarget = \"lvdt\"\nat_tick = 0\nmagnitude = 0.001\n",
+        cfg.tick_s(),
+    )
+    .expect("schedule");
+    let mut e = Engine::with_faults(&cfg, PlantMode::Reference, &faults);
+    let mut plain = Engine::new(&cfg, PlantMode::Reference);
+    let mut s = CommandFrame::default();
+    s.header.count = 1;
+    let (mut max_open, mut min_open) = (0.0_f64, 0.0_f64);
+    for k in 0..120u64 {
+        s.header.sequence = k + 1;
+        s.entries[0].current_ma = match k {
+            0..=9 => 0.0,
+            10..=59 => 5.0,
+            _ => -5.0,
+        };
+        s.entries[0].lever_input_m = 0.003;
+        let o = e.tick(Some(&s), false).clone();
+        let a = &o.actuators[0];
+        let f = &o.feedback.entries[0];
+        let t = &a.truth;
+        assert_eq!(a.inputs.lever_input_m, 0.003, "tick {k}");
+        let lagged = t.lagged_current_ma;
+        let db = p.valve_deadband_ma;
+        let eff = if lagged > db {
+            lagged - db
+        } else if lagged < -db {
+            lagged + db
+        } else {
+            0.0
+        };
+        let expected = eff.clamp(-p.valve_i_max_ma, p.valve_i_max_ma) / p.valve_i_max_ma;
+        assert!(
+            (f.valve_opening_1 - expected).abs() <= 1e-12,
+            "tick {k}: {} vs {expected}",
+            f.valve_opening_1
+        );
+        assert!(f.valve_opening_1.abs() <= 1.0, "tick {k}");
+        assert_eq!(f.valve_opening_2, 0.0, "tick {k}: one valve");
+        assert_eq!(
+            f.rod_position_m.to_bits(),
+            t.position_m.to_bits(),
+            "tick {k}"
+        );
+        assert_eq!(
+            f.position_m,
+            t.position_m + 0.001,
+            "tick {k}: the LVDT bias"
+        );
+        max_open = max_open.max(f.valve_opening_1);
+        min_open = min_open.min(f.valve_opening_1);
+        // the lever input is not read by this kind: the plant is the one without it
+        s.entries[0].lever_input_m = 0.0;
+        let q = plain.tick(Some(&s), false);
+        assert_eq!(q.actuators[0].truth, *t, "tick {k}");
+    }
+    assert!(max_open > 0.3, "+5 mA opens the valve: {max_open}");
+    assert!(min_open < -0.3, "-5 mA opens it the other way: {min_open}");
+}
