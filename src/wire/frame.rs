@@ -306,7 +306,7 @@ pub const HYDRAULICS_ALGEBRAIC: u32 = 1;
 pub const HYDRAULICS_STIFF: u32 = 2;
 /// Hydraulics kind code: supply, head and rod lines on method-of-characteristics grids
 /// between the valve and lumped chambers, at substeps (`moc_lines`, seed 000).
-pub const HYDRAULICS_MOC_LINES: u32 = 3;
+pub const HYDRAULICS_MOC_LINES: u32 = 6;
 /// Mechanics kind code: rigid piston with hybrid stick-slip friction and inelastic stops.
 pub const MECHANICS_RIGID_PISTON: u32 = 1;
 /// Mode code in [`ActuatorDescription::mode`]: simplified model is the plant.
