@@ -5,6 +5,7 @@
 //! (`--set valve.zeta=0.5`) and goes through the same checks.
 
 pub mod de;
+pub mod ehsv;
 pub mod reader;
 pub mod rig;
 pub mod schema;

@@ -28,6 +28,8 @@ pub const PLANT_SECTIONS: &[&str] = &[
     "leak",
     "simulation",
     "initial",
+    "ehsv",
+    "thesis",
 ];
 
 /// The server sections (a plant's, once per plant).
@@ -57,6 +59,10 @@ pub struct ConfigFile {
     pub simulation: SimulationSection,
     /// `[initial]`.
     pub initial: InitialSection,
+    /// `[ehsv]` (with `valve.kind = "flapper_nozzle"`: [`super::ehsv`]).
+    pub ehsv: Option<super::ehsv::EhsvSection>,
+    /// `[thesis]` (thesis mode of the flapper-nozzle valve: [`super::ehsv`]).
+    pub thesis: Option<super::ehsv::ThesisSection>,
     /// `[rt]` (optional).
     pub rt: Option<RtSection>,
     /// `[ipc]` (optional).
@@ -383,6 +389,14 @@ impl ConfigFile {
             ));
         }
 
+        let ehsv = super::ehsv::resolve(
+            ctx,
+            va.kind.unwrap_or_default(),
+            &self.ehsv,
+            &self.thesis,
+            tick_s,
+        )?;
+
         let c = ctx.section("initial");
         let initial_position_m = c.non_negative("position_m", self.initial.position_m)?;
         if initial_position_m > stroke_m {
@@ -427,6 +441,7 @@ impl ConfigFile {
                 coulomb_n,
                 static_n,
                 valve_kind: va.kind.unwrap_or_default(),
+                ehsv,
                 valve_wn_rad_s,
                 valve_zeta,
                 valve_i_max_ma,
@@ -503,6 +518,11 @@ impl ConfigFile {
             initial: InitialSection {
                 position_m: initial_position_m,
             },
+            ehsv: p.ehsv.map(|s| super::ehsv::EhsvSection::of(&s.valve)),
+            thesis: p
+                .ehsv
+                .and_then(|s| s.thesis)
+                .map(|t| super::ehsv::ThesisSection::of(&t)),
             rt: Some(RtSection::of(&server.rt)),
             ipc: Some(IpcSection::of(&server.ipc)),
             watchdog: Some(WatchdogSection::of(&server.watchdog)),

@@ -274,7 +274,7 @@ impl FaultInjector {
     fn eval_plant_faults(&self, tick: u64) -> PlantCache {
         let mut until = u64::MAX;
         let mut f = PlantFaults::default();
-        let (mut clog, mut friction) = (0.0, 0.0);
+        let (mut clog, mut friction, mut noise2) = (0.0, 0.0, 0.0);
         let mut bits = 0u64;
         for &i in &self.groups.plant {
             let s = &self.slots[i as usize];
@@ -293,6 +293,9 @@ impl FaultInjector {
                 PlantFault::NullBiasDrift => f.extra_null_bias_ma += m,
                 PlantFault::FrictionGrowth => friction += m,
                 PlantFault::SupplyDrop => f.supply_drop_pa += m,
+                PlantFault::PilotContamination => f.pilot_contamination += m,
+                PlantFault::HysteresisGrowth => f.extra_hysteresis_ma += m,
+                PlantFault::TorqueMotorNoise => noise2 += m * m,
                 PlantFault::Backlash => {} // in the position feedback: see `sensors`
             }
         }
@@ -305,6 +308,7 @@ impl FaultInjector {
         }
         f.valve_gain_factor = (1.0 - clog).max(0.0);
         f.friction_factor = 1.0 + friction;
+        f.tm_noise_ma_rms = noise2.sqrt();
         PlantCache {
             from: tick,
             until,

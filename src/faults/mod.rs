@@ -80,6 +80,16 @@ pub enum PlantFault {
     Backlash,
     /// Supply-pressure drop, magnitude in Pa.
     SupplyDrop,
+    /// Flapper-nozzle pilot contamination `K_intas` (magnitude in [0, 1], added to
+    /// `ehsv.k_intas`): lowers the nozzle pressure gain, raising the spool's friction
+    /// threshold; not a gain loss (seed 004 spec 8.2). Other valve kinds ignore it.
+    PilotContamination,
+    /// Torque-motor hysteresis growth: extra play half-width, magnitude in mA (flapper-nozzle
+    /// valve).
+    HysteresisGrowth,
+    /// Torque-motor noise (electromagnetic interference): extra rms, magnitude in mA
+    /// (flapper-nozzle valve; the offset is `null_bias_drift`).
+    TorqueMotorNoise,
 }
 
 /// A sensor fault (applied to one sensor's reading; the plant is untouched).
@@ -121,7 +131,7 @@ pub enum FaultKind {
 
 impl PlantFault {
     /// Every plant fault, in bit order.
-    pub const ALL: [PlantFault; 7] = [
+    pub const ALL: [PlantFault; 10] = [
         PlantFault::InternalLeakage,
         PlantFault::ExternalLeakage,
         PlantFault::ValveGainLoss,
@@ -129,6 +139,9 @@ impl PlantFault {
         PlantFault::FrictionGrowth,
         PlantFault::Backlash,
         PlantFault::SupplyDrop,
+        PlantFault::PilotContamination,
+        PlantFault::HysteresisGrowth,
+        PlantFault::TorqueMotorNoise,
     ];
 
     /// The name used in TOML (`kind = "..."`) and in messages.
@@ -141,11 +154,21 @@ impl PlantFault {
             PlantFault::FrictionGrowth => "friction_growth",
             PlantFault::Backlash => "backlash",
             PlantFault::SupplyDrop => "supply_drop",
+            PlantFault::PilotContamination => "pilot_contamination",
+            PlantFault::HysteresisGrowth => "hysteresis_growth",
+            PlantFault::TorqueMotorNoise => "torque_motor_noise",
         }
     }
 
+    /// The bit of this fault in `fault_mask`: 0 to 6, then (the sensors holding 8 to 29)
+    /// from [`PLANT_BIT_EXTRA_BASE`] on.
     fn index(self) -> u32 {
-        self as u32
+        match self {
+            PlantFault::PilotContamination => PLANT_BIT_EXTRA_BASE,
+            PlantFault::HysteresisGrowth => PLANT_BIT_EXTRA_BASE + 1,
+            PlantFault::TorqueMotorNoise => PLANT_BIT_EXTRA_BASE + 2,
+            p => p as u32,
+        }
     }
 }
 
@@ -200,6 +223,9 @@ impl SensorTarget {
     }
 }
 
+/// First bit of the plant faults beyond the first seven (the flapper-nozzle valve's).
+pub const PLANT_BIT_EXTRA_BASE: u32 = 32;
+
 /// First bit of the LVDT's sensor faults; the head transducer's start 8 bits higher, the rod
 /// transducer's 16 bits higher. Plant faults take bits 0 to 6.
 pub const SENSOR_BIT_BASE: u32 = 8;
@@ -224,8 +250,8 @@ impl FaultKind {
 
     /// The kind of bit `bit` (`None` for a bit no kind uses).
     pub fn from_bit_index(bit: u32) -> Option<FaultKind> {
-        if bit < PlantFault::ALL.len() as u32 {
-            return Some(FaultKind::Plant(PlantFault::ALL[bit as usize]));
+        if let Some(p) = PlantFault::ALL.into_iter().find(|p| p.index() == bit) {
+            return Some(FaultKind::Plant(p));
         }
         let rel = bit.checked_sub(SENSOR_BIT_BASE)?;
         let (t, s) = (
@@ -239,7 +265,8 @@ impl FaultKind {
         }
     }
 
-    /// Every kind, in bit order (7 plant faults, then 6 per sensor).
+    /// Every kind, in bit order (7 plant faults, 6 per sensor, then the flapper-nozzle
+    /// valve's 3 plant faults).
     pub fn all() -> impl Iterator<Item = FaultKind> {
         (0..64).filter_map(FaultKind::from_bit_index)
     }
@@ -251,7 +278,7 @@ impl FaultKind {
 }
 
 /// Display names of every bit, indexed by bit (empty: unused).
-const BIT_NAMES: [&str; 30] = [
+const BIT_NAMES: [&str; 35] = [
     "internal_leakage",
     "external_leakage",
     "valve_gain_loss",
@@ -282,6 +309,11 @@ const BIT_NAMES: [&str; 30] = [
     "pressure_rod.noise",
     "pressure_rod.stuck_at",
     "pressure_rod.drop_out",
+    "",
+    "",
+    "pilot_contamination",
+    "hysteresis_growth",
+    "torque_motor_noise",
 ];
 
 /// The name of bit `bit` (0 to 63) of `fault_mask`, `"unknown"` for a bit no kind uses.
@@ -353,8 +385,15 @@ pub const FAULT_PRESSURE_ROD_STUCK_AT: u64 = 1 << 28;
 /// Rod pressure transducer drop-out.
 pub const FAULT_PRESSURE_ROD_DROP_OUT: u64 = 1 << 29;
 
+/// Plant fault: flapper-nozzle pilot contamination (`K_intas`).
+pub const FAULT_PILOT_CONTAMINATION: u64 = 1 << 32;
+/// Plant fault: torque-motor hysteresis growth.
+pub const FAULT_HYSTERESIS_GROWTH: u64 = 1 << 33;
+/// Plant fault: torque-motor noise.
+pub const FAULT_TORQUE_MOTOR_NOISE: u64 = 1 << 34;
+
 /// Every plant-fault bit.
-pub const FAULT_PLANT_MASK: u64 = 0x7f;
+pub const FAULT_PLANT_MASK: u64 = 0x7f | 0x7 << 32;
 /// Every sensor-fault bit.
 pub const FAULT_SENSOR_MASK: u64 = 0x3f << 8 | 0x3f << 16 | 0x3f << 24;
 /// Every bit this version defines (others are never set).
@@ -367,7 +406,7 @@ mod tests {
     #[test]
     fn bits_names_and_kinds_agree() {
         let kinds: Vec<FaultKind> = FaultKind::all().collect();
-        assert_eq!(kinds.len(), 7 + 3 * 6);
+        assert_eq!(kinds.len(), 10 + 3 * 6);
         let mut mask = 0u64;
         for k in &kinds {
             assert_eq!(mask & k.bit(), 0, "{k:?} shares a bit");

@@ -171,6 +171,21 @@ fn check_magnitude(kind: FaultKind, m: f64) -> Result<(), String> {
                 return bad("supply drop must be >= 0 Pa");
             }
         }
+        FaultKind::Plant(PlantFault::PilotContamination) => {
+            if !(0.0..=1.0).contains(&m) {
+                return bad("K_intas must be in [0, 1] (1: the pilot is fully clogged)");
+            }
+        }
+        FaultKind::Plant(PlantFault::HysteresisGrowth) => {
+            if !(0.0..=100.0).contains(&m) {
+                return bad("hysteresis growth must be in [0, 100] mA");
+            }
+        }
+        FaultKind::Plant(PlantFault::TorqueMotorNoise) => {
+            if !(0.0..=100.0).contains(&m) {
+                return bad("torque-motor noise must be in [0, 100] mA rms");
+            }
+        }
         FaultKind::Sensor(_, SensorFault::GainError) => {
             if m <= -1.0 {
                 return bad("gain error must be > -1 (reading = truth * (1 + gain_error))");

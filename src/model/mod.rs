@@ -41,6 +41,7 @@
 //! law), [`ode`] (the state vector and integrator steps), [`validity`] (bounds checks),
 //! [`simplified`] and [`reference`] (the two assemblies).
 
+pub mod ehsv_thesis;
 pub mod hydraulics;
 pub mod mechanics;
 pub mod ode;
@@ -134,6 +135,13 @@ pub struct PlantFaults {
     pub friction_factor: f64,
     /// Supply pressure drop, Pa, subtracted from the supply input (never below return).
     pub supply_drop_pa: f64,
+    /// Flapper-nozzle pilot contamination, added to `ehsv.k_intas` (0 = healthy; the sum is
+    /// held within [0, 1]): lowers `GPF`, raising the spool's friction threshold.
+    pub pilot_contamination: f64,
+    /// Extra torque-motor hysteresis (play half-width), mA, added to `ehsv.hysteresis_ma`.
+    pub extra_hysteresis_ma: f64,
+    /// Extra torque-motor noise, mA rms, combined with `ehsv.noise_ma_rms` in quadrature.
+    pub tm_noise_ma_rms: f64,
 }
 
 impl Default for PlantFaults {
@@ -145,6 +153,9 @@ impl Default for PlantFaults {
             extra_null_bias_ma: 0.0,
             friction_factor: 1.0,
             supply_drop_pa: 0.0,
+            pilot_contamination: 0.0,
+            extra_hysteresis_ma: 0.0,
+            tm_noise_ma_rms: 0.0,
         }
     }
 }
@@ -267,11 +278,16 @@ pub enum AnyPlant {
     Simplified(SimplifiedModel),
     /// The reference model.
     Reference(Box<ReferenceModel>),
+    /// Thesis mode of the flapper-nozzle servovalve (seed 004), either form.
+    EhsvThesis(Box<ehsv_thesis::ThesisModel>),
 }
 
 impl AnyPlant {
     /// Builds the chosen model from validated parameters.
     pub fn new(kind: ModelKind, params: &Params) -> Self {
+        if params.ehsv.is_some_and(|s| s.thesis.is_some()) {
+            return AnyPlant::EhsvThesis(Box::new(ehsv_thesis::ThesisModel::new(kind, params)));
+        }
         match kind {
             ModelKind::Simplified => AnyPlant::Simplified(SimplifiedModel::new(params)),
             ModelKind::Reference => AnyPlant::Reference(Box::new(ReferenceModel::new(params))),
@@ -284,6 +300,7 @@ impl Plant for AnyPlant {
         match self {
             AnyPlant::Simplified(m) => m.reset(init, inputs),
             AnyPlant::Reference(m) => m.reset(init, inputs),
+            AnyPlant::EhsvThesis(m) => m.reset(init, inputs),
         }
     }
     #[inline]
@@ -291,18 +308,21 @@ impl Plant for AnyPlant {
         match self {
             AnyPlant::Simplified(m) => m.step(inputs, dt_s),
             AnyPlant::Reference(m) => m.step(inputs, dt_s),
+            AnyPlant::EhsvThesis(m) => m.step(inputs, dt_s),
         }
     }
     fn outputs(&self) -> PlantOutputs {
         match self {
             AnyPlant::Simplified(m) => m.outputs(),
             AnyPlant::Reference(m) => m.outputs(),
+            AnyPlant::EhsvThesis(m) => m.outputs(),
         }
     }
     fn set_faults(&mut self, faults: &PlantFaults) {
         match self {
             AnyPlant::Simplified(m) => m.set_faults(faults),
             AnyPlant::Reference(m) => m.set_faults(faults),
+            AnyPlant::EhsvThesis(m) => m.set_faults(faults),
         }
     }
 }

@@ -106,6 +106,10 @@ pub struct Params {
     /// The valve stage's kind (`[valve] kind`; `proportional` when absent).
     #[serde(default)]
     pub valve_kind: super::ValveKind,
+    /// The flapper-nozzle valve's parameters (`[ehsv]`, with `valve_kind = flapper_nozzle`) and
+    /// thesis mode's jack (`[thesis]`).
+    #[serde(default)]
+    pub ehsv: Option<super::ehsv_thesis::EhsvSystem>,
     /// Servovalve natural frequency wn, rad/s.
     pub valve_wn_rad_s: f64,
     /// Servovalve damping ratio zeta.

@@ -274,6 +274,8 @@ impl Default for ShadowFrame {
 /// Valve stage kind code in [`ActuatorDescription::valve_kind`]: proportional current-lag
 /// servovalve.
 pub const VALVE_PROPORTIONAL: u32 = 1;
+/// Valve stage kind code: two-stage flapper-nozzle servovalve (seed 004).
+pub const VALVE_FLAPPER_NOZZLE: u32 = 4;
 /// Hydraulics kind code: algebraic chamber pressures at the tick (simplified model).
 pub const HYDRAULICS_ALGEBRAIC: u32 = 1;
 /// Hydraulics kind code: chamber pressure ODEs at substeps (stiff reference).

@@ -756,6 +756,7 @@ pub fn constants() -> Vec<ConstantLayout> {
         }
         Description {
             f::VALVE_PROPORTIONAL: "`valve_kind`: proportional current-lag servovalve";
+            f::VALVE_FLAPPER_NOZZLE: "`valve_kind`: two-stage flapper-nozzle servovalve (seed 004)";
             f::HYDRAULICS_ALGEBRAIC: "`hydraulics_kind`: algebraic chamber pressures at the tick (simplified model)";
             f::HYDRAULICS_STIFF: "`hydraulics_kind`: chamber pressure ODEs at substeps (stiff reference)";
             f::MECHANICS_RIGID_PISTON: "`mechanics_kind`: rigid piston, hybrid stick-slip friction, inelastic stops";

@@ -14,10 +14,12 @@
 //! and the docs (docs/configuration.md "Actuator parts"): the models, the engine, IPC, the
 //! recorder and replay hold a [`ValveStage`] and never match on the kind.
 
+pub mod flapper_nozzle;
 pub mod proportional;
 
 use serde::{Deserialize, Serialize};
 
+use self::flapper_nozzle::FlapperNozzleValve;
 use self::proportional::ProportionalValve;
 use super::{Params, PlantFaults};
 
@@ -29,16 +31,20 @@ pub enum ValveKind {
     /// flow number ([`proportional`]).
     #[default]
     Proportional,
+    /// Two-stage flapper-nozzle servovalve (seed 004): torque motor with hysteresis, flapper,
+    /// spool with mechanical feedback and Borello friction ([`flapper_nozzle`]).
+    FlapperNozzle,
 }
 
 impl ValveKind {
     /// Every kind, in the order of their configuration names.
-    pub const ALL: [ValveKind; 1] = [ValveKind::Proportional];
+    pub const ALL: [ValveKind; 2] = [ValveKind::Proportional, ValveKind::FlapperNozzle];
 
     /// The name used in configuration files.
     pub fn as_str(self) -> &'static str {
         match self {
             ValveKind::Proportional => "proportional",
+            ValveKind::FlapperNozzle => "flapper_nozzle",
         }
     }
 
@@ -48,6 +54,7 @@ impl ValveKind {
     pub const fn code(self) -> u32 {
         match self {
             ValveKind::Proportional => crate::wire::VALVE_PROPORTIONAL,
+            ValveKind::FlapperNozzle => crate::wire::VALVE_FLAPPER_NOZZLE,
         }
     }
 
@@ -56,6 +63,7 @@ impl ValveKind {
     pub const fn command_flags(self) -> u32 {
         match self {
             ValveKind::Proportional => 0,
+            ValveKind::FlapperNozzle => 0,
         }
     }
 
@@ -70,6 +78,8 @@ impl ValveKind {
 pub enum ValveStage {
     /// A proportional servovalve.
     Proportional(ProportionalValve),
+    /// A flapper-nozzle servovalve.
+    FlapperNozzle(FlapperNozzleValve),
 }
 
 impl ValveStage {
@@ -77,6 +87,7 @@ impl ValveStage {
     pub fn new(p: &Params, h_s: f64) -> Self {
         match p.valve_kind {
             ValveKind::Proportional => ValveStage::Proportional(ProportionalValve::new(p, h_s)),
+            ValveKind::FlapperNozzle => ValveStage::FlapperNozzle(FlapperNozzleValve::new(p, h_s)),
         }
     }
 
@@ -84,6 +95,7 @@ impl ValveStage {
     pub fn kind(&self) -> ValveKind {
         match self {
             ValveStage::Proportional(_) => ValveKind::Proportional,
+            ValveStage::FlapperNozzle(_) => ValveKind::FlapperNozzle,
         }
     }
 
@@ -92,6 +104,7 @@ impl ValveStage {
     pub fn set_step(&mut self, h_s: f64) {
         match self {
             ValveStage::Proportional(v) => v.set_step(h_s),
+            ValveStage::FlapperNozzle(v) => v.set_step(h_s),
         }
     }
 
@@ -99,6 +112,7 @@ impl ValveStage {
     pub fn reset(&mut self) {
         match self {
             ValveStage::Proportional(v) => v.reset(),
+            ValveStage::FlapperNozzle(v) => v.reset(),
         }
     }
 
@@ -108,6 +122,7 @@ impl ValveStage {
     pub fn command_ma(&self, current_ma: f64, faults: &PlantFaults) -> f64 {
         match self {
             ValveStage::Proportional(v) => v.command_ma(current_ma, faults),
+            ValveStage::FlapperNozzle(v) => v.command_ma(current_ma, faults),
         }
     }
 
@@ -117,6 +132,7 @@ impl ValveStage {
     pub fn lagged_current_ma(&self) -> f64 {
         match self {
             ValveStage::Proportional(v) => v.lagged_current_ma(),
+            ValveStage::FlapperNozzle(v) => v.effective_current_ma(),
         }
     }
 
@@ -125,16 +141,18 @@ impl ValveStage {
     pub fn flow_number(&self, faults: &PlantFaults) -> f64 {
         match self {
             ValveStage::Proportional(v) => v.flow_number(faults.valve_gain_factor),
+            ValveStage::FlapperNozzle(v) => v.flow_number(faults),
         }
     }
 
     /// The stage's openings now, signed fractions of full (`PlantOutputs::valve_opening_1`
     /// and `_2`): the proportional valve's effective current over its saturation current,
-    /// and 0.
+    /// and 0; the flapper-nozzle valve's spool over its travel and flapper over its travel.
     #[inline(always)]
     pub fn openings(&self) -> [f64; 2] {
         match self {
             ValveStage::Proportional(v) => [v.opening(), 0.0],
+            ValveStage::FlapperNozzle(v) => v.openings(),
         }
     }
 
@@ -144,6 +162,7 @@ impl ValveStage {
     pub fn advance(&mut self, cmd: f64, faults: &PlantFaults) -> f64 {
         match self {
             ValveStage::Proportional(v) => v.advance(cmd, faults.valve_gain_factor),
+            ValveStage::FlapperNozzle(v) => v.advance(cmd, faults),
         }
     }
 
@@ -152,6 +171,7 @@ impl ValveStage {
     pub fn advance_with_midpoint(&mut self, cmd: f64, faults: &PlantFaults) -> [f64; 3] {
         match self {
             ValveStage::Proportional(v) => v.advance_with_midpoint(cmd, faults.valve_gain_factor),
+            ValveStage::FlapperNozzle(v) => v.advance_with_midpoint(cmd, faults),
         }
     }
 
@@ -160,6 +180,7 @@ impl ValveStage {
     pub fn advance_from_start(&mut self, cmd: f64, faults: &PlantFaults) -> f64 {
         match self {
             ValveStage::Proportional(v) => v.advance_from_start(cmd, faults.valve_gain_factor),
+            ValveStage::FlapperNozzle(v) => v.advance_from_start(cmd, faults),
         }
     }
 }
