@@ -149,3 +149,111 @@ fn small_signal_response_matches_the_spec_table_within_one_percent() {
         );
     }
 }
+
+/// A 1 ms stage of either tick form.
+fn at_tick(e: EhsvParams, form: EhsvTickForm) -> FlapperNozzleValve {
+    let mut e = e;
+    e.tick_form = form;
+    FlapperNozzleValve::with_params(e, 1e-3)
+}
+
+#[test]
+fn substeps_at_the_tick_are_the_full_form_bit_for_bit_and_reduced_is_close() {
+    let e = gt_fuel();
+    let f = PlantFaults::default();
+    let mut full = FlapperNozzleValve::with_params(e, H);
+    let mut sub = at_tick(e, EhsvTickForm::Substeps);
+    let mut red = at_tick(e, EhsvTickForm::Reduced);
+    assert!(!sub.is_reduced() && red.is_reduced());
+    let mut worst = 0.0f64;
+    for k in 0..40 {
+        let i = if k < 20 { 10.0 } else { -4.0 };
+        for _ in 0..100 {
+            full.step(i, &f);
+        }
+        sub.step(i, &f);
+        red.step(i, &f);
+        assert_eq!(sub.spool_m().to_bits(), full.spool_m().to_bits(), "tick {k}");
+        worst = worst.max((red.spool_m() - full.spool_m()).abs());
+    }
+    // the quasi-static flapper's lag error (spec 5: the full stage's dominant pole is at
+    // 1.70 ms behind 0.2 ms of lag, against tau_sv = 1.92 ms): 12 um at worst here, 3.4 %
+    // of the 0.35 mm swing (E6 bounds what it does to a closed loop)
+    assert!(worst < 0.05 * 0.35e-3, "reduced vs full: {worst}");
+    assert!(worst > 1e-7, "the two forms are different models");
+    assert!((red.spool_m() - full.spool_m()).abs() < 1e-6, "settled alike");
+}
+
+#[test]
+fn contamination_fault_raises_the_threshold_not_the_gain() {
+    let mut e = gt_fuel();
+    e.hysteresis_ma = 0.0;
+    let faults = PlantFaults {
+        pilot_contamination: 0.5,
+        ..PlantFaults::default()
+    };
+    let ramp_breakaway = |f: &PlantFaults| {
+        let mut v = FlapperNozzleValve::with_params(e, H);
+        (1..=100_000)
+            .find(|k| {
+                v.step(1.0 * *k as f64 * H, f);
+                v.spool_m() != 0.0
+            })
+            .map(|k| k as f64 * H)
+            .unwrap_or(f64::NAN)
+    };
+    let healthy = ramp_breakaway(&PlantFaults::default());
+    let dirty = ramp_breakaway(&faults);
+    assert!((dirty / healthy - 2.0).abs() < 0.03, "{healthy} -> {dirty} mA");
+    // the steady spool position stays (mechanical feedback): within the friction offset
+    let mut v = FlapperNozzleValve::with_params(e, 1e-3);
+    for _ in 0..100 {
+        v.step(10.0, &faults);
+    }
+    assert!((v.spool_m() - 0.25e-3).abs() < 3e-6, "{}", v.spool_m());
+}
+
+#[test]
+fn hysteresis_growth_offset_and_noise_faults() {
+    let e = frictionless(gt_fuel());
+    let settle = |f: &PlantFaults, i: f64| {
+        let mut v = FlapperNozzleValve::with_params(e, 1e-3);
+        v.step(0.0, f);
+        for _ in 0..100 {
+            v.step(i, f);
+        }
+        v.spool_m()
+    };
+    let g = e.gm_n_per_ma / e.kw_n_per_m;
+    let hys = PlantFaults {
+        extra_hysteresis_ma: 0.2,
+        ..PlantFaults::default()
+    };
+    assert!((settle(&hys, 5.0) - g * 4.8).abs() < 1e-12, "the play costs 0.2 mA rising");
+    let ofs = PlantFaults {
+        extra_null_bias_ma: 0.3,
+        ..PlantFaults::default()
+    };
+    let v = FlapperNozzleValve::with_params(e, 1e-3);
+    assert_eq!(v.command_ma(5.0, &ofs), 5.3);
+    let noisy = PlantFaults {
+        tm_noise_ma_rms: 0.5,
+        ..PlantFaults::default()
+    };
+    let run = |seed: u64| {
+        let mut p = e;
+        p.noise_seed = seed;
+        let mut v = FlapperNozzleValve::with_params(p, 1e-3);
+        (0..2000)
+            .map(|_| {
+                v.step(0.0, &noisy);
+                v.effective_current_ma()
+            })
+            .collect::<Vec<f64>>()
+    };
+    let (a, b, c) = (run(1), run(1), run(2));
+    assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()), "same seed, same bits");
+    assert!(a != c, "another seed, other noise");
+    let rms = (a.iter().map(|x| x * x).sum::<f64>() / a.len() as f64).sqrt();
+    assert!((rms - 0.5).abs() < 0.05, "rms {rms}");
+}

@@ -515,6 +515,9 @@ fn every_kind(seed: u64) -> FaultSchedule {
         FaultKind::Plant(PlantFault::FrictionGrowth) => 1.0,
         FaultKind::Plant(PlantFault::Backlash) => 2e-4,
         FaultKind::Plant(PlantFault::SupplyDrop) => 5e5,
+        FaultKind::Plant(PlantFault::PilotContamination) => 0.5,
+        FaultKind::Plant(PlantFault::HysteresisGrowth) => 0.1,
+        FaultKind::Plant(PlantFault::TorqueMotorNoise) => 0.05,
         FaultKind::Sensor(t, SensorFault::GainError) => 0.01 * scale(t) / scale(t),
         FaultKind::Sensor(t, _) => 0.1 * scale(t),
     };

@@ -53,6 +53,7 @@
 
 /* ActuatorDescription kind and mode codes */
 #define EHAS_VALVE_PROPORTIONAL 1u /* valve_kind: proportional current-lag servovalve */
+#define EHAS_VALVE_FLAPPER_NOZZLE 4u /* valve_kind: two-stage flapper-nozzle servovalve (seed 004) */
 #define EHAS_HYDRAULICS_ALGEBRAIC 1u /* hydraulics_kind: algebraic chamber pressures at the tick (simplified model) */
 #define EHAS_HYDRAULICS_STIFF 2u /* hydraulics_kind: chamber pressure ODEs at substeps (stiff reference) */
 #define EHAS_MECHANICS_RIGID_PISTON 1u /* mechanics_kind: rigid piston, hybrid stick-slip friction, inelastic stops */

@@ -40,6 +40,7 @@ FB_CAVITATION = 0x200  # a chamber pressure is held at the pressure floor (an ai
 
 # ActuatorDescription kind and mode codes
 VALVE_PROPORTIONAL = 1  # valve_kind: proportional current-lag servovalve
+VALVE_FLAPPER_NOZZLE = 4  # valve_kind: two-stage flapper-nozzle servovalve (seed 004)
 HYDRAULICS_ALGEBRAIC = 1  # hydraulics_kind: algebraic chamber pressures at the tick (simplified model)
 HYDRAULICS_STIFF = 2  # hydraulics_kind: chamber pressure ODEs at substeps (stiff reference)
 MECHANICS_RIGID_PISTON = 1  # mechanics_kind: rigid piston, hybrid stick-slip friction, inelastic stops
@@ -389,6 +390,7 @@ CONSTANTS = [
     "FB_MODEL_INVALID",
     "FB_CAVITATION",
     "VALVE_PROPORTIONAL",
+    "VALVE_FLAPPER_NOZZLE",
     "HYDRAULICS_ALGEBRAIC",
     "HYDRAULICS_STIFF",
     "MECHANICS_RIGID_PISTON",

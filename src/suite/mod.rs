@@ -8,6 +8,7 @@
 //! check fails ([`SuiteReport::passed`]); figures judged [`Judge::Report`] are shown beside the
 //! spec's but not judged (where the spec or the paper leaves the inputs open).
 
+pub mod ehsv;
 pub mod gt_fuel;
 
 use std::path::PathBuf;
@@ -198,11 +199,18 @@ pub struct SuiteEntry {
 }
 
 /// Every suite, by name.
-pub const SUITES: &[SuiteEntry] = &[SuiteEntry {
-    name: "gt-fuel",
-    title: "the gt-fuel EHAS (ehas-model.md section 7): open-step figures of both models",
-    run: gt_fuel::run,
-}];
+pub const SUITES: &[SuiteEntry] = &[
+    SuiteEntry {
+        name: "gt-fuel",
+        title: "the gt-fuel EHAS (ehas-model.md section 7): open-step figures of both models",
+        run: gt_fuel::run,
+    },
+    SuiteEntry {
+        name: "ehsv",
+        title: "the flapper-nozzle servovalve of seed 004: E1-E9 of its spec",
+        run: ehsv::run,
+    },
+];
 
 /// The suite named `name`.
 pub fn find(name: &str) -> Option<&'static SuiteEntry> {
