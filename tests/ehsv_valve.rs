@@ -173,7 +173,11 @@ fn substeps_at_the_tick_are_the_full_form_bit_for_bit_and_reduced_is_close() {
         }
         sub.step(i, &f);
         red.step(i, &f);
-        assert_eq!(sub.spool_m().to_bits(), full.spool_m().to_bits(), "tick {k}");
+        assert_eq!(
+            sub.spool_m().to_bits(),
+            full.spool_m().to_bits(),
+            "tick {k}"
+        );
         worst = worst.max((red.spool_m() - full.spool_m()).abs());
     }
     // the quasi-static flapper's lag error (spec 5: the full stage's dominant pole is at
@@ -181,7 +185,10 @@ fn substeps_at_the_tick_are_the_full_form_bit_for_bit_and_reduced_is_close() {
     // of the 0.35 mm swing (E6 bounds what it does to a closed loop)
     assert!(worst < 0.05 * 0.35e-3, "reduced vs full: {worst}");
     assert!(worst > 1e-7, "the two forms are different models");
-    assert!((red.spool_m() - full.spool_m()).abs() < 1e-6, "settled alike");
+    assert!(
+        (red.spool_m() - full.spool_m()).abs() < 1e-6,
+        "settled alike"
+    );
 }
 
 #[test]
@@ -204,7 +211,10 @@ fn contamination_fault_raises_the_threshold_not_the_gain() {
     };
     let healthy = ramp_breakaway(&PlantFaults::default());
     let dirty = ramp_breakaway(&faults);
-    assert!((dirty / healthy - 2.0).abs() < 0.03, "{healthy} -> {dirty} mA");
+    assert!(
+        (dirty / healthy - 2.0).abs() < 0.03,
+        "{healthy} -> {dirty} mA"
+    );
     // the steady spool position stays (mechanical feedback): within the friction offset
     let mut v = FlapperNozzleValve::with_params(e, 1e-3);
     for _ in 0..100 {
@@ -229,7 +239,10 @@ fn hysteresis_growth_offset_and_noise_faults() {
         extra_hysteresis_ma: 0.2,
         ..PlantFaults::default()
     };
-    assert!((settle(&hys, 5.0) - g * 4.8).abs() < 1e-12, "the play costs 0.2 mA rising");
+    assert!(
+        (settle(&hys, 5.0) - g * 4.8).abs() < 1e-12,
+        "the play costs 0.2 mA rising"
+    );
     let ofs = PlantFaults {
         extra_null_bias_ma: 0.3,
         ..PlantFaults::default()
@@ -252,7 +265,10 @@ fn hysteresis_growth_offset_and_noise_faults() {
             .collect::<Vec<f64>>()
     };
     let (a, b, c) = (run(1), run(1), run(2));
-    assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()), "same seed, same bits");
+    assert!(
+        a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()),
+        "same seed, same bits"
+    );
     assert!(a != c, "another seed, other noise");
     let rms = (a.iter().map(|x| x * x).sum::<f64>() / a.len() as f64).sqrt();
     assert!((rms - 0.5).abs() < 0.05, "rms {rms}");
