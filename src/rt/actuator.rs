@@ -9,8 +9,7 @@
 use crate::config::{ActuatorConfig, LimitSettings, ServerSettings, WatchdogAction};
 use crate::faults::{FaultInjector, FaultSchedule};
 use crate::model::{
-    AnyPlant, ModelInvalid, ModelKind, Plant, PlantInputs, PlantOutputs, ReferenceModel,
-    ValidityCheck,
+    AnyPlant, ModelInvalid, ModelKind, Plant, PlantInputs, PlantOutputs, ValidityCheck,
 };
 use crate::wire::{self, CommandEntry, FeedbackEntry, ShadowEntry};
 
@@ -58,7 +57,8 @@ pub struct Actuator {
     mode: PlantMode,
     valve_kind: crate::model::ValveKind,
     plant: AnyPlant,
-    shadow: Option<Box<ReferenceModel>>,
+    /// The shadow: the reference form of the same parameter set (`AnyPlant::new(Reference)`).
+    shadow: Option<Box<AnyPlant>>,
     tick_s: f64,
     supply_pa: f64,
     return_pa: f64,
@@ -94,7 +94,7 @@ impl Actuator {
         let inputs0 = PlantInputs::at_rest(p);
         plant.reset(&init, &inputs0);
         let shadow = if mode == PlantMode::Shadow {
-            let mut r = Box::new(ReferenceModel::new(p));
+            let mut r = Box::new(AnyPlant::new(ModelKind::Reference, p));
             r.reset(&init, &inputs0);
             Some(r)
         } else {
