@@ -112,6 +112,40 @@ fn any_plant_step_allocates_nothing() {
     }
 }
 
+/// The flapper-nozzle servovalve (seed 004): use (A) with the reduced and the substepped
+/// valve at the tick and the reference model, thesis mode in both forms, with its wear faults
+/// active (contamination, hysteresis growth, noise).
+#[test]
+fn ehsv_step_allocates_nothing() {
+    let faults = PlantFaults {
+        pilot_contamination: 0.5,
+        extra_hysteresis_ma: 0.1,
+        tm_noise_ma_rms: 0.2,
+        ..PlantFaults::default()
+    };
+    let load = |file: &str, sets: &[&str]| {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        HilConfig::load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(file), &sets).unwrap()
+    };
+    let cases: [(&str, &[&str]); 3] = [
+        ("hil-config/gt-fuel-ehsv.toml", &[]),
+        (
+            "hil-config/gt-fuel-ehsv.toml",
+            &["ehsv.tick_form=\"substeps\""],
+        ),
+        ("hil-config/ehsv-thesis.toml", &[]),
+    ];
+    for (file, sets) in cases {
+        let c = load(file, sets);
+        for kind in [ModelKind::Simplified, ModelKind::Reference] {
+            let mut p = AnyPlant::new(kind, &c.actuators[0].params);
+            p.set_faults(&faults);
+            let name = format!("{file} {sets:?} {}", kind.as_str());
+            assert_step_allocates_nothing(&mut p, &c, &name, 1_000);
+        }
+    }
+}
+
 /// The engine's tick of the three-actuator rig, in every mode, with a fault on one actuator,
 /// a rejected entry every fifth sample and a whole rejected sample every seventh: the outcome
 /// lives in the engine, so the tick allocates nothing.
