@@ -17,7 +17,12 @@ fn load(file: &str) -> HilConfig {
 
 /// A P controller on the LVDT reading towards a square wave of +-`amp_m` about `x0`.
 fn command(k: u64, x_read: f64, x0: f64, amp_m: f64) -> CommandFrame {
-    let reference = x0 + if (k / 300) % 2 == 0 { amp_m } else { -amp_m };
+    let reference = x0
+        + if (k / 300).is_multiple_of(2) {
+            amp_m
+        } else {
+            -amp_m
+        };
     let mut c = CommandFrame::default();
     c.header.count = 1;
     c.header.sequence = k + 1;
