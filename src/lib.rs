@@ -24,6 +24,8 @@
 //! * [`soak`]: `ehas-hil soak` and `demo`, the plant and the example controller as separate
 //!   processes, and their report.
 //! * [`fdl`]: an example fault detector over the feedback stream (pressure relation, supply).
+//! * [`fdl_ehsv`]: a second one, for the flapper-nozzle valve: contamination and hysteresis from
+//!   the current at velocity reversals in closed loop.
 //! * [`scenario`]: validation scenarios and the offline runner.
 //! * [`validate`]: metrics and plots of simplified against reference.
 //! * [`suite`]: validation suites, a system's specified figures judged against the spec.
@@ -33,6 +35,7 @@
 pub mod config;
 pub mod faults;
 pub mod fdl;
+pub mod fdl_ehsv;
 pub mod ipc;
 pub mod model;
 pub mod notify;
