@@ -1,7 +1,8 @@
 //! The flapper-nozzle servovalve (seed 004) in the real-time engine: a gt-fuel actuator with
 //! it (use A) and thesis mode run in every plant mode; shadow mode's reference is the same
 //! parameter set's reference form, bit for bit; a run is deterministic with the EHSV wear
-//! faults scheduled; the rig puts it beside a current-lag actuator.
+//! faults scheduled; the rig puts it beside a current-lag actuator; the ABI 3 feedback carries
+//! the valve's spool and flapper openings and the rod position in both uses.
 
 use std::path::Path;
 
@@ -177,4 +178,68 @@ fn the_rig_holds_a_current_lag_and_a_flapper_nozzle_actuator() {
         "flapper {} vs {xf}",
         ehsv.valve_opening_2
     );
+    // ABI 3: the feedback entry carries these openings and the rod position
+    let fb = last.feedback.entries[1];
+    assert_eq!(fb.valve_opening_1.to_bits(), ehsv.valve_opening_1.to_bits());
+    assert_eq!(fb.valve_opening_2.to_bits(), ehsv.valve_opening_2.to_bits());
+    assert_eq!(fb.rod_position_m.to_bits(), ehsv.position_m.to_bits());
+    // and the current-lag actuator's first opening is its own (effective current over 12 mA)
+    let fl = last.feedback.entries[0];
+    assert!(
+        (fl.valve_opening_1 - (5.0 - 0.1) / 12.0).abs() < 1e-3,
+        "{}",
+        fl.valve_opening_1
+    );
+    assert_eq!(fl.valve_opening_2, 0.0);
+}
+
+#[test]
+fn thesis_mode_feedback_carries_the_spool_and_flapper_openings_and_the_rod() {
+    let cfg = load("hil-config/ehsv-thesis.toml");
+    for mode in [PlantMode::Simplified, PlantMode::Reference] {
+        let mut e = Engine::new(&cfg, mode);
+        let mut c = CommandFrame::default();
+        c.header.count = 1;
+        c.entries[0].current_ma = 5.0;
+        let mut last = e.tick(Some(&c), false).clone();
+        for k in 1..50 {
+            c.header.sequence = k + 1;
+            last = e.tick(Some(&c), false).clone();
+        }
+        let (t, fb) = (last.actuators[0].truth, last.feedback.entries[0]);
+        assert!(
+            t.velocity_m_s > 0.1,
+            "{mode:?}: the jack extends, {}",
+            t.velocity_m_s
+        );
+        assert_eq!(
+            fb.valve_opening_1.to_bits(),
+            t.valve_opening_1.to_bits(),
+            "{mode:?}"
+        );
+        assert_eq!(
+            fb.valve_opening_2.to_bits(),
+            t.valve_opening_2.to_bits(),
+            "{mode:?}"
+        );
+        assert_eq!(
+            fb.rod_position_m.to_bits(),
+            t.position_m.to_bits(),
+            "{mode:?}"
+        );
+        // settled spool (GM/KW)(i - sliding offset 0.0084 mA) over XSM = 0.3 mm: the play
+        // starts at the first input (spec 2.1), 5 mA here, so it takes no hys off
+        let xs = 0.025e-3 * (5.0 - 0.0084) / 3.0e-4;
+        assert!(
+            (fb.valve_opening_1 - xs).abs() < 1e-3,
+            "{mode:?}: spool opening {} vs {xs}",
+            fb.valve_opening_1
+        );
+        // the flapper holds the sliding friction, a small fraction of its gap
+        assert!(
+            fb.valve_opening_2 > 0.0 && fb.valve_opening_2 < 0.05,
+            "{mode:?}: {}",
+            fb.valve_opening_2
+        );
+    }
 }
