@@ -110,13 +110,17 @@ pub(super) fn e1(r: &mut SuiteReport, e: EhsvParams, quick: bool) {
 
 /// E2: steps (linear and flapper on its stop) and the small-signal response.
 pub(super) fn e2(r: &mut SuiteReport, e: EhsvParams) {
-    for (hys, fin) in [(0.0, 0.2493e-3), (0.05, 0.2481e-3)] {
+    for (hys, fin_mm) in [(0.0, 0.2493), (0.05, 0.2481)] {
         let mut p = e;
         p.hysteresis_ma = hys;
-        let tr = run(at_rest(p), 5000, |_| 10.0);
+        // a step from a held 0 mA: the play sits at 0, so the rise loses hys (spec 2.1; a
+        // fresh valve's play would start at the first input, 10 mA, and lose nothing)
+        let mut v = at_rest(p);
+        v.set_rest_state(0.0, 0.0);
+        let tr = run(v, 5000, |_| 10.0);
         let end = tr.last().map(|s| s[1]).unwrap_or(f64::NAN);
         let scen = format!("E2 0 -> 10 mA, hys {hys}");
-        push(r, &scen, "final XS", "mm", end * 1e3, rel(fin * 1e3, 0.01));
+        push(r, &scen, "final XS", "mm", end * 1e3, rel(fin_mm, 0.01));
         push(
             r,
             &scen,
