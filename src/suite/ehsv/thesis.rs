@@ -276,7 +276,7 @@ pub(super) fn e5(r: &mut SuiteReport, p: &Params) -> Result<(), SuiteError> {
         }
     }
     let hold = |_: f64| 5e-3;
-    for (hys, peak) in [(0.0, 72.1), (0.05, 94.3)] {
+    for (hys, peak, back_s) in [(0.0, 72.1, 0.33), (0.05, 94.3, 0.23)] {
         let c = Case {
             load: &load,
             gai: 2.0e4,
@@ -298,6 +298,19 @@ pub(super) fn e5(r: &mut SuiteReport, p: &Params) -> Result<(), SuiteError> {
             "ms",
             (t_pk - 0.1) * 1e3,
             Judge::Report { spec: Some(20.0) },
+        );
+        // "back within 10 um by": the first sample after the peak inside the band
+        let back = tr
+            .iter()
+            .find(|s| s.t > t_pk && (5e-3 - s.xj).abs() <= 10e-6)
+            .map_or(f64::NAN, |s| s.t);
+        push(
+            r,
+            &scen,
+            "back within 10 um (time from start)",
+            "s",
+            back,
+            rel(back_s, 0.02),
         );
     }
     Ok(())
@@ -407,6 +420,8 @@ pub(super) fn e9(r: &mut SuiteReport, p: &Params, quick: bool) -> Result<(), Sui
         ("PI, backlash 0", 0.0, 0.0, 2.0e4, 6.5, 0.22),
         ("PI, backlash 0", 0.05, 0.0, 2.0e4, 31.6, 0.41),
         ("PI, backlash 0.1 mm", 0.05, 0.1e-3, 2.0e4, 92.0, 0.21),
+        ("PI, backlash 0.2 mm", 0.0, 0.2e-3, 2.0e4, -100.0, f64::NAN),
+        ("PI, backlash 0.2 mm", 0.05, 0.2e-3, 2.0e4, 149.0, 0.24),
     ];
     for &(name, hys, bl, gai, spec, period) in rows.iter().take(if quick { 2 } else { rows.len() })
     {
