@@ -35,7 +35,11 @@ fn valve(file: &str, form: EhsvTickForm) -> impl FnMut() -> f64 {
     let mut k = 0u64;
     move || {
         k += 1;
-        let i = if (k / 25) % 2 == 0 { 6.0 } else { -6.0 };
+        let i = if (k / 25).is_multiple_of(2) {
+            6.0
+        } else {
+            -6.0
+        };
         v.advance(black_box(i), &f)
     }
 }
@@ -51,7 +55,12 @@ fn actuator(file: &str, kind: ModelKind) -> impl FnMut() -> f64 {
     let mut k = 0u64;
     move || {
         k += 1;
-        let r = x0 + if (k / 300) % 2 == 0 { 3e-3 } else { -3e-3 };
+        let r = x0
+            + if (k / 300).is_multiple_of(2) {
+                3e-3
+            } else {
+                -3e-3
+            };
         let i = (2000.0 * (r - m.outputs().position_m)).clamp(-12.0, 12.0);
         let o = m.step(
             black_box(&PlantInputs {
