@@ -430,7 +430,7 @@ fn valve_kind_in_the_configuration() {
     );
     assert_eq!(cfg_absent.first().params, cfg.first().params);
     // an unknown kind
-    let bad = without.replacen("[valve]\n", "[valve]\nkind = \"flapper_nozzle\"\n", 1);
+    let bad = without.replacen("[valve]\n", "[valve]\nkind = \"no_such_valve\"\n", 1);
     assert_ne!(bad, without);
     let path = dir.join("bad-kind.toml");
     std::fs::write(&path, bad).unwrap();
@@ -442,7 +442,7 @@ fn valve_kind_in_the_configuration() {
     for part in [
         "bad-kind.toml",
         "valve.kind",
-        "flapper_nozzle",
+        "no_such_valve",
         "must be one of proportional",
     ] {
         assert!(err.contains(part), "{err:?} lacks {part:?}");
