@@ -33,12 +33,14 @@ const WINDOW: u64 = 1000;
 /// The wake-up (counted from the window's start) at which the new fault schedule is offered.
 const SWAP_AT: u64 = WINDOW / 2;
 
-/// The plants measured: gt-fuel alone, the three-actuator rig, and gt-fuel beside an
-/// actuator with lines (`moc_lines`, on a coarser grid: [`LINES_RIG_SETS`]).
-const PLANTS: [&str; 3] = [
+/// The plants measured: gt-fuel alone, the three-actuator rig, and gt-fuel beside each seed
+/// system: an actuator with lines (`moc_lines`, on a coarser grid: [`LINES_RIG_SETS`]) and
+/// its flapper-nozzle twin (seed 004).
+const PLANTS: &[&str] = &[
     "hil-config/gt-fuel.toml",
     "hil-config/rigs/three-actuators.toml",
     LINES_RIG,
+    "hil-config/rigs/fuel-and-ehsv.toml",
 ];
 
 /// The rig with a line actuator.

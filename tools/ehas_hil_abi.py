@@ -40,6 +40,7 @@ FB_CAVITATION = 0x200  # a chamber pressure is held at the pressure floor (an ai
 
 # ActuatorDescription kind and mode codes
 VALVE_PROPORTIONAL = 1  # valve_kind: proportional current-lag servovalve
+VALVE_FLAPPER_NOZZLE = 4  # valve_kind: two-stage flapper-nozzle servovalve (seed 004)
 HYDRAULICS_ALGEBRAIC = 1  # hydraulics_kind: algebraic chamber pressures at the tick (simplified model)
 HYDRAULICS_STIFF = 2  # hydraulics_kind: chamber pressure ODEs at substeps (stiff reference)
 HYDRAULICS_MOC_LINES = 3  # hydraulics_kind: lines on method-of-characteristics grids between the valve and the chambers, at substeps (moc_lines)
@@ -396,6 +397,7 @@ CONSTANTS = [
     "FB_MODEL_INVALID",
     "FB_CAVITATION",
     "VALVE_PROPORTIONAL",
+    "VALVE_FLAPPER_NOZZLE",
     "HYDRAULICS_ALGEBRAIC",
     "HYDRAULICS_STIFF",
     "HYDRAULICS_MOC_LINES",

@@ -6,6 +6,7 @@
 
 pub mod de;
 pub mod lines;
+pub mod ehsv;
 pub mod reader;
 pub mod rig;
 pub mod schema;

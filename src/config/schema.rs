@@ -29,6 +29,8 @@ pub const PLANT_SECTIONS: &[&str] = &[
     "simulation",
     "initial",
     "lines",
+    "ehsv",
+    "thesis",
 ];
 
 /// The server sections (a plant's, once per plant).
@@ -60,6 +62,10 @@ pub struct ConfigFile {
     pub initial: InitialSection,
     /// `[lines]` (optional: lines that carry pressure waves, seed 000).
     pub lines: Option<super::lines::LinesSection>,
+    /// `[ehsv]` (with `valve.kind = "flapper_nozzle"`: [`super::ehsv`]).
+    pub ehsv: Option<super::ehsv::EhsvSection>,
+    /// `[thesis]` (thesis mode of the flapper-nozzle valve: [`super::ehsv`]).
+    pub thesis: Option<super::ehsv::ThesisSection>,
     /// `[rt]` (optional).
     pub rt: Option<RtSection>,
     /// `[ipc]` (optional).
@@ -386,6 +392,14 @@ impl ConfigFile {
             ));
         }
 
+        let ehsv = super::ehsv::resolve(
+            ctx,
+            va.kind.unwrap_or_default(),
+            &self.ehsv,
+            &self.thesis,
+            tick_s,
+        )?;
+
         let c = ctx.section("initial");
         let initial_position_m = c.non_negative("position_m", self.initial.position_m)?;
         if initial_position_m > stroke_m {
@@ -429,6 +443,7 @@ impl ConfigFile {
             coulomb_n,
             static_n,
             valve_kind: va.kind.unwrap_or_default(),
+            ehsv,
             valve_wn_rad_s,
             valve_zeta,
             valve_i_max_ma,
@@ -512,6 +527,11 @@ impl ConfigFile {
                 position_m: initial_position_m,
             },
             lines: p.lines.as_ref().map(super::lines::LinesSection::of),
+            ehsv: p.ehsv.map(|s| super::ehsv::EhsvSection::of(&s.valve)),
+            thesis: p
+                .ehsv
+                .and_then(|s| s.thesis)
+                .map(|t| super::ehsv::ThesisSection::of(&t)),
             rt: Some(RtSection::of(&server.rt)),
             ipc: Some(IpcSection::of(&server.ipc)),
             watchdog: Some(WatchdogSection::of(&server.watchdog)),

@@ -45,6 +45,7 @@
 //! law), [`ode`] (the state vector and integrator steps), [`validity`] (bounds checks),
 //! [`simplified`] and [`reference`] (the two assemblies).
 
+pub mod ehsv_thesis;
 pub mod hydraulics;
 pub mod lines;
 pub mod mechanics;
@@ -139,6 +140,13 @@ pub struct PlantFaults {
     pub friction_factor: f64,
     /// Supply pressure drop, Pa, subtracted from the supply input (never below return).
     pub supply_drop_pa: f64,
+    /// Flapper-nozzle pilot contamination, added to `ehsv.k_intas` (0 = healthy; the sum is
+    /// held within [0, 1]): lowers `GPF`, raising the spool's friction threshold.
+    pub pilot_contamination: f64,
+    /// Extra torque-motor hysteresis (play half-width), mA, added to `ehsv.hysteresis_ma`.
+    pub extra_hysteresis_ma: f64,
+    /// Extra torque-motor noise, mA rms, combined with `ehsv.noise_ma_rms` in quadrature.
+    pub tm_noise_ma_rms: f64,
 }
 
 impl Default for PlantFaults {
@@ -150,6 +158,9 @@ impl Default for PlantFaults {
             extra_null_bias_ma: 0.0,
             friction_factor: 1.0,
             supply_drop_pa: 0.0,
+            pilot_contamination: 0.0,
+            extra_hysteresis_ma: 0.0,
+            tm_noise_ma_rms: 0.0,
         }
     }
 }
@@ -274,6 +285,8 @@ pub enum AnyPlant {
     Reference(Box<ReferenceModel>),
     /// The line model (`[lines]`: the `moc_lines` hydraulics, whatever the mode).
     Lines(Box<lines::LinesModel>),
+    /// Thesis mode of the flapper-nozzle servovalve (seed 004), either form.
+    EhsvThesis(Box<ehsv_thesis::ThesisModel>),
 }
 
 impl AnyPlant {
@@ -281,6 +294,9 @@ impl AnyPlant {
     pub fn new(kind: ModelKind, params: &Params) -> Self {
         if let Some(l) = &params.lines {
             return AnyPlant::Lines(Box::new(lines::LinesModel::new(params, l)));
+        }
+        if params.ehsv.is_some_and(|s| s.thesis.is_some()) {
+            return AnyPlant::EhsvThesis(Box::new(ehsv_thesis::ThesisModel::new(kind, params)));
         }
         match kind {
             ModelKind::Simplified => AnyPlant::Simplified(SimplifiedModel::new(params)),
@@ -294,6 +310,8 @@ impl AnyPlant {
             AnyPlant::Simplified(_) => crate::wire::HYDRAULICS_ALGEBRAIC,
             AnyPlant::Reference(_) => crate::wire::HYDRAULICS_STIFF,
             AnyPlant::Lines(_) => crate::wire::HYDRAULICS_MOC_LINES,
+            // the thesis's pressure law with an incompressible jack: algebraic in both forms
+            AnyPlant::EhsvThesis(_) => crate::wire::HYDRAULICS_ALGEBRAIC,
         }
     }
 }
@@ -304,6 +322,7 @@ impl Plant for AnyPlant {
             AnyPlant::Simplified(m) => m.reset(init, inputs),
             AnyPlant::Reference(m) => m.reset(init, inputs),
             AnyPlant::Lines(m) => m.reset(init, inputs),
+            AnyPlant::EhsvThesis(m) => m.reset(init, inputs),
         }
     }
     #[inline]
@@ -312,6 +331,7 @@ impl Plant for AnyPlant {
             AnyPlant::Simplified(m) => m.step(inputs, dt_s),
             AnyPlant::Reference(m) => m.step(inputs, dt_s),
             AnyPlant::Lines(m) => m.step(inputs, dt_s),
+            AnyPlant::EhsvThesis(m) => m.step(inputs, dt_s),
         }
     }
     fn outputs(&self) -> PlantOutputs {
@@ -319,6 +339,7 @@ impl Plant for AnyPlant {
             AnyPlant::Simplified(m) => m.outputs(),
             AnyPlant::Reference(m) => m.outputs(),
             AnyPlant::Lines(m) => m.outputs(),
+            AnyPlant::EhsvThesis(m) => m.outputs(),
         }
     }
     fn set_faults(&mut self, faults: &PlantFaults) {
@@ -326,6 +347,7 @@ impl Plant for AnyPlant {
             AnyPlant::Simplified(m) => m.set_faults(faults),
             AnyPlant::Reference(m) => m.set_faults(faults),
             AnyPlant::Lines(m) => m.set_faults(faults),
+            AnyPlant::EhsvThesis(m) => m.set_faults(faults),
         }
     }
 }

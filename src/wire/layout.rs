@@ -762,6 +762,7 @@ pub fn constants() -> Vec<ConstantLayout> {
         }
         Description {
             f::VALVE_PROPORTIONAL: "`valve_kind`: proportional current-lag servovalve";
+            f::VALVE_FLAPPER_NOZZLE: "`valve_kind`: two-stage flapper-nozzle servovalve (seed 004)";
             f::HYDRAULICS_ALGEBRAIC: "`hydraulics_kind`: algebraic chamber pressures at the tick (simplified model)";
             f::HYDRAULICS_STIFF: "`hydraulics_kind`: chamber pressure ODEs at substeps (stiff reference)";
             f::HYDRAULICS_MOC_LINES: "`hydraulics_kind`: lines on method-of-characteristics grids between the valve and the chambers, at substeps (`moc_lines`)";
