@@ -7,6 +7,7 @@
 pub mod de;
 pub mod reader;
 pub mod rig;
+pub mod rudder;
 pub mod schema;
 pub mod server;
 

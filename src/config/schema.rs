@@ -28,6 +28,7 @@ pub const PLANT_SECTIONS: &[&str] = &[
     "leak",
     "simulation",
     "initial",
+    "rudder",
 ];
 
 /// The server sections (a plant's, once per plant).
@@ -57,6 +58,8 @@ pub struct ConfigFile {
     pub simulation: SimulationSection,
     /// `[initial]`.
     pub initial: InitialSection,
+    /// `[rudder]` (optional): the hydro-mechanical rudder servo of seed 001.
+    pub rudder: Option<super::rudder::RudderSection>,
     /// `[rt]` (optional).
     pub rt: Option<RtSection>,
     /// `[ipc]` (optional).
@@ -407,7 +410,7 @@ impl ConfigFile {
             },
         )?;
 
-        Ok(Resolved {
+        let mut resolved = Resolved {
             params: Params {
                 name,
                 supply_pa,
@@ -441,10 +444,15 @@ impl ConfigFile {
                 integrator: si.integrator,
                 friction_compensation: si.friction_compensation,
                 simplified_leakage: si.simplified_leakage,
+                rudder: None,
             },
             initial_position_m,
             server,
-        })
+        };
+        if let Some(r) = &self.rudder {
+            resolved.params.rudder = Some(r.resolve(ctx, &resolved.params)?);
+        }
+        Ok(resolved)
     }
 
     /// The file that resolves to these values: every section, every key.
@@ -503,6 +511,7 @@ impl ConfigFile {
             initial: InitialSection {
                 position_m: initial_position_m,
             },
+            rudder: p.rudder.as_ref().map(super::rudder::RudderSection::of),
             rt: Some(RtSection::of(&server.rt)),
             ipc: Some(IpcSection::of(&server.ipc)),
             watchdog: Some(WatchdogSection::of(&server.watchdog)),

@@ -47,6 +47,7 @@ pub mod ode;
 pub mod orifice;
 pub mod params;
 pub mod reference;
+pub mod rudder;
 pub mod sensors;
 pub mod simplified;
 pub mod validity;
@@ -267,11 +268,16 @@ pub enum AnyPlant {
     Simplified(SimplifiedModel),
     /// The reference model.
     Reference(Box<ReferenceModel>),
+    /// The hydro-mechanical rudder servo of seed 001 (either form; `Params::rudder`).
+    Rudder(Box<rudder::RudderPlant>),
 }
 
 impl AnyPlant {
     /// Builds the chosen model from validated parameters.
     pub fn new(kind: ModelKind, params: &Params) -> Self {
+        if let Some(r) = &params.rudder {
+            return AnyPlant::Rudder(Box::new(rudder::RudderPlant::new(kind, params, r)));
+        }
         match kind {
             ModelKind::Simplified => AnyPlant::Simplified(SimplifiedModel::new(params)),
             ModelKind::Reference => AnyPlant::Reference(Box::new(ReferenceModel::new(params))),
@@ -284,6 +290,7 @@ impl Plant for AnyPlant {
         match self {
             AnyPlant::Simplified(m) => m.reset(init, inputs),
             AnyPlant::Reference(m) => m.reset(init, inputs),
+            AnyPlant::Rudder(m) => m.reset(init, inputs),
         }
     }
     #[inline]
@@ -291,18 +298,21 @@ impl Plant for AnyPlant {
         match self {
             AnyPlant::Simplified(m) => m.step(inputs, dt_s),
             AnyPlant::Reference(m) => m.step(inputs, dt_s),
+            AnyPlant::Rudder(m) => m.step(inputs, dt_s),
         }
     }
     fn outputs(&self) -> PlantOutputs {
         match self {
             AnyPlant::Simplified(m) => m.outputs(),
             AnyPlant::Reference(m) => m.outputs(),
+            AnyPlant::Rudder(m) => m.outputs(),
         }
     }
     fn set_faults(&mut self, faults: &PlantFaults) {
         match self {
             AnyPlant::Simplified(m) => m.set_faults(faults),
             AnyPlant::Reference(m) => m.set_faults(faults),
+            AnyPlant::Rudder(m) => m.set_faults(faults),
         }
     }
 }

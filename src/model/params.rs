@@ -134,4 +134,8 @@ pub struct Params {
     pub friction_compensation: FrictionCompensation,
     /// Whether the simplified model solves the pressures with leakage (when leakage is non-zero).
     pub simplified_leakage: bool,
+    /// The hydro-mechanical rudder servo's own parameters (`[rudder]`): when present the
+    /// actuator is that servo ([`super::rudder`]), its loop closed by the lever linkage.
+    #[serde(default)]
+    pub rudder: Option<super::rudder::RudderParams>,
 }

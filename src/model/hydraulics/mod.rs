@@ -12,4 +12,5 @@
 //! the velocity the flows allow).
 
 pub mod algebraic;
+pub mod laminar_turbulent;
 pub mod stiff;
