@@ -9,6 +9,7 @@
 //! spec's but not judged (where the spec or the paper leaves the inputs open).
 
 pub mod gt_fuel;
+pub mod rudder;
 
 use std::path::PathBuf;
 
@@ -202,6 +203,10 @@ pub const SUITES: &[SuiteEntry] = &[SuiteEntry {
     name: "gt-fuel",
     title: "the gt-fuel EHAS (ehas-model.md section 7): open-step figures of both models",
     run: gt_fuel::run,
+}, SuiteEntry {
+    name: "rudder",
+    title: "the hydro-mechanical rudder servo (seed 001, spec 001-rudder-servo.md section 7)",
+    run: rudder::run,
 }];
 
 /// The suite named `name`.

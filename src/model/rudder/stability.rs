@@ -17,6 +17,9 @@ use super::reference::{Rhs, State, N, P1, P2};
 use super::RudderParams;
 use crate::model::{Integrator, Params};
 
+/// Growth rates below this count as zero, 1/s (e-folding in more than 11 days).
+pub const GROWTH_FLOOR_PER_S: f64 = 1e-6;
+
 /// One eigenvalue, 1/s.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Eigen {
@@ -46,10 +49,11 @@ impl Stability {
         self.eigenvalues[0]
     }
 
-    /// Whether every eigenvalue has a negative real part (a zero one, e.g. no feedback in
-    /// the spool test mode, counts as stable: nothing grows).
+    /// Whether no eigenvalue has a positive real part. A real part below
+    /// [`GROWTH_FLOOR_PER_S`] counts as zero (the free integrator of the spool test mode,
+    /// whose difference quotient is a rounding residue of about 1e-13 1/s).
     pub fn is_stable(&self) -> bool {
-        self.least_stable().re <= 0.0
+        self.least_stable().re <= GROWTH_FLOOR_PER_S
     }
 
     /// The largest `|R(h lambda)|` of the integrator over the decaying modes at step `h_s`
