@@ -56,6 +56,9 @@
 #define EHAS_HYDRAULICS_ALGEBRAIC 1u /* hydraulics_kind: algebraic chamber pressures at the tick (simplified model) */
 #define EHAS_HYDRAULICS_STIFF 2u /* hydraulics_kind: chamber pressure ODEs at substeps (stiff reference) */
 #define EHAS_MECHANICS_RIGID_PISTON 1u /* mechanics_kind: rigid piston, hybrid stick-slip friction, inelastic stops */
+#define EHAS_HYDRAULICS_LT_ALGEBRAIC 3u /* hydraulics_kind: laminar/turbulent lands, algebraic pressures (rudder servo, simplified) */
+#define EHAS_HYDRAULICS_LT_STIFF 4u /* hydraulics_kind: laminar/turbulent lands, chamber pressure ODEs (rudder servo, reference) */
+#define EHAS_MECHANICS_LINKAGE 2u /* mechanics_kind: lever linkage, piston, body on its mount, surface on its connection */
 #define EHAS_MODE_SIMPLIFIED 1u /* mode: the simplified model is the plant */
 #define EHAS_MODE_REFERENCE 2u /* mode: the stiff reference model is the plant */
 #define EHAS_MODE_SHADOW 3u /* mode: simplified is the plant, the reference runs beside it (shadow service) */

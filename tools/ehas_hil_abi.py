@@ -43,6 +43,9 @@ VALVE_PROPORTIONAL = 1  # valve_kind: proportional current-lag servovalve
 HYDRAULICS_ALGEBRAIC = 1  # hydraulics_kind: algebraic chamber pressures at the tick (simplified model)
 HYDRAULICS_STIFF = 2  # hydraulics_kind: chamber pressure ODEs at substeps (stiff reference)
 MECHANICS_RIGID_PISTON = 1  # mechanics_kind: rigid piston, hybrid stick-slip friction, inelastic stops
+HYDRAULICS_LT_ALGEBRAIC = 3  # hydraulics_kind: laminar/turbulent lands, algebraic pressures (rudder servo, simplified)
+HYDRAULICS_LT_STIFF = 4  # hydraulics_kind: laminar/turbulent lands, chamber pressure ODEs (rudder servo, reference)
+MECHANICS_LINKAGE = 2  # mechanics_kind: lever linkage, piston, body on its mount, surface on its connection
 MODE_SIMPLIFIED = 1  # mode: the simplified model is the plant
 MODE_REFERENCE = 2  # mode: the stiff reference model is the plant
 MODE_SHADOW = 3  # mode: simplified is the plant, the reference runs beside it (shadow service)
@@ -392,6 +395,9 @@ CONSTANTS = [
     "HYDRAULICS_ALGEBRAIC",
     "HYDRAULICS_STIFF",
     "MECHANICS_RIGID_PISTON",
+    "HYDRAULICS_LT_ALGEBRAIC",
+    "HYDRAULICS_LT_STIFF",
+    "MECHANICS_LINKAGE",
     "MODE_SIMPLIFIED",
     "MODE_REFERENCE",
     "MODE_SHADOW",

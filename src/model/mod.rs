@@ -285,6 +285,22 @@ impl AnyPlant {
     }
 }
 
+impl AnyPlant {
+    /// The ABI codes of the plant's hydraulics and mechanics kinds
+    /// (`ActuatorDescription::hydraulics_kind`, `mechanics_kind`).
+    pub fn kind_codes(&self) -> (u32, u32) {
+        use crate::wire as w;
+        match self {
+            AnyPlant::Simplified(_) => (w::HYDRAULICS_ALGEBRAIC, w::MECHANICS_RIGID_PISTON),
+            AnyPlant::Reference(_) => (w::HYDRAULICS_STIFF, w::MECHANICS_RIGID_PISTON),
+            AnyPlant::Rudder(m) => match **m {
+                rudder::RudderPlant::Simplified(_) => (w::HYDRAULICS_LT_ALGEBRAIC, w::MECHANICS_LINKAGE),
+                rudder::RudderPlant::Reference(_) => (w::HYDRAULICS_LT_STIFF, w::MECHANICS_LINKAGE),
+            },
+        }
+    }
+}
+
 impl Plant for AnyPlant {
     fn reset(&mut self, init: &InitialState, inputs: &PlantInputs) {
         match self {

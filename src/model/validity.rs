@@ -213,6 +213,7 @@ pub struct Bounds {
 #[derive(Debug, Clone)]
 pub struct ValidityCheck {
     stroke_m: f64,
+    position_margin_m: f64,
     a_min_m2: f64,
     a_max_m2: f64,
     fn_full: f64,
@@ -235,6 +236,10 @@ impl ValidityCheck {
     pub fn new(p: &Params) -> Self {
         let mut c = ValidityCheck {
             stroke_m: p.stroke_m,
+            // spring-damper stops and compliant structure (the rudder servo) let the output
+            // pass the stroke's ends by the penetration and the deflections: half a stroke
+            // beyond either end is far outside anything healthy
+            position_margin_m: if p.rudder.is_some() { 0.5 * p.stroke_m } else { 0.0 },
             a_min_m2: p.area_head_m2.min(p.area_rod_m2),
             a_max_m2: p.area_head_m2.max(p.area_rod_m2),
             fn_full: p.valve_fn_per_ma * (p.valve_i_max_ma - p.valve_deadband_ma).max(0.0),
@@ -330,7 +335,12 @@ impl ValidityCheck {
         let b = &self.bounds;
         let v_max = b.velocity_max_m_s;
         let checks = [
-            (StateVar::PositionM, o.position_m, 0.0, self.stroke_m),
+            (
+                StateVar::PositionM,
+                o.position_m,
+                -self.position_margin_m,
+                self.stroke_m + self.position_margin_m,
+            ),
             (StateVar::VelocityMS, o.velocity_m_s, -v_max, v_max),
             (
                 StateVar::PHeadPa,

@@ -135,6 +135,8 @@ impl RecordedActuator {
         match self.hydraulics_kind {
             HYDRAULICS_ALGEBRAIC => "algebraic".into(),
             HYDRAULICS_STIFF => "stiff".into(),
+            crate::wire::HYDRAULICS_LT_ALGEBRAIC => "laminar_turbulent_algebraic".into(),
+            crate::wire::HYDRAULICS_LT_STIFF => "laminar_turbulent_stiff".into(),
             k => format!("kind {k}"),
         }
     }
@@ -143,6 +145,7 @@ impl RecordedActuator {
     pub fn mechanics_kind_name(&self) -> String {
         match self.mechanics_kind {
             MECHANICS_RIGID_PISTON => "rigid_piston".into(),
+            crate::wire::MECHANICS_LINKAGE => "linkage".into(),
             k => format!("kind {k}"),
         }
     }

@@ -9,8 +9,7 @@
 use crate::config::{ActuatorConfig, LimitSettings, ServerSettings, WatchdogAction};
 use crate::faults::{FaultInjector, FaultSchedule};
 use crate::model::{
-    AnyPlant, ModelInvalid, ModelKind, Plant, PlantInputs, PlantOutputs, ReferenceModel,
-    ValidityCheck,
+    AnyPlant, ModelInvalid, ModelKind, Plant, PlantInputs, PlantOutputs, ValidityCheck,
 };
 use crate::wire::{self, CommandEntry, FeedbackEntry, ShadowEntry};
 
@@ -58,7 +57,7 @@ pub struct Actuator {
     mode: PlantMode,
     valve_kind: crate::model::ValveKind,
     plant: AnyPlant,
-    shadow: Option<Box<ReferenceModel>>,
+    shadow: Option<Box<AnyPlant>>,
     tick_s: f64,
     supply_pa: f64,
     return_pa: f64,
@@ -94,7 +93,8 @@ impl Actuator {
         let inputs0 = PlantInputs::at_rest(p);
         plant.reset(&init, &inputs0);
         let shadow = if mode == PlantMode::Shadow {
-            let mut r = Box::new(ReferenceModel::new(p));
+            // the reference form of the same kind (the rudder servo's own, for one)
+            let mut r = Box::new(AnyPlant::new(ModelKind::Reference, p));
             r.reset(&init, &inputs0);
             Some(r)
         } else {
@@ -143,6 +143,11 @@ impl Actuator {
     /// The valve stage kind's ABI code ([`crate::model::ValveKind::code`]).
     pub fn valve_kind(&self) -> u32 {
         self.valve_kind.code()
+    }
+
+    /// The ABI codes of its plant's hydraulics and mechanics kinds.
+    pub fn kind_codes(&self) -> (u32, u32) {
+        self.plant.kind_codes()
     }
 
     /// The counters.

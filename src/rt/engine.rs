@@ -224,11 +224,7 @@ impl Engine {
             // names are checked at load (at most ACTUATOR_NAME_BYTES): this always fits
             let _ = d.set_name(a.name());
             d.valve_kind = a.valve_kind();
-            d.hydraulics_kind = match a.mode().plant_kind() {
-                ModelKind::Simplified => wire::HYDRAULICS_ALGEBRAIC,
-                ModelKind::Reference => wire::HYDRAULICS_STIFF,
-            };
-            d.mechanics_kind = wire::MECHANICS_RIGID_PISTON;
+            (d.hydraulics_kind, d.mechanics_kind) = a.kind_codes();
             d.mode = match a.mode() {
                 PlantMode::Simplified => wire::MODE_SIMPLIFIED,
                 PlantMode::Reference => wire::MODE_REFERENCE,

@@ -280,6 +280,15 @@ pub const HYDRAULICS_ALGEBRAIC: u32 = 1;
 pub const HYDRAULICS_STIFF: u32 = 2;
 /// Mechanics kind code: rigid piston with hybrid stick-slip friction and inelastic stops.
 pub const MECHANICS_RIGID_PISTON: u32 = 1;
+/// Hydraulics kind code: laminar/turbulent (Borutzky) lands, algebraic pressures (the rudder
+/// servo's simplified form, seed 001).
+pub const HYDRAULICS_LT_ALGEBRAIC: u32 = 3;
+/// Hydraulics kind code: laminar/turbulent lands, chamber pressure ODEs at substeps (the
+/// rudder servo's reference form).
+pub const HYDRAULICS_LT_STIFF: u32 = 4;
+/// Mechanics kind code: lever linkage closing the loop, piston, body on its mount and surface
+/// on its connection, tanh friction, spring-damper stops (the rudder servo, seed 001).
+pub const MECHANICS_LINKAGE: u32 = 2;
 /// Mode code in [`ActuatorDescription::mode`]: simplified model is the plant.
 pub const MODE_SIMPLIFIED: u32 = 1;
 /// Mode code: the stiff reference model is the plant.

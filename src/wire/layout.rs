@@ -759,6 +759,9 @@ pub fn constants() -> Vec<ConstantLayout> {
             f::HYDRAULICS_ALGEBRAIC: "`hydraulics_kind`: algebraic chamber pressures at the tick (simplified model)";
             f::HYDRAULICS_STIFF: "`hydraulics_kind`: chamber pressure ODEs at substeps (stiff reference)";
             f::MECHANICS_RIGID_PISTON: "`mechanics_kind`: rigid piston, hybrid stick-slip friction, inelastic stops";
+            f::HYDRAULICS_LT_ALGEBRAIC: "`hydraulics_kind`: laminar/turbulent lands, algebraic pressures (rudder servo, simplified)";
+            f::HYDRAULICS_LT_STIFF: "`hydraulics_kind`: laminar/turbulent lands, chamber pressure ODEs (rudder servo, reference)";
+            f::MECHANICS_LINKAGE: "`mechanics_kind`: lever linkage, piston, body on its mount, surface on its connection";
             f::MODE_SIMPLIFIED: "`mode`: the simplified model is the plant";
             f::MODE_REFERENCE: "`mode`: the stiff reference model is the plant";
             f::MODE_SHADOW: "`mode`: simplified is the plant, the reference runs beside it (shadow service)";
