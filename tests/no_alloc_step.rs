@@ -174,3 +174,38 @@ fn engine_tick_of_three_actuators_allocates_nothing() {
         assert!(e.counters().commands_rejected > 0, "the reject paths ran");
     }
 }
+
+/// The rudder servo (seed 001), both forms: lever steps both ways, into the stops, a surface
+/// load and a supply change, with a plant fault active, so every branch of `step` runs.
+#[test]
+fn rudder_step_allocates_nothing() {
+    use ehas_hil::model::PlantOutputs;
+    let path =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("hil-config/rudder-servo-skydrol-ld4.toml");
+    let c = HilConfig::load(&path, &[]).expect("rudder set");
+    let p = &c.actuators[0].params;
+    let faults = PlantFaults {
+        extra_leak_internal_m3_s_pa: 1e-13,
+        friction_factor: 1.5,
+        ..PlantFaults::default()
+    };
+    for kind in [ModelKind::Simplified, ModelKind::Reference] {
+        let mut m = AnyPlant::new(kind, p);
+        m.set_faults(&faults);
+        let mut u = PlantInputs::at_rest(p);
+        m.reset(&InitialState::at(0.5 * p.stroke_m), &u);
+        let ticks = 1200;
+        let (n, last): (u64, PlantOutputs) = count(|| {
+            let mut o = PlantOutputs::default();
+            for k in 0..ticks {
+                u.lever_input_m = [0.3, -0.05, -0.3, 0.02][(k / 300) % 4];
+                u.load_n = if k % 500 < 250 { 0.0 } else { 800.0 };
+                u.supply_pa = p.supply_pa * if k % 900 < 450 { 1.0 } else { 0.7 };
+                o = m.step(&u, c.tick_s());
+            }
+            o
+        });
+        assert!(last.position_m.is_finite());
+        assert_eq!(n, 0, "rudder {}: {n} heap allocations", kind.as_str());
+    }
+}
