@@ -16,7 +16,11 @@ fn load(sets: &[&str]) -> Result<HilConfig, ehas_hil::config::ConfigError> {
 }
 
 fn ld4() -> Params {
-    load(&[]).unwrap_or_else(|e| panic!("{e}")).first().params.clone()
+    load(&[])
+        .unwrap_or_else(|e| panic!("{e}"))
+        .first()
+        .params
+        .clone()
 }
 
 fn orifice(w: f64) -> BorutzkyOrifice {
@@ -33,7 +37,10 @@ fn orifice_laminar_limit_is_linear_with_the_papers_coefficient() {
         let q = o.flow(dp, a);
         let dist = 1.0 - q / (k * dp);
         let first_order = dp / (4.0 * o.transition_pa());
-        assert!((dist / first_order - 1.0).abs() < 0.01, "dp {dp}: {dist} vs {first_order}");
+        assert!(
+            (dist / first_order - 1.0).abs() < 0.01,
+            "dp {dp}: {dist} vs {first_order}"
+        );
     }
 }
 
@@ -59,7 +66,10 @@ fn orifice_is_continuous_and_smooth_through_the_transition() {
     // continuity: no jump across dP_tr or zero (neighbouring values converge)
     for x in [-tr, 0.0, tr] {
         let (l, r) = (o.flow(x - 1e-9, a), o.flow(x + 1e-9, a));
-        assert!((l - r).abs() < 1e-9 * (1.0 + o.flow(tr, a).abs()), "jump at {x}");
+        assert!(
+            (l - r).abs() < 1e-9 * (1.0 + o.flow(tr, a).abs()),
+            "jump at {x}"
+        );
     }
     // smooth: the slope changes gradually (finite differences either side agree)
     let h = 1e-4 * tr;
@@ -103,9 +113,18 @@ fn static_lever_gain_is_ki_over_kf_in_both_forms() {
 fn natural_frequencies_are_the_specs() {
     // spec 6: with the valve held at null (spool test mode) the coupled modes are 38.3 Hz
     // (zeta 0.053) and 374 Hz; the tanh friction row -1.58e5 1/s
-    let p = load(&["rudder.linkage.command=\"spool\""]).unwrap().first().params.clone();
+    let p = load(&["rudder.linkage.command=\"spool\""])
+        .unwrap()
+        .first()
+        .params
+        .clone();
     let st = stability::check(&p, &p.rudder.unwrap()).unwrap();
-    let hz: Vec<f64> = st.eigenvalues.iter().filter(|e| e.im > 0.0).map(|e| e.hz()).collect();
+    let hz: Vec<f64> = st
+        .eigenvalues
+        .iter()
+        .filter(|e| e.im > 0.0)
+        .map(|e| e.hz())
+        .collect();
     assert!(hz.iter().any(|f| (f - 38.3).abs() < 0.2), "{hz:?}");
     assert!(hz.iter().any(|f| (f - 374.0).abs() < 2.0), "{hz:?}");
     let fastest = st.eigenvalues.iter().map(|e| e.re).fold(0.0, f64::min);
@@ -114,24 +133,43 @@ fn natural_frequencies_are_the_specs() {
 
 #[test]
 fn an_unstable_linkage_is_refused_with_its_ring_frequency() {
-    let e = load(&["rudder.linkage.feedback_from=\"surface\""]).unwrap_err().to_string();
+    let e = load(&["rudder.linkage.feedback_from=\"surface\""])
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("rudder.linkage.feedback_from"), "{e}");
     assert!(e.contains("would ring at 37.5 Hz"), "{e}");
     // allowed on request (R3), and the paper preset's w is stable
-    assert!(load(&["rudder.linkage.feedback_from=\"surface\"", "rudder.linkage.allow_unstable=true"]).is_ok());
+    assert!(load(&[
+        "rudder.linkage.feedback_from=\"surface\"",
+        "rudder.linkage.allow_unstable=true"
+    ])
+    .is_ok());
     assert!(load(&["rudder.preset=\"paper\""]).is_ok());
-    let e = load(&["rudder.preset=\"paper\"", "rudder.valve.area_gradient_m=7e-5"]).unwrap_err();
+    let e = load(&[
+        "rudder.preset=\"paper\"",
+        "rudder.valve.area_gradient_m=7e-5",
+    ])
+    .unwrap_err();
     assert!(e.to_string().contains("would ring at"), "{e}");
 }
 
 #[test]
 fn a_reference_step_beyond_rk4_stability_is_refused() {
     // the tanh friction's -1.58e5 1/s needs h < 2.785/1.58e5 = 17.6 us
-    let e = load(&["simulation.reference_dt_s=2e-5"]).unwrap_err().to_string();
-    assert!(e.contains("simulation.reference_dt_s") && e.contains("diverge"), "{e}");
+    let e = load(&["simulation.reference_dt_s=2e-5"])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("simulation.reference_dt_s") && e.contains("diverge"),
+        "{e}"
+    );
     assert!(load(&["simulation.reference_dt_s=5e-6"]).is_ok());
     // forward Euler amplifies the lightly damped 374 Hz mode at any practical step
-    let e = load(&["simulation.integrator=\"euler\"", "simulation.reference_dt_s=2e-6"]).unwrap_err();
+    let e = load(&[
+        "simulation.integrator=\"euler\"",
+        "simulation.reference_dt_s=2e-6",
+    ])
+    .unwrap_err();
     assert!(e.to_string().contains("euler"), "{e}");
 }
 
@@ -140,23 +178,32 @@ fn bad_rudder_keys_are_refused_naming_file_key_and_value() {
     for (set, key) in [
         ("rudder.linkage.ki=0", "rudder.linkage.ki"),
         ("rudder.valve.cturb=1.5", "rudder.valve.cturb"),
-        ("rudder.valve.area_gradient_m=-1e-4", "rudder.valve.area_gradient_m"),
+        (
+            "rudder.valve.area_gradient_m=-1e-4",
+            "rudder.valve.area_gradient_m",
+        ),
         ("rudder.stop.upper_m=0.05", "rudder.stop.upper_m"),
         ("cylinder.area_rod_m2=3e-4", "cylinder.area_rod_m2"),
-        ("rudder.fluid.kinematic_viscosity_m2_s=0", "rudder.fluid.kinematic_viscosity_m2_s"),
+        (
+            "rudder.fluid.kinematic_viscosity_m2_s=0",
+            "rudder.fluid.kinematic_viscosity_m2_s",
+        ),
     ] {
         let e = load(&[set]).unwrap_err().to_string();
         assert!(e.contains(LD4) && e.contains(key), "{set}: {e}");
         assert_eq!(e.lines().count(), 1, "{e}");
     }
-    let e = load(&["rudder.linkage.feedback_from=\"elsewhere\""]).unwrap_err().to_string();
+    let e = load(&["rudder.linkage.feedback_from=\"elsewhere\""])
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("feedback_from"), "{e}");
 }
 
 #[test]
 fn both_forms_are_deterministic_and_the_resolved_file_round_trips() {
     let cfg = load(&["rudder.preset=\"paper\""]).unwrap();
-    let again = HilConfig::from_text("roundtrip", &cfg.to_toml(), &[]).unwrap_or_else(|e| panic!("{e}"));
+    let again =
+        HilConfig::from_text("roundtrip", &cfg.to_toml(), &[]).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(cfg.actuators[0].params, again.actuators[0].params);
     let p = &cfg.first().params;
     for kind in [ModelKind::Reference, ModelKind::Simplified] {
@@ -172,9 +219,15 @@ fn both_forms_are_deterministic_and_the_resolved_file_round_trips() {
             out
         };
         let (a, b) = (run(), run());
-        assert!(a.iter().zip(&b).all(|(x, y)| x.position_m.to_bits() == y.position_m.to_bits()
-            && x.p_head_pa.to_bits() == y.p_head_pa.to_bits()));
-        assert!(a[299].position_m > 0.5 * p.stroke_m + 1e-3, "{kind:?} moved");
+        assert!(a
+            .iter()
+            .zip(&b)
+            .all(|(x, y)| x.position_m.to_bits() == y.position_m.to_bits()
+                && x.p_head_pa.to_bits() == y.p_head_pa.to_bits()));
+        assert!(
+            a[299].position_m > 0.5 * p.stroke_m + 1e-3,
+            "{kind:?} moved"
+        );
         assert!(a[299].valve_opening_1 > 0.0 && a[299].valve_opening_1 <= 1.0);
     }
 }

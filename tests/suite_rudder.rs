@@ -15,14 +15,27 @@ fn rudder_suite_passes_every_check() {
     .expect("runs");
     assert!(r.passed(), "{}", suite::table(&r));
     // the scenarios are all there: R0-R5 and the eigenvalue checks
-    for sc in ["R0", "modes", "stability", "R1", "R2 default", "R2 paper", "R3", "R4", "R5"] {
+    for sc in [
+        "R0",
+        "modes",
+        "stability",
+        "R1",
+        "R2 default",
+        "R2 paper",
+        "R3",
+        "R4",
+        "R5",
+    ] {
         assert!(
             r.checks.iter().any(|c| c.scenario.starts_with(sc)),
             "no {sc} checks"
         );
     }
     // the fluid ordering and both presets' ratios are judged, not just reported
-    for q in ["rise time 500B-4 > LD-4 > Skydrol 5", "t90 ratio 500B-4/LD-4"] {
+    for q in [
+        "rise time 500B-4 > LD-4 > Skydrol 5",
+        "t90 ratio 500B-4/LD-4",
+    ] {
         assert_eq!(
             r.checks
                 .iter()

@@ -195,16 +195,22 @@ impl RudderSection {
             feedback_from: l.feedback_from.unwrap_or(fb_preset),
             input_reference: l.input_reference,
             command: l.command,
-            xv_max_m: finite_positive(&ctx.section("rudder.valve"), "xv_max_m", self.valve.xv_max_m)?,
+            xv_max_m: finite_positive(
+                &ctx.section("rudder.valve"),
+                "xv_max_m",
+                self.valve.xv_max_m,
+            )?,
         };
         let v = &self.valve;
         let c = ctx.section("rudder.valve");
-        let area_gradient_m = finite_positive(&c, "area_gradient_m", v.area_gradient_m.unwrap_or(w_preset))?;
+        let area_gradient_m =
+            finite_positive(&c, "area_gradient_m", v.area_gradient_m.unwrap_or(w_preset))?;
         let cturb = finite_positive(&c, "cturb", v.cturb)?;
         if cturb > 1.0 {
             return Err(c.invalid("cturb", cturb, "must be in (0, 1]"));
         }
-        let transition_reynolds = finite_positive(&c, "transition_reynolds", v.transition_reynolds)?;
+        let transition_reynolds =
+            finite_positive(&c, "transition_reynolds", v.transition_reynolds)?;
         let leak_coefficient = c.non_negative("leak_coefficient", v.leak_coefficient)?;
         let nu = finite_positive(
             &ctx.section("rudder.fluid"),
@@ -237,23 +243,46 @@ impl RudderSection {
         let stop_lower_m = st.lower_m.unwrap_or(-half);
         let stop_upper_m = st.upper_m.unwrap_or(half);
         if !(stop_lower_m < 0.0 && stop_lower_m >= -half) {
-            return Err(c.invalid("lower_m", stop_lower_m, format!("must be in [-stroke/2, 0) = [{}, 0)", -half)));
+            return Err(c.invalid(
+                "lower_m",
+                stop_lower_m,
+                format!("must be in [-stroke/2, 0) = [{}, 0)", -half),
+            ));
         }
         if !(stop_upper_m > 0.0 && stop_upper_m <= half) {
-            return Err(c.invalid("upper_m", stop_upper_m, format!("must be in (0, stroke/2] = (0, {half}]")));
+            return Err(c.invalid(
+                "upper_m",
+                stop_upper_m,
+                format!("must be in (0, stroke/2] = (0, {half}]"),
+            ));
         }
         let (b, cb) = (&self.body, ctx.section("rudder.body"));
         let (s, cs) = (&self.surface, ctx.section("rudder.surface"));
         Ok(ThreeMass {
             area_m2: p.area_head_m2,
-            piston_mass_kg: finite_positive(&ctx.section("rudder.piston"), "mass_kg", self.piston.mass_kg)?,
+            piston_mass_kg: finite_positive(
+                &ctx.section("rudder.piston"),
+                "mass_kg",
+                self.piston.mass_kg,
+            )?,
             body_mass_kg: finite_positive(&cb, "mass_kg", b.mass_kg)?,
             surface_mass_kg: finite_positive(&cs, "mass_kg", s.mass_kg)?,
-            mount_stiffness_n_per_m: finite_positive(&cb, "mount_stiffness_n_per_m", b.mount_stiffness_n_per_m)?,
-            mount_damping_n_s_per_m: cb.non_negative("mount_damping_n_s_per_m", b.mount_damping_n_s_per_m)?,
-            link_stiffness_n_per_m: finite_positive(&cs, "link_stiffness_n_per_m", s.link_stiffness_n_per_m)?,
-            link_damping_n_s_per_m: cs.non_negative("link_damping_n_s_per_m", s.link_damping_n_s_per_m)?,
-            ground_damping_n_s_per_m: cs.non_negative("ground_damping_n_s_per_m", s.ground_damping_n_s_per_m)?,
+            mount_stiffness_n_per_m: finite_positive(
+                &cb,
+                "mount_stiffness_n_per_m",
+                b.mount_stiffness_n_per_m,
+            )?,
+            mount_damping_n_s_per_m: cb
+                .non_negative("mount_damping_n_s_per_m", b.mount_damping_n_s_per_m)?,
+            link_stiffness_n_per_m: finite_positive(
+                &cs,
+                "link_stiffness_n_per_m",
+                s.link_stiffness_n_per_m,
+            )?,
+            link_damping_n_s_per_m: cs
+                .non_negative("link_damping_n_s_per_m", s.link_damping_n_s_per_m)?,
+            ground_damping_n_s_per_m: cs
+                .non_negative("ground_damping_n_s_per_m", s.ground_damping_n_s_per_m)?,
             coulomb_n,
             tanh_slope_s_per_m,
             viscous_n_s_per_m,

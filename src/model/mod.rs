@@ -294,7 +294,9 @@ impl AnyPlant {
             AnyPlant::Simplified(_) => (w::HYDRAULICS_ALGEBRAIC, w::MECHANICS_RIGID_PISTON),
             AnyPlant::Reference(_) => (w::HYDRAULICS_STIFF, w::MECHANICS_RIGID_PISTON),
             AnyPlant::Rudder(m) => match **m {
-                rudder::RudderPlant::Simplified(_) => (w::HYDRAULICS_LT_ALGEBRAIC, w::MECHANICS_LINKAGE),
+                rudder::RudderPlant::Simplified(_) => {
+                    (w::HYDRAULICS_LT_ALGEBRAIC, w::MECHANICS_LINKAGE)
+                }
                 rudder::RudderPlant::Reference(_) => (w::HYDRAULICS_LT_STIFF, w::MECHANICS_LINKAGE),
             },
         }

@@ -239,7 +239,11 @@ impl ValidityCheck {
             // spring-damper stops and compliant structure (the rudder servo) let the output
             // pass the stroke's ends by the penetration and the deflections: half a stroke
             // beyond either end is far outside anything healthy
-            position_margin_m: if p.rudder.is_some() { 0.5 * p.stroke_m } else { 0.0 },
+            position_margin_m: if p.rudder.is_some() {
+                0.5 * p.stroke_m
+            } else {
+                0.0
+            },
             a_min_m2: p.area_head_m2.min(p.area_rod_m2),
             a_max_m2: p.area_head_m2.max(p.area_rod_m2),
             fn_full: p.valve_fn_per_ma * (p.valve_i_max_ma - p.valve_deadband_ma).max(0.0),

@@ -199,15 +199,18 @@ pub struct SuiteEntry {
 }
 
 /// Every suite, by name.
-pub const SUITES: &[SuiteEntry] = &[SuiteEntry {
-    name: "gt-fuel",
-    title: "the gt-fuel EHAS (ehas-model.md section 7): open-step figures of both models",
-    run: gt_fuel::run,
-}, SuiteEntry {
-    name: "rudder",
-    title: "the hydro-mechanical rudder servo (seed 001, spec 001-rudder-servo.md section 7)",
-    run: rudder::run,
-}];
+pub const SUITES: &[SuiteEntry] = &[
+    SuiteEntry {
+        name: "gt-fuel",
+        title: "the gt-fuel EHAS (ehas-model.md section 7): open-step figures of both models",
+        run: gt_fuel::run,
+    },
+    SuiteEntry {
+        name: "rudder",
+        title: "the hydro-mechanical rudder servo (seed 001, spec 001-rudder-servo.md section 7)",
+        run: rudder::run,
+    },
+];
 
 /// The suite named `name`.
 pub fn find(name: &str) -> Option<&'static SuiteEntry> {

@@ -86,9 +86,8 @@ impl BorutzkyOrifice {
     /// The paper's printed form (Eq. 2-5 with the root fixed), for comparison only: it loses
     /// digits for small `|dP|`.
     pub fn flow_difference_form(&self, dp_pa: f64, a_m: f64) -> f64 {
-        let q = self.cw_m
-            * a_m
-            * ((self.two_over_rho * dp_pa.abs() + self.u_t2).sqrt() - self.u_t_m_s);
+        let q =
+            self.cw_m * a_m * ((self.two_over_rho * dp_pa.abs() + self.u_t2).sqrt() - self.u_t_m_s);
         if dp_pa < 0.0 {
             -q
         } else {
@@ -138,7 +137,11 @@ mod tests {
         // spec 2.2: 12.13 Pa for LD-4 at w = 2.8e-4; 380 Pa at w = 5e-5
         assert!((ld4().transition_pa() - 12.13).abs() < 0.01);
         let o = BorutzkyOrifice::new(0.61, 5e-5, 9.33, 1000.57, 1.14e-5);
-        assert!((o.transition_pa() - 380.0).abs() < 1.0, "{}", o.transition_pa());
+        assert!(
+            (o.transition_pa() - 380.0).abs() < 1.0,
+            "{}",
+            o.transition_pa()
+        );
     }
 
     #[test]

@@ -217,12 +217,11 @@ impl ThreeMass {
         let f_link = self.link_stiffness_n_per_m * (s.x0 - s.xm)
             + self.link_damping_n_s_per_m * (s.v0 - s.vm);
         let a0 = (f_hyd - f_link - f_fr + f_col) / self.piston_mass_kg;
-        let ab = (-f_hyd
-            - self.mount_stiffness_n_per_m * s.xb
-            - self.mount_damping_n_s_per_m * s.vb
-            + f_fr
-            - f_col)
-            / self.body_mass_kg;
+        let ab =
+            (-f_hyd - self.mount_stiffness_n_per_m * s.xb - self.mount_damping_n_s_per_m * s.vb
+                + f_fr
+                - f_col)
+                / self.body_mass_kg;
         let am = (f_link - self.ground_damping_n_s_per_m * s.vm - f_ext_n) / self.surface_mass_kg;
         [a0, ab, am]
     }

@@ -152,4 +152,3 @@ pub(crate) fn step_pressures(inputs: &PlantInputs, f: &PlantFaults) -> (f64, f64
     let pr = inputs.return_pa;
     ((inputs.supply_pa - f.supply_drop_pa).max(pr), pr)
 }
-

@@ -430,7 +430,8 @@ mod tests {
         ];
         for (e, (re, im)) in ev.iter().zip(want) {
             assert!(
-                (e.re - re).abs() < 1e-6 * (1.0 + re.abs()) && (e.im - im).abs() < 1e-6 * (1.0 + im.abs()),
+                (e.re - re).abs() < 1e-6 * (1.0 + re.abs())
+                    && (e.im - im).abs() < 1e-6 * (1.0 + im.abs()),
                 "{e:?} vs {re} {im}; all {ev:?}"
             );
         }

@@ -36,20 +36,50 @@ pub fn r0(r: &mut SuiteReport) -> Result<(), SuiteError> {
     let p = params(LD4, &[])?;
     let ru = rudder_of(&p)?;
     for w in [2.8e-4, 5e-5] {
-        let o = BorutzkyOrifice::new(ru.cturb, w, ru.transition_reynolds, p.density_kg_m3, 1.14e-5);
+        let o = BorutzkyOrifice::new(
+            ru.cturb,
+            w,
+            ru.transition_reynolds,
+            p.density_kg_m3,
+            1.14e-5,
+        );
         let a = ru.linkage.xv_max_m;
         let sc = format!("R0 w={w:e}");
         let dp_tr = o.transition_pa();
         // laminar distance at 1e-3 Pa, turbulent at 10 MPa, against the first-order formulas
         let dp = 1e-3;
         let lam = 1.0 - o.flow(dp, a) / o.laminar_flow(dp, a);
-        push(r, &sc, "laminar distance at 1e-3 Pa", "-", lam, rel(dp / (4.0 * dp_tr), 0.01), "R0 (|dP|/(4 dP_tr))");
+        push(
+            r,
+            &sc,
+            "laminar distance at 1e-3 Pa",
+            "-",
+            lam,
+            rel(dp / (4.0 * dp_tr), 0.01),
+            "R0 (|dP|/(4 dP_tr))",
+        );
         let dp = 1e7;
         let tur = 1.0 - o.flow(dp, a) / o.turbulent_flow(dp, a);
         let first_order = o.transition_velocity_m_s() / (2.0 * dp / p.density_kg_m3).sqrt();
-        push(r, &sc, "turbulent distance at 10 MPa", "-", tur, rel(first_order, 0.01), "R0 (u_t/sqrt(2|dP|/rho))");
+        push(
+            r,
+            &sc,
+            "turbulent distance at 10 MPa",
+            "-",
+            tur,
+            rel(first_order, 0.01),
+            "R0 (u_t/sqrt(2|dP|/rho))",
+        );
         let printed = if w == 2.8e-4 { 1.1e-3 } else { 6.1e-3 };
-        push(r, &sc, "turbulent distance, printed", "-", tur, rel(printed, 0.05), "R0 (2 digits)");
+        push(
+            r,
+            &sc,
+            "turbulent distance, printed",
+            "-",
+            tur,
+            rel(printed, 0.05),
+            "R0 (2 digits)",
+        );
         // closed form equals the printed difference form where the latter keeps its digits
         let mut worst: f64 = 0.0;
         for k in 0..40 {
@@ -59,25 +89,86 @@ pub fn r0(r: &mut SuiteReport) -> Result<(), SuiteError> {
                 worst = worst.max((q - d).abs() / q);
             }
         }
-        push(r, &sc, "closed vs difference form", "-", worst, Judge::AtMost(1e-9), "R0");
+        push(
+            r,
+            &sc,
+            "closed vs difference form",
+            "-",
+            worst,
+            Judge::AtMost(1e-9),
+            "R0",
+        );
         let odd = (0..200).all(|k| {
             let dp = (k as f64 - 100.0).powi(5);
             o.flow(dp, a) == -o.flow(-dp, a) && o.flow(dp + 1.0, a) > o.flow(dp, a)
         }) && o.flow(0.0, a) == 0.0;
-        push(r, &sc, "Q_B odd, monotone, Q_B(0) = 0", "-", odd as u8 as f64, Judge::Holds(odd), "R0");
+        push(
+            r,
+            &sc,
+            "Q_B odd, monotone, Q_B(0) = 0",
+            "-",
+            odd as u8 as f64,
+            Judge::Holds(odd),
+            "R0",
+        );
     }
-    let printed = BorutzkyOrifice::new(ru.cturb, 2.8e-4, ru.transition_reynolds, p.density_kg_m3, 1.14e-5);
-    push(r, "R0", "laminar distance at 1e-3 Pa, printed", "-", 1e-3 / (4.0 * printed.transition_pa()), rel(2.1e-5, 0.05), "R0");
-    push(r, "R0", "dP_tr LD-4 w=2.8e-4", "Pa", printed.transition_pa(), Judge::Within { spec: 12.13, abs: 0.005 }, "2.2");
+    let printed = BorutzkyOrifice::new(
+        ru.cturb,
+        2.8e-4,
+        ru.transition_reynolds,
+        p.density_kg_m3,
+        1.14e-5,
+    );
+    push(
+        r,
+        "R0",
+        "laminar distance at 1e-3 Pa, printed",
+        "-",
+        1e-3 / (4.0 * printed.transition_pa()),
+        rel(2.1e-5, 0.05),
+        "R0",
+    );
+    push(
+        r,
+        "R0",
+        "dP_tr LD-4 w=2.8e-4",
+        "Pa",
+        printed.transition_pa(),
+        Judge::Within {
+            spec: 12.13,
+            abs: 0.005,
+        },
+        "2.2",
+    );
     // rest: P1 = P2 = (Ps + Pr)/2 exactly, and it stays
     let run = Run::new(LD4, &[], 0.0, 0.1);
     let recs = run.go(ModelKind::Reference)?;
     let mid = 0.5 * (p.supply_pa + p.return_pa);
-    let exact = recs.iter().all(|x| x.p1 == mid && x.p2 == mid && x.xm == 0.0);
-    push(r, "R0", "rest: P1 = P2 = (Ps+Pr)/2, unchanged", "-", exact as u8 as f64, Judge::Holds(exact), "R0");
+    let exact = recs
+        .iter()
+        .all(|x| x.p1 == mid && x.p2 == mid && x.xm == 0.0);
+    push(
+        r,
+        "R0",
+        "rest: P1 = P2 = (Ps+Pr)/2, unchanged",
+        "-",
+        exact as u8 as f64,
+        Judge::Holds(exact),
+        "R0",
+    );
     let step = Run::new(LD4, &[], lever_for(&p, 0.01)?, 0.2).go(ModelKind::Simplified)?;
-    let sum = step.iter().all(|x| x.p1 + x.p2 == p.supply_pa + p.return_pa || x.xr.abs() >= 0.5 * p.stroke_m);
-    push(r, "R0", "simplified P1 + P2 = Ps + Pr", "-", sum as u8 as f64, Judge::Holds(sum), "R0");
+    let sum = step
+        .iter()
+        .all(|x| x.p1 + x.p2 == p.supply_pa + p.return_pa || x.xr.abs() >= 0.5 * p.stroke_m);
+    push(
+        r,
+        "R0",
+        "simplified P1 + P2 = Ps + Pr",
+        "-",
+        sum as u8 as f64,
+        Judge::Holds(sum),
+        "R0",
+    );
     Ok(())
 }
 
@@ -86,7 +177,9 @@ fn threshold_w(p: &Params, ru: &RudderParams) -> f64 {
     let unstable = |w: f64| {
         let mut x = *ru;
         x.area_gradient_m = w;
-        stability::check(p, &x).map(|s| !s.is_stable()).unwrap_or(true)
+        stability::check(p, &x)
+            .map(|s| !s.is_stable())
+            .unwrap_or(true)
     };
     let (mut lo, mut hi) = (1e-5, 1e-3);
     for _ in 0..40 {
@@ -112,36 +205,134 @@ pub fn modes(r: &mut SuiteReport) -> Result<(), SuiteError> {
     let by_hz = |lo: f64, hi: f64| osc.iter().find(|e| e.hz() > lo && e.hz() < hi).copied();
     if let (Some(load), Some(link)) = (by_hz(20.0, 60.0), by_hz(200.0, 600.0)) {
         let zeta = |e: &stability::Eigen| -e.re / e.re.hypot(e.im);
-        push(r, "modes", "load on the mount", "Hz", load.hz(), rel(38.3, 0.005), "6 (coupled, gripping)");
-        push(r, "modes", "load mode damping ratio", "-", zeta(load), rel(0.053, 0.02), "6");
-        push(r, "modes", "piston on Km", "Hz", link.hz(), rel(374.0, 0.005), "6");
+        push(
+            r,
+            "modes",
+            "load on the mount",
+            "Hz",
+            load.hz(),
+            rel(38.3, 0.005),
+            "6 (coupled, gripping)",
+        );
+        push(
+            r,
+            "modes",
+            "load mode damping ratio",
+            "-",
+            zeta(load),
+            rel(0.053, 0.02),
+            "6",
+        );
+        push(
+            r,
+            "modes",
+            "piston on Km",
+            "Hz",
+            link.hz(),
+            rel(374.0, 0.005),
+            "6",
+        );
     } else {
-        push(r, "modes", "load and link modes found", "-", 0.0, Judge::Holds(false), "6");
+        push(
+            r,
+            "modes",
+            "load and link modes found",
+            "-",
+            0.0,
+            Judge::Holds(false),
+            "6",
+        );
     }
     let fastest = real.iter().map(|e| e.re).fold(0.0, f64::min);
-    push(r, "modes", "tanh friction eigenvalue", "1/s", fastest, rel(-1.58e5, 0.005), "6");
-    let slow = real.iter().map(|e| e.re).filter(|&x| x < -100.0 && x > -1e4).fold(f64::NAN, f64::min);
-    push(r, "modes", "gripped body eigenvalue", "1/s", slow, rel(-556.0, 0.005), "6");
-    let def = stability::check(&p, &ru).map(|s| s.is_stable()).unwrap_or(false);
-    push(r, "stability", "default (rod_relative) stable", "-", def as u8 as f64, Judge::Holds(def), "5");
+    push(
+        r,
+        "modes",
+        "tanh friction eigenvalue",
+        "1/s",
+        fastest,
+        rel(-1.58e5, 0.005),
+        "6",
+    );
+    let slow = real
+        .iter()
+        .map(|e| e.re)
+        .filter(|&x| x < -100.0 && x > -1e4)
+        .fold(f64::NAN, f64::min);
+    push(
+        r,
+        "modes",
+        "gripped body eigenvalue",
+        "1/s",
+        slow,
+        rel(-556.0, 0.005),
+        "6",
+    );
+    let def = stability::check(&p, &ru)
+        .map(|s| s.is_stable())
+        .unwrap_or(false);
+    push(
+        r,
+        "stability",
+        "default (rod_relative) stable",
+        "-",
+        def as u8 as f64,
+        Judge::Holds(def),
+        "5",
+    );
     let mut rod = ru;
     let rod_ok = [2.8e-4, 5e-4, 1e-3].iter().all(|&w| {
         rod.area_gradient_m = w;
-        stability::check(&p, &rod).map(|s| s.is_stable()).unwrap_or(false)
+        stability::check(&p, &rod)
+            .map(|s| s.is_stable())
+            .unwrap_or(false)
     });
-    push(r, "stability", "rod_relative stable up to w = 1e-3", "-", rod_ok as u8 as f64, Judge::Holds(rod_ok), "5, 8.1");
+    push(
+        r,
+        "stability",
+        "rod_relative stable up to w = 1e-3",
+        "-",
+        rod_ok as u8 as f64,
+        Judge::Holds(rod_ok),
+        "5, 8.1",
+    );
     for ((fluid, file), spec_w) in FLUIDS.iter().zip([6.7e-5, 6.5e-5, 6.0e-5]) {
         let pf = params(file, &[])?;
         let mut s = rudder_of(&pf)?;
         s.linkage.feedback_from = FeedbackFrom::Surface;
         let w = threshold_w(&pf, &s);
-        push(r, "stability", &format!("surface threshold w, {fluid}"), "m", w, rel(spec_w, 0.015), "5 (2 digits)");
+        push(
+            r,
+            "stability",
+            &format!("surface threshold w, {fluid}"),
+            "m",
+            w,
+            rel(spec_w, 0.015),
+            "5 (2 digits)",
+        );
         if *fluid == "LD-4" {
             s.area_gradient_m = w * 1.0001;
-            let e = stability::check(&pf, &s).map(|x| x.least_stable()).unwrap_or_default();
-            push(r, "stability", "onset frequency, LD-4", "Hz", e.hz(), rel(37.5, 0.01), "8.1");
+            let e = stability::check(&pf, &s)
+                .map(|x| x.least_stable())
+                .unwrap_or_default();
+            push(
+                r,
+                "stability",
+                "onset frequency, LD-4",
+                "Hz",
+                e.hz(),
+                rel(37.5, 0.01),
+                "8.1",
+            );
             s.linkage.input_reference = InputReference::Body;
-            push(r, "stability", "surface threshold w, LD-4, input on body", "m", threshold_w(&pf, &s), rel(6.0e-5, 0.015), "2.1");
+            push(
+                r,
+                "stability",
+                "surface threshold w, LD-4, input on body",
+                "m",
+                threshold_w(&pf, &s),
+                rel(6.0e-5, 0.015),
+                "2.1",
+            );
         }
     }
     Ok(())
@@ -151,10 +342,17 @@ pub fn modes(r: &mut SuiteReport) -> Result<(), SuiteError> {
 fn v_star(p: &Params, ru: &RudderParams, load: bool) -> f64 {
     let o = ru.orifice(p);
     let ap = ru.mechanics.area_m2;
-    let d0 = if load { ru.mechanics.ground_damping_n_s_per_m } else { 0.0 };
+    let d0 = if load {
+        ru.mechanics.ground_damping_n_s_per_m
+    } else {
+        0.0
+    };
     let mut v = 0.1;
     for _ in 0..100 {
-        v = o.flow(0.5 * (p.supply_pa - p.return_pa - d0 * v / ap), ru.linkage.xv_max_m) / ap;
+        v = o.flow(
+            0.5 * (p.supply_pa - p.return_pa - d0 * v / ap),
+            ru.linkage.xv_max_m,
+        ) / ap;
     }
     v
 }
@@ -169,22 +367,58 @@ pub fn r1(r: &mut SuiteReport, opts: &SuiteOptions) -> Result<(), SuiteError> {
     let spec_v = [[96.75, 99.65, 101.00], [17.26, 17.78, 18.04]];
     let spec_v0 = [[97.23, 100.16, 101.53], [17.27, 17.80, 18.06]];
     let spec_ratio = [[1.0300, 1.0440], [1.0303, 1.0454]];
-    for (iw, (w, t1, t2, t_end)) in [(2.8e-4, 0.07, 0.17, 0.18), (5e-5, 0.2, 0.9, 0.9)].into_iter().enumerate() {
+    for (iw, (w, t1, t2, t_end)) in [(2.8e-4, 0.07, 0.17, 0.18), (5e-5, 0.2, 0.9, 0.9)]
+        .into_iter()
+        .enumerate()
+    {
         let wset = format!("rudder.valve.area_gradient_m={w:e}");
         let mut sets: Vec<&str> = base.to_vec();
         sets.push(&wset);
         let mut speeds = [0.0; 3];
         for (k, (fluid, file)) in FLUIDS.iter().enumerate() {
-            let p = params(file, &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>())?;
+            let p = params(
+                file,
+                &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>(),
+            )?;
             let ru = rudder_of(&p)?;
             let vs = v_star(&p, &ru, true);
             let sc = format!("R1 w={w:e} {fluid}");
-            push(r, &sc, "v* (fixed point)", "mm/s", vs * 1e3, Judge::Within { spec: spec_v[iw][k], abs: 0.0051 }, "R1");
-            push(r, &sc, "zero-load speed", "mm/s", v_star(&p, &ru, false) * 1e3, Judge::Within { spec: spec_v0[iw][k], abs: 0.0051 }, "R1");
+            push(
+                r,
+                &sc,
+                "v* (fixed point)",
+                "mm/s",
+                vs * 1e3,
+                Judge::Within {
+                    spec: spec_v[iw][k],
+                    abs: 0.0051,
+                },
+                "R1",
+            );
+            push(
+                r,
+                &sc,
+                "zero-load speed",
+                "mm/s",
+                v_star(&p, &ru, false) * 1e3,
+                Judge::Within {
+                    spec: spec_v0[iw][k],
+                    abs: 0.0051,
+                },
+                "R1",
+            );
             let run = Run::new(file, &sets, ru.linkage.xv_max_m, t_end);
             let rec = run.go(ModelKind::Reference)?;
             let mean = (at(&rec, t2, |x| x.xr) - at(&rec, t1, |x| x.xr)) / (t2 - t1);
-            push(r, &sc, &format!("reference mean rod speed {t1}-{t2} s"), "mm/s", mean * 1e3, rel(vs * 1e3, 0.0015), "R1 (within 0.15 % of v*)");
+            push(
+                r,
+                &sc,
+                &format!("reference mean rod speed {t1}-{t2} s"),
+                "mm/s",
+                mean * 1e3,
+                rel(vs * 1e3, 0.0015),
+                "R1 (within 0.15 % of v*)",
+            );
             speeds[k] = mean;
             let simp = run.go(ModelKind::Simplified)?;
             let dev = simp
@@ -192,11 +426,35 @@ pub fn r1(r: &mut SuiteReport, opts: &SuiteOptions) -> Result<(), SuiteError> {
                 .filter(|x| x.t_s >= 0.013 - 1e-9 && x.t_s <= t2)
                 .map(|x| (x.vm / vs - 1.0).abs())
                 .fold(0.0, f64::max);
-            push(r, &sc, "simplified |v/v* - 1| from 3rd tick", "-", dev, Judge::AtMost(1e-6), "R1");
+            push(
+                r,
+                &sc,
+                "simplified |v/v* - 1| from 3rd tick",
+                "-",
+                dev,
+                Judge::AtMost(1e-6),
+                "R1",
+            );
         }
         let sc = format!("R1 w={w:e}");
-        push(r, &sc, "speed ratio LD-4/500B-4", "-", speeds[1] / speeds[0], rel(spec_ratio[iw][0], 0.001), "R1");
-        push(r, &sc, "speed ratio 5/500B-4", "-", speeds[2] / speeds[0], rel(spec_ratio[iw][1], 0.001), "R1");
+        push(
+            r,
+            &sc,
+            "speed ratio LD-4/500B-4",
+            "-",
+            speeds[1] / speeds[0],
+            rel(spec_ratio[iw][0], 0.001),
+            "R1",
+        );
+        push(
+            r,
+            &sc,
+            "speed ratio 5/500B-4",
+            "-",
+            speeds[2] / speeds[0],
+            rel(spec_ratio[iw][1], 0.001),
+            "R1",
+        );
         if opts.quick {
             break;
         }
@@ -206,8 +464,24 @@ pub fn r1(r: &mut SuiteReport, opts: &SuiteOptions) -> Result<(), SuiteError> {
     let rec = Run::new(LD4, &sets, 2e-3, 0.5).go(ModelKind::Reference)?;
     let pen = rec.last().map(|x| x.xr).unwrap_or(f64::NAN) - 0.5 * p.stroke_m;
     let expect = p.area_head_m2 * (p.supply_pa - p.return_pa) / 1e7;
-    push(r, "R1 stop", "static penetration", "mm", pen * 1e3, rel(1.0143, 0.01), "R1");
-    push(r, "R1 stop", "Ap (Ps - Pr) / Kc", "mm", expect * 1e3, rel(1.0143, 1e-4), "R1");
+    push(
+        r,
+        "R1 stop",
+        "static penetration",
+        "mm",
+        pen * 1e3,
+        rel(1.0143, 0.01),
+        "R1",
+    );
+    push(
+        r,
+        "R1 stop",
+        "Ap (Ps - Pr) / Kc",
+        "mm",
+        expect * 1e3,
+        rel(1.0143, 1e-4),
+        "R1",
+    );
     Ok(())
 }
 
@@ -253,29 +527,93 @@ pub fn r2(r: &mut SuiteReport, opts: &SuiteOptions) -> Result<Vec<(String, Vec<R
     ];
     let ratios = [[1.0249, 1.0370, 0.003], [1.0301, 1.0439, 0.005]];
     let mut traces = Vec::new();
-    for (iv, (variant, sets, t_end, t_stop)) in
-        [("default", vec![], 0.5, 0.5), ("paper", vec![PAPER], 1.0, 1.6)].into_iter().enumerate()
+    for (iv, (variant, sets, t_end, t_stop)) in [
+        ("default", vec![], 0.5, 0.5),
+        ("paper", vec![PAPER], 1.0, 1.6),
+    ]
+    .into_iter()
+    .enumerate()
     {
         let mut figs = Vec::new();
         for (k, (fluid, file)) in FLUIDS.iter().enumerate() {
-            let p = params(file, &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>())?;
-            let rec = Run::new(file, &sets, lever_for(&p, 0.010)?, t_end).go(ModelKind::Reference)?;
+            let p = params(
+                file,
+                &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>(),
+            )?;
+            let rec =
+                Run::new(file, &sets, lever_for(&p, 0.010)?, t_end).go(ModelKind::Reference)?;
             let f = r2_figures(&rec, 0.010, 0.010);
             let sc = format!("R2 {variant} {fluid}");
             let s = &table[iv][k];
             for (i, name) in ["t10 of xm", "t50 of xm", "t90 of xm"].iter().enumerate() {
-                push(r, &sc, name, "ms", f.t[i], rel(s[i], 0.02), "R2 table (2 %)");
+                push(
+                    r,
+                    &sc,
+                    name,
+                    "ms",
+                    f.t[i],
+                    rel(s[i], 0.02),
+                    "R2 table (2 %)",
+                );
             }
-            push(r, &sc, "peak surface speed", "mm/s", f.vmax, rel(s[3], 0.05), "R2 table (5 %)");
-            push(r, &sc, "max PL", "MPa", f.plmax, rel(s[4], 0.05), "R2 table (5 %)");
-            push(r, &sc, "spool closing t_close", "ms", f.t_close, rel(s[5], 0.05), "R2 claims (5 %)");
-            push(r, &sc, "first vm <= 0 after peak", "ms", f.v_zero, rel(s[6], 0.05), "R2 claims (5 %)");
-            push(r, &sc, "PL p2p over t_close + 100 ms", "MPa", f.pl_p2p, rel(s[7], 0.05), "R2 claims (5 %)");
+            push(
+                r,
+                &sc,
+                "peak surface speed",
+                "mm/s",
+                f.vmax,
+                rel(s[3], 0.05),
+                "R2 table (5 %)",
+            );
+            push(
+                r,
+                &sc,
+                "max PL",
+                "MPa",
+                f.plmax,
+                rel(s[4], 0.05),
+                "R2 table (5 %)",
+            );
+            push(
+                r,
+                &sc,
+                "spool closing t_close",
+                "ms",
+                f.t_close,
+                rel(s[5], 0.05),
+                "R2 claims (5 %)",
+            );
+            push(
+                r,
+                &sc,
+                "first vm <= 0 after peak",
+                "ms",
+                f.v_zero,
+                rel(s[6], 0.05),
+                "R2 claims (5 %)",
+            );
+            push(
+                r,
+                &sc,
+                "PL p2p over t_close + 100 ms",
+                "MPa",
+                f.pl_p2p,
+                rel(s[7], 0.05),
+                "R2 claims (5 %)",
+            );
             if !opts.quick || iv == 0 {
                 let y = 0.017793;
                 let long = Run::new(file, &sets, 0.1714, t_stop).go(ModelKind::Reference)?;
                 let t90 = (crossing(&long, 0.010, 0.9 * y, |x| x.xm) - 0.010) * 1e3;
-                push(r, &sc, "to-stop (xi 0.1714) t90", "ms", t90, rel(s[8], 0.02), "R2 (2 %)");
+                push(
+                    r,
+                    &sc,
+                    "to-stop (xi 0.1714) t90",
+                    "ms",
+                    t90,
+                    rel(s[8], 0.02),
+                    "R2 (2 %)",
+                );
             }
             traces.push((format!("{variant} {fluid}"), rec));
             figs.push(f);
@@ -283,23 +621,72 @@ pub fn r2(r: &mut SuiteReport, opts: &SuiteOptions) -> Result<Vec<(String, Vec<R
         let sc = format!("R2 {variant}");
         let order = |g: fn(&R2) -> f64| g(&figs[0]) > g(&figs[1]) && g(&figs[1]) > g(&figs[2]);
         let t90 = order(|f| f.t[2]);
-        push(r, &sc, "rise time 500B-4 > LD-4 > Skydrol 5", "-", t90 as u8 as f64, Judge::Holds(t90), "R2 (paper's claim)");
+        push(
+            r,
+            &sc,
+            "rise time 500B-4 > LD-4 > Skydrol 5",
+            "-",
+            t90 as u8 as f64,
+            Judge::Holds(t90),
+            "R2 (paper's claim)",
+        );
         let q = ratios[iv];
-        push(r, &sc, "t90 ratio 500B-4/LD-4", "-", figs[0].t[2] / figs[1].t[2], rel(q[0], q[2]), "R2");
-        push(r, &sc, "t90 ratio 500B-4/Skydrol 5", "-", figs[0].t[2] / figs[2].t[2], rel(q[1], q[2]), "R2");
+        push(
+            r,
+            &sc,
+            "t90 ratio 500B-4/LD-4",
+            "-",
+            figs[0].t[2] / figs[1].t[2],
+            rel(q[0], q[2]),
+            "R2",
+        );
+        push(
+            r,
+            &sc,
+            "t90 ratio 500B-4/Skydrol 5",
+            "-",
+            figs[0].t[2] / figs[2].t[2],
+            rel(q[1], q[2]),
+            "R2",
+        );
         if iv == 1 {
             let claims = [
                 ("max PL: Skydrol 5 > LD-4 > 500B-4", order(|f| -f.plmax)),
-                ("PL p2p after closing: Skydrol 5 > LD-4 > 500B-4", order(|f| -f.pl_p2p)),
-                ("t_close: 500B-4 latest, Skydrol 5 earliest", order(|f| f.t_close)),
-                ("first vm zero: 500B-4 latest, Skydrol 5 earliest", order(|f| f.v_zero)),
+                (
+                    "PL p2p after closing: Skydrol 5 > LD-4 > 500B-4",
+                    order(|f| -f.pl_p2p),
+                ),
+                (
+                    "t_close: 500B-4 latest, Skydrol 5 earliest",
+                    order(|f| f.t_close),
+                ),
+                (
+                    "first vm zero: 500B-4 latest, Skydrol 5 earliest",
+                    order(|f| f.v_zero),
+                ),
             ];
             for (q, h) in claims {
-                push(r, &sc, q, "-", h as u8 as f64, Judge::Holds(h), "R2 (paper's claims)");
+                push(
+                    r,
+                    &sc,
+                    q,
+                    "-",
+                    h as u8 as f64,
+                    Judge::Holds(h),
+                    "R2 (paper's claims)",
+                );
             }
         } else {
             let h = figs[1].plmax > figs[2].plmax && figs[2].plmax > figs[0].plmax;
-            push(r, &sc, "max PL LD-4 > Skydrol 5 > 500B-4 (not the paper's)", "-", h as u8 as f64, Judge::Holds(h), "R2 note");
+            push(
+                r,
+                &sc,
+                "max PL LD-4 > Skydrol 5 > 500B-4 (not the paper's)",
+                "-",
+                h as u8 as f64,
+                Judge::Holds(h),
+                "R2 note",
+            );
         }
     }
     Ok(traces)
@@ -322,39 +709,131 @@ fn ring_hz(rec: &[Rec], t0: f64, t1: f64) -> f64 {
 
 /// R3: the surface-feedback stability regression.
 pub fn r3(r: &mut SuiteReport, opts: &SuiteOptions) -> Result<(), SuiteError> {
-    let surf = ["rudder.linkage.feedback_from=\"surface\"", "rudder.linkage.allow_unstable=true"];
+    let surf = [
+        "rudder.linkage.feedback_from=\"surface\"",
+        "rudder.linkage.allow_unstable=true",
+    ];
     let p = params(LD4, &[])?;
     let xi = lever_for(&p, 0.010)?;
     let rec = Run::new(LD4, &surf, xi, 0.5).go(ModelKind::Reference)?;
     let pp = p2p(&rec, 0.45, 0.5, |x| x.xm) * 1e3;
-    push(r, "R3 surface w=2.8e-4", "xm p2p 0.45-0.5 s", "mm", pp, Judge::AtLeast(1.0), "R3 (must not settle; derived about 6)");
-    push(r, "R3 surface w=2.8e-4", "xm p2p 0.45-0.5 s (spec about 6)", "mm", pp, Judge::Report { spec: Some(6.0) }, "R3");
-    push(r, "R3 surface w=2.8e-4", "ring frequency 0.3-0.5 s", "Hz", ring_hz(&rec, 0.3, 0.5), Judge::Report { spec: Some(40.0) }, "R3 (about 40)");
-    let sat = rec.iter().any(|x| x.t_s > 0.3 && x.xv >= 1.0) && rec.iter().any(|x| x.t_s > 0.3 && x.xv <= -1.0);
-    push(r, "R3 surface w=2.8e-4", "spool saturating both ways", "-", sat as u8 as f64, Judge::Holds(sat), "R3");
+    push(
+        r,
+        "R3 surface w=2.8e-4",
+        "xm p2p 0.45-0.5 s",
+        "mm",
+        pp,
+        Judge::AtLeast(1.0),
+        "R3 (must not settle; derived about 6)",
+    );
+    push(
+        r,
+        "R3 surface w=2.8e-4",
+        "xm p2p 0.45-0.5 s (spec about 6)",
+        "mm",
+        pp,
+        Judge::Report { spec: Some(6.0) },
+        "R3",
+    );
+    push(
+        r,
+        "R3 surface w=2.8e-4",
+        "ring frequency 0.3-0.5 s",
+        "Hz",
+        ring_hz(&rec, 0.3, 0.5),
+        Judge::Report { spec: Some(40.0) },
+        "R3 (about 40)",
+    );
+    let sat = rec.iter().any(|x| x.t_s > 0.3 && x.xv >= 1.0)
+        && rec.iter().any(|x| x.t_s > 0.3 && x.xv <= -1.0);
+    push(
+        r,
+        "R3 surface w=2.8e-4",
+        "spool saturating both ways",
+        "-",
+        sat as u8 as f64,
+        Judge::Holds(sat),
+        "R3",
+    );
     let paper = Run::new(LD4, &[PAPER], xi, 1.6).go(ModelKind::Reference)?;
     let end = at(&paper, 1.6, |x| x.xm) * 1e3;
-    push(r, "R3 surface w=5e-5", "xm at 1.6 s", "mm", end, Judge::Within { spec: 10.001, abs: 0.01 }, "R3");
+    push(
+        r,
+        "R3 surface w=5e-5",
+        "xm at 1.6 s",
+        "mm",
+        end,
+        Judge::Within {
+            spec: 10.001,
+            abs: 0.01,
+        },
+        "R3",
+    );
     let res = p2p(&paper, 1.4, 1.6, |x| x.xm) * 1e6;
-    push(r, "R3 surface w=5e-5", "residual p2p 1.4-1.6 s", "um", res, Judge::AtMost(10.0), "R3 (settles; derived 2.3)");
-    push(r, "R3 surface w=5e-5", "residual p2p 1.4-1.6 s (spec 2.3)", "um", res, Judge::Report { spec: Some(2.3) }, "R3");
+    push(
+        r,
+        "R3 surface w=5e-5",
+        "residual p2p 1.4-1.6 s",
+        "um",
+        res,
+        Judge::AtMost(10.0),
+        "R3 (settles; derived 2.3)",
+    );
+    push(
+        r,
+        "R3 surface w=5e-5",
+        "residual p2p 1.4-1.6 s (spec 2.3)",
+        "um",
+        res,
+        Judge::Report { spec: Some(2.3) },
+        "R3",
+    );
     if !opts.quick {
         for (w, spec) in [(6e-5, 22.0), (7e-5, 320.0)] {
             let ws = format!("rudder.valve.area_gradient_m={w:e}");
             let sets = [surf[0], surf[1], ws.as_str()];
             let rec = Run::new(LD4, &sets, xi, 1.2).go(ModelKind::Reference)?;
             let late = p2p(&rec, 1.0, 1.2, |x| x.xm) * 1e6;
-            push(r, &format!("R3 surface w={w:e}"), "xm p2p 1.0-1.2 s", "um", late, Judge::Report { spec: Some(spec) }, "R3");
+            push(
+                r,
+                &format!("R3 surface w={w:e}"),
+                "xm p2p 1.0-1.2 s",
+                "um",
+                late,
+                Judge::Report { spec: Some(spec) },
+                "R3",
+            );
             if w == 7e-5 {
                 let grows = late > p2p(&rec, 0.8, 1.0, |x| x.xm) * 1e6;
-                push(r, "R3 surface w=7e-5", "p2p growing", "-", grows as u8 as f64, Judge::Holds(grows), "R3");
+                push(
+                    r,
+                    "R3 surface w=7e-5",
+                    "p2p growing",
+                    "-",
+                    grows as u8 as f64,
+                    Judge::Holds(grows),
+                    "R3",
+                );
             }
         }
     }
-    let rigid = [surf[0], surf[1], "rudder.body.mount_stiffness_n_per_m=3.4e8", "rudder.surface.link_stiffness_n_per_m=1.98e9"];
+    let rigid = [
+        surf[0],
+        surf[1],
+        "rudder.body.mount_stiffness_n_per_m=3.4e8",
+        "rudder.surface.link_stiffness_n_per_m=1.98e9",
+    ];
     let rec = Run::new(LD4, &rigid, xi, 0.5).go(ModelKind::Reference)?;
     let pp = p2p(&rec, 0.4, 0.5, |x| x.xm) * 1e3;
-    push(r, "R3 surface rigid", "xm p2p 0.4-0.5 s", "mm", pp, Judge::AtMost(0.05), "R3 (settles)");
+    push(
+        r,
+        "R3 surface rigid",
+        "xm p2p 0.4-0.5 s",
+        "mm",
+        pp,
+        Judge::AtMost(0.05),
+        "R3 (settles)",
+    );
     Ok(())
 }
 
@@ -365,25 +844,91 @@ pub fn r4(r: &mut SuiteReport) -> Result<(), SuiteError> {
     let reff = run.go(ModelKind::Reference)?;
     let simp = run.go(ModelKind::Simplified)?;
     let y = 0.010;
-    let pairs: Vec<(&Rec, &Rec)> = simp.iter().map(|s| (s, &reff[(s.t_s / 1e-4).round() as usize])).collect();
+    let pairs: Vec<(&Rec, &Rec)> = simp
+        .iter()
+        .map(|s| (s, &reff[(s.t_s / 1e-4).round() as usize]))
+        .collect();
     let stats = |g: fn(&Rec) -> f64| {
-        let e: Vec<f64> = pairs.iter().map(|(s, q)| (s.xr - g(q)) / y * 100.0).collect();
+        let e: Vec<f64> = pairs
+            .iter()
+            .map(|(s, q)| (s.xr - g(q)) / y * 100.0)
+            .collect();
         let rms = (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt();
         (rms, e.iter().fold(0.0f64, |m, x| m.max(x.abs())))
     };
     let settle = |rec: &[Rec], g: fn(&Rec) -> f64| {
-        rec.iter().rev().find(|x| (g(x) - y).abs() > 0.02 * y).map(|x| x.t_s).unwrap_or(0.0)
+        rec.iter()
+            .rev()
+            .find(|x| (g(x) - y).abs() > 0.02 * y)
+            .map(|x| x.t_s)
+            .unwrap_or(0.0)
     };
     let (rms, mx) = stats(|x| x.xr);
-    push(r, "R4", "xr RMS error", "% of step", rms, Judge::AtMost(1.0), "R4 (derived 0.15)");
-    push(r, "R4", "xr max error", "% of step", mx, Judge::AtMost(3.0), "R4 (derived 0.53)");
+    push(
+        r,
+        "R4",
+        "xr RMS error",
+        "% of step",
+        rms,
+        Judge::AtMost(1.0),
+        "R4 (derived 0.15)",
+    );
+    push(
+        r,
+        "R4",
+        "xr max error",
+        "% of step",
+        mx,
+        Judge::AtMost(3.0),
+        "R4 (derived 0.53)",
+    );
     let ds = (settle(&simp, |x| x.xr) - settle(&reff, |x| x.xr)).abs() * 1e3;
-    push(r, "R4", "settling time difference (xr)", "ms", ds, Judge::AtMost(10.0), "R4 (derived 1)");
+    push(
+        r,
+        "R4",
+        "settling time difference (xr)",
+        "ms",
+        ds,
+        Judge::AtMost(10.0),
+        "R4 (derived 1)",
+    );
     let (rms_m, mx_m) = stats(|x| x.xm);
-    push(r, "R4", "simplified xr vs reference xm RMS", "% of step", rms_m, Judge::Report { spec: Some(0.89) }, "R4");
-    push(r, "R4", "simplified xr vs reference xm max", "% of step", mx_m, Judge::Report { spec: Some(4.3) }, "R4");
-    push(r, "R4", "steady PL reference", "MPa", at(&reff, 0.5, |x| x.pl) * 1e-6, Judge::Report { spec: Some(0.005) }, "R4");
-    push(r, "R4", "steady PL simplified", "MPa", at(&simp, 0.5, |x| x.pl) * 1e-6, Judge::Report { spec: Some(0.0) }, "R4");
+    push(
+        r,
+        "R4",
+        "simplified xr vs reference xm RMS",
+        "% of step",
+        rms_m,
+        Judge::Report { spec: Some(0.89) },
+        "R4",
+    );
+    push(
+        r,
+        "R4",
+        "simplified xr vs reference xm max",
+        "% of step",
+        mx_m,
+        Judge::Report { spec: Some(4.3) },
+        "R4",
+    );
+    push(
+        r,
+        "R4",
+        "steady PL reference",
+        "MPa",
+        at(&reff, 0.5, |x| x.pl) * 1e-6,
+        Judge::Report { spec: Some(0.005) },
+        "R4",
+    );
+    push(
+        r,
+        "R4",
+        "steady PL simplified",
+        "MPa",
+        at(&simp, 0.5, |x| x.pl) * 1e-6,
+        Judge::Report { spec: Some(0.0) },
+        "R4",
+    );
     Ok(())
 }
 
@@ -394,28 +939,136 @@ pub fn r5(r: &mut SuiteReport) -> Result<(), SuiteError> {
     let run = Run::new(LD4, &[], lever_for(&p, 0.020)?, 0.5);
     let rec = run.go(ModelKind::Reference)?;
     let t_hit = first(&rec, 0.010, |x| x.xr > h);
-    push(r, "R5 20 mm", "contact after the step", "ms", (t_hit - 0.010) * 1e3, rel(180.0, 0.02), "R5");
-    push(r, "R5 20 mm", "peak penetration", "mm", (max_over(&rec, 0.0, 1.0, |x| x.xr) - h) * 1e3, rel(1.0146, 0.01), "R5");
+    push(
+        r,
+        "R5 20 mm",
+        "contact after the step",
+        "ms",
+        (t_hit - 0.010) * 1e3,
+        rel(180.0, 0.02),
+        "R5",
+    );
+    push(
+        r,
+        "R5 20 mm",
+        "peak penetration",
+        "mm",
+        (max_over(&rec, 0.0, 1.0, |x| x.xr) - h) * 1e3,
+        rel(1.0146, 0.01),
+        "R5",
+    );
     let last = rec.last().copied().unwrap_or_default();
-    push(r, "R5 20 mm", "final penetration", "mm", (last.xr - h) * 1e3, rel(1.0143, 0.01), "R5");
-    push(r, "R5 20 mm", "final PL", "MPa", last.pl * 1e-6, Judge::Within { spec: 20.700, abs: 0.001 }, "R5");
+    push(
+        r,
+        "R5 20 mm",
+        "final penetration",
+        "mm",
+        (last.xr - h) * 1e3,
+        rel(1.0143, 0.01),
+        "R5",
+    );
+    push(
+        r,
+        "R5 20 mm",
+        "final PL",
+        "MPa",
+        last.pl * 1e-6,
+        Judge::Within {
+            spec: 20.700,
+            abs: 0.001,
+        },
+        "R5",
+    );
     let stays = rec.iter().filter(|x| x.t_s > t_hit).all(|x| x.xr > h);
-    push(r, "R5 20 mm", "no rebound after contact", "-", stays as u8 as f64, Judge::Holds(stays), "R5");
+    push(
+        r,
+        "R5 20 mm",
+        "no rebound after contact",
+        "-",
+        stays as u8 as f64,
+        Judge::Holds(stays),
+        "R5",
+    );
     let sat = last.xv == 1.0;
-    push(r, "R5 20 mm", "spool at +xmax", "-", sat as u8 as f64, Judge::Holds(sat), "R5");
+    push(
+        r,
+        "R5 20 mm",
+        "spool at +xmax",
+        "-",
+        sat as u8 as f64,
+        Judge::Holds(sat),
+        "R5",
+    );
     let s = run.go(ModelKind::Simplified)?;
     let sl = s.last().copied().unwrap_or_default();
     let clamp = sl.xr == h && sl.p1 == p.supply_pa && sl.p2 == p.return_pa;
-    push(r, "R5 20 mm simplified", "clamped at stroke/2, dead-headed", "-", clamp as u8 as f64, Judge::Holds(clamp), "R5");
+    push(
+        r,
+        "R5 20 mm simplified",
+        "clamped at stroke/2, dead-headed",
+        "-",
+        clamp as u8 as f64,
+        Judge::Holds(clamp),
+        "R5",
+    );
     let short = Run::new(LD4, &[], 0.1714, 0.5).go(ModelKind::Reference)?;
     let mx = max_over(&short, 0.0, 1.0, |x| x.xr);
-    push(r, "R5 xi 0.1714", "max xr", "mm", mx * 1e3, Judge::Within { spec: 17.795, abs: 0.002 }, "R5");
-    push(r, "R5 xi 0.1714", "no contact", "-", (mx < h) as u8 as f64, Judge::Holds(mx < h), "R5");
+    push(
+        r,
+        "R5 xi 0.1714",
+        "max xr",
+        "mm",
+        mx * 1e3,
+        Judge::Within {
+            spec: 17.795,
+            abs: 0.002,
+        },
+        "R5",
+    );
+    push(
+        r,
+        "R5 xi 0.1714",
+        "no contact",
+        "-",
+        (mx < h) as u8 as f64,
+        Judge::Holds(mx < h),
+        "R5",
+    );
     let touch = Run::new(LD4, &[], 0.1715, 0.5).go(ModelKind::Reference)?;
     let t_t = first(&touch, 0.010, |x| x.xr > h);
-    push(r, "R5 xi 0.1715", "touches after the step", "ms", (t_t - 0.010) * 1e3, rel(224.6, 0.02), "R5");
+    push(
+        r,
+        "R5 xi 0.1715",
+        "touches after the step",
+        "ms",
+        (t_t - 0.010) * 1e3,
+        rel(224.6, 0.02),
+        "R5",
+    );
     let tl = touch.last().copied().unwrap_or_default();
-    push(r, "R5 xi 0.1715", "rests in the stop", "um", (tl.xr - h) * 1e6, Judge::Within { spec: 2.8, abs: 0.5 }, "R5");
-    push(r, "R5 xi 0.1715", "spool at null", "-", tl.xv, Judge::Within { spec: 0.0, abs: 0.01 }, "R5");
+    push(
+        r,
+        "R5 xi 0.1715",
+        "rests in the stop",
+        "um",
+        (tl.xr - h) * 1e6,
+        Judge::Within {
+            spec: 2.8,
+            abs: 0.5,
+        },
+        "R5",
+    );
+    push(
+        r,
+        "R5 xi 0.1715",
+        "spool at null",
+        "-",
+        tl.xv,
+        Judge::Within {
+            spec: 0.0,
+            abs: 0.01,
+        },
+        "R5",
+    );
     Ok(())
 }

@@ -54,7 +54,10 @@ pub const FLUIDS: [(&str, &str); 3] = [
 
 /// Loads `file` with `sets`.
 pub fn params(file: &str, sets: &[String]) -> Result<Params, SuiteError> {
-    Ok(HilConfig::load(Path::new(file), sets)?.first().params.clone())
+    Ok(HilConfig::load(Path::new(file), sets)?
+        .first()
+        .params
+        .clone())
 }
 
 impl Run {
