@@ -7,7 +7,9 @@
 //! 2. block on the `feedback-ready` event, take the newest feedback sample;
 //! 3. for every actuator, compute the current from a position reference (a scenario file's
 //!    `reference_m` profile, evaluated on the plant's simulated time: the same scenario for
-//!    every actuator, or one per actuator with `--actuator-scenario NAME=FILE`);
+//!    every actuator, or one per actuator with `--actuator-scenario NAME=FILE`); an actuator
+//!    whose loop is closed by levers (the rudder servo, a `[rudder]` section) gets the lever
+//!    input that settles it at the reference instead (`lever_input_m`, current 0);
 //! 4. publish one `CommandFrame` for the whole plant with an increasing sequence number and
 //!    the CLOCK_MONOTONIC send time, which the plant echoes back so the round trip can be
 //!    measured.
@@ -89,6 +91,11 @@ struct Loop {
     reference_m: ehas_hil::scenario::Profile,
     duration_s: f64,
     pi: PiController,
+    /// A lever-closed actuator (the rudder servo of seed 001): the reference goes out as
+    /// the lever input that settles the surface there, the current stays 0.
+    lever: Option<ehas_hil::model::rudder::RudderParams>,
+    /// Its parameters (the stroke the lever mapping needs).
+    params: ehas_hil::model::Params,
     se: f64,
     emax: f64,
     last_ref: f64,
@@ -144,6 +151,8 @@ pub fn run(args: Args) -> Result<()> {
             reference_m,
             duration_s: sc.duration_s,
             pi,
+            lever: a.params.rudder.filter(|r| r.lever_for_position_m(&a.params, 0.0).is_some()),
+            params: a.params.clone(),
             se: 0.0,
             emax: 0.0,
             last_ref: f64::NAN,
@@ -269,7 +278,15 @@ pub fn run(args: Args) -> Result<()> {
             l.emax = l.emax.max(e.abs());
             l.last_ref = r;
             l.last_pos = x;
-            let current = l.pi.update(r, x, tick_s);
+            let current = match &l.lever {
+                Some(ru) => {
+                    // the levers close the loop inside the plant: command the lever
+                    let xi = ru.lever_for_position_m(&l.params, r).unwrap_or(0.0);
+                    cmd.entries[l.index].lever_input_m = xi;
+                    0.0
+                }
+                None => l.pi.update(r, x, tick_s),
+            };
             if args.trace.is_some() {
                 trace.push((
                     t_plant,

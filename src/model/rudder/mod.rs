@@ -90,6 +90,20 @@ impl RudderParams {
         )
     }
 
+    /// The input-lever displacement `xi` that settles the surface at `position_m` in the
+    /// actuator's frame (0 = rod retracted, `stroke/2` = neutral): `(kf/ki) (position_m -
+    /// stroke/2)`, the inverse of the static lever gain. `None` in the spool test mode, whose
+    /// command is the spool itself. An external controller of this kind sends it as the
+    /// command entry's `lever_input_m`: the levers close the loop, not the controller.
+    pub fn lever_for_position_m(&self, p: &Params, position_m: f64) -> Option<f64> {
+        match self.linkage.command {
+            super::mechanics::linkage::LinkageCommand::Lever => {
+                Some((position_m - 0.5 * p.stroke_m) / self.linkage.static_gain())
+            }
+            super::mechanics::linkage::LinkageCommand::Spool => None,
+        }
+    }
+
     /// The land leakage conductance, m^3/(s Pa).
     pub fn land_leak_m3_s_pa(&self) -> f64 {
         match self.leak_form {
