@@ -33,7 +33,11 @@ fn stepper<'a>(plant: &'a mut AnyPlant, p: &Params) -> impl FnMut() -> f64 + 'a 
     let mut k = 0u32;
     move || {
         k = k.wrapping_add(1);
-        inp.lever_input_m = if (k / 300) % 2 == 0 { 0.0963 } else { -0.0963 };
+        inp.lever_input_m = if (k / 300).is_multiple_of(2) {
+            0.0963
+        } else {
+            -0.0963
+        };
         plant.step(black_box(&inp), dt).position_m
     }
 }

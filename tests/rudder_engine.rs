@@ -53,7 +53,10 @@ fn run(mode: PlantMode, ticks: u64, xi: f64, rudder_ma: f64) -> (Vec<FeedbackEnt
         let out = e.tick(Some(&sample(k, 2.0, xi, rudder_ma)), false);
         assert_eq!(out.received, Received::Applied, "tick {k}");
         let a = &out.actuators[1];
-        assert_eq!(a.inputs.lever_input_m, xi, "tick {k}: the lever reaches the plant");
+        assert_eq!(
+            a.inputs.lever_input_m, xi,
+            "tick {k}: the lever reaches the plant"
+        );
         let f = out.feedback.entries[1];
         // the feedback is the model's: surface, rod, pressures, spool
         assert_eq!(f.position_m.to_bits(), a.truth.position_m.to_bits());
@@ -85,10 +88,17 @@ fn the_lever_input_moves_the_surface_to_its_static_gain_in_both_forms() {
             PlantMode::Reference => (wire::HYDRAULICS_LT_STIFF, wire::MECHANICS_LINKAGE),
             _ => (wire::HYDRAULICS_LT_ALGEBRAIC, wire::MECHANICS_LINKAGE),
         };
-        assert_eq!((d.hydraulics_kind, d.mechanics_kind), (hyd, mech), "{mode:?}");
+        assert_eq!(
+            (d.hydraulics_kind, d.mechanics_kind),
+            (hyd, mech),
+            "{mode:?}"
+        );
         // the spool saturates (opens fully), the rod moves, the spool closes again
         let sat = fb.iter().position(|f| f.valve_opening_1 == 1.0);
-        assert!(sat.is_some_and(|k| k < 5), "{mode:?}: spool saturates at once");
+        assert!(
+            sat.is_some_and(|k| k < 5),
+            "{mode:?}: spool saturates at once"
+        );
         // while the spool is open, chamber 1 drives the extension against the surface's
         // ground damper: on average over the stroke (the reference form's 38 Hz ringing
         // swings the load pressure both ways about that mean)
@@ -122,7 +132,10 @@ fn the_lever_input_moves_the_surface_to_its_static_gain_in_both_forms() {
         let mut e = e;
         let mut f = FeedbackEntry::default();
         for k in 401..=800 {
-            f = e.tick(Some(&sample(k, 2.0, 0.0, 0.0)), false).feedback.entries[1];
+            f = e
+                .tick(Some(&sample(k, 2.0, 0.0, 0.0)), false)
+                .feedback
+                .entries[1];
         }
         assert!(
             (f.position_m - 0.5 * stroke).abs() < 2e-5 && f.valve_opening_1.abs() < 0.01,
@@ -148,7 +161,10 @@ fn the_rudder_ignores_the_current_and_leaves_its_neighbour_alone() {
         let mut rig = Engine::new(&cfg, mode);
         let mut alone = Engine::new(&load(GT_FUEL), mode);
         for k in 1..=200 {
-            let r = rig.tick(Some(&sample(k, 2.0, xi, 0.0)), false).feedback.entries[0];
+            let r = rig
+                .tick(Some(&sample(k, 2.0, xi, 0.0)), false)
+                .feedback
+                .entries[0];
             let mut c = sample(k, 2.0, 0.0, 0.0);
             c.header.count = 1;
             c.entries[1] = Default::default();

@@ -159,7 +159,9 @@ fn the_rudder_beside_the_fuel_actuator_soaks_and_replays_bit_for_bit() {
         assert!(lo < 0.020 && hi > 0.030, "{name}: {lo}..{hi}");
     }
     // the rudder was driven by its lever (the example controller's mapping), never a current
-    assert!(frames.iter().all(|f| f.actuators[1].command.current_ma == 0.0));
+    assert!(frames
+        .iter()
+        .all(|f| f.actuators[1].command.current_ma == 0.0));
     assert!(frames
         .iter()
         .any(|f| f.actuators[1].command.lever_input_m > 0.1));

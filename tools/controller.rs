@@ -151,7 +151,10 @@ pub fn run(args: Args) -> Result<()> {
             reference_m,
             duration_s: sc.duration_s,
             pi,
-            lever: a.params.rudder.filter(|r| r.lever_for_position_m(&a.params, 0.0).is_some()),
+            lever: a
+                .params
+                .rudder
+                .filter(|r| r.lever_for_position_m(&a.params, 0.0).is_some()),
             params: a.params.clone(),
             se: 0.0,
             emax: 0.0,

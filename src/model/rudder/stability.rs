@@ -124,6 +124,8 @@ pub fn eigenvalues(mut a: [[f64; N]; N]) -> Option<[Eigen; N]> {
 }
 
 /// Diagonal similarity scaling by powers of 2 so rows and columns have comparable norms.
+// row i and column i are scaled together: one index walks both
+#[allow(clippy::needless_range_loop)]
 fn balance(a: &mut [[f64; N]; N]) {
     const RADIX: f64 = 2.0;
     let mut done = false;
@@ -161,6 +163,8 @@ fn balance(a: &mut [[f64; N]; N]) {
 
 /// Reduction to upper Hessenberg form by stabilised elimination; zeroes below the
 /// subdiagonal.
+// row i is updated from row m of the same matrix: indices, not two borrows
+#[allow(clippy::needless_range_loop)]
 fn hessenberg(a: &mut [[f64; N]; N]) {
     for m in 1..N - 1 {
         let mut x: f64 = 0.0;
@@ -401,9 +405,9 @@ mod tests {
             }
         }
         // inverse of I + N (N nilpotent shift) is sum (-N)^k
-        for r in 0..N {
-            for c in r + 1..N {
-                ti[r][c] = if (c - r) % 2 == 0 { 1.0 } else { -1.0 };
+        for (r, row) in ti.iter_mut().enumerate() {
+            for (c, x) in row.iter_mut().enumerate().skip(r + 1) {
+                *x = if (c - r).is_multiple_of(2) { 1.0 } else { -1.0 };
             }
         }
         let mul = |a: &[[f64; N]; N], b: &[[f64; N]; N]| {

@@ -181,9 +181,9 @@ fn threshold_w(p: &Params, ru: &RudderParams) -> f64 {
             .map(|s| !s.is_stable())
             .unwrap_or(true)
     };
-    let (mut lo, mut hi) = (1e-5, 1e-3);
+    let (mut lo, mut hi): (f64, f64) = (1e-5, 1e-3);
     for _ in 0..40 {
-        let mid = (lo * hi as f64).sqrt();
+        let mid = (lo * hi).sqrt();
         if unstable(mid) {
             hi = mid;
         } else {
