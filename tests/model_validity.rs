@@ -75,6 +75,10 @@ fn every_shipped_scenario_stays_valid_on_every_shipped_configuration() {
     // the margin to the bounds is printed (the largest share of a bound any run used).
     let mut runs = 0;
     let mut worst: (f64, String) = (0.0, String::new());
+    // the rudder servo (seed 001) apart: its bounds come from the lumped valve keys its sets
+    // keep, and its compliant structure rings (spec 4: 177 mm/s peak surface speed against
+    // 100 mm/s no-load), which the rigid gt-fuel models do not
+    let mut worst_rudder: (f64, String) = (0.0, String::new());
     let mut configs: Vec<_> = std::fs::read_dir("hil-config")
         .expect("hil-config")
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -103,15 +107,25 @@ fn every_shipped_scenario_stays_valid_on_every_shipped_configuration() {
                 // the share of the bounds used (against the configured envelope, a lower bound of
                 // the one in force)
                 let b = ValidityCheck::new(&cfg.actuators[0].params).bounds();
+                let w = if cfg.actuators[0].params.rudder.is_some() {
+                    &mut worst_rudder
+                } else {
+                    &mut worst
+                };
                 for r in &trace.rows {
                     let o = &r.out;
-                    let share = (o.velocity_m_s.abs() / b.velocity_max_m_s)
-                        .max(o.p_head_pa.abs() / b.pressure_max_pa)
-                        .max(o.p_rod_pa.abs() / b.pressure_max_pa);
-                    if share > worst.0 {
-                        worst = (
+                    let v = o.velocity_m_s.abs() / b.velocity_max_m_s;
+                    let p = (o.p_head_pa.abs().max(o.p_rod_pa.abs())) / b.pressure_max_pa;
+                    let share = v.max(p);
+                    if share > w.0 {
+                        *w = (
                             share,
-                            format!("{} {} on {}", kind.as_str(), sc.name, c.display()),
+                            format!(
+                                "{} {} on {} (velocity {v:.3}, pressure {p:.3})",
+                                kind.as_str(),
+                                sc.name,
+                                c.display()
+                            ),
                         );
                     }
                 }
@@ -123,9 +137,18 @@ fn every_shipped_scenario_stays_valid_on_every_shipped_configuration() {
         "{runs} runs; largest share of a bound used: {:.3} ({})",
         worst.0, worst.1
     );
+    eprintln!(
+        "rudder servo: largest share of a bound used: {:.3} ({})",
+        worst_rudder.0, worst_rudder.1
+    );
     assert!(runs >= 20, "only {runs} scenario runs");
     // a healthy run stays far inside (the module docs quote this margin)
     assert!(worst.0 < 0.3, "{worst:?}");
+    // the rudder servo's sets ran too, and stay inside with a smaller margin
+    assert!(
+        worst_rudder.0 > 0.0 && worst_rudder.0 < 0.75,
+        "{worst_rudder:?}"
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
