@@ -144,20 +144,24 @@ fn the_rudder_beside_the_fuel_actuator_soaks_and_replays_bit_for_bit() {
             .expect("json");
     assert_eq!(r["pass"], true, "{r}");
 
-    // both actuators ran, both moved between the step's 17.8 and 32 mm
+    // both actuators ran and both followed the step to 32 mm (the rudder from its neutral
+    // 17.8 mm; the fmv from wherever the controller found it)
     let frames = Recording::open(&rec)
         .expect("open")
         .read_all()
         .expect("frames");
     assert!(frames.len() > 2000, "{} frames", frames.len());
     assert!(frames.iter().all(|f| f.actuators.len() == 2));
-    for (i, name) in [(0usize, "fmv"), (1, "rudder")] {
-        let (lo, hi) = frames
+    let span = |i: usize| {
+        frames
             .iter()
             .map(|f| f.actuators[i].feedback.position_m)
-            .fold((f64::MAX, f64::MIN), |(l, h), x| (l.min(x), h.max(x)));
-        assert!(lo < 0.020 && hi > 0.030, "{name}: {lo}..{hi}");
-    }
+            .fold((f64::MAX, f64::MIN), |(l, h), x| (l.min(x), h.max(x)))
+    };
+    let (lo, hi) = span(1);
+    assert!(lo < 0.019 && hi > 0.031, "rudder: {lo}..{hi}");
+    let (lo, hi) = span(0);
+    assert!(hi - lo > 0.005 && hi > 0.031, "fmv: {lo}..{hi}");
     // the rudder was driven by its lever (the example controller's mapping), never a current
     assert!(frames
         .iter()
