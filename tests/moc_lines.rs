@@ -98,7 +98,7 @@ fn shorter_lines_converge_to_the_lumped_reference() {
 fn lines_plant_is_deterministic_and_chosen_by_the_parameter_set() {
     let p = params("gt-fuel-lines.toml");
     let mut a = AnyPlant::new(ModelKind::Simplified, &p);
-    assert_eq!(a.hydraulics_code(), ehas_hil::wire::HYDRAULICS_MOC_LINES);
+    assert_eq!(a.kind_codes().0, ehas_hil::wire::HYDRAULICS_MOC_LINES);
     let mut b = a.clone();
     let run = |m: &mut AnyPlant| {
         m.reset(&InitialState::at(0.02), &PlantInputs::at_rest(&p));

@@ -34,13 +34,14 @@ const WINDOW: u64 = 1000;
 const SWAP_AT: u64 = WINDOW / 2;
 
 /// The plants measured: gt-fuel alone, the three-actuator rig, and gt-fuel beside each seed
-/// system: an actuator with lines (`moc_lines`, on a coarser grid: [`LINES_RIG_SETS`]) and
-/// its flapper-nozzle twin (seed 004).
+/// system: an actuator with lines (`moc_lines`, on a coarser grid: [`LINES_RIG_SETS`]), its
+/// flapper-nozzle twin (seed 004) and the rudder servo (seed 001).
 const PLANTS: &[&str] = &[
     "hil-config/gt-fuel.toml",
     "hil-config/rigs/three-actuators.toml",
     LINES_RIG,
     "hil-config/rigs/fuel-and-ehsv.toml",
+    "hil-config/rigs/fuel-and-rudder.toml",
 ];
 
 /// The rig with a line actuator.

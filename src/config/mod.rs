@@ -9,6 +9,7 @@ pub mod lines;
 pub mod ehsv;
 pub mod reader;
 pub mod rig;
+pub mod rudder;
 pub mod schema;
 pub mod server;
 

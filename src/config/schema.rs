@@ -31,6 +31,7 @@ pub const PLANT_SECTIONS: &[&str] = &[
     "lines",
     "ehsv",
     "thesis",
+    "rudder",
 ];
 
 /// The server sections (a plant's, once per plant).
@@ -66,6 +67,8 @@ pub struct ConfigFile {
     pub ehsv: Option<super::ehsv::EhsvSection>,
     /// `[thesis]` (thesis mode of the flapper-nozzle valve: [`super::ehsv`]).
     pub thesis: Option<super::ehsv::ThesisSection>,
+    /// `[rudder]` (optional): the hydro-mechanical rudder servo of seed 001.
+    pub rudder: Option<super::rudder::RudderSection>,
     /// `[rt]` (optional).
     pub rt: Option<RtSection>,
     /// `[ipc]` (optional).
@@ -459,9 +462,13 @@ impl ConfigFile {
             friction_compensation: si.friction_compensation,
             simplified_leakage: si.simplified_leakage,
             lines: None,
+            rudder: None,
         };
         if let Some(l) = &self.lines {
             params.lines = l.resolve(ctx, &params)?;
+        }
+        if let Some(r) = &self.rudder {
+            params.rudder = Some(r.resolve(ctx, &params)?);
         }
         Ok(Resolved {
             params,
@@ -532,6 +539,7 @@ impl ConfigFile {
                 .ehsv
                 .and_then(|s| s.thesis)
                 .map(|t| super::ehsv::ThesisSection::of(&t)),
+            rudder: p.rudder.as_ref().map(super::rudder::RudderSection::of),
             rt: Some(RtSection::of(&server.rt)),
             ipc: Some(IpcSection::of(&server.ipc)),
             watchdog: Some(WatchdogSection::of(&server.watchdog)),

@@ -53,6 +53,7 @@ pub mod ode;
 pub mod orifice;
 pub mod params;
 pub mod reference;
+pub mod rudder;
 pub mod sensors;
 pub mod simplified;
 pub mod validity;
@@ -287,6 +288,8 @@ pub enum AnyPlant {
     Lines(Box<lines::LinesModel>),
     /// Thesis mode of the flapper-nozzle servovalve (seed 004), either form.
     EhsvThesis(Box<ehsv_thesis::ThesisModel>),
+    /// The hydro-mechanical rudder servo of seed 001 (either form; `Params::rudder`).
+    Rudder(Box<rudder::RudderPlant>),
 }
 
 impl AnyPlant {
@@ -298,20 +301,31 @@ impl AnyPlant {
         if params.ehsv.is_some_and(|s| s.thesis.is_some()) {
             return AnyPlant::EhsvThesis(Box::new(ehsv_thesis::ThesisModel::new(kind, params)));
         }
+        if let Some(r) = &params.rudder {
+            return AnyPlant::Rudder(Box::new(rudder::RudderPlant::new(kind, params, r)));
+        }
         match kind {
             ModelKind::Simplified => AnyPlant::Simplified(SimplifiedModel::new(params)),
             ModelKind::Reference => AnyPlant::Reference(Box::new(ReferenceModel::new(params))),
         }
     }
 
-    /// The `HYDRAULICS_*` ABI code of this plant's hydraulics.
-    pub fn hydraulics_code(&self) -> u32 {
+    /// The ABI codes of the plant's hydraulics and mechanics kinds
+    /// (`ActuatorDescription::hydraulics_kind`, `mechanics_kind`).
+    pub fn kind_codes(&self) -> (u32, u32) {
+        use crate::wire as w;
         match self {
-            AnyPlant::Simplified(_) => crate::wire::HYDRAULICS_ALGEBRAIC,
-            AnyPlant::Reference(_) => crate::wire::HYDRAULICS_STIFF,
-            AnyPlant::Lines(_) => crate::wire::HYDRAULICS_MOC_LINES,
+            AnyPlant::Simplified(_) => (w::HYDRAULICS_ALGEBRAIC, w::MECHANICS_RIGID_PISTON),
+            AnyPlant::Reference(_) => (w::HYDRAULICS_STIFF, w::MECHANICS_RIGID_PISTON),
+            AnyPlant::Rudder(m) => match **m {
+                rudder::RudderPlant::Simplified(_) => {
+                    (w::HYDRAULICS_LT_ALGEBRAIC, w::MECHANICS_LINKAGE)
+                }
+                rudder::RudderPlant::Reference(_) => (w::HYDRAULICS_LT_STIFF, w::MECHANICS_LINKAGE),
+            },
+            AnyPlant::Lines(_) => (w::HYDRAULICS_MOC_LINES, w::MECHANICS_RIGID_PISTON),
             // the thesis's pressure law with an incompressible jack: algebraic in both forms
-            AnyPlant::EhsvThesis(_) => crate::wire::HYDRAULICS_ALGEBRAIC,
+            AnyPlant::EhsvThesis(_) => (w::HYDRAULICS_ALGEBRAIC, w::MECHANICS_RIGID_PISTON),
         }
     }
 }
@@ -323,6 +337,7 @@ impl Plant for AnyPlant {
             AnyPlant::Reference(m) => m.reset(init, inputs),
             AnyPlant::Lines(m) => m.reset(init, inputs),
             AnyPlant::EhsvThesis(m) => m.reset(init, inputs),
+            AnyPlant::Rudder(m) => m.reset(init, inputs),
         }
     }
     #[inline]
@@ -332,6 +347,7 @@ impl Plant for AnyPlant {
             AnyPlant::Reference(m) => m.step(inputs, dt_s),
             AnyPlant::Lines(m) => m.step(inputs, dt_s),
             AnyPlant::EhsvThesis(m) => m.step(inputs, dt_s),
+            AnyPlant::Rudder(m) => m.step(inputs, dt_s),
         }
     }
     fn outputs(&self) -> PlantOutputs {
@@ -340,6 +356,7 @@ impl Plant for AnyPlant {
             AnyPlant::Reference(m) => m.outputs(),
             AnyPlant::Lines(m) => m.outputs(),
             AnyPlant::EhsvThesis(m) => m.outputs(),
+            AnyPlant::Rudder(m) => m.outputs(),
         }
     }
     fn set_faults(&mut self, faults: &PlantFaults) {
@@ -348,6 +365,7 @@ impl Plant for AnyPlant {
             AnyPlant::Reference(m) => m.set_faults(faults),
             AnyPlant::Lines(m) => m.set_faults(faults),
             AnyPlant::EhsvThesis(m) => m.set_faults(faults),
+            AnyPlant::Rudder(m) => m.set_faults(faults),
         }
     }
 }

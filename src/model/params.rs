@@ -142,4 +142,8 @@ pub struct Params {
     /// `None`: no lines.
     #[serde(default)]
     pub lines: Option<super::lines::LinesParams>,
+    /// The hydro-mechanical rudder servo's own parameters (`[rudder]`): when present the
+    /// actuator is that servo ([`super::rudder`]), its loop closed by the lever linkage.
+    #[serde(default)]
+    pub rudder: Option<super::rudder::RudderParams>,
 }

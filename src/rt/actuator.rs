@@ -147,9 +147,9 @@ impl Actuator {
         self.valve_kind.code()
     }
 
-    /// The `HYDRAULICS_*` ABI code of its plant model.
-    pub fn hydraulics_kind(&self) -> u32 {
-        self.plant.hydraulics_code()
+    /// The ABI codes of its plant's hydraulics and mechanics kinds.
+    pub fn kind_codes(&self) -> (u32, u32) {
+        self.plant.kind_codes()
     }
 
     /// The counters.

@@ -11,6 +11,7 @@
 pub mod ehsv;
 pub mod gt_fuel;
 pub mod moc;
+pub mod rudder;
 
 use std::path::PathBuf;
 
@@ -215,6 +216,11 @@ pub const SUITES: &[SuiteEntry] = &[
         name: "moc",
         title: "lines carrying pressure waves (seed 000): MOC analytic checks, M1-M7, convergence to the lumped reference",
         run: moc::run,
+    },
+    SuiteEntry {
+        name: "rudder",
+        title: "the hydro-mechanical rudder servo (seed 001, spec 001-rudder-servo.md section 7)",
+        run: rudder::run,
     },
 ];
 
