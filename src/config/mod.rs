@@ -5,6 +5,7 @@
 //! (`--set valve.zeta=0.5`) and goes through the same checks.
 
 pub mod de;
+pub mod onoff;
 pub mod reader;
 pub mod rig;
 pub mod schema;
@@ -265,8 +266,7 @@ impl HilConfig {
             overridden,
             rig_overrides: None,
         };
-        let parsed: ConfigFile = ctx.read(table)?;
-        let resolved = parsed.resolve(&ctx)?;
+        let resolved = schema::resolve_table(&ctx, table)?;
         if let Err(rule) = rig::check_actuator_name(&resolved.params.name) {
             return Err(ctx.invalid("name", format!("{:?}", resolved.params.name), rule));
         }
@@ -385,7 +385,16 @@ impl HilConfig {
     pub fn to_toml(&self) -> String {
         // every value is a finite number, a string, a boolean or a table of them: this
         // serializes; an empty string would fail to load and be noticed there
-        if self.is_single_set() {
+        if let (true, Some(o)) = (self.is_single_set(), &self.first().params.onoff) {
+            let a = self.first();
+            toml::to_string(&onoff::OnOffFile::of(
+                &a.params,
+                o,
+                a.initial_position_m,
+                &self.server,
+            ))
+            .unwrap_or_default()
+        } else if self.is_single_set() {
             toml::to_string(&self.to_file()).unwrap_or_default()
         } else {
             toml::to_string(&rig::rig_table(self)).unwrap_or_default()

@@ -436,8 +436,7 @@ fn actuator(
         overridden: &overridden,
         rig_overrides: Some((file, name, &override_keys)),
     };
-    let parsed: ConfigFile = ctx.read(&params)?;
-    let resolved = parsed.resolve(&ctx)?;
+    let resolved = super::schema::resolve_table(&ctx, &params)?;
     Ok(ActuatorConfig {
         name: name.to_string(),
         params: resolved.params,
@@ -466,8 +465,14 @@ pub fn rig_table(cfg: &HilConfig) -> toml::Table {
             file.limits = None;
             file.telemetry = None;
             file.soak = None;
-            let inline = toml::Value::try_from(&file)
-                .unwrap_or_else(|_| toml::Value::Table(toml::Table::new()));
+            let inline = match &a.params.onoff {
+                Some(o) => toml::Value::try_from(
+                    super::onoff::OnOffFile::of(&a.params, o, a.initial_position_m, &cfg.server)
+                        .without_server(),
+                ),
+                None => toml::Value::try_from(&file),
+            }
+            .unwrap_or_else(|_| toml::Value::Table(toml::Table::new()));
             t.insert("parameters".into(), inline);
             toml::Value::Table(t)
         })

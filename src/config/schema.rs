@@ -25,6 +25,7 @@ pub const PLANT_SECTIONS: &[&str] = &[
     "fluid",
     "friction",
     "valve",
+    "orifice",
     "leak",
     "simulation",
     "initial",
@@ -288,6 +289,16 @@ impl PumpSection {
     }
 }
 
+/// Validates a parsed parameter file of any valve kind (the file's `valve.kind` chooses its
+/// schema: [`ConfigFile`], or [`super::onoff::OnOffFile`] for `on_off_pair`).
+pub fn resolve_table(ctx: &Ctx<'_>, table: &toml::Table) -> Result<Resolved, ConfigError> {
+    if super::onoff::is_on_off(table) {
+        return super::onoff::resolve(ctx, table);
+    }
+    let parsed: ConfigFile = ctx.read(table)?;
+    parsed.resolve(ctx)
+}
+
 impl ConfigFile {
     /// Checks every rule and builds the typed configuration.
     pub fn resolve(&self, ctx: &Ctx<'_>) -> Result<Resolved, ConfigError> {
@@ -441,6 +452,7 @@ impl ConfigFile {
                 integrator: si.integrator,
                 friction_compensation: si.friction_compensation,
                 simplified_leakage: si.simplified_leakage,
+                onoff: None,
             },
             initial_position_m,
             server,

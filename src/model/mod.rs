@@ -44,6 +44,7 @@
 pub mod hydraulics;
 pub mod mechanics;
 pub mod ode;
+pub mod onoff;
 pub mod orifice;
 pub mod params;
 pub mod reference;
@@ -134,6 +135,8 @@ pub struct PlantFaults {
     pub friction_factor: f64,
     /// Supply pressure drop, Pa, subtracted from the supply input (never below return).
     pub supply_drop_pa: f64,
+    /// Faults of on/off valves (seed 003).
+    pub on_off: onoff::OnOffFaults,
 }
 
 impl Default for PlantFaults {
@@ -145,6 +148,7 @@ impl Default for PlantFaults {
             extra_null_bias_ma: 0.0,
             friction_factor: 1.0,
             supply_drop_pa: 0.0,
+            on_off: onoff::OnOffFaults::default(),
         }
     }
 }
@@ -267,11 +271,16 @@ pub enum AnyPlant {
     Simplified(SimplifiedModel),
     /// The reference model.
     Reference(Box<ReferenceModel>),
+    /// The on/off valve actuator (seed 003): one form, whatever the kind asked for.
+    OnOff(Box<onoff::OnOffModel>),
 }
 
 impl AnyPlant {
     /// Builds the chosen model from validated parameters.
     pub fn new(kind: ModelKind, params: &Params) -> Self {
+        if params.onoff.is_some() {
+            return AnyPlant::OnOff(Box::new(onoff::OnOffModel::new(params)));
+        }
         match kind {
             ModelKind::Simplified => AnyPlant::Simplified(SimplifiedModel::new(params)),
             ModelKind::Reference => AnyPlant::Reference(Box::new(ReferenceModel::new(params))),
@@ -284,6 +293,7 @@ impl Plant for AnyPlant {
         match self {
             AnyPlant::Simplified(m) => m.reset(init, inputs),
             AnyPlant::Reference(m) => m.reset(init, inputs),
+            AnyPlant::OnOff(m) => m.reset(init, inputs),
         }
     }
     #[inline]
@@ -291,18 +301,21 @@ impl Plant for AnyPlant {
         match self {
             AnyPlant::Simplified(m) => m.step(inputs, dt_s),
             AnyPlant::Reference(m) => m.step(inputs, dt_s),
+            AnyPlant::OnOff(m) => m.step(inputs, dt_s),
         }
     }
     fn outputs(&self) -> PlantOutputs {
         match self {
             AnyPlant::Simplified(m) => m.outputs(),
             AnyPlant::Reference(m) => m.outputs(),
+            AnyPlant::OnOff(m) => m.outputs(),
         }
     }
     fn set_faults(&mut self, faults: &PlantFaults) {
         match self {
             AnyPlant::Simplified(m) => m.set_faults(faults),
             AnyPlant::Reference(m) => m.set_faults(faults),
+            AnyPlant::OnOff(m) => m.set_faults(faults),
         }
     }
 }

@@ -134,4 +134,7 @@ pub struct Params {
     pub friction_compensation: FrictionCompensation,
     /// Whether the simplified model solves the pressures with leakage (when leakage is non-zero).
     pub simplified_leakage: bool,
+    /// The on/off valve actuator's own parameters (`[valve] kind = "on_off_pair"`, seed 003).
+    #[serde(default)]
+    pub onoff: Option<super::onoff::OnOffParams>,
 }

@@ -274,12 +274,18 @@ impl Default for ShadowFrame {
 /// Valve stage kind code in [`ActuatorDescription::valve_kind`]: proportional current-lag
 /// servovalve.
 pub const VALVE_PROPORTIONAL: u32 = 1;
+/// Valve stage kind code: two on/off poppet valves with an in-plant PWM driver (seed 003).
+pub const VALVE_ON_OFF_PAIR: u32 = 3;
 /// Hydraulics kind code: algebraic chamber pressures at the tick (simplified model).
 pub const HYDRAULICS_ALGEBRAIC: u32 = 1;
 /// Hydraulics kind code: chamber pressure ODEs at substeps (stiff reference).
 pub const HYDRAULICS_STIFF: u32 = 2;
+/// Hydraulics kind code: one chamber pressure ODE, the rod side at supply (seed 003).
+pub const HYDRAULICS_ONE_CHAMBER: u32 = 3;
 /// Mechanics kind code: rigid piston with hybrid stick-slip friction and inelastic stops.
 pub const MECHANICS_RIGID_PISTON: u32 = 1;
+/// Mechanics kind code: rigid piston, per-substep stick/slip friction, inelastic stops (seed 003).
+pub const MECHANICS_KARNOPP_PISTON: u32 = 3;
 /// Mode code in [`ActuatorDescription::mode`]: simplified model is the plant.
 pub const MODE_SIMPLIFIED: u32 = 1;
 /// Mode code: the stiff reference model is the plant.

@@ -756,9 +756,12 @@ pub fn constants() -> Vec<ConstantLayout> {
         }
         Description {
             f::VALVE_PROPORTIONAL: "`valve_kind`: proportional current-lag servovalve";
+            f::VALVE_ON_OFF_PAIR: "`valve_kind`: two on/off poppet valves, raw bits or in-plant PWM (seed 003)";
             f::HYDRAULICS_ALGEBRAIC: "`hydraulics_kind`: algebraic chamber pressures at the tick (simplified model)";
             f::HYDRAULICS_STIFF: "`hydraulics_kind`: chamber pressure ODEs at substeps (stiff reference)";
+            f::HYDRAULICS_ONE_CHAMBER: "`hydraulics_kind`: one chamber pressure ODE, the rod side at supply (seed 003)";
             f::MECHANICS_RIGID_PISTON: "`mechanics_kind`: rigid piston, hybrid stick-slip friction, inelastic stops";
+            f::MECHANICS_KARNOPP_PISTON: "`mechanics_kind`: rigid piston, per-substep stick/slip friction, inelastic stops (seed 003)";
             f::MODE_SIMPLIFIED: "`mode`: the simplified model is the plant";
             f::MODE_REFERENCE: "`mode`: the stiff reference model is the plant";
             f::MODE_SHADOW: "`mode`: simplified is the plant, the reference runs beside it (shadow service)";

@@ -24,6 +24,7 @@ pub use frame::{
     HYDRAULICS_ALGEBRAIC, HYDRAULICS_STIFF, MAX_ACTUATORS, MECHANICS_RIGID_PISTON, MODE_REFERENCE,
     MODE_SHADOW, MODE_SIMPLIFIED, PWM_FLOAT, VALVE_PROPORTIONAL,
 };
+pub use frame::{HYDRAULICS_ONE_CHAMBER, MECHANICS_KARNOPP_PISTON, VALVE_ON_OFF_PAIR};
 pub use layout::{layouts, FieldLayout};
 
 /// Layout version of every payload on the wire (ABI 2: one command and one feedback sample

@@ -12,4 +12,5 @@
 //! the velocity the flows allow).
 
 pub mod algebraic;
+pub mod one_chamber;
 pub mod stiff;

@@ -7,4 +7,5 @@
 //! (algebraic); to the hydraulics the piston's position and velocity, or the effective load
 //! the algebraic pressures are solved for.
 
+pub mod karnopp;
 pub mod rigid_piston;

@@ -14,6 +14,7 @@
 //! and the docs (docs/configuration.md "Actuator parts"): the models, the engine, IPC, the
 //! recorder and replay hold a [`ValveStage`] and never match on the kind.
 
+pub mod on_off;
 pub mod proportional;
 
 use serde::{Deserialize, Serialize};
@@ -29,16 +30,20 @@ pub enum ValveKind {
     /// flow number ([`proportional`]).
     #[default]
     Proportional,
+    /// Two on/off poppet valves (delay and ramp), raw bits or an in-plant PWM driver
+    /// ([`on_off`], seed 003).
+    OnOffPair,
 }
 
 impl ValveKind {
     /// Every kind, in the order of their configuration names.
-    pub const ALL: [ValveKind; 1] = [ValveKind::Proportional];
+    pub const ALL: [ValveKind; 2] = [ValveKind::Proportional, ValveKind::OnOffPair];
 
     /// The name used in configuration files.
     pub fn as_str(self) -> &'static str {
         match self {
             ValveKind::Proportional => "proportional",
+            ValveKind::OnOffPair => "on_off_pair",
         }
     }
 
@@ -48,6 +53,7 @@ impl ValveKind {
     pub const fn code(self) -> u32 {
         match self {
             ValveKind::Proportional => crate::wire::VALVE_PROPORTIONAL,
+            ValveKind::OnOffPair => crate::wire::VALVE_ON_OFF_PAIR,
         }
     }
 
@@ -56,6 +62,7 @@ impl ValveKind {
     pub const fn command_flags(self) -> u32 {
         match self {
             ValveKind::Proportional => 0,
+            ValveKind::OnOffPair => crate::wire::CMD_VALVE_BITS | crate::wire::CMD_PWM,
         }
     }
 
@@ -76,7 +83,11 @@ impl ValveStage {
     /// The stage of `p.valve_kind` at rest, discretised for steps of `h_s`.
     pub fn new(p: &Params, h_s: f64) -> Self {
         match p.valve_kind {
-            ValveKind::Proportional => ValveStage::Proportional(ProportionalValve::new(p, h_s)),
+            // an on/off pair does not fit this interface (no flow number): its actuator is its
+            // own assembly (`AnyPlant::OnOff`) and never builds a `ValveStage`
+            ValveKind::Proportional | ValveKind::OnOffPair => {
+                ValveStage::Proportional(ProportionalValve::new(p, h_s))
+            }
         }
     }
 
