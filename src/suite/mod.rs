@@ -9,6 +9,7 @@
 //! spec's but not judged (where the spec or the paper leaves the inputs open).
 
 pub mod gt_fuel;
+pub mod onoff;
 
 use std::path::PathBuf;
 
@@ -198,11 +199,18 @@ pub struct SuiteEntry {
 }
 
 /// Every suite, by name.
-pub const SUITES: &[SuiteEntry] = &[SuiteEntry {
-    name: "gt-fuel",
-    title: "the gt-fuel EHAS (ehas-model.md section 7): open-step figures of both models",
-    run: gt_fuel::run,
-}];
+pub const SUITES: &[SuiteEntry] = &[
+    SuiteEntry {
+        name: "gt-fuel",
+        title: "the gt-fuel EHAS (ehas-model.md section 7): open-step figures of both models",
+        run: gt_fuel::run,
+    },
+    SuiteEntry {
+        name: "onoff",
+        title: "the on/off solenoid valve actuator with in-plant PWM (seed 003): S1-S7 of its spec",
+        run: onoff::run,
+    },
+];
 
 /// The suite named `name`.
 pub fn find(name: &str) -> Option<&'static SuiteEntry> {
