@@ -52,6 +52,8 @@ pub struct SoakOptions {
     pub plant_args: Vec<String>,
     /// Ask the controller for a CSV trace (`controller/trace.csv`).
     pub trace: bool,
+    /// Per-actuator scenarios for the controller (`NAME=FILE`, its `--actuator-scenario`).
+    pub actuator_scenarios: Vec<String>,
 }
 
 /// One threshold check.
@@ -241,6 +243,11 @@ fn spawn_controller(opts: &SoakOptions, exe: &Path, sets: &[String]) -> Result<G
         .args(sets)
         .arg("--scenario")
         .arg(&opts.scenario)
+        .args(
+            opts.actuator_scenarios
+                .iter()
+                .flat_map(|a| ["--actuator-scenario", a.as_str()]),
+        )
         .arg("--repeat")
         // a safety net only: the soak stops the controller itself, after the plant (see below)
         .arg("--duration-s")

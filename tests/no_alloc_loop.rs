@@ -33,10 +33,12 @@ const WINDOW: u64 = 1000;
 /// The wake-up (counted from the window's start) at which the new fault schedule is offered.
 const SWAP_AT: u64 = WINDOW / 2;
 
-/// The plants measured: gt-fuel alone, and the three-actuator rig.
-const PLANTS: [&str; 2] = [
+/// The plants measured: gt-fuel alone, the three-actuator rig, and gt-fuel beside the on/off
+/// valve actuator (seed 003).
+const PLANTS: [&str; 3] = [
     "hil-config/gt-fuel.toml",
     "hil-config/rigs/three-actuators.toml",
+    "hil-config/rigs/fuel-and-onoff.toml",
 ];
 
 fn config(file: &str, prefix: &str) -> HilConfig {

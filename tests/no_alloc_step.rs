@@ -174,3 +174,47 @@ fn engine_tick_of_three_actuators_allocates_nothing() {
         assert!(e.counters().commands_rejected > 0, "the reject paths ran");
     }
 }
+
+/// The on/off valve actuator (seed 003): raw bits, PWM descriptors that change mid-period and
+/// re-anchor, float, the valve faults, both integrators.
+#[test]
+fn onoff_step_allocates_nothing() {
+    use ehas_hil::model::PwmCommand;
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("hil-config/onoff-pwm.toml");
+    for sets in [vec![], vec!["simulation.integrator=\"euler\"".to_string()]] {
+        let c = HilConfig::load(&path, &sets).expect("onoff-pwm");
+        let p = &c.actuators[0].params;
+        let mut m = AnyPlant::new(ModelKind::Reference, p);
+        m.reset(&InitialState::at(0.075), &PlantInputs::at_rest(p));
+        let input = |k: usize| PlantInputs {
+            valve_bits: [1, 0, 2, 3][(k / 37) % 4],
+            pwm: (k % 400 >= 200).then_some(PwmCommand {
+                duty: 0.1 + 0.8 * ((k / 13) % 7) as f64 / 7.0,
+                hz: [33.0, 50.0, 120.0][(k / 90) % 3],
+                direction: [1, -1, 0, 2][(k / 51) % 4],
+                phase: 0.25 * ((k / 150) % 2) as f64,
+            }),
+            load_n: if k % 700 < 350 { 0.0 } else { 300.0 },
+            ..PlantInputs::at_rest(p)
+        };
+        let mut faults = PlantFaults::default();
+        for k in 0..10 {
+            m.step(&input(k), c.tick_s());
+        }
+        let (n, acc) = count(|| {
+            let mut acc = 0.0;
+            for k in 0..4000 {
+                faults.on_off.weakness[0] = if k % 1000 < 500 { 0.0 } else { 0.3 };
+                faults.on_off.stuck_open[1] = k % 1500 > 1400;
+                faults.on_off.extra_delay_s[0] = if k % 800 < 400 { 0.0 } else { 3e-3 };
+                faults.on_off.supply_sag_pa = if k % 900 < 450 { 0.0 } else { 2e5 };
+                m.set_faults(&faults);
+                let o = m.step(&input(k), c.tick_s());
+                acc += o.position_m + o.valve_opening_1;
+            }
+            acc
+        });
+        assert!(acc.is_finite());
+        assert_eq!(n, 0, "onoff {sets:?}: {n} heap allocations in 4000 steps");
+    }
+}

@@ -93,6 +93,32 @@ struct Loop {
     emax: f64,
     last_ref: f64,
     last_pos: f64,
+    /// An on/off valve actuator: commanded by a PWM descriptor instead of a current.
+    pwm: bool,
+}
+
+/// The PWM law for an on/off valve actuator (spec 003 S7): within 0.1 mm, both valves off;
+/// else 33 Hz PWM of the valve that reduces the error, duty `min(1, 0.2 + 100/m |e|)` (the
+/// plant latches a new descriptor at its next period boundary). Writes the entry; returns
+/// the signed duty (traced in the current column).
+fn pwm_command(e: &mut ehas_hil::wire::CommandEntry, error_m: f64) -> f64 {
+    use ehas_hil::wire::CMD_PWM;
+    let dir = if error_m.abs() <= 1e-4 {
+        0
+    } else if error_m > 0.0 {
+        1
+    } else {
+        -1
+    };
+    e.flags |= CMD_PWM;
+    e.pwm_hz = 33.0;
+    e.pwm_direction = dir;
+    e.pwm_duty = if dir == 0 {
+        0.0
+    } else {
+        (0.2 + 100.0 * error_m.abs()).min(1.0)
+    };
+    e.pwm_duty * f64::from(dir)
 }
 
 static STOP: AtomicBool = AtomicBool::new(false);
@@ -135,6 +161,7 @@ pub fn run(args: Args) -> Result<()> {
         };
         let reference_m = reference_m.clone();
         // P or PI with the scenario's gains, saturated at the valve's full opening
+        // an on/off valve actuator follows the reference with its PWM law (the gains unused)
         let Some(pi) = PiController::for_drive(&sc.drive, a.params.valve_i_max_ma) else {
             bail!("{}: no controller in this scenario", path.display());
         };
@@ -148,6 +175,7 @@ pub fn run(args: Args) -> Result<()> {
             emax: 0.0,
             last_ref: f64::NAN,
             last_pos: f64::NAN,
+            pwm: a.params.onoff.is_some(),
         });
     }
     for (n, _) in args
@@ -269,7 +297,11 @@ pub fn run(args: Args) -> Result<()> {
             l.emax = l.emax.max(e.abs());
             l.last_ref = r;
             l.last_pos = x;
-            let current = l.pi.update(r, x, tick_s);
+            let current = if l.pwm {
+                pwm_command(&mut cmd.entries[l.index], e)
+            } else {
+                l.pi.update(r, x, tick_s)
+            };
             if args.trace.is_some() {
                 trace.push((
                     t_plant,
@@ -280,7 +312,9 @@ pub fn run(args: Args) -> Result<()> {
                     current,
                 ));
             }
-            cmd.entries[l.index].current_ma = current;
+            if !l.pwm {
+                cmd.entries[l.index].current_ma = current;
+            }
         }
         seq += 1;
         cmd.header.sequence = seq;

@@ -40,9 +40,12 @@ FB_CAVITATION = 0x200  # a chamber pressure is held at the pressure floor (an ai
 
 # ActuatorDescription kind and mode codes
 VALVE_PROPORTIONAL = 1  # valve_kind: proportional current-lag servovalve
+VALVE_ON_OFF_PAIR = 3  # valve_kind: two on/off poppet valves, raw bits or in-plant PWM (seed 003)
 HYDRAULICS_ALGEBRAIC = 1  # hydraulics_kind: algebraic chamber pressures at the tick (simplified model)
 HYDRAULICS_STIFF = 2  # hydraulics_kind: chamber pressure ODEs at substeps (stiff reference)
+HYDRAULICS_ONE_CHAMBER = 3  # hydraulics_kind: one chamber pressure ODE, the rod side at supply (seed 003)
 MECHANICS_RIGID_PISTON = 1  # mechanics_kind: rigid piston, hybrid stick-slip friction, inelastic stops
+MECHANICS_KARNOPP_PISTON = 3  # mechanics_kind: rigid piston, per-substep stick/slip friction, inelastic stops (seed 003)
 MODE_SIMPLIFIED = 1  # mode: the simplified model is the plant
 MODE_REFERENCE = 2  # mode: the stiff reference model is the plant
 MODE_SHADOW = 3  # mode: simplified is the plant, the reference runs beside it (shadow service)
@@ -389,9 +392,12 @@ CONSTANTS = [
     "FB_MODEL_INVALID",
     "FB_CAVITATION",
     "VALVE_PROPORTIONAL",
+    "VALVE_ON_OFF_PAIR",
     "HYDRAULICS_ALGEBRAIC",
     "HYDRAULICS_STIFF",
+    "HYDRAULICS_ONE_CHAMBER",
     "MECHANICS_RIGID_PISTON",
+    "MECHANICS_KARNOPP_PISTON",
     "MODE_SIMPLIFIED",
     "MODE_REFERENCE",
     "MODE_SHADOW",

@@ -56,6 +56,7 @@ pub fn run(a: DemoArgs) -> Result<i32> {
         out: out.clone(),
         plant_args: Vec::new(),
         trace: true,
+        actuator_scenarios: Vec::new(),
     };
     let report = soak::run(&cfg, &opts)?;
     let rows = soak::plot_response(

@@ -47,6 +47,10 @@ pub struct SoakArgs {
     /// as a rig to `<out>/rig.toml`; every copy follows the scenario.
     #[arg(long, value_name = "N")]
     actuators: Option<usize>,
+    /// A scenario for one actuator of a rig instead of `--scenario` (repeatable):
+    /// `NAME=FILE` (passed to the controller).
+    #[arg(long = "actuator-scenario", value_name = "NAME=FILE")]
+    actuator_scenarios: Vec<String>,
 }
 
 /// Runs `soak`.
@@ -61,6 +65,7 @@ pub fn run(a: SoakArgs) -> Result<i32> {
         record_actuators,
         faults,
         actuators,
+        actuator_scenarios,
     } = a;
     let mut cfg = load(&cargs)?;
     let mut config = cargs.config.clone();
@@ -109,6 +114,7 @@ pub fn run(a: SoakArgs) -> Result<i32> {
         out: out.clone(),
         plant_args,
         trace: false,
+        actuator_scenarios,
     };
     let report = soak::run(&cfg, &opts)?;
     print!("{}", soak::report_text(&report));

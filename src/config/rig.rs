@@ -437,6 +437,14 @@ fn actuator(
         rig_overrides: Some((file, name, &override_keys)),
     };
     let resolved = super::schema::resolve_table(&ctx, &params)?;
+    if resolved.params.onoff.is_some() && matches!(mode, Some(m) if m != PlantMode::Reference) {
+        return Err(ConfigError::Invalid {
+            file: file.into(),
+            key: format!("{here}.mode"),
+            value: format!("{:?}", mode.map_or("", |m| m.as_str())),
+            rule: "an on_off_pair actuator has one form, its full dynamic model (spec 003 section 3): use \"reference\" or leave mode out".into(),
+        });
+    }
     Ok(ActuatorConfig {
         name: name.to_string(),
         params: resolved.params,

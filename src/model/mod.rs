@@ -288,6 +288,18 @@ impl AnyPlant {
     }
 }
 
+impl AnyPlant {
+    /// The ABI codes (`HYDRAULICS_*`, `MECHANICS_*`) of this model's hydraulics and mechanics.
+    pub fn part_kinds(&self) -> [u32; 2] {
+        use crate::wire as w;
+        match self {
+            AnyPlant::Simplified(_) => [w::HYDRAULICS_ALGEBRAIC, w::MECHANICS_RIGID_PISTON],
+            AnyPlant::Reference(_) => [w::HYDRAULICS_STIFF, w::MECHANICS_RIGID_PISTON],
+            AnyPlant::OnOff(_) => [w::HYDRAULICS_ONE_CHAMBER, w::MECHANICS_KARNOPP_PISTON],
+        }
+    }
+}
+
 impl Plant for AnyPlant {
     fn reset(&mut self, init: &InitialState, inputs: &PlantInputs) {
         match self {

@@ -76,6 +76,16 @@ impl OnOffParams {
         (f[0] * self.turns_2 + f[1], f[2] + f[3] * self.turns_1)
     }
 
+    /// A flow number (m^3/s/sqrt(Pa)) whose `Fn sqrt(dP)` bounds both fully open paths for
+    /// every `dP` up to ten times `supply_pa` (the validity bounds' valve term: the fit's
+    /// exponents are above 1/2, so `Q/sqrt(dP)` grows with `dP` and its value there bounds it).
+    pub fn equivalent_flow_number(&self, supply_pa: f64) -> f64 {
+        let dp = 10.0 * supply_pa.max(1e5);
+        let fn_of =
+            |(k, n): (f64, f64)| FlowFit::new(k, n, self.p_lin_pa).flow_m3_s(dp).abs() / dp.sqrt();
+        fn_of(self.ext_fit()).max(fn_of(self.ret_fit()))
+    }
+
     /// The poppet timing in integer nanoseconds.
     pub fn timing(&self) -> PoppetTiming {
         PoppetTiming {

@@ -237,7 +237,10 @@ impl ValidityCheck {
             stroke_m: p.stroke_m,
             a_min_m2: p.area_head_m2.min(p.area_rod_m2),
             a_max_m2: p.area_head_m2.max(p.area_rod_m2),
-            fn_full: p.valve_fn_per_ma * (p.valve_i_max_ma - p.valve_deadband_ma).max(0.0),
+            fn_full: match &p.onoff {
+                Some(o) => o.equivalent_flow_number(p.supply_pa),
+                None => p.valve_fn_per_ma * (p.valve_i_max_ma - p.valve_deadband_ma).max(0.0),
+            },
             friction_hold_n: p.static_n.max(p.coulomb_n),
             viscous_n_s_per_m: p.viscous_n_s_per_m,
             leak_m3_s_pa: p.leak_internal_m3_s_pa + p.leak_external_m3_s_pa,

@@ -135,6 +135,7 @@ impl RecordedActuator {
         match self.hydraulics_kind {
             HYDRAULICS_ALGEBRAIC => "algebraic".into(),
             HYDRAULICS_STIFF => "stiff".into(),
+            crate::wire::HYDRAULICS_ONE_CHAMBER => "one_chamber".into(),
             k => format!("kind {k}"),
         }
     }
@@ -143,6 +144,7 @@ impl RecordedActuator {
     pub fn mechanics_kind_name(&self) -> String {
         match self.mechanics_kind {
             MECHANICS_RIGID_PISTON => "rigid_piston".into(),
+            crate::wire::MECHANICS_KARNOPP_PISTON => "karnopp_piston".into(),
             k => format!("kind {k}"),
         }
     }

@@ -57,6 +57,8 @@ pub struct Actuator {
     name: String,
     mode: PlantMode,
     valve_kind: crate::model::ValveKind,
+    /// The on/off valve rules (`Some` for an on/off pair): shortest PWM period, float allowed.
+    on_off: Option<(f64, bool)>,
     plant: AnyPlant,
     shadow: Option<Box<ReferenceModel>>,
     tick_s: f64,
@@ -89,6 +91,12 @@ impl Actuator {
         schedule: &FaultSchedule,
     ) -> Actuator {
         let p = &a.params;
+        // an actuator with one form (the on/off pair) runs it whatever the plant's mode
+        let mode = if p.onoff.is_some() {
+            PlantMode::Reference
+        } else {
+            mode
+        };
         let mut plant = AnyPlant::new(mode.plant_kind(), p);
         let init = crate::model::InitialState::at(a.initial_position_m);
         let inputs0 = PlantInputs::at_rest(p);
@@ -108,6 +116,7 @@ impl Actuator {
             name: a.name.clone(),
             mode,
             valve_kind: p.valve_kind,
+            on_off: p.onoff.as_ref().map(|o| (o.min_period_s, o.allow_float)),
             plant,
             shadow,
             tick_s: p.tick_s,
@@ -143,6 +152,11 @@ impl Actuator {
     /// The valve stage kind's ABI code ([`crate::model::ValveKind::code`]).
     pub fn valve_kind(&self) -> u32 {
         self.valve_kind.code()
+    }
+
+    /// The ABI codes of the hydraulics and mechanics kinds of the model that is the plant.
+    pub fn part_kinds(&self) -> [u32; 2] {
+        self.plant.part_kinds()
     }
 
     /// The counters.
@@ -186,6 +200,9 @@ impl Actuator {
         let valve_flags = wire::CMD_VALVE_BITS | wire::CMD_PWM;
         if c.flags & valve_flags & !self.valve_kind.command_flags() != 0 {
             return Err(Rejection::ValveKind);
+        }
+        if let Some((min_period_s, allow_float)) = self.on_off {
+            on_off_command(c, min_period_s, allow_float)?;
         }
         let sup = c.flags & wire::CMD_SUPPLY_OVERRIDE != 0;
         let ret = c.flags & wire::CMD_RETURN_OVERRIDE != 0;
@@ -281,12 +298,27 @@ impl Actuator {
             if c.flags & wire::CMD_RETURN_OVERRIDE != 0 {
                 inputs.return_pa = c.return_pa;
             }
+            if c.flags & wire::CMD_PWM != 0 {
+                inputs.pwm = Some(crate::model::PwmCommand {
+                    duty: c.pwm_duty,
+                    hz: c.pwm_hz,
+                    direction: c.pwm_direction,
+                    phase: 0.0,
+                });
+            } else if c.flags & wire::CMD_VALVE_BITS != 0 {
+                inputs.valve_bits = c.valve_bits;
+            }
             if self.stale {
                 inputs.current_ma = match self.watchdog_action {
                     WatchdogAction::Hold => c.current_ma,
                     WatchdogAction::Null => 0.0,
                     WatchdogAction::FailSafe(i) => i,
                 };
+                // on/off valves: anything but hold closes both (raw bits 0)
+                if self.watchdog_action != WatchdogAction::Hold {
+                    inputs.pwm = None;
+                    inputs.valve_bits = 0;
+                }
             }
         }
 
@@ -387,4 +419,33 @@ impl Actuator {
             self.invalid = Some(e);
         }
     }
+}
+
+/// The on/off pair's own command rules: raw bits 0..=3 (3, both on, only if the configuration
+/// allows float), not both raw bits and PWM, a PWM duty in 0..=1, a period of at least
+/// `min_period_s`, a known direction (float only if allowed).
+#[inline]
+fn on_off_command(c: &CommandEntry, min_period_s: f64, allow_float: bool) -> Result<(), Rejection> {
+    let bits = c.flags & wire::CMD_VALVE_BITS != 0;
+    let pwm = c.flags & wire::CMD_PWM != 0;
+    if bits && pwm {
+        return Err(Rejection::ValveCommand);
+    }
+    if bits && (c.valve_bits > 3 || (c.valve_bits == 3 && !allow_float)) {
+        return Err(Rejection::ValveCommand);
+    }
+    if pwm {
+        if !c.pwm_duty.is_finite() || !c.pwm_hz.is_finite() {
+            return Err(Rejection::NotFinite);
+        }
+        let dir_ok = matches!(c.pwm_direction, -1..=1)
+            || (c.pwm_direction == wire::PWM_FLOAT && allow_float);
+        if !(0.0..=1.0).contains(&c.pwm_duty)
+            || !(c.pwm_hz > 0.0 && 1.0 / c.pwm_hz >= min_period_s)
+            || !dir_ok
+        {
+            return Err(Rejection::ValveCommand);
+        }
+    }
+    Ok(())
 }

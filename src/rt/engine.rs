@@ -91,6 +91,10 @@ pub enum Rejection {
     Load,
     /// A pressure override out of range, or return >= supply.
     Pressure,
+    /// An on/off valve command the actuator does not take: raw bits beyond the two valves,
+    /// both bits and PWM, a PWM duty outside 0..=1, a period below `valve.min_period_s`, an
+    /// unknown direction, or both valves on where the configuration forbids float.
+    ValveCommand,
 }
 
 /// What happened to the command of a tick.
@@ -224,11 +228,7 @@ impl Engine {
             // names are checked at load (at most ACTUATOR_NAME_BYTES): this always fits
             let _ = d.set_name(a.name());
             d.valve_kind = a.valve_kind();
-            d.hydraulics_kind = match a.mode().plant_kind() {
-                ModelKind::Simplified => wire::HYDRAULICS_ALGEBRAIC,
-                ModelKind::Reference => wire::HYDRAULICS_STIFF,
-            };
-            d.mechanics_kind = wire::MECHANICS_RIGID_PISTON;
+            [d.hydraulics_kind, d.mechanics_kind] = a.part_kinds();
             d.mode = match a.mode() {
                 PlantMode::Simplified => wire::MODE_SIMPLIFIED,
                 PlantMode::Reference => wire::MODE_REFERENCE,
