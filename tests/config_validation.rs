@@ -177,10 +177,17 @@ fn every_file_under_hil_config_loads() {
                 n_params += 1;
             }
             (2, "scenarios", "toml") => {
-                // against gt-fuel, and against every parameter set whose stroke it fits
+                // against gt-fuel, and against every parameter set whose stroke it fits (the
+                // on/off valve actuator's scenarios against its own set only)
+                let name = path.file_name().unwrap().to_string_lossy();
+                if name.starts_with("onoff") {
+                    let own = HilConfig::load(&base.join("onoff-pwm.toml"), &[]).unwrap();
+                    Scenario::load(path, &own).unwrap_or_else(|e| panic!("{e}"));
+                    n_scenarios += 1;
+                    continue;
+                }
                 Scenario::load(path, &gt).unwrap_or_else(|e| panic!("{e}"));
                 for cfg in &sets {
-                    let name = path.file_name().unwrap().to_string_lossy();
                     if name.starts_with("rudder")
                         && cfg.actuators[0].params.name.starts_with("rudder")
                     {

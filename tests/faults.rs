@@ -515,6 +515,11 @@ fn every_kind(seed: u64) -> FaultSchedule {
         FaultKind::Plant(PlantFault::FrictionGrowth) => 1.0,
         FaultKind::Plant(PlantFault::Backlash) => 2e-4,
         FaultKind::Plant(PlantFault::SupplyDrop) => 5e5,
+        // the on/off valve faults (seed 003); a proportional plant ignores them
+        FaultKind::Plant(PlantFault::Valve1SlowPoppet | PlantFault::Valve2SlowPoppet) => 2e-3,
+        FaultKind::Plant(PlantFault::Valve1WeakCoil | PlantFault::Valve2WeakCoil) => 0.3,
+        FaultKind::Plant(PlantFault::SupplySag) => 2e5,
+        FaultKind::Plant(_) => 1.0,
         FaultKind::Sensor(t, SensorFault::GainError) => 0.01 * scale(t) / scale(t),
         FaultKind::Sensor(t, _) => 0.1 * scale(t),
     };

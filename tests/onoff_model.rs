@@ -217,3 +217,72 @@ fn same_inputs_give_the_same_bits() {
     };
     assert_eq!(run(), run());
 }
+
+fn run_bits_with(
+    p: &Params,
+    f: &ehas_hil::model::PlantFaults,
+    b: u32,
+    ticks: usize,
+) -> ehas_hil::model::PlantOutputs {
+    let mut m = plant(p);
+    m.set_faults(f);
+    let mut o = m.outputs();
+    for _ in 0..ticks {
+        o = m.step(&bits(p, b), p.tick_s);
+    }
+    o
+}
+
+#[test]
+fn the_valve_faults_act_on_the_poppets_and_the_supply() {
+    use ehas_hil::model::PlantFaults;
+    let p = params();
+    let healthy = run_bits_with(&p, &PlantFaults::default(), 1, 300);
+    let mut f = PlantFaults::default();
+    f.on_off.stuck_closed[0] = true;
+    let o = run_bits_with(&p, &f, 1, 300);
+    assert_eq!(
+        (o.position_m, o.valve_opening_1),
+        (0.075, 0.0),
+        "stuck closed: no motion"
+    );
+    let mut f = PlantFaults::default();
+    f.on_off.stuck_open[1] = true;
+    let o = run_bits_with(&p, &f, 0, 300);
+    assert!(
+        o.velocity_m_s < -0.024 && o.valve_opening_2 == 1.0,
+        "stuck open: retracts"
+    );
+    let mut f = PlantFaults::default();
+    f.on_off.weakness[0] = 0.5;
+    let o = run_bits_with(&p, &f, 1, 300);
+    assert_eq!(o.valve_opening_1, 0.5);
+    assert!(
+        o.velocity_m_s < 0.6 * healthy.velocity_m_s && o.velocity_m_s > 0.0,
+        "weak coil"
+    );
+    let mut f = PlantFaults::default();
+    f.on_off.supply_sag_pa = 5e5;
+    let o = run_bits_with(&p, &f, 1, 300);
+    assert_eq!(
+        o.supply_pa,
+        p.supply_pa - 5e5,
+        "the supply sags with valve 1 open"
+    );
+    assert!(o.velocity_m_s < healthy.velocity_m_s);
+    // slow poppet: a 10 ms pulse opens 3 ms later and for 3 ms less
+    let mut f = PlantFaults::default();
+    f.on_off.extra_delay_s[0] = 3e-3;
+    let mut m = plant(&p);
+    m.set_faults(&f);
+    let mut sum = 0.0;
+    for i in 0..3000 {
+        let o = m.step(&bits(&p, u32::from(i < 1000)), 1e-5);
+        sum += o.valve_opening_1 * 1e-5;
+    }
+    assert!(
+        (sum * 1e3 - 5.0).abs() < 1e-6,
+        "opening integral {} ms, want 10 - 2 - 3",
+        sum * 1e3
+    );
+}

@@ -256,3 +256,41 @@ fn it_soaks_beside_gt_fuel_and_replays_bit_for_bit() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_scheduled_valve_fault_is_live_and_in_the_feedback() {
+    use ehas_hil::faults::{FaultSchedule, FAULT_VALVE_1_STUCK_CLOSED};
+    let cfg = rig();
+    let s = FaultSchedule::from_toml_str(
+        "f",
+        "[[fault]]\nactuator = \"onoff\"\nkind = \"valve_1_stuck_closed\"\nat_tick = 100\nmagnitude = 1\n",
+        cfg.tick_s(),
+    )
+    .expect("schedule");
+    let mut e = Engine::with_faults(&cfg, PlantMode::Simplified, &s);
+    let c = frame(|c| {
+        c.entries[1].flags = wire::CMD_VALVE_BITS;
+        c.entries[1].valve_bits = 1;
+    });
+    let mut x_at_100 = 0.0;
+    for k in 0..300 {
+        let out = e.tick(Some(&c), false);
+        let fb = out.feedback.entries[1];
+        assert_eq!(
+            fb.fault_mask & FAULT_VALVE_1_STUCK_CLOSED != 0,
+            k >= 100,
+            "tick {k}"
+        );
+        assert_eq!(
+            out.feedback.entries[0].fault_mask, 0,
+            "the other actuator is healthy"
+        );
+        if k == 100 {
+            x_at_100 = out.actuators[1].truth.position_m;
+        }
+    }
+    let x = e.outcome().actuators[1].truth.position_m;
+    assert!(x_at_100 > 0.075, "it extended before the fault");
+    // valve 1 closed from tick 100: the piston stops within the closing ramp and swing
+    assert!(x - x_at_100 < 2e-4 && e.outcome().actuators[1].truth.velocity_m_s == 0.0);
+}

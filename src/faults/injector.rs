@@ -294,6 +294,15 @@ impl FaultInjector {
                 PlantFault::FrictionGrowth => friction += m,
                 PlantFault::SupplyDrop => f.supply_drop_pa += m,
                 PlantFault::Backlash => {} // in the position feedback: see `sensors`
+                PlantFault::Valve1StuckOpen => f.on_off.stuck_open[0] = true,
+                PlantFault::Valve2StuckOpen => f.on_off.stuck_open[1] = true,
+                PlantFault::Valve1StuckClosed => f.on_off.stuck_closed[0] = true,
+                PlantFault::Valve2StuckClosed => f.on_off.stuck_closed[1] = true,
+                PlantFault::Valve1SlowPoppet => f.on_off.extra_delay_s[0] += m,
+                PlantFault::Valve2SlowPoppet => f.on_off.extra_delay_s[1] += m,
+                PlantFault::Valve1WeakCoil => f.on_off.weakness[0] += m,
+                PlantFault::Valve2WeakCoil => f.on_off.weakness[1] += m,
+                PlantFault::SupplySag => f.on_off.supply_sag_pa += m,
             }
         }
         for &i in &self.groups.backlash {

@@ -80,6 +80,25 @@ pub enum PlantFault {
     Backlash,
     /// Supply-pressure drop, magnitude in Pa.
     SupplyDrop,
+    /// On/off valve 1 stuck open (`Kvout` 1; magnitude unused, 1 by convention; seed 003).
+    Valve1StuckOpen = 32,
+    /// On/off valve 2 stuck open.
+    Valve2StuckOpen = 33,
+    /// On/off valve 1 stuck closed (`Kvout` 0; magnitude unused).
+    Valve1StuckClosed = 34,
+    /// On/off valve 2 stuck closed.
+    Valve2StuckClosed = 35,
+    /// On/off valve 1 slow poppet: extra opening delay, magnitude in s.
+    Valve1SlowPoppet = 36,
+    /// On/off valve 2 slow poppet.
+    Valve2SlowPoppet = 37,
+    /// On/off valve 1 weak coil: partial opening, magnitude the fraction lost in [0, 1].
+    Valve1WeakCoil = 38,
+    /// On/off valve 2 weak coil.
+    Valve2WeakCoil = 39,
+    /// Supply sag of an on/off valve actuator: the supply falls by magnitude (Pa) times valve
+    /// 1's opening (the supply the paper saw drop when the valve opened).
+    SupplySag = 40,
 }
 
 /// A sensor fault (applied to one sensor's reading; the plant is untouched).
@@ -121,7 +140,7 @@ pub enum FaultKind {
 
 impl PlantFault {
     /// Every plant fault, in bit order.
-    pub const ALL: [PlantFault; 7] = [
+    pub const ALL: [PlantFault; 16] = [
         PlantFault::InternalLeakage,
         PlantFault::ExternalLeakage,
         PlantFault::ValveGainLoss,
@@ -129,6 +148,15 @@ impl PlantFault {
         PlantFault::FrictionGrowth,
         PlantFault::Backlash,
         PlantFault::SupplyDrop,
+        PlantFault::Valve1StuckOpen,
+        PlantFault::Valve2StuckOpen,
+        PlantFault::Valve1StuckClosed,
+        PlantFault::Valve2StuckClosed,
+        PlantFault::Valve1SlowPoppet,
+        PlantFault::Valve2SlowPoppet,
+        PlantFault::Valve1WeakCoil,
+        PlantFault::Valve2WeakCoil,
+        PlantFault::SupplySag,
     ];
 
     /// The name used in TOML (`kind = "..."`) and in messages.
@@ -141,6 +169,15 @@ impl PlantFault {
             PlantFault::FrictionGrowth => "friction_growth",
             PlantFault::Backlash => "backlash",
             PlantFault::SupplyDrop => "supply_drop",
+            PlantFault::Valve1StuckOpen => "valve_1_stuck_open",
+            PlantFault::Valve2StuckOpen => "valve_2_stuck_open",
+            PlantFault::Valve1StuckClosed => "valve_1_stuck_closed",
+            PlantFault::Valve2StuckClosed => "valve_2_stuck_closed",
+            PlantFault::Valve1SlowPoppet => "valve_1_slow_poppet",
+            PlantFault::Valve2SlowPoppet => "valve_2_slow_poppet",
+            PlantFault::Valve1WeakCoil => "valve_1_weak_coil",
+            PlantFault::Valve2WeakCoil => "valve_2_weak_coil",
+            PlantFault::SupplySag => "supply_sag",
         }
     }
 
@@ -201,7 +238,7 @@ impl SensorTarget {
 }
 
 /// First bit of the LVDT's sensor faults; the head transducer's start 8 bits higher, the rod
-/// transducer's 16 bits higher. Plant faults take bits 0 to 6.
+/// transducer's 16 bits higher. Plant faults take bits 0 to 6, the on/off valve faults 32 to 40.
 pub const SENSOR_BIT_BASE: u32 = 8;
 /// Bits between the first fault bits of two consecutive sensors.
 pub const SENSOR_BIT_STRIDE: u32 = 8;
@@ -224,8 +261,8 @@ impl FaultKind {
 
     /// The kind of bit `bit` (`None` for a bit no kind uses).
     pub fn from_bit_index(bit: u32) -> Option<FaultKind> {
-        if bit < PlantFault::ALL.len() as u32 {
-            return Some(FaultKind::Plant(PlantFault::ALL[bit as usize]));
+        if let Some(p) = PlantFault::ALL.into_iter().find(|p| p.index() == bit) {
+            return Some(FaultKind::Plant(p));
         }
         let rel = bit.checked_sub(SENSOR_BIT_BASE)?;
         let (t, s) = (
@@ -239,7 +276,7 @@ impl FaultKind {
         }
     }
 
-    /// Every kind, in bit order (7 plant faults, then 6 per sensor).
+    /// Every kind, in bit order (7 plant faults, 6 per sensor, then the 9 on/off valve faults).
     pub fn all() -> impl Iterator<Item = FaultKind> {
         (0..64).filter_map(FaultKind::from_bit_index)
     }
@@ -251,7 +288,7 @@ impl FaultKind {
 }
 
 /// Display names of every bit, indexed by bit (empty: unused).
-const BIT_NAMES: [&str; 30] = [
+const BIT_NAMES: [&str; 41] = [
     "internal_leakage",
     "external_leakage",
     "valve_gain_loss",
@@ -282,6 +319,17 @@ const BIT_NAMES: [&str; 30] = [
     "pressure_rod.noise",
     "pressure_rod.stuck_at",
     "pressure_rod.drop_out",
+    "",
+    "",
+    "valve_1_stuck_open",
+    "valve_2_stuck_open",
+    "valve_1_stuck_closed",
+    "valve_2_stuck_closed",
+    "valve_1_slow_poppet",
+    "valve_2_slow_poppet",
+    "valve_1_weak_coil",
+    "valve_2_weak_coil",
+    "supply_sag",
 ];
 
 /// The name of bit `bit` (0 to 63) of `fault_mask`, `"unknown"` for a bit no kind uses.
@@ -313,6 +361,24 @@ pub const FAULT_FRICTION_GROWTH: u64 = 1 << 4;
 pub const FAULT_BACKLASH: u64 = 1 << 5;
 /// Plant fault: supply-pressure drop.
 pub const FAULT_SUPPLY_DROP: u64 = 1 << 6;
+/// Plant fault: on/off valve 1 stuck open (seed 003; the on/off faults take bits 32 to 40).
+pub const FAULT_VALVE_1_STUCK_OPEN: u64 = 1 << 32;
+/// Plant fault: on/off valve 2 stuck open.
+pub const FAULT_VALVE_2_STUCK_OPEN: u64 = 1 << 33;
+/// Plant fault: on/off valve 1 stuck closed.
+pub const FAULT_VALVE_1_STUCK_CLOSED: u64 = 1 << 34;
+/// Plant fault: on/off valve 2 stuck closed.
+pub const FAULT_VALVE_2_STUCK_CLOSED: u64 = 1 << 35;
+/// Plant fault: on/off valve 1 slow poppet.
+pub const FAULT_VALVE_1_SLOW_POPPET: u64 = 1 << 36;
+/// Plant fault: on/off valve 2 slow poppet.
+pub const FAULT_VALVE_2_SLOW_POPPET: u64 = 1 << 37;
+/// Plant fault: on/off valve 1 weak coil.
+pub const FAULT_VALVE_1_WEAK_COIL: u64 = 1 << 38;
+/// Plant fault: on/off valve 2 weak coil.
+pub const FAULT_VALVE_2_WEAK_COIL: u64 = 1 << 39;
+/// Plant fault: supply sag (on/off valve actuator).
+pub const FAULT_SUPPLY_SAG: u64 = 1 << 40;
 
 /// LVDT bias.
 pub const FAULT_LVDT_BIAS: u64 = 1 << 8;
@@ -354,7 +420,7 @@ pub const FAULT_PRESSURE_ROD_STUCK_AT: u64 = 1 << 28;
 pub const FAULT_PRESSURE_ROD_DROP_OUT: u64 = 1 << 29;
 
 /// Every plant-fault bit.
-pub const FAULT_PLANT_MASK: u64 = 0x7f;
+pub const FAULT_PLANT_MASK: u64 = 0x7f | 0x1ff << 32;
 /// Every sensor-fault bit.
 pub const FAULT_SENSOR_MASK: u64 = 0x3f << 8 | 0x3f << 16 | 0x3f << 24;
 /// Every bit this version defines (others are never set).
@@ -367,7 +433,7 @@ mod tests {
     #[test]
     fn bits_names_and_kinds_agree() {
         let kinds: Vec<FaultKind> = FaultKind::all().collect();
-        assert_eq!(kinds.len(), 7 + 3 * 6);
+        assert_eq!(kinds.len(), 7 + 3 * 6 + 9);
         let mut mask = 0u64;
         for k in &kinds {
             assert_eq!(mask & k.bit(), 0, "{k:?} shares a bit");
@@ -396,6 +462,8 @@ mod tests {
             (FAULT_PRESSURE_HEAD_NOISE, "pressure_head.noise"),
             (FAULT_PRESSURE_ROD_STUCK_AT, "pressure_rod.stuck_at"),
             (FAULT_PRESSURE_ROD_DROP_OUT, "pressure_rod.drop_out"),
+            (FAULT_VALVE_1_STUCK_OPEN, "valve_1_stuck_open"),
+            (FAULT_SUPPLY_SAG, "supply_sag"),
         ];
         for (c, n) in consts {
             assert_eq!(fault_kind_name(c.trailing_zeros()), n);

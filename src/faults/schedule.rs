@@ -171,6 +171,33 @@ fn check_magnitude(kind: FaultKind, m: f64) -> Result<(), String> {
                 return bad("supply drop must be >= 0 Pa");
             }
         }
+        FaultKind::Plant(
+            PlantFault::Valve1StuckOpen
+            | PlantFault::Valve2StuckOpen
+            | PlantFault::Valve1StuckClosed
+            | PlantFault::Valve2StuckClosed,
+        ) => {
+            if m < 0.0 {
+                return bad("a stuck valve's magnitude is unused: give 1 (or any value >= 0)");
+            }
+        }
+        FaultKind::Plant(PlantFault::Valve1SlowPoppet | PlantFault::Valve2SlowPoppet) => {
+            if !(0.0..=1.0).contains(&m) {
+                return bad("the extra poppet delay must be in [0, 1] s");
+            }
+        }
+        FaultKind::Plant(PlantFault::Valve1WeakCoil | PlantFault::Valve2WeakCoil) => {
+            if !(0.0..=1.0).contains(&m) {
+                return bad(
+                    "the opening lost to a weak coil must be in [0, 1] (a fraction of full)",
+                );
+            }
+        }
+        FaultKind::Plant(PlantFault::SupplySag) => {
+            if m < 0.0 {
+                return bad("supply sag must be >= 0 Pa (at valve 1 fully open)");
+            }
+        }
         FaultKind::Sensor(_, SensorFault::GainError) => {
             if m <= -1.0 {
                 return bad("gain error must be > -1 (reading = truth * (1 + gain_error))");

@@ -104,7 +104,8 @@ pub struct OnOffFaults {
     pub stuck_open: [bool; 2],
     /// Stuck closed: `Kvout` held at 0.
     pub stuck_closed: [bool; 2],
-    /// Slow poppet: extra delay added to both delays of new edges, s.
+    /// Slow poppet: extra opening delay of new on edges, s (every pulse then opens later and
+    /// for `extra` less: the opening integral of a long pulse is `T_on - 2 ms - extra`).
     pub extra_delay_s: [f64; 2],
     /// Weak coil: the fraction of full opening lost (`Kvout` scaled by `1 - weakness`).
     pub weakness: [f64; 2],

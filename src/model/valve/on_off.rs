@@ -113,18 +113,18 @@ impl Poppet {
     }
 
     /// A command edge at `t_ns` (ignored if the command does not change), with
-    /// `extra_delay_ns` added to the delay (a slow-poppet fault).
-    pub fn edge(&mut self, t_ns: i64, on: bool, extra_delay_ns: i64) {
+    /// `extra_open_delay_ns` added to the opening delay (a slow-poppet fault).
+    pub fn edge(&mut self, t_ns: i64, on: bool, extra_open_delay_ns: i64) {
         if on == self.command_on {
             return;
         }
         self.command_on = on;
         let delay = if on {
-            self.timing.open_delay_ns
+            self.timing.open_delay_ns + extra_open_delay_ns.max(0)
         } else {
             self.timing.close_delay_ns
         };
-        let t_r = t_ns + delay + extra_delay_ns.max(0);
+        let t_r = t_ns + delay;
         // cancel every pending start at or after this one's (the list is sorted)
         while self.len > 0 && self.pending_at(self.len - 1).0 >= t_r {
             self.len -= 1;
