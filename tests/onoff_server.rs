@@ -81,6 +81,28 @@ fn invalid_onoff_commands_are_rejected_for_that_actuator_only() {
         (frame(|c| pwm(c, 0.5, 500.0, 1)), Rejection::ValveCommand), // 2 ms < 4 ms
         (frame(|c| pwm(c, 0.5, 33.0, 7)), Rejection::ValveCommand),
         (frame(|c| pwm(c, f64::NAN, 33.0, 1)), Rejection::NotFinite),
+        // ABI 3's phase: a fraction of a period in [0, 1)
+        (
+            frame(|c| {
+                pwm(c, 0.5, 33.0, 1);
+                c.entries[1].pwm_phase = 1.0;
+            }),
+            Rejection::ValveCommand,
+        ),
+        (
+            frame(|c| {
+                pwm(c, 0.5, 33.0, 1);
+                c.entries[1].pwm_phase = -0.25;
+            }),
+            Rejection::ValveCommand,
+        ),
+        (
+            frame(|c| {
+                pwm(c, 0.5, 33.0, 1);
+                c.entries[1].pwm_phase = f64::INFINITY;
+            }),
+            Rejection::NotFinite,
+        ),
         (
             frame(|c| {
                 c.entries[1].flags = wire::CMD_VALVE_BITS;
@@ -117,7 +139,7 @@ fn invalid_onoff_commands_are_rejected_for_that_actuator_only() {
             "case {i}: the other"
         );
     }
-    assert_eq!(e.actuator_counters(1).commands_rejected, 7);
+    assert_eq!(e.actuator_counters(1).commands_rejected, 10);
     assert_eq!(e.actuator_counters(0).commands_rejected, 1);
     // with float forbidden, both valves on is refused
     let cfg = HilConfig::load(
@@ -145,11 +167,15 @@ fn in_the_engine_the_onoff_actuator_is_its_model_with_the_commands_mapped() {
         &InitialState::at(cfg.actuators[1].initial_position_m),
         &PlantInputs::at_rest(p),
     );
+    // the PWM phase of ABI 3: a quarter period, then 0.6 of one (a new grid at a boundary)
+    let phase = |k: u64| if k < 150 { 0.25 } else { 0.6 };
+    let mut seen = [false; 2];
     for k in 0..600u64 {
         let (duty, bits) = ((k % 97) as f64 / 97.0, (k / 50 % 3) as u32);
         let c = frame(|c| {
             if k < 300 {
                 pwm(c, duty, 41.0, if k < 150 { 1 } else { -1 });
+                c.entries[1].pwm_phase = phase(k);
             } else {
                 c.entries[1].flags = wire::CMD_VALVE_BITS;
                 c.entries[1].valve_bits = bits;
@@ -162,18 +188,25 @@ fn in_the_engine_the_onoff_actuator_is_its_model_with_the_commands_mapped() {
                 duty,
                 hz: 41.0,
                 direction: if k < 150 { 1 } else { -1 },
-                phase: 0.0,
+                phase: phase(k),
             }),
             ..PlantInputs::at_rest(p)
         };
         assert_eq!(out.actuators[1].inputs, inputs, "tick {k}");
         let o = m.step(&inputs, cfg.tick_s());
         assert_eq!(out.actuators[1].truth, o, "tick {k}");
-        assert_eq!(
-            out.feedback.entries[1].position_m.to_bits(),
-            o.position_m.to_bits()
-        );
+        let f = &out.feedback.entries[1];
+        assert_eq!(f.position_m.to_bits(), o.position_m.to_bits());
+        // ABI 3's feedback: the poppet openings (Kvout) and the rod position, the model's
+        assert_eq!(f.valve_opening_1.to_bits(), o.valve_opening_1.to_bits());
+        assert_eq!(f.valve_opening_2.to_bits(), o.valve_opening_2.to_bits());
+        assert_eq!(f.rod_position_m.to_bits(), o.position_m.to_bits());
+        assert!((0.0..=1.0).contains(&f.valve_opening_1), "tick {k}");
+        assert!((0.0..=1.0).contains(&f.valve_opening_2), "tick {k}");
+        seen[0] |= f.valve_opening_1 > 0.5;
+        seen[1] |= f.valve_opening_2 > 0.5;
     }
+    assert!(seen[0] && seen[1], "both poppets opened: {seen:?}");
     assert!(
         e.outcome().actuators[1].truth.position_m != 0.075,
         "it moved"
@@ -288,6 +321,14 @@ fn a_scheduled_valve_fault_is_live_and_in_the_feedback() {
         if k == 100 {
             x_at_100 = out.actuators[1].truth.position_m;
         }
+        // the feedback's poppet opening: fully open (held bit, past the 6 ms opening), then
+        // shut by the fault at once
+        if (10..100).contains(&k) {
+            assert_eq!(fb.valve_opening_1, 1.0, "tick {k}");
+        } else if k >= 100 {
+            assert_eq!(fb.valve_opening_1, 0.0, "tick {k}");
+        }
+        assert_eq!(fb.valve_opening_2, 0.0, "tick {k}");
     }
     let x = e.outcome().actuators[1].truth.position_m;
     assert!(x_at_100 > 0.075, "it extended before the fault");

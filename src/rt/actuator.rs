@@ -208,6 +208,7 @@ impl Actuator {
         let ret = c.flags & wire::CMD_RETURN_OVERRIDE != 0;
         if !c.current_ma.is_finite()
             || !c.load_n.is_finite()
+            || !c.lever_input_m.is_finite()
             || (sup && !c.supply_pa.is_finite())
             || (ret && !c.return_pa.is_finite())
         {
@@ -298,12 +299,15 @@ impl Actuator {
             if c.flags & wire::CMD_RETURN_OVERRIDE != 0 {
                 inputs.return_pa = c.return_pa;
             }
+            // ABI 3: the lever input is read by the lever-closed kinds, ignored by the others
+            inputs.lever_input_m = c.lever_input_m;
             if c.flags & wire::CMD_PWM != 0 {
                 inputs.pwm = Some(crate::model::PwmCommand {
                     duty: c.pwm_duty,
                     hz: c.pwm_hz,
                     direction: c.pwm_direction,
-                    phase: 0.0,
+                    // ABI 3: the grid's first boundary delayed by phase / hz (validated [0, 1))
+                    phase: c.pwm_phase,
                 });
             } else if c.flags & wire::CMD_VALVE_BITS != 0 {
                 inputs.valve_bits = c.valve_bits;
@@ -404,6 +408,11 @@ impl Actuator {
             load_n: inputs.load_n,
             fault_mask,
             commands_rejected: self.counters.commands_rejected,
+            // the model's values: the sensor faults (LVDT, pressure) apply to position_m only
+            valve_opening_1: truth.valve_opening_1,
+            valve_opening_2: truth.valve_opening_2,
+            rod_position_m: truth.rod_position_m,
+            reserved2: 0,
         };
         ActuatorStep {
             received,
@@ -422,8 +431,8 @@ impl Actuator {
 }
 
 /// The on/off pair's own command rules: raw bits 0..=3 (3, both on, only if the configuration
-/// allows float), not both raw bits and PWM, a PWM duty in 0..=1, a period of at least
-/// `min_period_s`, a known direction (float only if allowed).
+/// allows float), not both raw bits and PWM, a PWM duty in 0..=1, a phase in 0..1, a period of
+/// at least `min_period_s`, a known direction (float only if allowed).
 #[inline]
 fn on_off_command(c: &CommandEntry, min_period_s: f64, allow_float: bool) -> Result<(), Rejection> {
     let bits = c.flags & wire::CMD_VALVE_BITS != 0;
@@ -435,12 +444,13 @@ fn on_off_command(c: &CommandEntry, min_period_s: f64, allow_float: bool) -> Res
         return Err(Rejection::ValveCommand);
     }
     if pwm {
-        if !c.pwm_duty.is_finite() || !c.pwm_hz.is_finite() {
+        if !c.pwm_duty.is_finite() || !c.pwm_hz.is_finite() || !c.pwm_phase.is_finite() {
             return Err(Rejection::NotFinite);
         }
         let dir_ok = matches!(c.pwm_direction, -1..=1)
             || (c.pwm_direction == wire::PWM_FLOAT && allow_float);
         if !(0.0..=1.0).contains(&c.pwm_duty)
+            || !(0.0..1.0).contains(&c.pwm_phase)
             || !(c.pwm_hz > 0.0 && 1.0 / c.pwm_hz >= min_period_s)
             || !dir_ok
         {

@@ -441,4 +441,41 @@ mod tests {
             ]
         );
     }
+
+    #[test]
+    fn a_phase_delays_the_grid_and_a_new_phase_re_anchors_it() {
+        let mut d = PwmDriver::default();
+        let a = PwmCommand {
+            duty: 0.5,
+            hz: 100.0,
+            direction: 1,
+            phase: 0.25,
+        };
+        let b = PwmCommand { phase: 0.5, ..a };
+        let mut edges = Vec::new();
+        for tick in 0..30 {
+            let t = tick * 1_000_000;
+            let c = if tick < 3 { a } else { b };
+            d.tick(t, t + 1_000_000, 0, Some(&c), |v, t, on| {
+                if v == 0 {
+                    edges.push((t, on))
+                }
+            });
+        }
+        // a: the first boundary a quarter period (2.5 ms) after the tick PWM mode is entered;
+        // b (phase 0.5, received at 3 ms) waits for the boundary at 12.5 ms, where the grid
+        // restarts half a period (5 ms) later with the valve off in between
+        assert_eq!(
+            edges,
+            vec![
+                (0, false),
+                (2_500_000, true),
+                (7_500_000, false),
+                (12_500_000, false),
+                (17_500_000, true),
+                (22_500_000, false),
+                (27_500_000, true)
+            ]
+        );
+    }
 }
