@@ -223,6 +223,66 @@ pub fn s2(r: &mut SuiteReport, p: &Params) -> Result<(), SuiteError> {
         Judge::Report { spec: None },
         "spec S2: 22.3-24.6 for 10-100 ms",
     );
+    mass_readings(r)
+}
+
+/// The P1 ringing frequency while valve 1 is open: the inverse of the time between the first
+/// two local maxima of `P1` after the poppet is fully open (`from_ns`) and before `to_ns`.
+fn ringing_hz(s: &[Sample], from_ns: i64, to_ns: i64) -> f64 {
+    let w: Vec<&Sample> = s
+        .iter()
+        .filter(|q| q.t_ns >= from_ns && q.t_ns <= to_ns)
+        .collect();
+    let peaks: Vec<i64> = w
+        .windows(3)
+        .filter(|q| q[1].p1_bar > q[0].p1_bar && q[1].p1_bar >= q[2].p1_bar)
+        .map(|q| q[1].t_ns)
+        .collect();
+    match peaks.as_slice() {
+        [a, b, ..] => 1e9 / (b - a) as f64,
+        _ => f64::NAN,
+    }
+}
+
+/// The mass question (spec 1.1, S2): the three readings of the moving mass side by side on
+/// the 50 ms pulse, the figures that would tell them apart in the paper's Fig. 9-10 (the
+/// pressure ringing frequency and the back-swing; the final position barely changes).
+fn mass_readings(r: &mut SuiteReport) -> Result<(), SuiteError> {
+    for (kg, natural_hz) in [(1.9, 151.65), (22.7, 43.87), (24.6, 42.15)] {
+        let p = sim::params_at(1e-5, &[&format!("cylinder.mass_kg={kg}")])?;
+        let s = pulse_run(&p, 1, 50.0);
+        let sc = format!("S2 50 ms, mass {kg} kg");
+        // valve 1 fully open from 10 + 4 + 2 ms, closing from 60 + 2 ms
+        let hz = ringing_hz(&s, 16 * MS, 62 * MS);
+        push(
+            r,
+            &sc,
+            "P1 ringing, valve open (spec: undamped natural)",
+            "Hz",
+            hz,
+            Judge::Report {
+                spec: Some(natural_hz),
+            },
+            "spec 003 2.4, derived",
+        );
+        let peak_x = s.iter().map(|q| q.x_m).fold(f64::MIN, f64::max);
+        let back = (peak_x - s[s.len() - 1].x_m) * 1e3;
+        push(
+            r,
+            &sc,
+            "back-swing",
+            "mm",
+            back,
+            Judge::Report {
+                spec: (kg == 24.6).then_some(0.044),
+            },
+            match kg {
+                1.9 => "spec S2: none at 1.9 kg",
+                24.6 => "spec 003 6 S2, derived",
+                _ => "-",
+            },
+        );
+    }
     Ok(())
 }
 
