@@ -39,7 +39,7 @@ fn pwm_stepper(p: &Params) -> impl FnMut() -> f64 {
             pwm: Some(PwmCommand {
                 duty: 0.4,
                 hz: 33.0,
-                direction: if (k / 500) % 2 == 0 { 1 } else { -1 },
+                direction: if (k / 500).is_multiple_of(2) { 1 } else { -1 },
                 phase: 0.0,
             }),
             ..rest
@@ -60,7 +60,7 @@ fn held_stepper(p: &Params) -> impl FnMut() -> f64 {
     let dt = p.tick_s;
     let mut k = 0u32;
     move || {
-        if k % 1000 == 0 {
+        if k.is_multiple_of(1000) {
             m.reset(&InitialState::at(0.05), &rest);
         }
         k += 1;

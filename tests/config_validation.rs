@@ -176,16 +176,15 @@ fn every_file_under_hil_config_loads() {
                 assert_eq!(cfg.server, cfg2.server, "{}", rel.display());
                 n_params += 1;
             }
+            (3, "scenarios/onoff", "toml") => {
+                // the on/off valve actuator's scenarios (seed 003): against its own set only
+                let own = HilConfig::load(&base.join("onoff-pwm.toml"), &[]).unwrap();
+                Scenario::load(path, &own).unwrap_or_else(|e| panic!("{e}"));
+                n_scenarios += 1;
+            }
             (2, "scenarios", "toml") => {
-                // against gt-fuel, and against every parameter set whose stroke it fits (the
-                // on/off valve actuator's scenarios against its own set only)
+                // against gt-fuel, and against every parameter set whose stroke it fits
                 let name = path.file_name().unwrap().to_string_lossy();
-                if name.starts_with("onoff") {
-                    let own = HilConfig::load(&base.join("onoff-pwm.toml"), &[]).unwrap();
-                    Scenario::load(path, &own).unwrap_or_else(|e| panic!("{e}"));
-                    n_scenarios += 1;
-                    continue;
-                }
                 Scenario::load(path, &gt).unwrap_or_else(|e| panic!("{e}"));
                 for cfg in &sets {
                     if name.starts_with("rudder")

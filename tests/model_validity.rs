@@ -79,6 +79,12 @@ fn every_shipped_scenario_stays_valid_on_every_shipped_configuration() {
         .expect("hil-config")
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        // the scenarios here command a current: an on/off valve set (seed 003) takes valve
+        // bits or PWM and has its own checks (suite onoff)
+        .filter(|p| {
+            let text = std::fs::read_to_string(p).unwrap_or_default();
+            !text.contains("kind = \"on_off_pair\"")
+        })
         .collect();
     configs.sort();
     let mut scenarios: Vec<_> = std::fs::read_dir("hil-config/scenarios")

@@ -238,7 +238,7 @@ fn it_soaks_beside_gt_fuel_and_replays_bit_for_bit() {
         .arg(&rec)
         .args([
             "--actuator-scenario",
-            "onoff=hil-config/scenarios/onoff-steps.toml",
+            "onoff=hil-config/scenarios/onoff/steps.toml",
         ])
         .args([
             "--set",

@@ -449,11 +449,12 @@ fn on_off_command(c: &CommandEntry, min_period_s: f64, allow_float: bool) -> Res
         }
         let dir_ok = matches!(c.pwm_direction, -1..=1)
             || (c.pwm_direction == wire::PWM_FLOAT && allow_float);
-        if !(0.0..=1.0).contains(&c.pwm_duty)
-            || !(0.0..1.0).contains(&c.pwm_phase)
-            || !(c.pwm_hz > 0.0 && 1.0 / c.pwm_hz >= min_period_s)
-            || !dir_ok
-        {
+        let valid = (0.0..=1.0).contains(&c.pwm_duty)
+            && (0.0..1.0).contains(&c.pwm_phase)
+            && c.pwm_hz > 0.0
+            && 1.0 / c.pwm_hz >= min_period_s
+            && dir_ok;
+        if !valid {
             return Err(Rejection::ValveCommand);
         }
     }
