@@ -100,6 +100,32 @@ struct Loop {
     emax: f64,
     last_ref: f64,
     last_pos: f64,
+    /// An on/off valve actuator: commanded by a PWM descriptor instead of a current.
+    pwm: bool,
+}
+
+/// The PWM law for an on/off valve actuator (spec 003 S7): within 0.1 mm, both valves off;
+/// else 33 Hz PWM of the valve that reduces the error, duty `min(1, 0.2 + 100/m |e|)` (the
+/// plant latches a new descriptor at its next period boundary). Writes the entry; returns
+/// the signed duty (traced in the current column).
+fn pwm_command(e: &mut ehas_hil::wire::CommandEntry, error_m: f64) -> f64 {
+    use ehas_hil::wire::CMD_PWM;
+    let dir = if error_m.abs() <= 1e-4 {
+        0
+    } else if error_m > 0.0 {
+        1
+    } else {
+        -1
+    };
+    e.flags |= CMD_PWM;
+    e.pwm_hz = 33.0;
+    e.pwm_direction = dir;
+    e.pwm_duty = if dir == 0 {
+        0.0
+    } else {
+        (0.2 + 100.0 * error_m.abs()).min(1.0)
+    };
+    e.pwm_duty * f64::from(dir)
 }
 
 static STOP: AtomicBool = AtomicBool::new(false);
@@ -142,6 +168,7 @@ pub fn run(args: Args) -> Result<()> {
         };
         let reference_m = reference_m.clone();
         // P or PI with the scenario's gains, saturated at the valve's full opening
+        // an on/off valve actuator follows the reference with its PWM law (the gains unused)
         let Some(pi) = PiController::for_drive(&sc.drive, a.params.valve_i_max_ma) else {
             bail!("{}: no controller in this scenario", path.display());
         };
@@ -160,6 +187,7 @@ pub fn run(args: Args) -> Result<()> {
             emax: 0.0,
             last_ref: f64::NAN,
             last_pos: f64::NAN,
+            pwm: a.params.onoff.is_some(),
         });
     }
     for (n, _) in args
@@ -288,6 +316,7 @@ pub fn run(args: Args) -> Result<()> {
                     cmd.entries[l.index].lever_input_m = xi;
                     0.0
                 }
+                None if l.pwm => pwm_command(&mut cmd.entries[l.index], e),
                 None => l.pi.update(r, x, tick_s),
             };
             if args.trace.is_some() {
@@ -300,7 +329,9 @@ pub fn run(args: Args) -> Result<()> {
                     current,
                 ));
             }
-            cmd.entries[l.index].current_ma = current;
+            if !l.pwm {
+                cmd.entries[l.index].current_ma = current;
+            }
         }
         seq += 1;
         cmd.header.sequence = seq;

@@ -80,16 +80,35 @@ pub enum PlantFault {
     Backlash,
     /// Supply-pressure drop, magnitude in Pa.
     SupplyDrop,
+    /// On/off valve 1 stuck open (`Kvout` 1; magnitude unused, 1 by convention; seed 003).
+    Valve1StuckOpen = 32,
+    /// On/off valve 2 stuck open.
+    Valve2StuckOpen = 33,
+    /// On/off valve 1 stuck closed (`Kvout` 0; magnitude unused).
+    Valve1StuckClosed = 34,
+    /// On/off valve 2 stuck closed.
+    Valve2StuckClosed = 35,
+    /// On/off valve 1 slow poppet: extra opening delay, magnitude in s.
+    Valve1SlowPoppet = 36,
+    /// On/off valve 2 slow poppet.
+    Valve2SlowPoppet = 37,
+    /// On/off valve 1 weak coil: partial opening, magnitude the fraction lost in [0, 1].
+    Valve1WeakCoil = 38,
+    /// On/off valve 2 weak coil.
+    Valve2WeakCoil = 39,
+    /// Supply sag of an on/off valve actuator: the supply falls by magnitude (Pa) times valve
+    /// 1's opening (the supply the paper saw drop when the valve opened).
+    SupplySag = 40,
     /// Flapper-nozzle pilot contamination `K_intas` (magnitude in [0, 1], added to
     /// `ehsv.k_intas`): lowers the nozzle pressure gain, raising the spool's friction
     /// threshold; not a gain loss (seed 004 spec 8.2). Other valve kinds ignore it.
-    PilotContamination,
+    PilotContamination = 41,
     /// Torque-motor hysteresis growth: extra play half-width, magnitude in mA (flapper-nozzle
     /// valve).
-    HysteresisGrowth,
+    HysteresisGrowth = 42,
     /// Torque-motor noise (electromagnetic interference): extra rms, magnitude in mA
     /// (flapper-nozzle valve; the offset is `null_bias_drift`).
-    TorqueMotorNoise,
+    TorqueMotorNoise = 43,
 }
 
 /// A sensor fault (applied to one sensor's reading; the plant is untouched).
@@ -131,7 +150,7 @@ pub enum FaultKind {
 
 impl PlantFault {
     /// Every plant fault, in bit order.
-    pub const ALL: [PlantFault; 10] = [
+    pub const ALL: [PlantFault; 19] = [
         PlantFault::InternalLeakage,
         PlantFault::ExternalLeakage,
         PlantFault::ValveGainLoss,
@@ -139,6 +158,15 @@ impl PlantFault {
         PlantFault::FrictionGrowth,
         PlantFault::Backlash,
         PlantFault::SupplyDrop,
+        PlantFault::Valve1StuckOpen,
+        PlantFault::Valve2StuckOpen,
+        PlantFault::Valve1StuckClosed,
+        PlantFault::Valve2StuckClosed,
+        PlantFault::Valve1SlowPoppet,
+        PlantFault::Valve2SlowPoppet,
+        PlantFault::Valve1WeakCoil,
+        PlantFault::Valve2WeakCoil,
+        PlantFault::SupplySag,
         PlantFault::PilotContamination,
         PlantFault::HysteresisGrowth,
         PlantFault::TorqueMotorNoise,
@@ -154,21 +182,25 @@ impl PlantFault {
             PlantFault::FrictionGrowth => "friction_growth",
             PlantFault::Backlash => "backlash",
             PlantFault::SupplyDrop => "supply_drop",
+            PlantFault::Valve1StuckOpen => "valve_1_stuck_open",
+            PlantFault::Valve2StuckOpen => "valve_2_stuck_open",
+            PlantFault::Valve1StuckClosed => "valve_1_stuck_closed",
+            PlantFault::Valve2StuckClosed => "valve_2_stuck_closed",
+            PlantFault::Valve1SlowPoppet => "valve_1_slow_poppet",
+            PlantFault::Valve2SlowPoppet => "valve_2_slow_poppet",
+            PlantFault::Valve1WeakCoil => "valve_1_weak_coil",
+            PlantFault::Valve2WeakCoil => "valve_2_weak_coil",
+            PlantFault::SupplySag => "supply_sag",
             PlantFault::PilotContamination => "pilot_contamination",
             PlantFault::HysteresisGrowth => "hysteresis_growth",
             PlantFault::TorqueMotorNoise => "torque_motor_noise",
         }
     }
 
-    /// The bit of this fault in `fault_mask`: 0 to 6, then (the sensors holding 8 to 29)
-    /// from [`PLANT_BIT_EXTRA_BASE`] on.
+    /// The bit of this fault in `fault_mask` (its discriminant): 0 to 6, then (the sensors
+    /// holding 8 to 29) the on/off valves' 32 to 40 and the flapper-nozzle valve's 41 to 43.
     fn index(self) -> u32 {
-        match self {
-            PlantFault::PilotContamination => PLANT_BIT_EXTRA_BASE,
-            PlantFault::HysteresisGrowth => PLANT_BIT_EXTRA_BASE + 1,
-            PlantFault::TorqueMotorNoise => PLANT_BIT_EXTRA_BASE + 2,
-            p => p as u32,
-        }
+        self as u32
     }
 }
 
@@ -223,11 +255,9 @@ impl SensorTarget {
     }
 }
 
-/// First bit of the plant faults beyond the first seven (the flapper-nozzle valve's).
-pub const PLANT_BIT_EXTRA_BASE: u32 = 32;
-
 /// First bit of the LVDT's sensor faults; the head transducer's start 8 bits higher, the rod
-/// transducer's 16 bits higher. Plant faults take bits 0 to 6.
+/// transducer's 16 bits higher. Plant faults take bits 0 to 6, the on/off valve faults 32 to
+/// 40, the flapper-nozzle valve's 41 to 43.
 pub const SENSOR_BIT_BASE: u32 = 8;
 /// Bits between the first fault bits of two consecutive sensors.
 pub const SENSOR_BIT_STRIDE: u32 = 8;
@@ -265,8 +295,8 @@ impl FaultKind {
         }
     }
 
-    /// Every kind, in bit order (7 plant faults, 6 per sensor, then the flapper-nozzle
-    /// valve's 3 plant faults).
+    /// Every kind, in bit order (7 plant faults, 6 per sensor, then the 9 on/off valve faults
+    /// and the flapper-nozzle valve's 3).
     pub fn all() -> impl Iterator<Item = FaultKind> {
         (0..64).filter_map(FaultKind::from_bit_index)
     }
@@ -278,7 +308,7 @@ impl FaultKind {
 }
 
 /// Display names of every bit, indexed by bit (empty: unused).
-const BIT_NAMES: [&str; 35] = [
+const BIT_NAMES: [&str; 44] = [
     "internal_leakage",
     "external_leakage",
     "valve_gain_loss",
@@ -311,6 +341,15 @@ const BIT_NAMES: [&str; 35] = [
     "pressure_rod.drop_out",
     "",
     "",
+    "valve_1_stuck_open",
+    "valve_2_stuck_open",
+    "valve_1_stuck_closed",
+    "valve_2_stuck_closed",
+    "valve_1_slow_poppet",
+    "valve_2_slow_poppet",
+    "valve_1_weak_coil",
+    "valve_2_weak_coil",
+    "supply_sag",
     "pilot_contamination",
     "hysteresis_growth",
     "torque_motor_noise",
@@ -345,6 +384,24 @@ pub const FAULT_FRICTION_GROWTH: u64 = 1 << 4;
 pub const FAULT_BACKLASH: u64 = 1 << 5;
 /// Plant fault: supply-pressure drop.
 pub const FAULT_SUPPLY_DROP: u64 = 1 << 6;
+/// Plant fault: on/off valve 1 stuck open (seed 003; the on/off faults take bits 32 to 40).
+pub const FAULT_VALVE_1_STUCK_OPEN: u64 = 1 << 32;
+/// Plant fault: on/off valve 2 stuck open.
+pub const FAULT_VALVE_2_STUCK_OPEN: u64 = 1 << 33;
+/// Plant fault: on/off valve 1 stuck closed.
+pub const FAULT_VALVE_1_STUCK_CLOSED: u64 = 1 << 34;
+/// Plant fault: on/off valve 2 stuck closed.
+pub const FAULT_VALVE_2_STUCK_CLOSED: u64 = 1 << 35;
+/// Plant fault: on/off valve 1 slow poppet.
+pub const FAULT_VALVE_1_SLOW_POPPET: u64 = 1 << 36;
+/// Plant fault: on/off valve 2 slow poppet.
+pub const FAULT_VALVE_2_SLOW_POPPET: u64 = 1 << 37;
+/// Plant fault: on/off valve 1 weak coil.
+pub const FAULT_VALVE_1_WEAK_COIL: u64 = 1 << 38;
+/// Plant fault: on/off valve 2 weak coil.
+pub const FAULT_VALVE_2_WEAK_COIL: u64 = 1 << 39;
+/// Plant fault: supply sag (on/off valve actuator).
+pub const FAULT_SUPPLY_SAG: u64 = 1 << 40;
 
 /// LVDT bias.
 pub const FAULT_LVDT_BIAS: u64 = 1 << 8;
@@ -393,7 +450,7 @@ pub const FAULT_HYSTERESIS_GROWTH: u64 = 1 << 42;
 pub const FAULT_TORQUE_MOTOR_NOISE: u64 = 1 << 43;
 
 /// Every plant-fault bit.
-pub const FAULT_PLANT_MASK: u64 = 0x7f | 0x7 << 41;
+pub const FAULT_PLANT_MASK: u64 = 0x7f | 0x1ff << 32 | 0x7 << 41;
 /// Every sensor-fault bit.
 pub const FAULT_SENSOR_MASK: u64 = 0x3f << 8 | 0x3f << 16 | 0x3f << 24;
 /// Every bit this version defines (others are never set).
@@ -406,7 +463,7 @@ mod tests {
     #[test]
     fn bits_names_and_kinds_agree() {
         let kinds: Vec<FaultKind> = FaultKind::all().collect();
-        assert_eq!(kinds.len(), 10 + 3 * 6);
+        assert_eq!(kinds.len(), 7 + 3 * 6 + 9 + 3);
         let mut mask = 0u64;
         for k in &kinds {
             assert_eq!(mask & k.bit(), 0, "{k:?} shares a bit");
@@ -435,6 +492,8 @@ mod tests {
             (FAULT_PRESSURE_HEAD_NOISE, "pressure_head.noise"),
             (FAULT_PRESSURE_ROD_STUCK_AT, "pressure_rod.stuck_at"),
             (FAULT_PRESSURE_ROD_DROP_OUT, "pressure_rod.drop_out"),
+            (FAULT_VALVE_1_STUCK_OPEN, "valve_1_stuck_open"),
+            (FAULT_SUPPLY_SAG, "supply_sag"),
         ];
         for (c, n) in consts {
             assert_eq!(fault_kind_name(c.trailing_zeros()), n);

@@ -50,6 +50,7 @@ pub mod hydraulics;
 pub mod lines;
 pub mod mechanics;
 pub mod ode;
+pub mod onoff;
 pub mod orifice;
 pub mod params;
 pub mod reference;
@@ -148,6 +149,8 @@ pub struct PlantFaults {
     pub extra_hysteresis_ma: f64,
     /// Extra torque-motor noise, mA rms, combined with `ehsv.noise_ma_rms` in quadrature.
     pub tm_noise_ma_rms: f64,
+    /// Faults of on/off valves (seed 003).
+    pub on_off: onoff::OnOffFaults,
 }
 
 impl Default for PlantFaults {
@@ -162,6 +165,7 @@ impl Default for PlantFaults {
             pilot_contamination: 0.0,
             extra_hysteresis_ma: 0.0,
             tm_noise_ma_rms: 0.0,
+            on_off: onoff::OnOffFaults::default(),
         }
     }
 }
@@ -290,6 +294,8 @@ pub enum AnyPlant {
     EhsvThesis(Box<ehsv_thesis::ThesisModel>),
     /// The hydro-mechanical rudder servo of seed 001 (either form; `Params::rudder`).
     Rudder(Box<rudder::RudderPlant>),
+    /// The on/off valve actuator (seed 003): one form, whatever the kind asked for.
+    OnOff(Box<onoff::OnOffModel>),
 }
 
 impl AnyPlant {
@@ -303,6 +309,9 @@ impl AnyPlant {
         }
         if let Some(r) = &params.rudder {
             return AnyPlant::Rudder(Box::new(rudder::RudderPlant::new(kind, params, r)));
+        }
+        if params.onoff.is_some() {
+            return AnyPlant::OnOff(Box::new(onoff::OnOffModel::new(params)));
         }
         match kind {
             ModelKind::Simplified => AnyPlant::Simplified(SimplifiedModel::new(params)),
@@ -326,6 +335,7 @@ impl AnyPlant {
             AnyPlant::Lines(_) => (w::HYDRAULICS_MOC_LINES, w::MECHANICS_RIGID_PISTON),
             // the thesis's pressure law with an incompressible jack: algebraic in both forms
             AnyPlant::EhsvThesis(_) => (w::HYDRAULICS_ALGEBRAIC, w::MECHANICS_RIGID_PISTON),
+            AnyPlant::OnOff(_) => (w::HYDRAULICS_ONE_CHAMBER, w::MECHANICS_KARNOPP_PISTON),
         }
     }
 }
@@ -338,6 +348,7 @@ impl Plant for AnyPlant {
             AnyPlant::Lines(m) => m.reset(init, inputs),
             AnyPlant::EhsvThesis(m) => m.reset(init, inputs),
             AnyPlant::Rudder(m) => m.reset(init, inputs),
+            AnyPlant::OnOff(m) => m.reset(init, inputs),
         }
     }
     #[inline]
@@ -348,6 +359,7 @@ impl Plant for AnyPlant {
             AnyPlant::Lines(m) => m.step(inputs, dt_s),
             AnyPlant::EhsvThesis(m) => m.step(inputs, dt_s),
             AnyPlant::Rudder(m) => m.step(inputs, dt_s),
+            AnyPlant::OnOff(m) => m.step(inputs, dt_s),
         }
     }
     fn outputs(&self) -> PlantOutputs {
@@ -357,6 +369,7 @@ impl Plant for AnyPlant {
             AnyPlant::Lines(m) => m.outputs(),
             AnyPlant::EhsvThesis(m) => m.outputs(),
             AnyPlant::Rudder(m) => m.outputs(),
+            AnyPlant::OnOff(m) => m.outputs(),
         }
     }
     fn set_faults(&mut self, faults: &PlantFaults) {
@@ -366,6 +379,7 @@ impl Plant for AnyPlant {
             AnyPlant::Lines(m) => m.set_faults(faults),
             AnyPlant::EhsvThesis(m) => m.set_faults(faults),
             AnyPlant::Rudder(m) => m.set_faults(faults),
+            AnyPlant::OnOff(m) => m.set_faults(faults),
         }
     }
 }

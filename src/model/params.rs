@@ -146,4 +146,7 @@ pub struct Params {
     /// actuator is that servo ([`super::rudder`]), its loop closed by the lever linkage.
     #[serde(default)]
     pub rudder: Option<super::rudder::RudderParams>,
+    /// The on/off valve actuator's own parameters (`[valve] kind = "on_off_pair"`, seed 003).
+    #[serde(default)]
+    pub onoff: Option<super::onoff::OnOffParams>,
 }

@@ -139,6 +139,7 @@ impl RecordedActuator {
             crate::wire::HYDRAULICS_MOC_LINES => "moc_lines".into(),
             crate::wire::HYDRAULICS_LT_ALGEBRAIC => "laminar_turbulent_algebraic".into(),
             crate::wire::HYDRAULICS_LT_STIFF => "laminar_turbulent_stiff".into(),
+            crate::wire::HYDRAULICS_ONE_CHAMBER => "one_chamber".into(),
             k => format!("kind {k}"),
         }
     }
@@ -148,6 +149,7 @@ impl RecordedActuator {
         match self.mechanics_kind {
             MECHANICS_RIGID_PISTON => "rigid_piston".into(),
             crate::wire::MECHANICS_LINKAGE => "linkage".into(),
+            crate::wire::MECHANICS_KARNOPP_PISTON => "karnopp_piston".into(),
             k => format!("kind {k}"),
         }
     }

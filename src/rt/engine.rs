@@ -91,6 +91,10 @@ pub enum Rejection {
     Load,
     /// A pressure override out of range, or return >= supply.
     Pressure,
+    /// An on/off valve command the actuator does not take: raw bits beyond the two valves,
+    /// both bits and PWM, a PWM duty outside 0..=1, a period below `valve.min_period_s`, an
+    /// unknown direction, or both valves on where the configuration forbids float.
+    ValveCommand,
 }
 
 /// What happened to the command of a tick.

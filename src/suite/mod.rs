@@ -12,6 +12,7 @@ pub mod ehsv;
 pub mod gt_fuel;
 pub mod moc;
 pub mod rudder;
+pub mod onoff;
 
 use std::path::PathBuf;
 
@@ -221,6 +222,11 @@ pub const SUITES: &[SuiteEntry] = &[
         name: "rudder",
         title: "the hydro-mechanical rudder servo (seed 001, spec 001-rudder-servo.md section 7)",
         run: rudder::run,
+    },
+    SuiteEntry {
+        name: "onoff",
+        title: "the on/off solenoid valve actuator with in-plant PWM (seed 003): S1-S7 of its spec",
+        run: onoff::run,
     },
 ];
 

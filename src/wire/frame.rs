@@ -300,6 +300,8 @@ impl Default for ShadowFrame {
 /// Valve stage kind code in [`ActuatorDescription::valve_kind`]: proportional current-lag
 /// servovalve.
 pub const VALVE_PROPORTIONAL: u32 = 1;
+/// Valve stage kind code: two on/off poppet valves with an in-plant PWM driver (seed 003).
+pub const VALVE_ON_OFF_PAIR: u32 = 3;
 /// Valve stage kind code: two-stage flapper-nozzle servovalve (seed 004).
 pub const VALVE_FLAPPER_NOZZLE: u32 = 4;
 /// Hydraulics kind code: algebraic chamber pressures at the tick (simplified model).
@@ -320,6 +322,10 @@ pub const HYDRAULICS_LT_STIFF: u32 = 5;
 /// Mechanics kind code: lever linkage closing the loop, piston, body on its mount and surface
 /// on its connection, tanh friction, spring-damper stops (the rudder servo, seed 001).
 pub const MECHANICS_LINKAGE: u32 = 2;
+/// Hydraulics kind code: one chamber pressure ODE, the rod side at supply (seed 003).
+pub const HYDRAULICS_ONE_CHAMBER: u32 = 3;
+/// Mechanics kind code: rigid piston, per-substep stick/slip friction, inelastic stops (seed 003).
+pub const MECHANICS_KARNOPP_PISTON: u32 = 3;
 /// Mode code in [`ActuatorDescription::mode`]: simplified model is the plant.
 pub const MODE_SIMPLIFIED: u32 = 1;
 /// Mode code: the stiff reference model is the plant.

@@ -13,4 +13,5 @@
 
 pub mod algebraic;
 pub mod laminar_turbulent;
+pub mod one_chamber;
 pub mod stiff;

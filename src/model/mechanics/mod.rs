@@ -8,4 +8,5 @@
 //! the algebraic pressures are solved for.
 
 pub mod linkage;
+pub mod karnopp;
 pub mod rigid_piston;

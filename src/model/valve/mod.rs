@@ -15,6 +15,7 @@
 //! recorder and replay hold a [`ValveStage`] and never match on the kind.
 
 pub mod flapper_nozzle;
+pub mod on_off;
 pub mod proportional;
 
 use serde::{Deserialize, Serialize};
@@ -34,17 +35,25 @@ pub enum ValveKind {
     /// Two-stage flapper-nozzle servovalve (seed 004): torque motor with hysteresis, flapper,
     /// spool with mechanical feedback and Borello friction ([`flapper_nozzle`]).
     FlapperNozzle,
+    /// Two on/off poppet valves (delay and ramp), raw bits or an in-plant PWM driver
+    /// ([`on_off`], seed 003).
+    OnOffPair,
 }
 
 impl ValveKind {
     /// Every kind, in the order of their configuration names.
-    pub const ALL: [ValveKind; 2] = [ValveKind::Proportional, ValveKind::FlapperNozzle];
+    pub const ALL: [ValveKind; 3] = [
+        ValveKind::Proportional,
+        ValveKind::FlapperNozzle,
+        ValveKind::OnOffPair,
+    ];
 
     /// The name used in configuration files.
     pub fn as_str(self) -> &'static str {
         match self {
             ValveKind::Proportional => "proportional",
             ValveKind::FlapperNozzle => "flapper_nozzle",
+            ValveKind::OnOffPair => "on_off_pair",
         }
     }
 
@@ -55,6 +64,7 @@ impl ValveKind {
         match self {
             ValveKind::Proportional => crate::wire::VALVE_PROPORTIONAL,
             ValveKind::FlapperNozzle => crate::wire::VALVE_FLAPPER_NOZZLE,
+            ValveKind::OnOffPair => crate::wire::VALVE_ON_OFF_PAIR,
         }
     }
 
@@ -64,6 +74,7 @@ impl ValveKind {
         match self {
             ValveKind::Proportional => 0,
             ValveKind::FlapperNozzle => 0,
+            ValveKind::OnOffPair => crate::wire::CMD_VALVE_BITS | crate::wire::CMD_PWM,
         }
     }
 
@@ -86,8 +97,12 @@ impl ValveStage {
     /// The stage of `p.valve_kind` at rest, discretised for steps of `h_s`.
     pub fn new(p: &Params, h_s: f64) -> Self {
         match p.valve_kind {
-            ValveKind::Proportional => ValveStage::Proportional(ProportionalValve::new(p, h_s)),
             ValveKind::FlapperNozzle => ValveStage::FlapperNozzle(FlapperNozzleValve::new(p, h_s)),
+            // an on/off pair does not fit this interface (no flow number): its actuator is its
+            // own assembly (`AnyPlant::OnOff`) and never builds a `ValveStage`
+            ValveKind::Proportional | ValveKind::OnOffPair => {
+                ValveStage::Proportional(ProportionalValve::new(p, h_s))
+            }
         }
     }
 
