@@ -53,14 +53,17 @@
 
 /* ActuatorDescription kind and mode codes */
 #define EHAS_VALVE_PROPORTIONAL 1u /* valve_kind: proportional current-lag servovalve */
+#define EHAS_VALVE_ON_OFF_PAIR 3u /* valve_kind: two on/off poppet valves, raw bits or in-plant PWM (seed 003) */
 #define EHAS_VALVE_FLAPPER_NOZZLE 4u /* valve_kind: two-stage flapper-nozzle servovalve (seed 004) */
 #define EHAS_HYDRAULICS_ALGEBRAIC 1u /* hydraulics_kind: algebraic chamber pressures at the tick (simplified model) */
 #define EHAS_HYDRAULICS_STIFF 2u /* hydraulics_kind: chamber pressure ODEs at substeps (stiff reference) */
-#define EHAS_HYDRAULICS_MOC_LINES 3u /* hydraulics_kind: lines on method-of-characteristics grids between the valve and the chambers, at substeps (moc_lines) */
+#define EHAS_HYDRAULICS_ONE_CHAMBER 3u /* hydraulics_kind: one chamber pressure ODE, the rod side at supply (seed 003) */
+#define EHAS_HYDRAULICS_LT_ALGEBRAIC 4u /* hydraulics_kind: laminar/turbulent lands, algebraic pressures (rudder servo, simplified) */
+#define EHAS_HYDRAULICS_LT_STIFF 5u /* hydraulics_kind: laminar/turbulent lands, chamber pressure ODEs (rudder servo, reference) */
+#define EHAS_HYDRAULICS_MOC_LINES 6u /* hydraulics_kind: lines on method-of-characteristics grids between the valve and the chambers, at substeps (moc_lines) */
 #define EHAS_MECHANICS_RIGID_PISTON 1u /* mechanics_kind: rigid piston, hybrid stick-slip friction, inelastic stops */
-#define EHAS_HYDRAULICS_LT_ALGEBRAIC 3u /* hydraulics_kind: laminar/turbulent lands, algebraic pressures (rudder servo, simplified) */
-#define EHAS_HYDRAULICS_LT_STIFF 4u /* hydraulics_kind: laminar/turbulent lands, chamber pressure ODEs (rudder servo, reference) */
 #define EHAS_MECHANICS_LINKAGE 2u /* mechanics_kind: lever linkage, piston, body on its mount, surface on its connection */
+#define EHAS_MECHANICS_KARNOPP_PISTON 3u /* mechanics_kind: rigid piston, per-substep stick/slip friction, inelastic stops (seed 003) */
 #define EHAS_MODE_SIMPLIFIED 1u /* mode: the simplified model is the plant */
 #define EHAS_MODE_REFERENCE 2u /* mode: the stiff reference model is the plant */
 #define EHAS_MODE_SHADOW 3u /* mode: simplified is the plant, the reference runs beside it (shadow service) */

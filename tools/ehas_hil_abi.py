@@ -40,14 +40,17 @@ FB_CAVITATION = 0x200  # a chamber pressure is held at the pressure floor (an ai
 
 # ActuatorDescription kind and mode codes
 VALVE_PROPORTIONAL = 1  # valve_kind: proportional current-lag servovalve
+VALVE_ON_OFF_PAIR = 3  # valve_kind: two on/off poppet valves, raw bits or in-plant PWM (seed 003)
 VALVE_FLAPPER_NOZZLE = 4  # valve_kind: two-stage flapper-nozzle servovalve (seed 004)
 HYDRAULICS_ALGEBRAIC = 1  # hydraulics_kind: algebraic chamber pressures at the tick (simplified model)
 HYDRAULICS_STIFF = 2  # hydraulics_kind: chamber pressure ODEs at substeps (stiff reference)
-HYDRAULICS_MOC_LINES = 3  # hydraulics_kind: lines on method-of-characteristics grids between the valve and the chambers, at substeps (moc_lines)
+HYDRAULICS_ONE_CHAMBER = 3  # hydraulics_kind: one chamber pressure ODE, the rod side at supply (seed 003)
+HYDRAULICS_LT_ALGEBRAIC = 4  # hydraulics_kind: laminar/turbulent lands, algebraic pressures (rudder servo, simplified)
+HYDRAULICS_LT_STIFF = 5  # hydraulics_kind: laminar/turbulent lands, chamber pressure ODEs (rudder servo, reference)
+HYDRAULICS_MOC_LINES = 6  # hydraulics_kind: lines on method-of-characteristics grids between the valve and the chambers, at substeps (moc_lines)
 MECHANICS_RIGID_PISTON = 1  # mechanics_kind: rigid piston, hybrid stick-slip friction, inelastic stops
-HYDRAULICS_LT_ALGEBRAIC = 3  # hydraulics_kind: laminar/turbulent lands, algebraic pressures (rudder servo, simplified)
-HYDRAULICS_LT_STIFF = 4  # hydraulics_kind: laminar/turbulent lands, chamber pressure ODEs (rudder servo, reference)
 MECHANICS_LINKAGE = 2  # mechanics_kind: lever linkage, piston, body on its mount, surface on its connection
+MECHANICS_KARNOPP_PISTON = 3  # mechanics_kind: rigid piston, per-substep stick/slip friction, inelastic stops (seed 003)
 MODE_SIMPLIFIED = 1  # mode: the simplified model is the plant
 MODE_REFERENCE = 2  # mode: the stiff reference model is the plant
 MODE_SHADOW = 3  # mode: simplified is the plant, the reference runs beside it (shadow service)
@@ -400,14 +403,17 @@ CONSTANTS = [
     "FB_MODEL_INVALID",
     "FB_CAVITATION",
     "VALVE_PROPORTIONAL",
+    "VALVE_ON_OFF_PAIR",
     "VALVE_FLAPPER_NOZZLE",
     "HYDRAULICS_ALGEBRAIC",
     "HYDRAULICS_STIFF",
-    "HYDRAULICS_MOC_LINES",
-    "MECHANICS_RIGID_PISTON",
+    "HYDRAULICS_ONE_CHAMBER",
     "HYDRAULICS_LT_ALGEBRAIC",
     "HYDRAULICS_LT_STIFF",
+    "HYDRAULICS_MOC_LINES",
+    "MECHANICS_RIGID_PISTON",
     "MECHANICS_LINKAGE",
+    "MECHANICS_KARNOPP_PISTON",
     "MODE_SIMPLIFIED",
     "MODE_REFERENCE",
     "MODE_SHADOW",

@@ -448,6 +448,9 @@ impl OnOffFile {
             friction_compensation: FrictionCompensation::PreviousVelocity,
             simplified_leakage: false,
             onoff: Some(onoff),
+            ehsv: None,
+            lines: None,
+            rudder: None,
         };
         Ok((params, x0))
     }
