@@ -20,6 +20,8 @@
 //! * [`server`]: `ehas-hil run`, the plant server (real-time thread and non-real-time side).
 //! * [`notify`]: systemd's readiness and watchdog notifications.
 //! * [`record`]: recordings (file format, writer, reader, `inspect` summary, CSV export).
+//! * [`export`]: recordings as MCAP files (Foxglove, PlotJuggler): JSON messages and schemas
+//!   generated from the ABI's layout table.
 //! * [`replay`]: re-simulation and playback of recordings.
 //! * [`soak`]: `ehas-hil soak` and `demo`, the plant and the example controller as separate
 //!   processes, and their report.
@@ -31,6 +33,7 @@
 #![deny(missing_docs)]
 
 pub mod config;
+pub mod export;
 pub mod faults;
 pub mod fdl;
 pub mod ipc;

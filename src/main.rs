@@ -30,6 +30,9 @@ enum Command {
     /// Summarise a recording (duration, ticks, misses, faults, config hash); optionally export
     /// it as CSV or the summary as JSON.
     Inspect(cli::inspect::InspectArgs),
+    /// Export a recording as MCAP for Foxglove and PlotJuggler (one channel per stream, JSON
+    /// with JSON schemas, the configuration and fault schedule as metadata and attachments).
+    Export(cli::export::ExportArgs),
     /// Change the fault schedule of a running plant (applied at the next tick boundary).
     Faults(cli::faults::FaultsArgs),
     /// Replay a recording: `--resimulate` feeds its commands to the model again (bit-for-bit
@@ -78,6 +81,7 @@ fn run(cli: Cli) -> Result<i32> {
         Command::Validate(a) => cli::validate::run(a),
         Command::Run(a) => cli::run::run(a),
         Command::Inspect(a) => cli::inspect::run(a),
+        Command::Export(a) => cli::export::run(a),
         Command::Faults(a) => cli::faults::run(a),
         Command::Replay(a) => cli::replay::run(a),
         Command::Soak(a) => cli::soak::run(a),

@@ -12,7 +12,7 @@ use crate::record::{v1, RecordError, Recording, TickFrame};
 use crate::rt::clock::{monotonic_ns, sleep_until_ns};
 use crate::rt::engine::{Engine, PlantMode};
 use crate::telemetry::tick::{ActuatorTick, RxKind};
-use crate::wire::frame::{CommandFrame, FeedbackEntry, FeedbackFrame, FeedbackHeader};
+use crate::wire::frame::{CommandFrame, FeedbackEntry, FeedbackFrame, FeedbackHeader, ShadowFrame};
 use crate::wire::v1::Feedback;
 use crate::wire::{self};
 
@@ -358,6 +358,27 @@ pub fn resimulate(
     opts: &ResimOptions,
     on_tick: &mut dyn FnMut(&TickFrame),
 ) -> Result<ResimReport, ReplayError> {
+    resimulate_each(rec, opts, &mut |t| on_tick(t.frame))
+}
+
+/// One re-simulated tick as [`resimulate_each`] hands it over.
+#[derive(Debug, Clone, Copy)]
+pub struct ResimTick<'a> {
+    /// The recorded tick with the new inputs, rx and feedback.
+    pub frame: &'a TickFrame,
+    /// The shadow comparison of this tick (when any actuator runs in shadow mode).
+    pub shadow: Option<&'a ShadowFrame>,
+    /// The recorded fault schedule changes applied just before this tick, `(at_tick,
+    /// schedule TOML)` (none with a what-if schedule, which replaces them).
+    pub fault_changes: &'a [(u64, String)],
+}
+
+/// [`resimulate`], with the shadow comparison and the fault changes of every tick.
+pub fn resimulate_each(
+    rec: &mut Recording,
+    opts: &ResimOptions,
+    on_tick: &mut dyn FnMut(ResimTick<'_>),
+) -> Result<ResimReport, ReplayError> {
     let h = rec.header().clone();
     let format = rec.format_version();
     let cfg = HilConfig::from_text("<recorded configuration>", &h.config_toml, &opts.sets)?;
@@ -414,6 +435,7 @@ pub fn resimulate(
     let start = monotonic_ns();
     let mut f = TickFrame::default();
     let mut out_frame = TickFrame::default();
+    let mut applied_changes = Vec::new();
     while let Some(res) = rec.next_tick_into(&mut f) {
         res?;
         let k = f.plant.feedback.tick;
@@ -430,6 +452,7 @@ pub fn resimulate(
                 engine.ticks()
             )));
         }
+        applied_changes.clear();
         for (at, toml) in rec.take_fault_changes() {
             report.fault_changes += 1;
             if opts.faults.is_some() {
@@ -438,6 +461,7 @@ pub fn resimulate(
             let sched = schedule_of(&format!("<fault change at tick {at}>"), &toml, tick_s)?;
             let mut next = FaultInjectors::new(&sched, &names, tick_s);
             engine.swap_faults(&mut next);
+            applied_changes.push((at, toml));
         }
         if opts.realtime {
             sleep_until_ns(start + (k + 1) * tick_ns);
@@ -463,7 +487,11 @@ pub fn resimulate(
                 feedback: out.feedback.entries[i],
             });
         }
-        on_tick(&out_frame);
+        on_tick(ResimTick {
+            frame: &out_frame,
+            shadow: out.shadow.as_ref(),
+            fault_changes: &applied_changes,
+        });
     }
     for a in &report.actuators {
         report.max_position_diff_m = report.max_position_diff_m.max(a.max_position_diff_m);

@@ -13,6 +13,7 @@ const SUBCOMMANDS: &[&str] = &[
     "validate",
     "run",
     "inspect",
+    "export",
     "faults",
     "replay",
     "soak",

@@ -6,6 +6,7 @@
 //! - [`validate`]: both models on a scenario, metrics table against thresholds, SVG plot.
 //! - [`run`]: the real-time plant server (optionally recording).
 //! - [`inspect`]: summary and CSV export of a recording.
+//! - [`export`]: a recording as MCAP (Foxglove, PlotJuggler).
 //! - [`faults`]: change the fault schedule of a running plant.
 //! - [`replay`]: re-simulation or playback of a recording.
 //! - [`soak`]: plant and example controller as two processes, closed loop, report.
@@ -20,6 +21,7 @@ pub mod common;
 pub mod config;
 pub mod controller;
 pub mod demo;
+pub mod export;
 pub mod faults;
 pub mod inspect;
 pub mod latency;

@@ -59,6 +59,11 @@ pub struct ReplayArgs {
     /// (never over an existing file unless `--force`, never over the recording).
     #[arg(long, num_args = 0..=1, default_missing_value = "")]
     fdl: Option<String>,
+    /// Re-simulation: write the re-simulated run as MCAP (Foxglove, PlotJuggler; every
+    /// actuator's feedback and, in shadow mode, the shadow comparison; never over an existing
+    /// file).
+    #[arg(long, value_name = "OUT.mcap")]
+    mcap: Option<PathBuf>,
     /// Only these actuators (comma-separated names, or repeated): playback publishes their
     /// entries (the others' are zero), the fault detector watches them, the CSV has their
     /// rows. Default: every actuator.
@@ -90,6 +95,9 @@ fn check_outputs(a: &ReplayArgs) -> Result<()> {
     }
     if let Some(p) = a.fdl.as_deref().filter(|p| !p.is_empty()) {
         check_output(Path::new(p), &a.file, a.force)?;
+    }
+    if let Some(p) = &a.mcap {
+        super::export::check_mcap(p, &a.file)?;
     }
     if let Some(p) = a.out.as_ref().filter(|p| same_file(p, &a.file)) {
         // (any other existing file is refused by Recorder::create: never overwritten)
@@ -198,6 +206,11 @@ fn resimulate(a: &ReplayArgs, rec: &mut Recording) -> Result<i32> {
         }
         None => None,
     };
+    let mut mcap = match &a.mcap {
+        Some(p) => Some(resim_mcap(a, rec, what_if.as_ref(), p)?),
+        None => None,
+    };
+    let mut mcap_err = None;
     let mut csv_err = None;
     // the example fault detector on every chosen actuator, each with its own parameters
     let mut fdl = match &a.fdl {
@@ -218,7 +231,16 @@ fn resimulate(a: &ReplayArgs, rec: &mut Recording) -> Result<i32> {
     };
     let mut entries = Vec::new();
     let mut detections = Vec::new();
-    let report = replay::resimulate(rec, &opts, &mut |f| {
+    let report = replay::resimulate_each(rec, &opts, &mut |t| {
+        let f = t.frame;
+        if let Some(x) = mcap.as_mut() {
+            for (at, toml) in t.fault_changes {
+                x.fault_change(*at, toml);
+            }
+            if let Err(e) = x.write_frame(f, t.shadow) {
+                mcap_err.get_or_insert(e);
+            }
+        }
         if let Some(d) = fdl.as_mut() {
             entries.clear();
             entries.extend(f.actuators.iter().map(|x| x.feedback));
@@ -243,6 +265,23 @@ fn resimulate(a: &ReplayArgs, rec: &mut Recording) -> Result<i32> {
     })?;
     if let Some(e) = csv_err {
         return Err(e.into());
+    }
+    if let (Some(x), Some(p)) = (mcap, &a.mcap) {
+        let st = rec.status();
+        let res = match mcap_err {
+            Some(e) => Err(e),
+            None => x.finish(st.truncated, st.bytes_ignored, None),
+        };
+        match res {
+            Ok(r) => {
+                super::export::print_report(&r, &a.file, p);
+            }
+            Err(e) => {
+                // a half-written MCAP file has no summary: do not leave it behind
+                let _ = std::fs::remove_file(p);
+                return Err(e).with_context(|| format!("{}", p.display()));
+            }
+        }
     }
     if let Some(w) = csv_w {
         w.finish()?;
@@ -296,6 +335,30 @@ fn chosen_actuators(a: &ReplayArgs, rec: &Recording) -> Result<Option<Vec<usize>
     Ok(Some(v))
 }
 
+/// The `--mcap` export of a re-simulation: the header of its `--out` recording.
+fn resim_mcap(
+    a: &ReplayArgs,
+    rec: &Recording,
+    what_if: Option<&FaultSchedule>,
+    path: &Path,
+) -> Result<ehas_hil::export::McapExport<BufWriter<std::fs::File>>> {
+    let mut header = resim_header(a, rec, what_if)?;
+    // the frames keep the recorded time stamps: log them on the recording's clock
+    header.start_monotonic_ns = rec.header().start_monotonic_ns;
+    header.start_unix_s = rec.header().start_unix_s;
+    // re-simulation computes every actuator's feedback: the export carries all of it
+    for x in &mut header.actuators {
+        x.feedback_recorded = true;
+    }
+    let out = super::export::create_mcap(path, &a.file)?;
+    Ok(ehas_hil::export::McapExport::new(
+        out,
+        &header,
+        rec.format_version(),
+        "re-simulation",
+    )?)
+}
+
 /// The `--out` recording of a re-simulation: the recorded configuration (with `--set`) and
 /// fault schedule (or the what-if one).
 fn resim_recorder(
@@ -304,6 +367,16 @@ fn resim_recorder(
     what_if: Option<&FaultSchedule>,
     path: &Path,
 ) -> Result<Recorder> {
+    Ok(Recorder::create(path, &resim_header(a, rec, what_if)?)?)
+}
+
+/// The header of a re-simulation's outputs: the recorded configuration (with `--set`), fault
+/// schedule (or the what-if one) and clock.
+fn resim_header(
+    a: &ReplayArgs,
+    rec: &Recording,
+    what_if: Option<&FaultSchedule>,
+) -> Result<RecordingHeader> {
     let h = rec.header();
     let cfg = HilConfig::from_text("<recorded configuration>", &h.config_toml, &a.sets)?;
     let faults_toml = match what_if {
@@ -318,7 +391,7 @@ fn resim_recorder(
         format!("re-simulation of {}", a.file.display()),
         h.actuators.clone(),
     );
-    Ok(Recorder::create(path, &header)?)
+    Ok(header)
 }
 
 /// How many ticks were re-simulated, and whether they match the recording: the plant's
