@@ -20,6 +20,7 @@
 //! * [`server`]: `ehas-hil run`, the plant server (real-time thread and non-real-time side).
 //! * [`notify`]: systemd's readiness and watchdog notifications.
 //! * [`record`]: recordings (file format, writer, reader, `inspect` summary, CSV export).
+//! * [`bridge`]: the plant's services over Zenoh, for a controller on another host.
 //! * [`export`]: recordings as MCAP files (Foxglove, PlotJuggler): JSON messages and schemas
 //!   generated from the ABI's layout table.
 //! * [`replay`]: re-simulation and playback of recordings.
@@ -32,6 +33,7 @@
 //! * [`table`]: piecewise-linear tables.
 #![deny(missing_docs)]
 
+pub mod bridge;
 pub mod config;
 pub mod export;
 pub mod faults;

@@ -33,6 +33,9 @@ enum Command {
     /// Export a recording as MCAP for Foxglove and PlotJuggler (one channel per stream, JSON
     /// with JSON schemas, the configuration and fault schedule as metadata and attachments).
     Export(cli::export::ExportArgs),
+    /// Bridge the plant's services over Zenoh: beside the plant (feedback and status out,
+    /// commands in), or with --remote on the controller's host (the services recreated there).
+    Bridge(cli::bridge::BridgeArgs),
     /// Change the fault schedule of a running plant (applied at the next tick boundary).
     Faults(cli::faults::FaultsArgs),
     /// Replay a recording: `--resimulate` feeds its commands to the model again (bit-for-bit
@@ -59,7 +62,7 @@ fn main() {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,zenoh=warn")),
         )
         .with_writer(std::io::stderr)
         .with_ansi(std::io::stderr().is_terminal())
@@ -82,6 +85,7 @@ fn run(cli: Cli) -> Result<i32> {
         Command::Run(a) => cli::run::run(a),
         Command::Inspect(a) => cli::inspect::run(a),
         Command::Export(a) => cli::export::run(a),
+        Command::Bridge(a) => cli::bridge::run(a),
         Command::Faults(a) => cli::faults::run(a),
         Command::Replay(a) => cli::replay::run(a),
         Command::Soak(a) => cli::soak::run(a),

@@ -14,6 +14,7 @@ const SUBCOMMANDS: &[&str] = &[
     "run",
     "inspect",
     "export",
+    "bridge",
     "faults",
     "replay",
     "soak",

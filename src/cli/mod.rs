@@ -7,6 +7,7 @@
 //! - [`run`]: the real-time plant server (optionally recording).
 //! - [`inspect`]: summary and CSV export of a recording.
 //! - [`export`]: a recording as MCAP (Foxglove, PlotJuggler).
+//! - [`bridge`]: the plant's services over Zenoh (a controller on another host).
 //! - [`faults`]: change the fault schedule of a running plant.
 //! - [`replay`]: re-simulation or playback of a recording.
 //! - [`soak`]: plant and example controller as two processes, closed loop, report.
@@ -17,6 +18,7 @@
 //! - [`common`]: what several of them share (configuration loading, output-file checks,
 //!   durations).
 
+pub mod bridge;
 pub mod common;
 pub mod config;
 pub mod controller;
