@@ -18,6 +18,8 @@ use ehas_hil::record::{Recorder, Recording};
 const GOLDEN_F2: &str = "tests/golden/recordings/format2-fault-change.ehr";
 const GOLDEN_SUBSET: &str = "tests/golden/recordings/format2-subset.ehr";
 const GOLDEN_F1: &str = "tests/golden/recordings/format1-fault-change.ehr";
+/// Format 3 (ABI 3: the lever input, PWM phase, valve openings and rod position).
+const GOLDEN_F3: &str = "tests/golden/recordings/format3-noise.ehr";
 
 /// Runs the binary: exit code, stdout, stderr.
 fn run(args: &[&str]) -> (i32, String, String) {
@@ -113,7 +115,7 @@ fn check_against_schema(topic: &str, m: &serde_json::Value, schema: &serde_json:
 #[test]
 fn an_export_has_one_message_per_frame_and_channel() {
     let rig = TestRig::new("mcap-counts");
-    for golden in [GOLDEN_F2, GOLDEN_SUBSET, GOLDEN_F1] {
+    for golden in [GOLDEN_F3, GOLDEN_F2, GOLDEN_SUBSET, GOLDEN_F1] {
         let out = rig.dir.join(
             Path::new(golden)
                 .with_extension("mcap")
@@ -160,7 +162,7 @@ fn an_export_has_one_message_per_frame_and_channel() {
         );
         assert_eq!(
             changes > 0,
-            golden != GOLDEN_SUBSET,
+            golden != GOLDEN_SUBSET && golden != GOLDEN_F3,
             "{golden}: fault changes"
         );
         assert_eq!(
@@ -172,6 +174,22 @@ fn an_export_has_one_message_per_frame_and_channel() {
         // a subset recording has no feedback channel for the actuator left out
         if golden == GOLDEN_SUBSET {
             assert!(!per_topic.contains_key("/actuators/vsv/feedback"));
+        }
+        // ABI 3's fields are in the messages, as layout.rs has them (the rod position is
+        // recorded as it was, noise-free)
+        if golden == GOLDEN_F3 {
+            let fb = msgs
+                .iter()
+                .find(|(t, _, m)| t == "/actuators/rudder/feedback" && m["tick"] == 100)
+                .expect("rudder feedback");
+            assert!(fb.2["rod_position_m"].as_f64().expect("rod position") > 0.0);
+            assert!(fb.2["valve_opening_1"].is_number(), "{}", fb.2);
+            let cmd = msgs
+                .iter()
+                .find(|(t, _, m)| t == "/actuators/rudder/command" && m["tick"] == 100)
+                .expect("rudder command");
+            assert!(cmd.2["lever_input_m"].is_number(), "{}", cmd.2);
+            assert!(cmd.2["pwm_phase"].is_number(), "{}", cmd.2);
         }
         // log times: the recording's clock (deadline) on Unix time from its start
         let first = msgs
@@ -264,8 +282,8 @@ fn count(bytes: &[u8], topic: &str) -> usize {
 #[test]
 fn a_cut_or_damaged_input_exports_up_to_its_last_good_frame() {
     let rig = TestRig::new("mcap-cut");
-    let bytes = std::fs::read(GOLDEN_F2).expect("read");
-    let frame = Recording::open(Path::new(GOLDEN_F2))
+    let bytes = std::fs::read(GOLDEN_F3).expect("read");
+    let frame = Recording::open(Path::new(GOLDEN_F3))
         .expect("open")
         .header()
         .tick_frame_bytes();
@@ -284,12 +302,12 @@ fn a_cut_or_damaged_input_exports_up_to_its_last_good_frame() {
     assert_eq!(count(&m, "/actuators/vsv/feedback"), ticks.len());
 
     // a bit flipped in the payload of frame 50 (its crc no longer matches)
-    let r = Recording::open(Path::new(GOLDEN_F2)).expect("open");
+    let r = Recording::open(Path::new(GOLDEN_F3)).expect("open");
     let start = r.status().bytes_read as usize;
     let bad = rig.dir.join("bad.ehr");
     let mut b = bytes.clone();
     let at = start + 50 * frame + 8 + 20;
-    // frame 50 must start after any fault change frame; the change is at tick 109
+    // (frame 50 is the 51st tick frame: the file has no fault change frame before it)
     b[at] ^= 0x10;
     std::fs::write(&bad, &b).expect("write");
     let out = rig.dir.join("bad.mcap");
@@ -325,8 +343,10 @@ fn with_mode(from: &Path, to: &Path, mode: &str) {
 #[test]
 fn resimulation_exports_feedback_faults_and_shadow() {
     let rig = TestRig::new("mcap-resim");
+    // (format 3: a format-2 file copied into format 3 keeps its feedback's ABI 2 version, which
+    // a re-simulation on ABI 3 does not reproduce)
     let shadow = rig.dir.join("shadow.ehr");
-    with_mode(Path::new(GOLDEN_F2), &shadow, "shadow");
+    with_mode(Path::new(GOLDEN_F3), &shadow, "shadow");
     let out = rig.dir.join("resim.mcap");
     let (code, stdout, stderr) = run(&["replay", &s(&shadow), "--resimulate", "--mcap", &s(&out)]);
     assert_eq!(code, 0, "{stdout}{stderr}");
@@ -363,6 +383,14 @@ fn resimulation_exports_feedback_faults_and_shadow() {
     assert!(
         fb.2["position_m"].as_f64().is_some() && sh.2["simplified_position_m"].as_f64().is_some()
     );
+    // the fault change of a format-2 recording, re-simulated as it is
+    let out = rig.dir.join("f2.mcap");
+    let (code, stdout, stderr) = run(&["replay", GOLDEN_F2, "--resimulate", "--mcap", &s(&out)]);
+    assert_eq!(code, 0, "{stdout}{stderr}");
+    assert!(stdout.contains("IDENTICAL"), "{stdout}");
+    let (_, changes, _) = recording_ticks(Path::new(GOLDEN_F2));
+    assert_eq!(changes, 1);
+    assert_eq!(count(&std::fs::read(&out).expect("read"), "/faults"), 1);
     // a subset recording re-simulates every actuator's feedback, so all three are exported
     let out = rig.dir.join("subset.mcap");
     let (code, stdout, stderr) =
@@ -446,7 +474,7 @@ fn python_reads_the_export_and_its_values_equal_inspect_csv() {
     let _serial = one_at_a_time();
     let py = python();
     let rig = TestRig::new("mcap-python");
-    for golden in [GOLDEN_F2, GOLDEN_SUBSET, GOLDEN_F1] {
+    for golden in [GOLDEN_F3, GOLDEN_F2, GOLDEN_SUBSET, GOLDEN_F1] {
         let stem = Path::new(golden).file_stem().unwrap().to_string_lossy();
         let out = rig.dir.join(format!("{stem}.mcap"));
         let csv = rig.dir.join(format!("{stem}.csv"));
@@ -500,7 +528,7 @@ fn python_reads_a_resimulation_with_shadow() {
     let py = python();
     let rig = TestRig::new("mcap-python-resim");
     let shadow = rig.dir.join("shadow.ehr");
-    with_mode(Path::new(GOLDEN_F2), &shadow, "shadow");
+    with_mode(Path::new(GOLDEN_F3), &shadow, "shadow");
     let out = rig.dir.join("resim.mcap");
     let csv = rig.dir.join("resim.csv");
     let (code, o, e) = run(&[

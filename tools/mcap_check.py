@@ -42,6 +42,8 @@ PLANT = {
     "plant_status": ("/feedback", "status"),
     "deadline_misses_total": ("/feedback", "deadline_misses"),
 }
+# The actuator columns the rule below does not cover (the entry fields of the ABI follow the
+# rule, so a field added in src/wire/layout.rs needs no line here).
 ACTUATOR = {
     "rx": ("command", "rx"),
     "fb_load_n": ("feedback", "load_n"),
@@ -49,14 +51,20 @@ ACTUATOR = {
     "fault_mask": ("feedback", "fault_mask"),
     "commands_rejected_total": ("feedback", "commands_rejected"),
 }
-for c in ("flags", "valve_bits", "current_ma", "load_n", "supply_pa", "return_pa",
-          "pwm_duty", "pwm_hz", "pwm_direction"):
-    ACTUATOR["cmd_" + c] = ("command", c)
-for c in ("current_ma", "load_n", "supply_pa", "return_pa"):
-    ACTUATOR["applied_" + c] = ("command", "applied_" + c)
-for c in ("position_m", "velocity_m_s", "p_head_pa", "p_rod_pa", "supply_pa", "return_pa",
-          "lagged_current_ma", "current_applied_ma"):
-    ACTUATOR[c] = ("feedback", c)
+
+
+def actuator_field(col):
+    """(stream, field) of an actuator column: `cmd_X` is the command entry's X, `applied_X`
+    the command message's applied_X, anything else the feedback entry's field of that name."""
+    if col in ACTUATOR:
+        return ACTUATOR[col]
+    if col.startswith("cmd_"):
+        return ("command", col[len("cmd_"):])
+    if col.startswith("applied_"):
+        return ("command", col)
+    return ("feedback", col)
+
+
 CODES = {"none": 0, "applied": 1, "rejected": 2, "late_wakeup": 1, "compute_overrun": 2}
 SKIPPED = {"tick", "actuator", "stale"}  # keys, and a flag derived from status
 
@@ -115,15 +123,15 @@ def compare(rows, by_key):
                 continue
             if col in PLANT:
                 topic, field = PLANT[col]
-            elif col in ACTUATOR:
-                stream, field = ACTUATOR[col]
-                topic = f"/actuators/{name}/{stream}"
             else:
-                mismatches.append(f"CSV column {col} has no MCAP field")
-                continue
+                stream, field = actuator_field(col)
+                topic = f"/actuators/{name}/{stream}"
             m = by_key.get((topic, tick))
             if m is None:
                 mismatches.append(f"{topic}: no message for tick {tick}")
+                continue
+            if field not in m:
+                mismatches.append(f"CSV column {col} has no MCAP field ({topic} {field})")
                 continue
             compared += 1
             if not same(cell_value(text), m.get(field)):

@@ -477,12 +477,21 @@ mod tests {
         c.header.sequence = 42;
         c.entries[3].current_ma = -1.25;
         c.entries[3].pwm_direction = -1;
+        c.entries[3].lever_input_m = 0.002;
+        c.entries[3].pwm_phase = 0.25;
         let b = frame_bytes(&c).to_vec();
         assert_eq!(b.len(), std::mem::size_of::<CommandFrame>());
         let back = frame_from_bytes::<CommandFrame>(&b).expect("same size");
         assert_eq!(back, c);
         assert!(frame_from_bytes::<CommandFrame>(&b[1..]).is_none());
         assert!(frame_from_bytes::<FeedbackFrame>(&b).is_none());
+        check_frame::<FeedbackFrame>().expect("layout");
+        let mut f = FeedbackFrame::default();
+        f.header.tick = 7;
+        f.entries[1].rod_position_m = 0.031;
+        f.entries[1].valve_opening_2 = -0.5;
+        let back = frame_from_bytes::<FeedbackFrame>(frame_bytes(&f)).expect("same size");
+        assert_eq!(back, f);
     }
 
     #[test]
