@@ -172,6 +172,47 @@ fn udp_rtt(rounds: usize) -> std::io::Result<Rtt> {
     Ok(Rtt::of(ns))
 }
 
+/// The local round trip, then the bridged one through two bridges in threads (stopped by
+/// `stop` when done).
+fn local_and_bridged(
+    plant_cfg: &HilConfig,
+    remote_cfg: &HilConfig,
+    prefix: &str,
+    port: u16,
+    rounds: usize,
+    stop: &Arc<AtomicBool>,
+) -> Result<(Rtt, Rtt), BridgeError> {
+    let local = controller_rtt(plant_cfg, rounds)?;
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let side = |connect: bool| BridgeOptions {
+        connect: if connect { vec![ep.clone()] } else { vec![] },
+        listen: if connect { vec![] } else { vec![ep.clone()] },
+        key_prefix: prefix.to_string(),
+        poll: Duration::from_micros(50),
+        duration: None,
+        description_wait: Duration::from_secs(30),
+    };
+    let pb = {
+        let (cfg, o, stop) = (plant_cfg.clone(), side(false), stop.clone());
+        std::thread::spawn(move || super::run_plant_side(&cfg, &o, &stop))
+    };
+    let rb = {
+        let (cfg, o, stop) = (remote_cfg.clone(), side(true), stop.clone());
+        std::thread::spawn(move || super::run_remote_side(&cfg, &o, &stop))
+    };
+    let bridged = controller_rtt(remote_cfg, rounds);
+    stop.store(true, Ordering::Relaxed);
+    for h in [pb, rb] {
+        match h.join() {
+            Ok(r) => {
+                r?;
+            }
+            Err(_) => return Err(BridgeError::Measure("a bridge thread panicked".into())),
+        }
+    }
+    Ok((local, bridged?))
+}
+
 /// Runs the three measurements with `rounds` round trips each; `cfg` gives the iceoryx2
 /// settings, `prefix` a service prefix of its own (`<prefix>` and `<prefix>-remote` are
 /// created), `port` a free tcp port on 127.0.0.1 for Zenoh.
@@ -199,37 +240,7 @@ pub fn measure(
     while !ready.load(Ordering::Acquire) && !plant.is_finished() {
         std::thread::sleep(Duration::from_millis(5));
     }
-    let result = (|| {
-        let local = controller_rtt(&plant_cfg, rounds)?;
-        let ep = format!("tcp/127.0.0.1:{port}");
-        let side = |connect: bool| BridgeOptions {
-            connect: if connect { vec![ep.clone()] } else { vec![] },
-            listen: if connect { vec![] } else { vec![ep.clone()] },
-            key_prefix: prefix.to_string(),
-            poll: Duration::from_micros(50),
-            duration: None,
-            description_wait: Duration::from_secs(30),
-        };
-        let pb = {
-            let (cfg, o, stop) = (plant_cfg.clone(), side(false), stop.clone());
-            std::thread::spawn(move || super::run_plant_side(&cfg, &o, &stop))
-        };
-        let rb = {
-            let (cfg, o, stop) = (remote_cfg.clone(), side(true), stop.clone());
-            std::thread::spawn(move || super::run_remote_side(&cfg, &o, &stop))
-        };
-        let bridged = controller_rtt(&remote_cfg, rounds);
-        stop.store(true, Ordering::Relaxed);
-        for h in [pb, rb] {
-            match h.join() {
-                Ok(r) => {
-                    r?;
-                }
-                Err(_) => return Err(BridgeError::Measure("a bridge thread panicked".into())),
-            }
-        }
-        Ok((local, bridged?))
-    })();
+    let result = local_and_bridged(&plant_cfg, &remote_cfg, prefix, port, rounds, &stop);
     stop.store(true, Ordering::Relaxed);
     let plant_res = plant.join();
     let (local, bridged) = result?;
