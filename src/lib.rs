@@ -20,6 +20,9 @@
 //! * [`server`]: `ehas-hil run`, the plant server (real-time thread and non-real-time side).
 //! * [`notify`]: systemd's readiness and watchdog notifications.
 //! * [`record`]: recordings (file format, writer, reader, `inspect` summary, CSV export).
+//! * [`bridge`]: the plant's services over Zenoh, for a controller on another host.
+//! * [`export`]: recordings as MCAP files (Foxglove, PlotJuggler): JSON messages and schemas
+//!   generated from the ABI's layout table.
 //! * [`replay`]: re-simulation and playback of recordings.
 //! * [`scope`]: `ehas-hil scope`, the live view of a running plant in a browser and its
 //!   `/metrics`, a read-only process of its own.
@@ -34,7 +37,9 @@
 //! * [`table`]: piecewise-linear tables.
 #![deny(missing_docs)]
 
+pub mod bridge;
 pub mod config;
+pub mod export;
 pub mod faults;
 pub mod fdl;
 pub mod fdl_ehsv;

@@ -13,6 +13,8 @@ const SUBCOMMANDS: &[&str] = &[
     "validate",
     "run",
     "inspect",
+    "export",
+    "bridge",
     "faults",
     "replay",
     "soak",

@@ -6,6 +6,8 @@
 //! - [`validate`]: both models on a scenario, metrics table against thresholds, SVG plot.
 //! - [`run`]: the real-time plant server (optionally recording).
 //! - [`inspect`]: summary and CSV export of a recording.
+//! - [`export`]: a recording as MCAP (Foxglove, PlotJuggler).
+//! - [`bridge`]: the plant's services over Zenoh (a controller on another host).
 //! - [`faults`]: change the fault schedule of a running plant.
 //! - [`replay`]: re-simulation or playback of a recording.
 //! - [`scope`]: the live view of a running plant in a browser, and `/metrics`.
@@ -17,10 +19,12 @@
 //! - [`common`]: what several of them share (configuration loading, output-file checks,
 //!   durations).
 
+pub mod bridge;
 pub mod common;
 pub mod config;
 pub mod controller;
 pub mod demo;
+pub mod export;
 pub mod faults;
 pub mod inspect;
 pub mod latency;
