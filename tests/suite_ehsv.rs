@@ -21,6 +21,23 @@ fn ehsv_suite_passes_every_check() {
             "no judged check of {e}"
         );
     }
+    // the spec's cases added after the first version: judged (E5 loads during the step, E9's
+    // friction variants) or reported as the spec asks (E6 (ii))
+    for (prefix, judged) in [
+        ("E5 load opposing during", true),
+        ("E5 load favouring during", true),
+        ("E9 PI, backlash 0, FS_sv = FD_sv", true),
+        ("E9 PI, backlash 0, FS_J = FD_J", true),
+        ("E6(ii)", false),
+    ] {
+        assert!(
+            r.checks
+                .iter()
+                .any(|c| c.scenario.starts_with(prefix) && c.passed().is_some() == judged),
+            "no {} check of {prefix}",
+            if judged { "judged" } else { "reported" }
+        );
+    }
     assert!(r.passed(), "{}", suite::table(&r));
     assert!(r.plots.iter().all(|p| p.exists()), "{:?}", r.plots);
     let _ = std::fs::remove_dir_all(out);

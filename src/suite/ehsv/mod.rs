@@ -43,9 +43,11 @@ pub fn run(opts: &SuiteOptions) -> Result<SuiteReport, SuiteError> {
     let step5 = thesis::e4(&mut r, pb)?;
     thesis::e5(&mut r, pb)?;
     thesis::e6(&mut r, pb)?;
+    thesis::e6_compressible(&mut r, pb)?;
     thesis::e7(&mut r, pb)?;
     e8(&mut r, &a)?;
     thesis::e9(&mut r, pb, opts.quick)?;
+    thesis::e9_friction(&mut r, pb)?;
     let path = opts.out_dir.join("ehsv-e4-step5.svg");
     plot::spool_flapper_jack(
         &path,

@@ -4,7 +4,7 @@
 use super::{push, rel, Judge, SuiteError, SuiteReport};
 use crate::model::ehsv_thesis::ThesisModel;
 use crate::model::sensors::Backlash;
-use crate::model::{InitialState, ModelKind, Params, Plant, PlantInputs};
+use crate::model::{AnyPlant, InitialState, ModelKind, Params, Plant, PlantInputs};
 
 /// One sample of a closed-loop run: time, jack (relative to the start), velocity, spool,
 /// flapper, current, P12.
@@ -232,7 +232,8 @@ pub(super) fn e4(r: &mut SuiteReport, p: &Params) -> Result<Vec<Sample>, SuiteEr
     Ok(keep)
 }
 
-/// E5: hold at 5 mm, 8000 N opposing at 0.1 s; P only and PI.
+/// E5: hold at 5 mm, 8000 N opposing at 0.1 s, P only and PI; and 8000 N opposing or
+/// favouring from the 5 mm step on (P only).
 pub(super) fn e5(r: &mut SuiteReport, p: &Params) -> Result<(), SuiteError> {
     let load = |t: f64| if t >= 0.1 - 1e-12 { 8000.0 } else { 0.0 };
     let cmd = step_to(5e-3);
@@ -272,6 +273,60 @@ pub(super) fn e5(r: &mut SuiteReport, p: &Params) -> Result<(), SuiteError> {
                     spec: 0.40,
                     abs: 0.02,
                 },
+            );
+        }
+    }
+    // "opposing" and "favouring" during the 5 mm step (thesis Fig. 5.37-5.40; 8000 N, the
+    // signs as the thesis's: + opposes extension): the load steps on with the command at
+    // 10 ms, so it acts while the jack moves. The spec prints no figure; what it does state is
+    // the P-only standing balance (spec 2.5, E5): the jack stops under its dynamic friction
+    // `FD_J` against its last motion, so `P12 = (F + FD_J*s)/AJ` with `s` the sign of the
+    // last motion (the favouring load carries the jack past the command and it settles
+    // retracting: the overshoot is reported).
+    let aj = p.ehsv.and_then(|s| s.thesis).map_or(f64::NAN, |t| t.aj_m2);
+    let fdj = p.ehsv.and_then(|s| s.thesis).map_or(f64::NAN, |t| t.fdj_n);
+    for (name, f) in [("opposing", 8000.0), ("favouring", -8000.0)] {
+        let during = move |t: f64| if t >= 0.01 - 1e-12 { f } else { 0.0 };
+        for hys in [0.0, 0.05] {
+            let c = Case {
+                load: &during,
+                ..case(ModelKind::Reference, hys, &cmd, 0.4)
+            };
+            let tr = closed_loop(p, &c);
+            let end = tr.last().copied().unwrap_or_default();
+            let last = tr.iter().rev().find(|s| s.vj != 0.0).map_or(0.0, |s| s.vj);
+            let scen = format!("E5 load {name} during the 5 mm step, P (reference, hys {hys})");
+            push(
+                r,
+                &scen,
+                "P12 at rest = (F + FD_J*sign(last motion))/AJ",
+                "MPa",
+                end.p12 * 1e-6,
+                rel((f + fdj * last.signum()) / aj * 1e-6, 0.01),
+            );
+            push(
+                r,
+                &scen,
+                "peak beyond the command",
+                "um",
+                (tr.iter().map(|s| s.xj).fold(f64::MIN, f64::max) - 5e-3) * 1e6,
+                Judge::Report { spec: None },
+            );
+            push(
+                r,
+                &scen,
+                "standing offset from the command",
+                "um",
+                (end.xj - 5e-3) * 1e6,
+                Judge::Report { spec: None },
+            );
+            push(
+                r,
+                &scen,
+                "t90 from the step",
+                "ms",
+                (cross(&tr, 0.01, 0.9 * 5e-3, 1.0) - 0.01) * 1e3,
+                Judge::Report { spec: None },
             );
         }
     }
@@ -370,6 +425,93 @@ pub(super) fn e6(r: &mut SuiteReport, p: &Params) -> Result<(), SuiteError> {
         );
     }
     Ok(())
+}
+
+/// E6 (ii): thesis mode (incompressible, the reference form with `MJ`) against use (A), the
+/// same EHSV and jack geometry feeding EHAS's compressible reference cylinder (the set's
+/// `[cylinder]`, `[fluid]`, `[friction]`, `[valve]` sections), on the six E4 commands, `hys` 0,
+/// compared at the ticks as E6 (i). Reported, not judged: the spec expects differences of the
+/// order of the thesis's compressible row (MAE(XJ) 0.17-0.21 mm, MAE(XJ') 0.012-0.021 m/s).
+pub(super) fn e6_compressible(r: &mut SuiteReport, p: &Params) -> Result<(), SuiteError> {
+    let mut pa = p.clone();
+    let s = pa
+        .ehsv
+        .as_mut()
+        .ok_or_else(|| SuiteError::Model(format!("{} has no [ehsv] section", p.name)))?;
+    s.thesis = None;
+    s.valve.hysteresis_ma = 0.0;
+    let ramp = |s: f64| {
+        move |t: f64| {
+            if t >= 0.01 - 1e-12 {
+                s * (t - 0.01)
+            } else {
+                0.0
+            }
+        }
+    };
+    let cmds: [(&str, &dyn Fn(f64) -> f64); 6] = [
+        ("step 5 mm", &step_to(5e-3)),
+        ("step 1 mm", &step_to(1e-3)),
+        ("step 0.5 mm", &step_to(0.5e-3)),
+        ("ramp 0.5 m/s", &ramp(0.5)),
+        ("ramp 0.1 m/s", &ramp(0.1)),
+        ("ramp 0.05 m/s", &ramp(0.05)),
+    ];
+    for (name, cmd) in cmds {
+        let full = closed_loop(p, &case(ModelKind::Reference, 0.0, cmd, 0.2));
+        let sub = ((TICK / (full[1].t - full[0].t)).round() as usize).max(1);
+        let ticks: Vec<f64> = full.iter().step_by(sub).map(|s| s.xj).collect();
+        let a = use_a_loop(&pa, cmd, 0.2);
+        let n = a.len().min(ticks.len());
+        let (mut ex, mut ev) = (0.0, 0.0);
+        for k in 1..n {
+            ex += (a[k] - ticks[k]).abs();
+            ev += ((a[k] - a[k - 1]) - (ticks[k] - ticks[k - 1])).abs() / TICK;
+        }
+        let m = (n - 1).max(1) as f64;
+        let scen = format!("E6(ii) {name} (thesis mode vs use (A) compressible)");
+        push(
+            r,
+            &scen,
+            "MAE(XJ) (thesis compressible row 0.17-0.21 mm)",
+            "mm",
+            ex / m * 1e3,
+            Judge::Report { spec: None },
+        );
+        push(
+            r,
+            &scen,
+            "MAE(XJ') tick-averaged (row 0.012-0.021 m/s)",
+            "m/s",
+            ev / m,
+            Judge::Report { spec: None },
+        );
+    }
+    Ok(())
+}
+
+/// The closed loop of spec 2.4 (P only) on the use (A) reference plant of `p`: the jack
+/// position from the start at every tick, m.
+fn use_a_loop(p: &Params, cmd: &dyn Fn(f64) -> f64, seconds: f64) -> Vec<f64> {
+    let mut plant = AnyPlant::new(ModelKind::Reference, p);
+    let x0 = 0.5 * p.stroke_m;
+    let inputs = PlantInputs::at_rest(p);
+    plant.reset(&InitialState::at(x0), &inputs);
+    let cor = p.ehsv.map_or(12.0, |s| s.valve.cor_max_ma);
+    let ticks = (seconds / TICK).round() as usize;
+    let mut out = Vec::with_capacity(ticks + 1);
+    out.push(0.0);
+    let mut x = 0.0;
+    for k in 0..ticks {
+        let e = cmd(k as f64 * TICK) - x;
+        let inp = PlantInputs {
+            current_ma: (GAP * e).clamp(-cor, cor),
+            ..inputs
+        };
+        x = plant.step(&inp, TICK).position_m - x0;
+        out.push(x);
+    }
+    out
 }
 
 /// E7: the Chapter 6 step to -10 mm (reference form).
@@ -475,6 +617,68 @@ pub(super) fn e9(r: &mut SuiteReport, p: &Params, quick: bool) -> Result<(), Sui
                     spec: period,
                     abs: 0.006,
                 },
+            );
+        }
+    }
+    Ok(())
+}
+
+/// E9's friction variants of the PI baseline (backlash 0, `hys` 0): with `FS_sv` = `FD_sv`
+/// the hunting stops ("it settles"), with `FS_J` = `FD_J` it goes on ("it still hunts"). Both
+/// are judged on the span of the last 2 s, the 1 um line E9 uses for "no limit cycle".
+pub(super) fn e9_friction(r: &mut SuiteReport, p: &Params) -> Result<(), SuiteError> {
+    let cmd = step_to(1e-3);
+    for (name, settles) in [("FS_sv = FD_sv", true), ("FS_J = FD_J", false)] {
+        let mut q = p.clone();
+        let s = q
+            .ehsv
+            .as_mut()
+            .ok_or_else(|| SuiteError::Model(format!("{} has no [ehsv] section", p.name)))?;
+        if settles {
+            s.valve.spool_fd_n = s.valve.spool_fs_n;
+        } else {
+            let t = s
+                .thesis
+                .as_mut()
+                .ok_or_else(|| SuiteError::Model(format!("{} has no [thesis] section", p.name)))?;
+            t.fdj_n = t.fsj_n;
+        }
+        let c = Case {
+            gai: 2.0e4,
+            ..case(ModelKind::Reference, 0.0, &cmd, 4.0)
+        };
+        let tr = closed_loop(&q, &c);
+        let tail: Vec<&Sample> = tr.iter().filter(|s| s.t >= 2.0).collect();
+        let (lo, hi) = tail
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), s| (a.min(s.xj), b.max(s.xj)));
+        let span = (hi - lo) * 1e6;
+        let scen = format!("E9 PI, backlash 0, {name} (hys 0)");
+        if settles {
+            push(
+                r,
+                &scen,
+                "settles (span of the last 2 s)",
+                "um",
+                span,
+                Judge::AtMost(1.0),
+            );
+        } else {
+            push(
+                r,
+                &scen,
+                "still hunts (span of the last 2 s)",
+                "um",
+                span,
+                Judge::AtLeast(1.0),
+            );
+            push(
+                r,
+                &scen,
+                "limit-cycle period",
+                "s",
+                cycle_period(&tail, 0.5 * (lo + hi)),
+                Judge::Report { spec: None },
             );
         }
     }
