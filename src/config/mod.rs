@@ -5,8 +5,8 @@
 //! (`--set valve.zeta=0.5`) and goes through the same checks.
 
 pub mod de;
-pub mod lines;
 pub mod ehsv;
+pub mod lines;
 pub mod onoff;
 pub mod reader;
 pub mod rig;

@@ -11,8 +11,8 @@
 pub mod ehsv;
 pub mod gt_fuel;
 pub mod moc;
-pub mod rudder;
 pub mod onoff;
+pub mod rudder;
 
 use std::path::PathBuf;
 

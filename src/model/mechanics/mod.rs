@@ -7,6 +7,6 @@
 //! (algebraic); to the hydraulics the piston's position and velocity, or the effective load
 //! the algebraic pressures are solved for.
 
-pub mod linkage;
 pub mod karnopp;
+pub mod linkage;
 pub mod rigid_piston;
