@@ -410,46 +410,11 @@ fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
 
 /// A virtualenv with tools/requirements.txt installed (made on first use).
 fn python() -> PathBuf {
-    let venv = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("py-venv-mcap");
-    let py = venv.join("bin/python3");
-    let ok = |py: &PathBuf| {
-        Command::new(py)
-            .args(["-c", "import mcap, jsonschema"])
-            .status()
-            .map(|s| s.success())
-            .unwrap_or(false)
-    };
-    if !ok(&py) {
-        let st = Command::new("python3")
-            .args(["-m", "venv"])
-            .arg(&venv)
-            .status()
-            .expect("python3 -m venv");
-        assert!(st.success(), "creating {}", venv.display());
-        let out = Command::new(&py)
-            .args([
-                "-m",
-                "pip",
-                "install",
-                "--quiet",
-                "--disable-pip-version-check",
-                "-r",
-                "tools/requirements.txt",
-            ])
-            .output()
-            .expect("pip");
-        assert!(
-            out.status.success(),
-            "pip install -r tools/requirements.txt failed (PyPI reachable?):\n{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        assert!(
-            ok(&py),
-            "mcap, jsonschema not importable in {}",
-            venv.display()
-        );
-    }
-    py
+    common::python_venv(
+        "py-venv-mcap",
+        "tools/requirements.txt",
+        "import mcap, jsonschema",
+    )
 }
 
 /// tools/mcap_check.py on `mcap` (against `csv` if given): exit code and its JSON.

@@ -18,48 +18,13 @@ fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
     SERIAL.lock().unwrap_or_else(|e| e.into_inner())
 }
 
+/// The virtualenv with iceoryx2 (tools/requirements.txt).
 fn python() -> PathBuf {
-    let venv = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("py-venv");
-    let py = venv.join("bin/python3");
-    let ok = |py: &PathBuf| {
-        Command::new(py)
-            .args(["-c", "import iceoryx2, sys; sys.exit(0 if iceoryx2 else 1)"])
-            .status()
-            .map(|s| s.success())
-            .unwrap_or(false)
-    };
-    if !ok(&py) {
-        let st = Command::new("python3")
-            .arg("-m")
-            .arg("venv")
-            .arg(&venv)
-            .status()
-            .expect("python3 -m venv");
-        assert!(st.success(), "creating {}", venv.display());
-        let out = Command::new(&py)
-            .args([
-                "-m",
-                "pip",
-                "install",
-                "--quiet",
-                "--disable-pip-version-check",
-                "-r",
-                "tools/requirements.txt",
-            ])
-            .output()
-            .expect("pip");
-        assert!(
-            out.status.success(),
-            "pip install -r tools/requirements.txt failed (PyPI reachable?):\n{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        assert!(
-            ok(&py),
-            "iceoryx2 still not importable in {}",
-            venv.display()
-        );
-    }
-    py
+    common::python_venv(
+        "py-venv",
+        "tools/requirements.txt",
+        "import iceoryx2, sys; sys.exit(0 if iceoryx2 else 1)",
+    )
 }
 
 /// The example rig: fmv (index 0), vsv (index 1), rudder (index 2).

@@ -411,40 +411,11 @@ fn python() -> PathBuf {
 }
 
 fn provision_python() -> PathBuf {
-    let venv = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("py-prom-venv");
-    let py = venv.join("bin/python3");
-    let ok = |py: &PathBuf| {
-        Command::new(py)
-            .args(["-c", "import prometheus_client.parser"])
-            .status()
-            .map(|s| s.success())
-            .unwrap_or(false)
-    };
-    if !ok(&py) {
-        let st = Command::new("python3")
-            .args(["-m", "venv"])
-            .arg(&venv)
-            .status()
-            .expect("python3 -m venv");
-        assert!(st.success(), "creating {}", venv.display());
-        let out = Command::new(&py)
-            .args([
-                "-m",
-                "pip",
-                "install",
-                "--quiet",
-                "--disable-pip-version-check",
-            ])
-            .args(["-r", "tools/requirements-scope.txt"])
-            .output()
-            .expect("pip");
-        assert!(
-            out.status.success(),
-            "pip install -r tools/requirements-scope.txt (PyPI reachable?):\n{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-    }
-    py
+    common::python_venv(
+        "py-prom-venv",
+        "tools/requirements-scope.txt",
+        "import prometheus_client.parser",
+    )
 }
 
 /// `/metrics` through prometheus_client's parser: every sample by name and labels, and the

@@ -214,3 +214,46 @@ impl V1Client for IoxController {
             .map(|f| Feedback::from_frame(&f.header, &f.entries[0])))
     }
 }
+
+/// The interpreter of the virtualenv `name` under the tests' target directory, made on first
+/// use with `requirements` (a file under tools/) installed from PyPI; afterwards the Python
+/// statement `imports` must run in it. One copy for every test that drives a real Python
+/// client or tool (python_client.rs, mcap_export.rs, scope.rs).
+pub fn python_venv(name: &str, requirements: &str, imports: &str) -> PathBuf {
+    let venv = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let py = venv.join("bin/python3");
+    let ok = |py: &PathBuf| {
+        Command::new(py)
+            .args(["-c", imports])
+            .status()
+            .map(|s| s.success())
+            .unwrap_or(false)
+    };
+    if ok(&py) {
+        return py;
+    }
+    let st = Command::new("python3")
+        .args(["-m", "venv"])
+        .arg(&venv)
+        .status()
+        .expect("python3 -m venv");
+    assert!(st.success(), "creating {}", venv.display());
+    let out = Command::new(&py)
+        .args([
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--disable-pip-version-check",
+        ])
+        .args(["-r", requirements])
+        .output()
+        .expect("pip");
+    assert!(
+        out.status.success(),
+        "pip install -r {requirements} failed (PyPI reachable?):\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(ok(&py), "`{imports}` fails in {}", venv.display());
+    py
+}
