@@ -232,7 +232,7 @@ fn trace(b: &mut Browser) -> (u64, u64, Vec<f64>) {
     let v = b.eval(
         "(() => { const a = scopeState.actuators[0]; \
            return {tick: Number(document.getElementById('last-tick').textContent) || 0, \
-                   points: a ? a.data.t.length : 0, pos: a ? a.data.pos.slice(-200) : []}; })()",
+                   points: a ? a.data.t.length : 0, pos: a ? a.data.pos : []}; })()",
     );
     let pos = v["pos"]
         .as_array()
@@ -366,7 +366,9 @@ fn the_page_follows_the_plant_applies_faults_and_survives_a_restart() {
     let mut st = Statuses::new(&rig);
     wait_until(T, "the page connected", || link(&mut b).0.then_some(()));
 
-    // the traces advance, and the position moves (closed-step: 10 -> 40 mm)
+    // the traces advance, and the position moves (closed-step: 10 -> 40 mm). The span is over
+    // the whole trace the page keeps (60 s): after the first step the repeats only dip by a few
+    // mm, so a window of the newest points alone would miss the step on a slow poll.
     let (t1, n1, _) = wait_until(T, "a first trace", || {
         let t = trace(&mut b);
         (t.1 > 10).then_some(t)
