@@ -366,9 +366,10 @@ fn the_page_follows_the_plant_applies_faults_and_survives_a_restart() {
     let mut st = Statuses::new(&rig);
     wait_until(T, "the page connected", || link(&mut b).0.then_some(()));
 
-    // the traces advance, and the position moves (closed-step: 10 -> 40 mm). The span is over
-    // the whole trace the page keeps (60 s): after the first step the repeats only dip by a few
-    // mm, so a window of the newest points alone would miss the step on a slow poll.
+    // the traces advance, and the position moves. The span is over the whole trace the page
+    // keeps (60 s). The first step (to 40 mm) is often over before the page's first point, and
+    // each repeat of closed-step then dips by about 3.2 mm, so the test asks for 1 mm: a frozen
+    // or constant trace gives 0.
     let (t1, n1, _) = wait_until(T, "a first trace", || {
         let t = trace(&mut b);
         (t.1 > 10).then_some(t)
@@ -377,7 +378,7 @@ fn the_page_follows_the_plant_applies_faults_and_survives_a_restart() {
         let t = trace(&mut b);
         let span = t.2.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
             - t.2.iter().cloned().fold(f64::INFINITY, f64::min);
-        (t.0 > t1 + 1000 && span > 5.0).then_some(t)
+        (t.0 > t1 + 1000 && span > 1.0).then_some(t)
     });
     assert!(n2 > n1, "points {n1} -> {n2}");
     assert!(t2 > t1);
