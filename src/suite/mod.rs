@@ -122,13 +122,27 @@ impl Check {
     /// The tolerance as printed (`+-0.001`, `+-1 %`, `<= 5`, `>= 2`, `holds`, `report`).
     pub fn tolerance_text(&self) -> String {
         match self.judge {
-            Judge::Within { abs, .. } => format!("+-{abs}"),
-            Judge::Relative { rel, .. } => format!("+-{} %", rel * 100.0),
-            Judge::AtMost(v) => format!("<= {v}"),
-            Judge::AtLeast(v) => format!(">= {v}"),
+            Judge::Within { abs, .. } => format!("+-{}", short_number(abs)),
+            Judge::Relative { rel, .. } => format!("+-{} %", short_number(rel * 100.0)),
+            Judge::AtMost(v) => format!("<= {}", short_number(v)),
+            Judge::AtLeast(v) => format!(">= {}", short_number(v)),
             Judge::Holds(_) => "holds".into(),
             Judge::Report { .. } => "report".into(),
         }
+    }
+}
+
+/// A tolerance as a person writes it: rounded to 12 significant digits (so `0.3 * 100` prints
+/// `30`, not `30.000000000000004`), and in exponent form when that is much shorter (`1e-12`, not
+/// `0.000000000001`).
+fn short_number(v: f64) -> String {
+    let rounded: f64 = format!("{v:.11e}").parse().unwrap_or(v);
+    let plain = format!("{rounded}");
+    let exp = format!("{rounded:e}");
+    if exp.len() + 3 < plain.len() {
+        exp
+    } else {
+        plain
     }
 }
 
@@ -381,6 +395,41 @@ mod tests {
         assert_eq!(c(f64::NAN, Judge::AtMost(3.0)).passed(), Some(false));
         assert_eq!(c(0.0, Judge::Holds(true)).passed(), Some(true));
         assert_eq!(c(9.0, Judge::Report { spec: None }).passed(), None);
+    }
+
+    #[test]
+    fn tolerances_print_short() {
+        let c = |judge| Check::new("s", "q", "-", 0.0, judge).tolerance_text();
+        assert_eq!(
+            c(Judge::Within {
+                spec: 0.0,
+                abs: 1e-12
+            }),
+            "+-1e-12"
+        );
+        assert_eq!(
+            c(Judge::Within {
+                spec: 0.0,
+                abs: 0.001
+            }),
+            "+-0.001"
+        );
+        assert_eq!(
+            c(Judge::Relative {
+                spec: 1.0,
+                rel: 0.003
+            }),
+            "+-0.3 %"
+        );
+        assert_eq!(
+            c(Judge::Relative {
+                spec: 1.0,
+                rel: 0.07
+            }),
+            "+-7 %"
+        );
+        assert_eq!(c(Judge::AtMost(2.5e-7)), "<= 2.5e-7");
+        assert_eq!(c(Judge::AtLeast(150.0)), ">= 150");
     }
 
     #[test]
