@@ -9,7 +9,7 @@ mod common;
 use std::process::Command;
 use std::time::Duration;
 
-use common::{TestRig, PLANT};
+use common::{loosen_soak, soak_passes, TestRig, PLANT};
 
 const T: Duration = Duration::from_secs(60);
 
@@ -80,13 +80,6 @@ fn ehsv_actuator_runs_in_shadow_mode_with_wear_faults_and_replays_bit_for_bit() 
 
 #[test]
 fn both_uses_pass_a_short_soak() {
-    let loose = [
-        "soak.max_compute_overruns=1000000",
-        "soak.max_late_wakeup_pct=100",
-        "soak.max_wakeup_p99_us=1e9",
-        "soak.max_round_trip_p99_us=1e9",
-        "soak.max_tracking_rms_mm=1000",
-    ];
     for (tag, set, model) in [
         ("use-a", "hil-config/gt-fuel-ehsv.toml", "shadow"),
         ("thesis", "hil-config/ehsv-thesis.toml", "reference"),
@@ -96,21 +89,7 @@ fn both_uses_pass_a_short_soak() {
         cmd.args(["soak", "-c", set, "-m", model, "--duration", "3s", "--out"])
             .arg(&rig.dir)
             .args(["--set", &rig.sets()[0]]);
-        for l in loose {
-            cmd.args(["--set", l]);
-        }
-        let out = cmd.output().expect("soak runs");
-        let stdout = String::from_utf8_lossy(&out.stdout);
-        assert_eq!(
-            out.status.code(),
-            Some(0),
-            "{tag}: {stdout}\n{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let r: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(rig.dir.join("soak.json")).expect("soak.json"),
-        )
-        .expect("json");
+        let (_, r) = soak_passes(tag, loosen_soak(&mut cmd), &rig.dir);
         assert_eq!(r["pass"], true, "{tag}: {r}");
         assert!(
             r["plant"]["ticks"].as_u64().unwrap_or(0) > 1000,

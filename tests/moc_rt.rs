@@ -7,7 +7,7 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
-use common::PLANT;
+use common::{loosen_soak, soak_passes, PLANT};
 use ehas_hil::config::HilConfig;
 use ehas_hil::model::lines::{lumped_reference_params, LinesModel};
 use ehas_hil::model::{InitialState, Plant, PlantInputs, ReferenceModel};
@@ -81,14 +81,6 @@ fn soak_with_lines_in_shadow_mode_replays_bit_for_bit() {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("dir");
     let rec = dir.join("soak.ehr");
-    // generous limits: this checks the plumbing, not this machine's timing
-    let loose = [
-        "soak.max_compute_overruns=1000000",
-        "soak.max_late_wakeup_pct=100",
-        "soak.max_wakeup_p99_us=1e9",
-        "soak.max_round_trip_p99_us=1e9",
-        "soak.max_tracking_rms_mm=1000",
-    ];
     let prefix = format!(
         "ipc.service_prefix=\"test/moc-soak-{}\"",
         std::process::id()
@@ -106,19 +98,10 @@ fn soak_with_lines_in_shadow_mode_replays_bit_for_bit() {
     .arg("--record")
     .arg(&rec)
     .args(["--set", &prefix]);
-    for s in loose.iter().chain(&COARSE) {
+    for s in &COARSE {
         cmd.args(["--set", s]);
     }
-    let out = cmd.output().expect("soak runs");
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert_eq!(out.status.code(), Some(0), "{text}");
-    let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("soak.json")).expect("soak.json"))
-            .expect("json");
+    let (_, r) = soak_passes("moc", loosen_soak(&mut cmd), &dir);
     assert_eq!(r["pass"], true, "{r}");
     assert!(r["plant"]["ticks"].as_u64().unwrap_or(0) > 1000, "{r}");
     let resim = Command::new(PLANT)

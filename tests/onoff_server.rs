@@ -7,7 +7,7 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
-use common::PLANT;
+use common::{loosen_soak, soak_passes, PLANT};
 use ehas_hil::config::HilConfig;
 use ehas_hil::model::{AnyPlant, InitialState, ModelKind, Plant, PlantInputs, PwmCommand};
 use ehas_hil::rt::engine::{Engine, PlantMode, Received, Rejection};
@@ -213,19 +213,6 @@ fn in_the_engine_the_onoff_actuator_is_its_model_with_the_commands_mapped() {
     );
 }
 
-fn loose() -> Vec<String> {
-    [
-        "soak.max_compute_overruns=1000000",
-        "soak.max_late_wakeup_pct=100",
-        "soak.max_wakeup_p99_us=1e9",
-        "soak.max_round_trip_p99_us=1e9",
-        "soak.max_tracking_rms_mm=1000",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect()
-}
-
 #[test]
 fn it_soaks_beside_gt_fuel_and_replays_bit_for_bit() {
     let dir = std::env::temp_dir().join(format!("ehas-onoff-soak-{}", std::process::id()));
@@ -247,20 +234,7 @@ fn it_soaks_beside_gt_fuel_and_replays_bit_for_bit() {
                 std::process::id()
             ),
         ]);
-    for l in loose() {
-        cmd.args(["--set", &l]);
-    }
-    let out = cmd.output().expect("soak runs");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("soak.json")).expect("json"))
-            .expect("json");
+    let (_, r) = soak_passes("onoff", loosen_soak(&mut cmd), &dir);
     let onoff = r["controller"]["actuators"]
         .as_array()
         .and_then(|a| a.iter().find(|x| x["name"] == "onoff"))

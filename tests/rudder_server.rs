@@ -10,7 +10,7 @@ use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use common::{TestRig, PLANT};
+use common::{loosen_soak, soak_passes, TestRig, PLANT};
 use ehas_hil::config::HilConfig;
 use ehas_hil::ipc::iox::IoxController;
 use ehas_hil::record::Recording;
@@ -117,31 +117,15 @@ fn the_rudder_beside_the_fuel_actuator_soaks_and_replays_bit_for_bit() {
     let out = rig.dir.join("soak");
     let rec = rig.dir.join("soak.ehr");
     // generous limits: this checks the plumbing and the physics, not this machine's timing
-    let loose = [
-        "soak.max_compute_overruns=1000000",
-        "soak.max_late_wakeup_pct=100",
-        "soak.max_wakeup_p99_us=1e9",
-        "soak.max_round_trip_p99_us=1e9",
-        "soak.max_tracking_rms_mm=1000",
-    ];
     let mut cmd = Command::new(PLANT);
     cmd.args(["soak", "-c", RIG, "-s", STEP, "--duration", "4s", "--out"])
         .arg(&out)
         .arg("--record")
         .arg(&rec);
-    for s in rig.sets().iter().map(String::as_str).chain(loose) {
-        cmd.args(["--set", s]);
+    for s in rig.sets() {
+        cmd.args(["--set", &s]);
     }
-    let o = cmd.output().expect("soak runs");
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    assert_eq!(o.status.code(), Some(0), "{text}");
-    let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("soak.json")).expect("json"))
-            .expect("json");
+    let (_, r) = soak_passes("rudder", loosen_soak(&mut cmd), &out);
     assert_eq!(r["pass"], true, "{r}");
 
     // both actuators ran and both followed the step to 32 mm (the rudder from its neutral

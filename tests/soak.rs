@@ -9,6 +9,9 @@ use ehas_hil::record::Recording;
 use ehas_hil::telemetry::tick::RxKind;
 use ehas_hil::wire::FB_STALE_COMMAND;
 
+mod common;
+use common::{loosen_soak, soak_passes};
+
 const PLANT: &str = env!("CARGO_BIN_EXE_ehas-hil");
 
 fn prefix(name: &str) -> String {
@@ -19,32 +22,11 @@ fn prefix(name: &str) -> String {
 fn soak_reports_and_exits_by_its_thresholds() {
     let dir = std::env::temp_dir().join(format!("ehas-soak-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    // generous limits: this checks the plumbing, not this machine's timing
-    let loose = [
-        "soak.max_compute_overruns=1000000",
-        "soak.max_late_wakeup_pct=100",
-        "soak.max_wakeup_p99_us=1e9",
-        "soak.max_round_trip_p99_us=1e9",
-        "soak.max_tracking_rms_mm=1000",
-    ];
     let mut cmd = Command::new(PLANT);
     cmd.args(["soak", "--duration", "3s", "--out"])
         .arg(&dir)
         .args(["--set", &prefix("soak")]);
-    for l in loose {
-        cmd.args(["--set", l]);
-    }
-    let out = cmd.output().expect("soak runs");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("soak.json")).expect("soak.json"))
-            .expect("json");
+    let (stdout, r) = soak_passes("soak", loosen_soak(&mut cmd), &dir);
     assert_eq!(r["pass"], true);
     assert!(r["plant"]["ticks"].as_u64().unwrap_or(0) > 1000, "{r}");
     assert!(
@@ -178,13 +160,6 @@ fn soak_counts_a_real_watchdog_trip_and_none_after_the_controller_ends() {
     let dir = std::env::temp_dir().join(format!("ehas-soak-stall-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let pfx = prefix("soak-stall");
-    let loose = [
-        "soak.max_compute_overruns=1000000",
-        "soak.max_late_wakeup_pct=100",
-        "soak.max_wakeup_p99_us=1e9",
-        "soak.max_round_trip_p99_us=1e9",
-        "soak.max_tracking_rms_mm=1000",
-    ];
     let mut cmd = Command::new(PLANT);
     let rec = dir.join("run.ehr");
     cmd.args(["soak", "--duration", "6s", "--out"])
@@ -192,9 +167,7 @@ fn soak_counts_a_real_watchdog_trip_and_none_after_the_controller_ends() {
         .arg("--record")
         .arg(&rec)
         .args(["--set", &pfx]);
-    for l in loose {
-        cmd.args(["--set", l]);
-    }
+    loosen_soak(&mut cmd);
     let soak = cmd
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())

@@ -257,3 +257,37 @@ pub fn python_venv(name: &str, requirements: &str, imports: &str) -> PathBuf {
     assert!(ok(&py), "`{imports}` fails in {}", venv.display());
     py
 }
+
+/// The `--set` overrides that take this machine's timing out of a soak's verdict (overruns,
+/// late wake-ups, wake-up and round-trip p99, tracking): the soak tests check the plumbing,
+/// not the host.
+pub const LOOSE_SOAK_LIMITS: [&str; 5] = [
+    "soak.max_compute_overruns=1000000",
+    "soak.max_late_wakeup_pct=100",
+    "soak.max_wakeup_p99_us=1e9",
+    "soak.max_round_trip_p99_us=1e9",
+    "soak.max_tracking_rms_mm=1000",
+];
+
+/// Adds [`LOOSE_SOAK_LIMITS`] to a soak command.
+pub fn loosen_soak(cmd: &mut Command) -> &mut Command {
+    for l in LOOSE_SOAK_LIMITS {
+        cmd.args(["--set", l]);
+    }
+    cmd
+}
+
+/// Runs a soak command to its end, asserts that it exits 0 (its output in the message, `tag`
+/// first), and returns its stdout and stderr as one text and `soak.json` of `out_dir`.
+pub fn soak_passes(tag: &str, cmd: &mut Command, out_dir: &Path) -> (String, serde_json::Value) {
+    let out = cmd.output().expect("soak runs");
+    let text = format!(
+        "{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(out.status.code(), Some(0), "{tag}: {text}");
+    let json = std::fs::read_to_string(out_dir.join("soak.json")).expect("soak.json");
+    let r: serde_json::Value = serde_json::from_str(&json).expect("soak.json is JSON");
+    (text, r)
+}
