@@ -7,13 +7,14 @@
 //! spec's tolerances and draws the plots: the head line's pressure along the line over time
 //! at an engage (a heat map), and the usual traces of the open step with lines beside the
 //! lumped reference. M5 and M8 are reported, not judged (the spec sets no threshold for M5
-//! and leaves M8's inputs open).
+//! and leaves M8's inputs open). M8 and the cyclic case (several engage / move / closure
+//! cycles in a row) live in [`super::moc_cycles`].
 
 use std::path::{Path, PathBuf};
 
 use plotters::prelude::*;
 
-use super::{Check, Judge, SuiteError, SuiteOptions, SuiteReport};
+use super::{moc_cycles, Check, Judge, SuiteError, SuiteOptions, SuiteReport};
 use crate::config::HilConfig;
 use crate::model::lines::{lumped_reference_params, scenarios as sc, LinesModel};
 use crate::model::{AnyPlant, ModelKind, Params, ReferenceModel};
@@ -52,14 +53,14 @@ pub fn run(opts: &SuiteOptions) -> Result<SuiteReport, SuiteError> {
     m6(&mut r, &lp).ok_or_else(missing)?;
     m7(&mut r, &gp, &lp).ok_or_else(missing)?;
     convergence(&mut r, &lp, opts.quick).ok_or_else(missing)?;
-    r.notes.push(
-        "M8 (the paper's nondimensional streamline, report only) is not built: its area change \
-         along the streamline and the Eq. 26 throttle controller are not in this model."
-            .into(),
-    );
+    let m8_plot = moc_cycles::m8(&mut r, &lp, &opts.out_dir).ok_or_else(missing)??;
+    let cyclic_plot =
+        moc_cycles::cycles(&mut r, &lp, opts.quick, &opts.out_dir).ok_or_else(missing)??;
     r.plots
         .push(heat_map(&opts.out_dir, &lp).ok_or_else(missing)??);
     r.plots.push(traces(&opts.out_dir, &lines_cfg)?);
+    r.plots.push(m8_plot);
+    r.plots.push(cyclic_plot);
     Ok(r)
 }
 

@@ -11,6 +11,7 @@
 pub mod ehsv;
 pub mod gt_fuel;
 pub mod moc;
+mod moc_cycles;
 pub mod onoff;
 pub mod rudder;
 

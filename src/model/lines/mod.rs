@@ -22,8 +22,10 @@
 
 pub mod assembly;
 pub mod boundary;
+pub mod cyclic;
 pub mod grid;
 pub mod scenarios;
+pub mod streamline;
 
 pub use assembly::{LineId, LinesModel};
 

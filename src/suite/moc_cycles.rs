@@ -1,0 +1,525 @@
+//! Suite `moc`, its last two parts: M8, the paper's nondimensional streamline with the
+//! Eq. 26 throttle controller (report only, spec 000 5 M8), and cyclic operation (issue 12:
+//! several engage / move / closure cycles in a row), with their plots.
+
+use std::path::{Path, PathBuf};
+
+use plotters::prelude::*;
+
+use super::{Check, Judge, SuiteError, SuiteReport};
+use crate::model::lines::cyclic::{cyclic, CycleFigures, CycleSpec, CyclicRun};
+use crate::model::lines::streamline::{self as st, ControlledStroke, M8};
+use crate::model::Params;
+
+fn push(r: &mut SuiteReport, scen: &str, q: &str, unit: &str, ours: f64, j: Judge, src: &str) {
+    r.checks
+        .push(Check::new(scen, q, unit, ours, j).source(src));
+}
+
+fn report(spec: Option<f64>) -> Judge {
+    Judge::Report { spec }
+}
+
+/// M8: reports the unit step's delay and both controlled strokes; draws the plot.
+pub(super) fn m8(
+    r: &mut SuiteReport,
+    p: &Params,
+    dir: &Path,
+) -> Option<Result<PathBuf, SuiteError>> {
+    let m = st::m8(p, 10)?;
+    let d = &m.unit_step;
+    let s = "M8 streamline, unit step";
+    let src = "spec 000 5 M8: report only";
+    push(
+        r,
+        s,
+        "steady piston velocity v_ss",
+        "m/s",
+        d.v_ss_m_s,
+        report(None),
+        src,
+    );
+    push(
+        r,
+        s,
+        "stroke time T_s = H / v_ss",
+        "ms",
+        d.stroke_time_s * 1e3,
+        report(None),
+        src,
+    );
+    push(
+        r,
+        s,
+        "delay t_d behind the ideal ramp",
+        "ms",
+        d.delay_s * 1e3,
+        report(None),
+        src,
+    );
+    let fig13 = "paper Fig. 13: < 0.004 (incompressible, inertial load only)";
+    push(
+        r,
+        s,
+        "t_d / T_s",
+        "-",
+        d.relative_delay,
+        report(Some(0.004)),
+        fig13,
+    );
+    let intro = "paper, Introduction: compressibility delay < 3 % of the stroke time";
+    push(
+        r,
+        s,
+        "t_d / T_s (against < 3 %)",
+        "-",
+        d.relative_delay,
+        report(Some(0.03)),
+        intro,
+    );
+    let fig27 = "paper Fig. 27: pressure drop where relative velocity > 1";
+    let pk = d.peak_relative_velocity;
+    push(
+        r,
+        s,
+        "peak line velocity / u_lim",
+        "-",
+        pk,
+        report(Some(1.0)),
+        fig27,
+    );
+    let dip = (p.supply_pa - d.inlet_min_pa) * 1e-5;
+    push(
+        r,
+        s,
+        "valve-inlet dip below Ps",
+        "bar",
+        dip,
+        report(None),
+        src,
+    );
+    controlled(
+        r,
+        "M8 Eq. 26, k per T_s",
+        &m.per_stroke_time,
+        m.streamline.u_lim_m_s,
+    );
+    controlled(
+        r,
+        "M8 Eq. 26, k per L_s/a",
+        &m.per_wave_time,
+        m.streamline.u_lim_m_s,
+    );
+    r.notes.push(format!(
+        "M8 streamline: L_s {:.2} m (supply line {:.2} m, valve to inlet {:.2} m), pipe area \
+         AH/50 = {:.3e} m^2, p_c {:.2} bar, u_lim {:.3} m/s, unit step {} mA (lag and dead band \
+         bypassed), from x = {:.1} mm",
+        m.streamline.length_m,
+        st::F1 * m.streamline.length_m,
+        (st::F_IP - st::F1) * m.streamline.length_m,
+        m.streamline.pipe_area_m2,
+        m.streamline.p_c_pa * 1e-5,
+        m.streamline.u_lim_m_s,
+        p.valve_i_max_ma,
+        m.streamline.x0_m * 1e3
+    ));
+    let path = dir.join("moc-m8-streamline.svg");
+    Some(m8_plot(&path, &m, p.stroke_m).map(|()| path))
+}
+
+fn controlled(r: &mut SuiteReport, s: &str, c: &ControlledStroke, u_lim: f64) {
+    let src = "spec 000 5 M8: report only";
+    let fig24 = "paper Fig. 24: between 12 % and 26 %";
+    push(
+        r,
+        s,
+        "relative time unit of k",
+        "ms",
+        c.time_unit_s * 1e3,
+        report(None),
+        src,
+    );
+    push(
+        r,
+        s,
+        "throttle, lowest",
+        "-",
+        c.throttle_band.0,
+        report(Some(0.12)),
+        fig24,
+    );
+    push(
+        r,
+        s,
+        "throttle, highest",
+        "-",
+        c.throttle_band.1,
+        report(Some(0.26)),
+        fig24,
+    );
+    let (lo, hi) = c.settled_band;
+    push(
+        r,
+        s,
+        "throttle, lowest (second half)",
+        "-",
+        lo,
+        report(Some(0.12)),
+        fig24,
+    );
+    push(
+        r,
+        s,
+        "throttle, highest (second half)",
+        "-",
+        hi,
+        report(Some(0.26)),
+        fig24,
+    );
+    push(
+        r,
+        s,
+        "sign changes of u - u_lim",
+        "-",
+        c.switches as f64,
+        report(None),
+        src,
+    );
+    let fig26 = "paper Fig. 26: a small reversal at the beginning";
+    push(
+        r,
+        s,
+        "lowest piston velocity",
+        "m/s",
+        c.v_min_m_s,
+        report(None),
+        fig26,
+    );
+    push(
+        r,
+        s,
+        "backward travel from the start",
+        "um",
+        c.reversal_m * 1e6,
+        report(None),
+        fig26,
+    );
+    let fig25 = "paper Fig. 25: line velocity always above zero once started";
+    let (u0, u1) = (c.u_min_m_s / u_lim, c.u_min_settled_m_s / u_lim);
+    push(
+        r,
+        s,
+        "lowest line velocity / u_lim",
+        "-",
+        u0,
+        report(None),
+        fig25,
+    );
+    push(
+        r,
+        s,
+        "lowest line velocity / u_lim (second half)",
+        "-",
+        u1,
+        report(None),
+        fig25,
+    );
+    let pk = c.peak_relative_velocity;
+    push(
+        r,
+        s,
+        "peak line velocity / u_lim",
+        "-",
+        pk,
+        report(None),
+        src,
+    );
+    push(
+        r,
+        s,
+        "stroke covered in one T_s",
+        "-",
+        c.travel,
+        report(None),
+        src,
+    );
+}
+
+/// The cyclic case: per-cycle figures reported, the Joukowsky step of every closure, the
+/// conserved ring of the closed supply line, the steady velocities and the repeatability
+/// judged; draws the plot.
+pub(super) fn cycles(
+    r: &mut SuiteReport,
+    p: &Params,
+    quick: bool,
+    dir: &Path,
+) -> Option<Result<PathBuf, SuiteError>> {
+    let spec = CycleSpec::default_for_gt_fuel(if quick { 3 } else { 5 });
+    let run = cyclic(p, &spec, 20)?;
+    for (i, c) in run.cycles.iter().enumerate() {
+        cycle_checks(r, &format!("cyclic {}", i + 1), c, p, &spec);
+    }
+    repeatability(r, &run);
+    cycle_note(r, &run);
+    let path = dir.join("moc-cyclic.svg");
+    Some(cyclic_plot(&path, &run).map(|()| path))
+}
+
+fn cycle_checks(r: &mut SuiteReport, s: &str, c: &CycleFigures, p: &Params, spec: &CycleSpec) {
+    let rep = "issue 12: cyclic operation, report";
+    let bar = |x: f64| x * 1e-5;
+    push(
+        r,
+        s,
+        "engage peak, head valve end",
+        "bar",
+        bar(c.engage_peak_pa),
+        report(None),
+        rep,
+    );
+    let dip = bar(p.supply_pa - c.engage_inlet_min_pa);
+    push(
+        r,
+        s,
+        "valve-inlet dip below Ps at the engage",
+        "bar",
+        dip,
+        report(None),
+        rep,
+    );
+    let q = format!(
+        "recovery to within {} % of Ps after the engage",
+        spec.recovery_band * 100.0
+    );
+    push(r, s, &q, "ms", c.engage_recovery_s * 1e3, report(None), rep);
+    let peak = bar(c.closure_rod.peak_pa);
+    push(
+        r,
+        s,
+        "rod valve-end peak after the closure",
+        "bar",
+        peak,
+        report(None),
+        rep,
+    );
+    push(
+        r,
+        s,
+        "valve-inlet ring at the next engage",
+        "bar",
+        bar(c.residual_inlet_pa),
+        report(None),
+        rep,
+    );
+    let jk = "spec 000 2.3: a closure steps the valve end by B |Q| (Joukowsky)";
+    for (q, j) in [
+        ("closure after extending: rod-line step", &c.closure_rod),
+        ("closure after retracting: head-line step", &c.closure_head),
+    ] {
+        let judge = Judge::Relative {
+            spec: j.joukowsky_pa * 1e-6,
+            rel: 1e-3,
+        };
+        push(r, s, q, "MPa", j.jump_pa * 1e-6, judge, jk);
+    }
+    let ring = c.closed_ring_last_pa / c.closed_ring_first_pa;
+    let lossless =
+        "spec 000 4: lossless Courant-1 line closed at the valve: period 4L/a', no decay";
+    let j = Judge::Within {
+        spec: 1.0,
+        abs: 1e-6,
+    };
+    push(
+        r,
+        s,
+        "closed supply line: ring last / first period",
+        "-",
+        ring,
+        j,
+        lossless,
+    );
+    let steady = "spec 000 5 M3, M7: the steady state does not depend on the history";
+    let jv = |v: f64| Judge::Relative { spec: v, rel: 1e-3 };
+    push(
+        r,
+        s,
+        "velocity at the end of the extension",
+        "m/s",
+        c.extend_velocity_m_s,
+        jv(0.09880),
+        steady,
+    );
+    push(
+        r,
+        s,
+        "velocity at the end of the retraction",
+        "m/s",
+        c.retract_velocity_m_s,
+        jv(-0.07181),
+        steady,
+    );
+}
+
+fn repeatability(r: &mut SuiteReport, run: &CyclicRun) {
+    let n = run.cycles.len();
+    if n < 2 {
+        return;
+    }
+    let (a, b) = (&run.cycles[n - 2], &run.cycles[n - 1]);
+    let d = |x: f64, y: f64| (x - y).abs() / y.abs();
+    let s = "cyclic, last two cycles";
+    let src = "periodic once the engage transients have died (autonomous equations, same inputs)";
+    for (q, x) in [
+        (
+            "engage peak: relative difference",
+            d(a.engage_peak_pa, b.engage_peak_pa),
+        ),
+        (
+            "valve-inlet lowest: relative difference",
+            d(a.engage_inlet_min_pa, b.engage_inlet_min_pa),
+        ),
+        (
+            "rod peak after closure: relative difference",
+            d(a.closure_rod.peak_pa, b.closure_rod.peak_pa),
+        ),
+    ] {
+        push(r, s, q, "-", x, Judge::AtMost(0.01), src);
+    }
+    let drift = (b.end_position_m - a.end_position_m) * 1e6;
+    push(
+        r,
+        s,
+        "position drift per cycle",
+        "um",
+        drift,
+        report(None),
+        "issue 12: report",
+    );
+}
+
+fn cycle_note(r: &mut SuiteReport, run: &CyclicRun) {
+    let s = &run.spec;
+    let mut t = format!(
+        "cyclic operation (+-{} mA, {} / {} / {} / {} ms extend / closed / retract / closed, lag \
+         bypassed): cycle | engage peak bar | inlet lowest bar | recovery ms | rod peak bar | \
+         closed ring bar | end x mm",
+        s.current_ma,
+        s.extend_s * 1e3,
+        s.closed_after_extend_s * 1e3,
+        s.retract_s * 1e3,
+        s.closed_after_retract_s * 1e3
+    );
+    for (i, c) in run.cycles.iter().enumerate() {
+        t.push_str(&format!(
+            "; {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3}",
+            i + 1,
+            c.engage_peak_pa * 1e-5,
+            c.engage_inlet_min_pa * 1e-5,
+            c.engage_recovery_s * 1e3,
+            c.closure_rod.peak_pa * 1e-5,
+            c.closed_ring_first_pa * 1e-5,
+            c.end_position_m * 1e3
+        ));
+    }
+    r.notes.push(t);
+}
+
+type Series = (String, Vec<(f64, f64)>);
+
+const COLOURS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(214, 39, 40),
+    RGBColor(140, 86, 75),
+];
+
+/// Draws stacked panels (caption, x label, series) into `path` (SVG).
+fn draw_panels(path: &Path, panels: &[(String, &str, Vec<Series>)]) -> Result<(), SuiteError> {
+    let e = |x: &dyn std::fmt::Display| SuiteError::Plot(format!("{}: {x}", path.display()));
+    let root = SVGBackend::new(path, (1000, 450 * panels.len() as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(|x| e(&x))?;
+    for (area, (caption, x_desc, series)) in root.split_evenly((panels.len(), 1)).iter().zip(panels)
+    {
+        let pts = || series.iter().flat_map(|(_, v)| v.iter());
+        let (x0, x1) = pts().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
+        let (y0, y1) = pts().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
+        let (x0, x1) = if x1 > x0 { (x0, x1) } else { (0.0, 1.0) };
+        let (y0, y1) = if y1 > y0 { (y0, y1) } else { (0.0, 1.0) };
+        let pad = 0.05 * (y1 - y0);
+        let mut chart = ChartBuilder::on(area)
+            .margin(8)
+            .caption(caption, ("sans-serif", 16))
+            .x_label_area_size(32)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))
+            .map_err(|x| e(&x))?;
+        chart
+            .configure_mesh()
+            .x_desc(*x_desc)
+            .draw()
+            .map_err(|x| e(&x))?;
+        for (i, (name, v)) in series.iter().enumerate() {
+            let c = COLOURS[i % COLOURS.len()];
+            chart
+                .draw_series(LineSeries::new(v.iter().copied(), c))
+                .map_err(|x| e(&x))?
+                .label(name.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], c));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|x| e(&x))?;
+    }
+    root.present().map_err(|x| e(&x))
+}
+
+fn m8_plot(path: &Path, m: &M8, stroke_m: f64) -> Result<(), SuiteError> {
+    let ts = m.unit_step.stroke_time_s;
+    let u_lim = m.streamline.u_lim_m_s;
+    let names = ["unit step", "Eq. 26, k per T_s", "Eq. 26, k per L_s/a"];
+    let of = |f: &dyn Fn(&st::StreamlineSample) -> f64, i: usize| -> Series {
+        let v = m.traces[i].iter().map(|o| (o.t_s / ts, f(o))).collect();
+        (names[i].to_string(), v)
+    };
+    let x = (0..3).map(|i| of(&|o| o.x_m / stroke_m, i)).collect();
+    let u = (0..3).map(|i| of(&|o| o.u_m_s / u_lim, i)).collect();
+    let th = (0..3).map(|i| of(&|o| o.throttle, i)).collect();
+    let xd = "relative time t / T_s";
+    draw_panels(
+        path,
+        &[
+            ("M8: relative piston position x / H".into(), xd, x),
+            (
+                "M8: supply-line velocity at the valve / u_lim".into(),
+                xd,
+                u,
+            ),
+            ("M8: relative throttle xi_r".into(), xd, th),
+        ],
+    )
+}
+
+fn cyclic_plot(path: &Path, run: &CyclicRun) -> Result<(), SuiteError> {
+    let sm = &run.samples;
+    let line = |name: &str,
+                f: &dyn Fn(&crate::model::lines::cyclic::CyclicSample) -> f64|
+     -> Series { (name.to_string(), sm.iter().map(|o| (o.t_s, f(o))).collect()) };
+    let p = vec![
+        line("valve inlet", &|o| o.p_inlet_pa * 1e-5),
+        line("head chamber", &|o| o.p_chambers_pa.0 * 1e-5),
+        line("rod chamber", &|o| o.p_chambers_pa.1 * 1e-5),
+    ];
+    let x = vec![line("position", &|o| o.x_m * 1e3)];
+    draw_panels(
+        path,
+        &[
+            ("cyclic operation: pressures, bar".into(), "t (s)", p),
+            ("cyclic operation: position, mm".into(), "t (s)", x),
+        ],
+    )
+}
