@@ -155,3 +155,51 @@ fn cyclic_ring_decays_with_line_friction() {
         "{c:?}"
     );
 }
+
+#[test]
+fn inlet_loss_drops_the_steady_pressure_by_xi_rho_u2_over_2() {
+    use ehas_hil::model::lines::scenarios::{open_step, run};
+    use ehas_hil::model::lines::{LineId, LinesModel};
+    use ehas_hil::model::{InitialState, Plant};
+    let mut p = params();
+    let xi = 20.0;
+    p.lines.as_mut().expect("lines").inlet_loss = xi;
+    let l = p.lines.clone().expect("lines");
+    let mut m = LinesModel::new(&p, &l);
+    let tr = run(
+        &mut m,
+        &p,
+        &InitialState::at(0.025),
+        p.tick_s,
+        200,
+        &open_step,
+    );
+    let o = tr.last().expect("ran");
+    let head = m.line(LineId::Head).expect("head line");
+    let n = head.reaches();
+    let u = head.flows_m3_s()[n] / head.area_m2();
+    let drop = head.pressures_pa()[n] - o.p_head_pa;
+    let want = xi * p.density_kg_m3 * u * u / 2.0;
+    assert!(want > 1e5, "{want}");
+    assert!((drop / want - 1.0).abs() < 1e-3, "{drop} vs {want}");
+    // the loss slows the extension against the lossless lines (0.09880 m/s, spec M3)
+    assert!(o.velocity_m_s < 0.0985 && o.velocity_m_s > 0.09, "{o:?}");
+    m.reset(
+        &InitialState::at(0.025),
+        &ehas_hil::model::PlantInputs::at_rest(&p),
+    );
+    assert_eq!(m.outputs().velocity_m_s, 0.0);
+}
+
+#[test]
+fn inlet_loss_is_validated_with_its_key() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/gt-fuel-lines.toml");
+    let e = HilConfig::load(&path, &["lines.inlet_loss=-0.1".to_string()])
+        .map(|_| ())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("lines.inlet_loss") && e.contains("-0.1"), "{e}");
+    let ok = HilConfig::load(&path, &["lines.inlet_loss=0.05".to_string()]).expect("loads");
+    let l = ok.actuators[0].params.lines.as_ref().expect("lines");
+    assert_eq!(l.inlet_loss, 0.05);
+}

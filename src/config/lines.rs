@@ -48,6 +48,9 @@ pub struct LinesSection {
     pub vapour_pressure_pa: Option<f64>,
     /// Dead volume per side of the lumped reference, m^3 (optional: port plus head line).
     pub lumped_volume_m3: Option<f64>,
+    /// Inlet loss coefficient `xi_sa` at both chamber ends, `p_N - p_chamber = xi rho u |u| / 2`
+    /// (optional: 0, none; spec 000 2.4).
+    pub inlet_loss: Option<f64>,
     /// The supply line (optional: the supply pressure at the valve).
     pub supply: Option<LineSection>,
     /// The head line.
@@ -190,6 +193,10 @@ impl LinesSection {
             .lumped_volume_m3
             .unwrap_or(p.pipe_volume_m3 + head.area_m2() * head.length_m);
         let lumped_volume_m3 = c.positive("lumped_volume_m3", lumped)?;
+        let inlet_loss = c.non_negative("inlet_loss", self.inlet_loss.unwrap_or(0.0))?;
+        if !inlet_loss.is_finite() {
+            return Err(c.invalid("inlet_loss", inlet_loss, "must be finite"));
+        }
         let lines = LinesParams {
             supply,
             head,
@@ -198,6 +205,7 @@ impl LinesSection {
             friction,
             vapour_pressure_pa,
             lumped_volume_m3,
+            inlet_loss,
         };
         let updates = lines.node_updates_per_tick(p.reference_dt_s, p.tick_s);
         if updates > MAX_NODE_UPDATES_PER_TICK {
@@ -237,6 +245,7 @@ impl LinesSection {
             darcy_friction_factor: f,
             vapour_pressure_pa: Some(l.vapour_pressure_pa),
             lumped_volume_m3: Some(l.lumped_volume_m3),
+            inlet_loss: Some(l.inlet_loss),
             supply: l.supply.as_ref().map(line),
             head: line(&l.head),
             rod: line(&l.rod),

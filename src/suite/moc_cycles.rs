@@ -98,6 +98,18 @@ pub(super) fn m8(
         report(None),
         src,
     );
+    let u_pk = d.peak_relative_velocity * m.streamline.u_lim_m_s;
+    let loss = st::XI_SA * p.density_kg_m3 * u_pk * u_pk * 0.5 * 1e-5;
+    let q = "inlet loss xi_sa rho u^2 / 2 at the peak line velocity";
+    push(
+        r,
+        s,
+        q,
+        "bar",
+        loss,
+        report(None),
+        "spec 000 2.4, 3: xi_sa 0.05",
+    );
     controlled(
         r,
         "M8 Eq. 26, k per T_s",

@@ -11,7 +11,8 @@
 //!    ([`super::boundary::service_port`], one monotone root per open land); the supply line's
 //!    node 0 at the supply pressure (a strong pump);
 //! 4. the chambers and the piston: one RK4 step of `PH, PR, Va, Xa` with the chamber inflows
-//!    `(C_P - p)/B` of the service lines' C+ characteristics frozen over the substep, then the
+//!    `(C_P - p)/B` of the service lines' C+ characteristics frozen over the substep (through
+//!    the inlet loss `xi_sa` when there is one: `B Q + k Q |Q| = C_P - p`), then the
 //!    pressure floor, the stops and stick-slip ([`RigidPiston::events`]); the service lines'
 //!    node `N` takes the chamber pressure;
 //! 5. the lines make the new nodes their state.
@@ -53,6 +54,38 @@ struct Chambers {
     floor: f64,
     c_il: f64,
     c_el: f64,
+    /// Inlet loss `xi rho / (2 A^2)` of the head and the rod line's chamber end, Pa s^2/m^6.
+    k_inlet_h: f64,
+    k_inlet_r: f64,
+}
+
+/// The flow into a chamber at `p_ch_pa` from the C+ characteristic `cp` through an inlet
+/// loss `k` (`b Q + k Q |Q| = C_P - p`, the closed form without cancellation; `k = 0`:
+/// `(C_P - p) / b`), m^3/s.
+#[inline(always)]
+fn chamber_inflow(cp: Characteristic, p_ch_pa: f64, k: f64) -> f64 {
+    let d = cp.c_pa - p_ch_pa;
+    if k <= 0.0 {
+        return d / cp.b_pa_s_m3;
+    }
+    let b = cp.b_pa_s_m3;
+    2.0 * d / (b + (b * b + 4.0 * k * d.abs()).sqrt())
+}
+
+/// The chamber-end node of a service line: the chamber pressure without an inlet loss, else
+/// `C_P - b Q` (the loss between the node and the chamber).
+#[inline(always)]
+fn chamber_end(cp: Characteristic, p_ch_pa: f64, k: f64) -> EndState {
+    let q = chamber_inflow(cp, p_ch_pa, k);
+    if k <= 0.0 {
+        return EndState::flowing(p_ch_pa, q);
+    }
+    EndState::flowing(cp.c_pa - cp.b_pa_s_m3 * q, q)
+}
+
+fn inlet_k(p: &Params, l: &LinesParams, g: &LineGeometry) -> f64 {
+    let a = g.area_m2();
+    l.inlet_loss * p.density_kg_m3 / (2.0 * a * a)
 }
 
 /// A step's constants: the supply and return, the leakage and the piston with faults.
@@ -150,6 +183,8 @@ impl LinesModel {
                 floor: params.pressure_floor_pa,
                 c_il: params.leak_internal_m3_s_pa,
                 c_el: params.leak_external_m3_s_pa,
+                k_inlet_h: inlet_k(params, lines, &lines.head),
+                k_inlet_r: inlet_k(params, lines, &lines.rod),
             },
             rest: AlgebraicHydraulics::new(params),
             piston: RigidPiston::new(params),
@@ -230,8 +265,8 @@ impl LinesModel {
     ) -> StateVec {
         let c = &self.chambers;
         let (ph, pr) = (s[PH].max(c.floor), s[PR].max(c.floor));
-        let qh = (cph.c_pa - ph) / cph.b_pa_s_m3;
-        let qr = (cpr.c_pa - pr) / cpr.b_pa_s_m3;
+        let qh = chamber_inflow(cph, ph, c.k_inlet_h);
+        let qr = chamber_inflow(cpr, pr, c.k_inlet_r);
         let x = s[XA].clamp(0.0, c.xmax);
         let (vh, vr) = (c.ah * x + c.vpw, c.ar * (c.xmax - x) + c.vpw);
         let qil = k.c_il * (ph - pr);
@@ -337,10 +372,10 @@ impl LinesModel {
         self.s = rk4_combine(&s0, h, &k1, &k2, &k3, &k4);
         let at_floor = self.events(k);
         let (ph, pr) = (self.s[PH], self.s[PR]);
-        self.head
-            .set_end(EndState::flowing(ph, (cph.c_pa - ph) / cph.b_pa_s_m3));
-        self.rod
-            .set_end(EndState::flowing(pr, (cpr.c_pa - pr) / cpr.b_pa_s_m3));
+        let c = &self.chambers;
+        let (kh, kr) = (c.k_inlet_h, c.k_inlet_r);
+        self.head.set_end(chamber_end(cph, ph, kh));
+        self.rod.set_end(chamber_end(cpr, pr, kr));
         self.head.commit();
         self.rod.commit();
         if let Some(l) = self.supply.as_mut() {

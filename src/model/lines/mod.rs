@@ -86,6 +86,8 @@ pub struct LinesParams {
     pub vapour_pressure_pa: f64,
     /// Dead volume per side of the lumped model of this actuator (port plus line), m^3.
     pub lumped_volume_m3: f64,
+    /// Inlet loss coefficient `xi_sa` at both chamber ends (0: none), -.
+    pub inlet_loss: f64,
 }
 
 /// Node updates (nodes times substeps) a tick may take: the lines' budget, chosen for about

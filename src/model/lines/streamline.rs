@@ -12,6 +12,10 @@
 //!   `A2/A1 = 50`), so the supply-line velocity at the valve is the head line's;
 //! * `xi_pk = 0.3` is the initial chamber pressure `p_c = PL + 0.3 (Ps - PL)` in both chambers
 //!   and their lines (spec 000 3), the supply line at `Ps` (Eq. 19);
+//! * `xi_sa = 0.05` is the inlet loss at the chamber ends (`lines.inlet_loss`, spec 000 2.4);
+//!   `xi_sv = 0.05` has no place of its own: the valve's loss is its orifice law (the reading
+//!   of Eq. 20's loss factor, spec 000 6), and a Bernoulli loss of 0.05 on the line velocity
+//!   head would be as small as the inlet loss (`xi rho u^2 / 2`, reported);
 //! * the throttle is the valve's relative opening `xi_r = I / i_max` with the lag and the dead
 //!   band bypassed (the unit step is `xi_r = 1`);
 //! * Eq. 26, `xi_r' = -k sgn(u - u_lim)` in relative time, with `u` the supply line's velocity
@@ -35,6 +39,8 @@ pub const AREA_RATIO: f64 = 50.0;
 pub const XI_PK: f64 = 0.3;
 /// The throttle rate of Eq. 26, per unit of relative time.
 pub const K_THROTTLE: f64 = 0.14;
+/// Inlet loss coefficient `xi_sa` at the chamber ends.
+pub const XI_SA: f64 = 0.05;
 /// Initial piston position as a fraction of the stroke (clear of the retract stop).
 pub const X0_FRACTION: f64 = 0.01;
 
@@ -70,6 +76,7 @@ pub fn streamline(p: &Params) -> Option<Streamline> {
         diameter_m: d,
         wave_speed_m_s: l.head.wave_speed_m_s,
     });
+    l.inlet_loss = XI_SA;
     let a = l.head.wave_speed_m_s;
     let lines = l.clone();
     let (ps, pl) = (q.supply_pa, q.return_pa);
