@@ -135,8 +135,64 @@ pub(super) fn m8(
         p.valve_i_max_ma,
         m.streamline.x0_m * 1e3
     ));
+    load_reading(r, p)?;
     let path = dir.join("moc-m8-streamline.svg");
     Some(m8_plot(&path, &m, p.stroke_m).map(|()| path))
+}
+
+/// M8 with `xi_pk` read as a load pressure (spec 000 3's alternative): the delay and the
+/// settled throttle band, reversal and line velocity of both readings of `k`.
+fn load_reading(r: &mut SuiteReport, p: &Params) -> Option<()> {
+    let m = st::m8_on(st::streamline_load_reading(p)?, 10)?;
+    let s = "M8 xi_pk as load pressure";
+    let intro = "paper, Introduction: compressibility delay < 3 % of the stroke time";
+    let d = m.unit_step.relative_delay;
+    push(r, s, "t_d / T_s", "-", d, report(Some(0.03)), intro);
+    let u_lim = m.streamline.u_lim_m_s;
+    for (k, c) in [("T_s", &m.per_stroke_time), ("L_s/a", &m.per_wave_time)] {
+        let fig24 = "paper Fig. 24: between 12 % and 26 %";
+        let (lo, hi) = c.settled_band;
+        push(
+            r,
+            s,
+            &format!("k per {k}: throttle, lowest (second half)"),
+            "-",
+            lo,
+            report(Some(0.12)),
+            fig24,
+        );
+        push(
+            r,
+            s,
+            &format!("k per {k}: throttle, highest (second half)"),
+            "-",
+            hi,
+            report(Some(0.26)),
+            fig24,
+        );
+        let fig26 = "paper Fig. 26: a small reversal at the beginning";
+        push(
+            r,
+            s,
+            &format!("k per {k}: backward travel from the start"),
+            "um",
+            c.reversal_m * 1e6,
+            report(None),
+            fig26,
+        );
+        let fig25 = "paper Fig. 25: line velocity always above zero once started";
+        let u = c.u_min_settled_m_s / u_lim;
+        push(
+            r,
+            s,
+            &format!("k per {k}: lowest line velocity / u_lim (second half)"),
+            "-",
+            u,
+            report(None),
+            fig25,
+        );
+    }
+    Some(())
 }
 
 fn controlled(r: &mut SuiteReport, s: &str, c: &ControlledStroke, u_lim: f64) {

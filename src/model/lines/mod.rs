@@ -9,6 +9,9 @@
 //!   and supply ends.
 //! * [`assembly`]: [`LinesModel`], the actuator: valve stage, lines, lumped chambers and the
 //!   rigid piston at substeps.
+//! * [`scenarios`], [`streamline`], [`cyclic`]: the spec's scenarios M1-M7, M8 (the paper's
+//!   streamline with the Eq. 26 throttle controller) and cyclic operation, as offline
+//!   functions returning their figures.
 //!
 //! How the lines couple (the transmission-line choice of [`super`]): a line's physical delay
 //! decouples its two ends, so each substep the line hands each end one characteristic

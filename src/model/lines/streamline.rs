@@ -55,6 +55,11 @@ pub struct Streamline {
     pub length_m: f64,
     /// Initial chamber and service-line pressure `p_c`, Pa.
     pub p_c_pa: f64,
+    /// Whether the chambers start at `p_c` (the spec's reading of `xi_pk`); otherwise at
+    /// their rest pressures under `load_n`.
+    pub chambers_at_p_c: bool,
+    /// External load, N (positive opposes extension; 0 in the spec's reading).
+    pub load_n: f64,
     /// `u_lim` of Eq. 26, m/s.
     pub u_lim_m_s: f64,
     /// Initial piston position, m.
@@ -83,12 +88,23 @@ pub fn streamline(p: &Params) -> Option<Streamline> {
     Some(Streamline {
         length_m,
         p_c_pa: pl + XI_PK * (ps - pl),
+        chambers_at_p_c: true,
+        load_n: 0.0,
         u_lim_m_s: (ps - pl) / (q.density_kg_m3 * a),
         x0_m: X0_FRACTION * q.stroke_m,
         pipe_area_m2,
         lines,
         params: q,
     })
+}
+
+/// The streamline with the other reading of `xi_pk` (spec 000 3): a load pressure, the load
+/// `xi_pk (Ps - PL) AH` against the extension, the chambers at their rest pressures under it.
+pub fn streamline_load_reading(p: &Params) -> Option<Streamline> {
+    let mut s = streamline(p)?;
+    s.chambers_at_p_c = false;
+    s.load_n = XI_PK * (s.params.supply_pa - s.params.return_pa) * s.params.area_head_m2;
+    Some(s)
 }
 
 /// One sample of a streamline run.
@@ -144,11 +160,15 @@ pub fn run_streamline(
 ) -> Option<Vec<StreamlineSample>> {
     let p = &s.params;
     let mut m = LinesModel::new(p, &s.lines);
-    let rest = PlantInputs::at_rest(p);
+    let rest = PlantInputs {
+        load_n: s.load_n,
+        ..PlantInputs::at_rest(p)
+    };
+    let p0 = s.chambers_at_p_c.then_some(s.p_c_pa);
     let init = InitialState {
         position_m: s.x0_m,
-        p_head_pa: Some(s.p_c_pa),
-        p_rod_pa: Some(s.p_c_pa),
+        p_head_pa: p0,
+        p_rod_pa: p0,
     };
     m.reset(&init, &rest);
     let h = p.reference_dt_s;
@@ -312,7 +332,11 @@ pub struct M8 {
 
 /// Runs M8 on `p` (with lines), a sample every `every` substeps.
 pub fn m8(p: &Params, every: usize) -> Option<M8> {
-    let s = streamline(p)?;
+    m8_on(streamline(p)?, every)
+}
+
+/// Runs M8 on the streamline `s`, a sample every `every` substeps.
+pub fn m8_on(s: Streamline, every: usize) -> Option<M8> {
     let step = run_streamline(&s, None, 2.0, every)?;
     let d = unit_step_delay(&s, &step)?;
     let t_s = d.stroke_time_s;
