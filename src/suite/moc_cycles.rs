@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use plotters::prelude::*;
 
 use super::{Check, Judge, SuiteError, SuiteReport};
-use crate::model::lines::cyclic::{cyclic, CycleFigures, CycleSpec, CyclicRun};
+use crate::model::lines::cyclic::{cyclic, ClosureJump, CycleFigures, CycleSpec, CyclicRun};
 use crate::model::lines::streamline::{self as st, ControlledStroke, M8};
 use crate::model::Params;
 
@@ -20,6 +20,15 @@ fn report(spec: Option<f64>) -> Judge {
     Judge::Report { spec }
 }
 
+/// One reported or judged row: quantity, unit, figure, judge, source.
+type Row<'a> = (&'a str, &'a str, f64, Judge, &'a str);
+
+fn rows(r: &mut SuiteReport, scen: &str, rows: &[Row<'_>]) {
+    for &(q, unit, x, j, src) in rows {
+        push(r, scen, q, unit, x, j, src);
+    }
+}
+
 /// M8: reports the unit step's delay and both controlled strokes; draws the plot.
 pub(super) fn m8(
     r: &mut SuiteReport,
@@ -28,116 +37,88 @@ pub(super) fn m8(
 ) -> Option<Result<PathBuf, SuiteError>> {
     let m = st::m8(p, 10)?;
     let d = &m.unit_step;
-    let s = "M8 streamline, unit step";
     let src = "spec 000 5 M8: report only";
-    push(
-        r,
-        s,
-        "steady piston velocity v_ss",
-        "m/s",
-        d.v_ss_m_s,
-        report(None),
-        src,
-    );
-    push(
-        r,
-        s,
-        "stroke time T_s = H / v_ss",
-        "ms",
-        d.stroke_time_s * 1e3,
-        report(None),
-        src,
-    );
-    push(
-        r,
-        s,
-        "delay t_d behind the ideal ramp",
-        "ms",
-        d.delay_s * 1e3,
-        report(None),
-        src,
-    );
     let fig13 = "paper Fig. 13: < 0.004 (incompressible, inertial load only)";
-    push(
-        r,
-        s,
-        "t_d / T_s",
-        "-",
-        d.relative_delay,
-        report(Some(0.004)),
-        fig13,
-    );
     let intro = "paper, Introduction: compressibility delay < 3 % of the stroke time";
-    push(
-        r,
-        s,
-        "t_d / T_s (against < 3 %)",
-        "-",
-        d.relative_delay,
-        report(Some(0.03)),
-        intro,
-    );
     let fig27 = "paper Fig. 27: pressure drop where relative velocity > 1";
-    let pk = d.peak_relative_velocity;
-    push(
-        r,
-        s,
-        "peak line velocity / u_lim",
-        "-",
-        pk,
-        report(Some(1.0)),
-        fig27,
-    );
-    let dip = (p.supply_pa - d.inlet_min_pa) * 1e-5;
-    push(
-        r,
-        s,
-        "valve-inlet dip below Ps",
-        "bar",
-        dip,
-        report(None),
-        src,
-    );
     let u_pk = d.peak_relative_velocity * m.streamline.u_lim_m_s;
     let loss = st::XI_SA * p.density_kg_m3 * u_pk * u_pk * 0.5 * 1e-5;
-    let q = "inlet loss xi_sa rho u^2 / 2 at the peak line velocity";
-    push(
+    let dip = (p.supply_pa - d.inlet_min_pa) * 1e-5;
+    let none = report(None);
+    rows(
         r,
-        s,
-        q,
-        "bar",
-        loss,
-        report(None),
-        "spec 000 2.4, 3: xi_sa 0.05",
+        "M8 streamline, unit step",
+        &[
+            ("steady piston velocity v_ss", "m/s", d.v_ss_m_s, none, src),
+            (
+                "stroke time T_s = H / v_ss",
+                "ms",
+                d.stroke_time_s * 1e3,
+                none,
+                src,
+            ),
+            (
+                "delay t_d behind the ideal ramp",
+                "ms",
+                d.delay_s * 1e3,
+                none,
+                src,
+            ),
+            (
+                "t_d / T_s",
+                "-",
+                d.relative_delay,
+                report(Some(0.004)),
+                fig13,
+            ),
+            (
+                "t_d / T_s (against < 3 %)",
+                "-",
+                d.relative_delay,
+                report(Some(0.03)),
+                intro,
+            ),
+            (
+                "peak line velocity / u_lim",
+                "-",
+                d.peak_relative_velocity,
+                report(Some(1.0)),
+                fig27,
+            ),
+            ("valve-inlet dip below Ps", "bar", dip, none, src),
+            (
+                "inlet loss xi_sa rho u^2 / 2 at the peak line velocity",
+                "bar",
+                loss,
+                none,
+                "spec 000 2.4, 3: xi_sa 0.05",
+            ),
+        ],
     );
-    controlled(
-        r,
-        "M8 Eq. 26, k per T_s",
-        &m.per_stroke_time,
-        m.streamline.u_lim_m_s,
-    );
-    controlled(
-        r,
-        "M8 Eq. 26, k per L_s/a",
-        &m.per_wave_time,
-        m.streamline.u_lim_m_s,
-    );
-    r.notes.push(format!(
-        "M8 streamline: L_s {:.2} m (supply line {:.2} m, valve to inlet {:.2} m), pipe area \
-         AH/50 = {:.3e} m^2, p_c {:.2} bar, u_lim {:.3} m/s, unit step {} mA (lag and dead band \
-         bypassed), from x = {:.1} mm",
-        m.streamline.length_m,
-        st::F1 * m.streamline.length_m,
-        (st::F_IP - st::F1) * m.streamline.length_m,
-        m.streamline.pipe_area_m2,
-        m.streamline.p_c_pa * 1e-5,
-        m.streamline.u_lim_m_s,
-        p.valve_i_max_ma,
-        m.streamline.x0_m * 1e3
-    ));
+    let u_lim = m.streamline.u_lim_m_s;
+    controlled(r, "M8 Eq. 26, k per T_s", &m.per_stroke_time, u_lim);
+    controlled(r, "M8 Eq. 26, k per L_s/a", &m.per_wave_time, u_lim);
+    r.notes.push(m8_note(&m, p));
     load_reading(r, p)?;
     let path = dir.join("moc-m8-streamline.svg");
     Some(m8_plot(&path, &m, p.stroke_m).map(|()| path))
+}
+
+fn m8_note(m: &M8, p: &Params) -> String {
+    let s = &m.streamline;
+    format!(
+        "M8 streamline: L_s {:.2} m (supply line {:.2} m, valve to inlet {:.2} m), pipe area \
+         AH/50 = {:.3e} m^2, p_c {:.2} bar, u_lim {:.3} m/s, unit step {} mA (lag and dead band \
+         bypassed), from x = {:.1} mm",
+        s.length_m,
+        st::F1 * s.length_m,
+        (st::F_IP - st::F1) * s.length_m,
+        s.pipe_area_m2,
+        s.p_c_pa * 1e-5,
+        s.u_lim_m_s,
+        p.valve_i_max_ma,
+        s.x0_m * 1e3
+    )
 }
 
 /// M8 with `xi_pk` read as a load pressure (spec 000 3's alternative): the delay and the
@@ -198,118 +179,63 @@ fn load_reading(r: &mut SuiteReport, p: &Params) -> Option<()> {
 fn controlled(r: &mut SuiteReport, s: &str, c: &ControlledStroke, u_lim: f64) {
     let src = "spec 000 5 M8: report only";
     let fig24 = "paper Fig. 24: between 12 % and 26 %";
-    push(
-        r,
-        s,
-        "relative time unit of k",
-        "ms",
-        c.time_unit_s * 1e3,
-        report(None),
-        src,
-    );
-    push(
-        r,
-        s,
-        "throttle, lowest",
-        "-",
-        c.throttle_band.0,
-        report(Some(0.12)),
-        fig24,
-    );
-    push(
-        r,
-        s,
-        "throttle, highest",
-        "-",
-        c.throttle_band.1,
-        report(Some(0.26)),
-        fig24,
-    );
-    let (lo, hi) = c.settled_band;
-    push(
-        r,
-        s,
-        "throttle, lowest (second half)",
-        "-",
-        lo,
-        report(Some(0.12)),
-        fig24,
-    );
-    push(
-        r,
-        s,
-        "throttle, highest (second half)",
-        "-",
-        hi,
-        report(Some(0.26)),
-        fig24,
-    );
-    push(
-        r,
-        s,
-        "sign changes of u - u_lim",
-        "-",
-        c.switches as f64,
-        report(None),
-        src,
-    );
     let fig26 = "paper Fig. 26: a small reversal at the beginning";
-    push(
-        r,
-        s,
-        "lowest piston velocity",
-        "m/s",
-        c.v_min_m_s,
-        report(None),
-        fig26,
-    );
-    push(
-        r,
-        s,
-        "backward travel from the start",
-        "um",
-        c.reversal_m * 1e6,
-        report(None),
-        fig26,
-    );
     let fig25 = "paper Fig. 25: line velocity always above zero once started";
-    let (u0, u1) = (c.u_min_m_s / u_lim, c.u_min_settled_m_s / u_lim);
-    push(
+    let (lo, hi) = c.settled_band;
+    let (none, p12, p26) = (report(None), report(Some(0.12)), report(Some(0.26)));
+    rows(
         r,
         s,
-        "lowest line velocity / u_lim",
-        "-",
-        u0,
-        report(None),
-        fig25,
-    );
-    push(
-        r,
-        s,
-        "lowest line velocity / u_lim (second half)",
-        "-",
-        u1,
-        report(None),
-        fig25,
-    );
-    let pk = c.peak_relative_velocity;
-    push(
-        r,
-        s,
-        "peak line velocity / u_lim",
-        "-",
-        pk,
-        report(None),
-        src,
-    );
-    push(
-        r,
-        s,
-        "stroke covered in one T_s",
-        "-",
-        c.travel,
-        report(None),
-        src,
+        &[
+            (
+                "relative time unit of k",
+                "ms",
+                c.time_unit_s * 1e3,
+                none,
+                src,
+            ),
+            ("throttle, lowest", "-", c.throttle_band.0, p12, fig24),
+            ("throttle, highest", "-", c.throttle_band.1, p26, fig24),
+            ("throttle, lowest (second half)", "-", lo, p12, fig24),
+            ("throttle, highest (second half)", "-", hi, p26, fig24),
+            (
+                "sign changes of u - u_lim",
+                "-",
+                c.switches as f64,
+                none,
+                src,
+            ),
+            ("lowest piston velocity", "m/s", c.v_min_m_s, none, fig26),
+            (
+                "backward travel from the start",
+                "um",
+                c.reversal_m * 1e6,
+                none,
+                fig26,
+            ),
+            (
+                "lowest line velocity / u_lim",
+                "-",
+                c.u_min_m_s / u_lim,
+                none,
+                fig25,
+            ),
+            (
+                "lowest line velocity / u_lim (second half)",
+                "-",
+                c.u_min_settled_m_s / u_lim,
+                none,
+                fig25,
+            ),
+            (
+                "peak line velocity / u_lim",
+                "-",
+                c.peak_relative_velocity,
+                none,
+                src,
+            ),
+            ("stroke covered in one T_s", "-", c.travel, none, src),
+        ],
     );
 }
 
@@ -336,95 +262,109 @@ pub(super) fn cycles(
 fn cycle_checks(r: &mut SuiteReport, s: &str, c: &CycleFigures, p: &Params, spec: &CycleSpec) {
     let rep = "issue 12: cyclic operation, report";
     let bar = |x: f64| x * 1e-5;
-    push(
-        r,
-        s,
-        "engage peak, head valve end",
-        "bar",
-        bar(c.engage_peak_pa),
-        report(None),
-        rep,
-    );
+    let none = report(None);
     let dip = bar(p.supply_pa - c.engage_inlet_min_pa);
-    push(
-        r,
-        s,
-        "valve-inlet dip below Ps at the engage",
-        "bar",
-        dip,
-        report(None),
-        rep,
-    );
-    let q = format!(
+    let rec = format!(
         "recovery to within {} % of Ps after the engage",
         spec.recovery_band * 100.0
     );
-    push(r, s, &q, "ms", c.engage_recovery_s * 1e3, report(None), rep);
     let peak = bar(c.closure_rod.peak_pa);
-    push(
+    rows(
         r,
         s,
-        "rod valve-end peak after the closure",
-        "bar",
-        peak,
-        report(None),
-        rep,
+        &[
+            (
+                "engage peak, head valve end",
+                "bar",
+                bar(c.engage_peak_pa),
+                none,
+                rep,
+            ),
+            (
+                "valve-inlet dip below Ps at the engage",
+                "bar",
+                dip,
+                none,
+                rep,
+            ),
+            (&rec, "ms", c.engage_recovery_s * 1e3, none, rep),
+            (
+                "rod valve-end peak after the closure",
+                "bar",
+                peak,
+                none,
+                rep,
+            ),
+            (
+                "valve-inlet ring at the next engage",
+                "bar",
+                bar(c.residual_inlet_pa),
+                none,
+                rep,
+            ),
+        ],
     );
-    push(
-        r,
-        s,
-        "valve-inlet ring at the next engage",
-        "bar",
-        bar(c.residual_inlet_pa),
-        report(None),
-        rep,
-    );
+    cycle_judged(r, s, c);
+}
+
+/// What each cycle must do by spec 000's equations.
+fn cycle_judged(r: &mut SuiteReport, s: &str, c: &CycleFigures) {
     let jk = "spec 000 2.3: a closure steps the valve end by B |Q| (Joukowsky)";
-    for (q, j) in [
-        ("closure after extending: rod-line step", &c.closure_rod),
-        ("closure after retracting: head-line step", &c.closure_head),
-    ] {
-        let judge = Judge::Relative {
-            spec: j.joukowsky_pa * 1e-6,
-            rel: 1e-3,
-        };
-        push(r, s, q, "MPa", j.jump_pa * 1e-6, judge, jk);
-    }
-    let ring = c.closed_ring_last_pa / c.closed_ring_first_pa;
     let lossless =
         "spec 000 4: lossless Courant-1 line closed at the valve: period 4L/a', no decay";
-    let j = Judge::Within {
+    let steady = "spec 000 5 M3, M7: the steady state does not depend on the history";
+    let step = |j: &ClosureJump| Judge::Relative {
+        spec: j.joukowsky_pa * 1e-6,
+        rel: 1e-3,
+    };
+    let jv = |v: f64| Judge::Relative { spec: v, rel: 1e-3 };
+    let ring = c.closed_ring_last_pa / c.closed_ring_first_pa;
+    let ring_j = Judge::Within {
         spec: 1.0,
         abs: 1e-6,
     };
-    push(
+    let (cr, ch) = (&c.closure_rod, &c.closure_head);
+    let (ve, vr) = (c.extend_velocity_m_s, c.retract_velocity_m_s);
+    rows(
         r,
         s,
-        "closed supply line: ring last / first period",
-        "-",
-        ring,
-        j,
-        lossless,
-    );
-    let steady = "spec 000 5 M3, M7: the steady state does not depend on the history";
-    let jv = |v: f64| Judge::Relative { spec: v, rel: 1e-3 };
-    push(
-        r,
-        s,
-        "velocity at the end of the extension",
-        "m/s",
-        c.extend_velocity_m_s,
-        jv(0.09880),
-        steady,
-    );
-    push(
-        r,
-        s,
-        "velocity at the end of the retraction",
-        "m/s",
-        c.retract_velocity_m_s,
-        jv(-0.07181),
-        steady,
+        &[
+            (
+                "closure after extending: rod-line step",
+                "MPa",
+                cr.jump_pa * 1e-6,
+                step(cr),
+                jk,
+            ),
+            (
+                "closure after retracting: head-line step",
+                "MPa",
+                ch.jump_pa * 1e-6,
+                step(ch),
+                jk,
+            ),
+            (
+                "closed supply line: ring last / first period",
+                "-",
+                ring,
+                ring_j,
+                lossless,
+            ),
+            (
+                "velocity at the end of the extension",
+                "m/s",
+                ve,
+                jv(0.09880),
+                steady,
+            ),
+            (
+                "velocity at the end of the retraction",
+                "m/s",
+                vr,
+                jv(-0.07181),
+                steady,
+            ),
+        ],
     );
 }
 
