@@ -9,6 +9,9 @@
 //!   and supply ends.
 //! * [`assembly`]: [`LinesModel`], the actuator: valve stage, lines, lumped chambers and the
 //!   rigid piston at substeps.
+//! * [`scenarios`], [`streamline`], [`cyclic`]: the spec's scenarios M1-M7, M8 (the paper's
+//!   streamline with the Eq. 26 throttle controller) and cyclic operation, as offline
+//!   functions returning their figures.
 //!
 //! How the lines couple (the transmission-line choice of [`super`]): a line's physical delay
 //! decouples its two ends, so each substep the line hands each end one characteristic
@@ -22,8 +25,10 @@
 
 pub mod assembly;
 pub mod boundary;
+pub mod cyclic;
 pub mod grid;
 pub mod scenarios;
+pub mod streamline;
 
 pub use assembly::{LineId, LinesModel};
 
@@ -84,6 +89,8 @@ pub struct LinesParams {
     pub vapour_pressure_pa: f64,
     /// Dead volume per side of the lumped model of this actuator (port plus line), m^3.
     pub lumped_volume_m3: f64,
+    /// Inlet loss coefficient `xi_sa` at both chamber ends (0: none), -.
+    pub inlet_loss: f64,
 }
 
 /// Node updates (nodes times substeps) a tick may take: the lines' budget, chosen for about
