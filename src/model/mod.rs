@@ -45,6 +45,7 @@
 //! law), [`ode`] (the state vector and integrator steps), [`validity`] (bounds checks),
 //! [`simplified`] and [`reference`] (the two assemblies).
 
+pub mod bank;
 pub mod ehsv_thesis;
 pub mod hydraulics;
 pub mod lines;

@@ -266,7 +266,7 @@ impl AlgebraicHydraulics {
         let c_el = self.leak_external_m3_s_pa + f.extra_leak_external_m3_s_pa;
         let leaky = self.leakage && (c_il != 0.0 || c_el != 0.0);
         if leaky && fnum != 0.0 {
-            (ph, pr) = self.solve_with_leakage(fnum, ps, pl, load_eff, c_il, c_el, ph);
+            (ph, pr) = self.solve_with_leakage(self.branch, fnum, ps, pl, load_eff, c_il, c_el, ph);
         }
         // An aiding load beyond what the fluid can hold: the chamber it pulls on cavitates at
         // the floor, the other chamber carries the load, and the speed is set by the valve
@@ -356,11 +356,13 @@ impl AlgebraicHydraulics {
         }
     }
 
-    /// Solves the pressures with leakage: a fixed number of Newton steps on PH from the
-    /// leak-free solution, with PR from the force balance. Returns `(PH, PR)`.
+    /// Solves the pressures on `branch` with leakage: a fixed number of Newton steps on PH
+    /// from the leak-free solution `ph0`, with PR from the force balance. Returns `(PH, PR)`.
+    /// (The bank of simplified actuators calls it for its leaking lanes.)
     #[allow(clippy::too_many_arguments)]
-    fn solve_with_leakage(
+    pub(crate) fn solve_with_leakage(
         &self,
+        branch: Branch,
         fnum: f64,
         ps: f64,
         pl: f64,
@@ -379,7 +381,7 @@ impl AlgebraicHydraulics {
         let mut ph = ph0;
         for _ in 0..LEAK_NEWTON_ITERATIONS {
             let pr = (ah * ph - load) / ar;
-            let (qh, dqh, qr, dqr) = match self.branch {
+            let (qh, dqh, qr, dqr) = match branch {
                 Branch::Extend => (
                     fnum * flow_sqrt(ps - ph, ptr),
                     -fnum * flow_sqrt_slope(ps - ph, ptr),

@@ -1,0 +1,262 @@
+//! The bank of simplified actuators ([`ehas_hil::model::bank`]) gives the same bits as N
+//! scalar [`SimplifiedModel`]s (issue 13, point 4).
+//!
+//! 13 lanes (not a multiple of any vector width), each with its own parameters (areas, stroke,
+//! valve lag, dead band, null bias, saturation, friction and its compensation form, leakage,
+//! pressure floor), its own inputs every tick (currents both ways and inside the dead band,
+//! opposing and aiding loads, supply overrides) and its own plant faults switching on and off,
+//! for 3000 ticks: every field of every lane's outputs is compared bit for bit with a scalar
+//! model stepped beside it. The run is checked to go through what the bank decides by select
+//! rather than branch: both valve branches, a closed valve, both stops (driven into them and
+//! leaving them), both chambers at the pressure floor and the leakage-corrected solve.
+
+use std::path::Path;
+
+use ehas_hil::config::HilConfig;
+use ehas_hil::model::bank::{eligible, BankIneligible, SimplifiedBank};
+use ehas_hil::model::{
+    FrictionCompensation, InitialState, Params, Plant, PlantFaults, PlantInputs, PlantOutputs,
+    SimplifiedModel, ValveKind,
+};
+
+const LANES: usize = 13;
+const TICKS: u64 = 3000;
+
+fn gt_fuel() -> Params {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/gt-fuel.toml");
+    HilConfig::load(&path, &[])
+        .unwrap_or_else(|e| panic!("{e}"))
+        .first()
+        .params
+        .clone()
+}
+
+/// Lane `i`'s parameters: gt-fuel with a different twist per lane.
+fn lane_params(i: usize) -> Params {
+    let mut p = gt_fuel();
+    let x = i as f64;
+    p.area_head_m2 *= 1.0 + 0.03 * x;
+    p.area_rod_m2 *= 1.0 + 0.01 * x;
+    p.stroke_m *= 0.6 + 0.05 * x;
+    p.valve_wn_rad_s *= 0.8 + 0.04 * x;
+    p.valve_zeta = [0.5, 0.7, 1.0, 1.4][i % 4];
+    p.valve_deadband_ma = 0.05 * (i % 3) as f64;
+    p.valve_null_bias_ma = 0.02 * x - 0.1;
+    p.valve_i_max_ma *= 0.7 + 0.05 * x;
+    p.valve_fn_per_ma *= 0.9 + 0.02 * x;
+    p.viscous_n_s_per_m *= 0.5 + 0.1 * x;
+    p.coulomb_n *= (i % 5) as f64 * 0.5;
+    if i % 4 == 3 {
+        p.friction_compensation = FrictionCompensation::Paper;
+    }
+    if i % 3 == 1 {
+        p.leak_internal_m3_s_pa = 2e-12 * x;
+        p.leak_external_m3_s_pa = if i % 2 == 0 { 1e-12 } else { 0.0 };
+    }
+    if i == 7 {
+        p.simplified_leakage = false;
+        p.leak_internal_m3_s_pa = 3e-12;
+    }
+    if i % 2 == 0 {
+        p.pressure_floor_pa = 0.5 * p.return_pa;
+    }
+    p
+}
+
+/// Lane `i`'s inputs at tick `k`: a current wave of its own (both ways, through the dead
+/// band, long enough one way to reach a stop), a load schedule (none, opposing, aiding beyond
+/// what the fluid holds) and now and then a lower supply.
+fn lane_inputs(p: &Params, i: usize, k: u64) -> PlantInputs {
+    let t = k as f64 * p.tick_s;
+    let x = i as f64;
+    let phase = (2.0 * std::f64::consts::PI * (0.7 + 0.15 * x) * t + x).sin();
+    let current_ma = if (k / 400 + i as u64) % 5 == 0 {
+        0.02 * phase // inside the dead band
+    } else {
+        (0.2 + 0.06 * x) * p.valve_i_max_ma * phase
+    };
+    let load_n = match (k / 250 + i as u64) % 4 {
+        0 => 0.0,
+        1 => 0.4 * p.supply_pa * p.area_head_m2,
+        2 => -1.5 * p.supply_pa * p.area_rod_m2,
+        _ => 1.5 * p.supply_pa * p.area_head_m2,
+    };
+    let supply_pa = if (k / 300 + i as u64) % 6 == 0 {
+        0.6 * p.supply_pa
+    } else {
+        p.supply_pa
+    };
+    PlantInputs {
+        current_ma,
+        load_n,
+        supply_pa,
+        return_pa: p.return_pa,
+        ..PlantInputs::default()
+    }
+}
+
+/// Lane `i`'s plant faults at tick `k`: on and off in windows of their own.
+fn lane_faults(p: &Params, i: usize, k: u64) -> PlantFaults {
+    let on = |period: u64, offset: u64| (k + offset * i as u64) % period < period / 2;
+    let mut f = PlantFaults::default();
+    if on(700, 37) {
+        f.extra_leak_internal_m3_s_pa = 4e-12;
+    }
+    if on(900, 53) {
+        f.extra_leak_external_m3_s_pa = 1e-12;
+    }
+    if on(500, 29) {
+        f.valve_gain_factor = 0.7;
+    }
+    if on(800, 61) {
+        f.extra_null_bias_ma = 0.3;
+    }
+    if on(600, 17) {
+        f.friction_factor = 3.0;
+    }
+    if on(1100, 71) {
+        f.supply_drop_pa = 0.2 * p.supply_pa;
+    }
+    f
+}
+
+fn bits(o: &PlantOutputs) -> [u64; 19] {
+    [
+        o.position_m.to_bits(),
+        o.velocity_m_s.to_bits(),
+        o.p_head_pa.to_bits(),
+        o.p_rod_pa.to_bits(),
+        o.supply_pa.to_bits(),
+        o.return_pa.to_bits(),
+        o.load_n.to_bits(),
+        o.q_head_m3_s.to_bits(),
+        o.q_rod_m3_s.to_bits(),
+        o.q_leak_internal_m3_s.to_bits(),
+        o.current_cmd_ma.to_bits(),
+        o.lagged_current_ma.to_bits(),
+        o.flow_number.to_bits(),
+        o.valve_opening_1.to_bits(),
+        o.valve_opening_2.to_bits(),
+        o.rod_position_m.to_bits(),
+        o.at_retract_stop as u64,
+        o.at_extend_stop as u64,
+        o.at_pressure_floor as u64,
+    ]
+}
+
+/// What the run went through, over all lanes.
+#[derive(Debug, Default)]
+struct Coverage {
+    extend: u32,
+    retract: u32,
+    closed: u32,
+    driven_into_extend_stop: u32,
+    driven_into_retract_stop: u32,
+    left_a_stop: u32,
+    head_floor: u32,
+    rod_floor: u32,
+    leaky_open: u32,
+}
+
+#[test]
+fn the_bank_gives_the_bits_of_scalar_models_lane_by_lane() {
+    let params: Vec<Params> = (0..LANES).map(lane_params).collect();
+    let mut bank = SimplifiedBank::new(&params).unwrap_or_else(|(i, e)| panic!("lane {i}: {e}"));
+    let mut scalar: Vec<SimplifiedModel> = params.iter().map(SimplifiedModel::new).collect();
+    for (i, (m, p)) in scalar.iter_mut().zip(&params).enumerate() {
+        let init = InitialState::at((0.2 + 0.05 * i as f64) * p.stroke_m);
+        let inp = lane_inputs(p, i, 0);
+        m.reset(&init, &inp);
+        bank.reset(i, &init, &inp);
+        assert_eq!(bits(&bank.outputs(i)), bits(&m.outputs()), "lane {i} reset");
+    }
+    let mut cov = Coverage::default();
+    let mut was_stopped = [false; LANES];
+    for k in 0..TICKS {
+        for (i, p) in params.iter().enumerate() {
+            let f = lane_faults(p, i, k);
+            scalar[i].set_faults(&f);
+            bank.set_faults(i, &f);
+            bank.set_inputs(i, &lane_inputs(p, i, k));
+        }
+        bank.step(params[0].tick_s);
+        for (i, p) in params.iter().enumerate() {
+            let want = scalar[i].step(&lane_inputs(p, i, k), p.tick_s);
+            let got = bank.outputs(i);
+            assert_eq!(
+                bits(&got),
+                bits(&want),
+                "tick {k} lane {i}:\n bank   {got:?}\n scalar {want:?}"
+            );
+            let fnum = want.flow_number;
+            cov.extend += (fnum > 0.0) as u32;
+            cov.retract += (fnum < 0.0) as u32;
+            cov.closed += (fnum == 0.0) as u32;
+            let stopped = (want.at_extend_stop || want.at_retract_stop) && want.velocity_m_s == 0.0;
+            cov.driven_into_extend_stop += (want.at_extend_stop && fnum > 0.0) as u32;
+            cov.driven_into_retract_stop += (want.at_retract_stop && fnum < 0.0) as u32;
+            cov.left_a_stop += (was_stopped[i] && !stopped) as u32;
+            was_stopped[i] = stopped;
+            if want.at_pressure_floor {
+                if want.p_head_pa == p.pressure_floor_pa {
+                    cov.head_floor += 1;
+                } else {
+                    cov.rod_floor += 1;
+                }
+            }
+            cov.leaky_open += (want.q_leak_internal_m3_s != 0.0 && fnum != 0.0) as u32;
+        }
+    }
+    for (what, n) in [
+        ("extend", cov.extend),
+        ("retract", cov.retract),
+        ("closed", cov.closed),
+        ("driven into the extend stop", cov.driven_into_extend_stop),
+        ("driven into the retract stop", cov.driven_into_retract_stop),
+        ("left a stop", cov.left_a_stop),
+        ("head at the floor", cov.head_floor),
+        ("rod at the floor", cov.rod_floor),
+        ("leakage-corrected solve", cov.leaky_open),
+    ] {
+        assert!(n >= 10, "the run must go through '{what}': {cov:?}");
+    }
+}
+
+#[test]
+fn a_changed_step_re_discretises_every_lane_as_the_scalar_model() {
+    let params: Vec<Params> = (0..3).map(lane_params).collect();
+    let mut bank = SimplifiedBank::new(&params).unwrap_or_else(|(i, e)| panic!("lane {i}: {e}"));
+    let mut scalar: Vec<SimplifiedModel> = params.iter().map(SimplifiedModel::new).collect();
+    for k in 0..200 {
+        let dt = if k < 100 { 1e-3 } else { 5e-4 };
+        for (i, p) in params.iter().enumerate() {
+            bank.set_inputs(i, &lane_inputs(p, i, k));
+        }
+        bank.step(dt);
+        for (i, p) in params.iter().enumerate() {
+            let want = scalar[i].step(&lane_inputs(p, i, k), dt);
+            assert_eq!(bits(&bank.outputs(i)), bits(&want), "tick {k} lane {i}");
+        }
+    }
+}
+
+#[test]
+fn only_the_proportional_valve_cylinder_piston_model_is_eligible() {
+    let p = gt_fuel();
+    assert_eq!(eligible(&p), Ok(()));
+    let mut f = p.clone();
+    f.valve_kind = ValveKind::FlapperNozzle;
+    assert_eq!(eligible(&f), Err(BankIneligible::ValveKind));
+    let rudder =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/rudder-servo-skydrol-ld4.toml");
+    let r = HilConfig::load(&rudder, &[]).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        eligible(&r.first().params),
+        Err(BankIneligible::NotSimplified)
+    );
+    let mixed = [p, r.first().params.clone()];
+    assert_eq!(
+        SimplifiedBank::new(&mixed).err(),
+        Some((1, BankIneligible::NotSimplified))
+    );
+}
