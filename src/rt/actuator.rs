@@ -9,7 +9,7 @@
 use crate::config::{ActuatorConfig, LimitSettings, ServerSettings, WatchdogAction};
 use crate::faults::{FaultInjector, FaultSchedule};
 use crate::model::{
-    AnyPlant, ModelInvalid, ModelKind, Plant, PlantInputs, PlantOutputs, ValidityCheck,
+    AnyPlant, ModelInvalid, ModelKind, Plant, PlantFaults, PlantInputs, PlantOutputs, ValidityCheck,
 };
 use crate::wire::{self, CommandEntry, FeedbackEntry, ShadowEntry};
 
@@ -50,6 +50,14 @@ pub struct ActuatorStep {
     pub truth: PlantOutputs,
 }
 
+/// What [`Actuator::begin_tick`] hands to the later stages of the tick.
+#[derive(Debug, Clone, Copy, Default)]
+struct Pending {
+    received: Option<Received>,
+    inputs: PlantInputs,
+    faults: PlantFaults,
+}
+
 /// One actuator of the plant.
 #[derive(Debug, Clone)]
 pub struct Actuator {
@@ -79,6 +87,7 @@ pub struct Actuator {
     plant_held: bool,
     shadow_good: PlantOutputs,
     shadow_held: bool,
+    pending: Pending,
 }
 
 impl Actuator {
@@ -138,6 +147,7 @@ impl Actuator {
             plant_held: false,
             shadow_good,
             shadow_held: false,
+            pending: Pending::default(),
         }
     }
 
@@ -247,6 +257,12 @@ impl Actuator {
     ///
     /// The watchdog counts plant ticks, not wall time: it trips when no valid entry arrived
     /// for `ceil(timeout_s / tick_s)` ticks.
+    ///
+    /// In three stages, which the engine also calls apart when a bank steps the models of
+    /// several actuators together ([`super::engine`]): [`Actuator::begin_tick`] (command,
+    /// watchdog, the model's inputs and faults), the model step ([`Actuator::step_models`], or
+    /// a bank's lane handed to [`Actuator::accept_plant_outputs`]), [`Actuator::finish_tick`]
+    /// (sensors and feedback).
     #[inline]
     pub fn tick(
         &mut self,
@@ -255,6 +271,15 @@ impl Actuator {
         feedback: &mut FeedbackEntry,
         shadow: Option<&mut ShadowEntry>,
     ) -> ActuatorStep {
+        self.begin_tick(tick, input);
+        self.step_models(tick);
+        self.finish_tick(tick, feedback, shadow)
+    }
+
+    /// Stage 1 of [`Actuator::tick`]: validates what reached it, runs the watchdog, and sets
+    /// the inputs and plant faults of this tick's model step ([`Actuator::pending`]).
+    #[inline]
+    pub fn begin_tick(&mut self, tick: u64, input: EntryInput<'_>) {
         let mut received = None;
         match input {
             EntryInput::Nothing => {}
@@ -330,19 +355,36 @@ impl Actuator {
 
         let plant_faults = self.faults.plant_faults(tick);
         self.validity.observe(&inputs, &plant_faults);
+        self.pending = Pending {
+            received,
+            inputs,
+            faults: plant_faults,
+        };
+    }
+
+    /// The inputs and plant faults [`Actuator::begin_tick`] set for this tick's model step.
+    #[inline]
+    pub fn pending(&self) -> (&PlantInputs, &PlantFaults) {
+        (&self.pending.inputs, &self.pending.faults)
+    }
+
+    /// Whether its plant is held (it went invalid and is no longer stepped).
+    #[inline]
+    pub fn plant_held(&self) -> bool {
+        self.plant_held
+    }
+
+    /// Stage 2 of [`Actuator::tick`]: steps its own model (unless held) and its shadow, and
+    /// checks their states.
+    #[inline]
+    pub fn step_models(&mut self, tick: u64) {
+        let (inputs, plant_faults) = (self.pending.inputs, self.pending.faults);
         // a model that went invalid is no longer stepped: its last valid state is held
         if !self.plant_held {
             self.plant.set_faults(&plant_faults);
             let o = self.plant.step(&inputs, self.tick_s);
-            match self.validity.check_tick(tick, self.mode.plant_kind(), &o) {
-                Ok(()) => self.plant_good = o,
-                Err(e) => {
-                    self.plant_held = true;
-                    self.note_invalid(e);
-                }
-            }
+            self.accept_plant_outputs(tick, o);
         }
-        let truth = self.plant_good;
         if let Some(r) = self.shadow.as_mut().filter(|_| !self.shadow_held) {
             r.set_faults(&plant_faults);
             let o = r.step(&inputs, self.tick_s);
@@ -354,6 +396,37 @@ impl Actuator {
                 }
             }
         }
+    }
+
+    /// Stage 2 of [`Actuator::tick`] for a model stepped elsewhere (a bank's lane, with the
+    /// inputs and faults of [`Actuator::pending`]): checks its outputs `o` as
+    /// [`Actuator::step_models`] checks its own (nothing happens while the plant is held).
+    #[inline]
+    pub fn accept_plant_outputs(&mut self, tick: u64, o: PlantOutputs) {
+        if self.plant_held {
+            return;
+        }
+        match self.validity.check_tick(tick, self.mode.plant_kind(), &o) {
+            Ok(()) => self.plant_good = o,
+            Err(e) => {
+                self.plant_held = true;
+                self.note_invalid(e);
+            }
+        }
+    }
+
+    /// Stage 3 of [`Actuator::tick`]: the sensors, its feedback entry and shadow entry.
+    #[inline]
+    pub fn finish_tick(
+        &mut self,
+        tick: u64,
+        feedback: &mut FeedbackEntry,
+        shadow: Option<&mut ShadowEntry>,
+    ) -> ActuatorStep {
+        let Pending {
+            received, inputs, ..
+        } = self.pending;
+        let truth = self.plant_good;
         let readings = self.faults.sensors(tick, &truth);
         let fault_mask = self.faults.active_mask();
         if let (Some(sh), true) = (shadow, self.shadow.is_some()) {

@@ -17,11 +17,20 @@
 //! [`wire::FB_MODEL_INVALID`]. With `rt.on_model_invalid = "halt"` (the default)
 //! [`Engine::halt_requested`] tells the loop to stop after publishing that tick; with `"hold"`
 //! the plant keeps serving the held state.
+//!
+//! Banked actuators: when at least [`BANK_MIN_ACTUATORS`] actuators run the simplified model
+//! of a proportional valve, cylinder and piston ([`bank::eligible`]) in simplified mode, their
+//! models are stepped together by one [`SimplifiedBank`] (structure of arrays, vectorised
+//! across actuators, the same bits as their scalar models). Everything else stays per
+//! actuator: each one's command, watchdog, faults (plant faults become its lane's), validity
+//! check, sensors and feedback entry; the tick runs those before and after the bank's step.
+//! Other actuators (reference, shadow, other kinds) step alone as before.
 
 use super::actuator::{Actuator, ActuatorCounters, EntryInput};
 use crate::config::{HilConfig, ModelInvalidAction};
 use crate::faults::{FaultInjector, FaultInjectors, FaultSchedule};
-use crate::model::{ModelInvalid, ModelKind, PlantInputs, PlantOutputs};
+use crate::model::bank::{self, SimplifiedBank};
+use crate::model::{InitialState, ModelInvalid, ModelKind, Params, PlantInputs, PlantOutputs};
 use crate::telemetry::tick::RxKind;
 use crate::wire::{self, CommandEntry, CommandFrame, FeedbackFrame, PlantDescription, ShadowFrame};
 
@@ -170,10 +179,25 @@ pub struct EngineCounters {
     pub models_invalid: u64,
 }
 
+/// Fewest eligible actuators for which the engine steps them in a [`SimplifiedBank`].
+pub const BANK_MIN_ACTUATORS: usize = 2;
+
+/// The engine's bank: the lanes and, for each, its actuator's index.
+#[derive(Debug, Clone)]
+struct EngineBank {
+    bank: SimplifiedBank,
+    actuators: Vec<usize>,
+    tick_s: f64,
+}
+
 /// The tick engine.
 #[derive(Debug, Clone)]
 pub struct Engine {
     actuators: Vec<Actuator>,
+    /// The bank of the simplified actuators, if there are enough of them.
+    bank: Option<EngineBank>,
+    /// Each actuator's lane in the bank (`None`: stepped alone).
+    lanes: Vec<Option<usize>>,
     names: Vec<String>,
     mode: PlantMode,
     tick_ns: u64,
@@ -246,9 +270,12 @@ impl Engine {
                 .fold(0u64, |m, (i, _)| m | (1 << i)),
             ..ShadowFrame::default()
         });
+        let (bank, lanes) = plan_bank(cfg, &actuators);
         Engine {
             names: actuators.iter().map(|a| a.name().to_string()).collect(),
             actuators,
+            bank,
+            lanes,
             mode,
             tick_ns,
             tick: 0,
@@ -264,6 +291,19 @@ impl Engine {
             },
             description,
         }
+    }
+
+    /// The same engine with every actuator stepped alone (no bank): the reference the bank is
+    /// tested against, and the scalar side of the benchmarks.
+    pub fn unbanked(mut self) -> Self {
+        self.bank = None;
+        self.lanes.fill(None);
+        self
+    }
+
+    /// Actuators whose models a bank steps together (0: every actuator steps alone).
+    pub fn banked_actuators(&self) -> usize {
+        self.bank.as_ref().map_or(0, |b| b.actuators.len())
     }
 
     /// The first invalid model state of the run (latched), if any.
@@ -410,8 +450,25 @@ impl Engine {
                 Some((c, Ok(n))) if i < n => EntryInput::Entry(&c.entries[i]),
                 Some(_) => EntryInput::Nothing,
             };
+            a.begin_tick(tick, input);
+            match (self.lanes[i], self.bank.as_mut()) {
+                (Some(lane), Some(b)) => {
+                    let (inputs, faults) = a.pending();
+                    b.bank.set_inputs(lane, inputs);
+                    b.bank.set_faults(lane, faults);
+                }
+                _ => a.step_models(tick),
+            }
+        }
+        if let Some(b) = self.bank.as_mut() {
+            b.bank.step(b.tick_s);
+            for (lane, &i) in b.actuators.iter().enumerate() {
+                self.actuators[i].accept_plant_outputs(tick, b.bank.outputs(lane));
+            }
+        }
+        for (i, a) in self.actuators.iter_mut().enumerate() {
             let shadow = out.shadow.as_mut().map(|s| &mut s.entries[i]);
-            let step = a.tick(tick, input, &mut out.feedback.entries[i], shadow);
+            let step = a.finish_tick(tick, &mut out.feedback.entries[i], shadow);
             let r = step.received.unwrap_or(Received::Nothing);
             match r {
                 Received::Applied => any_applied = true,
@@ -466,6 +523,48 @@ impl Engine {
     pub fn outcome(&self) -> &TickOutcome {
         &self.outcome
     }
+}
+
+/// The bank for the actuators of `cfg` (built as `actuators`) that run the simplified model in
+/// simplified mode and fit a [`SimplifiedBank`], if there are at least
+/// [`BANK_MIN_ACTUATORS`]; each lane starts in its actuator's initial state.
+fn plan_bank(cfg: &HilConfig, actuators: &[Actuator]) -> (Option<EngineBank>, Vec<Option<usize>>) {
+    let mut lanes = vec![None; actuators.len()];
+    let members: Vec<usize> = actuators
+        .iter()
+        .enumerate()
+        .filter(|(i, a)| {
+            let p = &cfg.actuators[*i].params;
+            // one step for the whole bank: the plant's tick
+            a.mode() == PlantMode::Simplified
+                && bank::eligible(p).is_ok()
+                && p.tick_s.to_bits() == cfg.tick_s().to_bits()
+        })
+        .map(|(i, _)| i)
+        .collect();
+    if members.len() < BANK_MIN_ACTUATORS {
+        return (None, lanes);
+    }
+    let params: Vec<Params> = members
+        .iter()
+        .map(|&i| cfg.actuators[i].params.clone())
+        .collect();
+    // every member is eligible: the bank builds
+    let Ok(mut b) = SimplifiedBank::new(&params) else {
+        return (None, lanes);
+    };
+    for (lane, &i) in members.iter().enumerate() {
+        let a = &cfg.actuators[i];
+        let init = InitialState::at(a.initial_position_m);
+        b.reset(lane, &init, &PlantInputs::at_rest(&a.params));
+        lanes[i] = Some(lane);
+    }
+    let bank = EngineBank {
+        bank: b,
+        tick_s: params[0].tick_s,
+        actuators: members,
+    };
+    (Some(bank), lanes)
 }
 
 /// Share of the period the model step may take ([`check_step_budget`]); the rest is for
