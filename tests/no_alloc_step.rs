@@ -169,6 +169,9 @@ fn engine_tick_of_three_actuators_allocates_nothing() {
         PlantMode::Shadow,
     ] {
         let mut e = Engine::with_faults(&c, mode, &faults);
+        // in simplified mode the three actuators are stepped by one bank
+        let banked = if mode == PlantMode::Simplified { 3 } else { 0 };
+        assert_eq!(e.banked_actuators(), banked, "{mode:?}");
         let samples: Vec<CommandFrame> = (0..35u64)
             .map(|k| {
                 let mut s = CommandFrame::default();
@@ -207,6 +210,45 @@ fn engine_tick_of_three_actuators_allocates_nothing() {
         assert_eq!(n, 0, "{mode:?}: {n} heap allocations in {ticks} ticks");
         assert!(e.counters().commands_rejected > 0, "the reject paths ran");
     }
+}
+
+/// The bank of simplified actuators: every lane's inputs and faults set and the whole bank
+/// stepped, with leakage faults switching on and off (the bank's list of leaking lanes
+/// changes), both valve branches, loads and stops.
+#[test]
+fn bank_step_allocates_nothing() {
+    use ehas_hil::model::bank::SimplifiedBank;
+    let c = cfg(&[]);
+    let n = 64;
+    let params = vec![c.actuators[0].params.clone(); n];
+    let mut bank = SimplifiedBank::new(&params).expect("eligible");
+    let dt = c.tick_s();
+    let step = |bank: &mut SimplifiedBank, k: usize| {
+        for i in 0..n {
+            let mut u = inputs(k + 37 * i, &c);
+            u.current_ma *= 1.0 + 0.01 * i as f64;
+            bank.set_inputs(i, &u);
+            let f = PlantFaults {
+                extra_leak_internal_m3_s_pa: if (k / 50 + i) % 3 == 0 { 3e-12 } else { 0.0 },
+                valve_gain_factor: if (k / 70 + i) % 4 == 0 { 0.6 } else { 1.0 },
+                ..PlantFaults::default()
+            };
+            bank.set_faults(i, &f);
+        }
+        bank.step(dt);
+    };
+    step(&mut bank, 0);
+    let (allocs, acc) = count(|| {
+        let mut acc = 0.0;
+        for k in 1..4000 {
+            step(&mut bank, k);
+            acc += bank.outputs(k % n).position_m;
+        }
+        acc
+    });
+    assert!(acc.is_finite());
+    assert_eq!(allocs, 0, "bank: {allocs} heap allocations");
+    assert!((0..n).any(|i| bank.outputs(i).q_leak_internal_m3_s != 0.0));
 }
 
 fn lines_cfg(sets: &[&str]) -> HilConfig {
