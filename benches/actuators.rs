@@ -16,6 +16,15 @@
 //! * `actuators_reference/N`, N = 1, 8, 64: one `Engine::tick` of N stiff reference-mode
 //!   actuators (100 RK4 substeps of 10 us each per 1 ms tick), same commands and faults.
 //!
+//! * `many_simplified/*/1000` (issue 13, point 4), in the same run: 1000 scalar
+//!   `SimplifiedModel::step` calls against one `SimplifiedBank` step of 1000 lanes (inputs and
+//!   faults set per lane, with and without assembling every lane's `PlantOutputs`), and 1000
+//!   `Actuator::tick` calls against the same actuators in three stages around one bank step
+//!   (the engine's per-actuator work with the bank), no faults. Before timing, the bank is run
+//!   beside the scalar models and must give the same bits in this optimised build.
+//! * `engine_banked/{unbanked,banked}/64`: one `Engine::tick` of 64 simplified actuators with
+//!   both faults, every actuator stepped alone against the engine's bank.
+//!
 //! Criterion's throughput is in actuators, so its "elem/s" is actuator-ticks per second.
 //! Every iteration is one tick of the whole plant in steady extension: the plant starts at
 //! 5 mm and is replaced by a fresh copy every 300 ticks (outside the timing) so no piston
@@ -38,6 +47,10 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Through
 use ehas_hil::config::{ActuatorConfig, HilConfig};
 use ehas_hil::faults::{
     FaultEvent, FaultKind, FaultSchedule, PlantFault, SensorFault, SensorTarget,
+};
+use ehas_hil::model::bank::SimplifiedBank;
+use ehas_hil::model::{
+    InitialState, Plant, PlantFaults, PlantInputs, PlantOutputs, SimplifiedModel,
 };
 use ehas_hil::rt::actuator::{Actuator, EntryInput};
 use ehas_hil::rt::engine::{Engine, PlantMode, Received, STEP_BUDGET_FRACTION};
@@ -152,6 +165,14 @@ impl EngineBench {
             faults,
             engine: Engine::with_faults(&cfg, mode, &s),
             command: Box::new(frame(n)),
+        }
+    }
+
+    /// The same engine with every actuator stepped alone (no bank).
+    fn unbanked(&self) -> Self {
+        EngineBench {
+            engine: self.engine.clone().unbanked(),
+            ..self.clone()
         }
     }
 
@@ -330,6 +351,288 @@ fn median_tick_ns<B: Bench>(fresh: &B, segments: usize) -> f64 {
     v[v.len() / 2]
 }
 
+/// `n` gt-fuel models at 5 mm with the inputs of [`entry`] and, with `leak`, the internal
+/// leak of [`plant_fault`] (the leakage-corrected solve), for the model-only benchmarks.
+fn model_set(n: usize, leak: bool) -> (Vec<ehas_hil::model::Params>, PlantInputs, PlantFaults) {
+    let cfg = gt_fuel();
+    let p = cfg.first().params.clone();
+    let inputs = PlantInputs {
+        current_ma: CURRENT_MA,
+        ..PlantInputs::at_rest(&p)
+    };
+    let faults = PlantFaults {
+        extra_leak_internal_m3_s_pa: if leak { LEAK_M3_S_PA } else { 0.0 },
+        ..PlantFaults::default()
+    };
+    (vec![p; n], inputs, faults)
+}
+
+/// `n` scalar simplified models stepped one after the other (models only: no engine work).
+#[derive(Clone)]
+struct ScalarModels {
+    models: Vec<SimplifiedModel>,
+    inputs: PlantInputs,
+    faults: PlantFaults,
+    dt: f64,
+}
+
+impl ScalarModels {
+    fn new(n: usize, leak: bool) -> Self {
+        let (params, inputs, faults) = model_set(n, leak);
+        let models = params
+            .iter()
+            .map(|p| {
+                let mut m = SimplifiedModel::new(p);
+                m.reset(&InitialState::at(START_M), &PlantInputs::at_rest(p));
+                m
+            })
+            .collect();
+        ScalarModels {
+            models,
+            inputs,
+            faults,
+            dt: params[0].tick_s,
+        }
+    }
+}
+
+impl Bench for ScalarModels {
+    #[inline]
+    fn tick(&mut self) {
+        for m in &mut self.models {
+            m.set_faults(black_box(&self.faults));
+            black_box(m.step(black_box(&self.inputs), self.dt));
+        }
+    }
+}
+
+/// The same models in one [`SimplifiedBank`]: every lane's inputs and faults set, the bank
+/// stepped and (with `outputs`) every lane's outputs assembled, as the engine does.
+#[derive(Clone)]
+struct BankModels {
+    bank: SimplifiedBank,
+    inputs: PlantInputs,
+    faults: PlantFaults,
+    outputs: Option<Vec<PlantOutputs>>,
+    dt: f64,
+}
+
+impl BankModels {
+    fn new(n: usize, leak: bool, outputs: bool) -> Self {
+        let (params, inputs, faults) = model_set(n, leak);
+        let mut bank = match SimplifiedBank::new(&params) {
+            Ok(b) => b,
+            Err((i, e)) => panic!("lane {i}: {e}"),
+        };
+        for (i, p) in params.iter().enumerate() {
+            bank.reset(i, &InitialState::at(START_M), &PlantInputs::at_rest(p));
+        }
+        BankModels {
+            bank,
+            inputs,
+            faults,
+            outputs: outputs.then(|| vec![PlantOutputs::default(); n]),
+            dt: params[0].tick_s,
+        }
+    }
+
+    /// Runs a segment beside the scalar models and checks every lane's outputs bit for bit
+    /// (in this optimised, vectorised build), and that the pistons move clear of the stops.
+    fn check(&self, scalar: &ScalarModels) {
+        let (mut b, mut s) = (self.clone(), scalar.clone());
+        for k in 0..SEGMENT {
+            b.tick();
+            s.tick();
+            for (i, m) in s.models.iter().enumerate() {
+                let (got, want) = (b.bank.outputs(i), m.outputs());
+                assert!(
+                    format!("{got:?}") == format!("{want:?}")
+                        && got.position_m.to_bits() == want.position_m.to_bits()
+                        && got.p_head_pa.to_bits() == want.p_head_pa.to_bits(),
+                    "tick {k} lane {i}: bank {got:?} scalar {want:?}"
+                );
+                assert!(!want.at_extend_stop && !want.at_retract_stop);
+            }
+        }
+        assert!((0..b.bank.len()).all(|i| b.bank.outputs(i).position_m > START_M + 0.005));
+    }
+}
+
+impl Bench for BankModels {
+    #[inline]
+    fn tick(&mut self) {
+        for i in 0..self.bank.len() {
+            self.bank.set_inputs(i, black_box(&self.inputs));
+            self.bank.set_faults(i, black_box(&self.faults));
+        }
+        self.bank.step(self.dt);
+        match self.outputs.as_mut() {
+            Some(out) => {
+                for (i, o) in out.iter_mut().enumerate() {
+                    *o = self.bank.outputs(i);
+                }
+                black_box(out);
+            }
+            None => {
+                black_box(&self.bank);
+            }
+        }
+    }
+}
+
+/// [`ActuatorBench`]'s actuators with their models in one bank: each actuator's command,
+/// watchdog and faults ([`Actuator::begin_tick`]), the bank's step, each one's validity check
+/// and feedback ([`Actuator::finish_tick`]): the engine's per-actuator work with the bank.
+#[derive(Clone)]
+struct BankedActuators {
+    inner: ActuatorBench,
+    bank: SimplifiedBank,
+    dt: f64,
+}
+
+impl BankedActuators {
+    fn new(n: usize, events: &[FaultEvent]) -> Self {
+        let inner = ActuatorBench::new(n, events);
+        let p = gt_fuel().first().params.clone();
+        let mut bank = match SimplifiedBank::new(&vec![p.clone(); n]) {
+            Ok(b) => b,
+            Err((i, e)) => panic!("lane {i}: {e}"),
+        };
+        for i in 0..n {
+            bank.reset(i, &InitialState::at(START_M), &PlantInputs::at_rest(&p));
+        }
+        BankedActuators {
+            inner,
+            bank,
+            dt: p.tick_s,
+        }
+    }
+
+    /// Runs a segment beside [`ActuatorBench`] and checks every feedback entry is the same.
+    fn check(&self) {
+        let (mut b, mut s) = (self.clone(), self.inner.clone());
+        for k in 0..SEGMENT {
+            b.tick();
+            s.tick();
+            for (i, (x, y)) in b.inner.feedback.iter().zip(&s.feedback).enumerate() {
+                assert_eq!(x, y, "tick {k} actuator {i}");
+            }
+        }
+    }
+}
+
+impl Bench for BankedActuators {
+    #[inline]
+    fn tick(&mut self) {
+        let b = &mut self.inner;
+        let t = b.tick;
+        for (i, (a, e)) in b.actuators.iter_mut().zip(&b.entries).enumerate() {
+            a.begin_tick(t, EntryInput::Entry(black_box(e)));
+            let (inputs, faults) = a.pending();
+            self.bank.set_inputs(i, inputs);
+            self.bank.set_faults(i, faults);
+        }
+        self.bank.step(self.dt);
+        for (i, (a, fb)) in b.actuators.iter_mut().zip(&mut b.feedback).enumerate() {
+            a.accept_plant_outputs(t, self.bank.outputs(i));
+            black_box(a.finish_tick(t, fb, None));
+        }
+        b.tick += 1;
+    }
+}
+
+/// Issue 13, point 4: 1000 simplified actuators, scalar and in one bank, in the same run.
+fn bench_many(c: &mut Criterion) {
+    let scalar = ScalarModels::new(MANY, false);
+    let bank = BankModels::new(MANY, false, false);
+    let bank_out = BankModels::new(MANY, false, true);
+    let scalar_leak = ScalarModels::new(MANY, true);
+    let bank_leak = BankModels::new(MANY, true, true);
+    bank.check(&scalar);
+    bank_out.check(&scalar);
+    bank_leak.check(&scalar_leak);
+    let actuators = ActuatorBench::new(MANY, &[]);
+    let banked = BankedActuators::new(MANY, &[]);
+    banked.check();
+    let faulted = ActuatorBench::new(MANY, &fault_events());
+    let banked_faulted = BankedActuators::new(MANY, &fault_events());
+    banked_faulted.check();
+    let engine = EngineBench::new(MAX_ACTUATORS, PlantMode::Simplified, true);
+    let engine_alone = engine.unbanked();
+    engine.check();
+    engine_alone.check();
+    assert_eq!(engine.engine.banked_actuators(), MAX_ACTUATORS);
+    assert_eq!(engine_alone.engine.banked_actuators(), 0);
+
+    let mut g = c.benchmark_group("many_simplified");
+    g.throughput(Throughput::Elements(MANY as u64));
+    let id = |name: &str| BenchmarkId::new(name, MANY);
+    g.bench_with_input(id("models_scalar"), &scalar, |bn, b| {
+        bn.iter_custom(|iters| timed(b, iters))
+    });
+    g.bench_with_input(id("models_bank"), &bank, |bn, b| {
+        bn.iter_custom(|iters| timed(b, iters))
+    });
+    g.bench_with_input(id("models_bank_with_outputs"), &bank_out, |bn, b| {
+        bn.iter_custom(|iters| timed(b, iters))
+    });
+    g.bench_with_input(id("actuator_ticks_scalar"), &actuators, |bn, b| {
+        bn.iter_custom(|iters| timed(b, iters))
+    });
+    g.bench_with_input(id("actuator_ticks_bank"), &banked, |bn, b| {
+        bn.iter_custom(|iters| timed(b, iters))
+    });
+    g.finish();
+    let mut g = c.benchmark_group("engine_banked");
+    g.throughput(Throughput::Elements(MAX_ACTUATORS as u64));
+    let id = |name: &str| BenchmarkId::new(name, MAX_ACTUATORS);
+    g.bench_with_input(id("unbanked"), &engine_alone, |bn, b| {
+        bn.iter_custom(|iters| timed(b, iters))
+    });
+    g.bench_with_input(id("banked"), &engine, |bn, b| {
+        bn.iter_custom(|iters| timed(b, iters))
+    });
+    g.finish();
+
+    println!("{MANY} simplified actuators, 5 mA, median of segments of {SEGMENT} ticks (goal <= 20 us a tick):");
+    let row = |what: &str, t: f64| {
+        println!(
+            "  {what:<48} {:>9.0} ns per tick, {:>5.1} ns per actuator",
+            t,
+            t / MANY as f64
+        )
+    };
+    row("models, scalar", median_tick_ns(&scalar, 40));
+    row("models, bank", median_tick_ns(&bank, 40));
+    row("models, bank + outputs", median_tick_ns(&bank_out, 40));
+    row(
+        "models, scalar, internal leak",
+        median_tick_ns(&scalar_leak, 40),
+    );
+    row(
+        "models, bank + outputs, internal leak",
+        median_tick_ns(&bank_leak, 40),
+    );
+    row("Actuator ticks, scalar", median_tick_ns(&actuators, 40));
+    row("Actuator ticks, bank", median_tick_ns(&banked, 40));
+    row(
+        "Actuator ticks, scalar, LVDT noise + leak",
+        median_tick_ns(&faulted, 40),
+    );
+    row(
+        "Actuator ticks, bank, LVDT noise + leak",
+        median_tick_ns(&banked_faulted, 40),
+    );
+    for (b, what) in [(&engine_alone, "unbanked"), (&engine, "banked")] {
+        let t = median_tick_ns(b, 200);
+        println!(
+            "  Engine::tick, {MAX_ACTUATORS} actuators, LVDT noise + leak, {what:<8}: {:>9.0} ns per tick, {:>5.1} ns per actuator",
+            t,
+            t / MAX_ACTUATORS as f64
+        );
+    }
+}
+
 const ENGINE_N: [usize; 3] = [1, 8, MAX_ACTUATORS];
 const HEALTHY_N: [usize; 2] = [1, MAX_ACTUATORS];
 const MANY: usize = 1000;
@@ -463,5 +766,5 @@ fn bench(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench);
+criterion_group!(benches, bench_many, bench);
 criterion_main!(benches);
