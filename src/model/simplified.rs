@@ -101,7 +101,7 @@ impl Plant for SimplifiedModel {
         let load_eff = self
             .piston
             .effective_load_n(inputs.load_n, self.velocity_m_s, f);
-        let sol = self.hydraulics.solve(fnum, ps, pl, load_eff, f);
+        let sol = self.hydraulics.solve(fnum, ps, pl, load_eff);
         let (x, stopped, at_retract, at_extend) =
             self.piston.advance(self.position_m, sol.velocity_m_s, dt_s);
         // driven into a stop: no motion, dead-headed pressures of the valve branch
@@ -140,5 +140,6 @@ impl Plant for SimplifiedModel {
 
     fn set_faults(&mut self, faults: &PlantFaults) {
         self.faults = *faults;
+        self.hydraulics.set_faults(faults);
     }
 }

@@ -156,6 +156,12 @@ pub struct AlgebraicHydraulics {
     leak_internal_m3_s_pa: f64,
     leak_external_m3_s_pa: f64,
     leakage: bool,
+    /// `c_il`: the configured plus the faulted internal leakage ([`Self::set_faults`]).
+    c_il: f64,
+    /// `c_el`: the configured plus the faulted external leakage.
+    c_el: f64,
+    /// Leakage configured and present: the leakage-corrected solve and flows run.
+    leaky: bool,
     branch: Branch,
 }
 
@@ -210,8 +216,25 @@ impl AlgebraicHydraulics {
             leak_internal_m3_s_pa: p.leak_internal_m3_s_pa,
             leak_external_m3_s_pa: p.leak_external_m3_s_pa,
             leakage: p.simplified_leakage,
+            c_il: 0.0,
+            c_el: 0.0,
+            leaky: false,
             branch: Branch::Extend,
         }
+        .with_faults(&PlantFaults::default())
+    }
+
+    fn with_faults(mut self, f: &PlantFaults) -> Self {
+        self.set_faults(f);
+        self
+    }
+
+    /// The leakage of the faults `f` from the next solve on (computed here once, not per
+    /// tick): `c_il`, `c_el` and whether leakage is configured and present.
+    pub fn set_faults(&mut self, f: &PlantFaults) {
+        self.c_il = self.leak_internal_m3_s_pa + f.extra_leak_internal_m3_s_pa;
+        self.c_el = self.leak_external_m3_s_pa + f.extra_leak_external_m3_s_pa;
+        self.leaky = self.leakage && (self.c_il != 0.0 || self.c_el != 0.0);
     }
 
     /// The precomputed pressure relation.
@@ -244,17 +267,10 @@ impl AlgebraicHydraulics {
     }
 
     /// Solves one tick: the branch from the sign of `fnum`, the pressures for the effective
-    /// load (with leakage if configured and present), the floor, the valve and leakage flows
-    /// and the velocity they allow.
+    /// load (with leakage if configured and present, [`Self::set_faults`]), the floor, the
+    /// valve and leakage flows and the velocity they allow.
     #[inline(always)]
-    pub fn solve(
-        &mut self,
-        fnum: f64,
-        ps: f64,
-        pl: f64,
-        load_eff: f64,
-        f: &PlantFaults,
-    ) -> AlgebraicSolution {
+    pub fn solve(&mut self, fnum: f64, ps: f64, pl: f64, load_eff: f64) -> AlgebraicSolution {
         if fnum > 0.0 {
             self.branch = Branch::Extend;
         } else if fnum < 0.0 {
@@ -262,9 +278,7 @@ impl AlgebraicHydraulics {
         }
         let (mut ph, mut pr) = self.solver.solve(self.branch, ps, pl, load_eff);
 
-        let c_il = self.leak_internal_m3_s_pa + f.extra_leak_internal_m3_s_pa;
-        let c_el = self.leak_external_m3_s_pa + f.extra_leak_external_m3_s_pa;
-        let leaky = self.leakage && (c_il != 0.0 || c_el != 0.0);
+        let (c_il, c_el, leaky) = (self.c_il, self.c_el, self.leaky);
         if leaky && fnum != 0.0 {
             (ph, pr) = self.solve_with_leakage(self.branch, fnum, ps, pl, load_eff, c_il, c_el, ph);
         }
@@ -299,8 +313,13 @@ impl AlgebraicHydraulics {
         } else if floored == Some(Chamber::Head) {
             // rod continuity: valve outflow = AR*Va + Qil - Qel_rod
             (q_valve_rod - q_il + q_el_rod) / ar
-        } else {
+        } else if leaky {
             (q_valve_head - q_il - q_el_head) / ah
+        } else {
+            // the same bits as the line above with zero leakage (`x - 0.0` is `x` for every
+            // x, -0.0 and NaN included), two dependent subtractions fewer on the tick's
+            // critical path
+            q_valve_head / ah
         };
         AlgebraicSolution {
             p_head_pa: ph,

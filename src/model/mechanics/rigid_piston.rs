@@ -123,7 +123,14 @@ impl RigidPiston {
             + match self.friction_compensation {
                 FrictionCompensation::PreviousVelocity => {
                     let v = v_prev_m_s;
-                    f.friction_factor * (self.viscous_n_s_per_m * v + self.coulomb_n * sign0(v))
+                    let friction = self.viscous_n_s_per_m * v + self.coulomb_n * sign0(v);
+                    // a healthy factor of 1 changes no bit: one multiplication fewer on the
+                    // tick's critical path (the previous velocity feeds the next pressures)
+                    if f.friction_factor == 1.0 {
+                        friction
+                    } else {
+                        f.friction_factor * friction
+                    }
                 }
                 FrictionCompensation::Paper => 0.0,
             }
