@@ -143,12 +143,12 @@ fn command(k: u64) -> Option<CommandFrame> {
     for (i, e) in c.entries[..N].iter_mut().enumerate() {
         let t = k as f64 * 1e-3;
         e.current_ma = 6.0 * (2.0 * std::f64::consts::PI * (0.8 + 0.1 * i as f64) * t).sin();
-        e.load_n = if (k / 200 + i as u64) % 3 == 0 {
+        e.load_n = if (k / 200 + i as u64).is_multiple_of(3) {
             2000.0
         } else {
             0.0
         };
-        if (k + i as u64) % 97 == 0 {
+        if (k + i as u64).is_multiple_of(97) {
             e.current_ma = f64::NAN; // rejected for this actuator only
         }
     }
@@ -201,7 +201,7 @@ fn a_bank_needs_enough_eligible_actuators() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/gt-fuel.toml");
     let one = HilConfig::load(&path, &[]).unwrap_or_else(|e| panic!("{e}"));
     let e = Engine::new(&one, PlantMode::Simplified);
-    assert!(BANK_MIN_ACTUATORS > 1);
+    const { assert!(BANK_MIN_ACTUATORS > 1) };
     assert_eq!(e.banked_actuators(), 0);
     let two = one
         .replicated(BANK_MIN_ACTUATORS)

@@ -277,13 +277,12 @@ fn algebraic_pressures_satisfy_the_force_balance() {
         let (ps, pl) = (p.supply_pa, p.return_pa);
         let (ah, ar) = (p.area_head_m2, p.area_rod_m2);
         let r2 = (ah / ar) * (ah / ar);
-        let f = PlantFaults::default();
         let leaky = p.leak_internal_m3_s_pa != 0.0 || p.leak_external_m3_s_pa != 0.0;
         let fnum = 0.5 * p.valve_fn_per_ma * p.valve_i_max_ma;
         for (sign, load_n) in [(1.0, 0.0), (1.0, 0.3 * ps * ah), (-1.0, 0.2 * ps * ar)] {
             let mut hyd = AlgebraicHydraulics::new(&p);
             let l_eff = piston.external_load_n(load_n);
-            let sol = hyd.solve(sign * fnum, ps, pl, l_eff, &f);
+            let sol = hyd.solve(sign * fnum, ps, pl, l_eff);
             let (ph, pr) = (sol.p_head_pa, sol.p_rod_pa);
             let balance = ph * ah - pr * ar - l_eff;
             assert!(
@@ -318,7 +317,7 @@ fn algebraic_pressures_satisfy_the_force_balance() {
         // the floor, the rod end carries the load
         let mut hyd = AlgebraicHydraulics::new(&p);
         let l_eff = piston.external_load_n(-1.5 * ps * ar);
-        let sol = hyd.solve(fnum, ps, pl, l_eff, &f);
+        let sol = hyd.solve(fnum, ps, pl, l_eff);
         assert_eq!(sol.floored, Some(Chamber::Head), "{file}");
         assert_eq!(sol.p_head_pa, p.pressure_floor_pa);
         let balance = sol.p_head_pa * ah - sol.p_rod_pa * ar - l_eff;

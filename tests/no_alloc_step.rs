@@ -229,8 +229,16 @@ fn bank_step_allocates_nothing() {
             u.current_ma *= 1.0 + 0.01 * i as f64;
             bank.set_inputs(i, &u);
             let f = PlantFaults {
-                extra_leak_internal_m3_s_pa: if (k / 50 + i) % 3 == 0 { 3e-12 } else { 0.0 },
-                valve_gain_factor: if (k / 70 + i) % 4 == 0 { 0.6 } else { 1.0 },
+                extra_leak_internal_m3_s_pa: if (k / 50 + i).is_multiple_of(3) {
+                    3e-12
+                } else {
+                    0.0
+                },
+                valve_gain_factor: if (k / 70 + i).is_multiple_of(4) {
+                    0.6
+                } else {
+                    1.0
+                },
                 ..PlantFaults::default()
             };
             bank.set_faults(i, &f);

@@ -51,13 +51,13 @@ fn lane_params(i: usize) -> Params {
     }
     if i % 3 == 1 {
         p.leak_internal_m3_s_pa = 2e-12 * x;
-        p.leak_external_m3_s_pa = if i % 2 == 0 { 1e-12 } else { 0.0 };
+        p.leak_external_m3_s_pa = if i.is_multiple_of(2) { 1e-12 } else { 0.0 };
     }
     if i == 7 {
         p.simplified_leakage = false;
         p.leak_internal_m3_s_pa = 3e-12;
     }
-    if i % 2 == 0 {
+    if i.is_multiple_of(2) {
         p.pressure_floor_pa = 0.5 * p.return_pa;
     }
     p
@@ -70,7 +70,7 @@ fn lane_inputs(p: &Params, i: usize, k: u64) -> PlantInputs {
     let t = k as f64 * p.tick_s;
     let x = i as f64;
     let phase = (2.0 * std::f64::consts::PI * (0.7 + 0.15 * x) * t + x).sin();
-    let current_ma = if (k / 400 + i as u64) % 5 == 0 {
+    let current_ma = if (k / 400 + i as u64).is_multiple_of(5) {
         0.02 * phase // inside the dead band
     } else {
         (0.2 + 0.06 * x) * p.valve_i_max_ma * phase
@@ -81,7 +81,7 @@ fn lane_inputs(p: &Params, i: usize, k: u64) -> PlantInputs {
         2 => -1.5 * p.supply_pa * p.area_rod_m2,
         _ => 1.5 * p.supply_pa * p.area_head_m2,
     };
-    let supply_pa = if (k / 300 + i as u64) % 6 == 0 {
+    let supply_pa = if (k / 300 + i as u64).is_multiple_of(6) {
         0.6 * p.supply_pa
     } else {
         p.supply_pa

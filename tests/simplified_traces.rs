@@ -218,7 +218,7 @@ fn max_diff(old: &[u64], new: &[u64]) -> [f64; 23] {
             (a - b).abs()
         };
         let f = i % FIELDS.len();
-        if !(x <= d[f]) {
+        if x.is_nan() || x > d[f] {
             d[f] = x;
         }
     }
@@ -235,7 +235,7 @@ fn compare_with_dumps(dir: &Path, runs: &[(String, Vec<u64>)]) {
             .collect();
         assert_eq!(old.len(), bits.len(), "{name}: length");
         for (w, d) in worst.iter_mut().zip(max_diff(&old, bits)) {
-            if !(d <= *w) {
+            if d.is_nan() || d > *w {
                 *w = d;
             }
         }
@@ -249,7 +249,9 @@ fn compare_with_dumps(dir: &Path, runs: &[(String, Vec<u64>)]) {
 fn the_simplified_model_keeps_its_traces_bit_for_bit() {
     let runs = all_runs();
     // what the test must cover: both simplified sets, every scenario written for gt-fuel
-    assert!(runs.iter().any(|(n, _)| n.starts_with("hil-config/gt-fuel.toml ")));
+    assert!(runs
+        .iter()
+        .any(|(n, _)| n.starts_with("hil-config/gt-fuel.toml ")));
     assert!(runs
         .iter()
         .any(|(n, _)| n.starts_with("hil-config/gt-fuel-ehsv.toml ")));
@@ -273,7 +275,8 @@ fn the_simplified_model_keeps_its_traces_bit_for_bit() {
         std::fs::write(golden_path(), &now).expect("write golden");
         return;
     }
-    let golden = std::fs::read_to_string(golden_path()).expect("tests/golden/simplified-traces.txt");
+    let golden =
+        std::fs::read_to_string(golden_path()).expect("tests/golden/simplified-traces.txt");
     let parse = |s: &str| -> BTreeMap<String, String> {
         s.lines()
             .filter_map(|l| l.rsplit_once(' '))

@@ -238,9 +238,8 @@ impl SimplifiedBank {
             at_extend_stop: vec![false; n],
             at_pressure_floor: vec![false; n],
         };
-        for i in 0..n {
+        for (i, p) in params.iter().enumerate() {
             b.set_faults(i, &PlantFaults::default());
-            let p = &params[i];
             b.reset(
                 i,
                 &InitialState::at(0.5 * p.stroke_m),
@@ -528,7 +527,14 @@ impl SimplifiedBank {
                 0.0
             };
             let le = load[i] + ambf[i] + fric;
-            let e = (fnum > 0.0) | (ext[i] & !(fnum < 0.0));
+            // the branch of the flow number's sign; a closed valve keeps the last one
+            let e = if fnum > 0.0 {
+                true
+            } else if fnum < 0.0 {
+                false
+            } else {
+                ext[i]
+            };
             let kk = if e { ps + r2[i] * pl } else { r2[i] * ps + pl };
             il[i] = x0n;
             dil[i] = x1n;

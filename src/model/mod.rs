@@ -43,7 +43,8 @@
 //!
 //! The remaining files: [`params`] (the typed parameters), [`orifice`] (the shared orifice
 //! law), [`ode`] (the state vector and integrator steps), [`validity`] (bounds checks),
-//! [`simplified`] and [`reference`] (the two assemblies).
+//! [`simplified`] and [`reference`] (the two assemblies), [`bank`] (many simplified
+//! actuators stepped together in a structure-of-arrays layout, with the scalar model's bits).
 
 pub mod bank;
 pub mod ehsv_thesis;
