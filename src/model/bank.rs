@@ -622,17 +622,22 @@ impl SimplifiedBank {
             let (ph0, pr0) = (t_ph[i], t_pr[i]);
             let head_floor = ph0 < fl;
             let rod_floor = !head_floor & (pr0 < fl);
-            let pr_h = ((a_h * fl - le) / a_r).max(fl);
-            let ph_r = ((a_r * fl + le) / a_h).max(fl);
+            // the other chamber carries the load: one division, of the side that is floored
+            let (num, den) = if head_floor {
+                (a_h * fl - le, a_r)
+            } else {
+                (a_r * fl + le, a_h)
+            };
+            let carried = (num / den).max(fl);
             let ph = if head_floor {
                 fl
             } else if rod_floor {
-                ph_r
+                carried
             } else {
                 ph0
             };
             let pr = if head_floor {
-                pr_h
+                carried
             } else if rod_floor {
                 fl
             } else {
@@ -651,15 +656,13 @@ impl SimplifiedBank {
             let q_il = if lk { c_il[i] * (ph - pr) } else { 0.0 };
             let q_elh = if lk { c_el[i] * (ph - amb[i]) } else { 0.0 };
             let q_elr = if lk { c_el[i] * (pr - amb[i]) } else { 0.0 };
-            let va_rod = (q_vr - q_il + q_elr) / a_r;
-            let va_head = (q_vh - q_il - q_elh) / a_h;
-            let va = if closed {
-                0.0
-            } else if head_floor {
-                va_rod
+            // rod continuity with the head at the floor, else head continuity: one division
+            let (num, den) = if head_floor {
+                (q_vr - q_il + q_elr, a_r)
             } else {
-                va_head
+                (q_vh - q_il - q_elh, a_h)
             };
+            let va = if closed { 0.0 } else { num / den };
             // the piston (RigidPiston::advance) and the ports (AlgebraicHydraulics::ports)
             let x = pos[i] + va * dt_s;
             let at_ext = x >= stroke[i];
