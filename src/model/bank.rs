@@ -456,99 +456,52 @@ impl SimplifiedBank {
     /// Stage 1, every lane: the valve lag over the step, the flow number, the effective load
     /// (with the previous tick's friction), the valve branch and the leak-free pressures.
     fn valves_and_pressures(&mut self) {
-        let n = self.n;
         let (k, f, u, s, t) = (&self.k, &self.f, &self.u, &mut self.s, &mut self.t);
-        let (cur, load, sup, ret) = (
-            &u.current_ma[..n],
-            &u.load_n[..n],
-            &u.supply_pa[..n],
-            &u.return_pa[..n],
+        valve_kernel(
+            &k.phi00,
+            &k.phi01,
+            &k.phi10,
+            &k.phi11,
+            &k.gamma0,
+            &k.gamma1,
+            &k.null_bias_ma,
+            &k.deadband_ma,
+            &k.i_max_ma,
+            &k.fn_per_ma,
+            &f.extra_null_bias_ma,
+            &f.valve_gain_factor,
+            &u.current_ma,
+            &mut s.il_ma,
+            &mut s.dil_ma_s,
+            &mut t.current_cmd_ma,
+            &mut t.flow_number,
+            &mut t.opening,
         );
-        let (phi00, phi01, phi10, phi11) =
-            (&k.phi00[..n], &k.phi01[..n], &k.phi10[..n], &k.phi11[..n]);
-        let (g0, g1) = (&k.gamma0[..n], &k.gamma1[..n]);
-        let (nb, db, imax, fpm) = (
-            &k.null_bias_ma[..n],
-            &k.deadband_ma[..n],
-            &k.i_max_ma[..n],
-            &k.fn_per_ma[..n],
+        pressure_kernel(
+            &k.ambient_force_n,
+            &k.viscous_n_s_per_m,
+            &k.coulomb_n,
+            &k.previous_velocity,
+            &k.r2,
+            &k.inv00,
+            &k.inv01,
+            &k.inv10,
+            &k.inv11,
+            &f.supply_drop_pa,
+            &f.friction_factor,
+            &u.load_n,
+            &u.supply_pa,
+            &u.return_pa,
+            &t.flow_number,
+            &s.velocity_m_s,
+            &mut s.extend,
+            &mut t.supply_pa,
+            &mut t.return_pa,
+            &mut t.load_n,
+            &mut t.load_eff_n,
+            &mut t.p_head_pa,
+            &mut t.p_rod_pa,
         );
-        let (ambf, visc, coul, prev) = (
-            &k.ambient_force_n[..n],
-            &k.viscous_n_s_per_m[..n],
-            &k.coulomb_n[..n],
-            &k.previous_velocity[..n],
-        );
-        let (r2, i00, i01, i10, i11) = (
-            &k.r2[..n],
-            &k.inv00[..n],
-            &k.inv01[..n],
-            &k.inv10[..n],
-            &k.inv11[..n],
-        );
-        let (drop, enb, gain, ff) = (
-            &f.supply_drop_pa[..n],
-            &f.extra_null_bias_ma[..n],
-            &f.valve_gain_factor[..n],
-            &f.friction_factor[..n],
-        );
-        let (il, dil, vel, ext) = (
-            &mut s.il_ma[..n],
-            &mut s.dil_ma_s[..n],
-            &s.velocity_m_s[..n],
-            &mut s.extend[..n],
-        );
-        let (t_ps, t_pl, t_load, t_ic, t_fn, t_le) = (
-            &mut t.supply_pa[..n],
-            &mut t.return_pa[..n],
-            &mut t.load_n[..n],
-            &mut t.current_cmd_ma[..n],
-            &mut t.flow_number[..n],
-            &mut t.load_eff_n[..n],
-        );
-        let (t_ph, t_pr, t_open) = (
-            &mut t.p_head_pa[..n],
-            &mut t.p_rod_pa[..n],
-            &mut t.opening[..n],
-        );
-        for i in 0..n {
-            let pl = ret[i];
-            let ps = (sup[i] - drop[i]).max(pl);
-            let ic = cur[i] + nb[i] + enb[i];
-            let (x0, x1) = (il[i], dil[i]);
-            let x0n = phi00[i] * x0 + phi01[i] * x1 + g0[i] * ic;
-            let x1n = phi10[i] * x0 + phi11[i] * x1 + g1[i] * ic;
-            let eff = effective_current_ma(x0n, db[i], imax[i]);
-            let fnum = fpm[i] * gain[i] * eff;
-            let v = vel[i];
-            let fric = if prev[i] {
-                ff[i] * (visc[i] * v + coul[i] * sign0(v))
-            } else {
-                0.0
-            };
-            let le = load[i] + ambf[i] + fric;
-            // the branch of the flow number's sign; a closed valve keeps the last one
-            let e = if fnum > 0.0 {
-                true
-            } else if fnum < 0.0 {
-                false
-            } else {
-                ext[i]
-            };
-            let kk = if e { ps + r2[i] * pl } else { r2[i] * ps + pl };
-            il[i] = x0n;
-            dil[i] = x1n;
-            ext[i] = e;
-            t_ps[i] = ps;
-            t_pl[i] = pl;
-            t_load[i] = load[i];
-            t_ic[i] = ic;
-            t_fn[i] = fnum;
-            t_le[i] = le;
-            t_ph[i] = i00[i] * kk + i01[i] * le;
-            t_pr[i] = i10[i] * kk + i11[i] * le;
-            t_open[i] = eff / imax[i];
-        }
     }
 
     /// Stage 2, the leaking lanes with the valve open: the leakage-corrected pressures (the
@@ -581,131 +534,279 @@ impl SimplifiedBank {
     /// Stage 3, every lane: the pressure floor, the valve and leakage flows, the velocity they
     /// allow, the piston's motion and stops, and the ports.
     fn flows_and_motion(&mut self, dt_s: f64) {
-        let n = self.n;
         let (k, f, s, t) = (&self.k, &self.f, &mut self.s, &mut self.t);
-        let (ah, ar, ptr, amb, floor, stroke) = (
-            &k.area_head_m2[..n],
-            &k.area_rod_m2[..n],
-            &k.p_tr_pa[..n],
-            &k.ambient_pa[..n],
-            &k.floor_pa[..n],
-            &k.stroke_m[..n],
+        motion_kernel(
+            dt_s,
+            &k.area_head_m2,
+            &k.area_rod_m2,
+            &k.p_tr_pa,
+            &k.ambient_pa,
+            &k.floor_pa,
+            &k.stroke_m,
+            &f.c_il,
+            &f.c_el,
+            &f.leaky,
+            &s.extend,
+            &t.supply_pa,
+            &t.return_pa,
+            &t.flow_number,
+            &t.load_eff_n,
+            &mut s.position_m,
+            &mut s.velocity_m_s,
+            &mut t.p_head_pa,
+            &mut t.p_rod_pa,
+            &mut t.q_head_m3_s,
+            &mut t.q_rod_m3_s,
+            &mut t.q_leak_internal_m3_s,
+            &mut t.at_retract_stop,
+            &mut t.at_extend_stop,
+            &mut t.at_pressure_floor,
         );
-        let (c_il, c_el, leaky) = (&f.c_il[..n], &f.c_el[..n], &f.leaky[..n]);
-        let (pos, vel, ext) = (
-            &mut s.position_m[..n],
-            &mut s.velocity_m_s[..n],
-            &s.extend[..n],
-        );
-        let (t_ps, t_pl, t_fn, t_le) = (
-            &t.supply_pa[..n],
-            &t.return_pa[..n],
-            &t.flow_number[..n],
-            &t.load_eff_n[..n],
-        );
-        let (t_ph, t_pr, t_qh, t_qr, t_qil) = (
-            &mut t.p_head_pa[..n],
-            &mut t.p_rod_pa[..n],
-            &mut t.q_head_m3_s[..n],
-            &mut t.q_rod_m3_s[..n],
-            &mut t.q_leak_internal_m3_s[..n],
-        );
-        let (t_ret, t_ext, t_floor) = (
-            &mut t.at_retract_stop[..n],
-            &mut t.at_extend_stop[..n],
-            &mut t.at_pressure_floor[..n],
-        );
-        for i in 0..n {
-            let (ps, pl, fnum, le) = (t_ps[i], t_pl[i], t_fn[i], t_le[i]);
-            let (a_h, a_r, fl) = (ah[i], ar[i], floor[i]);
-            // the pressure floor (PressureSolver::apply_floor)
-            let (ph0, pr0) = (t_ph[i], t_pr[i]);
-            let head_floor = ph0 < fl;
-            let rod_floor = !head_floor & (pr0 < fl);
-            // the other chamber carries the load: one division, of the side that is floored
-            let (num, den) = if head_floor {
-                (a_h * fl - le, a_r)
-            } else {
-                (a_r * fl + le, a_h)
-            };
-            let carried = (num / den).max(fl);
-            let ph = if head_floor {
-                fl
-            } else if rod_floor {
-                carried
-            } else {
-                ph0
-            };
-            let pr = if head_floor {
-                carried
-            } else if rod_floor {
-                fl
-            } else {
-                pr0
-            };
-            // valve and leakage flows, the velocity they allow
-            let e = ext[i];
-            let closed = fnum == 0.0;
-            let dp_head = if e { ps - ph } else { ph - pl };
-            let dp_rod = if e { pr - pl } else { ps - pr };
-            let q_vh = fnum * flow_sqrt(dp_head, ptr[i]);
-            let q_vr = fnum * flow_sqrt(dp_rod, ptr[i]);
-            let q_vh = if closed { 0.0 } else { q_vh };
-            let q_vr = if closed { 0.0 } else { q_vr };
-            let lk = leaky[i];
-            let q_il = if lk { c_il[i] * (ph - pr) } else { 0.0 };
-            let q_elh = if lk { c_el[i] * (ph - amb[i]) } else { 0.0 };
-            let q_elr = if lk { c_el[i] * (pr - amb[i]) } else { 0.0 };
-            // rod continuity with the head at the floor, else head continuity: one division
-            let (num, den) = if head_floor {
-                (q_vr - q_il + q_elr, a_r)
-            } else {
-                (q_vh - q_il - q_elh, a_h)
-            };
-            let va = if closed { 0.0 } else { num / den };
-            // the piston (RigidPiston::advance) and the ports (AlgebraicHydraulics::ports)
-            let x = pos[i] + va * dt_s;
-            let at_ext = x >= stroke[i];
-            let at_ret = !at_ext & (x <= 0.0);
-            let x = if at_ext {
-                stroke[i]
-            } else if at_ret {
-                0.0
-            } else {
-                x
-            };
-            let stopped = (at_ext & (va > 0.0)) | (at_ret & (va < 0.0));
-            let q_rod = if rod_floor {
-                q_vr
-            } else {
-                a_r * va + q_il - q_elr
-            };
-            pos[i] = x;
-            vel[i] = if stopped { 0.0 } else { va };
-            t_ph[i] = if stopped {
-                if e {
-                    ps
-                } else {
-                    pl
-                }
-            } else {
-                ph
-            };
-            t_pr[i] = if stopped {
-                if e {
-                    pl
-                } else {
-                    ps
-                }
-            } else {
-                pr
-            };
-            t_qh[i] = if stopped { 0.0 } else { q_vh };
-            t_qr[i] = if stopped { 0.0 } else { q_rod };
-            t_qil[i] = q_il;
-            t_ret[i] = at_ret;
-            t_ext[i] = at_ext;
-            t_floor[i] = !stopped & (head_floor | rod_floor);
-        }
+    }
+}
+
+// The kernels take every column as its own slice argument: Rust marks each `&mut` and `&`
+// argument `noalias`, so the compiler knows no column overlaps another and vectorises the
+// loop across lanes without runtime overlap checks (slices taken from the bank's fields
+// inside one function carry no such knowledge: with this many columns the checks exceed the
+// vectoriser's limit and the loop stays scalar). `inline(never)` keeps the arguments real.
+
+/// Stage 1a: the valve lag, the command, the flow number and the opening of every lane.
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn valve_kernel(
+    phi00: &[f64],
+    phi01: &[f64],
+    phi10: &[f64],
+    phi11: &[f64],
+    g0: &[f64],
+    g1: &[f64],
+    nb: &[f64],
+    db: &[f64],
+    imax: &[f64],
+    fpm: &[f64],
+    enb: &[f64],
+    gain: &[f64],
+    cur: &[f64],
+    il: &mut [f64],
+    dil: &mut [f64],
+    t_ic: &mut [f64],
+    t_fn: &mut [f64],
+    t_open: &mut [f64],
+) {
+    let n = il.len();
+    let (phi00, phi01, phi10, phi11) = (&phi00[..n], &phi01[..n], &phi10[..n], &phi11[..n]);
+    let (g0, g1, nb, db, imax, fpm) = (
+        &g0[..n],
+        &g1[..n],
+        &nb[..n],
+        &db[..n],
+        &imax[..n],
+        &fpm[..n],
+    );
+    let (enb, gain, cur) = (&enb[..n], &gain[..n], &cur[..n]);
+    let (dil, t_ic, t_fn, t_open) = (
+        &mut dil[..n],
+        &mut t_ic[..n],
+        &mut t_fn[..n],
+        &mut t_open[..n],
+    );
+    for i in 0..n {
+        let ic = cur[i] + nb[i] + enb[i];
+        let (x0, x1) = (il[i], dil[i]);
+        let x0n = phi00[i] * x0 + phi01[i] * x1 + g0[i] * ic;
+        let x1n = phi10[i] * x0 + phi11[i] * x1 + g1[i] * ic;
+        let eff = effective_current_ma(x0n, db[i], imax[i]);
+        il[i] = x0n;
+        dil[i] = x1n;
+        t_ic[i] = ic;
+        t_fn[i] = fpm[i] * gain[i] * eff;
+        t_open[i] = eff / imax[i];
+    }
+}
+
+/// Stage 1b: the pressures, the effective load and the valve branch of every lane.
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn pressure_kernel(
+    ambf: &[f64],
+    visc: &[f64],
+    coul: &[f64],
+    prev: &[bool],
+    r2: &[f64],
+    i00: &[f64],
+    i01: &[f64],
+    i10: &[f64],
+    i11: &[f64],
+    drop: &[f64],
+    ff: &[f64],
+    load: &[f64],
+    sup: &[f64],
+    ret: &[f64],
+    fnum: &[f64],
+    vel: &[f64],
+    ext: &mut [bool],
+    t_ps: &mut [f64],
+    t_pl: &mut [f64],
+    t_load: &mut [f64],
+    t_le: &mut [f64],
+    t_ph: &mut [f64],
+    t_pr: &mut [f64],
+) {
+    let n = ext.len();
+    let (ambf, visc, coul, prev) = (&ambf[..n], &visc[..n], &coul[..n], &prev[..n]);
+    let (r2, i00, i01, i10, i11) = (&r2[..n], &i00[..n], &i01[..n], &i10[..n], &i11[..n]);
+    let (drop, ff, load, sup, ret) = (&drop[..n], &ff[..n], &load[..n], &sup[..n], &ret[..n]);
+    let (fnum, vel) = (&fnum[..n], &vel[..n]);
+    let (t_ps, t_pl, t_load) = (&mut t_ps[..n], &mut t_pl[..n], &mut t_load[..n]);
+    let (t_le, t_ph, t_pr) = (&mut t_le[..n], &mut t_ph[..n], &mut t_pr[..n]);
+    for i in 0..n {
+        // every column read first, both sides of each choice computed, then selected: no
+        // load or branch inside a condition, so the loop vectorises
+        let (pl, v, fnum, was_extending, r2) = (ret[i], vel[i], fnum[i], ext[i], r2[i]);
+        let ps = (sup[i] - drop[i]).max(pl);
+        let friction = ff[i] * (visc[i] * v + coul[i] * sign0(v));
+        let fric = if prev[i] { friction } else { 0.0 };
+        let le = load[i] + ambf[i] + fric;
+        // the branch of the flow number's sign; a closed valve keeps the last one
+        let e = if fnum > 0.0 {
+            true
+        } else if fnum < 0.0 {
+            false
+        } else {
+            was_extending
+        };
+        let (k_extend, k_retract) = (ps + r2 * pl, r2 * ps + pl);
+        let kk = if e { k_extend } else { k_retract };
+        ext[i] = e;
+        t_ps[i] = ps;
+        t_pl[i] = pl;
+        t_load[i] = load[i];
+        t_le[i] = le;
+        t_ph[i] = i00[i] * kk + i01[i] * le;
+        t_pr[i] = i10[i] * kk + i11[i] * le;
+    }
+}
+
+/// Stage 3: the floor, flows, velocity, motion, stops and ports of every lane.
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn motion_kernel(
+    dt_s: f64,
+    ah: &[f64],
+    ar: &[f64],
+    ptr: &[f64],
+    amb: &[f64],
+    floor: &[f64],
+    stroke: &[f64],
+    c_il: &[f64],
+    c_el: &[f64],
+    leaky: &[bool],
+    ext: &[bool],
+    t_ps: &[f64],
+    t_pl: &[f64],
+    t_fn: &[f64],
+    t_le: &[f64],
+    pos: &mut [f64],
+    vel: &mut [f64],
+    t_ph: &mut [f64],
+    t_pr: &mut [f64],
+    t_qh: &mut [f64],
+    t_qr: &mut [f64],
+    t_qil: &mut [f64],
+    t_ret: &mut [bool],
+    t_ext: &mut [bool],
+    t_floor: &mut [bool],
+) {
+    let n = pos.len();
+    let (ah, ar, ptr, amb, floor, stroke) = (
+        &ah[..n],
+        &ar[..n],
+        &ptr[..n],
+        &amb[..n],
+        &floor[..n],
+        &stroke[..n],
+    );
+    let (c_il, c_el, leaky, ext) = (&c_il[..n], &c_el[..n], &leaky[..n], &ext[..n]);
+    let (t_ps, t_pl, t_fn, t_le) = (&t_ps[..n], &t_pl[..n], &t_fn[..n], &t_le[..n]);
+    let (vel, t_ph, t_pr) = (&mut vel[..n], &mut t_ph[..n], &mut t_pr[..n]);
+    let (t_qh, t_qr, t_qil) = (&mut t_qh[..n], &mut t_qr[..n], &mut t_qil[..n]);
+    let (t_ret, t_ext, t_floor) = (&mut t_ret[..n], &mut t_ext[..n], &mut t_floor[..n]);
+    for i in 0..n {
+        // every column read first, both sides of each choice computed, then selected: no
+        // load or branch inside a condition, so the loop vectorises
+        let (ps, pl, fnum, le) = (t_ps[i], t_pl[i], t_fn[i], t_le[i]);
+        let (a_h, a_r, fl, p_tr, p_amb) = (ah[i], ar[i], floor[i], ptr[i], amb[i]);
+        let (ph0, pr0, e, lk, c_i, c_e) = (t_ph[i], t_pr[i], ext[i], leaky[i], c_il[i], c_el[i]);
+        let (x0, xmax) = (pos[i], stroke[i]);
+        // the pressure floor (PressureSolver::apply_floor)
+        let head_floor = ph0 < fl;
+        let rod_floor = !head_floor & (pr0 < fl);
+        // the other chamber carries the load: one division, of the side that is floored
+        let (num, den) = if head_floor {
+            (a_h * fl - le, a_r)
+        } else {
+            (a_r * fl + le, a_h)
+        };
+        let carried = (num / den).max(fl);
+        let ph = if head_floor {
+            fl
+        } else if rod_floor {
+            carried
+        } else {
+            ph0
+        };
+        let pr = if head_floor {
+            carried
+        } else if rod_floor {
+            fl
+        } else {
+            pr0
+        };
+        // valve and leakage flows, the velocity they allow
+        let closed = fnum == 0.0;
+        let dp_head = if e { ps - ph } else { ph - pl };
+        let dp_rod = if e { pr - pl } else { ps - pr };
+        let q_vh = fnum * flow_sqrt(dp_head, p_tr);
+        let q_vr = fnum * flow_sqrt(dp_rod, p_tr);
+        let q_vh = if closed { 0.0 } else { q_vh };
+        let q_vr = if closed { 0.0 } else { q_vr };
+        let (il, elh, elr) = (c_i * (ph - pr), c_e * (ph - p_amb), c_e * (pr - p_amb));
+        let q_il = if lk { il } else { 0.0 };
+        let q_elh = if lk { elh } else { 0.0 };
+        let q_elr = if lk { elr } else { 0.0 };
+        // rod continuity with the head at the floor, else head continuity: one division
+        let (num, den) = if head_floor {
+            (q_vr - q_il + q_elr, a_r)
+        } else {
+            (q_vh - q_il - q_elh, a_h)
+        };
+        let va = num / den;
+        let va = if closed { 0.0 } else { va };
+        // the piston (RigidPiston::advance) and the ports (AlgebraicHydraulics::ports)
+        let x = x0 + va * dt_s;
+        let at_ext = x >= xmax;
+        let at_ret = !at_ext & (x <= 0.0);
+        let x = if at_ext {
+            xmax
+        } else if at_ret {
+            0.0
+        } else {
+            x
+        };
+        let stopped = (at_ext & (va > 0.0)) | (at_ret & (va < 0.0));
+        let q_rod_flow = a_r * va + q_il - q_elr;
+        let q_rod = if rod_floor { q_vr } else { q_rod_flow };
+        let (ph_stop, pr_stop) = if e { (ps, pl) } else { (pl, ps) };
+        pos[i] = x;
+        vel[i] = if stopped { 0.0 } else { va };
+        t_ph[i] = if stopped { ph_stop } else { ph };
+        t_pr[i] = if stopped { pr_stop } else { pr };
+        t_qh[i] = if stopped { 0.0 } else { q_vh };
+        t_qr[i] = if stopped { 0.0 } else { q_rod };
+        t_qil[i] = q_il;
+        t_ret[i] = at_ret;
+        t_ext[i] = at_ext;
+        t_floor[i] = !stopped & (head_floor | rod_floor);
     }
 }
