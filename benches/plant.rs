@@ -5,6 +5,12 @@
 //! model: one tick; the reference model: 100 RK4 substeps of 10 us). The model is reset
 //! periodically so the piston never sits at a stop (a dead-headed state is cheaper).
 //!
+//! The `stiff` group sets the stiff model's integrators side by side in the same run: RK4 at
+//! 10 us (the accuracy reference) and ros4 at 100 us, each per typical tick (steady extension)
+//! and per tick with the most work (a stop impact, dead-headed at the stop, a current
+//! reversal, a breakaway), then prints each one's real-time factor and how many stiff gt-fuel
+//! actuators fit in a 1 ms tick.
+//!
 //! The `clock` group measures the loop's per-tick reads: `getrusage(RUSAGE_THREAD)`, the
 //! thread CPU clock and CLOCK_MONOTONIC.
 
@@ -12,9 +18,11 @@ use std::hint::black_box;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use ehas_hil::config::HilConfig;
-use ehas_hil::model::{InitialState, Plant, PlantInputs, ReferenceModel, SimplifiedModel};
+use ehas_hil::model::{
+    InitialState, Integrator, Params, Plant, PlantInputs, ReferenceModel, SimplifiedModel,
+};
 
 fn cfg() -> HilConfig {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("hil-config/gt-fuel.toml");
@@ -56,7 +64,7 @@ fn bench(c: &mut Criterion) {
         ..PlantInputs::default()
     };
     let dt = p.tick_s;
-    let substeps = (dt / p.reference_dt_s).round() as u64;
+    let substeps = 100;
 
     let mut g = c.benchmark_group("plant");
     let mut simp = SimplifiedModel::new(p);
@@ -64,42 +72,152 @@ fn bench(c: &mut Criterion) {
     g.throughput(Throughput::Elements(1));
     g.bench_function("simplified_tick_1ms", |b| b.iter(|| black_box(f())));
 
-    let mut reference = ReferenceModel::new(p);
+    // the 10 us RK4 whatever the shipped integrator is
+    let rk4_params = stiff_variants(p)[0].1.clone();
+    let mut reference = ReferenceModel::new(&rk4_params);
     let mut f = stepper(&mut reference, inp, dt);
     g.throughput(Throughput::Elements(substeps));
     g.bench_function("reference_tick_1ms_100_substeps", |b| {
         b.iter(|| black_box(f()))
     });
 
-    let mut euler_params = p.clone();
-    euler_params.integrator = ehas_hil::model::Integrator::Euler;
+    let mut euler_params = rk4_params.clone();
+    euler_params.integrator = Integrator::Euler;
     let mut euler = ReferenceModel::new(&euler_params);
     let mut f = stepper(&mut euler, inp, dt);
     g.bench_function("reference_euler_tick_1ms_100_substeps", |b| {
         b.iter(|| black_box(f()))
     });
     g.finish();
+}
+/// The stiff model's integrators, measured side by side: RK4 at 10 us (the accuracy reference)
+/// and ros4 at its shipped step (1 ms / 10).
+fn stiff_variants(p: &Params) -> [(&'static str, Params); 2] {
+    let with = |integrator, dt| {
+        let mut q = p.clone();
+        q.integrator = integrator;
+        q.reference_dt_s = dt;
+        q
+    };
+    [
+        ("rk4_10us", with(Integrator::Rk4, 1e-5)),
+        ("ros4_100us", with(Integrator::Ros4, 1e-4)),
+    ]
+}
 
-    // A direct real-time factor over 10 simulated seconds, on one core.
-    let mut reference = ReferenceModel::new(p);
-    let mut f = stepper(&mut reference, inp, dt);
-    let ticks = 10_000;
-    let t0 = Instant::now();
-    let mut acc = 0.0;
-    for _ in 0..ticks {
-        acc += f();
+/// The inputs at `current_ma`, no load, rated pressures.
+fn at_current(p: &Params, current_ma: f64) -> PlantInputs {
+    PlantInputs {
+        current_ma,
+        load_n: 0.0,
+        supply_pa: p.supply_pa,
+        return_pa: p.return_pa,
+        ..PlantInputs::default()
     }
-    let wall = t0.elapsed().as_secs_f64();
-    black_box(acc);
-    let per_tick = wall / ticks as f64;
-    println!(
-        "reference model (rk4, {} substeps of {} s): {:.0} ns per 1 ms tick, {:.1} ns per substep, real-time factor {:.0}x",
-        substeps,
-        p.reference_dt_s,
-        per_tick * 1e9,
-        per_tick * 1e9 / substeps as f64,
-        dt / per_tick
-    );
+}
+
+/// The model after `ticks` ticks from rest at `x0_m` with `current_ma` held.
+fn after(p: &Params, x0_m: f64, current_ma: f64, ticks: usize) -> ReferenceModel {
+    let mut m = ReferenceModel::new(p);
+    let inp = at_current(p, current_ma);
+    m.reset(&InitialState::at(x0_m), &inp);
+    for _ in 0..ticks {
+        m.step(&inp, p.tick_s);
+    }
+    m
+}
+
+/// The ticks with the most work, each as (name, the state before it, its inputs): the tick
+/// of the stop impact (extending at +5 mA into the 50 mm stop), a tick dead-headed at the
+/// stop, a current reversal in steady motion (+5 -> -5 mA: lag, deceleration, stick and
+/// breakaway) and a breakaway from rest (0 -> +5 mA).
+fn worst_ticks(p: &Params) -> Vec<(&'static str, ReferenceModel, PlantInputs)> {
+    let plus = at_current(p, 5.0);
+    let mut m = after(p, 0.040, 5.0, 0);
+    let impact = loop {
+        let before = m.clone();
+        if m.step(&plus, p.tick_s).at_extend_stop {
+            break before;
+        }
+    };
+    vec![
+        ("stop_impact", impact, plus),
+        ("dead_headed", after(p, 0.049, 5.0, 100), plus),
+        (
+            "current_reversal",
+            after(p, 0.010, 5.0, 100),
+            at_current(p, -5.0),
+        ),
+        ("breakaway", after(p, 0.025, 0.0, 10), plus),
+    ]
+}
+
+/// Median ns of one `step` from a copy of `pre` (the copy is made outside the timing).
+fn median_tick_ns(pre: &ReferenceModel, inp: &PlantInputs, dt: f64, reps: usize) -> f64 {
+    let mut ns: Vec<f64> = (0..reps)
+        .map(|_| {
+            let mut m = pre.clone();
+            let t0 = Instant::now();
+            black_box(m.step(black_box(inp), dt));
+            t0.elapsed().as_secs_f64() * 1e9
+        })
+        .collect();
+    ns.sort_by(f64::total_cmp);
+    ns[reps / 2]
+}
+
+/// The stiff model per tick, RK4 at 10 us beside ros4: the typical tick (steady extension)
+/// and the ticks with the most work; then the real-time factor of each and how many stiff
+/// gt-fuel actuators fit in a 1 ms tick.
+fn bench_stiff(c: &mut Criterion) {
+    let cfg = cfg();
+    let p = &cfg.first().params;
+    let dt = p.tick_s;
+    let mut g = c.benchmark_group("stiff");
+    for (name, params) in stiff_variants(p) {
+        let mut m = ReferenceModel::new(&params);
+        let mut f = stepper(&mut m, at_current(p, 5.0), dt);
+        g.bench_function(format!("{name}_typical_tick"), |b| {
+            b.iter(|| black_box(f()))
+        });
+        for (case, pre, inp) in worst_ticks(&params) {
+            g.bench_function(format!("{name}_{case}_tick"), |b| {
+                b.iter_batched_ref(
+                    || pre.clone(),
+                    |m| black_box(m.step(black_box(&inp), dt)),
+                    BatchSize::SmallInput,
+                )
+            });
+        }
+    }
+    g.finish();
+
+    // real-time factors over 10 simulated seconds of steady motion, and the worst tick's median
+    for (name, params) in stiff_variants(p) {
+        let mut m = ReferenceModel::new(&params);
+        let mut f = stepper(&mut m, at_current(p, 5.0), dt);
+        let ticks = 10_000;
+        let t0 = Instant::now();
+        let mut acc = 0.0;
+        for _ in 0..ticks {
+            acc += f();
+        }
+        black_box(acc);
+        let typical_ns = t0.elapsed().as_secs_f64() * 1e9 / ticks as f64;
+        let (case, worst_ns) = worst_ticks(&params)
+            .iter()
+            .map(|(case, pre, inp)| (*case, median_tick_ns(pre, inp, dt, 2001)))
+            .fold(("", 0.0), |a, b| if b.1 > a.1 { b } else { a });
+        println!(
+            "stiff model {name}: typical {typical_ns:.0} ns per 1 ms tick (real-time factor {:.0}x, \
+             {} actuators per tick); worst ({case}) {worst_ns:.0} ns (real-time factor {:.0}x, \
+             {} actuators per tick)",
+            dt * 1e9 / typical_ns,
+            (dt * 1e9 / typical_ns).floor(),
+            dt * 1e9 / worst_ns,
+            (dt * 1e9 / worst_ns).floor(),
+        );
+    }
 }
 
 /// The per-tick clock and accounting reads of the loop: `getrusage(RUSAGE_THREAD)` (once per
@@ -113,5 +231,5 @@ fn bench_clocks(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench, bench_clocks);
+criterion_group!(benches, bench, bench_stiff, bench_clocks);
 criterion_main!(benches);

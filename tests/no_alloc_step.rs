@@ -104,6 +104,29 @@ fn reference_step_allocates_nothing() {
 }
 
 #[test]
+fn reference_ros4_step_allocates_nothing() {
+    // ros4 at its shipped step, with leakage (every Jacobian term) and without; the input
+    // sequence drives the piston into both stops, dead-heads it and sticks it, so the event
+    // location inside a step runs during the count
+    for sets in [
+        &[
+            "simulation.integrator=\"ros4\"",
+            "simulation.reference_dt_s=1e-4",
+        ][..],
+        &[
+            "simulation.integrator=\"ros4\"",
+            "simulation.reference_dt_s=1e-4",
+            "leak.internal_m3_s_pa=3e-12",
+            "leak.external_m3_s_pa=1e-13",
+        ][..],
+    ] {
+        let c = cfg(sets);
+        let mut m = ReferenceModel::new(&c.actuators[0].params);
+        assert_step_allocates_nothing(&mut m, &c, "reference (ros4)", 20_000);
+    }
+}
+
+#[test]
 fn any_plant_step_allocates_nothing() {
     let c = cfg(&[]);
     for kind in [ModelKind::Simplified, ModelKind::Reference] {

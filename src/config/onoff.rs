@@ -351,6 +351,13 @@ impl OnOffFile {
         let leak_i = non_negative(&c, "internal_m3_s_pa", lk.internal_m3_s_pa)?;
         let leak_e = non_negative(&c, "external_m3_s_pa", lk.external_m3_s_pa)?;
         let (si, c) = (&self.simulation, ctx.section("simulation"));
+        if si.integrator == Integrator::Ros4 {
+            return Err(c.invalid(
+                "integrator",
+                si.integrator.as_str(),
+                "ros4 is the stiff reference model's (proportional or flapper-nozzle valve); an on/off pair's reference model takes rk4 or euler",
+            ));
+        }
         let tick_s = positive(&c, "tick_s", si.tick_s)?;
         let h = positive(&c, "substep_s", si.substep_s)?;
         let n = (tick_s / h).round();

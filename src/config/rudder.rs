@@ -20,7 +20,7 @@ use crate::model::mechanics::linkage::{
     FeedbackFrom, InputReference, Linkage, LinkageCommand, ThreeMass,
 };
 use crate::model::rudder::{stability, LeakForm, RudderParams};
-use crate::model::Params;
+use crate::model::{Integrator, Params};
 
 /// The model presets of spec 2.5.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -362,6 +362,13 @@ fn check_stability(
     r: &RudderParams,
     allow_unstable: bool,
 ) -> Result<(), ConfigError> {
+    if p.integrator == Integrator::Ros4 {
+        return Err(ctx.section("simulation").invalid(
+            "integrator",
+            p.integrator.as_str(),
+            "ros4 is the stiff gt-fuel reference model's; the rudder's reference form takes rk4 or euler",
+        ));
+    }
     let c = ctx.section("rudder.linkage");
     let Some(st) = stability::check(p, r) else {
         return Err(c.invalid(

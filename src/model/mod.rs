@@ -54,6 +54,7 @@ pub mod onoff;
 pub mod orifice;
 pub mod params;
 pub mod reference;
+pub mod rosenbrock;
 pub mod rudder;
 pub mod sensors;
 pub mod simplified;

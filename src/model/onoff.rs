@@ -279,7 +279,8 @@ impl OnOffModel {
             |s: &State, k: f64, d: &State| -> State { std::array::from_fn(|i| s[i] + k * d[i]) };
         let mut s1 = match self.integrator {
             Integrator::Euler => ax(&s0, h, &self.deriv(&s0, kv0, m, c)),
-            Integrator::Rk4 => {
+            // ros4 is refused at load for this model (config): RK4 if built by hand
+            Integrator::Rk4 | Integrator::Ros4 => {
                 let kvh = self.openings_at(t_ns + h_ns / 2);
                 let kv1 = self.openings_at(t_ns + h_ns);
                 let k1 = self.deriv(&s0, kv0, m, c);

@@ -26,6 +26,19 @@ pub fn flow_sqrt_slope(dp_pa: f64, p_tr_pa: f64) -> f64 {
     (0.5 * dp_pa * dp_pa + p_tr_pa * p_tr_pa) / (s * q)
 }
 
+/// [`flow_sqrt`] and [`flow_sqrt_slope`] together, sharing the two square roots: the value
+/// has the same bits as [`flow_sqrt`].
+#[inline(always)]
+pub fn flow_sqrt_and_slope(dp_pa: f64, p_tr_pa: f64) -> (f64, f64) {
+    let s = dp_pa * dp_pa + p_tr_pa * p_tr_pa;
+    let q = s.sqrt();
+    let r = q.sqrt();
+    (
+        (dp_pa / q) * r,
+        (0.5 * dp_pa * dp_pa + p_tr_pa * p_tr_pa) / (s * r),
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -48,6 +61,16 @@ mod tests {
             "slope at zero is 1/sqrt(p_tr)"
         );
         assert_eq!(flow_sqrt(-1234.5, 1e4), -flow_sqrt(1234.5, 1e4));
+    }
+
+    #[test]
+    fn value_and_slope_together_match_the_separate_functions() {
+        for dp in [-5e6, -1e4, -10.0, 0.0, 50.0, 2e4, 6e6] {
+            let (v, s) = flow_sqrt_and_slope(dp, 1e4);
+            assert_eq!(v.to_bits(), flow_sqrt(dp, 1e4).to_bits());
+            let sl = flow_sqrt_slope(dp, 1e4);
+            assert!((s - sl).abs() <= 1e-15 * sl, "dp={dp}: {s} vs {sl}");
+        }
     }
 
     #[test]

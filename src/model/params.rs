@@ -13,6 +13,10 @@ pub enum Integrator {
     Rk4,
     /// Forward (explicit) Euler: the form of the paper's Simulink reference.
     Euler,
+    /// The linearly implicit Rosenbrock method ROS4 (L-stable, order 4) with the analytic
+    /// Jacobian, stops and stick-slip events located inside the step: the stiff reference
+    /// model only ([`crate::model::rosenbrock`]).
+    Ros4,
 }
 
 impl Integrator {
@@ -21,6 +25,7 @@ impl Integrator {
         match self {
             Integrator::Rk4 => "rk4",
             Integrator::Euler => "euler",
+            Integrator::Ros4 => "ros4",
         }
     }
 }

@@ -23,6 +23,8 @@
 //!   force included), with the floor applied the same way: an equilibrium.
 //! * Substeps: `step(inputs, dt)` runs `n = round(dt / reference_dt_s)` substeps of `dt / n`.
 
+mod ros4;
+
 use super::hydraulics::algebraic::AlgebraicHydraulics;
 use super::hydraulics::stiff::{StiffHydraulics, StiffStep};
 use super::mechanics::rigid_piston::{Mode, PistonStep, RigidPiston};
@@ -68,6 +70,8 @@ pub struct ReferenceModel {
     faults: PlantFaults,
     s: StateVec,
     last: PlantOutputs,
+    /// Events `ros4` located inside the last tick.
+    located_events: u32,
 }
 
 impl ReferenceModel {
@@ -87,6 +91,7 @@ impl ReferenceModel {
             faults: PlantFaults::default(),
             s: [params.supply_pa, params.return_pa, 0.0, 0.0],
             last: PlantOutputs::default(),
+            located_events: 0,
         };
         m.reset(
             &InitialState::at(0.5 * params.stroke_m),
@@ -98,6 +103,12 @@ impl ReferenceModel {
     /// The substep actually used for the last `dt` (s): `dt / round(dt / reference_dt_s)`.
     pub fn substep_s(&self) -> f64 {
         self.h_s
+    }
+
+    /// The events (stop impacts, sticks, breakaways) the `ros4` integrator located inside the
+    /// last tick (always 0 with RK4 and Euler, which handle them at substep boundaries).
+    pub fn located_events(&self) -> u32 {
+        self.located_events
     }
 
     fn prepare_dt(&mut self, dt_s: f64) {
@@ -172,6 +183,27 @@ impl Plant for ReferenceModel {
         let rhs = self.rhs(inputs);
         let faults = self.faults;
         let ic = self.valve.command_ma(inputs.current_ma, &faults);
+        let at_floor = match self.integrator {
+            Integrator::Ros4 => self.ros4_tick(&rhs, ic),
+            Integrator::Euler | Integrator::Rk4 => self.explicit_tick(&rhs, ic),
+        };
+        self.publish(inputs, &rhs, ic, at_floor)
+    }
+
+    fn outputs(&self) -> PlantOutputs {
+        self.last
+    }
+
+    fn set_faults(&mut self, faults: &PlantFaults) {
+        self.faults = *faults;
+    }
+}
+
+impl ReferenceModel {
+    /// One tick of the explicit integrators (RK4, Euler) at the fixed substep; returns whether
+    /// a chamber was at the pressure floor.
+    fn explicit_tick(&mut self, rhs: &Rhs, ic: f64) -> bool {
+        let faults = self.faults;
         let h = self.h_s;
         let mut at_floor = false;
         for _ in 0..self.substeps_per_dt {
@@ -182,7 +214,7 @@ impl Plant for ReferenceModel {
                     let fn0 = self.valve.advance_from_start(ic, &faults);
                     axpy(&s0, h, &rhs.deriv(&s0, fn0, mode))
                 }
-                Integrator::Rk4 => {
+                Integrator::Rk4 | Integrator::Ros4 => {
                     let [fn0, fn_half, fn1] = self.valve.advance_with_midpoint(ic, &faults);
                     let k1 = rhs.deriv(&s0, fn0, mode);
                     let k2 = rhs.deriv(&axpy(&s0, 0.5 * h, &k1), fn_half, mode);
@@ -191,8 +223,20 @@ impl Plant for ReferenceModel {
                     rk4_combine(&s0, h, &k1, &k2, &k3, &k4)
                 }
             };
-            at_floor |= self.events(&rhs);
+            at_floor |= self.events(rhs);
         }
+        at_floor
+    }
+
+    /// The outputs after a tick.
+    fn publish(
+        &mut self,
+        inputs: &PlantInputs,
+        rhs: &Rhs,
+        ic: f64,
+        at_floor: bool,
+    ) -> PlantOutputs {
+        let faults = self.faults;
         let fnum = self.valve.flow_number(&faults);
         let (qh, qr) = rhs.hydraulics.valve_flows(fnum, self.s[PH], self.s[PR]);
         let openings = self.valve.openings();
@@ -218,13 +262,5 @@ impl Plant for ReferenceModel {
             rod_position_m: self.s[XA],
         };
         self.last
-    }
-
-    fn outputs(&self) -> PlantOutputs {
-        self.last
-    }
-
-    fn set_faults(&mut self, faults: &PlantFaults) {
-        self.faults = *faults;
     }
 }

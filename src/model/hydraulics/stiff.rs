@@ -18,7 +18,7 @@
 //! predictable branch: the floor handling is out of line.
 
 use super::super::ode::{StateVec, PH, PR, VA, XA};
-use super::super::orifice::flow_sqrt;
+use super::super::orifice::{flow_sqrt, flow_sqrt_and_slope};
 use super::super::{Params, PlantFaults};
 
 /// The stiff hydraulics' parameters (geometry, fluid, orifice, leakage, floor).
@@ -56,6 +56,17 @@ pub struct StiffStep {
     c_el: f64,
     /// Pressure floor, Pa.
     pub floor: f64,
+}
+
+/// The linearisation of the stiff hydraulics at a state ([`StiffStep::jacobian`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StiffJacobian {
+    /// `d(dPH/dt)/ds` and `d(dPR/dt)/ds` over the state vector, 1/s (or per its unit).
+    pub rows: [StateVec; 2],
+    /// `d(dPH/dt)/dFn` and `d(dPR/dt)/dFn`.
+    pub d_fnum: [f64; 2],
+    /// The gradient of the hydraulic force over the state vector, N per unit.
+    pub d_force: StateVec,
 }
 
 impl StiffHydraulics {
@@ -161,6 +172,63 @@ impl StiffStep {
         let dph = self.kb / vh * (qh - self.ah * va - qil - self.c_el * (ph - self.pamb));
         let dpr = self.kb / vr * (self.ar * va - qr + qil - self.c_el * (pr - self.pamb));
         (dph, dpr, ph * self.ah - pr * self.ar)
+    }
+
+    /// The Jacobian of this part's derivatives for the linearly implicit `ros4` step: the
+    /// rows of `dPH/dt` and `dPR/dt` over the state, their derivatives over the flow number,
+    /// and the hydraulic force's gradient. `dph`, `dpr` are the derivatives at `s`
+    /// ([`StiffStep::derivatives`]), `fnum_rate` the flow number's rate (it picks the valve
+    /// side at `Fn = 0`). A chamber at the floor is linearised as if above it (the clamp
+    /// after the step holds it).
+    #[inline(always)]
+    pub fn jacobian(
+        &self,
+        s: &StateVec,
+        fnum: f64,
+        fnum_rate: f64,
+        (dph, dpr): (f64, f64),
+    ) -> StiffJacobian {
+        let ph = s[PH].max(self.floor);
+        let pr = s[PR].max(self.floor);
+        let x = s[XA].clamp(0.0, self.xmax);
+        let inside = s[XA] > 0.0 && s[XA] < self.xmax;
+        let vh = self.ah * x + self.vpw;
+        let vr = self.ar * (self.xmax - x) + self.vpw;
+        // (dQh/dPH, dQr/dPR, dQh/dFn, dQr/dFn) of the open side
+        let (gh, gr, qh_n, qr_n) = if fnum > 0.0 || (fnum == 0.0 && fnum_rate >= 0.0) {
+            let (fh, sh) = flow_sqrt_and_slope(self.ps - ph, self.ptr);
+            let (fr, sr) = flow_sqrt_and_slope(pr - self.pl, self.ptr);
+            (-fnum * sh, fnum * sr, fh, fr)
+        } else {
+            let (fh, sh) = flow_sqrt_and_slope(ph - self.pl, self.ptr);
+            let (fr, sr) = flow_sqrt_and_slope(self.ps - pr, self.ptr);
+            (fnum * sh, -fnum * sr, fh, fr)
+        };
+        let kh = self.kb / vh;
+        let kr = self.kb / vr;
+        let (jxh, jxr) = if inside {
+            (-dph * self.ah / vh, dpr * self.ar / vr)
+        } else {
+            (0.0, 0.0)
+        };
+        StiffJacobian {
+            rows: [
+                [
+                    kh * (gh - self.c_il - self.c_el),
+                    kh * self.c_il,
+                    -kh * self.ah,
+                    jxh,
+                ],
+                [
+                    kr * self.c_il,
+                    kr * (-gr - self.c_il - self.c_el),
+                    kr * self.ar,
+                    jxr,
+                ],
+            ],
+            d_fnum: [kh * qh_n, -kr * qr_n],
+            d_force: [self.ah, -self.ar, 0.0, 0.0],
+        }
     }
 
     /// Holds a chamber below the floor at the floor (after a step); returns whether a chamber

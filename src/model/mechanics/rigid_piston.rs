@@ -170,6 +170,20 @@ impl RigidPiston {
         }
     }
 
+    /// Stiff form: sticks at an event located inside a step (a stop impact or a velocity zero
+    /// crossing): the velocity is zero and the piston stuck.
+    #[inline(always)]
+    pub fn stick(&mut self, s: &mut StateVec) {
+        s[VA] = 0.0;
+        self.mode = Mode::Stuck;
+    }
+
+    /// Stiff form: breaks away in `dir` (+1 or -1) at a breakaway located inside a step.
+    #[inline(always)]
+    pub fn break_away(&mut self, dir: f64) {
+        self.mode = Mode::Sliding(dir);
+    }
+
     /// Stiff form, at a step boundary: the stops, velocity zero crossings (stick) and
     /// breakaway. `force_n` gives the hydraulic force of a state (after any pressure clamp).
     #[inline(always)]
@@ -214,6 +228,37 @@ impl RigidPiston {
 }
 
 impl PistonStep {
+    /// Whether friction can hold the piston at rest (a velocity zero crossing is an event).
+    #[inline(always)]
+    pub fn can_stick(&self) -> bool {
+        self.can_stick
+    }
+
+    /// The stroke Xmax, m.
+    #[inline(always)]
+    pub fn stroke_m(&self) -> f64 {
+        self.xmax
+    }
+
+    /// The rows of `dVa/dt` and `dXa/dt` over the state vector for the linearly implicit
+    /// step, given the hydraulic force's gradient `d_force` (zero when stuck: the mode is
+    /// held over a step).
+    #[inline(always)]
+    pub fn jacobian_rows(&self, d_force: &StateVec, mode: Mode) -> [StateVec; 2] {
+        match mode {
+            Mode::Stuck => [[0.0; 4]; 2],
+            Mode::Sliding(_) => [
+                [
+                    d_force[0] * self.inv_m,
+                    d_force[1] * self.inv_m,
+                    (d_force[2] - self.b) * self.inv_m,
+                    d_force[3] * self.inv_m,
+                ],
+                [0.0, 0.0, 1.0, 0.0],
+            ],
+        }
+    }
+
     /// `(dVa/dt, dXa/dt)`, the derivatives of this part's slice, for the state `s`, the
     /// hydraulic force `force_n` and the friction mode held over the step.
     #[inline(always)]

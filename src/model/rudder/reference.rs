@@ -225,7 +225,8 @@ impl RudderReference {
         let s = &self.s;
         let next = match self.integrator {
             Integrator::Euler => axpy(s, h, &rhs.eval(s).0),
-            Integrator::Rk4 => {
+            // ros4 is refused at load for this model (config): RK4 if built by hand
+            Integrator::Rk4 | Integrator::Ros4 => {
                 let k1 = rhs.eval(s).0;
                 let k2 = rhs.eval(&axpy(s, 0.5 * h, &k1)).0;
                 let k3 = rhs.eval(&axpy(s, 0.5 * h, &k2)).0;

@@ -75,7 +75,8 @@ fn amplification(integrator: Integrator, x: f64, y: f64) -> f64 {
     let mul = |(a, b): (f64, f64), (c, d): (f64, f64)| (a * c - b * d, a * d + b * c);
     match integrator {
         Integrator::Euler => ((1.0 + x).powi(2) + y * y).sqrt(),
-        Integrator::Rk4 => {
+        // ros4 is refused at load for the rudder (config): RK4's bound if asked by hand
+        Integrator::Rk4 | Integrator::Ros4 => {
             let z = (x, y);
             let z2 = mul(z, z);
             let z3 = mul(z2, z);

@@ -1,0 +1,281 @@
+//! The stiff reference model's `ros4` tick (`simulation.integrator = "ros4"`): the linearly
+//! implicit Rosenbrock method of [`crate::model::rosenbrock`] at a fixed step, with the
+//! piston's events located inside the step.
+//!
+//! * Step: `n = round(tick / reference_dt_s)` steps of `tick / n`. The valve lag is still
+//!   propagated exactly over each step; the flow number inside it is the quadratic through
+//!   its exact values at the step's start, middle and end (its rate gives the method's time
+//!   derivative `f_t`).
+//! * Jacobian: analytic, of the hydraulics ([`StiffStep::jacobian`]) and of the piston
+//!   ([`PistonStep::jacobian_rows`]), at every step's start. The friction mode is held over
+//!   a step, as with RK4.
+//! * Events: after a step, a stop crossing, a velocity zero crossing (stick) or a breakaway
+//!   is looked for. If one happened, its instant is located on the cubic Hermite interpolant
+//!   of its event function over the step (values and slopes at both ends, bisected a fixed
+//!   number of times), the step is redone to that instant, the event is applied (stop: at
+//!   the stop, stuck; stick: stuck; breakaway: sliding) and the rest of the step follows in
+//!   the new mode. At most [`MAX_LOCATED_EVENTS`] events are located per tick; any further
+//!   ones are handled at step boundaries like RK4's. The worst-case cost per tick is thus
+//!   bounded: `n + 2 * MAX_LOCATED_EVENTS` steps and `MAX_LOCATED_EVENTS` extra right-hand
+//!   sides.
+
+use super::super::mechanics::rigid_piston::Mode;
+use super::super::ode::{StateVec, PH, PR, VA, XA};
+use super::super::rosenbrock::{self, Mat4};
+use super::{ReferenceModel, Rhs};
+
+/// Most events located inside one tick.
+pub const MAX_LOCATED_EVENTS: u32 = 4;
+
+/// Bisections of the event interpolant (the instant to `2^-BISECTIONS` of the step).
+const BISECTIONS: u32 = 20;
+
+/// The flow number over one step: the quadratic `a + sigma (b + sigma c)` in `sigma = tau/h`
+/// through the exact values at the step's start, middle and end.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct FlowNumberQuad {
+    a: f64,
+    b: f64,
+    c: f64,
+    inv_h: f64,
+}
+
+impl FlowNumberQuad {
+    fn new([f0, fh, f1]: [f64; 3], h: f64) -> Self {
+        FlowNumberQuad {
+            a: f0,
+            b: -3.0 * f0 + 4.0 * fh - f1,
+            c: 2.0 * f0 - 4.0 * fh + 2.0 * f1,
+            inv_h: 1.0 / h,
+        }
+    }
+
+    #[inline(always)]
+    fn at(&self, tau: f64) -> f64 {
+        let sg = tau * self.inv_h;
+        self.a + sg * (self.b + sg * self.c)
+    }
+
+    #[inline(always)]
+    fn rate(&self, tau: f64) -> f64 {
+        (self.b + 2.0 * tau * self.inv_h * self.c) * self.inv_h
+    }
+}
+
+/// What happened inside a step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Event {
+    /// Reached a stop (at `Xa = 0` or `Xa = Xmax`).
+    Stop(f64),
+    /// The velocity reached zero with friction that can hold.
+    Stick,
+    /// The net force exceeded the breakaway force, in this direction.
+    BreakAway(f64),
+}
+
+/// The cubic Hermite interpolant on `[0, 1]` with values `g0`, `g1` and slopes (per unit
+/// of `theta`) `m0`, `m1`.
+#[inline(always)]
+fn hermite(g0: f64, g1: f64, m0: f64, m1: f64, t: f64) -> f64 {
+    let t2 = t * t;
+    let t3 = t2 * t;
+    (2.0 * t3 - 3.0 * t2 + 1.0) * g0
+        + (t3 - 2.0 * t2 + t) * m0
+        + (-2.0 * t3 + 3.0 * t2) * g1
+        + (t3 - t2) * m1
+}
+
+/// The fraction of the step at which the event function, positive at the start (`g0`) and
+/// not at the end (`g1`), reaches zero on its Hermite interpolant.
+fn locate(g0: f64, g1: f64, m0: f64, m1: f64) -> f64 {
+    let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
+    for _ in 0..BISECTIONS {
+        let mid = 0.5 * (lo + hi);
+        if hermite(g0, g1, m0, m1, mid) > 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    hi
+}
+
+impl Rhs {
+    /// The derivatives, their Jacobian and their time derivative (through the flow number's
+    /// rate) at `s`.
+    #[inline(always)]
+    fn linearise(
+        &self,
+        s: &StateVec,
+        fnum: f64,
+        rate: f64,
+        mode: Mode,
+    ) -> (StateVec, Mat4, StateVec) {
+        let f = self.deriv(s, fnum, mode);
+        let jh = self.hydraulics.jacobian(s, fnum, rate, (f[PH], f[PR]));
+        let [jv, jx] = self.piston.jacobian_rows(&jh.d_force, mode);
+        let j = [jh.rows[0], jh.rows[1], jv, jx];
+        let ft = [jh.d_fnum[0] * rate, jh.d_fnum[1] * rate, 0.0, 0.0];
+        (f, j, ft)
+    }
+
+    /// The net force on a stuck piston, hydraulic minus load, N.
+    #[inline(always)]
+    fn net_force_n(&self, s: &StateVec) -> f64 {
+        self.hydraulics.force_n(s) - self.piston.load
+    }
+}
+
+impl ReferenceModel {
+    /// One tick of `ros4`; returns whether a chamber was at the pressure floor.
+    pub(super) fn ros4_tick(&mut self, rhs: &Rhs, ic: f64) -> bool {
+        let faults = self.faults;
+        let h = self.h_s;
+        let mut budget = MAX_LOCATED_EVENTS;
+        let mut at_floor = false;
+        for _ in 0..self.substeps_per_dt {
+            let q = FlowNumberQuad::new(self.valve.advance_with_midpoint(ic, &faults), h);
+            at_floor |= self.ros4_step_with_events(rhs, &q, h, &mut budget);
+        }
+        self.located_events = MAX_LOCATED_EVENTS - budget;
+        at_floor
+    }
+
+    /// One `ros4` step of `h` from `y` at `tau` into the step (of the flow number `q`);
+    /// returns the new state and the derivatives at the start.
+    #[inline(always)]
+    fn ros4_from(
+        &self,
+        rhs: &Rhs,
+        q: &FlowNumberQuad,
+        y: &StateVec,
+        tau: f64,
+        h: f64,
+        mode: Mode,
+    ) -> (StateVec, StateVec) {
+        let (f0, j, ft) = rhs.linearise(y, q.at(tau), q.rate(tau), mode);
+        let y1 = rosenbrock::step(y, h, &f0, &j, &ft, |a, s| {
+            rhs.deriv(s, q.at(tau + a * h), mode)
+        });
+        (y1, f0)
+    }
+
+    /// One step of `h`, with the events inside it located while `budget` lasts.
+    fn ros4_step_with_events(
+        &mut self,
+        rhs: &Rhs,
+        q: &FlowNumberQuad,
+        h: f64,
+        budget: &mut u32,
+    ) -> bool {
+        let mut tau = 0.0;
+        let mut at_floor = false;
+        loop {
+            let rest = h - tau;
+            let mode = self.piston.mode();
+            let y0 = self.s;
+            let (y1, f0) = self.ros4_from(rhs, q, &y0, tau, rest, mode);
+            let found = if *budget > 0 {
+                self.find_event(rhs, q, (&y0, &f0), &y1, tau + rest, rest, mode)
+            } else {
+                None
+            };
+            let Some((theta, event)) = found else {
+                self.s = y1;
+                return at_floor | self.events(rhs);
+            };
+            *budget -= 1;
+            let dt = theta * rest;
+            if dt > 0.0 {
+                self.s = self.ros4_from(rhs, q, &y0, tau, dt, mode).0;
+            }
+            self.apply(event);
+            at_floor |= self.events(rhs);
+            tau += dt;
+            if dt >= rest {
+                return at_floor;
+            }
+        }
+    }
+
+    /// Applies an event located inside a step.
+    fn apply(&mut self, event: Event) {
+        match event {
+            Event::Stop(x) => {
+                self.s[XA] = x;
+                self.piston.stick(&mut self.s);
+            }
+            Event::Stick => self.piston.stick(&mut self.s),
+            Event::BreakAway(dir) => self.piston.break_away(dir),
+        }
+    }
+
+    /// The earliest event between `y0` (derivatives `f0`) and `y1` (at `tau1` into the
+    /// step, `h` after `y0`) in `mode`, as a fraction of `h`.
+    #[allow(clippy::too_many_arguments)]
+    fn find_event(
+        &self,
+        rhs: &Rhs,
+        q: &FlowNumberQuad,
+        (y0, f0): (&StateVec, &StateVec),
+        y1: &StateVec,
+        tau1: f64,
+        h: f64,
+        mode: Mode,
+    ) -> Option<(f64, Event)> {
+        let p = &rhs.piston;
+        match mode {
+            Mode::Sliding(dir) => {
+                let xmax = p.stroke_m();
+                // stops: g = Xmax - Xa or Xa, slope -+Va
+                let stop = if y1[XA] >= xmax && y0[XA] < xmax {
+                    let t = locate(xmax - y0[XA], xmax - y1[XA], -y0[VA] * h, -y1[VA] * h);
+                    Some((t, Event::Stop(xmax)))
+                } else if y1[XA] <= 0.0 && y0[XA] > 0.0 {
+                    Some((
+                        locate(y0[XA], y1[XA], y0[VA] * h, y1[VA] * h),
+                        Event::Stop(0.0),
+                    ))
+                } else {
+                    None
+                };
+                // stick: g = Va dir, slope dVa/dt dir
+                let stick = if p.can_stick() && y1[VA] * dir <= 0.0 && y0[VA] * dir > 0.0 {
+                    let a1 = p.derivatives(y1, rhs.hydraulics.force_n(y1), mode).0;
+                    let t = locate(y0[VA] * dir, y1[VA] * dir, f0[VA] * dir * h, a1 * dir * h);
+                    Some((t, Event::Stick))
+                } else {
+                    None
+                };
+                match (stop, stick) {
+                    (Some(a), Some(b)) => Some(if b.0 < a.0 { b } else { a }),
+                    (a, b) => a.or(b),
+                }
+            }
+            Mode::Stuck => {
+                let f1 = rhs.net_force_n(y1);
+                let dir = if f1 > p.static_n && y1[XA] < p.stroke_m() {
+                    1.0
+                } else if f1 < -p.static_n && y1[XA] > 0.0 {
+                    -1.0
+                } else {
+                    return None;
+                };
+                // g = static - dir F_net, slope -dir dF/dt
+                let g0 = p.static_n - dir * rhs.net_force_n(y0);
+                if g0 <= 0.0 {
+                    return Some((0.0, Event::BreakAway(dir)));
+                }
+                let d1 = rhs.deriv(y1, q.at(tau1), mode);
+                let df = |d: &StateVec| rhs.hydraulics.force_n(d);
+                let t = locate(
+                    g0,
+                    p.static_n - dir * f1,
+                    -dir * df(f0) * h,
+                    -dir * df(&d1) * h,
+                );
+                Some((t, Event::BreakAway(dir)))
+            }
+        }
+    }
+}

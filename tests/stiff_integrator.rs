@@ -1,0 +1,329 @@
+//! The stiff reference model's `ros4` integrator (issue 13 point 1) against a tight solution:
+//! RK4 at 1 us, computed here, on every shipped gt-fuel scenario and on dead-headed holds at
+//! both stops. Errors are compared outside one tick after each event (a stop impact, a
+//! stick or slip switch, a step of the current, load or supply, as either run sees it).
+//!
+//! The convergence table of `docs/performance.md` ("The stiff model") is printed by
+//! `cargo test --release --test stiff_integrator -- --ignored --nocapture convergence_table`.
+
+use std::path::PathBuf;
+
+use ehas_hil::config::HilConfig;
+use ehas_hil::model::{Integrator, Plant, PlantOutputs, ReferenceModel};
+use ehas_hil::scenario::{self, Drive, PiController, Profile, Scenario, Trace, TraceRow};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn cfg() -> HilConfig {
+    HilConfig::load(&root().join("hil-config/gt-fuel.toml"), &[]).expect("gt-fuel loads")
+}
+
+/// The position (um) and pressure (bar) tolerances of issue 13.
+const MAX_POSITION_ERR_M: f64 = 1e-6;
+const MAX_PRESSURE_ERR_PA: f64 = 0.05e5;
+
+/// `ros4`'s step in the shipped configuration (1 ms / 10).
+const ROS4_DT_S: f64 = 1e-4;
+
+/// Every shipped scenario written for gt-fuel.
+fn shipped_scenarios(c: &HilConfig) -> Vec<Scenario> {
+    let dir = root().join("hil-config/scenarios");
+    let mut out = Vec::new();
+    for path in scenario::scenario_files(&dir).expect("scenario folder") {
+        let sc = Scenario::load(&path, c).unwrap_or_else(|e| panic!("{e}"));
+        let for_gt_fuel = sc
+            .parameter_set
+            .as_ref()
+            .is_none_or(|p| p.file_name().is_some_and(|n| n == "gt-fuel.toml"));
+        if for_gt_fuel {
+            out.push(sc);
+        }
+    }
+    assert!(out.len() >= 8, "found {} gt-fuel scenarios", out.len());
+    out
+}
+
+/// An open-loop run from rest at `x0_m` with the current stepping through `steps`
+/// (`(time, mA)`), `duration_s` long.
+fn open_loop(
+    c: &HilConfig,
+    name: &str,
+    x0_m: f64,
+    steps: &[(f64, f64)],
+    duration_s: f64,
+) -> Scenario {
+    let mut sc = Scenario::load(&root().join("hil-config/scenarios/open-step.toml"), c)
+        .expect("open-step loads");
+    sc.name = name.to_string();
+    sc.initial.position_m = x0_m;
+    sc.duration_s = duration_s;
+    sc.drive = Drive::OpenLoop {
+        current_ma: Profile::Steps {
+            initial: 0.0,
+            at_s: steps.iter().map(|s| s.0).collect(),
+            values: steps.iter().map(|s| s.1).collect(),
+        },
+    };
+    sc
+}
+
+/// Dead-headed holds at both stops: driven into the stop, held there against the supply,
+/// the current stepped while dead-headed, then driven away (breakaway from the stop).
+fn dead_headed(c: &HilConfig) -> Vec<Scenario> {
+    vec![
+        open_loop(
+            c,
+            "dead-headed retract",
+            0.002,
+            &[(0.01, -5.0), (0.08, -12.0), (0.14, -0.5), (0.2, 3.0)],
+            0.25,
+        ),
+        open_loop(
+            c,
+            "dead-headed extend",
+            0.048,
+            &[(0.01, 5.0), (0.08, 12.0), (0.14, 0.5), (0.2, -3.0)],
+            0.25,
+        ),
+        open_loop(
+            c,
+            "breakaway from the retract stop",
+            0.0,
+            &[(0.01, 2.0)],
+            0.1,
+        ),
+    ]
+}
+
+/// A run: the trace at the ticks, and for each row whether an event happened in the tick that
+/// ended there.
+struct Run {
+    trace: Trace,
+    events: Vec<bool>,
+}
+
+/// Runs the reference model with `integrator` at `dt_s` through `sc` (the inputs and the
+/// controller of [`scenario::run`]). With `fine`, every tick is stepped as ticks of `dt_s`, so a
+/// stick, slip or stop switch inside a tick is seen; otherwise `ros4`'s located events count.
+fn run(c: &HilConfig, sc: &Scenario, integrator: Integrator, dt_s: f64, fine: bool) -> Run {
+    let mut p = c.actuators[0].params.clone();
+    p.reference_dt_s = dt_s;
+    p.integrator = integrator;
+    let tick = p.tick_s;
+    let mut m = ReferenceModel::new(&p);
+    m.reset(&sc.initial, &sc.environment_at(c, 0.0));
+    let mut ctl = PiController::for_drive(&sc.drive, p.valve_i_max_ma);
+    let n = sc.ticks(tick) as usize;
+    let mut rows = Vec::with_capacity(n + 1);
+    let mut events = vec![false; n + 1];
+    let mut out = m.outputs();
+    for k in 0..=n {
+        let t = k as f64 * tick;
+        let mut inp = sc.environment_at(c, t);
+        let reference_m = sc.reference_at(t).unwrap_or(f64::NAN);
+        inp.current_ma = match (&sc.drive, ctl.as_mut()) {
+            (Drive::OpenLoop { current_ma }, _) => current_ma.value_at(t),
+            (Drive::ClosedLoop { .. }, Some(pi)) => pi.update(reference_m, out.position_m, tick),
+            (Drive::ClosedLoop { .. }, None) => 0.0,
+        };
+        rows.push(TraceRow {
+            t_s: t,
+            current_ma: inp.current_ma,
+            reference_m,
+            out,
+        });
+        if k == n {
+            break;
+        }
+        let mut ev = false;
+        if fine {
+            let sub = (tick / dt_s).round() as usize;
+            for _ in 0..sub {
+                let o = m.step(&inp, tick / sub as f64);
+                ev |= switched(&out, &o);
+                out = o;
+            }
+        } else {
+            let o = m.step(&inp, tick);
+            ev = m.located_events() > 0 || switched(&out, &o);
+            out = o;
+        }
+        events[k + 1] = ev;
+    }
+    Run {
+        trace: Trace {
+            model: "reference",
+            rows,
+        },
+        events,
+    }
+}
+
+/// A stop or a stick/slip switch between two outputs.
+fn switched(a: &PlantOutputs, b: &PlantOutputs) -> bool {
+    a.at_retract_stop != b.at_retract_stop
+        || a.at_extend_stop != b.at_extend_stop
+        || (a.velocity_m_s == 0.0) != (b.velocity_m_s == 0.0)
+}
+
+/// Whether an input stepped at the start of the tick ending at row `k` (the current by more
+/// than 0.5 mA, the load by more than 10 N, the supply by more than 0.1 bar).
+fn input_step(t: &Trace, k: usize) -> bool {
+    let r = &t.rows;
+    let before = if k >= 2 {
+        r[k - 2].current_ma
+    } else {
+        r[0].current_ma
+    };
+    let (a, b) = (&r[k - 1].out, &r[k].out);
+    (r[k - 1].current_ma - before).abs() > 0.5
+        || (a.load_n - b.load_n).abs() > 10.0
+        || (a.supply_pa - b.supply_pa).abs() > 1e4
+}
+
+/// Max position (m) and pressure (Pa) difference of `a` from `tight`, leaving out the tick of
+/// each event (of either run) and the tick after it.
+fn errors_outside_events(a: &Run, tight: &Run) -> (f64, f64) {
+    let n = a.trace.rows.len().min(tight.trace.rows.len());
+    let mut skip = vec![false; n];
+    for k in 1..n {
+        let ev = a.events[k]
+            || tight.events[k]
+            || input_step(&a.trace, k)
+            || input_step(&tight.trace, k);
+        if ev {
+            skip[k] = true;
+            if k + 1 < n {
+                skip[k + 1] = true;
+            }
+        }
+    }
+    let (mut ex, mut ep) = (0.0_f64, 0.0_f64);
+    for k in (0..n).filter(|&k| !skip[k]) {
+        let (x, y) = (&a.trace.rows[k].out, &tight.trace.rows[k].out);
+        ex = ex.max((x.position_m - y.position_m).abs());
+        ep = ep
+            .max((x.p_head_pa - y.p_head_pa).abs())
+            .max((x.p_rod_pa - y.p_rod_pa).abs());
+    }
+    (ex, ep)
+}
+
+fn all_cases(c: &HilConfig) -> Vec<Scenario> {
+    let mut v = shipped_scenarios(c);
+    v.extend(dead_headed(c));
+    v
+}
+
+#[test]
+fn ros4_matches_a_1_us_rk4_on_every_shipped_scenario_and_dead_headed() {
+    let c = cfg();
+    let mut failures = Vec::new();
+    for sc in all_cases(&c) {
+        let tight = run(&c, &sc, Integrator::Rk4, 1e-6, true);
+        let ros4 = run(&c, &sc, Integrator::Ros4, ROS4_DT_S, false);
+        let (ex, ep) = errors_outside_events(&ros4, &tight);
+        eprintln!(
+            "{:<34} position {:8.4} um  pressure {:8.5} bar",
+            sc.name,
+            ex * 1e6,
+            ep * 1e-5
+        );
+        if ex > MAX_POSITION_ERR_M || ep > MAX_PRESSURE_ERR_PA {
+            failures.push(format!(
+                "{}: {:.4} um, {:.5} bar",
+                sc.name,
+                ex * 1e6,
+                ep * 1e-5
+            ));
+        }
+    }
+    assert!(failures.is_empty(), "beyond 1 um / 0.05 bar: {failures:?}");
+}
+
+/// Prints the convergence table: `ros4` at 2..20 steps per tick against the 10 us RK4 (and
+/// the 10 us RK4 itself against a 1 us one), per scenario.
+#[test]
+#[ignore = "prints the convergence table of docs/performance.md (run in release)"]
+fn convergence_table() {
+    let c = cfg();
+    let steps = [2usize, 4, 5, 8, 10, 16, 20];
+    print!("| scenario | rk4 10 us vs rk4 1 us |");
+    for n in steps {
+        print!(" ros4 {n}/tick |");
+    }
+    println!();
+    println!("|---|---|{}", "---|".repeat(steps.len()));
+    for sc in all_cases(&c) {
+        let tight = run(&c, &sc, Integrator::Rk4, 1e-6, true);
+        let rk4 = run(&c, &sc, Integrator::Rk4, 1e-5, true);
+        let (ex, ep) = errors_outside_events(&rk4, &tight);
+        print!("| {} | {:.3} um {:.4} bar |", sc.name, ex * 1e6, ep * 1e-5);
+        for n in steps {
+            let r = run(&c, &sc, Integrator::Ros4, 1e-3 / n as f64, false);
+            let (ex, ep) = errors_outside_events(&r, &rk4);
+            print!(" {:.3} um {:.4} bar |", ex * 1e6, ep * 1e-5);
+        }
+        println!();
+    }
+}
+
+#[test]
+fn ros4_is_deterministic_through_events() {
+    // two runs of the same inputs give the same bits, through stop impacts, dead-heading,
+    // stick-slip (chirp's creeping reversals) and breakaways
+    let c = cfg();
+    let mut cases = dead_headed(&c);
+    let mut chirp = Scenario::load(&root().join("hil-config/scenarios/chirp.toml"), &c).unwrap();
+    chirp.duration_s = 0.3;
+    cases.push(chirp);
+    for sc in cases {
+        let a = run(&c, &sc, Integrator::Ros4, ROS4_DT_S, false);
+        let b = run(&c, &sc, Integrator::Ros4, ROS4_DT_S, false);
+        assert!(a.events.iter().any(|&e| e), "{}: no event located", sc.name);
+        for (ra, rb) in a.trace.rows.iter().zip(&b.trace.rows) {
+            let bits = |o: &PlantOutputs| {
+                [o.position_m, o.velocity_m_s, o.p_head_pa, o.p_rod_pa].map(f64::to_bits)
+            };
+            assert_eq!(bits(&ra.out), bits(&rb.out), "{} at {} s", sc.name, ra.t_s);
+        }
+    }
+}
+
+#[test]
+fn ros4_is_stable_dead_headed_at_steps_far_beyond_rk4s_limit() {
+    // dead-headed at either stop at full current, RK4's limit there is about 30 us: at the
+    // shipped 100 us the pressures settle on the supply and the return; at one step per tick
+    // (1 ms) they stay bounded between the return and the supply (no growing mode)
+    let c = cfg();
+    let p = &c.actuators[0].params;
+    for (x0, i) in [(0.0005, -12.0), (0.0495, 12.0)] {
+        let sc = open_loop(&c, "hold", x0, &[(0.0, i)], 0.2);
+        let r = run(&c, &sc, Integrator::Ros4, ROS4_DT_S, false);
+        let last = &r.trace.rows.last().expect("rows").out;
+        let (high, low) = if i > 0.0 {
+            (last.p_head_pa, last.p_rod_pa)
+        } else {
+            (last.p_rod_pa, last.p_head_pa)
+        };
+        assert!(
+            (high - p.supply_pa).abs() < 100.0,
+            "{x0}: {high} vs Ps {}",
+            p.supply_pa
+        );
+        assert!(
+            (low - p.return_pa).abs() < 100.0,
+            "{x0}: {low} vs PL {}",
+            p.return_pa
+        );
+        let r = run(&c, &sc, Integrator::Ros4, 1e-3, false);
+        for row in &r.trace.rows[50..] {
+            for pa in [row.out.p_head_pa, row.out.p_rod_pa] {
+                let inside = pa > p.return_pa - 1e3 && pa < p.supply_pa + 1e3;
+                assert!(inside, "{x0}, 1 ms steps: {pa} Pa at {} s", row.t_s);
+            }
+        }
+    }
+}
