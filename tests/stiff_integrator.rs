@@ -327,3 +327,26 @@ fn ros4_is_stable_dead_headed_at_steps_far_beyond_rk4s_limit() {
         }
     }
 }
+
+#[test]
+fn ros4_is_refused_where_the_reference_form_has_no_jacobian_for_it() {
+    // the on/off pair and the rudder servo step their own reference forms (RK4 or Euler): a
+    // configuration asking them for ros4 is a load error naming the key and the value
+    for file in ["onoff-pwm.toml", "rudder-servo-skydrol-ld4.toml"] {
+        let set = ["simulation.integrator=\"ros4\"".to_string()];
+        let err = match HilConfig::load(&root().join("hil-config").join(file), &set) {
+            Ok(_) => panic!("{file}: ros4 accepted"),
+            Err(e) => e.to_string(),
+        };
+        assert!(
+            err.contains("simulation.integrator") && err.contains("ros4"),
+            "{file}: {err}"
+        );
+    }
+    // and gt-fuel takes it
+    assert!(HilConfig::load(
+        &root().join("hil-config/gt-fuel.toml"),
+        &["simulation.integrator=\"ros4\"".to_string()]
+    )
+    .is_ok());
+}
