@@ -29,9 +29,10 @@
 //!
 //! How the parts couple: ONE ODE PER ACTUATOR, assembled from the parts. Each part with
 //! continuous state owns a fixed slice of one fixed-size state vector ([`ode::StateVec`]) and
-//! gives the derivatives of that slice; one integrator (RK4, or forward Euler) steps the whole
-//! actuator. Hydraulics and mechanics are coupled both ways (pressure makes force; velocity
-//! and position make piston flow and chamber volume) on the time scale of the liquid spring,
+//! gives the derivatives of that slice; one integrator (RK4, forward Euler, or the linearly
+//! implicit [`rosenbrock`] method for the stiff model) steps the whole actuator. Hydraulics
+//! and mechanics are coupled both ways (pressure makes force; velocity and position make
+//! piston flow and chamber volume) on the time scale of the liquid spring,
 //! so splitting them across separately stepped components would lose accuracy or need an
 //! iteration; one vector keeps today's stiff model exactly (the same operations in the same
 //! order: `tests/model_parts_golden.rs` checks the bits) with no cost per substep. The valve
@@ -42,8 +43,9 @@
 //! exchanges pressure and flow with this ODE once per substep without a global iteration.
 //!
 //! The remaining files: [`params`] (the typed parameters), [`orifice`] (the shared orifice
-//! law), [`ode`] (the state vector and integrator steps), [`validity`] (bounds checks),
-//! [`simplified`] and [`reference`] (the two assemblies).
+//! law), [`ode`] (the state vector and integrator steps), [`rosenbrock`] (the `ros4`
+//! method), [`validity`] (bounds checks), [`simplified`] and [`reference`] (the two
+//! assemblies).
 
 pub mod ehsv_thesis;
 pub mod hydraulics;
