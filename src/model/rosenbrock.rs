@@ -1,6 +1,6 @@
 //! The linearly implicit Rosenbrock method `ros4` (Hairer and Wanner's L-stable ROS4
-//! coefficient set: four stages, three right-hand sides, order 4) and the dense 4x4 linear
-//! algebra it needs, for the stiff reference model ([`super::reference`]).
+//! coefficient set: four stages, three right-hand sides, order 4) and the 4x4 linear algebra
+//! it needs, for the stiff reference model ([`super::reference`]).
 //!
 //! Why this method: the stiff model's fast modes are the pressure relaxation through the
 //! valve orifice when a chamber is dead-headed (an eigenvalue near `-Kb/V * Fn/sqrt(p_tr)`,
@@ -9,8 +9,8 @@
 //! solution has to resolve anyway). A linearly implicit method with the exact (analytic)
 //! Jacobian is stable for the first at any step (L-stable: `R(inf) = 0`, so a dead-headed
 //! chamber relaxes instead of ringing) and fourth order for the second, with no Newton
-//! iteration: every step costs exactly one Jacobian, one 4x4 LU factorisation without
-//! pivoting, three right-hand sides and four triangular solves, whatever the state. That
+//! iteration: every step costs exactly one Jacobian, one factorisation of the 4x4 matrix
+//! (its structure reduces it to a 2x2, [`Lu4`]), three right-hand sides and four solves, whatever the state. That
 //! fixed cost per step is what makes the worst case per tick bounded (an exponential
 //! integrator would need a 4x4 matrix exponential per step, several times dearer).
 //!
@@ -73,57 +73,72 @@ pub const D: [f64; 4] = [
     -0.104_894_626_207_866_7,
 ];
 
-/// `(1/(gamma h)) I - J`, factorised in place (Doolittle LU without pivoting, the reciprocal
-/// pivots kept). Without pivoting is safe here: the matrix is `g I - J` with `g = 1/(gamma h)
-/// > 0` and the actuator's Jacobian has eigenvalues in the closed left half-plane (plus the
-/// small volume terms), so it is far from singular and the order of operations is fixed.
+/// `(1/(gamma h)) I - J` for the actuator's Jacobian, factorised: the velocity row has no
+/// position term (`J[2][3] = 0`) and the position row only a velocity term
+/// (`J[3] = [0, 0, J[3][2], 0]`), so the velocity and the position are eliminated in closed
+/// form and the pressures solved as a 2x2 Schur complement. Three divisions (independent of
+/// each other) per factorisation, thirteen multiply-adds per solve. The pivots `g - J[2][2]`
+/// and `g` are positive (`g = 1/(gamma h) > 0`, `J[2][2] = -B/M <= 0`) and the Schur complement
+/// is `g I` minus the linearised chamber and piston coupling, whose eigenvalues lie in the
+/// closed left half-plane (plus the small volume terms), so it is far from singular.
 #[derive(Debug, Clone, Copy)]
 pub struct Lu4 {
-    lu: Mat4,
-    inv_diag: [f64; STATE_LEN],
+    /// `1 / (g - J[2][2])`, `1 / g`.
+    a: f64,
+    b: f64,
+    /// `b J[3][2]`.
+    bj32: f64,
+    /// `a J[2][0]`, `a J[2][1]`.
+    aj20: f64,
+    aj21: f64,
+    /// Right-hand side weights of the reduced rows: `r_i + p_i r3 + q_i r2`.
+    p: [f64; 2],
+    q: [f64; 2],
+    /// Inverse of the 2x2 Schur complement, row major.
+    s_inv: [[f64; 2]; 2],
 }
 
 impl Lu4 {
-    /// Factorises `g I - j`.
+    /// Factorises `g I - j` (`j[2][3]`, `j[3][0]`, `j[3][1]`, `j[3][3]` must be zero).
     #[inline(always)]
     pub fn new(g: f64, j: &Mat4) -> Self {
-        let mut a = [[0.0; STATE_LEN]; STATE_LEN];
-        for r in 0..STATE_LEN {
-            for c in 0..STATE_LEN {
-                a[r][c] = if r == c { g - j[r][c] } else { -j[r][c] };
-            }
+        debug_assert!(j[2][3] == 0.0 && j[3][0] == 0.0 && j[3][1] == 0.0 && j[3][3] == 0.0);
+        let a = 1.0 / (g - j[2][2]);
+        let b = 1.0 / g;
+        let bj32 = b * j[3][2];
+        let (aj20, aj21) = (a * j[2][0], a * j[2][1]);
+        // u3 = b r3 + bj32 u2, u2 = a r2 + aj20 u0 + aj21 u1: into the pressure rows
+        let c = [j[0][2] + j[0][3] * bj32, j[1][2] + j[1][3] * bj32];
+        let s00 = g - j[0][0] - c[0] * aj20;
+        let s01 = -j[0][1] - c[0] * aj21;
+        let s10 = -j[1][0] - c[1] * aj20;
+        let s11 = g - j[1][1] - c[1] * aj21;
+        let inv_det = 1.0 / (s00 * s11 - s01 * s10);
+        Lu4 {
+            a,
+            b,
+            bj32,
+            aj20,
+            aj21,
+            p: [j[0][3] * b, j[1][3] * b],
+            q: [c[0] * a, c[1] * a],
+            s_inv: [
+                [s11 * inv_det, -s01 * inv_det],
+                [-s10 * inv_det, s00 * inv_det],
+            ],
         }
-        let mut inv_diag = [0.0; STATE_LEN];
-        for k in 0..STATE_LEN {
-            inv_diag[k] = 1.0 / a[k][k];
-            for r in k + 1..STATE_LEN {
-                let l = a[r][k] * inv_diag[k];
-                a[r][k] = l;
-                for c in k + 1..STATE_LEN {
-                    a[r][c] -= l * a[k][c];
-                }
-            }
-        }
-        Lu4 { lu: a, inv_diag }
     }
 
     /// Solves `(g I - J) u = r`.
     #[inline(always)]
     pub fn solve(&self, r: &StateVec) -> StateVec {
-        let a = &self.lu;
-        let mut u = *r;
-        for k in 1..STATE_LEN {
-            for c in 0..k {
-                u[k] -= a[k][c] * u[c];
-            }
-        }
-        for k in (0..STATE_LEN).rev() {
-            for c in k + 1..STATE_LEN {
-                u[k] -= a[k][c] * u[c];
-            }
-            u[k] *= self.inv_diag[k];
-        }
-        u
+        let r0 = r[0] + self.p[0] * r[3] + self.q[0] * r[2];
+        let r1 = r[1] + self.p[1] * r[3] + self.q[1] * r[2];
+        let u0 = self.s_inv[0][0] * r0 + self.s_inv[0][1] * r1;
+        let u1 = self.s_inv[1][0] * r0 + self.s_inv[1][1] * r1;
+        let u2 = self.a * r[2] + self.aj20 * u0 + self.aj21 * u1;
+        let u3 = self.b * r[3] + self.bj32 * u2;
+        [u0, u1, u2, u3]
     }
 }
 

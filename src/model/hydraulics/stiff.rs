@@ -58,7 +58,8 @@ pub struct StiffStep {
     pub floor: f64,
 }
 
-/// The linearisation of the stiff hydraulics at a state ([`StiffStep::jacobian`]).
+/// The linearisation of the stiff hydraulics at a state
+/// ([`StiffStep::derivatives_with_jacobian`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StiffJacobian {
     /// `d(dPH/dt)/ds` and `d(dPR/dt)/ds` over the state vector, 1/s (or per its unit).
@@ -174,44 +175,67 @@ impl StiffStep {
         (dph, dpr, ph * self.ah - pr * self.ar)
     }
 
-    /// The Jacobian of this part's derivatives for the linearly implicit `ros4` step: the
-    /// rows of `dPH/dt` and `dPR/dt` over the state, their derivatives over the flow number,
-    /// and the hydraulic force's gradient. `dph`, `dpr` are the derivatives at `s`
-    /// ([`StiffStep::derivatives`]), `fnum_rate` the flow number's rate (it picks the valve
-    /// side at `Fn = 0`). A chamber at the floor is linearised as if above it (the clamp
-    /// after the step holds it).
+    /// [`StiffStep::derivatives`] with their Jacobian, for the linearly implicit `ros4` step:
+    /// the rows of `dPH/dt` and `dPR/dt` over the state, their derivatives over the flow
+    /// number, and the hydraulic force's gradient. `fnum_rate` is the flow number's rate (it
+    /// picks the valve side at `Fn = 0`). Away from the floor the orifice roots are shared by
+    /// the derivatives and the Jacobian (the derivatives have the same bits as
+    /// [`StiffStep::derivatives`]); a chamber at the floor is linearised as if above it (the
+    /// clamp after the step holds it).
     #[inline(always)]
-    pub fn jacobian(
+    pub fn derivatives_with_jacobian(
         &self,
         s: &StateVec,
         fnum: f64,
         fnum_rate: f64,
-        (dph, dpr): (f64, f64),
-    ) -> StiffJacobian {
+    ) -> ((f64, f64, f64), StiffJacobian) {
+        let floored = !(s[PH] > self.floor && s[PR] > self.floor);
         let ph = s[PH].max(self.floor);
         let pr = s[PR].max(self.floor);
         let x = s[XA].clamp(0.0, self.xmax);
         let inside = s[XA] > 0.0 && s[XA] < self.xmax;
         let vh = self.ah * x + self.vpw;
         let vr = self.ar * (self.xmax - x) + self.vpw;
-        // (dQh/dPH, dQr/dPR, dQh/dFn, dQr/dFn) of the open side
-        let (gh, gr, qh_n, qr_n) = if fnum > 0.0 || (fnum == 0.0 && fnum_rate >= 0.0) {
-            let (fh, sh) = flow_sqrt_and_slope(self.ps - ph, self.ptr);
-            let (fr, sr) = flow_sqrt_and_slope(pr - self.pl, self.ptr);
-            (-fnum * sh, fnum * sr, fh, fr)
+        // the open side's roots and slopes: (Qh/Fn, dQh/dPH / Fn), (Qr/Fn, dQr/dPR / Fn)
+        let positive = fnum > 0.0 || (fnum == 0.0 && fnum_rate >= 0.0);
+        let ((fh, sh), (fr, sr)) = if positive {
+            (
+                flow_sqrt_and_slope(self.ps - ph, self.ptr),
+                flow_sqrt_and_slope(pr - self.pl, self.ptr),
+            )
         } else {
-            let (fh, sh) = flow_sqrt_and_slope(ph - self.pl, self.ptr);
-            let (fr, sr) = flow_sqrt_and_slope(self.ps - pr, self.ptr);
-            (fnum * sh, -fnum * sr, fh, fr)
+            (
+                flow_sqrt_and_slope(ph - self.pl, self.ptr),
+                flow_sqrt_and_slope(self.ps - pr, self.ptr),
+            )
+        };
+        let (gh, gr) = if positive {
+            (-fnum * sh, fnum * sr)
+        } else {
+            (fnum * sh, -fnum * sr)
+        };
+        let d = if floored {
+            self.derivatives(s, fnum)
+        } else {
+            let (qh, qr) = if fnum != 0.0 {
+                (fnum * fh, fnum * fr)
+            } else {
+                (0.0, 0.0)
+            };
+            let va = s[VA];
+            let qil = self.c_il * (ph - pr);
+            let dph = self.kb / vh * (qh - self.ah * va - qil - self.c_el * (ph - self.pamb));
+            let dpr = self.kb / vr * (self.ar * va - qr + qil - self.c_el * (pr - self.pamb));
+            (dph, dpr, ph * self.ah - pr * self.ar)
         };
         let kh = self.kb / vh;
         let kr = self.kb / vr;
         let (jxh, jxr) = if inside {
-            (-dph * self.ah / vh, dpr * self.ar / vr)
+            (-d.0 * self.ah / vh, d.1 * self.ar / vr)
         } else {
             (0.0, 0.0)
         };
-        StiffJacobian {
+        let jac = StiffJacobian {
             rows: [
                 [
                     kh * (gh - self.c_il - self.c_el),
@@ -226,9 +250,10 @@ impl StiffStep {
                     jxr,
                 ],
             ],
-            d_fnum: [kh * qh_n, -kr * qr_n],
+            d_fnum: [kh * fh, -kr * fr],
             d_force: [self.ah, -self.ar, 0.0, 0.0],
-        }
+        };
+        (d, jac)
     }
 
     /// Holds a chamber below the floor at the floor (after a step); returns whether a chamber

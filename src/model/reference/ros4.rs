@@ -6,8 +6,10 @@
 //!   propagated exactly over each step; the flow number inside it is the quadratic through
 //!   its exact values at the step's start, middle and end (its rate gives the method's time
 //!   derivative `f_t`).
-//! * Jacobian: analytic, of the hydraulics ([`StiffStep::jacobian`]) and of the piston
-//!   ([`PistonStep::jacobian_rows`]), at every step's start. The friction mode is held over
+//! * Jacobian: analytic, of the hydraulics
+//!   ([`crate::model::hydraulics::stiff::StiffStep::derivatives_with_jacobian`]) and of the
+//!   piston ([`crate::model::mechanics::rigid_piston::PistonStep::jacobian_rows`]), at every
+//!   step's start. The friction mode is held over
 //!   a step, as with RK4.
 //! * Events: after a step, a stop crossing, a velocity zero crossing (stick) or a breakaway
 //!   is looked for. If one happened, its instant is located on the cubic Hermite interpolant
@@ -20,7 +22,7 @@
 //!   sides.
 
 use super::super::mechanics::rigid_piston::Mode;
-use super::super::ode::{StateVec, PH, PR, VA, XA};
+use super::super::ode::{StateVec, VA, XA};
 use super::super::rosenbrock::{self, Mat4};
 use super::{ReferenceModel, Rhs};
 
@@ -111,8 +113,9 @@ impl Rhs {
         rate: f64,
         mode: Mode,
     ) -> (StateVec, Mat4, StateVec) {
-        let f = self.deriv(s, fnum, mode);
-        let jh = self.hydraulics.jacobian(s, fnum, rate, (f[PH], f[PR]));
+        let ((dph, dpr, force_n), jh) = self.hydraulics.derivatives_with_jacobian(s, fnum, rate);
+        let (dva, dxa) = self.piston.derivatives(s, force_n, mode);
+        let f = [dph, dpr, dva, dxa];
         let [jv, jx] = self.piston.jacobian_rows(&jh.d_force, mode);
         let j = [jh.rows[0], jh.rows[1], jv, jx];
         let ft = [jh.d_fnum[0] * rate, jh.d_fnum[1] * rate, 0.0, 0.0];
