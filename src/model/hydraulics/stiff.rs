@@ -70,6 +70,28 @@ pub struct StiffJacobian {
     pub d_force: StateVec,
 }
 
+impl StiffJacobian {
+    /// A chamber at the floor acts with the floor pressure (its force term is constant) and,
+    /// while the flows would pull it lower, holds there (its derivative is identically zero):
+    /// its entries are zero, so the linearised step keeps it at the floor and the other
+    /// states see the same constant pressure the right-hand side gives them.
+    #[cold]
+    fn hold_floored(&mut self, s: &StateVec, floor: f64, (dph, dpr): (f64, f64)) {
+        for (k, (i, d)) in [(PH, dph), (PR, dpr)].into_iter().enumerate() {
+            if s[i] <= floor {
+                self.d_force[i] = 0.0;
+                for row in &mut self.rows {
+                    row[i] = 0.0;
+                }
+                if d == 0.0 {
+                    self.rows[k] = [0.0; 4];
+                    self.d_fnum[k] = 0.0;
+                }
+            }
+        }
+    }
+}
+
 impl StiffHydraulics {
     /// The hydraulic parameters of `p`.
     pub fn new(p: &Params) -> Self {
@@ -235,7 +257,7 @@ impl StiffStep {
         } else {
             (0.0, 0.0)
         };
-        let jac = StiffJacobian {
+        let mut jac = StiffJacobian {
             rows: [
                 [
                     kh * (gh - self.c_il - self.c_el),
@@ -253,6 +275,9 @@ impl StiffStep {
             d_fnum: [kh * fh, -kr * fr],
             d_force: [self.ah, -self.ar, 0.0, 0.0],
         };
+        if floored {
+            jac.hold_floored(s, self.floor, (d.0, d.1));
+        }
         (d, jac)
     }
 
