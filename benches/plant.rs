@@ -6,7 +6,7 @@
 //! periodically so the piston never sits at a stop (a dead-headed state is cheaper).
 //!
 //! The `stiff` group sets the stiff model's integrators side by side in the same run: RK4 at
-//! 10 us (the accuracy reference) and ros4 at 100 us, each per typical tick (steady extension)
+//! 10 us (the accuracy reference) and ros4 at 12 steps of 83 us, each per typical tick (steady extension)
 //! and per tick with the most work (a stop impact, dead-headed at the stop, a current
 //! reversal, a breakaway), then prints each one's real-time factor and how many stiff gt-fuel
 //! actuators fit in a 1 ms tick.
@@ -91,7 +91,7 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 /// The stiff model's integrators, measured side by side: RK4 at 10 us (the accuracy reference)
-/// and ros4 at its shipped step (1 ms / 10).
+/// and ros4 at its shipped step (1 ms / 12).
 fn stiff_variants(p: &Params) -> [(&'static str, Params); 2] {
     let with = |integrator, dt| {
         let mut q = p.clone();
@@ -101,7 +101,7 @@ fn stiff_variants(p: &Params) -> [(&'static str, Params); 2] {
     };
     [
         ("rk4_10us", with(Integrator::Rk4, 1e-5)),
-        ("ros4_100us", with(Integrator::Ros4, 1e-4)),
+        ("ros4_12_steps", with(Integrator::Ros4, 1e-3 / 12.0)),
     ]
 }
 

@@ -24,8 +24,8 @@ fn cfg() -> HilConfig {
 const MAX_POSITION_ERR_M: f64 = 1e-6;
 const MAX_PRESSURE_ERR_PA: f64 = 0.05e5;
 
-/// `ros4`'s step in the shipped configuration (1 ms / 10).
-const ROS4_DT_S: f64 = 1e-4;
+/// `ros4`'s step in the shipped configuration (1 ms / 12).
+const ROS4_DT_S: f64 = 1e-3 / 12.0;
 
 /// Every shipped scenario written for gt-fuel.
 fn shipped_scenarios(c: &HilConfig) -> Vec<Scenario> {
@@ -249,7 +249,7 @@ fn ros4_matches_a_1_us_rk4_on_every_shipped_scenario_and_dead_headed() {
 #[ignore = "prints the convergence table of docs/performance.md (run in release)"]
 fn convergence_table() {
     let c = cfg();
-    let steps = [2usize, 4, 5, 8, 10, 16, 20];
+    let steps = [2usize, 4, 5, 8, 10, 12, 16, 20];
     print!("| scenario | rk4 10 us vs rk4 1 us |");
     for n in steps {
         print!(" ros4 {n}/tick |");

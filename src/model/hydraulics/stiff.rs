@@ -71,22 +71,20 @@ pub struct StiffJacobian {
 }
 
 impl StiffJacobian {
-    /// A chamber at the floor acts with the floor pressure (its force term is constant) and,
-    /// while the flows would pull it lower, holds there (its derivative is identically zero):
-    /// its entries are zero, so the linearised step keeps it at the floor and the other
+    /// A chamber held at the floor (the flows would pull it lower, so its derivative is held
+    /// at zero) acts with the floor pressure, a constant: its entries are zero, so the linearised step keeps it at the floor and the other
     /// states see the same constant pressure the right-hand side gives them.
     #[cold]
     fn hold_floored(&mut self, s: &StateVec, floor: f64, (dph, dpr): (f64, f64)) {
         for (k, (i, d)) in [(PH, dph), (PR, dpr)].into_iter().enumerate() {
-            if s[i] <= floor {
+            // a chamber leaving the floor (d > 0) is above it inside the step: linearised so
+            if s[i] <= floor && d == 0.0 {
                 self.d_force[i] = 0.0;
                 for row in &mut self.rows {
                     row[i] = 0.0;
                 }
-                if d == 0.0 {
-                    self.rows[k] = [0.0; 4];
-                    self.d_fnum[k] = 0.0;
-                }
+                self.rows[k] = [0.0; 4];
+                self.d_fnum[k] = 0.0;
             }
         }
     }
