@@ -18,7 +18,7 @@
 //! predictable branch: the floor handling is out of line.
 
 use super::super::ode::{StateVec, PH, PR, VA, XA};
-use super::super::orifice::flow_sqrt;
+use super::super::orifice::{flow_sqrt, flow_sqrt_and_slope};
 use super::super::{Params, PlantFaults};
 
 /// The stiff hydraulics' parameters (geometry, fluid, orifice, leakage, floor).
@@ -56,6 +56,38 @@ pub struct StiffStep {
     c_el: f64,
     /// Pressure floor, Pa.
     pub floor: f64,
+}
+
+/// The linearisation of the stiff hydraulics at a state
+/// ([`StiffStep::derivatives_with_jacobian`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StiffJacobian {
+    /// `d(dPH/dt)/ds` and `d(dPR/dt)/ds` over the state vector, 1/s (or per its unit).
+    pub rows: [StateVec; 2],
+    /// `d(dPH/dt)/dFn` and `d(dPR/dt)/dFn`.
+    pub d_fnum: [f64; 2],
+    /// The gradient of the hydraulic force over the state vector, N per unit.
+    pub d_force: StateVec,
+}
+
+impl StiffJacobian {
+    /// A chamber held at the floor (the flows would pull it lower, so its derivative is held
+    /// at zero) acts with the floor pressure, a constant: its entries are zero, so the linearised step keeps it at the floor and the other
+    /// states see the same constant pressure the right-hand side gives them.
+    #[cold]
+    fn hold_floored(&mut self, s: &StateVec, floor: f64, (dph, dpr): (f64, f64)) {
+        for (k, (i, d)) in [(PH, dph), (PR, dpr)].into_iter().enumerate() {
+            // a chamber leaving the floor (d > 0) is above it inside the step: linearised so
+            if s[i] <= floor && d == 0.0 {
+                self.d_force[i] = 0.0;
+                for row in &mut self.rows {
+                    row[i] = 0.0;
+                }
+                self.rows[k] = [0.0; 4];
+                self.d_fnum[k] = 0.0;
+            }
+        }
+    }
 }
 
 impl StiffHydraulics {
@@ -161,6 +193,90 @@ impl StiffStep {
         let dph = self.kb / vh * (qh - self.ah * va - qil - self.c_el * (ph - self.pamb));
         let dpr = self.kb / vr * (self.ar * va - qr + qil - self.c_el * (pr - self.pamb));
         (dph, dpr, ph * self.ah - pr * self.ar)
+    }
+
+    /// [`StiffStep::derivatives`] with their Jacobian, for the linearly implicit `ros4` step:
+    /// the rows of `dPH/dt` and `dPR/dt` over the state, their derivatives over the flow
+    /// number, and the hydraulic force's gradient. `fnum_rate` is the flow number's rate (it
+    /// picks the valve side at `Fn = 0`). Away from the floor the orifice roots are shared by
+    /// the derivatives and the Jacobian (the derivatives have the same bits as
+    /// [`StiffStep::derivatives`]); a chamber at the floor is linearised as if above it (the
+    /// clamp after the step holds it).
+    #[inline(always)]
+    pub fn derivatives_with_jacobian(
+        &self,
+        s: &StateVec,
+        fnum: f64,
+        fnum_rate: f64,
+    ) -> ((f64, f64, f64), StiffJacobian) {
+        let floored = !(s[PH] > self.floor && s[PR] > self.floor);
+        let ph = s[PH].max(self.floor);
+        let pr = s[PR].max(self.floor);
+        let x = s[XA].clamp(0.0, self.xmax);
+        let inside = s[XA] > 0.0 && s[XA] < self.xmax;
+        let vh = self.ah * x + self.vpw;
+        let vr = self.ar * (self.xmax - x) + self.vpw;
+        // the open side's roots and slopes: (Qh/Fn, dQh/dPH / Fn), (Qr/Fn, dQr/dPR / Fn)
+        let positive = fnum > 0.0 || (fnum == 0.0 && fnum_rate >= 0.0);
+        let ((fh, sh), (fr, sr)) = if positive {
+            (
+                flow_sqrt_and_slope(self.ps - ph, self.ptr),
+                flow_sqrt_and_slope(pr - self.pl, self.ptr),
+            )
+        } else {
+            (
+                flow_sqrt_and_slope(ph - self.pl, self.ptr),
+                flow_sqrt_and_slope(self.ps - pr, self.ptr),
+            )
+        };
+        let (gh, gr) = if positive {
+            (-fnum * sh, fnum * sr)
+        } else {
+            (fnum * sh, -fnum * sr)
+        };
+        let d = if floored {
+            self.derivatives(s, fnum)
+        } else {
+            let (qh, qr) = if fnum != 0.0 {
+                (fnum * fh, fnum * fr)
+            } else {
+                (0.0, 0.0)
+            };
+            let va = s[VA];
+            let qil = self.c_il * (ph - pr);
+            let dph = self.kb / vh * (qh - self.ah * va - qil - self.c_el * (ph - self.pamb));
+            let dpr = self.kb / vr * (self.ar * va - qr + qil - self.c_el * (pr - self.pamb));
+            (dph, dpr, ph * self.ah - pr * self.ar)
+        };
+        let kh = self.kb / vh;
+        let kr = self.kb / vr;
+        let (jxh, jxr) = if inside {
+            (-d.0 * self.ah / vh, d.1 * self.ar / vr)
+        } else {
+            (0.0, 0.0)
+        };
+        let mut jac = StiffJacobian {
+            rows: [
+                [
+                    kh * (gh - self.c_il - self.c_el),
+                    kh * self.c_il,
+                    -kh * self.ah,
+                    jxh,
+                ],
+                [
+                    kr * self.c_il,
+                    kr * (-gr - self.c_il - self.c_el),
+                    kr * self.ar,
+                    jxr,
+                ],
+            ],
+            d_fnum: [kh * fh, -kr * fr],
+            d_force: [self.ah, -self.ar, 0.0, 0.0],
+        };
+        if floored {
+            jac.hold_floored(s, self.floor, (d.0, d.1));
+        }
+        (d, jac)
     }
 
     /// Holds a chamber below the floor at the floor (after a step); returns whether a chamber
