@@ -210,29 +210,16 @@ struct Coverage {
     reversals: u32,
 }
 
-/// The explicit integrators' step for a parameter set: its own, or 10 us where it ships ros4.
-fn rk4_step_s(p: &ehas_hil::model::Params) -> f64 {
-    if p.integrator == Integrator::Ros4 {
-        1e-5
-    } else {
-        p.reference_dt_s
-    }
-}
-
 /// One run's hash and coverage.
 fn run(file: &str, model: &str, scenario: &str) -> (u64, Coverage) {
     let mut p = load(file);
     let kind = match model {
         "simplified" => ModelKind::Simplified,
-        // the goldens pin RK4's and Euler's bits at the 10 us step they were taken at (a file
-        // shipping ros4 ships its 100 us step, which is ros4's, not theirs)
         "rk4" => {
-            p.reference_dt_s = rk4_step_s(&p);
             p.integrator = Integrator::Rk4;
             ModelKind::Reference
         }
         "euler" => {
-            p.reference_dt_s = rk4_step_s(&p);
             p.integrator = Integrator::Euler;
             ModelKind::Reference
         }
