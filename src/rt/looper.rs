@@ -233,6 +233,10 @@ impl RtLoop {
         let mut deadline = start + period;
         let mut prev_wake = start;
         let mut prev_usage = thread_usage();
+        // the thread CPU clock is read once per tick, after its work (a system call of about
+        // 1 us, kept off the path from wake-up to publish): each tick's CPU time runs from the
+        // previous reading, so it covers the sleep before the work too (a few microseconds)
+        let mut cpu_mark = thread_cpu_ns();
         // the previous tick's work, judged at the next wake-up (its context switches are
         // known only then)
         let mut prev: Option<PrevTick> = None;
@@ -256,7 +260,6 @@ impl RtLoop {
             wakeups += 1;
             let lateness = wake.saturating_sub(deadline);
             let missed = lateness / period;
-            let cpu_start = thread_cpu_ns();
             let late_response = prev.is_some_and(|p| p.late_response);
             let cause = blame(
                 missed,
@@ -366,7 +369,9 @@ impl RtLoop {
                 }
             }
             let end = monotonic_ns();
-            let cpu_ns = thread_cpu_ns().saturating_sub(cpu_start);
+            let cpu_now = thread_cpu_ns();
+            let cpu_ns = cpu_now.saturating_sub(cpu_mark);
+            cpu_mark = cpu_now;
 
             // 4. timings and hand-off
             let h = &mut self.hist;
@@ -490,7 +495,8 @@ fn push_tick(
 pub struct PrevTick {
     /// Wall time of its work, wake-up to the end of publishing, ns.
     pub wall_ns: u64,
-    /// Thread CPU time of its work, ns.
+    /// Thread CPU time of its work, ns (read once per tick after the work: from the previous
+    /// tick's reading, so the sleep before the work is in it too).
     pub cpu_ns: u64,
     /// When its work ended, CLOCK_MONOTONIC ns.
     pub end_ns: u64,

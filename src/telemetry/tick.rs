@@ -87,7 +87,9 @@ pub struct PlantTick {
     pub published: bool,
     /// Samples drained from the command service this tick.
     pub commands_drained: u32,
-    /// Thread CPU time of the tick's work (receive to publish), ns.
+    /// Thread CPU time of the tick's work (receive to publish), ns: the thread CPU clock is
+    /// read once per tick after the work, so this runs from the previous tick's reading and
+    /// includes the sleep before the work (a few microseconds).
     pub cpu_ns: u32,
     /// A new fault injector was swapped in at the start of this tick.
     pub fault_swap: bool,
