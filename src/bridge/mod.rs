@@ -422,6 +422,8 @@ pub fn run_remote_side(
         .map_err(zerr)?;
     let description = fetch_description(&session, &keys, o.description_wait)?;
     let mut plant = IoxPlant::create(cfg, false)?;
+    // frames cross the network byte for byte, entries past `count` included
+    plant.set_frame_access(crate::ipc::plant::FrameAccess::Whole);
     let status = IoxStatusPublisher::create(cfg, &description)?;
     let mut n = BridgeCounters::default();
     let mut last_cmd: Option<CommandFrame> = None;

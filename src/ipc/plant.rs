@@ -25,8 +25,8 @@ use super::{
 };
 use crate::config::HilConfig;
 use crate::wire::{
-    CommandFrame as Command, FeedbackFrame as Feedback, PlantDescription, ShadowFrame as Shadow,
-    Status,
+    CommandFrame as Command, FeedbackEntry, FeedbackFrame as Feedback, PlantDescription,
+    ShadowFrame as Shadow, Status, MAX_ACTUATORS,
 };
 
 /// An exclusive lock that only one plant per service prefix can hold. The kernel releases it
@@ -66,6 +66,42 @@ impl PlantLock {
     }
 }
 
+/// How much of each frame [`IoxPlant`] touches in shared memory, and how it publishes
+/// (docs/performance.md "The plant path"). A frame is a header and 64 entries (a command 5 KB,
+/// a feedback 8 KB), of which a plant uses as many as it has actuators; every byte of shared
+/// memory the plant writes is a cache line the controller's core reads back, and each line the
+/// controller wrote is one the plant's core must fetch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FrameAccess {
+    /// The header and the entries in use only (the default): a command is read as its header
+    /// and its first `count` entries (the entries past `count` are not commanded by the
+    /// sample, docs/abi.md, so the rest of the copy is zero); a feedback sample is loaned and
+    /// its header and entries written in place, up to the most entries any sample of this
+    /// port had (its `count`), the rest left as iceoryx2 created it: zero. So subscribers see
+    /// the same bytes as from [`FrameAccess::Copy`] for any frame whose entries past `count`
+    /// are zero, as the plant's always are.
+    #[default]
+    InUse,
+    /// The whole frame, written into a loaned sample (one copy), and read whole: the same
+    /// bytes as [`FrameAccess::Copy`] for any frame (the Zenoh bridge, which forwards frames
+    /// byte for byte).
+    Whole,
+    /// The whole frame by `send_copy` (a copy on the stack, then into shared memory), read
+    /// whole: the path before issue 13, kept for `cargo bench --bench tick_path` to compare.
+    Copy,
+}
+
+impl FrameAccess {
+    /// Lower-case name (bench labels).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FrameAccess::InUse => "in_use",
+            FrameAccess::Whole => "whole",
+            FrameAccess::Copy => "copy",
+        }
+    }
+}
+
 /// The plant's ports: command subscriber, feedback publisher, ready notifier, shadow publisher.
 pub struct IoxPlant {
     // field order = drop order: ports before the node
@@ -74,6 +110,9 @@ pub struct IoxPlant {
     ready: Notifier<ipc::Service>,
     shadow: Option<Publisher<ipc::Service, Shadow, ()>>,
     max_commands_per_tick: u32,
+    access: FrameAccess,
+    /// Most feedback entries any published sample had (see [`FrameAccess::InUse`]).
+    feedback_entries: usize,
     _node: Node<ipc::Service>,
     _lock: PlantLock,
 }
@@ -141,6 +180,8 @@ impl IoxPlant {
             ready,
             shadow,
             max_commands_per_tick: MAX_COMMANDS_PER_TICK,
+            access: FrameAccess::default(),
+            feedback_entries: 0,
             _node: node,
             _lock: lock,
         })
@@ -156,6 +197,11 @@ impl IoxPlant {
     pub fn set_max_commands_per_tick(&mut self, n: u32) {
         self.max_commands_per_tick = n.max(1);
     }
+
+    /// Chooses how much of each frame is read and written (default [`FrameAccess::InUse`]).
+    pub fn set_frame_access(&mut self, access: FrameAccess) {
+        self.access = access;
+    }
 }
 
 impl CommandSource for IoxPlant {
@@ -165,7 +211,9 @@ impl CommandSource for IoxPlant {
     /// sending would otherwise keep this loop going.
     fn take_newest(&mut self) -> Result<(Option<Command>, u32), IpcError> {
         let sub = &self.sub;
+        let in_use = self.access == FrameAccess::InUse;
         drain_newest(self.max_commands_per_tick, || match sub.receive() {
+            Ok(Some(s)) if in_use => Ok(Some(command_in_use(s.payload()))),
             Ok(Some(s)) => Ok(Some(*s.payload())),
             Ok(None) => Ok(None),
             Err(e) => Err(PortError::receive(Port::Command, e)),
@@ -174,11 +222,72 @@ impl CommandSource for IoxPlant {
     }
 }
 
-impl FeedbackSink for IoxPlant {
-    fn publish(&mut self, feedback: &Feedback) -> Result<(), IpcError> {
-        self.feedback
-            .send_copy(*feedback)
+/// A copy of `c`'s header and of its first `count` entries (clamped to the frame), the other
+/// entries zero: what the plant reads of a command ([`FrameAccess::InUse`]).
+#[inline]
+fn command_in_use(c: &Command) -> Command {
+    let n = (c.header.count as usize).min(MAX_ACTUATORS);
+    let mut out = Command {
+        header: c.header,
+        ..Command::default()
+    };
+    out.entries[..n].copy_from_slice(&c.entries[..n]);
+    out
+}
+
+impl IoxPlant {
+    /// Loans a feedback sample, writes `f`'s header and its first `n` entries into it, sends.
+    fn send_in_place(&self, f: &Feedback, n: usize) -> Result<(), PortError> {
+        let n = n.min(MAX_ACTUATORS);
+        let mut sample = self
+            .feedback
+            .loan_uninit()
+            .map_err(|e| PortError::send(Port::Feedback, e.into()))?;
+        let p = sample.payload_mut().as_mut_ptr();
+        // SAFETY: `p` points to the loaned payload, valid for writes of a whole frame; the
+        // header and `n` <= MAX_ACTUATORS entries are written through raw field pointers.
+        unsafe {
+            std::ptr::addr_of_mut!((*p).header).write(f.header);
+            let entries = std::ptr::addr_of_mut!((*p).entries).cast::<FeedbackEntry>();
+            std::ptr::copy_nonoverlapping(f.entries.as_ptr(), entries, n);
+        }
+        // SAFETY: every byte of the payload is initialised: the header and the first `n`
+        // entries were just written; the entries past `n` lie in the publisher's own data
+        // segment, which iceoryx2 zeroes when it creates it (its shared memory is created with
+        // `zero_memory`), and no sample of this port ever wrote past `n` (`n` only grows), so
+        // they are still zero.
+        let sample = unsafe { sample.assume_init() };
+        sample
+            .send()
             .map_err(|e| PortError::send(Port::Feedback, e))?;
+        Ok(())
+    }
+}
+
+impl FeedbackSink for IoxPlant {
+    /// Publishes `feedback` as [`IoxPlant::set_frame_access`] says, then notifies the listeners
+    /// of `<prefix>/feedback-ready` (one notification per tick for the whole plant; iceoryx2
+    /// makes the system call only for a listener that took the previous one).
+    fn publish(&mut self, feedback: &Feedback) -> Result<(), IpcError> {
+        match self.access {
+            FrameAccess::InUse => {
+                let count = (feedback.header.count as usize).min(MAX_ACTUATORS);
+                debug_assert!(
+                    feedback.entries[count..]
+                        .iter()
+                        .all(|e| *e == FeedbackEntry::default()),
+                    "feedback entries past count must be zero for FrameAccess::InUse"
+                );
+                self.feedback_entries = self.feedback_entries.max(count);
+                self.send_in_place(feedback, self.feedback_entries)?;
+            }
+            FrameAccess::Whole => self.send_in_place(feedback, MAX_ACTUATORS)?,
+            FrameAccess::Copy => {
+                self.feedback
+                    .send_copy(*feedback)
+                    .map_err(|e| PortError::send(Port::Feedback, e))?;
+            }
+        }
         self.ready
             .notify()
             .map_err(|e| PortError::notify(Port::FeedbackReady, e))?;
