@@ -261,25 +261,9 @@ impl RtLoop {
             let lateness = wake.saturating_sub(deadline);
             let missed = lateness / period;
             let late_response = prev.is_some_and(|p| p.late_response);
-            let cause = blame(
-                missed,
-                late_response,
-                prev.as_ref(),
-                deadline,
-                switched,
-                period,
-            );
             let misses_now = missed + late_response as u64;
-            counters.book_misses(cause, misses_now, late_response);
             misses_total += misses_now;
             engine.deadline_misses = misses_total;
-            self.hist.wakeup.saturating_record(lateness.max(1));
-            if wakeups > 1 {
-                self.hist
-                    .period
-                    .saturating_record(wake.saturating_sub(prev_wake).max(1));
-            }
-            prev_wake = wake;
 
             // 1. receive
             let (cmd, drained) = match io.take_newest() {
@@ -369,6 +353,24 @@ impl RtLoop {
                 }
             }
             let end = monotonic_ns();
+            // the bookkeeping of the wake-up, after the feedback is out: whose the misses are,
+            // the wake-up histograms
+            let cause = blame(
+                missed,
+                late_response,
+                prev.as_ref(),
+                deadline,
+                switched,
+                period,
+            );
+            counters.book_misses(cause, misses_now, late_response);
+            self.hist.wakeup.saturating_record(lateness.max(1));
+            if wakeups > 1 {
+                self.hist
+                    .period
+                    .saturating_record(wake.saturating_sub(prev_wake).max(1));
+            }
+            prev_wake = wake;
             let cpu_now = thread_cpu_ns();
             let cpu_ns = cpu_now.saturating_sub(cpu_mark);
             cpu_mark = cpu_now;
