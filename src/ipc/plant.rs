@@ -14,13 +14,14 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use iceoryx2::sample::Sample;
 
 use super::services::{
     ack_services, create_node, description_service, iceoryx2_config, open_or_create_err,
     publisher_of, service_name, setup_err, subscriber_of, ServiceNames, FEEDBACK_BUFFER,
 };
 use super::{
-    drain_newest, CommandSource, FeedbackSink, IpcError, Port, PortError, COMMAND_BUFFER,
+    supersedes, CommandSource, FeedbackSink, IpcError, Port, PortError, COMMAND_BUFFER,
     COMMAND_MAX_PUBLISHERS, MAX_COMMANDS_PER_TICK,
 };
 use crate::config::HilConfig;
@@ -134,6 +135,8 @@ impl IoxPlant {
             .history_size(0)
             .enable_safe_overflow(true)
             .max_publishers(COMMAND_MAX_PUBLISHERS)
+            // the drain holds the newest sample while it receives the next (take_newest)
+            .subscriber_max_borrowed_samples(2)
             .open_or_create()
             .map_err(|e| open_or_create_err(format!("service {}", names.command), e))?;
         let sub = subscriber_of(&cmd_svc, &names.command, Some(COMMAND_BUFFER))?;
@@ -210,15 +213,30 @@ impl CommandSource for IoxPlant {
     /// subscriber visits its publishers in connection order, and a publisher that keeps
     /// sending would otherwise keep this loop going.
     fn take_newest(&mut self) -> Result<(Option<Command>, u32), IpcError> {
-        let sub = &self.sub;
-        let in_use = self.access == FrameAccess::InUse;
-        drain_newest(self.max_commands_per_tick, || match sub.receive() {
-            Ok(Some(s)) if in_use => Ok(Some(command_in_use(s.payload()))),
-            Ok(Some(s)) => Ok(Some(*s.payload())),
-            Ok(None) => Ok(None),
-            Err(e) => Err(PortError::receive(Port::Command, e)),
-        })
-        .map_err(IpcError::Port)
+        // the newest is kept as its sample (in shared memory) until the drain ends, and only
+        // it is copied out, once: a command frame is 5 KB
+        let mut newest = None;
+        let mut n = 0;
+        while n < self.max_commands_per_tick {
+            match self.sub.receive() {
+                Ok(Some(s)) => {
+                    n += 1;
+                    let newer = newest.as_ref().is_none_or(|b: &Sample<_, Command, _>| {
+                        supersedes(&s.payload().header, &b.payload().header)
+                    });
+                    if newer {
+                        newest = Some(s);
+                    }
+                }
+                Ok(None) => break,
+                Err(e) => return Err(PortError::receive(Port::Command, e).into()),
+            }
+        }
+        let copy = |s: Sample<_, Command, _>| match self.access {
+            FrameAccess::InUse => command_in_use(s.payload()),
+            FrameAccess::Whole | FrameAccess::Copy => *s.payload(),
+        };
+        Ok((newest.map(copy), n))
     }
 }
 

@@ -266,8 +266,10 @@ impl RtLoop {
             engine.deadline_misses = misses_total;
 
             // 1. receive
-            let (cmd, drained) = match io.take_newest() {
-                Ok(x) => x,
+            // borrowed from the result, not moved out of it (a command frame is 5 KB)
+            let taken = io.take_newest();
+            let (cmd, drained) = match &taken {
+                Ok((c, n)) => (c.as_ref(), *n),
                 Err(_) => {
                     counters.ipc_errors.fetch_add(1, Ordering::Relaxed);
                     (None, 0)
@@ -300,11 +302,11 @@ impl RtLoop {
                 OverrunPolicy::CatchUp => missed.min(s.max_catch_up_ticks as u64),
                 OverrunPolicy::Skip => 0,
             };
-            let apply_at = cmd.as_ref().map_or(0, |c| {
+            let apply_at = cmd.map_or(0, |c| {
                 catch_up_step(c.header.send_time_ns, wake, served, steps, period)
             });
             let overrun = misses_now > 0;
-            engine.tick(if apply_at == 0 { cmd.as_ref() } else { None }, overrun);
+            engine.tick(if apply_at == 0 { cmd } else { None }, overrun);
             for i in 1..steps {
                 let out = engine.outcome();
                 let has_cmd = out.received != Received::Nothing;
@@ -316,22 +318,17 @@ impl RtLoop {
                     published: false,
                     commands_drained: if has_cmd { drained } else { 0 },
                     fault_swap: std::mem::take(&mut fault_swap),
-                    command: match (&cmd, has_cmd) {
+                    command: match (cmd, has_cmd) {
                         (Some(c), true) => c.header,
                         _ => Default::default(),
                     },
                     feedback: out.feedback.header,
                     ..PlantTick::default()
                 };
-                if !push_tick(
-                    &mut ch.records,
-                    &plant,
-                    out,
-                    cmd.as_ref().filter(|_| has_cmd),
-                ) {
+                if !push_tick(&mut ch.records, &plant, out, cmd.filter(|_| has_cmd)) {
                     counters.records_dropped.fetch_add(1, Ordering::Relaxed);
                 }
-                engine.tick(if apply_at == i { cmd.as_ref() } else { None }, true);
+                engine.tick(if apply_at == i { cmd } else { None }, true);
             }
             let last_has_cmd = apply_at + 1 == steps;
             let t_step = monotonic_ns();
@@ -408,13 +405,13 @@ impl RtLoop {
                 commands_drained: if last_has_cmd { drained } else { 0 },
                 cpu_ns: sat32(cpu_ns),
                 fault_swap,
-                command: match (&cmd, last_has_cmd) {
+                command: match (cmd, last_has_cmd) {
                     (Some(c), true) => c.header,
                     _ => Default::default(),
                 },
                 feedback: fbh,
             };
-            let cmd_last = cmd.as_ref().filter(|_| last_has_cmd);
+            let cmd_last = cmd.filter(|_| last_has_cmd);
             if !push_tick(&mut ch.records, &plant, out, cmd_last) {
                 counters.records_dropped.fetch_add(1, Ordering::Relaxed);
             }
