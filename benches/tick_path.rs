@@ -138,10 +138,13 @@ fn tick(c: &mut Criterion) {
         })
     });
 
-    let mut plant = IoxPlant::create(&cfg, false).expect("plant ports");
-    let mut ctl = Controller::open(&cfg);
     for path in [FrameAccess::Copy, FrameAccess::Whole, FrameAccess::InUse] {
+        // a plant and a controller of their own per variant: a whole-frame publish makes
+        // every later in-use one on the same port write all entries
+        let cfg = self::cfg(&format!("{prefix}-{}", path.as_str()));
+        let mut plant = IoxPlant::create(&cfg, false).expect("plant ports");
         plant.set_frame_access(path);
+        let mut ctl = Controller::open(&cfg);
         let mut engine = Engine::new(&cfg, PlantMode::Simplified);
         g.bench_function(format!("iceoryx2_{}", path.as_str()), |b| {
             b.iter(|| {

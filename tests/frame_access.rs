@@ -67,6 +67,36 @@ fn in_use_access_delivers_every_frame_exactly() {
 }
 
 #[test]
+fn in_use_after_a_whole_frame_shows_no_stale_entries() {
+    let prefix = format!("test/frame-access-mix-{}", std::process::id());
+    let cfg = cfg(&prefix);
+    let mut plant = IoxPlant::create(&cfg, false).expect("plant ports");
+    let ctl =
+        IoxController::connect(&cfg, "frame-access-ctl", Duration::from_secs(10)).expect("connect");
+    for k in 0..10u64 {
+        let f = feedback(k, 1);
+        plant.publish(&f).expect("publish");
+        assert!(receive_all(&ctl) == f, "in use: sample {k}");
+    }
+    // then a whole frame with entries past its count (not the plant's, but a bridge forwards
+    // anything), then in-use frames again: the stale entries must not show through
+    plant.set_frame_access(FrameAccess::Whole);
+    let mut odd = feedback(7, 64);
+    odd.header.count = 1;
+    plant.publish(&odd).expect("publish");
+    assert!(
+        receive_all(&ctl) == odd,
+        "whole: as sent, entries past count included"
+    );
+    plant.set_frame_access(FrameAccess::InUse);
+    for k in 0..100u64 {
+        let f = feedback(k, 1);
+        plant.publish(&f).expect("publish");
+        assert!(receive_all(&ctl) == f, "in use after whole: sample {k}");
+    }
+}
+
+#[test]
 fn in_use_access_reads_the_command_entries_in_use() {
     let prefix = format!("test/frame-access-cmd-{}", std::process::id());
     let cfg = cfg(&prefix);

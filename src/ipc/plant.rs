@@ -273,7 +273,7 @@ impl IoxPlant {
         // entries were just written; the entries past `n` lie in the publisher's own data
         // segment, which iceoryx2 zeroes when it creates it (its shared memory is created with
         // `zero_memory`), and no sample of this port ever wrote past `n` (`n` only grows), so
-        // they are still zero.
+        // they are still zero (a whole-frame publish sets `n` to all entries from then on).
         let sample = unsafe { sample.assume_init() };
         sample
             .send()
@@ -299,8 +299,13 @@ impl FeedbackSink for IoxPlant {
                 self.feedback_entries = self.feedback_entries.max(count);
                 self.send_in_place(feedback, self.feedback_entries)?;
             }
-            FrameAccess::Whole => self.send_in_place(feedback, MAX_ACTUATORS)?,
+            FrameAccess::Whole => {
+                // every entry written: an in-use publish after it must overwrite them all
+                self.feedback_entries = MAX_ACTUATORS;
+                self.send_in_place(feedback, MAX_ACTUATORS)?;
+            }
             FrameAccess::Copy => {
+                self.feedback_entries = MAX_ACTUATORS;
                 self.feedback
                     .send_copy(*feedback)
                     .map_err(|e| PortError::send(Port::Feedback, e))?;
