@@ -233,6 +233,10 @@ impl RtLoop {
         let mut deadline = start + period;
         let mut prev_wake = start;
         let mut prev_usage = thread_usage();
+        // the thread CPU clock is read once per tick, after its work (a system call of about
+        // 1 us, kept off the path from wake-up to publish): each tick's CPU time runs from the
+        // previous reading, so it covers the sleep before the work too (a few microseconds)
+        let mut cpu_mark = thread_cpu_ns();
         // the previous tick's work, judged at the next wake-up (its context switches are
         // known only then)
         let mut prev: Option<PrevTick> = None;
@@ -256,31 +260,16 @@ impl RtLoop {
             wakeups += 1;
             let lateness = wake.saturating_sub(deadline);
             let missed = lateness / period;
-            let cpu_start = thread_cpu_ns();
             let late_response = prev.is_some_and(|p| p.late_response);
-            let cause = blame(
-                missed,
-                late_response,
-                prev.as_ref(),
-                deadline,
-                switched,
-                period,
-            );
             let misses_now = missed + late_response as u64;
-            counters.book_misses(cause, misses_now, late_response);
             misses_total += misses_now;
             engine.deadline_misses = misses_total;
-            self.hist.wakeup.saturating_record(lateness.max(1));
-            if wakeups > 1 {
-                self.hist
-                    .period
-                    .saturating_record(wake.saturating_sub(prev_wake).max(1));
-            }
-            prev_wake = wake;
 
             // 1. receive
-            let (cmd, drained) = match io.take_newest() {
-                Ok(x) => x,
+            // borrowed from the result, not moved out of it (a command frame is 5 KB)
+            let taken = io.take_newest();
+            let (cmd, drained) = match &taken {
+                Ok((c, n)) => (c.as_ref(), *n),
                 Err(_) => {
                     counters.ipc_errors.fetch_add(1, Ordering::Relaxed);
                     (None, 0)
@@ -313,11 +302,11 @@ impl RtLoop {
                 OverrunPolicy::CatchUp => missed.min(s.max_catch_up_ticks as u64),
                 OverrunPolicy::Skip => 0,
             };
-            let apply_at = cmd.as_ref().map_or(0, |c| {
+            let apply_at = cmd.map_or(0, |c| {
                 catch_up_step(c.header.send_time_ns, wake, served, steps, period)
             });
             let overrun = misses_now > 0;
-            engine.tick(if apply_at == 0 { cmd.as_ref() } else { None }, overrun);
+            engine.tick(if apply_at == 0 { cmd } else { None }, overrun);
             for i in 1..steps {
                 let out = engine.outcome();
                 let has_cmd = out.received != Received::Nothing;
@@ -329,22 +318,17 @@ impl RtLoop {
                     published: false,
                     commands_drained: if has_cmd { drained } else { 0 },
                     fault_swap: std::mem::take(&mut fault_swap),
-                    command: match (&cmd, has_cmd) {
+                    command: match (cmd, has_cmd) {
                         (Some(c), true) => c.header,
                         _ => Default::default(),
                     },
                     feedback: out.feedback.header,
                     ..PlantTick::default()
                 };
-                if !push_tick(
-                    &mut ch.records,
-                    &plant,
-                    out,
-                    cmd.as_ref().filter(|_| has_cmd),
-                ) {
+                if !push_tick(&mut ch.records, &plant, out, cmd.filter(|_| has_cmd)) {
                     counters.records_dropped.fetch_add(1, Ordering::Relaxed);
                 }
-                engine.tick(if apply_at == i { cmd.as_ref() } else { None }, true);
+                engine.tick(if apply_at == i { cmd } else { None }, true);
             }
             let last_has_cmd = apply_at + 1 == steps;
             let t_step = monotonic_ns();
@@ -366,7 +350,27 @@ impl RtLoop {
                 }
             }
             let end = monotonic_ns();
-            let cpu_ns = thread_cpu_ns().saturating_sub(cpu_start);
+            // the bookkeeping of the wake-up, after the feedback is out: whose the misses are,
+            // the wake-up histograms
+            let cause = blame(
+                missed,
+                late_response,
+                prev.as_ref(),
+                deadline,
+                switched,
+                period,
+            );
+            counters.book_misses(cause, misses_now, late_response);
+            self.hist.wakeup.saturating_record(lateness.max(1));
+            if wakeups > 1 {
+                self.hist
+                    .period
+                    .saturating_record(wake.saturating_sub(prev_wake).max(1));
+            }
+            prev_wake = wake;
+            let cpu_now = thread_cpu_ns();
+            let cpu_ns = cpu_now.saturating_sub(cpu_mark);
+            cpu_mark = cpu_now;
 
             // 4. timings and hand-off
             let h = &mut self.hist;
@@ -401,13 +405,13 @@ impl RtLoop {
                 commands_drained: if last_has_cmd { drained } else { 0 },
                 cpu_ns: sat32(cpu_ns),
                 fault_swap,
-                command: match (&cmd, last_has_cmd) {
+                command: match (cmd, last_has_cmd) {
                     (Some(c), true) => c.header,
                     _ => Default::default(),
                 },
                 feedback: fbh,
             };
-            let cmd_last = cmd.as_ref().filter(|_| last_has_cmd);
+            let cmd_last = cmd.filter(|_| last_has_cmd);
             if !push_tick(&mut ch.records, &plant, out, cmd_last) {
                 counters.records_dropped.fetch_add(1, Ordering::Relaxed);
             }
@@ -490,7 +494,8 @@ fn push_tick(
 pub struct PrevTick {
     /// Wall time of its work, wake-up to the end of publishing, ns.
     pub wall_ns: u64,
-    /// Thread CPU time of its work, ns.
+    /// Thread CPU time of its work, ns (read once per tick after the work: from the previous
+    /// tick's reading, so the sleep before the work is in it too).
     pub cpu_ns: u64,
     /// When its work ended, CLOCK_MONOTONIC ns.
     pub end_ns: u64,
