@@ -569,24 +569,8 @@ fn compensated_simplified_tracks_reference_on_closed_step() {
 // ---------------------------------------------------------------------------------------------
 // Determinism
 
-fn bits(o: &PlantOutputs) -> [u64; 15] {
-    [
-        o.position_m.to_bits(),
-        o.velocity_m_s.to_bits(),
-        o.p_head_pa.to_bits(),
-        o.p_rod_pa.to_bits(),
-        o.supply_pa.to_bits(),
-        o.return_pa.to_bits(),
-        o.load_n.to_bits(),
-        o.q_head_m3_s.to_bits(),
-        o.q_rod_m3_s.to_bits(),
-        o.q_leak_internal_m3_s.to_bits(),
-        o.current_cmd_ma.to_bits(),
-        o.lagged_current_ma.to_bits(),
-        o.flow_number.to_bits(),
-        o.at_retract_stop as u64,
-        o.at_extend_stop as u64,
-    ]
+fn bits(o: &PlantOutputs) -> [u64; PlantOutputs::FIELDS] {
+    o.field_bits()
 }
 
 #[test]

@@ -120,28 +120,8 @@ fn lane_faults(p: &Params, i: usize, k: u64) -> PlantFaults {
     f
 }
 
-fn bits(o: &PlantOutputs) -> [u64; 19] {
-    [
-        o.position_m.to_bits(),
-        o.velocity_m_s.to_bits(),
-        o.p_head_pa.to_bits(),
-        o.p_rod_pa.to_bits(),
-        o.supply_pa.to_bits(),
-        o.return_pa.to_bits(),
-        o.load_n.to_bits(),
-        o.q_head_m3_s.to_bits(),
-        o.q_rod_m3_s.to_bits(),
-        o.q_leak_internal_m3_s.to_bits(),
-        o.current_cmd_ma.to_bits(),
-        o.lagged_current_ma.to_bits(),
-        o.flow_number.to_bits(),
-        o.valve_opening_1.to_bits(),
-        o.valve_opening_2.to_bits(),
-        o.rod_position_m.to_bits(),
-        o.at_retract_stop as u64,
-        o.at_extend_stop as u64,
-        o.at_pressure_floor as u64,
-    ]
+fn bits(o: &PlantOutputs) -> [u64; PlantOutputs::FIELDS] {
+    o.field_bits()
 }
 
 /// What the run went through, over all lanes.

@@ -66,32 +66,15 @@ fn root() -> PathBuf {
 
 /// One tick as the bits of its fields.
 fn row(o: &PlantOutputs, r: &ehas_hil::faults::SensorReadings, mask: u64) -> [u64; 23] {
-    let flag = |b: bool| (b as u8 as f64).to_bits();
-    [
-        o.position_m.to_bits(),
-        o.velocity_m_s.to_bits(),
-        o.p_head_pa.to_bits(),
-        o.p_rod_pa.to_bits(),
-        o.supply_pa.to_bits(),
-        o.return_pa.to_bits(),
-        o.load_n.to_bits(),
-        o.q_head_m3_s.to_bits(),
-        o.q_rod_m3_s.to_bits(),
-        o.q_leak_internal_m3_s.to_bits(),
-        o.current_cmd_ma.to_bits(),
-        o.lagged_current_ma.to_bits(),
-        o.flow_number.to_bits(),
-        o.valve_opening_1.to_bits(),
-        o.valve_opening_2.to_bits(),
-        o.rod_position_m.to_bits(),
-        flag(o.at_retract_stop),
-        flag(o.at_extend_stop),
-        flag(o.at_pressure_floor),
+    let mut row = [0u64; 23];
+    row[..PlantOutputs::FIELDS].copy_from_slice(&o.field_bits());
+    row[PlantOutputs::FIELDS..].copy_from_slice(&[
         r.position_m.to_bits(),
         r.p_head_pa.to_bits(),
         r.p_rod_pa.to_bits(),
         (mask as f64).to_bits(),
-    ]
+    ]);
+    row
 }
 
 /// Every shipped configuration whose plant is the simplified model, as one-actuator

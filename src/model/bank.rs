@@ -28,8 +28,8 @@ use super::mechanics::rigid_piston::ambient_force_n;
 use super::orifice::flow_sqrt;
 use super::valve::proportional::{LagDiscretisation, ValveParams};
 use super::{
-    FrictionCompensation, InitialState, Params, Plant, PlantFaults, PlantInputs, PlantOutputs,
-    SimplifiedModel, ValveKind,
+    sign0, FrictionCompensation, InitialState, Params, Plant, PlantFaults, PlantInputs,
+    PlantOutputs, SimplifiedModel, ValveKind,
 };
 
 /// The constants of one lane that do not change per tick.
@@ -437,18 +437,6 @@ fn effective_current_ma(lagged_ma: f64, deadband_ma: f64, i_max_ma: f64) -> f64 
         i_max_ma
     } else {
         low
-    }
-}
-
-/// `sign(x)`, 0 at 0 (and for NaN), as the scalar model's friction uses it.
-#[inline(always)]
-fn sign0(x: f64) -> f64 {
-    if x > 0.0 {
-        1.0
-    } else if x < 0.0 {
-        -1.0
-    } else {
-        0.0
     }
 }
 

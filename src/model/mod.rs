@@ -223,6 +223,39 @@ pub struct PlantOutputs {
     pub rod_position_m: f64,
 }
 
+impl PlantOutputs {
+    /// Number of fields in [`PlantOutputs::field_bits`].
+    pub const FIELDS: usize = 19;
+
+    /// Every field as its bits: the floats in declaration order, then the three flags (as the
+    /// bits of 0.0 or 1.0). The one field list for tests and tools that compare or hash
+    /// outputs bit for bit.
+    pub fn field_bits(&self) -> [u64; Self::FIELDS] {
+        let flag = |b: bool| (b as u8 as f64).to_bits();
+        [
+            self.position_m.to_bits(),
+            self.velocity_m_s.to_bits(),
+            self.p_head_pa.to_bits(),
+            self.p_rod_pa.to_bits(),
+            self.supply_pa.to_bits(),
+            self.return_pa.to_bits(),
+            self.load_n.to_bits(),
+            self.q_head_m3_s.to_bits(),
+            self.q_rod_m3_s.to_bits(),
+            self.q_leak_internal_m3_s.to_bits(),
+            self.current_cmd_ma.to_bits(),
+            self.lagged_current_ma.to_bits(),
+            self.flow_number.to_bits(),
+            self.valve_opening_1.to_bits(),
+            self.valve_opening_2.to_bits(),
+            self.rod_position_m.to_bits(),
+            flag(self.at_retract_stop),
+            flag(self.at_extend_stop),
+            flag(self.at_pressure_floor),
+        ]
+    }
+}
+
 /// Initial state of a plant.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct InitialState {
