@@ -914,11 +914,11 @@ fn a_stalled_recording_disk_does_not_stop_the_keepalive() {
     assert_eq!(trailer.frames, n);
 }
 
-/// Issue 7 item 17, end to end: with a record ring too small for its drain (many records are
-/// dropped), two fault changes while running are both recorded, each at its own tick with its
+/// Issue 7 item 17, end to end: with a record ring too small for its drain (a fifth of the
+/// records are dropped), two fault changes while running are both recorded, each at its own tick with its
 /// own schedule, and the recorded fault masks agree with them.
 #[test]
-fn fault_changes_are_recorded_right_when_most_records_are_dropped() {
+fn fault_changes_are_recorded_right_when_records_are_dropped() {
     let rig = TestRig::new("rec-faults-drops");
     let rec = rig.dir.join("drops.ehr");
     let mut plant = rig.spawn_plant(
@@ -953,10 +953,12 @@ fn fault_changes_are_recorded_right_when_most_records_are_dropped() {
     }
     changes.extend(r.take_fault_changes());
     let dropped = r.status().trailer.expect("trailer").dropped_upstream;
+    // the ring holds 16 ticks and is drained every 20 ms, so about a fifth of the ticks
+    // are lost whatever the run's length (a count alone depends on how long it ran)
+    let kept = masks.len() as u64;
     assert!(
-        dropped > 100,
-        "records were dropped: {dropped} ({} kept)",
-        masks.len()
+        dropped * 10 > dropped + kept,
+        "more than a tenth of the records dropped: {dropped} dropped, {kept} kept"
     );
     let leak = ehas_hil::faults::FaultSchedule::load(std::path::Path::new(leak_path), 0.001)
         .expect("leak");

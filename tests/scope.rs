@@ -466,6 +466,11 @@ fn metrics_parse_as_prometheus_text_and_equal_the_status_service() {
     let _ctl = rig.spawn_controller("ctl", &["--repeat"]);
     let (_scope, addr) = spawn_scope(&rig);
     let mut st = Statuses::new(&rig);
+    // the plant's first status: its set-up, fault control included, is done
+    wait_until(T, "the plant's first status", || {
+        st.poll();
+        (!st.seen.is_empty()).then_some(())
+    });
     let leak = ehas_hil::wire::FaultControl::new(
         ehas_hil::wire::FAULT_OP_REPLACE,
         "[[fault]]\nkind = \"internal_leakage\"\nat_s = 0.0\nduration_s = 3600.0\nmagnitude = 5.0e-12\n",

@@ -67,14 +67,18 @@ pub(super) struct NrtPorts {
 }
 
 impl NrtPorts {
-    /// Creates both ports (the status publisher also publishes the plant's `description`).
+    /// Creates both ports, fault control before status (the status publisher also publishes
+    /// the plant's `description`).
     pub(super) fn create(
         cfg: &HilConfig,
         description: &crate::wire::PlantDescription,
     ) -> Result<NrtPorts, ServerError> {
+        // fault control first: a client that has seen the status service may rely on the
+        // fault-control service being there too
+        let fault_control = IoxFaultControl::create(cfg)?;
         Ok(NrtPorts {
             status: IoxStatusPublisher::create(cfg, description)?,
-            fault_control: IoxFaultControl::create(cfg)?,
+            fault_control,
         })
     }
 }
