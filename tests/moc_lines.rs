@@ -140,8 +140,22 @@ fn lines_config_is_validated_with_the_keys_named() {
     assert!(e.contains("lines.kinematic_viscosity_m2_s"), "{e}");
     let e = load("gt-fuel-lines.toml", &["lines.max_wave_speed_adjust=0.3"]).unwrap_err();
     assert!(e.contains("lines.max_wave_speed_adjust"), "{e}");
+    // the lines' chambers are stepped by RK4: another integrator is refused, not ignored
+    for i in ["euler", "ros4"] {
+        let set = format!("simulation.integrator=\"{i}\"");
+        let e = load("gt-fuel-lines.toml", &[&set]).unwrap_err();
+        assert!(
+            e.contains("simulation.integrator") && e.contains(i) && e.contains("[lines]"),
+            "{e}"
+        );
+    }
     let off = load("gt-fuel-lines.toml", &["lines.enabled=false"]).expect("loads");
     assert!(off.actuators[0].params.lines.is_none());
+    load(
+        "gt-fuel-lines.toml",
+        &["lines.enabled=false", "simulation.integrator=\"euler\""],
+    )
+    .expect("without lines the stiff model takes euler");
     // the resolved file round-trips
     let text = cfg.to_toml();
     let back = HilConfig::from_text("round-trip", &text, &[]).expect("reloads");

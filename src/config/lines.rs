@@ -168,6 +168,15 @@ impl LinesSection {
         if self.enabled == Some(false) {
             return Ok(None);
         }
+        if p.integrator != crate::model::Integrator::Rk4 {
+            // the assembly steps its chambers and piston by RK4 at the grid's step, and the
+            // lumped shadow beside it is compared at the same method
+            return Err(ctx.section("simulation").invalid(
+                "integrator",
+                p.integrator.as_str(),
+                "an actuator with [lines] steps its chambers by rk4 at the grid's step (simulation.reference_dt_s): must be rk4 (or set lines.enabled = false)",
+            ));
+        }
         let c = ctx.section("lines");
         let adj = self.max_wave_speed_adjust;
         if !(adj > 0.0 && adj <= 0.2) {
