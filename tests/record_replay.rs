@@ -1017,7 +1017,7 @@ fn replay_of_another_model_version_names_the_changes_between() {
     assert_eq!(code, 0, "{text}");
     assert!(text.contains("IDENTICAL"), "{text}");
     assert!(
-        text.contains("model: the recording was made by model version 2, this is model version 3; the model changes between them: v3 (2026-12-15): ambient pressure on the rod in the force balance (ehas-model.md section 3)"),
+        text.contains("model: the recording was made by model version 2, this is model version 4; the model changes between them: v3 (2026-12-15): ambient pressure on the rod in the force balance (ehas-model.md section 3)"),
         "{text}"
     );
     assert!(text.contains("none of them shows in this run"), "{text}");
@@ -1047,8 +1047,11 @@ fn replay_of_another_model_version_names_the_changes_between() {
     );
     assert!(text.contains("actuator vsv: identical"), "{text}");
     // the same difference in a recording of this model version: only DIFFERENT
-    let same = rig.dir.join("v3-diff.ehr");
-    rewrite(golden, &same, &|_| {}, &bump);
+    let same = rig.dir.join("current-diff.ehr");
+    let current = |h: &mut ehas_hil::record::RecordingHeader| {
+        h.model_version = ehas_hil::model::version::MODEL_VERSION
+    };
+    rewrite(golden, &same, &current, &bump);
     let (code, text) = run(&["replay", &same.display().to_string(), "--resimulate"]);
     assert_eq!(code, 1, "{text}");
     assert!(

@@ -122,7 +122,7 @@ impl ReferenceModel {
         let h = dt_s / n as f64;
         self.substeps_per_dt = n;
         self.h_s = h;
-        self.valve.set_step(h);
+        self.valve.set_step_full(h);
         self.dt_key = dt_s.to_bits();
     }
 

@@ -10,7 +10,7 @@
 //! changes the model's results; a test checks that the table ends at the current version.
 
 /// The current model version (the last entry of [`MODEL_CHANGES`]).
-pub const MODEL_VERSION: u32 = 3;
+pub const MODEL_VERSION: u32 = 4;
 
 /// One change of the model's results.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -40,6 +40,11 @@ pub const MODEL_CHANGES: &[ModelChange] = &[
         version: 3,
         date: "2026-12-15",
         what: "ambient pressure on the rod in the force balance (ehas-model.md section 3), with the pressure floor in both models (FB_CAVITATION) and stick only where friction can hold (commit 26db811)",
+    },
+    ModelChange {
+        version: 4,
+        date: "2026-12-17",
+        what: "the stiff reference model's flapper-nozzle valve is the full first stage at every integrator step (it ran the reduced form at steps of two valve substeps or more: ros4, RK4 at 20 us and up), with the true middle of the step (tests/ehsv_reference_step.rs); RK4 at 10 us is unchanged",
     },
 ];
 

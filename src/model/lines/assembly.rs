@@ -230,7 +230,7 @@ impl LinesModel {
         let h = dt_s / n as f64;
         self.substeps_per_dt = n;
         self.h_s = h;
-        self.valve.set_step(h);
+        self.valve.set_step_full(h);
         for l in [&mut self.head, &mut self.rod] {
             l.set_step(h);
         }

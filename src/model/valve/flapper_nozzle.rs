@@ -215,6 +215,9 @@ pub struct FlapperNozzleValve {
     h_s: f64,
     /// Substeps per step in the full form (1 at the substep; 0: the reduced form).
     substeps: u32,
+    /// Whether the step was set for the full form whatever `tick_form` says
+    /// ([`FlapperNozzleValve::set_step_full`], the reference model's).
+    full_only: bool,
     /// The substep actually used, s.
     hs_s: f64,
     /// Elapsed time in nanoseconds (integer, for the noise samples).
@@ -233,6 +236,10 @@ pub struct FlapperNozzleValve {
     mode: SpoolMode,
     /// The spool position the last step's flow number was taken at, m.
     xs_flow: f64,
+    /// The spool position at the middle of the last step, m: the substeps' own value there
+    /// (the mean of the two either side of it for an odd count), the mean of the step's ends
+    /// in the reduced form.
+    xs_mid: f64,
 }
 
 impl FlapperNozzleValve {
@@ -247,6 +254,7 @@ impl FlapperNozzleValve {
             e,
             h_s: f64::NAN,
             substeps: 1,
+            full_only: false,
             hs_s: e.substep_s,
             t_ns: 0,
             play: None,
@@ -256,6 +264,7 @@ impl FlapperNozzleValve {
             xs: 0.0,
             mode: 0.0,
             xs_flow: 0.0,
+            xs_mid: 0.0,
         };
         v.set_step(h_s);
         v
@@ -266,15 +275,29 @@ impl FlapperNozzleValve {
         &self.e
     }
 
-    /// Prepares for steps of `h_s` (does nothing if it has that step).
+    /// Prepares for steps of `h_s` in the form `tick_form` chooses (does nothing if it has
+    /// that step).
     #[inline]
     pub fn set_step(&mut self, h_s: f64) {
-        if h_s.to_bits() == self.h_s.to_bits() {
+        self.set_step_in(h_s, false);
+    }
+
+    /// Prepares for steps of `h_s` in the full form at `round(h_s / substep_s)` substeps,
+    /// whatever `tick_form` says: the reference model's valve, which is the full stage at any
+    /// integrator step (`tick_form` is the simplified model's choice at the tick).
+    #[inline]
+    pub fn set_step_full(&mut self, h_s: f64) {
+        self.set_step_in(h_s, true);
+    }
+
+    fn set_step_in(&mut self, h_s: f64, full_only: bool) {
+        if h_s.to_bits() == self.h_s.to_bits() && full_only == self.full_only {
             return;
         }
         self.h_s = h_s;
+        self.full_only = full_only;
         let n = (h_s / self.e.substep_s).round().max(1.0);
-        if n > 1.0 && self.e.tick_form == EhsvTickForm::Reduced {
+        if n > 1.0 && self.e.tick_form == EhsvTickForm::Reduced && !full_only {
             self.substeps = 0;
             self.hs_s = h_s;
         } else {
@@ -293,6 +316,7 @@ impl FlapperNozzleValve {
     pub fn reset(&mut self) {
         (self.t_ns, self.play, self.i_e) = (0, None, 0.0);
         (self.xf, self.vf, self.xs, self.mode, self.xs_flow) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        self.xs_mid = 0.0;
     }
 
     /// Sets the state directly (tests and scenarios starting off-centre): spool at `xs_m`
@@ -402,10 +426,21 @@ impl FlapperNozzleValve {
         self.i_e = self.current_in(cmd_ma, f);
         let c = Coeffs::new(&self.e, self.k_intas(f));
         let xs_flow = if self.substeps == 0 {
-            self.reduced_step(&c, self.hs_s)
+            let xs = self.reduced_step(&c, self.hs_s);
+            self.xs_mid = 0.5 * (xs0 + self.xs);
+            xs
         } else {
-            for _ in 0..self.substeps {
+            // the middle: after substep n/2 (even n), between n/2 and n/2 + 1 (odd n)
+            let (lo, hi) = (self.substeps / 2, self.substeps.div_ceil(2));
+            let mut xs_lo = xs0;
+            for k in 1..=self.substeps {
                 self.full_substep(&c, self.hs_s);
+                if k == lo {
+                    xs_lo = self.xs;
+                }
+                if k == hi {
+                    self.xs_mid = 0.5 * (xs_lo + self.xs);
+                }
             }
             self.xs
         };
@@ -422,15 +457,15 @@ impl FlapperNozzleValve {
     }
 
     /// One step; the flow numbers at its start, middle and end (the RK4 stage times; the
-    /// middle from the mean of the two spool positions, the spool being first order and
-    /// smooth over a substep).
+    /// middle from the substeps' spool position there, or the mean of the two either side
+    /// of it, the spool being first order and smooth over a substep).
     #[inline(always)]
     pub fn advance_with_midpoint(&mut self, cmd_ma: f64, f: &PlantFaults) -> [f64; 3] {
         let [a, b, _] = self.step(cmd_ma, f);
         let g = f.valve_gain_factor;
         [
             self.flow_number_at(a, g),
-            self.flow_number_at(0.5 * (a + b), g),
+            self.flow_number_at(self.xs_mid, g),
             self.flow_number_at(b, g),
         ]
     }

@@ -123,6 +123,17 @@ impl ValveStage {
         }
     }
 
+    /// Prepares the stage for the reference model's steps of `h_s`: as
+    /// [`ValveStage::set_step`], but a flapper-nozzle stage runs its full form at substeps
+    /// whatever its `tick_form` (the simplified model's choice at the tick).
+    #[inline(always)]
+    pub fn set_step_full(&mut self, h_s: f64) {
+        match self {
+            ValveStage::Proportional(v) => v.set_step(h_s),
+            ValveStage::FlapperNozzle(v) => v.set_step_full(h_s),
+        }
+    }
+
     /// Back to rest (closed, no lagged current).
     pub fn reset(&mut self) {
         match self {
