@@ -4,8 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use plotters::prelude::*;
-
+use super::plot::{stacked_panels, Panel, Series};
 use super::{Check, Judge, SuiteError, SuiteReport};
 use crate::model::lines::cyclic::{cyclic, ClosureJump, CycleFigures, CycleSpec, CyclicRun};
 use crate::model::lines::streamline::{self as st, ControlledStroke, M8};
@@ -432,60 +431,6 @@ fn cycle_note(r: &mut SuiteReport, run: &CyclicRun) {
     r.notes.push(t);
 }
 
-type Series = (String, Vec<(f64, f64)>);
-
-const COLOURS: [RGBColor; 6] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-    RGBColor(214, 39, 40),
-    RGBColor(140, 86, 75),
-];
-
-/// Draws stacked panels (caption, x label, series) into `path` (SVG).
-fn draw_panels(path: &Path, panels: &[(String, &str, Vec<Series>)]) -> Result<(), SuiteError> {
-    let e = |x: &dyn std::fmt::Display| SuiteError::Plot(format!("{}: {x}", path.display()));
-    let root = SVGBackend::new(path, (1000, 450 * panels.len() as u32)).into_drawing_area();
-    root.fill(&WHITE).map_err(|x| e(&x))?;
-    for (area, (caption, x_desc, series)) in root.split_evenly((panels.len(), 1)).iter().zip(panels)
-    {
-        let pts = || series.iter().flat_map(|(_, v)| v.iter());
-        let (x0, x1) = pts().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
-        let (y0, y1) = pts().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
-        let (x0, x1) = if x1 > x0 { (x0, x1) } else { (0.0, 1.0) };
-        let (y0, y1) = if y1 > y0 { (y0, y1) } else { (0.0, 1.0) };
-        let pad = 0.05 * (y1 - y0);
-        let mut chart = ChartBuilder::on(area)
-            .margin(8)
-            .caption(caption, ("sans-serif", 16))
-            .x_label_area_size(32)
-            .y_label_area_size(60)
-            .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))
-            .map_err(|x| e(&x))?;
-        chart
-            .configure_mesh()
-            .x_desc(*x_desc)
-            .draw()
-            .map_err(|x| e(&x))?;
-        for (i, (name, v)) in series.iter().enumerate() {
-            let c = COLOURS[i % COLOURS.len()];
-            chart
-                .draw_series(LineSeries::new(v.iter().copied(), c))
-                .map_err(|x| e(&x))?
-                .label(name.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], c));
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|x| e(&x))?;
-    }
-    root.present().map_err(|x| e(&x))
-}
-
 fn m8_plot(path: &Path, m: &M8, stroke_m: f64) -> Result<(), SuiteError> {
     let ts = m.unit_step.stroke_time_s;
     let u_lim = m.streamline.u_lim_m_s;
@@ -497,19 +442,17 @@ fn m8_plot(path: &Path, m: &M8, stroke_m: f64) -> Result<(), SuiteError> {
     let x = (0..3).map(|i| of(&|o| o.x_m / stroke_m, i)).collect();
     let u = (0..3).map(|i| of(&|o| o.u_m_s / u_lim, i)).collect();
     let th = (0..3).map(|i| of(&|o| o.throttle, i)).collect();
-    let xd = "relative time t / T_s";
-    draw_panels(
-        path,
-        &[
-            ("M8: relative piston position x / H".into(), xd, x),
-            (
-                "M8: supply-line velocity at the valve / u_lim".into(),
-                xd,
-                u,
-            ),
-            ("M8: relative throttle xi_r".into(), xd, th),
-        ],
-    )
+    let panel = |caption: &str, series| Panel {
+        caption: caption.to_string(),
+        x_desc: "relative time t / T_s",
+        series,
+    };
+    let panels = [
+        panel("M8: relative piston position x / H", x),
+        panel("M8: supply-line velocity at the valve / u_lim", u),
+        panel("M8: relative throttle xi_r", th),
+    ];
+    stacked_panels(path, None, &panels)
 }
 
 fn cyclic_plot(path: &Path, run: &CyclicRun) -> Result<(), SuiteError> {
@@ -523,11 +466,9 @@ fn cyclic_plot(path: &Path, run: &CyclicRun) -> Result<(), SuiteError> {
         line("rod chamber", &|o| o.p_chambers_pa.1 * 1e-5),
     ];
     let x = vec![line("position", &|o| o.x_m * 1e3)];
-    draw_panels(
-        path,
-        &[
-            ("cyclic operation: pressures, bar".into(), "t (s)", p),
-            ("cyclic operation: position, mm".into(), "t (s)", x),
-        ],
-    )
+    let panels = [
+        Panel::over_time("cyclic operation: pressures, bar", p),
+        Panel::over_time("cyclic operation: position, mm", x),
+    ];
+    stacked_panels(path, None, &panels)
 }

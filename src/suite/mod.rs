@@ -13,6 +13,7 @@ pub mod gt_fuel;
 pub mod moc;
 mod moc_cycles;
 pub mod onoff;
+mod plot;
 pub mod rudder;
 
 use std::path::PathBuf;

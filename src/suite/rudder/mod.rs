@@ -28,7 +28,7 @@ pub fn run(opts: &SuiteOptions) -> Result<SuiteReport, SuiteError> {
     checks::r4(&mut r)?;
     checks::r5(&mut r)?;
     let path = opts.out_dir.join("rudder-r2.svg");
-    plot::r2(&path, &traces).map_err(SuiteError::Plot)?;
+    plot::r2(&path, &traces)?;
     r.plots.push(path);
     r.notes.push(
         "positions are from neutral (the plant reports them from the retracted end, +17.8 mm)"
