@@ -20,7 +20,8 @@
 //!   `SimplifiedModel::step` calls against one `SimplifiedBank` step of 1000 lanes (inputs and
 //!   faults set per lane, with and without assembling every lane's `PlantOutputs`), and 1000
 //!   `Actuator::tick` calls against the same actuators in three stages around one bank step
-//!   (the engine's per-actuator work with the bank), no faults. Before timing, the bank is run
+//!   (the engine's per-actuator work with the bank), no faults; `models_bank` runs the bank's
+//!   AVX build where the CPU has AVX, `models_bank_sse2` its baseline build. Before timing, the bank is run
 //!   beside the scalar models and must give the same bits in this optimised build.
 //! * `engine_banked/{unbanked,banked}/64`: one `Engine::tick` of 64 simplified actuators with
 //!   both faults, every actuator stepped alone against the engine's bank.
@@ -546,9 +547,12 @@ fn bench_many(c: &mut Criterion) {
     let scalar = ScalarModels::new(MANY, false);
     let bank = BankModels::new(MANY, false, false);
     let bank_out = BankModels::new(MANY, false, true);
+    let mut bank_sse2 = bank.clone();
+    bank_sse2.bank.set_avx(false);
     let scalar_leak = ScalarModels::new(MANY, true);
     let bank_leak = BankModels::new(MANY, true, true);
     bank.check(&scalar);
+    bank_sse2.check(&scalar);
     bank_out.check(&scalar);
     bank_leak.check(&scalar_leak);
     let actuators = ActuatorBench::new(MANY, &[]);
@@ -571,6 +575,9 @@ fn bench_many(c: &mut Criterion) {
         bn.iter_custom(|iters| timed(b, iters))
     });
     g.bench_with_input(id("models_bank"), &bank, |bn, b| {
+        bn.iter_custom(|iters| timed(b, iters))
+    });
+    g.bench_with_input(id("models_bank_sse2"), &bank_sse2, |bn, b| {
         bn.iter_custom(|iters| timed(b, iters))
     });
     g.bench_with_input(id("models_bank_with_outputs"), &bank_out, |bn, b| {
@@ -603,7 +610,9 @@ fn bench_many(c: &mut Criterion) {
         )
     };
     row("models, scalar", median_tick_ns(&scalar, 40));
-    row("models, bank", median_tick_ns(&bank, 40));
+    let avx = if bank.bank.uses_avx() { "AVX" } else { "SSE2" };
+    row(&format!("models, bank ({avx})"), median_tick_ns(&bank, 40));
+    row("models, bank (SSE2)", median_tick_ns(&bank_sse2, 40));
     row("models, bank + outputs", median_tick_ns(&bank_out, 40));
     row(
         "models, scalar, internal leak",

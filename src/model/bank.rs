@@ -13,13 +13,17 @@
 //! which picks the very value the branch would have computed. The one iterative path, the
 //! leakage-corrected pressure solve (a fixed number of Newton steps with an early exit), runs
 //! per lane with the scalar code, only for the lanes whose leakage is configured and present.
-//! `tests/simplified_bank.rs` checks the bits against scalar models lane by lane.
+//! `tests/simplified_bank.rs` checks the bits against scalar models lane by lane, and
+//! `tests/simplified_bank_avx.rs` both builds of the kernel.
 //!
-//! A tick, for lanes `0..N`:
-//! 1. valve lag, flow number, effective load, valve branch and leak-free pressures
-//!    (vectorised);
-//! 2. leakage-corrected pressures of the leaking lanes (scalar);
-//! 3. pressure floor, valve and leakage flows, velocity, stops, ports (vectorised).
+//! A tick is one pass over the lanes, then a scalar pass over the few it left:
+//! 1. every lane (vectorised, AVX where the CPU has it, else SSE2): valve lag, flow number,
+//!    effective load, valve branch and leak-free pressures; then, for a lane with both
+//!    chambers above the floor and no leakage solve to do (the common case), its flows,
+//!    velocity, stops and ports, without the rod land's flow and the floor's division that
+//!    only a floored chamber uses (two square roots and two divisions of the four and four);
+//! 2. the lanes left (a floored chamber, or leakage present with the valve open), one at a
+//!    time: the leakage-corrected pressures, then the floor, flows, velocity, stops, ports.
 //!
 //! Everything is sized at construction: [`SimplifiedBank::step`] allocates nothing.
 
@@ -74,7 +78,9 @@ struct LaneConstants {
 struct LaneFaults {
     supply_drop_pa: Vec<f64>,
     extra_null_bias_ma: Vec<f64>,
-    valve_gain_factor: Vec<f64>,
+    /// `fn_per_ma * valve_gain_factor`: the scalar model's first product of the flow number,
+    /// formed when the faults change (the same bits: `a * b * c` is `(a * b) * c`).
+    flow_gain: Vec<f64>,
     friction_factor: Vec<f64>,
     /// `c_il`: configured plus faulted internal leakage.
     c_il: Vec<f64>,
@@ -114,7 +120,6 @@ struct LaneTick {
     load_n: Vec<f64>,
     current_cmd_ma: Vec<f64>,
     flow_number: Vec<f64>,
-    load_eff_n: Vec<f64>,
     p_head_pa: Vec<f64>,
     p_rod_pa: Vec<f64>,
     q_head_m3_s: Vec<f64>,
@@ -124,6 +129,8 @@ struct LaneTick {
     at_retract_stop: Vec<bool>,
     at_extend_stop: Vec<bool>,
     at_pressure_floor: Vec<bool>,
+    /// The lane left to the scalar fix-up this tick (a floored chamber or the leakage solve).
+    fix_up: Vec<bool>,
 }
 
 /// Why a parameter set cannot be a lane of a [`SimplifiedBank`].
@@ -154,8 +161,8 @@ pub struct SimplifiedBank {
     u: LaneInputs,
     s: LaneState,
     t: LaneTick,
-    /// Lanes that may need the leakage-corrected solve (`leaky`), in order.
-    leaky_lanes: Vec<usize>,
+    /// Whether the kernel runs in its AVX build (256-bit lanes, no FMA).
+    avx: bool,
 }
 
 /// Whether a parameter set can be a lane of a [`SimplifiedBank`].
@@ -194,14 +201,14 @@ impl SimplifiedBank {
             u: LaneInputs::default(),
             s: LaneState::default(),
             t: LaneTick::default(),
-            leaky_lanes: Vec::with_capacity(n),
+            avx: avx_detected(),
         };
         b.fill_constants();
         b.discretise(step_s);
         b.f = LaneFaults {
             supply_drop_pa: vec![0.0; n],
             extra_null_bias_ma: vec![0.0; n],
-            valve_gain_factor: vec![0.0; n],
+            flow_gain: vec![0.0; n],
             friction_factor: vec![0.0; n],
             c_il: vec![0.0; n],
             c_el: vec![0.0; n],
@@ -227,7 +234,6 @@ impl SimplifiedBank {
             load_n: zeros.clone(),
             current_cmd_ma: zeros.clone(),
             flow_number: zeros.clone(),
-            load_eff_n: zeros.clone(),
             p_head_pa: zeros.clone(),
             p_rod_pa: zeros.clone(),
             q_head_m3_s: zeros.clone(),
@@ -237,6 +243,7 @@ impl SimplifiedBank {
             at_retract_stop: vec![false; n],
             at_extend_stop: vec![false; n],
             at_pressure_floor: vec![false; n],
+            fix_up: vec![false; n],
         };
         for (i, p) in params.iter().enumerate() {
             b.set_faults(i, &PlantFaults::default());
@@ -365,21 +372,11 @@ impl SimplifiedBank {
         let f = &mut self.f;
         f.supply_drop_pa[i] = faults.supply_drop_pa;
         f.extra_null_bias_ma[i] = faults.extra_null_bias_ma;
-        f.valve_gain_factor[i] = faults.valve_gain_factor;
+        f.flow_gain[i] = self.k.fn_per_ma[i] * faults.valve_gain_factor;
         f.friction_factor[i] = faults.friction_factor;
         f.c_il[i] = self.k.leak_internal_m3_s_pa[i] + faults.extra_leak_internal_m3_s_pa;
         f.c_el[i] = self.k.leak_external_m3_s_pa[i] + faults.extra_leak_external_m3_s_pa;
-        let leaky = self.k.leakage[i] && (f.c_il[i] != 0.0 || f.c_el[i] != 0.0);
-        if leaky != f.leaky[i] {
-            f.leaky[i] = leaky;
-            // in lane order, within the capacity reserved at construction
-            match self.leaky_lanes.binary_search(&i) {
-                Ok(at) => {
-                    self.leaky_lanes.remove(at);
-                }
-                Err(at) => self.leaky_lanes.insert(at, i),
-            }
-        }
+        f.leaky[i] = self.k.leakage[i] && (f.c_il[i] != 0.0 || f.c_el[i] != 0.0);
     }
 
     /// Lane `i`'s outputs of the last step (or of its reset).
@@ -415,9 +412,35 @@ impl SimplifiedBank {
         if dt_s.to_bits() != self.step_s.to_bits() {
             self.discretise(dt_s);
         }
-        self.valves_and_pressures();
-        self.leakage();
-        self.flows_and_motion(dt_s);
+        if self.lanes_kernel(dt_s) {
+            self.fix_up(dt_s);
+        }
+    }
+
+    /// Whether the tick runs the kernel's AVX build.
+    pub fn uses_avx(&self) -> bool {
+        self.avx
+    }
+
+    /// Chooses the kernel's AVX build (`true`, taken only where the CPU has AVX) or its
+    /// baseline build (SSE2 on x86-64); returns whether AVX is now used. Both give the same
+    /// bits; this is for tests and benchmarks that compare them. A new bank uses AVX where
+    /// the CPU has it.
+    pub fn set_avx(&mut self, on: bool) -> bool {
+        self.avx = on && avx_detected();
+        self.avx
+    }
+}
+
+/// Whether this CPU runs the AVX build of the kernel.
+fn avx_detected() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
     }
 }
 
@@ -440,129 +463,417 @@ fn effective_current_ma(lagged_ma: f64, deadband_ma: f64, i_max_ma: f64) -> f64 
     }
 }
 
-impl SimplifiedBank {
-    /// Stage 1, every lane: the valve lag over the step, the flow number, the effective load
-    /// (with the previous tick's friction), the valve branch and the leak-free pressures.
-    fn valves_and_pressures(&mut self) {
-        let (k, f, u, s, t) = (&self.k, &self.f, &self.u, &mut self.s, &mut self.t);
-        valve_kernel(
-            &k.phi00,
-            &k.phi01,
-            &k.phi10,
-            &k.phi11,
-            &k.gamma0,
-            &k.gamma1,
-            &k.null_bias_ma,
-            &k.deadband_ma,
-            &k.i_max_ma,
-            &k.fn_per_ma,
-            &f.extra_null_bias_ma,
-            &f.valve_gain_factor,
-            &u.current_ma,
-            &mut s.il_ma,
-            &mut s.dil_ma_s,
-            &mut t.current_cmd_ma,
-            &mut t.flow_number,
-            &mut t.opening,
-        );
-        pressure_kernel(
-            &k.ambient_force_n,
-            &k.viscous_n_s_per_m,
-            &k.coulomb_n,
-            &k.previous_velocity,
-            &k.r2,
-            &k.inv00,
-            &k.inv01,
-            &k.inv10,
-            &k.inv11,
-            &f.supply_drop_pa,
-            &f.friction_factor,
-            &u.load_n,
-            &u.supply_pa,
-            &u.return_pa,
-            &t.flow_number,
-            &s.velocity_m_s,
-            &mut s.extend,
-            &mut t.supply_pa,
-            &mut t.return_pa,
-            &mut t.load_n,
-            &mut t.load_eff_n,
-            &mut t.p_head_pa,
-            &mut t.p_rod_pa,
-        );
-    }
+/// The pressure side of one lane's stage 1: the supply and return, the effective load (with
+/// the previous tick's friction), the valve branch and the leak-free pressures.
+#[derive(Debug, Clone, Copy)]
+struct LanePressures {
+    extend: bool,
+    ps: f64,
+    pl: f64,
+    le: f64,
+    ph: f64,
+    pr: f64,
+}
 
-    /// Stage 2, the leaking lanes with the valve open: the leakage-corrected pressures (the
-    /// scalar model's Newton steps).
-    fn leakage(&mut self) {
-        let (f, s, t) = (&self.f, &self.s, &mut self.t);
-        for &i in &self.leaky_lanes {
-            let fnum = t.flow_number[i];
-            if fnum == 0.0 {
-                continue;
-            }
-            let branch = if s.extend[i] {
-                Branch::Extend
-            } else {
-                Branch::Retract
-            };
-            (t.p_head_pa[i], t.p_rod_pa[i]) = self.hydraulics[i].solve_with_leakage(
-                branch,
-                fnum,
-                t.supply_pa[i],
-                t.return_pa[i],
-                t.load_eff_n[i],
-                f.c_il[i],
-                f.c_el[i],
-                t.p_head_pa[i],
-            );
-        }
-    }
+/// The constants and faults [`lane_pressures`] reads, one lane's values.
+#[derive(Debug, Clone, Copy)]
+struct PressureInputs {
+    sup: f64,
+    drop: f64,
+    ret: f64,
+    load: f64,
+    ambf: f64,
+    ff: f64,
+    visc: f64,
+    coul: f64,
+    prev: bool,
+    r2: f64,
+    inv: [f64; 4],
+}
 
-    /// Stage 3, every lane: the pressure floor, the valve and leakage flows, the velocity they
-    /// allow, the piston's motion and stops, and the ports.
-    fn flows_and_motion(&mut self, dt_s: f64) {
-        let (k, f, s, t) = (&self.k, &self.f, &mut self.s, &mut self.t);
-        motion_kernel(
-            dt_s,
-            &k.area_head_m2,
-            &k.area_rod_m2,
-            &k.p_tr_pa,
-            &k.ambient_pa,
-            &k.floor_pa,
-            &k.stroke_m,
-            &f.c_il,
-            &f.c_el,
-            &f.leaky,
-            &s.extend,
-            &t.supply_pa,
-            &t.return_pa,
-            &t.flow_number,
-            &t.load_eff_n,
-            &mut s.position_m,
-            &mut s.velocity_m_s,
-            &mut t.p_head_pa,
-            &mut t.p_rod_pa,
-            &mut t.q_head_m3_s,
-            &mut t.q_rod_m3_s,
-            &mut t.q_leak_internal_m3_s,
-            &mut t.at_retract_stop,
-            &mut t.at_extend_stop,
-            &mut t.at_pressure_floor,
-        );
+/// Stage 1b of one lane (the scalar model's order): every value read first, both sides of
+/// each choice computed, then selected, so the loop around it vectorises.
+#[inline(always)]
+fn lane_pressures(q: &PressureInputs, v: f64, fnum: f64, was_extending: bool) -> LanePressures {
+    let pl = q.ret;
+    let ps = (q.sup - q.drop).max(pl);
+    let friction = q.ff * (q.visc * v + q.coul * sign0(v));
+    let fric = if q.prev { friction } else { 0.0 };
+    let le = q.load + q.ambf + fric;
+    // the branch of the flow number's sign; a closed valve keeps the last one
+    let e = if fnum > 0.0 {
+        true
+    } else if fnum < 0.0 {
+        false
+    } else {
+        was_extending
+    };
+    let (k_extend, k_retract) = (ps + q.r2 * pl, q.r2 * ps + pl);
+    let kk = if e { k_extend } else { k_retract };
+    LanePressures {
+        extend: e,
+        ps,
+        pl,
+        le,
+        ph: q.inv[0] * kk + q.inv[1] * le,
+        pr: q.inv[2] * kk + q.inv[3] * le,
     }
 }
 
-// The kernels take every column as its own slice argument: Rust marks each `&mut` and `&`
+/// The constants and faults the motion stage of one lane reads.
+#[derive(Debug, Clone, Copy)]
+struct MotionInputs {
+    ah: f64,
+    ar: f64,
+    ptr: f64,
+    amb: f64,
+    floor: f64,
+    stroke: f64,
+    c_il: f64,
+    c_el: f64,
+    leaky: bool,
+}
+
+/// What the motion stage gives for one lane.
+#[derive(Debug, Clone, Copy)]
+struct LaneMotion {
+    x: f64,
+    v: f64,
+    ph: f64,
+    pr: f64,
+    qh: f64,
+    qr: f64,
+    qil: f64,
+    at_ret: bool,
+    at_ext: bool,
+    floored: bool,
+}
+
+/// Stage 3 of one lane, every case: the pressure floor, the valve and leakage flows, the
+/// velocity they allow, the piston's motion and stops, and the ports.
+#[inline(always)]
+fn lane_motion(m: &MotionInputs, p: &LanePressures, fnum: f64, x0: f64, dt_s: f64) -> LaneMotion {
+    let (a_h, a_r, fl, le) = (m.ah, m.ar, m.floor, p.le);
+    // the pressure floor (PressureSolver::apply_floor)
+    let head_floor = p.ph < fl;
+    let rod_floor = !head_floor & (p.pr < fl);
+    // the other chamber carries the load: one division, of the side that is floored
+    let (num, den) = if head_floor {
+        (a_h * fl - le, a_r)
+    } else {
+        (a_r * fl + le, a_h)
+    };
+    let carried = (num / den).max(fl);
+    let ph = if head_floor {
+        fl
+    } else if rod_floor {
+        carried
+    } else {
+        p.ph
+    };
+    let pr = if head_floor {
+        carried
+    } else if rod_floor {
+        fl
+    } else {
+        p.pr
+    };
+    // valve and leakage flows, the velocity they allow
+    let closed = fnum == 0.0;
+    let (q_vh, q_vr) = valve_flows(p.extend, p.ps, p.pl, ph, pr, fnum, m.ptr);
+    let (q_il, q_elh, q_elr) = leak_flows(m, ph, pr);
+    // rod continuity with the head at the floor, else head continuity: one division
+    let (num, den) = if head_floor {
+        (q_vr - q_il + q_elr, a_r)
+    } else {
+        (q_vh - q_il - q_elh, a_h)
+    };
+    let va = num / den;
+    let va = if closed { 0.0 } else { va };
+    let q_rod_flow = a_r * va + q_il - q_elr;
+    let q_rod = if rod_floor { q_vr } else { q_rod_flow };
+    let (mut out, stopped) = piston(m, p, x0, va, dt_s, ph, pr, q_vh, q_rod);
+    out.qil = q_il;
+    out.floored = !stopped & (head_floor | rod_floor);
+    out
+}
+
+/// The valve flows of both lands (zero with the valve closed).
+#[inline(always)]
+fn valve_flows(e: bool, ps: f64, pl: f64, ph: f64, pr: f64, fnum: f64, p_tr: f64) -> (f64, f64) {
+    let closed = fnum == 0.0;
+    let dp_head = if e { ps - ph } else { ph - pl };
+    let dp_rod = if e { pr - pl } else { ps - pr };
+    let q_vh = fnum * flow_sqrt(dp_head, p_tr);
+    let q_vr = fnum * flow_sqrt(dp_rod, p_tr);
+    let q_vh = if closed { 0.0 } else { q_vh };
+    let q_vr = if closed { 0.0 } else { q_vr };
+    (q_vh, q_vr)
+}
+
+/// The internal and the two external leakage flows (zero without leakage).
+#[inline(always)]
+fn leak_flows(m: &MotionInputs, ph: f64, pr: f64) -> (f64, f64, f64) {
+    let lk = m.leaky;
+    let (il, elh, elr) = (
+        m.c_il * (ph - pr),
+        m.c_el * (ph - m.amb),
+        m.c_el * (pr - m.amb),
+    );
+    let q_il = if lk { il } else { 0.0 };
+    let q_elh = if lk { elh } else { 0.0 };
+    let q_elr = if lk { elr } else { 0.0 };
+    (q_il, q_elh, q_elr)
+}
+
+/// The piston (RigidPiston::advance) and the ports (AlgebraicHydraulics::ports) for a
+/// velocity `va`, and whether a stop holds the piston; `qil` and `floored` are left for the
+/// caller.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn piston(
+    m: &MotionInputs,
+    p: &LanePressures,
+    x0: f64,
+    va: f64,
+    dt_s: f64,
+    ph: f64,
+    pr: f64,
+    q_vh: f64,
+    q_rod: f64,
+) -> (LaneMotion, bool) {
+    let x = x0 + va * dt_s;
+    let at_ext = x >= m.stroke;
+    let at_ret = !at_ext & (x <= 0.0);
+    let x = if at_ext {
+        m.stroke
+    } else if at_ret {
+        0.0
+    } else {
+        x
+    };
+    let stopped = (at_ext & (va > 0.0)) | (at_ret & (va < 0.0));
+    let (ph_stop, pr_stop) = if p.extend { (p.ps, p.pl) } else { (p.pl, p.ps) };
+    let out = LaneMotion {
+        x,
+        v: if stopped { 0.0 } else { va },
+        ph: if stopped { ph_stop } else { ph },
+        pr: if stopped { pr_stop } else { pr },
+        qh: if stopped { 0.0 } else { q_vh },
+        qr: if stopped { 0.0 } else { q_rod },
+        qil: 0.0,
+        at_ret,
+        at_ext,
+        floored: false,
+    };
+    (out, stopped)
+}
+
+/// Stage 3 of one lane whose chambers are both above the floor and whose pressures are the
+/// leak-free ones: [`lane_motion`] with its floor cases removed, which leaves out the rod
+/// land's flow (used only with a floored chamber: its two square roots and division) and the
+/// floor's division. The same bits as [`lane_motion`] for such a lane.
+#[inline(always)]
+fn lane_motion_unfloored(
+    m: &MotionInputs,
+    p: &LanePressures,
+    fnum: f64,
+    x0: f64,
+    dt_s: f64,
+) -> LaneMotion {
+    let closed = fnum == 0.0;
+    let dp_head = if p.extend { p.ps - p.ph } else { p.ph - p.pl };
+    let q_vh = fnum * flow_sqrt(dp_head, m.ptr);
+    let q_vh = if closed { 0.0 } else { q_vh };
+    let (q_il, q_elh, q_elr) = leak_flows(m, p.ph, p.pr);
+    let va = (q_vh - q_il - q_elh) / m.ah;
+    let va = if closed { 0.0 } else { va };
+    let q_rod = m.ar * va + q_il - q_elr;
+    let (mut out, _) = piston(m, p, x0, va, dt_s, p.ph, p.pr, q_vh, q_rod);
+    out.qil = q_il;
+    out
+}
+
+impl SimplifiedBank {
+    /// Every lane in one pass: stage 1 (valve lag, flow number, effective load, valve branch,
+    /// leak-free pressures) and, for the lanes with both chambers above the floor and no
+    /// leakage solve, stage 3. The other lanes keep their position and velocity and are
+    /// flagged in `fix_up`; returns whether there is any.
+    fn lanes_kernel(&mut self, dt_s: f64) -> bool {
+        let (k, f, u, s, t) = (&self.k, &self.f, &self.u, &mut self.s, &mut self.t);
+        macro_rules! run {
+            ($kernel:expr) => {
+                $kernel(
+                    dt_s,
+                    &k.phi00,
+                    &k.phi01,
+                    &k.phi10,
+                    &k.phi11,
+                    &k.gamma0,
+                    &k.gamma1,
+                    &k.null_bias_ma,
+                    &k.deadband_ma,
+                    &k.i_max_ma,
+                    &f.extra_null_bias_ma,
+                    &f.flow_gain,
+                    &u.current_ma,
+                    &mut s.il_ma,
+                    &mut s.dil_ma_s,
+                    &mut t.current_cmd_ma,
+                    &mut t.flow_number,
+                    &mut t.opening,
+                    &k.ambient_force_n,
+                    &k.viscous_n_s_per_m,
+                    &k.coulomb_n,
+                    &k.previous_velocity,
+                    &k.r2,
+                    &k.inv00,
+                    &k.inv01,
+                    &k.inv10,
+                    &k.inv11,
+                    &f.supply_drop_pa,
+                    &f.friction_factor,
+                    &u.load_n,
+                    &u.supply_pa,
+                    &u.return_pa,
+                    &mut s.velocity_m_s,
+                    &mut s.extend,
+                    &mut t.supply_pa,
+                    &mut t.return_pa,
+                    &mut t.load_n,
+                    &mut t.p_head_pa,
+                    &mut t.p_rod_pa,
+                    &k.area_head_m2,
+                    &k.area_rod_m2,
+                    &k.p_tr_pa,
+                    &k.ambient_pa,
+                    &k.floor_pa,
+                    &k.stroke_m,
+                    &f.c_il,
+                    &f.c_el,
+                    &f.leaky,
+                    &mut s.position_m,
+                    &mut t.q_head_m3_s,
+                    &mut t.q_rod_m3_s,
+                    &mut t.q_leak_internal_m3_s,
+                    &mut t.at_retract_stop,
+                    &mut t.at_extend_stop,
+                    &mut t.at_pressure_floor,
+                    &mut t.fix_up,
+                )
+            };
+        }
+        #[cfg(target_arch = "x86_64")]
+        if self.avx {
+            // SAFETY: `avx` is set only where `is_x86_feature_detected!("avx")` said this CPU
+            // has AVX (`avx_detected`), the one requirement of `lanes_avx`.
+            return unsafe { run!(lanes_avx) } != 0;
+        }
+        run!(lanes_baseline) != 0
+    }
+
+    /// The lanes [`Self::lanes_kernel`] flagged, one at a time with the scalar model's
+    /// cases: stage 1b again from the values it kept (the same bits: the valve branch it
+    /// stored is what it chooses again), the leakage-corrected pressures where the leakage
+    /// is present and the valve open (the scalar model's Newton steps), then stage 3 with
+    /// the pressure floor.
+    fn fix_up(&mut self, dt_s: f64) {
+        for i in 0..self.n {
+            if !self.t.fix_up[i] {
+                continue;
+            }
+            let (k, f, u) = (&self.k, &self.f, &self.u);
+            let q = PressureInputs {
+                sup: u.supply_pa[i],
+                drop: f.supply_drop_pa[i],
+                ret: u.return_pa[i],
+                load: u.load_n[i],
+                ambf: k.ambient_force_n[i],
+                ff: f.friction_factor[i],
+                visc: k.viscous_n_s_per_m[i],
+                coul: k.coulomb_n[i],
+                prev: k.previous_velocity[i],
+                r2: k.r2[i],
+                inv: [k.inv00[i], k.inv01[i], k.inv10[i], k.inv11[i]],
+            };
+            let m = MotionInputs {
+                ah: k.area_head_m2[i],
+                ar: k.area_rod_m2[i],
+                ptr: k.p_tr_pa[i],
+                amb: k.ambient_pa[i],
+                floor: k.floor_pa[i],
+                stroke: k.stroke_m[i],
+                c_il: f.c_il[i],
+                c_el: f.c_el[i],
+                leaky: f.leaky[i],
+            };
+            let fnum = self.t.flow_number[i];
+            let mut p = lane_pressures(&q, self.s.velocity_m_s[i], fnum, self.s.extend[i]);
+            if m.leaky && fnum != 0.0 {
+                let branch = if p.extend {
+                    Branch::Extend
+                } else {
+                    Branch::Retract
+                };
+                (p.ph, p.pr) = self.hydraulics[i]
+                    .solve_with_leakage(branch, fnum, p.ps, p.pl, p.le, m.c_il, m.c_el, p.ph);
+            }
+            let o = lane_motion(&m, &p, fnum, self.s.position_m[i], dt_s);
+            self.store_motion(i, &o);
+        }
+    }
+
+    /// Stores one lane's stage 3.
+    #[inline(always)]
+    fn store_motion(&mut self, i: usize, o: &LaneMotion) {
+        let (s, t) = (&mut self.s, &mut self.t);
+        s.position_m[i] = o.x;
+        s.velocity_m_s[i] = o.v;
+        t.p_head_pa[i] = o.ph;
+        t.p_rod_pa[i] = o.pr;
+        t.q_head_m3_s[i] = o.qh;
+        t.q_rod_m3_s[i] = o.qr;
+        t.q_leak_internal_m3_s[i] = o.qil;
+        t.at_retract_stop[i] = o.at_ret;
+        t.at_extend_stop[i] = o.at_ext;
+        t.at_pressure_floor[i] = o.floored;
+    }
+}
+
+// The kernel takes every column as its own slice argument: Rust marks each `&mut` and `&`
 // argument `noalias`, so the compiler knows no column overlaps another and vectorises the
 // loop across lanes without runtime overlap checks (slices taken from the bank's fields
 // inside one function carry no such knowledge: with this many columns the checks exceed the
-// vectoriser's limit and the loop stays scalar). `inline(never)` keeps the arguments real.
+// vectoriser's limit and the loop stays scalar). The body is written once and compiled twice:
+// for the baseline target (SSE2 on x86-64: two f64 per register) and with AVX enabled (four),
+// chosen at run time. AVX only, never FMA: a fused multiply-add rounds once where the scalar
+// model rounds twice. Both builds do the same IEEE 754 operations lane by lane, so they give
+// the same bits (tests/simplified_bank_avx.rs runs both).
+macro_rules! lanes_kernel_builds {
+    ($($a:ident: $t:ty),* $(,)?) => {
+        /// [`lanes_body`] for the baseline target.
+        #[inline(never)]
+        #[allow(clippy::too_many_arguments)]
+        fn lanes_baseline($($a: $t),*) -> usize {
+            lanes_body($($a),*)
+        }
 
-/// Stage 1a: the valve lag, the command, the flow number and the opening of every lane.
-#[inline(never)]
-#[allow(clippy::too_many_arguments)]
-fn valve_kernel(
+        /// [`lanes_body`] with AVX enabled (no FMA).
+        ///
+        /// # Safety
+        /// The CPU must have AVX.
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx")]
+        #[inline(never)]
+        #[allow(clippy::too_many_arguments)]
+        unsafe fn lanes_avx($($a: $t),*) -> usize {
+            lanes_body($($a),*)
+        }
+    };
+}
+
+lanes_kernel_builds!(
+    dt_s: f64,
     phi00: &[f64],
     phi01: &[f64],
     phi10: &[f64],
@@ -572,51 +883,14 @@ fn valve_kernel(
     nb: &[f64],
     db: &[f64],
     imax: &[f64],
-    fpm: &[f64],
     enb: &[f64],
-    gain: &[f64],
+    fgain: &[f64],
     cur: &[f64],
     il: &mut [f64],
     dil: &mut [f64],
     t_ic: &mut [f64],
     t_fn: &mut [f64],
     t_open: &mut [f64],
-) {
-    let n = il.len();
-    let (phi00, phi01, phi10, phi11) = (&phi00[..n], &phi01[..n], &phi10[..n], &phi11[..n]);
-    let (g0, g1, nb, db, imax, fpm) = (
-        &g0[..n],
-        &g1[..n],
-        &nb[..n],
-        &db[..n],
-        &imax[..n],
-        &fpm[..n],
-    );
-    let (enb, gain, cur) = (&enb[..n], &gain[..n], &cur[..n]);
-    let (dil, t_ic, t_fn, t_open) = (
-        &mut dil[..n],
-        &mut t_ic[..n],
-        &mut t_fn[..n],
-        &mut t_open[..n],
-    );
-    for i in 0..n {
-        let ic = cur[i] + nb[i] + enb[i];
-        let (x0, x1) = (il[i], dil[i]);
-        let x0n = phi00[i] * x0 + phi01[i] * x1 + g0[i] * ic;
-        let x1n = phi10[i] * x0 + phi11[i] * x1 + g1[i] * ic;
-        let eff = effective_current_ma(x0n, db[i], imax[i]);
-        il[i] = x0n;
-        dil[i] = x1n;
-        t_ic[i] = ic;
-        t_fn[i] = fpm[i] * gain[i] * eff;
-        t_open[i] = eff / imax[i];
-    }
-}
-
-/// Stage 1b: the pressures, the effective load and the valve branch of every lane.
-#[inline(never)]
-#[allow(clippy::too_many_arguments)]
-fn pressure_kernel(
     ambf: &[f64],
     visc: &[f64],
     coul: &[f64],
@@ -631,56 +905,13 @@ fn pressure_kernel(
     load: &[f64],
     sup: &[f64],
     ret: &[f64],
-    fnum: &[f64],
-    vel: &[f64],
+    vel: &mut [f64],
     ext: &mut [bool],
     t_ps: &mut [f64],
     t_pl: &mut [f64],
     t_load: &mut [f64],
-    t_le: &mut [f64],
     t_ph: &mut [f64],
     t_pr: &mut [f64],
-) {
-    let n = ext.len();
-    let (ambf, visc, coul, prev) = (&ambf[..n], &visc[..n], &coul[..n], &prev[..n]);
-    let (r2, i00, i01, i10, i11) = (&r2[..n], &i00[..n], &i01[..n], &i10[..n], &i11[..n]);
-    let (drop, ff, load, sup, ret) = (&drop[..n], &ff[..n], &load[..n], &sup[..n], &ret[..n]);
-    let (fnum, vel) = (&fnum[..n], &vel[..n]);
-    let (t_ps, t_pl, t_load) = (&mut t_ps[..n], &mut t_pl[..n], &mut t_load[..n]);
-    let (t_le, t_ph, t_pr) = (&mut t_le[..n], &mut t_ph[..n], &mut t_pr[..n]);
-    for i in 0..n {
-        // every column read first, both sides of each choice computed, then selected: no
-        // load or branch inside a condition, so the loop vectorises
-        let (pl, v, fnum, was_extending, r2) = (ret[i], vel[i], fnum[i], ext[i], r2[i]);
-        let ps = (sup[i] - drop[i]).max(pl);
-        let friction = ff[i] * (visc[i] * v + coul[i] * sign0(v));
-        let fric = if prev[i] { friction } else { 0.0 };
-        let le = load[i] + ambf[i] + fric;
-        // the branch of the flow number's sign; a closed valve keeps the last one
-        let e = if fnum > 0.0 {
-            true
-        } else if fnum < 0.0 {
-            false
-        } else {
-            was_extending
-        };
-        let (k_extend, k_retract) = (ps + r2 * pl, r2 * ps + pl);
-        let kk = if e { k_extend } else { k_retract };
-        ext[i] = e;
-        t_ps[i] = ps;
-        t_pl[i] = pl;
-        t_load[i] = load[i];
-        t_le[i] = le;
-        t_ph[i] = i00[i] * kk + i01[i] * le;
-        t_pr[i] = i10[i] * kk + i11[i] * le;
-    }
-}
-
-/// Stage 3: the floor, flows, velocity, motion, stops and ports of every lane.
-#[inline(never)]
-#[allow(clippy::too_many_arguments)]
-fn motion_kernel(
-    dt_s: f64,
     ah: &[f64],
     ar: &[f64],
     ptr: &[f64],
@@ -690,111 +921,156 @@ fn motion_kernel(
     c_il: &[f64],
     c_el: &[f64],
     leaky: &[bool],
-    ext: &[bool],
-    t_ps: &[f64],
-    t_pl: &[f64],
-    t_fn: &[f64],
-    t_le: &[f64],
     pos: &mut [f64],
-    vel: &mut [f64],
-    t_ph: &mut [f64],
-    t_pr: &mut [f64],
     t_qh: &mut [f64],
     t_qr: &mut [f64],
     t_qil: &mut [f64],
     t_ret: &mut [bool],
     t_ext: &mut [bool],
     t_floor: &mut [bool],
-) {
+    fix: &mut [bool],
+);
+
+/// The one pass over every lane (see [`SimplifiedBank::lanes_kernel`]); returns how many
+/// lanes it left to the fix-up.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn lanes_body(
+    dt_s: f64,
+    phi00: &[f64],
+    phi01: &[f64],
+    phi10: &[f64],
+    phi11: &[f64],
+    g0: &[f64],
+    g1: &[f64],
+    nb: &[f64],
+    db: &[f64],
+    imax: &[f64],
+    enb: &[f64],
+    fgain: &[f64],
+    cur: &[f64],
+    il: &mut [f64],
+    dil: &mut [f64],
+    t_ic: &mut [f64],
+    t_fn: &mut [f64],
+    t_open: &mut [f64],
+    ambf: &[f64],
+    visc: &[f64],
+    coul: &[f64],
+    prev: &[bool],
+    r2: &[f64],
+    i00: &[f64],
+    i01: &[f64],
+    i10: &[f64],
+    i11: &[f64],
+    drop: &[f64],
+    ff: &[f64],
+    load: &[f64],
+    sup: &[f64],
+    ret: &[f64],
+    vel: &mut [f64],
+    ext: &mut [bool],
+    t_ps: &mut [f64],
+    t_pl: &mut [f64],
+    t_load: &mut [f64],
+    t_ph: &mut [f64],
+    t_pr: &mut [f64],
+    ah: &[f64],
+    ar: &[f64],
+    ptr: &[f64],
+    amb: &[f64],
+    floor: &[f64],
+    stroke: &[f64],
+    c_il: &[f64],
+    c_el: &[f64],
+    leaky: &[bool],
+    pos: &mut [f64],
+    t_qh: &mut [f64],
+    t_qr: &mut [f64],
+    t_qil: &mut [f64],
+    t_ret: &mut [bool],
+    t_ext: &mut [bool],
+    t_floor: &mut [bool],
+    fix: &mut [bool],
+) -> usize {
     let n = pos.len();
-    let (ah, ar, ptr, amb, floor, stroke) = (
-        &ah[..n],
-        &ar[..n],
-        &ptr[..n],
-        &amb[..n],
-        &floor[..n],
-        &stroke[..n],
-    );
-    let (c_il, c_el, leaky, ext) = (&c_il[..n], &c_el[..n], &leaky[..n], &ext[..n]);
-    let (t_ps, t_pl, t_fn, t_le) = (&t_ps[..n], &t_pl[..n], &t_fn[..n], &t_le[..n]);
-    let (vel, t_ph, t_pr) = (&mut vel[..n], &mut t_ph[..n], &mut t_pr[..n]);
+    // every slice cut to `n` first, so the loop has no bounds check
+    let (phi00, phi01, phi10, phi11) = (&phi00[..n], &phi01[..n], &phi10[..n], &phi11[..n]);
+    let (g0, g1, nb, db, imax) = (&g0[..n], &g1[..n], &nb[..n], &db[..n], &imax[..n]);
+    let (enb, fgain, cur) = (&enb[..n], &fgain[..n], &cur[..n]);
+    let (il, dil) = (&mut il[..n], &mut dil[..n]);
+    let (t_ic, t_fn, t_open) = (&mut t_ic[..n], &mut t_fn[..n], &mut t_open[..n]);
+    let (ambf, visc, coul, prev) = (&ambf[..n], &visc[..n], &coul[..n], &prev[..n]);
+    let (r2, i00, i01, i10, i11) = (&r2[..n], &i00[..n], &i01[..n], &i10[..n], &i11[..n]);
+    let (drop, ff, load, sup, ret) = (&drop[..n], &ff[..n], &load[..n], &sup[..n], &ret[..n]);
+    let (vel, ext) = (&mut vel[..n], &mut ext[..n]);
+    let (t_ps, t_pl, t_load) = (&mut t_ps[..n], &mut t_pl[..n], &mut t_load[..n]);
+    let (t_ph, t_pr) = (&mut t_ph[..n], &mut t_pr[..n]);
+    let (ah, ar, ptr, amb, floor) = (&ah[..n], &ar[..n], &ptr[..n], &amb[..n], &floor[..n]);
+    let (stroke, c_il, c_el, leaky) = (&stroke[..n], &c_il[..n], &c_el[..n], &leaky[..n]);
     let (t_qh, t_qr, t_qil) = (&mut t_qh[..n], &mut t_qr[..n], &mut t_qil[..n]);
-    let (t_ret, t_ext, t_floor) = (&mut t_ret[..n], &mut t_ext[..n], &mut t_floor[..n]);
+    let (t_ret, t_ext) = (&mut t_ret[..n], &mut t_ext[..n]);
+    let (t_floor, fix) = (&mut t_floor[..n], &mut fix[..n]);
+    let mut fixed = 0;
     for i in 0..n {
-        // every column read first, both sides of each choice computed, then selected: no
-        // load or branch inside a condition, so the loop vectorises
-        let (ps, pl, fnum, le) = (t_ps[i], t_pl[i], t_fn[i], t_le[i]);
-        let (a_h, a_r, fl, p_tr, p_amb) = (ah[i], ar[i], floor[i], ptr[i], amb[i]);
-        let (ph0, pr0, e, lk, c_i, c_e) = (t_ph[i], t_pr[i], ext[i], leaky[i], c_il[i], c_el[i]);
-        let (x0, xmax) = (pos[i], stroke[i]);
-        // the pressure floor (PressureSolver::apply_floor)
-        let head_floor = ph0 < fl;
-        let rod_floor = !head_floor & (pr0 < fl);
-        // the other chamber carries the load: one division, of the side that is floored
-        let (num, den) = if head_floor {
-            (a_h * fl - le, a_r)
-        } else {
-            (a_r * fl + le, a_h)
+        // stage 1a: the valve lag, the command, the flow number and the opening
+        let ic = cur[i] + nb[i] + enb[i];
+        let (x0, x1) = (il[i], dil[i]);
+        let x0n = phi00[i] * x0 + phi01[i] * x1 + g0[i] * ic;
+        let x1n = phi10[i] * x0 + phi11[i] * x1 + g1[i] * ic;
+        let eff = effective_current_ma(x0n, db[i], imax[i]);
+        let fnum = fgain[i] * eff;
+        // stage 1b
+        let q = PressureInputs {
+            sup: sup[i],
+            drop: drop[i],
+            ret: ret[i],
+            load: load[i],
+            ambf: ambf[i],
+            ff: ff[i],
+            visc: visc[i],
+            coul: coul[i],
+            prev: prev[i],
+            r2: r2[i],
+            inv: [i00[i], i01[i], i10[i], i11[i]],
         };
-        let carried = (num / den).max(fl);
-        let ph = if head_floor {
-            fl
-        } else if rod_floor {
-            carried
-        } else {
-            ph0
+        let (pos0, vel0) = (pos[i], vel[i]);
+        let p = lane_pressures(&q, vel0, fnum, ext[i]);
+        // stage 3 for a lane above the floor without the leakage solve, else the fix-up's
+        let m = MotionInputs {
+            ah: ah[i],
+            ar: ar[i],
+            ptr: ptr[i],
+            amb: amb[i],
+            floor: floor[i],
+            stroke: stroke[i],
+            c_il: c_il[i],
+            c_el: c_el[i],
+            leaky: leaky[i],
         };
-        let pr = if head_floor {
-            carried
-        } else if rod_floor {
-            fl
-        } else {
-            pr0
-        };
-        // valve and leakage flows, the velocity they allow
-        let closed = fnum == 0.0;
-        let dp_head = if e { ps - ph } else { ph - pl };
-        let dp_rod = if e { pr - pl } else { ps - pr };
-        let q_vh = fnum * flow_sqrt(dp_head, p_tr);
-        let q_vr = fnum * flow_sqrt(dp_rod, p_tr);
-        let q_vh = if closed { 0.0 } else { q_vh };
-        let q_vr = if closed { 0.0 } else { q_vr };
-        let (il, elh, elr) = (c_i * (ph - pr), c_e * (ph - p_amb), c_e * (pr - p_amb));
-        let q_il = if lk { il } else { 0.0 };
-        let q_elh = if lk { elh } else { 0.0 };
-        let q_elr = if lk { elr } else { 0.0 };
-        // rod continuity with the head at the floor, else head continuity: one division
-        let (num, den) = if head_floor {
-            (q_vr - q_il + q_elr, a_r)
-        } else {
-            (q_vh - q_il - q_elh, a_h)
-        };
-        let va = num / den;
-        let va = if closed { 0.0 } else { va };
-        // the piston (RigidPiston::advance) and the ports (AlgebraicHydraulics::ports)
-        let x = x0 + va * dt_s;
-        let at_ext = x >= xmax;
-        let at_ret = !at_ext & (x <= 0.0);
-        let x = if at_ext {
-            xmax
-        } else if at_ret {
-            0.0
-        } else {
-            x
-        };
-        let stopped = (at_ext & (va > 0.0)) | (at_ret & (va < 0.0));
-        let q_rod_flow = a_r * va + q_il - q_elr;
-        let q_rod = if rod_floor { q_vr } else { q_rod_flow };
-        let (ph_stop, pr_stop) = if e { (ps, pl) } else { (pl, ps) };
-        pos[i] = x;
-        vel[i] = if stopped { 0.0 } else { va };
-        t_ph[i] = if stopped { ph_stop } else { ph };
-        t_pr[i] = if stopped { pr_stop } else { pr };
-        t_qh[i] = if stopped { 0.0 } else { q_vh };
-        t_qr[i] = if stopped { 0.0 } else { q_rod };
-        t_qil[i] = q_il;
-        t_ret[i] = at_ret;
-        t_ext[i] = at_ext;
-        t_floor[i] = !stopped & (head_floor | rod_floor);
+        let later = (m.leaky & (fnum != 0.0)) | (p.ph < m.floor) | (p.pr < m.floor);
+        let o = lane_motion_unfloored(&m, &p, fnum, pos0, dt_s);
+        il[i] = x0n;
+        dil[i] = x1n;
+        t_ic[i] = ic;
+        t_fn[i] = fnum;
+        t_open[i] = eff / imax[i];
+        ext[i] = p.extend;
+        t_ps[i] = p.ps;
+        t_pl[i] = p.pl;
+        t_load[i] = q.load;
+        pos[i] = if later { pos0 } else { o.x };
+        vel[i] = if later { vel0 } else { o.v };
+        t_ph[i] = o.ph;
+        t_pr[i] = o.pr;
+        t_qh[i] = o.qh;
+        t_qr[i] = o.qr;
+        t_qil[i] = o.qil;
+        t_ret[i] = o.at_ret;
+        t_ext[i] = o.at_ext;
+        t_floor[i] = false;
+        fix[i] = later;
+        fixed += usize::from(later);
     }
+    fixed
 }
