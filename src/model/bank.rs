@@ -1,7 +1,7 @@
 //! A bank of simplified actuators stepped together (issue 13, point 4): the simplified model
 //! ([`super::simplified`]) of N actuators of the same structure (proportional valve stage,
 //! algebraic hydraulics, rigid piston) in a structure-of-arrays layout, each quantity one
-//! array over the actuators, so that one tick is a few loops the compiler vectorises across
+//! array over the actuators, so that one tick is one loop the compiler vectorises across
 //! actuators (f64 lanes).
 //!
 //! **Same bits as N scalar models.** Every lane computes exactly the operations of
