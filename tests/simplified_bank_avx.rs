@@ -27,7 +27,7 @@ fn lane_params(i: usize) -> Params {
     p.stroke_m *= 0.5 + 0.04 * x;
     p.valve_deadband_ma = 0.04 * (i % 3) as f64;
     p.coulomb_n *= (i % 4) as f64;
-    if i % 3 == 0 {
+    if i.is_multiple_of(3) {
         p.leak_internal_m3_s_pa = 1e-12 * (x + 1.0);
         p.leak_external_m3_s_pa = 5e-13;
     }
