@@ -125,9 +125,72 @@ pub fn sleep_until_ns(deadline_ns: u64) {
     }
 }
 
+/// The two things the loop's wait needs from a clock: reading CLOCK_MONOTONIC and an absolute
+/// sleep. [`Monotonic`] is the real one; a test drives [`wait_for_deadline`] with its own.
+pub trait WaitClock {
+    /// The time now, ns.
+    fn now_ns(&mut self) -> u64;
+    /// Sleeps until the time reaches `t_ns` (at once if it has); never returns early.
+    fn sleep_until_ns(&mut self, t_ns: u64);
+}
+
+/// CLOCK_MONOTONIC: [`monotonic_ns`] (vDSO, no system call) and [`sleep_until_ns`].
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Monotonic;
+
+impl WaitClock for Monotonic {
+    #[inline]
+    fn now_ns(&mut self) -> u64 {
+        monotonic_ns()
+    }
+    #[inline]
+    fn sleep_until_ns(&mut self, t_ns: u64) {
+        sleep_until_ns(t_ns)
+    }
+}
+
+/// Waits for `deadline_ns` and returns the wake-up time (the first clock reading at or after
+/// the deadline, never one before it) with what `between` returned.
+///
+/// `spin_ns` = 0 is one sleep to the deadline, then one clock reading, then `between`.
+/// With `spin_ns` > 0 the thread sleeps until `deadline_ns - spin_ns` (not at all when that
+/// has passed), runs `between`, then spins on the clock (vDSO reads, no system call) until the
+/// deadline, so the CPU does not go idle, and the hypervisor does not deschedule the vCPU,
+/// just before the tick. `between` runs once in either case, after the sleep and before the
+/// wake-up reading returns: what must sit between the sleep's context switch and the work
+/// (the loop's `getrusage`) goes there, and with a spin it costs the tick nothing when it
+/// fits in the spin.
+#[inline]
+pub fn wait_for_deadline<C: WaitClock, R>(
+    clock: &mut C,
+    deadline_ns: u64,
+    spin_ns: u64,
+    between: impl FnOnce() -> R,
+) -> (u64, R) {
+    if spin_ns == 0 {
+        clock.sleep_until_ns(deadline_ns);
+        let wake = clock.now_ns();
+        return (wake, between());
+    }
+    let sleep_to = deadline_ns.saturating_sub(spin_ns);
+    if clock.now_ns() < sleep_to {
+        clock.sleep_until_ns(sleep_to);
+    }
+    let r = between();
+    loop {
+        let now = clock.now_ns();
+        if now >= deadline_ns {
+            return (now, r);
+        }
+        std::hint::spin_loop();
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::cell::Cell;
+    use std::rc::Rc;
 
     #[test]
     fn absolute_sleep_never_returns_early() {
@@ -155,5 +218,111 @@ mod tests {
         }
         let d = thread_usage().since(&before);
         assert!(d.voluntary_switches <= 1, "{d:?}");
+    }
+
+    /// A clock that advances `read_ns` per reading and sleeps to its target plus `oversleep_ns`,
+    /// keeping a log of what was asked of it. `now` is shared so that a test's `between` can
+    /// see when it ran.
+    struct FakeClock {
+        now: Rc<Cell<u64>>,
+        read_ns: u64,
+        oversleep_ns: u64,
+        reads: u64,
+        sleeps: Vec<u64>,
+    }
+
+    impl FakeClock {
+        fn at(now: u64, read_ns: u64, oversleep_ns: u64) -> Self {
+            FakeClock {
+                now: Rc::new(Cell::new(now)),
+                read_ns,
+                oversleep_ns,
+                reads: 0,
+                sleeps: Vec::new(),
+            }
+        }
+    }
+
+    impl WaitClock for FakeClock {
+        fn now_ns(&mut self) -> u64 {
+            self.reads += 1;
+            self.now.set(self.now.get() + self.read_ns);
+            self.now.get()
+        }
+        fn sleep_until_ns(&mut self, t_ns: u64) {
+            self.sleeps.push(t_ns);
+            if t_ns > self.now.get() {
+                self.now.set(t_ns + self.oversleep_ns);
+            }
+        }
+    }
+
+    #[test]
+    fn no_spin_is_one_sleep_to_the_deadline() {
+        let d = 1_000_000;
+        for start in [0, d - 1_000, d, d + 500_000] {
+            let mut c = FakeClock::at(start, 30, 7_000);
+            let now = Rc::clone(&c.now);
+            let (wake, between_at) = wait_for_deadline(&mut c, d, 0, || now.get());
+            assert_eq!(c.sleeps, vec![d], "start {start}: today's one sleep");
+            assert_eq!(c.reads, 1, "start {start}: one reading, after the sleep");
+            assert_eq!(
+                between_at, wake,
+                "start {start}: between runs after that reading"
+            );
+            if start < d {
+                assert_eq!(wake, d + 7_000 + 30, "the sleep's lateness is seen");
+            } else {
+                assert_eq!(wake, start + 30, "a deadline passed: at once");
+            }
+        }
+    }
+
+    #[test]
+    fn a_spin_sleeps_to_its_margin_and_never_returns_before_the_deadline() {
+        let d = 10_000_000;
+        for spin in [1, 50_000, 100_000, 200_000, 500_000] {
+            let starts = [
+                0,
+                d - 2 * spin,
+                d - spin - 31,
+                d - spin,
+                d - spin / 2,
+                d - 1,
+                d,
+                d + 3,
+            ];
+            for start in starts {
+                for oversleep in [0, 1_000, spin / 2, spin, 3 * spin] {
+                    for read in [1, 30, 700] {
+                        let case =
+                            format!("spin {spin} start {start} over {oversleep} read {read}");
+                        let mut c = FakeClock::at(start, read, oversleep);
+                        let now = Rc::clone(&c.now);
+                        let (wake, between_at) = wait_for_deadline(&mut c, d, spin, || now.get());
+                        // one sleep to the margin when the margin was ahead, none otherwise
+                        let ahead = start + read < d - spin;
+                        let expect: &[u64] = if ahead { &[d - spin] } else { &[] };
+                        assert_eq!(c.sleeps, expect, "{case}");
+                        let after_sleep = if ahead {
+                            d - spin + oversleep
+                        } else {
+                            start + read
+                        };
+                        assert_eq!(
+                            between_at, after_sleep,
+                            "{case}: between right after the sleep"
+                        );
+                        assert!(wake >= d, "{case}: woke at {wake}, before the deadline");
+                        // the first reading at or after the deadline: the one before it was
+                        // earlier than the deadline, or there was none in the spin
+                        assert!(
+                            wake - read < d || wake == after_sleep + read,
+                            "{case}: spun past the deadline to {wake}"
+                        );
+                    }
+                }
+            }
+        }
     }
 }
