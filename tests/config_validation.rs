@@ -570,6 +570,7 @@ fn to_toml_keeps_a_non_default_value_in_every_server_section() {
         "rt.max_catch_up_ticks=7",
         "rt.halt_after_misses=3",
         "rt.strict=true",
+        "rt.spin_before_deadline_us=120",
         "ipc.service_prefix=\"test/roundtrip\"",
         "watchdog.timeout_s=0.2",
         "watchdog.action=\"fail_safe\"",
@@ -809,4 +810,41 @@ fn a_typo_in_a_rig_override_names_the_rig_and_the_actuator() {
     let path = write_temp("bad-override-rig.toml", &rig);
     let e = lib_rejects(&path, &[]).to_string();
     assert!(e.contains("actuator vsv's override valve.zeta"), "{e}");
+}
+
+#[test]
+fn the_spin_before_the_deadline_is_bounded_by_half_the_period() {
+    let gt = gt_fuel_path();
+    // default: no spin; the bounds 0 and half the 1 ms tick load
+    let cfg = HilConfig::load(&gt, &[]).unwrap();
+    assert_eq!(cfg.server.rt.spin_before_deadline_us, 0);
+    for us in [0, 1, 200, 500] {
+        let sets = vec![format!("rt.spin_before_deadline_us={us}")];
+        let cfg = HilConfig::load(&gt, &sets).unwrap();
+        assert_eq!(cfg.server.rt.spin_before_deadline_us, us);
+    }
+    // past half the period, negative, fractional: one line naming the key, the value and the rule
+    for bad in ["501", "1000", "-1", "2.5"] {
+        let set = format!("rt.spin_before_deadline_us={bad}");
+        let e = lib_rejects(&gt, &[&set]).to_string();
+        assert!(e.contains("rt.spin_before_deadline_us"), "{e}");
+        assert!(e.contains(bad), "{e}");
+        assert!(e.contains("0..=500"), "{e}");
+    }
+    // the bound follows the tick: 2 ms allows 1000 us
+    let sets = vec![
+        "simulation.tick_s=0.002".to_string(),
+        "rt.spin_before_deadline_us=1000".to_string(),
+    ];
+    let cfg = HilConfig::load(&gt, &sets).unwrap();
+    assert_eq!(cfg.server.rt.spin_before_deadline_us, 1000);
+    rejects(
+        &gt,
+        &["--set", "rt.spin_before_deadline_us=501"],
+        &[
+            "rt.spin_before_deadline_us",
+            "501",
+            "at most half of simulation.tick_s",
+        ],
+    );
 }

@@ -242,7 +242,7 @@ pub fn resolve_server(
 ) -> Result<ServerSettings, ConfigError> {
     let d = ServerSettings::defaults(name);
     Ok(ServerSettings {
-        rt: resolve_opt(ctx, "rt", s.rt, d.rt, RtSection::resolve)?,
+        rt: resolve_opt(ctx, "rt", s.rt, d.rt, |s, c, d| s.resolve(c, d, tick_s))?,
         ipc: resolve_opt(ctx, "ipc", s.ipc, d.ipc, IpcSection::resolve)?,
         watchdog: resolve_opt(ctx, "watchdog", s.watchdog, d.watchdog, |s, c, d| {
             s.resolve(c, d, tick_s)

@@ -74,6 +74,10 @@ pub struct RtSettings {
     pub halt_after_misses: u64,
     /// What to do when the model goes invalid (default halt).
     pub on_model_invalid: ModelInvalidAction,
+    /// Microseconds before each deadline at which the loop stops sleeping and spins on the
+    /// clock until the deadline (0, the default: one sleep to the deadline). At most half the
+    /// period; each microsecond is a microsecond of CPU per tick.
+    pub spin_before_deadline_us: u64,
 }
 
 /// IPC settings (`[ipc]`).
@@ -168,6 +172,7 @@ impl ServerSettings {
                 max_catch_up_ticks: 10,
                 halt_after_misses: 0,
                 on_model_invalid: ModelInvalidAction::Halt,
+                spin_before_deadline_us: 0,
             },
             ipc: IpcSettings {
                 service_prefix: format!("ehas/{name}"),
@@ -251,11 +256,19 @@ pub struct RtSection {
     pub halt_after_misses: Option<f64>,
     /// See [`RtSettings::on_model_invalid`].
     pub on_model_invalid: Option<ModelInvalidAction>,
+    /// See [`RtSettings::spin_before_deadline_us`].
+    #[serde(serialize_with = "whole")]
+    pub spin_before_deadline_us: Option<f64>,
 }
 
 impl RtSection {
-    /// Validates the keys present over `d` (the defaults).
-    pub fn resolve(&self, c: Check<'_>, d: RtSettings) -> Result<RtSettings, ConfigError> {
+    /// Validates the keys present over `d` (the defaults); `tick_s` bounds the spin.
+    pub fn resolve(
+        &self,
+        c: Check<'_>,
+        d: RtSettings,
+        tick_s: f64,
+    ) -> Result<RtSettings, ConfigError> {
         let mut s = d;
         if let Some(p) = self.priority {
             s.priority =
@@ -317,6 +330,18 @@ impl RtSection {
         if let Some(a) = self.on_model_invalid {
             s.on_model_invalid = a;
         }
+        if let Some(us) = self.spin_before_deadline_us {
+            let half_us = (tick_s * 1e6 / 2.0).floor();
+            s.spin_before_deadline_us = c.whole(
+                "spin_before_deadline_us",
+                us,
+                0.0,
+                half_us,
+                &format!(
+                    "must be a whole number of microseconds in 0..={half_us} (at most half of simulation.tick_s = {tick_s} s; 0 = no spin)"
+                ),
+            )?;
+        }
         Ok(s)
     }
 
@@ -333,6 +358,7 @@ impl RtSection {
             max_catch_up_ticks: Some(s.max_catch_up_ticks as f64),
             halt_after_misses: Some(s.halt_after_misses as f64),
             on_model_invalid: Some(s.on_model_invalid),
+            spin_before_deadline_us: Some(s.spin_before_deadline_us as f64),
         }
     }
 }
