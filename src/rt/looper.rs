@@ -7,7 +7,8 @@
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 use super::clock::{
-    monotonic_ns, set_timer_slack_ns, sleep_until_ns, thread_cpu_ns, thread_usage, ThreadUsage,
+    monotonic_ns, set_timer_slack_ns, thread_cpu_ns, thread_usage, wait_for_deadline, Monotonic,
+    ThreadUsage,
 };
 use super::engine::{Engine, Received, TickOutcome};
 use crate::config::OverrunPolicy;
@@ -206,12 +207,28 @@ pub struct LoopChannels {
 pub struct RtLoop {
     settings: LoopSettings,
     hist: Box<HistSet>,
+    spin_ns: u64,
 }
 
 impl RtLoop {
-    /// Prepares the loop with its first histogram set.
+    /// Prepares the loop with its first histogram set (no spin before the deadlines).
     pub fn new(settings: LoopSettings, hist: Box<HistSet>) -> Self {
-        RtLoop { settings, hist }
+        RtLoop {
+            settings,
+            hist,
+            spin_ns: 0,
+        }
+    }
+
+    /// Spins on the clock for the last `spin_ns` before each deadline instead of sleeping
+    /// through them (`rt.spin_before_deadline_us`; 0: one sleep to the deadline), see
+    /// [`wait_for_deadline`]. The wake-up lateness stays measured against the deadline: with a
+    /// spin it is the spin's last clock reading past it, plus whatever the sleep overran the
+    /// spin by (or a preemption during the spin). The per-wake-up `getrusage` runs inside the
+    /// spin, off the path from the wake-up to the feedback.
+    pub fn with_spin_before_deadline_ns(mut self, spin_ns: u64) -> Self {
+        self.spin_ns = spin_ns;
+        self
     }
 
     /// Runs until stopped. `io` is the plant's IPC; `stop` is polled every wake-up.
@@ -224,6 +241,7 @@ impl RtLoop {
         stop: &AtomicBool,
     ) -> LoopExit {
         let s = self.settings;
+        let spin_ns = self.spin_ns;
         // iceoryx2 messages logged on this thread while the loop runs are counted, not written
         let _rt_log = crate::ipc::log::RealTimeSection::enter();
         let period = s.period_ns.max(1);
@@ -251,10 +269,9 @@ impl RtLoop {
                     break LoopExit::TickLimit;
                 }
             }
-            sleep_until_ns(deadline);
-            let wake = monotonic_ns();
-            // the one getrusage per tick: switches since the last wake-up
-            let usage = thread_usage();
+            // the one getrusage per tick (switches since the last wake-up) sits between the
+            // sleep and the work: after the wake-up reading, or inside the spin when there is one
+            let (wake, usage) = wait_for_deadline(&mut Monotonic, deadline, spin_ns, thread_usage);
             let switched = usage.since(&prev_usage);
             prev_usage = usage;
             wakeups += 1;

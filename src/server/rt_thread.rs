@@ -246,6 +246,7 @@ fn set_up(
     let report = setup::apply_to_current_thread(&cfg.server.rt)?;
     let engine = Engine::with_faults(cfg, mode, faults);
     let io = IoxPlant::create(cfg, engine.has_shadow())?;
-    let lp = RtLoop::new(settings, first);
+    let spin_ns = cfg.server.rt.spin_before_deadline_us * 1_000;
+    let lp = RtLoop::new(settings, first).with_spin_before_deadline_ns(spin_ns);
     Ok((report, (io, engine, lp)))
 }
