@@ -239,7 +239,7 @@ struct Window {
     ticks: u64,
     fault_swaps: u64,
     /// Wake-ups whose preceding sleep may not have blocked: the previous tick's work ended
-    /// within 50 us of (or after) the deadline it slept for.
+    /// within 50 us of (or after) the time it slept to (the deadline, less any spin).
     sleeps_maybe_not_blocking: u64,
     /// The window ran at SCHED_FIFO (nothing of lower priority could delay a sleep's start).
     sched_fifo: bool,
@@ -250,6 +250,22 @@ struct Window {
 /// Runs the warm-up and the measured window with the same driver (so the window takes no
 /// path, and touches no stack page, the warm-up did not), and measures the window.
 fn measure<Io, S>(engine: &mut Engine, rig: &mut Rig, io: Io, sender: S, cfg: &HilConfig) -> Window
+where
+    Io: CommandSource + FeedbackSink,
+    S: Send1,
+{
+    measure_spinning(engine, rig, io, sender, cfg, 0)
+}
+
+/// [`measure`] with the loop spinning for the last `spin_ns` before each deadline.
+fn measure_spinning<Io, S>(
+    engine: &mut Engine,
+    rig: &mut Rig,
+    io: Io,
+    sender: S,
+    cfg: &HilConfig,
+    spin_ns: u64,
+) -> Window
 where
     Io: CommandSource + FeedbackSink,
     S: Send1,
@@ -268,7 +284,8 @@ where
         swap_at: WARMUP / 2,
         faults: Some((&mut rig.faults_tx, warm_inj)),
     };
-    let mut lp = RtLoop::new(settings(WARMUP), touched_hist());
+    let mut lp =
+        RtLoop::new(settings(WARMUP), touched_hist()).with_spin_before_deadline_ns(spin_ns);
     lp.run(engine, &mut drv, &mut rig.ch, &counters, &stop);
     let mut parts = Vec::with_capacity(n);
     while rig.records.pop_tick(&mut parts).is_some() {}
@@ -287,7 +304,8 @@ where
         faults: Some((&mut rig.faults_tx, window_inj)),
     };
     let counters = SharedCounters::default();
-    let mut lp = RtLoop::new(settings(ticks0 + WINDOW), touched_hist());
+    let mut lp = RtLoop::new(settings(ticks0 + WINDOW), touched_hist())
+        .with_spin_before_deadline_ns(spin_ns);
     let fifo = Fifo::enter();
     let u0 = thread_usage();
     let ((), heap) = counting_alloc::count(|| {
@@ -307,7 +325,7 @@ where
         .filter(|r| r.published)
         .filter(|r| {
             let served = r.deadline_ns + r.missed_before as u64 * PERIOD_NS;
-            r.end_ns + 50_000 >= served + PERIOD_NS
+            r.end_ns + 50_000 + spin_ns >= served + PERIOD_NS
         })
         .count() as u64;
     Window {
@@ -421,62 +439,69 @@ fn loop_with_memory_ipc_allocates_nothing_per_tick() {
         ]
         .map(|m| (*f, m))
     }) {
-        let cfg = config(file, "unused/memory");
-        let mut engine = Engine::new(&cfg, mode);
-        let n = 4096;
-        let (mut src, mut sink, mut ctl) = memory::channel(n);
-        // touch every slot of the three memory rings once
-        for _ in 0..n {
-            assert!(ctl.commands.push(Command::default()));
-            sink.publish(&Feedback::default()).expect("memory");
-            sink.publish_shadow(&Shadow::default()).expect("memory");
-        }
-        let _ = src.take_newest();
-        while ctl.feedback.pop().is_some() {}
-        while ctl.shadow.pop().is_some() {}
-        struct Io<'a>(
-            &'a mut memory::MemoryCommandSource,
-            &'a mut memory::MemoryFeedbackSink,
-        );
-        impl CommandSource for Io<'_> {
-            fn take_newest(&mut self) -> Result<(Option<Command>, u32), IpcError> {
-                self.0.take_newest()
-            }
-        }
-        impl FeedbackSink for Io<'_> {
-            fn publish(&mut self, f: &Feedback) -> Result<(), IpcError> {
-                self.1.publish(f)
-            }
-            fn publish_shadow(&mut self, s: &Shadow) -> Result<(), IpcError> {
-                self.1.publish_shadow(s)
-            }
-        }
-        let mut rig = rig(cfg.actuators.len());
-        let w = measure(
-            &mut engine,
-            &mut rig,
-            Io(&mut src, &mut sink),
-            &mut ctl.commands,
-            &cfg,
-        );
-        let what = format!("{file} {mode:?} over memory");
-        check_window(&w, &what);
-        assert_eq!(
-            w.heap,
-            Heap::default(),
-            "{what}: heap events over {} ticks",
-            w.ticks
-        );
-        // the feedback went out, one per wake-up (popped here, off the loop's thread)
-        let mut published = 0;
-        while ctl.feedback.pop().is_some() {
-            published += 1;
-        }
-        assert!(
-            published >= w.wakeups,
-            "{what}: {published} feedback samples"
-        );
+        over_memory(file, mode, 0);
     }
+}
+
+/// One window of `file` in `mode` over the in-memory IPC, the loop spinning for the last
+/// `spin_ns` before each deadline: the window's checks, no heap event, a feedback per wake-up.
+fn over_memory(file: &str, mode: PlantMode, spin_ns: u64) {
+    let cfg = config(file, "unused/memory");
+    let mut engine = Engine::new(&cfg, mode);
+    let n = 4096;
+    let (mut src, mut sink, mut ctl) = memory::channel(n);
+    // touch every slot of the three memory rings once
+    for _ in 0..n {
+        assert!(ctl.commands.push(Command::default()));
+        sink.publish(&Feedback::default()).expect("memory");
+        sink.publish_shadow(&Shadow::default()).expect("memory");
+    }
+    let _ = src.take_newest();
+    while ctl.feedback.pop().is_some() {}
+    while ctl.shadow.pop().is_some() {}
+    struct Io<'a>(
+        &'a mut memory::MemoryCommandSource,
+        &'a mut memory::MemoryFeedbackSink,
+    );
+    impl CommandSource for Io<'_> {
+        fn take_newest(&mut self) -> Result<(Option<Command>, u32), IpcError> {
+            self.0.take_newest()
+        }
+    }
+    impl FeedbackSink for Io<'_> {
+        fn publish(&mut self, f: &Feedback) -> Result<(), IpcError> {
+            self.1.publish(f)
+        }
+        fn publish_shadow(&mut self, s: &Shadow) -> Result<(), IpcError> {
+            self.1.publish_shadow(s)
+        }
+    }
+    let mut rig = rig(cfg.actuators.len());
+    let w = measure_spinning(
+        &mut engine,
+        &mut rig,
+        Io(&mut src, &mut sink),
+        &mut ctl.commands,
+        &cfg,
+        spin_ns,
+    );
+    let what = format!("{file} {mode:?} over memory, spin {spin_ns} ns");
+    check_window(&w, &what);
+    assert_eq!(
+        w.heap,
+        Heap::default(),
+        "{what}: heap events over {} ticks",
+        w.ticks
+    );
+    // the feedback went out, one per wake-up (popped here, off the loop's thread)
+    let mut published = 0;
+    while ctl.feedback.pop().is_some() {
+        published += 1;
+    }
+    assert!(
+        published >= w.wakeups,
+        "{what}: {published} feedback samples"
+    );
 }
 
 impl Send1 for &mut Producer<Command> {
@@ -528,4 +553,38 @@ fn loop_with_iceoryx2_allocates_one_per_loaned_sample() {
         );
         drop(shadow_sub);
     }
+}
+
+#[test]
+fn loop_with_a_spin_before_the_deadline_allocates_nothing_more() {
+    // the spin (clock readings) and the getrusage inside it add nothing to the heap, no page
+    // fault and no context switch beyond the one sleep per wake-up, now to the spin's start
+    let spin_ns = 200_000;
+    over_memory(PLANTS[0], PlantMode::Simplified, spin_ns);
+    over_memory(PLANTS[0], PlantMode::Shadow, spin_ns);
+
+    // over iceoryx2: one allocation per loaned sample, as without the spin
+    let prefix = format!("test/noalloc-spin-{}", std::process::id());
+    let cfg = config(PLANTS[0], &prefix);
+    let io = ehas_hil::ipc::iox::IoxPlant::create(&cfg, false).expect("plant ports");
+    let ctl = ehas_hil::ipc::iox::IoxController::connect(
+        &cfg,
+        "noalloc-spin-ctl",
+        std::time::Duration::from_secs(10),
+    )
+    .expect("connect");
+    let mut engine = Engine::new(&cfg, PlantMode::Simplified);
+    let mut rig = rig(1);
+    let w = measure_spinning(&mut engine, &mut rig, io, ctl, &cfg, spin_ns);
+    check_window(&w, "gt-fuel spinning over iceoryx2");
+    let samples = w.wakeups * 2;
+    assert_eq!(
+        w.heap,
+        Heap {
+            allocs: samples,
+            frees: samples
+        },
+        "one allocation and one free per loaned sample ({} wake-ups)",
+        w.wakeups
+    );
 }

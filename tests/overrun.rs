@@ -98,6 +98,18 @@ fn run_with(
     stall: Stall,
     command_after: Option<Option<u64>>,
 ) -> (Run, HistSet) {
+    run_spinning(policy, halt_after, max_ticks, stall, command_after, 0)
+}
+
+/// [`run_with`] with the loop spinning for the last `spin_ns` before each deadline.
+fn run_spinning(
+    policy: OverrunPolicy,
+    halt_after: u64,
+    max_ticks: u64,
+    stall: Stall,
+    command_after: Option<Option<u64>>,
+    spin_ns: u64,
+) -> (Run, HistSet) {
     let cfg = HilConfig::load(Path::new("hil-config/gt-fuel.toml"), &[]).expect("config");
     let mut engine = Engine::new(&cfg, PlantMode::Simplified);
     let (mut ch, mut ends) = loop_rig::channels(10_000);
@@ -116,7 +128,8 @@ fn run_with(
         stall,
         command_after,
     };
-    let mut lp = RtLoop::new(settings, Box::new(HistSet::new(1_000_000_000)));
+    let mut lp = RtLoop::new(settings, Box::new(HistSet::new(1_000_000_000)))
+        .with_spin_before_deadline_ns(spin_ns);
     let exit = lp.run(&mut engine, &mut io, &mut ch, &counters, &stop);
     let mut recs = Vec::new();
     while let Some(r) = ends.pop() {
@@ -294,4 +307,27 @@ fn catch_up_applies_a_late_command_where_it_arrived() {
         .expect("main");
     assert_eq!(main.rx, ehas_hil::telemetry::tick::RxKind::Applied);
     assert_eq!(main.command_rx.sequence, LATE_SEQ, "recorded where applied");
+}
+
+#[test]
+fn with_a_spin_the_blame_is_the_same() {
+    // the getrusage then runs inside the spin, still between the sleep and the work: a tick
+    // that blocks is ours, and so is one that burns a period of CPU
+    for (stall, what) in [
+        (Stall::Block(5_000_000), "blocked"),
+        (Stall::Burn(5_500_000), "burnt"),
+    ] {
+        let ((_, _, c, recs), hist) =
+            run_spinning(OverrunPolicy::Skip, 0, 60, stall, None, 200_000);
+        let after = &recs[20];
+        assert!(after.missed_before >= 3, "{what}: {after:?}");
+        assert_eq!(after.miss_cause, MissCause::ComputeOverrun, "{what}: ours");
+        assert!(
+            c.misses_compute_overrun.load(Ordering::Relaxed) >= after.missed_before as u64,
+            "{what}: counted as ours"
+        );
+        // every wake-up came at or after its deadline (the spin never returns early)
+        assert!(recs.iter().all(|r| r.wake_ns >= r.deadline_ns), "{what}");
+        assert_eq!(hist.wakeup.len(), c.wakeups.load(Ordering::Relaxed));
+    }
 }
