@@ -225,7 +225,8 @@ impl RtLoop {
     /// [`wait_for_deadline`]. The wake-up lateness stays measured against the deadline: with a
     /// spin it is the spin's last clock reading past it, plus whatever the sleep overran the
     /// spin by (or a preemption during the spin). The per-wake-up `getrusage` runs inside the
-    /// spin, off the path from the wake-up to the feedback.
+    /// spin, off the path from the wake-up to the feedback. A spin of a whole period or more
+    /// never sleeps (the configuration allows at most half a period).
     pub fn with_spin_before_deadline_ns(mut self, spin_ns: u64) -> Self {
         self.spin_ns = spin_ns;
         self
