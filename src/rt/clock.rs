@@ -155,11 +155,12 @@ impl WaitClock for Monotonic {
 /// `spin_ns` = 0 is one sleep to the deadline, then one clock reading, then `between`.
 /// With `spin_ns` > 0 the thread sleeps until `deadline_ns - spin_ns` (not at all when that
 /// has passed), runs `between`, then spins on the clock (vDSO reads, no system call) until the
-/// deadline, so the CPU does not go idle, and the hypervisor does not deschedule the vCPU,
-/// just before the tick. `between` runs once in either case, after the sleep and before the
-/// wake-up reading returns: what must sit between the sleep's context switch and the work
-/// (the loop's `getrusage`) goes there, and with a spin it costs the tick nothing when it
-/// fits in the spin.
+/// deadline, so the thread is already running at the deadline: the timer interrupt, the
+/// wake-up and the switch-in (the wake-up lateness) happen inside the margin, and the CPU
+/// cannot go idle just before the tick. `between` runs once in either case, after the sleep
+/// and before the wake-up reading returns: what must sit between the sleep's context switch
+/// and the work (the loop's `getrusage`) goes there, and with a spin it costs the tick
+/// nothing when it fits in the spin.
 #[inline]
 pub fn wait_for_deadline<C: WaitClock, R>(
     clock: &mut C,
