@@ -65,6 +65,21 @@ pub const B: [f64; 4] = [
     0.435_311_967_147_278_2,
     1.093_507_652_998_849_2,
 ];
+/// Weights of the embedded third-order solution `y + sum_i bhat_i u_i` minus those of the
+/// solution: `e_i = b_i - bhat_i`, so the error estimate of a step is `sum_i e_i u_i`.
+///
+/// The four third-order conditions on the weights are dependent here (stages 3 and 4 share
+/// their time and their right-hand side), so the third-order weights form a line through
+/// `b`; the point with `bhat_4 = 0` (the estimate does without the last solve) is Hairer
+/// and Wanner's choice, derived again from the order conditions of the coefficients above:
+/// `bhat = [1.974022, 0.214289, 0.327099, 0]`. Its stability function at infinity is
+/// -0.55 (the solution's 0), so a fast mode the step does not follow shows in the estimate.
+pub const E: [f64; 4] = [
+    0.281_544_085_250_908_35,
+    0.072_765_641_871_368_58,
+    0.108_212_910_655_720_08,
+    1.093_507_652_998_849_2,
+];
 /// Time-derivative coefficients `d_i`.
 pub const D: [f64; 4] = [
     0.572_816_062_482_134_9,
@@ -156,7 +171,9 @@ pub fn comb<const N: usize>(a: &StateVec, w: [f64; N], v: [&StateVec; N]) -> Sta
 
 /// One `ros4` step of `h` from `y`, for a system given by `eval(alpha, y) -> f` (the right-
 /// hand side at the step's start plus `alpha h`), with the Jacobian `j` and the time
-/// derivative `ft` at the step's start and `f0 = eval(0, y)` already computed.
+/// derivative `ft` at the step's start and `f0 = eval(0, y)` already computed. Returns the
+/// new state and the error estimate (the solution minus the embedded third-order one,
+/// [`E`]).
 #[inline(always)]
 pub fn step(
     y: &StateVec,
@@ -165,7 +182,7 @@ pub fn step(
     j: &Mat4,
     ft: &StateVec,
     mut eval: impl FnMut(f64, &StateVec) -> StateVec,
-) -> StateVec {
+) -> (StateVec, StateVec) {
     let lu = Lu4::new(1.0 / (GAMMA * h), j);
     let inv_h = 1.0 / h;
     let u1 = lu.solve(&comb(f0, [D[0] * h], [ft]));
@@ -182,7 +199,11 @@ pub fn step(
         [C41 * inv_h, C42 * inv_h, C43 * inv_h, D[3] * h],
         [&u1, &u2, &u3, ft],
     ));
-    comb(y, B, [&u1, &u2, &u3, &u4])
+    let zero = [0.0; STATE_LEN];
+    (
+        comb(y, B, [&u1, &u2, &u3, &u4]),
+        comb(&zero, E, [&u1, &u2, &u3, &u4]),
+    )
 }
 
 #[cfg(test)]
@@ -203,7 +224,7 @@ mod tests {
             };
             let f0 = f(0.0, &y);
             let ft = [lambda * t.sin() - t.cos(), 0.0, 0.0, 0.0];
-            y = step(&y, h, &f0, &j, &ft, f);
+            y = step(&y, h, &f0, &j, &ft, f).0;
         }
         y[0]
     }
@@ -217,6 +238,37 @@ mod tests {
         assert!(order > 3.7 && order < 4.5, "order {order} ({e1:e}, {e2:e})");
     }
 
+    /// The error estimate of one step of `h` from `cos 0` on the problem of [`run`], against
+    /// the step's true error.
+    fn one_step_estimate(lambda: f64, h: f64) -> (f64, f64) {
+        let mut j = [[0.0; 4]; 4];
+        j[0][0] = lambda;
+        let f = |a: f64, s: &StateVec| {
+            let tt = a * h;
+            [lambda * (s[0] - tt.cos()) - tt.sin(), 0.0, 0.0, 0.0]
+        };
+        let y = [1.0, 0.0, 0.0, 0.0];
+        let (y1, e) = step(&y, h, &f(0.0, &y), &j, &[-1.0, 0.0, 0.0, 0.0], f);
+        (e[0], y1[0] - h.cos())
+    }
+
+    #[test]
+    fn the_error_estimate_is_that_of_a_third_order_solution() {
+        // a third-order embedded solution: its local error, the estimate, falls as h^4, and
+        // it bounds the fourth-order solution's true error
+        let (e1, t1) = one_step_estimate(-2.0, 0.1);
+        let (e2, t2) = one_step_estimate(-2.0, 0.05);
+        let order = (e1 / e2).abs().log2();
+        assert!(
+            order > 3.7 && order < 4.4,
+            "estimate order {order} ({e1:e}, {e2:e})"
+        );
+        assert!(
+            e1.abs() > t1.abs() && e2.abs() > t2.abs(),
+            "{e1:e} {t1:e} {e2:e} {t2:e}"
+        );
+    }
+
     #[test]
     fn l_stable_a_very_stiff_mode_is_damped_in_one_step() {
         // y' = lambda y from 1: R(lambda h) -> 0 as lambda h -> -inf
@@ -224,7 +276,7 @@ mod tests {
         j[1][1] = -1e9;
         let y = [0.0, 1.0, 0.0, 0.0];
         let f = |_: f64, s: &StateVec| [0.0, -1e9 * s[1], 0.0, 0.0];
-        let y1 = step(&y, 1e-3, &f(0.0, &y), &j, &[0.0; 4], f);
+        let y1 = step(&y, 1e-3, &f(0.0, &y), &j, &[0.0; 4], f).0;
         assert!(y1[1].abs() < 1e-5, "R = {}", y1[1]);
     }
 
