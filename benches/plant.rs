@@ -6,10 +6,11 @@
 //! periodically so the piston never sits at a stop (a dead-headed state is cheaper).
 //!
 //! The `stiff` group sets the stiff model's integrators side by side in the same run: RK4 at
-//! 10 us (the accuracy reference) and ros4 at 12 steps of 83 us, each per typical tick (steady extension)
-//! and per tick with the most work (a stop impact, dead-headed at the stop, a current
-//! reversal, a breakaway), then prints each one's real-time factor and how many stiff gt-fuel
-//! actuators fit in a 1 ms tick.
+//! 10 us (the accuracy reference), ros4 at a fixed 12 steps of 83 us and ros4 with its adaptive
+//! step count, each per typical tick (steady extension) and per tick with the most work (a stop
+//! impact, an aiding load step, dead-headed at the stop, a current reversal, a breakaway),
+//! then prints each one's real-time factor, how many stiff gt-fuel actuators fit in a 1 ms
+//! tick and, for ros4, the steps per tick (typical and the cap).
 //!
 //! The `clock` group measures the loop's per-tick reads: `getrusage(RUSAGE_THREAD)`, the
 //! thread CPU clock and CLOCK_MONOTONIC.
@@ -21,7 +22,8 @@ use std::time::Instant;
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use ehas_hil::config::HilConfig;
 use ehas_hil::model::{
-    InitialState, Integrator, Params, Plant, PlantInputs, ReferenceModel, SimplifiedModel,
+    InitialState, Integrator, Params, Plant, PlantInputs, ReferenceModel, Ros4Settings,
+    SimplifiedModel,
 };
 
 fn cfg() -> HilConfig {
@@ -90,18 +92,27 @@ fn bench(c: &mut Criterion) {
     });
     g.finish();
 }
-/// The stiff model's integrators, measured side by side: RK4 at 10 us (the accuracy reference)
-/// and ros4 at its shipped step (1 ms / 12).
-fn stiff_variants(p: &Params) -> [(&'static str, Params); 2] {
-    let with = |integrator, dt| {
+/// The stiff model's integrators, measured side by side: RK4 at 10 us (the accuracy reference),
+/// ros4 at a fixed 12 steps per tick (the step control held at 12: the old fixed step of 83.3 us)
+/// and ros4 with its adaptive step count (the shipped `[simulation.ros4]` defaults).
+fn stiff_variants(p: &Params) -> [(&'static str, Params); 3] {
+    let with = |integrator, ros4| {
         let mut q = p.clone();
         q.integrator = integrator;
-        q.reference_dt_s = dt;
+        q.reference_dt_s = 1e-5;
+        q.ros4 = ros4;
         q
     };
     [
-        ("rk4_10us", with(Integrator::Rk4, 1e-5)),
-        ("ros4_12_steps", with(Integrator::Ros4, 1e-3 / 12.0)),
+        ("rk4_10us", with(Integrator::Rk4, Ros4Settings::default())),
+        (
+            "ros4_fixed_12",
+            with(Integrator::Ros4, Ros4Settings::fixed(12)),
+        ),
+        (
+            "ros4_adaptive",
+            with(Integrator::Ros4, Ros4Settings::default()),
+        ),
     ]
 }
 
@@ -140,8 +151,13 @@ fn worst_ticks(p: &Params) -> Vec<(&'static str, ReferenceModel, PlantInputs)> {
             break before;
         }
     };
+    let mut loaded = plus;
+    loaded.load_n = -1000.0;
     vec![
         ("stop_impact", impact, plus),
+        // an aiding load (load-step's -1000 N) stepped on in steady motion: the liquid spring
+        // rings and the head chamber reaches the floor
+        ("load_step", after(p, 0.010, 5.0, 100), loaded),
         ("dead_headed", after(p, 0.049, 5.0, 100), plus),
         (
             "current_reversal",
@@ -211,13 +227,44 @@ fn bench_stiff(c: &mut Criterion) {
         println!(
             "stiff model {name}: typical {typical_ns:.0} ns per 1 ms tick (real-time factor {:.0}x, \
              {} actuators per tick); worst ({case}) {worst_ns:.0} ns (real-time factor {:.0}x, \
-             {} actuators per tick)",
+             {} actuators per tick){}",
             dt * 1e9 / typical_ns,
             (dt * 1e9 / typical_ns).floor(),
             dt * 1e9 / worst_ns,
             (dt * 1e9 / worst_ns).floor(),
+            ros4_steps(&params),
         );
     }
+}
+
+/// For ros4: its steps per tick over the typical run (300 ticks from rest, as the stepper
+/// runs them) and in each tick with the most work, beside the cap.
+fn ros4_steps(params: &Params) -> String {
+    if params.integrator != Integrator::Ros4 {
+        return String::new();
+    }
+    let inp = at_current(params, 5.0);
+    let mut m = ReferenceModel::new(params);
+    m.reset(&INIT, &inp);
+    let steps: u32 = (0..300)
+        .map(|_| {
+            m.step(&inp, params.tick_s);
+            m.ros4_steps_taken()
+        })
+        .sum();
+    let worst: Vec<String> = worst_ticks(params)
+        .into_iter()
+        .map(|(case, mut m, inp)| {
+            m.step(&inp, params.tick_s);
+            format!("{case} {}", m.ros4_steps_taken())
+        })
+        .collect();
+    format!(
+        "; steps per tick: typical {:.2} mean, {} (cap {} + 2 x 4 events)",
+        steps as f64 / 300.0,
+        worst.join(", "),
+        params.ros4.max_steps_per_tick
+    )
 }
 
 /// The per-tick clock and accounting reads of the loop: `getrusage(RUSAGE_THREAD)` (once per

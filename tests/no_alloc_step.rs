@@ -105,19 +105,21 @@ fn reference_step_allocates_nothing() {
 
 #[test]
 fn reference_ros4_step_allocates_nothing() {
-    // ros4 at its shipped step, with leakage (every Jacobian term) and without; the input
-    // sequence drives the piston into both stops, dead-heads it and sticks it, so the event
-    // location inside a step runs during the count
+    // ros4 with its adaptive step count (rejected steps, the count changing from tick to
+    // tick, the floor rule) with leakage (every Jacobian term) and without, and at a fixed
+    // count; the input sequence drives the piston into both stops, dead-heads it and sticks
+    // it, so the event location inside a step runs during the count
     for sets in [
+        &["simulation.integrator=\"ros4\""][..],
         &[
             "simulation.integrator=\"ros4\"",
-            "simulation.reference_dt_s=1e-4",
+            "leak.internal_m3_s_pa=3e-12",
+            "leak.external_m3_s_pa=1e-13",
         ][..],
         &[
             "simulation.integrator=\"ros4\"",
-            "simulation.reference_dt_s=1e-4",
-            "leak.internal_m3_s_pa=3e-12",
-            "leak.external_m3_s_pa=1e-13",
+            "simulation.ros4.min_steps_per_tick=10",
+            "simulation.ros4.max_steps_per_tick=10",
         ][..],
     ] {
         let c = cfg(sets);

@@ -9,7 +9,7 @@
 use std::path::PathBuf;
 
 use ehas_hil::config::HilConfig;
-use ehas_hil::model::{Integrator, Plant, PlantOutputs, ReferenceModel};
+use ehas_hil::model::{Integrator, Plant, PlantOutputs, ReferenceModel, Ros4Settings};
 use ehas_hil::scenario::{self, Drive, PiController, Profile, Scenario, Trace, TraceRow};
 
 fn root() -> PathBuf {
@@ -24,8 +24,8 @@ fn cfg() -> HilConfig {
 const MAX_POSITION_ERR_M: f64 = 1e-6;
 const MAX_PRESSURE_ERR_PA: f64 = 0.05e5;
 
-/// `ros4`'s step in the shipped configuration (1 ms / 12).
-const ROS4_DT_S: f64 = 1e-3 / 12.0;
+/// RK4's step: the accuracy reference.
+const RK4_DT_S: f64 = 1e-5;
 
 /// Every shipped scenario written for gt-fuel.
 fn shipped_scenarios(c: &HilConfig) -> Vec<Scenario> {
@@ -102,15 +102,49 @@ fn dead_headed(c: &HilConfig) -> Vec<Scenario> {
 struct Run {
     trace: Trace,
     events: Vec<bool>,
+    /// `ros4`'s steps per tick (empty for the explicit integrators).
+    steps: Vec<u32>,
 }
 
-/// Runs the reference model with `integrator` at `dt_s` through `sc` (the inputs and the
-/// controller of [`scenario::run`]). With `fine`, every tick is stepped as ticks of `dt_s`, so a
-/// stick, slip or stop switch inside a tick is seen; otherwise `ros4`'s located events count.
-fn run(c: &HilConfig, sc: &Scenario, integrator: Integrator, dt_s: f64, fine: bool) -> Run {
+impl Run {
+    /// Mean and most `ros4` steps per tick.
+    fn steps_mean_max(&self) -> (f64, u32) {
+        let n = self.steps.len().max(1) as f64;
+        let sum: u32 = self.steps.iter().sum();
+        (
+            sum as f64 / n,
+            self.steps.iter().copied().max().unwrap_or(0),
+        )
+    }
+}
+
+/// RK4 at `dt_s` through `sc`, every tick stepped as ticks of `dt_s` (so a stick, slip or stop
+/// switch inside a tick is seen).
+fn rk4(c: &HilConfig, sc: &Scenario, dt_s: f64) -> Run {
+    run(c, sc, Integrator::Rk4, dt_s, Ros4Settings::default(), true)
+}
+
+/// `ros4` with the step control `r` through `sc`, its located events counted.
+fn ros4(c: &HilConfig, sc: &Scenario, r: Ros4Settings) -> Run {
+    run(c, sc, Integrator::Ros4, RK4_DT_S, r, false)
+}
+
+/// Runs the reference model with `integrator` at `dt_s` (`ros4`: with the step control
+/// `r`) through `sc` (the inputs and the controller of [`scenario::run`]). With `fine`, every
+/// tick is stepped as ticks of `dt_s`, so a stick, slip or stop switch inside a tick is seen;
+/// otherwise `ros4`'s located events count.
+fn run(
+    c: &HilConfig,
+    sc: &Scenario,
+    integrator: Integrator,
+    dt_s: f64,
+    r: Ros4Settings,
+    fine: bool,
+) -> Run {
     let mut p = c.actuators[0].params.clone();
     p.reference_dt_s = dt_s;
     p.integrator = integrator;
+    p.ros4 = r;
     let tick = p.tick_s;
     let mut m = ReferenceModel::new(&p);
     m.reset(&sc.initial, &sc.environment_at(c, 0.0));
@@ -118,6 +152,7 @@ fn run(c: &HilConfig, sc: &Scenario, integrator: Integrator, dt_s: f64, fine: bo
     let n = sc.ticks(tick) as usize;
     let mut rows = Vec::with_capacity(n + 1);
     let mut events = vec![false; n + 1];
+    let mut steps = Vec::with_capacity(if fine { 0 } else { n });
     let mut out = m.outputs();
     for k in 0..=n {
         let t = k as f64 * tick;
@@ -147,6 +182,7 @@ fn run(c: &HilConfig, sc: &Scenario, integrator: Integrator, dt_s: f64, fine: bo
             }
         } else {
             let o = m.step(&inp, tick);
+            steps.push(m.ros4_steps_taken());
             ev = m.located_events() > 0 || switched(&out, &o);
             out = o;
         }
@@ -158,6 +194,7 @@ fn run(c: &HilConfig, sc: &Scenario, integrator: Integrator, dt_s: f64, fine: bo
             rows,
         },
         events,
+        steps,
     }
 }
 
@@ -222,15 +259,18 @@ fn ros4_matches_a_1_us_rk4_on_every_shipped_scenario_and_dead_headed() {
     let c = cfg();
     let mut failures = Vec::new();
     for sc in all_cases(&c) {
-        let tight = run(&c, &sc, Integrator::Rk4, 1e-6, true);
-        let ros4 = run(&c, &sc, Integrator::Ros4, ROS4_DT_S, false);
-        let (ex, ep) = errors_outside_events(&ros4, &tight);
+        let tight = rk4(&c, &sc, 1e-6);
+        let r = ros4(&c, &sc, Ros4Settings::default());
+        let (ex, ep) = errors_outside_events(&r, &tight);
+        let (mean, max) = r.steps_mean_max();
         eprintln!(
-            "{:<34} position {:8.4} um  pressure {:8.5} bar",
+            "{:<34} position {:8.4} um  pressure {:8.5} bar  steps per tick {mean:.2} mean {max} max",
             sc.name,
             ex * 1e6,
             ep * 1e-5
         );
+        let cap = Ros4Settings::default().max_steps_per_tick + 2 * 4;
+        assert!(max <= cap, "{}: {max} steps in a tick, over {cap}", sc.name);
         if ex > MAX_POSITION_ERR_M || ep > MAX_PRESSURE_ERR_PA {
             failures.push(format!(
                 "{}: {:.4} um, {:.5} bar",
@@ -243,28 +283,87 @@ fn ros4_matches_a_1_us_rk4_on_every_shipped_scenario_and_dead_headed() {
     assert!(failures.is_empty(), "beyond 1 um / 0.05 bar: {failures:?}");
 }
 
-/// Prints the convergence table: `ros4` at 2..20 steps per tick against the 10 us RK4 (and
-/// the 10 us RK4 itself against a 1 us one), per scenario.
+/// The step controls of the convergence table: the fixed counts, then the adaptive one at
+/// tolerances scaled from the default.
+fn table_settings() -> Vec<(String, Ros4Settings)> {
+    let mut v: Vec<(String, Ros4Settings)> = [4u32, 8, 12, 16]
+        .iter()
+        .map(|&n| (format!("fixed {n}"), Ros4Settings::fixed(n)))
+        .collect();
+    for k in [4.0, 1.0, 0.25] {
+        let d = Ros4Settings::default();
+        let r = Ros4Settings {
+            position_tol_m: d.position_tol_m * k,
+            pressure_tol_pa: d.pressure_tol_pa * k,
+            velocity_tol_m_s: d.velocity_tol_m_s * k,
+            ..d
+        };
+        v.push((format!("adaptive tol x{k}"), r));
+    }
+    v.push((
+        "adaptive tol x1, max 16".to_string(),
+        Ros4Settings {
+            max_steps_per_tick: 16,
+            ..Ros4Settings::default()
+        },
+    ));
+    v
+}
+
+/// Prints the convergence table: `ros4` at fixed step counts and adaptive at several
+/// tolerances against the 10 us RK4 (and the 10 us RK4 itself against a 1 us one), per
+/// scenario, with the mean and the most steps per tick.
 #[test]
 #[ignore = "prints the convergence table of docs/performance.md (run in release)"]
 fn convergence_table() {
     let c = cfg();
-    let steps = [2usize, 4, 5, 8, 10, 12, 16, 20];
+    let settings = table_settings();
     print!("| scenario | rk4 10 us vs rk4 1 us |");
-    for n in steps {
-        print!(" ros4 {n}/tick |");
+    for (name, _) in &settings {
+        print!(" ros4 {name} |");
     }
     println!();
-    println!("|---|---|{}", "---|".repeat(steps.len()));
-    for sc in all_cases(&c) {
-        let tight = run(&c, &sc, Integrator::Rk4, 1e-6, true);
-        let rk4 = run(&c, &sc, Integrator::Rk4, 1e-5, true);
-        let (ex, ep) = errors_outside_events(&rk4, &tight);
+    println!("|---|---|{}", "---|".repeat(settings.len()));
+    // the two cases that were not monotone at fixed counts, each once more without the kink
+    // suspected: chirp without the valve's dead band, load-step with the floor far below
+    let mut cases: Vec<(Scenario, HilConfig)> = all_cases(&c)
+        .into_iter()
+        .map(|sc| (sc, c.clone()))
+        .collect();
+    for (name, change) in [
+        ("chirp", "chirp, no dead band"),
+        ("load-step", "load-step, floor 1 Pa"),
+    ] {
+        let mut cc = c.clone();
+        let p = &mut cc.actuators[0].params;
+        if name == "chirp" {
+            p.valve_deadband_ma = 0.0;
+        } else {
+            p.pressure_floor_pa = 1.0;
+        }
+        let mut sc = cases
+            .iter()
+            .find(|(s, _)| s.name == name)
+            .expect(name)
+            .0
+            .clone();
+        sc.name = change.to_string();
+        cases.push((sc, cc));
+    }
+    for (sc, c) in &cases {
+        let tight = rk4(c, sc, 1e-6);
+        let reference = rk4(c, sc, RK4_DT_S);
+        let (ex, ep) = errors_outside_events(&reference, &tight);
         print!("| {} | {:.3} um {:.4} bar |", sc.name, ex * 1e6, ep * 1e-5);
-        for n in steps {
-            let r = run(&c, &sc, Integrator::Ros4, 1e-3 / n as f64, false);
-            let (ex, ep) = errors_outside_events(&r, &rk4);
-            print!(" {:.3} um {:.4} bar |", ex * 1e6, ep * 1e-5);
+        for (_, r) in &settings {
+            let run = ros4(c, sc, *r);
+            let (ex, ep) = errors_outside_events(&run, &reference);
+            let (mean, max) = run.steps_mean_max();
+            print!(
+                " {:.3} um {:.4} bar, {mean:.1}/{max} |",
+                ex * 1e6,
+                ep * 1e-5
+            );
         }
         println!();
     }
@@ -280,8 +379,13 @@ fn ros4_is_deterministic_through_events() {
     chirp.duration_s = 0.3;
     cases.push(chirp);
     for sc in cases {
-        let a = run(&c, &sc, Integrator::Ros4, ROS4_DT_S, false);
-        let b = run(&c, &sc, Integrator::Ros4, ROS4_DT_S, false);
+        let a = ros4(&c, &sc, Ros4Settings::default());
+        let b = ros4(&c, &sc, Ros4Settings::default());
+        assert!(
+            a.steps.iter().any(|&n| n != a.steps[0]),
+            "{}: the step count never changed",
+            sc.name
+        );
         assert!(a.events.iter().any(|&e| e), "{}: no event located", sc.name);
         for (ra, rb) in a.trace.rows.iter().zip(&b.trace.rows) {
             let bits = |o: &PlantOutputs| {
@@ -301,7 +405,7 @@ fn ros4_is_stable_dead_headed_at_steps_far_beyond_rk4s_limit() {
     let p = &c.actuators[0].params;
     for (x0, i) in [(0.0005, -12.0), (0.0495, 12.0)] {
         let sc = open_loop(&c, "hold", x0, &[(0.0, i)], 0.2);
-        let r = run(&c, &sc, Integrator::Ros4, ROS4_DT_S, false);
+        let r = ros4(&c, &sc, Ros4Settings::default());
         let last = &r.trace.rows.last().expect("rows").out;
         let (high, low) = if i > 0.0 {
             (last.p_head_pa, last.p_rod_pa)
@@ -318,7 +422,7 @@ fn ros4_is_stable_dead_headed_at_steps_far_beyond_rk4s_limit() {
             "{x0}: {low} vs PL {}",
             p.return_pa
         );
-        let r = run(&c, &sc, Integrator::Ros4, 1e-3, false);
+        let r = ros4(&c, &sc, Ros4Settings::fixed(1));
         for row in &r.trace.rows[50..] {
             for pa in [row.out.p_head_pa, row.out.p_rod_pa] {
                 let inside = pa > p.return_pa - 1e3 && pa < p.supply_pa + 1e3;
@@ -349,4 +453,75 @@ fn ros4_is_refused_where_the_reference_form_has_no_jacobian_for_it() {
         &["simulation.integrator=\"ros4\"".to_string()]
     )
     .is_ok());
+}
+
+#[test]
+fn ros4_settings_are_read_and_each_bad_value_names_its_key() {
+    let load = |set: &[&str]| {
+        let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+        HilConfig::load(&root().join("hil-config/gt-fuel.toml"), &set)
+    };
+    let c = load(&[
+        "simulation.integrator=\"ros4\"",
+        "simulation.ros4.max_steps_per_tick=16",
+        "simulation.ros4.pressure_tol_pa=50.0",
+    ])
+    .expect("ros4 settings load");
+    let p = &c.actuators[0].params;
+    assert_eq!(p.ros4.max_steps_per_tick, 16);
+    assert_eq!(p.ros4.pressure_tol_pa, 50.0);
+    assert_eq!(
+        p.ros4.min_steps_per_tick, 2,
+        "an absent key keeps its default"
+    );
+    for (key, value) in [
+        ("max_steps_per_tick", "0"),
+        ("max_steps_per_tick", "65"),
+        ("min_steps_per_tick", "2.5"),
+        ("min_steps_per_tick", "13"),
+        ("position_tol_m", "0.0"),
+        ("pressure_tol_pa", "-1.0"),
+        ("velocity_tol_m_s", "0.0"),
+    ] {
+        let set = format!("simulation.ros4.{key}={value}");
+        let err = match load(&[&set]) {
+            Ok(_) => panic!("{set} accepted"),
+            Err(e) => e.to_string(),
+        };
+        assert!(
+            err.contains(&format!("simulation.ros4.{key}")),
+            "{set}: {err}"
+        );
+    }
+    let err = match load(&["simulation.ros4.tolerance=1.0"]) {
+        Ok(_) => panic!("an unknown ros4 key accepted"),
+        Err(e) => e.to_string(),
+    };
+    assert!(err.contains("tolerance"), "{err}");
+}
+
+#[test]
+fn rk4_set_on_a_file_that_selects_ros4_keeps_rk4s_step() {
+    // ros4's step has keys of its own: the file's reference_dt_s stays RK4's 10 us, so
+    // switching back to RK4 on the command line runs it at a stable step
+    let dir = std::env::temp_dir().join(format!("ehas-ros4-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let text = std::fs::read_to_string(root().join("hil-config/gt-fuel.toml")).expect("read");
+    let text = text.replacen("integrator = \"rk4\"", "integrator = \"ros4\"", 1);
+    assert!(text.contains("integrator = \"ros4\""));
+    let file = dir.join("gt-fuel.toml");
+    std::fs::write(&file, text).expect("write");
+    std::fs::copy(
+        root().join("hil-config/iceoryx2.toml"),
+        dir.join("iceoryx2.toml"),
+    )
+    .expect("copy the iceoryx2 settings beside it");
+    let ros4 = HilConfig::load(&file, &[]).expect("the ros4 file loads");
+    assert_eq!(ros4.actuators[0].params.integrator, Integrator::Ros4);
+    let set = ["simulation.integrator=\"rk4\"".to_string()];
+    let rk4 = HilConfig::load(&file, &set).expect("rk4 on it loads");
+    let p = &rk4.actuators[0].params;
+    assert_eq!(p.integrator, Integrator::Rk4);
+    assert_eq!(p.reference_dt_s, RK4_DT_S);
+    std::fs::remove_dir_all(&dir).ok();
 }

@@ -10,6 +10,7 @@ pub mod lines;
 pub mod onoff;
 pub mod reader;
 pub mod rig;
+pub mod ros4;
 pub mod rudder;
 pub mod schema;
 pub mod server;

@@ -452,6 +452,7 @@ impl OnOffFile {
             reference_dt_s: h,
             tick_s,
             integrator: si.integrator,
+            ros4: crate::model::Ros4Settings::default(),
             friction_compensation: FrictionCompensation::PreviousVelocity,
             simplified_leakage: false,
             onoff: Some(onoff),

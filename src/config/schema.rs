@@ -192,6 +192,8 @@ pub struct SimulationSection {
     pub reference_dt_s: f64,
     /// Reference model integrator.
     pub integrator: Integrator,
+    /// `[simulation.ros4]`: the `ros4` integrator's step control (optional).
+    pub ros4: Option<super::ros4::Ros4Section>,
     /// Friction handling of the simplified model.
     pub friction_compensation: FrictionCompensation,
     /// Whether the simplified model solves pressures with leakage.
@@ -406,6 +408,11 @@ impl ConfigFile {
             ));
         }
 
+        let ros4 = match &si.ros4 {
+            Some(r) => r.resolve(ctx.section("simulation.ros4"))?,
+            None => crate::model::Ros4Settings::default(),
+        };
+
         let ehsv = super::ehsv::resolve(
             ctx,
             va.kind.unwrap_or_default(),
@@ -470,6 +477,7 @@ impl ConfigFile {
             reference_dt_s,
             tick_s,
             integrator: si.integrator,
+            ros4,
             friction_compensation: si.friction_compensation,
             simplified_leakage: si.simplified_leakage,
             lines: None,
@@ -539,6 +547,7 @@ impl ConfigFile {
                 tick_s: p.tick_s,
                 reference_dt_s: p.reference_dt_s,
                 integrator: p.integrator,
+                ros4: super::ros4::Ros4Section::of(&p.ros4),
                 friction_compensation: p.friction_compensation,
                 simplified_leakage: p.simplified_leakage,
             },

@@ -66,7 +66,7 @@ pub mod validity;
 pub mod valve;
 pub mod version;
 
-pub use params::{FrictionCompensation, Integrator, Params, PumpCurve};
+pub use params::{FrictionCompensation, Integrator, Params, PumpCurve, Ros4Settings};
 pub use reference::ReferenceModel;
 pub use simplified::SimplifiedModel;
 pub use validity::{ModelInvalid, StateVar, ValidityCheck};

@@ -30,6 +30,47 @@ impl Integrator {
     }
 }
 
+/// The `ros4` integrator's step control (`[simulation.ros4]`): the step count of each tick is
+/// chosen from the embedded third-order error estimate against these tolerances, between
+/// `min_steps_per_tick` and `max_steps_per_tick` (see [`crate::model::rosenbrock`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Ros4Settings {
+    /// Local error allowed per step in the piston position, m.
+    pub position_tol_m: f64,
+    /// Local error allowed per step in each chamber pressure, Pa.
+    pub pressure_tol_pa: f64,
+    /// Local error allowed per step in the piston velocity, m/s.
+    pub velocity_tol_m_s: f64,
+    /// Fewest steps per tick (the largest step: `tick_s / min_steps_per_tick`).
+    pub min_steps_per_tick: u32,
+    /// Most steps per tick, rejected steps included (the worst case per tick is this plus
+    /// two per located event, at most four events).
+    pub max_steps_per_tick: u32,
+}
+
+impl Ros4Settings {
+    /// Fixed `n` steps per tick: the step control never changes the count.
+    pub fn fixed(n: u32) -> Self {
+        Ros4Settings {
+            min_steps_per_tick: n,
+            max_steps_per_tick: n,
+            ..Ros4Settings::default()
+        }
+    }
+}
+
+impl Default for Ros4Settings {
+    fn default() -> Self {
+        Ros4Settings {
+            position_tol_m: 2e-8,
+            pressure_tol_pa: 200.0,
+            velocity_tol_m_s: 2e-5,
+            min_steps_per_tick: 2,
+            max_steps_per_tick: 12,
+        }
+    }
+}
+
 /// How the simplified model accounts for friction in its force balance.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -139,6 +180,9 @@ pub struct Params {
     pub tick_s: f64,
     /// Integrator of the reference model.
     pub integrator: Integrator,
+    /// The `ros4` integrator's step control (`reference_dt_s` is RK4's and Euler's step).
+    #[serde(default)]
+    pub ros4: Ros4Settings,
     /// Friction handling of the simplified model.
     pub friction_compensation: FrictionCompensation,
     /// Whether the simplified model solves the pressures with leakage (when leakage is non-zero).

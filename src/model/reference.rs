@@ -33,7 +33,9 @@ use super::hydraulics::stiff::{StiffHydraulics, StiffStep};
 use super::mechanics::rigid_piston::{Mode, PistonStep, RigidPiston};
 use super::ode::{axpy, rk4_combine, StateVec, PH, PR, STATE_LEN, VA, XA};
 use super::valve::ValveStage;
-use super::{InitialState, Integrator, Params, Plant, PlantFaults, PlantInputs, PlantOutputs};
+use super::{
+    InitialState, Integrator, Params, Plant, PlantFaults, PlantInputs, PlantOutputs, Ros4Settings,
+};
 
 /// The right-hand side of one step: the parts' constants with the step's inputs and faults.
 /// Each part gives the derivatives of its own slice of the state vector.
@@ -75,6 +77,14 @@ pub struct ReferenceModel {
     last: PlantOutputs,
     /// Events `ros4` located inside the last tick.
     located_events: u32,
+    /// The tick the model was last prepared for, s.
+    tick_dt_s: f64,
+    /// `ros4`'s step control.
+    ros4: Ros4Settings,
+    /// The step count `ros4` starts the next tick with (chosen from the last tick's error).
+    ros4_steps: u32,
+    /// The `ros4` steps of the last tick (rejected ones and those of located events included).
+    ros4_steps_taken: u32,
 }
 
 impl ReferenceModel {
@@ -95,6 +105,10 @@ impl ReferenceModel {
             s: [params.supply_pa, params.return_pa, 0.0, 0.0],
             last: PlantOutputs::default(),
             located_events: 0,
+            tick_dt_s: params.tick_s,
+            ros4: params.ros4,
+            ros4_steps: params.ros4.max_steps_per_tick,
+            ros4_steps_taken: 0,
         };
         m.reset(
             &InitialState::at(0.5 * params.stroke_m),
@@ -114,10 +128,17 @@ impl ReferenceModel {
         self.located_events
     }
 
+    /// The `ros4` steps of the last tick: plain steps (rejected ones included) and the two
+    /// per located event (always 0 with RK4 and Euler).
+    pub fn ros4_steps_taken(&self) -> u32 {
+        self.ros4_steps_taken
+    }
+
     fn prepare_dt(&mut self, dt_s: f64) {
         if dt_s.to_bits() == self.dt_key {
             return;
         }
+        self.tick_dt_s = dt_s;
         let n = (dt_s / self.reference_dt_s).round().max(1.0) as usize;
         let h = dt_s / n as f64;
         self.substeps_per_dt = n;
@@ -158,6 +179,7 @@ impl Plant for ReferenceModel {
             self.rest
                 .rest_pressures(inputs.supply_pa, inputs.return_pa, rhs.piston.load);
         self.valve.reset();
+        self.ros4_steps = self.ros4.max_steps_per_tick;
         self.s = [
             init.p_head_pa.unwrap_or(ph0),
             init.p_rod_pa.unwrap_or(pr0),

@@ -2,7 +2,9 @@
 //! implicit Rosenbrock method of [`crate::model::rosenbrock`] at a fixed step, with the
 //! piston's events located inside the step.
 //!
-//! * Step: `n = round(tick / reference_dt_s)` steps of `tick / n`. The valve lag is still
+//! * Step: chosen per tick from the embedded error estimate (see [`ReferenceModel::ros4_tick`]
+//!   and [`crate::model::Ros4Settings`]), `min_steps_per_tick` to `max_steps_per_tick` equal
+//!   steps, a rejected step splitting what is left of the tick. The valve lag is still
 //!   propagated exactly over each step; the flow number inside it is the quadratic through
 //!   its exact values at the step's start, middle and end (its rate gives the method's time
 //!   derivative `f_t`).
@@ -18,11 +20,11 @@
 //!   the stop, stuck; stick: stuck; breakaway: sliding) and the rest of the step follows in
 //!   the new mode. At most [`MAX_LOCATED_EVENTS`] events are located per tick; any further
 //!   ones are handled at step boundaries like RK4's. The worst-case cost per tick is thus
-//!   bounded: `n + 2 * MAX_LOCATED_EVENTS` steps and `MAX_LOCATED_EVENTS` extra right-hand
-//!   sides.
+//!   bounded: `max_steps_per_tick + 2 * MAX_LOCATED_EVENTS` steps (rejected ones included)
+//!   and `MAX_LOCATED_EVENTS` extra right-hand sides.
 
 use super::super::mechanics::rigid_piston::Mode;
-use super::super::ode::{StateVec, VA, XA};
+use super::super::ode::{StateVec, PH, PR, VA, XA};
 use super::super::rosenbrock::{self, Mat4};
 use super::{ReferenceModel, Rhs};
 
@@ -129,23 +131,101 @@ impl Rhs {
     }
 }
 
+/// Safety factor of the step control: the count is chosen for an error estimate of
+/// `SAFETY^4` of the tolerance (about 0.4).
+const SAFETY: f64 = 0.8;
+
+/// The step count that brings an error estimate (relative to the tolerance) of `err` at
+/// `n` steps over the tick within the tolerance, with the safety factor: the estimate falls as
+/// `h^4`, so `n (err)^(1/4) / SAFETY`, rounded up.
+#[inline(always)]
+fn steps_for(n: u32, err: f64) -> u32 {
+    let want = n as f64 * err.sqrt().sqrt() / SAFETY;
+    // NaN and huge estimates give the most steps
+    if want < u32::MAX as f64 {
+        want.ceil() as u32
+    } else {
+        u32::MAX
+    }
+}
+
+/// A chamber that reached or left the pressure floor inside a step (from `y0` to `y1`, before
+/// the clamp, with the floor `floor`): the right-hand side has a kink there that the error
+/// estimate of a smooth solution does not see (and at the floor the chamber's Jacobian
+/// entries are zero), so the step counts as failed (an infinite relative error) and is split
+/// as finely as the step control allows.
+#[inline(always)]
+fn floor_contact(y0: &StateVec, y1: &StateVec, floor: f64) -> f64 {
+    let crossed = |k: usize| (y0[k] > floor) != (y1[k] > floor);
+    if crossed(PH) || crossed(PR) {
+        f64::INFINITY
+    } else {
+        0.0
+    }
+}
+
+/// The plain steps of a tick and where they are: the tick is split into `left` equal steps
+/// of `h` from `tau_s` on; a rejected step splits what is left again.
+#[derive(Debug, Clone, Copy)]
+struct Plan {
+    h: f64,
+    left: u32,
+}
+
 impl ReferenceModel {
     /// One tick of `ros4`; returns whether a chamber was at the pressure floor.
+    ///
+    /// Step control: the tick starts split into the count chosen after the last tick
+    /// (`ros4_steps`). After every step the error estimate, relative to the tolerances of
+    /// [`crate::model::Ros4Settings`], is checked: above 1 the step is taken back and what is
+    /// left of the tick is split into more steps, as many as the estimate asks and as fit into
+    /// `max_steps_per_tick` with the steps already spent (if no more fit, the step is kept). The
+    /// next tick's count comes from this tick's largest estimate. Everything depends on the
+    /// model's state and inputs only, so the same inputs give the same bits; the plain steps
+    /// of a tick, rejected ones included, never exceed `max_steps_per_tick`.
     pub(super) fn ros4_tick(&mut self, rhs: &Rhs, ic: f64) -> bool {
-        let faults = self.faults;
-        let h = self.h_s;
+        let cfg = self.ros4;
+        let (lo, hi) = (cfg.min_steps_per_tick, cfg.max_steps_per_tick);
+        let dt = self.tick_dt_s;
+        let n0 = self.ros4_steps.clamp(lo, hi);
+        let mut plan = Plan {
+            h: dt / n0 as f64,
+            left: n0,
+        };
+        self.valve.set_step(plan.h);
         let mut budget = MAX_LOCATED_EVENTS;
-        let mut at_floor = false;
-        for _ in 0..self.substeps_per_dt {
-            let q = FlowNumberQuad::new(self.valve.advance_with_midpoint(ic, &faults), h);
-            at_floor |= self.ros4_step_with_events(rhs, &q, h, &mut budget);
+        let (mut spent, mut steps) = (0_u32, 0_u32);
+        let (mut at_floor, mut err_max) = (false, 0.0_f64);
+        while plan.left > 0 {
+            let saved = (self.s, self.valve.clone(), self.piston);
+            let q = FlowNumberQuad::new(self.valve.advance_with_midpoint(ic, &self.faults), plan.h);
+            let (floor, err, taken) = self.ros4_step_with_events(rhs, &q, plan.h, &mut budget);
+            spent += 1;
+            steps += taken;
+            // as many steps as the estimate asks and the cap leaves
+            let more = steps_for(plan.left, err).min(hi.saturating_sub(spent));
+            if err > 1.0 && more > plan.left {
+                // take the step back, split the rest of the tick finer
+                (self.s, self.valve, self.piston) = saved;
+                plan.h *= plan.left as f64 / more as f64;
+                plan.left = more;
+                self.valve.set_step(plan.h);
+                continue;
+            }
+            at_floor |= floor;
+            err_max = err_max.max(err);
+            plan.left -= 1;
         }
         self.located_events = MAX_LOCATED_EVENTS - budget;
+        self.ros4_steps_taken = steps;
+        let n_last = (dt / plan.h).round() as u32;
+        self.ros4_steps = steps_for(n_last, err_max).clamp(lo, hi);
         at_floor
     }
 
     /// One `ros4` step of `h` from `y` at `tau` into the step (of the flow number `q`);
-    /// returns the new state and the derivatives at the start.
+    /// returns the new state, the derivatives at the start and the error estimate relative
+    /// to the tolerances (the largest component).
     #[inline(always)]
     fn ros4_from(
         &self,
@@ -155,29 +235,42 @@ impl ReferenceModel {
         tau: f64,
         h: f64,
         mode: Mode,
-    ) -> (StateVec, StateVec) {
+    ) -> (StateVec, StateVec, f64) {
         let (f0, j, ft) = rhs.linearise(y, q.at(tau), q.rate(tau), mode);
-        let y1 = rosenbrock::step(y, h, &f0, &j, &ft, |a, s| {
+        let (y1, e) = rosenbrock::step(y, h, &f0, &j, &ft, |a, s| {
             rhs.deriv(s, q.at(tau + a * h), mode)
         });
-        (y1, f0)
+        (y1, f0, self.relative_error(&e))
     }
 
-    /// One step of `h`, with the events inside it located while `budget` lasts.
+    /// The largest component of the error estimate `e` over its tolerance.
+    #[inline(always)]
+    fn relative_error(&self, e: &StateVec) -> f64 {
+        let t = &self.ros4;
+        let p = e[0].abs().max(e[1].abs()) / t.pressure_tol_pa;
+        let v = e[VA].abs() / t.velocity_tol_m_s;
+        let x = e[XA].abs() / t.position_tol_m;
+        p.max(v).max(x)
+    }
+
+    /// One step of `h`, with the events inside it located while `budget` lasts. Returns
+    /// whether a chamber was at the floor, the largest relative error estimate of the pieces
+    /// kept and the `ros4` steps taken (1, or 2 more per located event).
     fn ros4_step_with_events(
         &mut self,
         rhs: &Rhs,
         q: &FlowNumberQuad,
         h: f64,
         budget: &mut u32,
-    ) -> bool {
+    ) -> (bool, f64, u32) {
         let mut tau = 0.0;
-        let mut at_floor = false;
+        let (mut at_floor, mut err_max, mut steps) = (false, 0.0_f64, 0_u32);
         loop {
             let rest = h - tau;
             let mode = self.piston.mode();
             let y0 = self.s;
-            let (y1, f0) = self.ros4_from(rhs, q, &y0, tau, rest, mode);
+            let (y1, f0, err) = self.ros4_from(rhs, q, &y0, tau, rest, mode);
+            steps += 1;
             let found = if *budget > 0 {
                 self.find_event(rhs, q, (&y0, &f0), &y1, tau + rest, rest, mode)
             } else {
@@ -185,18 +278,23 @@ impl ReferenceModel {
             };
             let Some((theta, event)) = found else {
                 self.s = y1;
-                return at_floor | self.events(rhs);
+                let floor = self.events(rhs);
+                let err = err.max(floor_contact(&y0, &y1, rhs.hydraulics.floor));
+                return (at_floor | floor, err_max.max(err), steps);
             };
             *budget -= 1;
             let dt = theta * rest;
             if dt > 0.0 {
-                self.s = self.ros4_from(rhs, q, &y0, tau, dt, mode).0;
+                let (y, _, e) = self.ros4_from(rhs, q, &y0, tau, dt, mode);
+                self.s = y;
+                err_max = err_max.max(e);
+                steps += 1;
             }
             self.apply(event);
             at_floor |= self.events(rhs);
             tau += dt;
             if dt >= rest {
-                return at_floor;
+                return (at_floor, err_max, steps);
             }
         }
     }
