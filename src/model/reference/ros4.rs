@@ -197,21 +197,24 @@ impl ReferenceModel {
         let (mut spent, mut steps) = (0_u32, 0_u32);
         let (mut at_floor, mut err_max) = (false, 0.0_f64);
         while plan.left > 0 {
-            let saved = (self.s, self.valve.clone(), self.piston);
+            let saved = (self.s, self.valve.clone(), self.piston, budget);
             let q = FlowNumberQuad::new(self.valve.advance_with_midpoint(ic, &self.faults), plan.h);
             let (floor, err, taken) = self.ros4_step_with_events(rhs, &q, plan.h, &mut budget);
-            spent += 1;
             steps += taken;
-            // as many steps as the estimate asks and the cap leaves
-            let more = steps_for(plan.left, err).min(hi.saturating_sub(spent));
+            // rejected, the step's event steps count as plain ones: as many steps as the
+            // estimate asks and the cap leaves after them
+            let more = steps_for(plan.left, err).min(hi.saturating_sub(spent + taken));
             if err > 1.0 && more > plan.left {
-                // take the step back, split the rest of the tick finer
-                (self.s, self.valve, self.piston) = saved;
+                // take the step back (its located events too: the redone steps locate them
+                // again), split the rest of the tick finer
+                (self.s, self.valve, self.piston, budget) = saved;
+                spent += taken;
                 plan.h *= plan.left as f64 / more as f64;
                 plan.left = more;
                 self.valve.set_step(plan.h);
                 continue;
             }
+            spent += 1;
             at_floor |= floor;
             err_max = err_max.max(err);
             plan.left -= 1;
@@ -283,11 +286,13 @@ impl ReferenceModel {
                 return (at_floor | floor, err_max.max(err), steps);
             };
             *budget -= 1;
+            // the event's instant comes from an interpolant over the step, whose error the
+            // estimate does not see: a step with an event counts as failed, so it is redone
+            // split as finely as the cap allows
+            err_max = f64::INFINITY;
             let dt = theta * rest;
             if dt > 0.0 {
-                let (y, _, e) = self.ros4_from(rhs, q, &y0, tau, dt, mode);
-                self.s = y;
-                err_max = err_max.max(e);
+                self.s = self.ros4_from(rhs, q, &y0, tau, dt, mode).0;
                 steps += 1;
             }
             self.apply(event);
