@@ -2,8 +2,8 @@
 //! step longer than the valve's own substep: the valve stays the full first stage (flapper
 //! and spool at `ehsv.substep_s`), whatever `ehsv.tick_form` chooses for the simplified
 //! model, and the middle of each step is the substeps' own spool position. Before, at any
-//! step of two substeps or more (ros4's 83 us, RK4 at 20 us and up) the reference model
-//! silently ran the reduced valve (the quasi-static flapper), 0.19 bar off on `sine`.
+//! step of two substeps or more (every step of ros4, RK4 at 20 us and up) the reference
+//! model silently ran the reduced valve (the quasi-static flapper), 0.19 bar off on `sine`.
 
 use std::path::Path;
 
@@ -87,13 +87,17 @@ fn longer_steps_keep_the_full_valve_and_match_a_1_us_rk4() {
         let path = root().join(format!("hil-config/scenarios/{name}.toml"));
         let sc = Scenario::load(&path, &c).expect("scenario loads");
         let fine = run(&c, &sc, Integrator::Rk4, 1e-6);
-        // the shipped RK4 step (one valve substep per step) and ros4's (eight)
-        for (integrator, dt_s) in [(Integrator::Rk4, 1e-5), (Integrator::Ros4, 1e-3 / 12.0)] {
+        // the shipped RK4 step (one valve substep per step) and ros4, whose own step control
+        // ([simulation.ros4]) takes 2 to 16 steps a tick, so 6 to 50 valve substeps a step
+        for (integrator, dt_s) in [(Integrator::Rk4, 1e-5), (Integrator::Ros4, 1e-5)] {
             let (dx, dp) = largest_difference(&fine, &run(&c, &sc, integrator, dt_s));
+            let step = match integrator {
+                Integrator::Ros4 => "its own steps".to_string(),
+                _ => format!("{:.1} us", dt_s * 1e6),
+            };
             eprintln!(
-                "{name}, {} at {:.1} us: {:.3} um, {:.4} bar",
+                "{name}, {} at {step}: {:.3} um, {:.4} bar",
                 integrator.as_str(),
-                dt_s * 1e6,
                 dx * 1e6,
                 dp * 1e-5
             );

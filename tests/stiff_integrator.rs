@@ -254,45 +254,38 @@ fn all_cases(c: &HilConfig) -> Vec<Scenario> {
     v
 }
 
+/// The adaptive step count at its defaults and the fixed 12 steps, each against the same
+/// 1 us RK4 (computed once per case).
 #[test]
-fn ros4_fixed_12_matches_a_1_us_rk4_on_every_shipped_scenario_and_dead_headed() {
-    check_accuracy(Ros4Settings::fixed(12));
+fn ros4_adaptive_and_fixed_12_match_a_1_us_rk4_on_every_shipped_scenario_and_dead_headed() {
+    check_accuracy(&[Ros4Settings::default(), Ros4Settings::fixed(12)]);
 }
 
-/// The adaptive step count at its defaults. Fails on load-step alone (0.64 um, 0.058 bar
-/// after its aiding load step, whatever the tolerance: the 12-step cap binds there); see
-/// docs/performance.md, "The stiff model".
-#[test]
-#[ignore = "fails on load-step (0.058 bar > 0.05 bar): issue 13 point 1 is open there"]
-fn ros4_adaptive_matches_a_1_us_rk4_on_every_shipped_scenario_and_dead_headed() {
-    check_accuracy(Ros4Settings::default());
-}
-
-/// `ros4` with the step control `settings` within 1 um and 0.05 bar of a 1 us RK4 on every
-/// case, outside events, and within its bound of steps per tick.
-fn check_accuracy(settings: Ros4Settings) {
+/// `ros4` with each step control of `settings` within 1 um and 0.05 bar of a 1 us RK4 on
+/// every case, outside events, and within its bound of steps per tick.
+fn check_accuracy(settings: &[Ros4Settings]) {
     let c = cfg();
     let mut failures = Vec::new();
     for sc in all_cases(&c) {
         let tight = rk4(&c, &sc, 1e-6);
-        let r = ros4(&c, &sc, settings);
-        let (ex, ep) = errors_outside_events(&r, &tight);
-        let (mean, max) = r.steps_mean_max();
-        eprintln!(
-            "{:<34} position {:8.4} um  pressure {:8.5} bar  steps per tick {mean:.2} mean {max} max",
-            sc.name,
-            ex * 1e6,
-            ep * 1e-5
-        );
-        let cap = settings.max_steps_per_tick + 2 * 4;
-        assert!(max <= cap, "{}: {max} steps in a tick, over {cap}", sc.name);
-        if ex > MAX_POSITION_ERR_M || ep > MAX_PRESSURE_ERR_PA {
-            failures.push(format!(
-                "{}: {:.4} um, {:.5} bar",
-                sc.name,
+        for s in settings {
+            let r = ros4(&c, &sc, *s);
+            let (ex, ep) = errors_outside_events(&r, &tight);
+            let (mean, max) = r.steps_mean_max();
+            let what = format!(
+                "{} ({}..={} steps)",
+                sc.name, s.min_steps_per_tick, s.max_steps_per_tick
+            );
+            eprintln!(
+                "{what:<44} position {:8.4} um  pressure {:8.5} bar  steps per tick {mean:.2} mean {max} max",
                 ex * 1e6,
                 ep * 1e-5
-            ));
+            );
+            let cap = s.max_steps_per_tick + 2 * 4;
+            assert!(max <= cap, "{what}: {max} steps in a tick, over {cap}");
+            if ex > MAX_POSITION_ERR_M || ep > MAX_PRESSURE_ERR_PA {
+                failures.push(format!("{what}: {:.4} um, {:.5} bar", ex * 1e6, ep * 1e-5));
+            }
         }
     }
     assert!(failures.is_empty(), "beyond 1 um / 0.05 bar: {failures:?}");
@@ -305,22 +298,21 @@ fn table_settings() -> Vec<(String, Ros4Settings)> {
         .iter()
         .map(|&n| (format!("fixed {n}"), Ros4Settings::fixed(n)))
         .collect();
+    // the tolerances scaled at the first cap (12), then the default (cap 16)
     for k in [4.0, 1.0, 0.25] {
         let d = Ros4Settings::default();
         let r = Ros4Settings {
             position_tol_m: d.position_tol_m * k,
             pressure_tol_pa: d.pressure_tol_pa * k,
             velocity_tol_m_s: d.velocity_tol_m_s * k,
+            max_steps_per_tick: 12,
             ..d
         };
-        v.push((format!("adaptive tol x{k}"), r));
+        v.push((format!("adaptive tol x{k}, max 12"), r));
     }
     v.push((
-        "adaptive tol x1, max 16".to_string(),
-        Ros4Settings {
-            max_steps_per_tick: 16,
-            ..Ros4Settings::default()
-        },
+        "adaptive tol x1, max 16 (default)".to_string(),
+        Ros4Settings::default(),
     ));
     v
 }
@@ -478,12 +470,12 @@ fn ros4_settings_are_read_and_each_bad_value_names_its_key() {
     };
     let c = load(&[
         "simulation.integrator=\"ros4\"",
-        "simulation.ros4.max_steps_per_tick=16",
+        "simulation.ros4.max_steps_per_tick=20",
         "simulation.ros4.pressure_tol_pa=50.0",
     ])
     .expect("ros4 settings load");
     let p = &c.actuators[0].params;
-    assert_eq!(p.ros4.max_steps_per_tick, 16);
+    assert_eq!(p.ros4.max_steps_per_tick, 20);
     assert_eq!(p.ros4.pressure_tol_pa, 50.0);
     assert_eq!(
         p.ros4.min_steps_per_tick, 2,
@@ -493,7 +485,7 @@ fn ros4_settings_are_read_and_each_bad_value_names_its_key() {
         ("max_steps_per_tick", "0"),
         ("max_steps_per_tick", "65"),
         ("min_steps_per_tick", "2.5"),
-        ("min_steps_per_tick", "13"),
+        ("min_steps_per_tick", "17"),
         ("position_tol_m", "0.0"),
         ("pressure_tol_pa", "-1.0"),
         ("velocity_tol_m_s", "0.0"),

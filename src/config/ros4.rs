@@ -8,7 +8,7 @@
 //! pressure_tol_pa = 200.0     # ... in each chamber pressure, Pa
 //! velocity_tol_m_s = 2e-5     # ... in the velocity, m/s
 //! min_steps_per_tick = 2      # fewest steps per tick
-//! max_steps_per_tick = 12     # most steps per tick, rejected ones included (<= 64)
+//! max_steps_per_tick = 16     # most steps per tick, rejected ones included (<= 64)
 //! ```
 
 use serde::{Deserialize, Serialize, Serializer};

@@ -66,7 +66,7 @@ impl Default for Ros4Settings {
             pressure_tol_pa: 200.0,
             velocity_tol_m_s: 2e-5,
             min_steps_per_tick: 2,
-            max_steps_per_tick: 12,
+            max_steps_per_tick: 16,
         }
     }
 }

@@ -44,7 +44,7 @@ pub const MODEL_CHANGES: &[ModelChange] = &[
     ModelChange {
         version: 4,
         date: "2026-12-17",
-        what: "the stiff reference model's flapper-nozzle valve is the full first stage at every integrator step (it ran the reduced form at steps of two valve substeps or more: ros4, RK4 at 20 us and up), with the true middle of the step (tests/ehsv_reference_step.rs); RK4 at 10 us is unchanged",
+        what: "the stiff reference model's flapper-nozzle valve is the full first stage at every integrator step (it ran the reduced form at steps of two valve substeps or more: ros4, RK4 at 20 us and up), with the true middle of the step (tests/ehsv_reference_step.rs); ros4 chooses its steps per tick from its embedded error estimate under [simulation.ros4] (docs/performance.md); RK4 at 10 us is unchanged",
     },
 ];
 

@@ -192,7 +192,7 @@ impl ReferenceModel {
             h: dt / n0 as f64,
             left: n0,
         };
-        self.valve.set_step(plan.h);
+        self.valve.set_step_full(plan.h);
         let mut budget = MAX_LOCATED_EVENTS;
         let (mut spent, mut steps) = (0_u32, 0_u32);
         let (mut at_floor, mut err_max) = (false, 0.0_f64);
@@ -211,7 +211,7 @@ impl ReferenceModel {
                 spent += taken;
                 plan.h *= plan.left as f64 / more as f64;
                 plan.left = more;
-                self.valve.set_step(plan.h);
+                self.valve.set_step_full(plan.h);
                 continue;
             }
             spent += 1;
