@@ -610,6 +610,31 @@ fn start_up_refuses_a_reference_model_that_cannot_step_a_tick_in_its_budget() {
     // the default 10 us fits (a hundred substeps)
     assert!(check_step_budget(&cfg(&[]), PlantMode::Reference).is_ok());
 
+    // ros4 takes its steps from [simulation.ros4], so a plant of ros4 actuators over the
+    // budget is told the step cap, not reference_dt_s (which ros4 does not read)
+    let mut many = cfg(&[
+        "simulation.integrator=\"ros4\"",
+        "simulation.ros4.min_steps_per_tick=64",
+        "simulation.ros4.max_steps_per_tick=64",
+    ]);
+    let one = many.actuators[0].clone();
+    many.actuators = (0..400)
+        .map(|i| {
+            let mut a = one.clone();
+            a.name = format!("fmv{i}");
+            a
+        })
+        .collect();
+    let e = check_step_budget(&many, PlantMode::Reference).expect_err("refused");
+    assert_eq!(e.ros4_max_steps, Some(64));
+    let text = e.to_string();
+    assert!(
+        text.starts_with("actuator.")
+            && text.contains(".simulation.ros4.max_steps_per_tick = 64: "),
+        "{text}"
+    );
+    assert!(!text.contains("reference_dt_s"), "{text}");
+
     // the plant refuses to start, with one line naming the key
     let (code, _, stderr) = cli(&[
         "run",

@@ -594,10 +594,16 @@ pub struct StepBudgetError {
     pub costs: Vec<(String, f64)>,
     /// The index of the costliest actuator in `costs`.
     pub costliest: usize,
+    /// `Some(max_steps_per_tick)` when the costliest actuator's stiff model runs `ros4`,
+    /// whose steps come from `[simulation.ros4]`, not from `reference_dt_s`.
+    pub ros4_max_steps: Option<u32>,
 }
 
 impl StepBudgetError {
     fn line(&self) -> String {
+        if let Some(n) = self.ros4_max_steps {
+            return self.ros4_line(n);
+        }
         let pct = STEP_BUDGET_FRACTION * 100.0;
         if self.costs.len() == 1 {
             return format!(
@@ -627,6 +633,35 @@ impl StepBudgetError {
             self.tick_s,
             self.costs[self.costliest].0,
             self.suggest
+        )
+    }
+}
+
+impl StepBudgetError {
+    /// The line when the costliest actuator runs `ros4`: its key is the step cap.
+    fn ros4_line(&self, n: u32) -> String {
+        let pct = STEP_BUDGET_FRACTION * 100.0;
+        let key = if self.costs.len() == 1 {
+            "simulation.ros4.max_steps_per_tick".to_string()
+        } else {
+            format!(
+                "actuator.{}.simulation.ros4.max_steps_per_tick",
+                self.costs[self.costliest].0
+            )
+        };
+        let each: Vec<String> = self
+            .costs
+            .iter()
+            .map(|(n, us)| format!("{n} {us:.1} us"))
+            .collect();
+        format!(
+            "{key} = {n}: one {} tick of the plant's {} actuator(s) takes {:.0} us ({}; measured at start-up), more than its budget of {:.0} us ({pct:.0}% of simulation.tick_s = {:e}); lower {key} or loosen simulation.ros4's tolerances, or split the plant",
+            self.mode.as_str(),
+            self.costs.len(),
+            self.tick_us,
+            each.join(", "),
+            self.budget_us,
+            self.tick_s,
         )
     }
 }
@@ -661,6 +696,9 @@ pub fn check_step_budget(cfg: &HilConfig, mode: PlantMode) -> Result<u64, StepBu
         .unwrap_or((0, &total));
     let p = &cfg.actuators[costliest].params;
     let substeps = (p.tick_s / p.reference_dt_s).round().max(1.0) as u64;
+    let stiff = cfg.actuators[costliest].mode_or(mode) != PlantMode::Simplified;
+    let ros4_max_steps = (stiff && p.integrator == crate::model::Integrator::Ros4)
+        .then_some(p.ros4.max_steps_per_tick);
     // the costliest actuator must shrink by what the plant is over the budget
     let others = (total - worst) as f64;
     let room = (budget_ns - others).max(1.0);
@@ -679,6 +717,7 @@ pub fn check_step_budget(cfg: &HilConfig, mode: PlantMode) -> Result<u64, StepBu
             .map(|(a, c)| (a.name.clone(), *c as f64 / 1e3))
             .collect(),
         costliest,
+        ros4_max_steps,
     })
 }
 
