@@ -617,27 +617,20 @@ impl StepBudgetError {
                 self.suggest
             );
         }
-        let each: Vec<String> = self
-            .costs
-            .iter()
-            .map(|(n, us)| format!("{n} {us:.1} us"))
-            .collect();
         format!(
             "actuator.{}.simulation.reference_dt_s = {:e}: one tick of the plant's {} actuators takes {:.0} us ({}; measured at start-up), more than its budget of {:.0} us ({pct:.0}% of simulation.tick_s = {:e}); raise actuator.{}.simulation.reference_dt_s to at least {:.1e}, or split the plant",
             self.costs[self.costliest].0,
             self.reference_dt_s,
             self.costs.len(),
             self.tick_us,
-            each.join(", "),
+            self.each_cost(),
             self.budget_us,
             self.tick_s,
             self.costs[self.costliest].0,
             self.suggest
         )
     }
-}
 
-impl StepBudgetError {
     /// The line when the costliest actuator runs `ros4`: its key is the step cap.
     fn ros4_line(&self, n: u32) -> String {
         let pct = STEP_BUDGET_FRACTION * 100.0;
@@ -649,20 +642,25 @@ impl StepBudgetError {
                 self.costs[self.costliest].0
             )
         };
-        let each: Vec<String> = self
-            .costs
-            .iter()
-            .map(|(n, us)| format!("{n} {us:.1} us"))
-            .collect();
         format!(
             "{key} = {n}: one {} tick of the plant's {} actuator(s) takes {:.0} us ({}; measured at start-up), more than its budget of {:.0} us ({pct:.0}% of simulation.tick_s = {:e}); lower {key} or loosen simulation.ros4's tolerances, or split the plant",
             self.mode.as_str(),
             self.costs.len(),
             self.tick_us,
-            each.join(", "),
+            self.each_cost(),
             self.budget_us,
             self.tick_s,
         )
+    }
+
+    /// Every actuator's measured cost, `name 12.3 us, ...`.
+    fn each_cost(&self) -> String {
+        let each: Vec<String> = self
+            .costs
+            .iter()
+            .map(|(n, us)| format!("{n} {us:.1} us"))
+            .collect();
+        each.join(", ")
     }
 }
 
