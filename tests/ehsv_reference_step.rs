@@ -9,8 +9,12 @@ use std::path::Path;
 
 use ehas_hil::config::HilConfig;
 use ehas_hil::model::valve::flapper_nozzle::{EhsvParams, FlapperNozzleValve};
-use ehas_hil::model::{Integrator, Plant, PlantFaults, PlantOutputs, ReferenceModel};
-use ehas_hil::scenario::{Drive, PiController, Scenario};
+use ehas_hil::model::{Integrator, PlantFaults};
+use ehas_hil::scenario::Scenario;
+
+#[path = "common/reference_run.rs"]
+mod reference_run;
+use reference_run::{Run, Stepping};
 
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -20,53 +24,27 @@ fn ehsv() -> HilConfig {
     HilConfig::load(&root().join("hil-config/gt-fuel-ehsv.toml"), &[]).expect("loads")
 }
 
-/// Runs the reference model with `integrator` at `dt_s` through `sc`; the outputs at every
-/// tick, and whether a stop or a stick/slip switch happened in the tick that ended there.
-fn run(
-    c: &HilConfig,
-    sc: &Scenario,
-    integrator: Integrator,
-    dt_s: f64,
-) -> Vec<(PlantOutputs, bool)> {
+/// Runs the reference model with `integrator` at `dt_s` through `sc`, one model step a tick
+/// ([`reference_run::run`]): the outputs at every tick, and whether a stop or a stick/slip
+/// switch happened in the tick that ended there.
+fn run(c: &HilConfig, sc: &Scenario, integrator: Integrator, dt_s: f64) -> Run {
     let mut p = c.actuators[0].params.clone();
     (p.integrator, p.reference_dt_s) = (integrator, dt_s);
-    let tick = p.tick_s;
-    let mut m = ReferenceModel::new(&p);
-    m.reset(&sc.initial, &sc.environment_at(c, 0.0));
-    let mut ctl = PiController::for_drive(&sc.drive, p.valve_i_max_ma);
-    let mut out = m.outputs();
-    let mut rows = vec![(out, false)];
-    for k in 0..sc.ticks(tick) {
-        let t = k as f64 * tick;
-        let mut inp = sc.environment_at(c, t);
-        let reference_m = sc.reference_at(t).unwrap_or(f64::NAN);
-        inp.current_ma = match (&sc.drive, ctl.as_mut()) {
-            (Drive::OpenLoop { current_ma }, _) => current_ma.value_at(t),
-            (Drive::ClosedLoop { .. }, Some(pi)) => pi.update(reference_m, out.position_m, tick),
-            (Drive::ClosedLoop { .. }, None) => 0.0,
-        };
-        let o = m.step(&inp, tick);
-        let switched = m.located_events() > 0
-            || o.at_retract_stop != out.at_retract_stop
-            || o.at_extend_stop != out.at_extend_stop
-            || (o.velocity_m_s == 0.0) != (out.velocity_m_s == 0.0);
-        out = o;
-        rows.push((out, switched));
-    }
-    rows
+    reference_run::run(c, sc, &p, Stepping::Tick)
 }
 
 /// Largest position (m) and pressure (Pa) difference, outside the tick of an event in either
 /// run and the tick after it.
-fn largest_difference(a: &[(PlantOutputs, bool)], b: &[(PlantOutputs, bool)]) -> (f64, f64) {
-    assert_eq!(a.len(), b.len());
+fn largest_difference(a: &Run, b: &Run) -> (f64, f64) {
+    let (a_rows, b_rows) = (&a.trace.rows, &b.trace.rows);
+    assert_eq!(a_rows.len(), b_rows.len());
     let (mut dx, mut dp) = (0.0f64, 0.0f64);
-    for k in 0..a.len() {
-        let near_event = (k.saturating_sub(1)..=k).any(|j| a[j].1 || b[j].1);
+    for k in 0..a_rows.len() {
+        let near_event = (k.saturating_sub(1)..=k).any(|j| a.events[j] || b.events[j]);
         if near_event {
             continue;
         }
-        let (x, y) = (&a[k].0, &b[k].0);
+        let (x, y) = (&a_rows[k].out, &b_rows[k].out);
         dx = dx.max((x.position_m - y.position_m).abs());
         dp = dp
             .max((x.p_head_pa - y.p_head_pa).abs())

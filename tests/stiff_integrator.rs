@@ -9,8 +9,12 @@
 use std::path::PathBuf;
 
 use ehas_hil::config::HilConfig;
-use ehas_hil::model::{Integrator, Plant, PlantOutputs, ReferenceModel, Ros4Settings};
-use ehas_hil::scenario::{self, Drive, PiController, Profile, Scenario, Trace, TraceRow};
+use ehas_hil::model::{Integrator, PlantOutputs, Ros4Settings};
+use ehas_hil::scenario::{self, Drive, Profile, Scenario, Trace};
+
+#[path = "common/reference_run.rs"]
+mod reference_run;
+use reference_run::{Run, Stepping};
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -97,112 +101,40 @@ fn dead_headed(c: &HilConfig) -> Vec<Scenario> {
     ]
 }
 
-/// A run: the trace at the ticks, and for each row whether an event happened in the tick that
-/// ended there.
-struct Run {
-    trace: Trace,
-    events: Vec<bool>,
-    /// `ros4`'s steps per tick (empty for the explicit integrators).
-    steps: Vec<u32>,
-}
-
-impl Run {
-    /// Mean and most `ros4` steps per tick.
-    fn steps_mean_max(&self) -> (f64, u32) {
-        let n = self.steps.len().max(1) as f64;
-        let sum: u32 = self.steps.iter().sum();
-        (
-            sum as f64 / n,
-            self.steps.iter().copied().max().unwrap_or(0),
-        )
-    }
-}
-
 /// RK4 at `dt_s` through `sc`, every tick stepped as ticks of `dt_s` (so a stick, slip or stop
 /// switch inside a tick is seen).
 fn rk4(c: &HilConfig, sc: &Scenario, dt_s: f64) -> Run {
-    run(c, sc, Integrator::Rk4, dt_s, Ros4Settings::default(), true)
+    run(
+        c,
+        sc,
+        Integrator::Rk4,
+        dt_s,
+        Ros4Settings::default(),
+        Stepping::Fine,
+    )
 }
 
 /// `ros4` with the step control `r` through `sc`, its located events counted.
 fn ros4(c: &HilConfig, sc: &Scenario, r: Ros4Settings) -> Run {
-    run(c, sc, Integrator::Ros4, RK4_DT_S, r, false)
+    run(c, sc, Integrator::Ros4, RK4_DT_S, r, Stepping::Tick)
 }
 
 /// Runs the reference model with `integrator` at `dt_s` (`ros4`: with the step control
-/// `r`) through `sc` (the inputs and the controller of [`scenario::run`]). With `fine`, every
-/// tick is stepped as ticks of `dt_s`, so a stick, slip or stop switch inside a tick is seen;
-/// otherwise `ros4`'s located events count.
+/// `r`) through `sc` ([`reference_run::run`]: the inputs and the controller of
+/// [`scenario::run`]), stepped as `stepping` says.
 fn run(
     c: &HilConfig,
     sc: &Scenario,
     integrator: Integrator,
     dt_s: f64,
     r: Ros4Settings,
-    fine: bool,
+    stepping: Stepping,
 ) -> Run {
     let mut p = c.actuators[0].params.clone();
     p.reference_dt_s = dt_s;
     p.integrator = integrator;
     p.ros4 = r;
-    let tick = p.tick_s;
-    let mut m = ReferenceModel::new(&p);
-    m.reset(&sc.initial, &sc.environment_at(c, 0.0));
-    let mut ctl = PiController::for_drive(&sc.drive, p.valve_i_max_ma);
-    let n = sc.ticks(tick) as usize;
-    let mut rows = Vec::with_capacity(n + 1);
-    let mut events = vec![false; n + 1];
-    let mut steps = Vec::with_capacity(if fine { 0 } else { n });
-    let mut out = m.outputs();
-    for k in 0..=n {
-        let t = k as f64 * tick;
-        let mut inp = sc.environment_at(c, t);
-        let reference_m = sc.reference_at(t).unwrap_or(f64::NAN);
-        inp.current_ma = match (&sc.drive, ctl.as_mut()) {
-            (Drive::OpenLoop { current_ma }, _) => current_ma.value_at(t),
-            (Drive::ClosedLoop { .. }, Some(pi)) => pi.update(reference_m, out.position_m, tick),
-            (Drive::ClosedLoop { .. }, None) => 0.0,
-        };
-        rows.push(TraceRow {
-            t_s: t,
-            current_ma: inp.current_ma,
-            reference_m,
-            out,
-        });
-        if k == n {
-            break;
-        }
-        let mut ev = false;
-        if fine {
-            let sub = (tick / dt_s).round() as usize;
-            for _ in 0..sub {
-                let o = m.step(&inp, tick / sub as f64);
-                ev |= switched(&out, &o);
-                out = o;
-            }
-        } else {
-            let o = m.step(&inp, tick);
-            steps.push(m.ros4_steps_taken());
-            ev = m.located_events() > 0 || switched(&out, &o);
-            out = o;
-        }
-        events[k + 1] = ev;
-    }
-    Run {
-        trace: Trace {
-            model: "reference",
-            rows,
-        },
-        events,
-        steps,
-    }
-}
-
-/// A stop or a stick/slip switch between two outputs.
-fn switched(a: &PlantOutputs, b: &PlantOutputs) -> bool {
-    a.at_retract_stop != b.at_retract_stop
-        || a.at_extend_stop != b.at_extend_stop
-        || (a.velocity_m_s == 0.0) != (b.velocity_m_s == 0.0)
+    reference_run::run(c, sc, &p, stepping)
 }
 
 /// Whether an input stepped at the start of the tick ending at row `k` (the current by more
