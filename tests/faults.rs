@@ -3,31 +3,17 @@
 
 use std::path::Path;
 
-use ehas_hil::config::{ConfigError, HilConfig};
+use ehas_hil::config::ConfigError;
 use ehas_hil::faults::*;
 use ehas_hil::model::{
     AnyPlant, InitialState, ModelKind, Params, Plant, PlantInputs, PlantOutputs,
 };
 
+#[path = "common/setup.rs"]
+mod setup;
+use setup::{gt_fuel, inputs};
+
 const MODELS: [ModelKind; 2] = [ModelKind::Simplified, ModelKind::Reference];
-
-fn params() -> Params {
-    HilConfig::load(Path::new("hil-config/gt-fuel.toml"), &[])
-        .expect("gt-fuel loads")
-        .actuators[0]
-        .params
-        .clone()
-}
-
-fn inputs(p: &Params, current_ma: f64, load_n: f64) -> PlantInputs {
-    PlantInputs {
-        current_ma,
-        load_n,
-        supply_pa: p.supply_pa,
-        return_pa: p.return_pa,
-        ..PlantInputs::default()
-    }
-}
 
 /// A run: the plant's true outputs and the sensor readings of every tick, and the masks.
 struct Run {
@@ -98,7 +84,7 @@ fn last(r: &Run) -> &PlantOutputs {
 
 #[test]
 fn internal_leak_shifts_the_pressure_residual_and_slows_a_loaded_extension() {
-    let p = params();
+    let p = gt_fuel();
     let leak = one(plant(PlantFault::InternalLeakage), 0, 5e-12);
     for m in MODELS {
         // 3 kN opposing: PH > PR, the leak runs head -> rod and robs the extension.
@@ -126,7 +112,7 @@ fn internal_leak_shifts_the_pressure_residual_and_slows_a_loaded_extension() {
 
 #[test]
 fn internal_leak_file_is_visible_in_the_simplified_pressure_relation() {
-    let p = params();
+    let p = gt_fuel();
     assert!(p.simplified_leakage);
     let s = FaultSchedule::load(Path::new("hil-config/faults/internal-leak.toml"), p.tick_s)
         .expect("loads");
@@ -147,7 +133,7 @@ fn internal_leak_file_is_visible_in_the_simplified_pressure_relation() {
 
 #[test]
 fn external_leak_slows_the_extension() {
-    let p = params();
+    let p = gt_fuel();
     let leak = one(plant(PlantFault::ExternalLeakage), 0, 1e-11);
     for m in MODELS {
         let h = run(&p, m, &FaultSchedule::empty(), 5.0, 0.0);
@@ -161,7 +147,7 @@ fn external_leak_slows_the_extension() {
 
 #[test]
 fn valve_gain_loss_slows_the_piston_in_proportion() {
-    let p = params();
+    let p = gt_fuel();
     let clog = one(plant(PlantFault::ValveGainLoss), 0, 0.5);
     for m in MODELS {
         let h = run(&p, m, &FaultSchedule::empty(), 5.0, 0.0);
@@ -174,7 +160,7 @@ fn valve_gain_loss_slows_the_piston_in_proportion() {
 
 #[test]
 fn null_bias_drift_moves_a_zero_current_piston() {
-    let p = params();
+    let p = gt_fuel();
     for m in MODELS {
         let h = run(&p, m, &FaultSchedule::empty(), 0.0, 0.0);
         assert!(
@@ -198,7 +184,7 @@ fn null_bias_drift_moves_a_zero_current_piston() {
 
 #[test]
 fn friction_growth_slows_the_piston() {
-    let p = params();
+    let p = gt_fuel();
     let fr = one(plant(PlantFault::FrictionGrowth), 0, 4.0);
     for m in MODELS {
         let h = run(&p, m, &FaultSchedule::empty(), 5.0, 0.0);
@@ -210,7 +196,7 @@ fn friction_growth_slows_the_piston() {
 
 #[test]
 fn supply_drop_lowers_ps_and_the_speed() {
-    let p = params();
+    let p = gt_fuel();
     let drop = one(plant(PlantFault::SupplyDrop), 0, 2e6);
     for m in MODELS {
         let h = run(&p, m, &FaultSchedule::empty(), 5.0, 0.0);
@@ -282,7 +268,7 @@ fn backlash_reading_lags_by_half_the_width_on_reversal() {
 
 #[test]
 fn backlash_on_a_reversing_plant() {
-    let p = params();
+    let p = gt_fuel();
     let w = 5e-4;
     let s = one(plant(PlantFault::Backlash), 0, w);
     let h = run_with(&p, ModelKind::Simplified, &s, 0.02, 200, |t| {
@@ -355,7 +341,7 @@ fn sensor_run(p: &Params, s: &FaultSchedule, target: SensorTarget) -> (Run, Run)
 
 #[test]
 fn sensor_bias_offsets_the_reading() {
-    let p = params();
+    let p = gt_fuel();
     for t in SensorTarget::ALL {
         let b = 2.0 * scale(t);
         let (_, f) = sensor_run(&p, &one(sensor(t, SensorFault::Bias), 20, b), t);
@@ -370,7 +356,7 @@ fn sensor_bias_offsets_the_reading() {
 
 #[test]
 fn sensor_bias_ramps_in_linearly() {
-    let p = params();
+    let p = gt_fuel();
     let mut ev = FaultEvent::new(
         sensor(SensorTarget::PressureRod, SensorFault::Bias),
         10,
@@ -388,7 +374,7 @@ fn sensor_bias_ramps_in_linearly() {
 
 #[test]
 fn sensor_drift_grows_at_its_rate() {
-    let p = params();
+    let p = gt_fuel();
     for t in SensorTarget::ALL {
         let rate = scale(t); // per second
         let (_, f) = sensor_run(&p, &one(sensor(t, SensorFault::Drift), 10, rate), t);
@@ -411,7 +397,7 @@ fn sensor_drift_grows_at_its_rate() {
 
 #[test]
 fn sensor_gain_error_scales_the_reading() {
-    let p = params();
+    let p = gt_fuel();
     for t in SensorTarget::ALL {
         let (_, f) = sensor_run(&p, &one(sensor(t, SensorFault::GainError), 0, 0.05), t);
         for (o, r) in f.truth.iter().zip(&f.read) {
@@ -422,7 +408,7 @@ fn sensor_gain_error_scales_the_reading() {
 
 #[test]
 fn sensor_noise_has_the_given_standard_deviation() {
-    let p = params();
+    let p = gt_fuel();
     for t in SensorTarget::ALL {
         let sd = scale(t);
         let s = one(sensor(t, SensorFault::Noise), 0, sd);
@@ -451,7 +437,7 @@ fn sensor_noise_has_the_given_standard_deviation() {
 
 #[test]
 fn sensor_stuck_at_holds_the_onset_reading_or_a_value() {
-    let p = params();
+    let p = gt_fuel();
     for t in SensorTarget::ALL {
         // Hold the onset reading (bias active too: the hold includes it).
         let mut hold = FaultEvent::new(sensor(t, SensorFault::StuckAt), 30, 0.0);
@@ -483,7 +469,7 @@ fn sensor_stuck_at_holds_the_onset_reading_or_a_value() {
 
 #[test]
 fn sensor_drop_out_reads_zero_or_the_given_value() {
-    let p = params();
+    let p = gt_fuel();
     for t in SensorTarget::ALL {
         let mut ev = FaultEvent::new(sensor(t, SensorFault::DropOut), 25, 0.0);
         ev.end_tick = Some(50);
@@ -559,7 +545,7 @@ fn bits(r: &Run) -> Vec<u64> {
 
 #[test]
 fn same_schedule_same_bits_noise_included() {
-    let p = params();
+    let p = gt_fuel();
     let s = every_kind(1234);
     let inp = |t: u64| inputs(&p, if t < 120 { 4.0 } else { -4.0 }, 500.0);
     for m in MODELS {
@@ -752,7 +738,7 @@ fn swap_in_keeps_a_stuck_hold() {
 
 #[test]
 fn every_schedule_file_loads_and_round_trips() {
-    let p = params();
+    let p = gt_fuel();
     let mut n = 0;
     let mut dir: Vec<_> = std::fs::read_dir("hil-config/faults")
         .expect("dir")

@@ -15,21 +15,16 @@ use std::path::Path;
 use ehas_hil::config::HilConfig;
 use ehas_hil::model::bank::{eligible, BankIneligible, SimplifiedBank};
 use ehas_hil::model::{
-    FrictionCompensation, InitialState, Params, Plant, PlantFaults, PlantInputs, PlantOutputs,
-    SimplifiedModel, ValveKind,
+    FrictionCompensation, InitialState, Params, Plant, PlantFaults, PlantInputs, SimplifiedModel,
+    ValveKind,
 };
+
+#[path = "common/setup.rs"]
+mod setup;
+use setup::{bits, gt_fuel};
 
 const LANES: usize = 13;
 const TICKS: u64 = 3000;
-
-fn gt_fuel() -> Params {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/gt-fuel.toml");
-    HilConfig::load(&path, &[])
-        .unwrap_or_else(|e| panic!("{e}"))
-        .first()
-        .params
-        .clone()
-}
 
 /// Lane `i`'s parameters: gt-fuel with a different twist per lane.
 fn lane_params(i: usize) -> Params {
@@ -87,17 +82,14 @@ fn lane_inputs(p: &Params, i: usize, k: u64) -> PlantInputs {
         p.supply_pa
     };
     PlantInputs {
-        current_ma,
-        load_n,
         supply_pa,
-        return_pa: p.return_pa,
-        ..PlantInputs::default()
+        ..setup::inputs(p, current_ma, load_n)
     }
 }
 
 /// Lane `i`'s plant faults at tick `k`: on and off in windows of their own.
 fn lane_faults(p: &Params, i: usize, k: u64) -> PlantFaults {
-    let on = |period: u64, offset: u64| (k + offset * i as u64) % period < period / 2;
+    let on = |period: u64, offset: u64| setup::fault_on(i, k, period, offset);
     let mut f = PlantFaults::default();
     if on(700, 37) {
         f.extra_leak_internal_m3_s_pa = 4e-12;
@@ -120,10 +112,6 @@ fn lane_faults(p: &Params, i: usize, k: u64) -> PlantFaults {
     f
 }
 
-fn bits(o: &PlantOutputs) -> [u64; PlantOutputs::FIELDS] {
-    o.field_bits()
-}
-
 /// What the run went through, over all lanes.
 #[derive(Debug, Default)]
 struct Coverage {
@@ -141,7 +129,7 @@ struct Coverage {
 #[test]
 fn the_bank_gives_the_bits_of_scalar_models_lane_by_lane() {
     let params: Vec<Params> = (0..LANES).map(lane_params).collect();
-    let mut bank = SimplifiedBank::new(&params).unwrap_or_else(|(i, e)| panic!("lane {i}: {e}"));
+    let mut bank = setup::bank(&params);
     let mut scalar: Vec<SimplifiedModel> = params.iter().map(SimplifiedModel::new).collect();
     for (i, (m, p)) in scalar.iter_mut().zip(&params).enumerate() {
         let init = InitialState::at((0.2 + 0.05 * i as f64) * p.stroke_m);
@@ -205,7 +193,7 @@ fn the_bank_gives_the_bits_of_scalar_models_lane_by_lane() {
 #[test]
 fn a_changed_step_re_discretises_every_lane_as_the_scalar_model() {
     let params: Vec<Params> = (0..3).map(lane_params).collect();
-    let mut bank = SimplifiedBank::new(&params).unwrap_or_else(|(i, e)| panic!("lane {i}: {e}"));
+    let mut bank = setup::bank(&params);
     let mut scalar: Vec<SimplifiedModel> = params.iter().map(SimplifiedModel::new).collect();
     for k in 0..200 {
         let dt = if k < 100 { 1e-3 } else { 5e-4 };

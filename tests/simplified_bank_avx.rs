@@ -6,22 +6,18 @@
 //! hands to its scalar fix-up (a floored chamber, the leakage solve) and those it finishes
 //! itself (both chambers above the floor, a closed valve, the stops).
 
-use std::path::Path;
-
-use ehas_hil::config::HilConfig;
 use ehas_hil::model::bank::SimplifiedBank;
-use ehas_hil::model::{Params, Plant, PlantFaults, PlantInputs, PlantOutputs, SimplifiedModel};
+use ehas_hil::model::{Params, Plant, PlantFaults, PlantInputs, SimplifiedModel};
+
+#[path = "common/setup.rs"]
+mod setup;
+use setup::{bits, gt_fuel};
 
 const LANES: usize = 19;
 const TICKS: u64 = 2500;
 
 fn lane_params(i: usize) -> Params {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/gt-fuel.toml");
-    let mut p = HilConfig::load(&path, &[])
-        .unwrap_or_else(|e| panic!("{e}"))
-        .first()
-        .params
-        .clone();
+    let mut p = gt_fuel();
     let x = i as f64;
     p.area_head_m2 *= 1.0 + 0.02 * x;
     p.stroke_m *= 0.5 + 0.04 * x;
@@ -52,17 +48,11 @@ fn lane_inputs(p: &Params, i: usize, k: u64) -> PlantInputs {
         1 => 0.3 * p.supply_pa * p.area_head_m2,
         _ => 1.6 * p.supply_pa * p.area_head_m2,
     };
-    PlantInputs {
-        current_ma,
-        load_n,
-        supply_pa: p.supply_pa,
-        return_pa: p.return_pa,
-        ..PlantInputs::default()
-    }
+    setup::inputs(p, current_ma, load_n)
 }
 
 fn lane_faults(i: usize, k: u64) -> PlantFaults {
-    let on = |period: u64, offset: u64| (k + offset * i as u64) % period < period / 2;
+    let on = |period: u64, offset: u64| setup::fault_on(i, k, period, offset);
     let mut f = PlantFaults::default();
     if on(600, 31) {
         f.extra_leak_internal_m3_s_pa = 3e-12;
@@ -77,7 +67,7 @@ fn lane_faults(i: usize, k: u64) -> PlantFaults {
 }
 
 fn bank(params: &[Params], avx: bool) -> SimplifiedBank {
-    let mut b = SimplifiedBank::new(params).unwrap_or_else(|(i, e)| panic!("lane {i}: {e}"));
+    let mut b = setup::bank(params);
     assert_eq!(b.set_avx(avx), avx && avx_available());
     b
 }
@@ -91,10 +81,6 @@ fn avx_available() -> bool {
     {
         false
     }
-}
-
-fn bits(o: &PlantOutputs) -> [u64; PlantOutputs::FIELDS] {
-    o.field_bits()
 }
 
 #[test]
@@ -147,6 +133,6 @@ fn both_kernel_builds_give_the_bits_of_scalar_models() {
 #[test]
 fn a_bank_uses_avx_where_the_cpu_has_it() {
     let params: Vec<Params> = (0..3).map(lane_params).collect();
-    let b = SimplifiedBank::new(&params).unwrap_or_else(|(i, e)| panic!("lane {i}: {e}"));
+    let b = setup::bank(&params);
     assert_eq!(b.uses_avx(), avx_available());
 }
