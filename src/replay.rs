@@ -8,9 +8,9 @@ use std::time::Duration;
 use crate::config::{ConfigError, HilConfig};
 use crate::faults::{FaultInjectors, FaultSchedule};
 use crate::ipc::FeedbackSink;
-use crate::record::{v1, RecordError, Recording, TickFrame};
+use crate::record::{v1, RecordError, Recording, RecordingHeader, TickFrame};
 use crate::rt::clock::{monotonic_ns, sleep_until_ns};
-use crate::rt::engine::{Engine, PlantMode};
+use crate::rt::engine::{Engine, PlantMode, TickOutcome};
 use crate::telemetry::tick::{ActuatorTick, RxKind};
 use crate::wire::frame::{CommandFrame, FeedbackEntry, FeedbackFrame, FeedbackHeader, ShadowFrame};
 use crate::wire::v1::Feedback;
@@ -421,13 +421,60 @@ pub fn resimulate_each(
 ) -> Result<ResimReport, ReplayError> {
     let h = rec.header().clone();
     let format = rec.format_version();
+    let (mut engine, tick_s) = replay_engine(&h, opts)?;
+    let names: Vec<String> = engine.actuator_names().to_vec();
+    let tick_ns = engine.tick_ns();
+    let mut report = ResimReport::before_the_first_tick(&h, format, opts);
+    let start = monotonic_ns();
+    let mut f = TickFrame::default();
+    let mut out_frame = TickFrame::default();
+    let mut applied_changes = Vec::new();
+    while let Some(res) = rec.next_tick_into(&mut f) {
+        res?;
+        let k = f.plant.feedback.tick;
+        check_next_tick(k, engine.ticks())?;
+        applied_changes.clear();
+        for (at, toml) in rec.take_fault_changes() {
+            report.fault_changes += 1;
+            if opts.faults.is_none() {
+                // else a what-if schedule replaces the recorded ones
+                swap_in_fault_change(&mut engine, &names, tick_s, at, &toml)?;
+                applied_changes.push((at, toml));
+            }
+        }
+        if opts.realtime {
+            sleep_until_ns(start + (k + 1) * tick_ns);
+        }
+        let (out, fb) = tick_as_recorded(&mut engine, &f, format);
+        compare(&mut report, k, format, &f, &fb, out.feedback.active());
+        report.ticks += 1;
+        fill_resimulated_frame(&mut out_frame, &f, out, fb);
+        on_tick(ResimTick {
+            frame: &out_frame,
+            shadow: out.shadow.as_ref(),
+            fault_changes: &applied_changes,
+        });
+    }
+    report.finish(rec.status().truncated);
+    Ok(report)
+}
+
+/// The engine a recording is re-simulated on, and its tick (s): the recorded configuration
+/// with `opts`' overrides, the recorded plant mode, the recorded fault schedule or `opts`'
+/// what-if one. `Err` when the configuration does not give the recorded actuators.
+fn replay_engine(h: &RecordingHeader, opts: &ResimOptions) -> Result<(Engine, f64), ReplayError> {
     let cfg = HilConfig::from_text("<recorded configuration>", &h.config_toml, &opts.sets)?;
     let mode = mode_of(&h.plant_mode)?;
     let tick_s = cfg.tick_s();
     let recorded_faults = schedule_of("<recorded fault schedule>", &h.faults_toml, tick_s)?;
     let schedule = opts.faults.clone().unwrap_or(recorded_faults);
-    let mut engine = Engine::with_faults(&cfg, mode, &schedule);
-    let names: Vec<String> = engine.actuator_names().to_vec();
+    let engine = Engine::with_faults(&cfg, mode, &schedule);
+    check_same_actuators(h, engine.actuator_names())?;
+    Ok((engine, tick_s))
+}
+
+/// `Err` unless the engine's actuators `names` are the recording's, in its order.
+fn check_same_actuators(h: &RecordingHeader, names: &[String]) -> Result<(), ReplayError> {
     let recorded_names: Vec<&str> = h.actuators.iter().map(|a| a.name.as_str()).collect();
     if names
         .iter()
@@ -440,106 +487,127 @@ pub fn resimulate_each(
             names.join(", ")
         )));
     }
-    let tick_ns = engine.tick_ns();
-    let model_version = crate::model::version::MODEL_VERSION;
-    let mut report = ResimReport {
-        ticks: 0,
-        format_version: format,
-        as_recorded: opts.sets.is_empty() && opts.faults.is_none(),
-        identical: true,
-        first_diff: None,
-        plant_first_diff: None,
-        actuators: h
-            .actuators
-            .iter()
-            .enumerate()
-            .map(|(index, a)| ActuatorVerdict {
-                index,
-                name: a.name.clone(),
-                feedback_recorded: a.feedback_recorded,
-                first_diff: None,
-                max_position_diff_m: 0.0,
-                max_p_head_diff_pa: 0.0,
-                max_p_rod_diff_pa: 0.0,
-            })
-            .collect(),
-        max_position_diff_m: 0.0,
-        max_p_head_diff_pa: 0.0,
-        max_p_rod_diff_pa: 0.0,
-        fault_changes: 0,
-        truncated: false,
-        recorded_model_version: h.model_version,
-        model_version,
-        model_note: model_version_note(h.model_version, h.start_unix_s),
-    };
-    let start = monotonic_ns();
-    let mut f = TickFrame::default();
-    let mut out_frame = TickFrame::default();
-    let mut applied_changes = Vec::new();
-    while let Some(res) = rec.next_tick_into(&mut f) {
-        res?;
-        let k = f.plant.feedback.tick;
-        if k < engine.ticks() {
-            return Err(ReplayError::Unsupported(format!(
-                "the recording goes back from tick {} to tick {k} ({}); re-simulation needs every tick once, in order",
-                engine.ticks().saturating_sub(1),
-                if k + 1 == engine.ticks() { "a duplicated frame" } else { "ticks out of order" }
-            )));
-        }
-        if k != engine.ticks() {
-            return Err(ReplayError::Unsupported(format!(
-                "the recording skips from tick {} to tick {k} (frames dropped while recording); re-simulation needs every tick",
-                engine.ticks()
-            )));
-        }
-        applied_changes.clear();
-        for (at, toml) in rec.take_fault_changes() {
-            report.fault_changes += 1;
-            if opts.faults.is_some() {
-                continue; // a what-if schedule replaces the recorded ones
-            }
-            let sched = schedule_of(&format!("<fault change at tick {at}>"), &toml, tick_s)?;
-            let mut next = FaultInjectors::new(&sched, &names, tick_s);
-            engine.swap_faults(&mut next);
-            applied_changes.push((at, toml));
-        }
-        if opts.realtime {
-            sleep_until_ns(start + (k + 1) * tick_ns);
-        }
-        let cmd = command_of(&f, format);
-        engine.deadline_misses = f.plant.feedback.deadline_misses;
-        let overrun = f.plant.feedback.status & wire::FB_OVERRUN != 0;
-        let out = engine.tick(cmd.as_ref(), overrun);
-        let mut fb: FeedbackHeader = out.feedback.header;
-        fb.publish_time_ns = f.plant.feedback.publish_time_ns;
-        compare(&mut report, k, format, &f, &fb, out.feedback.active());
-        report.ticks += 1;
-        out_frame.plant = f.plant;
-        out_frame.plant.rx = out.received.rx_kind();
-        out_frame.plant.feedback = fb;
-        out_frame.plant.fault_swap = false;
-        out_frame.actuators.clear();
-        for (i, a) in out.actuators.iter().enumerate() {
-            out_frame.actuators.push(ActuatorTick {
-                rx: a.received.rx_kind(),
-                command: f.actuators.get(i).map(|x| x.command).unwrap_or_default(),
-                applied: (&a.inputs).into(),
-                feedback: out.feedback.entries[i],
-            });
-        }
-        on_tick(ResimTick {
-            frame: &out_frame,
-            shadow: out.shadow.as_ref(),
-            fault_changes: &applied_changes,
+    Ok(())
+}
+
+/// `Err` unless the recorded tick `k` is the one the engine runs next (`next`): a recording
+/// re-simulates only with every tick once, in order.
+fn check_next_tick(k: u64, next: u64) -> Result<(), ReplayError> {
+    if k < next {
+        return Err(ReplayError::Unsupported(format!(
+            "the recording goes back from tick {} to tick {k} ({}); re-simulation needs every tick once, in order",
+            next.saturating_sub(1),
+            if k + 1 == next { "a duplicated frame" } else { "ticks out of order" }
+        )));
+    }
+    if k != next {
+        return Err(ReplayError::Unsupported(format!(
+            "the recording skips from tick {next} to tick {k} (frames dropped while recording); re-simulation needs every tick"
+        )));
+    }
+    Ok(())
+}
+
+/// Swaps the recorded fault schedule change `toml` (made at tick `at`) into the engine.
+fn swap_in_fault_change(
+    engine: &mut Engine,
+    names: &[String],
+    tick_s: f64,
+    at: u64,
+    toml: &str,
+) -> Result<(), ReplayError> {
+    let sched = schedule_of(&format!("<fault change at tick {at}>"), toml, tick_s)?;
+    let mut next = FaultInjectors::new(&sched, names, tick_s);
+    engine.swap_faults(&mut next);
+    Ok(())
+}
+
+/// Runs the engine's next tick on the recorded tick `f`'s command, deadline misses and
+/// overrun; its outcome and its feedback header with the recorded publish time (which is
+/// not compared).
+fn tick_as_recorded<'e>(
+    engine: &'e mut Engine,
+    f: &TickFrame,
+    format: u32,
+) -> (&'e TickOutcome, FeedbackHeader) {
+    let cmd = command_of(f, format);
+    engine.deadline_misses = f.plant.feedback.deadline_misses;
+    let overrun = f.plant.feedback.status & wire::FB_OVERRUN != 0;
+    let out = engine.tick(cmd.as_ref(), overrun);
+    let mut fb: FeedbackHeader = out.feedback.header;
+    fb.publish_time_ns = f.plant.feedback.publish_time_ns;
+    (out, fb)
+}
+
+/// Fills `frame` with the recorded tick `f` as re-simulated: the new rx, feedback header
+/// `fb`, applied inputs and feedback entries of `out`, the recorded commands.
+fn fill_resimulated_frame(
+    frame: &mut TickFrame,
+    f: &TickFrame,
+    out: &TickOutcome,
+    fb: FeedbackHeader,
+) {
+    frame.plant = f.plant;
+    frame.plant.rx = out.received.rx_kind();
+    frame.plant.feedback = fb;
+    frame.plant.fault_swap = false;
+    frame.actuators.clear();
+    for (i, a) in out.actuators.iter().enumerate() {
+        frame.actuators.push(ActuatorTick {
+            rx: a.received.rx_kind(),
+            command: f.actuators.get(i).map(|x| x.command).unwrap_or_default(),
+            applied: (&a.inputs).into(),
+            feedback: out.feedback.entries[i],
         });
     }
-    for a in &report.actuators {
-        report.max_position_diff_m = report.max_position_diff_m.max(a.max_position_diff_m);
-        report.max_p_head_diff_pa = report.max_p_head_diff_pa.max(a.max_p_head_diff_pa);
-        report.max_p_rod_diff_pa = report.max_p_rod_diff_pa.max(a.max_p_rod_diff_pa);
+}
+
+impl ResimReport {
+    /// The report of `h`'s recording (of format `format`) before its first tick: nothing
+    /// compared, nothing different yet.
+    fn before_the_first_tick(h: &RecordingHeader, format: u32, opts: &ResimOptions) -> Self {
+        ResimReport {
+            ticks: 0,
+            format_version: format,
+            as_recorded: opts.sets.is_empty() && opts.faults.is_none(),
+            identical: true,
+            first_diff: None,
+            plant_first_diff: None,
+            actuators: h
+                .actuators
+                .iter()
+                .enumerate()
+                .map(|(index, a)| ActuatorVerdict {
+                    index,
+                    name: a.name.clone(),
+                    feedback_recorded: a.feedback_recorded,
+                    first_diff: None,
+                    max_position_diff_m: 0.0,
+                    max_p_head_diff_pa: 0.0,
+                    max_p_rod_diff_pa: 0.0,
+                })
+                .collect(),
+            max_position_diff_m: 0.0,
+            max_p_head_diff_pa: 0.0,
+            max_p_rod_diff_pa: 0.0,
+            fault_changes: 0,
+            truncated: false,
+            recorded_model_version: h.model_version,
+            model_version: crate::model::version::MODEL_VERSION,
+            model_note: model_version_note(h.model_version, h.start_unix_s),
+        }
     }
-    report.truncated = rec.status().truncated;
-    Ok(report)
+
+    /// After the last tick: the plant's largest differences (over its actuators') and whether
+    /// the file was `truncated`.
+    fn finish(&mut self, truncated: bool) {
+        for a in &self.actuators {
+            self.max_position_diff_m = self.max_position_diff_m.max(a.max_position_diff_m);
+            self.max_p_head_diff_pa = self.max_p_head_diff_pa.max(a.max_p_head_diff_pa);
+            self.max_p_rod_diff_pa = self.max_p_rod_diff_pa.max(a.max_p_rod_diff_pa);
+        }
+        self.truncated = truncated;
+    }
 }
 
 /// Compares one re-simulated tick with the recorded one: a format-1 recording in its ABI-1
