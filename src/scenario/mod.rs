@@ -187,160 +187,11 @@ impl Scenario {
             ));
         }
 
-        let p = &cfg.first().params;
-        let initial = match r.opt_section("initial")? {
-            Some(mut ini) => {
-                let position_m = ini
-                    .opt_f64("position_m")?
-                    .unwrap_or(cfg.first().initial_position_m);
-                if !(0.0..=p.stroke_m).contains(&position_m) {
-                    return Err(ini.invalid(
-                        "position_m",
-                        position_m,
-                        format!("must be within the stroke [0, {}]", p.stroke_m),
-                    ));
-                }
-                let p_head_pa = ini.opt_f64("p_head_pa")?;
-                let p_rod_pa = ini.opt_f64("p_rod_pa")?;
-                for (k, v) in [("p_head_pa", p_head_pa), ("p_rod_pa", p_rod_pa)] {
-                    if let Some(v) = v {
-                        if v < p.pressure_floor_pa {
-                            return Err(ini.invalid(
-                                k,
-                                v,
-                                format!("must be >= pressure_floor_pa ({})", p.pressure_floor_pa),
-                            ));
-                        }
-                    }
-                }
-                ini.finish()?;
-                InitialState {
-                    position_m,
-                    p_head_pa,
-                    p_rod_pa,
-                }
-            }
-            None => InitialState {
-                position_m: cfg.first().initial_position_m,
-                p_head_pa: None,
-                p_rod_pa: None,
-            },
-        };
-
-        let mut d = r.section("drive")?;
-        let drive = match d.choice("mode", &["open_loop", "closed_loop"])? {
-            "open_loop" => {
-                let current_ma = Profile::read(&mut d, "current_ma", base)?.ok_or_else(|| {
-                    d.invalid(
-                        "current_ma",
-                        "(absent)",
-                        "open_loop needs a current_ma profile",
-                    )
-                })?;
-                Drive::OpenLoop { current_ma }
-            }
-            _ => {
-                let reference_m = Profile::read(&mut d, "reference_m", base)?.ok_or_else(|| {
-                    d.invalid(
-                        "reference_m",
-                        "(absent)",
-                        "closed_loop needs a reference_m profile",
-                    )
-                })?;
-                let kp_ma_per_m = d.positive("kp_ma_per_m")?;
-                let ki_ma_per_m_s = d.opt_f64("ki_ma_per_m_s")?.unwrap_or(0.0);
-                if ki_ma_per_m_s < 0.0 {
-                    return Err(d.invalid("ki_ma_per_m_s", ki_ma_per_m_s, "must be >= 0"));
-                }
-                Drive::ClosedLoop {
-                    reference_m,
-                    kp_ma_per_m,
-                    ki_ma_per_m_s,
-                }
-            }
-        };
-        d.finish()?;
-
-        let (load_n, pressures) = match r.opt_section("inputs")? {
-            Some(mut i) => {
-                let load = Profile::read(&mut i, "load_n", base)?.unwrap_or(Profile::Constant(0.0));
-                let pump = Profile::read(&mut i, "pump_speed_pct", base)?;
-                let sup = Profile::read(&mut i, "supply_pa", base)?;
-                let ret = Profile::read(&mut i, "return_pa", base)?;
-                let pressures = match pump {
-                    Some(pump) => {
-                        if sup.is_some() || ret.is_some() {
-                            return Err(i.invalid(
-                                "pump_speed_pct",
-                                "(set)",
-                                "give either pump_speed_pct or supply_pa/return_pa, not both",
-                            ));
-                        }
-                        if p.pump.is_none() {
-                            return Err(i.invalid(
-                                "pump_speed_pct",
-                                "(set)",
-                                format!("the configuration {} has no [pump] curve", cfg.source),
-                            ));
-                        }
-                        PressureSource::PumpSpeed(pump)
-                    }
-                    None => PressureSource::Direct {
-                        supply_pa: sup.unwrap_or(Profile::Constant(p.supply_pa)),
-                        return_pa: ret.unwrap_or(Profile::Constant(p.return_pa)),
-                    },
-                };
-                i.finish()?;
-                (load, pressures)
-            }
-            None => (
-                Profile::Constant(0.0),
-                PressureSource::Direct {
-                    supply_pa: Profile::Constant(p.supply_pa),
-                    return_pa: Profile::Constant(p.return_pa),
-                },
-            ),
-        };
-
-        let (mut step_m, mut steady_at_s, mut settle_band_pct) = (None, None, 2.0);
-        if let Some(mut m) = r.opt_section("metrics")? {
-            step_m = m.opt_f64("step_m")?;
-            if let Some(s) = step_m {
-                if s <= 0.0 {
-                    return Err(m.invalid("step_m", s, "must be > 0"));
-                }
-            }
-            steady_at_s = m.opt_f64("steady_at_s")?;
-            if let Some(s) = steady_at_s {
-                if !(0.0..=duration_s).contains(&s) {
-                    return Err(m.invalid(
-                        "steady_at_s",
-                        s,
-                        format!("must be within [0, duration_s = {duration_s}]"),
-                    ));
-                }
-            }
-            if let Some(b) = m.opt_f64("settle_band_pct")? {
-                if b <= 0.0 {
-                    return Err(m.invalid("settle_band_pct", b, "must be > 0"));
-                }
-                settle_band_pct = b;
-            }
-            m.finish()?;
-        }
-
-        let mut thresholds = Thresholds::default();
-        if let Some(mut t) = r.opt_section("thresholds")? {
-            for name in Thresholds::NAMES {
-                if let Some(v) = t.opt_f64(name)? {
-                    if v < 0.0 {
-                        return Err(t.invalid(name, v, "must be >= 0"));
-                    }
-                    let _ = thresholds.set(name, v);
-                }
-            }
-            t.finish()?;
-        }
+        let initial = read_initial(&mut r, cfg)?;
+        let drive = read_drive(&mut r, base)?;
+        let (load_n, pressures) = read_inputs(&mut r, cfg, base)?;
+        let (step_m, steady_at_s, settle_band_pct) = read_metrics(&mut r, duration_s)?;
+        let thresholds = read_thresholds(&mut r)?;
         r.finish()?;
 
         Ok(Scenario {
@@ -392,6 +243,186 @@ impl Scenario {
             Drive::OpenLoop { .. } => None,
         }
     }
+}
+
+/// The `[initial]` section of a scenario: the position at rest (by default the configuration's
+/// initial position), optionally the reference model's chamber pressures.
+fn read_initial(r: &mut Reader<'_>, cfg: &HilConfig) -> Result<InitialState, ConfigError> {
+    let p = &cfg.first().params;
+    let Some(mut ini) = r.opt_section("initial")? else {
+        return Ok(InitialState {
+            position_m: cfg.first().initial_position_m,
+            p_head_pa: None,
+            p_rod_pa: None,
+        });
+    };
+    let position_m = ini
+        .opt_f64("position_m")?
+        .unwrap_or(cfg.first().initial_position_m);
+    if !(0.0..=p.stroke_m).contains(&position_m) {
+        return Err(ini.invalid(
+            "position_m",
+            position_m,
+            format!("must be within the stroke [0, {}]", p.stroke_m),
+        ));
+    }
+    let p_head_pa = ini.opt_f64("p_head_pa")?;
+    let p_rod_pa = ini.opt_f64("p_rod_pa")?;
+    for (k, v) in [("p_head_pa", p_head_pa), ("p_rod_pa", p_rod_pa)] {
+        if let Some(v) = v {
+            if v < p.pressure_floor_pa {
+                return Err(ini.invalid(
+                    k,
+                    v,
+                    format!("must be >= pressure_floor_pa ({})", p.pressure_floor_pa),
+                ));
+            }
+        }
+    }
+    ini.finish()?;
+    Ok(InitialState {
+        position_m,
+        p_head_pa,
+        p_rod_pa,
+    })
+}
+
+/// The `[drive]` section of a scenario: an open-loop current profile or a closed-loop
+/// position reference with its P/PI gains.
+fn read_drive(r: &mut Reader<'_>, base: &Path) -> Result<Drive, ConfigError> {
+    let mut d = r.section("drive")?;
+    let drive = match d.choice("mode", &["open_loop", "closed_loop"])? {
+        "open_loop" => {
+            let current_ma = Profile::read(&mut d, "current_ma", base)?.ok_or_else(|| {
+                d.invalid(
+                    "current_ma",
+                    "(absent)",
+                    "open_loop needs a current_ma profile",
+                )
+            })?;
+            Drive::OpenLoop { current_ma }
+        }
+        _ => {
+            let reference_m = Profile::read(&mut d, "reference_m", base)?.ok_or_else(|| {
+                d.invalid(
+                    "reference_m",
+                    "(absent)",
+                    "closed_loop needs a reference_m profile",
+                )
+            })?;
+            let kp_ma_per_m = d.positive("kp_ma_per_m")?;
+            let ki_ma_per_m_s = d.opt_f64("ki_ma_per_m_s")?.unwrap_or(0.0);
+            if ki_ma_per_m_s < 0.0 {
+                return Err(d.invalid("ki_ma_per_m_s", ki_ma_per_m_s, "must be >= 0"));
+            }
+            Drive::ClosedLoop {
+                reference_m,
+                kp_ma_per_m,
+                ki_ma_per_m_s,
+            }
+        }
+    };
+    d.finish()?;
+    Ok(drive)
+}
+
+/// The `[inputs]` section of a scenario: the load profile (none by default) and where the
+/// supply and return pressures come from (the configuration's constants by default).
+fn read_inputs(
+    r: &mut Reader<'_>,
+    cfg: &HilConfig,
+    base: &Path,
+) -> Result<(Profile, PressureSource), ConfigError> {
+    let p = &cfg.first().params;
+    let Some(mut i) = r.opt_section("inputs")? else {
+        let pressures = PressureSource::Direct {
+            supply_pa: Profile::Constant(p.supply_pa),
+            return_pa: Profile::Constant(p.return_pa),
+        };
+        return Ok((Profile::Constant(0.0), pressures));
+    };
+    let load = Profile::read(&mut i, "load_n", base)?.unwrap_or(Profile::Constant(0.0));
+    let pump = Profile::read(&mut i, "pump_speed_pct", base)?;
+    let sup = Profile::read(&mut i, "supply_pa", base)?;
+    let ret = Profile::read(&mut i, "return_pa", base)?;
+    let pressures = match pump {
+        Some(pump) => {
+            if sup.is_some() || ret.is_some() {
+                return Err(i.invalid(
+                    "pump_speed_pct",
+                    "(set)",
+                    "give either pump_speed_pct or supply_pa/return_pa, not both",
+                ));
+            }
+            if p.pump.is_none() {
+                return Err(i.invalid(
+                    "pump_speed_pct",
+                    "(set)",
+                    format!("the configuration {} has no [pump] curve", cfg.source),
+                ));
+            }
+            PressureSource::PumpSpeed(pump)
+        }
+        None => PressureSource::Direct {
+            supply_pa: sup.unwrap_or(Profile::Constant(p.supply_pa)),
+            return_pa: ret.unwrap_or(Profile::Constant(p.return_pa)),
+        },
+    };
+    i.finish()?;
+    Ok((load, pressures))
+}
+
+/// The `[metrics]` section of a scenario: `(step_m, steady_at_s, settle_band_pct)`, the step
+/// the errors are expressed against, when the steady pressures are compared (within
+/// `duration_s`) and the settling band (2 % by default).
+fn read_metrics(
+    r: &mut Reader<'_>,
+    duration_s: f64,
+) -> Result<(Option<f64>, Option<f64>, f64), ConfigError> {
+    let (mut step_m, mut steady_at_s, mut settle_band_pct) = (None, None, 2.0);
+    if let Some(mut m) = r.opt_section("metrics")? {
+        step_m = m.opt_f64("step_m")?;
+        if let Some(s) = step_m {
+            if s <= 0.0 {
+                return Err(m.invalid("step_m", s, "must be > 0"));
+            }
+        }
+        steady_at_s = m.opt_f64("steady_at_s")?;
+        if let Some(s) = steady_at_s {
+            if !(0.0..=duration_s).contains(&s) {
+                return Err(m.invalid(
+                    "steady_at_s",
+                    s,
+                    format!("must be within [0, duration_s = {duration_s}]"),
+                ));
+            }
+        }
+        if let Some(b) = m.opt_f64("settle_band_pct")? {
+            if b <= 0.0 {
+                return Err(m.invalid("settle_band_pct", b, "must be > 0"));
+            }
+            settle_band_pct = b;
+        }
+        m.finish()?;
+    }
+    Ok((step_m, steady_at_s, settle_band_pct))
+}
+
+/// The `[thresholds]` section of a scenario (every threshold optional, each >= 0).
+fn read_thresholds(r: &mut Reader<'_>) -> Result<Thresholds, ConfigError> {
+    let mut thresholds = Thresholds::default();
+    if let Some(mut t) = r.opt_section("thresholds")? {
+        for name in Thresholds::NAMES {
+            if let Some(v) = t.opt_f64(name)? {
+                if v < 0.0 {
+                    return Err(t.invalid(name, v, "must be >= 0"));
+                }
+                let _ = thresholds.set(name, v);
+            }
+        }
+        t.finish()?;
+    }
+    Ok(thresholds)
 }
 
 /// The scenario key that names the parameter set a scenario was written for.
