@@ -2,6 +2,7 @@
 //! actuator and for the plant, or a what-if), or publish its feedback on the plant's services
 //! (playback, every actuator or the chosen ones).
 
+use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -10,9 +11,12 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 
 use ehas_hil::config::HilConfig;
+use ehas_hil::export::{ExportError, McapExport};
 use ehas_hil::faults::FaultSchedule;
-use ehas_hil::record::{Recorder, Recording, RecordingHeader};
+use ehas_hil::fdl::{FdlSettings, PlantFdl};
+use ehas_hil::record::{CsvExport, RecordError, Recorder, Recording, RecordingHeader};
 use ehas_hil::replay;
+use ehas_hil::wire::frame::FeedbackEntry;
 
 use super::common::{check_output, create_output, same_file, EXIT_FAILED, EXIT_OK};
 
@@ -164,6 +168,32 @@ fn playback(a: &ReplayArgs, rec: &mut Recording) -> Result<i32> {
 /// `--resimulate`: the recorded commands through the model again, into the optional outputs
 /// (a new recording, CSV, the example fault detector), then the verdict.
 fn resimulate(a: &ReplayArgs, rec: &mut Recording) -> Result<i32> {
+    let chosen = chosen_actuators(a, rec)?;
+    let what_if = what_if_faults(a, rec)?;
+    let opts = replay::ResimOptions {
+        sets: a.sets.clone(),
+        faults: what_if.clone(),
+        realtime: a.realtime,
+    };
+    let mut outputs = ResimOutputs::open(a, rec, what_if.as_ref(), chosen.as_deref())?;
+    let report = replay::resimulate_each(rec, &opts, &mut |t| outputs.write_tick(t))?;
+    let fdl = outputs.finish(a, rec)?;
+    print_verdict(&report);
+    if let Some(path) = &a.fdl {
+        report_fdl(&fdl.detections, &fdl.watched, report.ticks, path, a)?;
+    }
+    Ok(if report.as_recorded && !report.identical {
+        EXIT_FAILED
+    } else {
+        EXIT_OK
+    })
+}
+
+/// The `--faults` what-if schedule (checked against the recording's actuators), if any.
+fn what_if_faults(a: &ReplayArgs, rec: &Recording) -> Result<Option<FaultSchedule>> {
+    let Some(p) = &a.faults else {
+        return Ok(None);
+    };
     let tick_s = rec.header().tick_ns as f64 * 1e-9;
     let names: Vec<String> = rec
         .header()
@@ -171,80 +201,89 @@ fn resimulate(a: &ReplayArgs, rec: &mut Recording) -> Result<i32> {
         .iter()
         .map(|x| x.name.clone())
         .collect();
-    let chosen = chosen_actuators(a, rec)?;
-    let what_if = match &a.faults {
-        Some(p) => {
-            let s = FaultSchedule::load(p, tick_s)?;
-            s.check_targets(&p.display().to_string(), &names)?;
-            Some(s)
-        }
-        None => None,
-    };
-    let opts = replay::ResimOptions {
-        sets: a.sets.clone(),
-        faults: what_if.clone(),
-        realtime: a.realtime,
-    };
-    let mut new_rec = match &a.out {
-        Some(p) => Some(resim_recorder(a, rec, what_if.as_ref(), p)?),
-        None => None,
-    };
-    let mut csv_w = match &a.csv {
-        Some(p) => {
-            let w = BufWriter::new(create_output(p, &a.file, a.force)?);
-            // re-simulation computes every actuator's feedback, also of those whose feedback
-            // the recording left out: the CSV carries all of it
-            let mut resimulated = rec.header().clone();
-            for x in &mut resimulated.actuators {
-                x.feedback_recorded = true;
-            }
-            Some(ehas_hil::record::CsvExport::for_actuators(
-                w,
-                &resimulated,
-                chosen.clone(),
-            )?)
-        }
-        None => None,
-    };
-    let mut mcap = match &a.mcap {
-        Some(p) => Some(resim_mcap(a, rec, what_if.as_ref(), p)?),
-        None => None,
-    };
-    let mut mcap_err = None;
-    let mut csv_err = None;
-    // the example fault detector on every chosen actuator, each with its own parameters
-    let mut fdl = match &a.fdl {
-        Some(_) => {
-            let h = rec.header();
-            let cfg = HilConfig::from_text("<recorded configuration>", &h.config_toml, &a.sets)?;
-            Some(ehas_hil::fdl::PlantFdl::new(
-                cfg.actuators
-                    .iter()
-                    .enumerate()
-                    .filter(|(i, _)| chosen.as_ref().is_none_or(|c| c.contains(i)))
-                    .map(|(i, x)| (i, x.name.as_str(), &x.params)),
-                ehas_hil::fdl::FdlSettings::default(),
-                cfg.tick_s(),
-            ))
-        }
-        None => None,
-    };
-    let mut entries = Vec::new();
-    let mut detections = Vec::new();
-    let report = replay::resimulate_each(rec, &opts, &mut |t| {
+    let s = FaultSchedule::load(p, tick_s)?;
+    s.check_targets(&p.display().to_string(), &names)?;
+    Ok(Some(s))
+}
+
+/// The outputs a re-simulation writes its ticks into, each optional: `--out` (a new
+/// recording), `--csv`, `--mcap`, `--fdl` (the example fault detector's findings).
+struct ResimOutputs {
+    recording: Option<Recorder>,
+    csv: Option<CsvExport<BufWriter<File>>>,
+    /// The first CSV write error (the export stops mattering after it; reported at the end).
+    csv_err: Option<RecordError>,
+    mcap: Option<McapExport<BufWriter<File>>>,
+    /// The first MCAP write error.
+    mcap_err: Option<ExportError>,
+    fdl: Option<PlantFdl>,
+    /// The detector's findings so far, as the `--fdl` JSON lists them.
+    detections: Vec<serde_json::Value>,
+    /// The feedback entries of the tick (reused).
+    entries: Vec<FeedbackEntry>,
+}
+
+/// The fault detector's part of a finished re-simulation.
+struct FdlFindings {
+    /// The detections, as the `--fdl` JSON lists them.
+    detections: Vec<serde_json::Value>,
+    /// The actuators it watched.
+    watched: Vec<String>,
+}
+
+impl ResimOutputs {
+    /// Creates the outputs `a` asks for (in the order `--out`, `--csv`, `--mcap`, `--fdl`),
+    /// for the actuators `chosen` (`None`: all) where an output can choose.
+    fn open(
+        a: &ReplayArgs,
+        rec: &Recording,
+        what_if: Option<&FaultSchedule>,
+        chosen: Option<&[usize]>,
+    ) -> Result<ResimOutputs> {
+        let recording = match &a.out {
+            Some(p) => Some(resim_recorder(a, rec, what_if, p)?),
+            None => None,
+        };
+        let csv = match &a.csv {
+            Some(p) => Some(resim_csv(a, rec, chosen, p)?),
+            None => None,
+        };
+        let mcap = match &a.mcap {
+            Some(p) => Some(resim_mcap(a, rec, what_if, p)?),
+            None => None,
+        };
+        let fdl = match &a.fdl {
+            Some(_) => Some(resim_fdl(a, rec, chosen)?),
+            None => None,
+        };
+        Ok(ResimOutputs {
+            recording,
+            csv,
+            csv_err: None,
+            mcap,
+            mcap_err: None,
+            fdl,
+            detections: Vec::new(),
+            entries: Vec::new(),
+        })
+    }
+
+    /// One re-simulated tick into every output.
+    fn write_tick(&mut self, t: replay::ResimTick<'_>) {
         let f = t.frame;
-        if let Some(x) = mcap.as_mut() {
+        if let Some(x) = self.mcap.as_mut() {
             for (at, toml) in t.fault_changes {
                 x.fault_change(*at, toml);
             }
             if let Err(e) = x.write_frame(f, t.shadow) {
-                mcap_err.get_or_insert(e);
+                self.mcap_err.get_or_insert(e);
             }
         }
-        if let Some(d) = fdl.as_mut() {
-            entries.clear();
-            entries.extend(f.actuators.iter().map(|x| x.feedback));
-            d.update(&f.plant.feedback, &entries, |_, name, hit| {
+        if let Some(d) = self.fdl.as_mut() {
+            self.entries.clear();
+            self.entries.extend(f.actuators.iter().map(|x| x.feedback));
+            let detections = &mut self.detections;
+            d.update(&f.plant.feedback, &self.entries, |_, name, hit| {
                 detections.push(serde_json::json!({
                     "actuator": name,
                     "kind": hit.kind.as_str(),
@@ -254,58 +293,93 @@ fn resimulate(a: &ReplayArgs, rec: &mut Recording) -> Result<i32> {
                 }));
             });
         }
-        if let Some(n) = new_rec.as_mut() {
+        if let Some(n) = self.recording.as_mut() {
             n.write_frame(f);
         }
-        if let Some(w) = csv_w.as_mut() {
+        if let Some(w) = self.csv.as_mut() {
             if let Err(e) = w.write_frame(f) {
-                csv_err.get_or_insert(e);
-            }
-        }
-    })?;
-    if let Some(e) = csv_err {
-        return Err(e.into());
-    }
-    if let (Some(x), Some(p)) = (mcap, &a.mcap) {
-        let st = rec.status();
-        let res = match mcap_err {
-            Some(e) => Err(e),
-            None => x.finish(st.truncated, st.bytes_ignored, None),
-        };
-        match res {
-            Ok(r) => {
-                super::export::print_report(&r, &a.file, p);
-            }
-            Err(e) => {
-                // a half-written MCAP file has no summary: do not leave it behind
-                let _ = std::fs::remove_file(p);
-                return Err(e).with_context(|| format!("{}", p.display()));
+                self.csv_err.get_or_insert(e);
             }
         }
     }
-    if let Some(w) = csv_w {
-        w.finish()?;
-    }
-    if let Some(n) = new_rec {
-        n.finish()?;
-    }
-    print_verdict(&report);
-    if let Some(path) = &a.fdl {
-        let watched = fdl
+
+    /// After the last tick: the first CSV error, else the MCAP export finished (its report
+    /// printed; removed if it failed), the CSV and the new recording closed. Returns the fault
+    /// detector's findings.
+    fn finish(self, a: &ReplayArgs, rec: &Recording) -> Result<FdlFindings> {
+        if let Some(e) = self.csv_err {
+            return Err(e.into());
+        }
+        if let (Some(x), Some(p)) = (self.mcap, &a.mcap) {
+            let st = rec.status();
+            let res = match self.mcap_err {
+                Some(e) => Err(e),
+                None => x.finish(st.truncated, st.bytes_ignored, None),
+            };
+            match res {
+                Ok(r) => {
+                    super::export::print_report(&r, &a.file, p);
+                }
+                Err(e) => {
+                    // a half-written MCAP file has no summary: do not leave it behind
+                    let _ = std::fs::remove_file(p);
+                    return Err(e).with_context(|| format!("{}", p.display()));
+                }
+            }
+        }
+        if let Some(w) = self.csv {
+            w.finish()?;
+        }
+        if let Some(n) = self.recording {
+            n.finish()?;
+        }
+        let watched = self
+            .fdl
             .as_ref()
-            .map(|d| {
-                d.actuators()
-                    .map(|(_, n)| n.to_string())
-                    .collect::<Vec<_>>()
-            })
+            .map(|d| d.actuators().map(|(_, n)| n.to_string()).collect())
             .unwrap_or_default();
-        report_fdl(&detections, &watched, report.ticks, path, a)?;
+        Ok(FdlFindings {
+            detections: self.detections,
+            watched,
+        })
     }
-    Ok(if report.as_recorded && !report.identical {
-        EXIT_FAILED
-    } else {
-        EXIT_OK
-    })
+}
+
+/// The `--csv` export of a re-simulation, of the actuators `chosen` (`None`: all).
+fn resim_csv(
+    a: &ReplayArgs,
+    rec: &Recording,
+    chosen: Option<&[usize]>,
+    path: &Path,
+) -> Result<CsvExport<BufWriter<File>>> {
+    let w = BufWriter::new(create_output(path, &a.file, a.force)?);
+    // re-simulation computes every actuator's feedback, also of those whose feedback the
+    // recording left out: the CSV carries all of it
+    let mut resimulated = rec.header().clone();
+    for x in &mut resimulated.actuators {
+        x.feedback_recorded = true;
+    }
+    Ok(CsvExport::for_actuators(
+        w,
+        &resimulated,
+        chosen.map(<[usize]>::to_vec),
+    )?)
+}
+
+/// The example fault detector of `--fdl` on every chosen actuator (`None`: all), each with
+/// its own parameters from the recorded configuration (with `--set`).
+fn resim_fdl(a: &ReplayArgs, rec: &Recording, chosen: Option<&[usize]>) -> Result<PlantFdl> {
+    let h = rec.header();
+    let cfg = HilConfig::from_text("<recorded configuration>", &h.config_toml, &a.sets)?;
+    Ok(PlantFdl::new(
+        cfg.actuators
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| chosen.is_none_or(|c| c.contains(i)))
+            .map(|(i, x)| (i, x.name.as_str(), &x.params)),
+        FdlSettings::default(),
+        cfg.tick_s(),
+    ))
 }
 
 /// The indices of the `--actuator` names (`None`: every actuator); an unknown name is an
@@ -341,7 +415,7 @@ fn resim_mcap(
     rec: &Recording,
     what_if: Option<&FaultSchedule>,
     path: &Path,
-) -> Result<ehas_hil::export::McapExport<BufWriter<std::fs::File>>> {
+) -> Result<McapExport<BufWriter<File>>> {
     let mut header = resim_header(a, rec, what_if)?;
     // the frames keep the recorded time stamps: log them on the recording's clock
     header.start_monotonic_ns = rec.header().start_monotonic_ns;
@@ -351,7 +425,7 @@ fn resim_mcap(
         x.feedback_recorded = true;
     }
     let out = super::export::create_mcap(path, &a.file)?;
-    Ok(ehas_hil::export::McapExport::new(
+    Ok(McapExport::new(
         out,
         &header,
         rec.format_version(),
