@@ -435,6 +435,21 @@ pub fn summary_text(s: &RecordingSummary) -> String {
 /// The summary for people; with `only`, of the plant and that actuator (`inspect --actuator`).
 pub fn summary_text_for(s: &RecordingSummary, only: Option<usize>) -> String {
     let mut o = String::new();
+    identity_text(&mut o, s);
+    run_text(&mut o, s);
+    faults_text(&mut o, s);
+    for a in &s.actuators {
+        if only.is_none_or(|i| i == a.index) {
+            actuator_text(&mut o, a);
+        }
+    }
+    file_text(&mut o, s);
+    o
+}
+
+/// The summary's lines on what the file is: format, writer, model version, plant mode, tick,
+/// actuators, start, configuration and fault schedule hashes, notes.
+fn identity_text(o: &mut String, s: &RecordingSummary) {
     let ok = |b: bool| if b { "ok" } else { "MISMATCH" };
     let model = match s.model_version {
         0 => "model version not recorded".to_string(),
@@ -485,6 +500,10 @@ pub fn summary_text_for(s: &RecordingSummary, only: Option<usize>) -> String {
     if !s.notes.is_empty() {
         let _ = writeln!(o, "notes          {}", printable(&s.notes));
     }
+}
+
+/// The summary's lines on how the run went: duration, tick order, missed cycles, commands.
+fn run_text(o: &mut String, s: &RecordingSummary) {
     let ticks = match (s.first_tick, s.last_tick) {
         (Some(a), Some(b)) => format!("{} ticks ({a}..={b})", s.ticks),
         _ => "0 ticks".to_string(),
@@ -522,6 +541,11 @@ pub fn summary_text_for(s: &RecordingSummary, only: Option<usize>) -> String {
         "commands       {} applied, {} rejected; watchdog stale in {} ticks",
         s.commands_applied, s.commands_rejected, s.watchdog_stale_ticks
     );
+}
+
+/// The summary's lines on the faults: the mask union, the ticks with a fault, every schedule
+/// change.
+fn faults_text(o: &mut String, s: &RecordingSummary) {
     let _ = writeln!(
         o,
         "faults         mask union {:#x} [{}], active in {} ticks",
@@ -551,11 +575,10 @@ pub fn summary_text_for(s: &RecordingSummary, only: Option<usize>) -> String {
             c.at_tick, c.faults_hash
         );
     }
-    for a in &s.actuators {
-        if only.is_none_or(|i| i == a.index) {
-            actuator_text(&mut o, a);
-        }
-    }
+}
+
+/// The summary's lines on how the file ends: bytes read, complete or not, records dropped.
+fn file_text(o: &mut String, s: &RecordingSummary) {
     let end = if let Some(c) = &s.corrupt {
         format!(
             "CORRUPT at frame {} (byte offset {}): {}; {} bytes ignored",
@@ -585,7 +608,6 @@ pub fn summary_text_for(s: &RecordingSummary, only: Option<usize>) -> String {
             let _ = writeln!(o, "dropped        unknown (no trailer)");
         }
     }
-    o
 }
 
 /// What one CSV row is made from: a tick's plant part and one actuator's part.
