@@ -221,3 +221,56 @@ fn the_rudder_run_is_deterministic_bit_for_bit() {
         }
     }
 }
+
+/// A stale command with the watchdog's `null` or `fail_safe` puts the rudder's input lever at
+/// neutral (its current is ignored, so acting on the current alone would hold the surface
+/// where the last lever put it): the surface centres. `hold` keeps the last lever. The fmv
+/// beside it gets the action on its current as before.
+#[test]
+fn a_stale_lever_command_centres_the_surface_unless_the_watchdog_holds() {
+    for (action, extra, centres, fmv_ma) in [
+        ("\"hold\"", None, false, 2.0),
+        ("\"null\"", None, true, 0.0),
+        (
+            "\"fail_safe\"",
+            Some("watchdog.fail_safe_current_ma=-3.5"),
+            true,
+            -3.5,
+        ),
+    ] {
+        let a = format!("watchdog.action={action}");
+        let mut sets = vec!["watchdog.timeout_s=0.01".to_string(), a];
+        sets.extend(extra.map(String::from));
+        let cfg = HilConfig::load(Path::new(RIG), &sets).expect("loads");
+        let (_, stroke, xi) = rudder(&cfg);
+        let neutral = 0.5 * stroke;
+        let mut e = Engine::new(&cfg, PlantMode::Simplified);
+        for k in 1..=400 {
+            let out = e.tick(Some(&sample(k, 2.0, xi, 0.0)), false);
+            assert_eq!(out.received, Received::Applied, "tick {k}");
+        }
+        let held = e.outcome().feedback.entries[1].position_m;
+        assert!((held - (neutral + STEP_M)).abs() < 2e-5, "{action}: {held}");
+        // the controller goes quiet: 10 ticks to the trip, then 390 stale ticks
+        let mut last = None;
+        for k in 1..=400 {
+            let out = e.tick(None, false);
+            let stale = out.feedback.entries[1].status & wire::FB_STALE_COMMAND != 0;
+            assert_eq!(stale, k >= 10, "{action}: tick {k} of silence");
+            let lever = out.actuators[1].inputs.lever_input_m;
+            let expect = if stale && centres { 0.0 } else { xi };
+            assert_eq!(lever, expect, "{action}: lever at tick {k} of silence");
+            if stale {
+                assert_eq!(out.actuators[0].inputs.current_ma, fmv_ma, "{action}: fmv");
+            }
+            last = Some(out.feedback.entries[1]);
+        }
+        let f = last.expect("ticks");
+        let goal = if centres { neutral } else { neutral + STEP_M };
+        assert!(
+            (f.position_m - goal).abs() < 2e-5 && f.valve_opening_1.abs() < 0.01,
+            "{action}: surface {} against {goal}",
+            f.position_m
+        );
+    }
+}

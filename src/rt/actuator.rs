@@ -345,10 +345,13 @@ impl Actuator {
                     WatchdogAction::Null => 0.0,
                     WatchdogAction::FailSafe(i) => i,
                 };
-                // on/off valves: anything but hold closes both (raw bits 0)
+                // anything but hold: on/off valves close both (raw bits 0) and a lever-commanded
+                // kind (the rudder servo) gets its input lever at neutral, so the surface
+                // centres: the null of a lever, and its safe position
                 if self.watchdog_action != WatchdogAction::Hold {
                     inputs.pwm = None;
                     inputs.valve_bits = 0;
+                    inputs.lever_input_m = 0.0;
                 }
             }
         }
