@@ -130,6 +130,12 @@ fn pwm_command(e: &mut ehas_hil::wire::CommandEntry, error_m: f64) -> f64 {
 
 static STOP: AtomicBool = AtomicBool::new(false);
 
+/// How long without feedback before the controller cleans up after dead iceoryx2 nodes.
+const CLEANUP_AFTER_SILENCE: Duration = Duration::from_millis(100);
+
+/// How often, while the silence lasts, it cleans up again.
+const CLEANUP_EVERY: Duration = Duration::from_millis(200);
+
 extern "C" fn on_signal(_: libc::c_int) {
     STOP.store(true, Ordering::Relaxed);
 }
@@ -246,12 +252,19 @@ pub fn run(args: Args) -> Result<()> {
         if args.max_feedback.is_some_and(|m| n_fb >= m) {
             break;
         }
-        if last_cleanup.elapsed() > Duration::from_millis(200) {
-            // notice a plant that was killed and restarted
-            ctl.cleanup_dead_nodes();
-            last_cleanup = Instant::now();
-        }
         let Some(fb) = ctl.wait_feedback(Duration::from_millis(100))? else {
+            // Silence (a wake-up without a new sample is none): the plant may have been
+            // killed. Clean up after dead nodes so that its restart is seen. Never while
+            // feedback flows: the clean-up reads every node's files on the machine, which took
+            // 40-80 ms a call in a debug build on a loaded machine, longer than the plant's
+            // watchdog (50 ms by default), so a clean-up every 200 ms of a running loop
+            // tripped it several times a second.
+            if last_feedback.elapsed() >= CLEANUP_AFTER_SILENCE
+                && last_cleanup.elapsed() >= CLEANUP_EVERY
+            {
+                ctl.cleanup_dead_nodes();
+                last_cleanup = Instant::now();
+            }
             let silent = last_feedback.elapsed().as_secs_f64();
             if args.idle_exit_s.is_some_and(|t| silent >= t) {
                 bail!("no feedback from the plant for {silent:.1} s");
