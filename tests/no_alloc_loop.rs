@@ -8,8 +8,9 @@
 //! one actuator and for the three-actuator rig. Over the window `getrusage(RUSAGE_THREAD)` must
 //! show no minor page fault and no voluntary context switch beyond the one sleep per wake-up.
 //!
-//! Memory the loop writes is touched before the window (rings cycled once, histograms reset),
-//! as `mlockall` does on the rig: a first touch is the page fault the window must not see.
+//! Memory the loop writes is touched before the window (rings cycled once, histograms reset,
+//! every iceoryx2 sample slot written by a warm-up of 200 wake-ups), as `mlockall` does on the
+//! rig: a first touch is the page fault the window must not see.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -247,6 +248,34 @@ struct Window {
     actuators: usize,
 }
 
+/// Runs the loop until it has woken [`WARMUP`] times. Wake-ups are counted, not ticks: each
+/// wake-up publishes a sample, and the window must find every sample slot of the iceoryx2
+/// services written once. On a loaded machine the warm-up (not at SCHED_FIFO) wakes late and
+/// catches up, up to 4 ticks a wake-up: 200 ticks were then fewer publishes than a service has
+/// slots, and the window's first publishes touched fresh shared-memory pages (13 minor faults
+/// at load 9, each in the first 13 ms, 8304 bytes apart).
+fn warm_up<Io, S>(
+    engine: &mut Engine,
+    ch: &mut LoopChannels,
+    drv: &mut Driven<'_, Io, S>,
+    spin_ns: u64,
+)
+where
+    Io: CommandSource + FeedbackSink,
+    S: Send1,
+{
+    let stop = AtomicBool::new(false);
+    let mut woken = 0;
+    while woken < WARMUP {
+        let counters = SharedCounters::default();
+        let ticks = engine.ticks() + (WARMUP - woken);
+        let mut lp =
+            RtLoop::new(settings(ticks), touched_hist()).with_spin_before_deadline_ns(spin_ns);
+        lp.run(engine, drv, ch, &counters, &stop);
+        woken += counters.wakeups.load(Ordering::Relaxed);
+    }
+}
+
 /// Runs the warm-up and the measured window with the same driver (so the window takes no
 /// path, and touches no stack page, the warm-up did not), and measures the window.
 fn measure<Io, S>(engine: &mut Engine, rig: &mut Rig, io: Io, sender: S, cfg: &HilConfig) -> Window
@@ -270,7 +299,6 @@ where
     Io: CommandSource + FeedbackSink,
     S: Send1,
 {
-    let counters = SharedCounters::default();
     let stop = AtomicBool::new(false);
     let (warm_inj, window_inj) = (injector(cfg), injector(cfg));
     // the warm-up swaps a schedule too, half way
@@ -284,9 +312,7 @@ where
         swap_at: WARMUP / 2,
         faults: Some((&mut rig.faults_tx, warm_inj)),
     };
-    let mut lp =
-        RtLoop::new(settings(WARMUP), touched_hist()).with_spin_before_deadline_ns(spin_ns);
-    lp.run(engine, &mut drv, &mut rig.ch, &counters, &stop);
+    warm_up(engine, &mut rig.ch, &mut drv, spin_ns);
     let mut parts = Vec::with_capacity(n);
     while rig.records.pop_tick(&mut parts).is_some() {}
     let before = engine.counters();
