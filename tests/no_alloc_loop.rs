@@ -259,8 +259,7 @@ fn warm_up<Io, S>(
     ch: &mut LoopChannels,
     drv: &mut Driven<'_, Io, S>,
     spin_ns: u64,
-)
-where
+) where
     Io: CommandSource + FeedbackSink,
     S: Send1,
 {
