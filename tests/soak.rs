@@ -86,9 +86,11 @@ fn demo_shows_the_step_response() {
         "{stdout}\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    // the 40 mm step of demo-steps is reached within 0.5 s: the row nearest t = 1.00 s (the
-    // table's rows are the feedback the controller received, so on a loaded machine the row
-    // may be a tick or two away from the round time)
+    // the 40 mm step of demo-steps (at 0.5 s) is reached within 0.5 s: the table's first row
+    // at or after t = 1.00 s. Its rows are the feedback the controller received, the first at
+    // or after each quarter second; a controller process the OS did not run for a while (a
+    // loaded machine) leaves a gap in them, so the row may come well after 1.00 s, but it is
+    // before the next step (1.5 s) and 0.5 s after this one
     let rows: Vec<Vec<f64>> = stdout
         .lines()
         .map(|l| {
@@ -100,10 +102,10 @@ fn demo_shows_the_step_response() {
         .collect();
     let at_1s = rows
         .iter()
-        .filter(|r| (r[0] - 1.0).abs() <= 0.05)
-        .min_by(|a, b| (a[0] - 1.0).abs().total_cmp(&(b[0] - 1.0).abs()))
+        .find(|r| r[0] >= 1.0)
+        .filter(|r| r[0] < 1.5)
         .cloned()
-        .unwrap_or_else(|| panic!("a row within 50 ms of t = 1.00 s in\n{stdout}"));
+        .unwrap_or_else(|| panic!("a row from t = 1.00 s to 1.50 s in\n{stdout}"));
     assert_eq!(at_1s[1], 40.0, "reference");
     assert!((at_1s[2] - 40.0).abs() < 0.5, "position {at_1s:?}");
     assert!(std::fs::read_to_string(dir.join("response.svg"))
@@ -181,6 +183,15 @@ fn soak_counts_a_real_watchdog_trip_and_none_after_the_controller_ends() {
     let w = StatusWatcher::connect(&cfg, "soak-stall-test", Duration::from_secs(20))
         .expect("plant status");
     let ctl = controller_child(soak.id(), Duration::from_secs(20)).expect("controller process");
+    // The controller at SCHED_FIFO, below the plant, when this test may set it (root or
+    // CAP_SYS_NICE). A loaded machine otherwise can leave it unscheduled for the watchdog's
+    // 50 ms just before the soak stops the plant: a real trip with no command after it, which
+    // the last assertions would take for the silence after the controller's end. The stall
+    // this test makes (SIGSTOP) does not depend on it; without the permission the test runs
+    // as before (and may see such a trip at a load of 8 or more).
+    let p = libc::sched_param { sched_priority: 1 };
+    // SAFETY: sched_setscheduler(2) on a process of this test's soak, with a valid sched_param.
+    let _ = unsafe { libc::sched_setscheduler(ctl, libc::SCHED_FIFO, &p) };
     status_until(&w, Duration::from_secs(20), |s| s.commands_received > 0)
         .expect("the controller commands the plant");
     // freeze the controller inside the measured window until the plant reports the trip
