@@ -27,9 +27,9 @@
 //!
 //! Everything is sized at construction: [`SimplifiedBank::step`] allocates nothing.
 
-use super::hydraulics::algebraic::{AlgebraicHydraulics, Branch, PressureSolver};
+use super::hydraulics::algebraic::{PressureSolver, LEAK_NEWTON_ITERATIONS};
 use super::mechanics::rigid_piston::ambient_force_n;
-use super::orifice::flow_sqrt;
+use super::orifice::{flow_sqrt, flow_sqrt_slope};
 use super::valve::proportional::{LagDiscretisation, ValveParams};
 use super::{
     sign0, FrictionCompensation, InitialState, Params, Plant, PlantFaults, PlantInputs,
@@ -88,6 +88,10 @@ struct LaneFaults {
     c_el: Vec<f64>,
     /// Leakage configured and present (`c_il` or `c_el` not zero).
     leaky: Vec<bool>,
+    /// The bits of the six fields of the faults last set that the tick uses, lane by lane
+    /// in one array ([`fault_bits`]): [`SimplifiedBank::set_faults`] compares one lane's 48
+    /// contiguous bytes here and writes the columns above only when they differ.
+    applied: Vec<[u64; 6]>,
 }
 
 /// The inputs of one lane for the next tick.
@@ -133,6 +137,106 @@ struct LaneTick {
     fix_up: Vec<bool>,
 }
 
+/// The leakage-corrected pressure solves of one tick's fix-up: the first `len` entries of
+/// each column are the lanes that need one (leakage present, valve open), packed so that the
+/// Newton steps run vectorised across them ([`newton_body`]). Sized for every lane.
+#[derive(Debug, Clone, Default)]
+struct LeakSolves {
+    len: usize,
+    lane: Vec<usize>,
+    /// The stage 1b values of each lane (its [`LanePressures`] but the pressures).
+    extend: Vec<bool>,
+    ps: Vec<f64>,
+    pl: Vec<f64>,
+    le: Vec<f64>,
+    fnum: Vec<f64>,
+    c_il: Vec<f64>,
+    c_el: Vec<f64>,
+    ah: Vec<f64>,
+    ar: Vec<f64>,
+    /// `ah / ar`.
+    a: Vec<f64>,
+    ptr: Vec<f64>,
+    amb: Vec<f64>,
+    /// In: the leak-free head pressure; out: the solved one.
+    ph: Vec<f64>,
+    /// Out: the rod pressure of the solved head pressure.
+    pr: Vec<f64>,
+    /// Lanes whose Newton steps stopped (a zero or non-finite slope).
+    done: Vec<bool>,
+}
+
+impl LeakSolves {
+    fn with_lanes(n: usize) -> Self {
+        let z = vec![0.0; n];
+        LeakSolves {
+            len: 0,
+            lane: vec![0; n],
+            extend: vec![false; n],
+            ps: z.clone(),
+            pl: z.clone(),
+            le: z.clone(),
+            fnum: z.clone(),
+            c_il: z.clone(),
+            c_el: z.clone(),
+            ah: z.clone(),
+            ar: z.clone(),
+            a: z.clone(),
+            ptr: z.clone(),
+            amb: z.clone(),
+            ph: z.clone(),
+            pr: z.clone(),
+            done: vec![false; n],
+        }
+    }
+
+    /// Appends lane `i`'s solve (allocates nothing: there is room for every lane).
+    fn push(&mut self, i: usize, p: &LanePressures, m: &MotionInputs, fnum: f64) {
+        let j = self.len;
+        self.lane[j] = i;
+        (self.extend[j], self.ps[j], self.pl[j], self.le[j]) = (p.extend, p.ps, p.pl, p.le);
+        (self.fnum[j], self.c_il[j], self.c_el[j]) = (fnum, m.c_il, m.c_el);
+        (self.ah[j], self.ar[j], self.a[j]) = (m.ah, m.ar, m.ah / m.ar);
+        (self.ptr[j], self.amb[j], self.ph[j]) = (m.ptr, m.amb, p.ph);
+        self.len += 1;
+    }
+
+    /// Every packed lane's Newton steps, in the AVX build where `avx`.
+    fn solve(&mut self, avx: bool) {
+        let n = self.len;
+        macro_rules! run {
+            ($kernel:expr) => {
+                $kernel(
+                    &self.extend[..n],
+                    &self.ps[..n],
+                    &self.pl[..n],
+                    &self.le[..n],
+                    &self.fnum[..n],
+                    &self.c_il[..n],
+                    &self.c_el[..n],
+                    &self.ah[..n],
+                    &self.ar[..n],
+                    &self.a[..n],
+                    &self.ptr[..n],
+                    &self.amb[..n],
+                    &mut self.ph[..n],
+                    &mut self.pr[..n],
+                    &mut self.done[..n],
+                )
+            };
+        }
+        #[cfg(target_arch = "x86_64")]
+        if avx {
+            // SAFETY: the bank's `avx` is set only where `is_x86_feature_detected!("avx")`
+            // said this CPU has AVX (`avx_detected`), the one requirement of `newton_avx`.
+            unsafe { run!(newton_avx) };
+            return;
+        }
+        let _ = avx;
+        run!(newton_baseline);
+    }
+}
+
 /// Why a parameter set cannot be a lane of a [`SimplifiedBank`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum BankIneligible {
@@ -152,8 +256,6 @@ pub struct SimplifiedBank {
     n: usize,
     step_s: f64,
     valves: Vec<ValveParams>,
-    /// Each lane's hydraulics, for the scalar leakage-corrected solve.
-    hydraulics: Vec<AlgebraicHydraulics>,
     /// Each lane's parameters (for resets).
     params: Vec<Params>,
     k: LaneConstants,
@@ -161,6 +263,8 @@ pub struct SimplifiedBank {
     u: LaneInputs,
     s: LaneState,
     t: LaneTick,
+    /// The fix-up's leakage-corrected solves, lanes packed.
+    leak: LeakSolves,
     /// Whether the kernel runs in its AVX build (256-bit lanes, no FMA).
     avx: bool,
 }
@@ -194,13 +298,13 @@ impl SimplifiedBank {
             n,
             step_s,
             valves: params.iter().map(ValveParams::of).collect(),
-            hydraulics: params.iter().map(AlgebraicHydraulics::new).collect(),
             params: params.to_vec(),
             k: LaneConstants::default(),
             f: LaneFaults::default(),
             u: LaneInputs::default(),
             s: LaneState::default(),
             t: LaneTick::default(),
+            leak: LeakSolves::with_lanes(n),
             avx: avx_detected(),
         };
         b.fill_constants();
@@ -213,6 +317,7 @@ impl SimplifiedBank {
             c_il: vec![0.0; n],
             c_el: vec![0.0; n],
             leaky: vec![false; n],
+            applied: vec![[0; 6]; n],
         };
         let zeros = vec![0.0; n];
         b.u = LaneInputs {
@@ -246,7 +351,7 @@ impl SimplifiedBank {
             fix_up: vec![false; n],
         };
         for (i, p) in params.iter().enumerate() {
-            b.set_faults(i, &PlantFaults::default());
+            b.write_faults(i, &PlantFaults::default());
             b.reset(
                 i,
                 &InitialState::at(0.5 * p.stroke_m),
@@ -366,10 +471,22 @@ impl SimplifiedBank {
         self.u.return_pa[i] = inputs.return_pa;
     }
 
-    /// Sets lane `i`'s plant faults from the next step on (allocates nothing).
+    /// Sets lane `i`'s plant faults from the next step on (allocates nothing). Faults equal
+    /// bit for bit to the lane's last ones (the common case: the engine sets every lane's
+    /// faults every tick) cost one compare of 48 contiguous bytes; others are written to the
+    /// columns.
     #[inline]
     pub fn set_faults(&mut self, i: usize, faults: &PlantFaults) {
+        if self.f.applied[i] != fault_bits(faults) {
+            self.write_faults(i, faults);
+        }
+    }
+
+    /// Writes lane `i`'s faults to the columns, and their bits to `applied`.
+    #[inline(never)]
+    fn write_faults(&mut self, i: usize, faults: &PlantFaults) {
         let f = &mut self.f;
+        f.applied[i] = fault_bits(faults);
         f.supply_drop_pa[i] = faults.supply_drop_pa;
         f.extra_null_bias_ma[i] = faults.extra_null_bias_ma;
         f.flow_gain[i] = self.k.fn_per_ma[i] * faults.valve_gain_factor;
@@ -430,6 +547,21 @@ impl SimplifiedBank {
         self.avx = on && avx_detected();
         self.avx
     }
+}
+
+/// The bits of the faults' fields a lane uses (the others belong to valve kinds a bank does
+/// not hold). Bits, not values: `-0.0 == 0.0`, yet an extra null bias of -0.0 can give a
+/// command of another sign of zero than 0.0 does.
+#[inline(always)]
+fn fault_bits(f: &PlantFaults) -> [u64; 6] {
+    [
+        f.supply_drop_pa.to_bits(),
+        f.extra_null_bias_ma.to_bits(),
+        f.valve_gain_factor.to_bits(),
+        f.friction_factor.to_bits(),
+        f.extra_leak_internal_m3_s_pa.to_bits(),
+        f.extra_leak_external_m3_s_pa.to_bits(),
+    ]
 }
 
 /// Whether this CPU runs the AVX build of the kernel.
@@ -592,7 +724,7 @@ fn lane_motion(m: &MotionInputs, p: &LanePressures, fnum: f64, x0: f64, dt_s: f6
     let va = if closed { 0.0 } else { va };
     let q_rod_flow = a_r * va + q_il - q_elr;
     let q_rod = if rod_floor { q_vr } else { q_rod_flow };
-    let (mut out, stopped) = piston(m, p, x0, va, dt_s, ph, pr, q_vh, q_rod);
+    let (mut out, stopped) = piston(m.stroke, p, x0, va, dt_s, ph, pr, q_vh, q_rod);
     out.qil = q_il;
     out.floored = !stopped & (head_floor | rod_floor);
     out
@@ -632,7 +764,7 @@ fn leak_flows(m: &MotionInputs, ph: f64, pr: f64) -> (f64, f64, f64) {
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn piston(
-    m: &MotionInputs,
+    stroke: f64,
     p: &LanePressures,
     x0: f64,
     va: f64,
@@ -643,10 +775,10 @@ fn piston(
     q_rod: f64,
 ) -> (LaneMotion, bool) {
     let x = x0 + va * dt_s;
-    let at_ext = x >= m.stroke;
+    let at_ext = x >= stroke;
     let at_ret = !at_ext & (x <= 0.0);
     let x = if at_ext {
-        m.stroke
+        stroke
     } else if at_ret {
         0.0
     } else {
@@ -669,13 +801,19 @@ fn piston(
     (out, stopped)
 }
 
-/// Stage 3 of one lane whose chambers are both above the floor and whose pressures are the
-/// leak-free ones: [`lane_motion`] with its floor cases removed, which leaves out the rod
-/// land's flow (used only with a floored chamber: its two square roots and division) and the
-/// floor's division. The same bits as [`lane_motion`] for such a lane.
+/// Stage 3 of one lane whose chambers are both above the floor and which has no leakage:
+/// [`lane_motion`] with its floor and leakage cases removed, which leaves out the rod land's
+/// flow (used only with a floored chamber: its two square roots and division), the floor's
+/// division and the leakage flows (zero without leakage: `x - 0.0` is `x` for every `x`, and
+/// the rod's `+ 0.0` is kept, as it turns -0.0 into 0.0). The same bits as [`lane_motion`]
+/// for such a lane.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn lane_motion_unfloored(
-    m: &MotionInputs,
+    ah: f64,
+    ar: f64,
+    ptr: f64,
+    stroke: f64,
     p: &LanePressures,
     fnum: f64,
     x0: f64,
@@ -683,14 +821,12 @@ fn lane_motion_unfloored(
 ) -> LaneMotion {
     let closed = fnum == 0.0;
     let dp_head = if p.extend { p.ps - p.ph } else { p.ph - p.pl };
-    let q_vh = fnum * flow_sqrt(dp_head, m.ptr);
+    let q_vh = fnum * flow_sqrt(dp_head, ptr);
     let q_vh = if closed { 0.0 } else { q_vh };
-    let (q_il, q_elh, q_elr) = leak_flows(m, p.ph, p.pr);
-    let va = (q_vh - q_il - q_elh) / m.ah;
+    let va = q_vh / ah;
     let va = if closed { 0.0 } else { va };
-    let q_rod = m.ar * va + q_il - q_elr;
-    let (mut out, _) = piston(m, p, x0, va, dt_s, p.ph, p.pr, q_vh, q_rod);
-    out.qil = q_il;
+    let q_rod = ar * va + 0.0;
+    let (out, _) = piston(stroke, p, x0, va, dt_s, p.ph, p.pr, q_vh, q_rod);
     out
 }
 
@@ -746,11 +882,8 @@ impl SimplifiedBank {
                     &k.area_head_m2,
                     &k.area_rod_m2,
                     &k.p_tr_pa,
-                    &k.ambient_pa,
                     &k.floor_pa,
                     &k.stroke_m,
-                    &f.c_il,
-                    &f.c_el,
                     &f.leaky,
                     &mut s.position_m,
                     &mut t.q_head_m3_s,
@@ -772,55 +905,72 @@ impl SimplifiedBank {
         run!(lanes_baseline) != 0
     }
 
-    /// The lanes [`Self::lanes_kernel`] flagged, one at a time with the scalar model's
-    /// cases: stage 1b again from the values it kept (the same bits: the valve branch it
-    /// stored is what it chooses again), the leakage-corrected pressures where the leakage
-    /// is present and the valve open (the scalar model's Newton steps), then stage 3 with
-    /// the pressure floor.
+    /// The lanes [`Self::lanes_kernel`] flagged, with the scalar model's cases: stage 1b
+    /// again from the values it kept (the same bits: the valve branch it stored is what it
+    /// chooses again); where the leakage is present and the valve open, the
+    /// leakage-corrected pressures (the scalar model's Newton steps, run for those lanes
+    /// together, vectorised: [`newton_body`]); then stage 3 with the pressure floor, one lane
+    /// at a time.
     fn fix_up(&mut self, dt_s: f64) {
+        self.leak.len = 0;
         for i in 0..self.n {
             if !self.t.fix_up[i] {
                 continue;
             }
-            let (k, f, u) = (&self.k, &self.f, &self.u);
-            let q = PressureInputs {
-                sup: u.supply_pa[i],
-                drop: f.supply_drop_pa[i],
-                ret: u.return_pa[i],
-                load: u.load_n[i],
-                ambf: k.ambient_force_n[i],
-                ff: f.friction_factor[i],
-                visc: k.viscous_n_s_per_m[i],
-                coul: k.coulomb_n[i],
-                prev: k.previous_velocity[i],
-                r2: k.r2[i],
-                inv: [k.inv00[i], k.inv01[i], k.inv10[i], k.inv11[i]],
-            };
-            let m = MotionInputs {
-                ah: k.area_head_m2[i],
-                ar: k.area_rod_m2[i],
-                ptr: k.p_tr_pa[i],
-                amb: k.ambient_pa[i],
-                floor: k.floor_pa[i],
-                stroke: k.stroke_m[i],
-                c_il: f.c_il[i],
-                c_el: f.c_el[i],
-                leaky: f.leaky[i],
-            };
+            let (p, m) = self.fix_up_inputs(i);
             let fnum = self.t.flow_number[i];
-            let mut p = lane_pressures(&q, self.s.velocity_m_s[i], fnum, self.s.extend[i]);
             if m.leaky && fnum != 0.0 {
-                let branch = if p.extend {
-                    Branch::Extend
-                } else {
-                    Branch::Retract
-                };
-                (p.ph, p.pr) = self.hydraulics[i]
-                    .solve_with_leakage(branch, fnum, p.ps, p.pl, p.le, m.c_il, m.c_el, p.ph);
+                self.leak.push(i, &p, &m, fnum);
+            } else {
+                let o = lane_motion(&m, &p, fnum, self.s.position_m[i], dt_s);
+                self.store_motion(i, &o);
             }
+        }
+        if self.leak.len == 0 {
+            return;
+        }
+        self.leak.solve(self.avx);
+        for j in 0..self.leak.len {
+            let i = self.leak.lane[j];
+            let (mut p, m) = self.fix_up_inputs(i);
+            (p.ph, p.pr) = (self.leak.ph[j], self.leak.pr[j]);
+            let fnum = self.t.flow_number[i];
             let o = lane_motion(&m, &p, fnum, self.s.position_m[i], dt_s);
             self.store_motion(i, &o);
         }
+    }
+
+    /// Lane `i`'s stage 1b again, from the values the pass kept, and its motion inputs.
+    #[inline(always)]
+    fn fix_up_inputs(&self, i: usize) -> (LanePressures, MotionInputs) {
+        let (k, f, u) = (&self.k, &self.f, &self.u);
+        let q = PressureInputs {
+            sup: u.supply_pa[i],
+            drop: f.supply_drop_pa[i],
+            ret: u.return_pa[i],
+            load: u.load_n[i],
+            ambf: k.ambient_force_n[i],
+            ff: f.friction_factor[i],
+            visc: k.viscous_n_s_per_m[i],
+            coul: k.coulomb_n[i],
+            prev: k.previous_velocity[i],
+            r2: k.r2[i],
+            inv: [k.inv00[i], k.inv01[i], k.inv10[i], k.inv11[i]],
+        };
+        let m = MotionInputs {
+            ah: k.area_head_m2[i],
+            ar: k.area_rod_m2[i],
+            ptr: k.p_tr_pa[i],
+            amb: k.ambient_pa[i],
+            floor: k.floor_pa[i],
+            stroke: k.stroke_m[i],
+            c_il: f.c_il[i],
+            c_el: f.c_el[i],
+            leaky: f.leaky[i],
+        };
+        let fnum = self.t.flow_number[i];
+        let p = lane_pressures(&q, self.s.velocity_m_s[i], fnum, self.s.extend[i]);
+        (p, m)
     }
 
     /// Stores one lane's stage 3.
@@ -844,21 +994,32 @@ impl SimplifiedBank {
 // argument `noalias`, so the compiler knows no column overlaps another and vectorises the
 // loop across lanes without runtime overlap checks (slices taken from the bank's fields
 // inside one function carry no such knowledge: with this many columns the checks exceed the
-// vectoriser's limit and the loop stays scalar). The body is written once and compiled twice:
-// for the baseline target (SSE2 on x86-64: two f64 per register) and with AVX enabled (four),
-// chosen at run time. AVX only, never FMA: a fused multiply-add rounds once where the scalar
-// model rounds twice. Both builds do the same IEEE 754 operations lane by lane, so they give
-// the same bits (tests/simplified_bank_avx.rs runs both).
-macro_rules! lanes_kernel_builds {
-    ($($a:ident: $t:ty),* $(,)?) => {
-        /// [`lanes_body`] for the baseline target.
+// vectoriser's limit and the loop stays scalar; a struct of slices passed by value carries
+// none either). The argument list and the body are written once, in the invocations below;
+// the macro makes of them the body (inlined) and its two builds: for the baseline target
+// (SSE2 on x86-64: two f64 per register) and with AVX enabled (four), chosen at run time. AVX
+// only, never FMA: a fused multiply-add rounds once where the scalar model rounds twice. Both
+// builds do the same IEEE 754 operations lane by lane, so they give the same bits
+// (tests/simplified_bank_avx.rs runs both).
+macro_rules! kernel_builds {
+    (
+        $(#[doc = $doc:literal])*
+        fn $body:ident, $baseline:ident, $avx:ident ($($a:ident: $t:ty),* $(,)?) -> $r:ty
+        $block:block
+    ) => {
+        $(#[doc = $doc])*
+        #[inline(always)]
+        #[allow(clippy::too_many_arguments)]
+        fn $body($($a: $t),*) -> $r $block
+
+        #[doc = concat!("[`", stringify!($body), "`] for the baseline target.")]
         #[inline(never)]
         #[allow(clippy::too_many_arguments)]
-        fn lanes_baseline($($a: $t),*) -> usize {
-            lanes_body($($a),*)
+        fn $baseline($($a: $t),*) -> $r {
+            $body($($a),*)
         }
 
-        /// [`lanes_body`] with AVX enabled (no FMA).
+        #[doc = concat!("[`", stringify!($body), "`] with AVX enabled (no FMA).")]
         ///
         /// # Safety
         /// The CPU must have AVX.
@@ -866,211 +1027,200 @@ macro_rules! lanes_kernel_builds {
         #[target_feature(enable = "avx")]
         #[inline(never)]
         #[allow(clippy::too_many_arguments)]
-        unsafe fn lanes_avx($($a: $t),*) -> usize {
-            lanes_body($($a),*)
+        unsafe fn $avx($($a: $t),*) -> $r {
+            $body($($a),*)
         }
     };
 }
 
-lanes_kernel_builds!(
-    dt_s: f64,
-    phi00: &[f64],
-    phi01: &[f64],
-    phi10: &[f64],
-    phi11: &[f64],
-    g0: &[f64],
-    g1: &[f64],
-    nb: &[f64],
-    db: &[f64],
-    imax: &[f64],
-    enb: &[f64],
-    fgain: &[f64],
-    cur: &[f64],
-    il: &mut [f64],
-    dil: &mut [f64],
-    t_ic: &mut [f64],
-    t_fn: &mut [f64],
-    t_open: &mut [f64],
-    ambf: &[f64],
-    visc: &[f64],
-    coul: &[f64],
-    prev: &[bool],
-    r2: &[f64],
-    i00: &[f64],
-    i01: &[f64],
-    i10: &[f64],
-    i11: &[f64],
-    drop: &[f64],
-    ff: &[f64],
-    load: &[f64],
-    sup: &[f64],
-    ret: &[f64],
-    vel: &mut [f64],
-    ext: &mut [bool],
-    t_ps: &mut [f64],
-    t_pl: &mut [f64],
-    t_load: &mut [f64],
-    t_ph: &mut [f64],
-    t_pr: &mut [f64],
-    ah: &[f64],
-    ar: &[f64],
-    ptr: &[f64],
-    amb: &[f64],
-    floor: &[f64],
-    stroke: &[f64],
-    c_il: &[f64],
-    c_el: &[f64],
-    leaky: &[bool],
-    pos: &mut [f64],
-    t_qh: &mut [f64],
-    t_qr: &mut [f64],
-    t_qil: &mut [f64],
-    t_ret: &mut [bool],
-    t_ext: &mut [bool],
-    t_floor: &mut [bool],
-    fix: &mut [bool],
-);
+/// Cuts every slice named to the first `n` elements (`mut` for the written ones), so that the
+/// loop that follows has no bounds check.
+macro_rules! cut {
+    ($n:expr; $($r:ident),*; mut $($w:ident),*) => {
+        $(let $r = &$r[..$n];)*
+        $(let $w = &mut $w[..$n];)*
+    };
+}
 
-/// The one pass over every lane (see [`SimplifiedBank::lanes_kernel`]); returns how many
-/// lanes it left to the fix-up.
+/// Stage 1a of one lane: the valve lag's new state, the command, the effective current and
+/// the flow number, in the scalar valve stage's order.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn lanes_body(
-    dt_s: f64,
-    phi00: &[f64],
-    phi01: &[f64],
-    phi10: &[f64],
-    phi11: &[f64],
-    g0: &[f64],
-    g1: &[f64],
-    nb: &[f64],
-    db: &[f64],
-    imax: &[f64],
-    enb: &[f64],
-    fgain: &[f64],
-    cur: &[f64],
-    il: &mut [f64],
-    dil: &mut [f64],
-    t_ic: &mut [f64],
-    t_fn: &mut [f64],
-    t_open: &mut [f64],
-    ambf: &[f64],
-    visc: &[f64],
-    coul: &[f64],
-    prev: &[bool],
-    r2: &[f64],
-    i00: &[f64],
-    i01: &[f64],
-    i10: &[f64],
-    i11: &[f64],
-    drop: &[f64],
-    ff: &[f64],
-    load: &[f64],
-    sup: &[f64],
-    ret: &[f64],
-    vel: &mut [f64],
-    ext: &mut [bool],
-    t_ps: &mut [f64],
-    t_pl: &mut [f64],
-    t_load: &mut [f64],
-    t_ph: &mut [f64],
-    t_pr: &mut [f64],
-    ah: &[f64],
-    ar: &[f64],
-    ptr: &[f64],
-    amb: &[f64],
-    floor: &[f64],
-    stroke: &[f64],
-    c_il: &[f64],
-    c_el: &[f64],
-    leaky: &[bool],
-    pos: &mut [f64],
-    t_qh: &mut [f64],
-    t_qr: &mut [f64],
-    t_qil: &mut [f64],
-    t_ret: &mut [bool],
-    t_ext: &mut [bool],
-    t_floor: &mut [bool],
-    fix: &mut [bool],
-) -> usize {
-    let n = pos.len();
-    // every slice cut to `n` first, so the loop has no bounds check
-    let (phi00, phi01, phi10, phi11) = (&phi00[..n], &phi01[..n], &phi10[..n], &phi11[..n]);
-    let (g0, g1, nb, db, imax) = (&g0[..n], &g1[..n], &nb[..n], &db[..n], &imax[..n]);
-    let (enb, fgain, cur) = (&enb[..n], &fgain[..n], &cur[..n]);
-    let (il, dil) = (&mut il[..n], &mut dil[..n]);
-    let (t_ic, t_fn, t_open) = (&mut t_ic[..n], &mut t_fn[..n], &mut t_open[..n]);
-    let (ambf, visc, coul, prev) = (&ambf[..n], &visc[..n], &coul[..n], &prev[..n]);
-    let (r2, i00, i01, i10, i11) = (&r2[..n], &i00[..n], &i01[..n], &i10[..n], &i11[..n]);
-    let (drop, ff, load, sup, ret) = (&drop[..n], &ff[..n], &load[..n], &sup[..n], &ret[..n]);
-    let (vel, ext) = (&mut vel[..n], &mut ext[..n]);
-    let (t_ps, t_pl, t_load) = (&mut t_ps[..n], &mut t_pl[..n], &mut t_load[..n]);
-    let (t_ph, t_pr) = (&mut t_ph[..n], &mut t_pr[..n]);
-    let (ah, ar, ptr, amb, floor) = (&ah[..n], &ar[..n], &ptr[..n], &amb[..n], &floor[..n]);
-    let (stroke, c_il, c_el, leaky) = (&stroke[..n], &c_il[..n], &c_el[..n], &leaky[..n]);
-    let (t_qh, t_qr, t_qil) = (&mut t_qh[..n], &mut t_qr[..n], &mut t_qil[..n]);
-    let (t_ret, t_ext) = (&mut t_ret[..n], &mut t_ext[..n]);
-    let (t_floor, fix) = (&mut t_floor[..n], &mut fix[..n]);
-    let mut fixed = 0;
-    for i in 0..n {
-        // stage 1a: the valve lag, the command, the flow number and the opening
-        let ic = cur[i] + nb[i] + enb[i];
-        let (x0, x1) = (il[i], dil[i]);
-        let x0n = phi00[i] * x0 + phi01[i] * x1 + g0[i] * ic;
-        let x1n = phi10[i] * x0 + phi11[i] * x1 + g1[i] * ic;
-        let eff = effective_current_ma(x0n, db[i], imax[i]);
-        let fnum = fgain[i] * eff;
-        // stage 1b
-        let q = PressureInputs {
-            sup: sup[i],
-            drop: drop[i],
-            ret: ret[i],
-            load: load[i],
-            ambf: ambf[i],
-            ff: ff[i],
-            visc: visc[i],
-            coul: coul[i],
-            prev: prev[i],
-            r2: r2[i],
-            inv: [i00[i], i01[i], i10[i], i11[i]],
-        };
-        let (pos0, vel0) = (pos[i], vel[i]);
-        let p = lane_pressures(&q, vel0, fnum, ext[i]);
-        // stage 3 for a lane above the floor without the leakage solve, else the fix-up's
-        let m = MotionInputs {
-            ah: ah[i],
-            ar: ar[i],
-            ptr: ptr[i],
-            amb: amb[i],
-            floor: floor[i],
-            stroke: stroke[i],
-            c_il: c_il[i],
-            c_el: c_el[i],
-            leaky: leaky[i],
-        };
-        let later = (m.leaky & (fnum != 0.0)) | (p.ph < m.floor) | (p.pr < m.floor);
-        let o = lane_motion_unfloored(&m, &p, fnum, pos0, dt_s);
-        il[i] = x0n;
-        dil[i] = x1n;
-        t_ic[i] = ic;
-        t_fn[i] = fnum;
-        t_open[i] = eff / imax[i];
-        ext[i] = p.extend;
-        t_ps[i] = p.ps;
-        t_pl[i] = p.pl;
-        t_load[i] = q.load;
-        pos[i] = if later { pos0 } else { o.x };
-        vel[i] = if later { vel0 } else { o.v };
-        t_ph[i] = o.ph;
-        t_pr[i] = o.pr;
-        t_qh[i] = o.qh;
-        t_qr[i] = o.qr;
-        t_qil[i] = o.qil;
-        t_ret[i] = o.at_ret;
-        t_ext[i] = o.at_ext;
-        t_floor[i] = false;
-        fix[i] = later;
-        fixed += usize::from(later);
+fn valve_stage(
+    phi: [f64; 4],
+    gamma: [f64; 2],
+    x: [f64; 2],
+    cur: f64,
+    nb: f64,
+    enb: f64,
+    db: f64,
+    imax: f64,
+    fgain: f64,
+) -> ([f64; 2], f64, f64, f64) {
+    let ic = cur + nb + enb;
+    let x0n = phi[0] * x[0] + phi[1] * x[1] + gamma[0] * ic;
+    let x1n = phi[2] * x[0] + phi[3] * x[1] + gamma[1] * ic;
+    let eff = effective_current_ma(x0n, db, imax);
+    ([x0n, x1n], ic, eff, fgain * eff)
+}
+
+kernel_builds! {
+    /// The one pass over every lane (see [`SimplifiedBank::lanes_kernel`]); returns how many
+    /// lanes it left to the fix-up.
+    fn lanes_body, lanes_baseline, lanes_avx(
+        dt_s: f64,
+        phi00: &[f64],
+        phi01: &[f64],
+        phi10: &[f64],
+        phi11: &[f64],
+        g0: &[f64],
+        g1: &[f64],
+        nb: &[f64],
+        db: &[f64],
+        imax: &[f64],
+        enb: &[f64],
+        fgain: &[f64],
+        cur: &[f64],
+        il: &mut [f64],
+        dil: &mut [f64],
+        t_ic: &mut [f64],
+        t_fn: &mut [f64],
+        t_open: &mut [f64],
+        ambf: &[f64],
+        visc: &[f64],
+        coul: &[f64],
+        prev: &[bool],
+        r2: &[f64],
+        i00: &[f64],
+        i01: &[f64],
+        i10: &[f64],
+        i11: &[f64],
+        drop: &[f64],
+        ff: &[f64],
+        load: &[f64],
+        sup: &[f64],
+        ret: &[f64],
+        vel: &mut [f64],
+        ext: &mut [bool],
+        t_ps: &mut [f64],
+        t_pl: &mut [f64],
+        t_load: &mut [f64],
+        t_ph: &mut [f64],
+        t_pr: &mut [f64],
+        ah: &[f64],
+        ar: &[f64],
+        ptr: &[f64],
+        floor: &[f64],
+        stroke: &[f64],
+        leaky: &[bool],
+        pos: &mut [f64],
+        t_qh: &mut [f64],
+        t_qr: &mut [f64],
+        t_qil: &mut [f64],
+        t_ret: &mut [bool],
+        t_ext: &mut [bool],
+        t_floor: &mut [bool],
+        fix: &mut [bool],
+    ) -> usize {
+        let n = pos.len();
+        cut!(n; phi00, phi01, phi10, phi11, g0, g1, nb, db, imax, enb, fgain, cur, ambf, visc,
+            coul, prev, r2, i00, i01, i10, i11, drop, ff, load, sup, ret, ah, ar, ptr, floor,
+            stroke, leaky;
+            mut il, dil, t_ic, t_fn, t_open, vel, ext, t_ps, t_pl, t_load, t_ph, t_pr, t_qh,
+            t_qr, t_qil, t_ret, t_ext, t_floor);
+        let mut fixed = 0;
+        for i in 0..n {
+            let phi = [phi00[i], phi01[i], phi10[i], phi11[i]];
+            let (x, ic, eff, fnum) = valve_stage(
+                phi, [g0[i], g1[i]], [il[i], dil[i]], cur[i], nb[i], enb[i], db[i], imax[i],
+                fgain[i],
+            );
+            let q = PressureInputs {
+                sup: sup[i],
+                drop: drop[i],
+                ret: ret[i],
+                load: load[i],
+                ambf: ambf[i],
+                ff: ff[i],
+                visc: visc[i],
+                coul: coul[i],
+                prev: prev[i],
+                r2: r2[i],
+                inv: [i00[i], i01[i], i10[i], i11[i]],
+            };
+            let (pos0, vel0) = (pos[i], vel[i]);
+            let p = lane_pressures(&q, vel0, fnum, ext[i]);
+            // stage 3 for a lane above the floor without leakage, else the fix-up's
+            let later = leaky[i] | (p.ph < floor[i]) | (p.pr < floor[i]);
+            let o = lane_motion_unfloored(ah[i], ar[i], ptr[i], stroke[i], &p, fnum, pos0, dt_s);
+            (il[i], dil[i]) = (x[0], x[1]);
+            (t_ic[i], t_fn[i], t_open[i]) = (ic, fnum, eff / imax[i]);
+            (ext[i], t_ps[i], t_pl[i], t_load[i]) = (p.extend, p.ps, p.pl, q.load);
+            pos[i] = if later { pos0 } else { o.x };
+            vel[i] = if later { vel0 } else { o.v };
+            (t_ph[i], t_pr[i], t_qh[i], t_qr[i], t_qil[i]) = (o.ph, o.pr, o.qh, o.qr, o.qil);
+            (t_ret[i], t_ext[i], t_floor[i], fix[i]) = (o.at_ret, o.at_ext, false, later);
+            fixed += usize::from(later);
+        }
+        fixed
     }
-    fixed
+}
+
+kernel_builds! {
+    /// The leakage-corrected pressure solves of the packed lanes ([`LeakSolves`]): per lane
+    /// the operations of the scalar `AlgebraicHydraulics::solve_with_leakage`, in its order,
+    /// with its valve branch chosen by selects (`-fnum * x` is `(-fnum) * x`, and `-a * fnum`
+    /// is `-(a * fnum)`: a negation is exact) and its early exit (a zero or non-finite slope)
+    /// kept as a per-lane done mask: a lane that stopped keeps its head pressure through the
+    /// remaining steps. Each step is one loop over the lanes, so the steps vectorise across
+    /// lanes; a lane's value is the scalar solve's, bit for bit.
+    fn newton_body, newton_baseline, newton_avx(
+        extend: &[bool],
+        ps: &[f64],
+        pl: &[f64],
+        le: &[f64],
+        fnum: &[f64],
+        c_il: &[f64],
+        c_el: &[f64],
+        ah: &[f64],
+        ar: &[f64],
+        a: &[f64],
+        ptr: &[f64],
+        amb: &[f64],
+        ph: &mut [f64],
+        pr: &mut [f64],
+        done: &mut [bool],
+    ) -> () {
+        let n = ph.len();
+        cut!(n; extend, ps, pl, le, fnum, c_il, c_el, ah, ar, a, ptr, amb; mut pr, done);
+        done.fill(false);
+        for _ in 0..LEAK_NEWTON_ITERATIONS {
+            for i in 0..n {
+                let (x, e, f) = (ph[i], extend[i], fnum[i]);
+                let (ah, ar, a, p_tr, pa) = (ah[i], ar[i], a[i], ptr[i], amb[i]);
+                let (c_il, c_el) = (c_il[i], c_el[i]);
+                let rod = (ah * x - le[i]) / ar;
+                let dp_head = if e { ps[i] - x } else { x - pl[i] };
+                let dp_rod = if e { rod - pl[i] } else { ps[i] - rod };
+                let qh = f * flow_sqrt(dp_head, p_tr);
+                let dqh = (if e { -f } else { f }) * flow_sqrt_slope(dp_head, p_tr);
+                let qr = f * flow_sqrt(dp_rod, p_tr);
+                let af = a * f;
+                let dqr = (if e { af } else { -af }) * flow_sqrt_slope(dp_rod, p_tr);
+                let qil = c_il * (x - rod);
+                let va = (qh - qil - c_el * (x - pa)) / ah;
+                let g = qr - (ar * va + qil - c_el * (rod - pa));
+                let dqil = c_il * (1.0 - a);
+                let dva = (dqh - dqil - c_el) / ah;
+                let dg = dqr - (ar * dva + dqil - c_el * a);
+                let stop = done[i] | (dg == 0.0) | !dg.is_finite();
+                let next = x - g / dg;
+                ph[i] = if stop { x } else { next };
+                done[i] = stop;
+            }
+        }
+        for i in 0..n {
+            pr[i] = (ah[i] * ph[i] - le[i]) / ar[i];
+        }
+    }
 }

@@ -141,7 +141,7 @@ impl PressureSolver {
 }
 
 /// Newton iterations of the leakage-corrected pressure solve (fixed, for determinism).
-const LEAK_NEWTON_ITERATIONS: usize = 8;
+pub(crate) const LEAK_NEWTON_ITERATIONS: usize = 8;
 
 /// The algebraic hydraulics of one actuator: the precomputed pressure relation, the leakage
 /// and orifice constants, and the valve branch last solved on (its only state).
