@@ -646,75 +646,96 @@ const ENGINE_N: [usize; 3] = [1, 8, MAX_ACTUATORS];
 const HEALTHY_N: [usize; 2] = [1, MAX_ACTUATORS];
 const MANY: usize = 1000;
 
+/// The plants [`bench`] times, each checked once before timing.
+struct Plants {
+    simplified: Vec<EngineBench>,
+    healthy_engines: Vec<EngineBench>,
+    reference: Vec<EngineBench>,
+    many: ActuatorBench,
+    healthy: ActuatorBench,
+    sensor_only: ActuatorBench,
+    plant_only: ActuatorBench,
+}
+
+impl Plants {
+    fn new() -> Self {
+        let engines = |ns: &[usize], mode, faults| -> Vec<EngineBench> {
+            ns.iter()
+                .map(|&n| EngineBench::new(n, mode, faults))
+                .collect()
+        };
+        let p = Plants {
+            simplified: engines(&ENGINE_N, PlantMode::Simplified, true),
+            healthy_engines: engines(&HEALTHY_N, PlantMode::Simplified, false),
+            reference: engines(&ENGINE_N, PlantMode::Reference, true),
+            many: ActuatorBench::new(MANY, &fault_events()),
+            healthy: ActuatorBench::new(MANY, &[]),
+            sensor_only: ActuatorBench::new(MANY, &[sensor_fault()]),
+            plant_only: ActuatorBench::new(MANY, &[plant_fault()]),
+        };
+        let engines = p.simplified.iter().chain(&p.reference);
+        for b in engines.chain(&p.healthy_engines) {
+            b.check();
+        }
+        for b in [&p.many, &p.healthy, &p.sensor_only, &p.plant_only] {
+            b.check();
+        }
+        p
+    }
+}
+
+/// One criterion group: an `Engine::tick` per N of `engines`, then (if given) the 1000
+/// `Actuator::tick` calls of `many`.
+fn engine_group(
+    c: &mut Criterion,
+    name: &str,
+    engines: &[EngineBench],
+    ns: &[usize],
+    many: Option<&ActuatorBench>,
+) {
+    let mut g = c.benchmark_group(name);
+    for (b, &n) in engines.iter().zip(ns) {
+        g.throughput(Throughput::Elements(n as u64));
+        g.bench_with_input(BenchmarkId::from_parameter(n), b, |bn, b| {
+            bn.iter_custom(|iters| timed(b, iters))
+        });
+    }
+    if let Some(many) = many {
+        g.throughput(Throughput::Elements(MANY as u64));
+        g.bench_with_input(BenchmarkId::from_parameter(MANY), many, |bn, b| {
+            bn.iter_custom(|iters| timed(b, iters))
+        });
+    }
+    g.finish();
+}
+
 fn bench(c: &mut Criterion) {
-    let simplified: Vec<EngineBench> = ENGINE_N
-        .iter()
-        .map(|&n| EngineBench::new(n, PlantMode::Simplified, true))
-        .collect();
-    let healthy_engines: Vec<EngineBench> = HEALTHY_N
-        .iter()
-        .map(|&n| EngineBench::new(n, PlantMode::Simplified, false))
-        .collect();
-    let many = ActuatorBench::new(MANY, &fault_events());
-    let healthy = ActuatorBench::new(MANY, &[]);
-    let sensor_only = ActuatorBench::new(MANY, &[sensor_fault()]);
-    let plant_only = ActuatorBench::new(MANY, &[plant_fault()]);
-    let reference: Vec<EngineBench> = ENGINE_N
-        .iter()
-        .map(|&n| EngineBench::new(n, PlantMode::Reference, true))
-        .collect();
-    for b in simplified.iter().chain(&reference).chain(&healthy_engines) {
-        b.check();
-    }
-    for b in [&many, &healthy, &sensor_only, &plant_only] {
-        b.check();
-    }
+    let p = Plants::new();
+    engine_group(
+        c,
+        "actuators_simplified",
+        &p.simplified,
+        &ENGINE_N,
+        Some(&p.many),
+    );
+    engine_group(
+        c,
+        "actuators_healthy",
+        &p.healthy_engines,
+        &HEALTHY_N,
+        Some(&p.healthy),
+    );
+    engine_group(c, "actuators_reference", &p.reference, &ENGINE_N, None);
+    print_simplified(&p);
+    print_reference(&p.reference);
+}
 
-    let mut g = c.benchmark_group("actuators_simplified");
-    for (b, &n) in simplified.iter().zip(&ENGINE_N) {
-        g.throughput(Throughput::Elements(n as u64));
-        g.bench_with_input(BenchmarkId::from_parameter(n), b, |bn, b| {
-            bn.iter_custom(|iters| timed(b, iters))
-        });
-    }
-    g.throughput(Throughput::Elements(MANY as u64));
-    g.bench_with_input(BenchmarkId::from_parameter(MANY), &many, |bn, b| {
-        bn.iter_custom(|iters| timed(b, iters))
-    });
-    g.finish();
-
-    let mut g = c.benchmark_group("actuators_healthy");
-    for (b, &n) in healthy_engines.iter().zip(&HEALTHY_N) {
-        g.throughput(Throughput::Elements(n as u64));
-        g.bench_with_input(BenchmarkId::from_parameter(n), b, |bn, b| {
-            bn.iter_custom(|iters| timed(b, iters))
-        });
-    }
-    g.throughput(Throughput::Elements(MANY as u64));
-    g.bench_with_input(BenchmarkId::from_parameter(MANY), &healthy, |bn, b| {
-        bn.iter_custom(|iters| timed(b, iters))
-    });
-    g.finish();
-
-    let mut g = c.benchmark_group("actuators_reference");
-    for (b, &n) in reference.iter().zip(&ENGINE_N) {
-        g.throughput(Throughput::Elements(n as u64));
-        g.bench_with_input(BenchmarkId::from_parameter(n), b, |bn, b| {
-            bn.iter_custom(|iters| timed(b, iters))
-        });
-    }
-    g.finish();
-
-    // Direct figures, after criterion's.
-    let cfg = gt_fuel();
-    let p = &cfg.first().params;
-    let tick_ns = p.tick_s * 1e9;
-    let budget_ns = STEP_BUDGET_FRACTION * tick_ns;
-    let substeps = (p.tick_s / p.reference_dt_s).round() as u64;
+/// The direct figures of the simplified plants, after criterion's.
+fn print_simplified(p: &Plants) {
     println!(
         "simplified, LVDT noise + internal leak on every actuator, median of segments of {SEGMENT} ticks:"
     );
-    for (b, &n) in simplified.iter().zip(&ENGINE_N) {
+    for (b, &n) in p.simplified.iter().zip(&ENGINE_N) {
         let t = median_tick_ns(b, 200);
         println!(
             "  Engine::tick, {n:>4} actuators: {:>9.0} ns per tick, {:>5.1} ns per actuator",
@@ -722,7 +743,7 @@ fn bench(c: &mut Criterion) {
             t / n as f64
         );
     }
-    let t = median_tick_ns(&many, 40);
+    let t = median_tick_ns(&p.many, 40);
     let each = t / MANY as f64;
     println!(
         "  {MANY} x Actuator::tick (no frame):  {:>9.0} ns per tick, {:>5.1} ns per actuator; goal 1000 in <= 50 us (<= 50 ns each): {}",
@@ -730,7 +751,7 @@ fn bench(c: &mut Criterion) {
         each,
         if t <= 50_000.0 { "met" } else { "NOT met" }
     );
-    for (b, &n) in healthy_engines.iter().zip(&HEALTHY_N) {
+    for (b, &n) in p.healthy_engines.iter().zip(&HEALTHY_N) {
         let t = median_tick_ns(b, 200);
         println!(
             "  Engine::tick, {n:>4} actuators, no faults: {:>9.0} ns per tick, {:>5.1} ns per actuator",
@@ -739,9 +760,9 @@ fn bench(c: &mut Criterion) {
         );
     }
     for (b, what) in [
-        (&healthy, "no faults"),
-        (&sensor_only, "LVDT noise only"),
-        (&plant_only, "internal leak only"),
+        (&p.healthy, "no faults"),
+        (&p.sensor_only, "LVDT noise only"),
+        (&p.plant_only, "internal leak only"),
     ] {
         let t = median_tick_ns(b, 40);
         println!(
@@ -750,6 +771,15 @@ fn bench(c: &mut Criterion) {
             t / MANY as f64
         );
     }
+}
+
+/// The direct figures of the reference-mode plants: how many fit the step budget.
+fn print_reference(reference: &[EngineBench]) {
+    let cfg = gt_fuel();
+    let p = &cfg.first().params;
+    let tick_ns = p.tick_s * 1e9;
+    let budget_ns = STEP_BUDGET_FRACTION * tick_ns;
+    let substeps = (p.tick_s / p.reference_dt_s).round() as u64;
     println!(
         "reference mode ({substeps} RK4 substeps of {:e} s per tick), same faults:",
         p.reference_dt_s

@@ -1,7 +1,8 @@
-//! How a [`SimplifiedBank`] takes its lanes' faults (issue 13, point 4): `set_faults` writes
-//! the columns only when a lane's faults differ bit for bit from its last ones, and the one
-//! pass leaves every leaky lane, with the valve open or closed, to the scalar fix-up. Both
-//! must keep the bits of scalar [`SimplifiedModel`]s:
+//! How a [`SimplifiedBank`] takes its lanes' faults, and its leaky lanes (issue 13, point
+//! 4): the one pass leaves every leaky lane, with the valve open or closed, to the fix-up,
+//! whose Newton solves run vectorised across the leaking lanes. Both must keep the bits of
+//! scalar [`SimplifiedModel`]s, also for faults a change detection in `set_faults` could
+//! get wrong (one was tried; it gained nothing measurable and was not kept):
 //!
 //! - faults that compare equal as numbers but differ in bits (an extra null bias of -0.0
 //!   against 0.0) must still be taken: with a command of -0.0 mA and a configured bias of

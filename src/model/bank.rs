@@ -88,10 +88,6 @@ struct LaneFaults {
     c_el: Vec<f64>,
     /// Leakage configured and present (`c_il` or `c_el` not zero).
     leaky: Vec<bool>,
-    /// The bits of the six fields of the faults last set that the tick uses, lane by lane
-    /// in one array ([`fault_bits`]): [`SimplifiedBank::set_faults`] compares one lane's 48
-    /// contiguous bytes here and writes the columns above only when they differ.
-    applied: Vec<[u64; 6]>,
 }
 
 /// The inputs of one lane for the next tick.
@@ -317,7 +313,6 @@ impl SimplifiedBank {
             c_il: vec![0.0; n],
             c_el: vec![0.0; n],
             leaky: vec![false; n],
-            applied: vec![[0; 6]; n],
         };
         let zeros = vec![0.0; n];
         b.u = LaneInputs {
@@ -351,7 +346,7 @@ impl SimplifiedBank {
             fix_up: vec![false; n],
         };
         for (i, p) in params.iter().enumerate() {
-            b.write_faults(i, &PlantFaults::default());
+            b.set_faults(i, &PlantFaults::default());
             b.reset(
                 i,
                 &InitialState::at(0.5 * p.stroke_m),
@@ -471,22 +466,10 @@ impl SimplifiedBank {
         self.u.return_pa[i] = inputs.return_pa;
     }
 
-    /// Sets lane `i`'s plant faults from the next step on (allocates nothing). Faults equal
-    /// bit for bit to the lane's last ones (the common case: the engine sets every lane's
-    /// faults every tick) cost one compare of 48 contiguous bytes; others are written to the
-    /// columns.
+    /// Sets lane `i`'s plant faults from the next step on (allocates nothing).
     #[inline]
     pub fn set_faults(&mut self, i: usize, faults: &PlantFaults) {
-        if self.f.applied[i] != fault_bits(faults) {
-            self.write_faults(i, faults);
-        }
-    }
-
-    /// Writes lane `i`'s faults to the columns, and their bits to `applied`.
-    #[inline(never)]
-    fn write_faults(&mut self, i: usize, faults: &PlantFaults) {
         let f = &mut self.f;
-        f.applied[i] = fault_bits(faults);
         f.supply_drop_pa[i] = faults.supply_drop_pa;
         f.extra_null_bias_ma[i] = faults.extra_null_bias_ma;
         f.flow_gain[i] = self.k.fn_per_ma[i] * faults.valve_gain_factor;
@@ -547,21 +530,6 @@ impl SimplifiedBank {
         self.avx = on && avx_detected();
         self.avx
     }
-}
-
-/// The bits of the faults' fields a lane uses (the others belong to valve kinds a bank does
-/// not hold). Bits, not values: `-0.0 == 0.0`, yet an extra null bias of -0.0 can give a
-/// command of another sign of zero than 0.0 does.
-#[inline(always)]
-fn fault_bits(f: &PlantFaults) -> [u64; 6] {
-    [
-        f.supply_drop_pa.to_bits(),
-        f.extra_null_bias_ma.to_bits(),
-        f.valve_gain_factor.to_bits(),
-        f.friction_factor.to_bits(),
-        f.extra_leak_internal_m3_s_pa.to_bits(),
-        f.extra_leak_external_m3_s_pa.to_bits(),
-    ]
 }
 
 /// Whether this CPU runs the AVX build of the kernel.
