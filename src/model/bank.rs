@@ -12,18 +12,21 @@
 //! pressure floor, the stops) a lane decides by a select of the values both sides computed,
 //! which picks the very value the branch would have computed. The one iterative path, the
 //! leakage-corrected pressure solve (a fixed number of Newton steps with an early exit), runs
-//! per lane with the scalar code, only for the lanes whose leakage is configured and present.
-//! `tests/simplified_bank.rs` checks the bits against scalar models lane by lane, and
-//! `tests/simplified_bank_avx.rs` both builds of the kernel.
+//! only for the lanes whose leakage is present and whose valve is open, vectorised across
+//! them, its early exit a per-lane done mask (`newton_body`).
+//! `tests/simplified_bank.rs` checks the bits against scalar models lane by lane,
+//! `tests/simplified_bank_avx.rs` both builds of the kernels, and
+//! `tests/simplified_bank_faults.rs` the leaky lanes and faults differing only in bits.
 //!
-//! A tick is one pass over the lanes, then a scalar pass over the few it left:
+//! A tick is one pass over the lanes, then a fix-up of the few it left:
 //! 1. every lane (vectorised, AVX where the CPU has it, else SSE2): valve lag, flow number,
 //!    effective load, valve branch and leak-free pressures; then, for a lane with both
-//!    chambers above the floor and no leakage solve to do (the common case), its flows,
-//!    velocity, stops and ports, without the rod land's flow and the floor's division that
-//!    only a floored chamber uses (two square roots and two divisions of the four and four);
-//! 2. the lanes left (a floored chamber, or leakage present with the valve open), one at a
-//!    time: the leakage-corrected pressures, then the floor, flows, velocity, stops, ports.
+//!    chambers above the floor and no leakage (the common case), its flows, velocity, stops
+//!    and ports, without the rod land's flow and the floor's division that only a floored
+//!    chamber uses (two square roots and two divisions of the four and four);
+//! 2. the lanes left (a floored chamber, or leakage present): the leakage-corrected
+//!    pressures of the open ones, together; then one lane at a time the floor, flows,
+//!    velocity, stops, ports.
 //!
 //! Everything is sized at construction: [`SimplifiedBank::step`] allocates nothing.
 
