@@ -231,7 +231,7 @@ impl LeakSolves {
             unsafe { run!(newton_avx) };
             return;
         }
-        let _ = avx;
+        let _ = avx; // read above only on x86-64
         run!(newton_baseline);
     }
 }
