@@ -153,7 +153,34 @@ pub fn run(args: Args) -> Result<()> {
         libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
     }
     let cfg = HilConfig::load(&args.config, &args.sets)?;
-    // one loop per actuator, each on its own parameter set and scenario
+    let mut loops = build_loops(&args, &cfg)?;
+    let ctl = connect(&args, &cfg, &mut loops)?;
+    let start = Instant::now();
+    let mut tally = Tally::new()?;
+    follow(&args, &cfg, &ctl, &mut loops, &mut tally, start)?;
+    let report = tally.report(&loops, start);
+    print_report(&report);
+    if let Some(path) = &args.trace {
+        write_traces(path, &cfg, loops.len(), &tally.trace)?;
+    }
+    if let Some(dir) = &args.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        std::fs::write(
+            dir.join("controller.json"),
+            serde_json::to_string_pretty(&report)?,
+        )?;
+        std::fs::write(
+            dir.join("round_trip.hgrm"),
+            percentile_distribution(&tally.rtt),
+        )?;
+    }
+    Ok(())
+}
+
+/// One loop per actuator, each on its own parameter set and scenario (`--scenario`, or the
+/// actuator's `--actuator-scenario NAME=FILE`); an `--actuator-scenario` naming no actuator
+/// of the plant is an error.
+fn build_loops(args: &Args, cfg: &HilConfig) -> Result<Vec<Loop>> {
     let mut loops: Vec<Loop> = Vec::with_capacity(cfg.actuators.len());
     for (i, a) in cfg.actuators.iter().enumerate() {
         let path = match args
@@ -208,14 +235,19 @@ pub fn run(args: Args) -> Result<()> {
             );
         }
     }
+    Ok(loops)
+}
+
+/// Connects to the plant and resolves every loop's entry index once, from the plant's own
+/// description.
+fn connect(args: &Args, cfg: &HilConfig, loops: &mut [Loop]) -> Result<IoxController> {
     let ctl = IoxController::connect(
-        &cfg,
+        cfg,
         &args.node_name,
         Duration::from_secs_f64(args.connect_timeout_s),
     )
     .context("connecting to the plant")?;
-    // resolve every actuator's entry index once, from the plant's own description
-    for l in &mut loops {
+    for l in loops.iter_mut() {
         l.index = ctl.index_of(&l.name)?.with_context(|| {
             format!(
                 "the plant on {} has no actuator {:?} (is it running another configuration?)",
@@ -229,162 +261,252 @@ pub fn run(args: Args) -> Result<()> {
         loops.len(),
         if loops.len() == 1 { "" } else { "s" }
     );
+    Ok(ctl)
+}
 
+/// One row of the trace: plant time, actuator index, reference, position, velocity, current.
+type TraceRow = (f64, usize, f64, f64, f64, f64);
+
+/// What the control loop counts: feedback, commands, round trips, the trace.
+struct Tally {
+    rtt: Histogram<u64>,
+    seq: u64,
+    last_measured_seq: u64,
+    t0_ns: Option<u64>,
+    last_tick: Option<u64>,
+    n_fb: u64,
+    skipped: u64,
+    stale: u64,
+    n_err: u64,
+    trace: Vec<TraceRow>,
+}
+
+impl Tally {
+    fn new() -> Result<Self> {
+        Ok(Tally {
+            rtt: Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3)?,
+            seq: 0,
+            last_measured_seq: 0,
+            t0_ns: None,
+            last_tick: None,
+            n_fb: 0,
+            skipped: 0,
+            stale: 0,
+            n_err: 0,
+            trace: Vec::new(),
+        })
+    }
+
+    /// The report of the run that started at `start`.
+    fn report(&self, loops: &[Loop], start: Instant) -> ControllerReport {
+        let (se, emax) = loops
+            .iter()
+            .fold((0.0, 0.0f64), |(s, m), l| (s + l.se, m.max(l.emax)));
+        let samples = self.n_err * loops.len() as u64;
+        let rms = |se: f64, n: u64| if n > 0 { (se / n as f64).sqrt() } else { 0.0 };
+        ControllerReport {
+            feedback_received: self.n_fb,
+            commands_sent: self.seq,
+            feedback_ticks_skipped: self.skipped,
+            stale_feedback: self.stale,
+            round_trip: summary(&self.rtt),
+            tracking_rms_m: rms(se, samples),
+            tracking_max_m: emax,
+            final_reference_m: loops[0].last_ref,
+            final_position_m: loops[0].last_pos,
+            wall_s: start.elapsed().as_secs_f64(),
+            actuators: loops
+                .iter()
+                .map(|l| ActuatorTracking {
+                    name: l.name.clone(),
+                    tracking_rms_m: rms(l.se, self.n_err),
+                    tracking_max_m: l.emax,
+                    final_reference_m: l.last_ref,
+                    final_position_m: l.last_pos,
+                })
+                .collect(),
+        }
+    }
+}
+
+/// The silence of the plant: when feedback last came, when dead nodes were last cleaned up,
+/// when to warn next.
+struct Silence {
+    last_feedback: Instant,
+    last_cleanup: Instant,
+    next_warning: f64,
+}
+
+impl Silence {
+    fn new() -> Self {
+        Silence {
+            last_feedback: Instant::now(),
+            last_cleanup: Instant::now(),
+            next_warning: 5.0,
+        }
+    }
+
+    /// Feedback came.
+    fn heard(&mut self) {
+        self.last_feedback = Instant::now();
+        self.next_warning = 5.0;
+    }
+
+    /// A wake-up without a new sample (a silence): the plant may have been killed. Cleans up
+    /// after dead nodes so that its restart is seen, warns every 5 s, and gives up after
+    /// `idle_exit_s`.
+    fn quiet(&mut self, ctl: &IoxController, idle_exit_s: Option<f64>) -> Result<()> {
+        // Never while feedback flows: the clean-up reads every node's files on the machine,
+        // which took 40-80 ms a call in a debug build on a loaded machine, longer than the
+        // plant's watchdog (50 ms by default), so a clean-up every 200 ms of a running loop
+        // tripped it several times a second.
+        if self.last_feedback.elapsed() >= CLEANUP_AFTER_SILENCE
+            && self.last_cleanup.elapsed() >= CLEANUP_EVERY
+        {
+            ctl.cleanup_dead_nodes();
+            self.last_cleanup = Instant::now();
+        }
+        let silent = self.last_feedback.elapsed().as_secs_f64();
+        if idle_exit_s.is_some_and(|t| silent >= t) {
+            bail!("no feedback from the plant for {silent:.1} s");
+        }
+        if silent >= self.next_warning {
+            eprintln!("controller: no feedback for {silent:.0} s (is the plant running? same user and iceoryx2 config?)");
+            self.next_warning += 5.0;
+        }
+        Ok(())
+    }
+}
+
+/// The control loop: waits for each feedback sample, answers every new tick with one command
+/// frame, until a signal, `--duration-s` or `--max-feedback` ends it.
+fn follow(
+    args: &Args,
+    cfg: &HilConfig,
+    ctl: &IoxController,
+    loops: &mut [Loop],
+    tally: &mut Tally,
+    start: Instant,
+) -> Result<()> {
     let tick_s = cfg.tick_s();
     let mut cmd = ctl.command_frame()?;
-    let mut rtt = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3)?;
-    let start = Instant::now();
-    let mut seq = 0u64;
-    let mut last_measured_seq = 0u64;
-    let mut t0_ns: Option<u64> = None;
-    let mut last_tick: Option<u64> = None;
-    let (mut n_fb, mut skipped, mut stale, mut n_err) = (0u64, 0u64, 0u64, 0u64);
-    let mut last_cleanup = Instant::now();
-    let mut trace: Vec<(f64, usize, f64, f64, f64, f64)> = Vec::new();
-    let mut last_feedback = Instant::now();
-    let mut next_warning = 5.0;
+    let mut silence = Silence::new();
     while !STOP.load(Ordering::Relaxed) {
         if let Some(d) = args.duration_s {
             if start.elapsed().as_secs_f64() >= d {
                 break;
             }
         }
-        if args.max_feedback.is_some_and(|m| n_fb >= m) {
+        if args.max_feedback.is_some_and(|m| tally.n_fb >= m) {
             break;
         }
         let Some(fb) = ctl.wait_feedback(Duration::from_millis(100))? else {
-            // Silence (a wake-up without a new sample is none): the plant may have been
-            // killed. Clean up after dead nodes so that its restart is seen. Never while
-            // feedback flows: the clean-up reads every node's files on the machine, which took
-            // 40-80 ms a call in a debug build on a loaded machine, longer than the plant's
-            // watchdog (50 ms by default), so a clean-up every 200 ms of a running loop
-            // tripped it several times a second.
-            if last_feedback.elapsed() >= CLEANUP_AFTER_SILENCE
-                && last_cleanup.elapsed() >= CLEANUP_EVERY
-            {
-                ctl.cleanup_dead_nodes();
-                last_cleanup = Instant::now();
-            }
-            let silent = last_feedback.elapsed().as_secs_f64();
-            if args.idle_exit_s.is_some_and(|t| silent >= t) {
-                bail!("no feedback from the plant for {silent:.1} s");
-            }
-            if silent >= next_warning {
-                eprintln!("controller: no feedback for {silent:.0} s (is the plant running? same user and iceoryx2 config?)");
-                next_warning += 5.0;
-            }
+            silence.quiet(ctl, args.idle_exit_s)?;
             continue;
         };
-        last_feedback = Instant::now();
-        next_warning = 5.0;
-        let now = monotonic_ns();
-        let h = fb.header;
-        if last_tick == Some(h.tick) {
+        silence.heard();
+        if !tally.take(&fb, monotonic_ns()) {
             continue; // already answered this tick
         }
-        n_fb += 1;
-        if let Some(lt) = last_tick {
-            if h.tick > lt + 1 {
-                skipped += h.tick - lt - 1;
-            }
-        }
-        last_tick = Some(h.tick);
-        if h.status & FB_STALE_COMMAND != 0 {
-            stale += 1;
-        }
-        // round trip: first feedback that echoes a command we sent
-        if h.command_sequence > last_measured_seq
-            && h.command_sequence <= seq
-            && h.command_send_time_ns > 0
-        {
-            rtt.saturating_record(now.saturating_sub(h.command_send_time_ns).max(1));
-            last_measured_seq = h.command_sequence;
-        }
-        // the reference runs on the plant's simulated time, from the first feedback seen
-        // (a restarted plant counts its time from 0 again: the reference then starts over)
-        let t0 = match t0_ns {
-            Some(t0) if t0 <= h.sim_time_ns => t0,
-            _ => *t0_ns.insert(h.sim_time_ns),
-        };
+        let t0 = tally.t0_ns.unwrap_or(fb.header.sim_time_ns);
         // the trace keeps the plant time since the first feedback (it never wraps, so a plot
         // of it spans the whole run); the reference repeats on it with --repeat
-        let t_plant = (h.sim_time_ns - t0) as f64 / 1e9;
-        n_err += 1;
-        for l in &mut loops {
-            let mut t = (h.sim_time_ns - t0) as f64 * 1e-9;
+        let t_plant = (fb.header.sim_time_ns - t0) as f64 / 1e9;
+        for l in loops.iter_mut() {
+            let mut t = (fb.header.sim_time_ns - t0) as f64 * 1e-9;
             if args.repeat {
                 t %= l.duration_s;
             }
-            let x = fb.entries[l.index].position_m;
-            let r = l.reference_m.value_at(t);
-            let e = r - x;
-            l.se += e * e;
-            l.emax = l.emax.max(e.abs());
-            l.last_ref = r;
-            l.last_pos = x;
-            let current = match &l.lever {
-                Some(ru) => {
-                    // the levers close the loop inside the plant: command the lever
-                    let xi = ru.lever_for_position_m(&l.params, r).unwrap_or(0.0);
-                    cmd.entries[l.index].lever_input_m = xi;
-                    0.0
-                }
-                None if l.pwm => pwm_command(&mut cmd.entries[l.index], e),
-                None => l.pi.update(r, x, tick_s),
-            };
+            let current = l.command(&fb, &mut cmd, t, tick_s);
             if args.trace.is_some() {
-                trace.push((
-                    t_plant,
-                    l.index,
-                    r,
-                    x,
-                    fb.entries[l.index].velocity_m_s,
-                    current,
-                ));
-            }
-            if !l.pwm {
-                cmd.entries[l.index].current_ma = current;
+                let (r, x) = (l.last_ref, l.last_pos);
+                let v = fb.entries[l.index].velocity_m_s;
+                tally.trace.push((t_plant, l.index, r, x, v, current));
             }
         }
-        seq += 1;
-        cmd.header.sequence = seq;
+        tally.seq += 1;
+        cmd.header.sequence = tally.seq;
         cmd.header.send_time_ns = monotonic_ns();
         ctl.send(&cmd)?;
     }
-    let (se, emax) = loops
-        .iter()
-        .fold((0.0, 0.0f64), |(s, m), l| (s + l.se, m.max(l.emax)));
-    let samples = n_err * loops.len() as u64;
-    let report = ControllerReport {
-        feedback_received: n_fb,
-        commands_sent: seq,
-        feedback_ticks_skipped: skipped,
-        stale_feedback: stale,
-        round_trip: summary(&rtt),
-        tracking_rms_m: if samples > 0 {
-            (se / samples as f64).sqrt()
-        } else {
-            0.0
-        },
-        tracking_max_m: emax,
-        final_reference_m: loops[0].last_ref,
-        final_position_m: loops[0].last_pos,
-        wall_s: start.elapsed().as_secs_f64(),
-        actuators: loops
-            .iter()
-            .map(|l| ActuatorTracking {
-                name: l.name.clone(),
-                tracking_rms_m: if n_err > 0 {
-                    (l.se / n_err as f64).sqrt()
-                } else {
-                    0.0
-                },
-                tracking_max_m: l.emax,
-                final_reference_m: l.last_ref,
-                final_position_m: l.last_pos,
-            })
-            .collect(),
-    };
+    Ok(())
+}
+
+impl Tally {
+    /// Counts a feedback sample received at `now_ns`: false for a tick already answered.
+    /// Books skipped ticks, stale feedback, the round trip of the first feedback that echoes
+    /// a command sent, and the plant time the reference runs on.
+    fn take(&mut self, fb: &ehas_hil::wire::FeedbackFrame, now_ns: u64) -> bool {
+        let h = fb.header;
+        if self.last_tick == Some(h.tick) {
+            return false;
+        }
+        self.n_fb += 1;
+        if let Some(lt) = self.last_tick {
+            if h.tick > lt + 1 {
+                self.skipped += h.tick - lt - 1;
+            }
+        }
+        self.last_tick = Some(h.tick);
+        if h.status & FB_STALE_COMMAND != 0 {
+            self.stale += 1;
+        }
+        // round trip: first feedback that echoes a command we sent
+        if h.command_sequence > self.last_measured_seq
+            && h.command_sequence <= self.seq
+            && h.command_send_time_ns > 0
+        {
+            let rtt = now_ns.saturating_sub(h.command_send_time_ns).max(1);
+            self.rtt.saturating_record(rtt);
+            self.last_measured_seq = h.command_sequence;
+        }
+        // the reference runs on the plant's simulated time, from the first feedback seen
+        // (a restarted plant counts its time from 0 again: the reference then starts over)
+        if !matches!(self.t0_ns, Some(t0) if t0 <= h.sim_time_ns) {
+            self.t0_ns = Some(h.sim_time_ns);
+        }
+        self.n_err += 1;
+        true
+    }
+}
+
+impl Loop {
+    /// This actuator's command for the feedback `fb` at reference time `t`, written into its
+    /// entry of `cmd`: the current (PI, or the PWM law's signed duty), or for a lever-closed
+    /// actuator its lever (current 0). Books the tracking error. Returns the current.
+    fn command(
+        &mut self,
+        fb: &ehas_hil::wire::FeedbackFrame,
+        cmd: &mut ehas_hil::wire::CommandFrame,
+        t: f64,
+        tick_s: f64,
+    ) -> f64 {
+        let x = fb.entries[self.index].position_m;
+        let r = self.reference_m.value_at(t);
+        let e = r - x;
+        self.se += e * e;
+        self.emax = self.emax.max(e.abs());
+        self.last_ref = r;
+        self.last_pos = x;
+        let entry = &mut cmd.entries[self.index];
+        let current = match &self.lever {
+            Some(ru) => {
+                // the levers close the loop inside the plant: command the lever
+                entry.lever_input_m = ru.lever_for_position_m(&self.params, r).unwrap_or(0.0);
+                0.0
+            }
+            None if self.pwm => pwm_command(entry, e),
+            None => self.pi.update(r, x, tick_s),
+        };
+        if !self.pwm {
+            entry.current_ma = current;
+        }
+        current
+    }
+}
+
+/// Prints the report's summary line, and one line per actuator on a plant of several.
+fn print_report(report: &ControllerReport) {
     println!(
         "controller: {} feedback, {} commands, {} ticks skipped | round trip us p50 {:.1} p99 {:.1} p99.9 {:.1} max {:.1} | tracking RMS {:.3} mm max {:.3} mm | final ref {:.3} mm pos {:.3} mm",
         report.feedback_received,
@@ -411,44 +533,41 @@ pub fn run(args: Args) -> Result<()> {
             );
         }
     }
-    if let Some(path) = &args.trace {
-        // the first actuator's trace at `path` (the columns of before, what `demo` and
-        // `soak` read); on a plant of several, every actuator's also at `path.NAME.csv`
-        let names = cfg.actuator_names();
-        let mut files = vec![(path.clone(), 0usize)];
-        if loops.len() > 1 {
-            let stem = path
-                .file_stem()
-                .map(|s| s.to_string_lossy().to_string())
-                .unwrap_or_else(|| "trace".into());
-            files.extend(
-                names
-                    .iter()
-                    .enumerate()
-                    .map(|(k, n)| (path.with_file_name(format!("{stem}.{n}.csv")), k)),
-            );
-        }
-        for (file, k) in files {
-            use std::io::Write as _;
-            let mut w = std::io::BufWriter::new(
-                std::fs::File::create(&file)
-                    .with_context(|| format!("creating {}", file.display()))?,
-            );
-            writeln!(w, "t_s,reference_m,position_m,velocity_m_s,current_ma")?;
-            for (t, _, r, x, v, i) in trace.iter().filter(|row| row.1 == k) {
-                let t = ehas_hil::scenario::csv_time_s(*t);
-                writeln!(w, "{t},{r},{x},{v},{i}")?;
-            }
-            w.flush()?;
-        }
+}
+
+/// The first actuator's trace at `path` (the columns of before, what `demo` and `soak`
+/// read); on a plant of several, every actuator's also at `path.NAME.csv`.
+fn write_traces(
+    path: &std::path::Path,
+    cfg: &HilConfig,
+    n_loops: usize,
+    trace: &[TraceRow],
+) -> Result<()> {
+    let names = cfg.actuator_names();
+    let mut files = vec![(path.to_path_buf(), 0usize)];
+    if n_loops > 1 {
+        let stem = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or_else(|| "trace".into());
+        files.extend(
+            names
+                .iter()
+                .enumerate()
+                .map(|(k, n)| (path.with_file_name(format!("{stem}.{n}.csv")), k)),
+        );
     }
-    if let Some(dir) = &args.out {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        std::fs::write(
-            dir.join("controller.json"),
-            serde_json::to_string_pretty(&report)?,
-        )?;
-        std::fs::write(dir.join("round_trip.hgrm"), percentile_distribution(&rtt))?;
+    for (file, k) in files {
+        use std::io::Write as _;
+        let mut w = std::io::BufWriter::new(
+            std::fs::File::create(&file).with_context(|| format!("creating {}", file.display()))?,
+        );
+        writeln!(w, "t_s,reference_m,position_m,velocity_m_s,current_ma")?;
+        for (t, _, r, x, v, i) in trace.iter().filter(|row| row.1 == k) {
+            let t = ehas_hil::scenario::csv_time_s(*t);
+            writeln!(w, "{t},{r},{x},{v},{i}")?;
+        }
+        w.flush()?;
     }
     Ok(())
 }
