@@ -30,9 +30,9 @@
 //!
 //! Everything is sized at construction: [`SimplifiedBank::step`] allocates nothing.
 
-use super::hydraulics::algebraic::{PressureSolver, LEAK_NEWTON_ITERATIONS};
+use super::hydraulics::algebraic::{LeakSolve, PressureSolver, LEAK_NEWTON_ITERATIONS};
 use super::mechanics::rigid_piston::ambient_force_n;
-use super::orifice::{flow_sqrt, flow_sqrt_slope};
+use super::orifice::flow_sqrt;
 use super::valve::proportional::{LagDiscretisation, ValveParams};
 use super::{
     sign0, FrictionCompensation, InitialState, Params, Plant, PlantFaults, PlantInputs,
@@ -1139,12 +1139,12 @@ kernel_builds! {
 
 kernel_builds! {
     /// The leakage-corrected pressure solves of the packed lanes ([`LeakSolves`]): per lane
-    /// the operations of the scalar `AlgebraicHydraulics::solve_with_leakage`, in its order,
-    /// with its valve branch chosen by selects (`-fnum * x` is `(-fnum) * x`, and `-a * fnum`
-    /// is `-(a * fnum)`: a negation is exact) and its early exit (a zero or non-finite slope)
-    /// kept as a per-lane done mask: a lane that stopped keeps its head pressure through the
-    /// remaining steps. Each step is one loop over the lanes, so the steps vectorise across
-    /// lanes; a lane's value is the scalar solve's, bit for bit.
+    /// the Newton steps of the scalar `AlgebraicHydraulics::solve_with_leakage` on the one
+    /// residual both use (`LeakSolve::residual`, whose valve branch is chosen by selects),
+    /// with its early exit (a zero or non-finite slope) kept as a per-lane done mask: a lane
+    /// that stopped keeps its head pressure through the remaining steps. Each step is one loop
+    /// over the lanes, so the steps vectorise across lanes; a lane's value is the scalar
+    /// solve's, bit for bit.
     fn newton_body, newton_baseline, newton_avx(
         extend: &[bool],
         ps: &[f64],
@@ -1167,23 +1167,22 @@ kernel_builds! {
         done.fill(false);
         for _ in 0..LEAK_NEWTON_ITERATIONS {
             for i in 0..n {
-                let (x, e, f) = (ph[i], extend[i], fnum[i]);
-                let (ah, ar, a, p_tr, pa) = (ah[i], ar[i], a[i], ptr[i], amb[i]);
-                let (c_il, c_el) = (c_il[i], c_el[i]);
-                let rod = (ah * x - le[i]) / ar;
-                let dp_head = if e { ps[i] - x } else { x - pl[i] };
-                let dp_rod = if e { rod - pl[i] } else { ps[i] - rod };
-                let qh = f * flow_sqrt(dp_head, p_tr);
-                let dqh = (if e { -f } else { f }) * flow_sqrt_slope(dp_head, p_tr);
-                let qr = f * flow_sqrt(dp_rod, p_tr);
-                let af = a * f;
-                let dqr = (if e { af } else { -af }) * flow_sqrt_slope(dp_rod, p_tr);
-                let qil = c_il * (x - rod);
-                let va = (qh - qil - c_el * (x - pa)) / ah;
-                let g = qr - (ar * va + qil - c_el * (rod - pa));
-                let dqil = c_il * (1.0 - a);
-                let dva = (dqh - dqil - c_el) / ah;
-                let dg = dqr - (ar * dva + dqil - c_el * a);
+                let lane = LeakSolve {
+                    extend: extend[i],
+                    fnum: fnum[i],
+                    ps: ps[i],
+                    pl: pl[i],
+                    load: le[i],
+                    ah: ah[i],
+                    ar: ar[i],
+                    a: a[i],
+                    p_tr: ptr[i],
+                    ambient: amb[i],
+                    c_il: c_il[i],
+                    c_el: c_el[i],
+                };
+                let x = ph[i];
+                let (g, dg) = lane.residual(x);
                 let stop = done[i] | (dg == 0.0) | !dg.is_finite();
                 let next = x - g / dg;
                 ph[i] = if stop { x } else { next };

@@ -376,8 +376,9 @@ impl AlgebraicHydraulics {
     }
 
     /// Solves the pressures on `branch` with leakage: a fixed number of Newton steps on PH
-    /// from the leak-free solution `ph0`, with PR from the force balance. Returns `(PH, PR)`.
-    /// (The bank of simplified actuators calls it for its leaking lanes.)
+    /// from the leak-free solution `ph0`, with PR from the force balance
+    /// ([`LeakSolve::residual`], which the bank of simplified actuators steps across its
+    /// leaking lanes). Returns `(PH, PR)`.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn solve_with_leakage(
         &self,
@@ -390,42 +391,94 @@ impl AlgebraicHydraulics {
         c_el: f64,
         ph0: f64,
     ) -> (f64, f64) {
-        let (ah, ar, ptr, pa) = (
-            self.area_head_m2,
-            self.area_rod_m2,
-            self.p_tr_pa,
-            self.ambient_pa,
-        );
-        let a = ah / ar;
+        let (ah, ar) = (self.area_head_m2, self.area_rod_m2);
+        let lane = LeakSolve {
+            extend: branch == Branch::Extend,
+            fnum,
+            ps,
+            pl,
+            load,
+            ah,
+            ar,
+            a: ah / ar,
+            p_tr: self.p_tr_pa,
+            ambient: self.ambient_pa,
+            c_il,
+            c_el,
+        };
         let mut ph = ph0;
         for _ in 0..LEAK_NEWTON_ITERATIONS {
-            let pr = (ah * ph - load) / ar;
-            let (qh, dqh, qr, dqr) = match branch {
-                Branch::Extend => (
-                    fnum * flow_sqrt(ps - ph, ptr),
-                    -fnum * flow_sqrt_slope(ps - ph, ptr),
-                    fnum * flow_sqrt(pr - pl, ptr),
-                    a * fnum * flow_sqrt_slope(pr - pl, ptr),
-                ),
-                Branch::Retract => (
-                    fnum * flow_sqrt(ph - pl, ptr),
-                    fnum * flow_sqrt_slope(ph - pl, ptr),
-                    fnum * flow_sqrt(ps - pr, ptr),
-                    -a * fnum * flow_sqrt_slope(ps - pr, ptr),
-                ),
-            };
-            let qil = c_il * (ph - pr);
-            let va = (qh - qil - c_el * (ph - pa)) / ah;
-            // rod continuity: valve outflow = AR*Va + Qil - Qel_rod
-            let g = qr - (ar * va + qil - c_el * (pr - pa));
-            let dqil = c_il * (1.0 - a);
-            let dva = (dqh - dqil - c_el) / ah;
-            let dg = dqr - (ar * dva + dqil - c_el * a);
+            let (g, dg) = lane.residual(ph);
             if dg == 0.0 || !dg.is_finite() {
                 break;
             }
             ph -= g / dg;
         }
-        (ph, (ah * ph - load) / ar)
+        (ph, lane.rod_pa(ph))
+    }
+}
+
+/// One leakage-corrected pressure solve: the constants of its Newton steps on PH. The one
+/// definition of the residual, for the scalar model ([`AlgebraicHydraulics::solve_with_leakage`])
+/// and the bank's lanes (`newton_body` in `model::bank`), which must agree bit for bit.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct LeakSolve {
+    /// The extending branch (else retracting).
+    pub extend: bool,
+    /// Flow number, m^3/s/sqrt(Pa).
+    pub fnum: f64,
+    /// Supply pressure, Pa.
+    pub ps: f64,
+    /// Return pressure, Pa.
+    pub pl: f64,
+    /// Effective load, N.
+    pub load: f64,
+    /// Head area, m^2.
+    pub ah: f64,
+    /// Rod annulus area, m^2.
+    pub ar: f64,
+    /// `AH / AR`.
+    pub a: f64,
+    /// The orifice law's transition pressure, Pa.
+    pub p_tr: f64,
+    /// Ambient pressure, Pa.
+    pub ambient: f64,
+    /// Internal leakage coefficient, m^3/(s Pa).
+    pub c_il: f64,
+    /// External leakage coefficient, m^3/(s Pa).
+    pub c_el: f64,
+}
+
+impl LeakSolve {
+    /// The rod pressure the force balance gives for the head pressure `ph`, Pa.
+    #[inline(always)]
+    pub fn rod_pa(&self, ph: f64) -> f64 {
+        (self.ah * ph - self.load) / self.ar
+    }
+
+    /// The rod continuity residual `g` at the head pressure `ph` (valve outflow minus
+    /// `AR Va + Qil - Qel_rod`, m^3/s) and its slope `dg/dPH`. The valve branch is chosen by
+    /// selects, so the bank's lanes vectorise (a negation is exact: `(-f) x` is `-(f x)`).
+    #[inline(always)]
+    pub fn residual(&self, ph: f64) -> (f64, f64) {
+        let (e, f, a) = (self.extend, self.fnum, self.a);
+        let (ah, ar, p_tr, pa) = (self.ah, self.ar, self.p_tr, self.ambient);
+        let (c_il, c_el) = (self.c_il, self.c_el);
+        let pr = self.rod_pa(ph);
+        let dp_head = if e { self.ps - ph } else { ph - self.pl };
+        let dp_rod = if e { pr - self.pl } else { self.ps - pr };
+        let qh = f * flow_sqrt(dp_head, p_tr);
+        let dqh = (if e { -f } else { f }) * flow_sqrt_slope(dp_head, p_tr);
+        let qr = f * flow_sqrt(dp_rod, p_tr);
+        let af = a * f;
+        let dqr = (if e { af } else { -af }) * flow_sqrt_slope(dp_rod, p_tr);
+        let qil = c_il * (ph - pr);
+        let va = (qh - qil - c_el * (ph - pa)) / ah;
+        // rod continuity: valve outflow = AR*Va + Qil - Qel_rod
+        let g = qr - (ar * va + qil - c_el * (pr - pa));
+        let dqil = c_il * (1.0 - a);
+        let dva = (dqh - dqil - c_el) / ah;
+        let dg = dqr - (ar * dva + dqil - c_el * a);
+        (g, dg)
     }
 }
