@@ -15,9 +15,7 @@
 //! and sensor fault compressed into the 500 ticks.
 
 use std::fmt::Write as _;
-use std::path::Path;
 
-use ehas_hil::config::HilConfig;
 use ehas_hil::faults::{
     FaultEvent, FaultInjector, FaultKind, FaultSchedule, PlantFault, SensorFault, SensorReadings,
     SensorTarget,
@@ -76,25 +74,12 @@ impl Fnv {
     }
 }
 
-fn load(file: &str) -> Params {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("hil-config")
-        .join(file);
-    HilConfig::load(&path, &[])
-        .unwrap_or_else(|e| panic!("{e}"))
-        .first()
-        .params
-        .clone()
-}
+#[path = "common/setup.rs"]
+mod setup;
+use setup::{config_of, params_of as load};
 
 fn initial_position(file: &str) -> f64 {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("hil-config")
-        .join(file);
-    HilConfig::load(&path, &[])
-        .unwrap_or_else(|e| panic!("{e}"))
-        .first()
-        .initial_position_m
+    config_of(file).first().initial_position_m
 }
 
 /// The scripted inputs of a scenario at tick `k`.
@@ -121,13 +106,7 @@ fn inputs(scenario: &str, p: &Params, k: u64) -> PlantInputs {
         }
         other => panic!("unknown scenario {other}"),
     };
-    PlantInputs {
-        current_ma,
-        load_n,
-        supply_pa: p.supply_pa,
-        return_pa: p.return_pa,
-        ..PlantInputs::default()
-    }
+    setup::inputs(p, current_ma, load_n)
 }
 
 /// Every plant and sensor fault, each on for a window of the 500 ticks (some ramped, some

@@ -1,5 +1,5 @@
 //! The set-up the in-process model tests share (included with `#[path]` by faults.rs,
-//! simplified_bank.rs and simplified_bank_avx.rs): gt-fuel's parameters, constant inputs at its
+//! simplified_bank.rs, simplified_bank_avx.rs and model_parts_golden.rs): gt-fuel's parameters, constant inputs at its
 //! supply and return, and for the lane-by-lane bank tests the bank, the fault windows of each
 //! lane and the output bits compared.
 #![allow(dead_code)]
@@ -12,12 +12,20 @@ use ehas_hil::model::{Params, PlantInputs, PlantOutputs};
 
 /// The first actuator's parameters of `hil-config/gt-fuel.toml`.
 pub fn gt_fuel() -> Params {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/gt-fuel.toml");
-    HilConfig::load(&path, &[])
-        .unwrap_or_else(|e| panic!("{e}"))
-        .first()
-        .params
-        .clone()
+    params_of("gt-fuel.toml")
+}
+
+/// The first actuator's parameters of the shipped set `hil-config/<file>`.
+pub fn params_of(file: &str) -> Params {
+    config_of(file).first().params.clone()
+}
+
+/// The shipped configuration `hil-config/<file>`.
+pub fn config_of(file: &str) -> HilConfig {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("hil-config")
+        .join(file);
+    HilConfig::load(&path, &[]).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// Inputs with `current_ma` and `load_n` at `p`'s supply and return pressures.
