@@ -13,10 +13,12 @@
 use std::path::Path;
 
 use ehas_hil::config::HilConfig;
-use ehas_hil::model::bank::{eligible, BankIneligible, SimplifiedBank};
+use ehas_hil::model::bank::{
+    eligible, BankIneligible, SimplifiedBank, SHARED_CONSTANTS_MIN_MEAN_RUN,
+};
 use ehas_hil::model::{
-    FrictionCompensation, InitialState, Params, Plant, PlantFaults, PlantInputs, SimplifiedModel,
-    ValveKind,
+    FrictionCompensation, InitialState, Params, Plant, PlantFaults, PlantInputs, PlantOutputs,
+    SimplifiedModel, ValveKind,
 };
 
 #[path = "common/setup.rs"]
@@ -129,17 +131,63 @@ struct Coverage {
 #[test]
 fn the_bank_gives_the_bits_of_scalar_models_lane_by_lane() {
     let params: Vec<Params> = (0..LANES).map(lane_params).collect();
+    let bank = setup::bank(&params);
+    // every lane differs: the pass reads each lane's constants from its column
+    assert_eq!(bank.constant_runs(), LANES);
+    assert!(!bank.uses_shared_constants());
+    check_coverage(&run_beside_scalar_models(bank, &params));
+}
+
+/// The 13 parameter sets again, each on a run of consecutive lanes (of 1 to 15 lanes), so
+/// that the pass reads each run's constants once (`Splat`) in place of the columns; every
+/// lane has inputs and faults of its own.
+#[test]
+fn lanes_that_share_their_constants_give_the_bits_of_scalar_models() {
+    let sizes = [12, 1, 9, 7, 15, 3, 10];
+    let params: Vec<Params> = (0..LANES)
+        .flat_map(|g| std::iter::repeat_n(lane_params(g), sizes[g % sizes.len()]))
+        .collect();
     let mut bank = setup::bank(&params);
+    assert_eq!(bank.constant_runs(), LANES);
+    bank.set_shared_constants(true);
+    assert!(bank.uses_shared_constants());
+    check_coverage(&run_beside_scalar_models(bank, &params));
+}
+
+/// A new bank reads shared constants where its runs of equal lanes are long enough
+/// (`SHARED_CONSTANTS_MIN_MEAN_RUN`), and lanes equal in every value but one bit are two runs.
+#[test]
+fn a_bank_shares_constants_where_its_runs_are_long() {
+    let n = 2 * SHARED_CONSTANTS_MIN_MEAN_RUN;
+    let one = setup::bank(&vec![lane_params(0); n]);
+    assert_eq!(one.constant_runs(), 1);
+    assert!(one.uses_shared_constants());
+    let distinct: Vec<Params> = (0..n).map(lane_params).collect();
+    assert!(!setup::bank(&distinct).uses_shared_constants());
+    let mut two = vec![lane_params(0); n];
+    for p in &mut two[n / 2..] {
+        p.valve_null_bias_ma = f64::from_bits(p.valve_null_bias_ma.to_bits() + 1);
+    }
+    let mut zero = vec![lane_params(0); 2];
+    (zero[0].valve_null_bias_ma, zero[1].valve_null_bias_ma) = (0.0, -0.0);
+    assert_eq!(setup::bank(&zero).constant_runs(), 2, "0.0 and -0.0 differ");
+    assert_eq!(setup::bank(&two).constant_runs(), 2);
+}
+
+/// Steps `bank` (its lanes `params`, each from a start of its own) beside one scalar model
+/// per lane for [`TICKS`] ticks, each lane with its own inputs and faults, and compares
+/// every output field bit for bit; returns what the run went through.
+fn run_beside_scalar_models(mut bank: SimplifiedBank, params: &[Params]) -> Coverage {
     let mut scalar: Vec<SimplifiedModel> = params.iter().map(SimplifiedModel::new).collect();
-    for (i, (m, p)) in scalar.iter_mut().zip(&params).enumerate() {
-        let init = InitialState::at((0.2 + 0.05 * i as f64) * p.stroke_m);
+    for (i, (m, p)) in scalar.iter_mut().zip(params).enumerate() {
+        let init = InitialState::at((0.2 + 0.05 * (i % LANES) as f64) * p.stroke_m);
         let inp = lane_inputs(p, i, 0);
         m.reset(&init, &inp);
         bank.reset(i, &init, &inp);
         assert_eq!(bits(&bank.outputs(i)), bits(&m.outputs()), "lane {i} reset");
     }
     let mut cov = Coverage::default();
-    let mut was_stopped = [false; LANES];
+    let mut was_stopped = vec![false; params.len()];
     for k in 0..TICKS {
         for (i, p) in params.iter().enumerate() {
             let f = lane_faults(p, i, k);
@@ -156,25 +204,37 @@ fn the_bank_gives_the_bits_of_scalar_models_lane_by_lane() {
                 bits(&want),
                 "tick {k} lane {i}:\n bank   {got:?}\n scalar {want:?}"
             );
-            let fnum = want.flow_number;
-            cov.extend += (fnum > 0.0) as u32;
-            cov.retract += (fnum < 0.0) as u32;
-            cov.closed += (fnum == 0.0) as u32;
-            let stopped = (want.at_extend_stop || want.at_retract_stop) && want.velocity_m_s == 0.0;
-            cov.driven_into_extend_stop += (want.at_extend_stop && fnum > 0.0) as u32;
-            cov.driven_into_retract_stop += (want.at_retract_stop && fnum < 0.0) as u32;
-            cov.left_a_stop += (was_stopped[i] && !stopped) as u32;
-            was_stopped[i] = stopped;
-            if want.at_pressure_floor {
-                if want.p_head_pa == p.pressure_floor_pa {
-                    cov.head_floor += 1;
-                } else {
-                    cov.rod_floor += 1;
-                }
-            }
-            cov.leaky_open += (want.q_leak_internal_m3_s != 0.0 && fnum != 0.0) as u32;
+            cov.count(&want, p, &mut was_stopped[i]);
         }
     }
+    cov
+}
+
+impl Coverage {
+    /// Counts what one lane's outputs of one tick went through.
+    fn count(&mut self, want: &PlantOutputs, p: &Params, was_stopped: &mut bool) {
+        let fnum = want.flow_number;
+        self.extend += (fnum > 0.0) as u32;
+        self.retract += (fnum < 0.0) as u32;
+        self.closed += (fnum == 0.0) as u32;
+        let stopped = (want.at_extend_stop || want.at_retract_stop) && want.velocity_m_s == 0.0;
+        self.driven_into_extend_stop += (want.at_extend_stop && fnum > 0.0) as u32;
+        self.driven_into_retract_stop += (want.at_retract_stop && fnum < 0.0) as u32;
+        self.left_a_stop += (*was_stopped && !stopped) as u32;
+        *was_stopped = stopped;
+        if want.at_pressure_floor {
+            if want.p_head_pa == p.pressure_floor_pa {
+                self.head_floor += 1;
+            } else {
+                self.rod_floor += 1;
+            }
+        }
+        self.leaky_open += (want.q_leak_internal_m3_s != 0.0 && fnum != 0.0) as u32;
+    }
+}
+
+/// Every case the bank decides by select must have occurred at least ten times.
+fn check_coverage(cov: &Coverage) {
     for (what, n) in [
         ("extend", cov.extend),
         ("retract", cov.retract),

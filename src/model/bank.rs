@@ -30,6 +30,8 @@
 //!
 //! Everything is sized at construction: [`SimplifiedBank::step`] allocates nothing.
 
+use std::ops::Range;
+
 use super::hydraulics::algebraic::{LeakSolve, PressureSolver, LEAK_NEWTON_ITERATIONS};
 use super::mechanics::rigid_piston::ambient_force_n;
 use super::orifice::flow_sqrt;
@@ -75,6 +77,90 @@ struct LaneConstants {
     leak_external_m3_s_pa: Vec<f64>,
     leakage: Vec<bool>,
 }
+
+impl LaneConstants {
+    /// Whether lanes `i` and `j` have the same bits in every constant (the destructuring
+    /// names every field, so a new column cannot be left out of the comparison).
+    fn same_lanes(&self, i: usize, j: usize) -> bool {
+        let LaneConstants {
+            phi00,
+            phi01,
+            phi10,
+            phi11,
+            gamma0,
+            gamma1,
+            null_bias_ma,
+            deadband_ma,
+            i_max_ma,
+            fn_per_ma,
+            ambient_force_n,
+            viscous_n_s_per_m,
+            coulomb_n,
+            previous_velocity,
+            stroke_m,
+            r2,
+            inv00,
+            inv01,
+            inv10,
+            inv11,
+            area_head_m2,
+            area_rod_m2,
+            p_tr_pa,
+            ambient_pa,
+            floor_pa,
+            leak_internal_m3_s_pa,
+            leak_external_m3_s_pa,
+            leakage,
+        } = self;
+        let numbers = [
+            phi00,
+            phi01,
+            phi10,
+            phi11,
+            gamma0,
+            gamma1,
+            null_bias_ma,
+            deadband_ma,
+            i_max_ma,
+            fn_per_ma,
+            ambient_force_n,
+            viscous_n_s_per_m,
+            coulomb_n,
+            stroke_m,
+            r2,
+            inv00,
+            inv01,
+            inv10,
+            inv11,
+            area_head_m2,
+            area_rod_m2,
+            p_tr_pa,
+            ambient_pa,
+            floor_pa,
+            leak_internal_m3_s_pa,
+            leak_external_m3_s_pa,
+        ];
+        numbers.iter().all(|c| c[i].to_bits() == c[j].to_bits())
+            && [previous_velocity, leakage].iter().all(|c| c[i] == c[j])
+    }
+
+    /// The maximal runs of consecutive lanes whose constants are the same bits.
+    fn runs(&self, n: usize) -> Vec<Range<usize>> {
+        let mut runs: Vec<Range<usize>> = Vec::new();
+        for i in 0..n {
+            match runs.last_mut() {
+                Some(r) if self.same_lanes(r.start, i) => r.end = i + 1,
+                _ => runs.push(i..i + 1),
+            }
+        }
+        runs
+    }
+}
+
+/// The shortest mean run of lanes with the same constants for which a new bank's pass reads
+/// each run's constants once ([`Splat`]) rather than every lane's from its column: below it,
+/// the calls per run cost more than the columns they save.
+pub const SHARED_CONSTANTS_MIN_MEAN_RUN: usize = 8;
 
 /// The faults of one lane, as the tick uses them.
 #[derive(Debug, Clone, Default)]
@@ -266,6 +352,10 @@ pub struct SimplifiedBank {
     leak: LeakSolves,
     /// Whether the kernel runs in its AVX build (256-bit lanes, no FMA).
     avx: bool,
+    /// The maximal runs of consecutive lanes with the same constants (at the bank's step).
+    runs: Vec<Range<usize>>,
+    /// Whether the pass reads each run's constants once, not each lane's column.
+    shared: bool,
 }
 
 /// Whether a parameter set can be a lane of a [`SimplifiedBank`].
@@ -305,6 +395,8 @@ impl SimplifiedBank {
             t: LaneTick::default(),
             leak: LeakSolves::with_lanes(n),
             avx: avx_detected(),
+            runs: Vec::new(),
+            shared: false,
         };
         b.fill_constants();
         b.discretise(step_s);
@@ -414,6 +506,8 @@ impl SimplifiedBank {
         k.gamma0 = d.iter().map(|d| d.gamma[0]).collect();
         k.gamma1 = d.iter().map(|d| d.gamma[1]).collect();
         self.step_s = h_s;
+        self.runs = self.k.runs(self.n);
+        self.shared = self.runs.len() * SHARED_CONSTANTS_MIN_MEAN_RUN <= self.n;
     }
 
     /// The parameter set of lane `i`.
@@ -518,6 +612,27 @@ impl SimplifiedBank {
         if self.lanes_kernel(dt_s) {
             self.fix_up(dt_s);
         }
+    }
+
+    /// How many runs of consecutive lanes with the same constants the bank holds (1 for a
+    /// bank of one parameter set, the number of lanes when every lane differs).
+    pub fn constant_runs(&self) -> usize {
+        self.runs.len()
+    }
+
+    /// Whether the pass reads each run's constants once rather than each lane's from its
+    /// column: a new bank does where the mean run is at least
+    /// [`SHARED_CONSTANTS_MIN_MEAN_RUN`] lanes (the choice is made again when the step
+    /// changes).
+    pub fn uses_shared_constants(&self) -> bool {
+        self.shared
+    }
+
+    /// Chooses how the pass reads the constants: once per run of lanes that share them
+    /// (`true`) or per lane from its column. Both give the same bits; this is for the tests
+    /// and benchmarks that compare them (a changed step makes the choice again).
+    pub fn set_shared_constants(&mut self, on: bool) {
+        self.shared = on;
     }
 
     /// Whether the tick runs the kernel's AVX build.
@@ -808,72 +923,99 @@ impl SimplifiedBank {
     /// flagged in `fix_up`; returns whether there is any.
     fn lanes_kernel(&mut self, dt_s: f64) -> bool {
         let (k, f, u, s, t) = (&self.k, &self.f, &self.u, &mut self.s, &mut self.t);
+        // One call of `$kernel` on the lanes `$r`, the constants read by `$c!` (`column!`:
+        // each lane's own, `shared!`: lane `$r.start`'s for every lane of `$r`).
         macro_rules! run {
-            ($kernel:expr) => {
+            ($kernel:expr, $r:expr, $c:ident) => {{
+                let r = $r;
                 $kernel(
                     dt_s,
-                    &k.phi00,
-                    &k.phi01,
-                    &k.phi10,
-                    &k.phi11,
-                    &k.gamma0,
-                    &k.gamma1,
-                    &k.null_bias_ma,
-                    &k.deadband_ma,
-                    &k.i_max_ma,
-                    &f.extra_null_bias_ma,
-                    &f.flow_gain,
-                    &u.current_ma,
-                    &mut s.il_ma,
-                    &mut s.dil_ma_s,
-                    &mut t.current_cmd_ma,
-                    &mut t.flow_number,
-                    &mut t.opening,
-                    &k.ambient_force_n,
-                    &k.viscous_n_s_per_m,
-                    &k.coulomb_n,
-                    &k.previous_velocity,
-                    &k.r2,
-                    &k.inv00,
-                    &k.inv01,
-                    &k.inv10,
-                    &k.inv11,
-                    &f.supply_drop_pa,
-                    &f.friction_factor,
-                    &u.load_n,
-                    &u.supply_pa,
-                    &u.return_pa,
-                    &mut s.velocity_m_s,
-                    &mut s.extend,
-                    &mut t.supply_pa,
-                    &mut t.return_pa,
-                    &mut t.load_n,
-                    &mut t.p_head_pa,
-                    &mut t.p_rod_pa,
-                    &k.area_head_m2,
-                    &k.area_rod_m2,
-                    &k.p_tr_pa,
-                    &k.floor_pa,
-                    &k.stroke_m,
-                    &f.leaky,
-                    &mut s.position_m,
-                    &mut t.q_head_m3_s,
-                    &mut t.q_rod_m3_s,
-                    &mut t.q_leak_internal_m3_s,
-                    &mut t.at_retract_stop,
-                    &mut t.at_extend_stop,
-                    &mut t.at_pressure_floor,
-                    &mut t.fix_up,
+                    $c!(k.phi00, r),
+                    $c!(k.phi01, r),
+                    $c!(k.phi10, r),
+                    $c!(k.phi11, r),
+                    $c!(k.gamma0, r),
+                    $c!(k.gamma1, r),
+                    $c!(k.null_bias_ma, r),
+                    $c!(k.deadband_ma, r),
+                    $c!(k.i_max_ma, r),
+                    &f.extra_null_bias_ma[r.clone()],
+                    &f.flow_gain[r.clone()],
+                    &u.current_ma[r.clone()],
+                    &mut s.il_ma[r.clone()],
+                    &mut s.dil_ma_s[r.clone()],
+                    &mut t.current_cmd_ma[r.clone()],
+                    &mut t.flow_number[r.clone()],
+                    &mut t.opening[r.clone()],
+                    $c!(k.ambient_force_n, r),
+                    $c!(k.viscous_n_s_per_m, r),
+                    $c!(k.coulomb_n, r),
+                    $c!(k.previous_velocity, r),
+                    $c!(k.r2, r),
+                    $c!(k.inv00, r),
+                    $c!(k.inv01, r),
+                    $c!(k.inv10, r),
+                    $c!(k.inv11, r),
+                    &f.supply_drop_pa[r.clone()],
+                    &f.friction_factor[r.clone()],
+                    &u.load_n[r.clone()],
+                    &u.supply_pa[r.clone()],
+                    &u.return_pa[r.clone()],
+                    &mut s.velocity_m_s[r.clone()],
+                    &mut s.extend[r.clone()],
+                    &mut t.supply_pa[r.clone()],
+                    &mut t.return_pa[r.clone()],
+                    &mut t.load_n[r.clone()],
+                    &mut t.p_head_pa[r.clone()],
+                    &mut t.p_rod_pa[r.clone()],
+                    $c!(k.area_head_m2, r),
+                    $c!(k.area_rod_m2, r),
+                    $c!(k.p_tr_pa, r),
+                    $c!(k.floor_pa, r),
+                    $c!(k.stroke_m, r),
+                    &f.leaky[r.clone()],
+                    &mut s.position_m[r.clone()],
+                    &mut t.q_head_m3_s[r.clone()],
+                    &mut t.q_rod_m3_s[r.clone()],
+                    &mut t.q_leak_internal_m3_s[r.clone()],
+                    &mut t.at_retract_stop[r.clone()],
+                    &mut t.at_extend_stop[r.clone()],
+                    &mut t.at_pressure_floor[r.clone()],
+                    &mut t.fix_up[r.clone()],
                 )
+            }};
+        }
+        macro_rules! column {
+            ($col:expr, $r:expr) => {
+                &$col[$r.clone()]
+            };
+        }
+        macro_rules! shared {
+            ($col:expr, $r:expr) => {
+                Splat($col[$r.start])
+            };
+        }
+        // Every lane with its own constants, or each run of lanes that share theirs.
+        macro_rules! pass {
+            ($kernel:expr) => {
+                if self.shared {
+                    let mut fixed = 0;
+                    for r in &self.runs {
+                        fixed += run!($kernel, r.clone(), shared);
+                    }
+                    fixed
+                } else {
+                    run!($kernel, 0..self.n, column)
+                }
             };
         }
         #[cfg(target_arch = "x86_64")]
         if self.avx {
             // SAFETY: `avx` is set only where `is_x86_feature_detected!("avx")` said this CPU
             // has AVX (`avx_detected`), the one requirement of `lanes_avx`.
-            return unsafe { run!(lanes_avx) } != 0;
+            return unsafe { pass!(lanes_avx) } != 0;
         }
-        run!(lanes_baseline) != 0
+        pass!(lanes_baseline) != 0
     }
 
     /// The lanes [`Self::lanes_kernel`] flagged, with the scalar model's cases: stage 1b
@@ -975,18 +1117,19 @@ impl SimplifiedBank {
 macro_rules! kernel_builds {
     (
         $(#[doc = $doc:literal])*
-        fn $body:ident, $baseline:ident, $avx:ident ($($a:ident: $t:ty),* $(,)?) -> $r:ty
+        fn $body:ident, $baseline:ident, $avx:ident $(<$($g:ident: $gb:path),*>)?
+        ($($a:ident: $t:ty),* $(,)?) -> $r:ty
         $block:block
     ) => {
         $(#[doc = $doc])*
         #[inline(always)]
         #[allow(clippy::too_many_arguments)]
-        fn $body($($a: $t),*) -> $r $block
+        fn $body $(<$($g: $gb),*>)? ($($a: $t),*) -> $r $block
 
         #[doc = concat!("[`", stringify!($body), "`] for the baseline target.")]
         #[inline(never)]
         #[allow(clippy::too_many_arguments)]
-        fn $baseline($($a: $t),*) -> $r {
+        fn $baseline $(<$($g: $gb),*>)? ($($a: $t),*) -> $r {
             $body($($a),*)
         }
 
@@ -998,7 +1141,7 @@ macro_rules! kernel_builds {
         #[target_feature(enable = "avx")]
         #[inline(never)]
         #[allow(clippy::too_many_arguments)]
-        unsafe fn $avx($($a: $t),*) -> $r {
+        unsafe fn $avx $(<$($g: $gb),*>)? ($($a: $t),*) -> $r {
             $body($($a),*)
         }
     };
@@ -1011,6 +1154,50 @@ macro_rules! cut {
         $(let $r = &$r[..$n];)*
         $(let $w = &mut $w[..$n];)*
     };
+}
+
+/// Cuts every [`Column`] named to its first `n` lanes.
+macro_rules! first {
+    ($n:expr; $($c:ident),*) => {
+        $(let $c = $c.first($n);)*
+    };
+}
+
+/// A per-lane constant as the pass reads it: a column of each lane's own value (`&[T]`), or
+/// one value that every lane of a run of lanes shares ([`Splat`]). The pass is built for
+/// both, so that a bank of lanes with the same parameters reads no constant column: one
+/// register per constant in place of a column streamed through the cache.
+trait Column<T: Copy>: Copy {
+    /// The first `n` lanes (a slice is cut, so the loop has no bounds check).
+    fn first(self, n: usize) -> Self;
+    /// Lane `i`'s value.
+    fn at(self, i: usize) -> T;
+}
+
+impl<T: Copy> Column<T> for &[T] {
+    #[inline(always)]
+    fn first(self, n: usize) -> Self {
+        &self[..n]
+    }
+    #[inline(always)]
+    fn at(self, i: usize) -> T {
+        self[i]
+    }
+}
+
+/// One value for every lane.
+#[derive(Debug, Clone, Copy)]
+struct Splat<T>(T);
+
+impl<T: Copy> Column<T> for Splat<T> {
+    #[inline(always)]
+    fn first(self, _n: usize) -> Self {
+        self
+    }
+    #[inline(always)]
+    fn at(self, _i: usize) -> T {
+        self.0
+    }
 }
 
 /// Stage 1a of one lane: the valve lag's new state, the command, the effective current and
@@ -1038,17 +1225,17 @@ fn valve_stage(
 kernel_builds! {
     /// The one pass over every lane (see [`SimplifiedBank::lanes_kernel`]); returns how many
     /// lanes it left to the fix-up.
-    fn lanes_body, lanes_baseline, lanes_avx(
+    fn lanes_body, lanes_baseline, lanes_avx<K: Column<f64>, B: Column<bool>>(
         dt_s: f64,
-        phi00: &[f64],
-        phi01: &[f64],
-        phi10: &[f64],
-        phi11: &[f64],
-        g0: &[f64],
-        g1: &[f64],
-        nb: &[f64],
-        db: &[f64],
-        imax: &[f64],
+        phi00: K,
+        phi01: K,
+        phi10: K,
+        phi11: K,
+        g0: K,
+        g1: K,
+        nb: K,
+        db: K,
+        imax: K,
         enb: &[f64],
         fgain: &[f64],
         cur: &[f64],
@@ -1057,15 +1244,15 @@ kernel_builds! {
         t_ic: &mut [f64],
         t_fn: &mut [f64],
         t_open: &mut [f64],
-        ambf: &[f64],
-        visc: &[f64],
-        coul: &[f64],
-        prev: &[bool],
-        r2: &[f64],
-        i00: &[f64],
-        i01: &[f64],
-        i10: &[f64],
-        i11: &[f64],
+        ambf: K,
+        visc: K,
+        coul: K,
+        prev: B,
+        r2: K,
+        i00: K,
+        i01: K,
+        i10: K,
+        i11: K,
         drop: &[f64],
         ff: &[f64],
         load: &[f64],
@@ -1078,11 +1265,11 @@ kernel_builds! {
         t_load: &mut [f64],
         t_ph: &mut [f64],
         t_pr: &mut [f64],
-        ah: &[f64],
-        ar: &[f64],
-        ptr: &[f64],
-        floor: &[f64],
-        stroke: &[f64],
+        ah: K,
+        ar: K,
+        ptr: K,
+        floor: K,
+        stroke: K,
         leaky: &[bool],
         pos: &mut [f64],
         t_qh: &mut [f64],
@@ -1094,16 +1281,16 @@ kernel_builds! {
         fix: &mut [bool],
     ) -> usize {
         let n = pos.len();
-        cut!(n; phi00, phi01, phi10, phi11, g0, g1, nb, db, imax, enb, fgain, cur, ambf, visc,
-            coul, prev, r2, i00, i01, i10, i11, drop, ff, load, sup, ret, ah, ar, ptr, floor,
-            stroke, leaky;
+        first!(n; phi00, phi01, phi10, phi11, g0, g1, nb, db, imax, ambf, visc, coul, prev, r2,
+            i00, i01, i10, i11, ah, ar, ptr, floor, stroke);
+        cut!(n; enb, fgain, cur, drop, ff, load, sup, ret, leaky;
             mut il, dil, t_ic, t_fn, t_open, vel, ext, t_ps, t_pl, t_load, t_ph, t_pr, t_qh,
             t_qr, t_qil, t_ret, t_ext, t_floor);
         let mut fixed = 0;
         for i in 0..n {
-            let phi = [phi00[i], phi01[i], phi10[i], phi11[i]];
+            let phi = [phi00.at(i), phi01.at(i), phi10.at(i), phi11.at(i)];
             let (x, ic, eff, fnum) = valve_stage(
-                phi, [g0[i], g1[i]], [il[i], dil[i]], cur[i], nb[i], enb[i], db[i], imax[i],
+                phi, [g0.at(i), g1.at(i)], [il[i], dil[i]], cur[i], nb.at(i), enb[i], db.at(i), imax.at(i),
                 fgain[i],
             );
             let q = PressureInputs {
@@ -1111,21 +1298,21 @@ kernel_builds! {
                 drop: drop[i],
                 ret: ret[i],
                 load: load[i],
-                ambf: ambf[i],
+                ambf: ambf.at(i),
                 ff: ff[i],
-                visc: visc[i],
-                coul: coul[i],
-                prev: prev[i],
-                r2: r2[i],
-                inv: [i00[i], i01[i], i10[i], i11[i]],
+                visc: visc.at(i),
+                coul: coul.at(i),
+                prev: prev.at(i),
+                r2: r2.at(i),
+                inv: [i00.at(i), i01.at(i), i10.at(i), i11.at(i)],
             };
             let (pos0, vel0) = (pos[i], vel[i]);
             let p = lane_pressures(&q, vel0, fnum, ext[i]);
             // stage 3 for a lane above the floor without leakage, else the fix-up's
-            let later = leaky[i] | (p.ph < floor[i]) | (p.pr < floor[i]);
-            let o = lane_motion_unfloored(ah[i], ar[i], ptr[i], stroke[i], &p, fnum, pos0, dt_s);
+            let later = leaky[i] | (p.ph < floor.at(i)) | (p.pr < floor.at(i));
+            let o = lane_motion_unfloored(ah.at(i), ar.at(i), ptr.at(i), stroke.at(i), &p, fnum, pos0, dt_s);
             (il[i], dil[i]) = (x[0], x[1]);
-            (t_ic[i], t_fn[i], t_open[i]) = (ic, fnum, eff / imax[i]);
+            (t_ic[i], t_fn[i], t_open[i]) = (ic, fnum, eff / imax.at(i));
             (ext[i], t_ps[i], t_pl[i], t_load[i]) = (p.extend, p.ps, p.pl, q.load);
             pos[i] = if later { pos0 } else { o.x };
             vel[i] = if later { vel0 } else { o.v };
