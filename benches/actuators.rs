@@ -415,6 +415,9 @@ struct BankModels {
     inputs: PlantInputs,
     faults: PlantFaults,
     outputs: Option<Vec<PlantOutputs>>,
+    /// Whether every lane's faults are set every tick (else once, at construction: what the
+    /// engine does while an actuator's faults do not change).
+    faults_every_tick: bool,
     dt: f64,
 }
 
@@ -427,12 +430,14 @@ impl BankModels {
         };
         for (i, p) in params.iter().enumerate() {
             bank.reset(i, &InitialState::at(START_M), &PlantInputs::at_rest(p));
+            bank.set_faults(i, &faults);
         }
         BankModels {
             bank,
             inputs,
             faults,
             outputs: outputs.then(|| vec![PlantOutputs::default(); n]),
+            faults_every_tick: true,
             dt: params[0].tick_s,
         }
     }
@@ -464,7 +469,9 @@ impl Bench for BankModels {
     fn tick(&mut self) {
         for i in 0..self.bank.len() {
             self.bank.set_inputs(i, black_box(&self.inputs));
-            self.bank.set_faults(i, black_box(&self.faults));
+            if self.faults_every_tick {
+                self.bank.set_faults(i, black_box(&self.faults));
+            }
         }
         self.bank.step(self.dt);
         match self.outputs.as_mut() {
@@ -488,6 +495,8 @@ impl Bench for BankModels {
 struct BankedActuators {
     inner: ActuatorBench,
     bank: SimplifiedBank,
+    /// Each lane's `Actuator::faults_version` when it last took its faults (as the engine).
+    faults_taken: Vec<u64>,
     dt: f64,
 }
 
@@ -505,6 +514,7 @@ impl BankedActuators {
         BankedActuators {
             inner,
             bank,
+            faults_taken: vec![u64::MAX; n],
             dt: p.tick_s,
         }
     }
@@ -531,7 +541,10 @@ impl Bench for BankedActuators {
             a.begin_tick(t, EntryInput::Entry(black_box(e)));
             let (inputs, faults) = a.pending();
             self.bank.set_inputs(i, inputs);
-            self.bank.set_faults(i, faults);
+            if self.faults_taken[i] != a.faults_version() {
+                self.bank.set_faults(i, faults);
+                self.faults_taken[i] = a.faults_version();
+            }
         }
         self.bank.step(self.dt);
         for (i, (a, fb)) in b.actuators.iter_mut().zip(&mut b.feedback).enumerate() {
@@ -549,10 +562,17 @@ fn bench_many(c: &mut Criterion) {
     let bank_out = BankModels::new(MANY, false, true);
     let mut bank_sse2 = bank.clone();
     bank_sse2.bank.set_avx(false);
+    assert!(bank.bank.uses_shared_constants() && bank.bank.constant_runs() == 1);
+    let mut bank_columns = bank.clone();
+    bank_columns.bank.set_shared_constants(false);
+    let mut bank_held = bank.clone();
+    bank_held.faults_every_tick = false;
     let scalar_leak = ScalarModels::new(MANY, true);
     let bank_leak = BankModels::new(MANY, true, true);
     bank.check(&scalar);
     bank_sse2.check(&scalar);
+    bank_columns.check(&scalar);
+    bank_held.check(&scalar);
     bank_out.check(&scalar);
     bank_leak.check(&scalar_leak);
     let actuators = ActuatorBench::new(MANY, &[]);
@@ -575,6 +595,12 @@ fn bench_many(c: &mut Criterion) {
         bn.iter_custom(|iters| timed(b, iters))
     });
     g.bench_with_input(id("models_bank"), &bank, |bn, b| {
+        bn.iter_custom(|iters| timed(b, iters))
+    });
+    g.bench_with_input(id("models_bank_faults_held"), &bank_held, |bn, b| {
+        bn.iter_custom(|iters| timed(b, iters))
+    });
+    g.bench_with_input(id("models_bank_columns"), &bank_columns, |bn, b| {
         bn.iter_custom(|iters| timed(b, iters))
     });
     g.bench_with_input(id("models_bank_sse2"), &bank_sse2, |bn, b| {
@@ -612,6 +638,14 @@ fn bench_many(c: &mut Criterion) {
     row("models, scalar", median_tick_ns(&scalar, 40));
     let avx = if bank.bank.uses_avx() { "AVX" } else { "SSE2" };
     row(&format!("models, bank ({avx})"), median_tick_ns(&bank, 40));
+    row(
+        "models, bank, faults set once (as the engine)",
+        median_tick_ns(&bank_held, 40),
+    );
+    row(
+        "models, bank, constants per lane",
+        median_tick_ns(&bank_columns, 40),
+    );
     row("models, bank (SSE2)", median_tick_ns(&bank_sse2, 40));
     row("models, bank + outputs", median_tick_ns(&bank_out, 40));
     row(

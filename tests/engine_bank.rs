@@ -16,7 +16,7 @@ use std::path::Path;
 
 use ehas_hil::config::HilConfig;
 use ehas_hil::faults::{
-    FaultEvent, FaultKind, FaultSchedule, PlantFault, SensorFault, SensorTarget,
+    FaultEvent, FaultInjectors, FaultKind, FaultSchedule, PlantFault, SensorFault, SensorTarget,
 };
 use ehas_hil::model::{FrictionCompensation, ValveKind};
 use ehas_hil::rt::engine::{Engine, PlantMode, Received, BANK_MIN_ACTUATORS};
@@ -194,6 +194,69 @@ fn the_bank_changes_no_bit_of_the_engine_tick() {
             alone.faults(i).active_mask()
         );
     }
+}
+
+/// The second schedule [`faults_swapped_in_and_ramped_reach_the_lanes`] swaps in: ramps,
+/// and events already under way at the swap.
+fn second_schedule(cfg: &HilConfig) -> FaultSchedule {
+    let mut s = FaultSchedule::empty();
+    let plan = [
+        (0, PlantFault::SupplyDrop, 300, 2e6, 0),
+        (2, PlantFault::InternalLeakage, 420, 4e-12, 60),
+        (3, PlantFault::ValveGainLoss, 100, 0.3, 0),
+        (4, PlantFault::FrictionGrowth, 450, 1.5, 120),
+    ];
+    for (i, kind, start, magnitude, ramp_ticks) in plan {
+        let e = FaultEvent {
+            end_tick: Some(start + 200),
+            ramp_ticks,
+            ..FaultEvent::new(FaultKind::Plant(kind), start, magnitude)
+        };
+        s.push_for(e, Some(&cfg.actuators[i].name))
+            .unwrap_or_else(|e| panic!("{e}"));
+    }
+    s
+}
+
+/// The bank's lanes take an actuator's plant faults only when the injector evaluated them
+/// anew (`Actuator::faults_version`): a ramp changes them every tick, and a swap brings in
+/// an injector that may already hold an evaluation of its own (here: evaluated at the very
+/// tick of the swap before it), which must still reach the lane.
+#[test]
+fn faults_swapped_in_and_ramped_reach_the_lanes() {
+    const SWAP_AT: u64 = 400;
+    let cfg = plant();
+    let mut banked = Engine::with_faults(&cfg, PlantMode::Simplified, &s_first(&cfg));
+    let mut alone = banked.clone().unbanked();
+    let names: Vec<String> = cfg.actuators.iter().map(|a| a.name.clone()).collect();
+    let next = FaultInjectors::new(&second_schedule(&cfg), &names, 1e-3);
+    let (mut next_b, mut next_a) = (next.clone(), next);
+    for n in next_b
+        .per_actuator
+        .iter_mut()
+        .chain(&mut next_a.per_actuator)
+    {
+        let _ = n.plant_faults(SWAP_AT);
+    }
+    for k in 0..700 {
+        if k == SWAP_AT {
+            banked.swap_faults(&mut next_b);
+            alone.swap_faults(&mut next_a);
+        }
+        let c = command(k);
+        let a = alone.tick(c.as_ref(), false).clone();
+        assert_eq!(banked.tick(c.as_ref(), false), &a, "tick {k}");
+    }
+}
+
+/// The first schedule of the swap test: a supply drop on actuator 0 from tick 350 on (under
+/// way at the swap, and replaced by the second schedule's).
+fn s_first(cfg: &HilConfig) -> FaultSchedule {
+    let mut s = FaultSchedule::empty();
+    let e = FaultEvent::new(FaultKind::Plant(PlantFault::SupplyDrop), 350, 4e6);
+    s.push_for(e, Some(&cfg.actuators[0].name))
+        .unwrap_or_else(|e| panic!("{e}"));
+    s
 }
 
 #[test]

@@ -256,18 +256,29 @@ impl FaultInjector {
     /// value, bit for bit) until the next one.
     #[inline]
     pub fn plant_faults(&mut self, tick: u64) -> PlantFaults {
-        let c = match self.plant_cache {
-            Some(c) if c.from <= tick && tick < c.until => c,
+        self.plant_faults_fresh(tick).0
+    }
+
+    /// [`FaultInjector::plant_faults`], and whether they were evaluated anew for `tick`:
+    /// `false` means the same value, bit for bit, as the previous call returned (the
+    /// evaluation it made is reused), so a consumer that keeps the last value (the
+    /// simplified bank's fault columns) need not take it again. The first call, the first
+    /// after [`FaultInjector::swap_in`], and every tick of an event's start, ramp or end
+    /// return `true`.
+    #[inline]
+    pub fn plant_faults_fresh(&mut self, tick: u64) -> (PlantFaults, bool) {
+        let (c, fresh) = match self.plant_cache {
+            Some(c) if c.from <= tick && tick < c.until => (c, false),
             _ => {
                 let c = self.eval_plant_faults(tick);
                 self.plant_cache = Some(c);
-                c
+                (c, true)
             }
         };
         self.plant_mask = (Some(tick), c.bits);
         self.carried_mask = None;
         self.last_tick = Some(tick);
-        c.faults
+        (c.faults, fresh)
     }
 
     /// [`FaultInjector::plant_faults`] evaluated at `tick`, and until when it holds.
@@ -447,6 +458,9 @@ impl FaultInjector {
         self.carry_holds_into(next);
         next.carried_mask = Some(self.active_mask());
         next.plant_mask = (None, 0);
+        // the successor's first plant faults are fresh (`plant_faults_fresh`), even if it
+        // was evaluated before the swap
+        next.plant_cache = None;
         next.sensor_mask = (None, 0);
         next.last_tick = self.last_tick;
         next.replaced_at_tick = None;

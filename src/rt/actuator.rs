@@ -88,6 +88,10 @@ pub struct Actuator {
     shadow_good: PlantOutputs,
     shadow_held: bool,
     pending: Pending,
+    /// Counts the ticks whose plant faults were evaluated anew
+    /// ([`FaultInjector::plant_faults_fresh`]): unchanged, the pending faults are the same
+    /// bits as at the previous tick.
+    faults_version: u64,
 }
 
 impl Actuator {
@@ -148,6 +152,7 @@ impl Actuator {
             shadow_good,
             shadow_held: false,
             pending: Pending::default(),
+            faults_version: 0,
         }
     }
 
@@ -356,13 +361,23 @@ impl Actuator {
             }
         }
 
-        let plant_faults = self.faults.plant_faults(tick);
+        let (plant_faults, fresh) = self.faults.plant_faults_fresh(tick);
+        self.faults_version = self.faults_version.wrapping_add(u64::from(fresh));
         self.validity.observe(&inputs, &plant_faults);
         self.pending = Pending {
             received,
             inputs,
             faults: plant_faults,
         };
+    }
+
+    /// A number that changes whenever [`Actuator::pending`]'s plant faults may differ from
+    /// the previous tick's (the injector evaluated them anew): while it holds, they are the
+    /// same bits, and a lane that took them need not take them again. Starts at 0, before
+    /// the first tick (whose faults are always fresh).
+    #[inline]
+    pub fn faults_version(&self) -> u64 {
+        self.faults_version
     }
 
     /// The inputs and plant faults [`Actuator::begin_tick`] set for this tick's model step.

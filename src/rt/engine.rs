@@ -188,6 +188,10 @@ struct EngineBank {
     bank: SimplifiedBank,
     actuators: Vec<usize>,
     tick_s: f64,
+    /// Each lane's actuator's [`Actuator::faults_version`] when the lane last took its plant
+    /// faults (`u64::MAX`: never): the faults are set only when it changes, since the
+    /// bank's step costs less than setting every lane's faults every tick.
+    faults_taken: Vec<u64>,
 }
 
 /// The tick engine.
@@ -455,7 +459,11 @@ impl Engine {
                 (Some(lane), Some(b)) => {
                     let (inputs, faults) = a.pending();
                     b.bank.set_inputs(lane, inputs);
-                    b.bank.set_faults(lane, faults);
+                    let version = a.faults_version();
+                    if b.faults_taken[lane] != version {
+                        b.bank.set_faults(lane, faults);
+                        b.faults_taken[lane] = version;
+                    }
                 }
                 _ => a.step_models(tick),
             }
@@ -562,6 +570,7 @@ fn plan_bank(cfg: &HilConfig, actuators: &[Actuator]) -> (Option<EngineBank>, Ve
     let bank = EngineBank {
         bank: b,
         tick_s: params[0].tick_s,
+        faults_taken: vec![u64::MAX; members.len()],
         actuators: members,
     };
     (Some(bank), lanes)
