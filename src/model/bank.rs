@@ -28,6 +28,11 @@
 //!    pressures of the open ones, together; then one lane at a time the floor, flows,
 //!    velocity, stops, ports.
 //!
+//! Lanes with the same parameters share their constants: where the runs of consecutive
+//! lanes whose constants are the same bits are long enough
+//! ([`SHARED_CONSTANTS_MIN_MEAN_RUN`]), the pass runs once per run and reads each constant
+//! once instead of a column of it.
+//!
 //! Everything is sized at construction: [`SimplifiedBank::step`] allocates nothing.
 
 use std::ops::Range;
@@ -158,7 +163,7 @@ impl LaneConstants {
 }
 
 /// The shortest mean run of lanes with the same constants for which a new bank's pass reads
-/// each run's constants once ([`Splat`]) rather than every lane's from its column: below it,
+/// each run's constants once (`Splat`) rather than every lane's from its column: below it,
 /// the calls per run cost more than the columns they save.
 pub const SHARED_CONSTANTS_MIN_MEAN_RUN: usize = 8;
 
@@ -563,7 +568,8 @@ impl SimplifiedBank {
         self.u.return_pa[i] = inputs.return_pa;
     }
 
-    /// Sets lane `i`'s plant faults from the next step on (allocates nothing).
+    /// Sets lane `i`'s plant faults from the next step on, kept until the next call
+    /// (allocates nothing).
     #[inline]
     pub fn set_faults(&mut self, i: usize, faults: &PlantFaults) {
         let f = &mut self.f;
