@@ -554,109 +554,15 @@ impl FaultSchedule {
 /// Parses one `[[fault]]` table.
 fn parse_event(mut r: Reader<'_>, tick_s: f64) -> Result<FaultEvent, ConfigError> {
     let kind_name = r.str("kind")?;
-    let kind = if let Some(p) = plant_kind(kind_name) {
-        if r.has("target") {
-            let t = r.str("target")?;
-            return Err(r.invalid(
-                "target",
-                format!("{t:?}"),
-                format!("{kind_name} is a plant fault and takes no target"),
-            ));
-        }
-        FaultKind::Plant(p)
-    } else if let Some(s) = sensor_kind(kind_name) {
-        let t = match r.choice("target", &["lvdt", "pressure_head", "pressure_rod"])? {
-            "lvdt" => SensorTarget::Lvdt,
-            "pressure_head" => SensorTarget::PressureHead,
-            _ => SensorTarget::PressureRod,
-        };
-        FaultKind::Sensor(t, s)
-    } else {
-        let all: Vec<&str> = PlantFault::ALL
-            .iter()
-            .map(|k| k.as_str())
-            .chain(SensorFault::ALL.iter().map(|k| k.as_str()))
-            .collect();
-        return Err(r.invalid(
-            "kind",
-            format!("{kind_name:?}"),
-            format!("must be one of {}", all.join(", ")),
-        ));
-    };
+    let kind = parse_kind(&mut r, kind_name)?;
     let _ = r.opt_str("description")?;
-
-    let start_tick = match one_of(&mut r, &["at_s", "at_tick"])? {
-        Some("at_s") => opt_seconds(&mut r, "at_s", tick_s)?,
-        Some(_) => opt_u64(&mut r, "at_tick")?,
-        None => {
-            return Err(ConfigError::MissingKey {
-                file: r.file().to_string(),
-                key: r.path("at_s"),
-                expected: "at_s (seconds) or at_tick",
-            })
-        }
-    }
-    .unwrap_or(0);
-
-    let end_key = one_of(
-        &mut r,
-        &["duration_s", "until_s", "duration_ticks", "until_tick"],
-    )?;
-    let end_tick = match end_key {
-        None => None,
-        Some(key) => {
-            let (n, relative, shown) = match key {
-                "duration_s" | "until_s" => {
-                    let (n, given) = opt_seconds_given(&mut r, key, tick_s)?.unwrap_or((0, 0.0));
-                    let shown = if key == "duration_s" {
-                        format!("{given} ({n} ticks)")
-                    } else {
-                        format!("{given} (tick {n})")
-                    };
-                    (n, key == "duration_s", shown)
-                }
-                _ => {
-                    let n = opt_u64(&mut r, key)?.unwrap_or(0);
-                    (n, key == "duration_ticks", n.to_string())
-                }
-            };
-            let end = if relative {
-                if n == 0 {
-                    return Err(r.invalid(key, shown, "must last at least one tick"));
-                }
-                start_tick.saturating_add(n)
-            } else {
-                if n <= start_tick {
-                    return Err(r.invalid(
-                        key,
-                        shown,
-                        format!("must be after the start (tick {start_tick})"),
-                    ));
-                }
-                n
-            };
-            if end > MAX_TICK {
-                return Err(r.invalid(key, end, format!("ends after tick {MAX_TICK}")));
-            }
-            Some(end)
-        }
-    };
-
+    let start_tick = parse_start(&mut r, tick_s)?;
+    let end_tick = parse_end(&mut r, tick_s, start_tick)?;
     let latching = matches!(
         kind,
         FaultKind::Sensor(_, SensorFault::StuckAt | SensorFault::DropOut)
     );
-    let ramp_key = one_of(&mut r, &["ramp_s", "ramp_ticks"])?;
-    if let (true, Some(k)) = (latching, ramp_key) {
-        let shown = r.raw(k).map(|v| v.to_string()).unwrap_or_default();
-        return Err(r.invalid(k, shown, format!("a ramp does not apply to {kind_name}")));
-    }
-    let ramp_ticks = match ramp_key {
-        Some("ramp_s") => opt_seconds(&mut r, "ramp_s", tick_s)?,
-        Some(_) => opt_u64(&mut r, "ramp_ticks")?,
-        None => None,
-    }
-    .unwrap_or(0);
+    let ramp_ticks = parse_ramp(&mut r, tick_s, latching, kind_name)?;
 
     let given = r.opt_f64("magnitude")?;
     let (magnitude, hold_at_onset) = match given {
@@ -693,4 +599,119 @@ fn parse_event(mut r: Reader<'_>, tick_s: f64) -> Result<FaultEvent, ConfigError
         });
     }
     Ok(ev)
+}
+
+/// The event's `kind` (named `kind_name`), and its `target` where it is a sensor fault (a
+/// plant fault takes none).
+fn parse_kind(r: &mut Reader<'_>, kind_name: &str) -> Result<FaultKind, ConfigError> {
+    if let Some(p) = plant_kind(kind_name) {
+        if r.has("target") {
+            let t = r.str("target")?;
+            return Err(r.invalid(
+                "target",
+                format!("{t:?}"),
+                format!("{kind_name} is a plant fault and takes no target"),
+            ));
+        }
+        return Ok(FaultKind::Plant(p));
+    }
+    if let Some(s) = sensor_kind(kind_name) {
+        let t = match r.choice("target", &["lvdt", "pressure_head", "pressure_rod"])? {
+            "lvdt" => SensorTarget::Lvdt,
+            "pressure_head" => SensorTarget::PressureHead,
+            _ => SensorTarget::PressureRod,
+        };
+        return Ok(FaultKind::Sensor(t, s));
+    }
+    let all: Vec<&str> = PlantFault::ALL
+        .iter()
+        .map(|k| k.as_str())
+        .chain(SensorFault::ALL.iter().map(|k| k.as_str()))
+        .collect();
+    Err(r.invalid(
+        "kind",
+        format!("{kind_name:?}"),
+        format!("must be one of {}", all.join(", ")),
+    ))
+}
+
+/// The start tick: `at_s` (seconds) or `at_tick`, one of them required.
+fn parse_start(r: &mut Reader<'_>, tick_s: f64) -> Result<u64, ConfigError> {
+    let start = match one_of(r, &["at_s", "at_tick"])? {
+        Some("at_s") => opt_seconds(r, "at_s", tick_s)?,
+        Some(_) => opt_u64(r, "at_tick")?,
+        None => {
+            return Err(ConfigError::MissingKey {
+                file: r.file().to_string(),
+                key: r.path("at_s"),
+                expected: "at_s (seconds) or at_tick",
+            })
+        }
+    };
+    Ok(start.unwrap_or(0))
+}
+
+/// The end tick (`None`: the event lasts to the end of the run), from at most one of
+/// `duration_s`, `until_s`, `duration_ticks` and `until_tick`: a duration of at least one
+/// tick, an end after `start_tick`, and neither past [`MAX_TICK`].
+fn parse_end(r: &mut Reader<'_>, tick_s: f64, start_tick: u64) -> Result<Option<u64>, ConfigError> {
+    let keys = ["duration_s", "until_s", "duration_ticks", "until_tick"];
+    let Some(key) = one_of(r, &keys)? else {
+        return Ok(None);
+    };
+    let (n, relative, shown) = match key {
+        "duration_s" | "until_s" => {
+            let (n, given) = opt_seconds_given(r, key, tick_s)?.unwrap_or((0, 0.0));
+            let shown = if key == "duration_s" {
+                format!("{given} ({n} ticks)")
+            } else {
+                format!("{given} (tick {n})")
+            };
+            (n, key == "duration_s", shown)
+        }
+        _ => {
+            let n = opt_u64(r, key)?.unwrap_or(0);
+            (n, key == "duration_ticks", n.to_string())
+        }
+    };
+    let end = if relative {
+        if n == 0 {
+            return Err(r.invalid(key, shown, "must last at least one tick"));
+        }
+        start_tick.saturating_add(n)
+    } else {
+        if n <= start_tick {
+            return Err(r.invalid(
+                key,
+                shown,
+                format!("must be after the start (tick {start_tick})"),
+            ));
+        }
+        n
+    };
+    if end > MAX_TICK {
+        return Err(r.invalid(key, end, format!("ends after tick {MAX_TICK}")));
+    }
+    Ok(Some(end))
+}
+
+/// The ramp in ticks (`ramp_s` or `ramp_ticks`, 0 without), refused for a latching fault
+/// (`kind_name`).
+fn parse_ramp(
+    r: &mut Reader<'_>,
+    tick_s: f64,
+    latching: bool,
+    kind_name: &str,
+) -> Result<u64, ConfigError> {
+    let ramp_key = one_of(r, &["ramp_s", "ramp_ticks"])?;
+    if let (true, Some(k)) = (latching, ramp_key) {
+        let shown = r.raw(k).map(|v| v.to_string()).unwrap_or_default();
+        return Err(r.invalid(k, shown, format!("a ramp does not apply to {kind_name}")));
+    }
+    let ramp = match ramp_key {
+        Some("ramp_s") => opt_seconds(r, "ramp_s", tick_s)?,
+        Some(_) => opt_u64(r, "ramp_ticks")?,
+        None => None,
+    };
+    Ok(ramp.unwrap_or(0))
 }
