@@ -350,74 +350,11 @@ impl OnOffFile {
         let (lk, c) = (&self.leak, ctx.section("leak"));
         let leak_i = non_negative(&c, "internal_m3_s_pa", lk.internal_m3_s_pa)?;
         let leak_e = non_negative(&c, "external_m3_s_pa", lk.external_m3_s_pa)?;
-        let (si, c) = (&self.simulation, ctx.section("simulation"));
-        if si.integrator == Integrator::Ros4 {
-            return Err(c.invalid(
-                "integrator",
-                si.integrator.as_str(),
-                "ros4 is the stiff reference model's (proportional or flapper-nozzle valve); an on/off pair's reference model takes rk4 or euler",
-            ));
-        }
-        let tick_s = positive(&c, "tick_s", si.tick_s)?;
-        let h = positive(&c, "substep_s", si.substep_s)?;
-        let n = (tick_s / h).round();
-        if h > tick_s || (n * h - tick_s).abs() > 1e-9 * tick_s || n > super::MAX_REFERENCE_SUBSTEPS
-        {
-            return Err(c.invalid(
-                "substep_s",
-                h,
-                format!(
-                    "must divide simulation.tick_s ({tick_s}) into 1 to {} whole substeps",
-                    super::MAX_REFERENCE_SUBSTEPS
-                ),
-            ));
-        }
-        if ((tick_s * 1e9).round() as i64) % (n as i64) != 0 {
-            return Err(c.invalid(
-                "substep_s",
-                h,
-                "must be a whole number of nanoseconds (plant time is counted in ns)",
-            ));
-        }
+        let (tick_s, h) = self.steps(ctx)?;
         self.orifice(ctx)?;
         self.valve(ctx, tick_s)?;
-        let c = ctx.section("initial");
-        let x0 = non_negative(&c, "position_m", self.initial.position_m)?;
-        if x0 > stroke_m {
-            return Err(c.invalid(
-                "position_m",
-                x0,
-                format!("must be within the stroke [0, {stroke_m}] (from full retraction)"),
-            ));
-        }
-        if let Some(p1) = self.initial.p1_pa {
-            if !(p1.is_finite() && p1 >= pressure_floor_pa) {
-                return Err(c.invalid(
-                    "p1_pa",
-                    p1,
-                    format!("must be >= pressure.pressure_floor_pa ({pressure_floor_pa})"),
-                ));
-            }
-        }
-        let (v, o) = (&self.valve, &self.orifice);
-        let onoff = OnOffParams {
-            volume_mid_m3: v0,
-            v_eps_m_s: v_eps,
-            turns_1: o.turns_1,
-            turns_2: o.turns_2,
-            fit_ext: o.fit_ext,
-            fit_ret: o.fit_ret,
-            p_lin_pa: o.p_lin_pa,
-            open_delay_s: v.open_delay_s,
-            open_ramp_s: v.open_ramp_s,
-            close_delay_s: v.close_delay_s,
-            close_ramp_s: v.close_ramp_s,
-            x_pflow_m: v.x_pflow_m,
-            x_pmax_m: v.x_pmax_m,
-            min_period_s: v.min_period_s,
-            allow_float: v.allow_float,
-            initial_p1_pa: self.initial.p1_pa,
-        };
+        let x0 = self.initial_position_m(ctx, stroke_m, pressure_floor_pa)?;
+        let onoff = self.onoff_params(v0, v_eps);
         let params = Params {
             name: self.name.clone(),
             supply_pa,
@@ -451,7 +388,7 @@ impl OnOffFile {
             leak_external_m3_s_pa: leak_e,
             reference_dt_s: h,
             tick_s,
-            integrator: si.integrator,
+            integrator: self.simulation.integrator,
             ros4: crate::model::Ros4Settings::default(),
             friction_compensation: FrictionCompensation::PreviousVelocity,
             simplified_leakage: false,
@@ -461,6 +398,94 @@ impl OnOffFile {
             rudder: None,
         };
         Ok((params, x0))
+    }
+
+    /// `[simulation]`: the tick and the reference substep (a whole number of substeps a
+    /// tick, each a whole number of nanoseconds), for an integrator an on/off pair takes.
+    fn steps(&self, ctx: &Ctx<'_>) -> Result<(f64, f64), ConfigError> {
+        let (si, c) = (&self.simulation, ctx.section("simulation"));
+        if si.integrator == Integrator::Ros4 {
+            return Err(c.invalid(
+                "integrator",
+                si.integrator.as_str(),
+                "ros4 is the stiff reference model's (proportional or flapper-nozzle valve); an on/off pair's reference model takes rk4 or euler",
+            ));
+        }
+        let tick_s = positive(&c, "tick_s", si.tick_s)?;
+        let h = positive(&c, "substep_s", si.substep_s)?;
+        let n = (tick_s / h).round();
+        if h > tick_s || (n * h - tick_s).abs() > 1e-9 * tick_s || n > super::MAX_REFERENCE_SUBSTEPS
+        {
+            return Err(c.invalid(
+                "substep_s",
+                h,
+                format!(
+                    "must divide simulation.tick_s ({tick_s}) into 1 to {} whole substeps",
+                    super::MAX_REFERENCE_SUBSTEPS
+                ),
+            ));
+        }
+        if ((tick_s * 1e9).round() as i64) % (n as i64) != 0 {
+            return Err(c.invalid(
+                "substep_s",
+                h,
+                "must be a whole number of nanoseconds (plant time is counted in ns)",
+            ));
+        }
+        Ok((tick_s, h))
+    }
+
+    /// `[initial]`: the position within the stroke, and the head pressure (if given) at or
+    /// above the floor.
+    fn initial_position_m(
+        &self,
+        ctx: &Ctx<'_>,
+        stroke_m: f64,
+        pressure_floor_pa: f64,
+    ) -> Result<f64, ConfigError> {
+        let c = ctx.section("initial");
+        let x0 = non_negative(&c, "position_m", self.initial.position_m)?;
+        if x0 > stroke_m {
+            return Err(c.invalid(
+                "position_m",
+                x0,
+                format!("must be within the stroke [0, {stroke_m}] (from full retraction)"),
+            ));
+        }
+        if let Some(p1) = self.initial.p1_pa {
+            if !(p1.is_finite() && p1 >= pressure_floor_pa) {
+                return Err(c.invalid(
+                    "p1_pa",
+                    p1,
+                    format!("must be >= pressure.pressure_floor_pa ({pressure_floor_pa})"),
+                ));
+            }
+        }
+        Ok(x0)
+    }
+
+    /// The on/off pair's own parameters: the mid-stroke volume `v0`, the friction's
+    /// regularisation `v_eps`, and the valve and orifice sections as read.
+    fn onoff_params(&self, v0: f64, v_eps: f64) -> OnOffParams {
+        let (v, o) = (&self.valve, &self.orifice);
+        OnOffParams {
+            volume_mid_m3: v0,
+            v_eps_m_s: v_eps,
+            turns_1: o.turns_1,
+            turns_2: o.turns_2,
+            fit_ext: o.fit_ext,
+            fit_ret: o.fit_ret,
+            p_lin_pa: o.p_lin_pa,
+            open_delay_s: v.open_delay_s,
+            open_ramp_s: v.open_ramp_s,
+            close_delay_s: v.close_delay_s,
+            close_ramp_s: v.close_ramp_s,
+            x_pflow_m: v.x_pflow_m,
+            x_pmax_m: v.x_pmax_m,
+            min_period_s: v.min_period_s,
+            allow_float: v.allow_float,
+            initial_p1_pa: self.initial.p1_pa,
+        }
     }
 
     /// The file that resolves to these values (`p.onoff` set): every section and key.
