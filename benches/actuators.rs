@@ -407,6 +407,35 @@ impl Bench for ScalarModels {
     }
 }
 
+/// What a tick of [`BankModels`] does (the inputs and faults are set once at construction
+/// too, so a tick that sets neither steps with them).
+#[derive(Clone, Copy, PartialEq)]
+enum BankWork {
+    /// Every lane's inputs and faults set, then the step.
+    Everything,
+    /// Every lane's inputs set, then the step; the faults held (as the engine while an
+    /// actuator's faults do not change).
+    FaultsHeld,
+    /// The step alone.
+    StepOnly,
+    /// Every lane's inputs set, no step.
+    InputsOnly,
+    /// Every lane's faults set, no step.
+    FaultsOnly,
+}
+
+impl BankWork {
+    fn sets_inputs(self) -> bool {
+        matches!(self, Self::Everything | Self::FaultsHeld | Self::InputsOnly)
+    }
+    fn sets_faults(self) -> bool {
+        matches!(self, Self::Everything | Self::FaultsOnly)
+    }
+    fn steps(self) -> bool {
+        matches!(self, Self::Everything | Self::FaultsHeld | Self::StepOnly)
+    }
+}
+
 /// The same models in one [`SimplifiedBank`]: every lane's inputs and faults set, the bank
 /// stepped and (with `outputs`) every lane's outputs assembled, as the engine does.
 #[derive(Clone)]
@@ -415,9 +444,8 @@ struct BankModels {
     inputs: PlantInputs,
     faults: PlantFaults,
     outputs: Option<Vec<PlantOutputs>>,
-    /// Whether every lane's faults are set every tick (else once, at construction: what the
-    /// engine does while an actuator's faults do not change).
-    faults_every_tick: bool,
+    /// What a tick does besides assembling the outputs.
+    work: BankWork,
     dt: f64,
 }
 
@@ -430,6 +458,7 @@ impl BankModels {
         };
         for (i, p) in params.iter().enumerate() {
             bank.reset(i, &InitialState::at(START_M), &PlantInputs::at_rest(p));
+            bank.set_inputs(i, &inputs);
             bank.set_faults(i, &faults);
         }
         BankModels {
@@ -437,7 +466,7 @@ impl BankModels {
             inputs,
             faults,
             outputs: outputs.then(|| vec![PlantOutputs::default(); n]),
-            faults_every_tick: true,
+            work: BankWork::Everything,
             dt: params[0].tick_s,
         }
     }
@@ -467,13 +496,20 @@ impl BankModels {
 impl Bench for BankModels {
     #[inline]
     fn tick(&mut self) {
-        for i in 0..self.bank.len() {
-            self.bank.set_inputs(i, black_box(&self.inputs));
-            if self.faults_every_tick {
+        let w = self.work;
+        if w.sets_inputs() {
+            for i in 0..self.bank.len() {
+                self.bank.set_inputs(i, black_box(&self.inputs));
+            }
+        }
+        if w.sets_faults() {
+            for i in 0..self.bank.len() {
                 self.bank.set_faults(i, black_box(&self.faults));
             }
         }
-        self.bank.step(self.dt);
+        if w.steps() {
+            self.bank.step(self.dt);
+        }
         match self.outputs.as_mut() {
             Some(out) => {
                 for (i, o) in out.iter_mut().enumerate() {
@@ -565,14 +601,22 @@ fn bench_many(c: &mut Criterion) {
     assert!(bank.bank.uses_shared_constants() && bank.bank.constant_runs() == 1);
     let mut bank_columns = bank.clone();
     bank_columns.bank.set_shared_constants(false);
-    let mut bank_held = bank.clone();
-    bank_held.faults_every_tick = false;
+    let with = |b: &BankModels, work| BankModels { work, ..b.clone() };
+    let bank_held = with(&bank, BankWork::FaultsHeld);
+    let columns_held = with(&bank_columns, BankWork::FaultsHeld);
+    let parts = [
+        ("  inputs set, alone", with(&bank, BankWork::InputsOnly)),
+        ("  faults set, alone", with(&bank, BankWork::FaultsOnly)),
+        ("  step alone", with(&bank, BankWork::StepOnly)),
+    ];
     let scalar_leak = ScalarModels::new(MANY, true);
     let bank_leak = BankModels::new(MANY, true, true);
     bank.check(&scalar);
     bank_sse2.check(&scalar);
     bank_columns.check(&scalar);
     bank_held.check(&scalar);
+    columns_held.check(&scalar);
+    parts[2].1.check(&scalar);
     bank_out.check(&scalar);
     bank_leak.check(&scalar_leak);
     let actuators = ActuatorBench::new(MANY, &[]);
@@ -646,6 +690,13 @@ fn bench_many(c: &mut Criterion) {
         "models, bank, constants per lane",
         median_tick_ns(&bank_columns, 40),
     );
+    row(
+        "models, bank, constants per lane, faults set once",
+        median_tick_ns(&columns_held, 40),
+    );
+    for (what, b) in &parts {
+        row(what, median_tick_ns(b, 40));
+    }
     row("models, bank (SSE2)", median_tick_ns(&bank_sse2, 40));
     row("models, bank + outputs", median_tick_ns(&bank_out, 40));
     row(

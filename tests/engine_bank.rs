@@ -164,6 +164,7 @@ fn the_bank_changes_no_bit_of_the_engine_tick() {
     // 16 simplified gt-fuel actuators, of which two flapper-nozzle ones are not eligible
     assert_eq!(banked.banked_actuators(), 16);
     assert_eq!(alone.banked_actuators(), 0);
+    assert!(!banked.bank_shares_constants(), "every lane differs");
     let (mut rejected, mut stale) = (0, 0);
     for k in 0..TICKS {
         let c = command(k);
@@ -203,7 +204,7 @@ fn second_schedule(cfg: &HilConfig) -> FaultSchedule {
     let plan = [
         (0, PlantFault::SupplyDrop, 300, 2e6, 0),
         (2, PlantFault::InternalLeakage, 420, 4e-12, 60),
-        (3, PlantFault::ValveGainLoss, 100, 0.3, 0),
+        (5, PlantFault::ValveGainLoss, 380, 0.3, 60),
         (4, PlantFault::FrictionGrowth, 450, 1.5, 120),
     ];
     for (i, kind, start, magnitude, ramp_ticks) in plan {
@@ -219,9 +220,11 @@ fn second_schedule(cfg: &HilConfig) -> FaultSchedule {
 }
 
 /// The bank's lanes take an actuator's plant faults only when the injector evaluated them
-/// anew (`Actuator::faults_version`): a ramp changes them every tick, and a swap brings in
-/// an injector that may already hold an evaluation of its own (here: evaluated at the very
-/// tick of the swap before it), which must still reach the lane.
+/// anew (`Actuator::faults_version`): a ramp changes them every tick (one is under way at
+/// the swap, on actuator 5, and two start after it), and a swap brings in an injector that
+/// may already hold an evaluation of its own (here: evaluated at the very tick of the swap
+/// before it), which must still reach the lane (actuator 0's supply drop changes at the
+/// swap from 4 to 2 MPa). Every actuator of the plan is banked.
 #[test]
 fn faults_swapped_in_and_ramped_reach_the_lanes() {
     const SWAP_AT: u64 = 400;
@@ -257,6 +260,28 @@ fn s_first(cfg: &HilConfig) -> FaultSchedule {
     s.push_for(e, Some(&cfg.actuators[0].name))
         .unwrap_or_else(|e| panic!("{e}"));
     s
+}
+
+/// 16 actuators of one parameter set: the bank reads their constants once (one run), with
+/// the plan's faults, commands and watchdog trip, and changes no bit of the engine's tick.
+#[test]
+fn a_bank_of_one_parameter_set_shares_its_constants() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/gt-fuel.toml");
+    let base = HilConfig::load(&path, &["watchdog.timeout_s=0.02".to_string()])
+        .unwrap_or_else(|e| panic!("{e}"));
+    let mut cfg = base.replicated(N).unwrap_or_else(|e| panic!("{e}"));
+    for (i, a) in cfg.actuators.iter_mut().enumerate() {
+        a.initial_position_m = (0.1 + 0.04 * i as f64) * a.params.stroke_m;
+    }
+    let mut banked = Engine::with_faults(&cfg, PlantMode::Simplified, &schedule(&cfg));
+    let mut alone = banked.clone().unbanked();
+    assert_eq!(banked.banked_actuators(), N);
+    assert!(banked.bank_shares_constants());
+    for k in 0..TICKS {
+        let c = command(k);
+        let a = alone.tick(c.as_ref(), false).clone();
+        assert_eq!(banked.tick(c.as_ref(), false), &a, "tick {k}");
+    }
 }
 
 #[test]

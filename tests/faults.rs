@@ -82,6 +82,46 @@ fn last(r: &Run) -> &PlantOutputs {
 
 // ---------------------------------------------------------------- plant faults
 
+/// `plant_faults_fresh` says `false` exactly when it returns the previous call's value again
+/// (the banked engine then leaves the lane's faults as they are): at the first call, at an
+/// event's start, every tick of its ramp, at its end, at a tick before the cached span, and
+/// at the first call after a swap, it says `true`.
+#[test]
+fn plant_faults_are_fresh_exactly_when_they_may_change() {
+    let ramped = FaultEvent {
+        end_tick: Some(40),
+        ramp_ticks: 5,
+        ..FaultEvent::new(plant(PlantFault::SupplyDrop), 20, 1e6)
+    };
+    let schedule = FaultSchedule::new(0, vec![ramped]).expect("valid");
+    let mut inj = FaultInjector::new(&schedule, 1e-3);
+    let mut last: Option<ehas_hil::model::PlantFaults> = None;
+    let mut fresh_at = Vec::new();
+    for tick in 0..50 {
+        let (f, fresh) = inj.plant_faults_fresh(tick);
+        if !fresh {
+            let prev = last.expect("a first call is fresh");
+            assert_eq!(format!("{f:?}"), format!("{prev:?}"), "tick {tick}");
+        }
+        if fresh {
+            fresh_at.push(tick);
+        }
+        last = Some(f);
+    }
+    // the start, the ramp's ticks up to full magnitude, the end
+    assert_eq!(fresh_at, [0, 20, 21, 22, 23, 24, 25, 40]);
+    // a tick before the cached span is evaluated again
+    assert!(inj.plant_faults_fresh(30).1);
+    assert!(!inj.plant_faults_fresh(31).1);
+    // a swapped-in injector's first faults are fresh, even evaluated before the swap
+    let mut next = FaultInjector::new(&schedule, 1e-3);
+    let _ = next.plant_faults(32);
+    assert!(!next.plant_faults_fresh(32).1);
+    inj.swap_in(&mut next);
+    assert!(inj.plant_faults_fresh(32).1);
+    assert!(!inj.plant_faults_fresh(33).1);
+}
+
 #[test]
 fn internal_leak_shifts_the_pressure_residual_and_slows_a_loaded_extension() {
     let p = gt_fuel();

@@ -135,7 +135,7 @@ fn the_bank_gives_the_bits_of_scalar_models_lane_by_lane() {
     // every lane differs: the pass reads each lane's constants from its column
     assert_eq!(bank.constant_runs(), LANES);
     assert!(!bank.uses_shared_constants());
-    check_coverage(&run_beside_scalar_models(bank, &params));
+    check_coverage(&run_beside_scalar_models(bank, &params, TICKS));
 }
 
 /// The 13 parameter sets again, each on a run of consecutive lanes (of 1 to 15 lanes), so
@@ -151,7 +151,92 @@ fn lanes_that_share_their_constants_give_the_bits_of_scalar_models() {
     assert_eq!(bank.constant_runs(), LANES);
     bank.set_shared_constants(true);
     assert!(bank.uses_shared_constants());
-    check_coverage(&run_beside_scalar_models(bank, &params));
+    // both builds of the pass: the baseline one, and AVX where the CPU has it
+    for avx in [false, true] {
+        let mut b = bank.clone();
+        if b.set_avx(avx) == avx {
+            check_coverage(&run_beside_scalar_models(b, &params, TICKS));
+        }
+    }
+}
+
+/// Every parameter that enters a constant of the pass, changed alone, splits a run of equal
+/// lanes in two, and the two runs give the bits of scalar models: a constant left out of the
+/// bank's comparison of lanes would make one run, and its lanes would step with the other
+/// run's value.
+#[test]
+fn each_constant_alone_splits_a_run() {
+    type Change = fn(&mut Params);
+    let changes: [(&str, Change); 18] = [
+        ("valve_wn_rad_s", |p| p.valve_wn_rad_s *= 1.1),
+        ("valve_zeta", |p| p.valve_zeta *= 1.1),
+        ("valve_deadband_ma", |p| p.valve_deadband_ma += 0.05),
+        ("valve_i_max_ma", |p| p.valve_i_max_ma *= 1.1),
+        ("valve_fn_per_ma", |p| p.valve_fn_per_ma *= 1.1),
+        ("valve_null_bias_ma", |p| p.valve_null_bias_ma += 0.1),
+        ("valve_p_tr_pa", |p| p.valve_p_tr_pa *= 1.1),
+        ("viscous_n_s_per_m", |p| p.viscous_n_s_per_m *= 1.1),
+        ("coulomb_n", |p| p.coulomb_n += 10.0),
+        ("friction_compensation", |p| {
+            p.friction_compensation = FrictionCompensation::Paper
+        }),
+        ("stroke_m", |p| p.stroke_m *= 1.1),
+        ("area_head_m2", |p| p.area_head_m2 *= 1.1),
+        ("area_rod_m2", |p| p.area_rod_m2 *= 1.1),
+        ("ambient_pa", |p| p.ambient_pa *= 1.1),
+        ("pressure_floor_pa", |p| {
+            p.pressure_floor_pa += 0.1 * p.return_pa
+        }),
+        ("leak_internal_m3_s_pa", |p| {
+            p.leak_internal_m3_s_pa += 1e-12
+        }),
+        ("leak_external_m3_s_pa", |p| {
+            p.leak_external_m3_s_pa += 1e-12
+        }),
+        ("simplified_leakage", |p| {
+            p.simplified_leakage = !p.simplified_leakage
+        }),
+    ];
+    let base = lane_params(1);
+    for (what, change) in changes {
+        let mut other = base.clone();
+        change(&mut other);
+        let mut params = vec![base.clone(); 8];
+        params.extend(std::iter::repeat_n(other, 8));
+        let mut bank = setup::bank(&params);
+        assert_eq!(bank.constant_runs(), 2, "{what} alone must split the run");
+        bank.set_shared_constants(true);
+        for avx in [false, true] {
+            let mut b = bank.clone();
+            if b.set_avx(avx) == avx {
+                run_beside_scalar_models(b, &params, 300);
+            }
+        }
+    }
+}
+
+/// A choice of shared constants holds through a change of step, which re-discretises the
+/// lags (and finds the runs again), and the bits stay those of scalar models.
+#[test]
+fn a_chosen_reading_of_the_constants_holds_through_a_changed_step() {
+    let params: Vec<Params> = (0..3).map(lane_params).collect();
+    for on in [true, false] {
+        let mut bank = setup::bank(&params);
+        bank.set_shared_constants(on);
+        let mut scalar: Vec<SimplifiedModel> = params.iter().map(SimplifiedModel::new).collect();
+        for k in 0..200 {
+            let dt = if k < 100 { 1e-3 } else { 5e-4 };
+            for (i, p) in params.iter().enumerate() {
+                bank.set_inputs(i, &lane_inputs(p, i, k));
+            }
+            bank.step(dt);
+            assert_eq!(bank.uses_shared_constants(), on, "tick {k}");
+            for (i, p) in params.iter().enumerate() {
+                let want = scalar[i].step(&lane_inputs(p, i, k), dt);
+                assert_eq!(bits(&bank.outputs(i)), bits(&want), "tick {k} lane {i}");
+            }
+        }
+    }
 }
 
 /// A new bank reads shared constants where its runs of equal lanes are long enough
@@ -175,9 +260,9 @@ fn a_bank_shares_constants_where_its_runs_are_long() {
 }
 
 /// Steps `bank` (its lanes `params`, each from a start of its own) beside one scalar model
-/// per lane for [`TICKS`] ticks, each lane with its own inputs and faults, and compares
-/// every output field bit for bit; returns what the run went through.
-fn run_beside_scalar_models(mut bank: SimplifiedBank, params: &[Params]) -> Coverage {
+/// per lane for `ticks` ticks, each lane with its own inputs and faults, and compares every
+/// output field bit for bit; returns what the run went through.
+fn run_beside_scalar_models(mut bank: SimplifiedBank, params: &[Params], ticks: u64) -> Coverage {
     let mut scalar: Vec<SimplifiedModel> = params.iter().map(SimplifiedModel::new).collect();
     for (i, (m, p)) in scalar.iter_mut().zip(params).enumerate() {
         let init = InitialState::at((0.2 + 0.05 * (i % LANES) as f64) * p.stroke_m);
@@ -188,7 +273,7 @@ fn run_beside_scalar_models(mut bank: SimplifiedBank, params: &[Params]) -> Cove
     }
     let mut cov = Coverage::default();
     let mut was_stopped = vec![false; params.len()];
-    for k in 0..TICKS {
+    for k in 0..ticks {
         for (i, p) in params.iter().enumerate() {
             let f = lane_faults(p, i, k);
             scalar[i].set_faults(&f);

@@ -163,8 +163,9 @@ impl LaneConstants {
 }
 
 /// The shortest mean run of lanes with the same constants for which a new bank's pass reads
-/// each run's constants once (`Splat`) rather than every lane's from its column: below it,
-/// the calls per run cost more than the columns they save.
+/// each run's constants once (`Splat`) rather than every lane's from its column. A choice,
+/// not a measured break-even: a run pays one call of the pass and its scalar tail, which
+/// short runs do not earn back.
 pub const SHARED_CONSTANTS_MIN_MEAN_RUN: usize = 8;
 
 /// The faults of one lane, as the tick uses them.
@@ -361,6 +362,9 @@ pub struct SimplifiedBank {
     runs: Vec<Range<usize>>,
     /// Whether the pass reads each run's constants once, not each lane's column.
     shared: bool,
+    /// The choice of [`SimplifiedBank::set_shared_constants`], kept through a change of step
+    /// (`None`: the bank's own, from the runs).
+    shared_chosen: Option<bool>,
 }
 
 /// Whether a parameter set can be a lane of a [`SimplifiedBank`].
@@ -402,6 +406,7 @@ impl SimplifiedBank {
             avx: avx_detected(),
             runs: Vec::new(),
             shared: false,
+            shared_chosen: None,
         };
         b.fill_constants();
         b.discretise(step_s);
@@ -512,7 +517,8 @@ impl SimplifiedBank {
         k.gamma1 = d.iter().map(|d| d.gamma[1]).collect();
         self.step_s = h_s;
         self.runs = self.k.runs(self.n);
-        self.shared = self.runs.len() * SHARED_CONSTANTS_MIN_MEAN_RUN <= self.n;
+        let long_runs = self.runs.len() * SHARED_CONSTANTS_MIN_MEAN_RUN <= self.n;
+        self.shared = self.shared_chosen.unwrap_or(long_runs);
     }
 
     /// The parameter set of lane `i`.
@@ -628,16 +634,17 @@ impl SimplifiedBank {
 
     /// Whether the pass reads each run's constants once rather than each lane's from its
     /// column: a new bank does where the mean run is at least
-    /// [`SHARED_CONSTANTS_MIN_MEAN_RUN`] lanes (the choice is made again when the step
-    /// changes).
+    /// [`SHARED_CONSTANTS_MIN_MEAN_RUN`] lanes (unless [`SimplifiedBank::set_shared_constants`]
+    /// chose).
     pub fn uses_shared_constants(&self) -> bool {
         self.shared
     }
 
-    /// Chooses how the pass reads the constants: once per run of lanes that share them
-    /// (`true`) or per lane from its column. Both give the same bits; this is for the tests
-    /// and benchmarks that compare them (a changed step makes the choice again).
+    /// Chooses how the pass reads the constants, from now on and through any change of step:
+    /// once per run of lanes that share them (`true`) or per lane from its column. Both give
+    /// the same bits; this is for the tests and benchmarks that compare them.
     pub fn set_shared_constants(&mut self, on: bool) {
+        self.shared_chosen = Some(on);
         self.shared = on;
     }
 
@@ -1171,8 +1178,9 @@ macro_rules! first {
 
 /// A per-lane constant as the pass reads it: a column of each lane's own value (`&[T]`), or
 /// one value that every lane of a run of lanes shares ([`Splat`]). The pass is built for
-/// both, so that a bank of lanes with the same parameters reads no constant column: one
-/// register per constant in place of a column streamed through the cache.
+/// both, so that a bank of lanes with the same parameters reads no constant column: each of
+/// the 23 constants is read once per run (a loop invariant, in a register or reloaded from
+/// the stack) in place of a column streamed through the cache.
 trait Column<T: Copy>: Copy {
     /// The first `n` lanes (a slice is cut, so the loop has no bounds check).
     fn first(self, n: usize) -> Self;

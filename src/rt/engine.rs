@@ -310,6 +310,14 @@ impl Engine {
         self.bank.as_ref().map_or(0, |b| b.actuators.len())
     }
 
+    /// Whether the bank's pass reads its constants once per run of lanes that share them
+    /// (`SimplifiedBank::uses_shared_constants`; `false` without a bank).
+    pub fn bank_shares_constants(&self) -> bool {
+        self.bank
+            .as_ref()
+            .is_some_and(|b| b.bank.uses_shared_constants())
+    }
+
     /// The first invalid model state of the run (latched), if any.
     pub fn model_invalid(&self) -> Option<ModelInvalid> {
         self.invalid.map(|(_, e)| e)
