@@ -2,10 +2,12 @@
 //! example controller (`tools/controller.rs`), the FDL client (`tools/fdl.rs`), `soak` and
 //! `demo`, and the integration tests use.
 //!
-//! * [`IoxController`]: command publisher, feedback subscriber and the feedback-ready
-//!   listener to block on (a controller's loop), and the plant's description, read once at
-//!   connection, so a client resolves an actuator's name to its entry index once
-//!   ([`IoxController::index_of`]) and then reads and writes `entries[index]`;
+//! * [`IoxController`]: command publisher, feedback subscriber and, when it waits on the
+//!   event ([`FeedbackWait::Event`], the default), the feedback-ready listener to block on (a
+//!   controller's loop); with [`FeedbackWait::Poll`] no listener at all, the subscriber
+//!   polled instead. And the plant's description, read once at connection, so a client
+//!   resolves an actuator's name to its entry index once ([`IoxController::index_of`]) and
+//!   then reads and writes `entries[index]`;
 //! * [`LatestSubscriber`] (and [`ShadowSubscriber`]): the newest sample of a plant service;
 //! * [`StatusWatcher`]: the plant's status from another process;
 //! * [`AckPublisher`]: a client's acknowledgement of each tick, for lockstep playback.
@@ -73,15 +75,76 @@ impl AckPublisher {
     }
 }
 
+/// How a controller waits for the plant's next feedback sample.
+///
+/// The plant notifies `<prefix>/feedback-ready` after every feedback. iceoryx2 makes that a
+/// `sendto` system call on the plant's real-time thread for each listener that took the
+/// previous notification (2.7 us in a hot loop, several times that cold), and none when the
+/// event has no listener. A controller that polls creates no listener, so the plant's notify
+/// costs it nothing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FeedbackWait {
+    /// Block on the `feedback-ready` event (a listener port): woken once per tick, at the
+    /// cost of the plant's `sendto`.
+    #[default]
+    Event,
+    /// No listener port: poll the feedback subscriber, pausing `interval` between polls
+    /// (a sleep; the OS's timer slack, 50 us for a normal thread, comes on top). A zero
+    /// interval spins, which takes a whole CPU.
+    Poll {
+        /// The pause between two polls that found nothing new.
+        interval: Duration,
+    },
+}
+
+impl FeedbackWait {
+    /// Its mode's name, as the example controller's `--wait` takes it (`event`, `poll`).
+    pub fn name(self) -> &'static str {
+        match self {
+            FeedbackWait::Event => "event",
+            FeedbackWait::Poll { .. } => "poll",
+        }
+    }
+}
+
+/// The modes of [`FeedbackWait`] by name, as the example controller's `--wait` and `soak
+/// --controller-wait` take them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum WaitMode {
+    /// [`FeedbackWait::Event`].
+    #[default]
+    Event,
+    /// [`FeedbackWait::Poll`].
+    Poll,
+}
+
+impl WaitMode {
+    /// The wait of this mode; `poll_interval` is the pause between polls (unused for
+    /// [`WaitMode::Event`]).
+    pub fn with_interval(self, poll_interval: Duration) -> FeedbackWait {
+        match self {
+            WaitMode::Event => FeedbackWait::Event,
+            WaitMode::Poll => FeedbackWait::Poll {
+                interval: poll_interval,
+            },
+        }
+    }
+}
+
 /// A controller's connection to a running plant: command publisher, feedback subscriber and
-/// the feedback-ready listener to block on.
+/// (waiting on the event) the feedback-ready listener to block on.
 pub struct IoxController {
     cmd: Publisher<ipc::Service, Command, ()>,
     desc_sub: Subscriber<ipc::Service, PlantDescription, ()>,
     description: std::cell::Cell<Option<PlantDescription>>,
     wait: Duration,
     fb: LatestSubscriber<Feedback>,
-    listener: Listener<ipc::Service>,
+    /// `None` when the controller polls ([`FeedbackWait::Poll`]).
+    listener: Option<Listener<ipc::Service>>,
+    /// The pause between polls ([`FeedbackWait::Poll`]; unused with a listener).
+    poll_interval: Duration,
+    /// Polls that found no new sample, since the connection.
+    empty_polls: std::cell::Cell<u64>,
     names: ServiceNames,
     node: Node<ipc::Service>,
 }
@@ -150,17 +213,34 @@ impl StatusWatcher {
 
 impl IoxController {
     /// Opens the plant's services, retrying until `wait` has passed (the plant may still be
-    /// starting).
+    /// starting); waits for feedback on the event ([`FeedbackWait::Event`]).
     pub fn connect(
         cfg: &HilConfig,
         node_name: &str,
         wait: Duration,
     ) -> Result<IoxController, IpcError> {
+        Self::connect_waiting(cfg, node_name, wait, FeedbackWait::Event)
+    }
+
+    /// As [`IoxController::connect`], waiting for feedback as `how` says: with
+    /// [`FeedbackWait::Poll`] the `feedback-ready` event is not opened and no listener is
+    /// created.
+    pub fn connect_waiting(
+        cfg: &HilConfig,
+        node_name: &str,
+        wait: Duration,
+        how: FeedbackWait,
+    ) -> Result<IoxController, IpcError> {
         let node = create_node(cfg, node_name)?;
         let names = ServiceNames::new(&cfg.server.ipc.service_prefix);
+        let listen = how == FeedbackWait::Event;
+        let poll_interval = match how {
+            FeedbackWait::Event => Duration::ZERO,
+            FeedbackWait::Poll { interval } => interval,
+        };
         let start = Instant::now();
         loop {
-            match Self::open(&node, &names).and_then(|ports| {
+            match Self::open(&node, &names, listen).and_then(|ports| {
                 let svc = description_service(&node, &names)?;
                 let d = subscriber_of(&svc, &names.description, Some(1))?;
                 Ok((ports, d))
@@ -176,6 +256,8 @@ impl IoxController {
                             port: Port::Feedback,
                         },
                         listener,
+                        poll_interval,
+                        empty_polls: std::cell::Cell::new(0),
                         names,
                         node,
                     })
@@ -190,11 +272,12 @@ impl IoxController {
     fn open(
         node: &Node<ipc::Service>,
         names: &ServiceNames,
+        listen: bool,
     ) -> Result<
         (
             Publisher<ipc::Service, Command, ()>,
             Subscriber<ipc::Service, Feedback, ()>,
-            Listener<ipc::Service>,
+            Option<Listener<ipc::Service>>,
         ),
         IpcError,
     > {
@@ -210,11 +293,6 @@ impl IoxController {
                     e,
                 )
             })?;
-        let ev = node
-            .service_builder(&service_name(&names.feedback_ready)?)
-            .event()
-            .open()
-            .map_err(|e| setup_err(format!("event {}", names.feedback_ready), e))?;
         let cmd_svc = node
             .service_builder(&service_name(&names.command)?)
             .publish_subscribe::<Command>()
@@ -222,11 +300,26 @@ impl IoxController {
             .map_err(|e| open_err(format!("service {}", names.command), e))?;
         let cmd = publisher_of(&cmd_svc, &names.command)?;
         let fb = subscriber_of(&fb_svc, &names.feedback, None)?;
-        let listener = ev
+        let listener = if listen {
+            Some(Self::listener(node, names)?)
+        } else {
+            None
+        };
+        Ok((cmd, fb, listener))
+    }
+
+    /// A listener on the plant's `feedback-ready` event.
+    fn listener(
+        node: &Node<ipc::Service>,
+        names: &ServiceNames,
+    ) -> Result<Listener<ipc::Service>, IpcError> {
+        node.service_builder(&service_name(&names.feedback_ready)?)
+            .event()
+            .open()
+            .map_err(|e| setup_err(format!("event {}", names.feedback_ready), e))?
             .listener_builder()
             .create()
-            .map_err(|e| setup_err(format!("listener {}", names.feedback_ready), e))?;
-        Ok((cmd, fb, listener))
+            .map_err(|e| setup_err(format!("listener {}", names.feedback_ready), e))
     }
 
     /// The plant's description, as published at its start-up: read once (waiting up to the
@@ -282,18 +375,52 @@ impl IoxController {
         Ok(())
     }
 
-    /// Blocks until the plant signals new feedback or `timeout` passes, then returns the newest
-    /// feedback received (if any).
+    /// How this connection waits for feedback.
+    pub fn feedback_wait(&self) -> FeedbackWait {
+        match self.listener {
+            Some(_) => FeedbackWait::Event,
+            None => FeedbackWait::Poll {
+                interval: self.poll_interval,
+            },
+        }
+    }
+
+    /// Waits until new feedback is there or `timeout` passes, then returns the newest feedback
+    /// received (if any): blocked on the event, or polling ([`FeedbackWait`]). A signal
+    /// (SIGTERM to stop the controller) ends the wait early, and is no error.
     pub fn wait_feedback(&self, timeout: Duration) -> Result<Option<Feedback>, IpcError> {
         if let Some(f) = self.newest_feedback()? {
             return Ok(Some(f));
         }
-        match self.listener.timed_wait(|_| {}, timeout) {
-            // a signal (SIGTERM to stop the controller) ends the wait early, and is no error
+        let Some(listener) = &self.listener else {
+            return self.poll_feedback(timeout);
+        };
+        match listener.timed_wait(|_| {}, timeout) {
             Ok(_) | Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {}
             Err(e) => return Err(PortError::wait(Port::FeedbackReady, e).into()),
         }
         self.newest_feedback()
+    }
+
+    /// Polls the feedback subscriber until a sample comes, `timeout` passes or a signal
+    /// interrupts a pause.
+    fn poll_feedback(&self, timeout: Duration) -> Result<Option<Feedback>, IpcError> {
+        let start = Instant::now();
+        loop {
+            if let Some(f) = self.newest_feedback()? {
+                return Ok(Some(f));
+            }
+            self.empty_polls.set(self.empty_polls.get() + 1);
+            if start.elapsed() >= timeout || !pause(self.poll_interval) {
+                return Ok(None);
+            }
+        }
+    }
+
+    /// How many polls found no new sample since the connection (0 waiting on the event): the
+    /// polling's cost, one subscriber receive and one pause each.
+    pub fn empty_polls(&self) -> u64 {
+        self.empty_polls.get()
     }
 
     /// Drains the feedback subscriber and returns the newest sample.
@@ -310,6 +437,22 @@ impl IoxController {
     pub fn cleanup_dead_nodes(&self) {
         let _ = self.node.try_cleanup_dead_nodes();
     }
+}
+
+/// Pauses `interval` on CLOCK_MONOTONIC (zero: one spin-loop hint); false when a signal cut
+/// the pause short (unlike `std::thread::sleep`, which sleeps on after a signal).
+fn pause(interval: Duration) -> bool {
+    if interval.is_zero() {
+        std::hint::spin_loop();
+        return true;
+    }
+    let ts = libc::timespec {
+        tv_sec: interval.as_secs() as libc::time_t,
+        tv_nsec: interval.subsec_nanos() as libc::c_long,
+    };
+    // SAFETY: clock_nanosleep(2) with a valid relative timespec and no remainder pointer.
+    let rc = unsafe { libc::clock_nanosleep(libc::CLOCK_MONOTONIC, 0, &ts, std::ptr::null_mut()) };
+    rc != libc::EINTR
 }
 
 /// A read-only view of a running plant (the live scope, `ehas-hil scope`): subscribers to the
