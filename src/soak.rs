@@ -11,6 +11,7 @@ use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{HilConfig, SoakSettings};
+use crate::ipc::client::FeedbackWait;
 use crate::ipc::iox::StatusWatcher;
 use crate::record::RecordingOutcome;
 use crate::rt::engine::PlantMode;
@@ -54,6 +55,8 @@ pub struct SoakOptions {
     pub trace: bool,
     /// Per-actuator scenarios for the controller (`NAME=FILE`, its `--actuator-scenario`).
     pub actuator_scenarios: Vec<String>,
+    /// How the controller waits for feedback (its `--wait` and `--poll-interval-us`).
+    pub controller_wait: FeedbackWait,
 }
 
 /// One threshold check.
@@ -97,6 +100,18 @@ pub struct ControllerReport {
     /// actuator's).
     #[serde(default)]
     pub actuators: Vec<ActuatorTracking>,
+    /// How it waited for feedback: `event` (blocked on `feedback-ready`) or `poll` (no
+    /// listener; a report without the field is from before the choice, `event`).
+    #[serde(default = "event_wait")]
+    pub wait: String,
+    /// With `poll`: the polls that found no new sample (0 with `event`).
+    #[serde(default)]
+    pub empty_polls: u64,
+}
+
+/// The wait of a controller report that does not name one.
+fn event_wait() -> String {
+    "event".into()
 }
 
 /// One actuator's tracking, in the controller's report.
@@ -256,7 +271,8 @@ fn spawn_controller(opts: &SoakOptions, exe: &Path, sets: &[String]) -> Result<G
             opts.duration.as_secs_f64() + CONTROLLER_GRACE.as_secs_f64()
         ))
         .arg("--out")
-        .arg(opts.out.join("controller"));
+        .arg(opts.out.join("controller"))
+        .args(wait_args(opts.controller_wait));
     if opts.trace {
         ctl.arg("--trace")
             .arg(opts.out.join("controller/trace.csv"));
@@ -268,6 +284,18 @@ fn spawn_controller(opts: &SoakOptions, exe: &Path, sets: &[String]) -> Result<G
     Ok(Guard(Some(ctl.spawn().map_err(|e| {
         SoakError::Process(format!("starting the controller: {e}"))
     })?)))
+}
+
+/// The controller's arguments for `wait`: `--wait event`, or `--wait poll --poll-interval-us N`.
+fn wait_args(wait: FeedbackWait) -> Vec<String> {
+    let mut v = vec!["--wait".to_string(), wait.name().to_string()];
+    if let FeedbackWait::Poll { interval } = wait {
+        v.extend([
+            "--poll-interval-us".to_string(),
+            interval.as_micros().to_string(),
+        ]);
+    }
+    v
 }
 
 /// Watches the run, with a progress line, until the measured window has passed (`None`) or
@@ -559,10 +587,12 @@ pub fn report_text(r: &SoakReport) -> String {
     row(&mut s, "controller round trip", &c.round_trip);
     let _ = writeln!(
         s,
-        "tracking error: RMS {:.3} mm, max {:.3} mm; controller skipped {} feedback ticks",
+        "tracking error: RMS {:.3} mm, max {:.3} mm; controller skipped {} feedback ticks, waited by {} ({} empty polls)",
         c.tracking_rms_m * 1e3,
         c.tracking_max_m * 1e3,
-        c.feedback_ticks_skipped
+        c.feedback_ticks_skipped,
+        c.wait,
+        c.empty_polls
     );
     if let Some(rec) = &p.recording {
         let _ = writeln!(s, "{}", recording_line(rec));
@@ -834,6 +864,8 @@ mod tests {
             final_position_m: 0.01,
             wall_s: 1.0,
             actuators: Vec::new(),
+            wait: "poll".into(),
+            empty_polls: 7,
         }
     }
 

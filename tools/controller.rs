@@ -4,7 +4,10 @@
 //!
 //! 1. connect to the plant's services (`IoxController::connect`), which reads the plant's
 //!    description: its actuators' names and entry indices;
-//! 2. block on the `feedback-ready` event, take the newest feedback sample;
+//! 2. wait for the next feedback sample and take the newest: blocked on the `feedback-ready`
+//!    event (`--wait event`, the default), or polling the feedback subscriber with a short
+//!    sleep between polls (`--wait poll`: no listener, so the plant's notify makes no system
+//!    call);
 //! 3. for every actuator, compute the current from a position reference (a scenario file's
 //!    `reference_m` profile, evaluated on the plant's simulated time: the same scenario for
 //!    every actuator, or one per actuator with `--actuator-scenario NAME=FILE`); an actuator
@@ -26,6 +29,7 @@ use clap::Parser;
 use hdrhistogram::Histogram;
 
 use ehas_hil::config::HilConfig;
+use ehas_hil::ipc::client::{FeedbackWait, WaitMode};
 use ehas_hil::ipc::iox::IoxController;
 use ehas_hil::rt::clock::monotonic_ns;
 use ehas_hil::scenario::{Drive, PiController, Scenario};
@@ -71,6 +75,15 @@ pub struct Args {
     /// How long to wait for the plant to appear, s.
     #[arg(long, default_value_t = 10.0)]
     connect_timeout_s: f64,
+    /// How to wait for each feedback sample: `event` blocks on `<prefix>/feedback-ready`;
+    /// `poll` creates no listener and polls the feedback subscriber, sleeping
+    /// `--poll-interval-us` between polls (the plant's notify then makes no system call).
+    #[arg(long, value_enum, value_name = "MODE", default_value_t = WaitMode::Event)]
+    wait: WaitMode,
+    /// With `--wait poll`: the sleep between two polls that found no new sample, us (the
+    /// OS's timer slack, 50 us for a normal thread, comes on top); 0 spins on a whole CPU.
+    #[arg(long, value_name = "US", default_value_t = 100)]
+    poll_interval_us: u64,
     /// iceoryx2 node name (unique per controller instance helps when reading node lists).
     #[arg(long, default_value = "ehas-hil-controller")]
     node_name: String,
@@ -81,6 +94,14 @@ pub struct Args {
     /// first actuator's; on a plant of several, each actuator's also in `NAME.<actuator>.csv`.
     #[arg(long)]
     trace: Option<PathBuf>,
+}
+
+impl Args {
+    /// How the controller waits for feedback, from `--wait` and `--poll-interval-us`.
+    fn feedback_wait(&self) -> FeedbackWait {
+        self.wait
+            .with_interval(Duration::from_micros(self.poll_interval_us))
+    }
 }
 
 /// One actuator's position loop.
@@ -158,7 +179,7 @@ pub fn run(args: Args) -> Result<()> {
     let start = Instant::now();
     let mut tally = Tally::new()?;
     follow(&args, &cfg, &ctl, &mut loops, &mut tally, start)?;
-    let report = tally.report(&loops, start);
+    let report = tally.report(&loops, start, &ctl);
     print_report(&report);
     if let Some(path) = &args.trace {
         write_traces(path, &cfg, loops.len(), &tally.trace)?;
@@ -241,10 +262,11 @@ fn build_loops(args: &Args, cfg: &HilConfig) -> Result<Vec<Loop>> {
 /// Connects to the plant and resolves every loop's entry index once, from the plant's own
 /// description.
 fn connect(args: &Args, cfg: &HilConfig, loops: &mut [Loop]) -> Result<IoxController> {
-    let ctl = IoxController::connect(
+    let ctl = IoxController::connect_waiting(
         cfg,
         &args.node_name,
         Duration::from_secs_f64(args.connect_timeout_s),
+        args.feedback_wait(),
     )
     .context("connecting to the plant")?;
     for l in loops.iter_mut() {
@@ -256,10 +278,14 @@ fn connect(args: &Args, cfg: &HilConfig, loops: &mut [Loop]) -> Result<IoxContro
         })?;
     }
     eprintln!(
-        "controller: connected to {} ({} actuator{})",
+        "controller: connected to {} ({} actuator{}), waiting by {}",
         cfg.server.ipc.service_prefix,
         loops.len(),
-        if loops.len() == 1 { "" } else { "s" }
+        if loops.len() == 1 { "" } else { "s" },
+        match ctl.feedback_wait() {
+            FeedbackWait::Event => "the feedback-ready event".to_string(),
+            FeedbackWait::Poll { interval } => format!("polling every {} us", interval.as_micros()),
+        }
     );
     Ok(ctl)
 }
@@ -297,8 +323,8 @@ impl Tally {
         })
     }
 
-    /// The report of the run that started at `start`.
-    fn report(&self, loops: &[Loop], start: Instant) -> ControllerReport {
+    /// The report of the run that started at `start`, on the connection `ctl`.
+    fn report(&self, loops: &[Loop], start: Instant, ctl: &IoxController) -> ControllerReport {
         let (se, emax) = loops
             .iter()
             .fold((0.0, 0.0f64), |(s, m), l| (s + l.se, m.max(l.emax)));
@@ -325,6 +351,8 @@ impl Tally {
                     final_position_m: l.last_pos,
                 })
                 .collect(),
+            wait: ctl.feedback_wait().name().to_string(),
+            empty_polls: ctl.empty_polls(),
         }
     }
 }
@@ -508,7 +536,7 @@ impl Loop {
 /// Prints the report's summary line, and one line per actuator on a plant of several.
 fn print_report(report: &ControllerReport) {
     println!(
-        "controller: {} feedback, {} commands, {} ticks skipped | round trip us p50 {:.1} p99 {:.1} p99.9 {:.1} max {:.1} | tracking RMS {:.3} mm max {:.3} mm | final ref {:.3} mm pos {:.3} mm",
+        "controller: {} feedback, {} commands, {} ticks skipped | round trip us p50 {:.1} p99 {:.1} p99.9 {:.1} max {:.1} | tracking RMS {:.3} mm max {:.3} mm | final ref {:.3} mm pos {:.3} mm | wait {} ({} empty polls)",
         report.feedback_received,
         report.commands_sent,
         report.feedback_ticks_skipped,
@@ -519,7 +547,9 @@ fn print_report(report: &ControllerReport) {
         report.tracking_rms_m * 1e3,
         report.tracking_max_m * 1e3,
         report.final_reference_m * 1e3,
-        report.final_position_m * 1e3
+        report.final_position_m * 1e3,
+        report.wait,
+        report.empty_polls
     );
     if report.actuators.len() > 1 {
         for a in &report.actuators {

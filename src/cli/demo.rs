@@ -57,6 +57,7 @@ pub fn run(a: DemoArgs) -> Result<i32> {
         plant_args: Vec::new(),
         trace: true,
         actuator_scenarios: Vec::new(),
+        controller_wait: Default::default(),
     };
     let report = soak::run(&cfg, &opts)?;
     let rows = soak::plot_response(

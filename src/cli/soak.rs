@@ -8,6 +8,7 @@ use anyhow::Result;
 use clap::Args;
 
 use ehas_hil::faults::FaultSchedule;
+use ehas_hil::ipc::client::WaitMode;
 use ehas_hil::rt::engine::PlantMode;
 use ehas_hil::soak;
 
@@ -51,6 +52,14 @@ pub struct SoakArgs {
     /// `NAME=FILE` (passed to the controller).
     #[arg(long = "actuator-scenario", value_name = "NAME=FILE")]
     actuator_scenarios: Vec<String>,
+    /// How the controller waits for each feedback (passed as its `--wait`): `event` blocks
+    /// on `<prefix>/feedback-ready`, `poll` polls the feedback subscriber with no listener.
+    #[arg(long, value_enum, value_name = "MODE", default_value = "event")]
+    controller_wait: WaitMode,
+    /// With `--controller-wait poll`: the controller's sleep between polls, us (its
+    /// `--poll-interval-us`; 0 spins on a whole CPU).
+    #[arg(long, value_name = "US", default_value_t = 100)]
+    controller_poll_interval_us: u64,
 }
 
 /// Runs `soak`.
@@ -66,6 +75,8 @@ pub fn run(a: SoakArgs) -> Result<i32> {
         faults,
         actuators,
         actuator_scenarios,
+        controller_wait,
+        controller_poll_interval_us,
     } = a;
     let mut cfg = load(&cargs)?;
     let mut config = cargs.config.clone();
@@ -115,6 +126,8 @@ pub fn run(a: SoakArgs) -> Result<i32> {
         plant_args,
         trace: false,
         actuator_scenarios,
+        controller_wait: controller_wait
+            .with_interval(Duration::from_micros(controller_poll_interval_us)),
     };
     let report = soak::run(&cfg, &opts)?;
     print!("{}", soak::report_text(&report));
