@@ -82,7 +82,7 @@ pub struct Args {
     wait: WaitMode,
     /// With `--wait poll`: the sleep between two polls that found no new sample, us (the
     /// OS's timer slack, 50 us for a normal thread, comes on top); 0 spins on a whole CPU.
-    #[arg(long, value_name = "US", default_value_t = 100)]
+    #[arg(long, value_name = "US", default_value_t = 200)]
     poll_interval_us: u64,
     /// iceoryx2 node name (unique per controller instance helps when reading node lists).
     #[arg(long, default_value = "ehas-hil-controller")]

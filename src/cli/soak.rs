@@ -58,7 +58,7 @@ pub struct SoakArgs {
     controller_wait: WaitMode,
     /// With `--controller-wait poll`: the controller's sleep between polls, us (its
     /// `--poll-interval-us`; 0 spins on a whole CPU).
-    #[arg(long, value_name = "US", default_value_t = 100)]
+    #[arg(long, value_name = "US", default_value_t = 200)]
     controller_poll_interval_us: u64,
 }
 
