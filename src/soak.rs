@@ -953,6 +953,22 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
     }
 
+    /// A controller report written before the wait mode existed (no `wait`, no
+    /// `empty_polls`) reads as an event-waiting controller's.
+    #[test]
+    fn a_controller_report_without_its_wait_reads_as_event() {
+        let dir = scratch("controller-old");
+        let p = dir.join("controller.json");
+        let mut v = serde_json::to_value(controller()).expect("json");
+        let o = v.as_object_mut().expect("object");
+        o.remove("wait");
+        o.remove("empty_polls");
+        std::fs::write(&p, v.to_string()).expect("write");
+        let r = read_report::<ControllerReport>(&p).expect("typed read");
+        assert_eq!((r.wait.as_str(), r.empty_polls), ("event", 0));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
     /// The controller's report round-trips through its type.
     #[test]
     fn the_controller_report_reads_back_into_its_type() {

@@ -78,7 +78,7 @@ pub struct Args {
     /// How to wait for each feedback sample: `event` blocks on `<prefix>/feedback-ready`;
     /// `poll` creates no listener and polls the feedback subscriber, sleeping
     /// `--poll-interval-us` between polls (the plant's notify then makes no system call).
-    #[arg(long, value_enum, value_name = "MODE", default_value_t = WaitMode::Event)]
+    #[arg(long, value_enum, value_name = "MODE", default_value_t = WaitMode::Event, hide_possible_values = true)]
     wait: WaitMode,
     /// With `--wait poll`: the sleep between two polls that found no new sample, us (the
     /// OS's timer slack, 50 us for a normal thread, comes on top); 0 spins on a whole CPU.

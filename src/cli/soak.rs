@@ -54,7 +54,13 @@ pub struct SoakArgs {
     actuator_scenarios: Vec<String>,
     /// How the controller waits for each feedback (passed as its `--wait`): `event` blocks
     /// on `<prefix>/feedback-ready`, `poll` polls the feedback subscriber with no listener.
-    #[arg(long, value_enum, value_name = "MODE", default_value = "event")]
+    #[arg(
+        long,
+        value_enum,
+        value_name = "MODE",
+        default_value = "event",
+        hide_possible_values = true
+    )]
     controller_wait: WaitMode,
     /// With `--controller-wait poll`: the controller's sleep between polls, us (its
     /// `--poll-interval-us`; 0 spins on a whole CPU).

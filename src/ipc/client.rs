@@ -111,10 +111,10 @@ impl FeedbackWait {
 /// --controller-wait` take them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum WaitMode {
-    /// [`FeedbackWait::Event`].
+    /// Block on the feedback-ready event ([`FeedbackWait::Event`]).
     #[default]
     Event,
-    /// [`FeedbackWait::Poll`].
+    /// Poll the feedback subscriber, no listener ([`FeedbackWait::Poll`]).
     Poll,
 }
 
