@@ -49,10 +49,15 @@ fn in_use_access_delivers_every_frame_exactly() {
     // more samples than the publisher has chunks, so chunks are reused; the count grows and
     // shrinks (a shrinking count's old entries must not survive in a reused chunk)
     let counts = [1usize, 3, 1, 64, 2, 0, 5];
-    for access in [FrameAccess::InUse, FrameAccess::Whole, FrameAccess::Copy] {
+    let accesses = [FrameAccess::InUse, FrameAccess::Whole, FrameAccess::Copy];
+    // and each with the sample loaned ahead (`prepare`, the loop's spin) on every other tick
+    for (access, prepare) in accesses.into_iter().flat_map(|a| [(a, false), (a, true)]) {
         plant.set_frame_access(access);
         for k in 0..300u64 {
             let f = feedback(k, counts[k as usize % counts.len()]);
+            if prepare && k % 2 == 0 {
+                plant.prepare();
+            }
             plant.publish(&f).expect("publish");
             let got = receive_all(&ctl);
             let bad = (0..MAX_ACTUATORS).find(|&i| got.entries[i] != f.entries[i]);

@@ -206,6 +206,9 @@ impl<Io: FeedbackSink, S> FeedbackSink for Driven<'_, Io, S> {
     fn publish_shadow(&mut self, s: &Shadow) -> Result<(), IpcError> {
         self.io.publish_shadow(s)
     }
+    fn prepare(&mut self) {
+        self.io.prepare()
+    }
 }
 
 /// SCHED_FIFO for the calling thread while alive, as on the rig, when allowed (root or

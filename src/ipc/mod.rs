@@ -237,6 +237,11 @@ pub trait FeedbackSink {
     fn publish(&mut self, feedback: &FeedbackFrame) -> Result<(), IpcError>;
     /// Publishes the shadow comparison (when any actuator runs in shadow mode).
     fn publish_shadow(&mut self, shadow: &ShadowFrame) -> Result<(), IpcError>;
+    /// Readies the next [`FeedbackSink::publish`] ahead of its deadline (the loop calls it at
+    /// the start of its spin, `rt.spin_before_deadline_us`): for iceoryx2 the feedback
+    /// sample is loaned then, and the ports' memory is touched, so that the tick after the
+    /// deadline finds them in cache. Nothing by default.
+    fn prepare(&mut self) {}
 }
 
 #[cfg(test)]

@@ -103,9 +103,15 @@ impl FrameAccess {
     }
 }
 
+/// A loaned, not yet written feedback sample.
+type FeedbackLoan =
+    iceoryx2::sample_mut_uninit::SampleMutUninit<ipc::Service, std::mem::MaybeUninit<Feedback>, ()>;
+
 /// The plant's ports: command subscriber, feedback publisher, ready notifier, shadow publisher.
 pub struct IoxPlant {
-    // field order = drop order: ports before the node
+    // field order = drop order: the loaned sample, then the ports, then the node
+    /// The feedback sample [`FeedbackSink::prepare`] loaned for the next publish.
+    loaned: Option<FeedbackLoan>,
     sub: Subscriber<ipc::Service, Command, ()>,
     feedback: Publisher<ipc::Service, Feedback, ()>,
     ready: Notifier<ipc::Service>,
@@ -178,6 +184,7 @@ impl IoxPlant {
             None
         };
         Ok(IoxPlant {
+            loaned: None,
             sub,
             feedback,
             ready,
@@ -255,12 +262,15 @@ fn command_in_use(c: &Command) -> Command {
 
 impl IoxPlant {
     /// Loans a feedback sample, writes `f`'s header and its first `n` entries into it, sends.
-    fn send_in_place(&self, f: &Feedback, n: usize) -> Result<(), PortError> {
+    fn send_in_place(&mut self, f: &Feedback, n: usize) -> Result<(), PortError> {
         let n = n.min(MAX_ACTUATORS);
-        let mut sample = self
-            .feedback
-            .loan_uninit()
-            .map_err(|e| PortError::send(Port::Feedback, e.into()))?;
+        let mut sample = match self.loaned.take() {
+            Some(s) => s,
+            None => self
+                .feedback
+                .loan_uninit()
+                .map_err(|e| PortError::send(Port::Feedback, e.into()))?,
+        };
         let p = sample.payload_mut().as_mut_ptr();
         // SAFETY: `p` points to the loaned payload, valid for writes of a whole frame; the
         // header and `n` <= MAX_ACTUATORS entries are written through raw field pointers.
@@ -315,6 +325,24 @@ impl FeedbackSink for IoxPlant {
             .notify()
             .map_err(|e| PortError::notify(Port::FeedbackReady, e))?;
         Ok(())
+    }
+
+    /// Loans the next feedback sample (unless one is loaned) and touches its first cache
+    /// lines and the command subscriber's queue; a failed loan is left to the publish, which
+    /// loans again and reports it. [`FrameAccess::Copy`] loans nothing.
+    fn prepare(&mut self) {
+        let _ = self.sub.has_samples();
+        if self.access == FrameAccess::Copy || self.loaned.is_some() {
+            return;
+        }
+        if let Ok(mut s) = self.feedback.loan_uninit() {
+            let p = s.payload_mut().as_mut_ptr();
+            // SAFETY: `p` points to the loaned payload, valid for writes of a whole frame;
+            // the header is written (with the zero header) and is written again by the
+            // publish before the sample is sent.
+            unsafe { std::ptr::addr_of_mut!((*p).header).write(Default::default()) };
+            self.loaned = Some(s);
+        }
     }
 
     fn publish_shadow(&mut self, shadow: &Shadow) -> Result<(), IpcError> {

@@ -272,7 +272,15 @@ impl RtLoop {
             }
             // the one getrusage per tick (switches since the last wake-up) sits between the
             // sleep and the work: after the wake-up reading, or inside the spin when there is one
-            let (wake, usage) = wait_for_deadline(&mut Monotonic, deadline, spin_ns, thread_usage);
+            // with a spin, the publish is readied there too (its sample loaned, the ports
+            // touched), off the path from the deadline to the feedback
+            let (wake, usage) = wait_for_deadline(&mut Monotonic, deadline, spin_ns, || {
+                let usage = thread_usage();
+                if spin_ns > 0 {
+                    io.prepare();
+                }
+                usage
+            });
             let switched = usage.since(&prev_usage);
             prev_usage = usage;
             wakeups += 1;
