@@ -44,6 +44,7 @@ use std::hint::black_box;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
+use criterion::measurement::WallTime;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use ehas_hil::config::{ActuatorConfig, HilConfig};
 use ehas_hil::faults::{
@@ -593,137 +594,161 @@ impl Bench for BankedActuators {
 
 /// Issue 13, point 4: 1000 simplified actuators, scalar and in one bank, in the same run.
 fn bench_many(c: &mut Criterion) {
-    let scalar = ScalarModels::new(MANY, false);
-    let bank = BankModels::new(MANY, false, false);
-    let bank_out = BankModels::new(MANY, false, true);
-    let mut bank_sse2 = bank.clone();
-    bank_sse2.bank.set_avx(false);
-    assert!(bank.bank.uses_shared_constants() && bank.bank.constant_runs() == 1);
-    let mut bank_columns = bank.clone();
-    bank_columns.bank.set_shared_constants(false);
-    let with = |b: &BankModels, work| BankModels { work, ..b.clone() };
-    let bank_held = with(&bank, BankWork::FaultsHeld);
-    let columns_held = with(&bank_columns, BankWork::FaultsHeld);
-    let parts = [
-        ("  inputs set, alone", with(&bank, BankWork::InputsOnly)),
-        ("  faults set, alone", with(&bank, BankWork::FaultsOnly)),
-        ("  step alone", with(&bank, BankWork::StepOnly)),
-    ];
-    let scalar_leak = ScalarModels::new(MANY, true);
-    let bank_leak = BankModels::new(MANY, true, true);
-    bank.check(&scalar);
-    bank_sse2.check(&scalar);
-    bank_columns.check(&scalar);
-    bank_held.check(&scalar);
-    columns_held.check(&scalar);
-    parts[2].1.check(&scalar);
-    bank_out.check(&scalar);
-    bank_leak.check(&scalar_leak);
-    let actuators = ActuatorBench::new(MANY, &[]);
-    let banked = BankedActuators::new(MANY, &[]);
-    banked.check();
-    let faulted = ActuatorBench::new(MANY, &fault_events());
-    let banked_faulted = BankedActuators::new(MANY, &fault_events());
-    banked_faulted.check();
-    let engine = EngineBench::new(MAX_ACTUATORS, PlantMode::Simplified, true);
-    let engine_alone = engine.unbanked();
-    engine.check();
-    engine_alone.check();
-    assert_eq!(engine.engine.banked_actuators(), MAX_ACTUATORS);
-    assert_eq!(engine_alone.engine.banked_actuators(), 0);
+    let m = Many::new();
+    m.criterion_groups(c);
+    m.print_direct();
+}
 
-    let mut g = c.benchmark_group("many_simplified");
-    g.throughput(Throughput::Elements(MANY as u64));
-    let id = |name: &str| BenchmarkId::new(name, MANY);
-    g.bench_with_input(id("models_scalar"), &scalar, |bn, b| {
-        bn.iter_custom(|iters| timed(b, iters))
-    });
-    g.bench_with_input(id("models_bank"), &bank, |bn, b| {
-        bn.iter_custom(|iters| timed(b, iters))
-    });
-    g.bench_with_input(id("models_bank_faults_held"), &bank_held, |bn, b| {
-        bn.iter_custom(|iters| timed(b, iters))
-    });
-    g.bench_with_input(id("models_bank_columns"), &bank_columns, |bn, b| {
-        bn.iter_custom(|iters| timed(b, iters))
-    });
-    g.bench_with_input(id("models_bank_sse2"), &bank_sse2, |bn, b| {
-        bn.iter_custom(|iters| timed(b, iters))
-    });
-    g.bench_with_input(id("models_bank_with_outputs"), &bank_out, |bn, b| {
-        bn.iter_custom(|iters| timed(b, iters))
-    });
-    g.bench_with_input(id("actuator_ticks_scalar"), &actuators, |bn, b| {
-        bn.iter_custom(|iters| timed(b, iters))
-    });
-    g.bench_with_input(id("actuator_ticks_bank"), &banked, |bn, b| {
-        bn.iter_custom(|iters| timed(b, iters))
-    });
-    g.finish();
-    let mut g = c.benchmark_group("engine_banked");
-    g.throughput(Throughput::Elements(MAX_ACTUATORS as u64));
-    let id = |name: &str| BenchmarkId::new(name, MAX_ACTUATORS);
-    g.bench_with_input(id("unbanked"), &engine_alone, |bn, b| {
-        bn.iter_custom(|iters| timed(b, iters))
-    });
-    g.bench_with_input(id("banked"), &engine, |bn, b| {
-        bn.iter_custom(|iters| timed(b, iters))
-    });
-    g.finish();
+/// The benches of [`bench_many`], each checked (bits, feedback) before timing.
+struct Many {
+    scalar: ScalarModels,
+    bank: BankModels,
+    bank_out: BankModels,
+    bank_sse2: BankModels,
+    bank_columns: BankModels,
+    bank_held: BankModels,
+    columns_held: BankModels,
+    /// The bank's parts alone: inputs set, faults set, the step.
+    parts: [(&'static str, BankModels); 3],
+    scalar_leak: ScalarModels,
+    bank_leak: BankModels,
+    actuators: ActuatorBench,
+    banked: BankedActuators,
+    faulted: ActuatorBench,
+    banked_faulted: BankedActuators,
+    engine: EngineBench,
+    engine_alone: EngineBench,
+}
 
-    println!("{MANY} simplified actuators, 5 mA, median of segments of {SEGMENT} ticks (goal <= 20 us a tick):");
-    let row = |what: &str, t: f64| {
-        println!(
-            "  {what:<48} {:>9.0} ns per tick, {:>5.1} ns per actuator",
-            t,
-            t / MANY as f64
-        )
-    };
-    row("models, scalar", median_tick_ns(&scalar, 40));
-    let avx = if bank.bank.uses_avx() { "AVX" } else { "SSE2" };
-    row(&format!("models, bank ({avx})"), median_tick_ns(&bank, 40));
-    row(
-        "models, bank, faults set once (as the engine)",
-        median_tick_ns(&bank_held, 40),
-    );
-    row(
-        "models, bank, constants per lane",
-        median_tick_ns(&bank_columns, 40),
-    );
-    row(
-        "models, bank, constants per lane, faults set once",
-        median_tick_ns(&columns_held, 40),
-    );
-    for (what, b) in &parts {
-        row(what, median_tick_ns(b, 40));
+impl Many {
+    fn new() -> Self {
+        let scalar = ScalarModels::new(MANY, false);
+        let bank = BankModels::new(MANY, false, false);
+        assert!(bank.bank.uses_shared_constants() && bank.bank.constant_runs() == 1);
+        let with = |b: &BankModels, work| BankModels { work, ..b.clone() };
+        let mut bank_sse2 = bank.clone();
+        bank_sse2.bank.set_avx(false);
+        let mut bank_columns = bank.clone();
+        bank_columns.bank.set_shared_constants(false);
+        let m = Many {
+            bank_out: BankModels::new(MANY, false, true),
+            bank_held: with(&bank, BankWork::FaultsHeld),
+            columns_held: with(&bank_columns, BankWork::FaultsHeld),
+            parts: [
+                ("  inputs set, alone", with(&bank, BankWork::InputsOnly)),
+                ("  faults set, alone", with(&bank, BankWork::FaultsOnly)),
+                ("  step alone", with(&bank, BankWork::StepOnly)),
+            ],
+            scalar_leak: ScalarModels::new(MANY, true),
+            bank_leak: BankModels::new(MANY, true, true),
+            actuators: ActuatorBench::new(MANY, &[]),
+            banked: BankedActuators::new(MANY, &[]),
+            faulted: ActuatorBench::new(MANY, &fault_events()),
+            banked_faulted: BankedActuators::new(MANY, &fault_events()),
+            engine: EngineBench::new(MAX_ACTUATORS, PlantMode::Simplified, true),
+            engine_alone: EngineBench::new(MAX_ACTUATORS, PlantMode::Simplified, true).unbanked(),
+            scalar,
+            bank,
+            bank_sse2,
+            bank_columns,
+        };
+        m.check();
+        m
     }
-    row("models, bank (SSE2)", median_tick_ns(&bank_sse2, 40));
-    row("models, bank + outputs", median_tick_ns(&bank_out, 40));
-    row(
-        "models, scalar, internal leak",
-        median_tick_ns(&scalar_leak, 40),
-    );
-    row(
-        "models, bank + outputs, internal leak",
-        median_tick_ns(&bank_leak, 40),
-    );
-    row("Actuator ticks, scalar", median_tick_ns(&actuators, 40));
-    row("Actuator ticks, bank", median_tick_ns(&banked, 40));
-    row(
-        "Actuator ticks, scalar, LVDT noise + leak",
-        median_tick_ns(&faulted, 40),
-    );
-    row(
-        "Actuator ticks, bank, LVDT noise + leak",
-        median_tick_ns(&banked_faulted, 40),
-    );
-    for (b, what) in [(&engine_alone, "unbanked"), (&engine, "banked")] {
-        let t = median_tick_ns(b, 200);
-        println!(
-            "  Engine::tick, {MAX_ACTUATORS} actuators, LVDT noise + leak, {what:<8}: {:>9.0} ns per tick, {:>5.1} ns per actuator",
-            t,
-            t / MAX_ACTUATORS as f64
+
+    /// Every bench's bits or feedback against its scalar or unbanked counterpart.
+    fn check(&self) {
+        for b in [
+            &self.bank,
+            &self.bank_sse2,
+            &self.bank_columns,
+            &self.bank_held,
+            &self.columns_held,
+            &self.parts[2].1,
+            &self.bank_out,
+        ] {
+            b.check(&self.scalar);
+        }
+        self.bank_leak.check(&self.scalar_leak);
+        self.banked.check();
+        self.banked_faulted.check();
+        self.engine.check();
+        self.engine_alone.check();
+        assert_eq!(self.engine.engine.banked_actuators(), MAX_ACTUATORS);
+        assert_eq!(self.engine_alone.engine.banked_actuators(), 0);
+    }
+
+    /// The criterion groups `many_simplified` and `engine_banked`.
+    fn criterion_groups(&self, c: &mut Criterion) {
+        fn add<B: Bench>(g: &mut criterion::BenchmarkGroup<'_, WallTime>, id: BenchmarkId, b: &B) {
+            g.bench_with_input(id, b, |bn, b| bn.iter_custom(|iters| timed(b, iters)));
+        }
+        let mut g = c.benchmark_group("many_simplified");
+        g.throughput(Throughput::Elements(MANY as u64));
+        let id = |name: &str| BenchmarkId::new(name, MANY);
+        add(&mut g, id("models_scalar"), &self.scalar);
+        add(&mut g, id("models_bank"), &self.bank);
+        add(&mut g, id("models_bank_faults_held"), &self.bank_held);
+        add(&mut g, id("models_bank_columns"), &self.bank_columns);
+        add(&mut g, id("models_bank_sse2"), &self.bank_sse2);
+        add(&mut g, id("models_bank_with_outputs"), &self.bank_out);
+        add(&mut g, id("actuator_ticks_scalar"), &self.actuators);
+        add(&mut g, id("actuator_ticks_bank"), &self.banked);
+        g.finish();
+        let mut g = c.benchmark_group("engine_banked");
+        g.throughput(Throughput::Elements(MAX_ACTUATORS as u64));
+        let id = |name: &str| BenchmarkId::new(name, MAX_ACTUATORS);
+        add(&mut g, id("unbanked"), &self.engine_alone);
+        add(&mut g, id("banked"), &self.engine);
+        g.finish();
+    }
+
+    /// The bench's own medians over segments of [`SEGMENT`] ticks, one line each.
+    fn print_direct(&self) {
+        println!("{MANY} simplified actuators, 5 mA, median of segments of {SEGMENT} ticks (goal <= 20 us a tick):");
+        fn row<B: Bench>(what: &str, b: &B) {
+            let t = median_tick_ns(b, 40);
+            let each = t / MANY as f64;
+            println!("  {what:<48} {t:>9.0} ns per tick, {each:>5.1} ns per actuator");
+        }
+        row("models, scalar", &self.scalar);
+        let avx = if self.bank.bank.uses_avx() {
+            "AVX"
+        } else {
+            "SSE2"
+        };
+        row(&format!("models, bank ({avx})"), &self.bank);
+        row(
+            "models, bank, faults set once (as the engine)",
+            &self.bank_held,
         );
+        row("models, bank, constants per lane", &self.bank_columns);
+        row(
+            "models, bank, constants per lane, faults set once",
+            &self.columns_held,
+        );
+        for (what, b) in &self.parts {
+            row(what, b);
+        }
+        row("models, bank (SSE2)", &self.bank_sse2);
+        row("models, bank + outputs", &self.bank_out);
+        row("models, scalar, internal leak", &self.scalar_leak);
+        row("models, bank + outputs, internal leak", &self.bank_leak);
+        row("Actuator ticks, scalar", &self.actuators);
+        row("Actuator ticks, bank", &self.banked);
+        row("Actuator ticks, scalar, LVDT noise + leak", &self.faulted);
+        row(
+            "Actuator ticks, bank, LVDT noise + leak",
+            &self.banked_faulted,
+        );
+        for (b, what) in [(&self.engine_alone, "unbanked"), (&self.engine, "banked")] {
+            let t = median_tick_ns(b, 200);
+            println!(
+                "  Engine::tick, {MAX_ACTUATORS} actuators, LVDT noise + leak, {what:<8}: {:>9.0} ns per tick, {:>5.1} ns per actuator",
+                t,
+                t / MAX_ACTUATORS as f64
+            );
+        }
     }
 }
 
