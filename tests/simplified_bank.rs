@@ -215,30 +215,6 @@ fn each_constant_alone_splits_a_run() {
     }
 }
 
-/// A choice of shared constants holds through a change of step, which re-discretises the
-/// lags (and finds the runs again), and the bits stay those of scalar models.
-#[test]
-fn a_chosen_reading_of_the_constants_holds_through_a_changed_step() {
-    let params: Vec<Params> = (0..3).map(lane_params).collect();
-    for on in [true, false] {
-        let mut bank = setup::bank(&params);
-        bank.set_shared_constants(on);
-        let mut scalar: Vec<SimplifiedModel> = params.iter().map(SimplifiedModel::new).collect();
-        for k in 0..200 {
-            let dt = if k < 100 { 1e-3 } else { 5e-4 };
-            for (i, p) in params.iter().enumerate() {
-                bank.set_inputs(i, &lane_inputs(p, i, k));
-            }
-            bank.step(dt);
-            assert_eq!(bank.uses_shared_constants(), on, "tick {k}");
-            for (i, p) in params.iter().enumerate() {
-                let want = scalar[i].step(&lane_inputs(p, i, k), dt);
-                assert_eq!(bits(&bank.outputs(i)), bits(&want), "tick {k} lane {i}");
-            }
-        }
-    }
-}
-
 /// A new bank reads shared constants where its runs of equal lanes are long enough
 /// (`SHARED_CONSTANTS_MIN_MEAN_RUN`), and lanes equal in every value but one bit are two runs.
 #[test]
@@ -335,20 +311,38 @@ fn check_coverage(cov: &Coverage) {
     }
 }
 
+/// A changed step re-discretises every lane's lag as the scalar model does, whichever way
+/// the pass reads the constants: the bank's own choice, or either one chosen, which holds
+/// through the change (that re-discretises the lags and finds the runs again).
 #[test]
 fn a_changed_step_re_discretises_every_lane_as_the_scalar_model() {
     let params: Vec<Params> = (0..3).map(lane_params).collect();
-    let mut bank = setup::bank(&params);
-    let mut scalar: Vec<SimplifiedModel> = params.iter().map(SimplifiedModel::new).collect();
-    for k in 0..200 {
-        let dt = if k < 100 { 1e-3 } else { 5e-4 };
-        for (i, p) in params.iter().enumerate() {
-            bank.set_inputs(i, &lane_inputs(p, i, k));
+    for chosen in [None, Some(true), Some(false)] {
+        let mut bank = setup::bank(&params);
+        if let Some(on) = chosen {
+            bank.set_shared_constants(on);
         }
-        bank.step(dt);
-        for (i, p) in params.iter().enumerate() {
-            let want = scalar[i].step(&lane_inputs(p, i, k), dt);
-            assert_eq!(bits(&bank.outputs(i)), bits(&want), "tick {k} lane {i}");
+        let reading = bank.uses_shared_constants();
+        let mut scalar: Vec<SimplifiedModel> = params.iter().map(SimplifiedModel::new).collect();
+        for k in 0..200 {
+            let dt = if k < 100 { 1e-3 } else { 5e-4 };
+            for (i, p) in params.iter().enumerate() {
+                bank.set_inputs(i, &lane_inputs(p, i, k));
+            }
+            bank.step(dt);
+            assert_eq!(
+                bank.uses_shared_constants(),
+                reading,
+                "{chosen:?}, tick {k}"
+            );
+            for (i, p) in params.iter().enumerate() {
+                let want = scalar[i].step(&lane_inputs(p, i, k), dt);
+                assert_eq!(
+                    bits(&bank.outputs(i)),
+                    bits(&want),
+                    "{chosen:?}, tick {k} lane {i}"
+                );
+            }
         }
     }
 }
