@@ -17,7 +17,7 @@ use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 
 mod common;
-use common::{TestRig, PLANT};
+use common::{status_until, TestRig, PLANT};
 
 const T: Duration = Duration::from_secs(30);
 
@@ -58,16 +58,7 @@ fn nodes_until(cfg: &HilConfig, pred: impl Fn(&[(String, bool)]) -> bool) -> boo
 
 /// Waits until a status sample shows at least `n` commands applied; returns its count.
 fn commands_at_least(w: &StatusWatcher, n: u64) -> Option<u64> {
-    let start = Instant::now();
-    while start.elapsed() < T {
-        if let Ok(Some(s)) = w.newest() {
-            if s.commands_received >= n {
-                return Some(s.commands_received);
-            }
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    None
+    status_until(w, T, |s| s.commands_received >= n).map(|s| s.commands_received)
 }
 
 #[test]

@@ -8,14 +8,14 @@
 //! (feedback answered, round trips measured, the step followed) and still notices silence.
 
 use std::process::Command;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use ehas_hil::config::HilConfig;
 use ehas_hil::ipc::iox::{create_node, ServiceNames, StatusWatcher};
 use iceoryx2::prelude::*;
 
 mod common;
-use common::{loosen_soak, TestRig, PLANT};
+use common::{loosen_soak, status_until, TestRig, PLANT};
 
 const T: Duration = Duration::from_secs(30);
 
@@ -43,14 +43,8 @@ fn soak_watching_listeners(wait: &str, secs: u32) -> (Vec<usize>, serde_json::Va
     )
     .expect("config");
     let w = StatusWatcher::connect(&cfg, &format!("{tag}-watch"), T).expect("plant status");
-    let start = Instant::now();
-    while !matches!(w.newest(), Ok(Some(s)) if s.commands_received > 0) {
-        assert!(
-            start.elapsed() < T,
-            "{wait}: the controller never commanded"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    status_until(&w, T, |s| s.commands_received > 0)
+        .unwrap_or_else(|| panic!("{wait}: the controller never commanded"));
     let node = create_node(&cfg, &format!("{tag}-count")).expect("node");
     let name = ServiceNames::new(&prefix).feedback_ready;
     let ev = node
@@ -133,14 +127,7 @@ fn a_polling_controller_gives_up_on_a_silent_plant() {
         ],
     );
     let w = StatusWatcher::connect(&cfg, "ctlwait-idle-watch", T).expect("plant status");
-    let start = Instant::now();
-    while !matches!(w.newest(), Ok(Some(s)) if s.commands_received > 100) {
-        assert!(
-            start.elapsed() < T,
-            "the polling controller never commanded"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    status_until(&w, T, |s| s.commands_received > 100).expect("the polling controller commands");
     plant.signal(libc::SIGKILL);
     assert_eq!(plant.wait(T), None);
     // the silence is noticed while polling: the controller ends with its error

@@ -10,7 +10,7 @@ use ehas_hil::telemetry::tick::RxKind;
 use ehas_hil::wire::FB_STALE_COMMAND;
 
 mod common;
-use common::{loosen_soak, soak_passes};
+use common::{loosen_soak, soak_passes, status_until};
 
 const PLANT: &str = env!("CARGO_BIN_EXE_ehas-hil");
 
@@ -132,24 +132,6 @@ fn controller_child(parent: u32, timeout: Duration) -> Option<i32> {
             let is_ctl = cmdline.split(|b| *b == 0).any(|a| a == b"controller");
             if ppid == Some(parent) && is_ctl {
                 return Some(pid);
-            }
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    None
-}
-
-/// Waits until a status sample satisfies `pred`; returns it.
-fn status_until(
-    w: &StatusWatcher,
-    timeout: Duration,
-    pred: impl Fn(&ehas_hil::wire::Status) -> bool,
-) -> Option<ehas_hil::wire::Status> {
-    let start = Instant::now();
-    while start.elapsed() < timeout {
-        if let Ok(Some(s)) = w.newest() {
-            if pred(&s) {
-                return Some(s);
             }
         }
         std::thread::sleep(Duration::from_millis(20));

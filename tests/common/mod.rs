@@ -6,7 +6,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use ehas_hil::config::HilConfig;
-use ehas_hil::ipc::iox::IoxController;
+use ehas_hil::ipc::iox::{IoxController, StatusWatcher};
 use ehas_hil::wire::v1::Feedback;
 
 /// The plant binary.
@@ -174,6 +174,25 @@ impl Drop for Proc {
             let _ = c.wait();
         }
     }
+}
+
+/// Reads the plant's status every 20 ms until a sample satisfies `pred` or `timeout` passes;
+/// returns that sample.
+pub fn status_until(
+    w: &StatusWatcher,
+    timeout: Duration,
+    pred: impl Fn(&ehas_hil::wire::Status) -> bool,
+) -> Option<ehas_hil::wire::Status> {
+    let start = Instant::now();
+    while start.elapsed() < timeout {
+        if let Ok(Some(s)) = w.newest() {
+            if pred(&s) {
+                return Some(s);
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    None
 }
 
 /// Reads feedback until `pred` holds or `timeout` passes; returns the matching sample, as
