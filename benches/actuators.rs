@@ -630,6 +630,7 @@ impl Many {
         bank_sse2.bank.set_avx(false);
         let mut bank_columns = bank.clone();
         bank_columns.bank.set_shared_constants(false);
+        let engine = EngineBench::new(MAX_ACTUATORS, PlantMode::Simplified, true);
         let m = Many {
             bank_out: BankModels::new(MANY, false, true),
             bank_held: with(&bank, BankWork::FaultsHeld),
@@ -645,8 +646,8 @@ impl Many {
             banked: BankedActuators::new(MANY, &[]),
             faulted: ActuatorBench::new(MANY, &fault_events()),
             banked_faulted: BankedActuators::new(MANY, &fault_events()),
-            engine: EngineBench::new(MAX_ACTUATORS, PlantMode::Simplified, true),
-            engine_alone: EngineBench::new(MAX_ACTUATORS, PlantMode::Simplified, true).unbanked(),
+            engine_alone: engine.unbanked(),
+            engine,
             scalar,
             bank,
             bank_sse2,
