@@ -176,7 +176,8 @@ pub struct AlgebraicSolution {
     pub floored: Option<Chamber>,
     /// Valve flow into the head end, m^3/s.
     pub q_valve_head_m3_s: f64,
-    /// Valve flow out of the rod end, m^3/s.
+    /// Valve flow out of the rod end, m^3/s, with a chamber at the floor (`floored`: the
+    /// only case that uses it, and the only one it is computed for); 0 otherwise.
     pub q_valve_rod_m3_s: f64,
     /// Cross-piston leakage, m^3/s.
     pub q_leak_internal_m3_s: f64,
@@ -201,6 +202,18 @@ pub struct AlgebraicPorts {
     pub q_rod_m3_s: f64,
     /// A chamber is at the pressure floor.
     pub at_floor: bool,
+}
+
+/// The rod land's valve flow on `branch`, m^3/s: out of line and cold, so that the compiler
+/// computes it only where it is called (a floored chamber) and never speculatively.
+#[cold]
+#[inline(never)]
+fn rod_land_flow(branch: Branch, fnum: f64, ps: f64, pl: f64, pr: f64, ptr: f64) -> f64 {
+    match branch {
+        _ if fnum == 0.0 => 0.0,
+        Branch::Extend => fnum * flow_sqrt(pr - pl, ptr),
+        Branch::Retract => fnum * flow_sqrt(ps - pr, ptr),
+    }
 }
 
 impl AlgebraicHydraulics {
@@ -303,10 +316,11 @@ impl AlgebraicHydraulics {
         } else {
             (0.0, 0.0, 0.0)
         };
-        let q_valve_rod = match self.branch {
-            _ if fnum == 0.0 => 0.0,
-            Branch::Extend => fnum * flow_sqrt(pr - pl, ptr),
-            Branch::Retract => fnum * flow_sqrt(ps - pr, ptr),
+        // only a floored chamber reads the rod land's flow: its two square roots and division
+        // are skipped in the common case (35.2-35.8 against 37.0-37.2 ns a tick)
+        let q_valve_rod = match floored {
+            Some(_) => rod_land_flow(self.branch, fnum, ps, pl, pr, ptr),
+            None => 0.0,
         };
         let va = if fnum == 0.0 {
             0.0
