@@ -14,8 +14,9 @@ use super::server::{
     WatchdogSection,
 };
 use super::{ConfigError, ServerSettings};
+use crate::model::ehsv_thesis::EhsvSystem;
 pub use crate::model::ValveKind;
-use crate::model::{FrictionCompensation, Integrator, Params, PumpCurve};
+use crate::model::{FrictionCompensation, Integrator, Params, PumpCurve, Ros4Settings};
 
 /// The plant sections of a parameter file (what a rig's `[[actuator]]` may override).
 pub const PLANT_SECTIONS: &[&str] = &[
@@ -313,14 +314,11 @@ pub fn resolve_table(ctx: &Ctx<'_>, table: &toml::Table) -> Result<Resolved, Con
     parsed.resolve(ctx)
 }
 
-impl ConfigFile {
-    /// Checks every rule and builds the typed configuration.
-    pub fn resolve(&self, ctx: &Ctx<'_>) -> Result<Resolved, ConfigError> {
-        let name = self.name.clone();
-
-        let (pr, c) = (&self.pressure, ctx.section("pressure"));
-        let supply_pa = c.positive("supply_pa", pr.supply_pa)?;
-        let return_pa = c.non_negative("return_pa", pr.return_pa)?;
+impl PressureSection {
+    /// Checks `[pressure]`: supply above return, return above the floor.
+    fn check(&self, c: Check<'_>) -> Result<(), ConfigError> {
+        let supply_pa = c.positive("supply_pa", self.supply_pa)?;
+        let return_pa = c.non_negative("return_pa", self.return_pa)?;
         if return_pa >= supply_pa {
             return Err(c.invalid(
                 "return_pa",
@@ -328,8 +326,8 @@ impl ConfigFile {
                 format!("must be < pressure.supply_pa ({supply_pa})"),
             ));
         }
-        let ambient_pa = c.non_negative("ambient_pa", pr.ambient_pa)?;
-        let pressure_floor_pa = c.non_negative("pressure_floor_pa", pr.pressure_floor_pa)?;
+        c.non_negative("ambient_pa", self.ambient_pa)?;
+        let pressure_floor_pa = c.non_negative("pressure_floor_pa", self.pressure_floor_pa)?;
         if pressure_floor_pa > return_pa {
             return Err(c.invalid(
                 "pressure_floor_pa",
@@ -337,27 +335,37 @@ impl ConfigFile {
                 format!("must be <= pressure.return_pa ({return_pa})"),
             ));
         }
+        Ok(())
+    }
+}
 
-        let pump = match &self.pump {
-            None => None,
-            Some(p) => Some(p.resolve(ctx.section("pump"))?),
-        };
+impl CylinderSection {
+    /// Checks `[cylinder]`: every dimension and the mass > 0.
+    fn check(&self, c: Check<'_>) -> Result<(), ConfigError> {
+        c.positive("area_head_m2", self.area_head_m2)?;
+        c.positive("area_rod_m2", self.area_rod_m2)?;
+        c.positive("stroke_m", self.stroke_m)?;
+        c.positive("pipe_volume_m3", self.pipe_volume_m3)?;
+        c.positive("mass_kg", self.mass_kg)?;
+        Ok(())
+    }
+}
 
-        let (cy, c) = (&self.cylinder, ctx.section("cylinder"));
-        let area_head_m2 = c.positive("area_head_m2", cy.area_head_m2)?;
-        let area_rod_m2 = c.positive("area_rod_m2", cy.area_rod_m2)?;
-        let stroke_m = c.positive("stroke_m", cy.stroke_m)?;
-        let pipe_volume_m3 = c.positive("pipe_volume_m3", cy.pipe_volume_m3)?;
-        let mass_kg = c.positive("mass_kg", cy.mass_kg)?;
+impl FluidSection {
+    /// Checks `[fluid]`: density and bulk modulus > 0.
+    fn check(&self, c: Check<'_>) -> Result<(), ConfigError> {
+        c.positive("density_kg_m3", self.density_kg_m3)?;
+        c.positive("bulk_modulus_pa", self.bulk_modulus_pa)?;
+        Ok(())
+    }
+}
 
-        let (fl, c) = (&self.fluid, ctx.section("fluid"));
-        let density_kg_m3 = c.positive("density_kg_m3", fl.density_kg_m3)?;
-        let bulk_modulus_pa = c.positive("bulk_modulus_pa", fl.bulk_modulus_pa)?;
-
-        let (fr, c) = (&self.friction, ctx.section("friction"));
-        let viscous_n_s_per_m = c.non_negative("viscous_n_s_per_m", fr.viscous_n_s_per_m)?;
-        let coulomb_n = c.non_negative("coulomb_n", fr.coulomb_n)?;
-        let static_n = c.non_negative("static_n", fr.static_n)?;
+impl FrictionSection {
+    /// Checks `[friction]`: each force >= 0, breakaway at least the kinetic friction.
+    fn check(&self, c: Check<'_>) -> Result<(), ConfigError> {
+        c.non_negative("viscous_n_s_per_m", self.viscous_n_s_per_m)?;
+        let coulomb_n = c.non_negative("coulomb_n", self.coulomb_n)?;
+        let static_n = c.non_negative("static_n", self.static_n)?;
         if static_n < coulomb_n {
             return Err(c.invalid(
                 "static_n",
@@ -365,29 +373,45 @@ impl ConfigFile {
                 format!("breakaway friction must be >= friction.coulomb_n ({coulomb_n})"),
             ));
         }
+        Ok(())
+    }
+}
 
-        let (va, c) = (&self.valve, ctx.section("valve"));
-        let valve_wn_rad_s = c.positive("wn_rad_s", va.wn_rad_s)?;
-        let valve_zeta = c.positive("zeta", va.zeta)?;
-        let valve_i_max_ma = c.positive("i_max_ma", va.i_max_ma)?;
-        let valve_deadband_ma = c.non_negative("deadband_ma", va.deadband_ma)?;
-        if valve_deadband_ma >= valve_i_max_ma {
+impl ValveSection {
+    /// Checks `[valve]`: the dynamics and gains > 0, the dead band inside the current range.
+    fn check(&self, c: Check<'_>) -> Result<(), ConfigError> {
+        c.positive("wn_rad_s", self.wn_rad_s)?;
+        c.positive("zeta", self.zeta)?;
+        let i_max_ma = c.positive("i_max_ma", self.i_max_ma)?;
+        let deadband_ma = c.non_negative("deadband_ma", self.deadband_ma)?;
+        if deadband_ma >= i_max_ma {
             return Err(c.invalid(
                 "deadband_ma",
-                valve_deadband_ma,
-                format!("must be < valve.i_max_ma ({valve_i_max_ma})"),
+                deadband_ma,
+                format!("must be < valve.i_max_ma ({i_max_ma})"),
             ));
         }
-        let valve_fn_per_ma = c.positive("fn_per_ma", va.fn_per_ma)?;
-        let valve_p_tr_pa = c.positive("p_tr_pa", va.p_tr_pa)?;
+        c.positive("fn_per_ma", self.fn_per_ma)?;
+        c.positive("p_tr_pa", self.p_tr_pa)?;
+        Ok(())
+    }
+}
 
-        let (lk, c) = (&self.leak, ctx.section("leak"));
-        let leak_internal_m3_s_pa = c.non_negative("internal_m3_s_pa", lk.internal_m3_s_pa)?;
-        let leak_external_m3_s_pa = c.non_negative("external_m3_s_pa", lk.external_m3_s_pa)?;
+impl LeakSection {
+    /// Checks `[leak]`: both coefficients >= 0.
+    fn check(&self, c: Check<'_>) -> Result<(), ConfigError> {
+        c.non_negative("internal_m3_s_pa", self.internal_m3_s_pa)?;
+        c.non_negative("external_m3_s_pa", self.external_m3_s_pa)?;
+        Ok(())
+    }
+}
 
-        let (si, c) = (&self.simulation, ctx.section("simulation"));
-        let tick_s = c.positive("tick_s", si.tick_s)?;
-        let reference_dt_s = c.positive("reference_dt_s", si.reference_dt_s)?;
+impl SimulationSection {
+    /// Checks `[simulation]`: the reference step no longer than the tick, and at most
+    /// [`super::MAX_REFERENCE_SUBSTEPS`] of them per tick.
+    fn check(&self, c: Check<'_>) -> Result<(), ConfigError> {
+        let tick_s = c.positive("tick_s", self.tick_s)?;
+        let reference_dt_s = c.positive("reference_dt_s", self.reference_dt_s)?;
         if reference_dt_s > tick_s {
             return Err(c.invalid(
                 "reference_dt_s",
@@ -407,83 +431,68 @@ impl ConfigFile {
                 ),
             ));
         }
+        Ok(())
+    }
 
-        let ros4 = match &si.ros4 {
-            Some(r) => r.resolve(ctx.section("simulation.ros4"))?,
-            None => crate::model::Ros4Settings::default(),
-        };
+    /// `[simulation.ros4]` resolved (the defaults when absent).
+    fn ros4(&self, ctx: &Ctx<'_>) -> Result<Ros4Settings, ConfigError> {
+        match &self.ros4 {
+            Some(r) => r.resolve(ctx.section("simulation.ros4")),
+            None => Ok(Ros4Settings::default()),
+        }
+    }
+}
 
-        let ehsv = super::ehsv::resolve(
-            ctx,
-            va.kind.unwrap_or_default(),
-            &self.ehsv,
-            &self.thesis,
-            tick_s,
-        )?;
-
-        let c = ctx.section("initial");
-        let initial_position_m = c.non_negative("position_m", self.initial.position_m)?;
-        if initial_position_m > stroke_m {
+impl InitialSection {
+    /// Checks `[initial]`: the position within the stroke `[0, stroke_m]`.
+    fn check(&self, c: Check<'_>, stroke_m: f64) -> Result<(), ConfigError> {
+        let position_m = c.non_negative("position_m", self.position_m)?;
+        if position_m > stroke_m {
             return Err(c.invalid(
                 "position_m",
-                initial_position_m,
+                position_m,
                 format!("must be within the stroke [0, {stroke_m}]"),
             ));
         }
+        Ok(())
+    }
+}
 
+impl ConfigFile {
+    /// Checks every rule and builds the typed configuration.
+    ///
+    /// The first broken rule is the one reported, in this order: `[pressure]` to
+    /// `[simulation]` as a file lists them, `[ehsv]`/`[thesis]`, `[initial]`, the server
+    /// sections, and `[lines]` and `[rudder]` last (they check themselves against the plant).
+    pub fn resolve(&self, ctx: &Ctx<'_>) -> Result<Resolved, ConfigError> {
+        self.pressure.check(ctx.section("pressure"))?;
+        let pump = match &self.pump {
+            None => None,
+            Some(p) => Some(p.resolve(ctx.section("pump"))?),
+        };
+        self.cylinder.check(ctx.section("cylinder"))?;
+        self.fluid.check(ctx.section("fluid"))?;
+        self.friction.check(ctx.section("friction"))?;
+        self.valve.check(ctx.section("valve"))?;
+        self.leak.check(ctx.section("leak"))?;
+        self.simulation.check(ctx.section("simulation"))?;
+        let ros4 = self.simulation.ros4(ctx)?;
+        let ehsv = super::ehsv::resolve(
+            ctx,
+            self.valve.kind.unwrap_or_default(),
+            &self.ehsv,
+            &self.thesis,
+            self.simulation.tick_s,
+        )?;
+        self.initial
+            .check(ctx.section("initial"), self.cylinder.stroke_m)?;
         let server = resolve_server(
             ctx,
-            &name,
-            tick_s,
-            ServerSections {
-                rt: &self.rt,
-                ipc: &self.ipc,
-                watchdog: &self.watchdog,
-                limits: &self.limits,
-                telemetry: &self.telemetry,
-                soak: &self.soak,
-            },
+            &self.name,
+            self.simulation.tick_s,
+            self.server_sections(),
         )?;
-
-        let mut params = Params {
-            name,
-            supply_pa,
-            return_pa,
-            ambient_pa,
-            pressure_floor_pa,
-            pump,
-            area_head_m2,
-            area_rod_m2,
-            stroke_m,
-            pipe_volume_m3,
-            mass_kg,
-            bulk_modulus_pa,
-            fluid: fl.name.clone(),
-            density_kg_m3,
-            viscous_n_s_per_m,
-            coulomb_n,
-            static_n,
-            valve_kind: va.kind.unwrap_or_default(),
-            ehsv,
-            valve_wn_rad_s,
-            valve_zeta,
-            valve_i_max_ma,
-            valve_deadband_ma,
-            valve_fn_per_ma,
-            valve_p_tr_pa,
-            valve_null_bias_ma: va.null_bias_ma,
-            leak_internal_m3_s_pa,
-            leak_external_m3_s_pa,
-            reference_dt_s,
-            tick_s,
-            integrator: si.integrator,
-            ros4,
-            friction_compensation: si.friction_compensation,
-            simplified_leakage: si.simplified_leakage,
-            lines: None,
-            rudder: None,
-            onoff: None,
-        };
+        let mut params = self.params(pump, ros4, ehsv);
         if let Some(l) = &self.lines {
             params.lines = l.resolve(ctx, &params)?;
         }
@@ -492,9 +501,72 @@ impl ConfigFile {
         }
         Ok(Resolved {
             params,
-            initial_position_m,
+            initial_position_m: self.initial.position_m,
             server,
         })
+    }
+
+    /// The file's server sections, as written.
+    fn server_sections(&self) -> ServerSections<'_> {
+        ServerSections {
+            rt: &self.rt,
+            ipc: &self.ipc,
+            watchdog: &self.watchdog,
+            limits: &self.limits,
+            telemetry: &self.telemetry,
+            soak: &self.soak,
+        }
+    }
+
+    /// The plant parameters of the checked sections, with the parts resolved apart (the pump
+    /// curve, the `ros4` step control, the flapper-nozzle stage); no lines, no rudder yet.
+    fn params(
+        &self,
+        pump: Option<PumpCurve>,
+        ros4: Ros4Settings,
+        ehsv: Option<EhsvSystem>,
+    ) -> Params {
+        let (pr, cy, fl, fr) = (&self.pressure, &self.cylinder, &self.fluid, &self.friction);
+        let (va, lk, si) = (&self.valve, &self.leak, &self.simulation);
+        Params {
+            name: self.name.clone(),
+            supply_pa: pr.supply_pa,
+            return_pa: pr.return_pa,
+            ambient_pa: pr.ambient_pa,
+            pressure_floor_pa: pr.pressure_floor_pa,
+            pump,
+            area_head_m2: cy.area_head_m2,
+            area_rod_m2: cy.area_rod_m2,
+            stroke_m: cy.stroke_m,
+            pipe_volume_m3: cy.pipe_volume_m3,
+            mass_kg: cy.mass_kg,
+            bulk_modulus_pa: fl.bulk_modulus_pa,
+            fluid: fl.name.clone(),
+            density_kg_m3: fl.density_kg_m3,
+            viscous_n_s_per_m: fr.viscous_n_s_per_m,
+            coulomb_n: fr.coulomb_n,
+            static_n: fr.static_n,
+            valve_kind: va.kind.unwrap_or_default(),
+            ehsv,
+            valve_wn_rad_s: va.wn_rad_s,
+            valve_zeta: va.zeta,
+            valve_i_max_ma: va.i_max_ma,
+            valve_deadband_ma: va.deadband_ma,
+            valve_fn_per_ma: va.fn_per_ma,
+            valve_p_tr_pa: va.p_tr_pa,
+            valve_null_bias_ma: va.null_bias_ma,
+            leak_internal_m3_s_pa: lk.internal_m3_s_pa,
+            leak_external_m3_s_pa: lk.external_m3_s_pa,
+            reference_dt_s: si.reference_dt_s,
+            tick_s: si.tick_s,
+            integrator: si.integrator,
+            ros4,
+            friction_compensation: si.friction_compensation,
+            simplified_leakage: si.simplified_leakage,
+            lines: None,
+            rudder: None,
+            onoff: None,
+        }
     }
 
     /// The file that resolves to these values: every section, every key.
