@@ -35,6 +35,7 @@ use super::server::{
     IpcSection, LimitSection, RtSection, SoakSection, TelemetrySection, WatchdogSection,
 };
 use super::{apply_overrides, read_toml, ActuatorConfig, ConfigError, HilConfig};
+use crate::model::Params;
 use crate::rt::engine::PlantMode;
 use crate::wire::{ACTUATOR_NAME_BYTES, MAX_ACTUATORS};
 
@@ -326,7 +327,149 @@ fn merge(base: &mut toml::Table, over: &toml::Table) {
     }
 }
 
-/// One `[[actuator]]` table resolved.
+/// The keys of an `[[actuator]]` table other than its plant sections ([`PLANT_SECTIONS`]).
+const ACTUATOR_KEYS: [&str; 3] = ["name", "parameters", "mode"];
+
+/// The rule an actuator's `mode` breaks when it names no plant mode.
+const MODE_RULE: &str = "must be one of simplified, reference, shadow";
+
+/// One `[[actuator]]` table (the actuator `name`, the `here`-th of `file`): its errors name
+/// the key as `<here>.<key>` in the rig file.
+struct Entry<'a> {
+    file: &'a str,
+    here: String,
+    name: &'a str,
+    table: &'a toml::Table,
+}
+
+impl Entry<'_> {
+    /// The full key of `key` of this table (`actuator[i].key`).
+    fn key(&self, key: &str) -> String {
+        format!("{}.{key}", self.here)
+    }
+
+    /// An `Invalid` error: `value` of `key` breaks `rule`.
+    fn invalid(&self, key: &str, value: String, rule: impl Into<String>) -> ConfigError {
+        ConfigError::Invalid {
+            file: self.file.into(),
+            key: self.key(key),
+            value,
+            rule: rule.into(),
+        }
+    }
+
+    /// Refuses the first key that is neither one of [`ACTUATOR_KEYS`] nor a plant section.
+    fn check_keys(&self) -> Result<(), ConfigError> {
+        let known = |k: &str| ACTUATOR_KEYS.contains(&k) || PLANT_SECTIONS.contains(&k);
+        let Some(k) = self.table.keys().find(|k| !known(k)) else {
+            return Ok(());
+        };
+        let mut all: Vec<&str> = ACTUATOR_KEYS
+            .iter()
+            .chain(PLANT_SECTIONS)
+            .copied()
+            .collect();
+        all.sort_unstable();
+        Err(ConfigError::UnknownKey {
+            file: self.file.into(),
+            key: self.key(k),
+            known: all.join(", "),
+        })
+    }
+
+    /// The actuator's own `mode` (optional): a plant mode by name.
+    fn mode(&self) -> Result<Option<PlantMode>, ConfigError> {
+        match self.table.get("mode") {
+            None => Ok(None),
+            Some(toml::Value::String(s)) => PlantMode::from_name(s)
+                .map(Some)
+                .ok_or_else(|| self.invalid("mode", format!("{s:?}"), MODE_RULE)),
+            Some(v) => Err(self.invalid("mode", v.to_string(), MODE_RULE)),
+        }
+    }
+
+    /// The parameter set as written, with the label its errors name: the file `parameters`
+    /// names (relative to `base_dir`, the rig's folder) or the inline table.
+    fn parameter_set(&self, base_dir: &Path) -> Result<(String, toml::Table), ConfigError> {
+        let (file, name) = (self.file, self.name);
+        match self.table.get("parameters") {
+            Some(toml::Value::String(p)) => {
+                let path = base_dir.join(p);
+                if !path.is_file() {
+                    let rule = format!(
+                        "no such parameter file ({}; paths are relative to the rig file)",
+                        path.display()
+                    );
+                    return Err(self.invalid("parameters", format!("{p:?}"), rule));
+                }
+                let label = format!("{file}: actuator {name} ({})", path.display());
+                Ok((label, read_toml(&path)?))
+            }
+            Some(toml::Value::Table(inline)) => Ok((
+                format!("{file}: actuator {name} (inline parameters)"),
+                inline.clone(),
+            )),
+            Some(v) => Err(self.invalid(
+                "parameters",
+                v.to_string(),
+                "expected the path of a parameter file, or a table",
+            )),
+            None => Err(ConfigError::MissingKey {
+                file: file.into(),
+                key: self.key("parameters"),
+                expected: "the path of a parameter file (relative to the rig file)",
+            }),
+        }
+    }
+
+    /// The plant sections this table overrides (each must be a table), as one table to merge
+    /// into the parameter set.
+    fn overrides(&self) -> Result<toml::Table, ConfigError> {
+        let mut over = toml::Table::new();
+        for s in PLANT_SECTIONS {
+            match self.table.get(*s) {
+                Some(toml::Value::Table(o)) => {
+                    over.insert(s.to_string(), toml::Value::Table(o.clone()));
+                }
+                Some(v) => {
+                    return Err(ConfigError::WrongType {
+                        file: self.file.into(),
+                        key: self.key(s),
+                        value: v.to_string(),
+                        expected: "a table",
+                        found: "another type",
+                    })
+                }
+                None => {}
+            }
+        }
+        Ok(over)
+    }
+
+    /// Refuses a `mode` other than reference for an on/off actuator (it has one form).
+    fn check_mode_fits(&self, mode: Option<PlantMode>, params: &Params) -> Result<(), ConfigError> {
+        if params.onoff.is_some() && matches!(mode, Some(m) if m != PlantMode::Reference) {
+            return Err(self.invalid(
+                "mode",
+                format!("{:?}", mode.map_or("", |m| m.as_str())),
+                "an on_off_pair actuator has one form, its full dynamic model (spec 003 section 3): use \"reference\" or leave mode out",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The dotted keys (`section.key`) an override table of sections sets.
+fn dotted_keys(over: &toml::Table) -> BTreeSet<String> {
+    over.iter()
+        .filter_map(|(s, v)| v.as_table().map(|t| (s, t)))
+        .flat_map(|(s, t)| t.keys().map(move |k| format!("{s}.{k}")))
+        .collect()
+}
+
+/// One `[[actuator]]` table resolved: its parameter set without server sections (one plant,
+/// the rig's), the table's section overrides merged in, then `sets`, checked as a parameter
+/// file whose errors name the rig for the keys the rig set.
 fn actuator(
     file: &str,
     base_dir: &Path,
@@ -335,100 +478,20 @@ fn actuator(
     t: &toml::Table,
     sets: &[String],
 ) -> Result<ActuatorConfig, ConfigError> {
-    let here = format!("actuator[{i}]");
-    let known = ["name", "parameters", "mode"];
-    for k in t.keys() {
-        if !known.contains(&k.as_str()) && !PLANT_SECTIONS.contains(&k.as_str()) {
-            let mut all: Vec<&str> = known.iter().chain(PLANT_SECTIONS).copied().collect();
-            all.sort_unstable();
-            return Err(ConfigError::UnknownKey {
-                file: file.into(),
-                key: format!("{here}.{k}"),
-                known: all.join(", "),
-            });
-        }
-    }
-    let mode = match t.get("mode") {
-        None => None,
-        Some(toml::Value::String(s)) => {
-            Some(PlantMode::from_name(s).ok_or_else(|| ConfigError::Invalid {
-                file: file.into(),
-                key: format!("{here}.mode"),
-                value: format!("{s:?}"),
-                rule: "must be one of simplified, reference, shadow".into(),
-            })?)
-        }
-        Some(v) => {
-            return Err(ConfigError::Invalid {
-                file: file.into(),
-                key: format!("{here}.mode"),
-                value: v.to_string(),
-                rule: "must be one of simplified, reference, shadow".into(),
-            })
-        }
+    let entry = Entry {
+        file,
+        here: format!("actuator[{i}]"),
+        name,
+        table: t,
     };
-    // the parameter set: a file relative to the rig, or inline
-    let (label, mut params) = match t.get("parameters") {
-        Some(toml::Value::String(p)) => {
-            let path = base_dir.join(p);
-            if !path.is_file() {
-                return Err(ConfigError::Invalid {
-                    file: file.into(),
-                    key: format!("{here}.parameters"),
-                    value: format!("{p:?}"),
-                    rule: format!(
-                        "no such parameter file ({}; paths are relative to the rig file)",
-                        path.display()
-                    ),
-                });
-            }
-            (
-                format!("{file}: actuator {name} ({})", path.display()),
-                read_toml(&path)?,
-            )
-        }
-        Some(toml::Value::Table(inline)) => (
-            format!("{file}: actuator {name} (inline parameters)"),
-            inline.clone(),
-        ),
-        Some(v) => {
-            return Err(ConfigError::Invalid {
-                file: file.into(),
-                key: format!("{here}.parameters"),
-                value: v.to_string(),
-                rule: "expected the path of a parameter file, or a table".into(),
-            })
-        }
-        None => {
-            return Err(ConfigError::MissingKey {
-                file: file.into(),
-                key: format!("{here}.parameters"),
-                expected: "the path of a parameter file (relative to the rig file)",
-            })
-        }
-    };
+    entry.check_keys()?;
+    let mode = entry.mode()?;
+    let (label, mut params) = entry.parameter_set(base_dir)?;
     for s in SERVER_SECTIONS {
         params.remove(*s);
     }
-    let mut over = toml::Table::new();
-    for s in PLANT_SECTIONS {
-        if let Some(toml::Value::Table(o)) = t.get(*s) {
-            over.insert(s.to_string(), toml::Value::Table(o.clone()));
-        } else if let Some(v) = t.get(*s) {
-            return Err(ConfigError::WrongType {
-                file: file.into(),
-                key: format!("{here}.{s}"),
-                value: v.to_string(),
-                expected: "a table",
-                found: "another type",
-            });
-        }
-    }
-    let override_keys: BTreeSet<String> = over
-        .iter()
-        .filter_map(|(s, v)| v.as_table().map(|t| (s, t)))
-        .flat_map(|(s, t)| t.keys().map(move |k| format!("{s}.{k}")))
-        .collect();
+    let over = entry.overrides()?;
+    let override_keys = dotted_keys(&over);
     merge(&mut params, &over);
     let overridden = apply_overrides(&mut params, sets)?;
     let ctx = Ctx {
@@ -437,14 +500,7 @@ fn actuator(
         rig_overrides: Some((file, name, &override_keys)),
     };
     let resolved = super::schema::resolve_table(&ctx, &params)?;
-    if resolved.params.onoff.is_some() && matches!(mode, Some(m) if m != PlantMode::Reference) {
-        return Err(ConfigError::Invalid {
-            file: file.into(),
-            key: format!("{here}.mode"),
-            value: format!("{:?}", mode.map_or("", |m| m.as_str())),
-            rule: "an on_off_pair actuator has one form, its full dynamic model (spec 003 section 3): use \"reference\" or leave mode out".into(),
-        });
-    }
+    entry.check_mode_fits(mode, &resolved.params)?;
     Ok(ActuatorConfig {
         name: name.to_string(),
         params: resolved.params,
