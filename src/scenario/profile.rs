@@ -165,84 +165,19 @@ impl Profile {
         let Some(raw) = r.raw(key) else {
             return Ok(None);
         };
-        let t = match raw {
-            toml::Value::Float(_) | toml::Value::Integer(_) => {
-                let x = match raw {
-                    toml::Value::Float(f) => *f,
-                    toml::Value::Integer(i) => *i as f64,
-                    _ => 0.0,
-                };
-                if !x.is_finite() {
-                    return Err(r.invalid(key, x, "must be a finite number (no nan or inf)"));
-                }
-                return Ok(Some(Profile::Constant(x)));
-            }
-            toml::Value::Table(t) => t,
-            other => {
-                return Err(r.invalid(
-                    key,
-                    other,
-                    "a profile is a number or a table with kind = constant|step|steps|ramp|sine|chirp|table",
-                ))
-            }
+        let toml::Value::Table(t) = raw else {
+            return Self::bare(r, key, raw).map(Some);
         };
         let mut p = r.sub_reader(key, t);
-        let kind = p.choice(
-            "kind",
-            &[
-                "constant", "step", "steps", "ramp", "sine", "chirp", "table",
-            ],
-        )?;
-        let profile = match kind {
+        let profile = match p.choice("kind", PROFILE_KINDS)? {
             "constant" => Profile::Constant(p.f64("value")?),
             "step" => Profile::Step {
                 initial: p.f64("initial")?,
                 final_value: p.f64("final")?,
                 at_s: p.non_negative("at_s")?,
             },
-            "steps" => {
-                let initial = p.f64("initial")?;
-                let at_s = p.f64_array("at_s")?;
-                let values = p.f64_array("values")?;
-                if at_s.len() != values.len() {
-                    return Err(p.invalid(
-                        "values",
-                        format!("{} values", values.len()),
-                        format!("needs one value per at_s entry ({})", at_s.len()),
-                    ));
-                }
-                if at_s.windows(2).any(|w| w[1] <= w[0]) {
-                    return Err(p.invalid(
-                        "at_s",
-                        format!("{at_s:?}"),
-                        "must be strictly increasing",
-                    ));
-                }
-                Profile::Steps {
-                    initial,
-                    at_s,
-                    values,
-                }
-            }
-            "ramp" => {
-                let initial = p.f64("initial")?;
-                let final_value = p.f64("final")?;
-                let start_s = p.non_negative("start_s")?;
-                let end_s = p.f64("end_s")?;
-                if end_s <= start_s {
-                    return Err(p.invalid(
-                        "end_s",
-                        end_s,
-                        format!("must be > start_s ({start_s})"),
-                    ));
-                }
-                Profile::Ramp {
-                    initial,
-                    final_value,
-                    start_s,
-                    end_s,
-                }
-            }
+            "steps" => Self::read_steps(&mut p)?,
+            "ramp" => Self::read_ramp(&mut p)?,
             "sine" => Profile::Sine {
                 offset: p.f64("offset")?,
                 amplitude: p.f64("amplitude")?,
@@ -250,42 +185,113 @@ impl Profile {
                 phase_deg: p.opt_f64("phase_deg")?.unwrap_or(0.0),
                 start_s: p.opt_f64("start_s")?.unwrap_or(0.0),
             },
-            "chirp" => {
-                let offset = p.f64("offset")?;
-                let amplitude = p.f64("amplitude")?;
-                let f0_hz = p.positive("f0_hz")?;
-                let f1_hz = p.positive("f1_hz")?;
-                let start_s = p.non_negative("start_s")?;
-                let end_s = p.f64("end_s")?;
-                if end_s <= start_s {
-                    return Err(p.invalid(
-                        "end_s",
-                        end_s,
-                        format!("must be > start_s ({start_s})"),
-                    ));
-                }
-                Profile::Chirp {
-                    offset,
-                    amplitude,
-                    f0_hz,
-                    f1_hz,
-                    start_s,
-                    end_s,
-                }
-            }
-            _ => {
-                let file = p.str("file")?;
-                let column = p.str("column")?;
-                let path = base_dir.join(file);
-                let (t_s, values) =
-                    read_csv_column(&path, column).map_err(|why| p.invalid("file", file, why))?;
-                Profile::Table { t_s, values }
-            }
+            "chirp" => Self::read_chirp(&mut p)?,
+            // "table", the last of PROFILE_KINDS
+            _ => Self::read_table(&mut p, base_dir)?,
         };
         p.finish()?;
         Ok(Some(profile))
     }
+
+    /// A profile written as a bare value: a finite number is a constant, anything else (but a
+    /// table) an error.
+    fn bare(r: &Reader<'_>, key: &str, raw: &toml::Value) -> Result<Profile, ConfigError> {
+        let x = match raw {
+            toml::Value::Float(f) => *f,
+            toml::Value::Integer(i) => *i as f64,
+            other => {
+                let rule = format!(
+                    "a profile is a number or a table with kind = {}",
+                    PROFILE_KINDS.join("|")
+                );
+                return Err(r.invalid(key, other, rule));
+            }
+        };
+        if !x.is_finite() {
+            return Err(r.invalid(key, x, "must be a finite number (no nan or inf)"));
+        }
+        Ok(Profile::Constant(x))
+    }
+
+    /// `kind = "steps"`: `initial`, then one of `values` from each of `at_s` (strictly
+    /// increasing) on.
+    fn read_steps(p: &mut Reader<'_>) -> Result<Profile, ConfigError> {
+        let initial = p.f64("initial")?;
+        let at_s = p.f64_array("at_s")?;
+        let values = p.f64_array("values")?;
+        if at_s.len() != values.len() {
+            return Err(p.invalid(
+                "values",
+                format!("{} values", values.len()),
+                format!("needs one value per at_s entry ({})", at_s.len()),
+            ));
+        }
+        if at_s.windows(2).any(|w| w[1] <= w[0]) {
+            return Err(p.invalid("at_s", format!("{at_s:?}"), "must be strictly increasing"));
+        }
+        Ok(Profile::Steps {
+            initial,
+            at_s,
+            values,
+        })
+    }
+
+    /// `kind = "ramp"`: `initial` to `final` over `start_s` to `end_s`.
+    fn read_ramp(p: &mut Reader<'_>) -> Result<Profile, ConfigError> {
+        let initial = p.f64("initial")?;
+        let final_value = p.f64("final")?;
+        let (start_s, end_s) = Self::read_span(p)?;
+        Ok(Profile::Ramp {
+            initial,
+            final_value,
+            start_s,
+            end_s,
+        })
+    }
+
+    /// `kind = "chirp"`: `f0_hz` to `f1_hz` (both > 0) over `start_s` to `end_s`.
+    fn read_chirp(p: &mut Reader<'_>) -> Result<Profile, ConfigError> {
+        let offset = p.f64("offset")?;
+        let amplitude = p.f64("amplitude")?;
+        let f0_hz = p.positive("f0_hz")?;
+        let f1_hz = p.positive("f1_hz")?;
+        let (start_s, end_s) = Self::read_span(p)?;
+        Ok(Profile::Chirp {
+            offset,
+            amplitude,
+            f0_hz,
+            f1_hz,
+            start_s,
+            end_s,
+        })
+    }
+
+    /// `start_s` (>= 0) and `end_s` (> `start_s`): the span of a ramp or a chirp.
+    fn read_span(p: &mut Reader<'_>) -> Result<(f64, f64), ConfigError> {
+        let start_s = p.non_negative("start_s")?;
+        let end_s = p.f64("end_s")?;
+        if end_s <= start_s {
+            return Err(p.invalid("end_s", end_s, format!("must be > start_s ({start_s})")));
+        }
+        Ok((start_s, end_s))
+    }
+
+    /// `kind = "table"`: `column` of the CSV `file` (relative to `base_dir`) against its
+    /// `t_s`.
+    fn read_table(p: &mut Reader<'_>, base_dir: &Path) -> Result<Profile, ConfigError> {
+        let file = p.str("file")?;
+        let column = p.str("column")?;
+        let path = base_dir.join(file);
+        let (t_s, values) =
+            read_csv_column(&path, column).map_err(|why| p.invalid("file", file, why))?;
+        Ok(Profile::Table { t_s, values })
+    }
 }
+
+/// The `kind`s of a profile table, in the order errors list them.
+const PROFILE_KINDS: &[&str] = &[
+    "constant", "step", "steps", "ramp", "sine", "chirp", "table",
+];
 
 /// Reads the `t_s` column and `column` of a CSV file with a header row, with the `csv` crate:
 /// fields may be quoted (`"load, N"` is one header name), spaces around a field are trimmed,
