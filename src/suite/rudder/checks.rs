@@ -31,94 +31,112 @@ fn lever_for(p: &Params, y_m: f64) -> Result<f64, SuiteError> {
     Ok(l.kf / l.ki * y_m)
 }
 
+/// `Judge::Within` in one line: within `abs` of `spec`.
+fn within(spec: f64, abs: f64) -> Judge {
+    Judge::Within { spec, abs }
+}
+
+/// Pushes a qualitative row: unit `-`, figure 1 or 0, judged [`Judge::Holds`].
+fn holds(r: &mut SuiteReport, sc: &str, q: &str, h: bool, src: &str) {
+    push(r, sc, q, "-", h as u8 as f64, Judge::Holds(h), src);
+}
+
+/// The servo's orifice law with area gradient `w_m` (LD-4 viscosity, 1.14e-5 m^2/s).
+fn ld4_orifice(p: &Params, ru: &RudderParams, w_m: f64) -> BorutzkyOrifice {
+    BorutzkyOrifice::new(
+        ru.cturb,
+        w_m,
+        ru.transition_reynolds,
+        p.density_kg_m3,
+        1.14e-5,
+    )
+}
+
 /// R0: the algebra of the orifice law and of the rest state.
 pub fn r0(r: &mut SuiteReport) -> Result<(), SuiteError> {
     let p = params(LD4, &[])?;
     let ru = rudder_of(&p)?;
     for w in [2.8e-4, 5e-5] {
-        let o = BorutzkyOrifice::new(
-            ru.cturb,
-            w,
-            ru.transition_reynolds,
-            p.density_kg_m3,
-            1.14e-5,
-        );
+        let o = ld4_orifice(&p, &ru, w);
         let a = ru.linkage.xv_max_m;
         let sc = format!("R0 w={w:e}");
-        let dp_tr = o.transition_pa();
-        // laminar distance at 1e-3 Pa, turbulent at 10 MPa, against the first-order formulas
-        let dp = 1e-3;
-        let lam = 1.0 - o.flow(dp, a) / o.laminar_flow(dp, a);
-        push(
-            r,
-            &sc,
-            "laminar distance at 1e-3 Pa",
-            "-",
-            lam,
-            rel(dp / (4.0 * dp_tr), 0.01),
-            "R0 (|dP|/(4 dP_tr))",
-        );
-        let dp = 1e7;
-        let tur = 1.0 - o.flow(dp, a) / o.turbulent_flow(dp, a);
-        let first_order = o.transition_velocity_m_s() / (2.0 * dp / p.density_kg_m3).sqrt();
-        push(
-            r,
-            &sc,
-            "turbulent distance at 10 MPa",
-            "-",
-            tur,
-            rel(first_order, 0.01),
-            "R0 (u_t/sqrt(2|dP|/rho))",
-        );
-        let printed = if w == 2.8e-4 { 1.1e-3 } else { 6.1e-3 };
-        push(
-            r,
-            &sc,
-            "turbulent distance, printed",
-            "-",
-            tur,
-            rel(printed, 0.05),
-            "R0 (2 digits)",
-        );
-        // closed form equals the printed difference form where the latter keeps its digits
-        let mut worst: f64 = 0.0;
-        for k in 0..40 {
-            let dp = 10f64.powf(k as f64 / 4.0);
-            let (q, d) = (o.flow(dp, a), o.flow_difference_form(dp, a));
-            if dp > 100.0 * dp_tr {
-                worst = worst.max((q - d).abs() / q);
-            }
-        }
-        push(
-            r,
-            &sc,
-            "closed vs difference form",
-            "-",
-            worst,
-            Judge::AtMost(1e-9),
-            "R0",
-        );
-        let odd = (0..200).all(|k| {
-            let dp = (k as f64 - 100.0).powi(5);
-            o.flow(dp, a) == -o.flow(-dp, a) && o.flow(dp + 1.0, a) > o.flow(dp, a)
-        }) && o.flow(0.0, a) == 0.0;
-        push(
-            r,
-            &sc,
-            "Q_B odd, monotone, Q_B(0) = 0",
-            "-",
-            odd as u8 as f64,
-            Judge::Holds(odd),
-            "R0",
-        );
+        r0_asymptotes(r, &sc, &o, &p, a, w);
+        r0_forms(r, &sc, &o, a);
     }
-    let printed = BorutzkyOrifice::new(
-        ru.cturb,
-        2.8e-4,
-        ru.transition_reynolds,
-        p.density_kg_m3,
-        1.14e-5,
+    r0_printed(r, &ld4_orifice(&p, &ru, 2.8e-4));
+    r0_rest(r, &p)
+}
+
+/// R0 (spec 7, R0): `Q_B`'s relative distances from the laminar line at 1e-3 Pa and from the
+/// turbulent law at 10 MPa, against the first-order formulas and the printed 1.1e-3 / 6.1e-3.
+fn r0_asymptotes(r: &mut SuiteReport, sc: &str, o: &BorutzkyOrifice, p: &Params, a: f64, w: f64) {
+    let dp_tr = o.transition_pa();
+    let dp = 1e-3;
+    let lam = 1.0 - o.flow(dp, a) / o.laminar_flow(dp, a);
+    push(
+        r,
+        sc,
+        "laminar distance at 1e-3 Pa",
+        "-",
+        lam,
+        rel(dp / (4.0 * dp_tr), 0.01),
+        "R0 (|dP|/(4 dP_tr))",
     );
+    let dp = 1e7;
+    let tur = 1.0 - o.flow(dp, a) / o.turbulent_flow(dp, a);
+    let first_order = o.transition_velocity_m_s() / (2.0 * dp / p.density_kg_m3).sqrt();
+    push(
+        r,
+        sc,
+        "turbulent distance at 10 MPa",
+        "-",
+        tur,
+        rel(first_order, 0.01),
+        "R0 (u_t/sqrt(2|dP|/rho))",
+    );
+    let printed = if w == 2.8e-4 { 1.1e-3 } else { 6.1e-3 };
+    push(
+        r,
+        sc,
+        "turbulent distance, printed",
+        "-",
+        tur,
+        rel(printed, 0.05),
+        "R0 (2 digits)",
+    );
+}
+
+/// R0 (spec 7, R0 and 2.2): the closed form equals the printed difference form where the
+/// latter keeps its digits (`|dP|` > 100 `dP_tr`); `Q_B` odd, monotone, `Q_B(0) = 0`.
+fn r0_forms(r: &mut SuiteReport, sc: &str, o: &BorutzkyOrifice, a: f64) {
+    let dp_tr = o.transition_pa();
+    let mut worst: f64 = 0.0;
+    for k in 0..40 {
+        let dp = 10f64.powf(k as f64 / 4.0);
+        let (q, d) = (o.flow(dp, a), o.flow_difference_form(dp, a));
+        if dp > 100.0 * dp_tr {
+            worst = worst.max((q - d).abs() / q);
+        }
+    }
+    push(
+        r,
+        sc,
+        "closed vs difference form",
+        "-",
+        worst,
+        Judge::AtMost(1e-9),
+        "R0",
+    );
+    let odd = (0..200).all(|k| {
+        let dp = (k as f64 - 100.0).powi(5);
+        o.flow(dp, a) == -o.flow(-dp, a) && o.flow(dp + 1.0, a) > o.flow(dp, a)
+    }) && o.flow(0.0, a) == 0.0;
+    holds(r, sc, "Q_B odd, monotone, Q_B(0) = 0", odd, "R0");
+}
+
+/// R0 (spec 7, R0 and 2.2): the printed laminar distance 2.1e-5 and `dP_tr` = 12.13 Pa of
+/// LD-4 at w = 2.8e-4.
+fn r0_printed(r: &mut SuiteReport, printed: &BorutzkyOrifice) {
     push(
         r,
         "R0",
@@ -134,41 +152,25 @@ pub fn r0(r: &mut SuiteReport) -> Result<(), SuiteError> {
         "dP_tr LD-4 w=2.8e-4",
         "Pa",
         printed.transition_pa(),
-        Judge::Within {
-            spec: 12.13,
-            abs: 0.005,
-        },
+        within(12.13, 0.005),
         "2.2",
     );
-    // rest: P1 = P2 = (Ps + Pr)/2 exactly, and it stays
-    let run = Run::new(LD4, &[], 0.0, 0.1);
-    let recs = run.go(ModelKind::Reference)?;
+}
+
+/// R0 (spec 7, R0): at rest `P1 = P2 = (Ps + Pr)/2` exactly and unchanged (reference), and
+/// the simplified form keeps `P1 + P2 = Ps + Pr` through a 10 mm step.
+fn r0_rest(r: &mut SuiteReport, p: &Params) -> Result<(), SuiteError> {
+    let recs = Run::new(LD4, &[], 0.0, 0.1).go(ModelKind::Reference)?;
     let mid = 0.5 * (p.supply_pa + p.return_pa);
     let exact = recs
         .iter()
         .all(|x| x.p1 == mid && x.p2 == mid && x.xm == 0.0);
-    push(
-        r,
-        "R0",
-        "rest: P1 = P2 = (Ps+Pr)/2, unchanged",
-        "-",
-        exact as u8 as f64,
-        Judge::Holds(exact),
-        "R0",
-    );
-    let step = Run::new(LD4, &[], lever_for(&p, 0.01)?, 0.2).go(ModelKind::Simplified)?;
+    holds(r, "R0", "rest: P1 = P2 = (Ps+Pr)/2, unchanged", exact, "R0");
+    let step = Run::new(LD4, &[], lever_for(p, 0.01)?, 0.2).go(ModelKind::Simplified)?;
     let sum = step
         .iter()
         .all(|x| x.p1 + x.p2 == p.supply_pa + p.return_pa || x.xr.abs() >= 0.5 * p.stroke_m);
-    push(
-        r,
-        "R0",
-        "simplified P1 + P2 = Ps + Pr",
-        "-",
-        sum as u8 as f64,
-        Judge::Holds(sum),
-        "R0",
-    );
+    holds(r, "R0", "simplified P1 + P2 = Ps + Pr", sum, "R0");
     Ok(())
 }
 
