@@ -199,51 +199,28 @@ fn threshold_w(p: &Params, ru: &RudderParams) -> f64 {
 pub fn modes(r: &mut SuiteReport) -> Result<(), SuiteError> {
     let p = params(LD4, &[])?;
     let ru = rudder_of(&p)?;
-    let mut open = ru;
+    modes_open_loop(r, &p, &ru)?;
+    modes_rod_relative(r, &p, &ru);
+    for ((fluid, file), spec_w) in FLUIDS.iter().zip([6.7e-5, 6.5e-5, 6.0e-5]) {
+        modes_surface(r, fluid, file, spec_w)?;
+    }
+    Ok(())
+}
+
+/// The eigenvalues of the open-loop (spool-commanded) linearisation, spec 6 table (the
+/// coupled rows): the 38.3 Hz load mode and its damping ratio, the 374 Hz piston-on-Km mode,
+/// the -1.58e5 1/s tanh-friction and the -556 1/s gripped-body eigenvalues.
+fn modes_open_loop(r: &mut SuiteReport, p: &Params, ru: &RudderParams) -> Result<(), SuiteError> {
+    let mut open = *ru;
     open.linkage.command = LinkageCommand::Spool;
-    let st = stability::check(&p, &open).ok_or_else(|| SuiteError::Model("eigenvalues".into()))?;
+    let st = stability::check(p, &open).ok_or_else(|| SuiteError::Model("eigenvalues".into()))?;
     let osc: Vec<_> = st.eigenvalues.iter().filter(|e| e.im > 0.0).collect();
     let real: Vec<_> = st.eigenvalues.iter().filter(|e| e.im == 0.0).collect();
     let by_hz = |lo: f64, hi: f64| osc.iter().find(|e| e.hz() > lo && e.hz() < hi).copied();
     if let (Some(load), Some(link)) = (by_hz(20.0, 60.0), by_hz(200.0, 600.0)) {
-        let zeta = |e: &stability::Eigen| -e.re / e.re.hypot(e.im);
-        push(
-            r,
-            "modes",
-            "load on the mount",
-            "Hz",
-            load.hz(),
-            rel(38.3, 0.005),
-            "6 (coupled, gripping)",
-        );
-        push(
-            r,
-            "modes",
-            "load mode damping ratio",
-            "-",
-            zeta(load),
-            rel(0.053, 0.02),
-            "6",
-        );
-        push(
-            r,
-            "modes",
-            "piston on Km",
-            "Hz",
-            link.hz(),
-            rel(374.0, 0.005),
-            "6",
-        );
+        modes_oscillating(r, load, link);
     } else {
-        push(
-            r,
-            "modes",
-            "load and link modes found",
-            "-",
-            0.0,
-            Judge::Holds(false),
-            "6",
-        );
+        holds(r, "modes", "load and link modes found", false, "6");
     }
     let fastest = real.iter().map(|e| e.re).fold(0.0, f64::min);
     push(
@@ -269,73 +246,111 @@ pub fn modes(r: &mut SuiteReport) -> Result<(), SuiteError> {
         rel(-556.0, 0.005),
         "6",
     );
-    let def = stability::check(&p, &ru)
-        .map(|s| s.is_stable())
-        .unwrap_or(false);
+    Ok(())
+}
+
+/// The two oscillating modes of spec 6's table: the load on the mount (38.3 Hz, damping
+/// ratio 0.053, friction gripping) and the piston on Km (374 Hz).
+fn modes_oscillating(r: &mut SuiteReport, load: &stability::Eigen, link: &stability::Eigen) {
+    let zeta = |e: &stability::Eigen| -e.re / e.re.hypot(e.im);
     push(
         r,
-        "stability",
-        "default (rod_relative) stable",
-        "-",
-        def as u8 as f64,
-        Judge::Holds(def),
-        "5",
+        "modes",
+        "load on the mount",
+        "Hz",
+        load.hz(),
+        rel(38.3, 0.005),
+        "6 (coupled, gripping)",
     );
-    let mut rod = ru;
+    push(
+        r,
+        "modes",
+        "load mode damping ratio",
+        "-",
+        zeta(load),
+        rel(0.053, 0.02),
+        "6",
+    );
+    push(
+        r,
+        "modes",
+        "piston on Km",
+        "Hz",
+        link.hz(),
+        rel(374.0, 0.005),
+        "6",
+    );
+}
+
+/// Spec 5 and 8.1: the default (rod_relative) closed loop is stable, and stays so for
+/// w = 2.8e-4, 5e-4 and 1e-3 m.
+fn modes_rod_relative(r: &mut SuiteReport, p: &Params, ru: &RudderParams) {
+    let def = stability::check(p, ru)
+        .map(|s| s.is_stable())
+        .unwrap_or(false);
+    holds(r, "stability", "default (rod_relative) stable", def, "5");
+    let mut rod = *ru;
     let rod_ok = [2.8e-4, 5e-4, 1e-3].iter().all(|&w| {
         rod.area_gradient_m = w;
-        stability::check(&p, &rod)
+        stability::check(p, &rod)
             .map(|s| s.is_stable())
             .unwrap_or(false)
     });
-    push(
+    holds(
         r,
         "stability",
         "rod_relative stable up to w = 1e-3",
-        "-",
-        rod_ok as u8 as f64,
-        Judge::Holds(rod_ok),
+        rod_ok,
         "5, 8.1",
     );
-    for ((fluid, file), spec_w) in FLUIDS.iter().zip([6.7e-5, 6.5e-5, 6.0e-5]) {
-        let pf = params(file, &[])?;
-        let mut s = rudder_of(&pf)?;
-        s.linkage.feedback_from = FeedbackFrom::Surface;
-        let w = threshold_w(&pf, &s);
+}
+
+/// Spec 5: the surface-feedback stability threshold in `w` of one fluid (6.7e-5, 6.5e-5,
+/// 6.0e-5 m); for LD-4 also the onset frequency (8.1, 37.5 Hz) and the threshold with the
+/// input taken on the body (2.1, 6.0e-5 m).
+fn modes_surface(
+    r: &mut SuiteReport,
+    fluid: &str,
+    file: &str,
+    spec_w: f64,
+) -> Result<(), SuiteError> {
+    let pf = params(file, &[])?;
+    let mut s = rudder_of(&pf)?;
+    s.linkage.feedback_from = FeedbackFrom::Surface;
+    let w = threshold_w(&pf, &s);
+    push(
+        r,
+        "stability",
+        &format!("surface threshold w, {fluid}"),
+        "m",
+        w,
+        rel(spec_w, 0.015),
+        "5 (2 digits)",
+    );
+    if fluid == "LD-4" {
+        s.area_gradient_m = w * 1.0001;
+        let e = stability::check(&pf, &s)
+            .map(|x| x.least_stable())
+            .unwrap_or_default();
         push(
             r,
             "stability",
-            &format!("surface threshold w, {fluid}"),
-            "m",
-            w,
-            rel(spec_w, 0.015),
-            "5 (2 digits)",
+            "onset frequency, LD-4",
+            "Hz",
+            e.hz(),
+            rel(37.5, 0.01),
+            "8.1",
         );
-        if *fluid == "LD-4" {
-            s.area_gradient_m = w * 1.0001;
-            let e = stability::check(&pf, &s)
-                .map(|x| x.least_stable())
-                .unwrap_or_default();
-            push(
-                r,
-                "stability",
-                "onset frequency, LD-4",
-                "Hz",
-                e.hz(),
-                rel(37.5, 0.01),
-                "8.1",
-            );
-            s.linkage.input_reference = InputReference::Body;
-            push(
-                r,
-                "stability",
-                "surface threshold w, LD-4, input on body",
-                "m",
-                threshold_w(&pf, &s),
-                rel(6.0e-5, 0.015),
-                "2.1",
-            );
-        }
+        s.linkage.input_reference = InputReference::Body;
+        push(
+            r,
+            "stability",
+            "surface threshold w, LD-4, input on body",
+            "m",
+            threshold_w(&pf, &s),
+            rel(6.0e-5, 0.015),
+            "2.1",
+        );
     }
     Ok(())
 }
