@@ -41,6 +41,11 @@ fn holds(r: &mut SuiteReport, sc: &str, q: &str, h: bool, src: &str) {
     push(r, sc, q, "-", h as u8 as f64, Judge::Holds(h), src);
 }
 
+/// The `--set` overrides as the owned strings [`params`] takes.
+fn owned(sets: &[&str]) -> Vec<String> {
+    sets.iter().map(|s| s.to_string()).collect()
+}
+
 /// The servo's orifice law with area gradient `w_m` (LD-4 viscosity, 1.14e-5 m^2/s).
 fn ld4_orifice(p: &Params, ru: &RudderParams, w_m: f64) -> BorutzkyOrifice {
     BorutzkyOrifice::new(
@@ -374,111 +379,178 @@ fn v_star(p: &Params, ru: &RudderParams, load: bool) -> f64 {
     v
 }
 
+/// R1's overrides: spool commanded directly (feedback off), piston friction off (`d0` stays).
+const R1_BASE: [&str; 3] = [
+    "rudder.linkage.command=\"spool\"",
+    "rudder.friction.coulomb_n=0",
+    "rudder.friction.viscous_n_s_per_m=0",
+];
+
+/// One area gradient of R1: the run, its mean-speed window and the spec's figures
+/// (500B-4, LD-4, Skydrol 5).
+struct R1Case {
+    /// Area gradient, m.
+    w: f64,
+    /// Mean-speed window start, s.
+    t1: f64,
+    /// Mean-speed window end, s.
+    t2: f64,
+    /// Run length, s.
+    t_end: f64,
+    /// `v*` under the `d0 v` load, mm/s.
+    v: [f64; 3],
+    /// Zero-load speed, mm/s.
+    v0: [f64; 3],
+    /// Speed ratios LD-4/500B-4 and 5/500B-4.
+    ratio: [f64; 2],
+}
+
+/// Spec 7 R1's two area gradients (the quick form runs the first only).
+const R1_CASES: [R1Case; 2] = [
+    R1Case {
+        w: 2.8e-4,
+        t1: 0.07,
+        t2: 0.17,
+        t_end: 0.18,
+        v: [96.75, 99.65, 101.00],
+        v0: [97.23, 100.16, 101.53],
+        ratio: [1.0300, 1.0440],
+    },
+    R1Case {
+        w: 5e-5,
+        t1: 0.2,
+        t2: 0.9,
+        t_end: 0.9,
+        v: [17.26, 17.78, 18.04],
+        v0: [17.27, 17.80, 18.06],
+        ratio: [1.0303, 1.0454],
+    },
+];
+
 /// R1: the open-loop spool step, three fluids, both area gradients; then the stop.
 pub fn r1(r: &mut SuiteReport, opts: &SuiteOptions) -> Result<(), SuiteError> {
-    let base = [
-        "rudder.linkage.command=\"spool\"",
-        "rudder.friction.coulomb_n=0",
-        "rudder.friction.viscous_n_s_per_m=0",
-    ];
-    let spec_v = [[96.75, 99.65, 101.00], [17.26, 17.78, 18.04]];
-    let spec_v0 = [[97.23, 100.16, 101.53], [17.27, 17.80, 18.06]];
-    let spec_ratio = [[1.0300, 1.0440], [1.0303, 1.0454]];
-    for (iw, (w, t1, t2, t_end)) in [(2.8e-4, 0.07, 0.17, 0.18), (5e-5, 0.2, 0.9, 0.9)]
-        .into_iter()
-        .enumerate()
-    {
-        let wset = format!("rudder.valve.area_gradient_m={w:e}");
-        let mut sets: Vec<&str> = base.to_vec();
-        sets.push(&wset);
-        let mut speeds = [0.0; 3];
-        for (k, (fluid, file)) in FLUIDS.iter().enumerate() {
-            let p = params(
-                file,
-                &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>(),
-            )?;
-            let ru = rudder_of(&p)?;
-            let vs = v_star(&p, &ru, true);
-            let sc = format!("R1 w={w:e} {fluid}");
-            push(
-                r,
-                &sc,
-                "v* (fixed point)",
-                "mm/s",
-                vs * 1e3,
-                Judge::Within {
-                    spec: spec_v[iw][k],
-                    abs: 0.0051,
-                },
-                "R1",
-            );
-            push(
-                r,
-                &sc,
-                "zero-load speed",
-                "mm/s",
-                v_star(&p, &ru, false) * 1e3,
-                Judge::Within {
-                    spec: spec_v0[iw][k],
-                    abs: 0.0051,
-                },
-                "R1",
-            );
-            let run = Run::new(file, &sets, ru.linkage.xv_max_m, t_end);
-            let rec = run.go(ModelKind::Reference)?;
-            let mean = (at(&rec, t2, |x| x.xr) - at(&rec, t1, |x| x.xr)) / (t2 - t1);
-            push(
-                r,
-                &sc,
-                &format!("reference mean rod speed {t1}-{t2} s"),
-                "mm/s",
-                mean * 1e3,
-                rel(vs * 1e3, 0.0015),
-                "R1 (within 0.15 % of v*)",
-            );
-            speeds[k] = mean;
-            let simp = run.go(ModelKind::Simplified)?;
-            let dev = simp
-                .iter()
-                .filter(|x| x.t_s >= 0.013 - 1e-9 && x.t_s <= t2)
-                .map(|x| (x.vm / vs - 1.0).abs())
-                .fold(0.0, f64::max);
-            push(
-                r,
-                &sc,
-                "simplified |v/v* - 1| from 3rd tick",
-                "-",
-                dev,
-                Judge::AtMost(1e-6),
-                "R1",
-            );
-        }
-        let sc = format!("R1 w={w:e}");
-        push(
-            r,
-            &sc,
-            "speed ratio LD-4/500B-4",
-            "-",
-            speeds[1] / speeds[0],
-            rel(spec_ratio[iw][0], 0.001),
-            "R1",
-        );
-        push(
-            r,
-            &sc,
-            "speed ratio 5/500B-4",
-            "-",
-            speeds[2] / speeds[0],
-            rel(spec_ratio[iw][1], 0.001),
-            "R1",
-        );
+    for c in &R1_CASES {
+        r1_gradient(r, c)?;
         if opts.quick {
             break;
         }
     }
-    let sets: Vec<&str> = base.to_vec();
-    let p = params(LD4, &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>())?;
-    let rec = Run::new(LD4, &sets, 2e-3, 0.5).go(ModelKind::Reference)?;
+    r1_stop(r)
+}
+
+/// R1 at one area gradient: each fluid's speeds (spec 7 R1), then the fluid ratios of the
+/// reference mean speeds (within 0.1 % of 1.0300, 1.0440 or 1.0303, 1.0454).
+fn r1_gradient(r: &mut SuiteReport, c: &R1Case) -> Result<(), SuiteError> {
+    let wset = format!("rudder.valve.area_gradient_m={:e}", c.w);
+    let mut sets: Vec<&str> = R1_BASE.to_vec();
+    sets.push(&wset);
+    let mut speeds = [0.0; 3];
+    for (k, (fluid, file)) in FLUIDS.iter().enumerate() {
+        let p = params(file, &owned(&sets))?;
+        let ru = rudder_of(&p)?;
+        let sc = format!("R1 w={:e} {fluid}", c.w);
+        let vs = r1_fixed_point(r, &sc, &p, &ru, c.v[k], c.v0[k]);
+        let run = Run::new(file, &sets, ru.linkage.xv_max_m, c.t_end);
+        speeds[k] = r1_runs(r, &sc, &run, vs, c)?;
+    }
+    let sc = format!("R1 w={:e}", c.w);
+    push(
+        r,
+        &sc,
+        "speed ratio LD-4/500B-4",
+        "-",
+        speeds[1] / speeds[0],
+        rel(c.ratio[0], 0.001),
+        "R1",
+    );
+    push(
+        r,
+        &sc,
+        "speed ratio 5/500B-4",
+        "-",
+        speeds[2] / speeds[0],
+        rel(c.ratio[1], 0.001),
+        "R1",
+    );
+    Ok(())
+}
+
+/// R1's fixed point `v*` under the `d0 v` load and the zero-load speed against the spec's
+/// figures (mm/s, within 0.0051); returns `v*`, m/s.
+fn r1_fixed_point(
+    r: &mut SuiteReport,
+    sc: &str,
+    p: &Params,
+    ru: &RudderParams,
+    spec_v: f64,
+    spec_v0: f64,
+) -> f64 {
+    let vs = v_star(p, ru, true);
+    push(
+        r,
+        sc,
+        "v* (fixed point)",
+        "mm/s",
+        vs * 1e3,
+        within(spec_v, 0.0051),
+        "R1",
+    );
+    push(
+        r,
+        sc,
+        "zero-load speed",
+        "mm/s",
+        v_star(p, ru, false) * 1e3,
+        within(spec_v0, 0.0051),
+        "R1",
+    );
+    vs
+}
+
+/// R1's runs: the reference mean rod speed over the window within 0.15 % of `v*`, the
+/// simplified speed within 1e-6 of `v*` from the third tick; returns the mean, m/s.
+fn r1_runs(
+    r: &mut SuiteReport,
+    sc: &str,
+    run: &Run,
+    vs: f64,
+    c: &R1Case,
+) -> Result<f64, SuiteError> {
+    let (t1, t2) = (c.t1, c.t2);
+    let rec = run.go(ModelKind::Reference)?;
+    let mean = (at(&rec, t2, |x| x.xr) - at(&rec, t1, |x| x.xr)) / (t2 - t1);
+    push(
+        r,
+        sc,
+        &format!("reference mean rod speed {t1}-{t2} s"),
+        "mm/s",
+        mean * 1e3,
+        rel(vs * 1e3, 0.0015),
+        "R1 (within 0.15 % of v*)",
+    );
+    let simp = run.go(ModelKind::Simplified)?;
+    let dev = simp
+        .iter()
+        .filter(|x| x.t_s >= 0.013 - 1e-9 && x.t_s <= t2)
+        .map(|x| (x.vm / vs - 1.0).abs())
+        .fold(0.0, f64::max);
+    push(
+        r,
+        sc,
+        "simplified |v/v* - 1| from 3rd tick",
+        "-",
+        dev,
+        Judge::AtMost(1e-6),
+        "R1",
+    );
+    Ok(mean)
+}
+
+/// R1's stop (spec 7 R1, end): the static penetration of the dead-headed rod, 1.0143 mm
+/// within 1 %, and the formula `Ap (Ps - Pr) / Kc` itself.
+fn r1_stop(r: &mut SuiteReport) -> Result<(), SuiteError> {
+    let p = params(LD4, &owned(&R1_BASE))?;
+    let rec = Run::new(LD4, &R1_BASE, 2e-3, 0.5).go(ModelKind::Reference)?;
     let pen = rec.last().map(|x| x.xr).unwrap_or(f64::NAN) - 0.5 * p.stroke_m;
     let expect = p.area_head_m2 * (p.supply_pa - p.return_pa) / 1e7;
     push(
