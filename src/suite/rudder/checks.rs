@@ -599,186 +599,237 @@ fn r2_figures(rec: &[Rec], step_s: f64, y_m: f64) -> R2 {
     }
 }
 
-/// R2: the paper's closed-loop step, three fluids, default and `paper`; the R2 traces.
-pub fn r2(r: &mut SuiteReport, opts: &SuiteOptions) -> Result<Vec<(String, Vec<Rec>)>, SuiteError> {
-    let table = [
-        // default: t10, t50, t90, vmax, plmax, t_close, v_zero, pl_p2p, to-stop t90
-        [
+/// One R2 variant: its overrides, run lengths and the spec's figures.
+struct R2Variant {
+    /// `default` or `paper`.
+    name: &'static str,
+    /// Its `--set` overrides.
+    sets: &'static [&'static str],
+    /// Length of the 10 mm run, s.
+    t_end: f64,
+    /// Length of the to-stop run, s.
+    t_stop: f64,
+    /// Per fluid: t10, t50, t90 (ms), peak surface speed (mm/s), max PL (MPa), t_close,
+    /// first vm zero (ms), PL p2p (MPa), to-stop t90 (ms).
+    table: [[f64; 9]; 3],
+    /// t90 ratios 500B-4/LD-4 and 500B-4/Skydrol 5, and their relative tolerance.
+    ratios: [f64; 3],
+    /// The `paper` preset (its claims are all judged; the quick form skips its to-stop runs).
+    paper: bool,
+}
+
+/// Spec 7 R2's two variants: the table and the claim metrics, derived.
+const R2_VARIANTS: [R2Variant; 2] = [
+    R2Variant {
+        name: "default",
+        sets: &[],
+        t_end: 0.5,
+        t_stop: 0.5,
+        table: [
             [12.2, 52.4, 93.9, 171.7, 2.937, 131.1, 108.4, 1.158, 167.3],
             [12.1, 50.0, 91.7, 176.6, 3.008, 126.6, 105.0, 1.582, 162.5],
             [12.0, 49.1, 90.6, 179.0, 2.962, 125.0, 103.7, 1.720, 160.3],
         ],
-        [
+        ratios: [1.0249, 1.0370, 0.003],
+        paper: false,
+    },
+    R2Variant {
+        name: "paper",
+        sets: &[PAPER],
+        t_end: 1.0,
+        t_stop: 1.6,
+        table: [
             [60.7, 292.1, 525.2, 31.7, 0.822, 730.3, 659.2, 0.127, 934.1],
             [59.1, 283.3, 509.8, 32.6, 0.843, 713.2, 642.1, 0.136, 906.6],
             [58.3, 279.2, 502.4, 33.1, 0.857, 704.5, 633.8, 0.152, 893.5],
         ],
-    ];
-    let ratios = [[1.0249, 1.0370, 0.003], [1.0301, 1.0439, 0.005]];
+        ratios: [1.0301, 1.0439, 0.005],
+        paper: true,
+    },
+];
+
+/// R2: the paper's closed-loop step, three fluids, default and `paper`; the R2 traces.
+pub fn r2(r: &mut SuiteReport, opts: &SuiteOptions) -> Result<Vec<(String, Vec<Rec>)>, SuiteError> {
     let mut traces = Vec::new();
-    for (iv, (variant, sets, t_end, t_stop)) in [
-        ("default", vec![], 0.5, 0.5),
-        ("paper", vec![PAPER], 1.0, 1.6),
-    ]
-    .into_iter()
-    .enumerate()
-    {
+    for v in &R2_VARIANTS {
+        let to_stop = !opts.quick || !v.paper;
         let mut figs = Vec::new();
         for (k, (fluid, file)) in FLUIDS.iter().enumerate() {
-            let p = params(
-                file,
-                &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>(),
-            )?;
-            let rec =
-                Run::new(file, &sets, lever_for(&p, 0.010)?, t_end).go(ModelKind::Reference)?;
-            let f = r2_figures(&rec, 0.010, 0.010);
-            let sc = format!("R2 {variant} {fluid}");
-            let s = &table[iv][k];
-            for (i, name) in ["t10 of xm", "t50 of xm", "t90 of xm"].iter().enumerate() {
-                push(
-                    r,
-                    &sc,
-                    name,
-                    "ms",
-                    f.t[i],
-                    rel(s[i], 0.02),
-                    "R2 table (2 %)",
-                );
-            }
-            push(
-                r,
-                &sc,
-                "peak surface speed",
-                "mm/s",
-                f.vmax,
-                rel(s[3], 0.05),
-                "R2 table (5 %)",
-            );
-            push(
-                r,
-                &sc,
-                "max PL",
-                "MPa",
-                f.plmax,
-                rel(s[4], 0.05),
-                "R2 table (5 %)",
-            );
-            push(
-                r,
-                &sc,
-                "spool closing t_close",
-                "ms",
-                f.t_close,
-                rel(s[5], 0.05),
-                "R2 claims (5 %)",
-            );
-            push(
-                r,
-                &sc,
-                "first vm <= 0 after peak",
-                "ms",
-                f.v_zero,
-                rel(s[6], 0.05),
-                "R2 claims (5 %)",
-            );
-            push(
-                r,
-                &sc,
-                "PL p2p over t_close + 100 ms",
-                "MPa",
-                f.pl_p2p,
-                rel(s[7], 0.05),
-                "R2 claims (5 %)",
-            );
-            if !opts.quick || iv == 0 {
-                let y = 0.017793;
-                let long = Run::new(file, &sets, 0.1714, t_stop).go(ModelKind::Reference)?;
-                let t90 = (crossing(&long, 0.010, 0.9 * y, |x| x.xm) - 0.010) * 1e3;
-                push(
-                    r,
-                    &sc,
-                    "to-stop (xi 0.1714) t90",
-                    "ms",
-                    t90,
-                    rel(s[8], 0.02),
-                    "R2 (2 %)",
-                );
-            }
-            traces.push((format!("{variant} {fluid}"), rec));
+            let (rec, f) = r2_fluid(r, v, k, fluid, file, to_stop)?;
+            traces.push((format!("{} {fluid}", v.name), rec));
             figs.push(f);
         }
-        let sc = format!("R2 {variant}");
-        let order = |g: fn(&R2) -> f64| g(&figs[0]) > g(&figs[1]) && g(&figs[1]) > g(&figs[2]);
-        let t90 = order(|f| f.t[2]);
-        push(
-            r,
-            &sc,
-            "rise time 500B-4 > LD-4 > Skydrol 5",
-            "-",
-            t90 as u8 as f64,
-            Judge::Holds(t90),
-            "R2 (paper's claim)",
-        );
-        let q = ratios[iv];
-        push(
-            r,
-            &sc,
-            "t90 ratio 500B-4/LD-4",
-            "-",
-            figs[0].t[2] / figs[1].t[2],
-            rel(q[0], q[2]),
-            "R2",
-        );
-        push(
-            r,
-            &sc,
-            "t90 ratio 500B-4/Skydrol 5",
-            "-",
-            figs[0].t[2] / figs[2].t[2],
-            rel(q[1], q[2]),
-            "R2",
-        );
-        if iv == 1 {
-            let claims = [
-                ("max PL: Skydrol 5 > LD-4 > 500B-4", order(|f| -f.plmax)),
-                (
-                    "PL p2p after closing: Skydrol 5 > LD-4 > 500B-4",
-                    order(|f| -f.pl_p2p),
-                ),
-                (
-                    "t_close: 500B-4 latest, Skydrol 5 earliest",
-                    order(|f| f.t_close),
-                ),
-                (
-                    "first vm zero: 500B-4 latest, Skydrol 5 earliest",
-                    order(|f| f.v_zero),
-                ),
-            ];
-            for (q, h) in claims {
-                push(
-                    r,
-                    &sc,
-                    q,
-                    "-",
-                    h as u8 as f64,
-                    Judge::Holds(h),
-                    "R2 (paper's claims)",
-                );
-            }
+        let sc = format!("R2 {}", v.name);
+        r2_rise_times(r, &sc, v, &figs);
+        if v.paper {
+            r2_paper_claims(r, &sc, &figs);
         } else {
             let h = figs[1].plmax > figs[2].plmax && figs[2].plmax > figs[0].plmax;
-            push(
+            holds(
                 r,
                 &sc,
                 "max PL LD-4 > Skydrol 5 > 500B-4 (not the paper's)",
-                "-",
-                h as u8 as f64,
-                Judge::Holds(h),
+                h,
                 "R2 note",
             );
         }
     }
     Ok(traces)
+}
+
+/// R2 of one fluid: the 10 mm step against the spec's table and claim metrics, then (if
+/// `to_stop`) the to-stop t90; returns the run and its figures.
+fn r2_fluid(
+    r: &mut SuiteReport,
+    v: &R2Variant,
+    k: usize,
+    fluid: &str,
+    file: &str,
+    to_stop: bool,
+) -> Result<(Vec<Rec>, R2), SuiteError> {
+    let p = params(file, &owned(v.sets))?;
+    let rec = Run::new(file, v.sets, lever_for(&p, 0.010)?, v.t_end).go(ModelKind::Reference)?;
+    let f = r2_figures(&rec, 0.010, 0.010);
+    let sc = format!("R2 {} {fluid}", v.name);
+    let s = &v.table[k];
+    r2_table(r, &sc, &f, s);
+    r2_claim_metrics(r, &sc, &f, s);
+    if to_stop {
+        let y = 0.017793;
+        let long = Run::new(file, v.sets, 0.1714, v.t_stop).go(ModelKind::Reference)?;
+        let t90 = (crossing(&long, 0.010, 0.9 * y, |x| x.xm) - 0.010) * 1e3;
+        push(
+            r,
+            &sc,
+            "to-stop (xi 0.1714) t90",
+            "ms",
+            t90,
+            rel(s[8], 0.02),
+            "R2 (2 %)",
+        );
+    }
+    Ok((rec, f))
+}
+
+/// Spec 7 R2's table: t10/t50/t90 of `xm` within 2 %, peak surface speed and max PL
+/// within 5 %.
+fn r2_table(r: &mut SuiteReport, sc: &str, f: &R2, s: &[f64; 9]) {
+    for (i, name) in ["t10 of xm", "t50 of xm", "t90 of xm"].iter().enumerate() {
+        push(r, sc, name, "ms", f.t[i], rel(s[i], 0.02), "R2 table (2 %)");
+    }
+    push(
+        r,
+        sc,
+        "peak surface speed",
+        "mm/s",
+        f.vmax,
+        rel(s[3], 0.05),
+        "R2 table (5 %)",
+    );
+    push(
+        r,
+        sc,
+        "max PL",
+        "MPa",
+        f.plmax,
+        rel(s[4], 0.05),
+        "R2 table (5 %)",
+    );
+}
+
+/// Spec 7 R2's claim metrics within 5 %: spool closing `t_close`, first `vm <= 0` after
+/// the peak, PL peak to peak over `t_close` + 100 ms.
+fn r2_claim_metrics(r: &mut SuiteReport, sc: &str, f: &R2, s: &[f64; 9]) {
+    push(
+        r,
+        sc,
+        "spool closing t_close",
+        "ms",
+        f.t_close,
+        rel(s[5], 0.05),
+        "R2 claims (5 %)",
+    );
+    push(
+        r,
+        sc,
+        "first vm <= 0 after peak",
+        "ms",
+        f.v_zero,
+        rel(s[6], 0.05),
+        "R2 claims (5 %)",
+    );
+    push(
+        r,
+        sc,
+        "PL p2p over t_close + 100 ms",
+        "MPa",
+        f.pl_p2p,
+        rel(s[7], 0.05),
+        "R2 claims (5 %)",
+    );
+}
+
+/// Whether `g` falls strictly from 500B-4 through LD-4 to Skydrol 5.
+fn descending(figs: &[R2], g: fn(&R2) -> f64) -> bool {
+    g(&figs[0]) > g(&figs[1]) && g(&figs[1]) > g(&figs[2])
+}
+
+/// Spec 7 R2, pass: the rise-time ordering 500B-4 > LD-4 > Skydrol 5 and the variant's
+/// t90 ratios (default 1.0249, 1.0370 within 0.3 %; `paper` 1.0301, 1.0439 within 0.5 %).
+fn r2_rise_times(r: &mut SuiteReport, sc: &str, v: &R2Variant, figs: &[R2]) {
+    let t90 = descending(figs, |f| f.t[2]);
+    holds(
+        r,
+        sc,
+        "rise time 500B-4 > LD-4 > Skydrol 5",
+        t90,
+        "R2 (paper's claim)",
+    );
+    let q = v.ratios;
+    push(
+        r,
+        sc,
+        "t90 ratio 500B-4/LD-4",
+        "-",
+        figs[0].t[2] / figs[1].t[2],
+        rel(q[0], q[2]),
+        "R2",
+    );
+    push(
+        r,
+        sc,
+        "t90 ratio 500B-4/Skydrol 5",
+        "-",
+        figs[0].t[2] / figs[2].t[2],
+        rel(q[1], q[2]),
+        "R2",
+    );
+}
+
+/// Spec 7 R2 (section 1's claims) in the `paper` preset: max PL and the PL peak to peak
+/// after closing largest for Skydrol 5, `t_close` and the first `vm` zero latest for 500B-4.
+fn r2_paper_claims(r: &mut SuiteReport, sc: &str, figs: &[R2]) {
+    let claims = [
+        (
+            "max PL: Skydrol 5 > LD-4 > 500B-4",
+            descending(figs, |f| -f.plmax),
+        ),
+        (
+            "PL p2p after closing: Skydrol 5 > LD-4 > 500B-4",
+            descending(figs, |f| -f.pl_p2p),
+        ),
+        (
+            "t_close: 500B-4 latest, Skydrol 5 earliest",
+            descending(figs, |f| f.t_close),
+        ),
+        (
+            "first vm zero: 500B-4 latest, Skydrol 5 earliest",
+            descending(figs, |f| f.v_zero),
+        ),
+    ];
+    for (q, h) in claims {
+        holds(r, sc, q, h, "R2 (paper's claims)");
+    }
 }
 
 /// Frequency of the oscillation of `xm` over `[t0, t1]` from its upward mean crossings, Hz.
