@@ -847,19 +847,36 @@ fn ring_hz(rec: &[Rec], t0: f64, t1: f64) -> f64 {
     }
 }
 
+/// R3's overrides: the feedback from the surface (Eq. 14 as printed), allowed although the
+/// load-time check finds it unstable.
+const R3_SURFACE: [&str; 2] = [
+    "rudder.linkage.feedback_from=\"surface\"",
+    "rudder.linkage.allow_unstable=true",
+];
+
 /// R3: the surface-feedback stability regression.
 pub fn r3(r: &mut SuiteReport, opts: &SuiteOptions) -> Result<(), SuiteError> {
-    let surf = [
-        "rudder.linkage.feedback_from=\"surface\"",
-        "rudder.linkage.allow_unstable=true",
-    ];
     let p = params(LD4, &[])?;
     let xi = lever_for(&p, 0.010)?;
-    let rec = Run::new(LD4, &surf, xi, 0.5).go(ModelKind::Reference)?;
+    r3_unstable(r, xi)?;
+    r3_paper(r, xi)?;
+    if !opts.quick {
+        for (w, spec) in [(6e-5, 22.0), (7e-5, 320.0)] {
+            r3_near_threshold(r, xi, w, spec)?;
+        }
+    }
+    r3_rigid(r, xi)
+}
+
+/// Spec 7 R3 at w = 2.8e-4: the surface feedback must not settle (derived: about 6 mm peak
+/// to peak after 0.45 s, at about 40 Hz, the spool saturating both ways).
+fn r3_unstable(r: &mut SuiteReport, xi: f64) -> Result<(), SuiteError> {
+    let sc = "R3 surface w=2.8e-4";
+    let rec = Run::new(LD4, &R3_SURFACE, xi, 0.5).go(ModelKind::Reference)?;
     let pp = p2p(&rec, 0.45, 0.5, |x| x.xm) * 1e3;
     push(
         r,
-        "R3 surface w=2.8e-4",
+        sc,
         "xm p2p 0.45-0.5 s",
         "mm",
         pp,
@@ -868,7 +885,7 @@ pub fn r3(r: &mut SuiteReport, opts: &SuiteOptions) -> Result<(), SuiteError> {
     );
     push(
         r,
-        "R3 surface w=2.8e-4",
+        sc,
         "xm p2p 0.45-0.5 s (spec about 6)",
         "mm",
         pp,
@@ -877,7 +894,7 @@ pub fn r3(r: &mut SuiteReport, opts: &SuiteOptions) -> Result<(), SuiteError> {
     );
     push(
         r,
-        "R3 surface w=2.8e-4",
+        sc,
         "ring frequency 0.3-0.5 s",
         "Hz",
         ring_hz(&rec, 0.3, 0.5),
@@ -886,33 +903,21 @@ pub fn r3(r: &mut SuiteReport, opts: &SuiteOptions) -> Result<(), SuiteError> {
     );
     let sat = rec.iter().any(|x| x.t_s > 0.3 && x.xv >= 1.0)
         && rec.iter().any(|x| x.t_s > 0.3 && x.xv <= -1.0);
-    push(
-        r,
-        "R3 surface w=2.8e-4",
-        "spool saturating both ways",
-        "-",
-        sat as u8 as f64,
-        Judge::Holds(sat),
-        "R3",
-    );
+    holds(r, sc, "spool saturating both ways", sat, "R3");
+    Ok(())
+}
+
+/// Spec 7 R3 with the `paper` preset (w = 5e-5): it settles (derived: 10.001 mm at 1.6 s,
+/// 2.3 um peak to peak residual over 1.4-1.6 s).
+fn r3_paper(r: &mut SuiteReport, xi: f64) -> Result<(), SuiteError> {
+    let sc = "R3 surface w=5e-5";
     let paper = Run::new(LD4, &[PAPER], xi, 1.6).go(ModelKind::Reference)?;
     let end = at(&paper, 1.6, |x| x.xm) * 1e3;
-    push(
-        r,
-        "R3 surface w=5e-5",
-        "xm at 1.6 s",
-        "mm",
-        end,
-        Judge::Within {
-            spec: 10.001,
-            abs: 0.01,
-        },
-        "R3",
-    );
+    push(r, sc, "xm at 1.6 s", "mm", end, within(10.001, 0.01), "R3");
     let res = p2p(&paper, 1.4, 1.6, |x| x.xm) * 1e6;
     push(
         r,
-        "R3 surface w=5e-5",
+        sc,
         "residual p2p 1.4-1.6 s",
         "um",
         res,
@@ -921,45 +926,45 @@ pub fn r3(r: &mut SuiteReport, opts: &SuiteOptions) -> Result<(), SuiteError> {
     );
     push(
         r,
-        "R3 surface w=5e-5",
+        sc,
         "residual p2p 1.4-1.6 s (spec 2.3)",
         "um",
         res,
         Judge::Report { spec: Some(2.3) },
         "R3",
     );
-    if !opts.quick {
-        for (w, spec) in [(6e-5, 22.0), (7e-5, 320.0)] {
-            let ws = format!("rudder.valve.area_gradient_m={w:e}");
-            let sets = [surf[0], surf[1], ws.as_str()];
-            let rec = Run::new(LD4, &sets, xi, 1.2).go(ModelKind::Reference)?;
-            let late = p2p(&rec, 1.0, 1.2, |x| x.xm) * 1e6;
-            push(
-                r,
-                &format!("R3 surface w={w:e}"),
-                "xm p2p 1.0-1.2 s",
-                "um",
-                late,
-                Judge::Report { spec: Some(spec) },
-                "R3",
-            );
-            if w == 7e-5 {
-                let grows = late > p2p(&rec, 0.8, 1.0, |x| x.xm) * 1e6;
-                push(
-                    r,
-                    "R3 surface w=7e-5",
-                    "p2p growing",
-                    "-",
-                    grows as u8 as f64,
-                    Judge::Holds(grows),
-                    "R3",
-                );
-            }
-        }
+    Ok(())
+}
+
+/// Spec 7 R3 near the threshold (full form only): the peak to peak at 1.0-1.2 s reported
+/// beside the derived figure (22 um marginal at 6e-5, 0.32 mm at 7e-5), and growing at 7e-5.
+fn r3_near_threshold(r: &mut SuiteReport, xi: f64, w: f64, spec: f64) -> Result<(), SuiteError> {
+    let ws = format!("rudder.valve.area_gradient_m={w:e}");
+    let sets = [R3_SURFACE[0], R3_SURFACE[1], ws.as_str()];
+    let rec = Run::new(LD4, &sets, xi, 1.2).go(ModelKind::Reference)?;
+    let late = p2p(&rec, 1.0, 1.2, |x| x.xm) * 1e6;
+    push(
+        r,
+        &format!("R3 surface w={w:e}"),
+        "xm p2p 1.0-1.2 s",
+        "um",
+        late,
+        Judge::Report { spec: Some(spec) },
+        "R3",
+    );
+    if w == 7e-5 {
+        let grows = late > p2p(&rec, 0.8, 1.0, |x| x.xm) * 1e6;
+        holds(r, "R3 surface w=7e-5", "p2p growing", grows, "R3");
     }
+    Ok(())
+}
+
+/// Spec 7 R3 with rigid structure (Kb = 3.4e8, Km = 1.98e9 N/m): the surface feedback
+/// settles at w = 2.8e-4.
+fn r3_rigid(r: &mut SuiteReport, xi: f64) -> Result<(), SuiteError> {
     let rigid = [
-        surf[0],
-        surf[1],
+        R3_SURFACE[0],
+        R3_SURFACE[1],
         "rudder.body.mount_stiffness_n_per_m=3.4e8",
         "rudder.surface.link_stiffness_n_per_m=1.98e9",
     ];
