@@ -1083,7 +1083,26 @@ pub fn r5(r: &mut SuiteReport) -> Result<(), SuiteError> {
     let h = 0.5 * p.stroke_m;
     let run = Run::new(LD4, &[], lever_for(&p, 0.020)?, 0.5);
     let rec = run.go(ModelKind::Reference)?;
-    let t_hit = first(&rec, 0.010, |x| x.xr > h);
+    let t_hit = r5_contact(r, &rec, h);
+    r5_dead_headed(r, &rec, h, t_hit);
+    let s = run.go(ModelKind::Simplified)?;
+    let sl = s.last().copied().unwrap_or_default();
+    let clamp = sl.xr == h && sl.p1 == p.supply_pa && sl.p2 == p.return_pa;
+    holds(
+        r,
+        "R5 20 mm simplified",
+        "clamped at stroke/2, dead-headed",
+        clamp,
+        "R5",
+    );
+    r5_short(r, h)?;
+    r5_touch(r, h)
+}
+
+/// Spec 7 R5, 20 mm command: the rod meets the stop 180.0 ms after the step and the
+/// penetration peaks at 1.0146 mm; returns the contact time, s.
+fn r5_contact(r: &mut SuiteReport, rec: &[Rec], h: f64) -> f64 {
+    let t_hit = first(rec, 0.010, |x| x.xr > h);
     push(
         r,
         "R5 20 mm",
@@ -1098,10 +1117,16 @@ pub fn r5(r: &mut SuiteReport) -> Result<(), SuiteError> {
         "R5 20 mm",
         "peak penetration",
         "mm",
-        (max_over(&rec, 0.0, 1.0, |x| x.xr) - h) * 1e3,
+        (max_over(rec, 0.0, 1.0, |x| x.xr) - h) * 1e3,
         rel(1.0146, 0.01),
         "R5",
     );
+    t_hit
+}
+
+/// Spec 7 R5, 20 mm command, dead-headed: it settles 1.0143 mm in (`Ap (Ps - Pr) / Kc`)
+/// at PL 20.700 MPa, without rebound after the contact at `t_hit`, spool at `+xmax`.
+fn r5_dead_headed(r: &mut SuiteReport, rec: &[Rec], h: f64, t_hit: f64) {
     let last = rec.last().copied().unwrap_or_default();
     push(
         r,
@@ -1118,44 +1143,17 @@ pub fn r5(r: &mut SuiteReport) -> Result<(), SuiteError> {
         "final PL",
         "MPa",
         last.pl * 1e-6,
-        Judge::Within {
-            spec: 20.700,
-            abs: 0.001,
-        },
+        within(20.700, 0.001),
         "R5",
     );
     let stays = rec.iter().filter(|x| x.t_s > t_hit).all(|x| x.xr > h);
-    push(
-        r,
-        "R5 20 mm",
-        "no rebound after contact",
-        "-",
-        stays as u8 as f64,
-        Judge::Holds(stays),
-        "R5",
-    );
-    let sat = last.xv == 1.0;
-    push(
-        r,
-        "R5 20 mm",
-        "spool at +xmax",
-        "-",
-        sat as u8 as f64,
-        Judge::Holds(sat),
-        "R5",
-    );
-    let s = run.go(ModelKind::Simplified)?;
-    let sl = s.last().copied().unwrap_or_default();
-    let clamp = sl.xr == h && sl.p1 == p.supply_pa && sl.p2 == p.return_pa;
-    push(
-        r,
-        "R5 20 mm simplified",
-        "clamped at stroke/2, dead-headed",
-        "-",
-        clamp as u8 as f64,
-        Judge::Holds(clamp),
-        "R5",
-    );
+    holds(r, "R5 20 mm", "no rebound after contact", stays, "R5");
+    holds(r, "R5 20 mm", "spool at +xmax", last.xv == 1.0, "R5");
+}
+
+/// Spec 7 R5, R2's to-stop command `xi = 0.1714 m`: stops short of the stop (max `xr`
+/// 17.795 mm, no contact).
+fn r5_short(r: &mut SuiteReport, h: f64) -> Result<(), SuiteError> {
     let short = Run::new(LD4, &[], 0.1714, 0.5).go(ModelKind::Reference)?;
     let mx = max_over(&short, 0.0, 1.0, |x| x.xr);
     push(
@@ -1164,21 +1162,16 @@ pub fn r5(r: &mut SuiteReport) -> Result<(), SuiteError> {
         "max xr",
         "mm",
         mx * 1e3,
-        Judge::Within {
-            spec: 17.795,
-            abs: 0.002,
-        },
+        within(17.795, 0.002),
         "R5",
     );
-    push(
-        r,
-        "R5 xi 0.1714",
-        "no contact",
-        "-",
-        (mx < h) as u8 as f64,
-        Judge::Holds(mx < h),
-        "R5",
-    );
+    holds(r, "R5 xi 0.1714", "no contact", mx < h, "R5");
+    Ok(())
+}
+
+/// Spec 7 R5, `xi = 0.1715 m`: touches the stop 224.6 ms after the step and rests 2.8 um
+/// in, spool at null.
+fn r5_touch(r: &mut SuiteReport, h: f64) -> Result<(), SuiteError> {
     let touch = Run::new(LD4, &[], 0.1715, 0.5).go(ModelKind::Reference)?;
     let t_t = first(&touch, 0.010, |x| x.xr > h);
     push(
@@ -1197,10 +1190,7 @@ pub fn r5(r: &mut SuiteReport) -> Result<(), SuiteError> {
         "rests in the stop",
         "um",
         (tl.xr - h) * 1e6,
-        Judge::Within {
-            spec: 2.8,
-            abs: 0.5,
-        },
+        within(2.8, 0.5),
         "R5",
     );
     push(
@@ -1209,10 +1199,7 @@ pub fn r5(r: &mut SuiteReport) -> Result<(), SuiteError> {
         "spool at null",
         "-",
         tl.xv,
-        Judge::Within {
-            spec: 0.0,
-            abs: 0.01,
-        },
+        within(0.0, 0.01),
         "R5",
     );
     Ok(())
