@@ -232,143 +232,171 @@ pub(super) fn e4(r: &mut SuiteReport, p: &Params) -> Result<Vec<Sample>, SuiteEr
     Ok(keep)
 }
 
+/// E5's external load: 8000 N opposing extension from 0.1 s, N.
+fn load_from_0_1_s(t: f64) -> f64 {
+    if t >= 0.1 - 1e-12 {
+        8000.0
+    } else {
+        0.0
+    }
+}
+
 /// E5: hold at 5 mm, 8000 N opposing at 0.1 s, P only and PI; and 8000 N opposing or
 /// favouring from the 5 mm step on (P only).
 pub(super) fn e5(r: &mut SuiteReport, p: &Params) -> Result<(), SuiteError> {
-    let load = |t: f64| if t >= 0.1 - 1e-12 { 8000.0 } else { 0.0 };
-    let cmd = step_to(5e-3);
     for kind in [ModelKind::Reference, ModelKind::Simplified] {
         for (hys, droop) in [(0.0, 81.9), (0.05, 131.9)] {
-            let c = Case {
-                load: &load,
-                ..case(kind, hys, &cmd, 0.4)
-            };
-            let tr = closed_loop(p, &c);
-            let before = sample_at(&tr, 0.1).xj;
-            let end = tr.last().copied().unwrap_or_default();
-            let scen = format!("E5 load step, P ({}, hys {hys})", kind.as_str());
-            push(
-                r,
-                &scen,
-                "droop",
-                "um",
-                (before - end.xj) * 1e6,
-                rel(droop, 0.02),
-            );
-            push(
-                r,
-                &scen,
-                "P12 after",
-                "MPa",
-                end.p12 * 1e-6,
-                rel(15.60, 0.01),
-            );
-            push(
-                r,
-                &scen,
-                "P12 before",
-                "MPa",
-                sample_at(&tr, 0.0999).p12 * 1e-6,
-                Judge::Within {
-                    spec: 0.40,
-                    abs: 0.02,
-                },
-            );
+            e5_load_step(r, p, kind, hys, droop);
         }
     }
-    // "opposing" and "favouring" during the 5 mm step (thesis Fig. 5.37-5.40; 8000 N, the
-    // signs as the thesis's: + opposes extension): the load steps on with the command at
-    // 10 ms, so it acts while the jack moves. The spec prints no figure; what it does state is
-    // the P-only standing balance (spec 2.5, E5): the jack stops under its dynamic friction
-    // `FD_J` against its last motion, so `P12 = (F + FD_J*s)/AJ` with `s` the sign of the
-    // last motion (the favouring load carries the jack past the command and it settles
-    // retracting: the overshoot is reported).
     let aj = p.ehsv.and_then(|s| s.thesis).map_or(f64::NAN, |t| t.aj_m2);
     let fdj = p.ehsv.and_then(|s| s.thesis).map_or(f64::NAN, |t| t.fdj_n);
     for (name, f) in [("opposing", 8000.0), ("favouring", -8000.0)] {
-        let during = move |t: f64| if t >= 0.01 - 1e-12 { f } else { 0.0 };
         for hys in [0.0, 0.05] {
-            let c = Case {
-                load: &during,
-                ..case(ModelKind::Reference, hys, &cmd, 0.4)
-            };
-            let tr = closed_loop(p, &c);
-            let end = tr.last().copied().unwrap_or_default();
-            let last = tr.iter().rev().find(|s| s.vj != 0.0).map_or(0.0, |s| s.vj);
-            let scen = format!("E5 load {name} during the 5 mm step, P (reference, hys {hys})");
-            push(
-                r,
-                &scen,
-                "P12 at rest = (F + FD_J*sign(last motion))/AJ",
-                "MPa",
-                end.p12 * 1e-6,
-                rel((f + fdj * last.signum()) / aj * 1e-6, 0.01),
-            );
-            push(
-                r,
-                &scen,
-                "peak beyond the command",
-                "um",
-                (tr.iter().map(|s| s.xj).fold(f64::MIN, f64::max) - 5e-3) * 1e6,
-                Judge::Report { spec: None },
-            );
-            push(
-                r,
-                &scen,
-                "standing offset from the command",
-                "um",
-                (end.xj - 5e-3) * 1e6,
-                Judge::Report { spec: None },
-            );
-            push(
-                r,
-                &scen,
-                "t90 from the step",
-                "ms",
-                (cross(&tr, 0.01, 0.9 * 5e-3, 1.0) - 0.01) * 1e3,
-                Judge::Report { spec: None },
-            );
+            e5_during_step(r, p, name, f, hys, aj, fdj);
         }
     }
-    let hold = |_: f64| 5e-3;
     for (hys, peak, back_s) in [(0.0, 72.1, 0.33), (0.05, 94.3, 0.23)] {
-        let c = Case {
-            load: &load,
-            gai: 2.0e4,
-            start_m: 5e-3,
-            ..case(ModelKind::Reference, hys, &hold, 0.6)
-        };
-        let tr = closed_loop(p, &c);
-        let (t_pk, d_pk) = tr
-            .iter()
-            .filter(|s| s.t >= 0.1)
-            .map(|s| (s.t, 5e-3 - s.xj))
-            .fold((0.0, f64::MIN), |a, b| if b.1 > a.1 { b } else { a });
-        let scen = format!("E5-PI (GAI 2e4, hys {hys})");
-        push(r, &scen, "peak droop", "um", d_pk * 1e6, rel(peak, 0.02));
-        push(
-            r,
-            &scen,
-            "time of the peak after the load",
-            "ms",
-            (t_pk - 0.1) * 1e3,
-            Judge::Report { spec: Some(20.0) },
-        );
-        // "back within 10 um by": the first sample after the peak inside the band
-        let back = tr
-            .iter()
-            .find(|s| s.t > t_pk && (5e-3 - s.xj).abs() <= 10e-6)
-            .map_or(f64::NAN, |s| s.t);
-        push(
-            r,
-            &scen,
-            "back within 10 um (time from start)",
-            "s",
-            back,
-            rel(back_s, 0.02),
-        );
+        e5_pi(r, p, hys, peak, back_s);
     }
     Ok(())
+}
+
+/// Spec 004 E5 (thesis Sec. 5.4), P only: after the 5 mm step, 8000 N at 0.1 s; the droop
+/// (81.9 um at hys 0, 131.9 um at 0.05 mA) and `P12` from 0.40 to 15.60 MPa.
+fn e5_load_step(r: &mut SuiteReport, p: &Params, kind: ModelKind, hys: f64, droop: f64) {
+    let cmd = step_to(5e-3);
+    let c = Case {
+        load: &load_from_0_1_s,
+        ..case(kind, hys, &cmd, 0.4)
+    };
+    let tr = closed_loop(p, &c);
+    let before = sample_at(&tr, 0.1).xj;
+    let end = tr.last().copied().unwrap_or_default();
+    let scen = format!("E5 load step, P ({}, hys {hys})", kind.as_str());
+    push(
+        r,
+        &scen,
+        "droop",
+        "um",
+        (before - end.xj) * 1e6,
+        rel(droop, 0.02),
+    );
+    push(
+        r,
+        &scen,
+        "P12 after",
+        "MPa",
+        end.p12 * 1e-6,
+        rel(15.60, 0.01),
+    );
+    push(
+        r,
+        &scen,
+        "P12 before",
+        "MPa",
+        sample_at(&tr, 0.0999).p12 * 1e-6,
+        Judge::Within {
+            spec: 0.40,
+            abs: 0.02,
+        },
+    );
+}
+
+/// Spec 004 E5, "opposing" and "favouring" during the 5 mm step (thesis Fig. 5.37-5.40;
+/// 8000 N, + opposes extension, on with the command at 10 ms, so it acts while the jack
+/// moves). The spec prints no figure; what it does state is the P-only standing balance
+/// (spec 2.5, E5): the jack stops under its dynamic friction `FD_J` against its last motion,
+/// so `P12 = (F + FD_J*s)/AJ` with `s` the sign of the last motion (the favouring load carries
+/// the jack past the command and it settles retracting: the overshoot is reported).
+fn e5_during_step(
+    r: &mut SuiteReport,
+    p: &Params,
+    name: &str,
+    f: f64,
+    hys: f64,
+    aj: f64,
+    fdj: f64,
+) {
+    let cmd = step_to(5e-3);
+    let during = move |t: f64| if t >= 0.01 - 1e-12 { f } else { 0.0 };
+    let c = Case {
+        load: &during,
+        ..case(ModelKind::Reference, hys, &cmd, 0.4)
+    };
+    let tr = closed_loop(p, &c);
+    let end = tr.last().copied().unwrap_or_default();
+    let last = tr.iter().rev().find(|s| s.vj != 0.0).map_or(0.0, |s| s.vj);
+    let scen = format!("E5 load {name} during the 5 mm step, P (reference, hys {hys})");
+    push(
+        r,
+        &scen,
+        "P12 at rest = (F + FD_J*sign(last motion))/AJ",
+        "MPa",
+        end.p12 * 1e-6,
+        rel((f + fdj * last.signum()) / aj * 1e-6, 0.01),
+    );
+    let reported = [
+        (
+            "peak beyond the command",
+            "um",
+            (tr.iter().map(|s| s.xj).fold(f64::MIN, f64::max) - 5e-3) * 1e6,
+        ),
+        (
+            "standing offset from the command",
+            "um",
+            (end.xj - 5e-3) * 1e6,
+        ),
+        (
+            "t90 from the step",
+            "ms",
+            (cross(&tr, 0.01, 0.9 * 5e-3, 1.0) - 0.01) * 1e3,
+        ),
+    ];
+    for (q, unit, ours) in reported {
+        push(r, &scen, q, unit, ours, Judge::Report { spec: None });
+    }
+}
+
+/// Spec 004 E5-PI (`GAI` = 2.0e4, from rest at the 5 mm command): the droop peaks at
+/// 72.1 / 94.3 um about 20 ms after the load step and is back within 10 um by 0.33 / 0.23 s.
+fn e5_pi(r: &mut SuiteReport, p: &Params, hys: f64, peak: f64, back_s: f64) {
+    let hold = |_: f64| 5e-3;
+    let c = Case {
+        load: &load_from_0_1_s,
+        gai: 2.0e4,
+        start_m: 5e-3,
+        ..case(ModelKind::Reference, hys, &hold, 0.6)
+    };
+    let tr = closed_loop(p, &c);
+    let (t_pk, d_pk) = tr
+        .iter()
+        .filter(|s| s.t >= 0.1)
+        .map(|s| (s.t, 5e-3 - s.xj))
+        .fold((0.0, f64::MIN), |a, b| if b.1 > a.1 { b } else { a });
+    let scen = format!("E5-PI (GAI 2e4, hys {hys})");
+    push(r, &scen, "peak droop", "um", d_pk * 1e6, rel(peak, 0.02));
+    push(
+        r,
+        &scen,
+        "time of the peak after the load",
+        "ms",
+        (t_pk - 0.1) * 1e3,
+        Judge::Report { spec: Some(20.0) },
+    );
+    // "back within 10 um by": the first sample after the peak inside the band
+    let back = tr
+        .iter()
+        .find(|s| s.t > t_pk && (5e-3 - s.xj).abs() <= 10e-6)
+        .map_or(f64::NAN, |s| s.t);
+    push(
+        r,
+        &scen,
+        "back within 10 um (time from start)",
+        "s",
+        back,
+        rel(back_s, 0.02),
+    );
 }
 
 /// The sample nearest `t`.
