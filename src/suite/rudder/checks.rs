@@ -993,22 +993,35 @@ pub fn r4(r: &mut SuiteReport) -> Result<(), SuiteError> {
         .iter()
         .map(|s| (s, &reff[(s.t_s / 1e-4).round() as usize]))
         .collect();
-    let stats = |g: fn(&Rec) -> f64| {
-        let e: Vec<f64> = pairs
-            .iter()
-            .map(|(s, q)| (s.xr - g(q)) / y * 100.0)
-            .collect();
-        let rms = (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt();
-        (rms, e.iter().fold(0.0f64, |m, x| m.max(x.abs())))
-    };
-    let settle = |rec: &[Rec], g: fn(&Rec) -> f64| {
-        rec.iter()
-            .rev()
-            .find(|x| (g(x) - y).abs() > 0.02 * y)
-            .map(|x| x.t_s)
-            .unwrap_or(0.0)
-    };
-    let (rms, mx) = stats(|x| x.xr);
+    r4_rod(r, &pairs, &simp, &reff, y);
+    r4_reported(r, &pairs, &simp, &reff, y);
+    Ok(())
+}
+
+/// The RMS and the largest error of the simplified `xr` against `g` of the reference at the
+/// same instants, % of the step `y`.
+fn r4_errors(pairs: &[(&Rec, &Rec)], g: fn(&Rec) -> f64, y: f64) -> (f64, f64) {
+    let e: Vec<f64> = pairs
+        .iter()
+        .map(|(s, q)| (s.xr - g(q)) / y * 100.0)
+        .collect();
+    let rms = (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt();
+    (rms, e.iter().fold(0.0f64, |m, x| m.max(x.abs())))
+}
+
+/// The settling time: the last exit of `g` from +-2 % of the step `y`, s.
+fn settle_s(rec: &[Rec], g: fn(&Rec) -> f64, y: f64) -> f64 {
+    rec.iter()
+        .rev()
+        .find(|x| (g(x) - y).abs() > 0.02 * y)
+        .map(|x| x.t_s)
+        .unwrap_or(0.0)
+}
+
+/// Spec 7 R4, judged on the rod stroke `xr`: RMS <= 1 %, max <= 3 %, settling within 10 ms
+/// (derived 0.15 %, 0.53 %, 1 ms).
+fn r4_rod(r: &mut SuiteReport, pairs: &[(&Rec, &Rec)], simp: &[Rec], reff: &[Rec], y: f64) {
+    let (rms, mx) = r4_errors(pairs, |x| x.xr, y);
     push(
         r,
         "R4",
@@ -1027,7 +1040,7 @@ pub fn r4(r: &mut SuiteReport) -> Result<(), SuiteError> {
         Judge::AtMost(3.0),
         "R4 (derived 0.53)",
     );
-    let ds = (settle(&simp, |x| x.xr) - settle(&reff, |x| x.xr)).abs() * 1e3;
+    let ds = (settle_s(simp, |x| x.xr, y) - settle_s(reff, |x| x.xr, y)).abs() * 1e3;
     push(
         r,
         "R4",
@@ -1037,7 +1050,12 @@ pub fn r4(r: &mut SuiteReport) -> Result<(), SuiteError> {
         Judge::AtMost(10.0),
         "R4 (derived 1)",
     );
-    let (rms_m, mx_m) = stats(|x| x.xm);
+}
+
+/// Spec 7 R4, reported, not judged: the simplified `xr` against the reference surface `xm`
+/// (0.89 % RMS, 4.3 % max) and the steady PL of both forms (0.005 and 0 MPa).
+fn r4_reported(r: &mut SuiteReport, pairs: &[(&Rec, &Rec)], simp: &[Rec], reff: &[Rec], y: f64) {
+    let (rms_m, mx_m) = r4_errors(pairs, |x| x.xm, y);
     push(
         r,
         "R4",
@@ -1061,7 +1079,7 @@ pub fn r4(r: &mut SuiteReport) -> Result<(), SuiteError> {
         "R4",
         "steady PL reference",
         "MPa",
-        at(&reff, 0.5, |x| x.pl) * 1e-6,
+        at(reff, 0.5, |x| x.pl) * 1e-6,
         Judge::Report { spec: Some(0.005) },
         "R4",
     );
@@ -1070,11 +1088,10 @@ pub fn r4(r: &mut SuiteReport) -> Result<(), SuiteError> {
         "R4",
         "steady PL simplified",
         "MPa",
-        at(&simp, 0.5, |x| x.pl) * 1e-6,
+        at(simp, 0.5, |x| x.pl) * 1e-6,
         Judge::Report { spec: Some(0.0) },
         "R4",
     );
-    Ok(())
 }
 
 /// R5: the stop and the collision.
