@@ -31,94 +31,117 @@ fn lever_for(p: &Params, y_m: f64) -> Result<f64, SuiteError> {
     Ok(l.kf / l.ki * y_m)
 }
 
+/// `Judge::Within` in one line: within `abs` of `spec`.
+fn within(spec: f64, abs: f64) -> Judge {
+    Judge::Within { spec, abs }
+}
+
+/// Pushes a qualitative row: unit `-`, figure 1 or 0, judged [`Judge::Holds`].
+fn holds(r: &mut SuiteReport, sc: &str, q: &str, h: bool, src: &str) {
+    push(r, sc, q, "-", h as u8 as f64, Judge::Holds(h), src);
+}
+
+/// The `--set` overrides as the owned strings [`params`] takes.
+fn owned(sets: &[&str]) -> Vec<String> {
+    sets.iter().map(|s| s.to_string()).collect()
+}
+
+/// The servo's orifice law with area gradient `w_m` (LD-4 viscosity, 1.14e-5 m^2/s).
+fn ld4_orifice(p: &Params, ru: &RudderParams, w_m: f64) -> BorutzkyOrifice {
+    BorutzkyOrifice::new(
+        ru.cturb,
+        w_m,
+        ru.transition_reynolds,
+        p.density_kg_m3,
+        1.14e-5,
+    )
+}
+
 /// R0: the algebra of the orifice law and of the rest state.
 pub fn r0(r: &mut SuiteReport) -> Result<(), SuiteError> {
     let p = params(LD4, &[])?;
     let ru = rudder_of(&p)?;
     for w in [2.8e-4, 5e-5] {
-        let o = BorutzkyOrifice::new(
-            ru.cturb,
-            w,
-            ru.transition_reynolds,
-            p.density_kg_m3,
-            1.14e-5,
-        );
+        let o = ld4_orifice(&p, &ru, w);
         let a = ru.linkage.xv_max_m;
         let sc = format!("R0 w={w:e}");
-        let dp_tr = o.transition_pa();
-        // laminar distance at 1e-3 Pa, turbulent at 10 MPa, against the first-order formulas
-        let dp = 1e-3;
-        let lam = 1.0 - o.flow(dp, a) / o.laminar_flow(dp, a);
-        push(
-            r,
-            &sc,
-            "laminar distance at 1e-3 Pa",
-            "-",
-            lam,
-            rel(dp / (4.0 * dp_tr), 0.01),
-            "R0 (|dP|/(4 dP_tr))",
-        );
-        let dp = 1e7;
-        let tur = 1.0 - o.flow(dp, a) / o.turbulent_flow(dp, a);
-        let first_order = o.transition_velocity_m_s() / (2.0 * dp / p.density_kg_m3).sqrt();
-        push(
-            r,
-            &sc,
-            "turbulent distance at 10 MPa",
-            "-",
-            tur,
-            rel(first_order, 0.01),
-            "R0 (u_t/sqrt(2|dP|/rho))",
-        );
-        let printed = if w == 2.8e-4 { 1.1e-3 } else { 6.1e-3 };
-        push(
-            r,
-            &sc,
-            "turbulent distance, printed",
-            "-",
-            tur,
-            rel(printed, 0.05),
-            "R0 (2 digits)",
-        );
-        // closed form equals the printed difference form where the latter keeps its digits
-        let mut worst: f64 = 0.0;
-        for k in 0..40 {
-            let dp = 10f64.powf(k as f64 / 4.0);
-            let (q, d) = (o.flow(dp, a), o.flow_difference_form(dp, a));
-            if dp > 100.0 * dp_tr {
-                worst = worst.max((q - d).abs() / q);
-            }
-        }
-        push(
-            r,
-            &sc,
-            "closed vs difference form",
-            "-",
-            worst,
-            Judge::AtMost(1e-9),
-            "R0",
-        );
-        let odd = (0..200).all(|k| {
-            let dp = (k as f64 - 100.0).powi(5);
-            o.flow(dp, a) == -o.flow(-dp, a) && o.flow(dp + 1.0, a) > o.flow(dp, a)
-        }) && o.flow(0.0, a) == 0.0;
-        push(
-            r,
-            &sc,
-            "Q_B odd, monotone, Q_B(0) = 0",
-            "-",
-            odd as u8 as f64,
-            Judge::Holds(odd),
-            "R0",
-        );
+        r0_asymptotes(r, &sc, &o, &p, a, w);
+        r0_forms(r, &sc, &o, a);
     }
-    let printed = BorutzkyOrifice::new(
-        ru.cturb,
-        2.8e-4,
-        ru.transition_reynolds,
-        p.density_kg_m3,
-        1.14e-5,
+    r0_printed(r, &ld4_orifice(&p, &ru, 2.8e-4));
+    r0_rest(r, &p)
+}
+
+/// R0 (spec 7, R0): `Q_B`'s relative distances from the laminar line at 1e-3 Pa and from the
+/// turbulent law at 10 MPa, against the first-order formulas and the printed 1.1e-3 / 6.1e-3.
+fn r0_asymptotes(r: &mut SuiteReport, sc: &str, o: &BorutzkyOrifice, p: &Params, a: f64, w: f64) {
+    let dp_tr = o.transition_pa();
+    let dp = 1e-3;
+    let lam = 1.0 - o.flow(dp, a) / o.laminar_flow(dp, a);
+    push(
+        r,
+        sc,
+        "laminar distance at 1e-3 Pa",
+        "-",
+        lam,
+        rel(dp / (4.0 * dp_tr), 0.01),
+        "R0 (|dP|/(4 dP_tr))",
     );
+    let dp = 1e7;
+    let tur = 1.0 - o.flow(dp, a) / o.turbulent_flow(dp, a);
+    let first_order = o.transition_velocity_m_s() / (2.0 * dp / p.density_kg_m3).sqrt();
+    push(
+        r,
+        sc,
+        "turbulent distance at 10 MPa",
+        "-",
+        tur,
+        rel(first_order, 0.01),
+        "R0 (u_t/sqrt(2|dP|/rho))",
+    );
+    let printed = if w == 2.8e-4 { 1.1e-3 } else { 6.1e-3 };
+    push(
+        r,
+        sc,
+        "turbulent distance, printed",
+        "-",
+        tur,
+        rel(printed, 0.05),
+        "R0 (2 digits)",
+    );
+}
+
+/// R0 (spec 7, R0 and 2.2): the closed form equals the printed difference form where the
+/// latter keeps its digits (`|dP|` > 100 `dP_tr`); `Q_B` odd, monotone, `Q_B(0) = 0`.
+fn r0_forms(r: &mut SuiteReport, sc: &str, o: &BorutzkyOrifice, a: f64) {
+    let dp_tr = o.transition_pa();
+    let mut worst: f64 = 0.0;
+    for k in 0..40 {
+        let dp = 10f64.powf(k as f64 / 4.0);
+        let (q, d) = (o.flow(dp, a), o.flow_difference_form(dp, a));
+        if dp > 100.0 * dp_tr {
+            worst = worst.max((q - d).abs() / q);
+        }
+    }
+    push(
+        r,
+        sc,
+        "closed vs difference form",
+        "-",
+        worst,
+        Judge::AtMost(1e-9),
+        "R0",
+    );
+    let odd = (0..200).all(|k| {
+        let dp = (k as f64 - 100.0).powi(5);
+        o.flow(dp, a) == -o.flow(-dp, a) && o.flow(dp + 1.0, a) > o.flow(dp, a)
+    }) && o.flow(0.0, a) == 0.0;
+    holds(r, sc, "Q_B odd, monotone, Q_B(0) = 0", odd, "R0");
+}
+
+/// R0 (spec 7, R0 and 2.2): the printed laminar distance 2.1e-5 and `dP_tr` = 12.13 Pa of
+/// LD-4 at w = 2.8e-4.
+fn r0_printed(r: &mut SuiteReport, printed: &BorutzkyOrifice) {
     push(
         r,
         "R0",
@@ -134,41 +157,25 @@ pub fn r0(r: &mut SuiteReport) -> Result<(), SuiteError> {
         "dP_tr LD-4 w=2.8e-4",
         "Pa",
         printed.transition_pa(),
-        Judge::Within {
-            spec: 12.13,
-            abs: 0.005,
-        },
+        within(12.13, 0.005),
         "2.2",
     );
-    // rest: P1 = P2 = (Ps + Pr)/2 exactly, and it stays
-    let run = Run::new(LD4, &[], 0.0, 0.1);
-    let recs = run.go(ModelKind::Reference)?;
+}
+
+/// R0 (spec 7, R0): at rest `P1 = P2 = (Ps + Pr)/2` exactly and unchanged (reference), and
+/// the simplified form keeps `P1 + P2 = Ps + Pr` through a 10 mm step.
+fn r0_rest(r: &mut SuiteReport, p: &Params) -> Result<(), SuiteError> {
+    let recs = Run::new(LD4, &[], 0.0, 0.1).go(ModelKind::Reference)?;
     let mid = 0.5 * (p.supply_pa + p.return_pa);
     let exact = recs
         .iter()
         .all(|x| x.p1 == mid && x.p2 == mid && x.xm == 0.0);
-    push(
-        r,
-        "R0",
-        "rest: P1 = P2 = (Ps+Pr)/2, unchanged",
-        "-",
-        exact as u8 as f64,
-        Judge::Holds(exact),
-        "R0",
-    );
-    let step = Run::new(LD4, &[], lever_for(&p, 0.01)?, 0.2).go(ModelKind::Simplified)?;
+    holds(r, "R0", "rest: P1 = P2 = (Ps+Pr)/2, unchanged", exact, "R0");
+    let step = Run::new(LD4, &[], lever_for(p, 0.01)?, 0.2).go(ModelKind::Simplified)?;
     let sum = step
         .iter()
         .all(|x| x.p1 + x.p2 == p.supply_pa + p.return_pa || x.xr.abs() >= 0.5 * p.stroke_m);
-    push(
-        r,
-        "R0",
-        "simplified P1 + P2 = Ps + Pr",
-        "-",
-        sum as u8 as f64,
-        Judge::Holds(sum),
-        "R0",
-    );
+    holds(r, "R0", "simplified P1 + P2 = Ps + Pr", sum, "R0");
     Ok(())
 }
 
@@ -197,51 +204,28 @@ fn threshold_w(p: &Params, ru: &RudderParams) -> f64 {
 pub fn modes(r: &mut SuiteReport) -> Result<(), SuiteError> {
     let p = params(LD4, &[])?;
     let ru = rudder_of(&p)?;
-    let mut open = ru;
+    modes_open_loop(r, &p, &ru)?;
+    modes_rod_relative(r, &p, &ru);
+    for ((fluid, file), spec_w) in FLUIDS.iter().zip([6.7e-5, 6.5e-5, 6.0e-5]) {
+        modes_surface(r, fluid, file, spec_w)?;
+    }
+    Ok(())
+}
+
+/// The eigenvalues of the open-loop (spool-commanded) linearisation, spec 6 table (the
+/// coupled rows): the 38.3 Hz load mode and its damping ratio, the 374 Hz piston-on-Km mode,
+/// the -1.58e5 1/s tanh-friction and the -556 1/s gripped-body eigenvalues.
+fn modes_open_loop(r: &mut SuiteReport, p: &Params, ru: &RudderParams) -> Result<(), SuiteError> {
+    let mut open = *ru;
     open.linkage.command = LinkageCommand::Spool;
-    let st = stability::check(&p, &open).ok_or_else(|| SuiteError::Model("eigenvalues".into()))?;
+    let st = stability::check(p, &open).ok_or_else(|| SuiteError::Model("eigenvalues".into()))?;
     let osc: Vec<_> = st.eigenvalues.iter().filter(|e| e.im > 0.0).collect();
     let real: Vec<_> = st.eigenvalues.iter().filter(|e| e.im == 0.0).collect();
     let by_hz = |lo: f64, hi: f64| osc.iter().find(|e| e.hz() > lo && e.hz() < hi).copied();
     if let (Some(load), Some(link)) = (by_hz(20.0, 60.0), by_hz(200.0, 600.0)) {
-        let zeta = |e: &stability::Eigen| -e.re / e.re.hypot(e.im);
-        push(
-            r,
-            "modes",
-            "load on the mount",
-            "Hz",
-            load.hz(),
-            rel(38.3, 0.005),
-            "6 (coupled, gripping)",
-        );
-        push(
-            r,
-            "modes",
-            "load mode damping ratio",
-            "-",
-            zeta(load),
-            rel(0.053, 0.02),
-            "6",
-        );
-        push(
-            r,
-            "modes",
-            "piston on Km",
-            "Hz",
-            link.hz(),
-            rel(374.0, 0.005),
-            "6",
-        );
+        modes_oscillating(r, load, link);
     } else {
-        push(
-            r,
-            "modes",
-            "load and link modes found",
-            "-",
-            0.0,
-            Judge::Holds(false),
-            "6",
-        );
+        holds(r, "modes", "load and link modes found", false, "6");
     }
     let fastest = real.iter().map(|e| e.re).fold(0.0, f64::min);
     push(
@@ -267,73 +251,111 @@ pub fn modes(r: &mut SuiteReport) -> Result<(), SuiteError> {
         rel(-556.0, 0.005),
         "6",
     );
-    let def = stability::check(&p, &ru)
-        .map(|s| s.is_stable())
-        .unwrap_or(false);
+    Ok(())
+}
+
+/// The two oscillating modes of spec 6's table: the load on the mount (38.3 Hz, damping
+/// ratio 0.053, friction gripping) and the piston on Km (374 Hz).
+fn modes_oscillating(r: &mut SuiteReport, load: &stability::Eigen, link: &stability::Eigen) {
+    let zeta = |e: &stability::Eigen| -e.re / e.re.hypot(e.im);
     push(
         r,
-        "stability",
-        "default (rod_relative) stable",
-        "-",
-        def as u8 as f64,
-        Judge::Holds(def),
-        "5",
+        "modes",
+        "load on the mount",
+        "Hz",
+        load.hz(),
+        rel(38.3, 0.005),
+        "6 (coupled, gripping)",
     );
-    let mut rod = ru;
+    push(
+        r,
+        "modes",
+        "load mode damping ratio",
+        "-",
+        zeta(load),
+        rel(0.053, 0.02),
+        "6",
+    );
+    push(
+        r,
+        "modes",
+        "piston on Km",
+        "Hz",
+        link.hz(),
+        rel(374.0, 0.005),
+        "6",
+    );
+}
+
+/// Spec 5 and 8.1: the default (rod_relative) closed loop is stable, and stays so for
+/// w = 2.8e-4, 5e-4 and 1e-3 m.
+fn modes_rod_relative(r: &mut SuiteReport, p: &Params, ru: &RudderParams) {
+    let def = stability::check(p, ru)
+        .map(|s| s.is_stable())
+        .unwrap_or(false);
+    holds(r, "stability", "default (rod_relative) stable", def, "5");
+    let mut rod = *ru;
     let rod_ok = [2.8e-4, 5e-4, 1e-3].iter().all(|&w| {
         rod.area_gradient_m = w;
-        stability::check(&p, &rod)
+        stability::check(p, &rod)
             .map(|s| s.is_stable())
             .unwrap_or(false)
     });
-    push(
+    holds(
         r,
         "stability",
         "rod_relative stable up to w = 1e-3",
-        "-",
-        rod_ok as u8 as f64,
-        Judge::Holds(rod_ok),
+        rod_ok,
         "5, 8.1",
     );
-    for ((fluid, file), spec_w) in FLUIDS.iter().zip([6.7e-5, 6.5e-5, 6.0e-5]) {
-        let pf = params(file, &[])?;
-        let mut s = rudder_of(&pf)?;
-        s.linkage.feedback_from = FeedbackFrom::Surface;
-        let w = threshold_w(&pf, &s);
+}
+
+/// Spec 5: the surface-feedback stability threshold in `w` of one fluid (6.7e-5, 6.5e-5,
+/// 6.0e-5 m); for LD-4 also the onset frequency (8.1, 37.5 Hz) and the threshold with the
+/// input taken on the body (2.1, 6.0e-5 m).
+fn modes_surface(
+    r: &mut SuiteReport,
+    fluid: &str,
+    file: &str,
+    spec_w: f64,
+) -> Result<(), SuiteError> {
+    let pf = params(file, &[])?;
+    let mut s = rudder_of(&pf)?;
+    s.linkage.feedback_from = FeedbackFrom::Surface;
+    let w = threshold_w(&pf, &s);
+    push(
+        r,
+        "stability",
+        &format!("surface threshold w, {fluid}"),
+        "m",
+        w,
+        rel(spec_w, 0.015),
+        "5 (2 digits)",
+    );
+    if fluid == "LD-4" {
+        s.area_gradient_m = w * 1.0001;
+        let e = stability::check(&pf, &s)
+            .map(|x| x.least_stable())
+            .unwrap_or_default();
         push(
             r,
             "stability",
-            &format!("surface threshold w, {fluid}"),
-            "m",
-            w,
-            rel(spec_w, 0.015),
-            "5 (2 digits)",
+            "onset frequency, LD-4",
+            "Hz",
+            e.hz(),
+            rel(37.5, 0.01),
+            "8.1",
         );
-        if *fluid == "LD-4" {
-            s.area_gradient_m = w * 1.0001;
-            let e = stability::check(&pf, &s)
-                .map(|x| x.least_stable())
-                .unwrap_or_default();
-            push(
-                r,
-                "stability",
-                "onset frequency, LD-4",
-                "Hz",
-                e.hz(),
-                rel(37.5, 0.01),
-                "8.1",
-            );
-            s.linkage.input_reference = InputReference::Body;
-            push(
-                r,
-                "stability",
-                "surface threshold w, LD-4, input on body",
-                "m",
-                threshold_w(&pf, &s),
-                rel(6.0e-5, 0.015),
-                "2.1",
-            );
-        }
+        s.linkage.input_reference = InputReference::Body;
+        push(
+            r,
+            "stability",
+            "surface threshold w, LD-4, input on body",
+            "m",
+            threshold_w(&pf, &s),
+            rel(6.0e-5, 0.015),
+            "2.1",
+        );
     }
     Ok(())
 }
@@ -357,111 +379,178 @@ fn v_star(p: &Params, ru: &RudderParams, load: bool) -> f64 {
     v
 }
 
+/// R1's overrides: spool commanded directly (feedback off), piston friction off (`d0` stays).
+const R1_BASE: [&str; 3] = [
+    "rudder.linkage.command=\"spool\"",
+    "rudder.friction.coulomb_n=0",
+    "rudder.friction.viscous_n_s_per_m=0",
+];
+
+/// One area gradient of R1: the run, its mean-speed window and the spec's figures
+/// (500B-4, LD-4, Skydrol 5).
+struct R1Case {
+    /// Area gradient, m.
+    w: f64,
+    /// Mean-speed window start, s.
+    t1: f64,
+    /// Mean-speed window end, s.
+    t2: f64,
+    /// Run length, s.
+    t_end: f64,
+    /// `v*` under the `d0 v` load, mm/s.
+    v: [f64; 3],
+    /// Zero-load speed, mm/s.
+    v0: [f64; 3],
+    /// Speed ratios LD-4/500B-4 and 5/500B-4.
+    ratio: [f64; 2],
+}
+
+/// Spec 7 R1's two area gradients (the quick form runs the first only).
+const R1_CASES: [R1Case; 2] = [
+    R1Case {
+        w: 2.8e-4,
+        t1: 0.07,
+        t2: 0.17,
+        t_end: 0.18,
+        v: [96.75, 99.65, 101.00],
+        v0: [97.23, 100.16, 101.53],
+        ratio: [1.0300, 1.0440],
+    },
+    R1Case {
+        w: 5e-5,
+        t1: 0.2,
+        t2: 0.9,
+        t_end: 0.9,
+        v: [17.26, 17.78, 18.04],
+        v0: [17.27, 17.80, 18.06],
+        ratio: [1.0303, 1.0454],
+    },
+];
+
 /// R1: the open-loop spool step, three fluids, both area gradients; then the stop.
 pub fn r1(r: &mut SuiteReport, opts: &SuiteOptions) -> Result<(), SuiteError> {
-    let base = [
-        "rudder.linkage.command=\"spool\"",
-        "rudder.friction.coulomb_n=0",
-        "rudder.friction.viscous_n_s_per_m=0",
-    ];
-    let spec_v = [[96.75, 99.65, 101.00], [17.26, 17.78, 18.04]];
-    let spec_v0 = [[97.23, 100.16, 101.53], [17.27, 17.80, 18.06]];
-    let spec_ratio = [[1.0300, 1.0440], [1.0303, 1.0454]];
-    for (iw, (w, t1, t2, t_end)) in [(2.8e-4, 0.07, 0.17, 0.18), (5e-5, 0.2, 0.9, 0.9)]
-        .into_iter()
-        .enumerate()
-    {
-        let wset = format!("rudder.valve.area_gradient_m={w:e}");
-        let mut sets: Vec<&str> = base.to_vec();
-        sets.push(&wset);
-        let mut speeds = [0.0; 3];
-        for (k, (fluid, file)) in FLUIDS.iter().enumerate() {
-            let p = params(
-                file,
-                &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>(),
-            )?;
-            let ru = rudder_of(&p)?;
-            let vs = v_star(&p, &ru, true);
-            let sc = format!("R1 w={w:e} {fluid}");
-            push(
-                r,
-                &sc,
-                "v* (fixed point)",
-                "mm/s",
-                vs * 1e3,
-                Judge::Within {
-                    spec: spec_v[iw][k],
-                    abs: 0.0051,
-                },
-                "R1",
-            );
-            push(
-                r,
-                &sc,
-                "zero-load speed",
-                "mm/s",
-                v_star(&p, &ru, false) * 1e3,
-                Judge::Within {
-                    spec: spec_v0[iw][k],
-                    abs: 0.0051,
-                },
-                "R1",
-            );
-            let run = Run::new(file, &sets, ru.linkage.xv_max_m, t_end);
-            let rec = run.go(ModelKind::Reference)?;
-            let mean = (at(&rec, t2, |x| x.xr) - at(&rec, t1, |x| x.xr)) / (t2 - t1);
-            push(
-                r,
-                &sc,
-                &format!("reference mean rod speed {t1}-{t2} s"),
-                "mm/s",
-                mean * 1e3,
-                rel(vs * 1e3, 0.0015),
-                "R1 (within 0.15 % of v*)",
-            );
-            speeds[k] = mean;
-            let simp = run.go(ModelKind::Simplified)?;
-            let dev = simp
-                .iter()
-                .filter(|x| x.t_s >= 0.013 - 1e-9 && x.t_s <= t2)
-                .map(|x| (x.vm / vs - 1.0).abs())
-                .fold(0.0, f64::max);
-            push(
-                r,
-                &sc,
-                "simplified |v/v* - 1| from 3rd tick",
-                "-",
-                dev,
-                Judge::AtMost(1e-6),
-                "R1",
-            );
-        }
-        let sc = format!("R1 w={w:e}");
-        push(
-            r,
-            &sc,
-            "speed ratio LD-4/500B-4",
-            "-",
-            speeds[1] / speeds[0],
-            rel(spec_ratio[iw][0], 0.001),
-            "R1",
-        );
-        push(
-            r,
-            &sc,
-            "speed ratio 5/500B-4",
-            "-",
-            speeds[2] / speeds[0],
-            rel(spec_ratio[iw][1], 0.001),
-            "R1",
-        );
+    for c in &R1_CASES {
+        r1_gradient(r, c)?;
         if opts.quick {
             break;
         }
     }
-    let sets: Vec<&str> = base.to_vec();
-    let p = params(LD4, &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>())?;
-    let rec = Run::new(LD4, &sets, 2e-3, 0.5).go(ModelKind::Reference)?;
+    r1_stop(r)
+}
+
+/// R1 at one area gradient: each fluid's speeds (spec 7 R1), then the fluid ratios of the
+/// reference mean speeds (within 0.1 % of 1.0300, 1.0440 or 1.0303, 1.0454).
+fn r1_gradient(r: &mut SuiteReport, c: &R1Case) -> Result<(), SuiteError> {
+    let wset = format!("rudder.valve.area_gradient_m={:e}", c.w);
+    let mut sets: Vec<&str> = R1_BASE.to_vec();
+    sets.push(&wset);
+    let mut speeds = [0.0; 3];
+    for (k, (fluid, file)) in FLUIDS.iter().enumerate() {
+        let p = params(file, &owned(&sets))?;
+        let ru = rudder_of(&p)?;
+        let sc = format!("R1 w={:e} {fluid}", c.w);
+        let vs = r1_fixed_point(r, &sc, &p, &ru, c.v[k], c.v0[k]);
+        let run = Run::new(file, &sets, ru.linkage.xv_max_m, c.t_end);
+        speeds[k] = r1_runs(r, &sc, &run, vs, c)?;
+    }
+    let sc = format!("R1 w={:e}", c.w);
+    push(
+        r,
+        &sc,
+        "speed ratio LD-4/500B-4",
+        "-",
+        speeds[1] / speeds[0],
+        rel(c.ratio[0], 0.001),
+        "R1",
+    );
+    push(
+        r,
+        &sc,
+        "speed ratio 5/500B-4",
+        "-",
+        speeds[2] / speeds[0],
+        rel(c.ratio[1], 0.001),
+        "R1",
+    );
+    Ok(())
+}
+
+/// R1's fixed point `v*` under the `d0 v` load and the zero-load speed against the spec's
+/// figures (mm/s, within 0.0051); returns `v*`, m/s.
+fn r1_fixed_point(
+    r: &mut SuiteReport,
+    sc: &str,
+    p: &Params,
+    ru: &RudderParams,
+    spec_v: f64,
+    spec_v0: f64,
+) -> f64 {
+    let vs = v_star(p, ru, true);
+    push(
+        r,
+        sc,
+        "v* (fixed point)",
+        "mm/s",
+        vs * 1e3,
+        within(spec_v, 0.0051),
+        "R1",
+    );
+    push(
+        r,
+        sc,
+        "zero-load speed",
+        "mm/s",
+        v_star(p, ru, false) * 1e3,
+        within(spec_v0, 0.0051),
+        "R1",
+    );
+    vs
+}
+
+/// R1's runs: the reference mean rod speed over the window within 0.15 % of `v*`, the
+/// simplified speed within 1e-6 of `v*` from the third tick; returns the mean, m/s.
+fn r1_runs(
+    r: &mut SuiteReport,
+    sc: &str,
+    run: &Run,
+    vs: f64,
+    c: &R1Case,
+) -> Result<f64, SuiteError> {
+    let (t1, t2) = (c.t1, c.t2);
+    let rec = run.go(ModelKind::Reference)?;
+    let mean = (at(&rec, t2, |x| x.xr) - at(&rec, t1, |x| x.xr)) / (t2 - t1);
+    push(
+        r,
+        sc,
+        &format!("reference mean rod speed {t1}-{t2} s"),
+        "mm/s",
+        mean * 1e3,
+        rel(vs * 1e3, 0.0015),
+        "R1 (within 0.15 % of v*)",
+    );
+    let simp = run.go(ModelKind::Simplified)?;
+    let dev = simp
+        .iter()
+        .filter(|x| x.t_s >= 0.013 - 1e-9 && x.t_s <= t2)
+        .map(|x| (x.vm / vs - 1.0).abs())
+        .fold(0.0, f64::max);
+    push(
+        r,
+        sc,
+        "simplified |v/v* - 1| from 3rd tick",
+        "-",
+        dev,
+        Judge::AtMost(1e-6),
+        "R1",
+    );
+    Ok(mean)
+}
+
+/// R1's stop (spec 7 R1, end): the static penetration of the dead-headed rod, 1.0143 mm
+/// within 1 %, and the formula `Ap (Ps - Pr) / Kc` itself.
+fn r1_stop(r: &mut SuiteReport) -> Result<(), SuiteError> {
+    let p = params(LD4, &owned(&R1_BASE))?;
+    let rec = Run::new(LD4, &R1_BASE, 2e-3, 0.5).go(ModelKind::Reference)?;
     let pen = rec.last().map(|x| x.xr).unwrap_or(f64::NAN) - 0.5 * p.stroke_m;
     let expect = p.area_head_m2 * (p.supply_pa - p.return_pa) / 1e7;
     push(
@@ -510,186 +599,237 @@ fn r2_figures(rec: &[Rec], step_s: f64, y_m: f64) -> R2 {
     }
 }
 
-/// R2: the paper's closed-loop step, three fluids, default and `paper`; the R2 traces.
-pub fn r2(r: &mut SuiteReport, opts: &SuiteOptions) -> Result<Vec<(String, Vec<Rec>)>, SuiteError> {
-    let table = [
-        // default: t10, t50, t90, vmax, plmax, t_close, v_zero, pl_p2p, to-stop t90
-        [
+/// One R2 variant: its overrides, run lengths and the spec's figures.
+struct R2Variant {
+    /// `default` or `paper`.
+    name: &'static str,
+    /// Its `--set` overrides.
+    sets: &'static [&'static str],
+    /// Length of the 10 mm run, s.
+    t_end: f64,
+    /// Length of the to-stop run, s.
+    t_stop: f64,
+    /// Per fluid: t10, t50, t90 (ms), peak surface speed (mm/s), max PL (MPa), t_close,
+    /// first vm zero (ms), PL p2p (MPa), to-stop t90 (ms).
+    table: [[f64; 9]; 3],
+    /// t90 ratios 500B-4/LD-4 and 500B-4/Skydrol 5, and their relative tolerance.
+    ratios: [f64; 3],
+    /// The `paper` preset (its claims are all judged; the quick form skips its to-stop runs).
+    paper: bool,
+}
+
+/// Spec 7 R2's two variants: the table and the claim metrics, derived.
+const R2_VARIANTS: [R2Variant; 2] = [
+    R2Variant {
+        name: "default",
+        sets: &[],
+        t_end: 0.5,
+        t_stop: 0.5,
+        table: [
             [12.2, 52.4, 93.9, 171.7, 2.937, 131.1, 108.4, 1.158, 167.3],
             [12.1, 50.0, 91.7, 176.6, 3.008, 126.6, 105.0, 1.582, 162.5],
             [12.0, 49.1, 90.6, 179.0, 2.962, 125.0, 103.7, 1.720, 160.3],
         ],
-        [
+        ratios: [1.0249, 1.0370, 0.003],
+        paper: false,
+    },
+    R2Variant {
+        name: "paper",
+        sets: &[PAPER],
+        t_end: 1.0,
+        t_stop: 1.6,
+        table: [
             [60.7, 292.1, 525.2, 31.7, 0.822, 730.3, 659.2, 0.127, 934.1],
             [59.1, 283.3, 509.8, 32.6, 0.843, 713.2, 642.1, 0.136, 906.6],
             [58.3, 279.2, 502.4, 33.1, 0.857, 704.5, 633.8, 0.152, 893.5],
         ],
-    ];
-    let ratios = [[1.0249, 1.0370, 0.003], [1.0301, 1.0439, 0.005]];
+        ratios: [1.0301, 1.0439, 0.005],
+        paper: true,
+    },
+];
+
+/// R2: the paper's closed-loop step, three fluids, default and `paper`; the R2 traces.
+pub fn r2(r: &mut SuiteReport, opts: &SuiteOptions) -> Result<Vec<(String, Vec<Rec>)>, SuiteError> {
     let mut traces = Vec::new();
-    for (iv, (variant, sets, t_end, t_stop)) in [
-        ("default", vec![], 0.5, 0.5),
-        ("paper", vec![PAPER], 1.0, 1.6),
-    ]
-    .into_iter()
-    .enumerate()
-    {
+    for v in &R2_VARIANTS {
+        let to_stop = !opts.quick || !v.paper;
         let mut figs = Vec::new();
         for (k, (fluid, file)) in FLUIDS.iter().enumerate() {
-            let p = params(
-                file,
-                &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>(),
-            )?;
-            let rec =
-                Run::new(file, &sets, lever_for(&p, 0.010)?, t_end).go(ModelKind::Reference)?;
-            let f = r2_figures(&rec, 0.010, 0.010);
-            let sc = format!("R2 {variant} {fluid}");
-            let s = &table[iv][k];
-            for (i, name) in ["t10 of xm", "t50 of xm", "t90 of xm"].iter().enumerate() {
-                push(
-                    r,
-                    &sc,
-                    name,
-                    "ms",
-                    f.t[i],
-                    rel(s[i], 0.02),
-                    "R2 table (2 %)",
-                );
-            }
-            push(
-                r,
-                &sc,
-                "peak surface speed",
-                "mm/s",
-                f.vmax,
-                rel(s[3], 0.05),
-                "R2 table (5 %)",
-            );
-            push(
-                r,
-                &sc,
-                "max PL",
-                "MPa",
-                f.plmax,
-                rel(s[4], 0.05),
-                "R2 table (5 %)",
-            );
-            push(
-                r,
-                &sc,
-                "spool closing t_close",
-                "ms",
-                f.t_close,
-                rel(s[5], 0.05),
-                "R2 claims (5 %)",
-            );
-            push(
-                r,
-                &sc,
-                "first vm <= 0 after peak",
-                "ms",
-                f.v_zero,
-                rel(s[6], 0.05),
-                "R2 claims (5 %)",
-            );
-            push(
-                r,
-                &sc,
-                "PL p2p over t_close + 100 ms",
-                "MPa",
-                f.pl_p2p,
-                rel(s[7], 0.05),
-                "R2 claims (5 %)",
-            );
-            if !opts.quick || iv == 0 {
-                let y = 0.017793;
-                let long = Run::new(file, &sets, 0.1714, t_stop).go(ModelKind::Reference)?;
-                let t90 = (crossing(&long, 0.010, 0.9 * y, |x| x.xm) - 0.010) * 1e3;
-                push(
-                    r,
-                    &sc,
-                    "to-stop (xi 0.1714) t90",
-                    "ms",
-                    t90,
-                    rel(s[8], 0.02),
-                    "R2 (2 %)",
-                );
-            }
-            traces.push((format!("{variant} {fluid}"), rec));
+            let (rec, f) = r2_fluid(r, v, k, fluid, file, to_stop)?;
+            traces.push((format!("{} {fluid}", v.name), rec));
             figs.push(f);
         }
-        let sc = format!("R2 {variant}");
-        let order = |g: fn(&R2) -> f64| g(&figs[0]) > g(&figs[1]) && g(&figs[1]) > g(&figs[2]);
-        let t90 = order(|f| f.t[2]);
-        push(
-            r,
-            &sc,
-            "rise time 500B-4 > LD-4 > Skydrol 5",
-            "-",
-            t90 as u8 as f64,
-            Judge::Holds(t90),
-            "R2 (paper's claim)",
-        );
-        let q = ratios[iv];
-        push(
-            r,
-            &sc,
-            "t90 ratio 500B-4/LD-4",
-            "-",
-            figs[0].t[2] / figs[1].t[2],
-            rel(q[0], q[2]),
-            "R2",
-        );
-        push(
-            r,
-            &sc,
-            "t90 ratio 500B-4/Skydrol 5",
-            "-",
-            figs[0].t[2] / figs[2].t[2],
-            rel(q[1], q[2]),
-            "R2",
-        );
-        if iv == 1 {
-            let claims = [
-                ("max PL: Skydrol 5 > LD-4 > 500B-4", order(|f| -f.plmax)),
-                (
-                    "PL p2p after closing: Skydrol 5 > LD-4 > 500B-4",
-                    order(|f| -f.pl_p2p),
-                ),
-                (
-                    "t_close: 500B-4 latest, Skydrol 5 earliest",
-                    order(|f| f.t_close),
-                ),
-                (
-                    "first vm zero: 500B-4 latest, Skydrol 5 earliest",
-                    order(|f| f.v_zero),
-                ),
-            ];
-            for (q, h) in claims {
-                push(
-                    r,
-                    &sc,
-                    q,
-                    "-",
-                    h as u8 as f64,
-                    Judge::Holds(h),
-                    "R2 (paper's claims)",
-                );
-            }
+        let sc = format!("R2 {}", v.name);
+        r2_rise_times(r, &sc, v, &figs);
+        if v.paper {
+            r2_paper_claims(r, &sc, &figs);
         } else {
             let h = figs[1].plmax > figs[2].plmax && figs[2].plmax > figs[0].plmax;
-            push(
+            holds(
                 r,
                 &sc,
                 "max PL LD-4 > Skydrol 5 > 500B-4 (not the paper's)",
-                "-",
-                h as u8 as f64,
-                Judge::Holds(h),
+                h,
                 "R2 note",
             );
         }
     }
     Ok(traces)
+}
+
+/// R2 of one fluid: the 10 mm step against the spec's table and claim metrics, then (if
+/// `to_stop`) the to-stop t90; returns the run and its figures.
+fn r2_fluid(
+    r: &mut SuiteReport,
+    v: &R2Variant,
+    k: usize,
+    fluid: &str,
+    file: &str,
+    to_stop: bool,
+) -> Result<(Vec<Rec>, R2), SuiteError> {
+    let p = params(file, &owned(v.sets))?;
+    let rec = Run::new(file, v.sets, lever_for(&p, 0.010)?, v.t_end).go(ModelKind::Reference)?;
+    let f = r2_figures(&rec, 0.010, 0.010);
+    let sc = format!("R2 {} {fluid}", v.name);
+    let s = &v.table[k];
+    r2_table(r, &sc, &f, s);
+    r2_claim_metrics(r, &sc, &f, s);
+    if to_stop {
+        let y = 0.017793;
+        let long = Run::new(file, v.sets, 0.1714, v.t_stop).go(ModelKind::Reference)?;
+        let t90 = (crossing(&long, 0.010, 0.9 * y, |x| x.xm) - 0.010) * 1e3;
+        push(
+            r,
+            &sc,
+            "to-stop (xi 0.1714) t90",
+            "ms",
+            t90,
+            rel(s[8], 0.02),
+            "R2 (2 %)",
+        );
+    }
+    Ok((rec, f))
+}
+
+/// Spec 7 R2's table: t10/t50/t90 of `xm` within 2 %, peak surface speed and max PL
+/// within 5 %.
+fn r2_table(r: &mut SuiteReport, sc: &str, f: &R2, s: &[f64; 9]) {
+    for (i, name) in ["t10 of xm", "t50 of xm", "t90 of xm"].iter().enumerate() {
+        push(r, sc, name, "ms", f.t[i], rel(s[i], 0.02), "R2 table (2 %)");
+    }
+    push(
+        r,
+        sc,
+        "peak surface speed",
+        "mm/s",
+        f.vmax,
+        rel(s[3], 0.05),
+        "R2 table (5 %)",
+    );
+    push(
+        r,
+        sc,
+        "max PL",
+        "MPa",
+        f.plmax,
+        rel(s[4], 0.05),
+        "R2 table (5 %)",
+    );
+}
+
+/// Spec 7 R2's claim metrics within 5 %: spool closing `t_close`, first `vm <= 0` after
+/// the peak, PL peak to peak over `t_close` + 100 ms.
+fn r2_claim_metrics(r: &mut SuiteReport, sc: &str, f: &R2, s: &[f64; 9]) {
+    push(
+        r,
+        sc,
+        "spool closing t_close",
+        "ms",
+        f.t_close,
+        rel(s[5], 0.05),
+        "R2 claims (5 %)",
+    );
+    push(
+        r,
+        sc,
+        "first vm <= 0 after peak",
+        "ms",
+        f.v_zero,
+        rel(s[6], 0.05),
+        "R2 claims (5 %)",
+    );
+    push(
+        r,
+        sc,
+        "PL p2p over t_close + 100 ms",
+        "MPa",
+        f.pl_p2p,
+        rel(s[7], 0.05),
+        "R2 claims (5 %)",
+    );
+}
+
+/// Whether `g` falls strictly from 500B-4 through LD-4 to Skydrol 5.
+fn descending(figs: &[R2], g: fn(&R2) -> f64) -> bool {
+    g(&figs[0]) > g(&figs[1]) && g(&figs[1]) > g(&figs[2])
+}
+
+/// Spec 7 R2, pass: the rise-time ordering 500B-4 > LD-4 > Skydrol 5 and the variant's
+/// t90 ratios (default 1.0249, 1.0370 within 0.3 %; `paper` 1.0301, 1.0439 within 0.5 %).
+fn r2_rise_times(r: &mut SuiteReport, sc: &str, v: &R2Variant, figs: &[R2]) {
+    let t90 = descending(figs, |f| f.t[2]);
+    holds(
+        r,
+        sc,
+        "rise time 500B-4 > LD-4 > Skydrol 5",
+        t90,
+        "R2 (paper's claim)",
+    );
+    let q = v.ratios;
+    push(
+        r,
+        sc,
+        "t90 ratio 500B-4/LD-4",
+        "-",
+        figs[0].t[2] / figs[1].t[2],
+        rel(q[0], q[2]),
+        "R2",
+    );
+    push(
+        r,
+        sc,
+        "t90 ratio 500B-4/Skydrol 5",
+        "-",
+        figs[0].t[2] / figs[2].t[2],
+        rel(q[1], q[2]),
+        "R2",
+    );
+}
+
+/// Spec 7 R2 (section 1's claims) in the `paper` preset: max PL and the PL peak to peak
+/// after closing largest for Skydrol 5, `t_close` and the first `vm` zero latest for 500B-4.
+fn r2_paper_claims(r: &mut SuiteReport, sc: &str, figs: &[R2]) {
+    let claims = [
+        (
+            "max PL: Skydrol 5 > LD-4 > 500B-4",
+            descending(figs, |f| -f.plmax),
+        ),
+        (
+            "PL p2p after closing: Skydrol 5 > LD-4 > 500B-4",
+            descending(figs, |f| -f.pl_p2p),
+        ),
+        (
+            "t_close: 500B-4 latest, Skydrol 5 earliest",
+            descending(figs, |f| f.t_close),
+        ),
+        (
+            "first vm zero: 500B-4 latest, Skydrol 5 earliest",
+            descending(figs, |f| f.v_zero),
+        ),
+    ];
+    for (q, h) in claims {
+        holds(r, sc, q, h, "R2 (paper's claims)");
+    }
 }
 
 /// Frequency of the oscillation of `xm` over `[t0, t1]` from its upward mean crossings, Hz.
@@ -707,19 +847,36 @@ fn ring_hz(rec: &[Rec], t0: f64, t1: f64) -> f64 {
     }
 }
 
+/// R3's overrides: the feedback from the surface (Eq. 14 as printed), allowed although the
+/// load-time check finds it unstable.
+const R3_SURFACE: [&str; 2] = [
+    "rudder.linkage.feedback_from=\"surface\"",
+    "rudder.linkage.allow_unstable=true",
+];
+
 /// R3: the surface-feedback stability regression.
 pub fn r3(r: &mut SuiteReport, opts: &SuiteOptions) -> Result<(), SuiteError> {
-    let surf = [
-        "rudder.linkage.feedback_from=\"surface\"",
-        "rudder.linkage.allow_unstable=true",
-    ];
     let p = params(LD4, &[])?;
     let xi = lever_for(&p, 0.010)?;
-    let rec = Run::new(LD4, &surf, xi, 0.5).go(ModelKind::Reference)?;
+    r3_unstable(r, xi)?;
+    r3_paper(r, xi)?;
+    if !opts.quick {
+        for (w, spec) in [(6e-5, 22.0), (7e-5, 320.0)] {
+            r3_near_threshold(r, xi, w, spec)?;
+        }
+    }
+    r3_rigid(r, xi)
+}
+
+/// Spec 7 R3 at w = 2.8e-4: the surface feedback must not settle (derived: about 6 mm peak
+/// to peak after 0.45 s, at about 40 Hz, the spool saturating both ways).
+fn r3_unstable(r: &mut SuiteReport, xi: f64) -> Result<(), SuiteError> {
+    let sc = "R3 surface w=2.8e-4";
+    let rec = Run::new(LD4, &R3_SURFACE, xi, 0.5).go(ModelKind::Reference)?;
     let pp = p2p(&rec, 0.45, 0.5, |x| x.xm) * 1e3;
     push(
         r,
-        "R3 surface w=2.8e-4",
+        sc,
         "xm p2p 0.45-0.5 s",
         "mm",
         pp,
@@ -728,7 +885,7 @@ pub fn r3(r: &mut SuiteReport, opts: &SuiteOptions) -> Result<(), SuiteError> {
     );
     push(
         r,
-        "R3 surface w=2.8e-4",
+        sc,
         "xm p2p 0.45-0.5 s (spec about 6)",
         "mm",
         pp,
@@ -737,7 +894,7 @@ pub fn r3(r: &mut SuiteReport, opts: &SuiteOptions) -> Result<(), SuiteError> {
     );
     push(
         r,
-        "R3 surface w=2.8e-4",
+        sc,
         "ring frequency 0.3-0.5 s",
         "Hz",
         ring_hz(&rec, 0.3, 0.5),
@@ -746,33 +903,21 @@ pub fn r3(r: &mut SuiteReport, opts: &SuiteOptions) -> Result<(), SuiteError> {
     );
     let sat = rec.iter().any(|x| x.t_s > 0.3 && x.xv >= 1.0)
         && rec.iter().any(|x| x.t_s > 0.3 && x.xv <= -1.0);
-    push(
-        r,
-        "R3 surface w=2.8e-4",
-        "spool saturating both ways",
-        "-",
-        sat as u8 as f64,
-        Judge::Holds(sat),
-        "R3",
-    );
+    holds(r, sc, "spool saturating both ways", sat, "R3");
+    Ok(())
+}
+
+/// Spec 7 R3 with the `paper` preset (w = 5e-5): it settles (derived: 10.001 mm at 1.6 s,
+/// 2.3 um peak to peak residual over 1.4-1.6 s).
+fn r3_paper(r: &mut SuiteReport, xi: f64) -> Result<(), SuiteError> {
+    let sc = "R3 surface w=5e-5";
     let paper = Run::new(LD4, &[PAPER], xi, 1.6).go(ModelKind::Reference)?;
     let end = at(&paper, 1.6, |x| x.xm) * 1e3;
-    push(
-        r,
-        "R3 surface w=5e-5",
-        "xm at 1.6 s",
-        "mm",
-        end,
-        Judge::Within {
-            spec: 10.001,
-            abs: 0.01,
-        },
-        "R3",
-    );
+    push(r, sc, "xm at 1.6 s", "mm", end, within(10.001, 0.01), "R3");
     let res = p2p(&paper, 1.4, 1.6, |x| x.xm) * 1e6;
     push(
         r,
-        "R3 surface w=5e-5",
+        sc,
         "residual p2p 1.4-1.6 s",
         "um",
         res,
@@ -781,45 +926,45 @@ pub fn r3(r: &mut SuiteReport, opts: &SuiteOptions) -> Result<(), SuiteError> {
     );
     push(
         r,
-        "R3 surface w=5e-5",
+        sc,
         "residual p2p 1.4-1.6 s (spec 2.3)",
         "um",
         res,
         Judge::Report { spec: Some(2.3) },
         "R3",
     );
-    if !opts.quick {
-        for (w, spec) in [(6e-5, 22.0), (7e-5, 320.0)] {
-            let ws = format!("rudder.valve.area_gradient_m={w:e}");
-            let sets = [surf[0], surf[1], ws.as_str()];
-            let rec = Run::new(LD4, &sets, xi, 1.2).go(ModelKind::Reference)?;
-            let late = p2p(&rec, 1.0, 1.2, |x| x.xm) * 1e6;
-            push(
-                r,
-                &format!("R3 surface w={w:e}"),
-                "xm p2p 1.0-1.2 s",
-                "um",
-                late,
-                Judge::Report { spec: Some(spec) },
-                "R3",
-            );
-            if w == 7e-5 {
-                let grows = late > p2p(&rec, 0.8, 1.0, |x| x.xm) * 1e6;
-                push(
-                    r,
-                    "R3 surface w=7e-5",
-                    "p2p growing",
-                    "-",
-                    grows as u8 as f64,
-                    Judge::Holds(grows),
-                    "R3",
-                );
-            }
-        }
+    Ok(())
+}
+
+/// Spec 7 R3 near the threshold (full form only): the peak to peak at 1.0-1.2 s reported
+/// beside the derived figure (22 um marginal at 6e-5, 0.32 mm at 7e-5), and growing at 7e-5.
+fn r3_near_threshold(r: &mut SuiteReport, xi: f64, w: f64, spec: f64) -> Result<(), SuiteError> {
+    let ws = format!("rudder.valve.area_gradient_m={w:e}");
+    let sets = [R3_SURFACE[0], R3_SURFACE[1], ws.as_str()];
+    let rec = Run::new(LD4, &sets, xi, 1.2).go(ModelKind::Reference)?;
+    let late = p2p(&rec, 1.0, 1.2, |x| x.xm) * 1e6;
+    push(
+        r,
+        &format!("R3 surface w={w:e}"),
+        "xm p2p 1.0-1.2 s",
+        "um",
+        late,
+        Judge::Report { spec: Some(spec) },
+        "R3",
+    );
+    if w == 7e-5 {
+        let grows = late > p2p(&rec, 0.8, 1.0, |x| x.xm) * 1e6;
+        holds(r, "R3 surface w=7e-5", "p2p growing", grows, "R3");
     }
+    Ok(())
+}
+
+/// Spec 7 R3 with rigid structure (Kb = 3.4e8, Km = 1.98e9 N/m): the surface feedback
+/// settles at w = 2.8e-4.
+fn r3_rigid(r: &mut SuiteReport, xi: f64) -> Result<(), SuiteError> {
     let rigid = [
-        surf[0],
-        surf[1],
+        R3_SURFACE[0],
+        R3_SURFACE[1],
         "rudder.body.mount_stiffness_n_per_m=3.4e8",
         "rudder.surface.link_stiffness_n_per_m=1.98e9",
     ];
@@ -848,22 +993,35 @@ pub fn r4(r: &mut SuiteReport) -> Result<(), SuiteError> {
         .iter()
         .map(|s| (s, &reff[(s.t_s / 1e-4).round() as usize]))
         .collect();
-    let stats = |g: fn(&Rec) -> f64| {
-        let e: Vec<f64> = pairs
-            .iter()
-            .map(|(s, q)| (s.xr - g(q)) / y * 100.0)
-            .collect();
-        let rms = (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt();
-        (rms, e.iter().fold(0.0f64, |m, x| m.max(x.abs())))
-    };
-    let settle = |rec: &[Rec], g: fn(&Rec) -> f64| {
-        rec.iter()
-            .rev()
-            .find(|x| (g(x) - y).abs() > 0.02 * y)
-            .map(|x| x.t_s)
-            .unwrap_or(0.0)
-    };
-    let (rms, mx) = stats(|x| x.xr);
+    r4_rod(r, &pairs, &simp, &reff, y);
+    r4_reported(r, &pairs, &simp, &reff, y);
+    Ok(())
+}
+
+/// The RMS and the largest error of the simplified `xr` against `g` of the reference at the
+/// same instants, % of the step `y`.
+fn r4_errors(pairs: &[(&Rec, &Rec)], g: fn(&Rec) -> f64, y: f64) -> (f64, f64) {
+    let e: Vec<f64> = pairs
+        .iter()
+        .map(|(s, q)| (s.xr - g(q)) / y * 100.0)
+        .collect();
+    let rms = (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt();
+    (rms, e.iter().fold(0.0f64, |m, x| m.max(x.abs())))
+}
+
+/// The settling time: the last exit of `g` from +-2 % of the step `y`, s.
+fn settle_s(rec: &[Rec], g: fn(&Rec) -> f64, y: f64) -> f64 {
+    rec.iter()
+        .rev()
+        .find(|x| (g(x) - y).abs() > 0.02 * y)
+        .map(|x| x.t_s)
+        .unwrap_or(0.0)
+}
+
+/// Spec 7 R4, judged on the rod stroke `xr`: RMS <= 1 %, max <= 3 %, settling within 10 ms
+/// (derived 0.15 %, 0.53 %, 1 ms).
+fn r4_rod(r: &mut SuiteReport, pairs: &[(&Rec, &Rec)], simp: &[Rec], reff: &[Rec], y: f64) {
+    let (rms, mx) = r4_errors(pairs, |x| x.xr, y);
     push(
         r,
         "R4",
@@ -882,7 +1040,7 @@ pub fn r4(r: &mut SuiteReport) -> Result<(), SuiteError> {
         Judge::AtMost(3.0),
         "R4 (derived 0.53)",
     );
-    let ds = (settle(&simp, |x| x.xr) - settle(&reff, |x| x.xr)).abs() * 1e3;
+    let ds = (settle_s(simp, |x| x.xr, y) - settle_s(reff, |x| x.xr, y)).abs() * 1e3;
     push(
         r,
         "R4",
@@ -892,7 +1050,12 @@ pub fn r4(r: &mut SuiteReport) -> Result<(), SuiteError> {
         Judge::AtMost(10.0),
         "R4 (derived 1)",
     );
-    let (rms_m, mx_m) = stats(|x| x.xm);
+}
+
+/// Spec 7 R4, reported, not judged: the simplified `xr` against the reference surface `xm`
+/// (0.89 % RMS, 4.3 % max) and the steady PL of both forms (0.005 and 0 MPa).
+fn r4_reported(r: &mut SuiteReport, pairs: &[(&Rec, &Rec)], simp: &[Rec], reff: &[Rec], y: f64) {
+    let (rms_m, mx_m) = r4_errors(pairs, |x| x.xm, y);
     push(
         r,
         "R4",
@@ -916,7 +1079,7 @@ pub fn r4(r: &mut SuiteReport) -> Result<(), SuiteError> {
         "R4",
         "steady PL reference",
         "MPa",
-        at(&reff, 0.5, |x| x.pl) * 1e-6,
+        at(reff, 0.5, |x| x.pl) * 1e-6,
         Judge::Report { spec: Some(0.005) },
         "R4",
     );
@@ -925,11 +1088,10 @@ pub fn r4(r: &mut SuiteReport) -> Result<(), SuiteError> {
         "R4",
         "steady PL simplified",
         "MPa",
-        at(&simp, 0.5, |x| x.pl) * 1e-6,
+        at(simp, 0.5, |x| x.pl) * 1e-6,
         Judge::Report { spec: Some(0.0) },
         "R4",
     );
-    Ok(())
 }
 
 /// R5: the stop and the collision.
@@ -938,7 +1100,26 @@ pub fn r5(r: &mut SuiteReport) -> Result<(), SuiteError> {
     let h = 0.5 * p.stroke_m;
     let run = Run::new(LD4, &[], lever_for(&p, 0.020)?, 0.5);
     let rec = run.go(ModelKind::Reference)?;
-    let t_hit = first(&rec, 0.010, |x| x.xr > h);
+    let t_hit = r5_contact(r, &rec, h);
+    r5_dead_headed(r, &rec, h, t_hit);
+    let s = run.go(ModelKind::Simplified)?;
+    let sl = s.last().copied().unwrap_or_default();
+    let clamp = sl.xr == h && sl.p1 == p.supply_pa && sl.p2 == p.return_pa;
+    holds(
+        r,
+        "R5 20 mm simplified",
+        "clamped at stroke/2, dead-headed",
+        clamp,
+        "R5",
+    );
+    r5_short(r, h)?;
+    r5_touch(r, h)
+}
+
+/// Spec 7 R5, 20 mm command: the rod meets the stop 180.0 ms after the step and the
+/// penetration peaks at 1.0146 mm; returns the contact time, s.
+fn r5_contact(r: &mut SuiteReport, rec: &[Rec], h: f64) -> f64 {
+    let t_hit = first(rec, 0.010, |x| x.xr > h);
     push(
         r,
         "R5 20 mm",
@@ -953,10 +1134,16 @@ pub fn r5(r: &mut SuiteReport) -> Result<(), SuiteError> {
         "R5 20 mm",
         "peak penetration",
         "mm",
-        (max_over(&rec, 0.0, 1.0, |x| x.xr) - h) * 1e3,
+        (max_over(rec, 0.0, 1.0, |x| x.xr) - h) * 1e3,
         rel(1.0146, 0.01),
         "R5",
     );
+    t_hit
+}
+
+/// Spec 7 R5, 20 mm command, dead-headed: it settles 1.0143 mm in (`Ap (Ps - Pr) / Kc`)
+/// at PL 20.700 MPa, without rebound after the contact at `t_hit`, spool at `+xmax`.
+fn r5_dead_headed(r: &mut SuiteReport, rec: &[Rec], h: f64, t_hit: f64) {
     let last = rec.last().copied().unwrap_or_default();
     push(
         r,
@@ -973,44 +1160,17 @@ pub fn r5(r: &mut SuiteReport) -> Result<(), SuiteError> {
         "final PL",
         "MPa",
         last.pl * 1e-6,
-        Judge::Within {
-            spec: 20.700,
-            abs: 0.001,
-        },
+        within(20.700, 0.001),
         "R5",
     );
     let stays = rec.iter().filter(|x| x.t_s > t_hit).all(|x| x.xr > h);
-    push(
-        r,
-        "R5 20 mm",
-        "no rebound after contact",
-        "-",
-        stays as u8 as f64,
-        Judge::Holds(stays),
-        "R5",
-    );
-    let sat = last.xv == 1.0;
-    push(
-        r,
-        "R5 20 mm",
-        "spool at +xmax",
-        "-",
-        sat as u8 as f64,
-        Judge::Holds(sat),
-        "R5",
-    );
-    let s = run.go(ModelKind::Simplified)?;
-    let sl = s.last().copied().unwrap_or_default();
-    let clamp = sl.xr == h && sl.p1 == p.supply_pa && sl.p2 == p.return_pa;
-    push(
-        r,
-        "R5 20 mm simplified",
-        "clamped at stroke/2, dead-headed",
-        "-",
-        clamp as u8 as f64,
-        Judge::Holds(clamp),
-        "R5",
-    );
+    holds(r, "R5 20 mm", "no rebound after contact", stays, "R5");
+    holds(r, "R5 20 mm", "spool at +xmax", last.xv == 1.0, "R5");
+}
+
+/// Spec 7 R5, R2's to-stop command `xi = 0.1714 m`: stops short of the stop (max `xr`
+/// 17.795 mm, no contact).
+fn r5_short(r: &mut SuiteReport, h: f64) -> Result<(), SuiteError> {
     let short = Run::new(LD4, &[], 0.1714, 0.5).go(ModelKind::Reference)?;
     let mx = max_over(&short, 0.0, 1.0, |x| x.xr);
     push(
@@ -1019,21 +1179,16 @@ pub fn r5(r: &mut SuiteReport) -> Result<(), SuiteError> {
         "max xr",
         "mm",
         mx * 1e3,
-        Judge::Within {
-            spec: 17.795,
-            abs: 0.002,
-        },
+        within(17.795, 0.002),
         "R5",
     );
-    push(
-        r,
-        "R5 xi 0.1714",
-        "no contact",
-        "-",
-        (mx < h) as u8 as f64,
-        Judge::Holds(mx < h),
-        "R5",
-    );
+    holds(r, "R5 xi 0.1714", "no contact", mx < h, "R5");
+    Ok(())
+}
+
+/// Spec 7 R5, `xi = 0.1715 m`: touches the stop 224.6 ms after the step and rests 2.8 um
+/// in, spool at null.
+fn r5_touch(r: &mut SuiteReport, h: f64) -> Result<(), SuiteError> {
     let touch = Run::new(LD4, &[], 0.1715, 0.5).go(ModelKind::Reference)?;
     let t_t = first(&touch, 0.010, |x| x.xr > h);
     push(
@@ -1052,10 +1207,7 @@ pub fn r5(r: &mut SuiteReport) -> Result<(), SuiteError> {
         "rests in the stop",
         "um",
         (tl.xr - h) * 1e6,
-        Judge::Within {
-            spec: 2.8,
-            abs: 0.5,
-        },
+        within(2.8, 0.5),
         "R5",
     );
     push(
@@ -1064,10 +1216,7 @@ pub fn r5(r: &mut SuiteReport) -> Result<(), SuiteError> {
         "spool at null",
         "-",
         tl.xv,
-        Judge::Within {
-            spec: 0.0,
-            abs: 0.01,
-        },
+        within(0.0, 0.01),
         "R5",
     );
     Ok(())
