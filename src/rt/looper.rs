@@ -242,54 +242,28 @@ impl RtLoop {
         stop: &AtomicBool,
     ) -> LoopExit {
         let s = self.settings;
-        let spin_ns = self.spin_ns;
         // iceoryx2 messages logged on this thread while the loop runs are counted, not written
         let _rt_log = crate::ipc::log::RealTimeSection::enter();
-        let period = s.period_ns.max(1);
+        let period = self.period_ns();
         // a sleep must block exactly when its deadline is ahead (see `blame`)
         set_timer_slack_ns(1);
-        let start = monotonic_ns();
-        let mut deadline = start + period;
-        let mut prev_wake = start;
-        let mut prev_usage = thread_usage();
-        // the thread CPU clock is read once per tick, after its work (a system call of about
-        // 1 us, kept off the path from wake-up to publish): each tick's CPU time runs from the
-        // previous reading, so it covers the sleep before the work too (a few microseconds)
-        let mut cpu_mark = thread_cpu_ns();
-        // the previous tick's work, judged at the next wake-up (its context switches are
-        // known only then)
-        let mut prev: Option<PrevTick> = None;
-        let mut misses_total = 0u64;
-        let mut wakeups = 0u64;
+        let mut st = LoopState::start(period);
         let exit = loop {
-            if stop.load(Ordering::Relaxed) {
-                break LoopExit::Stopped;
+            if let Some(exit) = self.exit_before_wake_up(engine, stop) {
+                break exit;
             }
-            if let Some(max) = s.max_ticks {
-                if engine.ticks() >= max {
-                    break LoopExit::TickLimit;
-                }
-            }
-            // the one getrusage per tick (switches since the last wake-up) sits between the
-            // sleep and the work: after the wake-up reading, or inside the spin when there is one
-            // with a spin, the publish is readied there too (its sample loaned, the ports
-            // touched), off the path from the deadline to the feedback
-            let (wake, usage) = wait_for_deadline(&mut Monotonic, deadline, spin_ns, || {
-                let usage = thread_usage();
-                if spin_ns > 0 {
-                    io.prepare();
-                }
-                usage
-            });
-            let switched = usage.since(&prev_usage);
-            prev_usage = usage;
-            wakeups += 1;
-            let lateness = wake.saturating_sub(deadline);
-            let missed = lateness / period;
-            let late_response = prev.is_some_and(|p| p.late_response);
-            let misses_now = missed + late_response as u64;
-            misses_total += misses_now;
-            engine.deadline_misses = misses_total;
+            let w = st.wake_up(io, self.spin_ns, period);
+            engine.deadline_misses = st.misses_total;
+            let WakeUp {
+                deadline,
+                wake,
+                switched,
+                lateness,
+                missed,
+                late_response,
+                misses_now,
+                served,
+            } = w;
 
             // 1. receive
             // borrowed from the result, not moved out of it (a command frame is 5 KB)
@@ -323,7 +297,6 @@ impl RtLoop {
             // `served - (n - 1 - i) * period`, and the command goes in at the step whose
             // deadline is the first at or after its arrival (its send time), as if it had been
             // received on time; the steps before it keep the previous command.
-            let served = deadline + missed * period;
             let steps = 1 + match s.overrun {
                 OverrunPolicy::CatchUp => missed.min(s.max_catch_up_ticks as u64),
                 OverrunPolicy::Skip => 0,
@@ -381,22 +354,22 @@ impl RtLoop {
             let cause = blame(
                 missed,
                 late_response,
-                prev.as_ref(),
+                st.prev.as_ref(),
                 deadline,
                 switched,
                 period,
             );
             counters.book_misses(cause, misses_now, late_response);
             self.hist.wakeup.saturating_record(lateness.max(1));
-            if wakeups > 1 {
+            if st.wakeups > 1 {
                 self.hist
                     .period
-                    .saturating_record(wake.saturating_sub(prev_wake).max(1));
+                    .saturating_record(wake.saturating_sub(st.prev_wake).max(1));
             }
-            prev_wake = wake;
+            st.prev_wake = wake;
             let cpu_now = thread_cpu_ns();
-            let cpu_ns = cpu_now.saturating_sub(cpu_mark);
-            cpu_mark = cpu_now;
+            let cpu_ns = cpu_now.saturating_sub(st.cpu_mark);
+            st.cpu_mark = cpu_now;
 
             // 4. timings and hand-off
             let h = &mut self.hist;
@@ -442,40 +415,59 @@ impl RtLoop {
                 counters.records_dropped.fetch_add(1, Ordering::Relaxed);
             }
             counters.store_engine(engine);
-            counters.wakeups.store(wakeups, Ordering::Relaxed);
-            if s.swap_every_wakeups > 0 && wakeups.is_multiple_of(s.swap_every_wakeups) {
+            counters.wakeups.store(st.wakeups, Ordering::Relaxed);
+            if s.swap_every_wakeups > 0 && st.wakeups.is_multiple_of(s.swap_every_wakeups) {
                 self.swap_histograms(ch);
             }
-            // next deadline: keep the phase, skipping the cycles already missed
-            deadline = served + period;
-            prev = Some(PrevTick {
-                wall_ns: end.saturating_sub(wake),
-                cpu_ns,
-                end_ns: end,
-                // published after the deadline it had to meet (the next one)
-                late_response: t_fb > deadline,
-            });
-            if let Some(first) = engine.model_invalid() {
-                let which = engine.model_invalid_actuator().unwrap_or(0);
-                counters.note_model_invalid(&first, which, engine.counters().models_invalid);
-                if engine.halt_requested() {
-                    break LoopExit::ModelInvalid;
-                }
-            }
-            if s.halt_after_misses > 0 && misses_total >= s.halt_after_misses {
-                break LoopExit::HaltedOnMisses;
+            st.advance(&w, end, t_fb, cpu_ns, period);
+            if let Some(exit) = self.exit_after_tick(engine, counters, st.misses_total) {
+                break exit;
             }
         };
-        // the last tick's late response, if any, is judged now (no sleep since its work)
-        if let Some(p) = prev.filter(|p| p.late_response) {
-            let switched = thread_usage().since(&prev_usage);
-            let cause = blame(0, true, Some(&p), deadline, switched, period);
-            counters.book_misses(cause, 1, true);
-            engine.deadline_misses = misses_total + 1;
-        }
+        st.judge_last_late_response(engine, counters, period);
         // hand over what is left
         self.swap_histograms(ch);
         exit
+    }
+
+    /// The period, ns (at least 1).
+    #[inline]
+    fn period_ns(&self) -> u64 {
+        self.settings.period_ns.max(1)
+    }
+
+    /// Whether the loop ends before the next wake-up: the stop flag is set
+    /// ([`LoopExit::Stopped`]), or `max_ticks` were run ([`LoopExit::TickLimit`]).
+    #[inline]
+    fn exit_before_wake_up(&self, engine: &Engine, stop: &AtomicBool) -> Option<LoopExit> {
+        if stop.load(Ordering::Relaxed) {
+            return Some(LoopExit::Stopped);
+        }
+        match self.settings.max_ticks {
+            Some(max) if engine.ticks() >= max => Some(LoopExit::TickLimit),
+            _ => None,
+        }
+    }
+
+    /// Whether the loop ends after a tick was handed off: a model went invalid (published to
+    /// `counters` first) and the engine asks to halt on it ([`LoopExit::ModelInvalid`]), or
+    /// `halt_after_misses` missed cycles were reached ([`LoopExit::HaltedOnMisses`]).
+    #[inline]
+    fn exit_after_tick(
+        &self,
+        engine: &Engine,
+        counters: &SharedCounters,
+        misses_total: u64,
+    ) -> Option<LoopExit> {
+        if let Some(first) = engine.model_invalid() {
+            let which = engine.model_invalid_actuator().unwrap_or(0);
+            counters.note_model_invalid(&first, which, engine.counters().models_invalid);
+            if engine.halt_requested() {
+                return Some(LoopExit::ModelInvalid);
+            }
+        }
+        let halt = self.settings.halt_after_misses;
+        (halt > 0 && misses_total >= halt).then_some(LoopExit::HaltedOnMisses)
     }
 
     /// Sends the current histograms out and continues with an empty set, if one is back and
@@ -488,6 +480,134 @@ impl RtLoop {
             let full = std::mem::replace(&mut self.hist, empty);
             let pushed = ch.hist_full.push(full);
             debug_assert!(pushed);
+        }
+    }
+}
+
+/// What the loop carries from one wake-up to the next.
+struct LoopState {
+    /// The deadline the next wake-up is for, CLOCK_MONOTONIC ns.
+    deadline: u64,
+    /// The last wake-up (the loop's start before the first), ns.
+    prev_wake: u64,
+    /// The thread's `getrusage` at the last wake-up.
+    prev_usage: ThreadUsage,
+    /// The thread CPU clock's last reading, ns. It is read once per tick, after its work (a
+    /// system call of about 1 us, kept off the path from wake-up to publish): each tick's CPU
+    /// time runs from the previous reading, so it covers the sleep before the work too (a
+    /// few microseconds).
+    cpu_mark: u64,
+    /// The previous tick's work, judged at the next wake-up (its context switches are known
+    /// only then).
+    prev: Option<PrevTick>,
+    /// Missed cycles so far.
+    misses_total: u64,
+    /// Wake-ups so far.
+    wakeups: u64,
+}
+
+/// What one wake-up found on the clock.
+#[derive(Debug, Clone, Copy)]
+struct WakeUp {
+    /// The deadline it was for, ns.
+    deadline: u64,
+    /// When it woke, ns.
+    wake: u64,
+    /// What `getrusage` counted on the thread since the previous wake-up.
+    switched: ThreadUsage,
+    /// How late it woke, ns.
+    lateness: u64,
+    /// Whole cycles slept through.
+    missed: u64,
+    /// The previous tick's feedback went out after the deadline it had to meet.
+    late_response: bool,
+    /// Missed cycles booked at this wake-up: `missed`, plus one for a late response.
+    misses_now: u64,
+    /// The deadline it serves: the latest one passed, ns.
+    served: u64,
+}
+
+impl LoopState {
+    /// The state at the loop's start, `period_ns` before the first deadline: the clock, then
+    /// `getrusage`, then the thread CPU clock.
+    fn start(period_ns: u64) -> Self {
+        let start = monotonic_ns();
+        let prev_usage = thread_usage();
+        let cpu_mark = thread_cpu_ns();
+        LoopState {
+            deadline: start + period_ns,
+            prev_wake: start,
+            prev_usage,
+            cpu_mark,
+            prev: None,
+            misses_total: 0,
+            wakeups: 0,
+        }
+    }
+
+    /// Waits for the deadline and counts the wake-up and its misses. The one `getrusage` per
+    /// tick (switches since the last wake-up) sits between the sleep and the work: after the
+    /// wake-up reading, or inside the spin when there is one (`spin_ns` > 0). With a spin the
+    /// publish is readied there too (its sample loaned, the ports touched), off the path from
+    /// the deadline to the feedback.
+    #[inline]
+    fn wake_up<Io: FeedbackSink>(&mut self, io: &mut Io, spin_ns: u64, period_ns: u64) -> WakeUp {
+        let deadline = self.deadline;
+        let (wake, usage) = wait_for_deadline(&mut Monotonic, deadline, spin_ns, || {
+            let usage = thread_usage();
+            if spin_ns > 0 {
+                io.prepare();
+            }
+            usage
+        });
+        let switched = usage.since(&self.prev_usage);
+        self.prev_usage = usage;
+        self.wakeups += 1;
+        let lateness = wake.saturating_sub(deadline);
+        let missed = lateness / period_ns;
+        let late_response = self.prev.is_some_and(|p| p.late_response);
+        let misses_now = missed + late_response as u64;
+        self.misses_total += misses_now;
+        WakeUp {
+            deadline,
+            wake,
+            switched,
+            lateness,
+            missed,
+            late_response,
+            misses_now,
+            served: deadline + missed * period_ns,
+        }
+    }
+
+    /// Moves on past wake-up `w`, whose work ended at `end_ns` (its feedback out at `t_fb_ns`,
+    /// `cpu_ns` of thread CPU time): the next deadline keeps the phase, skipping the cycles
+    /// already missed, and the tick is kept to be judged at the next wake-up.
+    #[inline]
+    fn advance(&mut self, w: &WakeUp, end_ns: u64, t_fb_ns: u64, cpu_ns: u64, period_ns: u64) {
+        self.deadline = w.served + period_ns;
+        self.prev = Some(PrevTick {
+            wall_ns: end_ns.saturating_sub(w.wake),
+            cpu_ns,
+            end_ns,
+            // published after the deadline it had to meet (the next one)
+            late_response: t_fb_ns > self.deadline,
+        });
+    }
+
+    /// After the loop: the last tick's late response, if any, is judged now (no sleep since
+    /// its work) and booked, in `counters` and the engine's miss count.
+    fn judge_last_late_response(
+        &self,
+        engine: &mut Engine,
+        counters: &SharedCounters,
+        period_ns: u64,
+    ) {
+        if let Some(p) = self.prev.filter(|p| p.late_response) {
+            let switched = thread_usage().since(&self.prev_usage);
+            let cause = blame(0, true, Some(&p), self.deadline, switched, period_ns);
+            counters.book_misses(cause, 1, true);
+            engine.deadline_misses = self.misses_total + 1;
         }
     }
 }
