@@ -13,7 +13,7 @@ use super::clock::{
 use super::engine::{Engine, Received, TickOutcome};
 use crate::config::OverrunPolicy;
 use crate::faults::FaultInjectors;
-use crate::ipc::{CommandSource, FeedbackSink};
+use crate::ipc::{CommandSource, FeedbackSink, IpcError};
 use crate::model::ModelInvalid;
 use crate::telemetry::tick::{ActuatorTick, MissCause, PlantTick, RxKind};
 use crate::telemetry::{Consumer, HistSet, Producer, TickProducer};
@@ -268,69 +268,17 @@ impl RtLoop {
             // 1. receive
             // borrowed from the result, not moved out of it (a command frame is 5 KB)
             let taken = io.take_newest();
-            let (cmd, drained) = match &taken {
-                Ok((c, n)) => (c.as_ref(), *n),
-                Err(_) => {
-                    counters.ipc_errors.fetch_add(1, Ordering::Relaxed);
-                    (None, 0)
-                }
-            };
-            let t_rx = monotonic_ns();
+            let rx = Rx::of(&taken, counters);
+            let Rx { cmd, drained, t_rx } = rx;
+            let fault_swap = swap_faults_at_boundary(engine, ch);
 
-            // a new fault schedule takes effect at this tick boundary
-            let mut fault_swap = false;
-            if let (Some(fin), Some(fout)) = (ch.faults_in.as_mut(), ch.faults_out.as_mut()) {
-                // only swap when the old injectors can be handed back (never freed here) and
-                // the tick marking the swap can be handed off (only this thread pushes, so
-                // room now is room at push): a swap never lands on a dropped tick
-                if !fout.is_full() && ch.records.has_room() {
-                    if let Some(mut next) = fin.pop() {
-                        engine.swap_faults(&mut next);
-                        let _ = fout.push(next);
-                        fault_swap = true;
-                    }
-                }
-            }
-
-            // 2. step (catch-up: extra steps for the missed cycles). The deadline this wake-up
-            // serves is the latest one passed; step i of n stands for deadline
-            // `served - (n - 1 - i) * period`, and the command goes in at the step whose
-            // deadline is the first at or after its arrival (its send time), as if it had been
-            // received on time; the steps before it keep the previous command.
-            let steps = 1 + match s.overrun {
-                OverrunPolicy::CatchUp => missed.min(s.max_catch_up_ticks as u64),
-                OverrunPolicy::Skip => 0,
-            };
-            let apply_at = cmd.map_or(0, |c| {
-                catch_up_step(c.header.send_time_ns, wake, served, steps, period)
-            });
-            let overrun = misses_now > 0;
-            engine.tick(if apply_at == 0 { cmd } else { None }, overrun);
-            for i in 1..steps {
-                let out = engine.outcome();
-                let has_cmd = out.received != Received::Nothing;
-                let plant = PlantTick {
-                    deadline_ns: deadline,
-                    wake_ns: wake,
-                    end_ns: monotonic_ns(),
-                    rx: out.received.rx_kind(),
-                    published: false,
-                    commands_drained: if has_cmd { drained } else { 0 },
-                    fault_swap: std::mem::take(&mut fault_swap),
-                    command: match (cmd, has_cmd) {
-                        (Some(c), true) => c.header,
-                        _ => Default::default(),
-                    },
-                    feedback: out.feedback.header,
-                    ..PlantTick::default()
-                };
-                if !push_tick(&mut ch.records, &plant, out, cmd.filter(|_| has_cmd)) {
-                    counters.records_dropped.fetch_add(1, Ordering::Relaxed);
-                }
-                engine.tick(if apply_at == i { cmd } else { None }, true);
-            }
-            let last_has_cmd = apply_at + 1 == steps;
-            let t_step = monotonic_ns();
+            // 2. step
+            let stepped = self.step(engine, ch, counters, &w, &rx, fault_swap);
+            let Stepped {
+                last_has_cmd,
+                fault_swap,
+                t_step,
+            } = stepped;
 
             // 3. publish
             engine.stamp_publish_time(monotonic_ns());
@@ -411,9 +359,7 @@ impl RtLoop {
                 feedback: fbh,
             };
             let cmd_last = cmd.filter(|_| last_has_cmd);
-            if !push_tick(&mut ch.records, &plant, out, cmd_last) {
-                counters.records_dropped.fetch_add(1, Ordering::Relaxed);
-            }
+            hand_off(&mut ch.records, counters, &plant, out, cmd_last);
             counters.store_engine(engine);
             counters.wakeups.store(st.wakeups, Ordering::Relaxed);
             if s.swap_every_wakeups > 0 && st.wakeups.is_multiple_of(s.swap_every_wakeups) {
@@ -428,6 +374,53 @@ impl RtLoop {
         // hand over what is left
         self.swap_histograms(ch);
         exit
+    }
+
+    /// Steps the model for wake-up `w`: one step, plus with [`OverrunPolicy::CatchUp`] an
+    /// extra one per missed cycle (at most `max_catch_up_ticks`). The deadline the wake-up
+    /// serves is the latest one passed; step i of n stands for deadline
+    /// `served - (n - 1 - i) * period`, and the command goes in at the step whose deadline is
+    /// the first at or after its arrival (its send time, [`catch_up_step`]), as if it had been
+    /// received on time; the steps before it keep the previous command. Each step but the
+    /// last is handed off at once, unpublished ([`hand_off_catch_up`]); the first record
+    /// handed off carries `fault_swap`.
+    #[inline]
+    fn step(
+        &self,
+        engine: &mut Engine,
+        ch: &mut LoopChannels,
+        counters: &SharedCounters,
+        w: &WakeUp,
+        rx: &Rx,
+        mut fault_swap: bool,
+    ) -> Stepped {
+        let s = &self.settings;
+        let steps = 1 + match s.overrun {
+            OverrunPolicy::CatchUp => w.missed.min(s.max_catch_up_ticks as u64),
+            OverrunPolicy::Skip => 0,
+        };
+        let cmd = rx.cmd;
+        let apply_at = cmd.map_or(0, |c| {
+            catch_up_step(
+                c.header.send_time_ns,
+                w.wake,
+                w.served,
+                steps,
+                self.period_ns(),
+            )
+        });
+        let overrun = w.misses_now > 0;
+        engine.tick(if apply_at == 0 { cmd } else { None }, overrun);
+        for i in 1..steps {
+            let swap = std::mem::take(&mut fault_swap);
+            hand_off_catch_up(&mut ch.records, counters, w, rx, engine.outcome(), swap);
+            engine.tick(if apply_at == i { cmd } else { None }, true);
+        }
+        Stepped {
+            last_has_cmd: apply_at + 1 == steps,
+            fault_swap,
+            t_step: monotonic_ns(),
+        }
     }
 
     /// The period, ns (at least 1).
@@ -609,6 +602,117 @@ impl LoopState {
             counters.book_misses(cause, 1, true);
             engine.deadline_misses = self.misses_total + 1;
         }
+    }
+}
+
+/// The command taken at one wake-up.
+#[derive(Debug, Clone, Copy)]
+struct Rx<'a> {
+    /// The newest command sample, if one came.
+    cmd: Option<&'a CommandFrame>,
+    /// How many samples were taken.
+    drained: u32,
+    /// When receiving ended, ns.
+    t_rx: u64,
+}
+
+impl<'a> Rx<'a> {
+    /// The command in what `take_newest` gave (borrowed, not moved: a command frame is 5 KB),
+    /// with the clock read after it; a receive error counts as an IPC error and nothing
+    /// received.
+    #[inline]
+    fn of(
+        taken: &'a Result<(Option<CommandFrame>, u32), IpcError>,
+        counters: &SharedCounters,
+    ) -> Self {
+        let (cmd, drained) = match taken {
+            Ok((c, n)) => (c.as_ref(), *n),
+            Err(_) => {
+                counters.ipc_errors.fetch_add(1, Ordering::Relaxed);
+                (None, 0)
+            }
+        };
+        Rx {
+            cmd,
+            drained,
+            t_rx: monotonic_ns(),
+        }
+    }
+}
+
+/// What the model steps of one wake-up leave for its last record.
+#[derive(Debug, Clone, Copy)]
+struct Stepped {
+    /// The last step took the command.
+    last_has_cmd: bool,
+    /// The fault swap is still to be marked (no catch-up record carried it).
+    fault_swap: bool,
+    /// When the steps ended, ns.
+    t_step: u64,
+}
+
+/// Swaps in a new fault schedule at this tick boundary, if one came: only when the old
+/// injectors can be handed back (never freed here) and the tick marking the swap can be
+/// handed off (only this thread pushes, so room now is room at push): a swap never lands on
+/// a dropped tick. `true` when swapped.
+#[inline]
+fn swap_faults_at_boundary(engine: &mut Engine, ch: &mut LoopChannels) -> bool {
+    let (Some(fin), Some(fout)) = (ch.faults_in.as_mut(), ch.faults_out.as_mut()) else {
+        return false;
+    };
+    if fout.is_full() || !ch.records.has_room() {
+        return false;
+    }
+    let Some(mut next) = fin.pop() else {
+        return false;
+    };
+    engine.swap_faults(&mut next);
+    let _ = fout.push(next);
+    true
+}
+
+/// Hands off the step just run as a catch-up record of wake-up `w` (not published; the
+/// command and its drain count only when that step took it), ending now. A full ring drops it
+/// and counts it.
+#[inline]
+fn hand_off_catch_up(
+    ring: &mut TickProducer,
+    counters: &SharedCounters,
+    w: &WakeUp,
+    rx: &Rx,
+    out: &TickOutcome,
+    fault_swap: bool,
+) {
+    let has_cmd = out.received != Received::Nothing;
+    let plant = PlantTick {
+        deadline_ns: w.deadline,
+        wake_ns: w.wake,
+        end_ns: monotonic_ns(),
+        rx: out.received.rx_kind(),
+        published: false,
+        commands_drained: if has_cmd { rx.drained } else { 0 },
+        fault_swap,
+        command: match (rx.cmd, has_cmd) {
+            (Some(c), true) => c.header,
+            _ => Default::default(),
+        },
+        feedback: out.feedback.header,
+        ..PlantTick::default()
+    };
+    hand_off(ring, counters, &plant, out, rx.cmd.filter(|_| has_cmd));
+}
+
+/// [`push_tick`], counting a dropped tick in `counters`.
+#[inline]
+fn hand_off(
+    ring: &mut TickProducer,
+    counters: &SharedCounters,
+    plant: &PlantTick,
+    out: &TickOutcome,
+    command: Option<&CommandFrame>,
+) {
+    if !push_tick(ring, plant, out, command) {
+        counters.records_dropped.fetch_add(1, Ordering::Relaxed);
     }
 }
 
