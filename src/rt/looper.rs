@@ -241,7 +241,6 @@ impl RtLoop {
         counters: &SharedCounters,
         stop: &AtomicBool,
     ) -> LoopExit {
-        let s = self.settings;
         // iceoryx2 messages logged on this thread while the loop runs are counted, not written
         let _rt_log = crate::ipc::log::RealTimeSection::enter();
         let period = self.period_ns();
@@ -252,121 +251,7 @@ impl RtLoop {
             if let Some(exit) = self.exit_before_wake_up(engine, stop) {
                 break exit;
             }
-            let w = st.wake_up(io, self.spin_ns, period);
-            engine.deadline_misses = st.misses_total;
-            let WakeUp {
-                deadline,
-                wake,
-                switched,
-                lateness,
-                missed,
-                late_response,
-                misses_now,
-                served,
-            } = w;
-
-            // 1. receive
-            // borrowed from the result, not moved out of it (a command frame is 5 KB)
-            let taken = io.take_newest();
-            let rx = Rx::of(&taken, counters);
-            let Rx { cmd, drained, t_rx } = rx;
-            let fault_swap = swap_faults_at_boundary(engine, ch);
-
-            // 2. step
-            let stepped = self.step(engine, ch, counters, &w, &rx, fault_swap);
-            let Stepped {
-                last_has_cmd,
-                fault_swap,
-                t_step,
-            } = stepped;
-
-            // 3. publish
-            engine.stamp_publish_time(monotonic_ns());
-            let out = engine.outcome();
-            // a failed publish is recorded as not published (the error is Copy: nothing to free)
-            let published = io.publish(&out.feedback).is_ok();
-            if !published {
-                counters.ipc_errors.fetch_add(1, Ordering::Relaxed);
-            }
-            // the response the device under test sees: feedback out, minus the deadline served
-            let t_fb = monotonic_ns();
-            let response = t_fb.saturating_sub(served);
-            if let Some(sh) = &out.shadow {
-                if io.publish_shadow(sh).is_err() {
-                    counters.ipc_errors.fetch_add(1, Ordering::Relaxed);
-                }
-            }
-            let end = monotonic_ns();
-            // the bookkeeping of the wake-up, after the feedback is out: whose the misses are,
-            // the wake-up histograms
-            let cause = blame(
-                missed,
-                late_response,
-                st.prev.as_ref(),
-                deadline,
-                switched,
-                period,
-            );
-            counters.book_misses(cause, misses_now, late_response);
-            self.hist.wakeup.saturating_record(lateness.max(1));
-            if st.wakeups > 1 {
-                self.hist
-                    .period
-                    .saturating_record(wake.saturating_sub(st.prev_wake).max(1));
-            }
-            st.prev_wake = wake;
-            let cpu_now = thread_cpu_ns();
-            let cpu_ns = cpu_now.saturating_sub(st.cpu_mark);
-            st.cpu_mark = cpu_now;
-
-            // 4. timings and hand-off
-            let h = &mut self.hist;
-            h.phase_receive
-                .saturating_record(t_rx.saturating_sub(wake).max(1));
-            h.phase_step
-                .saturating_record(t_step.saturating_sub(t_rx).max(1));
-            h.phase_publish
-                .saturating_record(end.saturating_sub(t_step).max(1));
-            h.compute.saturating_record(end.saturating_sub(wake).max(1));
-            h.response.saturating_record(response.max(1));
-            let fbh = out.feedback.header;
-            if fbh.command_send_time_ns != 0 && out.received == Received::Applied {
-                h.command_age
-                    .saturating_record(wake.saturating_sub(fbh.command_send_time_ns).max(1));
-            }
-            let plant = PlantTick {
-                deadline_ns: deadline,
-                wake_ns: wake,
-                end_ns: end,
-                receive_ns: sat32(t_rx - wake),
-                step_ns: sat32(t_step - t_rx),
-                publish_ns: sat32(end - t_step),
-                missed_before: sat32(missed),
-                miss_cause: cause,
-                rx: if last_has_cmd {
-                    out.received.rx_kind()
-                } else {
-                    RxKind::None
-                },
-                published,
-                commands_drained: if last_has_cmd { drained } else { 0 },
-                cpu_ns: sat32(cpu_ns),
-                fault_swap,
-                command: match (cmd, last_has_cmd) {
-                    (Some(c), true) => c.header,
-                    _ => Default::default(),
-                },
-                feedback: fbh,
-            };
-            let cmd_last = cmd.filter(|_| last_has_cmd);
-            hand_off(&mut ch.records, counters, &plant, out, cmd_last);
-            counters.store_engine(engine);
-            counters.wakeups.store(st.wakeups, Ordering::Relaxed);
-            if s.swap_every_wakeups > 0 && st.wakeups.is_multiple_of(s.swap_every_wakeups) {
-                self.swap_histograms(ch);
-            }
-            st.advance(&w, end, t_fb, cpu_ns, period);
-            if let Some(exit) = self.exit_after_tick(engine, counters, st.misses_total) {
+            if let Some(exit) = self.serve_wake_up(&mut st, engine, io, ch, counters) {
                 break exit;
             }
         };
@@ -374,6 +259,48 @@ impl RtLoop {
         // hand over what is left
         self.swap_histograms(ch);
         exit
+    }
+
+    /// One wake-up of the loop: waits for the deadline, then 1. receives, 2. steps the model
+    /// (catching up), 3. publishes, then books the wake-up and 4. records its timings and
+    /// hands its tick off. Moves `st` on to the next deadline; `Some` when the loop ends after
+    /// this tick ([`RtLoop::exit_after_tick`]).
+    #[inline]
+    fn serve_wake_up<Io: CommandSource + FeedbackSink>(
+        &mut self,
+        st: &mut LoopState,
+        engine: &mut Engine,
+        io: &mut Io,
+        ch: &mut LoopChannels,
+        counters: &SharedCounters,
+    ) -> Option<LoopExit> {
+        let period = self.period_ns();
+        let w = st.wake_up(io, self.spin_ns, period);
+        engine.deadline_misses = st.misses_total;
+        // 1. receive
+        // borrowed from the result, not moved out of it (a command frame is 5 KB)
+        let taken = io.take_newest();
+        let rx = Rx::of(&taken, counters);
+        let fault_swap = swap_faults_at_boundary(engine, ch);
+        // 2. step
+        let stepped = self.step(engine, ch, counters, &w, &rx, fault_swap);
+        // 3. publish
+        let sent = publish(engine, io, counters);
+        let judged = self.book_wake_up(st, &w, counters);
+        // 4. timings and hand-off
+        let out = engine.outcome();
+        record_timings(&mut self.hist, &w, &rx, &stepped, &sent, out);
+        let plant = last_record(&w, &rx, &stepped, &sent, &judged, out);
+        let cmd_last = rx.cmd.filter(|_| stepped.last_has_cmd);
+        hand_off(&mut ch.records, counters, &plant, out, cmd_last);
+        counters.store_engine(engine);
+        counters.wakeups.store(st.wakeups, Ordering::Relaxed);
+        let every = self.settings.swap_every_wakeups;
+        if every > 0 && st.wakeups.is_multiple_of(every) {
+            self.swap_histograms(ch);
+        }
+        st.advance(&w, &sent, judged.cpu_ns, period);
+        self.exit_after_tick(engine, counters, st.misses_total)
     }
 
     /// Steps the model for wake-up `w`: one step, plus with [`OverrunPolicy::CatchUp`] an
@@ -399,15 +326,9 @@ impl RtLoop {
             OverrunPolicy::CatchUp => w.missed.min(s.max_catch_up_ticks as u64),
             OverrunPolicy::Skip => 0,
         };
-        let cmd = rx.cmd;
+        let (cmd, period) = (rx.cmd, self.period_ns());
         let apply_at = cmd.map_or(0, |c| {
-            catch_up_step(
-                c.header.send_time_ns,
-                w.wake,
-                w.served,
-                steps,
-                self.period_ns(),
-            )
+            catch_up_step(c.header.send_time_ns, w.wake, w.served, steps, period)
         });
         let overrun = w.misses_now > 0;
         engine.tick(if apply_at == 0 { cmd } else { None }, overrun);
@@ -421,6 +342,38 @@ impl RtLoop {
             fault_swap,
             t_step: monotonic_ns(),
         }
+    }
+
+    /// The bookkeeping of wake-up `w`, after its feedback is out: whose its misses are
+    /// ([`blame`], booked in `counters`), the wake-up lateness and period histograms, and the
+    /// tick's thread CPU time (the CPU clock's one reading per tick).
+    #[inline]
+    fn book_wake_up(
+        &mut self,
+        st: &mut LoopState,
+        w: &WakeUp,
+        counters: &SharedCounters,
+    ) -> Judged {
+        let cause = blame(
+            w.missed,
+            w.late_response,
+            st.prev.as_ref(),
+            w.deadline,
+            w.switched,
+            self.period_ns(),
+        );
+        counters.book_misses(cause, w.misses_now, w.late_response);
+        self.hist.wakeup.saturating_record(w.lateness.max(1));
+        if st.wakeups > 1 {
+            self.hist
+                .period
+                .saturating_record(w.wake.saturating_sub(st.prev_wake).max(1));
+        }
+        st.prev_wake = w.wake;
+        let cpu_now = thread_cpu_ns();
+        let cpu_ns = cpu_now.saturating_sub(st.cpu_mark);
+        st.cpu_mark = cpu_now;
+        Judged { cause, cpu_ns }
     }
 
     /// The period, ns (at least 1).
@@ -573,18 +526,17 @@ impl LoopState {
         }
     }
 
-    /// Moves on past wake-up `w`, whose work ended at `end_ns` (its feedback out at `t_fb_ns`,
-    /// `cpu_ns` of thread CPU time): the next deadline keeps the phase, skipping the cycles
+    /// Moves on past wake-up `w`, whose publish gave `sent` (`cpu_ns` of thread CPU time): the next deadline keeps the phase, skipping the cycles
     /// already missed, and the tick is kept to be judged at the next wake-up.
     #[inline]
-    fn advance(&mut self, w: &WakeUp, end_ns: u64, t_fb_ns: u64, cpu_ns: u64, period_ns: u64) {
+    fn advance(&mut self, w: &WakeUp, sent: &Sent, cpu_ns: u64, period_ns: u64) {
         self.deadline = w.served + period_ns;
         self.prev = Some(PrevTick {
-            wall_ns: end_ns.saturating_sub(w.wake),
+            wall_ns: sent.end_ns.saturating_sub(w.wake),
             cpu_ns,
-            end_ns,
+            end_ns: sent.end_ns,
             // published after the deadline it had to meet (the next one)
-            late_response: t_fb_ns > self.deadline,
+            late_response: sent.t_fb_ns > self.deadline,
         });
     }
 
@@ -640,17 +592,6 @@ impl<'a> Rx<'a> {
     }
 }
 
-/// What the model steps of one wake-up leave for its last record.
-#[derive(Debug, Clone, Copy)]
-struct Stepped {
-    /// The last step took the command.
-    last_has_cmd: bool,
-    /// The fault swap is still to be marked (no catch-up record carried it).
-    fault_swap: bool,
-    /// When the steps ended, ns.
-    t_step: u64,
-}
-
 /// Swaps in a new fault schedule at this tick boundary, if one came: only when the old
 /// injectors can be handed back (never freed here) and the tick marking the swap can be
 /// handed off (only this thread pushes, so room now is room at push): a swap never lands on
@@ -669,6 +610,17 @@ fn swap_faults_at_boundary(engine: &mut Engine, ch: &mut LoopChannels) -> bool {
     engine.swap_faults(&mut next);
     let _ = fout.push(next);
     true
+}
+
+/// What the model steps of one wake-up leave for its last record.
+#[derive(Debug, Clone, Copy)]
+struct Stepped {
+    /// The last step took the command.
+    last_has_cmd: bool,
+    /// The fault swap is still to be marked (no catch-up record carried it).
+    fault_swap: bool,
+    /// When the steps ended, ns.
+    t_step: u64,
 }
 
 /// Hands off the step just run as a catch-up record of wake-up `w` (not published; the
@@ -713,6 +665,117 @@ fn hand_off(
 ) {
     if !push_tick(ring, plant, out, command) {
         counters.records_dropped.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+/// What the publish of one wake-up gave.
+#[derive(Debug, Clone, Copy)]
+struct Sent {
+    /// The feedback was published (a failed publish is recorded as not published).
+    published: bool,
+    /// When the feedback was out (its publish returned), ns.
+    t_fb_ns: u64,
+    /// When publishing ended (the shadow too), ns: the end of the tick's work.
+    end_ns: u64,
+}
+
+/// Publishes the last step's feedback, stamped with the clock just before, then the shadow
+/// comparison if there is one; each failure counts as an IPC error (the error is Copy:
+/// nothing to free).
+#[inline]
+fn publish<Io: FeedbackSink>(engine: &mut Engine, io: &mut Io, counters: &SharedCounters) -> Sent {
+    engine.stamp_publish_time(monotonic_ns());
+    let out = engine.outcome();
+    let published = io.publish(&out.feedback).is_ok();
+    if !published {
+        counters.ipc_errors.fetch_add(1, Ordering::Relaxed);
+    }
+    let t_fb_ns = monotonic_ns();
+    if let Some(sh) = &out.shadow {
+        if io.publish_shadow(sh).is_err() {
+            counters.ipc_errors.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+    Sent {
+        published,
+        t_fb_ns,
+        end_ns: monotonic_ns(),
+    }
+}
+
+/// How the bookkeeping judged one wake-up.
+#[derive(Debug, Clone, Copy)]
+struct Judged {
+    /// Whose its misses are.
+    cause: MissCause,
+    /// The tick's thread CPU time, ns (see [`LoopState::cpu_mark`]).
+    cpu_ns: u64,
+}
+
+/// Records the timings of wake-up `w` (its last step's outcome `out`): the three phases, the
+/// compute time, the response the device under test sees (feedback out, minus the deadline
+/// served) and, when the last step applied a command, that command's age at the wake-up.
+#[inline]
+fn record_timings(
+    h: &mut HistSet,
+    w: &WakeUp,
+    rx: &Rx,
+    stepped: &Stepped,
+    sent: &Sent,
+    out: &TickOutcome,
+) {
+    let (wake, t_rx, t_step, end) = (w.wake, rx.t_rx, stepped.t_step, sent.end_ns);
+    h.phase_receive
+        .saturating_record(t_rx.saturating_sub(wake).max(1));
+    h.phase_step
+        .saturating_record(t_step.saturating_sub(t_rx).max(1));
+    h.phase_publish
+        .saturating_record(end.saturating_sub(t_step).max(1));
+    h.compute.saturating_record(end.saturating_sub(wake).max(1));
+    let response = sent.t_fb_ns.saturating_sub(w.served);
+    h.response.saturating_record(response.max(1));
+    let fbh = out.feedback.header;
+    if fbh.command_send_time_ns != 0 && out.received == Received::Applied {
+        h.command_age
+            .saturating_record(wake.saturating_sub(fbh.command_send_time_ns).max(1));
+    }
+}
+
+/// The record of wake-up `w`'s last step (`out`), the one published: its timings, misses and
+/// their cause, and the command and its drain count when that step took it.
+#[inline]
+fn last_record(
+    w: &WakeUp,
+    rx: &Rx,
+    stepped: &Stepped,
+    sent: &Sent,
+    judged: &Judged,
+    out: &TickOutcome,
+) -> PlantTick {
+    let (t_step, end, took) = (stepped.t_step, sent.end_ns, stepped.last_has_cmd);
+    PlantTick {
+        deadline_ns: w.deadline,
+        wake_ns: w.wake,
+        end_ns: end,
+        receive_ns: sat32(rx.t_rx - w.wake),
+        step_ns: sat32(t_step - rx.t_rx),
+        publish_ns: sat32(end - t_step),
+        missed_before: sat32(w.missed),
+        miss_cause: judged.cause,
+        rx: if took {
+            out.received.rx_kind()
+        } else {
+            RxKind::None
+        },
+        published: sent.published,
+        commands_drained: if took { rx.drained } else { 0 },
+        cpu_ns: sat32(judged.cpu_ns),
+        fault_swap: stepped.fault_swap,
+        command: match (rx.cmd, took) {
+            (Some(c), true) => c.header,
+            _ => Default::default(),
+        },
+        feedback: out.feedback.header,
     }
 }
 
