@@ -5,8 +5,10 @@
 //! The measured window is the loop as it runs on the rig: a command sample arrives every tick
 //! (every fifth one with one invalid entry, so the reject path runs too), a new fault schedule
 //! is swapped in half way, and shadow mode publishes both models. Each is run for a plant of
-//! one actuator and for the three-actuator rig. Over the window `getrusage(RUSAGE_THREAD)` must
-//! show no minor page fault and no voluntary context switch beyond the one sleep per wake-up.
+//! one actuator and for the three-actuator rig. One receive of the window overruns by 2.5
+//! periods, so the catch-up steps (and their records) run in it too. Over the window
+//! `getrusage(RUSAGE_THREAD)` must show no minor page fault and no voluntary context switch
+//! beyond the one sleep per wake-up.
 //!
 //! Memory the loop writes is touched before the window (rings cycled once, histograms reset,
 //! every iceoryx2 sample slot written by a warm-up of 200 wake-ups), as `mlockall` does on the
@@ -33,6 +35,12 @@ const WARMUP: u64 = 200;
 const WINDOW: u64 = 1000;
 /// The wake-up (counted from the window's start) at which the new fault schedule is offered.
 const SWAP_AT: u64 = WINDOW / 2;
+/// The wake-up (counted from the window's start) whose receive overruns by [`STALL_NS`], so
+/// that the next wake-up catches up.
+const STALL_AT: u64 = WINDOW / 4;
+/// How long that receive spins on the clock: 2.5 periods, so the next wake-up is at least 1.5
+/// periods late and runs at least one catch-up step (each handed off unpublished).
+const STALL_NS: u64 = 5 * PERIOD_NS / 2;
 
 /// The plants measured: gt-fuel alone, the three-actuator rig, and gt-fuel beside each seed
 /// system: an actuator with lines (`moc_lines`, on a coarser grid: [`LINES_RIG_SETS`]), its
@@ -162,8 +170,9 @@ impl Send1 for ehas_hil::ipc::iox::IoxController {
 
 /// The plant's IO with a controller driving it: before every receive a new command sample is
 /// sent (every fifth one with a NaN current in one entry, to be rejected for that actuator),
-/// and at one chosen receive new fault injectors are handed to the loop (a box moved through
-/// a ring: no allocation).
+/// at one chosen receive new fault injectors are handed to the loop (a box moved through a
+/// ring: no allocation), and at another the receive spins on the clock for [`STALL_NS`] (a
+/// compute overrun: the next wake-up catches up).
 struct Driven<'a, Io, S> {
     io: Io,
     sender: S,
@@ -171,6 +180,7 @@ struct Driven<'a, Io, S> {
     seq: u64,
     calls: u64,
     swap_at: u64,
+    stall_at: u64,
     faults: Option<(&'a mut Producer<Box<FaultInjectors>>, Box<FaultInjectors>)>,
 }
 
@@ -190,6 +200,12 @@ impl<Io: CommandSource, S: Send1> CommandSource for Driven<'_, Io, S> {
             c.entries[self.actuators / 2].current_ma = f64::NAN;
         }
         self.sender.send1(&c);
+        if self.calls == self.stall_at {
+            let until = monotonic_ns() + STALL_NS;
+            while monotonic_ns() < until {
+                std::hint::spin_loop();
+            }
+        }
         if self.calls == self.swap_at {
             if let Some((tx, inj)) = self.faults.take() {
                 assert!(tx.push(inj), "fault ring full");
@@ -303,7 +319,7 @@ where
 {
     let stop = AtomicBool::new(false);
     let (warm_inj, window_inj) = (injector(cfg), injector(cfg));
-    // the warm-up swaps a schedule too, half way
+    // the warm-up swaps a schedule too, half way, and overruns once a quarter of the way
     let n = cfg.actuators.len();
     let mut drv = Driven {
         io,
@@ -312,6 +328,7 @@ where
         seq: 0,
         calls: 0,
         swap_at: WARMUP / 2,
+        stall_at: WARMUP / 4,
         faults: Some((&mut rig.faults_tx, warm_inj)),
     };
     warm_up(engine, &mut rig.ch, &mut drv, spin_ns);
@@ -329,6 +346,7 @@ where
         seq,
         calls: 0,
         swap_at: SWAP_AT,
+        stall_at: STALL_AT,
         faults: Some((&mut rig.faults_tx, window_inj)),
     };
     let counters = SharedCounters::default();
@@ -397,6 +415,10 @@ fn check_window(w: &Window, what: &str) {
     assert!(
         w.records.iter().all(|(_, a)| a.len() == w.actuators),
         "{what}: every tick carries every actuator"
+    );
+    assert!(
+        w.records.iter().any(|(r, _)| !r.published),
+        "{what}: the catch-up path ran (a step handed off unpublished)"
     );
     assert_eq!(
         w.fault_swaps, 1,
