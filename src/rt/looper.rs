@@ -328,7 +328,7 @@ impl RtLoop {
         };
         let (cmd, period) = (rx.cmd, self.period_ns());
         let apply_at = cmd.map_or(0, |c| {
-            catch_up_step(c.header.send_time_ns, w.wake, w.served, steps, period)
+            catch_up_step(c.header.send_time_ns, w.wake_ns, w.served_ns, steps, period)
         });
         let overrun = w.misses_now > 0;
         engine.tick(if apply_at == 0 { cmd } else { None }, overrun);
@@ -340,7 +340,7 @@ impl RtLoop {
         Stepped {
             last_has_cmd: apply_at + 1 == steps,
             fault_swap,
-            t_step: monotonic_ns(),
+            t_step_ns: monotonic_ns(),
         }
     }
 
@@ -358,21 +358,21 @@ impl RtLoop {
             w.missed,
             w.late_response,
             st.prev.as_ref(),
-            w.deadline,
+            w.deadline_ns,
             w.switched,
             self.period_ns(),
         );
         counters.book_misses(cause, w.misses_now, w.late_response);
-        self.hist.wakeup.saturating_record(w.lateness.max(1));
+        self.hist.wakeup.saturating_record(w.lateness_ns.max(1));
         if st.wakeups > 1 {
             self.hist
                 .period
-                .saturating_record(w.wake.saturating_sub(st.prev_wake).max(1));
+                .saturating_record(w.wake_ns.saturating_sub(st.prev_wake_ns).max(1));
         }
-        st.prev_wake = w.wake;
+        st.prev_wake_ns = w.wake_ns;
         let cpu_now = thread_cpu_ns();
-        let cpu_ns = cpu_now.saturating_sub(st.cpu_mark);
-        st.cpu_mark = cpu_now;
+        let cpu_ns = cpu_now.saturating_sub(st.cpu_mark_ns);
+        st.cpu_mark_ns = cpu_now;
         Judged { cause, cpu_ns }
     }
 
@@ -433,16 +433,16 @@ impl RtLoop {
 /// What the loop carries from one wake-up to the next.
 struct LoopState {
     /// The deadline the next wake-up is for, CLOCK_MONOTONIC ns.
-    deadline: u64,
+    deadline_ns: u64,
     /// The last wake-up (the loop's start before the first), ns.
-    prev_wake: u64,
+    prev_wake_ns: u64,
     /// The thread's `getrusage` at the last wake-up.
     prev_usage: ThreadUsage,
     /// The thread CPU clock's last reading, ns. It is read once per tick, after its work (a
     /// system call of about 1 us, kept off the path from wake-up to publish): each tick's CPU
     /// time runs from the previous reading, so it covers the sleep before the work too (a
     /// few microseconds).
-    cpu_mark: u64,
+    cpu_mark_ns: u64,
     /// The previous tick's work, judged at the next wake-up (its context switches are known
     /// only then).
     prev: Option<PrevTick>,
@@ -456,13 +456,13 @@ struct LoopState {
 #[derive(Debug, Clone, Copy)]
 struct WakeUp {
     /// The deadline it was for, ns.
-    deadline: u64,
+    deadline_ns: u64,
     /// When it woke, ns.
-    wake: u64,
+    wake_ns: u64,
     /// What `getrusage` counted on the thread since the previous wake-up.
     switched: ThreadUsage,
     /// How late it woke, ns.
-    lateness: u64,
+    lateness_ns: u64,
     /// Whole cycles slept through.
     missed: u64,
     /// The previous tick's feedback went out after the deadline it had to meet.
@@ -470,7 +470,7 @@ struct WakeUp {
     /// Missed cycles booked at this wake-up: `missed`, plus one for a late response.
     misses_now: u64,
     /// The deadline it serves: the latest one passed, ns.
-    served: u64,
+    served_ns: u64,
 }
 
 impl LoopState {
@@ -479,12 +479,12 @@ impl LoopState {
     fn start(period_ns: u64) -> Self {
         let start = monotonic_ns();
         let prev_usage = thread_usage();
-        let cpu_mark = thread_cpu_ns();
+        let cpu_mark_ns = thread_cpu_ns();
         LoopState {
-            deadline: start + period_ns,
-            prev_wake: start,
+            deadline_ns: start + period_ns,
+            prev_wake_ns: start,
             prev_usage,
-            cpu_mark,
+            cpu_mark_ns,
             prev: None,
             misses_total: 0,
             wakeups: 0,
@@ -498,7 +498,7 @@ impl LoopState {
     /// the deadline to the feedback.
     #[inline]
     fn wake_up<Io: FeedbackSink>(&mut self, io: &mut Io, spin_ns: u64, period_ns: u64) -> WakeUp {
-        let deadline = self.deadline;
+        let deadline = self.deadline_ns;
         let (wake, usage) = wait_for_deadline(&mut Monotonic, deadline, spin_ns, || {
             let usage = thread_usage();
             if spin_ns > 0 {
@@ -515,28 +515,29 @@ impl LoopState {
         let misses_now = missed + late_response as u64;
         self.misses_total += misses_now;
         WakeUp {
-            deadline,
-            wake,
+            deadline_ns: deadline,
+            wake_ns: wake,
             switched,
-            lateness,
+            lateness_ns: lateness,
             missed,
             late_response,
             misses_now,
-            served: deadline + missed * period_ns,
+            served_ns: deadline + missed * period_ns,
         }
     }
 
-    /// Moves on past wake-up `w`, whose publish gave `sent` (`cpu_ns` of thread CPU time): the next deadline keeps the phase, skipping the cycles
-    /// already missed, and the tick is kept to be judged at the next wake-up.
+    /// Moves on past wake-up `w`, whose publish gave `sent` (`cpu_ns` of thread CPU time): the
+    /// next deadline keeps the phase, skipping the cycles already missed, and the tick is kept
+    /// to be judged at the next wake-up.
     #[inline]
     fn advance(&mut self, w: &WakeUp, sent: &Sent, cpu_ns: u64, period_ns: u64) {
-        self.deadline = w.served + period_ns;
+        self.deadline_ns = w.served_ns + period_ns;
         self.prev = Some(PrevTick {
-            wall_ns: sent.end_ns.saturating_sub(w.wake),
+            wall_ns: sent.end_ns.saturating_sub(w.wake_ns),
             cpu_ns,
             end_ns: sent.end_ns,
             // published after the deadline it had to meet (the next one)
-            late_response: sent.t_fb_ns > self.deadline,
+            late_response: sent.t_fb_ns > self.deadline_ns,
         });
     }
 
@@ -550,7 +551,7 @@ impl LoopState {
     ) {
         if let Some(p) = self.prev.filter(|p| p.late_response) {
             let switched = thread_usage().since(&self.prev_usage);
-            let cause = blame(0, true, Some(&p), self.deadline, switched, period_ns);
+            let cause = blame(0, true, Some(&p), self.deadline_ns, switched, period_ns);
             counters.book_misses(cause, 1, true);
             engine.deadline_misses = self.misses_total + 1;
         }
@@ -565,7 +566,7 @@ struct Rx<'a> {
     /// How many samples were taken.
     drained: u32,
     /// When receiving ended, ns.
-    t_rx: u64,
+    t_rx_ns: u64,
 }
 
 impl<'a> Rx<'a> {
@@ -587,7 +588,7 @@ impl<'a> Rx<'a> {
         Rx {
             cmd,
             drained,
-            t_rx: monotonic_ns(),
+            t_rx_ns: monotonic_ns(),
         }
     }
 }
@@ -620,7 +621,7 @@ struct Stepped {
     /// The fault swap is still to be marked (no catch-up record carried it).
     fault_swap: bool,
     /// When the steps ended, ns.
-    t_step: u64,
+    t_step_ns: u64,
 }
 
 /// Hands off the step just run as a catch-up record of wake-up `w` (not published; the
@@ -637,8 +638,8 @@ fn hand_off_catch_up(
 ) {
     let has_cmd = out.received != Received::Nothing;
     let plant = PlantTick {
-        deadline_ns: w.deadline,
-        wake_ns: w.wake,
+        deadline_ns: w.deadline_ns,
+        wake_ns: w.wake_ns,
         end_ns: monotonic_ns(),
         rx: out.received.rx_kind(),
         published: false,
@@ -708,7 +709,7 @@ fn publish<Io: FeedbackSink>(engine: &mut Engine, io: &mut Io, counters: &Shared
 struct Judged {
     /// Whose its misses are.
     cause: MissCause,
-    /// The tick's thread CPU time, ns (see [`LoopState::cpu_mark`]).
+    /// The tick's thread CPU time, ns (see [`LoopState::cpu_mark_ns`]).
     cpu_ns: u64,
 }
 
@@ -724,7 +725,7 @@ fn record_timings(
     sent: &Sent,
     out: &TickOutcome,
 ) {
-    let (wake, t_rx, t_step, end) = (w.wake, rx.t_rx, stepped.t_step, sent.end_ns);
+    let (wake, t_rx, t_step, end) = (w.wake_ns, rx.t_rx_ns, stepped.t_step_ns, sent.end_ns);
     h.phase_receive
         .saturating_record(t_rx.saturating_sub(wake).max(1));
     h.phase_step
@@ -732,7 +733,7 @@ fn record_timings(
     h.phase_publish
         .saturating_record(end.saturating_sub(t_step).max(1));
     h.compute.saturating_record(end.saturating_sub(wake).max(1));
-    let response = sent.t_fb_ns.saturating_sub(w.served);
+    let response = sent.t_fb_ns.saturating_sub(w.served_ns);
     h.response.saturating_record(response.max(1));
     let fbh = out.feedback.header;
     if fbh.command_send_time_ns != 0 && out.received == Received::Applied {
@@ -752,13 +753,13 @@ fn last_record(
     judged: &Judged,
     out: &TickOutcome,
 ) -> PlantTick {
-    let (t_step, end, took) = (stepped.t_step, sent.end_ns, stepped.last_has_cmd);
+    let (t_step, end, took) = (stepped.t_step_ns, sent.end_ns, stepped.last_has_cmd);
     PlantTick {
-        deadline_ns: w.deadline,
-        wake_ns: w.wake,
+        deadline_ns: w.deadline_ns,
+        wake_ns: w.wake_ns,
         end_ns: end,
-        receive_ns: sat32(rx.t_rx - w.wake),
-        step_ns: sat32(t_step - rx.t_rx),
+        receive_ns: sat32(rx.t_rx_ns - w.wake_ns),
+        step_ns: sat32(t_step - rx.t_rx_ns),
         publish_ns: sat32(end - t_step),
         missed_before: sat32(w.missed),
         miss_cause: judged.cause,
