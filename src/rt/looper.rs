@@ -13,7 +13,7 @@ use super::clock::{
 use super::engine::{Engine, Received, TickOutcome};
 use crate::config::OverrunPolicy;
 use crate::faults::FaultInjectors;
-use crate::ipc::{CommandSource, FeedbackSink};
+use crate::ipc::{CommandSource, FeedbackSink, IpcError};
 use crate::model::ModelInvalid;
 use crate::telemetry::tick::{ActuatorTick, MissCause, PlantTick, RxKind};
 use crate::telemetry::{Consumer, HistSet, Producer, TickProducer};
@@ -241,241 +241,179 @@ impl RtLoop {
         counters: &SharedCounters,
         stop: &AtomicBool,
     ) -> LoopExit {
-        let s = self.settings;
-        let spin_ns = self.spin_ns;
         // iceoryx2 messages logged on this thread while the loop runs are counted, not written
         let _rt_log = crate::ipc::log::RealTimeSection::enter();
-        let period = s.period_ns.max(1);
+        let period = self.period_ns();
         // a sleep must block exactly when its deadline is ahead (see `blame`)
         set_timer_slack_ns(1);
-        let start = monotonic_ns();
-        let mut deadline = start + period;
-        let mut prev_wake = start;
-        let mut prev_usage = thread_usage();
-        // the thread CPU clock is read once per tick, after its work (a system call of about
-        // 1 us, kept off the path from wake-up to publish): each tick's CPU time runs from the
-        // previous reading, so it covers the sleep before the work too (a few microseconds)
-        let mut cpu_mark = thread_cpu_ns();
-        // the previous tick's work, judged at the next wake-up (its context switches are
-        // known only then)
-        let mut prev: Option<PrevTick> = None;
-        let mut misses_total = 0u64;
-        let mut wakeups = 0u64;
+        let mut st = LoopState::start(period);
         let exit = loop {
-            if stop.load(Ordering::Relaxed) {
-                break LoopExit::Stopped;
+            if let Some(exit) = self.exit_before_wake_up(engine, stop) {
+                break exit;
             }
-            if let Some(max) = s.max_ticks {
-                if engine.ticks() >= max {
-                    break LoopExit::TickLimit;
-                }
-            }
-            // the one getrusage per tick (switches since the last wake-up) sits between the
-            // sleep and the work: after the wake-up reading, or inside the spin when there is one
-            // with a spin, the publish is readied there too (its sample loaned, the ports
-            // touched), off the path from the deadline to the feedback
-            let (wake, usage) = wait_for_deadline(&mut Monotonic, deadline, spin_ns, || {
-                let usage = thread_usage();
-                if spin_ns > 0 {
-                    io.prepare();
-                }
-                usage
-            });
-            let switched = usage.since(&prev_usage);
-            prev_usage = usage;
-            wakeups += 1;
-            let lateness = wake.saturating_sub(deadline);
-            let missed = lateness / period;
-            let late_response = prev.is_some_and(|p| p.late_response);
-            let misses_now = missed + late_response as u64;
-            misses_total += misses_now;
-            engine.deadline_misses = misses_total;
-
-            // 1. receive
-            // borrowed from the result, not moved out of it (a command frame is 5 KB)
-            let taken = io.take_newest();
-            let (cmd, drained) = match &taken {
-                Ok((c, n)) => (c.as_ref(), *n),
-                Err(_) => {
-                    counters.ipc_errors.fetch_add(1, Ordering::Relaxed);
-                    (None, 0)
-                }
-            };
-            let t_rx = monotonic_ns();
-
-            // a new fault schedule takes effect at this tick boundary
-            let mut fault_swap = false;
-            if let (Some(fin), Some(fout)) = (ch.faults_in.as_mut(), ch.faults_out.as_mut()) {
-                // only swap when the old injectors can be handed back (never freed here) and
-                // the tick marking the swap can be handed off (only this thread pushes, so
-                // room now is room at push): a swap never lands on a dropped tick
-                if !fout.is_full() && ch.records.has_room() {
-                    if let Some(mut next) = fin.pop() {
-                        engine.swap_faults(&mut next);
-                        let _ = fout.push(next);
-                        fault_swap = true;
-                    }
-                }
-            }
-
-            // 2. step (catch-up: extra steps for the missed cycles). The deadline this wake-up
-            // serves is the latest one passed; step i of n stands for deadline
-            // `served - (n - 1 - i) * period`, and the command goes in at the step whose
-            // deadline is the first at or after its arrival (its send time), as if it had been
-            // received on time; the steps before it keep the previous command.
-            let served = deadline + missed * period;
-            let steps = 1 + match s.overrun {
-                OverrunPolicy::CatchUp => missed.min(s.max_catch_up_ticks as u64),
-                OverrunPolicy::Skip => 0,
-            };
-            let apply_at = cmd.map_or(0, |c| {
-                catch_up_step(c.header.send_time_ns, wake, served, steps, period)
-            });
-            let overrun = misses_now > 0;
-            engine.tick(if apply_at == 0 { cmd } else { None }, overrun);
-            for i in 1..steps {
-                let out = engine.outcome();
-                let has_cmd = out.received != Received::Nothing;
-                let plant = PlantTick {
-                    deadline_ns: deadline,
-                    wake_ns: wake,
-                    end_ns: monotonic_ns(),
-                    rx: out.received.rx_kind(),
-                    published: false,
-                    commands_drained: if has_cmd { drained } else { 0 },
-                    fault_swap: std::mem::take(&mut fault_swap),
-                    command: match (cmd, has_cmd) {
-                        (Some(c), true) => c.header,
-                        _ => Default::default(),
-                    },
-                    feedback: out.feedback.header,
-                    ..PlantTick::default()
-                };
-                if !push_tick(&mut ch.records, &plant, out, cmd.filter(|_| has_cmd)) {
-                    counters.records_dropped.fetch_add(1, Ordering::Relaxed);
-                }
-                engine.tick(if apply_at == i { cmd } else { None }, true);
-            }
-            let last_has_cmd = apply_at + 1 == steps;
-            let t_step = monotonic_ns();
-
-            // 3. publish
-            engine.stamp_publish_time(monotonic_ns());
-            let out = engine.outcome();
-            // a failed publish is recorded as not published (the error is Copy: nothing to free)
-            let published = io.publish(&out.feedback).is_ok();
-            if !published {
-                counters.ipc_errors.fetch_add(1, Ordering::Relaxed);
-            }
-            // the response the device under test sees: feedback out, minus the deadline served
-            let t_fb = monotonic_ns();
-            let response = t_fb.saturating_sub(served);
-            if let Some(sh) = &out.shadow {
-                if io.publish_shadow(sh).is_err() {
-                    counters.ipc_errors.fetch_add(1, Ordering::Relaxed);
-                }
-            }
-            let end = monotonic_ns();
-            // the bookkeeping of the wake-up, after the feedback is out: whose the misses are,
-            // the wake-up histograms
-            let cause = blame(
-                missed,
-                late_response,
-                prev.as_ref(),
-                deadline,
-                switched,
-                period,
-            );
-            counters.book_misses(cause, misses_now, late_response);
-            self.hist.wakeup.saturating_record(lateness.max(1));
-            if wakeups > 1 {
-                self.hist
-                    .period
-                    .saturating_record(wake.saturating_sub(prev_wake).max(1));
-            }
-            prev_wake = wake;
-            let cpu_now = thread_cpu_ns();
-            let cpu_ns = cpu_now.saturating_sub(cpu_mark);
-            cpu_mark = cpu_now;
-
-            // 4. timings and hand-off
-            let h = &mut self.hist;
-            h.phase_receive
-                .saturating_record(t_rx.saturating_sub(wake).max(1));
-            h.phase_step
-                .saturating_record(t_step.saturating_sub(t_rx).max(1));
-            h.phase_publish
-                .saturating_record(end.saturating_sub(t_step).max(1));
-            h.compute.saturating_record(end.saturating_sub(wake).max(1));
-            h.response.saturating_record(response.max(1));
-            let fbh = out.feedback.header;
-            if fbh.command_send_time_ns != 0 && out.received == Received::Applied {
-                h.command_age
-                    .saturating_record(wake.saturating_sub(fbh.command_send_time_ns).max(1));
-            }
-            let plant = PlantTick {
-                deadline_ns: deadline,
-                wake_ns: wake,
-                end_ns: end,
-                receive_ns: sat32(t_rx - wake),
-                step_ns: sat32(t_step - t_rx),
-                publish_ns: sat32(end - t_step),
-                missed_before: sat32(missed),
-                miss_cause: cause,
-                rx: if last_has_cmd {
-                    out.received.rx_kind()
-                } else {
-                    RxKind::None
-                },
-                published,
-                commands_drained: if last_has_cmd { drained } else { 0 },
-                cpu_ns: sat32(cpu_ns),
-                fault_swap,
-                command: match (cmd, last_has_cmd) {
-                    (Some(c), true) => c.header,
-                    _ => Default::default(),
-                },
-                feedback: fbh,
-            };
-            let cmd_last = cmd.filter(|_| last_has_cmd);
-            if !push_tick(&mut ch.records, &plant, out, cmd_last) {
-                counters.records_dropped.fetch_add(1, Ordering::Relaxed);
-            }
-            counters.store_engine(engine);
-            counters.wakeups.store(wakeups, Ordering::Relaxed);
-            if s.swap_every_wakeups > 0 && wakeups.is_multiple_of(s.swap_every_wakeups) {
-                self.swap_histograms(ch);
-            }
-            // next deadline: keep the phase, skipping the cycles already missed
-            deadline = served + period;
-            prev = Some(PrevTick {
-                wall_ns: end.saturating_sub(wake),
-                cpu_ns,
-                end_ns: end,
-                // published after the deadline it had to meet (the next one)
-                late_response: t_fb > deadline,
-            });
-            if let Some(first) = engine.model_invalid() {
-                let which = engine.model_invalid_actuator().unwrap_or(0);
-                counters.note_model_invalid(&first, which, engine.counters().models_invalid);
-                if engine.halt_requested() {
-                    break LoopExit::ModelInvalid;
-                }
-            }
-            if s.halt_after_misses > 0 && misses_total >= s.halt_after_misses {
-                break LoopExit::HaltedOnMisses;
+            if let Some(exit) = self.serve_wake_up(&mut st, engine, io, ch, counters) {
+                break exit;
             }
         };
-        // the last tick's late response, if any, is judged now (no sleep since its work)
-        if let Some(p) = prev.filter(|p| p.late_response) {
-            let switched = thread_usage().since(&prev_usage);
-            let cause = blame(0, true, Some(&p), deadline, switched, period);
-            counters.book_misses(cause, 1, true);
-            engine.deadline_misses = misses_total + 1;
-        }
+        st.judge_last_late_response(engine, counters, period);
         // hand over what is left
         self.swap_histograms(ch);
         exit
+    }
+
+    /// One wake-up of the loop: waits for the deadline, then 1. receives, 2. steps the model
+    /// (catching up), 3. publishes, then books the wake-up and 4. records its timings and
+    /// hands its tick off. Moves `st` on to the next deadline; `Some` when the loop ends after
+    /// this tick ([`RtLoop::exit_after_tick`]).
+    #[inline]
+    fn serve_wake_up<Io: CommandSource + FeedbackSink>(
+        &mut self,
+        st: &mut LoopState,
+        engine: &mut Engine,
+        io: &mut Io,
+        ch: &mut LoopChannels,
+        counters: &SharedCounters,
+    ) -> Option<LoopExit> {
+        let period = self.period_ns();
+        let w = st.wake_up(io, self.spin_ns, period);
+        engine.deadline_misses = st.misses_total;
+        // 1. receive
+        // borrowed from the result, not moved out of it (a command frame is 5 KB)
+        let taken = io.take_newest();
+        let rx = Rx::of(&taken, counters);
+        let fault_swap = swap_faults_at_boundary(engine, ch);
+        // 2. step
+        let stepped = self.step(engine, ch, counters, &w, &rx, fault_swap);
+        // 3. publish
+        let sent = publish(engine, io, counters);
+        let judged = self.book_wake_up(st, &w, counters);
+        // 4. timings and hand-off
+        let out = engine.outcome();
+        record_timings(&mut self.hist, &w, &rx, &stepped, &sent, out);
+        let plant = last_record(&w, &rx, &stepped, &sent, &judged, out);
+        let cmd_last = rx.cmd.filter(|_| stepped.last_has_cmd);
+        hand_off(&mut ch.records, counters, &plant, out, cmd_last);
+        counters.store_engine(engine);
+        counters.wakeups.store(st.wakeups, Ordering::Relaxed);
+        let every = self.settings.swap_every_wakeups;
+        if every > 0 && st.wakeups.is_multiple_of(every) {
+            self.swap_histograms(ch);
+        }
+        st.advance(&w, &sent, judged.cpu_ns, period);
+        self.exit_after_tick(engine, counters, st.misses_total)
+    }
+
+    /// Steps the model for wake-up `w`: one step, plus with [`OverrunPolicy::CatchUp`] an
+    /// extra one per missed cycle (at most `max_catch_up_ticks`). The deadline the wake-up
+    /// serves is the latest one passed; step i of n stands for deadline
+    /// `served - (n - 1 - i) * period`, and the command goes in at the step whose deadline is
+    /// the first at or after its arrival (its send time, [`catch_up_step`]), as if it had been
+    /// received on time; the steps before it keep the previous command. Each step but the
+    /// last is handed off at once, unpublished ([`hand_off_catch_up`]); the first record
+    /// handed off carries `fault_swap`.
+    #[inline]
+    fn step(
+        &self,
+        engine: &mut Engine,
+        ch: &mut LoopChannels,
+        counters: &SharedCounters,
+        w: &WakeUp,
+        rx: &Rx,
+        mut fault_swap: bool,
+    ) -> Stepped {
+        let s = &self.settings;
+        let steps = 1 + match s.overrun {
+            OverrunPolicy::CatchUp => w.missed.min(s.max_catch_up_ticks as u64),
+            OverrunPolicy::Skip => 0,
+        };
+        let (cmd, period) = (rx.cmd, self.period_ns());
+        let apply_at = cmd.map_or(0, |c| {
+            catch_up_step(c.header.send_time_ns, w.wake_ns, w.served_ns, steps, period)
+        });
+        let overrun = w.misses_now > 0;
+        engine.tick(if apply_at == 0 { cmd } else { None }, overrun);
+        for i in 1..steps {
+            let swap = std::mem::take(&mut fault_swap);
+            hand_off_catch_up(&mut ch.records, counters, w, rx, engine.outcome(), swap);
+            engine.tick(if apply_at == i { cmd } else { None }, true);
+        }
+        Stepped {
+            last_has_cmd: apply_at + 1 == steps,
+            fault_swap,
+            t_step_ns: monotonic_ns(),
+        }
+    }
+
+    /// The bookkeeping of wake-up `w`, after its feedback is out: whose its misses are
+    /// ([`blame`], booked in `counters`), the wake-up lateness and period histograms, and the
+    /// tick's thread CPU time (the CPU clock's one reading per tick).
+    #[inline]
+    fn book_wake_up(
+        &mut self,
+        st: &mut LoopState,
+        w: &WakeUp,
+        counters: &SharedCounters,
+    ) -> Judged {
+        let cause = blame(
+            w.missed,
+            w.late_response,
+            st.prev.as_ref(),
+            w.deadline_ns,
+            w.switched,
+            self.period_ns(),
+        );
+        counters.book_misses(cause, w.misses_now, w.late_response);
+        self.hist.wakeup.saturating_record(w.lateness_ns.max(1));
+        if st.wakeups > 1 {
+            self.hist
+                .period
+                .saturating_record(w.wake_ns.saturating_sub(st.prev_wake_ns).max(1));
+        }
+        st.prev_wake_ns = w.wake_ns;
+        let cpu_now = thread_cpu_ns();
+        let cpu_ns = cpu_now.saturating_sub(st.cpu_mark_ns);
+        st.cpu_mark_ns = cpu_now;
+        Judged { cause, cpu_ns }
+    }
+
+    /// The period, ns (at least 1).
+    #[inline]
+    fn period_ns(&self) -> u64 {
+        self.settings.period_ns.max(1)
+    }
+
+    /// Whether the loop ends before the next wake-up: the stop flag is set
+    /// ([`LoopExit::Stopped`]), or `max_ticks` were run ([`LoopExit::TickLimit`]).
+    #[inline]
+    fn exit_before_wake_up(&self, engine: &Engine, stop: &AtomicBool) -> Option<LoopExit> {
+        if stop.load(Ordering::Relaxed) {
+            return Some(LoopExit::Stopped);
+        }
+        match self.settings.max_ticks {
+            Some(max) if engine.ticks() >= max => Some(LoopExit::TickLimit),
+            _ => None,
+        }
+    }
+
+    /// Whether the loop ends after a tick was handed off: a model went invalid (published to
+    /// `counters` first) and the engine asks to halt on it ([`LoopExit::ModelInvalid`]), or
+    /// `halt_after_misses` missed cycles were reached ([`LoopExit::HaltedOnMisses`]).
+    #[inline]
+    fn exit_after_tick(
+        &self,
+        engine: &Engine,
+        counters: &SharedCounters,
+        misses_total: u64,
+    ) -> Option<LoopExit> {
+        if let Some(first) = engine.model_invalid() {
+            let which = engine.model_invalid_actuator().unwrap_or(0);
+            counters.note_model_invalid(&first, which, engine.counters().models_invalid);
+            if engine.halt_requested() {
+                return Some(LoopExit::ModelInvalid);
+            }
+        }
+        let halt = self.settings.halt_after_misses;
+        (halt > 0 && misses_total >= halt).then_some(LoopExit::HaltedOnMisses)
     }
 
     /// Sends the current histograms out and continues with an empty set, if one is back and
@@ -489,6 +427,356 @@ impl RtLoop {
             let pushed = ch.hist_full.push(full);
             debug_assert!(pushed);
         }
+    }
+}
+
+/// What the loop carries from one wake-up to the next.
+struct LoopState {
+    /// The deadline the next wake-up is for, CLOCK_MONOTONIC ns.
+    deadline_ns: u64,
+    /// The last wake-up (the loop's start before the first), ns.
+    prev_wake_ns: u64,
+    /// The thread's `getrusage` at the last wake-up.
+    prev_usage: ThreadUsage,
+    /// The thread CPU clock's last reading, ns. It is read once per tick, after its work (a
+    /// system call of about 1 us, kept off the path from wake-up to publish): each tick's CPU
+    /// time runs from the previous reading, so it covers the sleep before the work too (a
+    /// few microseconds).
+    cpu_mark_ns: u64,
+    /// The previous tick's work, judged at the next wake-up (its context switches are known
+    /// only then).
+    prev: Option<PrevTick>,
+    /// Missed cycles so far.
+    misses_total: u64,
+    /// Wake-ups so far.
+    wakeups: u64,
+}
+
+/// What one wake-up found on the clock.
+#[derive(Debug, Clone, Copy)]
+struct WakeUp {
+    /// The deadline it was for, ns.
+    deadline_ns: u64,
+    /// When it woke, ns.
+    wake_ns: u64,
+    /// What `getrusage` counted on the thread since the previous wake-up.
+    switched: ThreadUsage,
+    /// How late it woke, ns.
+    lateness_ns: u64,
+    /// Whole cycles slept through.
+    missed: u64,
+    /// The previous tick's feedback went out after the deadline it had to meet.
+    late_response: bool,
+    /// Missed cycles booked at this wake-up: `missed`, plus one for a late response.
+    misses_now: u64,
+    /// The deadline it serves: the latest one passed, ns.
+    served_ns: u64,
+}
+
+impl LoopState {
+    /// The state at the loop's start, `period_ns` before the first deadline: the clock, then
+    /// `getrusage`, then the thread CPU clock.
+    fn start(period_ns: u64) -> Self {
+        let start = monotonic_ns();
+        let prev_usage = thread_usage();
+        let cpu_mark_ns = thread_cpu_ns();
+        LoopState {
+            deadline_ns: start + period_ns,
+            prev_wake_ns: start,
+            prev_usage,
+            cpu_mark_ns,
+            prev: None,
+            misses_total: 0,
+            wakeups: 0,
+        }
+    }
+
+    /// Waits for the deadline and counts the wake-up and its misses. The one `getrusage` per
+    /// tick (switches since the last wake-up) sits between the sleep and the work: after the
+    /// wake-up reading, or inside the spin when there is one (`spin_ns` > 0). With a spin the
+    /// publish is readied there too (its sample loaned, the ports touched), off the path from
+    /// the deadline to the feedback.
+    #[inline]
+    fn wake_up<Io: FeedbackSink>(&mut self, io: &mut Io, spin_ns: u64, period_ns: u64) -> WakeUp {
+        let deadline = self.deadline_ns;
+        let (wake, usage) = wait_for_deadline(&mut Monotonic, deadline, spin_ns, || {
+            let usage = thread_usage();
+            if spin_ns > 0 {
+                io.prepare();
+            }
+            usage
+        });
+        let switched = usage.since(&self.prev_usage);
+        self.prev_usage = usage;
+        self.wakeups += 1;
+        let lateness = wake.saturating_sub(deadline);
+        let missed = lateness / period_ns;
+        let late_response = self.prev.is_some_and(|p| p.late_response);
+        let misses_now = missed + late_response as u64;
+        self.misses_total += misses_now;
+        WakeUp {
+            deadline_ns: deadline,
+            wake_ns: wake,
+            switched,
+            lateness_ns: lateness,
+            missed,
+            late_response,
+            misses_now,
+            served_ns: deadline + missed * period_ns,
+        }
+    }
+
+    /// Moves on past wake-up `w`, whose publish gave `sent` (`cpu_ns` of thread CPU time): the
+    /// next deadline keeps the phase, skipping the cycles already missed, and the tick is kept
+    /// to be judged at the next wake-up.
+    #[inline]
+    fn advance(&mut self, w: &WakeUp, sent: &Sent, cpu_ns: u64, period_ns: u64) {
+        self.deadline_ns = w.served_ns + period_ns;
+        self.prev = Some(PrevTick {
+            wall_ns: sent.end_ns.saturating_sub(w.wake_ns),
+            cpu_ns,
+            end_ns: sent.end_ns,
+            // published after the deadline it had to meet (the next one)
+            late_response: sent.t_fb_ns > self.deadline_ns,
+        });
+    }
+
+    /// After the loop: the last tick's late response, if any, is judged now (no sleep since
+    /// its work) and booked, in `counters` and the engine's miss count.
+    fn judge_last_late_response(
+        &self,
+        engine: &mut Engine,
+        counters: &SharedCounters,
+        period_ns: u64,
+    ) {
+        if let Some(p) = self.prev.filter(|p| p.late_response) {
+            let switched = thread_usage().since(&self.prev_usage);
+            let cause = blame(0, true, Some(&p), self.deadline_ns, switched, period_ns);
+            counters.book_misses(cause, 1, true);
+            engine.deadline_misses = self.misses_total + 1;
+        }
+    }
+}
+
+/// The command taken at one wake-up.
+#[derive(Debug, Clone, Copy)]
+struct Rx<'a> {
+    /// The newest command sample, if one came.
+    cmd: Option<&'a CommandFrame>,
+    /// How many samples were taken.
+    drained: u32,
+    /// When receiving ended, ns.
+    t_rx_ns: u64,
+}
+
+impl<'a> Rx<'a> {
+    /// The command in what `take_newest` gave (borrowed, not moved: a command frame is 5 KB),
+    /// with the clock read after it; a receive error counts as an IPC error and nothing
+    /// received.
+    #[inline]
+    fn of(
+        taken: &'a Result<(Option<CommandFrame>, u32), IpcError>,
+        counters: &SharedCounters,
+    ) -> Self {
+        let (cmd, drained) = match taken {
+            Ok((c, n)) => (c.as_ref(), *n),
+            Err(_) => {
+                counters.ipc_errors.fetch_add(1, Ordering::Relaxed);
+                (None, 0)
+            }
+        };
+        Rx {
+            cmd,
+            drained,
+            t_rx_ns: monotonic_ns(),
+        }
+    }
+}
+
+/// Swaps in a new fault schedule at this tick boundary, if one came: only when the old
+/// injectors can be handed back (never freed here) and the tick marking the swap can be
+/// handed off (only this thread pushes, so room now is room at push): a swap never lands on
+/// a dropped tick. `true` when swapped.
+#[inline]
+fn swap_faults_at_boundary(engine: &mut Engine, ch: &mut LoopChannels) -> bool {
+    let (Some(fin), Some(fout)) = (ch.faults_in.as_mut(), ch.faults_out.as_mut()) else {
+        return false;
+    };
+    if fout.is_full() || !ch.records.has_room() {
+        return false;
+    }
+    let Some(mut next) = fin.pop() else {
+        return false;
+    };
+    engine.swap_faults(&mut next);
+    let _ = fout.push(next);
+    true
+}
+
+/// What the model steps of one wake-up leave for its last record.
+#[derive(Debug, Clone, Copy)]
+struct Stepped {
+    /// The last step took the command.
+    last_has_cmd: bool,
+    /// The fault swap is still to be marked (no catch-up record carried it).
+    fault_swap: bool,
+    /// When the steps ended, ns.
+    t_step_ns: u64,
+}
+
+/// Hands off the step just run as a catch-up record of wake-up `w` (not published; the
+/// command and its drain count only when that step took it), ending now. A full ring drops it
+/// and counts it.
+#[inline]
+fn hand_off_catch_up(
+    ring: &mut TickProducer,
+    counters: &SharedCounters,
+    w: &WakeUp,
+    rx: &Rx,
+    out: &TickOutcome,
+    fault_swap: bool,
+) {
+    let has_cmd = out.received != Received::Nothing;
+    let plant = PlantTick {
+        deadline_ns: w.deadline_ns,
+        wake_ns: w.wake_ns,
+        end_ns: monotonic_ns(),
+        rx: out.received.rx_kind(),
+        published: false,
+        commands_drained: if has_cmd { rx.drained } else { 0 },
+        fault_swap,
+        command: match (rx.cmd, has_cmd) {
+            (Some(c), true) => c.header,
+            _ => Default::default(),
+        },
+        feedback: out.feedback.header,
+        ..PlantTick::default()
+    };
+    hand_off(ring, counters, &plant, out, rx.cmd.filter(|_| has_cmd));
+}
+
+/// [`push_tick`], counting a dropped tick in `counters`.
+#[inline]
+fn hand_off(
+    ring: &mut TickProducer,
+    counters: &SharedCounters,
+    plant: &PlantTick,
+    out: &TickOutcome,
+    command: Option<&CommandFrame>,
+) {
+    if !push_tick(ring, plant, out, command) {
+        counters.records_dropped.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+/// What the publish of one wake-up gave.
+#[derive(Debug, Clone, Copy)]
+struct Sent {
+    /// The feedback was published (a failed publish is recorded as not published).
+    published: bool,
+    /// When the feedback was out (its publish returned), ns.
+    t_fb_ns: u64,
+    /// When publishing ended (the shadow too), ns: the end of the tick's work.
+    end_ns: u64,
+}
+
+/// Publishes the last step's feedback, stamped with the clock just before, then the shadow
+/// comparison if there is one; each failure counts as an IPC error (the error is Copy:
+/// nothing to free).
+#[inline]
+fn publish<Io: FeedbackSink>(engine: &mut Engine, io: &mut Io, counters: &SharedCounters) -> Sent {
+    engine.stamp_publish_time(monotonic_ns());
+    let out = engine.outcome();
+    let published = io.publish(&out.feedback).is_ok();
+    if !published {
+        counters.ipc_errors.fetch_add(1, Ordering::Relaxed);
+    }
+    let t_fb_ns = monotonic_ns();
+    if let Some(sh) = &out.shadow {
+        if io.publish_shadow(sh).is_err() {
+            counters.ipc_errors.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+    Sent {
+        published,
+        t_fb_ns,
+        end_ns: monotonic_ns(),
+    }
+}
+
+/// How the bookkeeping judged one wake-up.
+#[derive(Debug, Clone, Copy)]
+struct Judged {
+    /// Whose its misses are.
+    cause: MissCause,
+    /// The tick's thread CPU time, ns (see [`LoopState::cpu_mark_ns`]).
+    cpu_ns: u64,
+}
+
+/// Records the timings of wake-up `w` (its last step's outcome `out`): the three phases, the
+/// compute time, the response the device under test sees (feedback out, minus the deadline
+/// served) and, when the last step applied a command, that command's age at the wake-up.
+#[inline]
+fn record_timings(
+    h: &mut HistSet,
+    w: &WakeUp,
+    rx: &Rx,
+    stepped: &Stepped,
+    sent: &Sent,
+    out: &TickOutcome,
+) {
+    let (wake, t_rx, t_step, end) = (w.wake_ns, rx.t_rx_ns, stepped.t_step_ns, sent.end_ns);
+    h.phase_receive
+        .saturating_record(t_rx.saturating_sub(wake).max(1));
+    h.phase_step
+        .saturating_record(t_step.saturating_sub(t_rx).max(1));
+    h.phase_publish
+        .saturating_record(end.saturating_sub(t_step).max(1));
+    h.compute.saturating_record(end.saturating_sub(wake).max(1));
+    let response = sent.t_fb_ns.saturating_sub(w.served_ns);
+    h.response.saturating_record(response.max(1));
+    let fbh = out.feedback.header;
+    if fbh.command_send_time_ns != 0 && out.received == Received::Applied {
+        h.command_age
+            .saturating_record(wake.saturating_sub(fbh.command_send_time_ns).max(1));
+    }
+}
+
+/// The record of wake-up `w`'s last step (`out`), the one published: its timings, misses and
+/// their cause, and the command and its drain count when that step took it.
+#[inline]
+fn last_record(
+    w: &WakeUp,
+    rx: &Rx,
+    stepped: &Stepped,
+    sent: &Sent,
+    judged: &Judged,
+    out: &TickOutcome,
+) -> PlantTick {
+    let (t_step, end, took) = (stepped.t_step_ns, sent.end_ns, stepped.last_has_cmd);
+    PlantTick {
+        deadline_ns: w.deadline_ns,
+        wake_ns: w.wake_ns,
+        end_ns: end,
+        receive_ns: sat32(rx.t_rx_ns - w.wake_ns),
+        step_ns: sat32(t_step - rx.t_rx_ns),
+        publish_ns: sat32(end - t_step),
+        missed_before: sat32(w.missed),
+        miss_cause: judged.cause,
+        rx: if took {
+            out.received.rx_kind()
+        } else {
+            RxKind::None
+        },
+        published: sent.published,
+        commands_drained: if took { rx.drained } else { 0 },
+        cpu_ns: sat32(judged.cpu_ns),
+        fault_swap: stepped.fault_swap,
+        command: match (rx.cmd, took) {
+            (Some(c), true) => c.header,
+            _ => Default::default(),
+        },
+        feedback: out.feedback.header,
     }
 }
 
