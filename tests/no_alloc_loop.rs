@@ -4,8 +4,10 @@
 //!
 //! The measured window is the loop as it runs on the rig: a command sample arrives every tick
 //! (every fifth one with one invalid entry, so the reject path runs too), a new fault schedule
-//! is swapped in half way, and shadow mode publishes both models. Each is run for a plant of
-//! one actuator and for the three-actuator rig. One receive of the window overruns by 2.5
+//! is swapped in half way, and shadow mode publishes both models. Over the in-memory IPC each
+//! is run for every plant of [`PLANTS`] (gt-fuel alone, the three-actuator rig, and gt-fuel
+//! beside each seed system); over iceoryx2 for gt-fuel and the three-actuator rig; with a spin
+//! before the deadline for gt-fuel. One receive of the window overruns by 2.5
 //! periods, so the catch-up steps (and their records) run in it too. Over the window
 //! `getrusage(RUSAGE_THREAD)` must show no minor page fault and no voluntary context switch
 //! beyond the one sleep per wake-up.

@@ -782,7 +782,7 @@ fn last_record(
 
 /// Hands one whole tick to the non-real-time side: `plant`, and each actuator's part from the
 /// engine's outcome (`command`: the sample as received, when this tick took it). `false`
-/// when the ring has no room (the tick is dropped whole; the caller counts it).
+/// when the ring has no room (the tick is dropped whole; [`hand_off`] counts it).
 #[inline]
 fn push_tick(
     ring: &mut TickProducer,
