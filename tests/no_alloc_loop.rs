@@ -418,9 +418,13 @@ fn check_window(w: &Window, what: &str) {
         w.records.iter().all(|(_, a)| a.len() == w.actuators),
         "{what}: every tick carries every actuator"
     );
+    // more steps than wake-ups only by catch-up (a failed publish is unpublished too, so the
+    // handed-off record alone would not show it)
     assert!(
-        w.records.iter().any(|(r, _)| !r.published),
-        "{what}: the catch-up path ran (a step handed off unpublished)"
+        w.ticks > w.wakeups && w.records.iter().any(|(r, _)| !r.published),
+        "{what}: the catch-up path ran ({} steps in {} wake-ups, a step handed off unpublished)",
+        w.ticks,
+        w.wakeups
     );
     assert_eq!(
         w.fault_swaps, 1,

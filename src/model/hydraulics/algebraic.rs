@@ -317,7 +317,7 @@ impl AlgebraicHydraulics {
             (0.0, 0.0, 0.0)
         };
         // only a floored chamber reads the rod land's flow: its two square roots and division
-        // are skipped in the common case (35.2-35.8 against 37.0-37.2 ns a tick)
+        // are skipped in the common case (a tick 5 % shorter: docs/performance.md, session 9)
         let q_valve_rod = match floored {
             Some(_) => rod_land_flow(self.branch, fnum, ps, pl, pr, ptr),
             None => 0.0,
