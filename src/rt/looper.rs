@@ -17,6 +17,7 @@ use crate::ipc::{CommandSource, FeedbackSink, IpcError};
 use crate::model::ModelInvalid;
 use crate::telemetry::tick::{ActuatorTick, MissCause, PlantTick, RxKind};
 use crate::telemetry::{Consumer, HistSet, Producer, TickProducer};
+use crate::wire::frame::CommandHeader;
 use crate::wire::{CommandEntry, CommandFrame};
 
 /// Loop settings (from the configuration).
@@ -291,7 +292,7 @@ impl RtLoop {
         let out = engine.outcome();
         record_timings(&mut self.hist, &w, &rx, &stepped, &sent, out);
         let plant = last_record(&w, &rx, &stepped, &sent, &judged, out);
-        let cmd_last = rx.cmd.filter(|_| stepped.last_has_cmd);
+        let cmd_last = rx.taken_by(stepped.last_has_cmd);
         hand_off(&mut ch.records, counters, &plant, out, cmd_last);
         counters.store_engine(engine);
         counters.wakeups.store(st.wakeups, Ordering::Relaxed);
@@ -591,6 +592,22 @@ impl<'a> Rx<'a> {
             t_rx_ns: monotonic_ns(),
         }
     }
+
+    /// The command, for a step that `took` it (else none).
+    #[inline]
+    fn taken_by(&self, took: bool) -> Option<&'a CommandFrame> {
+        self.cmd.filter(|_| took)
+    }
+
+    /// The command's header and the drain count as the record of a step carries them: zero
+    /// unless the step `took` the command (the header zero too when none came).
+    #[inline]
+    fn record_of(&self, took: bool) -> (CommandHeader, u32) {
+        let header = self
+            .taken_by(took)
+            .map_or_else(CommandHeader::default, |c| c.header);
+        (header, if took { self.drained } else { 0 })
+    }
 }
 
 /// Swaps in a new fault schedule at this tick boundary, if one came: only when the old
@@ -637,22 +654,20 @@ fn hand_off_catch_up(
     fault_swap: bool,
 ) {
     let has_cmd = out.received != Received::Nothing;
+    let (command, commands_drained) = rx.record_of(has_cmd);
     let plant = PlantTick {
         deadline_ns: w.deadline_ns,
         wake_ns: w.wake_ns,
         end_ns: monotonic_ns(),
         rx: out.received.rx_kind(),
         published: false,
-        commands_drained: if has_cmd { rx.drained } else { 0 },
+        commands_drained,
         fault_swap,
-        command: match (rx.cmd, has_cmd) {
-            (Some(c), true) => c.header,
-            _ => Default::default(),
-        },
+        command,
         feedback: out.feedback.header,
         ..PlantTick::default()
     };
-    hand_off(ring, counters, &plant, out, rx.cmd.filter(|_| has_cmd));
+    hand_off(ring, counters, &plant, out, rx.taken_by(has_cmd));
 }
 
 /// [`push_tick`], counting a dropped tick in `counters`.
@@ -754,6 +769,7 @@ fn last_record(
     out: &TickOutcome,
 ) -> PlantTick {
     let (t_step, end, took) = (stepped.t_step_ns, sent.end_ns, stepped.last_has_cmd);
+    let (command, commands_drained) = rx.record_of(took);
     PlantTick {
         deadline_ns: w.deadline_ns,
         wake_ns: w.wake_ns,
@@ -769,13 +785,10 @@ fn last_record(
             RxKind::None
         },
         published: sent.published,
-        commands_drained: if took { rx.drained } else { 0 },
+        commands_drained,
         cpu_ns: sat32(judged.cpu_ns),
         fault_swap: stepped.fault_swap,
-        command: match (rx.cmd, took) {
-            (Some(c), true) => c.header,
-            _ => Default::default(),
-        },
+        command,
         feedback: out.feedback.header,
     }
 }
