@@ -227,7 +227,8 @@ fn c_header_matches() {
         eprintln!("no C compiler (cc or $CC): the C header's check is skipped");
         return;
     };
-    let dir = std::env::temp_dir().join(format!("ehas-abi-{}", std::process::id()));
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ehas-abi-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("dir");
     let c_path = dir.join("abi.c");
     let exe = dir.join("abi");
@@ -268,7 +269,8 @@ fn c_header_compiles_as_cpp() {
         eprintln!("no C++ compiler: skipped");
         return;
     }
-    let dir = std::env::temp_dir().join(format!("ehas-abi-cxx-{}", std::process::id()));
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ehas-abi-cxx-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("dir");
     let src = dir.join("abi.cpp");
     std::fs::write(

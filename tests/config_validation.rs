@@ -25,7 +25,7 @@ fn gt_fuel_text() -> String {
 /// A fresh directory under the system temp dir, unique per process and call.
 fn temp_dir() -> PathBuf {
     static N: AtomicUsize = AtomicUsize::new(0);
-    let dir = std::env::temp_dir().join(format!(
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!(
         "ehas-hil-config-test-{}-{}",
         std::process::id(),
         N.fetch_add(1, Ordering::Relaxed)

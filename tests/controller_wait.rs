@@ -24,7 +24,8 @@ const T: Duration = Duration::from_secs(30);
 /// reading every 20 ms for 1 s, from the first command on): (readings, soak.json).
 fn soak_watching_listeners(wait: &str, secs: u32) -> (Vec<usize>, serde_json::Value) {
     let tag = format!("ctlwait-{wait}");
-    let dir = std::env::temp_dir().join(format!("ehas-{tag}-{}", std::process::id()));
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ehas-{tag}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let prefix = format!("test/{tag}-{}", std::process::id());
     let pfx = format!("ipc.service_prefix=\"{prefix}\"");

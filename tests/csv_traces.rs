@@ -62,7 +62,8 @@ fn the_response_plot_spans_the_latest_time_not_the_last_row() {
 
 #[test]
 fn demo_traces_the_whole_run_when_the_reference_repeats() {
-    let dir = std::env::temp_dir().join(format!("ehas-csv-demo-{}", std::process::id()));
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ehas-csv-demo-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     // a 1 s step sequence, repeated over a 3 s demo

@@ -152,7 +152,8 @@ fn the_front_page_links_every_docs_file() {
 
 #[test]
 fn the_checker_sees_a_broken_link_and_a_wrong_anchor() {
-    let dir = std::env::temp_dir().join(format!("ehas-docs-links-{}", std::process::id()));
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ehas-docs-links-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let a = dir.join("a.md");
     let b = dir.join("b.md");

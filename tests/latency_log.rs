@@ -16,7 +16,8 @@ const PLANT: &str = env!("CARGO_BIN_EXE_ehas-hil");
 
 #[test]
 fn the_interval_log_of_a_run_adds_up_to_its_histograms_and_plots() {
-    let dir = std::env::temp_dir().join(format!("ehas-latency-log-{}", std::process::id()));
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ehas-latency-log-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let out = dir.join("run");
     let run = Command::new(PLANT)

@@ -77,7 +77,8 @@ fn shadow_mode_steps_the_lumped_reference_beside_the_line_model() {
 
 #[test]
 fn soak_with_lines_in_shadow_mode_replays_bit_for_bit() {
-    let dir = std::env::temp_dir().join(format!("ehas-moc-soak-{}", std::process::id()));
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ehas-moc-soak-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("dir");
     let rec = dir.join("soak.ehr");

@@ -408,7 +408,8 @@ fn valve_kind_in_the_configuration() {
     let explicit = load("gt-fuel.toml", &["valve.kind=\"proportional\""]);
     assert_eq!(explicit.first().params, cfg.first().params);
 
-    let dir = std::env::temp_dir().join(format!("ehas-model-parts-{}", std::process::id()));
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ehas-model-parts-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let src = std::fs::read_to_string(
         Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/gt-fuel.toml"),

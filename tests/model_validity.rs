@@ -222,7 +222,8 @@ fn assert_one_line_naming_tick_and_variable(stderr: &str) {
 
 #[test]
 fn simulate_and_validate_refuse_a_diverging_model_with_one_line() {
-    let dir = std::env::temp_dir().join(format!("ehas-validity-cli-{}", std::process::id()));
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ehas-validity-cli-{}", std::process::id()));
     let out = dir.join("trace.csv");
     let plot = dir.join("plot.svg");
     let sets = ["--set", EULER_100US[0], "--set", EULER_100US[1]];

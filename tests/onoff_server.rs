@@ -57,7 +57,8 @@ fn the_onoff_actuator_has_one_form_in_every_mode() {
         "parameters = \"../onoff-pwm.toml\"",
         "parameters = \"../onoff-pwm.toml\"\nmode = \"shadow\"",
     );
-    let path = std::env::temp_dir().join(format!("onoff-shadow-{}.toml", std::process::id()));
+    let path = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("onoff-shadow-{}.toml", std::process::id()));
     let here = std::env::current_dir().expect("cwd").join("hil-config/");
     std::fs::write(&path, text.replace("../", &here.display().to_string())).expect("write");
     let err = HilConfig::load(&path, &[])
@@ -215,7 +216,8 @@ fn in_the_engine_the_onoff_actuator_is_its_model_with_the_commands_mapped() {
 
 #[test]
 fn it_soaks_beside_gt_fuel_and_replays_bit_for_bit() {
-    let dir = std::env::temp_dir().join(format!("ehas-onoff-soak-{}", std::process::id()));
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ehas-onoff-soak-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let rec = dir.join("rec.ehr");
     let mut cmd = Command::new(PLANT);

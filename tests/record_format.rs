@@ -466,7 +466,8 @@ fn a_flipped_length_bit_near_the_end_is_corruption_naming_the_frame() {
 /// one-line error instead of blocking until someone writes to it.
 #[test]
 fn non_regular_inputs_are_refused() {
-    let dir = std::env::temp_dir().join(format!("ehas-hil-fifo-{}", std::process::id()));
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ehas-hil-fifo-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let fifo = dir.join("rec.fifo");

@@ -11,7 +11,8 @@ const LD4: &str = "hil-config/rudder-skydrol-ld4.toml";
 const GT_FUEL: &str = "hil-config/gt-fuel.toml";
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("ehas-scenario-sets-{}-{name}", std::process::id()));
+    let d = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ehas-scenario-sets-{}-{name}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
     d
 }

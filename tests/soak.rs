@@ -20,7 +20,8 @@ fn prefix(name: &str) -> String {
 
 #[test]
 fn soak_reports_and_exits_by_its_thresholds() {
-    let dir = std::env::temp_dir().join(format!("ehas-soak-{}", std::process::id()));
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ehas-soak-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let mut cmd = Command::new(PLANT);
     cmd.args(["soak", "--duration", "3s", "--out"])
@@ -72,7 +73,8 @@ fn soak_reports_and_exits_by_its_thresholds() {
 
 #[test]
 fn demo_shows_the_step_response() {
-    let dir = std::env::temp_dir().join(format!("ehas-demo-{}", std::process::id()));
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ehas-demo-{}", std::process::id()));
     let out = Command::new(PLANT)
         .args(["demo", "--duration", "3s", "--out"])
         .arg(&dir)
@@ -141,7 +143,8 @@ fn controller_child(parent: u32, timeout: Duration) -> Option<i32> {
 
 #[test]
 fn soak_counts_a_real_watchdog_trip_and_none_after_the_controller_ends() {
-    let dir = std::env::temp_dir().join(format!("ehas-soak-stall-{}", std::process::id()));
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ehas-soak-stall-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let pfx = prefix("soak-stall");
     let mut cmd = Command::new(PLANT);

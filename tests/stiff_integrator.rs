@@ -443,7 +443,8 @@ fn ros4_settings_are_read_and_each_bad_value_names_its_key() {
 fn rk4_set_on_a_file_that_selects_ros4_keeps_rk4s_step() {
     // ros4's step has keys of its own: the file's reference_dt_s stays RK4's 10 us, so
     // switching back to RK4 on the command line runs it at a stable step
-    let dir = std::env::temp_dir().join(format!("ehas-ros4-{}", std::process::id()));
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ehas-ros4-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let text = std::fs::read_to_string(root().join("hil-config/gt-fuel.toml")).expect("read");
     let text = text.replacen("integrator = \"rk4\"", "integrator = \"ros4\"", 1);

@@ -7,7 +7,8 @@ use ehas_hil::suite::{self, SuiteOptions};
 
 #[test]
 fn gt_fuel_suite_passes_every_check() {
-    let out = std::env::temp_dir().join(format!("ehas-suite-gt-{}", std::process::id()));
+    let out = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ehas-suite-gt-{}", std::process::id()));
     let entry = suite::find("gt-fuel").expect("registered");
     let r = (entry.run)(&SuiteOptions {
         out_dir: out.clone(),
@@ -23,7 +24,8 @@ fn gt_fuel_suite_passes_every_check() {
 #[test]
 fn cli_runs_a_suite_and_names_the_known_ones_on_a_typo() {
     let bin = env!("CARGO_BIN_EXE_ehas-hil");
-    let out = std::env::temp_dir().join(format!("ehas-suite-cli-{}", std::process::id()));
+    let out = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ehas-suite-cli-{}", std::process::id()));
     let ok = Command::new(bin)
         .args(["validate", "--suite", "gt-fuel", "--json", "--out"])
         .arg(&out)

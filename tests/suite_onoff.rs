@@ -5,7 +5,8 @@ use ehas_hil::suite::{self, SuiteOptions};
 
 #[test]
 fn every_onoff_check_passes() {
-    let out = std::env::temp_dir().join(format!("ehas-suite-onoff-{}", std::process::id()));
+    let out = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ehas-suite-onoff-{}", std::process::id()));
     let entry = suite::find("onoff").expect("suite onoff is registered");
     let report = (entry.run)(&SuiteOptions {
         out_dir: out.clone(),

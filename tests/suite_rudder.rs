@@ -6,7 +6,8 @@ use ehas_hil::suite::{self, SuiteOptions};
 
 #[test]
 fn rudder_suite_passes_every_check() {
-    let out = std::env::temp_dir().join(format!("ehas-suite-rudder-{}", std::process::id()));
+    let out = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ehas-suite-rudder-{}", std::process::id()));
     let entry = suite::find("rudder").expect("registered");
     let r = (entry.run)(&SuiteOptions {
         out_dir: out.clone(),

@@ -360,13 +360,32 @@ pub fn read_csv_column(path: &Path, column: &str) -> Result<(Vec<f64>, Vec<f64>)
 mod tests {
     use super::{read_csv_column, Profile};
 
-    /// A CSV file of `text` in a fresh temporary directory.
-    fn csv_file(name: &str, text: &str) -> std::path::PathBuf {
+    /// A CSV file in a fresh temporary directory, removed with it when dropped.
+    struct CsvFile {
+        dir: std::path::PathBuf,
+        path: std::path::PathBuf,
+    }
+
+    impl Drop for CsvFile {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.dir);
+        }
+    }
+
+    impl std::ops::Deref for CsvFile {
+        type Target = std::path::Path;
+        fn deref(&self) -> &std::path::Path {
+            &self.path
+        }
+    }
+
+    /// A CSV file of `text` named `name`.
+    fn csv_file(name: &str, text: &str) -> CsvFile {
         let dir = std::env::temp_dir().join(format!("ehas-profile-{}-{name}", std::process::id()));
         let _ = std::fs::create_dir_all(&dir);
-        let p = dir.join(format!("{name}.csv"));
-        std::fs::write(&p, text).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
-        p
+        let path = dir.join(format!("{name}.csv"));
+        std::fs::write(&path, text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        CsvFile { dir, path }
     }
 
     #[test]

@@ -24,7 +24,8 @@ pub struct TestRig {
 impl TestRig {
     pub fn new(name: &str) -> TestRig {
         let prefix = format!("test/{name}-{}", std::process::id());
-        let dir = std::env::temp_dir().join(format!("ehas-hil-{name}-{}", std::process::id()));
+        let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+            .join(format!("ehas-hil-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).expect("scratch dir");
         TestRig {
