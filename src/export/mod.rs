@@ -16,7 +16,7 @@
 //! | `/actuators/<name>/shadow` | tick, shadow mode (re-simulation only: not recorded) | `tick`, the `ShadowEntry` |
 //! | `/faults` | fault schedule change | `tick` (the first tick it applies to), `faults_toml` |
 //!
-//! The ABI payloads' fields come from the one table of `src/wire/layout.rs` ([`json`]).
+//! The ABI payloads' fields come from the one table of `src/wire/layout.rs` ([`json`](mod@json)).
 
 pub mod json;
 

@@ -44,7 +44,7 @@
 //!
 //! The remaining files: [`params`] (the typed parameters), [`orifice`] (the shared orifice
 //! law), [`ode`] (the state vector and integrator steps), [`rosenbrock`] (the `ros4`
-//! method), [`validity`] (bounds checks), [`simplified`] and [`reference`] (the two
+//! method), [`validity`] (bounds checks), [`simplified`] and [`reference`](mod@reference) (the two
 //! assemblies), [`bank`] (many simplified actuators stepped together in a structure-of-arrays
 //! layout, with the scalar model's bits).
 

@@ -10,7 +10,7 @@
 //!
 //! * Integrator: classic RK4 by default, forward Euler selectable (the paper's Simulink form),
 //!   or `ros4`, a linearly implicit L-stable Rosenbrock method with the analytic Jacobian and
-//!   the events located inside the step, at a step ten times RK4's (see [`ros4`] and
+//!   the events located inside the step, at a step ten times RK4's (see `reference/ros4.rs` and
 //!   [`super::rosenbrock`]).
 //!   The current is held over a tick (zero-order hold), so the lag is propagated exactly with
 //!   the closed-form matrix exponential: the RK4 stages see the exact flow number at `t`,

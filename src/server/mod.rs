@@ -1,7 +1,7 @@
 //! `ehas-hil run`: the plant server. A dedicated real-time thread runs the loop
-//! ([`rt_thread`] starts it); the non-real-time side ([`nrt`]: tokio, current thread) handles
+//! (`rt_thread` starts it); the non-real-time side (`nrt`: tokio, current thread) handles
 //! signals, drains the record ring, merges the histograms, logs periodic reports, publishes
-//! the status and answers fault-control requests; [`report`] writes the final report.
+//! the status and answers fault-control requests; `report` writes the final report.
 
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;

@@ -8,7 +8,7 @@
 //! at an engage (a heat map), and the usual traces of the open step with lines beside the
 //! lumped reference. M5 and M8 are reported, not judged (the spec sets no threshold for M5
 //! and leaves M8's inputs open). M8 and the cyclic case (several engage / move / closure
-//! cycles in a row) live in [`super::moc_cycles`].
+//! cycles in a row) live in `suite/moc_cycles.rs`.
 
 use std::path::{Path, PathBuf};
 

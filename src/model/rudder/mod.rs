@@ -5,7 +5,7 @@
 //!
 //! Parts: [`super::mechanics::linkage`] (the linkage and the three masses),
 //! [`super::hydraulics::laminar_turbulent`] (the orifice and the chambers). Two forms:
-//! * [`reference`]: the eight ODEs of spec 2-3 (piston, body, surface, two pressures) with
+//! * [`reference`](mod@reference): the eight ODEs of spec 2-3 (piston, body, surface, two pressures) with
 //!   RK4 (or forward Euler) at `simulation.reference_dt_s` substeps;
 //! * [`simplified`]: the algebraic 1 ms form of spec 4 (symmetric lands, `PL = F_load/Ap`).
 //!
