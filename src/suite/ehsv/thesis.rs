@@ -139,38 +139,51 @@ fn case<'a>(kind: ModelKind, hys: f64, cmd: &'a dyn Fn(f64) -> f64, seconds: f64
 
 /// E4: the Chapter 5 steps and ramps. Returns the 5 mm step (reference, hys 0) for the plot.
 pub(super) fn e4(r: &mut SuiteReport, p: &Params) -> Result<Vec<Sample>, SuiteError> {
-    use ModelKind::{Reference as Ref, Simplified as Rt};
-    let table = [
-        (
-            Ref,
-            0.0,
-            [
-                (5e-3, 16.02, 24.07, 456.7),
-                (1e-3, 15.81, 23.40, 92.2),
-                (0.5e-3, 15.67, 22.84, 46.0),
-            ],
-        ),
-        (
-            Ref,
-            0.05,
-            [
-                (5e-3, 15.80, 23.02, 458.7),
-                (1e-3, 14.90, 19.93, 94.0),
-                (0.5e-3, 14.14, 17.87, 47.3),
-            ],
-        ),
-        (
-            Rt,
-            0.0,
-            [
-                (5e-3, 16.19, 24.37, f64::NAN),
-                (1e-3, 15.85, 23.46, f64::NAN),
-                (0.5e-3, 15.68, 22.88, f64::NAN),
-            ],
-        ),
-    ];
+    let keep = e4_steps(r, p);
+    e4_ramps(r, p);
+    Ok(keep)
+}
+
+/// One model's E4 steps: (model, hys, [(step in m, t90 in ms, t98 in ms, peak velocity in
+/// mm/s; NaN: not judged)]).
+type E4Steps = (ModelKind, f64, [(f64, f64, f64, f64); 3]);
+
+/// E4's step figures of the spec.
+const E4_STEPS: [E4Steps; 3] = [
+    (
+        ModelKind::Reference,
+        0.0,
+        [
+            (5e-3, 16.02, 24.07, 456.7),
+            (1e-3, 15.81, 23.40, 92.2),
+            (0.5e-3, 15.67, 22.84, 46.0),
+        ],
+    ),
+    (
+        ModelKind::Reference,
+        0.05,
+        [
+            (5e-3, 15.80, 23.02, 458.7),
+            (1e-3, 14.90, 19.93, 94.0),
+            (0.5e-3, 14.14, 17.87, 47.3),
+        ],
+    ),
+    (
+        ModelKind::Simplified,
+        0.0,
+        [
+            (5e-3, 16.19, 24.37, f64::NAN),
+            (1e-3, 15.85, 23.46, f64::NAN),
+            (0.5e-3, 15.68, 22.88, f64::NAN),
+        ],
+    ),
+];
+
+/// E4's steps of 5, 1 and 0.5 mm: t90, t98, the peak velocity and (5 mm, reference) the final
+/// offset; returns the reference's 5 mm trace without hysteresis, for the plot.
+fn e4_steps(r: &mut SuiteReport, p: &Params) -> Vec<Sample> {
     let mut keep = Vec::new();
-    for (kind, hys, rows) in table {
+    for (kind, hys, rows) in E4_STEPS {
         for (x, t90, t98, vpk) in rows {
             let cmd = step_to(x);
             let tr = closed_loop(p, &case(kind, hys, &cmd, 0.2));
@@ -183,7 +196,7 @@ pub(super) fn e4(r: &mut SuiteReport, p: &Params) -> Result<Vec<Sample>, SuiteEr
                 let v = tr.iter().map(|s| s.vj).fold(0.0, f64::max) * 1e3;
                 push(r, &scen, "peak velocity", "mm/s", v, rel(vpk, 0.01));
             }
-            if kind == Ref && x == 5e-3 {
+            if kind == ModelKind::Reference && x == 5e-3 {
                 let off = tr.last().map(|s| s.xj - x).unwrap_or(f64::NAN) * 1e6;
                 let spec = if hys == 0.0 { 2.3 } else { 27.3 };
                 push(
@@ -203,6 +216,11 @@ pub(super) fn e4(r: &mut SuiteReport, p: &Params) -> Result<Vec<Sample>, SuiteEr
             }
         }
     }
+    keep
+}
+
+/// E4's ramps of 0.5, 0.1 and 0.05 m/s: the reference's tracking lag at 0.2 s.
+fn e4_ramps(r: &mut SuiteReport, p: &Params) {
     for (slope, lag0, lag5) in [
         (0.5, 4.479, 4.504),
         (0.1, 0.881, 0.906),
@@ -216,7 +234,7 @@ pub(super) fn e4(r: &mut SuiteReport, p: &Params) -> Result<Vec<Sample>, SuiteEr
                     0.0
                 }
             };
-            let tr = closed_loop(p, &case(Ref, hys, &cmd, 0.2));
+            let tr = closed_loop(p, &case(ModelKind::Reference, hys, &cmd, 0.2));
             let s = tr.last().copied().unwrap_or_default();
             let scen = format!("E4 ramp {slope} m/s (reference, hys {hys})");
             push(
@@ -229,7 +247,6 @@ pub(super) fn e4(r: &mut SuiteReport, p: &Params) -> Result<Vec<Sample>, SuiteEr
             );
         }
     }
-    Ok(keep)
 }
 
 /// E5's external load: 8000 N opposing extension from 0.1 s, N.
@@ -601,54 +618,60 @@ pub(super) fn e9(r: &mut SuiteReport, p: &Params, quick: bool) -> Result<(), Sui
             ..case(ModelKind::Reference, hys, &cmd, 4.0)
         };
         let tr = closed_loop(p, &c);
-        let tail: Vec<&Sample> = tr.iter().filter(|s| s.t >= 2.0).collect();
-        let (lo, hi) = tail
-            .iter()
-            .fold((f64::MAX, f64::MIN), |(a, b), s| (a.min(s.xj), b.max(s.xj)));
-        let scen = format!("E9 {name} (hys {hys})");
-        if period.is_nan() {
-            let end = tr.last().map(|s| s.xj - 1e-3).unwrap_or(f64::NAN) * 1e6;
-            push(
-                r,
-                &scen,
-                "rest offset from the command",
-                "um",
-                end,
-                rel(spec, 0.02),
-            );
-            push(
-                r,
-                &scen,
-                "no limit cycle (span of the last 2 s)",
-                "um",
-                (hi - lo) * 1e6,
-                Judge::AtMost(1.0),
-            );
-        } else {
-            push(
-                r,
-                &scen,
-                "limit-cycle half amplitude",
-                "um",
-                0.5 * (hi - lo) * 1e6,
-                rel(spec, 0.02),
-            );
-            // the spec prints two digits: half a unit of the last one
-            let per = cycle_period(&tail, 0.5 * (lo + hi));
-            push(
-                r,
-                &scen,
-                "limit-cycle period",
-                "s",
-                per,
-                Judge::Within {
-                    spec: period,
-                    abs: 0.006,
-                },
-            );
-        }
+        e9_row(r, &format!("E9 {name} (hys {hys})"), &tr, spec, period);
     }
     Ok(())
+}
+
+/// One row of E9 on the trace `tr` of a 1 mm step, judged over its last 2 s: at rest
+/// (`period` NaN) the offset from the command against `spec` and no limit cycle, else the
+/// limit cycle's half amplitude against `spec` and its period.
+fn e9_row(r: &mut SuiteReport, scen: &str, tr: &[Sample], spec: f64, period: f64) {
+    let tail: Vec<&Sample> = tr.iter().filter(|s| s.t >= 2.0).collect();
+    let (lo, hi) = tail
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), s| (a.min(s.xj), b.max(s.xj)));
+    if period.is_nan() {
+        let end = tr.last().map(|s| s.xj - 1e-3).unwrap_or(f64::NAN) * 1e6;
+        push(
+            r,
+            scen,
+            "rest offset from the command",
+            "um",
+            end,
+            rel(spec, 0.02),
+        );
+        push(
+            r,
+            scen,
+            "no limit cycle (span of the last 2 s)",
+            "um",
+            (hi - lo) * 1e6,
+            Judge::AtMost(1.0),
+        );
+    } else {
+        push(
+            r,
+            scen,
+            "limit-cycle half amplitude",
+            "um",
+            0.5 * (hi - lo) * 1e6,
+            rel(spec, 0.02),
+        );
+        // the spec prints two digits: half a unit of the last one
+        let per = cycle_period(&tail, 0.5 * (lo + hi));
+        push(
+            r,
+            scen,
+            "limit-cycle period",
+            "s",
+            per,
+            Judge::Within {
+                spec: period,
+                abs: 0.006,
+            },
+        );
+    }
 }
 
 /// E9's friction variants of the PI baseline (backlash 0, `hys` 0): with `FS_sv` = `FD_sv`
