@@ -224,7 +224,7 @@ pub fn run(cfg: &HilConfig, opts: &SoakOptions) -> Result<SoakReport, SoakError>
     // `ehas-hil controller`: always next to the plant
     let mut ctl = spawn_controller(opts, &exe, &sets)?;
     let ctl_ended_early = watch(cfg, opts, &mut plant, &mut ctl)?;
-    stop_both(opts, &mut plant, &mut ctl, ctl_ended_early)?;
+    stop_both(&opts.out, &mut plant, &mut ctl, ctl_ended_early)?;
     write_report(cfg, opts)
 }
 
@@ -380,9 +380,9 @@ fn watch(
 }
 
 /// Stops the plant (its final report written), then the controller (which writes its report
-/// on SIGTERM), unless it ended already with `ctl_ended_early`.
+/// on SIGTERM), unless it ended already with `ctl_ended_early`; `out` is the soak's folder.
 fn stop_both(
-    opts: &SoakOptions,
+    out: &Path,
     plant: &mut Guard,
     ctl: &mut Guard,
     ctl_ended_early: Option<std::process::ExitStatus>,
@@ -394,7 +394,7 @@ fn stop_both(
         // exit 1 with a report whose recording failed or dropped records: the checks below
         // report it (the soak fails on a failed recording)
         let recording_trouble = st.code() == Some(1)
-            && read_report::<RunReport>(&opts.out.join("plant/summary.json"))
+            && read_report::<RunReport>(&out.join("plant/summary.json"))
                 .map(|p| recording_trouble(p.recording.as_ref()))
                 .unwrap_or(false);
         if !st.success() && !recording_trouble {
@@ -413,7 +413,7 @@ fn stop_both(
     };
     ctl.0 = None;
     if !ctl_status.success() {
-        let err = std::fs::read_to_string(opts.out.join("controller.err")).unwrap_or_default();
+        let err = std::fs::read_to_string(out.join("controller.err")).unwrap_or_default();
         return Err(SoakError::Process(format!(
             "the controller exited with {ctl_status}: {}",
             err.lines().last().unwrap_or("")
@@ -874,6 +874,43 @@ mod tests {
         let _ = std::fs::remove_dir_all(&d);
         std::fs::create_dir_all(&d).expect("scratch dir");
         d
+    }
+
+    /// A shell that appends `who` to `order` on SIGTERM and exits; returned once its trap is
+    /// set (it says so on stdout, which this reads).
+    fn term_recorder(who: &str, order: &Path) -> Child {
+        use std::io::BufRead as _;
+        let script = format!(
+            "trap 'echo {who} >> \"{}\"; exit 0' TERM; echo ready; while :; do sleep 0.01; done",
+            order.display()
+        );
+        let mut c = Command::new("sh")
+            .args(["-c", &script])
+            .stdout(Stdio::piped())
+            .spawn()
+            .expect("sh starts");
+        let mut line = String::new();
+        let out = c.stdout.take().expect("stdout");
+        std::io::BufReader::new(out)
+            .read_line(&mut line)
+            .expect("ready line");
+        assert_eq!(line, "ready\n");
+        c
+    }
+
+    #[test]
+    fn the_soak_stops_the_plant_before_the_controller() {
+        // the other order leaves the plant a silence at the end of the run, which its
+        // watchdog takes for a stalled controller: tests/soak.rs's trip count relies on this
+        let dir = scratch("stop-order");
+        let order = dir.join("order");
+        let mut plant = Guard(Some(term_recorder("plant", &order)));
+        let mut ctl = Guard(Some(term_recorder("controller", &order)));
+        stop_both(&dir, &mut plant, &mut ctl, None).expect("both stop");
+        assert!(plant.0.is_none() && ctl.0.is_none());
+        let text = std::fs::read_to_string(&order).expect("order file");
+        assert_eq!(text, "plant\ncontroller\n");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

@@ -201,7 +201,10 @@ fn soak_counts_a_real_watchdog_trip_and_none_after_the_controller_ends() {
     // tick a command arrived. On this shared machine the controller may also stall on its
     // own, so the count is not known in advance; what is known: the stall is counted, the
     // plant's count is the recording's, and no trip follows the controller's last command
-    // (the end of the run is inside the window, not silence after it).
+    // (the end of the run is inside the window, not silence after it). That last check alone
+    // does not bite when the stop order is reversed on a quiet machine (the silence is then
+    // under the watchdog's 50 ms): the order itself is the unit test
+    // `soak::tests::the_soak_stops_the_plant_before_the_controller`.
     let mut recording = Recording::open(&rec).expect("recording");
     let (mut trips, mut last_trip, mut last_cmd, mut stale) = (0u64, None, None, false);
     for f in recording.frames() {
