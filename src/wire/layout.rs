@@ -381,7 +381,24 @@ pub fn layouts() -> Vec<PayloadLayout> {
     all
 }
 
+/// Every payload, parts before the payloads that contain them: the groups below, in the order
+/// the C header and the Python mirror declare them.
 fn payloads() -> Vec<PayloadLayout> {
+    [
+        command_payloads(),
+        feedback_payloads(),
+        shadow_payloads(),
+        description_payloads(),
+        status_payloads(),
+        request_payloads(),
+    ]
+    .into_iter()
+    .flatten()
+    .collect()
+}
+
+/// The command the controller sends: its header, its per-actuator entry, the frame of both.
+fn command_payloads() -> Vec<PayloadLayout> {
     vec![
         payload!(CommandHeader, "The header of a command sample.", {
             version: "-", "must be `ABI_VERSION`, or the whole sample is rejected";
@@ -408,6 +425,12 @@ fn payloads() -> Vec<PayloadLayout> {
             header: "-", "version, count, sequence, send time";
             entries: "-", "one entry per actuator, in the plant's order";
         }),
+    ]
+}
+
+/// The feedback the plant publishes every tick: its header, its per-actuator entry, the frame of both.
+fn feedback_payloads() -> Vec<PayloadLayout> {
+    vec![
         payload!(FeedbackHeader, "The header of a feedback sample.", {
             version: "-", "`ABI_VERSION`";
             status: "-", "plant-wide `FB_*` bits: the OR of every entry's status, plus `FB_OVERRUN` and `FB_PLAYBACK`";
@@ -443,6 +466,12 @@ fn payloads() -> Vec<PayloadLayout> {
             header: "-", "tick, times, echoed sequence, plant-wide status";
             entries: "-", "one entry per actuator, in the plant's order";
         }),
+    ]
+}
+
+/// The shadow comparison (simplified model beside the stiff reference): its per-actuator entry and its frame.
+fn shadow_payloads() -> Vec<PayloadLayout> {
+    vec![
         payload!(ShadowEntry, "One actuator's shadow comparison: the simplified model (the plant) beside the stiff reference, on the same inputs.", {
             simplified_position_m: "m", "simplified model (the plant)";
             simplified_velocity_m_s: "m/s", "";
@@ -462,6 +491,12 @@ fn payloads() -> Vec<PayloadLayout> {
             reserved: "-", "0";
             entries: "-", "one entry per actuator (zero where its bit in `shadow_mask` is clear)";
         }),
+    ]
+}
+
+/// The plant description published once at start-up: one actuator, and the plant of them.
+fn description_payloads() -> Vec<PayloadLayout> {
+    vec![
         payload!(ActuatorDescription, "One actuator as the plant describes it.", {
             name: "-", "the actuator's name, UTF-8, zero-padded (no terminator when all 32 bytes are used)";
             valve_kind: "-", "`VALVE_*` code";
@@ -475,6 +510,12 @@ fn payloads() -> Vec<PayloadLayout> {
             tick_ns: "ns", "plant tick period";
             actuators: "-", "one per actuator, in the plant's order (index = entry index in every frame)";
         }),
+    ]
+}
+
+/// The plant status the non-real-time side publishes about once a second.
+fn status_payloads() -> Vec<PayloadLayout> {
+    vec![
         payload!(Status, "Plant status, published about once a second by the non-real-time side, history 1.", {
             version: "-", "`ABI_VERSION`";
             state: "-", "1 running, 2 stopping";
@@ -495,6 +536,12 @@ fn payloads() -> Vec<PayloadLayout> {
             response_p99_ns: "ns", "response time (feedback out - tick deadline) p99 since start";
             response_max_ns: "ns", "response time max since start";
         }),
+    ]
+}
+
+/// What a client asks of the plant besides commands (the lockstep acknowledgement, a fault schedule change) and the answer to a fault schedule change.
+fn request_payloads() -> Vec<PayloadLayout> {
+    vec![
         payload!(Ack, "A client's acknowledgement of a feedback sample, used by `replay --playback --lockstep`: the player publishes the next recorded sample only after the client under test acknowledged the previous one (then notifies `<prefix>/ack-ready`). A live plant ignores it.", {
             version: "-", "`ABI_VERSION`";
             reserved: "-", "0";
