@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 use std::io::Write;
 
 use super::format::{RecordedActuator, RecordingHeader, TickFrame, Trailer};
-use super::reader::{CorruptFrame, Recording};
+use super::reader::{CorruptFrame, ReadStatus, Recording};
 use super::RecordError;
 use crate::telemetry::tick::{ActuatorTick, MissCause, PlantTick, RxKind};
 use crate::wire::FB_STALE_COMMAND;
@@ -248,9 +248,54 @@ impl Recording {
     /// Reads the remaining frames and summarizes the recording. A damaged or cut file gives a
     /// summary of its good part, with the reason in `corrupt`, `truncated` or `io_error`.
     pub fn summary(&mut self) -> RecordingSummary {
-        let h = self.header().clone();
-        let mut s = RecordingSummary {
-            format_version: self.format_version(),
+        let mut s = RecordingSummary::of_header(self.format_version(), self.header());
+        let tick_s = s.tick_ns as f64 * 1e-9;
+        let mut scan = TickScan::default();
+        let mut f = TickFrame::default();
+        while let Some(res) = self.next_tick_into(&mut f) {
+            self.add_fault_changes(&mut s, tick_s);
+            match res {
+                Ok(()) => {}
+                Err(RecordError::CorruptFrame { .. }) => break,
+                Err(e) => {
+                    s.io_error = Some(e.to_string());
+                    break;
+                }
+            }
+            s.add_tick(&f, &mut scan);
+        }
+        // changes after the last tick frame (its record was lost, or the file ends there)
+        self.add_fault_changes(&mut s, tick_s);
+        s.finish(&scan);
+        s.add_read_status(self.status());
+        s
+    }
+
+    /// Moves the fault schedule changes read since the last call into `s`.
+    fn add_fault_changes(&mut self, s: &mut RecordingSummary, tick_s: f64) {
+        for (at, toml) in self.take_fault_changes() {
+            s.fault_changes.push(fault_change_info(at, &toml, tick_s));
+        }
+    }
+}
+
+/// What [`Recording::summary`] carries from one tick frame to the next besides the summary.
+#[derive(Default)]
+struct TickScan {
+    /// The first frame's tick deadline, ns (the start of the wall time covered).
+    first_deadline_ns: Option<u64>,
+    /// The last frame's end of tick, ns.
+    last_end_ns: u64,
+    /// The previous frame's receive, step and publish times, ns: a compute overrun reported
+    /// by a frame is counted against the longest phase of the frame before it.
+    prev_phases_ns: [u32; 3],
+}
+
+impl RecordingSummary {
+    /// The summary of a recording's header, before any frame is read.
+    fn of_header(format_version: u32, h: &RecordingHeader) -> Self {
+        RecordingSummary {
+            format_version,
             ehas_hil_version: h.ehas_hil_version.clone(),
             model_version: h.model_version,
             actuators: h
@@ -274,101 +319,101 @@ impl Recording {
             faults_hash_ok: h.faults_hash_ok(),
             has_fault_schedule: !h.faults_toml.is_empty(),
             ..RecordingSummary::default()
-        };
-        let mut first_deadline = None;
-        let mut last_end = 0u64;
-        let mut prev_phases = [0u32; 3];
-        let tick_s = h.tick_ns as f64 * 1e-9;
-        let mut f = TickFrame::default();
-        while let Some(res) = self.next_tick_into(&mut f) {
-            for (at, toml) in self.take_fault_changes() {
-                s.fault_changes.push(fault_change_info(at, &toml, tick_s));
-            }
-            match res {
-                Ok(()) => {}
-                Err(RecordError::CorruptFrame { .. }) => break,
-                Err(e) => {
-                    s.io_error = Some(e.to_string());
-                    break;
-                }
-            }
-            let r = &f.plant;
-            let tick = r.feedback.tick;
-            if let Some(prev) = s.last_tick {
-                if tick <= prev {
-                    if tick == prev {
-                        s.ticks_duplicated += 1;
-                    } else {
-                        s.ticks_backwards += 1;
-                    }
-                    s.first_out_of_order.get_or_insert(OutOfOrder {
-                        frame: s.ticks,
-                        tick,
-                        after_tick: prev,
-                    });
-                }
-                s.tick_gaps += tick.saturating_sub(prev).saturating_sub(1);
-            } else {
-                s.first_tick = Some(tick);
-                first_deadline = Some(r.deadline_ns);
-            }
-            s.last_tick = Some(tick);
-            last_end = r.end_ns;
-            s.ticks += 1;
-            s.published += r.published as u64;
-            match r.miss_cause {
-                MissCause::None => {}
-                MissCause::LateWakeup => s.missed_late_wakeup += r.missed_before as u64,
-                MissCause::ComputeOverrun => {
-                    s.missed_compute_overrun += r.missed_before as u64;
-                    // the previous frame is the tick that overran
-                    let longest = (0..3).max_by_key(|&i| prev_phases[i]).unwrap_or(1);
-                    s.overrun_by_phase[longest] += r.missed_before as u64;
-                }
-            }
-            prev_phases = [r.receive_ns, r.step_ns, r.publish_ns];
-            s.max_wake_late_us = s.max_wake_late_us.max(wake_late_us(r));
-            s.max_compute_us = s
-                .max_compute_us
-                .max(r.end_ns.saturating_sub(r.wake_ns) as f64 / 1e3);
-            match r.rx {
-                RxKind::None => {}
-                RxKind::Applied => s.commands_applied += 1,
-                RxKind::Rejected => s.commands_rejected += 1,
-            }
-            s.watchdog_stale_ticks += (r.feedback.status & FB_STALE_COMMAND != 0) as u64;
-            let mut mask = 0;
-            for (a, sum) in f.actuators.iter().zip(s.actuators.iter_mut()) {
-                sum.add(a);
-                if sum.described.feedback_recorded {
-                    mask |= a.feedback.fault_mask;
-                }
-            }
-            s.fault_mask_union |= mask;
-            s.fault_ticks += (mask != 0) as u64;
         }
-        // changes after the last tick frame (its record was lost, or the file ends there)
-        for (at, toml) in self.take_fault_changes() {
-            s.fault_changes.push(fault_change_info(at, &toml, tick_s));
+    }
+
+    /// Counts one tick frame: its order, its timing, its commands, watchdog and faults.
+    fn add_tick(&mut self, f: &TickFrame, scan: &mut TickScan) {
+        let r = &f.plant;
+        self.add_tick_order(r, scan);
+        self.ticks += 1;
+        self.published += r.published as u64;
+        self.add_timing(r, scan);
+        match r.rx {
+            RxKind::None => {}
+            RxKind::Applied => self.commands_applied += 1,
+            RxKind::Rejected => self.commands_rejected += 1,
         }
-        if let (Some(a), Some(b)) = (s.first_tick, s.last_tick) {
-            s.duration_s = (b.saturating_sub(a) + 1) as f64 * h.tick_ns as f64 / 1e9;
+        self.watchdog_stale_ticks += (r.feedback.status & FB_STALE_COMMAND != 0) as u64;
+        let mut mask = 0;
+        for (a, sum) in f.actuators.iter().zip(self.actuators.iter_mut()) {
+            sum.add(a);
+            if sum.described.feedback_recorded {
+                mask |= a.feedback.fault_mask;
+            }
         }
-        if let Some(d) = first_deadline {
-            s.wall_s = last_end.saturating_sub(d) as f64 / 1e9;
+        self.fault_mask_union |= mask;
+        self.fault_ticks += (mask != 0) as u64;
+    }
+
+    /// The frame's tick against the one before it (gaps, repeats, steps back), before
+    /// `ticks` counts the frame.
+    fn add_tick_order(&mut self, r: &PlantTick, scan: &mut TickScan) {
+        let tick = r.feedback.tick;
+        if let Some(prev) = self.last_tick {
+            if tick <= prev {
+                if tick == prev {
+                    self.ticks_duplicated += 1;
+                } else {
+                    self.ticks_backwards += 1;
+                }
+                self.first_out_of_order.get_or_insert(OutOfOrder {
+                    frame: self.ticks,
+                    tick,
+                    after_tick: prev,
+                });
+            }
+            self.tick_gaps += tick.saturating_sub(prev).saturating_sub(1);
+        } else {
+            self.first_tick = Some(tick);
+            scan.first_deadline_ns = Some(r.deadline_ns);
         }
-        (s.fault_bits, s.fault_names) = fault_bits(s.fault_mask_union);
-        for a in &mut s.actuators {
+        self.last_tick = Some(tick);
+        scan.last_end_ns = r.end_ns;
+    }
+
+    /// The frame's missed cycles by cause, its wake-up lateness and compute time.
+    fn add_timing(&mut self, r: &PlantTick, scan: &mut TickScan) {
+        match r.miss_cause {
+            MissCause::None => {}
+            MissCause::LateWakeup => self.missed_late_wakeup += r.missed_before as u64,
+            MissCause::ComputeOverrun => {
+                self.missed_compute_overrun += r.missed_before as u64;
+                // the previous frame is the tick that overran
+                let prev = scan.prev_phases_ns;
+                let longest = (0..3).max_by_key(|&i| prev[i]).unwrap_or(1);
+                self.overrun_by_phase[longest] += r.missed_before as u64;
+            }
+        }
+        scan.prev_phases_ns = [r.receive_ns, r.step_ns, r.publish_ns];
+        self.max_wake_late_us = self.max_wake_late_us.max(wake_late_us(r));
+        self.max_compute_us = self
+            .max_compute_us
+            .max(r.end_ns.saturating_sub(r.wake_ns) as f64 / 1e3);
+    }
+
+    /// After the last frame: the durations covered and the fault bits with their names.
+    fn finish(&mut self, scan: &TickScan) {
+        if let (Some(a), Some(b)) = (self.first_tick, self.last_tick) {
+            self.duration_s = (b.saturating_sub(a) + 1) as f64 * self.tick_ns as f64 / 1e9;
+        }
+        if let Some(d) = scan.first_deadline_ns {
+            self.wall_s = scan.last_end_ns.saturating_sub(d) as f64 / 1e9;
+        }
+        (self.fault_bits, self.fault_names) = fault_bits(self.fault_mask_union);
+        for a in &mut self.actuators {
             (a.fault_bits, a.fault_names) = fault_bits(a.fault_mask_union);
         }
-        let st = self.status();
-        s.truncated = st.truncated;
-        s.bytes_read = st.bytes_read;
-        s.bytes_ignored = st.bytes_ignored;
-        s.corrupt = st.corrupt.clone();
-        s.trailer = st.trailer;
-        s.frames_dropped_upstream = st.trailer.map(|t| t.dropped_upstream);
-        s
+    }
+
+    /// How reading ended: cut, damaged, the bytes used and ignored, the trailer.
+    fn add_read_status(&mut self, st: &ReadStatus) {
+        self.truncated = st.truncated;
+        self.bytes_read = st.bytes_read;
+        self.bytes_ignored = st.bytes_ignored;
+        self.corrupt = st.corrupt.clone();
+        self.trailer = st.trailer;
+        self.frames_dropped_upstream = st.trailer.map(|t| t.dropped_upstream);
     }
 }
 
