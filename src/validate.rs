@@ -444,59 +444,31 @@ pub fn validate_all(
     Ok(results)
 }
 
-/// The table of [`validate_all`]: one row per scenario (its parameter set, each thresholded
-/// metric as `value <= limit` when met, `value > limit` when exceeded, the value alone when
-/// the scenario sets no limit), then the failures, the invalid runs and a summary line.
-pub fn all_table(results: &AllResults) -> String {
-    use std::fmt::Write as _;
-    type Col = (
-        &'static str,
-        fn(&Metrics) -> f64,
-        fn(&Thresholds) -> Option<f64>,
-        f64,
-    );
-    let cols: [Col; 5] = [
-        (
-            "position RMS %",
-            |m| m.position_rms_pct,
-            |t| t.position_rms_pct,
-            1.0,
-        ),
-        (
-            "position max %",
-            |m| m.position_max_pct,
-            |t| t.position_max_pct,
-            1.0,
-        ),
-        (
-            "peak velocity %",
-            |m| m.peak_velocity_pct.abs(),
-            |t| t.peak_velocity_pct,
-            1.0,
-        ),
-        (
-            "steady pressure %",
-            |m| m.steady_pressure_pct,
-            |t| t.steady_pressure_pct,
-            1.0,
-        ),
-        (
-            "settling diff ms",
-            |m| m.settling_diff_s,
-            |t| t.settling_time_s,
-            1e3,
-        ),
-    ];
-    let cell = |r: &ScenarioResult, c: &Col| -> String {
+/// One metric column of [`all_table`].
+struct AllColumn {
+    /// Its heading.
+    heading: &'static str,
+    /// The metric shown.
+    metric: fn(&Metrics) -> f64,
+    /// Its threshold, if the scenario sets one.
+    limit: fn(&Thresholds) -> Option<f64>,
+    /// The factor the metric and its threshold are shown multiplied by (1e3: s as ms).
+    scale: f64,
+}
+
+impl AllColumn {
+    /// The cell of one scenario: `value <= limit` when met, `value > limit` when exceeded
+    /// (or not a number), the value alone without a limit, `-` without metrics.
+    fn cell(&self, r: &ScenarioResult) -> String {
         let Some(m) = &r.metrics else {
             return "-".into();
         };
-        let v = (c.1)(m);
-        let shown = format!("{:.3}", v * c.3);
-        match (c.2)(&r.thresholds) {
+        let v = (self.metric)(m);
+        let shown = format!("{:.3}", v * self.scale);
+        match (self.limit)(&r.thresholds) {
             None => shown,
             Some(limit) => {
-                let l = limit * c.3;
+                let l = limit * self.scale;
                 if v.is_nan() || v > limit {
                     format!("{shown} > {l}")
                 } else {
@@ -504,46 +476,62 @@ pub fn all_table(results: &AllResults) -> String {
                 }
             }
         }
+    }
+}
+
+/// The metric columns of [`all_table`], in order.
+fn all_columns() -> [AllColumn; 5] {
+    let col = |heading, metric, limit, scale| AllColumn {
+        heading,
+        metric,
+        limit,
+        scale,
     };
-    let w_sc = results
-        .scenarios
-        .iter()
-        .map(|r| r.scenario.len())
-        .max()
-        .unwrap_or(0)
-        .max("scenario".len());
-    let w_set = results
-        .scenarios
-        .iter()
-        .map(|r| r.parameter_set.len())
-        .max()
-        .unwrap_or(0)
-        .max("parameter set".len());
-    let widths: Vec<usize> = cols
-        .iter()
-        .map(|c| {
-            results
-                .scenarios
-                .iter()
-                .map(|r| cell(r, c).len())
-                .max()
-                .unwrap_or(0)
-                .max(c.0.len())
-        })
-        .collect();
-    let mut s = String::new();
-    let _ = write!(s, "{:<w_sc$}  {:<w_set$}", "scenario", "parameter set");
-    for (c, w) in cols.iter().zip(&widths) {
-        let _ = write!(s, "  {:>w$}", c.0);
-    }
-    let _ = writeln!(s, "  result");
-    for r in &results.scenarios {
-        let _ = write!(s, "{:<w_sc$}  {:<w_set$}", r.scenario, r.parameter_set);
-        for (c, w) in cols.iter().zip(&widths) {
-            let _ = write!(s, "  {:>w$}", cell(r, c));
-        }
-        let _ = writeln!(s, "  {}", r.outcome.label());
-    }
+    [
+        col(
+            "position RMS %",
+            |m| m.position_rms_pct,
+            |t| t.position_rms_pct,
+            1.0,
+        ),
+        col(
+            "position max %",
+            |m| m.position_max_pct,
+            |t| t.position_max_pct,
+            1.0,
+        ),
+        col(
+            "peak velocity %",
+            |m| m.peak_velocity_pct.abs(),
+            |t| t.peak_velocity_pct,
+            1.0,
+        ),
+        col(
+            "steady pressure %",
+            |m| m.steady_pressure_pct,
+            |t| t.steady_pressure_pct,
+            1.0,
+        ),
+        col(
+            "settling diff ms",
+            |m| m.settling_diff_s,
+            |t| t.settling_time_s,
+            1e3,
+        ),
+    ]
+}
+
+/// The width of a column: its widest entry, at least its heading's.
+fn column_width(entries: impl Iterator<Item = usize>, heading: &str) -> usize {
+    entries.max().unwrap_or(0).max(heading.len())
+}
+
+/// The table of [`validate_all`]: one row per scenario (its parameter set, each thresholded
+/// metric as `value <= limit` when met, `value > limit` when exceeded, the value alone when
+/// the scenario sets no limit), then the failures, the invalid runs and a summary line.
+pub fn all_table(results: &AllResults) -> String {
+    use std::fmt::Write as _;
+    let mut s = all_rows(results);
     for r in &results.scenarios {
         for f in &r.failures {
             let _ = writeln!(
@@ -564,6 +552,38 @@ pub fn all_table(results: &AllResults) -> String {
         results.failed,
         results.invalid
     );
+    s
+}
+
+/// The heading and one row per scenario of [`all_table`], its columns aligned.
+fn all_rows(results: &AllResults) -> String {
+    use std::fmt::Write as _;
+    let rows = &results.scenarios;
+    let cols = all_columns();
+    let cells: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| cols.iter().map(|c| c.cell(r)).collect())
+        .collect();
+    let w_sc = column_width(rows.iter().map(|r| r.scenario.len()), "scenario");
+    let w_set = column_width(rows.iter().map(|r| r.parameter_set.len()), "parameter set");
+    let widths: Vec<usize> = cols
+        .iter()
+        .enumerate()
+        .map(|(i, c)| column_width(cells.iter().map(|row| row[i].len()), c.heading))
+        .collect();
+    let mut s = String::new();
+    let _ = write!(s, "{:<w_sc$}  {:<w_set$}", "scenario", "parameter set");
+    for (c, w) in cols.iter().zip(&widths) {
+        let _ = write!(s, "  {:>w$}", c.heading);
+    }
+    let _ = writeln!(s, "  result");
+    for (r, row) in rows.iter().zip(&cells) {
+        let _ = write!(s, "{:<w_sc$}  {:<w_set$}", r.scenario, r.parameter_set);
+        for (cell, w) in row.iter().zip(&widths) {
+            let _ = write!(s, "  {cell:>w$}");
+        }
+        let _ = writeln!(s, "  {}", r.outcome.label());
+    }
     s
 }
 
