@@ -600,123 +600,156 @@ pub struct PlotError {
 /// Writes an SVG of position, position error, velocity, both chamber pressures and current,
 /// each trace in `traces` overlaid (the first is drawn as the reference).
 pub fn plot(path: &Path, title: &str, traces: &[&Trace]) -> Result<(), PlotError> {
-    let err = |e: &dyn std::fmt::Display| PlotError {
-        path: path.display().to_string(),
-        reason: e.to_string(),
-    };
+    let err = |e: &dyn std::fmt::Display| plot_error(path, e);
     let root = SVGBackend::new(path, (1100, 1500)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let root = root
         .titled(title, ("sans-serif", 22))
         .map_err(|e| err(&e))?;
     let panels = root.split_evenly((6, 1));
-    type Get = fn(&crate::scenario::TraceRow) -> f64;
-    let specs: [(&str, Get); 5] = [
-        ("position (mm)", |r| r.out.position_m * 1e3),
-        ("velocity (mm/s)", |r| r.out.velocity_m_s * 1e3),
-        ("head pressure PH (bar)", |r| r.out.p_head_pa * 1e-5),
-        ("rod pressure PR (bar)", |r| r.out.p_rod_pa * 1e-5),
-        ("lagged current (mA)", |r| r.out.lagged_current_ma),
-    ];
-    let colours = [
-        RGBColor(31, 119, 180),
-        RGBColor(255, 127, 14),
-        RGBColor(44, 160, 44),
-        RGBColor(214, 39, 40),
-    ];
     let t_end = traces
         .iter()
         .filter_map(|t| t.rows.last())
         .map(|r| r.t_s)
         .fold(0.0, f64::max)
         .max(1e-3);
-
-    let draw_panel = |area: &DrawingArea<SVGBackend, plotters::coord::Shift>,
-                      label: &str,
-                      series: &[(String, Vec<(f64, f64)>)],
-                      colour_offset: usize|
-     -> Result<(), PlotError> {
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for (_, pts) in series {
-            for (_, y) in pts {
-                if y.is_finite() {
-                    lo = lo.min(*y);
-                    hi = hi.max(*y);
-                }
-            }
-        }
-        if !lo.is_finite() {
-            (lo, hi) = (0.0, 1.0);
-        }
-        let pad = ((hi - lo) * 0.08).max(1e-9 + hi.abs() * 1e-6);
-        let mut chart = ChartBuilder::on(area)
-            .margin(8)
-            .x_label_area_size(28)
-            .y_label_area_size(70)
-            .caption(label, ("sans-serif", 16))
-            .build_cartesian_2d(0.0..t_end, (lo - pad)..(hi + pad))
-            .map_err(|e| err(&e))?;
-        chart
-            .configure_mesh()
-            .x_desc("t (s)")
-            .light_line_style(RGBColor(235, 235, 235))
-            .draw()
-            .map_err(|e| err(&e))?;
-        for (i, (name, pts)) in series.iter().enumerate() {
-            let c = colours[(i + colour_offset) % colours.len()];
-            let width = if i + colour_offset == 0 { 3 } else { 1 };
-            chart
-                .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(width)))
-                .map_err(|e| err(&e))?
-                .label(name.clone())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
-                });
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(|e| err(&e))?;
-        Ok(())
+    let panel = |area: &PlotArea, label: &str, series: &[PlotSeries], colour_offset: usize| {
+        draw_panel(area, label, series, colour_offset, t_end).map_err(|e| err(&e))
     };
-
-    // Panel 1: position; panel 2: position error against the first trace.
-    let mut idx = 0;
-    for (pi, (label, get)) in specs.iter().enumerate() {
-        let area = &panels[idx];
-        idx += 1;
-        let series: Vec<(String, Vec<(f64, f64)>)> = traces
-            .iter()
-            .map(|t| {
-                (
-                    t.model.to_string(),
-                    t.rows.iter().map(|r| (r.t_s, get(r))).collect(),
-                )
-            })
-            .collect();
-        draw_panel(area, label, &series, 0)?;
-        if pi == 0 {
-            let base = traces[0];
-            let series: Vec<(String, Vec<(f64, f64)>)> = traces[1..]
-                .iter()
-                .map(|t| {
-                    (
-                        format!("{} - {}", t.model, base.model),
-                        t.rows
-                            .iter()
-                            .zip(&base.rows)
-                            .map(|(a, b)| (a.t_s, (a.out.position_m - b.out.position_m) * 1e3))
-                            .collect(),
-                    )
-                })
-                .collect();
-            draw_panel(&panels[idx], "position error (mm)", &series, 1)?;
-            idx += 1;
-        }
+    // Panel 1: position; panel 2: position error against the first trace; then the others.
+    let [(label, get), others @ ..] = plot_quantities();
+    panel(&panels[0], label, &quantity_series(traces, get), 0)?;
+    panel(
+        &panels[1],
+        "position error (mm)",
+        &position_error_series(traces),
+        1,
+    )?;
+    for ((label, get), area) in others.iter().zip(&panels[2..]) {
+        panel(area, label, &quantity_series(traces, *get), 0)?;
     }
     root.present().map_err(|e| err(&e))?;
     Ok(())
+}
+
+/// A [`PlotError`] for `path`.
+fn plot_error(path: &Path, e: &dyn std::fmt::Display) -> PlotError {
+    PlotError {
+        path: path.display().to_string(),
+        reason: e.to_string(),
+    }
+}
+
+/// One panel of [`plot`].
+type PlotArea<'a> = DrawingArea<SVGBackend<'a>, plotters::coord::Shift>;
+
+/// One line of a panel: its legend and its points (t in s, value).
+type PlotSeries = (String, Vec<(f64, f64)>);
+
+/// A quantity of a trace row in the unit its panel shows.
+type PlotGet = fn(&crate::scenario::TraceRow) -> f64;
+
+/// The colours of a panel's lines, taken in turn (the reference's first: blue).
+const PLOT_COLOURS: [RGBColor; 4] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+];
+
+/// The quantities [`plot`] draws a panel of each, with their panel labels, in order.
+fn plot_quantities() -> [(&'static str, PlotGet); 5] {
+    [
+        ("position (mm)", |r| r.out.position_m * 1e3),
+        ("velocity (mm/s)", |r| r.out.velocity_m_s * 1e3),
+        ("head pressure PH (bar)", |r| r.out.p_head_pa * 1e-5),
+        ("rod pressure PR (bar)", |r| r.out.p_rod_pa * 1e-5),
+        ("lagged current (mA)", |r| r.out.lagged_current_ma),
+    ]
+}
+
+/// One line per trace, named after its model: `get` of every row against time.
+fn quantity_series(traces: &[&Trace], get: PlotGet) -> Vec<PlotSeries> {
+    traces
+        .iter()
+        .map(|t| {
+            (
+                t.model.to_string(),
+                t.rows.iter().map(|r| (r.t_s, get(r))).collect(),
+            )
+        })
+        .collect()
+}
+
+/// One line per trace after the first: its position minus the first's, mm, row by row.
+fn position_error_series(traces: &[&Trace]) -> Vec<PlotSeries> {
+    let base = traces[0];
+    traces[1..]
+        .iter()
+        .map(|t| {
+            (
+                format!("{} - {}", t.model, base.model),
+                t.rows
+                    .iter()
+                    .zip(&base.rows)
+                    .map(|(a, b)| (a.t_s, (a.out.position_m - b.out.position_m) * 1e3))
+                    .collect(),
+            )
+        })
+        .collect()
+}
+
+/// The y range of a panel: the finite values of every series, padded by 8 % (0 to 1 when
+/// there are none).
+fn y_range(series: &[PlotSeries]) -> std::ops::Range<f64> {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for (_, pts) in series {
+        for (_, y) in pts {
+            if y.is_finite() {
+                lo = lo.min(*y);
+                hi = hi.max(*y);
+            }
+        }
+    }
+    if !lo.is_finite() {
+        (lo, hi) = (0.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.08).max(1e-9 + hi.abs() * 1e-6);
+    (lo - pad)..(hi + pad)
+}
+
+/// Draws one panel: `series` over 0 to `t_end` s with its legend; the series' colours start
+/// at `colour_offset` in [`PLOT_COLOURS`] (offset 0: the first is the thick reference).
+fn draw_panel(
+    area: &PlotArea,
+    label: &str,
+    series: &[PlotSeries],
+    colour_offset: usize,
+    t_end: f64,
+) -> Result<(), DrawingAreaErrorKind<std::io::Error>> {
+    let mut chart = ChartBuilder::on(area)
+        .margin(8)
+        .x_label_area_size(28)
+        .y_label_area_size(70)
+        .caption(label, ("sans-serif", 16))
+        .build_cartesian_2d(0.0..t_end, y_range(series))?;
+    chart
+        .configure_mesh()
+        .x_desc("t (s)")
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    for (i, (name, pts)) in series.iter().enumerate() {
+        let c = PLOT_COLOURS[(i + colour_offset) % PLOT_COLOURS.len()];
+        let width = if i + colour_offset == 0 { 3 } else { 1 };
+        chart
+            .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(width)))?
+            .label(name.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
 }
