@@ -330,8 +330,12 @@ fn merge(base: &mut toml::Table, over: &toml::Table) {
 /// The keys of an `[[actuator]]` table other than its plant sections ([`PLANT_SECTIONS`]).
 const ACTUATOR_KEYS: [&str; 3] = ["name", "parameters", "mode"];
 
-/// The rule an actuator's `mode` breaks when it names no plant mode.
-const MODE_RULE: &str = "must be one of simplified, reference, shadow";
+/// The rule an actuator's `mode` breaks when it names no plant mode: one of
+/// [`PlantMode::ALL`].
+fn mode_rule() -> String {
+    let names: Vec<&str> = PlantMode::ALL.iter().map(|m| m.as_str()).collect();
+    format!("must be one of {}", names.join(", "))
+}
 
 /// One `[[actuator]]` table (the actuator `name`, the `here`-th of `file`): its errors name
 /// the key as `<here>.<key>` in the rig file.
@@ -383,8 +387,8 @@ impl Entry<'_> {
             None => Ok(None),
             Some(toml::Value::String(s)) => PlantMode::from_name(s)
                 .map(Some)
-                .ok_or_else(|| self.invalid("mode", format!("{s:?}"), MODE_RULE)),
-            Some(v) => Err(self.invalid("mode", v.to_string(), MODE_RULE)),
+                .ok_or_else(|| self.invalid("mode", format!("{s:?}"), mode_rule())),
+            Some(v) => Err(self.invalid("mode", v.to_string(), mode_rule())),
         }
     }
 
@@ -570,4 +574,24 @@ pub fn rig_table(cfg: &HilConfig) -> toml::Table {
         server.soak.and_then(|s| toml::Value::try_from(s).ok()),
     );
     root
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_mode_rule_names_every_plant_mode_and_each_name_loads() {
+        // `PlantMode::ALL` is the list the rule and `from_name` take; clap's variants come
+        // from the enum itself, so a mode added to the enum and not to ALL fails here
+        let every = <PlantMode as clap::ValueEnum>::value_variants();
+        assert_eq!(PlantMode::ALL.as_slice(), every);
+        let rule = mode_rule();
+        let listed = rule.strip_prefix("must be one of ").unwrap_or_default();
+        let names: Vec<&str> = every.iter().map(|m| m.as_str()).collect();
+        assert_eq!(listed.split(", ").collect::<Vec<_>>(), names);
+        for m in every {
+            assert_eq!(PlantMode::from_name(m.as_str()), Some(*m));
+        }
+    }
 }

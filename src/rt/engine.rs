@@ -49,6 +49,13 @@ pub enum PlantMode {
 }
 
 impl PlantMode {
+    /// Every mode, in the order messages list them.
+    pub const ALL: [PlantMode; 3] = [
+        PlantMode::Simplified,
+        PlantMode::Reference,
+        PlantMode::Shadow,
+    ];
+
     /// Lower-case name.
     pub fn as_str(self) -> &'static str {
         match self {
@@ -61,13 +68,7 @@ impl PlantMode {
     /// The mode [`PlantMode::as_str`] names (as recording headers store it), `None` for any
     /// other name.
     pub fn from_name(name: &str) -> Option<PlantMode> {
-        [
-            PlantMode::Simplified,
-            PlantMode::Reference,
-            PlantMode::Shadow,
-        ]
-        .into_iter()
-        .find(|m| m.as_str() == name)
+        PlantMode::ALL.into_iter().find(|m| m.as_str() == name)
     }
 
     /// The model that is the plant: the reference in reference mode, else the simplified one
