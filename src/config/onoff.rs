@@ -7,11 +7,8 @@
 use serde::{Deserialize, Serialize};
 
 use super::de::{Check, Ctx};
-use super::schema::{resolve_server, FluidSection, LeakSection, PressureSection, Resolved};
-use super::schema::{ServerSections, ValveKind};
-use super::server::{
-    IpcSection, LimitSection, RtSection, SoakSection, TelemetrySection, WatchdogSection,
-};
+use super::schema::{FluidSection, LeakSection, PressureSection, Resolved, ValveKind};
+use super::server::{server_sections, ServerFile};
 use super::{ConfigError, ServerSettings};
 use crate::model::onoff::OnOffParams;
 use crate::model::{FrictionCompensation, Integrator, Params};
@@ -25,42 +22,32 @@ pub fn is_on_off(table: &toml::Table) -> bool {
         == Some(ValveKind::OnOffPair.as_str())
 }
 
-/// A whole on/off actuator parameter file.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct OnOffFile {
-    /// Name of the parameter set.
-    pub name: String,
-    /// `[pressure]` (`return_pa` is the reservoir `P_t`).
-    pub pressure: PressureSection,
-    /// `[cylinder]`.
-    pub cylinder: CylinderSection,
-    /// `[fluid]`.
-    pub fluid: FluidSection,
-    /// `[friction]`.
-    pub friction: FrictionSection,
-    /// `[valve]`.
-    pub valve: ValveSection,
-    /// `[orifice]`.
-    pub orifice: OrificeSection,
-    /// `[leak]`.
-    pub leak: LeakSection,
-    /// `[simulation]`.
-    pub simulation: SimulationSection,
-    /// `[initial]`.
-    pub initial: InitialSection,
-    /// `[rt]` (optional).
-    pub rt: Option<RtSection>,
-    /// `[ipc]` (optional).
-    pub ipc: Option<IpcSection>,
-    /// `[watchdog]` (optional).
-    pub watchdog: Option<WatchdogSection>,
-    /// `[limits]` (optional).
-    pub limits: Option<LimitSection>,
-    /// `[telemetry]` (optional).
-    pub telemetry: Option<TelemetrySection>,
-    /// `[soak]` (optional).
-    pub soak: Option<SoakSection>,
+server_sections! { part:
+    /// A whole on/off actuator parameter file (the server sections last).
+    #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct OnOffFile {
+        /// Name of the parameter set.
+        pub name: String,
+        /// `[pressure]` (`return_pa` is the reservoir `P_t`).
+        pub pressure: PressureSection,
+        /// `[cylinder]`.
+        pub cylinder: CylinderSection,
+        /// `[fluid]`.
+        pub fluid: FluidSection,
+        /// `[friction]`.
+        pub friction: FrictionSection,
+        /// `[valve]`.
+        pub valve: ValveSection,
+        /// `[orifice]`.
+        pub orifice: OrificeSection,
+        /// `[leak]`.
+        pub leak: LeakSection,
+        /// `[simulation]`.
+        pub simulation: SimulationSection,
+        /// `[initial]`.
+        pub initial: InitialSection,
+    }
 }
 
 /// `[cylinder]`.
@@ -174,19 +161,7 @@ fn non_negative(c: &Check<'_>, key: &str, x: f64) -> Result<f64, ConfigError> {
 pub fn resolve(ctx: &Ctx<'_>, table: &toml::Table) -> Result<Resolved, ConfigError> {
     let f: OnOffFile = ctx.read(table)?;
     let (params, initial_position_m) = f.plant(ctx)?;
-    let server = resolve_server(
-        ctx,
-        &f.name,
-        params.tick_s,
-        ServerSections {
-            rt: &f.rt,
-            ipc: &f.ipc,
-            watchdog: &f.watchdog,
-            limits: &f.limits,
-            telemetry: &f.telemetry,
-            soak: &f.soak,
-        },
-    )?;
+    let server = f.server().resolve(ctx, &f.name, params.tick_s)?;
     Ok(Resolved {
         params,
         initial_position_m,
@@ -495,7 +470,7 @@ impl OnOffFile {
         initial_position_m: f64,
         server: &ServerSettings,
     ) -> OnOffFile {
-        OnOffFile {
+        server_sections!(literal: OnOffFile {
             name: p.name.clone(),
             pressure: PressureSection {
                 supply_pa: p.supply_pa,
@@ -552,23 +527,6 @@ impl OnOffFile {
                 position_m: initial_position_m,
                 p1_pa: o.initial_p1_pa,
             },
-            rt: Some(RtSection::of(&server.rt)),
-            ipc: Some(IpcSection::of(&server.ipc)),
-            watchdog: Some(WatchdogSection::of(&server.watchdog)),
-            limits: Some(LimitSection::of(&server.limits)),
-            telemetry: Some(TelemetrySection::of(&server.telemetry)),
-            soak: Some(SoakSection::of(&server.soak)),
-        }
-    }
-
-    /// The plant sections only (a rig's inline parameters).
-    pub fn without_server(mut self) -> OnOffFile {
-        self.rt = None;
-        self.ipc = None;
-        self.watchdog = None;
-        self.limits = None;
-        self.telemetry = None;
-        self.soak = None;
-        self
+        }, ServerFile::of(server))
     }
 }

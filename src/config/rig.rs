@@ -30,35 +30,23 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use super::de::Ctx;
-use super::schema::{resolve_server, ConfigFile, ServerSections, PLANT_SECTIONS, SERVER_SECTIONS};
-use super::server::{
-    IpcSection, LimitSection, RtSection, SoakSection, TelemetrySection, WatchdogSection,
-};
+use super::schema::{ConfigFile, PLANT_SECTIONS, SERVER_SECTIONS};
+use super::server::{server_sections, ServerFile};
 use super::{apply_overrides, read_toml, ActuatorConfig, ConfigError, HilConfig};
 use crate::model::Params;
 use crate::rt::engine::PlantMode;
 use crate::wire::{ACTUATOR_NAME_BYTES, MAX_ACTUATORS};
 
-/// The root of a rig file without its `[[actuator]]` tables.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RigFile {
-    /// The plant's name.
-    pub name: String,
-    /// Free text (informative).
-    pub description: Option<String>,
-    /// `[rt]` (optional).
-    pub rt: Option<RtSection>,
-    /// `[ipc]` (optional).
-    pub ipc: Option<IpcSection>,
-    /// `[watchdog]` (optional).
-    pub watchdog: Option<WatchdogSection>,
-    /// `[limits]` (optional).
-    pub limits: Option<LimitSection>,
-    /// `[telemetry]` (optional).
-    pub telemetry: Option<TelemetrySection>,
-    /// `[soak]` (optional).
-    pub soak: Option<SoakSection>,
+server_sections! { part:
+    /// The root of a rig file without its `[[actuator]]` tables (the server sections last).
+    #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct RigFile {
+        /// The plant's name.
+        pub name: String,
+        /// Free text (informative).
+        pub description: Option<String>,
+    }
 }
 
 /// Whether a parsed file is a rig (it has `[[actuator]]` tables).
@@ -180,19 +168,7 @@ pub fn load_rig(
         actuators.push(actuator(file, base_dir, i, name, &t, &mine)?);
     }
     let tick_s = one_clock(file, &actuators)?;
-    let server = resolve_server(
-        &ctx,
-        &rig.name,
-        tick_s,
-        ServerSections {
-            rt: &rig.rt,
-            ipc: &rig.ipc,
-            watchdog: &rig.watchdog,
-            limits: &rig.limits,
-            telemetry: &rig.telemetry,
-            soak: &rig.soak,
-        },
-    )?;
+    let server = rig.server().resolve(&ctx, &rig.name, tick_s)?;
     Ok(HilConfig {
         source: file.to_string(),
         name: rig.name,
@@ -526,19 +502,14 @@ pub fn rig_table(cfg: &HilConfig) -> toml::Table {
             if let Some(m) = a.mode {
                 t.insert("mode".into(), toml::Value::String(m.as_str().into()));
             }
-            let mut file = ConfigFile::of(&a.params, a.initial_position_m, &cfg.server);
-            file.rt = None;
-            file.ipc = None;
-            file.watchdog = None;
-            file.limits = None;
-            file.telemetry = None;
-            file.soak = None;
+            let (x0, server) = (a.initial_position_m, &cfg.server);
             let inline = match &a.params.onoff {
                 Some(o) => toml::Value::try_from(
-                    super::onoff::OnOffFile::of(&a.params, o, a.initial_position_m, &cfg.server)
-                        .without_server(),
+                    super::onoff::OnOffFile::of(&a.params, o, x0, server).without_server(),
                 ),
-                None => toml::Value::try_from(&file),
+                None => {
+                    toml::Value::try_from(ConfigFile::of(&a.params, x0, server).without_server())
+                }
             }
             .unwrap_or_else(|_| toml::Value::Table(toml::Table::new()));
             t.insert("parameters".into(), inline);
@@ -546,33 +517,10 @@ pub fn rig_table(cfg: &HilConfig) -> toml::Table {
         })
         .collect();
     root.insert("actuator".into(), toml::Value::Array(list));
-    let server = ConfigFile::of(&cfg.actuators[0].params, 0.0, &cfg.server);
-    let mut put = |k: &str, v: Option<toml::Value>| {
-        if let Some(v) = v {
-            root.insert(k.into(), v);
-        }
-    };
-    put("rt", server.rt.and_then(|s| toml::Value::try_from(s).ok()));
-    put(
-        "ipc",
-        server.ipc.and_then(|s| toml::Value::try_from(s).ok()),
-    );
-    put(
-        "watchdog",
-        server.watchdog.and_then(|s| toml::Value::try_from(s).ok()),
-    );
-    put(
-        "limits",
-        server.limits.and_then(|s| toml::Value::try_from(s).ok()),
-    );
-    put(
-        "telemetry",
-        server.telemetry.and_then(|s| toml::Value::try_from(s).ok()),
-    );
-    put(
-        "soak",
-        server.soak.and_then(|s| toml::Value::try_from(s).ok()),
-    );
+    // the server sections: each one a table of the root
+    if let Ok(toml::Value::Table(server)) = toml::Value::try_from(ServerFile::of(&cfg.server)) {
+        root.extend(server);
+    }
     root
 }
 

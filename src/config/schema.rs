@@ -9,10 +9,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::de::{Check, Ctx};
-use super::server::{
-    resolve_opt, IpcSection, LimitSection, RtSection, SoakSection, TelemetrySection,
-    WatchdogSection,
-};
+use super::server::{server_sections, ServerFile};
 use super::{ConfigError, ServerSettings};
 use crate::model::ehsv_thesis::EhsvSystem;
 pub use crate::model::ValveKind;
@@ -36,53 +33,43 @@ pub const PLANT_SECTIONS: &[&str] = &[
     "rudder",
 ];
 
-/// The server sections (a plant's, once per plant).
-pub const SERVER_SECTIONS: &[&str] = &["rt", "ipc", "watchdog", "limits", "telemetry", "soak"];
+/// The server sections (a plant's, once per plant): [`ServerFile::SECTIONS`].
+pub const SERVER_SECTIONS: &[&str] = ServerFile::SECTIONS;
 
-/// A whole parameter file.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ConfigFile {
-    /// Name of the parameter set.
-    pub name: String,
-    /// `[pressure]`.
-    pub pressure: PressureSection,
-    /// `[pump]` (optional).
-    pub pump: Option<PumpSection>,
-    /// `[cylinder]`.
-    pub cylinder: CylinderSection,
-    /// `[fluid]`.
-    pub fluid: FluidSection,
-    /// `[friction]`.
-    pub friction: FrictionSection,
-    /// `[valve]`.
-    pub valve: ValveSection,
-    /// `[leak]`.
-    pub leak: LeakSection,
-    /// `[simulation]`.
-    pub simulation: SimulationSection,
-    /// `[initial]`.
-    pub initial: InitialSection,
-    /// `[lines]` (optional: lines that carry pressure waves, seed 000).
-    pub lines: Option<super::lines::LinesSection>,
-    /// `[ehsv]` (with `valve.kind = "flapper_nozzle"`: [`super::ehsv`]).
-    pub ehsv: Option<super::ehsv::EhsvSection>,
-    /// `[thesis]` (thesis mode of the flapper-nozzle valve: [`super::ehsv`]).
-    pub thesis: Option<super::ehsv::ThesisSection>,
-    /// `[rudder]` (optional): the hydro-mechanical rudder servo of seed 001.
-    pub rudder: Option<super::rudder::RudderSection>,
-    /// `[rt]` (optional).
-    pub rt: Option<RtSection>,
-    /// `[ipc]` (optional).
-    pub ipc: Option<IpcSection>,
-    /// `[watchdog]` (optional).
-    pub watchdog: Option<WatchdogSection>,
-    /// `[limits]` (optional).
-    pub limits: Option<LimitSection>,
-    /// `[telemetry]` (optional).
-    pub telemetry: Option<TelemetrySection>,
-    /// `[soak]` (optional).
-    pub soak: Option<SoakSection>,
+server_sections! { part:
+    /// A whole parameter file (the server sections last).
+    #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct ConfigFile {
+        /// Name of the parameter set.
+        pub name: String,
+        /// `[pressure]`.
+        pub pressure: PressureSection,
+        /// `[pump]` (optional).
+        pub pump: Option<PumpSection>,
+        /// `[cylinder]`.
+        pub cylinder: CylinderSection,
+        /// `[fluid]`.
+        pub fluid: FluidSection,
+        /// `[friction]`.
+        pub friction: FrictionSection,
+        /// `[valve]`.
+        pub valve: ValveSection,
+        /// `[leak]`.
+        pub leak: LeakSection,
+        /// `[simulation]`.
+        pub simulation: SimulationSection,
+        /// `[initial]`.
+        pub initial: InitialSection,
+        /// `[lines]` (optional: lines that carry pressure waves, seed 000).
+        pub lines: Option<super::lines::LinesSection>,
+        /// `[ehsv]` (with `valve.kind = "flapper_nozzle"`: [`super::ehsv`]).
+        pub ehsv: Option<super::ehsv::EhsvSection>,
+        /// `[thesis]` (thesis mode of the flapper-nozzle valve: [`super::ehsv`]).
+        pub thesis: Option<super::ehsv::ThesisSection>,
+        /// `[rudder]` (optional): the hydro-mechanical rudder servo of seed 001.
+        pub rudder: Option<super::rudder::RudderSection>,
+    }
 }
 
 /// `[pressure]`.
@@ -217,49 +204,6 @@ pub struct Resolved {
     pub initial_position_m: f64,
     /// The server settings.
     pub server: ServerSettings,
-}
-
-/// The optional server sections of a file (a parameter set's or a rig's), as written.
-pub struct ServerSections<'s> {
-    /// `[rt]`.
-    pub rt: &'s Option<RtSection>,
-    /// `[ipc]`.
-    pub ipc: &'s Option<IpcSection>,
-    /// `[watchdog]`.
-    pub watchdog: &'s Option<WatchdogSection>,
-    /// `[limits]`.
-    pub limits: &'s Option<LimitSection>,
-    /// `[telemetry]`.
-    pub telemetry: &'s Option<TelemetrySection>,
-    /// `[soak]`.
-    pub soak: &'s Option<SoakSection>,
-}
-
-/// Resolves the server sections of a plant called `name` whose tick is `tick_s` (each absent
-/// section, and each absent key, takes its default).
-pub fn resolve_server(
-    ctx: &Ctx<'_>,
-    name: &str,
-    tick_s: f64,
-    s: ServerSections<'_>,
-) -> Result<ServerSettings, ConfigError> {
-    let d = ServerSettings::defaults(name);
-    Ok(ServerSettings {
-        rt: resolve_opt(ctx, "rt", s.rt, d.rt, |s, c, d| s.resolve(c, d, tick_s))?,
-        ipc: resolve_opt(ctx, "ipc", s.ipc, d.ipc, IpcSection::resolve)?,
-        watchdog: resolve_opt(ctx, "watchdog", s.watchdog, d.watchdog, |s, c, d| {
-            s.resolve(c, d, tick_s)
-        })?,
-        limits: resolve_opt(ctx, "limits", s.limits, d.limits, LimitSection::resolve)?,
-        telemetry: resolve_opt(
-            ctx,
-            "telemetry",
-            s.telemetry,
-            d.telemetry,
-            TelemetrySection::resolve,
-        )?,
-        soak: resolve_opt(ctx, "soak", s.soak, d.soak, SoakSection::resolve)?,
-    })
 }
 
 impl PumpSection {
@@ -486,12 +430,9 @@ impl ConfigFile {
         )?;
         self.initial
             .check(ctx.section("initial"), self.cylinder.stroke_m)?;
-        let server = resolve_server(
-            ctx,
-            &self.name,
-            self.simulation.tick_s,
-            self.server_sections(),
-        )?;
+        let server = self
+            .server()
+            .resolve(ctx, &self.name, self.simulation.tick_s)?;
         let mut params = self.params(pump, ros4, ehsv);
         if let Some(l) = &self.lines {
             params.lines = l.resolve(ctx, &params)?;
@@ -504,18 +445,6 @@ impl ConfigFile {
             initial_position_m: self.initial.position_m,
             server,
         })
-    }
-
-    /// The file's server sections, as written.
-    fn server_sections(&self) -> ServerSections<'_> {
-        ServerSections {
-            rt: &self.rt,
-            ipc: &self.ipc,
-            watchdog: &self.watchdog,
-            limits: &self.limits,
-            telemetry: &self.telemetry,
-            soak: &self.soak,
-        }
     }
 
     /// The plant parameters of the checked sections, with the parts resolved apart (the pump
@@ -571,7 +500,7 @@ impl ConfigFile {
 
     /// The file that resolves to these values: every section, every key.
     pub fn of(p: &Params, initial_position_m: f64, server: &ServerSettings) -> ConfigFile {
-        ConfigFile {
+        server_sections!(literal: ConfigFile {
             name: p.name.clone(),
             pressure: PressureSection {
                 supply_pa: p.supply_pa,
@@ -633,12 +562,6 @@ impl ConfigFile {
                 .and_then(|s| s.thesis)
                 .map(|t| super::ehsv::ThesisSection::of(&t)),
             rudder: p.rudder.as_ref().map(super::rudder::RudderSection::of),
-            rt: Some(RtSection::of(&server.rt)),
-            ipc: Some(IpcSection::of(&server.ipc)),
-            watchdog: Some(WatchdogSection::of(&server.watchdog)),
-            limits: Some(LimitSection::of(&server.limits)),
-            telemetry: Some(TelemetrySection::of(&server.telemetry)),
-            soak: Some(SoakSection::of(&server.soak)),
-        }
+        }, ServerFile::of(server))
     }
 }

@@ -205,6 +205,128 @@ impl ServerSettings {
 }
 
 // ---------------------------------------------------------------------------------------------
+// The server sections of a file, listed once. A parameter file, an on/off parameter file and a
+// rig each end with them; serde's `flatten` cannot share one struct between them here, since
+// it reads a flattened struct as a map of buffered values: the keys, values and known-key
+// lists of the errors (`deny_unknown_fields`, `super::de`) would be lost.
+
+/// Declares a struct whose fields end with the server sections (`rt`, `ipc`, `watchdog`,
+/// `limits`, `telemetry`, `soak`: each an optional `...Section` of this module), the one list
+/// of them. `server_sections!(part: <struct>)` declares a file that holds them, with
+/// `server()` (its server sections, a [`ServerFile`]) and `without_server()`;
+/// `server_sections!(file: <struct with no fields>)` declares [`ServerFile`] itself, with
+/// `SECTIONS` (their names, in file order); `server_sections!(literal: <struct literal of the
+/// other fields, trailing comma>, <a ServerFile>)` is a value of such a file.
+macro_rules! server_sections {
+    (@expand file [$(#[$attr:meta])* pub struct $name:ident {}] $($field:ident: $section:ident,)*) => {
+        $(#[$attr])*
+        pub struct $name {
+            $(
+                #[doc = concat!("`[", stringify!($field), "]` (optional).")]
+                pub $field: Option<$crate::config::server::$section>,
+            )*
+        }
+
+        impl $name {
+            /// The server sections' names, in file order.
+            pub const SECTIONS: &'static [&'static str] = &[$(stringify!($field)),*];
+        }
+    };
+    (@expand part [$(#[$attr:meta])* pub struct $name:ident { $($body:tt)* }] $($field:ident: $section:ident,)*) => {
+        $(#[$attr])*
+        pub struct $name {
+            $($body)*
+            $(
+                #[doc = concat!("`[", stringify!($field), "]` (optional).")]
+                pub $field: Option<$crate::config::server::$section>,
+            )*
+        }
+
+        impl $name {
+            /// The server sections as written.
+            pub fn server(&self) -> $crate::config::server::ServerFile {
+                $crate::config::server::ServerFile {
+                    $($field: self.$field.clone(),)*
+                }
+            }
+
+            /// This file without its server sections (its plant sections only).
+            pub fn without_server(mut self) -> Self {
+                $(self.$field = None;)*
+                self
+            }
+        }
+    };
+    (@expand literal [$name:ident { $($body:tt)* }, $server:expr] $($field:ident: $section:ident,)*) => {{
+        let server: $crate::config::server::ServerFile = $server;
+        $name {
+            $($body)*
+            $($field: server.$field,)*
+        }
+    }};
+    ($kind:ident: $($item:tt)*) => {
+        $crate::config::server::server_sections! {
+            @expand $kind [$($item)*]
+            rt: RtSection,
+            ipc: IpcSection,
+            watchdog: WatchdogSection,
+            limits: LimitSection,
+            telemetry: TelemetrySection,
+            soak: SoakSection,
+        }
+    };
+}
+pub(crate) use server_sections;
+
+server_sections! { file:
+    /// The server sections of a file (a parameter set's or a rig's), as written.
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct ServerFile {}
+}
+
+impl ServerFile {
+    /// The sections that resolve to `s` (every section, every key written).
+    pub fn of(s: &ServerSettings) -> ServerFile {
+        ServerFile {
+            rt: Some(RtSection::of(&s.rt)),
+            ipc: Some(IpcSection::of(&s.ipc)),
+            watchdog: Some(WatchdogSection::of(&s.watchdog)),
+            limits: Some(LimitSection::of(&s.limits)),
+            telemetry: Some(TelemetrySection::of(&s.telemetry)),
+            soak: Some(SoakSection::of(&s.soak)),
+        }
+    }
+
+    /// Resolves the server sections of a plant called `name` whose tick is `tick_s` (each
+    /// absent section, and each absent key, takes its default).
+    pub fn resolve(
+        &self,
+        ctx: &Ctx<'_>,
+        name: &str,
+        tick_s: f64,
+    ) -> Result<ServerSettings, ConfigError> {
+        let d = ServerSettings::defaults(name);
+        Ok(ServerSettings {
+            rt: resolve_opt(ctx, "rt", &self.rt, d.rt, |s, c, d| s.resolve(c, d, tick_s))?,
+            ipc: resolve_opt(ctx, "ipc", &self.ipc, d.ipc, IpcSection::resolve)?,
+            watchdog: resolve_opt(ctx, "watchdog", &self.watchdog, d.watchdog, |s, c, d| {
+                s.resolve(c, d, tick_s)
+            })?,
+            limits: resolve_opt(ctx, "limits", &self.limits, d.limits, LimitSection::resolve)?,
+            telemetry: resolve_opt(
+                ctx,
+                "telemetry",
+                &self.telemetry,
+                d.telemetry,
+                TelemetrySection::resolve,
+            )?,
+            soak: resolve_opt(ctx, "soak", &self.soak, d.soak, SoakSection::resolve)?,
+        })
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
 // The sections as written in the file: every key optional (absent: the default). They are the
 // schema of these sections, read with `deny_unknown_fields` and written back by
 // `HilConfig::to_toml` from the resolved settings, so reading and writing cannot drift apart.
@@ -649,7 +771,7 @@ impl SoakSection {
 }
 
 /// Resolves an optional section: absent, the defaults; present, its keys over them.
-pub(super) fn resolve_opt<S, T>(
+fn resolve_opt<S, T>(
     ctx: &Ctx<'_>,
     name: &'static str,
     section: &Option<S>,
