@@ -783,3 +783,123 @@ fn resolve_opt<S, T>(
         Some(s) => resolve(s, ctx.section(name), default),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeSet;
+    use std::path::Path;
+
+    use serde::de::{self, DeserializeOwned, Visitor};
+
+    use super::*;
+    use crate::config::onoff::OnOffFile;
+    use crate::config::rig::{rig_table, RigFile};
+    use crate::config::schema::{ConfigFile, PLANT_SECTIONS, SERVER_SECTIONS};
+    use crate::config::HilConfig;
+
+    /// A deserializer that only notes the field names a struct asks for.
+    struct FieldNames<'a>(&'a mut &'static [&'static str]);
+
+    impl<'de> de::Deserializer<'de> for FieldNames<'_> {
+        type Error = de::value::Error;
+
+        fn deserialize_any<V: Visitor<'de>>(self, _: V) -> Result<V::Value, Self::Error> {
+            Err(de::Error::custom("not a struct"))
+        }
+
+        fn deserialize_struct<V: Visitor<'de>>(
+            self,
+            _: &'static str,
+            fields: &'static [&'static str],
+            _: V,
+        ) -> Result<V::Value, Self::Error> {
+            *self.0 = fields;
+            Err(de::Error::custom("fields noted"))
+        }
+
+        serde::forward_to_deserialize_any! {
+            bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string bytes byte_buf
+            option unit unit_struct newtype_struct seq tuple tuple_struct map enum identifier
+            ignored_any
+        }
+    }
+
+    /// The keys `T` reads, in declaration order.
+    fn fields<T: DeserializeOwned>() -> &'static [&'static str] {
+        let mut f: &'static [&'static str] = &[];
+        assert!(T::deserialize(FieldNames(&mut f)).is_err());
+        f
+    }
+
+    fn set<'a>(keys: impl IntoIterator<Item = &'a str>) -> BTreeSet<&'a str> {
+        keys.into_iter().collect()
+    }
+
+    fn table_keys<T: Serialize>(v: &T) -> BTreeSet<String> {
+        match toml::Value::try_from(v) {
+            Ok(toml::Value::Table(t)) => t.keys().cloned().collect(),
+            other => panic!("not a table: {other:?}"),
+        }
+    }
+
+    #[test]
+    fn every_list_of_the_server_sections_has_the_same_sections() {
+        assert_eq!(fields::<ServerFile>(), SERVER_SECTIONS);
+        // the resolved settings are a list of their own: a section added there and not to
+        // the files (or the other way round) fails here
+        let resolved = table_keys(&ServerSettings::defaults("p"));
+        let listed: BTreeSet<String> = SERVER_SECTIONS.iter().map(|s| s.to_string()).collect();
+        assert_eq!(resolved, listed);
+        assert_eq!(
+            table_keys(&ServerFile::of(&ServerSettings::defaults("p"))),
+            listed
+        );
+        // each file ends with every server section, in the same order
+        for (file, f) in [
+            ("ConfigFile", fields::<ConfigFile>()),
+            ("OnOffFile", fields::<OnOffFile>()),
+            ("RigFile", fields::<RigFile>()),
+        ] {
+            assert!(f.ends_with(SERVER_SECTIONS), "{file}: {f:?}");
+            let rest = &f[..f.len() - SERVER_SECTIONS.len()];
+            assert!(rest.iter().all(|k| !SERVER_SECTIONS.contains(k)), "{file}");
+        }
+    }
+
+    #[test]
+    fn the_plant_sections_are_the_parameter_files_other_sections() {
+        let mut files = set(fields::<ConfigFile>().iter().copied());
+        files.extend(fields::<OnOffFile>().iter().copied());
+        files.remove("name");
+        for s in SERVER_SECTIONS {
+            files.remove(s);
+        }
+        assert_eq!(files, set(PLANT_SECTIONS.iter().copied()));
+    }
+
+    #[test]
+    fn a_written_rig_has_the_server_sections_at_its_root_only() {
+        let rig = Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/rigs/fuel-and-onoff.toml");
+        let sets = ["rt.priority=12".to_string()];
+        let cfg = HilConfig::load(&rig, &sets).unwrap_or_else(|e| panic!("{e}"));
+        let t = rig_table(&cfg);
+        let mut root: BTreeSet<&str> = t.keys().map(String::as_str).collect();
+        assert!(root.remove("name") && root.remove("actuator"));
+        assert_eq!(root, set(SERVER_SECTIONS.iter().copied()));
+        assert_eq!(t["rt"]["priority"].as_integer(), Some(12));
+        let actuators = t["actuator"]
+            .as_array()
+            .map(Vec::as_slice)
+            .unwrap_or_default();
+        assert_eq!(actuators.len(), 2);
+        for a in actuators {
+            let params = a["parameters"].as_table().map(|p| p.keys().count());
+            assert!(params.is_some_and(|n| n > 5), "{a}");
+            for s in SERVER_SECTIONS {
+                assert!(a["parameters"].get(s).is_none(), "{s} in {a}");
+            }
+        }
+        let again = HilConfig::from_text("written rig", &toml::to_string(&t).unwrap(), &[]);
+        assert_eq!(again.map(|c| c.server), Ok(cfg.server));
+    }
+}
