@@ -205,6 +205,128 @@ impl ServerSettings {
 }
 
 // ---------------------------------------------------------------------------------------------
+// The server sections of a file, listed once. A parameter file, an on/off parameter file and a
+// rig each end with them; serde's `flatten` cannot share one struct between them here, since
+// it reads a flattened struct as a map of buffered values: the keys, values and known-key
+// lists of the errors (`deny_unknown_fields`, `super::de`) would be lost.
+
+/// Declares a struct whose fields end with the server sections (`rt`, `ipc`, `watchdog`,
+/// `limits`, `telemetry`, `soak`: each an optional `...Section` of this module), the one list
+/// of them. `server_sections!(part: <struct>)` declares a file that holds them, with
+/// `server()` (its server sections, a [`ServerFile`]) and `without_server()`;
+/// `server_sections!(file: <struct with no fields>)` declares [`ServerFile`] itself, with
+/// `SECTIONS` (their names, in file order); `server_sections!(literal: <struct literal of the
+/// other fields, trailing comma>, <a ServerFile>)` is a value of such a file.
+macro_rules! server_sections {
+    (@expand file [$(#[$attr:meta])* pub struct $name:ident {}] $($field:ident: $section:ident,)*) => {
+        $(#[$attr])*
+        pub struct $name {
+            $(
+                #[doc = concat!("`[", stringify!($field), "]` (optional).")]
+                pub $field: Option<$crate::config::server::$section>,
+            )*
+        }
+
+        impl $name {
+            /// The server sections' names, in file order.
+            pub const SECTIONS: &'static [&'static str] = &[$(stringify!($field)),*];
+        }
+    };
+    (@expand part [$(#[$attr:meta])* pub struct $name:ident { $($body:tt)* }] $($field:ident: $section:ident,)*) => {
+        $(#[$attr])*
+        pub struct $name {
+            $($body)*
+            $(
+                #[doc = concat!("`[", stringify!($field), "]` (optional).")]
+                pub $field: Option<$crate::config::server::$section>,
+            )*
+        }
+
+        impl $name {
+            /// The server sections as written.
+            pub fn server(&self) -> $crate::config::server::ServerFile {
+                $crate::config::server::ServerFile {
+                    $($field: self.$field.clone(),)*
+                }
+            }
+
+            /// This file without its server sections (its plant sections only).
+            pub fn without_server(mut self) -> Self {
+                $(self.$field = None;)*
+                self
+            }
+        }
+    };
+    (@expand literal [$name:ident { $($body:tt)* }, $server:expr] $($field:ident: $section:ident,)*) => {{
+        let server: $crate::config::server::ServerFile = $server;
+        $name {
+            $($body)*
+            $($field: server.$field,)*
+        }
+    }};
+    ($kind:ident: $($item:tt)*) => {
+        $crate::config::server::server_sections! {
+            @expand $kind [$($item)*]
+            rt: RtSection,
+            ipc: IpcSection,
+            watchdog: WatchdogSection,
+            limits: LimitSection,
+            telemetry: TelemetrySection,
+            soak: SoakSection,
+        }
+    };
+}
+pub(crate) use server_sections;
+
+server_sections! { file:
+    /// The server sections of a file (a parameter set's or a rig's), as written.
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct ServerFile {}
+}
+
+impl ServerFile {
+    /// The sections that resolve to `s` (every section, every key written).
+    pub fn of(s: &ServerSettings) -> ServerFile {
+        ServerFile {
+            rt: Some(RtSection::of(&s.rt)),
+            ipc: Some(IpcSection::of(&s.ipc)),
+            watchdog: Some(WatchdogSection::of(&s.watchdog)),
+            limits: Some(LimitSection::of(&s.limits)),
+            telemetry: Some(TelemetrySection::of(&s.telemetry)),
+            soak: Some(SoakSection::of(&s.soak)),
+        }
+    }
+
+    /// Resolves the server sections of a plant called `name` whose tick is `tick_s` (each
+    /// absent section, and each absent key, takes its default).
+    pub fn resolve(
+        &self,
+        ctx: &Ctx<'_>,
+        name: &str,
+        tick_s: f64,
+    ) -> Result<ServerSettings, ConfigError> {
+        let d = ServerSettings::defaults(name);
+        Ok(ServerSettings {
+            rt: resolve_opt(ctx, "rt", &self.rt, d.rt, |s, c, d| s.resolve(c, d, tick_s))?,
+            ipc: resolve_opt(ctx, "ipc", &self.ipc, d.ipc, IpcSection::resolve)?,
+            watchdog: resolve_opt(ctx, "watchdog", &self.watchdog, d.watchdog, |s, c, d| {
+                s.resolve(c, d, tick_s)
+            })?,
+            limits: resolve_opt(ctx, "limits", &self.limits, d.limits, LimitSection::resolve)?,
+            telemetry: resolve_opt(
+                ctx,
+                "telemetry",
+                &self.telemetry,
+                d.telemetry,
+                TelemetrySection::resolve,
+            )?,
+            soak: resolve_opt(ctx, "soak", &self.soak, d.soak, SoakSection::resolve)?,
+        })
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
 // The sections as written in the file: every key optional (absent: the default). They are the
 // schema of these sections, read with `deny_unknown_fields` and written back by
 // `HilConfig::to_toml` from the resolved settings, so reading and writing cannot drift apart.
@@ -649,7 +771,7 @@ impl SoakSection {
 }
 
 /// Resolves an optional section: absent, the defaults; present, its keys over them.
-pub(super) fn resolve_opt<S, T>(
+fn resolve_opt<S, T>(
     ctx: &Ctx<'_>,
     name: &'static str,
     section: &Option<S>,
@@ -659,5 +781,125 @@ pub(super) fn resolve_opt<S, T>(
     match section {
         None => Ok(default),
         Some(s) => resolve(s, ctx.section(name), default),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeSet;
+    use std::path::Path;
+
+    use serde::de::{self, DeserializeOwned, Visitor};
+
+    use super::*;
+    use crate::config::onoff::OnOffFile;
+    use crate::config::rig::{rig_table, RigFile};
+    use crate::config::schema::{ConfigFile, PLANT_SECTIONS, SERVER_SECTIONS};
+    use crate::config::HilConfig;
+
+    /// A deserializer that only notes the field names a struct asks for.
+    struct FieldNames<'a>(&'a mut &'static [&'static str]);
+
+    impl<'de> de::Deserializer<'de> for FieldNames<'_> {
+        type Error = de::value::Error;
+
+        fn deserialize_any<V: Visitor<'de>>(self, _: V) -> Result<V::Value, Self::Error> {
+            Err(de::Error::custom("not a struct"))
+        }
+
+        fn deserialize_struct<V: Visitor<'de>>(
+            self,
+            _: &'static str,
+            fields: &'static [&'static str],
+            _: V,
+        ) -> Result<V::Value, Self::Error> {
+            *self.0 = fields;
+            Err(de::Error::custom("fields noted"))
+        }
+
+        serde::forward_to_deserialize_any! {
+            bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string bytes byte_buf
+            option unit unit_struct newtype_struct seq tuple tuple_struct map enum identifier
+            ignored_any
+        }
+    }
+
+    /// The keys `T` reads, in declaration order.
+    fn fields<T: DeserializeOwned>() -> &'static [&'static str] {
+        let mut f: &'static [&'static str] = &[];
+        assert!(T::deserialize(FieldNames(&mut f)).is_err());
+        f
+    }
+
+    fn set<'a>(keys: impl IntoIterator<Item = &'a str>) -> BTreeSet<&'a str> {
+        keys.into_iter().collect()
+    }
+
+    fn table_keys<T: Serialize>(v: &T) -> BTreeSet<String> {
+        match toml::Value::try_from(v) {
+            Ok(toml::Value::Table(t)) => t.keys().cloned().collect(),
+            other => panic!("not a table: {other:?}"),
+        }
+    }
+
+    #[test]
+    fn every_list_of_the_server_sections_has_the_same_sections() {
+        assert_eq!(fields::<ServerFile>(), SERVER_SECTIONS);
+        // the resolved settings are a list of their own: a section added there and not to
+        // the files (or the other way round) fails here
+        let resolved = table_keys(&ServerSettings::defaults("p"));
+        let listed: BTreeSet<String> = SERVER_SECTIONS.iter().map(|s| s.to_string()).collect();
+        assert_eq!(resolved, listed);
+        assert_eq!(
+            table_keys(&ServerFile::of(&ServerSettings::defaults("p"))),
+            listed
+        );
+        // each file ends with every server section, in the same order
+        for (file, f) in [
+            ("ConfigFile", fields::<ConfigFile>()),
+            ("OnOffFile", fields::<OnOffFile>()),
+            ("RigFile", fields::<RigFile>()),
+        ] {
+            assert!(f.ends_with(SERVER_SECTIONS), "{file}: {f:?}");
+            let rest = &f[..f.len() - SERVER_SECTIONS.len()];
+            assert!(rest.iter().all(|k| !SERVER_SECTIONS.contains(k)), "{file}");
+        }
+    }
+
+    #[test]
+    fn the_plant_sections_are_the_parameter_files_other_sections() {
+        let mut files = set(fields::<ConfigFile>().iter().copied());
+        files.extend(fields::<OnOffFile>().iter().copied());
+        files.remove("name");
+        for s in SERVER_SECTIONS {
+            files.remove(s);
+        }
+        assert_eq!(files, set(PLANT_SECTIONS.iter().copied()));
+    }
+
+    #[test]
+    fn a_written_rig_has_the_server_sections_at_its_root_only() {
+        let rig = Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/rigs/fuel-and-onoff.toml");
+        let sets = ["rt.priority=12".to_string()];
+        let cfg = HilConfig::load(&rig, &sets).unwrap_or_else(|e| panic!("{e}"));
+        let t = rig_table(&cfg);
+        let mut root: BTreeSet<&str> = t.keys().map(String::as_str).collect();
+        assert!(root.remove("name") && root.remove("actuator"));
+        assert_eq!(root, set(SERVER_SECTIONS.iter().copied()));
+        assert_eq!(t["rt"]["priority"].as_integer(), Some(12));
+        let actuators = t["actuator"]
+            .as_array()
+            .map(Vec::as_slice)
+            .unwrap_or_default();
+        assert_eq!(actuators.len(), 2);
+        for a in actuators {
+            let params = a["parameters"].as_table().map(|p| p.keys().count());
+            assert!(params.is_some_and(|n| n > 5), "{a}");
+            for s in SERVER_SECTIONS {
+                assert!(a["parameters"].get(s).is_none(), "{s} in {a}");
+            }
+        }
+        let again = HilConfig::from_text("written rig", &toml::to_string(&t).unwrap(), &[]);
+        assert_eq!(again.map(|c| c.server), Ok(cfg.server));
     }
 }
