@@ -462,6 +462,25 @@ fn rig_configuration_errors_are_one_line_naming_file_key_value_and_rule() {
     );
     let (e, _) = load_err(&dir, &two("fmv", "vsv"), &["valve.zeta=0.8"]);
     assert!(e.to_string().contains("actuator.fmv.valve.zeta"), "{e}");
+    // a server key under an actuator is refused, not checked against its parameter set and
+    // dropped: the rig's server sections are the plant's
+    for (set, section, own) in [
+        ("actuator.vsv.rt.priority=5", "rt", "rt.priority=5"),
+        (
+            "actuator.fmv.watchdog.timeout_s=0.08",
+            "watchdog",
+            "watchdog.timeout_s=0.08",
+        ),
+    ] {
+        let (e, _) = load_err(&dir, &two("fmv", "vsv"), &[set]);
+        let e = e.to_string();
+        assert!(
+            e.contains(set)
+                && e.contains(&format!("[{section}] is a section of the rig"))
+                && e.ends_with(&format!("set {own}")),
+            "{e}"
+        );
+    }
 }
 
 #[test]

@@ -108,6 +108,16 @@ fn split_sets(file: &str, sets: &[String], names: &[String]) -> Result<RigSets, 
                 });
             }
             let stripped = arg.trim_start()[("actuator.".len() + name.len() + 1)..].to_string();
+            let section = rest[name.len() + 1..].split('.').next().unwrap_or("");
+            if SERVER_SECTIONS.contains(&section) {
+                // an actuator has no server sections of its own: the rig's are the plant's
+                return Err(ConfigError::BadOverride {
+                    arg: arg.clone(),
+                    why: format!(
+                        "[{section}] is a section of the rig, not of an actuator: set {stripped}"
+                    ),
+                });
+            }
             out.per_actuator.push((name.to_string(), stripped));
             continue;
         }
