@@ -24,6 +24,7 @@ pub mod iox;
 pub mod log;
 pub mod memory;
 pub mod plant;
+pub mod plant_lock;
 pub mod services;
 
 use crate::wire::{CommandFrame, CommandHeader, FeedbackFrame, ShadowFrame};

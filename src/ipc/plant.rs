@@ -5,8 +5,6 @@
 //! and [`PlantLock`], one plant per service prefix. The plant's end of the fault-control
 //! exchange is [`super::fault_control::IoxFaultControl`].
 
-use std::fs::File;
-use std::os::fd::AsRawFd;
 use std::time::{Duration, Instant};
 
 use iceoryx2::port::listener::Listener;
@@ -16,6 +14,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::sample::Sample;
 
+pub use super::plant_lock::PlantLock;
 use super::services::{
     ack_services, create_node, description_service, iceoryx2_config, open_or_create_err,
     publisher_of, service_name, setup_err, subscriber_of, ServiceNames, FEEDBACK_BUFFER,
@@ -29,43 +28,6 @@ use crate::wire::{
     CommandFrame as Command, FeedbackEntry, FeedbackFrame as Feedback, PlantDescription,
     ShadowFrame as Shadow, Status, MAX_ACTUATORS,
 };
-
-/// An exclusive lock that only one plant per service prefix can hold. The kernel releases it
-/// when the process dies, however it dies, so a killed plant never blocks its successor.
-#[derive(Debug)]
-pub struct PlantLock {
-    _file: File,
-    /// The lock file.
-    pub path: std::path::PathBuf,
-}
-
-impl PlantLock {
-    /// Takes the lock for `prefix` under `dir`.
-    pub fn acquire(dir: &std::path::Path, prefix: &str) -> Result<PlantLock, IpcError> {
-        let safe: String = prefix
-            .chars()
-            .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
-            .collect();
-        std::fs::create_dir_all(dir)
-            .map_err(|e| setup_err(format!("creating {}", dir.display()), e))?;
-        let path = dir.join(format!("ehas_plant_{safe}.lock"));
-        let file = std::fs::OpenOptions::new()
-            .create(true)
-            .truncate(false)
-            .write(true)
-            .open(&path)
-            .map_err(|e| setup_err(format!("opening {}", path.display()), e))?;
-        // SAFETY: flock on a valid open descriptor.
-        let rc = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
-        if rc != 0 {
-            return Err(IpcError::PlantAlreadyRunning {
-                prefix: prefix.to_string(),
-                detail: format!("{} is locked by another process", path.display()),
-            });
-        }
-        Ok(PlantLock { _file: file, path })
-    }
-}
 
 /// How much of each frame [`IoxPlant`] touches in shared memory, and how it publishes
 /// (docs/performance.md "The plant path"). A frame is a header and 64 entries (a command 5 KB,

@@ -104,6 +104,13 @@ impl Drop for TestRig {
         if !std::thread::panicking() {
             let _ = std::fs::remove_dir_all(&self.dir);
         }
+        // its plants are gone (a test's processes are dropped before its rig), killed ones
+        // too, whose lock files would otherwise stay in iceoryx2's folder, one per prefix
+        if let Ok(iox) = ehas_hil::ipc::iox::iceoryx2_config(&self.config(&[])) {
+            let root = PathBuf::from(iox.global.root_path().to_string());
+            let _ =
+                std::fs::remove_file(ehas_hil::ipc::iox::PlantLock::path_of(&root, &self.prefix));
+        }
     }
 }
 
