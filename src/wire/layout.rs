@@ -884,14 +884,24 @@ pub fn mirror_lines() -> Vec<String> {
 
 const GENERATED: &str = "GENERATED from src/wire/layout.rs: do not edit; `EHAS_BLESS_ABI=1 cargo test --test abi_mirrors` rewrites it";
 
-/// The C11 header `tools/ehas_hil_abi.h`.
-pub fn c_header() -> String {
-    let consts = constants();
-    let mut s = String::new();
-    let version = consts
+/// The ABI version, the value of the constant `ABI_VERSION` (0 if absent).
+fn abi_version(consts: &[ConstantLayout]) -> i64 {
+    consts
         .iter()
         .find(|c| c.name == "ABI_VERSION")
-        .map_or(0, |c| c.value);
+        .map_or(0, |c| c.value)
+}
+
+/// A payload's doc comment text: its service (if it has one), its doc and its size.
+fn payload_text(p: &PayloadLayout) -> String {
+    let service = p
+        .service
+        .map_or(String::new(), |sv| format!("Service <prefix>/{sv}. "));
+    format!("{service}{} {} bytes.", p.doc.replace('`', ""), p.size)
+}
+
+/// The C header's opening comment, include guard, includes and portability macros.
+fn c_preamble(s: &mut String, version: i64) {
     let _ = writeln!(
         s,
         "/*\n * ehas-hil IPC ABI, version {version}: the C11 mirror of src/wire/.\n * {GENERATED}.\n *"
@@ -907,6 +917,10 @@ pub fn c_header() -> String {
          #ifdef __cplusplus\n#define EHAS_STATIC_ASSERT(c, m) static_assert(c, m)\n#define EHAS_ALIGNOF(t) alignof(t)\n\
          #else\n#define EHAS_STATIC_ASSERT(c, m) _Static_assert(c, m)\n#define EHAS_ALIGNOF(t) _Alignof(t)\n#endif\n",
     );
+}
+
+/// The constants as `#define EHAS_NAME value` lines, group by group.
+fn c_constants(s: &mut String, consts: &[ConstantLayout]) {
     for g in ConstantGroup::ALL {
         let _ = writeln!(s, "\n/* {} */", g.title().replace('`', ""));
         for c in consts.iter().filter(|c| c.group == g) {
@@ -920,49 +934,68 @@ pub fn c_header() -> String {
             );
         }
     }
+}
+
+/// One field's C declaration line (an array's length by its constant's name where one matches).
+fn c_field(f: &FieldLayout, consts: &[ConstantLayout]) -> String {
+    let elem = match f.ty.element {
+        Element::Scalar(sc) => sc.c().to_string(),
+        Element::Struct(n, _, _) => c_struct_name(n),
+    };
+    let len = match f.ty.len {
+        None => String::new(),
+        Some(n) => match length_name(consts, n) {
+            Some(name) => format!("[EHAS_{name}]"),
+            None => format!("[{n}]"),
+        },
+    };
+    format!("    {elem} {}{len}; /* {} */", f.name, f.note())
+}
+
+/// A payload's typedef with its doc comment.
+fn c_struct(s: &mut String, p: &PayloadLayout, consts: &[ConstantLayout]) {
+    let c = p.c_name();
+    let _ = writeln!(s, "\n/*\n{}\n */", wrap(&payload_text(p), " * ", 96));
+    let _ = writeln!(s, "typedef struct {c} {{");
+    for f in &p.fields {
+        let _ = writeln!(s, "{}", c_field(f, consts));
+    }
+    let _ = writeln!(s, "}} {c};");
+}
+
+/// A payload's type name define and the static assertions of its size, alignment and offsets.
+fn c_assertions(s: &mut String, p: &PayloadLayout) {
+    let c = p.c_name();
+    let upper = snake(p.name).to_uppercase();
+    let _ = writeln!(s, "#define EHAS_{upper}_TYPE_NAME \"{}\"", p.type_name);
+    let _ = writeln!(
+        s,
+        "EHAS_STATIC_ASSERT(sizeof({c}) == {}, \"{} is {} bytes\");",
+        p.size, p.name, p.size
+    );
+    let _ = writeln!(
+        s,
+        "EHAS_STATIC_ASSERT(EHAS_ALIGNOF({c}) == {}, \"{} is {}-byte aligned\");",
+        p.align, p.name, p.align
+    );
+    for f in &p.fields {
+        let _ = writeln!(
+            s,
+            "EHAS_STATIC_ASSERT(offsetof({c}, {}) == {}, \"{}.{} at {}\");",
+            f.name, f.offset, p.name, f.name, f.offset
+        );
+    }
+}
+
+/// The C11 header `tools/ehas_hil_abi.h`.
+pub fn c_header() -> String {
+    let consts = constants();
+    let mut s = String::new();
+    c_preamble(&mut s, abi_version(&consts));
+    c_constants(&mut s, &consts);
     for p in layouts() {
-        let c = p.c_name();
-        let service = p
-            .service
-            .map_or(String::new(), |sv| format!("Service <prefix>/{sv}. "));
-        let text = format!("{service}{} {} bytes.", p.doc.replace('`', ""), p.size);
-        let _ = writeln!(s, "\n/*\n{}\n */", wrap(&text, " * ", 96));
-        let _ = writeln!(s, "typedef struct {c} {{");
-        for f in &p.fields {
-            let elem = match f.ty.element {
-                Element::Scalar(sc) => sc.c().to_string(),
-                Element::Struct(n, _, _) => c_struct_name(n),
-            };
-            let len = match f.ty.len {
-                None => String::new(),
-                Some(n) => match length_name(&consts, n) {
-                    Some(name) => format!("[EHAS_{name}]"),
-                    None => format!("[{n}]"),
-                },
-            };
-            let note = f.note();
-            let _ = writeln!(s, "    {elem} {}{len}; /* {note} */", f.name);
-        }
-        let _ = writeln!(s, "}} {c};");
-        let upper = snake(p.name).to_uppercase();
-        let _ = writeln!(s, "#define EHAS_{upper}_TYPE_NAME \"{}\"", p.type_name);
-        let _ = writeln!(
-            s,
-            "EHAS_STATIC_ASSERT(sizeof({c}) == {}, \"{} is {} bytes\");",
-            p.size, p.name, p.size
-        );
-        let _ = writeln!(
-            s,
-            "EHAS_STATIC_ASSERT(EHAS_ALIGNOF({c}) == {}, \"{} is {}-byte aligned\");",
-            p.align, p.name, p.align
-        );
-        for f in &p.fields {
-            let _ = writeln!(
-                s,
-                "EHAS_STATIC_ASSERT(offsetof({c}, {}) == {}, \"{}.{} at {}\");",
-                f.name, f.offset, p.name, f.name, f.offset
-            );
-        }
+        c_struct(&mut s, &p, &consts);
+        c_assertions(&mut s, &p);
     }
     s.push_str("\n#endif /* EHAS_HIL_ABI_H */\n");
     s
@@ -1007,14 +1040,8 @@ fn python_methods(name: &str) -> &'static str {
     }
 }
 
-/// The Python ctypes module `tools/ehas_hil_abi.py`.
-pub fn python_mirror() -> String {
-    let consts = constants();
-    let version = consts
-        .iter()
-        .find(|c| c.name == "ABI_VERSION")
-        .map_or(0, |c| c.value);
-    let mut s = String::new();
+/// The Python module's docstring and import.
+fn py_preamble(s: &mut String, version: i64) {
     let _ = writeln!(
         s,
         "\"\"\"ehas-hil IPC ABI, version {version}: the Python ctypes mirror of src/wire/.\n\n{GENERATED}.\n"
@@ -1026,6 +1053,10 @@ pub fn python_mirror() -> String {
          service is opened. Run as a script, it prints every size, offset and value for\n\
          tests/abi_mirrors.rs to compare with the Rust definitions.\n\"\"\"\nimport ctypes\n",
     );
+}
+
+/// The constants as `NAME = value  # meaning` lines, group by group, then the scalar aliases.
+fn py_constants(s: &mut String, consts: &[ConstantLayout]) {
     for g in ConstantGroup::ALL {
         let _ = writeln!(s, "\n# {}", g.title().replace('`', ""));
         for c in consts.iter().filter(|c| c.group == g) {
@@ -1041,44 +1072,52 @@ pub fn python_mirror() -> String {
     s.push_str(
         "\nu8, i32, u32, u64, f64 = ctypes.c_uint8, ctypes.c_int32, ctypes.c_uint32, ctypes.c_uint64, ctypes.c_double\n",
     );
-    let layouts = layouts();
-    for p in &layouts {
-        let service = p
-            .service
-            .map_or(String::new(), |sv| format!("Service <prefix>/{sv}. "));
-        let _ = writeln!(s, "\n\nclass {}(ctypes.Structure):", p.name);
-        let text = format!("{service}{} {} bytes.", p.doc.replace('`', ""), p.size);
-        let _ = writeln!(
-            s,
-            "    \"\"\"{}\"\"\"\n",
-            wrap(&text, "    ", 96).trim_start()
-        );
-        s.push_str("    _fields_ = [\n");
-        for f in &p.fields {
-            let elem = match f.ty.element {
-                Element::Scalar(sc) => sc.py().to_string(),
-                Element::Struct(n, _, _) => n.to_string(),
-            };
-            let ty = match f.ty.len {
-                None => elem,
-                Some(n) => match length_name(&consts, n) {
-                    Some(name) => format!("{elem} * {name}"),
-                    None => format!("{elem} * {n}"),
-                },
-            };
-            let note = f.note();
-            let _ = writeln!(s, "        (\"{}\", {ty}),  # {note}", f.name);
-        }
-        s.push_str("    ]\n\n    @staticmethod\n    def type_name() -> str:\n");
-        let _ = writeln!(s, "        return \"{}\"", p.type_name);
-        s.push_str(python_methods(p.name));
+}
+
+/// One field's `_fields_` entry (an array's length by its constant's name where one matches).
+fn py_field(f: &FieldLayout, consts: &[ConstantLayout]) -> String {
+    let elem = match f.ty.element {
+        Element::Scalar(sc) => sc.py().to_string(),
+        Element::Struct(n, _, _) => n.to_string(),
+    };
+    let ty = match f.ty.len {
+        None => elem,
+        Some(n) => match length_name(consts, n) {
+            Some(name) => format!("{elem} * {name}"),
+            None => format!("{elem} * {n}"),
+        },
+    };
+    format!("        (\"{}\", {ty}),  # {}", f.name, f.note())
+}
+
+/// A payload's ctypes class: docstring, fields, `type_name()` and any extra methods.
+fn py_class(s: &mut String, p: &PayloadLayout, consts: &[ConstantLayout]) {
+    let _ = writeln!(s, "\n\nclass {}(ctypes.Structure):", p.name);
+    let _ = writeln!(
+        s,
+        "    \"\"\"{}\"\"\"\n",
+        wrap(&payload_text(p), "    ", 96).trim_start()
+    );
+    s.push_str("    _fields_ = [\n");
+    for f in &p.fields {
+        let _ = writeln!(s, "{}", py_field(f, consts));
     }
+    s.push_str("    ]\n\n    @staticmethod\n    def type_name() -> str:\n");
+    let _ = writeln!(s, "        return \"{}\"", p.type_name);
+    s.push_str(python_methods(p.name));
+}
+
+/// The lists of every payload class and every constant name.
+fn py_lists(s: &mut String, layouts: &[PayloadLayout], consts: &[ConstantLayout]) {
     let names: Vec<&str> = layouts.iter().map(|p| p.name).collect();
     let _ = writeln!(s, "\n\nPAYLOADS = [\n    {},\n]", names.join(",\n    "));
     let cnames: Vec<String> = consts.iter().map(|c| format!("\"{}\"", c.name)).collect();
     let _ = writeln!(s, "CONSTANTS = [\n    {},\n]", cnames.join(",\n    "));
-    s.push_str(
-        r#"
+}
+
+/// The end of the Python mirror: `layout_lines()`, which tests/abi_mirrors.rs compares with
+/// the Rust layouts, and the script entry point that prints them.
+const PY_LAYOUT_LINES: &str = r#"
 
 def _type_key(ty) -> str:
     scalars = {u8: "uint8_t", i32: "int32_t", u32: "uint32_t", u64: "uint64_t", f64: "double"}
@@ -1104,8 +1143,20 @@ def layout_lines() -> list:
 
 if __name__ == "__main__":
     print("\n".join(layout_lines()))
-"#,
-    );
+"#;
+
+/// The Python ctypes module `tools/ehas_hil_abi.py`.
+pub fn python_mirror() -> String {
+    let consts = constants();
+    let layouts = layouts();
+    let mut s = String::new();
+    py_preamble(&mut s, abi_version(&consts));
+    py_constants(&mut s, &consts);
+    for p in &layouts {
+        py_class(&mut s, p, &consts);
+    }
+    py_lists(&mut s, &layouts, &consts);
+    s.push_str(PY_LAYOUT_LINES);
     s
 }
 
