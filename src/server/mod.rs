@@ -109,7 +109,6 @@ impl RunSink for NoSink {
 }
 
 /// Runs the plant server until the duration passes or a signal arrives.
-/// Runs the plant server until the duration passes or a signal arrives.
 ///
 /// The order of the start-up steps matters: the non-RT thread's scheduling and the signal
 /// handlers come before anything else, the budget check before any service is opened, the
@@ -122,92 +121,36 @@ pub fn run(
     opts: &RunOptions,
     sink: &mut dyn RunSink,
 ) -> Result<RunReport, ServerError> {
-    // before any thread starts: only the loop thread may run at the loop's priority
-    match setup::keep_non_rt_thread_below(cfg.server.rt.priority) {
-        Ok(Some(m)) => tracing::info!("{m}"),
-        Ok(None) => {}
-        Err(m) => tracing::warn!("{m}"),
-    }
+    keep_this_thread_below_the_loop(cfg);
     // The runtime, and with it the SIGTERM and SIGINT handlers, come first: from here on a
     // stop is caught, whenever it arrives (during set-up, or the moment READY=1 is sent), and
     // ends in the orderly shutdown that writes the report. A signal that arrives before the
     // loop polls these streams is kept and seen at its first poll. The real-time thread,
     // started later, blocks every signal, so the handlers run on this thread.
     let (runtime, mut signals) = nrt::runtime_and_signals()?;
-    // before any service is opened: a reference model that cannot keep up is a configuration error
-    crate::rt::engine::check_step_budget(cfg, opts.mode).map_err(|err| ServerError::Budget {
-        file: cfg.source.clone(),
-        err,
-    })?;
-    let dead = cleanup_dead_nodes(cfg)?;
-    if dead > 0 {
-        tracing::info!(dead, "removed the resources of dead iceoryx2 nodes");
-    }
+    let dead = check_budget_and_clean_up(cfg, opts.mode)?;
     let n = cfg.actuators.len();
     let (rt_ends, nrt_ends) = rt_thread::rings(&cfg.server.telemetry, n);
-    tracing::info!(
-        actuators = n,
-        ticks = cfg.server.telemetry.ring_capacity,
-        mib = crate::telemetry::tick_ring_bytes(cfg.server.telemetry.ring_capacity, n) as f64
-            / (1024.0 * 1024.0),
-        "tick ring: telemetry.ring_capacity ticks x (1 + actuators) slots"
-    );
-    let stop = Arc::new(AtomicBool::new(false));
+    log_tick_ring(cfg);
     let counters = Arc::new(SharedCounters::for_plant(n));
     let dma_guard = rt_thread::hold_cpu_dma_latency(&cfg.server.rt)?;
-    let (settings, catch_up_warning) = rt_thread::loop_settings(cfg, opts);
-    let (mut rt, mut setup_report) = RtThread::start(
-        cfg,
-        opts.mode,
-        &opts.faults,
-        settings,
-        rt_ends,
-        &stop,
-        &counters,
-    )?;
-    if let Err(e) = sink.start() {
-        rt.abort();
-        return Err(ServerError::Sink(e));
-    }
-    setup_report.warnings.extend(catch_up_warning);
-    log_running(cfg, opts.mode, &setup_report);
-
+    let (rt, setup_report) = start_rt_and_sink(cfg, opts, rt_ends, &counters, sink)?;
     let started = Instant::now();
-    // The non-real-time side's ports; if either fails, stop the RT thread first.
-    let description = crate::rt::engine::Engine::new(cfg, opts.mode).description();
-    let ports = match NrtPorts::create(cfg, &description) {
-        Ok(p) => p,
-        Err(e) => {
-            rt.abort();
-            return Err(e);
-        }
-    };
+    let (mut rt, ports) = create_nrt_ports(cfg, opts.mode, rt)?;
     // every service exists now: the loop may start publishing, then READY=1
     rt.release();
-    let notifier = nrt::notify_ready(cfg);
-    let mut nrt = Nrt::new(cfg, nrt_ends, ports, &counters, notifier, sink);
-    nrt.interval_log = opts.out_dir.as_deref().and_then(|dir| {
-        crate::telemetry::IntervalLog::create_in(dir)
-            .map_err(|e| tracing::warn!("interval log: {e}; not written"))
-            .ok()
-    });
+    let mut nrt = Nrt::new(
+        cfg,
+        nrt_ends,
+        ports,
+        &counters,
+        nrt::notify_ready(cfg),
+        sink,
+    );
+    nrt.interval_log = opts.out_dir.as_deref().and_then(open_interval_log);
     let report_every = Duration::from_secs_f64(cfg.server.telemetry.report_interval_s);
     nrt.serve(&runtime, &mut signals, opts.duration, report_every, &rt);
-    rt.stop();
-    let exit = rt.join()?;
-    let suppressed = crate::ipc::log::suppressed_on_real_time();
-    if suppressed > 0 {
-        tracing::warn!(
-            suppressed,
-            "iceoryx2 logged messages on the real-time thread; they were counted, not written"
-        );
-    }
-    nrt.drain();
-    // the last, partial interval: the log's intervals add up to the whole run
-    nrt.write_interval_log();
-    nrt.publish_status(2);
-    drop(dma_guard);
-    let recording = nrt.finish_sink();
+    let (exit, recording) = shut_down(rt, &mut nrt, dma_guard)?;
     let report = report::build(
         cfg,
         opts.mode,
@@ -225,6 +168,121 @@ pub fn run(
         write_report(dir, &report, &nrt.merged.cumulative)?;
     }
     Ok(report)
+}
+
+/// Before any thread starts: only the loop thread may run at the loop's priority (a failure
+/// is a warning).
+fn keep_this_thread_below_the_loop(cfg: &HilConfig) {
+    match setup::keep_non_rt_thread_below(cfg.server.rt.priority) {
+        Ok(Some(m)) => tracing::info!("{m}"),
+        Ok(None) => {}
+        Err(m) => tracing::warn!("{m}"),
+    }
+}
+
+/// Before any service is opened: refuses a reference model that cannot keep up (a
+/// configuration error), then removes what dead iceoryx2 nodes left; returns how many.
+fn check_budget_and_clean_up(cfg: &HilConfig, mode: PlantMode) -> Result<u64, ServerError> {
+    crate::rt::engine::check_step_budget(cfg, mode).map_err(|err| ServerError::Budget {
+        file: cfg.source.clone(),
+        err,
+    })?;
+    let dead = cleanup_dead_nodes(cfg)?;
+    if dead > 0 {
+        tracing::info!(dead, "removed the resources of dead iceoryx2 nodes");
+    }
+    Ok(dead)
+}
+
+/// Logs the size of the tick ring.
+fn log_tick_ring(cfg: &HilConfig) {
+    let n = cfg.actuators.len();
+    tracing::info!(
+        actuators = n,
+        ticks = cfg.server.telemetry.ring_capacity,
+        mib = crate::telemetry::tick_ring_bytes(cfg.server.telemetry.ring_capacity, n) as f64
+            / (1024.0 * 1024.0),
+        "tick ring: telemetry.ring_capacity ticks x (1 + actuators) slots"
+    );
+}
+
+/// Starts the real-time thread (set up, its loop waiting for [`RtThread::release`]), then the
+/// sink (stopping the thread if the sink fails), and logs that the plant runs.
+fn start_rt_and_sink(
+    cfg: &HilConfig,
+    opts: &RunOptions,
+    rt_ends: rt_thread::RtEnds,
+    counters: &Arc<SharedCounters>,
+    sink: &mut dyn RunSink,
+) -> Result<(RtThread, setup::SetupReport), ServerError> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let (settings, catch_up_warning) = rt_thread::loop_settings(cfg, opts);
+    let (rt, mut setup_report) = RtThread::start(
+        cfg,
+        opts.mode,
+        &opts.faults,
+        settings,
+        rt_ends,
+        &stop,
+        counters,
+    )?;
+    if let Err(e) = sink.start() {
+        rt.abort();
+        return Err(ServerError::Sink(e));
+    }
+    setup_report.warnings.extend(catch_up_warning);
+    log_running(cfg, opts.mode, &setup_report);
+    Ok((rt, setup_report))
+}
+
+/// The non-real-time side's ports (status, fault control); if they fail, the real-time
+/// thread is stopped first.
+fn create_nrt_ports(
+    cfg: &HilConfig,
+    mode: PlantMode,
+    rt: RtThread,
+) -> Result<(RtThread, NrtPorts), ServerError> {
+    let description = crate::rt::engine::Engine::new(cfg, mode).description();
+    match NrtPorts::create(cfg, &description) {
+        Ok(p) => Ok((rt, p)),
+        Err(e) => {
+            rt.abort();
+            Err(e)
+        }
+    }
+}
+
+/// The interval log in `dir` (`None`, with a warning, if it cannot be created).
+fn open_interval_log(dir: &std::path::Path) -> Option<crate::telemetry::IntervalLog> {
+    crate::telemetry::IntervalLog::create_in(dir)
+        .map_err(|e| tracing::warn!("interval log: {e}; not written"))
+        .ok()
+}
+
+/// The orderly end of a run: stops and joins the real-time thread, drains what it left,
+/// writes the last (partial) interval, publishes the stopped status, releases
+/// `/dev/cpu_dma_latency` and finishes the sink. Returns why the loop ended and the
+/// recording's outcome.
+fn shut_down(
+    rt: RtThread,
+    nrt: &mut Nrt<'_>,
+    dma_guard: Option<setup::DmaLatencyGuard>,
+) -> Result<(Option<LoopExit>, Option<crate::record::RecordingOutcome>), ServerError> {
+    rt.stop();
+    let exit = rt.join()?;
+    let suppressed = crate::ipc::log::suppressed_on_real_time();
+    if suppressed > 0 {
+        tracing::warn!(
+            suppressed,
+            "iceoryx2 logged messages on the real-time thread; they were counted, not written"
+        );
+    }
+    nrt.drain();
+    // the last, partial interval: the log's intervals add up to the whole run
+    nrt.write_interval_log();
+    nrt.publish_status(2);
+    drop(dma_guard);
+    Ok((exit, nrt.finish_sink()))
 }
 
 /// Logs the set-up warnings and the line that says the plant runs.
