@@ -18,6 +18,15 @@ fn push(r: &mut SuiteReport, sc: &str, q: &str, unit: &str, ours: f64, j: Judge,
 /// S1: hold, steady states, float.
 pub fn s1(r: &mut SuiteReport, p: &Params) -> Result<(), SuiteError> {
     let src = &format!("{SPEC} S1, derived");
+    s1_hold(r, p, src);
+    s1_steady(r, p, 1, (25.342, 27.430), src);
+    s1_steady(r, p, 2, (-24.798, 24.586), src);
+    s1_float(r, p, src);
+    Ok(())
+}
+
+/// S1 hold: both valves off for 0.2 s, P1 stays at rest and the piston does not move.
+fn s1_hold(r: &mut SuiteReport, p: &Params, src: &str) {
     let s = sim::run(p, 0.2, sim::pulse(p, 0, 0, 0));
     let last = s[s.len() - 1];
     push(
@@ -41,55 +50,39 @@ pub fn s1(r: &mut SuiteReport, p: &Params) -> Result<(), SuiteError> {
         Judge::AtMost(0.0),
         src,
     );
-    let (v1, p1) = sim::steady(p, 1);
+}
+
+/// S1 valve `valve` on: the steady velocity (mm/s) and P1 (bar g) against the spec's pair
+/// `spec`, each within 0.1 %.
+fn s1_steady(r: &mut SuiteReport, p: &Params, valve: u32, spec: (f64, f64), src: &str) {
+    let sc = &format!("S1 valve {valve} on");
+    let (v, p1) = sim::steady(p, valve);
     push(
         r,
-        "S1 valve 1 on",
+        sc,
         "steady velocity",
         "mm/s",
-        v1 * 1e3,
-        rel(25.342, 0.001),
+        v * 1e3,
+        rel(spec.0, 0.001),
         src,
     );
-    push(
-        r,
-        "S1 valve 1 on",
-        "steady P1",
-        "bar g",
-        p1,
-        rel(27.430, 0.001),
-        src,
-    );
-    let (v2, p2) = sim::steady(p, 2);
-    push(
-        r,
-        "S1 valve 2 on",
-        "steady velocity",
-        "mm/s",
-        v2 * 1e3,
-        rel(-24.798, 0.001),
-        src,
-    );
-    push(
-        r,
-        "S1 valve 2 on",
-        "steady P1",
-        "bar g",
-        p2,
-        rel(24.586, 0.001),
-        src,
-    );
-    // float: both on; under an external load the piston moves (held, it would not)
-    let load = |b: u32| {
-        let rest = PlantInputs::at_rest(p);
-        let s = sim::run(p, 0.5, move |_, _| PlantInputs {
-            valve_bits: b,
-            load_n: 200.0,
-            ..rest
-        });
-        s[s.len() - 1]
-    };
-    let (float, hold) = (load(3), load(0));
+    push(r, sc, "steady P1", "bar g", p1, rel(spec.1, 0.001), src);
+}
+
+/// The last sample of 0.5 s with valve bits `bits` under a 200 N external load.
+fn under_load(p: &Params, bits: u32) -> Sample {
+    let rest = PlantInputs::at_rest(p);
+    let s = sim::run(p, 0.5, move |_, _| PlantInputs {
+        valve_bits: bits,
+        load_n: 200.0,
+        ..rest
+    });
+    s[s.len() - 1]
+}
+
+/// S1 float: both on; under an external load the piston moves (held, it would not).
+fn s1_float(r: &mut SuiteReport, p: &Params, src: &str) {
+    let (float, hold) = (under_load(p, 3), under_load(p, 0));
     let between = float.p1_bar > 0.0 && float.p1_bar < 52.0;
     push(
         r,
@@ -110,7 +103,6 @@ pub fn s1(r: &mut SuiteReport, p: &Params) -> Result<(), SuiteError> {
         Judge::Holds(free),
         src,
     );
-    Ok(())
 }
 
 const S2_MS: [f64; 12] = [
