@@ -1,11 +1,11 @@
 //! Offline validation: simplified against reference on a scenario (spec section 7 metrics),
 //! and the SVG plot of the paper's Figs. 5-7 (simplified over reference).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use plotters::prelude::*;
 
-use crate::config::ConfigError;
+use crate::config::{ConfigError, HilConfig};
 use crate::model::{AnyPlant, ModelKind};
 use crate::scenario::{self, ChosenSet, ParameterSetError, Scenario, SetOrigin, Thresholds, Trace};
 
@@ -60,35 +60,53 @@ fn settling_time(trace: &Trace, band_m: f64) -> f64 {
     t_settle
 }
 
-/// Computes the metrics of `test` against `reference` (same scenario, same tick).
-pub fn metrics(scenario: &Scenario, test: &Trace, reference: &Trace) -> Metrics {
-    let n = test.rows.len().min(reference.rows.len());
-    let step_m = scenario.step_m.unwrap_or_else(|| {
+/// The distance between the smallest and the largest of `xs` (`-inf` when empty).
+fn span(xs: impl Iterator<Item = f64>) -> f64 {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for x in xs {
+        lo = lo.min(x);
+        hi = hi.max(x);
+    }
+    hi - lo
+}
+
+/// The step the errors are expressed against, m: the scenario's `step_m`, else the span of
+/// the reference's position reference (of its position in open loop), else 1.
+fn step_of(scenario: &Scenario, reference: &Trace) -> f64 {
+    scenario.step_m.unwrap_or_else(|| {
         let refs: Vec<f64> = reference
             .rows
             .iter()
             .map(|r| r.reference_m)
             .filter(|x| x.is_finite())
             .collect();
-        let span = |xs: &mut dyn Iterator<Item = f64>| {
-            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-            for x in xs {
-                lo = lo.min(x);
-                hi = hi.max(x);
-            }
-            hi - lo
-        };
         let s = if refs.is_empty() {
-            span(&mut reference.rows.iter().map(|r| r.out.position_m))
+            span(reference.rows.iter().map(|r| r.out.position_m))
         } else {
-            span(&mut refs.into_iter())
+            span(refs.into_iter())
         };
         if s > 0.0 {
             s
         } else {
             1.0
         }
-    });
+    })
+}
+
+/// The position errors and the peak velocities over the first `n` rows of both traces.
+struct TraceErrors {
+    /// Position RMS error, m.
+    rms_m: f64,
+    /// Position max absolute error, m.
+    max_m: f64,
+    /// Peak |velocity| of the model under test, m/s.
+    peak_v_m_s: f64,
+    /// Peak |velocity| of the reference, m/s.
+    reference_peak_v_m_s: f64,
+}
+
+/// Compares the first `n` rows of `test` and `reference`.
+fn trace_errors(test: &Trace, reference: &Trace, n: usize) -> TraceErrors {
     let (mut se, mut emax) = (0.0_f64, 0.0_f64);
     let (mut vpk, mut vpk_ref) = (0.0_f64, 0.0_f64);
     for i in 0..n {
@@ -98,7 +116,17 @@ pub fn metrics(scenario: &Scenario, test: &Trace, reference: &Trace) -> Metrics 
         vpk = vpk.max(test.rows[i].out.velocity_m_s.abs());
         vpk_ref = vpk_ref.max(reference.rows[i].out.velocity_m_s.abs());
     }
-    let rms = if n > 0 { (se / n as f64).sqrt() } else { 0.0 };
+    TraceErrors {
+        rms_m: if n > 0 { (se / n as f64).sqrt() } else { 0.0 },
+        max_m: emax,
+        peak_v_m_s: vpk,
+        reference_peak_v_m_s: vpk_ref,
+    }
+}
+
+/// The row where the steady-state pressures are compared (of the first `n`, the one nearest
+/// the scenario's `steady_at_s`, default its end), and that instant, s.
+fn steady_row(scenario: &Scenario, reference: &Trace, n: usize) -> (usize, f64) {
     let steady_at_s = scenario.steady_at_s.unwrap_or(scenario.duration_s);
     let dt = if n > 1 {
         reference.rows[1].t_s - reference.rows[0].t_s
@@ -106,18 +134,28 @@ pub fn metrics(scenario: &Scenario, test: &Trace, reference: &Trace) -> Metrics 
         1.0
     };
     let k = ((steady_at_s / dt).round() as usize).min(n.saturating_sub(1));
+    (k, steady_at_s)
+}
+
+/// Computes the metrics of `test` against `reference` (same scenario, same tick).
+pub fn metrics(scenario: &Scenario, test: &Trace, reference: &Trace) -> Metrics {
+    let n = test.rows.len().min(reference.rows.len());
+    let step_m = step_of(scenario, reference);
+    let e = trace_errors(test, reference, n);
+    let (k, steady_at_s) = steady_row(scenario, reference, n);
     let (a, b) = (&test.rows[k].out, &reference.rows[k].out);
     let eh = a.p_head_pa - b.p_head_pa;
     let er = a.p_rod_pa - b.p_rod_pa;
     let band = scenario.settle_band_pct / 100.0 * step_m;
     let ts = settling_time(test, band);
     let tr = settling_time(reference, band);
+    let (vpk, vpk_ref) = (e.peak_v_m_s, e.reference_peak_v_m_s);
     Metrics {
         step_m,
-        position_rms_m: rms,
-        position_max_m: emax,
-        position_rms_pct: 100.0 * rms / step_m,
-        position_max_pct: 100.0 * emax / step_m,
+        position_rms_m: e.rms_m,
+        position_max_m: e.max_m,
+        position_rms_pct: 100.0 * e.rms_m / step_m,
+        position_max_pct: 100.0 * e.max_m / step_m,
         peak_velocity_m_s: vpk,
         reference_peak_velocity_m_s: vpk_ref,
         peak_velocity_pct: if vpk_ref > 0.0 {
@@ -172,18 +210,40 @@ pub fn check(m: &Metrics, t: &Thresholds) -> Vec<Failure> {
     f
 }
 
-/// The metrics table: one column per simplified variant, with the thresholds.
-pub fn table(columns: &[(&str, Metrics)], t: &Thresholds) -> String {
-    use std::fmt::Write as _;
-    let mut s = String::new();
-    let lim = |x: Option<f64>| x.map(|v| format!("{v}")).unwrap_or_else(|| "-".into());
-    let _ = write!(s, "{:<34}", "metric (simplified vs reference)");
-    for (name, _) in columns {
-        let _ = write!(s, " {name:>22}");
-    }
-    let _ = writeln!(s, " {:>10}", "threshold");
-    type Row = (&'static str, fn(&Metrics) -> String, Option<f64>);
-    let rows: [Row; 10] = [
+/// One row of [`table`]: its label, the cell of one column, its threshold.
+type TableRow = (&'static str, fn(&Metrics) -> String, Option<f64>);
+
+/// The peak velocities of the model and of the reference, mm/s.
+fn peak_velocity_cell(m: &Metrics) -> String {
+    format!(
+        "{:.2} [{:.2}]",
+        m.peak_velocity_m_s * 1e3,
+        m.reference_peak_velocity_m_s * 1e3
+    )
+}
+
+/// The steady head and rod pressure differences, bar.
+fn steady_pressures_cell(m: &Metrics) -> String {
+    format!(
+        "{:+.3} / {:+.3}",
+        m.steady_p_head_err_pa * 1e-5,
+        m.steady_p_rod_err_pa * 1e-5
+    )
+}
+
+/// The settling times of the model and of the reference and their difference, ms.
+fn settling_cell(m: &Metrics) -> String {
+    format!(
+        "{:.0} [{:.0}] {:.0}",
+        m.settling_time_s * 1e3,
+        m.reference_settling_time_s * 1e3,
+        m.settling_diff_s * 1e3
+    )
+}
+
+/// The rows of [`table`], in order, with the thresholds of `t`.
+fn table_rows(t: &Thresholds) -> [TableRow; 10] {
+    [
         ("step (mm)", |m| format!("{:.3}", m.step_m * 1e3), None),
         (
             "position RMS error (mm)",
@@ -205,33 +265,13 @@ pub fn table(columns: &[(&str, Metrics)], t: &Thresholds) -> String {
             |m| format!("{:.3}", m.position_max_pct),
             t.position_max_pct,
         ),
-        (
-            "peak velocity (mm/s) [ref]",
-            |m| {
-                format!(
-                    "{:.2} [{:.2}]",
-                    m.peak_velocity_m_s * 1e3,
-                    m.reference_peak_velocity_m_s * 1e3
-                )
-            },
-            None,
-        ),
+        ("peak velocity (mm/s) [ref]", peak_velocity_cell, None),
         (
             "peak-velocity error (%)",
             |m| format!("{:+.3}", m.peak_velocity_pct),
             t.peak_velocity_pct,
         ),
-        (
-            "steady dPH / dPR (bar)",
-            |m| {
-                format!(
-                    "{:+.3} / {:+.3}",
-                    m.steady_p_head_err_pa * 1e-5,
-                    m.steady_p_rod_err_pa * 1e-5
-                )
-            },
-            None,
-        ),
+        ("steady dPH / dPR (bar)", steady_pressures_cell, None),
         (
             "steady pressure error (% of Ps)",
             |m| format!("{:.3}", m.steady_pressure_pct),
@@ -239,18 +279,23 @@ pub fn table(columns: &[(&str, Metrics)], t: &Thresholds) -> String {
         ),
         (
             "settling time (ms) [ref] diff",
-            |m| {
-                format!(
-                    "{:.0} [{:.0}] {:.0}",
-                    m.settling_time_s * 1e3,
-                    m.reference_settling_time_s * 1e3,
-                    m.settling_diff_s * 1e3
-                )
-            },
+            settling_cell,
             t.settling_time_s.map(|x| x * 1e3),
         ),
-    ];
-    for (label, f, limit) in rows {
+    ]
+}
+
+/// The metrics table: one column per simplified variant, with the thresholds.
+pub fn table(columns: &[(&str, Metrics)], t: &Thresholds) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let lim = |x: Option<f64>| x.map(|v| format!("{v}")).unwrap_or_else(|| "-".into());
+    let _ = write!(s, "{:<34}", "metric (simplified vs reference)");
+    for (name, _) in columns {
+        let _ = write!(s, " {name:>22}");
+    }
+    let _ = writeln!(s, " {:>10}", "threshold");
+    for (label, f, limit) in table_rows(t) {
         let _ = write!(s, "{label:<34}");
         for (_, m) in columns {
             let _ = write!(s, " {:>22}", f(m));
@@ -358,17 +403,16 @@ pub enum AllError {
     Scenario(#[from] ConfigError),
 }
 
-/// Runs every scenario (`*.toml`) of `dir` against its own parameter set (or `explicit`, the
-/// `-c` set, for all of them), `sets` applied to each set and `overrides` to each scenario's
-/// thresholds. `on_start(index, count, file, set)` is called before each scenario. Every
-/// scenario and set is loaded first, so a bad file fails before any simulation.
-pub fn validate_all(
+/// One scenario of [`validate_all`], loaded: its file, parameter set (and where that came
+/// from) and the scenario.
+type LoadedScenario = (PathBuf, HilConfig, ChosenSet, Scenario);
+
+/// Lists and loads every scenario of `dir` with its parameter set, before any simulation.
+fn load_all(
     dir: &Path,
     explicit: Option<&Path>,
     sets: &[String],
-    overrides: &[(String, f64)],
-    on_start: &mut dyn FnMut(usize, usize, &Path, &ChosenSet),
-) -> Result<AllResults, AllError> {
+) -> Result<Vec<LoadedScenario>, AllError> {
     let files = scenario::scenario_files(dir).map_err(|e| AllError::Dir {
         dir: dir.display().to_string(),
         reason: e.to_string(),
@@ -384,6 +428,85 @@ pub fn validate_all(
         let sc = Scenario::load(f, &cfg)?;
         loaded.push((f.clone(), cfg, chosen, sc));
     }
+    Ok(loaded)
+}
+
+/// Runs the scenario on model `kind`; an invalid model's error tells when and with which
+/// integrator settings.
+fn run_model(kind: ModelKind, cfg: &HilConfig, sc: &Scenario) -> Result<Trace, String> {
+    let params = &cfg.first().params;
+    let mut plant = AnyPlant::new(kind, params);
+    scenario::run(&mut plant, kind, kind.as_str(), cfg, sc, &mut |_, _| {}).map_err(|e| {
+        format!(
+            "{e} (t = {} s; simulation.integrator = {}, reference_dt_s = {})",
+            (e.tick + 1) as f64 * params.tick_s,
+            params.integrator.as_str(),
+            params.reference_dt_s
+        )
+    })
+}
+
+/// What one scenario gave: its outcome, metrics, failures and error.
+type Judged = (Outcome, Option<Metrics>, Vec<Failure>, Option<String>);
+
+/// Runs the reference, then the simplified model, and judges the metrics by `thresholds`.
+fn run_and_judge(cfg: &HilConfig, sc: &Scenario, thresholds: &Thresholds) -> Judged {
+    let traces = run_model(ModelKind::Reference, cfg, sc)
+        .and_then(|r| run_model(ModelKind::Simplified, cfg, sc).map(|s| (r, s)));
+    match traces {
+        Ok((reference, simplified)) => {
+            let m = metrics(sc, &simplified, &reference);
+            let failures = check(&m, thresholds);
+            let outcome = if failures.is_empty() {
+                Outcome::Pass
+            } else {
+                Outcome::Fail
+            };
+            (outcome, Some(m), failures, None)
+        }
+        Err(e) => (Outcome::Invalid, None, Vec::new(), Some(e)),
+    }
+}
+
+/// The name a result gives the origin of its parameter set.
+fn origin_name(origin: SetOrigin) -> &'static str {
+    match origin {
+        SetOrigin::Explicit => "-c",
+        SetOrigin::Scenario => "scenario",
+        SetOrigin::Default => "default",
+    }
+}
+
+/// Runs one loaded scenario, its thresholds with `overrides`.
+fn run_scenario(loaded: LoadedScenario, overrides: &[(String, f64)]) -> ScenarioResult {
+    let (file, cfg, chosen, sc) = loaded;
+    let thresholds = sc.thresholds.with_overrides(overrides);
+    let (outcome, metrics, failures, error) = run_and_judge(&cfg, &sc, &thresholds);
+    ScenarioResult {
+        scenario: sc.name.clone(),
+        file: file.display().to_string(),
+        parameter_set: chosen.path.display().to_string(),
+        parameter_set_from: origin_name(chosen.origin),
+        outcome,
+        thresholds,
+        metrics,
+        failures,
+        error,
+    }
+}
+
+/// Runs every scenario (`*.toml`) of `dir` against its own parameter set (or `explicit`, the
+/// `-c` set, for all of them), `sets` applied to each set and `overrides` to each scenario's
+/// thresholds. `on_start(index, count, file, set)` is called before each scenario. Every
+/// scenario and set is loaded first, so a bad file fails before any simulation.
+pub fn validate_all(
+    dir: &Path,
+    explicit: Option<&Path>,
+    sets: &[String],
+    overrides: &[(String, f64)],
+    on_start: &mut dyn FnMut(usize, usize, &Path, &ChosenSet),
+) -> Result<AllResults, AllError> {
+    let loaded = load_all(dir, explicit, sets)?;
     let n = loaded.len();
     let mut results = AllResults {
         scenarios: Vec::with_capacity(n),
@@ -391,55 +514,15 @@ pub fn validate_all(
         failed: 0,
         invalid: 0,
     };
-    for (i, (file, cfg, chosen, sc)) in loaded.into_iter().enumerate() {
-        on_start(i, n, &file, &chosen);
-        let thresholds = sc.thresholds.with_overrides(overrides);
-        let run = |kind: ModelKind| {
-            let mut plant = AnyPlant::new(kind, &cfg.first().params);
-            scenario::run(&mut plant, kind, kind.as_str(), &cfg, &sc, &mut |_, _| {}).map_err(|e| {
-                format!(
-                    "{e} (t = {} s; simulation.integrator = {}, reference_dt_s = {})",
-                    (e.tick + 1) as f64 * cfg.first().params.tick_s,
-                    cfg.first().params.integrator.as_str(),
-                    cfg.first().params.reference_dt_s
-                )
-            })
-        };
-        let traces =
-            run(ModelKind::Reference).and_then(|r| run(ModelKind::Simplified).map(|s| (r, s)));
-        let (outcome, m, failures, error) = match traces {
-            Ok((reference, simplified)) => {
-                let m = metrics(&sc, &simplified, &reference);
-                let failures = check(&m, &thresholds);
-                let outcome = if failures.is_empty() {
-                    Outcome::Pass
-                } else {
-                    Outcome::Fail
-                };
-                (outcome, Some(m), failures, None)
-            }
-            Err(e) => (Outcome::Invalid, None, Vec::new(), Some(e)),
-        };
-        match outcome {
+    for (i, one) in loaded.into_iter().enumerate() {
+        on_start(i, n, &one.0, &one.2);
+        let r = run_scenario(one, overrides);
+        match r.outcome {
             Outcome::Pass => results.passed += 1,
             Outcome::Fail => results.failed += 1,
             Outcome::Invalid => results.invalid += 1,
         }
-        results.scenarios.push(ScenarioResult {
-            scenario: sc.name.clone(),
-            file: file.display().to_string(),
-            parameter_set: chosen.path.display().to_string(),
-            parameter_set_from: match chosen.origin {
-                SetOrigin::Explicit => "-c",
-                SetOrigin::Scenario => "scenario",
-                SetOrigin::Default => "default",
-            },
-            outcome,
-            thresholds,
-            metrics: m,
-            failures,
-            error,
-        });
+        results.scenarios.push(r);
     }
     Ok(results)
 }
