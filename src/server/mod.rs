@@ -151,9 +151,9 @@ pub fn run(
     let report_every = Duration::from_secs_f64(cfg.server.telemetry.report_interval_s);
     nrt.serve(&runtime, &mut signals, opts.duration, report_every, &rt);
     let (exit, recording) = shut_down(rt, &mut nrt, dma_guard)?;
-    let report = report::build(
+    final_report(
         cfg,
-        opts.mode,
+        opts,
         report::RunEnd {
             exit: exit.unwrap_or(LoopExit::Stopped),
             wall_s: started.elapsed().as_secs_f64(),
@@ -163,9 +163,20 @@ pub fn run(
             histograms: &nrt.merged.cumulative,
             recording,
         },
-    );
+    )
+}
+
+/// The final report of the run that left `end`, written to the output directory if there is
+/// one.
+fn final_report(
+    cfg: &HilConfig,
+    opts: &RunOptions,
+    end: report::RunEnd<'_>,
+) -> Result<RunReport, ServerError> {
+    let histograms = end.histograms;
+    let report = report::build(cfg, opts.mode, end);
     if let Some(dir) = &opts.out_dir {
-        write_report(dir, &report, &nrt.merged.cumulative)?;
+        write_report(dir, &report, histograms)?;
     }
     Ok(report)
 }
