@@ -32,7 +32,50 @@ pub struct SimplifiedModel {
     // state
     position_m: f64,
     velocity_m_s: f64,
-    last: PlantOutputs,
+    last: LastTick,
+}
+
+/// What [`Plant::outputs`] needs of the last tick beyond the model's state (its position,
+/// velocity and valve stage give the other six outputs): storing the whole 136-byte
+/// `PlantOutputs` as well as returning it cost a call to `memcpy`, 34 of the tick's 280
+/// instructions.
+#[derive(Debug, Clone, Copy, Default)]
+struct LastTick {
+    p_head_pa: f64,
+    p_rod_pa: f64,
+    supply_pa: f64,
+    return_pa: f64,
+    load_n: f64,
+    q_head_m3_s: f64,
+    q_rod_m3_s: f64,
+    q_leak_internal_m3_s: f64,
+    current_cmd_ma: f64,
+    flow_number: f64,
+    at_retract_stop: bool,
+    at_extend_stop: bool,
+    at_pressure_floor: bool,
+}
+
+impl LastTick {
+    /// The record of outputs `o`.
+    #[inline(always)]
+    fn of(o: &PlantOutputs) -> Self {
+        LastTick {
+            p_head_pa: o.p_head_pa,
+            p_rod_pa: o.p_rod_pa,
+            supply_pa: o.supply_pa,
+            return_pa: o.return_pa,
+            load_n: o.load_n,
+            q_head_m3_s: o.q_head_m3_s,
+            q_rod_m3_s: o.q_rod_m3_s,
+            q_leak_internal_m3_s: o.q_leak_internal_m3_s,
+            current_cmd_ma: o.current_cmd_ma,
+            flow_number: o.flow_number,
+            at_retract_stop: o.at_retract_stop,
+            at_extend_stop: o.at_extend_stop,
+            at_pressure_floor: o.at_pressure_floor,
+        }
+    }
 }
 
 impl SimplifiedModel {
@@ -45,7 +88,7 @@ impl SimplifiedModel {
             faults: PlantFaults::default(),
             position_m: 0.0,
             velocity_m_s: 0.0,
-            last: PlantOutputs::default(),
+            last: LastTick::default(),
         };
         m.reset(
             &InitialState::at(0.5 * params.stroke_m),
@@ -76,8 +119,7 @@ impl Plant for SimplifiedModel {
         let (ph, pr, floored) =
             self.hydraulics
                 .rest_pressures(inputs.supply_pa, inputs.return_pa, load_eff);
-        self.last = PlantOutputs {
-            position_m: self.position_m,
+        self.last = LastTick {
             p_head_pa: ph,
             p_rod_pa: pr,
             supply_pa: inputs.supply_pa,
@@ -86,8 +128,7 @@ impl Plant for SimplifiedModel {
             at_retract_stop: self.position_m <= 0.0,
             at_extend_stop: self.position_m >= self.piston.stroke_m(),
             at_pressure_floor: floored.is_some(),
-            rod_position_m: self.position_m,
-            ..PlantOutputs::default()
+            ..LastTick::default()
         };
     }
 
@@ -105,12 +146,35 @@ impl Plant for SimplifiedModel {
             ValveStage::Proportional(v) => tick(v, parts, inputs, dt_s),
             ValveStage::FlapperNozzle(v) => tick(v, parts, inputs, dt_s),
         };
-        self.last = out;
+        self.last = LastTick::of(&out);
         out
     }
 
     fn outputs(&self) -> PlantOutputs {
-        self.last
+        // the valve's outputs are functions of its state alone, as the tick computed them
+        let l = &self.last;
+        let openings = self.valve.openings();
+        PlantOutputs {
+            position_m: self.position_m,
+            velocity_m_s: self.velocity_m_s,
+            p_head_pa: l.p_head_pa,
+            p_rod_pa: l.p_rod_pa,
+            supply_pa: l.supply_pa,
+            return_pa: l.return_pa,
+            load_n: l.load_n,
+            q_head_m3_s: l.q_head_m3_s,
+            q_rod_m3_s: l.q_rod_m3_s,
+            q_leak_internal_m3_s: l.q_leak_internal_m3_s,
+            current_cmd_ma: l.current_cmd_ma,
+            lagged_current_ma: self.valve.lagged_current_ma(),
+            flow_number: l.flow_number,
+            at_retract_stop: l.at_retract_stop,
+            at_extend_stop: l.at_extend_stop,
+            at_pressure_floor: l.at_pressure_floor,
+            valve_opening_1: openings[0],
+            valve_opening_2: openings[1],
+            rod_position_m: self.position_m,
+        }
     }
 
     fn set_faults(&mut self, faults: &PlantFaults) {
