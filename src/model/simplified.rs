@@ -188,9 +188,9 @@ impl Plant for SimplifiedModel {
 trait TickValve {
     fn set_step(&mut self, h_s: f64);
     fn command_ma(&self, current_ma: f64, faults: &PlantFaults) -> f64;
-    fn advance(&mut self, cmd_ma: f64, faults: &PlantFaults) -> f64;
+    /// One step with `cmd_ma` held: the flow number at its end and the openings then.
+    fn advance(&mut self, cmd_ma: f64, faults: &PlantFaults) -> (f64, [f64; 2]);
     fn lagged_current_ma(&self) -> f64;
-    fn openings(&self) -> [f64; 2];
 }
 
 impl TickValve for ProportionalValve {
@@ -203,16 +203,13 @@ impl TickValve for ProportionalValve {
         ProportionalValve::command_ma(self, current_ma, faults)
     }
     #[inline(always)]
-    fn advance(&mut self, cmd_ma: f64, faults: &PlantFaults) -> f64 {
-        ProportionalValve::advance(self, cmd_ma, faults.valve_gain_factor)
+    fn advance(&mut self, cmd_ma: f64, faults: &PlantFaults) -> (f64, [f64; 2]) {
+        let (fnum, opening) = self.advance_with_opening(cmd_ma, faults.valve_gain_factor);
+        (fnum, [opening, 0.0])
     }
     #[inline(always)]
     fn lagged_current_ma(&self) -> f64 {
         ProportionalValve::lagged_current_ma(self)
-    }
-    #[inline(always)]
-    fn openings(&self) -> [f64; 2] {
-        [self.opening(), 0.0]
     }
 }
 
@@ -226,16 +223,13 @@ impl TickValve for FlapperNozzleValve {
         FlapperNozzleValve::command_ma(self, current_ma, faults)
     }
     #[inline(always)]
-    fn advance(&mut self, cmd_ma: f64, faults: &PlantFaults) -> f64 {
-        FlapperNozzleValve::advance(self, cmd_ma, faults)
+    fn advance(&mut self, cmd_ma: f64, faults: &PlantFaults) -> (f64, [f64; 2]) {
+        let fnum = FlapperNozzleValve::advance(self, cmd_ma, faults);
+        (fnum, self.openings())
     }
     #[inline(always)]
     fn lagged_current_ma(&self) -> f64 {
         self.effective_current_ma()
-    }
-    #[inline(always)]
-    fn openings(&self) -> [f64; 2] {
-        FlapperNozzleValve::openings(self)
     }
 }
 
@@ -256,7 +250,7 @@ fn tick<V: TickValve>(valve: &mut V, m: Parts, inputs: &PlantInputs, dt_s: f64) 
     let pl = inputs.return_pa;
     let ps = (inputs.supply_pa - f.supply_drop_pa).max(pl);
     let ic = valve.command_ma(inputs.current_ma, f);
-    let fnum = valve.advance(ic, f);
+    let (fnum, openings) = valve.advance(ic, f);
     let il = valve.lagged_current_ma();
 
     let load_eff = m
@@ -270,7 +264,6 @@ fn tick<V: TickValve>(valve: &mut V, m: Parts, inputs: &PlantInputs, dt_s: f64) 
     let ports = m.hydraulics.ports(&sol, va, stopped, ps, pl);
     *m.position_m = x;
     *m.velocity_m_s = va;
-    let openings = valve.openings();
     PlantOutputs {
         position_m: x,
         velocity_m_s: va,

@@ -197,6 +197,16 @@ impl ProportionalValve {
         self.flow_number(gain_factor)
     }
 
+    /// As [`ProportionalValve::advance`], and the opening after the step
+    /// ([`ProportionalValve::opening`]): the dead band and saturation applied once for both.
+    #[inline(always)]
+    pub fn advance_with_opening(&mut self, ic_ma: f64, gain_factor: f64) -> (f64, f64) {
+        self.x = self.full.advance(self.x, ic_ma);
+        let v = &self.params;
+        let eff = v.effective_current_ma(self.x[0]);
+        (v.fn_per_ma * gain_factor * eff, eff / v.i_max_ma)
+    }
+
     /// Advances the lag one step with `ic_ma` held; returns the flow numbers at the step's
     /// start, middle and end (the RK4 stage times).
     #[inline(always)]
