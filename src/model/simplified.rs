@@ -17,8 +17,6 @@
 use super::hydraulics::algebraic::AlgebraicHydraulics;
 pub use super::hydraulics::algebraic::{Branch, Chamber, PressureSolver};
 use super::mechanics::rigid_piston::RigidPiston;
-use super::valve::flapper_nozzle::FlapperNozzleValve;
-use super::valve::proportional::ProportionalValve;
 use super::valve::ValveStage;
 use super::{InitialState, Params, Plant, PlantFaults, PlantInputs, PlantOutputs};
 
@@ -36,9 +34,10 @@ pub struct SimplifiedModel {
 }
 
 /// What [`Plant::outputs`] needs of the last tick beyond the model's state (its position,
-/// velocity and valve stage give the other six outputs): storing the whole 136-byte
-/// `PlantOutputs` as well as returning it cost a call to `memcpy`, 34 of the tick's 280
-/// instructions.
+/// velocity and valve stage give the other six outputs). Storing the whole 136-byte
+/// `PlantOutputs` as well as returning it copied it through a call to `memcpy` (too large
+/// for the compiler's inline copy): 21 of the tick's 280 instructions net
+/// (docs/performance.md, session 10).
 #[derive(Debug, Clone, Copy, Default)]
 struct LastTick {
     p_head_pa: f64,
@@ -133,18 +132,45 @@ impl Plant for SimplifiedModel {
     }
 
     fn step(&mut self, inputs: &PlantInputs, dt_s: f64) -> PlantOutputs {
-        // the kind matched once a tick: each arm is the whole tick on its concrete stage, so
-        // the proportional one inlines (five `ValveStage` matches a tick cost 52 instructions)
-        let parts = Parts {
-            hydraulics: &mut self.hydraulics,
-            piston: &self.piston,
-            faults: &self.faults,
-            position_m: &mut self.position_m,
-            velocity_m_s: &mut self.velocity_m_s,
-        };
-        let out = match &mut self.valve {
-            ValveStage::Proportional(v) => tick(v, parts, inputs, dt_s),
-            ValveStage::FlapperNozzle(v) => tick(v, parts, inputs, dt_s),
+        self.valve.set_step(dt_s);
+        let f = &self.faults;
+        let pl = inputs.return_pa;
+        let ps = (inputs.supply_pa - f.supply_drop_pa).max(pl);
+        let ic = self.valve.command_ma(inputs.current_ma, f);
+        let (fnum, openings) = self.valve.advance_with_openings(ic, f);
+        let il = self.valve.lagged_current_ma();
+
+        let load_eff = self
+            .piston
+            .effective_load_n(inputs.load_n, self.velocity_m_s, f);
+        let sol = self.hydraulics.solve(fnum, ps, pl, load_eff);
+        let (x, stopped, at_retract, at_extend) =
+            self.piston.advance(self.position_m, sol.velocity_m_s, dt_s);
+        // driven into a stop: no motion, dead-headed pressures of the valve branch
+        let va = if stopped { 0.0 } else { sol.velocity_m_s };
+        let ports = self.hydraulics.ports(&sol, va, stopped, ps, pl);
+        self.position_m = x;
+        self.velocity_m_s = va;
+        let out = PlantOutputs {
+            position_m: x,
+            velocity_m_s: va,
+            p_head_pa: ports.p_head_pa,
+            p_rod_pa: ports.p_rod_pa,
+            supply_pa: ps,
+            return_pa: pl,
+            load_n: inputs.load_n,
+            q_head_m3_s: ports.q_head_m3_s,
+            q_rod_m3_s: ports.q_rod_m3_s,
+            q_leak_internal_m3_s: sol.q_leak_internal_m3_s,
+            current_cmd_ma: ic,
+            lagged_current_ma: il,
+            flow_number: fnum,
+            at_retract_stop: at_retract,
+            at_extend_stop: at_extend,
+            at_pressure_floor: ports.at_floor,
+            valve_opening_1: openings[0],
+            valve_opening_2: openings[1],
+            rod_position_m: x,
         };
         self.last = LastTick::of(&out);
         out
@@ -183,106 +209,3 @@ impl Plant for SimplifiedModel {
     }
 }
 
-/// What the tick needs of a valve stage, implemented by each concrete stage a [`ValveStage`]
-/// holds (the same calls as `ValveStage`'s, without its match).
-trait TickValve {
-    fn set_step(&mut self, h_s: f64);
-    fn command_ma(&self, current_ma: f64, faults: &PlantFaults) -> f64;
-    /// One step with `cmd_ma` held: the flow number at its end and the openings then.
-    fn advance(&mut self, cmd_ma: f64, faults: &PlantFaults) -> (f64, [f64; 2]);
-    fn lagged_current_ma(&self) -> f64;
-}
-
-impl TickValve for ProportionalValve {
-    #[inline(always)]
-    fn set_step(&mut self, h_s: f64) {
-        ProportionalValve::set_step(self, h_s)
-    }
-    #[inline(always)]
-    fn command_ma(&self, current_ma: f64, faults: &PlantFaults) -> f64 {
-        ProportionalValve::command_ma(self, current_ma, faults)
-    }
-    #[inline(always)]
-    fn advance(&mut self, cmd_ma: f64, faults: &PlantFaults) -> (f64, [f64; 2]) {
-        let (fnum, opening) = self.advance_with_opening(cmd_ma, faults.valve_gain_factor);
-        (fnum, [opening, 0.0])
-    }
-    #[inline(always)]
-    fn lagged_current_ma(&self) -> f64 {
-        ProportionalValve::lagged_current_ma(self)
-    }
-}
-
-impl TickValve for FlapperNozzleValve {
-    #[inline(always)]
-    fn set_step(&mut self, h_s: f64) {
-        FlapperNozzleValve::set_step(self, h_s)
-    }
-    #[inline(always)]
-    fn command_ma(&self, current_ma: f64, faults: &PlantFaults) -> f64 {
-        FlapperNozzleValve::command_ma(self, current_ma, faults)
-    }
-    #[inline(always)]
-    fn advance(&mut self, cmd_ma: f64, faults: &PlantFaults) -> (f64, [f64; 2]) {
-        let fnum = FlapperNozzleValve::advance(self, cmd_ma, faults);
-        (fnum, self.openings())
-    }
-    #[inline(always)]
-    fn lagged_current_ma(&self) -> f64 {
-        self.effective_current_ma()
-    }
-}
-
-/// The model's parts other than the valve stage, borrowed for one tick.
-struct Parts<'a> {
-    hydraulics: &'a mut AlgebraicHydraulics,
-    piston: &'a RigidPiston,
-    faults: &'a PlantFaults,
-    position_m: &'a mut f64,
-    velocity_m_s: &'a mut f64,
-}
-
-/// One tick on the concrete valve stage `valve` (see the module's order of work).
-#[inline(always)]
-fn tick<V: TickValve>(valve: &mut V, m: Parts, inputs: &PlantInputs, dt_s: f64) -> PlantOutputs {
-    valve.set_step(dt_s);
-    let f = m.faults;
-    let pl = inputs.return_pa;
-    let ps = (inputs.supply_pa - f.supply_drop_pa).max(pl);
-    let ic = valve.command_ma(inputs.current_ma, f);
-    let (fnum, openings) = valve.advance(ic, f);
-    let il = valve.lagged_current_ma();
-
-    let load_eff = m
-        .piston
-        .effective_load_n(inputs.load_n, *m.velocity_m_s, f);
-    let sol = m.hydraulics.solve(fnum, ps, pl, load_eff);
-    let (x, stopped, at_retract, at_extend) =
-        m.piston.advance(*m.position_m, sol.velocity_m_s, dt_s);
-    // driven into a stop: no motion, dead-headed pressures of the valve branch
-    let va = if stopped { 0.0 } else { sol.velocity_m_s };
-    let ports = m.hydraulics.ports(&sol, va, stopped, ps, pl);
-    *m.position_m = x;
-    *m.velocity_m_s = va;
-    PlantOutputs {
-        position_m: x,
-        velocity_m_s: va,
-        p_head_pa: ports.p_head_pa,
-        p_rod_pa: ports.p_rod_pa,
-        supply_pa: ps,
-        return_pa: pl,
-        load_n: inputs.load_n,
-        q_head_m3_s: ports.q_head_m3_s,
-        q_rod_m3_s: ports.q_rod_m3_s,
-        q_leak_internal_m3_s: sol.q_leak_internal_m3_s,
-        current_cmd_ma: ic,
-        lagged_current_ma: il,
-        flow_number: fnum,
-        at_retract_stop: at_retract,
-        at_extend_stop: at_extend,
-        at_pressure_floor: ports.at_floor,
-        valve_opening_1: openings[0],
-        valve_opening_2: openings[1],
-        rod_position_m: x,
-    }
-}

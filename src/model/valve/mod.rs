@@ -192,6 +192,20 @@ impl ValveStage {
         }
     }
 
+    /// As [`ValveStage::advance`], and the openings after the step ([`ValveStage::openings`]):
+    /// the simplified model's tick, which the proportional stage runs with its dead band and
+    /// saturation applied once for both.
+    #[inline(always)]
+    pub fn advance_with_openings(&mut self, cmd: f64, faults: &PlantFaults) -> (f64, [f64; 2]) {
+        match self {
+            ValveStage::Proportional(v) => {
+                let (fnum, opening) = v.advance_with_opening(cmd, faults.valve_gain_factor);
+                (fnum, [opening, 0.0])
+            }
+            ValveStage::FlapperNozzle(v) => (v.advance(cmd, faults), v.openings()),
+        }
+    }
+
     /// One step with `cmd` held; the flow numbers at its start, middle and end.
     #[inline(always)]
     pub fn advance_with_midpoint(&mut self, cmd: f64, faults: &PlantFaults) -> [f64; 3] {
