@@ -6,12 +6,17 @@
 //! rebuilt outputs are the step's, bit for bit, on both valve kinds the model holds, with the
 //! faults changed between the step and the read (so a field derived from the faults now
 //! instead of the tick's would differ), through the stops, reversals and saturation.
+//!
+//! The tick takes the flow number and the openings from one call,
+//! [`ValveStage::advance_with_openings`] (the proportional stage applies its dead band and
+//! saturation once for both): checked here against `advance` then `openings`.
 
 use std::path::PathBuf;
 
 use ehas_hil::config::HilConfig;
 use ehas_hil::model::{
     InitialState, Params, Plant, PlantFaults, PlantInputs, PlantOutputs, SimplifiedModel,
+    ValveStage,
 };
 
 fn params(file: &str) -> Params {
@@ -32,7 +37,7 @@ fn faults_at(k: u32) -> PlantFaults {
         extra_null_bias_ma: 0.1 * s - 0.3,
         friction_factor: 1.0 + 0.1 * s,
         supply_drop_pa: 2.0e5 * s,
-        extra_leak_internal_m3_s_pa: if k % 3 == 0 { 1e-12 } else { 0.0 },
+        extra_leak_internal_m3_s_pa: if k.is_multiple_of(3) { 1e-12 } else { 0.0 },
         ..PlantFaults::default()
     }
 }
@@ -57,7 +62,11 @@ fn check_outputs(file: &str) -> (u32, u32) {
     m.reset(&InitialState::at(0.5 * p.stroke_m), &rest);
     let o = m.outputs();
     assert_eq!((o.position_m, o.velocity_m_s), (0.5 * p.stroke_m, 0.0));
-    assert_eq!(o.lagged_current_ma.to_bits(), 0, "{file}: reset lagged current");
+    assert_eq!(
+        o.lagged_current_ma.to_bits(),
+        0,
+        "{file}: reset lagged current"
+    );
     assert_eq!(o.valve_opening_1.to_bits(), 0, "{file}: reset opening 1");
     assert_eq!(o.valve_opening_2.to_bits(), 0, "{file}: reset opening 2");
     let (mut at_stop, mut moving) = (0, 0);
@@ -87,11 +96,60 @@ fn check_outputs(file: &str) -> (u32, u32) {
 #[test]
 fn proportional_outputs_are_the_steps_bit_for_bit() {
     let (at_stop, moving) = check_outputs("gt-fuel.toml");
-    assert!(at_stop > 0 && moving > 0, "{at_stop} at a stop, {moving} moving");
+    assert!(
+        at_stop > 0 && moving > 0,
+        "{at_stop} at a stop, {moving} moving"
+    );
 }
 
 #[test]
 fn flapper_nozzle_outputs_are_the_steps_bit_for_bit() {
     let (at_stop, moving) = check_outputs("gt-fuel-ehsv.toml");
-    assert!(at_stop > 0 && moving > 0, "{at_stop} at a stop, {moving} moving");
+    assert!(
+        at_stop > 0 && moving > 0,
+        "{at_stop} at a stop, {moving} moving"
+    );
+}
+
+/// `advance_with_openings` against `advance` then `openings` on a clone of the same stage,
+/// through the dead band, both saturations and a gain fault; returns how many steps were
+/// saturated and in the dead band.
+fn check_advance_with_openings(file: &str) -> (u32, u32) {
+    let p = params(file);
+    let mut a = ValveStage::new(&p, p.tick_s);
+    let mut b = a.clone();
+    let (mut saturated, mut closed) = (0, 0);
+    for k in 0..1200 {
+        let f = faults_at(k);
+        let cmd = a.command_ma(current_at(k), &f);
+        let (fnum, openings) = a.advance_with_openings(cmd, &f);
+        let fnum_b = b.advance(cmd, &f);
+        let openings_b = b.openings();
+        assert_eq!(fnum.to_bits(), fnum_b.to_bits(), "{file}: step {k}");
+        assert_eq!(
+            openings.map(f64::to_bits),
+            openings_b.map(f64::to_bits),
+            "{file}: step {k}"
+        );
+        if openings[0].abs() == 1.0 {
+            saturated += 1;
+        } else if fnum == 0.0 {
+            closed += 1;
+        }
+    }
+    (saturated, closed)
+}
+
+#[test]
+fn proportional_flow_number_and_opening_from_one_call_are_the_two_calls() {
+    let (saturated, closed) = check_advance_with_openings("gt-fuel.toml");
+    assert!(
+        saturated > 0 && closed > 0,
+        "{saturated} saturated, {closed} closed"
+    );
+}
+
+#[test]
+fn flapper_nozzle_flow_number_and_openings_from_one_call_are_the_two_calls() {
+    check_advance_with_openings("gt-fuel-ehsv.toml");
 }

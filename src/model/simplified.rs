@@ -208,4 +208,3 @@ impl Plant for SimplifiedModel {
         self.hydraulics.set_faults(faults);
     }
 }
-
