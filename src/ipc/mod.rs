@@ -6,7 +6,8 @@
 //! * [`services`]: the service names under the prefix, the rig's iceoryx2 configuration and
 //!   node, and the port builders both sides share;
 //! * [`plant`]: the plant's ports ([`plant::IoxPlant`] on the real-time thread, the status
-//!   publisher, the lockstep-playback acknowledgements, the one-plant-per-prefix lock);
+//!   publisher, the lockstep-playback acknowledgements);
+//! * [`plant_lock`]: one plant per service prefix, an flock whose file goes with the plant;
 //! * [`client`]: the client library (controller connection, status watcher, newest-sample
 //!   subscriber, acknowledgement publisher);
 //! * [`fault_control`]: the fault-control request and its acknowledgement, both ends;
