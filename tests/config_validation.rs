@@ -22,7 +22,8 @@ fn gt_fuel_text() -> String {
     std::fs::read_to_string(gt_fuel_path()).unwrap()
 }
 
-/// A fresh directory under the system temp dir, unique per process and call.
+/// A fresh, empty directory under target/tmp, unique per process and call (emptied first: a
+/// later run may have the same process id).
 fn temp_dir() -> PathBuf {
     static N: AtomicUsize = AtomicUsize::new(0);
     let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!(
@@ -30,6 +31,7 @@ fn temp_dir() -> PathBuf {
         std::process::id(),
         N.fetch_add(1, Ordering::Relaxed)
     ));
+    let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
 }

@@ -13,6 +13,7 @@ const GT_FUEL: &str = "hil-config/gt-fuel.toml";
 fn tmp(name: &str) -> PathBuf {
     let d = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
         .join(format!("ehas-scenario-sets-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
 }

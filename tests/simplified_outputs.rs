@@ -54,7 +54,7 @@ fn current_at(k: u32) -> f64 {
 
 /// Steps `params`' simplified model for 1200 ticks, changing the faults after each step, and
 /// checks `outputs()` against the step's outputs every tick; returns how many ticks were at a
-/// stop, in saturation and dead band, so the caller can check the run covered them.
+/// stop and how many moving, so the caller can check the run covered both.
 fn check_outputs(file: &str) -> (u32, u32) {
     let p = params(file);
     let mut m = SimplifiedModel::new(&p);

@@ -24,8 +24,10 @@ pub struct TestRig {
 impl TestRig {
     pub fn new(name: &str) -> TestRig {
         let prefix = format!("test/{name}-{}", std::process::id());
-        let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
-            .join(format!("ehas-hil-{name}-{}", std::process::id()));
+        // under the system temp dir, not target/tmp: socket paths are built under it
+        // (sd_notify's, an iceoryx2 root of its own) and must stay under 108 bytes however
+        // deep the checkout is; the rig removes it when it is dropped
+        let dir = std::env::temp_dir().join(format!("ehas-hil-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).expect("scratch dir");
         TestRig {
@@ -106,7 +108,11 @@ impl Drop for TestRig {
         }
         // its plants are gone (a test's processes are dropped before its rig), killed ones
         // too, whose lock files would otherwise stay in iceoryx2's folder, one per prefix
-        if let Ok(iox) = ehas_hil::ipc::iox::iceoryx2_config(&self.config(&[])) {
+        let cfg = HilConfig::load(Path::new("hil-config/gt-fuel.toml"), &self.sets());
+        if let Some(iox) = cfg
+            .ok()
+            .and_then(|c| ehas_hil::ipc::iox::iceoryx2_config(&c).ok())
+        {
             let root = PathBuf::from(iox.global.root_path().to_string());
             let _ =
                 std::fs::remove_file(ehas_hil::ipc::iox::PlantLock::path_of(&root, &self.prefix));
