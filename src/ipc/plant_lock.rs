@@ -51,16 +51,8 @@ impl PlantLock {
                 .write(true)
                 .open(&path)
                 .map_err(|e| setup_err(format!("opening {}", path.display()), e))?;
-            // SAFETY: flock on a valid open descriptor.
-            let rc = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
-            if rc != 0 {
-                return Err(IpcError::PlantAlreadyRunning {
-                    prefix: prefix.to_string(),
-                    detail: format!("{} is locked by another process", path.display()),
-                });
-            }
-            if names_the_file(&path, &file) {
-                return Ok(PlantLock { file, path });
+            if let Some(lock) = Self::lock_opened(file, &path, prefix)? {
+                return Ok(lock);
             }
         }
         Err(IpcError::PlantAlreadyRunning {
@@ -71,6 +63,25 @@ impl PlantLock {
                 path.display()
             ),
         })
+    }
+}
+
+impl PlantLock {
+    /// Locks `file`, opened at `path`: the lock, or `None` when the path no longer names the
+    /// file (its holder removed it after this plant opened it: open the path again).
+    fn lock_opened(file: File, path: &Path, prefix: &str) -> Result<Option<PlantLock>, IpcError> {
+        // SAFETY: flock on a valid open descriptor.
+        let rc = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
+        if rc != 0 {
+            return Err(IpcError::PlantAlreadyRunning {
+                prefix: prefix.to_string(),
+                detail: format!("{} is locked by another process", path.display()),
+            });
+        }
+        Ok(names_the_file(path, &file).then(|| PlantLock {
+            file,
+            path: path.to_path_buf(),
+        }))
     }
 }
 
@@ -135,13 +146,18 @@ mod tests {
         let successor = File::create(&path).expect("new file");
         assert!(!names_the_file(&path, &opened), "another file at the path");
         assert!(names_the_file(&path, &successor));
-        // and the late holder does not remove its successor's file
-        let late = PlantLock {
-            file: opened,
-            path: path.clone(),
-        };
-        drop(late);
-        assert!(path.exists());
+        // locking it is no lock (the caller opens the path again), and removes nothing
+        let late = PlantLock::lock_opened(opened, &path, "test/unlinked").expect("not held");
+        assert!(late.is_none(), "a lock on a file that lost its name");
+        assert!(path.exists(), "the successor's file was removed");
+        // while the successor's file, locked, is the lock; a second taker is refused
+        let held = PlantLock::lock_opened(successor, &path, "test/unlinked").expect("free");
+        let held = held.expect("the file the path names");
+        let again = File::open(&path).expect("open");
+        let e = PlantLock::lock_opened(again, &path, "test/unlinked").expect_err("held");
+        assert!(matches!(e, IpcError::PlantAlreadyRunning { .. }), "{e}");
+        drop(held);
+        assert!(!path.exists(), "the holder's file outlived its lock");
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
