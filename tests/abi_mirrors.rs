@@ -360,22 +360,19 @@ fn leading_number(cell: &str) -> Option<usize> {
     digits.parse().ok()
 }
 
-/// The limits table of docs/abi.md ("### Limits") is what a running plant's services say of
-/// themselves (iceoryx2's static configuration, read by a client that opens them), and so is
-/// the sentence on the events and on the samples a subscriber may hold.
-#[test]
-fn the_limits_table_is_the_running_plants() {
-    use ehas_hil::config::HilConfig;
-    use ehas_hil::ipc::services::create_node;
-    use ehas_hil::wire;
-    use iceoryx2::prelude::*;
-    use std::time::{Duration, Instant};
+/// One row of docs/abi.md's limits table: (publishers, subscribers, buffer, history, nodes,
+/// safe overflow).
+type LimitRow = (usize, usize, usize, usize, usize, bool);
 
-    let doc = std::fs::read_to_string("docs/abi.md").expect("docs/abi.md");
+/// The "### Limits" section of docs/abi.md.
+fn limits_section(doc: &str) -> &str {
     let at = doc.find("### Limits").expect("docs/abi.md has ### Limits");
     let section = &doc[at..];
-    let section = &section[..section[4..].find("\n### ").map_or(section.len(), |e| e + 4)];
-    // service -> (publishers, subscribers, buffer, history, nodes, safe overflow)
+    &section[..section[4..].find("\n### ").map_or(section.len(), |e| e + 4)]
+}
+
+/// The limits table's rows, by service name without the prefix.
+fn limits_rows(section: &str) -> std::collections::BTreeMap<String, LimitRow> {
     let mut rows = std::collections::BTreeMap::new();
     for line in section.lines().filter(|l| l.starts_with("| `<prefix>/")) {
         let c: Vec<&str> = line.split('|').map(str::trim).collect();
@@ -387,6 +384,63 @@ fn the_limits_table_is_the_running_plants() {
         let overflow = c[4].contains("safe overflow");
         rows.insert(name, (n(2), n(3), n(4), n(5), n(6), overflow));
     }
+    rows
+}
+
+/// Calls `f` every 20 ms until it says the service `what` is up (20 s at most).
+fn retry_until_up(what: &str, f: &mut dyn FnMut() -> bool) {
+    let start = std::time::Instant::now();
+    while !f() {
+        assert!(
+            start.elapsed() < std::time::Duration::from_secs(20),
+            "{what}: not up"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
+/// The limits section's sentence on each event service is what the running plant's event
+/// services say of themselves.
+fn check_event_limits(
+    node: &iceoryx2::node::Node<iceoryx2::service::ipc::Service>,
+    prefix: &str,
+    section: &str,
+) {
+    use iceoryx2::prelude::*;
+    for ev in ["feedback-ready", "fault-ack-ready"] {
+        let name = ServiceName::new(&format!("{prefix}/{ev}")).expect("service name");
+        let mut got = None;
+        retry_until_up(ev, &mut || {
+            got = node.service_builder(&name).event().open().ok();
+            got.is_some()
+        });
+        let sc = *got.expect("opened").static_config();
+        let want = format!(
+            "up to {} listeners, {} notifiers and {} nodes",
+            sc.max_listeners(),
+            sc.max_notifiers(),
+            sc.max_nodes()
+        );
+        assert!(
+            section.contains(&want),
+            "{ev}: docs/abi.md's limits say {want:?}"
+        );
+    }
+}
+
+/// The limits table of docs/abi.md ("### Limits") is what a running plant's services say of
+/// themselves (iceoryx2's static configuration, read by a client that opens them), and so is
+/// the sentence on the events and on the samples a subscriber may hold.
+#[test]
+fn the_limits_table_is_the_running_plants() {
+    use ehas_hil::config::HilConfig;
+    use ehas_hil::ipc::services::create_node;
+    use ehas_hil::wire;
+    use iceoryx2::prelude::*;
+
+    let doc = std::fs::read_to_string("docs/abi.md").expect("docs/abi.md");
+    let section = limits_section(&doc);
+    let rows = limits_rows(section);
     assert!(rows.len() >= 8, "{rows:?}");
 
     let rig = common::TestRig::new("abi-limits");
@@ -407,19 +461,12 @@ fn the_limits_table_is_the_running_plants() {
     .expect("rig");
     let node = create_node(&cfg, "abi-limits-probe").expect("node");
     let name = |s: &str| ServiceName::new(&format!("{}/{s}", rig.prefix)).expect("service name");
-    let retry = |what: &str, f: &mut dyn FnMut() -> bool| {
-        let start = Instant::now();
-        while !f() {
-            assert!(start.elapsed() < Duration::from_secs(20), "{what}: not up");
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    };
     let mut checked = Vec::new();
     let mut wrong: Vec<String> = Vec::new();
     macro_rules! pubsub {
         ($svc:literal, $t:ty) => {{
             let mut got = None;
-            retry($svc, &mut || {
+            retry_until_up($svc, &mut || {
                 got = node
                     .service_builder(&name($svc))
                     .publish_subscribe::<$t>()
@@ -470,22 +517,5 @@ fn the_limits_table_is_the_running_plants() {
     );
     let want = format!("at most {borrowed} samples at once");
     assert!(section.contains(&want), "docs/abi.md's limits: {want:?}");
-    for ev in ["feedback-ready", "fault-ack-ready"] {
-        let mut got = None;
-        retry(ev, &mut || {
-            got = node.service_builder(&name(ev)).event().open().ok();
-            got.is_some()
-        });
-        let sc = *got.expect("opened").static_config();
-        let want = format!(
-            "up to {} listeners, {} notifiers and {} nodes",
-            sc.max_listeners(),
-            sc.max_notifiers(),
-            sc.max_nodes()
-        );
-        assert!(
-            section.contains(&want),
-            "{ev}: docs/abi.md's limits say {want:?}"
-        );
-    }
+    check_event_limits(&node, &rig.prefix, section);
 }
