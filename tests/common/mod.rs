@@ -43,9 +43,14 @@ impl TestRig {
     }
 
     pub fn config(&self, extra: &[&str]) -> HilConfig {
+        self.try_config(extra).expect("config")
+    }
+
+    /// [`TestRig::config`], with its error.
+    pub fn try_config(&self, extra: &[&str]) -> Result<HilConfig, ehas_hil::config::ConfigError> {
         let mut sets = self.sets();
         sets.extend(extra.iter().map(|s| s.to_string()));
-        HilConfig::load(Path::new("hil-config/gt-fuel.toml"), &sets).expect("config")
+        HilConfig::load(Path::new("hil-config/gt-fuel.toml"), &sets)
     }
 
     fn set_args(&self, extra: &[&str]) -> Vec<String> {
@@ -108,8 +113,8 @@ impl Drop for TestRig {
         }
         // its plants are gone (a test's processes are dropped before its rig), killed ones
         // too, whose lock files would otherwise stay in iceoryx2's folder, one per prefix
-        let cfg = HilConfig::load(Path::new("hil-config/gt-fuel.toml"), &self.sets());
-        if let Some(iox) = cfg
+        if let Some(iox) = self
+            .try_config(&[])
             .ok()
             .and_then(|c| ehas_hil::ipc::iox::iceoryx2_config(&c).ok())
         {
