@@ -454,24 +454,10 @@ fn r1_gradient(r: &mut SuiteReport, c: &R1Case) -> Result<(), SuiteError> {
         speeds[k] = r1_runs(r, &sc, &run, vs, c)?;
     }
     let sc = format!("R1 w={:e}", c.w);
-    push(
-        r,
-        &sc,
-        "speed ratio LD-4/500B-4",
-        "-",
-        speeds[1] / speeds[0],
-        rel(c.ratio[0], 0.001),
-        "R1",
-    );
-    push(
-        r,
-        &sc,
-        "speed ratio 5/500B-4",
-        "-",
-        speeds[2] / speeds[0],
-        rel(c.ratio[1], 0.001),
-        "R1",
-    );
+    for (k, name) in [(1, "speed ratio LD-4/500B-4"), (2, "speed ratio 5/500B-4")] {
+        let ratio = speeds[k] / speeds[0];
+        push(r, &sc, name, "-", ratio, rel(c.ratio[k - 1], 0.001), "R1");
+    }
     Ok(())
 }
 
