@@ -100,7 +100,20 @@ impl ValveParams {
     /// (1 for a healthy valve; `1 - k_clog` for a contaminated one).
     #[inline(always)]
     pub fn flow_number(&self, lagged_ma: f64, gain_factor: f64) -> f64 {
-        self.fn_per_ma * gain_factor * self.effective_current_ma(lagged_ma)
+        self.flow_number_of_effective(self.effective_current_ma(lagged_ma), gain_factor)
+    }
+
+    /// Flow number of an effective current ([`ValveParams::effective_current_ma`]), with a
+    /// gain factor.
+    #[inline(always)]
+    pub fn flow_number_of_effective(&self, eff_ma: f64, gain_factor: f64) -> f64 {
+        self.fn_per_ma * gain_factor * eff_ma
+    }
+
+    /// Opening of an effective current: the fraction of the saturation current.
+    #[inline(always)]
+    pub fn opening_of_effective(&self, eff_ma: f64) -> f64 {
+        eff_ma / self.i_max_ma
     }
 }
 
@@ -180,7 +193,8 @@ impl ProportionalValve {
     /// The effective current (dead band and saturation applied) over the saturation current.
     #[inline(always)]
     pub fn opening(&self) -> f64 {
-        self.params.effective_current_ma(self.x[0]) / self.params.i_max_ma
+        let v = &self.params;
+        v.opening_of_effective(v.effective_current_ma(self.x[0]))
     }
 
     /// The flow number of the lagged current now, m^3/s/sqrt(Pa).
@@ -204,7 +218,10 @@ impl ProportionalValve {
         self.x = self.full.advance(self.x, ic_ma);
         let v = &self.params;
         let eff = v.effective_current_ma(self.x[0]);
-        (v.fn_per_ma * gain_factor * eff, eff / v.i_max_ma)
+        (
+            v.flow_number_of_effective(eff, gain_factor),
+            v.opening_of_effective(eff),
+        )
     }
 
     /// Advances the lag one step with `ic_ma` held; returns the flow numbers at the step's
