@@ -204,6 +204,23 @@ pub struct AlgebraicPorts {
     pub at_floor: bool,
 }
 
+/// The common case of a tick's solve ([`AlgebraicHydraulics::solve_plain`]): no leakage in
+/// effect and no chamber at the floor. Nothing is written until the tick commits it
+/// ([`AlgebraicHydraulics::ports_plain`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlainSolution {
+    /// The valve branch the pressures were solved on.
+    pub branch: Branch,
+    /// Head pressure, Pa.
+    pub p_head_pa: f64,
+    /// Rod pressure, Pa.
+    pub p_rod_pa: f64,
+    /// Valve flow into the head end, m^3/s.
+    pub q_valve_head_m3_s: f64,
+    /// Piston velocity the flows allow, m/s.
+    pub velocity_m_s: f64,
+}
+
 /// The rod land's valve flow on `branch`, m^3/s: out of line and cold, so that the compiler
 /// computes it only where it is called (a floored chamber) and never speculatively.
 #[cold]
@@ -253,6 +270,84 @@ impl AlgebraicHydraulics {
     /// The precomputed pressure relation.
     pub fn solver(&self) -> &PressureSolver {
         &self.solver
+    }
+
+    /// Leakage is configured and present ([`Self::set_faults`]): the solve runs its Newton
+    /// steps, and [`Self::solve_plain`] does not apply.
+    pub fn leaky(&self) -> bool {
+        self.leaky
+    }
+
+    /// [`Self::solve`] in its common case, with the same bits, without writing the branch:
+    /// no leakage in effect (the caller checks [`Self::leaky`]) and neither chamber below the
+    /// floor. `None` when a chamber is below the floor: the tick then runs [`Self::solve`].
+    #[inline(always)]
+    pub fn solve_plain(&self, fnum: f64, ps: f64, pl: f64, load_eff: f64) -> Option<PlainSolution> {
+        let branch = if fnum > 0.0 {
+            Branch::Extend
+        } else if fnum < 0.0 {
+            Branch::Retract
+        } else {
+            self.branch
+        };
+        let (ph, pr) = self.solver.solve(branch, ps, pl, load_eff);
+        if ph < self.floor_pa || pr < self.floor_pa {
+            return None;
+        }
+        let ptr = self.p_tr_pa;
+        let (q_valve_head, va) = if fnum == 0.0 {
+            (0.0, 0.0)
+        } else {
+            let dp = match branch {
+                Branch::Extend => ps - ph,
+                Branch::Retract => ph - pl,
+            };
+            let q = fnum * flow_sqrt(dp, ptr);
+            (q, q / self.area_head_m2)
+        };
+        Some(PlainSolution {
+            branch,
+            p_head_pa: ph,
+            p_rod_pa: pr,
+            q_valve_head_m3_s: q_valve_head,
+            velocity_m_s: va,
+        })
+    }
+
+    /// [`Self::ports`] for a [`PlainSolution`], and the branch it was solved on kept for the
+    /// next tick: the same bits as [`Self::solve`] and [`Self::ports`] give.
+    #[inline(always)]
+    pub fn ports_plain(
+        &mut self,
+        sol: &PlainSolution,
+        velocity_m_s: f64,
+        stopped: bool,
+        ps: f64,
+        pl: f64,
+    ) -> AlgebraicPorts {
+        self.branch = sol.branch;
+        if stopped {
+            let (ph, pr) = match sol.branch {
+                Branch::Extend => (ps, pl),
+                Branch::Retract => (pl, ps),
+            };
+            return AlgebraicPorts {
+                p_head_pa: ph,
+                p_rod_pa: pr,
+                q_head_m3_s: 0.0,
+                q_rod_m3_s: 0.0,
+                at_floor: false,
+            };
+        }
+        // `+ 0.0 - 0.0`: the leakage terms of `ports`, zero here; kept so that a velocity of
+        // -0.0 gives the same +0.0 flow as the general path
+        AlgebraicPorts {
+            p_head_pa: sol.p_head_pa,
+            p_rod_pa: sol.p_rod_pa,
+            q_head_m3_s: sol.q_valve_head_m3_s,
+            q_rod_m3_s: self.area_rod_m2 * velocity_m_s + 0.0 - 0.0,
+            at_floor: false,
+        }
     }
 
     /// The branch currently solved on.

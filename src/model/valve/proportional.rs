@@ -216,8 +216,29 @@ impl ProportionalValve {
     #[inline(always)]
     pub fn advance_with_opening(&mut self, ic_ma: f64, gain_factor: f64) -> (f64, f64) {
         self.x = self.full.advance(self.x, ic_ma);
+        self.flow_number_and_opening(self.x[0], gain_factor)
+    }
+
+    /// The lag state `[Il, dIl/dt]` one step on with `ic_ma` held, not kept: the simplified
+    /// model's common-case tick keeps it with [`ProportionalValve::keep_state`] once the tick
+    /// is known to be its common case. The same bits as [`ProportionalValve::advance`] gives.
+    #[inline(always)]
+    pub fn state_after(&self, ic_ma: f64) -> [f64; 2] {
+        self.full.advance(self.x, ic_ma)
+    }
+
+    /// Keeps `x` (from [`ProportionalValve::state_after`]) as the lag state.
+    #[inline(always)]
+    pub fn keep_state(&mut self, x: [f64; 2]) {
+        self.x = x;
+    }
+
+    /// The flow number and the opening of the lagged current `lagged_ma`, as
+    /// [`ProportionalValve::advance_with_opening`] gives them after its step.
+    #[inline(always)]
+    pub fn flow_number_and_opening(&self, lagged_ma: f64, gain_factor: f64) -> (f64, f64) {
         let v = &self.params;
-        let eff = v.effective_current_ma(self.x[0]);
+        let eff = v.effective_current_ma(lagged_ma);
         (
             v.flow_number_of_effective(eff, gain_factor),
             v.opening_of_effective(eff),

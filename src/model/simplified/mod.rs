@@ -14,11 +14,13 @@
 //! liquid spring), engage shocks from arbitrary initial pressures, and stiction at low speed.
 //! The reference model exists for those.
 
-use super::hydraulics::algebraic::AlgebraicHydraulics;
-pub use super::hydraulics::algebraic::{Branch, Chamber, PressureSolver};
-use super::mechanics::rigid_piston::RigidPiston;
-use super::valve::ValveStage;
-use super::{InitialState, Params, Plant, PlantFaults, PlantInputs, PlantOutputs};
+mod plain;
+
+use crate::model::hydraulics::algebraic::AlgebraicHydraulics;
+pub use crate::model::hydraulics::algebraic::{Branch, Chamber, PressureSolver};
+use crate::model::mechanics::rigid_piston::RigidPiston;
+use crate::model::valve::ValveStage;
+use crate::model::{InitialState, Params, Plant, PlantFaults, PlantInputs, PlantOutputs};
 
 /// The simplified model: its parts and its state.
 #[derive(Debug, Clone)]
@@ -27,6 +29,9 @@ pub struct SimplifiedModel {
     hydraulics: AlgebraicHydraulics,
     piston: RigidPiston,
     faults: PlantFaults,
+    /// A proportional valve and no leakage in effect: the tick tries its common case first
+    /// (`plain.rs`). Set with the faults.
+    plain: bool,
     // state
     position_m: f64,
     velocity_m_s: f64,
@@ -85,10 +90,12 @@ impl SimplifiedModel {
             hydraulics: AlgebraicHydraulics::new(params),
             piston: RigidPiston::new(params),
             faults: PlantFaults::default(),
+            plain: false,
             position_m: 0.0,
             velocity_m_s: 0.0,
             last: LastTick::default(),
         };
+        m.set_faults(&PlantFaults::default());
         m.reset(
             &InitialState::at(0.5 * params.stroke_m),
             &PlantInputs::at_rest(params),
@@ -105,33 +112,14 @@ impl SimplifiedModel {
     pub fn branch(&self) -> Branch {
         self.hydraulics.branch()
     }
-}
 
-impl Plant for SimplifiedModel {
-    fn reset(&mut self, init: &InitialState, inputs: &PlantInputs) {
-        self.valve.reset();
-        self.hydraulics.reset();
-        self.piston.reset();
-        self.position_m = self.piston.clamp_position(init.position_m);
-        self.velocity_m_s = 0.0;
-        let load_eff = self.piston.external_load_n(inputs.load_n);
-        let (ph, pr, floored) =
-            self.hydraulics
-                .rest_pressures(inputs.supply_pa, inputs.return_pa, load_eff);
-        self.last = LastTick {
-            p_head_pa: ph,
-            p_rod_pa: pr,
-            supply_pa: inputs.supply_pa,
-            return_pa: inputs.return_pa,
-            load_n: inputs.load_n,
-            at_retract_stop: self.position_m <= 0.0,
-            at_extend_stop: self.position_m >= self.piston.stroke_m(),
-            at_pressure_floor: floored.is_some(),
-            ..LastTick::default()
-        };
-    }
-
-    fn step(&mut self, inputs: &PlantInputs, dt_s: f64) -> PlantOutputs {
+    /// The tick of every case, as [`Plant::step`] runs it when its common case (a
+    /// proportional valve at its tick, no leakage, no chamber at the floor) does not apply:
+    /// the same bits as [`Plant::step`] in every case. Out of line, so that the common case's
+    /// path (`plain.rs`) stays short; public so that tests and benchmarks can set the two side
+    /// by side.
+    #[inline(never)]
+    pub fn step_general(&mut self, inputs: &PlantInputs, dt_s: f64) -> PlantOutputs {
         self.valve.set_step(dt_s);
         let f = &self.faults;
         let pl = inputs.return_pa;
@@ -175,6 +163,40 @@ impl Plant for SimplifiedModel {
         self.last = LastTick::of(&out);
         out
     }
+}
+
+impl Plant for SimplifiedModel {
+    fn reset(&mut self, init: &InitialState, inputs: &PlantInputs) {
+        self.valve.reset();
+        self.hydraulics.reset();
+        self.piston.reset();
+        self.position_m = self.piston.clamp_position(init.position_m);
+        self.velocity_m_s = 0.0;
+        let load_eff = self.piston.external_load_n(inputs.load_n);
+        let (ph, pr, floored) =
+            self.hydraulics
+                .rest_pressures(inputs.supply_pa, inputs.return_pa, load_eff);
+        self.last = LastTick {
+            p_head_pa: ph,
+            p_rod_pa: pr,
+            supply_pa: inputs.supply_pa,
+            return_pa: inputs.return_pa,
+            load_n: inputs.load_n,
+            at_retract_stop: self.position_m <= 0.0,
+            at_extend_stop: self.position_m >= self.piston.stroke_m(),
+            at_pressure_floor: floored.is_some(),
+            ..LastTick::default()
+        };
+    }
+
+    fn step(&mut self, inputs: &PlantInputs, dt_s: f64) -> PlantOutputs {
+        if self.plain {
+            if let Some(out) = self.step_plain(inputs, dt_s) {
+                return out;
+            }
+        }
+        self.step_general(inputs, dt_s)
+    }
 
     fn outputs(&self) -> PlantOutputs {
         // the valve's outputs are functions of its state alone, as the tick computed them
@@ -206,5 +228,6 @@ impl Plant for SimplifiedModel {
     fn set_faults(&mut self, faults: &PlantFaults) {
         self.faults = *faults;
         self.hydraulics.set_faults(faults);
+        self.plain = matches!(self.valve, ValveStage::Proportional(_)) && !self.hydraulics.leaky();
     }
 }

@@ -1,0 +1,70 @@
+//! The simplified tick's common case: a proportional valve at the tick it was discretised
+//! for, no leakage in effect, neither chamber below the pressure floor. It computes what the
+//! general tick ([`SimplifiedModel::step_general`]) computes in that case, in the same order
+//! and with the same bits, from the parts' read-only steps, and writes the model's state
+//! only once the case is known. Any other tick runs the general one from the untouched state.
+//!
+//! Why a path of its own: the general tick, inlined whole, carries the flapper-nozzle stage,
+//! the lag's re-discretisation, the leakage's Newton steps and the floor. With all of them
+//! in one function the compiler spills and shuffles registers around branches that the
+//! common case never takes (docs/performance.md, "Session 11").
+
+use super::{LastTick, SimplifiedModel};
+use crate::model::valve::ValveStage;
+use crate::model::{PlantInputs, PlantOutputs};
+
+impl SimplifiedModel {
+    /// The tick of `dt_s` with `inputs` in its common case, or `None` (nothing written) when
+    /// it is not: another valve kind, another step than the lag's, a chamber below the floor.
+    /// The caller checks that no leakage is in effect (`self.plain`).
+    #[inline(always)]
+    pub(super) fn step_plain(&mut self, inputs: &PlantInputs, dt_s: f64) -> Option<PlantOutputs> {
+        let ValveStage::Proportional(valve) = &mut self.valve else {
+            return None;
+        };
+        if valve.step_s().to_bits() != dt_s.to_bits() {
+            return None;
+        }
+        let f = &self.faults;
+        let pl = inputs.return_pa;
+        let ps = (inputs.supply_pa - f.supply_drop_pa).max(pl);
+        let ic = valve.command_ma(inputs.current_ma, f);
+        let lag = valve.state_after(ic);
+        let (fnum, opening) = valve.flow_number_and_opening(lag[0], f.valve_gain_factor);
+        let load_eff = self
+            .piston
+            .effective_load_n(inputs.load_n, self.velocity_m_s, f);
+        let sol = self.hydraulics.solve_plain(fnum, ps, pl, load_eff)?;
+        let (x, stopped, at_retract, at_extend) =
+            self.piston.advance(self.position_m, sol.velocity_m_s, dt_s);
+        // driven into a stop: no motion, dead-headed pressures of the valve branch
+        let va = if stopped { 0.0 } else { sol.velocity_m_s };
+        valve.keep_state(lag);
+        let ports = self.hydraulics.ports_plain(&sol, va, stopped, ps, pl);
+        self.position_m = x;
+        self.velocity_m_s = va;
+        let out = PlantOutputs {
+            position_m: x,
+            velocity_m_s: va,
+            p_head_pa: ports.p_head_pa,
+            p_rod_pa: ports.p_rod_pa,
+            supply_pa: ps,
+            return_pa: pl,
+            load_n: inputs.load_n,
+            q_head_m3_s: ports.q_head_m3_s,
+            q_rod_m3_s: ports.q_rod_m3_s,
+            q_leak_internal_m3_s: 0.0,
+            current_cmd_ma: ic,
+            lagged_current_ma: lag[0],
+            flow_number: fnum,
+            at_retract_stop: at_retract,
+            at_extend_stop: at_extend,
+            at_pressure_floor: false,
+            valve_opening_1: opening,
+            valve_opening_2: 0.0,
+            rod_position_m: x,
+        };
+        self.last = LastTick::of(&out);
+        Some(out)
+    }
+}

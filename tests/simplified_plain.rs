@@ -1,0 +1,109 @@
+//! The simplified tick's common case against its general form (issue 13, point 2).
+//!
+//! `Plant::step` of the simplified model runs a short path when the valve is proportional, the
+//! step is the lag's, no leakage is in effect and neither chamber is below the floor, and the
+//! general tick otherwise ([`SimplifiedModel::step_general`]). This test steps two models of
+//! the same parameters, one through `step` and one through `step_general` alone, and checks
+//! every output of every tick bit for bit, through every way out of the common case: both
+//! stops, reversals, a closed valve, an aiding load beyond the floor, leakage faults coming
+//! and going, and a tick of another length.
+
+use std::path::PathBuf;
+
+use ehas_hil::config::HilConfig;
+use ehas_hil::model::{InitialState, Params, Plant, PlantFaults, PlantInputs, SimplifiedModel};
+
+fn params(file: &str) -> Params {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("hil-config")
+        .join(file);
+    match HilConfig::load(&path, &[]) {
+        Ok(c) => c.first().params.clone(),
+        Err(e) => panic!("{file}: {e}"),
+    }
+}
+
+/// Faults that change every few ticks, with leakage on one tick in five.
+fn faults_at(k: u32) -> PlantFaults {
+    let s = f64::from((k / 40) % 5);
+    PlantFaults {
+        valve_gain_factor: 1.0 - 0.05 * s,
+        extra_null_bias_ma: 0.1 * s - 0.2,
+        friction_factor: 1.0 + 0.1 * s,
+        supply_drop_pa: 2.0e5 * s,
+        extra_leak_internal_m3_s_pa: if (k / 40) % 5 == 4 { 1e-12 } else { 0.0 },
+        ..PlantFaults::default()
+    }
+}
+
+/// A command that saturates both ways, reverses, closes the valve and drives into both stops.
+fn current_at(k: u32) -> f64 {
+    match (k / 150) % 5 {
+        0 => 30.0,
+        1 => -4.0 + 0.01 * f64::from(k % 150),
+        2 => -30.0,
+        3 => 0.0,
+        _ => 6.0,
+    }
+}
+
+/// A load that is mostly opposing, and on some ticks aids the motion beyond what the fluid
+/// can hold (a chamber at the floor).
+fn load_at(k: u32) -> f64 {
+    match k % 11 {
+        0 => -4.0e5,
+        1 => 4.0e5,
+        j => 300.0 * f64::from(j),
+    }
+}
+
+/// What the run went through, counted from the general model's outputs.
+#[derive(Debug, Default)]
+struct Covered {
+    at_stop: u32,
+    moving: u32,
+    floored: u32,
+    leaking: u32,
+    other_step: u32,
+}
+
+#[test]
+fn the_common_case_path_gives_the_general_ticks_bits() {
+    let p = params("gt-fuel.toml");
+    let mut fast = SimplifiedModel::new(&p);
+    let mut general = SimplifiedModel::new(&p);
+    let rest = PlantInputs::at_rest(&p);
+    let init = InitialState::at(0.5 * p.stroke_m);
+    fast.reset(&init, &rest);
+    general.reset(&init, &rest);
+    let mut seen = Covered::default();
+    for k in 0..3000 {
+        let f = faults_at(k);
+        fast.set_faults(&f);
+        general.set_faults(&f);
+        let inputs = PlantInputs {
+            current_ma: current_at(k),
+            load_n: load_at(k),
+            ..rest
+        };
+        let dt = if k % 97 == 50 {
+            0.5 * p.tick_s
+        } else {
+            p.tick_s
+        };
+        let a = fast.step(&inputs, dt);
+        let b = general.step_general(&inputs, dt);
+        assert_eq!(a.field_bits(), b.field_bits(), "tick {k}: {a:?} vs {b:?}");
+        assert_eq!(fast.branch(), general.branch(), "tick {k}");
+        seen.at_stop += u32::from(b.at_retract_stop || b.at_extend_stop);
+        seen.moving += u32::from(b.velocity_m_s != 0.0);
+        seen.floored += u32::from(b.at_pressure_floor);
+        seen.leaking += u32::from(f.extra_leak_internal_m3_s_pa != 0.0);
+        seen.other_step += u32::from(dt != p.tick_s);
+    }
+    let c = &seen;
+    assert!(
+        c.at_stop > 0 && c.moving > 0 && c.floored > 0 && c.leaking > 0 && c.other_step > 0,
+        "the run must leave the common case every way: {c:?}"
+    );
+}
