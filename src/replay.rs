@@ -940,16 +940,16 @@ mod tests {
             !n.contains("v2 (2026-12-12)"),
             "only the changes after version 2: {n}"
         );
-        // a day after the last change: none since
-        let n = model_version_note(0, 1_797_573_245.4).unwrap();
+        // a day after the last change (v5, 2026-12-18): none since
+        let n = model_version_note(0, 1_797_659_645.4).unwrap();
         assert!(
-            n.contains("made on 2026-12-18") && n.ends_with("none known"),
+            n.contains("made on 2026-12-19") && n.ends_with("none known"),
             "{n}"
         );
         // the day of the last change: that change may be in it or not, so it is named
-        let n = model_version_note(0, 1_797_486_845.4).unwrap();
+        let n = model_version_note(0, 1_797_573_245.4).unwrap();
         assert!(
-            n.contains("made on 2026-12-17") && n.contains(&format!("v{v} (2026-12-17)")),
+            n.contains("made on 2026-12-18") && n.contains(&format!("v{v} (2026-12-18)")),
             "{n}"
         );
         let n = model_version_note(0, 1_797_000_000.0).unwrap(); // 2026-12-11

@@ -20,6 +20,10 @@ const GOLDEN_SUBSET: &str = "tests/golden/recordings/format2-subset.ehr";
 const GOLDEN_F1: &str = "tests/golden/recordings/format1-fault-change.ehr";
 /// Format 3 (ABI 3: the lever input, PWM phase, valve openings and rod position).
 const GOLDEN_F3: &str = "tests/golden/recordings/format3-noise.ehr";
+/// Format 3 made by this model version (5): re-simulates bit for bit.
+const GOLDEN_M5: &str = "tests/golden/recordings/format3-model5-noise.ehr";
+/// The subset recording (vsv's feedback left out) of model version 5.
+const GOLDEN_M5_SUBSET: &str = "tests/golden/recordings/format3-model5-subset.ehr";
 
 /// Runs the binary: exit code, stdout, stderr.
 fn run(args: &[&str]) -> (i32, String, String) {
@@ -346,7 +350,7 @@ fn resimulation_exports_feedback_faults_and_shadow() {
     // (format 3: a format-2 file copied into format 3 keeps its feedback's ABI 2 version, which
     // a re-simulation on ABI 3 does not reproduce)
     let shadow = rig.dir.join("shadow.ehr");
-    with_mode(Path::new(GOLDEN_F3), &shadow, "shadow");
+    with_mode(Path::new(GOLDEN_M5), &shadow, "shadow");
     let out = rig.dir.join("resim.mcap");
     let (code, stdout, stderr) = run(&["replay", &s(&shadow), "--resimulate", "--mcap", &s(&out)]);
     assert_eq!(code, 0, "{stdout}{stderr}");
@@ -383,21 +387,30 @@ fn resimulation_exports_feedback_faults_and_shadow() {
     assert!(
         fb.2["position_m"].as_f64().is_some() && sh.2["simplified_position_m"].as_f64().is_some()
     );
-    // the fault change of a format-2 recording, re-simulated as it is
+    // the fault change of a format-2 recording, re-simulated as it is (made by model version
+    // 3: the re-simulation differs in the last bits, and the MCAP is written all the same)
     let out = rig.dir.join("f2.mcap");
     let (code, stdout, stderr) = run(&["replay", GOLDEN_F2, "--resimulate", "--mcap", &s(&out)]);
-    assert_eq!(code, 0, "{stdout}{stderr}");
-    assert!(stdout.contains("IDENTICAL"), "{stdout}");
+    assert_eq!(code, 1, "{stdout}{stderr}");
+    assert!(
+        stdout.contains("DIFFERENT (recorded by another model version, see below)"),
+        "{stdout}"
+    );
     let (_, changes, _) = recording_ticks(Path::new(GOLDEN_F2));
     assert_eq!(changes, 1);
     assert_eq!(count(&std::fs::read(&out).expect("read"), "/faults"), 1);
     // a subset recording re-simulates every actuator's feedback, so all three are exported
     let out = rig.dir.join("subset.mcap");
-    let (code, stdout, stderr) =
-        run(&["replay", GOLDEN_SUBSET, "--resimulate", "--mcap", &s(&out)]);
+    let (code, stdout, stderr) = run(&[
+        "replay",
+        GOLDEN_M5_SUBSET,
+        "--resimulate",
+        "--mcap",
+        &s(&out),
+    ]);
     assert_eq!(code, 0, "{stdout}{stderr}");
     let bytes = std::fs::read(&out).expect("read");
-    let (ticks, _, _) = recording_ticks(Path::new(GOLDEN_SUBSET));
+    let (ticks, _, _) = recording_ticks(Path::new(GOLDEN_M5_SUBSET));
     assert_eq!(count(&bytes, "/actuators/vsv/feedback"), ticks.len());
     assert_eq!(count(&bytes, "/actuators/vsv/shadow"), 0);
 }
@@ -493,7 +506,7 @@ fn python_reads_a_resimulation_with_shadow() {
     let py = python();
     let rig = TestRig::new("mcap-python-resim");
     let shadow = rig.dir.join("shadow.ehr");
-    with_mode(Path::new(GOLDEN_F3), &shadow, "shadow");
+    with_mode(Path::new(GOLDEN_M5), &shadow, "shadow");
     let out = rig.dir.join("resim.mcap");
     let csv = rig.dir.join("resim.csv");
     let (code, o, e) = run(&[

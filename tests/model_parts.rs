@@ -282,7 +282,10 @@ fn algebraic_pressures_satisfy_the_force_balance() {
         for (sign, load_n) in [(1.0, 0.0), (1.0, 0.3 * ps * ah), (-1.0, 0.2 * ps * ar)] {
             let mut hyd = AlgebraicHydraulics::new(&p);
             let l_eff = piston.external_load_n(load_n);
-            let sol = hyd.solve(sign * fnum, ps, pl, l_eff);
+            // at rest: the friction terms are zero and the load is the external one
+            let terms = piston.load_terms(load_n, 0.0, &PlantFaults::default());
+            assert_eq!(terms.effective_n, l_eff);
+            let sol = hyd.solve(sign * fnum, ps, pl, &terms);
             let (ph, pr) = (sol.p_head_pa, sol.p_rod_pa);
             let balance = ph * ah - pr * ar - l_eff;
             assert!(
@@ -305,11 +308,19 @@ fn algebraic_pressures_satisfy_the_force_balance() {
                     (ph + r2 * pr - k).abs() <= 1e-9 * k,
                     "{file}: branch relation"
                 );
-                let q_head = match branch {
-                    Branch::Extend => sign * fnum * flow_sqrt(ps - ph, p.valve_p_tr_pa),
-                    Branch::Retract => sign * fnum * flow_sqrt(ph - pl, p.valve_p_tr_pa),
+                let fs = match branch {
+                    Branch::Extend => flow_sqrt(ps - ph, p.valve_p_tr_pa),
+                    Branch::Retract => flow_sqrt(ph - pl, p.valve_p_tr_pa),
                 };
-                assert_eq!(sol.velocity_m_s, q_head / ah);
+                // model version 5: the head land's flow_sqrt times fnum/AH, within the last
+                // bits of the head flow over AH
+                assert_eq!(sol.velocity_m_s, fs * (sign * fnum / ah));
+                let quotient = sign * fnum * fs / ah;
+                assert!(
+                    (sol.velocity_m_s - quotient).abs() <= 2.0 * f64::EPSILON * quotient.abs(),
+                    "{file}: {} against {quotient}",
+                    sol.velocity_m_s
+                );
             }
             assert_eq!(sol.velocity_m_s > 0.0, sign > 0.0);
         }
@@ -317,7 +328,8 @@ fn algebraic_pressures_satisfy_the_force_balance() {
         // the floor, the rod end carries the load
         let mut hyd = AlgebraicHydraulics::new(&p);
         let l_eff = piston.external_load_n(-1.5 * ps * ar);
-        let sol = hyd.solve(fnum, ps, pl, l_eff);
+        let terms = piston.load_terms(-1.5 * ps * ar, 0.0, &PlantFaults::default());
+        let sol = hyd.solve(fnum, ps, pl, &terms);
         assert_eq!(sol.floored, Some(Chamber::Head), "{file}");
         assert_eq!(sol.p_head_pa, p.pressure_floor_pa);
         let balance = sol.p_head_pa * ah - sol.p_rod_pa * ar - l_eff;

@@ -7,6 +7,12 @@
 //! computed from the code before the split (the commit that added this test, 5b8fa12 + 1).
 //! One changed bit in one field of one tick changes the hash.
 //!
+//! The simplified model's hashes (gt-fuel's six, the rudder set's five with the previous
+//! tick's friction) are model version 5's (src/model/version.rs: the velocity without leakage
+//! as the head land's `flow_sqrt` times `fnum/AH`, the friction added to the solved pressures
+//! term by term; a change in the last bits, docs/performance.md "Session 11" gives the largest
+//! difference over the shipped scenarios). Every other hash is still the pre-split code's.
+//!
 //! Runs: gt-fuel and the rudder servo (Skydrol LD-4), the simplified model and the reference
 //! model with RK4 and with forward Euler, through an open-loop current step (into the extend
 //! stop), a current sine (reversals, stick-slip), a load step (an opposing load, then an
@@ -265,28 +271,28 @@ const GOLDEN: &[(&str, &str, &str, u64)] = &[
         "gt-fuel.toml",
         "simplified",
         "open_step",
-        0xb4210ce5d1d56ee7,
+        0x3e5ad85a044cae57,
     ),
-    ("gt-fuel.toml", "simplified", "sine", 0xf5030a7a4dbaf7d0),
+    ("gt-fuel.toml", "simplified", "sine", 0x6af44971c15889d2),
     (
         "gt-fuel.toml",
         "simplified",
         "load_step",
-        0xdf0a86fb4c8d8e8c,
+        0xe39af43362e5e9a4,
     ),
     (
         "gt-fuel.toml",
         "simplified",
         "paper_friction",
-        0x96b46cd4db04a422,
+        0x77acfbbac0667349,
     ),
     (
         "gt-fuel.toml",
         "simplified",
         "initial_pressures",
-        0xb4210ce5d1d56ee7,
+        0x3e5ad85a044cae57,
     ),
-    ("gt-fuel.toml", "simplified", "faulted", 0x4de637d57c3379a3),
+    ("gt-fuel.toml", "simplified", "faulted", 0xf7fbe04549ece6b0),
     ("gt-fuel.toml", "rk4", "open_step", 0x58eb85b614be51e4),
     ("gt-fuel.toml", "rk4", "sine", 0x2e13db618651566f),
     ("gt-fuel.toml", "rk4", "load_step", 0xc69acaf0d3675f00),
@@ -318,19 +324,19 @@ const GOLDEN: &[(&str, &str, &str, u64)] = &[
         "rudder-skydrol-ld4.toml",
         "simplified",
         "open_step",
-        0x6a60fb74359fc2bf,
+        0xec43e57cfa4ee04a,
     ),
     (
         "rudder-skydrol-ld4.toml",
         "simplified",
         "sine",
-        0x573a22adba2f5602,
+        0x329b0b8dead5817f,
     ),
     (
         "rudder-skydrol-ld4.toml",
         "simplified",
         "load_step",
-        0x63256a57112bb002,
+        0xe1b0ac97e827c652,
     ),
     (
         "rudder-skydrol-ld4.toml",
@@ -342,13 +348,13 @@ const GOLDEN: &[(&str, &str, &str, u64)] = &[
         "rudder-skydrol-ld4.toml",
         "simplified",
         "initial_pressures",
-        0x6a60fb74359fc2bf,
+        0xec43e57cfa4ee04a,
     ),
     (
         "rudder-skydrol-ld4.toml",
         "simplified",
         "faulted",
-        0x3ef91f3af13a5015,
+        0x8ba6453b8fae6437,
     ),
     (
         "rudder-skydrol-ld4.toml",

@@ -152,8 +152,38 @@ fn resimulate(path: &Path) -> (i32, String) {
     (out.status.code().unwrap_or(-1), text)
 }
 
+/// The re-simulation of a golden made before model version 5, which changed the simplified
+/// model's last bits (src/model/version.rs): it reports the difference, names version 5's
+/// change as the likely explanation, and each actuator in `compared` is identical or differs
+/// below what the verdict prints (position to 1 nm, pressures to 1e-4 bar). A larger
+/// difference, or one the model versions do not explain, fails.
+fn differs_only_by_model_5(code: i32, text: &str, ticks: &str, compared: &[&str]) {
+    assert_eq!(code, 1, "a difference exits 1: {text}");
+    for line in [
+        ticks,
+        "DIFFERENT (recorded by another model version, see below)",
+        "v5 (2026-12-18): simplified model: without leakage",
+    ] {
+        assert!(text.contains(line), "{line}: {text}");
+    }
+    for a in compared {
+        let head = format!("  actuator {a}: ");
+        let line = text
+            .lines()
+            .find(|l| l.starts_with(&head))
+            .unwrap_or_else(|| panic!("{a}: {text}"));
+        assert!(
+            line.ends_with(": identical")
+                || line.ends_with(
+                    "largest differences: position 0.000000 mm, PH 0.0000 bar, PR 0.0000 bar"
+                ),
+            "{line}"
+        );
+    }
+}
+
 #[test]
-fn format1_plain_reads_and_resimulates_as_it_did() {
+fn format1_plain_reads_as_it_did_and_resimulates_to_the_last_bits() {
     let p = golden("format1-plain.ehr");
     assert_eq!(
         facts(&p),
@@ -167,15 +197,11 @@ fn format1_plain_reads_and_resimulates_as_it_did() {
         }
     );
     let (code, text) = resimulate(&p);
-    assert_eq!(code, 0, "{text}");
-    assert!(
-        text.contains("re-simulated 509 ticks") && text.contains("IDENTICAL"),
-        "{text}"
-    );
+    differs_only_by_model_5(code, &text, "re-simulated 509 ticks", &["gt-fuel"]);
 }
 
 #[test]
-fn format1_fault_change_reads_and_resimulates_as_it_did() {
+fn format1_fault_change_reads_as_it_did_and_resimulates_to_the_last_bits() {
     let p = golden("format1-fault-change.ehr");
     assert_eq!(
         facts(&p),
@@ -189,11 +215,7 @@ fn format1_fault_change_reads_and_resimulates_as_it_did() {
         }
     );
     let (code, text) = resimulate(&p);
-    assert_eq!(code, 0, "{text}");
-    assert!(
-        text.contains("re-simulated 604 ticks") && text.contains("IDENTICAL"),
-        "{text}"
-    );
+    differs_only_by_model_5(code, &text, "re-simulated 604 ticks", &["gt-fuel"]);
 }
 
 const DIGEST_FORMAT1_PLAIN: u64 = 0x5493_af46_cdb3_97c9;
@@ -285,7 +307,7 @@ fn three() -> Vec<String> {
 }
 
 #[test]
-fn format2_fault_change_reads_and_resimulates_as_it_did() {
+fn format2_fault_change_reads_as_it_did_and_resimulates_to_the_last_bits() {
     let p = golden("format2-fault-change.ehr");
     assert_eq!(
         digest_v2(&p),
@@ -298,21 +320,20 @@ fn format2_fault_change_reads_and_resimulates_as_it_did() {
         )
     );
     let (code, text) = resimulate(&p);
-    assert_eq!(code, 0, "{text}");
-    for line in [
+    differs_only_by_model_5(
+        code,
+        &text,
         "re-simulated 252 ticks of 3 actuators",
-        "IDENTICAL",
-        "plant           feedback header identical",
-        "actuator fmv: identical",
-        "actuator vsv: identical",
-        "actuator rudder: identical",
-    ] {
-        assert!(text.contains(line), "{line}: {text}");
-    }
+        &["fmv", "vsv", "rudder"],
+    );
+    assert!(
+        text.contains("plant           feedback header identical"),
+        "{text}"
+    );
 }
 
 #[test]
-fn format2_subset_reads_and_resimulates_as_it_did() {
+fn format2_subset_reads_as_it_did_and_resimulates_to_the_last_bits() {
     let p = golden("format2-subset.ehr");
     assert_eq!(
         digest_v2(&p),
@@ -325,16 +346,16 @@ fn format2_subset_reads_and_resimulates_as_it_did() {
         )
     );
     let (code, text) = resimulate(&p);
-    assert_eq!(code, 0, "{text}");
-    for line in [
+    differs_only_by_model_5(
+        code,
+        &text,
         "re-simulated 261 ticks of 3 actuators",
-        "IDENTICAL",
-        "actuator fmv: identical",
-        "actuator vsv: feedback not recorded",
-        "actuator rudder: identical",
-    ] {
-        assert!(text.contains(line), "{line}: {text}");
-    }
+        &["fmv", "rudder"],
+    );
+    assert!(
+        text.contains("actuator vsv: feedback not recorded"),
+        "{text}"
+    );
 }
 
 const DIGEST_FORMAT2_FAULT_CHANGE: u64 = 0x20d6_0de8_9e7f_34cf;
@@ -343,14 +364,14 @@ const DIGEST_FORMAT2_SUBSET: u64 = 0xb0a0_af11_7566_0837;
 /// `replay --resimulate --csv` writes the re-simulated feedback of every actuator, also of one
 /// whose feedback the recording left out: re-simulation recomputes it from the recorded
 /// commands (docs/recording.md "Size"), and that is what a subset recording relies on. The
-/// feedback columns of `vsv` (not recorded in `format2-subset.ehr`) are filled; those of `fmv`
+/// feedback columns of `vsv` (not recorded in `format3-model5-subset.ehr`) are filled; those of `fmv`
 /// (recorded) equal the recording's own CSV cell for cell, as the re-simulation is identical.
 #[test]
 fn resimulated_csv_has_the_feedback_of_an_actuator_the_recording_left_out() {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("golden-resim-csv");
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    let p = golden("format2-subset.ehr");
+    let p = golden("format3-model5-subset.ehr");
     let resim = dir.join("resim.csv");
     let rec = dir.join("rec.csv");
     let out = Command::new(PLANT)
@@ -378,9 +399,9 @@ fn resimulated_csv_has_the_feedback_of_an_actuator_the_recording_left_out() {
     let (_, rec_rows) = read(&rec);
     let col = |name: &str| head.iter().position(|h| h == name).unwrap();
     let (actuator, position, p_head) = (col("actuator"), col("position_m"), col("p_head_pa"));
-    assert_eq!(resim_rows.len(), 3 * 261);
+    assert_eq!(resim_rows.len(), 3 * 257);
     let vsv: Vec<_> = resim_rows.iter().filter(|r| r[actuator] == "vsv").collect();
-    assert_eq!(vsv.len(), 261);
+    assert_eq!(vsv.len(), 257);
     for r in &vsv {
         for c in [position, p_head] {
             let v: f64 = r[c]
@@ -408,7 +429,7 @@ fn resimulated_csv_has_the_feedback_of_an_actuator_the_recording_left_out() {
 /// to be compared with: the verdict says so and names it, instead of only "identical".
 #[test]
 fn a_what_if_on_an_unrecorded_actuator_is_not_called_identical_without_a_word() {
-    let p = golden("format2-subset.ehr");
+    let p = golden("format3-model5-subset.ehr");
     let out = Command::new(PLANT)
         .args(["replay", &p.display().to_string(), "--resimulate"])
         .args(["--set", "actuator.vsv.valve.zeta=0.8"])
@@ -428,7 +449,7 @@ fn a_what_if_on_an_unrecorded_actuator_is_not_called_identical_without_a_word() 
 /// model's, so the LVDT noise on the rudder is in its `position_m` and not in its
 /// `rod_position_m`), and it re-simulates bit for bit, the new fields compared too.
 #[test]
-fn format3_noise_reads_and_resimulates_as_it_did() {
+fn format3_noise_reads_as_it_did_and_resimulates_to_the_last_bits() {
     let p = golden("format3-noise.ehr");
     assert_eq!(
         digest_of(&p, 3, 3),
@@ -448,17 +469,65 @@ fn format3_noise_reads_and_resimulates_as_it_did() {
     }
     assert!(opened > 100 && noisy == 263, "{opened} {noisy}");
     let (code, text) = resimulate(&p);
-    assert_eq!(code, 0, "{text}");
-    for line in [
+    differs_only_by_model_5(
+        code,
+        &text,
         "re-simulated 263 ticks of 3 actuators",
-        "IDENTICAL",
-        "plant           feedback header identical",
-        "actuator fmv: identical",
-        "actuator vsv: identical",
-        "actuator rudder: identical",
-    ] {
-        assert!(text.contains(line), "{line}: {text}");
-    }
+        &["fmv", "vsv", "rudder"],
+    );
+    assert!(
+        text.contains("plant           feedback header identical"),
+        "{text}"
+    );
 }
 
 const DIGEST_FORMAT3_NOISE: u64 = 0x1521_4509_bf8b_9ab5;
+
+/// The goldens of model version 5 (format 3, made on 2026-12-18 with the README's commands for
+/// `format3-noise.ehr` and `format2-subset.ehr`): read with the digest pinned when they were
+/// made, they re-simulate bit for bit.
+#[test]
+fn format3_model5_goldens_read_and_resimulate_as_they_did() {
+    let noise = golden("format3-model5-noise.ehr");
+    assert_eq!(
+        digest_of(&noise, 3, 5),
+        (
+            three(),
+            vec![true; 3],
+            257,
+            DIGEST_FORMAT3_MODEL5_NOISE,
+            vec![]
+        )
+    );
+    let subset = golden("format3-model5-subset.ehr");
+    assert_eq!(
+        digest_of(&subset, 3, 5),
+        (
+            three(),
+            vec![true, false, true],
+            257,
+            DIGEST_FORMAT3_MODEL5_SUBSET,
+            vec![]
+        )
+    );
+    for (p, vsv) in [
+        (noise, "actuator vsv: identical"),
+        (subset, "actuator vsv: feedback not recorded"),
+    ] {
+        let (code, text) = resimulate(&p);
+        assert_eq!(code, 0, "{text}");
+        for line in [
+            "re-simulated 257 ticks of 3 actuators",
+            "IDENTICAL",
+            "plant           feedback header identical",
+            "actuator fmv: identical",
+            vsv,
+            "actuator rudder: identical",
+        ] {
+            assert!(text.contains(line), "{}: {line}: {text}", p.display());
+        }
+    }
+}
+
+const DIGEST_FORMAT3_MODEL5_NOISE: u64 = 0x8199c14543926a06;
+const DIGEST_FORMAT3_MODEL5_SUBSET: u64 = 0x6d951fc9314d66a7;

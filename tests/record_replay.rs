@@ -1000,10 +1000,10 @@ fn rewrite(
     w.finish().expect("finish");
 }
 
-const GOLDEN_F2: &str = "tests/golden/recordings/format2-fault-change.ehr";
-/// The format-3 golden: `rewrite` writes format 3, so it copies a format-3 file (a format-2
-/// file rewritten as format 3 would lack the fields format 3 records and compares).
-const GOLDEN_F3: &str = "tests/golden/recordings/format3-noise.ehr";
+/// The format-3 golden of this model version (5): `rewrite` writes format 3, so it copies a
+/// format-3 file (a format-2 file rewritten as format 3 would lack the fields format 3 records
+/// and compares), and the tests below need a recording that re-simulates bit for bit.
+const GOLDEN_F3: &str = "tests/golden/recordings/format3-model5-noise.ehr";
 
 /// Issue 8 item 4: replay of a recording made by another model version says so and names the
 /// model changes between the two as the likely explanation of a difference.
@@ -1017,7 +1017,7 @@ fn replay_of_another_model_version_names_the_changes_between() {
     assert_eq!(code, 0, "{text}");
     assert!(text.contains("IDENTICAL"), "{text}");
     assert!(
-        text.contains("model: the recording was made by model version 2, this is model version 4; the model changes between them: v3 (2026-12-15): ambient pressure on the rod in the force balance (ehas-model.md section 3)"),
+        text.contains("model: the recording was made by model version 2, this is model version 5; the model changes between them: v3 (2026-12-15): ambient pressure on the rod in the force balance (ehas-model.md section 3)"),
         "{text}"
     );
     assert!(text.contains("none of them shows in this run"), "{text}");
@@ -1065,7 +1065,7 @@ fn replay_of_another_model_version_names_the_changes_between() {
         "tests/golden/recordings/format1-plain.ehr",
         "--resimulate",
     ]);
-    assert_eq!(code, 0, "{text}");
+    assert_eq!(code, 1, "model version 5 changed the last bits: {text}");
     assert!(
         text.contains("model: the recording does not name its model version (format 1); it was made on 2026-12-17"),
         "{text}"
@@ -1080,7 +1080,7 @@ fn verdict_inspect_and_playback_per_actuator() {
     let rig = TestRig::new("per-actuator");
     let (code, text) = run(&[
         "replay",
-        GOLDEN_F2,
+        GOLDEN_F3,
         "--resimulate",
         "--set",
         "actuator.rudder.valve.zeta=0.3",

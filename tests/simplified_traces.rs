@@ -15,8 +15,12 @@
 //! code before the change (commit "tests: record the simplified model's traces"). One changed
 //! bit in one field of one tick changes a hash.
 //!
-//! The largest difference of the change is zero bits: the golden file is the one written
-//! before it. To see differences field by field (should a later change alter the rounding),
+//! The largest difference of that change was zero bits. Model version 5 (2026-12-18, the
+//! velocity without leakage and the friction folded into the pressures, docs/performance.md
+//! "Session 11") changed the last bits, and the golden file was rewritten with it; its largest
+//! differences over these runs, old against new: position 6.9e-18 m, velocity 1.7e-15 m/s,
+//! chamber pressures 6.0e-8 Pa, head flow 1.7e-18 m^3/s, lagged current 8.7e-14 mA (the closed
+//! loops carry the differences into the command). To see differences field by field (should a later change alter the rounding),
 //! dump the traces of the old code with `EHAS_TRACES_DUMP=DIR` and run the new code with
 //! `EHAS_TRACES_OLD=DIR`: the test then prints the largest absolute difference per field.
 //! `EHAS_TRACES_BLESS=1` rewrites the golden file (only for a change meant to alter results).

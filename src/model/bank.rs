@@ -37,7 +37,10 @@
 
 use std::ops::Range;
 
-use super::hydraulics::algebraic::{LeakSolve, PressureSolver, LEAK_NEWTON_ITERATIONS};
+use super::hydraulics::algebraic::{
+    pressures_with_friction, velocity_without_leakage, LeakSolve, LoadTerms, PressureSolver,
+    LEAK_NEWTON_ITERATIONS,
+};
 use super::mechanics::rigid_piston::ambient_force_n;
 use super::orifice::flow_sqrt;
 use super::valve::proportional::{LagDiscretisation, ValveParams};
@@ -731,6 +734,13 @@ fn lane_pressures(q: &PressureInputs, v: f64, fnum: f64, was_extending: bool) ->
     let friction = q.ff * (q.visc * v + q.coul * sign0(v));
     let fric = if q.prev { friction } else { 0.0 };
     let le = q.load + q.ambf + fric;
+    let terms = LoadTerms {
+        static_n: q.load + q.ambf,
+        viscous_n_s_per_m: if q.prev { q.ff * q.visc } else { 0.0 },
+        coulomb_n: if q.prev { q.ff * q.coul } else { 0.0 },
+        velocity_m_s: v,
+        effective_n: le,
+    };
     // the branch of the flow number's sign; a closed valve keeps the last one
     let e = if fnum > 0.0 {
         true
@@ -741,13 +751,15 @@ fn lane_pressures(q: &PressureInputs, v: f64, fnum: f64, was_extending: bool) ->
     };
     let (k_extend, k_retract) = (ps + q.r2 * pl, q.r2 * ps + pl);
     let kk = if e { k_extend } else { k_retract };
+    let inv = [[q.inv[0], q.inv[1]], [q.inv[2], q.inv[3]]];
+    let (ph, pr) = pressures_with_friction(&inv, kk, &terms);
     LanePressures {
         extend: e,
         ps,
         pl,
         le,
-        ph: q.inv[0] * kk + q.inv[1] * le,
-        pr: q.inv[2] * kk + q.inv[3] * le,
+        ph,
+        pr,
     }
 }
 
@@ -811,15 +823,20 @@ fn lane_motion(m: &MotionInputs, p: &LanePressures, fnum: f64, x0: f64, dt_s: f6
     };
     // valve and leakage flows, the velocity they allow
     let closed = fnum == 0.0;
-    let (q_vh, q_vr) = valve_flows(p.extend, p.ps, p.pl, ph, pr, fnum, m.ptr);
+    let (q_vh, q_vr, fs_head) = valve_flows(p.extend, p.ps, p.pl, ph, pr, fnum, m.ptr);
     let (q_il, q_elh, q_elr) = leak_flows(m, ph, pr);
-    // rod continuity with the head at the floor, else head continuity: one division
+    // rod continuity with the head at the floor, else head continuity: one division, or
+    // without leakage AlgebraicHydraulics::solve's product
     let (num, den) = if head_floor {
         (q_vr - q_il + q_elr, a_r)
     } else {
         (q_vh - q_il - q_elh, a_h)
     };
-    let va = num / den;
+    let va = if head_floor || m.leaky {
+        num / den
+    } else {
+        velocity_without_leakage(fs_head, fnum, a_h)
+    };
     let va = if closed { 0.0 } else { va };
     let q_rod_flow = a_r * va + q_il - q_elr;
     let q_rod = if rod_floor { q_vr } else { q_rod_flow };
@@ -829,17 +846,27 @@ fn lane_motion(m: &MotionInputs, p: &LanePressures, fnum: f64, x0: f64, dt_s: f6
     out
 }
 
-/// The valve flows of both lands (zero with the valve closed).
+/// The valve flows of both lands (zero with the valve closed), and the head land's
+/// `flow_sqrt` (for the velocity without leakage).
 #[inline(always)]
-fn valve_flows(e: bool, ps: f64, pl: f64, ph: f64, pr: f64, fnum: f64, p_tr: f64) -> (f64, f64) {
+fn valve_flows(
+    e: bool,
+    ps: f64,
+    pl: f64,
+    ph: f64,
+    pr: f64,
+    fnum: f64,
+    p_tr: f64,
+) -> (f64, f64, f64) {
     let closed = fnum == 0.0;
     let dp_head = if e { ps - ph } else { ph - pl };
     let dp_rod = if e { pr - pl } else { ps - pr };
-    let q_vh = fnum * flow_sqrt(dp_head, p_tr);
+    let fs_head = flow_sqrt(dp_head, p_tr);
+    let q_vh = fnum * fs_head;
     let q_vr = fnum * flow_sqrt(dp_rod, p_tr);
     let q_vh = if closed { 0.0 } else { q_vh };
     let q_vr = if closed { 0.0 } else { q_vr };
-    (q_vh, q_vr)
+    (q_vh, q_vr, fs_head)
 }
 
 /// The internal and the two external leakage flows (zero without leakage).
@@ -920,9 +947,10 @@ fn lane_motion_unfloored(
 ) -> LaneMotion {
     let closed = fnum == 0.0;
     let dp_head = if p.extend { p.ps - p.ph } else { p.ph - p.pl };
-    let q_vh = fnum * flow_sqrt(dp_head, ptr);
+    let fs_head = flow_sqrt(dp_head, ptr);
+    let q_vh = fnum * fs_head;
     let q_vh = if closed { 0.0 } else { q_vh };
-    let va = q_vh / ah;
+    let va = velocity_without_leakage(fs_head, fnum, ah);
     let va = if closed { 0.0 } else { va };
     let q_rod = ar * va + 0.0;
     let (out, _) = piston(stroke, p, x0, va, dt_s, p.ph, p.pr, q_vh, q_rod);

@@ -10,7 +10,7 @@
 //! changes the model's results; a test checks that the table ends at the current version.
 
 /// The current model version (the last entry of [`MODEL_CHANGES`]).
-pub const MODEL_VERSION: u32 = 4;
+pub const MODEL_VERSION: u32 = 5;
 
 /// One change of the model's results.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -45,6 +45,11 @@ pub const MODEL_CHANGES: &[ModelChange] = &[
         version: 4,
         date: "2026-12-17",
         what: "the stiff reference model's flapper-nozzle valve is the full first stage at every integrator step (it ran the reduced form at steps of two valve substeps or more: ros4, RK4 at 20 us and up), with the true middle of the step (tests/ehsv_reference_step.rs); ros4 chooses its steps per tick from its embedded error estimate under [simulation.ros4] (docs/performance.md); RK4 at 10 us is unchanged",
+    },
+    ModelChange {
+        version: 5,
+        date: "2026-12-18",
+        what: "simplified model: without leakage the piston velocity is the head land's flow_sqrt times fnum/AH, not its flow over AH, and the previous tick's friction is added to the solved pressures term by term, not to the load before the solve (a division and four operations off the tick's dependent chain); results differ in the last bits (src/model/hydraulics/algebraic.rs velocity_without_leakage and pressures_with_friction, docs/performance.md \"Session 11\")",
     },
 ];
 

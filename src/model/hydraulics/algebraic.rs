@@ -23,7 +23,7 @@
 //! speed.
 
 use super::super::orifice::{flow_sqrt, flow_sqrt_slope};
-use super::super::{Params, PlantFaults};
+use super::super::{sign0, Params, PlantFaults};
 
 /// The valve branch the pressures are solved on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -90,6 +90,20 @@ impl PressureSolver {
             self.inverse[0][0] * k + self.inverse[0][1] * load_n,
             self.inverse[1][0] * k + self.inverse[1][1] * load_n,
         )
+    }
+
+    /// Head and rod pressures `(PH, PR)` from the branch, the pressures and the load terms of
+    /// a tick ([`pressures_with_friction`]).
+    #[inline(always)]
+    pub fn solve_with_friction(
+        &self,
+        branch: Branch,
+        supply_pa: f64,
+        return_pa: f64,
+        load: &LoadTerms,
+    ) -> (f64, f64) {
+        let k = self.k(branch, supply_pa, return_pa);
+        pressures_with_friction(&self.inverse, k, load)
     }
 
     /// Applies the pressure floor to a solved pair `(PH, PR)` for the load `load_n` (the load
@@ -221,6 +235,58 @@ pub struct PlainSolution {
     pub velocity_m_s: f64,
 }
 
+/// The load the pressures of a tick are solved for, as the mechanics hand it over
+/// ([`crate::model::mechanics::rigid_piston::RigidPiston::load_terms`]): its static part and
+/// its friction at the previous tick's velocity, kept apart so that the solve can fold them
+/// ([`pressures_with_friction`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoadTerms {
+    /// The external load plus the ambient force on the rod, N.
+    pub static_n: f64,
+    /// The viscous friction coefficient in the load (fault factor applied; 0 without the
+    /// previous tick's friction), N s/m.
+    pub viscous_n_s_per_m: f64,
+    /// The Coulomb friction in the load (fault factor applied; 0 without it), N.
+    pub coulomb_n: f64,
+    /// The previous tick's velocity, m/s.
+    pub velocity_m_s: f64,
+    /// The whole effective load `static + friction`, N, for the pressure floor and the
+    /// leakage solve.
+    pub effective_n: f64,
+}
+
+/// Head and rod pressures `(PH, PR)` for the branch constant `k` and the load of `t`, with
+/// `inv` the inverse of Eq. 22's matrix: `inv [k, L_static]` plus `inv[.][1]` times the
+/// friction, which is `B v + Fc sign(v)` at the previous tick's velocity (model version 5).
+///
+/// The velocity is the one input the previous tick leaves, so everything else is added first:
+/// from the velocity to the pressures are two products and two additions, against the five
+/// operations and two products of solving for the summed load (the same sum, differing in
+/// the last bits). The one definition for the scalar model and the bank's lanes.
+#[inline(always)]
+pub(crate) fn pressures_with_friction(inv: &[[f64; 2]; 2], k: f64, t: &LoadTerms) -> (f64, f64) {
+    let v = t.velocity_m_s;
+    let s = sign0(v);
+    let (b, fc) = (t.viscous_n_s_per_m, t.coulomb_n);
+    let head = inv[0][0] * k + inv[0][1] * t.static_n;
+    let rod = inv[1][0] * k + inv[1][1] * t.static_n;
+    (
+        (head + (inv[0][1] * b) * v) + (inv[0][1] * fc) * s,
+        (rod + (inv[1][1] * b) * v) + (inv[1][1] * fc) * s,
+    )
+}
+
+/// The piston velocity without leakage, m/s: the head land's flow `fnum * fs_head` over `AH`,
+/// computed as `fs_head * (fnum / AH)` (model version 5). The velocity feeds the next tick's
+/// friction, so it closes the tick's dependent chain: `fnum / AH` depends on the valve alone
+/// and is ready early, which takes a division off that chain (13 cycles of about 80 on this
+/// machine's core, docs/performance.md "Session 11"). The result differs from the quotient
+/// in the last bit at most (two roundings each way), and is exactly zero when `fs_head` is.
+#[inline(always)]
+pub(crate) fn velocity_without_leakage(fs_head: f64, fnum: f64, area_head_m2: f64) -> f64 {
+    fs_head * (fnum / area_head_m2)
+}
+
 /// The rod land's valve flow on `branch`, m^3/s: out of line and cold, so that the compiler
 /// computes it only where it is called (a floored chamber) and never speculatively.
 #[cold]
@@ -282,7 +348,13 @@ impl AlgebraicHydraulics {
     /// no leakage in effect (the caller checks [`Self::leaky`]) and neither chamber below the
     /// floor. `None` when a chamber is below the floor: the tick then runs [`Self::solve`].
     #[inline(always)]
-    pub fn solve_plain(&self, fnum: f64, ps: f64, pl: f64, load_eff: f64) -> Option<PlainSolution> {
+    pub fn solve_plain(
+        &self,
+        fnum: f64,
+        ps: f64,
+        pl: f64,
+        load: &LoadTerms,
+    ) -> Option<PlainSolution> {
         let branch = if fnum > 0.0 {
             Branch::Extend
         } else if fnum < 0.0 {
@@ -290,7 +362,7 @@ impl AlgebraicHydraulics {
         } else {
             self.branch
         };
-        let (ph, pr) = self.solver.solve(branch, ps, pl, load_eff);
+        let (ph, pr) = self.solver.solve_with_friction(branch, ps, pl, load);
         if ph < self.floor_pa || pr < self.floor_pa {
             return None;
         }
@@ -302,8 +374,11 @@ impl AlgebraicHydraulics {
                 Branch::Extend => ps - ph,
                 Branch::Retract => ph - pl,
             };
-            let q = fnum * flow_sqrt(dp, ptr);
-            (q, q / self.area_head_m2)
+            let fs = flow_sqrt(dp, ptr);
+            (
+                fnum * fs,
+                velocity_without_leakage(fs, fnum, self.area_head_m2),
+            )
         };
         Some(PlainSolution {
             branch,
@@ -374,17 +449,18 @@ impl AlgebraicHydraulics {
         self.solver.apply_floor(ph, pr, load_eff_n, self.floor_pa)
     }
 
-    /// Solves one tick: the branch from the sign of `fnum`, the pressures for the effective
-    /// load (with leakage if configured and present, [`Self::set_faults`]), the floor, the
+    /// Solves one tick: the branch from the sign of `fnum`, the pressures for the load terms
+    /// ([`pressures_with_friction`]; with leakage if configured and present, [`Self::set_faults`]), the floor, the
     /// valve and leakage flows and the velocity they allow.
     #[inline(always)]
-    pub fn solve(&mut self, fnum: f64, ps: f64, pl: f64, load_eff: f64) -> AlgebraicSolution {
+    pub fn solve(&mut self, fnum: f64, ps: f64, pl: f64, load: &LoadTerms) -> AlgebraicSolution {
         if fnum > 0.0 {
             self.branch = Branch::Extend;
         } else if fnum < 0.0 {
             self.branch = Branch::Retract;
         }
-        let (mut ph, mut pr) = self.solver.solve(self.branch, ps, pl, load_eff);
+        let load_eff = load.effective_n;
+        let (mut ph, mut pr) = self.solver.solve_with_friction(self.branch, ps, pl, load);
 
         let (c_il, c_el, leaky) = (self.c_il, self.c_el, self.leaky);
         if leaky && fnum != 0.0 {
@@ -397,11 +473,13 @@ impl AlgebraicHydraulics {
         (ph, pr, floored) = self.solver.apply_floor(ph, pr, load_eff, self.floor_pa);
 
         let (ah, ar, ptr) = (self.area_head_m2, self.area_rod_m2, self.p_tr_pa);
-        let q_valve_head = match self.branch {
+        // the head land's flow_sqrt, kept for the velocity without leakage (below)
+        let fs_head = match self.branch {
             _ if fnum == 0.0 => 0.0,
-            Branch::Extend => fnum * flow_sqrt(ps - ph, ptr),
-            Branch::Retract => fnum * flow_sqrt(ph - pl, ptr),
+            Branch::Extend => flow_sqrt(ps - ph, ptr),
+            Branch::Retract => flow_sqrt(ph - pl, ptr),
         };
+        let q_valve_head = if fnum == 0.0 { 0.0 } else { fnum * fs_head };
         let (q_il, q_el_head, q_el_rod) = if leaky {
             (
                 c_il * (ph - pr),
@@ -425,10 +503,7 @@ impl AlgebraicHydraulics {
         } else if leaky {
             (q_valve_head - q_il - q_el_head) / ah
         } else {
-            // the same bits as the line above with zero leakage (`x - 0.0` is `x` for every
-            // x, -0.0 and NaN included), two dependent subtractions fewer on the tick's
-            // critical path
-            q_valve_head / ah
+            velocity_without_leakage(fs_head, fnum, ah)
         };
         AlgebraicSolution {
             p_head_pa: ph,

@@ -21,6 +21,7 @@
 //! velocity): it supplies the effective load, with the previous tick's friction by default
 //! ([`RigidPiston::effective_load_n`]), and stops at the ends ([`RigidPiston::advance`]).
 
+use super::super::hydraulics::algebraic::LoadTerms;
 use super::super::ode::{StateVec, VA, XA};
 use super::super::{sign0, FrictionCompensation, Params, PlantFaults};
 
@@ -134,6 +135,29 @@ impl RigidPiston {
                 }
                 FrictionCompensation::Paper => 0.0,
             }
+    }
+
+    /// Massless form: the load the algebraic pressures are solved for, in terms
+    /// ([`LoadTerms`]): the external load and the ambient force on the rod, and with
+    /// [`FrictionCompensation::PreviousVelocity`] the friction coefficients (fault factor
+    /// applied) at the previous tick's velocity `v_prev_m_s`; the whole of it is
+    /// [`RigidPiston::effective_load_n`].
+    #[inline(always)]
+    pub fn load_terms(&self, load_n: f64, v_prev_m_s: f64, f: &PlantFaults) -> LoadTerms {
+        let (viscous, coulomb) = match self.friction_compensation {
+            FrictionCompensation::PreviousVelocity => (
+                f.friction_factor * self.viscous_n_s_per_m,
+                f.friction_factor * self.coulomb_n,
+            ),
+            FrictionCompensation::Paper => (0.0, 0.0),
+        };
+        LoadTerms {
+            static_n: load_n + self.ambient_force_n,
+            viscous_n_s_per_m: viscous,
+            coulomb_n: coulomb,
+            velocity_m_s: v_prev_m_s,
+            effective_n: self.effective_load_n(load_n, v_prev_m_s, f),
+        }
     }
 
     /// Massless form: moves from `position_m` at `velocity_m_s` for `dt_s`, stopping at the

@@ -128,10 +128,8 @@ impl SimplifiedModel {
         let (fnum, openings) = self.valve.advance_with_openings(ic, f);
         let il = self.valve.lagged_current_ma();
 
-        let load_eff = self
-            .piston
-            .effective_load_n(inputs.load_n, self.velocity_m_s, f);
-        let sol = self.hydraulics.solve(fnum, ps, pl, load_eff);
+        let load = self.piston.load_terms(inputs.load_n, self.velocity_m_s, f);
+        let sol = self.hydraulics.solve(fnum, ps, pl, &load);
         let (x, stopped, at_retract, at_extend) =
             self.piston.advance(self.position_m, sol.velocity_m_s, dt_s);
         // driven into a stop: no motion, dead-headed pressures of the valve branch

@@ -31,10 +31,8 @@ impl SimplifiedModel {
         let ic = valve.command_ma(inputs.current_ma, f);
         let lag = valve.state_after(ic);
         let (fnum, opening) = valve.flow_number_and_opening(lag[0], f.valve_gain_factor);
-        let load_eff = self
-            .piston
-            .effective_load_n(inputs.load_n, self.velocity_m_s, f);
-        let sol = self.hydraulics.solve_plain(fnum, ps, pl, load_eff)?;
+        let load = self.piston.load_terms(inputs.load_n, self.velocity_m_s, f);
+        let sol = self.hydraulics.solve_plain(fnum, ps, pl, &load)?;
         let (x, stopped, at_retract, at_extend) =
             self.piston.advance(self.position_m, sol.velocity_m_s, dt_s);
         // driven into a stop: no motion, dead-headed pressures of the valve branch
