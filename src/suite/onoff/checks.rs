@@ -139,36 +139,51 @@ fn x_check(r: &mut SuiteReport, sc: &str, q: &str, ours_mm: f64, spec_mm: f64) {
 /// S2: single extension pulses, both mass readings; the paper's pulse-length statement.
 pub fn s2(r: &mut SuiteReport, p: &Params) -> Result<(), SuiteError> {
     let p227 = sim::params_at(1e-5, &["cylinder.mass_kg=22.7"])?;
-    let mut finals = Vec::new();
-    for (i, ms) in S2_MS.into_iter().enumerate() {
-        let s = pulse_run(p, 1, ms);
-        let x = s[s.len() - 1].x_m * 1e3;
-        finals.push(x);
-        x_check(r, &format!("S2 {ms} ms"), "final x", x, S2_X[i]);
-        let peak = s.iter().map(|q| q.p1_bar).fold(f64::MIN, f64::max);
-        push(
+    let finals: Vec<f64> = S2_MS
+        .into_iter()
+        .enumerate()
+        .map(|(i, ms)| s2_pulse(r, p, &p227, i, ms))
+        .collect();
+    s2_linearity(r, &finals);
+    s2_after_closing(r, p);
+    mass_readings(r)
+}
+
+/// S2 pulse `i` of `S2_MS` (`ms` long): its final x and peak P1 against the spec, and its
+/// final x at 22.7 kg (`p227`) where the spec gives a different figure; returns the final x,
+/// mm.
+fn s2_pulse(r: &mut SuiteReport, p: &Params, p227: &Params, i: usize, ms: f64) -> f64 {
+    let s = pulse_run(p, 1, ms);
+    let x = s[s.len() - 1].x_m * 1e3;
+    x_check(r, &format!("S2 {ms} ms"), "final x", x, S2_X[i]);
+    let peak = s.iter().map(|q| q.p1_bar).fold(f64::MIN, f64::max);
+    push(
+        r,
+        &format!("S2 {ms} ms"),
+        "peak P1",
+        "bar g",
+        peak,
+        rel(S2_PEAK[i], 0.01),
+        &format!("{SPEC} S2, derived"),
+    );
+    if S2_X227[i] != S2_X[i] {
+        let s = pulse_run(p227, 1, ms);
+        x_check(
             r,
-            &format!("S2 {ms} ms"),
-            "peak P1",
-            "bar g",
-            peak,
-            rel(S2_PEAK[i], 0.01),
-            &format!("{SPEC} S2, derived"),
+            &format!("S2 {ms} ms, 22.7 kg"),
+            "final x",
+            s[s.len() - 1].x_m * 1e3,
+            S2_X227[i],
         );
-        if S2_X227[i] != S2_X[i] {
-            let s = pulse_run(&p227, 1, ms);
-            x_check(
-                r,
-                &format!("S2 {ms} ms, 22.7 kg"),
-                "final x",
-                s[s.len() - 1].x_m * 1e3,
-                S2_X227[i],
-            );
-        }
     }
-    // Fig. 11-12: linear in pulse length for long pulses (slope = the steady speed), not for
-    // short ones (mass not yet at constant velocity)
-    let slope = (finals[11] - finals[10]) / 50.0 * 1e3; // mm/s
+    x
+}
+
+/// The paper's Fig. 11-12 on the final positions `finals_mm` of the `S2_MS` pulses: linear
+/// in pulse length for long pulses (slope = the steady speed), not for short ones (mass not
+/// yet at constant velocity).
+fn s2_linearity(r: &mut SuiteReport, finals_mm: &[f64]) {
+    let slope = (finals_mm[11] - finals_mm[10]) / 50.0 * 1e3; // mm/s
     let linear = (slope - 25.342).abs() < 0.02 * 25.342;
     push(
         r,
@@ -179,7 +194,7 @@ pub fn s2(r: &mut SuiteReport, p: &Params) -> Result<(), SuiteError> {
         Judge::Holds(linear),
         "paper Sec. 4 (Fig. 11)",
     );
-    let short = finals[6] / (10.0 - 2.0) * 1e3;
+    let short = finals_mm[6] / (10.0 - 2.0) * 1e3;
     let nonlinear = (short - slope).abs() > 0.1 * slope;
     push(
         r,
@@ -190,6 +205,10 @@ pub fn s2(r: &mut SuiteReport, p: &Params) -> Result<(), SuiteError> {
         Judge::Holds(nonlinear),
         "paper Sec. 4 (Fig. 12)",
     );
+}
+
+/// S2 50 ms pulse after valve 1 closes: the back-swing and the lowest P1, both reported.
+fn s2_after_closing(r: &mut SuiteReport, p: &Params) {
     let s = pulse_run(p, 1, 50.0);
     let peak_x = s.iter().map(|q| q.x_m).fold(f64::MIN, f64::max);
     push(
@@ -215,7 +234,6 @@ pub fn s2(r: &mut SuiteReport, p: &Params) -> Result<(), SuiteError> {
         Judge::Report { spec: None },
         "spec S2: 22.3-24.6 for 10-100 ms",
     );
-    mass_readings(r)
 }
 
 /// The P1 ringing frequency while valve 1 is open: the inverse of the time between the first
@@ -313,61 +331,60 @@ pub fn s4(r: &mut SuiteReport) -> Result<(), SuiteError> {
     let mut travel = Vec::new();
     for (bar, spec) in [(35.0, 18.99), (52.0, 25.34), (70.0, 31.39)] {
         let ps = format!("pressure.supply_pa={:e}", bar * 1e5 + sim::P_AMB);
-        let p = sim::params_at(1e-5, &[&ps])?;
-        let (v, _) = sim::steady(&p, 1);
-        push(
-            r,
-            &format!("S4 Ps {bar} bar"),
-            "steady velocity",
-            "mm/s",
-            v * 1e3,
-            rel(spec, 0.01),
-            src,
-        );
-        let s = pulse_run(&p, 1, 20.0);
-        travel.push(s[s.len() - 1].x_m);
+        let sc = &format!("S4 Ps {bar} bar");
+        travel.push(s4_case(r, sc, &[&ps], spec, src)?);
     }
-    let up = travel.windows(2).all(|w| w[1] > w[0]);
-    push(
-        r,
-        "S4 paper Fig. 13",
-        "higher Ps, farther per 20 ms pulse",
-        "mm",
-        travel[2] * 1e3,
-        Judge::Holds(up),
-        "paper Sec. 4 (Fig. 13)",
-    );
+    farther_per_pulse(r, "13", "higher Ps", &travel);
     let mut travel = Vec::new();
     for (n, spec) in [(0.25, 25.34), (0.5, 45.91), (0.75, 56.80), (1.0, 61.36)] {
         let (a, b) = (
             format!("orifice.turns_1={n}"),
             format!("orifice.turns_2={n}"),
         );
-        let p = sim::params_at(1e-5, &[&a, &b])?;
-        let (v, _) = sim::steady(&p, 1);
-        push(
-            r,
-            &format!("S4 N {n} turns"),
-            "steady velocity",
-            "mm/s",
-            v * 1e3,
-            rel(spec, 0.01),
-            src,
-        );
-        let s = pulse_run(&p, 1, 20.0);
-        travel.push(s[s.len() - 1].x_m);
+        let sc = &format!("S4 N {n} turns");
+        travel.push(s4_case(r, sc, &[&a, &b], spec, src)?);
     }
-    let up = travel.windows(2).all(|w| w[1] > w[0]);
+    farther_per_pulse(r, "14", "more turns", &travel);
+    Ok(())
+}
+
+/// One S4 case, the parameter set with overrides `sets`: its steady velocity with valve 1 on
+/// against `spec_mm_s` (1 %); returns the final x (m) of a 20 ms pulse.
+fn s4_case(
+    r: &mut SuiteReport,
+    sc: &str,
+    sets: &[&str],
+    spec_mm_s: f64,
+    src: &str,
+) -> Result<f64, SuiteError> {
+    let p = sim::params_at(1e-5, sets)?;
+    let (v, _) = sim::steady(&p, 1);
     push(
         r,
-        "S4 paper Fig. 14",
-        "more turns, farther per 20 ms pulse",
-        "mm",
-        travel[3] * 1e3,
-        Judge::Holds(up),
-        "paper Sec. 4 (Fig. 14)",
+        sc,
+        "steady velocity",
+        "mm/s",
+        v * 1e3,
+        rel(spec_mm_s, 0.01),
+        src,
     );
-    Ok(())
+    let s = pulse_run(&p, 1, 20.0);
+    Ok(s[s.len() - 1].x_m)
+}
+
+/// The paper's Fig. `fig` statement that a 20 ms pulse goes farther with each step of a
+/// sweep (`more`: what grows): holds when the final positions `travel_m` strictly rise.
+fn farther_per_pulse(r: &mut SuiteReport, fig: &str, more: &str, travel_m: &[f64]) {
+    let up = travel_m.windows(2).all(|w| w[1] > w[0]);
+    push(
+        r,
+        &format!("S4 paper Fig. {fig}"),
+        &format!("{more}, farther per 20 ms pulse"),
+        "mm",
+        travel_m[travel_m.len() - 1] * 1e3,
+        Judge::Holds(up),
+        &format!("paper Sec. 4 (Fig. {fig})"),
+    );
 }
 
 /// S5 duties, %.
@@ -400,45 +417,60 @@ fn descriptor(duty: f64) -> PwmCommand {
     }
 }
 
+/// The velocity reached with valve 1 on, mm/s (S1's figure), that S5 judges against.
+const S5_VMAX_MM_S: f64 = 25.342;
+
 /// S5: the duty sweep at 33 Hz; the paper's fluctuation statement.
 pub fn s5(r: &mut SuiteReport, p: &Params) {
     let src = &format!("{SPEC} S5, derived");
-    let vmax = 25.342;
     let mut ds = Vec::new();
     let mut vs = Vec::new();
     for (i, duty) in S5_DUTY.into_iter().enumerate() {
-        let (v, d) = pwm_figures(p, sim::pwm_from(p, 10 * MS, descriptor(duty / 100.0)));
-        let sc = format!("S5 {duty} %");
-        push(
-            r,
-            &sc,
-            "v_avg",
-            "mm/s",
-            v * 1e3,
-            Judge::Within {
-                spec: S5_V[i],
-                abs: 0.02 * vmax,
-            },
-            src,
-        );
-        let d_um = d * 1e6;
-        let tol = (0.1 * S5_D[i] * 1e3).max(2.0);
-        push(
-            r,
-            &sc,
-            "fluctuation D",
-            "um",
-            d_um,
-            Judge::Within {
-                spec: S5_D[i] * 1e3,
-                abs: tol,
-            },
-            src,
-        );
+        let (v, d_um) = s5_duty(r, p, i, duty, src);
         ds.push(d_um);
         vs.push(v);
     }
-    let up = vs.windows(2).all(|w| w[1] >= w[0]);
+    s5_paper(r, &vs, &ds);
+}
+
+/// S5 duty `i` of `S5_DUTY` (`duty` %): its v_avg and fluctuation D against the spec; returns
+/// (v_avg m/s, D um).
+fn s5_duty(r: &mut SuiteReport, p: &Params, i: usize, duty: f64, src: &str) -> (f64, f64) {
+    let (v, d) = pwm_figures(p, sim::pwm_from(p, 10 * MS, descriptor(duty / 100.0)));
+    let sc = format!("S5 {duty} %");
+    push(
+        r,
+        &sc,
+        "v_avg",
+        "mm/s",
+        v * 1e3,
+        Judge::Within {
+            spec: S5_V[i],
+            abs: 0.02 * S5_VMAX_MM_S,
+        },
+        src,
+    );
+    let d_um = d * 1e6;
+    let tol = (0.1 * S5_D[i] * 1e3).max(2.0);
+    push(
+        r,
+        &sc,
+        "fluctuation D",
+        "um",
+        d_um,
+        Judge::Within {
+            spec: S5_D[i] * 1e3,
+            abs: tol,
+        },
+        src,
+    );
+    (v, d_um)
+}
+
+/// The paper's statements on the S5 sweep (Fig. 16-17), from its v_avg `vs_m_s` and
+/// fluctuations `ds_um`, one per duty of `S5_DUTY`.
+fn s5_paper(r: &mut SuiteReport, vs_m_s: &[f64], ds_um: &[f64]) {
+    let up = vs_m_s.windows(2).all(|w| w[1] >= w[0]);
     push(
         r,
         "S5 paper Fig. 16",
@@ -448,7 +480,7 @@ pub fn s5(r: &mut SuiteReport, p: &Params) {
         Judge::Holds(up),
         "paper Sec. 4 (Fig. 16)",
     );
-    let imax = ds
+    let imax = ds_um
         .iter()
         .enumerate()
         .max_by(|a, b| a.1.total_cmp(b.1))
@@ -468,7 +500,7 @@ pub fn s5(r: &mut SuiteReport, p: &Params) {
         "S5 paper Fig. 16",
         "v(90 %)/v_max (paper: max above 80 %)",
         "-",
-        vs[9] * 1e3 / vmax,
+        vs_m_s[9] * 1e3 / S5_VMAX_MM_S,
         Judge::Report { spec: Some(1.0) },
         "paper Sec. 4; not reproduced (spec S5)",
     );
@@ -526,10 +558,25 @@ pub fn s6(r: &mut SuiteReport, p: &Params) {
 /// S7: the closed loop, three controller settings.
 pub fn s7(r: &mut SuiteReport, p: &Params) {
     let src = &format!("{SPEC} S7, derived");
-    let s = sim::closed_loop(p, 1.5, 0.01, 1e-4, 0.2);
+    s7_dead_band_100um(r, p, src);
+    s7_dead_band_50um(r, p, src);
+    s7_no_offset(r, p, src);
+}
+
+/// The target of S7's closed loop, m.
+const S7_TARGET_M: f64 = 0.01;
+
+/// The spec's S7 "error", xa - r at the end of the run `s` (negative: short of the target), um.
+fn s7_error_um(s: &[Sample]) -> f64 {
+    (s[s.len() - 1].x_m - S7_TARGET_M) * 1e6
+}
+
+/// S7, dead band 0.1 mm: when the rod enters +-0.2 mm of the target, and the error at 1.5 s.
+fn s7_dead_band_100um(r: &mut SuiteReport, p: &Params, src: &str) {
+    let s = sim::closed_loop(p, 1.5, S7_TARGET_M, 1e-4, 0.2);
     let enter = s
         .iter()
-        .find(|q| q.t_ns > 10 * MS && (q.x_m - 0.01).abs() <= 2e-4)
+        .find(|q| q.t_ns > 10 * MS && (q.x_m - S7_TARGET_M).abs() <= 2e-4)
         .map_or(f64::NAN, Sample::t_s);
     push(
         r,
@@ -540,28 +587,34 @@ pub fn s7(r: &mut SuiteReport, p: &Params) {
         rel(0.803, 0.02),
         src,
     );
-    // the spec's "error" is xa - r (negative: short of the target)
-    let err = |s: &[Sample]| (s[s.len() - 1].x_m - 0.01) * 1e6;
     push(
         r,
         "S7 db 0.1 mm",
         "xa - r at 1.5 s",
         "um",
-        err(&s),
+        s7_error_um(&s),
         rel(-68.0, 0.02),
         src,
     );
-    let s = sim::closed_loop(p, 1.5, 0.01, 5e-5, 0.2);
+}
+
+/// S7, dead band 0.05 mm: the error at 1.5 s and the peak overshoot.
+fn s7_dead_band_50um(r: &mut SuiteReport, p: &Params, src: &str) {
+    let s = sim::closed_loop(p, 1.5, S7_TARGET_M, 5e-5, 0.2);
     push(
         r,
         "S7 db 0.05 mm",
         "xa - r at 1.5 s",
         "um",
-        err(&s),
+        s7_error_um(&s),
         rel(46.6, 0.02),
         src,
     );
-    let over = s.iter().map(|q| q.x_m - 0.01).fold(f64::MIN, f64::max) * 1e6;
+    let over = s
+        .iter()
+        .map(|q| q.x_m - S7_TARGET_M)
+        .fold(f64::MIN, f64::max)
+        * 1e6;
     push(
         r,
         "S7 db 0.05 mm",
@@ -571,13 +624,17 @@ pub fn s7(r: &mut SuiteReport, p: &Params) {
         rel(61.6, 0.02),
         src,
     );
-    let s = sim::closed_loop(p, 1.5, 0.01, 1e-4, 0.0);
+}
+
+/// S7 without the duty offset: the rod creeps, its error at 1.5 s.
+fn s7_no_offset(r: &mut SuiteReport, p: &Params, src: &str) {
+    let s = sim::closed_loop(p, 1.5, S7_TARGET_M, 1e-4, 0.0);
     push(
         r,
         "S7 no offset",
         "xa - r at 1.5 s (creeps)",
         "mm",
-        err(&s) * 1e-3,
+        s7_error_um(&s) * 1e-3,
         rel(-0.96, 0.02),
         src,
     );
