@@ -8,6 +8,7 @@ attributes not counted). Braces are counted after removing string and character 
 and line comments, which is enough for this code base (a brace inside a raw string or a
 block comment would throw a count off). Nested functions are listed on their own too.
 """
+import os
 import pathlib
 import re
 import sys
@@ -60,4 +61,10 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+        sys.stdout.flush()
+    except BrokenPipeError:
+        # the reader (`| head`) stopped early: that is its choice, not an error. Point stdout
+        # at /dev/null so Python's flush at exit does not raise again.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
