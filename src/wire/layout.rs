@@ -579,74 +579,112 @@ pub struct ServiceLayout {
 
 /// Every service of the plant, in the order the docs list them.
 pub fn services() -> Vec<ServiceLayout> {
-    let s = |name, payload, direction, when| ServiceLayout {
+    [
+        loop_services(),
+        information_services(),
+        fault_services(),
+        lockstep_services(),
+    ]
+    .concat()
+}
+
+/// One row of `services`.
+fn service(
+    name: &'static str,
+    payload: Option<&'static str>,
+    direction: &'static str,
+    when: &'static str,
+) -> ServiceLayout {
+    ServiceLayout {
         name,
         payload,
         direction,
         when,
-    };
+    }
+}
+
+/// The services of the control loop: commands in, feedback out each tick.
+fn loop_services() -> Vec<ServiceLayout> {
     vec![
-        s(
+        service(
             "command",
             Some("CommandFrame"),
             "controller -> plant",
             "each tick the plant applies the newest sample (by `send_time_ns`, then `sequence`)",
         ),
-        s(
+        service(
             "feedback",
             Some("FeedbackFrame"),
             "plant -> controllers",
             "every tick",
         ),
-        s(
+        service(
             "feedback-ready",
             None,
             "plant -> controllers",
             "notified after each feedback: block on it, then take the newest feedback",
         ),
-        s(
+    ]
+}
+
+/// What the plant publishes about itself: its description, the shadow model, its status.
+fn information_services() -> Vec<ServiceLayout> {
+    vec![
+        service(
             "description",
             Some("PlantDescription"),
             "plant -> anyone",
             "once at start-up, history 1 (a late subscriber still gets it)",
         ),
-        s(
+        service(
             "shadow",
             Some("ShadowFrame"),
             "plant -> anyone",
             "every tick, only when at least one actuator runs in shadow mode",
         ),
-        s(
+        service(
             "status",
             Some("Status"),
             "plant -> anyone",
             "about once a second, history 1",
         ),
-        s(
+    ]
+}
+
+/// Changing the fault schedule of a running plant, and its answer.
+fn fault_services() -> Vec<ServiceLayout> {
+    vec![
+        service(
             "fault-control",
             Some("FaultControl"),
             "operator -> plant (non-real-time side)",
             "on request (`ehas-hil faults`)",
         ),
-        s(
+        service(
             "fault-ack",
             Some("FaultAck"),
             "plant -> operator",
             "the answer to each request with a `request_id`",
         ),
-        s(
+        service(
             "fault-ack-ready",
             None,
             "plant -> operator",
             "notified after each FaultAck",
         ),
-        s(
+    ]
+}
+
+/// The acknowledgements a client sends to a lockstep playback.
+fn lockstep_services() -> Vec<ServiceLayout> {
+    vec![
+        service(
             "ack",
             Some("Ack"),
             "client -> `replay --playback --lockstep`",
             "after each feedback handled (a live plant ignores it)",
         ),
-        s(
+        service(
             "ack-ready",
             None,
             "client -> `replay --playback --lockstep`",
@@ -776,6 +814,18 @@ macro_rules! constants {
 
 /// Every flag and code of the ABI, with its value, grouped.
 pub fn constants() -> Vec<ConstantLayout> {
+    [
+        abi_constants(),
+        command_constants(),
+        feedback_status_constants(),
+        description_constants(),
+        fault_constants(),
+    ]
+    .concat()
+}
+
+/// The version and the array lengths.
+fn abi_constants() -> Vec<ConstantLayout> {
     use super as w;
     use super::frame as f;
     constants! {
@@ -785,6 +835,13 @@ pub fn constants() -> Vec<ConstantLayout> {
             f::ACTUATOR_NAME_BYTES: "bytes of `ActuatorDescription.name`";
             w::FAULT_CONTROL_TEXT_BYTES: "bytes of `FaultControl.text`";
         }
+    }
+}
+
+/// The flags and codes of a command entry.
+fn command_constants() -> Vec<ConstantLayout> {
+    use super::frame as f;
+    constants! {
         CommandFlag {
             f::CMD_SUPPLY_OVERRIDE: "`supply_pa` overrides the configured supply pressure";
             f::CMD_RETURN_OVERRIDE: "`return_pa` overrides the configured return pressure";
@@ -795,6 +852,13 @@ pub fn constants() -> Vec<ConstantLayout> {
         PwmDirection {
             f::PWM_FLOAT: "both valves on for the whole period (`pwm_duty` ignored)";
         }
+    }
+}
+
+/// The status bits of the feedback.
+fn feedback_status_constants() -> Vec<ConstantLayout> {
+    use super as w;
+    constants! {
         FeedbackStatus {
             w::FB_STALE_COMMAND: "the last valid command is `watchdog.timeout_s` or more old: the watchdog action applies (before the first command: `FB_NO_COMMAND_YET`)";
             w::FB_AT_RETRACT_STOP: "the piston is at the retracted stop";
@@ -807,6 +871,13 @@ pub fn constants() -> Vec<ConstantLayout> {
             w::FB_MODEL_INVALID: "latched: the model went non-finite or left its physical bounds; the state published is the last valid one (`rt.on_model_invalid`)";
             w::FB_CAVITATION: "a chamber pressure is held at the pressure floor (an aiding load beyond what the fluid can hold)";
         }
+    }
+}
+
+/// The kind and mode codes of an actuator's description.
+fn description_constants() -> Vec<ConstantLayout> {
+    use super::frame as f;
+    constants! {
         Description {
             f::VALVE_PROPORTIONAL: "`valve_kind`: proportional current-lag servovalve";
             f::VALVE_ON_OFF_PAIR: "`valve_kind`: two on/off poppet valves, raw bits or in-plant PWM (seed 003)";
@@ -824,6 +895,13 @@ pub fn constants() -> Vec<ConstantLayout> {
             f::MODE_REFERENCE: "`mode`: the stiff reference model is the plant";
             f::MODE_SHADOW: "`mode`: simplified is the plant, the reference runs beside it (shadow service)";
         }
+    }
+}
+
+/// The codes of a fault schedule change and of its answer.
+fn fault_constants() -> Vec<ConstantLayout> {
+    use super as w;
+    constants! {
         FaultOp {
             w::FAULT_OP_REPLACE: "replace the schedule with `text`";
             w::FAULT_OP_CLEAR: "clear every fault";
