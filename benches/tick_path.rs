@@ -16,8 +16,10 @@
 
 use std::hint::black_box;
 use std::path::PathBuf;
+use std::time::{Duration, Instant};
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::measurement::WallTime;
+use criterion::{criterion_group, criterion_main, BenchmarkGroup, Criterion};
 use ehas_hil::config::HilConfig;
 use ehas_hil::ipc::iox::{create_node, IoxPlant, ServiceNames};
 use ehas_hil::ipc::memory;
@@ -27,9 +29,11 @@ use ehas_hil::rt::clock::{monotonic_ns, thread_cpu_ns, thread_usage};
 use ehas_hil::rt::engine::{Engine, PlantMode};
 use ehas_hil::wire::{CommandFrame, FeedbackFrame};
 use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::{event, publish_subscribe};
 
 fn cfg(prefix: &str) -> HilConfig {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("hil-config/gt-fuel.toml");
@@ -195,93 +199,142 @@ impl FeedbackSink for Both<'_> {
     }
 }
 
+/// The ports of the `parts` group: a private service of the feedback type with one
+/// publisher and one subscriber, and an event with one notifier (the listener is apart, as
+/// one bench drops it).
+struct Parts {
+    publisher: Publisher<ipc::Service, FeedbackFrame, ()>,
+    sub: Subscriber<ipc::Service, FeedbackFrame, ()>,
+    notifier: Notifier<ipc::Service>,
+    _event: event::PortFactory<ipc::Service>,
+    _service: publish_subscribe::PortFactory<ipc::Service, FeedbackFrame, ()>,
+    _node: Node<ipc::Service>,
+}
+
+impl Parts {
+    /// Opens the service and the event under `prefix`, and the event's listener.
+    fn open(prefix: &str) -> (Parts, Listener<ipc::Service>) {
+        let node = create_node(&cfg(prefix), "bench-parts").expect("node");
+        let svc = node
+            .service_builder(&name(&format!("{prefix}/feedback")))
+            .publish_subscribe::<FeedbackFrame>()
+            .max_publishers(1)
+            .subscriber_max_buffer_size(64)
+            .enable_safe_overflow(true)
+            .create()
+            .expect("service");
+        let publisher = svc.publisher_builder().create().expect("publisher");
+        let sub = svc
+            .subscriber_builder()
+            .buffer_size(64)
+            .create()
+            .expect("subscriber");
+        let ev = node
+            .service_builder(&name(&format!("{prefix}/ready")))
+            .event()
+            .create()
+            .expect("event");
+        let notifier = ev.notifier_builder().create().expect("notifier");
+        let listener = ev.listener_builder().create().expect("listener");
+        let parts = Parts {
+            publisher,
+            sub,
+            notifier,
+            _event: ev,
+            _service: svc,
+            _node: node,
+        };
+        (parts, listener)
+    }
+
+    /// Takes every sample waiting, so that each publish finds the subscriber's buffer empty.
+    fn drain(&self) {
+        while let Ok(Some(_)) = self.sub.receive() {}
+    }
+
+    /// The time of `iters` calls of `publish`, each on the frame with the next tick, the
+    /// subscriber drained after each outside the timing.
+    fn time_publishes(
+        &self,
+        iters: u64,
+        frame: &mut FeedbackFrame,
+        mut publish: impl FnMut(&Publisher<ipc::Service, FeedbackFrame, ()>, &FeedbackFrame),
+    ) -> Duration {
+        let mut total = Duration::ZERO;
+        for i in 0..iters {
+            frame.header.tick = i;
+            let t = Instant::now();
+            publish(&self.publisher, frame);
+            total += t.elapsed();
+            self.drain();
+        }
+        total
+    }
+}
+
+type Group<'a> = BenchmarkGroup<'a, WallTime>;
+
 fn parts(c: &mut Criterion) {
     let prefix = format!("bench/tick-parts-{}", std::process::id());
-    let cfg = cfg(&prefix);
-    let node = create_node(&cfg, "bench-parts").expect("node");
-    let svc = node
-        .service_builder(&name(&format!("{prefix}/feedback")))
-        .publish_subscribe::<FeedbackFrame>()
-        .max_publishers(1)
-        .subscriber_max_buffer_size(64)
-        .enable_safe_overflow(true)
-        .create()
-        .expect("service");
-    let publisher = svc.publisher_builder().create().expect("publisher");
-    let sub = svc
-        .subscriber_builder()
-        .buffer_size(64)
-        .create()
-        .expect("subscriber");
-    let ev = node
-        .service_builder(&name(&format!("{prefix}/ready")))
-        .event()
-        .create()
-        .expect("event");
-    let notifier = ev.notifier_builder().create().expect("notifier");
-    let listener = ev.listener_builder().create().expect("listener");
+    let (ports, listener) = Parts::open(&prefix);
+    let mut g = c.benchmark_group("parts");
+    publishes(&mut g, &ports);
+    g.bench_function("receive_empty", |b| {
+        b.iter(|| black_box(ports.sub.receive().expect("receive").is_some()))
+    });
+    notifies(&mut g, &ports.notifier, listener);
+    g.bench_function("getrusage_thread", |b| b.iter(thread_usage));
+    g.bench_function("thread_cpu_clock", |b| b.iter(thread_cpu_ns));
+    g.bench_function("monotonic_clock", |b| b.iter(monotonic_ns));
+    g.finish();
+}
+
+/// The three ways to publish a feedback frame with one entry in use: `send_copy`, loan +
+/// write + send, and loan + write the header and the one entry in place + send.
+fn publishes(g: &mut Group, ports: &Parts) {
     let mut frame = FeedbackFrame::default();
     frame.header.count = 1;
-    let drain = || while let Ok(Some(_)) = sub.receive() {};
-
-    let mut g = c.benchmark_group("parts");
     g.bench_function("send_copy", |b| {
         b.iter_custom(|iters| {
-            let mut total = std::time::Duration::ZERO;
-            for i in 0..iters {
-                frame.header.tick = i;
-                let t = std::time::Instant::now();
-                publisher.send_copy(black_box(frame)).expect("send");
-                total += t.elapsed();
-                drain();
-            }
-            total
+            ports.time_publishes(iters, &mut frame, |p, f| {
+                p.send_copy(black_box(*f)).expect("send");
+            })
         })
     });
     g.bench_function("loan_write_send", |b| {
         b.iter_custom(|iters| {
-            let mut total = std::time::Duration::ZERO;
-            for i in 0..iters {
-                frame.header.tick = i;
-                let t = std::time::Instant::now();
-                let s = publisher.loan_uninit().expect("loan");
-                s.write_payload(black_box(frame)).send().expect("send");
-                total += t.elapsed();
-                drain();
-            }
-            total
+            ports.time_publishes(iters, &mut frame, |p, f| {
+                let s = p.loan_uninit().expect("loan");
+                s.write_payload(black_box(*f)).send().expect("send");
+            })
         })
     });
     // the header and the one entry in use written, the rest of the chunk left as it is
     g.bench_function("loan_write_prefix_send", |b| {
         b.iter_custom(|iters| {
-            let mut total = std::time::Duration::ZERO;
-            for i in 0..iters {
-                frame.header.tick = i;
-                let t = std::time::Instant::now();
-                let mut s = publisher.loan_uninit().expect("loan");
-                let p = s.payload_mut().as_mut_ptr();
+            ports.time_publishes(iters, &mut frame, |p, f| {
+                let mut s = p.loan_uninit().expect("loan");
+                let ptr = s.payload_mut().as_mut_ptr();
                 // SAFETY: in-bounds field writes through a raw pointer to the loaned payload
                 unsafe {
-                    std::ptr::addr_of_mut!((*p).header).write(black_box(frame.header));
-                    std::ptr::addr_of_mut!((*p).entries[0]).write(frame.entries[0]);
+                    std::ptr::addr_of_mut!((*ptr).header).write(black_box(f.header));
+                    std::ptr::addr_of_mut!((*ptr).entries[0]).write(f.entries[0]);
                 }
                 // SAFETY: a bench of the cost only; the subscriber never reads the payload
                 unsafe { s.assume_init() }.send().expect("send");
-                total += t.elapsed();
-                drain();
-            }
-            total
+            })
         })
     });
-    g.bench_function("receive_empty", |b| {
-        b.iter(|| black_box(sub.receive().expect("receive").is_some()))
-    });
+}
+
+/// A notify that finds the listener waiting (the syscall) or already notified, the
+/// listener's wait on nothing, then a notify with the listener gone.
+fn notifies(g: &mut Group, notifier: &Notifier<ipc::Service>, listener: Listener<ipc::Service>) {
     g.bench_function("notify_listener_waiting", |b| {
         b.iter_custom(|iters| {
-            let mut total = std::time::Duration::ZERO;
+            let mut total = Duration::ZERO;
             for _ in 0..iters {
-                let t = std::time::Instant::now();
+                let t = Instant::now();
                 notifier.notify().expect("notify");
                 total += t.elapsed();
                 listener.try_wait(|_| {}).expect("try_wait");
@@ -300,10 +353,6 @@ fn parts(c: &mut Criterion) {
     g.bench_function("notify_no_listener", |b| {
         b.iter(|| notifier.notify().expect("notify"))
     });
-    g.bench_function("getrusage_thread", |b| b.iter(thread_usage));
-    g.bench_function("thread_cpu_clock", |b| b.iter(thread_cpu_ns));
-    g.bench_function("monotonic_clock", |b| b.iter(monotonic_ns));
-    g.finish();
 }
 
 criterion_group!(benches, tick, parts);
