@@ -11,7 +11,7 @@
 
 mod common;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
@@ -198,101 +198,191 @@ fn bad_payloads(endpoint: &str, key: &str) -> zenoh::Session {
     s
 }
 
+/// The plant (recording to `remote.ehr`, 60 s at most), its bridge listening on a free
+/// loopback port and the remote bridge recreating its services under `<prefix>-remote`.
+struct Remote {
+    plant: Proc,
+    /// The plant's recording.
+    rec: PathBuf,
+    /// The plant-side bridge (replaced once, killed, during the run).
+    pb: Proc,
+    /// The remote bridge.
+    rb: Proc,
+    /// The plant-side bridge's endpoint.
+    ep: String,
+    /// The plant's service prefix setting, for the plant-side bridge's restart.
+    plant_set: String,
+    prefix: String,
+}
+
+/// What the remote controller's loop saw.
+struct RemoteLoop {
+    l: Loop,
+    /// The last tick before the plant-side bridge was killed.
+    killed: Option<u64>,
+    /// The session that sent the bad payloads (kept open to the end of the test).
+    bad: Option<zenoh::Session>,
+}
+
+/// The plant-side bridge: the plant's services (`plant_set`) listened for on `ep`.
+fn spawn_plant_bridge(rig: &TestRig, tag: &str, plant_set: &str, ep: &str) -> Proc {
+    spawn_bridge(rig, tag, &["--set", plant_set, "--listen", ep])
+}
+
+impl Remote {
+    /// Starts the plant, then the plant-side bridge, then the remote one.
+    fn start(rig: &TestRig) -> Remote {
+        let rec = rig.dir.join("remote.ehr");
+        let plant = rig.spawn_plant(
+            "plant",
+            &[],
+            &["--duration", "60s", "--record", &rec.display().to_string()],
+        );
+        let ep = format!("tcp/127.0.0.1:{}", free_port());
+        let plant_set = format!("ipc.service_prefix=\"{}\"", rig.prefix);
+        let prefix = format!("{}-remote", rig.prefix);
+        let remote_set = format!("ipc.service_prefix=\"{prefix}\"");
+        let pb = spawn_plant_bridge(rig, "bridge-plant", &plant_set, &ep);
+        let rb = spawn_bridge(
+            rig,
+            "bridge-remote",
+            &[
+                "--remote",
+                "--set",
+                &remote_set,
+                "--key-prefix",
+                &rig.prefix,
+                "--connect",
+                &ep,
+            ],
+        );
+        Remote {
+            plant,
+            rec,
+            pb,
+            rb,
+            ep,
+            plant_set,
+            prefix,
+        }
+    }
+
+    /// The step loop from the remote prefix: at 1200 ticks into it the plant-side bridge is
+    /// killed and a new one started; 300 commands later the bad payloads are sent, the
+    /// controller pausing until the plant has rejected one; then 800 commands after the
+    /// restart in all.
+    fn run_loop(&mut self, rig: &TestRig, ctl: &IoxController) -> RemoteLoop {
+        let mut run = RemoteLoop {
+            l: Loop::default(),
+            killed: None,
+            bad: None,
+        };
+        let mut rejected_seen = false;
+        let deadline = Instant::now() + Duration::from_secs(45);
+        // commands sent after the restart (the loop runs this many after it before it ends)
+        let mut after_restart = 0u32;
+        // the longest stretch of plant ticks without feedback here (the restart's)
+        let (mut gap, mut prev_tick) = (0, None);
+        while !rejected_seen || after_restart < 800 {
+            assert!(Instant::now() < deadline, "{}", self.rb.stderr_text());
+            let Some(f) = ctl.wait_feedback(Duration::from_millis(100)).expect("fb") else {
+                continue;
+            };
+            if run.bad.is_some() && !rejected_seen {
+                // the controller pauses until the plant has seen the bad sample (a command of
+                // its arriving in the same tick would supersede it, unjudged)
+                rejected_seen = f.entries[0].commands_rejected > 0;
+                continue;
+            }
+            if let Some(p) = prev_tick.replace(f.header.tick) {
+                gap = gap.max(f.header.tick.saturating_sub(p));
+            }
+            run.l.step(ctl, &f);
+            if run.killed.is_some() {
+                after_restart += 1;
+            }
+            self.disturb(rig, &mut run, after_restart);
+        }
+        eprintln!("longest stretch without feedback (the bridge's restart): {gap} ticks");
+        run
+    }
+
+    /// After the step of a feedback: kills and restarts the plant-side bridge at 1200 ticks
+    /// into the loop, sends the bad payloads 300 commands after the restart (each once).
+    fn disturb(&mut self, rig: &TestRig, run: &mut RemoteLoop, after_restart: u32) {
+        let rel = run.l.first_tick.map_or(0, |t| run.l.last_tick - t);
+        if rel >= 1200 && run.killed.is_none() {
+            // the plant-side bridge dies; a new one takes over, the plant runs on
+            self.pb.signal(libc::SIGKILL);
+            let _ = self.pb.wait(Duration::from_secs(10));
+            run.killed = Some(run.l.last_tick);
+            self.pb = spawn_plant_bridge(rig, "bridge-plant-2", &self.plant_set, &self.ep);
+        }
+        if after_restart >= 300 && run.bad.is_none() {
+            run.bad = Some(bad_payloads(&self.ep, &format!("{}/command", rig.prefix)));
+        }
+    }
+
+    /// Stops both bridges (each exits 0) and the plant (0); returns the plant-side bridge's
+    /// counters (its JSON on stdout).
+    fn stop(mut self) -> serde_json::Value {
+        self.pb.signal(libc::SIGTERM);
+        assert_eq!(
+            self.pb.wait(Duration::from_secs(10)),
+            Some(0),
+            "{}",
+            self.pb.stderr_text()
+        );
+        let counters: serde_json::Value =
+            serde_json::from_str(self.pb.stdout_text().trim()).expect("counters JSON");
+        self.rb.signal(libc::SIGTERM);
+        assert_eq!(
+            self.rb.wait(Duration::from_secs(10)),
+            Some(0),
+            "{}",
+            self.rb.stderr_text()
+        );
+        self.plant.signal(libc::SIGINT);
+        assert_eq!(self.plant.wait(Duration::from_secs(20)), Some(0));
+        counters
+    }
+}
+
 #[test]
 fn a_remote_controller_closes_the_loop_over_two_bridges() {
     let rig = TestRig::new("zbridge");
     let (local, local_delay) = local_run(&rig);
-
-    let rec = rig.dir.join("remote.ehr");
-    let mut plant = rig.spawn_plant(
-        "plant",
-        &[],
-        &["--duration", "60s", "--record", &rec.display().to_string()],
-    );
-    let ep = format!("tcp/127.0.0.1:{}", free_port());
-    let plant_set = format!("ipc.service_prefix=\"{}\"", rig.prefix);
-    let remote_prefix = format!("{}-remote", rig.prefix);
-    let remote_set = format!("ipc.service_prefix=\"{remote_prefix}\"");
-    let plant_args = ["--set", &plant_set, "--listen", &ep];
-    let mut pb = spawn_bridge(&rig, "bridge-plant", &plant_args);
-    let mut rb = spawn_bridge(
-        &rig,
-        "bridge-remote",
-        &[
-            "--remote",
-            "--set",
-            &remote_set,
-            "--key-prefix",
-            &rig.prefix,
-            "--connect",
-            &ep,
-        ],
-    );
+    let mut remote = Remote::start(&rig);
     let ctl = IoxController::connect(
-        &config(&remote_prefix),
+        &config(&remote.prefix),
         "ctl-remote",
         Duration::from_secs(30),
     )
-    .unwrap_or_else(|e| panic!("{e}\n{}", rb.stderr_text()));
-    let mut l = Loop::default();
-    let (mut killed, mut bad) = (None, None);
-    let mut rejected_seen = false;
-    let deadline = Instant::now() + Duration::from_secs(45);
-    // commands sent after the restart (the loop runs this many after it before it ends)
-    let mut after_restart = 0u32;
-    // the longest stretch of plant ticks without feedback here (the restart's)
-    let (mut gap, mut prev_tick) = (0, None);
-    while !rejected_seen || after_restart < 800 {
-        assert!(Instant::now() < deadline, "{}", rb.stderr_text());
-        let Some(f) = ctl.wait_feedback(Duration::from_millis(100)).expect("fb") else {
-            continue;
-        };
-        if bad.is_some() && !rejected_seen {
-            // the controller pauses until the plant has seen the bad sample (a command of its
-            // arriving in the same tick would supersede it, unjudged)
-            rejected_seen = f.entries[0].commands_rejected > 0;
-            continue;
-        }
-        if let Some(p) = prev_tick.replace(f.header.tick) {
-            gap = gap.max(f.header.tick.saturating_sub(p));
-        }
-        l.step(&ctl, &f);
-        let rel = l.first_tick.map_or(0, |t| l.last_tick - t);
-        if killed.is_some() {
-            after_restart += 1;
-        }
-        if rel >= 1200 && killed.is_none() {
-            // the plant-side bridge dies; a new one takes over, the plant runs on
-            pb.signal(libc::SIGKILL);
-            let _ = pb.wait(Duration::from_secs(10));
-            killed = Some(l.last_tick);
-            pb = spawn_bridge(&rig, "bridge-plant-2", &plant_args);
-        }
-        if after_restart >= 300 && bad.is_none() {
-            bad = Some(bad_payloads(&ep, &format!("{}/command", rig.prefix)));
-        }
-    }
-    eprintln!("longest stretch without feedback (the bridge's restart): {gap} ticks");
-    pb.signal(libc::SIGTERM);
-    assert_eq!(
-        pb.wait(Duration::from_secs(10)),
-        Some(0),
-        "{}",
-        pb.stderr_text()
-    );
-    let counters: serde_json::Value =
-        serde_json::from_str(pb.stdout_text().trim()).expect("counters JSON");
-    rb.signal(libc::SIGTERM);
-    assert_eq!(
-        rb.wait(Duration::from_secs(10)),
-        Some(0),
-        "{}",
-        rb.stderr_text()
-    );
-    plant.signal(libc::SIGINT);
-    assert_eq!(plant.wait(Duration::from_secs(20)), Some(0));
+    .unwrap_or_else(|e| panic!("{e}\n{}", remote.rb.stderr_text()));
+    let run = remote.run_loop(&rig, &ctl);
+    let rec = remote.rec.clone();
+    let counters = remote.stop();
 
-    let (remote, seqs, rejected) = step_response(&rec);
+    let (positions, seqs, rejected) = step_response(&rec);
+    assert_same_response(&positions, &local, &run.l, local_delay);
+    // never reordered: every applied sample newer than the one before
+    assert!(
+        seqs.windows(2).all(|w| w[0] < w[1]),
+        "commands applied out of order"
+    );
+    assert_resumed(&run, &seqs);
+    // the restarted bridge counted its three bad sizes; the plant rejected the bad version
+    assert_eq!(counters["rejected_bad_size"], 3, "{counters}");
+    assert!(
+        counters["commands"].as_u64().unwrap_or(0) >= 700,
+        "{counters}"
+    );
+    assert!(rejected >= 1, "the plant rejected the wrong-version sample");
+}
+
+/// The step response over the bridges (`remote`) is the local one, and the round trip of the
+/// remote loop `l` is at least the local one.
+fn assert_same_response(remote: &[f64], local: &[f64], l: &Loop, local_delay: u64) {
     assert_eq!(remote.len(), WINDOW);
     assert_eq!(
         remote, local,
@@ -307,25 +397,18 @@ fn a_remote_controller_closes_the_loop_over_two_bridges() {
         "round trip (feedback tick to the tick applying the reply): local {local_delay}, over the bridges {} ticks",
         l.median_delay()
     );
-    // never reordered: every applied sample newer than the one before
-    assert!(
-        seqs.windows(2).all(|w| w[0] < w[1]),
-        "commands applied out of order"
-    );
-    // the loop ran on after the restart: commands sent after it were applied
-    let k = killed.expect("the bridge was killed");
-    let after = l
+}
+
+/// The loop ran on after the restart: a command sent over 200 ticks after the kill was
+/// applied (or a newer one was), by the applied sequences `seqs`.
+fn assert_resumed(run: &RemoteLoop, seqs: &[u64]) {
+    let k = run.killed.expect("the bridge was killed");
+    let after = run
+        .l
         .sent_at
         .iter()
         .find(|(_, t)| **t > k + 200)
         .map(|(s, _)| *s);
     let after = after.expect("commands after the restart");
     assert!(seqs.contains(&after) || seqs.iter().any(|s| *s > after));
-    // the restarted bridge counted its three bad sizes; the plant rejected the bad version
-    assert_eq!(counters["rejected_bad_size"], 3, "{counters}");
-    assert!(
-        counters["commands"].as_u64().unwrap_or(0) >= 700,
-        "{counters}"
-    );
-    assert!(rejected >= 1, "the plant rejected the wrong-version sample");
 }
