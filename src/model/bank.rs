@@ -168,13 +168,27 @@ impl LaneConstants {
 /// short runs do not earn back.
 pub const SHARED_CONSTANTS_MIN_MEAN_RUN: usize = 8;
 
-/// The faults of one lane, as the tick uses them.
+/// One lane's faults as [`SimplifiedBank::set_faults`] took them: the six the bank reads,
+/// in one record, so that setting a lane's faults checks one index and writes one cache line
+/// (seven columns and four constants cost eleven bounds checks and the reload of every
+/// column's pointer after each store). The step folds them into [`LaneFaults`].
+#[derive(Debug, Clone, Copy, Default)]
+struct SetFaults {
+    supply_drop_pa: f64,
+    extra_null_bias_ma: f64,
+    valve_gain_factor: f64,
+    friction_factor: f64,
+    extra_leak_internal_m3_s_pa: f64,
+    extra_leak_external_m3_s_pa: f64,
+}
+
+/// The faults of one lane, as the tick uses them (formed from [`SetFaults`] at the step).
 #[derive(Debug, Clone, Default)]
 struct LaneFaults {
     supply_drop_pa: Vec<f64>,
     extra_null_bias_ma: Vec<f64>,
     /// `fn_per_ma * valve_gain_factor`: the scalar model's first product of the flow number,
-    /// formed when the faults change (the same bits: `a * b * c` is `(a * b) * c`).
+    /// formed when the step takes the faults (the same bits: `a * b * c` is `(a * b) * c`).
     flow_gain: Vec<f64>,
     friction_factor: Vec<f64>,
     /// `c_il`: configured plus faulted internal leakage.
@@ -351,6 +365,10 @@ pub struct SimplifiedBank {
     params: Vec<Params>,
     k: LaneConstants,
     f: LaneFaults,
+    /// Each lane's faults as last set.
+    set: Vec<SetFaults>,
+    /// The lanes whose faults were set since the last step took them (`start >= end`: none).
+    faults_set: Range<usize>,
     u: LaneInputs,
     s: LaneState,
     t: LaneTick,
@@ -399,6 +417,8 @@ impl SimplifiedBank {
             params: params.to_vec(),
             k: LaneConstants::default(),
             f: LaneFaults::default(),
+            set: vec![SetFaults::default(); n],
+            faults_set: n..0,
             u: LaneInputs::default(),
             s: LaneState::default(),
             t: LaneTick::default(),
@@ -578,14 +598,40 @@ impl SimplifiedBank {
     /// (allocates nothing).
     #[inline]
     pub fn set_faults(&mut self, i: usize, faults: &PlantFaults) {
-        let f = &mut self.f;
-        f.supply_drop_pa[i] = faults.supply_drop_pa;
-        f.extra_null_bias_ma[i] = faults.extra_null_bias_ma;
-        f.flow_gain[i] = self.k.fn_per_ma[i] * faults.valve_gain_factor;
-        f.friction_factor[i] = faults.friction_factor;
-        f.c_il[i] = self.k.leak_internal_m3_s_pa[i] + faults.extra_leak_internal_m3_s_pa;
-        f.c_el[i] = self.k.leak_external_m3_s_pa[i] + faults.extra_leak_external_m3_s_pa;
-        f.leaky[i] = self.k.leakage[i] && (f.c_il[i] != 0.0 || f.c_el[i] != 0.0);
+        self.set[i] = SetFaults {
+            supply_drop_pa: faults.supply_drop_pa,
+            extra_null_bias_ma: faults.extra_null_bias_ma,
+            valve_gain_factor: faults.valve_gain_factor,
+            friction_factor: faults.friction_factor,
+            extra_leak_internal_m3_s_pa: faults.extra_leak_internal_m3_s_pa,
+            extra_leak_external_m3_s_pa: faults.extra_leak_external_m3_s_pa,
+        };
+        let r = &mut self.faults_set;
+        (r.start, r.end) = (r.start.min(i), r.end.max(i + 1));
+    }
+
+    /// Folds the faults set since the last step into the columns the tick reads, for the
+    /// lanes from the first to the last set (allocates nothing).
+    fn take_faults(&mut self) {
+        let r = std::mem::replace(&mut self.faults_set, self.n..0);
+        if r.start >= r.end {
+            return;
+        }
+        let (k, f) = (&self.k, &mut self.f);
+        fold_faults(
+            &self.set[r.clone()],
+            &k.fn_per_ma[r.clone()],
+            &k.leak_internal_m3_s_pa[r.clone()],
+            &k.leak_external_m3_s_pa[r.clone()],
+            &k.leakage[r.clone()],
+            &mut f.supply_drop_pa[r.clone()],
+            &mut f.extra_null_bias_ma[r.clone()],
+            &mut f.flow_gain[r.clone()],
+            &mut f.friction_factor[r.clone()],
+            &mut f.c_il[r.clone()],
+            &mut f.c_el[r.clone()],
+            &mut f.leaky[r],
+        );
     }
 
     /// Lane `i`'s outputs of the last step (or of its reset).
@@ -621,6 +667,7 @@ impl SimplifiedBank {
         if dt_s.to_bits() != self.step_s.to_bits() {
             self.discretise(dt_s);
         }
+        self.take_faults();
         if self.lanes_kernel(dt_s) {
             self.fix_up(dt_s);
         }
@@ -1167,6 +1214,45 @@ macro_rules! cut {
         $(let $r = &$r[..$n];)*
         $(let $w = &mut $w[..$n];)*
     };
+}
+
+/// Lanes' faults as set, folded with their constants into the columns the tick reads, as
+/// the scalar model forms them (`fn_per_ma * valve_gain_factor`: the first product of its
+/// flow number, the same bits as `a * b * c` is `(a * b) * c`; configured plus faulted
+/// leakage). Every column a slice argument, so that the loop has no bounds check and stores
+/// reload no pointer (see the kernels' note on `noalias`).
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn fold_faults(
+    set: &[SetFaults],
+    fn_per_ma: &[f64],
+    leak_internal: &[f64],
+    leak_external: &[f64],
+    leakage: &[bool],
+    drop: &mut [f64],
+    enb: &mut [f64],
+    fgain: &mut [f64],
+    ff: &mut [f64],
+    c_il: &mut [f64],
+    c_el: &mut [f64],
+    leaky: &mut [bool],
+) {
+    let n = set.len();
+    cut!(n; fn_per_ma, leak_internal, leak_external, leakage;
+        mut drop, enb, fgain, ff, c_il, c_el, leaky);
+    for i in 0..n {
+        let x = set[i];
+        drop[i] = x.supply_drop_pa;
+        enb[i] = x.extra_null_bias_ma;
+        fgain[i] = fn_per_ma[i] * x.valve_gain_factor;
+        ff[i] = x.friction_factor;
+        let (il, el) = (
+            leak_internal[i] + x.extra_leak_internal_m3_s_pa,
+            leak_external[i] + x.extra_leak_external_m3_s_pa,
+        );
+        (c_il[i], c_el[i]) = (il, el);
+        leaky[i] = leakage[i] & ((il != 0.0) | (el != 0.0));
+    }
 }
 
 /// Cuts every [`Column`] named to its first `n` lanes.
