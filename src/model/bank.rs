@@ -191,11 +191,8 @@ struct LaneFaults {
     /// formed when the step takes the faults (the same bits: `a * b * c` is `(a * b) * c`).
     flow_gain: Vec<f64>,
     friction_factor: Vec<f64>,
-    /// `c_il`: configured plus faulted internal leakage.
-    c_il: Vec<f64>,
-    /// `c_el`: configured plus faulted external leakage.
-    c_el: Vec<f64>,
-    /// Leakage configured and present (`c_il` or `c_el` not zero).
+    /// Leakage configured and present (`c_il` or `c_el` not zero: the configured plus the
+    /// faulted leakage, which the fix-up forms again for the leaky lanes alone).
     leaky: Vec<bool>,
 }
 
@@ -435,8 +432,6 @@ impl SimplifiedBank {
             extra_null_bias_ma: vec![0.0; n],
             flow_gain: vec![0.0; n],
             friction_factor: vec![0.0; n],
-            c_il: vec![0.0; n],
-            c_el: vec![0.0; n],
             leaky: vec![false; n],
         };
         let zeros = vec![0.0; n];
@@ -618,20 +613,30 @@ impl SimplifiedBank {
             return;
         }
         let (k, f) = (&self.k, &mut self.f);
-        fold_faults(
-            &self.set[r.clone()],
-            &k.fn_per_ma[r.clone()],
-            &k.leak_internal_m3_s_pa[r.clone()],
-            &k.leak_external_m3_s_pa[r.clone()],
-            &k.leakage[r.clone()],
-            &mut f.supply_drop_pa[r.clone()],
-            &mut f.extra_null_bias_ma[r.clone()],
-            &mut f.flow_gain[r.clone()],
-            &mut f.friction_factor[r.clone()],
-            &mut f.c_il[r.clone()],
-            &mut f.c_el[r.clone()],
-            &mut f.leaky[r],
-        );
+        macro_rules! run {
+            ($kernel:expr) => {
+                $kernel(
+                    &self.set[r.clone()],
+                    &k.fn_per_ma[r.clone()],
+                    &k.leak_internal_m3_s_pa[r.clone()],
+                    &k.leak_external_m3_s_pa[r.clone()],
+                    &k.leakage[r.clone()],
+                    &mut f.supply_drop_pa[r.clone()],
+                    &mut f.extra_null_bias_ma[r.clone()],
+                    &mut f.flow_gain[r.clone()],
+                    &mut f.friction_factor[r.clone()],
+                    &mut f.leaky[r.clone()],
+                )
+            };
+        }
+        #[cfg(target_arch = "x86_64")]
+        if self.avx {
+            // SAFETY: `avx` is set only where `is_x86_feature_detected!("avx")` said this CPU
+            // has AVX (`avx_detected`), the one requirement of `fold_faults_avx`.
+            unsafe { run!(fold_faults_avx) };
+            return;
+        }
+        run!(fold_faults_baseline);
     }
 
     /// Lane `i`'s outputs of the last step (or of its reset).
@@ -1116,7 +1121,7 @@ impl SimplifiedBank {
     /// Lane `i`'s stage 1b again, from the values the pass kept, and its motion inputs.
     #[inline(always)]
     fn fix_up_inputs(&self, i: usize) -> (LanePressures, MotionInputs) {
-        let (k, f, u) = (&self.k, &self.f, &self.u);
+        let (k, f, u, x) = (&self.k, &self.f, &self.u, &self.set[i]);
         let q = PressureInputs {
             sup: u.supply_pa[i],
             drop: f.supply_drop_pa[i],
@@ -1137,8 +1142,8 @@ impl SimplifiedBank {
             amb: k.ambient_pa[i],
             floor: k.floor_pa[i],
             stroke: k.stroke_m[i],
-            c_il: f.c_il[i],
-            c_el: f.c_el[i],
+            c_il: k.leak_internal_m3_s_pa[i] + x.extra_leak_internal_m3_s_pa,
+            c_el: k.leak_external_m3_s_pa[i] + x.extra_leak_external_m3_s_pa,
             leaky: f.leaky[i],
         };
         let fnum = self.t.flow_number[i];
@@ -1216,42 +1221,36 @@ macro_rules! cut {
     };
 }
 
-/// Lanes' faults as set, folded with their constants into the columns the tick reads, as
-/// the scalar model forms them (`fn_per_ma * valve_gain_factor`: the first product of its
-/// flow number, the same bits as `a * b * c` is `(a * b) * c`; configured plus faulted
-/// leakage). Every column a slice argument, so that the loop has no bounds check and stores
-/// reload no pointer (see the kernels' note on `noalias`).
-#[inline(never)]
-#[allow(clippy::too_many_arguments)]
-fn fold_faults(
-    set: &[SetFaults],
-    fn_per_ma: &[f64],
-    leak_internal: &[f64],
-    leak_external: &[f64],
-    leakage: &[bool],
-    drop: &mut [f64],
-    enb: &mut [f64],
-    fgain: &mut [f64],
-    ff: &mut [f64],
-    c_il: &mut [f64],
-    c_el: &mut [f64],
-    leaky: &mut [bool],
-) {
-    let n = set.len();
-    cut!(n; fn_per_ma, leak_internal, leak_external, leakage;
-        mut drop, enb, fgain, ff, c_il, c_el, leaky);
-    for i in 0..n {
-        let x = set[i];
-        drop[i] = x.supply_drop_pa;
-        enb[i] = x.extra_null_bias_ma;
-        fgain[i] = fn_per_ma[i] * x.valve_gain_factor;
-        ff[i] = x.friction_factor;
-        let (il, el) = (
-            leak_internal[i] + x.extra_leak_internal_m3_s_pa,
-            leak_external[i] + x.extra_leak_external_m3_s_pa,
-        );
-        (c_il[i], c_el[i]) = (il, el);
-        leaky[i] = leakage[i] & ((il != 0.0) | (el != 0.0));
+kernel_builds! {
+    /// Lanes' faults as set, folded with their constants into the columns the tick reads, as
+    /// the scalar model forms them (`fn_per_ma * valve_gain_factor`: the first product of its
+    /// flow number, the same bits as `a * b * c` is `(a * b) * c`; a lane is leaky where its
+    /// leakage is configured and the configured plus the faulted leakage is not zero).
+    fn fold_faults_body, fold_faults_baseline, fold_faults_avx(
+        set: &[SetFaults],
+        fn_per_ma: &[f64],
+        leak_internal: &[f64],
+        leak_external: &[f64],
+        leakage: &[bool],
+        drop: &mut [f64],
+        enb: &mut [f64],
+        fgain: &mut [f64],
+        ff: &mut [f64],
+        leaky: &mut [bool],
+    ) -> () {
+        let n = set.len();
+        cut!(n; fn_per_ma, leak_internal, leak_external, leakage;
+            mut drop, enb, fgain, ff, leaky);
+        for i in 0..n {
+            let x = set[i];
+            drop[i] = x.supply_drop_pa;
+            enb[i] = x.extra_null_bias_ma;
+            fgain[i] = fn_per_ma[i] * x.valve_gain_factor;
+            ff[i] = x.friction_factor;
+            let il = leak_internal[i] + x.extra_leak_internal_m3_s_pa;
+            let el = leak_external[i] + x.extra_leak_external_m3_s_pa;
+            leaky[i] = leakage[i] & ((il != 0.0) | (el != 0.0));
+        }
     }
 }
 
