@@ -111,3 +111,74 @@ fn faults_are_taken_by_their_bits_and_leaky_lanes_keep_the_scalar_bits() {
     assert!(closed_leaky > 100, "closed and leaky {closed_leaky}");
     assert!(open_leaky > 100, "open and leaky {open_leaky}");
 }
+
+/// Faults that change every few ticks in every number the bank reads.
+fn changing_faults(i: usize, k: u64) -> PlantFaults {
+    let phase = (k / 3 + 2 * i as u64) % 5;
+    PlantFaults {
+        valve_gain_factor: 0.6 + 0.1 * phase as f64,
+        friction_factor: 1.0 + 0.5 * (phase % 2) as f64,
+        supply_drop_pa: 1e5 * (phase % 3) as f64,
+        extra_null_bias_ma: 0.05 * phase as f64 - 0.1,
+        extra_leak_internal_m3_s_pa: if phase == 4 { 1e-12 } else { 0.0 },
+        extra_leak_external_m3_s_pa: if phase == 1 { 1e-13 } else { 0.0 },
+        ..PlantFaults::default()
+    }
+}
+
+/// Whether lane `i` takes new faults before tick `k`: about one tick in three, lanes apart
+/// (so that the lanes set before a step are not always a run from the first lane).
+fn sets_faults(i: usize, k: u64) -> bool {
+    (k.wrapping_mul(2_654_435_761) ^ (i as u64).wrapping_mul(40_503)) % 3 == 0
+}
+
+/// The bank takes its lanes' faults at the step, for the lanes set since the last one: on
+/// each tick only some lanes are set (the others keep theirs, set ticks before), some of
+/// them twice (the second call counts), and every lane keeps the bits of a scalar model
+/// given the same calls; in both builds of the bank's kernels (AVX where the CPU has it).
+#[test]
+fn faults_set_on_some_lanes_between_steps_are_all_taken() {
+    for avx in [false, true] {
+        some_lanes_set_between_steps(avx);
+    }
+}
+
+fn some_lanes_set_between_steps(avx: bool) {
+    let params: Vec<Params> = (0..LANES).map(lane_params).collect();
+    let mut bank = SimplifiedBank::new(&params).unwrap_or_else(|(i, e)| panic!("lane {i}: {e}"));
+    bank.set_avx(avx);
+    let mut scalar: Vec<SimplifiedModel> = params.iter().map(SimplifiedModel::new).collect();
+    let (mut set, mut held, mut set_twice) = (0u32, 0u32, 0u32);
+    for k in 0..600 {
+        for (i, (m, p)) in scalar.iter_mut().zip(&params).enumerate() {
+            let inp = lane_inputs(p, i, k);
+            if sets_faults(i, k) {
+                if (k + i as u64).is_multiple_of(4) {
+                    bank.set_faults(i, &changing_faults(i, k + 1));
+                    set_twice += 1;
+                }
+                let f = changing_faults(i, k);
+                m.set_faults(&f);
+                bank.set_faults(i, &f);
+                set += 1;
+            } else {
+                held += 1;
+            }
+            m.step(&inp, p.tick_s);
+            bank.set_inputs(i, &inp);
+        }
+        bank.step(params[0].tick_s);
+        for (i, m) in scalar.iter().enumerate() {
+            let want = m.outputs().field_bits();
+            assert_eq!(
+                bank.outputs(i).field_bits(),
+                want,
+                "avx {avx} tick {k} lane {i}"
+            );
+        }
+    }
+    assert!(
+        set > 600 && held > 1200 && set_twice > 100,
+        "{set} {held} {set_twice}"
+    );
+}
