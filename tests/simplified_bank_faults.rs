@@ -129,7 +129,7 @@ fn changing_faults(i: usize, k: u64) -> PlantFaults {
 /// Whether lane `i` takes new faults before tick `k`: about one tick in three, lanes apart
 /// (so that the lanes set before a step are not always a run from the first lane).
 fn sets_faults(i: usize, k: u64) -> bool {
-    (k.wrapping_mul(2_654_435_761) ^ (i as u64).wrapping_mul(40_503)) % 3 == 0
+    (k.wrapping_mul(2_654_435_761) ^ (i as u64).wrapping_mul(40_503)).is_multiple_of(3)
 }
 
 /// The bank takes its lanes' faults at the step, for the lanes set since the last one: on
