@@ -33,6 +33,10 @@
 //! ([`SHARED_CONSTANTS_MIN_MEAN_RUN`]), the pass runs once per run and reads each constant
 //! once instead of a column of it.
 //!
+//! A lane's faults ([`SimplifiedBank::set_faults`]) go into one record per lane (one index
+//! checked, one cache line written); the step folds the lanes set since the last step into
+//! the columns the pass reads, in one loop over them (AVX or baseline, as the pass).
+//!
 //! Everything is sized at construction: [`SimplifiedBank::step`] allocates nothing.
 
 use std::ops::Range;
