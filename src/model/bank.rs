@@ -34,7 +34,7 @@
 //! once instead of a column of it.
 //!
 //! A lane's faults ([`SimplifiedBank::set_faults`]) go into one record per lane (one index
-//! checked, one cache line written); the step folds the lanes set since the last step into
+//! checked, 48 bytes written together); the step folds the lanes set since the last step into
 //! the columns the pass reads, in one loop over them (AVX or baseline, as the pass).
 //!
 //! Everything is sized at construction: [`SimplifiedBank::step`] allocates nothing.
@@ -173,7 +173,7 @@ impl LaneConstants {
 pub const SHARED_CONSTANTS_MIN_MEAN_RUN: usize = 8;
 
 /// One lane's faults as [`SimplifiedBank::set_faults`] took them: the six the bank reads,
-/// in one record, so that setting a lane's faults checks one index and writes one cache line
+/// in one record, so that setting a lane's faults checks one index and writes 48 bytes together
 /// (seven columns and four constants cost eleven bounds checks and the reload of every
 /// column's pointer after each store). The step folds them into [`LaneFaults`].
 #[derive(Debug, Clone, Copy, Default)]
