@@ -264,7 +264,7 @@ pub struct LoadTerms {
 /// operations and two products of solving for the summed load (the same sum, differing in
 /// the last bits). The one definition for the scalar model and the bank's lanes.
 #[inline(always)]
-pub(crate) fn pressures_with_friction(inv: &[[f64; 2]; 2], k: f64, t: &LoadTerms) -> (f64, f64) {
+pub fn pressures_with_friction(inv: &[[f64; 2]; 2], k: f64, t: &LoadTerms) -> (f64, f64) {
     let v = t.velocity_m_s;
     let s = sign0(v);
     let (b, fc) = (t.viscous_n_s_per_m, t.coulomb_n);
@@ -283,7 +283,7 @@ pub(crate) fn pressures_with_friction(inv: &[[f64; 2]; 2], k: f64, t: &LoadTerms
 /// machine's core, docs/performance.md "Session 11"). The result differs from the quotient
 /// in the last bit at most (two roundings each way), and is exactly zero when `fs_head` is.
 #[inline(always)]
-pub(crate) fn velocity_without_leakage(fs_head: f64, fnum: f64, area_head_m2: f64) -> f64 {
+pub fn velocity_without_leakage(fs_head: f64, fnum: f64, area_head_m2: f64) -> f64 {
     fs_head * (fnum / area_head_m2)
 }
 
