@@ -794,7 +794,7 @@ fn lane_pressures(q: &PressureInputs, v: f64, fnum: f64, was_extending: bool) ->
         static_n: q.load + q.ambf,
         viscous_n_s_per_m: if q.prev { q.ff * q.visc } else { 0.0 },
         coulomb_n: if q.prev { q.ff * q.coul } else { 0.0 },
-        velocity_m_s: v,
+        velocity_m_s: if q.prev { v } else { 0.0 },
         effective_n: le,
     };
     // the branch of the flow number's sign; a closed valve keeps the last one

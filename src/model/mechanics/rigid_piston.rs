@@ -144,18 +144,21 @@ impl RigidPiston {
     /// [`RigidPiston::effective_load_n`].
     #[inline(always)]
     pub fn load_terms(&self, load_n: f64, v_prev_m_s: f64, f: &PlantFaults) -> LoadTerms {
-        let (viscous, coulomb) = match self.friction_compensation {
+        // without the friction term the velocity is not read (0: a non-finite one cannot
+        // reach the pressures through the zero coefficients, as it could not before)
+        let (viscous, coulomb, velocity) = match self.friction_compensation {
             FrictionCompensation::PreviousVelocity => (
                 f.friction_factor * self.viscous_n_s_per_m,
                 f.friction_factor * self.coulomb_n,
+                v_prev_m_s,
             ),
-            FrictionCompensation::Paper => (0.0, 0.0),
+            FrictionCompensation::Paper => (0.0, 0.0, 0.0),
         };
         LoadTerms {
             static_n: load_n + self.ambient_force_n,
             viscous_n_s_per_m: viscous,
             coulomb_n: coulomb,
-            velocity_m_s: v_prev_m_s,
+            velocity_m_s: velocity,
             effective_n: self.effective_load_n(load_n, v_prev_m_s, f),
         }
     }

@@ -66,3 +66,58 @@ impl SimplifiedModel {
         Some(out)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::HilConfig;
+    use crate::model::{InitialState, Plant, PlantFaults};
+
+    fn gt_fuel() -> crate::model::Params {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/gt-fuel.toml");
+        match HilConfig::load(&path, &[]) {
+            Ok(c) => c.first().params.clone(),
+            Err(e) => panic!("{e}"),
+        }
+    }
+
+    /// The common case takes the short path, and each way out of it returns `None` with the
+    /// model untouched (`tests/simplified_plain.rs` checks the bits against the general tick).
+    #[test]
+    fn the_common_case_takes_the_short_path_and_the_others_leave_the_model_untouched() {
+        let p = gt_fuel();
+        let mut m = SimplifiedModel::new(&p);
+        let rest = PlantInputs::at_rest(&p);
+        m.reset(&InitialState::at(0.5 * p.stroke_m), &rest);
+        let moving = PlantInputs {
+            current_ma: 5.0,
+            ..rest
+        };
+        assert!(m.plain, "gt-fuel without faults is the common case");
+        assert!(
+            m.step_plain(&moving, p.tick_s).is_some(),
+            "a tick in motion"
+        );
+        let before = m.outputs().field_bits();
+        let floored = PlantInputs {
+            load_n: -4.0e5,
+            ..moving
+        };
+        assert!(
+            m.step_plain(&floored, p.tick_s).is_none(),
+            "a chamber at the floor"
+        );
+        assert!(
+            m.step_plain(&moving, 0.5 * p.tick_s).is_none(),
+            "another step"
+        );
+        assert_eq!(m.outputs().field_bits(), before, "nothing written");
+        m.set_faults(&PlantFaults {
+            extra_leak_internal_m3_s_pa: 1e-12,
+            ..PlantFaults::default()
+        });
+        assert!(!m.plain, "leakage in effect: the general tick");
+        m.set_faults(&PlantFaults::default());
+        assert!(m.plain);
+    }
+}
