@@ -218,6 +218,25 @@ pub struct AlgebraicPorts {
     pub at_floor: bool,
 }
 
+impl AlgebraicPorts {
+    /// The ports of a piston driven into a stop on `branch`: supply on the side the valve
+    /// opens to it, return on the other, no flow, no chamber at the floor.
+    #[inline(always)]
+    fn dead_headed(branch: Branch, ps: f64, pl: f64) -> Self {
+        let (ph, pr) = match branch {
+            Branch::Extend => (ps, pl),
+            Branch::Retract => (pl, ps),
+        };
+        AlgebraicPorts {
+            p_head_pa: ph,
+            p_rod_pa: pr,
+            q_head_m3_s: 0.0,
+            q_rod_m3_s: 0.0,
+            at_floor: false,
+        }
+    }
+}
+
 /// The common case of a tick's solve ([`AlgebraicHydraulics::solve_plain`]): no leakage in
 /// effect and no chamber at the floor. Nothing is written until the tick commits it
 /// ([`AlgebraicHydraulics::ports_plain`]).
@@ -260,9 +279,9 @@ pub struct LoadTerms {
 /// friction, which is `B v + Fc sign(v)` at the previous tick's velocity (model version 5).
 ///
 /// The velocity is the one input the previous tick leaves, so everything else is added first:
-/// from the velocity to the pressures are two products and two additions, against the five
-/// operations and two products of solving for the summed load (the same sum, differing in
-/// the last bits). The one definition for the scalar model and the bank's lanes.
+/// from the velocity to a pressure are a product and two additions, against two products and
+/// three additions when the friction is summed into the load before the solve (the same sum,
+/// differing in the last bits). The one definition for the scalar model and the bank's lanes.
 #[inline(always)]
 pub fn pressures_with_friction(inv: &[[f64; 2]; 2], k: f64, t: &LoadTerms) -> (f64, f64) {
     let v = t.velocity_m_s;
@@ -281,7 +300,8 @@ pub fn pressures_with_friction(inv: &[[f64; 2]; 2], k: f64, t: &LoadTerms) -> (f
 /// friction, so it closes the tick's dependent chain: `fnum / AH` depends on the valve alone
 /// and is ready early, which takes a division off that chain (13 cycles of about 80 on this
 /// machine's core, docs/performance.md "Session 11"). The result differs from the quotient
-/// in the last bit at most (two roundings each way), and is exactly zero when `fs_head` is.
+/// by a few ulps at most (two roundings each way: within `2 * f64::EPSILON` relative), and
+/// is exactly zero when `fs_head` is.
 #[inline(always)]
 pub fn velocity_without_leakage(fs_head: f64, fnum: f64, area_head_m2: f64) -> f64 {
     fs_head * (fnum / area_head_m2)
@@ -402,17 +422,7 @@ impl AlgebraicHydraulics {
     ) -> AlgebraicPorts {
         self.branch = sol.branch;
         if stopped {
-            let (ph, pr) = match sol.branch {
-                Branch::Extend => (ps, pl),
-                Branch::Retract => (pl, ps),
-            };
-            return AlgebraicPorts {
-                p_head_pa: ph,
-                p_rod_pa: pr,
-                q_head_m3_s: 0.0,
-                q_rod_m3_s: 0.0,
-                at_floor: false,
-            };
+            return AlgebraicPorts::dead_headed(sol.branch, ps, pl);
         }
         // `+ 0.0 - 0.0`: the leakage terms of `ports`, zero here; kept so that a velocity of
         // -0.0 gives the same +0.0 flow as the general path
@@ -532,17 +542,7 @@ impl AlgebraicHydraulics {
         pl: f64,
     ) -> AlgebraicPorts {
         if stopped {
-            let (ph, pr) = match self.branch {
-                Branch::Extend => (ps, pl),
-                Branch::Retract => (pl, ps),
-            };
-            return AlgebraicPorts {
-                p_head_pa: ph,
-                p_rod_pa: pr,
-                q_head_m3_s: 0.0,
-                q_rod_m3_s: 0.0,
-                at_floor: false,
-            };
+            return AlgebraicPorts::dead_headed(self.branch, ps, pl);
         }
         let q_rod = if sol.floored == Some(Chamber::Rod) {
             // the rod end cavitates: its land passes what the valve gives, not AR*Va
