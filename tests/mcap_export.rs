@@ -24,6 +24,8 @@ const GOLDEN_F3: &str = "tests/golden/recordings/format3-noise.ehr";
 const GOLDEN_M5: &str = "tests/golden/recordings/format3-model5-noise.ehr";
 /// The subset recording (vsv's feedback left out) of model version 5.
 const GOLDEN_M5_SUBSET: &str = "tests/golden/recordings/format3-model5-subset.ehr";
+/// A fault change (an internal leak on fmv from tick 7) of model version 5.
+const GOLDEN_M5_FAULTS: &str = "tests/golden/recordings/format3-model5-fault-change.ehr";
 
 /// Runs the binary: exit code, stdout, stderr.
 fn run(args: &[&str]) -> (i32, String, String) {
@@ -387,16 +389,18 @@ fn resimulation_exports_feedback_faults_and_shadow() {
     assert!(
         fb.2["position_m"].as_f64().is_some() && sh.2["simplified_position_m"].as_f64().is_some()
     );
-    // the fault change of a format-2 recording, re-simulated as it is (made by model version
-    // 3: the re-simulation differs in the last bits, and the MCAP is written all the same)
-    let out = rig.dir.join("f2.mcap");
-    let (code, stdout, stderr) = run(&["replay", GOLDEN_F2, "--resimulate", "--mcap", &s(&out)]);
-    assert_eq!(code, 1, "{stdout}{stderr}");
-    assert!(
-        stdout.contains("DIFFERENT (recorded by another model version, see below)"),
-        "{stdout}"
-    );
-    let (_, changes, _) = recording_ticks(Path::new(GOLDEN_F2));
+    // the fault change of a recording, re-simulated as it is
+    let out = rig.dir.join("faults.mcap");
+    let (code, stdout, stderr) = run(&[
+        "replay",
+        GOLDEN_M5_FAULTS,
+        "--resimulate",
+        "--mcap",
+        &s(&out),
+    ]);
+    assert_eq!(code, 0, "{stdout}{stderr}");
+    assert!(stdout.contains("IDENTICAL"), "{stdout}");
+    let (_, changes, _) = recording_ticks(Path::new(GOLDEN_M5_FAULTS));
     assert_eq!(changes, 1);
     assert_eq!(count(&std::fs::read(&out).expect("read"), "/faults"), 1);
     // a subset recording re-simulates every actuator's feedback, so all three are exported

@@ -155,8 +155,9 @@ fn resimulate(path: &Path) -> (i32, String) {
 /// The re-simulation of a golden made before model version 5, which changed the simplified
 /// model's last bits (src/model/version.rs): it reports the difference, names version 5's
 /// change as the likely explanation, and each actuator in `compared` is identical or differs
-/// below what the verdict prints (position to 1 nm, pressures to 1e-4 bar). A larger
-/// difference, or one the model versions do not explain, fails.
+/// below what the verdict prints (its largest differences of position under 0.5 nm and of the
+/// chamber pressures under 5 Pa; the verdict prints no others). A larger difference, or one
+/// the model versions do not explain, fails.
 fn differs_only_by_model_5(code: i32, text: &str, ticks: &str, compared: &[&str]) {
     assert_eq!(code, 1, "a difference exits 1: {text}");
     for line in [
@@ -484,8 +485,9 @@ fn format3_noise_reads_as_it_did_and_resimulates_to_the_last_bits() {
 const DIGEST_FORMAT3_NOISE: u64 = 0x1521_4509_bf8b_9ab5;
 
 /// The goldens of model version 5 (format 3, made on 2026-12-18 with the README's commands for
-/// `format3-noise.ehr` and `format2-subset.ehr`): read with the digest pinned when they were
-/// made, they re-simulate bit for bit.
+/// `format3-noise.ehr`, `format2-subset.ehr` and `format2-fault-change.ehr`): read with the
+/// digest pinned when they were made, they re-simulate bit for bit, the fault change
+/// included.
 #[test]
 fn format3_model5_goldens_read_and_resimulate_as_they_did() {
     let noise = golden("format3-model5-noise.ehr");
@@ -510,14 +512,22 @@ fn format3_model5_goldens_read_and_resimulate_as_they_did() {
             vec![]
         )
     );
-    for (p, vsv) in [
-        (noise, "actuator vsv: identical"),
-        (subset, "actuator vsv: feedback not recorded"),
+    let faults = golden("format3-model5-fault-change.ehr");
+    let (names, recorded, ticks, digest, changes) = digest_of(&faults, 3, 5);
+    assert_eq!((names, recorded, ticks), (three(), vec![true; 3], 247));
+    assert_eq!(digest, DIGEST_FORMAT3_MODEL5_FAULT_CHANGE);
+    assert_eq!(changes.len(), 1, "one fault change");
+    assert_eq!(changes[0].0, 7, "applied at tick 7");
+    for (p, n, vsv) in [
+        (noise, 257, "actuator vsv: identical"),
+        (subset, 257, "actuator vsv: feedback not recorded"),
+        (faults, 247, "actuator vsv: identical"),
     ] {
         let (code, text) = resimulate(&p);
         assert_eq!(code, 0, "{text}");
+        let ticks = format!("re-simulated {n} ticks of 3 actuators");
         for line in [
-            "re-simulated 257 ticks of 3 actuators",
+            ticks.as_str(),
             "IDENTICAL",
             "plant           feedback header identical",
             "actuator fmv: identical",
@@ -529,5 +539,6 @@ fn format3_model5_goldens_read_and_resimulate_as_they_did() {
     }
 }
 
-const DIGEST_FORMAT3_MODEL5_NOISE: u64 = 0x8199c14543926a06;
-const DIGEST_FORMAT3_MODEL5_SUBSET: u64 = 0x6d951fc9314d66a7;
+const DIGEST_FORMAT3_MODEL5_NOISE: u64 = 0x8199_c145_4392_6a06;
+const DIGEST_FORMAT3_MODEL5_SUBSET: u64 = 0x6d95_1fc9_314d_66a7;
+const DIGEST_FORMAT3_MODEL5_FAULT_CHANGE: u64 = 0x884a_13d2_8433_5774;

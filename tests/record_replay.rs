@@ -1004,6 +1004,9 @@ fn rewrite(
 /// format-3 file (a format-2 file rewritten as format 3 would lack the fields format 3 records
 /// and compares), and the tests below need a recording that re-simulates bit for bit.
 const GOLDEN_F3: &str = "tests/golden/recordings/format3-model5-noise.ehr";
+/// A fault change of this model version (an internal leak on fmv from tick 7, LVDT noise on the
+/// rudder): the per-actuator verdict's recording.
+const GOLDEN_FAULTS: &str = "tests/golden/recordings/format3-model5-fault-change.ehr";
 
 /// Issue 8 item 4: replay of a recording made by another model version says so and names the
 /// model changes between the two as the likely explanation of a difference.
@@ -1080,7 +1083,7 @@ fn verdict_inspect_and_playback_per_actuator() {
     let rig = TestRig::new("per-actuator");
     let (code, text) = run(&[
         "replay",
-        GOLDEN_F3,
+        GOLDEN_FAULTS,
         "--resimulate",
         "--set",
         "actuator.rudder.valve.zeta=0.3",
