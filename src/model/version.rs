@@ -49,7 +49,7 @@ pub const MODEL_CHANGES: &[ModelChange] = &[
     ModelChange {
         version: 5,
         date: "2026-12-18",
-        what: "simplified model: without leakage the piston velocity is the head land's flow_sqrt times fnum/AH, not its flow over AH, and the previous tick's friction is added to the solved pressures term by term, not to the load before the solve (a division and four operations off the tick's dependent chain); results differ in the last bits (src/model/hydraulics/algebraic.rs velocity_without_leakage and pressures_with_friction, docs/performance.md \"Session 11\")",
+        what: "simplified model: without leakage the piston velocity is the head land's flow_sqrt times fnum/AH, not its flow over AH, and the previous tick's friction is added to the solved pressures term by term, not to the load before the solve (a division, a product and an addition off the tick's dependent chain); results differ in the last bits (src/model/hydraulics/algebraic.rs velocity_without_leakage and pressures_with_friction, docs/performance.md \"Session 11\")",
     },
 ];
 
