@@ -8,20 +8,11 @@
 //! stops, reversals, a closed valve, an aiding load beyond the floor, leakage faults coming
 //! and going, and a tick of another length.
 
-use std::path::PathBuf;
+use ehas_hil::model::{InitialState, Plant, PlantFaults, PlantInputs, SimplifiedModel};
 
-use ehas_hil::config::HilConfig;
-use ehas_hil::model::{InitialState, Params, Plant, PlantFaults, PlantInputs, SimplifiedModel};
-
-fn params(file: &str) -> Params {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("hil-config")
-        .join(file);
-    match HilConfig::load(&path, &[]) {
-        Ok(c) => c.first().params.clone(),
-        Err(e) => panic!("{file}: {e}"),
-    }
-}
+#[path = "common/setup.rs"]
+mod setup;
+use setup::params_of as params;
 
 /// Faults that change every few ticks, with leakage on one tick in five.
 fn faults_at(k: u32) -> PlantFaults {
