@@ -34,6 +34,31 @@ pub enum Branch {
     Retract,
 }
 
+impl Branch {
+    /// The branch of the flow number's sign; a closed valve (`fnum` zero or NaN) keeps
+    /// `last`.
+    #[inline(always)]
+    fn of_flow_number(fnum: f64, last: Branch) -> Branch {
+        if fnum > 0.0 {
+            Branch::Extend
+        } else if fnum < 0.0 {
+            Branch::Retract
+        } else {
+            last
+        }
+    }
+
+    /// The pressure drop across the head land, Pa: supply to head extending, head to
+    /// return retracting.
+    #[inline(always)]
+    fn head_land_drop_pa(self, ps: f64, pl: f64, ph: f64) -> f64 {
+        match self {
+            Branch::Extend => ps - ph,
+            Branch::Retract => ph - pl,
+        }
+    }
+}
+
 /// A cylinder chamber.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Chamber {
@@ -375,13 +400,7 @@ impl AlgebraicHydraulics {
         pl: f64,
         load: &LoadTerms,
     ) -> Option<PlainSolution> {
-        let branch = if fnum > 0.0 {
-            Branch::Extend
-        } else if fnum < 0.0 {
-            Branch::Retract
-        } else {
-            self.branch
-        };
+        let branch = Branch::of_flow_number(fnum, self.branch);
         let (ph, pr) = self.solver.solve_with_friction(branch, ps, pl, load);
         if ph < self.floor_pa || pr < self.floor_pa {
             return None;
@@ -390,11 +409,7 @@ impl AlgebraicHydraulics {
         let (q_valve_head, va) = if fnum == 0.0 {
             (0.0, 0.0)
         } else {
-            let dp = match branch {
-                Branch::Extend => ps - ph,
-                Branch::Retract => ph - pl,
-            };
-            let fs = flow_sqrt(dp, ptr);
+            let fs = flow_sqrt(branch.head_land_drop_pa(ps, pl, ph), ptr);
             (
                 fnum * fs,
                 velocity_without_leakage(fs, fnum, self.area_head_m2),
@@ -460,15 +475,12 @@ impl AlgebraicHydraulics {
     }
 
     /// Solves one tick: the branch from the sign of `fnum`, the pressures for the load terms
-    /// ([`pressures_with_friction`]; with leakage if configured and present, [`Self::set_faults`]), the floor, the
-    /// valve and leakage flows and the velocity they allow.
+    /// ([`pressures_with_friction`]; with leakage if configured and present,
+    /// [`Self::set_faults`]), the floor, the valve and leakage flows and the velocity they
+    /// allow.
     #[inline(always)]
     pub fn solve(&mut self, fnum: f64, ps: f64, pl: f64, load: &LoadTerms) -> AlgebraicSolution {
-        if fnum > 0.0 {
-            self.branch = Branch::Extend;
-        } else if fnum < 0.0 {
-            self.branch = Branch::Retract;
-        }
+        self.branch = Branch::of_flow_number(fnum, self.branch);
         let load_eff = load.effective_n;
         let (mut ph, mut pr) = self.solver.solve_with_friction(self.branch, ps, pl, load);
 
@@ -484,10 +496,10 @@ impl AlgebraicHydraulics {
 
         let (ah, ar, ptr) = (self.area_head_m2, self.area_rod_m2, self.p_tr_pa);
         // the head land's flow_sqrt, kept for the velocity without leakage (below)
-        let fs_head = match self.branch {
-            _ if fnum == 0.0 => 0.0,
-            Branch::Extend => flow_sqrt(ps - ph, ptr),
-            Branch::Retract => flow_sqrt(ph - pl, ptr),
+        let fs_head = if fnum == 0.0 {
+            0.0
+        } else {
+            flow_sqrt(self.branch.head_land_drop_pa(ps, pl, ph), ptr)
         };
         let q_valve_head = if fnum == 0.0 { 0.0 } else { fnum * fs_head };
         let (q_il, q_el_head, q_el_rod) = if leaky {
