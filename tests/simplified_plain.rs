@@ -6,9 +6,11 @@
 //! the same parameters, one through `step` and one through `step_general` alone, and checks
 //! every output of every tick bit for bit, through every way out of the common case: both
 //! stops, reversals, a closed valve, an aiding load beyond the floor, leakage faults coming
-//! and going, and a tick of another length.
+//! and going, and a tick of another length; for gt-fuel as shipped, with the paper's load (no
+//! friction term) and with leakage configured but not solved.
 
-use ehas_hil::model::{InitialState, Plant, PlantFaults, PlantInputs, SimplifiedModel};
+use ehas_hil::model::params::FrictionCompensation;
+use ehas_hil::model::{InitialState, Params, Plant, PlantFaults, PlantInputs, SimplifiedModel};
 
 #[path = "common/setup.rs"]
 mod setup;
@@ -58,12 +60,12 @@ struct Covered {
     other_step: u32,
 }
 
-#[test]
-fn the_common_case_path_gives_the_general_ticks_bits() {
-    let p = params("gt-fuel.toml");
-    let mut fast = SimplifiedModel::new(&p);
-    let mut general = SimplifiedModel::new(&p);
-    let rest = PlantInputs::at_rest(&p);
+/// Steps `p` through both paths for 3000 ticks, comparing every output, and checks that the
+/// run left the common case every way.
+fn run_both_paths(p: &Params, what: &str) {
+    let mut fast = SimplifiedModel::new(p);
+    let mut general = SimplifiedModel::new(p);
+    let rest = PlantInputs::at_rest(p);
     let init = InitialState::at(0.5 * p.stroke_m);
     fast.reset(&init, &rest);
     general.reset(&init, &rest);
@@ -84,8 +86,12 @@ fn the_common_case_path_gives_the_general_ticks_bits() {
         };
         let a = fast.step(&inputs, dt);
         let b = general.step_general(&inputs, dt);
-        assert_eq!(a.field_bits(), b.field_bits(), "tick {k}: {a:?} vs {b:?}");
-        assert_eq!(fast.branch(), general.branch(), "tick {k}");
+        assert_eq!(
+            a.field_bits(),
+            b.field_bits(),
+            "{what}, tick {k}: {a:?} vs {b:?}"
+        );
+        assert_eq!(fast.branch(), general.branch(), "{what}, tick {k}");
         seen.at_stop += u32::from(b.at_retract_stop || b.at_extend_stop);
         seen.moving += u32::from(b.velocity_m_s != 0.0);
         seen.floored += u32::from(b.at_pressure_floor);
@@ -95,6 +101,26 @@ fn the_common_case_path_gives_the_general_ticks_bits() {
     let c = &seen;
     assert!(
         c.at_stop > 0 && c.moving > 0 && c.floored > 0 && c.leaking > 0 && c.other_step > 0,
-        "the run must leave the common case every way: {c:?}"
+        "{what}: the run must leave the common case every way: {c:?}"
     );
+}
+
+#[test]
+fn the_common_case_path_gives_the_general_ticks_bits() {
+    run_both_paths(&params("gt-fuel.toml"), "gt-fuel");
+}
+
+/// The other loads the short path takes: the paper's (no friction in the load: the previous
+/// velocity is not read), and leakage configured but not solved (`simplified_leakage =
+/// false`: the tick is the common case, its flows without leakage terms).
+#[test]
+fn the_common_case_path_gives_the_general_ticks_bits_for_every_load_form() {
+    let mut paper = params("gt-fuel.toml");
+    paper.friction_compensation = FrictionCompensation::Paper;
+    run_both_paths(&paper, "paper friction");
+    let mut unsolved = params("gt-fuel.toml");
+    unsolved.leak_internal_m3_s_pa = 2e-12;
+    unsolved.leak_external_m3_s_pa = 1e-13;
+    unsolved.simplified_leakage = false;
+    run_both_paths(&unsolved, "leakage configured, not solved");
 }
