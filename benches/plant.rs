@@ -4,6 +4,8 @@
 //! Each iteration is one `step(inputs, 1 ms)` in steady extension on gt-fuel (the simplified
 //! model: one tick; the reference model: 100 RK4 substeps of 10 us). The model is reset
 //! periodically so the piston never sits at a stop (a dead-headed state is cheaper).
+//! `simplified_harness_only` runs the same loop around a step that only returns the model's
+//! outputs: the part of `simplified_tick_1ms` that is the harness, measured in the same run.
 //!
 //! The `stiff` group sets the stiff model's integrators side by side in the same run: RK4 at
 //! 10 us (the accuracy reference), ros4 at a fixed 12 steps of 83 us and ros4 with its adaptive
@@ -22,8 +24,8 @@ use std::time::Instant;
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use ehas_hil::config::HilConfig;
 use ehas_hil::model::{
-    InitialState, Integrator, Params, Plant, PlantInputs, ReferenceModel, Ros4Settings,
-    SimplifiedModel,
+    InitialState, Integrator, Params, Plant, PlantFaults, PlantInputs, PlantOutputs,
+    ReferenceModel, Ros4Settings, SimplifiedModel,
 };
 
 fn cfg() -> HilConfig {
@@ -39,6 +41,26 @@ const INIT: InitialState = InitialState {
     p_head_pa: None,
     p_rod_pa: None,
 };
+
+/// The simplified model with a step that computes nothing: it returns the outputs of the
+/// state it is in, so the bench's loop around it costs what the loop around a tick costs,
+/// less the tick.
+struct OutputsOnly(SimplifiedModel);
+
+impl Plant for OutputsOnly {
+    fn reset(&mut self, init: &InitialState, inputs: &PlantInputs) {
+        self.0.reset(init, inputs)
+    }
+    fn step(&mut self, _inputs: &PlantInputs, _dt_s: f64) -> PlantOutputs {
+        self.0.outputs()
+    }
+    fn outputs(&self) -> PlantOutputs {
+        self.0.outputs()
+    }
+    fn set_faults(&mut self, faults: &PlantFaults) {
+        self.0.set_faults(faults)
+    }
+}
 
 /// Steps `plant` once per call, resetting every `period` steps (the piston runs from 5 mm at
 /// about 0.1 m/s, so 300 ticks stay clear of the 50 mm stop).
@@ -73,6 +95,12 @@ fn bench(c: &mut Criterion) {
     let mut f = stepper(&mut simp, inp, dt);
     g.throughput(Throughput::Elements(1));
     g.bench_function("simplified_tick_1ms", |b| b.iter(|| black_box(f())));
+
+    // the same loop around a step that only builds the outputs from the state: what of the
+    // figure above is the harness (closure, `dyn Plant` call, the output struct), not the tick
+    let mut floor = OutputsOnly(SimplifiedModel::new(p));
+    let mut f = stepper(&mut floor, inp, dt);
+    g.bench_function("simplified_harness_only", |b| b.iter(|| black_box(f())));
 
     // the 10 us RK4 whatever the shipped integrator is
     let rk4_params = stiff_variants(p)[0].1.clone();
