@@ -36,6 +36,15 @@
 //! * [`suite`]: validation suites, a system's specified figures judged against the spec.
 //! * [`table`]: piecewise-linear tables.
 #![deny(missing_docs)]
+// Library errors are typed: no `unwrap`/`expect` outside unit tests (clippy.toml allows them
+// there), and nothing left half-written (`todo!`, `unimplemented!`, `dbg!`).
+#![deny(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::todo,
+    clippy::unimplemented,
+    clippy::dbg_macro
+)]
 
 pub mod bridge;
 pub mod config;

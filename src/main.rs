@@ -2,6 +2,14 @@
 //! validation, recordings (inspect, replay) and fault control. This file only parses the
 //! command line and dispatches; each subcommand lives in its own file under `src/cli/`.
 
+// What a user gets wrong is an error that names it, never a panic.
+#![deny(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::todo,
+    clippy::dbg_macro
+)]
+
 use std::io::IsTerminal;
 
 use anyhow::Result;

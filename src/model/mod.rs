@@ -47,6 +47,9 @@
 //! method), [`validity`] (bounds checks), [`simplified`] and [`reference`](mod@reference) (the two
 //! assemblies), [`bank`] (many simplified actuators stepped together in a structure-of-arrays
 //! layout, with the scalar model's bits).
+//!
+//! No printing here (the models are pure), on top of the library's lints (`src/lib.rs`).
+#![deny(clippy::print_stdout, clippy::print_stderr)]
 
 pub mod bank;
 pub mod ehsv_thesis;
