@@ -116,4 +116,8 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except subprocess.CalledProcessError as e:
+        # git's or cargo's own message is already on stderr above this line
+        sys.exit(f"ab_bench: `{' '.join(map(str, e.cmd))}` failed (exit code {e.returncode})")
