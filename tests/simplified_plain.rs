@@ -6,8 +6,9 @@
 //! the same parameters, one through `step` and one through `step_general` alone, and checks
 //! every output of every tick bit for bit, through every way out of the common case: both
 //! stops, reversals, a closed valve, an aiding load beyond the floor, leakage faults coming
-//! and going, and a tick of another length; for gt-fuel as shipped, with the paper's load (no
-//! friction term) and with leakage configured but not solved.
+//! and going (where leakage is solved), and a tick of another length; for gt-fuel as
+//! shipped, with the paper's load (no friction term) and with leakage configured but not
+//! solved.
 
 use ehas_hil::model::params::FrictionCompensation;
 use ehas_hil::model::{InitialState, Params, Plant, PlantFaults, PlantInputs, SimplifiedModel};
@@ -62,7 +63,7 @@ struct Covered {
 
 /// Steps `p` through both paths for 3000 ticks, comparing every output, and checks that the
 /// run left the common case every way.
-fn run_both_paths(p: &Params, what: &str) {
+fn run_both_paths(p: &Params, what: &str, leak_solved: bool) {
     let mut fast = SimplifiedModel::new(p);
     let mut general = SimplifiedModel::new(p);
     let rest = PlantInputs::at_rest(p);
@@ -95,32 +96,39 @@ fn run_both_paths(p: &Params, what: &str) {
         seen.at_stop += u32::from(b.at_retract_stop || b.at_extend_stop);
         seen.moving += u32::from(b.velocity_m_s != 0.0);
         seen.floored += u32::from(b.at_pressure_floor);
-        seen.leaking += u32::from(f.extra_leak_internal_m3_s_pa != 0.0);
+        seen.leaking += u32::from(b.q_leak_internal_m3_s != 0.0);
         seen.other_step += u32::from(dt != p.tick_s);
     }
     let c = &seen;
     assert!(
-        c.at_stop > 0 && c.moving > 0 && c.floored > 0 && c.leaking > 0 && c.other_step > 0,
+        c.at_stop > 0 && c.moving > 0 && c.floored > 0 && c.other_step > 0,
         "{what}: the run must leave the common case every way: {c:?}"
+    );
+    // with leakage solved, the leak faults put it in effect; unsolved, never
+    assert_eq!(
+        c.leaking > 0,
+        leak_solved,
+        "{what}: ticks with a leak flow: {c:?}"
     );
 }
 
 #[test]
 fn the_common_case_path_gives_the_general_ticks_bits() {
-    run_both_paths(&params("gt-fuel.toml"), "gt-fuel");
+    run_both_paths(&params("gt-fuel.toml"), "gt-fuel", true);
 }
 
-/// The other loads the short path takes: the paper's (no friction in the load: the previous
-/// velocity is not read), and leakage configured but not solved (`simplified_leakage =
-/// false`: the tick is the common case, its flows without leakage terms).
+/// The other configurations the short path takes (`simplified/plain.rs`'s unit test checks
+/// that it does): the paper's load (no friction term: the previous velocity is not read),
+/// and leakage configured but not solved (`simplified_leakage = false`: every tick is the
+/// common case, leak faults included, its flows without leakage terms).
 #[test]
-fn the_common_case_path_gives_the_general_ticks_bits_for_every_load_form() {
+fn the_common_case_path_gives_the_general_ticks_bits_with_paper_friction_or_unsolved_leakage() {
     let mut paper = params("gt-fuel.toml");
     paper.friction_compensation = FrictionCompensation::Paper;
-    run_both_paths(&paper, "paper friction");
+    run_both_paths(&paper, "paper friction", true);
     let mut unsolved = params("gt-fuel.toml");
     unsolved.leak_internal_m3_s_pa = 2e-12;
     unsolved.leak_external_m3_s_pa = 1e-13;
     unsolved.simplified_leakage = false;
-    run_both_paths(&unsolved, "leakage configured, not solved");
+    run_both_paths(&unsolved, "leakage configured, not solved", false);
 }

@@ -120,4 +120,36 @@ mod tests {
         m.set_faults(&PlantFaults::default());
         assert!(m.plain);
     }
+
+    /// The paper's load and leakage configured but not solved take the short path too
+    /// (`tests/simplified_plain.rs` checks their bits against the general tick).
+    #[test]
+    fn paper_friction_and_unsolved_leakage_take_the_short_path() {
+        let mut paper = gt_fuel();
+        paper.friction_compensation = crate::model::params::FrictionCompensation::Paper;
+        let mut unsolved = gt_fuel();
+        unsolved.leak_internal_m3_s_pa = 2e-12;
+        unsolved.simplified_leakage = false;
+        // with leakage unsolved, a leak fault leaves the tick the common case too
+        let leak = PlantFaults {
+            extra_leak_internal_m3_s_pa: 1e-12,
+            ..PlantFaults::default()
+        };
+        let cases = [
+            (paper, PlantFaults::default(), "paper"),
+            (unsolved, leak, "unsolved leakage"),
+        ];
+        for (p, faults, what) in cases {
+            let mut m = SimplifiedModel::new(&p);
+            let rest = PlantInputs::at_rest(&p);
+            m.reset(&InitialState::at(0.5 * p.stroke_m), &rest);
+            m.set_faults(&faults);
+            assert!(m.plain, "{what}: the common case");
+            let moving = PlantInputs {
+                current_ma: 5.0,
+                ..rest
+            };
+            assert!(m.step_plain(&moving, p.tick_s).is_some(), "{what}");
+        }
+    }
 }
