@@ -4,8 +4,9 @@
 //! Each iteration is one `step(inputs, 1 ms)` in steady extension on gt-fuel (the simplified
 //! model: one tick; the reference model: 100 RK4 substeps of 10 us). The model is reset
 //! periodically so the piston never sits at a stop (a dead-headed state is cheaper).
-//! `simplified_harness_only` runs the same loop around a step that only returns the model's
-//! outputs: the part of `simplified_tick_1ms` that is the harness, measured in the same run.
+//! `simplified_harness_only` runs the same loop around a step that returns a kept copy of the
+//! outputs: the harness alone, measured in the same run (its share of `simplified_tick_1ms`
+//! is at most that: the two may overlap).
 //!
 //! The `stiff` group sets the stiff model's integrators side by side in the same run: RK4 at
 //! 10 us (the accuracy reference), ros4 at a fixed 12 steps of 83 us and ros4 with its adaptive
@@ -42,17 +43,20 @@ const INIT: InitialState = InitialState {
     p_rod_pa: None,
 };
 
-/// The simplified model with a step that computes nothing: it returns the outputs of the
-/// state it is in, so the bench's loop around it costs what the loop around a tick costs,
-/// less the tick.
-struct OutputsOnly(SimplifiedModel);
+/// A plant whose step computes nothing: it returns a copy of the outputs kept at the last
+/// reset, so the bench's loop around it is the loop around a tick (the closure, the `dyn
+/// Plant` call, the output struct returned) without the tick. The loop alone runs freely,
+/// with no chain from one step to the next; inside the tick's figure it may partly overlap
+/// the tick, so its share of that figure is at most its own time.
+struct OutputsOnly(SimplifiedModel, PlantOutputs);
 
 impl Plant for OutputsOnly {
     fn reset(&mut self, init: &InitialState, inputs: &PlantInputs) {
-        self.0.reset(init, inputs)
+        self.0.reset(init, inputs);
+        self.1 = self.0.outputs();
     }
     fn step(&mut self, _inputs: &PlantInputs, _dt_s: f64) -> PlantOutputs {
-        self.0.outputs()
+        self.1
     }
     fn outputs(&self) -> PlantOutputs {
         self.0.outputs()
@@ -96,9 +100,11 @@ fn bench(c: &mut Criterion) {
     g.throughput(Throughput::Elements(1));
     g.bench_function("simplified_tick_1ms", |b| b.iter(|| black_box(f())));
 
-    // the same loop around a step that only builds the outputs from the state: what of the
-    // figure above is the harness (closure, `dyn Plant` call, the output struct), not the tick
-    let mut floor = OutputsOnly(SimplifiedModel::new(p));
+    // the same loop around a step that returns a kept copy of the outputs: the harness
+    // (closure, `dyn Plant` call, the output struct) without the tick
+    let model = SimplifiedModel::new(p);
+    let kept = model.outputs();
+    let mut floor = OutputsOnly(model, kept);
     let mut f = stepper(&mut floor, inp, dt);
     g.bench_function("simplified_harness_only", |b| b.iter(|| black_box(f())));
 
