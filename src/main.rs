@@ -2,11 +2,13 @@
 //! validation, recordings (inspect, replay) and fault control. This file only parses the
 //! command line and dispatches; each subcommand lives in its own file under `src/cli/`.
 
-// What a user gets wrong is an error that names it, never a panic.
+// What a user gets wrong is an error that names it: no unwrap or expect, and nothing left
+// half-written (the same lints as the library's, src/lib.rs).
 #![deny(
     clippy::unwrap_used,
     clippy::expect_used,
     clippy::todo,
+    clippy::unimplemented,
     clippy::dbg_macro
 )]
 
