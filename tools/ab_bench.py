@@ -16,7 +16,7 @@ expression): every benchmark it matches runs, and the first one's estimate is th
 timed, so give one that matches one benchmark. Printed: a markdown table with the minimum and
 the median of criterion's middle estimate per commit, the ratio of the medians, the load
 average before and after, and every run. The worktrees are removed at the end, also after a
-failure or Ctrl-C (their paths are compiled into the binaries: a bench that reads
+failure, Ctrl-C or SIGTERM (their paths are compiled into the binaries: a bench that reads
 `hil-config/` only runs while they exist).
 
 Speed comparisons in docs/performance.md are made this way; timings on a shared VM vary
@@ -27,6 +27,7 @@ import json
 import os
 import re
 import shutil
+import signal
 import statistics
 import subprocess
 import sys
@@ -50,9 +51,24 @@ def load():
         return f.read().split()[0]
 
 
+def run(cmd, **kw):
+    """`subprocess.run(cmd, check=True, text=True, **kw)`, with the command in a process group
+    of its own that is killed whole if this script is interrupted or terminated (cargo's
+    rustc processes included, which killing cargo alone would leave running)."""
+    with subprocess.Popen(cmd, text=True, start_new_session=True, **kw) as p:
+        try:
+            out, _ = p.communicate()
+        except BaseException:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+            raise
+    if p.returncode != 0:
+        raise subprocess.CalledProcessError(p.returncode, cmd)
+    return subprocess.CompletedProcess(cmd, p.returncode, out)
+
+
 def git(repo, *args):
-    return subprocess.run(["git", "-C", repo, *args], check=True, stdout=subprocess.PIPE,
-                          text=True).stdout.strip()
+    return run(["git", "-C", repo, *args], stdout=subprocess.PIPE).stdout.strip()
 
 
 def bench_executable(cargo_json, bench):
@@ -72,10 +88,9 @@ def bench_executable(cargo_json, bench):
 def build(tree, label, commit, target, bench, work):
     """Builds `bench` in the worktree `tree` and copies its binary out; returns the copy."""
     print(f"ab_bench: building {bench} at {label} ({commit}) ...", file=sys.stderr, flush=True)
-    out = subprocess.run(
-        ["cargo", "bench", "--bench", bench, "--no-run", "--message-format", "json"],
-        cwd=tree, env={**os.environ, "CARGO_TARGET_DIR": target}, check=True,
-        stdout=subprocess.PIPE, text=True).stdout
+    out = run(["cargo", "bench", "--bench", bench, "--no-run", "--message-format", "json"],
+              cwd=tree, env={**os.environ, "CARGO_TARGET_DIR": target},
+              stdout=subprocess.PIPE).stdout
     exe = bench_executable(out, bench)
     if exe is None:
         sys.exit(f"ab_bench: no executable for bench {bench} at {label}")
@@ -156,11 +171,17 @@ def main():
                        stderr=subprocess.DEVNULL)
 
 
+def on_sigterm(_signum, _frame):
+    # raised inside main(): its `finally` removes the worktrees, as after Ctrl-C
+    raise KeyboardInterrupt
+
+
 if __name__ == "__main__":
+    signal.signal(signal.SIGTERM, on_sigterm)
     try:
         main()
     except subprocess.CalledProcessError as e:
         # git's or cargo's own message is already on stderr above this line
         sys.exit(f"ab_bench: `{' '.join(map(str, e.cmd))}` failed (exit code {e.returncode})")
     except KeyboardInterrupt:
-        sys.exit("ab_bench: interrupted (the worktrees are removed)")
+        sys.exit("ab_bench: interrupted or terminated (the worktrees are removed)")
