@@ -390,8 +390,9 @@ impl AlgebraicHydraulics {
     }
 
     /// [`Self::solve`] in its common case, with the same bits, without writing the branch:
-    /// no leakage in effect (the caller checks [`Self::leaky`]) and neither chamber below the
-    /// floor. `None` when a chamber is below the floor: the tick then runs [`Self::solve`].
+    /// no leakage in effect (the caller checks [`Self::leaky`], as
+    /// `SimplifiedModel::step_plain` does) and neither chamber below the floor. `None` when a
+    /// chamber is below the floor: the tick then runs [`Self::solve`].
     #[inline(always)]
     pub fn solve_plain(
         &self,

@@ -29,9 +29,6 @@ pub struct SimplifiedModel {
     hydraulics: AlgebraicHydraulics,
     piston: RigidPiston,
     faults: PlantFaults,
-    /// A proportional valve and no leakage in effect: the tick tries its common case first
-    /// (`plain.rs`). Set with the faults.
-    plain: bool,
     // state
     position_m: f64,
     velocity_m_s: f64,
@@ -90,7 +87,6 @@ impl SimplifiedModel {
             hydraulics: AlgebraicHydraulics::new(params),
             piston: RigidPiston::new(params),
             faults: PlantFaults::default(),
-            plain: false,
             position_m: 0.0,
             velocity_m_s: 0.0,
             last: LastTick::default(),
@@ -188,10 +184,8 @@ impl Plant for SimplifiedModel {
     }
 
     fn step(&mut self, inputs: &PlantInputs, dt_s: f64) -> PlantOutputs {
-        if self.plain {
-            if let Some(out) = self.step_plain(inputs, dt_s) {
-                return out;
-            }
+        if let Some(out) = self.step_plain(inputs, dt_s) {
+            return out;
         }
         self.step_general(inputs, dt_s)
     }
@@ -226,6 +220,5 @@ impl Plant for SimplifiedModel {
     fn set_faults(&mut self, faults: &PlantFaults) {
         self.faults = *faults;
         self.hydraulics.set_faults(faults);
-        self.plain = matches!(self.valve, ValveStage::Proportional(_)) && !self.hydraulics.leaky();
     }
 }

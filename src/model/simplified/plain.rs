@@ -15,10 +15,13 @@ use crate::model::{PlantInputs, PlantOutputs};
 
 impl SimplifiedModel {
     /// The tick of `dt_s` with `inputs` in its common case, or `None` (nothing written) when
-    /// it is not: another valve kind, another step than the lag's, a chamber below the floor.
-    /// The caller checks that no leakage is in effect (`self.plain`).
+    /// it is not: leakage in effect, another valve kind, another step than the lag's, a
+    /// chamber below the floor.
     #[inline(always)]
     pub(super) fn step_plain(&mut self, inputs: &PlantInputs, dt_s: f64) -> Option<PlantOutputs> {
+        if self.hydraulics.leaky() {
+            return None;
+        }
         let ValveStage::Proportional(valve) = &mut self.valve else {
             return None;
         };
@@ -93,7 +96,6 @@ mod tests {
             current_ma: 5.0,
             ..rest
         };
-        assert!(m.plain, "gt-fuel without faults is the common case");
         assert!(
             m.step_plain(&moving, p.tick_s).is_some(),
             "a tick in motion"
@@ -116,9 +118,16 @@ mod tests {
             extra_leak_internal_m3_s_pa: 1e-12,
             ..PlantFaults::default()
         });
-        assert!(!m.plain, "leakage in effect: the general tick");
+        assert!(
+            m.step_plain(&moving, p.tick_s).is_none(),
+            "leakage in effect: the general tick"
+        );
+        assert_eq!(m.outputs().field_bits(), before, "nothing written");
         m.set_faults(&PlantFaults::default());
-        assert!(m.plain);
+        assert!(
+            m.step_plain(&moving, p.tick_s).is_some(),
+            "no leakage again"
+        );
     }
 
     /// The paper's load and leakage configured but not solved take the short path too
@@ -144,7 +153,6 @@ mod tests {
             let rest = PlantInputs::at_rest(&p);
             m.reset(&InitialState::at(0.5 * p.stroke_m), &rest);
             m.set_faults(&faults);
-            assert!(m.plain, "{what}: the common case");
             let moving = PlantInputs {
                 current_ma: 5.0,
                 ..rest
