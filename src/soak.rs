@@ -16,6 +16,7 @@ use crate::ipc::iox::StatusWatcher;
 use crate::record::RecordingOutcome;
 use crate::rt::engine::PlantMode;
 use crate::server::RunReport;
+use crate::telemetry::host_cpu::{CpuTimes, HostCpuShare};
 use crate::telemetry::Summary;
 
 /// Soak errors.
@@ -142,6 +143,17 @@ pub struct SoakReport {
     pub checks: Vec<Check>,
     /// Whether every check passed.
     pub pass: bool,
+    /// The machine's CPU time over the measured window (`/proc/stat`), steal included: how
+    /// much of the wake-up lateness a hypervisor may own. `None` where the counters cannot
+    /// be read. Evidence, not a threshold.
+    pub host_cpu: Option<HostCpuShare>,
+}
+
+/// What [`watch`] saw: whether the controller ended on its own (its exit status) and the
+/// machine's CPU time over the measured window.
+struct Watched {
+    ctl_ended_early: Option<std::process::ExitStatus>,
+    host_cpu: Option<HostCpuShare>,
 }
 
 struct Guard(Option<Child>);
@@ -223,9 +235,9 @@ pub fn run(cfg: &HilConfig, opts: &SoakOptions) -> Result<SoakReport, SoakError>
     let mut plant = spawn_plant(opts, &exe, &sets)?;
     // `ehas-hil controller`: always next to the plant
     let mut ctl = spawn_controller(opts, &exe, &sets)?;
-    let ctl_ended_early = watch(cfg, opts, &mut plant, &mut ctl)?;
-    stop_both(&opts.out, &mut plant, &mut ctl, ctl_ended_early)?;
-    write_report(cfg, opts)
+    let watched = watch(cfg, opts, &mut plant, &mut ctl)?;
+    stop_both(&opts.out, &mut plant, &mut ctl, watched.ctl_ended_early)?;
+    write_report(cfg, opts, watched.host_cpu)
 }
 
 /// Starts the plant (`ehas-hil run`), its output in `<out>/plant*`.
@@ -298,14 +310,15 @@ fn wait_args(wait: FeedbackWait) -> Vec<String> {
     v
 }
 
-/// Watches the run, with a progress line, until the measured window has passed (`None`) or
-/// the controller ended on its own (its exit status); a plant that exits is an error.
+/// Watches the run, with a progress line, until the measured window has passed or the
+/// controller ended on its own, and reads the machine's CPU time at both ends of the window; a
+/// plant that exits is an error.
 fn watch(
     cfg: &HilConfig,
     opts: &SoakOptions,
     plant: &mut Guard,
     ctl: &mut Guard,
-) -> Result<Option<std::process::ExitStatus>, SoakError> {
+) -> Result<Watched, SoakError> {
     // progress from the plant's status service
     let watcher = StatusWatcher::connect(cfg, "ehas-hil-soak", Duration::from_secs(10)).ok();
     let start = Instant::now();
@@ -319,6 +332,7 @@ fn watch(
     let mut latest: Option<crate::wire::Status> = None;
     // when the controller's first command reached the plant (as the status service reports it)
     let mut window_start: Option<Instant> = None;
+    let mut cpu_at_start: Option<CpuTimes> = None;
     // The measured window is the plant's run while the controller commands it. It closes by
     // stopping the plant while the controller still runs, so the plant never sees the
     // silence after the controller's end (which its watchdog would count as a trip); a
@@ -344,6 +358,7 @@ fn watch(
             // no status, or no command for that long: time the run from here, the controller's
             // silence shows in the report
             window_start = Some(Instant::now());
+            cpu_at_start = CpuTimes::read().ok();
         }
         if window_start.is_some_and(|w| w.elapsed() >= opts.duration) {
             break None;
@@ -373,10 +388,14 @@ fn watch(
         }
         std::thread::sleep(Duration::from_millis(50));
     };
+    let host_cpu = cpu_at_start.and_then(|a| CpuTimes::read().ok().map(|b| b.since(&a)));
     if tty {
         eprintln!();
     }
-    Ok(ctl_ended_early)
+    Ok(Watched {
+        ctl_ended_early,
+        host_cpu,
+    })
 }
 
 /// Stops the plant (its final report written), then the controller (which writes its report
@@ -422,8 +441,13 @@ fn stop_both(
     Ok(())
 }
 
-/// Reads both reports, applies the thresholds, writes `soak.json` and the latency plot.
-fn write_report(cfg: &HilConfig, opts: &SoakOptions) -> Result<SoakReport, SoakError> {
+/// Reads both reports, applies the thresholds, writes `soak.json` (with `host_cpu`, the
+/// machine's CPU time over the window) and the latency plot.
+fn write_report(
+    cfg: &HilConfig,
+    opts: &SoakOptions,
+    host_cpu: Option<HostCpuShare>,
+) -> Result<SoakReport, SoakError> {
     let plant: RunReport = read_report(&opts.out.join("plant/summary.json"))?;
     let controller: ControllerReport = read_report(&opts.out.join("controller/controller.json"))?;
     let checks = checks(&cfg.server.soak, &plant, &controller);
@@ -434,6 +458,7 @@ fn write_report(cfg: &HilConfig, opts: &SoakOptions) -> Result<SoakReport, SoakE
         controller,
         checks,
         pass,
+        host_cpu,
     };
     let json = serde_json::to_string_pretty(&report).map_err(|e| SoakError::Report {
         path: "soak.json".into(),
@@ -596,6 +621,14 @@ pub fn report_text(r: &SoakReport) -> String {
     );
     if let Some(rec) = &p.recording {
         let _ = writeln!(s, "{}", recording_line(rec));
+    }
+    match &r.host_cpu {
+        Some(h) => {
+            let _ = writeln!(s, "{}", h.line());
+        }
+        None => {
+            let _ = writeln!(s, "host CPU over the window: not read (no /proc/stat)");
+        }
     }
     for k in &r.checks {
         let _ = writeln!(

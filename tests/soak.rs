@@ -38,6 +38,22 @@ fn soak_reports_and_exits_by_its_thresholds() {
         stdout.contains("controller round trip") && stdout.contains("late wake-up (OS)"),
         "{stdout}"
     );
+    // the machine's CPU time over the window: a 3 s window holds hundreds of clock ticks
+    let host = &r["host_cpu"];
+    assert!(host["ticks"].as_u64().unwrap_or(0) > 100, "{r}");
+    let shares: f64 = ["busy_pct", "idle_pct", "steal_pct"]
+        .iter()
+        .map(|k| host[*k].as_f64().unwrap_or(f64::NAN))
+        .sum();
+    assert!((shares - 100.0).abs() < 1e-6, "{host}");
+    assert!(
+        host["busy_pct"].as_f64().unwrap_or(0.0) > 0.0,
+        "a soak that used no CPU: {host}"
+    );
+    assert!(
+        stdout.contains("host CPU over the window: steal"),
+        "{stdout}"
+    );
     let svg = std::fs::read_to_string(dir.join("latency.svg")).expect("latency.svg");
     assert!(svg.contains("<svg") && svg.contains("wake-up lateness"));
     assert!(

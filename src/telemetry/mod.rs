@@ -1,8 +1,9 @@
 //! Telemetry: the per-tick record, the SPSC ring that carries records and histograms off the
-//! real-time thread, the histogram reports, and HdrHistogram's own serialisation (V2 blobs and
-//! the interval log).
+//! real-time thread, the histogram reports, HdrHistogram's own serialisation (V2 blobs and the
+//! interval log), and the machine's CPU time over a soak's window (`host_cpu`).
 
 pub mod hist;
+pub mod host_cpu;
 pub mod interval_log;
 pub mod ring;
 pub mod tick;
