@@ -50,6 +50,8 @@ fn soak_reports_and_exits_by_its_thresholds() {
         host["busy_pct"].as_f64().unwrap_or(0.0) > 0.0,
         "a soak that used no CPU: {host}"
     );
+    let of_wanted = host["steal_of_wanted_pct"].as_f64().unwrap_or(f64::NAN);
+    assert!((0.0..=100.0).contains(&of_wanted), "{host}");
     assert!(
         stdout.contains("host CPU over the window: steal"),
         "{stdout}"

@@ -93,10 +93,17 @@ impl CpuTimes {
             }
         };
         let [user, nice, system, idle, iowait, irq, softirq, steal] = d;
+        let busy = user + nice + system + irq + softirq;
+        let wanted = busy + steal;
         HostCpuShare {
-            busy_pct: pct(user + nice + system + irq + softirq),
+            busy_pct: pct(busy),
             idle_pct: pct(idle + iowait),
             steal_pct: pct(steal),
+            steal_of_wanted_pct: if wanted == 0 {
+                0.0
+            } else {
+                100.0 * steal as f64 / wanted as f64
+            },
             ticks: total,
         }
     }
@@ -111,6 +118,9 @@ pub struct HostCpuShare {
     pub idle_pct: f64,
     /// Taken by the hypervisor for other work while a virtual CPU wanted to run, %.
     pub steal_pct: f64,
+    /// The steal in % of the time the CPUs wanted to run (busy plus steal): the share of
+    /// the machine's own work that waited for the host.
+    pub steal_of_wanted_pct: f64,
     /// Clock ticks the shares are of (all CPUs together; `USER_HZ`, 100 a second on Linux).
     pub ticks: u64,
 }
@@ -119,8 +129,8 @@ impl HostCpuShare {
     /// The report's line.
     pub fn line(&self) -> String {
         format!(
-            "host CPU over the window: steal {:.2} %, busy {:.1} %, idle {:.1} % of all CPUs' time ({} ticks of /proc/stat); steal is time the hypervisor ran other work while this machine's CPUs wanted to run",
-            self.steal_pct, self.busy_pct, self.idle_pct, self.ticks
+            "host CPU over the window: steal {:.2} %, busy {:.1} %, idle {:.1} % of all CPUs' time ({} ticks of /proc/stat); the steal is {:.1} % of the time they wanted to run (time the hypervisor ran other work instead)",
+            self.steal_pct, self.busy_pct, self.idle_pct, self.ticks, self.steal_of_wanted_pct
         )
     }
 }
@@ -146,14 +156,19 @@ mod tests {
         assert!((s.idle_pct - 100.0 * 600.0 / 1060.0).abs() < 1e-12);
         assert!((s.steal_pct - 100.0 * 100.0 / 1060.0).abs() < 1e-12);
         assert!((s.busy_pct + s.idle_pct + s.steal_pct - 100.0).abs() < 1e-9);
+        assert!((s.steal_of_wanted_pct - 100.0 * 100.0 / 460.0).abs() < 1e-12);
         assert!(s.line().contains("steal 9.43 %"), "{}", s.line());
+        assert!(s.line().contains("21.7 % of the time"), "{}", s.line());
     }
 
     #[test]
     fn an_empty_window_and_a_counter_that_went_back_are_zero() {
         let a = CpuTimes::parse(AFTER).expect("after");
         let s = a.since(&a);
-        assert_eq!((s.ticks, s.steal_pct, s.busy_pct), (0, 0.0, 0.0));
+        assert_eq!(
+            (s.ticks, s.steal_pct, s.busy_pct, s.steal_of_wanted_pct),
+            (0, 0.0, 0.0, 0.0)
+        );
         let b = CpuTimes::parse(BEFORE).expect("before");
         assert_eq!(b.since(&a).ticks, 0);
     }
