@@ -16,7 +16,7 @@ use crate::ipc::iox::StatusWatcher;
 use crate::record::RecordingOutcome;
 use crate::rt::engine::PlantMode;
 use crate::server::RunReport;
-use crate::telemetry::host_cpu::{CpuTimes, HostCpuShare};
+use crate::telemetry::host_cpu::{clock_ticks_per_s, CpuTimes, HostCpuShare};
 use crate::telemetry::Summary;
 
 /// Soak errors.
@@ -332,7 +332,7 @@ fn watch(
     let mut latest: Option<crate::wire::Status> = None;
     // when the controller's first command reached the plant (as the status service reports it)
     let mut window_start: Option<Instant> = None;
-    let mut cpu_at_start: Option<CpuTimes> = None;
+    let mut cpu_at_start: Option<(CpuTimes, Instant)> = None;
     // The measured window is the plant's run while the controller commands it. It closes by
     // stopping the plant while the controller still runs, so the plant never sees the
     // silence after the controller's end (which its watchdog would count as a trip); a
@@ -358,28 +358,16 @@ fn watch(
             // no status, or no command for that long: time the run from here, the controller's
             // silence shows in the report
             window_start = Some(Instant::now());
-            cpu_at_start = CpuTimes::read().ok();
+            cpu_at_start = CpuTimes::read().ok().map(|c| (c, Instant::now()));
         }
         if window_start.is_some_and(|w| w.elapsed() >= opts.duration) {
             break None;
         }
-        if let Some(p) = plant.0.as_mut() {
-            if let Some(st) = p
-                .try_wait()
-                .map_err(|e| SoakError::Process(format!("plant: {e}")))?
-            {
-                let err = std::fs::read_to_string(opts.out.join("plant.err")).unwrap_or_default();
-                return Err(SoakError::Process(format!(
-                    "the plant exited early ({st}): {}",
-                    err.lines().last().unwrap_or("")
-                )));
-            }
-        }
+        plant_still_runs(plant, &opts.out)?;
         if last.elapsed() >= every {
             last = Instant::now();
             let el = start.elapsed().as_secs_f64();
-            let total = opts.duration.as_secs_f64();
-            let line = progress_line(el, total, latest.as_ref());
+            let line = progress_line(el, opts.duration.as_secs_f64(), latest.as_ref());
             if tty {
                 eprint!("\r{line}");
             } else {
@@ -388,7 +376,7 @@ fn watch(
         }
         std::thread::sleep(Duration::from_millis(50));
     };
-    let host_cpu = cpu_at_start.and_then(|a| CpuTimes::read().ok().map(|b| b.since(&a)));
+    let host_cpu = cpu_at_start.and_then(host_cpu_since);
     if tty {
         eprintln!();
     }
@@ -396,6 +384,32 @@ fn watch(
         ctl_ended_early,
         host_cpu,
     })
+}
+
+/// An error with the last line of the plant's stderr if the plant (its output in `out`) has
+/// exited.
+fn plant_still_runs(plant: &mut Guard, out: &Path) -> Result<(), SoakError> {
+    let Some(p) = plant.0.as_mut() else {
+        return Ok(());
+    };
+    match p.try_wait() {
+        Ok(None) => Ok(()),
+        Ok(Some(st)) => {
+            let err = std::fs::read_to_string(out.join("plant.err")).unwrap_or_default();
+            Err(SoakError::Process(format!(
+                "the plant exited early ({st}): {}",
+                err.lines().last().unwrap_or("")
+            )))
+        }
+        Err(e) => Err(SoakError::Process(format!("plant: {e}"))),
+    }
+}
+
+/// The machine's CPU time from `start` (the counters and when they were read) to now; `None`
+/// when the counters cannot be read.
+fn host_cpu_since((start, at): (CpuTimes, Instant)) -> Option<HostCpuShare> {
+    let end = CpuTimes::read().ok()?;
+    Some(end.since(&start, at.elapsed().as_secs_f64(), clock_ticks_per_s()))
 }
 
 /// Stops the plant (its final report written), then the controller (which writes its report
@@ -627,7 +641,10 @@ pub fn report_text(r: &SoakReport) -> String {
             let _ = writeln!(s, "{}", h.line());
         }
         None => {
-            let _ = writeln!(s, "host CPU over the window: not read (no /proc/stat)");
+            let _ = writeln!(
+                s,
+                "host CPU over the window: not read (no /proc/stat, or the window never opened)"
+            );
         }
     }
     for k in &r.checks {

@@ -38,9 +38,12 @@ fn soak_reports_and_exits_by_its_thresholds() {
         stdout.contains("controller round trip") && stdout.contains("late wake-up (OS)"),
         "{stdout}"
     );
-    // the machine's CPU time over the window: a 3 s window holds hundreds of clock ticks
+    // the machine's CPU time over the window: the window's 3 s on every CPU (USER_HZ is 100),
+    // whatever the counters missed, shared out among busy, idle and steal
     let host = &r["host_cpu"];
-    assert!(host["ticks"].as_u64().unwrap_or(0) > 100, "{r}");
+    let cpus = host["cpus"].as_u64().unwrap_or(0) as f64;
+    let window_s = host["ticks"].as_u64().unwrap_or(0) as f64 / (100.0 * cpus);
+    assert!((3.0..3.5).contains(&window_s), "{window_s} s: {host}");
     let shares: f64 = ["busy_pct", "idle_pct", "steal_pct"]
         .iter()
         .map(|k| host[*k].as_f64().unwrap_or(f64::NAN))
@@ -50,8 +53,6 @@ fn soak_reports_and_exits_by_its_thresholds() {
         host["busy_pct"].as_f64().unwrap_or(0.0) > 0.0,
         "a soak that used no CPU: {host}"
     );
-    let of_wanted = host["steal_of_wanted_pct"].as_f64().unwrap_or(f64::NAN);
-    assert!((0.0..=100.0).contains(&of_wanted), "{host}");
     assert!(
         stdout.contains("host CPU over the window: steal"),
         "{stdout}"

@@ -2,11 +2,18 @@
 //! much of it the machine's own work used, how much was idle, and how much a hypervisor took
 //! away (steal: time a virtual CPU wanted to run and the host ran something else).
 //!
-//! A soak reads it at the start and at the end of its measured window
-//! ([`crate::soak::SoakReport::host_cpu`]), so that a report whose wake-up lateness is the
-//! host's says so by a figure: on a shared virtual machine the same binary and settings give
-//! wake-up p99s from 70 us to 2 ms on different nights (docs/performance.md, "Session 13").
-//! Not on the real-time thread: the soak supervisor reads the file, a separate process.
+//! A soak reads it when its measured window opens and when it closes
+//! ([`crate::soak::SoakReport::host_cpu`]), so that a soak whose wake-ups were late while the
+//! host took the CPUs says so by a figure (docs/performance.md, "Session 13"). Not on the
+//! real-time thread: the soak supervisor, a separate process, reads the file.
+//!
+//! **Busy time is derived, not read.** On a tickless kernel with tick-based accounting (this
+//! VM: `CONFIG_NO_HZ_IDLE`, `CONFIG_TICK_CPU_ACCOUNTING`, 250 Hz) idle and steal time are
+//! accounted exactly, but user and system time only where a scheduler tick finds a task
+//! running: a thread that wakes at 1 kHz and sleeps again between two ticks is charged
+//! nothing. Counted, such a soak's window falls 2-12 % short of its wall time. So the window's
+//! CPU time is its wall time times the CPUs, and busy is what is neither idle nor stolen
+//! ([`HostCpuShare::unaccounted_pct`] says how much of it no counter saw).
 
 use serde::{Deserialize, Serialize};
 
@@ -37,35 +44,60 @@ pub enum HostCpuError {
     },
 }
 
-/// The eight counters of the `cpu` line that we use, in clock ticks since boot, in the
-/// file's order (guest time is already inside `user` and `nice`).
+/// The counters of the `cpu` line that we use, in the file's order (guest time is already
+/// inside `user` and `nice`).
 const FIELDS: [&str; 8] = [
     "user", "nice", "system", "idle", "iowait", "irq", "softirq", "steal",
 ];
 
-/// The machine's CPU time since boot, by kind, in clock ticks (`USER_HZ`).
+/// The machine's CPU time since boot, by kind, in clock ticks (`USER_HZ`, all CPUs
+/// together), and how many CPUs the file lists.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct CpuTimes {
-    /// `user`, `nice`, `system`, `idle`, `iowait`, `irq`, `softirq`, `steal`.
-    pub ticks: [u64; 8],
+    /// User and nice time (guest time inside).
+    pub user_ticks: u64,
+    /// System, hard and soft interrupt time.
+    pub system_ticks: u64,
+    /// Idle time.
+    pub idle_ticks: u64,
+    /// Time idle with I/O outstanding (Linux may let it go backwards).
+    pub iowait_ticks: u64,
+    /// Time the hypervisor ran something else while a virtual CPU wanted to run.
+    pub steal_ticks: u64,
+    /// The `cpuN` lines: the CPUs the counters are summed over.
+    pub cpus: u32,
 }
 
 impl CpuTimes {
-    /// The counters of the aggregate `cpu` line of `/proc/stat`'s text `stat`.
+    /// The counters of the aggregate `cpu` line of `/proc/stat`'s text `stat`, and its
+    /// `cpuN` lines counted.
     pub fn parse(stat: &str) -> Result<Self, HostCpuError> {
+        let label = |l: &str| l.split_whitespace().next().unwrap_or("").to_owned();
         let line = stat
             .lines()
-            .find(|l| l.split_whitespace().next() == Some("cpu"))
+            .find(|l| label(l) == "cpu")
             .ok_or(HostCpuError::NoCpuLine)?;
         let mut values = line.split_whitespace().skip(1);
-        let mut ticks = [0u64; 8];
-        for (i, (t, name)) in ticks.iter_mut().zip(FIELDS).enumerate() {
+        let mut v = [0u64; 8];
+        for (i, (t, name)) in v.iter_mut().zip(FIELDS).enumerate() {
             *t = values
                 .next()
-                .and_then(|v| v.parse().ok())
+                .and_then(|x| x.parse().ok())
                 .ok_or(HostCpuError::BadField { index: i + 1, name })?;
         }
-        Ok(CpuTimes { ticks })
+        let [user, nice, system, idle, iowait, irq, softirq, steal] = v;
+        let is_cpu_n = |l: &&str| {
+            let l = label(l);
+            l.len() > 3 && l.starts_with("cpu") && l[3..].bytes().all(|b| b.is_ascii_digit())
+        };
+        Ok(CpuTimes {
+            user_ticks: user + nice,
+            system_ticks: system + irq + softirq,
+            idle_ticks: idle,
+            iowait_ticks: iowait,
+            steal_ticks: steal,
+            cpus: stat.lines().filter(is_cpu_n).count() as u32,
+        })
     }
 
     /// The counters now, from [`PROC_STAT`].
@@ -77,42 +109,61 @@ impl CpuTimes {
         Self::parse(&text)
     }
 
-    /// The shares of the CPU time from `earlier` to `self` (counters that went backwards,
-    /// which Linux does not do, count as zero).
-    pub fn since(&self, earlier: &CpuTimes) -> HostCpuShare {
-        let mut d = [0u64; 8];
-        for ((d, now), then) in d.iter_mut().zip(self.ticks).zip(earlier.ticks) {
-            *d = now.saturating_sub(then);
-        }
-        let total: u64 = d.iter().sum();
-        let pct = |n: u64| {
-            if total == 0 {
-                0.0
+    /// The shares of the CPU time from `earlier` to `self`, `wall_s` seconds apart, with
+    /// `ticks_per_s` clock ticks a second (`USER_HZ`: [`clock_ticks_per_s`]). The window's CPU
+    /// time is `wall_s * ticks_per_s * cpus`, or what the counters say if that is more;
+    /// idle counts with its I/O wait (together, since I/O wait may go backwards).
+    pub fn since(&self, earlier: &CpuTimes, wall_s: f64, ticks_per_s: f64) -> HostCpuShare {
+        let idle = (self.idle_ticks + self.iowait_ticks)
+            .saturating_sub(earlier.idle_ticks + earlier.iowait_ticks);
+        let steal = self.steal_ticks.saturating_sub(earlier.steal_ticks);
+        let counted_busy = (self.user_ticks + self.system_ticks)
+            .saturating_sub(earlier.user_ticks + earlier.system_ticks);
+        let counted = (idle + steal + counted_busy) as f64;
+        let window = (wall_s * ticks_per_s * f64::from(self.cpus)).max(counted);
+        let pct = |n: f64| {
+            if window > 0.0 {
+                100.0 * n / window
             } else {
-                100.0 * n as f64 / total as f64
+                0.0
             }
         };
-        let [user, nice, system, idle, iowait, irq, softirq, steal] = d;
-        let busy = user + nice + system + irq + softirq;
-        let wanted = busy + steal;
+        let busy = window - idle as f64 - steal as f64;
+        let wanted = busy + steal as f64;
         HostCpuShare {
             busy_pct: pct(busy),
-            idle_pct: pct(idle + iowait),
-            steal_pct: pct(steal),
-            steal_of_wanted_pct: if wanted == 0 {
-                0.0
+            idle_pct: pct(idle as f64),
+            steal_pct: pct(steal as f64),
+            steal_of_wanted_pct: if wanted > 0.0 {
+                100.0 * steal as f64 / wanted
             } else {
-                100.0 * steal as f64 / wanted as f64
+                0.0
             },
-            ticks: total,
+            unaccounted_pct: pct(window - counted),
+            ticks: window.round() as u64,
+            cpus: self.cpus,
         }
     }
 }
 
-/// The machine's CPU time over a window, in % of all its CPUs' time then.
+/// `USER_HZ`, the clock ticks a second of `/proc/stat` (`sysconf(_SC_CLK_TCK)`; 100 where
+/// it cannot be read, Linux's value on every architecture it runs on).
+pub fn clock_ticks_per_s() -> f64 {
+    // SAFETY: sysconf(3) reads a constant and has no preconditions.
+    let t = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
+    if t > 0 {
+        t as f64
+    } else {
+        100.0
+    }
+}
+
+/// The machine's CPU time over a window, in % of all its CPUs' time then (wall time times
+/// CPUs).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct HostCpuShare {
-    /// Used by the machine's own work (user, nice, system, interrupts), %.
+    /// Neither idle nor stolen: the machine's own work, %. Includes
+    /// [`Self::unaccounted_pct`].
     pub busy_pct: f64,
     /// Idle, waiting for I/O included, %.
     pub idle_pct: f64,
@@ -121,16 +172,27 @@ pub struct HostCpuShare {
     /// The steal in % of the time the CPUs wanted to run (busy plus steal): the share of
     /// the machine's own work that waited for the host.
     pub steal_of_wanted_pct: f64,
-    /// Clock ticks the shares are of (all CPUs together; `USER_HZ`, 100 a second on Linux).
+    /// The part of the busy time no counter saw (runs between two scheduler ticks on a
+    /// kernel with tick-based accounting), %.
+    pub unaccounted_pct: f64,
+    /// Clock ticks (`USER_HZ`) the shares are of: the window's wall time times the CPUs.
     pub ticks: u64,
+    /// The CPUs.
+    pub cpus: u32,
 }
 
 impl HostCpuShare {
     /// The report's line.
     pub fn line(&self) -> String {
         format!(
-            "host CPU over the window: steal {:.2} %, busy {:.1} %, idle {:.1} % of all CPUs' time ({} ticks of /proc/stat); the steal is {:.1} % of the time they wanted to run (time the hypervisor ran other work instead)",
-            self.steal_pct, self.busy_pct, self.idle_pct, self.ticks, self.steal_of_wanted_pct
+            "host CPU over the window: steal {:.2} %, busy {:.1} % ({:.1} of it seen by no counter), idle {:.1} % of {} CPUs' time ({} ticks); the steal is {:.1} % of the time they wanted to run (time the hypervisor ran other work instead)",
+            self.steal_pct,
+            self.busy_pct,
+            self.unaccounted_pct,
+            self.idle_pct,
+            self.cpus,
+            self.ticks,
+            self.steal_of_wanted_pct
         )
     }
 }
@@ -141,36 +203,71 @@ mod tests {
 
     const BEFORE: &str = "cpu  419336 0 28718 137364 1277 0 444 2638 0 0\n\
                           cpu0 193913 0 13660 86780 442 0 267 1363 0 0\n\
+                          cpu1 225423 0 15058 50584 835 0 177 1275 0 0\n\
                           intr 1 2 3\n";
-    const AFTER: &str = "cpu  419536 10 28818 137864 1377 50 444 2738 0 0\n";
+    // 2 s later on 2 CPUs: 400 ticks; the counters hold 370 of them
+    const AFTER: &str = "cpu  419396 10 28748 137564 1327 0 444 2658 0 0\n\
+                         cpu0 1 2 3 4 5 6 7 8 0 0\n\
+                         cpu1 1 2 3 4 5 6 7 8 0 0\n";
 
     #[test]
     fn shares_of_a_window() {
         let a = CpuTimes::parse(BEFORE).expect("before");
         let b = CpuTimes::parse(AFTER).expect("after");
-        assert_eq!(a.ticks, [419336, 0, 28718, 137364, 1277, 0, 444, 2638]);
-        let s = b.since(&a);
-        // 200 + 10 + 100 + 500 + 100 + 50 + 0 + 100
-        assert_eq!(s.ticks, 1060);
-        assert!((s.busy_pct - 100.0 * 360.0 / 1060.0).abs() < 1e-12);
-        assert!((s.idle_pct - 100.0 * 600.0 / 1060.0).abs() < 1e-12);
-        assert!((s.steal_pct - 100.0 * 100.0 / 1060.0).abs() < 1e-12);
+        assert_eq!(
+            a,
+            CpuTimes {
+                user_ticks: 419336,
+                system_ticks: 28718 + 444,
+                idle_ticks: 137364,
+                iowait_ticks: 1277,
+                steal_ticks: 2638,
+                cpus: 2
+            }
+        );
+        let s = b.since(&a, 2.0, 100.0);
+        // counted: busy 60 + 10 + 30 = 100, idle 200 + 50 = 250, steal 20; 30 unaccounted
+        assert_eq!((s.ticks, s.cpus), (400, 2));
+        assert!((s.busy_pct - 100.0 * 130.0 / 400.0).abs() < 1e-12, "{s:?}");
+        assert!((s.unaccounted_pct - 100.0 * 30.0 / 400.0).abs() < 1e-12);
+        assert!((s.idle_pct - 100.0 * 250.0 / 400.0).abs() < 1e-12);
+        assert!((s.steal_pct - 5.0).abs() < 1e-12);
+        assert!((s.steal_of_wanted_pct - 100.0 * 20.0 / 150.0).abs() < 1e-12);
         assert!((s.busy_pct + s.idle_pct + s.steal_pct - 100.0).abs() < 1e-9);
-        assert!((s.steal_of_wanted_pct - 100.0 * 100.0 / 460.0).abs() < 1e-12);
-        assert!(s.line().contains("steal 9.43 %"), "{}", s.line());
-        assert!(s.line().contains("21.7 % of the time"), "{}", s.line());
+        let line = s.line();
+        assert!(line.contains("steal 5.00 %"), "{line}");
+        assert!(line.contains("13.3 % of the time"), "{line}");
+        assert!(line.contains("(7.5 of it seen by no counter)"), "{line}");
     }
 
     #[test]
-    fn an_empty_window_and_a_counter_that_went_back_are_zero() {
+    fn counters_beyond_the_wall_time_set_the_window() {
+        let a = CpuTimes::parse(BEFORE).expect("before");
+        let b = CpuTimes::parse(AFTER).expect("after");
+        // a window timed short: the 370 counted ticks are the window, none unaccounted
+        let s = b.since(&a, 1.0, 100.0);
+        assert_eq!(s.ticks, 370);
+        assert_eq!(s.unaccounted_pct, 0.0);
+        assert!((s.busy_pct - 100.0 * 100.0 / 370.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn an_empty_window_and_iowait_that_went_back() {
         let a = CpuTimes::parse(AFTER).expect("after");
-        let s = a.since(&a);
+        let s = a.since(&a, 0.0, 100.0);
         assert_eq!(
             (s.ticks, s.steal_pct, s.busy_pct, s.steal_of_wanted_pct),
             (0, 0.0, 0.0, 0.0)
         );
-        let b = CpuTimes::parse(BEFORE).expect("before");
-        assert_eq!(b.since(&a).ticks, 0);
+        // I/O wait 10 lower, idle 30 higher: 20 idle ticks, not 30
+        let later = CpuTimes {
+            idle_ticks: a.idle_ticks + 30,
+            iowait_ticks: a.iowait_ticks - 10,
+            ..a
+        };
+        let s = later.since(&a, 0.1, 100.0);
+        assert_eq!(s.ticks, 20);
+        assert!((s.idle_pct - 100.0).abs() < 1e-12, "{s:?}");
     }
 
     #[test]
@@ -195,7 +292,9 @@ mod tests {
     #[test]
     fn this_machine_has_the_counters() {
         let a = CpuTimes::read().expect("/proc/stat");
-        assert!(a.ticks.iter().sum::<u64>() > 0, "{a:?}");
-        assert!(a.ticks[3] > 0, "no idle time since boot: {a:?}");
+        assert!(a.idle_ticks > 0, "no idle time since boot: {a:?}");
+        let cpus = std::thread::available_parallelism().map_or(0, |n| n.get()) as u32;
+        assert!(a.cpus >= cpus && cpus > 0, "{a:?}, {cpus} CPUs available");
+        assert_eq!(clock_ticks_per_s(), 100.0, "USER_HZ");
     }
 }
