@@ -9,11 +9,13 @@
 //!
 //! **Busy time is derived, not read.** On a tickless kernel with tick-based accounting (this
 //! VM: `CONFIG_NO_HZ_IDLE`, `CONFIG_TICK_CPU_ACCOUNTING`, 250 Hz) idle and steal time are
-//! accounted exactly, but user and system time only where a scheduler tick finds a task
-//! running: a thread that wakes at 1 kHz and sleeps again between two ticks is charged
-//! nothing. Counted, such a soak's window falls 2-12 % short of its wall time. So the window's
-//! CPU time is its wall time times the CPUs, and busy is what is neither idle nor stolen
-//! ([`HostCpuShare::unaccounted_pct`] says how much of it no counter saw).
+//! accounted exactly, but user and system time are sampled: each scheduler tick charges its
+//! whole 4 ms to whatever runs at that instant. A loop that runs a fraction of every
+//! millisecond aliases against that sample. In 20 s soaks of the same settings the counters
+//! held 3503 of the window's 4000 ticks in one run and 5630 in another (user time at most of
+//! a CPU, where the idle time left 15 % for busy). So the window's CPU time is its wall time
+//! on every CPU, and busy is what is neither idle nor stolen;
+//! [`HostCpuShare::busy_counted_pct`] keeps what the user and system counters said.
 
 use serde::{Deserialize, Serialize};
 
@@ -111,16 +113,17 @@ impl CpuTimes {
 
     /// The shares of the CPU time from `earlier` to `self`, `wall_s` seconds apart, with
     /// `ticks_per_s` clock ticks a second (`USER_HZ`: [`clock_ticks_per_s`]). The window's CPU
-    /// time is `wall_s * ticks_per_s * cpus`, or what the counters say if that is more;
-    /// idle counts with its I/O wait (together, since I/O wait may go backwards).
+    /// time is `wall_s * ticks_per_s * cpus`, or the idle and steal time if that is more;
+    /// busy is the rest. Idle counts with its I/O wait (together, since I/O wait may go
+    /// backwards).
     pub fn since(&self, earlier: &CpuTimes, wall_s: f64, ticks_per_s: f64) -> HostCpuShare {
         let idle = (self.idle_ticks + self.iowait_ticks)
-            .saturating_sub(earlier.idle_ticks + earlier.iowait_ticks);
-        let steal = self.steal_ticks.saturating_sub(earlier.steal_ticks);
+            .saturating_sub(earlier.idle_ticks + earlier.iowait_ticks) as f64;
+        let steal = self.steal_ticks.saturating_sub(earlier.steal_ticks) as f64;
         let counted_busy = (self.user_ticks + self.system_ticks)
-            .saturating_sub(earlier.user_ticks + earlier.system_ticks);
-        let counted = (idle + steal + counted_busy) as f64;
-        let window = (wall_s * ticks_per_s * f64::from(self.cpus)).max(counted);
+            .saturating_sub(earlier.user_ticks + earlier.system_ticks)
+            as f64;
+        let window = (wall_s * ticks_per_s * f64::from(self.cpus)).max(idle + steal);
         let pct = |n: f64| {
             if window > 0.0 {
                 100.0 * n / window
@@ -128,18 +131,17 @@ impl CpuTimes {
                 0.0
             }
         };
-        let busy = window - idle as f64 - steal as f64;
-        let wanted = busy + steal as f64;
+        let busy = window - idle - steal;
         HostCpuShare {
             busy_pct: pct(busy),
-            idle_pct: pct(idle as f64),
-            steal_pct: pct(steal as f64),
-            steal_of_wanted_pct: if wanted > 0.0 {
-                100.0 * steal as f64 / wanted
+            idle_pct: pct(idle),
+            steal_pct: pct(steal),
+            steal_of_wanted_pct: if busy + steal > 0.0 {
+                100.0 * steal / (busy + steal)
             } else {
                 0.0
             },
-            unaccounted_pct: pct(window - counted),
+            busy_counted_pct: pct(counted_busy),
             ticks: window.round() as u64,
             cpus: self.cpus,
         }
@@ -162,8 +164,7 @@ pub fn clock_ticks_per_s() -> f64 {
 /// CPUs).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct HostCpuShare {
-    /// Neither idle nor stolen: the machine's own work, %. Includes
-    /// [`Self::unaccounted_pct`].
+    /// Neither idle nor stolen: the machine's own work, %.
     pub busy_pct: f64,
     /// Idle, waiting for I/O included, %.
     pub idle_pct: f64,
@@ -172,9 +173,9 @@ pub struct HostCpuShare {
     /// The steal in % of the time the CPUs wanted to run (busy plus steal): the share of
     /// the machine's own work that waited for the host.
     pub steal_of_wanted_pct: f64,
-    /// The part of the busy time no counter saw (runs between two scheduler ticks on a
-    /// kernel with tick-based accounting), %.
-    pub unaccounted_pct: f64,
+    /// What the user and system counters say of the busy time, %: sampled at the scheduler's
+    /// tick, so a 1 kHz loop's share can be far off either way (the module's note).
+    pub busy_counted_pct: f64,
     /// Clock ticks (`USER_HZ`) the shares are of: the window's wall time times the CPUs.
     pub ticks: u64,
     /// The CPUs.
@@ -185,10 +186,10 @@ impl HostCpuShare {
     /// The report's line.
     pub fn line(&self) -> String {
         format!(
-            "host CPU over the window: steal {:.2} %, busy {:.1} % ({:.1} of it seen by no counter), idle {:.1} % of {} CPUs' time ({} ticks); the steal is {:.1} % of the time they wanted to run (time the hypervisor ran other work instead)",
+            "host CPU over the window: steal {:.2} %, busy {:.1} % (the sampled counters say {:.1}), idle {:.1} % of {} CPUs' time ({} ticks); the steal is {:.1} % of the time they wanted to run (time the hypervisor ran other work instead)",
             self.steal_pct,
             self.busy_pct,
-            self.unaccounted_pct,
+            self.busy_counted_pct,
             self.idle_pct,
             self.cpus,
             self.ticks,
@@ -226,10 +227,10 @@ mod tests {
             }
         );
         let s = b.since(&a, 2.0, 100.0);
-        // counted: busy 60 + 10 + 30 = 100, idle 200 + 50 = 250, steal 20; 30 unaccounted
+        // counted: busy 60 + 10 + 30 = 100, idle 200 + 50 = 250, steal 20; busy 400 - 270
         assert_eq!((s.ticks, s.cpus), (400, 2));
         assert!((s.busy_pct - 100.0 * 130.0 / 400.0).abs() < 1e-12, "{s:?}");
-        assert!((s.unaccounted_pct - 100.0 * 30.0 / 400.0).abs() < 1e-12);
+        assert!((s.busy_counted_pct - 25.0).abs() < 1e-12);
         assert!((s.idle_pct - 100.0 * 250.0 / 400.0).abs() < 1e-12);
         assert!((s.steal_pct - 5.0).abs() < 1e-12);
         assert!((s.steal_of_wanted_pct - 100.0 * 20.0 / 150.0).abs() < 1e-12);
@@ -237,18 +238,27 @@ mod tests {
         let line = s.line();
         assert!(line.contains("steal 5.00 %"), "{line}");
         assert!(line.contains("13.3 % of the time"), "{line}");
-        assert!(line.contains("(7.5 of it seen by no counter)"), "{line}");
+        assert!(line.contains("(the sampled counters say 25.0)"), "{line}");
     }
 
     #[test]
-    fn counters_beyond_the_wall_time_set_the_window() {
+    fn idle_and_steal_beyond_the_wall_time_set_the_window() {
         let a = CpuTimes::parse(BEFORE).expect("before");
         let b = CpuTimes::parse(AFTER).expect("after");
-        // a window timed short: the 370 counted ticks are the window, none unaccounted
+        // a window timed short: its 270 idle and steal ticks are the window, busy none
         let s = b.since(&a, 1.0, 100.0);
-        assert_eq!(s.ticks, 370);
-        assert_eq!(s.unaccounted_pct, 0.0);
-        assert!((s.busy_pct - 100.0 * 100.0 / 370.0).abs() < 1e-12);
+        assert_eq!(s.ticks, 270);
+        assert_eq!(s.busy_pct, 0.0);
+        assert!((s.busy_counted_pct - 100.0 * 100.0 / 270.0).abs() < 1e-12);
+        // counters that say more busy time than the wall time holds do not stretch it
+        let busier = CpuTimes {
+            user_ticks: b.user_ticks + 1000,
+            ..b
+        };
+        let s = busier.since(&a, 2.0, 100.0);
+        assert_eq!(s.ticks, 400);
+        assert!((s.busy_pct - 100.0 * 130.0 / 400.0).abs() < 1e-12, "{s:?}");
+        assert!((s.busy_counted_pct - 100.0 * 1100.0 / 400.0).abs() < 1e-12);
     }
 
     #[test]
