@@ -357,8 +357,9 @@ fn watch(
         {
             // no status, or no command for that long: time the run from here, the controller's
             // silence shows in the report
-            window_start = Some(Instant::now());
-            cpu_at_start = CpuTimes::read().ok().map(|c| (c, Instant::now()));
+            let now = Instant::now();
+            window_start = Some(now);
+            cpu_at_start = CpuTimes::read().ok().map(|c| (c, now));
         }
         if window_start.is_some_and(|w| w.elapsed() >= opts.duration) {
             break None;

@@ -38,12 +38,13 @@ fn soak_reports_and_exits_by_its_thresholds() {
         stdout.contains("controller round trip") && stdout.contains("late wake-up (OS)"),
         "{stdout}"
     );
-    // the machine's CPU time over the window: the window's 3 s on every CPU (USER_HZ is 100),
-    // whatever the counters missed, shared out among busy, idle and steal
+    // the machine's CPU time over the window: the window's 3 s (and the last 50 ms poll) on
+    // every CPU, whatever the counters missed, shared out among busy, idle and steal
     let host = &r["host_cpu"];
     let cpus = host["cpus"].as_u64().unwrap_or(0) as f64;
-    let window_s = host["ticks"].as_u64().unwrap_or(0) as f64 / (100.0 * cpus);
-    assert!((3.0..3.5).contains(&window_s), "{window_s} s: {host}");
+    let hz = ehas_hil::telemetry::host_cpu::clock_ticks_per_s();
+    let window_s = host["ticks"].as_u64().unwrap_or(0) as f64 / (hz * cpus);
+    assert!((2.99..3.2).contains(&window_s), "{window_s} s: {host}");
     let shares: f64 = ["busy_pct", "idle_pct", "steal_pct"]
         .iter()
         .map(|k| host[*k].as_f64().unwrap_or(f64::NAN))

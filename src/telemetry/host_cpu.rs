@@ -8,14 +8,23 @@
 //! real-time thread: the soak supervisor, a separate process, reads the file.
 //!
 //! **Busy time is derived, not read.** On a tickless kernel with tick-based accounting (this
-//! VM: `CONFIG_NO_HZ_IDLE`, `CONFIG_TICK_CPU_ACCOUNTING`, 250 Hz) idle and steal time are
-//! accounted exactly, but user and system time are sampled: each scheduler tick charges its
-//! whole 4 ms to whatever runs at that instant. A loop that runs a fraction of every
-//! millisecond aliases against that sample. In 20 s soaks of the same settings the counters
-//! held 3503 of the window's 4000 ticks in one run and 5630 in another (user time at most of
-//! a CPU, where the idle time left 15 % for busy). So the window's CPU time is its wall time
-//! on every CPU, and busy is what is neither idle nor stolen;
-//! [`HostCpuShare::busy_counted_pct`] keeps what the user and system counters said.
+//! VM: `CONFIG_NO_HZ_IDLE`, `CONFIG_TICK_CPU_ACCOUNTING`, 250 Hz) idle time is accounted
+//! from the idle periods' own clock, but user and system time are sampled: each scheduler
+//! tick charges its whole 4 ms to whatever runs at that instant. A loop that runs a part of
+//! every millisecond aliases against that sample. In 20 s soaks of the same settings the
+//! counters held 3503 of the window's 4000 ticks in one run and 5500 in another, where the
+//! idle time left 15 % for the rest both times. So the window's CPU time is its wall time on
+//! every CPU, and what is not idle is busy or stolen; [`HostCpuShare::busy_counted_pct`]
+//! keeps what the user and system counters said.
+//!
+//! **Steal and idle overlap.** A halted virtual CPU that an interrupt wakes and the host does
+//! not run yet is idle to the guest and steal to the host, both. The soaks of 2026-12-18 show
+//! it: the not-idle share stayed at 15-16 % whether the host stole 0.1 % or 6 %. So busy lies
+//! between
+//! `not idle - steal` ([`HostCpuShare::busy_pct`]) and `not idle`
+//! ([`HostCpuShare::not_idle_pct`]), and the steal's share of the time the CPUs wanted to run
+//! between [`HostCpuShare::steal_of_wanted_min_pct`] and
+//! [`HostCpuShare::steal_of_wanted_pct`].
 
 use serde::{Deserialize, Serialize};
 
@@ -113,9 +122,8 @@ impl CpuTimes {
 
     /// The shares of the CPU time from `earlier` to `self`, `wall_s` seconds apart, with
     /// `ticks_per_s` clock ticks a second (`USER_HZ`: [`clock_ticks_per_s`]). The window's CPU
-    /// time is `wall_s * ticks_per_s * cpus`, or the idle and steal time if that is more;
-    /// busy is the rest. Idle counts with its I/O wait (together, since I/O wait may go
-    /// backwards).
+    /// time is `wall_s * ticks_per_s * cpus`, or the idle and steal time if that is more.
+    /// Idle counts with its I/O wait (together, since I/O wait may go backwards).
     pub fn since(&self, earlier: &CpuTimes, wall_s: f64, ticks_per_s: f64) -> HostCpuShare {
         let idle = (self.idle_ticks + self.iowait_ticks)
             .saturating_sub(earlier.idle_ticks + earlier.iowait_ticks) as f64;
@@ -124,24 +132,16 @@ impl CpuTimes {
             .saturating_sub(earlier.user_ticks + earlier.system_ticks)
             as f64;
         let window = (wall_s * ticks_per_s * f64::from(self.cpus)).max(idle + steal);
-        let pct = |n: f64| {
-            if window > 0.0 {
-                100.0 * n / window
-            } else {
-                0.0
-            }
-        };
-        let busy = window - idle - steal;
+        let pct = |n: f64, of: f64| if of > 0.0 { 100.0 * n / of } else { 0.0 };
+        let not_idle = window - idle;
         HostCpuShare {
-            busy_pct: pct(busy),
-            idle_pct: pct(idle),
-            steal_pct: pct(steal),
-            steal_of_wanted_pct: if busy + steal > 0.0 {
-                100.0 * steal / (busy + steal)
-            } else {
-                0.0
-            },
-            busy_counted_pct: pct(counted_busy),
+            busy_pct: pct(not_idle - steal, window),
+            not_idle_pct: pct(not_idle, window),
+            idle_pct: pct(idle, window),
+            steal_pct: pct(steal, window),
+            steal_of_wanted_pct: pct(steal, not_idle),
+            steal_of_wanted_min_pct: pct(steal, not_idle + steal),
+            busy_counted_pct: pct(counted_busy, window),
             ticks: window.round() as u64,
             cpus: self.cpus,
         }
@@ -149,7 +149,7 @@ impl CpuTimes {
 }
 
 /// `USER_HZ`, the clock ticks a second of `/proc/stat` (`sysconf(_SC_CLK_TCK)`; 100 where
-/// it cannot be read, Linux's value on every architecture it runs on).
+/// it cannot be read, Linux's value on x86 and ARM).
 pub fn clock_ticks_per_s() -> f64 {
     // SAFETY: sysconf(3) reads a constant and has no preconditions.
     let t = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
@@ -161,22 +161,30 @@ pub fn clock_ticks_per_s() -> f64 {
 }
 
 /// The machine's CPU time over a window, in % of all its CPUs' time then (wall time times
-/// CPUs).
+/// CPUs). Steal may overlap idle (the module's note), so busy and the steal's share of the
+/// wanted time are given as bounds.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct HostCpuShare {
-    /// Neither idle nor stolen: the machine's own work, %.
+    /// Busy at the least: neither idle nor stolen, %. The three shares `busy`, `idle` and
+    /// `steal` sum to 100.
     pub busy_pct: f64,
+    /// Not idle, %: busy plus steal, or busy alone where the steal lay inside idle (busy at
+    /// the most).
+    pub not_idle_pct: f64,
     /// Idle, waiting for I/O included, %.
     pub idle_pct: f64,
     /// Taken by the hypervisor for other work while a virtual CPU wanted to run, %.
     pub steal_pct: f64,
-    /// The steal in % of the time the CPUs wanted to run (busy plus steal): the share of
-    /// the machine's own work that waited for the host.
+    /// The steal in % of the not-idle time: its share of the time the CPUs wanted to run, at
+    /// the most (steal outside idle).
     pub steal_of_wanted_pct: f64,
+    /// The same at the least (steal inside idle): the steal over not-idle plus steal, %.
+    pub steal_of_wanted_min_pct: f64,
     /// What the user and system counters say of the busy time, %: sampled at the scheduler's
     /// tick, so a 1 kHz loop's share can be far off either way (the module's note).
     pub busy_counted_pct: f64,
-    /// Clock ticks (`USER_HZ`) the shares are of: the window's wall time times the CPUs.
+    /// Clock ticks (`USER_HZ`) the shares are of: the window's wall time times the CPUs, or
+    /// its idle and steal time if that is more.
     pub ticks: u64,
     /// The CPUs.
     pub cpus: u32,
@@ -186,13 +194,15 @@ impl HostCpuShare {
     /// The report's line.
     pub fn line(&self) -> String {
         format!(
-            "host CPU over the window: steal {:.2} %, busy {:.1} % (the sampled counters say {:.1}), idle {:.1} % of {} CPUs' time ({} ticks); the steal is {:.1} % of the time they wanted to run (time the hypervisor ran other work instead)",
+            "host CPU over the window: steal {:.2} %, busy {:.1}-{:.1} %, idle {:.1} % of {} CPUs' time ({} ticks; the sampled counters say busy {:.1} %); the steal is {:.1}-{:.1} % of the time they wanted to run (time the hypervisor ran other work instead; the guest counts some of it as idle)",
             self.steal_pct,
             self.busy_pct,
-            self.busy_counted_pct,
+            self.not_idle_pct,
             self.idle_pct,
             self.cpus,
             self.ticks,
+            self.busy_counted_pct,
+            self.steal_of_wanted_min_pct,
             self.steal_of_wanted_pct
         )
     }
@@ -227,18 +237,24 @@ mod tests {
             }
         );
         let s = b.since(&a, 2.0, 100.0);
-        // counted: busy 60 + 10 + 30 = 100, idle 200 + 50 = 250, steal 20; busy 400 - 270
+        // counted: busy 60 + 10 + 30 = 100, idle 200 + 50 = 250, steal 20; not idle 150,
+        // busy 130 (steal outside idle) to 150 (inside)
         assert_eq!((s.ticks, s.cpus), (400, 2));
         assert!((s.busy_pct - 100.0 * 130.0 / 400.0).abs() < 1e-12, "{s:?}");
         assert!((s.busy_counted_pct - 25.0).abs() < 1e-12);
         assert!((s.idle_pct - 100.0 * 250.0 / 400.0).abs() < 1e-12);
         assert!((s.steal_pct - 5.0).abs() < 1e-12);
+        assert!((s.not_idle_pct - 100.0 * 150.0 / 400.0).abs() < 1e-12);
         assert!((s.steal_of_wanted_pct - 100.0 * 20.0 / 150.0).abs() < 1e-12);
+        assert!((s.steal_of_wanted_min_pct - 100.0 * 20.0 / 170.0).abs() < 1e-12);
         assert!((s.busy_pct + s.idle_pct + s.steal_pct - 100.0).abs() < 1e-9);
         let line = s.line();
-        assert!(line.contains("steal 5.00 %"), "{line}");
-        assert!(line.contains("13.3 % of the time"), "{line}");
-        assert!(line.contains("(the sampled counters say 25.0)"), "{line}");
+        assert!(line.contains("steal 5.00 %, busy 32.5-37.5 %"), "{line}");
+        assert!(line.contains("is 11.8-13.3 % of the time"), "{line}");
+        assert!(
+            line.contains("the sampled counters say busy 25.0 %"),
+            "{line}"
+        );
     }
 
     #[test]
@@ -295,6 +311,12 @@ mod tests {
             }
         );
         assert!(e.to_string().contains("field 8 (steal)"), "{e}");
+        let lines = "cpu  1 2 3 4 5 6 7 8\ncpu0 1\ncpu12 1\ncpux 1\ncpu 1\ncpufreq 2\n";
+        assert_eq!(
+            CpuTimes::parse(lines).map(|c| c.cpus),
+            Ok(2),
+            "cpu0 and cpu12"
+        );
         let e = CpuTimes::parse("cpu  1 x 3 4 5 6 7 8\n").expect_err("not a number");
         assert!(e.to_string().contains("field 2 (nice)"), "{e}");
     }
