@@ -145,7 +145,7 @@ pub struct SoakReport {
     pub pass: bool,
     /// The machine's CPU time over the measured window (`/proc/stat`), steal included: how
     /// much of the wake-up lateness a hypervisor may own. `None` where the counters cannot
-    /// be read. Evidence, not a threshold.
+    /// be read or the window never opened. Evidence, not a threshold.
     pub host_cpu: Option<HostCpuShare>,
 }
 

@@ -83,7 +83,6 @@ impl CpuTimes {
     /// The counters of the aggregate `cpu` line of `/proc/stat`'s text `stat`, and its
     /// `cpuN` lines counted.
     pub fn parse(stat: &str) -> Result<Self, HostCpuError> {
-        let label = |l: &str| l.split_whitespace().next().unwrap_or("").to_owned();
         let line = stat
             .lines()
             .find(|l| label(l) == "cpu")
@@ -98,8 +97,9 @@ impl CpuTimes {
         }
         let [user, nice, system, idle, iowait, irq, softirq, steal] = v;
         let is_cpu_n = |l: &&str| {
-            let l = label(l);
-            l.len() > 3 && l.starts_with("cpu") && l[3..].bytes().all(|b| b.is_ascii_digit())
+            label(l)
+                .strip_prefix("cpu")
+                .is_some_and(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()))
         };
         Ok(CpuTimes {
             user_ticks: user + nice,
@@ -146,6 +146,11 @@ impl CpuTimes {
             cpus: self.cpus,
         }
     }
+}
+
+/// The first word of a `/proc/stat` line: what it counts.
+fn label(line: &str) -> &str {
+    line.split_whitespace().next().unwrap_or("")
 }
 
 /// `USER_HZ`, the clock ticks a second of `/proc/stat` (`sysconf(_SC_CLK_TCK)`; 100 where
