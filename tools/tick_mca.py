@@ -14,11 +14,14 @@ loop executes. This tool
    `--steps` instructions (gdb, Debian's `gdb` package);
 2. cuts the instructions into iterations at each entry of the function and keeps the most
    common one: the loop's steady path, its taken branches included and its untaken code out;
-3. rewrites it for llvm-mca (Debian's `llvm` package): branch targets become one label, and
-   a slot that the iteration loads from memory before it stores it (the model's state, carried
-   to the next iteration) is carried in a spare general-purpose register instead, so that the
-   model sees the dependency that store-to-load forwarding carries on the core (llvm-mca
-   assumes loads and stores never alias);
+3. rewrites it for llvm-mca (Debian's `llvm` package): branch targets become one label; a
+   call becomes a push (its return address's store and the stack pointer's update: llvm-mca
+   models a call as 100 cycles of latency, which would serialise everything that touches
+   the stack after it); and a slot that the iteration loads from memory into an xmm register
+   before it stores it from one (the model's state, carried to the next iteration) is carried
+   in a spare general-purpose register instead, so that the model sees the dependency that
+   store-to-load forwarding carries on the core (llvm-mca assumes loads and stores never
+   alias). Stack slots stay memory, and so do integer slots (the bench's step counter);
 4. runs `llvm-mca -mcpu=MCPU` (Zen 3 by default: this VM's host) and prints the instructions
    per iteration, the cycles per iteration, the dispatch stalls by cause and, with
    `--critical`, the critical sequence llvm-mca found.
@@ -43,8 +46,32 @@ import tempfile
 # gdb's `x/i $pc`: `=> 0x5555557125a0 <sym+12>:\tmovsd  0x28(%rdx),%xmm1`
 GDB_LINE = re.compile(r"^=> (0x[0-9a-f]+)(?: <[^>]*>)?:\s+(.*)$")
 SPARE_GPRS = ["r8", "r9", "r10", "r11", "r13", "r15", "rbp", "r12", "r14"]
-# A plain move between an xmm register and memory relative to a base register.
-MOVE = re.compile(r"^(movsd|movq|movupd|movapd|movups|movaps|movdqa|movdqu)\s+(\S+),(\S+)$")
+# A plain move between an xmm register and memory: the mnemonic and its operands.
+MOVE = re.compile(r"^(movsd|movq|movupd|movapd|movups|movaps|movdqa|movdqu)\s+(.+)$")
+
+
+def operands(text):
+    """An instruction's operands, split at the commas outside parentheses."""
+    out, depth, cur = [], 0, ""
+    for ch in text:
+        depth += ch == "("
+        depth -= ch == ")"
+        if ch == "," and depth == 0:
+            out.append(cur.strip())
+            cur = ""
+        else:
+            cur += ch
+    return out + [cur.strip()]
+
+
+def uses_register(text, reg):
+    """Whether `text` names the 64-bit register `reg` or one of its parts (%r8d, %ebp, ...)."""
+    if reg.startswith("r") and reg[1:].isdigit():
+        names = [reg, reg + "d", reg + "w", reg + "b"]
+    else:  # rbp, rbx, ...: the legacy names
+        base = reg[1:]
+        names = [reg, "e" + base, base, base + "l"]
+    return any(re.search(rf"%{n}\b", text) for n in names)
 
 
 def parse_gdb(text):
@@ -74,30 +101,36 @@ def for_mca(instructions):
         ins = re.sub(r"\s*<[^>]*>", "", ins)
         ins = re.sub(r"\s*#.*$", "", ins).strip()
         ins = re.sub(r"^(j[a-z]+)(\s+\*?\S+)?$", r"\1 L0", ins)
-        ins = re.sub(r"^call[q]?\s+.*$", "callq *%rax", ins)
+        ins = re.sub(r"^call[q]?\s+.*$", "pushq %rax", ins)
         out.append(ins)
     text = "\n".join(out)
-    free = [r for r in SPARE_GPRS if f"%{r}" not in text]
+    free = [r for r in SPARE_GPRS if not uses_register(text, r)]
     loads, stores = collections.defaultdict(list), collections.defaultdict(list)
     for i, ins in enumerate(out):
         m = MOVE.match(ins)
-        if not m:
+        ops = operands(m.group(2)) if m else []
+        if len(ops) != 2:
             continue
-        src, dst = m.group(2), m.group(3)
+        src, dst = ops
         if "(%" in src and dst.startswith("%xmm") and "%rsp" not in src:
             loads[src].append(i)
         if "(%" in dst and src.startswith("%xmm") and "%rsp" not in dst:
             stores[dst].append(i)
-    carried = []
+    carried, left = [], []
     for slot in sorted(stores, key=lambda s: stores[s][0]):
-        if slot not in loads or min(loads[slot]) > max(stores[slot]) or not free:
+        if slot not in loads or min(loads[slot]) > max(stores[slot]):
+            continue
+        if not free:
+            left.append(slot)
             continue
         reg = free.pop(0)
         for i in loads[slot]:
-            out[i] = f"movq %{reg},{MOVE.match(out[i]).group(3)}"
+            out[i] = f"movq %{reg},{operands(MOVE.match(out[i]).group(2))[1]}"
         for i in stores[slot]:
-            out[i] = f"movq {MOVE.match(out[i]).group(2)},%{reg}"
+            out[i] = f"movq {operands(MOVE.match(out[i]).group(2))[0]},%{reg}"
         carried.append((slot, reg))
+    for slot in left:
+        sys.stderr.write(f"tick_mca: no spare register left: {slot} stays memory\n")
     return "L0:\n" + "\n".join(out) + "\n", carried
 
 
@@ -126,7 +159,11 @@ def trace(binary, function, bench_filter, skip, steps):
         sys.stderr.write(f"tick_mca: stepping {steps} instructions of {binary} under gdb...\n")
         r = subprocess.run(["gdb", "-q", "-batch", "-x", f.name, binary],
                            capture_output=True, text=True)
-    return parse_gdb(r.stdout), base + offset
+    steps = parse_gdb(r.stdout)
+    if not steps:
+        err = (r.stderr.strip() or r.stdout.strip())[-600:]
+        raise SystemExit(f"tick_mca: gdb stepped nothing in {binary} (exit {r.returncode}): {err}")
+    return steps, base + offset
 
 
 def model(src, mcpu, iterations, critical):
@@ -137,6 +174,11 @@ def model(src, mcpu, iterations, critical):
     if r.returncode != 0:
         raise SystemExit(f"tick_mca: llvm-mca failed: {r.stderr.strip()[:400]}")
     rep = r.stdout
+    known = ("found a call", "found a return", "call instructions are not",
+             "program counter updates")
+    for line in r.stderr.splitlines():
+        if line.strip() and not any(k in line for k in known):
+            sys.stderr.write(f"llvm-mca: {line}\n")
     its = int(re.search(r"Iterations:\s+(\d+)", rep).group(1))
     figs = {
         "instructions": int(re.search(r"Instructions:\s+(\d+)", rep).group(1)) // its,
@@ -149,21 +191,38 @@ def model(src, mcpu, iterations, critical):
 
 def self_test():
     """The cutting and the rewriting, on a fixture of two iterations of a tiny loop."""
-    gdb = "\n".join([
-        "=> 0x10 <f>:\tmovsd  0x8(%rsi),%xmm0", "=> 0x14 <f+4>:\taddsd  %xmm1,%xmm0",
-        "=> 0x18 <f+8>:\tmovsd  %xmm0,0x8(%rsi)", "=> 0x1c <f+12>:\tmovsd  %xmm0,0x20(%rsp)",
-        "=> 0x20 <f+16>:\tjne    0x10 <f>",
-    ] * 2 + ["=> 0x10 <f>:\tmovsd  0x8(%rsi),%xmm0"])
+    body = [
+        "movsd  0x8(%rsi),%xmm0",        # 1: carried (loaded, then stored below)
+        "movsd  0x20(%rsp),%xmm2",       # 2: a stack slot loaded and stored: stays memory
+        "addsd  %xmm1,%xmm0",
+        "mov    0x30(%r8d),%eax",        # 4: %r8 is in use, so the slot goes to %r9
+        "movsd  %xmm0,0x8(%rsi)",        # 5: the carried slot's store
+        "movsd  %xmm2,0x20(%rsp)",
+        "movsd  %xmm0,0x10(%rsi)",       # 7: stored, then loaded: not carried
+        "movsd  0x10(%rsi),%xmm3",
+        "movsd  %xmm3,(%rsi,%rax,8)",    # 9: an indexed store, split whole
+        "call   *0x20(%rax)",            # 10: a push, not llvm-mca's 100-cycle call
+        "jne    0x10 <f>",
+    ]
+    gdb = "\n".join(
+        f"=> {0x10 + 4 * k:#x} <f+{4 * k}>:\t{ins}" for k, ins in enumerate(body)
+    )
+    gdb = "\n".join([gdb, gdb, "=> 0x10 <f>:\tmovsd  0x8(%rsi),%xmm0"])
     steps = parse_gdb(gdb)
-    assert len(steps) == 11, steps
+    assert len(steps) == 2 * len(body) + 1, steps
     seg, n, alike = one_iteration(steps, 0x10)
-    assert (len(seg), n, alike) == (5, 2, 2), (seg, n, alike)
+    assert (len(seg), n, alike) == (len(body), 2, 2), (seg, n, alike)
     src, carried = for_mca(seg)
-    lines = src.splitlines()
-    assert carried == [("0x8(%rsi)", "r8")], carried
-    assert lines[1] == "movq %r8,%xmm0" and lines[3] == "movq %xmm0,%r8", lines
-    assert lines[4] == "movsd %xmm0,0x20(%rsp)", "stack slots stay memory"
-    assert lines[5] == "jne L0", lines
+    lines = src.splitlines()[1:]
+    assert carried == [("0x8(%rsi)", "r9")], carried
+    assert lines[0] == "movq %r9,%xmm0" and lines[4] == "movq %xmm0,%r9", lines
+    assert lines[1] == "movsd 0x20(%rsp),%xmm2", "a stack slot stays memory"
+    assert lines[5] == "movsd %xmm2,0x20(%rsp)", "a stack slot stays memory"
+    assert lines[6:8] == ["movsd %xmm0,0x10(%rsi)", "movsd 0x10(%rsi),%xmm3"], lines
+    assert lines[8] == "movsd %xmm3,(%rsi,%rax,8)", lines
+    assert lines[9] == "pushq %rax" and lines[10] == "jne L0", lines
+    assert operands("%xmm3,(%rsi,%rax,8)") == ["%xmm3", "(%rsi,%rax,8)"]
+    assert uses_register("mov %ebp,%eax", "rbp") and not uses_register("%r10", "r1")
     print("tick_mca: self-test passed")
 
 
