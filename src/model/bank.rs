@@ -42,8 +42,8 @@
 use std::ops::Range;
 
 use super::hydraulics::algebraic::{
-    pressures_with_friction, velocity_without_leakage, LeakSolve, LoadTerms, PressureSolver,
-    LEAK_NEWTON_ITERATIONS,
+    coulomb_terms, pressures_with_friction, velocity_without_leakage, LeakSolve, LoadTerms,
+    PressureSolver, LEAK_NEWTON_ITERATIONS,
 };
 use super::mechanics::rigid_piston::ambient_force_n;
 use super::orifice::flow_sqrt;
@@ -808,7 +808,7 @@ fn lane_pressures(q: &PressureInputs, v: f64, fnum: f64, was_extending: bool) ->
     let (k_extend, k_retract) = (ps + q.r2 * pl, q.r2 * ps + pl);
     let kk = if e { k_extend } else { k_retract };
     let inv = [[q.inv[0], q.inv[1]], [q.inv[2], q.inv[3]]];
-    let (ph, pr) = pressures_with_friction(&inv, kk, &terms);
+    let (ph, pr) = pressures_with_friction(&inv, kk, &terms, coulomb_terms(&inv, &terms));
     LanePressures {
         extend: e,
         ps,

@@ -128,7 +128,8 @@ impl PressureSolver {
         load: &LoadTerms,
     ) -> (f64, f64) {
         let k = self.k(branch, supply_pa, return_pa);
-        pressures_with_friction(&self.inverse, k, load)
+        let coulomb = coulomb_terms_branched(&self.inverse, load);
+        pressures_with_friction(&self.inverse, k, load, coulomb)
     }
 
     /// Applies the pressure floor to a solved pair `(PH, PR)` for the load `load_n` (the load
@@ -302,22 +303,60 @@ pub struct LoadTerms {
 /// Head and rod pressures `(PH, PR)` for the branch constant `k` and the load of `t`, with
 /// `inv` the inverse of Eq. 22's matrix: `inv [k, L_static]` plus `inv[.][1]` times the
 /// friction, which is `B v + Fc sign(v)` at the previous tick's velocity (model version 5).
+/// `coulomb` is the Coulomb part, `inv[.][1] Fc sign(v)` for both chambers: from
+/// [`coulomb_terms`] (a select, for the bank's vectorised lanes) or [`coulomb_terms_branched`]
+/// (the scalar tick), which give the same bits.
 ///
 /// The velocity is the one input the previous tick leaves, so everything else is added first:
 /// from the velocity to a pressure are a product and two additions, against two products and
 /// three additions when the friction is summed into the load before the solve (the same sum,
 /// differing in the last bits). The one definition for the scalar model and the bank's lanes.
 #[inline(always)]
-pub fn pressures_with_friction(inv: &[[f64; 2]; 2], k: f64, t: &LoadTerms) -> (f64, f64) {
+pub fn pressures_with_friction(
+    inv: &[[f64; 2]; 2],
+    k: f64,
+    t: &LoadTerms,
+    coulomb: (f64, f64),
+) -> (f64, f64) {
     let v = t.velocity_m_s;
-    let s = sign0(v);
-    let (b, fc) = (t.viscous_n_s_per_m, t.coulomb_n);
+    let b = t.viscous_n_s_per_m;
     let head = inv[0][0] * k + inv[0][1] * t.static_n;
     let rod = inv[1][0] * k + inv[1][1] * t.static_n;
     (
-        (head + (inv[0][1] * b) * v) + (inv[0][1] * fc) * s,
-        (rod + (inv[1][1] * b) * v) + (inv[1][1] * fc) * s,
+        (head + (inv[0][1] * b) * v) + coulomb.0,
+        (rod + (inv[1][1] * b) * v) + coulomb.1,
     )
+}
+
+/// The Coulomb terms `inv[.][1] Fc sign(v)` of [`pressures_with_friction`] (head, rod) at the
+/// previous velocity of `t`, as a product with the sign: both sides computed, then selected,
+/// which a vectorised loop of lanes needs.
+#[inline(always)]
+pub fn coulomb_terms(inv: &[[f64; 2]; 2], t: &LoadTerms) -> (f64, f64) {
+    let s = sign0(t.velocity_m_s);
+    let fc = t.coulomb_n;
+    ((inv[0][1] * fc) * s, (inv[1][1] * fc) * s)
+}
+
+/// [`coulomb_terms`] with the same bits (a product with 1 or -1 is exact for a coefficient that
+/// is a number), by a branch on the sign of the previous velocity: the scalar tick's. A piston
+/// that keeps moving one way keeps the branch predicted, so the terms are ready as soon as the
+/// coefficients are, not after the previous velocity: the select's sign and blend put four
+/// dependent operations between that velocity and the pressures, on the chain that runs from
+/// one tick to the next (docs/performance.md, "Session 14"). At rest (and for a velocity that
+/// is not a number, whose sign is 0 too) the product with the zero sign is kept, with its sign
+/// of zero.
+#[inline(always)]
+pub fn coulomb_terms_branched(inv: &[[f64; 2]; 2], t: &LoadTerms) -> (f64, f64) {
+    let v = t.velocity_m_s;
+    let (ch, cr) = (inv[0][1] * t.coulomb_n, inv[1][1] * t.coulomb_n);
+    if v > 0.0 {
+        (ch, cr)
+    } else if v < 0.0 {
+        (-ch, -cr)
+    } else {
+        (ch * 0.0, cr * 0.0)
+    }
 }
 
 /// The piston velocity without leakage, m/s: the head land's flow `fnum * fs_head` over `AH`,
@@ -677,5 +716,40 @@ impl LeakSolve {
         let dva = (dqh - dqil - c_el) / ah;
         let dg = dqr - (ar * dva + dqil - c_el * a);
         (g, dg)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The scalar tick's branch and the lanes' select give the Coulomb terms with the same
+    /// bits at every sign of the velocity (the signed zeros, NaN and the infinities
+    /// included) and either sign of the coefficient: the bank's lanes and the scalar model
+    /// stay bit for bit alike.
+    #[test]
+    fn the_branched_coulomb_terms_have_the_bits_of_the_select() {
+        let inv = [[-3.1e-4, 2.7e-4], [1.9e-4, -5.3e-4]];
+        let velocities = [0.12, -0.12, 0.0, -0.0, 1e-300, -1e-300, f64::NAN];
+        for fc in [450.0, -450.0, 0.0, -0.0] {
+            for v in velocities
+                .into_iter()
+                .chain([f64::INFINITY, f64::NEG_INFINITY])
+            {
+                let t = LoadTerms {
+                    static_n: 0.0,
+                    viscous_n_s_per_m: 0.0,
+                    coulomb_n: fc,
+                    velocity_m_s: v,
+                    effective_n: 0.0,
+                };
+                let (a, b) = (coulomb_terms(&inv, &t), coulomb_terms_branched(&inv, &t));
+                assert_eq!(
+                    (a.0.to_bits(), a.1.to_bits()),
+                    (b.0.to_bits(), b.1.to_bits()),
+                    "Fc {fc} N, v {v} m/s: select {a:?}, branch {b:?}"
+                );
+            }
+        }
     }
 }
