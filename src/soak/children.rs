@@ -1,6 +1,7 @@
 //! The soak's two child processes: spawned with their logs, kept in a [`Guard`] that kills
-//! an orphan, and stopped in order (the plant first, so that its summary covers the whole
-//! window, then the controller).
+//! an orphan, and stopped in order: the plant first, then the controller (the other order
+//! would leave the plant a silence at the end of its run, which its watchdog takes for a
+//! stalled controller).
 
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
