@@ -68,7 +68,7 @@ def uses_register(text, reg):
     """Whether `text` names the 64-bit register `reg` or one of its parts (%r8d, %ebp, ...)."""
     if reg.startswith("r") and reg[1:].isdigit():
         names = [reg, reg + "d", reg + "w", reg + "b"]
-    else:  # rbp, rbx, ...: the legacy names
+    else:  # rbp: %ebp, %bp, %bpl (the only legacy name among the spares)
         base = reg[1:]
         names = [reg, "e" + base, base, base + "l"]
     return any(re.search(rf"%{n}\b", text) for n in names)
@@ -192,15 +192,16 @@ def model(src, mcpu, iterations, critical):
 def self_test():
     """The cutting and the rewriting, on a fixture of two iterations of a tiny loop."""
     body = [
-        "movsd  0x8(%rsi),%xmm0",        # 1: carried (loaded, then stored below)
-        "movsd  0x20(%rsp),%xmm2",       # 2: a stack slot loaded and stored: stays memory
+        "movsd  0x8(%rsi),%xmm0",        # 0: carried (loaded, then stored below)
+        "movsd  0x20(%rsp),%xmm2",       # 1: a stack slot loaded and stored: stays memory
         "addsd  %xmm1,%xmm0",
-        "mov    0x30(%r8d),%eax",        # 4: %r8 is in use, so the slot goes to %r9
-        "movsd  %xmm0,0x8(%rsi)",        # 5: the carried slot's store
+        "mov    0x30(%r8),%eax",         # 3: %r8 is in use, so the slot goes to %r9
+        "movsd  %xmm0,0x8(%rsi)",        # 4: the carried slot's store
         "movsd  %xmm2,0x20(%rsp)",
-        "movsd  %xmm0,0x10(%rsi)",       # 7: stored, then loaded: not carried
+        "movsd  %xmm0,0x10(%rsi)",       # 6: stored, then loaded: not carried
         "movsd  0x10(%rsi),%xmm3",
-        "movsd  %xmm3,(%rsi,%rax,8)",    # 9: an indexed store, split whole
+        "movsd  (%rsi,%rax,8),%xmm4",    # 8: an indexed slot, loaded then stored: carried whole
+        "movsd  %xmm4,(%rsi,%rax,8)",
         "call   *0x20(%rax)",            # 10: a push, not llvm-mca's 100-cycle call
         "jne    0x10 <f>",
     ]
@@ -214,15 +215,18 @@ def self_test():
     assert (len(seg), n, alike) == (len(body), 2, 2), (seg, n, alike)
     src, carried = for_mca(seg)
     lines = src.splitlines()[1:]
-    assert carried == [("0x8(%rsi)", "r9")], carried
+    assert carried == [("0x8(%rsi)", "r9"), ("(%rsi,%rax,8)", "r10")], carried
     assert lines[0] == "movq %r9,%xmm0" and lines[4] == "movq %xmm0,%r9", lines
     assert lines[1] == "movsd 0x20(%rsp),%xmm2", "a stack slot stays memory"
     assert lines[5] == "movsd %xmm2,0x20(%rsp)", "a stack slot stays memory"
     assert lines[6:8] == ["movsd %xmm0,0x10(%rsi)", "movsd 0x10(%rsi),%xmm3"], lines
-    assert lines[8] == "movsd %xmm3,(%rsi,%rax,8)", lines
-    assert lines[9] == "pushq %rax" and lines[10] == "jne L0", lines
-    assert operands("%xmm3,(%rsi,%rax,8)") == ["%xmm3", "(%rsi,%rax,8)"]
-    assert uses_register("mov %ebp,%eax", "rbp") and not uses_register("%r10", "r1")
+    assert lines[8:10] == ["movq %r10,%xmm4", "movq %xmm4,%r10"], lines
+    assert lines[10] == "pushq %rax" and lines[11] == "jne L0", lines
+    # every spare register in use (%ebp for %rbp): the carried slot stays memory
+    busy = ["mov %r8,%r9", "mov %r10,%r11", "mov %r13,%r15", "mov %ebp,%eax",
+            "mov %r12,%r14", "movsd 0x8(%rsi),%xmm0", "movsd %xmm0,0x8(%rsi)"]
+    src, carried = for_mca(busy)
+    assert carried == [] and "movsd 0x8(%rsi),%xmm0" in src, (carried, src)
     print("tick_mca: self-test passed")
 
 

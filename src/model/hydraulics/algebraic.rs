@@ -305,7 +305,7 @@ pub struct LoadTerms {
 /// friction, which is `B v + Fc sign(v)` at the previous tick's velocity (model version 5).
 /// `coulomb` is the Coulomb part, `inv[.][1] Fc sign(v)` for both chambers: from
 /// [`coulomb_terms`] (a select, for the bank's vectorised lanes) or [`coulomb_terms_branched`]
-/// (the scalar tick), which give the same bits.
+/// (the scalar tick), which give the same bits for a coefficient that is a number.
 ///
 /// The velocity is the one input the previous tick leaves, so everything else is added first:
 /// from the velocity to a pressure are a product and two additions, against two products and
@@ -725,13 +725,15 @@ mod tests {
 
     /// The scalar tick's branch and the lanes' select give the Coulomb terms with the same
     /// bits at every sign of the velocity (the signed zeros, NaN and the infinities
-    /// included) and either sign of the coefficient: the bank's lanes and the scalar model
-    /// stay bit for bit alike.
+    /// included) and for every coefficient that is a number, of either sign and infinite
+    /// too: the bank's lanes and the scalar model stay bit for bit alike. (A coefficient
+    /// that is not a number may keep or flip its sign bit under the two; the Coulomb force
+    /// is checked to be finite and at least zero, and its fault factor is 1 + m.)
     #[test]
     fn the_branched_coulomb_terms_have_the_bits_of_the_select() {
         let inv = [[-3.1e-4, 2.7e-4], [1.9e-4, -5.3e-4]];
         let velocities = [0.12, -0.12, 0.0, -0.0, 1e-300, -1e-300, f64::NAN];
-        for fc in [450.0, -450.0, 0.0, -0.0] {
+        for fc in [450.0, -450.0, 0.0, -0.0, f64::INFINITY, f64::NEG_INFINITY] {
             for v in velocities
                 .into_iter()
                 .chain([f64::INFINITY, f64::NEG_INFINITY])
