@@ -43,7 +43,8 @@ pub(super) fn watch(
     let mut latest: Option<crate::wire::Status> = None;
     // when the controller's first command reached the plant (as the status service reports it)
     let mut window_start: Option<Instant> = None;
-    let mut cpu_at_start: Option<(CpuTimes, Instant)> = None;
+    // the machine's CPU counters at that instant
+    let mut cpu_at_start: Option<CpuTimes> = None;
     // The measured window is the plant's run while the controller commands it. It closes by
     // stopping the plant while the controller still runs, so the plant never sees the
     // silence after the controller's end (which its watchdog would count as a trip); a
@@ -68,9 +69,8 @@ pub(super) fn watch(
         {
             // no status, or no command for that long: time the run from here, the controller's
             // silence shows in the report
-            let now = Instant::now();
-            window_start = Some(now);
-            cpu_at_start = CpuTimes::read().ok().map(|c| (c, now));
+            window_start = Some(Instant::now());
+            cpu_at_start = CpuTimes::read().ok();
         }
         if window_start.is_some_and(|w| w.elapsed() >= opts.duration) {
             break None;
@@ -88,7 +88,9 @@ pub(super) fn watch(
         }
         std::thread::sleep(Duration::from_millis(50));
     };
-    let host_cpu = cpu_at_start.and_then(host_cpu_since);
+    let host_cpu = cpu_at_start
+        .zip(window_start)
+        .and_then(|(c, at)| host_cpu_since(&c, at));
     if tty {
         eprintln!();
     }
@@ -117,11 +119,11 @@ fn plant_still_runs(plant: &mut Guard, out: &Path) -> Result<(), SoakError> {
     }
 }
 
-/// The machine's CPU time from `start` (the counters and when they were read) to now; `None`
-/// when the counters cannot be read.
-fn host_cpu_since((start, at): (CpuTimes, Instant)) -> Option<HostCpuShare> {
+/// The machine's CPU time from `start`, the counters read at `at`, to now; `None` when the
+/// counters cannot be read.
+fn host_cpu_since(start: &CpuTimes, at: Instant) -> Option<HostCpuShare> {
     let end = CpuTimes::read().ok()?;
-    Some(end.since(&start, at.elapsed().as_secs_f64(), clock_ticks_per_s()))
+    Some(end.since(start, at.elapsed().as_secs_f64(), clock_ticks_per_s()))
 }
 
 /// The progress line of a soak at `el` of `total` seconds.
