@@ -1,0 +1,119 @@
+//! `tools/wake_cost.c`, built with the C compiler (`cc` or `$CC`) and run for a few ticks: it
+//! prints one row for each mechanism and place of the waiter, every child is woken (a
+//! mechanism that woke nobody would show 0 wakes), and it refuses bad arguments by name. Its
+//! figures are timings and are not checked here (docs/performance.md has them).
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn c_compiler() -> Option<PathBuf> {
+    let cc = PathBuf::from(std::env::var_os("CC").unwrap_or_else(|| "cc".into()));
+    Command::new(&cc)
+        .arg("--version")
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|_| cc)
+}
+
+/// The tool built into this test's temporary directory as `name` (one per test: they run at
+/// once), or None without a C compiler.
+fn build(name: &str) -> Option<PathBuf> {
+    let Some(cc) = c_compiler() else {
+        eprintln!("no C compiler (cc or $CC): the wake_cost check is skipped");
+        return None;
+    };
+    let src = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tools/wake_cost.c");
+    let exe = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let out = Command::new(cc)
+        .args(["-O2", "-Wall", "-Wextra", "-Werror", "-o"])
+        .arg(&exe)
+        .arg(&src)
+        .output()
+        .expect("the C compiler runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    Some(exe)
+}
+
+/// The table rows: (mechanism, waiter, wakes seen, ticks).
+fn rows(stdout: &str) -> Vec<(String, String, u32, u32)> {
+    stdout
+        .lines()
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| mechanism"))
+        .map(|l| {
+            let cells: Vec<&str> = l.trim_matches('|').split('|').map(str::trim).collect();
+            assert_eq!(cells.len(), 5, "{l}");
+            let (seen, ticks) = cells[4].split_once(" of ").expect("N of M");
+            (
+                cells[0].to_string(),
+                cells[1].to_string(),
+                seen.parse().expect("a count"),
+                ticks.parse().expect("a count"),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn every_mechanism_wakes_its_child_in_every_place() {
+    let Some(exe) = build("wake_cost_rows") else {
+        return;
+    };
+    let out = Command::new(&exe)
+        .args(["--ticks", "30"])
+        .output()
+        .expect("run");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows = rows(&stdout);
+    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let mut expected = vec![("getrusage", "none"), ("futex-idle", "none")];
+    let places: &[&str] = if cpus > 1 {
+        expected.push(("spin", "other CPU"));
+        &["other CPU", "same CPU", "unpinned"]
+    } else {
+        &["same CPU", "unpinned"]
+    };
+    for m in ["futex", "eventfd", "dgram", "dgram-poll"] {
+        expected.extend(places.iter().map(|p| (m, *p)));
+    }
+    let got: Vec<(&str, &str)> = rows.iter().map(|r| (r.0.as_str(), r.1.as_str())).collect();
+    assert_eq!(got, expected, "{stdout}");
+    for (m, place, seen, ticks) in &rows {
+        assert_eq!(*ticks, 30, "{stdout}");
+        if place == "none" {
+            assert_eq!(*seen, 0, "{m}: no waiter, no wakes: {stdout}");
+        } else {
+            // A spinning child may see two stamps as one if it is preempted between them;
+            // a blocked one is woken for each, the last one read a period later.
+            assert!(
+                *seen > 0 && *seen <= 30,
+                "{m} ({place}) woke {seen}: {stdout}"
+            );
+        }
+    }
+}
+
+#[test]
+fn bad_arguments_are_named() {
+    let Some(exe) = build("wake_cost_args") else {
+        return;
+    };
+    for (args, says) in [
+        (&["--ticks", "0"][..], "--ticks must be 1 to"),
+        (&["--fast"][..], "unknown argument: --fast"),
+    ] {
+        let out = Command::new(&exe).args(args).output().expect("run");
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains(says), "{args:?}: {stderr}");
+    }
+}
