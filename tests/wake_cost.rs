@@ -1,7 +1,8 @@
 //! `tools/wake_cost.c`, built with the C compiler (`cc` or `$CC`) and run for a few ticks: it
-//! prints one row for each mechanism and place of the waiter, every child is woken (a
-//! mechanism that woke nobody would show 0 wakes), and it refuses bad arguments by name. Its
-//! figures are timings and are not checked here (docs/performance.md has them).
+//! prints one row for each mechanism and place of the waiter, every waiting child is woken (a
+//! mechanism that woke nobody would show 0 wakes; a datagram child answers every tick), and it
+//! refuses bad arguments by name. Its figures are timings and are not checked here
+//! (docs/performance.md has them).
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -58,13 +59,22 @@ fn rows(stdout: &str) -> Vec<(String, String, u32, u32)> {
         .collect()
 }
 
+/// The number of CPUs the tool says it may use ("waker on CPU 1, 2 CPUs allowed, ...").
+fn allowed_cpus(stdout: &str) -> usize {
+    let header = stdout.lines().next().unwrap_or_default();
+    let (_, rest) = header.split_once(", ").expect("the header line");
+    let (n, _) = rest.split_once(" CPUs allowed").expect("N CPUs allowed");
+    n.parse().expect("a count of CPUs")
+}
+
 #[test]
 fn every_mechanism_wakes_its_child_in_every_place() {
     let Some(exe) = build("wake_cost_rows") else {
         return;
     };
+    let ticks = 30;
     let out = Command::new(&exe)
-        .args(["--ticks", "30"])
+        .args(["--ticks", &ticks.to_string()])
         .output()
         .expect("run");
     let stdout = String::from_utf8_lossy(&out.stdout);
@@ -74,9 +84,8 @@ fn every_mechanism_wakes_its_child_in_every_place() {
         String::from_utf8_lossy(&out.stderr)
     );
     let rows = rows(&stdout);
-    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut expected = vec![("getrusage", "none"), ("futex-idle", "none")];
-    let places: &[&str] = if cpus > 1 {
+    let places: &[&str] = if allowed_cpus(&stdout) > 1 {
         expected.push(("spin", "other CPU"));
         &["other CPU", "same CPU", "unpinned"]
     } else {
@@ -87,16 +96,19 @@ fn every_mechanism_wakes_its_child_in_every_place() {
     }
     let got: Vec<(&str, &str)> = rows.iter().map(|r| (r.0.as_str(), r.1.as_str())).collect();
     assert_eq!(got, expected, "{stdout}");
-    for (m, place, seen, ticks) in &rows {
-        assert_eq!(*ticks, 30, "{stdout}");
+    for (m, place, seen, of) in &rows {
+        assert_eq!(*of, ticks, "{stdout}");
         if place == "none" {
             assert_eq!(*seen, 0, "{m}: no waiter, no wakes: {stdout}");
+        } else if m.starts_with("dgram") {
+            // one datagram a tick, each read once: every tick answered
+            assert_eq!(*seen, ticks, "{m} ({place}): {stdout}");
         } else {
-            // A spinning child may see two stamps as one if it is preempted between them;
-            // a blocked one is woken for each, the last one read a period later.
+            // a futex or eventfd wait (or a spin) that returns after two ticks answers both
+            // at once, so it may return fewer times than there were ticks, never more
             assert!(
-                *seen > 0 && *seen <= 30,
-                "{m} ({place}) woke {seen}: {stdout}"
+                *seen > 0 && *seen <= ticks,
+                "{m} ({place}) returned {seen} times: {stdout}"
             );
         }
     }

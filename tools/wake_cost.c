@@ -4,21 +4,31 @@
 //
 //     cc -O2 -o wake_cost tools/wake_cost.c && ./wake_cost [--ticks N] [--no-fifo]
 //
-// For each mechanism and each place of the waiter (on the other CPU, on the waker's CPU, where
-// the scheduler puts it) a child process blocks on the mechanism; the waker, at SCHED_FIFO 80
-// on the last CPU (unless --no-fifo, or when the system refuses it, which it says), sleeps to
-// an absolute 1 ms deadline, stamps the time in shared memory, wakes the child and stamps the
-// time again. Printed, one markdown row each: the waker's cost (the second stamp minus the
-// first) and the wake latency (the child's clock reading after it woke minus the first stamp),
-// p50 / p99 / max in microseconds, and how many wakes the child saw of the N ticks (default
-// 3000; read one period after the last wake). A mechanism that woke nobody shows 0 of N.
+// The CPUs used are those this process may run on (its affinity, as `taskset` or a cpuset set
+// it). The waker runs on the last of them at SCHED_FIFO 80 (unless --no-fifo, or when the
+// system refuses it: the header line says which). For each mechanism and each place of the
+// waiter (on another allowed CPU, on the waker's CPU, or anywhere allowed), a child process at
+// normal priority blocks on the mechanism. The waker sleeps to an absolute 1 ms deadline,
+// stamps the time in shared memory, wakes the child, and stamps the time again.
+//
+// Printed, one markdown row each, p50 / p99 / max in microseconds:
+//   - the waker's cost: the second stamp minus the first;
+//   - the wake latency: the child's clock reading after its wait returned, minus the first
+//     stamp of the oldest tick it had not yet answered (so a child that falls behind is timed
+//     against the tick that is waiting longest, not against the newest);
+//   - wakes seen: how many times the child's wait returned, of the N ticks (default 3000;
+//     read one period after the last wake). A futex or eventfd wait that returns once for two
+//     ticks that came before it ran counts once; a datagram wait returns once per datagram.
+//     A mechanism that woke nobody shows 0 of N.
+// Without SCHED_FIFO a child on the waker's CPU may preempt the waker inside its wake call, and
+// the waker's cost then includes the child's run.
 //
 // Mechanisms:
-//   spin      the child spins on the shared stamp: no system call, no wake-up (a polling peer)
-//   futex     a shared futex word, the child in FUTEX_WAIT, the waker's FUTEX_WAKE
-//   eventfd   the child in read(2) on an eventfd, the waker's write(2)
-//   dgram     a unix datagram socket pair, the child in recv(2), the waker's send(2): the
-//             mechanism of iceoryx2's events on `ipc::Service`
+//   spin        the child spins on the shared stamp: no system call, no wake-up (a polling peer)
+//   futex       a shared futex word, the child in FUTEX_WAIT, the waker's FUTEX_WAKE
+//   eventfd     the child in read(2) on an eventfd, the waker's write(2)
+//   dgram       a unix datagram socket pair, the child in recv(2), the waker's send(2): the
+//               kind of socket of iceoryx2's events on `ipc::Service`
 //   dgram-poll  the same, the child blocked in poll(2) first
 // Baselines, no child: `getrusage` (RUSAGE_THREAD, a cheap system call) and `futex-idle`
 // (FUTEX_WAKE with nobody waiting).
@@ -26,6 +36,7 @@
 // docs/performance.md ("Session 15: what a wake-up costs on this machine") has the figures of
 // the 2-vCPU VM of issue 13 and what they mean for the plant path's goal.
 #define _GNU_SOURCE
+#include <errno.h>
 #include <linux/futex.h>
 #include <poll.h>
 #include <sched.h>
@@ -47,16 +58,22 @@
 #define MAX_TICKS 1000000
 
 enum mech { SPIN, FUTEX, EVENTFD, DGRAM, DGRAM_POLL, GETRUSAGE, FUTEX_IDLE };
-static const char *const MECH_NAMES[] = {"spin",  "futex",     "eventfd",   "dgram",
+static const char *const MECH_NAMES[] = {"spin",       "futex",     "eventfd",   "dgram",
                                          "dgram-poll", "getrusage", "futex-idle"};
 
+// The waker writes stamp_ns[i] and then sets seq to i + 1; the child answers ticks in order.
 struct shared {
   _Atomic uint32_t seq;
-  _Atomic int64_t stamp_ns;
   _Atomic int stop;
   _Atomic int seen;
+  _Atomic int64_t stamp_ns[MAX_TICKS];
   int64_t latency_ns[MAX_TICKS];
 };
+
+static void fail(const char *what) {
+  perror(what);
+  exit(1);
+}
 
 static int64_t now_ns(void) {
   struct timespec t;
@@ -64,16 +81,15 @@ static int64_t now_ns(void) {
   return (int64_t)t.tv_sec * 1000000000 + t.tv_nsec;
 }
 
-// Pins the calling process to `cpu`, or lets it run on every CPU for -1.
+static void set_affinity(const cpu_set_t *s) {
+  if (sched_setaffinity(0, sizeof *s, s) != 0) fail("wake_cost: sched_setaffinity");
+}
+
 static void pin(int cpu) {
   cpu_set_t s;
   CPU_ZERO(&s);
-  if (cpu >= 0) {
-    CPU_SET(cpu, &s);
-  } else {
-    for (int c = 0; c < CPU_SETSIZE; c++) CPU_SET(c, &s);
-  }
-  if (sched_setaffinity(0, sizeof s, &s) != 0) perror("wake_cost: sched_setaffinity");
+  CPU_SET(cpu, &s);
+  set_affinity(&s);
 }
 
 static int by_value(const void *a, const void *b) {
@@ -92,31 +108,51 @@ static void quantiles(char *out, size_t len, int64_t *v, int n) {
            v[n - 1] / 1e3);
 }
 
-// The child: block on the mechanism, stamp each wake, until told to stop.
-static void waiter(struct shared *sh, enum mech m, int sock, int efd) {
+// Blocks until the mechanism says the waker went past tick `next` (returns 0), or the run is
+// over (returns 1). A wait that fails for another reason than a signal or a changed word ends
+// the child with an error, so that it never turns into a spin unnoticed.
+static int wait_once(struct shared *sh, enum mech m, int sock, int efd, uint32_t next) {
   char buf[16];
   uint64_t count;
-  uint32_t last = 0;
-  while (!atomic_load(&sh->stop)) {
+  for (;;) {
+    if (atomic_load(&sh->stop)) return 1;
+    long r;
     if (m == DGRAM) {
-      if (recv(sock, buf, sizeof buf, 0) < 0) continue;
+      r = recv(sock, buf, sizeof buf, 0);
     } else if (m == DGRAM_POLL) {
       struct pollfd p = {.fd = sock, .events = POLLIN};
-      if (poll(&p, 1, -1) < 0 || recv(sock, buf, sizeof buf, MSG_DONTWAIT) < 0) continue;
+      r = poll(&p, 1, -1);
+      if (r > 0) r = recv(sock, buf, sizeof buf, MSG_DONTWAIT);
     } else if (m == EVENTFD) {
-      if (read(efd, &count, sizeof count) < 0) continue;
+      r = read(efd, &count, sizeof count);
     } else if (m == FUTEX) {
-      while (atomic_load(&sh->seq) == last && !atomic_load(&sh->stop))
-        syscall(SYS_futex, &sh->seq, FUTEX_WAIT, last, NULL, NULL, 0);
+      if (atomic_load(&sh->seq) > next) return 0;
+      r = syscall(SYS_futex, &sh->seq, FUTEX_WAIT, next, NULL, NULL, 0);
+      // woken (perhaps spuriously), or the word changed before the wait: look again
+      if (r == 0 || errno == EAGAIN) continue;
     } else {
-      while (atomic_load(&sh->seq) == last && !atomic_load(&sh->stop)) {
+      while (atomic_load(&sh->seq) <= next && !atomic_load(&sh->stop)) {
       }
+      return atomic_load(&sh->stop);
     }
+    if (r >= 0) return 0;
+    if (errno != EINTR) fail("wake_cost: the child's wait");
+  }
+}
+
+// The child: wait, stamp each return against the oldest tick not yet answered, until told
+// to stop.
+static void waiter(struct shared *sh, enum mech m, int sock, int efd) {
+  uint32_t next = 0;  // the oldest tick not yet answered
+  while (wait_once(sh, m, sock, efd, next) == 0) {
     int64_t t = now_ns();
-    last = atomic_load(&sh->seq);
+    uint32_t done = atomic_load(&sh->seq);
+    if (done <= next) continue;  // a datagram of the last run's stop, or a spurious return
     if (atomic_load(&sh->stop)) break;
     int i = atomic_fetch_add(&sh->seen, 1);
-    if (i < MAX_TICKS) sh->latency_ns[i] = t - atomic_load(&sh->stamp_ns);
+    sh->latency_ns[i] = t - atomic_load(&sh->stamp_ns[next]);
+    // a datagram answers one tick; the other waits answer every tick the waker has passed
+    next = (m == DGRAM || m == DGRAM_POLL) ? next + 1 : done;
   }
   _exit(0);
 }
@@ -125,9 +161,9 @@ static void wake(struct shared *sh, enum mech m, int sock, int efd) {
   static const char one = 1;
   static const uint64_t inc = 1;
   if (m == DGRAM || m == DGRAM_POLL) {
-    if (send(sock, &one, 1, MSG_DONTWAIT) < 0) perror("wake_cost: send");
+    if (send(sock, &one, 1, 0) < 0) fail("wake_cost: send");  // blocks only on a full queue
   } else if (m == EVENTFD) {
-    if (write(efd, &inc, sizeof inc) < 0) perror("wake_cost: write");
+    if (write(efd, &inc, sizeof inc) < 0) fail("wake_cost: write");
   } else if (m == FUTEX || m == FUTEX_IDLE) {
     syscall(SYS_futex, &sh->seq, FUTEX_WAKE, 1, NULL, NULL, 0);
   } else if (m == GETRUSAGE) {
@@ -136,58 +172,63 @@ static void wake(struct shared *sh, enum mech m, int sock, int efd) {
   }
 }
 
-// One row: the mechanism with the waiter on `waiter_cpu` (-1: unpinned; -2: no waiter).
-static void row(enum mech m, int waiter_cpu, const char *place, int ticks, int64_t *cost) {
+static void add_ms(struct timespec *t, long ms) {
+  t->tv_nsec += ms * 1000000;
+  while (t->tv_nsec >= 1000000000) {
+    t->tv_nsec -= 1000000000;
+    t->tv_sec += 1;
+  }
+}
+
+// Starts the child on `where` (a CPU set) and returns once it is about to block.
+static pid_t start_child(struct shared *sh, enum mech m, int sock, int efd,
+                         const cpu_set_t *where) {
+  int ready[2];
+  if (pipe(ready) != 0) fail("wake_cost: pipe");
+  pid_t child = fork();
+  if (child < 0) fail("wake_cost: fork");
+  if (child == 0) {
+    // The child inherits the waker's CPU and SCHED_FIFO: it is given normal priority and its
+    // own place, and waits as a controller would.
+    struct sched_param normal = {.sched_priority = 0};
+    sched_setscheduler(0, SCHED_OTHER, &normal);
+    set_affinity(where);
+    if (write(ready[1], "r", 1) != 1) _exit(1);
+    waiter(sh, m, sock, efd);
+  }
+  char r;
+  if (read(ready[0], &r, 1) != 1) {
+    fprintf(stderr, "wake_cost: the waiting child did not start\n");
+    exit(1);
+  }
+  close(ready[0]);
+  close(ready[1]);
+  return child;
+}
+
+// One row: the mechanism with the waiter on `where` (NULL: no waiter).
+static void row(enum mech m, const cpu_set_t *where, const char *place, int ticks,
+                int64_t *cost) {
   struct shared *sh =
       mmap(NULL, sizeof *sh, PROT_READ | PROT_WRITE, MAP_SHARED | MAP_ANONYMOUS, -1, 0);
+  if (sh == MAP_FAILED) fail("wake_cost: mmap");
   int sv[2];
-  if (sh == MAP_FAILED || socketpair(AF_UNIX, SOCK_DGRAM, 0, sv) != 0) {
-    perror("wake_cost: set-up");
-    exit(1);
-  }
+  if (socketpair(AF_UNIX, SOCK_DGRAM, 0, sv) != 0) fail("wake_cost: socketpair");
   int efd = eventfd(0, 0);
-  int ready[2];
-  if (pipe(ready) != 0) {
-    perror("wake_cost: pipe");
-    exit(1);
-  }
-  pid_t child = -1;
-  if (waiter_cpu != -2) {
-    child = fork();
-    if (child == 0) {
-      // The child inherits the waker's CPU and priority: it waits as a controller would.
-      struct sched_param normal = {.sched_priority = 0};
-      sched_setscheduler(0, SCHED_OTHER, &normal);
-      pin(waiter_cpu);
-      if (write(ready[1], "r", 1) != 1) _exit(1);
-      waiter(sh, m, sv[1], efd);
-    }
-    char r;
-    if (read(ready[0], &r, 1) != 1) {
-      fprintf(stderr, "wake_cost: the waiting child did not start\n");
-      exit(1);
-    }
-  }
+  if (efd < 0) fail("wake_cost: eventfd");
+  pid_t child = where ? start_child(sh, m, sv[1], efd, where) : -1;
   // The first deadline is 10 ms after the child said it is about to block.
   struct timespec next;
   clock_gettime(CLOCK_MONOTONIC, &next);
-  next.tv_nsec += 10000000;
-  if (next.tv_nsec >= 1000000000) {
-    next.tv_nsec -= 1000000000;
-    next.tv_sec += 1;
-  }
+  add_ms(&next, 10);
   for (int i = 0; i < ticks; i++) {
     clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, NULL);
     int64_t t0 = now_ns();
-    atomic_store(&sh->stamp_ns, t0);
-    atomic_fetch_add(&sh->seq, 1);
+    atomic_store(&sh->stamp_ns[i], t0);
+    atomic_store(&sh->seq, (uint32_t)i + 1);
     wake(sh, m, sv[0], efd);
     cost[i] = now_ns() - t0;
-    next.tv_nsec += 1000000;
-    if (next.tv_nsec >= 1000000000) {
-      next.tv_nsec -= 1000000000;
-      next.tv_sec += 1;
-    }
+    add_ms(&next, 1);
   }
   clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, NULL);  // one period for the last
   int seen = atomic_load(&sh->seen);
@@ -198,16 +239,12 @@ static void row(enum mech m, int waiter_cpu, const char *place, int ticks, int64
   }
   char c[64], l[64];
   quantiles(c, sizeof c, cost, ticks);
-  if (seen > MAX_TICKS) seen = MAX_TICKS;
   quantiles(l, sizeof l, sh->latency_ns, seen);
-  printf("| %s | %s | %s | %s | %d of %d |\n", MECH_NAMES[m], place, c, l,
-         child > 0 ? seen : 0, ticks);
+  printf("| %s | %s | %s | %s | %d of %d |\n", MECH_NAMES[m], place, c, l, seen, ticks);
   fflush(stdout);
   close(sv[0]);
   close(sv[1]);
   close(efd);
-  close(ready[0]);
-  close(ready[1]);
   munmap(sh, sizeof *sh);
 }
 
@@ -228,29 +265,41 @@ int main(int argc, char **argv) {
     fprintf(stderr, "wake_cost: --ticks must be 1 to %d, got %d\n", MAX_TICKS, ticks);
     return 2;
   }
-  int cpus = (int)sysconf(_SC_NPROCESSORS_ONLN);
-  int waker_cpu = cpus - 1;
-  pin(waker_cpu);
+  cpu_set_t allowed;
+  if (sched_getaffinity(0, sizeof allowed, &allowed) != 0) fail("wake_cost: sched_getaffinity");
+  int first = -1, last = -1;
+  for (int c = 0; c < CPU_SETSIZE; c++) {
+    if (CPU_ISSET(c, &allowed)) {
+      if (first < 0) first = c;
+      last = c;
+    }
+  }
+  int cpus = CPU_COUNT(&allowed);
+  pin(last);
   const char *prio = "normal priority (--no-fifo)";
   if (fifo) {
     struct sched_param p = {.sched_priority = 80};
-    prio = sched_setscheduler(0, SCHED_FIFO, &p) == 0
-               ? "SCHED_FIFO 80"
-               : "normal priority (SCHED_FIFO refused)";
+    prio = sched_setscheduler(0, SCHED_FIFO, &p) == 0 ? "SCHED_FIFO 80"
+                                                       : "normal priority (SCHED_FIFO refused)";
   }
   int64_t *cost = calloc(ticks, sizeof *cost);
-  if (!cost) return 1;
-  printf("waker on CPU %d of %d, %s, one wake every 1 ms, %d ticks a row\n\n", waker_cpu, cpus,
-         prio, ticks);
+  if (!cost) fail("wake_cost: calloc");
+  printf("waker on CPU %d, %d CPUs allowed, %s, one wake every 1 ms, %d ticks a row\n\n", last,
+         cpus, prio, ticks);
   printf("| mechanism | waiter | waker's cost p50 / p99 / max, us | wake latency p50 / p99 / "
          "max, us | wakes seen |\n|---|---|---|---|---|\n");
-  row(GETRUSAGE, -2, "none", ticks, cost);
-  row(FUTEX_IDLE, -2, "none", ticks, cost);
-  if (cpus > 1) row(SPIN, 0, "other CPU", ticks, cost);
+  cpu_set_t other, same;
+  CPU_ZERO(&other);
+  CPU_SET(first, &other);
+  CPU_ZERO(&same);
+  CPU_SET(last, &same);
+  row(GETRUSAGE, NULL, "none", ticks, cost);
+  row(FUTEX_IDLE, NULL, "none", ticks, cost);
+  if (cpus > 1) row(SPIN, &other, "other CPU", ticks, cost);
   for (enum mech m = FUTEX; m <= DGRAM_POLL; m++) {
-    if (cpus > 1) row(m, 0, "other CPU", ticks, cost);
-    row(m, waker_cpu, "same CPU", ticks, cost);
-    row(m, -1, "unpinned", ticks, cost);
+    if (cpus > 1) row(m, &other, "other CPU", ticks, cost);
+    row(m, &same, "same CPU", ticks, cost);
+    row(m, &allowed, "unpinned", ticks, cost);
   }
   return 0;
 }
