@@ -7,7 +7,7 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 use ehas_hil::wire::layout::{
@@ -168,16 +168,6 @@ fn python_ctypes_mirror_matches() {
     assert_same_lines("the Python mirror", &py);
 }
 
-fn c_compiler() -> Option<PathBuf> {
-    let cc = PathBuf::from(std::env::var_os("CC").unwrap_or_else(|| "cc".into()));
-    Command::new(&cc)
-        .arg("--version")
-        .output()
-        .ok()
-        .filter(|o| o.status.success())
-        .map(|_| cc)
-}
-
 /// A C program that prints, from the header, the lines [`mirror_lines`] gives: each size,
 /// alignment and offset as the C compiler lays the structs out, each constant's value; and
 /// that does not compile unless every field has the C type the table says.
@@ -223,7 +213,7 @@ fn c_program() -> String {
 
 #[test]
 fn c_header_matches() {
-    let Some(cc) = c_compiler() else {
+    let Some(cc) = common::c_compiler() else {
         eprintln!("no C compiler (cc or $CC): the C header's check is skipped");
         return;
     };
@@ -233,24 +223,18 @@ fn c_header_matches() {
     let c_path = dir.join("abi.c");
     let exe = dir.join("abi");
     std::fs::write(&c_path, c_program()).expect("write");
-    let out = Command::new(&cc)
-        .args([
+    common::compile_c(
+        &cc,
+        &[
             "-std=c11",
             "-Wall",
             "-Wextra",
             "-pedantic",
             "-Werror",
             "-Itools",
-            "-o",
-        ])
-        .arg(&exe)
-        .arg(&c_path)
-        .output()
-        .expect("the C compiler runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+        ],
+        &c_path,
+        &exe,
     );
     let run = Command::new(&exe).output().expect("run");
     let _ = std::fs::remove_dir_all(&dir);

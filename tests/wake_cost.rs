@@ -7,36 +7,18 @@
 use std::path::PathBuf;
 use std::process::Command;
 
-fn c_compiler() -> Option<PathBuf> {
-    let cc = PathBuf::from(std::env::var_os("CC").unwrap_or_else(|| "cc".into()));
-    Command::new(&cc)
-        .arg("--version")
-        .output()
-        .ok()
-        .filter(|o| o.status.success())
-        .map(|_| cc)
-}
+mod common;
 
 /// The tool built into this test's temporary directory as `name` (one per test: they run at
 /// once), or None without a C compiler.
 fn build(name: &str) -> Option<PathBuf> {
-    let Some(cc) = c_compiler() else {
+    let Some(cc) = common::c_compiler() else {
         eprintln!("no C compiler (cc or $CC): the wake_cost check is skipped");
         return None;
     };
     let src = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tools/wake_cost.c");
     let exe = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let out = Command::new(cc)
-        .args(["-O2", "-Wall", "-Wextra", "-Werror", "-o"])
-        .arg(&exe)
-        .arg(&src)
-        .output()
-        .expect("the C compiler runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::compile_c(&cc, &["-O2", "-Wall", "-Wextra", "-Werror"], &src, &exe);
     Some(exe)
 }
 

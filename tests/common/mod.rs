@@ -329,3 +329,32 @@ pub fn soak_passes(tag: &str, cmd: &mut Command, out_dir: &Path) -> (String, ser
     let r: serde_json::Value = serde_json::from_str(&json).expect("soak.json is JSON");
     (text, r)
 }
+
+/// The C compiler of the tests that build C (`$CC`, else `cc`), or None when there is none.
+pub fn c_compiler() -> Option<PathBuf> {
+    let cc = PathBuf::from(std::env::var_os("CC").unwrap_or_else(|| "cc".into()));
+    Command::new(&cc)
+        .arg("--version")
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|_| cc)
+}
+
+/// Compiles the C file `src` into `exe` with `cc` and `flags`, and fails the test with the
+/// compiler's messages if it does not compile.
+pub fn compile_c(cc: &Path, flags: &[&str], src: &Path, exe: &Path) {
+    let out = Command::new(cc)
+        .args(flags)
+        .arg("-o")
+        .arg(exe)
+        .arg(src)
+        .output()
+        .expect("the C compiler runs");
+    assert!(
+        out.status.success(),
+        "{} does not compile: {}",
+        src.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
