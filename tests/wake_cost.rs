@@ -1,7 +1,7 @@
 //! `tools/wake_cost.c`, built with the C compiler (`cc` or `$CC`) and run for a few ticks: it
-//! prints one row for each mechanism and place of the waiter, every waiting child is woken (a
-//! mechanism that woke nobody would show 0 wakes; a datagram child answers every tick), and it
-//! refuses bad arguments by name. Its figures are timings and are not checked here
+//! prints one row for each mechanism and place of the waiter, every waiting child answers
+//! every tick (a mechanism that woke nobody would leave them unanswered) and blocks between
+//! them (its CPU share is small), and it refuses bad arguments by name. Its figures are timings and are not checked here
 //! (docs/performance.md has them).
 
 use std::path::PathBuf;
@@ -22,21 +22,33 @@ fn build(name: &str) -> Option<PathBuf> {
     Some(exe)
 }
 
-/// The table rows: (mechanism, waiter, wakes seen, ticks).
-fn rows(stdout: &str) -> Vec<(String, String, u32, u32)> {
+/// One row of the table.
+struct Row {
+    mechanism: String,
+    waiter: String,
+    answered: u32,
+    ticks: u32,
+    /// The child's CPU time as a share of the row's time (None without a child).
+    child_cpu_pct: Option<f64>,
+}
+
+/// The table rows.
+fn rows(stdout: &str) -> Vec<Row> {
     stdout
         .lines()
         .filter(|l| l.starts_with("| ") && !l.starts_with("| mechanism"))
         .map(|l| {
             let cells: Vec<&str> = l.trim_matches('|').split('|').map(str::trim).collect();
-            assert_eq!(cells.len(), 5, "{l}");
-            let (seen, ticks) = cells[4].split_once(" of ").expect("N of M");
-            (
-                cells[0].to_string(),
-                cells[1].to_string(),
-                seen.parse().expect("a count"),
-                ticks.parse().expect("a count"),
-            )
+            assert_eq!(cells.len(), 6, "{l}");
+            let (answered, rest) = cells[4].split_once(" of ").expect("N of M");
+            let ticks = rest.split(' ').next().expect("M");
+            Row {
+                mechanism: cells[0].to_string(),
+                waiter: cells[1].to_string(),
+                answered: answered.parse().expect("a count"),
+                ticks: ticks.parse().expect("a count"),
+                child_cpu_pct: cells[5].parse().ok(),
+            }
         })
         .collect()
 }
@@ -76,21 +88,27 @@ fn every_mechanism_wakes_its_child_in_every_place() {
     for m in ["futex", "eventfd", "dgram", "dgram-poll"] {
         expected.extend(places.iter().map(|p| (m, *p)));
     }
-    let got: Vec<(&str, &str)> = rows.iter().map(|r| (r.0.as_str(), r.1.as_str())).collect();
+    let got: Vec<(&str, &str)> = rows
+        .iter()
+        .map(|r| (r.mechanism.as_str(), r.waiter.as_str()))
+        .collect();
     assert_eq!(got, expected, "{stdout}");
-    for (m, place, seen, of) in &rows {
-        assert_eq!(*of, ticks, "{stdout}");
-        if place == "none" {
-            assert_eq!(*seen, 0, "{m}: no waiter, no wakes: {stdout}");
-        } else if m.starts_with("dgram") {
-            // one datagram a tick, each read once: every tick answered
-            assert_eq!(*seen, ticks, "{m} ({place}): {stdout}");
-        } else {
-            // a futex or eventfd wait (or a spin) that returns after two ticks answers both
-            // at once, so it may return fewer times than there were ticks, never more
+    for r in &rows {
+        let what = format!("{} ({})", r.mechanism, r.waiter);
+        assert_eq!(r.ticks, ticks, "{what}: {stdout}");
+        if r.waiter == "none" {
+            assert_eq!(r.answered, 0, "{what}: no waiter, no wakes: {stdout}");
+            continue;
+        }
+        // the tool waits for the child to answer every tick (a wait that returns once for
+        // two ticks answers both); a mechanism that fails to wake leaves ticks unanswered
+        assert_eq!(r.answered, ticks, "{what}: {stdout}");
+        let cpu = r.child_cpu_pct.expect("a child's CPU share");
+        if r.mechanism != "spin" {
+            // a child that blocks uses little CPU; one whose wait never blocks spins
             assert!(
-                *seen > 0 && *seen <= ticks,
-                "{m} ({place}) returned {seen} times: {stdout}"
+                cpu < 50.0,
+                "{what}: the child used {cpu} % of a CPU: {stdout}"
             );
         }
     }

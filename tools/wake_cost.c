@@ -16,10 +16,14 @@
 //   - the wake latency: the child's clock reading after its wait returned, minus the first
 //     stamp of the oldest tick it had not yet answered (so a child that falls behind is timed
 //     against the tick that is waiting longest, not against the newest);
-//   - wakes seen: how many times the child's wait returned, of the N ticks (default 3000;
-//     read one period after the last wake). A futex or eventfd wait that returns once for two
-//     ticks that came before it ran counts once; a datagram wait returns once per datagram.
-//     A mechanism that woke nobody shows 0 of N.
+//   - ticks answered: how many of the N ticks (default 3000) the child's wait returned for,
+//     then in brackets how many times it returned. A futex or eventfd wait that returns once
+//     for two ticks that came before it ran answers both; a datagram wait returns once per
+//     datagram. After the last tick the waker waits up to 2 s for the child to answer every
+//     tick. A mechanism that woke nobody shows 0 of N;
+//   - the child's CPU time as a share of the row's time: a few percent for a child that
+//     blocks, about 100 for one that spins.
+// The tool exits 1 when a child fails or is lost.
 // Without SCHED_FIFO a child on the waker's CPU may preempt the waker inside its wake call, and
 // the waker's cost then includes the child's run.
 //
@@ -46,6 +50,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/prctl.h>
 #include <sys/eventfd.h>
 #include <sys/mman.h>
 #include <sys/resource.h>
@@ -61,11 +66,13 @@ enum mech { SPIN, FUTEX, EVENTFD, DGRAM, DGRAM_POLL, GETRUSAGE, FUTEX_IDLE };
 static const char *const MECH_NAMES[] = {"spin",       "futex",     "eventfd",   "dgram",
                                          "dgram-poll", "getrusage", "futex-idle"};
 
-// The waker writes stamp_ns[i] and then sets seq to i + 1; the child answers ticks in order.
+// The waker writes stamp_ns[i] and then sets seq to i + 1; the child answers ticks in order,
+// and writes each latency before it counts the return in `seen`.
 struct shared {
   _Atomic uint32_t seq;
   _Atomic int stop;
   _Atomic int seen;
+  _Atomic uint32_t answered;  // the ticks answered: the oldest not yet answered
   _Atomic int64_t stamp_ns[MAX_TICKS];
   int64_t latency_ns[MAX_TICKS];
 };
@@ -147,12 +154,13 @@ static void waiter(struct shared *sh, enum mech m, int sock, int efd) {
   while (wait_once(sh, m, sock, efd, next) == 0) {
     int64_t t = now_ns();
     uint32_t done = atomic_load(&sh->seq);
-    if (done <= next) continue;  // a datagram of the last run's stop, or a spurious return
-    if (atomic_load(&sh->stop)) break;
-    int i = atomic_fetch_add(&sh->seen, 1);
+    if (done <= next) continue;  // a spurious return
+    int i = atomic_load(&sh->seen);
     sh->latency_ns[i] = t - atomic_load(&sh->stamp_ns[next]);
+    atomic_store(&sh->seen, i + 1);
     // a datagram answers one tick; the other waits answer every tick the waker has passed
     next = (m == DGRAM || m == DGRAM_POLL) ? next + 1 : done;
+    atomic_store(&sh->answered, next);
   }
   _exit(0);
 }
@@ -189,20 +197,22 @@ static pid_t start_child(struct shared *sh, enum mech m, int sock, int efd,
   if (child < 0) fail("wake_cost: fork");
   if (child == 0) {
     // The child inherits the waker's CPU and SCHED_FIFO: it is given normal priority and its
-    // own place, and waits as a controller would.
+    // own place, and waits as a controller would. It dies with the waker.
+    close(ready[0]);
+    if (prctl(PR_SET_PDEATHSIG, SIGKILL) != 0) fail("wake_cost: prctl");
     struct sched_param normal = {.sched_priority = 0};
-    sched_setscheduler(0, SCHED_OTHER, &normal);
+    if (sched_setscheduler(0, SCHED_OTHER, &normal) != 0) fail("wake_cost: sched_setscheduler");
     set_affinity(where);
     if (write(ready[1], "r", 1) != 1) _exit(1);
     waiter(sh, m, sock, efd);
   }
+  close(ready[1]);  // so that a child that dies first ends the read
   char r;
   if (read(ready[0], &r, 1) != 1) {
     fprintf(stderr, "wake_cost: the waiting child did not start\n");
     exit(1);
   }
   close(ready[0]);
-  close(ready[1]);
   return child;
 }
 
@@ -217,6 +227,8 @@ static void row(enum mech m, const cpu_set_t *where, const char *place, int tick
   int efd = eventfd(0, 0);
   if (efd < 0) fail("wake_cost: eventfd");
   pid_t child = where ? start_child(sh, m, sv[1], efd, where) : -1;
+  close(sv[1]);  // the child's end: a send to a child that died then fails, it does not block
+  int64_t row_start = now_ns();
   // The first deadline is 10 ms after the child said it is about to block.
   struct timespec next;
   clock_gettime(CLOCK_MONOTONIC, &next);
@@ -230,20 +242,40 @@ static void row(enum mech m, const cpu_set_t *where, const char *place, int tick
     cost[i] = now_ns() - t0;
     add_ms(&next, 1);
   }
-  clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, NULL);  // one period for the last
+  // Up to 2 s (a host stall) for the child to answer the last ticks.
+  for (int i = 0; child > 0 && i < 2000 && atomic_load(&sh->answered) < (uint32_t)ticks; i++) {
+    add_ms(&next, 1);
+    clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, NULL);
+  }
+  int64_t row_ns = now_ns() - row_start;
   int seen = atomic_load(&sh->seen);
+  uint32_t answered = atomic_load(&sh->answered);
   atomic_store(&sh->stop, 1);
+  double child_cpu_pct = 0.0;
   if (child > 0) {
+    int st;
+    struct rusage ru;
+    if (wait4(child, &st, WNOHANG, &ru) != 0) {
+      fprintf(stderr, "wake_cost: the %s child ended before the row did\n", MECH_NAMES[m]);
+      exit(1);
+    }
     kill(child, SIGKILL);
-    waitpid(child, NULL, 0);
+    if (wait4(child, &st, 0, &ru) != child) fail("wake_cost: wait4");
+    double cpu_ns = (ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) * 1e9 +
+                    (ru.ru_utime.tv_usec + ru.ru_stime.tv_usec) * 1e3;
+    child_cpu_pct = 100.0 * cpu_ns / (double)row_ns;
   }
   char c[64], l[64];
   quantiles(c, sizeof c, cost, ticks);
   quantiles(l, sizeof l, sh->latency_ns, seen);
-  printf("| %s | %s | %s | %s | %d of %d |\n", MECH_NAMES[m], place, c, l, seen, ticks);
+  if (child > 0) {
+    printf("| %s | %s | %s | %s | %u of %d (%d returns) | %.1f |\n", MECH_NAMES[m], place, c, l,
+           answered, ticks, seen, child_cpu_pct);
+  } else {
+    printf("| %s | %s | %s | - | 0 of %d | - |\n", MECH_NAMES[m], place, c, ticks);
+  }
   fflush(stdout);
   close(sv[0]);
-  close(sv[1]);
   close(efd);
   munmap(sh, sizeof *sh);
 }
@@ -287,7 +319,7 @@ int main(int argc, char **argv) {
   printf("waker on CPU %d, %d CPUs allowed, %s, one wake every 1 ms, %d ticks a row\n\n", last,
          cpus, prio, ticks);
   printf("| mechanism | waiter | waker's cost p50 / p99 / max, us | wake latency p50 / p99 / "
-         "max, us | wakes seen |\n|---|---|---|---|---|\n");
+         "max, us | ticks answered | child CPU %% |\n|---|---|---|---|---|---|\n");
   cpu_set_t other, same;
   CPU_ZERO(&other);
   CPU_SET(first, &other);
