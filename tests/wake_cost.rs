@@ -1,11 +1,14 @@
-//! `tools/wake_cost.c`, built with the C compiler (`cc` or `$CC`) and run for a few ticks: it
-//! prints one row for each mechanism and place of the waiter, every waiting child answers
-//! every tick (a mechanism that woke nobody would leave them unanswered) and blocks between
-//! them (its CPU share is small), and it refuses bad arguments by name. Its figures are timings and are not checked here
+//! `tools/wake_cost.c`, built with the C compiler (`cc` or `$CC`) and run for a few ticks.
+//! With `--json` it gives one row for each mechanism and place of the waiter; every waiting
+//! child answers every tick (a mechanism that woke nobody would leave them unanswered) and
+//! blocks between them (its CPU share is small). The markdown table has the same rows, and bad
+//! arguments are refused by name. The figures are timings and are not checked here
 //! (docs/performance.md has them).
 
 use std::path::PathBuf;
-use std::process::Command;
+use std::process::{Command, Output};
+
+use serde_json::Value;
 
 mod common;
 
@@ -22,96 +25,104 @@ fn build(name: &str) -> Option<PathBuf> {
     Some(exe)
 }
 
-/// One row of the table.
-struct Row {
-    mechanism: String,
-    waiter: String,
-    answered: u32,
-    ticks: u32,
-    /// The child's CPU time as a share of the row's time (None without a child).
-    child_cpu_pct: Option<f64>,
-}
-
-/// The table rows.
-fn rows(stdout: &str) -> Vec<Row> {
-    stdout
-        .lines()
-        .filter(|l| l.starts_with("| ") && !l.starts_with("| mechanism"))
-        .map(|l| {
-            let cells: Vec<&str> = l.trim_matches('|').split('|').map(str::trim).collect();
-            assert_eq!(cells.len(), 6, "{l}");
-            let (answered, rest) = cells[4].split_once(" of ").expect("N of M");
-            let ticks = rest.split(' ').next().expect("M");
-            Row {
-                mechanism: cells[0].to_string(),
-                waiter: cells[1].to_string(),
-                answered: answered.parse().expect("a count"),
-                ticks: ticks.parse().expect("a count"),
-                child_cpu_pct: cells[5].parse().ok(),
-            }
-        })
-        .collect()
-}
-
-/// The number of CPUs the tool says it may use ("waker on CPU 1, 2 CPUs allowed, ...").
-fn allowed_cpus(stdout: &str) -> usize {
-    let header = stdout.lines().next().unwrap_or_default();
-    let (_, rest) = header.split_once(", ").expect("the header line");
-    let (n, _) = rest.split_once(" CPUs allowed").expect("N CPUs allowed");
-    n.parse().expect("a count of CPUs")
-}
-
-#[test]
-fn every_mechanism_wakes_its_child_in_every_place() {
-    let Some(exe) = build("wake_cost_rows") else {
-        return;
-    };
-    let ticks = 30;
-    let out = Command::new(&exe)
-        .args(["--ticks", &ticks.to_string()])
-        .output()
-        .expect("run");
-    let stdout = String::from_utf8_lossy(&out.stdout);
+/// The tool's run with `args`, which must succeed; its standard output.
+fn run(exe: &PathBuf, args: &[&str]) -> String {
+    let out: Output = Command::new(exe).args(args).output().expect("run");
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
     assert!(
         out.status.success(),
-        "{stdout}{}",
+        "{args:?}: {stdout}{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let rows = rows(&stdout);
-    let mut expected = vec![("getrusage", "none"), ("futex-idle", "none")];
-    let places: &[&str] = if allowed_cpus(&stdout) > 1 {
-        expected.push(("spin", "other CPU"));
+    stdout
+}
+
+/// The (mechanism, waiter) pairs the tool must print, for `cpus` allowed CPUs.
+fn expected_rows(cpus: u64) -> Vec<(String, String)> {
+    let mut rows = vec![("getrusage", "none"), ("futex-idle", "none")];
+    let places: &[&str] = if cpus > 1 {
+        rows.push(("spin", "other CPU"));
         &["other CPU", "same CPU", "unpinned"]
     } else {
         &["same CPU", "unpinned"]
     };
     for m in ["futex", "eventfd", "dgram", "dgram-poll"] {
-        expected.extend(places.iter().map(|p| (m, *p)));
+        rows.extend(places.iter().map(|p| (m, *p)));
     }
-    let got: Vec<(&str, &str)> = rows
+    rows.into_iter()
+        .map(|(m, p)| (m.to_string(), p.to_string()))
+        .collect()
+}
+
+#[test]
+fn every_mechanism_wakes_its_child_in_every_place() {
+    let Some(exe) = build("wake_cost_json") else {
+        return;
+    };
+    let ticks = 30;
+    let stdout = run(&exe, &["--ticks", &ticks.to_string(), "--json"]);
+    let v: Value = serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("{e}: {stdout}"));
+    assert_eq!(v["ticks"], ticks, "{stdout}");
+    let cpus = v["cpus_allowed"].as_u64().expect("cpus_allowed");
+    let rows = v["rows"].as_array().expect("rows");
+    let got: Vec<(String, String)> = rows
         .iter()
-        .map(|r| (r.mechanism.as_str(), r.waiter.as_str()))
+        .map(|r| {
+            let text = |k: &str| r[k].as_str().unwrap_or_default().to_string();
+            (text("mechanism"), text("waiter"))
+        })
         .collect();
-    assert_eq!(got, expected, "{stdout}");
-    for r in &rows {
-        let what = format!("{} ({})", r.mechanism, r.waiter);
-        assert_eq!(r.ticks, ticks, "{what}: {stdout}");
-        if r.waiter == "none" {
-            assert_eq!(r.answered, 0, "{what}: no waiter, no wakes: {stdout}");
+    assert_eq!(got, expected_rows(cpus), "{stdout}");
+    for r in rows {
+        let what = format!("{} ({})", r["mechanism"], r["waiter"]);
+        let cost = &r["waker_cost_us"];
+        assert!(
+            cost["p50"].as_f64().is_some_and(|x| x >= 0.0),
+            "{what}: {r}"
+        );
+        if r["waiter"] == "none" {
+            assert!(
+                r["ticks_answered"].is_null() && r["wake_latency_us"].is_null(),
+                "{r}"
+            );
             continue;
         }
         // the tool waits for the child to answer every tick (a wait that returns once for
         // two ticks answers both); a mechanism that fails to wake leaves ticks unanswered
-        assert_eq!(r.answered, ticks, "{what}: {stdout}");
-        let cpu = r.child_cpu_pct.expect("a child's CPU share");
-        if r.mechanism != "spin" {
+        assert_eq!(r["ticks_answered"], ticks, "{what}: {r}");
+        let returns = r["returns"].as_u64().expect("returns");
+        assert!(returns >= 1 && returns <= ticks, "{what}: {r}");
+        assert!(r["wake_latency_us"]["p50"].is_f64(), "{what}: {r}");
+        let cpu = r["child_cpu_pct"].as_f64().expect("child_cpu_pct");
+        if r["mechanism"] != "spin" {
             // a child that blocks uses little CPU; one whose wait never blocks spins
-            assert!(
-                cpu < 50.0,
-                "{what}: the child used {cpu} % of a CPU: {stdout}"
-            );
+            assert!(cpu < 50.0, "{what}: the child used {cpu} % of a CPU: {r}");
         }
     }
+}
+
+#[test]
+fn the_table_has_the_same_rows() {
+    let Some(exe) = build("wake_cost_table") else {
+        return;
+    };
+    let stdout = run(&exe, &["--ticks", "5"]);
+    let header = stdout.lines().next().unwrap_or_default();
+    let cpus = header
+        .split_once(", ")
+        .and_then(|(_, rest)| rest.split_once(" CPUs allowed"))
+        .and_then(|(n, _)| n.parse().ok())
+        .unwrap_or_else(|| panic!("no CPU count in {header:?}"));
+    let got: Vec<(String, String)> = stdout
+        .lines()
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| mechanism"))
+        .map(|l| {
+            let cells: Vec<&str> = l.trim_matches('|').split('|').map(str::trim).collect();
+            assert_eq!(cells.len(), 6, "{l}");
+            (cells[0].to_string(), cells[1].to_string())
+        })
+        .collect();
+    assert_eq!(got, expected_rows(cpus), "{stdout}");
 }
 
 #[test]

@@ -2,7 +2,7 @@
 // once a millisecond (as the plant's real-time thread wakes an event-waiting controller), by
 // the kernel mechanism used, beside a plain system call and a waiter that spins.
 //
-//     cc -O2 -o wake_cost tools/wake_cost.c && ./wake_cost [--ticks N] [--no-fifo]
+//     cc -O2 -o wake_cost tools/wake_cost.c && ./wake_cost [--ticks N] [--no-fifo] [--json]
 //
 // The CPUs used are those this process may run on (its affinity, as `taskset` or a cpuset set
 // it). The waker runs on the last of them at SCHED_FIFO 80 (unless --no-fifo, or when the
@@ -23,7 +23,10 @@
 //     tick. A mechanism that woke nobody shows 0 of N;
 //   - the child's CPU time as a share of the row's time: a few percent for a child that
 //     blocks, about 100 for one that spins.
-// The tool exits 1 when a child fails or is lost.
+// The tool exits 1 when a child fails or is lost. With --json it prints one JSON object
+// instead: the header's facts (waker_cpu, cpus_allowed, priority, ticks) and `rows`, each with
+// mechanism, waiter, waker_cost_us and wake_latency_us ({p50, p99, max}, or null), and
+// ticks_answered, returns and child_cpu_pct (null without a child).
 // Without SCHED_FIFO a child on the waker's CPU may preempt the waker inside its wake call, and
 // the waker's cost then includes the child's run.
 //
@@ -104,15 +107,34 @@ static int by_value(const void *a, const void *b) {
   return (x > y) - (x < y);
 }
 
-// "p50 / p99 / max" of the n values (sorted in place), microseconds.
-static void quantiles(char *out, size_t len, int64_t *v, int n) {
-  if (n == 0) {
-    snprintf(out, len, "-");
-    return;
-  }
+static int json;         // --json: one JSON object instead of the markdown table
+static int rows_printed;  // for the commas between JSON rows
+
+// p50, p99 and max of n values, microseconds; n == 0 when there were none.
+struct quantiles {
+  int n;
+  double p50, p99, max;
+};
+
+static struct quantiles quantiles(int64_t *v, int n) {  // sorts v
+  struct quantiles q = {.n = n};
+  if (n == 0) return q;
   qsort(v, n, sizeof *v, by_value);
-  snprintf(out, len, "%.2f / %.2f / %.1f", v[n / 2] / 1e3, v[(int)(n * 0.99)] / 1e3,
-           v[n - 1] / 1e3);
+  q.p50 = v[n / 2] / 1e3;
+  q.p99 = v[(int)(n * 0.99)] / 1e3;
+  q.max = v[n - 1] / 1e3;
+  return q;
+}
+
+// The quantiles as a markdown cell ("p50 / p99 / max") or a JSON value.
+static void format_quantiles(char *out, size_t len, struct quantiles q) {
+  if (q.n == 0) {
+    snprintf(out, len, json ? "null" : "-");
+  } else if (json) {
+    snprintf(out, len, "{\"p50\": %.3f, \"p99\": %.3f, \"max\": %.3f}", q.p50, q.p99, q.max);
+  } else {
+    snprintf(out, len, "%.2f / %.2f / %.1f", q.p50, q.p99, q.max);
+  }
 }
 
 // Blocks until the mechanism says the waker went past tick `next` (returns 0), or the run is
@@ -265,10 +287,20 @@ static void row(enum mech m, const cpu_set_t *where, const char *place, int tick
                     (ru.ru_utime.tv_usec + ru.ru_stime.tv_usec) * 1e3;
     child_cpu_pct = 100.0 * cpu_ns / (double)row_ns;
   }
-  char c[64], l[64];
-  quantiles(c, sizeof c, cost, ticks);
-  quantiles(l, sizeof l, sh->latency_ns, seen);
-  if (child > 0) {
+  char c[96], l[96];
+  format_quantiles(c, sizeof c, quantiles(cost, ticks));
+  format_quantiles(l, sizeof l, quantiles(sh->latency_ns, seen));
+  if (json) {
+    printf("%s\n    {\"mechanism\": \"%s\", \"waiter\": \"%s\", \"waker_cost_us\": %s, "
+           "\"wake_latency_us\": %s, ",
+           rows_printed++ ? "," : "", MECH_NAMES[m], place, c, l);
+    if (child > 0) {
+      printf("\"ticks_answered\": %u, \"returns\": %d, \"child_cpu_pct\": %.2f}", answered,
+             seen, child_cpu_pct);
+    } else {
+      printf("\"ticks_answered\": null, \"returns\": null, \"child_cpu_pct\": null}");
+    }
+  } else if (child > 0) {
     printf("| %s | %s | %s | %s | %u of %d (%d returns) | %.1f |\n", MECH_NAMES[m], place, c, l,
            answered, ticks, seen, child_cpu_pct);
   } else {
@@ -287,8 +319,10 @@ int main(int argc, char **argv) {
       ticks = atoi(argv[++i]);
     } else if (!strcmp(argv[i], "--no-fifo")) {
       fifo = 0;
+    } else if (!strcmp(argv[i], "--json")) {
+      json = 1;
     } else {
-      fprintf(stderr, "usage: %s [--ticks N] [--no-fifo]\nunknown argument: %s\n", argv[0],
+      fprintf(stderr, "usage: %s [--ticks N] [--no-fifo] [--json]\nunknown argument: %s\n", argv[0],
               argv[i]);
       return 2;
     }
@@ -316,10 +350,16 @@ int main(int argc, char **argv) {
   }
   int64_t *cost = calloc(ticks, sizeof *cost);
   if (!cost) fail("wake_cost: calloc");
-  printf("waker on CPU %d, %d CPUs allowed, %s, one wake every 1 ms, %d ticks a row\n\n", last,
-         cpus, prio, ticks);
-  printf("| mechanism | waiter | waker's cost p50 / p99 / max, us | wake latency p50 / p99 / "
-         "max, us | ticks answered | child CPU %% |\n|---|---|---|---|---|---|\n");
+  if (json) {
+    printf("{\"waker_cpu\": %d, \"cpus_allowed\": %d, \"priority\": \"%s\", \"ticks\": %d, "
+           "\"rows\": [",
+           last, cpus, prio, ticks);
+  } else {
+    printf("waker on CPU %d, %d CPUs allowed, %s, one wake every 1 ms, %d ticks a row\n\n", last,
+           cpus, prio, ticks);
+    printf("| mechanism | waiter | waker's cost p50 / p99 / max, us | wake latency p50 / p99 / "
+           "max, us | ticks answered | child CPU %% |\n|---|---|---|---|---|---|\n");
+  }
   cpu_set_t other, same;
   CPU_ZERO(&other);
   CPU_SET(first, &other);
@@ -333,5 +373,6 @@ int main(int argc, char **argv) {
     row(m, &same, "same CPU", ticks, cost);
     row(m, &allowed, "unpinned", ticks, cost);
   }
+  if (json) printf("\n  ]\n}\n");
   return 0;
 }
